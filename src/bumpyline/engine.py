@@ -1,0 +1,471 @@
+"""`simulate(scenario) -> Run`: one run of a ball on a bumpy inclined line, and its measurements.
+
+The engine packs a validated `Scenario` into arrays, drives the compiled kernel
+(`bumpyline._kernel.advance`) in chunks, and turns the raw record into a frozen `Run`:
+the regime (A, B, C), the steady mean velocity and its fluctuation, the impact table, the
+windowed time series and the energy budget (Dippel, Batrouni & Wolf, PRE 1996, sec. III).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _kernel as K
+from .scenario import Scenario
+
+__all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION"]
+
+#: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
+MODEL_VERSION = "1"
+
+#: Line balls generated uphill of the starting ball (index 0), beyond the ball's reach.
+BACK_MARGIN = 50
+#: The window table is kept below this many rows: when full, neighbouring windows merge in
+#: pairs and the window length doubles, so memory stays bounded however long the run.
+MAX_WINDOWS = 1 << 20
+#: Kernel steps per call (sets how often the progress bar updates: ~10 ms of work).
+CHUNK_STEPS = 1 << 18
+
+IMPACT_DTYPE = np.dtype([
+    ("t", "f8"), ("line_ball", "i8"), ("gamma", "f8"), ("v_n", "f8"), ("v_t", "f8"),
+    ("omega", "f8"), ("flight_time", "f8"), ("contact_duration", "f8"),
+])
+"""One row per impact (the start of a contact with a line ball not touched the step before).
+
+t (s), line_ball (index; 0 is the ball the run starts on), gamma (impact angle, rad, negative
+on the uphill side of the line ball), v_n = v.n and v_t = v.s just before impact (m/s; n points
+from the line-ball centre to the ball's, s = (n_y, -n_x); v_n < 0 approaching), omega (rad/s),
+flight_time (s since the ball last touched no line ball; 0 when another contact was on),
+contact_duration (s; NaN for a contact still on when the run ended)."""
+
+WINDOW_DTYPE = np.dtype([
+    ("t", "f8"), ("duration", "f8"), ("x", "f8"), ("y", "f8"), ("phi", "f8"),
+    ("vx", "f8"), ("vy", "f8"), ("omega", "f8"), ("contact", "f8"),
+])
+"""One row per averaging window: end time t (s), duration (s), position x, y (m) and rotation
+angle phi (rad) at its end, time averages of vx, vy (m/s) and omega (rad/s), and the fraction of
+the window with a contact."""
+
+_TERMINATION = {
+    K.DONE_LINE: "line_balls",
+    K.DONE_TIME: "max_time",
+    K.AT_REST: "rest",
+    K.RUNAWAY: "runaway",
+    K.LINE_END: "line_end",
+}
+
+
+def build_line(scenario: Scenario) -> tuple[np.ndarray, int]:
+    """Centres (m) of the line balls along x, and the index of the ball the run starts on.
+
+    Ball `i0` sits at x = 0.  Neighbouring centres are 2 r (1 + eps_k) apart; eps_k = epsilon
+    for the regular line, uniform on [0, epsilon_max] for the disordered one.  The gaps downhill
+    of ball 0 come from their own random stream, in order, so a longer run sees the same line.
+    """
+    s = scenario
+    forward = s.line_balls + int(math.ceil(s.phi)) + 4
+    back = BACK_MARGIN + int(math.ceil(s.phi))
+    if s.disordered:
+        fwd_seq, back_seq = np.random.SeedSequence(s.seed).spawn(2)
+        eps_f = np.random.default_rng(fwd_seq).uniform(0.0, s.epsilon_max, forward)
+        eps_b = np.random.default_rng(back_seq).uniform(0.0, s.epsilon_max, back)
+    else:
+        eps_f = np.full(forward, s.epsilon)
+        eps_b = np.full(back, s.epsilon)
+    gaps_f = 2.0 * s.r * (1.0 + eps_f)
+    gaps_b = 2.0 * s.r * (1.0 + eps_b)
+    x_f = np.concatenate(([0.0], np.cumsum(gaps_f)))
+    x_b = -np.cumsum(gaps_b)[::-1]
+    return np.concatenate((x_b, x_f)), back
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """The result of `simulate`: what the run measured (SI units), and its raw record.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    regime : str
+        "A" (came to rest, or trapped with a steady v_x below rest_speed), "B" (steady motion)
+        or "C" (a runaway flight, or v_x drifting up by more than drift_tol); docs/model.md.
+    termination : str
+        Why the run ended: "line_balls", "max_time", "rest", "runaway", "line_end" or
+        "interrupted" (Ctrl-C: everything up to then is kept).
+    steady : bool
+        True when the windowed v_x of the steady part shows no drift beyond drift_tol.
+    mean_velocity : float
+        m/s: in regime B the steady v̄, the duration-weighted mean of the windowed v_x after the
+        transient; otherwise the last window's v_x.
+    steady_velocity : float
+        m/s: the mean windowed v_x after the transient whatever the regime (NaN if none).
+    velocity_std : float
+        m/s: standard deviation of the windowed v_x after the transient.
+    mean_omega_R : float
+        m/s: -mean(omega) R after the transient, the rolling speed (positive rolling downhill);
+        equal to v̄ for rolling without slip.
+    impacts_per_line_ball, contact_fraction : float
+        Impacts per line ball passed and the fraction of time with a contact, after the transient.
+    line_balls_passed : int
+    steps, simulated_time, wall_time : int, float, float
+    impacts : numpy structured array of IMPACT_DTYPE
+    windows : numpy structured array of WINDOW_DTYPE
+    transient_windows : int
+        Number of leading windows treated as the transient.
+    energy : dict
+        J: kinetic_translational, kinetic_rotational, potential (relative to the start),
+        elastic (in the contact springs), dissipated_normal, dissipated_tangential, initial,
+        balance_error (final total + dissipated - initial).
+    max_flight : float
+        Longest flight, m (horizontal distance between losing and regaining contact).
+    line_x : ndarray
+        Line-ball centres, m (index `line_origin` is ball 0).
+    """
+
+    scenario: Scenario
+    regime: str
+    termination: str
+    steady: bool
+    mean_velocity: float
+    steady_velocity: float
+    velocity_std: float
+    mean_vy: float
+    mean_omega_R: float
+    impacts_per_line_ball: float
+    contact_fraction: float
+    line_balls_passed: int
+    steps: int
+    simulated_time: float
+    wall_time: float
+    impacts: np.ndarray
+    windows: np.ndarray
+    transient_windows: int
+    energy: dict
+    max_flight: float
+    final: dict
+    window_merges: int
+    line_x: np.ndarray
+    line_origin: int
+
+    @property
+    def steady_windows(self) -> np.ndarray:
+        """The windows after the transient."""
+        return self.windows[self.transient_windows:]
+
+    @property
+    def steps_per_second(self) -> float:
+        return self.steps / self.wall_time if self.wall_time > 0 else float("nan")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary as a JSON-ready dict (the keys of `bumpyline run --json`)."""
+        s = self.scenario
+        d = {
+            "regime": self.regime,
+            "termination": self.termination,
+            "steady": self.steady,
+            "mean_velocity": self.mean_velocity,
+            "steady_velocity": self.steady_velocity,
+            "velocity_std": self.velocity_std,
+            "mean_vy": self.mean_vy,
+            "mean_omega_R": self.mean_omega_R,
+            "impacts_per_line_ball": self.impacts_per_line_ball,
+            "contact_fraction": self.contact_fraction,
+            "collision_time": s.collision_time,
+            "slip_time": s.slip_time,
+            "gamma_n": s.gamma_n,
+            "dt": s.timestep,
+            "steps": self.steps,
+            "simulated_time": self.simulated_time,
+            "wall_time": self.wall_time,
+            "steps_per_second": self.steps_per_second,
+            "line_balls_passed": self.line_balls_passed,
+            "n_impacts": int(len(self.impacts)),
+            "max_flight": self.max_flight,
+            "energy": dict(self.energy),
+            "scenario": s.to_dict(),
+        }
+        return {k: _jsonable(v) for k, v in d.items()}
+
+    def __repr__(self) -> str:
+        return (f"Run(regime={self.regime!r}, mean_velocity={self.mean_velocity:.6g}, "
+                f"steps={self.steps}, scenario={self.scenario!r})")
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def launch_position(s: Scenario, line_x: np.ndarray, i0: int) -> tuple[float, float]:
+    """Just in contact (zero overlap) on top of line ball 0, or in the valley after it, m."""
+    if s.start == "top":
+        return float(line_x[i0]), s.R + s.r
+    half = 0.5 * (line_x[i0 + 1] - line_x[i0])
+    return float(line_x[i0] + half), math.sqrt((s.R + s.r) ** 2 - half**2)
+
+
+def _pack(scenario: Scenario, line_x: np.ndarray, i0: int):
+    s = scenario
+    cos_t = math.sqrt(1.0 - s.sin_theta**2)
+    prm = np.zeros(K.NP)
+    prm[K.P_R] = s.R
+    prm[K.P_RL] = s.r
+    prm[K.P_INV_M] = 1.0 / s.mass
+    prm[K.P_INV_J] = 1.0 / s.moment_of_inertia
+    prm[K.P_KN] = s.k_n
+    prm[K.P_GN] = s.gamma_n
+    prm[K.P_GS] = s.gamma_s
+    prm[K.P_MU] = s.mu
+    prm[K.P_GX] = s.g * s.sin_theta
+    prm[K.P_GY] = -s.g * cos_t
+    dt = s.timestep
+    prm[K.P_DT] = dt
+    prm[K.P_REST_V2] = s.rest_speed**2
+    prm[K.P_REST_T] = s.rest_time
+    prm[K.P_RUNAWAY] = s.runaway_flight * s.pitch
+    prm[K.P_TMAX] = s.max_time
+    prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
+    prm[K.P_WTIME] = s.window * dt
+    prm[K.P_SCHEME] = {"gear": K.SCHEME_GEAR, "verlet": K.SCHEME_VERLET}[s.integrator]
+
+    st = np.zeros(K.NS)
+    ist = np.zeros(K.NIS, dtype=np.int64)
+    x, y = launch_position(s, line_x, i0)
+    st[K.S_X + 0], st[K.S_X + 1] = x, s.vx0 * dt
+    st[K.S_Y + 0], st[K.S_Y + 1] = y, s.vy0 * dt
+    st[K.S_P + 1] = s.omega0 * dt
+    # second derivatives: the free-flight accelerations (gravity only, no torque)
+    st[K.S_X + 2] = 0.5 * dt * dt * prm[K.P_GX]
+    st[K.S_Y + 2] = 0.5 * dt * dt * prm[K.P_GY]
+    st[K.S_LIFTOFF_X] = x
+    ist[K.I_KLO] = i0
+    return prm, st, ist
+
+
+def initial_state(scenario: Scenario):
+    """The kernel's arrays at t = 0: (line_x, i0, prm, st, ist, active_row, imp, win)."""
+    line_x, i0 = build_line(scenario)
+    prm, st, ist = _pack(scenario, line_x, i0)
+    active_row = np.full(line_x.shape[0], -1, dtype=np.int64)
+    imp = np.empty((max(64, 16 * scenario.line_balls), K.NI))
+    win = np.empty((min(1024, MAX_WINDOWS), K.NW))
+    return line_x, i0, prm, st, ist, active_row, imp, win
+
+
+def simulate(scenario: Scenario, progress: bool | None = None) -> Run:
+    """Run one scenario to its end and return its measurements.
+
+    In pseudocode (HOOMD's Simulation.run states its order the same way)::
+
+        build the line (regular, or disordered from `seed`), place the ball on line ball 0
+        repeat, in chunks of CHUNK_STEPS, until a stop condition:
+            for each timestep:
+                predict (Gear) / drift (Verlet)
+                for each line ball within reach R + r:           # O(1), not O(line length)
+                    overlap -> normal and tangential forces, dissipation
+                    contact starts -> record an impact (velocities before the force acts)
+                    contact ends   -> record its duration
+                correct (Gear) / kick (Verlet)
+                accumulate the window; close it every `window` steps
+                stop at rest, at a runaway flight, past `line_balls` balls or at `max_time`
+            grow a full impact table; merge windows in pairs if there are too many
+        classify the regime and average the windows after the transient
+
+    Parameters
+    ----------
+    scenario : Scenario
+    progress : bool or None
+        Show a progress bar on stderr.  None: only when stderr is a terminal and the run
+        lasts more than a second.
+
+    Returns
+    -------
+    Run
+        A Ctrl-C during the run returns the Run so far, with termination "interrupted".
+    """
+    if scenario.integrator == "hybrid":
+        raise NotImplementedError("the hybrid integrator is not available yet (issue 5)")
+    s = scenario
+    line_x, i0, prm, st, ist, active_row, imp, win = initial_state(s)
+    merges = 0
+
+    bar = None
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=s.line_balls, unit="ball", desc="line balls", delay=1.0,
+                   file=sys.stderr, leave=False)
+    start = time.perf_counter()
+    termination = "interrupted"
+    try:
+        while True:
+            status = K.advance(st, ist, prm, line_x, active_row, imp, win, CHUNK_STEPS)
+            if status == K.GROW_IMPACTS:
+                imp = np.concatenate((imp, np.empty_like(imp)))
+            elif status == K.GROW_WINDOWS:
+                n = ist[K.I_NWIN]
+                if n >= MAX_WINDOWS:
+                    win[: n // 2] = _merge_pairs(win[:n])
+                    ist[K.I_NWIN] = n // 2
+                    prm[K.P_WTIME] *= 2.0
+                    merges += 1
+                else:
+                    bigger = np.empty((min(2 * win.shape[0], MAX_WINDOWS), K.NW))
+                    bigger[:n] = win[:n]
+                    win = bigger
+            elif status != K.RUNNING:
+                termination = _TERMINATION[status]
+                break
+            if bar is not None:
+                passed = int(np.searchsorted(line_x, st[K.S_X], side="right")) - 1 - i0
+                bar.n = max(0, min(passed, s.line_balls))
+                bar.refresh()
+    except KeyboardInterrupt:
+        termination = "interrupted"
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    return _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges)
+
+
+def _merge_pairs(w: np.ndarray) -> np.ndarray:
+    """Merge neighbouring windows in pairs (an odd last window is dropped into the previous)."""
+    n = (w.shape[0] // 2) * 2
+    a, b = w[0:n:2], w[1:n:2]
+    out = b.copy()
+    da, db = a[:, K.W_DUR], b[:, K.W_DUR]
+    dur = da + db
+    out[:, K.W_DUR] = dur
+    for c in (K.W_VX, K.W_VY, K.W_OMEGA, K.W_CONTACT):
+        out[:, c] = (a[:, c] * da + b[:, c] * db) / dur
+    return out
+
+
+def _weighted_mean_std(values, weights):
+    wsum = weights.sum()
+    mean = float((values * weights).sum() / wsum)
+    var = float((weights * (values - mean) ** 2).sum() / wsum)
+    return mean, math.sqrt(max(var, 0.0))
+
+
+def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -> Run:
+    n_imp, n_win = int(ist[K.I_NIMP]), int(ist[K.I_NWIN])
+    impacts = np.empty(n_imp, dtype=IMPACT_DTYPE)
+    for name, col in zip(IMPACT_DTYPE.names, range(K.NI)):
+        impacts[name] = imp[:n_imp, col]
+    impacts["line_ball"] -= i0
+    windows = np.empty(n_win, dtype=WINDOW_DTYPE)
+    for name, col in zip(WINDOW_DTYPE.names, range(K.NW)):
+        windows[name] = win[:n_win, col]
+
+    dt = prm[K.P_DT]
+    x, y, phi = st[K.S_X], st[K.S_Y], st[K.S_P]
+    vx, vy, w = st[K.S_X + 1] / dt, st[K.S_Y + 1] / dt, st[K.S_P + 1] / dt
+    t = st[K.S_T]
+    x_start = line_x[i0]
+    x_launch, y_launch = launch_position(s, line_x, i0)
+    passed = int(np.searchsorted(line_x, x, side="right")) - 1 - i0
+    passed = max(passed, 0)
+
+    # transient: the windows before the ball passed `transient_line_balls` line balls
+    n_tr = min(s.transient_line_balls, s.line_balls // 2)
+    x_tr = line_x[i0 + n_tr]
+    # windows["x"] is not monotonic (the ball can roll back): the first window that reached x_tr
+    reached = np.nonzero(windows["x"] >= x_tr)[0]
+    first = int(reached[0]) + 1 if len(reached) else n_win
+    if n_tr == 0:
+        first = 0
+    steady_w = windows[first:]
+    nan = float("nan")
+    if len(steady_w):
+        dur = steady_w["duration"]
+        v_mean, v_std = _weighted_mean_std(steady_w["vx"], dur)
+        vy_mean = float((steady_w["vy"] * dur).sum() / dur.sum())
+        omega_r = -float((steady_w["omega"] * dur).sum() / dur.sum()) * s.R
+        contact = float((steady_w["contact"] * dur).sum() / dur.sum())
+        t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
+        balls_steady = passed - n_tr
+        n_imp_steady = int(np.count_nonzero(impacts["t"] >= t_steady))
+        per_ball = n_imp_steady / balls_steady if balls_steady > 0 else nan
+    else:
+        v_mean = v_std = vy_mean = omega_r = per_ball = nan
+        contact = st[K.S_CONTACT_TIME] / t if t > 0 else nan
+
+    # drift of the steady part: last third against first third, by time
+    drift = 0.0
+    if len(steady_w) >= 6:
+        tt = steady_w["t"]
+        t0, t1 = tt[0], tt[-1]
+        a = steady_w[tt <= t0 + (t1 - t0) / 3.0]
+        b = steady_w[tt >= t1 - (t1 - t0) / 3.0]
+        ma = float((a["vx"] * a["duration"]).sum() / a["duration"].sum())
+        mb = float((b["vx"] * b["duration"]).sum() / b["duration"].sum())
+        scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
+        drift = (mb - ma) / scale
+    steady = len(steady_w) >= 6 and abs(drift) <= s.drift_tol
+
+    if termination == "rest":
+        regime = "A"
+    elif termination == "runaway":
+        regime = "C"
+    elif len(steady_w) and abs(v_mean) < s.rest_speed:
+        regime = "A"  # trapped: oscillating in place without coming to rest (e.g. e_n = 1)
+    elif drift > s.drift_tol:
+        regime = "C"
+    else:
+        regime = "B"
+    last_vx = float(windows["vx"][-1]) if n_win else vx
+    mean_velocity = v_mean if regime == "B" else last_vx
+
+    m, j = s.mass, s.moment_of_inertia
+    gx, gy = prm[K.P_GX], prm[K.P_GY]
+    e0 = 0.5 * m * (s.vx0**2 + s.vy0**2) + 0.5 * j * s.omega0**2
+    ek = 0.5 * m * (vx * vx + vy * vy)
+    er = 0.5 * j * w * w
+    ep = -m * (gx * (x - x_launch) + gy * (y - y_launch))
+    ee = K.elastic_energy(x, y, s.R, s.r, s.k_n, line_x, int(ist[K.I_KLO]))
+    dn, dtg = st[K.S_DISS_N], st[K.S_DISS_T]
+    energy = {
+        "initial": e0,
+        "kinetic_translational": ek,
+        "kinetic_rotational": er,
+        "potential": ep,
+        "elastic": ee,
+        "dissipated_normal": dn,
+        "dissipated_tangential": dtg,
+        "balance_error": ek + er + ep + ee + dn + dtg - e0,
+    }
+    final = {"x": x - x_start, "y": y, "phi": phi, "vx": vx, "vy": vy, "omega": w}
+    return Run(
+        scenario=s, regime=regime, termination=termination, steady=bool(steady),
+        mean_velocity=float(mean_velocity), steady_velocity=float(v_mean),
+        velocity_std=float(v_std), mean_vy=float(vy_mean), mean_omega_R=float(omega_r),
+        impacts_per_line_ball=float(per_ball), contact_fraction=float(contact),
+        line_balls_passed=passed, steps=int(ist[K.I_STEP]), simulated_time=float(t),
+        wall_time=float(wall), impacts=impacts, windows=windows, transient_windows=first,
+        energy={k: float(v) for k, v in energy.items()}, max_flight=float(st[K.S_MAX_FLIGHT]),
+        final=final, window_merges=merges, line_x=line_x - x_start, line_origin=i0,
+    )
+
+
+def replace(scenario: Scenario, **changes) -> Scenario:
+    """`dataclasses.replace`, re-exported for convenience."""
+    return dataclasses.replace(scenario, **changes)

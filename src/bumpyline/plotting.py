@@ -1,0 +1,87 @@
+"""Plots of a single Run: the windowed velocities against time and the ball's path over the line.
+
+Functions take a Run and an optional matplotlib Axes and return the Axes, so they compose into
+other figures; `plot_run` makes the whole three-panel figure and saves it.  This is the only
+core module that imports matplotlib, and only when called.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "pgf"):
+        try:
+            matplotlib.use("Agg")
+        except Exception:  # noqa: BLE001 - an interactive backend already in use is fine
+            pass
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_velocities(run, ax=None):
+    """Windowed v_x(t) and omega R(t) (rolling sense: -omega R), with v̄ and the transient."""
+    plt = _pyplot()
+    if ax is None:
+        _, ax = plt.subplots()
+    w = run.windows
+    R = run.scenario.R
+    ax.plot(w["t"], w["vx"], lw=0.8, label=r"$v_x$ (window average)")
+    ax.plot(w["t"], -w["omega"] * R, lw=0.8, alpha=0.8, label=r"$-\omega R$")
+    if run.transient_windows < len(w) and run.transient_windows > 0:
+        ax.axvline(w["t"][run.transient_windows], color="grey", ls=":", lw=1,
+                   label="end of transient")
+    if run.regime == "B":
+        ax.axhline(run.mean_velocity, color="k", ls="--", lw=1,
+                   label=rf"$\bar v$ = {run.mean_velocity:.4g} m/s")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("velocity (m/s)")
+    ax.legend(fontsize="small", loc="best")
+    return ax
+
+
+def plot_path(run, ax=None, last_line_balls: float = 4.0):
+    """The ball's centre over the last few line balls, with the line balls drawn to scale."""
+    plt = _pyplot()
+    from matplotlib.patches import Circle
+
+    if ax is None:
+        _, ax = plt.subplots()
+    s = run.scenario
+    w = run.windows
+    if len(w) == 0:
+        return ax
+    x_end = w["x"][-1]
+    x_lo = x_end - last_line_balls * s.pitch
+    sel = w["x"] >= x_lo
+    ax.plot(w["x"][sel], w["y"][sel], lw=0.8, color="C3", label="ball centre")
+    for xc in run.line_x[(run.line_x > x_lo - s.r) & (run.line_x < x_end + 2 * s.R)]:
+        ax.add_patch(Circle((xc, 0.0), s.r, fc="0.85", ec="0.4", lw=0.6))
+    ax.add_patch(Circle((x_end, w["y"][-1]), s.R, fc="none", ec="C3", lw=0.8))
+    ax.set_aspect("equal")
+    ax.set_xlim(x_lo - s.r, x_end + s.R * 1.2)
+    ax.set_ylim(-s.r * 1.1, max(np.max(w["y"][sel]) if sel.any() else 0, 0) + s.R * 1.2)
+    ax.set_xlabel("x along the line (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize="small", loc="upper left")
+    return ax
+
+
+def plot_run(run, path: str | None = None):
+    """The three-panel summary figure of a run; saved to `path` if given.  Returns the Figure."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 7), gridspec_kw={"height_ratios": [1.3, 1]})
+    plot_velocities(run, axes[0])
+    s = run.scenario
+    axes[0].set_title(rf"$\Phi$={s.phi:g}, sin$\theta$={s.sin_theta:g}, $e_n$={s.e_n:g}, "
+                      rf"$\mu$={s.mu:g}: regime {run.regime}")
+    plot_path(run, axes[1])
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+    return fig
