@@ -1,0 +1,91 @@
+"""The `bumpyline` command, run as a user runs it: a subprocess."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def bumpyline(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "bumpyline.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_run_prints_a_readable_summary():
+    p = bumpyline("run", "--phi", "2.25", "--sin-theta", "0.08", "--line-balls", "40")
+    assert p.returncode == 0, p.stderr
+    out = p.stdout
+    for word in ("regime", "B (steady motion)", "mean velocity", "omega R", "per line ball",
+                 "in contact", "t_c =", "gamma_n =", "dt =", "steps", "wall", "steps/s"):
+        assert word in out, word
+    assert p.stderr == ""  # no progress bar when stderr is not a terminal
+
+
+def test_run_json_has_the_documented_keys():
+    p = bumpyline("run", "--phi", "2.0", "--sin-theta", "0.06", "--line-balls", "30", "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    for key in ("regime", "mean_velocity", "velocity_std", "mean_omega_R",
+                "impacts_per_line_ball", "contact_fraction", "collision_time", "dt", "steps",
+                "simulated_time", "wall_time", "line_balls_passed", "scenario"):
+        assert key in d, key
+    assert d["regime"] in ("A", "B", "C")
+    assert d["scenario"]["phi"] == 2.0 and d["scenario"]["sin_theta"] == 0.06
+    assert d["line_balls_passed"] == 30
+    assert 0.05 < d["mean_velocity"] < 0.3
+
+
+def test_run_writes_impacts_csv_and_plot(tmp_path):
+    csv_path, png = tmp_path / "imp.csv", tmp_path / "run.png"
+    p = bumpyline("run", "--line-balls", "20", "--impacts", str(csv_path), "--plot", str(png),
+                  "--json")
+    assert p.returncode == 0, p.stderr
+    with open(csv_path) as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == ["t", "line_ball", "gamma_deg", "v_n", "v_t", "omega", "flight_time",
+                             "contact_duration"]
+    assert len(rows) == json.loads(p.stdout)["n_impacts"]
+    gmax = json.loads(p.stdout)["scenario"]["phi"]
+    assert all(abs(float(r["gamma_deg"])) < 90 for r in rows) and gmax
+    assert png.stat().st_size > 10_000
+
+
+def test_theta_deg_and_disordered_options():
+    p = bumpyline("run", "--theta-deg", "4.0", "--epsilon-max", "0.2", "--seed", "5",
+                  "--line-balls", "20", "--json")
+    assert p.returncode == 0, p.stderr
+    sc = json.loads(p.stdout)["scenario"]
+    assert sc["epsilon_max"] == 0.2 and sc["seed"] == 5
+    assert sc["sin_theta"] == pytest.approx(0.0697565, rel=1e-5)
+
+
+@pytest.mark.parametrize("args,name", [
+    (["--e-n", "1.3"], "e_n"),
+    (["--e-n", "0"], "e_n"),
+    (["--phi", "-1"], "phi"),
+    (["--r", "0"], "r"),
+    (["--rho", "0"], "rho"),
+    (["--k-n", "-5"], "k_n"),
+    (["--gamma-s", "0"], "gamma_s"),
+    (["--mu", "-0.1"], "mu"),
+    (["--theta-deg", "90"], "theta_deg"),
+    (["--sin-theta", "-0.1"], "sin_theta"),
+    (["--epsilon", "-0.1"], "epsilon"),
+    (["--epsilon-max", "-0.2"], "epsilon_max"),
+    (["--vx0", "nan"], "vx0"),
+    (["--phi", "inf"], "phi"),
+    (["--dt", "1e-3"], "dt"),
+    (["--phi", "abc"], "--phi"),
+    (["--integrator", "rk4"], "integrator"),
+    (["--sin-theta", "0.1", "--theta-deg", "5"], "--theta-deg"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, name):
+    p = bumpyline("run", *args)
+    assert p.returncode == 2
+    assert p.stdout == ""
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert "Traceback" not in p.stderr
+    assert name in lines[0]
