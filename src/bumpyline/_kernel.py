@@ -22,6 +22,13 @@ Integrators, one loop (the scheme is a loop-invariant, perfectly predicted branc
                 estimated as v(t + dt/2) + a(t) dt/2, which keeps the scheme second-order (LAMMPS
                 uses the bare half-step velocity, which is first-order with damping).  The state
                 uses the same slots: q_0 = q, q_1 = dt dq/dt, q_2 = dt^2/2 d2q/dt2.
+  SCHEME_HYBRID exact free flights, Gear inside contacts.  While the ball touches no line
+                ball its motion is a parabola with constant omega: `flight_contact_time` finds
+                the exact time of the next contact (the first entering root of the quartic
+                |p(t) - c_k|^2 - (R + r)^2), the state jumps there, the impact is recorded
+                with its exact time and velocities, and Gear restarts with the flight's
+                derivatives (q_2 from gravity, q_3..q_5 = 0).  Windows are time-weighted, so a
+                flight adds its exact integrals (the displacement) to them.
 """
 
 import math
@@ -46,7 +53,9 @@ S_LIFTOFF_X = 27  # x at that moment, m
 S_LAST_FAST = 28  # last time |v| or |omega R| exceeded rest_speed, s
 S_CONTACT_TIME = 29  # total time with at least one contact, s
 S_MAX_FLIGHT = 30  # longest flight so far, m
-NS = 32
+S_PN_PREV = 31  # normal dissipation power at the last step, W (trapezoidal rule)
+S_PT_PREV = 32  # tangential dissipation power at the last step, W
+NS = 34
 
 # ----------------------------------------------------------------------------- int state
 I_STEP = 0  # timesteps done
@@ -56,6 +65,7 @@ I_KLO = 3  # first line ball that may touch the ball
 I_NIMP = 4  # impacts recorded
 I_NWIN = 5  # windows recorded
 I_STATUS = 6  # last status
+I_NFLIGHT = 7  # free flights done in closed form (hybrid)
 NIS = 8
 
 # ----------------------------------------------------------------------------- parameters
@@ -77,10 +87,12 @@ P_TMAX = 14  # max_time, s
 P_XSTOP = 15  # the run ends when x reaches this, m
 P_WTIME = 16  # window length, s
 P_SCHEME = 17  # integrator (a SCHEME_* value, stored as float)
+P_PITCH_MIN = 18  # smallest distance between neighbouring line-ball centres, m
 NP = 20
 
 SCHEME_GEAR = 0
 SCHEME_VERLET = 1
+SCHEME_HYBRID = 2
 
 # ----------------------------------------------------------------------------- impact table
 C_T = 0  # time the overlap became positive (interpolated between steps), s
@@ -131,6 +143,201 @@ def _flush(v):
     return v if abs(v) > TINY else 0.0
 
 
+@njit(cache=True, inline="always")
+def _poly4(c4, c3, c2, c1, c0, t):
+    return (((c4 * t + c3) * t + c2) * t + c1) * t + c0
+
+
+@njit(cache=True, inline="always")
+def _poly3(c3, c2, c1, c0, t):
+    return ((c3 * t + c2) * t + c1) * t + c0
+
+
+@njit(cache=True)
+def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
+    """Root of the polynomial f (degree <= 4, coefficients f4..f0) monotone on [lo, hi].
+
+    f(lo) = flo and f(hi) have opposite signs (or f(hi) == 0).  Safeguarded Newton (rtsafe):
+    a Newton step is taken when it stays inside the shrinking bracket, bisection otherwise.
+    Returns the end of the final bracket on the side of f(hi)'s sign, so that
+    sign(f(result)) = sign(f(hi)): for a contact, a point at which the overlap has begun.
+    """
+    a, b = lo, hi
+    pos_lo = flo > 0.0
+    t = lo
+    ft = flo
+    for _ in range(80):
+        df = _poly3(4.0 * f4, 3.0 * f3, 2.0 * f2, f1, t)
+        if df != 0.0:
+            dn = ft / df
+            if abs(dn) <= 1e-15 * abs(t) + 1e-300 and a <= t - dn <= b:
+                # converged (Newton approaches from one side, so the far end of the bracket
+                # need not move): return a point on the side of f(hi)
+                if (ft > 0.0) == pos_lo:
+                    t2 = t + 4.0 * abs(dn) + 4e-16 * abs(t) + 1e-300
+                    return t2 if t2 < b else b
+                return t
+            tn = t - dn
+        else:
+            tn = 0.5 * (a + b)
+        if not (a < tn < b):
+            tn = 0.5 * (a + b)
+        t = tn
+        ft = _poly4(f4, f3, f2, f1, f0, t)
+        if ft == 0.0:
+            return t
+        if (ft > 0.0) == pos_lo:
+            a = t
+        else:
+            b = t
+        if b - a <= 2e-16 * b + 1e-300:
+            break
+    return b
+
+
+@njit(cache=True)
+def flight_contact_time(dx, y, vx, vy, gx, gy, reach, tmax):
+    """Exact time in [0, tmax] at which a ball in free flight starts to overlap a line ball.
+
+    The ball's centre relative to the line ball is (dx, y) + (vx, vy) t + (gx, gy) t^2 / 2.
+    Its squared distance minus reach^2 is a quartic D(t).  The contact starts at the first
+    t where D decreases to zero.  D is split into monotone pieces at the roots of D'
+    (themselves isolated between the roots of the quadratic D''), so no root is missed,
+    however grazing the trajectory; each piece with an entering sign change is solved by
+    safeguarded Newton.  Returns inf when there is no contact before tmax, and 0 when the
+    ball is already overlapping and moving in (D(0) <= 0, D'(0) < 0).
+    """
+    a = 0.5 * gx
+    b = 0.5 * gy
+    c4 = a * a + b * b
+    c3 = 2.0 * (a * vx + b * vy)
+    c2 = vx * vx + vy * vy + 2.0 * (a * dx + b * y)
+    c1 = 2.0 * (dx * vx + y * vy)
+    d = math.sqrt(dx * dx + y * y)
+    c0 = (d - reach) * (d + reach)
+    # roots of D'' = 12 c4 t^2 + 6 c3 t + 2 c2 in (0, tmax): D' is monotone between them
+    r1 = np.inf
+    r2 = np.inf
+    qa, qb, qc = 12.0 * c4, 6.0 * c3, 2.0 * c2
+    if qa != 0.0:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc > 0.0:
+            sq = math.sqrt(disc)
+            q = -0.5 * (qb + sq) if qb >= 0.0 else -0.5 * (qb - sq)
+            r1 = q / qa
+            r2 = qc / q if q != 0.0 else r1
+            if r1 > r2:
+                r1, r2 = r2, r1
+    elif qb != 0.0:
+        r1 = -qc / qb
+    if not 0.0 < r1 < tmax:
+        r1 = np.inf
+    if not 0.0 < r2 < tmax or r2 == r1:
+        r2 = np.inf
+    if r1 == np.inf and r2 < np.inf:
+        r1, r2 = r2, np.inf
+    # critical points of D: roots of D' = 4 c4 t^3 + 3 c3 t^2 + 2 c2 t + c1, at most one in
+    # each of the pieces [0, r1], [r1, r2], [r2, tmax]
+    e3, e2, e1, e0 = 4.0 * c4, 3.0 * c3, 2.0 * c2, c1
+    k1 = np.inf
+    k2 = np.inf
+    k3 = np.inf
+    lo = 0.0
+    flo = e0
+    nk = 0
+    for piece in range(3):
+        if piece == 0:
+            hi = r1 if r1 < tmax else tmax
+        elif piece == 1:
+            if r1 >= tmax:
+                break
+            hi = r2 if r2 < tmax else tmax
+        else:
+            if r2 >= tmax:
+                break
+            hi = tmax
+        fhi = _poly3(e3, e2, e1, e0, hi)
+        if (flo < 0.0 < fhi) or (flo > 0.0 > fhi):
+            root = _monotone_root(0.0, e3, e2, e1, e0, lo, hi, flo)
+            if nk == 0:
+                k1 = root
+            elif nk == 1:
+                k2 = root
+            else:
+                k3 = root
+            nk += 1
+        lo = hi
+        flo = fhi
+    # D is monotone on each piece between its critical points: the first piece where it goes
+    # down through zero holds the contact
+    lo = 0.0
+    dlo = c0
+    for piece in range(nk + 1):
+        if piece == 0:
+            hi = k1 if nk > 0 else tmax
+        elif piece == 1:
+            hi = k2 if nk > 1 else tmax
+        elif piece == 2:
+            hi = k3 if nk > 2 else tmax
+        else:
+            hi = tmax
+        dhi = _poly4(c4, c3, c2, c1, c0, hi)
+        if dlo <= 0.0:
+            if piece == 0 and c1 >= 0.0 and dhi >= dlo:
+                pass  # overlapping from a contact that is ending: moving out, not in
+            elif dhi <= dlo:
+                return lo
+        elif dhi <= 0.0:
+            return _monotone_root(c4, c3, c2, c1, c0, lo, hi, dlo)
+        lo = hi
+        dlo = dhi
+    return np.inf
+
+
+@njit(cache=True, inline="always")
+def _taylor(q0, q1, q2, q3, q4, q5, u):
+    """Value and derivative (per unit u) of the Gear polynomial sum_k q_k u^k."""
+    val = q0 + u * (q1 + u * (q2 + u * (q3 + u * (q4 + u * q5))))
+    der = q1 + u * (2.0 * q2 + u * (3.0 * q3 + u * (4.0 * q4 + u * 5.0 * q5)))
+    return val, der
+
+
+@njit(cache=True)
+def _separation(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5, xc, reach):
+    """Fraction u of the step at which the Gear polynomial of the step leaves the line ball at xc.
+
+    The step started in contact (overlap at u = 0) and ended out of it (u = 1): bisection on
+    the squared distance along the polynomial the predictor extrapolates.
+    """
+    lo, hi = 0.0, 1.0
+    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 0.0)
+    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 0.0)
+    if (xv - xc) ** 2 + yv * yv >= reach * reach:
+        return 0.0
+    for _ in range(60):
+        u = 0.5 * (lo + hi)
+        xv, _ = _taylor(x0, x1, x2, x3, x4, x5, u)
+        yv, _ = _taylor(y0, y1, y2, y3, y4, y5, u)
+        if (xv - xc) ** 2 + yv * yv < reach * reach:
+            lo = u
+        else:
+            hi = u
+    return hi
+
+
+@njit(cache=True, inline="always")
+def _write_window(win, n, t, w_time, x0, y0, p0, w_vx, w_vy, w_w, w_contact):
+    win[n, W_T] = t
+    win[n, W_DUR] = w_time
+    win[n, W_X] = x0
+    win[n, W_Y] = y0
+    win[n, W_PHI] = p0
+    win[n, W_VX] = w_vx / w_time
+    win[n, W_VY] = w_vy / w_time
+    win[n, W_OMEGA] = w_w / w_time
+    win[n, W_CONTACT] = w_contact / w_time
+
+
 @njit(cache=True)
 def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     """Advance the state by at most `max_steps` steps; return a status code (see module)."""
@@ -152,7 +359,10 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     tmax = prm[P_TMAX]
     xstop = prm[P_XSTOP]
     wtime = prm[P_WTIME]
-    gear = int(prm[P_SCHEME]) == SCHEME_GEAR
+    scheme = int(prm[P_SCHEME])
+    gear = scheme != SCHEME_VERLET  # the hybrid integrates contacts with Gear
+    hybrid = scheme == SCHEME_HYBRID
+    pitch_min = prm[P_PITCH_MIN]
     half_dt2 = 0.5 * dt * dt
     inv_dt = 1.0 / dt
     n_line = line_x.shape[0]
@@ -175,12 +385,16 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     last_fast = st[S_LAST_FAST]
     contact_time = st[S_CONTACT_TIME]
     max_flight = st[S_MAX_FLIGHT]
+    pn_prev = st[S_PN_PREV]
+    pt_prev = st[S_PT_PREV]
+    ended = np.empty(8, dtype=np.int64)  # line balls whose contact ended in this step
     step = ist[I_STEP]
     w_steps = ist[I_WSTEPS]
     n_active = ist[I_NACTIVE]
     klo = ist[I_KLO]
     n_imp = ist[I_NIMP]
     n_win = ist[I_NWIN]
+    n_flight = ist[I_NFLIGHT]
 
     status = RUNNING
     for _ in range(max_steps):
@@ -193,6 +407,199 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
             status = GROW_WINDOWS
             break
 
+        if hybrid and n_active == 0:
+            # ---- exact free flight (parabola, constant omega) to the next event
+            vx = x1 * inv_dt
+            vy = y1 * inv_dt
+            w = p1 * inv_dt
+            v2_start = vx * vx + vy * vy
+            # the segment ends at the end of the window, at max_time, or after an x-travel
+            # of one (smallest) pitch, so that few line balls are candidates
+            tseg = wtime - w_time
+            if tmax - t < tseg:
+                tseg = tmax - t
+            agx = abs(gx)
+            avx = abs(vx)
+            if agx > 0.0:
+                tx = (math.sqrt(avx * avx + 2.0 * agx * pitch_min) - avx) / agx
+            elif avx > 0.0:
+                tx = pitch_min / avx
+            else:
+                tx = np.inf
+            if tx < tseg:
+                tseg = tx
+            xe = x0 + (vx + 0.5 * gx * tseg) * tseg
+            xmin = min(x0, xe)
+            xmax = max(x0, xe)
+            if gx != 0.0:
+                tv = -vx / gx
+                if 0.0 < tv < tseg:
+                    xv = x0 + (vx + 0.5 * gx * tv) * tv
+                    xmin = min(xmin, xv)
+                    xmax = max(xmax, xv)
+            if xmin - reach < line_x[0] or xmax + reach > line_x[n_line - 1]:
+                status = LINE_END
+                break
+            while klo > 0 and line_x[klo - 1] > xmin - reach:
+                klo -= 1
+            while klo < n_line - 1 and line_x[klo] <= xmin - reach:
+                klo += 1
+            thit = np.inf
+            khit = -1
+            k = klo
+            while k < n_line and line_x[k] < xmax + reach:
+                th = flight_contact_time(x0 - line_x[k], y0, vx, vy, gx, gy, reach, tseg)
+                if th < thit:
+                    thit = th
+                    khit = k
+                k += 1
+            tau = thit if khit >= 0 else tseg
+            stop_line = False
+            if x0 < xstop <= xmax:
+                # the first time x reaches xstop: (gx/2) t^2 + vx t + (x0 - xstop) = 0
+                c = x0 - xstop
+                if gx != 0.0:
+                    disc = vx * vx - 2.0 * gx * c
+                    sq = math.sqrt(max(disc, 0.0))
+                    q = -0.5 * (vx + sq) if vx >= 0.0 else -0.5 * (vx - sq)
+                    ra = q / (0.5 * gx) if q != 0.0 else np.inf
+                    rb = c / q if q != 0.0 else np.inf
+                    ts = np.inf
+                    if ra > 0.0:
+                        ts = ra
+                    if 0.0 < rb < ts:
+                        ts = rb
+                else:
+                    ts = -c / vx
+                if ts <= tau:
+                    tau = ts
+                    khit = -1
+                    stop_line = True
+            # jump: exact integrals of the parabola into the window
+            nx0 = x0 + (vx + 0.5 * gx * tau) * tau
+            ny0 = y0 + (vy + 0.5 * gy * tau) * tau
+            w_vx += nx0 - x0
+            w_vy += ny0 - y0
+            w_w += w * tau
+            w_time += tau
+            x0 = nx0
+            y0 = ny0
+            p0 += w * tau
+            vx += gx * tau
+            vy += gy * tau
+            t += tau
+            n_flight += 1
+            pn_prev = 0.0
+            pt_prev = 0.0
+            x1 = vx * dt
+            y1 = vy * dt
+            x2 = half_dt2 * gx
+            y2 = half_dt2 * gy
+            p2 = 0.0
+            x3 = x4 = x5 = 0.0
+            y3 = y4 = y5 = 0.0
+            p3 = p4 = p5 = 0.0
+            # |v|^2 is convex in t: its largest value in the flight is at an end
+            if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
+                last_fast = t
+            if w_time >= wtime - 0.5 * dt:
+                _write_window(win, n_win, t, w_time, x0, y0, p0, w_vx, w_vy, w_w, w_contact)
+                n_win += 1
+                w_vx = 0.0
+                w_vy = 0.0
+                w_w = 0.0
+                w_time = 0.0
+                w_contact = 0.0
+                w_steps = 0
+            if khit >= 0:
+                # the impact, at its exact time and with the velocities at that instant
+                dx = x0 - line_x[khit]
+                d = math.sqrt(dx * dx + y0 * y0)
+                nx = dx / d
+                ny = y0 / d
+                row = n_imp
+                n_imp += 1
+                imp[row, C_T] = t
+                imp[row, C_K] = khit
+                imp[row, C_GAMMA] = math.atan2(nx, ny)
+                imp[row, C_VN] = vx * nx + vy * ny
+                imp[row, C_VT] = vx * ny - vy * nx
+                imp[row, C_OMEGA] = w
+                imp[row, C_FLIGHT] = t - last_end
+                imp[row, C_DURATION] = np.nan
+                flight = abs(x0 - liftoff_x)
+                if flight > max_flight:
+                    max_flight = flight
+                active_row[khit] = row
+                n_active = 1
+                # Gear restarts with the derivatives of the contact's own solution at
+                # xi = 0+, not the flight's: along n, M xi'' = -k xi - gamma_n xi' - M g.n, and
+                # a capped friction -mu sign(v_s) f along s, with f = k xi + gamma_n xi'.
+                # (Starting with the flight's q_2 = g dt^2/2, q_3..5 = 0 leaves an error of
+                # 6e-3 in the restitution at dt = t_c/50; this start makes it ~1e-5.)
+                vn = vx * nx + vy * ny
+                vs = vx * ny - vy * nx + w * R
+                xi1 = -vn
+                xi2 = -(gx * nx + gy * ny) - gn * xi1 * inv_m
+                xi3 = -(kn * xi1 + gn * xi2) * inv_m
+                xi4 = -(kn * xi2 + gn * xi3) * inv_m
+                xi5 = -(kn * xi3 + gn * xi4) * inv_m
+                f0 = gn * xi1
+                f1 = kn * xi1 + gn * xi2
+                f2 = kn * xi2 + gn * xi3
+                f3 = kn * xi3 + gn * xi4
+                cap = mu * abs(f0)
+                visc = gs * abs(vs)
+                sig = 0.0
+                if vs > 0.0:
+                    sig = 1.0
+                elif vs < 0.0:
+                    sig = -1.0
+                if visc < cap:
+                    # viscous at onset: only its value enters (its rate couples to the slip)
+                    ft0 = -gs * vs
+                    mus = 0.0
+                else:
+                    ft0 = -mu * sig * abs(f0)
+                    mus = -mu * sig
+                pn_prev = gn * vn * vn  # dissipation powers at the instant of impact
+                pt_prev = -ft0 * vs
+                # force direction per unit f: n + mus s, with s = (ny, -nx)
+                ex = nx + mus * ny
+                ey = ny - mus * nx
+                x2 = half_dt2 * (gx + (f0 * nx + ft0 * ny) * inv_m)
+                y2 = half_dt2 * (gy + (f0 * ny - ft0 * nx) * inv_m)
+                p2 = half_dt2 * R * ft0 * inv_j
+                dt3 = dt * dt * dt / 6.0
+                dt4 = dt3 * dt / 4.0
+                dt5 = dt4 * dt / 5.0
+                x3 = dt3 * f1 * inv_m * ex
+                x4 = dt4 * f2 * inv_m * ex
+                x5 = dt5 * f3 * inv_m * ex
+                y3 = dt3 * f1 * inv_m * ey
+                y4 = dt4 * f2 * inv_m * ey
+                y5 = dt5 * f3 * inv_m * ey
+                p3 = dt3 * R * mus * f1 * inv_j
+                p4 = dt4 * R * mus * f2 * inv_j
+                p5 = dt5 * R * mus * f3 * inv_j
+                _ = xi5
+            elif abs(x0 - liftoff_x) > runaway:
+                max_flight = abs(x0 - liftoff_x)
+                status = RUNAWAY
+                break
+            if stop_line or x0 >= xstop:
+                status = DONE_LINE
+                break
+            if t >= tmax:
+                status = DONE_TIME
+                break
+            continue
+
+        if hybrid:  # the step's starting polynomial, to find an exact separation
+            sx0, sx1, sx2, sx3, sx4, sx5 = x0, x1, x2, x3, x4, x5
+            sy0, sy1, sy2, sy3, sy4, sy5 = y0, y1, y2, y3, y4, y5
+            sp0, sp1, sp2, sp3, sp4, sp5 = p0, p1, p2, p3, p4, p5
+            t_start = t
         # ---- predict (Gear) or drift (Verlet)
         if gear:
             x0 += x1 + x2 + x3 + x4 + x5
@@ -243,6 +650,9 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
         fx = 0.0
         fy = 0.0
         tq = 0.0
+        pn = 0.0
+        pt = 0.0
+        n_ended = 0
         was_airborne = n_active == 0
         # one line ball before klo may still be flagged in contact from the last step
         k = klo - 1 if klo > 0 else 0
@@ -271,8 +681,8 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                 fx += fn * nx + ft * ny
                 fy += fn * ny - ft * nx
                 tq += R * ft
-                diss_n += gn * vn * vn * dt
-                diss_t += -ft * vs * dt
+                pn += gn * vn * vn
+                pt += -ft * vs
                 if active_row[k] < 0:
                     # the contact began between the last step and this one: interpolate the
                     # zero crossing of the overlap, xi(t') = xi - vn (t' - t) = 0
@@ -306,10 +716,76 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                 imp[row, C_DURATION] = t_off - imp[row, C_T]
                 active_row[k] = -1
                 n_active -= 1
+                if n_ended < 8:
+                    ended[n_ended] = k
+                    n_ended += 1
                 if n_active == 0:
                     last_end = t_off
                     liftoff_x = x0
             k += 1
+
+        if hybrid and n_active == 0:
+            # The last contact ended inside this step.  Rather than correct the step with a
+            # force that switched off half-way (the corrector passes on only part of such a
+            # jump, an error of ~1 % in e_n at dt = t_c/50), stop the step at the exact
+            # separation on the step's Gear polynomial and fly from there.
+            u_sep = 0.0
+            for i in range(n_ended):
+                kk = ended[i]
+                u = _separation(sx0, sx1, sx2, sx3, sx4, sx5, sy0, sy1, sy2, sy3, sy4, sy5,
+                                line_x[kk], reach)
+                row = active_row_row = -1
+                # durations of the contacts that ended in this step, at their exact instants
+                for j in range(n_imp - 1, -1, -1):
+                    if imp[j, C_K] == kk:
+                        row = j
+                        break
+                if row >= 0:
+                    imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
+                if u > u_sep:
+                    u_sep = u
+                _ = active_row_row
+            xa, xd = _taylor(sx0, sx1, sx2, sx3, sx4, sx5, u_sep)
+            ya, yd = _taylor(sy0, sy1, sy2, sy3, sy4, sy5, u_sep)
+            pa, pd = _taylor(sp0, sp1, sp2, sp3, sp4, sp5, u_sep)
+            vx = xd * inv_dt
+            vy = yd * inv_dt
+            w = pd * inv_dt
+            # dissipation power at separation (xi = 0: F_n = -gamma_n v_n, capped friction)
+            psn = 0.0
+            pst = 0.0
+            if n_ended > 0:
+                kk = ended[n_ended - 1]
+                dx = xa - line_x[kk]
+                d = math.sqrt(dx * dx + ya * ya)
+                nx = dx / d
+                ny = ya / d
+                vn = vx * nx + vy * ny
+                vs = vx * ny - vy * nx + w * R
+                psn = gn * vn * vn
+                pst = min(gs * abs(vs), mu * gn * abs(vn)) * abs(vs)
+            h = u_sep * dt
+            diss_n += 0.5 * (pn_prev + psn) * h
+            diss_t += 0.5 * (pt_prev + pst) * h
+            pn_prev = 0.0
+            pt_prev = 0.0
+            w_vx += xa - sx0
+            w_vy += ya - sy0
+            w_w += w * h
+            w_time += h
+            w_contact += h
+            contact_time += h
+            x0, y0, p0 = xa, ya, pa
+            x1, y1, p1 = vx * dt, vy * dt, w * dt
+            t = t_start + h
+            last_end = t
+            liftoff_x = x0
+            continue
+
+        diss_n += 0.5 * (pn_prev + pn) * dt
+        diss_t += 0.5 * (pt_prev + pt) * dt
+        pn_prev = pn
+        pt_prev = pt
 
         ax = fx * inv_m + gx
         ay = fy * inv_m + gy
@@ -359,15 +835,7 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
             w_contact += dt
             contact_time += dt
         if w_time >= wtime - 0.5 * dt:
-            win[n_win, W_T] = t
-            win[n_win, W_DUR] = w_time
-            win[n_win, W_X] = x0
-            win[n_win, W_Y] = y0
-            win[n_win, W_PHI] = p0
-            win[n_win, W_VX] = w_vx / w_time
-            win[n_win, W_VY] = w_vy / w_time
-            win[n_win, W_OMEGA] = w_w / w_time
-            win[n_win, W_CONTACT] = w_contact / w_time
+            _write_window(win, n_win, t, w_time, x0, y0, p0, w_vx, w_vy, w_w, w_contact)
             n_win += 1
             w_vx = 0.0
             w_vy = 0.0
@@ -407,12 +875,15 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     st[S_LAST_FAST] = last_fast
     st[S_CONTACT_TIME] = contact_time
     st[S_MAX_FLIGHT] = max_flight
+    st[S_PN_PREV] = pn_prev
+    st[S_PT_PREV] = pt_prev
     ist[I_STEP] = step
     ist[I_WSTEPS] = w_steps
     ist[I_NACTIVE] = n_active
     ist[I_KLO] = klo
     ist[I_NIMP] = n_imp
     ist[I_NWIN] = n_win
+    ist[I_NFLIGHT] = n_flight
     ist[I_STATUS] = status
     return status
 

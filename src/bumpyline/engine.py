@@ -241,7 +241,9 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int):
     prm[K.P_TMAX] = s.max_time
     prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
     prm[K.P_WTIME] = s.window * dt
-    prm[K.P_SCHEME] = {"gear": K.SCHEME_GEAR, "verlet": K.SCHEME_VERLET}[s.integrator]
+    prm[K.P_SCHEME] = {"gear": K.SCHEME_GEAR, "verlet": K.SCHEME_VERLET,
+                       "hybrid": K.SCHEME_HYBRID}[s.integrator]
+    prm[K.P_PITCH_MIN] = float(np.min(np.diff(line_x)))
 
     st = np.zeros(K.NS)
     ist = np.zeros(K.NIS, dtype=np.int64)
@@ -298,8 +300,6 @@ def simulate(scenario: Scenario, progress: bool | None = None) -> Run:
     Run
         A Ctrl-C during the run returns the Run so far, with termination "interrupted".
     """
-    if scenario.integrator == "hybrid":
-        raise NotImplementedError("the hybrid integrator is not available yet (issue 5)")
     s = scenario
     line_x, i0, prm, st, ist, active_row, imp, win = initial_state(s)
     merges = 0
