@@ -388,6 +388,8 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     pn_prev = st[S_PN_PREV]
     pt_prev = st[S_PT_PREV]
     ended = np.empty(8, dtype=np.int64)  # line balls whose contact ended in this step
+    hit_k = np.empty(8, dtype=np.int64)  # line balls a flight reaches, and when
+    hit_t = np.empty(8)
     step = ist[I_STEP]
     w_steps = ist[I_WSTEPS]
     n_active = ist[I_NACTIVE]
@@ -446,9 +448,14 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                 klo += 1
             thit = np.inf
             khit = -1
+            n_hits = 0
             k = klo
             while k < n_line and line_x[k] < xmax + reach:
                 th = flight_contact_time(x0 - line_x[k], y0, vx, vy, gx, gy, reach, tseg)
+                if th < np.inf and n_hits < 8:
+                    hit_k[n_hits] = k
+                    hit_t[n_hits] = th
+                    n_hits += 1
                 if th < thit:
                     thit = th
                     khit = k
@@ -512,77 +519,96 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                 w_contact = 0.0
                 w_steps = 0
             if khit >= 0:
-                # the impact, at its exact time and with the velocities at that instant
-                dx = x0 - line_x[khit]
-                d = math.sqrt(dx * dx + y0 * y0)
-                nx = dx / d
-                ny = y0 / d
-                row = n_imp
-                n_imp += 1
-                imp[row, C_T] = t
-                imp[row, C_K] = khit
-                imp[row, C_GAMMA] = math.atan2(nx, ny)
-                imp[row, C_VN] = vx * nx + vy * ny
-                imp[row, C_VT] = vx * ny - vy * nx
-                imp[row, C_OMEGA] = w
-                imp[row, C_FLIGHT] = t - last_end
-                imp[row, C_DURATION] = np.nan
+                # The impact, at its exact time and with the velocities at that instant; a
+                # contact with another line ball starting at the same instant (a symmetric
+                # drop into a valley) is registered with it.  Gear restarts with the
+                # derivatives of the contacts' own solution at xi = 0+, not the flight's:
+                # along each n, M xi'' = -k xi - gamma_n xi' - M g.n, with a capped friction
+                # -mu sign(v_s) f along s, f = k xi + gamma_n xi'; contacts superpose.
+                # (The flight's q_2 = g dt^2/2, q_3..5 = 0 leave an error of 6e-3 in the
+                # restitution at dt = t_c/50; this start makes it ~2e-7.)
+                same = 1e-12 * thit + 1e-15
+                fx0 = fy0 = tq0 = 0.0
+                fx1 = fy1 = tq1 = 0.0
+                fx2 = fy2 = tq2 = 0.0
+                fx3 = fy3 = tq3 = 0.0
+                pn_prev = 0.0
+                pt_prev = 0.0
+                for i in range(n_hits):
+                    kk = hit_k[i]
+                    if hit_t[i] > thit + same:
+                        continue
+                    dx = x0 - line_x[kk]
+                    d = math.sqrt(dx * dx + y0 * y0)
+                    nx = dx / d
+                    ny = y0 / d
+                    vn = vx * nx + vy * ny
+                    vt = vx * ny - vy * nx
+                    vs = vt + w * R
+                    row = n_imp
+                    n_imp += 1
+                    imp[row, C_T] = t
+                    imp[row, C_K] = kk
+                    imp[row, C_GAMMA] = math.atan2(nx, ny)
+                    imp[row, C_VN] = vn
+                    imp[row, C_VT] = vt
+                    imp[row, C_OMEGA] = w
+                    imp[row, C_FLIGHT] = t - last_end
+                    imp[row, C_DURATION] = np.nan
+                    active_row[kk] = row
+                    n_active += 1
+                    xi1 = -vn
+                    xi2 = -(gx * nx + gy * ny) - gn * xi1 * inv_m
+                    xi3 = -(kn * xi1 + gn * xi2) * inv_m
+                    xi4 = -(kn * xi2 + gn * xi3) * inv_m
+                    f0 = gn * xi1
+                    f1 = kn * xi1 + gn * xi2
+                    f2 = kn * xi2 + gn * xi3
+                    f3 = kn * xi3 + gn * xi4
+                    cap = mu * abs(f0)
+                    if gs * abs(vs) < cap:
+                        # viscous at onset: only its value enters (its rate couples to v_s)
+                        ft0 = -gs * vs
+                        mus = 0.0
+                    else:
+                        sig = 1.0 if vs > 0.0 else (-1.0 if vs < 0.0 else 0.0)
+                        ft0 = -mu * sig * abs(f0)
+                        mus = -mu * sig
+                    pn_prev += gn * vn * vn  # dissipation powers at the instant of impact
+                    pt_prev += -ft0 * vs
+                    # force per unit f along n + mus s, s = (ny, -nx)
+                    ex = nx + mus * ny
+                    ey = ny - mus * nx
+                    fx0 += f0 * nx + ft0 * ny
+                    fy0 += f0 * ny - ft0 * nx
+                    tq0 += R * ft0
+                    fx1 += f1 * ex
+                    fy1 += f1 * ey
+                    tq1 += R * mus * f1
+                    fx2 += f2 * ex
+                    fy2 += f2 * ey
+                    tq2 += R * mus * f2
+                    fx3 += f3 * ex
+                    fy3 += f3 * ey
+                    tq3 += R * mus * f3
                 flight = abs(x0 - liftoff_x)
                 if flight > max_flight:
                     max_flight = flight
-                active_row[khit] = row
-                n_active = 1
-                # Gear restarts with the derivatives of the contact's own solution at
-                # xi = 0+, not the flight's: along n, M xi'' = -k xi - gamma_n xi' - M g.n, and
-                # a capped friction -mu sign(v_s) f along s, with f = k xi + gamma_n xi'.
-                # (Starting with the flight's q_2 = g dt^2/2, q_3..5 = 0 leaves an error of
-                # 6e-3 in the restitution at dt = t_c/50; this start makes it ~1e-5.)
-                vn = vx * nx + vy * ny
-                vs = vx * ny - vy * nx + w * R
-                xi1 = -vn
-                xi2 = -(gx * nx + gy * ny) - gn * xi1 * inv_m
-                xi3 = -(kn * xi1 + gn * xi2) * inv_m
-                xi4 = -(kn * xi2 + gn * xi3) * inv_m
-                xi5 = -(kn * xi3 + gn * xi4) * inv_m
-                f0 = gn * xi1
-                f1 = kn * xi1 + gn * xi2
-                f2 = kn * xi2 + gn * xi3
-                f3 = kn * xi3 + gn * xi4
-                cap = mu * abs(f0)
-                visc = gs * abs(vs)
-                sig = 0.0
-                if vs > 0.0:
-                    sig = 1.0
-                elif vs < 0.0:
-                    sig = -1.0
-                if visc < cap:
-                    # viscous at onset: only its value enters (its rate couples to the slip)
-                    ft0 = -gs * vs
-                    mus = 0.0
-                else:
-                    ft0 = -mu * sig * abs(f0)
-                    mus = -mu * sig
-                pn_prev = gn * vn * vn  # dissipation powers at the instant of impact
-                pt_prev = -ft0 * vs
-                # force direction per unit f: n + mus s, with s = (ny, -nx)
-                ex = nx + mus * ny
-                ey = ny - mus * nx
-                x2 = half_dt2 * (gx + (f0 * nx + ft0 * ny) * inv_m)
-                y2 = half_dt2 * (gy + (f0 * ny - ft0 * nx) * inv_m)
-                p2 = half_dt2 * R * ft0 * inv_j
                 dt3 = dt * dt * dt / 6.0
                 dt4 = dt3 * dt / 4.0
                 dt5 = dt4 * dt / 5.0
-                x3 = dt3 * f1 * inv_m * ex
-                x4 = dt4 * f2 * inv_m * ex
-                x5 = dt5 * f3 * inv_m * ex
-                y3 = dt3 * f1 * inv_m * ey
-                y4 = dt4 * f2 * inv_m * ey
-                y5 = dt5 * f3 * inv_m * ey
-                p3 = dt3 * R * mus * f1 * inv_j
-                p4 = dt4 * R * mus * f2 * inv_j
-                p5 = dt5 * R * mus * f3 * inv_j
-                _ = xi5
+                x2 = half_dt2 * (gx + fx0 * inv_m)
+                y2 = half_dt2 * (gy + fy0 * inv_m)
+                p2 = half_dt2 * tq0 * inv_j
+                x3 = dt3 * fx1 * inv_m
+                y3 = dt3 * fy1 * inv_m
+                p3 = dt3 * tq1 * inv_j
+                x4 = dt4 * fx2 * inv_m
+                y4 = dt4 * fy2 * inv_m
+                p4 = dt4 * tq2 * inv_j
+                x5 = dt5 * fx3 * inv_m
+                y5 = dt5 * fy3 * inv_m
+                p5 = dt5 * tq3 * inv_j
             elif abs(x0 - liftoff_x) > runaway:
                 max_flight = abs(x0 - liftoff_x)
                 status = RUNAWAY
