@@ -115,6 +115,9 @@ class Run:
         Impacts per line ball passed and the fraction of time with a contact, after the transient.
     line_balls_passed : int
     steps, simulated_time, wall_time : int, float, float
+        MD timesteps done (for the hybrid integrator: inside contacts only), s, s.
+    flights : int
+        Free flights done in closed form (hybrid integrator; 0 otherwise).
     impacts : numpy structured array of IMPACT_DTYPE
     windows : numpy structured array of WINDOW_DTYPE
     transient_windows : int
@@ -142,6 +145,7 @@ class Run:
     contact_fraction: float
     line_balls_passed: int
     steps: int
+    flights: int
     simulated_time: float
     wall_time: float
     impacts: np.ndarray
@@ -182,6 +186,7 @@ class Run:
             "gamma_n": s.gamma_n,
             "dt": s.timestep,
             "steps": self.steps,
+            "flights": self.flights,
             "simulated_time": self.simulated_time,
             "wall_time": self.wall_time,
             "steps_per_second": self.steps_per_second,
@@ -459,7 +464,8 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -
         mean_velocity=float(mean_velocity), steady_velocity=float(v_mean),
         velocity_std=float(v_std), mean_vy=float(vy_mean), mean_omega_R=float(omega_r),
         impacts_per_line_ball=float(per_ball), contact_fraction=float(contact),
-        line_balls_passed=passed, steps=int(ist[K.I_STEP]), simulated_time=float(t),
+        line_balls_passed=passed, steps=int(ist[K.I_STEP]), flights=int(ist[K.I_NFLIGHT]),
+        simulated_time=float(t),
         wall_time=float(wall), impacts=impacts, windows=windows, transient_windows=first,
         energy={k: float(v) for k, v in energy.items()}, max_flight=float(st[K.S_MAX_FLIGHT]),
         final=final, window_merges=merges, line_x=line_x - x_start, line_origin=i0,

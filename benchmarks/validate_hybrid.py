@@ -1,0 +1,94 @@
+"""Validation of the hybrid integrator against converged constant-timestep Gear.
+
+    python benchmarks/validate_hybrid.py [--line-balls 2000] [--out FILE]
+
+For the regime-B points of the Fig. 2 grid (phi = 1.5, 2.0, 2.5, 3.0), v̄ from the hybrid
+integrator at the default dt is compared with Gear at dt/4 (converged: see the dt/2 column), each
+averaged over four launch velocities, since single runs of this chaotic motion scatter by a few
+tenths of a per cent.  A point counts as regime B when every Gear run at dt/4 is steady B.
+Prints a table and the largest deviation; issue 5 asks for at most 0.5 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+
+from bumpyline import Scenario, simulate
+
+GRID = {
+    1.5: (0.07, 0.08, 0.09, 0.10, 0.11, 0.12),
+    2.0: (0.05, 0.06, 0.07, 0.08, 0.09, 0.10),
+    2.5: (0.04, 0.05, 0.06, 0.07, 0.08, 0.09),
+    3.0: (0.04, 0.05, 0.06, 0.07, 0.08),
+}
+LAUNCHES = (0.2, 0.25, 0.3, 0.35)
+
+
+def mean_sem(values):
+    m = statistics.fmean(values)
+    sem = statistics.stdev(values) / len(values) ** 0.5 if len(values) > 1 else float("nan")
+    return m, sem
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--line-balls", type=int, default=2000)
+    p.add_argument("--out", default=None, help="also write the table to this file")
+    args = p.parse_args(argv)
+    lines = [f"# python benchmarks/validate_hybrid.py --line-balls {args.line_balls}",
+             f"# v̄ (m/s), mean over launches vx0 = {LAUNCHES}; +- standard error",
+             f"{'phi':>4s} {'sin':>5s} {'gear dt/4':>17s} {'gear dt/2':>9s} {'gear dt':>9s} "
+             f"{'hybrid dt':>17s} {'hyb/gear4-1':>11s} {'sigma':>6s}"]
+    print("\n".join(lines), flush=True)
+    worst = 0.0
+    start = time.perf_counter()
+    for phi, sins in GRID.items():
+        for st in sins:
+            base = Scenario(phi=phi, sin_theta=st)
+            dt = base.dt_default
+            runs = {}
+            for name, integ, f in (("g4", "gear", 0.25), ("g2", "gear", 0.5), ("g1", "gear", 1.0),
+                                   ("h", "hybrid", 1.0)):
+                runs[name] = [simulate(Scenario(phi=phi, sin_theta=st, vx0=v, integrator=integ,
+                                                dt=dt * f, line_balls=args.line_balls),
+                                       progress=False) for v in LAUNCHES]
+            if not all(r.regime == "B" and r.steady for r in runs["g4"]):
+                regimes = "".join(r.regime for r in runs["g4"])
+                line = f"{phi:4.2f} {st:5.3f}  not regime B for every launch (Gear dt/4: {regimes})"
+                print(line, flush=True)
+                lines.append(line)
+                continue
+            g4, e4 = mean_sem([r.mean_velocity for r in runs["g4"]])
+            g2, _ = mean_sem([r.mean_velocity for r in runs["g2"] if r.regime == "B"] or [0.0])
+            g1, _ = mean_sem([r.mean_velocity for r in runs["g1"] if r.regime == "B"] or [0.0])
+            hb = [r.mean_velocity for r in runs["h"] if r.regime == "B"]
+            if len(hb) < len(LAUNCHES):
+                line = (f"{phi:4.2f} {st:5.3f}  hybrid: "
+                        + "".join(r.regime for r in runs["h"]) + " (a launch trapped or ran away)")
+                print(line, flush=True)
+                lines.append(line)
+                if not hb:
+                    continue
+            h, eh = mean_sem(hb)
+            dev = h / g4 - 1.0
+            sig = abs(h - g4) / (e4**2 + eh**2) ** 0.5
+            worst = max(worst, abs(dev))
+            line = (f"{phi:4.2f} {st:5.3f} {g4:9.5f}+-{e4:.5f} {g2:9.5f} {g1:9.5f} "
+                    f"{h:9.5f}+-{eh:.5f} {100 * dev:+10.2f}% {sig:6.1f}")
+            print(line, flush=True)
+            lines.append(line)
+    tail = (f"# largest |hybrid / gear(dt/4) - 1| over the regime-B points: {100 * worst:.2f} %"
+            f"  ({time.perf_counter() - start:.0f} s)")
+    print(tail)
+    lines.append(tail)
+    if args.out:
+        with open(args.out, "w") as fh:
+            fh.write("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
