@@ -89,3 +89,24 @@ def test_bad_input_is_one_line_and_exit_2(args, name):
     assert len(lines) == 1, p.stderr
     assert "Traceback" not in p.stderr
     assert name in lines[0]
+
+
+def test_theory_command_json():
+    p = bumpyline("theory", "--phi", "2.25", "--sin-theta", "0.08", "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    for key in ("gamma_max_deg", "e_t", "sin_theta_AB", "mean_velocity"):
+        assert key in d
+    assert d["gamma_max_deg"] == pytest.approx(17.9202, abs=1e-4)  # arcsin(1/3.25)
+    assert 0 < d["sin_theta_AB"] < 0.08 < 1
+    assert d["mean_velocity"] > 0
+    p = bumpyline("theory", "--phi", "2.25", "--json")
+    assert json.loads(p.stdout)["mean_velocity"] is None
+
+
+def test_theory_command_text_and_errors():
+    p = bumpyline("theory", "--phi", "3.0", "--epsilon", "0.2", "--sin-theta", "0.05")
+    assert p.returncode == 0 and "sin(theta_AB)" in p.stdout and "mean velocity" in p.stdout
+    p = bumpyline("theory", "--phi", "2.25", "--epsilon", "3")
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+    assert "'epsilon'" in p.stderr and "Traceback" not in p.stderr

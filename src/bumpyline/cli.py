@@ -47,7 +47,7 @@ _MODEL_OPTIONS = [
     ("--vy0", "vy0", float, "launch velocity normal to the line, m/s"),
     ("--omega0", "omega0", float, "launch angular velocity, rad/s"),
     ("--dt", "dt", float, "timestep, s (default: min(t_c/50, tau_s/5))"),
-    ("--integrator", "integrator", str, "gear, verlet or hybrid"),
+    ("--integrator", "integrator", str, "gear (the paper's), verlet, or hybrid (exact flights)"),
     ("--inertia", "inertia", str, "sphere or disc"),
     ("--line-balls", "line_balls", int, "stop after passing this many line balls"),
     ("--max-time", "max_time", float, "stop after this much simulated time, s"),
@@ -139,7 +139,9 @@ def format_summary(run) -> str:
         f"derived         t_c = {_si(d['collision_time'], 's')}, gamma_n = {d['gamma_n']:.4g} kg/s, "
         f"tau_s = {_si(d['slip_time'], 's')}, dt = {_si(d['dt'], 's')}, "
         f"gamma_max = {d['gamma_max_deg']:.3f} deg",
-        f"run             {run.steps} steps, {_si(run.simulated_time, 's')} simulated, "
+        f"run             {run.steps} steps"
+        + (f" + {run.flights} exact flights" if run.flights else "")
+        + f", {_si(run.simulated_time, 's')} simulated, "
         f"{_si(run.wall_time, 's')} wall, {run.steps_per_second / 1e6:.3g} M steps/s",
     ]
     return "\n".join(lines)
@@ -179,6 +181,29 @@ def _cmd_run(args) -> int:
     return 130 if run.termination == "interrupted" else 0
 
 
+def _cmd_theory(args) -> int:
+    from . import theory
+
+    d = theory.summary(args.phi, epsilon=args.epsilon, sin_theta=args.sin_theta, r=args.r)
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"rolling model (e_n = 0, paper sec. IV): phi={d['phi']:g}, epsilon={d['epsilon']:g}, "
+          f"r={_si(d['r'], 'm')}")
+    print(f"gamma_max       {d['gamma_max_deg']:.4f} deg   (arcsin((1+eps)/(1+phi)))")
+    print(f"e_t             {d['e_t']:.6f}     (eq. boundary)")
+    print(f"sin(theta_AB)   {d['sin_theta_AB']:.6f}     (eq. phase; theta_AB = "
+          f"{d['theta_AB_deg']:.4f} deg)")
+    if d["mean_velocity"] is not None:
+        state = "trapped (regime A)" if d["trapped"] else "steady"
+        print(f"at sin(theta) = {d['sin_theta']:g}: {state}")
+        print(f"  mean velocity v        {d['mean_velocity']:.6g} m/s  (pitch / time per ball: "
+              f"compare with the simulation's v̄)")
+        print(f"  mean (R+r) gamma_dot   {d['mean_tangential_velocity']:.6g} m/s  (speed along "
+              f"the arc: compare with omega R)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="bumpyline", description="A single ball on a bumpy inclined line "
                 "(Dippel, Batrouni & Wolf, PRE 1996).")
@@ -192,6 +217,22 @@ def build_parser() -> argparse.ArgumentParser:
     out.add_argument("--plot", metavar="FILE.png", help="plot v_x(t), omega R(t) and the path")
     out.add_argument("--no-progress", action="store_true", help="never show a progress bar")
     r.set_defaults(func=_cmd_run)
+
+    t = sub.add_parser("theory", help="the paper's e_n = 0 rolling model and phase boundary",
+                       description="Equations of sec. IV: gamma_max, e_t, sin(theta_AB) (eq. "
+                                   "phase) and, with --sin-theta, the rolling model's mean "
+                                   "velocity.  For a disordered line the paper uses epsilon = "
+                                   "epsilon_max / 2 for v̄ and epsilon_max for theta_AB.")
+    t.add_argument("--phi", type=float, required=True, help="size ratio R/r")
+    t.add_argument("--epsilon", type=float, default=0.0, help="gap / 2r (default 0)")
+    t.add_argument("--sin-theta", type=float, default=None, help="inclination, for v̄")
+    t.add_argument("--r", type=float, default=5e-3, help="line-ball radius, m (default 5e-3)")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.set_defaults(func=_cmd_theory)
+
+    from . import _cli_sweep
+
+    _cli_sweep.register(sub)
     return p
 
 

@@ -23,7 +23,7 @@ from .scenario import Scenario
 __all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
-MODEL_VERSION = "1"
+MODEL_VERSION = "2"
 
 #: Line balls generated uphill of the starting ball (index 0), beyond the ball's reach.
 BACK_MARGIN = 50

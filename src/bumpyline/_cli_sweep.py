@@ -1,0 +1,218 @@
+"""The `bumpyline sweep`, `export` and `phase` subcommands: thin layers over `bumpyline.sweep`,
+`bumpyline.store` and `bumpyline.phase`.
+
+`register(subparsers)` adds them to the `bumpyline` parser.  Each handler takes the parsed
+`args` and returns the exit status; bad input raises `ParameterError`, which `bumpyline`'s
+``main`` prints as one line with exit status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from .scenario import ParameterError, Scenario
+
+__all__ = ["register"]
+
+EXIT_INTERRUPTED = 130
+
+
+def _workers(value):
+    if value is None:
+        return None
+    if value < 1:
+        raise ParameterError(f"--workers must be at least 1. Got {value} instead.")
+    return value
+
+
+def _store_options(p, write=True):
+    p.add_argument("--store", required=True, metavar="PATH",
+                   help="the SQLite store of completed runs" + (" (created if absent)"
+                                                              if write else ""))
+    if write:
+        p.add_argument("--allow-other-versions", action="store_true",
+                       help="write to a store that holds runs of another model version "
+                            "(kept apart, never mixed)")
+
+
+def _exec_options(p):
+    g = p.add_argument_group("execution")
+    g.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes (default: all cores; 1: serial)")
+    g.add_argument("--dask", metavar="ADDRESS",
+                   help="run on a Dask cluster: a scheduler address (tcp://host:8786) or "
+                        "'local' for a LocalCluster on this machine")
+    g.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+
+
+def _open(args):
+    from .store import Store
+
+    return Store(args.store, allow_other_versions=getattr(args, "allow_other_versions", False))
+
+
+# ---------------------------------------------------------------------- sweep
+def _cmd_sweep(args) -> int:
+    from .sweep import SweepStats, build_grid, load_config, run_scenarios
+
+    base, axes = load_config(args.config)
+    grid = build_grid(base, axes)  # every grid point is validated before anything runs
+    workers = _workers(args.workers)
+    st = SweepStats()
+    with _open(args) as store:
+        try:
+            run_scenarios(grid.scenarios, store=store, workers=workers, dask=args.dask,
+                          progress=False if args.no_progress else None,
+                          keep_arrays=args.keep_arrays, stats=st)
+        except NotImplementedError as exc:
+            raise ParameterError(str(exc)) from None
+        except KeyboardInterrupt:
+            print(f"bumpyline sweep: interrupted; {st.computed} new runs stored "
+                  f"({len(store)} in {args.store}); run the same command again to finish.",
+                  file=sys.stderr)
+            return EXIT_INTERRUPTED
+        held = len(store)
+    shape = " x ".join(f"{n} {name}" for name, n in zip(grid.names, grid.shape))
+    where = {"serial": "serially", "processes": f"on {st.workers} worker processes",
+             "dask": f"on Dask ({args.dask})"}[st.executor]
+    print(f"{len(grid)} grid points ({shape}): {st.cached} found in the store, "
+          f"{st.computed} computed {where} in {st.elapsed:.3g} s; {args.store} holds "
+          f"{held} runs.")
+    return 0
+
+
+# ---------------------------------------------------------------------- export
+def _cmd_export(args) -> int:
+    from .store import Store
+    from .sweep import export_csv, export_netcdf
+
+    if not args.csv and not args.netcdf:
+        raise ParameterError("export needs an output: --csv OUT.csv and/or --netcdf OUT.nc.")
+    with Store(args.store, readonly=True) as store:
+        if args.csv:
+            n = export_csv(store, args.csv, all_versions=args.all_versions)
+            print(f"wrote {n} runs to {args.csv}")
+        if args.netcdf:
+            n = export_netcdf(store, args.netcdf, all_versions=args.all_versions)
+            print(f"wrote {n} runs to {args.netcdf}")
+    return 0
+
+
+# ---------------------------------------------------------------------- phase
+def _fmt(x, err):
+    if x is None or not math.isfinite(x):
+        return f"{'n/a':>17}"
+    return f"{x:9.5f} ± {err:.5f}"
+
+
+def _deg(x):
+    if x is None or not math.isfinite(x):
+        return "  n/a "
+    return f"{math.degrees(math.asin(x)):6.3f}"
+
+
+def _cmd_phase(args) -> int:
+    from .phase import phase_diagram
+
+    kw = {}
+    for name in ("epsilon", "epsilon_max", "e_n", "mu", "seed", "line_balls"):
+        v = getattr(args, name)
+        if v is not None:
+            kw[name] = v
+    if kw.get("epsilon_max") is not None:
+        kw.pop("epsilon", None)
+    base = Scenario(**kw)
+    workers = _workers(args.workers)
+    with _open(args) as store:
+        try:
+            results = phase_diagram(
+                args.phi, base=base, launch_velocities=args.launch_velocities, store=store,
+                workers=workers, dask=args.dask, tol=args.tol, resolution=args.resolution,
+                step=args.step, sin_theta_max=args.sin_theta_max,
+                progress=False if args.no_progress else None)
+        except KeyboardInterrupt:
+            print("bumpyline phase: interrupted; the runs done so far are stored; run the "
+                  "same command again to continue.", file=sys.stderr)
+            return EXIT_INTERRUPTED
+    if args.json:
+        print(json.dumps([r.to_dict() for r in results], indent=2))
+        return 0
+    spacing = (f"epsilon_max={base.epsilon_max:g} (disordered, seed {base.seed})"
+               if base.disordered else f"epsilon={base.epsilon:g}")
+    print(f"phase boundaries: {spacing}, e_n={base.e_n:g}, mu={base.mu:g}, "
+          f"{base.line_balls} line balls, launches vx0 = "
+          f"{', '.join(f'{v:g}' for v in results[0].launch_velocities)} m/s, tol {args.tol:g}")
+    print(f"{'phi':>6}  {'sin theta_AB':>17}  {'deg':>6}  {'sin theta_BC':>17}  {'deg':>6}  runs")
+    for r in results:
+        print(f"{r.phi:6.3g}  {_fmt(r.sin_theta_AB, r.sin_theta_AB_err)}  "
+              f"{_deg(r.sin_theta_AB)}  {_fmt(r.sin_theta_BC, r.sin_theta_BC_err)}  "
+              f"{_deg(r.sin_theta_BC)}  {len(r.runs):4d}")
+        for note in r.notes:
+            print(f"{'':8}note: {note}")
+    return 0
+
+
+# ---------------------------------------------------------------------- wiring
+def register(subparsers) -> None:
+    """Add `sweep`, `export` and `phase` to the `bumpyline` subcommands."""
+    p = subparsers.add_parser(
+        "sweep", help="run a grid of scenarios from a TOML file into a store",
+        description="Run the product grid of a TOML file's [axes] around its [base] "
+                    "(keys: Scenario field names, e.g. phi, sin_theta, e_n, vx0, line_balls). "
+                    "Runs already in the store are not computed again; each completed run is "
+                    "stored at once, so an interrupted sweep resumes where it stopped.")
+    p.add_argument("config", metavar="CONFIG.toml", help="the sweep: [base] and [axes] tables")
+    _store_options(p)
+    _exec_options(p)
+    p.add_argument("--keep-arrays", action="store_true",
+                   help="store each run's impact and window tables too")
+    p.set_defaults(func=_cmd_sweep)
+
+    e = subparsers.add_parser(
+        "export", help="write every completed run of a store as CSV or netCDF",
+        description="One row per completed run: the scenario's fields under their names and "
+                    "the measurements under the keys of `bumpyline run --json` (energy as "
+                    "energy_<name>; the run's dt as timestep).")
+    _store_options(e, write=False)
+    e.add_argument("--csv", metavar="OUT.csv", help="write a CSV file")
+    e.add_argument("--netcdf", metavar="OUT.nc", help="write a netCDF (3) file")
+    e.add_argument("--all-versions", action="store_true",
+                   help="include runs of other model versions (column model_version)")
+    e.set_defaults(func=_cmd_export)
+
+    ph = subparsers.add_parser(
+        "phase", help="find the phase boundaries theta_AB and theta_BC per size ratio",
+        description="theta_AB: the smallest inclination at which some launch does not stop "
+                    "(reaches a steady state B); theta_BC: the smallest inclination above it "
+                    "at which some launch runs away (C) or the steady v of the launches "
+                    "differ by more than --tol.  A coarse scan in sin(theta) refined by "
+                    "bisection; see docs/sweeps.md.")
+    ph.add_argument("--phi", type=float, nargs="+", required=True, metavar="PHI",
+                    help="size ratios R/r")
+    space = ph.add_mutually_exclusive_group()
+    space.add_argument("--epsilon", type=float, help="regular gap / 2r (default 0)")
+    space.add_argument("--epsilon-max", type=float,
+                       help="disordered line: gaps uniform in [0, max]")
+    ph.add_argument("--seed", type=int, help="seed of the disordered line (default 0)")
+    ph.add_argument("--e-n", dest="e_n", type=float, help="normal restitution (default 0.7)")
+    ph.add_argument("--mu", type=float, help="Coulomb friction (default 0.13)")
+    ph.add_argument("--line-balls", type=int, help="line balls per run (default 200)")
+    ph.add_argument("--launch-velocities", type=float, nargs="+", metavar="VX0",
+                    default=[0.1, 0.2, 0.3, 0.5], help="launch velocities, m/s "
+                    "(default 0.1 0.2 0.3 0.5)")
+    ph.add_argument("--tol", type=float, default=0.05,
+                    help="largest relative spread of the steady v across launches in B "
+                         "(default 0.05)")
+    ph.add_argument("--resolution", type=float, default=0.002,
+                    help="final bracket width in sin(theta) (default 0.002)")
+    ph.add_argument("--step", type=float, default=0.01,
+                    help="coarse scan step in sin(theta) (default 0.01)")
+    ph.add_argument("--sin-theta-max", type=float, default=0.5,
+                    help="upper end of the scan (default 0.5)")
+    ph.add_argument("--json", action="store_true",
+                    help="print a JSON list: phi, sin_theta_AB(_err), sin_theta_BC(_err)")
+    _store_options(ph)
+    _exec_options(ph)
+    ph.set_defaults(func=_cmd_phase)

@@ -1,0 +1,693 @@
+"""Sweeps: many scenarios run once each, in parallel, cached in a `Store`, returned as data.
+
+`run_scenarios(scenarios)` returns their summaries (`Run.to_dict()`) in input order, taking
+what the store already holds and computing the rest on all cores, or on a Dask cluster;
+`sweep(base, axes)` runs the product grid of `axes` around a base `Scenario` and returns an
+`xarray.Dataset` (swept parameters as coordinates, measurements as data variables).
+
+Every run is a pure function of its scenario (the engine draws no random numbers of its own),
+so the numbers do not depend on where or in which order runs are computed: serial, process
+pool and Dask give the same bits.  Only ``wall_time`` and ``steps_per_second`` measure the
+machine rather than the model; a cached run keeps those of the process that computed it.
+"""
+
+from __future__ import annotations
+
+import atexit
+import copy
+import dataclasses
+import itertools
+import json
+import math
+import multiprocessing as mp
+import os
+import signal
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .engine import MODEL_VERSION, simulate
+from .scenario import ParameterError, Scenario
+from .store import Store, pack_array, scenario_key
+
+__all__ = [
+    "run_scenarios", "sweep", "Grid", "build_grid", "load_config", "config_from_dict",
+    "to_dataset", "flatten_summary", "export_rows", "export_csv", "export_netcdf",
+    "SweepStats", "default_workers", "shutdown_pool", "MACHINE_KEYS",
+]
+
+#: Summary keys that measure the machine, not the model (left out of reproducibility checks).
+MACHINE_KEYS = ("wall_time", "steps_per_second")
+
+#: Tasks kept queued per worker process: enough to keep every core busy, few enough that a
+#: killed sweep loses little and memory stays flat however large the grid.
+_QUEUE_PER_WORKER = 2
+
+#: Units of the measurements (data variables and export columns).
+UNITS = {
+    "mean_velocity": "m/s", "steady_velocity": "m/s", "velocity_std": "m/s", "mean_vy": "m/s",
+    "mean_omega_R": "m/s", "collision_time": "s", "slip_time": "s", "gamma_n": "kg/s",
+    "timestep": "s", "simulated_time": "s", "wall_time": "s", "steps_per_second": "1/s",
+    "max_flight": "m", "impacts_per_line_ball": "1", "contact_fraction": "1",
+    "dissipated_normal_share": "1", "dissipated_tangential_share": "1",
+}
+
+
+def default_workers() -> int:
+    """The number of cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _check_workers(workers) -> int:
+    if workers is None:
+        return default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ParameterError("The 'workers' parameter of run_scenarios must be an int in the "
+                             f"range [1, inf). Got {workers!r} instead.")
+    return int(workers)
+
+
+# ---------------------------------------------------------------------- one run, anywhere
+def compute(scenario: Scenario, keep_arrays: bool = False):
+    """Simulate one scenario: (summary dict, packed impacts or None, packed windows or None).
+
+    This is what a worker process or a Dask worker runs.  A run cut short by Ctrl-C is not a
+    result: it raises KeyboardInterrupt rather than being returned (and stored).
+    """
+    run = simulate(scenario, progress=False)
+    if run.termination == "interrupted":
+        raise KeyboardInterrupt
+    summary = run.to_dict()
+    if keep_arrays:
+        return summary, pack_array(run.impacts), pack_array(run.windows)
+    return summary, None, None
+
+
+def _worker_init() -> None:
+    # Ctrl-C goes to the whole process group; only the parent decides what to do with it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+_warm = False
+
+
+def _warm_kernel() -> None:
+    """Load the compiled kernel in this process once, before forking workers, so that every
+    pool's workers inherit it instead of each loading numba's cache (~0.3 s a pool)."""
+    global _warm
+    if not _warm:
+        simulate(Scenario(line_balls=1, max_time=1e-3), progress=False)
+        _warm = True
+
+
+def _serial(scenarios, keep_arrays):
+    for i, s in enumerate(scenarios):
+        yield i, compute(s, keep_arrays)
+
+
+_pool: tuple[ProcessPoolExecutor, int, int] | None = None  # (pool, workers, owner pid)
+_atexit_registered = False
+
+
+def _get_pool(workers: int) -> ProcessPoolExecutor:
+    """The process pool of this many workers, kept between calls (starting one costs ~40 ms,
+    as much as several short runs); `shutdown_pool` or interpreter exit stops it."""
+    global _pool, _atexit_registered
+    if _pool is not None and _pool[2] != os.getpid():
+        _pool = None  # inherited through a fork: the pool belongs to the parent
+    if _pool is not None:
+        ex, n, _ = _pool
+        if n == workers and not getattr(ex, "_broken", False):
+            return ex
+        shutdown_pool()
+    # fork where available: workers inherit the imported package and the loaded kernel for
+    # free; elsewhere the platform default.
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    if ctx is not None:
+        _warm_kernel()
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+    if not _atexit_registered:
+        atexit.register(shutdown_pool)
+        _atexit_registered = True
+    _pool = (ex, workers, os.getpid())
+    return ex
+
+
+def shutdown_pool(kill: bool = False) -> None:
+    """Stop the worker processes `run_scenarios` keeps between calls (``kill``: at once)."""
+    global _pool
+    if _pool is None or _pool[2] != os.getpid():
+        _pool = None
+        return
+    ex = _pool[0]
+    _pool = None
+    if kill:
+        for p in list((getattr(ex, "_processes", None) or {}).values()):
+            p.terminate()
+        ex.shutdown(wait=False, cancel_futures=True)
+    else:
+        ex.shutdown(wait=True)
+
+
+def _process_pool(scenarios, keep_arrays, workers):
+    ex = _get_pool(workers)
+    pending = {}
+    todo = iter(enumerate(scenarios))
+    clean = False
+    try:
+        def fill():
+            while len(pending) < _QUEUE_PER_WORKER * workers:
+                try:
+                    i, s = next(todo)
+                except StopIteration:
+                    return
+                pending[ex.submit(compute, s, keep_arrays)] = i
+
+        fill()
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                i = pending.pop(f)
+                yield i, f.result()
+            fill()
+        clean = True
+    finally:
+        if not clean:
+            # interrupted or failed: drop the queue and stop the runs in flight now, rather
+            # than waiting for them (they would not be stored anyway)
+            for f in pending:
+                f.cancel()
+            shutdown_pool(kill=True)
+
+
+def _dask(scenarios, keep_arrays, workers, dask):
+    import logging
+
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:  # pragma: no cover - distributed is a dependency
+        raise ParameterError("Dask sweeps need the 'distributed' package.") from None
+    cluster = client = None
+    own = not (hasattr(dask, "submit") and hasattr(dask, "gather"))
+    futures = []
+    try:
+        if not own:
+            client = dask
+        elif dask == "local":
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+            client = Client(cluster)
+        elif isinstance(dask, str):
+            try:
+                client = Client(dask, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                why = (str(exc).splitlines() or [type(exc).__name__])[0].strip("'\"")
+                raise ParameterError(f"Cannot connect to the Dask scheduler at {dask!r}: "
+                                     f"{why}.") from None
+        else:
+            raise ParameterError("The 'dask' parameter of run_scenarios must be 'local', a "
+                                 f"scheduler address or a distributed.Client. Got {dask!r} "
+                                 "instead.")
+        index = {}
+        for i, s in enumerate(scenarios):
+            f = client.submit(compute, s, keep_arrays, pure=False)
+            futures.append(f)
+            index[f.key] = i
+        for f, result in as_completed(futures, with_results=True):
+            yield index[f.key], result
+    finally:
+        if futures and client is not None:
+            try:
+                client.cancel(futures)
+            except Exception:  # pragma: no cover - best effort on the way out
+                pass
+        if own and client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# ---------------------------------------------------------------------- run_scenarios
+@dataclass
+class SweepStats:
+    """What `run_scenarios` did: scenarios given, distinct ones, found in the store, computed."""
+
+    requested: int = 0
+    unique: int = 0
+    cached: int = 0
+    computed: int = 0
+    workers: int = 1
+    executor: str = "serial"
+    elapsed: float = 0.0
+
+
+def _open_store(store):
+    if store is None or isinstance(store, Store):
+        return store, False
+    return Store(store), True
+
+
+def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = None,
+                  workers: int | None = None, dask=None, progress: bool | None = None,
+                  keep_arrays: bool = False, stats: SweepStats | None = None) -> list[dict]:
+    """Run scenarios (each once), using and filling a store; the summaries in input order.
+
+    Parameters
+    ----------
+    scenarios : iterable of Scenario
+        Identical scenarios (equal fields) are computed once; each position gets its summary.
+    store : Store, path or None
+        Runs found here (same key: scenario and model version) are not computed again; each
+        computed run is written as soon as it completes, so an interrupted call loses at most
+        the runs in flight.  A path opens (and closes) a Store.
+    workers : int or None
+        Worker processes; None: every core this process may use; 1: serially in this process.
+        With ``dask="local"``, the number of Dask workers.
+    dask : None, "local", "tcp://host:port" or distributed.Client
+        Run on Dask: "local" starts a LocalCluster (one single-threaded process per worker),
+        an address connects to a running scheduler.  Workers return results; only this
+        process writes the store.  The workers need the same bumpyline installed.
+    progress : bool or None
+        A progress bar on stderr (runs done, found in the store, time left); None: only when
+        stderr is a terminal.
+    keep_arrays : bool
+        Store the impact and window tables as well (`Store.get_arrays`).  A stored run that
+        lacks them is computed again to add them.  Needs a store.
+    stats : SweepStats or None
+        Filled in with the counts (requested, unique, cached, computed) if given.
+
+    Returns
+    -------
+    list of dict
+        `Run.to_dict()` of each scenario, in order.
+    """
+    t0 = time.perf_counter()
+    scenarios = list(scenarios)
+    for i, s in enumerate(scenarios):
+        if not isinstance(s, Scenario):
+            raise ParameterError(f"run_scenarios takes Scenario objects; item {i} is "
+                                 f"{type(s).__name__}.")
+    nworkers = _check_workers(workers)
+    if keep_arrays and store is None:
+        raise ParameterError("keep_arrays=True needs a store to keep the arrays in.")
+    store, opened = _open_store(store)
+    try:
+        version = store.model_version if store is not None else MODEL_VERSION
+        keys = [scenario_key(s, version) for s in scenarios]
+        unique = dict(zip(keys, scenarios))
+        results: dict[str, dict] = {}
+        if store is not None:
+            for k, (summary, has_arrays) in store.get_many(unique, with_arrays_flag=True).items():
+                if keep_arrays and not has_arrays:
+                    continue
+                results[k] = summary
+        missing = [k for k in unique if k not in results]
+        todo = [unique[k] for k in missing]
+        if todo and store is not None and store.readonly:
+            raise ParameterError(f"{len(todo)} runs are missing from {store!r}, which is open "
+                                 "read-only.")
+
+        if dask is not None and todo:
+            executor, gen = "dask", _dask(todo, keep_arrays, nworkers, dask)
+        elif nworkers == 1 or len(todo) <= 1 or dask is not None:
+            executor, gen = "serial", _serial(todo, keep_arrays)
+        else:
+            executor, gen = "processes", _process_pool(todo, keep_arrays, nworkers)
+        st = stats if stats is not None else SweepStats()
+        st.requested, st.unique, st.cached = len(scenarios), len(unique), len(results)
+        st.computed, st.executor = 0, executor
+        st.workers = 1 if executor == "serial" else min(nworkers, len(todo))
+
+        bar = None
+        show = sys.stderr.isatty() if progress is None else bool(progress)
+        if show and todo:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(unique), initial=len(results), unit="run", desc="runs",
+                       file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+            bar.set_postfix_str(f"{len(results)} cached", refresh=True)
+        try:
+            for i, (summary, impacts, windows) in gen:
+                key = missing[i]
+                if store is not None:
+                    store.put_packed(unique[key], json.dumps(summary, allow_nan=False),
+                                     impacts, windows)
+                results[key] = summary
+                st.computed += 1
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            gen.close()
+            if bar is not None:
+                bar.close()
+        st.elapsed = time.perf_counter() - t0
+    finally:
+        if opened:
+            store.close()
+
+    out, seen = [], set()
+    for k in keys:
+        out.append(copy.deepcopy(results[k]) if k in seen else results[k])
+        seen.add(k)
+    return out
+
+
+# ---------------------------------------------------------------------- grids
+def _is_scalar(v) -> bool:
+    return v is None or isinstance(v, (bool, int, float, str, np.integer, np.floating))
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The product grid of a sweep: axis names, their (validated) values, and the scenarios
+    in C order (last axis fastest)."""
+
+    base: Scenario
+    names: tuple[str, ...]
+    values: tuple[tuple, ...]
+    scenarios: tuple[Scenario, ...] = field(repr=False)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(v) for v in self.values)
+
+    def __len__(self) -> int:
+        return len(self.scenarios)
+
+
+def build_grid(base: Scenario, axes: Mapping[str, Sequence]) -> Grid:
+    """Validate `axes` against `base` and build every grid point; raise before anything runs.
+
+    Each key must be a Scenario field and each value a non-empty list of distinct scalars;
+    every grid point must be a valid Scenario (e.g. epsilon < phi at every phi).
+    """
+    if not isinstance(base, Scenario):
+        raise ParameterError(f"The base of a sweep must be a Scenario; got {type(base).__name__}.")
+    if not isinstance(axes, Mapping) or not axes:
+        raise ParameterError("A sweep needs at least one axis: a Scenario field and a list of "
+                             "values, e.g. {'sin_theta': [0.05, 0.06]}.")
+    fields = Scenario.field_names()
+    names, values = [], []
+    for name, vals in axes.items():
+        if name not in fields:
+            raise ParameterError(f"Unknown Scenario parameter {name!r} in the axes; known "
+                                 f"parameters: {', '.join(sorted(fields))}.")
+        if isinstance(vals, np.ndarray):
+            vals = vals.tolist()
+        if isinstance(vals, (str, bytes)) or not isinstance(vals, Sequence):
+            raise ParameterError(f"The axis {name!r} must be a list of values; got {vals!r}.")
+        if len(vals) == 0:
+            raise ParameterError(f"The axis {name!r} is empty; give it at least one value.")
+        norm = []
+        for j, v in enumerate(vals):
+            if not _is_scalar(v):
+                raise ParameterError(f"The axis {name!r} must hold single values; item {j} is "
+                                     f"{v!r}.")
+            try:
+                norm.append(getattr(dataclasses.replace(base, **{name: v}), name))
+            except ParameterError as exc:
+                raise ParameterError(f"Axis {name!r}, item {j}: {exc}") from None
+        if len(set(map(repr, norm))) != len(norm):
+            raise ParameterError(f"The axis {name!r} repeats a value: {list(vals)!r}.")
+        names.append(name)
+        values.append(tuple(norm))
+    scenarios = []
+    for point in itertools.product(*values):
+        kw = dict(zip(names, point))
+        try:
+            scenarios.append(dataclasses.replace(base, **kw))
+        except ParameterError as exc:
+            raise ParameterError(f"Grid point {kw}: {exc}") from None
+    return Grid(base=base, names=tuple(names), values=tuple(values), scenarios=tuple(scenarios))
+
+
+def config_from_dict(config: Mapping[str, Any], source: str = "config") -> tuple[Scenario, dict]:
+    """(base Scenario, axes) from a parsed config ``{"base": {...}, "axes": {...}}``.
+
+    Keys are Scenario field names.  Unknown tables or keys, lists in [base], a key both in
+    [base] and [axes], and missing or empty axes are refused with a one-line ParameterError.
+    """
+    extra = set(config) - {"base", "axes"}
+    if extra:
+        raise ParameterError(f"{source}: unknown table(s) {', '.join(sorted(map(repr, extra)))}; "
+                             "a sweep config has [base] and [axes].")
+    base_d = config.get("base", {})
+    axes = config.get("axes")
+    if not isinstance(base_d, Mapping):
+        raise ParameterError(f"{source}: 'base' must be a table of Scenario fields.")
+    if not isinstance(axes, Mapping) or not axes:
+        raise ParameterError(f"{source}: [axes] is missing or empty; give at least one axis, "
+                             "e.g. sin_theta = [0.05, 0.06].")
+    fields = set(Scenario.field_names())
+    for table, d in (("base", base_d), ("axes", axes)):
+        for k in d:
+            if k not in fields:
+                raise ParameterError(f"{source}: unknown Scenario parameter {k!r} in [{table}]; "
+                                     f"known parameters: {', '.join(sorted(fields))}.")
+    for k, v in base_d.items():
+        if not _is_scalar(v):
+            raise ParameterError(f"{source}: [base] {k} must be a single value, not {v!r} "
+                                 "(lists of values go in [axes]).")
+    both = set(base_d) & set(axes)
+    if both:
+        raise ParameterError(f"{source}: {', '.join(sorted(both))} in both [base] and [axes].")
+    for k, v in axes.items():
+        if not isinstance(v, list):
+            raise ParameterError(f"{source}: [axes] {k} must be a list of values, not {v!r}.")
+    try:
+        base = Scenario(**base_d)
+    except ParameterError as exc:
+        raise ParameterError(f"{source}: [base]: {exc}") from None
+    return base, dict(axes)
+
+
+def load_config(path) -> tuple[Scenario, dict]:
+    """Read a sweep's TOML file (``[base]`` and ``[axes]``): (base Scenario, axes)."""
+    import tomllib
+
+    path = os.fspath(path)
+    with open(path, "rb") as fh:
+        try:
+            config = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"{path}: not valid TOML: {exc}.") from None
+    return config_from_dict(config, source=path)
+
+
+# ---------------------------------------------------------------------- results as data
+def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The measurements of a summary as flat columns, in the order of `bumpyline run --json`.
+
+    ``energy`` becomes ``energy_<name>`` columns, plus the shares of the dissipated energy
+    ``dissipated_normal_share`` and ``dissipated_tangential_share``; the run's ``dt`` becomes
+    ``timestep`` (the Scenario's own ``dt`` field, None when derived, keeps the name ``dt``);
+    ``scenario`` is left out (its fields are columns of their own).  Any other nested table
+    becomes ``<key>_<name>`` columns, and a list one cell of JSON text.
+    """
+    out: dict[str, Any] = {}
+    for k, v in summary.items():
+        if k == "scenario":
+            continue
+        if k == "energy":
+            for ek, ev in v.items():
+                out[f"energy_{ek}"] = ev
+            dn, dt = v.get("dissipated_normal"), v.get("dissipated_tangential")
+            total = (dn or 0.0) + (dt or 0.0) if dn is not None and dt is not None else None
+            ok = total is not None and total > 0
+            out["dissipated_normal_share"] = dn / total if ok else None
+            out["dissipated_tangential_share"] = dt / total if ok else None
+        elif k == "dt":
+            out["timestep"] = v
+        elif isinstance(v, Mapping):  # any other nested table, as energy
+            for sk, sv in v.items():
+                out[f"{k}_{sk}"] = sv if _is_scalar(sv) else json.dumps(sv)
+        elif not _is_scalar(v):
+            out[k] = json.dumps(v)  # a list: one cell of JSON text
+        else:
+            out[k] = v
+    return out
+
+
+def _column(values: list) -> np.ndarray:
+    """A numpy array for one column: bool, int64, str, or float64 with None as NaN."""
+    present = [v for v in values if v is not None]
+    if present and all(isinstance(v, bool) for v in present) and len(present) == len(values):
+        return np.array(values, dtype=bool)
+    if present and all(isinstance(v, int) and not isinstance(v, bool) for v in present) \
+            and len(present) == len(values):
+        return np.array(values, dtype=np.int64)
+    if any(isinstance(v, str) for v in present):
+        return np.array(["" if v is None else str(v) for v in values], dtype=str)
+    return np.array([math.nan if v is None else float(v) for v in values], dtype=float)
+
+
+def _attr(v):
+    """netCDF attributes cannot be None or bool."""
+    if v is None:
+        return "None"
+    if isinstance(v, bool):
+        return int(v)
+    return v
+
+
+def to_dataset(grid: Grid, summaries: Sequence[Mapping]):
+    """The sweep's `xarray.Dataset`: one dimension per axis, one data variable per measurement.
+
+    Data variables are the columns of `flatten_summary` (regime and termination as strings),
+    plus ``key``, the store key of each point.  attrs hold the package and model versions,
+    the axis names (``axes``, comma-separated) and every fixed Scenario field (None as "None").
+    """
+    import xarray as xr
+
+    from . import __version__
+
+    shape = grid.shape
+    flat = [flatten_summary(s) for s in summaries]
+    columns: dict[str, list] = {}
+    for row in flat:
+        for k in row:
+            columns.setdefault(k, [])
+    for row in flat:
+        for k, col in columns.items():
+            col.append(row.get(k))
+    dims = grid.names
+    data_vars = {}
+    for k, col in columns.items():
+        arr = _column(col).reshape(shape)
+        attrs = {"units": UNITS[k]} if k in UNITS else {}
+        if k.startswith("energy_"):
+            attrs = {"units": "J"}
+        data_vars[k] = (dims, arr, attrs)
+    data_vars["key"] = (dims, np.array([scenario_key(s) for s in grid.scenarios],
+                                       dtype=str).reshape(shape))
+    coords = {}
+    for name, vals in zip(grid.names, grid.values):
+        arr = np.array(vals, dtype=object) if any(v is None for v in vals) else np.array(vals)
+        coords[name] = (name, arr)
+    attrs = {"bumpyline_version": __version__, "model_version": MODEL_VERSION,
+             "axes": ",".join(grid.names)}
+    for f in Scenario.field_names():
+        if f not in grid.names:
+            attrs[f] = _attr(getattr(grid.base, f))
+    return xr.Dataset(data_vars=data_vars, coords=coords, attrs=attrs)
+
+
+def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | None = None,
+          workers: int | None = None, dask=None, progress: bool | None = None,
+          keep_arrays: bool = False, stats: SweepStats | None = None):
+    """Run the product grid of `axes` around `base`; the results as an `xarray.Dataset`.
+
+    Parameters
+    ----------
+    base : Scenario
+        The fixed settings.
+    axes : dict of str -> list
+        Scenario field -> values; the grid is their product, in the order given (C order).
+        E.g. ``{"sin_theta": [0.05, 0.06, 0.07], "vx0": [0.15, 0.3]}``.
+    store, workers, dask, progress, keep_arrays, stats
+        As in `run_scenarios`.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions and coordinates: the axes.  Data variables (see `to_dataset`):
+        mean_velocity, steady_velocity, velocity_std, mean_vy, mean_omega_R (m/s); regime
+        ("A", "B", "C"), termination, steady; impacts_per_line_ball, contact_fraction;
+        energy_* (J) and dissipated_normal_share / dissipated_tangential_share; wall_time (s),
+        steps, ...; key (the store key).  attrs: fixed fields, bumpyline_version,
+        model_version.
+
+    Examples
+    --------
+    >>> ds = sweep(Scenario(phi=2.25, line_balls=40),                        # doctest: +SKIP
+    ...            {"sin_theta": [0.04, 0.06, 0.08], "vx0": [0.15, 0.3]}, store="runs.db")
+    >>> ds.mean_velocity.sel(vx0=0.3)                                         # doctest: +SKIP
+    """
+    grid = build_grid(base, axes)
+    summaries = run_scenarios(grid.scenarios, store=store, workers=workers, dask=dask,
+                              progress=progress, keep_arrays=keep_arrays, stats=stats)
+    return to_dataset(grid, summaries)
+
+
+# ---------------------------------------------------------------------- export
+def export_rows(store: Store, all_versions: bool = False) -> tuple[list[str], list[dict]]:
+    """(columns, rows) of every completed run in the store: one flat dict per run.
+
+    Columns: ``key``, ``model_version``, the scenario's fields under their names, then the
+    measurements under the keys of `bumpyline run --json` (`flatten_summary`).
+    """
+    columns: dict[str, None] = {"key": None, "model_version": None}
+    for f in Scenario.field_names():
+        columns[f] = None
+    rows = []
+    for r in store.rows(all_versions=all_versions):
+        row = {"key": r["key"], "model_version": r["model_version"]}
+        row.update(r["scenario"])
+        row.update(flatten_summary(r["summary"]))
+        for k in row:
+            if k not in columns:
+                columns[k] = None
+        rows.append(row)
+    return list(columns), rows
+
+
+def _csv_cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def export_csv(store: Store, path, all_versions: bool = False) -> int:
+    """Write one CSV row per completed run (see `export_rows`); empty cells for None / NaN.
+
+    Returns the number of rows written.
+    """
+    import csv
+
+    columns, rows = export_rows(store, all_versions)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(columns)
+        for row in rows:
+            w.writerow([_csv_cell(row.get(c)) for c in columns])
+    return len(rows)
+
+
+def export_dataset(store: Store, all_versions: bool = False):
+    """The store as an `xarray.Dataset` with one dimension ``run`` (see `export_rows`)."""
+    import xarray as xr
+
+    from . import __version__
+
+    columns, rows = export_rows(store, all_versions)
+    data = {}
+    for c in columns:
+        arr = _column([r.get(c) for r in rows])
+        if arr.dtype == np.int64:
+            # netCDF3 (scipy) has no 64-bit integers
+            arr = arr.astype(np.int32) if (arr.size == 0 or np.abs(arr).max() < 2**31) \
+                else arr.astype(float)
+        attrs = {"units": UNITS[c]} if c in UNITS else {}
+        if c.startswith("energy_"):
+            attrs = {"units": "J"}
+        data[c] = ("run", arr, attrs)
+    return xr.Dataset(data, attrs={"bumpyline_version": __version__,
+                                   "model_version": MODEL_VERSION, "store": store.path})
+
+
+def export_netcdf(store: Store, path, all_versions: bool = False) -> int:
+    """Write the store as a netCDF file (dimension ``run``; scipy's netCDF3 writer, so no
+    extra dependency).  Returns the number of runs written."""
+    ds = export_dataset(store, all_versions)
+    ds.to_netcdf(os.fspath(path), engine="scipy")
+    return ds.sizes.get("run", 0)
