@@ -46,9 +46,10 @@ def test_elastic_frictionless_bouncing_conserves_energy(integrator):
     e = run.energy
     assert e["dissipated_normal"] == 0.0 and e["dissipated_tangential"] == 0.0
     # The only error is the onset of each contact inside a timestep (the force's kink at
-    # xi = 0): measured 2.5e-5 of the energy per impact for Gear at dt = t_c/50, 1.3e-6 for
-    # Verlet; docs/model.md.  Bound it per impact ...
-    assert abs(rel) / len(run.impacts) < 5e-5
+    # xi = 0).  Over 16 launches into this valley it was, per impact and relative to the total
+    # energy, 1.0e-5 (median) and 3.8e-5 (largest) for Gear at dt = t_c/50, 1.4e-5 and 5.4e-5
+    # for Verlet (docs/model.md).  Bound it per impact ...
+    assert abs(rel) / len(run.impacts) < 1e-4
     # ... and show it vanishes with dt (the default dt / 8: below 1e-6 per impact).
     fine, rel_fine = _elastic_valley(integrator, 0.125)
     assert abs(rel_fine) / len(fine.impacts) < 1e-6

@@ -88,7 +88,10 @@ P_XSTOP = 15  # the run ends when x reaches this, m
 P_WTIME = 16  # window length, s
 P_SCHEME = 17  # integrator (a SCHEME_* value, stored as float)
 P_PITCH_MIN = 18  # smallest distance between neighbouring line-ball centres, m
-NP = 20
+P_Y_FLOOR = 19  # lowest height of the centre touching no line ball (deepest valley), m
+P_Y_LO = 20  # y_floor less 5 % of R + r: no ball in any physical contact is lower, m
+P_HALF_WIDTH = 21  # sqrt((R + r)^2 - y_lo^2): |dx| of any contact of a ball above y_lo, m
+NP = 24
 
 SCHEME_GEAR = 0
 SCHEME_VERLET = 1
@@ -306,22 +309,47 @@ def _taylor(q0, q1, q2, q3, q4, q5, u):
 def _separation(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5, xc, reach):
     """Fraction u of the step at which the Gear polynomial of the step leaves the line ball at xc.
 
-    The step started in contact (overlap at u = 0) and ended out of it (u = 1): bisection on
-    the squared distance along the polynomial the predictor extrapolates.
+    The step started in contact (overlap at u = 0) and ended out of it (u = 1).  Safeguarded
+    Newton on the squared distance along the polynomial the predictor extrapolates, started
+    from the linear interpolation; returns a point at which the overlap has ended.
     """
-    lo, hi = 0.0, 1.0
+    r2 = reach * reach
     xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 0.0)
     yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 0.0)
-    if (xv - xc) ** 2 + yv * yv >= reach * reach:
+    d_lo = (xv - xc) ** 2 + yv * yv - r2
+    if d_lo >= 0.0:
         return 0.0
+    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 1.0)
+    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 1.0)
+    d_hi = (xv - xc) ** 2 + yv * yv - r2
+    if d_hi <= 0.0:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    u = d_lo / (d_lo - d_hi)
     for _ in range(60):
-        u = 0.5 * (lo + hi)
-        xv, _ = _taylor(x0, x1, x2, x3, x4, x5, u)
-        yv, _ = _taylor(y0, y1, y2, y3, y4, y5, u)
-        if (xv - xc) ** 2 + yv * yv < reach * reach:
+        xv, xd = _taylor(x0, x1, x2, x3, x4, x5, u)
+        yv, yd = _taylor(y0, y1, y2, y3, y4, y5, u)
+        dv = (xv - xc) ** 2 + yv * yv - r2
+        if dv < 0.0:
             lo = u
         else:
             hi = u
+        if hi - lo <= 1e-15:
+            break
+        dd = 2.0 * ((xv - xc) * xd + yv * yd)
+        if dd != 0.0:
+            du = dv / dd
+            if abs(du) <= 1e-15:
+                # converged; Newton approaches from one side, so lo or hi may not have moved
+                if dv < 0.0:
+                    return min(u + 4.0 * abs(du) + 1e-16, hi)
+                return u
+            un = u - du
+        else:
+            un = 0.5 * (lo + hi)
+        if not (lo < un < hi):
+            un = 0.5 * (lo + hi)
+        u = un
     return hi
 
 
@@ -363,6 +391,11 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     gear = scheme != SCHEME_VERLET  # the hybrid integrates contacts with Gear
     hybrid = scheme == SCHEME_HYBRID
     pitch_min = prm[P_PITCH_MIN]
+    y_floor = prm[P_Y_FLOOR]
+    y_lo = prm[P_Y_LO]
+    # A ball above y_lo touches only line balls with |dx| < half_width (~ half the largest
+    # pitch, against R + r): a narrower contact search.  Below y_lo the search uses R + r.
+    half_width = prm[P_HALF_WIDTH]
     half_dt2 = 0.5 * dt * dt
     inv_dt = 1.0 / dt
     n_line = line_x.shape[0]
@@ -388,6 +421,7 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     pn_prev = st[S_PN_PREV]
     pt_prev = st[S_PT_PREV]
     ended = np.empty(8, dtype=np.int64)  # line balls whose contact ended in this step
+    ended_row = np.empty(8, dtype=np.int64)  # and their rows in the impact table
     hit_k = np.empty(8, dtype=np.int64)  # line balls a flight reaches, and when
     hit_t = np.empty(8)
     step = ist[I_STEP]
@@ -415,11 +449,10 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
             vy = y1 * inv_dt
             w = p1 * inv_dt
             v2_start = vx * vx + vy * vy
-            # the segment ends at the end of the window, at max_time, or after an x-travel
-            # of one (smallest) pitch, so that few line balls are candidates
-            tseg = wtime - w_time
-            if tmax - t < tseg:
-                tseg = tmax - t
+            # the segment ends at max_time or after an x-travel of one (smallest) pitch, so
+            # that few line balls are candidates; windows that close on the way are closed
+            # exactly along the parabola, without cutting the flight
+            tseg = tmax - t
             agx = abs(gx)
             avx = abs(vx)
             if agx > 0.0:
@@ -430,6 +463,13 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                 tx = np.inf
             if tx < tseg:
                 tseg = tx
+            # a ball touching nothing cannot sink below the bottom of the deepest valley: the
+            # flight ends before y(t) = y_floor
+            if gy < 0.0 and y0 > y_floor:
+                c = y0 - y_floor
+                tf = (vy + math.sqrt(vy * vy + 2.0 * (-gy) * c)) / (-gy)
+                if tf < tseg:
+                    tseg = tf * (1.0 + 1e-9) + 1e-12
             xe = x0 + (vx + 0.5 * gx * tseg) * tseg
             xmin = min(x0, xe)
             xmax = max(x0, xe)
@@ -442,16 +482,19 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
             if xmin - reach < line_x[0] or xmax + reach > line_x[n_line - 1]:
                 status = LINE_END
                 break
-            while klo > 0 and line_x[klo - 1] > xmin - reach:
+            # the flight ends before the ball sinks below y_floor, so |dx| < half_width
+            while klo > 0 and line_x[klo - 1] > xmin - half_width:
                 klo -= 1
-            while klo < n_line - 1 and line_x[klo] <= xmin - reach:
+            while klo < n_line - 1 and line_x[klo] <= xmin - half_width:
                 klo += 1
             thit = np.inf
             khit = -1
             n_hits = 0
             k = klo
-            while k < n_line and line_x[k] < xmax + reach:
-                th = flight_contact_time(x0 - line_x[k], y0, vx, vy, gx, gy, reach, tseg)
+            while k < n_line and line_x[k] < xmax + half_width:
+                # a later contact than the best one so far is of no interest: shrink the horizon
+                horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
+                th = flight_contact_time(x0 - line_x[k], y0, vx, vy, gx, gy, reach, horizon)
                 if th < np.inf and n_hits < 8:
                     hit_k[n_hits] = k
                     hit_t[n_hits] = th
@@ -482,19 +525,42 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                     tau = ts
                     khit = -1
                     stop_line = True
-            # jump: exact integrals of the parabola into the window
-            nx0 = x0 + (vx + 0.5 * gx * tau) * tau
-            ny0 = y0 + (vy + 0.5 * gy * tau) * tau
-            w_vx += nx0 - x0
-            w_vy += ny0 - y0
-            w_w += w * tau
-            w_time += tau
-            x0 = nx0
-            y0 = ny0
-            p0 += w * tau
-            vx += gx * tau
-            vy += gy * tau
-            t += tau
+            # windows that this flight closes must fit in the table
+            if n_win + int((w_time + tau) / wtime) + 1 > cap_win:
+                status = GROW_WINDOWS
+                break
+            # jump, closing every window on the way: exact integrals of the parabola
+            rest = tau
+            while True:
+                piece = wtime - w_time
+                last = piece >= rest
+                if last:
+                    piece = rest
+                nx0 = x0 + (vx + 0.5 * gx * piece) * piece
+                ny0 = y0 + (vy + 0.5 * gy * piece) * piece
+                w_vx += nx0 - x0
+                w_vy += ny0 - y0
+                w_w += w * piece
+                w_time += piece
+                x0 = nx0
+                y0 = ny0
+                p0 += w * piece
+                vx += gx * piece
+                vy += gy * piece
+                t += piece
+                rest -= piece
+                if w_time >= wtime - 0.5 * dt:
+                    _write_window(win, n_win, t, w_time, x0, y0, p0, w_vx, w_vy, w_w,
+                                  w_contact)
+                    n_win += 1
+                    w_vx = 0.0
+                    w_vy = 0.0
+                    w_w = 0.0
+                    w_time = 0.0
+                    w_contact = 0.0
+                    w_steps = 0
+                if last:
+                    break
             n_flight += 1
             pn_prev = 0.0
             pt_prev = 0.0
@@ -509,15 +575,6 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
             # |v|^2 is convex in t: its largest value in the flight is at an end
             if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
                 last_fast = t
-            if w_time >= wtime - 0.5 * dt:
-                _write_window(win, n_win, t, w_time, x0, y0, p0, w_vx, w_vy, w_w, w_contact)
-                n_win += 1
-                w_vx = 0.0
-                w_vy = 0.0
-                w_w = 0.0
-                w_time = 0.0
-                w_contact = 0.0
-                w_steps = 0
             if khit >= 0:
                 # The impact, at its exact time and with the velocities at that instant; a
                 # contact with another line ball starting at the same instant (a symmetric
@@ -666,13 +723,14 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
             w = (p1 + p2) * inv_dt
 
         # ---- contacts with the line balls within reach (the cost does not depend on n_line)
-        while klo > 0 and line_x[klo - 1] > x0 - reach:
-            klo -= 1
-        while klo < n_line - 1 and line_x[klo] <= x0 - reach:
-            klo += 1
         if x0 - reach < line_x[0] or x0 + reach > line_x[n_line - 1]:
             status = LINE_END
             break
+        hw = half_width if y0 >= y_lo else reach
+        while klo > 0 and line_x[klo - 1] > x0 - hw:
+            klo -= 1
+        while klo < n_line - 1 and line_x[klo] <= x0 - hw:
+            klo += 1
         fx = 0.0
         fy = 0.0
         tq = 0.0
@@ -680,15 +738,20 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
         pt = 0.0
         n_ended = 0
         was_airborne = n_active == 0
-        # one line ball before klo may still be flagged in contact from the last step
+        # one line ball on each side of the window may still be flagged in contact from the
+        # last step, and is checked so that its contact ends
         k = klo - 1 if klo > 0 else 0
-        while k < n_line and line_x[k] < x0 + reach:
+        k_end = klo
+        while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
+            k_end += 1
+        while k <= k_end:
             dx = x0 - line_x[k]
             d2 = dx * dx + y0 * y0
             if d2 < reach2:
                 d = math.sqrt(d2)
-                nx = dx / d
-                ny = y0 / d
+                inv_d = 1.0 / d
+                nx = dx * inv_d
+                ny = y0 * inv_d
                 xi = reach - d
                 vn = vx * nx + vy * ny  # = -d(xi)/dt
                 vt = vx * ny - vy * nx  # v . s, s = (ny, -nx)
@@ -744,6 +807,7 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                 n_active -= 1
                 if n_ended < 8:
                     ended[n_ended] = k
+                    ended_row[n_ended] = row
                     n_ended += 1
                 if n_active == 0:
                     last_end = t_off
@@ -760,17 +824,11 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                 kk = ended[i]
                 u = _separation(sx0, sx1, sx2, sx3, sx4, sx5, sy0, sy1, sy2, sy3, sy4, sy5,
                                 line_x[kk], reach)
-                row = active_row_row = -1
                 # durations of the contacts that ended in this step, at their exact instants
-                for j in range(n_imp - 1, -1, -1):
-                    if imp[j, C_K] == kk:
-                        row = j
-                        break
-                if row >= 0:
-                    imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
+                row = ended_row[i]
+                imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
                 if u > u_sep:
                     u_sep = u
-                _ = active_row_row
             xa, xd = _taylor(sx0, sx1, sx2, sx3, sx4, sx5, u_sep)
             ya, yd = _taylor(sy0, sy1, sy2, sy3, sy4, sy5, u_sep)
             pa, pd = _taylor(sp0, sp1, sp2, sp3, sp4, sp5, u_sep)

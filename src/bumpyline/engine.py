@@ -248,7 +248,13 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int):
     prm[K.P_WTIME] = s.window * dt
     prm[K.P_SCHEME] = {"gear": K.SCHEME_GEAR, "verlet": K.SCHEME_VERLET,
                        "hybrid": K.SCHEME_HYBRID}[s.integrator]
-    prm[K.P_PITCH_MIN] = float(np.min(np.diff(line_x)))
+    gaps = np.diff(line_x)
+    prm[K.P_PITCH_MIN] = float(np.min(gaps))
+    half_max = 0.5 * float(np.max(gaps))
+    reach = s.R + s.r
+    prm[K.P_Y_FLOOR] = math.sqrt(max(reach**2 - half_max**2, 0.0))
+    prm[K.P_Y_LO] = prm[K.P_Y_FLOOR] - 0.05 * reach
+    prm[K.P_HALF_WIDTH] = math.sqrt(max(reach**2 - prm[K.P_Y_LO] ** 2, 0.0))
 
     st = np.zeros(K.NS)
     ist = np.zeros(K.NIS, dtype=np.int64)
