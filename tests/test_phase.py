@@ -104,7 +104,10 @@ def store_225(tmp_path_factory):
 
 
 def test_engine_boundaries_at_phi_2_25(store_225):
-    base = Scenario(line_balls=40)
+    # 80 line balls: with 40, the fastest launch (0.5 m/s) is still recovering from its
+    # launch transient at the end of the run (a real, significant drift), which puts theta_BC
+    # at 0.079 instead of 0.092
+    base = Scenario(line_balls=80)
     r = phase_boundaries(2.25, base=base, store=store_225, workers=2)
     # measured with 200 line balls: sin theta_AB = 0.0256 +- 0.0006, theta_BC = 0.0919 +- 0.0006
     assert 0.024 < r.sin_theta_AB < 0.028 and r.sin_theta_AB_err <= 0.001
@@ -128,13 +131,13 @@ def bumpyline(*args, timeout=120):
 
 
 def test_cli_phase_json_and_table(store_225):
-    api = phase_boundaries(2.25, base=Scenario(line_balls=40), store=store_225)  # cached
-    p = bumpyline("phase", "--phi", "2.25", "--line-balls", "40", "--store", str(store_225),
+    api = phase_boundaries(2.25, base=Scenario(line_balls=80), store=store_225)  # cached
+    p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225),
                   "--json")
     assert p.returncode == 0, p.stderr
     (row,) = json.loads(p.stdout)
     assert row == api.to_dict()
-    p = bumpyline("phase", "--phi", "2.25", "--line-balls", "40", "--store", str(store_225))
+    p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225))
     assert p.returncode == 0, p.stderr
     assert "sin theta_AB" in p.stdout and f"{api.sin_theta_AB:9.5f} ±" in p.stdout
 

@@ -23,13 +23,16 @@ from .scenario import Scenario
 __all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
-MODEL_VERSION = "2"
+MODEL_VERSION = "3"
 
 #: Line balls generated uphill of the starting ball (index 0), beyond the ball's reach.
 BACK_MARGIN = 50
 #: The window table is kept below this many rows: when full, neighbouring windows merge in
 #: pairs and the window length doubles, so memory stays bounded however long the run.
 MAX_WINDOWS = 1 << 20
+#: A drift of the steady v_x (last third against first) counts only beyond this many standard
+#: errors, besides exceeding Scenario.drift_tol.
+DRIFT_SIGMAS = 3.0
 #: Kernel steps per call (sets how often the progress bar updates: ~10 ms of work).
 CHUNK_STEPS = 1 << 18
 
@@ -370,6 +373,25 @@ def _merge_pairs(w: np.ndarray) -> np.ndarray:
     return out
 
 
+def _batch_mean_se(w: np.ndarray, batches: int = 5) -> tuple[float, float]:
+    """Duration-weighted mean of the windowed v_x and its standard error by batch means.
+
+    The windows are split into `batches` consecutive batches of about equal duration; the
+    standard error is the spread of the batch means over sqrt(batches - 1).  Neighbouring
+    windows are correlated (the motion repeats on each line ball), which batches absorb.
+    """
+    dur = w["duration"]
+    mean = float((w["vx"] * dur).sum() / dur.sum())
+    if len(w) < 2 * batches:
+        return mean, float("inf")
+    edges = np.linspace(0.0, dur.sum(), batches + 1)
+    which = np.minimum(np.searchsorted(edges, np.cumsum(dur) - 0.5 * dur, side="right") - 1,
+                       batches - 1)
+    bm = np.array([(w["vx"][which == i] * dur[which == i]).sum() / dur[which == i].sum()
+                   for i in range(batches)])
+    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+
+
 def _weighted_mean_std(values, weights):
     wsum = weights.sum()
     mean = float((values * weights).sum() / wsum)
@@ -420,18 +442,22 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -
         v_mean = v_std = vy_mean = omega_r = per_ball = nan
         contact = st[K.S_CONTACT_TIME] / t if t > 0 else nan
 
-    # drift of the steady part: last third against first third, by time
+    # drift of the steady part: last third against first third, by time.  It counts when it
+    # exceeds drift_tol of v̄ and DRIFT_SIGMAS standard errors of the difference (batch means
+    # within each third), so that the noise of a short run is not taken for a trend.
     drift = 0.0
+    significant = False
     if len(steady_w) >= 6:
         tt = steady_w["t"]
         t0, t1 = tt[0], tt[-1]
         a = steady_w[tt <= t0 + (t1 - t0) / 3.0]
         b = steady_w[tt >= t1 - (t1 - t0) / 3.0]
-        ma = float((a["vx"] * a["duration"]).sum() / a["duration"].sum())
-        mb = float((b["vx"] * b["duration"]).sum() / b["duration"].sum())
+        ma, sa = _batch_mean_se(a)
+        mb, sb = _batch_mean_se(b)
         scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
         drift = (mb - ma) / scale
-    steady = len(steady_w) >= 6 and abs(drift) <= s.drift_tol
+        significant = abs(mb - ma) > DRIFT_SIGMAS * math.hypot(sa, sb)
+    steady = len(steady_w) >= 6 and not (abs(drift) > s.drift_tol and significant)
 
     if termination == "rest":
         regime = "A"
@@ -439,7 +465,7 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -
         regime = "C"
     elif len(steady_w) and abs(v_mean) < s.rest_speed:
         regime = "A"  # trapped: oscillating in place without coming to rest (e.g. e_n = 1)
-    elif drift > s.drift_tol:
+    elif drift > s.drift_tol and significant:
         regime = "C"
     else:
         regime = "B"

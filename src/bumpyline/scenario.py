@@ -195,9 +195,10 @@ class Scenario:
         A single flight longer than this many line-ball pitches 2 r (1 + epsilon) is a runaway
         (regime C: the "jumps of a few ball diameters" of sec. III.A).
     drift_tol : float, default 0.05
-        A run that neither stops nor runs away is steady if the mean windowed v_x of the last
-        third of its steady part differs from that of the first third by less than this
-        fraction; if it grows by more it is accelerating (regime C).
+        A run that neither stops nor runs away is steady unless the mean windowed v_x of the
+        last third of its steady part differs from that of the first third by more than this
+        fraction of v̄ and by more than 3 standard errors (batch means); if it grows so, it is
+        accelerating (regime C).
     """
 
     phi: float = 2.25
