@@ -174,6 +174,10 @@ def _cmd_run(args) -> int:
         from .plotting import plot_run
 
         plot_run(run, args.plot)
+    if args.trajectory:
+        from .animate import write_xyz
+
+        write_xyz(run, args.trajectory)
     if args.json:
         print(json.dumps(run.to_dict(), indent=2))
     else:
@@ -215,6 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
     out.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     out.add_argument("--impacts", metavar="FILE.csv", help="write one row per impact")
     out.add_argument("--plot", metavar="FILE.png", help="plot v_x(t), omega R(t) and the path")
+    out.add_argument("--trajectory", metavar="FILE.xyz",
+                     help="write the windowed positions, orientations and the line balls as "
+                          "extended XYZ (OVITO, ParaView)")
     out.add_argument("--no-progress", action="store_true", help="never show a progress bar")
     r.set_defaults(func=_cmd_run)
 
@@ -230,9 +237,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=_cmd_theory)
 
-    from . import _cli_sweep
+    from . import _cli_figures, _cli_sweep
 
     _cli_sweep.register(sub)
+    _cli_figures.register(sub)
     return p
 
 

@@ -1,0 +1,286 @@
+"""Seeing the motion: an animation of a run (GIF through Pillow, MP4 through ffmpeg) and an
+extended-XYZ trajectory that OVITO or ParaView open.
+
+Both use the run's windows: the position (x, y) and the rotation angle at each window's end,
+and the window's mean v_x, v_y, omega.  For an animation the window is chosen so that windows
+end at regular times, one per frame: `animation_scenario` sets ``window`` to the number of
+timesteps in one frame interval (the hybrid integrator closes windows on simulated time, window
+x dt, so frames are exactly regular; for Gear they are too, the step being constant).
+
+    >>> from bumpyline import Scenario                               # doctest: +SKIP
+    >>> from bumpyline.animate import animate, write_xyz
+    >>> animate(Scenario(phi=2.25, sin_theta=0.08, integrator="hybrid"), "ball.gif", slow=2)
+    >>> write_xyz(simulate(Scenario()), "run.xyz")
+
+matplotlib (Agg) and Pillow are imported only when an animation is drawn.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from .scenario import ParameterError, Scenario
+
+__all__ = ["animation_scenario", "animate", "animate_run", "write_xyz", "have_ffmpeg",
+           "DEFAULT_LINE_BALLS"]
+
+#: Line balls of an animation when the caller does not say (a few seconds of motion).
+DEFAULT_LINE_BALLS = 30
+
+
+def have_ffmpeg() -> bool:
+    return shutil.which("ffmpeg") is not None
+
+
+def _check_positive(name, value, owner="animate"):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value <= 0:
+        raise ParameterError(f"The {name!r} parameter of {owner} must be a float in the range "
+                             f"(0, inf). Got {value!r} instead.")
+    return float(value)
+
+
+def animation_scenario(scenario: Scenario, fps: float = 25.0, slow: float = 1.0) -> Scenario:
+    """The scenario with ``window`` set so that one window lasts one frame interval.
+
+    A frame shows 1 / (fps x slow) s of simulated time: slow = 1 is real time, slow = 4 plays
+    four times slower.  The window is a whole number of timesteps, so the actual interval is
+    rounded to a multiple of dt (`animate` reports the resulting slow-down).
+    """
+    fps = _check_positive("fps", fps)
+    slow = _check_positive("slow", slow)
+    frame_dt = 1.0 / (fps * slow)
+    steps = max(1, int(round(frame_dt / scenario.timestep)))
+    return dataclasses.replace(scenario, window=steps)
+
+
+# ---------------------------------------------------------------------- drawing
+class _Scene:
+    """One matplotlib figure whose artists are moved from frame to frame."""
+
+    def __init__(self, run, width_pitches=8.0, trace_frames=25, size=(6.4, 3.2), dpi=100):
+        from .plotting import _pyplot
+        from matplotlib.collections import LineCollection
+        from matplotlib.patches import Circle
+
+        plt = _pyplot()
+        s = run.scenario
+        self.s, self.run = s, run
+        self.fig, self.ax = plt.subplots(figsize=size, dpi=dpi)
+        ax = self.ax
+        w = run.windows
+        self.half = 0.5 * width_pitches * s.pitch
+        x_lo, x_hi = float(np.min(w["x"])) - 2 * self.half, float(np.max(w["x"])) + 2 * self.half
+        for xc in run.line_x[(run.line_x > x_lo) & (run.line_x < x_hi)]:
+            ax.add_patch(Circle((xc, 0.0), s.r, fc="0.8", ec="0.35", lw=0.8))
+        self.ball = Circle((w["x"][0], w["y"][0]), s.R, fc="#f2c14e", ec="#8a5a00", lw=1.2,
+                           zorder=3)
+        ax.add_patch(self.ball)
+        (self.mark,) = ax.plot([], [], color="#8a5a00", lw=2.0, zorder=4, solid_capstyle="round")
+        self.trace = LineCollection([], linewidths=1.4, zorder=2)
+        ax.add_collection(self.trace)
+        self.trace_frames = max(2, int(trace_frames))
+        self.text = ax.text(0.01, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
+                            family="monospace")
+        ax.set_aspect("equal")
+        y_top = max(float(np.max(w["y"])) if len(w) else 0.0, s.R + s.r) + s.R * 1.6
+        ax.set_ylim(-1.2 * s.r, y_top)
+        ax.set_yticks([])
+        ax.set_xlabel("x along the line (m)")
+        ax.set_title(rf"$\Phi$ = {s.phi:g}, sin$\theta$ = {s.sin_theta:g} "
+                     rf"($\theta$ = {s.theta_deg:.2f}°, line frame), $e_n$ = {s.e_n:g}",
+                     fontsize=9)
+        self.fig.tight_layout()
+
+    def draw(self, i: int, slow: float):
+        import matplotlib.colors as mcolors
+
+        w = self.run.windows
+        s = self.s
+        x, y, ang = float(w["x"][i]), float(w["y"][i]), float(w["phi"][i])
+        self.ball.center = (x, y)
+        # the mark points up at angle 0 and turns with the ball (omega about z)
+        a = ang + math.pi / 2
+        self.mark.set_data([x, x + 0.9 * s.R * math.cos(a)], [y, y + 0.9 * s.R * math.sin(a)])
+        j0 = max(0, i - self.trace_frames)
+        pts = np.column_stack([w["x"][j0:i + 1], w["y"][j0:i + 1]])
+        if len(pts) >= 2:
+            segs = np.stack([pts[:-1], pts[1:]], axis=1)
+            alpha = np.linspace(0.05, 1.0, len(segs))
+            rgba = np.tile(mcolors.to_rgba("C3"), (len(segs), 1))
+            rgba[:, 3] = alpha
+            self.trace.set_segments(segs)
+            self.trace.set_color(rgba)
+        else:
+            self.trace.set_segments([])
+        self.ax.set_xlim(x - self.half, x + self.half)
+        speed = "real time" if abs(slow - 1) < 0.01 else f"{slow:.3g}x slower"
+        self.text.set_text(f"t = {w['t'][i]:6.3f} s   v_x = {w['vx'][i]:+.3f} m/s   ({speed})")
+        self.fig.canvas.draw()
+        buf = np.asarray(self.fig.canvas.buffer_rgba())
+        return buf[:, :, :3].copy()
+
+    def close(self):
+        from .plotting import _pyplot
+
+        _pyplot().close(self.fig)
+
+
+def animate_run(run, path, *, fps: float = 25.0, slow: float | None = None, mp4: bool = False,
+                trace_seconds: float = 1.0, max_frames: int | None = None) -> dict:
+    """Draw a run (made with `animation_scenario`, one window per frame) to a GIF and/or MP4.
+
+    Parameters
+    ----------
+    run : Run
+    path : str or path
+        ``.gif`` (Pillow) or ``.mp4`` (ffmpeg).
+    fps : float
+        Frames per second of the file.
+    slow : float or None
+        The slow-down shown on the frames; None: computed from the window length.
+    mp4 : bool
+        Also write an MP4 beside a GIF (same name, .mp4), with ffmpeg.
+    trace_seconds : float
+        Length of the fading trace, in seconds of the video.
+    max_frames : int or None
+        Stop after this many frames.
+
+    Returns
+    -------
+    dict: files written, frames, fps, slow (the actual slow-down), simulated time shown (s).
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in (".gif", ".mp4"):
+        raise ParameterError(f"The output of animate must end in .gif or .mp4. Got {str(path)!r}.")
+    want_mp4 = ext == ".mp4" or mp4
+    if want_mp4 and not have_ffmpeg():
+        raise ParameterError("MP4 needs ffmpeg, which is not on PATH; write a .gif instead "
+                             "(Pillow).")
+    w = run.windows
+    if len(w) < 2:
+        raise ParameterError("The run has fewer than two windows: nothing to animate.")
+    frame_dt = float(np.median(w["duration"]))
+    actual_slow = 1.0 / (fps * frame_dt)
+    shown = slow if slow is not None else actual_slow
+    n = len(w) if max_frames is None else min(len(w), int(max_frames))
+    scene = _Scene(run, trace_frames=int(round(trace_seconds * fps)))
+    files = []
+    try:
+        frames = [scene.draw(i, shown) for i in range(n)]
+    finally:
+        scene.close()
+    if ext == ".gif":
+        from PIL import Image
+
+        imgs = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=64)
+                for f in frames]
+        path.parent.mkdir(parents=True, exist_ok=True)
+        imgs[0].save(path, save_all=True, append_images=imgs[1:],
+                     duration=int(round(1000.0 / fps)), loop=0, optimize=False)
+        files.append(path)
+    if want_mp4:
+        mp4_path = path if ext == ".mp4" else path.with_suffix(".mp4")
+        _write_mp4(frames, mp4_path, fps)
+        files.append(mp4_path)
+    return {"files": [str(f) for f in files], "frames": n, "fps": fps, "slow": actual_slow,
+            "simulated_time": float(w["t"][n - 1] - (w["t"][0] - w["duration"][0]))}
+
+
+def _write_mp4(frames, path, fps):
+    h, w_, _ = frames[0].shape
+    # yuv420p needs even dimensions
+    h2, w2 = h - h % 2, w_ - w_ % 2
+    cmd = ["ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+           "-s", f"{w2}x{h2}", "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p",
+           "-vcodec", "libx264", str(path)]
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE)
+    try:
+        for f in frames:
+            proc.stdin.write(np.ascontiguousarray(f[:h2, :w2]).tobytes())
+    finally:
+        proc.stdin.close()
+        rc = proc.wait()
+    if rc != 0:
+        raise OSError(f"ffmpeg failed (exit status {rc}) writing {path}")
+
+
+def animate(scenario: Scenario, path, *, fps: float = 25.0, slow: float = 1.0,
+            mp4: bool = False, trace_seconds: float = 1.0, max_frames: int | None = None,
+            progress: bool | None = None) -> dict:
+    """Simulate `scenario` with one window per frame and animate it (see `animate_run`)."""
+    from .engine import simulate
+
+    sc = animation_scenario(scenario, fps=fps, slow=slow)
+    run = simulate(sc, progress=progress)
+    info = animate_run(run, path, fps=fps, mp4=mp4, trace_seconds=trace_seconds,
+                       max_frames=max_frames)
+    info["run"] = run
+    return info
+
+
+# ---------------------------------------------------------------------- extended XYZ
+def write_xyz(run, path, every: int = 1, max_frames: int | None = None) -> int:
+    """Write the run's windows as an extended-XYZ trajectory (one frame per window).
+
+    Each frame holds the line balls the ball passes over (the same set in every frame, so
+    readers that need a constant atom count are happy) and the moving ball.  Columns
+    (``Properties=`` of the comment line): species (``L`` line ball, ``B`` the ball), pos (m,
+    z = 0), radius (m), orientation (quaternion x y z w: the rotation by the ball's angle
+    about z; identity for line balls), velo (m/s, the window's mean velocity; 0 for line
+    balls), angular_velocity (rad/s about z).  The comment line also carries Time (s, the
+    window's end), pbc="F F F" and the scenario's phi, sin_theta, e_n, epsilon.  No Lattice is
+    written: the system is not periodic (OVITO then uses the bounding box).
+
+    Parameters
+    ----------
+    run : Run
+    path : str or path
+    every : int
+        Write every `every`-th window.
+    max_frames : int or None
+        At most this many frames.
+
+    Returns
+    -------
+    int : the number of frames written.
+    """
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ParameterError(f"The 'every' parameter of write_xyz must be an int in the range "
+                             f"[1, inf). Got {every!r} instead.")
+    s = run.scenario
+    w = run.windows[::every]
+    if max_frames is not None:
+        w = w[:max_frames]
+    if len(w) == 0:
+        raise ParameterError("The run has no windows: nothing to write.")
+    lo = float(np.min(w["x"])) - 2 * s.R
+    hi = float(np.max(w["x"])) + 2 * s.R
+    lx = run.line_x[(run.line_x >= lo) & (run.line_x <= hi)]
+    n_atoms = len(lx) + 1
+    props = ("species:S:1:pos:R:3:radius:R:1:orientation:R:4:velo:R:3:"
+             "angular_velocity:R:3")
+    eps = f"epsilon_max={s.epsilon_max:g}" if s.disordered else f"epsilon={s.epsilon:g}"
+    fixed = "".join(f"L {x:.9e} 0 0 {s.r:.6e} 0 0 0 1 0 0 0 0 0 0\n" for x in lx)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", encoding="ascii") as fh:
+        for row in w:
+            half = 0.5 * float(row["phi"])
+            fh.write(f"{n_atoms}\n")
+            fh.write(f'Properties={props} Time={float(row["t"]):.9g} pbc="F F F" '
+                     f"phi={s.phi:g} sin_theta={s.sin_theta:g} e_n={s.e_n:g} {eps} "
+                     f'units="SI"\n')
+            fh.write(fixed)
+            fh.write(f"B {row['x']:.9e} {row['y']:.9e} 0 {s.R:.6e} 0 0 {math.sin(half):.9f} "
+                     f"{math.cos(half):.9f} {row['vx']:.9e} {row['vy']:.9e} 0 0 0 "
+                     f"{row['omega']:.9e}\n")
+    return len(w)

@@ -1,0 +1,73 @@
+"""Every figure of the paper, regenerated from bumpyline's simulations and theory.
+
+One module per figure (../shared/STYLE.md), each with ``data(quick=False, runner=None)``
+(the numbers, from runs in a store), ``plot(data, ax=None)`` (returns the axes) and
+``make(outdir, quick=False, runner=None, data=None)`` (writes OUTDIR/figNN.png and .pdf and
+returns the paths); its docstring names the paper's figure, its parameters and the trend the
+paper reports.  Modules also carry TITLE, CAPTION, PAPER (what the paper reports), CLAIMS
+(the numbers of the claims in `bumpyline.report` they back), ``plan(quick, runner)`` (the
+runs they need, for prefetching) and ``measured(data)`` (one line per finding, for the report).
+
+`FIGURES` maps a figure's key ("2" ... "14", "kn", "dt") to its module name; `get(key)`
+imports it.  Nothing here imports matplotlib until a figure is plotted.
+
+    >>> from bumpyline.figures import get                       # doctest: +SKIP
+    >>> fig7 = get("7")
+    >>> d = fig7.data(quick=True)
+    >>> fig7.make("out/", data=d)                               # out/fig07.png, fig07.pdf
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from ..scenario import ParameterError
+
+__all__ = ["FIGURES", "get", "resolve", "keys", "PAPER_FIGURES", "BEYOND"]
+
+#: key -> module (in the order of the paper, then the two studies beyond it)
+FIGURES = {
+    "2": "fig02_velocity_vs_inclination",
+    "3": "fig03_square_law",
+    "4": "fig04_phase_diagram",
+    "5": "fig05_impact_velocities",
+    "6": "fig06_flight_times",
+    "7": "fig07_impact_angles",
+    "8": "fig08_peak_positions",
+    "9": "fig09_successive_angles",
+    "10": "fig10_disorder_angles",
+    "11": "fig11_material",
+    "12": "fig12_theory",
+    "13": "fig13_theta_ab",
+    "14": "fig14_size_scaling",
+    "kn": "beyond_kn",
+    "dt": "beyond_dt",
+}
+PAPER_FIGURES = tuple(k for k in FIGURES if k.isdigit())
+BEYOND = ("kn", "dt")
+
+_ALIASES = {"3a": "3", "3b": "3", "11a": "11", "11b": "11", "beyond_kn": "kn",
+            "beyond_dt": "dt", "k_n": "kn"}
+
+
+def keys() -> tuple[str, ...]:
+    return tuple(FIGURES)
+
+
+def resolve(key) -> str:
+    """The canonical key of a figure: "7", "07", "fig07", "3a", "11b", "kn", "beyond_dt" ..."""
+    k = str(key).strip().lower()
+    if k.startswith("fig"):
+        k = k[3:]
+    k = k.lstrip("0") if k.rstrip("ab").isdigit() else k
+    k = _ALIASES.get(k, k)
+    if k not in FIGURES:
+        raise ParameterError(f"Unknown figure {key!r}; the figures are "
+                             f"{', '.join(FIGURES)} (also 3a, 3b, 11a, 11b).")
+    return k
+
+
+def get(key) -> ModuleType:
+    """The module of a figure (imported on demand)."""
+    return importlib.import_module(f"{__name__}.{FIGURES[resolve(key)]}")

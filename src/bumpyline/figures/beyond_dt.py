@@ -1,0 +1,145 @@
+"""Beyond the paper (2): does v̄ converge with the timestep dt?
+
+The paper gives no timestep; a constant-timestep Gear integrator (the paper's) needs dt to
+resolve the collision time t_c.  We vary dt from t_c / 25 to t_c / 200 at Phi = 3.0 (the
+paper's parameters otherwise: epsilon = 0, e_n = 0.7; at Phi = 3 the whole range is below the
+largest dt the engine accepts, min(t_c/10, tau_s/8, tau_n/8)):
+
+* inside region B (sin theta = 0.05): v̄ should converge, and the same from every launch;
+* above theta_BC (sin theta = 0.10): the hopping motion is irregular, v̄ depends on the launch
+  and, through the timing of the impacts, on dt: it does not converge.
+
+Both the Gear integrator at constant dt and the hybrid one (dt inside contacts only; exact
+free flights) are run; the hybrid's agreement with converged Gear is the number that justifies
+its use for the reproduction.  v̄ is the steady mean of the windowed v_x (``steady_velocity``)
+of each launch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from . import _common as C
+
+KEY = "dt"
+OUTPUTS = ("beyond_dt",)
+TITLE = "Beyond the paper: convergence with dt"
+CAPTION = ("Phi = 3.0, epsilon = 0, e_n = 0.7; sin theta = 0.05 (region B) and 0.10 (above "
+           "theta_BC); dt = t_c/25 ... t_c/200; Gear and hybrid integrators; several launches.")
+PAPER = ("The paper does not give its dt; it warns of constant-timestep artefacts (brake "
+         "failure) at grazing, fast impacts in the jumping regime.")
+CLAIMS = ()
+
+PHI = 3.0
+SIN_B, SIN_C = 0.05, 0.10
+INTEGRATORS = ("gear", "hybrid")
+
+
+def _scenarios(quick, runner):
+    from ..scenario import Scenario
+
+    p = C.preset(quick)
+    tc = Scenario(phi=PHI).collision_time
+    out = {}
+    for integ in INTEGRATORS:
+        for s in (SIN_B, SIN_C):
+            for v in p.launches:
+                for n in p.dt_divisors:
+                    out[(integ, s, v, n)] = Scenario(phi=PHI, sin_theta=s, vx0=v, dt=tc / n,
+                                                     integrator=integ, line_balls=p.line_balls)
+    return out, tc
+
+
+def plan(quick: bool = False, runner=None):
+    return [(s, False) for s in _scenarios(quick, runner)[0].values()]
+
+
+def data(quick: bool = False, runner=None) -> dict:
+    p = C.preset(quick)
+    scs, tc = _scenarios(quick, runner)
+    keys = list(scs)
+    with C.borrowed(runner) as r:
+        rows = r.run([scs[k] for k in keys])
+    v = {k: (math.nan if row["steady_velocity"] is None else row["steady_velocity"])
+         for k, row in zip(keys, rows)}
+    regime = {k: row["regime"] for k, row in zip(keys, rows)}
+    n = np.array(p.dt_divisors)
+    curves = {(i, s, l): np.array([v[(i, s, l, x)] for x in n])
+              for i in INTEGRATORS for s in (SIN_B, SIN_C) for l in p.launches}
+    regimes = {(i, s, l): [regime[(i, s, l, x)] for x in n]
+               for i in INTEGRATORS for s in (SIN_B, SIN_C) for l in p.launches}
+    finest = n.argmax()
+    # inside B: largest relative deviation from the finest dt, per integrator, over launches
+    dev_B = {i: float(np.nanmax([np.nanmax(np.abs(curves[(i, SIN_B, l)] /
+                                                   curves[(i, SIN_B, l)][finest] - 1))
+                                 for l in p.launches])) for i in INTEGRATORS}
+    # spread over dt (per launch), and over launches at the finest dt, above BC
+    span_C = {i: float(np.nanmedian([C.rel_spread(curves[(i, SIN_C, l)]) for l in p.launches]))
+              for i in INTEGRATORS}
+    launch_C = {i: C.rel_spread([curves[(i, SIN_C, l)][finest] for l in p.launches])
+                for i in INTEGRATORS}
+    launch_B = {i: C.rel_spread([curves[(i, SIN_B, l)][finest] for l in p.launches])
+                for i in INTEGRATORS}
+    vg = np.nanmean([curves[("gear", SIN_B, l)][finest] for l in p.launches])
+    vh = np.nanmean([curves[("hybrid", SIN_B, l)][finest] for l in p.launches])
+    return {"figure": "beyond_dt", "quick": quick, "phi": PHI, "sin_B": SIN_B, "sin_C": SIN_C,
+            "divisors": n, "collision_time": tc, "launches": list(p.launches),
+            "curves": curves, "regimes": regimes, "dev_B": dev_B, "span_C": span_C,
+            "launch_spread_C": launch_C, "launch_spread_B": launch_B,
+            "hybrid_vs_gear": float(vh / vg - 1.0)}
+
+
+def plot(data: dict, ax=None):
+    """Two panels (inside B, above theta_BC): v̄ against t_c / dt, one line per launch, solid
+    for Gear and dashed for the hybrid integrator."""
+    plt = C.pyplot()
+    fig = None
+    if ax is None:
+        fig, ax = plt.subplots(1, 2, figsize=(10, 4.0))
+    axes = np.atleast_1d(ax)
+    n = data["divisors"]
+    for a, s, title in zip(axes, (data["sin_B"], data["sin_C"]),
+                           ("inside region B", "above θ_BC")):
+        for k, l in enumerate(data["launches"]):
+            for integ, ls, mk in (("gear", "-", "o"), ("hybrid", "--", "s")):
+                y = data["curves"][(integ, s, l)]
+                a.plot(n, y, ls=ls, marker=mk, ms=4, color=f"C{k}",
+                       label=f"{integ}, vx0 = {l:g} m/s")
+        from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+
+        a.set_xscale("log")
+        a.xaxis.set_major_locator(FixedLocator(n))
+        a.xaxis.set_minor_locator(NullLocator())
+        a.xaxis.set_minor_formatter(NullFormatter())
+        a.set_xticklabels([str(x) for x in n])
+        a.set_xlabel(r"$t_c / dt$")
+        a.set_ylabel(r"$\bar v$ (m/s)")
+        a.set_title(rf"$\Phi$ = {data['phi']:g}, sin$\theta$ = {s:g}: {title}", fontsize="small")
+    axes[0].legend(fontsize="xx-small")
+    return C.finish(fig, axes)
+
+
+def make(outdir, quick: bool = False, *, runner=None, data=None):
+    d = data if data is not None else globals()["data"](quick, runner)
+    plt = C.pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
+    plot(d, axes)
+    fig.tight_layout()
+    return C.save(fig, outdir, "beyond_dt")
+
+
+def measured(data: dict) -> list[str]:
+    return [
+        f"Inside B (sin theta = {data['sin_B']:g}): v̄ within {100 * data['dev_B']['gear']:.2f} % "
+        f"(Gear) and {100 * data['dev_B']['hybrid']:.2f} % (hybrid) of its value at dt = t_c/"
+        f"{int(max(data['divisors']))} over dt = t_c/{int(min(data['divisors']))} ... t_c/"
+        f"{int(max(data['divisors']))}; launches agree to {100 * data['launch_spread_B']['gear']:.2f} %.",
+        f"Hybrid against Gear at the finest dt, inside B: {100 * data['hybrid_vs_gear']:+.2f} %.",
+        f"Above theta_BC (sin theta = {data['sin_C']:g}): v̄ varies over dt by a median "
+        f"{100 * data['span_C']['gear']:.1f} % per launch (Gear; hybrid "
+        f"{100 * data['span_C']['hybrid']:.1f} %), and between launches by "
+        f"{100 * data['launch_spread_C']['gear']:.0f} % at the finest dt.",
+    ]

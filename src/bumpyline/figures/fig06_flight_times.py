@@ -1,0 +1,105 @@
+"""Fig. 6 of the paper: the time of flight after an impact against that impact's angle.
+
+Paper's parameters: as Fig. 5 (Phi = 4, sin theta = 0.05, epsilon = 0, e_n = 0.7).
+
+Trend the paper reports (sec. III.B): flight times and the preceding impact angles are as
+strongly correlated as the impact velocities (Fig. 5); the typical flights correspond to
+distances below 3 mm, less than the radius of a line ball, so the ball bounces on every line
+ball several times.
+
+The flight after impact n is the engine's ``flight_time`` of impact n + 1 (the time since the
+ball last touched no line ball); pairs with no flight between (another contact still on) are
+left out.  Distances are flight time x v̄.  Claim checked here: 6 (95th percentile of the
+flight distance against 3 mm; impacts per line ball and the share of line balls hit at least
+twice).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _common as C
+from . import fig05_impact_velocities as F5
+
+KEY = "6"
+OUTPUTS = ("fig06",)
+TITLE = "Fig. 6: time of flight against impact angle"
+CAPTION = "As Fig. 5: Phi = 4, sin theta = 0.05, epsilon = 0."
+PAPER = ("Flight time and impact angle are strongly correlated; flights cover less than 3 mm; "
+         "the ball hits every line ball several times.")
+CLAIMS = (6,)
+
+LIMIT_M = 3e-3
+
+
+def plan(quick: bool = False, runner=None):
+    return F5.plan(quick, runner)
+
+
+def hits_per_ball(line_ball: np.ndarray) -> dict:
+    """Impacts per line ball over the line balls between the first and last one hit (the
+    last is left out: the run may end on it)."""
+    if len(line_ball) == 0:
+        return {"impacts_per_ball": math.nan, "share_hit_twice": math.nan, "balls": 0}
+    lo, hi = int(line_ball.min()), int(line_ball.max())
+    counts = np.bincount(line_ball - lo, minlength=hi - lo + 1)[:-1]
+    if len(counts) == 0:
+        return {"impacts_per_ball": math.nan, "share_hit_twice": math.nan, "balls": 0}
+    return {"impacts_per_ball": float(counts.mean()),
+            "share_hit_twice": float(np.mean(counts >= 2)), "balls": int(len(counts)),
+            "median_hits": float(np.median(counts))}
+
+
+def data(quick: bool = False, runner=None) -> dict:
+    with C.borrowed(runner) as r:
+        d = F5.impact_run(quick, r)
+    imp, sc, summ = d["impacts"], d["scenario"], d["summary"]
+    gamma, tf = C.flights_after(imp)
+    v = summ["mean_velocity"]
+    dist = tf * v
+    return {"figure": "fig06", "quick": quick, "phi": F5.PHI, "sin_theta": F5.SIN_THETA,
+            "gamma_max": sc.gamma_max, "gamma": gamma, "flight_time": tf,
+            "mean_velocity": v, "regime": summ["regime"],
+            "distance_median": float(np.median(dist)) if len(dist) else math.nan,
+            "distance_p95": float(np.percentile(dist, 95)) if len(dist) else math.nan,
+            "max_flight": summ["max_flight"], "n_flights": int(len(tf)),
+            **hits_per_ball(imp["line_ball"])}
+
+
+def plot(data: dict, ax=None):
+    """Flight time (ms) after an impact against its angle (degrees)."""
+    fig, ax = C.new_axes(ax)
+    ax.plot(np.degrees(data["gamma"]), 1e3 * data["flight_time"], ".", ms=1.5, color="C2",
+            rasterized=True)
+    gm = math.degrees(data["gamma_max"])
+    for x in (-gm, gm):
+        ax.axvline(x, color="0.5", ls="--", lw=0.7)
+    t3 = 1e3 * LIMIT_M / data["mean_velocity"] if data["mean_velocity"] > 0 else math.nan
+    if math.isfinite(t3):
+        ax.axhline(t3, color="0.3", ls=":", lw=0.8, label=r"3 mm at $\bar v$")
+        ax.legend(fontsize="small")
+    ax.set_xlabel(r"impact angle $\gamma$ (degrees)")
+    ax.set_ylabel("time of flight after the impact (ms)")
+    ax.set_title(rf"Fig. 6: $\Phi$ = {data['phi']:g}, sin$\theta$ = {data['sin_theta']:g}",
+                 fontsize="medium")
+    return C.finish(fig, ax)
+
+
+def make(outdir, quick: bool = False, *, runner=None, data=None):
+    d = data if data is not None else globals()["data"](quick, runner)
+    plt = C.pyplot()
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    plot(d, ax)
+    fig.tight_layout()
+    return C.save(fig, outdir, "fig06")
+
+
+def measured(data: dict) -> list[str]:
+    return [f"{data['n_flights']} flights: distance (flight time x v̄) median "
+            f"{1e3 * data['distance_median']:.2f} mm, 95th percentile "
+            f"{1e3 * data['distance_p95']:.2f} mm, longest flight {1e3 * data['max_flight']:.2f} mm; "
+            f"{data['impacts_per_ball']:.1f} impacts per line ball, "
+            f"{100 * data['share_hit_twice']:.0f} % of {data['balls']} line balls hit at least "
+            "twice."]

@@ -1,0 +1,186 @@
+"""Fig. 11 of the paper: how little v̄ depends on the material, for Phi = 2.25, epsilon = 0.
+
+(a) v̄ against theta for e_n = 0.4 (circles), 0.5 (squares), 0.6 (diamonds), 0.8 (triangles),
+mu = 0.13.  (b) v̄ and the rolling speed omega-bar R against theta for mu = 0.1, 0.3, 0.5, 0.7,
+1.0 at e_n = 0.7.
+
+Trend the paper reports (sec. III.C): v̄ is nearly independent of e_n and of mu; a lower e_n
+gives a slightly *higher* v̄; e_n changes the extent of region B: theta_BC moves to larger
+theta as e_n decreases, while theta_AB is hardly affected; mu changes neither v̄ nor omega-bar
+nor the phase boundaries; on average the ball rolls without slipping, omega-bar R ~ v̄.
+
+Measured: relative spread (max - min)/mean of v̄ over e_n (over mu) at each inclination in
+region B for all of them; the Spearman correlation of v̄ with e_n at each such inclination;
+theta_AB and theta_BC for each e_n by `bumpyline.phase` at Phi = 2.25; omega-bar R / v̄ over
+the region-B points of (b), beside the ratio gamma_max / sin(gamma_max) of the path length
+over the line balls to the line's length (rolling over arcs: docs/model.md).
+
+Claims checked here: 11, 12 and 16 (the share of the dissipated energy due to the tangential
+force, over the region-B runs of both panels).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _common as C
+from . import fig02_velocity_vs_inclination as F2
+
+KEY = "11"
+OUTPUTS = ("fig11a", "fig11b")
+TITLE = "Fig. 11: influence of e_n and mu"
+CAPTION = ("Phi = 2.25, epsilon = 0; (a) e_n = 0.4, 0.5, 0.6, 0.8 (mu = 0.13); (b) mu = 0.1, 0.3, "
+           "0.5, 0.7, 1.0 (e_n = 0.7), v̄ and omega-bar R.")
+PAPER = ("v̄ is nearly independent of e_n and mu; lower e_n gives a slightly higher v̄; theta_BC "
+         "grows as e_n decreases, theta_AB hardly changes; omega-bar R is close to v̄.")
+CLAIMS = (11, 12, 16)
+
+PHI = 2.25
+E_NS = (0.4, 0.5, 0.6, 0.8)
+MUS = (0.1, 0.3, 0.5, 0.7, 1.0)
+MARKERS_A = ("o", "s", "D", "^")
+
+
+def _bases(quick, runner):
+    p = C.preset(quick)
+    a = {e: runner.scenario(phi=PHI, e_n=e, line_balls=p.line_balls) for e in E_NS}
+    b = {m: runner.scenario(phi=PHI, mu=m, line_balls=p.line_balls) for m in MUS}
+    return a, b
+
+
+def plan(quick: bool = False, runner=None):
+    p = C.preset(quick)
+    with C.borrowed(runner) as r:
+        a, b = _bases(quick, r)
+        out = []
+        for base in list(a.values()) + list(b.values()):
+            out += [(s, False) for s in C.curve_scenarios(base, F2.grid(quick), p.launches)]
+        return out
+
+
+def phase_requests(quick: bool = False, runner=None):
+    p = C.preset(quick)
+    with C.borrowed(runner) as r:
+        return [(r.scenario(e_n=e, line_balls=p.phase_line_balls), (PHI,)) for e in E_NS]
+
+
+def common_B(curves: dict) -> np.ndarray:
+    """Mask of the inclinations in region B for every curve."""
+    masks = [C.in_B(c) for c in curves.values()]
+    return np.logical_and.reduce(masks)
+
+
+def spread_numbers(curves: dict, values) -> dict:
+    """Relative spread of v̄ over the curves and its rank correlation with `values`, at each
+    inclination in region B for all."""
+    m = common_B(curves)
+    v = np.array([c["v"] for c in curves.values()])
+    spreads = [C.rel_spread(v[:, i]) for i in np.nonzero(m)[0]]
+    rhos = [C.spearman(values, v[:, i]) for i in np.nonzero(m)[0]]
+    first = next(iter(curves.values()))
+    return {"sin_theta": first["sin_theta"][m], "spreads": np.array(spreads),
+            "rhos": np.array(rhos),
+            "max_spread": float(np.max(spreads)) if spreads else math.nan,
+            "mean_spread": float(np.mean(spreads)) if spreads else math.nan,
+            "median_rho": float(np.nanmedian(rhos)) if rhos else math.nan}
+
+
+def data(quick: bool = False, runner=None) -> dict:
+    p = C.preset(quick)
+    with C.borrowed(runner) as r:
+        a, b = _bases(quick, r)
+        ca = {e: C.velocity_curve(r, base, F2.grid(quick), p.launches) for e, base in a.items()}
+        cb = {m: C.velocity_curve(r, base, F2.grid(quick), p.launches) for m, base in b.items()}
+        res = r.phase(phase_requests(quick, r), p)
+    ab = np.array([x[0].sin_theta_AB for x in res])
+    bc = np.array([x[0].sin_theta_BC for x in res])
+    ab_err = np.array([x[0].sin_theta_AB_err for x in res])
+    bc_err = np.array([x[0].sin_theta_BC_err for x in res])
+    ratios, shares = [], []
+    for c in cb.values():
+        bmask = C.in_B(c)
+        ratios += list(c["omega_R"][bmask] / c["v"][bmask])
+    for c in list(ca.values()) + list(cb.values()):
+        ok = (c["regime"] == "B") & c["steady"] & C.in_B(c)[:, None]
+        shares += list(c["tangential_share"][ok])
+    gm = math.asin(1.0 / (1.0 + PHI))
+    return {"figure": "fig11", "quick": quick, "phi": PHI, "e_ns": list(E_NS), "mus": list(MUS),
+            "curves_a": ca, "curves_b": cb,
+            "e_n_effect": spread_numbers(ca, E_NS), "mu_effect": spread_numbers(cb, MUS),
+            "sin_AB": ab, "sin_AB_err": ab_err, "sin_BC": bc, "sin_BC_err": bc_err,
+            "rho_BC_e_n": C.spearman(E_NS, bc),
+            "AB_rel_spread": C.rel_spread(ab),
+            "omega_ratio": np.array(ratios), "geometric_ratio": gm / math.sin(gm),
+            "tangential_shares": np.array(shares)}
+
+
+def plot(data: dict, ax=None, panel: str = "a"):
+    """(a) v̄ against sin theta per e_n, with the phase boundaries found at each e_n marked on
+    the axis; (b) v̄ (filled, solid) and omega-bar R (open, dashed) per mu."""
+    fig, ax = C.new_axes(ax)
+    if panel == "a":
+        for k, e in enumerate(data["e_ns"]):
+            col = C.plot_curve(ax, data["curves_a"][e], label=f"$e_n$ = {e:g}",
+                               marker=MARKERS_A[k])
+            for s in (data["sin_AB"][k], data["sin_BC"][k]):
+                if math.isfinite(s):
+                    ax.axvline(s, color=col, lw=0.6, ls="--", alpha=0.6)
+        ax.set_title(r"Fig. 11a: $\Phi$ = 2.25, $\epsilon$ = 0, varying $e_n$ (dashed: θ_AB, "
+                     r"θ_BC)", fontsize="small")
+        ax.set_ylabel(r"$\bar v$ (m/s)")
+    else:
+        for k, m in enumerate(data["mus"]):
+            c = data["curves_b"][m]
+            col = C.plot_curve(ax, c, label=rf"$\mu$ = {m:g}", marker=C.MARKERS[k],
+                               errors=False, above=False)
+            b = C.in_B(c)
+            ax.plot(c["sin_theta"][b], c["omega_R"][b], marker=C.MARKERS[k], mfc="none",
+                    ls="--", lw=0.8, color=col, ms=4)
+        ax.set_title(r"Fig. 11b: $\bar v$ (filled) and $\bar\omega R$ (open, dashed) in "
+                     r"region B, $e_n$ = 0.7", fontsize="small")
+        ax.set_ylabel(r"$\bar v$, $\bar\omega R$ (m/s)")
+    ax.set_xlabel(r"sin $\theta$")
+    ax.legend(fontsize="x-small")
+    return C.finish(fig, ax)
+
+
+def make(outdir, quick: bool = False, *, runner=None, data=None):
+    d = data if data is not None else globals()["data"](quick, runner)
+    plt = C.pyplot()
+    paths = []
+    for panel in ("a", "b"):
+        fig, ax = plt.subplots(figsize=(5.6, 4.0))
+        plot(d, ax, panel=panel)
+        fig.tight_layout()
+        paths += C.save(fig, outdir, f"fig11{panel}")
+    return paths
+
+
+def _deg(s):
+    return math.degrees(math.asin(s)) if math.isfinite(s) else math.nan
+
+
+def measured(data: dict) -> list[str]:
+    ea, mb = data["e_n_effect"], data["mu_effect"]
+    r = data["omega_ratio"]
+    sh = data["tangential_shares"]
+    return [
+        f"(a) spread of v̄ over e_n at {len(ea['spreads'])} common B inclinations: mean "
+        f"{100 * ea['mean_spread']:.1f} %, max {100 * ea['max_spread']:.1f} %; median Spearman "
+        f"rho(e_n, v̄) = {ea['median_rho']:.2f} (negative: lower e_n, higher v̄).",
+        "(a) theta_AB / theta_BC for e_n = " + ", ".join(
+            f"{e:g}: {_deg(a):.2f}° / {_deg(b):.2f}°"
+            for e, a, b in zip(data["e_ns"], data["sin_AB"], data["sin_BC"]))
+        + f"; Spearman rho(e_n, theta_BC) = {data['rho_BC_e_n']:.2f}; relative spread of "
+          f"sin theta_AB {100 * data['AB_rel_spread']:.0f} %.",
+        f"(b) spread of v̄ over mu at {len(mb['spreads'])} common B inclinations: mean "
+        f"{100 * mb['mean_spread']:.1f} %, max {100 * mb['max_spread']:.1f} %.",
+        f"(b) omega-bar R / v̄ over the B points: mean {np.mean(r):.3f} (min {np.min(r):.3f}, "
+        f"max {np.max(r):.3f}); rolling over arcs would give gamma_max/sin(gamma_max) = "
+        f"{data['geometric_ratio']:.3f}." if len(r) else "(b) no B points",
+        f"tangential share of the dissipated energy over {len(sh)} steady B runs: median "
+        f"{100 * np.median(sh):.1f} %, range {100 * np.min(sh):.1f}-{100 * np.max(sh):.1f} %."
+        if len(sh) else "no steady B runs",
+    ]

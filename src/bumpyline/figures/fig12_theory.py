@@ -1,0 +1,122 @@
+"""Fig. 12 of the paper: the e_n = 0 rolling model against simulations.
+
+Paper's parameters: epsilon = 0; Phi = 1.75 (circles), 2.25 (squares), 3.0 (triangles).
+Solid lines: the theoretical v̄ of the rolling model (section IV, e_n = 0, eqs. (motion) and
+(boundary)); markers: simulations at e_n = 0.1; dashed and dot-dashed lines: simulations at
+e_n = 0.5 and 0.7.
+
+Trend the paper reports (sec. IV): the simulation with small e_n is closest to the theory,
+which assumes e_n = 0; for higher e_n the approximation is still good.
+
+The model is `bumpyline.theory.rolling_model` (started at the eq. (steady) fixed point, which
+the paper's iteration from a very high start converges to; trapped, v̄ = 0, below eq.
+(phase)).  Measured: for each e_n, the mean relative deviation |v̄_sim - v̄_model| / v̄_model
+over the region-B points of the three Phi.  Claim checked here: 13.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _common as C
+from . import fig02_velocity_vs_inclination as F2
+
+KEY = "12"
+OUTPUTS = ("fig12",)
+TITLE = "Fig. 12: the rolling model against simulations"
+CAPTION = ("epsilon = 0; Phi = 1.75, 2.25, 3.0; theory (e_n = 0, solid) and simulations at e_n = "
+           "0.1 (markers), 0.5 (dashed), 0.7 (dot-dashed).")
+PAPER = ("The e_n = 0.1 simulations are closest to the e_n = 0 theory; at e_n = 0.5 and 0.7 it "
+         "is still a good approximation.")
+CLAIMS = (13,)
+
+PHIS = (1.75, 2.25, 3.0)
+E_NS = (0.1, 0.5, 0.7)
+STYLES = {0.1: "none", 0.5: "--", 0.7: "-."}
+
+
+def _bases(quick, runner):
+    p = C.preset(quick)
+    return {(phi, e): runner.scenario(phi=phi, e_n=e, line_balls=p.line_balls)
+            for phi in PHIS for e in E_NS}
+
+
+def plan(quick: bool = False, runner=None):
+    p = C.preset(quick)
+    with C.borrowed(runner) as r:
+        return [(s, False) for base in _bases(quick, r).values()
+                for s in C.curve_scenarios(base, F2.grid(quick), p.launches)]
+
+
+def model_velocity(phi: float, sin_theta: float, epsilon: float = 0.0, r: float = 5e-3) -> float:
+    """v̄ of the rolling model, m/s (0 when trapped)."""
+    from .. import theory as T
+
+    if sin_theta <= 0:
+        return 0.0
+    u = T.steady_gamma_dot_sq(phi, sin_theta, epsilon, r)
+    w0 = math.sqrt(u) * (1.0 + 1e-6) if u > 0 else None
+    res = T.rolling_model(phi, sin_theta, epsilon=epsilon, r=r, gamma_dot0=w0, tol=1e-8)
+    return 0.0 if res.trapped else float(res.mean_velocity)
+
+
+def data(quick: bool = False, runner=None) -> dict:
+    p = C.preset(quick)
+    with C.borrowed(runner) as r:
+        curves = {k: C.velocity_curve(r, b, F2.grid(quick), p.launches)
+                  for k, b in _bases(quick, r).items()}
+    s_fine = np.array(C.frange(0.005, F2.SIN_MAX, 0.005 if quick else 0.0025))
+    model = {phi: np.array([model_velocity(phi, s) for s in s_fine]) for phi in PHIS}
+    dev = {}
+    for e in E_NS:
+        rel = []
+        for phi in PHIS:
+            c = curves[(phi, e)]
+            b = C.in_B(c)
+            vm = np.array([model_velocity(phi, s) for s in c["sin_theta"][b]])
+            ok = vm > 0
+            rel += list(np.abs(c["v"][b][ok] - vm[ok]) / vm[ok])
+        dev[e] = float(np.mean(rel)) if rel else math.nan
+    return {"figure": "fig12", "quick": quick, "phis": list(PHIS), "e_ns": list(E_NS),
+            "curves": curves, "s_model": s_fine, "model": model, "deviation": dev,
+            "deviations": np.array([dev[e] for e in E_NS])}
+
+
+def plot(data: dict, ax=None):
+    fig, ax = C.new_axes(ax, figsize=(5.8, 4.2))
+    for k, phi in enumerate(data["phis"]):
+        col = f"C{k}"
+        vm = data["model"][phi]
+        pos = vm > 0
+        ax.plot(data["s_model"][pos], vm[pos], "-", color=col, lw=1.2,
+                label=rf"theory $e_n$ = 0, $\Phi$ = {phi:g}")
+        for e in data["e_ns"]:
+            c = data["curves"][(phi, e)]
+            b = C.in_B(c)
+            if e == 0.1:
+                ax.plot(c["sin_theta"][b], c["v"][b], C.MARKERS[k], color=col, ms=4,
+                        label=rf"sim. $e_n$ = 0.1, $\Phi$ = {phi:g}")
+            else:
+                ax.plot(c["sin_theta"][b], c["v"][b], STYLES[e], color=col, lw=0.8,
+                        label=rf"sim. $e_n$ = {e:g}" if k == 0 else None)
+    ax.set_xlabel(r"sin $\theta$")
+    ax.set_ylabel(r"$\bar v$ (m/s)")
+    ax.set_title("Fig. 12: rolling model (e_n = 0) and simulations", fontsize="medium")
+    ax.legend(fontsize="xx-small", ncol=2)
+    return C.finish(fig, ax)
+
+
+def make(outdir, quick: bool = False, *, runner=None, data=None):
+    d = data if data is not None else globals()["data"](quick, runner)
+    plt = C.pyplot()
+    fig, ax = plt.subplots(figsize=(5.8, 4.2))
+    plot(d, ax)
+    fig.tight_layout()
+    return C.save(fig, outdir, "fig12")
+
+
+def measured(data: dict) -> list[str]:
+    return ["mean |v̄_sim - v̄_model| / v̄_model over the B points of Phi = 1.75, 2.25, 3.0: "
+            + ", ".join(f"e_n = {e:g}: {100 * data['deviation'][e]:.1f} %" for e in data["e_ns"])]

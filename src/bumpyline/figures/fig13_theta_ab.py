@@ -1,0 +1,109 @@
+"""Fig. 13 of the paper: the phase boundary theta_AB(Phi), simulations against eq. (phase).
+
+Paper's parameters: epsilon = 0; simulations at e_n = 0.7 (dotted line) and e_n = 0.1
+(dashed); the theoretical result of eq. (phase) for e_n = 0 (solid).
+
+Trend the paper reports (sec. IV): the theory approximates the simulations best for large Phi;
+for Phi close to 1 the deviations are large (the ball no longer loses its normal velocity in a
+single impact); in any case eq. (phase) is a lower limit for theta_AB.
+
+Simulated boundaries: `bumpyline.phase` (as Fig. 4).  Theory: `bumpyline.theory.sin_theta_AB`.
+Measured: whether every simulated theta_AB lies at or above eq. (phase) (within its bracket),
+and the relative excess (sin theta_AB,sim - sin theta_AB,theory) / sin theta_AB,theory against
+Phi.  Claim checked here: 14.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _common as C
+from .fig04_phase_diagram import boundaries_table
+
+KEY = "13"
+OUTPUTS = ("fig13",)
+TITLE = "Fig. 13: theta_AB against eq. (phase)"
+CAPTION = "epsilon = 0; simulations at e_n = 0.7 (dotted) and 0.1 (dashed); eq. (phase) (solid)."
+PAPER = "Eq. (phase) is a lower limit of theta_AB and approximates it best at large Phi."
+CLAIMS = (14,)
+
+E_NS = (0.7, 0.1)
+
+
+def phase_requests(quick: bool = False, runner=None):
+    p = C.preset(quick)
+    with C.borrowed(runner) as r:
+        return [(r.scenario(line_balls=p.phase_line_balls, epsilon=0.0, e_n=e), p.phase_phis)
+                for e in E_NS]
+
+
+def plan(quick: bool = False, runner=None):
+    return []
+
+
+def data(quick: bool = False, runner=None) -> dict:
+    from .. import theory as T
+
+    p = C.preset(quick)
+    with C.borrowed(runner) as r:
+        res = r.phase(phase_requests(quick, r), p)
+    tables = {e: boundaries_table(x) for e, x in zip(E_NS, res)}
+    phis = np.array(p.phase_phis, dtype=float)
+    th = np.array([T.sin_theta_AB(phi) for phi in phis])
+    fine = np.linspace(min(phis) * 0.95, max(phis) * 1.02, 200)
+    above, excess = {}, {}
+    for e in E_NS:
+        t = tables[e]
+        above[e] = t["sin_theta_AB"] + t["sin_theta_AB_err"] >= th
+        excess[e] = (t["sin_theta_AB"] - th) / th
+    return {"figure": "fig13", "quick": quick, "phis": phis, "e_ns": list(E_NS),
+            "tables": tables, "theory": th, "phi_fine": fine,
+            "theory_fine": np.array([T.sin_theta_AB(x) for x in fine]),
+            "at_or_above": above, "excess": excess,
+            "all_at_or_above": bool(all(np.all(above[e][np.isfinite(tables[e]["sin_theta_AB"])])
+                                        for e in E_NS)),
+            "excess_rho": {e: C.spearman(phis, excess[e]) for e in E_NS},
+            "excess_largest_phi": {e: float(excess[e][-1]) for e in E_NS}}
+
+
+def plot(data: dict, ax=None):
+    """theta_AB in degrees against Phi."""
+    fig, ax = C.new_axes(ax)
+    ax.plot(data["phi_fine"], np.degrees(np.arcsin(data["theory_fine"])), "-", color="k",
+            lw=1.2, label="eq. (phase), $e_n$ = 0")
+    for e, ls, c in zip(data["e_ns"], (":", "--"), ("C0", "C3")):
+        t = data["tables"][e]
+        deg = np.degrees(np.arcsin(t["sin_theta_AB"]))
+        de = np.degrees(np.arcsin(np.clip(t["sin_theta_AB"] + t["sin_theta_AB_err"], 0, 1))) - deg
+        ax.errorbar(t["phi"], deg, yerr=de, ls=ls, marker="o", ms=4, capsize=2, color=c,
+                    label=f"simulation, $e_n$ = {e:g}")
+    ax.set_xlabel(r"$\Phi = R/r$")
+    ax.set_ylabel(r"$\theta_{AB}$ (degrees)")
+    ax.set_title(r"Fig. 13: $\theta_{AB}(\Phi)$", fontsize="medium")
+    ax.legend(fontsize="small")
+    return C.finish(fig, ax)
+
+
+def make(outdir, quick: bool = False, *, runner=None, data=None):
+    d = data if data is not None else globals()["data"](quick, runner)
+    plt = C.pyplot()
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    plot(d, ax)
+    fig.tight_layout()
+    return C.save(fig, outdir, "fig13")
+
+
+def measured(data: dict) -> list[str]:
+    out = []
+    for e in data["e_ns"]:
+        t = data["tables"][e]
+        out.append(f"e_n = {e:g}: sin theta_AB = " + ", ".join(
+            f"{s:.4f}" for s in t["sin_theta_AB"]) + " against eq. (phase) "
+            + ", ".join(f"{s:.4f}" for s in data["theory"])
+            + f" (Phi = {', '.join(f'{x:g}' for x in data['phis'])}); relative excess "
+            + ", ".join(f"{100 * x:+.0f} %" for x in data["excess"][e])
+            + f"; at or above the theory at {int(np.sum(data['at_or_above'][e]))} of "
+              f"{len(data['phis'])} Phi.")
+    return out

@@ -1,0 +1,320 @@
+"""Figures: every figure builds under Agg from its quick-mode code path and its data carry the
+numbers of the report's verdicts; the analysis helpers on data with a known answer; the
+`figure` and `reproduce` commands.
+
+The builds use a test-sized preset (shorter lines and coarser grids than --quick: the whole
+module takes ~25 s); `bumpyline reproduce --quick` itself runs in CI separately.
+"""
+
+import argparse
+import dataclasses
+import json
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+
+from bumpyline import Scenario, cli, simulate
+from bumpyline import figures as F
+from bumpyline import report as R
+from bumpyline.figures import _common as C
+from bumpyline.scenario import ParameterError
+
+TEST_PRESET = dataclasses.replace(
+    C.QUICK, name="test", line_balls=60, long_line_balls=100, sin_step=0.02, launches=(0.2, 0.4),
+    seeds=(0,), phase_phis=(2.0, 3.0), phase_line_balls=60, phase_launches=(0.2, 0.4),
+    phase_resolution=0.008, small_r_line_balls=30, kn_values=(2e6, 2e8), dt_divisors=(25, 100),
+    peak_sin_step=0.02)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """The quick code path with the test preset."""
+    mp = pytest.MonkeyPatch()
+    mp.setattr(C, "QUICK", TEST_PRESET)
+    yield tmp_path_factory.mktemp("store") / "runs.sqlite"
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def built(tiny, tmp_path_factory):
+    out = tmp_path_factory.mktemp("figures")
+    with C.Runner(tiny, workers=2) as runner:
+        datas, files = {}, {}
+        for key in F.keys():
+            m = F.get(key)
+            runner.prefetch(m.plan(True, runner))
+            datas[key] = m.data(True, runner)
+            files[key] = m.make(out, True, runner=runner, data=datas[key])
+    return out, datas, files
+
+
+def with_figure_commands(monkeypatch):
+    """`bumpyline` with reproduce/figure/animate registered (until cli.py registers them)."""
+    from bumpyline import _cli_figures
+
+    orig = cli.build_parser
+
+    def build():
+        p = orig()
+        sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
+        if "reproduce" not in sub.choices:
+            _cli_figures.register(sub)
+        return p
+
+    monkeypatch.setattr(cli, "build_parser", build)
+
+
+# ---------------------------------------------------------------------- every figure builds
+def test_every_figure_writes_its_png_and_pdf(built):
+    out, _, files = built
+    from PIL import Image
+
+    for key in F.keys():
+        m = F.get(key)
+        for stem in m.OUTPUTS:
+            for ext in ("png", "pdf"):
+                p = out / f"{stem}.{ext}"
+                assert p.exists() and p.stat().st_size > 1000, p
+                assert p in files[key]
+            with Image.open(out / f"{stem}.png") as im:
+                assert im.size[0] > 300 and im.size[1] > 200
+    names = sorted(p.name for fs in files.values() for p in fs if p.suffix == ".png")
+    paper = ["fig02", "fig03a", "fig03b"] + [f"fig{i:02d}" for i in range(4, 11)] + [
+        "fig11a", "fig11b", "fig12", "fig13", "fig14"]
+    assert set(f"{s}.png" for s in paper) <= set(names)
+
+
+def test_data_carry_the_numbers_of_every_verdict(built):
+    _, datas, _ = built
+    verdicts = R.evaluate(datas)
+    assert [v.number for v in verdicts] == list(range(1, 17))
+    for v in verdicts:
+        assert v.verdict in (R.AGREES, R.PARTLY, R.DISAGREES), (v.number, v.measured)
+        assert v.measured and v.criterion
+    # the numbers are in the data, not typed into the report
+    assert np.isfinite(datas["3"]["v0_values"]).any()
+    assert np.isfinite(datas["14"]["spreads"]).any()
+    assert datas["11"]["tangential_shares"].size > 0
+
+
+def test_each_figure_has_its_paper_text_and_measured_lines(built):
+    _, datas, _ = built
+    for key in F.keys():
+        m = F.get(key)
+        doc = m.__doc__
+        assert "Fig." in doc or "Beyond the paper" in doc
+        assert ("Trend the paper reports" in doc) or key in F.BEYOND
+        assert m.TITLE and m.CAPTION and m.PAPER
+        lines = m.measured(datas[key])
+        assert lines and all(isinstance(x, str) and x for x in lines)
+        assert all(c in R.CLAIMS for c in m.CLAIMS)
+
+
+def test_plot_draws_into_a_given_axes(built):
+    _, datas, _ = built
+    plt = C.pyplot()
+    fig, ax = plt.subplots()
+    got = F.get("2").plot(datas["2"], ax)
+    assert got is ax and len(ax.lines) > 0
+    got = F.get("3").plot(datas["3"], ax, panel="b")
+    assert got is ax
+    fig2, axes = plt.subplots(4, 1)
+    assert len(F.get("7").plot(datas["7"], axes)) == 4
+    plt.close(fig)
+    plt.close(fig2)
+
+
+def test_a_second_build_reuses_every_run(tiny, built):
+    with C.Runner(tiny, workers=1) as runner:
+        held = len(runner.store)
+        F.get("5").data(True, runner)
+        F.get("2").data(True, runner)
+        assert len(runner.store) == held
+
+
+# ---------------------------------------------------------------------- registry
+@pytest.mark.parametrize("given, key", [("7", "7"), ("07", "7"), ("fig07", "7"), ("3a", "3"),
+                                        ("3b", "3"), ("fig11b", "11"), ("kn", "kn"),
+                                        ("beyond_dt", "dt"), (14, "14")])
+def test_resolve(given, key):
+    assert F.resolve(given) == key
+
+
+@pytest.mark.parametrize("bad", ["1", "15", "x", "fig", ""])
+def test_resolve_refuses_unknown_figures(bad):
+    with pytest.raises(ParameterError, match="Unknown figure"):
+        F.resolve(bad)
+
+
+def test_importing_the_figures_does_not_import_matplotlib():
+    import subprocess
+    import sys
+
+    code = ("import sys, bumpyline.figures as F; [F.get(k) for k in F.keys()]; "
+            "import bumpyline.report, bumpyline.animate; print('matplotlib' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.stdout.strip() == "False", res.stderr
+
+
+# ---------------------------------------------------------------------- helpers, known answers
+def test_peak_finding_on_a_made_up_distribution():
+    rng = np.random.default_rng(1)
+    gm = math.radians(18.0)
+    parts = [rng.normal(math.radians(x), math.radians(w), n) for x, w, n in
+             [(-17.9, 0.15, 3000), (-12.0, 0.3, 1500), (-7.0, 0.3, 1200), (-3.0, 0.4, 1000)]]
+    parts.append(rng.uniform(0, gm, 8000))
+    g = np.concatenate(parts)
+    pk = C.find_angle_peaks(g, gm)
+    assert pk["edge_is_highest_negative"]
+    assert abs(pk["edge_position"] + 17.9) < 0.3
+    np.testing.assert_allclose(pk["positions"][:3], [-12.0, -7.0, -3.0], atol=0.3)
+    assert np.all(pk["widths"][:3] > 0.3) and np.all(pk["widths"][:3] < 2.0)
+
+
+def test_correlation_ratio_and_uncertainty_coefficient():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-1, 1, 5000)
+    y_fun = np.where(x > 0, x**2, -0.5 - x)      # a function with two branches in x
+    assert C.correlation_ratio(x, y_fun) > 0.98
+    assert C.uncertainty_coefficient(x, y_fun) > 0.6
+    y_ind = rng.uniform(-1, 1, 5000)
+    assert C.correlation_ratio(x, y_ind) < 0.03
+    assert C.uncertainty_coefficient(x, y_ind) < 0.05
+
+
+def test_fit_of_eq1_recovers_known_parameters():
+    s = np.arange(0.03, 0.1, 0.005)
+    v0, f, sab = 0.04, 0.6, 0.025
+    curve = {"sin_theta": s, "v": v0 + f * np.sqrt(s - sab), "v_err": np.full(len(s), 0.005),
+             "region": np.array(["B"] * len(s))}
+    fit = C.fit_eq1(curve)
+    assert fit["v0"] == pytest.approx(v0, abs=1e-6)
+    assert fit["f"] == pytest.approx(f, rel=1e-5)
+    assert fit["sin_AB"] == pytest.approx(sab, abs=1e-7)
+
+
+def test_flights_after_pair_an_impact_with_the_next_flight():
+    from bumpyline import IMPACT_DTYPE
+
+    imp = np.zeros(4, dtype=IMPACT_DTYPE)
+    imp["gamma"] = [-0.3, 0.1, 0.2, -0.3]
+    imp["flight_time"] = [0.5, 0.01, 0.0, 0.03]   # impact 2 came while impact 1 was still on
+    g, t = C.flights_after(imp)
+    np.testing.assert_allclose(g, [-0.3, 0.2])
+    np.testing.assert_allclose(t, [0.01, 0.03])
+
+
+def test_steady_start_and_settling_agree_with_the_engine():
+    sc = Scenario(phi=2.25, sin_theta=0.06, vx0=0.3, line_balls=60, integrator="hybrid")
+    run = simulate(sc, progress=False)
+    t0 = C.steady_start_time(sc, run.windows)
+    w = run.windows[run.transient_windows]
+    assert t0 == pytest.approx(w["t"] - w["duration"])
+    from bumpyline.figures.fig02_velocity_vs_inclination import settle_line_balls
+
+    n = settle_line_balls(sc, run.windows, run.mean_velocity)
+    assert 0 <= n <= 20
+
+
+def test_jump_metrics_on_a_made_up_curve():
+    from bumpyline.figures.fig02_velocity_vs_inclination import jump_metrics
+
+    s = np.round(np.arange(0.01, 0.16, 0.01), 3)
+    region = np.array(["A"] * 2 + ["B"] * 8 + ["C"] * 5)
+    v = np.where(region == "B", 0.05 + 0.01 * np.arange(15), np.nan)
+    v_all = np.where(region == "C", 0.4, np.nan)
+    curve = {"sin_theta": s, "region": region, "v": v, "v_all": v_all,
+             "launch_dependent": region == "C", "sin_BC_grid": 0.11}
+    m = jump_metrics(curve)
+    assert m["typical_step"] == pytest.approx(0.01)
+    assert m["jump_ratio"] == pytest.approx((0.4 - 0.14) / 0.01)
+    assert m["dependent_fraction"] == 1.0
+
+
+def test_trapped_runs_count_as_region_A():
+    row = {"regime": "B", "mean_velocity": None, "termination": "max_time"}
+    fixed = C.trapped_as_A(row)
+    assert fixed["regime"] == "A" and fixed["engine_regime"] == "B"
+    assert row["regime"] == "B"       # the caller's dict is not changed
+    ok = {"regime": "B", "mean_velocity": 0.1}
+    assert C.trapped_as_A(ok) is ok
+
+
+def test_combine_curves_takes_the_majority_region():
+    def curve(region, v):
+        n = len(region)
+        z = np.zeros((n, 1))
+        return {"sin_theta": np.arange(n) * 0.01, "region": np.array(region),
+                "v": np.array(v, float), "v_err": np.full(n, 0.01), "omega_R": np.array(v, float),
+                "v_all": np.array(v, float), "moving": np.array(region) != "A",
+                "launch_dependent": np.array(region) == "C", "regime": z.astype(str),
+                "mean_velocity": z, "steady_velocity": z, "velocity_std": z,
+                "mean_omega_R": z, "steady": z.astype(bool), "tangential_share": z}
+
+    c = C.combine_curves([curve(["A", "B", "B", "C"], [0, 0.1, 0.2, 0.5]),
+                          curve(["A", "C", "B", "C"], [0, 0.12, 0.22, 0.6]),
+                          curve(["A", "B", "B", "B"], [0, 0.14, 0.24, 0.3])])
+    assert list(c["region"]) == ["A", "B", "B", "C"]
+    assert c["v"][1] == pytest.approx(0.12)       # the mean over the B curves only
+    assert c["v"][2] == pytest.approx(0.22)
+
+
+# ---------------------------------------------------------------------- the commands
+def test_figure_command_builds_one_figure(tiny, tmp_path, monkeypatch, capsys):
+    with_figure_commands(monkeypatch)
+    rc = cli.main(["figure", "6", "--quick", "--out", str(tmp_path), "--store", str(tiny),
+                   "--workers", "1"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert (tmp_path / "fig06.png").exists() and (tmp_path / "fig06.pdf").exists()
+    assert "claim 6:" in out
+
+
+def test_reproduce_writes_the_report(tiny, tmp_path, monkeypatch, capsys):
+    with_figure_commands(monkeypatch)
+    rc = cli.main(["reproduce", "--quick", "--only", "5,6,kn", "--out", str(tmp_path),
+                   "--store", str(tiny), "--workers", "2"])
+    assert rc == 0
+    html = (tmp_path / "report.html").read_text()
+    md = (tmp_path / "report.md").read_text()
+    assert "data:image/png;base64," in html and "src=\"fig" not in html
+    assert "| 7 |" in md and "fig05.png" in md
+    claims = json.loads((tmp_path / "claims.json").read_text())["claims"]
+    assert len(claims) == 16
+    by = {c["number"]: c["verdict"] for c in claims}
+    assert by[6] != R.NOT_MEASURED and by[7] != R.NOT_MEASURED and by[1] == R.NOT_MEASURED
+    assert "Collision time" in md
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["figure", "15", "--out", "X"], "Unknown figure"),
+    (["figure", "7", "--out", "X", "--workers", "0"], "--workers"),
+    (["reproduce", "--out", "X", "--only", "2,99"], "Unknown figure"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, capsys):
+    with_figure_commands(monkeypatch)
+    argv = [str(tmp_path / a) if a == "X" else a for a in argv]
+    rc = cli.main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_out_must_be_a_directory(tmp_path, monkeypatch, capsys):
+    with_figure_commands(monkeypatch)
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert cli.main(["figure", "5", "--out", str(f)]) == 2
+    assert "directory" in capsys.readouterr().err
+
+
+def test_workers_and_dask_exclude_each_other(tmp_path, monkeypatch, capsys):
+    with_figure_commands(monkeypatch)
+    with pytest.raises(SystemExit) as e:
+        cli.main(["reproduce", "--out", str(tmp_path), "--workers", "2", "--dask", "local"])
+    assert e.value.code == 2
