@@ -285,3 +285,11 @@ def test_impacts_table_columns_and_units():
     assert run.impacts["line_ball"].max() >= 29
     # approaching: v_n < 0 just before every impact
     assert np.all(run.impacts["v_n"] <= 0)
+
+
+def test_ball_trapped_before_the_transient_without_resting_is_regime_a():
+    # at e_n = 0.1 a ball trapped in a valley keeps chattering above rest_speed (instantaneous)
+    # while its windowed v_x stays near 1e-4 m/s: never "at rest", never past the transient
+    run = simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=5.0))
+    assert run.termination == "max_time" and run.line_balls_passed < 20
+    assert run.regime == "A"

@@ -151,6 +151,7 @@ def _cmd_reproduce(args) -> int:
                 "launches": ", ".join(f"{v:g}" for v in preset(args.quick).launches),
                 "resolution": _resolution_text(preset(args.quick)),
                 "stages": stages, "run_seconds": runner.run_seconds}
+        meta["history"] = _history(out, meta)
         paths = R.write_report(out, results, verdicts, meta)
     finally:
         runner.close()
@@ -161,6 +162,24 @@ def _cmd_reproduce(args) -> int:
     print(f"figures and report in {out}/ ({paths['html'].name}, {paths['md'].name}); "
           f"{meta['runs_computed']} runs computed, {held} in {path}; {wall:.0f} s")
     return 0
+
+
+def _history(out: Path, meta: dict) -> list[dict]:
+    """Append this reproduce to OUT/reproduce_history.json; the earlier entries (so that a
+    report rebuilt from a full store still says how long computing it took)."""
+    import json
+
+    path = out / "reproduce_history.json"
+    try:
+        old = json.loads(path.read_text())
+        if not isinstance(old, list):
+            old = []
+    except (OSError, ValueError):
+        old = []
+    entry = {k: meta[k] for k in ("started", "mode", "integrator", "wall_time", "runs_computed",
+                                   "model_version")}
+    path.write_text(json.dumps(old + [entry], indent=1))
+    return old
 
 
 def _resolution_text(p) -> str:

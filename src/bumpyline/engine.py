@@ -23,7 +23,7 @@ from .scenario import Scenario
 __all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
-MODEL_VERSION = "3"
+MODEL_VERSION = "4"
 
 #: Line balls generated uphill of the starting ball (index 0), beyond the ball's reach.
 BACK_MARGIN = 50
@@ -373,6 +373,13 @@ def _merge_pairs(w: np.ndarray) -> np.ndarray:
     return out
 
 
+def _recent_mean_vx(windows: np.ndarray) -> float:
+    """Duration-weighted mean windowed v_x over the last quarter of the run's time, m/s."""
+    t_end = windows["t"][-1]
+    recent = windows[windows["t"] >= t_end - 0.25 * t_end]
+    return float((recent["vx"] * recent["duration"]).sum() / recent["duration"].sum())
+
+
 def _batch_mean_se(w: np.ndarray, batches: int = 5) -> tuple[float, float]:
     """Duration-weighted mean of the windowed v_x and its standard error by batch means.
 
@@ -465,6 +472,11 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -
         regime = "C"
     elif len(steady_w) and abs(v_mean) < s.rest_speed:
         regime = "A"  # trapped: oscillating in place without coming to rest (e.g. e_n = 1)
+    elif not len(steady_w) and n_win and abs(_recent_mean_vx(windows)) < s.rest_speed:
+        # trapped before the end of the transient, never at rest: a ball chattering in a
+        # valley (seen at e_n = 0.1, small theta, whose instantaneous speed keeps crossing
+        # rest_speed while its windowed v_x stays near 1e-4 m/s)
+        regime = "A"
     elif drift > s.drift_tol and significant:
         regime = "C"
     else:

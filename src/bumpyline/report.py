@@ -19,7 +19,7 @@ import math
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -393,13 +393,15 @@ def verdict_13(deviation_by_e_n: Mapping[float, float]) -> Verdict:
               dev[0.1], note, deviations=list(dev.values()))
 
 
-def verdict_14(all_at_or_above, excess_largest_phi: Mapping, excess_rho: Mapping) -> Verdict:
+def verdict_14(all_at_or_above, excess_low_largest_phi: Mapping, excess_rho: Mapping) -> Verdict:
     """Eq. (phase): (i) every simulated theta_AB is at or above it (within the bracket);
-    (ii) good at large Phi -- the relative excess at the largest Phi is <= 15 % for each e_n and
-    falls with Phi (Spearman rho < 0).  Both: agrees; one: partly."""
-    crit = ("all simulated theta_AB >= eq. (phase), and excess at the largest Phi <= 15 % and "
-            "falling with Phi: agrees; one of the two: partly")
-    ex = {float(k): float(x) for k, x in excess_largest_phi.items()}
+    (ii) good at large Phi -- at the largest Phi the relative excess of sin theta_AB over
+    eq. (phase), less the bracket's half-width, is <= 15 % for each e_n, and the excess in
+    degrees falls with Phi (Spearman rho < 0).  Both: agrees; one: partly."""
+    crit = ("all simulated theta_AB >= eq. (phase), and at the largest Phi the excess (less the "
+            "search resolution) <= 15 % with the excess in degrees falling with Phi: agrees; "
+            "one of the two: partly")
+    ex = {float(k): float(x) for k, x in excess_low_largest_phi.items()}
     rho = {float(k): float(x) for k, x in excess_rho.items()}
     if not ex:
         return _missing(14)
@@ -412,12 +414,17 @@ def verdict_14(all_at_or_above, excess_largest_phi: Mapping, excess_rho: Mapping
         notes.append("Some simulated theta_AB lie below eq. (phase): it is not a lower limit "
                      "everywhere.")
     if not large:
-        notes.append("At the largest Phi the simulations exceed eq. (phase) by "
-                     + ", ".join(f"{100 * x:.0f} % (e_n = {k:g})" for k, x in ex.items()) + ".")
+        notes.append("At the largest Phi the simulations still exceed eq. (phase) by "
+                     + ", ".join(f"{100 * x:.0f} % (e_n = {k:g}, beyond the resolution)"
+                                 for k, x in ex.items())
+                     + "; the excess in degrees against Phi has rho = "
+                     + ", ".join(f"{x:.2f} (e_n = {k:g})" for k, x in rho.items()) + ".")
     return _v(14, v, ("all at or above eq. (phase)" if lower else "not all above eq. (phase)")
-              + "; excess at the largest Phi " + ", ".join(
-                  f"{100 * x:+.0f} % (e_n = {k:g}, rho {rho.get(k, math.nan):.2f})"
-                  for k, x in ex.items()), crit, max(ex.values()), " ".join(notes))
+              + "; excess at the largest Phi beyond the resolution " + ", ".join(
+                  f"{100 * x:+.0f} % (e_n = {k:g})" for k, x in ex.items())
+              + "; rho(Phi, excess in degrees) " + ", ".join(
+                  f"{rho.get(k, math.nan):.2f}" for k in ex), crit, max(ex.values()),
+              " ".join(notes))
 
 
 def verdict_15(spreads) -> Verdict:
@@ -498,7 +505,8 @@ def evaluate(datas: Mapping[str, dict]) -> list[Verdict]:
     else:
         out += [_missing(11), _missing(12)]
     out.append(verdict_13(d12["deviation"]) if d12 else _missing(13))
-    out.append(verdict_14(d13["all_at_or_above"], d13["excess_largest_phi"], d13["excess_rho"])
+    out.append(verdict_14(d13["all_at_or_above"], d13["excess_low_largest_phi"],
+                          d13["excess_rho"])
                if d13 else _missing(14))
     out.append(verdict_15(d14["spreads"]) if d14 else _missing(15))
     out.append(verdict_16(d11["tangential_shares"]) if d11 else _missing(16))
@@ -673,6 +681,12 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
           f"{meta.get('runs_computed', '?')} runs computed, {meta.get('runs_cached', '?')} taken "
           f"from the store `{meta.get('store', '?')}`; started {meta.get('started', '?')}; "
           f"bumpyline {meta.get('version', '?')}, model version {meta.get('model_version', '?')}.")
+    hist = [h for h in meta.get("history") or [] if h.get("runs_computed")]
+    if hist:
+        doc.p("Earlier reproduces into this directory that computed runs: " + "; ".join(
+            f"{h.get('started', '?')}, {h.get('mode', '?')}, {h.get('integrator', '?')}: "
+            f"{_fmt_seconds(h.get('wall_time', math.nan))}, {h.get('runs_computed')} runs computed "
+            f"(model version {h.get('model_version', '?')})" for h in hist) + ".")
     if meta.get("run_seconds"):
         doc.p(f"The runs themselves took {_fmt_seconds(meta['run_seconds'])} of processor time "
               "when they were computed (the sum of their wall times, cached runs included): "

@@ -8,14 +8,16 @@ for Phi close to 1 the deviations are large (the ball no longer loses its normal
 single impact); in any case eq. (phase) is a lower limit for theta_AB.
 
 Simulated boundaries: `bumpyline.phase` (as Fig. 4).  Theory: `bumpyline.theory.sin_theta_AB`.
-Measured: whether every simulated theta_AB lies at or above eq. (phase) (within its bracket),
-and the relative excess (sin theta_AB,sim - sin theta_AB,theory) / sin theta_AB,theory against
-Phi.  Claim checked here: 14.
+Measured: whether every simulated theta_AB lies at or above eq. (phase) (within its bracket);
+the excess theta_AB,sim - theta_AB,theory in degrees against Phi (its Spearman correlation with
+Phi: negative when the theory gets better with Phi); and the relative excess at the largest Phi,
+(sin theta_AB,sim - sin theta_AB,theory) / sin theta_AB,theory, also less the bracket's
+half-width (theta_AB is small there, so the search's resolution is a sizeable share of it).
+Claim checked here: 14.
 """
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -53,19 +55,24 @@ def data(quick: bool = False, runner=None) -> dict:
     phis = np.array(p.phase_phis, dtype=float)
     th = np.array([T.sin_theta_AB(phi) for phi in phis])
     fine = np.linspace(min(phis) * 0.95, max(phis) * 1.02, 200)
-    above, excess = {}, {}
+    above, excess, excess_low, excess_deg = {}, {}, {}, {}
     for e in E_NS:
         t = tables[e]
         above[e] = t["sin_theta_AB"] + t["sin_theta_AB_err"] >= th
         excess[e] = (t["sin_theta_AB"] - th) / th
+        # the same, less the bracket's half-width: what the search resolution cannot exclude
+        excess_low[e] = (t["sin_theta_AB"] - t["sin_theta_AB_err"] - th) / th
+        excess_deg[e] = np.degrees(np.arcsin(t["sin_theta_AB"]) - np.arcsin(th))
     return {"figure": "fig13", "quick": quick, "phis": phis, "e_ns": list(E_NS),
             "tables": tables, "theory": th, "phi_fine": fine,
             "theory_fine": np.array([T.sin_theta_AB(x) for x in fine]),
             "at_or_above": above, "excess": excess,
             "all_at_or_above": bool(all(np.all(above[e][np.isfinite(tables[e]["sin_theta_AB"])])
                                         for e in E_NS)),
-            "excess_rho": {e: C.spearman(phis, excess[e]) for e in E_NS},
-            "excess_largest_phi": {e: float(excess[e][-1]) for e in E_NS}}
+            "excess_low": excess_low, "excess_deg": excess_deg,
+            "excess_rho": {e: C.spearman(phis, excess_deg[e]) for e in E_NS},
+            "excess_largest_phi": {e: float(excess[e][-1]) for e in E_NS},
+            "excess_low_largest_phi": {e: float(excess_low[e][-1]) for e in E_NS}}
 
 
 def plot(data: dict, ax=None):
@@ -102,7 +109,8 @@ def measured(data: dict) -> list[str]:
         out.append(f"e_n = {e:g}: sin theta_AB = " + ", ".join(
             f"{s:.4f}" for s in t["sin_theta_AB"]) + " against eq. (phase) "
             + ", ".join(f"{s:.4f}" for s in data["theory"])
-            + f" (Phi = {', '.join(f'{x:g}' for x in data['phis'])}); relative excess "
+            + f" (Phi = {', '.join(f'{x:g}' for x in data['phis'])}); excess "
+            + ", ".join(f"{x:+.2f}°" for x in data["excess_deg"][e]) + ", relative "
             + ", ".join(f"{100 * x:+.0f} %" for x in data["excess"][e])
             + f"; at or above the theory at {int(np.sum(data['at_or_above'][e]))} of "
               f"{len(data['phis'])} Phi.")
