@@ -17,7 +17,6 @@ of each launch.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np

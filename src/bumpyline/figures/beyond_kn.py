@@ -18,7 +18,6 @@ v̄ is the mean over the preset's launch velocities that reach a steady state B.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np

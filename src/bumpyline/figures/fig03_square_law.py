@@ -23,7 +23,6 @@ epsilon = 0.1).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
