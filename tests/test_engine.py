@@ -293,3 +293,21 @@ def test_ball_trapped_before_the_transient_without_resting_is_regime_a():
     run = simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=5.0))
     assert run.termination == "max_time" and run.line_balls_passed < 20
     assert run.regime == "A"
+
+
+@pytest.mark.xfail(strict=True, reason="known issue (docs/model.md): the dt rule resolves the "
+                   "damping times per contact; two contacts in a valley halve them and Gear "
+                   "chatters at e_n = 0.1. Resolving tau/20 fixes it (then remove this mark).")
+def test_trapped_low_restitution_ball_comes_to_rest():
+    run = simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0))
+    assert run.termination == "rest"
+
+
+def test_trapped_low_restitution_ball_comes_to_rest_at_half_the_dt():
+    # the evidence that the chatter above is numerical: at dt/2 Gear comes to rest, as Verlet
+    s0 = Scenario(phi=2.5, e_n=0.1, sin_theta=0.006)
+    run = simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0,
+                            dt=s0.dt_default / 2))
+    assert run.termination == "rest"
+    assert simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0,
+                             integrator="verlet")).termination == "rest"
