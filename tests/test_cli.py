@@ -2,10 +2,13 @@
 
 import csv
 import json
+import math
 import subprocess
 import sys
 
 import pytest
+
+from bumpyline import Scenario
 
 
 def bumpyline(*args, timeout=300):
@@ -47,8 +50,8 @@ def test_run_writes_impacts_csv_and_plot(tmp_path):
     assert list(rows[0]) == ["t", "line_ball", "gamma_deg", "v_n", "v_t", "omega", "flight_time",
                              "contact_duration"]
     assert len(rows) == json.loads(p.stdout)["n_impacts"]
-    gmax = json.loads(p.stdout)["scenario"]["phi"]
-    assert all(abs(float(r["gamma_deg"])) < 90 for r in rows) and gmax
+    gmax_deg = math.degrees(Scenario(line_balls=20).gamma_max)
+    assert all(abs(float(r["gamma_deg"])) <= gmax_deg + 0.1 for r in rows)
     assert png.stat().st_size > 10_000
 
 

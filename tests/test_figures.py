@@ -236,15 +236,6 @@ def test_jump_metrics_on_a_made_up_curve():
     assert m["dependent_fraction"] == 1.0
 
 
-def test_trapped_runs_count_as_region_A():
-    row = {"regime": "B", "mean_velocity": None, "termination": "max_time"}
-    fixed = C.trapped_as_A(row)
-    assert fixed["regime"] == "A" and fixed["engine_regime"] == "B"
-    assert row["regime"] == "B"       # the caller's dict is not changed
-    ok = {"regime": "B", "mean_velocity": 0.1}
-    assert C.trapped_as_A(ok) is ok
-
-
 def test_combine_curves_takes_the_majority_region():
     def curve(region, v):
         n = len(region)

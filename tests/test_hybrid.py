@@ -42,23 +42,15 @@ def test_drop_onto_the_top_of_a_line_ball():
 
 
 def test_grazing_trajectories():
-    # a horizontal flight whose lowest point is exactly at the contact distance (apex at t=0.1)
-    vy = 9.81 * 0.1
-    y0 = L - 0.5 * 9.81 * 0.1**2 + 0.5 * 9.81 * 0.1**2  # height at apex = L
-    y0 = L - vy * 0.1 + 0.5 * 9.81 * 0.1**2  # start so that y(0.1) = L, y'(0.1) = 0 ...
-    # ... but falling: the grazing point is where the parabola touches the circle from above
-    dx = 0.0
-    hit = flight_contact_time(dx, L + 1e-12, 0.0, 0.0, 0.0, 0.0, L, 1.0)
+    hit = flight_contact_time(0.0, L + 1e-12, 0.0, 0.0, 0.0, 0.0, L, 1.0)
     assert hit == math.inf  # hovering 1 pm above: no contact, ever
-    # a ball passing over the top of a line ball, 1e-9 m above it at the closest point
+    # a straight flight (no gravity) over the top of a line ball, 1 nm above or below it
     for miss, expect_hit in ((1e-9, False), (-1e-9, True)):
-        # straight-line flight (no gravity) tangent to the circle at the top
         t = flight_contact_time(-0.01, L + miss, 0.1, 0.0, 0.0, 0.0, L, 1.0)
         assert (t < math.inf) == expect_hit
         if expect_hit:
             # the chord of a 1e-9 m deep cut is 2 sqrt(2 L 1e-9): enters before the top
             assert t == pytest.approx((0.01 - math.sqrt(2 * L * 1e-9)) / 0.1, rel=1e-6)
-    _ = (vy, y0)
 
 
 def test_contact_after_a_hop_over_the_top_is_not_missed():
@@ -147,9 +139,7 @@ def test_hybrid_elastic_bouncing_conserves_energy_per_impact():
 
 def test_valley_double_contact():
     # dropped straight into a valley: it touches both line balls at the same instant
-    s0 = Scenario(sin_theta=0.0)
-    half = 0.5 * s0.pitch
-    y_touch = math.sqrt(L**2 - half**2)
+    half = 0.5 * Scenario(sin_theta=0.0).pitch
     s = Scenario(sin_theta=0.0, start="valley", vx0=0.0, vy0=-0.05, max_time=0.004,
                  integrator="hybrid", line_balls=1)
     run = simulate(s)
@@ -160,7 +150,6 @@ def test_valley_double_contact():
     # the first at its exact instant, the second from the MD step's predicted position
     assert np.all(np.abs(np.abs(run.impacts["gamma"][:2]) - s.gamma_max) < 1e-4)
     assert abs(run.final["x"] - half) < 1e-12  # symmetric: no sideways motion
-    _ = y_touch
 
 
 def test_ball_at_rest_is_all_contact():

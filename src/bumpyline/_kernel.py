@@ -59,7 +59,7 @@ NS = 34
 
 # ----------------------------------------------------------------------------- int state
 I_STEP = 0  # timesteps done
-I_WSTEPS = 1  # steps in the current window
+# int slot 1 is unused
 I_NACTIVE = 2  # line balls in contact now
 I_KLO = 3  # first line ball that may touch the ball
 I_NIMP = 4  # impacts recorded
@@ -425,7 +425,6 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     hit_k = np.empty(8, dtype=np.int64)  # line balls a flight reaches, and when
     hit_t = np.empty(8)
     step = ist[I_STEP]
-    w_steps = ist[I_WSTEPS]
     n_active = ist[I_NACTIVE]
     klo = ist[I_KLO]
     n_imp = ist[I_NIMP]
@@ -558,7 +557,6 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                     w_w = 0.0
                     w_time = 0.0
                     w_contact = 0.0
-                    w_steps = 0
                 if last:
                     break
             n_flight += 1
@@ -914,7 +912,6 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
         w_vy += vy * dt
         w_w += w * dt
         w_time += dt
-        w_steps += 1
         if n_active > 0:
             w_contact += dt
             contact_time += dt
@@ -926,7 +923,6 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
             w_w = 0.0
             w_time = 0.0
             w_contact = 0.0
-            w_steps = 0
         if vx * vx + vy * vy > rest_v2 or w * w * R * R > rest_v2:
             last_fast = t
         if t - last_fast > rest_t:
@@ -962,7 +958,6 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     st[S_PN_PREV] = pn_prev
     st[S_PT_PREV] = pt_prev
     ist[I_STEP] = step
-    ist[I_WSTEPS] = w_steps
     ist[I_NACTIVE] = n_active
     ist[I_KLO] = klo
     ist[I_NIMP] = n_imp

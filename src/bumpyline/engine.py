@@ -8,7 +8,6 @@ windowed time series and the energy budget (Dippel, Batrouni & Wolf, PRE 1996, s
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 import time
@@ -515,7 +514,3 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -
         final=final, window_merges=merges, line_x=line_x - x_start, line_origin=i0,
     )
 
-
-def replace(scenario: Scenario, **changes) -> Scenario:
-    """`dataclasses.replace`, re-exported for convenience."""
-    return dataclasses.replace(scenario, **changes)

@@ -182,11 +182,7 @@ class Runner:
         return Scenario(**kw)
 
     def run(self, scenarios: Sequence[Scenario], keep_arrays: bool = False) -> list[dict]:
-        """Summaries (`Run.to_dict()`) of `scenarios`, in order, from the store or computed.
-
-        One correction is applied (`trapped_as_A`): a run that never got past its transient
-        is reported in regime A.
-        """
+        """Summaries (`Run.to_dict()`) of `scenarios`, in order, from the store or computed."""
         from ..sweep import run_scenarios
 
         from ..store import scenario_key
@@ -201,7 +197,7 @@ class Runner:
                              progress=self.progress, keep_arrays=keep_arrays)
         for k, r in zip(keys, rows):
             self._run_seconds[k] = r.get("wall_time") or 0.0
-        return [trapped_as_A(r) for r in rows]
+        return rows
 
     def arrays(self, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
         """(impacts, windows) of one scenario's run (computed and stored if needed)."""
@@ -286,20 +282,6 @@ class Runner:
         return out
 
 
-def trapped_as_A(row: dict) -> dict:
-    """A summary with regime "B" but no steady part (mean_velocity None: the ball never passed
-    `transient_line_balls` line balls before max_time) is a ball trapped in a valley that keeps
-    chattering above `rest_speed` and so is never declared at rest -- seen at e_n = 0.1 and
-    small sin theta.  The engine calls it B; physically it is region A.  Returns a copy with
-    regime "A" and the engine's call kept as ``engine_regime``."""
-    if row.get("regime") == "B" and row.get("mean_velocity") is None:
-        row = dict(row)
-        row["engine_regime"] = "B"
-        row["regime"] = "A"
-        row["mean_velocity"] = 0.0
-    return row
-
-
 # ---------------------------------------------------------------------- plotting
 def pyplot():
     """matplotlib.pyplot on the Agg backend unless a non-interactive one is already set."""
@@ -313,6 +295,22 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def case_scenarios(runner, quick: bool, phi: float, sin_theta: float, cases) -> list:
+    """One long-line scenario per (label, overrides) case, for the impact-statistics figures."""
+    p = preset(quick)
+    return [runner.scenario(phi=phi, sin_theta=sin_theta, line_balls=p.long_line_balls, **kw)
+            for _, kw in cases]
+
+
+def make_single(plot, data, outdir, stem: str, figsize=(5.6, 4.0)) -> list[Path]:
+    """`make` of a one-panel figure: plot `data` on a new axes, write stem.png and stem.pdf."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=figsize)
+    plot(data, ax)
+    fig.tight_layout()
+    return save(fig, outdir, stem)
 
 
 def save(fig, outdir, stem: str) -> list[Path]:

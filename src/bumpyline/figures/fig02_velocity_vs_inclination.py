@@ -181,11 +181,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
-    fig, ax = plt.subplots(figsize=(5.6, 4.0))
-    plot(d, ax)
-    fig.tight_layout()
-    return C.save(fig, outdir, "fig02")
+    return C.make_single(plot, d, outdir, "fig02")
 
 
 def measured(data: dict) -> list[str]:

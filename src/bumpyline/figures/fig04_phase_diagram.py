@@ -117,11 +117,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
-    fig, ax = plt.subplots(figsize=(5.6, 4.2))
-    plot(d, ax)
-    fig.tight_layout()
-    return C.save(fig, outdir, "fig04")
+    return C.make_single(plot, d, outdir, "fig04", figsize=(5.6, 4.2))
 
 
 def _deg(s):

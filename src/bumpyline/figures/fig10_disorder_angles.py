@@ -36,9 +36,7 @@ CASES = (("(a) ε = 0", {"epsilon": 0.0}), ("(b) disordered ε_max = 0.2", {"eps
 
 
 def _scenarios(quick, runner):
-    p = C.preset(quick)
-    return [runner.scenario(phi=PHI, sin_theta=SIN_THETA, line_balls=p.long_line_balls, **kw)
-            for _, kw in CASES]
+    return C.case_scenarios(runner, quick, PHI, SIN_THETA, CASES)
 
 
 def plan(quick: bool = False, runner=None):
