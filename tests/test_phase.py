@@ -11,7 +11,8 @@ import pytest
 
 import bumpyline.phase as phase
 from bumpyline import Scenario
-from bumpyline.phase import PhasePoint, phase_boundaries, phase_diagram
+from bumpyline.phase import (DEFAULT_LAUNCH_VELOCITIES, MIN_RESOLUTION, PhasePoint, PhaseSearch,
+                             PhaseSettings, phase_boundaries, phase_diagram, phase_search)
 from bumpyline.scenario import ParameterError
 from bumpyline.store import Store
 
@@ -158,3 +159,137 @@ def test_cli_phase_disordered_line_and_errors(tmp_path):
     p = bumpyline("phase", "--phi", "2.0", "--tol", "-1", "--store", db)
     assert p.returncode == 2 and "'tol'" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------------- the public search
+def test_many_bases_searched_together_match_one_at_a_time(monkeypatch):
+    calls = []
+
+    def run(scenarios):
+        calls.append(len(scenarios))
+        return toy_model(scenarios)
+
+    settings = PhaseSettings(resolution=0.001)
+    bases = [Scenario(phi=2.0), Scenario(phi=3.0, e_n=0.5), Scenario(phi=2.0, mu=0.2)]
+    together = phase_search(bases, settings, run=run)
+    monkeypatch.setattr(phase, "run_scenarios", toy_model)
+    for b, r in zip(bases, together):
+        alone = phase_search([b], settings)[0]
+        assert r.to_dict() == alone.to_dict() and r.points == alone.points
+        assert r.base == b and r.settings == settings
+    # one call per round for all three, never more rounds than the bound
+    assert len(calls) <= max(PhaseSearch(b, settings).max_rounds for b in bases)
+    assert sum(calls) == sum(len(r.runs) for r in together)
+
+
+def test_the_search_protocol_step_by_step():
+    search = PhaseSearch(Scenario(phi=2.0), PhaseSettings(resolution=0.001))
+    first = search.pending()
+    assert first == search.pending()  # the same until recorded
+    assert {s.vx0 for s in first} == set(DEFAULT_LAUNCH_VELOCITIES)
+    assert sorted({s.sin_theta for s in first}) == [0.01, 0.02, 0.03, 0.04]
+    with pytest.raises(RuntimeError, match="not over"):
+        search.result()
+    with pytest.raises(ValueError, match="16 summaries"):
+        search.record(toy_model(first)[:3])
+    while todo := search.pending():
+        search.record(toy_model(todo))
+    assert search.rounds <= search.max_rounds
+    r = search.result()
+    assert abs(r.sin_theta_AB - AB) <= r.sin_theta_AB_err <= 0.0005
+
+
+def test_the_bc_criterion_is_replaceable():
+    """A criterion is any function of a PhasePoint: here 'some launch faster than 0.3 m/s'."""
+    def fast(point):
+        return any(v > 0.3 for v in point.mean_velocities)
+
+    settings = PhaseSettings(resolution=0.001, bc=fast)
+    (r,) = phase_search([Scenario(phi=2.0)], settings, run=toy_model)
+    # toy B velocity sqrt(s) (1 + 1e-3 vx0) passes 0.3 m/s at sin theta = 0.09 (C at BC = 0.111)
+    assert abs(r.sin_theta_BC - 0.3**2 / (1 + 5e-4)) <= r.sin_theta_BC_err + 1e-4
+    assert abs(r.sin_theta_AB - AB) <= r.sin_theta_AB_err
+    assert math.isnan(r.tol)
+    with pytest.raises(ParameterError, match="'bc'"):
+        PhaseSettings(bc=0.05)
+
+
+def test_runner_phase_goes_through_the_public_search(monkeypatch):
+    from bumpyline.figures._common import QUICK, Runner
+
+    with Runner() as runner:
+        asked = []
+
+        def run(scenarios):
+            asked.append(len(scenarios))
+            return toy_model(scenarios)
+
+        monkeypatch.setattr(runner, "run", run)
+        base = Scenario(phi=2.0)
+        (first,) = runner.phase([(base, (2.0, 3.0))], QUICK)
+        assert [b.phi for b in first] == [2.0, 3.0]
+        assert abs(first[0].sin_theta_AB - AB) <= first[0].sin_theta_AB_err
+        n = len(asked)
+        (again,) = runner.phase([(base, (2.0, 3.0))], QUICK)  # kept for the runner's life
+        assert again == first and len(asked) == n
+
+
+# ---------------------------------------------------------------------- every search ends
+def test_resolution_below_the_minimum_is_refused():
+    with pytest.raises(ParameterError, match=r"'resolution' parameter of PhaseSettings must be "
+                                             r"a float in the range \[1e-07, 0\.01\]"):
+        phase_boundaries(2.0, resolution=1e-300)
+    with pytest.raises(ParameterError, match="'step'"):
+        PhaseSettings(step=1e-6, resolution=1e-7)  # 500,000 coarse points
+    assert PhaseSettings(resolution=MIN_RESOLUTION).max_bisections == 17
+
+
+def test_bisection_stops_where_floats_do(monkeypatch):
+    """Below the documented minimum (allowed here by lowering it), a bracket stops shrinking
+    once its midpoint rounds to an end: the search ends, and says so."""
+    monkeypatch.setattr(phase, "MIN_RESOLUTION", 0.0)
+    monkeypatch.setattr(phase, "run_scenarios", toy_model)
+    r = phase_boundaries(2.0, resolution=1e-300)
+    coarse = 12  # up to the first launch-dependent coarse point, 0.12
+    assert len(r.points) < coarse + 2 * 60  # about 55 halvings from 0.01 to a float step
+    assert r.sin_theta_AB_err < 1e-16 and abs(r.sin_theta_AB - AB) < 1e-16
+    assert any("wider than the resolution" in n for n in r.notes)
+
+
+def test_every_search_ends_within_its_bound_whatever_the_criterion():
+    flip = {"n": 0}
+
+    def erratic(point):  # not a function of theta at all
+        flip["n"] += 1
+        return flip["n"] % 3 == 0
+
+    settings = PhaseSettings(resolution=MIN_RESOLUTION, ab=erratic, bc=erratic)
+    search = PhaseSearch(Scenario(phi=2.0), settings)
+    while todo := search.pending():
+        search.record(toy_model(todo))
+        assert search.rounds <= search.max_rounds
+    search.result()
+
+
+def test_cli_refuses_a_resolution_below_the_minimum_and_a_cached_rerun_ends(tmp_path):
+    db = str(tmp_path / "fine.db")
+    t = time.perf_counter()
+    p = bumpyline("phase", "--phi", "2.25", "--resolution", "1e-300", "--store", db)
+    assert p.returncode == 2 and "'resolution'" in p.stderr and "1e-07" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+    args = ("phase", "--phi", "2.25", "--line-balls", "20", "--step", "0.02",
+            "--sin-theta-max", "0.06", "--launch-velocities", "0.2", "0.5",
+            "--resolution", "1e-7", "--store", db, "--json", "--workers", "1")
+    p = bumpyline(*args)
+    assert p.returncode == 0, p.stderr
+    with Store(db, readonly=True) as store:
+        n = len(store)
+    assert n <= 2 * (3 + 18)  # coarse points + theta_AB's bracket, at most 18 halvings
+    (row,) = json.loads(p.stdout)
+    assert row["sin_theta_AB_err"] <= 0.5e-7 and row["sin_theta_BC"] is None
+    again = bumpyline(*args, timeout=60)  # every run from the store
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout) == json.loads(p.stdout)
+    with Store(db, readonly=True) as store:
+        assert len(store) == n
+    assert time.perf_counter() - t < 120

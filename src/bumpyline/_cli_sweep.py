@@ -206,7 +206,7 @@ def register(subparsers) -> None:
                     help="largest relative spread of the steady v across launches in B "
                          "(default 0.05)")
     ph.add_argument("--resolution", type=float, default=0.002,
-                    help="final bracket width in sin(theta) (default 0.002)")
+                    help="final bracket width in sin(theta), at least 1e-7 (default 0.002)")
     ph.add_argument("--step", type=float, default=0.01,
                     help="coarse scan step in sin(theta) (default 0.01)")
     ph.add_argument("--sin-theta-max", type=float, default=0.5,

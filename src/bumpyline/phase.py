@@ -1,27 +1,41 @@
 """Phase boundaries theta_AB(Phi) and theta_BC(Phi) of the paper's phase diagram (sec. III.A).
 
-`phase_boundaries(phi)` finds both inclinations for one size ratio, `phase_diagram(phis)` for
-several at once, by a coarse scan in sin(theta) refined by bisection near each boundary; every
-run goes through `run_scenarios`, so it is parallel and cached in the store like any sweep.
+`phase_search(bases)` finds both inclinations for every base scenario given, all searched side
+by side; `phase_diagram(phis, base=...)` does it for one base at several size ratios and
+`phase_boundaries(phi)` for one.  Each search is a coarse scan in sin(theta) refined by
+bisection near each boundary; every run goes through `bumpyline.sweep.run_scenarios` (or the
+caller's own ``run``), so it is parallel and cached in the store like any sweep.
+
+The pieces, each replaceable on its own:
+
+* `PhasePoint`: the evidence at one inclination, each launch's regime, v̄ and steadiness.
+* The criteria, functions of a `PhasePoint` that answer yes or no: `some_launch_moves` marks
+  the A/B boundary, `LaunchDependence` (a callable with its tolerance) the B/C boundary.
+  `PhaseSettings(ab=..., bc=...)` takes any other function of a `PhasePoint`.
+* `PhaseSettings`: the validated settings of a search (launches, step, resolution, range,
+  criteria).
+* `PhaseSearch`: the search of one base scenario as a step-by-step protocol (`pending`,
+  `record`, `result`), so that any executor can drive it; `phase_search` drives many.
 
 Criteria (paper, sec. III.A), evaluated at one inclination over a set of launch velocities
 ``vx0`` (the paper launches "with a rather high v_x and quite low v_y"; a single launch
 misjudges the regime near both boundaries, and at small Phi a fast launch can be trapped
 during its transient well inside region B):
 
-* **moving** (the AB criterion): at least one launch does not end at rest (regime A, as the
-  engine classifies it: at rest, or trapped with |v̄| < rest_speed).  In practice this is a
-  launch reaching a steady state B with v̄ != 0 -- "the minimum angle for which a steady
-  state with v̄ != 0 still exists".  theta_AB is the smallest moving inclination.  If the
-  first moving inclination found has no run in B (region A passes straight to C), a note
-  says so.
-* **launch-dependent** (the BC criterion): at least one launch is in regime C (a runaway
-  flight or an accelerating v_x), or the v̄ of the launches that reach a drift-free steady
-  state B differ by more than ``tol`` relative to their mean: (max - min) / mean > tol.
-  "At the inclination angle where the velocity suddenly shoots up [...] the behaviour of the
-  ball now depends on the initial velocity": theta_BC is the smallest launch-dependent
-  inclination above theta_AB.  Launches that end in A, or in B but still drifting (a fast
-  launch still slowing down at the end of the line), take no part in the spread.
+* **moving** (the AB criterion, `some_launch_moves`): at least one launch does not end at rest
+  (regime A, as the engine classifies it: at rest, or trapped with |v̄| < rest_speed).  In
+  practice this is a launch reaching a steady state B with v̄ != 0 -- "the minimum angle for
+  which a steady state with v̄ != 0 still exists".  theta_AB is the smallest moving
+  inclination.  If the first moving inclination found has no run in B (region A passes
+  straight to C), a note says so.
+* **launch-dependent** (the BC criterion, `LaunchDependence`): at least one launch is in
+  regime C (a runaway flight or an accelerating v_x), or the v̄ of the launches that reach a
+  drift-free steady state B differ by more than ``tol`` relative to their mean:
+  (max - min) / mean > tol.  "At the inclination angle where the velocity suddenly shoots up
+  [...] the behaviour of the ball now depends on the initial velocity": theta_BC is the
+  smallest launch-dependent inclination above theta_AB.  Launches that end in A, or in B but
+  still drifting (a fast launch still slowing down at the end of the line), take no part in
+  the spread.
 
 Search: sin(theta) = step, 2 step, ... (default step 0.01) is scanned upwards, a few points at
 a time, until the first launch-dependent inclination; sin(theta) = 0 counts as at rest.  Each
@@ -30,44 +44,81 @@ halved until it is at most ``resolution`` wide.  The estimate is the bracket's m
 its uncertainty half its width (<= resolution / 2): the resolution of the search, not a
 statistical error.  Near theta_BC the criterion is not monotonic in theta (v̄ fluctuates from
 launch to launch); bisection then finds one crossing inside the first coarse bracket.
+
+Every search ends, and says in advance within how many rounds (`PhaseSearch.max_rounds`): the
+coarse scan has at most `MAX_COARSE_POINTS` inclinations, a bracket starts at most ``step``
+wide and is halved at most ceil(log2(step / resolution)) times, and a bisection also stops if
+its midpoint rounds to one of the ends.  ``resolution`` is at least `MIN_RESOLUTION`, far
+above the spacing of floats near sin(theta) = 1 (2.2e-16) and far below anything the
+fluctuations of v̄ let a search resolve.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from .scenario import ParameterError, Scenario, check_real
 from .sweep import run_scenarios
 
-__all__ = ["PhaseBoundary", "PhasePoint", "phase_boundaries", "phase_diagram",
-           "DEFAULT_LAUNCH_VELOCITIES"]
+__all__ = ["PhaseBoundary", "PhasePoint", "PhaseSettings", "PhaseSearch", "LaunchDependence",
+           "some_launch_moves", "phase_search", "phase_boundaries", "phase_diagram",
+           "DEFAULT_LAUNCH_VELOCITIES", "DEFAULT_TOL", "MIN_RESOLUTION", "MAX_COARSE_POINTS"]
 
 #: Launch velocities vx0, m/s: below, near and above the steady v̄ of region B (0.04-0.25 m/s).
 DEFAULT_LAUNCH_VELOCITIES = (0.1, 0.2, 0.3, 0.5)
 
-#: Coarse points evaluated per round (times the launch velocities: runs per round and phi).
-_COARSE_CHUNK = 4
+#: Default largest relative spread of the steady v̄ over the launches in region B.
+DEFAULT_TOL = 0.05
+
+#: Smallest allowed ``resolution`` in sin(theta): 4.5e8 float spacings at sin(theta) = 1, so
+#: every bisection midpoint lies strictly inside its bracket, and a thousand times finer than
+#: the launch-to-launch fluctuations of v̄ let the criteria resolve (~1e-4 at Phi = 2.25).
+MIN_RESOLUTION = 1e-7
+
+#: Most coarse inclinations a search may scan (sin_theta_max / step): with four launches,
+#: 40,000 runs, a bound on the work one call can ask for.
+MAX_COARSE_POINTS = 10_000
+
+#: Coarse points evaluated per round (times the launch velocities: runs per round and base).
+COARSE_CHUNK = 4
 
 
+# ---------------------------------------------------------------------- evidence
 @dataclass(frozen=True)
 class PhasePoint:
-    """The evidence at one inclination: each launch's regime, v̄ (m/s) and steadiness."""
+    """The evidence at one inclination: each launch's regime, v̄ (m/s) and steadiness.
+
+    ``tol`` is the tolerance of the default B/C criterion, which `launch_dependent` applies;
+    a search with another criterion (`PhaseSettings.bc`) asks that criterion instead.
+    """
 
     sin_theta: float
     launch_velocities: tuple[float, ...]
     regimes: tuple[str, ...]
     mean_velocities: tuple[float, ...]
     steady: tuple[bool, ...]
-    tol: float
+    tol: float = DEFAULT_TOL
+
+    @classmethod
+    def from_summaries(cls, sin_theta: float, launch_velocities: Sequence[float],
+                       summaries: Sequence[dict], tol: float = DEFAULT_TOL) -> PhasePoint:
+        """The point of one inclination from its runs' summaries (`Run.to_dict()`), one per
+        launch velocity, in order."""
+        return cls(sin_theta=sin_theta, launch_velocities=tuple(launch_velocities),
+                   regimes=tuple(r["regime"] for r in summaries),
+                   mean_velocities=tuple(math.nan if r["mean_velocity"] is None
+                                         else r["mean_velocity"] for r in summaries),
+                   steady=tuple(bool(r["steady"]) for r in summaries), tol=tol)
 
     @property
     def moving(self) -> bool:
-        """Not every launch ends at rest (regime A)."""
-        return any(r != "A" for r in self.regimes)
+        """Not every launch ends at rest (regime A): the A/B criterion, `some_launch_moves`."""
+        return some_launch_moves(self)
 
     @property
     def has_steady_B(self) -> bool:
@@ -86,9 +137,9 @@ class PhasePoint:
 
     @property
     def launch_dependent(self) -> bool:
-        """Some launch is in regime C, or the spread of v̄ in B exceeds tol."""
-        spread = self.spread
-        return any(r == "C" for r in self.regimes) or (math.isfinite(spread) and spread > self.tol)
+        """Some launch is in regime C, or the spread of v̄ in B exceeds tol: the default B/C
+        criterion, ``LaunchDependence(self.tol)``."""
+        return LaunchDependence(self.tol)(self)
 
     def to_dict(self) -> dict[str, Any]:
         return {"sin_theta": self.sin_theta, "launch_velocities": list(self.launch_velocities),
@@ -98,9 +149,118 @@ class PhasePoint:
                 "spread": None if not math.isfinite(self.spread) else self.spread}
 
 
+# ---------------------------------------------------------------------- criteria
+#: A boundary criterion: the evidence at one inclination -> whether it has the property
+#: (True above the boundary).  The search assumes False at sin(theta) = 0.
+Criterion = Callable[[PhasePoint], bool]
+
+
+def some_launch_moves(point: PhasePoint) -> bool:
+    """The A/B criterion: at least one launch does not end at rest (regime A)."""
+    return any(r != "A" for r in point.regimes)
+
+
+@dataclass(frozen=True)
+class LaunchDependence:
+    """The B/C criterion: some launch is in regime C, or the relative spread
+    (max - min) / mean of v̄ over the launches in a drift-free B exceeds ``tol``.
+
+    Parameters
+    ----------
+    tol : float, default 0.05
+        Largest spread still counted as launch-independent (region B), in (0, inf).
+    """
+
+    tol: float = DEFAULT_TOL
+
+    def __post_init__(self):
+        object.__setattr__(self, "tol", check_real("LaunchDependence", "tol", self.tol, 0, None,
+                                                   lo_open=True))
+
+    def __call__(self, point: PhasePoint) -> bool:
+        spread = point.spread
+        return any(r == "C" for r in point.regimes) or (math.isfinite(spread)
+                                                        and spread > self.tol)
+
+
+# ---------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class PhaseSettings:
+    """The settings of a boundary search, checked at construction.
+
+    Parameters
+    ----------
+    launch_velocities : sequence of float, default (0.1, 0.2, 0.3, 0.5)
+        Launch velocities vx0, m/s, run at each inclination (distinct).
+    resolution : float, default 0.002
+        Final bracket width in sin(theta), in [MIN_RESOLUTION, step] = [1e-7, step]; the
+        reported uncertainty is half of it at most.
+    step : float, default 0.01
+        Spacing of the coarse scan in sin(theta), in [sin_theta_max / MAX_COARSE_POINTS, 0.5].
+    sin_theta_max : float, default 0.5
+        The scan stops here, in [step, 1); a boundary not found below is NaN (with a note).
+    ab : callable, default `some_launch_moves`
+        The A/B criterion, a function of a `PhasePoint` (True above theta_AB).
+    bc : callable, default ``LaunchDependence(0.05)``
+        The B/C criterion (True above theta_BC), looked for above theta_AB.
+    """
+
+    launch_velocities: tuple[float, ...] = DEFAULT_LAUNCH_VELOCITIES
+    resolution: float = 0.002
+    step: float = 0.01
+    sin_theta_max: float = 0.5
+    ab: Criterion = some_launch_moves
+    bc: Criterion = LaunchDependence()
+
+    def __post_init__(self):
+        own = "PhaseSettings"
+        lv = self.launch_velocities
+        if isinstance(lv, (str, bytes)) or not isinstance(lv, Sequence) or len(lv) == 0:
+            raise ParameterError(f"The 'launch_velocities' parameter of {own} must be a "
+                                 f"non-empty list of floats. Got {lv!r} instead.")
+        launches = tuple(check_real(own, "launch_velocities", v) for v in lv)
+        if len(set(launches)) != len(launches):
+            raise ParameterError(f"The 'launch_velocities' parameter of {own} repeats a value: "
+                                 f"{list(lv)!r}.")
+        step = check_real(own, "step", self.step, MIN_RESOLUTION, 0.5)
+        smax = check_real(own, "sin_theta_max", self.sin_theta_max, step, 1, hi_open=True)
+        step = check_real(own, "step", step, smax / MAX_COARSE_POINTS, 0.5)
+        resolution = check_real(own, "resolution", self.resolution, MIN_RESOLUTION, step)
+        for name in ("ab", "bc"):
+            if not callable(getattr(self, name)):
+                raise ParameterError(f"The {name!r} parameter of {own} must be a function of "
+                                     f"a PhasePoint. Got {getattr(self, name)!r} instead.")
+        for name, value in (("launch_velocities", launches), ("step", step),
+                            ("sin_theta_max", smax), ("resolution", resolution)):
+            object.__setattr__(self, name, value)
+
+    @property
+    def tol(self) -> float:
+        """The tolerance of the B/C criterion if it has one (NaN otherwise)."""
+        return float(getattr(self.bc, "tol", math.nan))
+
+    @property
+    def coarse_points(self) -> int:
+        """Inclinations of the full coarse scan, step ... sin_theta_max."""
+        return len(self.coarse_values())
+
+    def coarse_values(self) -> list[float]:
+        """step, 2 step, ... <= sin_theta_max (rounded to 12 digits, so that runs of
+        different searches on the same grid share their store keys)."""
+        n = int(math.floor(self.sin_theta_max / self.step * (1 + 1e-12)))
+        vals = [round(k * self.step, 12) for k in range(1, n + 1)]
+        return [s for s in vals if s <= self.sin_theta_max and s < 1.0]
+
+    @property
+    def max_bisections(self) -> int:
+        """Most halvings of one bracket: a bracket starts at most `step` wide."""
+        return max(0, math.ceil(math.log2(self.step / self.resolution) - 1e-12))
+
+
+# ---------------------------------------------------------------------- the boundaries
 @dataclass(frozen=True)
 class PhaseBoundary:
-    """theta_AB and theta_BC of one size ratio, as sines, with the runs they rest on.
+    """theta_AB and theta_BC of one base scenario, as sines, with the runs they rest on.
 
     Attributes
     ----------
@@ -111,7 +271,9 @@ class PhaseBoundary:
         The same for the B/C boundary.
     base : Scenario
         The scenario varied (its sin_theta and vx0 are replaced).
-    launch_velocities, tol, resolution, step : the search settings.
+    settings : PhaseSettings
+        The search settings (also as ``launch_velocities``, ``tol``, ``resolution``,
+        ``step``).
     points : tuple of PhasePoint
         Every inclination examined, in increasing sin(theta).
     runs : tuple of dict
@@ -126,23 +288,34 @@ class PhaseBoundary:
     sin_theta_BC: float
     sin_theta_BC_err: float
     base: Scenario
-    launch_velocities: tuple[float, ...]
-    tol: float
-    resolution: float
-    step: float
+    settings: PhaseSettings
     points: tuple[PhasePoint, ...] = field(repr=False)
     runs: tuple[dict, ...] = field(repr=False)
     notes: tuple[str, ...] = ()
 
     @property
+    def launch_velocities(self) -> tuple[float, ...]:
+        return self.settings.launch_velocities
+
+    @property
+    def tol(self) -> float:
+        return self.settings.tol
+
+    @property
+    def resolution(self) -> float:
+        return self.settings.resolution
+
+    @property
+    def step(self) -> float:
+        return self.settings.step
+
+    @property
     def theta_AB_deg(self) -> float:
-        return math.degrees(math.asin(self.sin_theta_AB)) if math.isfinite(self.sin_theta_AB) \
-            else math.nan
+        return _degrees(self.sin_theta_AB)
 
     @property
     def theta_BC_deg(self) -> float:
-        return math.degrees(math.asin(self.sin_theta_BC)) if math.isfinite(self.sin_theta_BC) \
-            else math.nan
+        return _degrees(self.sin_theta_BC)
 
     def to_dict(self) -> dict[str, Any]:
         """The keys of `bumpyline phase --json` (NaN as None)."""
@@ -153,181 +326,285 @@ class PhaseBoundary:
                 "sin_theta_BC": j(self.sin_theta_BC), "sin_theta_BC_err": j(self.sin_theta_BC_err)}
 
 
-class _Search:
-    """The state of the search for one phi: coarse scan, then two bisections."""
+def _degrees(sin_theta: float) -> float:
+    return math.degrees(math.asin(sin_theta)) if math.isfinite(sin_theta) else math.nan
 
-    def __init__(self, base, launches, tol, resolution, step, sin_theta_max):
-        self.base, self.launches, self.tol = base, launches, tol
-        self.resolution, self.step, self.max = resolution, step, sin_theta_max
-        self.points: dict[float, PhasePoint] = {}
-        self.runs: dict[tuple[float, float], dict] = {}
-        self.next_coarse = 1
-        self.ab = None  # bracket (lo, hi) once found
-        self.bc = None
-        self.coarse_done = False
-        self.notes: list[str] = []
+
+# ---------------------------------------------------------------------- one search
+class PhaseSearch:
+    """The search for the two boundaries of one base scenario, driven from outside.
+
+    The protocol, which `phase_search` follows for many searches at once::
+
+        search = PhaseSearch(base, settings)
+        while scenarios := search.pending():      # what to run next (empty: over)
+            search.record(run(scenarios))         # their summaries, in the same order
+        boundary = search.result()
+
+    `pending` returns the same scenarios until `record` is called.  The search is over after
+    at most `max_rounds` rounds of `pending` and `record`.
+
+    Parameters
+    ----------
+    base : Scenario
+        Every setting but sin_theta and vx0, which the search replaces.
+    settings : PhaseSettings, default PhaseSettings()
+    """
+
+    def __init__(self, base: Scenario, settings: PhaseSettings | None = None):
+        if not isinstance(base, Scenario):
+            raise ParameterError(f"The base of a phase search must be a Scenario; got "
+                                 f"{type(base).__name__}.")
+        settings = PhaseSettings() if settings is None else settings
+        if not isinstance(settings, PhaseSettings):
+            raise ParameterError(f"The settings of a phase search must be PhaseSettings; got "
+                                 f"{type(settings).__name__}.")
+        for v in settings.launch_velocities:  # every launch must make a valid scenario
+            dataclasses.replace(base, vx0=v)
+        self.base, self.settings = base, settings
+        self._coarse = settings.coarse_values()
+        self._next_coarse = 0
+        self._prev_coarse = 0.0  # sin(theta) = 0: nothing drives the ball, it stops
+        self._coarse_done = False
+        self._bisections = 0
+        self._ab: tuple[float, float] | None = None  # bracket (lo, hi) once found
+        self._bc: tuple[float, float] | None = None
+        self._points: dict[float, PhasePoint] = {}
+        self._runs: dict[tuple[float, float], dict] = {}
+        self._notes: list[str] = []
+        self._values: list[float] | None = None  # the inclinations of `pending`
+        self.rounds = 0
+
+    @property
+    def max_rounds(self) -> int:
+        """A bound on the rounds this search can take: the coarse scan in chunks of
+        COARSE_CHUNK, then at most `PhaseSettings.max_bisections` bisection rounds."""
+        return math.ceil(len(self._coarse) / COARSE_CHUNK) + self.settings.max_bisections
+
+    @property
+    def done(self) -> bool:
+        return not self._plan()
 
     # -- what to run next
-    def _coarse_value(self, k):
-        return round(k * self.step, 12)
+    def pending(self) -> list[Scenario]:
+        """The scenarios to run next: each inclination of the round times each launch."""
+        return [dataclasses.replace(self.base, sin_theta=s, vx0=v)
+                for s in self._plan() for v in self.settings.launch_velocities]
 
-    def wanted(self) -> list[float]:
-        """The inclinations to run next (empty once the search is over)."""
-        if not self.coarse_done:
-            out = []
-            while len(out) < _COARSE_CHUNK:
-                s = self._coarse_value(self.next_coarse)
-                if s > self.max or s >= 1.0:
-                    break
-                out.append(s)
-                self.next_coarse += 1
-            if not out:
-                self.coarse_done = True
-                if self.ab is None:
-                    self.notes.append(f"every launch stops up to sin(theta) = {self.max:g}: "
-                                      "theta_AB is above the scanned range")
-                elif self.bc is None:
-                    self.notes.append(f"no launch dependence up to sin(theta) = {self.max:g}: "
-                                      "theta_BC is above the scanned range")
-            else:
-                return out
+    def _plan(self) -> list[float]:
+        if self._values is None:
+            self._values = self._coarse_round() if not self._coarse_done else []
+            if self._coarse_done:
+                self._values = self._bisection_round()
+        return self._values
+
+    def _coarse_round(self) -> list[float]:
+        out = self._coarse[self._next_coarse:self._next_coarse + COARSE_CHUNK]
+        if out:
+            return out
+        self._coarse_done = True
+        smax = self.settings.sin_theta_max
+        if self._ab is None:
+            self._notes.append(f"every launch stops up to sin(theta) = {smax:g}: "
+                               "theta_AB is above the scanned range")
+        elif self._bc is None:
+            self._notes.append(f"no launch dependence up to sin(theta) = {smax:g}: "
+                               "theta_BC is above the scanned range")
+        return []
+
+    def _bisection_round(self) -> list[float]:
+        if self._bisections >= self.settings.max_bisections:
+            return []
         out = []
-        for br in (self.ab, self.bc):
-            if br is not None and br[1] - br[0] > self.resolution * (1 + 1e-9):
-                out.append(0.5 * (br[0] + br[1]))
+        for br in (self._ab, self._bc):
+            if br is None or br[1] - br[0] <= self.settings.resolution * (1 + 1e-9):
+                continue
+            mid = 0.5 * (br[0] + br[1])
+            if br[0] < mid < br[1]:  # else the bracket is as narrow as floats go
+                out.append(mid)
         return sorted(set(out))
 
-    def scenarios(self, values):
-        return [dataclasses.replace(self.base, sin_theta=s, vx0=v)
-                for s in values for v in self.launches]
-
     # -- what the runs say
-    def record(self, values, summaries):
-        it = iter(summaries)
-        for s in values:
-            rows = [next(it) for _ in self.launches]
-            for v, row in zip(self.launches, rows):
-                self.runs[(s, v)] = row
-            self.points[s] = PhasePoint(
-                sin_theta=s, launch_velocities=self.launches,
-                regimes=tuple(r["regime"] for r in rows),
-                mean_velocities=tuple(math.nan if r["mean_velocity"] is None
-                                      else r["mean_velocity"] for r in rows),
-                steady=tuple(bool(r["steady"]) for r in rows), tol=self.tol)
-        if not self.coarse_done:
-            self._update_coarse()
+    def record(self, summaries: Sequence[dict]) -> None:
+        """Take the summaries (`Run.to_dict()`) of the scenarios `pending` returned."""
+        values = self._plan()
+        launches = self.settings.launch_velocities
+        if len(summaries) != len(values) * len(launches):
+            raise ValueError(f"record() needs {len(values) * len(launches)} summaries, one "
+                             f"per pending scenario; got {len(summaries)}.")
+        tol = self.settings.tol if math.isfinite(self.settings.tol) else DEFAULT_TOL
+        for i, s in enumerate(values):
+            rows = summaries[i * len(launches):(i + 1) * len(launches)]
+            for v, row in zip(launches, rows):
+                self._runs[(s, v)] = row
+            self._points[s] = PhasePoint.from_summaries(s, launches, rows, tol)
+        self.rounds += 1
+        self._values = None
+        if not self._coarse_done:
+            self._next_coarse += len(values)
+            self._update_coarse(values)
         else:
+            self._bisections += 1
             self._update_bisection(values)
 
-    def _update_coarse(self):
-        coarse = sorted(s for s in self.points)
-        prev = 0.0  # sin(theta) = 0: nothing drives the ball, it stops
-        for s in coarse:
-            p = self.points[s]
-            if self.ab is None and p.moving:
-                self.ab = (prev, s)
-            if self.ab is not None and p.launch_dependent:
-                lo = prev if prev >= self.ab[1] else self.ab[0]
-                self.bc = (lo, s)
-                self.coarse_done = True
+    def _update_coarse(self, values):
+        ab, bc = self.settings.ab, self.settings.bc
+        for s in values:  # increasing, after every coarse point already seen
+            p = self._points[s]
+            prev = self._prev_coarse
+            if self._ab is None and ab(p):
+                self._ab = (prev, s)
+            if self._ab is not None and bc(p):
+                lo = prev if prev >= self._ab[1] else self._ab[0]
+                self._bc = (lo, s)
+                self._coarse_done = True
                 return
-            prev = s
+            self._prev_coarse = s
 
     def _update_bisection(self, values):
+        ab, bc = self.settings.ab, self.settings.bc
         for s in values:
-            p = self.points[s]
-            if self.ab is not None and self.ab[0] < s < self.ab[1]:
-                self.ab = (self.ab[0], s) if p.moving else (s, self.ab[1])
-            if self.bc is not None and self.bc[0] < s < self.bc[1]:
-                self.bc = (self.bc[0], s) if p.launch_dependent else (s, self.bc[1])
+            p = self._points[s]
+            if self._ab is not None and self._ab[0] < s < self._ab[1]:
+                self._ab = (self._ab[0], s) if ab(p) else (s, self._ab[1])
+            if self._bc is not None and self._bc[0] < s < self._bc[1]:
+                self._bc = (self._bc[0], s) if bc(p) else (s, self._bc[1])
 
     def result(self) -> PhaseBoundary:
+        """The boundaries found (call once `pending` is empty)."""
+        if not self.done:
+            raise RuntimeError("the phase search is not over: run what pending() returns "
+                               "and record() it first.")
+
         def est(br):
             if br is None:
                 return math.nan, math.nan
             return 0.5 * (br[0] + br[1]), 0.5 * (br[1] - br[0])
 
-        ab, ab_err = est(self.ab)
-        bc, bc_err = est(self.bc)
-        notes = list(self.notes)
-        if self.ab is not None and not self.points[self.ab[1]].has_steady_B:
-            notes.append(f"at sin(theta) = {self.ab[1]:.6g}, the first inclination where a "
+        ab, ab_err = est(self._ab)
+        bc, bc_err = est(self._bc)
+        notes = list(self._notes)
+        res = self.settings.resolution
+        if self._ab is not None and not self._points[self._ab[1]].has_steady_B:
+            notes.append(f"at sin(theta) = {self._ab[1]:.6g}, the first inclination where a "
                          "launch does not stop, no launch reaches a steady state B")
-        if self.ab is not None and self.ab[0] == 0.0 and self.ab[1] <= self.resolution:
+        if self._ab is not None and self._ab[0] == 0.0 and self._ab[1] <= res:
             notes.append("theta_AB is at the bottom of the range (sin(theta) <= resolution)")
+        for name, br in (("theta_AB", self._ab), ("theta_BC", self._bc)):
+            if br is not None and br[1] - br[0] > res * (1 + 1e-9):
+                notes.append(f"the bracket of {name} stopped at a width of {br[1] - br[0]:.3g}"
+                             f" in sin(theta), wider than the resolution {res:g}")
         return PhaseBoundary(
             phi=self.base.phi, sin_theta_AB=ab, sin_theta_AB_err=ab_err, sin_theta_BC=bc,
-            sin_theta_BC_err=bc_err, base=self.base, launch_velocities=self.launches,
-            tol=self.tol, resolution=self.resolution, step=self.step,
-            points=tuple(self.points[s] for s in sorted(self.points)),
-            runs=tuple(self.runs[k] for k in sorted(self.runs)), notes=tuple(notes))
+            sin_theta_BC_err=bc_err, base=self.base, settings=self.settings,
+            points=tuple(self._points[s] for s in sorted(self._points)),
+            runs=tuple(self._runs[k] for k in sorted(self._runs)), notes=tuple(notes))
 
 
-def _check_settings(launch_velocities, tol, resolution, step, sin_theta_max):
-    own = "phase_boundaries"
-    if isinstance(launch_velocities, (int, float)) or len(launch_velocities) == 0:
-        raise ParameterError(f"The 'launch_velocities' parameter of {own} must be a non-empty "
-                             f"list of floats. Got {launch_velocities!r} instead.")
-    launches = tuple(check_real(own, "launch_velocities", v) for v in launch_velocities)
-    if len(set(launches)) != len(launches):
-        raise ParameterError(f"The 'launch_velocities' parameter of {own} repeats a value: "
-                             f"{list(launch_velocities)!r}.")
-    tol = check_real(own, "tol", tol, 0, None, lo_open=True)
-    step = check_real(own, "step", step, 0, 0.5, lo_open=True)
-    resolution = check_real(own, "resolution", resolution, 0, step, lo_open=True)
-    sin_theta_max = check_real(own, "sin_theta_max", sin_theta_max, step, 1, hi_open=True)
-    return launches, tol, resolution, step, sin_theta_max
+# ---------------------------------------------------------------------- many searches
+def phase_search(bases: Sequence[Scenario], settings: PhaseSettings | None = None, *,
+                 run: Callable[[list[Scenario]], list[dict]] | None = None,
+                 store=None, workers: int | None = None, dask=None,
+                 progress: bool | None = None) -> list[PhaseBoundary]:
+    """The boundaries of every base scenario, all searches advancing together.
+
+    Each round gathers the runs every search needs next into one call of ``run``, so the
+    cores stay busy whatever the number of bases.  The loop has an explicit bound (the largest
+    `PhaseSearch.max_rounds`), so it ends whatever the runs say.
+
+    Parameters
+    ----------
+    bases : sequence of Scenario
+        One search per base (its sin_theta and vx0 are replaced).
+    settings : PhaseSettings or None
+        The same for every search (default `PhaseSettings()`).
+    run : callable or None
+        ``run(scenarios) -> summaries`` (`Run.to_dict()`, in order); default
+        `bumpyline.sweep.run_scenarios` with ``store``, ``workers``, ``dask`` and
+        ``progress``, which must then be left unset.
+    store, workers, dask
+        As in `bumpyline.sweep.run_scenarios`: a re-run with the same settings takes every
+        run from the store.
+    progress : bool or None
+        Progress bars on stderr (runs, and searches when there are several); None: only
+        when stderr is a terminal.
+
+    Returns
+    -------
+    list of PhaseBoundary, one per base, in order.
+    """
+    if isinstance(bases, Scenario):
+        bases = [bases]
+    bases = list(bases)
+    if not bases:
+        raise ParameterError("A phase search needs at least one base scenario.")
+    searches = [PhaseSearch(b, settings) for b in bases]
+    if run is None:
+        def run(scenarios):
+            return run_scenarios(scenarios, store=store, workers=workers, dask=dask,
+                                 progress=progress)
+    elif store is not None or workers is not None or dask is not None:
+        raise ParameterError("phase_search takes either run= or store/workers/dask, not both.")
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    bar = None
+    if show and len(searches) > 1:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(searches), unit="search", desc="phase boundaries", leave=False,
+                   file=sys.stderr)
+    try:
+        for _ in range(max(s.max_rounds for s in searches) + 1):
+            plan = [(s, s.pending()) for s in searches]
+            plan = [(s, todo) for s, todo in plan if todo]
+            if bar is not None:
+                bar.n = len(searches) - len(plan)
+                bar.refresh()
+            if not plan:
+                break
+            summaries = run([sc for _, todo in plan for sc in todo])
+            i = 0
+            for s, todo in plan:
+                s.record(summaries[i:i + len(todo)])
+                i += len(todo)
+        else:  # pragma: no cover - every search stops within its max_rounds
+            raise RuntimeError("a phase search did not end within its bound of rounds")
+    finally:
+        if bar is not None:
+            bar.close()
+    return [s.result() for s in searches]
 
 
 def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
                   launch_velocities: Sequence[float] = DEFAULT_LAUNCH_VELOCITIES,
                   store=None, workers: int | None = None, dask=None,
-                  tol: float = 0.05, resolution: float = 0.002, step: float = 0.01,
+                  tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
                   sin_theta_max: float = 0.5, progress: bool | None = None
                   ) -> list[PhaseBoundary]:
-    """`phase_boundaries` for several size ratios, searched side by side.
-
-    Each round gathers the runs every phi needs next into one `run_scenarios` call, so the
-    cores stay busy whatever the number of phi.  Arguments as in `phase_boundaries`.
-    """
+    """`phase_boundaries` for several size ratios of one base, searched side by side
+    (`phase_search`).  Arguments as in `phase_boundaries`."""
     base = Scenario() if base is None else base
     if not isinstance(base, Scenario):
-        raise ParameterError(f"The base of phase_boundaries must be a Scenario; got "
+        raise ParameterError(f"The base of phase_diagram must be a Scenario; got "
                              f"{type(base).__name__}.")
     phis = [phis] if isinstance(phis, (int, float)) else list(phis)
     if not phis:
         raise ParameterError("phase_diagram needs at least one phi.")
-    launches, tol, resolution, step, sin_theta_max = _check_settings(
-        launch_velocities, tol, resolution, step, sin_theta_max)
-    searches = []
+    settings = PhaseSettings(launch_velocities=launch_velocities, resolution=resolution,
+                             step=step, sin_theta_max=sin_theta_max, bc=LaunchDependence(tol))
+    bases = []
     for phi in phis:
         try:
-            b = dataclasses.replace(base, phi=phi)
+            bases.append(dataclasses.replace(base, phi=phi))
         except ParameterError as exc:
             raise ParameterError(f"phi = {phi!r}: {exc}") from None
-        for v in launches:  # every launch must make a valid scenario
-            dataclasses.replace(b, vx0=v)
-        searches.append(_Search(b, launches, tol, resolution, step, sin_theta_max))
-    while True:
-        plan = [(s, s.wanted()) for s in searches]
-        plan = [(s, vals) for s, vals in plan if vals]
-        if not plan:
-            break
-        batch = [sc for s, vals in plan for sc in s.scenarios(vals)]
-        summaries = run_scenarios(batch, store=store, workers=workers, dask=dask,
-                                  progress=progress)
-        i = 0
-        for s, vals in plan:
-            n = len(vals) * len(launches)
-            s.record(vals, summaries[i:i + n])
-            i += n
-    return [s.result() for s in searches]
+    return phase_search(bases, settings, store=store, workers=workers, dask=dask,
+                        progress=progress)
 
 
 def phase_boundaries(phi: float, *, base: Scenario | None = None,
                      launch_velocities: Sequence[float] = DEFAULT_LAUNCH_VELOCITIES,
                      store=None, workers: int | None = None, dask=None,
-                     tol: float = 0.05, resolution: float = 0.002, step: float = 0.01,
+                     tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
                      sin_theta_max: float = 0.5, progress: bool | None = None
                      ) -> PhaseBoundary:
     """theta_AB and theta_BC (as sines) of one size ratio; criteria in the module docstring.
@@ -347,9 +624,10 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
         run from the store.
     tol : float, default 0.05
         Largest relative spread (max - min) / mean of the steady v̄ over the launches still
-        counted as launch-independent (region B).
+        counted as launch-independent (region B): `LaunchDependence`.
     resolution : float, default 0.002
-        Final bracket width in sin(theta); the reported uncertainty is half of it at most.
+        Final bracket width in sin(theta), at least `MIN_RESOLUTION` (1e-7); the reported
+        uncertainty is half of it at most.
     step : float, default 0.01
         Spacing of the coarse scan in sin(theta).
     sin_theta_max : float, default 0.5

@@ -220,65 +220,28 @@ class Runner:
         """`bumpyline.phase` boundaries for each (base, phis) request: a list (per request) of
         lists (per phi) of `PhaseBoundary`.
 
-        All searches advance together, one `run_scenarios` call per round, so the cores stay
-        busy.  (`bumpyline.phase.phase_diagram` takes one base; this drives its search objects
-        for several bases.  If their private interface is not available, it falls back to one
-        `phase_diagram` call per base.)
+        Every search of every request advances together (`bumpyline.phase.phase_search`, one
+        `Runner.run` call per round), so the cores stay busy.  Results are kept for the
+        runner's lifetime, so figures that share a request search it once.
         """
-        from .. import phase as ph
+        from ..phase import LaunchDependence, PhaseSettings, phase_search
 
-        settings = dict(launch_velocities=p.phase_launches, tol=0.05,
-                        resolution=p.phase_resolution, step=p.phase_step, sin_theta_max=0.5)
+        settings = PhaseSettings(launch_velocities=p.phase_launches,
+                                 resolution=p.phase_resolution, step=p.phase_step,
+                                 sin_theta_max=0.5, bc=LaunchDependence(0.05))
         out: list = [None] * len(requests)
         todo = []
         for i, (base, phis) in enumerate(requests):
-            key = (repr(base), tuple(phis), repr(sorted(settings.items())))
+            key = (base, tuple(phis), settings)
             if key in self._phase_memo:
                 out[i] = self._phase_memo[key]
             else:
-                todo.append((i, key, base, list(phis)))
-        if not todo:
-            return out
-        try:
-            search_cls, check = ph._Search, ph._check_settings
-            launches, tol, res, step, smax = check(
-                settings["launch_velocities"], settings["tol"], settings["resolution"],
-                settings["step"], settings["sin_theta_max"])
-            searches = [[search_cls(dataclasses.replace(base, phi=phi), launches, tol, res,
-                                    step, smax) for phi in phis] for _, _, base, phis in todo]
-        except (AttributeError, TypeError):  # pragma: no cover - phase.py changed
-            for i, key, base, phis in todo:
-                res_ = ph.phase_diagram(phis, base=base, store=self.store, workers=self.workers,
-                                        dask=self.dask, progress=self.progress, **settings)
-                self._phase_memo[key] = out[i] = res_
-            return out
-        flat = [s for group in searches for s in group]
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(flat), unit="search", desc="phase boundaries", leave=False)
-        try:
-            while True:
-                plan = [(s, s.wanted()) for s in flat]
-                plan = [(s, v) for s, v in plan if v]
-                if bar is not None:
-                    bar.n = len(flat) - len(plan)
-                    bar.refresh()
-                if not plan:
-                    break
-                batch = [sc for s, v in plan for sc in s.scenarios(v)]
-                summaries = self.run(batch)
-                k = 0
-                for s, v in plan:
-                    n = len(v) * len(s.launches)
-                    s.record(v, summaries[k:k + n])
-                    k += n
-        finally:
-            if bar is not None:
-                bar.close()
-        for (i, key, _, _), group in zip(todo, searches):
-            self._phase_memo[key] = out[i] = [s.result() for s in group]
+                todo.append((i, key, [dataclasses.replace(base, phi=phi) for phi in phis]))
+        flat = [b for _, _, bases in todo for b in bases]
+        found = iter(phase_search(flat, settings, run=self.run, progress=self.progress)
+                     if flat else [])
+        for i, key, bases in todo:
+            self._phase_memo[key] = out[i] = [next(found) for _ in bases]
         return out
 
 
