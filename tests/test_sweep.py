@@ -151,6 +151,40 @@ def test_dask_local_cluster_matches_serial(tmp_path):
         assert len(store) == 4
 
 
+def test_one_dask_connection_for_sweeps_and_figures(monkeypatch):
+    """`connect_dask` is what `run_scenarios` and the figures' Runner both connect with: a
+    client given is used and left open, anything else is refused in one line."""
+    from bumpyline.figures._common import Runner
+    from bumpyline.sweep import connect_dask
+
+    class Client:
+        closed = False
+
+        def submit(self, *a, **k): ...
+
+        def gather(self, *a, **k): ...
+
+        def close(self):
+            self.closed = True
+
+    given = Client()
+    with connect_dask(given) as conn:
+        assert conn.client is given
+    assert not given.closed
+    with pytest.raises(ParameterError, match=r"^The 'dask' parameter of run_scenarios must be "
+                                             r"'local', a scheduler address .* Got 42 instead"):
+        connect_dask(42)
+    with pytest.raises(ParameterError, match="'dask' parameter"):
+        run_scenarios([BASE, Scenario(phi=2.0, line_balls=24)], dask=42)
+    opened = []
+    monkeypatch.setattr("bumpyline.sweep.connect_dask",
+                        lambda dask, workers=None: opened.append((dask, workers)) or
+                        type("C", (), {"client": given, "close": lambda self: given.close()})())
+    with Runner(dask="tcp://scheduler:8786", workers=3) as runner:
+        assert runner.dask is given
+    assert opened == [("tcp://scheduler:8786", 3)] and given.closed
+
+
 # ---------------------------------------------------------------------- the CLI
 def write_config(path, sin_thetas, line_balls=24, vx0=(0.15, 0.3)):
     path.write_text(textwrap.dedent(f"""\

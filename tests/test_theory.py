@@ -367,3 +367,11 @@ def test_geometry_message_states_the_allowed_range():
     with pytest.raises(ValueError, match=r"^The 'phi' parameter of theory must be a float in "
                                          r"the range \(0, inf\)\. Got -1\.0 instead\.$"):
         th.gamma_max(-1.0)
+
+
+def test_a_phi_too_small_for_floats_is_blamed_on_phi():
+    # 1 + 1e-300 == 1: epsilon = 0 is below phi, but the gap test cannot be computed
+    with pytest.raises(ValueError, match=r"^The 'phi' parameter of theory must be a float "
+                                         r"large enough .* Got 1e-300 instead\.$"):
+        th.summary(1e-300)
+    assert th.gamma_max(1e-10) < math.pi / 2

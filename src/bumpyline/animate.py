@@ -65,11 +65,12 @@ class _Scene:
     """One matplotlib figure whose artists are moved from frame to frame."""
 
     def __init__(self, run, width_pitches=8.0, trace_frames=25, size=(6.4, 3.2), dpi=100):
-        from .plotting import _pyplot
         from matplotlib.collections import LineCollection
         from matplotlib.patches import Circle
 
-        plt = _pyplot()
+        from .plotting import pyplot
+
+        plt = pyplot()
         s = run.scenario
         self.s, self.run = s, run
         self.fig, self.ax = plt.subplots(figsize=size, dpi=dpi)
@@ -127,9 +128,9 @@ class _Scene:
         return buf[:, :, :3].copy()
 
     def close(self):
-        from .plotting import _pyplot
+        from .plotting import pyplot
 
-        _pyplot().close(self.fig)
+        pyplot().close(self.fig)
 
 
 def animate_run(run, path, *, fps: float = 25.0, slow: float | None = None, mp4: bool = False,

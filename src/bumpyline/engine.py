@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import _kernel as K
+from ._json import jsonable
 from .scenario import Scenario
 
 __all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION"]
@@ -198,24 +199,11 @@ class Run:
             "energy": dict(self.energy),
             "scenario": s.to_dict(),
         }
-        return {k: _jsonable(v) for k, v in d.items()}
+        return jsonable(d)
 
     def __repr__(self) -> str:
         return (f"Run(regime={self.regime!r}, mean_velocity={self.mean_velocity:.6g}, "
                 f"steps={self.steps}, scenario={self.scenario!r})")
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (np.floating, float)):
-        v = float(v)
-        return v if math.isfinite(v) else None
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
 
 
 def launch_position(s: Scenario, line_x: np.ndarray, i0: int) -> tuple[float, float]:

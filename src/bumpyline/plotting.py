@@ -10,7 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 
-def _pyplot():
+__all__ = ["pyplot", "plot_velocities", "plot_path", "plot_run"]
+
+
+def pyplot():
+    """matplotlib.pyplot, on the Agg backend unless a non-interactive one is already set (so
+    that figures are written without a display); the package's only way to reach pyplot."""
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "pgf"):
@@ -25,7 +30,7 @@ def _pyplot():
 
 def plot_velocities(run, ax=None):
     """Windowed v_x(t) and omega R(t) (rolling sense: -omega R), with v̄ and the transient."""
-    plt = _pyplot()
+    plt = pyplot()
     if ax is None:
         _, ax = plt.subplots()
     w = run.windows
@@ -46,7 +51,7 @@ def plot_velocities(run, ax=None):
 
 def plot_path(run, ax=None, last_line_balls: float = 4.0):
     """The ball's centre over the last few line balls, with the line balls drawn to scale."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.patches import Circle
 
     if ax is None:
@@ -73,7 +78,7 @@ def plot_path(run, ax=None, last_line_balls: float = 4.0):
 
 def plot_run(run, path: str | None = None):
     """The three-panel summary figure of a run; saved to `path` if given.  Returns the Figure."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 7), gridspec_kw={"height_ratios": [1.3, 1]})
     plot_velocities(run, axes[0])
     s = run.scenario

@@ -23,6 +23,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ._json import jsonable
+
 __all__ = ["Verdict", "CLAIMS", "evaluate", "write_report", "AGREES", "PARTLY", "DISAGREES",
            "NOT_MEASURED"] + [f"verdict_{i:02d}" for i in range(1, 17)]
 
@@ -72,30 +74,7 @@ class Verdict:
     numbers: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        d["value"] = _num(self.value)
-        d["numbers"] = {k: _jsonish(v) for k, v in self.numbers.items()}
-        return d
-
-
-def _num(x):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        return None
-    return x if math.isfinite(x) else None
-
-
-def _jsonish(v):
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return [_jsonish(x) for x in np.asarray(v, dtype=object).ravel().tolist()]
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return _num(v)
-    return v
+        return jsonable(asdict(self))
 
 
 def _arr(x) -> np.ndarray:
@@ -781,9 +760,7 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
              "json": outdir / "claims.json"}
     paths["md"].write_text(md, encoding="utf-8")
     paths["html"].write_text(doc.html(title), encoding="utf-8")
-    claims_json = {"meta": {k: _jsonish(v) if not isinstance(v, str) else v
-                            for k, v in meta.items()},
-                   "claims": [v.to_dict() for v in verdicts]}
+    claims_json = jsonable({"meta": meta, "claims": [v.to_dict() for v in verdicts]})
     paths["json"].write_text(json.dumps(claims_json, indent=2, allow_nan=False), encoding="utf-8")
     return paths
 

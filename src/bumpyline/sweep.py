@@ -38,7 +38,8 @@ from .store import Store, pack_array, scenario_key
 __all__ = [
     "run_scenarios", "sweep", "Grid", "build_grid", "load_config", "config_from_dict",
     "to_dataset", "flatten_summary", "export_rows", "export_csv", "export_netcdf",
-    "SweepStats", "default_workers", "shutdown_pool", "MACHINE_KEYS",
+    "SweepStats", "default_workers", "shutdown_pool", "connect_dask", "DaskConnection",
+    "MACHINE_KEYS",
 ]
 
 #: Summary keys that measure the machine, not the model (left out of reproducibility checks).
@@ -188,51 +189,91 @@ def _process_pool(scenarios, keep_arrays, workers):
             shutdown_pool(kill=True)
 
 
-def _dask(scenarios, keep_arrays, workers, dask):
+class DaskConnection:
+    """A Dask client, and the local cluster started for it if any; `close` stops only what
+    `connect_dask` opened (a client passed in stays open).  Also a context manager."""
+
+    def __init__(self, client, cluster=None, owned: bool = True):
+        self.client, self.cluster, self.owned = client, cluster, owned
+
+    def close(self) -> None:
+        if self.owned and self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
+
+    def __enter__(self) -> DaskConnection:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def connect_dask(dask, workers: int | None = None) -> DaskConnection:
+    """Connect to Dask as `run_scenarios` does.
+
+    Parameters
+    ----------
+    dask : "local", "tcp://host:port" or distributed.Client
+        "local" starts a LocalCluster on this machine (``workers`` single-threaded worker
+        processes, default all cores); an address connects to a running scheduler (20 s
+        timeout); a client is used as it is.
+    workers : int or None
+        Workers of a LocalCluster.
+
+    Raises
+    ------
+    ParameterError
+        distributed is not installed, the scheduler cannot be reached, or ``dask`` is none of
+        the above; one line.
+    """
     import logging
 
+    if hasattr(dask, "submit") and hasattr(dask, "gather"):
+        return DaskConnection(dask, owned=False)
+    if not isinstance(dask, str):
+        raise ParameterError("The 'dask' parameter of run_scenarios must be 'local', a "
+                             f"scheduler address or a distributed.Client. Got {dask!r} "
+                             "instead.")
     try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:  # pragma: no cover - distributed is a dependency
-        raise ParameterError("Dask sweeps need the 'distributed' package.") from None
-    cluster = client = None
-    own = not (hasattr(dask, "submit") and hasattr(dask, "gather"))
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ParameterError("Dask runs need the 'distributed' package: pip install "
+                             "\"bumpyline[dask]\".") from None
+    if dask == "local":
+        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                               processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        return DaskConnection(Client(cluster), cluster)
+    try:
+        return DaskConnection(Client(dask, timeout="20s"))
+    except (OSError, TimeoutError, ValueError) as exc:
+        why = (str(exc).splitlines() or [type(exc).__name__])[0].strip("'\"")
+        raise ParameterError(f"Cannot connect to the Dask scheduler at {dask!r}: "
+                             f"{why}.") from None
+
+
+def _dask(scenarios, keep_arrays, workers, dask):
+    from distributed import as_completed
+
     futures = []
-    try:
-        if not own:
-            client = dask
-        elif dask == "local":
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
-            client = Client(cluster)
-        elif isinstance(dask, str):
-            try:
-                client = Client(dask, timeout="20s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                why = (str(exc).splitlines() or [type(exc).__name__])[0].strip("'\"")
-                raise ParameterError(f"Cannot connect to the Dask scheduler at {dask!r}: "
-                                     f"{why}.") from None
-        else:
-            raise ParameterError("The 'dask' parameter of run_scenarios must be 'local', a "
-                                 f"scheduler address or a distributed.Client. Got {dask!r} "
-                                 "instead.")
-        index = {}
-        for i, s in enumerate(scenarios):
-            f = client.submit(compute, s, keep_arrays, pure=False)
-            futures.append(f)
-            index[f.key] = i
-        for f, result in as_completed(futures, with_results=True):
-            yield index[f.key], result
-    finally:
-        if futures and client is not None:
-            try:
-                client.cancel(futures)
-            except Exception:  # pragma: no cover - best effort on the way out
-                pass
-        if own and client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+    with connect_dask(dask, workers) as conn:
+        client = conn.client
+        try:
+            index = {}
+            for i, s in enumerate(scenarios):
+                f = client.submit(compute, s, keep_arrays, pure=False)
+                futures.append(f)
+                index[f.key] = i
+            for f, result in as_completed(futures, with_results=True):
+                yield index[f.key], result
+        finally:
+            if futures:
+                try:
+                    client.cancel(futures)
+                except Exception:  # pragma: no cover - best effort on the way out
+                    pass
 
 
 # ---------------------------------------------------------------------- run_scenarios

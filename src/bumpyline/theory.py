@@ -90,10 +90,10 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
-import numpy as np
 from scipy.integrate import solve_ivp
 
-from .scenario import ParameterError
+from ._json import jsonable
+from .scenario import ParameterError, check_int, check_real
 
 __all__ = [
     "G_EARTH",
@@ -142,48 +142,8 @@ _MAX_TIME_UNITS = 1e6
 # --------------------------------------------------------------------------------------------
 
 
-def _message(name: str, requirement: str, value: Any) -> str:
-    shown = value
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    ):
-        if isinstance(value, np.floating):
-            shown = float(value)
-        elif isinstance(value, np.integer):
-            shown = int(value)
-    return f"The {name!r} parameter of {_OWNER} must be {requirement}. Got {shown!r} instead."
-
-
-def _real(name, value, lo=None, hi=None, lo_open=False, hi_open=False, requirement=None):
-    """Return `value` as a float or raise ValueError if it is not a finite real in range."""
-    if requirement is None:
-        left = "(" if (lo_open or lo is None) else "["
-        right = ")" if (hi_open or hi is None) else "]"
-        lo_s = "-inf" if lo is None else f"{lo:g}"
-        hi_s = "inf" if hi is None else f"{hi:g}"
-        requirement = f"a float in the range {left}{lo_s}, {hi_s}{right}"
-    ok_type = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
-    if not ok_type:
-        raise ParameterError(_message(name, requirement, value))
-    x = float(value)
-    bad = not math.isfinite(x)
-    if not bad and lo is not None:
-        bad = x <= lo if lo_open else x < lo
-    if not bad and hi is not None:
-        bad = x >= hi if hi_open else x > hi
-    if bad:
-        raise ParameterError(_message(name, requirement, value))
-    return x
-
-
-def _int(name, value, lo, hi):
-    requirement = f"an int in the range [{lo}, {hi}]"
-    ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-    if not ok or not lo <= int(value) <= hi:
-        raise ParameterError(_message(name, requirement, value))
-    return int(value)
+def _real(name, value, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
+    return check_real(_OWNER, name, value, lo, hi, lo_open=lo_open, hi_open=hi_open)
 
 
 def _phi(phi) -> float:
@@ -193,15 +153,12 @@ def _phi(phi) -> float:
 def _geometry(phi, epsilon) -> tuple[float, float]:
     """Check Phi and epsilon together: the ball must not fit through the gap."""
     phi = _phi(phi)
-    epsilon = _real("epsilon", epsilon, 0.0, None)
-    if not (1.0 + epsilon) / (1.0 + phi) < 1.0:
+    epsilon = _real("epsilon", epsilon, 0.0, phi, hi_open=True)  # else it falls through
+    if not (1.0 + epsilon) / (1.0 + phi) < 1.0:  # epsilon < phi, but 1 + phi rounds to 1
         raise ParameterError(
-            _message(
-                "epsilon",
-                f"a float in the range [0, phi) = [0, {phi:g}) so that "
-                "(1+epsilon)/(1+phi) < 1 (else the ball falls through the gap)",
-                epsilon,
-            )
+            f"The 'phi' parameter of {_OWNER} must be a float large enough that 1 + phi "
+            f"differs from 1 + epsilon in floating point (phi > {2.3e-16 * (1 + epsilon):.2g}"
+            f"). Got {phi!r} instead."
         )
     return phi, epsilon
 
@@ -215,9 +172,7 @@ def _positive(name, value) -> float:
 
 
 def _angle(name, value) -> float:
-    return _real(
-        name, value, -math.pi / 2, math.pi / 2, requirement="a float in the range [-pi/2, pi/2]"
-    )
+    return _real(name, value, -math.pi / 2, math.pi / 2)
 
 
 # --------------------------------------------------------------------------------------------
@@ -645,10 +600,7 @@ def _model_inputs(phi, sin_theta, epsilon, r, g):
 
 
 def _on_ball(gamma, gm):
-    return _real(
-        "gamma", gamma, -gm, gm, requirement=f"a float in the range [-gamma_max, gamma_max] = "
-        f"[{-gm:.6g}, {gm:.6g}]"
-    )
+    return _real("gamma", gamma, -gm, gm)  # [-gamma_max, gamma_max]
 
 
 def default_gamma_dot0(phi, sin_theta, epsilon=0.0, r=R_DEFAULT, g=G_EARTH) -> float:
@@ -749,7 +701,7 @@ def rolling_model(
     else:
         w = _positive("gamma_dot0", gamma_dot0)
     tol = _real("tol", tol, 1e-11, 0.1)
-    max_balls = _int("max_balls", max_balls, 2, 10**8)
+    max_balls = check_int(_OWNER, "max_balls", max_balls, 2, 10**8)
 
     theta = math.asin(sin_theta)
     k = 5.0 / 7.0 * g / length  # eq. (motion), 1/s^2
@@ -849,10 +801,6 @@ def rolling_model(
 # --------------------------------------------------------------------------------------------
 
 
-def _json_number(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
 def summary(
     phi: float,
     epsilon: float = 0.0,
@@ -937,11 +885,11 @@ def summary(
         steady=bool(res.steady),
         runaway=bool(res.runaway),
         n_balls=int(res.n_balls),
-        time_per_ball=_json_number(fields["time_per_ball"]),
-        gamma_dot_entry=_json_number(fields["gamma_dot_entry"]),
+        time_per_ball=jsonable(fields["time_per_ball"]),
+        gamma_dot_entry=jsonable(fields["gamma_dot_entry"]),
         gamma_dot_entry_steady=math.sqrt(_u_steady(gm, sin_theta, length, g)),
         gamma_dot_stop=math.sqrt(_u_stop(gm, theta, length, g)),
-        min_normal_load=_json_number(fields["min_normal_load"]),
+        min_normal_load=jsonable(fields["min_normal_load"]),
         contact_lost=bool(res.contact_lost),
         mu_no_slip=2.0 / 7.0 * abs(math.tan(theta + gm)),
     )

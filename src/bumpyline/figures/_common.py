@@ -3,7 +3,8 @@ velocity curves over (sin theta x launch velocity) grids, impact-table helpers a
 
 A figure module never simulates by itself: it asks a `Runner` for summaries
 (`Runner.run`, through `bumpyline.sweep.run_scenarios`, cached in the runner's store) or for
-impact and window tables (`Runner.arrays`).  matplotlib is imported only by `pyplot()`.
+impact and window tables (`Runner.arrays`).  matplotlib is imported only by `pyplot()`
+(`bumpyline.plotting.pyplot`).
 """
 
 from __future__ import annotations
@@ -18,12 +19,13 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from ..plotting import pyplot  # re-exported: the figures' `pyplot()`
 from ..scenario import ParameterError, Scenario
 
 __all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "frange",
            "velocity_curve", "steady_start_time", "steady_impacts", "flights_after",
            "angle_density", "find_angle_peaks", "spearman", "correlation_ratio",
-           "rel_spread", "jsonable"]
+           "rel_spread"]
 
 DEFAULT_INTEGRATOR = "hybrid"
 
@@ -113,10 +115,13 @@ class Runner:
         self.progress = bool(progress)
         # One Dask client for the runner's lifetime: `run_scenarios` given an address or
         # "local" would connect (or start a LocalCluster) on every call, even a fully cached one.
-        self._client = self._cluster = None
+        self._dask = None
         self.dask = dask
         if isinstance(dask, str):
-            self.dask = self._connect(dask, workers)
+            from ..sweep import connect_dask
+
+            self._dask = connect_dask(dask, workers)
+            self.dask = self._dask.client
         self.integrator = integrator
         self._phase_memo: dict = {}
         self._seen: set = set()
@@ -134,36 +139,10 @@ class Runner:
         """Distinct scenarios asked for so far."""
         return len(self._seen)
 
-    def _connect(self, address: str, workers):
-        import logging
-
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError:  # pragma: no cover - distributed is a dependency
-            raise ParameterError("Dask runs need the 'distributed' package.") from None
-        if address == "local":
-            from ..sweep import default_workers
-
-            self._cluster = LocalCluster(n_workers=workers or default_workers(),
-                                         threads_per_worker=1, processes=True,
-                                         dashboard_address=None, silence_logs=logging.ERROR)
-            self._client = Client(self._cluster)
-        else:
-            try:
-                self._client = Client(address, timeout="20s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                why = (str(exc).splitlines() or [type(exc).__name__])[0].strip("'\"")
-                raise ParameterError(f"Cannot connect to the Dask scheduler at {address!r}: "
-                                     f"{why}.") from None
-        return self._client
-
     def close(self) -> None:
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+        if self._dask is not None:
+            self._dask.close()
+            self._dask = None
         if self._own:
             self.store.close()
         if self._tmp is not None:
@@ -246,20 +225,6 @@ class Runner:
 
 
 # ---------------------------------------------------------------------- plotting
-def pyplot():
-    """matplotlib.pyplot on the Agg backend unless a non-interactive one is already set."""
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "pgf"):
-        try:
-            matplotlib.use("Agg")
-        except Exception:  # noqa: BLE001
-            pass
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def case_scenarios(runner, quick: bool, phi: float, sin_theta: float, cases) -> list:
     """One long-line scenario per (label, overrides) case, for the impact-statistics figures."""
     p = preset(quick)
@@ -552,28 +517,6 @@ def rel_spread(values) -> float:
     if len(v) < 2 or np.mean(v) == 0:
         return math.nan
     return float((v.max() - v.min()) / abs(v.mean()))
-
-
-def jsonable(x):
-    """Numbers and arrays of a figure's data as JSON-ready values (NaN and inf as None)."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        if x.dtype.names:
-            return None
-        return jsonable(x.tolist())
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if isinstance(x, Scenario):
-        return x.to_dict()
-    return x
 
 
 class _Borrowed:
