@@ -113,3 +113,93 @@ def test_theory_command_text_and_errors():
     p = bumpyline("theory", "--phi", "2.25", "--epsilon", "3")
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
     assert "'epsilon'" in p.stderr and "Traceback" not in p.stderr
+
+
+# ------------------------------------------------------------------------------------------
+# Ctrl-C: one line, exit status 130, whatever the command
+# ------------------------------------------------------------------------------------------
+
+def _interrupt(*args, **kwargs):
+    raise KeyboardInterrupt
+
+
+@pytest.fixture
+def sweep_config(tmp_path):
+    cfg = tmp_path / "grid.toml"
+    cfg.write_text("[base]\nphi = 2.25\nline_balls = 6\n[axes]\nsin_theta = [0.04, 0.05, 0.06]\n"
+                   "vx0 = [0.15, 0.3]\n")
+    return cfg
+
+
+# command -> (where Ctrl-C is injected: the library function the command calls, argv)
+CTRL_C = {
+    "run": ("bumpyline.engine.simulate", ["run", "--line-balls", "3"]),
+    "theory": ("bumpyline.theory.summary", ["theory", "--phi", "2.25"]),
+    "sweep": ("bumpyline.sweep.simulate", ["sweep", "CONFIG", "--store", "DB", "--workers", "1"]),
+    "export": ("bumpyline.sweep.export_csv", ["export", "--store", "DB", "--csv", "OUT.csv"]),
+    "phase": ("bumpyline.phase.run_scenarios", ["phase", "--phi", "2.25", "--store", "DB"]),
+    "figure": ("bumpyline.figures._common.Runner.prefetch",
+               ["figure", "6", "--quick", "--out", "OUT", "--workers", "1"]),
+    "reproduce": ("bumpyline.figures._common.Runner.prefetch",
+                  ["reproduce", "--quick", "--out", "OUT", "--workers", "1"]),
+    "animate": ("bumpyline.animate.animate", ["animate", "--out", "OUT.gif"]),
+}
+
+
+def test_every_command_is_covered_by_the_ctrl_c_test():
+    from bumpyline import cli
+
+    sub = next(a for a in cli.build_parser()._actions if a.dest == "command")
+    assert set(sub.choices) == set(CTRL_C)
+
+
+@pytest.mark.parametrize("command", sorted(CTRL_C))
+def test_ctrl_c_prints_one_line_and_exits_130(command, tmp_path, sweep_config, monkeypatch,
+                                               capsys):
+    from bumpyline import cli
+    from bumpyline.store import Store
+
+    target, argv = CTRL_C[command]
+    db = tmp_path / "runs.db"
+    if command == "export":
+        with Store(db) as store:
+            store.put(Scenario(line_balls=3), {"regime": "A"})
+    monkeypatch.setattr(target, _interrupt)
+    subs = {"CONFIG": str(sweep_config), "DB": str(db), "OUT": str(tmp_path / "out"),
+            "OUT.csv": str(tmp_path / "out.csv"), "OUT.gif": str(tmp_path / "out.gif")}
+    rc = cli.main([subs.get(a, a) for a in argv])
+    out, err = capsys.readouterr()
+    assert rc == 130
+    lines = err.strip().splitlines()
+    if command == "reproduce":  # before it: its log of what it is doing
+        lines = [line for line in lines if "planned" not in line]
+    assert len(lines) == 1 and "interrupted" in lines[0], err
+    assert lines[0].startswith(f"bumpyline {command}")
+    assert "Traceback" not in err and out == ""
+
+
+def test_ctrl_c_during_a_sweep_keeps_every_completed_run(tmp_path, sweep_config, monkeypatch,
+                                                         capsys):
+    import bumpyline.sweep as sweep_module
+    from bumpyline import cli
+    from bumpyline.store import Store
+
+    real, calls = sweep_module.simulate, []
+
+    def simulate_then_ctrl_c(scenario, **kw):
+        calls.append(scenario)
+        if len(calls) == 4:  # Ctrl-C during the fourth run
+            raise KeyboardInterrupt
+        return real(scenario, **kw)
+
+    monkeypatch.setattr(sweep_module, "simulate", simulate_then_ctrl_c)
+    db = tmp_path / "runs.db"
+    rc = cli.main(["sweep", str(sweep_config), "--store", str(db), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert rc == 130 and "3 new runs stored" in err and len(err.strip().splitlines()) == 1
+    with Store(db, readonly=True) as store:
+        kept = {sc for sc, _ in store.items()}
+    assert kept == set(calls[:3])
+    monkeypatch.setattr(sweep_module, "simulate", real)
+    assert cli.main(["sweep", str(sweep_config), "--store", str(db), "--workers", "1"]) == 0
+    assert "3 found in the store, 3 computed" in capsys.readouterr().out

@@ -14,11 +14,10 @@ import sys
 import time
 from pathlib import Path
 
+from ._cli_common import EXIT_INTERRUPTED, add_scenario_options, check_workers, scenario_from_args
 from .scenario import ParameterError
 
 __all__ = ["register"]
-
-EXIT_INTERRUPTED = 130
 
 
 def _exec_options(p):
@@ -44,8 +43,7 @@ def _runner(args, out: Path):
     from .figures._common import Runner
     from .store import Store
 
-    if args.workers is not None and args.workers < 1:
-        raise ParameterError(f"--workers must be at least 1. Got {args.workers} instead.")
+    check_workers(args.workers)
     out.mkdir(parents=True, exist_ok=True)
     path = args.store or str(out / "runs.sqlite")
     store = Store(path, allow_other_versions=args.allow_other_versions)
@@ -229,7 +227,6 @@ def _cmd_animate(args) -> int:
     import dataclasses
 
     from .animate import DEFAULT_LINE_BALLS, animate, have_ffmpeg
-    from .cli import scenario_from_args
 
     out = Path(args.out)
     if out.suffix.lower() not in (".gif", ".mp4"):
@@ -265,8 +262,6 @@ def _cmd_animate(args) -> int:
 
 def register(subparsers) -> None:
     """Add `reproduce`, `figure` and `animate` to the `bumpyline` subcommands."""
-    from .cli import add_scenario_options
-
     p = subparsers.add_parser(
         "reproduce", help="regenerate every figure of the paper and a report of its claims",
         description="Regenerate every figure of the paper (fig02.png ... fig14.png and PDFs) "

@@ -12,19 +12,10 @@ import json
 import math
 import sys
 
+from ._cli_common import EXIT_INTERRUPTED, check_workers
 from .scenario import ParameterError, Scenario
 
 __all__ = ["register"]
-
-EXIT_INTERRUPTED = 130
-
-
-def _workers(value):
-    if value is None:
-        return None
-    if value < 1:
-        raise ParameterError(f"--workers must be at least 1. Got {value} instead.")
-    return value
 
 
 def _store_options(p, write=True):
@@ -59,7 +50,7 @@ def _cmd_sweep(args) -> int:
 
     base, axes = load_config(args.config)
     grid = build_grid(base, axes)  # every grid point is validated before anything runs
-    workers = _workers(args.workers)
+    workers = check_workers(args.workers)
     st = SweepStats()
     with _open(args) as store:
         try:
@@ -124,18 +115,13 @@ def _cmd_phase(args) -> int:
     if kw.get("epsilon_max") is not None:
         kw.pop("epsilon", None)
     base = Scenario(**kw)
-    workers = _workers(args.workers)
+    workers = check_workers(args.workers)
     with _open(args) as store:
-        try:
-            results = phase_diagram(
-                args.phi, base=base, launch_velocities=args.launch_velocities, store=store,
-                workers=workers, dask=args.dask, tol=args.tol, resolution=args.resolution,
-                step=args.step, sin_theta_max=args.sin_theta_max,
-                progress=False if args.no_progress else None)
-        except KeyboardInterrupt:
-            print("bumpyline phase: interrupted; the runs done so far are stored; run the "
-                  "same command again to continue.", file=sys.stderr)
-            return EXIT_INTERRUPTED
+        results = phase_diagram(
+            args.phi, base=base, launch_velocities=args.launch_velocities, store=store,
+            workers=workers, dask=args.dask, tol=args.tol, resolution=args.resolution,
+            step=args.step, sin_theta_max=args.sin_theta_max,
+            progress=False if args.no_progress else None)
     if args.json:
         print(json.dumps([r.to_dict() for r in results], indent=2))
         return 0

@@ -1,0 +1,168 @@
+"""The `bumpyline run` and `theory` subcommands: one simulation, summarised, and the paper's
+e_n = 0 theory.
+
+`register(subparsers)` adds them to the `bumpyline` parser.  Each handler takes the parsed
+`args` and returns the exit status; bad input raises `ParameterError`, which `bumpyline`'s
+``main`` prints as one line with exit status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+from ._cli_common import add_scenario_options, scenario_from_args
+
+__all__ = ["register", "format_summary", "write_impacts_csv"]
+
+
+_REGIME_TEXT = {"A": "stopped", "B": "steady motion", "C": "accelerating / runaway"}
+_END_TEXT = {
+    "line_balls": "passed {n} line balls",
+    "max_time": "reached max_time",
+    "rest": "came to rest",
+    "runaway": "runaway flight",
+    "line_end": "left the generated line",
+    "interrupted": "interrupted (partial result)",
+}
+
+
+def _si(value: float, unit: str) -> str:
+    """Engineering notation with an SI prefix: 4.82e-4 s -> '482.2 µs'."""
+    if value is None or not math.isfinite(value):
+        return f"nan {unit}"
+    if value == 0:
+        return f"0 {unit}"
+    prefixes = [(1e-9, "n"), (1e-6, "µ"), (1e-3, "m"), (1.0, ""), (1e3, "k"), (1e6, "M")]
+    scale, p = prefixes[0]
+    for s_, p_ in prefixes:
+        if abs(value) >= s_:
+            scale, p = s_, p_
+    return f"{value / scale:.4g} {p}{unit}"
+
+
+def format_summary(run) -> str:
+    """The human-readable summary of a Run."""
+    s = run.scenario
+    d = s.derived()
+    e = run.energy
+    spacing = (f"epsilon_max={s.epsilon_max:g} (disordered, seed {s.seed})"
+               if s.disordered else f"epsilon={s.epsilon:g}")
+    diss = e["dissipated_normal"] + e["dissipated_tangential"]
+    tshare = e["dissipated_tangential"] / diss if diss > 0 else float("nan")
+    lines = [
+        f"phi={s.phi:g}, sin(theta)={s.sin_theta:g} (theta={s.theta_deg:.3f} deg), {spacing}, "
+        f"e_n={s.e_n:g}, mu={s.mu:g}, r={_si(s.r, 'm')}, {s.integrator}",
+        f"regime          {run.regime} ({_REGIME_TEXT[run.regime]}); ended: "
+        + _END_TEXT[run.termination].format(n=run.line_balls_passed)
+        + ("" if run.steady or run.regime != "B" else "; WARNING: v_x still drifting"),
+        f"mean velocity   v = {run.mean_velocity:.5g} m/s"
+        + (f" +- {run.velocity_std:.3g} m/s (std of the windowed v_x)"
+           if math.isfinite(run.velocity_std) else "")
+        + ("" if run.regime == "B" else " (last window)"),
+        f"rolling speed   omega R = {run.mean_omega_R:.5g} m/s",
+        f"impacts         {run.impacts_per_line_ball:.3g} per line ball ({len(run.impacts)} in all); "
+        f"in contact {100 * run.contact_fraction:.3g} % of the time; longest flight "
+        f"{_si(run.max_flight, 'm')}",
+        f"energy          dissipated {_si(e['dissipated_normal'], 'J')} normal, "
+        f"{_si(e['dissipated_tangential'], 'J')} tangential ({100 * tshare:.3g} %); "
+        f"balance error {_si(e['balance_error'], 'J')}",
+        f"derived         t_c = {_si(d['collision_time'], 's')}, gamma_n = {d['gamma_n']:.4g} kg/s, "
+        f"tau_s = {_si(d['slip_time'], 's')}, dt = {_si(d['dt'], 's')}, "
+        f"gamma_max = {d['gamma_max_deg']:.3f} deg",
+        f"run             {run.steps} steps"
+        + (f" + {run.flights} exact flights" if run.flights else "")
+        + f", {_si(run.simulated_time, 's')} simulated, "
+        f"{_si(run.wall_time, 's')} wall, {run.steps_per_second / 1e6:.3g} M steps/s",
+    ]
+    return "\n".join(lines)
+
+
+def write_impacts_csv(run, path: str) -> None:
+    """One row per impact: t, line_ball, gamma_deg, v_n, v_t, omega, flight_time, contact_duration."""
+    import csv
+
+    imp = run.impacts
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", "line_ball", "gamma_deg", "v_n", "v_t", "omega", "flight_time",
+                    "contact_duration"])
+        for row in imp:
+            w.writerow([repr(float(row["t"])), int(row["line_ball"]),
+                        repr(math.degrees(float(row["gamma"]))), repr(float(row["v_n"])),
+                        repr(float(row["v_t"])), repr(float(row["omega"])),
+                        repr(float(row["flight_time"])), repr(float(row["contact_duration"]))])
+
+
+def _cmd_run(args) -> int:
+    from .engine import simulate
+
+    scenario = scenario_from_args(args)
+    run = simulate(scenario, progress=None if not args.no_progress else False)
+    if run.termination == "interrupted":  # a partial run is not a result: as any Ctrl-C
+        raise KeyboardInterrupt
+    if args.impacts:
+        write_impacts_csv(run, args.impacts)
+    if args.plot:
+        from .plotting import plot_run
+
+        plot_run(run, args.plot)
+    if args.trajectory:
+        from .animate import write_xyz
+
+        write_xyz(run, args.trajectory)
+    if args.json:
+        print(json.dumps(run.to_dict(), indent=2))
+    else:
+        print(format_summary(run))
+    return 0
+
+
+def _cmd_theory(args) -> int:
+    from . import theory
+
+    d = theory.summary(args.phi, epsilon=args.epsilon, sin_theta=args.sin_theta, r=args.r)
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"rolling model (e_n = 0, paper sec. IV): phi={d['phi']:g}, epsilon={d['epsilon']:g}, "
+          f"r={_si(d['r'], 'm')}")
+    print(f"gamma_max       {d['gamma_max_deg']:.4f} deg   (arcsin((1+eps)/(1+phi)))")
+    print(f"e_t             {d['e_t']:.6f}     (eq. boundary)")
+    print(f"sin(theta_AB)   {d['sin_theta_AB']:.6f}     (eq. phase; theta_AB = "
+          f"{d['theta_AB_deg']:.4f} deg)")
+    if d["mean_velocity"] is not None:
+        state = "trapped (regime A)" if d["trapped"] else "steady"
+        print(f"at sin(theta) = {d['sin_theta']:g}: {state}")
+        print(f"  mean velocity v        {d['mean_velocity']:.6g} m/s  (pitch / time per ball: "
+              f"compare with the simulation's v̄)")
+        print(f"  mean (R+r) gamma_dot   {d['mean_tangential_velocity']:.6g} m/s  (speed along "
+              f"the arc: compare with omega R)")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add `run` and `theory` to the `bumpyline` subcommands."""
+    r = subparsers.add_parser("run", help="simulate one scenario and summarise it")
+    add_scenario_options(r)
+    out = r.add_argument_group("output")
+    out.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    out.add_argument("--impacts", metavar="FILE.csv", help="write one row per impact")
+    out.add_argument("--plot", metavar="FILE.png", help="plot v_x(t), omega R(t) and the path")
+    out.add_argument("--trajectory", metavar="FILE.xyz",
+                     help="write the windowed positions, orientations and the line balls as "
+                          "extended XYZ (OVITO, ParaView)")
+    out.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    r.set_defaults(func=_cmd_run)
+
+    t = subparsers.add_parser("theory", help="the paper's e_n = 0 rolling model and phase boundary",
+                       description="Equations of sec. IV: gamma_max, e_t, sin(theta_AB) (eq. "
+                                   "phase) and, with --sin-theta, the rolling model's mean "
+                                   "velocity.  For a disordered line the paper uses epsilon = "
+                                   "epsilon_max / 2 for v̄ and epsilon_max for theta_AB.")
+    t.add_argument("--phi", type=float, required=True, help="size ratio R/r")
+    t.add_argument("--epsilon", type=float, default=0.0, help="gap / 2r (default 0)")
+    t.add_argument("--sin-theta", type=float, default=None, help="inclination, for v̄")
+    t.add_argument("--r", type=float, default=5e-3, help="line-ball radius, m (default 5e-3)")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.set_defaults(func=_cmd_theory)
