@@ -1,0 +1,247 @@
+"""Where the package's modules meet: no private name crosses a module boundary, the private
+modules keep to their roles, and the import graph has no cycle.
+
+The sources are parsed (``ast``), not imported, so a test here cannot be fooled by what a module
+does at import time, and every finding names the file and line.
+
+Rules, as the developers' guide states them:
+
+* A name with a leading underscore (``_search``, ``_Search``; dunders such as ``__version__``
+  are public) belongs to the module that defines it.  No other bumpyline module imports it
+  (``from .phase import _Search``) or reaches it as an attribute of the module
+  (``phase._Search``, ``getattr(phase, "_Search")``).
+* A module whose own name starts with an underscore is private to the *package*: any
+  bumpyline module may import it and use its public names (``from ._kernel import advance``,
+  ``from .figures import _common``), but nothing outside the package should, and its own
+  underscored names are private to it like any other module's.  Two families have a fixed
+  role:
+
+  - ``_kernel*.py`` hold the compiled (numba) code.  They import nothing from the package but
+    one another (a 3D kernel reuses the pieces of the 2D one by their public names), so the
+    hot loop never depends on the Python layer above it.
+  - ``_cli_*.py`` are the parts of the ``bumpyline`` command.  Only ``cli.py``, which builds
+    the parser in one place, imports them, and they import nothing from ``cli.py`` (shared
+    option helpers live in ``_cli_common.py``), so the command has no import cycle.
+* The package's import graph (module-level and function-level imports alike) has no cycle.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+
+import bumpyline
+
+PACKAGE = "bumpyline"
+ROOT = Path(bumpyline.__file__).resolve().parent
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+MODULES = {_module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _is_package(module: str) -> bool:
+    return MODULES[module].name == "__init__.py"
+
+
+def _resolve(current: str, level: int, target: str | None) -> str:
+    """The absolute name of ``from <level dots><target> import ...`` written in `current`."""
+    if level == 0:
+        return target or ""
+    base = current.split(".")
+    if not _is_package(current):
+        base = base[:-1]
+    base = base[: len(base) - (level - 1)]
+    return ".".join(base + ([target] if target else []))
+
+
+@dataclass(frozen=True)
+class Finding:
+    module: str
+    line: int
+    text: str
+
+    def __str__(self) -> str:
+        return f"{MODULES[self.module].relative_to(ROOT.parent)}:{self.line}: {self.text}"
+
+
+@dataclass(frozen=True)
+class Import:
+    """One imported bumpyline module (``module``) or name from one (``name``)."""
+
+    importer: str
+    line: int
+    module: str
+    name: str | None  # None: the module itself was imported
+
+
+def imports_of(module: str) -> list[Import]:
+    """Every import of a bumpyline module or name by `module`, wherever it is written."""
+    tree = ast.parse(MODULES[module].read_text(), filename=str(MODULES[module]))
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name == PACKAGE or a.name.startswith(PACKAGE + "."):
+                    out.append(Import(module, node.lineno, a.name, None))
+        elif isinstance(node, ast.ImportFrom):
+            source = _resolve(module, node.level, node.module)
+            if not (source == PACKAGE or source.startswith(PACKAGE + ".")):
+                continue
+            for a in node.names:
+                sub = f"{source}.{a.name}"
+                if sub in MODULES:  # `from . import phase`: a module, not a name
+                    out.append(Import(module, node.lineno, sub, None))
+                else:
+                    out.append(Import(module, node.lineno, source, a.name))
+    return out
+
+
+def _module_aliases(module: str) -> dict[str, str]:
+    """Local names bound to bumpyline modules in `module` (``from . import phase as ph``:
+    {"ph": "bumpyline.phase"}), from every import in the file."""
+    tree = ast.parse(MODULES[module].read_text())
+    names = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name in MODULES and a.asname:
+                    names[a.asname] = a.name
+        elif isinstance(node, ast.ImportFrom):
+            source = _resolve(module, node.level, node.module)
+            for a in node.names:
+                if f"{source}.{a.name}" in MODULES:
+                    names[a.asname or a.name] = f"{source}.{a.name}"
+    return names
+
+
+def private_crossings() -> list[Finding]:
+    """Every underscored name one bumpyline module takes from another."""
+    found = []
+    for module in MODULES:
+        for imp in imports_of(module):
+            if imp.name is not None and _is_private(imp.name) and imp.module != module:
+                found.append(Finding(module, imp.line,
+                                     f"imports {imp.name} from {imp.module}"))
+        aliases = _module_aliases(module)
+        tree = ast.parse(MODULES[module].read_text())
+        for node in ast.walk(tree):
+            target = attr = None
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+                target, attr = node.value.id, node.attr
+            elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+                  and node.func.id in ("getattr", "hasattr", "setattr") and len(node.args) >= 2
+                  and isinstance(node.args[0], ast.Name)
+                  and isinstance(node.args[1], ast.Constant)
+                  and isinstance(node.args[1].value, str)):
+                target, attr = node.args[0].id, node.args[1].value
+            if target in aliases and _is_private(attr) and aliases[target] != module \
+                    and f"{aliases[target]}.{attr}" not in MODULES:
+                found.append(Finding(module, node.lineno,
+                                     f"uses {target}.{attr} ({aliases[target]})"))
+    return found
+
+
+def graph() -> dict[str, set[str]]:
+    """module -> the bumpyline modules it imports (a package's ``__init__`` counts as the
+    package; importing a name from a package counts as importing the package)."""
+    return {m: {i.module for i in imports_of(m)} - {m} for m in MODULES}
+
+
+def find_cycle(edges: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of the graph as a list of modules (first = last), or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m):
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(edges.get(m, ())):
+            if state.get(n) == 1:
+                return stack[stack.index(n):] + [n]
+            if n not in state:
+                got = visit(n)
+                if got:
+                    return got
+        stack.pop()
+        state[m] = 2
+        return None
+
+    for m in sorted(edges):
+        if m not in state:
+            got = visit(m)
+            if got:
+                return got
+    return None
+
+
+def _short(m: str) -> str:
+    return m.rsplit(".", 1)[-1]
+
+
+# ---------------------------------------------------------------------- the checker itself
+def test_the_checker_sees_every_kind_of_crossing(tmp_path, monkeypatch):
+    """The rules fire on a made-up package with one crossing of each kind (so a test that
+    finds nothing in the real sources is not a test that cannot fail)."""
+    pkg = tmp_path / PACKAGE
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("from .a import public\n__all__ = ['public']\n")
+    (pkg / "a.py").write_text("def public(): pass\ndef _hidden(): pass\nclass _Hidden: pass\n"
+                              "from . import b\n")
+    (pkg / "b.py").write_text("from .a import _hidden\nfrom . import a as mod\n"
+                              "def f():\n    from .sub import c\n    return mod._Hidden, "
+                              "getattr(mod, '_hidden'), mod.public, c\n")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "c.py").write_text("from .. import a\nfrom ..a import __doc__\n"
+                                      "x = a._Hidden\n")
+    monkeypatch.setattr(f"{__name__}.ROOT", pkg)
+    monkeypatch.setattr(f"{__name__}.MODULES", {_module_name(p): p
+                                                for p in sorted(pkg.rglob("*.py"))})
+    found = sorted(str(f).split(": ", 1)[1] for f in private_crossings())
+    assert found == ["imports _hidden from bumpyline.a", "uses a._Hidden (bumpyline.a)",
+                     "uses mod._Hidden (bumpyline.a)", "uses mod._hidden (bumpyline.a)"]
+    cycle = find_cycle(graph())
+    assert cycle is not None and cycle[0] == cycle[-1] and "bumpyline.a" in cycle
+
+
+# ---------------------------------------------------------------------- the rules
+def test_no_private_name_crosses_a_module_boundary():
+    found = private_crossings()
+    assert not found, "private names used across modules:\n" + "\n".join(map(str, found))
+
+
+def test_kernel_modules_import_nothing_but_kernel_modules():
+    bad = [f"{MODULES[i.importer].name}:{i.line} imports {i.module}"
+           for m in MODULES if _short(m).startswith("_kernel")
+           for i in imports_of(m) if not _short(i.module).startswith("_kernel")]
+    assert not bad, bad
+
+
+def test_cli_parts_are_imported_by_cli_only_and_never_import_it():
+    bad = []
+    for m in MODULES:
+        for i in imports_of(m):
+            if _short(i.module).startswith("_cli_") and m != f"{PACKAGE}.cli" \
+                    and not _short(m).startswith("_cli_"):
+                bad.append(f"{MODULES[m].name}:{i.line} imports {i.module}")
+            if _short(m).startswith("_cli_") and i.module == f"{PACKAGE}.cli":
+                bad.append(f"{MODULES[m].name}:{i.line} imports {i.module}")
+    assert not bad, bad
+
+
+def test_the_import_graph_has_no_cycle():
+    cycle = find_cycle(graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
