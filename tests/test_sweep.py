@@ -334,3 +334,96 @@ def test_two_sweeps_writing_one_store_at_once(tmp_path):
                               "vx0": [0.15, 0.3]}).scenarios
     assert len(keys) == len(set(keys)) == 12
     assert set(keys) == {scenario_key(s) for s in union}
+
+
+def _children(pid):
+    """Live processes whose parent is `pid` (Linux /proc), zombies left out."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_exit_when_the_sweep_is_killed_alone(tmp_path):
+    """kill -9 of the sweep's process alone (not its group): its workers, each in the middle
+    of a ~10 s run, are gone within a few seconds."""
+    cfg = write_config(tmp_path / "long.toml", [0.05, 0.06, 0.07, 0.08], line_balls=4000)
+    proc = subprocess.Popen([sys.executable, "-m", "bumpyline.cli", "sweep", str(cfg),
+                             "--store", str(tmp_path / "long.db"), "--workers", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        workers = []
+        while time.monotonic() < deadline and len(workers) < 2:
+            workers = [p for p in _children(proc.pid)
+                       if "resource_tracker" not in open(f"/proc/{p}/cmdline").read()]
+            time.sleep(0.05)
+        assert len(workers) >= 2, "the sweep started no worker processes"
+        time.sleep(4.0)  # imported, and well into their first runs
+        assert all(_alive(p) for p in workers)
+        os.kill(proc.pid, signal.SIGKILL)  # the parent only
+        proc.wait()
+        t = time.monotonic()
+        while time.monotonic() - t < 5 and any(_alive(p) for p in workers):
+            time.sleep(0.05)
+        assert not any(_alive(p) for p in workers), "workers outlived their parent"
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
+def test_ctrl_c_of_a_parallel_sweep_keeps_every_completed_run(tmp_path):
+    """SIGINT to the sweep's process group, as a terminal sends it: one line, exit 130, and
+    the store holds every run the sweep reports, at least those seen before the Ctrl-C."""
+    sin_thetas = [round(0.03 + 0.004 * i, 4) for i in range(16)]
+    cfg = write_config(tmp_path / "g.toml", sin_thetas, line_balls=60)
+    db = tmp_path / "ctrl_c.db"
+    proc = subprocess.Popen([sys.executable, "-m", "bumpyline.cli", "sweep", str(cfg),
+                             "--store", str(db), "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    seen = 0
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline and proc.poll() is None and seen < 4:
+            try:
+                with Store(db, readonly=True) as store:
+                    seen = len(store)
+            except StoreError:
+                seen = 0
+            time.sleep(0.01)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, err
+    with Store(db, readonly=True) as store:
+        kept = len(store)
+    assert seen <= kept < 32
+    assert f"({kept} in {db})" in lines[0]
+    p = bumpyline("sweep", str(cfg), "--store", str(db))
+    assert p.returncode == 0 and f"{kept} found in the store, {32 - kept} computed" in p.stdout

@@ -13,19 +13,17 @@ machine rather than the model; a cached run keeps those of the process that comp
 
 from __future__ import annotations
 
-import atexit
 import copy
 import dataclasses
 import itertools
 import json
 import math
-import multiprocessing as mp
 import os
 import signal
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -92,70 +90,80 @@ def compute(scenario: Scenario, keep_arrays: bool = False):
     return summary, None, None
 
 
-def _worker_init() -> None:
-    # Ctrl-C goes to the whole process group; only the parent decides what to do with it.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-_warm = False
-
-
-def _warm_kernel() -> None:
-    """Load the compiled kernel in this process once, before forking workers, so that every
-    pool's workers inherit it instead of each loading numba's cache (~0.3 s a pool)."""
-    global _warm
-    if not _warm:
-        simulate(Scenario(line_balls=1, max_time=1e-3), progress=False)
-        _warm = True
-
-
 def _serial(scenarios, keep_arrays):
     for i, s in enumerate(scenarios):
         yield i, compute(s, keep_arrays)
 
 
-_pool: tuple[ProcessPoolExecutor, int, int] | None = None  # (pool, workers, owner pid)
-_atexit_registered = False
+#: Seconds an idle worker process waits for work before it exits (the next sweep starts new
+#: ones, at ~1 s for the import of numba and the kernel); a pool is reused in between.
+POOL_IDLE_TIMEOUT = 300.0
 
 
-def _get_pool(workers: int) -> ProcessPoolExecutor:
-    """The process pool of this many workers, kept between calls (starting one costs ~40 ms,
-    as much as several short runs); `shutdown_pool` or interpreter exit stops it."""
-    global _pool, _atexit_registered
-    if _pool is not None and _pool[2] != os.getpid():
-        _pool = None  # inherited through a fork: the pool belongs to the parent
-    if _pool is not None:
-        ex, n, _ = _pool
-        if n == workers and not getattr(ex, "_broken", False):
-            return ex
-        shutdown_pool()
-    # fork where available: workers inherit the imported package and the loaded kernel for
-    # free; elsewhere the platform default.
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    if ctx is not None:
-        _warm_kernel()
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
-    if not _atexit_registered:
-        atexit.register(shutdown_pool)
-        _atexit_registered = True
-    _pool = (ex, workers, os.getpid())
-    return ex
+def _worker_init(parent_pid: int) -> None:
+    """Set up one worker process of the pool (runs in the worker)."""
+    # Ctrl-C goes to the whole process group; only the parent decides what to do with it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent(parent_pid)
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Make this worker end when its parent does, however the parent ends (kill -9 too).
+
+    loky's own clean-up is the idle timeout (a worker whose parent is gone exits once it has
+    waited `POOL_IDLE_TIMEOUT` for work, and only after its current run).  On Linux the kernel
+    does better: PR_SET_PDEATHSIG sends SIGKILL at once, even in the middle of a compiled run
+    (which holds the GIL, so no Python thread could act).  It fires when the *thread* that
+    started the worker ends, so a pool used from a short-lived thread loses its workers with
+    that thread; loky then marks the pool broken and the next call starts a new one.  Elsewhere
+    a daemon thread checks the parent once a second, between runs.  A worker holds nothing
+    to save: only the parent writes the store.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            pr_set_pdeathsig = 1
+            libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the thread below
+            pass
+        else:
+            if os.getppid() != parent_pid:  # the parent died before prctl took effect
+                os._exit(1)
+            return
+    import threading
+
+    def watch():  # pragma: no cover - not Linux
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="bumpyline-parent-watch", daemon=True).start()
+
+
+_pool = None  # the loky executor of the last call, for shutdown_pool
+
+
+def _get_pool(workers: int):
+    """loky's reusable process pool of this many workers: the same worker processes serve
+    every call until they have been idle for `POOL_IDLE_TIMEOUT` (starting them costs about a
+    second), a broken pool is replaced, and `shutdown_pool` stops it."""
+    from loky import get_reusable_executor
+
+    global _pool
+    _pool = get_reusable_executor(max_workers=workers, timeout=POOL_IDLE_TIMEOUT,
+                                  initializer=_worker_init, initargs=(os.getpid(),))
+    return _pool
 
 
 def shutdown_pool(kill: bool = False) -> None:
-    """Stop the worker processes `run_scenarios` keeps between calls (``kill``: at once)."""
+    """Stop the worker processes `run_scenarios` keeps between calls (``kill``: at once,
+    abandoning the runs in flight)."""
     global _pool
-    if _pool is None or _pool[2] != os.getpid():
-        _pool = None
-        return
-    ex = _pool[0]
-    _pool = None
-    if kill:
-        for p in list((getattr(ex, "_processes", None) or {}).values()):
-            p.terminate()
-        ex.shutdown(wait=False, cancel_futures=True)
-    else:
-        ex.shutdown(wait=True)
+    ex, _pool = _pool, None
+    if ex is not None:
+        ex.shutdown(wait=not kill, kill_workers=kill)
 
 
 def _process_pool(scenarios, keep_arrays, workers):
