@@ -63,12 +63,12 @@ def _build(keys, quick, runner, out, progress, log=None, stages=None):
     """Prefetch every figure's runs, search the phase boundaries, then build the figures.
     Returns {key: {"module", "data", "files", "seconds"}}; `stages` (a dict) receives the
     wall time of each stage, s."""
-    from . import figures as F
+    from . import figures
     from .figures._common import preset
 
     stages = {} if stages is None else stages
     t = time.perf_counter()
-    mods = {k: F.get(k) for k in keys}
+    mods = {k: figures.get(k) for k in keys}
     plan = [item for m in mods.values() for item in m.plan(quick, runner)]
     if log:
         log(f"{len(plan)} runs planned for {len(mods)} figures ({preset(quick).name} mode)")
@@ -109,16 +109,16 @@ def _build(keys, quick, runner, out, progress, log=None, stages=None):
 
 def _cmd_reproduce(args) -> int:
     from . import MODEL_VERSION, __version__
-    from . import figures as F
-    from . import report as R
+    from . import figures
+    from . import report
     from .figures._common import preset
 
     out = _out_dir(args.out)
-    keys = list(F.keys())
+    keys = list(figures.keys())
     if args.only:
-        keys = list(dict.fromkeys(F.resolve(k) for k in args.only.split(",") if k.strip()))
+        keys = list(dict.fromkeys(figures.resolve(k) for k in args.only.split(",") if k.strip()))
     t0 = time.perf_counter()
-    started = R.now_iso()
+    started = report.now_iso()
     runner, store, path = _runner(args, out)
 
     def log(msg):
@@ -133,7 +133,7 @@ def _cmd_reproduce(args) -> int:
             log(f"interrupted; {len(store) - held0} new runs are in {path}: run the same "
                 "command again to resume.")
             return EXIT_INTERRUPTED
-        verdicts = R.evaluate({k: r["data"] for k, r in results.items()})
+        verdicts = report.evaluate({k: r["data"] for k, r in results.items()})
         held = len(store)
         wall = time.perf_counter() - t0
         cmd = "bumpyline reproduce --out " + str(args.out) + (" --quick" if args.quick else "")
@@ -150,7 +150,7 @@ def _cmd_reproduce(args) -> int:
                 "resolution": _resolution_text(preset(args.quick)),
                 "stages": stages, "run_seconds": runner.run_seconds}
         meta["history"] = _history(out, meta)
-        paths = R.write_report(out, results, verdicts, meta)
+        paths = report.write_report(out, results, verdicts, meta)
     finally:
         runner.close()
         store.close()
@@ -193,10 +193,10 @@ def _resolution_text(p) -> str:
 
 
 def _cmd_figure(args) -> int:
-    from . import figures as F
-    from . import report as R
+    from . import figures
+    from . import report
 
-    key = F.resolve(args.number)
+    key = figures.resolve(args.number)
     out = _out_dir(args.out)
     runner, store, path = _runner(args, out)
     try:
@@ -212,12 +212,12 @@ def _cmd_figure(args) -> int:
     r = res[key]
     m = r["module"]
     print(m.TITLE)
-    for line in m.measured(r["data"]) + R.figure_checks(key, r["data"], {key: r["data"]}):
+    for line in m.measured(r["data"]) + report.figure_checks(key, r["data"], {key: r["data"]}):
         print(f"  {line}")
-    verdicts = {v.number: v for v in R.evaluate({key: r["data"]})}
+    verdicts = {v.number: v for v in report.evaluate({key: r["data"]})}
     for c in m.CLAIMS:
         v = verdicts[c]
-        if v.verdict != R.NOT_MEASURED:
+        if v.verdict != report.NOT_MEASURED:
             print(f"  claim {c}: {v.verdict} ({v.measured})")
     print("wrote " + ", ".join(str(p) for p in r["files"]))
     return 0

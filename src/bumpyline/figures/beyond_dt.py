@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "dt"
 OUTPUTS = ("beyond_dt",)
@@ -40,7 +40,7 @@ INTEGRATORS = ("gear", "hybrid")
 def _scenarios(quick, runner):
     from ..scenario import Scenario
 
-    p = C.preset(quick)
+    p = common.preset(quick)
     tc = Scenario(phi=PHI).collision_time
     out = {}
     for integ in INTEGRATORS:
@@ -57,10 +57,10 @@ def plan(quick: bool = False, runner=None):
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    p = C.preset(quick)
+    p = common.preset(quick)
     scs, tc = _scenarios(quick, runner)
     keys = list(scs)
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         rows = r.run([scs[k] for k in keys])
     v = {k: (math.nan if row["steady_velocity"] is None else row["steady_velocity"])
          for k, row in zip(keys, rows)}
@@ -76,11 +76,11 @@ def data(quick: bool = False, runner=None) -> dict:
                                                    curves[(i, SIN_B, l)][finest] - 1))
                                  for l in p.launches])) for i in INTEGRATORS}
     # spread over dt (per launch), and over launches at the finest dt, above BC
-    span_C = {i: float(np.nanmedian([C.rel_spread(curves[(i, SIN_C, l)]) for l in p.launches]))
+    span_C = {i: float(np.nanmedian([common.rel_spread(curves[(i, SIN_C, l)]) for l in p.launches]))
               for i in INTEGRATORS}
-    launch_C = {i: C.rel_spread([curves[(i, SIN_C, l)][finest] for l in p.launches])
+    launch_C = {i: common.rel_spread([curves[(i, SIN_C, l)][finest] for l in p.launches])
                 for i in INTEGRATORS}
-    launch_B = {i: C.rel_spread([curves[(i, SIN_B, l)][finest] for l in p.launches])
+    launch_B = {i: common.rel_spread([curves[(i, SIN_B, l)][finest] for l in p.launches])
                 for i in INTEGRATORS}
     vg = np.nanmean([curves[("gear", SIN_B, l)][finest] for l in p.launches])
     vh = np.nanmean([curves[("hybrid", SIN_B, l)][finest] for l in p.launches])
@@ -94,7 +94,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None):
     """Two panels (inside B, above theta_BC): v̄ against t_c / dt, one line per launch, solid
     for Gear and dashed for the hybrid integrator."""
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig = None
     if ax is None:
         fig, ax = plt.subplots(1, 2, figsize=(10, 4.0))
@@ -118,16 +118,16 @@ def plot(data: dict, ax=None):
         a.set_ylabel(r"$\bar v$ (m/s)")
         a.set_title(rf"$\Phi$ = {data['phi']:g}, sin$\theta$ = {s:g}: {title}", fontsize="small")
     axes[0].legend(fontsize="xx-small")
-    return C.finish(fig, axes)
+    return common.finish(fig, axes)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
     plot(d, axes)
     fig.tight_layout()
-    return C.save(fig, outdir, "beyond_dt")
+    return common.save(fig, outdir, "beyond_dt")
 
 
 def measured(data: dict) -> list[str]:

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "kn"
 OUTPUTS = ("beyond_kn",)
@@ -44,31 +44,32 @@ def gamma_s_for(k_n: float, mode: str) -> float:
 
 
 def _bases(quick, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     return {(mode, kn): runner.scenario(phi=PHI, k_n=kn, gamma_s=gamma_s_for(kn, mode),
                                         line_balls=p.line_balls)
             for mode in MODES for kn in p.kn_values}
 
 
 def plan(quick: bool = False, runner=None):
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         return [(s, False) for b in _bases(quick, r).values()
-                for s in C.curve_scenarios(b, SIN_THETAS, p.launches)]
+                for s in common.curve_scenarios(b, SIN_THETAS, p.launches)]
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    p = C.preset(quick)
+    p = common.preset(quick)
     kn = np.array(p.kn_values)
     v = {}
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         bases = _bases(quick, r)
         for mode in MODES:
             for k, s in enumerate(SIN_THETAS):
                 v[(mode, s)] = np.array([
-                    C.velocity_curve(r, bases[(mode, x)], [s], p.launches)["v"][0] for x in kn])
+                    common.velocity_curve(r, bases[(mode, x)], [s], p.launches)["v"][0]
+                    for x in kn])
     change = {key: float((vals[-1] - vals[0]) / vals[0]) for key, vals in v.items()}
-    span = {key: C.rel_spread(vals) for key, vals in v.items()}
+    span = {key: common.rel_spread(vals) for key, vals in v.items()}
     from ..scenario import Scenario
 
     tc = {phi: Scenario(phi=phi).collision_time for phi in (1.5, 2.25, 3.0, 4.0)}
@@ -81,7 +82,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 
 def plot(data: dict, ax=None):
-    fig, ax = C.new_axes(ax, figsize=(5.8, 4.2))
+    fig, ax = common.new_axes(ax, figsize=(5.8, 4.2))
     for k, s in enumerate(data["sin_thetas"]):
         for mode, ls, mk in zip(data["modes"], ("-", "--"), ("o", "s")):
             vals = data["v"][(mode, s)]
@@ -94,12 +95,12 @@ def plot(data: dict, ax=None):
     ax.set_title(rf"Beyond the paper: $\bar v$ against $k_n$, $\Phi$ = {data['phi']:g}",
                  fontsize="medium")
     ax.legend(fontsize="x-small")
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    return C.make_single(plot, d, outdir, "beyond_kn", figsize=(5.8, 4.2))
+    return common.make_single(plot, d, outdir, "beyond_kn", figsize=(5.8, 4.2))
 
 
 def measured(data: dict) -> list[str]:

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "2"
 OUTPUTS = ("fig02",)
@@ -47,22 +47,22 @@ JUMP_WINDOW = 0.03
 def grid(quick: bool) -> list[float]:
     """sin theta of the velocity curves: the preset's step up to 0.1 (region B of every Phi
     lies below), twice as coarse above (region C)."""
-    p = C.preset(quick)
-    fine = C.frange(p.sin_step, 0.1, p.sin_step)
-    return fine + [x for x in C.frange(fine[-1] + 2 * p.sin_step, SIN_MAX, 2 * p.sin_step)]
+    p = common.preset(quick)
+    fine = common.frange(p.sin_step, 0.1, p.sin_step)
+    return fine + [x for x in common.frange(fine[-1] + 2 * p.sin_step, SIN_MAX, 2 * p.sin_step)]
 
 
 def bases(quick: bool, runner) -> dict[float, object]:
-    p = C.preset(quick)
+    p = common.preset(quick)
     return {phi: runner.scenario(phi=phi, line_balls=p.line_balls) for phi in PHIS}
 
 
 def plan(quick: bool = False, runner=None):
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         out = []
         for base in bases(quick, r).values():
-            out += [(s, False) for s in C.curve_scenarios(base, grid(quick), p.launches)]
+            out += [(s, False) for s in common.curve_scenarios(base, grid(quick), p.launches)]
         return out
 
 
@@ -134,14 +134,14 @@ def jump_metrics(curve: dict, window: float = JUMP_WINDOW) -> dict:
 def data(quick: bool = False, runner=None) -> dict:
     """Velocity curves for each Phi, the settling of one mid-B inclination per Phi (all
     launches) and the jump at theta_BC."""
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         curves, settle, jumps = {}, {}, {}
         for phi, base in bases(quick, r).items():
-            cur = C.velocity_curve(r, base, grid(quick), p.launches)
+            cur = common.velocity_curve(r, base, grid(quick), p.launches)
             curves[phi] = cur
             jumps[phi] = jump_metrics(cur)
-            ok = np.nonzero(C.in_B(cur) & (cur["n_B"] == len(p.launches)))[0]
+            ok = np.nonzero(common.in_B(cur) & (cur["n_B"] == len(p.launches)))[0]
             if len(ok) == 0:
                 settle[phi] = {"sin_theta": math.nan, "line_balls": []}
                 continue
@@ -168,27 +168,28 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None):
     """v̄ against sin theta, one curve per Phi (markers as the paper: circles, squares,
     triangles, stars)."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     for k, phi in enumerate(data["phis"]):
-        C.plot_curve(ax, data["curves"][phi], label=rf"$\Phi$ = {phi:g}", marker=C.MARKERS[k])
+        common.plot_curve(ax, data["curves"][phi], label=rf"$\Phi$ = {phi:g}",
+                          marker=common.MARKERS[k])
     ax.set_xlabel(r"sin $\theta$")
     ax.set_ylabel(r"$\bar v$ (m/s)")
     ax.set_title(r"Fig. 2: $\bar v$ against inclination, $\epsilon$ = 0", fontsize="medium")
     ax.legend(fontsize="small", title="open: each launch, from θ_BC on",
               title_fontsize="x-small")
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    return C.make_single(plot, d, outdir, "fig02")
+    return common.make_single(plot, d, outdir, "fig02")
 
 
 def measured(data: dict) -> list[str]:
     lines = []
     for phi in data["phis"]:
         c, j, st = data["curves"][phi], data["jumps"][phi], data["settle"][phi]
-        b = C.in_B(c)
+        b = common.in_B(c)
         vr = (f"v̄ from {np.nanmin(c['v'][b]):.3f} to {np.nanmax(c['v'][b]):.3f} m/s"
               if b.any() else "no region B on the grid")
         lines.append(

@@ -27,8 +27,8 @@ import math
 
 import numpy as np
 
-from . import _common as C
-from . import fig02_velocity_vs_inclination as F2
+from . import _common as common
+from . import fig02_velocity_vs_inclination as fig02
 
 KEY = "3"
 OUTPUTS = ("fig03a", "fig03b")
@@ -46,7 +46,7 @@ MARKERS_B = ("*", "^", "o", "s")
 
 
 def _bases_b(quick, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     out = {}
     for label, kw in SPACINGS:
         # disordered: several seeds, and longer lines (on a short one the line's own variation
@@ -59,47 +59,49 @@ def _bases_b(quick, runner):
 
 
 def plan(quick: bool = False, runner=None):
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
-        out = F2.plan(quick, r)
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
+        out = fig02.plan(quick, r)
         for bases in _bases_b(quick, r).values():
             for base in bases:
-                out += [(s, False) for s in C.curve_scenarios(base, F2.grid(quick), p.launches)]
+                out += [(s, False)
+                        for s in common.curve_scenarios(base, fig02.grid(quick), p.launches)]
         return out
 
 
 def compare_curves(a: dict, b: dict) -> float:
     """Mean relative difference |v̄_a - v̄_b| / v̄_b over the inclinations in region B of both
     (NaN if none)."""
-    both = C.in_B(a) & C.in_B(b)
+    both = common.in_B(a) & common.in_B(b)
     if not both.any():
         return math.nan
     return float(np.mean(np.abs(a["v"][both] - b["v"][both]) / b["v"][both]))
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
-        d2 = F2.data(quick, r)
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
+        d2 = fig02.data(quick, r)
         curves_a = d2["curves"]
-        fits_a = {phi: C.fit_eq1(c) for phi, c in curves_a.items()}
+        fits_a = {phi: common.fit_eq1(c) for phi, c in curves_a.items()}
         curves_b, fits_b = {}, {}
         for label, bases in _bases_b(quick, r).items():
-            cs = [C.velocity_curve(r, base, F2.grid(quick), p.launches) for base in bases]
-            curves_b[label] = C.combine_curves(cs)
-            fits_b[label] = C.fit_eq1(curves_b[label])
+            cs = [common.velocity_curve(r, base, fig02.grid(quick), p.launches) for base in bases]
+            curves_b[label] = common.combine_curves(cs)
+            fits_b[label] = common.fit_eq1(curves_b[label])
     dis, e1 = curves_b["disordered ε_max = 0.2"], curves_b["ε = 0.1"]
     e0, e2 = curves_b["ε = 0"], curves_b["ε = 0.2"]
     return {
-        "figure": "fig03", "quick": quick, "phis": list(F2.PHIS), "curves_a": curves_a,
+        "figure": "fig03", "quick": quick, "phis": list(fig02.PHIS), "curves_a": curves_a,
         "fits_a": fits_a, "curves_b": curves_b, "fits_b": fits_b,
-        "v0_values": np.array([fits_a[phi]["v0"] for phi in F2.PHIS]),
-        "v0_errors": np.array([fits_a[phi]["v0_err"] for phi in F2.PHIS]),
+        "v0_values": np.array([fits_a[phi]["v0"] for phi in fig02.PHIS]),
+        "v0_errors": np.array([fits_a[phi]["v0_err"] for phi in fig02.PHIS]),
         "dis_vs_eps01": compare_curves(dis, e1),
         "dis_vs_eps0": compare_curves(dis, e0),
         "dis_vs_eps02": compare_curves(dis, e2),
         "seeds": list(p.seeds),
-        "max_v_b": {k: float(np.nanmax(c["v"][C.in_B(c)])) if C.in_B(c).any() else math.nan
+        "max_v_b": {k: float(np.nanmax(c["v"][common.in_B(c)])) if common.in_B(c).any()
+                    else math.nan
                     for k, c in curves_b.items()},
     }
 
@@ -107,7 +109,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def _square_panel(ax, curves, fits, labels, markers):
     for (key, label), m in zip(labels, markers):
         c, fit = curves[key], fits[key]
-        b = C.in_B(c)
+        b = common.in_B(c)
         if not b.any() or not math.isfinite(fit["v0"]):
             continue
         s = c["sin_theta"][b]
@@ -126,43 +128,43 @@ def _square_panel(ax, curves, fits, labels, markers):
 def plot(data: dict, ax=None, panel: str = "a"):
     """Panel (a): Phi = 1.5 ... 3.0; panel (b): the spacings at Phi = 2.25.  Region-B points
     and the fitted line f^2 (sin theta - sin theta_AB) of eq. (1)."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     if panel == "a":
         _square_panel(ax, data["curves_a"], data["fits_a"],
-                      [(phi, rf"$\Phi$ = {phi:g}") for phi in data["phis"]], C.MARKERS)
+                      [(phi, rf"$\Phi$ = {phi:g}") for phi in data["phis"]], common.MARKERS)
         ax.set_title(r"Fig. 3a: $\epsilon$ = 0", fontsize="medium")
     else:
         keys = [k for k, _ in SPACINGS]
         _square_panel(ax, data["curves_b"], data["fits_b"], [(k, k) for k in keys], MARKERS_B)
         ax.set_title(rf"Fig. 3b: $\Phi$ = {PHI_B:g}, spacings", fontsize="medium")
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def plot_velocity_b(data: dict, ax=None):
     """v̄ itself against sin theta for the spacings of panel (b) (an extra view)."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     for (k, _), m in zip(SPACINGS, MARKERS_B):
-        C.plot_curve(ax, data["curves_b"][k], label=k, marker=m)
+        common.plot_curve(ax, data["curves_b"][k], label=k, marker=m)
     ax.set_xlabel(r"sin $\theta$")
     ax.set_ylabel(r"$\bar v$ (m/s)")
     ax.legend(fontsize="x-small")
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
+    plt = common.pyplot()
     paths = []
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
     plot(d, ax, panel="a")
     fig.tight_layout()
-    paths += C.save(fig, outdir, "fig03a")
+    paths += common.save(fig, outdir, "fig03a")
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
     plot(d, axes[0], panel="b")
     plot_velocity_b(d, axes[1])
     axes[1].set_title(r"$\bar v$ of the same runs", fontsize="medium")
     fig.tight_layout()
-    paths += C.save(fig, outdir, "fig03b")
+    paths += common.save(fig, outdir, "fig03b")
     return paths
 
 

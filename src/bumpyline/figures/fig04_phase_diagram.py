@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "4"
 OUTPUTS = ("fig04",)
@@ -40,7 +40,7 @@ CASES = (("ε = 0", {"epsilon": 0.0}, "-"), ("ε = 0.2", {"epsilon": 0.2}, "--")
 
 
 def _bases(quick, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     out = []
     for label, kw, _ in CASES:
         out.append((label, runner.scenario(line_balls=p.phase_line_balls, **kw)))
@@ -48,8 +48,8 @@ def _bases(quick, runner):
 
 
 def phase_requests(quick: bool = False, runner=None):
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         return [(base, p.phase_phis) for _, base in _bases(quick, r)]
 
 
@@ -83,8 +83,8 @@ def claim5_numbers(t0: dict, t2: dict, td: dict) -> dict:
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         bases = _bases(quick, r)
         results = r.phase([(b, p.phase_phis) for _, b in bases], p)
     tables = {label: boundaries_table(res) for (label, _), res in zip(bases, results)}
@@ -96,7 +96,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None):
     """theta (degrees) against Phi: theta_AB (filled) and theta_BC (open), one line style per
     spacing."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     for k, (label, _, ls) in enumerate(CASES):
         t = data["tables"][label]
         c = f"C{k}"
@@ -112,12 +112,12 @@ def plot(data: dict, ax=None):
     ax.text(0.97, 0.04, "A below θ_AB, B between, C above θ_BC", transform=ax.transAxes,
             ha="right", fontsize="x-small")
     ax.legend(fontsize="x-small", ncol=2)
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    return C.make_single(plot, d, outdir, "fig04", figsize=(5.6, 4.2))
+    return common.make_single(plot, d, outdir, "fig04", figsize=(5.6, 4.2))
 
 
 def _deg(s):

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "5"
 OUTPUTS = ("fig05",)
@@ -36,12 +36,12 @@ NEAR_MAX_DEG = 2.0
 
 
 def scenario(quick: bool, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     return runner.scenario(phi=PHI, sin_theta=SIN_THETA, line_balls=p.long_line_balls)
 
 
 def plan(quick: bool = False, runner=None):
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         return [(scenario(quick, r), True)]
 
 
@@ -50,7 +50,7 @@ def impact_run(quick: bool, runner) -> dict:
     sc = scenario(quick, runner)
     summary = runner.run([sc], keep_arrays=True)[0]
     imp, win = runner.arrays(sc)
-    return {"scenario": sc, "summary": summary, "impacts": C.steady_impacts(sc, imp, win),
+    return {"scenario": sc, "summary": summary, "impacts": common.steady_impacts(sc, imp, win),
             "windows": win}
 
 
@@ -75,7 +75,7 @@ def vn_numbers(gamma: np.ndarray, v_n: np.ndarray, gamma_max: float,
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         d = impact_run(quick, r)
     imp, sc = d["impacts"], d["scenario"]
     return {"figure": "fig05", "quick": quick, "phi": PHI, "sin_theta": SIN_THETA,
@@ -87,7 +87,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """v_t (upper) and v_n (lower) against gamma in degrees; dashed: ±gamma_max and v̄."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     g = np.degrees(data["gamma"])
     ax.plot(g, data["v_t"], ".", ms=1.5, color="C0", label=r"$v_t = \vec v\cdot\vec s$",
             rasterized=True)
@@ -102,12 +102,12 @@ def plot(data: dict, ax=None):
     ax.set_title(rf"Fig. 5: $\Phi$ = {data['phi']:g}, sin$\theta$ = {data['sin_theta']:g}, "
                  rf"$\epsilon$ = 0", fontsize="medium")
     ax.legend(fontsize="small", markerscale=5)
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    return C.make_single(plot, d, outdir, "fig05")
+    return common.make_single(plot, d, outdir, "fig05")
 
 
 def measured(data: dict) -> list[str]:

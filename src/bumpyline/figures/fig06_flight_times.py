@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from . import _common as C
-from . import fig05_impact_velocities as F5
+from . import _common as common
+from . import fig05_impact_velocities as fig05
 
 KEY = "6"
 OUTPUTS = ("fig06",)
@@ -35,7 +35,7 @@ LIMIT_M = 3e-3
 
 
 def plan(quick: bool = False, runner=None):
-    return F5.plan(quick, runner)
+    return fig05.plan(quick, runner)
 
 
 def hits_per_ball(line_ball: np.ndarray) -> dict:
@@ -53,13 +53,13 @@ def hits_per_ball(line_ball: np.ndarray) -> dict:
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    with C.borrowed(runner) as r:
-        d = F5.impact_run(quick, r)
+    with common.borrowed(runner) as r:
+        d = fig05.impact_run(quick, r)
     imp, sc, summ = d["impacts"], d["scenario"], d["summary"]
-    gamma, tf = C.flights_after(imp)
+    gamma, tf = common.flights_after(imp)
     v = summ["mean_velocity"]
     dist = tf * v
-    return {"figure": "fig06", "quick": quick, "phi": F5.PHI, "sin_theta": F5.SIN_THETA,
+    return {"figure": "fig06", "quick": quick, "phi": fig05.PHI, "sin_theta": fig05.SIN_THETA,
             "gamma_max": sc.gamma_max, "gamma": gamma, "flight_time": tf,
             "mean_velocity": v, "regime": summ["regime"],
             "distance_median": float(np.median(dist)) if len(dist) else math.nan,
@@ -70,7 +70,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """Flight time (ms) after an impact against its angle (degrees)."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     ax.plot(np.degrees(data["gamma"]), 1e3 * data["flight_time"], ".", ms=1.5, color="C2",
             rasterized=True)
     gm = math.degrees(data["gamma_max"])
@@ -84,12 +84,12 @@ def plot(data: dict, ax=None):
     ax.set_ylabel("time of flight after the impact (ms)")
     ax.set_title(rf"Fig. 6: $\Phi$ = {data['phi']:g}, sin$\theta$ = {data['sin_theta']:g}",
                  fontsize="medium")
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    return C.make_single(plot, d, outdir, "fig06")
+    return common.make_single(plot, d, outdir, "fig06")
 
 
 def measured(data: dict) -> list[str]:

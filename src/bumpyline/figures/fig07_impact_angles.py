@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "7"
 OUTPUTS = ("fig07",)
@@ -40,7 +40,7 @@ SIN_THETAS = (0.057, 0.075, 0.091, 0.103)
 
 
 def _scenarios(quick, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     base = runner.scenario(phi=PHI, line_balls=p.long_line_balls)
     main = [dataclasses.replace(base, sin_theta=s) for s in SIN_THETAS]
     launches = [[dataclasses.replace(b, vx0=v) for v in p.launches] for b in main]
@@ -48,7 +48,7 @@ def _scenarios(quick, runner):
 
 
 def plan(quick: bool = False, runner=None):
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         main, launches = _scenarios(quick, r)
         return [(s, True) for s in main] + [(s, False) for g in launches for s in g]
 
@@ -59,7 +59,7 @@ def angle_panel(runner, sc, launches, tol: float = 0.05) -> dict:
 
     summ = runner.run([sc], keep_arrays=True)[0]
     imp, win = runner.arrays(sc)
-    st = C.steady_impacts(sc, imp, win)
+    st = common.steady_impacts(sc, imp, win)
     rows = runner.run(launches)
     pp = PhasePoint(sin_theta=sc.sin_theta,
                     launch_velocities=tuple(s.vx0 for s in launches),
@@ -67,17 +67,17 @@ def angle_panel(runner, sc, launches, tol: float = 0.05) -> dict:
                     mean_velocities=tuple(math.nan if r["mean_velocity"] is None
                                           else r["mean_velocity"] for r in rows),
                     steady=tuple(bool(r["steady"]) for r in rows), tol=tol)
-    centres, dens = C.angle_density(st["gamma"])
+    centres, dens = common.angle_density(st["gamma"])
     g = st["gamma"]
     return {"sin_theta": sc.sin_theta, "centres": centres, "density": dens, "gamma": g,
             "n": int(len(g)), "regime": summ["regime"], "launch_dependent": pp.launch_dependent,
             "moving": pp.moving, "fraction_positive": float(np.mean(g > 0)) if len(g) else math.nan,
-            "peaks": C.find_angle_peaks(g, sc.gamma_max), "gamma_max": sc.gamma_max,
+            "peaks": common.find_angle_peaks(g, sc.gamma_max), "gamma_max": sc.gamma_max,
             "mean_velocity": summ["mean_velocity"]}
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         main, launches = _scenarios(quick, r)
         panels = [angle_panel(r, sc, ls) for sc, ls in zip(main, launches)]
     inB = [pn["moving"] and not pn["launch_dependent"] for pn in panels]
@@ -104,7 +104,7 @@ def plot_panel(pn: dict, ax, label: str = ""):
 
 def plot(data: dict, ax=None):
     """Four panels (a)-(d); ``ax`` may be a sequence of four axes."""
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig = None
     if ax is None:
         fig, ax = plt.subplots(4, 1, figsize=(5.6, 8.5), sharex=True)
@@ -114,16 +114,16 @@ def plot(data: dict, ax=None):
         a.set_ylabel("density (1/deg)")
     axes[-1].set_xlabel(r"impact angle $\gamma$ (degrees)")
     axes[0].set_title(rf"Fig. 7: $\Phi$ = {data['phi']:g}, $\epsilon$ = 0", fontsize="medium")
-    return C.finish(fig, axes)
+    return common.finish(fig, axes)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(5.6, 8.5), sharex=True)
     plot(d, axes)
     fig.tight_layout()
-    return C.save(fig, outdir, "fig07")
+    return common.save(fig, outdir, "fig07")
 
 
 def measured(data: dict) -> list[str]:

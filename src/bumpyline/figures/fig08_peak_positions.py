@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "8"
 OUTPUTS = ("fig08",)
@@ -41,26 +41,26 @@ N_PEAKS = 5
 
 
 def _scenarios(quick, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     base = runner.scenario(phi=PHI, line_balls=p.long_line_balls)
     return [dataclasses.replace(base, sin_theta=s)
-            for s in C.frange(SIN_LO, SIN_HI, p.peak_sin_step)]
+            for s in common.frange(SIN_LO, SIN_HI, p.peak_sin_step)]
 
 
 def plan(quick: bool = False, runner=None):
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         return [(s, True) for s in _scenarios(quick, r)]
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         scs = _scenarios(quick, r)
         rows = r.run(scs, keep_arrays=True)
         peaks, regimes = [], []
         for sc, row in zip(scs, rows):
             imp, win = r.arrays(sc)
-            st = C.steady_impacts(sc, imp, win)
-            peaks.append(C.find_angle_peaks(st["gamma"], sc.gamma_max, N_PEAKS))
+            st = common.steady_impacts(sc, imp, win)
+            peaks.append(common.find_angle_peaks(st["gamma"], sc.gamma_max, N_PEAKS))
             regimes.append(row["regime"])
     s = np.array([sc.sin_theta for sc in scs])
     pos = np.full((len(s), N_PEAKS), np.nan)
@@ -69,7 +69,7 @@ def data(quick: bool = False, runner=None) -> dict:
         n = len(pk["positions"])
         pos[i, :n], wid[i, :n] = pk["positions"], pk["widths"]
     inb = np.array([rg == "B" for rg in regimes])
-    rho = np.array([C.spearman(s[inb], pos[inb, k]) for k in range(N_PEAKS)])
+    rho = np.array([common.spearman(s[inb], pos[inb, k]) for k in range(N_PEAKS)])
     npts = np.array([int(np.sum(np.isfinite(pos[inb, k]))) for k in range(N_PEAKS)])
     return {"figure": "fig08", "quick": quick, "phi": PHI, "sin_theta": s, "positions": pos,
             "widths": wid, "regimes": regimes, "in_B": inb, "spearman": rho, "n_points": npts,
@@ -81,7 +81,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None):
     """Peak positions (degrees) against sin theta; error bars: full width at half prominence;
     line styles as the paper: solid, dotted, dashed, long-dashed, dot-dashed."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     styles = ("-", ":", "--", (0, (8, 3)), "-.")
     s = data["sin_theta"]
     for k in range(data["positions"].shape[1]):
@@ -98,12 +98,12 @@ def plot(data: dict, ax=None):
     ax.set_title(rf"Fig. 8: peaks of the $\gamma$ distribution, $\Phi$ = {data['phi']:g}",
                  fontsize="medium")
     ax.legend(fontsize="x-small")
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    return C.make_single(plot, d, outdir, "fig08")
+    return common.make_single(plot, d, outdir, "fig08")
 
 
 def measured(data: dict) -> list[str]:

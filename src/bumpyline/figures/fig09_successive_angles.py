@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "9"
 OUTPUTS = ("fig09",)
@@ -37,29 +37,29 @@ CASES = (("(a) ε = 0", {"epsilon": 0.0}), ("(b) disordered ε_max = 0.2", {"eps
 
 
 def _scenarios(quick, runner):
-    return C.case_scenarios(runner, quick, PHI, SIN_THETA, CASES)
+    return common.case_scenarios(runner, quick, PHI, SIN_THETA, CASES)
 
 
 def plan(quick: bool = False, runner=None):
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         return [(s, True) for s in _scenarios(quick, r)]
 
 
 def data(quick: bool = False, runner=None) -> dict:
     panels = []
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         for (label, _), sc in zip(CASES, _scenarios(quick, r)):
             row = r.run([sc], keep_arrays=True)[0]
             imp, win = r.arrays(sc)
-            g = C.steady_impacts(sc, imp, win)["gamma"]
+            g = common.steady_impacts(sc, imp, win)["gamma"]
             a, b = g[:-1], g[1:]
             rng = np.random.default_rng(0)
             shuffled = rng.permutation(b)
             panels.append({"label": label, "gamma_n": a, "gamma_next": b,
-                           "eta2": C.correlation_ratio(a, b),
-                           "eta2_shuffled": C.correlation_ratio(a, shuffled),
-                           "U": C.uncertainty_coefficient(a, b),
-                           "U_shuffled": C.uncertainty_coefficient(a, shuffled),
+                           "eta2": common.correlation_ratio(a, b),
+                           "eta2_shuffled": common.correlation_ratio(a, shuffled),
+                           "U": common.uncertainty_coefficient(a, b),
+                           "U_shuffled": common.uncertainty_coefficient(a, shuffled),
                            "regime": row["regime"], "n": int(len(a)),
                            "gamma_max": sc.gamma_max, "mean_velocity": row["mean_velocity"]})
     return {"figure": "fig09", "quick": quick, "phi": PHI, "sin_theta": SIN_THETA,
@@ -71,7 +71,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """Two panels; ``ax`` may be a sequence of two axes."""
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig = None
     if ax is None:
         fig, ax = plt.subplots(1, 2, figsize=(10, 4.6))
@@ -90,18 +90,18 @@ def plot(data: dict, ax=None):
     if fig is not None:
         fig.suptitle(rf"Fig. 9: $\Phi$ = {data['phi']:g}, sin$\theta$ = {data['sin_theta']:g}",
                      fontsize="medium")
-    return C.finish(fig, axes)
+    return common.finish(fig, axes)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
     plot(d, axes)
     fig.suptitle(rf"Fig. 9: $\Phi$ = {d['phi']:g}, sin$\theta$ = {d['sin_theta']:g}",
                  fontsize="medium")
     fig.tight_layout()
-    return C.save(fig, outdir, "fig09")
+    return common.save(fig, outdir, "fig09")
 
 
 def measured(data: dict) -> list[str]:

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 from .fig07_impact_angles import plot_panel
 
 KEY = "10"
@@ -36,11 +36,11 @@ CASES = (("(a) ε = 0", {"epsilon": 0.0}), ("(b) disordered ε_max = 0.2", {"eps
 
 
 def _scenarios(quick, runner):
-    return C.case_scenarios(runner, quick, PHI, SIN_THETA, CASES)
+    return common.case_scenarios(runner, quick, PHI, SIN_THETA, CASES)
 
 
 def plan(quick: bool = False, runner=None):
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         return [(s, True) for s in _scenarios(quick, r)]
 
 
@@ -48,17 +48,18 @@ def data(quick: bool = False, runner=None) -> dict:
     from scipy.stats import wasserstein_distance
 
     panels = []
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         for (label, _), sc in zip(CASES, _scenarios(quick, r)):
             row = r.run([sc], keep_arrays=True)[0]
             imp, win = r.arrays(sc)
-            g = C.steady_impacts(sc, imp, win)["gamma"]
-            c, dens = C.angle_density(g)
+            g = common.steady_impacts(sc, imp, win)["gamma"]
+            c, dens = common.angle_density(g)
             panels.append({"label": label, "sin_theta": SIN_THETA, "centres": c, "density": dens,
                            "gamma": g, "n": int(len(g)), "regime": row["regime"],
                            "moving": row["regime"] != "A", "launch_dependent": row["regime"] == "C",
                            "fraction_positive": float(np.mean(g > 0)) if len(g) else math.nan,
-                           "peaks": C.find_angle_peaks(g, sc.gamma_max), "gamma_max": sc.gamma_max,
+                           "peaks": common.find_angle_peaks(g, sc.gamma_max),
+                           "gamma_max": sc.gamma_max,
                            "mean_velocity": row["mean_velocity"]})
     gd = {p["label"]: np.degrees(p["gamma"]) for p in panels}
     dis = gd["(b) disordered ε_max = 0.2"]
@@ -75,7 +76,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """Four panels (a)-(d); ``ax`` may be a sequence of four axes."""
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig = None
     if ax is None:
         fig, ax = plt.subplots(4, 1, figsize=(5.6, 8.5), sharex=True)
@@ -89,16 +90,16 @@ def plot(data: dict, ax=None):
     axes[-1].set_xlabel(r"impact angle $\gamma$ (degrees)")
     axes[0].set_title(rf"Fig. 10: $\Phi$ = {data['phi']:g}, sin$\theta$ = {data['sin_theta']:g}",
                       fontsize="medium")
-    return C.finish(fig, axes)
+    return common.finish(fig, axes)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(5.6, 8.5), sharex=True)
     plot(d, axes)
     fig.tight_layout()
-    return C.save(fig, outdir, "fig10")
+    return common.save(fig, outdir, "fig10")
 
 
 def measured(data: dict) -> list[str]:

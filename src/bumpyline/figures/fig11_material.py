@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from . import _common as C
-from . import fig02_velocity_vs_inclination as F2
+from . import _common as common
+from . import fig02_velocity_vs_inclination as fig02
 
 KEY = "11"
 OUTPUTS = ("fig11a", "fig11b")
@@ -44,31 +44,31 @@ MARKERS_A = ("o", "s", "D", "^")
 
 
 def _bases(quick, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     a = {e: runner.scenario(phi=PHI, e_n=e, line_balls=p.line_balls) for e in E_NS}
     b = {m: runner.scenario(phi=PHI, mu=m, line_balls=p.line_balls) for m in MUS}
     return a, b
 
 
 def plan(quick: bool = False, runner=None):
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         a, b = _bases(quick, r)
         out = []
         for base in list(a.values()) + list(b.values()):
-            out += [(s, False) for s in C.curve_scenarios(base, F2.grid(quick), p.launches)]
+            out += [(s, False) for s in common.curve_scenarios(base, fig02.grid(quick), p.launches)]
         return out
 
 
 def phase_requests(quick: bool = False, runner=None):
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         return [(r.scenario(e_n=e, line_balls=p.phase_line_balls), (PHI,)) for e in E_NS]
 
 
 def common_B(curves: dict) -> np.ndarray:
     """Mask of the inclinations in region B for every curve."""
-    masks = [C.in_B(c) for c in curves.values()]
+    masks = [common.in_B(c) for c in curves.values()]
     return np.logical_and.reduce(masks)
 
 
@@ -77,8 +77,8 @@ def spread_numbers(curves: dict, values) -> dict:
     inclination in region B for all."""
     m = common_B(curves)
     v = np.array([c["v"] for c in curves.values()])
-    spreads = [C.rel_spread(v[:, i]) for i in np.nonzero(m)[0]]
-    rhos = [C.spearman(values, v[:, i]) for i in np.nonzero(m)[0]]
+    spreads = [common.rel_spread(v[:, i]) for i in np.nonzero(m)[0]]
+    rhos = [common.spearman(values, v[:, i]) for i in np.nonzero(m)[0]]
     first = next(iter(curves.values()))
     return {"sin_theta": first["sin_theta"][m], "spreads": np.array(spreads),
             "rhos": np.array(rhos),
@@ -88,11 +88,12 @@ def spread_numbers(curves: dict, values) -> dict:
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         a, b = _bases(quick, r)
-        ca = {e: C.velocity_curve(r, base, F2.grid(quick), p.launches) for e, base in a.items()}
-        cb = {m: C.velocity_curve(r, base, F2.grid(quick), p.launches) for m, base in b.items()}
+        grid = fig02.grid(quick)
+        ca = {e: common.velocity_curve(r, base, grid, p.launches) for e, base in a.items()}
+        cb = {m: common.velocity_curve(r, base, grid, p.launches) for m, base in b.items()}
         res = r.phase(phase_requests(quick, r), p)
     ab = np.array([x[0].sin_theta_AB for x in res])
     bc = np.array([x[0].sin_theta_BC for x in res])
@@ -100,18 +101,18 @@ def data(quick: bool = False, runner=None) -> dict:
     bc_err = np.array([x[0].sin_theta_BC_err for x in res])
     ratios, shares = [], []
     for c in cb.values():
-        bmask = C.in_B(c)
+        bmask = common.in_B(c)
         ratios += list(c["omega_R"][bmask] / c["v"][bmask])
     for c in list(ca.values()) + list(cb.values()):
-        ok = (c["regime"] == "B") & c["steady"] & C.in_B(c)[:, None]
+        ok = (c["regime"] == "B") & c["steady"] & common.in_B(c)[:, None]
         shares += list(c["tangential_share"][ok])
     gm = math.asin(1.0 / (1.0 + PHI))
     return {"figure": "fig11", "quick": quick, "phi": PHI, "e_ns": list(E_NS), "mus": list(MUS),
             "curves_a": ca, "curves_b": cb,
             "e_n_effect": spread_numbers(ca, E_NS), "mu_effect": spread_numbers(cb, MUS),
             "sin_AB": ab, "sin_AB_err": ab_err, "sin_BC": bc, "sin_BC_err": bc_err,
-            "rho_BC_e_n": C.spearman(E_NS, bc),
-            "AB_rel_spread": C.rel_spread(ab),
+            "rho_BC_e_n": common.spearman(E_NS, bc),
+            "AB_rel_spread": common.rel_spread(ab),
             "omega_ratio": np.array(ratios), "geometric_ratio": gm / math.sin(gm),
             "tangential_shares": np.array(shares)}
 
@@ -119,10 +120,10 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None, panel: str = "a"):
     """(a) v̄ against sin theta per e_n, with the phase boundaries found at each e_n marked on
     the axis; (b) v̄ (filled, solid) and omega-bar R (open, dashed) per mu."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     if panel == "a":
         for k, e in enumerate(data["e_ns"]):
-            col = C.plot_curve(ax, data["curves_a"][e], label=f"$e_n$ = {e:g}",
+            col = common.plot_curve(ax, data["curves_a"][e], label=f"$e_n$ = {e:g}",
                                marker=MARKERS_A[k])
             for s in (data["sin_AB"][k], data["sin_BC"][k]):
                 if math.isfinite(s):
@@ -133,28 +134,28 @@ def plot(data: dict, ax=None, panel: str = "a"):
     else:
         for k, m in enumerate(data["mus"]):
             c = data["curves_b"][m]
-            col = C.plot_curve(ax, c, label=rf"$\mu$ = {m:g}", marker=C.MARKERS[k],
+            col = common.plot_curve(ax, c, label=rf"$\mu$ = {m:g}", marker=common.MARKERS[k],
                                errors=False, above=False)
-            b = C.in_B(c)
-            ax.plot(c["sin_theta"][b], c["omega_R"][b], marker=C.MARKERS[k], mfc="none",
+            b = common.in_B(c)
+            ax.plot(c["sin_theta"][b], c["omega_R"][b], marker=common.MARKERS[k], mfc="none",
                     ls="--", lw=0.8, color=col, ms=4)
         ax.set_title(r"Fig. 11b: $\bar v$ (filled) and $\bar\omega R$ (open, dashed) in "
                      r"region B, $e_n$ = 0.7", fontsize="small")
         ax.set_ylabel(r"$\bar v$, $\bar\omega R$ (m/s)")
     ax.set_xlabel(r"sin $\theta$")
     ax.legend(fontsize="x-small")
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
+    plt = common.pyplot()
     paths = []
     for panel in ("a", "b"):
         fig, ax = plt.subplots(figsize=(5.6, 4.0))
         plot(d, ax, panel=panel)
         fig.tight_layout()
-        paths += C.save(fig, outdir, f"fig11{panel}")
+        paths += common.save(fig, outdir, f"fig11{panel}")
     return paths
 
 

@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from . import _common as C
-from . import fig02_velocity_vs_inclination as F2
+from . import _common as common
+from . import fig02_velocity_vs_inclination as fig02
 
 KEY = "12"
 OUTPUTS = ("fig12",)
@@ -38,43 +38,43 @@ STYLES = {0.1: "none", 0.5: "--", 0.7: "-."}
 
 
 def _bases(quick, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     return {(phi, e): runner.scenario(phi=phi, e_n=e, line_balls=p.line_balls)
             for phi in PHIS for e in E_NS}
 
 
 def plan(quick: bool = False, runner=None):
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         return [(s, False) for base in _bases(quick, r).values()
-                for s in C.curve_scenarios(base, F2.grid(quick), p.launches)]
+                for s in common.curve_scenarios(base, fig02.grid(quick), p.launches)]
 
 
 def model_velocity(phi: float, sin_theta: float, epsilon: float = 0.0, r: float = 5e-3) -> float:
     """v̄ of the rolling model, m/s (0 when trapped)."""
-    from .. import theory as T
+    from .. import theory
 
     if sin_theta <= 0:
         return 0.0
-    u = T.steady_gamma_dot_sq(phi, sin_theta, epsilon, r)
+    u = theory.steady_gamma_dot_sq(phi, sin_theta, epsilon, r)
     w0 = math.sqrt(u) * (1.0 + 1e-6) if u > 0 else None
-    res = T.rolling_model(phi, sin_theta, epsilon=epsilon, r=r, gamma_dot0=w0, tol=1e-8)
+    res = theory.rolling_model(phi, sin_theta, epsilon=epsilon, r=r, gamma_dot0=w0, tol=1e-8)
     return 0.0 if res.trapped else float(res.mean_velocity)
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
-        curves = {k: C.velocity_curve(r, b, F2.grid(quick), p.launches)
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
+        curves = {k: common.velocity_curve(r, b, fig02.grid(quick), p.launches)
                   for k, b in _bases(quick, r).items()}
-    s_fine = np.array(C.frange(0.005, F2.SIN_MAX, 0.005 if quick else 0.0025))
+    s_fine = np.array(common.frange(0.005, fig02.SIN_MAX, 0.005 if quick else 0.0025))
     model = {phi: np.array([model_velocity(phi, s) for s in s_fine]) for phi in PHIS}
     dev = {}
     for e in E_NS:
         rel = []
         for phi in PHIS:
             c = curves[(phi, e)]
-            b = C.in_B(c)
+            b = common.in_B(c)
             vm = np.array([model_velocity(phi, s) for s in c["sin_theta"][b]])
             ok = vm > 0
             rel += list(np.abs(c["v"][b][ok] - vm[ok]) / vm[ok])
@@ -85,7 +85,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 
 def plot(data: dict, ax=None):
-    fig, ax = C.new_axes(ax, figsize=(5.8, 4.2))
+    fig, ax = common.new_axes(ax, figsize=(5.8, 4.2))
     for k, phi in enumerate(data["phis"]):
         col = f"C{k}"
         vm = data["model"][phi]
@@ -94,9 +94,9 @@ def plot(data: dict, ax=None):
                 label=rf"theory $e_n$ = 0, $\Phi$ = {phi:g}")
         for e in data["e_ns"]:
             c = data["curves"][(phi, e)]
-            b = C.in_B(c)
+            b = common.in_B(c)
             if e == 0.1:
-                ax.plot(c["sin_theta"][b], c["v"][b], C.MARKERS[k], color=col, ms=4,
+                ax.plot(c["sin_theta"][b], c["v"][b], common.MARKERS[k], color=col, ms=4,
                         label=rf"sim. $e_n$ = 0.1, $\Phi$ = {phi:g}")
             else:
                 ax.plot(c["sin_theta"][b], c["v"][b], STYLES[e], color=col, lw=0.8,
@@ -105,12 +105,12 @@ def plot(data: dict, ax=None):
     ax.set_ylabel(r"$\bar v$ (m/s)")
     ax.set_title("Fig. 12: rolling model (e_n = 0) and simulations", fontsize="medium")
     ax.legend(fontsize="xx-small", ncol=2)
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    return C.make_single(plot, d, outdir, "fig12", figsize=(5.8, 4.2))
+    return common.make_single(plot, d, outdir, "fig12", figsize=(5.8, 4.2))
 
 
 def measured(data: dict) -> list[str]:

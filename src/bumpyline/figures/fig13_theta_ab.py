@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 from .fig04_phase_diagram import boundaries_table
 
 KEY = "13"
@@ -35,8 +35,8 @@ E_NS = (0.7, 0.1)
 
 
 def phase_requests(quick: bool = False, runner=None):
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         return [(r.scenario(line_balls=p.phase_line_balls, epsilon=0.0, e_n=e), p.phase_phis)
                 for e in E_NS]
 
@@ -46,14 +46,14 @@ def plan(quick: bool = False, runner=None):
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    from .. import theory as T
+    from .. import theory
 
-    p = C.preset(quick)
-    with C.borrowed(runner) as r:
+    p = common.preset(quick)
+    with common.borrowed(runner) as r:
         res = r.phase(phase_requests(quick, r), p)
     tables = {e: boundaries_table(x) for e, x in zip(E_NS, res)}
     phis = np.array(p.phase_phis, dtype=float)
-    th = np.array([T.sin_theta_AB(phi) for phi in phis])
+    th = np.array([theory.sin_theta_AB(phi) for phi in phis])
     fine = np.linspace(min(phis) * 0.95, max(phis) * 1.02, 200)
     above, excess, excess_low, excess_deg = {}, {}, {}, {}
     for e in E_NS:
@@ -65,19 +65,19 @@ def data(quick: bool = False, runner=None) -> dict:
         excess_deg[e] = np.degrees(np.arcsin(t["sin_theta_AB"]) - np.arcsin(th))
     return {"figure": "fig13", "quick": quick, "phis": phis, "e_ns": list(E_NS),
             "tables": tables, "theory": th, "phi_fine": fine,
-            "theory_fine": np.array([T.sin_theta_AB(x) for x in fine]),
+            "theory_fine": np.array([theory.sin_theta_AB(x) for x in fine]),
             "at_or_above": above, "excess": excess,
             "all_at_or_above": bool(all(np.all(above[e][np.isfinite(tables[e]["sin_theta_AB"])])
                                         for e in E_NS)),
             "excess_low": excess_low, "excess_deg": excess_deg,
-            "excess_rho": {e: C.spearman(phis, excess_deg[e]) for e in E_NS},
+            "excess_rho": {e: common.spearman(phis, excess_deg[e]) for e in E_NS},
             "excess_largest_phi": {e: float(excess[e][-1]) for e in E_NS},
             "excess_low_largest_phi": {e: float(excess_low[e][-1]) for e in E_NS}}
 
 
 def plot(data: dict, ax=None):
     """theta_AB in degrees against Phi."""
-    fig, ax = C.new_axes(ax)
+    fig, ax = common.new_axes(ax)
     ax.plot(data["phi_fine"], np.degrees(np.arcsin(data["theory_fine"])), "-", color="k",
             lw=1.2, label="eq. (phase), $e_n$ = 0")
     for e, ls, c in zip(data["e_ns"], (":", "--"), ("C0", "C3")):
@@ -90,12 +90,12 @@ def plot(data: dict, ax=None):
     ax.set_ylabel(r"$\theta_{AB}$ (degrees)")
     ax.set_title(r"Fig. 13: $\theta_{AB}(\Phi)$", fontsize="medium")
     ax.legend(fontsize="small")
-    return C.finish(fig, ax)
+    return common.finish(fig, ax)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    return C.make_single(plot, d, outdir, "fig13")
+    return common.make_single(plot, d, outdir, "fig13")
 
 
 def measured(data: dict) -> list[str]:

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "14"
 OUTPUTS = ("fig14",)
@@ -44,16 +44,16 @@ V_MIN = 0.01
 
 
 def _grid(quick):
-    return C.frange(0.05, 0.09, 0.01) if quick else C.frange(0.04, 0.09, 0.005)
+    return common.frange(0.05, 0.09, 0.01) if quick else common.frange(0.04, 0.09, 0.005)
 
 
 def _launches(quick):
-    p = C.preset(quick)
+    p = common.preset(quick)
     return p.launches[::2]
 
 
 def _bases(quick, runner):
-    p = C.preset(quick)
+    p = common.preset(quick)
     out = {}
     for r in RADII:
         n = p.small_r_line_balls if r < 1e-3 else p.line_balls
@@ -68,22 +68,22 @@ def _scaled(r):
 
 
 def plan(quick: bool = False, runner=None):
-    with C.borrowed(runner) as rr:
+    with common.borrowed(runner) as rr:
         out = []
         for r, base in _bases(quick, rr).items():
-            out += [(s, False) for s in C.curve_scenarios(
+            out += [(s, False) for s in common.curve_scenarios(
                 base, _grid(quick), [v * _scaled(r) for v in _launches(quick)])]
         return out
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    with C.borrowed(runner) as rr:
-        curves = {r: C.velocity_curve(rr, base, _grid(quick),
+    with common.borrowed(runner) as rr:
+        curves = {r: common.velocity_curve(rr, base, _grid(quick),
                                       [v * _scaled(r) for v in _launches(quick)])
                   for r, base in _bases(quick, rr).items()}
-    m = np.logical_and.reduce([C.in_B(c) for c in curves.values()])
+    m = np.logical_and.reduce([common.in_B(c) for c in curves.values()])
     scaled = np.array([c["v"] / _scaled(r) for r, c in curves.items()])
-    spreads = np.array([C.rel_spread(scaled[:, i]) for i in np.nonzero(m)[0]])
+    spreads = np.array([common.rel_spread(scaled[:, i]) for i in np.nonzero(m)[0]])
     return {"figure": "fig14", "quick": quick, "phi": PHI, "radii": list(RADII),
             "curves": curves, "sin_common": curves[RADII[0]]["sin_theta"][m],
             "spreads": spreads,
@@ -93,7 +93,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """Two panels: v̄ and v̄ / sqrt(r / 5 mm) against sin theta; ``ax`` may be two axes."""
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig = None
     if ax is None:
         fig, ax = plt.subplots(1, 2, figsize=(10, 4.0))
@@ -101,9 +101,9 @@ def plot(data: dict, ax=None):
     for k, r in enumerate(data["radii"]):
         c = data["curves"][r]
         lab = f"r = {1e3 * r:g} mm"
-        C.plot_curve(axes[0], c, label=lab, marker=MARKERS_R[k])
+        common.plot_curve(axes[0], c, label=lab, marker=MARKERS_R[k])
         if len(axes) > 1:
-            C.plot_curve(axes[1], c, label=lab, marker=MARKERS_R[k], scale=1.0 / _scaled(r))
+            common.plot_curve(axes[1], c, label=lab, marker=MARKERS_R[k], scale=1.0 / _scaled(r))
     axes[0].set_ylabel(r"$\bar v$ (m/s)")
     axes[0].set_title(rf"Fig. 14: $\Phi$ = {data['phi']:g}, $\epsilon$ = 0", fontsize="medium")
     if len(axes) > 1:
@@ -112,16 +112,16 @@ def plot(data: dict, ax=None):
     for a in axes:
         a.set_xlabel(r"sin $\theta$")
         a.legend(fontsize="small")
-    return C.finish(fig, axes)
+    return common.finish(fig, axes)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
     plot(d, axes)
     fig.tight_layout()
-    return C.save(fig, outdir, "fig14")
+    return common.save(fig, outdir, "fig14")
 
 
 def measured(data: dict) -> list[str]:
