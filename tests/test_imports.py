@@ -245,3 +245,18 @@ def test_the_import_graph_has_no_cycle():
     cycle = find_cycle(graph())
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
+
+
+def test_no_module_alias_reads_as_a_physics_symbol():
+    """R is the ball's radius, r a line ball's, and C, F, K, T read as constants, forces,
+    stiffnesses and times: a module imported under one capital letter (and digits) reads as
+    physics.  The engine's alias of the kernel is left to the change that splits the kernel."""
+    import re
+
+    allowed = {("bumpyline.engine", "K")}
+    bad = []
+    for m in MODULES:
+        for name, target in _module_aliases(m).items():
+            if re.fullmatch(r"[A-Z][A-Z0-9]*", name) and (m, name) not in allowed:
+                bad.append(f"{MODULES[m].name}: {target} as {name}")
+    assert not bad, bad
