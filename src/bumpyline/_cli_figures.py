@@ -14,11 +14,10 @@ import sys
 import time
 from pathlib import Path
 
+from ._cli_common import EXIT_INTERRUPTED, add_scenario_options, check_workers, scenario_from_args
 from .scenario import ParameterError
 
 __all__ = ["register"]
-
-EXIT_INTERRUPTED = 130
 
 
 def _exec_options(p):
@@ -44,8 +43,7 @@ def _runner(args, out: Path):
     from .figures._common import Runner
     from .store import Store
 
-    if args.workers is not None and args.workers < 1:
-        raise ParameterError(f"--workers must be at least 1. Got {args.workers} instead.")
+    check_workers(args.workers)
     out.mkdir(parents=True, exist_ok=True)
     path = args.store or str(out / "runs.sqlite")
     store = Store(path, allow_other_versions=args.allow_other_versions)
@@ -65,12 +63,12 @@ def _build(keys, quick, runner, out, progress, log=None, stages=None):
     """Prefetch every figure's runs, search the phase boundaries, then build the figures.
     Returns {key: {"module", "data", "files", "seconds"}}; `stages` (a dict) receives the
     wall time of each stage, s."""
-    from . import figures as F
+    from . import figures
     from .figures._common import preset
 
     stages = {} if stages is None else stages
     t = time.perf_counter()
-    mods = {k: F.get(k) for k in keys}
+    mods = {k: figures.get(k) for k in keys}
     plan = [item for m in mods.values() for item in m.plan(quick, runner)]
     if log:
         log(f"{len(plan)} runs planned for {len(mods)} figures ({preset(quick).name} mode)")
@@ -111,16 +109,16 @@ def _build(keys, quick, runner, out, progress, log=None, stages=None):
 
 def _cmd_reproduce(args) -> int:
     from . import MODEL_VERSION, __version__
-    from . import figures as F
-    from . import report as R
+    from . import figures
+    from . import report
     from .figures._common import preset
 
     out = _out_dir(args.out)
-    keys = list(F.keys())
+    keys = list(figures.keys())
     if args.only:
-        keys = list(dict.fromkeys(F.resolve(k) for k in args.only.split(",") if k.strip()))
+        keys = list(dict.fromkeys(figures.resolve(k) for k in args.only.split(",") if k.strip()))
     t0 = time.perf_counter()
-    started = R.now_iso()
+    started = report.now_iso()
     runner, store, path = _runner(args, out)
 
     def log(msg):
@@ -135,7 +133,7 @@ def _cmd_reproduce(args) -> int:
             log(f"interrupted; {len(store) - held0} new runs are in {path}: run the same "
                 "command again to resume.")
             return EXIT_INTERRUPTED
-        verdicts = R.evaluate({k: r["data"] for k, r in results.items()})
+        verdicts = report.evaluate({k: r["data"] for k, r in results.items()})
         held = len(store)
         wall = time.perf_counter() - t0
         cmd = "bumpyline reproduce --out " + str(args.out) + (" --quick" if args.quick else "")
@@ -152,7 +150,7 @@ def _cmd_reproduce(args) -> int:
                 "resolution": _resolution_text(preset(args.quick)),
                 "stages": stages, "run_seconds": runner.run_seconds}
         meta["history"] = _history(out, meta)
-        paths = R.write_report(out, results, verdicts, meta)
+        paths = report.write_report(out, results, verdicts, meta)
     finally:
         runner.close()
         store.close()
@@ -195,10 +193,10 @@ def _resolution_text(p) -> str:
 
 
 def _cmd_figure(args) -> int:
-    from . import figures as F
-    from . import report as R
+    from . import figures
+    from . import report
 
-    key = F.resolve(args.number)
+    key = figures.resolve(args.number)
     out = _out_dir(args.out)
     runner, store, path = _runner(args, out)
     try:
@@ -214,12 +212,12 @@ def _cmd_figure(args) -> int:
     r = res[key]
     m = r["module"]
     print(m.TITLE)
-    for line in m.measured(r["data"]) + R.figure_checks(key, r["data"], {key: r["data"]}):
+    for line in m.measured(r["data"]) + report.figure_checks(key, r["data"], {key: r["data"]}):
         print(f"  {line}")
-    verdicts = {v.number: v for v in R.evaluate({key: r["data"]})}
+    verdicts = {v.number: v for v in report.evaluate({key: r["data"]})}
     for c in m.CLAIMS:
         v = verdicts[c]
-        if v.verdict != R.NOT_MEASURED:
+        if v.verdict != report.NOT_MEASURED:
             print(f"  claim {c}: {v.verdict} ({v.measured})")
     print("wrote " + ", ".join(str(p) for p in r["files"]))
     return 0
@@ -229,7 +227,6 @@ def _cmd_animate(args) -> int:
     import dataclasses
 
     from .animate import DEFAULT_LINE_BALLS, animate, have_ffmpeg
-    from .cli import scenario_from_args
 
     out = Path(args.out)
     if out.suffix.lower() not in (".gif", ".mp4"):
@@ -265,8 +262,6 @@ def _cmd_animate(args) -> int:
 
 def register(subparsers) -> None:
     """Add `reproduce`, `figure` and `animate` to the `bumpyline` subcommands."""
-    from .cli import add_scenario_options
-
     p = subparsers.add_parser(
         "reproduce", help="regenerate every figure of the paper and a report of its claims",
         description="Regenerate every figure of the paper (fig02.png ... fig14.png and PDFs) "

@@ -3,7 +3,8 @@ velocity curves over (sin theta x launch velocity) grids, impact-table helpers a
 
 A figure module never simulates by itself: it asks a `Runner` for summaries
 (`Runner.run`, through `bumpyline.sweep.run_scenarios`, cached in the runner's store) or for
-impact and window tables (`Runner.arrays`).  matplotlib is imported only by `pyplot()`.
+impact and window tables (`Runner.arrays`).  matplotlib is imported only by `pyplot()`
+(`bumpyline.plotting.pyplot`).
 """
 
 from __future__ import annotations
@@ -18,12 +19,13 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from ..plotting import pyplot  # re-exported: the figures' `pyplot()`
 from ..scenario import ParameterError, Scenario
 
 __all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "frange",
            "velocity_curve", "steady_start_time", "steady_impacts", "flights_after",
            "angle_density", "find_angle_peaks", "spearman", "correlation_ratio",
-           "rel_spread", "jsonable"]
+           "rel_spread"]
 
 DEFAULT_INTEGRATOR = "hybrid"
 
@@ -113,10 +115,13 @@ class Runner:
         self.progress = bool(progress)
         # One Dask client for the runner's lifetime: `run_scenarios` given an address or
         # "local" would connect (or start a LocalCluster) on every call, even a fully cached one.
-        self._client = self._cluster = None
+        self._dask = None
         self.dask = dask
         if isinstance(dask, str):
-            self.dask = self._connect(dask, workers)
+            from ..sweep import connect_dask
+
+            self._dask = connect_dask(dask, workers)
+            self.dask = self._dask.client
         self.integrator = integrator
         self._phase_memo: dict = {}
         self._seen: set = set()
@@ -134,36 +139,10 @@ class Runner:
         """Distinct scenarios asked for so far."""
         return len(self._seen)
 
-    def _connect(self, address: str, workers):
-        import logging
-
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError:  # pragma: no cover - distributed is a dependency
-            raise ParameterError("Dask runs need the 'distributed' package.") from None
-        if address == "local":
-            from ..sweep import default_workers
-
-            self._cluster = LocalCluster(n_workers=workers or default_workers(),
-                                         threads_per_worker=1, processes=True,
-                                         dashboard_address=None, silence_logs=logging.ERROR)
-            self._client = Client(self._cluster)
-        else:
-            try:
-                self._client = Client(address, timeout="20s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                why = (str(exc).splitlines() or [type(exc).__name__])[0].strip("'\"")
-                raise ParameterError(f"Cannot connect to the Dask scheduler at {address!r}: "
-                                     f"{why}.") from None
-        return self._client
-
     def close(self) -> None:
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+        if self._dask is not None:
+            self._dask.close()
+            self._dask = None
         if self._own:
             self.store.close()
         if self._tmp is not None:
@@ -220,83 +199,32 @@ class Runner:
         """`bumpyline.phase` boundaries for each (base, phis) request: a list (per request) of
         lists (per phi) of `PhaseBoundary`.
 
-        All searches advance together, one `run_scenarios` call per round, so the cores stay
-        busy.  (`bumpyline.phase.phase_diagram` takes one base; this drives its search objects
-        for several bases.  If their private interface is not available, it falls back to one
-        `phase_diagram` call per base.)
+        Every search of every request advances together (`bumpyline.phase.phase_search`, one
+        `Runner.run` call per round), so the cores stay busy.  Results are kept for the
+        runner's lifetime, so figures that share a request search it once.
         """
-        from .. import phase as ph
+        from ..phase import LaunchDependence, PhaseSettings, phase_search
 
-        settings = dict(launch_velocities=p.phase_launches, tol=0.05,
-                        resolution=p.phase_resolution, step=p.phase_step, sin_theta_max=0.5)
+        settings = PhaseSettings(launch_velocities=p.phase_launches,
+                                 resolution=p.phase_resolution, step=p.phase_step,
+                                 sin_theta_max=0.5, bc=LaunchDependence(0.05))
         out: list = [None] * len(requests)
         todo = []
         for i, (base, phis) in enumerate(requests):
-            key = (repr(base), tuple(phis), repr(sorted(settings.items())))
+            key = (base, tuple(phis), settings)
             if key in self._phase_memo:
                 out[i] = self._phase_memo[key]
             else:
-                todo.append((i, key, base, list(phis)))
-        if not todo:
-            return out
-        try:
-            search_cls, check = ph._Search, ph._check_settings
-            launches, tol, res, step, smax = check(
-                settings["launch_velocities"], settings["tol"], settings["resolution"],
-                settings["step"], settings["sin_theta_max"])
-            searches = [[search_cls(dataclasses.replace(base, phi=phi), launches, tol, res,
-                                    step, smax) for phi in phis] for _, _, base, phis in todo]
-        except (AttributeError, TypeError):  # pragma: no cover - phase.py changed
-            for i, key, base, phis in todo:
-                res_ = ph.phase_diagram(phis, base=base, store=self.store, workers=self.workers,
-                                        dask=self.dask, progress=self.progress, **settings)
-                self._phase_memo[key] = out[i] = res_
-            return out
-        flat = [s for group in searches for s in group]
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(flat), unit="search", desc="phase boundaries", leave=False)
-        try:
-            while True:
-                plan = [(s, s.wanted()) for s in flat]
-                plan = [(s, v) for s, v in plan if v]
-                if bar is not None:
-                    bar.n = len(flat) - len(plan)
-                    bar.refresh()
-                if not plan:
-                    break
-                batch = [sc for s, v in plan for sc in s.scenarios(v)]
-                summaries = self.run(batch)
-                k = 0
-                for s, v in plan:
-                    n = len(v) * len(s.launches)
-                    s.record(v, summaries[k:k + n])
-                    k += n
-        finally:
-            if bar is not None:
-                bar.close()
-        for (i, key, _, _), group in zip(todo, searches):
-            self._phase_memo[key] = out[i] = [s.result() for s in group]
+                todo.append((i, key, [dataclasses.replace(base, phi=phi) for phi in phis]))
+        flat = [b for _, _, bases in todo for b in bases]
+        found = iter(phase_search(flat, settings, run=self.run, progress=self.progress)
+                     if flat else [])
+        for i, key, bases in todo:
+            self._phase_memo[key] = out[i] = [next(found) for _ in bases]
         return out
 
 
 # ---------------------------------------------------------------------- plotting
-def pyplot():
-    """matplotlib.pyplot on the Agg backend unless a non-interactive one is already set."""
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "pgf"):
-        try:
-            matplotlib.use("Agg")
-        except Exception:  # noqa: BLE001
-            pass
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def case_scenarios(runner, quick: bool, phi: float, sin_theta: float, cases) -> list:
     """One long-line scenario per (label, overrides) case, for the impact-statistics figures."""
     p = preset(quick)
@@ -589,28 +517,6 @@ def rel_spread(values) -> float:
     if len(v) < 2 or np.mean(v) == 0:
         return math.nan
     return float((v.max() - v.min()) / abs(v.mean()))
-
-
-def jsonable(x):
-    """Numbers and arrays of a figure's data as JSON-ready values (NaN and inf as None)."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        if x.dtype.names:
-            return None
-        return jsonable(x.tolist())
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if isinstance(x, Scenario):
-        return x.to_dict()
-    return x
 
 
 class _Borrowed:
