@@ -69,8 +69,10 @@ def test_slowed_animation_shows_more_frames_per_simulated_second(tmp_path):
     assert b["slow"] == pytest.approx(3.0, rel=0.01)
 
 
-@pytest.mark.skipif(have_ffmpeg(), reason="ffmpeg present")
-def test_mp4_without_ffmpeg_is_a_clear_error(tmp_path):
+def test_mp4_without_ffmpeg_is_a_clear_error(tmp_path, monkeypatch):
+    from bumpyline import animate as A
+
+    monkeypatch.setattr(A, "ffmpeg_exe", lambda: None)     # neither on PATH nor imageio-ffmpeg
     run = simulate(animation_scenario(BASE), progress=False)
     with pytest.raises(ParameterError, match="ffmpeg"):
         animate_run(run, tmp_path / "ball.mp4")
@@ -108,7 +110,7 @@ def test_xyz_trajectory_round_trip(tmp_path):
     counts = {len(a) for _, a in frames}
     assert len(counts) == 1                      # the same atoms in every frame
     header, atoms = frames[3]
-    assert "Properties=species:S:1:pos:R:3:radius:R:1:orientation:R:4:velo:R:3:" in header
+    assert "Properties=type:S:1:pos:R:3:radius:R:1:orientation:R:4:velo:R:3:omega:R:3 " in header
     assert 'pbc="F F F"' in header and "Time=" in header
     ball = [a for a in atoms if a[0] == "B"]
     lines = [a for a in atoms if a[0] == "L"]

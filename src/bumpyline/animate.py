@@ -1,5 +1,5 @@
 """Seeing the motion: an animation of a run (GIF through Pillow, MP4 through ffmpeg) and an
-extended-XYZ trajectory that OVITO or ParaView open.
+extended-XYZ trajectory that OVITO and ASE open.
 
 Both use the run's windows: the position (x, y) and the rotation angle at each window's end,
 and the window's mean v_x, v_y, omega.  For an animation the window is chosen so that windows
@@ -28,14 +28,28 @@ import numpy as np
 from .scenario import ParameterError, Scenario
 
 __all__ = ["animation_scenario", "animate", "animate_run", "write_xyz", "have_ffmpeg",
-           "DEFAULT_LINE_BALLS"]
+           "ffmpeg_exe", "DEFAULT_LINE_BALLS"]
 
 #: Line balls of an animation when the caller does not say (a few seconds of motion).
 DEFAULT_LINE_BALLS = 30
 
 
+def ffmpeg_exe() -> str | None:
+    """The ffmpeg that writes MP4s: ``ffmpeg`` on PATH, else the binary of the imageio-ffmpeg
+    package (the ``mp4`` extra), else None."""
+    exe = shutil.which("ffmpeg")
+    if exe is None:
+        try:
+            import imageio_ffmpeg
+
+            exe = imageio_ffmpeg.get_ffmpeg_exe()
+        except (ImportError, RuntimeError):
+            return None
+    return exe
+
+
 def have_ffmpeg() -> bool:
-    return shutil.which("ffmpeg") is not None
+    return ffmpeg_exe() is not None
 
 
 def _check_positive(name, value, owner="animate"):
@@ -162,8 +176,9 @@ def animate_run(run, path, *, fps: float = 25.0, slow: float | None = None, mp4:
         raise ParameterError(f"The output of animate must end in .gif or .mp4. Got {str(path)!r}.")
     want_mp4 = ext == ".mp4" or mp4
     if want_mp4 and not have_ffmpeg():
-        raise ParameterError("MP4 needs ffmpeg, which is not on PATH; write a .gif instead "
-                             "(Pillow).")
+        raise ParameterError("MP4 needs ffmpeg, which is neither on PATH nor installed by "
+                             "imageio-ffmpeg (pip install 'bumpyline[mp4]'); write a .gif "
+                             "instead (Pillow).")
     w = run.windows
     if len(w) < 2:
         raise ParameterError("The run has fewer than two windows: nothing to animate.")
@@ -198,7 +213,7 @@ def _write_mp4(frames, path, fps):
     h, w_, _ = frames[0].shape
     # yuv420p needs even dimensions
     h2, w2 = h - h % 2, w_ - w_ % 2
-    cmd = ["ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+    cmd = [ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
            "-s", f"{w2}x{h2}", "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p",
            "-vcodec", "libx264", str(path)]
     proc = subprocess.Popen(cmd, stdin=subprocess.PIPE)
@@ -232,12 +247,16 @@ def write_xyz(run, path, every: int = 1, max_frames: int | None = None) -> int:
 
     Each frame holds the line balls the ball passes over (the same set in every frame, so
     readers that need a constant atom count are happy) and the moving ball.  Columns
-    (``Properties=`` of the comment line): species (``L`` line ball, ``B`` the ball), pos (m,
+    (``Properties=`` of the comment line): type (``L`` line ball, ``B`` the ball), pos (m,
     z = 0), radius (m), orientation (quaternion x y z w: the rotation by the ball's angle
     about z; identity for line balls), velo (m/s, the window's mean velocity; 0 for line
-    balls), angular_velocity (rad/s about z).  The comment line also carries Time (s, the
-    window's end), pbc="F F F" and the scenario's phi, sin_theta, e_n, epsilon.  No Lattice is
-    written: the system is not periodic (OVITO then uses the bounding box).
+    balls), omega (rad/s, the angular velocity about z).  OVITO maps these onto its Particle
+    Type, Position, Radius, Orientation, Velocity and Angular Velocity.  The particle names
+    are not chemical elements, so the column is ``type``, not ``species``: ASE then reads the
+    particles as dummy atoms (``X``) with ``type`` and the other columns as arrays.  The
+    comment line also carries Time (s, the window's end), pbc="F F F" and the scenario's phi,
+    sin_theta, e_n, epsilon.  No Lattice is written: the system is not periodic (OVITO then
+    uses the bounding box).
 
     Parameters
     ----------
@@ -265,8 +284,7 @@ def write_xyz(run, path, every: int = 1, max_frames: int | None = None) -> int:
     hi = float(np.max(w["x"])) + 2 * s.R
     lx = run.line_x[(run.line_x >= lo) & (run.line_x <= hi)]
     n_atoms = len(lx) + 1
-    props = ("species:S:1:pos:R:3:radius:R:1:orientation:R:4:velo:R:3:"
-             "angular_velocity:R:3")
+    props = "type:S:1:pos:R:3:radius:R:1:orientation:R:4:velo:R:3:omega:R:3"
     eps = f"epsilon_max={s.epsilon_max:g}" if s.disordered else f"epsilon={s.epsilon:g}"
     fixed = "".join(f"L {x:.9e} 0 0 {s.r:.6e} 0 0 0 1 0 0 0 0 0 0\n" for x in lx)
     path = Path(path)
