@@ -13,7 +13,10 @@ import numpy as np
 def _pyplot():
     import matplotlib
 
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "pgf"):
+    backend = matplotlib.get_backend().lower()
+    # a notebook's backend (module://matplotlib_inline..., ipympl) shows figures inline: keep it
+    if not backend.startswith("module://") and backend not in ("agg", "pdf", "svg", "cairo",
+                                                                 "pgf"):
         try:
             matplotlib.use("Agg")
         except Exception:  # noqa: BLE001 - an interactive backend already in use is fine

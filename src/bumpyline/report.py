@@ -26,7 +26,11 @@ import numpy as np
 __all__ = ["Verdict", "CLAIMS", "evaluate", "write_report", "AGREES", "PARTLY", "DISAGREES",
            "NOT_MEASURED"] + [f"verdict_{i:02d}" for i in range(1, 17)]
 
-AGREES, PARTLY, DISAGREES, NOT_MEASURED = "agrees", "partly agrees", "disagrees", "not measured"
+#: The four verdicts a claim can get.
+AGREES = "agrees"
+PARTLY = "partly agrees"
+DISAGREES = "disagrees"
+NOT_MEASURED = "not measured"
 
 #: The claims, as the paper makes them (issue 4), and the figure each is measured on.
 CLAIMS = {
