@@ -18,7 +18,10 @@ def pyplot():
     that figures are written without a display); the package's only way to reach pyplot."""
     import matplotlib
 
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "pgf"):
+    backend = matplotlib.get_backend().lower()
+    # a notebook's backend (module://matplotlib_inline..., ipympl) shows figures inline: keep it
+    if not backend.startswith("module://") and backend not in ("agg", "pdf", "svg", "cairo",
+                                                                 "pgf"):
         try:
             matplotlib.use("Agg")
         except Exception:  # noqa: BLE001 - an interactive backend already in use is fine
