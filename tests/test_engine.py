@@ -1,5 +1,6 @@
 """Physics of the engine: each test asserts a number the code computes against the model."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,15 +18,39 @@ def head_on(e_n, **kw):
     return Scenario(**base)
 
 
+def _beyond_validation(scenario, dt):
+    """The scenario with a dt above the accepted range (to show why it is refused)."""
+    object.__setattr__(scenario, "dt", dt)
+    return scenario
+
+
 @pytest.mark.parametrize("e_n", [0.4, 0.7, 0.9])
-def test_restitution_and_collision_time_from_one_collision(e_n):
-    s = head_on(e_n)
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+def test_restitution_and_collision_time_from_one_collision(e_n, integrator):
+    s = head_on(e_n, integrator=integrator)
     run = simulate(s)
     assert len(run.impacts) == 1
-    assert run.final["vy"] / 0.1 == pytest.approx(e_n, abs=1e-3)
+    e = run.final["vy"] / 0.1
+    if integrator == "hybrid":  # the contact starts and ends at its exact times
+        assert e == pytest.approx(e_n, abs=1e-6)
+    else:
+        # Gear's contact ends between two steps; the outgoing velocity is off by a first-order
+        # amount that depends on where in the step the overlap closes: at most e_n dt / t_c
+        # (about 1 % at the default dt; 1e-5 when t_c is a whole number of steps)
+        assert abs(e - e_n) <= e_n * s.timestep / s.collision_time
     assert run.impacts["contact_duration"][0] == pytest.approx(s.collision_time, rel=1e-2)
     assert run.impacts["gamma"][0] == pytest.approx(0.0, abs=1e-12)
     assert run.impacts["v_n"][0] == pytest.approx(-0.1, rel=1e-6)
+
+
+def test_gear_restitution_error_is_first_order_in_dt():
+    s = head_on(0.7)
+    errors = []
+    for steps in (70.5, 140.5, 280.5):  # the contact ends mid-step in each
+        run = simulate(head_on(0.7, dt=s.collision_time / steps))
+        errors.append(abs(run.final["vy"] / 0.1 - 0.7))
+    assert errors[0] > 1e-3
+    assert errors[1] < 0.6 * errors[0] and errors[2] < 0.6 * errors[1]
 
 
 def _elastic_valley(integrator, dt_factor=1.0):
@@ -128,9 +153,11 @@ def _settling_error(integrator, n_steps):
     # frictionless (mu = 0, and a tiny gamma_s so that tau_s does not limit dt)
     probe = Scenario(sin_theta=0.0, vx0=0.0, e_n=0.5, mu=0.0, gamma_s=1e-6, g=1000.0)
     T = probe.collision_time
-    s = Scenario(sin_theta=0.0, vx0=0.0, e_n=0.5, mu=0.0, gamma_s=1e-6, g=1000.0,
-                 integrator=integrator, dt=T / n_steps, line_balls=1, rest_time=10.0,
-                 max_time=10.0)
+    # one contact only: the steps may be coarser than the refusal limit, which guards the
+    # two contacts of a valley (docs/model.md, "The timestep")
+    s = _beyond_validation(Scenario(sin_theta=0.0, vx0=0.0, e_n=0.5, mu=0.0, gamma_s=1e-6,
+                                    g=1000.0, integrator=integrator, line_balls=1,
+                                    rest_time=10.0, max_time=10.0), T / n_steps)
     line_x, i0, prm, st, ist, ar, imp, win = initial_state(s)
     m, k, c, g, dt = s.mass, s.k_n, s.gamma_n, s.g, s.timestep
     # m xi'' = m g - k xi - c xi', xi(0) = xi'(0) = 0: exact derivatives at t = 0
@@ -287,27 +314,46 @@ def test_impacts_table_columns_and_units():
     assert np.all(run.impacts["v_n"] <= 0)
 
 
-def test_ball_trapped_before_the_transient_without_resting_is_regime_a():
-    # at e_n = 0.1 a ball trapped in a valley keeps chattering above rest_speed (instantaneous)
-    # while its windowed v_x stays near 1e-4 m/s: never "at rest", never past the transient
-    run = simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=5.0))
-    assert run.termination == "max_time" and run.line_balls_passed < 20
-    assert run.regime == "A"
-
-
-@pytest.mark.xfail(strict=True, reason="known issue (docs/model.md): the dt rule resolves the "
-                   "damping times per contact; two contacts in a valley halve them and Gear "
-                   "chatters at e_n = 0.1. Resolving tau/20 fixes it (then remove this mark).")
 def test_trapped_low_restitution_ball_comes_to_rest():
-    run = simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0))
-    assert run.termination == "rest"
+    # At e_n = 0.1 the two contacts of a valley damp the vertical mode 1.84 times faster than
+    # one contact.  Under the dt rule of model version 4 (one contact's damping times) the
+    # default dt sat at 0.173 of that effective time, beyond Gear's limit of 0.16: the ball
+    # chattered for the whole run and was A only by the rule for balls trapped before the end
+    # of their transient.  The dt rule of two contacts puts it at 0.10: it comes to rest.
+    s = Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0)
+    assert s.dt_default / s.effective_damping_time == pytest.approx(0.1)
+    run = simulate(s)
+    assert run.termination == "rest" and run.regime == "A"
+    assert run.energy_ok
+    # (model version 4: dt = t_c / 50 = 13.9 us, now tau_eff / 10 = 8.06 us)
+    assert s.collision_time / 50 / s.effective_damping_time == pytest.approx(0.173, abs=1e-3)
 
 
-def test_trapped_low_restitution_ball_comes_to_rest_at_half_the_dt():
-    # the evidence that the chatter above is numerical: at dt/2 Gear comes to rest, as Verlet
-    s0 = Scenario(phi=2.5, e_n=0.1, sin_theta=0.006)
-    run = simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0,
-                            dt=s0.dt_default / 2))
-    assert run.termination == "rest"
+def test_gear_stability_limit_of_the_valley_modes():
+    # the measured limit of docs/model.md: at 0.16 tau_eff Gear still comes to rest; at 0.173
+    # (the default dt of model version 4) it chatters for the whole run, which the refusal
+    # limit (0.125 tau_eff) no longer allows
+    s = Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0)
+    tau = s.effective_damping_time
+    fine = Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0, dt=0.125 * tau)
+    assert simulate(fine).termination == "rest"
+    edge = simulate(_beyond_validation(dataclasses.replace(fine), 0.16 * tau))
+    assert edge.termination == "rest"
+    chatter = simulate(_beyond_validation(dataclasses.replace(fine), 0.173 * tau))
+    assert chatter.termination == "max_time"
+    # the chatter creates and destroys energy: the guard says so
+    assert not chatter.energy_ok and chatter.energy_error > 0.5
     assert simulate(Scenario(phi=2.5, e_n=0.1, sin_theta=0.006, max_time=3.0,
                              integrator="verlet")).termination == "rest"
+
+
+def test_conservative_ball_trapped_in_its_first_valley_is_regime_a():
+    # The rule for balls trapped before the end of the transient is still needed: with e_n = 1
+    # and mu = 0 nothing dissipates, the ball rocks in its first valley for ever, never comes
+    # to rest and never passes the transient; its windowed v_x averages to ~0.
+    s = Scenario(start="valley", vx0=0.05, e_n=1.0, mu=0.0, sin_theta=0.005, max_time=2.0)
+    run = simulate(s)
+    assert run.termination == "max_time" and run.line_balls_passed == 0
+    assert run.transient_windows == len(run.windows)  # no steady part
+    assert run.regime == "A" and "before the end of the transient" in run.regime_reason
+    assert math.isnan(run.mean_velocity)

@@ -2,7 +2,9 @@
 
 import dataclasses
 import math
+import re
 
+import numpy as np
 import pytest
 
 from bumpyline import ParameterError, Scenario
@@ -49,9 +51,99 @@ def test_dt_too_large_for_tangential_damping_of_small_balls():
     # r = 0.5 mm: the slip time (1.3e-7 s) is far below t_c (1.5e-5 s) and rules dt
     s = Scenario(r=0.5e-3)
     assert s.slip_time < s.collision_time / 10
-    assert s.dt_default == pytest.approx(s.slip_time / 10)
+    assert s.dt_default == pytest.approx(s.effective_damping_time / 10)
     with pytest.raises(ParameterError, match="'dt'"):
         Scenario(r=0.5e-3, dt=s.collision_time / 20)
+
+
+def _valley_rates_by_eigenvalues(s, sin_gamma):
+    """Naive reference: the damping matrix of two contacts at +-gamma, mass-weighted, and the
+    largest eigenvalue of each of its invariant blocks, by numpy."""
+    M, m_u = s.mass, s.moment_of_inertia / s.R**2
+    C = np.zeros((3, 3))
+    for sign in (1.0, -1.0):
+        n = np.array([sign * sin_gamma, math.sqrt(1 - sin_gamma**2), 0.0])
+        a = np.array([n[1], -n[0], 1.0])  # slip direction s = (n_y, -n_x), and omega R
+        C += s.gamma_n * np.outer(n, n) + s.gamma_s * np.outer(a, a)
+    m = np.array([M, M, m_u])
+    return np.linalg.eigvalsh(C / np.sqrt(np.outer(m, m)))
+
+
+@pytest.mark.parametrize("kw", [{}, {"phi": 1.5}, {"phi": 3.0}, {"phi": 2.5, "e_n": 0.1},
+                                {"r": 0.5e-3}, {"epsilon": 0.4}, {"epsilon_max": 0.5},
+                                {"e_n": 1.0}])
+def test_effective_damping_time_is_the_fastest_mode_of_two_contacts(kw):
+    s = Scenario(**kw)
+    # the valleys of the line: its one gap, or a disordered line's range of gaps
+    eps = [s.epsilon] if s.epsilon_max is None else np.linspace(0.0, s.epsilon_max, 9)
+    fastest = max(_valley_rates_by_eigenvalues(s, (1 + e) / (1 + s.phi)).max() for e in eps)
+    assert s.effective_damping_time == pytest.approx(1 / fastest, rel=1e-9)
+    # two contacts damp at most twice as fast as one, and never slower
+    one = min(s.slip_time, s.normal_damping_time)
+    assert one / 2 * (1 - 1e-12) <= s.effective_damping_time <= one
+    # the default dt sits at a tenth of it (or t_c / 50), below Gear's measured limit of 0.16
+    assert s.dt_default == pytest.approx(min(s.collision_time / 50,
+                                             s.effective_damping_time / 10))
+    assert s.dt_max / s.effective_damping_time <= 0.125 + 1e-12
+
+
+def test_default_dt_at_the_paper_point():
+    # before model version 5: min(t_c/50, tau_s/10, tau_n/10) = t_c/50 = 9.644 us, which the
+    # two contacts of a valley put at 0.142 of their effective damping time
+    s = Scenario(phi=2.25)
+    assert s.collision_time / 50 == pytest.approx(9.644e-6, rel=1e-3)
+    assert (s.collision_time / 50) / s.effective_damping_time == pytest.approx(0.142, abs=1e-3)
+    assert s.dt_default == pytest.approx(6.795e-6, rel=1e-3)  # tau_eff / 10
+
+
+@pytest.mark.parametrize("kw, words", [
+    ({"rho": 1e-300}, "derived collision time"),
+    ({"rho": 1e-300, "dt": 1.0}, "derived collision time"),
+    ({"k_n": 1e300}, "timesteps, more than the budget"),
+    ({"dt": 1e-300}, "timesteps, more than the budget"),
+    ({"phi": 0.01}, "timesteps, more than the budget"),
+    ({"k_n": 20.0}, "'k_n' parameter of Scenario is too soft"),
+    ({"rho": 1e300}, "'k_n' parameter of Scenario is too soft"),
+    ({"vx0": 1e200}, "derived launch kinetic energy"),
+    ({"phi": 1e200}, "derived mass"),
+    ({"r": 1e-300}, "derived mass"),
+    ({"phi": 1e-300}, "'phi' parameter of Scenario"),
+    ({"phi": 1e-300, "epsilon": 0.0}, "1 + phi > 1 in double"),
+    ({"epsilon": 0.2, "epsilon_max": 0.3}, "'epsilon' parameter of Scenario must be 0 when"),
+    ({"line_balls": 10**8}, "'line_balls'"),
+])
+def test_derived_quantities_and_the_step_budget_are_checked(kw, words):
+    with pytest.raises(ParameterError, match=re.escape(words)) as exc:
+        Scenario(**kw)
+    assert "\n" not in str(exc.value)
+
+
+def test_budget_message_names_what_sets_the_timestep():
+    with pytest.raises(ParameterError, match="set by the collision time") as exc:
+        Scenario(k_n=1e300)
+    assert "k_n = 1e+300" in str(exc.value)
+    with pytest.raises(ParameterError, match="dt = 1e-300 s is given"):
+        Scenario(dt=1e-300)
+    # the largest line and a long run within the budget are fine
+    Scenario(line_balls=10**7)
+    Scenario(r=0.5e-3, max_time=300.0)
+
+
+def test_theta_deg_too_close_to_90_blames_theta_deg():
+    with pytest.raises(ParameterError, match="'theta_deg' parameter") as exc:
+        Scenario.from_theta_deg(89.999999999)
+    assert "sin_theta" not in str(exc.value)
+    assert Scenario.from_theta_deg(89.999999).sin_theta < 1.0
+
+
+def test_trajectory_dict_leaves_out_what_does_not_change_the_run():
+    a = Scenario(seed=1).trajectory_dict()
+    assert a == Scenario(seed=7).trajectory_dict() and "seed" not in a
+    assert Scenario(dt=Scenario().dt_default).trajectory_dict() == Scenario().trajectory_dict()
+    assert Scenario(epsilon_max=0.0, seed=3).trajectory_dict() == Scenario().trajectory_dict()
+    assert Scenario(vy0=-0.0).trajectory_dict() == Scenario().trajectory_dict()
+    d1 = Scenario(epsilon_max=0.2, seed=1).trajectory_dict()
+    assert d1 != Scenario(epsilon_max=0.2, seed=2).trajectory_dict() and d1["seed"] == 1
 
 
 def test_derived_quantities_match_the_paper_formulas():
@@ -68,6 +160,7 @@ def test_derived_quantities_match_the_paper_formulas():
     # the paper's "of the order of 1e-5 s" is off: t_c is ~5e-4 s here (docs/model.md)
     assert 4e-4 < s.collision_time < 6e-4
     assert s.slip_time == pytest.approx(2 * M / (7 * 100.0), rel=1e-12)
+    assert s.normal_damping_time == pytest.approx(1 / (2 * beta), rel=1e-12)
     assert s.gamma_max == pytest.approx(math.asin(1 / 3.25))
 
 

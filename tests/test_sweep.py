@@ -78,11 +78,13 @@ def test_sweep_dataset_has_coordinates_measurements_and_attrs(tmp_path):
     ds = sweep(BASE, AXES, store=tmp_path / "s.db", workers=2)
     assert dict(ds.sizes) == {"sin_theta": 3, "vx0": 2}
     assert list(ds.sin_theta.values) == [0.04, 0.06, 0.08]
-    for var in ("mean_velocity", "velocity_std", "steady_velocity", "mean_omega_R", "regime",
+    for var in ("mean_velocity", "velocity_std", "mean_vx", "final_velocity", "mean_omega_R",
+                "regime", "regime_reason", "energy_ok", "analysis_drift_tol",
+                "provenance_model_version",
                 "impacts_per_line_ball", "contact_fraction", "dissipated_normal_share",
                 "dissipated_tangential_share", "energy_dissipated_normal", "wall_time", "key"):
         assert var in ds.data_vars, var
-    assert ds.regime.dtype.kind == "U" and set(ds.regime.values.ravel()) <= {"A", "B", "C"}
+    assert ds.regime.dtype.kind == "U" and set(ds.regime.values.ravel()) <= {"A", "B", "C", "?"}
     assert ds.mean_velocity.attrs["units"] == "m/s"
     share = ds.dissipated_normal_share + ds.dissipated_tangential_share
     assert np.allclose(share.values, 1.0)
@@ -120,22 +122,37 @@ def test_identical_scenarios_run_once_and_keep_their_places():
     assert out[1]["scenario"]["sin_theta"] == 0.07
 
 
-def test_keep_arrays_stores_the_tables(tmp_path):
+def test_every_stored_run_keeps_its_record(tmp_path):
     s = Scenario(line_balls=12)
     with Store(tmp_path / "s.db") as store:
         run_scenarios([s], store=store)
-        assert store.get_arrays(s) is None
         st = SweepStats()
         run_scenarios([s], store=store, keep_arrays=True, stats=st)
-        assert st.computed == 1  # stored without its tables: computed again to add them
+        assert st.computed == 0  # the record, tables included, is already there
         impacts, windows = store.get_arrays(s)
     run = simulate(s)
-    assert impacts.tobytes() == run.impacts.tobytes()
-    assert windows.tobytes() == run.windows.tobytes()
+    assert impacts.tobytes() == run.stored_record.impacts.tobytes()
+    assert windows.tobytes() == run.stored_record.windows.tobytes()
     with pytest.raises(ParameterError, match="needs a store"):
         run_scenarios([s], keep_arrays=True)
     with pytest.raises(ParameterError, match="'workers'"):
         run_scenarios([s], workers=0)
+
+
+def test_other_analysis_settings_need_no_new_simulation(tmp_path):
+    from bumpyline.analysis import AnalysisSettings
+
+    grid = build_grid(BASE, AXES)
+    other = AnalysisSettings(transient_line_balls=3, drift_tol=0.01)
+    st = SweepStats()
+    with Store(tmp_path / "s.db") as store:
+        first = run_scenarios(grid.scenarios, store=store, workers=1)
+        again = run_scenarios(grid.scenarios, store=store, workers=1, analysis=other, stats=st)
+        assert st.computed == 0 and st.cached == len(grid)
+    direct = run_scenarios(grid.scenarios, workers=1, analysis=other)  # no store: computed
+    assert [model_part(s) for s in again] == [model_part(s) for s in direct]
+    assert all(a["analysis"]["drift_tol"] == 0.01 for a in again)
+    assert [a["transient_windows"] for a in again] != [f["transient_windows"] for f in first]
 
 
 def test_dask_local_cluster_matches_serial(tmp_path):
@@ -199,7 +216,7 @@ def test_cli_sweep_then_rerun_then_export(tmp_path):
     ds = xr.open_dataset(out_nc, engine="scipy")
     assert ds.sizes["run"] == 6
     assert sorted(ds.mean_velocity.values) == sorted(e["mean_velocity"] for e in expected)
-    assert set(ds.regime.values.astype(str)) <= {"A", "B", "C"}
+    assert set(ds.regime.values.astype(str)) <= {"A", "B", "C", "?"}
     ds.close()
 
 
@@ -229,7 +246,7 @@ def test_cli_errors_are_one_line(tmp_path):
     p = bumpyline("sweep", str(cfg), "--store", str(tmp_path / "s.db"), "--workers", "0")
     assert p.returncode == 2 and "--workers" in p.stderr
     with Store(tmp_path / "old.db", model_version="0-old") as old:
-        old.put(Scenario(), {"regime": "A"})
+        old.put(Scenario(), simulate(Scenario(line_balls=2)).record)
     p = bumpyline("sweep", str(cfg), "--store", str(tmp_path / "old.db"))
     assert p.returncode == 2 and "another model version" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1

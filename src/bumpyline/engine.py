@@ -1,9 +1,11 @@
-"""`simulate(scenario) -> Run`: one run of a ball on a bumpy inclined line, and its measurements.
+"""`simulate(scenario) -> Run`: one run of a ball on a bumpy inclined line.
 
 The engine packs a validated `Scenario` into arrays, drives the compiled kernel
-(`bumpyline._kernel.advance`) in chunks, and turns the raw record into a frozen `Run`:
-the regime (A, B, C), the steady mean velocity and its fluctuation, the impact table, the
-windowed time series and the energy budget (Dippel, Batrouni & Wolf, PRE 1996, sec. III).
+(`bumpyline._kernel.advance`) in chunks, and turns what the kernel recorded into a
+`bumpyline.analysis.Record` (windowed time series, impact table, final state, energy counters,
+termination), which `bumpyline.analysis.measure` analyses into the regime (A, B, C), the steady
+mean velocity and its fluctuation (Dippel, Batrouni & Wolf, PRE 1996, sec. III).  The `Run`
+it returns holds both.
 """
 
 from __future__ import annotations
@@ -11,49 +13,26 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from . import _kernel as K
+from .analysis import IMPACT_DTYPE, WINDOW_DTYPE, Record, Run, measure
 from .scenario import Scenario
 
-__all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION"]
+__all__ = ["Run", "Record", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE",
+           "MODEL_VERSION", "provenance"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
-MODEL_VERSION = "4"
+MODEL_VERSION = "5"
 
 #: Line balls generated uphill of the starting ball (index 0), beyond the ball's reach.
 BACK_MARGIN = 50
 #: The window table is kept below this many rows: when full, neighbouring windows merge in
 #: pairs and the window length doubles, so memory stays bounded however long the run.
 MAX_WINDOWS = 1 << 20
-#: A drift of the steady v_x (last third against first) counts only beyond this many standard
-#: errors, besides exceeding Scenario.drift_tol.
-DRIFT_SIGMAS = 3.0
 #: Kernel steps per call (sets how often the progress bar updates: ~10 ms of work).
 CHUNK_STEPS = 1 << 18
-
-IMPACT_DTYPE = np.dtype([
-    ("t", "f8"), ("line_ball", "i8"), ("gamma", "f8"), ("v_n", "f8"), ("v_t", "f8"),
-    ("omega", "f8"), ("flight_time", "f8"), ("contact_duration", "f8"),
-])
-"""One row per impact (the start of a contact with a line ball not touched the step before).
-
-t (s), line_ball (index; 0 is the ball the run starts on), gamma (impact angle, rad, negative
-on the uphill side of the line ball), v_n = v.n and v_t = v.s just before impact (m/s; n points
-from the line-ball centre to the ball's, s = (n_y, -n_x); v_n < 0 approaching), omega (rad/s),
-flight_time (s since the ball last touched no line ball; 0 when another contact was on),
-contact_duration (s; NaN for a contact still on when the run ended)."""
-
-WINDOW_DTYPE = np.dtype([
-    ("t", "f8"), ("duration", "f8"), ("x", "f8"), ("y", "f8"), ("phi", "f8"),
-    ("vx", "f8"), ("vy", "f8"), ("omega", "f8"), ("contact", "f8"),
-])
-"""One row per averaging window: end time t (s), duration (s), position x, y (m) and rotation
-angle phi (rad) at its end, time averages of vx, vy (m/s) and omega (rad/s), and the fraction of
-the window with a contact."""
 
 _TERMINATION = {
     K.DONE_LINE: "line_balls",
@@ -86,136 +65,6 @@ def build_line(scenario: Scenario) -> tuple[np.ndarray, int]:
     x_f = np.concatenate(([0.0], np.cumsum(gaps_f)))
     x_b = -np.cumsum(gaps_b)[::-1]
     return np.concatenate((x_b, x_f)), back
-
-
-@dataclass(frozen=True, eq=False)
-class Run:
-    """The result of `simulate`: what the run measured (SI units), and its raw record.
-
-    Attributes
-    ----------
-    scenario : Scenario
-    regime : str
-        "A" (came to rest, or trapped with a steady v_x below rest_speed), "B" (steady motion)
-        or "C" (a runaway flight, or v_x drifting up by more than drift_tol); docs/model.md.
-    termination : str
-        Why the run ended: "line_balls", "max_time", "rest", "runaway", "line_end" or
-        "interrupted" (Ctrl-C: everything up to then is kept).
-    steady : bool
-        True when the windowed v_x of the steady part shows no drift beyond drift_tol.
-    mean_velocity : float
-        m/s: in regime B the steady v̄, the duration-weighted mean of the windowed v_x after the
-        transient; otherwise the last window's v_x.
-    steady_velocity : float
-        m/s: the mean windowed v_x after the transient whatever the regime (NaN if none).
-    velocity_std : float
-        m/s: standard deviation of the windowed v_x after the transient.
-    mean_omega_R : float
-        m/s: -mean(omega) R after the transient, the rolling speed (positive rolling downhill);
-        equal to v̄ for rolling without slip.
-    impacts_per_line_ball, contact_fraction : float
-        Impacts per line ball passed and the fraction of time with a contact, after the transient.
-    line_balls_passed : int
-    steps, simulated_time, wall_time : int, float, float
-        MD timesteps done (for the hybrid integrator: inside contacts only), s, s.
-    flights : int
-        Free flights done in closed form (hybrid integrator; 0 otherwise).
-    impacts : numpy structured array of IMPACT_DTYPE
-    windows : numpy structured array of WINDOW_DTYPE
-    transient_windows : int
-        Number of leading windows treated as the transient.
-    energy : dict
-        J: kinetic_translational, kinetic_rotational, potential (relative to the start),
-        elastic (in the contact springs), dissipated_normal, dissipated_tangential, initial,
-        balance_error (final total + dissipated - initial).
-    max_flight : float
-        Longest flight, m (horizontal distance between losing and regaining contact).
-    line_x : ndarray
-        Line-ball centres, m (index `line_origin` is ball 0).
-    """
-
-    scenario: Scenario
-    regime: str
-    termination: str
-    steady: bool
-    mean_velocity: float
-    steady_velocity: float
-    velocity_std: float
-    mean_vy: float
-    mean_omega_R: float
-    impacts_per_line_ball: float
-    contact_fraction: float
-    line_balls_passed: int
-    steps: int
-    flights: int
-    simulated_time: float
-    wall_time: float
-    impacts: np.ndarray
-    windows: np.ndarray
-    transient_windows: int
-    energy: dict
-    max_flight: float
-    final: dict
-    window_merges: int
-    line_x: np.ndarray
-    line_origin: int
-
-    @property
-    def steady_windows(self) -> np.ndarray:
-        """The windows after the transient."""
-        return self.windows[self.transient_windows:]
-
-    @property
-    def steps_per_second(self) -> float:
-        return self.steps / self.wall_time if self.wall_time > 0 else float("nan")
-
-    def to_dict(self) -> dict[str, Any]:
-        """The summary as a JSON-ready dict (the keys of `bumpyline run --json`)."""
-        s = self.scenario
-        d = {
-            "regime": self.regime,
-            "termination": self.termination,
-            "steady": self.steady,
-            "mean_velocity": self.mean_velocity,
-            "steady_velocity": self.steady_velocity,
-            "velocity_std": self.velocity_std,
-            "mean_vy": self.mean_vy,
-            "mean_omega_R": self.mean_omega_R,
-            "impacts_per_line_ball": self.impacts_per_line_ball,
-            "contact_fraction": self.contact_fraction,
-            "collision_time": s.collision_time,
-            "slip_time": s.slip_time,
-            "gamma_n": s.gamma_n,
-            "dt": s.timestep,
-            "steps": self.steps,
-            "flights": self.flights,
-            "simulated_time": self.simulated_time,
-            "wall_time": self.wall_time,
-            "steps_per_second": self.steps_per_second,
-            "line_balls_passed": self.line_balls_passed,
-            "n_impacts": int(len(self.impacts)),
-            "max_flight": self.max_flight,
-            "energy": dict(self.energy),
-            "scenario": s.to_dict(),
-        }
-        return {k: _jsonable(v) for k, v in d.items()}
-
-    def __repr__(self) -> str:
-        return (f"Run(regime={self.regime!r}, mean_velocity={self.mean_velocity:.6g}, "
-                f"steps={self.steps}, scenario={self.scenario!r})")
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (np.floating, float)):
-        v = float(v)
-        return v if math.isfinite(v) else None
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
 
 
 def launch_position(s: Scenario, line_x: np.ndarray, i0: int) -> tuple[float, float]:
@@ -372,40 +221,41 @@ def _merge_pairs(w: np.ndarray) -> np.ndarray:
     return out
 
 
-def _recent_mean_vx(windows: np.ndarray) -> float:
-    """Duration-weighted mean windowed v_x over the last quarter of the run's time, m/s."""
-    t_end = windows["t"][-1]
-    recent = windows[windows["t"] >= t_end - 0.25 * t_end]
-    return float((recent["vx"] * recent["duration"]).sum() / recent["duration"].sum())
+_PROVENANCE: dict | None = None
 
 
-def _batch_mean_se(w: np.ndarray, batches: int = 5) -> tuple[float, float]:
-    """Duration-weighted mean of the windowed v_x and its standard error by batch means.
+def provenance() -> dict:
+    """What computes this process's runs: bumpyline, model, numba, numpy and Python versions,
+    the CPU (model name from /proc/cpuinfo where there is one) and the platform.  Recorded
+    with every run, outside the store key."""
+    global _PROVENANCE
+    if _PROVENANCE is None:
+        import platform
 
-    The windows are split into `batches` consecutive batches of about equal duration; the
-    standard error is the spread of the batch means over sqrt(batches - 1).  Neighbouring
-    windows are correlated (the motion repeats on each line ball), which batches absorb.
-    """
-    dur = w["duration"]
-    mean = float((w["vx"] * dur).sum() / dur.sum())
-    if len(w) < 2 * batches:
-        return mean, float("inf")
-    edges = np.linspace(0.0, dur.sum(), batches + 1)
-    which = np.minimum(np.searchsorted(edges, np.cumsum(dur) - 0.5 * dur, side="right") - 1,
-                       batches - 1)
-    bm = np.array([(w["vx"][which == i] * dur[which == i]).sum() / dur[which == i].sum()
-                   for i in range(batches)])
-    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+        import numba
 
+        from . import __version__
 
-def _weighted_mean_std(values, weights):
-    wsum = weights.sum()
-    mean = float((values * weights).sum() / wsum)
-    var = float((weights * (values - mean) ** 2).sum() / wsum)
-    return mean, math.sqrt(max(var, 0.0))
+        cpu = platform.processor() or platform.machine()
+        try:
+            with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+                for line in fh:
+                    if line.startswith("model name"):
+                        cpu = line.split(":", 1)[1].strip()
+                        break
+        except OSError:
+            pass
+        _PROVENANCE = {"bumpyline_version": __version__, "model_version": MODEL_VERSION,
+                       "numba_version": numba.__version__, "numpy_version": np.__version__,
+                       "python_version": platform.python_version(), "cpu": cpu,
+                       "platform": platform.platform()}
+    return dict(_PROVENANCE)
 
 
 def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -> Run:
+    """The kernel's arrays at the end of a run as a Record, and its Run."""
+    from .store import stored_record
+
     n_imp, n_win = int(ist[K.I_NIMP]), int(ist[K.I_NWIN])
     impacts = np.empty(n_imp, dtype=IMPACT_DTYPE)
     for name, col in zip(IMPACT_DTYPE.names, range(K.NI)):
@@ -414,103 +264,39 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -
     windows = np.empty(n_win, dtype=WINDOW_DTYPE)
     for name, col in zip(WINDOW_DTYPE.names, range(K.NW)):
         windows[name] = win[:n_win, col]
+    # the second moment of the windowed v_x, kept exact when the store merges windows
+    windows["vx2"] = windows["vx"] ** 2
 
     dt = prm[K.P_DT]
-    x, y, phi = st[K.S_X], st[K.S_Y], st[K.S_P]
+    x, y, angle = st[K.S_X], st[K.S_Y], st[K.S_P]
     vx, vy, w = st[K.S_X + 1] / dt, st[K.S_Y + 1] / dt, st[K.S_P + 1] / dt
     t = st[K.S_T]
     x_start = line_x[i0]
+    windows["x"] -= x_start
     x_launch, y_launch = launch_position(s, line_x, i0)
     passed = int(np.searchsorted(line_x, x, side="right")) - 1 - i0
     passed = max(passed, 0)
 
-    # transient: the windows before the ball passed `transient_line_balls` line balls
-    n_tr = min(s.transient_line_balls, s.line_balls // 2)
-    x_tr = line_x[i0 + n_tr]
-    # windows["x"] is not monotonic (the ball can roll back): the first window that reached x_tr
-    reached = np.nonzero(windows["x"] >= x_tr)[0]
-    first = int(reached[0]) + 1 if len(reached) else n_win
-    if n_tr == 0:
-        first = 0
-    steady_w = windows[first:]
-    nan = float("nan")
-    if len(steady_w):
-        dur = steady_w["duration"]
-        v_mean, v_std = _weighted_mean_std(steady_w["vx"], dur)
-        vy_mean = float((steady_w["vy"] * dur).sum() / dur.sum())
-        omega_r = -float((steady_w["omega"] * dur).sum() / dur.sum()) * s.R
-        contact = float((steady_w["contact"] * dur).sum() / dur.sum())
-        t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
-        balls_steady = passed - n_tr
-        n_imp_steady = int(np.count_nonzero(impacts["t"] >= t_steady))
-        per_ball = n_imp_steady / balls_steady if balls_steady > 0 else nan
-    else:
-        v_mean = v_std = vy_mean = omega_r = per_ball = nan
-        contact = st[K.S_CONTACT_TIME] / t if t > 0 else nan
-
-    # drift of the steady part: last third against first third, by time.  It counts when it
-    # exceeds drift_tol of v̄ and DRIFT_SIGMAS standard errors of the difference (batch means
-    # within each third), so that the noise of a short run is not taken for a trend.
-    drift = 0.0
-    significant = False
-    if len(steady_w) >= 6:
-        tt = steady_w["t"]
-        t0, t1 = tt[0], tt[-1]
-        a = steady_w[tt <= t0 + (t1 - t0) / 3.0]
-        b = steady_w[tt >= t1 - (t1 - t0) / 3.0]
-        ma, sa = _batch_mean_se(a)
-        mb, sb = _batch_mean_se(b)
-        scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
-        drift = (mb - ma) / scale
-        significant = abs(mb - ma) > DRIFT_SIGMAS * math.hypot(sa, sb)
-    steady = len(steady_w) >= 6 and not (abs(drift) > s.drift_tol and significant)
-
-    if termination == "rest":
-        regime = "A"
-    elif termination == "runaway":
-        regime = "C"
-    elif len(steady_w) and abs(v_mean) < s.rest_speed:
-        regime = "A"  # trapped: oscillating in place without coming to rest (e.g. e_n = 1)
-    elif not len(steady_w) and n_win and abs(_recent_mean_vx(windows)) < s.rest_speed:
-        # trapped before the end of the transient, never at rest: a ball chattering in a
-        # valley (seen at e_n = 0.1, small theta, whose instantaneous speed keeps crossing
-        # rest_speed while its windowed v_x stays near 1e-4 m/s)
-        regime = "A"
-    elif drift > s.drift_tol and significant:
-        regime = "C"
-    else:
-        regime = "B"
-    last_vx = float(windows["vx"][-1]) if n_win else vx
-    mean_velocity = v_mean if regime == "B" else last_vx
-
     m, j = s.mass, s.moment_of_inertia
     gx, gy = prm[K.P_GX], prm[K.P_GY]
-    e0 = 0.5 * m * (s.vx0**2 + s.vy0**2) + 0.5 * j * s.omega0**2
-    ek = 0.5 * m * (vx * vx + vy * vy)
-    er = 0.5 * j * w * w
-    ep = -m * (gx * (x - x_launch) + gy * (y - y_launch))
-    ee = K.elastic_energy(x, y, s.R, s.r, s.k_n, line_x, int(ist[K.I_KLO]))
-    dn, dtg = st[K.S_DISS_N], st[K.S_DISS_T]
     energy = {
-        "initial": e0,
-        "kinetic_translational": ek,
-        "kinetic_rotational": er,
-        "potential": ep,
-        "elastic": ee,
-        "dissipated_normal": dn,
-        "dissipated_tangential": dtg,
-        "balance_error": ek + er + ep + ee + dn + dtg - e0,
+        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2) + 0.5 * j * s.omega0**2,
+        "kinetic_translational": 0.5 * m * (vx * vx + vy * vy),
+        "kinetic_rotational": 0.5 * j * w * w,
+        "potential": -m * (gx * (x - x_launch) + gy * (y - y_launch)),
+        "elastic": K.elastic_energy(x, y, s.R, s.r, s.k_n, line_x, int(ist[K.I_KLO])),
+        "dissipated_normal": st[K.S_DISS_N],
+        "dissipated_tangential": st[K.S_DISS_T],
     }
-    final = {"x": x - x_start, "y": y, "phi": phi, "vx": vx, "vy": vy, "omega": w}
-    return Run(
-        scenario=s, regime=regime, termination=termination, steady=bool(steady),
-        mean_velocity=float(mean_velocity), steady_velocity=float(v_mean),
-        velocity_std=float(v_std), mean_vy=float(vy_mean), mean_omega_R=float(omega_r),
-        impacts_per_line_ball=float(per_ball), contact_fraction=float(contact),
-        line_balls_passed=passed, steps=int(ist[K.I_STEP]), flights=int(ist[K.I_NFLIGHT]),
-        simulated_time=float(t),
-        wall_time=float(wall), impacts=impacts, windows=windows, transient_windows=first,
-        energy={k: float(v) for k, v in energy.items()}, max_flight=float(st[K.S_MAX_FLIGHT]),
-        final=final, window_merges=merges, line_x=line_x - x_start, line_origin=i0,
-    )
-
+    record = Record(
+        scenario=s, termination=termination, windows=windows, impacts=impacts,
+        final={"x": float(x - x_start), "y": float(y), "angle": float(angle),
+               "vx": float(vx), "vy": float(vy), "omega": float(w)},
+        energy={k: float(v) for k, v in energy.items()},
+        steps=int(ist[K.I_STEP]), flights=int(ist[K.I_NFLIGHT]), simulated_time=float(t),
+        wall_time=float(wall), line_balls_passed=passed,
+        max_flight=float(st[K.S_MAX_FLIGHT]), window_merges=int(merges),
+        contact_time=float(st[K.S_CONTACT_TIME]), provenance=provenance(),
+        _line_x=line_x - x_start)
+    stored = stored_record(record)
+    return Run(record=record, analysis=measure(stored), stored=stored)

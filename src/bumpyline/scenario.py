@@ -13,11 +13,14 @@ the value given.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Scenario", "ParameterError", "G_EARTH", "INTEGRATORS", "INERTIAS"]
+__all__ = ["Scenario", "ParameterError", "G_EARTH", "INTEGRATORS", "INERTIAS", "MAX_STEPS",
+           "MAX_LINE_BALLS", "check_real", "check_int", "check_choice", "check_spacing",
+           "valley_damping_rates"]
 
 G_EARTH = 9.81
 """Gravitational acceleration used by the paper, m/s^2."""
@@ -28,15 +31,28 @@ STARTS = ("top", "valley")
 
 #: The default timestep resolves the collision time t_c by this many steps ...
 STEPS_PER_COLLISION = 50
-#: ... and the slip relaxation time tau_s and the normal damping time tau_n by this many.
+#: ... and the effective damping time tau_eff (the fastest damped mode of two simultaneous
+#: contacts in a valley, which is never slower than one contact's) by this many.
 STEPS_PER_DAMPING_TIME = 10
 #: A user-given dt is refused beyond t_c / MIN_STEPS_PER_COLLISION ...
 MIN_STEPS_PER_COLLISION = 10
-#: ... or beyond tau_s / MIN_STEPS_PER_DAMPING_TIME or tau_n / MIN_STEPS_PER_DAMPING_TIME.
-#: Measured (docs/model.md): Gear's corrector turns the viscous slip mode into a period-2
-#: limit cycle for dt > 0.16 tau_s, which chatters at the Coulomb cap and dissipates spurious
-#: energy; dt <= tau_s / 8 keeps a margin.
+#: ... or beyond tau_eff / MIN_STEPS_PER_DAMPING_TIME.
 MIN_STEPS_PER_DAMPING_TIME = 8
+#: Measured (docs/model.md, "The timestep"): Gear's corrector turns a viscous mode of damping
+#: time tau into a period-2 limit cycle for dt > 0.16 tau (one contact's slip mode, and the
+#: two-contact valley modes alike).  The default sits at 0.10, the largest dt accepted at 0.125.
+GEAR_STABILITY_LIMIT = 0.16
+#: The most timesteps a run may ask for: max_time / dt.  1e11 steps are about an hour of one
+#: core (35 ns a step); a scenario beyond it is refused at construction (docs/model.md).
+MAX_STEPS = 1e11
+#: The longest line, in line balls: the line's arrays cost 16 bytes a ball during the run (about
+#: 50 while it is built), so 10**7 line balls stay under 0.5 GB.
+MAX_LINE_BALLS = 10**7
+#: The ball's weight may press it at most this fraction of r into a line ball (M g / k_n):
+#: a softer contact lets the ball pass through the line.
+MAX_STATIC_OVERLAP = 0.1
+#: Valley angles sampled for a disordered line's effective damping time (its gaps vary).
+_VALLEY_SAMPLES = 9
 
 
 class ParameterError(ValueError):
@@ -112,9 +128,64 @@ def check_choice(owner, name, value, choices):
     return value
 
 
+def check_spacing(owner: str, phi: float, epsilon: float, name: str = "epsilon") -> None:
+    """Refuse a gap the ball falls through: the valley needs (1 + epsilon) / (1 + phi) < 1.
+
+    `phi` and `epsilon` are already checked finite reals (phi > 0, epsilon >= 0).  The message
+    names the parameter at fault: `phi` when it is so small that 1 + phi rounds to 1 (then no
+    epsilon could do), else `epsilon` (named `name`), with its allowed range [0, phi).
+    """
+    if 1.0 + phi == 1.0:
+        raise ParameterError(_message(
+            owner, "phi", "a float large enough that 1 + phi > 1 in double precision "
+            "(phi > 1.1e-16), else the ball is too small for any valley", phi))
+    if not (1.0 + epsilon) / (1.0 + phi) < 1.0:
+        raise ParameterError(_message(
+            owner, name, f"a float in the range [0, phi) = [0, {phi:g}) so that "
+            f"(1+{name})/(1+phi) < 1 (else the ball falls through the gap)", epsilon))
+
+
+def valley_damping_rates(gamma_n: float, gamma_s: float, mass: float, rot_mass: float,
+                         sin_gamma: float) -> tuple[float, float]:
+    """Damping rates (1/s) of a ball held by two line balls at +-gamma (a valley).
+
+    The dashpots of the two contacts act on (v_x, v_y, omega R) with the damping matrix
+    C = sum_i [gamma_n n_i n_i^T + gamma_s a_i a_i^T], n_i = (+-sin gamma, cos gamma),
+    a_i = (s_i, 1), s_i = (cos gamma, -+sin gamma), and masses (M, M, J / R^2 = `rot_mass`).
+    The mirror symmetry of a valley splits it into the vertical mode, rate
+    (2 gamma_n cos^2 gamma + 2 gamma_s sin^2 gamma) / M, and a 2x2 block coupling v_x and
+    omega R, whose larger eigenvalue is the second rate returned.  One contact alone has the
+    rates 1/tau_n = gamma_n / M and 1/tau_s = gamma_s (1/M + R^2/J); two contacts give at most
+    twice the larger (docs/model.md, "The timestep").
+    """
+    sg = sin_gamma
+    cg2 = max(1.0 - sg * sg, 0.0)
+    vertical = (2.0 * gamma_n * cg2 + 2.0 * gamma_s * sg * sg) / mass
+    a = (2.0 * gamma_n * sg * sg + 2.0 * gamma_s * cg2) / mass
+    c = 2.0 * gamma_s / rot_mass
+    b = 2.0 * gamma_s * math.sqrt(cg2) / math.sqrt(mass * rot_mass)
+    antisymmetric = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)
+    return vertical, antisymmetric
+
+
+
+def _safe(fn) -> float:
+    """fn() as a float: inf where the arithmetic overflows, NaN where it is undefined."""
+    try:
+        return float(fn())
+    except OverflowError:
+        return math.inf
+    except (ValueError, ZeroDivisionError):
+        return math.nan
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One ball on a bumpy inclined line: model parameters and run controls (SI units).
+
+    A Scenario holds only what changes the run's trajectory and record.  How a record is
+    analysed (the transient, the drift test, the regime thresholds) is chosen apart, with
+    `bumpyline.analysis.AnalysisSettings`, so that a new analysis never reruns a simulation.
 
     Model (paper, section II)
     -------------------------
@@ -131,7 +202,9 @@ class Scenario:
     mu : float, default 0.13
         Coulomb friction coefficient, in [0, inf) (paper, eq. (5)).
     k_n : float, default 2e6
-        Normal spring constant k_n, N/m, in (0, inf) (paper, eq. (4)).
+        Normal spring constant k_n, N/m, in (0, inf) (paper, eq. (4)).  The ball's weight may
+        press it at most 0.1 r into a line ball (M g / k_n <= 0.1 r), else it would pass
+        through the line.
     gamma_s : float, default 100.0
         Tangential damping gamma_s, kg/s, in (0, inf) (paper, eq. (5)): the regularisation of
         Coulomb friction at small slip velocity.
@@ -140,12 +213,13 @@ class Scenario:
     epsilon : float, default 0.0
         Regular spacing: neighbouring line-ball centres are 2 r (1 + epsilon) apart, i.e. the
         gap is 2 epsilon r (paper, sec. II and Fig. 1).  In [0, phi): a wider gap would let
-        the ball fall through the line.  Ignored when `epsilon_max` is given.
+        the ball fall through the line.  Must be 0 when `epsilon_max` is given.
     epsilon_max : float or None, default None
         Disordered line: each gap's epsilon is drawn independently and uniformly from
         [0, epsilon_max] with ``numpy.random.default_rng(seed)``.  In [0, phi).
     seed : int, default 0
-        Seed of the disordered line, in [0, 2**63 - 1].
+        Seed of the disordered line, in [0, 2**63 - 1].  A regular line has no use for it:
+        it is then left out of the store key (`trajectory_dict`).
     g : float, default 9.81
         Gravitational acceleration, m/s^2, in [0, inf) (0 for collision tests).
     inertia : {"sphere", "disc"}, default "sphere"
@@ -168,37 +242,32 @@ class Scenario:
         "gear": the paper's constant-timestep fifth-order Gear predictor-corrector
         (Allen & Tildesley), forces from predicted positions and velocities.
         "verlet": velocity Verlet with half-step velocities in the force, for cross-checks.
+        "hybrid": Gear in contact, free flights in closed form (docs/hybrid.md).
     dt : float or None, default None
-        Timestep, s.  None derives it: min(t_c / 50, tau_s / 10, tau_n / 10), with t_c the
-        collision time, tau_s = 1 / (gamma_s (1/M + R^2/J)) the decay time of slip under the
-        tangential damping and tau_n = M / gamma_n that of the normal dashpot.  A dt above
-        min(t_c / 10, tau_s / 8, tau_n / 8) is refused: Gear's corrector is unstable on the
-        slip mode beyond dt = 0.16 tau_s (measured; docs/model.md).
+        Timestep, s.  None derives it: min(t_c / 50, tau_eff / 10), with t_c the collision
+        time and tau_eff the effective damping time, that of the fastest damped mode of two
+        simultaneous contacts in a valley (`effective_damping_time`; about half the damping
+        times tau_n and tau_s of one contact).  A dt above min(t_c / 10, tau_eff / 8) is
+        refused: Gear's corrector is unstable beyond dt = 0.16 tau_eff (measured;
+        docs/model.md).
 
-    Run controls and measurement
-    ----------------------------
+    Run controls (they decide when the run stops, so they change its record)
+    -------------------------------------------------------------------------
     line_balls : int, default 200
         Stop when the ball has passed this many line balls (reached the top of line ball
-        `line_balls`), in [1, 10**8].
+        `line_balls`), in [1, 10**7].
     max_time : float, default 300.0
-        Stop after this much simulated time, s, in (0, inf).
+        Stop after this much simulated time, s, in (0, inf).  max_time / dt may not exceed
+        `MAX_STEPS` (1e11) timesteps.
     window : int, default 500
         Number of timesteps averaged into one window of v_x, v_y and omega (the paper's 500).
-    transient_line_balls : int, default 20
-        Windows before the ball has passed this many line balls are the transient and are not
-        used for the steady-state means (at most half of `line_balls` is discarded).
     rest_speed : float, default 1e-3
-        The ball is at rest (regime A) once |v| and |omega| R stay below this, m/s, ...
+        The run stops at rest (regime A) once |v| and |omega| R stay below this, m/s, ...
     rest_time : float, default 0.05
         ... for this long, s.
     runaway_flight : float, default 3.0
-        A single flight longer than this many line-ball pitches 2 r (1 + epsilon) is a runaway
-        (regime C: the "jumps of a few ball diameters" of sec. III.A).
-    drift_tol : float, default 0.05
-        A run that neither stops nor runs away is steady unless the mean windowed v_x of the
-        last third of its steady part differs from that of the first third by more than this
-        fraction of v̄ and by more than 3 standard errors (batch means); if it grows so, it is
-        accelerating (regime C).
+        The run stops at a single flight longer than this many line-ball pitches
+        2 r (1 + epsilon) (regime C: the "jumps of a few ball diameters" of sec. III.A).
     """
 
     phi: float = 2.25
@@ -223,11 +292,9 @@ class Scenario:
     line_balls: int = 200
     max_time: float = 300.0
     window: int = 500
-    transient_line_balls: int = 20
     rest_speed: float = 1e-3
     rest_time: float = 0.05
     runaway_flight: float = 3.0
-    drift_tol: float = 0.05
 
     def __post_init__(self) -> None:
         own = "Scenario"
@@ -244,6 +311,13 @@ class Scenario:
         if self.epsilon_max is not None:
             s(self, "epsilon_max",
               check_real(own, "epsilon_max", self.epsilon_max, 0, self.phi, hi_open=True))
+            if self.epsilon != 0.0:
+                raise ParameterError(_message(
+                    own, "epsilon", "0 when 'epsilon_max' is given (a disordered line draws "
+                    "every gap from [0, epsilon_max])", self.epsilon))
+        check_spacing(own, self.phi, self.epsilon if self.epsilon_max is None
+                      else self.epsilon_max, "epsilon" if self.epsilon_max is None
+                      else "epsilon_max")
         s(self, "seed", check_int(own, "seed", self.seed, 0, 2**63 - 1))
         s(self, "g", check_real(own, "g", self.g, 0, None))
         check_choice(own, "inertia", self.inertia, INERTIAS)
@@ -251,26 +325,96 @@ class Scenario:
         for name in ("vx0", "vy0", "omega0"):
             s(self, name, check_real(own, name, getattr(self, name)))
         check_choice(own, "integrator", self.integrator, INTEGRATORS)
-        s(self, "line_balls", check_int(own, "line_balls", self.line_balls, 1, 10**8))
+        s(self, "line_balls", check_int(own, "line_balls", self.line_balls, 1, MAX_LINE_BALLS))
         s(self, "max_time", check_real(own, "max_time", self.max_time, 0, None, lo_open=True))
         s(self, "window", check_int(own, "window", self.window, 1, 10**9))
-        s(self, "transient_line_balls",
-          check_int(own, "transient_line_balls", self.transient_line_balls, 0, 10**8))
         s(self, "rest_speed", check_real(own, "rest_speed", self.rest_speed, 0, None, lo_open=True))
         s(self, "rest_time", check_real(own, "rest_time", self.rest_time, 0, None, lo_open=True))
         s(self, "runaway_flight",
           check_real(own, "runaway_flight", self.runaway_flight, 0, None, lo_open=True))
-        s(self, "drift_tol", check_real(own, "drift_tol", self.drift_tol, 0, None, lo_open=True))
+        if self.dt is not None:
+            s(self, "dt", check_real(own, "dt", self.dt, 0, None, lo_open=True))
+        self._check_derived()
         if self.dt is not None:
             limit = self.dt_max
             try:
-                s(self, "dt", check_real(own, "dt", self.dt, 0, limit, lo_open=True))
+                check_real(own, "dt", self.dt, 0, limit, lo_open=True)
             except ParameterError as exc:
                 raise ParameterError(
-                    f"{exc} The limit min(t_c/10, tau_s/8, tau_n/8) resolves the collision "
-                    f"time t_c = {self.collision_time:.4g} s and the damping times "
-                    f"tau_s = {self.slip_time:.4g} s, tau_n = {self.normal_damping_time:.4g} s."
+                    f"{exc} The limit min(t_c/10, tau_eff/8) resolves the collision time "
+                    f"t_c = {self.collision_time:.4g} s and the effective damping time "
+                    f"tau_eff = {self.effective_damping_time:.4g} s of two contacts "
+                    f"(docs/model.md, \"The timestep\")."
                 ) from None
+        self._check_budget()
+
+    # ---------------------------------------------------------------- validation of derived
+    def _check_derived(self) -> None:
+        """Every derived quantity finite and positive, every energy scale finite, the contact
+        stiff enough to carry the ball; else one line naming the quantity and its inputs."""
+        def fmt(**kw):
+            return ", ".join(f"{k} = {v:.4g}" for k, v in kw.items())
+
+        R = _safe(lambda: self.phi * self.r)
+        M = _safe(lambda: self.mass)
+        J = _safe(lambda: self.moment_of_inertia)
+        # (label, value, inputs as a function: formatted only for the message)
+        positive = (
+            ("radius R = phi r of the ball (m)", R, lambda: fmt(phi=self.phi, r=self.r)),
+            ("mass M = 4/3 pi R^3 rho (kg)", M, lambda: fmt(R=R, rho=self.rho)),
+            ("moment of inertia J (kg m^2)", J, lambda: fmt(M=M, R=R)),
+            ("collision time t_c (s)", lambda: self.collision_time,
+             lambda: fmt(k_n=self.k_n, M=M, e_n=self.e_n)),
+            ("slip time tau_s (s)", lambda: self.slip_time,
+             lambda: fmt(gamma_s=self.gamma_s, M=M, J=J, R=R)),
+            ("effective damping time tau_eff (s)", lambda: self.effective_damping_time,
+             lambda: fmt(k_n=self.k_n, e_n=self.e_n, gamma_s=self.gamma_s, M=M)),
+            ("default timestep dt (s)", lambda: self.dt_default,
+             lambda: fmt(k_n=self.k_n, e_n=self.e_n, gamma_s=self.gamma_s, M=M)))
+        for label, value, inputs in positive:
+            v = _safe(value) if callable(value) else value
+            if not (math.isfinite(v) and v > 0):
+                raise ParameterError(
+                    f"The derived {label} of Scenario must be a finite positive number; got "
+                    f"{v:.4g} from {inputs()}.")
+        reach = R + self.r
+        finite = (
+            ("launch kinetic energy 0.5 M (vx0^2 + vy0^2) (J)",
+             lambda: 0.5 * M * (self.vx0**2 + self.vy0**2),
+             lambda: fmt(M=M, vx0=self.vx0, vy0=self.vy0)),
+            ("launch rotational energy 0.5 J omega0^2 (J)", lambda: 0.5 * J * self.omega0**2,
+             lambda: fmt(J=J, omega0=self.omega0)),
+            ("potential energy scale M g (R + r) (J)", lambda: M * self.g * reach,
+             lambda: fmt(M=M, g=self.g, R=R, r=self.r)),
+            ("elastic energy scale k_n (R + r)^2 (J)", lambda: self.k_n * reach**2,
+             lambda: fmt(k_n=self.k_n, R=R, r=self.r)),
+            ("normal damping gamma_n (kg/s)", lambda: self.gamma_n,
+             lambda: fmt(M=M, k_n=self.k_n, e_n=self.e_n)),
+            ("length of the line (m)", lambda: self.pitch * (self.line_balls + 60 + self.phi),
+             lambda: fmt(r=self.r, line_balls=self.line_balls)))
+        for label, value, inputs in finite:
+            v = _safe(value)
+            if not math.isfinite(v):
+                raise ParameterError(
+                    f"The derived {label} of Scenario must be finite; got {v:.4g} from "
+                    f"{inputs()}.")
+        sink = M * self.g / self.k_n
+        if sink > MAX_STATIC_OVERLAP * self.r:
+            raise ParameterError(
+                f"The 'k_n' parameter of Scenario is too soft for this load: the ball's "
+                f"weight would press it M g / k_n = {sink:.4g} m into a line ball, more than "
+                f"{MAX_STATIC_OVERLAP:g} r = {MAX_STATIC_OVERLAP * self.r:.4g} m (it would pass "
+                f"through the line). Got k_n = {self.k_n!r} N/m with M = {M:.4g} kg.")
+
+    def _check_budget(self) -> None:
+        """At most MAX_STEPS timesteps: max_time / dt, whatever the line length."""
+        steps = self.max_time / self.timestep
+        if steps > MAX_STEPS:
+            raise ParameterError(
+                f"The scenario could take up to max_time / dt = {steps:.3g} timesteps, more than "
+                f"the budget of {MAX_STEPS:.3g} (docs/model.md, \"Run budget\"): {self.dt_reason}; "
+                f"lower max_time = {self.max_time:g} s or "
+                + ("raise dt." if self.dt is not None else "change the parameter that sets dt."))
 
     # ---------------------------------------------------------------- derived quantities
     @property
@@ -278,7 +422,7 @@ class Scenario:
         """Radius of the moving ball, m: R = phi * r."""
         return self.phi * self.r
 
-    @property
+    @functools.cached_property
     def mass(self) -> float:
         """Mass of the moving ball, kg: M = 4/3 pi R^3 rho (paper, sec. II)."""
         return 4.0 / 3.0 * math.pi * self.R**3 * self.rho
@@ -322,7 +466,8 @@ class Scenario:
 
     @property
     def slip_time(self) -> float:
-        """Decay time of slip under the tangential damping, tau_s = 1/(gamma_s (1/M + R^2/J)), s.
+        """Decay time of slip under one contact's tangential damping,
+        tau_s = 1/(gamma_s (1/M + R^2/J)), s.
 
         For a sphere tau_s = 2 M / (7 gamma_s).  It is shorter than t_c for small balls
         (r = 0.5 mm at phi = 2.25: tau_s = 1.3e-7 s against t_c = 1.5e-5 s).
@@ -332,26 +477,60 @@ class Scenario:
 
     @property
     def normal_damping_time(self) -> float:
-        """Decay time of the normal dashpot, tau_n = M / gamma_n, s (inf for e_n = 1).
-
-        It rules the timestep only for very small e_n, where the contact is nearly critically
-        damped and t_c grows without bound.
+        """Decay time of one contact's normal dashpot, tau_n = M / gamma_n, s (inf for e_n = 1).
         """
         return self.mass / self.gamma_n if self.gamma_n > 0 else math.inf
 
     @property
+    def valley_angles(self) -> tuple[float, ...]:
+        """sin(gamma) of the valleys of this line, where the ball touches two line balls at
+        +-gamma: (1 + eps) / (1 + phi) for the regular line, a sample of eps in
+        [0, epsilon_max] for the disordered one."""
+        if self.epsilon_max is None:
+            return ((1.0 + self.epsilon) / (1.0 + self.phi),)
+        n = _VALLEY_SAMPLES
+        return tuple((1.0 + self.epsilon_max * k / (n - 1)) / (1.0 + self.phi)
+                     for k in range(n))
+
+    @functools.cached_property
+    def effective_damping_time(self) -> float:
+        """tau_eff, s: the damping time of the fastest damped mode of the ball, which is that of
+        two simultaneous contacts in a valley (docs/model.md, "The timestep").
+
+        1 / tau_eff is the largest of the rates of `valley_damping_rates` over the line's
+        valleys, and never smaller than one contact's 1/tau_n and 1/tau_s.  It is 1.9-2.1
+        times shorter than min(tau_n, tau_s) for the paper's parameters (Phi = 1.5-4).
+        """
+        rot = self.moment_of_inertia / self.R**2
+        rate = max(1.0 / self.slip_time, 1.0 / self.normal_damping_time)
+        for sg in self.valley_angles:
+            rate = max(rate, *valley_damping_rates(self.gamma_n, self.gamma_s, self.mass, rot, sg))
+        return 1.0 / rate
+
+    @property
     def dt_default(self) -> float:
-        """The derived timestep, s: min(t_c / 50, tau_s / 10, tau_n / 10)."""
+        """The derived timestep, s: min(t_c / 50, tau_eff / 10)."""
         return min(self.collision_time / STEPS_PER_COLLISION,
-                   self.slip_time / STEPS_PER_DAMPING_TIME,
-                   self.normal_damping_time / STEPS_PER_DAMPING_TIME)
+                   self.effective_damping_time / STEPS_PER_DAMPING_TIME)
 
     @property
     def dt_max(self) -> float:
-        """The largest timestep accepted, s: min(t_c / 10, tau_s / 8, tau_n / 8)."""
+        """The largest timestep accepted, s: min(t_c / 10, tau_eff / 8)."""
         return min(self.collision_time / MIN_STEPS_PER_COLLISION,
-                   self.slip_time / MIN_STEPS_PER_DAMPING_TIME,
-                   self.normal_damping_time / MIN_STEPS_PER_DAMPING_TIME)
+                   self.effective_damping_time / MIN_STEPS_PER_DAMPING_TIME)
+
+    @property
+    def dt_reason(self) -> str:
+        """What sets the timestep, in words (for messages)."""
+        if self.dt is not None:
+            return f"dt = {self.dt:.4g} s is given"
+        if self.collision_time / STEPS_PER_COLLISION <= \
+                self.effective_damping_time / STEPS_PER_DAMPING_TIME:
+            return (f"dt = t_c/{STEPS_PER_COLLISION} = {self.dt_default:.4g} s, set by the "
+                    f"collision time (k_n = {self.k_n:g} N/m, M = {self.mass:.4g} kg)")
+        return (f"dt = tau_eff/{STEPS_PER_DAMPING_TIME} = {self.dt_default:.4g} s, set by the "
+                f"damping (gamma_s = {self.gamma_s:g} kg/s, e_n = {self.e_n:g}, "
+                f"M = {self.mass:.4g} kg)")
 
     @property
     def timestep(self) -> float:
@@ -384,9 +563,14 @@ class Scenario:
 
     @classmethod
     def from_theta_deg(cls, theta_deg: float, **kwargs) -> "Scenario":
-        """Build a Scenario from the inclination in degrees, in [0, 90)."""
+        """Build a Scenario from the inclination in degrees, in [0, 90) with sin(theta) < 1."""
         theta = check_real("Scenario", "theta_deg", theta_deg, 0, 90, hi_open=True)
-        return cls(sin_theta=math.sin(math.radians(theta)), **kwargs)
+        sin_theta = math.sin(math.radians(theta))
+        if not sin_theta < 1.0:
+            raise ParameterError(_message(
+                "Scenario", "theta_deg", "a float in the range [0, 90) whose sine is below 1 in "
+                "double precision (theta_deg <= 89.9999993)", theta_deg))
+        return cls(sin_theta=sin_theta, **kwargs)
 
     def derived(self) -> dict[str, float]:
         """The derived quantities a summary reports, SI units."""
@@ -397,6 +581,7 @@ class Scenario:
             "gamma_n": self.gamma_n,
             "collision_time": self.collision_time,
             "slip_time": self.slip_time,
+            "effective_damping_time": self.effective_damping_time,
             "dt": self.timestep,
             "gamma_max_deg": math.degrees(self.gamma_max),
         }
@@ -404,6 +589,24 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         """All fields as a plain dict (JSON-ready); `Scenario(**d)` rebuilds it."""
         return dataclasses.asdict(self)
+
+    def trajectory_dict(self) -> dict[str, Any]:
+        """The fields that decide the run's trajectory and record: what the store keys on.
+
+        `to_dict()`, normalised so that scenarios that run identically are equal: the timestep
+        is resolved (dt = None and dt = dt_default are one run), a regular line (or a
+        disordered one with epsilon_max = 0, whose gaps are all 0) drops `seed` and has
+        epsilon_max None, and -0.0 is 0.0.
+        """
+        d = self.to_dict()
+        d["dt"] = self.timestep
+        if self.epsilon_max is None or self.epsilon_max == 0.0:
+            d["epsilon_max"] = None
+            d.pop("seed")
+        for k, v in d.items():
+            if isinstance(v, float):
+                d[k] = v + 0.0  # -0.0 -> 0.0
+        return d
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -419,4 +622,3 @@ class Scenario:
                     f"Unknown Scenario parameter {key!r}; known parameters: {', '.join(sorted(names))}."
                 )
         return cls(**d)
-

@@ -31,9 +31,10 @@ from typing import Any
 
 import numpy as np
 
+from .analysis import DEFAULT_SETTINGS, AnalysisSettings, _settings, measure, summary
 from .engine import MODEL_VERSION, simulate
 from .scenario import ParameterError, Scenario
-from .store import Store, pack_array, scenario_key
+from .store import Store, decode_record, encode_record, scenario_key
 
 __all__ = [
     "run_scenarios", "sweep", "Grid", "build_grid", "load_config", "config_from_dict",
@@ -41,8 +42,9 @@ __all__ = [
     "SweepStats", "default_workers", "shutdown_pool", "MACHINE_KEYS",
 ]
 
-#: Summary keys that measure the machine, not the model (left out of reproducibility checks).
-MACHINE_KEYS = ("wall_time", "steps_per_second")
+#: Summary keys that measure or name the machine, not the model (left out of reproducibility
+#: checks).
+MACHINE_KEYS = ("wall_time", "steps_per_second", "provenance")
 
 #: Tasks kept queued per worker process: enough to keep every core busy, few enough that a
 #: killed sweep loses little and memory stays flat however large the grid.
@@ -50,10 +52,12 @@ _QUEUE_PER_WORKER = 2
 
 #: Units of the measurements (data variables and export columns).
 UNITS = {
-    "mean_velocity": "m/s", "steady_velocity": "m/s", "velocity_std": "m/s", "mean_vy": "m/s",
-    "mean_omega_R": "m/s", "collision_time": "s", "slip_time": "s", "gamma_n": "kg/s",
-    "timestep": "s", "simulated_time": "s", "wall_time": "s", "steps_per_second": "1/s",
-    "max_flight": "m", "impacts_per_line_ball": "1", "contact_fraction": "1",
+    "mean_velocity": "m/s", "final_velocity": "m/s", "mean_vx": "m/s", "velocity_std": "m/s",
+    "mean_vy": "m/s", "mean_omega_R": "m/s", "collision_time": "s", "slip_time": "s",
+    "effective_damping_time": "s", "gamma_n": "kg/s", "timestep": "s", "simulated_time": "s",
+    "wall_time": "s", "steps_per_second": "1/s", "max_flight": "m",
+    "impacts_per_line_ball": "1", "contact_fraction": "1", "drift": "1",
+    "steady_start_time": "s", "energy_error": "1",
     "dissipated_normal_share": "1", "dissipated_tangential_share": "1",
 }
 
@@ -77,18 +81,21 @@ def _check_workers(workers) -> int:
 
 # ---------------------------------------------------------------------- one run, anywhere
 def compute(scenario: Scenario, keep_arrays: bool = False):
-    """Simulate one scenario: (summary dict, packed impacts or None, packed windows or None).
+    """Simulate one scenario: (summary, record scalars JSON, record tables, provenance).
 
-    This is what a worker process or a Dask worker runs.  A run cut short by Ctrl-C is not a
-    result: it raises KeyboardInterrupt rather than being returned (and stored).
+    This is what a worker process or a Dask worker runs.  The summary is the measurement at
+    the default analysis settings (`Run.to_dict()`).  With `keep_arrays` (true whenever there
+    is a store to keep the record in) the record comes encoded as the store keeps it
+    (`bumpyline.store.encode_record`); otherwise the last three are None.
     """
     run = simulate(scenario, progress=False)
-    if run.termination == "interrupted":
+    if getattr(run, "termination", None) == "interrupted":  # pragma: no cover - older engines
         raise KeyboardInterrupt
-    summary = run.to_dict()
+    out = run.to_dict()
     if keep_arrays:
-        return summary, pack_array(run.impacts), pack_array(run.windows)
-    return summary, None, None
+        scalars, tables = encode_record(run.record)
+        return out, scalars, tables, run.record.provenance
+    return out, None, None, None
 
 
 def _worker_init() -> None:
@@ -257,37 +264,43 @@ def _open_store(store):
 
 def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = None,
                   workers: int | None = None, dask=None, progress: bool | None = None,
-                  keep_arrays: bool = False, stats: SweepStats | None = None) -> list[dict]:
+                  keep_arrays: bool = False, stats: SweepStats | None = None,
+                  analysis: AnalysisSettings | dict | None = None) -> list[dict]:
     """Run scenarios (each once), using and filling a store; the summaries in input order.
 
     Parameters
     ----------
     scenarios : iterable of Scenario
-        Identical scenarios (equal fields) are computed once; each position gets its summary.
+        Scenarios that run identically (equal `Scenario.trajectory_dict()`, hence one store
+        key) are computed once; each position gets its summary, with its own scenario.
     store : Store, path or None
         Runs found here (same key: scenario and model version) are not computed again; each
-        computed run is written as soon as it completes, so an interrupted call loses at most
-        the runs in flight.  A path opens (and closes) a Store.
+        computed run's record is written as soon as it completes, so an interrupted call loses
+        at most the runs in flight.  A path opens (and closes) a Store.
     workers : int or None
         Worker processes; None: every core this process may use; 1: serially in this process.
         With ``dask="local"``, the number of Dask workers.
     dask : None, "local", "tcp://host:port" or distributed.Client
-        Run on Dask: "local" starts a LocalCluster (one single-threaded process per worker),
-        an address connects to a running scheduler.  Workers return results; only this
-        process writes the store.  The workers need the same bumpyline installed.
+        Run on Dask (needs the extra ``pip install "bumpyline[dask]"``): "local" starts a
+        LocalCluster (one single-threaded process per worker), an address connects to a
+        running scheduler.  Workers return results; only this process writes the store.  The
+        workers need the same bumpyline installed.
     progress : bool or None
         A progress bar on stderr (runs done, found in the store, time left); None: only when
         stderr is a terminal.
     keep_arrays : bool
-        Store the impact and window tables as well (`Store.get_arrays`).  A stored run that
-        lacks them is computed again to add them.  Needs a store.
+        Needs a store.  Every stored run keeps its record, tables included
+        (`Store.get_record`, `Store.get_arrays`), so this only checks that there is a store.
     stats : SweepStats or None
         Filled in with the counts (requested, unique, cached, computed) if given.
+    analysis : AnalysisSettings, dict or None
+        The analysis settings of the summaries (default: the paper's).  Stored runs are
+        re-analysed from their records; nothing is simulated again for new settings.
 
     Returns
     -------
     list of dict
-        `Run.to_dict()` of each scenario, in order.
+        `Run.to_dict()` of each scenario (with `analysis`), in order.
     """
     t0 = time.perf_counter()
     scenarios = list(scenarios)
@@ -296,31 +309,33 @@ def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = 
             raise ParameterError(f"run_scenarios takes Scenario objects; item {i} is "
                                  f"{type(s).__name__}.")
     nworkers = _check_workers(workers)
+    settings = _settings(analysis)
     if keep_arrays and store is None:
         raise ParameterError("keep_arrays=True needs a store to keep the arrays in.")
     store, opened = _open_store(store)
     try:
         version = store.model_version if store is not None else MODEL_VERSION
         keys = [scenario_key(s, version) for s in scenarios]
-        unique = dict(zip(keys, scenarios))
+        unique: dict[str, Scenario] = {}
+        for k, s in zip(keys, scenarios):
+            unique.setdefault(k, s)
         results: dict[str, dict] = {}
         if store is not None:
-            for k, (summary, has_arrays) in store.get_many(unique, with_arrays_flag=True).items():
-                if keep_arrays and not has_arrays:
-                    continue
-                results[k] = summary
+            results.update(store.get_many(unique, analysis=settings))
         missing = [k for k in unique if k not in results]
         todo = [unique[k] for k in missing]
         if todo and store is not None and store.readonly:
             raise ParameterError(f"{len(todo)} runs are missing from {store!r}, which is open "
                                  "read-only.")
+        # the record comes back encoded when it is to be stored or analysed here
+        encode = store is not None or settings != DEFAULT_SETTINGS
 
         if dask is not None and todo:
-            executor, gen = "dask", _dask(todo, keep_arrays, nworkers, dask)
+            executor, gen = "dask", _dask(todo, encode, nworkers, dask)
         elif nworkers == 1 or len(todo) <= 1 or dask is not None:
-            executor, gen = "serial", _serial(todo, keep_arrays)
+            executor, gen = "serial", _serial(todo, encode)
         else:
-            executor, gen = "processes", _process_pool(todo, keep_arrays, nworkers)
+            executor, gen = "processes", _process_pool(todo, encode, nworkers)
         st = stats if stats is not None else SweepStats()
         st.requested, st.unique, st.cached = len(scenarios), len(unique), len(results)
         st.computed, st.executor = 0, executor
@@ -334,13 +349,18 @@ def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = 
             bar = tqdm(total=len(unique), initial=len(results), unit="run", desc="runs",
                        file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
             bar.set_postfix_str(f"{len(results)} cached", refresh=True)
+        default_fp = DEFAULT_SETTINGS.fingerprint()
         try:
-            for i, (summary, impacts, windows) in gen:
+            for i, (default, scalars, tables, prov) in gen:
                 key = missing[i]
+                got = default
+                if settings != DEFAULT_SETTINGS:
+                    rec = decode_record(unique[key], scalars, tables, prov)
+                    got = summary(rec, measure(rec, settings))
                 if store is not None:
-                    store.put_packed(unique[key], json.dumps(summary, allow_nan=False),
-                                     impacts, windows)
-                results[key] = summary
+                    cache = {default_fp: default, settings.fingerprint(): got}
+                    store.put_packed(unique[key], scalars, tables, prov, summaries=cache)
+                results[key] = got
                 st.computed += 1
                 if bar is not None:
                     bar.update(1)
@@ -354,8 +374,10 @@ def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = 
             store.close()
 
     out, seen = [], set()
-    for k in keys:
-        out.append(copy.deepcopy(results[k]) if k in seen else results[k])
+    for k, s in zip(keys, scenarios):
+        row = copy.deepcopy(results[k]) if k in seen else dict(results[k])
+        row["scenario"] = s.to_dict()
+        out.append(row)
         seen.add(k)
     return out
 
@@ -582,7 +604,8 @@ def to_dataset(grid: Grid, summaries: Sequence[Mapping]):
 
 def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | None = None,
           workers: int | None = None, dask=None, progress: bool | None = None,
-          keep_arrays: bool = False, stats: SweepStats | None = None):
+          keep_arrays: bool = False, stats: SweepStats | None = None,
+          analysis: AnalysisSettings | dict | None = None):
     """Run the product grid of `axes` around `base`; the results as an `xarray.Dataset`.
 
     Parameters
@@ -592,18 +615,19 @@ def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | 
     axes : dict of str -> list
         Scenario field -> values; the grid is their product, in the order given (C order).
         E.g. ``{"sin_theta": [0.05, 0.06, 0.07], "vx0": [0.15, 0.3]}``.
-    store, workers, dask, progress, keep_arrays, stats
+    store, workers, dask, progress, keep_arrays, stats, analysis
         As in `run_scenarios`.
 
     Returns
     -------
     xarray.Dataset
         Dimensions and coordinates: the axes.  Data variables (see `to_dataset`):
-        mean_velocity, steady_velocity, velocity_std, mean_vy, mean_omega_R (m/s); regime
-        ("A", "B", "C"), termination, steady; impacts_per_line_ball, contact_fraction;
-        energy_* (J) and dissipated_normal_share / dissipated_tangential_share; wall_time (s),
-        steps, ...; key (the store key).  attrs: fixed fields, bumpyline_version,
-        model_version.
+        mean_velocity (v̄, NaN outside regime B), final_velocity, mean_vx, velocity_std,
+        mean_vy, mean_omega_R (m/s); regime ("A", "B", "C", "?"), regime_reason,
+        termination, steady, energy_ok; impacts_per_line_ball, contact_fraction; energy_* (J)
+        and dissipated_normal_share / dissipated_tangential_share; analysis_* (the settings),
+        provenance_*; wall_time (s), steps, ...; key (the store key).  attrs: fixed fields,
+        bumpyline_version, model_version.
 
     Examples
     --------
@@ -613,7 +637,8 @@ def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | 
     """
     grid = build_grid(base, axes)
     summaries = run_scenarios(grid.scenarios, store=store, workers=workers, dask=dask,
-                              progress=progress, keep_arrays=keep_arrays, stats=stats)
+                              progress=progress, keep_arrays=keep_arrays, stats=stats,
+                              analysis=analysis)
     return to_dataset(grid, summaries)
 
 

@@ -1,0 +1,663 @@
+"""Observables of a run, computed from its record: ``measure(record, settings) -> Measurement``.
+
+A `Record` is what one run recorded, as data: the windowed time series, the impact table, the
+final state, the energy counters, why it ended and its counters.  It depends only on the
+`Scenario` (and the model version), and it is what the store keeps.  A `Measurement` is what
+an analysis of a record says: the regime (A, B, C, or "?" when the record is too short to
+tell), v̄, its fluctuation, the drift test, the energy balance.  Its rules and thresholds are an
+`AnalysisSettings`, passed as an argument (the paper's choices are the defaults), so a new
+rule re-reads stored records and never reruns the MD (freud's ``compute(system, ...)`` keeps
+its parameters apart from the system in the same way).  `Run`, what `bumpyline.simulate`
+returns, is a record with its measurement at the default settings.
+
+The definitions are in docs/model.md, "What a run records" and "What the analysis measures".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .scenario import ParameterError, Scenario, check_int, check_real
+
+__all__ = ["AnalysisSettings", "DEFAULT_SETTINGS", "Measurement", "Record", "Run", "measure",
+           "transient_windows", "steady_start_time", "steady_impacts", "flights",
+           "energy_balance", "IMPACT_DTYPE", "WINDOW_DTYPE", "REGIMES", "ANALYSIS_VERSION"]
+
+#: Bumped whenever a rule of `measure` changes its results for the same settings; cached
+#: summaries in a store are keyed on it (with the settings), so none goes stale.
+ANALYSIS_VERSION = "1"
+
+#: Regimes a measurement can report: A (at rest or trapped), B (steady motion), C (runaway or
+#: accelerating), "?" (the record is too short to tell, or the ball left the line).
+REGIMES = ("A", "B", "C", "?")
+
+IMPACT_DTYPE = np.dtype([
+    ("t", "f8"), ("line_ball", "i8"), ("gamma", "f8"), ("v_n", "f8"), ("v_t", "f8"),
+    ("omega", "f8"), ("flight_time", "f8"), ("contact_duration", "f8"),
+])
+"""One row per impact (the start of a contact with a line ball not touched the step before).
+
+t (s), line_ball (index; 0 is the ball the run starts on), gamma (impact angle, rad, negative
+on the uphill side of the line ball), v_n = v.n and v_t = v.s just before impact (m/s; n points
+from the line-ball centre to the ball's, s = (n_y, -n_x); v_n < 0 approaching), omega (rad/s),
+flight_time (s since the ball last touched no line ball; 0 when another contact was on),
+contact_duration (s; NaN for a contact still on when the run ended)."""
+
+WINDOW_DTYPE = np.dtype([
+    ("t", "f8"), ("duration", "f8"), ("x", "f8"), ("y", "f8"), ("angle", "f8"),
+    ("vx", "f8"), ("vy", "f8"), ("omega", "f8"), ("contact", "f8"), ("vx2", "f8"),
+])
+"""One row per averaging window: end time t (s), duration (s), position x, y (m; x from the
+centre of line ball 0) and rotation angle (rad) at its end, time averages of vx, vy (m/s) and
+omega (rad/s), the fraction of the window with a contact, and vx2 (m^2/s^2), the
+duration-weighted mean of the squared v_x of the `window`-step windows it is made of: vx**2
+for a window that was never merged, and what keeps the spread of the windowed v_x exact when
+windows are merged (docs/model.md, "What a run records")."""
+
+
+# ---------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """The rules by which a record is analysed; the defaults are the paper's choices.
+
+    Parameters
+    ----------
+    transient_line_balls : int, default 20
+        Windows before the ball has passed this many line balls are the transient and take no
+        part in the steady-state means; at most half of the run's `line_balls` is discarded
+        (the paper: a steady state after "a few" line balls).  In [0, 10**7].
+    min_steady_windows : int, default 6
+        A regime is measured only from at least this many windows after the transient (the
+        drift test compares thirds); a shorter record gets regime "?".  In [3, 10**9].
+    trapped_speed : float, default 1e-3
+        m/s: a ball whose mean windowed v_x after the transient is below this in magnitude is
+        trapped (regime A), as is one that never passed the transient and whose windowed v_x
+        over the last quarter of the run is below it.  In (0, inf).
+    drift_tol : float, default 0.05
+        The steady part is drifting when the mean windowed v_x of its last third differs from
+        that of its first third by more than this fraction of v̄ ...
+    drift_sigmas : float, default 3.0
+        ... and by more than this many standard errors of the difference (batch means, so the
+        noise of a short run is not taken for a trend).  Drifting up is regime C (accelerating);
+        drifting down is B with `steady` False.  In (0, inf).
+    drift_batches : int, default 5
+        Batches per third for those standard errors.  In [2, 1000].
+    energy_tol : float, default 0.01
+        The energy balance is trusted (`energy_ok`) when |balance_error| is at most this
+        fraction of the energy the run turned over (initial + |work of gravity| + dissipated;
+        docs/model.md, "The energy balance").  Good runs stay below 1.2e-3 at the default dt
+        and 2.5e-3 at the largest dt accepted; the chatter of an unstable dt makes 0.9.
+        In (0, inf).
+    """
+
+    transient_line_balls: int = 20
+    min_steady_windows: int = 6
+    trapped_speed: float = 1e-3
+    drift_tol: float = 0.05
+    drift_sigmas: float = 3.0
+    drift_batches: int = 5
+    energy_tol: float = 0.01
+
+    def __post_init__(self) -> None:
+        own = "AnalysisSettings"
+        s = object.__setattr__
+        s(self, "transient_line_balls",
+          check_int(own, "transient_line_balls", self.transient_line_balls, 0, 10**7))
+        s(self, "min_steady_windows",
+          check_int(own, "min_steady_windows", self.min_steady_windows, 3, 10**9))
+        s(self, "trapped_speed",
+          check_real(own, "trapped_speed", self.trapped_speed, 0, None, lo_open=True))
+        s(self, "drift_tol", check_real(own, "drift_tol", self.drift_tol, 0, None, lo_open=True))
+        s(self, "drift_sigmas",
+          check_real(own, "drift_sigmas", self.drift_sigmas, 0, None, lo_open=True))
+        s(self, "drift_batches", check_int(own, "drift_batches", self.drift_batches, 2, 1000))
+        s(self, "energy_tol",
+          check_real(own, "energy_tol", self.energy_tol, 0, None, lo_open=True))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "AnalysisSettings":
+        names = {f.name for f in dataclasses.fields(cls)}
+        for key in d:
+            if key not in names:
+                raise ParameterError(f"Unknown AnalysisSettings parameter {key!r}; known "
+                                     f"parameters: {', '.join(sorted(names))}.")
+        return cls(**d)
+
+    def fingerprint(self) -> str:
+        """sha256 of the analysis version and the settings: the key of a cached summary."""
+        text = json.dumps({"analysis_version": ANALYSIS_VERSION, "settings": self.to_dict()},
+                          sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+DEFAULT_SETTINGS = AnalysisSettings()
+
+
+def _settings(settings) -> AnalysisSettings:
+    if settings is None:
+        return DEFAULT_SETTINGS
+    if isinstance(settings, AnalysisSettings):
+        return settings
+    if isinstance(settings, dict):
+        return AnalysisSettings.from_dict(settings)
+    raise ParameterError("The analysis settings must be an AnalysisSettings, a dict of its "
+                         f"fields or None. Got {type(settings).__name__} instead.")
+
+
+# ---------------------------------------------------------------------- the record
+@dataclass(frozen=True, eq=False)
+class Record:
+    """What one run recorded (SI units): data, independent of any analysis.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    termination : str
+        Why the run ended: "line_balls", "max_time", "rest", "runaway" or "line_end".
+    windows : numpy structured array of WINDOW_DTYPE
+    impacts : numpy structured array of IMPACT_DTYPE
+    final : dict
+        The state at the end: x (m, from the centre of line ball 0), y (m), angle (rad),
+        vx, vy (m/s), omega (rad/s).
+    energy : dict
+        J: initial (kinetic at the launch), kinetic_translational, kinetic_rotational,
+        potential (relative to the launch), elastic (in the contact springs) at the end, and
+        dissipated_normal, dissipated_tangential over the run.
+    steps, flights : int
+        MD timesteps (for the hybrid integrator: inside contacts only) and free flights done
+        in closed form.
+    simulated_time, wall_time : float
+        s.
+    line_balls_passed : int
+        The line ball under the ball's centre at the end (0 is the first).  It can exceed
+        `line_balls` by the length of the last flight: the run stops at the first step (or,
+        for the hybrid, the first landing) past the stop.
+    max_flight : float
+        Longest flight, m (horizontal distance between losing and regaining contact).
+    window_merges : int
+        Times the window table was halved by merging neighbours (docs/model.md).
+    contact_time : float
+        s with at least one contact.
+    provenance : dict
+        Where and by what it was computed: bumpyline, model, numba, numpy and Python
+        versions, the CPU and the platform (never part of a store key).
+    tables : dict
+        Further tables by name (numpy arrays), if the engine records any.
+    """
+
+    scenario: Scenario
+    termination: str
+    windows: np.ndarray
+    impacts: np.ndarray
+    final: dict
+    energy: dict
+    steps: int
+    flights: int
+    simulated_time: float
+    wall_time: float
+    line_balls_passed: int
+    max_flight: float
+    window_merges: int
+    contact_time: float
+    provenance: dict = field(default_factory=dict)
+    tables: dict = field(default_factory=dict)
+    _line_x: Any = field(default=None, repr=False)
+
+    #: The scalar fields (everything but the scenario and the tables), as stored.
+    SCALARS = ("termination", "final", "energy", "steps", "flights", "simulated_time",
+               "wall_time", "line_balls_passed", "max_flight", "window_merges", "contact_time")
+
+    @property
+    def line_x(self) -> np.ndarray:
+        """Line-ball centres, m, relative to line ball 0 (rebuilt from the scenario)."""
+        if self._line_x is None:
+            from .engine import build_line
+
+            x, i0 = build_line(self.scenario)
+            object.__setattr__(self, "_line_x", x - x[i0])
+        return self._line_x
+
+    @property
+    def line_origin(self) -> int:
+        """Index of line ball 0 in `line_x`."""
+        from .engine import BACK_MARGIN
+
+        return BACK_MARGIN + int(math.ceil(self.scenario.phi))
+
+    def balance_error(self) -> float:
+        """J: final kinetic + potential + elastic + dissipated - initial (0 if exact)."""
+        e = self.energy
+        return (e["kinetic_translational"] + e["kinetic_rotational"] + e["potential"]
+                + e["elastic"] + e["dissipated_normal"] + e["dissipated_tangential"]
+                - e["initial"])
+
+    def scalars(self) -> dict[str, Any]:
+        """The record without its scenario and tables, JSON-ready (non-finite as None)."""
+        return {k: _jsonable(getattr(self, k)) for k in self.SCALARS}
+
+
+# ---------------------------------------------------------------------- pieces of analysis
+def transient_windows(record: Record, settings: AnalysisSettings | None = None) -> int:
+    """Number of leading windows that are the transient: those before the first window whose
+    end lies past line ball min(transient_line_balls, line_balls // 2).
+
+    windows["x"] is not monotonic (the ball can roll back); the transient ends after the first
+    window that reached that line ball.
+    """
+    st = _settings(settings)
+    s = record.scenario
+    n_tr = min(st.transient_line_balls, s.line_balls // 2)
+    w = record.windows
+    if n_tr == 0:
+        return 0
+    x_tr = record.line_x[record.line_origin + n_tr]
+    reached = np.nonzero(w["x"] >= x_tr)[0]
+    return int(reached[0]) + 1 if len(reached) else len(w)
+
+
+def steady_start_time(record: Record, settings: AnalysisSettings | None = None) -> float:
+    """Start time (s) of the steady part (the windows after the transient); inf if none."""
+    w = record.windows
+    first = transient_windows(record, settings)
+    if first >= len(w):
+        return math.inf
+    return float(w["t"][first] - w["duration"][first])
+
+
+def steady_impacts(record: Record, settings: AnalysisSettings | None = None) -> np.ndarray:
+    """The impacts of the steady part (after the transient)."""
+    t0 = steady_start_time(record, settings)
+    return record.impacts[record.impacts["t"] >= t0]
+
+
+FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("line_ball", "i8"),
+                         ("x_land", "f8"), ("gamma", "f8")])
+
+
+def flights(record: Record) -> np.ndarray:
+    """The free flights of a run, one row per landing (an impact after a flight):
+    t_land (s), duration (s), line_ball landed on, x_land (m, the contact point's projection
+    on the line: line-ball centre + (R + r) sin gamma), gamma (rad)."""
+    imp = record.impacts
+    sel = imp[imp["flight_time"] > 0]
+    out = np.empty(len(sel), dtype=FLIGHT_DTYPE)
+    out["t_land"] = sel["t"]
+    out["duration"] = sel["flight_time"]
+    out["line_ball"] = sel["line_ball"]
+    s = record.scenario
+    centre = record.line_x[record.line_origin + sel["line_ball"]] if len(sel) else 0.0
+    out["x_land"] = centre + (s.R + s.r) * np.sin(sel["gamma"])
+    out["gamma"] = sel["gamma"]
+    return out
+
+
+def energy_balance(record: Record, settings: AnalysisSettings | None = None
+                   ) -> tuple[float, float, float, bool]:
+    """(balance_error J, turnover J, relative error, ok) of a record's energy books.
+
+    The turnover is the energy the run moved through its books: the initial kinetic energy,
+    plus the magnitude of the work of gravity (minus the final potential energy), plus all
+    that was dissipated.  The relative error is |balance_error| / turnover; ok when it is at
+    most `energy_tol` (and every counter is finite).
+    """
+    st = _settings(settings)
+    e = record.energy
+    err = record.balance_error()
+    turnover = (abs(e["initial"]) + abs(e["potential"]) + abs(e["dissipated_normal"])
+                + abs(e["dissipated_tangential"]))
+    if not (math.isfinite(err) and math.isfinite(turnover)):
+        return err, turnover, math.nan, False
+    rel = abs(err) / turnover if turnover > 0 else (0.0 if err == 0 else math.inf)
+    return err, turnover, rel, bool(rel <= st.energy_tol)
+
+
+def _batch_mean_se(w: np.ndarray, batches: int) -> tuple[float, float]:
+    """Duration-weighted mean of the windowed v_x and its standard error by batch means.
+
+    The windows are split into `batches` consecutive batches of about equal duration; the
+    standard error is the spread of the batch means over sqrt(batches - 1).  Neighbouring
+    windows are correlated (the motion repeats on each line ball), which batches absorb.
+    """
+    dur = w["duration"]
+    mean = float((w["vx"] * dur).sum() / dur.sum())
+    if len(w) < 2 * batches:
+        return mean, float("inf")
+    edges = np.linspace(0.0, dur.sum(), batches + 1)
+    which = np.minimum(np.searchsorted(edges, np.cumsum(dur) - 0.5 * dur, side="right") - 1,
+                       batches - 1)
+    bm = np.array([(w["vx"][which == i] * dur[which == i]).sum() / dur[which == i].sum()
+                   for i in range(batches)])
+    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+
+
+def _recent_mean_vx(windows: np.ndarray) -> float:
+    """Duration-weighted mean windowed v_x over the last quarter of the run's time, m/s."""
+    t_end = windows["t"][-1]
+    recent = windows[windows["t"] >= t_end - 0.25 * t_end]
+    return float((recent["vx"] * recent["duration"]).sum() / recent["duration"].sum())
+
+
+# ---------------------------------------------------------------------- the measurement
+@dataclass(frozen=True)
+class Measurement:
+    """What the analysis of one record says (SI units).  See `measure`.
+
+    Attributes
+    ----------
+    regime : str
+        "A" (came to rest, or trapped), "B" (steady motion), "C" (a runaway flight, or v_x
+        drifting up) or "?" (not measured: too few windows after the transient, or the ball
+        left the line); docs/model.md, "Regimes".
+    regime_reason : str
+        The rule that decided it, in words.
+    steady : bool
+        True in regime B when the windowed v_x after the transient shows no drift.
+    mean_velocity : float
+        v̄, m/s: the duration-weighted mean of the windowed v_x after the transient, in regime
+        B only (a steady state exists); NaN otherwise.
+    final_velocity : float
+        m/s: the windowed v_x of the last window (the final v_x if there is no window).
+    mean_vx, mean_vy : float
+        m/s: the duration-weighted means of the windowed v_x and v_y after the transient,
+        whatever the regime (NaN without steady windows).
+    velocity_std : float
+        m/s: standard deviation of the windowed v_x after the transient.
+    mean_omega_R : float
+        m/s: -mean(omega) R after the transient, the rolling speed (positive rolling downhill).
+    impacts_per_line_ball, contact_fraction : float
+        Impacts per line ball passed and the fraction of time with a contact, after the
+        transient (the whole run if it has no steady part).
+    drift : float
+        (mean v_x of the last third - that of the first third) / |v̄| of the steady part; NaN
+        if too short.
+    drift_significant : bool
+        The drift exceeds `drift_sigmas` standard errors.
+    transient_windows : int
+    steady_start_time : float
+        s (inf without a steady part).
+    balance_error, energy_turnover, energy_error : float
+        J, J and the relative error |balance_error| / turnover (`energy_balance`).
+    energy_ok : bool
+        energy_error <= energy_tol.
+    settings : AnalysisSettings
+    """
+
+    regime: str
+    regime_reason: str
+    steady: bool
+    mean_velocity: float
+    final_velocity: float
+    mean_vx: float
+    mean_vy: float
+    velocity_std: float
+    mean_omega_R: float
+    impacts_per_line_ball: float
+    contact_fraction: float
+    drift: float
+    drift_significant: bool
+    transient_windows: int
+    steady_start_time: float
+    balance_error: float
+    energy_turnover: float
+    energy_error: float
+    energy_ok: bool
+    settings: AnalysisSettings = DEFAULT_SETTINGS
+
+    #: The keys `to_dict` gives, in order (the measurement part of `Run.to_dict`).
+    KEYS = ("regime", "regime_reason", "steady", "mean_velocity", "final_velocity", "mean_vx",
+            "mean_vy", "velocity_std", "mean_omega_R", "impacts_per_line_ball",
+            "contact_fraction", "drift", "drift_significant", "transient_windows",
+            "steady_start_time", "energy_ok", "energy_error")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: _jsonable(getattr(self, k)) for k in self.KEYS}
+
+
+def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> Measurement:
+    """Analyse a record: its regime, v̄, fluctuations, drift and energy balance.
+
+    Rules, in order (docs/model.md, "Regimes"):
+
+    1. termination "rest": A (came to rest); termination "runaway": C (runaway flight);
+    2. the ball left the generated line before `line_balls`: "?";
+    3. at least `min_steady_windows` windows after the transient:
+       |v̄| < trapped_speed: A (trapped); v_x drifting up beyond drift_tol and drift_sigmas
+       standard errors: C (accelerating); else B;
+    4. fewer: A if the run ended at max_time with the windowed v_x of its last quarter below
+       trapped_speed (trapped before the end of its transient: a conservative ball caught in
+       its first valley); else "?" (too short to measure).
+
+    Parameters
+    ----------
+    record : Record
+    settings : AnalysisSettings, dict of its fields, or None (the defaults)
+    """
+    st = _settings(settings)
+    s = record.scenario
+    w = record.windows
+    n_win = len(w)
+    nan = math.nan
+    first = transient_windows(record, st)
+    steady_w = w[first:]
+    n_st = len(steady_w)
+    t = record.simulated_time
+    if n_st:
+        dur = steady_w["duration"]
+        total = dur.sum()
+        v_mean = float((steady_w["vx"] * dur).sum() / total)
+        # the spread of the `window`-step windowed v_x, from their second moment (exact also
+        # where windows were merged)
+        v_std = math.sqrt(max(float((steady_w["vx2"] * dur).sum() / total) - v_mean**2, 0.0))
+        vy_mean = float((steady_w["vy"] * dur).sum() / total)
+        omega_r = -float((steady_w["omega"] * dur).sum() / total) * s.R
+        contact = float((steady_w["contact"] * dur).sum() / total)
+        t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
+        n_tr = min(st.transient_line_balls, s.line_balls // 2)
+        balls_steady = record.line_balls_passed - n_tr
+        n_imp_steady = int(np.count_nonzero(record.impacts["t"] >= t_steady))
+        per_ball = n_imp_steady / balls_steady if balls_steady > 0 else nan
+    else:
+        v_mean = v_std = vy_mean = omega_r = nan
+        t_steady = math.inf
+        contact = record.contact_time / t if t > 0 else nan
+        passed = record.line_balls_passed
+        per_ball = len(record.impacts) / passed if passed > 0 else nan
+
+    # drift of the steady part: last third against first third, by time.  It counts when it
+    # exceeds drift_tol of v̄ and drift_sigmas standard errors of the difference (batch means
+    # within each third), so that the noise of a short run is not taken for a trend.
+    drift, significant = nan, False
+    if n_st >= st.min_steady_windows:
+        tt = steady_w["t"]
+        t0, t1 = tt[0], tt[-1]
+        a = steady_w[tt <= t0 + (t1 - t0) / 3.0]
+        b = steady_w[tt >= t1 - (t1 - t0) / 3.0]
+        ma, sa = _batch_mean_se(a, st.drift_batches)
+        mb, sb = _batch_mean_se(b, st.drift_batches)
+        scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
+        drift = (mb - ma) / scale
+        significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))
+    drifting = abs(drift) > st.drift_tol and significant if math.isfinite(drift) else False
+
+    term = record.termination
+    if term == "rest":
+        regime, why = "A", "came to rest"
+    elif term == "runaway":
+        regime, why = "C", "runaway flight"
+    elif term == "line_end" and record.line_balls_passed < s.line_balls:
+        regime, why = "?", "left the generated line before passing line_balls"
+    elif n_st >= st.min_steady_windows:
+        if abs(v_mean) < st.trapped_speed:
+            regime, why = "A", "trapped: |mean v_x| after the transient below trapped_speed"
+        elif drift > st.drift_tol and significant:
+            regime, why = "C", "accelerating: v_x drifting up"
+        else:
+            regime, why = "B", "steady motion" + ("" if not drifting else
+                                                  " (v_x still drifting down)")
+    elif term == "max_time" and n_win and abs(_recent_mean_vx(w)) < st.trapped_speed:
+        regime, why = "A", ("trapped before the end of the transient: windowed v_x of the "
+                            "last quarter below trapped_speed")
+    else:
+        regime, why = "?", (f"too short to measure: {n_st} windows after the transient "
+                            f"({st.min_steady_windows} needed)")
+    steady = regime == "B" and not drifting
+    if n_win:
+        final_v = float(w["vx"][-1])
+    else:
+        final_v = float(record.final["vx"])
+    err, turnover, rel, ok = energy_balance(record, st)
+    return Measurement(
+        regime=regime, regime_reason=why, steady=bool(steady),
+        mean_velocity=float(v_mean) if regime == "B" else nan,
+        final_velocity=final_v, mean_vx=float(v_mean), mean_vy=float(vy_mean),
+        velocity_std=float(v_std), mean_omega_R=float(omega_r),
+        impacts_per_line_ball=float(per_ball), contact_fraction=float(contact),
+        drift=float(drift), drift_significant=significant, transient_windows=int(first),
+        steady_start_time=float(t_steady), balance_error=float(err),
+        energy_turnover=float(turnover), energy_error=float(rel), energy_ok=ok, settings=st)
+
+
+# ---------------------------------------------------------------------- the run
+@dataclass(frozen=True, eq=False)
+class Run:
+    """The result of `simulate`: a run's `record` and its `analysis` at the default settings.
+
+    Every measurement is also an attribute of the Run (``run.regime``, ``run.mean_velocity``,
+    ...: see `Measurement`), and so is every part of the record (``run.windows``,
+    ``run.impacts``, ``run.energy``, ``run.steps``, ...: see `Record`).  `measure` analyses the
+    same record with other settings; nothing is simulated again.
+
+    The analysis is computed from the record as a store keeps it (`stored_record`; docs/
+    sweeps.md, "Records"), so a run and its stored copy report the same bits.
+    """
+
+    record: Record
+    analysis: Measurement
+    stored: Record | None = field(default=None, repr=False)
+
+    def measure(self, settings: AnalysisSettings | dict | None = None) -> Measurement:
+        """The measurement of this run's record with other analysis settings."""
+        st = _settings(settings)
+        if st == self.analysis.settings:
+            return self.analysis
+        return measure(self.stored_record, st)
+
+    @property
+    def stored_record(self) -> Record:
+        """The record as a store keeps it (`bumpyline.store.stored_record`), which the
+        measurements are computed from."""
+        if self.stored is None:
+            from .store import stored_record
+
+            object.__setattr__(self, "stored", stored_record(self.record))
+        return self.stored
+
+    def __getattr__(self, name):
+        # only called for names that are not attributes: delegate to the parts
+        if name.startswith("__"):
+            raise AttributeError(name)
+        analysis = object.__getattribute__(self, "analysis")
+        if name in Measurement.__dataclass_fields__:
+            return getattr(analysis, name)
+        record = object.__getattribute__(self, "record")
+        if hasattr(record, name) and not name.startswith("_"):
+            return getattr(record, name)
+        raise AttributeError(f"'Run' object has no attribute {name!r}")
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | set(Measurement.__dataclass_fields__)
+                      | {f for f in Record.__dataclass_fields__ if not f.startswith("_")}
+                      | {"line_x", "line_origin"})
+
+    @property
+    def steady_windows(self) -> np.ndarray:
+        """The windows after the transient."""
+        return self.record.windows[self.analysis.transient_windows:]
+
+    @property
+    def steps_per_second(self) -> float:
+        r = self.record
+        return r.steps / r.wall_time if r.wall_time > 0 else float("nan")
+
+    @property
+    def energy(self) -> dict:
+        """The record's energy counters (J) with balance_error and turnover added."""
+        e = dict(self.record.energy)
+        e["balance_error"] = self.analysis.balance_error
+        e["turnover"] = self.analysis.energy_turnover
+        return e
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary as a JSON-ready dict (the keys of `bumpyline run --json`, documented in
+        docs/model.md, "The summary"), from the record as stored."""
+        return summary(self.stored_record, self.analysis)
+
+    def __repr__(self) -> str:
+        return (f"Run(regime={self.regime!r}, mean_velocity={self.mean_velocity:.6g}, "
+                f"steps={self.steps}, scenario={self.scenario!r})")
+
+
+def summary(record: Record, m: Measurement, scenario: Scenario | None = None) -> dict:
+    """The summary of a record and its measurement (`Run.to_dict`), JSON-ready.
+
+    `scenario` replaces the record's own in the ``scenario`` entry (a store returns the
+    scenario asked for, which may differ from the stored one in fields that do not change the
+    run, such as the seed of a regular line).
+    """
+    s = record.scenario
+    steps_per_second = record.steps / record.wall_time if record.wall_time > 0 else None
+    energy = dict(record.energy)
+    energy["balance_error"] = m.balance_error
+    energy["turnover"] = m.energy_turnover
+    d = m.to_dict()
+    d.update({
+        "termination": record.termination,
+        "collision_time": s.collision_time,
+        "slip_time": s.slip_time,
+        "effective_damping_time": s.effective_damping_time,
+        "gamma_n": s.gamma_n,
+        "dt": s.timestep,
+        "steps": record.steps,
+        "flights": record.flights,
+        "simulated_time": record.simulated_time,
+        "wall_time": record.wall_time,
+        "steps_per_second": steps_per_second,
+        "line_balls_passed": record.line_balls_passed,
+        "n_impacts": int(len(record.impacts)),
+        "max_flight": record.max_flight,
+        "window_merges": record.window_merges,
+        "energy": energy,
+        "analysis": m.settings.to_dict(),
+        "provenance": dict(record.provenance),
+        "scenario": (scenario or s).to_dict(),
+    })
+    order = ("regime", "regime_reason", "termination", "steady", "mean_velocity",
+             "final_velocity")
+    out = {k: d[k] for k in order}
+    out.update({k: v for k, v in d.items() if k not in out})
+    return {k: _jsonable(v) for k, v in out.items()}
+
+
+def _jsonable(v):
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating, float)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    return v
