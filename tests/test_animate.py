@@ -50,7 +50,8 @@ def test_bad_rates_are_refused(kw):
 def test_gif_has_the_frames(tmp_path):
     from PIL import Image
 
-    info = animate(BASE, tmp_path / "ball.gif", max_frames=8, progress=False)
+    info = animate(Scenario(phi=2.25, sin_theta=0.08, line_balls=8, integrator="hybrid"),
+                   tmp_path / "ball.gif", max_frames=8, progress=False)
     assert info["frames"] == 8 and info["slow"] == pytest.approx(1.0, rel=0.01)
     with Image.open(tmp_path / "ball.gif") as im:
         assert im.n_frames == 8
@@ -120,7 +121,7 @@ def test_xyz_trajectory_round_trip(tmp_path):
     q = np.array(b[4:8])
     assert np.linalg.norm(q) == pytest.approx(1.0)
     assert 2 * np.arctan2(q[2], q[3]) == pytest.approx(
-        (w["phi"] + np.pi) % (2 * np.pi) - np.pi, abs=1e-6)
+        (w["angle"] + np.pi) % (2 * np.pi) - np.pi, abs=1e-6)
     assert b[8] == pytest.approx(w["vx"]) and b[13] == pytest.approx(w["omega"])
     assert all(float(a[2]) == 0.0 and float(a[4]) == pytest.approx(run.scenario.r) for a in lines)
     assert float(header.split("Time=")[1].split()[0]) == pytest.approx(w["t"])

@@ -27,7 +27,7 @@ from bumpyline.scenario import ParameterError
 TEST_PRESET = dataclasses.replace(
     C.QUICK, name="test", line_balls=60, long_line_balls=100, sin_step=0.02, launches=(0.2, 0.4),
     seeds=(0,), phase_phis=(2.0, 3.0), phase_line_balls=60, phase_launches=(0.2, 0.4),
-    phase_resolution=0.008, small_r_line_balls=30, kn_values=(2e6, 2e8), dt_divisors=(25, 100),
+    phase_resolution=0.008, small_r_line_balls=30, kn_values=(2e6, 2e8), dt_divisors=(40, 100),
     peak_sin_step=0.02)
 
 
@@ -212,8 +212,8 @@ def test_flights_after_pair_an_impact_with_the_next_flight():
 def test_steady_start_and_settling_agree_with_the_engine():
     sc = Scenario(phi=2.25, sin_theta=0.06, vx0=0.3, line_balls=60, integrator="hybrid")
     run = simulate(sc, progress=False)
-    t0 = C.steady_start_time(sc, run.windows)
-    w = run.windows[run.transient_windows]
+    t0 = C.steady_start_time(run.stored_record)
+    w = run.stored_record.windows[run.transient_windows]
     assert t0 == pytest.approx(w["t"] - w["duration"])
     from bumpyline.figures.fig02_velocity_vs_inclination import settle_line_balls
 
@@ -244,7 +244,7 @@ def test_combine_curves_takes_the_majority_region():
                 "v": np.array(v, float), "v_err": np.full(n, 0.01), "omega_R": np.array(v, float),
                 "v_all": np.array(v, float), "moving": np.array(region) != "A",
                 "launch_dependent": np.array(region) == "C", "regime": z.astype(str),
-                "mean_velocity": z, "steady_velocity": z, "velocity_std": z,
+                "mean_velocity": z, "mean_vx": z, "velocity_std": z,
                 "mean_omega_R": z, "steady": z.astype(bool), "tangential_share": z}
 
     c = C.combine_curves([curve(["A", "B", "B", "C"], [0, 0.1, 0.2, 0.5]),

@@ -120,7 +120,7 @@ def test_hybrid_restitution_is_exact(e_n):
     assert len(run.impacts) == 1
     assert run.final["vy"] / 0.1 == pytest.approx(e_n, abs=2e-6)  # Gear: 5e-5
     assert run.impacts["contact_duration"][0] == pytest.approx(s.collision_time, rel=1e-6)
-    assert run.steps < 60  # MD only inside the contact
+    assert run.steps <= math.ceil(s.collision_time / s.timestep) + 2  # MD only in contact
 
 
 def test_hybrid_elastic_bouncing_conserves_energy_per_impact():

@@ -103,7 +103,7 @@ class _Scene:
 
         w = self.run.windows
         s = self.s
-        x, y, ang = float(w["x"][i]), float(w["y"][i]), float(w["phi"][i])
+        x, y, ang = float(w["x"][i]), float(w["y"][i]), float(w["angle"][i])
         self.ball.center = (x, y)
         # the mark points up at angle 0 and turns with the ball (omega about z)
         a = ang + math.pi / 2
@@ -273,7 +273,7 @@ def write_xyz(run, path, every: int = 1, max_frames: int | None = None) -> int:
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", encoding="ascii") as fh:
         for row in w:
-            half = 0.5 * float(row["phi"])
+            half = 0.5 * float(row["angle"])
             fh.write(f"{n_atoms}\n")
             fh.write(f'Properties={props} Time={float(row["t"]):.9g} pbc="F F F" '
                      f"phi={s.phi:g} sin_theta={s.sin_theta:g} e_n={s.e_n:g} {eps} "

@@ -46,14 +46,29 @@ _MODEL_OPTIONS = [
     ("--vx0", "vx0", float, "launch velocity along the line, m/s"),
     ("--vy0", "vy0", float, "launch velocity normal to the line, m/s"),
     ("--omega0", "omega0", float, "launch angular velocity, rad/s"),
-    ("--dt", "dt", float, "timestep, s (default: min(t_c/50, tau_s/5))"),
+    ("--dt", "dt", float, "timestep, s (default: min(t_c/50, tau_eff/10))"),
     ("--integrator", "integrator", str, "gear (the paper's), verlet, or hybrid (exact flights)"),
     ("--inertia", "inertia", str, "sphere or disc"),
     ("--line-balls", "line_balls", int, "stop after passing this many line balls"),
     ("--max-time", "max_time", float, "stop after this much simulated time, s"),
     ("--window", "window", int, "timesteps per averaging window"),
-    ("--transient-line-balls", "transient_line_balls", int, "line balls of transient"),
 ]
+
+# option name -> (AnalysisSettings field, type, help): how the record is analysed
+_ANALYSIS_OPTIONS = [
+    ("--transient-line-balls", "transient_line_balls", int,
+     "line balls of transient (default 20)"),
+    ("--drift-tol", "drift_tol", float, "relative drift of v_x that counts (default 0.05)"),
+]
+
+
+def analysis_from_args(args: argparse.Namespace):
+    """The AnalysisSettings from parsed options (the defaults where none is given)."""
+    from .analysis import AnalysisSettings
+
+    kw = {name: getattr(args, name) for _, name, _, _ in _ANALYSIS_OPTIONS
+          if getattr(args, name, None) is not None}
+    return AnalysisSettings(**kw)
 
 
 def add_scenario_options(p: argparse.ArgumentParser) -> None:
@@ -67,6 +82,13 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     space.add_argument("--epsilon-max", type=float, help="disordered line: gaps uniform in [0, max]")
     for opt, name, typ, text in _MODEL_OPTIONS:
         g.add_argument(opt, dest=name, type=typ, help=f"{text} ({_field_help(name)})")
+
+
+def add_analysis_options(p: argparse.ArgumentParser) -> None:
+    """Options of the analysis of the record (bumpyline.analysis.AnalysisSettings)."""
+    g = p.add_argument_group("analysis of the record (docs/model.md)")
+    for opt, name, typ, text in _ANALYSIS_OPTIONS:
+        g.add_argument(opt, dest=name, type=typ, help=text)
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -85,7 +107,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return Scenario(**kw)
 
 
-_REGIME_TEXT = {"A": "stopped", "B": "steady motion", "C": "accelerating / runaway"}
+_REGIME_TEXT = {"A": "stopped", "B": "steady motion", "C": "accelerating / runaway",
+                "?": "not measured"}
 _END_TEXT = {
     "line_balls": "passed {n} line balls",
     "max_time": "reached max_time",
@@ -110,8 +133,9 @@ def _si(value: float, unit: str) -> str:
     return f"{value / scale:.4g} {p}{unit}"
 
 
-def format_summary(run) -> str:
-    """The human-readable summary of a Run."""
+def format_summary(run, m=None) -> str:
+    """The human-readable summary of a Run (and of its measurement `m`, default its own)."""
+    m = run.analysis if m is None else m
     s = run.scenario
     d = s.derived()
     e = run.energy
@@ -119,25 +143,33 @@ def format_summary(run) -> str:
                if s.disordered else f"epsilon={s.epsilon:g}")
     diss = e["dissipated_normal"] + e["dissipated_tangential"]
     tshare = e["dissipated_tangential"] / diss if diss > 0 else float("nan")
+    if m.regime == "B":
+        velocity = (f"mean velocity   v = {m.mean_velocity:.5g} m/s"
+                    + (f" +- {m.velocity_std:.3g} m/s (std of the windowed v_x)"
+                       if math.isfinite(m.velocity_std) else ""))
+    else:
+        velocity = (f"mean velocity   none (no steady state: regime {m.regime}); final "
+                    f"windowed v_x = {m.final_velocity:.5g} m/s")
     lines = [
         f"phi={s.phi:g}, sin(theta)={s.sin_theta:g} (theta={s.theta_deg:.3f} deg), {spacing}, "
         f"e_n={s.e_n:g}, mu={s.mu:g}, r={_si(s.r, 'm')}, {s.integrator}",
-        f"regime          {run.regime} ({_REGIME_TEXT[run.regime]}); ended: "
+        f"regime          {m.regime} ({_REGIME_TEXT[m.regime]}"
+        + ("" if m.regime_reason == _REGIME_TEXT[m.regime] else f": {m.regime_reason}")
+        + "); ended: "
         + _END_TEXT[run.termination].format(n=run.line_balls_passed)
-        + ("" if run.steady or run.regime != "B" else "; WARNING: v_x still drifting"),
-        f"mean velocity   v = {run.mean_velocity:.5g} m/s"
-        + (f" +- {run.velocity_std:.3g} m/s (std of the windowed v_x)"
-           if math.isfinite(run.velocity_std) else "")
-        + ("" if run.regime == "B" else " (last window)"),
-        f"rolling speed   omega R = {run.mean_omega_R:.5g} m/s",
-        f"impacts         {run.impacts_per_line_ball:.3g} per line ball ({len(run.impacts)} in all); "
-        f"in contact {100 * run.contact_fraction:.3g} % of the time; longest flight "
+        + ("" if m.steady or m.regime != "B" else "; WARNING: v_x still drifting"),
+        velocity,
+        f"rolling speed   omega R = {m.mean_omega_R:.5g} m/s",
+        f"impacts         {m.impacts_per_line_ball:.3g} per line ball ({len(run.impacts)} in all); "
+        f"in contact {100 * m.contact_fraction:.3g} % of the time; longest flight "
         f"{_si(run.max_flight, 'm')}",
         f"energy          dissipated {_si(e['dissipated_normal'], 'J')} normal, "
         f"{_si(e['dissipated_tangential'], 'J')} tangential ({100 * tshare:.3g} %); "
-        f"balance error {_si(e['balance_error'], 'J')}",
+        f"balance error {_si(m.balance_error, 'J')} ({m.energy_error:.2g} of "
+        f"{_si(m.energy_turnover, 'J')} turned over"
+        + ("" if m.energy_ok else f"; WARNING: above {m.settings.energy_tol:g}") + ")",
         f"derived         t_c = {_si(d['collision_time'], 's')}, gamma_n = {d['gamma_n']:.4g} kg/s, "
-        f"tau_s = {_si(d['slip_time'], 's')}, dt = {_si(d['dt'], 's')}, "
+        f"tau_eff = {_si(d['effective_damping_time'], 's')}, dt = {_si(d['dt'], 's')}, "
         f"gamma_max = {d['gamma_max_deg']:.3f} deg",
         f"run             {run.steps} steps"
         + (f" + {run.flights} exact flights" if run.flights else "")
@@ -145,6 +177,16 @@ def format_summary(run) -> str:
         f"{_si(run.wall_time, 's')} wall, {run.steps_per_second / 1e6:.3g} M steps/s",
     ]
     return "\n".join(lines)
+
+
+def energy_warning(m) -> str | None:
+    """One line for stderr when a run's energy books do not balance, else None."""
+    if m.energy_ok:
+        return None
+    return (f"bumpyline run: warning: the energy balance is off by {m.energy_error:.3g} of the "
+            f"{m.energy_turnover:.4g} J the run turned over (more than energy_tol = "
+            f"{m.settings.energy_tol:g}): its numbers are not to be trusted (docs/model.md, "
+            "\"The energy balance\").")
 
 
 def write_impacts_csv(run, path: str) -> None:
@@ -167,7 +209,9 @@ def _cmd_run(args) -> int:
     from .engine import simulate
 
     scenario = scenario_from_args(args)
+    settings = analysis_from_args(args)
     run = simulate(scenario, progress=None if not args.no_progress else False)
+    m = run.measure(settings)
     if args.impacts:
         write_impacts_csv(run, args.impacts)
     if args.plot:
@@ -179,9 +223,14 @@ def _cmd_run(args) -> int:
 
         write_xyz(run, args.trajectory)
     if args.json:
-        print(json.dumps(run.to_dict(), indent=2))
+        from .analysis import summary
+
+        print(json.dumps(summary(run.stored_record, m), indent=2))
     else:
-        print(format_summary(run))
+        print(format_summary(run, m))
+    warning = energy_warning(m)
+    if warning:
+        print(warning, file=sys.stderr)
     return 130 if run.termination == "interrupted" else 0
 
 
@@ -215,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="simulate one scenario and summarise it")
     add_scenario_options(r)
+    add_analysis_options(r)
     out = r.add_argument_group("output")
     out.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     out.add_argument("--impacts", metavar="FILE.csv", help="write one row per impact")

@@ -9,8 +9,8 @@ Criteria (paper, sec. III.A), evaluated at one inclination over a set of launch 
 misjudges the regime near both boundaries, and at small Phi a fast launch can be trapped
 during its transient well inside region B):
 
-* **moving** (the AB criterion): at least one launch does not end at rest (regime A, as the
-  engine classifies it: at rest, or trapped with |v̄| < rest_speed).  In practice this is a
+* **moving** (the AB criterion): at least one launch moves (regime B or C; A is at rest or
+  trapped, and a run too short to measure, regime "?", is ignored).  In practice this is a
   launch reaching a steady state B with v̄ != 0 -- "the minimum angle for which a steady
   state with v̄ != 0 still exists".  theta_AB is the smallest moving inclination.  If the
   first moving inclination found has no run in B (region A passes straight to C), a note
@@ -66,8 +66,8 @@ class PhasePoint:
 
     @property
     def moving(self) -> bool:
-        """Not every launch ends at rest (regime A)."""
-        return any(r != "A" for r in self.regimes)
+        """Some launch moves (regime B or C); a run too short to measure ("?") is no evidence."""
+        return any(r in ("B", "C") for r in self.regimes)
 
     @property
     def has_steady_B(self) -> bool:

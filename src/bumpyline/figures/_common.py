@@ -18,6 +18,8 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+# the steady part of a record is the analysis's own rule (docs/model.md), never a copy of it
+from ..analysis import steady_impacts, steady_start_time
 from ..scenario import ParameterError, Scenario
 
 __all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "frange",
@@ -55,7 +57,7 @@ QUICK = Preset(
     launches=(0.1, 0.3, 0.5), seeds=(0, 1, 2), phase_phis=(1.5, 2.0, 2.5, 3.0, 4.0),
     phase_line_balls=200, phase_launches=(0.1, 0.2, 0.3, 0.5), phase_resolution=0.004,
     phase_step=0.01, small_r_line_balls=60, kn_values=(2e6, 2e7, 2e8, 2e9),
-    dt_divisors=(25, 50, 100, 200), peak_sin_step=0.01,
+    dt_divisors=(40, 50, 100, 200), peak_sin_step=0.01,
 )
 FULL = Preset(
     name="full", line_balls=1000, long_line_balls=3000, sin_step=0.0025,
@@ -64,7 +66,7 @@ FULL = Preset(
     phase_line_balls=400, phase_launches=(0.05, 0.1, 0.2, 0.3, 0.5), phase_resolution=0.001,
     phase_step=0.005, small_r_line_balls=150,
     kn_values=tuple(float(f"{v:.3g}") for v in 2e6 * np.logspace(0, 3, 10)),
-    dt_divisors=(25, 30, 35, 50, 70, 100, 140, 200), peak_sin_step=0.0025,
+    dt_divisors=(40, 45, 50, 60, 70, 100, 140, 200), peak_sin_step=0.0025,
 )
 
 
@@ -201,10 +203,16 @@ class Runner:
 
     def arrays(self, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
         """(impacts, windows) of one scenario's run (computed and stored if needed)."""
-        got = self.store.get_arrays(scenario)
+        rec = self.record(scenario)
+        return rec.impacts, rec.windows
+
+    def record(self, scenario: Scenario):
+        """The `bumpyline.analysis.Record` of one scenario's run, as stored (computed and
+        stored if needed)."""
+        got = self.store.get_record(scenario)
         if got is None:
             self.run([scenario], keep_arrays=True)
-            got = self.store.get_arrays(scenario)
+            got = self.store.get_record(scenario)
         return got
 
     def prefetch(self, plan: Iterable[tuple[Scenario, bool]]) -> None:
@@ -341,13 +349,13 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
     Returns
     -------
     dict with numpy arrays over sin_theta (axis 0) and launch (axis 1):
-        sin_theta, launches, regime (str), mean_velocity, steady_velocity, velocity_std,
+        sin_theta, launches, regime (str), mean_velocity, mean_vx, velocity_std,
         mean_omega_R (m/s), steady (bool), tangential_share (of the dissipated energy);
     and per inclination: v (mean v̄ over the launches in a drift-free B, NaN if none), v_err
     (sqrt of the mean window variance plus the variance over launches, m/s), omega_R (m/s),
     n_B (launches used), moving, launch_dependent, spread (relative), region ("A", "B", "C"
     on the grid: before AB, from AB to below BC, from BC on), v_all (mean over the launches
-    not at rest of steady_velocity: what is plotted above theta_BC); and sin_AB_grid,
+    in B or C of mean_vx: what is plotted above theta_BC); and sin_AB_grid,
     sin_BC_grid (NaN if not found).
     """
     from ..phase import PhasePoint
@@ -364,7 +372,7 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
 
     regime = np.array([r["regime"] for r in rows]).reshape(ns, nl)
     steady = np.array([bool(r["steady"]) for r in rows]).reshape(ns, nl)
-    mv, sv, vstd, omr = (col("mean_velocity"), col("steady_velocity"), col("velocity_std"),
+    mv, sv, vstd, omr = (col("mean_velocity"), col("mean_vx"), col("velocity_std"),
                          col("mean_omega_R"))
     dn = np.array([r["energy"].get("dissipated_normal") or 0.0 for r in rows]).reshape(ns, nl)
     dtg = np.array([r["energy"].get("dissipated_tangential") or 0.0 for r in rows]).reshape(ns, nl)
@@ -392,7 +400,7 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
             var_l = float(np.var(mv[i][ok])) if ok.sum() > 1 else 0.0
             v_err[i] = math.sqrt(var_w + var_l)
             om[i] = float(np.mean(omr[i][ok]))
-        notA = (regime[i] != "A") & np.isfinite(sv[i])
+        notA = np.isin(regime[i], ("B", "C")) & np.isfinite(sv[i])
         if notA.any():
             v_all[i] = float(np.mean(sv[i][notA]))
     ab = np.nonzero(moving)[0]
@@ -402,7 +410,7 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
     region = np.array(["A"] * i_ab + ["B"] * (i_bc - i_ab) + ["C"] * (ns - i_bc))
     return {
         "sin_theta": np.array(sin_thetas), "launches": np.array(launches), "regime": regime,
-        "mean_velocity": mv, "steady_velocity": sv, "velocity_std": vstd, "mean_omega_R": omr,
+        "mean_velocity": mv, "mean_vx": sv, "velocity_std": vstd, "mean_omega_R": omr,
         "steady": steady, "tangential_share": tshare, "v": v, "v_err": v_err, "omega_R": om,
         "v_all": v_all, "n_B": n_b, "moving": moving, "launch_dependent": dep, "spread": spread,
         "region": region,
@@ -438,7 +446,8 @@ def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
     above = (curve["region"] == "C") & above
     if above.any() and y == "v":
         ax.plot(s[above], curve["v_all"][above] * scale, ls=":", lw=0.8, color=c)
-        sv = np.where(curve["regime"] != "A", curve["steady_velocity"], np.nan)[above] * scale
+        sv = np.where(np.isin(curve["regime"], ("B", "C")), curve["mean_vx"],
+                      np.nan)[above] * scale
         ss = np.repeat(s[above][:, None], sv.shape[1], axis=1)
         ax.plot(ss.ravel(), sv.ravel(), marker=marker, ls="none", mfc="none", ms=3.5,
                 mew=0.7, color=c, alpha=0.8)
@@ -446,31 +455,6 @@ def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
 
 
 # ---------------------------------------------------------------------- impact tables
-def steady_start_time(scenario: Scenario, windows: np.ndarray) -> float:
-    """Start time (s) of the steady part of a run: the engine's rule (docs/model.md) -- the
-    windows after the ball has passed min(transient_line_balls, line_balls // 2) line balls."""
-    from ..engine import build_line
-
-    if len(windows) == 0:
-        return math.inf
-    n_tr = min(scenario.transient_line_balls, scenario.line_balls // 2)
-    if n_tr == 0:
-        return float(windows["t"][0] - windows["duration"][0])
-    line_x, i0 = build_line(scenario)
-    x_tr = line_x[i0 + n_tr] - line_x[i0]
-    reached = np.nonzero(windows["x"] >= x_tr)[0]
-    first = int(reached[0]) + 1 if len(reached) else len(windows)
-    if first >= len(windows):
-        return math.inf
-    return float(windows["t"][first] - windows["duration"][first])
-
-
-def steady_impacts(scenario: Scenario, impacts: np.ndarray, windows: np.ndarray) -> np.ndarray:
-    """The impacts of the steady part (after the transient)."""
-    t0 = steady_start_time(scenario, windows)
-    return impacts[impacts["t"] >= t0]
-
-
 def flights_after(impacts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(gamma of impact n, time of flight after it), for impacts followed by a flight.
 
@@ -678,7 +662,7 @@ def combine_curves(curves: Sequence[dict]) -> dict:
     out["region"] = region
     out["moving"] = np.array([c["moving"] for c in curves]).any(axis=0)
     out["launch_dependent"] = region == "C"
-    for k in ("regime", "mean_velocity", "steady_velocity", "velocity_std", "mean_omega_R",
+    for k in ("regime", "mean_velocity", "mean_vx", "velocity_std", "mean_omega_R",
               "steady", "tangential_share"):
         out[k] = np.concatenate([c[k] for c in curves], axis=1)
     s = first["sin_theta"]

@@ -1,9 +1,9 @@
 """Beyond the paper (2): does v̄ converge with the timestep dt?
 
 The paper gives no timestep; a constant-timestep Gear integrator (the paper's) needs dt to
-resolve the collision time t_c.  We vary dt from t_c / 25 to t_c / 200 at Phi = 3.0 (the
+resolve the collision time t_c.  We vary dt from t_c / 40 to t_c / 200 at Phi = 3.0 (the
 paper's parameters otherwise: epsilon = 0, e_n = 0.7; at Phi = 3 the whole range is below the
-largest dt the engine accepts, min(t_c/10, tau_s/8, tau_n/8)):
+largest dt the engine accepts, min(t_c/10, tau_eff/8) = t_c/37.2):
 
 * inside region B (sin theta = 0.05): v̄ should converge, and the same from every launch;
 * above theta_BC (sin theta = 0.10): the hopping motion is irregular, v̄ depends on the launch
@@ -11,8 +11,8 @@ largest dt the engine accepts, min(t_c/10, tau_s/8, tau_n/8)):
 
 Both the Gear integrator at constant dt and the hybrid one (dt inside contacts only; exact
 free flights) are run; the hybrid's agreement with converged Gear is the number that justifies
-its use for the reproduction.  v̄ is the steady mean of the windowed v_x (``steady_velocity``)
-of each launch.
+its use for the reproduction.  v̄ is the mean of the windowed v_x after the transient
+(``mean_vx``) of each launch.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ KEY = "dt"
 OUTPUTS = ("beyond_dt",)
 TITLE = "Beyond the paper: convergence with dt"
 CAPTION = ("Phi = 3.0, epsilon = 0, e_n = 0.7; sin theta = 0.05 (region B) and 0.10 (above "
-           "theta_BC); dt = t_c/25 ... t_c/200; Gear and hybrid integrators; several launches.")
+           "theta_BC); dt = t_c/40 ... t_c/200; Gear and hybrid integrators; several launches.")
 PAPER = ("The paper does not give its dt; it warns of constant-timestep artefacts (brake "
          "failure) at grazing, fast impacts in the jumping regime.")
 CLAIMS = ()
@@ -62,7 +62,7 @@ def data(quick: bool = False, runner=None) -> dict:
     keys = list(scs)
     with C.borrowed(runner) as r:
         rows = r.run([scs[k] for k in keys])
-    v = {k: (math.nan if row["steady_velocity"] is None else row["steady_velocity"])
+    v = {k: (math.nan if row["mean_vx"] is None else row["mean_vx"])
          for k, row in zip(keys, rows)}
     regime = {k: row["regime"] for k, row in zip(keys, rows)}
     n = np.array(p.dt_divisors)

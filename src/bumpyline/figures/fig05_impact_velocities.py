@@ -49,9 +49,9 @@ def impact_run(quick: bool, runner) -> dict:
     """The run of Figs. 5 and 6: its summary, steady impacts and windows."""
     sc = scenario(quick, runner)
     summary = runner.run([sc], keep_arrays=True)[0]
-    imp, win = runner.arrays(sc)
-    return {"scenario": sc, "summary": summary, "impacts": C.steady_impacts(sc, imp, win),
-            "windows": win}
+    rec = runner.record(sc)
+    return {"scenario": sc, "summary": summary, "impacts": C.steady_impacts(rec),
+            "windows": rec.windows}
 
 
 def vn_numbers(gamma: np.ndarray, v_n: np.ndarray, gamma_max: float,

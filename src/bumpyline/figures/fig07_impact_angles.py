@@ -58,8 +58,7 @@ def angle_panel(runner, sc, launches, tol: float = 0.05) -> dict:
     from ..phase import PhasePoint
 
     summ = runner.run([sc], keep_arrays=True)[0]
-    imp, win = runner.arrays(sc)
-    st = C.steady_impacts(sc, imp, win)
+    st = C.steady_impacts(runner.record(sc))
     rows = runner.run(launches)
     pp = PhasePoint(sin_theta=sc.sin_theta,
                     launch_velocities=tuple(s.vx0 for s in launches),

@@ -58,8 +58,7 @@ def data(quick: bool = False, runner=None) -> dict:
         rows = r.run(scs, keep_arrays=True)
         peaks, regimes = [], []
         for sc, row in zip(scs, rows):
-            imp, win = r.arrays(sc)
-            st = C.steady_impacts(sc, imp, win)
+            st = C.steady_impacts(r.record(sc))
             peaks.append(C.find_angle_peaks(st["gamma"], sc.gamma_max, N_PEAKS))
             regimes.append(row["regime"])
     s = np.array([sc.sin_theta for sc in scs])

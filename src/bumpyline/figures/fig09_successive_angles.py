@@ -50,8 +50,7 @@ def data(quick: bool = False, runner=None) -> dict:
     with C.borrowed(runner) as r:
         for (label, _), sc in zip(CASES, _scenarios(quick, r)):
             row = r.run([sc], keep_arrays=True)[0]
-            imp, win = r.arrays(sc)
-            g = C.steady_impacts(sc, imp, win)["gamma"]
+            g = C.steady_impacts(r.record(sc))["gamma"]
             a, b = g[:-1], g[1:]
             rng = np.random.default_rng(0)
             shuffled = rng.permutation(b)

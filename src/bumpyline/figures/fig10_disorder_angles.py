@@ -51,12 +51,12 @@ def data(quick: bool = False, runner=None) -> dict:
     with C.borrowed(runner) as r:
         for (label, _), sc in zip(CASES, _scenarios(quick, r)):
             row = r.run([sc], keep_arrays=True)[0]
-            imp, win = r.arrays(sc)
-            g = C.steady_impacts(sc, imp, win)["gamma"]
+            g = C.steady_impacts(r.record(sc))["gamma"]
             c, dens = C.angle_density(g)
             panels.append({"label": label, "sin_theta": SIN_THETA, "centres": c, "density": dens,
                            "gamma": g, "n": int(len(g)), "regime": row["regime"],
-                           "moving": row["regime"] != "A", "launch_dependent": row["regime"] == "C",
+                           "moving": row["regime"] in ("B", "C"),
+                           "launch_dependent": row["regime"] == "C",
                            "fraction_positive": float(np.mean(g > 0)) if len(g) else math.nan,
                            "peaks": C.find_angle_peaks(g, sc.gamma_max), "gamma_max": sc.gamma_max,
                            "mean_velocity": row["mean_velocity"]})
