@@ -30,11 +30,16 @@ def test_run_json_has_the_documented_keys():
     p = bumpyline("run", "--phi", "2.0", "--sin-theta", "0.06", "--line-balls", "30", "--json")
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
-    for key in ("regime", "mean_velocity", "velocity_std", "mean_omega_R",
-                "impacts_per_line_ball", "contact_fraction", "collision_time", "dt", "steps",
-                "simulated_time", "wall_time", "line_balls_passed", "scenario"):
+    for key in ("regime", "regime_reason", "mean_velocity", "final_velocity", "mean_vx",
+                "velocity_std", "mean_omega_R", "impacts_per_line_ball", "contact_fraction",
+                "collision_time", "effective_damping_time", "dt", "steps", "simulated_time",
+                "wall_time", "line_balls_passed", "energy_ok", "energy_error", "energy",
+                "analysis", "provenance", "scenario"):
         assert key in d, key
-    assert d["regime"] in ("A", "B", "C")
+    assert d["regime"] in ("A", "B", "C", "?")
+    assert "steady_velocity" not in d and "transient_line_balls" not in d["scenario"]
+    assert d["analysis"]["transient_line_balls"] == 20 and d["energy_ok"] is True
+    assert d["provenance"]["model_version"] == "5" and d["provenance"]["numba_version"]
     assert d["scenario"]["phi"] == 2.0 and d["scenario"]["sin_theta"] == 0.06
     assert d["line_balls_passed"] == 30
     assert 0.05 < d["mean_velocity"] < 0.3
@@ -53,6 +58,23 @@ def test_run_writes_impacts_csv_and_plot(tmp_path):
     gmax_deg = math.degrees(Scenario(line_balls=20).gamma_max)
     assert all(abs(float(r["gamma_deg"])) <= gmax_deg + 0.1 for r in rows)
     assert png.stat().st_size > 10_000
+
+
+def test_a_run_too_short_to_measure_is_labelled_so():
+    p = bumpyline("run", "--line-balls", "1", "--max-time", "1e-6", "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["regime"] == "?" and d["mean_velocity"] is None
+    assert "too short" in d["regime_reason"]
+    p = bumpyline("run", "--line-balls", "1", "--max-time", "1e-6")
+    assert "regime          ? (not measured" in p.stdout
+
+
+def test_analysis_options_of_run():
+    p = bumpyline("run", "--line-balls", "30", "--transient-line-balls", "2", "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["analysis"]["transient_line_balls"] == 2
 
 
 def test_theta_deg_and_disordered_options():
@@ -83,6 +105,16 @@ def test_theta_deg_and_disordered_options():
     (["--phi", "abc"], "--phi"),
     (["--integrator", "rk4"], "integrator"),
     (["--sin-theta", "0.1", "--theta-deg", "5"], "--theta-deg"),
+    (["--theta-deg", "89.999999999"], "theta_deg"),
+    (["--rho", "1e-300"], "collision time"),
+    (["--rho", "1e-300", "--dt", "1.0"], "collision time"),
+    (["--k-n", "1e300"], "budget"),
+    (["--dt", "1e-300"], "budget"),
+    (["--phi", "0.01"], "budget"),
+    (["--k-n", "20"], "k_n"),
+    (["--vx0=-1e100"], "launch speed"),
+    (["--epsilon", "0.2", "--epsilon-max", "0.3"], "--epsilon"),
+    (["--transient-line-balls", "-1"], "transient_line_balls"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, name):
     p = bumpyline("run", *args)

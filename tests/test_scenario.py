@@ -111,6 +111,8 @@ def test_default_dt_at_the_paper_point():
     ({"phi": 1e-300, "epsilon": 0.0}, "1 + phi > 1 in double"),
     ({"epsilon": 0.2, "epsilon_max": 0.3}, "'epsilon' parameter of Scenario must be 0 when"),
     ({"line_balls": 10**8}, "'line_balls'"),
+    ({"vx0": -1e100}, "launch speed"),
+    ({"vx0": 1e4}, "moves the ball more than r"),
 ])
 def test_derived_quantities_and_the_step_budget_are_checked(kw, words):
     with pytest.raises(ParameterError, match=re.escape(words)) as exc:

@@ -59,6 +59,8 @@ _ANALYSIS_OPTIONS = [
     ("--transient-line-balls", "transient_line_balls", int,
      "line balls of transient (default 20)"),
     ("--drift-tol", "drift_tol", float, "relative drift of v_x that counts (default 0.05)"),
+    ("--energy-tol", "energy_tol", float,
+     "largest energy balance error, of the energy turned over (default 0.01)"),
 ]
 
 

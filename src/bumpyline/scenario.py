@@ -232,7 +232,8 @@ class Scenario:
         Where the ball starts, just in contact (zero overlap): on top of line ball 0, or in
         the valley between line balls 0 and 1, touching both.
     vx0, vy0 : float, default 0.3, 0.0
-        Initial velocity along and normal to the line, m/s.
+        Initial velocity along and normal to the line, m/s.  Its magnitude may be at most
+        r / dt (the ball moves at most r in a step: 736 m/s at the paper's point).
     omega0 : float, default 0.0
         Initial angular velocity about z, rad/s (right-handed: rolling downhill is omega < 0).
 
@@ -346,6 +347,12 @@ class Scenario:
                     f"tau_eff = {self.effective_damping_time:.4g} s of two contacts "
                     f"(docs/model.md, \"The timestep\")."
                 ) from None
+        speed = math.hypot(self.vx0, self.vy0)
+        if speed * self.timestep > self.r:
+            raise ParameterError(
+                f"The launch speed |(vx0, vy0)| = {speed:.4g} m/s of Scenario moves the ball "
+                f"more than r = {self.r:g} m in one timestep ({self.dt_reason}): no contact "
+                f"could be resolved; it must be at most r / dt = {self.r / self.timestep:.4g} m/s.")
         self._check_budget()
 
     # ---------------------------------------------------------------- validation of derived
