@@ -10,6 +10,8 @@ import argparse
 import dataclasses
 import json
 import math
+import subprocess
+import sys
 
 import matplotlib
 
@@ -309,3 +311,17 @@ def test_workers_and_dask_exclude_each_other(tmp_path, monkeypatch, capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["reproduce", "--out", str(tmp_path), "--workers", "2", "--dask", "local"])
     assert e.value.code == 2
+
+
+@pytest.mark.slow
+def test_quick_reproduction_of_the_paper(tmp_path):
+    """`bumpyline reproduce --quick` from an empty store, as the README runs it (minutes):
+    every claim gets a verdict, and the store stays under its budget (docs/sweeps.md)."""
+    out = tmp_path / "report"
+    p = subprocess.run([sys.executable, "-m", "bumpyline.cli", "reproduce", "--quick", "--out",
+                        str(out), "--no-progress"], capture_output=True, text=True, timeout=3600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    assert len(claims) >= 16
+    assert all(c["verdict"] in ("agrees", "partly agrees", "disagrees") for c in claims), claims
+    assert (out / "runs.sqlite").stat().st_size < 400e6

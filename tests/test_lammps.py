@@ -1,7 +1,8 @@
 """An independent engine agrees with ours: LAMMPS (pair gran/hooke, frozen line balls).
 
-Skipped where LAMMPS is not installed (`.ci/run` installs Debian's `lammps`).  The mapping of
-the paper's force law onto gran/hooke is derived in docs/lammps.md.
+Skipped where LAMMPS is not installed, except in CI (the environment variable CI=true, which
+`.ci/run` sets): there the cross-check must run, and a missing LAMMPS fails the suite.  The
+mapping of the paper's force law onto gran/hooke is derived in docs/lammps.md.
 """
 
 import os
@@ -20,8 +21,17 @@ try:
 except Exception:  # noqa: BLE001
     HAVE_LAMMPS = False
 
-pytestmark = pytest.mark.skipif(not HAVE_LAMMPS, reason="LAMMPS (Debian package lammps) is "
-                                "not installed; .ci/run installs it")
+IN_CI = os.environ.get("CI", "").strip().lower() in ("true", "1", "yes")
+
+pytestmark = pytest.mark.skipif(not HAVE_LAMMPS and not IN_CI,
+                                reason="LAMMPS (Debian package lammps) is not installed; "
+                                "`.ci/run` installs it (and in CI its absence is a failure)")
+
+
+def test_lammps_is_there_in_ci():
+    if not IN_CI:
+        pytest.skip("checked only in CI (CI=true)")
+    assert HAVE_LAMMPS, "CI=true but LAMMPS (lmp) is not installed: the cross-check cannot run"
 
 
 def test_lammps_restitution_matches_e_n():

@@ -5,7 +5,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -103,7 +102,7 @@ def store_225(tmp_path_factory):
     return tmp_path_factory.mktemp("phase") / "phase.db"
 
 
-def test_engine_boundaries_at_phi_2_25(store_225):
+def test_engine_boundaries_at_phi_2_25(store_225, monkeypatch):
     # 80 line balls: with 40, the fastest launch (0.5 m/s) is still recovering from its
     # launch transient at the end of the run (a real, significant drift), which puts theta_BC
     # at 0.079 instead of 0.092
@@ -117,9 +116,13 @@ def test_engine_boundaries_at_phi_2_25(store_225):
     with Store(store_225, readonly=True) as store:
         n = len(store)
     assert n == len(r.runs) < 100
-    t = time.perf_counter()
-    again = phase_diagram([2.25], base=base, store=store_225)[0]  # all from the store
-    assert time.perf_counter() - t < 1.0
+    import bumpyline.sweep as S
+
+    def no_md(*a, **k):
+        raise AssertionError("a stored run was simulated again")
+
+    monkeypatch.setattr(S, "simulate", no_md)
+    again = phase_diagram([2.25], base=base, store=store_225, workers=1)[0]  # from the store
     assert again.to_dict() == r.to_dict()
     with Store(store_225, readonly=True) as store:
         assert len(store) == n

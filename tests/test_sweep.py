@@ -317,3 +317,23 @@ def test_two_sweeps_writing_one_store_at_once(tmp_path):
                               "vx0": [0.15, 0.3]}).scenarios
     assert len(keys) == len(set(keys)) == 12
     assert set(keys) == {scenario_key(s) for s in union}
+
+
+# ---------------------------------------------------------------------- without Dask
+_NO_DASK = ("import sys; sys.modules['distributed'] = None; sys.modules['dask'] = None; "
+            "from bumpyline.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
+def test_a_core_install_sweeps_without_distributed_and_dask_names_the_extra(tmp_path):
+    cfg = write_config(tmp_path / "g.toml", [0.05, 0.07], line_balls=12)
+    db = tmp_path / "s.db"
+    p = subprocess.run([sys.executable, "-c", _NO_DASK, "sweep", str(cfg), "--store", str(db),
+                        "--workers", "2"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "4 computed on 2 worker processes" in p.stdout
+    p = subprocess.run([sys.executable, "-c", _NO_DASK, "sweep", str(cfg), "--store",
+                        str(tmp_path / "d.db"), "--dask", "local"], capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 2 and p.stdout == ""
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'pip install "bumpyline[dask]"' in lines[0], p.stderr

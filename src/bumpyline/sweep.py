@@ -46,6 +46,10 @@ __all__ = [
 #: checks).
 MACHINE_KEYS = ("wall_time", "steps_per_second", "provenance")
 
+#: What --dask says without the optional package (one line; the CLI exits 2).
+DASK_MISSING = ("Dask runs need the optional package 'distributed': pip install "
+                "\"bumpyline[dask]\" (everything else runs without it).")
+
 #: Tasks kept queued per worker process: enough to keep every core busy, few enough that a
 #: killed sweep loses little and memory stays flat however large the grid.
 _QUEUE_PER_WORKER = 2
@@ -200,8 +204,8 @@ def _dask(scenarios, keep_arrays, workers, dask):
 
     try:
         from distributed import Client, LocalCluster, as_completed
-    except ImportError:  # pragma: no cover - distributed is a dependency
-        raise ParameterError("Dask sweeps need the 'distributed' package.") from None
+    except ImportError:
+        raise ParameterError(DASK_MISSING) from None
     cluster = client = None
     own = not (hasattr(dask, "submit") and hasattr(dask, "gather"))
     futures = []

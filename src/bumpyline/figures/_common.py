@@ -141,8 +141,10 @@ class Runner:
 
         try:
             from distributed import Client, LocalCluster
-        except ImportError:  # pragma: no cover - distributed is a dependency
-            raise ParameterError("Dask runs need the 'distributed' package.") from None
+        except ImportError:
+            from ..sweep import DASK_MISSING
+
+            raise ParameterError(DASK_MISSING) from None
         if address == "local":
             from ..sweep import default_workers
 
