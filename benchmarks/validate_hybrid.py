@@ -6,7 +6,9 @@ For the regime-B points of the Fig. 2 grid (phi = 1.5, 2.0, 2.5, 3.0), v̄ from 
 integrator at the default dt is compared with Gear at dt/4 (converged: see the dt/2 column), each
 averaged over four launch velocities, since single runs of this chaotic motion scatter by a few
 tenths of a per cent.  A point counts as regime B when every Gear run at dt/4 is steady B.
-Prints a table and the largest deviation; issue 5 asks for at most 0.5 %.
+Prints a table and the largest deviation (the goal: at most 0.5 % where Gear converges,
+docs/hybrid.md).  The output starts with the command, the model version, the bumpyline and
+numba versions and the CPU, so a results file says what produced it.
 """
 
 from __future__ import annotations
@@ -38,7 +40,15 @@ def main(argv=None):
     p.add_argument("--line-balls", type=int, default=2000)
     p.add_argument("--out", default=None, help="also write the table to this file")
     args = p.parse_args(argv)
-    lines = [f"# python benchmarks/validate_hybrid.py --line-balls {args.line_balls}",
+    from bumpyline.engine import provenance
+
+    prov = provenance()
+    command = " ".join(["python benchmarks/validate_hybrid.py", *(argv if argv is not None
+                                                                   else sys.argv[1:])])
+    lines = [f"# {command}",
+             f"# model version {prov['model_version']}, bumpyline {prov['bumpyline_version']}, "
+             f"numba {prov['numba_version']}, {prov['cpu']}; "
+             f"{time.strftime('%Y-%m-%d %H:%M', time.localtime())}",
              f"# v̄ (m/s), mean over launches vx0 = {LAUNCHES}; +- standard error",
              f"{'phi':>4s} {'sin':>5s} {'gear dt/4':>17s} {'gear dt/2':>9s} {'gear dt':>9s} "
              f"{'hybrid dt':>17s} {'hyb/gear4-1':>11s} {'sigma':>6s}"]

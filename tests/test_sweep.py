@@ -1,6 +1,7 @@
 """Sweeps: grids, the Dataset, caching, determinism across executors, the CLI, kill -9."""
 
 import csv
+import dataclasses
 import os
 import signal
 import sqlite3
@@ -43,11 +44,16 @@ def bumpyline(*args, timeout=120, **kw):
     ({"sin_theta": [0.05, 1.5]}, "Axis 'sin_theta', item 1: The 'sin_theta' parameter"),
     ({"seed": [1, 2.5]}, "The 'seed' parameter of Scenario must be an int"),
     ({"phi": [1.0, 3.0], "epsilon": [0.5, 2.0]}, "Grid point {'phi': 1.0, 'epsilon': 2.0}"),
+    # derived quantities and the step budget are checked at every point, before any run
+    ({"rho": [7800.0, 1e-300]}, "Axis 'rho', item 1: The derived collision time"),
+    ({"k_n": [2e6, 1e14], "max_time": [10.0, 300.0]},
+     "Grid point {'k_n': 100000000000000.0, 'max_time': 300.0}: The scenario could take"),
 ])
 def test_bad_axes_are_refused_in_one_line(axes, message):
+    base = dataclasses.replace(BASE, max_time=10.0) if "max_time" in axes else BASE
     with pytest.raises(ParameterError, match=message.replace("(", r"\(").replace("[", r"\[")
                        .replace("{", r"\{")) as exc:
-        build_grid(BASE, axes)
+        build_grid(base, axes)
     assert "\n" not in str(exc.value)
 
 

@@ -64,8 +64,7 @@ def _cmd_sweep(args) -> int:
     with _open(args) as store:
         try:
             run_scenarios(grid.scenarios, store=store, workers=workers, dask=args.dask,
-                          progress=False if args.no_progress else None,
-                          keep_arrays=args.keep_arrays, stats=st)
+                          progress=False if args.no_progress else None, stats=st)
         except NotImplementedError as exc:
             raise ParameterError(str(exc)) from None
         except KeyboardInterrupt:
@@ -166,8 +165,6 @@ def register(subparsers) -> None:
     p.add_argument("config", metavar="CONFIG.toml", help="the sweep: [base] and [axes] tables")
     _store_options(p)
     _exec_options(p)
-    p.add_argument("--keep-arrays", action="store_true",
-                   help="store each run's impact and window tables too")
     p.set_defaults(func=_cmd_sweep)
 
     e = subparsers.add_parser(

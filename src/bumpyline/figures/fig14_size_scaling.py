@@ -9,7 +9,7 @@ geometry, so v̄ should scale with sqrt(r); the simulations show it.
 
 Left: v̄ against sin theta; right: v̄ / sqrt(r / 5 mm), which collapses onto one curve if the
 scaling holds.  The launch velocities are scaled by sqrt(r / 5 mm) too.  Note the cost: at
-r = 0.5 mm the tangential damping sets dt = tau_s / 10 ~ 13 ns, so these runs are shorter
+r = 0.5 mm the tangential damping sets dt = tau_eff / 10 ~ 7 ns, so these runs are shorter
 (`Preset.small_r_line_balls`), use every other launch velocity of the preset, and start at
 sin theta = 0.05 in quick mode, 0.04 in full (near theta_AB the long rolling contacts take
 10^8 steps and more), with max_time from a slowest v̄ of V_MIN sqrt(r / 5 mm).  Measured: the relative spread of v̄ / sqrt(r) over the
