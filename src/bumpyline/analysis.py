@@ -335,8 +335,8 @@ def _batch_mean_se(w: np.ndarray, batches: int) -> tuple[float, float]:
     edges = np.linspace(0.0, dur.sum(), batches + 1)
     which = np.minimum(np.searchsorted(edges, np.cumsum(dur) - 0.5 * dur, side="right") - 1,
                        batches - 1)
-    bm = np.array([(w["vx"][which == i] * dur[which == i]).sum() / dur[which == i].sum()
-                   for i in range(batches)])
+    bm = (np.bincount(which, weights=w["vx"] * dur, minlength=batches)
+          / np.bincount(which, weights=dur, minlength=batches))
     return mean, float(bm.std(ddof=1) / math.sqrt(batches))
 
 
@@ -581,8 +581,9 @@ class Run:
 
     @property
     def steady_windows(self) -> np.ndarray:
-        """The windows after the transient."""
-        return self.record.windows[self.analysis.transient_windows:]
+        """The windows after the transient (of the record as stored, which the analysis
+        reads: `transient_windows` counts those)."""
+        return self.stored_record.windows[self.analysis.transient_windows:]
 
     @property
     def steps_per_second(self) -> float:

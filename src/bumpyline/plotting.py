@@ -32,9 +32,9 @@ def plot_velocities(run, ax=None):
     R = run.scenario.R
     ax.plot(w["t"], w["vx"], lw=0.8, label=r"$v_x$ (window average)")
     ax.plot(w["t"], -w["omega"] * R, lw=0.8, alpha=0.8, label=r"$-\omega R$")
-    if run.transient_windows < len(w) and run.transient_windows > 0:
-        ax.axvline(w["t"][run.transient_windows], color="grey", ls=":", lw=1,
-                   label="end of transient")
+    t0 = run.steady_start_time
+    if 0 < t0 < float("inf"):
+        ax.axvline(t0, color="grey", ls=":", lw=1, label="end of transient")
     if run.regime == "B":
         ax.axhline(run.mean_velocity, color="k", ls="--", lw=1,
                    label=rf"$\bar v$ = {run.mean_velocity:.4g} m/s")

@@ -201,9 +201,12 @@ def _pack_ints(r: np.ndarray) -> tuple[str, bytes]:
 def _unpack_ints(code: str, raw: bytes, n: int) -> np.ndarray:
     dt = np.dtype(code.replace("u", "<u"))
     width = dt.itemsize
-    a = np.frombuffer(raw, np.uint8).reshape(width, n).T.copy().view(dt).ravel()
-    zz = a.astype(np.uint64)
-    return ((zz >> np.uint64(1)).astype(np.int64) ^ -(zz & np.uint64(1)).astype(np.int64))
+    if width == 1:
+        z = np.frombuffer(raw, np.uint8).astype(np.int64)
+    else:
+        z = np.frombuffer(raw, np.uint8).reshape(width, n).T.copy().view(dt).ravel()
+        z = z.astype(np.int64)  # zig-zag codes of residuals below 2**62 fit
+    return (z >> 1) ^ -(z & 1)
 
 
 class _Writer:
@@ -262,8 +265,11 @@ class _Writer:
 def _rint(increments, q) -> np.ndarray:
     """The predicted increments in steps of q (0 where not finite), as the decoder sees them."""
     with np.errstate(invalid="ignore", over="ignore"):
-        k = np.rint(np.nan_to_num(increments / q, nan=0.0, posinf=0.0, neginf=0.0))
-    return np.clip(k, -2.0**62, 2.0**62).astype(np.int64)
+        k = np.rint(increments / q)
+    bad = ~np.isfinite(k) | (np.abs(k) > 2.0**62)
+    if bad.any():
+        k[bad] = 0.0
+    return k.astype(np.int64)
 
 
 def _float_column(col, raw, n, increments=None) -> np.ndarray:
