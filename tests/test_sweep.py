@@ -1,6 +1,7 @@
 """Sweeps: grids, the Dataset, caching, determinism across executors, the CLI, kill -9."""
 
 import csv
+import dataclasses
 import os
 import signal
 import sqlite3
@@ -43,11 +44,16 @@ def bumpyline(*args, timeout=120, **kw):
     ({"sin_theta": [0.05, 1.5]}, "Axis 'sin_theta', item 1: The 'sin_theta' parameter"),
     ({"seed": [1, 2.5]}, "The 'seed' parameter of Scenario must be an int"),
     ({"phi": [1.0, 3.0], "epsilon": [0.5, 2.0]}, "Grid point {'phi': 1.0, 'epsilon': 2.0}"),
+    # derived quantities and the step budget are checked at every point, before any run
+    ({"rho": [7800.0, 1e-300]}, "Axis 'rho', item 1: The derived collision time"),
+    ({"k_n": [2e6, 1e14], "max_time": [10.0, 300.0]},
+     "Grid point {'k_n': 100000000000000.0, 'max_time': 300.0}: The scenario could take"),
 ])
 def test_bad_axes_are_refused_in_one_line(axes, message):
+    base = dataclasses.replace(BASE, max_time=10.0) if "max_time" in axes else BASE
     with pytest.raises(ParameterError, match=message.replace("(", r"\(").replace("[", r"\[")
                        .replace("{", r"\{")) as exc:
-        build_grid(BASE, axes)
+        build_grid(base, axes)
     assert "\n" not in str(exc.value)
 
 
@@ -78,11 +84,13 @@ def test_sweep_dataset_has_coordinates_measurements_and_attrs(tmp_path):
     ds = sweep(BASE, AXES, store=tmp_path / "s.db", workers=2)
     assert dict(ds.sizes) == {"sin_theta": 3, "vx0": 2}
     assert list(ds.sin_theta.values) == [0.04, 0.06, 0.08]
-    for var in ("mean_velocity", "velocity_std", "steady_velocity", "mean_omega_R", "regime",
+    for var in ("mean_velocity", "velocity_std", "mean_vx", "final_velocity", "mean_omega_R",
+                "regime", "regime_reason", "energy_ok", "analysis_drift_tol",
+                "provenance_model_version",
                 "impacts_per_line_ball", "contact_fraction", "dissipated_normal_share",
                 "dissipated_tangential_share", "energy_dissipated_normal", "wall_time", "key"):
         assert var in ds.data_vars, var
-    assert ds.regime.dtype.kind == "U" and set(ds.regime.values.ravel()) <= {"A", "B", "C"}
+    assert ds.regime.dtype.kind == "U" and set(ds.regime.values.ravel()) <= {"A", "B", "C", "?"}
     assert ds.mean_velocity.attrs["units"] == "m/s"
     share = ds.dissipated_normal_share + ds.dissipated_tangential_share
     assert np.allclose(share.values, 1.0)
@@ -120,22 +128,37 @@ def test_identical_scenarios_run_once_and_keep_their_places():
     assert out[1]["scenario"]["sin_theta"] == 0.07
 
 
-def test_keep_arrays_stores_the_tables(tmp_path):
+def test_every_stored_run_keeps_its_record(tmp_path):
     s = Scenario(line_balls=12)
     with Store(tmp_path / "s.db") as store:
         run_scenarios([s], store=store)
-        assert store.get_arrays(s) is None
         st = SweepStats()
         run_scenarios([s], store=store, keep_arrays=True, stats=st)
-        assert st.computed == 1  # stored without its tables: computed again to add them
+        assert st.computed == 0  # the record, tables included, is already there
         impacts, windows = store.get_arrays(s)
     run = simulate(s)
-    assert impacts.tobytes() == run.impacts.tobytes()
-    assert windows.tobytes() == run.windows.tobytes()
+    assert impacts.tobytes() == run.stored_record.impacts.tobytes()
+    assert windows.tobytes() == run.stored_record.windows.tobytes()
     with pytest.raises(ParameterError, match="needs a store"):
         run_scenarios([s], keep_arrays=True)
     with pytest.raises(ParameterError, match="'workers'"):
         run_scenarios([s], workers=0)
+
+
+def test_other_analysis_settings_need_no_new_simulation(tmp_path):
+    from bumpyline.analysis import AnalysisSettings
+
+    grid = build_grid(BASE, AXES)
+    other = AnalysisSettings(transient_line_balls=3, drift_tol=0.01)
+    st = SweepStats()
+    with Store(tmp_path / "s.db") as store:
+        first = run_scenarios(grid.scenarios, store=store, workers=1)
+        again = run_scenarios(grid.scenarios, store=store, workers=1, analysis=other, stats=st)
+        assert st.computed == 0 and st.cached == len(grid)
+    direct = run_scenarios(grid.scenarios, workers=1, analysis=other)  # no store: computed
+    assert [model_part(s) for s in again] == [model_part(s) for s in direct]
+    assert all(a["analysis"]["drift_tol"] == 0.01 for a in again)
+    assert [a["transient_windows"] for a in again] != [f["transient_windows"] for f in first]
 
 
 def test_dask_local_cluster_matches_serial(tmp_path):
@@ -233,7 +256,7 @@ def test_cli_sweep_then_rerun_then_export(tmp_path):
     ds = xr.open_dataset(out_nc, engine="scipy")
     assert ds.sizes["run"] == 6
     assert sorted(ds.mean_velocity.values) == sorted(e["mean_velocity"] for e in expected)
-    assert set(ds.regime.values.astype(str)) <= {"A", "B", "C"}
+    assert set(ds.regime.values.astype(str)) <= {"A", "B", "C", "?"}
     ds.close()
 
 
@@ -263,7 +286,7 @@ def test_cli_errors_are_one_line(tmp_path):
     p = bumpyline("sweep", str(cfg), "--store", str(tmp_path / "s.db"), "--workers", "0")
     assert p.returncode == 2 and "--workers" in p.stderr
     with Store(tmp_path / "old.db", model_version="0-old") as old:
-        old.put(Scenario(), {"regime": "A"})
+        old.put(Scenario(), simulate(Scenario(line_balls=2)).record)
     p = bumpyline("sweep", str(cfg), "--store", str(tmp_path / "old.db"))
     assert p.returncode == 2 and "another model version" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
@@ -427,3 +450,23 @@ def test_ctrl_c_of_a_parallel_sweep_keeps_every_completed_run(tmp_path):
     assert f"({kept} in {db})" in lines[0]
     p = bumpyline("sweep", str(cfg), "--store", str(db))
     assert p.returncode == 0 and f"{kept} found in the store, {32 - kept} computed" in p.stdout
+
+
+# ---------------------------------------------------------------------- without Dask
+_NO_DASK = ("import sys; sys.modules['distributed'] = None; sys.modules['dask'] = None; "
+            "from bumpyline.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
+def test_a_core_install_sweeps_without_distributed_and_dask_names_the_extra(tmp_path):
+    cfg = write_config(tmp_path / "g.toml", [0.05, 0.07], line_balls=12)
+    db = tmp_path / "s.db"
+    p = subprocess.run([sys.executable, "-c", _NO_DASK, "sweep", str(cfg), "--store", str(db),
+                        "--workers", "2"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "4 computed on 2 worker processes" in p.stdout
+    p = subprocess.run([sys.executable, "-c", _NO_DASK, "sweep", str(cfg), "--store",
+                        str(tmp_path / "d.db"), "--dask", "local"], capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 2 and p.stdout == ""
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'pip install "bumpyline[dask]"' in lines[0], p.stderr

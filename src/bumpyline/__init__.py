@@ -23,7 +23,7 @@ if TYPE_CHECKING:                    # what static tools (and the API reference)
     from .engine import IMPACT_DTYPE, MODEL_VERSION, WINDOW_DTYPE, Run, build_line, simulate
     from .scenario import ParameterError, Scenario
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 __citation__ = """@article{dippel1996collision,
   author  = {Dippel, S. and Batrouni, G. G. and Wolf, D. E.},

@@ -9,7 +9,8 @@ import dataclasses
 
 from .scenario import ParameterError, Scenario
 
-__all__ = ["Parser", "EXIT_USAGE", "EXIT_INTERRUPTED", "MODEL_OPTIONS", "add_scenario_options",
+__all__ = ["Parser", "EXIT_USAGE", "EXIT_INTERRUPTED", "MODEL_OPTIONS", "ANALYSIS_OPTIONS",
+           "add_scenario_options", "add_analysis_options", "analysis_from_args",
            "scenario_from_args", "check_workers", "field_help"]
 
 #: Bad input of any kind: one line on stderr.
@@ -47,13 +48,21 @@ MODEL_OPTIONS = [
     ("--vx0", "vx0", float, "launch velocity along the line, m/s"),
     ("--vy0", "vy0", float, "launch velocity normal to the line, m/s"),
     ("--omega0", "omega0", float, "launch angular velocity, rad/s"),
-    ("--dt", "dt", float, "timestep, s (default: min(t_c/50, tau_s/5))"),
+    ("--dt", "dt", float, "timestep, s (default: min(t_c/50, tau_eff/10))"),
     ("--integrator", "integrator", str, "gear (the paper's), verlet, or hybrid (exact flights)"),
     ("--inertia", "inertia", str, "sphere or disc"),
     ("--line-balls", "line_balls", int, "stop after passing this many line balls"),
     ("--max-time", "max_time", float, "stop after this much simulated time, s"),
     ("--window", "window", int, "timesteps per averaging window"),
-    ("--transient-line-balls", "transient_line_balls", int, "line balls of transient"),
+]
+
+# option name -> (AnalysisSettings field, type, help): how the record is analysed
+ANALYSIS_OPTIONS = [
+    ("--transient-line-balls", "transient_line_balls", int,
+     "line balls of transient (default 20)"),
+    ("--drift-tol", "drift_tol", float, "relative drift of v_x that counts (default 0.05)"),
+    ("--energy-tol", "energy_tol", float,
+     "largest energy balance error, of the energy turned over (default 0.01)"),
 ]
 
 
@@ -68,6 +77,22 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     space.add_argument("--epsilon-max", type=float, help="disordered line: gaps uniform in [0, max]")
     for opt, name, typ, text in MODEL_OPTIONS:
         g.add_argument(opt, dest=name, type=typ, help=f"{text} ({field_help(name)})")
+
+
+def add_analysis_options(p: argparse.ArgumentParser) -> None:
+    """Options of the analysis of the record (bumpyline.analysis.AnalysisSettings)."""
+    g = p.add_argument_group("analysis of the record (docs/model.md)")
+    for opt, name, typ, text in ANALYSIS_OPTIONS:
+        g.add_argument(opt, dest=name, type=typ, help=text)
+
+
+def analysis_from_args(args: argparse.Namespace):
+    """The AnalysisSettings from parsed options (the defaults where none is given)."""
+    from .analysis import AnalysisSettings
+
+    kw = {name: getattr(args, name) for _, name, _, _ in ANALYSIS_OPTIONS
+          if getattr(args, name, None) is not None}
+    return AnalysisSettings(**kw)
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:

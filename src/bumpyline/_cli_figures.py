@@ -108,7 +108,8 @@ def _build(keys, quick, runner, out, progress, log=None, stages=None):
 
 
 def _cmd_reproduce(args) -> int:
-    from . import MODEL_VERSION, __version__
+    from ._version import __version__
+    from .engine import MODEL_VERSION
     from . import figures
     from . import report
     from .figures._common import preset

@@ -10,13 +10,16 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
-from ._cli_common import add_scenario_options, scenario_from_args
+from ._cli_common import (add_analysis_options, add_scenario_options, analysis_from_args,
+                          scenario_from_args)
 
-__all__ = ["register", "format_summary", "write_impacts_csv"]
+__all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv"]
 
 
-_REGIME_TEXT = {"A": "stopped", "B": "steady motion", "C": "accelerating / runaway"}
+_REGIME_TEXT = {"A": "stopped", "B": "steady motion", "C": "accelerating / runaway",
+                "?": "not measured"}
 _END_TEXT = {
     "line_balls": "passed {n} line balls",
     "max_time": "reached max_time",
@@ -41,8 +44,9 @@ def _si(value: float, unit: str) -> str:
     return f"{value / scale:.4g} {p}{unit}"
 
 
-def format_summary(run) -> str:
-    """The human-readable summary of a Run."""
+def format_summary(run, m=None) -> str:
+    """The human-readable summary of a Run (and of its measurement `m`, default its own)."""
+    m = run.analysis if m is None else m
     s = run.scenario
     d = s.derived()
     e = run.energy
@@ -50,25 +54,33 @@ def format_summary(run) -> str:
                if s.disordered else f"epsilon={s.epsilon:g}")
     diss = e["dissipated_normal"] + e["dissipated_tangential"]
     tshare = e["dissipated_tangential"] / diss if diss > 0 else float("nan")
+    if m.regime == "B":
+        velocity = (f"mean velocity   v = {m.mean_velocity:.5g} m/s"
+                    + (f" +- {m.velocity_std:.3g} m/s (std of the windowed v_x)"
+                       if math.isfinite(m.velocity_std) else ""))
+    else:
+        velocity = (f"mean velocity   none (no steady state: regime {m.regime}); final "
+                    f"windowed v_x = {m.final_velocity:.5g} m/s")
     lines = [
         f"phi={s.phi:g}, sin(theta)={s.sin_theta:g} (theta={s.theta_deg:.3f} deg), {spacing}, "
         f"e_n={s.e_n:g}, mu={s.mu:g}, r={_si(s.r, 'm')}, {s.integrator}",
-        f"regime          {run.regime} ({_REGIME_TEXT[run.regime]}); ended: "
+        f"regime          {m.regime} ({_REGIME_TEXT[m.regime]}"
+        + ("" if m.regime_reason == _REGIME_TEXT[m.regime] else f": {m.regime_reason}")
+        + "); ended: "
         + _END_TEXT[run.termination].format(n=run.line_balls_passed)
-        + ("" if run.steady or run.regime != "B" else "; WARNING: v_x still drifting"),
-        f"mean velocity   v = {run.mean_velocity:.5g} m/s"
-        + (f" +- {run.velocity_std:.3g} m/s (std of the windowed v_x)"
-           if math.isfinite(run.velocity_std) else "")
-        + ("" if run.regime == "B" else " (last window)"),
-        f"rolling speed   omega R = {run.mean_omega_R:.5g} m/s",
-        f"impacts         {run.impacts_per_line_ball:.3g} per line ball ({len(run.impacts)} in all); "
-        f"in contact {100 * run.contact_fraction:.3g} % of the time; longest flight "
+        + ("" if m.steady or m.regime != "B" else "; WARNING: v_x still drifting"),
+        velocity,
+        f"rolling speed   omega R = {m.mean_omega_R:.5g} m/s",
+        f"impacts         {m.impacts_per_line_ball:.3g} per line ball ({len(run.impacts)} in all); "
+        f"in contact {100 * m.contact_fraction:.3g} % of the time; longest flight "
         f"{_si(run.max_flight, 'm')}",
         f"energy          dissipated {_si(e['dissipated_normal'], 'J')} normal, "
         f"{_si(e['dissipated_tangential'], 'J')} tangential ({100 * tshare:.3g} %); "
-        f"balance error {_si(e['balance_error'], 'J')}",
+        f"balance error {_si(m.balance_error, 'J')} ({m.energy_error:.2g} of "
+        f"{_si(m.energy_turnover, 'J')} turned over"
+        + ("" if m.energy_ok else f"; WARNING: above {m.settings.energy_tol:g}") + ")",
         f"derived         t_c = {_si(d['collision_time'], 's')}, gamma_n = {d['gamma_n']:.4g} kg/s, "
-        f"tau_s = {_si(d['slip_time'], 's')}, dt = {_si(d['dt'], 's')}, "
+        f"tau_eff = {_si(d['effective_damping_time'], 's')}, dt = {_si(d['dt'], 's')}, "
         f"gamma_max = {d['gamma_max_deg']:.3f} deg",
         f"run             {run.steps} steps"
         + (f" + {run.flights} exact flights" if run.flights else "")
@@ -76,6 +88,16 @@ def format_summary(run) -> str:
         f"{_si(run.wall_time, 's')} wall, {run.steps_per_second / 1e6:.3g} M steps/s",
     ]
     return "\n".join(lines)
+
+
+def energy_warning(m) -> str | None:
+    """One line for stderr when a run's energy books do not balance, else None."""
+    if m.energy_ok:
+        return None
+    return (f"bumpyline run: warning: the energy balance is off by {m.energy_error:.3g} of the "
+            f"{m.energy_turnover:.4g} J the run turned over (more than energy_tol = "
+            f"{m.settings.energy_tol:g}): its numbers are not to be trusted (docs/model.md, "
+            "\"The energy balance\").")
 
 
 def write_impacts_csv(run, path: str) -> None:
@@ -98,9 +120,11 @@ def _cmd_run(args) -> int:
     from .engine import simulate
 
     scenario = scenario_from_args(args)
+    settings = analysis_from_args(args)
     run = simulate(scenario, progress=None if not args.no_progress else False)
     if run.termination == "interrupted":  # a partial run is not a result: as any Ctrl-C
         raise KeyboardInterrupt
+    m = run.measure(settings)
     if args.impacts:
         write_impacts_csv(run, args.impacts)
     if args.plot:
@@ -112,9 +136,14 @@ def _cmd_run(args) -> int:
 
         write_xyz(run, args.trajectory)
     if args.json:
-        print(json.dumps(run.to_dict(), indent=2))
+        from .analysis import summary
+
+        print(json.dumps(summary(run.stored_record, m), indent=2))
     else:
-        print(format_summary(run))
+        print(format_summary(run, m))
+    warning = energy_warning(m)
+    if warning:
+        print(warning, file=sys.stderr)
     return 0
 
 
@@ -145,6 +174,7 @@ def register(subparsers) -> None:
     """Add `run` and `theory` to the `bumpyline` subcommands."""
     r = subparsers.add_parser("run", help="simulate one scenario and summarise it")
     add_scenario_options(r)
+    add_analysis_options(r)
     out = r.add_argument_group("output")
     out.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     out.add_argument("--impacts", metavar="FILE.csv", help="write one row per impact")

@@ -22,8 +22,8 @@ Criteria (paper, sec. III.A), evaluated at one inclination over a set of launch 
 misjudges the regime near both boundaries, and at small Phi a fast launch can be trapped
 during its transient well inside region B):
 
-* **moving** (the AB criterion, `some_launch_moves`): at least one launch does not end at rest
-  (regime A, as the engine classifies it: at rest, or trapped with |v̄| < rest_speed).  In
+* **moving** (the AB criterion, `some_launch_moves`): at least one launch moves (regime B or
+  C; A is at rest or trapped, and a run too short to measure, regime "?", is ignored).  In
   practice this is a launch reaching a steady state B with v̄ != 0 -- "the minimum angle for
   which a steady state with v̄ != 0 still exists".  theta_AB is the smallest moving
   inclination.  If the first moving inclination found has no run in B (region A passes
@@ -156,8 +156,9 @@ Criterion = Callable[[PhasePoint], bool]
 
 
 def some_launch_moves(point: PhasePoint) -> bool:
-    """The A/B criterion: at least one launch does not end at rest (regime A)."""
-    return any(r != "A" for r in point.regimes)
+    """The A/B criterion: at least one launch moves (regime B or C); a run too short to
+    measure (regime "?") is no evidence."""
+    return any(r in ("B", "C") for r in point.regimes)
 
 
 @dataclass(frozen=True)

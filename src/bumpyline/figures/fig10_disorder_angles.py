@@ -51,15 +51,14 @@ def data(quick: bool = False, runner=None) -> dict:
     with common.borrowed(runner) as r:
         for (label, _), sc in zip(CASES, _scenarios(quick, r)):
             row = r.run([sc], keep_arrays=True)[0]
-            imp, win = r.arrays(sc)
-            g = common.steady_impacts(sc, imp, win)["gamma"]
+            g = common.steady_impacts(r.record(sc))["gamma"]
             c, dens = common.angle_density(g)
             panels.append({"label": label, "sin_theta": SIN_THETA, "centres": c, "density": dens,
                            "gamma": g, "n": int(len(g)), "regime": row["regime"],
-                           "moving": row["regime"] != "A", "launch_dependent": row["regime"] == "C",
+                           "moving": row["regime"] in ("B", "C"),
+                           "launch_dependent": row["regime"] == "C",
                            "fraction_positive": float(np.mean(g > 0)) if len(g) else math.nan,
-                           "peaks": common.find_angle_peaks(g, sc.gamma_max),
-                           "gamma_max": sc.gamma_max,
+                           "peaks": common.find_angle_peaks(g, sc.gamma_max), "gamma_max": sc.gamma_max,
                            "mean_velocity": row["mean_velocity"]})
     gd = {p["label"]: np.degrees(p["gamma"]) for p in panels}
     dis = gd["(b) disordered ε_max = 0.2"]
