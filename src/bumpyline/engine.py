@@ -12,7 +12,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -313,6 +313,28 @@ def simulate(scenario: Scenario, progress: bool | None = None) -> Run:
     Run
         A Ctrl-C during the run returns the Run so far, with termination "interrupted".
     """
+    raw = _integrate(scenario, progress)
+    return _measure(scenario, raw.line_x, raw.i0, raw.prm, raw.st, raw.ist, raw.imp, raw.win,
+                    raw.termination, raw.wall_time, raw.merges)
+
+
+class _Raw(NamedTuple):
+    """The kernel's arrays at the end of a run, and how the run ended."""
+
+    line_x: np.ndarray
+    i0: int
+    prm: np.ndarray
+    st: np.ndarray
+    ist: np.ndarray
+    imp: np.ndarray
+    win: np.ndarray
+    termination: str
+    wall_time: float
+    merges: int
+
+
+def _integrate(scenario: Scenario, progress: bool | None = None) -> _Raw:
+    """Drive the kernel from t = 0 to a stop condition, growing or merging its tables."""
     s = scenario
     line_x, i0, prm, st, ist, active_row, imp, win = initial_state(s)
     merges = 0
@@ -356,7 +378,7 @@ def simulate(scenario: Scenario, progress: bool | None = None) -> Run:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
-    return _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges)
+    return _Raw(line_x, i0, prm, st, ist, imp, win, termination, wall, merges)
 
 
 def _merge_pairs(w: np.ndarray) -> np.ndarray:
