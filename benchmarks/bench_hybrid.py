@@ -166,11 +166,12 @@ def main(argv=None):
     print("mean velocity (m/s): " + ", ".join(f"{k} {v:.5f}" for k, v in vbar.items()))
     print("cost against simulated time (hybrid, gear wall s):")
     for n, r in scale_t.items():
-        print(f"  {n:5d} balls  {r['simulated_time']:8.2f} s simulated  hybrid {r['hybrid_wall']:.4f}"
-              f"  gear {r['gear_wall']:.4f}")
+        print(f"  {n:5d} balls  {r['simulated_time']:8.2f} s simulated  "
+              f"hybrid {r['hybrid_wall']:.4f}  gear {r['gear_wall']:.4f}")
     print("cost against line length:")
     for n, r in scale_n.items():
-        extra = f"  LAMMPS {r['lammps_ns_per_step']:.0f} ns/step" if "lammps_ns_per_step" in r else ""
+        extra = (f"  LAMMPS {r['lammps_ns_per_step']:.0f} ns/step"
+                 if "lammps_ns_per_step" in r else "")
         print(f"  {n:5d} balls  hybrid {r['hybrid_wall_per_sim_s']:.4g} wall s/sim s  "
               f"gear {r['gear_ns_per_step']:.1f} ns/step{extra}")
     print("cost against phi (300 balls):")

@@ -1,6 +1,6 @@
 """Write tests/data/kernel_reference.npz: the kernel's raw output on fixed scenarios.
 
-    python benchmarks/make_kernel_reference.py [--rev 6fc2026] [--out tests/data/kernel_reference.npz]
+    python benchmarks/make_kernel_reference.py [--rev 6fc2026] [--out FILE.npz]
 
 tests/test_kernel.py compares the current kernel with this file: the restructured kernel must
 give the same impacts, windows, final state and energy counters as the kernel of `--rev` (the
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -87,7 +86,8 @@ def slot_names(K, prefix):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rev", default="6fc2026")
-    p.add_argument("--out", default=str(REPO / "tests" / "data" / "kernel_reference.npz"))
+    p.add_argument("--out", default=str(REPO / "tests" / "data" / "kernel_reference.npz"),
+                   help="default: tests/data/kernel_reference.npz")
     args = p.parse_args(argv)
     engine = load_engine(args.rev)
     K = engine.K
@@ -96,7 +96,8 @@ def main(argv=None):
     arrays = {}
     meta = {"revision": engine.REVISION, "model_version": engine.MODEL_VERSION,
             "numba": __import__("numba").__version__, "cases": {},
-            "command": "python benchmarks/make_kernel_reference.py " + " ".join(argv or sys.argv[1:])}
+            "command": " ".join(["python benchmarks/make_kernel_reference.py",
+                                 *(argv or sys.argv[1:])])}
     for name, fields in CASES.items():
         for integ in INTEGRATORS:
             key = f"{name}/{integ}"

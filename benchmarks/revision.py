@@ -39,7 +39,8 @@ def load_engine(rev: str):
     name = f"bumpyline_rev_{sha[:12]}"
     if name + ".engine" in sys.modules:
         return sys.modules[name + ".engine"]
-    root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bumpyline" / "revisions"
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    root = cache / "bumpyline" / "revisions"
     pkg = root / name
     pkg.mkdir(parents=True, exist_ok=True)
     for fname in FILES:

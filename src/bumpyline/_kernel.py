@@ -5,14 +5,15 @@ held in the arrays `st` (floats) and `ist` (ints) in place by at most `max_steps
 the model of Dippel, Batrouni & Wolf (PRE 1996, sec. II), recording impacts into `imp` and
 windowed averages into `win`, and returns a status code.  It takes arrays and scalars only,
 draws no random numbers and imports nothing from the rest of the package; the index constants
-below are its whole interface.  Python code (`bumpyline._engine`) packs a Scenario into these
+below are its whole interface.  Python code (`bumpyline.engine`) packs a Scenario into these
 arrays, calls `advance` in chunks (for the progress bar and to grow full buffers), and unpacks.
 
 Frame: x along the line (downhill), y normal to it; line balls of radius r centred at
 (line_x[k], 0).  Angles and angular velocities are right-handed about z: rolling downhill
 without slip means omega * R = -v_t.
 
-Integrators, one loop (the scheme is a loop-invariant, perfectly predicted branch):
+Integrators, one stepping loop each (`_run_gear`, `_run_verlet`, `_run_hybrid`), compiled from
+one source, `_md_loop`, with the scheme a compile-time constant (so no loop tests the scheme):
   SCHEME_GEAR   fifth-order Gear predictor-corrector for second-order equations (Allen &
                 Tildesley, App. E), corrector coefficients 3/16, 251/360, 1, 11/18, 1/6, 1/60
                 (the set for velocity-dependent forces); forces from the predicted positions
@@ -25,10 +26,22 @@ Integrators, one loop (the scheme is a loop-invariant, perfectly predicted branc
   SCHEME_HYBRID exact free flights, Gear inside contacts.  While the ball touches no line
                 ball its motion is a parabola with constant omega: `flight_contact_time` finds
                 the exact time of the next contact (the first entering root of the quartic
-                |p(t) - c_k|^2 - (R + r)^2), the state jumps there, the impact is recorded
-                with its exact time and velocities, and Gear restarts with the flight's
-                derivatives (q_2 from gravity, q_3..q_5 = 0).  Windows are time-weighted, so a
-                flight adds its exact integrals (the displacement) to them.
+                |p(t) - c_k|^2 - (R + r)^2), the state jumps there (`_flight`), the impact is
+                recorded with its exact time and velocities, and Gear restarts with the
+                derivatives of the contact's own solution (`_flight_onset`).  The step in which
+                the last contact ends is cut at the exact separation (`_separate`).  Windows
+                are time-weighted, so a flight adds its exact integrals (the displacement).
+
+The pieces.  On every step (`inline="always"`, scalars only: an array handed to an inlined
+function costs atomic reference counts on each call): `gear_predict` / `gear_correct` (one
+degree of freedom, a 6-tuple of scaled derivatives), `verlet_drift` / `verlet_kick`,
+`_pair_force` (one contact's force, eqs. 4-5), `_onset_time` / `_end_time`, `window_due`,
+`_window_add`, `_stop_check`.  Once per impact or window (plain `@njit`, or inlined in a branch
+taken that rarely): `record_impact`, `window_write`, `_flight` and its parts (`_flight_span`,
+`_first_contact`, `_first_reach`, `_fly`, `_flight_onset`), `_separate`.  The root isolation of
+a flight's distance quartic, `first_entering_root`, takes the quartic's coefficients, so that
+a kernel of another geometry (3D) reuses it with its own `flight_quartic`; the public names
+(no underscore) are the pieces meant for such reuse.
 """
 
 import math
@@ -141,11 +154,266 @@ GC5 = 1.0 / 60.0
 TINY = 1e-200
 
 
+# ============================================================================ integrators
 @njit(cache=True, inline="always")
 def _flush(v):
     return v if abs(v) > TINY else 0.0
 
 
+@njit(cache=True, inline="always")
+def gear_predict(q):
+    """Gear predictor for one degree of freedom: the scaled Taylor series moved on by one step.
+
+    q = (q_0, ..., q_5), q_k = dt^k / k! d^k q / dt^k; returns the predicted 6-tuple
+    (Pascal's triangle).
+    """
+    q0, q1, q2, q3, q4, q5 = q
+    q0 += q1 + q2 + q3 + q4 + q5
+    q1 += 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
+    q2 += 3.0 * q3 + 6.0 * q4 + 10.0 * q5
+    q3 += 4.0 * q4 + 10.0 * q5
+    q4 += 5.0 * q5
+    return (q0, q1, q2, q3, q4, q5)
+
+
+@njit(cache=True, inline="always")
+def gear_correct(q, q2_force):
+    """Gear corrector for one degree of freedom of a second-order equation.
+
+    `q2_force` = dt^2/2 times the acceleration evaluated at the predicted state q; the
+    difference from the predicted q_2 corrects every derivative (coefficients GC*).  The
+    highest three are flushed to zero below TINY (no subnormal floats in free flight).
+    """
+    q0, q1, q2, q3, q4, q5 = q
+    c = q2_force - q2
+    return (q0 + GC0 * c, q1 + GC1 * c, q2 + c, _flush(q3 + GC3 * c),
+            _flush(q4 + GC4 * c), _flush(q5 + GC5 * c))
+
+
+@njit(cache=True, inline="always")
+def verlet_drift(q):
+    """Velocity Verlet's half kick with the old acceleration, then a full drift.
+
+    Same slots as Gear: q_1 = dt v, q_2 = dt^2/2 a, so dt * (dt/2) a = q_2.  Returns q with
+    q_0 moved and q_1 = dt times the half-step velocity.
+    """
+    q0, q1, q2, q3, q4, q5 = q
+    q1 += q2
+    q0 += q1
+    return (q0, q1, q2, q3, q4, q5)
+
+
+@njit(cache=True, inline="always")
+def verlet_kick(q, q2_force):
+    """Velocity Verlet's second half kick with the new acceleration (q2_force = dt^2/2 a)."""
+    return (q[0], q[1] + q2_force, q2_force, q[3], q[4], q[5])
+
+
+@njit(cache=True, inline="always")
+def taylor(q, u):
+    """Value and derivative (per unit u) of the Gear polynomial sum_k q[k] u^k, q a 6-tuple."""
+    val = q[0] + u * (q[1] + u * (q[2] + u * (q[3] + u * (q[4] + u * q[5]))))
+    der = q[1] + u * (2.0 * q[2] + u * (3.0 * q[3] + u * (4.0 * q[4] + u * 5.0 * q[5])))
+    return val, der
+
+
+# ============================================================================ state in and out
+@njit(cache=True)
+def _load(st, ist):
+    """The state as scalars: the Gear tuples of x, y and phi, the float slots S_T..S_PT_PREV
+    in slot order, and the counters step, n_active, klo, n_imp, n_win."""
+    return ((st[0], st[1], st[2], st[3], st[4], st[5]),
+            (st[6], st[7], st[8], st[9], st[10], st[11]),
+            (st[12], st[13], st[14], st[15], st[16], st[17]),
+            st[S_T], st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W], st[S_WTIME], st[S_WCONTACT],
+            st[S_DISS_N], st[S_DISS_T], st[S_LAST_END], st[S_LIFTOFF_X], st[S_LAST_FAST],
+            st[S_CONTACT_TIME], st[S_MAX_FLIGHT], st[S_PN_PREV], st[S_PT_PREV],
+            ist[I_STEP], ist[I_NACTIVE], ist[I_KLO], ist[I_NIMP], ist[I_NWIN])
+
+
+@njit(cache=True)
+def _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
+           liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active,
+           klo, n_imp, n_win):
+    """Write back what `_load` read."""
+    for k in range(6):
+        st[S_X + k] = X[k]
+        st[S_Y + k] = Y[k]
+        st[S_P + k] = P[k]
+    st[S_T] = t
+    st[S_WSUM_VX] = w_vx
+    st[S_WSUM_VY] = w_vy
+    st[S_WSUM_W] = w_w
+    st[S_WTIME] = w_time
+    st[S_WCONTACT] = w_contact
+    st[S_DISS_N] = diss_n
+    st[S_DISS_T] = diss_t
+    st[S_LAST_END] = last_end
+    st[S_LIFTOFF_X] = liftoff_x
+    st[S_LAST_FAST] = last_fast
+    st[S_CONTACT_TIME] = contact_time
+    st[S_MAX_FLIGHT] = max_flight
+    st[S_PN_PREV] = pn_prev
+    st[S_PT_PREV] = pt_prev
+    ist[I_STEP] = step
+    ist[I_NACTIVE] = n_active
+    ist[I_KLO] = klo
+    ist[I_NIMP] = n_imp
+    ist[I_NWIN] = n_win
+
+
+@njit(cache=True, inline="always")
+def _contact_params(prm):
+    """(R, R + r, (R + r)^2, k_n, gamma_n, gamma_s, mu, half_width, y_lo) from `prm`."""
+    reach = prm[P_R] + prm[P_RL]
+    return (prm[P_R], reach, reach * reach, prm[P_KN], prm[P_GN], prm[P_GS], prm[P_MU],
+            prm[P_HALF_WIDTH], prm[P_Y_LO])
+
+
+@njit(cache=True, inline="always")
+def _motion_params(prm):
+    """(1/M, 1/J, g_x, g_y, dt, dt^2/2, 1/dt) from `prm`."""
+    dt = prm[P_DT]
+    return prm[P_INV_M], prm[P_INV_J], prm[P_GX], prm[P_GY], dt, 0.5 * dt * dt, 1.0 / dt
+
+
+@njit(cache=True, inline="always")
+def _stop_params(prm):
+    """(rest_speed^2, rest_time, runaway length, max_time, x_stop, window length) from `prm`."""
+    return (prm[P_REST_V2], prm[P_REST_T], prm[P_RUNAWAY], prm[P_TMAX], prm[P_XSTOP],
+            prm[P_WTIME])
+
+
+# ============================================================================ contacts
+@njit(cache=True)
+def _track_klo(line_x, klo, x_low):
+    """The first line ball with centre beyond x_low (klo moves from its last value)."""
+    n_line = line_x.shape[0]
+    while klo > 0 and line_x[klo - 1] > x_low:
+        klo -= 1
+    while klo < n_line - 1 and line_x[klo] <= x_low:
+        klo += 1
+    return klo
+
+
+@njit(cache=True, inline="always")
+def _pair_force(dx, y, d2, vx, vy, w, R, reach, kn, gn, gs, mu):
+    """Force and torque of one overlapping line ball on the ball (paper, eqs. 4 and 5).
+
+    (dx, y): ball centre relative to the line ball, d2 = dx^2 + y^2 < reach^2.  Returns the
+    force (fx, fy), the torque tq, the dissipation powers of the normal dashpot and the
+    tangential force (W), and the contact's n = (nx, ny), v.n, v.s and overlap xi.
+    """
+    d = math.sqrt(d2)
+    inv_d = 1.0 / d
+    nx = dx * inv_d
+    ny = y * inv_d
+    xi = reach - d
+    vn = vx * nx + vy * ny  # = -d(xi)/dt
+    vt = vx * ny - vy * nx  # v . s, s = (ny, -nx)
+    vs = vt + w * R  # slip velocity of the surfaces at the contact point
+    fn = kn * xi - gn * vn  # along n, on the ball; not clipped (paper eq. 4)
+    ft_max = mu * abs(fn)
+    ft = gs * abs(vs)
+    if ft > ft_max:
+        ft = ft_max
+    if vs > 0.0:
+        ft = -ft
+    elif vs == 0.0:
+        ft = 0.0
+    # friction along s opposes the slip in both equations: m dv_s/dt and J dw/dt = R ft
+    # move v_s = v.s + w R towards zero (paper eq. 5, one sign)
+    return (fn * nx + ft * ny, fn * ny - ft * nx, R * ft, gn * vn * vn, -ft * vs,
+            nx, ny, vn, vt, xi)
+
+
+@njit(cache=True, inline="always")
+def _onset_time(t, dt, xi, vn):
+    """When a contact found overlapping at t began: the zero crossing of xi - v_n (t' - t),
+    not before the step's start."""
+    t_on = t - xi / (-vn) if vn < 0.0 else t
+    if t_on < t - dt:
+        t_on = t - dt
+    return t_on
+
+
+@njit(cache=True, inline="always")
+def _end_time(t, dt, d2, dx, y, vx, vy, reach):
+    """When a contact found ended at t ended: the zero crossing of the overlap along v.n."""
+    d = math.sqrt(d2)
+    vn = (vx * dx + vy * y) / d
+    t_off = t - (d - reach) / vn if vn > 0.0 else t
+    if t_off < t - dt:
+        t_off = t - dt
+    return t_off
+
+
+@njit(cache=True)
+def record_impact(imp, row, t, k, nx, ny, vn, vt, w, flight):
+    """Write one impact row: time, line ball, angle gamma = atan2(n_x, n_y), v.n, v.s, omega."""
+    imp[row, C_T] = t
+    imp[row, C_K] = k
+    imp[row, C_GAMMA] = math.atan2(nx, ny)
+    imp[row, C_VN] = vn
+    imp[row, C_VT] = vt
+    imp[row, C_OMEGA] = w
+    imp[row, C_FLIGHT] = flight
+    imp[row, C_DURATION] = np.nan
+
+
+# ============================================================================ windows, stops
+@njit(cache=True, inline="always")
+def window_due(w_time, wtime, dt):
+    """True when the window being accumulated (w_time long) has reached its length wtime."""
+    return w_time >= wtime - 0.5 * dt
+
+
+@njit(cache=True, inline="always")
+def window_write(win, n, t, w_time, ends, sums, w_contact):
+    """Write window row n: end time, duration, `ends` (positions at the end), the time averages
+    sums / w_time, and the contact fraction.  `ends` and `sums` are tuples of any length
+    (2D: (x, y, phi) and the integrals of (v_x, v_y, omega))."""
+    win[n, 0] = t
+    win[n, 1] = w_time
+    for i in range(len(ends)):
+        win[n, 2 + i] = ends[i]
+    m = 2 + len(ends)
+    for i in range(len(sums)):
+        win[n, m + i] = sums[i] / w_time
+    win[n, m + len(sums)] = w_contact / w_time
+
+
+@njit(cache=True, inline="always")
+def _window_add(w_vx, w_vy, w_w, w_time, w_contact, contact_time, vx, vy, w, dt, in_contact):
+    """One MD step of length dt added to the window accumulators and the contact time."""
+    w_vx += vx * dt
+    w_vy += vy * dt
+    w_w += w * dt
+    w_time += dt
+    if in_contact:
+        w_contact += dt
+        contact_time += dt
+    return w_vx, w_vy, w_w, w_time, w_contact, contact_time
+
+
+@njit(cache=True, inline="always")
+def _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast, stops):
+    """The stop rules after an MD step: (status, last_fast).  stops = _stop_params(prm)."""
+    rest_v2, rest_t, runaway, tmax, xstop, _ = stops
+    if vx * vx + vy * vy > rest_v2 or w * w * R * R > rest_v2:
+        last_fast = t
+    if t - last_fast > rest_t:
+        return AT_REST, last_fast
+    if n_active == 0 and abs(x0 - liftoff_x) > runaway:
+        return RUNAWAY, last_fast
+    if x0 >= xstop:
+        return DONE_LINE, last_fast
+    if t >= tmax:
+        return DONE_TIME, last_fast
+    return RUNNING, last_fast
+
+
+# ============================================================================ exact flights
 @njit(cache=True, inline="always")
 def _poly4(c4, c3, c2, c1, c0, t):
     return (((c4 * t + c3) * t + c2) * t + c1) * t + c0
@@ -199,25 +467,17 @@ def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
 
 
 @njit(cache=True)
-def flight_contact_time(dx, y, vx, vy, gx, gy, reach, tmax):
-    """Exact time in [0, tmax] at which a ball in free flight starts to overlap a line ball.
+def first_entering_root(c4, c3, c2, c1, c0, tmax):
+    """First t in [0, tmax] at which the quartic D(t) = c4 t^4 + ... + c0 goes down through 0.
 
-    The ball's centre relative to the line ball is (dx, y) + (vx, vy) t + (gx, gy) t^2 / 2.
-    Its squared distance minus reach^2 is a quartic D(t).  The contact starts at the first
-    t where D decreases to zero.  D is split into monotone pieces at the roots of D'
-    (themselves isolated between the roots of the quadratic D''), so no root is missed,
-    however grazing the trajectory; each piece with an entering sign change is solved by
-    safeguarded Newton.  Returns inf when there is no contact before tmax, and 0 when the
-    ball is already overlapping and moving in (D(0) <= 0, D'(0) < 0).
+    D is a flight's squared distance to a line ball less the squared contact distance (any
+    dimension: `flight_contact_time` builds it in 2D; in 3D the coefficients take 3D dot
+    products).  D is split into monotone pieces at the roots of D' (themselves isolated
+    between the roots of the quadratic D''), so no root is missed, however grazing the
+    trajectory; each piece with an entering sign change is solved by safeguarded Newton.
+    Returns inf when D does not enter before tmax, and 0 when it is already <= 0 and
+    decreasing at t = 0 (D(0) <= 0 with D'(0) = c1 >= 0 is a contact that is ending).
     """
-    a = 0.5 * gx
-    b = 0.5 * gy
-    c4 = a * a + b * b
-    c3 = 2.0 * (a * vx + b * vy)
-    c2 = vx * vx + vy * vy + 2.0 * (a * dx + b * y)
-    c1 = 2.0 * (dx * vx + y * vy)
-    d = math.sqrt(dx * dx + y * y)
-    c0 = (d - reach) * (d + reach)
     # roots of D'' = 12 c4 t^2 + 6 c3 t + 2 c2 in (0, tmax): D' is monotone between them
     r1 = np.inf
     r2 = np.inf
@@ -298,37 +558,354 @@ def flight_contact_time(dx, y, vx, vy, gx, gy, reach, tmax):
 
 
 @njit(cache=True, inline="always")
-def _taylor(q0, q1, q2, q3, q4, q5, u):
-    """Value and derivative (per unit u) of the Gear polynomial sum_k q_k u^k."""
-    val = q0 + u * (q1 + u * (q2 + u * (q3 + u * (q4 + u * q5))))
-    der = q1 + u * (2.0 * q2 + u * (3.0 * q3 + u * (4.0 * q4 + u * 5.0 * q5)))
-    return val, der
+def flight_quartic(dx, y, vx, vy, gx, gy, reach):
+    """Coefficients (c4, ..., c0) of D(t) = |d + v t + g t^2/2|^2 - reach^2 in 2D, d = (dx, y).
+
+    c4 = |g/2|^2, c3 = 2 (g/2).v, c2 = |v|^2 + 2 (g/2).d, c1 = 2 d.v, c0 = |d|^2 - reach^2
+    (written (|d| - reach)(|d| + reach), which keeps its digits near contact).
+    """
+    a = 0.5 * gx
+    b = 0.5 * gy
+    c4 = a * a + b * b
+    c3 = 2.0 * (a * vx + b * vy)
+    c2 = vx * vx + vy * vy + 2.0 * (a * dx + b * y)
+    c1 = 2.0 * (dx * vx + y * vy)
+    d = math.sqrt(dx * dx + y * y)
+    c0 = (d - reach) * (d + reach)
+    return c4, c3, c2, c1, c0
 
 
 @njit(cache=True)
-def _separation(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5, xc, reach):
+def flight_contact_time(dx, y, vx, vy, gx, gy, reach, tmax):
+    """Exact time in [0, tmax] at which a ball in free flight starts to overlap a line ball.
+
+    The ball's centre relative to the line ball is (dx, y) + (vx, vy) t + (gx, gy) t^2 / 2.
+    Its squared distance minus reach^2 is a quartic D(t) (`flight_quartic`); the contact
+    starts at its first entering root (`first_entering_root`).  Returns inf when there is no
+    contact before tmax, and 0 when the ball is already overlapping and moving in.
+    """
+    c4, c3, c2, c1, c0 = flight_quartic(dx, y, vx, vy, gx, gy, reach)
+    return first_entering_root(c4, c3, c2, c1, c0, tmax)
+
+
+@njit(cache=True)
+def _flight_span(x0, y0, vx, vy, gx, gy, tseg, pitch_min, y_floor):
+    """Length (s) and x-range of the next flight segment, which ends at the latest after tseg.
+
+    The segment ends after an x-travel of one (smallest) pitch, so that few line balls are
+    candidates, and before the ball could sink below the bottom of the deepest valley.
+    """
+    agx = abs(gx)
+    avx = abs(vx)
+    if agx > 0.0:
+        tx = (math.sqrt(avx * avx + 2.0 * agx * pitch_min) - avx) / agx
+    elif avx > 0.0:
+        tx = pitch_min / avx
+    else:
+        tx = np.inf
+    if tx < tseg:
+        tseg = tx
+    # a ball touching nothing cannot sink below the bottom of the deepest valley: the
+    # flight ends before y(t) = y_floor
+    if gy < 0.0 and y0 > y_floor:
+        c = y0 - y_floor
+        tf = (vy + math.sqrt(vy * vy + 2.0 * (-gy) * c)) / (-gy)
+        if tf < tseg:
+            tseg = tf * (1.0 + 1e-9) + 1e-12
+    xe = x0 + (vx + 0.5 * gx * tseg) * tseg
+    xmin = min(x0, xe)
+    xmax = max(x0, xe)
+    if gx != 0.0:
+        tv = -vx / gx
+        if 0.0 < tv < tseg:
+            xv = x0 + (vx + 0.5 * gx * tv) * tv
+            xmin = min(xmin, xv)
+            xmax = max(xmax, xv)
+    return tseg, xmin, xmax
+
+
+@njit(cache=True)
+def _first_contact(line_x, k, x_end, x0, y0, vx, vy, gx, gy, reach, tseg, hit_k, hit_t):
+    """The earliest contact of a flight segment among the line balls from k to below x_end.
+
+    Returns (thit, khit, n_hits): its time (inf if none within tseg), its line ball (-1 if
+    none), and how many line balls (in hit_k, hit_t) have a contact within the horizon.
+    """
+    n_line = line_x.shape[0]
+    thit = np.inf
+    khit = -1
+    n_hits = 0
+    while k < n_line and line_x[k] < x_end:
+        # a later contact than the best one so far is of no interest: shrink the horizon
+        horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
+        th = flight_contact_time(x0 - line_x[k], y0, vx, vy, gx, gy, reach, horizon)
+        if th < np.inf and n_hits < hit_k.shape[0]:
+            hit_k[n_hits] = k
+            hit_t[n_hits] = th
+            n_hits += 1
+        if th < thit:
+            thit = th
+            khit = k
+        k += 1
+    return thit, khit, n_hits
+
+
+@njit(cache=True)
+def _first_reach(c, vx, gx):
+    """First t > 0 at which x0 + vx t + gx t^2/2 reaches x_stop, c = x0 - x_stop < 0."""
+    if gx != 0.0:
+        disc = vx * vx - 2.0 * gx * c
+        sq = math.sqrt(max(disc, 0.0))
+        q = -0.5 * (vx + sq) if vx >= 0.0 else -0.5 * (vx - sq)
+        ra = q / (0.5 * gx) if q != 0.0 else np.inf
+        rb = c / q if q != 0.0 else np.inf
+        ts = np.inf
+        if ra > 0.0:
+            ts = ra
+        if 0.0 < rb < ts:
+            ts = rb
+        return ts
+    return -c / vx
+
+
+@njit(cache=True)
+def _fly(st, ist, win, x0, y0, p0, vx, vy, w, gx, gy, t, tau, wtime, dt):
+    """Move along the parabola for tau, closing every window on the way with its exact
+    integrals; returns the end state (x, y, phi, v_x, v_y, t).  The window table must have
+    room (`_flight` checks)."""
+    w_vx = st[S_WSUM_VX]
+    w_vy = st[S_WSUM_VY]
+    w_w = st[S_WSUM_W]
+    w_time = st[S_WTIME]
+    w_contact = st[S_WCONTACT]
+    n_win = ist[I_NWIN]
+    rest = tau
+    while True:
+        piece = wtime - w_time
+        last = piece >= rest
+        if last:
+            piece = rest
+        nx0 = x0 + (vx + 0.5 * gx * piece) * piece
+        ny0 = y0 + (vy + 0.5 * gy * piece) * piece
+        w_vx += nx0 - x0
+        w_vy += ny0 - y0
+        w_w += w * piece
+        w_time += piece
+        x0 = nx0
+        y0 = ny0
+        p0 += w * piece
+        vx += gx * piece
+        vy += gy * piece
+        t += piece
+        rest -= piece
+        if window_due(w_time, wtime, dt):
+            window_write(win, n_win, t, w_time, (x0, y0, p0), (w_vx, w_vy, w_w), w_contact)
+            n_win += 1
+            w_vx = 0.0
+            w_vy = 0.0
+            w_w = 0.0
+            w_time = 0.0
+            w_contact = 0.0
+        if last:
+            break
+    st[S_WSUM_VX] = w_vx
+    st[S_WSUM_VY] = w_vy
+    st[S_WSUM_W] = w_w
+    st[S_WTIME] = w_time
+    st[S_WCONTACT] = w_contact
+    ist[I_NWIN] = n_win
+    return x0, y0, p0, vx, vy, t
+
+
+@njit(cache=True)
+def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy, w):
+    """Start the contacts a flight ends on: record the impacts, and restart Gear.
+
+    The impact is recorded at its exact time with the velocities at that instant; a contact
+    with another line ball starting at the same instant (a symmetric drop into a valley) is
+    registered with it.  Gear restarts with the derivatives of the contacts' own solution at
+    xi = 0+, not the flight's: along each n, M xi'' = -k xi - gamma_n xi' - M g.n, with a
+    capped friction -mu sign(v_s) f along s, f = k xi + gamma_n xi'; contacts superpose.
+    (The flight's q_2 = g dt^2/2, q_3..5 = 0 leave an error of 6e-3 in the restitution at
+    dt = t_c/50; this start makes it ~2e-7.)  (vx, vy, w): the velocities at the impact.
+    """
+    R = prm[P_R]
+    inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
+    kn, gn, gs, mu = prm[P_KN], prm[P_GN], prm[P_GS], prm[P_MU]
+    x0, y0, t = st[S_X], st[S_Y], st[S_T]
+    n_imp = ist[I_NIMP]
+    same = 1e-12 * thit + 1e-15
+    fx0 = fy0 = tq0 = 0.0
+    fx1 = fy1 = tq1 = 0.0
+    fx2 = fy2 = tq2 = 0.0
+    fx3 = fy3 = tq3 = 0.0
+    pn_prev = 0.0
+    pt_prev = 0.0
+    for i in range(n_hits):
+        kk = hit_k[i]
+        if hit_t[i] > thit + same:
+            continue
+        dx = x0 - line_x[kk]
+        d = math.sqrt(dx * dx + y0 * y0)
+        nx = dx / d
+        ny = y0 / d
+        vn = vx * nx + vy * ny
+        vt = vx * ny - vy * nx
+        vs = vt + w * R
+        record_impact(imp, n_imp, t, kk, nx, ny, vn, vt, w, t - st[S_LAST_END])
+        active_row[kk] = n_imp
+        n_imp += 1
+        ist[I_NACTIVE] += 1
+        xi1 = -vn
+        xi2 = -(gx * nx + gy * ny) - gn * xi1 * inv_m
+        xi3 = -(kn * xi1 + gn * xi2) * inv_m
+        xi4 = -(kn * xi2 + gn * xi3) * inv_m
+        f0 = gn * xi1
+        f1 = kn * xi1 + gn * xi2
+        f2 = kn * xi2 + gn * xi3
+        f3 = kn * xi3 + gn * xi4
+        cap = mu * abs(f0)
+        if gs * abs(vs) < cap:
+            # viscous at onset: only its value enters (its rate couples to v_s)
+            ft0 = -gs * vs
+            mus = 0.0
+        else:
+            sig = 1.0 if vs > 0.0 else (-1.0 if vs < 0.0 else 0.0)
+            ft0 = -mu * sig * abs(f0)
+            mus = -mu * sig
+        pn_prev += gn * vn * vn  # dissipation powers at the instant of impact
+        pt_prev += -ft0 * vs
+        # force per unit f along n + mus s, s = (ny, -nx)
+        ex = nx + mus * ny
+        ey = ny - mus * nx
+        fx0 += f0 * nx + ft0 * ny
+        fy0 += f0 * ny - ft0 * nx
+        tq0 += R * ft0
+        fx1 += f1 * ex
+        fy1 += f1 * ey
+        tq1 += R * mus * f1
+        fx2 += f2 * ex
+        fy2 += f2 * ey
+        tq2 += R * mus * f2
+        fx3 += f3 * ex
+        fy3 += f3 * ey
+        tq3 += R * mus * f3
+    ist[I_NIMP] = n_imp
+    st[S_PN_PREV] = pn_prev
+    st[S_PT_PREV] = pt_prev
+    flight = abs(x0 - st[S_LIFTOFF_X])
+    if flight > st[S_MAX_FLIGHT]:
+        st[S_MAX_FLIGHT] = flight
+    dt3 = dt * dt * dt / 6.0
+    dt4 = dt3 * dt / 4.0
+    dt5 = dt4 * dt / 5.0
+    st[S_X + 2] = half_dt2 * (gx + fx0 * inv_m)
+    st[S_Y + 2] = half_dt2 * (gy + fy0 * inv_m)
+    st[S_P + 2] = half_dt2 * tq0 * inv_j
+    st[S_X + 3] = dt3 * fx1 * inv_m
+    st[S_Y + 3] = dt3 * fy1 * inv_m
+    st[S_P + 3] = dt3 * tq1 * inv_j
+    st[S_X + 4] = dt4 * fx2 * inv_m
+    st[S_Y + 4] = dt4 * fy2 * inv_m
+    st[S_P + 4] = dt4 * tq2 * inv_j
+    st[S_X + 5] = dt5 * fx3 * inv_m
+    st[S_Y + 5] = dt5 * fy3 * inv_m
+    st[S_P + 5] = dt5 * tq3 * inv_j
+
+
+@njit(cache=True)
+def _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t):
+    """One exact free flight (parabola, constant omega) from the state in st to the next event.
+
+    The event is the first contact, the end of the segment (`_flight_span`), or x_stop.
+    Windows that close on the way are closed exactly along the parabola.  Returns a status;
+    GROW_WINDOWS leaves the state unchanged.
+    """
+    R = prm[P_R]
+    reach = R + prm[P_RL]
+    half_width = prm[P_HALF_WIDTH]
+    inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
+    rest_v2, rest_t, runaway, tmax, xstop, wtime = _stop_params(prm)
+    x0, y0, p0, t = st[S_X], st[S_Y], st[S_P], st[S_T]
+    vx = st[S_X + 1] * inv_dt
+    vy = st[S_Y + 1] * inv_dt
+    w = st[S_P + 1] * inv_dt
+    v2_start = vx * vx + vy * vy
+    tseg, xmin, xmax = _flight_span(x0, y0, vx, vy, gx, gy, tmax - t, prm[P_PITCH_MIN],
+                                    prm[P_Y_FLOOR])
+    if xmin - reach < line_x[0] or xmax + reach > line_x[line_x.shape[0] - 1]:
+        return LINE_END
+    # the flight ends before the ball sinks below y_floor, so |dx| < half_width
+    klo = _track_klo(line_x, ist[I_KLO], xmin - half_width)
+    ist[I_KLO] = klo
+    thit, khit, n_hits = _first_contact(line_x, klo, xmax + half_width, x0, y0, vx, vy, gx, gy,
+                                        reach, tseg, hit_k, hit_t)
+    tau = thit if khit >= 0 else tseg
+    stop_line = False
+    if x0 < xstop <= xmax:
+        ts = _first_reach(x0 - xstop, vx, gx)
+        if ts <= tau:
+            tau = ts
+            khit = -1
+            stop_line = True
+    # windows that this flight closes must fit in the table
+    if ist[I_NWIN] + int((st[S_WTIME] + tau) / wtime) + 1 > win.shape[0]:
+        return GROW_WINDOWS
+    x0, y0, p0, vx, vy, t = _fly(st, ist, win, x0, y0, p0, vx, vy, w, gx, gy, t, tau, wtime, dt)
+    ist[I_NFLIGHT] += 1
+    st[S_X], st[S_Y], st[S_P], st[S_T] = x0, y0, p0, t
+    st[S_PN_PREV] = 0.0
+    st[S_PT_PREV] = 0.0
+    st[S_X + 1] = vx * dt
+    st[S_Y + 1] = vy * dt
+    st[S_X + 2] = half_dt2 * gx
+    st[S_Y + 2] = half_dt2 * gy
+    st[S_P + 2] = 0.0
+    for j in range(3, 6):
+        st[S_X + j] = 0.0
+        st[S_Y + j] = 0.0
+        st[S_P + j] = 0.0
+    # |v|^2 is convex in t: its largest value in the flight is at an end
+    if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
+        st[S_LAST_FAST] = t
+    if khit >= 0:
+        _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy,
+                      w)
+    elif abs(x0 - st[S_LIFTOFF_X]) > runaway:
+        st[S_MAX_FLIGHT] = abs(x0 - st[S_LIFTOFF_X])
+        return RUNAWAY
+    if stop_line or x0 >= xstop:
+        return DONE_LINE
+    if t >= tmax:
+        return DONE_TIME
+    return RUNNING
+
+
+@njit(cache=True)
+def _separation(xq, yq, xc, reach):
     """Fraction u of the step at which the Gear polynomial of the step leaves the line ball at xc.
 
-    The step started in contact (overlap at u = 0) and ended out of it (u = 1).  Safeguarded
-    Newton on the squared distance along the polynomial the predictor extrapolates, started
-    from the linear interpolation; returns a point at which the overlap has ended.
+    xq, yq: the step's starting polynomials (6-tuples).  The step started in contact (overlap
+    at u = 0) and ended out of it (u = 1).  Safeguarded Newton on the squared distance along
+    the polynomial the predictor extrapolates, started from the linear interpolation; returns
+    a point at which the overlap has ended.
     """
     r2 = reach * reach
-    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 0.0)
-    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 0.0)
+    xv, _ = taylor(xq, 0.0)
+    yv, _ = taylor(yq, 0.0)
     d_lo = (xv - xc) ** 2 + yv * yv - r2
     if d_lo >= 0.0:
         return 0.0
-    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 1.0)
-    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 1.0)
+    xv, _ = taylor(xq, 1.0)
+    yv, _ = taylor(yq, 1.0)
     d_hi = (xv - xc) ** 2 + yv * yv - r2
     if d_hi <= 0.0:
         return 1.0
     lo, hi = 0.0, 1.0
     u = d_lo / (d_lo - d_hi)
     for _ in range(60):
-        xv, xd = _taylor(x0, x1, x2, x3, x4, x5, u)
-        yv, yd = _taylor(y0, y1, y2, y3, y4, y5, u)
+        xv, xd = taylor(xq, u)
+        yv, yd = taylor(yq, u)
         dv = (xv - xc) ** 2 + yv * yv - r2
         if dv < 0.0:
             lo = u
@@ -353,375 +930,125 @@ def _separation(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5, xc, reach):
     return hi
 
 
-@njit(cache=True, inline="always")
-def _write_window(win, n, t, w_time, x0, y0, p0, w_vx, w_vy, w_w, w_contact):
-    win[n, W_T] = t
-    win[n, W_DUR] = w_time
-    win[n, W_X] = x0
-    win[n, W_Y] = y0
-    win[n, W_PHI] = p0
-    win[n, W_VX] = w_vx / w_time
-    win[n, W_VY] = w_vy / w_time
-    win[n, W_OMEGA] = w_w / w_time
-    win[n, W_CONTACT] = w_contact / w_time
-
-
 @njit(cache=True)
-def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
-    """Advance the state by at most `max_steps` steps; return a status code (see module)."""
+def _separate(st, prm, line_x, imp, sx, sy, sp, t_start, ended, ended_row, n_ended):
+    """The last contact ended inside this step: stop the step at the exact separation.
+
+    Rather than correct the step with a force that switched off half-way (the corrector passes
+    on only part of such a jump, an error of ~1 % in e_n at dt = t_c/50), the step is cut at
+    the separation on its Gear polynomial (sx, sy, sp: the step's starting polynomials) and
+    the state set there, ready to fly.  The contacts' durations end at their exact instants.
+    """
     R = prm[P_R]
     reach = R + prm[P_RL]
-    reach2 = reach * reach
-    inv_m = prm[P_INV_M]
-    inv_j = prm[P_INV_J]
-    kn = prm[P_KN]
-    gn = prm[P_GN]
-    gs = prm[P_GS]
-    mu = prm[P_MU]
-    gx = prm[P_GX]
-    gy = prm[P_GY]
+    gn, gs, mu = prm[P_GN], prm[P_GS], prm[P_MU]
     dt = prm[P_DT]
-    rest_v2 = prm[P_REST_V2]
-    rest_t = prm[P_REST_T]
-    runaway = prm[P_RUNAWAY]
-    tmax = prm[P_TMAX]
-    xstop = prm[P_XSTOP]
-    wtime = prm[P_WTIME]
-    scheme = int(prm[P_SCHEME])
-    gear = scheme != SCHEME_VERLET  # the hybrid integrates contacts with Gear
-    hybrid = scheme == SCHEME_HYBRID
-    pitch_min = prm[P_PITCH_MIN]
-    y_floor = prm[P_Y_FLOOR]
-    y_lo = prm[P_Y_LO]
-    # A ball above y_lo touches only line balls with |dx| < half_width (~ half the largest
-    # pitch, against R + r): a narrower contact search.  Below y_lo the search uses R + r.
-    half_width = prm[P_HALF_WIDTH]
-    half_dt2 = 0.5 * dt * dt
     inv_dt = 1.0 / dt
-    n_line = line_x.shape[0]
-    cap_imp = imp.shape[0]
-    cap_win = win.shape[0]
+    u_sep = 0.0
+    for i in range(n_ended):
+        u = _separation(sx, sy, line_x[ended[i]], reach)
+        row = ended_row[i]
+        imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
+        if u > u_sep:
+            u_sep = u
+    xa, xd = taylor(sx, u_sep)
+    ya, yd = taylor(sy, u_sep)
+    pa, pd = taylor(sp, u_sep)
+    vx = xd * inv_dt
+    vy = yd * inv_dt
+    w = pd * inv_dt
+    # dissipation power at separation (xi = 0: F_n = -gamma_n v_n, capped friction)
+    psn = 0.0
+    pst = 0.0
+    if n_ended > 0:
+        kk = ended[n_ended - 1]
+        dx = xa - line_x[kk]
+        d = math.sqrt(dx * dx + ya * ya)
+        nx = dx / d
+        ny = ya / d
+        vn = vx * nx + vy * ny
+        vs = vx * ny - vy * nx + w * R
+        psn = gn * vn * vn
+        pst = min(gs * abs(vs), mu * gn * abs(vn)) * abs(vs)
+    h = u_sep * dt
+    st[S_DISS_N] += 0.5 * (st[S_PN_PREV] + psn) * h
+    st[S_DISS_T] += 0.5 * (st[S_PT_PREV] + pst) * h
+    st[S_PN_PREV] = 0.0
+    st[S_PT_PREV] = 0.0
+    st[S_WSUM_VX] += xa - sx[0]
+    st[S_WSUM_VY] += ya - sy[0]
+    st[S_WSUM_W] += w * h
+    st[S_WTIME] += h
+    st[S_WCONTACT] += h
+    st[S_CONTACT_TIME] += h
+    st[S_X], st[S_Y], st[S_P] = xa, ya, pa
+    st[S_X + 1], st[S_Y + 1], st[S_P + 1] = vx * dt, vy * dt, w * dt
+    t = t_start + h
+    st[S_T] = t
+    st[S_LAST_END] = t
+    st[S_LIFTOFF_X] = xa
 
-    x0, x1, x2, x3, x4, x5 = st[0], st[1], st[2], st[3], st[4], st[5]
-    y0, y1, y2, y3, y4, y5 = st[6], st[7], st[8], st[9], st[10], st[11]
-    p0, p1, p2, p3, p4, p5 = st[12], st[13], st[14], st[15], st[16], st[17]
-    t = st[S_T]
-    w_vx = st[S_WSUM_VX]
-    w_vy = st[S_WSUM_VY]
-    w_w = st[S_WSUM_W]
-    w_time = st[S_WTIME]
-    w_contact = st[S_WCONTACT]
-    diss_n = st[S_DISS_N]
-    diss_t = st[S_DISS_T]
-    last_end = st[S_LAST_END]
-    liftoff_x = st[S_LIFTOFF_X]
-    last_fast = st[S_LAST_FAST]
-    contact_time = st[S_CONTACT_TIME]
-    max_flight = st[S_MAX_FLIGHT]
-    pn_prev = st[S_PN_PREV]
-    pt_prev = st[S_PT_PREV]
+
+# ============================================================================ the stepping loop
+@njit(cache=True, inline="always")
+def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
+    """The stepping loop of `scheme` (a compile-time constant in each `_run_*`).
+
+    Each `_run_*` inlines this loop with its own scheme, so the compiler removes the other
+    schemes' branches: the loops share this source and the pieces it calls, and each scheme
+    runs its own loop, with no test of the scheme in it.  The pieces called on every step take
+    scalars only (an array handed to an inlined function costs atomic reference counts).
+    """
+    hybrid = scheme == SCHEME_HYBRID
+    R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
+    inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
+    stops = _stop_params(prm)
+    wtime = stops[5]
+    n_line = line_x.shape[0]
+    x_first, x_last = line_x[0], line_x[n_line - 1]
+    cap_imp, cap_win = imp.shape[0], win.shape[0]
     ended = np.empty(8, dtype=np.int64)  # line balls whose contact ended in this step
     ended_row = np.empty(8, dtype=np.int64)  # and their rows in the impact table
     hit_k = np.empty(8, dtype=np.int64)  # line balls a flight reaches, and when
     hit_t = np.empty(8)
-    step = ist[I_STEP]
-    n_active = ist[I_NACTIVE]
-    klo = ist[I_KLO]
-    n_imp = ist[I_NIMP]
-    n_win = ist[I_NWIN]
-    n_flight = ist[I_NFLIGHT]
-
     status = RUNNING
+    (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end, liftoff_x,
+     last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active, klo, n_imp,
+     n_win) = _load(st, ist)
     for _ in range(max_steps):
-        # A step records at most one impact per line ball within reach (at most 3 for any
-        # phi > 0, since the gap is >= 0), and at most one window.
+        # a step records at most one impact per line ball within reach, and one window
         if n_imp + 4 > cap_imp:
             status = GROW_IMPACTS
             break
         if n_win + 1 > cap_win:
             status = GROW_WINDOWS
             break
-
-        if hybrid and n_active == 0:
-            # ---- exact free flight (parabola, constant omega) to the next event
-            vx = x1 * inv_dt
-            vy = y1 * inv_dt
-            w = p1 * inv_dt
-            v2_start = vx * vx + vy * vy
-            # the segment ends at max_time or after an x-travel of one (smallest) pitch, so
-            # that few line balls are candidates; windows that close on the way are closed
-            # exactly along the parabola, without cutting the flight
-            tseg = tmax - t
-            agx = abs(gx)
-            avx = abs(vx)
-            if agx > 0.0:
-                tx = (math.sqrt(avx * avx + 2.0 * agx * pitch_min) - avx) / agx
-            elif avx > 0.0:
-                tx = pitch_min / avx
-            else:
-                tx = np.inf
-            if tx < tseg:
-                tseg = tx
-            # a ball touching nothing cannot sink below the bottom of the deepest valley: the
-            # flight ends before y(t) = y_floor
-            if gy < 0.0 and y0 > y_floor:
-                c = y0 - y_floor
-                tf = (vy + math.sqrt(vy * vy + 2.0 * (-gy) * c)) / (-gy)
-                if tf < tseg:
-                    tseg = tf * (1.0 + 1e-9) + 1e-12
-            xe = x0 + (vx + 0.5 * gx * tseg) * tseg
-            xmin = min(x0, xe)
-            xmax = max(x0, xe)
-            if gx != 0.0:
-                tv = -vx / gx
-                if 0.0 < tv < tseg:
-                    xv = x0 + (vx + 0.5 * gx * tv) * tv
-                    xmin = min(xmin, xv)
-                    xmax = max(xmax, xv)
-            if xmin - reach < line_x[0] or xmax + reach > line_x[n_line - 1]:
-                status = LINE_END
-                break
-            # the flight ends before the ball sinks below y_floor, so |dx| < half_width
-            while klo > 0 and line_x[klo - 1] > xmin - half_width:
-                klo -= 1
-            while klo < n_line - 1 and line_x[klo] <= xmin - half_width:
-                klo += 1
-            thit = np.inf
-            khit = -1
-            n_hits = 0
-            k = klo
-            while k < n_line and line_x[k] < xmax + half_width:
-                # a later contact than the best one so far is of no interest: shrink the horizon
-                horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
-                th = flight_contact_time(x0 - line_x[k], y0, vx, vy, gx, gy, reach, horizon)
-                if th < np.inf and n_hits < 8:
-                    hit_k[n_hits] = k
-                    hit_t[n_hits] = th
-                    n_hits += 1
-                if th < thit:
-                    thit = th
-                    khit = k
-                k += 1
-            tau = thit if khit >= 0 else tseg
-            stop_line = False
-            if x0 < xstop <= xmax:
-                # the first time x reaches xstop: (gx/2) t^2 + vx t + (x0 - xstop) = 0
-                c = x0 - xstop
-                if gx != 0.0:
-                    disc = vx * vx - 2.0 * gx * c
-                    sq = math.sqrt(max(disc, 0.0))
-                    q = -0.5 * (vx + sq) if vx >= 0.0 else -0.5 * (vx - sq)
-                    ra = q / (0.5 * gx) if q != 0.0 else np.inf
-                    rb = c / q if q != 0.0 else np.inf
-                    ts = np.inf
-                    if ra > 0.0:
-                        ts = ra
-                    if 0.0 < rb < ts:
-                        ts = rb
-                else:
-                    ts = -c / vx
-                if ts <= tau:
-                    tau = ts
-                    khit = -1
-                    stop_line = True
-            # windows that this flight closes must fit in the table
-            if n_win + int((w_time + tau) / wtime) + 1 > cap_win:
-                status = GROW_WINDOWS
-                break
-            # jump, closing every window on the way: exact integrals of the parabola
-            rest = tau
-            while True:
-                piece = wtime - w_time
-                last = piece >= rest
-                if last:
-                    piece = rest
-                nx0 = x0 + (vx + 0.5 * gx * piece) * piece
-                ny0 = y0 + (vy + 0.5 * gy * piece) * piece
-                w_vx += nx0 - x0
-                w_vy += ny0 - y0
-                w_w += w * piece
-                w_time += piece
-                x0 = nx0
-                y0 = ny0
-                p0 += w * piece
-                vx += gx * piece
-                vy += gy * piece
-                t += piece
-                rest -= piece
-                if w_time >= wtime - 0.5 * dt:
-                    _write_window(win, n_win, t, w_time, x0, y0, p0, w_vx, w_vy, w_w,
-                                  w_contact)
-                    n_win += 1
-                    w_vx = 0.0
-                    w_vy = 0.0
-                    w_w = 0.0
-                    w_time = 0.0
-                    w_contact = 0.0
-                if last:
-                    break
-            n_flight += 1
-            pn_prev = 0.0
-            pt_prev = 0.0
-            x1 = vx * dt
-            y1 = vy * dt
-            x2 = half_dt2 * gx
-            y2 = half_dt2 * gy
-            p2 = 0.0
-            x3 = x4 = x5 = 0.0
-            y3 = y4 = y5 = 0.0
-            p3 = p4 = p5 = 0.0
-            # |v|^2 is convex in t: its largest value in the flight is at an end
-            if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
-                last_fast = t
-            if khit >= 0:
-                # The impact, at its exact time and with the velocities at that instant; a
-                # contact with another line ball starting at the same instant (a symmetric
-                # drop into a valley) is registered with it.  Gear restarts with the
-                # derivatives of the contacts' own solution at xi = 0+, not the flight's:
-                # along each n, M xi'' = -k xi - gamma_n xi' - M g.n, with a capped friction
-                # -mu sign(v_s) f along s, f = k xi + gamma_n xi'; contacts superpose.
-                # (The flight's q_2 = g dt^2/2, q_3..5 = 0 leave an error of 6e-3 in the
-                # restitution at dt = t_c/50; this start makes it ~2e-7.)
-                same = 1e-12 * thit + 1e-15
-                fx0 = fy0 = tq0 = 0.0
-                fx1 = fy1 = tq1 = 0.0
-                fx2 = fy2 = tq2 = 0.0
-                fx3 = fy3 = tq3 = 0.0
-                pn_prev = 0.0
-                pt_prev = 0.0
-                for i in range(n_hits):
-                    kk = hit_k[i]
-                    if hit_t[i] > thit + same:
-                        continue
-                    dx = x0 - line_x[kk]
-                    d = math.sqrt(dx * dx + y0 * y0)
-                    nx = dx / d
-                    ny = y0 / d
-                    vn = vx * nx + vy * ny
-                    vt = vx * ny - vy * nx
-                    vs = vt + w * R
-                    row = n_imp
-                    n_imp += 1
-                    imp[row, C_T] = t
-                    imp[row, C_K] = kk
-                    imp[row, C_GAMMA] = math.atan2(nx, ny)
-                    imp[row, C_VN] = vn
-                    imp[row, C_VT] = vt
-                    imp[row, C_OMEGA] = w
-                    imp[row, C_FLIGHT] = t - last_end
-                    imp[row, C_DURATION] = np.nan
-                    active_row[kk] = row
-                    n_active += 1
-                    xi1 = -vn
-                    xi2 = -(gx * nx + gy * ny) - gn * xi1 * inv_m
-                    xi3 = -(kn * xi1 + gn * xi2) * inv_m
-                    xi4 = -(kn * xi2 + gn * xi3) * inv_m
-                    f0 = gn * xi1
-                    f1 = kn * xi1 + gn * xi2
-                    f2 = kn * xi2 + gn * xi3
-                    f3 = kn * xi3 + gn * xi4
-                    cap = mu * abs(f0)
-                    if gs * abs(vs) < cap:
-                        # viscous at onset: only its value enters (its rate couples to v_s)
-                        ft0 = -gs * vs
-                        mus = 0.0
-                    else:
-                        sig = 1.0 if vs > 0.0 else (-1.0 if vs < 0.0 else 0.0)
-                        ft0 = -mu * sig * abs(f0)
-                        mus = -mu * sig
-                    pn_prev += gn * vn * vn  # dissipation powers at the instant of impact
-                    pt_prev += -ft0 * vs
-                    # force per unit f along n + mus s, s = (ny, -nx)
-                    ex = nx + mus * ny
-                    ey = ny - mus * nx
-                    fx0 += f0 * nx + ft0 * ny
-                    fy0 += f0 * ny - ft0 * nx
-                    tq0 += R * ft0
-                    fx1 += f1 * ex
-                    fy1 += f1 * ey
-                    tq1 += R * mus * f1
-                    fx2 += f2 * ex
-                    fy2 += f2 * ey
-                    tq2 += R * mus * f2
-                    fx3 += f3 * ex
-                    fy3 += f3 * ey
-                    tq3 += R * mus * f3
-                flight = abs(x0 - liftoff_x)
-                if flight > max_flight:
-                    max_flight = flight
-                dt3 = dt * dt * dt / 6.0
-                dt4 = dt3 * dt / 4.0
-                dt5 = dt4 * dt / 5.0
-                x2 = half_dt2 * (gx + fx0 * inv_m)
-                y2 = half_dt2 * (gy + fy0 * inv_m)
-                p2 = half_dt2 * tq0 * inv_j
-                x3 = dt3 * fx1 * inv_m
-                y3 = dt3 * fy1 * inv_m
-                p3 = dt3 * tq1 * inv_j
-                x4 = dt4 * fx2 * inv_m
-                y4 = dt4 * fy2 * inv_m
-                p4 = dt4 * tq2 * inv_j
-                x5 = dt5 * fx3 * inv_m
-                y5 = dt5 * fy3 * inv_m
-                p5 = dt5 * tq3 * inv_j
-            elif abs(x0 - liftoff_x) > runaway:
-                max_flight = abs(x0 - liftoff_x)
-                status = RUNAWAY
-                break
-            if stop_line or x0 >= xstop:
-                status = DONE_LINE
-                break
-            if t >= tmax:
-                status = DONE_TIME
+        if hybrid and n_active == 0:  # an exact flight to the next event, on the arrays
+            _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t,
+                   last_end, liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev,
+                   step, n_active, klo, n_imp, n_win)
+            status = _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t)
+            (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
+             liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active,
+             klo, n_imp, n_win) = _load(st, ist)
+            if status != RUNNING:
                 break
             continue
-
-        if hybrid:  # the step's starting polynomial, to find an exact separation
-            sx0, sx1, sx2, sx3, sx4, sx5 = x0, x1, x2, x3, x4, x5
-            sy0, sy1, sy2, sy3, sy4, sy5 = y0, y1, y2, y3, y4, y5
-            sp0, sp1, sp2, sp3, sp4, sp5 = p0, p1, p2, p3, p4, p5
-            t_start = t
+        X0, Y0, P0, t0 = X, Y, P, t  # the step's start (the hybrid's exact separation)
         # ---- predict (Gear) or drift (Verlet)
-        if gear:
-            x0 += x1 + x2 + x3 + x4 + x5
-            x1 += 2.0 * x2 + 3.0 * x3 + 4.0 * x4 + 5.0 * x5
-            x2 += 3.0 * x3 + 6.0 * x4 + 10.0 * x5
-            x3 += 4.0 * x4 + 10.0 * x5
-            x4 += 5.0 * x5
-            y0 += y1 + y2 + y3 + y4 + y5
-            y1 += 2.0 * y2 + 3.0 * y3 + 4.0 * y4 + 5.0 * y5
-            y2 += 3.0 * y3 + 6.0 * y4 + 10.0 * y5
-            y3 += 4.0 * y4 + 10.0 * y5
-            y4 += 5.0 * y5
-            p0 += p1 + p2 + p3 + p4 + p5
-            p1 += 2.0 * p2 + 3.0 * p3 + 4.0 * p4 + 5.0 * p5
-            p2 += 3.0 * p3 + 6.0 * p4 + 10.0 * p5
-            p3 += 4.0 * p4 + 10.0 * p5
-            p4 += 5.0 * p5
+        if scheme == SCHEME_VERLET:
+            X, Y, P = verlet_drift(X), verlet_drift(Y), verlet_drift(P)
+            # the velocity-dependent forces take the full-step velocity estimated with the old
+            # acceleration: they stay second-order (the bare half-step velocity is first-order)
+            vx, vy, w = (X[1] + X[2]) * inv_dt, (Y[1] + Y[2]) * inv_dt, (P[1] + P[2]) * inv_dt
         else:
-            # half kick with the old acceleration (q2 = dt^2/2 a, so dt * (dt/2) a = q2),
-            # then a full drift with the half-step velocity
-            x1 += x2
-            y1 += y2
-            p1 += p2
-            x0 += x1
-            y0 += y1
-            p0 += p1
+            X, Y, P = gear_predict(X), gear_predict(Y), gear_predict(P)
+            vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+        x0, y0 = X[0], Y[0]
         t += dt
         step += 1
-        if gear:
-            vx = x1 * inv_dt
-            vy = y1 * inv_dt
-            w = p1 * inv_dt
-        else:
-            # full-step velocity estimated with the old acceleration: the velocity-dependent
-            # forces then stay second-order (the bare half-step velocity makes them first-order)
-            vx = (x1 + x2) * inv_dt
-            vy = (y1 + y2) * inv_dt
-            w = (p1 + p2) * inv_dt
-
-        # ---- contacts with the line balls within reach (the cost does not depend on n_line)
-        if x0 - reach < line_x[0] or x0 + reach > line_x[n_line - 1]:
+        # ---- forces of the line balls within reach (the cost does not depend on n_line)
+        if x0 - reach < x_first or x0 + reach > x_last:
             status = LINE_END
             break
         hw = half_width if y0 >= y_lo else reach
@@ -729,81 +1056,42 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
             klo -= 1
         while klo < n_line - 1 and line_x[klo] <= x0 - hw:
             klo += 1
-        fx = 0.0
-        fy = 0.0
-        tq = 0.0
-        pn = 0.0
-        pt = 0.0
-        n_ended = 0
-        was_airborne = n_active == 0
         # one line ball on each side of the window may still be flagged in contact from the
         # last step, and is checked so that its contact ends
         k = klo - 1 if klo > 0 else 0
         k_end = klo
         while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
             k_end += 1
+        fx = fy = tq = pn = pt = 0.0
+        n_ended = 0
+        was_airborne = n_active == 0
         while k <= k_end:
             dx = x0 - line_x[k]
             d2 = dx * dx + y0 * y0
             if d2 < reach2:
-                d = math.sqrt(d2)
-                inv_d = 1.0 / d
-                nx = dx * inv_d
-                ny = y0 * inv_d
-                xi = reach - d
-                vn = vx * nx + vy * ny  # = -d(xi)/dt
-                vt = vx * ny - vy * nx  # v . s, s = (ny, -nx)
-                vs = vt + w * R  # slip velocity of the surfaces at the contact point
-                fn = kn * xi - gn * vn  # along n, on the ball; not clipped (paper eq. 4)
-                ft_max = mu * abs(fn)
-                ft = gs * abs(vs)
-                if ft > ft_max:
-                    ft = ft_max
-                if vs > 0.0:
-                    ft = -ft
-                elif vs == 0.0:
-                    ft = 0.0
-                # friction along s opposes the slip in both equations: m dv_s/dt and
-                # J dw/dt = R ft move v_s = v.s + w R towards zero (paper eq. 5, one sign)
-                fx += fn * nx + ft * ny
-                fy += fn * ny - ft * nx
-                tq += R * ft
-                pn += gn * vn * vn
-                pt += -ft * vs
-                if active_row[k] < 0:
-                    # the contact began between the last step and this one: interpolate the
-                    # zero crossing of the overlap, xi(t') = xi - vn (t' - t) = 0
-                    t_on = t - xi / (-vn) if vn < 0.0 else t
-                    if t_on < t - dt:
-                        t_on = t - dt
-                    row = n_imp
+                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = _pair_force(dx, y0, d2, vx, vy, w,
+                                                                          R, reach, kn, gn, gs, mu)
+                fx += fxk
+                fy += fyk
+                tq += tqk
+                pn += pnk
+                pt += ptk
+                if active_row[k] < 0:  # the contact began since the last step: an impact
+                    t_on = _onset_time(t, dt, xi, vn)
+                    record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
+                                  t_on - last_end if was_airborne else 0.0)
+                    if was_airborne and abs(x0 - liftoff_x) > max_flight:
+                        max_flight = abs(x0 - liftoff_x)
+                    active_row[k] = n_imp
                     n_imp += 1
-                    imp[row, C_T] = t_on
-                    imp[row, C_K] = k
-                    imp[row, C_GAMMA] = math.atan2(nx, ny)
-                    imp[row, C_VN] = vn
-                    imp[row, C_VT] = vt
-                    imp[row, C_OMEGA] = w
-                    imp[row, C_FLIGHT] = t_on - last_end if was_airborne else 0.0
-                    imp[row, C_DURATION] = np.nan
-                    if was_airborne:
-                        flight = abs(x0 - liftoff_x)
-                        if flight > max_flight:
-                            max_flight = flight
-                    active_row[k] = row
                     n_active += 1
-            elif active_row[k] >= 0:
-                # the contact ended since the last step: interpolate the zero crossing
-                d = math.sqrt(d2)
-                vn = (vx * dx + vy * y0) / d
-                t_off = t - (d - reach) / vn if vn > 0.0 else t
-                if t_off < t - dt:
-                    t_off = t - dt
+            elif active_row[k] >= 0:  # the contact ended since the last step
                 row = active_row[k]
+                t_off = _end_time(t, dt, d2, dx, y0, vx, vy, reach)
                 imp[row, C_DURATION] = t_off - imp[row, C_T]
                 active_row[k] = -1
                 n_active -= 1
-                if n_ended < 8:
+                if hybrid and n_ended < ended.shape[0]:
                     ended[n_ended] = k
                     ended_row[n_ended] = row
                     n_ended += 1
@@ -811,158 +1099,81 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
                     last_end = t_off
                     liftoff_x = x0
             k += 1
-
-        if hybrid and n_active == 0:
-            # The last contact ended inside this step.  Rather than correct the step with a
-            # force that switched off half-way (the corrector passes on only part of such a
-            # jump, an error of ~1 % in e_n at dt = t_c/50), stop the step at the exact
-            # separation on the step's Gear polynomial and fly from there.
-            u_sep = 0.0
-            for i in range(n_ended):
-                kk = ended[i]
-                u = _separation(sx0, sx1, sx2, sx3, sx4, sx5, sy0, sy1, sy2, sy3, sy4, sy5,
-                                line_x[kk], reach)
-                # durations of the contacts that ended in this step, at their exact instants
-                row = ended_row[i]
-                imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
-                if u > u_sep:
-                    u_sep = u
-            xa, xd = _taylor(sx0, sx1, sx2, sx3, sx4, sx5, u_sep)
-            ya, yd = _taylor(sy0, sy1, sy2, sy3, sy4, sy5, u_sep)
-            pa, pd = _taylor(sp0, sp1, sp2, sp3, sp4, sp5, u_sep)
-            vx = xd * inv_dt
-            vy = yd * inv_dt
-            w = pd * inv_dt
-            # dissipation power at separation (xi = 0: F_n = -gamma_n v_n, capped friction)
-            psn = 0.0
-            pst = 0.0
-            if n_ended > 0:
-                kk = ended[n_ended - 1]
-                dx = xa - line_x[kk]
-                d = math.sqrt(dx * dx + ya * ya)
-                nx = dx / d
-                ny = ya / d
-                vn = vx * nx + vy * ny
-                vs = vx * ny - vy * nx + w * R
-                psn = gn * vn * vn
-                pst = min(gs * abs(vs), mu * gn * abs(vn)) * abs(vs)
-            h = u_sep * dt
-            diss_n += 0.5 * (pn_prev + psn) * h
-            diss_t += 0.5 * (pt_prev + pst) * h
-            pn_prev = 0.0
-            pt_prev = 0.0
-            w_vx += xa - sx0
-            w_vy += ya - sy0
-            w_w += w * h
-            w_time += h
-            w_contact += h
-            contact_time += h
-            x0, y0, p0 = xa, ya, pa
-            x1, y1, p1 = vx * dt, vy * dt, w * dt
-            t = t_start + h
-            last_end = t
-            liftoff_x = x0
+        if hybrid and n_active == 0:  # the last contact ended in this step: cut it there
+            _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t,
+                   last_end, liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev,
+                   step, n_active, klo, n_imp, n_win)
+            _separate(st, prm, line_x, imp, X0, Y0, P0, t0, ended, ended_row, n_ended)
+            (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
+             liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active,
+             klo, n_imp, n_win) = _load(st, ist)
             continue
-
-        diss_n += 0.5 * (pn_prev + pn) * dt
+        diss_n += 0.5 * (pn_prev + pn) * dt  # trapezoidal rule
         diss_t += 0.5 * (pt_prev + pt) * dt
         pn_prev = pn
         pt_prev = pt
-
-        ax = fx * inv_m + gx
-        ay = fy * inv_m + gy
-        aw = tq * inv_j
-
         # ---- correct (Gear) or second half kick (Verlet)
-        if gear:
-            c = half_dt2 * ax - x2
-            x0 += GC0 * c
-            x1 += GC1 * c
-            x2 += c
-            x3 = _flush(x3 + GC3 * c)
-            x4 = _flush(x4 + GC4 * c)
-            x5 = _flush(x5 + GC5 * c)
-            c = half_dt2 * ay - y2
-            y0 += GC0 * c
-            y1 += GC1 * c
-            y2 += c
-            y3 = _flush(y3 + GC3 * c)
-            y4 = _flush(y4 + GC4 * c)
-            y5 = _flush(y5 + GC5 * c)
-            c = half_dt2 * aw - p2
-            p0 += GC0 * c
-            p1 += GC1 * c
-            p2 += c
-            p3 = _flush(p3 + GC3 * c)
-            p4 = _flush(p4 + GC4 * c)
-            p5 = _flush(p5 + GC5 * c)
+        qx = half_dt2 * (fx * inv_m + gx)  # dt^2/2 times the accelerations
+        qy = half_dt2 * (fy * inv_m + gy)
+        qp = half_dt2 * (tq * inv_j)
+        if scheme == SCHEME_VERLET:
+            X, Y, P = verlet_kick(X, qx), verlet_kick(Y, qy), verlet_kick(P, qp)
         else:
-            x2 = half_dt2 * ax
-            y2 = half_dt2 * ay
-            p2 = half_dt2 * aw
-            x1 += x2
-            y1 += y2
-            p1 += p2
-        vx = x1 * inv_dt
-        vy = y1 * inv_dt
-        w = p1 * inv_dt
-
+            X, Y, P = gear_correct(X, qx), gear_correct(Y, qy), gear_correct(P, qp)
+        x0, y0, p0 = X[0], Y[0], P[0]
+        vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
         # ---- observe
-        w_vx += vx * dt
-        w_vy += vy * dt
-        w_w += w * dt
-        w_time += dt
-        if n_active > 0:
-            w_contact += dt
-            contact_time += dt
-        if w_time >= wtime - 0.5 * dt:
-            _write_window(win, n_win, t, w_time, x0, y0, p0, w_vx, w_vy, w_w, w_contact)
+        w_vx, w_vy, w_w, w_time, w_contact, contact_time = _window_add(
+            w_vx, w_vy, w_w, w_time, w_contact, contact_time, vx, vy, w, dt, n_active > 0)
+        if window_due(w_time, wtime, dt):
+            window_write(win, n_win, t, w_time, (x0, y0, p0), (w_vx, w_vy, w_w), w_contact)
             n_win += 1
-            w_vx = 0.0
-            w_vy = 0.0
-            w_w = 0.0
-            w_time = 0.0
-            w_contact = 0.0
-        if vx * vx + vy * vy > rest_v2 or w * w * R * R > rest_v2:
-            last_fast = t
-        if t - last_fast > rest_t:
-            status = AT_REST
+            w_vx = w_vy = w_w = w_time = w_contact = 0.0
+        status, last_fast = _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast,
+                                        stops)
+        if status != RUNNING:
+            if status == RUNAWAY:
+                max_flight = abs(x0 - liftoff_x)
             break
-        if n_active == 0 and abs(x0 - liftoff_x) > runaway:
-            max_flight = abs(x0 - liftoff_x)
-            status = RUNAWAY
-            break
-        if x0 >= xstop:
-            status = DONE_LINE
-            break
-        if t >= tmax:
-            status = DONE_TIME
-            break
+    _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
+           liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active, klo,
+           n_imp, n_win)
+    return status
 
-    st[0], st[1], st[2], st[3], st[4], st[5] = x0, x1, x2, x3, x4, x5
-    st[6], st[7], st[8], st[9], st[10], st[11] = y0, y1, y2, y3, y4, y5
-    st[12], st[13], st[14], st[15], st[16], st[17] = p0, p1, p2, p3, p4, p5
-    st[S_T] = t
-    st[S_WSUM_VX] = w_vx
-    st[S_WSUM_VY] = w_vy
-    st[S_WSUM_W] = w_w
-    st[S_WTIME] = w_time
-    st[S_WCONTACT] = w_contact
-    st[S_DISS_N] = diss_n
-    st[S_DISS_T] = diss_t
-    st[S_LAST_END] = last_end
-    st[S_LIFTOFF_X] = liftoff_x
-    st[S_LAST_FAST] = last_fast
-    st[S_CONTACT_TIME] = contact_time
-    st[S_MAX_FLIGHT] = max_flight
-    st[S_PN_PREV] = pn_prev
-    st[S_PT_PREV] = pt_prev
-    ist[I_STEP] = step
-    ist[I_NACTIVE] = n_active
-    ist[I_KLO] = klo
-    ist[I_NIMP] = n_imp
-    ist[I_NWIN] = n_win
-    ist[I_NFLIGHT] = n_flight
+
+@njit(cache=True)
+def _run_gear(st, ist, prm, line_x, active_row, imp, win, max_steps):
+    """SCHEME_GEAR: predict, forces at the predicted state, correct, observe; every step."""
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, SCHEME_GEAR)
+
+
+@njit(cache=True)
+def _run_verlet(st, ist, prm, line_x, active_row, imp, win, max_steps):
+    """SCHEME_VERLET: half kick and drift, forces, half kick, observe; every step."""
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, SCHEME_VERLET)
+
+
+@njit(cache=True)
+def _run_hybrid(st, ist, prm, line_x, active_row, imp, win, max_steps):
+    """SCHEME_HYBRID: exact flights between contacts (`_flight`), Gear steps inside them,
+    each contact's end found exactly on the step's polynomial (`_separate`)."""
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, SCHEME_HYBRID)
+
+
+# ============================================================================ entry points
+@njit(cache=True)
+def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
+    """Advance the state by at most `max_steps` steps; return a status code (see module).
+
+    For the hybrid integrator a free flight counts as one step.
+    """
+    scheme = int(prm[P_SCHEME])
+    if scheme == SCHEME_GEAR:
+        status = _run_gear(st, ist, prm, line_x, active_row, imp, win, max_steps)
+    elif scheme == SCHEME_VERLET:
+        status = _run_verlet(st, ist, prm, line_x, active_row, imp, win, max_steps)
+    else:
+        status = _run_hybrid(st, ist, prm, line_x, active_row, imp, win, max_steps)
     ist[I_STATUS] = status
     return status
 
