@@ -13,14 +13,15 @@ or a relative tolerance where it does not.
 """
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from bumpyline import Scenario
+from bumpyline import Scenario, simulate
 from bumpyline import _kernel as K
-from bumpyline.engine import _integrate
+from bumpyline.engine import SimulationError, _integrate
 
 DATA = Path(__file__).parent / "data" / "kernel_reference.npz"
 REF = np.load(DATA)
@@ -95,3 +96,158 @@ def test_reference_cases_cover_every_integrator_and_end_by_line_balls():
     assert all(META["cases"][k]["termination"] == "line_balls" for k in CASES)
     assert all("dt" in META["cases"][k]["fields"] for k in CASES)
     assert all(40 <= META["cases"][k]["fields"]["line_balls"] <= 200 for k in CASES)
+
+
+# ----------------------------------------------------------------------------- the kernel's buffers
+def test_hybrid_run_with_one_step_windows_and_a_small_window_table_finishes(monkeypatch):
+    # A flight closes many one-step windows at once; with the table at its largest size the
+    # request came back unchanged forever.  Now the windows merge until the flight fits.
+    import bumpyline.engine as E
+
+    full = simulate(Scenario(integrator="hybrid", window=1000, line_balls=200), progress=False)
+    monkeypatch.setattr(E, "MAX_WINDOWS", 64)
+    s = Scenario(integrator="hybrid", window=1, line_balls=200)
+    run = simulate(s, progress=False)
+    assert run.termination == "line_balls"
+    assert len(run.windows) <= 64 and run.window_merges >= 10
+    # no time is lost in the merges: the windows cover the run but for the open window,
+    # which is shorter than the (doubled) window length
+    covered = run.windows["duration"].sum()
+    wtime = s.window * s.timestep * 2.0**run.window_merges
+    assert run.simulated_time - wtime <= covered <= run.simulated_time * (1 + 1e-12)
+    # and the motion is that of a run with long windows and no merge (the same to rounding:
+    # a flight is integrated piece by piece between the windows it closes)
+    assert full.window_merges == 0
+    assert run.steady_velocity == pytest.approx(full.steady_velocity, rel=0.01)
+
+
+def test_merging_an_odd_number_of_windows_keeps_every_window():
+    from bumpyline.engine import _merge_pairs
+
+    rng = np.random.default_rng(2)
+    w = rng.random((7, K.NW)) + 0.1
+    m = _merge_pairs(w)
+    assert len(m) == 3
+    assert m[:, K.W_DUR].sum() == pytest.approx(w[:, K.W_DUR].sum())
+    for c in (K.W_VX, K.W_VY, K.W_OMEGA, K.W_CONTACT):
+        assert np.sum(m[:, c] * m[:, K.W_DUR]) == pytest.approx(np.sum(w[:, c] * w[:, K.W_DUR]))
+    assert m[-1, K.W_T] == w[-1, K.W_T]  # the last window ends where the run's last did
+
+
+def test_impact_table_starts_small_and_grows():
+    from bumpyline.engine import INITIAL_IMPACT_ROWS, initial_state
+
+    big = initial_state(Scenario(line_balls=10**6))
+    assert big.imp.shape[0] == INITIAL_IMPACT_ROWS  # not 16 rows per line ball
+    run = simulate(Scenario(line_balls=200), progress=False)
+    assert len(run.impacts) > 4 * INITIAL_IMPACT_ROWS
+    assert np.all(np.diff(run.impacts["t"]) >= 0)
+
+
+@pytest.mark.parametrize("integrator", ["gear", "verlet", "hybrid"])
+def test_impact_recording_off_leaves_the_trajectory_unchanged(integrator):
+    s = Scenario(integrator=integrator, line_balls=60)
+    on = simulate(s, progress=False)
+    off = simulate(s, progress=False, record_impacts=False)
+    assert len(off.impacts) == 0 and math.isnan(off.impacts_per_line_ball)
+    assert off.windows.tobytes() == on.windows.tobytes()
+    assert off.final == on.final and off.steps == on.steps
+    assert off.energy == on.energy
+
+
+def _valley_drop(**kw):
+    # dropped straight into a valley: two contacts start (and end) at the same instant
+    return Scenario(sin_theta=0.0, start="valley", vx0=0.0, vy0=-0.05, max_time=0.004,
+                    line_balls=1, **kw)
+
+
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+def test_event_buffers_that_overflow_raise(monkeypatch, integrator):
+    import bumpyline.engine as E
+
+    run = simulate(_valley_drop(integrator=integrator), progress=False)
+    assert set(run.impacts["line_ball"][:2]) == {0, 1}  # two at once fit in the buffers
+    small = E.initial_state
+
+    def one_slot(*args, **kw):
+        state = small(*args, **kw)
+        state.prm[K.P_SLOTS] = 1
+        return state
+
+    monkeypatch.setattr(E, "initial_state", one_slot)
+    if integrator == "hybrid":
+        with pytest.raises(E.SimulationError, match="line balls started or ended a contact"):
+            simulate(_valley_drop(integrator=integrator), progress=False)
+    else:  # Gear keeps no per-step event list; one slot is enough
+        again = simulate(_valley_drop(integrator=integrator), progress=False)
+        assert again.impacts.tobytes() == run.impacts.tobytes()
+
+
+def test_ctrl_c_propagates(monkeypatch):
+    import bumpyline.engine as E
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(E.K, "advance", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(Scenario(line_balls=5), progress=False)
+
+
+# ------------------------------------------------------------------------ runs that cannot go on
+@pytest.mark.parametrize("integrator", ["gear", "verlet", "hybrid"])
+@pytest.mark.parametrize("kw", [dict(k_n=20.0), dict(vy0=-300.0)], ids=["soft", "fast"])
+def test_a_ball_passing_through_the_line_is_refused(integrator, kw):
+    # k_n = 20 N/m cannot hold the ball's weight (M g / k_n = 4.6 r); a launch straight down at
+    # 300 m/s overlaps 0.58 r in its first step.  Both used to end as "C, runaway flight".
+    with pytest.raises(SimulationError, match="passed through the line: k_n is too soft"):
+        simulate(Scenario(**kw, integrator=integrator), progress=False)
+
+
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+def test_hard_physical_contacts_are_accepted(integrator):
+    limit = K.OVERLAP_STOP * 5e-3  # r = 5 mm
+    # launched straight down at 10 m/s: it bounces back up (largest overlap ~0.26 r)
+    down = _integrate(Scenario(vy0=-10.0, line_balls=50, integrator=integrator))
+    assert down.termination == "runaway" and down.st[K.S_Y] > 10 * (2.25 + 1) * 5e-3
+    assert 0.2 * limit < down.st[K.S_MAX_OVERLAP] < limit
+    # launched along the line at 3 m/s, 20 times the steady speed
+    fast = _integrate(Scenario(vx0=3.0, line_balls=100, integrator=integrator))
+    assert fast.st[K.S_MAX_OVERLAP] < 0.05 * limit
+
+
+def test_reference_overlaps_are_far_below_the_limit(runs):
+    for key, raw in runs.items():
+        r = META["cases"][key]["fields"].get("r", 5e-3)
+        assert raw.st[K.S_MAX_OVERLAP] < 0.1 * K.OVERLAP_STOP * r, key
+
+
+@pytest.mark.parametrize("integrator", ["gear", "verlet", "hybrid"])
+@pytest.mark.parametrize("slot", ["velocity", "timestep"])
+def test_a_non_finite_state_stops_the_kernel(integrator, slot):
+    from bumpyline.engine import initial_state
+
+    state = initial_state(Scenario(integrator=integrator, line_balls=20))
+    if slot == "velocity":
+        state.st[K.S_Y + 1] = math.nan
+    else:
+        state.prm[K.P_DT] = math.nan  # t would become NaN: the run would never reach max_time
+    status = K.advance(state.st, state.ist, state.prm, state.line_x, state.active_row,
+                       state.imp, state.win, 1 << 20)
+    assert status == K.NONFINITE
+    assert state.ist[K.I_STEP] <= 500  # at the latest when the window closes (window = 500)
+
+
+def test_a_non_finite_state_raises(monkeypatch):
+    import bumpyline.engine as E
+
+    clean = E.initial_state
+
+    def poisoned(*args, **kw):
+        state = clean(*args, **kw)
+        state.st[K.S_X + 1] = math.inf
+        return state
+
+    monkeypatch.setattr(E, "initial_state", poisoned)
+    with pytest.raises(SimulationError, match="non-finite"):
+        simulate(Scenario(line_balls=5), progress=False)

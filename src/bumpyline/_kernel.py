@@ -8,6 +8,19 @@ draws no random numbers and imports nothing from the rest of the package; the in
 below are its whole interface.  Python code (`bumpyline.engine`) packs a Scenario into these
 arrays, calls `advance` in chunks (for the progress bar and to grow full buffers), and unpacks.
 
+Passing through the line: a soft contact (small k_n, or a fast normal impact) can overlap so
+deeply that the ball sinks between two line balls and falls through the line.  A contact whose
+overlap xi = R + r - d exceeds P_XI_STOP stops the run with THROUGH_LINE.  The engine sets
+P_XI_STOP = OVERLAP_STOP * min(r, R + r - p_max / 2), OVERLAP_STOP = 0.5: half the line-ball
+radius r, or half the depth R + r - p_max / 2 at which the ball's centre would reach the line
+through the widest gap (pitch p_max) if that is smaller (a ball little larger than the gap).
+Measured (largest overlap of any contact, Gear and hybrid alike): 0.005 r at the paper's default
+point, at most 0.015 r over the fixed reference scenarios of tests/test_kernel.py, 0.08 r in
+regime C at 4-5 m/s, 0.26 r for a launch straight down at 10 m/s (which bounces back); a ball
+that falls through (k_n = 20 N/m, or launched down at 300 m/s) reaches 3.2 r.  The limit leaves
+a margin of 30 over region B and 6 over the bouncing regime, and stops a contact whose overlap
+is a sizeable part of the line ball, where the linear spring-dashpot law means nothing.
+
 Frame: x along the line (downhill), y normal to it; line balls of radius r centred at
 (line_x[k], 0).  Angles and angular velocities are right-handed about z: rolling downhill
 without slip means omega * R = -v_t.
@@ -68,11 +81,12 @@ S_CONTACT_TIME = 29  # total time with at least one contact, s
 S_MAX_FLIGHT = 30  # longest flight so far, m
 S_PN_PREV = 31  # normal dissipation power at the last step, W (trapezoidal rule)
 S_PT_PREV = 32  # tangential dissipation power at the last step, W
+S_MAX_OVERLAP = 33  # largest overlap xi = R + r - d of any contact so far, m
 NS = 34
 
 # ----------------------------------------------------------------------------- int state
 I_STEP = 0  # timesteps done
-# int slot 1 is unused
+I_NEED = 1  # rows a GROW_* request needs free (set with the request)
 I_NACTIVE = 2  # line balls in contact now
 I_KLO = 3  # first line ball that may touch the ball
 I_NIMP = 4  # impacts recorded
@@ -104,7 +118,13 @@ P_PITCH_MIN = 18  # smallest distance between neighbouring line-ball centres, m
 P_Y_FLOOR = 19  # lowest height of the centre touching no line ball (deepest valley), m
 P_Y_LO = 20  # y_floor less 5 % of R + r: no ball in any physical contact is lower, m
 P_HALF_WIDTH = 21  # sqrt((R + r)^2 - y_lo^2): |dx| of any contact of a ball above y_lo, m
-NP = 24
+P_SLOTS = 22  # most line balls within reach at once: the size of the per-step event buffers
+P_RECORD = 23  # what to record: RECORD_IMPACTS | RECORD_SECTION (stored as float)
+P_XI_STOP = 24  # an overlap beyond this stops the run (THROUGH_LINE), m
+NP = 26
+
+RECORD_IMPACTS = 1  # write the impact table (else impacts are counted only)
+RECORD_SECTION = 2  # write the section table (crossings above the line balls)
 
 SCHEME_GEAR = 0
 SCHEME_VERLET = 1
@@ -141,7 +161,14 @@ AT_REST = 3  # regime A: came to rest
 RUNAWAY = 4  # regime C: a flight longer than the runaway length
 LINE_END = 5  # left the generated line (rolled back past its start)
 GROW_IMPACTS = 6  # impact buffer full: grow it and call again
-GROW_WINDOWS = 7  # window buffer full: grow it and call again
+GROW_WINDOWS = 7  # window buffer full: grow it (or merge it) and call again
+THROUGH_LINE = 8  # an overlap beyond P_XI_STOP: the ball is passing through the line
+NONFINITE = 9  # NaN or inf in the time, the positions or the velocities
+BUFFER_FULL = 10  # more simultaneous contact events than P_SLOTS (cannot happen; an error)
+
+#: An overlap beyond this fraction of the line-ball radius r stops the run (THROUGH_LINE; see
+#: the module docstring, "Passing through the line").
+OVERLAP_STOP = 0.5
 
 # Gear corrector coefficients for second-order equations with velocity-dependent forces.
 GC0 = 3.0 / 16.0
@@ -220,21 +247,21 @@ def taylor(q, u):
 # ============================================================================ state in and out
 @njit(cache=True)
 def _load(st, ist):
-    """The state as scalars: the Gear tuples of x, y and phi, the float slots S_T..S_PT_PREV
+    """The state as scalars: the Gear tuples of x, y and phi, the float slots S_T..S_MAX_OVERLAP
     in slot order, and the counters step, n_active, klo, n_imp, n_win."""
     return ((st[0], st[1], st[2], st[3], st[4], st[5]),
             (st[6], st[7], st[8], st[9], st[10], st[11]),
             (st[12], st[13], st[14], st[15], st[16], st[17]),
             st[S_T], st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W], st[S_WTIME], st[S_WCONTACT],
             st[S_DISS_N], st[S_DISS_T], st[S_LAST_END], st[S_LIFTOFF_X], st[S_LAST_FAST],
-            st[S_CONTACT_TIME], st[S_MAX_FLIGHT], st[S_PN_PREV], st[S_PT_PREV],
+            st[S_CONTACT_TIME], st[S_MAX_FLIGHT], st[S_PN_PREV], st[S_PT_PREV], st[S_MAX_OVERLAP],
             ist[I_STEP], ist[I_NACTIVE], ist[I_KLO], ist[I_NIMP], ist[I_NWIN])
 
 
 @njit(cache=True)
 def _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
-           liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active,
-           klo, n_imp, n_win):
+           liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step,
+           n_active, klo, n_imp, n_win):
     """Write back what `_load` read."""
     for k in range(6):
         st[S_X + k] = X[k]
@@ -255,6 +282,7 @@ def _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss
     st[S_MAX_FLIGHT] = max_flight
     st[S_PN_PREV] = pn_prev
     st[S_PT_PREV] = pt_prev
+    st[S_MAX_OVERLAP] = max_xi
     ist[I_STEP] = step
     ist[I_NACTIVE] = n_active
     ist[I_KLO] = klo
@@ -397,20 +425,30 @@ def _window_add(w_vx, w_vy, w_w, w_time, w_contact, contact_time, vx, vy, w, dt,
 
 
 @njit(cache=True, inline="always")
-def _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast, stops):
+def _finite(t, x, y, p, vx, vy, w):
+    """True when none of the time, positions and velocities is NaN or infinite."""
+    return (math.isfinite(t) and math.isfinite(x) and math.isfinite(y) and math.isfinite(p)
+            and math.isfinite(vx) and math.isfinite(vy) and math.isfinite(w))
+
+
+@njit(cache=True, inline="always")
+def _stop_check(t, x0, y0, vx, vy, w, R, n_active, liftoff_x, last_fast, stops):
     """The stop rules after an MD step: (status, last_fast).  stops = _stop_params(prm)."""
     rest_v2, rest_t, runaway, tmax, xstop, _ = stops
     if vx * vx + vy * vy > rest_v2 or w * w * R * R > rest_v2:
         last_fast = t
+    status = RUNNING
     if t - last_fast > rest_t:
-        return AT_REST, last_fast
-    if n_active == 0 and abs(x0 - liftoff_x) > runaway:
-        return RUNAWAY, last_fast
-    if x0 >= xstop:
-        return DONE_LINE, last_fast
-    if t >= tmax:
-        return DONE_TIME, last_fast
-    return RUNNING, last_fast
+        status = AT_REST
+    elif n_active == 0 and abs(x0 - liftoff_x) > runaway:
+        status = RUNAWAY
+    elif not x0 < xstop:  # (written so that a NaN x also stops)
+        status = DONE_LINE
+    elif not t < tmax:
+        status = DONE_TIME
+    if status != RUNNING and not _finite(t, x0, y0, 0.0, vx, vy, w):
+        status = NONFINITE  # a stop rule triggered by NaN or inf is no result
+    return status, last_fast
 
 
 # ============================================================================ exact flights
@@ -628,26 +666,39 @@ def _flight_span(x0, y0, vx, vy, gx, gy, tseg, pitch_min, y_floor):
 def _first_contact(line_x, k, x_end, x0, y0, vx, vy, gx, gy, reach, tseg, hit_k, hit_t):
     """The earliest contact of a flight segment among the line balls from k to below x_end.
 
-    Returns (thit, khit, n_hits): its time (inf if none within tseg), its line ball (-1 if
-    none), and how many line balls (in hit_k, hit_t) have a contact within the horizon.
+    Returns (thit, khit, n_hits, full): its time (inf if none within tseg), its line ball (-1
+    if none), how many line balls (in hit_k, hit_t, in line order) are hit at that instant
+    (within 1e-12 thit + 1e-15: a symmetric drop into a valley touches two at once), and
+    whether hit_k was too small to hold them.
     """
     n_line = line_x.shape[0]
     thit = np.inf
     khit = -1
     n_hits = 0
+    full = False
     while k < n_line and line_x[k] < x_end:
         # a later contact than the best one so far is of no interest: shrink the horizon
         horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
         th = flight_contact_time(x0 - line_x[k], y0, vx, vy, gx, gy, reach, horizon)
-        if th < np.inf and n_hits < hit_k.shape[0]:
-            hit_k[n_hits] = k
-            hit_t[n_hits] = th
-            n_hits += 1
         if th < thit:
             thit = th
             khit = k
+            j = 0  # keep only the hits at the new earliest instant
+            for i in range(n_hits):
+                if hit_t[i] <= thit + (1e-12 * thit + 1e-15):
+                    hit_k[j] = hit_k[i]
+                    hit_t[j] = hit_t[i]
+                    j += 1
+            n_hits = j
+        if th < np.inf and th <= thit + (1e-12 * thit + 1e-15):
+            if n_hits < hit_k.shape[0]:
+                hit_k[n_hits] = k
+                hit_t[n_hits] = th
+                n_hits += 1
+            else:
+                full = True
         k += 1
-    return thit, khit, n_hits
+    return thit, khit, n_hits, full
 
 
 @njit(cache=True)
@@ -733,6 +784,7 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
     inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
     kn, gn, gs, mu = prm[P_KN], prm[P_GN], prm[P_GS], prm[P_MU]
     x0, y0, t = st[S_X], st[S_Y], st[S_T]
+    record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
     n_imp = ist[I_NIMP]
     same = 1e-12 * thit + 1e-15
     fx0 = fy0 = tq0 = 0.0
@@ -752,8 +804,9 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
         vn = vx * nx + vy * ny
         vt = vx * ny - vy * nx
         vs = vt + w * R
-        record_impact(imp, n_imp, t, kk, nx, ny, vn, vt, w, t - st[S_LAST_END])
-        active_row[kk] = n_imp
+        if record:
+            record_impact(imp, n_imp, t, kk, nx, ny, vn, vt, w, t - st[S_LAST_END])
+        active_row[kk & (active_row.shape[0] - 1)] = n_imp
         n_imp += 1
         ist[I_NACTIVE] += 1
         xi1 = -vn
@@ -838,8 +891,10 @@ def _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t):
     # the flight ends before the ball sinks below y_floor, so |dx| < half_width
     klo = _track_klo(line_x, ist[I_KLO], xmin - half_width)
     ist[I_KLO] = klo
-    thit, khit, n_hits = _first_contact(line_x, klo, xmax + half_width, x0, y0, vx, vy, gx, gy,
-                                        reach, tseg, hit_k, hit_t)
+    thit, khit, n_hits, full = _first_contact(line_x, klo, xmax + half_width, x0, y0, vx, vy,
+                                              gx, gy, reach, tseg, hit_k, hit_t)
+    if full:
+        return BUFFER_FULL
     tau = thit if khit >= 0 else tseg
     stop_line = False
     if x0 < xstop <= xmax:
@@ -848,8 +903,12 @@ def _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t):
             tau = ts
             khit = -1
             stop_line = True
+    if not (0.0 <= tau < np.inf and _finite(t, x0, y0, p0, vx, vy, w)):
+        return NONFINITE
     # windows that this flight closes must fit in the table
-    if ist[I_NWIN] + int((st[S_WTIME] + tau) / wtime) + 1 > win.shape[0]:
+    need = int((st[S_WTIME] + tau) / wtime) + 1
+    if ist[I_NWIN] + need > win.shape[0]:
+        ist[I_NEED] = need
         return GROW_WINDOWS
     x0, y0, p0, vx, vy, t = _fly(st, ist, win, x0, y0, p0, vx, vy, w, gx, gy, t, tau, wtime, dt)
     ist[I_NFLIGHT] += 1
@@ -944,11 +1003,13 @@ def _separate(st, prm, line_x, imp, sx, sy, sp, t_start, ended, ended_row, n_end
     gn, gs, mu = prm[P_GN], prm[P_GS], prm[P_MU]
     dt = prm[P_DT]
     inv_dt = 1.0 / dt
+    record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
     u_sep = 0.0
     for i in range(n_ended):
         u = _separation(sx, sy, line_x[ended[i]], reach)
         row = ended_row[i]
-        imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
+        if record:
+            imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
         if u > u_sep:
             u_sep = u
     xa, xd = taylor(sx, u_sep)
@@ -1007,30 +1068,36 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
     n_line = line_x.shape[0]
     x_first, x_last = line_x[0], line_x[n_line - 1]
     cap_imp, cap_win = imp.shape[0], win.shape[0]
-    ended = np.empty(8, dtype=np.int64)  # line balls whose contact ended in this step
-    ended_row = np.empty(8, dtype=np.int64)  # and their rows in the impact table
-    hit_k = np.empty(8, dtype=np.int64)  # line balls a flight reaches, and when
-    hit_t = np.empty(8)
+    mask = active_row.shape[0] - 1  # active_row is a ring (power-of-two length > slots)
+    rec_imp = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
+    xi_stop = prm[P_XI_STOP]
+    slots = int(prm[P_SLOTS])  # most line balls within reach at once
+    ended = np.empty(slots, dtype=np.int64)  # line balls whose contact ended in this step
+    ended_row = np.empty(slots, dtype=np.int64)  # and their rows in the impact table
+    hit_k = np.empty(slots, dtype=np.int64)  # line balls a flight reaches at once, and when
+    hit_t = np.empty(slots)
     status = RUNNING
     (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end, liftoff_x,
-     last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active, klo, n_imp,
+     last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step, n_active, klo, n_imp,
      n_win) = _load(st, ist)
     for _ in range(max_steps):
         # a step records at most one impact per line ball within reach, and one window
-        if n_imp + 4 > cap_imp:
+        if rec_imp and n_imp + slots > cap_imp:
             status = GROW_IMPACTS
+            ist[I_NEED] = slots
             break
         if n_win + 1 > cap_win:
             status = GROW_WINDOWS
+            ist[I_NEED] = 1
             break
         if hybrid and n_active == 0:  # an exact flight to the next event, on the arrays
             _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t,
                    last_end, liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev,
-                   step, n_active, klo, n_imp, n_win)
+                   max_xi, step, n_active, klo, n_imp, n_win)
             status = _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t)
             (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
-             liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active,
-             klo, n_imp, n_win) = _load(st, ist)
+             liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step,
+             n_active, klo, n_imp, n_win) = _load(st, ist)
             if status != RUNNING:
                 break
             continue
@@ -1068,6 +1135,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
         while k <= k_end:
             dx = x0 - line_x[k]
             d2 = dx * dx + y0 * y0
+            ring = k & mask  # line ball k's slot in active_row
             if d2 < reach2:
                 fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = _pair_force(dx, y0, d2, vx, vy, w,
                                                                           R, reach, kn, gn, gs, mu)
@@ -1076,37 +1144,48 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
                 tq += tqk
                 pn += pnk
                 pt += ptk
-                if active_row[k] < 0:  # the contact began since the last step: an impact
+                if xi > max_xi:
+                    max_xi = xi
+                    if xi > xi_stop:  # no contact overlaps so: the ball is passing through
+                        status = THROUGH_LINE
+                if active_row[ring] < 0:  # the contact began since the last step: an impact
                     t_on = _onset_time(t, dt, xi, vn)
-                    record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
-                                  t_on - last_end if was_airborne else 0.0)
+                    if rec_imp:
+                        record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
+                                      t_on - last_end if was_airborne else 0.0)
                     if was_airborne and abs(x0 - liftoff_x) > max_flight:
                         max_flight = abs(x0 - liftoff_x)
-                    active_row[k] = n_imp
+                    active_row[ring] = n_imp
                     n_imp += 1
                     n_active += 1
-            elif active_row[k] >= 0:  # the contact ended since the last step
-                row = active_row[k]
+            elif active_row[ring] >= 0:  # the contact ended since the last step
+                row = active_row[ring]
                 t_off = _end_time(t, dt, d2, dx, y0, vx, vy, reach)
-                imp[row, C_DURATION] = t_off - imp[row, C_T]
-                active_row[k] = -1
+                if rec_imp:
+                    imp[row, C_DURATION] = t_off - imp[row, C_T]
+                active_row[ring] = -1
                 n_active -= 1
-                if hybrid and n_ended < ended.shape[0]:
-                    ended[n_ended] = k
-                    ended_row[n_ended] = row
-                    n_ended += 1
+                if hybrid:
+                    if n_ended < slots:
+                        ended[n_ended] = k
+                        ended_row[n_ended] = row
+                        n_ended += 1
+                    else:
+                        status = BUFFER_FULL
                 if n_active == 0:
                     last_end = t_off
                     liftoff_x = x0
             k += 1
+        if status != RUNNING:  # THROUGH_LINE, or (hybrid) BUFFER_FULL
+            break
         if hybrid and n_active == 0:  # the last contact ended in this step: cut it there
             _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t,
                    last_end, liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev,
-                   step, n_active, klo, n_imp, n_win)
+                   max_xi, step, n_active, klo, n_imp, n_win)
             _separate(st, prm, line_x, imp, X0, Y0, P0, t0, ended, ended_row, n_ended)
             (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
-             liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active,
-             klo, n_imp, n_win) = _load(st, ist)
+             liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step,
+             n_active, klo, n_imp, n_win) = _load(st, ist)
             continue
         diss_n += 0.5 * (pn_prev + pn) * dt  # trapezoidal rule
         diss_t += 0.5 * (pt_prev + pt) * dt
@@ -1129,15 +1208,18 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
             window_write(win, n_win, t, w_time, (x0, y0, p0), (w_vx, w_vy, w_w), w_contact)
             n_win += 1
             w_vx = w_vy = w_w = w_time = w_contact = 0.0
-        status, last_fast = _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast,
+            if not _finite(t, x0, y0, p0, vx, vy, w):
+                status = NONFINITE
+                break
+        status, last_fast = _stop_check(t, x0, y0, vx, vy, w, R, n_active, liftoff_x, last_fast,
                                         stops)
         if status != RUNNING:
             if status == RUNAWAY:
                 max_flight = abs(x0 - liftoff_x)
             break
     _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
-           liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, step, n_active, klo,
-           n_imp, n_win)
+           liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step,
+           n_active, klo, n_imp, n_win)
     return status
 
 
@@ -1174,6 +1256,8 @@ def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
         status = _run_verlet(st, ist, prm, line_x, active_row, imp, win, max_steps)
     else:
         status = _run_hybrid(st, ist, prm, line_x, active_row, imp, win, max_steps)
+    if not _finite(st[S_T], st[S_X], st[S_Y], st[S_P], st[S_X + 1], st[S_Y + 1], st[S_P + 1]):
+        status = NONFINITE
     ist[I_STATUS] = status
     return status
 

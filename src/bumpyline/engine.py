@@ -17,18 +17,23 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import _kernel as K
-from .scenario import Scenario
+from .scenario import ParameterError, Scenario
 
-__all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION"]
+__all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION",
+           "SimulationError"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
 MODEL_VERSION = "4"
 
 #: Line balls generated uphill of the starting ball (index 0), beyond the ball's reach.
 BACK_MARGIN = 50
-#: The window table is kept below this many rows: when full, neighbouring windows merge in
-#: pairs and the window length doubles, so memory stays bounded however long the run.
-MAX_WINDOWS = 1 << 20
+#: The window table is kept below this many rows (at least 2): when full, neighbouring windows
+#: merge in pairs and the window length doubles, so memory stays bounded however long the run
+#: (2**16 rows: 4.7 MB; at the paper's default point they hold 315 s of simulated time, more
+#: than the default max_time, before a merge).
+MAX_WINDOWS = 1 << 16
+#: Rows of the impact table at the start; it doubles whenever it is full.
+INITIAL_IMPACT_ROWS = 256
 #: A drift of the steady v_x (last third against first) counts only beyond this many standard
 #: errors, besides exceeding Scenario.drift_tol.
 DRIFT_SIGMAS = 3.0
@@ -55,6 +60,11 @@ WINDOW_DTYPE = np.dtype([
 angle phi (rad) at its end, time averages of vx, vy (m/s) and omega (rad/s), and the fraction of
 the window with a contact."""
 
+class SimulationError(ParameterError):
+    """A run that cannot go on, caused by its inputs (the ball passed through the line, the
+    state became non-finite, a table cannot grow); the message is one line naming the cause."""
+
+
 _TERMINATION = {
     K.DONE_LINE: "line_balls",
     K.DONE_TIME: "max_time",
@@ -74,18 +84,21 @@ def build_line(scenario: Scenario) -> tuple[np.ndarray, int]:
     s = scenario
     forward = s.line_balls + int(math.ceil(s.phi)) + 4
     back = BACK_MARGIN + int(math.ceil(s.phi))
+    x = np.empty(back + 1 + forward)
+    x_f = x[back + 1:]  # built in place: a long line needs no temporary copies
     if s.disordered:
         fwd_seq, back_seq = np.random.SeedSequence(s.seed).spawn(2)
-        eps_f = np.random.default_rng(fwd_seq).uniform(0.0, s.epsilon_max, forward)
+        x_f[:] = np.random.default_rng(fwd_seq).uniform(0.0, s.epsilon_max, forward)
         eps_b = np.random.default_rng(back_seq).uniform(0.0, s.epsilon_max, back)
     else:
-        eps_f = np.full(forward, s.epsilon)
+        x_f[:] = s.epsilon
         eps_b = np.full(back, s.epsilon)
-    gaps_f = 2.0 * s.r * (1.0 + eps_f)
-    gaps_b = 2.0 * s.r * (1.0 + eps_b)
-    x_f = np.concatenate(([0.0], np.cumsum(gaps_f)))
-    x_b = -np.cumsum(gaps_b)[::-1]
-    return np.concatenate((x_b, x_f)), back
+    x_f += 1.0
+    x_f *= 2.0 * s.r  # the gaps 2 r (1 + eps)
+    np.cumsum(x_f, out=x_f)
+    x[back] = 0.0
+    x[:back] = -np.cumsum(2.0 * s.r * (1.0 + eps_b))[::-1]
+    return x, back
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,8 +112,7 @@ class Run:
         "A" (came to rest, or trapped with a steady v_x below rest_speed), "B" (steady motion)
         or "C" (a runaway flight, or v_x drifting up by more than drift_tol); docs/model.md.
     termination : str
-        Why the run ended: "line_balls", "max_time", "rest", "runaway", "line_end" or
-        "interrupted" (Ctrl-C: everything up to then is kept).
+        Why the run ended: "line_balls", "max_time", "rest", "runaway" or "line_end".
     steady : bool
         True when the windowed v_x of the steady part shows no drift beyond drift_tol.
     mean_velocity : float
@@ -226,7 +238,8 @@ def launch_position(s: Scenario, line_x: np.ndarray, i0: int) -> tuple[float, fl
     return float(line_x[i0] + half), math.sqrt((s.R + s.r) ** 2 - half**2)
 
 
-def _pack(scenario: Scenario, line_x: np.ndarray, i0: int):
+def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool = True):
+    """The kernel's parameter array and its state at t = 0 (prm, st, ist)."""
     s = scenario
     cos_t = math.sqrt(1.0 - s.sin_theta**2)
     prm = np.zeros(K.NP)
@@ -257,6 +270,12 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int):
     prm[K.P_Y_FLOOR] = math.sqrt(max(reach**2 - half_max**2, 0.0))
     prm[K.P_Y_LO] = prm[K.P_Y_FLOOR] - 0.05 * reach
     prm[K.P_HALF_WIDTH] = math.sqrt(max(reach**2 - prm[K.P_Y_LO] ** 2, 0.0))
+    # centres in an open interval of length 2 (R + r), plus one on each side: the most line
+    # balls a step can start or end contacts with (the kernel's per-step event buffers)
+    prm[K.P_SLOTS] = int(2.0 * reach / prm[K.P_PITCH_MIN]) + 3
+    prm[K.P_RECORD] = K.RECORD_IMPACTS if record_impacts else 0
+    # beyond this overlap the ball is passing through the line (kernel docstring)
+    prm[K.P_XI_STOP] = K.OVERLAP_STOP * min(s.r, reach - half_max)
 
     st = np.zeros(K.NS)
     ist = np.zeros(K.NIS, dtype=np.int64)
@@ -272,22 +291,40 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int):
     return prm, st, ist
 
 
-def initial_state(scenario: Scenario):
-    """The kernel's arrays at t = 0: (line_x, i0, prm, st, ist, active_row, imp, win)."""
+class KernelState(NamedTuple):
+    """The kernel's arrays: the line, the parameters, the state and the tables it fills."""
+
+    line_x: np.ndarray  # line-ball centres, m
+    i0: int  # index of the ball the run starts on
+    prm: np.ndarray  # parameters (K.P_*)
+    st: np.ndarray  # float state (K.S_*)
+    ist: np.ndarray  # int state (K.I_*)
+    active_row: np.ndarray  # ring: slot k % len holds line ball k's open contact's row, or -1
+    imp: np.ndarray  # impact table (K.C_* columns), grown as needed
+    win: np.ndarray  # window table (K.W_* columns), grown or merged as needed
+
+
+def initial_state(scenario: Scenario, record_impacts: bool = True) -> KernelState:
+    """The kernel's arrays at t = 0 (see KernelState).  Without impact recording the impact
+    table has a single row that is never written (impacts are still counted)."""
     line_x, i0 = build_line(scenario)
-    prm, st, ist = _pack(scenario, line_x, i0)
-    active_row = np.full(line_x.shape[0], -1, dtype=np.int64)
-    imp = np.empty((max(64, 16 * scenario.line_balls), K.NI))
+    prm, st, ist = _pack(scenario, line_x, i0, record_impacts)
+    # a ring longer than the line balls a step can touch, so its size does not grow with the line
+    ring = 1 << int(2 * prm[K.P_SLOTS] - 1).bit_length()
+    active_row = np.full(ring, -1, dtype=np.int64)
+    imp = np.empty((INITIAL_IMPACT_ROWS if record_impacts else 1, K.NI))
     win = np.empty((min(1024, MAX_WINDOWS), K.NW))
-    return line_x, i0, prm, st, ist, active_row, imp, win
+    return KernelState(line_x, i0, prm, st, ist, active_row, imp, win)
 
 
-def simulate(scenario: Scenario, progress: bool | None = None) -> Run:
+def simulate(scenario: Scenario, progress: bool | None = None, *,
+             record_impacts: bool = True) -> Run:
     """Run one scenario to its end and return its measurements.
 
     In pseudocode (HOOMD's Simulation.run states its order the same way)::
 
         build the line (regular, or disordered from `seed`), place the ball on line ball 0
+        load the compiled kernel; start the clock (wall_time excludes the loading)
         repeat, in chunks of CHUNK_STEPS, until a stop condition:
             for each timestep:
                 predict (Gear) / drift (Verlet)
@@ -298,7 +335,8 @@ def simulate(scenario: Scenario, progress: bool | None = None) -> Run:
                 correct (Gear) / kick (Verlet)
                 accumulate the window; close it every `window` steps
                 stop at rest, at a runaway flight, past `line_balls` balls or at `max_time`
-            grow a full impact table; merge windows in pairs if there are too many
+            grow a full impact table; grow the window table, or merge its windows in pairs
+            (doubling the window length) once it has MAX_WINDOWS rows
         classify the regime and average the windows after the transient
 
     Parameters
@@ -307,15 +345,26 @@ def simulate(scenario: Scenario, progress: bool | None = None) -> Run:
     progress : bool or None
         Show a progress bar on stderr.  None: only when stderr is a terminal and the run
         lasts more than a second.
+    record_impacts : bool, default True
+        Keep the impact table.  Without it (long runs) impacts are still counted, `impacts`
+        is empty and `impacts_per_line_ball` NaN; the trajectory is the same.
 
     Returns
     -------
     Run
-        A Ctrl-C during the run returns the Run so far, with termination "interrupted".
+
+    Raises
+    ------
+    SimulationError
+        When the run cannot go on: the ball passed through the line (an overlap beyond the
+        kernel's limit, half a line-ball radius: k_n too soft for the load), the state became
+        non-finite, or a table cannot grow.  Ctrl-C (KeyboardInterrupt) propagates: nothing
+        is returned.
     """
-    raw = _integrate(scenario, progress)
-    return _measure(scenario, raw.line_x, raw.i0, raw.prm, raw.st, raw.ist, raw.imp, raw.win,
-                    raw.termination, raw.wall_time, raw.merges)
+    raw = _integrate(scenario, progress, record_impacts=record_impacts)
+    return _measure(scenario, raw.line_x, raw.i0, raw.prm, raw.st, raw.ist,
+                    raw.imp if record_impacts else None, raw.win, raw.termination,
+                    raw.wall_time, raw.merges)
 
 
 class _Raw(NamedTuple):
@@ -326,19 +375,22 @@ class _Raw(NamedTuple):
     prm: np.ndarray
     st: np.ndarray
     ist: np.ndarray
-    imp: np.ndarray
-    win: np.ndarray
+    imp: np.ndarray  # the recorded impact rows (none without impact recording)
+    win: np.ndarray  # the window rows
     termination: str
-    wall_time: float
-    merges: int
+    wall_time: float  # s, the kernel's chunks and the table growth, not the kernel's loading
+    merges: int  # times the windows were merged in pairs
+    load_time: float  # s, loading the compiled kernel (a zero-step call before the clock)
 
 
-def _integrate(scenario: Scenario, progress: bool | None = None) -> _Raw:
+def _integrate(scenario: Scenario, progress: bool | None = None, *,
+               record_impacts: bool = True) -> _Raw:
     """Drive the kernel from t = 0 to a stop condition, growing or merging its tables."""
+    if MAX_WINDOWS < 2:
+        raise ValueError(f"MAX_WINDOWS must be at least 2, not {MAX_WINDOWS}")
     s = scenario
-    line_x, i0, prm, st, ist, active_row, imp, win = initial_state(s)
+    line_x, i0, prm, st, ist, active_row, imp, win = initial_state(s, record_impacts)
     merges = 0
-
     bar = None
     if progress is None:
         progress = sys.stderr.isatty()
@@ -347,44 +399,111 @@ def _integrate(scenario: Scenario, progress: bool | None = None) -> _Raw:
 
         bar = tqdm(total=s.line_balls, unit="ball", desc="line balls", delay=1.0,
                    file=sys.stderr, leave=False)
+    # load the compiled kernel (from numba's cache: ~0.3 s) before the clock starts
+    loading = time.perf_counter()
+    K.advance(st, ist, prm, line_x, active_row, imp, win, 0)
     start = time.perf_counter()
-    termination = "interrupted"
+    last_request = None
     try:
         while True:
             status = K.advance(st, ist, prm, line_x, active_row, imp, win, CHUNK_STEPS)
-            if status == K.GROW_IMPACTS:
-                imp = np.concatenate((imp, np.empty_like(imp)))
-            elif status == K.GROW_WINDOWS:
-                n = ist[K.I_NWIN]
-                if n >= MAX_WINDOWS:
-                    win[: n // 2] = _merge_pairs(win[:n])
-                    ist[K.I_NWIN] = n // 2
+            if status in (K.GROW_IMPACTS, K.GROW_WINDOWS):
+                # a request that comes back unchanged would loop forever: refuse it
+                request = (status, int(ist[K.I_STEP]), float(st[K.S_T]), int(ist[K.I_NIMP]),
+                           int(ist[K.I_NWIN]), imp.shape[0], win.shape[0], float(prm[K.P_WTIME]))
+                if request == last_request:
+                    raise SimulationError(
+                        f"The kernel's {'impact' if status == K.GROW_IMPACTS else 'window'} "
+                        f"table could not make room for {int(ist[K.I_NEED])} more rows.")
+                last_request = request
+                if status == K.GROW_IMPACTS:
+                    imp = _grown(imp, int(ist[K.I_NIMP]), int(ist[K.I_NIMP] + ist[K.I_NEED]),
+                                 "impact", "run with record_impacts=False")
+                elif int(ist[K.I_NWIN] + ist[K.I_NEED]) <= MAX_WINDOWS:
+                    win = _grown(win, int(ist[K.I_NWIN]), int(ist[K.I_NWIN] + ist[K.I_NEED]),
+                                 "window", "", MAX_WINDOWS)
+                else:  # full: neighbouring windows merge in pairs, the window length doubles
+                    merged = _merge_pairs(win[: ist[K.I_NWIN]])
+                    win[: len(merged)] = merged
+                    ist[K.I_NWIN] = len(merged)
                     prm[K.P_WTIME] *= 2.0
                     merges += 1
-                else:
-                    bigger = np.empty((min(2 * win.shape[0], MAX_WINDOWS), K.NW))
-                    bigger[:n] = win[:n]
-                    win = bigger
-            elif status != K.RUNNING:
+                continue
+            if status != K.RUNNING:
+                if status not in _TERMINATION:
+                    raise _failure(status, s, line_x, i0, prm, st, ist)
                 termination = _TERMINATION[status]
                 break
             if bar is not None:
                 passed = int(np.searchsorted(line_x, st[K.S_X], side="right")) - 1 - i0
                 bar.n = max(0, min(passed, s.line_balls))
                 bar.refresh()
-    except KeyboardInterrupt:
-        termination = "interrupted"
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
-    return _Raw(line_x, i0, prm, st, ist, imp, win, termination, wall, merges)
+    n_imp = int(ist[K.I_NIMP]) if record_impacts else 0
+    return _Raw(line_x, i0, prm, st, ist, imp[:n_imp], win[: ist[K.I_NWIN]], termination, wall,
+                merges, start - loading)
+
+
+def _failure(status, s: Scenario, line_x, i0, prm, st, ist) -> SimulationError:
+    """The error for a kernel status that ends a run without a result."""
+    if status == K.THROUGH_LINE:
+        xi = st[K.S_MAX_OVERLAP]
+        speed = math.hypot(st[K.S_X + 1], st[K.S_Y + 1]) / prm[K.P_DT]
+        return SimulationError(
+            f"The ball passed through the line: k_n is too soft for this load (an overlap of "
+            f"{xi:.3g} m = {xi / s.r:.3g} r at t = {st[K.S_T]:.4g} s, beyond the limit of "
+            f"{prm[K.P_XI_STOP]:.3g} m = {prm[K.P_XI_STOP] / s.r:.3g} r; k_n = {s.k_n:.4g} N/m "
+            f"holds the weight M g = {s.mass * s.g:.4g} N at an overlap M g / k_n = "
+            f"{s.mass * s.g / s.k_n:.3g} m, and an impact at the ball's speed {speed:.4g} m/s overlaps by about "
+            f"v sqrt(M / k_n) = {speed * math.sqrt(s.mass / s.k_n):.3g} m).")
+    if status == K.NONFINITE:
+        return SimulationError(
+            f"The ball's state became non-finite at t = {st[K.S_T]:.6g} s (x = {st[K.S_X]:.6g} m, "
+            f"y = {st[K.S_Y]:.6g} m, after {int(ist[K.I_STEP])} steps of dt = "
+            f"{prm[K.P_DT]:.4g} s): the integration overflowed for these inputs.")
+    if status == K.BUFFER_FULL:
+        return SimulationError(
+            f"More than {int(prm[K.P_SLOTS])} line balls started or ended a contact with the "
+            f"ball at once (t = {st[K.S_T]:.6g} s); the kernel's event buffer is sized for the "
+            f"line balls within reach R + r = {s.R + s.r:.4g} m.")
+    return SimulationError(f"The kernel stopped with status {status} at t = {st[K.S_T]:.6g} s.")
+
+
+def _grown(table: np.ndarray, n: int, rows: int, what: str, hint: str,
+           most: int | None = None) -> np.ndarray:
+    """A copy of table's first n rows in a table of at least `rows` rows (twice as many, up to
+    `most`); SimulationError if memory does not allow it."""
+    size = max(2 * table.shape[0], rows)
+    if most is not None:
+        size = min(size, most)
+    try:
+        bigger = np.empty((size, table.shape[1]))
+    except MemoryError:
+        gb = size * table.shape[1] * 8 / 1e9
+        raise SimulationError(f"The {what} table cannot grow to {size} rows ({gb:.3g} GB): "
+                              f"out of memory{'; ' + hint if hint else ''}.") from None
+    bigger[:n] = table[:n]
+    return bigger
 
 
 def _merge_pairs(w: np.ndarray) -> np.ndarray:
-    """Merge neighbouring windows in pairs (an odd last window is dropped into the previous)."""
-    n = (w.shape[0] // 2) * 2
-    a, b = w[0:n:2], w[1:n:2]
+    """Merge neighbouring windows in pairs, duration-weighted; an odd last window joins the
+    pair before it, so that no window's time is lost."""
+    n = w.shape[0]
+    if n < 2:
+        return w.copy()
+    if n % 2:
+        w = np.concatenate((w[: n - 2], _merge(w[n - 2: n - 1], w[n - 1:])))
+        n -= 1
+    return _merge(w[0:n:2], w[1:n:2])
+
+
+def _merge(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows a[i] and b[i] (b the later) as one window each: b's end, the summed duration and
+    the duration-weighted averages."""
     out = b.copy()
     da, db = a[:, K.W_DUR], b[:, K.W_DUR]
     dur = da + db
@@ -428,10 +547,12 @@ def _weighted_mean_std(values, weights):
 
 
 def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -> Run:
-    n_imp, n_win = int(ist[K.I_NIMP]), int(ist[K.I_NWIN])
+    n_imp = 0 if imp is None else len(imp)
+    n_win = len(win)
     impacts = np.empty(n_imp, dtype=IMPACT_DTYPE)
     for name, col in zip(IMPACT_DTYPE.names, range(K.NI)):
-        impacts[name] = imp[:n_imp, col]
+        if n_imp:
+            impacts[name] = imp[:n_imp, col]
     impacts["line_ball"] -= i0
     windows = np.empty(n_win, dtype=WINDOW_DTYPE)
     for name, col in zip(WINDOW_DTYPE.names, range(K.NW)):
@@ -465,7 +586,7 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges) -
         t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
         balls_steady = passed - n_tr
         n_imp_steady = int(np.count_nonzero(impacts["t"] >= t_steady))
-        per_ball = n_imp_steady / balls_steady if balls_steady > 0 else nan
+        per_ball = n_imp_steady / balls_steady if balls_steady > 0 and imp is not None else nan
     else:
         v_mean = v_std = vy_mean = omega_r = per_ball = nan
         contact = st[K.S_CONTACT_TIME] / t if t > 0 else nan
