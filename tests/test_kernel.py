@@ -206,20 +206,25 @@ def test_a_ball_passing_through_the_line_is_refused(integrator, kw):
 
 @pytest.mark.parametrize("integrator", ["gear", "hybrid"])
 def test_hard_physical_contacts_are_accepted(integrator):
-    limit = K.OVERLAP_STOP * 5e-3  # r = 5 mm
-    # launched straight down at 10 m/s: it bounces back up (largest overlap ~0.26 r)
-    down = _integrate(Scenario(vy0=-10.0, line_balls=50, integrator=integrator))
-    assert down.termination == "runaway" and down.st[K.S_Y] > 10 * (2.25 + 1) * 5e-3
-    assert 0.2 * limit < down.st[K.S_MAX_OVERLAP] < limit
-    # launched along the line at 3 m/s, 20 times the steady speed
-    fast = _integrate(Scenario(vx0=3.0, line_balls=100, integrator=integrator))
-    assert fast.st[K.S_MAX_OVERLAP] < 0.05 * limit
+    # launched straight down at 10 m/s, the ball overlaps its line ball by about 0.26 r
+    # (|v_n| sqrt(M / k_n)) and bounces back up: a hard contact, not a fall through the line
+    s = Scenario(vy0=-10.0, line_balls=50, integrator=integrator)
+    assert 0.2 < 10.0 * math.sqrt(s.mass / s.k_n) / s.r < K.OVERLAP_STOP
+    down = _integrate(s)
+    assert down.termination == "runaway" and down.st[K.S_Y] > 10 * (s.R + s.r)
+    assert down.st[K.S_STOP_OVERLAP] == 0.0
+    # launched along the line at 3 m/s, 20 times the steady speed; a soft spring (k_n / 100)
+    for kw in (dict(vx0=3.0, line_balls=100), dict(k_n=2e4, line_balls=100)):
+        assert _integrate(Scenario(integrator=integrator, **kw)).termination in ("runaway",
+                                                                                "line_balls")
 
 
-def test_reference_overlaps_are_far_below_the_limit(runs):
-    for key, raw in runs.items():
-        r = META["cases"][key]["fields"].get("r", 5e-3)
-        assert raw.st[K.S_MAX_OVERLAP] < 0.1 * K.OVERLAP_STOP * r, key
+def test_the_overlap_that_stops_a_run_is_beyond_the_limit():
+    with pytest.raises(SimulationError) as err:
+        simulate(Scenario(k_n=20.0), progress=False)
+    msg = str(err.value)
+    overlap_in_r = float(msg.split(" m = ")[1].split(" r")[0])
+    assert K.OVERLAP_STOP < overlap_in_r < 1.0  # stopped as soon as it was beyond
 
 
 @pytest.mark.parametrize("integrator", ["gear", "verlet", "hybrid"])
@@ -234,8 +239,7 @@ def test_a_non_finite_state_stops_the_kernel(integrator, slot):
         state.prm[K.P_DT] = math.nan  # t would become NaN: the run would never reach max_time
     status = K.advance(state.st, state.ist, state.prm, state.line_x, state.active_row,
                        state.imp, state.win, 1 << 20)
-    assert status == K.NONFINITE
-    assert state.ist[K.I_STEP] <= 500  # at the latest when the window closes (window = 500)
+    assert status == K.NONFINITE  # at the latest when the call returns: no endless loop
 
 
 def test_a_non_finite_state_raises(monkeypatch):

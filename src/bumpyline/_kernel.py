@@ -9,17 +9,19 @@ below are its whole interface.  Python code (`bumpyline.engine`) packs a Scenari
 arrays, calls `advance` in chunks (for the progress bar and to grow full buffers), and unpacks.
 
 Passing through the line: a soft contact (small k_n, or a fast normal impact) can overlap so
-deeply that the ball sinks between two line balls and falls through the line.  A contact whose
-overlap xi = R + r - d exceeds P_XI_STOP stops the run with THROUGH_LINE.  The engine sets
-P_XI_STOP = OVERLAP_STOP * min(r, R + r - p_max / 2), OVERLAP_STOP = 0.5: half the line-ball
-radius r, or half the depth R + r - p_max / 2 at which the ball's centre would reach the line
-through the widest gap (pitch p_max) if that is smaller (a ball little larger than the gap).
-Measured (largest overlap of any contact, Gear and hybrid alike): 0.005 r at the paper's default
-point, at most 0.015 r over the fixed reference scenarios of tests/test_kernel.py, 0.08 r in
-regime C at 4-5 m/s, 0.26 r for a launch straight down at 10 m/s (which bounces back); a ball
-that falls through (k_n = 20 N/m, or launched down at 300 m/s) reaches 3.2 r.  The limit leaves
-a margin of 30 over region B and 6 over the bouncing regime, and stops a contact whose overlap
-is a sizeable part of the line ball, where the linear spring-dashpot law means nothing.
+deeply that the ball sinks between two line balls and falls through the line.  An overlap
+xi = R + r - d beyond P_XI_STOP stops the run with THROUGH_LINE.  It is checked only while the
+centre is below P_Y_DEEP = R + r - P_XI_STOP, the only place such an overlap is possible, so
+that the check costs nothing otherwise.  The engine sets P_XI_STOP = OVERLAP_STOP *
+min(r, R + r - p_max / 2), OVERLAP_STOP = 0.5: half the line-ball radius r, or half the depth
+R + r - p_max / 2 at which the centre would reach the line through the widest gap (pitch
+p_max), if that is smaller (a ball little larger than the gap).  Measured (the largest overlap
+of any contact, Gear and hybrid alike): 0.005 r at the paper's default point, at most 0.015 r
+over the fixed reference scenarios of tests/test_kernel.py, 0.08 r in regime C at 4-5 m/s,
+0.26 r for a launch straight down at 10 m/s (which bounces back); a ball that falls through
+(k_n = 20 N/m, or launched down at 300 m/s) reaches 3.2 r.  The limit leaves a margin of 30
+over region B and of 6 over the bouncing regime, and stops a contact whose overlap is a
+sizeable part of the line ball, where the linear spring-dashpot law means nothing.
 
 Frame: x along the line (downhill), y normal to it; line balls of radius r centred at
 (line_x[k], 0).  Angles and angular velocities are right-handed about z: rolling downhill
@@ -48,13 +50,13 @@ one source, `_md_loop`, with the scheme a compile-time constant (so no loop test
 The pieces.  On every step (`inline="always"`, scalars only: an array handed to an inlined
 function costs atomic reference counts on each call): `gear_predict` / `gear_correct` (one
 degree of freedom, a 6-tuple of scaled derivatives), `verlet_drift` / `verlet_kick`,
-`_pair_force` (one contact's force, eqs. 4-5), `_onset_time` / `_end_time`, `window_due`,
-`_window_add`, `_stop_check`.  Once per impact or window (plain `@njit`, or inlined in a branch
-taken that rarely): `record_impact`, `window_write`, `_flight` and its parts (`_flight_span`,
-`_first_contact`, `_first_reach`, `_fly`, `_flight_onset`), `_separate`.  The root isolation of
-a flight's distance quartic, `first_entering_root`, takes the quartic's coefficients, so that
-a kernel of another geometry (3D) reuses it with its own `flight_quartic`; the public names
-(no underscore) are the pieces meant for such reuse.
+`_pair_force` (one contact's force, eqs. 4-5), `_onset_time` / `_end_time`, `_dissipate`,
+`window_due`, `_window_add`, `_room`, `_stop_check`.  Once per impact or window (plain `@njit`,
+or inlined in a branch taken that rarely): `record_impact`, `window_write`, `_flight` and its
+parts (`_flight_span`, `_first_contact`, `_first_reach`, `_fly`, `_flight_onset`), `_separate`,
+`_deepest_overlap`.  The root isolation of a flight's distance quartic, `first_entering_root`,
+takes the quartic's coefficients, so that a kernel of another geometry (3D) reuses it with its
+own `flight_quartic`; the public names (no underscore) are the pieces meant for such reuse.
 """
 
 import math
@@ -81,7 +83,7 @@ S_CONTACT_TIME = 29  # total time with at least one contact, s
 S_MAX_FLIGHT = 30  # longest flight so far, m
 S_PN_PREV = 31  # normal dissipation power at the last step, W (trapezoidal rule)
 S_PT_PREV = 32  # tangential dissipation power at the last step, W
-S_MAX_OVERLAP = 33  # largest overlap xi = R + r - d of any contact so far, m
+S_STOP_OVERLAP = 33  # the overlap that stopped the run (THROUGH_LINE), m; 0 otherwise
 NS = 34
 
 # ----------------------------------------------------------------------------- int state
@@ -121,6 +123,7 @@ P_HALF_WIDTH = 21  # sqrt((R + r)^2 - y_lo^2): |dx| of any contact of a ball abo
 P_SLOTS = 22  # most line balls within reach at once: the size of the per-step event buffers
 P_RECORD = 23  # what to record: RECORD_IMPACTS | RECORD_SECTION (stored as float)
 P_XI_STOP = 24  # an overlap beyond this stops the run (THROUGH_LINE), m
+P_Y_DEEP = 25  # R + r - P_XI_STOP: only a ball lower than this can overlap beyond it, m
 NP = 26
 
 RECORD_IMPACTS = 1  # write the impact table (else impacts are counted only)
@@ -247,42 +250,35 @@ def taylor(q, u):
 # ============================================================================ state in and out
 @njit(cache=True)
 def _load(st, ist):
-    """The state as scalars: the Gear tuples of x, y and phi, the float slots S_T..S_MAX_OVERLAP
-    in slot order, and the counters step, n_active, klo, n_imp, n_win."""
+    """The state as scalars and tuples: X, Y, P (the Gear 6-tuples of x, y and phi), t,
+    W = (the window integrals of v_x, v_y, omega, w_time, w_contact), E = (diss_n, diss_t,
+    pn_prev, pt_prev), last_end, liftoff_x, last_fast, contact_time, max_flight, and the
+    counters step, n_active, klo, n_imp, n_win (the slots of the same names)."""
     return ((st[0], st[1], st[2], st[3], st[4], st[5]),
             (st[6], st[7], st[8], st[9], st[10], st[11]),
             (st[12], st[13], st[14], st[15], st[16], st[17]),
-            st[S_T], st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W], st[S_WTIME], st[S_WCONTACT],
-            st[S_DISS_N], st[S_DISS_T], st[S_LAST_END], st[S_LIFTOFF_X], st[S_LAST_FAST],
-            st[S_CONTACT_TIME], st[S_MAX_FLIGHT], st[S_PN_PREV], st[S_PT_PREV], st[S_MAX_OVERLAP],
-            ist[I_STEP], ist[I_NACTIVE], ist[I_KLO], ist[I_NIMP], ist[I_NWIN])
+            st[S_T], (st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W], st[S_WTIME], st[S_WCONTACT]),
+            (st[S_DISS_N], st[S_DISS_T], st[S_PN_PREV], st[S_PT_PREV]),
+            st[S_LAST_END], st[S_LIFTOFF_X], st[S_LAST_FAST], st[S_CONTACT_TIME],
+            st[S_MAX_FLIGHT], ist[I_STEP], ist[I_NACTIVE], ist[I_KLO], ist[I_NIMP], ist[I_NWIN])
 
 
 @njit(cache=True)
-def _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
-           liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step,
-           n_active, klo, n_imp, n_win):
+def _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight,
+           step, n_active, klo, n_imp, n_win):
     """Write back what `_load` read."""
     for k in range(6):
         st[S_X + k] = X[k]
         st[S_Y + k] = Y[k]
         st[S_P + k] = P[k]
     st[S_T] = t
-    st[S_WSUM_VX] = w_vx
-    st[S_WSUM_VY] = w_vy
-    st[S_WSUM_W] = w_w
-    st[S_WTIME] = w_time
-    st[S_WCONTACT] = w_contact
-    st[S_DISS_N] = diss_n
-    st[S_DISS_T] = diss_t
+    st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W], st[S_WTIME], st[S_WCONTACT] = W
+    st[S_DISS_N], st[S_DISS_T], st[S_PN_PREV], st[S_PT_PREV] = E
     st[S_LAST_END] = last_end
     st[S_LIFTOFF_X] = liftoff_x
     st[S_LAST_FAST] = last_fast
     st[S_CONTACT_TIME] = contact_time
     st[S_MAX_FLIGHT] = max_flight
-    st[S_PN_PREV] = pn_prev
-    st[S_PT_PREV] = pt_prev
-    st[S_MAX_OVERLAP] = max_xi
     ist[I_STEP] = step
     ist[I_NACTIVE] = n_active
     ist[I_KLO] = klo
@@ -377,6 +373,19 @@ def _end_time(t, dt, d2, dx, y, vx, vy, reach):
 
 
 @njit(cache=True)
+def _deepest_overlap(line_x, k_end, x0, y0, reach):
+    """The largest overlap of the ball with the line balls up to k_end within reach, m."""
+    xi = 0.0
+    k = k_end
+    while k >= 0 and line_x[k] > x0 - reach:
+        d = math.sqrt((x0 - line_x[k]) ** 2 + y0 * y0)
+        if reach - d > xi:
+            xi = reach - d
+        k -= 1
+    return xi
+
+
+@njit(cache=True)
 def record_impact(imp, row, t, k, nx, ny, vn, vt, w, flight):
     """Write one impact row: time, line ball, angle gamma = atan2(n_x, n_y), v.n, v.s, omega."""
     imp[row, C_T] = t
@@ -412,8 +421,10 @@ def window_write(win, n, t, w_time, ends, sums, w_contact):
 
 
 @njit(cache=True, inline="always")
-def _window_add(w_vx, w_vy, w_w, w_time, w_contact, contact_time, vx, vy, w, dt, in_contact):
-    """One MD step of length dt added to the window accumulators and the contact time."""
+def _window_add(W, contact_time, vx, vy, w, dt, in_contact):
+    """One MD step of length dt added to the window accumulators W = (integrals of v_x, v_y,
+    omega, duration, time in contact) and to the total contact time."""
+    w_vx, w_vy, w_w, w_time, w_contact = W
     w_vx += vx * dt
     w_vy += vy * dt
     w_w += w * dt
@@ -421,7 +432,15 @@ def _window_add(w_vx, w_vy, w_w, w_time, w_contact, contact_time, vx, vy, w, dt,
     if in_contact:
         w_contact += dt
         contact_time += dt
-    return w_vx, w_vy, w_w, w_time, w_contact, contact_time
+    return (w_vx, w_vy, w_w, w_time, w_contact), contact_time
+
+
+@njit(cache=True, inline="always")
+def _dissipate(E, pn, pt, dt):
+    """The energy dissipated over a step by the trapezoidal rule: E = (dissipated normal,
+    tangential (J), the powers at the last step (W)); pn, pt: the powers now."""
+    diss_n, diss_t, pn_prev, pt_prev = E
+    return diss_n + 0.5 * (pn_prev + pn) * dt, diss_t + 0.5 * (pt_prev + pt) * dt, pn, pt
 
 
 @njit(cache=True, inline="always")
@@ -432,23 +451,20 @@ def _finite(t, x, y, p, vx, vy, w):
 
 
 @njit(cache=True, inline="always")
-def _stop_check(t, x0, y0, vx, vy, w, R, n_active, liftoff_x, last_fast, stops):
+def _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast, stops):
     """The stop rules after an MD step: (status, last_fast).  stops = _stop_params(prm)."""
     rest_v2, rest_t, runaway, tmax, xstop, _ = stops
     if vx * vx + vy * vy > rest_v2 or w * w * R * R > rest_v2:
         last_fast = t
-    status = RUNNING
     if t - last_fast > rest_t:
-        status = AT_REST
-    elif n_active == 0 and abs(x0 - liftoff_x) > runaway:
-        status = RUNAWAY
-    elif not x0 < xstop:  # (written so that a NaN x also stops)
-        status = DONE_LINE
-    elif not t < tmax:
-        status = DONE_TIME
-    if status != RUNNING and not _finite(t, x0, y0, 0.0, vx, vy, w):
-        status = NONFINITE  # a stop rule triggered by NaN or inf is no result
-    return status, last_fast
+        return AT_REST, last_fast
+    if n_active == 0 and abs(x0 - liftoff_x) > runaway:
+        return RUNAWAY, last_fast
+    if x0 >= xstop:
+        return DONE_LINE, last_fast
+    if t >= tmax:
+        return DONE_TIME, last_fast
+    return RUNNING, last_fast
 
 
 # ============================================================================ exact flights
@@ -806,7 +822,7 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
         vs = vt + w * R
         if record:
             record_impact(imp, n_imp, t, kk, nx, ny, vn, vt, w, t - st[S_LAST_END])
-        active_row[kk & (active_row.shape[0] - 1)] = n_imp
+        active_row[kk] = n_imp
         n_imp += 1
         ist[I_NACTIVE] += 1
         xi1 = -vn
@@ -1053,12 +1069,12 @@ def _separate(st, prm, line_x, imp, sx, sy, sp, t_start, ended, ended_row, n_end
 # ============================================================================ the stepping loop
 @njit(cache=True, inline="always")
 def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
-    """The stepping loop of `scheme` (a compile-time constant in each `_run_*`).
+    """At most max_steps steps of `scheme`, a compile-time constant in each `_run_*`.
 
-    Each `_run_*` inlines this loop with its own scheme, so the compiler removes the other
-    schemes' branches: the loops share this source and the pieces it calls, and each scheme
-    runs its own loop, with no test of the scheme in it.  The pieces called on every step take
-    scalars only (an array handed to an inlined function costs atomic reference counts).
+    Each `_run_*` inlines this loop with its own scheme, so that the compiler removes the other
+    schemes' branches: one source, and each scheme runs its own loop, which tests no scheme.
+    Only scalars go into the pieces called on every step (an array handed to an inlined
+    function costs atomic reference counts).  A hybrid flight counts as one step.
     """
     hybrid = scheme == SCHEME_HYBRID
     R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
@@ -1067,36 +1083,24 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
     wtime = stops[5]
     n_line = line_x.shape[0]
     x_first, x_last = line_x[0], line_x[n_line - 1]
-    cap_imp, cap_win = imp.shape[0], win.shape[0]
-    mask = active_row.shape[0] - 1  # active_row is a ring (power-of-two length > slots)
+    imp_room, slots = _imp_room(prm, imp)
+    cap_win = win.shape[0]
     rec_imp = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
-    xi_stop = prm[P_XI_STOP]
-    slots = int(prm[P_SLOTS])  # most line balls within reach at once
-    ended = np.empty(slots, dtype=np.int64)  # line balls whose contact ended in this step
-    ended_row = np.empty(slots, dtype=np.int64)  # and their rows in the impact table
-    hit_k = np.empty(slots, dtype=np.int64)  # line balls a flight reaches at once, and when
-    hit_t = np.empty(slots)
+    xi_stop, y_deep = prm[P_XI_STOP], prm[P_Y_DEEP]
+    ended, ended_row, hit_k, hit_t = _event_buffers(prm)
     status = RUNNING
-    (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end, liftoff_x,
-     last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step, n_active, klo, n_imp,
-     n_win) = _load(st, ist)
+    (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step, n_active,
+     klo, n_imp, n_win) = _load(st, ist)
     for _ in range(max_steps):
-        # a step records at most one impact per line ball within reach, and one window
-        if rec_imp and n_imp + slots > cap_imp:
-            status = GROW_IMPACTS
-            ist[I_NEED] = slots
-            break
-        if n_win + 1 > cap_win:
-            status = GROW_WINDOWS
-            ist[I_NEED] = 1
+        status, need = _room(n_imp, n_win, imp_room, cap_win, slots)
+        if status != RUNNING:
+            ist[I_NEED] = need
             break
         if hybrid and n_active == 0:  # an exact flight to the next event, on the arrays
-            _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t,
-                   last_end, liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev,
-                   max_xi, step, n_active, klo, n_imp, n_win)
+            _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
+                   max_flight, step, n_active, klo, n_imp, n_win)
             status = _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t)
-            (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
-             liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step,
+            (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
             if status != RUNNING:
                 break
@@ -1135,7 +1139,6 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
         while k <= k_end:
             dx = x0 - line_x[k]
             d2 = dx * dx + y0 * y0
-            ring = k & mask  # line ball k's slot in active_row
             if d2 < reach2:
                 fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = _pair_force(dx, y0, d2, vx, vy, w,
                                                                           R, reach, kn, gn, gs, mu)
@@ -1144,26 +1147,22 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
                 tq += tqk
                 pn += pnk
                 pt += ptk
-                if xi > max_xi:
-                    max_xi = xi
-                    if xi > xi_stop:  # no contact overlaps so: the ball is passing through
-                        status = THROUGH_LINE
-                if active_row[ring] < 0:  # the contact began since the last step: an impact
+                if active_row[k] < 0:  # the contact began since the last step: an impact
                     t_on = _onset_time(t, dt, xi, vn)
                     if rec_imp:
                         record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
                                       t_on - last_end if was_airborne else 0.0)
                     if was_airborne and abs(x0 - liftoff_x) > max_flight:
                         max_flight = abs(x0 - liftoff_x)
-                    active_row[ring] = n_imp
+                    active_row[k] = n_imp
                     n_imp += 1
                     n_active += 1
-            elif active_row[ring] >= 0:  # the contact ended since the last step
-                row = active_row[ring]
+            elif active_row[k] >= 0:  # the contact ended since the last step
+                row = active_row[k]
                 t_off = _end_time(t, dt, d2, dx, y0, vx, vy, reach)
                 if rec_imp:
                     imp[row, C_DURATION] = t_off - imp[row, C_T]
-                active_row[ring] = -1
+                active_row[k] = -1
                 n_active -= 1
                 if hybrid:
                     if n_ended < slots:
@@ -1176,21 +1175,22 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
                     last_end = t_off
                     liftoff_x = x0
             k += 1
-        if status != RUNNING:  # THROUGH_LINE, or (hybrid) BUFFER_FULL
+        if y0 < y_deep:  # low enough for an overlap beyond xi_stop, which no physical contact has
+            xi = _deepest_overlap(line_x, k_end, x0, y0, reach)
+            if xi > xi_stop:  # the ball is passing through the line
+                st[S_STOP_OVERLAP] = xi
+                status = THROUGH_LINE
+                break
+        if hybrid and status != RUNNING:  # BUFFER_FULL
             break
         if hybrid and n_active == 0:  # the last contact ended in this step: cut it there
-            _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t,
-                   last_end, liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev,
-                   max_xi, step, n_active, klo, n_imp, n_win)
+            _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
+                   max_flight, step, n_active, klo, n_imp, n_win)
             _separate(st, prm, line_x, imp, X0, Y0, P0, t0, ended, ended_row, n_ended)
-            (X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
-             liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step,
+            (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
             continue
-        diss_n += 0.5 * (pn_prev + pn) * dt  # trapezoidal rule
-        diss_t += 0.5 * (pt_prev + pt) * dt
-        pn_prev = pn
-        pt_prev = pt
+        E = _dissipate(E, pn, pt, dt)
         # ---- correct (Gear) or second half kick (Verlet)
         qx = half_dt2 * (fx * inv_m + gx)  # dt^2/2 times the accelerations
         qy = half_dt2 * (fy * inv_m + gy)
@@ -1202,25 +1202,49 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
         x0, y0, p0 = X[0], Y[0], P[0]
         vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
         # ---- observe
-        w_vx, w_vy, w_w, w_time, w_contact, contact_time = _window_add(
-            w_vx, w_vy, w_w, w_time, w_contact, contact_time, vx, vy, w, dt, n_active > 0)
-        if window_due(w_time, wtime, dt):
-            window_write(win, n_win, t, w_time, (x0, y0, p0), (w_vx, w_vy, w_w), w_contact)
+        W, contact_time = _window_add(W, contact_time, vx, vy, w, dt, n_active > 0)
+        if window_due(W[3], wtime, dt):
+            window_write(win, n_win, t, W[3], (x0, y0, p0), (W[0], W[1], W[2]), W[4])
             n_win += 1
-            w_vx = w_vy = w_w = w_time = w_contact = 0.0
-            if not _finite(t, x0, y0, p0, vx, vy, w):
-                status = NONFINITE
-                break
-        status, last_fast = _stop_check(t, x0, y0, vx, vy, w, R, n_active, liftoff_x, last_fast,
+            W = (0.0, 0.0, 0.0, 0.0, 0.0)
+        status, last_fast = _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast,
                                         stops)
         if status != RUNNING:
             if status == RUNAWAY:
                 max_flight = abs(x0 - liftoff_x)
             break
-    _store(st, ist, X, Y, P, t, w_vx, w_vy, w_w, w_time, w_contact, diss_n, diss_t, last_end,
-           liftoff_x, last_fast, contact_time, max_flight, pn_prev, pt_prev, max_xi, step,
-           n_active, klo, n_imp, n_win)
+    _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight,
+           step, n_active, klo, n_imp, n_win)
     return status
+
+
+@njit(cache=True, inline="always")
+def _room(n_imp, n_win, imp_room, cap_win, slots):
+    """(GROW_IMPACTS or GROW_WINDOWS or RUNNING, rows needed) before a step or a flight:
+    `slots` impact rows and one window row must be free."""
+    if n_imp > imp_room:
+        return GROW_IMPACTS, slots
+    if n_win >= cap_win:
+        return GROW_WINDOWS, 1
+    return RUNNING, 0
+
+
+@njit(cache=True)
+def _imp_room(prm, imp):
+    """(the last impact count at which `slots` more rows still fit, slots)."""
+    slots = int(prm[P_SLOTS])  # the most line balls within reach at once
+    if int(prm[P_RECORD]) & RECORD_IMPACTS:
+        return imp.shape[0] - slots, slots
+    return np.iinfo(np.int64).max, slots
+
+
+@njit(cache=True)
+def _event_buffers(prm):
+    """The per-step event buffers: line balls (and their impact rows) whose contact ended in
+    a step, and line balls a flight reaches at once (and when); P_SLOTS long."""
+    slots = int(prm[P_SLOTS])
+    return (np.empty(slots, dtype=np.int64), np.empty(slots, dtype=np.int64),
+            np.empty(slots, dtype=np.int64), np.empty(slots))
 
 
 @njit(cache=True)
@@ -1247,7 +1271,11 @@ def _run_hybrid(st, ist, prm, line_x, active_row, imp, win, max_steps):
 def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
     """Advance the state by at most `max_steps` steps; return a status code (see module).
 
-    For the hybrid integrator a free flight counts as one step.
+    For the hybrid integrator a free flight counts as one step.  A state that is not finite
+    (NaN or inf in t, the positions or the velocities) ends the call with NONFINITE, whatever
+    stop rule it triggered or failed to trigger: the loops test no finiteness on every step
+    (that cost ~8 % of a Gear step), a flight refuses a non-finite one before it starts, and
+    a NaN time cannot loop for more than `max_steps` steps.
     """
     scheme = int(prm[P_SCHEME])
     if scheme == SCHEME_GEAR:

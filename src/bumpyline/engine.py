@@ -263,9 +263,9 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     prm[K.P_WTIME] = s.window * dt
     prm[K.P_SCHEME] = {"gear": K.SCHEME_GEAR, "verlet": K.SCHEME_VERLET,
                        "hybrid": K.SCHEME_HYBRID}[s.integrator]
-    gaps = np.diff(line_x)
-    prm[K.P_PITCH_MIN] = float(np.min(gaps))
-    half_max = 0.5 * float(np.max(gaps))
+    pitch_min, pitch_max = _pitch_range(line_x)
+    prm[K.P_PITCH_MIN] = pitch_min
+    half_max = 0.5 * pitch_max
     reach = s.R + s.r
     prm[K.P_Y_FLOOR] = math.sqrt(max(reach**2 - half_max**2, 0.0))
     prm[K.P_Y_LO] = prm[K.P_Y_FLOOR] - 0.05 * reach
@@ -276,6 +276,7 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     prm[K.P_RECORD] = K.RECORD_IMPACTS if record_impacts else 0
     # beyond this overlap the ball is passing through the line (kernel docstring)
     prm[K.P_XI_STOP] = K.OVERLAP_STOP * min(s.r, reach - half_max)
+    prm[K.P_Y_DEEP] = reach - prm[K.P_XI_STOP]
 
     st = np.zeros(K.NS)
     ist = np.zeros(K.NIS, dtype=np.int64)
@@ -299,9 +300,19 @@ class KernelState(NamedTuple):
     prm: np.ndarray  # parameters (K.P_*)
     st: np.ndarray  # float state (K.S_*)
     ist: np.ndarray  # int state (K.I_*)
-    active_row: np.ndarray  # ring: slot k % len holds line ball k's open contact's row, or -1
+    active_row: np.ndarray  # per line ball: the impact row of its open contact, or -1 (int32)
     imp: np.ndarray  # impact table (K.C_* columns), grown as needed
     win: np.ndarray  # window table (K.W_* columns), grown or merged as needed
+
+
+def _pitch_range(line_x: np.ndarray, block: int = 1 << 16) -> tuple[float, float]:
+    """Smallest and largest distance between neighbouring centres, m (in blocks, so that a long
+    line needs no temporary copy of its size)."""
+    lo, hi = math.inf, -math.inf
+    for i in range(0, line_x.shape[0] - 1, block):
+        gaps = np.diff(line_x[i: i + block + 1])
+        lo, hi = min(lo, float(gaps.min())), max(hi, float(gaps.max()))
+    return lo, hi
 
 
 def initial_state(scenario: Scenario, record_impacts: bool = True) -> KernelState:
@@ -309,11 +320,11 @@ def initial_state(scenario: Scenario, record_impacts: bool = True) -> KernelStat
     table has a single row that is never written (impacts are still counted)."""
     line_x, i0 = build_line(scenario)
     prm, st, ist = _pack(scenario, line_x, i0, record_impacts)
-    # a ring longer than the line balls a step can touch, so its size does not grow with the line
-    ring = 1 << int(2 * prm[K.P_SLOTS] - 1).bit_length()
-    active_row = np.full(ring, -1, dtype=np.int64)
+    # int32 (4 bytes a line ball): an impact table of 2**31 rows would need 137 GB
+    active_row = np.full(line_x.shape[0], -1, dtype=np.int32)
     imp = np.empty((INITIAL_IMPACT_ROWS if record_impacts else 1, K.NI))
-    win = np.empty((min(1024, MAX_WINDOWS), K.NW))
+    # all MAX_WINDOWS rows at once: memory the run never writes is never touched (not resident)
+    win = np.empty((MAX_WINDOWS, K.NW))
     return KernelState(line_x, i0, prm, st, ist, active_row, imp, win)
 
 
@@ -423,9 +434,7 @@ def _integrate(scenario: Scenario, progress: bool | None = None, *,
                     win = _grown(win, int(ist[K.I_NWIN]), int(ist[K.I_NWIN] + ist[K.I_NEED]),
                                  "window", "", MAX_WINDOWS)
                 else:  # full: neighbouring windows merge in pairs, the window length doubles
-                    merged = _merge_pairs(win[: ist[K.I_NWIN]])
-                    win[: len(merged)] = merged
-                    ist[K.I_NWIN] = len(merged)
+                    ist[K.I_NWIN] = _merge_pairs_in_place(win, int(ist[K.I_NWIN]))
                     prm[K.P_WTIME] *= 2.0
                     merges += 1
                 continue
@@ -450,15 +459,15 @@ def _integrate(scenario: Scenario, progress: bool | None = None, *,
 def _failure(status, s: Scenario, line_x, i0, prm, st, ist) -> SimulationError:
     """The error for a kernel status that ends a run without a result."""
     if status == K.THROUGH_LINE:
-        xi = st[K.S_MAX_OVERLAP]
+        xi = st[K.S_STOP_OVERLAP]
         speed = math.hypot(st[K.S_X + 1], st[K.S_Y + 1]) / prm[K.P_DT]
         return SimulationError(
             f"The ball passed through the line: k_n is too soft for this load (an overlap of "
             f"{xi:.3g} m = {xi / s.r:.3g} r at t = {st[K.S_T]:.4g} s, beyond the limit of "
             f"{prm[K.P_XI_STOP]:.3g} m = {prm[K.P_XI_STOP] / s.r:.3g} r; k_n = {s.k_n:.4g} N/m "
             f"holds the weight M g = {s.mass * s.g:.4g} N at an overlap M g / k_n = "
-            f"{s.mass * s.g / s.k_n:.3g} m, and an impact at the ball's speed {speed:.4g} m/s overlaps by about "
-            f"v sqrt(M / k_n) = {speed * math.sqrt(s.mass / s.k_n):.3g} m).")
+            f"{s.mass * s.g / s.k_n:.3g} m, and an impact at the ball's speed {speed:.4g} m/s "
+            f"overlaps by about v sqrt(M / k_n) = {speed * math.sqrt(s.mass / s.k_n):.3g} m).")
     if status == K.NONFINITE:
         return SimulationError(
             f"The ball's state became non-finite at t = {st[K.S_T]:.6g} s (x = {st[K.S_X]:.6g} m, "
@@ -492,13 +501,23 @@ def _grown(table: np.ndarray, n: int, rows: int, what: str, hint: str,
 def _merge_pairs(w: np.ndarray) -> np.ndarray:
     """Merge neighbouring windows in pairs, duration-weighted; an odd last window joins the
     pair before it, so that no window's time is lost."""
-    n = w.shape[0]
+    out = w.copy()
+    return out[: _merge_pairs_in_place(out, len(out))]
+
+
+def _merge_pairs_in_place(win: np.ndarray, n: int, block: int = 4096) -> int:
+    """`_merge_pairs` of win[:n] written into win[:m]; returns m.  Block by block, so that the
+    temporaries stay small (large ones, freed and allocated again at every merge, fragment
+    the heap)."""
     if n < 2:
-        return w.copy()
+        return n
+    m = n // 2
+    for j in range(0, m, block):
+        k = min(j + block, m)
+        win[j:k] = _merge(win[2 * j: 2 * k: 2], win[2 * j + 1: 2 * k: 2])
     if n % 2:
-        w = np.concatenate((w[: n - 2], _merge(w[n - 2: n - 1], w[n - 1:])))
-        n -= 1
-    return _merge(w[0:n:2], w[1:n:2])
+        win[m - 1: m] = _merge(win[m - 1: m], win[n - 1: n])
+    return m
 
 
 def _merge(a: np.ndarray, b: np.ndarray) -> np.ndarray:
