@@ -131,7 +131,7 @@ def _settling_error(integrator, n_steps):
     s = Scenario(sin_theta=0.0, vx0=0.0, e_n=0.5, mu=0.0, gamma_s=1e-6, g=1000.0,
                  integrator=integrator, dt=T / n_steps, line_balls=1, rest_time=10.0,
                  max_time=10.0)
-    line_x, i0, prm, st, ist, ar, imp, win = initial_state(s)
+    line_x, i0, prm, st, ist, ar, imp, win, sec = initial_state(s)
     m, k, c, g, dt = s.mass, s.k_n, s.gamma_n, s.g, s.timestep
     # m xi'' = m g - k xi - c xi', xi(0) = xi'(0) = 0: exact derivatives at t = 0
     d = [0.0, 0.0, g]
@@ -141,7 +141,7 @@ def _settling_error(integrator, n_steps):
         for n in range(6):
             top = s.R + s.r if n == 0 else 0.0
             st[K.S_Y + n] = top - d[n] * dt**n / math.factorial(n)
-    K.advance(st, ist, prm, line_x, ar, imp, win, n_steps)
+    K.advance(st, ist, prm, line_x, ar, imp, win, sec, n_steps)
     beta = c / (2 * m)
     wd = math.sqrt(k / m - beta**2)
     xeq = m * g / k

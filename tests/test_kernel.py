@@ -238,7 +238,7 @@ def test_a_non_finite_state_stops_the_kernel(integrator, slot):
     else:
         state.prm[K.P_DT] = math.nan  # t would become NaN: the run would never reach max_time
     status = K.advance(state.st, state.ist, state.prm, state.line_x, state.active_row,
-                       state.imp, state.win, 1 << 20)
+                       state.imp, state.win, state.sec, 1 << 20)
     assert status == K.NONFINITE  # at the latest when the call returns: no endless loop
 
 
@@ -255,3 +255,69 @@ def test_a_non_finite_state_raises(monkeypatch):
     monkeypatch.setattr(E, "initial_state", poisoned)
     with pytest.raises(SimulationError, match="non-finite"):
         simulate(Scenario(line_balls=5), progress=False)
+
+
+# ----------------------------------------------------------------------------- the section
+@pytest.mark.parametrize("integrator", ["gear", "verlet", "hybrid"])
+def test_section_in_flight_is_the_parabolas_crossings(integrator):
+    # launched upward off the top of line ball 0, the ball flies over several line balls
+    # before its first impact; in flight every scheme moves on the exact parabola, so the
+    # crossings above the tops must be those of x(t) = vx0 t + g_x t^2 / 2
+    s = Scenario(vx0=0.3, vy0=1.0, line_balls=8, runaway_flight=1e3, integrator=integrator)
+    run = simulate(s, progress=False, record_section=True)
+    sec = run.section[run.section["t"] < run.impacts["t"][0]]
+    assert len(sec) >= 5 and np.all(sec["direction"] == 1) and np.all(sec["contacts"] == 0)
+    assert np.array_equal(sec["line_ball"], np.arange(1, len(sec) + 1))
+    gx, gy = s.g * s.sin_theta, -s.g * math.sqrt(1 - s.sin_theta**2)
+    x_k = run.line_x[run.line_origin + sec["line_ball"]]
+    t = (-s.vx0 + np.sqrt(s.vx0**2 + 2 * gx * x_k)) / gx
+    assert np.allclose(sec["t"], t, rtol=0, atol=1e-12)
+    assert np.allclose(sec["v_x"], s.vx0 + gx * t, rtol=0, atol=1e-12)
+    assert np.allclose(sec["v_y"], s.vy0 + gy * t, rtol=0, atol=1e-12)
+    assert np.allclose(sec["height"], s.vy0 * t + 0.5 * gy * t * t, rtol=0, atol=1e-12)
+    assert np.all(sec["omega"] == 0.0)
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(e_n=0.2, sin_theta=0.06)],
+                         ids=["hopping over the tops", "rolling over the tops"])
+def test_section_agrees_between_gear_and_hybrid_at_small_dt(kw):
+    dt = Scenario(**kw).dt_default / 8
+    g, h = (simulate(Scenario(line_balls=8, integrator=i, dt=dt, **kw), progress=False,
+                     record_section=True).section[:4] for i in ("gear", "hybrid"))
+    assert len(g) == len(h) == 4
+    for name in ("line_ball", "direction", "contacts"):
+        assert np.array_equal(g[name], h[name])
+    assert np.all(g["contacts"] == (0 if not kw else 1))  # in flight / in contact
+    interval = np.diff(h["t"]).mean()
+    assert np.abs(g["t"] - h["t"]).max() < 1e-3 * interval
+    v = np.abs(h["v_x"]).mean()
+    assert np.abs(g["v_x"] - h["v_x"]).max() < 1e-3 * v
+    assert np.abs(g["v_y"] - h["v_y"]).max() < 1e-3 * v
+    assert np.abs(g["omega"] - h["omega"]).max() * 0.01125 < 1e-3 * v  # omega R, R = 2.25 r
+    assert np.abs(g["height"] - h["height"]).max() < 1e-3 * 5e-3  # 0.1 % of r
+
+
+@pytest.mark.parametrize("integrator", ["gear", "verlet", "hybrid"])
+@pytest.mark.parametrize("kw", [dict(sin_theta=0.06, line_balls=400),
+                                dict(e_n=0.9, sin_theta=0.0, vx0=0.5, max_time=3.0,
+                                     line_balls=40, rest_time=10.0)],
+                         ids=["down 400 line balls", "there and back"])
+def test_section_recording_leaves_the_trajectory_unchanged_and_walks_the_line(integrator, kw):
+    s = Scenario(integrator=integrator, **kw)
+    off = simulate(s, progress=False)
+    on = simulate(s, progress=False, record_section=True)
+    assert off.section is None
+    assert on.impacts.tobytes() == off.impacts.tobytes()
+    assert on.windows.tobytes() == off.windows.tobytes() and on.final == off.final
+    sec = on.section
+    assert np.all(np.diff(sec["t"]) > 0)
+    if s.line_balls == 400:
+        assert len(sec) >= 400 > 256  # more rows than the table's first 256: it grew
+    elif integrator != "verlet":  # (Verlet's ball, on its own path, goes on downhill)
+        assert np.any(sec["direction"] < 0)  # rolled back over a top
+    # a walk along the line: each crossing starts where the last one left the ball
+    k, d = sec["line_ball"], sec["direction"]
+    before = np.where(d > 0, k - 1, k)  # the gap the ball was in: [line_ball - 1, line_ball]
+    after = np.where(d > 0, k, k - 1)
+    assert before[0] == 0 and np.array_equal(before[1:], after[:-1])
+    assert after[-1] == on.line_balls_passed

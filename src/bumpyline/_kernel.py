@@ -1,12 +1,14 @@
 """The compiled stepping kernel: every numba function of bumpyline lives here.
 
-Contract: `advance(st, ist, prm, line_x, active_row, imp, win, max_steps)` advances the state
-held in the arrays `st` (floats) and `ist` (ints) in place by at most `max_steps` timesteps of
-the model of Dippel, Batrouni & Wolf (PRE 1996, sec. II), recording impacts into `imp` and
-windowed averages into `win`, and returns a status code.  It takes arrays and scalars only,
-draws no random numbers and imports nothing from the rest of the package; the index constants
-below are its whole interface.  Python code (`bumpyline.engine`) packs a Scenario into these
-arrays, calls `advance` in chunks (for the progress bar and to grow full buffers), and unpacks.
+Contract: `advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)` advances the
+state held in the arrays `st` (floats) and `ist` (ints) in place by at most `max_steps`
+timesteps of the model of Dippel, Batrouni & Wolf (PRE 1996, sec. II), recording impacts into
+`imp` and windowed averages into `win`, and returns a status code; `advance_section` also
+records the section (the crossings above the line-ball tops) into `sec`.  It takes arrays
+and scalars only, draws no random numbers and imports nothing from the rest of the package;
+the index constants below are its whole interface.  Python code (`bumpyline.engine`) packs a
+Scenario into these arrays, calls `advance` in chunks (for the progress bar and to grow full
+buffers), and unpacks.
 
 Passing through the line: a soft contact (small k_n, or a fast normal impact) can overlap so
 deeply that the ball sinks between two line balls and falls through the line.  An overlap
@@ -46,6 +48,17 @@ one source, `_md_loop`, with the scheme a compile-time constant (so no loop test
                 derivatives of the contact's own solution (`_flight_onset`).  The step in which
                 the last contact ends is cut at the exact separation (`_separate`).  Windows
                 are time-weighted, so a flight adds its exact integrals (the displacement).
+
+The section (optional, for return maps): a row each time the ball's centre passes above the
+top of a line ball, x = line_x[k], in either direction: the time, k, v_x, v_y, omega, the
+height y - (R + r) of the centre above its height when touching the top (negative when it
+presses into the top), the line balls in contact, and the direction.  In a flight (hybrid)
+the crossing is exact, a root of the parabola x(t).  In an MD step it is interpolated on the
+polynomial of the step's end state (`section_steps`): Gear's corrected fifth-order Taylor
+polynomial (its positions and velocities there are accurate to the scheme's order), Verlet's
+second-order one (position, velocity, acceleration); the hybrid's step cut at a separation
+uses its starting polynomial.  `advance_section` runs loops compiled with the recording,
+`advance` loops without it, so that it costs nothing when off.
 
 The pieces.  On every step (`inline="always"`, scalars only: an array handed to an inlined
 function costs atomic reference counts on each call): `gear_predict` / `gear_correct` (one
@@ -95,7 +108,9 @@ I_NIMP = 4  # impacts recorded
 I_NWIN = 5  # windows recorded
 I_STATUS = 6  # last status
 I_NFLIGHT = 7  # free flights done in closed form (hybrid)
-NIS = 8
+I_NSEC = 8  # section points recorded
+I_KSEC = 9  # the line balls around the ball: line_x[I_KSEC] <= x < line_x[I_KSEC + 1]
+NIS = 10
 
 # ----------------------------------------------------------------------------- parameters
 P_R = 0  # radius of the moving ball, m
@@ -156,6 +171,18 @@ W_OMEGA = 7
 W_CONTACT = 8  # fraction of the window with at least one contact
 NW = 9
 
+# ----------------------------------------------------------------------------- section table
+# One row each time the ball's centre passes above the top of a line ball (x = line_x[k]).
+SC_T = 0  # time of the crossing, s
+SC_K = 1  # the line ball's index
+SC_VX = 2  # velocities at the crossing, m/s, m/s, rad/s
+SC_VY = 3
+SC_OMEGA = 4
+SC_H = 5  # y - (R + r): height of the centre above its height touching the top, m
+SC_CONTACTS = 6  # line balls in contact during the step of the crossing (0 in flight)
+SC_DIR = 7  # +1 crossing downhill (x increasing), -1 uphill
+NSC = 8
+
 # ----------------------------------------------------------------------------- status codes
 RUNNING = 0  # max_steps done
 DONE_LINE = 1  # passed the requested number of line balls
@@ -165,6 +192,7 @@ RUNAWAY = 4  # regime C: a flight longer than the runaway length
 LINE_END = 5  # left the generated line (rolled back past its start)
 GROW_IMPACTS = 6  # impact buffer full: grow it and call again
 GROW_WINDOWS = 7  # window buffer full: grow it (or merge it) and call again
+GROW_SECTION = 11  # section buffer full: grow it and call again
 THROUGH_LINE = 8  # an overlap beyond P_XI_STOP: the ball is passing through the line
 NONFINITE = 9  # NaN or inf in the time, the positions or the velocities
 BUFFER_FULL = 10  # more simultaneous contact events than P_SLOTS (cannot happen; an error)
@@ -883,12 +911,13 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
 
 
 @njit(cache=True)
-def _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t):
+def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
     """One exact free flight (parabola, constant omega) from the state in st to the next event.
 
     The event is the first contact, the end of the segment (`_flight_span`), or x_stop.
-    Windows that close on the way are closed exactly along the parabola.  Returns a status;
-    GROW_WINDOWS leaves the state unchanged.
+    Windows that close on the way are closed exactly along the parabola, and the crossings
+    above line-ball tops are recorded exactly (if asked).  Returns a status; GROW_WINDOWS and
+    GROW_SECTION leave the state unchanged.
     """
     R = prm[P_R]
     reach = R + prm[P_RL]
@@ -926,6 +955,14 @@ def _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t):
     if ist[I_NWIN] + need > win.shape[0]:
         ist[I_NEED] = need
         return GROW_WINDOWS
+    section = (int(prm[P_RECORD]) & RECORD_SECTION) != 0
+    if section:  # at most two crossings above each line ball in [xmin, xmax]
+        need = 2 * (_track_klo(line_x, klo, xmax) - klo) + 4
+        if ist[I_NSEC] + need > sec.shape[0]:
+            ist[I_NEED] = need
+            return GROW_SECTION
+        if section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t, tau, reach) != RUNNING:
+            return BUFFER_FULL
     x0, y0, p0, vx, vy, t = _fly(st, ist, win, x0, y0, p0, vx, vy, w, gx, gy, t, tau, wtime, dt)
     ist[I_NFLIGHT] += 1
     st[S_X], st[S_Y], st[S_P], st[S_T] = x0, y0, p0, t
@@ -1006,7 +1043,7 @@ def _separation(xq, yq, xc, reach):
 
 
 @njit(cache=True)
-def _separate(st, prm, line_x, imp, sx, sy, sp, t_start, ended, ended_row, n_ended):
+def _separate(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_row, n_ended):
     """The last contact ended inside this step: stop the step at the exact separation.
 
     Rather than correct the step with a force that switched off half-way (the corrector passes
@@ -1064,15 +1101,147 @@ def _separate(st, prm, line_x, imp, sx, sy, sp, t_start, ended, ended_row, n_end
     st[S_T] = t
     st[S_LAST_END] = t
     st[S_LIFTOFF_X] = xa
+    if int(prm[P_RECORD]) & RECORD_SECTION:  # crossings in the cut step, on its polynomial
+        return section_steps(sec, ist, line_x, sx, sy, sp, 0.0, u_sep, t, dt, reach, n_ended)
+    return RUNNING
+
+
+# ============================================================================ the section
+@njit(cache=True)
+def _record_crossing(sec, ist, t, k, vx, vy, w, h, contacts, direction):
+    """Write one section row (SC_* columns); BUFFER_FULL if the table has no room."""
+    n = ist[I_NSEC]
+    if n >= sec.shape[0]:
+        return BUFFER_FULL
+    sec[n, SC_T] = t
+    sec[n, SC_K] = k
+    sec[n, SC_VX] = vx
+    sec[n, SC_VY] = vy
+    sec[n, SC_OMEGA] = w
+    sec[n, SC_H] = h
+    sec[n, SC_CONTACTS] = contacts
+    sec[n, SC_DIR] = direction
+    ist[I_NSEC] = n + 1
+    return RUNNING
+
+
+@njit(cache=True)
+def _level_crossing(q, level, lo, hi):
+    """u in [lo, hi] where the polynomial sum_k q[k] u^k (q a 6-tuple) equals `level`.
+
+    Safeguarded Newton from the linear interpolation, the bracket [lo, hi] kept; if the ends
+    do not bracket the level (the polynomial's ends and the steps' states differ by rounding
+    and the scheme's error), the nearer end.
+    """
+    f_lo = taylor(q, lo)[0] - level
+    f_hi = taylor(q, hi)[0] - level
+    if f_lo == 0.0:
+        return lo
+    if (f_lo > 0.0) == (f_hi > 0.0):
+        return lo if abs(f_lo) < abs(f_hi) else hi
+    a, b = lo, hi
+    u = lo + (hi - lo) * f_lo / (f_lo - f_hi)
+    for _ in range(60):
+        f, df = taylor(q, u)
+        f -= level
+        if f == 0.0:
+            return u
+        if (f > 0.0) == (f_lo > 0.0):
+            a = u
+        else:
+            b = u
+        if b - a <= 1e-15 * (1.0 + abs(u)):
+            break
+        un = u - f / df if df != 0.0 else 0.5 * (a + b)
+        u = un if a < un < b else 0.5 * (a + b)
+    return u
+
+
+@njit(cache=True)
+def section_steps(sec, ist, line_x, X, Y, P, u_lo, u_hi, t_hi, dt, top, contacts):
+    """Record the crossings above line-ball tops during an MD step, interpolated on a Gear
+    polynomial: X, Y, P (6-tuples) describe the motion for u in [u_lo, u_hi] (in steps), t_hi
+    is the time at u_hi, where the ball is at x = X(u_hi).  Gear and the hybrid pass the
+    corrected state and u in [-1, 0] (the fifth-order polynomial of the step's end); Verlet its
+    position, velocity and acceleration (second order); the hybrid's cut step its starting
+    polynomial on [0, u_sep].  Returns a status (BUFFER_FULL if the table overflows)."""
+    x_end = taylor(X, u_hi)[0]
+    k = ist[I_KSEC]
+    u0 = u_lo
+    while True:
+        if x_end >= line_x[k + 1]:
+            k_cross, direction = k + 1, 1.0
+        elif x_end < line_x[k]:
+            k_cross, direction = k, -1.0
+        else:
+            break
+        u = _level_crossing(X, line_x[k_cross], u0, u_hi)
+        _, xd = taylor(X, u)
+        yv, yd = taylor(Y, u)
+        _, pd = taylor(P, u)
+        if _record_crossing(sec, ist, t_hi + (u - u_hi) * dt, k_cross, xd / dt, yd / dt, pd / dt,
+                            yv - top, contacts, direction) != RUNNING:
+            return BUFFER_FULL
+        k = k + 1 if direction > 0.0 else k - 1
+        ist[I_KSEC] = k
+        u0 = u
+    return RUNNING
+
+
+@njit(cache=True)
+def _quadratic_level(x0, vx, gx, level, rising, after, before):
+    """The time s in (after, before] at which x0 + vx s + gx s^2 / 2 reaches `level` moving up
+    (rising) or down in x; inf if none."""
+    c = x0 - level
+    if gx == 0.0:
+        if vx == 0.0 or (vx > 0.0) != rising:
+            return np.inf
+        s = -c / vx
+        return s if after < s <= before else np.inf
+    disc = vx * vx - 2.0 * gx * c
+    if disc < 0.0:
+        return np.inf
+    sq = math.sqrt(disc)
+    q = -0.5 * (vx + sq) if vx >= 0.0 else -0.5 * (vx - sq)
+    r1 = q / (0.5 * gx)
+    r2 = c / q if q != 0.0 else r1
+    best = np.inf
+    for s in (r1, r2):
+        if after < s <= before and s < best and ((vx + gx * s) > 0.0) == rising:
+            best = s
+    return best
+
+
+@njit(cache=True)
+def section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t0, tau, top):
+    """Record the crossings above line-ball tops during a flight, exactly: the centre moves as
+    (x0, y0) + (vx, vy) s + (gx, gy) s^2 / 2 with constant omega w for s in (0, tau], from t0.
+    Returns a status (BUFFER_FULL if the table overflows)."""
+    k = ist[I_KSEC]
+    after = 0.0
+    while True:
+        s_up = _quadratic_level(x0, vx, gx, line_x[k + 1], True, after, tau)
+        s_down = _quadratic_level(x0, vx, gx, line_x[k], False, after, tau)
+        if s_up == np.inf and s_down == np.inf:
+            break
+        up = s_up <= s_down
+        s = s_up if up else s_down
+        if _record_crossing(sec, ist, t0 + s, k + 1 if up else k, vx + gx * s, vy + gy * s, w,
+                            y0 + (vy + 0.5 * gy * s) * s - top, 0, 1.0 if up else -1.0) \
+                != RUNNING:
+            return BUFFER_FULL
+        k = k + 1 if up else k - 1
+        ist[I_KSEC] = k
+        after = s
+    return RUNNING
 
 
 # ============================================================================ the stepping loop
 @njit(cache=True, inline="always")
-def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
-    """At most max_steps steps of `scheme`, a compile-time constant in each `_run_*`.
-
-    Each `_run_*` inlines this loop with its own scheme, so that the compiler removes the other
-    schemes' branches: one source, and each scheme runs its own loop, which tests no scheme.
+def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme, section):
+    """At most max_steps steps of `scheme`, recording the section if `section`; both are
+    compile-time constants in each `_run_*`, which inlines this loop, so that the compiler
+    removes the other branches: one source, and each variant runs its own loop.
     Only scalars go into the pieces called on every step (an array handed to an inlined
     function costs atomic reference counts).  A hybrid flight counts as one step.
     """
@@ -1093,13 +1262,15 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
      klo, n_imp, n_win) = _load(st, ist)
     for _ in range(max_steps):
         status, need = _room(n_imp, n_win, imp_room, cap_win, slots)
+        if section and ist[I_NSEC] + 4 > sec.shape[0]:  # crossings: one a step, but 4 fit
+            status, need = GROW_SECTION, 4
         if status != RUNNING:
             ist[I_NEED] = need
             break
         if hybrid and n_active == 0:  # an exact flight to the next event, on the arrays
             _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
                    max_flight, step, n_active, klo, n_imp, n_win)
-            status = _flight(st, ist, prm, line_x, active_row, imp, win, hit_k, hit_t)
+            status = _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
             if status != RUNNING:
@@ -1186,9 +1357,12 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
         if hybrid and n_active == 0:  # the last contact ended in this step: cut it there
             _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
                    max_flight, step, n_active, klo, n_imp, n_win)
-            _separate(st, prm, line_x, imp, X0, Y0, P0, t0, ended, ended_row, n_ended)
+            status = _separate(st, ist, prm, line_x, imp, sec, X0, Y0, P0, t0, ended, ended_row,
+                               n_ended)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
+            if status != RUNNING:
+                break
             continue
         E = _dissipate(E, pn, pt, dt)
         # ---- correct (Gear) or second half kick (Verlet)
@@ -1201,6 +1375,11 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, scheme):
             X, Y, P = gear_correct(X, qx), gear_correct(Y, qy), gear_correct(P, qp)
         x0, y0, p0 = X[0], Y[0], P[0]
         vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+        if section and not line_x[ist[I_KSEC]] <= x0 < line_x[ist[I_KSEC] + 1]:
+            if section_steps(sec, ist, line_x, X, Y, P, -1.0, 0.0, t, dt, reach,
+                             n_active) != RUNNING:
+                status = BUFFER_FULL
+                break
         # ---- observe
         W, contact_time = _window_add(W, contact_time, vx, vy, w, dt, n_active > 0)
         if window_due(W[3], wtime, dt):
@@ -1248,46 +1427,93 @@ def _event_buffers(prm):
 
 
 @njit(cache=True)
-def _run_gear(st, ist, prm, line_x, active_row, imp, win, max_steps):
+def _run_gear(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     """SCHEME_GEAR: predict, forces at the predicted state, correct, observe; every step."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, SCHEME_GEAR)
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_GEAR,
+                    False)
 
 
 @njit(cache=True)
-def _run_verlet(st, ist, prm, line_x, active_row, imp, win, max_steps):
+def _run_verlet(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     """SCHEME_VERLET: half kick and drift, forces, half kick, observe; every step."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, SCHEME_VERLET)
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_VERLET,
+                    False)
 
 
 @njit(cache=True)
-def _run_hybrid(st, ist, prm, line_x, active_row, imp, win, max_steps):
+def _run_hybrid(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     """SCHEME_HYBRID: exact flights between contacts (`_flight`), Gear steps inside them,
     each contact's end found exactly on the step's polynomial (`_separate`)."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, max_steps, SCHEME_HYBRID)
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_HYBRID,
+                    False)
+
+
+@njit(cache=True)
+def _run_gear_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
+    """`_run_gear`, recording the section."""
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_GEAR,
+                    True)
+
+
+@njit(cache=True)
+def _run_verlet_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
+    """`_run_verlet`, recording the section."""
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_VERLET,
+                    True)
+
+
+@njit(cache=True)
+def _run_hybrid_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
+    """`_run_hybrid`, recording the section."""
+    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_HYBRID,
+                    True)
 
 
 # ============================================================================ entry points
 @njit(cache=True)
-def advance(st, ist, prm, line_x, active_row, imp, win, max_steps):
+def _checked(st, ist, status):
+    """The status, NONFINITE if the state is not finite; stored in ist[I_STATUS]."""
+    if not _finite(st[S_T], st[S_X], st[S_Y], st[S_P], st[S_X + 1], st[S_Y + 1], st[S_P + 1]):
+        status = NONFINITE
+    ist[I_STATUS] = status
+    return status
+
+
+@njit(cache=True)
+def advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     """Advance the state by at most `max_steps` steps; return a status code (see module).
 
     For the hybrid integrator a free flight counts as one step.  A state that is not finite
     (NaN or inf in t, the positions or the velocities) ends the call with NONFINITE, whatever
     stop rule it triggered or failed to trigger: the loops test no finiteness on every step
     (that cost ~8 % of a Gear step), a flight refuses a non-finite one before it starts, and
-    a NaN time cannot loop for more than `max_steps` steps.
+    a NaN time cannot loop for more than `max_steps` steps.  `sec` (the section table) is not
+    written: `advance_section` records the section.
     """
     scheme = int(prm[P_SCHEME])
     if scheme == SCHEME_GEAR:
-        status = _run_gear(st, ist, prm, line_x, active_row, imp, win, max_steps)
+        status = _run_gear(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
     elif scheme == SCHEME_VERLET:
-        status = _run_verlet(st, ist, prm, line_x, active_row, imp, win, max_steps)
+        status = _run_verlet(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
     else:
-        status = _run_hybrid(st, ist, prm, line_x, active_row, imp, win, max_steps)
-    if not _finite(st[S_T], st[S_X], st[S_Y], st[S_P], st[S_X + 1], st[S_Y + 1], st[S_P + 1]):
-        status = NONFINITE
-    ist[I_STATUS] = status
-    return status
+        status = _run_hybrid(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
+    return _checked(st, ist, status)
+
+
+@njit(cache=True)
+def advance_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
+    """`advance`, recording the section into `sec` (prm[P_RECORD] must hold RECORD_SECTION).
+
+    Its own compiled loops, so that `advance` carries no cost of the section recording.
+    """
+    scheme = int(prm[P_SCHEME])
+    if scheme == SCHEME_GEAR:
+        status = _run_gear_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
+    elif scheme == SCHEME_VERLET:
+        status = _run_verlet_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
+    else:
+        status = _run_hybrid_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
+    return _checked(st, ist, status)
 
 
 @njit(cache=True)

@@ -8,6 +8,7 @@ windowed time series and the energy budget (Dippel, Batrouni & Wolf, PRE 1996, s
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -19,8 +20,8 @@ import numpy as np
 from . import _kernel as K
 from .scenario import ParameterError, Scenario
 
-__all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "MODEL_VERSION",
-           "SimulationError"]
+__all__ = ["Run", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE", "SECTION_DTYPE",
+           "MODEL_VERSION", "SimulationError"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
 MODEL_VERSION = "4"
@@ -32,7 +33,7 @@ BACK_MARGIN = 50
 #: (2**16 rows: 4.7 MB; at the paper's default point they hold 315 s of simulated time, more
 #: than the default max_time, before a merge).
 MAX_WINDOWS = 1 << 16
-#: Rows of the impact table at the start; it doubles whenever it is full.
+#: Rows of the impact and section tables at the start; each doubles whenever it is full.
 INITIAL_IMPACT_ROWS = 256
 #: A drift of the steady v_x (last third against first) counts only beyond this many standard
 #: errors, besides exceeding Scenario.drift_tol.
@@ -64,6 +65,21 @@ class SimulationError(ParameterError):
     """A run that cannot go on, caused by its inputs (the ball passed through the line, the
     state became non-finite, a table cannot grow); the message is one line naming the cause."""
 
+
+SECTION_DTYPE = np.dtype([
+    ("t", "f8"), ("line_ball", "i8"), ("v_x", "f8"), ("v_y", "f8"), ("omega", "f8"),
+    ("height", "f8"), ("contacts", "i8"), ("direction", "i8"),
+])
+"""One row each time the ball's centre passes above the top of a line ball (x = the line ball's
+x), in either direction (`simulate(..., record_section=True)`): t (s), line_ball (index; 0 is
+the ball the run starts on), v_x, v_y (m/s) and omega (rad/s) at that instant, height =
+y - (R + r) (m: the centre's height above its height touching the top; negative when it presses
+into it), contacts (line balls in contact during the step of the crossing; 0 in flight) and
+direction (+1 downhill, -1 uphill).  Exact in the hybrid's flights; interpolated on the Gear
+polynomial of the step (fifth order) for Gear and the hybrid's contacts, second order for
+Verlet (docs: the kernel module's docstring)."""
+
+_TABLES = {K.GROW_IMPACTS: "impact", K.GROW_WINDOWS: "window", K.GROW_SECTION: "section"}
 
 _TERMINATION = {
     K.DONE_LINE: "line_balls",
@@ -144,6 +160,8 @@ class Run:
         Longest flight, m (horizontal distance between losing and regaining contact).
     line_x : ndarray
         Line-ball centres, m (index `line_origin` is ball 0).
+    section : numpy structured array of SECTION_DTYPE, or None
+        The crossings above the line-ball tops, with `simulate(..., record_section=True)`.
     """
 
     scenario: Scenario
@@ -171,6 +189,7 @@ class Run:
     window_merges: int
     line_x: np.ndarray
     line_origin: int
+    section: np.ndarray | None = None
 
     @property
     def steady_windows(self) -> np.ndarray:
@@ -238,7 +257,8 @@ def launch_position(s: Scenario, line_x: np.ndarray, i0: int) -> tuple[float, fl
     return float(line_x[i0] + half), math.sqrt((s.R + s.r) ** 2 - half**2)
 
 
-def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool = True):
+def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool = True,
+          record_section: bool = False):
     """The kernel's parameter array and its state at t = 0 (prm, st, ist)."""
     s = scenario
     cos_t = math.sqrt(1.0 - s.sin_theta**2)
@@ -273,7 +293,8 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     # centres in an open interval of length 2 (R + r), plus one on each side: the most line
     # balls a step can start or end contacts with (the kernel's per-step event buffers)
     prm[K.P_SLOTS] = int(2.0 * reach / prm[K.P_PITCH_MIN]) + 3
-    prm[K.P_RECORD] = K.RECORD_IMPACTS if record_impacts else 0
+    prm[K.P_RECORD] = ((K.RECORD_IMPACTS if record_impacts else 0)
+                       | (K.RECORD_SECTION if record_section else 0))
     # beyond this overlap the ball is passing through the line (kernel docstring)
     prm[K.P_XI_STOP] = K.OVERLAP_STOP * min(s.r, reach - half_max)
     prm[K.P_Y_DEEP] = reach - prm[K.P_XI_STOP]
@@ -289,6 +310,7 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     st[K.S_Y + 2] = 0.5 * dt * dt * prm[K.P_GY]
     st[K.S_LIFTOFF_X] = x
     ist[K.I_KLO] = i0
+    ist[K.I_KSEC] = int(np.searchsorted(line_x, x, side="right")) - 1
     return prm, st, ist
 
 
@@ -303,6 +325,7 @@ class KernelState(NamedTuple):
     active_row: np.ndarray  # per line ball: the impact row of its open contact, or -1 (int32)
     imp: np.ndarray  # impact table (K.C_* columns), grown as needed
     win: np.ndarray  # window table (K.W_* columns), grown or merged as needed
+    sec: np.ndarray  # section table (K.SC_* columns), grown as needed
 
 
 def _pitch_range(line_x: np.ndarray, block: int = 1 << 16) -> tuple[float, float]:
@@ -315,21 +338,23 @@ def _pitch_range(line_x: np.ndarray, block: int = 1 << 16) -> tuple[float, float
     return lo, hi
 
 
-def initial_state(scenario: Scenario, record_impacts: bool = True) -> KernelState:
-    """The kernel's arrays at t = 0 (see KernelState).  Without impact recording the impact
-    table has a single row that is never written (impacts are still counted)."""
+def initial_state(scenario: Scenario, record_impacts: bool = True,
+                  record_section: bool = False) -> KernelState:
+    """The kernel's arrays at t = 0 (see KernelState).  A table that is not recorded has a
+    single row that is never written (impacts are still counted)."""
     line_x, i0 = build_line(scenario)
-    prm, st, ist = _pack(scenario, line_x, i0, record_impacts)
+    prm, st, ist = _pack(scenario, line_x, i0, record_impacts, record_section)
     # int32 (4 bytes a line ball): an impact table of 2**31 rows would need 137 GB
     active_row = np.full(line_x.shape[0], -1, dtype=np.int32)
     imp = np.empty((INITIAL_IMPACT_ROWS if record_impacts else 1, K.NI))
     # all MAX_WINDOWS rows at once: memory the run never writes is never touched (not resident)
     win = np.empty((MAX_WINDOWS, K.NW))
-    return KernelState(line_x, i0, prm, st, ist, active_row, imp, win)
+    sec = np.empty((INITIAL_IMPACT_ROWS if record_section else 1, K.NSC))
+    return KernelState(line_x, i0, prm, st, ist, active_row, imp, win, sec)
 
 
 def simulate(scenario: Scenario, progress: bool | None = None, *,
-             record_impacts: bool = True) -> Run:
+             record_impacts: bool = True, record_section: bool = False) -> Run:
     """Run one scenario to its end and return its measurements.
 
     In pseudocode (HOOMD's Simulation.run states its order the same way)::
@@ -359,6 +384,9 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
     record_impacts : bool, default True
         Keep the impact table.  Without it (long runs) impacts are still counted, `impacts`
         is empty and `impacts_per_line_ball` NaN; the trajectory is the same.
+    record_section : bool, default False
+        Record the section, the state each time the ball passes above a line ball's top, into
+        `Run.section` (SECTION_DTYPE; None when off).  The trajectory is the same.
 
     Returns
     -------
@@ -372,10 +400,23 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
         non-finite, or a table cannot grow.  Ctrl-C (KeyboardInterrupt) propagates: nothing
         is returned.
     """
-    raw = _integrate(scenario, progress, record_impacts=record_impacts)
-    return _measure(scenario, raw.line_x, raw.i0, raw.prm, raw.st, raw.ist,
-                    raw.imp if record_impacts else None, raw.win, raw.termination,
-                    raw.wall_time, raw.merges)
+    raw = _integrate(scenario, progress, record_impacts=record_impacts,
+                     record_section=record_section)
+    run = _measure(scenario, raw.line_x, raw.i0, raw.prm, raw.st, raw.ist,
+                   raw.imp if record_impacts else None, raw.win, raw.termination,
+                   raw.wall_time, raw.merges)
+    if record_section:
+        run = dataclasses.replace(run, section=_section_table(raw.sec, raw.i0))
+    return run
+
+
+def _section_table(sec: np.ndarray, i0: int) -> np.ndarray:
+    """The kernel's section rows as a SECTION_DTYPE array, line balls counted from ball 0."""
+    out = np.empty(len(sec), dtype=SECTION_DTYPE)
+    for name, col in zip(SECTION_DTYPE.names, range(K.NSC)):
+        out[name] = sec[:, col]
+    out["line_ball"] -= i0
+    return out
 
 
 class _Raw(NamedTuple):
@@ -388,6 +429,7 @@ class _Raw(NamedTuple):
     ist: np.ndarray
     imp: np.ndarray  # the recorded impact rows (none without impact recording)
     win: np.ndarray  # the window rows
+    sec: np.ndarray  # the section rows (none without section recording)
     termination: str
     wall_time: float  # s, the kernel's chunks and the table growth, not the kernel's loading
     merges: int  # times the windows were merged in pairs
@@ -395,12 +437,14 @@ class _Raw(NamedTuple):
 
 
 def _integrate(scenario: Scenario, progress: bool | None = None, *,
-               record_impacts: bool = True) -> _Raw:
+               record_impacts: bool = True, record_section: bool = False) -> _Raw:
     """Drive the kernel from t = 0 to a stop condition, growing or merging its tables."""
     if MAX_WINDOWS < 2:
         raise ValueError(f"MAX_WINDOWS must be at least 2, not {MAX_WINDOWS}")
     s = scenario
-    line_x, i0, prm, st, ist, active_row, imp, win = initial_state(s, record_impacts)
+    line_x, i0, prm, st, ist, active_row, imp, win, sec = initial_state(s, record_impacts,
+                                                                       record_section)
+    advance = K.advance_section if record_section else K.advance
     merges = 0
     bar = None
     if progress is None:
@@ -412,24 +456,28 @@ def _integrate(scenario: Scenario, progress: bool | None = None, *,
                    file=sys.stderr, leave=False)
     # load the compiled kernel (from numba's cache: ~0.3 s) before the clock starts
     loading = time.perf_counter()
-    K.advance(st, ist, prm, line_x, active_row, imp, win, 0)
+    advance(st, ist, prm, line_x, active_row, imp, win, sec, 0)
     start = time.perf_counter()
     last_request = None
     try:
         while True:
-            status = K.advance(st, ist, prm, line_x, active_row, imp, win, CHUNK_STEPS)
-            if status in (K.GROW_IMPACTS, K.GROW_WINDOWS):
+            status = advance(st, ist, prm, line_x, active_row, imp, win, sec, CHUNK_STEPS)
+            if status in (K.GROW_IMPACTS, K.GROW_WINDOWS, K.GROW_SECTION):
                 # a request that comes back unchanged would loop forever: refuse it
                 request = (status, int(ist[K.I_STEP]), float(st[K.S_T]), int(ist[K.I_NIMP]),
-                           int(ist[K.I_NWIN]), imp.shape[0], win.shape[0], float(prm[K.P_WTIME]))
+                           int(ist[K.I_NWIN]), int(ist[K.I_NSEC]), imp.shape[0], win.shape[0],
+                           sec.shape[0], float(prm[K.P_WTIME]))
                 if request == last_request:
                     raise SimulationError(
-                        f"The kernel's {'impact' if status == K.GROW_IMPACTS else 'window'} "
-                        f"table could not make room for {int(ist[K.I_NEED])} more rows.")
+                        f"The kernel's {_TABLES[status]} table could not make room for "
+                        f"{int(ist[K.I_NEED])} more rows.")
                 last_request = request
                 if status == K.GROW_IMPACTS:
                     imp = _grown(imp, int(ist[K.I_NIMP]), int(ist[K.I_NIMP] + ist[K.I_NEED]),
                                  "impact", "run with record_impacts=False")
+                elif status == K.GROW_SECTION:
+                    sec = _grown(sec, int(ist[K.I_NSEC]), int(ist[K.I_NSEC] + ist[K.I_NEED]),
+                                 "section", "run with record_section=False")
                 elif int(ist[K.I_NWIN] + ist[K.I_NEED]) <= MAX_WINDOWS:
                     win = _grown(win, int(ist[K.I_NWIN]), int(ist[K.I_NWIN] + ist[K.I_NEED]),
                                  "window", "", MAX_WINDOWS)
@@ -452,8 +500,8 @@ def _integrate(scenario: Scenario, progress: bool | None = None, *,
             bar.close()
     wall = time.perf_counter() - start
     n_imp = int(ist[K.I_NIMP]) if record_impacts else 0
-    return _Raw(line_x, i0, prm, st, ist, imp[:n_imp], win[: ist[K.I_NWIN]], termination, wall,
-                merges, start - loading)
+    return _Raw(line_x, i0, prm, st, ist, imp[:n_imp], win[: ist[K.I_NWIN]],
+                sec[: ist[K.I_NSEC]], termination, wall, merges, start - loading)
 
 
 def _failure(status, s: Scenario, line_x, i0, prm, st, ist) -> SimulationError:
