@@ -130,7 +130,8 @@ def main(argv=None):
         "new": head(),
         "against": old.REVISION[:12],
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-                   f"python {sys.version.split()[0]}, numba {numba.__version__}",
+                   f"python {sys.version.split()[0]}, numba {numba.__version__}, load average "
+                   f"{os.getloadavg()[0]:.1f} at the start",
         "repeat": args.repeat,
         "dt": dt,
         "cases": {},
