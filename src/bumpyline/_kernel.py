@@ -948,7 +948,7 @@ def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
             tau = ts
             khit = -1
             stop_line = True
-    if not (0.0 <= tau < np.inf and _finite(t, x0, y0, p0, vx, vy, w)):
+    if not 0.0 <= tau < np.inf:  # (a NaN tau would never end `_fly`)
         return NONFINITE
     # windows that this flight closes must fit in the table
     need = int((st[S_WTIME] + tau) / wtime) + 1
