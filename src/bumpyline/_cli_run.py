@@ -26,7 +26,6 @@ _END_TEXT = {
     "rest": "came to rest",
     "runaway": "runaway flight",
     "line_end": "left the generated line",
-    "interrupted": "interrupted (partial result)",
 }
 
 
@@ -122,8 +121,6 @@ def _cmd_run(args) -> int:
     scenario = scenario_from_args(args)
     settings = analysis_from_args(args)
     run = simulate(scenario, progress=None if not args.no_progress else False)
-    if run.termination == "interrupted":  # a partial run is not a result: as any Ctrl-C
-        raise KeyboardInterrupt
     m = run.measure(settings)
     if args.impacts:
         write_impacts_csv(run, args.impacts)
