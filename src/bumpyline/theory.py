@@ -188,9 +188,17 @@ def _et2(gm: float) -> float:
     return (5.0 * math.cos(2.0 * gm) ** 2 + 2.0) / 7.0
 
 
+def _one_minus_et2(gm: float) -> float:
+    # 1 - e_t^2 = 5 sin^2(2 gamma_max) / 7, without the cancellation of 1 - _et2(gm), which
+    # is exactly 0 in floating point for gamma_max < 1e-8 (Phi > 1e8)
+    return 5.0 / 7.0 * math.sin(2.0 * gm) ** 2
+
+
 def _u_steady(gm: float, sin_theta: float, length: float, g: float) -> float:
-    et2 = _et2(gm)
-    return 20.0 / 7.0 * g / length * et2 / (1.0 - et2) * math.sin(gm) * sin_theta
+    d = _one_minus_et2(gm)
+    if d == 0.0:  # gamma_max below 1e-154: no loss at a transfer, so no steady rate
+        return math.inf if sin_theta > 0.0 else 0.0
+    return 20.0 / 7.0 * g / length * _et2(gm) / d * math.sin(gm) * sin_theta
 
 
 def _u_stop(gm: float, theta: float, length: float, g: float) -> float:
@@ -199,12 +207,25 @@ def _u_stop(gm: float, theta: float, length: float, g: float) -> float:
     return 10.0 / 7.0 * g / length * (1.0 - math.cos(theta - gm))
 
 
+#: Below this gamma_max (rad) eq. (phase) is evaluated by its series, 5/7 gamma_max^3: the
+#: relative error of the series is about gamma_max^2 (1e-10 here), and the closed form loses
+#: digits to cancellation as gamma_max -> 0 (all of them by gamma_max ~ 1e-8).
+_SMALL_GMAX = 1e-5
+
+
 def _sin_theta_ab(gm: float) -> float:
+    if gm < _SMALL_GMAX:
+        return 5.0 / 7.0 * gm**3
     et2 = _et2(gm)
     et = math.sqrt(et2)
-    a = (1.0 + et2) / (1.0 - et2)
+    d = _one_minus_et2(gm)
+    a = (1.0 + et2) / d
     s, c = math.sin(gm), math.cos(gm)
-    return s / (a * a * s * s + c * c) * (a - 2.0 * et / (1.0 - et2) * c)
+    # a - 2 e_t c / (1 - e_t^2) = (1 + e_t^2 - 2 e_t c) / (1 - e_t^2), its numerator summed
+    # without cancellation: (1 - e_t)^2 + 2 e_t (1 - c), 1 - e_t = d / (1 + e_t),
+    # 1 - c = 2 sin^2(gamma_max / 2)
+    num = (d / (1.0 + et)) ** 2 + 4.0 * et * math.sin(0.5 * gm) ** 2
+    return s / (a * a * s * s + c * c) * (num / d)
 
 
 def _normal_load(gm: float, theta: float, u_entry: float, length: float, g: float) -> float:
@@ -704,11 +725,29 @@ def rolling_model(
     max_balls = check_int(_OWNER, "max_balls", max_balls, 2, 10**8)
 
     theta = math.asin(sin_theta)
-    k = 5.0 / 7.0 * g / length  # eq. (motion), 1/s^2
     et = math.sqrt(_et2(gm))
+    if et == 1.0:
+        raise ParameterError(
+            f"The 'phi' parameter of {_OWNER} is too large for the rolling model: gamma_max = "
+            f"{gm:.3g} rad, so e_t rounds to 1 (1 - e_t^2 = {_one_minus_et2(gm):.3g}) and a "
+            "transfer loses nothing in double precision; the iteration can never reach the "
+            "steady state (eq. (steady) gives it in closed form). It needs (1 + epsilon) / "
+            f"(1 + phi) above about 1e-8. Got phi = {phi!r}, epsilon = {epsilon!r} instead.")
+    # Integrated in units of the natural rate w_scale = sqrt(g / (R+r)) (time t w_scale,
+    # rates / w_scale): eq. (motion) is then gamma'' = 5/7 sin(gamma + theta) whatever r and
+    # g, so that no r or g, however extreme, over- or underflows inside the solver.
     w_scale = math.sqrt(g / length)
-    atol = [1e-2 * _SOLVER_RTOL * gm, 1e-2 * _SOLVER_RTOL * w_scale]
-    t_max = _MAX_TIME_UNITS / w_scale
+    if not (math.isfinite(w_scale) and w_scale > 0.0 and math.isfinite(w / w_scale)
+            and w > 0.0):
+        raise ParameterError(
+            f"The rolling model of {_OWNER} cannot be evaluated in double precision for r = "
+            f"{r!r} m, g = {g!r} m/s^2, phi = {phi!r}: its natural rate sqrt(g / (R + r)) = "
+            f"{w_scale:.4g} 1/s or its starting rate {w:.4g} 1/s is not a finite positive "
+            "number.")
+    k = 5.0 / 7.0  # eq. (motion), in units of w_scale^2
+    atol = [1e-2 * _SOLVER_RTOL * gm, 1e-2 * _SOLVER_RTOL]
+    t_max = _MAX_TIME_UNITS
+    w = w / w_scale
 
     def rhs(t, y):
         return (y[1], k * math.sin(y[0] + theta))
@@ -758,7 +797,7 @@ def rolling_model(
         )
         if sol.t_events[1].size or not sol.t_events[0].size:
             # Turned back, or balanced on the hilltop for a million natural time units.
-            return trapped(n - 1, w)
+            return trapped(n - 1, w * w_scale)
         t_ball = float(sol.t_events[0][0])
         w_exit = float(sol.y_events[0][0][1])
         w_next = et * w_exit
@@ -772,19 +811,19 @@ def rolling_model(
         )
         done = (dt_rel <= tol and dw <= tol) or stalled
         if done or n == max_balls:
-            u_star = _u_steady(gm, sin_theta, length, g)
+            u_star = _u_steady(gm, sin_theta, length, g) / (w_scale * w_scale)
             runaway = (not done) and w_next > w and w_next * w_next > u_star * (1.0 + 1e-9)
             runaway = runaway and w_prev_growth > 0.0
-            load = _normal_load(gm, theta, w * w, length, g)
-            return result(
-                mean_velocity=2.0 * r * (1.0 + epsilon) / t_ball,
-                mean_tangential_velocity=length * 2.0 * gm / t_ball,
+            load = _normal_load(gm, theta, (w * w_scale) ** 2, length, g)
+            return result(  # back to SI units
+                mean_velocity=2.0 * r * (1.0 + epsilon) * w_scale / t_ball,
+                mean_tangential_velocity=length * 2.0 * gm * w_scale / t_ball,
                 trapped=False,
                 steady=done,
                 runaway=runaway,
-                gamma_dot_entry=w,
-                gamma_dot_exit=w_exit,
-                time_per_ball=t_ball,
+                gamma_dot_entry=w * w_scale,
+                gamma_dot_exit=w_exit * w_scale,
+                time_per_ball=t_ball / w_scale,
                 n_balls=n,
                 time_residual=dt_rel,
                 min_normal_load=load,
