@@ -148,8 +148,9 @@ def test_cached_summaries_follow_the_analysis_version(tmp_path, small_run, monke
     with Store(tmp_path / "s.db") as store:
         store.put(s, small_run.record)
         first = store.get(s)
-        store._db.execute("UPDATE summaries SET summary = ?", (json.dumps({"stale": True}),))
-        assert store.get(s) == {"stale": True, "scenario": s.to_dict()}
+        stale = dict(first, stale=True)  # a well-formed summary, marked
+        store._db.execute("UPDATE summaries SET summary = ?", (json.dumps(stale),))
+        assert store.get(s) == stale
         monkeypatch.setattr(A, "ANALYSIS_VERSION", "changed")
         assert store.get(s) == first  # a new rule: the record is analysed again
 

@@ -38,12 +38,17 @@ for writing, always; it can still be read (``readonly=True``, e.g. `bumpyline ex
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
+import inspect
 import json
+import math
 import os
 import sqlite3
 import time
 from collections.abc import Iterable, Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -88,8 +93,69 @@ CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
 
 
+#: What bumpyline creates in a store, (type, name) -> the columns of each table; anything
+#: else (a trigger, a view, another table or index) was put there by someone else, and the
+#: store is refused: a trigger could delete or change rows while a sweep writes.
+_OBJECTS = {
+    "2": {("table", "runs"): {"key", "model_version", "scenario", "record", "tables",
+                              "provenance", "created"},
+          ("table", "summaries"): {"key", "analysis", "summary"},
+          ("table", "meta"): {"name", "value"},
+          ("index", "runs_model_version"): None, ("index", "sqlite_autoindex_runs_1"): None,
+          ("index", "sqlite_autoindex_summaries_1"): None,
+          ("index", "sqlite_autoindex_meta_1"): None},
+    # model version 4 and older; impacts and windows were optional columns
+    "1": {("table", "runs"): {"key", "model_version", "scenario", "summary", "impacts",
+                              "windows", "created"},
+          ("table", "meta"): {"name", "value"},
+          ("index", "runs_model_version"): None, ("index", "sqlite_autoindex_runs_1"): None,
+          ("index", "sqlite_autoindex_meta_1"): None},
+}
+#: Tables SQLite itself may add (ANALYZE's statistics).
+_SQLITE_OWN = ("sqlite_stat1", "sqlite_stat2", "sqlite_stat3", "sqlite_stat4")
+#: Keys of a summary and the types they must have: a cached summary is checked before use.
+_SUMMARY_TYPES = {"regime": str, "termination": str, "steps": int, "mean_velocity": float,
+                  "final_velocity": float, "mean_vx": float, "velocity_std": float,
+                  "simulated_time": float, "wall_time": float, "line_balls_passed": int}
+_REGIMES = ("A", "B", "C", "?")
+
+
 class StoreError(ParameterError):
     """The store cannot be opened or used as asked; the message is one line."""
+
+
+def _one_line(text, limit: int = 240) -> str:
+    """An error's text as one printable line (a damaged page can put any bytes in it)."""
+    text = "".join(c if c.isprintable() else " " for c in str(text))
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit] + " ..."
+
+
+def _sqlite_guard(fn):
+    """Turn SQLite's errors inside a Store method (a corrupted page, a locked or vanished
+    file) into one-line StoreErrors naming the store; generators are guarded while they
+    run."""
+    def fail(self, exc):
+        return StoreError(f"Store {self.path!r} cannot be read or written: {_one_line(exc)} "
+                          f"({type(exc).__name__}); it may be damaged: PRAGMA integrity_check in "
+                          "the sqlite3 shell says where.")
+
+    if inspect.isgeneratorfunction(fn):
+        @functools.wraps(fn)
+        def gen(self, *args, **kwargs):
+            try:
+                yield from fn(self, *args, **kwargs)
+            except sqlite3.DatabaseError as exc:
+                raise fail(self, exc) from None
+        return gen
+
+    @functools.wraps(fn)
+    def call(self, *args, **kwargs):
+        try:
+            return fn(self, *args, **kwargs)
+        except sqlite3.DatabaseError as exc:
+            raise fail(self, exc) from None
+    return call
 
 
 class StoreVersionError(StoreError):
@@ -153,20 +219,25 @@ class Store:
         self.readonly = bool(readonly)
         self.model_version = str(model_version)
         self._conn = None
+        self._snapshot = False
         self.schema = SCHEMA_VERSION
+        #: How a read-only store was opened: "ro" (SQLite's mode=ro) or "immutable" (a store
+        #: in a place this process cannot write; see `_connect_readonly`); None for writing.
+        self.read_mode = None
         if readonly and not os.path.exists(self.path):
             raise StoreError(f"No store at {self.path!r}.")
+        if os.path.isdir(self.path):
+            raise StoreError(f"{self.path!r} is a directory, not a store file.")
         try:
             if readonly:
-                uri = "file:" + os.path.abspath(self.path).replace("?", "%3f") + "?mode=ro"
-                conn = sqlite3.connect(uri, uri=True, timeout=BUSY_TIMEOUT,
-                                       isolation_level=None)
+                conn = self._connect_readonly()
             else:
                 conn = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT, isolation_level=None)
             self._conn = conn
             conn.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT * 1000)}")
-            tables = {r[0] for r in conn.execute(
-                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+            objects = {(t, n): tbl for t, n, tbl in conn.execute(
+                "SELECT type, name, tbl_name FROM sqlite_master")}
+            tables = {n for t, n in objects if t == "table"}
             if readonly and "runs" not in tables:
                 raise StoreError(f"{self.path!r} is not a bumpyline store (no 'runs' table).")
             if tables and "runs" not in tables:
@@ -176,6 +247,7 @@ class Store:
                 columns = {r[1] for r in conn.execute("PRAGMA table_info(runs)")}
                 if "record" not in columns:
                     self.schema = "1"
+                self._check_objects(objects)
             if not readonly:
                 if self.schema == "1":
                     versions = sorted({v for (v,) in conn.execute(
@@ -197,7 +269,7 @@ class Store:
                              (SCHEMA_VERSION,))
         except sqlite3.DatabaseError as exc:
             self.close()
-            raise StoreError(f"Cannot open store {self.path!r}: {exc}.") from None
+            raise StoreError(f"Cannot open store {self.path!r}: {_one_line(exc)}.") from None
         except StoreError:
             self.close()
             raise
@@ -211,6 +283,64 @@ class Store:
                     f"is model version {self.model_version}. Use a new store, or allow "
                     "versions side by side (--allow-other-versions; "
                     "Store(..., allow_other_versions=True)).")
+
+    def _uri(self, **query: str) -> str:
+        """The file: URI of the store, every character of the name escaped (a name may hold
+        %, #, ? or spaces, which a URI would otherwise read as escapes, a fragment or a
+        query)."""
+        return Path(os.path.abspath(self.path)).as_uri() + "?" + "&".join(
+            f"{k}={v}" for k, v in query.items())
+
+    def _connect_readonly(self) -> sqlite3.Connection:
+        """Open for reading, wherever the store lies (docs/sweeps.md, "Reading").
+
+        First SQLite's ``mode=ro``, which reads a store being written (its -wal file, through
+        the -shm index).  A store in WAL mode needs that -shm file, which SQLite creates
+        beside it even to read; in a directory this process cannot write (or on a read-only
+        mount) that fails.  Then, if no -wal file beside it holds data, no process is
+        writing the store and the file alone is the whole database: it is opened with
+        ``immutable=1`` (no lock, no -shm).  A store whose -wal holds data cannot be read in
+        such a place without losing its latest runs, and is refused with what to do.
+        """
+        conn = sqlite3.connect(self._uri(mode="ro"), uri=True, timeout=BUSY_TIMEOUT,
+                               isolation_level=None)
+        try:
+            conn.execute("SELECT count(*) FROM sqlite_master").fetchone()
+            self.read_mode = "ro"
+            return conn
+        except sqlite3.OperationalError as exc:
+            conn.close()
+            first = exc
+        wal = self.path + "-wal"
+        if os.path.exists(wal) and os.path.getsize(wal) > 0:
+            raise StoreError(
+                f"Cannot read store {self.path!r} in place ({_one_line(first)}): its latest runs are in "
+                f"{wal!r}, which SQLite reads only with an -shm file it cannot create here. "
+                "Copy the store and its -wal file to a writable directory and read the copy, "
+                "or let the writer finish (it folds the -wal into the store when it closes).")
+        conn = sqlite3.connect(self._uri(mode="ro", immutable="1"), uri=True,
+                               timeout=BUSY_TIMEOUT, isolation_level=None)
+        self.read_mode = "immutable"
+        return conn
+
+    def _check_objects(self, objects: dict) -> None:
+        """Refuse a store whose schema holds what bumpyline did not create (see `_OBJECTS`)."""
+        expected = _OBJECTS[self.schema]
+        foreign = sorted(f"{t} {n!r}" for t, n in objects
+                         if (t, n) not in expected and not (t == "table" and n in _SQLITE_OWN))
+        if not foreign:
+            for (t, n), cols in expected.items():
+                if t == "table" and (t, n) in objects:
+                    have = {r[1] for r in self._conn.execute(f"PRAGMA table_info({n})")}
+                    if self.schema == "2" and have != cols or not have <= cols:
+                        foreign.append(f"table {n!r} with the columns "
+                                       f"{', '.join(sorted(have - cols)) or 'missing some'}")
+        if foreign:
+            raise StoreError(
+                f"Store {self.path!r} holds objects bumpyline did not create ("
+                f"{', '.join(foreign)}): refusing to use it (a trigger could change or delete "
+                "runs as they are written). Drop them with the sqlite3 shell if you trust "
+                "the file.")
 
     # ------------------------------------------------------------------ plumbing
     def close(self) -> None:
@@ -243,31 +373,132 @@ class Store:
                              f"holds no records: {what} needs a store written by this version "
                              "(`bumpyline export` reads this one).")
 
+    def _malformed(self, key: str, what: str, exc: BaseException | str) -> StoreError:
+        why = _one_line(exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}")
+        return StoreError(f"Store {self.path!r}: the {what} of run {key[:16]}... is malformed "
+                          f"({why}); the store was changed by something other than bumpyline.")
+
+    def _json(self, key: str, what: str, text, kind=dict):
+        """A JSON column of a row, parsed and checked to be a `kind` (one-line StoreError)."""
+        try:
+            value = json.loads(text)
+        except (TypeError, ValueError) as exc:
+            raise self._malformed(key, what, exc) from None
+        if not isinstance(value, kind):
+            raise self._malformed(key, what, f"a JSON {type(value).__name__}, not an object")
+        return value
+
+    def _summary(self, key: str, text) -> dict:
+        """A cached summary, checked: an object whose key entries have their types."""
+        d = self._json(key, "summary", text)
+        for name, typ in _SUMMARY_TYPES.items():
+            v = d.get(name)
+            ok = v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)
+                               if typ is float else isinstance(v, typ)
+                               and not isinstance(v, bool))
+            if not ok:
+                raise self._malformed(key, "summary", f"{name} = {v!r}")
+        if d.get("regime") not in _REGIMES:
+            raise self._malformed(key, "summary", f"regime = {d.get('regime')!r}")
+        return d
+
+    def _scenario(self, key: str, text) -> Scenario:
+        """A row's scenario: valid, and the one its key was made from (else the row would
+        be served for another scenario)."""
+        d = self._json(key, "scenario", text)
+        try:
+            scenario = Scenario.from_dict(d)
+        except (ParameterError, TypeError) as exc:
+            raise self._malformed(key, "scenario", exc) from None
+        if scenario_key(scenario, self.model_version) != key:
+            raise self._malformed(key, "scenario", "it does not match the run's key")
+        return scenario
+
+    def _decode(self, key: str, sc, rec, blob, prov) -> Record:
+        """A row's record, decoded; any fault of the row is a one-line StoreError."""
+        scenario = self._scenario(key, sc)
+        prov_d = self._json(key, "provenance", prov)
+        try:
+            return decode_record(scenario, rec, blob, prov_d)
+        except Exception as exc:  # noqa: BLE001 - untrusted bytes: any fault is the row's
+            raise self._malformed(key, "record", exc) from None
+
+    def _analyse(self, key: str, record: Record, settings) -> dict:
+        try:
+            return _summary(record, measure(record, settings))
+        except Exception as exc:  # noqa: BLE001 - a decoded record of impossible values
+            raise self._malformed(key, "record", exc) from None
+
+    @contextlib.contextmanager
+    def snapshot(self):
+        """Read in one transaction: every read inside sees the store as it was at the first
+        one, whatever other processes write meanwhile (`bumpyline export` writes its CSV and
+        netCDF files from one).  Nested calls join the outer one."""
+        if self._snapshot:
+            yield self
+            return
+        try:
+            self._db.execute("BEGIN")
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"Store {self.path!r} cannot be read: {exc}.") from None
+        self._snapshot = True
+        try:
+            yield self
+        finally:
+            self._snapshot = False
+            if self._conn is not None:
+                try:
+                    self._conn.execute("COMMIT")
+                except sqlite3.DatabaseError:  # pragma: no cover - nothing was written
+                    pass
+
+    @_sqlite_guard
+    def timings(self, limit: int = 500) -> list[tuple[int, float]]:
+        """(steps, wall time in s) of the latest `limit` runs with a cached summary (for a
+        sweep's estimate of its cost per step); malformed ones are left out."""
+        if self.schema == "1":
+            return []
+        out = []
+        for (text,) in self._db.execute(
+                "SELECT summary FROM summaries ORDER BY rowid DESC LIMIT ?", (int(limit),)):
+            try:
+                d = json.loads(text)
+                n, w = d["steps"], d["wall_time"]
+            except (TypeError, ValueError, KeyError):
+                continue
+            if isinstance(n, int) and isinstance(w, float) and math.isfinite(w):
+                out.append((n, w))
+        return out
+
     # ------------------------------------------------------------------ reading
+    @_sqlite_guard
     def model_versions(self) -> dict[str, int]:
         """Number of runs per model version held in the file."""
         rows = self._db.execute("SELECT model_version, COUNT(*) FROM runs GROUP BY model_version")
         return {v: n for v, n in rows}
 
+    @_sqlite_guard
     def __len__(self) -> int:
         """Number of runs of this store's model version."""
         (n,) = self._db.execute("SELECT COUNT(*) FROM runs WHERE model_version = ?",
                                 (self.model_version,)).fetchone()
         return int(n)
 
+    @_sqlite_guard
     def __contains__(self, item: Scenario | str) -> bool:
         row = self._db.execute("SELECT 1 FROM runs WHERE key = ?", (self._key(item),)).fetchone()
         return row is not None
 
+    @_sqlite_guard
     def get_record(self, item: Scenario | str) -> Record | None:
         """The record of a scenario's run (or of a key), or None if not stored."""
         self._old("get_record")
+        key = self._key(item)
         row = self._db.execute("SELECT scenario, record, tables, provenance FROM runs "
-                               "WHERE key = ?", (self._key(item),)).fetchone()
+                               "WHERE key = ?", (key,)).fetchone()
         if row is None:
             return None
-        sc, rec, blob, prov = row
-        return decode_record(Scenario.from_dict(json.loads(sc)), rec, blob, json.loads(prov))
+        return self._decode(key, *row)
 
     def get(self, item: Scenario | str, analysis: AnalysisSettings | dict | None = None
             ) -> dict | None:
@@ -282,6 +513,7 @@ class Store:
             out["scenario"] = item.to_dict()
         return out
 
+    @_sqlite_guard
     def get_many(self, items: Iterable[Scenario | str],
                  analysis: AnalysisSettings | dict | None = None) -> dict:
         """{key: summary} for the given scenarios (or keys) that are stored; absent ones are
@@ -295,7 +527,7 @@ class Store:
                 chunk = keys[i:i + _BATCH]
                 q = f"SELECT key, summary FROM runs WHERE key IN ({','.join('?' * len(chunk))})"
                 for key, text in self._db.execute(q, chunk):
-                    out[key] = json.loads(text)
+                    out[key] = self._json(key, "summary", text)
             return out
         fp = st.fingerprint()
         for i in range(0, len(keys), _BATCH):
@@ -304,7 +536,7 @@ class Store:
             for key, text in self._db.execute(
                     f"SELECT key, summary FROM summaries WHERE analysis = ? AND key IN ({marks})",
                     [fp, *chunk]):
-                out[key] = json.loads(text)
+                out[key] = self._summary(key, text)
             missing = [k for k in chunk if k not in out]
             if not missing:
                 continue
@@ -313,14 +545,14 @@ class Store:
             for key, sc, rec, blob, prov in self._db.execute(
                     f"SELECT key, scenario, record, tables, provenance FROM runs WHERE key IN "
                     f"({marks})", missing):
-                scenario = Scenario.from_dict(json.loads(sc))
-                record = decode_record(scenario, rec, blob, json.loads(prov))
-                out[key] = _summary(record, measure(record, st))
+                record = self._decode(key, sc, rec, blob, prov)
+                out[key] = self._analyse(key, record, st)
                 fresh.append((key, out[key]))
-            if fresh and not self.readonly:
+            if fresh and not self.readonly and not self._snapshot:
                 self._put_summaries(fresh, fp)
         return out
 
+    @_sqlite_guard
     def get_arrays(self, item: Scenario | str) -> tuple[np.ndarray, np.ndarray] | None:
         """(impacts, windows) of a stored run, as stored (see "Records"), else None.
 
@@ -331,10 +563,14 @@ class Store:
                                    (self._key(item),)).fetchone()
             if row is None or row[0] is None or row[1] is None:
                 return None
-            return unpack_array(row[0]), unpack_array(row[1])
+            try:
+                return unpack_array(row[0]), unpack_array(row[1])
+            except Exception as exc:  # noqa: BLE001 - untrusted bytes
+                raise self._malformed(self._key(item), "tables", exc) from None
         rec = self.get_record(item)
         return None if rec is None else (rec.impacts, rec.windows)
 
+    @_sqlite_guard
     def keys(self) -> list[str]:
         """Keys of this model version's runs, in the order they were stored."""
         return [r[0] for r in self._db.execute(
@@ -346,15 +582,17 @@ class Store:
         for row in self.rows(analysis=analysis):
             yield Scenario.from_dict(row["scenario"]), row["summary"]
 
+    @_sqlite_guard
     def records(self) -> Iterator[Record]:
         """The records of this model version's runs, in the order they were stored (for
         re-analysis: `bumpyline.analysis.measure(record, settings)`)."""
         self._old("records")
-        for sc, rec, blob, prov in self._db.execute(
-                "SELECT scenario, record, tables, provenance FROM runs WHERE model_version = ? "
-                "ORDER BY rowid", (self.model_version,)):
-            yield decode_record(Scenario.from_dict(json.loads(sc)), rec, blob, json.loads(prov))
+        for key, sc, rec, blob, prov in self._db.execute(
+                "SELECT key, scenario, record, tables, provenance FROM runs "
+                "WHERE model_version = ? ORDER BY rowid", (self.model_version,)):
+            yield self._decode(key, sc, rec, blob, prov)
 
+    @_sqlite_guard
     def rows(self, all_versions: bool = False, analysis: AnalysisSettings | dict | None = None
              ) -> Iterator[dict]:
         """Rows as dicts: key, model_version, scenario (dict), summary (dict).
@@ -373,8 +611,10 @@ class Store:
             chunk = rows[i:i + _BATCH]
             summaries = self.get_many([k for k, _, _ in chunk], analysis=analysis)
             for key, version, sc in chunk:
-                yield {"key": key, "model_version": version, "scenario": json.loads(sc),
-                       "summary": summaries[key]}
+                if version == self.model_version and self.schema != "1":
+                    self._scenario(key, sc)  # checked: valid and matching its key
+                yield {"key": key, "model_version": version,
+                       "scenario": self._json(key, "scenario", sc), "summary": summaries[key]}
 
     # ------------------------------------------------------------------ writing
     def put(self, scenario: Scenario, record: Record) -> None:
@@ -383,6 +623,7 @@ class Store:
         scalars, blob = encode_record(record)
         self.put_packed(scenario, scalars, blob, record.provenance)
 
+    @_sqlite_guard
     def put_packed(self, scenario: Scenario, scalars_json: str, tables: bytes,
                    provenance: dict, summaries: dict | None = None) -> None:
         """`put` with the record already encoded (`encode_record`): sweep workers do that
