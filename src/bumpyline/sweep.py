@@ -39,7 +39,7 @@ __all__ = [
     "run_scenarios", "sweep", "Grid", "build_grid", "load_config", "config_from_dict",
     "to_dataset", "flatten_summary", "export_rows", "export_csv", "export_netcdf",
     "SweepStats", "default_workers", "shutdown_pool", "connect_dask", "DaskConnection",
-    "MACHINE_KEYS",
+    "MACHINE_KEYS", "MAX_GRID_POINTS", "SweepPlan", "plan_sweep", "grid_size", "export",
 ]
 
 #: Summary keys that measure or name the machine, not the model (left out of reproducibility
@@ -458,11 +458,29 @@ class Grid:
         return len(self.scenarios)
 
 
+#: The most grid points `build_grid` builds: each is validated and held as a Scenario
+#: (about 0.5 kB and 0.25 ms each), so 10**6 points take about 4 minutes and 0.5 GB before
+#: the first run.  Larger grids are refused in one line, before any is built: split them into
+#: several sweeps into one store (docs/sweeps.md, "Large grids").
+MAX_GRID_POINTS = 10**6
+
+
+def grid_size(axes: Mapping[str, Sequence]) -> int:
+    """The number of points of the product grid of `axes` (lists of values), counted without
+    building any: the product of the lengths (an exact int, however large)."""
+    n = 1
+    for vals in axes.values():
+        n *= len(vals) if hasattr(vals, "__len__") and not isinstance(vals, (str, bytes)) else 1
+    return n
+
+
 def build_grid(base: Scenario, axes: Mapping[str, Sequence]) -> Grid:
     """Validate `axes` against `base` and build every grid point; raise before anything runs.
 
     Each key must be a Scenario field and each value a non-empty list of distinct scalars;
-    every grid point must be a valid Scenario (e.g. epsilon < phi at every phi).
+    every grid point must be a valid Scenario (e.g. epsilon < phi at every phi).  A grid of
+    more than `MAX_GRID_POINTS` points is refused before any point is built, and so is an
+    axis of several seeds on a regular line (they would all run the same).
     """
     if not isinstance(base, Scenario):
         raise ParameterError(f"The base of a sweep must be a Scenario; got {type(base).__name__}.")
@@ -470,6 +488,13 @@ def build_grid(base: Scenario, axes: Mapping[str, Sequence]) -> Grid:
         raise ParameterError("A sweep needs at least one axis: a Scenario field and a list of "
                              "values, e.g. {'sin_theta': [0.05, 0.06]}.")
     fields = Scenario.field_names()
+    points = grid_size(axes)
+    if points > MAX_GRID_POINTS:
+        raise ParameterError(
+            f"The grid has {points:.4g} points ({' x '.join(str(len(v)) for v in axes.values())}"
+            f"), more than the {MAX_GRID_POINTS:.0e} a sweep builds at once (each point is "
+            "validated and kept in memory first; docs/sweeps.md, \"Large grids\"): split it "
+            "into several sweeps into one store.")
     names, values = [], []
     for name, vals in axes.items():
         if name not in fields:
@@ -494,6 +519,15 @@ def build_grid(base: Scenario, axes: Mapping[str, Sequence]) -> Grid:
             raise ParameterError(f"The axis {name!r} repeats a value: {list(vals)!r}.")
         names.append(name)
         values.append(tuple(norm))
+    if "seed" in names and len(values[names.index("seed")]) > 1:
+        eps = (values[names.index("epsilon_max")] if "epsilon_max" in names
+               else (base.epsilon_max,))
+        if all(e is None or e == 0.0 for e in eps):
+            raise ParameterError(
+                "The axis 'seed' changes nothing: the line is regular (epsilon_max is "
+                f"{base.epsilon_max!r}), and a regular line has no use for its seed, so every "
+                "seed would run the same (docs/sweeps.md, \"The store\"). Give epsilon_max "
+                "> 0 for a disordered line, or drop the axis.")
     scenarios = []
     for point in itertools.product(*values):
         kw = dict(zip(names, point))
@@ -502,6 +536,158 @@ def build_grid(base: Scenario, axes: Mapping[str, Sequence]) -> Grid:
         except ParameterError as exc:
             raise ParameterError(f"Grid point {kw}: {exc}") from None
     return Grid(base=base, names=tuple(names), values=tuple(values), scenarios=tuple(scenarios))
+
+
+# ---------------------------------------------------------------------- what a sweep will cost
+#: The estimate of a sweep (docs/sweeps.md, "Large grids").  A run lasts until it has passed
+#: `line_balls` line balls or reached max_time; its simulated time is estimated as
+#: line_balls x pitch / PLAN_SPEED (the steady speeds of the paper's Fig. 5 are 0.1-0.3 m/s;
+#: over the 4106 runs of a `reproduce --quick` store this overestimates the steps 1.1-3.7
+#: times, never underestimates them in sum), capped at max_time.
+PLAN_SPEED = 0.2
+#: Seconds per timestep when the store holds no timed runs: measured on this project's 2-core
+#: machine, loaded by other work (0.4-0.6 µs a step over the runs of a quick store, 1.0 µs a
+#: Gear step at the paper's point); a store with runs gives its own.
+PLAN_COST_PER_STEP = 1.0e-6
+#: Seconds per run besides the steps (building the line, the analysis, the store's write).
+PLAN_OVERHEAD = 0.02
+#: Bytes a run adds to the store: its record (5.4 kB + 2.95 bytes a stored window + 16.9 bytes
+#: an impact, fitted over a quick store's records; docs/sweeps.md, "How large a store grows")
+#: and its cached summary (2.2 kB); impacts at the quick store's median 2.7 per line ball.
+PLAN_RECORD_BYTES, PLAN_WINDOW_BYTES, PLAN_IMPACT_BYTES, PLAN_SUMMARY_BYTES = 5400, 2.95, 16.9, 2200
+PLAN_IMPACTS_PER_LINE_BALL = 2.7
+#: `bumpyline sweep` asks for --yes beyond any of these: runs to compute, estimated wall
+#: time (s) and estimated growth of the store (bytes).
+CONFIRM_RUNS = 100_000
+CONFIRM_SECONDS = 24 * 3600.0
+CONFIRM_BYTES = 10e9
+#: Scenarios whose steps are estimated one by one; a larger sweep is estimated from an even
+#: sample of them.
+_PLAN_SAMPLE = 2000
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    """What a sweep will do and cost, estimated before it starts (`plan_sweep`).
+
+    points: scenarios given; runs: distinct ones (one store key each); cached: of those,
+    already in the store; steps / seconds / bytes: estimated timesteps, wall time (s, on
+    `workers` workers) and store growth (bytes) of the runs to compute; steps_max /
+    seconds_max: the same if every run lasted its max_time (the budget); cost_per_step (s) and
+    where it comes from.
+    """
+
+    points: int
+    runs: int
+    cached: int
+    steps: float
+    steps_max: float
+    seconds: float
+    seconds_max: float
+    bytes: float
+    workers: int
+    cost_per_step: float
+    cost_source: str
+
+    @property
+    def to_compute(self) -> int:
+        return self.runs - self.cached
+
+    def exceeds(self) -> list[str]:
+        """The limits (CONFIRM_RUNS, CONFIRM_SECONDS, CONFIRM_BYTES) this sweep goes beyond,
+        in words; empty if none."""
+        out = []
+        if self.to_compute > CONFIRM_RUNS:
+            out.append(f"{self.to_compute} runs to compute (more than {CONFIRM_RUNS})")
+        if self.seconds > CONFIRM_SECONDS:
+            out.append(f"an estimated {_duration(self.seconds)} (more than "
+                       f"{_duration(CONFIRM_SECONDS)})")
+        if self.bytes > CONFIRM_BYTES:
+            out.append(f"an estimated {_size(self.bytes)} of store (more than "
+                       f"{_size(CONFIRM_BYTES)})")
+        return out
+
+    def describe(self) -> str:
+        """One line: the runs, the estimated time and store size."""
+        repeat = self.points - self.runs
+        head = f"{self.points} grid points"
+        if repeat:
+            head += (f", {self.runs} distinct runs ({repeat} repeat another point's run, e.g. "
+                     "seeds of a regular line)")
+        if self.cached:
+            head += f", {self.cached} already in the store"
+        if not self.to_compute:
+            return head + ": nothing to compute."
+        return (f"{head}: {self.to_compute} runs to compute, estimated {_duration(self.seconds)} "
+                f"on {self.workers} worker{'s' if self.workers > 1 else ''} (at most "
+                f"{_duration(self.seconds_max)} if every run lasts its max_time) and "
+                f"{_size(self.bytes)} of store; {self.cost_per_step * 1e6:.2g} µs a step, "
+                f"{self.cost_source}.")
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "forever"
+    for unit, n in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
+        if seconds >= n:
+            return f"{seconds / n:.3g} {unit}"
+    return f"{seconds:.2g} s"
+
+
+def _size(nbytes: float) -> str:
+    for unit, n in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if nbytes >= n:
+            return f"{nbytes / n:.3g} {unit}"
+    return f"{nbytes:.0f} B"
+
+
+def plan_sweep(scenarios: Sequence[Scenario], *, store: Store | None = None,
+               workers: int | None = None) -> SweepPlan:
+    """Estimate what running `scenarios` costs, before any runs (see `SweepPlan`).
+
+    Distinct runs are counted by store key and those in `store` left out.  Each run's steps
+    are estimated from its own timestep, line and max_time (`PLAN_SPEED`); the cost of a step
+    is measured from the latest timed runs of `store` (their wall time over their steps) when
+    it holds at least 10, else `PLAN_COST_PER_STEP`.  Store growth per run: `PLAN_RECORD_BYTES`
+    and the others.  An estimate, within a factor of a few for sweeps like the paper's; the
+    upper bound (every run to its max_time) is exact for the steps.
+    """
+    from .codec import STORE_MAX_WINDOWS
+
+    nworkers = _check_workers(workers)
+    unique: dict[str, Scenario] = {}
+    version = store.model_version if store is not None else MODEL_VERSION
+    for s in scenarios:
+        unique.setdefault(scenario_key(s, version), s)
+    held = set(store.keys()) if store is not None else set()
+    todo = [s for k, s in unique.items() if k not in held]
+    cost, source = PLAN_COST_PER_STEP, "assumed (docs/sweeps.md, \"Large grids\")"
+    if store is not None:
+        timed = [(n, w) for n, w in store.timings() if n and w and n > 0 and w > 0]
+        if len(timed) >= 10:
+            cost = sum(w for _, w in timed) / sum(n for n, _ in timed)
+            source = f"measured over the store's {len(timed)} latest runs"
+    stride = max(1, len(todo) // _PLAN_SAMPLE)
+    sample = todo[::stride]
+    steps = steps_max = nbytes = 0.0
+    for s in sample:
+        dt = s.timestep
+        t = min(s.max_time, s.line_balls * s.pitch / PLAN_SPEED)
+        n = t / dt
+        steps += n
+        steps_max += s.max_time / dt
+        windows = min(n / s.window, STORE_MAX_WINDOWS)
+        nbytes += (PLAN_RECORD_BYTES + PLAN_SUMMARY_BYTES + PLAN_WINDOW_BYTES * windows
+                   + PLAN_IMPACT_BYTES * PLAN_IMPACTS_PER_LINE_BALL * s.line_balls)
+    scale = len(todo) / len(sample) if sample else 0.0
+    steps, steps_max, nbytes = steps * scale, steps_max * scale, nbytes * scale
+    par = max(1, min(nworkers, len(todo)))
+    overhead = PLAN_OVERHEAD * len(todo)
+    return SweepPlan(points=len(scenarios), runs=len(unique), cached=len(unique) - len(todo),
+                     steps=steps, steps_max=steps_max,
+                     seconds=(steps * cost + overhead) / par,
+                     seconds_max=(steps_max * cost + overhead) / par, bytes=nbytes,
+                     workers=par, cost_per_step=cost, cost_source=source)
 
 
 def config_from_dict(config: Mapping[str, Any], source: str = "config") -> tuple[Scenario, dict]:
@@ -550,10 +736,17 @@ def load_config(path) -> tuple[Scenario, dict]:
 
     path = os.fspath(path)
     with open(path, "rb") as fh:
-        try:
-            config = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ParameterError(f"{path}: not valid TOML: {exc}.") from None
+        data = fh.read()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:  # TOML is UTF-8 by definition
+        raise ParameterError(f"{path}: not a TOML file: byte {exc.start} is not UTF-8 "
+                             f"({data[exc.start:exc.start + 1]!r}); TOML files are UTF-8 "
+                             "text.") from None
+    try:
+        config = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML: {exc}.") from None
     return config_from_dict(config, source=path)
 
 
@@ -725,47 +918,86 @@ def _csv_cell(v) -> str:
     return str(v)
 
 
-def export_csv(store: Store, path, all_versions: bool = False) -> int:
-    """Write one CSV row per completed run (see `export_rows`); empty cells for None / NaN.
-
-    Returns the number of rows written.
-    """
+def _write_csv(columns, rows, path) -> None:
     import csv
 
-    columns, rows = export_rows(store, all_versions)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(columns)
         for row in rows:
             w.writerow([_csv_cell(row.get(c)) for c in columns])
-    return len(rows)
 
 
-def export_dataset(store: Store, all_versions: bool = False):
-    """The store as an `xarray.Dataset` with one dimension ``run`` (see `export_rows`)."""
+def export_csv(store: Store, path, all_versions: bool = False) -> int:
+    """Write one CSV row per completed run (see `export_rows`); empty cells for None / NaN.
+
+    Returns the number of rows written.
+    """
+    return export(store, csv=path, all_versions=all_versions)
+
+
+#: Integers beyond this magnitude lose digits as float64 (seeds go up to 2**63 - 1).
+_EXACT_FLOAT_INT = 2**53
+
+
+def _netcdf_column(arr: np.ndarray) -> tuple[np.ndarray, dict]:
+    """A column as netCDF 3 can hold it, exactly: 64-bit integers (which it lacks) as int32
+    when they fit, else as float64 when every value is below 2**53, else as decimal text."""
+    if arr.dtype != np.int64:
+        return arr, {}
+    big = int(np.abs(arr).max()) if arr.size else 0
+    if big < 2**31:
+        return arr.astype(np.int32), {}
+    if big <= _EXACT_FLOAT_INT:
+        return arr.astype(float), {}
+    return arr.astype(str), {"note": "64-bit integers as decimal text: netCDF 3 has no 64-bit "
+                                     "integers, and a float would round them"}
+
+
+def _dataset(columns, rows, store_path):
     import xarray as xr
 
     from ._version import __version__
 
-    columns, rows = export_rows(store, all_versions)
     data = {}
     for c in columns:
-        arr = _column([r.get(c) for r in rows])
-        if arr.dtype == np.int64:
-            # netCDF3 (scipy) has no 64-bit integers
-            arr = arr.astype(np.int32) if (arr.size == 0 or np.abs(arr).max() < 2**31) \
-                else arr.astype(float)
-        attrs = {"units": UNITS[c]} if c in UNITS else {}
+        arr, attrs = _netcdf_column(_column([r.get(c) for r in rows]))
+        if c in UNITS:
+            attrs["units"] = UNITS[c]
         if c.startswith("energy_"):
-            attrs = {"units": "J"}
+            attrs["units"] = "J"
         data[c] = ("run", arr, attrs)
     return xr.Dataset(data, attrs={"bumpyline_version": __version__,
-                                   "model_version": MODEL_VERSION, "store": store.path})
+                                   "model_version": MODEL_VERSION, "store": store_path})
+
+
+def export_dataset(store: Store, all_versions: bool = False):
+    """The store as an `xarray.Dataset` with one dimension ``run`` (see `export_rows`).
+
+    Integer columns are int32 where they fit, float64 where every value is exact as a float
+    (below 2**53), else decimal text (seeds up to 2**63 - 1): netCDF 3 has no 64-bit ints.
+    """
+    with store.snapshot():
+        columns, rows = export_rows(store, all_versions)
+    return _dataset(columns, rows, store.path)
 
 
 def export_netcdf(store: Store, path, all_versions: bool = False) -> int:
     """Write the store as a netCDF file (dimension ``run``; scipy's netCDF3 writer, so no
-    extra dependency).  Returns the number of runs written."""
-    ds = export_dataset(store, all_versions)
-    ds.to_netcdf(os.fspath(path), engine="scipy")
-    return ds.sizes.get("run", 0)
+    extra dependency; integers as in `export_dataset`).  Returns the number of runs written."""
+    return export(store, netcdf=path, all_versions=all_versions)
+
+
+def export(store: Store, *, csv=None, netcdf=None, all_versions: bool = False) -> int:
+    """Write the store's completed runs as CSV and/or netCDF, both from one read.
+
+    The rows are read once, in one read transaction (`Store.snapshot`), so the two files hold
+    the same runs even while a sweep is adding to the store.  Returns the number of runs.
+    """
+    with store.snapshot():
+        columns, rows = export_rows(store, all_versions)
+    if csv is not None:
+        _write_csv(columns, rows, csv)
+    if netcdf is not None:
+        _dataset(columns, rows, store.path).to_netcdf(os.fspath(netcdf), engine="scipy")
+    return len(rows)
