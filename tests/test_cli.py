@@ -168,7 +168,7 @@ CTRL_C = {
     "run": ("bumpyline.engine.simulate", ["run", "--line-balls", "3"]),
     "theory": ("bumpyline.theory.summary", ["theory", "--phi", "2.25"]),
     "sweep": ("bumpyline.sweep.simulate", ["sweep", "CONFIG", "--store", "DB", "--workers", "1"]),
-    "export": ("bumpyline.sweep.export_csv", ["export", "--store", "DB", "--csv", "OUT.csv"]),
+    "export": ("bumpyline.sweep.export", ["export", "--store", "DB", "--csv", "OUT.csv"]),
     "phase": ("bumpyline.phase.run_scenarios", ["phase", "--phi", "2.25", "--store", "DB"]),
     "figure": ("bumpyline.figures._common.Runner.prefetch",
                ["figure", "6", "--quick", "--out", "OUT", "--workers", "1"]),
@@ -210,6 +210,8 @@ def test_ctrl_c_prints_one_line_and_exits_130(command, tmp_path, sweep_config, m
         lines = [line for line in lines if "planned" not in line]
     assert len(lines) == 1 and "interrupted" in lines[0], err
     assert lines[0].startswith(f"bumpyline {command}")
+    if command == "sweep":  # before it: its plan (runs, estimated time and store size)
+        out = "".join(line for line in out.splitlines(True) if not line.startswith("sweep plan:"))
     assert "Traceback" not in err and out == ""
 
 

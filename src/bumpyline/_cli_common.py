@@ -6,12 +6,18 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import stat
+import tempfile
+from pathlib import Path
 
 from .scenario import ParameterError, Scenario
 
 __all__ = ["Parser", "EXIT_USAGE", "EXIT_INTERRUPTED", "MODEL_OPTIONS", "ANALYSIS_OPTIONS",
            "add_scenario_options", "add_analysis_options", "analysis_from_args",
-           "scenario_from_args", "check_workers", "field_help"]
+           "scenario_from_args", "check_workers", "field_help", "MAX_WORKERS_PER_CORE",
+           "Output", "check_outputs", "check_out_dir", "check_store_path", "plot_suffixes", "CSV_SUFFIXES",
+           "NETCDF_SUFFIXES", "XYZ_SUFFIXES"]
 
 #: Bad input of any kind: one line on stderr.
 EXIT_USAGE = 2
@@ -111,8 +117,163 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return Scenario(**kw)
 
 
+#: --workers is refused beyond this many worker processes per core: the runs are CPU-bound,
+#: so more processes than cores only share them, at about 100 MB of memory each (docs/sweeps.md).
+MAX_WORKERS_PER_CORE = 4
+
+
 def check_workers(value):
-    """--workers as given (None: all cores), refused below 1."""
-    if value is not None and value < 1:
-        raise ParameterError(f"--workers must be at least 1. Got {value} instead.")
+    """--workers as given (None: all cores), refused below 1 and above
+    `MAX_WORKERS_PER_CORE` times the cores this process may use."""
+    if value is None:
+        return value
+    try:
+        cores = max(1, len(os.sched_getaffinity(0)))  # as bumpyline.sweep.default_workers
+    except AttributeError:  # pragma: no cover - not Linux
+        cores = max(1, os.cpu_count() or 1)
+    most = MAX_WORKERS_PER_CORE * cores
+    if not 1 <= value <= most:
+        raise ParameterError(
+            f"--workers must be an int in the range [1, {most}] ({MAX_WORKERS_PER_CORE} per "
+            f"core, {cores} cores here: the runs are CPU-bound). Got {value} instead.")
     return value
+
+
+# ---------------------------------------------------------------------- outputs
+#: What the text writers produce, by the suffix a file name may have.
+CSV_SUFFIXES = (".csv", ".txt")
+NETCDF_SUFFIXES = (".nc", ".nc3", ".cdf", ".netcdf")
+XYZ_SUFFIXES = (".xyz", ".extxyz")
+
+
+def plot_suffixes() -> tuple[str, ...]:
+    """The suffixes matplotlib can write (it picks the format from the suffix)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return tuple("." + ext for ext in sorted(FigureCanvasBase.get_supported_filetypes()))
+
+
+@dataclasses.dataclass(frozen=True)
+class Output:
+    """One file a command will write: the option that names it, the path, the suffixes its
+    writer produces (None: any name), and whether a device or pipe (/dev/stdout) will do."""
+
+    option: str
+    path: str | None
+    suffixes: tuple[str, ...] | None = None
+    stream_ok: bool = False
+
+
+def _writable_dir(directory: Path, option: str, value: str) -> None:
+    """Refuse a directory this process cannot create files in: a file is made and removed
+    (os.access would ask the permission bits, which root ignores and read-only mounts and
+    /proc defeat)."""
+    try:
+        fd, probe = tempfile.mkstemp(dir=directory, prefix=".bumpyline-probe-")
+    except OSError as exc:
+        raise ParameterError(f"{option} {value!r}: cannot write in the directory "
+                             f"{str(directory)!r} ({exc.strerror or exc}).") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _check_output(o: Output) -> None:
+    value = o.path
+    if value == "" or (isinstance(value, str) and not value.strip()):
+        raise ParameterError(f"{o.option} needs a file name. Got {value!r} instead.")
+    p = Path(value)
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise ParameterError(f"{o.option} {value!r}: {exc.strerror or exc}.") from None
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        raise ParameterError(f"{o.option} must name a file; {value!r} is a directory.")
+    stream = st is not None and not stat.S_ISREG(st.st_mode)
+    if stream and o.stream_ok:
+        return  # /dev/stdout, a named pipe: written as it is
+    if o.suffixes is not None and p.suffix.lower() not in o.suffixes:
+        raise ParameterError(f"{o.option} must end in one of {', '.join(o.suffixes)} (what its writer "
+                             f"produces). Got {value!r} instead.")
+    if stream:
+        raise ParameterError(f"{o.option} must name a regular file. Got {value!r}, a device "
+                             "or pipe.")
+    parent = p.absolute().parent
+    if not parent.is_dir():
+        raise ParameterError(f"{o.option} {value!r}: the directory {str(parent)!r} does not "
+                             "exist.")
+    if st is not None:
+        try:  # append mode: neither truncates nor changes the file
+            open(p, "ab").close()
+        except OSError as exc:
+            raise ParameterError(f"{o.option} {value!r}: cannot write it "
+                                 f"({exc.strerror or exc}).") from None
+    else:
+        _writable_dir(parent, o.option, value)
+
+
+def _same(a: str, b: str) -> bool:
+    try:
+        if os.path.exists(a) and os.path.exists(b):
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_outputs(*outputs: Output, inputs: dict[str, str] | None = None) -> None:
+    """Check every output of a command before any work, so that nothing computed is lost to
+    a name the writer refuses afterwards.
+
+    Each given path must be a non-empty name; not a directory; end in a suffix its writer
+    produces; sit in an existing directory this process can write in (or be a writable file).
+    No two outputs may be the same file, nor an output one of the `inputs` ({option: path},
+    e.g. the store).  Raises ParameterError (one line) at the first fault.
+    """
+    given = [o for o in outputs if o.path is not None]
+    for o in given:
+        _check_output(o)
+    named = [(o.option, o.path) for o in given]
+    for i, (opt_a, a) in enumerate(named):
+        for opt_b, b in named[i + 1:]:
+            if _same(a, b):
+                raise ParameterError(f"{opt_a} and {opt_b} name the same file {a!r}: one would "
+                                     "overwrite the other.")
+        for opt_b, b in (inputs or {}).items():
+            if b is not None and _same(a, b):
+                raise ParameterError(f"{opt_a} {a!r} is the {opt_b} file: writing it would "
+                                     "destroy it.")
+
+
+def check_out_dir(option: str, value: str) -> Path:
+    """An output directory: an existing directory, or one that can be made (its nearest
+    existing ancestor is a writable directory).  Returns it as a Path; creates nothing."""
+    if value is None or not str(value).strip():
+        raise ParameterError(f"{option} needs a directory name. Got {value!r} instead.")
+    p = Path(value)
+    if p.exists() and not p.is_dir():
+        raise ParameterError(f"{option} must be a directory; {str(p)!r} is a file.")
+    probe = p.absolute()
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ParameterError(f"{option} {value!r}: {str(probe)!r} is a file, so the directory "
+                             "cannot be made.")
+    _writable_dir(probe, option, value)
+    return p
+
+
+def check_store_path(option: str, value: str) -> None:
+    """A store to be written: a file name (not a directory) in an existing directory this
+    process can write in (SQLite keeps its -wal and -shm files beside the store)."""
+    if value is None or not str(value).strip():
+        raise ParameterError(f"{option} needs a file name. Got {value!r} instead.")
+    p = Path(value)
+    if p.is_dir():
+        raise ParameterError(f"{option} must name a store file; {value!r} is a directory.")
+    parent = p.absolute().parent
+    if not parent.is_dir():
+        raise ParameterError(f"{option} {value!r}: the directory {str(parent)!r} does not "
+                             "exist.")
+    _writable_dir(parent, option, value)

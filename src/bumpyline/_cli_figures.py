@@ -14,7 +14,8 @@ import sys
 import time
 from pathlib import Path
 
-from ._cli_common import EXIT_INTERRUPTED, add_scenario_options, check_workers, scenario_from_args
+from ._cli_common import (EXIT_INTERRUPTED, Output, add_scenario_options, check_out_dir,
+                          check_outputs, check_store_path, check_workers, scenario_from_args)
 from .scenario import ParameterError
 
 __all__ = ["register"]
@@ -44,6 +45,8 @@ def _runner(args, out: Path):
     from .store import Store
 
     check_workers(args.workers)
+    if args.store is not None:
+        check_store_path("--store", args.store)
     out.mkdir(parents=True, exist_ok=True)
     path = args.store or str(out / "runs.sqlite")
     store = Store(path, allow_other_versions=args.allow_other_versions)
@@ -53,10 +56,7 @@ def _runner(args, out: Path):
 
 
 def _out_dir(value) -> Path:
-    p = Path(value)
-    if p.exists() and not p.is_dir():
-        raise ParameterError(f"--out must be a directory; {str(p)!r} is a file.")
-    return p
+    return check_out_dir("--out", value)
 
 
 def _build(keys, quick, runner, out, progress, log=None, stages=None):
@@ -116,8 +116,12 @@ def _cmd_reproduce(args) -> int:
 
     out = _out_dir(args.out)
     keys = list(figures.keys())
-    if args.only:
+    if args.only is not None:
         keys = list(dict.fromkeys(figures.resolve(k) for k in args.only.split(",") if k.strip()))
+        if not keys:
+            raise ParameterError(f"--only names no figure. Got {args.only!r}; give keys "
+                                 f"separated by commas, e.g. 2,3,kn (the figures: "
+                                 f"{', '.join(figures.keys())}).")
     t0 = time.perf_counter()
     started = report.now_iso()
     runner, store, path = _runner(args, out)
@@ -232,6 +236,9 @@ def _cmd_animate(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".gif", ".mp4"):
         raise ParameterError(f"--out must end in .gif or .mp4. Got {args.out!r}.")
+    check_outputs(Output("--out", args.out, (".gif", ".mp4")),
+                  Output("--mp4", str(out.with_suffix(".mp4"))
+                         if args.mp4 and out.suffix.lower() == ".gif" else None, (".mp4",)))
     if (args.mp4 or out.suffix.lower() == ".mp4") and not have_ffmpeg():
         raise ParameterError("MP4 needs ffmpeg, which is not on PATH; write a .gif (Pillow) "
                              "instead.")

@@ -12,8 +12,9 @@ import json
 import math
 import sys
 
-from ._cli_common import (add_analysis_options, add_scenario_options, analysis_from_args,
-                          scenario_from_args)
+from ._cli_common import (CSV_SUFFIXES, XYZ_SUFFIXES, Output, add_analysis_options,
+                          add_scenario_options, analysis_from_args, check_outputs,
+                          plot_suffixes, scenario_from_args)
 
 __all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv"]
 
@@ -121,17 +122,22 @@ def _cmd_run(args) -> int:
 
     scenario = scenario_from_args(args)
     settings = analysis_from_args(args)
+    # every output is checked before the run, so that none of it is lost to a bad name
+    check_outputs(Output("--impacts", args.impacts, CSV_SUFFIXES, stream_ok=True),
+                  Output("--plot", args.plot,
+                         plot_suffixes() if args.plot is not None else None),
+                  Output("--trajectory", args.trajectory, XYZ_SUFFIXES, stream_ok=True))
     run = simulate(scenario, progress=None if not args.no_progress else False)
     if run.termination == "interrupted":  # a partial run is not a result: as any Ctrl-C
         raise KeyboardInterrupt
     m = run.measure(settings)
-    if args.impacts:
+    if args.impacts is not None:
         write_impacts_csv(run, args.impacts)
-    if args.plot:
+    if args.plot is not None:
         from .plotting import plot_run
 
         plot_run(run, args.plot)
-    if args.trajectory:
+    if args.trajectory is not None:
         from .animate import write_xyz
 
         write_xyz(run, args.trajectory)
@@ -161,7 +167,10 @@ def _cmd_theory(args) -> int:
     print(f"sin(theta_AB)   {d['sin_theta_AB']:.6f}     (eq. phase; theta_AB = "
           f"{d['theta_AB_deg']:.4f} deg)")
     if d["mean_velocity"] is not None:
-        state = "trapped (regime A)" if d["trapped"] else "steady"
+        state = ("trapped (regime A)" if d["trapped"] else "steady" if d["steady"] else
+                 "runaway: no steady state" if d["runaway"] else
+                 f"NOT converged after {d['n_balls']} line balls (the numbers below are the "
+                 "last ball's, not a steady state)")
         print(f"at sin(theta) = {d['sin_theta']:g}: {state}")
         print(f"  mean velocity v        {d['mean_velocity']:.6g} m/s  (pitch / time per ball: "
               f"compare with the simulation's v̄)")

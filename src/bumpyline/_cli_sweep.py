@@ -12,7 +12,8 @@ import json
 import math
 import sys
 
-from ._cli_common import EXIT_INTERRUPTED, check_workers
+from ._cli_common import (CSV_SUFFIXES, EXIT_INTERRUPTED, NETCDF_SUFFIXES, Output,
+                          check_outputs, check_store_path, check_workers)
 from .scenario import ParameterError, Scenario
 
 __all__ = ["register"]
@@ -46,13 +47,46 @@ def _open(args):
 
 # ---------------------------------------------------------------------- sweep
 def _cmd_sweep(args) -> int:
-    from .sweep import SweepStats, build_grid, load_config, run_scenarios
+    import os
 
-    base, axes = load_config(args.config)
-    grid = build_grid(base, axes)  # every grid point is validated before anything runs
+    from .store import Store
+    from .sweep import (CONFIRM_RUNS, MAX_GRID_POINTS, SweepStats, build_grid, grid_size,
+                        load_config, plan_sweep, run_scenarios)
+
     workers = check_workers(args.workers)
+    check_store_path("--store", args.store)
+    if os.path.exists(args.store) and os.path.exists(args.config) and \
+            os.path.samefile(args.store, args.config):
+        raise ParameterError(f"--store {args.store!r} is the sweep's config file.")
+    base, axes = load_config(args.config)
+    points = grid_size(axes)
+    if points > CONFIRM_RUNS and points <= MAX_GRID_POINTS and not args.yes:
+        # refused before its points are built (that alone takes minutes)
+        raise ParameterError(
+            f"The grid has {points} points, more than {CONFIRM_RUNS} (docs/sweeps.md, "
+            "\"Large grids\"): give --yes to build it, estimate its cost and run it.")
+    grid = build_grid(base, axes)  # every grid point is validated before anything runs
+    # the estimate reads the store without creating it: a refused sweep leaves no file
+    if os.path.exists(args.store):
+        with Store(args.store, readonly=True) as existing:
+            plan = plan_sweep(grid.scenarios, store=existing, workers=workers)
+    else:
+        plan = plan_sweep(grid.scenarios, workers=workers)
+    over = plan.exceeds()
+    if over and not args.yes:
+        raise ParameterError(f"This sweep is large: {'; '.join(over)}; {plan.describe()} "
+                             "Give --yes to run it (docs/sweeps.md, \"Large grids\").")
+    if args.dask is not None:
+        from .sweep import DASK_MISSING
+
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise ParameterError(DASK_MISSING) from None
     st = SweepStats()
     with _open(args) as store:
+        # stdout, before any run, so that a batch job's log shows it too
+        print(f"sweep plan: {plan.describe()}", flush=True)
         try:
             run_scenarios(grid.scenarios, store=store, workers=workers, dask=args.dask,
                           progress=False if args.no_progress else None, stats=st)
@@ -76,17 +110,18 @@ def _cmd_sweep(args) -> int:
 # ---------------------------------------------------------------------- export
 def _cmd_export(args) -> int:
     from .store import Store
-    from .sweep import export_csv, export_netcdf
+    from .sweep import export
 
-    if not args.csv and not args.netcdf:
+    if args.csv is None and args.netcdf is None:
         raise ParameterError("export needs an output: --csv OUT.csv and/or --netcdf OUT.nc.")
+    check_outputs(Output("--csv", args.csv, CSV_SUFFIXES, stream_ok=True),
+                  Output("--netcdf", args.netcdf, NETCDF_SUFFIXES),
+                  inputs={"--store": args.store})
     with Store(args.store, readonly=True) as store:
-        if args.csv:
-            n = export_csv(store, args.csv, all_versions=args.all_versions)
-            print(f"wrote {n} runs to {args.csv}")
-        if args.netcdf:
-            n = export_netcdf(store, args.netcdf, all_versions=args.all_versions)
-            print(f"wrote {n} runs to {args.netcdf}")
+        n = export(store, csv=args.csv, netcdf=args.netcdf, all_versions=args.all_versions)
+    for path in (args.csv, args.netcdf):
+        if path is not None:
+            print(f"wrote {n} runs to {path}")
     return 0
 
 
@@ -115,6 +150,7 @@ def _cmd_phase(args) -> int:
         kw.pop("epsilon", None)
     base = Scenario(**kw)
     workers = check_workers(args.workers)
+    check_store_path("--store", args.store)
     with _open(args) as store:
         results = phase_diagram(
             args.phi, base=base, launch_velocities=args.launch_velocities, store=store,
@@ -151,6 +187,9 @@ def register(subparsers) -> None:
     p.add_argument("config", metavar="CONFIG.toml", help="the sweep: [base] and [axes] tables")
     _store_options(p)
     _exec_options(p)
+    p.add_argument("--yes", action="store_true",
+                   help="run a large sweep (more than 100,000 runs, an estimated day or 10 GB "
+                        "of store; docs/sweeps.md, \"Large grids\") without asking")
     p.set_defaults(func=_cmd_sweep)
 
     e = subparsers.add_parser(

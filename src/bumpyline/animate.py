@@ -187,7 +187,8 @@ def animate_run(run, path, *, fps: float = 25.0, slow: float | None = None, mp4:
     actual_slow = 1.0 / (fps * frame_dt)
     shown = slow if slow is not None else actual_slow
     n = len(w) if max_frames is None else min(len(w), int(max_frames))
-    scene = _Scene(run, trace_frames=int(round(trace_seconds * fps)))
+    # a trace longer than the animation is the whole path (and trace * fps may overflow)
+    scene = _Scene(run, trace_frames=int(round(min(trace_seconds * fps, float(n)))))
     files = []
     try:
         frames = [scene.draw(i, shown) for i in range(n)]

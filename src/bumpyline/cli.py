@@ -38,7 +38,13 @@ def main(argv: list[str] | None = None) -> int:
         command = args.command
         return args.func(args)
     except (ParameterError, OSError) as exc:
-        print(f"bumpyline {command}: error: {exc}", file=sys.stderr)
+        text = " ".join(str(exc).split())  # one line, whatever the message holds
+        print(f"bumpyline {command}: error: {text}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError:
+        print(f"bumpyline {command}: error: out of memory; every run completed is kept in the "
+              "store (if any). Ask for less at once (fewer line balls, a shorter max_time, "
+              "fewer workers).", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         where = f"bumpyline {command}" if command else "bumpyline"
