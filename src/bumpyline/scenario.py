@@ -95,7 +95,7 @@ def check_real(owner, name, value, lo=None, hi=None, lo_open=False, hi_open=Fals
         bad = x >= hi if hi_open else x > hi
     if bad:
         raise ParameterError(_message(owner, name, requirement, value))
-    return x
+    return x + 0.0  # -0.0 is 0.0: a signed zero passes "x >= 0" yet numpy's ranges refuse it
 
 
 def check_int(owner, name, value, lo=None, hi=None):

@@ -541,9 +541,10 @@ def build_grid(base: Scenario, axes: Mapping[str, Sequence]) -> Grid:
 # ---------------------------------------------------------------------- what a sweep will cost
 #: The estimate of a sweep (docs/sweeps.md, "Large grids").  A run lasts until it has passed
 #: `line_balls` line balls or reached max_time; its simulated time is estimated as
-#: line_balls x pitch / PLAN_SPEED (the steady speeds of the paper's Fig. 5 are 0.1-0.3 m/s;
-#: over the 4106 runs of a `reproduce --quick` store this overestimates the steps 1.1-3.7
-#: times, never underestimates them in sum), capped at max_time.
+#: line_balls x pitch / PLAN_SPEED (the steady speeds of the paper's Fig. 5 are 0.1-0.3 m/s),
+#: capped at max_time.  Over the 4106 runs of a `reproduce --quick` store the estimated steps
+#: are 1.1 (Gear) and 1.8 (hybrid) times the steps taken, in sum; run by run from 0.45 to 190
+#: times (regime A stops early); `benchmarks/bench_plan.py`, results/plan.txt.
 PLAN_SPEED = 0.2
 #: Seconds per timestep when the store holds no timed runs: measured on this project's 2-core
 #: machine, loaded by other work (0.4-0.6 µs a step over the runs of a quick store, 1.0 µs a
