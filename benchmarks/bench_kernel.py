@@ -6,8 +6,8 @@ Runs Gear, Verlet and the hybrid at Phi = 2.25, sin theta = 0.08, e_n = 0.7 (reg
 paper's other parameters), impact recording on, with the current kernel and with the kernel
 of git revision `--against` (its `_kernel.py`, `engine.py` and `scenario.py`, loaded into a
 private package by benchmarks/revision.py and driven by that revision's own `simulate`).
-Both get the same explicit timestep (the old revision's default at that point), so a change
-of the default dt rule does not enter.  Reported, as medians of `--repeat` runs after a
+Both get the same explicit timestep (the smaller of the two revisions' defaults at that
+point, which both accept), so a change of the default dt rule does not enter.  Reported, as medians of `--repeat` runs after a
 warm-up (which loads both compiled kernels from numba's cache):
 
   - ns per MD step (Gear, Verlet; the hybrid's steps are those inside contacts), on lines of
@@ -98,7 +98,7 @@ def main(argv=None):
     args = p.parse_args(argv)
 
     old = load_engine(args.against)
-    dt = old.Scenario(**BASE).dt_default
+    dt = min(old.Scenario(**BASE).dt_default, Scenario(**BASE).dt_default)
     todo = list(cases(dt))
     # warm-up: load both kernels from numba's cache, touch the memory
     for _, fields, section in todo:

@@ -14,6 +14,7 @@ numba versions and the CPU, so a results file says what produced it.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -39,8 +40,13 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--line-balls", type=int, default=2000)
     p.add_argument("--out", default=None, help="also write the table to this file")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes (default: every core); the runs go through "
+                        "bumpyline.sweep.run_scenarios")
+    p.add_argument("--store", default=None, help="a store to reuse and fill (optional)")
     args = p.parse_args(argv)
     from bumpyline.engine import provenance
+    from bumpyline.sweep import run_scenarios
 
     prov = provenance()
     command = " ".join(["python benchmarks/validate_hybrid.py", *(argv if argv is not None
@@ -53,31 +59,44 @@ def main(argv=None):
              f"{'phi':>4s} {'sin':>5s} {'gear dt/4':>17s} {'gear dt/2':>9s} {'gear dt':>9s} "
              f"{'hybrid dt':>17s} {'hyb/gear4-1':>11s} {'sigma':>6s}"]
     print("\n".join(lines), flush=True)
-    worst = 0.0
-    start = time.perf_counter()
+    variants = (("g4", "gear", 0.25), ("g2", "gear", 0.5), ("g1", "gear", 1.0),
+                ("h", "hybrid", 1.0))
+    todo = []
     for phi, sins in GRID.items():
         for st in sins:
-            base = Scenario(phi=phi, sin_theta=st)
-            dt = base.dt_default
-            runs = {}
-            for name, integ, f in (("g4", "gear", 0.25), ("g2", "gear", 0.5), ("g1", "gear", 1.0),
-                                   ("h", "hybrid", 1.0)):
-                runs[name] = [simulate(Scenario(phi=phi, sin_theta=st, vx0=v, integrator=integ,
-                                                dt=dt * f, line_balls=args.line_balls),
-                                       progress=False) for v in LAUNCHES]
-            if not all(r.regime == "B" and r.steady for r in runs["g4"]):
-                regimes = "".join(r.regime for r in runs["g4"])
+            dt = Scenario(phi=phi, sin_theta=st).dt_default
+            for name, integ, f in variants:
+                for v in LAUNCHES:
+                    todo.append(((phi, st, name), Scenario(
+                        phi=phi, sin_theta=st, vx0=v, integrator=integ, dt=dt * f,
+                        line_balls=args.line_balls)))
+    start = time.perf_counter()
+    summaries = run_scenarios([s for _, s in todo], workers=args.workers, store=args.store)
+    by = {}
+    for (where, _), d in zip(todo, summaries):
+        by.setdefault(where, []).append(d)
+    worst = 0.0
+    for phi, sins in GRID.items():
+        for st in sins:
+            runs = {name: by[(phi, st, name)] for name, _, _ in variants}
+
+            def vbar(ds):
+                return [d["mean_velocity"] for d in ds if d["regime"] == "B"]
+
+            if not all(d["regime"] == "B" and d["steady"] for d in runs["g4"]):
+                regimes = "".join(d["regime"] for d in runs["g4"])
                 line = f"{phi:4.2f} {st:5.3f}  not regime B for every launch (Gear dt/4: {regimes})"
                 print(line, flush=True)
                 lines.append(line)
                 continue
-            g4, e4 = mean_sem([r.mean_velocity for r in runs["g4"]])
-            g2, _ = mean_sem([r.mean_velocity for r in runs["g2"] if r.regime == "B"] or [0.0])
-            g1, _ = mean_sem([r.mean_velocity for r in runs["g1"] if r.regime == "B"] or [0.0])
-            hb = [r.mean_velocity for r in runs["h"] if r.regime == "B"]
+            g4, e4 = mean_sem(vbar(runs["g4"]))
+            g2, _ = mean_sem(vbar(runs["g2"]) or [0.0])
+            g1, _ = mean_sem(vbar(runs["g1"]) or [0.0])
+            hb = vbar(runs["h"])
             if len(hb) < len(LAUNCHES):
                 line = (f"{phi:4.2f} {st:5.3f}  hybrid: "
-                        + "".join(r.regime for r in runs["h"]) + " (a launch trapped or ran away)")
+                        + "".join(d["regime"] for d in runs["h"])
+                        + " (a launch trapped or ran away)")
                 print(line, flush=True)
                 lines.append(line)
                 if not hb:
@@ -91,7 +110,8 @@ def main(argv=None):
             print(line, flush=True)
             lines.append(line)
     tail = (f"# largest |hybrid / gear(dt/4) - 1| over the regime-B points: {100 * worst:.2f} %"
-            f"  ({time.perf_counter() - start:.0f} s)")
+            f"  ({time.perf_counter() - start:.0f} s wall; load average "
+            f"{os.getloadavg()[0]:.1f} at the end)")
     print(tail)
     lines.append(tail)
     if args.out:

@@ -154,6 +154,12 @@ def test_animate_command(tmp_path, monkeypatch, capsys):
     (["--out", "ball.gif", "--phi", "-1"], "'phi'"),
     (["--out", "ball.gif", "--window", "10"], "window"),
     (["--out", "ball.gif", "--max-frames", "0"], "--max-frames"),
+    # frames closer than a timestep, or a rate no file holds: refused before the run (they
+    # used to draw one frame per step, hundreds of thousands, holding each in memory)
+    (["--out", "ball.gif", "--fps", "1e9"], "'fps'"),
+    (["--out", "ball.gif", "--slow", "1e300"], "less than the timestep"),
+    # more frames than MAX_FRAMES without --max-frames: refused before drawing any
+    (["--out", "ball.gif", "--slow", "3000", "--line-balls", "3"], "more than 5000"),
 ])
 def test_animate_bad_input_is_one_line_and_exit_2(extra, message, tmp_path, monkeypatch, capsys):
     with_figure_commands(monkeypatch)
@@ -161,3 +167,11 @@ def test_animate_bad_input_is_one_line_and_exit_2(extra, message, tmp_path, monk
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_max_frames_simulates_only_what_is_shown(tmp_path):
+    info = animate(Scenario(phi=2.25, sin_theta=0.08, line_balls=200, integrator="hybrid"),
+                   tmp_path / "a.gif", max_frames=10)
+    assert info["frames"] == 10
+    run = info["run"]
+    assert run.termination == "max_time" and run.simulated_time < 12 / 25

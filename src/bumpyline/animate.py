@@ -28,10 +28,15 @@ import numpy as np
 from .scenario import ParameterError, Scenario
 
 __all__ = ["animation_scenario", "animate", "animate_run", "write_xyz", "have_ffmpeg",
-           "ffmpeg_exe", "DEFAULT_LINE_BALLS"]
+           "ffmpeg_exe", "DEFAULT_LINE_BALLS", "MAX_FRAMES", "MAX_FPS"]
 
 #: Line balls of an animation when the caller does not say (a few seconds of motion).
 DEFAULT_LINE_BALLS = 30
+#: The most frames an animation draws unless `max_frames` says otherwise (200 s of video at
+#: 25 fps; each frame is held in memory, about 0.6 MB, until the file is written).
+MAX_FRAMES = 5000
+#: The highest frame rate accepted, frames per second (a GIF stores 1/100 s steps at best).
+MAX_FPS = 1000.0
 
 
 def ffmpeg_exe() -> str | None:
@@ -52,10 +57,12 @@ def have_ffmpeg() -> bool:
     return ffmpeg_exe() is not None
 
 
-def _check_positive(name, value, owner="animate"):
+def _check_positive(name, value, owner="animate", hi=math.inf):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value <= 0:
+            or value <= 0 or value > hi:
         raise ParameterError(f"The {name!r} parameter of {owner} must be a float in the range "
+                             f"(0, {hi:g}]. Got {value!r} instead." if hi < math.inf else
+                             f"The {name!r} parameter of {owner} must be a float in the range "
                              f"(0, inf). Got {value!r} instead.")
     return float(value)
 
@@ -67,9 +74,14 @@ def animation_scenario(scenario: Scenario, fps: float = 25.0, slow: float = 1.0)
     four times slower.  The window is a whole number of timesteps, so the actual interval is
     rounded to a multiple of dt (`animate` reports the resulting slow-down).
     """
-    fps = _check_positive("fps", fps)
+    fps = _check_positive("fps", fps, hi=MAX_FPS)
     slow = _check_positive("slow", slow)
     frame_dt = 1.0 / (fps * slow)
+    if frame_dt < 0.5 * scenario.timestep:
+        raise ParameterError(
+            f"The frames of animate would be {frame_dt:.3g} s of simulated time apart (1 / (fps "
+            f"x slow) with fps = {fps:g}, slow = {slow:g}), less than the timestep dt = "
+            f"{scenario.timestep:.4g} s; lower fps or slow.")
     steps = max(1, int(round(frame_dt / scenario.timestep)))
     return dataclasses.replace(scenario, window=steps)
 
@@ -183,6 +195,16 @@ def animate_run(run, path, *, fps: float = 25.0, slow: float | None = None, mp4:
     w = run.windows
     if len(w) < 2:
         raise ParameterError("The run has fewer than two windows: nothing to animate.")
+    if run.window_merges:
+        raise ParameterError(
+            f"The run has more frames than the engine keeps windows ({len(w)} after "
+            f"{run.window_merges} merges in pairs), so its frames are not regular; animate a "
+            f"shorter run (line_balls, max_time) or use fewer frames per second.")
+    if max_frames is None and len(w) > MAX_FRAMES:
+        raise ParameterError(
+            f"The animation would have {len(w)} frames, more than {MAX_FRAMES} "
+            f"(MAX_FRAMES; {MAX_FRAMES / fps:.0f} s of video at {fps:g} fps); give max_frames "
+            f"(--max-frames), a shorter run (--line-balls, --max-time) or a lower fps or slow.")
     frame_dt = float(np.median(w["duration"]))
     actual_slow = 1.0 / (fps * frame_dt)
     shown = slow if slow is not None else actual_slow
@@ -236,6 +258,9 @@ def animate(scenario: Scenario, path, *, fps: float = 25.0, slow: float = 1.0,
     from .engine import simulate
 
     sc = animation_scenario(scenario, fps=fps, slow=slow)
+    if max_frames is not None:  # simulate only what is shown (one more window: the last)
+        frame_dt = sc.window * sc.timestep
+        sc = dataclasses.replace(sc, max_time=min(sc.max_time, (int(max_frames) + 1.5) * frame_dt))
     run = simulate(sc, progress=progress)
     info = animate_run(run, path, fps=fps, mp4=mp4, trace_seconds=trace_seconds,
                        max_frames=max_frames)
