@@ -158,6 +158,7 @@ def test_animate_command(tmp_path, monkeypatch, capsys):
     # used to draw one frame per step, hundreds of thousands, holding each in memory)
     (["--out", "ball.gif", "--fps", "1e9"], "'fps'"),
     (["--out", "ball.gif", "--slow", "1e300"], "less than the timestep"),
+    (["--out", "ball.gif", "--slow", "1e-300"], "longer than the run's max_time"),
     # more frames than MAX_FRAMES without --max-frames: refused before drawing any
     (["--out", "ball.gif", "--slow", "3000", "--line-balls", "3"], "more than 5000"),
 ])

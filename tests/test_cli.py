@@ -26,6 +26,18 @@ def test_run_prints_a_readable_summary():
     assert p.stderr == ""  # no progress bar when stderr is not a terminal
 
 
+def test_run_without_an_impact_table_says_so():
+    p = bumpyline("run", "--line-balls", "30", "--no-impacts", "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    with_table = json.loads(bumpyline("run", "--line-balls", "30", "--json").stdout)
+    assert d["n_impacts"] is None and d["impacts_per_line_ball"] is None  # not measured
+    assert with_table["n_impacts"] > 0 and with_table["impacts_per_line_ball"] > 0
+    assert d["mean_velocity"] == with_table["mean_velocity"]  # the same trajectory
+    p = bumpyline("run", "--line-balls", "30", "--no-impacts", "--impacts", "x.csv")
+    assert p.returncode == 2 and "drop --no-impacts" in p.stderr
+
+
 def test_run_json_has_the_documented_keys():
     p = bumpyline("run", "--phi", "2.0", "--sin-theta", "0.06", "--line-balls", "30", "--json")
     assert p.returncode == 0, p.stderr

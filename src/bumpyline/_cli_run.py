@@ -15,6 +15,7 @@ import sys
 from ._cli_common import (CSV_SUFFIXES, XYZ_SUFFIXES, Output, add_analysis_options,
                           add_scenario_options, analysis_from_args, check_outputs,
                           plot_suffixes, scenario_from_args)
+from .scenario import ParameterError
 
 __all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv"]
 
@@ -71,8 +72,9 @@ def format_summary(run, m=None) -> str:
         + ("" if m.steady or m.regime != "B" else "; WARNING: v_x still drifting"),
         velocity,
         f"rolling speed   omega R = {m.mean_omega_R:.5g} m/s",
-        f"impacts         {m.impacts_per_line_ball:.3g} per line ball ({len(run.impacts)} in all); "
-        f"in contact {100 * m.contact_fraction:.3g} % of the time; longest flight "
+        (f"impacts         {m.impacts_per_line_ball:.3g} per line ball ({len(run.impacts)} in all); "
+         if run.record.impacts_recorded else "impacts         not recorded (--no-impacts); ")
+        + f"in contact {100 * m.contact_fraction:.3g} % of the time; longest flight "
         f"{_si(run.max_flight, 'm')}",
         f"energy          dissipated {_si(e['dissipated_normal'], 'J')} normal, "
         f"{_si(e['dissipated_tangential'], 'J')} tangential ({100 * tshare:.3g} %); "
@@ -126,7 +128,10 @@ def _cmd_run(args) -> int:
                   Output("--plot", args.plot,
                          plot_suffixes() if args.plot is not None else None),
                   Output("--trajectory", args.trajectory, XYZ_SUFFIXES, stream_ok=True))
-    run = simulate(scenario, progress=None if not args.no_progress else False)
+    if args.no_impacts and args.impacts is not None:
+        raise ParameterError("--impacts FILE.csv needs the impact table; drop --no-impacts.")
+    run = simulate(scenario, progress=None if not args.no_progress else False,
+                   record_impacts=not args.no_impacts)
     m = run.measure(settings)
     if args.impacts is not None:
         write_impacts_csv(run, args.impacts)
@@ -184,6 +189,9 @@ def register(subparsers) -> None:
     out = r.add_argument_group("output")
     out.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     out.add_argument("--impacts", metavar="FILE.csv", help="write one row per impact")
+    out.add_argument("--no-impacts", action="store_true",
+                     help="keep no impact table (long runs: memory then grows only with the "
+                          "line; the impacts per line ball are not measured)")
     out.add_argument("--plot", metavar="FILE.png", help="plot v_x(t), omega R(t) and the path")
     out.add_argument("--trajectory", metavar="FILE.xyz",
                      help="write the windowed positions, orientations and the line balls as "

@@ -662,7 +662,7 @@ def summary(record: Record, m: Measurement, scenario: Scenario | None = None) ->
         "wall_time": record.wall_time,
         "steps_per_second": steps_per_second,
         "line_balls_passed": record.line_balls_passed,
-        "n_impacts": int(len(record.impacts)),
+        "n_impacts": int(len(record.impacts)) if record.impacts_recorded else None,
         "max_flight": record.max_flight,
         "window_merges": record.window_merges,
         "energy": energy,

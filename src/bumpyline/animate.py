@@ -82,6 +82,11 @@ def animation_scenario(scenario: Scenario, fps: float = 25.0, slow: float = 1.0)
             f"The frames of animate would be {frame_dt:.3g} s of simulated time apart (1 / (fps "
             f"x slow) with fps = {fps:g}, slow = {slow:g}), less than the timestep dt = "
             f"{scenario.timestep:.4g} s; lower fps or slow.")
+    if frame_dt > scenario.max_time:
+        raise ParameterError(
+            f"The frames of animate would be {frame_dt:.3g} s of simulated time apart (1 / (fps "
+            f"x slow) with fps = {fps:g}, slow = {slow:g}), longer than the run's max_time = "
+            f"{scenario.max_time:g} s; raise fps or slow.")
     steps = max(1, int(round(frame_dt / scenario.timestep)))
     return dataclasses.replace(scenario, window=steps)
 
