@@ -374,3 +374,21 @@ def test_section_and_unrecorded_impacts_survive_the_store_encoding():
     assert quiet.mean_velocity == pytest.approx(run.mean_velocity, rel=1e-12)
     back = decode_record(quiet.scenario, *encode_record(quiet.record))
     assert back.impacts_recorded is False
+
+
+def test_a_first_compile_is_recognised(tmp_path):
+    # the engine prints "compiling the kernel (once)" on a terminal when the kernel is not in
+    # numba's cache: an empty cache directory says so; the suite's own (warm) cache does not
+    import os
+    import subprocess
+    import sys
+
+    from bumpyline.engine import _will_compile
+
+    simulate(Scenario(line_balls=2), progress=False)
+    assert not _will_compile(K.advance)
+    code = ("from bumpyline import engine, _kernel; "
+            "print(engine._will_compile(_kernel.advance))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}, check=True)
+    assert out.stdout.strip() == "True"

@@ -258,6 +258,9 @@ def _integrate(scenario: Scenario, progress: bool | None = None, *,
         bar = tqdm(total=s.line_balls, unit="ball", desc="line balls", delay=1.0,
                    file=sys.stderr, leave=False)
     # load the compiled kernel (from numba's cache: ~0.3 s) before the clock starts
+    if sys.stderr.isatty() and _will_compile(advance):
+        print("bumpyline: compiling the kernel (once: it is cached for later runs)",
+              file=sys.stderr, flush=True)
     loading = time.perf_counter()
     advance(st, ist, prm, line_x, active_row, imp, win, sec, 0)
     start = time.perf_counter()
@@ -308,6 +311,18 @@ def _integrate(scenario: Scenario, progress: bool | None = None, *,
     _square_new(win, squared, int(ist[K.I_NWIN]))
     return _Raw(line_x, i0, prm, st, ist, imp[:n_imp], win[: ist[K.I_NWIN]],
                 sec[: ist[K.I_NSEC]], termination, wall, merges, start - loading)
+
+
+def _will_compile(dispatcher) -> bool:
+    """True when calling a numba dispatcher will compile it: nothing is loaded in this process
+    and numba's cache holds no compiled version of the current source (best effort: False
+    when numba's cache cannot be inspected)."""
+    if dispatcher.signatures:
+        return False
+    try:
+        return not dispatcher._cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - numba's private cache layout: never fail a run on it
+        return False
 
 
 def _failure(status, s: Scenario, line_x, i0, prm, st, ist) -> SimulationError:
