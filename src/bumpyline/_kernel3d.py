@@ -350,26 +350,29 @@ def _separation3(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5, z0, z1, z2, z3,
 
     As the 2D kernel's `_separation`: the step started in contact (u = 0) and ended out of
     it (u = 1); safeguarded Newton on the squared distance; returns a point past the end.
+    The coefficients are the *predicted* ones: the predictor shifts the polynomial by one
+    step, so the step's own polynomial at u is the predicted one at u - 1 (no copy of the
+    step's start is kept).
     """
     r2 = reach * reach
-    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 0.0)
-    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 0.0)
-    zv, _ = _taylor(z0, z1, z2, z3, z4, z5, 0.0)
+    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, -1.0)
+    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, -1.0)
+    zv, _ = _taylor(z0, z1, z2, z3, z4, z5, -1.0)
     d_lo = (xv - cx) ** 2 + (yv - cy) ** 2 + zv * zv - r2
     if d_lo >= 0.0:
         return 0.0
-    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 1.0)
-    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 1.0)
-    zv, _ = _taylor(z0, z1, z2, z3, z4, z5, 1.0)
+    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 0.0)
+    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 0.0)
+    zv, _ = _taylor(z0, z1, z2, z3, z4, z5, 0.0)
     d_hi = (xv - cx) ** 2 + (yv - cy) ** 2 + zv * zv - r2
     if d_hi <= 0.0:
         return 1.0
     lo, hi = 0.0, 1.0
     u = d_lo / (d_lo - d_hi)
     for _ in range(60):
-        xv, xd = _taylor(x0, x1, x2, x3, x4, x5, u)
-        yv, yd = _taylor(y0, y1, y2, y3, y4, y5, u)
-        zv, zd = _taylor(z0, z1, z2, z3, z4, z5, u)
+        xv, xd = _taylor(x0, x1, x2, x3, x4, x5, u - 1.0)
+        yv, yd = _taylor(y0, y1, y2, y3, y4, y5, u - 1.0)
+        zv, zd = _taylor(z0, z1, z2, z3, z4, z5, u - 1.0)
         dv = (xv - cx) ** 2 + (yv - cy) ** 2 + zv * zv - r2
         if dv < 0.0:
             lo = u
@@ -394,7 +397,8 @@ def _separation3(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5, z0, z1, z2, z3,
 
 
 @njit(cache=True, inline="always")
-def _write_window(win, n, t, w_time, x0, y0, z0, px0, py0, pz0, wsum, w_contact):
+def _write_window(win, n, t, w_time, x0, y0, z0, px0, py0, pz0, s0, s1, s2, s3, s4, s5,
+                  w_contact):
     win[n, 0] = t
     win[n, 1] = w_time
     win[n, 2] = x0
@@ -403,8 +407,12 @@ def _write_window(win, n, t, w_time, x0, y0, z0, px0, py0, pz0, wsum, w_contact)
     win[n, 5] = px0
     win[n, 6] = py0
     win[n, 7] = pz0
-    for c in range(6):
-        win[n, 8 + c] = wsum[c] / w_time
+    win[n, 8] = s0 / w_time
+    win[n, 9] = s1 / w_time
+    win[n, 10] = s2 / w_time
+    win[n, 11] = s3 / w_time
+    win[n, 12] = s4 / w_time
+    win[n, 13] = s5 / w_time
     win[n, 14] = w_contact / w_time
 
 
@@ -450,9 +458,8 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
     b0, b1, b2, b3, b4, b5 = st[24], st[25], st[26], st[27], st[28], st[29]  # phi_y
     c0, c1, c2, c3, c4, c5 = st[30], st[31], st[32], st[33], st[34], st[35]  # phi_z
     t = st[S_T]
-    wsum = np.empty(6)
-    for c in range(6):
-        wsum[c] = st[S_WSUM + c]
+    ws0, ws1, ws2 = st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2]
+    ws3, ws4, ws5 = st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5]
     w_time = st[S_WTIME]
     w_contact = st[S_WCONTACT]
     diss_n = st[S_DISS_N]
@@ -601,12 +608,12 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                 nx0 = x0 + (vx + 0.5 * gx * piece) * piece
                 ny0 = y0 + vy * piece
                 nz0 = z0 + (vz + 0.5 * gz * piece) * piece
-                wsum[0] += nx0 - x0
-                wsum[1] += ny0 - y0
-                wsum[2] += nz0 - z0
-                wsum[3] += wx * piece
-                wsum[4] += wy * piece
-                wsum[5] += wz * piece
+                ws0 += nx0 - x0
+                ws1 += ny0 - y0
+                ws2 += nz0 - z0
+                ws3 += wx * piece
+                ws4 += wy * piece
+                ws5 += wz * piece
                 w_time += piece
                 x0 = nx0
                 y0 = ny0
@@ -622,11 +629,10 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                     if not (math.isfinite(x0) and math.isfinite(y0) and math.isfinite(z0)):
                         status = NON_FINITE
                         break
-                    _write_window(win, n_win, t, w_time, x0, y0, z0, a0, b0, c0, wsum,
-                                  w_contact)
+                    _write_window(win, n_win, t, w_time, x0, y0, z0, a0, b0, c0, ws0, ws1, ws2,
+                                  ws3, ws4, ws5, w_contact)
                     n_win += 1
-                    for c in range(6):
-                        wsum[c] = 0.0
+                    ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
                     w_time = 0.0
                     w_contact = 0.0
                 if last:
@@ -838,14 +844,6 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                 break
             continue
 
-        if hybrid:  # the step's starting polynomial, to find an exact separation
-            sx0, sx1, sx2, sx3, sx4, sx5 = x0, x1, x2, x3, x4, x5
-            sy0, sy1, sy2, sy3, sy4, sy5 = y0, y1, y2, y3, y4, y5
-            sz0, sz1, sz2, sz3, sz4, sz5 = z0, z1, z2, z3, z4, z5
-            sa0, sa1, sa2, sa3, sa4, sa5 = a0, a1, a2, a3, a4, a5
-            sb0, sb1, sb2, sb3, sb4, sb5 = b0, b1, b2, b3, b4, b5
-            sc0, sc1, sc2, sc3, sc4, sc5 = c0, c1, c2, c3, c4, c5
-            t_start = t
         # ---- predict
         x0, x1, x2, x3, x4, x5 = _predict(x0, x1, x2, x3, x4, x5)
         y0, y1, y2, y3, y4, y5 = _predict(y0, y1, y2, y3, y4, y5)
@@ -909,16 +907,18 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                 slx = vtx - R * (wy * nz - wz * ny)
                 sly = vty - R * (wz * nx - wx * nz)
                 slz = vtz - R * (wx * ny - wy * nx)
-                vs = math.sqrt(slx * slx + sly * sly + slz * slz)
+                vs2 = slx * slx + sly * sly + slz * slz
                 fn = kn * xi - gn * vn  # along n; not clipped (paper eq. 4)
                 ft_max = mu * abs(fn)
-                # F_t = -min(gamma_s |v_s|, mu |F_n|) v_s / |v_s| (paper eq. 5, along the slip)
-                if gs * vs <= ft_max:
+                # F_t = -min(gamma_s |v_s|, mu |F_n|) v_s / |v_s| (paper eq. 5, along the slip);
+                # the viscous branch needs no |v_s|
+                if gs * gs * vs2 <= ft_max * ft_max:
                     cf = -gs
-                    ft = gs * vs
+                    pt += gs * vs2
                 else:
+                    vs = math.sqrt(vs2)
                     cf = -ft_max / vs
-                    ft = ft_max
+                    pt += ft_max * vs
                 ftx = cf * slx
                 fty = cf * sly
                 ftz = cf * slz
@@ -929,7 +929,6 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                 tqy += -R * (nz * ftx - nx * ftz)
                 tqz += -R * (nx * fty - ny * ftx)
                 pn += gn * vn * vn
-                pt += ft * vs
                 if nb_i[i, 3] < 0:
                     # the contact began since the last step: interpolate the zero crossing
                     t_on = t - xi / (-vn) if vn < 0.0 else t
@@ -988,20 +987,25 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
             last_i = -1
             for e in range(n_ended):
                 i = ended[e]
-                u = _separation3(sx0, sx1, sx2, sx3, sx4, sx5, sy0, sy1, sy2, sy3, sy4, sy5,
-                                 sz0, sz1, sz2, sz3, sz4, sz5, nb_f[i, 0], nb_f[i, 1], reach)
+                u = _separation3(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5,
+                                 z0, z1, z2, z3, z4, z5, nb_f[i, 0], nb_f[i, 1], reach)
                 # durations of the contacts that ended in this step, at their exact instants
                 row_e = ended_row[e]
-                imp[row_e, C_DURATION] = t_start + u * dt - imp[row_e, C_T]
+                imp[row_e, C_DURATION] = t - dt + u * dt - imp[row_e, C_T]
                 if u >= u_sep:
                     u_sep = u
                     last_i = i
-            xa, xd = _taylor(sx0, sx1, sx2, sx3, sx4, sx5, u_sep)
-            ya, yd = _taylor(sy0, sy1, sy2, sy3, sy4, sy5, u_sep)
-            za, zd = _taylor(sz0, sz1, sz2, sz3, sz4, sz5, u_sep)
-            pa, pad = _taylor(sa0, sa1, sa2, sa3, sa4, sa5, u_sep)
-            pb, pbd = _taylor(sb0, sb1, sb2, sb3, sb4, sb5, u_sep)
-            pc, pcd = _taylor(sc0, sc1, sc2, sc3, sc4, sc5, u_sep)
+            # the step's start and the separation, on the predicted polynomials (at u - 1)
+            um = u_sep - 1.0
+            xs, _ = _taylor(x0, x1, x2, x3, x4, x5, -1.0)
+            ys, _ = _taylor(y0, y1, y2, y3, y4, y5, -1.0)
+            zs, _ = _taylor(z0, z1, z2, z3, z4, z5, -1.0)
+            xa, xd = _taylor(x0, x1, x2, x3, x4, x5, um)
+            ya, yd = _taylor(y0, y1, y2, y3, y4, y5, um)
+            za, zd = _taylor(z0, z1, z2, z3, z4, z5, um)
+            pa, pad = _taylor(a0, a1, a2, a3, a4, a5, um)
+            pb, pbd = _taylor(b0, b1, b2, b3, b4, b5, um)
+            pc, pcd = _taylor(c0, c1, c2, c3, c4, c5, um)
             vx = xd * inv_dt
             vy = yd * inv_dt
             vz = zd * inv_dt
@@ -1029,12 +1033,12 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
             diss_t += 0.5 * (pt_prev + pst) * h
             pn_prev = 0.0
             pt_prev = 0.0
-            wsum[0] += xa - sx0
-            wsum[1] += ya - sy0
-            wsum[2] += za - sz0
-            wsum[3] += wx * h
-            wsum[4] += wy * h
-            wsum[5] += wz * h
+            ws0 += xa - xs
+            ws1 += ya - ys
+            ws2 += za - zs
+            ws3 += wx * h
+            ws4 += wy * h
+            ws5 += wz * h
             w_time += h
             w_contact += h
             contact_time += h
@@ -1042,7 +1046,7 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
             a0, b0, c0 = pa, pb, pc
             x1, y1, z1 = vx * dt, vy * dt, vz * dt
             a1, b1, c1 = wx * dt, wy * dt, wz * dt
-            t = t_start + h
+            t = t - dt + h
             last_end = t
             lift_x = x0
             lift_y = y0
@@ -1071,12 +1075,12 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
         wz = c1 * inv_dt
 
         # ---- observe
-        wsum[0] += vx * dt
-        wsum[1] += vy * dt
-        wsum[2] += vz * dt
-        wsum[3] += wx * dt
-        wsum[4] += wy * dt
-        wsum[5] += wz * dt
+        ws0 += vx * dt
+        ws1 += vy * dt
+        ws2 += vz * dt
+        ws3 += wx * dt
+        ws4 += wy * dt
+        ws5 += wz * dt
         w_time += dt
         if n_active > 0:
             w_contact += dt
@@ -1088,10 +1092,10 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                     and math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
                 status = NON_FINITE
                 break
-            _write_window(win, n_win, t, w_time, x0, y0, z0, a0, b0, c0, wsum, w_contact)
+            _write_window(win, n_win, t, w_time, x0, y0, z0, a0, b0, c0, ws0, ws1, ws2, ws3,
+                          ws4, ws5, w_contact)
             n_win += 1
-            for c in range(6):
-                wsum[c] = 0.0
+            ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
             w_time = 0.0
             w_contact = 0.0
         if vx * vx + vy * vy + vz * vz > rest_v2 or (wx * wx + wy * wy + wz * wz) * R * R \
@@ -1126,8 +1130,8 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
     st[24], st[25], st[26], st[27], st[28], st[29] = b0, b1, b2, b3, b4, b5
     st[30], st[31], st[32], st[33], st[34], st[35] = c0, c1, c2, c3, c4, c5
     st[S_T] = t
-    for c in range(6):
-        st[S_WSUM + c] = wsum[c]
+    st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2] = ws0, ws1, ws2
+    st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5] = ws3, ws4, ws5
     st[S_WTIME] = w_time
     st[S_WCONTACT] = w_contact
     st[S_DISS_N] = diss_n
@@ -1170,7 +1174,19 @@ def rsa_accept(cand, pts, n, n_target, grid, lx, ly, dmin):
     gyn = grid.shape[1]
     cwx = lx / gxn
     cwy = ly / gyn
+    hx = 0.5 * lx
+    hy = 0.5 * ly
     d2 = dmin * dmin
+    # the 5 x 5 block of cells around the candidate's, the nearest first (most rejections)
+    offs = np.empty((25, 2), dtype=np.int64)
+    k = 0
+    for ring in range(3):
+        for ox in range(-2, 3):
+            for oy in range(-2, 3):
+                if max(abs(ox), abs(oy)) == ring:
+                    offs[k, 0] = ox
+                    offs[k, 1] = oy
+                    k += 1
     used = 0
     for q in range(cand.shape[0]):
         if n >= n_target:
@@ -1181,20 +1197,32 @@ def rsa_accept(cand, pts, n, n_target, grid, lx, ly, dmin):
         ix = min(int(px / cwx), gxn - 1)
         iy = min(int(py / cwy), gyn - 1)
         ok = True
-        for ox in range(-2, 3):
-            ga = (ix + ox) % gxn
-            for oy in range(-2, 3):
-                j = grid[ga, (iy + oy) % gyn]
-                if j >= 0:
-                    dx = px - pts[j, 0]
-                    dx -= lx * math.floor(dx / lx + 0.5)
-                    dy = py - pts[j, 1]
-                    dy -= ly * math.floor(dy / ly + 0.5)
-                    if dx * dx + dy * dy < d2:
-                        ok = False
-                        break
-            if not ok:
-                break
+        for k in range(25):
+            ga = ix + offs[k, 0]
+            if ga < 0:
+                ga += gxn
+            elif ga >= gxn:
+                ga -= gxn
+            gb = iy + offs[k, 1]
+            if gb < 0:
+                gb += gyn
+            elif gb >= gyn:
+                gb -= gyn
+            j = grid[ga, gb]
+            if j >= 0:
+                dx = px - pts[j, 0]
+                if dx > hx:
+                    dx -= lx
+                elif dx < -hx:
+                    dx += lx
+                dy = py - pts[j, 1]
+                if dy > hy:
+                    dy -= ly
+                elif dy < -hy:
+                    dy += ly
+                if dx * dx + dy * dy < d2:
+                    ok = False
+                    break
         if ok:
             grid[ix, iy] = n
             pts[n, 0] = px

@@ -342,7 +342,13 @@ class PlaneParams:
     ----------------------------
     integrator : {"gear", "hybrid"}, default "gear"
     dt : float or None
-        Timestep, s; None: `Scenario`'s derived dt (docs/model.md); the same upper limit.
+        Timestep, s.  None derives it as in 2D but for n_c simultaneous contacts, whose
+        damping rates add up on the modes they share: min(t_c / 50, tau_s / (10 n_c),
+        tau_n / (10 n_c)), with n_c the most contacts of a ball at rest in the deepest hole
+        (4 on the square lattice, 3 on the triangular; 4 on the disordered plane, generically
+        3, as a margin).  A dt is refused beyond `Scenario`'s limit min(t_c / 10,
+        tau_s / 8, tau_n / 8); between the two, Gear can chatter in a pocket of n_c contacts
+        (measured: docs/plane.md, "The timestep").
     spacings : int, default 200
         Stop when x has advanced this many spacings 2 r (1 + epsilon), in [1, 10**8].
     max_time, window, transient_spacings, rest_speed, rest_time, runaway_flight : as in Scenario
@@ -464,8 +470,26 @@ class PlaneParams:
         return 2.0 * self.r * (1.0 + self.epsilon)
 
     @property
+    def contacts_at_rest(self) -> int:
+        """n_c: the most contacts of a ball at rest in the deepest hole of the plane."""
+        return 3 if self.lattice == "triangular" else 4
+
+    @property
+    def dt_default(self) -> float:
+        """min(t_c / 50, tau_s / (10 n_c), tau_n / (10 n_c)), s."""
+        m, nc = self._mat, self.contacts_at_rest
+        return min(m.collision_time / 50.0, m.slip_time / (10.0 * nc),
+                   m.normal_damping_time / (10.0 * nc))
+
+    @property
+    def dt_max(self) -> float:
+        """The largest dt accepted, `Scenario`'s: min(t_c / 10, tau_s / 8, tau_n / 8), s."""
+        return self._mat.dt_max
+
+    @property
     def timestep(self) -> float:
-        return self._mat.timestep
+        """The timestep the run uses, s: `dt` if given, else `dt_default`."""
+        return self.dt if self.dt is not None else self.dt_default
 
     @property
     def disordered(self) -> bool:
@@ -632,7 +656,7 @@ def pack(p: PlaneParams, tile: Tile):
             f"through (largest empty circle {tile.hole_radius:.4g} m against R + r = "
             f"{reach:.4g} m). Got {p.coverage!r} instead.")
     cos_t = math.sqrt(1.0 - p.sin_theta**2)
-    dt = mat.timestep
+    dt = p.timestep
     prm = np.zeros(K.NP)
     prm[K.P_R] = R
     prm[K.P_RS] = r

@@ -1,0 +1,476 @@
+"""The 3D model: a sphere on an inclined plane of fixed spheres (bumpyline.plane, _kernel3d)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy import optimize
+
+from bumpyline import ParameterError, Scenario, simulate
+from bumpyline import _kernel3d as K
+from bumpyline.plane import (PlaneParams, build_tile, disordered_tile, lattice_tile, pack,
+                             simulate_plane)
+
+R0, RS = 0.01125, 0.005
+REACH = R0 + RS
+
+
+# ------------------------------------------------------------------------------ the plane
+@pytest.mark.parametrize("lattice", ["square", "triangular"])
+@pytest.mark.parametrize("alpha", [0.0, 7.3, 30.0, 44.0, 89.0])
+def test_lattice_tile_repeats_the_infinite_lattice(lattice, alpha):
+    a = 0.011
+    tile = lattice_tile(lattice, 0.005, a, alpha, 0.06)
+    # the infinite lattice, enumerated directly around a point
+    ca, sa = math.cos(math.radians(alpha)), math.sin(math.radians(alpha))
+    a1 = a * np.array([ca, sa])
+    a2 = a * (np.array([-sa, ca]) if lattice == "square"
+              else np.array([0.5 * ca - 0.5 * math.sqrt(3) * sa,
+                             0.5 * sa + 0.5 * math.sqrt(3) * ca]))
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x, y = rng.uniform(-1.0, 1.0, 2)
+        radius = 0.04
+        ij = np.mgrid[-200:201, -200:201].reshape(2, -1).T
+        pts = ij[:, :1] * a1 + ij[:, 1:] * a2
+        ref = pts[np.hypot(pts[:, 0] - x, pts[:, 1] - y) < radius]
+        got = tile.spheres_near(x, y, radius)
+        assert len(got) == len(ref)
+        # every lattice point is found once, at its exact place
+        d = np.hypot(got[:, None, 0] - ref[None, :, 0], got[:, None, 1] - ref[None, :, 1])
+        assert np.all(d.min(axis=0) < 1e-12) and np.all(d.min(axis=1) < 1e-12)
+
+
+@pytest.mark.parametrize("kind", ["triangular-12", "square-0", "disordered"])
+def test_kernel_gather_agrees_with_brute_force(kind):
+    if kind == "disordered":
+        tile = disordered_tile(0.4, 0.005, 0.01, 0.4, 0.2, seed=5)
+    else:
+        lat, alpha = kind.split("-")
+        tile = lattice_tile(lat, 0.005, 0.01, float(alpha), 0.06)
+    p = PlaneParams(lattice=None, coverage=0.3) if kind == "disordered" else PlaneParams()
+    prm, *_ = pack(p, tile)
+    out_i = np.empty((400, 4), dtype=np.int64)
+    out_f = np.empty((400, 2))
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        x, y = rng.uniform(-3.0, 3.0, 2)
+        radius = rng.uniform(0.001, 0.03)
+        n = K.gather(x, y, radius, prm, tile.centres[:, 0].copy(), tile.centres[:, 1].copy(),
+                     tile.cell_start, out_i, out_f)
+        ref = tile.spheres_near(x, y, radius)
+        assert n == len(ref)
+        if n:
+            got = out_f[:n]
+            d = np.hypot(got[:, None, 0] - ref[None, :, 0], got[:, None, 1] - ref[None, :, 1])
+            assert np.all(d.min(axis=0) < 1e-12)
+            # the images and tile indices rebuild the centres
+            back = tile.centres[out_i[:n, 0]] + out_i[:n, 1:2] * tile.t1 + out_i[:n, 2:3] * tile.t2
+            assert np.allclose(back, got, rtol=0, atol=1e-12)
+
+
+def test_disordered_plane_min_distance_coverage_holes_and_seed():
+    r, dmin, lx, ly = 0.005, 0.0105, 0.6, 0.3
+    t1 = disordered_tile(0.45, r, dmin, lx, ly, seed=7)
+    c = t1.centres
+    # minimum image distances
+    dx = c[:, None, 0] - c[None, :, 0]
+    dy = c[:, None, 1] - c[None, :, 1]
+    dx -= lx * np.round(dx / lx)
+    dy -= ly * np.round(dy / ly)
+    d = np.hypot(dx, dy) + np.eye(len(c)) * 1e9
+    assert d.min() >= dmin * (1 - 1e-12)
+    assert t1.coverage == pytest.approx(0.45, rel=2e-3)
+    assert len(c) == round(0.45 * lx * ly / (math.pi * r * r))
+    assert np.any(np.all(np.abs(c) < 1e-15, axis=1))  # a sphere at the origin
+    # the largest empty circle against a dense search: no grid point is farther from all
+    # centres than the reported hole radius, and the best one, refined, reaches it
+    g = np.mgrid[0:lx:300j, 0:ly:150j].reshape(2, -1).T + t1.origin
+    best = np.full(len(g), np.inf)
+    for ox in (-lx, 0, lx):
+        for oy in (-ly, 0, ly):
+            cc = c + (ox, oy)
+            for chunk in np.array_split(np.arange(len(g)), 20):
+                dd = np.hypot(g[chunk, None, 0] - cc[None, :, 0], g[chunk, None, 1] - cc[None, :, 1])
+                best[chunk] = np.minimum(best[chunk], dd.min(axis=1))
+    assert best.max() <= t1.hole_radius * (1 + 1e-9)
+    allc = np.concatenate([c + (ox, oy) for ox in (-lx, 0, lx) for oy in (-ly, 0, ly)])
+
+    def emptiness(q):
+        return -np.hypot(allc[:, 0] - q[0], allc[:, 1] - q[1]).min()
+
+    top = optimize.minimize(emptiness, g[np.argmax(best)], method="Nelder-Mead",
+                            options={"xatol": 1e-9, "fatol": 1e-12})
+    assert -top.fun == pytest.approx(t1.hole_radius, rel=1e-5)
+    # the same seed gives the same plane, another seed another one
+    t2 = disordered_tile(0.45, r, dmin, lx, ly, seed=7)
+    t3 = disordered_tile(0.45, r, dmin, lx, ly, seed=8)
+    assert np.array_equal(t1.centres, t2.centres)
+    assert not np.array_equal(t1.centres[:50], t3.centres[:50])
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(lattice="square", coverage=0.3), "coverage"),
+    (dict(lattice=None, coverage=None), "coverage"),
+    (dict(lattice=None, coverage=0.54), "coverage"),
+    (dict(lattice=None, coverage=0.4, epsilon=0.2), "coverage"),  # > 0.97 x 0.547 / 1.2^2
+    (dict(alpha_deg=90.0), "alpha_deg"),
+    (dict(alpha_deg=-1.0), "alpha_deg"),
+    (dict(lattice=None, coverage=0.3, alpha_deg=10.0), "alpha_deg"),
+    (dict(lattice="hexagonal"), "lattice"),
+    (dict(lattice="square", epsilon=1.4), "epsilon"),  # a hole the ball falls through
+    (dict(y0=0.006), "y0"),
+    (dict(e_n=1.3), "e_n"),
+    (dict(dt=1e-4), "dt"),
+    (dict(omega0=(1.0, 2.0)), "omega0"),
+])
+def test_bad_input_is_refused_in_one_line(kwargs, name):
+    with pytest.raises(ParameterError) as exc:
+        PlaneParams(**kwargs)
+    msg = str(exc.value)
+    assert "\n" not in msg and f"'{name}'" in msg and "PlaneParams" in msg
+
+
+def test_plane_with_a_hole_the_ball_falls_through_is_refused():
+    # a sparse disordered plane under a small ball: its largest hole is wider than R + r
+    p = PlaneParams(lattice=None, coverage=0.05, phi=0.5, tile_length=0.4, tile_width=0.2)
+    with pytest.raises(ParameterError, match="falls"):
+        simulate_plane(p)
+
+
+# ------------------------------------------------------------------------------ the force law
+def _reference_acceleration(p, tile, pos, v, w):
+    """The paper's contact law in 3D, written naively (numpy vectors)."""
+    m = p.material
+    reach = p.R + p.r
+    F = np.zeros(3)
+    T = np.zeros(3)
+    for c in tile.spheres_near(pos[0], pos[1], reach):
+        d = pos - np.array([c[0], c[1], 0.0])
+        dist = np.linalg.norm(d)
+        if dist >= reach:
+            continue
+        n = d / dist
+        fn = p.k_n * (reach - dist) - m.gamma_n * (v @ n)
+        slip = v - (v @ n) * n + np.cross(w, -p.R * n)
+        s = np.linalg.norm(slip)
+        ft = -min(p.gamma_s * s, p.mu * abs(fn)) * slip / s
+        F += fn * n + ft
+        T += np.cross(-p.R * n, ft)
+    g = np.array([p.g * p.sin_theta, 0.0, -p.g * math.sqrt(1 - p.sin_theta**2)])
+    return F / m.mass + g, T / m.moment_of_inertia
+
+
+@pytest.mark.parametrize("lattice", ["triangular", "square"])
+def test_kernel_force_and_torque_agree_with_a_naive_reference(lattice):
+    # After one Gear step from q2 = .. = q5 = 0, q2 = dt^2/2 a exactly, with a evaluated at
+    # the predicted state (x + v dt, v, omega): the kernel's forces can be read off.
+    p = PlaneParams(lattice=lattice, alpha_deg=17.0, mu=0.4)
+    tile = build_tile(p)
+    dt = p.timestep
+    rng = np.random.default_rng(2)
+    n_checked = {1: 0, 2: 0, 3: 0}
+    coulomb = viscous = 0
+    a1, a2 = tile.t1 / tile.cells[0], tile.t2 / tile.cells[1]
+    holes = tile.centres + (a1 + a2) / (2.0 if lattice == "square" else 3.0)
+    for _ in range(150):
+        # near the centre of a hole (up to 4 contacts) or anywhere; overlapping the k
+        # highest contacts, k = 1, 2 or 3
+        x, y = holes[rng.integers(len(holes))] + rng.normal(0, 0.1 * tile.spacing, 2) \
+            if rng.random() < 0.6 else rng.uniform(-0.05, 0.05, 2)
+        near = tile.spheres_near(x, y, REACH)
+        zc = np.sqrt(REACH**2 - ((near - (x, y)) ** 2).sum(1))
+        k = min(int(rng.integers(1, 4)), len(zc))
+        z = np.sort(zc)[-k] - rng.uniform(1e-7, 2e-5)
+        v = rng.normal(0, 0.1, 3)
+        w = rng.normal(0, 10.0, 3) * (rng.random() < 0.7)
+        if rng.random() < 0.3:  # nearly rolling: the viscous branch
+            n = np.array([x - near[np.argmax(zc)][0], y - near[np.argmax(zc)][1], z])
+            n /= np.linalg.norm(n)
+            w = np.cross(n, v) / p.R + rng.normal(0, 1e-4, 3)
+        prm, st, ist, nb_i, nb_f = pack(p, tile)
+        st[:36] = 0.0
+        st[K.S_X], st[K.S_Y], st[K.S_Z] = x - v[0] * dt, y - v[1] * dt, z - v[2] * dt
+        st[K.S_X + 1], st[K.S_Y + 1], st[K.S_Z + 1] = v * dt
+        st[K.S_PX + 1], st[K.S_PY + 1], st[K.S_PZ + 1] = w * dt
+        imp = np.empty((64, K.NI))
+        win = np.empty((4, K.NW))
+        K.advance(st, ist, prm, tile.centres[:, 0].copy(), tile.centres[:, 1].copy(),
+                  tile.cell_start, nb_i, nb_f, imp, win, 1)
+        acc = 2.0 * np.array([st[K.S_X + 2], st[K.S_Y + 2], st[K.S_Z + 2]]) / dt**2
+        alpha = 2.0 * np.array([st[K.S_PX + 2], st[K.S_PY + 2], st[K.S_PZ + 2]]) / dt**2
+        ref_a, ref_al = _reference_acceleration(p, tile, np.array([x, y, z]), v, w)
+        assert np.allclose(acc, ref_a, rtol=1e-9, atol=1e-9 * np.abs(ref_a).max())
+        assert np.allclose(alpha, ref_al, rtol=1e-9, atol=1e-9 * np.abs(ref_al).max() + 1e-12)
+        k = int(ist[K.I_NACTIVE])
+        n_checked[min(k, 3)] += 1
+        m = p.material
+        for row in range(int(ist[K.I_NIMP])):  # impacts record v.n at the predicted state
+            nn = np.array([x - imp[row, K.C_CX], y - imp[row, K.C_CY], z])
+            assert imp[row, K.C_VN] == pytest.approx(v @ nn / np.linalg.norm(nn), rel=1e-12)
+        # which friction branch did the first contact take?
+        c = near[np.argmax(zc)]
+        nn = np.array([x - c[0], y - c[1], z])
+        nn /= np.linalg.norm(nn)
+        fn = p.k_n * (REACH - np.linalg.norm([x - c[0], y - c[1], z])) - m.gamma_n * (v @ nn)
+        sl = v - (v @ nn) * nn + np.cross(w, -p.R * nn)
+        if p.gamma_s * np.linalg.norm(sl) > p.mu * abs(fn):
+            coulomb += 1
+        else:
+            viscous += 1
+    assert n_checked[2] + n_checked[3] > 10 and coulomb > 10 and viscous > 10
+
+
+# ------------------------------------------------------------------------------ collisions
+def _oblique(integrator, e_n, mu=0.13, y0=0.004, vt=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0)):
+    reach = REACH
+    n = np.array([0.0, y0, math.sqrt(reach**2 - y0**2)]) / reach
+    v = -0.1 * n + np.array(vt)
+    p = PlaneParams(g=0.0, sin_theta=0.0, e_n=e_n, mu=mu, y0=y0, vx0=v[0], vy0=v[1],
+                    vz0=v[2], omega0=omega, max_time=0.003, integrator=integrator)
+    return p, simulate_plane(p), n
+
+
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+@pytest.mark.parametrize("e_n", [0.4, 0.7, 0.9])
+def test_restitution_and_collision_time_from_one_oblique_collision(integrator, e_n):
+    # head-on along an oblique line of centres (14 degrees off the normal, azimuth 90
+    # degrees): one impact, normal velocity returned times e_n, lasting t_c.  Gear's error is
+    # first-order in dt/t_c (the contact ends inside a step, whose corrector passes on only
+    # part of the force's jump; exact only when t_c/dt is a whole number, as for 2D's
+    # default t_c/50); the hybrid cuts the step at the exact separation.
+    p, run, n = _oblique(integrator, e_n)
+    tol = 2.0 * p.timestep / p.material.collision_time if integrator == "gear" else 2e-6
+    assert len(run.impacts) == 1
+    imp = run.impacts[0]
+    assert imp["gamma"] == pytest.approx(math.asin(0.004 / REACH), rel=1e-9)
+    assert imp["psi"] == pytest.approx(math.pi / 2, rel=1e-12)
+    v_out = np.array(run.final["v"])
+    assert v_out @ n / 0.1 == pytest.approx(e_n, rel=tol)
+    assert np.linalg.norm(v_out - (v_out @ n) * n) < 1e-9
+    assert imp["contact_duration"] == pytest.approx(p.material.collision_time, rel=2e-3)
+
+
+def test_oblique_sliding_collision_conserves_angular_momentum_about_the_contact_point():
+    # g = 0: the contact force acts at the contact point Q, so L_Q = J omega + M (p - Q) x v
+    # is conserved but for the small motion of Q on the sphere during the contact
+    p, run, n = _oblique("hybrid", 0.7, mu=0.3, vt=(0.08, -0.03, 0.0), omega=(5.0, -20.0, 3.0))
+    m = p.material
+    x0, y0, z0 = 0.0, p.y0, math.sqrt(REACH**2 - p.y0**2)
+    q = np.array([0.0, 0.0, 0.0]) + p.r * n  # contact point at onset
+    v0 = np.array([p.vx0, p.vy0, p.vz0])
+    L0 = m.moment_of_inertia * np.array(p.omega0) + m.mass * np.cross(np.array([x0, y0, z0]) - q, v0)
+    pos = np.array([run.final["x"], run.final["y"], run.final["z"]])
+    L1 = m.moment_of_inertia * np.array(run.final["omega"]) \
+        + m.mass * np.cross(pos - q, np.array(run.final["v"]))
+    dL = L1 - L0
+    impulse = m.mass * np.linalg.norm(np.array(run.final["v"]) - v0)
+    # |dL| <= |Q(t) - Q(0)| x impulse; Q moves by about the tangential travel in t_c
+    assert np.linalg.norm(dL) < 2e-5 * impulse
+    assert np.linalg.norm(np.array(run.final["omega"]) - np.array(p.omega0)) > 1.0  # spun
+
+
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+def test_mirror_images_give_mirror_trajectories(integrator):
+    # y -> -y maps the triangular lattice at alpha = 0 to itself; v_y, omega_x, omega_z flip
+    kw = dict(lattice="triangular", phi=2.25, sin_theta=0.08, spacings=12, vy0=0.02,
+              omega0=(3.0, -1.0, 2.0), integrator=integrator)
+    a = simulate_plane(PlaneParams(y0=7e-4, **kw))
+    b = simulate_plane(PlaneParams(y0=-7e-4, vy0=-0.02, omega0=(-3.0, -1.0, -2.0),
+                                   **{k: v for k, v in kw.items() if k not in ("vy0", "omega0")}))
+    n = min(len(a.windows), len(b.windows), 40)
+    wa, wb = a.windows[:n], b.windows[:n]
+    for c, sign in (("x", 1), ("y", -1), ("z", 1), ("vx", 1), ("vy", -1), ("omega_x", -1),
+                    ("omega_y", 1), ("omega_z", -1)):
+        assert np.allclose(wa[c], sign * wb[c], rtol=1e-7, atol=1e-10), c
+
+
+# ------------------------------------------------------------------------------ energy
+@pytest.mark.parametrize("integrator, tol", [("gear", 3e-5), ("hybrid", 3e-6)])
+def test_elastic_frictionless_motion_conserves_energy(integrator, tol):
+    # e_n = 1, mu = 0 on the triangular lattice, down a slope: kinetic + potential + elastic
+    # energy stays at its initial value (nothing is dissipated); per impact, relative to the
+    # energy scale of the run
+    p = PlaneParams(e_n=1.0, mu=0.0, sin_theta=0.02, vx0=0.1, max_time=0.5, spacings=10**6,
+                    integrator=integrator)
+    run = simulate_plane(p)
+    e = run.energy
+    assert e["dissipated_normal"] == pytest.approx(0.0, abs=1e-15)
+    assert e["dissipated_tangential"] == pytest.approx(0.0, abs=1e-15)
+    scale = e["initial"] + abs(e["potential"])
+    assert len(run.impacts) > 30
+    assert abs(e["balance_error"]) / scale / len(run.impacts) < tol
+
+
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+def test_dissipative_run_balances_its_energy_books(integrator):
+    run = simulate_plane(PlaneParams(spacings=60, integrator=integrator))
+    e = run.energy
+    diss = e["dissipated_normal"] + e["dissipated_tangential"]
+    assert e["dissipated_normal"] > 0 and e["dissipated_tangential"] > 0
+    assert abs(e["balance_error"]) < 1e-4 * diss
+
+
+# ------------------------------------------------------------------------------ the 2D limit
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+def test_a_ball_on_a_row_of_the_square_lattice_is_the_2d_line(integrator):
+    # y0 = 0 on the square lattice at alpha = 0: the lateral forces vanish, the ball stays on
+    # its row, and the 3D kernel does the 2D kernel's steps (same dt, same Gear scheme)
+    s2 = Scenario(phi=2.0, sin_theta=0.06, line_balls=120, integrator=integrator)
+    r2 = simulate(s2, progress=False)
+    p = PlaneParams(lattice="square", phi=2.0, sin_theta=0.06, y0=0.0, spacings=120,
+                    integrator=integrator, dt=s2.timestep)
+    r3 = simulate_plane(p)
+    w = r3.windows
+    assert np.all(w["y"] == 0.0) and np.all(w["omega_x"] == 0.0) and np.all(w["omega_z"] == 0.0)
+    v3 = r3.mean_velocity()["vx"]
+    assert v3 == pytest.approx(r2.mean_velocity, rel=1e-4)
+    # rolling: omega_y R, the 2D engine's -omega R
+    wy = float((r3.steady_windows()["omega_y"] * r3.steady_windows()["duration"]).sum()
+               / r3.steady_windows()["duration"].sum())
+    assert wy * p.R == pytest.approx(r2.mean_omega_R, rel=1e-4)
+    assert len(r3.impacts) == len(r2.impacts)
+    assert r3.flights == r2.flights
+
+
+def _crossing_times(run):
+    """Times at which x passes each spacing (interpolated between window ends), s."""
+    w = run.windows
+    a = run.params.spacing
+    return np.interp(np.arange(1, int(w["x"][-1] / a)) * a, w["x"], w["t"])
+
+
+def test_groove_of_the_square_lattice_attracts_the_ball_and_it_rolls_periodically():
+    # a small offset grows: the ball settles between two rows (y = a/2) and rolls with a
+    # periodic motion, every spacing taking the same time; on the triangular lattice the
+    # same ball moves intermittently
+    kw = dict(phi=2.0, sin_theta=0.06, spacings=250, transient_spacings=60,
+              integrator="hybrid")
+    run = simulate_plane(PlaneParams(lattice="square", **kw))
+    assert run.final["y"] == pytest.approx(0.5 * run.params.spacing, abs=1e-6)
+    per = np.diff(_crossing_times(run))[-100:]
+    assert per.std() < 1e-3 * per.mean()
+    assert abs(run.mean_velocity()["vy"]) < 1e-6
+    tri = simulate_plane(PlaneParams(lattice="triangular", **kw))
+    per = np.diff(_crossing_times(tri))[-100:]
+    assert per.std() > 0.1 * per.mean()
+
+
+# ------------------------------------------------------------------------------ symmetry
+def test_no_lateral_drift_on_a_plane_symmetric_about_the_slope():
+    # triangular lattice at alpha = 0 (symmetric under y -> -y); launches at +-y0: the mean
+    # lateral velocity is zero within three standard errors of the launches' scatter, while
+    # each run wanders sideways
+    vy, wander = [], []
+    for y0 in (4e-4, -4e-4, 1.1e-3, -1.1e-3, 1.7e-3, -1.7e-3, 2.3e-3, -2.3e-3):
+        run = simulate_plane(PlaneParams(y0=y0, spacings=600, integrator="hybrid"))
+        assert run.termination == "distance"
+        vy.append(run.mean_velocity()["vy"])
+        wander.append(abs(run.final["y"]))
+    vy = np.array(vy)
+    assert abs(vy.mean()) < 3 * vy.std(ddof=1) / math.sqrt(len(vy))
+    assert max(wander) > 0.02  # lateral wandering of several spacings
+
+
+# ------------------------------------------------------------------------------ integrators
+def test_gear_and_hybrid_agree_on_the_groove():
+    kw = dict(lattice="square", phi=2.0, sin_theta=0.06, spacings=250, transient_spacings=60)
+    g = simulate_plane(PlaneParams(integrator="gear", **kw)).mean_velocity()["vx"]
+    h = simulate_plane(PlaneParams(integrator="hybrid", **kw)).mean_velocity()["vx"]
+    assert h == pytest.approx(g, rel=5e-4)
+
+
+@pytest.mark.slow
+def test_gear_and_hybrid_agree_on_the_triangular_lattice():
+    # intermittent motion: compare the means over launches within three standard errors
+    out = {}
+    for integ in ("gear", "hybrid"):
+        v = [simulate_plane(PlaneParams(y0=y0, spacings=1000, integrator=integ))
+             .mean_velocity()["vx"] for y0 in (5e-4, -5e-4, 1e-3, -1e-3, 1.5e-3, -1.5e-3)]
+        out[integ] = (np.mean(v), np.std(v, ddof=1) / math.sqrt(len(v)))
+    (g, sg), (h, sh) = out["gear"], out["hybrid"]
+    assert abs(g - h) < 3 * math.hypot(sg, sh)
+
+
+def test_hybrid_flight_contact_time_agrees_with_a_naive_reference():
+    rng = np.random.default_rng(4)
+    found = 0
+    gx, gz = 9.81 * 0.08, -9.81 * math.sqrt(1 - 0.08**2)
+    for _ in range(400):
+        d = rng.uniform(-2 * REACH, 2 * REACH, 3)
+        d[2] = abs(d[2])
+        if np.linalg.norm(d) <= REACH:
+            continue
+        v = rng.normal(0, 0.3, 3)
+        tmax = rng.uniform(0.001, 0.1)
+        t = K.contact_time3(*d, *v, gx, gz, REACH, tmax)
+
+        def dist(s):
+            return np.linalg.norm(d + v * s + 0.5 * np.array([gx, 0, gz]) * s * s) - REACH
+
+        ts = np.linspace(0, tmax, 20001)
+        vals = np.array([dist(s) for s in ts])
+        inside = np.nonzero(vals <= 0)[0]
+        if len(inside) == 0:
+            if t < np.inf:  # a sliver the sampling missed: it must be real
+                assert dist(t) <= 1e-12
+            continue
+        i = inside[0]
+        ref = optimize.brentq(dist, ts[i - 1], ts[i], xtol=1e-16, rtol=1e-15)
+        found += 1
+        assert t == pytest.approx(ref, rel=1e-9, abs=1e-15)
+    assert found > 30
+
+
+# ------------------------------------------------------------------------------ run controls
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+def test_same_parameters_give_identical_bytes(integrator):
+    p = PlaneParams(spacings=30, integrator=integrator)
+    a, b = simulate_plane(p), simulate_plane(p)
+    assert a.windows.tobytes() == b.windows.tobytes()
+    assert a.impacts.tobytes() == b.impacts.tobytes()
+    q = PlaneParams(lattice=None, coverage=0.42, spacings=10, integrator=integrator,
+                    tile_length=0.5, tile_width=0.2, seed=3)
+    a, b = simulate_plane(q), simulate_plane(dataclasses.replace(q))
+    assert a.windows.tobytes() == b.windows.tobytes()
+
+
+def test_ball_at_rest_in_a_pocket_comes_to_rest_without_chatter():
+    # e_n = 0.1 in a triangular pocket: three contacts share the damped modes; at the 3D
+    # default dt Gear settles, and the energy books close
+    run = simulate_plane(PlaneParams(sin_theta=0.0, vx0=0.05, e_n=0.1, max_time=3.0))
+    assert run.termination == "rest"
+    e = run.energy
+    assert abs(e["balance_error"]) < 2e-3 * (e["dissipated_normal"] + e["dissipated_tangential"])
+
+
+def test_steep_slope_is_a_runaway_by_hop_or_flight():
+    run = simulate_plane(PlaneParams(sin_theta=0.4, spacings=2000, integrator="hybrid"))
+    assert run.termination == "runaway"
+    p = run.params
+    assert run.max_hop > p.runaway_hop * p.R or run.max_flight > p.runaway_flight * p.spacing
+
+
+def test_a_ball_passing_through_the_plane_is_an_error():
+    # a spring so soft that the ball's weight pushes it through a hole of the square lattice
+    p = PlaneParams(lattice="square", k_n=2.0, sin_theta=0.0, vx0=0.0, y0=0.0, max_time=5.0)
+    with pytest.raises(ParameterError, match="passed through the plane"):
+        simulate_plane(p)
+
+
+def test_impact_table_columns():
+    run = simulate_plane(PlaneParams(spacings=40, integrator="hybrid"))
+    imp = run.impacts
+    assert len(imp) > 20
+    assert np.all((imp["gamma"] >= 0) & (imp["gamma"] < math.pi / 2))
+    assert np.all(np.abs(imp["psi"]) <= math.pi)
+    assert np.all(imp["v_n"] <= 0)
+    assert np.all(imp["v_t"] >= 0)
+    assert np.all(np.diff(imp["t"]) >= 0)
+    ended = imp[~np.isnan(imp["contact_duration"])]
+    assert np.all(ended["contact_duration"] > 0)
+    # the impacted centres are plane spheres
+    for row in imp[:20]:
+        near = run.tile.spheres_near(row["cx"], row["cy"], 1e-9)
+        assert len(near) == 1
