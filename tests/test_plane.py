@@ -84,24 +84,17 @@ def test_disordered_plane_min_distance_coverage_holes_and_seed():
     assert t1.coverage == pytest.approx(0.45, rel=2e-3)
     assert len(c) == round(0.45 * lx * ly / (math.pi * r * r))
     assert np.any(np.all(np.abs(c) < 1e-15, axis=1))  # a sphere at the origin
-    # the largest empty circle against a dense search: no grid point is farther from all
-    # centres than the reported hole radius, and the best one, refined, reaches it
-    g = np.mgrid[0:lx:300j, 0:ly:150j].reshape(2, -1).T + t1.origin
-    best = np.full(len(g), np.inf)
-    for ox in (-lx, 0, lx):
-        for oy in (-ly, 0, ly):
-            cc = c + (ox, oy)
-            for chunk in np.array_split(np.arange(len(g)), 20):
-                dd = np.hypot(g[chunk, None, 0] - cc[None, :, 0], g[chunk, None, 1] - cc[None, :, 1])
-                best[chunk] = np.minimum(best[chunk], dd.min(axis=1))
+    # the largest empty circle against a dense search (a periodic k-d tree): no grid point
+    # is farther from all centres than the reported hole radius, and the best one, refined,
+    # reaches it
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(c - t1.origin, boxsize=(lx, ly))
+    g = np.mgrid[0:lx:600j, 0:ly:300j].reshape(2, -1).T * (1 - 1e-12)
+    best, _ = tree.query(g)
     assert best.max() <= t1.hole_radius * (1 + 1e-9)
-    allc = np.concatenate([c + (ox, oy) for ox in (-lx, 0, lx) for oy in (-ly, 0, ly)])
-
-    def emptiness(q):
-        return -np.hypot(allc[:, 0] - q[0], allc[:, 1] - q[1]).min()
-
-    top = optimize.minimize(emptiness, g[np.argmax(best)], method="Nelder-Mead",
-                            options={"xatol": 1e-9, "fatol": 1e-12})
+    top = optimize.minimize(lambda q: -tree.query(np.mod(q, (lx, ly)))[0], g[np.argmax(best)],
+                            method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-13})
     assert -top.fun == pytest.approx(t1.hole_radius, rel=1e-5)
     # the same seed gives the same plane, another seed another one
     t2 = disordered_tile(0.45, r, dmin, lx, ly, seed=7)
@@ -381,13 +374,17 @@ def test_gear_and_hybrid_agree_on_the_groove():
     assert h == pytest.approx(g, rel=5e-4)
 
 
-@pytest.mark.slow
 def test_gear_and_hybrid_agree_on_the_triangular_lattice():
-    # intermittent motion: compare the means over launches within three standard errors
+    # rolling between the rows at phi = 3 (periodic): within 5e-4; intermittent hopping at
+    # phi = 2.25, sin theta = 0.08: the means over launches within three standard errors
+    kw = dict(phi=3.0, sin_theta=0.03, spacings=200, transient_spacings=60)
+    g = simulate_plane(PlaneParams(integrator="gear", **kw)).mean_velocity()["vx"]
+    h = simulate_plane(PlaneParams(integrator="hybrid", **kw)).mean_velocity()["vx"]
+    assert h == pytest.approx(g, rel=5e-4)
     out = {}
     for integ in ("gear", "hybrid"):
-        v = [simulate_plane(PlaneParams(y0=y0, spacings=1000, integrator=integ))
-             .mean_velocity()["vx"] for y0 in (5e-4, -5e-4, 1e-3, -1e-3, 1.5e-3, -1.5e-3)]
+        v = [simulate_plane(PlaneParams(y0=y0, spacings=400, integrator=integ))
+             .mean_velocity()["vx"] for y0 in (5e-4, -5e-4, 1e-3, -1e-3)]
         out[integ] = (np.mean(v), np.std(v, ddof=1) / math.sqrt(len(v)))
     (g, sg), (h, sh) = out["gear"], out["hybrid"]
     assert abs(g - h) < 3 * math.hypot(sg, sh)
@@ -407,17 +404,20 @@ def test_hybrid_flight_contact_time_agrees_with_a_naive_reference():
         t = K.contact_time3(*d, *v, gx, gz, REACH, tmax)
 
         def dist(s):
-            return np.linalg.norm(d + v * s + 0.5 * np.array([gx, 0, gz]) * s * s) - REACH
+            s = np.asarray(s, dtype=float)[..., None]
+            return np.linalg.norm(d + v * s + 0.5 * np.array([gx, 0, gz]) * s * s, axis=-1) \
+                - REACH
 
         ts = np.linspace(0, tmax, 20001)
-        vals = np.array([dist(s) for s in ts])
+        vals = dist(ts)
         inside = np.nonzero(vals <= 0)[0]
         if len(inside) == 0:
             if t < np.inf:  # a sliver the sampling missed: it must be real
-                assert dist(t) <= 1e-12
+                assert float(dist(t)) <= 1e-12
             continue
         i = inside[0]
-        ref = optimize.brentq(dist, ts[i - 1], ts[i], xtol=1e-16, rtol=1e-15)
+        ref = optimize.brentq(lambda u: float(dist(u)), ts[i - 1], ts[i], xtol=1e-16,
+                              rtol=1e-15)
         found += 1
         assert t == pytest.approx(ref, rel=1e-9, abs=1e-15)
     assert found > 30

@@ -1,0 +1,200 @@
+"""Speed of the 3D engine: Gear per step against the tile's size, hybrid against Gear, LAMMPS.
+
+    python benchmarks/bench_plane.py [--repeat 5] [--quick] [--no-lammps] [--json]
+
+Measured, as medians of --repeat interleaved runs, in CPU time of this process
+(`time.process_time`, so that other work on a shared machine counts less than in wall time):
+
+  1. ns per Gear step in 3D, on the triangular lattice and on disordered planes whose tile
+     grows from 64 to 4096 sphere diameters (a step must not cost more on a larger tile),
+     beside the 2D kernel's ns per step at its own default point as a yardstick of the
+     machine's speed at the time;
+  2. CPU time per simulated second of Gear and of the hybrid at phi = 2.25, sin theta = 0.08
+     on the triangular lattice (the target: the hybrid at least 5x faster), and
+  3. the hybrid's speed-up against the fraction of time in contact, over points from airborne
+     hopping to rolling in contact;
+  4. LAMMPS (benchmarks/lammps/lammps_plane.py) on the point of 2., per simulated second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from bumpyline import MODEL_VERSION, Scenario
+from bumpyline import _kernel as K2
+from bumpyline import _kernel3d as K3
+from bumpyline import engine
+from bumpyline.plane import PlaneParams, build_tile, pack, simulate_plane
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "lammps"))
+try:
+    import lammps_plane
+    import lammps_ref
+except ImportError:  # pragma: no cover
+    lammps_plane = lammps_ref = None
+
+POINT = dict(lattice="triangular", phi=2.25, sin_theta=0.08)
+
+
+def have_lammps() -> bool:
+    try:
+        lammps_ref.find_lammps()
+        return True
+    except Exception:  # noqa: BLE001
+        return False
+
+
+def ns_per_step_3d(p: PlaneParams, steps: int) -> float:
+    """CPU ns per Gear step, after a warm-up of 20 000 steps (the launch transient)."""
+    tile = build_tile(p)
+    prm, st, ist, nb_i, nb_f = pack(p, tile)
+    sx, sy = tile.centres[:, 0].copy(), tile.centres[:, 1].copy()
+    imp = np.empty((1 << 16, K3.NI))
+    win = np.empty((1 << 12, K3.NW))
+    args = (sx, sy, tile.cell_start, nb_i, nb_f, imp, win)
+    K3.advance(st, ist, prm, *args, 20000)
+    ist[K3.I_NIMP] = ist[K3.I_NWIN] = 0
+    s0 = int(ist[K3.I_STEP])
+    t0 = time.process_time()
+    while int(ist[K3.I_STEP]) - s0 < steps:
+        status = K3.advance(st, ist, prm, *args, steps - (int(ist[K3.I_STEP]) - s0))
+        if status in (K3.GROW_IMPACTS, K3.GROW_WINDOWS):
+            ist[K3.I_NIMP] = ist[K3.I_NWIN] = 0
+        elif status != K3.RUNNING:
+            break
+    return 1e9 * (time.process_time() - t0) / (int(ist[K3.I_STEP]) - s0)
+
+
+def ns_per_step_2d(steps: int) -> float:
+    s = Scenario(phi=2.25, sin_theta=0.08, line_balls=10**6, max_time=1e9)
+    line_x, i0, prm, st, ist, active_row, imp, win = engine.initial_state(s)
+    imp = np.empty((1 << 16, K2.NI))
+    win = np.empty((1 << 12, K2.NW))
+    K2.advance(st, ist, prm, line_x, active_row, imp, win, 20000)
+    ist[K2.I_NIMP] = ist[K2.I_NWIN] = 0
+    s0 = int(ist[K2.I_STEP])
+    t0 = time.process_time()
+    while int(ist[K2.I_STEP]) - s0 < steps:
+        status = K2.advance(st, ist, prm, line_x, active_row, imp, win,
+                            steps - (int(ist[K2.I_STEP]) - s0))
+        if status in (K2.GROW_IMPACTS, K2.GROW_WINDOWS):
+            ist[K2.I_NIMP] = ist[K2.I_NWIN] = 0
+        elif status != K2.RUNNING:
+            break
+    return 1e9 * (time.process_time() - t0) / (int(ist[K2.I_STEP]) - s0)
+
+
+def per_sim_second(p: PlaneParams) -> dict:
+    """One run: CPU seconds per simulated second, and what the run was."""
+    t0 = time.process_time()
+    run = simulate_plane(p)
+    cpu = time.process_time() - t0
+    return {"cpu_per_sim_s": cpu / run.simulated_time, "steps": run.steps,
+            "flights": run.flights, "simulated_time": run.simulated_time,
+            "contact_fraction": run.contact_time / run.simulated_time,
+            "mean_velocity_x": run.mean_velocity()["vx"], "termination": run.termination}
+
+
+def med(xs):
+    return statistics.median(xs)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="fewer steps and spacings")
+    ap.add_argument("--no-lammps", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    steps = 200_000 if a.quick else 1_000_000
+    spacings = 100 if a.quick else 300
+    out = {"command": "python benchmarks/bench_plane.py " + " ".join(argv or sys.argv[1:]),
+           "model_version": MODEL_VERSION, "repeat": a.repeat, "clock": "process CPU time"}
+
+    # 1. ns per Gear step against the tile's size
+    tiles = {"triangular lattice": PlaneParams(**POINT, spacings=10**6, max_time=1e9)}
+    for length in (64, 256, 1024, 4096):
+        tiles[f"disordered, tile {length} x 64 diameters"] = PlaneParams(
+            lattice=None, coverage=0.5, phi=2.25, sin_theta=0.12, spacings=10**6, max_time=1e9,
+            tile_length=length * 0.01, tile_width=64 * 0.01)
+    for p in tiles.values():  # the tiles are built (and the kernels loaded) outside the clock
+        build_tile(p)
+    ns3 = {k: [] for k in tiles}
+    ns2 = []
+    for _ in range(a.repeat):
+        ns2.append(ns_per_step_2d(steps))
+        for k, p in tiles.items():
+            ns3[k].append(ns_per_step_3d(p, steps))
+    out["ns_per_gear_step_2d_kernel"] = med(ns2)
+    out["ns_per_gear_step_3d"] = {k: med(v) for k, v in ns3.items()}
+    out["tile_spheres"] = {k: build_tile(p).n_spheres for k, p in tiles.items()}
+
+    # 2. and 3. hybrid against Gear per simulated second, and against the contact fraction
+    points = {
+        "triangular, phi 2.25, sin 0.08": dict(POINT),
+        "triangular, phi 2.25, sin 0.065": dict(lattice="triangular", phi=2.25, sin_theta=0.065),
+        "triangular, phi 3.0, sin 0.03": dict(lattice="triangular", phi=3.0, sin_theta=0.03),
+        "square, phi 2.0, sin 0.06 (groove)": dict(lattice="square", phi=2.0, sin_theta=0.06),
+        "triangular, phi 2.25, sin 0.08, e_n 0.3": dict(POINT, e_n=0.3),
+    }
+    res = {k: {"gear": [], "hybrid": []} for k in points}
+    for _ in range(a.repeat):
+        for k, kw in points.items():
+            for integ in ("gear", "hybrid"):
+                res[k][integ].append(per_sim_second(
+                    PlaneParams(**kw, spacings=spacings, integrator=integ)))
+    table = {}
+    for k, r in res.items():
+        g = med([x["cpu_per_sim_s"] for x in r["gear"]])
+        h = med([x["cpu_per_sim_s"] for x in r["hybrid"]])
+        table[k] = {"gear_cpu_per_sim_s": g, "hybrid_cpu_per_sim_s": h, "speedup": g / h,
+                    "contact_fraction_hybrid": med([x["contact_fraction"] for x in r["hybrid"]]),
+                    "mean_velocity_x_gear": r["gear"][0]["mean_velocity_x"],
+                    "mean_velocity_x_hybrid": r["hybrid"][0]["mean_velocity_x"],
+                    "simulated_time": r["gear"][0]["simulated_time"]}
+    out["hybrid_vs_gear"] = table
+
+    # 4. LAMMPS on the point of 2.
+    if not a.no_lammps and lammps_plane is not None and have_lammps():
+        runs = [lammps_plane.run_lammps_plane(**POINT, spacings=spacings)
+                for _ in range(max(1, min(a.repeat, 3)))]
+        out["lammps"] = {
+            "version": runs[0]["lammps_version"],
+            "loop_time_per_sim_s": med([x["loop_time"] / x["simulated_time"] for x in runs]),
+            "ns_per_step": med([x["ns_per_step"] for x in runs]),
+            "natoms": runs[0]["natoms"], "dt": runs[0]["dt"],
+            "mean_velocity_x": runs[0]["mean_velocity_x"],
+            "note": "LAMMPS's Loop time is wall time of its own process",
+        }
+
+    if a.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"# {out['command']}  (model version {MODEL_VERSION}; medians of {a.repeat}; "
+          f"CPU time of this process; machine shared)")
+    print(f"2D kernel, its default point: {out['ns_per_gear_step_2d_kernel']:.1f} ns/step")
+    for k, v in out["ns_per_gear_step_3d"].items():
+        print(f"3D Gear, {k} ({out['tile_spheres'][k]} spheres): {v:.1f} ns/step")
+    print("point | contact fraction | Gear s/sim s | hybrid s/sim s | speed-up | "
+          "v_x Gear | v_x hybrid")
+    for k, v in table.items():
+        print(f"{k} | {v['contact_fraction_hybrid']:.3f} | {v['gear_cpu_per_sim_s']:.4f} | "
+              f"{v['hybrid_cpu_per_sim_s']:.4f} | {v['speedup']:.1f} | "
+              f"{v['mean_velocity_x_gear']:.4f} | {v['mean_velocity_x_hybrid']:.4f}")
+    if "lammps" in out:
+        lm = out["lammps"]
+        print(f"LAMMPS {lm['version']} ({lm['natoms']} atoms, dt {lm['dt']:.3g} s): "
+              f"{lm['loop_time_per_sim_s']:.3f} s/sim s, {lm['ns_per_step']:.0f} ns/step, "
+              f"v_x {lm['mean_velocity_x']:.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

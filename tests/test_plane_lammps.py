@@ -1,0 +1,58 @@
+"""An independent engine agrees with the 3D model: LAMMPS (pair gran/hooke, frozen plane).
+
+benchmarks/lammps/lammps_plane.py writes the deck (the mapping of docs/lammps.md, in 3D;
+docs/plane.md, "LAMMPS").  Skipped, with the reason, where LAMMPS is not installed; under
+CI=true a missing LAMMPS fails instead (`.ci/run` installs Debian's `lammps`).
+"""
+
+import math
+import os
+import sys
+
+import pytest
+
+from bumpyline.plane import PlaneParams, simulate_plane
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks", "lammps"))
+import lammps_plane  # noqa: E402
+import lammps_ref  # noqa: E402
+
+try:
+    lammps_ref.find_lammps()
+    HAVE_LAMMPS = True
+except Exception:  # noqa: BLE001
+    HAVE_LAMMPS = False
+
+
+@pytest.fixture
+def lammps():
+    if not HAVE_LAMMPS:
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail("LAMMPS (lmp) is missing, and CI=true requires the 3D cross-check: "
+                        ".ci/run installs Debian's lammps")
+        pytest.skip("LAMMPS (Debian package lammps) is not installed; .ci/run installs it")
+    return lammps_plane
+
+
+# two points of steady, periodic motion: the square lattice's groove, and the triangular
+# lattice at phi = 3 rolling between its rows (docs/plane.md, "LAMMPS")
+POINTS = [
+    dict(lattice="square", phi=2.0, sin_theta=0.06, spacings=150, transient_spacings=40),
+    dict(lattice="triangular", phi=3.0, sin_theta=0.03, spacings=200, transient_spacings=60),
+]
+
+
+@pytest.mark.parametrize("point", POINTS, ids=["square-groove", "triangular-phi3"])
+def test_mean_velocity_agrees_with_lammps(lammps, point):
+    ref = lammps.run_lammps_plane(**point)
+    assert not math.isnan(ref["mean_velocity_x"])
+    for integ in ("gear", "hybrid"):
+        run = simulate_plane(PlaneParams(integrator=integ, **point))
+        assert run.termination == "distance"
+        mv = run.mean_velocity()
+        # 2 % or two standard errors (batch means) of the two runs, whichever is larger
+        tol = max(0.02 * abs(ref["mean_velocity_x"]),
+                  2.0 * math.hypot(mv["vx_se"], ref["mean_velocity_x_se"]))
+        assert abs(mv["vx"] - ref["mean_velocity_x"]) < tol, (integ, mv, ref)
+        # the same lateral state: in the groove (y = a/2), or rolling on its row
+        assert run.final["y"] == pytest.approx(ref["final_state"]["y"], abs=2e-4)
