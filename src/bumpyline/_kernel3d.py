@@ -48,7 +48,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import GC0, GC1, GC3, GC4, GC5, _flush, _taylor, flight_contact_time
+from ._kernel import GC0, GC1, GC3, GC4, GC5, _flush, flight_contact_time
 
 # ----------------------------------------------------------------------------- float state
 S_X = 0  # 6 scaled derivatives q_k = dt^k/k! d^k x/dt^k of x: st[S_X + k]
@@ -183,22 +183,37 @@ NON_FINITE = 9  # the state became NaN or infinite
 NEIGHBOURS_FULL = 10  # more spheres within the search radius than the list holds
 
 
-@njit(cache=True, inline="always")
-def _predict(q0, q1, q2, q3, q4, q5):
-    """Gear predictor (Pascal triangle), summed in the 2D kernel's order (same rounding)."""
-    return (q0 + (q1 + q2 + q3 + q4 + q5),
-            q1 + (2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5),
-            q2 + (3.0 * q3 + 6.0 * q4 + 10.0 * q5),
-            q3 + (4.0 * q4 + 10.0 * q5),
-            q4 + 5.0 * q5,
-            q5)
+# The per-degree-of-freedom Gear pieces on 6-tuples q = (q0..q5), q_k = dt^k/k! d^k q/dt^k,
+# as the 2D kernel publishes them (gear_predict, gear_correct, taylor); until that kernel is
+# merged, local copies with the same signatures and the same arithmetic.
+try:
+    from ._kernel import gear_correct, gear_predict, taylor
+except ImportError:  # the 2D kernel before its shared pieces: the same functions, here
+    @njit(cache=True, inline="always")
+    def gear_predict(q):
+        """Gear predictor (Pascal's triangle) for one degree of freedom."""
+        q0, q1, q2, q3, q4, q5 = q
+        q0 += q1 + q2 + q3 + q4 + q5
+        q1 += 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
+        q2 += 3.0 * q3 + 6.0 * q4 + 10.0 * q5
+        q3 += 4.0 * q4 + 10.0 * q5
+        q4 += 5.0 * q5
+        return (q0, q1, q2, q3, q4, q5)
 
+    @njit(cache=True, inline="always")
+    def gear_correct(q, q2_force):
+        """Gear corrector; q2_force = dt^2/2 a at the predicted state; q3..q5 flushed."""
+        q0, q1, q2, q3, q4, q5 = q
+        c = q2_force - q2
+        return (q0 + GC0 * c, q1 + GC1 * c, q2 + c, _flush(q3 + GC3 * c),
+                _flush(q4 + GC4 * c), _flush(q5 + GC5 * c))
 
-@njit(cache=True, inline="always")
-def _correct(q0, q1, q2, q3, q4, q5, c):
-    """Gear corrector for second-order equations, c = dt^2/2 a - q2 (predicted)."""
-    return (q0 + GC0 * c, q1 + GC1 * c, q2 + c, _flush(q3 + GC3 * c), _flush(q4 + GC4 * c),
-            _flush(q5 + GC5 * c))
+    @njit(cache=True, inline="always")
+    def taylor(q, u):
+        """Value and derivative (per unit u) of sum_k q[k] u^k."""
+        val = q[0] + u * (q[1] + u * (q[2] + u * (q[3] + u * (q[4] + u * q[5]))))
+        der = q[1] + u * (2.0 * q[2] + u * (3.0 * q[3] + u * (4.0 * q[4] + u * 5.0 * q[5])))
+        return val, der
 
 
 @njit(cache=True)
@@ -344,35 +359,30 @@ def contact_time3(dx, dy, dz, vx, vy, vz, gx, gz, reach, tmax):
 
 
 @njit(cache=True)
-def _separation3(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5, z0, z1, z2, z3, z4, z5,
-                 cx, cy, reach):
+def _separation3(X, Y, Z, cx, cy, reach):
     """Fraction u of the step at which the step's Gear polynomial leaves the sphere at (cx, cy).
 
-    As the 2D kernel's `_separation`: the step started in contact (u = 0) and ended out of
-    it (u = 1); safeguarded Newton on the squared distance; returns a point past the end.
-    The coefficients are the *predicted* ones: the predictor shifts the polynomial by one
-    step, so the step's own polynomial at u is the predicted one at u - 1 (no copy of the
-    step's start is kept).
+    As the 2D kernel's separation: the step started in contact (u = 0) and ended out of it
+    (u = 1); safeguarded Newton on the squared distance; returns a point past the end.  X, Y, Z
+    are the *predicted* tuples: the predictor moves the polynomial on by one step, so the
+    step's own polynomial at u is the predicted one at u - 1 (no copy of the start is kept).
     """
     r2 = reach * reach
-    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, -1.0)
-    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, -1.0)
-    zv, _ = _taylor(z0, z1, z2, z3, z4, z5, -1.0)
+    xv, _ = taylor(X, -1.0)
+    yv, _ = taylor(Y, -1.0)
+    zv, _ = taylor(Z, -1.0)
     d_lo = (xv - cx) ** 2 + (yv - cy) ** 2 + zv * zv - r2
     if d_lo >= 0.0:
         return 0.0
-    xv, _ = _taylor(x0, x1, x2, x3, x4, x5, 0.0)
-    yv, _ = _taylor(y0, y1, y2, y3, y4, y5, 0.0)
-    zv, _ = _taylor(z0, z1, z2, z3, z4, z5, 0.0)
-    d_hi = (xv - cx) ** 2 + (yv - cy) ** 2 + zv * zv - r2
+    d_hi = (X[0] - cx) ** 2 + (Y[0] - cy) ** 2 + Z[0] * Z[0] - r2
     if d_hi <= 0.0:
         return 1.0
     lo, hi = 0.0, 1.0
     u = d_lo / (d_lo - d_hi)
     for _ in range(60):
-        xv, xd = _taylor(x0, x1, x2, x3, x4, x5, u - 1.0)
-        yv, yd = _taylor(y0, y1, y2, y3, y4, y5, u - 1.0)
-        zv, zd = _taylor(z0, z1, z2, z3, z4, z5, u - 1.0)
+        xv, xd = taylor(X, u - 1.0)
+        yv, yd = taylor(Y, u - 1.0)
+        zv, zd = taylor(Z, u - 1.0)
         dv = (xv - cx) ** 2 + (yv - cy) ** 2 + zv * zv - r2
         if dv < 0.0:
             lo = u
@@ -416,9 +426,14 @@ def _write_window(win, n, t, w_time, x0, y0, z0, px0, py0, pz0, s0, s1, s2, s3, 
     win[n, 14] = w_contact / w_time
 
 
-@njit(cache=True)
-def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
-    """Advance the state by at most `max_steps` steps; return a status code (see module)."""
+@njit(cache=True, inline="always")
+def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hybrid):
+    """The stepping loop; `hybrid` is a compile-time constant in `_run_gear`, `_run_hybrid`.
+
+    Each of those inlines this loop with its own constant, so the compiler removes the other
+    scheme's branches (as the 2D kernel's `_md_loop`).  Arrays are indexed in this body only;
+    the pieces called on every step take scalars and tuples.
+    """
     R = prm[P_R]
     reach = R + prm[P_RS]
     reach2 = reach * reach
@@ -438,7 +453,6 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
     tmax = prm[P_TMAX]
     xstop = prm[P_XSTOP]
     wtime = prm[P_WTIME]
-    hybrid = int(prm[P_SCHEME]) == SCHEME_HYBRID
     seg = prm[P_SEG]
     z_floor = prm[P_Z_FLOOR]
     z_lo = prm[P_Z_LO]
@@ -845,12 +859,12 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
             continue
 
         # ---- predict
-        x0, x1, x2, x3, x4, x5 = _predict(x0, x1, x2, x3, x4, x5)
-        y0, y1, y2, y3, y4, y5 = _predict(y0, y1, y2, y3, y4, y5)
-        z0, z1, z2, z3, z4, z5 = _predict(z0, z1, z2, z3, z4, z5)
-        a0, a1, a2, a3, a4, a5 = _predict(a0, a1, a2, a3, a4, a5)
-        b0, b1, b2, b3, b4, b5 = _predict(b0, b1, b2, b3, b4, b5)
-        c0, c1, c2, c3, c4, c5 = _predict(c0, c1, c2, c3, c4, c5)
+        x0, x1, x2, x3, x4, x5 = gear_predict((x0, x1, x2, x3, x4, x5))
+        y0, y1, y2, y3, y4, y5 = gear_predict((y0, y1, y2, y3, y4, y5))
+        z0, z1, z2, z3, z4, z5 = gear_predict((z0, z1, z2, z3, z4, z5))
+        a0, a1, a2, a3, a4, a5 = gear_predict((a0, a1, a2, a3, a4, a5))
+        b0, b1, b2, b3, b4, b5 = gear_predict((b0, b1, b2, b3, b4, b5))
+        c0, c1, c2, c3, c4, c5 = gear_predict((c0, c1, c2, c3, c4, c5))
         t += dt
         step += 1
         vx = x1 * inv_dt
@@ -987,8 +1001,8 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
             last_i = -1
             for e in range(n_ended):
                 i = ended[e]
-                u = _separation3(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5,
-                                 z0, z1, z2, z3, z4, z5, nb_f[i, 0], nb_f[i, 1], reach)
+                u = _separation3((x0, x1, x2, x3, x4, x5), (y0, y1, y2, y3, y4, y5),
+                                 (z0, z1, z2, z3, z4, z5), nb_f[i, 0], nb_f[i, 1], reach)
                 # durations of the contacts that ended in this step, at their exact instants
                 row_e = ended_row[e]
                 imp[row_e, C_DURATION] = t - dt + u * dt - imp[row_e, C_T]
@@ -997,15 +1011,15 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                     last_i = i
             # the step's start and the separation, on the predicted polynomials (at u - 1)
             um = u_sep - 1.0
-            xs, _ = _taylor(x0, x1, x2, x3, x4, x5, -1.0)
-            ys, _ = _taylor(y0, y1, y2, y3, y4, y5, -1.0)
-            zs, _ = _taylor(z0, z1, z2, z3, z4, z5, -1.0)
-            xa, xd = _taylor(x0, x1, x2, x3, x4, x5, um)
-            ya, yd = _taylor(y0, y1, y2, y3, y4, y5, um)
-            za, zd = _taylor(z0, z1, z2, z3, z4, z5, um)
-            pa, pad = _taylor(a0, a1, a2, a3, a4, a5, um)
-            pb, pbd = _taylor(b0, b1, b2, b3, b4, b5, um)
-            pc, pcd = _taylor(c0, c1, c2, c3, c4, c5, um)
+            xs, _ = taylor((x0, x1, x2, x3, x4, x5), -1.0)
+            ys, _ = taylor((y0, y1, y2, y3, y4, y5), -1.0)
+            zs, _ = taylor((z0, z1, z2, z3, z4, z5), -1.0)
+            xa, xd = taylor((x0, x1, x2, x3, x4, x5), um)
+            ya, yd = taylor((y0, y1, y2, y3, y4, y5), um)
+            za, zd = taylor((z0, z1, z2, z3, z4, z5), um)
+            pa, pad = taylor((a0, a1, a2, a3, a4, a5), um)
+            pb, pbd = taylor((b0, b1, b2, b3, b4, b5), um)
+            pc, pcd = taylor((c0, c1, c2, c3, c4, c5), um)
             vx = xd * inv_dt
             vy = yd * inv_dt
             vz = zd * inv_dt
@@ -1059,14 +1073,14 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
         pt_prev = pt
 
         # ---- correct
-        x0, x1, x2, x3, x4, x5 = _correct(x0, x1, x2, x3, x4, x5,
-                                          half_dt2 * (fx * inv_m + gx) - x2)
-        y0, y1, y2, y3, y4, y5 = _correct(y0, y1, y2, y3, y4, y5, half_dt2 * (fy * inv_m) - y2)
-        z0, z1, z2, z3, z4, z5 = _correct(z0, z1, z2, z3, z4, z5,
-                                          half_dt2 * (fz * inv_m + gz) - z2)
-        a0, a1, a2, a3, a4, a5 = _correct(a0, a1, a2, a3, a4, a5, half_dt2 * (tqx * inv_j) - a2)
-        b0, b1, b2, b3, b4, b5 = _correct(b0, b1, b2, b3, b4, b5, half_dt2 * (tqy * inv_j) - b2)
-        c0, c1, c2, c3, c4, c5 = _correct(c0, c1, c2, c3, c4, c5, half_dt2 * (tqz * inv_j) - c2)
+        x0, x1, x2, x3, x4, x5 = gear_correct((x0, x1, x2, x3, x4, x5),
+                                              half_dt2 * (fx * inv_m + gx))
+        y0, y1, y2, y3, y4, y5 = gear_correct((y0, y1, y2, y3, y4, y5), half_dt2 * (fy * inv_m))
+        z0, z1, z2, z3, z4, z5 = gear_correct((z0, z1, z2, z3, z4, z5),
+                                              half_dt2 * (fz * inv_m + gz))
+        a0, a1, a2, a3, a4, a5 = gear_correct((a0, a1, a2, a3, a4, a5), half_dt2 * (tqx * inv_j))
+        b0, b1, b2, b3, b4, b5 = gear_correct((b0, b1, b2, b3, b4, b5), half_dt2 * (tqy * inv_j))
+        c0, c1, c2, c3, c4, c5 = gear_correct((c0, c1, c2, c3, c4, c5), half_dt2 * (tqz * inv_j))
         vx = x1 * inv_dt
         vy = y1 * inv_dt
         vz = z1 * inv_dt
@@ -1158,6 +1172,27 @@ def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
     ist[I_NB_BUILDS] = nb_builds
     ist[I_STATUS] = status
     return status
+
+
+@njit(cache=True)
+def _run_gear(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
+    return _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, False)
+
+
+@njit(cache=True)
+def _run_hybrid(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
+    return _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, True)
+
+
+@njit(cache=True)
+def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
+    """Advance the state by at most `max_steps` steps; return a status code (see module).
+
+    For the hybrid integrator a free flight counts as one step.
+    """
+    if int(prm[P_SCHEME]) == SCHEME_HYBRID:
+        return _run_hybrid(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps)
+    return _run_gear(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps)
 
 
 @njit(cache=True)
