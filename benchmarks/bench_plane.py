@@ -5,10 +5,11 @@
 Measured, as medians of --repeat interleaved runs, in CPU time of this process
 (`time.process_time`, so that other work on a shared machine counts less than in wall time):
 
-  1. ns per Gear step in 3D, on the triangular lattice and on disordered planes whose tile
-     grows from 64 to 4096 sphere diameters (a step must not cost more on a larger tile),
-     beside the 2D kernel's ns per step at its own default point as a yardstick of the
-     machine's speed at the time;
+  1. ns per Gear step in 3D: on the triangular lattice with tiles from 144 to ~10^6 spheres
+     (the same plane, so the same motion: only the tile's size changes; a step must not cost
+     more on a larger tile), on disordered planes from 64 to 4096 diameters long, and at a
+     point in contact most of the time (the square lattice's groove); beside the 2D kernel's
+     ns per step at its default point, a yardstick of the machine's speed at the time;
   2. CPU time per simulated second of Gear and of the hybrid at phi = 2.25, sin theta = 0.08
      on the triangular lattice (the target: the hybrid at least 5x faster), and
   3. the hybrid's speed-up against the fraction of time in contact, over points from airborne
@@ -31,7 +32,7 @@ from bumpyline import MODEL_VERSION, Scenario
 from bumpyline import _kernel as K2
 from bumpyline import _kernel3d as K3
 from bumpyline import engine
-from bumpyline.plane import PlaneParams, build_tile, pack, simulate_plane
+from bumpyline.plane import PlaneParams, build_tile, lattice_tile, pack, simulate_plane
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "lammps"))
 try:
@@ -51,9 +52,10 @@ def have_lammps() -> bool:
         return False
 
 
-def ns_per_step_3d(p: PlaneParams, steps: int) -> float:
-    """CPU ns per Gear step, after a warm-up of 20 000 steps (the launch transient)."""
-    tile = build_tile(p)
+def ns_per_step_3d(p: PlaneParams, steps: int, tile=None) -> tuple[float, float]:
+    """CPU ns per Gear step after a warm-up of 20 000 steps (the launch transient), and the
+    fraction of the timed steps in contact (a step's cost grows with its contacts)."""
+    tile = build_tile(p) if tile is None else tile
     prm, st, ist, nb_i, nb_f = pack(p, tile)
     sx, sy = tile.centres[:, 0].copy(), tile.centres[:, 1].copy()
     imp = np.empty((1 << 16, K3.NI))
@@ -62,6 +64,7 @@ def ns_per_step_3d(p: PlaneParams, steps: int) -> float:
     K3.advance(st, ist, prm, *args, 20000)
     ist[K3.I_NIMP] = ist[K3.I_NWIN] = 0
     s0 = int(ist[K3.I_STEP])
+    c0, tt0 = st[K3.S_CONTACT_TIME], st[K3.S_T]
     t0 = time.process_time()
     while int(ist[K3.I_STEP]) - s0 < steps:
         status = K3.advance(st, ist, prm, *args, steps - (int(ist[K3.I_STEP]) - s0))
@@ -69,7 +72,8 @@ def ns_per_step_3d(p: PlaneParams, steps: int) -> float:
             ist[K3.I_NIMP] = ist[K3.I_NWIN] = 0
         elif status != K3.RUNNING:
             break
-    return 1e9 * (time.process_time() - t0) / (int(ist[K3.I_STEP]) - s0)
+    ns = 1e9 * (time.process_time() - t0) / (int(ist[K3.I_STEP]) - s0)
+    return ns, (st[K3.S_CONTACT_TIME] - c0) / (st[K3.S_T] - tt0)
 
 
 def ns_per_step_2d(steps: int) -> float:
@@ -119,22 +123,31 @@ def main(argv=None) -> int:
            "model_version": MODEL_VERSION, "repeat": a.repeat, "clock": "process CPU time"}
 
     # 1. ns per Gear step against the tile's size
-    tiles = {"triangular lattice": PlaneParams(**POINT, spacings=10**6, max_time=1e9)}
-    for length in (64, 256, 1024, 4096):
-        tiles[f"disordered, tile {length} x 64 diameters"] = PlaneParams(
-            lattice=None, coverage=0.5, phi=2.25, sin_theta=0.12, spacings=10**6, max_time=1e9,
-            tile_length=length * 0.01, tile_width=64 * 0.01)
-    for p in tiles.values():  # the tiles are built (and the kernels loaded) outside the clock
-        build_tile(p)
-    ns3 = {k: [] for k in tiles}
+    long = dict(spacings=10**6, max_time=1e9, rest_time=1e9, runaway_flight=1e9,
+                runaway_hop=1e9)
+    tri = PlaneParams(**POINT, **long)
+    cases = {}
+    for width in (0.1, 1.0, 4.0, 16.0):  # m: the same lattice, tiles of growing size
+        t = lattice_tile("triangular", tri.r, tri.spacing, 0.0, width)
+        cases[f"triangular lattice, phi 2.25, sin 0.08, tile {width:g} m wide"] = (tri, t)
+    for length in (64, 256, 1024, 4096):  # steady motion at phi = 4 (other realisations)
+        p = PlaneParams(lattice=None, coverage=0.5, phi=4.0, sin_theta=0.1, **long,
+                        tile_length=length * 0.01, tile_width=64 * 0.01)
+        cases[f"disordered, phi 4, sin 0.1, tile {length} x 64 diameters"] = (p, build_tile(p))
+    groove = PlaneParams(lattice="square", phi=2.0, sin_theta=0.06, **long)
+    cases["square lattice, groove"] = (groove, build_tile(groove))
+    pocket = PlaneParams(lattice="triangular", sin_theta=0.0, vx0=0.02, **long)
+    cases["at rest in a triangular pocket (3 contacts)"] = (pocket, build_tile(pocket))
+    ns3 = {k: [] for k in cases}
     ns2 = []
     for _ in range(a.repeat):
         ns2.append(ns_per_step_2d(steps))
-        for k, p in tiles.items():
-            ns3[k].append(ns_per_step_3d(p, steps))
+        for k, (p, t) in cases.items():
+            ns3[k].append(ns_per_step_3d(p, steps, t))
     out["ns_per_gear_step_2d_kernel"] = med(ns2)
-    out["ns_per_gear_step_3d"] = {k: med(v) for k, v in ns3.items()}
-    out["tile_spheres"] = {k: build_tile(p).n_spheres for k, p in tiles.items()}
+    out["ns_per_gear_step_3d"] = {k: med([x[0] for x in v]) for k, v in ns3.items()}
+    out["contact_fraction_timed"] = {k: med([x[1] for x in v]) for k, v in ns3.items()}
+    out["tile_spheres"] = {k: t.n_spheres for k, (p, t) in cases.items()}
 
     # 2. and 3. hybrid against Gear per simulated second, and against the contact fraction
     points = {
@@ -181,7 +194,8 @@ def main(argv=None) -> int:
           f"CPU time of this process; machine shared)")
     print(f"2D kernel, its default point: {out['ns_per_gear_step_2d_kernel']:.1f} ns/step")
     for k, v in out["ns_per_gear_step_3d"].items():
-        print(f"3D Gear, {k} ({out['tile_spheres'][k]} spheres): {v:.1f} ns/step")
+        print(f"3D Gear, {k} ({out['tile_spheres'][k]} spheres in the tile; in contact "
+              f"{100 * out['contact_fraction_timed'][k]:.0f} % of the time): {v:.1f} ns/step")
     print("point | contact fraction | Gear s/sim s | hybrid s/sim s | speed-up | "
           "v_x Gear | v_x hybrid")
     for k, v in table.items():

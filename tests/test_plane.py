@@ -260,7 +260,7 @@ def test_oblique_sliding_collision_conserves_angular_momentum_about_the_contact_
     dL = L1 - L0
     impulse = m.mass * np.linalg.norm(np.array(run.final["v"]) - v0)
     # |dL| <= |Q(t) - Q(0)| x impulse; Q moves by about the tangential travel in t_c
-    assert np.linalg.norm(dL) < 2e-5 * impulse
+    assert np.linalg.norm(dL) < 5e-6 * impulse  # measured: 2.3e-6 m
     assert np.linalg.norm(np.array(run.final["omega"]) - np.array(p.omega0)) > 1.0  # spun
 
 

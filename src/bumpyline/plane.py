@@ -795,8 +795,8 @@ def simulate_plane(p: PlaneParams, tile: Tile | None = None) -> PlaneRun:
                 bigger[:n] = win[:n]
                 win = bigger
         elif status in _ERRORS:
-            raise ParameterError(f"The run of {p!r} stopped at t = {st[K.S_T]:.6g} s: "
-                                 f"{_ERRORS[status]}.")
+            raise ParameterError(f"The 3D run stopped at t = {st[K.S_T]:.6g} s, x = "
+                                 f"{st[K.S_X]:.6g} m: {_ERRORS[status]}.")
         elif status != K.RUNNING:
             break
     wall = time.perf_counter() - start
