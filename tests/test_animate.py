@@ -50,7 +50,8 @@ def test_bad_rates_are_refused(kw):
 def test_gif_has_the_frames(tmp_path):
     from PIL import Image
 
-    info = animate(BASE, tmp_path / "ball.gif", max_frames=8, progress=False)
+    info = animate(Scenario(phi=2.25, sin_theta=0.08, line_balls=8, integrator="hybrid"),
+                   tmp_path / "ball.gif", max_frames=8, progress=False)
     assert info["frames"] == 8 and info["slow"] == pytest.approx(1.0, rel=0.01)
     with Image.open(tmp_path / "ball.gif") as im:
         assert im.n_frames == 8
@@ -69,8 +70,10 @@ def test_slowed_animation_shows_more_frames_per_simulated_second(tmp_path):
     assert b["slow"] == pytest.approx(3.0, rel=0.01)
 
 
-@pytest.mark.skipif(have_ffmpeg(), reason="ffmpeg present")
-def test_mp4_without_ffmpeg_is_a_clear_error(tmp_path):
+def test_mp4_without_ffmpeg_is_a_clear_error(tmp_path, monkeypatch):
+    from bumpyline import animate as A
+
+    monkeypatch.setattr(A, "ffmpeg_exe", lambda: None)     # neither on PATH nor imageio-ffmpeg
     run = simulate(animation_scenario(BASE), progress=False)
     with pytest.raises(ParameterError, match="ffmpeg"):
         animate_run(run, tmp_path / "ball.mp4")
@@ -108,7 +111,7 @@ def test_xyz_trajectory_round_trip(tmp_path):
     counts = {len(a) for _, a in frames}
     assert len(counts) == 1                      # the same atoms in every frame
     header, atoms = frames[3]
-    assert "Properties=species:S:1:pos:R:3:radius:R:1:orientation:R:4:velo:R:3:" in header
+    assert "Properties=type:S:1:pos:R:3:radius:R:1:orientation:R:4:velo:R:3:omega:R:3 " in header
     assert 'pbc="F F F"' in header and "Time=" in header
     ball = [a for a in atoms if a[0] == "B"]
     lines = [a for a in atoms if a[0] == "L"]
@@ -120,7 +123,7 @@ def test_xyz_trajectory_round_trip(tmp_path):
     q = np.array(b[4:8])
     assert np.linalg.norm(q) == pytest.approx(1.0)
     assert 2 * np.arctan2(q[2], q[3]) == pytest.approx(
-        (w["phi"] + np.pi) % (2 * np.pi) - np.pi, abs=1e-6)
+        (w["angle"] + np.pi) % (2 * np.pi) - np.pi, abs=1e-6)
     assert b[8] == pytest.approx(w["vx"]) and b[13] == pytest.approx(w["omega"])
     assert all(float(a[2]) == 0.0 and float(a[4]) == pytest.approx(run.scenario.r) for a in lines)
     assert float(header.split("Time=")[1].split()[0]) == pytest.approx(w["t"])

@@ -10,6 +10,8 @@ import argparse
 import dataclasses
 import json
 import math
+import subprocess
+import sys
 
 import matplotlib
 
@@ -27,7 +29,7 @@ from bumpyline.scenario import ParameterError
 TEST_PRESET = dataclasses.replace(
     C.QUICK, name="test", line_balls=60, long_line_balls=100, sin_step=0.02, launches=(0.2, 0.4),
     seeds=(0,), phase_phis=(2.0, 3.0), phase_line_balls=60, phase_launches=(0.2, 0.4),
-    phase_resolution=0.008, small_r_line_balls=30, kn_values=(2e6, 2e8), dt_divisors=(25, 100),
+    phase_resolution=0.008, small_r_line_balls=30, kn_values=(2e6, 2e8), dt_divisors=(40, 100),
     peak_sin_step=0.02)
 
 
@@ -212,8 +214,8 @@ def test_flights_after_pair_an_impact_with_the_next_flight():
 def test_steady_start_and_settling_agree_with_the_engine():
     sc = Scenario(phi=2.25, sin_theta=0.06, vx0=0.3, line_balls=60, integrator="hybrid")
     run = simulate(sc, progress=False)
-    t0 = C.steady_start_time(sc, run.windows)
-    w = run.windows[run.transient_windows]
+    t0 = C.steady_start_time(run.stored_record)
+    w = run.stored_record.windows[run.transient_windows]
     assert t0 == pytest.approx(w["t"] - w["duration"])
     from bumpyline.figures.fig02_velocity_vs_inclination import settle_line_balls
 
@@ -244,7 +246,7 @@ def test_combine_curves_takes_the_majority_region():
                 "v": np.array(v, float), "v_err": np.full(n, 0.01), "omega_R": np.array(v, float),
                 "v_all": np.array(v, float), "moving": np.array(region) != "A",
                 "launch_dependent": np.array(region) == "C", "regime": z.astype(str),
-                "mean_velocity": z, "steady_velocity": z, "velocity_std": z,
+                "mean_velocity": z, "mean_vx": z, "velocity_std": z,
                 "mean_omega_R": z, "steady": z.astype(bool), "tangential_share": z}
 
     c = C.combine_curves([curve(["A", "B", "B", "C"], [0, 0.1, 0.2, 0.5]),
@@ -309,3 +311,17 @@ def test_workers_and_dask_exclude_each_other(tmp_path, monkeypatch, capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["reproduce", "--out", str(tmp_path), "--workers", "2", "--dask", "local"])
     assert e.value.code == 2
+
+
+@pytest.mark.slow
+def test_quick_reproduction_of_the_paper(tmp_path):
+    """`bumpyline reproduce --quick` from an empty store, as the README runs it (minutes):
+    every claim gets a verdict, and the store stays under its budget (docs/sweeps.md)."""
+    out = tmp_path / "report"
+    p = subprocess.run([sys.executable, "-m", "bumpyline.cli", "reproduce", "--quick", "--out",
+                        str(out), "--no-progress"], capture_output=True, text=True, timeout=3600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    assert len(claims) >= 16
+    assert all(c["verdict"] in ("agrees", "partly agrees", "disagrees") for c in claims), claims
+    assert (out / "runs.sqlite").stat().st_size < 400e6

@@ -10,10 +10,18 @@ from __future__ import annotations
 import numpy as np
 
 
-def _pyplot():
+__all__ = ["pyplot", "plot_velocities", "plot_path", "plot_run"]
+
+
+def pyplot():
+    """matplotlib.pyplot, on the Agg backend unless a non-interactive one is already set (so
+    that figures are written without a display); the package's only way to reach pyplot."""
     import matplotlib
 
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "pgf"):
+    backend = matplotlib.get_backend().lower()
+    # a notebook's backend (module://matplotlib_inline..., ipympl) shows figures inline: keep it
+    if not backend.startswith("module://") and backend not in ("agg", "pdf", "svg", "cairo",
+                                                                 "pgf"):
         try:
             matplotlib.use("Agg")
         except Exception:  # noqa: BLE001 - an interactive backend already in use is fine
@@ -25,16 +33,16 @@ def _pyplot():
 
 def plot_velocities(run, ax=None):
     """Windowed v_x(t) and omega R(t) (rolling sense: -omega R), with v̄ and the transient."""
-    plt = _pyplot()
+    plt = pyplot()
     if ax is None:
         _, ax = plt.subplots()
     w = run.windows
     R = run.scenario.R
     ax.plot(w["t"], w["vx"], lw=0.8, label=r"$v_x$ (window average)")
     ax.plot(w["t"], -w["omega"] * R, lw=0.8, alpha=0.8, label=r"$-\omega R$")
-    if run.transient_windows < len(w) and run.transient_windows > 0:
-        ax.axvline(w["t"][run.transient_windows], color="grey", ls=":", lw=1,
-                   label="end of transient")
+    t0 = run.steady_start_time
+    if 0 < t0 < float("inf"):
+        ax.axvline(t0, color="grey", ls=":", lw=1, label="end of transient")
     if run.regime == "B":
         ax.axhline(run.mean_velocity, color="k", ls="--", lw=1,
                    label=rf"$\bar v$ = {run.mean_velocity:.4g} m/s")
@@ -46,7 +54,7 @@ def plot_velocities(run, ax=None):
 
 def plot_path(run, ax=None, last_line_balls: float = 4.0):
     """The ball's centre over the last few line balls, with the line balls drawn to scale."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.patches import Circle
 
     if ax is None:
@@ -73,7 +81,7 @@ def plot_path(run, ax=None, last_line_balls: float = 4.0):
 
 def plot_run(run, path: str | None = None):
     """The three-panel summary figure of a run; saved to `path` if given.  Returns the Figure."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 7), gridspec_kw={"height_ratios": [1.3, 1]})
     plot_velocities(run, axes[0])
     s = run.scenario

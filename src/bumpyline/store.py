@@ -1,12 +1,29 @@
-"""A `Store` is an embedded, crash-safe table of completed runs keyed by what produced them.
+"""A `Store` is an embedded, crash-safe table of completed runs' records, keyed by what produced them.
 
-Each row is one run: the key `scenario_key(scenario)` (sha256 of the canonical JSON of the
-scenario's fields and the model version), the scenario, its summary (`Run.to_dict()`, JSON)
-and, when asked for, its impact and window tables (compressed numpy blobs).  The store is a
-single SQLite file (standard library) in WAL mode: every `put` is one atomic transaction, so a
-process killed at any moment, even by SIGKILL, leaves every completed run in place and never a
-half-written row; several processes may write at once (they queue on SQLite's lock, up to the
-busy timeout), and a key is written once, so nothing is lost or duplicated.
+Each row is one run: the key `scenario_key(scenario)` (sha256 of the canonical JSON of what
+changes the trajectory, `Scenario.trajectory_dict()`, and the model version), the scenario,
+the run's record (`bumpyline.analysis.Record`: its scalars as JSON, its tables compactly
+encoded, see "Records" below) and its provenance (bumpyline, model and numba versions, the
+CPU).  Summaries (`Run.to_dict()`) are computed from records by `bumpyline.analysis.measure`
+with the analysis settings asked for, and cached in a second table keyed by the run and the
+settings' fingerprint; a new analysis re-reads the records and never reruns the MD.
+
+The store is a single SQLite file (standard library) in WAL mode: every write is one atomic
+transaction, so a process killed at any moment, even by SIGKILL, leaves every completed run in
+place and never a half-written row; several processes may write at once (they queue on
+SQLite's lock, up to the busy timeout), and a key is written once, so nothing is lost or
+duplicated.
+
+Records
+-------
+A record's tables are kept to a documented precision, not bit for bit (docs/sweeps.md,
+"Records"): each float column is rounded to a step of 2**-b of its largest magnitude in the
+run (b bits: `PRECISION_BITS`), predicted from the previous row (positions from the velocities,
+times from the previous time), and the integer residuals are byte-shuffled and zlib-compressed.
+A record with more than `STORE_MAX_WINDOWS` windows has neighbouring windows merged in pairs
+until it fits; their second moment of v_x (`vx2`) keeps the spread of the windowed v_x exact.
+`stored_record(record)` returns a record exactly as the store gives it back; measurements are
+always computed from that form, so a run and its stored copy report the same bits.
 
 Model versions
 --------------
@@ -14,32 +31,37 @@ The model version (`bumpyline.engine.MODEL_VERSION`) is part of the key, so resu
 versions can never be confused for one another.  They are not mixed silently either: opening
 for writing a store that holds runs of another model version raises `StoreVersionError`
 unless ``allow_other_versions=True`` (CLI: ``--allow-other-versions``); the old rows are then
-kept, apart, and `get`, `len`, `keys` and `items` only see the store's current version.
-Reading (``readonly=True``, e.g. `bumpyline export`) is always allowed.
+kept, apart, and `get`, `len`, `keys` and `items` only see the store's current version.  A
+store written before records were kept (model version 4 and older, store schema 1) is refused
+for writing, always; it can still be read (``readonly=True``, e.g. `bumpyline export`).
 """
 
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import os
 import sqlite3
 import time
-import zlib
 from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
 
+from .analysis import (AnalysisSettings, Record, measure,
+                       resolve_settings, summary as _summary)
+from .codec import (PRECISION_BITS, STORE_MAX_WINDOWS, decode_record, encode_record,
+                    pack_array, stored_record, unpack_array)
 from .engine import MODEL_VERSION
 from .scenario import ParameterError, Scenario
 
 __all__ = ["Store", "StoreError", "StoreVersionError", "scenario_key", "canonical_json",
-           "pack_array", "unpack_array"]
+           "pack_array", "unpack_array", "encode_record", "decode_record", "stored_record",
+           "STORE_MAX_WINDOWS", "PRECISION_BITS"]
 
-#: Layout of the SQLite file; bumped if the tables change.
-SCHEMA_VERSION = "1"
+#: Layout of the SQLite file; bumped if the tables change.  Schema 1 (model version 4 and
+#: older) kept a summary per run; schema 2 keeps the record.
+SCHEMA_VERSION = "2"
 #: Seconds a writer waits for another writer's transaction before giving up.
 BUSY_TIMEOUT = 60.0
 #: Keys per SELECT ... IN (...) (SQLite's default limit on bound variables is 32766).
@@ -50,12 +72,18 @@ CREATE TABLE IF NOT EXISTS runs (
     key           TEXT PRIMARY KEY,
     model_version TEXT NOT NULL,
     scenario      TEXT NOT NULL,
-    summary       TEXT NOT NULL,
-    impacts       BLOB,
-    windows       BLOB,
+    record        TEXT NOT NULL,
+    tables        BLOB NOT NULL,
+    provenance    TEXT NOT NULL,
     created       REAL NOT NULL
 );
 CREATE INDEX IF NOT EXISTS runs_model_version ON runs (model_version);
+CREATE TABLE IF NOT EXISTS summaries (
+    key      TEXT NOT NULL,
+    analysis TEXT NOT NULL,
+    summary  TEXT NOT NULL,
+    PRIMARY KEY (key, analysis)
+);
 CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
 
@@ -75,31 +103,18 @@ def canonical_json(obj: Any) -> str:
 
 def scenario_key(scenario: Scenario, model_version: str = MODEL_VERSION) -> str:
     """The content hash that identifies a run: sha256 hex of the canonical JSON of
-    ``{"model_version": ..., "scenario": scenario.to_dict()}``.
+    ``{"model_version": ..., "scenario": scenario.trajectory_dict()}``.
 
-    Scenario validation normalises values (``phi=2`` is stored as ``2.0``), so equal scenarios
-    have equal keys however they were written.
+    Only what changes the trajectory is in it: scenarios that run identically (``phi=2`` and
+    ``phi=2.0``, dt None and dt equal to the derived one, two seeds of a regular line) have
+    one key.
     """
-    text = canonical_json({"model_version": str(model_version), "scenario": scenario.to_dict()})
+    text = canonical_json({"model_version": str(model_version),
+                           "scenario": scenario.trajectory_dict()})
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def pack_array(a: np.ndarray | None) -> bytes | None:
-    """A numpy array as zlib-compressed ``.npy`` bytes (dtype and shape included), or None."""
-    if a is None:
-        return None
-    buf = io.BytesIO()
-    np.save(buf, np.ascontiguousarray(a), allow_pickle=False)
-    return zlib.compress(buf.getvalue(), 6)
-
-
-def unpack_array(b: bytes | None) -> np.ndarray | None:
-    """The inverse of `pack_array`."""
-    if b is None:
-        return None
-    return np.load(io.BytesIO(zlib.decompress(b)), allow_pickle=False)
-
-
+# ---------------------------------------------------------------------- the store
 class Store:
     """The runs of one or more sweeps, in one SQLite file.
 
@@ -121,13 +136,15 @@ class Store:
         The file is not a SQLite database / not a bumpyline store, is missing (read-only), or
         cannot be created.
     StoreVersionError
-        Opened for writing, the store holds runs of another model version.
+        Opened for writing, the store holds runs of another model version, or was written by
+        a bumpyline that kept summaries only (store schema 1, model version 4 and older).
 
     Examples
     --------
     >>> with Store("runs.db") as store:                      # doctest: +SKIP
     ...     summaries = run_scenarios(scenarios, store=store)
     ...     store.get(scenarios[0])["mean_velocity"]
+    ...     store.get(scenarios[0], AnalysisSettings(drift_tol=0.1))["regime"]
     """
 
     def __init__(self, path, *, readonly: bool = False, allow_other_versions: bool = False,
@@ -136,6 +153,7 @@ class Store:
         self.readonly = bool(readonly)
         self.model_version = str(model_version)
         self._conn = None
+        self.schema = SCHEMA_VERSION
         if readonly and not os.path.exists(self.path):
             raise StoreError(f"No store at {self.path!r}.")
         try:
@@ -149,13 +167,25 @@ class Store:
             conn.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT * 1000)}")
             tables = {r[0] for r in conn.execute(
                 "SELECT name FROM sqlite_master WHERE type = 'table'")}
-            if readonly:
-                if "runs" not in tables:
-                    raise StoreError(f"{self.path!r} is not a bumpyline store (no 'runs' table).")
-            else:
-                if tables and "runs" not in tables:
-                    raise StoreError(f"{self.path!r} is an SQLite file but not a bumpyline store; "
-                                     "refusing to add tables to it.")
+            if readonly and "runs" not in tables:
+                raise StoreError(f"{self.path!r} is not a bumpyline store (no 'runs' table).")
+            if tables and "runs" not in tables:
+                raise StoreError(f"{self.path!r} is an SQLite file but not a bumpyline store; "
+                                 "refusing to add tables to it.")
+            if "runs" in tables:
+                columns = {r[1] for r in conn.execute("PRAGMA table_info(runs)")}
+                if "record" not in columns:
+                    self.schema = "1"
+            if not readonly:
+                if self.schema == "1":
+                    versions = sorted({v for (v,) in conn.execute(
+                        "SELECT DISTINCT model_version FROM runs")})
+                    raise StoreVersionError(
+                        f"Store {self.path!r} was written by model version "
+                        f"{', '.join(versions) or '4 or older'}, which kept summaries only; "
+                        f"this is model version {self.model_version}, which keeps each run's "
+                        "record: give a new --store path (or move this file aside) to start "
+                        "a new store; `bumpyline export` still reads this one.")
                 # WAL: readers never block the writer, a commit is one append, and a killed
                 # process leaves the database consistent.  synchronous=NORMAL keeps every
                 # committed transaction across a process kill (only power loss can drop the
@@ -207,6 +237,12 @@ class Store:
     def _key(self, item: Scenario | str) -> str:
         return item if isinstance(item, str) else scenario_key(item, self.model_version)
 
+    def _old(self, what: str):
+        if self.schema == "1":
+            raise StoreError(f"Store {self.path!r} was written by model version 4 or older and "
+                             f"holds no records: {what} needs a store written by this version "
+                             "(`bumpyline export` reads this one).")
+
     # ------------------------------------------------------------------ reading
     def model_versions(self) -> dict[str, int]:
         """Number of runs per model version held in the file."""
@@ -223,95 +259,157 @@ class Store:
         row = self._db.execute("SELECT 1 FROM runs WHERE key = ?", (self._key(item),)).fetchone()
         return row is not None
 
-    def get(self, item: Scenario | str) -> dict | None:
-        """The summary of a scenario's run (or of a key), or None if not stored."""
-        row = self._db.execute("SELECT summary FROM runs WHERE key = ?",
-                               (self._key(item),)).fetchone()
-        return None if row is None else json.loads(row[0])
+    def get_record(self, item: Scenario | str) -> Record | None:
+        """The record of a scenario's run (or of a key), or None if not stored."""
+        self._old("get_record")
+        row = self._db.execute("SELECT scenario, record, tables, provenance FROM runs "
+                               "WHERE key = ?", (self._key(item),)).fetchone()
+        if row is None:
+            return None
+        sc, rec, blob, prov = row
+        return decode_record(Scenario.from_dict(json.loads(sc)), rec, blob, json.loads(prov))
 
-    def get_many(self, items: Iterable[Scenario | str], *, with_arrays_flag: bool = False
-                 ) -> dict:
+    def get(self, item: Scenario | str, analysis: AnalysisSettings | dict | None = None
+            ) -> dict | None:
+        """The summary of a scenario's run (or of a key) with these analysis settings
+        (default: the paper's), or None if not stored."""
+        key = self._key(item)
+        got = self.get_many([key], analysis=analysis)
+        if key not in got:
+            return None
+        out = got[key]
+        if isinstance(item, Scenario):
+            out["scenario"] = item.to_dict()
+        return out
+
+    def get_many(self, items: Iterable[Scenario | str],
+                 analysis: AnalysisSettings | dict | None = None) -> dict:
         """{key: summary} for the given scenarios (or keys) that are stored; absent ones are
-        left out.  One query per 900 keys.
-
-        With ``with_arrays_flag`` the values are ``(summary, has_arrays)``.
-        """
-        keys = [self._key(k) for k in items]
-        out = {}
-        col = ", impacts IS NOT NULL AND windows IS NOT NULL" if with_arrays_flag else ""
+        left out.  Summaries cached for these settings are read; the others are computed from
+        the records (and cached, unless the store is read-only).  One query per 900 keys."""
+        st = resolve_settings(analysis)
+        keys = list(dict.fromkeys(self._key(k) for k in items))
+        out: dict[str, dict] = {}
+        if self.schema == "1":
+            for i in range(0, len(keys), _BATCH):
+                chunk = keys[i:i + _BATCH]
+                q = f"SELECT key, summary FROM runs WHERE key IN ({','.join('?' * len(chunk))})"
+                for key, text in self._db.execute(q, chunk):
+                    out[key] = json.loads(text)
+            return out
+        fp = st.fingerprint()
         for i in range(0, len(keys), _BATCH):
             chunk = keys[i:i + _BATCH]
-            q = (f"SELECT key, summary{col} FROM runs WHERE key IN "
-                 f"({','.join('?' * len(chunk))})")
-            for row in self._db.execute(q, chunk):
-                summary = json.loads(row[1])
-                out[row[0]] = (summary, bool(row[2])) if with_arrays_flag else summary
+            marks = ",".join("?" * len(chunk))
+            for key, text in self._db.execute(
+                    f"SELECT key, summary FROM summaries WHERE analysis = ? AND key IN ({marks})",
+                    [fp, *chunk]):
+                out[key] = json.loads(text)
+            missing = [k for k in chunk if k not in out]
+            if not missing:
+                continue
+            marks = ",".join("?" * len(missing))
+            fresh = []
+            for key, sc, rec, blob, prov in self._db.execute(
+                    f"SELECT key, scenario, record, tables, provenance FROM runs WHERE key IN "
+                    f"({marks})", missing):
+                scenario = Scenario.from_dict(json.loads(sc))
+                record = decode_record(scenario, rec, blob, json.loads(prov))
+                out[key] = _summary(record, measure(record, st))
+                fresh.append((key, out[key]))
+            if fresh and not self.readonly:
+                self._put_summaries(fresh, fp)
         return out
 
     def get_arrays(self, item: Scenario | str) -> tuple[np.ndarray, np.ndarray] | None:
-        """(impacts, windows) of a run stored with its tables, else None.
+        """(impacts, windows) of a stored run, as stored (see "Records"), else None.
 
         The arrays have `bumpyline.IMPACT_DTYPE` and `bumpyline.WINDOW_DTYPE`, as in `Run`.
         """
-        row = self._db.execute("SELECT impacts, windows FROM runs WHERE key = ?",
-                               (self._key(item),)).fetchone()
-        if row is None or row[0] is None or row[1] is None:
-            return None
-        return unpack_array(row[0]), unpack_array(row[1])
+        if self.schema == "1":
+            row = self._db.execute("SELECT impacts, windows FROM runs WHERE key = ?",
+                                   (self._key(item),)).fetchone()
+            if row is None or row[0] is None or row[1] is None:
+                return None
+            return unpack_array(row[0]), unpack_array(row[1])
+        rec = self.get_record(item)
+        return None if rec is None else (rec.impacts, rec.windows)
 
     def keys(self) -> list[str]:
         """Keys of this model version's runs, in the order they were stored."""
         return [r[0] for r in self._db.execute(
             "SELECT key FROM runs WHERE model_version = ? ORDER BY rowid", (self.model_version,))]
 
-    def items(self) -> Iterator[tuple[Scenario, dict]]:
+    def items(self, analysis: AnalysisSettings | dict | None = None
+              ) -> Iterator[tuple[Scenario, dict]]:
         """(Scenario, summary) of this model version's runs, in the order they were stored."""
-        for _, sc, summary in self._rows(self.model_version):
-            yield Scenario.from_dict(sc), summary
+        for row in self.rows(analysis=analysis):
+            yield Scenario.from_dict(row["scenario"]), row["summary"]
 
-    def rows(self, all_versions: bool = False) -> Iterator[dict]:
-        """Raw rows as dicts: key, model_version, scenario (dict), summary (dict).
+    def records(self) -> Iterator[Record]:
+        """The records of this model version's runs, in the order they were stored (for
+        re-analysis: `bumpyline.analysis.measure(record, settings)`)."""
+        self._old("records")
+        for sc, rec, blob, prov in self._db.execute(
+                "SELECT scenario, record, tables, provenance FROM runs WHERE model_version = ? "
+                "ORDER BY rowid", (self.model_version,)):
+            yield decode_record(Scenario.from_dict(json.loads(sc)), rec, blob, json.loads(prov))
+
+    def rows(self, all_versions: bool = False, analysis: AnalysisSettings | dict | None = None
+             ) -> Iterator[dict]:
+        """Rows as dicts: key, model_version, scenario (dict), summary (dict).
 
         Unlike `items`, this works for runs of other model versions too
-        (``all_versions=True``), whose scenarios may no longer be valid `Scenario` fields.
+        (``all_versions=True``), whose scenarios may no longer be valid `Scenario` fields, and
+        for stores written by model version 4 and older (their stored summaries).
         """
-        q = "SELECT key, model_version, scenario, summary FROM runs"
+        q = "SELECT key, model_version, scenario FROM runs"
         args: tuple = ()
         if not all_versions:
             q += " WHERE model_version = ?"
             args = (self.model_version,)
-        for key, version, sc, summary in self._db.execute(q + " ORDER BY rowid", args):
-            yield {"key": key, "model_version": version, "scenario": json.loads(sc),
-                   "summary": json.loads(summary)}
-
-    def _rows(self, version):
-        for key, sc, summary in self._db.execute(
-                "SELECT key, scenario, summary FROM runs WHERE model_version = ? ORDER BY rowid",
-                (version,)):
-            yield key, json.loads(sc), json.loads(summary)
+        rows = list(self._db.execute(q + " ORDER BY rowid", args))
+        for i in range(0, len(rows), _BATCH):
+            chunk = rows[i:i + _BATCH]
+            summaries = self.get_many([k for k, _, _ in chunk], analysis=analysis)
+            for key, version, sc in chunk:
+                yield {"key": key, "model_version": version, "scenario": json.loads(sc),
+                       "summary": summaries[key]}
 
     # ------------------------------------------------------------------ writing
-    def put(self, scenario: Scenario, summary: dict, impacts: np.ndarray | None = None,
-            windows: np.ndarray | None = None) -> None:
-        """Store a run's summary (and optionally its tables), in one atomic transaction.
+    def put(self, scenario: Scenario, record: Record) -> None:
+        """Store a run's record, in one atomic transaction (a key already present is kept:
+        runs are deterministic)."""
+        scalars, blob = encode_record(record)
+        self.put_packed(scenario, scalars, blob, record.provenance)
 
-        A key already present keeps its summary (runs are deterministic: only ``wall_time``
-        could differ); tables given for a row stored without them are added to it.
+    def put_packed(self, scenario: Scenario, scalars_json: str, tables: bytes,
+                   provenance: dict, summaries: dict | None = None) -> None:
+        """`put` with the record already encoded (`encode_record`): sweep workers do that
+        work, the writer only inserts.  `summaries` ({fingerprint: summary}) are cached with it.
         """
-        self.put_packed(scenario, json.dumps(summary, allow_nan=False),
-                        pack_array(impacts), pack_array(windows))
-
-    def put_packed(self, scenario: Scenario, summary_json: str, impacts: bytes | None = None,
-                   windows: bytes | None = None) -> None:
-        """`put` with the summary already as JSON text and the tables already packed (as
-        `pack_array` does): sweep workers do that work, the writer only inserts."""
         if self.readonly:
             raise StoreError(f"Store {self.path!r} is open read-only.")
+        self._old("writing")
         key = scenario_key(scenario, self.model_version)
-        self._db.execute(
-            "INSERT INTO runs (key, model_version, scenario, summary, impacts, windows, created) "
-            "VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT (key) DO UPDATE SET "
-            "impacts = COALESCE(runs.impacts, excluded.impacts), "
-            "windows = COALESCE(runs.windows, excluded.windows)",
-            (key, self.model_version, canonical_json(scenario.to_dict()), summary_json,
-             impacts, windows, time.time()))
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            self._db.execute(
+                "INSERT OR IGNORE INTO runs (key, model_version, scenario, record, tables, "
+                "provenance, created) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (key, self.model_version, canonical_json(scenario.to_dict()), scalars_json,
+                 tables, canonical_json(provenance), time.time()))
+            for fp, s in (summaries or {}).items():
+                self._db.execute("INSERT OR IGNORE INTO summaries VALUES (?, ?, ?)",
+                                 (key, fp, json.dumps(s, allow_nan=False)))
+            self._db.execute("COMMIT")
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+
+    def _put_summaries(self, items, fp: str) -> None:
+        try:
+            self._db.executemany("INSERT OR IGNORE INTO summaries VALUES (?, ?, ?)",
+                                 [(k, fp, json.dumps(s, allow_nan=False)) for k, s in items])
+        except sqlite3.OperationalError:  # pragma: no cover - e.g. a read-only file
+            pass

@@ -13,36 +13,42 @@ machine rather than the model; a cached run keeps those of the process that comp
 
 from __future__ import annotations
 
-import atexit
 import copy
 import dataclasses
 import itertools
 import json
 import math
-import multiprocessing as mp
 import os
 import signal
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from .analysis import DEFAULT_SETTINGS, AnalysisSettings, measure, resolve_settings, summary
 from .engine import MODEL_VERSION, simulate
 from .scenario import ParameterError, Scenario
-from .store import Store, pack_array, scenario_key
+from .codec import decode_record, encode_record
+from .store import Store, scenario_key
 
 __all__ = [
     "run_scenarios", "sweep", "Grid", "build_grid", "load_config", "config_from_dict",
     "to_dataset", "flatten_summary", "export_rows", "export_csv", "export_netcdf",
-    "SweepStats", "default_workers", "shutdown_pool", "MACHINE_KEYS",
+    "SweepStats", "default_workers", "shutdown_pool", "connect_dask", "DaskConnection",
+    "MACHINE_KEYS",
 ]
 
-#: Summary keys that measure the machine, not the model (left out of reproducibility checks).
-MACHINE_KEYS = ("wall_time", "steps_per_second")
+#: Summary keys that measure or name the machine, not the model (left out of reproducibility
+#: checks).
+MACHINE_KEYS = ("wall_time", "steps_per_second", "provenance")
+
+#: What --dask says without the optional package (one line; the CLI exits 2).
+DASK_MISSING = ("Dask runs need the optional package 'distributed': pip install "
+                "\"bumpyline[dask]\" (everything else runs without it).")
 
 #: Tasks kept queued per worker process: enough to keep every core busy, few enough that a
 #: killed sweep loses little and memory stays flat however large the grid.
@@ -50,10 +56,12 @@ _QUEUE_PER_WORKER = 2
 
 #: Units of the measurements (data variables and export columns).
 UNITS = {
-    "mean_velocity": "m/s", "steady_velocity": "m/s", "velocity_std": "m/s", "mean_vy": "m/s",
-    "mean_omega_R": "m/s", "collision_time": "s", "slip_time": "s", "gamma_n": "kg/s",
-    "timestep": "s", "simulated_time": "s", "wall_time": "s", "steps_per_second": "1/s",
-    "max_flight": "m", "impacts_per_line_ball": "1", "contact_fraction": "1",
+    "mean_velocity": "m/s", "final_velocity": "m/s", "mean_vx": "m/s", "velocity_std": "m/s",
+    "mean_vy": "m/s", "mean_omega_R": "m/s", "collision_time": "s", "slip_time": "s",
+    "effective_damping_time": "s", "gamma_n": "kg/s", "timestep": "s", "simulated_time": "s",
+    "wall_time": "s", "steps_per_second": "1/s", "max_flight": "m",
+    "impacts_per_line_ball": "1", "contact_fraction": "1", "drift": "1",
+    "steady_start_time": "s", "energy_error": "1",
     "dissipated_normal_share": "1", "dissipated_tangential_share": "1",
 }
 
@@ -77,35 +85,21 @@ def _check_workers(workers) -> int:
 
 # ---------------------------------------------------------------------- one run, anywhere
 def compute(scenario: Scenario, keep_arrays: bool = False):
-    """Simulate one scenario: (summary dict, packed impacts or None, packed windows or None).
+    """Simulate one scenario: (summary, record scalars JSON, record tables, provenance).
 
-    This is what a worker process or a Dask worker runs.  A run cut short by Ctrl-C is not a
-    result: it raises KeyboardInterrupt rather than being returned (and stored).
+    This is what a worker process or a Dask worker runs.  The summary is the measurement at
+    the default analysis settings (`Run.to_dict()`).  With `keep_arrays` (true whenever there
+    is a store to keep the record in) the record comes encoded as the store keeps it
+    (`bumpyline.store.encode_record`); otherwise the last three are None.
     """
     run = simulate(scenario, progress=False)
-    if run.termination == "interrupted":
+    if getattr(run, "termination", None) == "interrupted":  # pragma: no cover - older engines
         raise KeyboardInterrupt
-    summary = run.to_dict()
+    out = run.to_dict()
     if keep_arrays:
-        return summary, pack_array(run.impacts), pack_array(run.windows)
-    return summary, None, None
-
-
-def _worker_init() -> None:
-    # Ctrl-C goes to the whole process group; only the parent decides what to do with it.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-_warm = False
-
-
-def _warm_kernel() -> None:
-    """Load the compiled kernel in this process once, before forking workers, so that every
-    pool's workers inherit it instead of each loading numba's cache (~0.3 s a pool)."""
-    global _warm
-    if not _warm:
-        simulate(Scenario(line_balls=1, max_time=1e-3), progress=False)
-        _warm = True
+        scalars, tables = encode_record(run.record)
+        return out, scalars, tables, run.record.provenance
+    return out, None, None, None
 
 
 def _serial(scenarios, keep_arrays):
@@ -113,48 +107,75 @@ def _serial(scenarios, keep_arrays):
         yield i, compute(s, keep_arrays)
 
 
-_pool: tuple[ProcessPoolExecutor, int, int] | None = None  # (pool, workers, owner pid)
-_atexit_registered = False
+#: Seconds an idle worker process waits for work before it exits (the next sweep starts new
+#: ones, at ~1 s for the import of numba and the kernel); a pool is reused in between.
+POOL_IDLE_TIMEOUT = 300.0
 
 
-def _get_pool(workers: int) -> ProcessPoolExecutor:
-    """The process pool of this many workers, kept between calls (starting one costs ~40 ms,
-    as much as several short runs); `shutdown_pool` or interpreter exit stops it."""
-    global _pool, _atexit_registered
-    if _pool is not None and _pool[2] != os.getpid():
-        _pool = None  # inherited through a fork: the pool belongs to the parent
-    if _pool is not None:
-        ex, n, _ = _pool
-        if n == workers and not getattr(ex, "_broken", False):
-            return ex
-        shutdown_pool()
-    # fork where available: workers inherit the imported package and the loaded kernel for
-    # free; elsewhere the platform default.
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    if ctx is not None:
-        _warm_kernel()
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
-    if not _atexit_registered:
-        atexit.register(shutdown_pool)
-        _atexit_registered = True
-    _pool = (ex, workers, os.getpid())
-    return ex
+def _worker_init(parent_pid: int) -> None:
+    """Set up one worker process of the pool (runs in the worker)."""
+    # Ctrl-C goes to the whole process group; only the parent decides what to do with it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent(parent_pid)
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Make this worker end when its parent does, however the parent ends (kill -9 too).
+
+    loky's own clean-up is the idle timeout (a worker whose parent is gone exits once it has
+    waited `POOL_IDLE_TIMEOUT` for work, and only after its current run).  On Linux the kernel
+    does better: PR_SET_PDEATHSIG sends SIGKILL at once, even in the middle of a compiled run
+    (which holds the GIL, so no Python thread could act).  It fires when the *thread* that
+    started the worker ends, so a pool used from a short-lived thread loses its workers with
+    that thread; loky then marks the pool broken and the next call starts a new one.  Elsewhere
+    a daemon thread checks the parent once a second, between runs.  A worker holds nothing
+    to save: only the parent writes the store.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            pr_set_pdeathsig = 1
+            libc.prctl(pr_set_pdeathsig, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the thread below
+            pass
+        else:
+            if os.getppid() != parent_pid:  # the parent died before prctl took effect
+                os._exit(1)
+            return
+    import threading
+
+    def watch():  # pragma: no cover - not Linux
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="bumpyline-parent-watch", daemon=True).start()
+
+
+_pool = None  # the loky executor of the last call, for shutdown_pool
+
+
+def _get_pool(workers: int):
+    """loky's reusable process pool of this many workers: the same worker processes serve
+    every call until they have been idle for `POOL_IDLE_TIMEOUT` (starting them costs about a
+    second), a broken pool is replaced, and `shutdown_pool` stops it."""
+    from loky import get_reusable_executor
+
+    global _pool
+    _pool = get_reusable_executor(max_workers=workers, timeout=POOL_IDLE_TIMEOUT,
+                                  initializer=_worker_init, initargs=(os.getpid(),))
+    return _pool
 
 
 def shutdown_pool(kill: bool = False) -> None:
-    """Stop the worker processes `run_scenarios` keeps between calls (``kill``: at once)."""
+    """Stop the worker processes `run_scenarios` keeps between calls (``kill``: at once,
+    abandoning the runs in flight)."""
     global _pool
-    if _pool is None or _pool[2] != os.getpid():
-        _pool = None
-        return
-    ex = _pool[0]
-    _pool = None
-    if kill:
-        for p in list((getattr(ex, "_processes", None) or {}).values()):
-            p.terminate()
-        ex.shutdown(wait=False, cancel_futures=True)
-    else:
-        ex.shutdown(wait=True)
+    ex, _pool = _pool, None
+    if ex is not None:
+        ex.shutdown(wait=not kill, kill_workers=kill)
 
 
 def _process_pool(scenarios, keep_arrays, workers):
@@ -188,51 +209,90 @@ def _process_pool(scenarios, keep_arrays, workers):
             shutdown_pool(kill=True)
 
 
-def _dask(scenarios, keep_arrays, workers, dask):
+class DaskConnection:
+    """A Dask client, and the local cluster started for it if any; `close` stops only what
+    `connect_dask` opened (a client passed in stays open).  Also a context manager."""
+
+    def __init__(self, client, cluster=None, owned: bool = True):
+        self.client, self.cluster, self.owned = client, cluster, owned
+
+    def close(self) -> None:
+        if self.owned and self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
+
+    def __enter__(self) -> DaskConnection:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def connect_dask(dask, workers: int | None = None) -> DaskConnection:
+    """Connect to Dask as `run_scenarios` does.
+
+    Parameters
+    ----------
+    dask : "local", "tcp://host:port" or distributed.Client
+        "local" starts a LocalCluster on this machine (``workers`` single-threaded worker
+        processes, default all cores); an address connects to a running scheduler (20 s
+        timeout); a client is used as it is.
+    workers : int or None
+        Workers of a LocalCluster.
+
+    Raises
+    ------
+    ParameterError
+        distributed is not installed, the scheduler cannot be reached, or ``dask`` is none of
+        the above; one line.
+    """
     import logging
 
+    if hasattr(dask, "submit") and hasattr(dask, "gather"):
+        return DaskConnection(dask, owned=False)
+    if not isinstance(dask, str):
+        raise ParameterError("The 'dask' parameter of run_scenarios must be 'local', a "
+                             f"scheduler address or a distributed.Client. Got {dask!r} "
+                             "instead.")
     try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:  # pragma: no cover - distributed is a dependency
-        raise ParameterError("Dask sweeps need the 'distributed' package.") from None
-    cluster = client = None
-    own = not (hasattr(dask, "submit") and hasattr(dask, "gather"))
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ParameterError(DASK_MISSING) from None
+    if dask == "local":
+        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                               processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        return DaskConnection(Client(cluster), cluster)
+    try:
+        return DaskConnection(Client(dask, timeout="20s"))
+    except (OSError, TimeoutError, ValueError) as exc:
+        why = (str(exc).splitlines() or [type(exc).__name__])[0].strip("'\"")
+        raise ParameterError(f"Cannot connect to the Dask scheduler at {dask!r}: "
+                             f"{why}.") from None
+
+
+def _dask(scenarios, keep_arrays, workers, dask):
     futures = []
-    try:
-        if not own:
-            client = dask
-        elif dask == "local":
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
-            client = Client(cluster)
-        elif isinstance(dask, str):
-            try:
-                client = Client(dask, timeout="20s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                why = (str(exc).splitlines() or [type(exc).__name__])[0].strip("'\"")
-                raise ParameterError(f"Cannot connect to the Dask scheduler at {dask!r}: "
-                                     f"{why}.") from None
-        else:
-            raise ParameterError("The 'dask' parameter of run_scenarios must be 'local', a "
-                                 f"scheduler address or a distributed.Client. Got {dask!r} "
-                                 "instead.")
-        index = {}
-        for i, s in enumerate(scenarios):
-            f = client.submit(compute, s, keep_arrays, pure=False)
-            futures.append(f)
-            index[f.key] = i
-        for f, result in as_completed(futures, with_results=True):
-            yield index[f.key], result
-    finally:
-        if futures and client is not None:
-            try:
-                client.cancel(futures)
-            except Exception:  # pragma: no cover - best effort on the way out
-                pass
-        if own and client is not None:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+    with connect_dask(dask, workers) as conn:  # refuses in one line without distributed
+        from distributed import as_completed
+
+        client = conn.client
+        try:
+            index = {}
+            for i, s in enumerate(scenarios):
+                f = client.submit(compute, s, keep_arrays, pure=False)
+                futures.append(f)
+                index[f.key] = i
+            for f, result in as_completed(futures, with_results=True):
+                yield index[f.key], result
+        finally:
+            if futures:
+                try:
+                    client.cancel(futures)
+                except Exception:  # pragma: no cover - best effort on the way out
+                    pass
 
 
 # ---------------------------------------------------------------------- run_scenarios
@@ -257,37 +317,43 @@ def _open_store(store):
 
 def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = None,
                   workers: int | None = None, dask=None, progress: bool | None = None,
-                  keep_arrays: bool = False, stats: SweepStats | None = None) -> list[dict]:
+                  keep_arrays: bool = False, stats: SweepStats | None = None,
+                  analysis: AnalysisSettings | dict | None = None) -> list[dict]:
     """Run scenarios (each once), using and filling a store; the summaries in input order.
 
     Parameters
     ----------
     scenarios : iterable of Scenario
-        Identical scenarios (equal fields) are computed once; each position gets its summary.
+        Scenarios that run identically (equal `Scenario.trajectory_dict()`, hence one store
+        key) are computed once; each position gets its summary, with its own scenario.
     store : Store, path or None
         Runs found here (same key: scenario and model version) are not computed again; each
-        computed run is written as soon as it completes, so an interrupted call loses at most
-        the runs in flight.  A path opens (and closes) a Store.
+        computed run's record is written as soon as it completes, so an interrupted call loses
+        at most the runs in flight.  A path opens (and closes) a Store.
     workers : int or None
         Worker processes; None: every core this process may use; 1: serially in this process.
         With ``dask="local"``, the number of Dask workers.
     dask : None, "local", "tcp://host:port" or distributed.Client
-        Run on Dask: "local" starts a LocalCluster (one single-threaded process per worker),
-        an address connects to a running scheduler.  Workers return results; only this
-        process writes the store.  The workers need the same bumpyline installed.
+        Run on Dask (needs the extra ``pip install "bumpyline[dask]"``): "local" starts a
+        LocalCluster (one single-threaded process per worker), an address connects to a
+        running scheduler.  Workers return results; only this process writes the store.  The
+        workers need the same bumpyline installed.
     progress : bool or None
         A progress bar on stderr (runs done, found in the store, time left); None: only when
         stderr is a terminal.
     keep_arrays : bool
-        Store the impact and window tables as well (`Store.get_arrays`).  A stored run that
-        lacks them is computed again to add them.  Needs a store.
+        Needs a store.  Every stored run keeps its record, tables included
+        (`Store.get_record`, `Store.get_arrays`), so this only checks that there is a store.
     stats : SweepStats or None
         Filled in with the counts (requested, unique, cached, computed) if given.
+    analysis : AnalysisSettings, dict or None
+        The analysis settings of the summaries (default: the paper's).  Stored runs are
+        re-analysed from their records; nothing is simulated again for new settings.
 
     Returns
     -------
     list of dict
-        `Run.to_dict()` of each scenario, in order.
+        `Run.to_dict()` of each scenario (with `analysis`), in order.
     """
     t0 = time.perf_counter()
     scenarios = list(scenarios)
@@ -296,31 +362,33 @@ def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = 
             raise ParameterError(f"run_scenarios takes Scenario objects; item {i} is "
                                  f"{type(s).__name__}.")
     nworkers = _check_workers(workers)
+    settings = resolve_settings(analysis)
     if keep_arrays and store is None:
         raise ParameterError("keep_arrays=True needs a store to keep the arrays in.")
     store, opened = _open_store(store)
     try:
         version = store.model_version if store is not None else MODEL_VERSION
         keys = [scenario_key(s, version) for s in scenarios]
-        unique = dict(zip(keys, scenarios))
+        unique: dict[str, Scenario] = {}
+        for k, s in zip(keys, scenarios):
+            unique.setdefault(k, s)
         results: dict[str, dict] = {}
         if store is not None:
-            for k, (summary, has_arrays) in store.get_many(unique, with_arrays_flag=True).items():
-                if keep_arrays and not has_arrays:
-                    continue
-                results[k] = summary
+            results.update(store.get_many(unique, analysis=settings))
         missing = [k for k in unique if k not in results]
         todo = [unique[k] for k in missing]
         if todo and store is not None and store.readonly:
             raise ParameterError(f"{len(todo)} runs are missing from {store!r}, which is open "
                                  "read-only.")
+        # the record comes back encoded when it is to be stored or analysed here
+        encode = store is not None or settings != DEFAULT_SETTINGS
 
         if dask is not None and todo:
-            executor, gen = "dask", _dask(todo, keep_arrays, nworkers, dask)
+            executor, gen = "dask", _dask(todo, encode, nworkers, dask)
         elif nworkers == 1 or len(todo) <= 1 or dask is not None:
-            executor, gen = "serial", _serial(todo, keep_arrays)
+            executor, gen = "serial", _serial(todo, encode)
         else:
-            executor, gen = "processes", _process_pool(todo, keep_arrays, nworkers)
+            executor, gen = "processes", _process_pool(todo, encode, nworkers)
         st = stats if stats is not None else SweepStats()
         st.requested, st.unique, st.cached = len(scenarios), len(unique), len(results)
         st.computed, st.executor = 0, executor
@@ -334,13 +402,18 @@ def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = 
             bar = tqdm(total=len(unique), initial=len(results), unit="run", desc="runs",
                        file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
             bar.set_postfix_str(f"{len(results)} cached", refresh=True)
+        default_fp = DEFAULT_SETTINGS.fingerprint()
         try:
-            for i, (summary, impacts, windows) in gen:
+            for i, (default, scalars, tables, prov) in gen:
                 key = missing[i]
+                got = default
+                if settings != DEFAULT_SETTINGS:
+                    rec = decode_record(unique[key], scalars, tables, prov)
+                    got = summary(rec, measure(rec, settings))
                 if store is not None:
-                    store.put_packed(unique[key], json.dumps(summary, allow_nan=False),
-                                     impacts, windows)
-                results[key] = summary
+                    cache = {default_fp: default, settings.fingerprint(): got}
+                    store.put_packed(unique[key], scalars, tables, prov, summaries=cache)
+                results[key] = got
                 st.computed += 1
                 if bar is not None:
                     bar.update(1)
@@ -354,8 +427,10 @@ def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = 
             store.close()
 
     out, seen = [], set()
-    for k in keys:
-        out.append(copy.deepcopy(results[k]) if k in seen else results[k])
+    for k, s in zip(keys, scenarios):
+        row = copy.deepcopy(results[k]) if k in seen else dict(results[k])
+        row["scenario"] = s.to_dict()
+        out.append(row)
         seen.add(k)
     return out
 
@@ -547,7 +622,7 @@ def to_dataset(grid: Grid, summaries: Sequence[Mapping]):
     """
     import xarray as xr
 
-    from . import __version__
+    from ._version import __version__
 
     shape = grid.shape
     flat = [flatten_summary(s) for s in summaries]
@@ -582,7 +657,8 @@ def to_dataset(grid: Grid, summaries: Sequence[Mapping]):
 
 def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | None = None,
           workers: int | None = None, dask=None, progress: bool | None = None,
-          keep_arrays: bool = False, stats: SweepStats | None = None):
+          keep_arrays: bool = False, stats: SweepStats | None = None,
+          analysis: AnalysisSettings | dict | None = None):
     """Run the product grid of `axes` around `base`; the results as an `xarray.Dataset`.
 
     Parameters
@@ -592,18 +668,19 @@ def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | 
     axes : dict of str -> list
         Scenario field -> values; the grid is their product, in the order given (C order).
         E.g. ``{"sin_theta": [0.05, 0.06, 0.07], "vx0": [0.15, 0.3]}``.
-    store, workers, dask, progress, keep_arrays, stats
+    store, workers, dask, progress, keep_arrays, stats, analysis
         As in `run_scenarios`.
 
     Returns
     -------
     xarray.Dataset
         Dimensions and coordinates: the axes.  Data variables (see `to_dataset`):
-        mean_velocity, steady_velocity, velocity_std, mean_vy, mean_omega_R (m/s); regime
-        ("A", "B", "C"), termination, steady; impacts_per_line_ball, contact_fraction;
-        energy_* (J) and dissipated_normal_share / dissipated_tangential_share; wall_time (s),
-        steps, ...; key (the store key).  attrs: fixed fields, bumpyline_version,
-        model_version.
+        mean_velocity (v̄, NaN outside regime B), final_velocity, mean_vx, velocity_std,
+        mean_vy, mean_omega_R (m/s); regime ("A", "B", "C", "?"), regime_reason,
+        termination, steady, energy_ok; impacts_per_line_ball, contact_fraction; energy_* (J)
+        and dissipated_normal_share / dissipated_tangential_share; analysis_* (the settings),
+        provenance_*; wall_time (s), steps, ...; key (the store key).  attrs: fixed fields,
+        bumpyline_version, model_version.
 
     Examples
     --------
@@ -613,7 +690,8 @@ def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | 
     """
     grid = build_grid(base, axes)
     summaries = run_scenarios(grid.scenarios, store=store, workers=workers, dask=dask,
-                              progress=progress, keep_arrays=keep_arrays, stats=stats)
+                              progress=progress, keep_arrays=keep_arrays, stats=stats,
+                              analysis=analysis)
     return to_dataset(grid, summaries)
 
 
@@ -667,7 +745,7 @@ def export_dataset(store: Store, all_versions: bool = False):
     """The store as an `xarray.Dataset` with one dimension ``run`` (see `export_rows`)."""
     import xarray as xr
 
-    from . import __version__
+    from ._version import __version__
 
     columns, rows = export_rows(store, all_versions)
     data = {}

@@ -3,7 +3,8 @@ velocity curves over (sin theta x launch velocity) grids, impact-table helpers a
 
 A figure module never simulates by itself: it asks a `Runner` for summaries
 (`Runner.run`, through `bumpyline.sweep.run_scenarios`, cached in the runner's store) or for
-impact and window tables (`Runner.arrays`).  matplotlib is imported only by `pyplot()`.
+impact and window tables (`Runner.arrays`).  matplotlib is imported only by `pyplot()`
+(`bumpyline.plotting.pyplot`).
 """
 
 from __future__ import annotations
@@ -18,12 +19,15 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+# the steady part of a record is the analysis's own rule (docs/model.md), never a copy of it
+from ..analysis import steady_impacts, steady_start_time
+from ..plotting import pyplot  # re-exported: the figures' `pyplot()`
 from ..scenario import ParameterError, Scenario
 
 __all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "frange",
            "velocity_curve", "steady_start_time", "steady_impacts", "flights_after",
            "angle_density", "find_angle_peaks", "spearman", "correlation_ratio",
-           "rel_spread", "jsonable"]
+           "rel_spread"]
 
 DEFAULT_INTEGRATOR = "hybrid"
 
@@ -55,7 +59,7 @@ QUICK = Preset(
     launches=(0.1, 0.3, 0.5), seeds=(0, 1, 2), phase_phis=(1.5, 2.0, 2.5, 3.0, 4.0),
     phase_line_balls=200, phase_launches=(0.1, 0.2, 0.3, 0.5), phase_resolution=0.004,
     phase_step=0.01, small_r_line_balls=60, kn_values=(2e6, 2e7, 2e8, 2e9),
-    dt_divisors=(25, 50, 100, 200), peak_sin_step=0.01,
+    dt_divisors=(40, 50, 100, 200), peak_sin_step=0.01,
 )
 FULL = Preset(
     name="full", line_balls=1000, long_line_balls=3000, sin_step=0.0025,
@@ -64,7 +68,7 @@ FULL = Preset(
     phase_line_balls=400, phase_launches=(0.05, 0.1, 0.2, 0.3, 0.5), phase_resolution=0.001,
     phase_step=0.005, small_r_line_balls=150,
     kn_values=tuple(float(f"{v:.3g}") for v in 2e6 * np.logspace(0, 3, 10)),
-    dt_divisors=(25, 30, 35, 50, 70, 100, 140, 200), peak_sin_step=0.0025,
+    dt_divisors=(40, 45, 50, 60, 70, 100, 140, 200), peak_sin_step=0.0025,
 )
 
 
@@ -113,10 +117,13 @@ class Runner:
         self.progress = bool(progress)
         # One Dask client for the runner's lifetime: `run_scenarios` given an address or
         # "local" would connect (or start a LocalCluster) on every call, even a fully cached one.
-        self._client = self._cluster = None
+        self._dask = None
         self.dask = dask
         if isinstance(dask, str):
-            self.dask = self._connect(dask, workers)
+            from ..sweep import connect_dask
+
+            self._dask = connect_dask(dask, workers)
+            self.dask = self._dask.client
         self.integrator = integrator
         self._phase_memo: dict = {}
         self._seen: set = set()
@@ -134,36 +141,10 @@ class Runner:
         """Distinct scenarios asked for so far."""
         return len(self._seen)
 
-    def _connect(self, address: str, workers):
-        import logging
-
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError:  # pragma: no cover - distributed is a dependency
-            raise ParameterError("Dask runs need the 'distributed' package.") from None
-        if address == "local":
-            from ..sweep import default_workers
-
-            self._cluster = LocalCluster(n_workers=workers or default_workers(),
-                                         threads_per_worker=1, processes=True,
-                                         dashboard_address=None, silence_logs=logging.ERROR)
-            self._client = Client(self._cluster)
-        else:
-            try:
-                self._client = Client(address, timeout="20s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                why = (str(exc).splitlines() or [type(exc).__name__])[0].strip("'\"")
-                raise ParameterError(f"Cannot connect to the Dask scheduler at {address!r}: "
-                                     f"{why}.") from None
-        return self._client
-
     def close(self) -> None:
-        if self._client is not None:
-            self._client.close()
-            self._client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+        if self._dask is not None:
+            self._dask.close()
+            self._dask = None
         if self._own:
             self.store.close()
         if self._tmp is not None:
@@ -201,10 +182,16 @@ class Runner:
 
     def arrays(self, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
         """(impacts, windows) of one scenario's run (computed and stored if needed)."""
-        got = self.store.get_arrays(scenario)
+        rec = self.record(scenario)
+        return rec.impacts, rec.windows
+
+    def record(self, scenario: Scenario):
+        """The `bumpyline.analysis.Record` of one scenario's run, as stored (computed and
+        stored if needed)."""
+        got = self.store.get_record(scenario)
         if got is None:
             self.run([scenario], keep_arrays=True)
-            got = self.store.get_arrays(scenario)
+            got = self.store.get_record(scenario)
         return got
 
     def prefetch(self, plan: Iterable[tuple[Scenario, bool]]) -> None:
@@ -220,83 +207,32 @@ class Runner:
         """`bumpyline.phase` boundaries for each (base, phis) request: a list (per request) of
         lists (per phi) of `PhaseBoundary`.
 
-        All searches advance together, one `run_scenarios` call per round, so the cores stay
-        busy.  (`bumpyline.phase.phase_diagram` takes one base; this drives its search objects
-        for several bases.  If their private interface is not available, it falls back to one
-        `phase_diagram` call per base.)
+        Every search of every request advances together (`bumpyline.phase.phase_search`, one
+        `Runner.run` call per round), so the cores stay busy.  Results are kept for the
+        runner's lifetime, so figures that share a request search it once.
         """
-        from .. import phase as ph
+        from ..phase import LaunchDependence, PhaseSettings, phase_search
 
-        settings = dict(launch_velocities=p.phase_launches, tol=0.05,
-                        resolution=p.phase_resolution, step=p.phase_step, sin_theta_max=0.5)
+        settings = PhaseSettings(launch_velocities=p.phase_launches,
+                                 resolution=p.phase_resolution, step=p.phase_step,
+                                 sin_theta_max=0.5, bc=LaunchDependence(0.05))
         out: list = [None] * len(requests)
         todo = []
         for i, (base, phis) in enumerate(requests):
-            key = (repr(base), tuple(phis), repr(sorted(settings.items())))
+            key = (base, tuple(phis), settings)
             if key in self._phase_memo:
                 out[i] = self._phase_memo[key]
             else:
-                todo.append((i, key, base, list(phis)))
-        if not todo:
-            return out
-        try:
-            search_cls, check = ph._Search, ph._check_settings
-            launches, tol, res, step, smax = check(
-                settings["launch_velocities"], settings["tol"], settings["resolution"],
-                settings["step"], settings["sin_theta_max"])
-            searches = [[search_cls(dataclasses.replace(base, phi=phi), launches, tol, res,
-                                    step, smax) for phi in phis] for _, _, base, phis in todo]
-        except (AttributeError, TypeError):  # pragma: no cover - phase.py changed
-            for i, key, base, phis in todo:
-                res_ = ph.phase_diagram(phis, base=base, store=self.store, workers=self.workers,
-                                        dask=self.dask, progress=self.progress, **settings)
-                self._phase_memo[key] = out[i] = res_
-            return out
-        flat = [s for group in searches for s in group]
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(flat), unit="search", desc="phase boundaries", leave=False)
-        try:
-            while True:
-                plan = [(s, s.wanted()) for s in flat]
-                plan = [(s, v) for s, v in plan if v]
-                if bar is not None:
-                    bar.n = len(flat) - len(plan)
-                    bar.refresh()
-                if not plan:
-                    break
-                batch = [sc for s, v in plan for sc in s.scenarios(v)]
-                summaries = self.run(batch)
-                k = 0
-                for s, v in plan:
-                    n = len(v) * len(s.launches)
-                    s.record(v, summaries[k:k + n])
-                    k += n
-        finally:
-            if bar is not None:
-                bar.close()
-        for (i, key, _, _), group in zip(todo, searches):
-            self._phase_memo[key] = out[i] = [s.result() for s in group]
+                todo.append((i, key, [dataclasses.replace(base, phi=phi) for phi in phis]))
+        flat = [b for _, _, bases in todo for b in bases]
+        found = iter(phase_search(flat, settings, run=self.run, progress=self.progress)
+                     if flat else [])
+        for i, key, bases in todo:
+            self._phase_memo[key] = out[i] = [next(found) for _ in bases]
         return out
 
 
 # ---------------------------------------------------------------------- plotting
-def pyplot():
-    """matplotlib.pyplot on the Agg backend unless a non-interactive one is already set."""
-    import matplotlib
-
-    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg", "cairo", "pgf"):
-        try:
-            matplotlib.use("Agg")
-        except Exception:  # noqa: BLE001
-            pass
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def case_scenarios(runner, quick: bool, phi: float, sin_theta: float, cases) -> list:
     """One long-line scenario per (label, overrides) case, for the impact-statistics figures."""
     p = preset(quick)
@@ -341,13 +277,13 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
     Returns
     -------
     dict with numpy arrays over sin_theta (axis 0) and launch (axis 1):
-        sin_theta, launches, regime (str), mean_velocity, steady_velocity, velocity_std,
+        sin_theta, launches, regime (str), mean_velocity, mean_vx, velocity_std,
         mean_omega_R (m/s), steady (bool), tangential_share (of the dissipated energy);
     and per inclination: v (mean v̄ over the launches in a drift-free B, NaN if none), v_err
     (sqrt of the mean window variance plus the variance over launches, m/s), omega_R (m/s),
     n_B (launches used), moving, launch_dependent, spread (relative), region ("A", "B", "C"
     on the grid: before AB, from AB to below BC, from BC on), v_all (mean over the launches
-    not at rest of steady_velocity: what is plotted above theta_BC); and sin_AB_grid,
+    in B or C of mean_vx: what is plotted above theta_BC); and sin_AB_grid,
     sin_BC_grid (NaN if not found).
     """
     from ..phase import PhasePoint
@@ -364,7 +300,7 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
 
     regime = np.array([r["regime"] for r in rows]).reshape(ns, nl)
     steady = np.array([bool(r["steady"]) for r in rows]).reshape(ns, nl)
-    mv, sv, vstd, omr = (col("mean_velocity"), col("steady_velocity"), col("velocity_std"),
+    mv, sv, vstd, omr = (col("mean_velocity"), col("mean_vx"), col("velocity_std"),
                          col("mean_omega_R"))
     dn = np.array([r["energy"].get("dissipated_normal") or 0.0 for r in rows]).reshape(ns, nl)
     dtg = np.array([r["energy"].get("dissipated_tangential") or 0.0 for r in rows]).reshape(ns, nl)
@@ -392,7 +328,7 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
             var_l = float(np.var(mv[i][ok])) if ok.sum() > 1 else 0.0
             v_err[i] = math.sqrt(var_w + var_l)
             om[i] = float(np.mean(omr[i][ok]))
-        notA = (regime[i] != "A") & np.isfinite(sv[i])
+        notA = np.isin(regime[i], ("B", "C")) & np.isfinite(sv[i])
         if notA.any():
             v_all[i] = float(np.mean(sv[i][notA]))
     ab = np.nonzero(moving)[0]
@@ -402,7 +338,7 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
     region = np.array(["A"] * i_ab + ["B"] * (i_bc - i_ab) + ["C"] * (ns - i_bc))
     return {
         "sin_theta": np.array(sin_thetas), "launches": np.array(launches), "regime": regime,
-        "mean_velocity": mv, "steady_velocity": sv, "velocity_std": vstd, "mean_omega_R": omr,
+        "mean_velocity": mv, "mean_vx": sv, "velocity_std": vstd, "mean_omega_R": omr,
         "steady": steady, "tangential_share": tshare, "v": v, "v_err": v_err, "omega_R": om,
         "v_all": v_all, "n_B": n_b, "moving": moving, "launch_dependent": dep, "spread": spread,
         "region": region,
@@ -438,7 +374,8 @@ def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
     above = (curve["region"] == "C") & above
     if above.any() and y == "v":
         ax.plot(s[above], curve["v_all"][above] * scale, ls=":", lw=0.8, color=c)
-        sv = np.where(curve["regime"] != "A", curve["steady_velocity"], np.nan)[above] * scale
+        sv = np.where(np.isin(curve["regime"], ("B", "C")), curve["mean_vx"],
+                      np.nan)[above] * scale
         ss = np.repeat(s[above][:, None], sv.shape[1], axis=1)
         ax.plot(ss.ravel(), sv.ravel(), marker=marker, ls="none", mfc="none", ms=3.5,
                 mew=0.7, color=c, alpha=0.8)
@@ -446,31 +383,6 @@ def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
 
 
 # ---------------------------------------------------------------------- impact tables
-def steady_start_time(scenario: Scenario, windows: np.ndarray) -> float:
-    """Start time (s) of the steady part of a run: the engine's rule (docs/model.md) -- the
-    windows after the ball has passed min(transient_line_balls, line_balls // 2) line balls."""
-    from ..engine import build_line
-
-    if len(windows) == 0:
-        return math.inf
-    n_tr = min(scenario.transient_line_balls, scenario.line_balls // 2)
-    if n_tr == 0:
-        return float(windows["t"][0] - windows["duration"][0])
-    line_x, i0 = build_line(scenario)
-    x_tr = line_x[i0 + n_tr] - line_x[i0]
-    reached = np.nonzero(windows["x"] >= x_tr)[0]
-    first = int(reached[0]) + 1 if len(reached) else len(windows)
-    if first >= len(windows):
-        return math.inf
-    return float(windows["t"][first] - windows["duration"][first])
-
-
-def steady_impacts(scenario: Scenario, impacts: np.ndarray, windows: np.ndarray) -> np.ndarray:
-    """The impacts of the steady part (after the transient)."""
-    t0 = steady_start_time(scenario, windows)
-    return impacts[impacts["t"] >= t0]
-
-
 def flights_after(impacts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(gamma of impact n, time of flight after it), for impacts followed by a flight.
 
@@ -591,28 +503,6 @@ def rel_spread(values) -> float:
     return float((v.max() - v.min()) / abs(v.mean()))
 
 
-def jsonable(x):
-    """Numbers and arrays of a figure's data as JSON-ready values (NaN and inf as None)."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        if x.dtype.names:
-            return None
-        return jsonable(x.tolist())
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if isinstance(x, Scenario):
-        return x.to_dict()
-    return x
-
-
 class _Borrowed:
     """`with borrowed(runner) as r:` -- the given runner, or a temporary one closed on exit."""
 
@@ -678,7 +568,7 @@ def combine_curves(curves: Sequence[dict]) -> dict:
     out["region"] = region
     out["moving"] = np.array([c["moving"] for c in curves]).any(axis=0)
     out["launch_dependent"] = region == "C"
-    for k in ("regime", "mean_velocity", "steady_velocity", "velocity_std", "mean_omega_R",
+    for k in ("regime", "mean_velocity", "mean_vx", "velocity_std", "mean_omega_R",
               "steady", "tangential_share"):
         out[k] = np.concatenate([c[k] for c in curves], axis=1)
     s = first["sin_theta"]

@@ -1,9 +1,9 @@
 """Beyond the paper (2): does v̄ converge with the timestep dt?
 
 The paper gives no timestep; a constant-timestep Gear integrator (the paper's) needs dt to
-resolve the collision time t_c.  We vary dt from t_c / 25 to t_c / 200 at Phi = 3.0 (the
+resolve the collision time t_c.  We vary dt from t_c / 40 to t_c / 200 at Phi = 3.0 (the
 paper's parameters otherwise: epsilon = 0, e_n = 0.7; at Phi = 3 the whole range is below the
-largest dt the engine accepts, min(t_c/10, tau_s/8, tau_n/8)):
+largest dt the engine accepts, min(t_c/10, tau_eff/8) = t_c/37.2):
 
 * inside region B (sin theta = 0.05): v̄ should converge, and the same from every launch;
 * above theta_BC (sin theta = 0.10): the hopping motion is irregular, v̄ depends on the launch
@@ -11,8 +11,8 @@ largest dt the engine accepts, min(t_c/10, tau_s/8, tau_n/8)):
 
 Both the Gear integrator at constant dt and the hybrid one (dt inside contacts only; exact
 free flights) are run; the hybrid's agreement with converged Gear is the number that justifies
-its use for the reproduction.  v̄ is the steady mean of the windowed v_x (``steady_velocity``)
-of each launch.
+its use for the reproduction.  v̄ is the mean of the windowed v_x after the transient
+(``mean_vx``) of each launch.
 """
 
 from __future__ import annotations
@@ -21,13 +21,13 @@ import math
 
 import numpy as np
 
-from . import _common as C
+from . import _common as common
 
 KEY = "dt"
 OUTPUTS = ("beyond_dt",)
 TITLE = "Beyond the paper: convergence with dt"
 CAPTION = ("Phi = 3.0, epsilon = 0, e_n = 0.7; sin theta = 0.05 (region B) and 0.10 (above "
-           "theta_BC); dt = t_c/25 ... t_c/200; Gear and hybrid integrators; several launches.")
+           "theta_BC); dt = t_c/40 ... t_c/200; Gear and hybrid integrators; several launches.")
 PAPER = ("The paper does not give its dt; it warns of constant-timestep artefacts (brake "
          "failure) at grazing, fast impacts in the jumping regime.")
 CLAIMS = ()
@@ -40,7 +40,7 @@ INTEGRATORS = ("gear", "hybrid")
 def _scenarios(quick, runner):
     from ..scenario import Scenario
 
-    p = C.preset(quick)
+    p = common.preset(quick)
     tc = Scenario(phi=PHI).collision_time
     out = {}
     for integ in INTEGRATORS:
@@ -57,12 +57,12 @@ def plan(quick: bool = False, runner=None):
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    p = C.preset(quick)
+    p = common.preset(quick)
     scs, tc = _scenarios(quick, runner)
     keys = list(scs)
-    with C.borrowed(runner) as r:
+    with common.borrowed(runner) as r:
         rows = r.run([scs[k] for k in keys])
-    v = {k: (math.nan if row["steady_velocity"] is None else row["steady_velocity"])
+    v = {k: (math.nan if row["mean_vx"] is None else row["mean_vx"])
          for k, row in zip(keys, rows)}
     regime = {k: row["regime"] for k, row in zip(keys, rows)}
     n = np.array(p.dt_divisors)
@@ -76,11 +76,11 @@ def data(quick: bool = False, runner=None) -> dict:
                                                    curves[(i, SIN_B, l)][finest] - 1))
                                  for l in p.launches])) for i in INTEGRATORS}
     # spread over dt (per launch), and over launches at the finest dt, above BC
-    span_C = {i: float(np.nanmedian([C.rel_spread(curves[(i, SIN_C, l)]) for l in p.launches]))
+    span_C = {i: float(np.nanmedian([common.rel_spread(curves[(i, SIN_C, l)]) for l in p.launches]))
               for i in INTEGRATORS}
-    launch_C = {i: C.rel_spread([curves[(i, SIN_C, l)][finest] for l in p.launches])
+    launch_C = {i: common.rel_spread([curves[(i, SIN_C, l)][finest] for l in p.launches])
                 for i in INTEGRATORS}
-    launch_B = {i: C.rel_spread([curves[(i, SIN_B, l)][finest] for l in p.launches])
+    launch_B = {i: common.rel_spread([curves[(i, SIN_B, l)][finest] for l in p.launches])
                 for i in INTEGRATORS}
     vg = np.nanmean([curves[("gear", SIN_B, l)][finest] for l in p.launches])
     vh = np.nanmean([curves[("hybrid", SIN_B, l)][finest] for l in p.launches])
@@ -94,7 +94,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None):
     """Two panels (inside B, above theta_BC): v̄ against t_c / dt, one line per launch, solid
     for Gear and dashed for the hybrid integrator."""
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig = None
     if ax is None:
         fig, ax = plt.subplots(1, 2, figsize=(10, 4.0))
@@ -118,16 +118,16 @@ def plot(data: dict, ax=None):
         a.set_ylabel(r"$\bar v$ (m/s)")
         a.set_title(rf"$\Phi$ = {data['phi']:g}, sin$\theta$ = {s:g}: {title}", fontsize="small")
     axes[0].legend(fontsize="xx-small")
-    return C.finish(fig, axes)
+    return common.finish(fig, axes)
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = C.pyplot()
+    plt = common.pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
     plot(d, axes)
     fig.tight_layout()
-    return C.save(fig, outdir, "beyond_dt")
+    return common.save(fig, outdir, "beyond_dt")
 
 
 def measured(data: dict) -> list[str]:
