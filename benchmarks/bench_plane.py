@@ -28,11 +28,11 @@ import time
 
 import numpy as np
 
-from bumpyline import MODEL_VERSION, Scenario
+from bumpyline import MODEL_VERSION, Scenario, simulate
 from bumpyline import _kernel as K2
 from bumpyline import _kernel3d as K3
 from bumpyline import engine
-from bumpyline.plane import PlaneParams, build_tile, lattice_tile, pack, simulate_plane
+from bumpyline.plane import build_tile, lattice_tile, pack
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "lammps"))
 try:
@@ -44,6 +44,11 @@ except ImportError:  # pragma: no cover
 POINT = dict(lattice="triangular", phi=2.25, sin_theta=0.08)
 
 
+def PlaneParams(spacings=200, **kw):
+    """A plane scenario (`spacings`: line_balls, the spacings along x)."""
+    return Scenario(geometry="plane", line_balls=spacings, **kw)
+
+
 def have_lammps() -> bool:
     try:
         lammps_ref.find_lammps()
@@ -52,7 +57,7 @@ def have_lammps() -> bool:
         return False
 
 
-def ns_per_step_3d(p: PlaneParams, steps: int, tile=None) -> tuple[float, float]:
+def ns_per_step_3d(p: Scenario, steps: int, tile=None) -> tuple[float, float]:
     """CPU ns per Gear step after a warm-up of 20 000 steps (the launch transient), and the
     fraction of the timed steps in contact (a step's cost grows with its contacts)."""
     tile = build_tile(p) if tile is None else tile
@@ -77,7 +82,7 @@ def ns_per_step_3d(p: PlaneParams, steps: int, tile=None) -> tuple[float, float]
 
 
 def ns_per_step_2d(steps: int) -> float:
-    s = Scenario(phi=2.25, sin_theta=0.08, line_balls=10**6, max_time=1e9)
+    s = Scenario(phi=2.25, sin_theta=0.08, line_balls=10**6, max_time=1e5)
     line_x, i0, prm, st, ist, active_row, imp, win = engine.initial_state(s)
     imp = np.empty((1 << 16, K2.NI))
     win = np.empty((1 << 12, K2.NW))
@@ -95,15 +100,15 @@ def ns_per_step_2d(steps: int) -> float:
     return 1e9 * (time.process_time() - t0) / (int(ist[K2.I_STEP]) - s0)
 
 
-def per_sim_second(p: PlaneParams) -> dict:
+def per_sim_second(p: Scenario) -> dict:
     """One run: CPU seconds per simulated second, and what the run was."""
     t0 = time.process_time()
-    run = simulate_plane(p)
+    run = simulate(p, progress=False)
     cpu = time.process_time() - t0
     return {"cpu_per_sim_s": cpu / run.simulated_time, "steps": run.steps,
             "flights": run.flights, "simulated_time": run.simulated_time,
             "contact_fraction": run.contact_time / run.simulated_time,
-            "mean_velocity_x": run.mean_velocity()["vx"], "termination": run.termination}
+            "mean_velocity_x": run.mean_vx, "termination": run.termination}
 
 
 def med(xs):
@@ -123,15 +128,15 @@ def main(argv=None) -> int:
            "model_version": MODEL_VERSION, "repeat": a.repeat, "clock": "process CPU time"}
 
     # 1. ns per Gear step against the tile's size
-    long = dict(spacings=10**6, max_time=1e9, rest_time=1e9, runaway_flight=1e9,
+    long = dict(spacings=10**6, max_time=1e5, rest_time=1e9, runaway_flight=1e9,
                 runaway_hop=1e9)
     tri = PlaneParams(**POINT, **long)
     cases = {}
     for width in (0.1, 1.0, 4.0, 16.0):  # m: the same lattice, tiles of growing size
-        t = lattice_tile("triangular", tri.r, tri.spacing, 0.0, width)
+        t = lattice_tile("triangular", tri.r, tri.pitch, 0.0, width)
         cases[f"triangular lattice, phi 2.25, sin 0.08, tile {width:g} m wide"] = (tri, t)
     for length in (64, 256, 1024, 4096):  # steady motion at phi = 4 (other realisations)
-        p = PlaneParams(lattice=None, coverage=0.5, phi=4.0, sin_theta=0.1, **long,
+        p = PlaneParams(coverage=0.5, phi=4.0, sin_theta=0.1, **long,
                         tile_length=length * 0.01, tile_width=64 * 0.01)
         cases[f"disordered, phi 4, sin 0.1, tile {length} x 64 diameters"] = (p, build_tile(p))
     groove = PlaneParams(lattice="square", phi=2.0, sin_theta=0.06, **long)

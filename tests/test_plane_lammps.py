@@ -11,7 +11,8 @@ import sys
 
 import pytest
 
-from bumpyline.plane import PlaneParams, simulate_plane
+from bumpyline import Scenario, simulate
+from bumpyline.analysis import AnalysisSettings
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks", "lammps"))
 import lammps_plane  # noqa: E402
@@ -37,22 +38,28 @@ def lammps():
 # two points of steady, periodic motion: the square lattice's groove, and the triangular
 # lattice at phi = 3 rolling between its rows (docs/plane.md, "LAMMPS")
 POINTS = [
-    dict(lattice="square", phi=2.0, sin_theta=0.06, spacings=150, transient_spacings=40),
-    dict(lattice="triangular", phi=3.0, sin_theta=0.03, spacings=200, transient_spacings=60),
+    (dict(lattice="square", phi=2.0, sin_theta=0.06, line_balls=150), 40),
+    (dict(lattice="triangular", phi=3.0, sin_theta=0.03, line_balls=200), 60),
 ]
 
 
-@pytest.mark.parametrize("point", POINTS, ids=["square-groove", "triangular-phi3"])
-def test_mean_velocity_agrees_with_lammps(lammps, point):
-    ref = lammps.run_lammps_plane(**point)
+@pytest.mark.parametrize("point, transient", POINTS, ids=["square-groove", "triangular-phi3"])
+def test_mean_velocity_agrees_with_lammps(lammps, point, transient):
+    s = Scenario(geometry="plane", **point)
+    kw = {k: v for k, v in point.items() if k != "line_balls"}
+    # LAMMPS at its own timestep (lammps_plane.plane_dt_default): an independent
+    # discretisation of the same model
+    ref = lammps.run_lammps_plane(**kw, spacings=s.line_balls, transient_spacings=transient,
+                                  y0=s.launch_y0)
     assert not math.isnan(ref["mean_velocity_x"])
     for integ in ("gear", "hybrid"):
-        run = simulate_plane(PlaneParams(integrator=integ, **point))
-        assert run.termination == "distance"
-        mv = run.mean_velocity()
+        run = simulate(Scenario(geometry="plane", integrator=integ, **point), progress=False)
+        assert run.termination == "line_balls"
+        m = run.measure(AnalysisSettings(transient_line_balls=transient))
+        assert m.regime == "B"
         # 2 % or two standard errors (batch means) of the two runs, whichever is larger
         tol = max(0.02 * abs(ref["mean_velocity_x"]),
-                  2.0 * math.hypot(mv["vx_se"], ref["mean_velocity_x_se"]))
-        assert abs(mv["vx"] - ref["mean_velocity_x"]) < tol, (integ, mv, ref)
+                  2.0 * math.hypot(m.mean_velocity_x_se, ref["mean_velocity_x_se"]))
+        assert abs(m.mean_velocity_x - ref["mean_velocity_x"]) < tol, (integ, m, ref)
         # the same lateral state: in the groove (y = a/2), or rolling on its row
         assert run.final["y"] == pytest.approx(ref["final_state"]["y"], abs=2e-4)

@@ -48,7 +48,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import GC0, GC1, GC3, GC4, GC5, _flush, flight_contact_time
+from ._kernel import GC0, GC1, GC3, GC4, GC5, TINY, flight_contact_time
 
 # ----------------------------------------------------------------------------- float state
 S_X = 0  # 6 scaled derivatives q_k = dt^k/k! d^k x/dt^k of x: st[S_X + k]
@@ -199,6 +199,11 @@ except ImportError:  # the 2D kernel before its shared pieces: the same function
         q3 += 4.0 * q4 + 10.0 * q5
         q4 += 5.0 * q5
         return (q0, q1, q2, q3, q4, q5)
+
+    @njit(cache=True, inline="always")
+    def _flush(v):
+        """v, or 0 below TINY in magnitude (no subnormal floats), as the 2D kernel's."""
+        return v if abs(v) > TINY else 0.0
 
     @njit(cache=True, inline="always")
     def gear_correct(q, q2_force):

@@ -30,7 +30,9 @@ from .scenario import ParameterError, Scenario, check_int, check_real
 __all__ = ["AnalysisSettings", "DEFAULT_SETTINGS", "Measurement", "Record", "Run", "measure",
            "transient_windows", "steady_start_time", "steady_impacts", "flights",
            "energy_balance", "resolve_settings", "IMPACT_DTYPE", "WINDOW_DTYPE", "REGIMES",
-           "ANALYSIS_VERSION"]
+           "ANALYSIS_VERSION", "PLANE_IMPACT_DTYPE", "PLANE_WINDOW_DTYPE", "PLANE_KEYS",
+           "PLANE_BATCHES", "DIFFUSION_LAG_FRACTION", "batch_means", "plane_statistics",
+           "is_plane"]
 
 #: Bumped whenever a rule of `measure` changes its results for the same settings; cached
 #: summaries in a store are keyed on it (with the settings), so none goes stale.
@@ -62,6 +64,44 @@ omega (rad/s), the fraction of the window with a contact, and vx2 (m^2/s^2), the
 duration-weighted mean of the squared v_x of the `window`-step windows it is made of: vx**2
 for a window that was never merged, and what keeps the spread of the windowed v_x exact when
 windows are merged (docs/model.md, "What a run records")."""
+
+PLANE_IMPACT_DTYPE = np.dtype([
+    ("t", "f8"), ("sphere", "i8"), ("cx", "f8"), ("cy", "f8"), ("gamma", "f8"), ("psi", "f8"),
+    ("v_n", "f8"), ("v_t", "f8"), ("omega_x", "f8"), ("omega_y", "f8"), ("omega_z", "f8"),
+    ("flight_time", "f8"), ("hop", "f8"), ("contact_duration", "f8"),
+])
+"""One row per impact on the plane (a contact with a plane sphere not touched the step
+before; docs/plane.md, "What a run records").
+
+t (s); sphere (index in the tile) and its centre cx, cy in the unwrapped plane (m); gamma, the
+3D impact angle between the line of centres n and the plane's normal (rad, in [0, pi/2));
+psi, its azimuth atan2(n_y, n_x) (rad; pi on the sphere's uphill side, 0 downhill); v_n = v.n
+(m/s, < 0 approaching) and v_t = |v - v_n n| just before impact; omega_x, omega_y, omega_z
+(rad/s); flight_time (s since the ball last touched nothing; 0 if another contact was on);
+hop (m: the highest centre height of that flight less R + r, the height on top of a plane
+sphere; 0 without a flight); contact_duration (s; NaN for a contact still on at the end)."""
+
+PLANE_WINDOW_DTYPE = np.dtype([
+    ("t", "f8"), ("duration", "f8"), ("x", "f8"), ("y", "f8"), ("z", "f8"),
+    ("phi_x", "f8"), ("phi_y", "f8"), ("phi_z", "f8"), ("vx", "f8"), ("vy", "f8"), ("vz", "f8"),
+    ("omega_x", "f8"), ("omega_y", "f8"), ("omega_z", "f8"), ("contact", "f8"), ("vx2", "f8"),
+])
+"""One row per averaging window on the plane: end time t and duration (s); the position at
+its end (x, y unwrapped: x from plane sphere 0 down the slope, y across it; z the height of
+the centre above the plane's centres; m); the rotation vector phi = integral of omega dt at
+its end (rad; not an orientation: docs/plane.md); the time averages of v and omega (m/s,
+rad/s); the fraction of the window with a contact; vx2 as in `WINDOW_DTYPE`."""
+
+#: Batches of the batch-means standard errors of v̄_x, v̄_y and of D_x, D_y on the plane.
+PLANE_BATCHES = 10
+#: The lag of the diffusion coefficients, as a fraction of one batch's duration.
+DIFFUSION_LAG_FRACTION = 0.25
+
+
+def is_plane(record) -> bool:
+    """True for a record (or scenario) of the plane (geometry="plane")."""
+    s = getattr(record, "scenario", record)
+    return getattr(s, "geometry", "line") == "plane"
 
 
 # ---------------------------------------------------------------------- settings
@@ -196,6 +236,16 @@ class Record:
         versions, the CPU and the platform (never part of a store key).
     tables : dict
         Further tables by name (numpy arrays), if the engine records any.
+    extra : dict
+        Counters of one geometry only, JSON-ready; on the plane: max_hop (m, the highest
+        flight's centre above R + r), neighbour_builds (contact-search rebuilds) and runaway
+        ("hop" or "flight" for a run stopped as a runaway, else None).  Empty on the line.
+
+    On the plane (geometry="plane") windows and impacts are of `PLANE_WINDOW_DTYPE` and
+    `PLANE_IMPACT_DTYPE`; `final` holds x, y, z, phi_x, phi_y, phi_z, vx, vy, vz, omega_x,
+    omega_y, omega_z; `line_balls_passed` counts the spacings 2 r (1 + epsilon) x has passed;
+    `max_flight` is horizontal; `bumpyline.plane.build_tile(record.scenario)` rebuilds the
+    plane (docs/plane.md).
     """
 
     scenario: Scenario
@@ -215,6 +265,7 @@ class Record:
     provenance: dict = field(default_factory=dict)
     tables: dict = field(default_factory=dict)
     _line_x: Any = field(default=None, repr=False)
+    extra: dict = field(default_factory=dict)
 
     #: The scalar fields (everything but the scenario and the tables), as stored.
     SCALARS = ("termination", "final", "energy", "steps", "flights", "simulated_time",
@@ -222,7 +273,10 @@ class Record:
 
     @property
     def line_x(self) -> np.ndarray:
-        """Line-ball centres, m, relative to line ball 0 (rebuilt from the scenario)."""
+        """Line-ball centres, m, relative to line ball 0 (rebuilt from the scenario); None on
+        the plane (see `bumpyline.plane.build_tile`)."""
+        if is_plane(self):
+            return None
         if self._line_x is None:
             from .line import build_line
 
@@ -233,6 +287,8 @@ class Record:
     @property
     def line_origin(self) -> int:
         """Index of line ball 0 in `line_x`."""
+        if is_plane(self):
+            return 0
         from .line import BACK_MARGIN
 
         return BACK_MARGIN + int(math.ceil(self.scenario.phi))
@@ -245,8 +301,12 @@ class Record:
                 - e["initial"])
 
     def scalars(self) -> dict[str, Any]:
-        """The record without its scenario and tables, JSON-ready (non-finite as None)."""
-        return {k: jsonable(getattr(self, k)) for k in self.SCALARS}
+        """The record without its scenario and tables, JSON-ready (non-finite as None);
+        with `extra` when it has any (the plane's)."""
+        out = {k: jsonable(getattr(self, k)) for k in self.SCALARS}
+        if self.extra:
+            out["extra"] = jsonable(self.extra)
+        return out
 
 
 # ---------------------------------------------------------------------- pieces of analysis
@@ -263,7 +323,10 @@ def transient_windows(record: Record, settings: AnalysisSettings | None = None) 
     w = record.windows
     if n_tr == 0:
         return 0
-    x_tr = record.line_x[record.line_origin + n_tr]
+    if is_plane(record):  # the plane's spacings along x
+        x_tr = n_tr * s.pitch
+    else:
+        x_tr = record.line_x[record.line_origin + n_tr]
     reached = np.nonzero(w["x"] >= x_tr)[0]
     return int(reached[0]) + 1 if len(reached) else len(w)
 
@@ -293,6 +356,8 @@ def flights(record: Record) -> np.ndarray:
     on the line: line-ball centre + (R + r) sin gamma), gamma (rad)."""
     imp = record.impacts
     sel = imp[imp["flight_time"] > 0]
+    if is_plane(record):
+        return _plane_flights(record, sel)
     out = np.empty(len(sel), dtype=FLIGHT_DTYPE)
     out["t_land"] = sel["t"]
     out["duration"] = sel["flight_time"]
@@ -301,6 +366,28 @@ def flights(record: Record) -> np.ndarray:
     centre = record.line_x[record.line_origin + sel["line_ball"]] if len(sel) else 0.0
     out["x_land"] = centre + (s.R + s.r) * np.sin(sel["gamma"])
     out["gamma"] = sel["gamma"]
+    return out
+
+
+PLANE_FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("sphere", "i8"),
+                               ("x_land", "f8"), ("y_land", "f8"), ("gamma", "f8"),
+                               ("psi", "f8"), ("hop", "f8")])
+
+
+def _plane_flights(record: Record, sel: np.ndarray) -> np.ndarray:
+    """The plane's flights: the ball's centre at landing, (cx, cy) + (R + r) sin gamma
+    (cos psi, sin psi), and the flight's hop (m above R + r)."""
+    s = record.scenario
+    out = np.empty(len(sel), dtype=PLANE_FLIGHT_DTYPE)
+    out["t_land"] = sel["t"]
+    out["duration"] = sel["flight_time"]
+    out["sphere"] = sel["sphere"]
+    reach = s.R + s.r
+    out["x_land"] = sel["cx"] + reach * np.sin(sel["gamma"]) * np.cos(sel["psi"])
+    out["y_land"] = sel["cy"] + reach * np.sin(sel["gamma"]) * np.sin(sel["psi"])
+    out["gamma"] = sel["gamma"]
+    out["psi"] = sel["psi"]
+    out["hop"] = sel["hop"]
     return out
 
 
@@ -341,6 +428,88 @@ def _batch_mean_se(w: np.ndarray, batches: int) -> tuple[float, float]:
     bm = (np.bincount(which, weights=w["vx"] * dur, minlength=batches)
           / np.bincount(which, weights=dur, minlength=batches))
     return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+
+
+def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, float]:
+    """Weighted mean of `values` and its standard error by batch means: the values are cut
+    into `batches` consecutive batches of equal total weight (a window's weight is its
+    duration), and the error is the spread of the batch means over sqrt(batches).  Batches
+    absorb the correlation of neighbouring values, so the error is honest for an
+    intermittent motion as long as a batch is much longer than its correlation time.
+    (NaN, NaN) without values; (mean, inf) with fewer than 2 values per batch."""
+    values = np.asarray(values, dtype=float)
+    weights = np.asarray(weights, dtype=float)
+    if len(values) == 0 or not weights.sum() > 0:
+        return math.nan, math.nan
+    mean = float((values * weights).sum() / weights.sum())
+    if len(values) < 2 * batches:
+        return mean, math.inf
+    edges = np.linspace(0.0, weights.sum(), batches + 1)
+    which = np.minimum(np.searchsorted(edges, np.cumsum(weights) - 0.5 * weights,
+                                       side="right") - 1, batches - 1)
+    bm = (np.bincount(which, weights=values * weights, minlength=batches)
+          / np.bincount(which, weights=weights, minlength=batches))
+    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+
+
+def _batch_diffusion(t, pos, start, batches, lag_fraction):
+    """(D, SE, D at half the lag, lag) of one coordinate: see `plane_statistics`."""
+    nan = math.nan
+    span = float(t[-1] - start)
+    if not span > 0 or len(t) < 8 * batches:
+        return nan, nan, nan, nan
+    drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
+    edges = start + span * np.arange(batches + 1) / batches
+    tau = lag_fraction * span / batches
+    d_full, d_half = [], []
+    for b in range(batches):
+        sel = (t > edges[b]) & (t <= edges[b + 1])
+        tb, xb = t[sel], pos[sel]
+        if len(tb) < 8:
+            return nan, nan, nan, nan
+        step = float(np.median(np.diff(tb)))
+        k = max(1, int(round(tau / step)))
+        if k >= len(tb):
+            return nan, nan, nan, nan
+        for out, kk in ((d_full, k), (d_half, max(1, k // 2))):
+            lag = tb[kk:] - tb[:-kk]
+            dx = xb[kk:] - xb[:-kk] - drift * lag
+            out.append(float(np.mean(dx * dx) / (2.0 * np.mean(lag))))
+    d_full, d_half = np.array(d_full), np.array(d_half)
+    return (float(d_full.mean()), float(d_full.std(ddof=1) / math.sqrt(batches)),
+            float(d_half.mean()), float(tau))
+
+
+def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATCHES,
+                     lag_fraction: float = DIFFUSION_LAG_FRACTION) -> dict[str, float]:
+    """The plane's drift and diffusion from the windows after the transient (SI units).
+
+    mean_velocity_x, mean_velocity_y (m/s): duration-weighted means of the windowed v_x, v_y,
+    with standard errors `_se` by batch means (`batch_means`, `batches` batches).
+    diffusion_x, diffusion_y (m^2/s): from the mean-square displacement about the mean drift,
+    D = <(X(t + tau) - X(t) - v tau)^2> / (2 tau), with X the window-end positions and v the
+    drift over the steady part, over all start windows of each of `batches` consecutive
+    batches of equal duration T_b, at the lag tau = lag_fraction T_b; D is the mean over the
+    batches and its error `_se` the batches' spread over sqrt(batches).  `_half_lag` is D at
+    tau / 2: far from D, tau is shorter than the velocity's correlation time and D has not
+    converged.  diffusion_lag is tau (s); diffusion_start, diffusion_end (s) the time window
+    used.  NaN where the record is too short (fewer than 8 windows per batch).
+    """
+    nan = math.nan
+    out = {k: nan for k in PLANE_KEYS if k != "max_hop"}
+    if len(steady) == 0:
+        return out
+    dur = steady["duration"]
+    for c in ("x", "y"):
+        m, se = batch_means(steady[f"v{c}"], dur, batches)
+        out[f"mean_velocity_{c}"], out[f"mean_velocity_{c}_se"] = m, se
+        d, dse, dh, lag = _batch_diffusion(steady["t"], steady[c], start, batches, lag_fraction)
+        out[f"diffusion_{c}"], out[f"diffusion_{c}_se"] = d, dse
+        out[f"diffusion_{c}_half_lag"] = dh
+        out["diffusion_lag"] = lag
+    out["diffusion_start"] = float(start)
+    out["diffusion_end"] = float(steady["t"][-1])
+    return out
 
 
 def _recent_mean_vx(windows: np.ndarray) -> float:
@@ -393,6 +562,21 @@ class Measurement:
     energy_ok : bool
         energy_error <= energy_tol.
     settings : AnalysisSettings
+    geometry : str
+        "line" or "plane".
+
+    On the plane only (NaN on the line; docs/plane.md, "What a run measures")
+    -------------------------------------------------------------------------
+    mean_velocity_x, mean_velocity_y : float
+        v̄_x, v̄_y, m/s, in regime B (`plane_statistics`), with their batch-means standard
+        errors mean_velocity_x_se, mean_velocity_y_se.
+    diffusion_x, diffusion_y : float
+        D_x, D_y, m^2/s, in regime B, with diffusion_x_se, diffusion_y_se (batch means),
+        diffusion_x_half_lag, diffusion_y_half_lag (D at half the lag: convergence),
+        diffusion_lag (s) and the time window diffusion_start, diffusion_end (s).
+    max_hop : float
+        m: the highest flight's centre above R + r over the run (a hop above
+        `runaway_hop` R stops the run as C).
     """
 
     regime: str
@@ -415,6 +599,21 @@ class Measurement:
     energy_error: float
     energy_ok: bool
     settings: AnalysisSettings = DEFAULT_SETTINGS
+    geometry: str = "line"
+    mean_velocity_x: float = math.nan
+    mean_velocity_x_se: float = math.nan
+    mean_velocity_y: float = math.nan
+    mean_velocity_y_se: float = math.nan
+    diffusion_x: float = math.nan
+    diffusion_x_se: float = math.nan
+    diffusion_x_half_lag: float = math.nan
+    diffusion_y: float = math.nan
+    diffusion_y_se: float = math.nan
+    diffusion_y_half_lag: float = math.nan
+    diffusion_lag: float = math.nan
+    diffusion_start: float = math.nan
+    diffusion_end: float = math.nan
+    max_hop: float = math.nan
 
     #: The keys `to_dict` gives, in order (the measurement part of `Run.to_dict`).
     KEYS = ("regime", "regime_reason", "steady", "mean_velocity", "final_velocity", "mean_vx",
@@ -423,7 +622,16 @@ class Measurement:
             "steady_start_time", "energy_ok", "energy_error")
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: jsonable(getattr(self, k)) for k in self.KEYS}
+        """The measurement as a JSON-ready dict: `KEYS`, and on the plane `PLANE_KEYS`."""
+        keys = self.KEYS + (("geometry",) + PLANE_KEYS if self.geometry == "plane" else ())
+        return {k: jsonable(getattr(self, k)) for k in keys}
+
+
+#: The measurement keys of a plane's summary, beside `Measurement.KEYS`.
+PLANE_KEYS = ("mean_velocity_x", "mean_velocity_x_se", "mean_velocity_y", "mean_velocity_y_se",
+              "diffusion_x", "diffusion_x_se", "diffusion_x_half_lag", "diffusion_y",
+              "diffusion_y_se", "diffusion_y_half_lag", "diffusion_lag", "diffusion_start",
+              "diffusion_end", "max_hop")
 
 
 def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> Measurement:
@@ -462,7 +670,10 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         # where windows were merged)
         v_std = math.sqrt(max(float((steady_w["vx2"] * dur).sum() / total) - v_mean**2, 0.0))
         vy_mean = float((steady_w["vy"] * dur).sum() / total)
-        omega_r = -float((steady_w["omega"] * dur).sum() / total) * s.R
+        if is_plane(record):  # rolling downhill is omega_y R = v_x on the plane
+            omega_r = float((steady_w["omega_y"] * dur).sum() / total) * s.R
+        else:
+            omega_r = -float((steady_w["omega"] * dur).sum() / total) * s.R
         contact = float((steady_w["contact"] * dur).sum() / total)
         t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
         n_tr = min(st.transient_line_balls, s.line_balls // 2)
@@ -496,7 +707,8 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     if term == "rest":
         regime, why = "A", "came to rest"
     elif term == "runaway":
-        regime, why = "C", "runaway flight"
+        regime, why = "C", ("runaway hop" if record.extra.get("runaway") == "hop"
+                            else "runaway flight")
     elif term == "line_end" and record.line_balls_passed < s.line_balls:
         regime, why = "?", "left the generated line before passing line_balls"
     elif n_st >= st.min_steady_windows:
@@ -519,7 +731,12 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     else:
         final_v = float(record.final["vx"])
     err, turnover, rel, ok = energy_balance(record, st)
-    return Measurement(
+    plane = {}
+    if is_plane(record):
+        plane = {"geometry": "plane", "max_hop": float(record.extra.get("max_hop", nan))}
+        if regime == "B":
+            plane.update(plane_statistics(steady_w, t_steady))
+    return Measurement(**plane,
         regime=regime, regime_reason=why, steady=bool(steady),
         mean_velocity=float(v_mean) if regime == "B" else nan,
         final_velocity=final_v, mean_vx=float(v_mean), mean_vy=float(vy_mean),

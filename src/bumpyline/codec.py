@@ -21,11 +21,12 @@ import zlib
 
 import numpy as np
 
-from .analysis import IMPACT_DTYPE, WINDOW_DTYPE, Record
+from .analysis import (IMPACT_DTYPE, PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE, WINDOW_DTYPE,
+                       Record, is_plane)
 from .scenario import ParameterError, Scenario
 
 __all__ = ["RecordFormatError", "encode_record", "decode_record", "stored_record", "merge_windows", "pack_array",
-           "unpack_array", "STORE_MAX_WINDOWS", "PRECISION_BITS"]
+           "unpack_array", "STORE_MAX_WINDOWS", "PRECISION_BITS", "PLANE_PRECISION_BITS"]
 
 
 class RecordFormatError(ParameterError):
@@ -45,6 +46,23 @@ PRECISION_BITS = {
     "impacts": {"t": 32, "gamma": 16, "v_n": 16, "v_t": 16, "omega": 16, "flight_time": 20,
                 "contact_duration": 20},
 }
+
+#: The same for the plane's tables (geometry="plane"): y (lateral) is kept as x is, since the
+#: lateral diffusion is measured from it; cx, cy are the impacted spheres' centres.
+PLANE_PRECISION_BITS = {
+    "windows": {"t": 32, "x": 24, "y": 24, "z": 20, "phi_x": 24, "phi_y": 24, "phi_z": 24,
+                "vx": 16, "vy": 16, "vz": 14, "omega_x": 14, "omega_y": 14, "omega_z": 14,
+                "contact": 12, "vx2": 12},
+    "impacts": {"t": 32, "cx": 24, "cy": 24, "gamma": 16, "psi": 16, "v_n": 16, "v_t": 16,
+                "omega_x": 16, "omega_y": 16, "omega_z": 16, "flight_time": 20, "hop": 16,
+                "contact_duration": 20},
+}
+
+#: The plane's window columns: means over the window, and end values predicted from a mean
+#: times the duration (the rest are t and duration).
+_PLANE_MEANS = ("vx", "vy", "vz", "omega_x", "omega_y", "omega_z", "contact")
+_PLANE_ENDS = (("x", "vx"), ("y", "vy"), ("z", "vz"), ("phi_x", "omega_x"),
+               ("phi_y", "omega_y"), ("phi_z", "omega_z"))
 
 
 def pack_array(a: np.ndarray | None) -> bytes | None:
@@ -73,21 +91,27 @@ def merge_windows(w: np.ndarray) -> np.ndarray:
     n = len(w)
     if n < 2:
         return w.copy()
+    if w.dtype == PLANE_WINDOW_DTYPE:
+        means = _PLANE_MEANS + ("vx2",)
+        ends = ("t",) + tuple(c for c, _ in _PLANE_ENDS)
+    else:
+        means = ("vx", "vy", "omega", "contact", "vx2")
+        ends = ("t", "x", "y", "angle")
     m = (n // 2) * 2
     out = w[1:m:2].copy()
     a, b = w[0:m:2], w[1:m:2]
     dur = a["duration"] + b["duration"]
     out["duration"] = dur
-    for c in ("vx", "vy", "omega", "contact", "vx2"):
+    for c in means:
         out[c] = (a[c] * a["duration"] + b[c] * b["duration"]) / dur
     if n > m:  # the odd last window joins the last pair
         last = w[-1]
         d0 = out["duration"][-1]
         d = d0 + last["duration"]
-        for c in ("vx", "vy", "omega", "contact", "vx2"):
+        for c in means:
             out[c][-1] = (out[c][-1] * d0 + last[c] * last["duration"]) / d
         out["duration"][-1] = d
-        for c in ("t", "x", "y", "angle"):
+        for c in ends:
             out[c][-1] = last[c]
     return out
 
@@ -230,6 +254,60 @@ def _encode_tables(windows: np.ndarray, impacts: np.ndarray, tables: dict) -> by
     return w.blob({"windows": int(len(windows)), "impacts": int(len(impacts))})
 
 
+def _encode_plane_tables(windows: np.ndarray, impacts: np.ndarray, tables: dict) -> bytes:
+    """The plane's tables, by the rules of the line's (`_encode_tables`)."""
+    wb, ib = PLANE_PRECISION_BITS["windows"], PLANE_PRECISION_BITS["impacts"]
+    w = _Writer()
+    t = w.floats("windows.t", windows["t"], wb["t"], order=2)
+    dur = np.diff(t, prepend=0.0)
+    dec = {c: w.floats(f"windows.{c}", windows[c], wb[c], order=_ORDER) for c in _PLANE_MEANS}
+    if np.array_equal(windows["vx2"], windows["vx"] ** 2):
+        w.flag("windows.vx2", "square")
+    else:
+        w.floats("windows.vx2", np.maximum(windows["vx2"] - dec["vx"] ** 2, 0.0), wb["vx2"],
+                 order=0)
+    for c, v in _PLANE_ENDS:
+        w.floats(f"windows.{c}", windows[c], wb[c], increments=dec[v] * dur)
+    w.floats("impacts.t", impacts["t"], ib["t"], order=1)
+    w.ints("impacts.sphere", np.diff(impacts["sphere"].astype(np.int64), prepend=0))
+    for c in ("cx", "cy"):
+        w.floats(f"impacts.{c}", impacts[c], ib[c], order=1)
+    for c in ("gamma", "psi", "v_n", "v_t", "omega_x", "omega_y", "omega_z", "flight_time",
+              "hop", "contact_duration"):
+        w.floats(f"impacts.{c}", impacts[c], ib[c], order=0)
+    for name, a in sorted(tables.items()):
+        w.raw(f"tables.{name}", np.asarray(a))
+    return w.blob({"windows": int(len(windows)), "impacts": int(len(impacts)),
+                   "geometry": "plane"})
+
+
+def _decode_plane_tables(head, cols) -> tuple[np.ndarray, np.ndarray]:
+    nw, ni = head["rows"]["windows"], head["rows"]["impacts"]
+    windows = np.empty(nw, dtype=PLANE_WINDOW_DTYPE)
+    impacts = np.empty(ni, dtype=PLANE_IMPACT_DTYPE)
+
+    def f(name, n, inc=None):
+        col, raw = cols[name]
+        return _float_column(col, raw, n, inc)
+
+    windows["t"] = f("windows.t", nw)
+    windows["duration"] = np.diff(windows["t"], prepend=0.0)
+    for c in _PLANE_MEANS:
+        windows[c] = f(f"windows.{c}", nw)
+    windows["vx2"] = windows["vx"] ** 2
+    if cols["windows.vx2"][0]["kind"] == "float":
+        windows["vx2"] += f("windows.vx2", nw)
+    for c, v in _PLANE_ENDS:
+        windows[c] = f(f"windows.{c}", nw, windows[v] * windows["duration"])
+    impacts["t"] = f("impacts.t", ni)
+    col, raw = cols["impacts.sphere"]
+    impacts["sphere"] = np.cumsum(_unpack_ints(col["code"], raw, ni))
+    for c in ("cx", "cy", "gamma", "psi", "v_n", "v_t", "omega_x", "omega_y", "omega_z",
+              "flight_time", "hop", "contact_duration"):
+        impacts[c] = f(f"impacts.{c}", ni)
+    return windows, impacts
+
+
 def _decode_tables(blob: bytes) -> tuple[np.ndarray, np.ndarray, dict]:
     if blob[:4] != _MAGIC:
         raise RecordFormatError("A stored record is not in a format this bumpyline can read.")
@@ -241,6 +319,9 @@ def _decode_tables(blob: bytes) -> tuple[np.ndarray, np.ndarray, dict]:
     for col in head["columns"]:
         cols[col["name"]] = (col, body[pos:pos + col["n"]])
         pos += col["n"]
+    if head["rows"].get("geometry") == "plane":
+        windows, impacts = _decode_plane_tables(head, cols)
+        return windows, impacts, _raw_tables(cols)
     windows = np.empty(nw, dtype=WINDOW_DTYPE)
     impacts = np.empty(ni, dtype=IMPACT_DTYPE)
 
@@ -262,12 +343,16 @@ def _decode_tables(blob: bytes) -> tuple[np.ndarray, np.ndarray, dict]:
     impacts["line_ball"] = np.cumsum(_unpack_ints(col["code"], raw, ni))
     for c in ("gamma", "v_n", "v_t", "omega", "flight_time", "contact_duration"):
         impacts[c] = f(f"impacts.{c}", ni)
+    return windows, impacts, _raw_tables(cols)
+
+
+def _raw_tables(cols) -> dict:
     tables = {}
     for name, (col, raw) in cols.items():
         if col["kind"] == "raw" and name.startswith("tables."):
             tables[name[len("tables."):]] = np.frombuffer(raw, dtype=np.dtype(col["dtype"])
                                                           ).reshape(col["shape"]).copy()
-    return windows, impacts, tables
+    return tables
 
 
 def _store_windows(windows: np.ndarray) -> tuple[np.ndarray, int]:
@@ -283,8 +368,8 @@ def encode_record(record: Record) -> tuple[str, bytes]:
     windows, merges = _store_windows(record.windows)
     scalars = record.scalars()
     scalars["window_merges"] = record.window_merges + merges
-    return (json.dumps(scalars, allow_nan=False),
-            _encode_tables(windows, record.impacts, record.tables))
+    encode = _encode_plane_tables if is_plane(record) else _encode_tables
+    return (json.dumps(scalars, allow_nan=False), encode(windows, record.impacts, record.tables))
 
 
 def decode_record(scenario: Scenario, scalars_json: str, blob: bytes,
@@ -303,7 +388,7 @@ def decode_record(scenario: Scenario, scalars_json: str, blob: bytes,
                   wall_time=num(sc["wall_time"]), line_balls_passed=sc["line_balls_passed"],
                   max_flight=num(sc["max_flight"]), window_merges=sc["window_merges"],
                   contact_time=num(sc["contact_time"]), provenance=dict(provenance or {}),
-                  tables=tables)
+                  tables=tables, extra={k: num(v) for k, v in sc.get("extra", {}).items()})
 
 
 def stored_record(record: Record) -> Record:

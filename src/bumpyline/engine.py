@@ -129,8 +129,18 @@ def simulate(scenario: Scenario, progress: bool | None = None) -> Run:
     -------
     Run
         A Ctrl-C during the run returns the Run so far, with termination "interrupted".
+
+    A scenario with ``geometry="plane"`` runs the 3D kernel (`bumpyline.plane.simulate_plane`,
+    docs/plane.md) in the same order, and its Run has the same parts and measurements, with
+    the plane's own (v̄_y, D_x, D_y, ...) beside them.
     """
     s = scenario
+    if s.geometry == "plane":
+        from .plane import simulate_plane
+
+        record = simulate_plane(s, progress=progress, provenance=provenance())
+        stored = stored_record(record)
+        return Run(record=record, analysis=measure(stored), stored=stored)
     line_x, i0, prm, st, ist, active_row, imp, win = initial_state(s)
     merges = 0
 

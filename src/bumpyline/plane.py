@@ -1,90 +1,52 @@
-"""The plane of fixed spheres, as a periodic tile, and a driver for 3D runs on it.
+"""The plane of fixed spheres as a periodic tile, and the driver of a 3D run on it.
 
-A `Tile` is the plane: a monolayer of fixed spheres of radius r with centres at z = 0, in a
-square or triangular lattice rotated by alpha to the slope, or at random positions (random
-sequential addition at a given coverage with a minimum gap), repeated periodically.
-`PlaneParams` (frozen, validated) describes one 3D run and `simulate_plane(params)` runs it in
-the compiled 3D kernel (`bumpyline._kernel3d`) and returns a `PlaneRun` with its record (the
-windowed time series, the impacts, the energy books).  docs/plane.md describes the model.
-
-This driver is the 3D engine's own entry point until the 3D model joins `Scenario` and
-`simulate`; its parameter names follow `Scenario`'s.
+A `Tile` is the plane of a `Scenario` with ``geometry="plane"``: a monolayer of fixed spheres
+of radius r with centres at z = 0, in a square or triangular lattice rotated by alpha to the
+slope, or at random positions (random sequential addition at a given coverage with a minimum
+gap), repeated periodically.  `build_tile(scenario)` makes it; `simulate_plane(scenario)` runs
+the compiled 3D kernel (`bumpyline._kernel3d`) on it and returns the run's
+`bumpyline.analysis.Record`, which `bumpyline.simulate` measures into the same `Run` as a
+line's.  docs/plane.md describes the model.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernel3d as K
-from .scenario import (G_EARTH, ParameterError, Scenario, _message, check_choice, check_int,
-                       check_real)
+from . import _kernel3d as k3
+from .analysis import PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE, Record
+from .scenario import (COVERAGE_MAX_FRACTION, LATTICES, RSA_JAMMING, TILE_LENGTH_DIAMETERS,
+                       TILE_WIDTH_DIAMETERS, ParameterError, Scenario)
 
 __all__ = [
-    "Tile", "lattice_tile", "disordered_tile", "PlaneParams", "PlaneRun", "simulate_plane",
-    "LATTICES", "RSA_JAMMING", "COVERAGE_MAX_FRACTION", "PLANE_IMPACT_DTYPE",
-    "PLANE_WINDOW_DTYPE",
+    "Tile", "lattice_tile", "disordered_tile", "build_tile", "simulate_plane", "pack",
+    "launch_position", "elastic_energy", "LATTICES", "RSA_JAMMING", "COVERAGE_MAX_FRACTION",
+    "PLANE_IMPACT_DTYPE", "PLANE_WINDOW_DTYPE", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
+    "LATTICE_TILE_REACHES", "CHUNK_STEPS", "MAX_WINDOWS",
 ]
 
-LATTICES = ("square", "triangular")
-
-#: Jamming coverage of random sequential addition of disks (Hinrichsen, Feder & Jossang,
-#: J. Stat. Phys. 44, 793 (1986)), as a fraction of the plane covered by disks of diameter
-#: equal to the exclusion distance.
-RSA_JAMMING = 0.5470735
-#: The disordered plane is refused above this fraction of the jamming coverage: RSA
-#: approaches jamming as t^(-1/2) in the number of candidates, and this is reached within
-#: the candidate budget below (docs/plane.md, "The disordered plane").
-COVERAGE_MAX_FRACTION = 0.97
 #: Candidates drawn per point wanted before the disordered plane gives up.
 RSA_BUDGET = 4000
 #: Candidates per batch (fixed, though the result does not depend on it).
 RSA_BATCH = 1 << 16
-
-#: Default disordered tile, in sphere diameters 2r: long down the slope (a run shorter than
-#: this never meets the same disorder twice), narrow across it (docs/plane.md, "The tile").
-TILE_LENGTH_DIAMETERS = 1024
-TILE_WIDTH_DIAMETERS = 64
 #: A lattice tile spans at least this many times R + r across each of its sides.
 LATTICE_TILE_REACHES = 6.0
 
-PLANE_IMPACT_DTYPE = np.dtype([
-    ("t", "f8"), ("sphere", "i8"), ("cx", "f8"), ("cy", "f8"), ("gamma", "f8"), ("psi", "f8"),
-    ("v_n", "f8"), ("v_t", "f8"), ("omega_x", "f8"), ("omega_y", "f8"), ("omega_z", "f8"),
-    ("flight_time", "f8"), ("hop", "f8"), ("contact_duration", "f8"),
-])
-"""One row per impact (a contact with a plane sphere not touched the step before).
-
-t (s); sphere (index in the tile) and its centre cx, cy in the unwrapped plane (m); gamma, the
-impact angle between the line of centres n and the plane's normal (rad, in [0, pi/2)); psi,
-the azimuth atan2(n_y, n_x) of n (rad; pi on the sphere's uphill side); v_n = v.n (m/s, < 0
-approaching) and v_t = |v - v_n n| just before impact; omega (rad/s); flight_time (s since the
-ball last touched nothing; 0 if another contact was on); hop (m: highest centre height of that
-flight less R + r, the height on top of a plane sphere); contact_duration (s; NaN if open)."""
-
-PLANE_WINDOW_DTYPE = np.dtype([
-    ("t", "f8"), ("duration", "f8"), ("x", "f8"), ("y", "f8"), ("z", "f8"),
-    ("phi_x", "f8"), ("phi_y", "f8"), ("phi_z", "f8"), ("vx", "f8"), ("vy", "f8"), ("vz", "f8"),
-    ("omega_x", "f8"), ("omega_y", "f8"), ("omega_z", "f8"), ("contact", "f8"),
-])
-"""One row per window: end time t and duration (s), position at the end (x, y unwrapped; m),
-the rotation vector integral of omega dt at the end (rad), time averages of v (m/s) and omega
-(rad/s), and the fraction of the window with a contact."""
-
 _TERMINATION = {
-    K.DONE_DISTANCE: "distance",
-    K.DONE_TIME: "max_time",
-    K.AT_REST: "rest",
-    K.RUNAWAY: "runaway",
+    k3.DONE_DISTANCE: "line_balls",
+    k3.DONE_TIME: "max_time",
+    k3.AT_REST: "rest",
+    k3.RUNAWAY: "runaway",
 }
 _ERRORS = {
-    K.THROUGH_PLANE: "the ball passed through the plane (its centre sank below z_guard)",
-    K.NON_FINITE: "the state became NaN or infinite",
-    K.NEIGHBOURS_FULL: "more plane spheres within reach than the neighbour list holds",
+    k3.THROUGH_PLANE: "the ball passed through the plane (its centre sank below z_guard)",
+    k3.NON_FINITE: "the state became NaN or infinite",
+    k3.NEIGHBOURS_FULL: "more plane spheres within reach than the neighbour list holds",
 }
 
 
@@ -256,8 +218,8 @@ def disordered_tile(coverage: float, r: float, min_distance: float, length: floa
     """
     n_target = int(round(coverage * length * width / (math.pi * r * r)))
     if n_target < 1:
-        raise ParameterError(_message("PlaneParams", "coverage",
-                                      "large enough for one sphere in the tile", coverage))
+        raise ParameterError(f"The 'coverage' parameter of Scenario must be large enough for "
+                             f"one sphere in the tile. Got {coverage!r} instead.")
     rng = np.random.default_rng(seed)
     cs = min_distance / math.sqrt(2.0)
     grid = np.full((int(length / cs) + 1, int(width / cs) + 1), -1, dtype=np.int64)
@@ -267,12 +229,12 @@ def disordered_tile(coverage: float, r: float, min_distance: float, length: floa
     budget = RSA_BUDGET * n_target
     while n < n_target and drawn < budget:
         cand = rng.random((RSA_BATCH, 2)) * (length, width)
-        n, used = K.rsa_accept(cand, pts, n, n_target, grid, length, width, min_distance)
+        n, used = k3.rsa_accept(cand, pts, n, n_target, grid, length, width, min_distance)
         drawn += used
     if n < n_target:
         reach = n * math.pi * r * r / (length * width)
         raise ParameterError(
-            f"The 'coverage' parameter of PlaneParams must be reachable by random sequential "
+            f"The 'coverage' parameter of Scenario must be reachable by random sequential "
             f"addition. Got {coverage!r} instead: {reach:.4g} after {drawn} candidates.")
     raw = pts  # in [0, length) x [0, width)
     origin = -raw[0]  # the tile [origin, origin + L) holds the points shifted by the first
@@ -297,216 +259,20 @@ def disordered_tile(coverage: float, r: float, min_distance: float, length: floa
 
 
 # ============================================================================ one 3D run
-@dataclass(frozen=True)
-class PlaneParams:
-    """One sphere on an inclined plane of fixed spheres: model and run controls (SI units).
+def build_tile(s: Scenario) -> Tile:
+    """The plane's tile for a plane scenario (deterministic; the disordered ones cached).
 
-    The material, the contact law and the run controls are `Scenario`'s (docs/model.md);
-    only the geometry is new (docs/plane.md).
-
-    Model
-    -----
-    phi, sin_theta, r, e_n, mu, k_n, gamma_s, rho, g : float
-        As in `Scenario`: R = phi r, gravity g (sin theta, 0, -cos theta) in the plane's
-        frame (x down the slope, z normal to the plane), M = 4/3 pi R^3 rho, J = 2/5 M R^2.
-    lattice : {"square", "triangular"} or None, default "triangular"
-        A lattice plane.  None with a `coverage` gives the disordered plane.
-    alpha_deg : float, default 0.0
-        Rotation of the lattice, degrees, in [0, 90): 0 puts a lattice vector along the slope
-        x (the triangular lattice's rows then run down the slope).  Only for a lattice.
-    epsilon : float, default 0.0
-        Gap 2 epsilon r: nearest centres 2 r (1 + epsilon) apart on a lattice; the minimum
-        distance between centres on the disordered plane.  In [0, inf); a gap through which
-        the ball falls is refused (for the disordered plane, when its tile is built).
-    coverage : float or None, default None
-        Disordered plane: the fraction of the plane covered by the spheres' equatorial disks,
-        N pi r^2 / area, in (0, 0.97 x 0.547 / (1 + epsilon)^2] (random sequential addition
-        jams at 0.547 / (1 + epsilon)^2).
-    seed : int, default 0
-        Seed of the disordered plane, in [0, 2**63 - 1].
-    tile_length, tile_width : float or None, default None
-        Disordered tile along x and y, m; None: 1024 and 64 sphere diameters.
-
-    Launch
-    ------
-    y0 : float, default 5e-4
-        Lateral offset of the ball from the top of plane sphere 0, m, in (-r (1 + epsilon),
-        r (1 + epsilon)); the ball starts just in contact, at z = sqrt((R + r)^2 - y0^2).  At 0
-        the lateral forces vanish by symmetry on a lattice at alpha = 0: the 2D line.
-    vx0, vy0, vz0 : float, default 0.3, 0.0, 0.0
-        Initial velocity, m/s.
-    omega0 : tuple of 3 floats, default (0, 0, 0)
-        Initial angular velocity, rad/s.
-
-    Integration and run controls
-    ----------------------------
-    integrator : {"gear", "hybrid"}, default "gear"
-    dt : float or None
-        Timestep, s.  None derives it as in 2D but for n_c simultaneous contacts, whose
-        damping rates add up on the modes they share: min(t_c / 50, tau_s / (10 n_c),
-        tau_n / (10 n_c)), with n_c the most contacts of a ball at rest in the deepest hole
-        (4 on the square lattice, 3 on the triangular; 4 on the disordered plane, generically
-        3, as a margin).  A dt is refused beyond `Scenario`'s limit min(t_c / 10,
-        tau_s / 8, tau_n / 8); between the two, Gear can chatter in a pocket of n_c contacts
-        (measured: docs/plane.md, "The timestep").
-    spacings : int, default 200
-        Stop when x has advanced this many spacings 2 r (1 + epsilon), in [1, 10**8].
-    max_time, window, transient_spacings, rest_speed, rest_time, runaway_flight : as in Scenario
-        (transient_spacings: windows before x passes this many spacings are the transient;
-        runaway_flight: a flight longer than this many spacings, horizontally, is a runaway).
-    runaway_hop : float, default 1.0
-        A flight whose centre rises more than runaway_hop R above R + r (the height on top of
-        a plane sphere) is a runaway, in (0, inf).
-    """
-
-    phi: float = 2.25
-    sin_theta: float = 0.08
-    r: float = 5e-3
-    e_n: float = 0.7
-    mu: float = 0.13
-    k_n: float = 2e6
-    gamma_s: float = 100.0
-    rho: float = 7800.0
-    g: float = G_EARTH
-    lattice: str | None = "triangular"
-    alpha_deg: float = 0.0
-    epsilon: float = 0.0
-    coverage: float | None = None
-    seed: int = 0
-    tile_length: float | None = None
-    tile_width: float | None = None
-    y0: float = 5e-4
-    vx0: float = 0.3
-    vy0: float = 0.0
-    vz0: float = 0.0
-    omega0: tuple = (0.0, 0.0, 0.0)
-    integrator: str = "gear"
-    dt: float | None = None
-    spacings: int = 200
-    max_time: float = 300.0
-    window: int = 500
-    transient_spacings: int = 20
-    rest_speed: float = 1e-3
-    rest_time: float = 0.05
-    runaway_flight: float = 3.0
-    runaway_hop: float = 1.0
-
-    def __post_init__(self) -> None:
-        own = "PlaneParams"
-        s = object.__setattr__
-        # the material and the run controls are checked by Scenario, with its messages
-        try:
-            mat = self.material
-        except ParameterError as exc:
-            raise ParameterError(str(exc).replace("of Scenario", f"of {own}")) from None
-        s(self, "_mat", mat)
-        if self.lattice is not None:
-            check_choice(own, "lattice", self.lattice, LATTICES)
-            if self.coverage is not None:
-                raise ParameterError(
-                    f"The 'coverage' parameter of {own} must be None with a lattice (a "
-                    f"disordered plane has lattice=None). Got {self.coverage!r} with "
-                    f"lattice={self.lattice!r} instead.")
-        elif self.coverage is None:
-            raise ParameterError(
-                f"The 'coverage' parameter of {own} must be given for a disordered plane "
-                f"(lattice=None). Got None instead.")
-        s(self, "alpha_deg", check_real(own, "alpha_deg", self.alpha_deg, 0, 90, hi_open=True))
-        if self.lattice is None and self.alpha_deg != 0.0:
-            raise ParameterError(_message(own, "alpha_deg", "0 for a disordered plane (it is "
-                                          "isotropic)", self.alpha_deg))
-        s(self, "epsilon", check_real(own, "epsilon", self.epsilon, 0, None))
-        reach = (1.0 + self.phi) * self.r
-        if self.lattice is not None:
-            a = self.spacing
-            hole = a / math.sqrt(2.0) if self.lattice == "square" else a / math.sqrt(3.0)
-            if hole >= reach:
-                eps_max = (reach * (math.sqrt(2.0) if self.lattice == "square"
-                                    else math.sqrt(3.0)) / (2.0 * self.r)) - 1.0
-                raise ParameterError(_message(
-                    own, "epsilon", f"a float in the range [0, {eps_max:.6g}) for phi = "
-                    f"{self.phi:g} on the {self.lattice} lattice (a wider gap lets the ball "
-                    f"through)", self.epsilon))
-        else:
-            cmax = COVERAGE_MAX_FRACTION * RSA_JAMMING / (1.0 + self.epsilon) ** 2
-            s(self, "coverage", check_real(own, "coverage", self.coverage, 0, cmax,
-                                           lo_open=True))
-            for name in ("tile_length", "tile_width"):
-                v = getattr(self, name)
-                if v is not None:
-                    s(self, name, check_real(own, name, v, 8.0 * reach, None))
-        s(self, "seed", check_int(own, "seed", self.seed, 0, 2**63 - 1))
-        lim = self.r * (1.0 + self.epsilon)
-        s(self, "y0", check_real(own, "y0", self.y0, -lim, lim, lo_open=True, hi_open=True))
-        for name in ("vx0", "vy0", "vz0"):
-            s(self, name, check_real(own, name, getattr(self, name)))
-        om = self.omega0
-        if not (isinstance(om, (tuple, list)) and len(om) == 3):
-            raise ParameterError(_message(own, "omega0", "a tuple of 3 floats", om))
-        s(self, "omega0", tuple(check_real(own, "omega0", w) for w in om))
-        check_choice(own, "integrator", self.integrator, ("gear", "hybrid"))
-        s(self, "spacings", check_int(own, "spacings", self.spacings, 1, 10**8))
-        s(self, "transient_spacings",
-          check_int(own, "transient_spacings", self.transient_spacings, 0, 10**8))
-        s(self, "runaway_hop",
-          check_real(own, "runaway_hop", self.runaway_hop, 0, None, lo_open=True))
-
-    @property
-    def material(self) -> Scenario:
-        """The same material and run controls as a 2D Scenario (its derived quantities)."""
-        return Scenario(phi=self.phi, sin_theta=self.sin_theta, r=self.r, e_n=self.e_n,
-                        mu=self.mu, k_n=self.k_n, gamma_s=self.gamma_s, rho=self.rho, g=self.g,
-                        dt=self.dt, max_time=self.max_time, window=self.window,
-                        rest_speed=self.rest_speed, rest_time=self.rest_time,
-                        runaway_flight=self.runaway_flight)
-
-    @property
-    def R(self) -> float:
-        return self.phi * self.r
-
-    @property
-    def spacing(self) -> float:
-        """2 r (1 + epsilon), m: nearest centres of a lattice, the minimum distance otherwise."""
-        return 2.0 * self.r * (1.0 + self.epsilon)
-
-    @property
-    def contacts_at_rest(self) -> int:
-        """n_c: the most contacts of a ball at rest in the deepest hole of the plane."""
-        return 3 if self.lattice == "triangular" else 4
-
-    @property
-    def dt_default(self) -> float:
-        """min(t_c / 50, tau_s / (10 n_c), tau_n / (10 n_c)), s."""
-        m, nc = self._mat, self.contacts_at_rest
-        return min(m.collision_time / 50.0, m.slip_time / (10.0 * nc),
-                   m.normal_damping_time / (10.0 * nc))
-
-    @property
-    def dt_max(self) -> float:
-        """The largest dt accepted, `Scenario`'s: min(t_c / 10, tau_s / 8, tau_n / 8), s."""
-        return self._mat.dt_max
-
-    @property
-    def timestep(self) -> float:
-        """The timestep the run uses, s: `dt` if given, else `dt_default`."""
-        return self.dt if self.dt is not None else self.dt_default
-
-    @property
-    def disordered(self) -> bool:
-        return self.lattice is None
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-
-def build_tile(p: PlaneParams) -> Tile:
-    """The plane's tile for these parameters (deterministic; cached)."""
-    if p.disordered:
-        length = p.tile_length if p.tile_length is not None else TILE_LENGTH_DIAMETERS * 2 * p.r
-        width = p.tile_width if p.tile_width is not None else TILE_WIDTH_DIAMETERS * 2 * p.r
-        return _disordered_cached(p.coverage, p.r, p.spacing, length, width, p.seed)
-    return lattice_tile(p.lattice, p.r, p.spacing, p.alpha_deg,
-                        LATTICE_TILE_REACHES * (p.R + p.r))
+    A lattice: `lattice_tile` with both widths at least LATTICE_TILE_REACHES (R + r).  The
+    disordered plane: `disordered_tile` of `Scenario.tile_size` with the scenario's seed."""
+    kind = s.plane_kind
+    if kind is None:
+        raise ParameterError("build_tile needs a Scenario with geometry='plane'. Got "
+                             f"geometry={s.geometry!r} instead.")
+    if kind == "disordered":
+        length, width = s.tile_size
+        return _disordered_cached(s.coverage, s.r, s.pitch, length, width, s.seed)
+    alpha = 0.0 if s.alpha_deg is None else s.alpha_deg
+    return lattice_tile(kind, s.r, s.pitch, alpha, LATTICE_TILE_REACHES * (s.R + s.r))
 
 
 _TILE_CACHE: dict = {}
@@ -520,211 +286,93 @@ def _disordered_cached(*key) -> Tile:
     return _TILE_CACHE[key]
 
 
-@dataclass(frozen=True, eq=False)
-class PlaneRun:
-    """The record of one 3D run (SI units); the statistics are methods computed from it.
-
-    Attributes
-    ----------
-    params : PlaneParams
-    tile : Tile
-    termination : str
-        "distance", "max_time", "rest" or "runaway".
-    windows : structured array of PLANE_WINDOW_DTYPE
-    impacts : structured array of PLANE_IMPACT_DTYPE
-    energy : dict
-        J: initial, kinetic_translational, kinetic_rotational, potential (relative to the
-        launch), elastic, dissipated_normal, dissipated_tangential, balance_error.
-    final : dict
-        x, y, z (m), v (m/s, 3), omega (rad/s, 3).
-    steps, flights : int
-        MD timesteps (for the hybrid: inside contacts only) and closed-form flights.
-    simulated_time, wall_time, contact_time, max_flight, max_hop : float
-        s, s, s, m (horizontal), m (highest flight's centre above R + r).
-    neighbour_builds, window_merges : int
-    """
-
-    params: PlaneParams
-    tile: Tile
-    termination: str
-    windows: np.ndarray
-    impacts: np.ndarray
-    energy: dict
-    final: dict
-    steps: int
-    flights: int
-    simulated_time: float
-    wall_time: float
-    contact_time: float
-    max_flight: float
-    max_hop: float
-    neighbour_builds: int
-    window_merges: int
-
-    # ------------------------------------------------------------- statistics of the record
-    def steady_windows(self) -> np.ndarray:
-        """Windows after the transient: from the first window past transient_spacings."""
-        w = self.windows
-        x_tr = self.params.transient_spacings * self.params.spacing
-        reached = np.nonzero(w["x"] >= x_tr)[0]
-        return w[int(reached[0]) + 1:] if len(reached) else w[:0]
-
-    def mean_velocity(self, batches: int = 10) -> dict:
-        """Duration-weighted means of the windowed v_x, v_y after the transient, m/s, with
-        standard errors by batch means (`batches` consecutive batches of equal duration)."""
-        w = self.steady_windows()
-        out = {}
-        for c in ("vx", "vy", "vz"):
-            out[c], out[c + "_se"] = batch_mean_se(w[c], w["duration"], batches)
-        out["contact"] = float((w["contact"] * w["duration"]).sum() / w["duration"].sum()) \
-            if len(w) else float("nan")
-        return out
-
-    def diffusion(self, lag_fraction: float = 0.1) -> dict:
-        """D_x, D_y (m^2/s) from the mean-square displacement about the mean drift.
-
-        With X(t) the window-end positions after the transient and v̄ the drift,
-        D = <(dX - v̄ tau)^2> / (2 tau) at the lag tau = lag_fraction T (T the steady
-        duration), averaged over all start windows; the standard error takes the T / tau
-        non-overlapping increments as independent: D sqrt(2 tau / T).  Also returned at
-        tau / 2, to show whether D has converged in tau.
-        """
-        w = self.steady_windows()
-        out = {"lag": float("nan")}
-        if len(w) < 40:
-            for c in ("x", "y"):
-                out[f"D_{c}"] = out[f"D_{c}_se"] = out[f"D_{c}_half_lag"] = float("nan")
-            return out
-        t = w["t"]
-        span = t[-1] - t[0]
-        k = max(1, int(round(lag_fraction * len(w))))
-        tau = float(np.mean(t[k:] - t[:-k]))
-        out["lag"] = tau
-        for c in ("x", "y"):
-            pos = w[c]
-            v = (pos[-1] - pos[0]) / span
-            for name, kk in ((f"D_{c}", k), (f"D_{c}_half_lag", max(1, k // 2))):
-                dx = pos[kk:] - pos[:-kk] - v * (t[kk:] - t[:-kk])
-                lag = float(np.mean(t[kk:] - t[:-kk]))
-                out[name] = float(np.mean(dx * dx) / (2.0 * lag))
-            out[f"D_{c}_se"] = out[f"D_{c}"] * math.sqrt(2.0 * tau / span)
-        return out
-
-    def summary(self) -> dict:
-        d = {"termination": self.termination, "steps": self.steps, "flights": self.flights,
-             "simulated_time": self.simulated_time, "wall_time": self.wall_time,
-             "contact_fraction": self.contact_time / self.simulated_time
-             if self.simulated_time > 0 else float("nan"),
-             "max_flight": self.max_flight, "max_hop": self.max_hop,
-             "n_impacts": int(len(self.impacts)), "x": self.final["x"], "y": self.final["y"]}
-        d.update(self.mean_velocity())
-        d.update(self.diffusion())
-        return d
-
-
-def batch_mean_se(values, weights, batches: int = 10) -> tuple[float, float]:
-    """Weighted mean and its standard error by batch means (batches of equal weight)."""
-    values = np.asarray(values, dtype=float)
-    weights = np.asarray(weights, dtype=float)
-    if len(values) == 0:
-        return float("nan"), float("nan")
-    mean = float((values * weights).sum() / weights.sum())
-    if len(values) < 2 * batches:
-        return mean, float("inf")
-    edges = np.linspace(0.0, weights.sum(), batches + 1)
-    which = np.minimum(np.searchsorted(edges, np.cumsum(weights) - 0.5 * weights,
-                                       side="right") - 1, batches - 1)
-    bm = np.array([(values[which == i] * weights[which == i]).sum() / weights[which == i].sum()
-                   for i in range(batches)])
-    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
-
-
-def launch_position(p: PlaneParams) -> tuple[float, float, float]:
+def launch_position(s: Scenario) -> tuple[float, float, float]:
     """Just in contact (zero overlap) with plane sphere 0 at the origin, offset by y0, m."""
-    reach = p.R + p.r
-    return 0.0, p.y0, math.sqrt(reach * reach - p.y0 * p.y0)
+    reach = s.R + s.r
+    y0 = s.launch_y0
+    return 0.0, y0, math.sqrt(reach * reach - y0 * y0)
 
 
-def pack(p: PlaneParams, tile: Tile):
-    """The kernel's arrays at t = 0: (prm, st, ist, nb_i, nb_f)."""
-    mat = p._mat
-    R, r = p.R, p.r
+def pack(s: Scenario, tile: Tile):
+    """The kernel's arrays at t = 0: (prm, st, ist, nb_i, nb_f).  Raises ParameterError for a
+    plane with a hole the ball falls through, and for a launch that overlaps a sphere."""
+    R, r = s.R, s.r
     reach = R + r
     if tile.hole_radius >= reach:
         raise ParameterError(
-            f"The 'coverage' parameter of PlaneParams must leave no hole the ball falls "
-            f"through (largest empty circle {tile.hole_radius:.4g} m against R + r = "
-            f"{reach:.4g} m). Got {p.coverage!r} instead.")
-    cos_t = math.sqrt(1.0 - p.sin_theta**2)
-    dt = p.timestep
-    prm = np.zeros(K.NP)
-    prm[K.P_R] = R
-    prm[K.P_RS] = r
-    prm[K.P_INV_M] = 1.0 / mat.mass
-    prm[K.P_INV_J] = 1.0 / mat.moment_of_inertia
-    prm[K.P_KN] = p.k_n
-    prm[K.P_GN] = mat.gamma_n
-    prm[K.P_GS] = p.gamma_s
-    prm[K.P_MU] = p.mu
-    prm[K.P_GX] = p.g * p.sin_theta
-    prm[K.P_GZ] = -p.g * cos_t
-    prm[K.P_DT] = dt
-    prm[K.P_REST_V2] = p.rest_speed**2
-    prm[K.P_REST_T] = p.rest_time
-    prm[K.P_RUNAWAY] = p.runaway_flight * p.spacing
-    prm[K.P_ZMAX] = reach + p.runaway_hop * R
-    prm[K.P_TMAX] = p.max_time
-    prm[K.P_XSTOP] = p.spacings * p.spacing
-    prm[K.P_WTIME] = p.window * dt
-    prm[K.P_SCHEME] = K.SCHEME_HYBRID if p.integrator == "hybrid" else K.SCHEME_GEAR
-    prm[K.P_SEG] = tile.spacing
+            f"The 'coverage' parameter of Scenario must leave no hole the ball falls "
+            f"through (largest empty circle {tile.hole_radius:.4g} m of the tile with seed "
+            f"{s.seed}, against R + r = {reach:.4g} m). Got {s.coverage!r} instead.")
+    cos_t = math.sqrt(1.0 - s.sin_theta**2)
+    dt = s.timestep
+    prm = np.zeros(k3.NP)
+    prm[k3.P_R] = R
+    prm[k3.P_RS] = r
+    prm[k3.P_INV_M] = 1.0 / s.mass
+    prm[k3.P_INV_J] = 1.0 / s.moment_of_inertia
+    prm[k3.P_KN] = s.k_n
+    prm[k3.P_GN] = s.gamma_n
+    prm[k3.P_GS] = s.gamma_s
+    prm[k3.P_MU] = s.mu
+    prm[k3.P_GX] = s.g * s.sin_theta
+    prm[k3.P_GZ] = -s.g * cos_t
+    prm[k3.P_DT] = dt
+    prm[k3.P_REST_V2] = s.rest_speed**2
+    prm[k3.P_REST_T] = s.rest_time
+    prm[k3.P_RUNAWAY] = s.runaway_flight * s.pitch
+    prm[k3.P_ZMAX] = reach + s.hop_limit * R
+    prm[k3.P_TMAX] = s.max_time
+    prm[k3.P_XSTOP] = s.line_balls * s.pitch
+    prm[k3.P_WTIME] = s.window * dt
+    prm[k3.P_SCHEME] = k3.SCHEME_HYBRID if s.integrator == "hybrid" else k3.SCHEME_GEAR
+    prm[k3.P_SEG] = tile.spacing
     z_floor = math.sqrt(reach * reach - tile.hole_radius**2)
     z_lo = max(z_floor - 0.05 * reach, 0.0)
-    prm[K.P_Z_FLOOR] = z_floor
-    prm[K.P_Z_LO] = z_lo
-    prm[K.P_HW] = math.sqrt(reach * reach - z_lo * z_lo)
-    prm[K.P_SKIN] = 0.25 * tile.spacing
-    prm[K.P_Z_GUARD] = z_floor - 0.2 * reach
-    prm[K.P_OX], prm[K.P_OY] = tile.origin
-    prm[K.P_T1X], prm[K.P_T1Y] = tile.t1
-    prm[K.P_T2X], prm[K.P_T2Y] = tile.t2
+    prm[k3.P_Z_FLOOR] = z_floor
+    prm[k3.P_Z_LO] = z_lo
+    prm[k3.P_HW] = math.sqrt(reach * reach - z_lo * z_lo)
+    prm[k3.P_SKIN] = 0.25 * tile.spacing
+    prm[k3.P_Z_GUARD] = z_floor - 0.2 * reach
+    prm[k3.P_OX], prm[k3.P_OY] = tile.origin
+    prm[k3.P_T1X], prm[k3.P_T1Y] = tile.t1
+    prm[k3.P_T2X], prm[k3.P_T2Y] = tile.t2
     binv = tile.inverse
-    prm[K.P_B11], prm[K.P_B12], prm[K.P_B21], prm[K.P_B22] = binv.ravel()
-    prm[K.P_C1], prm[K.P_C2] = tile.cells
-    prm[K.P_MARGIN] = tile.margin
-    prm[K.P_N1] = float(np.linalg.norm(binv[0])) * tile.cells[0]
-    prm[K.P_N2] = float(np.linalg.norm(binv[1])) * tile.cells[1]
+    prm[k3.P_B11], prm[k3.P_B12], prm[k3.P_B21], prm[k3.P_B22] = binv.ravel()
+    prm[k3.P_C1], prm[k3.P_C2] = tile.cells
+    prm[k3.P_MARGIN] = tile.margin
+    prm[k3.P_N1] = float(np.linalg.norm(binv[0])) * tile.cells[0]
+    prm[k3.P_N2] = float(np.linalg.norm(binv[1])) * tile.cells[1]
 
     # room in the neighbour list: centres at least `spacing` apart within a radius rho number
     # at most (2 rho / spacing + 1)^2 (disjoint disks of radius spacing/2 inside rho + s/2)
-    rho_max = max(reach + prm[K.P_SKIN], prm[K.P_HW] + prm[K.P_SEG])
+    rho_max = max(reach + prm[k3.P_SKIN], prm[k3.P_HW] + prm[k3.P_SEG])
     cap = int((2.0 * rho_max / tile.spacing + 1.0) ** 2) + 8
     nb_i = np.full((cap, 4), -1, dtype=np.int64)
     nb_f = np.zeros((cap, 2))
 
-    st = np.zeros(K.NS)
-    ist = np.zeros(K.NIS, dtype=np.int64)
-    x, y, z = launch_position(p)
+    st = np.zeros(k3.NS)
+    ist = np.zeros(k3.NIS, dtype=np.int64)
+    x, y, z = launch_position(s)
     near = tile.spheres_near(x, y, reach)
     d = np.sqrt((near[:, 0] - x) ** 2 + (near[:, 1] - y) ** 2 + z * z)
-    if np.any(d < reach * (1.0 - 1e-12)):
-        raise ParameterError(_message("PlaneParams", "y0", "a launch that overlaps no plane "
-                                      "sphere", p.y0))
-    st[K.S_X], st[K.S_X + 1] = x, p.vx0 * dt
-    st[K.S_Y], st[K.S_Y + 1] = y, p.vy0 * dt
-    st[K.S_Z], st[K.S_Z + 1] = z, p.vz0 * dt
-    for c, w in zip((K.S_PX, K.S_PY, K.S_PZ), p.omega0):
+    if np.any(d < reach * (1.0 - 1e-12)):  # pragma: no cover - |y0| < r (1 + eps) prevents it
+        raise ParameterError(f"The 'y0' parameter of Scenario must give a launch that overlaps "
+                             f"no plane sphere. Got {s.y0!r} instead.")
+    st[k3.S_X], st[k3.S_X + 1] = x, s.vx0 * dt
+    st[k3.S_Y], st[k3.S_Y + 1] = y, s.vy0 * dt
+    st[k3.S_Z], st[k3.S_Z + 1] = z, s.launch_vz0 * dt
+    for c, w in zip((k3.S_PX, k3.S_PY, k3.S_PZ), s.launch_omega0):
         st[c + 1] = w * dt
-    st[K.S_X + 2] = 0.5 * dt * dt * prm[K.P_GX]
-    st[K.S_Z + 2] = 0.5 * dt * dt * prm[K.P_GZ]
-    st[K.S_LIFT_X], st[K.S_LIFT_Y] = x, y
-    st[K.S_APEX] = z
-    st[K.S_MAX_APEX] = z
-    ist[K.I_NB_WIDE] = -1  # build the neighbour list at the first step
+    st[k3.S_X + 2] = 0.5 * dt * dt * prm[k3.P_GX]
+    st[k3.S_Z + 2] = 0.5 * dt * dt * prm[k3.P_GZ]
+    st[k3.S_LIFT_X], st[k3.S_LIFT_Y] = x, y
+    st[k3.S_APEX] = z
+    st[k3.S_MAX_APEX] = z
+    ist[k3.I_NB_WIDE] = -1  # build the neighbour list at the first step
     return prm, st, ist, nb_i, nb_f
 
 
-#: Kernel steps per call.
+#: Kernel steps per call (sets how often the progress bar updates).
 CHUNK_STEPS = 1 << 18
 #: Past this many windows, neighbours merge in pairs and the window length doubles.
 MAX_WINDOWS = 1 << 20
@@ -734,25 +382,27 @@ def _merge_pairs(w: np.ndarray) -> np.ndarray:
     n = (w.shape[0] // 2) * 2
     a, b = w[0:n:2], w[1:n:2]
     out = b.copy()
-    da, db = a[:, K.W_DUR], b[:, K.W_DUR]
+    da, db = a[:, k3.W_DUR], b[:, k3.W_DUR]
     dur = da + db
-    out[:, K.W_DUR] = dur
-    for c in range(K.W_VX, K.NW):
+    out[:, k3.W_DUR] = dur
+    for c in range(k3.W_VX, k3.NW):
         out[:, c] = (a[:, c] * da + b[:, c] * db) / dur
     return out
 
 
-def elastic_energy(p: PlaneParams, tile: Tile, x: float, y: float, z: float) -> float:
+def elastic_energy(s: Scenario, tile: Tile, x: float, y: float, z: float) -> float:
     """Energy in the contact springs at (x, y, z), sum of k_n xi^2 / 2, J."""
-    reach = p.R + p.r
+    reach = s.R + s.r
     near = tile.spheres_near(x, y, reach)
     d = np.sqrt((near[:, 0] - x) ** 2 + (near[:, 1] - y) ** 2 + z * z)
     xi = np.clip(reach - d, 0.0, None)
-    return float(0.5 * p.k_n * (xi * xi).sum())
+    return float(0.5 * s.k_n * (xi * xi).sum())
 
 
-def simulate_plane(p: PlaneParams, tile: Tile | None = None) -> PlaneRun:
-    """Run one 3D scenario to its end and return its record.
+def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict | None = None,
+                   tile: Tile | None = None) -> Record:
+    """Run one plane scenario to its end and return its record (`bumpyline.simulate` calls
+    this for ``geometry="plane"`` and measures the record into a `Run`).
 
     In pseudocode::
 
@@ -762,73 +412,112 @@ def simulate_plane(p: PlaneParams, tile: Tile | None = None) -> PlaneRun:
                 predict; rebuild the neighbour list after a sideways move of a skin
                 for each sphere of the list: overlap -> forces, impacts, contact ends
                 correct; accumulate the window; close it every `window` steps
-                stop at rest, at a runaway, at x = spacings * 2r(1 + eps) or at max_time
+                stop at rest, at a runaway (a flight longer than runaway_flight spacings
+                or higher than runaway_hop R), at x = line_balls 2r(1 + eps), at max_time
             grow a full impact table; merge windows in pairs if there are too many
         the energy books; the record
 
-    Raises ParameterError for a plane with a hole the ball falls through, and for a run that
-    passes through the plane or becomes non-finite.
+    A Ctrl-C returns the record so far, with termination "interrupted".  Raises
+    ParameterError for a plane with a hole the ball falls through, and for a run that passes
+    through the plane or becomes non-finite.
     """
+    if s.geometry != "plane":
+        raise ParameterError("simulate_plane needs a Scenario with geometry='plane'. Got "
+                             f"geometry={s.geometry!r} instead.")
     if tile is None:
-        tile = build_tile(p)
-    prm, st, ist, nb_i, nb_f = pack(p, tile)
+        tile = build_tile(s)
+    prm, st, ist, nb_i, nb_f = pack(s, tile)
     sx = np.ascontiguousarray(tile.centres[:, 0])
     sy = np.ascontiguousarray(tile.centres[:, 1])
     cell_start = tile.cell_start
-    imp = np.empty((max(256, 16 * p.spacings), K.NI))
-    win = np.empty((1024, K.NW))
+    imp = np.empty((max(256, 16 * min(s.line_balls, 1 << 16)), k3.NI))
+    win = np.empty((1024, k3.NW))
     merges = 0
-    start = time.perf_counter()
-    while True:
-        status = K.advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, CHUNK_STEPS)
-        if status == K.GROW_IMPACTS:
-            imp = np.concatenate((imp, np.empty_like(imp)))
-        elif status == K.GROW_WINDOWS:
-            n = int(ist[K.I_NWIN])
-            if n >= MAX_WINDOWS:
-                win[: n // 2] = _merge_pairs(win[:n])
-                ist[K.I_NWIN] = n // 2
-                prm[K.P_WTIME] *= 2.0
-                merges += 1
-            else:
-                bigger = np.empty((min(2 * win.shape[0], MAX_WINDOWS), K.NW))
-                bigger[:n] = win[:n]
-                win = bigger
-        elif status in _ERRORS:
-            raise ParameterError(f"The 3D run stopped at t = {st[K.S_T]:.6g} s, x = "
-                                 f"{st[K.S_X]:.6g} m: {_ERRORS[status]}.")
-        elif status != K.RUNNING:
-            break
-    wall = time.perf_counter() - start
+    bar = None
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if progress:
+        from tqdm import tqdm
 
-    n_imp, n_win = int(ist[K.I_NIMP]), int(ist[K.I_NWIN])
+        bar = tqdm(total=s.line_balls, unit="spacing", desc="spacings", delay=1.0,
+                   file=sys.stderr, leave=False)
+    termination = "interrupted"
+    start = time.perf_counter()
+    try:
+        while True:
+            status = k3.advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win,
+                                CHUNK_STEPS)
+            if status == k3.GROW_IMPACTS:
+                imp = np.concatenate((imp, np.empty_like(imp)))
+            elif status == k3.GROW_WINDOWS:
+                n = int(ist[k3.I_NWIN])
+                if n >= MAX_WINDOWS:
+                    win[: n // 2] = _merge_pairs(win[:n])
+                    ist[k3.I_NWIN] = n // 2
+                    prm[k3.P_WTIME] *= 2.0
+                    merges += 1
+                else:
+                    bigger = np.empty((min(2 * win.shape[0], MAX_WINDOWS), k3.NW))
+                    bigger[:n] = win[:n]
+                    win = bigger
+            elif status in _ERRORS:
+                raise ParameterError(f"The 3D run stopped at t = {st[k3.S_T]:.6g} s, x = "
+                                     f"{st[k3.S_X]:.6g} m: {_ERRORS[status]}.")
+            elif status != k3.RUNNING:
+                termination = _TERMINATION[status]
+                break
+            if bar is not None:
+                bar.n = max(0, min(int(st[k3.S_X] / s.pitch), s.line_balls))
+                bar.refresh()
+    except KeyboardInterrupt:
+        termination = "interrupted"
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    return _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance)
+
+
+def _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance) -> Record:
+    """The kernel's arrays at the end of a run as a Record."""
+    n_imp, n_win = int(ist[k3.I_NIMP]), int(ist[k3.I_NWIN])
     impacts = np.empty(n_imp, dtype=PLANE_IMPACT_DTYPE)
     for col, name in enumerate(PLANE_IMPACT_DTYPE.names):
         impacts[name] = imp[:n_imp, col]
     windows = np.empty(n_win, dtype=PLANE_WINDOW_DTYPE)
-    for col, name in enumerate(PLANE_WINDOW_DTYPE.names):
+    for col, name in enumerate(PLANE_WINDOW_DTYPE.names[:k3.NW]):
         windows[name] = win[:n_win, col]
-    dt = prm[K.P_DT]
-    x, y, z = st[K.S_X], st[K.S_Y], st[K.S_Z]
-    v = np.array([st[K.S_X + 1], st[K.S_Y + 1], st[K.S_Z + 1]]) / dt
-    w = np.array([st[K.S_PX + 1], st[K.S_PY + 1], st[K.S_PZ + 1]]) / dt
-    mat = p._mat
-    m, j = mat.mass, mat.moment_of_inertia
-    x0, y0, z0 = launch_position(p)
-    e0 = 0.5 * m * (p.vx0**2 + p.vy0**2 + p.vz0**2) + 0.5 * j * sum(c * c for c in p.omega0)
-    ek = 0.5 * m * float(v @ v)
-    er = 0.5 * j * float(w @ w)
-    ep = -m * (prm[K.P_GX] * (x - x0) + prm[K.P_GZ] * (z - z0))
-    ee = elastic_energy(p, tile, x, y, z)
-    dn, dtg = st[K.S_DISS_N], st[K.S_DISS_T]
-    energy = {"initial": e0, "kinetic_translational": ek, "kinetic_rotational": er,
-              "potential": ep, "elastic": ee, "dissipated_normal": dn,
-              "dissipated_tangential": dtg, "balance_error": ek + er + ep + ee + dn + dtg - e0}
-    return PlaneRun(
-        params=p, tile=tile, termination=_TERMINATION[status], windows=windows,
-        impacts=impacts, energy={k: float(c) for k, c in energy.items()},
-        final={"x": float(x), "y": float(y), "z": float(z), "v": v.tolist(), "omega": w.tolist()},
-        steps=int(ist[K.I_STEP]), flights=int(ist[K.I_NFLIGHT]), simulated_time=float(st[K.S_T]),
-        wall_time=float(wall), contact_time=float(st[K.S_CONTACT_TIME]),
-        max_flight=float(st[K.S_MAX_FLIGHT]), max_hop=float(st[K.S_MAX_APEX] - (p.R + p.r)),
-        neighbour_builds=int(ist[K.I_NB_BUILDS]), window_merges=merges)
+    windows["vx2"] = windows["vx"] ** 2
+    dt = prm[k3.P_DT]
+    x, y, z = st[k3.S_X], st[k3.S_Y], st[k3.S_Z]
+    v = np.array([st[k3.S_X + 1], st[k3.S_Y + 1], st[k3.S_Z + 1]]) / dt
+    w = np.array([st[k3.S_PX + 1], st[k3.S_PY + 1], st[k3.S_PZ + 1]]) / dt
+    m, j = s.mass, s.moment_of_inertia
+    x0, y0, z0 = launch_position(s)
+    energy = {
+        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2 + s.launch_vz0**2)
+        + 0.5 * j * s.omega0_squared,
+        "kinetic_translational": 0.5 * m * float(v @ v),
+        "kinetic_rotational": 0.5 * j * float(w @ w),
+        "potential": -m * (prm[k3.P_GX] * (x - x0) + prm[k3.P_GZ] * (z - z0)),
+        "elastic": elastic_energy(s, tile, x, y, z),
+        "dissipated_normal": st[k3.S_DISS_N],
+        "dissipated_tangential": st[k3.S_DISS_T],
+    }
+    max_hop = float(st[k3.S_MAX_APEX] - (s.R + s.r))
+    extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS])}
+    if termination == "runaway":
+        extra["runaway"] = "hop" if max_hop > s.hop_limit * s.R else "flight"
+    final = {"x": x, "y": y, "z": z, "phi_x": st[k3.S_PX], "phi_y": st[k3.S_PY],
+             "phi_z": st[k3.S_PZ], "vx": v[0], "vy": v[1], "vz": v[2], "omega_x": w[0],
+             "omega_y": w[1], "omega_z": w[2]}
+    return Record(
+        scenario=s, termination=termination, windows=windows, impacts=impacts,
+        final={k: float(c) for k, c in final.items()},
+        energy={k: float(c) for k, c in energy.items()},
+        steps=int(ist[k3.I_STEP]), flights=int(ist[k3.I_NFLIGHT]),
+        simulated_time=float(st[k3.S_T]), wall_time=float(wall),
+        line_balls_passed=max(0, int(math.floor(x / s.pitch))),
+        max_flight=float(st[k3.S_MAX_FLIGHT]), window_merges=int(merges),
+        contact_time=float(st[k3.S_CONTACT_TIME]), provenance=dict(provenance or {}),
+        extra=extra)

@@ -20,12 +20,37 @@ from typing import Any
 
 __all__ = ["Scenario", "ParameterError", "G_EARTH", "INTEGRATORS", "INERTIAS", "MAX_STEPS",
            "MAX_LINE_BALLS", "check_real", "check_int", "check_choice", "check_spacing",
-           "valley_damping_rates"]
+           "valley_damping_rates", "GEOMETRIES", "LATTICES", "PLANE_FIELDS", "RSA_JAMMING",
+           "COVERAGE_MAX_FRACTION", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
+           "DEFAULT_Y0", "pocket_damping_rate", "pocket_normals"]
 
 G_EARTH = 9.81
 """Gravitational acceleration used by the paper, m/s^2."""
 
 INTEGRATORS = ("gear", "verlet", "hybrid")
+#: What the ball moves on: the paper's line of balls (2D), or a plane of spheres (3D,
+#: docs/plane.md).
+GEOMETRIES = ("line", "plane")
+#: The lattices of a plane (``lattice=None`` with a ``coverage``: the disordered plane).
+LATTICES = ("square", "triangular")
+#: The fields that describe the plane only; on the line they must be None.
+PLANE_FIELDS = ("lattice", "alpha_deg", "coverage", "y0", "vz0", "runaway_hop", "tile_length",
+                "tile_width")
+#: Jamming coverage of random sequential addition of disks (Hinrichsen, Feder & Jossang,
+#: J. Stat. Phys. 44, 793 (1986)), as a fraction of the plane covered by disks of diameter
+#: equal to the exclusion distance.
+RSA_JAMMING = 0.5470735
+#: The disordered plane is refused above this fraction of the jamming coverage: RSA
+#: approaches jamming as t^(-1/2) in the number of candidates (docs/plane.md).
+COVERAGE_MAX_FRACTION = 0.97
+#: Default disordered tile, in sphere diameters 2r: long down the slope, narrow across it
+#: (docs/plane.md, "The tile").
+TILE_LENGTH_DIAMETERS = 1024
+TILE_WIDTH_DIAMETERS = 64
+#: Default lateral offset of the launch on the plane, m (docs/plane.md, "The launch").
+DEFAULT_Y0 = 5e-4
+#: Pocket angles sampled for the disordered plane's effective damping time.
+_POCKET_SAMPLES = 9
 INERTIAS = ("sphere", "disc")
 STARTS = ("top", "valley")
 
@@ -168,6 +193,46 @@ def valley_damping_rates(gamma_n: float, gamma_s: float, mass: float, rot_mass: 
     return vertical, antisymmetric
 
 
+def pocket_normals(contacts: int, sin_gamma: float):
+    """Unit normals (n_c, 3) of `contacts` plane spheres touching a ball at rest in a
+    symmetric pocket: from each sphere's centre to the ball's, at the angle gamma from the
+    plane's normal z, at azimuths 2 pi k / n_c."""
+    import numpy as np
+
+    sg = min(max(sin_gamma, 0.0), 1.0)
+    cg = math.sqrt(max(1.0 - sg * sg, 0.0))
+    a = 2.0 * np.pi * np.arange(contacts) / contacts
+    # the ball is above the hole: n points from a sphere on the rim towards the hole's axis
+    return np.column_stack((-sg * np.cos(a), -sg * np.sin(a), np.full(contacts, cg)))
+
+
+def pocket_damping_rate(gamma_n: float, gamma_s: float, mass: float, inertia: float, R: float,
+                        normals) -> float:
+    """The largest damping rate (1/s) of a ball (3D) held by contacts with unit normals
+    `normals` (n_c x 3, from each sphere's centre to the ball's).
+
+    Each contact's dashpots act on the generalised velocity (v, omega): the normal one,
+    gamma_n (n.v) n, and the tangential one, gamma_s times the slip v + omega x (-R n)
+    without its normal part, with torque (-R n) x F_t (docs/plane.md, "The timestep").  With
+    S the cross-product matrix of n and P = I - n n^T, the damping matrix of one contact is
+    [[gamma_n n n^T + gamma_s P, gamma_s R S], [-gamma_s R S, gamma_s R^2 P]]; the contacts'
+    matrices add, and the rates are the eigenvalues of M^-1/2 C M^-1/2 with the masses
+    (M, M, M, J, J, J).  One contact alone gives max(gamma_n / M, gamma_s (1/M + R^2/J)).
+    """
+    import numpy as np
+
+    C = np.zeros((6, 6))
+    for n in np.asarray(normals, dtype=float):
+        n = n / np.linalg.norm(n)
+        S = np.array([[0.0, -n[2], n[1]], [n[2], 0.0, -n[0]], [-n[1], n[0], 0.0]])
+        P = np.eye(3) - np.outer(n, n)
+        C[:3, :3] += gamma_n * np.outer(n, n) + gamma_s * P
+        C[:3, 3:] += gamma_s * R * S
+        C[3:, :3] -= gamma_s * R * S
+        C[3:, 3:] += gamma_s * R * R * P
+    w = 1.0 / np.sqrt(np.array([mass] * 3 + [inertia] * 3))
+    return float(np.linalg.eigvalsh(w[:, None] * C * w[None, :]).max())
+
 
 def _safe(fn) -> float:
     """fn() as a float: inf where the arithmetic overflows, NaN where it is undefined."""
@@ -179,7 +244,7 @@ def _safe(fn) -> float:
         return math.nan
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Scenario:
     """One ball on a bumpy inclined line: model parameters and run controls (SI units).
 
@@ -269,6 +334,49 @@ class Scenario:
     runaway_flight : float, default 3.0
         The run stops at a single flight longer than this many line-ball pitches
         2 r (1 + epsilon) (regime C: the "jumps of a few ball diameters" of sec. III.A).
+
+    The plane (3D: Dippel, Batrouni & Wolf, PRE 56, 3645 (1997); docs/plane.md)
+    ----------------------------------------------------------------------------
+    geometry : {"line", "plane"}, default "line"
+        "line": the paper's 2D line of balls.  "plane": a sphere of radius R on an inclined
+        plane of fixed spheres of radius r with centres at z = 0, in the plane's frame x down
+        the slope, y across it, z along its normal (gravity g (sin theta, 0, -cos theta)).
+        The material, the contact law (with vectors), the integrators "gear" and "hybrid" and
+        the run controls are the line's; on the plane ``line_balls`` and ``runaway_flight``
+        count spacings 2 r (1 + epsilon) along x, ``vy0`` is the lateral launch velocity,
+        ``vz0`` the normal one, ``omega0`` a vector, and ``epsilon`` the gap of a lattice or
+        the minimum gap of the disordered plane.  The fields below must be None on the line;
+        None on the plane gives the default written.  Not on the plane: ``epsilon_max``,
+        ``start="valley"``, ``inertia="disc"``, ``integrator="verlet"``.
+    lattice : {"square", "triangular"} or None, default None
+        A lattice plane, nearest centres 2 r (1 + epsilon) apart; None: the triangular one,
+        or the disordered plane when `coverage` is given.  A gap the ball falls through
+        (the lattice's deepest hole, of radius a/sqrt(2) or a/sqrt(3), reaching R + r) is
+        refused.
+    alpha_deg : float or None, default None (0)
+        Rotation of the lattice, degrees, in [0, 90): 0 puts a lattice vector along the
+        slope x (the triangular lattice's rows then run down the slope).  Lattice only.
+    coverage : float or None, default None
+        The disordered plane: spheres placed by random sequential addition in a periodic
+        tile, drawn with ``numpy.random.default_rng(seed)``, centres at least 2 r (1 +
+        epsilon) apart, until this fraction of the plane is covered by their equatorial
+        disks (N pi r^2 / area).  In (0, 0.97 x 0.547 / (1 + epsilon)^2] (RSA jams at
+        0.547 / (1 + epsilon)^2).  Not with a lattice.  A realisation with a hole the ball
+        falls through is refused when the run starts (the hole needs the realisation).
+    y0 : float or None, default None (5e-4)
+        Lateral offset of the launch from the top of plane sphere 0, m, in (-r (1 + epsilon),
+        r (1 + epsilon)).  The ball starts just in contact, at z = sqrt((R + r)^2 - y0^2).
+        Exactly on top (y0 = 0) the lateral forces vanish by symmetry on a lattice at
+        alpha = 0 and the ball stays on its row: the 2D line.
+    vz0 : float or None, default None (0)
+        Launch velocity along the plane's normal, m/s.
+    runaway_hop : float or None, default None (1)
+        The run stops (regime C) at a flight whose centre rises more than this many R above
+        R + r, the height on top of a plane sphere: in 3D a runaway shows first as high hops
+        while v_x is still modest.  In (0, inf).
+    tile_length, tile_width : float or None, default None (1024 and 64 sphere diameters)
+        The disordered plane's periodic tile along x and y, m, at least 8 (R + r) each.  A
+        lattice's tile is a whole number of its cells, which repeats it exactly (no field).
     """
 
     phi: float = 2.25
@@ -296,10 +404,26 @@ class Scenario:
     rest_speed: float = 1e-3
     rest_time: float = 0.05
     runaway_flight: float = 3.0
+    geometry: str = "line"
+    lattice: str | None = None
+    alpha_deg: float | None = None
+    coverage: float | None = None
+    y0: float | None = None
+    vz0: float | None = None
+    runaway_hop: float | None = None
+    tile_length: float | None = None
+    tile_width: float | None = None
 
     def __post_init__(self) -> None:
         own = "Scenario"
         s = object.__setattr__
+        check_choice(own, "geometry", self.geometry, GEOMETRIES)
+        if self.geometry == "line":
+            for name in PLANE_FIELDS:
+                if getattr(self, name) is not None:
+                    raise ParameterError(_message(
+                        own, name, "None with geometry='line' (it describes the plane: give "
+                        "geometry='plane')", getattr(self, name)))
         s(self, "phi", check_real(own, "phi", self.phi, 0, None, lo_open=True))
         s(self, "sin_theta", check_real(own, "sin_theta", self.sin_theta, 0, 1, hi_open=True))
         s(self, "r", check_real(own, "r", self.r, 0, None, lo_open=True))
@@ -316,16 +440,19 @@ class Scenario:
                 raise ParameterError(_message(
                     own, "epsilon", "0 when 'epsilon_max' is given (a disordered line draws "
                     "every gap from [0, epsilon_max])", self.epsilon))
-        check_spacing(own, self.phi, self.epsilon if self.epsilon_max is None
-                      else self.epsilon_max, "epsilon" if self.epsilon_max is None
-                      else "epsilon_max")
+        if self.geometry == "line":
+            check_spacing(own, self.phi, self.epsilon if self.epsilon_max is None
+                          else self.epsilon_max, "epsilon" if self.epsilon_max is None
+                          else "epsilon_max")
         s(self, "seed", check_int(own, "seed", self.seed, 0, 2**63 - 1))
         s(self, "g", check_real(own, "g", self.g, 0, None))
         check_choice(own, "inertia", self.inertia, INERTIAS)
         check_choice(own, "start", self.start, STARTS)
-        for name in ("vx0", "vy0", "omega0"):
+        for name in ("vx0", "vy0") + (("omega0",) if self.geometry == "line" else ()):
             s(self, name, check_real(own, name, getattr(self, name)))
         check_choice(own, "integrator", self.integrator, INTEGRATORS)
+        if self.geometry == "plane":
+            self._check_plane()
         s(self, "line_balls", check_int(own, "line_balls", self.line_balls, 1, MAX_LINE_BALLS))
         s(self, "max_time", check_real(own, "max_time", self.max_time, 0, None, lo_open=True))
         s(self, "window", check_int(own, "window", self.window, 1, 10**9))
@@ -344,16 +471,94 @@ class Scenario:
                 raise ParameterError(
                     f"{exc} The limit min(t_c/10, tau_eff/8) resolves the collision time "
                     f"t_c = {self.collision_time:.4g} s and the effective damping time "
-                    f"tau_eff = {self.effective_damping_time:.4g} s of two contacts "
+                    f"tau_eff = {self.effective_damping_time:.4g} s of {self.contacts_at_rest} contacts "
                     f"(docs/model.md, \"The timestep\")."
                 ) from None
-        speed = math.hypot(self.vx0, self.vy0)
+        speed = math.hypot(self.vx0, self.vy0, self.vz0 or 0.0)
         if speed * self.timestep > self.r:
+            what = "|(vx0, vy0)|" if self.geometry == "line" else "|(vx0, vy0, vz0)|"
             raise ParameterError(
-                f"The launch speed |(vx0, vy0)| = {speed:.4g} m/s of Scenario moves the ball "
+                f"The launch speed {what} = {speed:.4g} m/s of Scenario moves the ball "
                 f"more than r = {self.r:g} m in one timestep ({self.dt_reason}): no contact "
                 f"could be resolved; it must be at most r / dt = {self.r / self.timestep:.4g} m/s.")
         self._check_budget()
+
+    def _check_plane(self) -> None:
+        """The plane's own fields (geometry="plane"), after the material's."""
+        own = "Scenario"
+        s = object.__setattr__
+        if self.epsilon_max is not None:
+            raise ParameterError(_message(own, "epsilon_max", "None on the plane (the "
+                                          "disordered plane is lattice=None with a coverage)",
+                                          self.epsilon_max))
+        if self.start != "top":
+            raise ParameterError(_message(own, "start", "'top' on the plane (the launch is "
+                                          "just in contact above plane sphere 0)", self.start))
+        if self.inertia != "sphere":
+            raise ParameterError(_message(own, "inertia", "'sphere' on the plane (a disc's "
+                                          "inertia is not isotropic)", self.inertia))
+        check_choice(own, "integrator", self.integrator, ("gear", "hybrid"))
+        if self.lattice is not None:
+            check_choice(own, "lattice", self.lattice, LATTICES)
+            if self.coverage is not None:
+                raise ParameterError(_message(
+                    own, "coverage", f"None with a lattice (lattice={self.lattice!r}; the "
+                    "disordered plane is lattice=None with a coverage)", self.coverage))
+        reach = (1.0 + self.phi) * self.r
+        if self.coverage is None:  # a lattice
+            a = self.pitch
+            if self.alpha_deg is not None:
+                s(self, "alpha_deg",
+                  check_real(own, "alpha_deg", self.alpha_deg, 0, 90, hi_open=True))
+            root = math.sqrt(2.0) if self.plane_kind == "square" else math.sqrt(3.0)
+            if a / root >= reach:
+                eps_max = reach * root / (2.0 * self.r) - 1.0
+                raise ParameterError(_message(
+                    own, "epsilon", f"a float in the range [0, {eps_max:.6g}) for phi = "
+                    f"{self.phi:g} on the {self.plane_kind} lattice (a wider gap opens a hole "
+                    f"the ball falls through)", self.epsilon))
+            for name in ("tile_length", "tile_width"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(_message(
+                        own, name, "None on a lattice (its tile is a whole number of the "
+                        "lattice's cells, which repeats it exactly)", getattr(self, name)))
+        else:
+            cmax = COVERAGE_MAX_FRACTION * RSA_JAMMING / (1.0 + self.epsilon) ** 2
+            s(self, "coverage", check_real(own, "coverage", self.coverage, 0, cmax,
+                                           lo_open=True))
+            if self.alpha_deg is not None:
+                a = check_real(own, "alpha_deg", self.alpha_deg, 0, 90, hi_open=True)
+                if a != 0.0:
+                    raise ParameterError(_message(own, "alpha_deg", "None or 0 on the "
+                                                  "disordered plane (it is isotropic)", a))
+                s(self, "alpha_deg", a)
+            for name in ("tile_length", "tile_width"):
+                v = getattr(self, name)
+                if v is not None:
+                    s(self, name, check_real(own, name, v, 8.0 * reach, None))
+        if self.y0 is not None:
+            lim = self.r * (1.0 + self.epsilon)
+            s(self, "y0", check_real(own, "y0", self.y0, -lim, lim, lo_open=True,
+                                     hi_open=True))
+        if self.vz0 is not None:
+            s(self, "vz0", check_real(own, "vz0", self.vz0))
+        if self.runaway_hop is not None:
+            s(self, "runaway_hop",
+              check_real(own, "runaway_hop", self.runaway_hop, 0, None, lo_open=True))
+        om = self.omega0
+        if isinstance(om, (int, float)) and not isinstance(om, bool) and om == 0:
+            om = (0.0, 0.0, 0.0)
+        if isinstance(om, str) or not hasattr(om, "__len__") or len(om) != 3:
+            raise ParameterError(_message(own, "omega0", "a tuple of 3 floats (omega_x, "
+                                          "omega_y, omega_z) in rad/s on the plane", om))
+        s(self, "omega0", tuple(check_real(own, "omega0", w) for w in om))
+
+    def __repr__(self) -> str:
+        """The constructor call; the plane's fields only where they are given."""
+        parts = [f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self)
+                 if not (f.name in PLANE_FIELDS and getattr(self, f.name) is None)
+                 and not (f.name == "geometry" and self.geometry == "line")]
+        return f"Scenario({', '.join(parts)})"
 
     # ---------------------------------------------------------------- validation of derived
     def _check_derived(self) -> None:
@@ -389,7 +594,8 @@ class Scenario:
             ("launch kinetic energy 0.5 M (vx0^2 + vy0^2) (J)",
              lambda: 0.5 * M * (self.vx0**2 + self.vy0**2),
              lambda: fmt(M=M, vx0=self.vx0, vy0=self.vy0)),
-            ("launch rotational energy 0.5 J omega0^2 (J)", lambda: 0.5 * J * self.omega0**2,
+            ("launch rotational energy 0.5 J omega0^2 (J)",
+             lambda: 0.5 * J * self.omega0_squared,
              lambda: fmt(J=J, omega0=self.omega0)),
             ("potential energy scale M g (R + r) (J)", lambda: M * self.g * reach,
              lambda: fmt(M=M, g=self.g, R=R, r=self.r)),
@@ -507,12 +713,105 @@ class Scenario:
         1 / tau_eff is the largest of the rates of `valley_damping_rates` over the line's
         valleys, and never smaller than one contact's 1/tau_n and 1/tau_s.  It is 1.9-2.1
         times shorter than min(tau_n, tau_s) for the paper's parameters (Phi = 1.5-4).
+
+        On the plane it is the fastest damped mode of the contacts of a ball at rest in the
+        deepest pocket (`pocket_damping_rate`): 3 contacts at the centre of a triangle of the
+        triangular lattice, 4 at the centre of a square of the square lattice; on the
+        disordered plane 4 contacts of a symmetric pocket, the fastest over pocket widths
+        from a/2 to R + r (a generic pocket has 3: the fourth is a margin of safety).
+        docs/plane.md, "The timestep".
         """
+        if self.geometry == "plane":
+            return self._pocket_damping_time()
         rot = self.moment_of_inertia / self.R**2
         rate = max(1.0 / self.slip_time, 1.0 / self.normal_damping_time)
         for sg in self.valley_angles:
             rate = max(rate, *valley_damping_rates(self.gamma_n, self.gamma_s, self.mass, rot, sg))
         return 1.0 / rate
+
+    def _pocket_damping_time(self) -> float:
+        reach = self.R + self.r
+        rate = max(1.0 / self.slip_time, 1.0 / self.normal_damping_time)
+        if self.plane_kind == "disordered":
+            lo = min(0.5 * self.pitch / reach, 1.0)
+            sines = [lo + (0.999 - lo) * k / (_POCKET_SAMPLES - 1)
+                     for k in range(_POCKET_SAMPLES)]
+        else:
+            sines = [self.hole_radius / reach]
+        for sg in sines:
+            rate = max(rate, pocket_damping_rate(
+                self.gamma_n, self.gamma_s, self.mass, self.moment_of_inertia, self.R,
+                pocket_normals(self.contacts_at_rest, sg)))
+        return 1.0 / rate
+
+    # ---------------------------------------------------------------- the plane
+    @property
+    def plane_kind(self) -> str | None:
+        """On the plane: "square", "triangular" or "disordered"; None on the line."""
+        if self.geometry != "plane":
+            return None
+        if self.coverage is not None:
+            return "disordered"
+        return self.lattice or "triangular"
+
+    @property
+    def hole_radius(self) -> float:
+        """Radius of a lattice's deepest hole, m: a / sqrt(2) (square), a / sqrt(3)
+        (triangular), a = 2 r (1 + epsilon); NaN on the disordered plane (it needs the
+        realisation: `bumpyline.plane.Tile.hole_radius`) and on the line."""
+        kind = self.plane_kind
+        if kind == "square":
+            return self.pitch / math.sqrt(2.0)
+        if kind == "triangular":
+            return self.pitch / math.sqrt(3.0)
+        return math.nan
+
+    @property
+    def contacts_at_rest(self) -> int:
+        """The most contacts of a ball at rest: 2 in a valley of the line; on the plane 3 on
+        the triangular lattice, 4 on the square one and 4 (a margin) on the disordered one."""
+        return {"triangular": 3, "square": 4, "disordered": 4}.get(self.plane_kind, 2)
+
+    @property
+    def launch_y0(self) -> float:
+        """The launch's lateral offset on the plane, m (`y0`, default 5e-4); 0 on the line."""
+        if self.geometry != "plane":
+            return 0.0
+        return DEFAULT_Y0 if self.y0 is None else self.y0
+
+    @property
+    def launch_vz0(self) -> float:
+        """The launch velocity along the plane's normal, m/s (`vz0`, default 0)."""
+        return 0.0 if self.vz0 is None else self.vz0
+
+    @property
+    def launch_omega0(self) -> tuple[float, float, float]:
+        """The launch angular velocity as a vector, rad/s: `omega0` on the plane, (0, 0,
+        omega0) on the line (about z, the line's normal to its plane)."""
+        if self.geometry == "plane":
+            return tuple(self.omega0)
+        return (0.0, 0.0, float(self.omega0))
+
+    @property
+    def omega0_squared(self) -> float:
+        """|omega0|^2, rad^2/s^2."""
+        return float(sum(w * w for w in self.launch_omega0))
+
+    @property
+    def hop_limit(self) -> float:
+        """`runaway_hop` (default 1) in R: on the plane a flight higher than this many R above
+        R + r is a runaway."""
+        return 1.0 if self.runaway_hop is None else self.runaway_hop
+
+    @property
+    def tile_size(self) -> tuple[float, float] | None:
+        """(length, width) of the disordered plane's tile, m (default 1024 x 64 sphere
+        diameters); None for a lattice and the line."""
+        if self.plane_kind != "disordered":
+            return None
+        d = 2.0 * self.r
+        return (TILE_LENGTH_DIAMETERS * d if self.tile_length is None else self.tile_length,
+                TILE_WIDTH_DIAMETERS * d if self.tile_width is None else self.tile_width)
 
     @property
     def dt_default(self) -> float:
@@ -560,7 +859,12 @@ class Scenario:
 
     @property
     def gamma_max(self) -> float:
-        """The geometric maximal impact angle arcsin((1 + eps)/(1 + phi)) at the mean epsilon, rad."""
+        """The geometric maximal impact angle arcsin((1 + eps)/(1 + phi)) at the mean epsilon,
+        rad.  On a lattice plane: the angle from the normal of the contacts of a ball in the
+        deepest hole, arcsin(hole_radius / (R + r)); NaN on the disordered plane."""
+        if self.geometry == "plane":
+            return math.asin(min(self.hole_radius / (self.R + self.r), 1.0)) \
+                if self.plane_kind != "disordered" else math.nan
         return math.asin((1.0 + self.mean_epsilon) / (1.0 + self.phi))
 
     @property
@@ -594,8 +898,12 @@ class Scenario:
         }
 
     def to_dict(self) -> dict[str, Any]:
-        """All fields as a plain dict (JSON-ready); `Scenario(**d)` rebuilds it."""
-        return dataclasses.asdict(self)
+        """All fields as a plain dict (JSON-ready: the plane's omega0 as a list);
+        `Scenario(**d)` rebuilds it."""
+        d = dataclasses.asdict(self)
+        if isinstance(d["omega0"], tuple):
+            d["omega0"] = list(d["omega0"])
+        return d
 
     def trajectory_dict(self) -> dict[str, Any]:
         """The fields that decide the run's trajectory and record: what the store keys on.
@@ -607,12 +915,40 @@ class Scenario:
         """
         d = self.to_dict()
         d["dt"] = self.timestep
+        if self.geometry == "plane":
+            return self._plane_trajectory_dict(d)
+        for name in ("geometry",) + PLANE_FIELDS:  # the line's key is the 2D key
+            d.pop(name)
         if self.epsilon_max is None or self.epsilon_max == 0.0:
             d["epsilon_max"] = None
             d.pop("seed")
         for k, v in d.items():
             if isinstance(v, float):
                 d[k] = v + 0.0  # -0.0 -> 0.0
+        return d
+
+    def _plane_trajectory_dict(self, d: dict[str, Any]) -> dict[str, Any]:
+        """The plane's key: defaults resolved (None and the default value are one run), and
+        only the fields of its kind of plane (a lattice's has no seed, coverage or tile, the
+        disordered plane's no lattice or alpha); no line-only field."""
+        kind = self.plane_kind
+        d["lattice"] = None if kind == "disordered" else kind
+        d["y0"] = self.launch_y0
+        d["vz0"] = self.launch_vz0
+        d["runaway_hop"] = self.hop_limit
+        d["omega0"] = [w + 0.0 for w in self.launch_omega0]
+        for name in ("epsilon_max", "start", "inertia"):  # fixed on the plane
+            d.pop(name)
+        if kind == "disordered":
+            d["tile_length"], d["tile_width"] = self.tile_size
+            d.pop("alpha_deg")
+        else:
+            d["alpha_deg"] = 0.0 if self.alpha_deg is None else self.alpha_deg
+            for name in ("seed", "coverage", "tile_length", "tile_width"):
+                d.pop(name)
+        for k, v in d.items():
+            if isinstance(v, float):
+                d[k] = v + 0.0
         return d
 
     @classmethod
