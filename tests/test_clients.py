@@ -115,6 +115,75 @@ def test_ovito_reads_every_frame_of_the_trajectory(trajectory):
     assert len(counts) == 1                                        # the same particles
 
 
+PLANE_ARGS = ["--geometry", "plane", "--lattice", "triangular", "--phi", "2.25", "--sin-theta",
+              "0.08", "--integrator", "hybrid", "--line-balls", "8", "--window", "2000",
+              "--omega0", "1", "-2", "3"]
+PLANE_SCENARIO = Scenario(geometry="plane", lattice="triangular", phi=2.25, sin_theta=0.08,
+                          integrator="hybrid", line_balls=8, window=2000,
+                          omega0=(1.0, -2.0, 3.0))
+
+
+@pytest.fixture(scope="module")
+def plane_trajectory(tmp_path_factory):
+    """(path, run) of `bumpyline run --geometry plane --trajectory` and the same run."""
+    path = tmp_path_factory.mktemp("xyz3d") / "plane.xyz"
+    assert cli.main(["run", *PLANE_ARGS, "--trajectory", str(path), "--no-progress"]) == 0
+    run = simulate(PLANE_SCENARIO, progress=False)
+    assert len(run.windows) > 5
+    return path, run
+
+
+def test_ovito_reads_every_frame_of_the_plane_trajectory(plane_trajectory):
+    need("ovito", "reading the 3D trajectory in OVITO")
+    from ovito.io import import_file
+
+    from bumpyline.animate import orientations
+    from bumpyline.plane import build_tile
+
+    path, run = plane_trajectory
+    s, w = run.scenario, run.windows
+    # every plane sphere the ball touched, by the impact table
+    touched = {(round(x, 9), round(y, 9)) for x, y in
+               zip(run.record.impacts["cx"], run.record.impacts["cy"])}
+    tile = build_tile(s)
+    quats = orientations(w)
+    pipeline = import_file(str(path))
+    assert pipeline.num_frames == len(w)
+    counts = set()
+    for i in range(pipeline.num_frames):
+        data = pipeline.compute(i)
+        p = data.particles
+        counts.add(p.count)
+        types = p["Particle Type"]
+        names = {t.id: t.name for t in types.types}
+        kind = np.array([names[t] for t in types[...]])
+        ball, plane = kind == "B", kind == "P"
+        assert ball.sum() == 1 and plane.sum() == p.count - 1
+        pos, radius = np.asarray(p["Position"]), np.asarray(p["Radius"])
+        np.testing.assert_allclose(pos[ball][0], [w["x"][i], w["y"][i], w["z"][i]], rtol=1e-8,
+                                   atol=1e-14)
+        assert radius[ball][0] == pytest.approx(s.R, rel=1e-6)
+        np.testing.assert_allclose(radius[plane], s.r, rtol=1e-6)
+        np.testing.assert_allclose(pos[plane][:, 2], 0.0)
+        if i == 0:   # real spheres of the plane, and every one the ball hit among them
+            for c in pos[plane][:, :2]:
+                assert len(tile.spheres_near(c[0], c[1], 1e-9)) == 1
+            shown = {(round(x, 9), round(y, 9)) for x, y in pos[plane][:, :2]}
+            assert touched <= shown
+        np.testing.assert_allclose(np.asarray(p["Velocity"])[ball][0],
+                                   [w["vx"][i], w["vy"][i], w["vz"][i]], rtol=1e-8, atol=1e-14)
+        np.testing.assert_allclose(np.asarray(p["Angular Velocity"])[ball][0],
+                                   [w["omega_x"][i], w["omega_y"][i], w["omega_z"][i]],
+                                   rtol=1e-8, atol=1e-12)
+        q = np.asarray(p["Orientation"])[ball][0]                  # x y z w
+        assert np.linalg.norm(q) == pytest.approx(1.0)
+        np.testing.assert_allclose(q, quats[i], atol=2e-9)
+        assert data.attributes["Time"] == pytest.approx(w["t"][i], rel=1e-8)
+    assert len(counts) == 1
+    # the ball has turned about a tilted axis: the orientation is a 3D one
+    assert np.abs(quats[-1][:2]).max() > 0.05
+
+
 def test_ase_reads_every_frame_of_the_trajectory(trajectory):
     need("ase", "reading the trajectory in ASE")
     import ase.io

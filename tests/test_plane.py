@@ -702,3 +702,74 @@ def test_batch_means_error_is_honest_for_correlated_windows():
         m, se = batch_means(x, np.ones(n))
         hits += abs(m) < 2 * se
     assert hits / 80 > 0.85
+
+
+# ------------------------------------------------------------------------------ the command
+def test_cli_runs_the_plane_and_prints_the_plane_keys_beside_the_line_keys(capsys):
+    import json
+
+    from bumpyline import cli
+
+    argv = ["run", "--geometry", "plane", "--lattice", "triangular", "--phi", "2.25",
+            "--sin-theta", "0.08", "--no-progress"]
+    assert cli.main(argv + ["--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert cli.main(["run", "--line-balls", "30", "--json", "--no-progress"]) == 0
+    line = json.loads(capsys.readouterr().out)
+    assert set(line) <= set(d)                                   # every 2D key is there
+    for key in ("mean_velocity_x", "mean_velocity_y", "diffusion_x", "diffusion_y",
+                "mean_velocity_x_se", "diffusion_x_se", "diffusion_lag"):
+        assert key in d and key not in line
+    assert d["geometry"] == "plane" and d["scenario"]["geometry"] == "plane"
+    run = simulate(P(lattice="triangular", phi=2.25, sin_theta=0.08), progress=False)
+    assert d["regime"] == run.regime
+    if run.regime == "B":
+        assert d["mean_velocity_x"] == pytest.approx(run.mean_velocity_x, rel=1e-12)
+        assert d["diffusion_y"] == pytest.approx(run.diffusion_y, rel=1e-12)
+    assert cli.main(argv[:-1] + ["--line-balls", "30", "--integrator", "hybrid",
+                                 "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "plane: triangular lattice" in text and "spacings" in text
+
+
+@pytest.mark.parametrize("args, name", [
+    (["--geometry", "plane", "--lattice", "square", "--coverage", "0.3"], "coverage"),
+    (["--geometry", "plane", "--coverage", "0.6"], "coverage"),
+    (["--geometry", "plane", "--alpha-deg", "90"], "alpha_deg"),
+    (["--geometry", "plane", "--alpha-deg", "-5"], "alpha_deg"),
+    (["--lattice", "triangular"], "lattice"),
+    (["--y0", "0.001"], "y0"),
+    (["--coverage", "0.3"], "coverage"),
+    (["--geometry", "plane", "--omega0", "1", "2"], "--omega0"),
+])
+def test_cli_refuses_bad_plane_input_in_one_line(capsys, args, name):
+    from bumpyline import cli
+
+    assert cli.main(["run", *args, "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and name in err and "Traceback" not in err
+
+
+def test_a_sweep_runs_plane_scenarios_into_a_store(tmp_path, capsys):
+    from bumpyline import cli
+    from bumpyline.store import Store
+
+    cfg = tmp_path / "plane.toml"
+    cfg.write_text('[base]\ngeometry = "plane"\nline_balls = 25\nintegrator = "hybrid"\n'
+                   'omega0 = [0.0, 0.0, 0.0]\n[axes]\ny0 = [0.0005, -0.0005]\n')
+    db = tmp_path / "runs.db"
+    assert cli.main(["sweep", str(cfg), "--store", str(db), "--workers", "1",
+                     "--no-progress"]) == 0
+    with Store(db, readonly=True) as store:
+        assert len(store) == 2
+        got = store.get(P(line_balls=25, integrator="hybrid", y0=-5e-4))
+    assert got["geometry"] == "plane"
+    direct = run_plane(line_balls=25, integrator="hybrid", y0=-5e-4)
+    assert got["mean_vx"] == pytest.approx(direct.mean_vx, rel=1e-12)
+    out = tmp_path / "runs.nc"
+    assert cli.main(["export", "--store", str(db), "--netcdf", str(out)]) == 0
+    import xarray as xr
+
+    with xr.open_dataset(out) as ds:
+        assert list(ds.geometry.values) == ["plane", "plane"]
+        assert ds.diffusion_x.attrs["units"] == "m^2/s"

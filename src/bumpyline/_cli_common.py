@@ -10,6 +10,7 @@ import dataclasses
 from .scenario import ParameterError, Scenario
 
 __all__ = ["Parser", "EXIT_USAGE", "EXIT_INTERRUPTED", "MODEL_OPTIONS", "ANALYSIS_OPTIONS",
+           "PLANE_OPTIONS",
            "add_scenario_options", "add_analysis_options", "analysis_from_args",
            "scenario_from_args", "check_workers", "field_help"]
 
@@ -56,6 +57,24 @@ MODEL_OPTIONS = [
     ("--window", "window", int, "timesteps per averaging window"),
 ]
 
+# option name -> (Scenario field, type, help): the plane (--geometry plane; docs/plane.md)
+PLANE_OPTIONS = [
+    ("--lattice", "lattice", str, "the plane's lattice: square or triangular (default "
+     "triangular; none with --coverage)"),
+    ("--alpha-deg", "alpha_deg", float, "rotation of the lattice to the slope, degrees, in "
+     "[0, 90) (default 0)"),
+    ("--coverage", "coverage", float, "the disordered plane: the fraction of it covered by "
+     "the spheres (random sequential addition from --seed)"),
+    ("--y0", "y0", float, "lateral offset of the launch on the plane, m (default 5e-4)"),
+    ("--vz0", "vz0", float, "launch velocity along the plane's normal, m/s (default 0)"),
+    ("--runaway-hop", "runaway_hop", float, "a flight higher than this many R above R + r "
+     "is a runaway (default 1)"),
+    ("--tile-length", "tile_length", float, "the disordered plane's tile along x, m "
+     "(default 1024 sphere diameters)"),
+    ("--tile-width", "tile_width", float, "the disordered plane's tile across, m (default 64 "
+     "sphere diameters)"),
+]
+
 # option name -> (AnalysisSettings field, type, help): how the record is analysed
 ANALYSIS_OPTIONS = [
     ("--transient-line-balls", "transient_line_balls", int,
@@ -76,7 +95,19 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     space.add_argument("--epsilon", type=float, help="regular gap / 2r (default 0)")
     space.add_argument("--epsilon-max", type=float, help="disordered line: gaps uniform in [0, max]")
     for opt, name, typ, text in MODEL_OPTIONS:
+        if name == "omega0":  # one value on the line, three on the plane
+            g.add_argument(opt, dest=name, type=typ, nargs="+", metavar="W",
+                           help=f"{text}: about z on the line; omega_x omega_y omega_z on the "
+                                f"plane ({field_help(name)})")
+            continue
         g.add_argument(opt, dest=name, type=typ, help=f"{text} ({field_help(name)})")
+    pl = p.add_argument_group("the plane (3D; docs/plane.md): a sphere on an inclined plane "
+                              "of fixed spheres; --line-balls counts spacings 2r(1+epsilon) "
+                              "along x, --vy0 is lateral")
+    pl.add_argument("--geometry", choices=("line", "plane"),
+                    help="line (the paper's, default) or plane")
+    for opt, name, typ, text in PLANE_OPTIONS:
+        pl.add_argument(opt, dest=name, type=typ, help=text)
 
 
 def add_analysis_options(p: argparse.ArgumentParser) -> None:
@@ -102,10 +133,17 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         v = getattr(args, name, None)
         if v is not None:
             kw[name] = v
-    for name in ("sin_theta", "epsilon", "epsilon_max"):
+    for name in ("sin_theta", "epsilon", "epsilon_max", "geometry") + tuple(
+            n for _, n, _, _ in PLANE_OPTIONS):
         v = getattr(args, name, None)
         if v is not None:
             kw[name] = v
+    if "omega0" in kw:
+        w = kw["omega0"]
+        if len(w) not in (1, 3):
+            raise ParameterError(f"--omega0 takes one value (the line: about z) or three (the "
+                                 f"plane: omega_x omega_y omega_z). Got {len(w)} instead.")
+        kw["omega0"] = w[0] if len(w) == 1 else tuple(w)
     if getattr(args, "theta_deg", None) is not None:
         return Scenario.from_theta_deg(args.theta_deg, **kw)
     return Scenario(**kw)

@@ -50,8 +50,15 @@ def format_summary(run, m=None) -> str:
     s = run.scenario
     d = s.derived()
     e = run.energy
+    plane = s.geometry == "plane"
     spacing = (f"epsilon_max={s.epsilon_max:g} (disordered, seed {s.seed})"
                if s.disordered else f"epsilon={s.epsilon:g}")
+    if plane:
+        kind = s.plane_kind
+        spacing = (f"plane: disordered, coverage={s.coverage:g}, seed {s.seed}, "
+                   f"min gap epsilon={s.epsilon:g}" if kind == "disordered" else
+                   f"plane: {kind} lattice, alpha={s.alpha_deg or 0.0:g} deg, "
+                   f"epsilon={s.epsilon:g}") + f", y0={s.launch_y0:g} m"
     diss = e["dissipated_normal"] + e["dissipated_tangential"]
     tshare = e["dissipated_tangential"] / diss if diss > 0 else float("nan")
     if m.regime == "B":
@@ -61,19 +68,31 @@ def format_summary(run, m=None) -> str:
     else:
         velocity = (f"mean velocity   none (no steady state: regime {m.regime}); final "
                     f"windowed v_x = {m.final_velocity:.5g} m/s")
+    if plane and m.regime == "B":
+        velocity = (f"mean velocity   v_x = {m.mean_velocity_x:.5g} +- {m.mean_velocity_x_se:.2g}"
+                    f" m/s, v_y = {m.mean_velocity_y:.3g} +- {m.mean_velocity_y_se:.2g} m/s "
+                    f"(batch means); std of the windowed v_x {m.velocity_std:.3g} m/s\n"
+                    f"diffusion       D_x = {m.diffusion_x:.3g} +- {m.diffusion_x_se:.2g}, "
+                    f"D_y = {m.diffusion_y:.3g} +- {m.diffusion_y_se:.2g} m^2/s (lag "
+                    f"{_si(m.diffusion_lag, 's')}, over t = {m.diffusion_start:.4g}-"
+                    f"{m.diffusion_end:.4g} s; at half the lag {m.diffusion_x_half_lag:.3g}, "
+                    f"{m.diffusion_y_half_lag:.3g})")
     lines = [
         f"phi={s.phi:g}, sin(theta)={s.sin_theta:g} (theta={s.theta_deg:.3f} deg), {spacing}, "
         f"e_n={s.e_n:g}, mu={s.mu:g}, r={_si(s.r, 'm')}, {s.integrator}",
         f"regime          {m.regime} ({_REGIME_TEXT[m.regime]}"
         + ("" if m.regime_reason == _REGIME_TEXT[m.regime] else f": {m.regime_reason}")
         + "); ended: "
-        + _END_TEXT[run.termination].format(n=run.line_balls_passed)
+        + _END_TEXT[run.termination].format(n=run.line_balls_passed).replace(
+            "line balls", "spacings" if plane else "line balls")
         + ("" if m.steady or m.regime != "B" else "; WARNING: v_x still drifting"),
         velocity,
         f"rolling speed   omega R = {m.mean_omega_R:.5g} m/s",
-        f"impacts         {m.impacts_per_line_ball:.3g} per line ball ({len(run.impacts)} in all); "
+        f"impacts         {m.impacts_per_line_ball:.3g} per {'spacing' if plane else 'line ball'} ({len(run.impacts)} in all); "
         f"in contact {100 * m.contact_fraction:.3g} % of the time; longest flight "
-        f"{_si(run.max_flight, 'm')}",
+        f"{_si(run.max_flight, 'm')}"
+        + (f"; highest hop {_si(m.max_hop, 'm')} above R + r ({m.max_hop / s.R:.2g} R)"
+           if plane else ""),
         f"energy          dissipated {_si(e['dissipated_normal'], 'J')} normal, "
         f"{_si(e['dissipated_tangential'], 'J')} tangential ({100 * tshare:.3g} %); "
         f"balance error {_si(m.balance_error, 'J')} ({m.energy_error:.2g} of "
@@ -81,7 +100,8 @@ def format_summary(run, m=None) -> str:
         + ("" if m.energy_ok else f"; WARNING: above {m.settings.energy_tol:g}") + ")",
         f"derived         t_c = {_si(d['collision_time'], 's')}, gamma_n = {d['gamma_n']:.4g} kg/s, "
         f"tau_eff = {_si(d['effective_damping_time'], 's')}, dt = {_si(d['dt'], 's')}, "
-        f"gamma_max = {d['gamma_max_deg']:.3f} deg",
+        + (f"gamma_max = {d['gamma_max_deg']:.3f} deg" if math.isfinite(d["gamma_max_deg"])
+           else "gamma_max: none (disordered plane)"),
         f"run             {run.steps} steps"
         + (f" + {run.flights} exact flights" if run.flights else "")
         + f", {_si(run.simulated_time, 's')} simulated, "
@@ -101,10 +121,22 @@ def energy_warning(m) -> str | None:
 
 
 def write_impacts_csv(run, path: str) -> None:
-    """One row per impact: t, line_ball, gamma_deg, v_n, v_t, omega, flight_time, contact_duration."""
+    """One row per impact: t, line_ball, gamma_deg, v_n, v_t, omega, flight_time, contact_duration
+    (on the plane: the columns of `bumpyline.analysis.PLANE_IMPACT_DTYPE`, gamma and psi in
+    degrees)."""
     import csv
 
     imp = run.impacts
+    if run.scenario.geometry == "plane":  # the plane's columns, angles in degrees
+        cols = [c for c in imp.dtype.names]
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow([c + "_deg" if c in ("gamma", "psi") else c for c in cols])
+            for row in imp:
+                w.writerow([int(row[c]) if c == "sphere" else
+                            repr(math.degrees(float(row[c]))) if c in ("gamma", "psi")
+                            else repr(float(row[c])) for c in cols])
+        return
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["t", "line_ball", "gamma_deg", "v_n", "v_t", "omega", "flight_time",

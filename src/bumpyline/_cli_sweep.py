@@ -107,7 +107,8 @@ def _cmd_phase(args) -> int:
     from .phase import phase_diagram
 
     kw = {}
-    for name in ("epsilon", "epsilon_max", "e_n", "mu", "seed", "line_balls"):
+    for name in ("epsilon", "epsilon_max", "e_n", "mu", "seed", "line_balls", "geometry",
+                 "lattice", "alpha_deg", "coverage", "y0"):
         v = getattr(args, name)
         if v is not None:
             kw[name] = v
@@ -126,6 +127,8 @@ def _cmd_phase(args) -> int:
         return 0
     spacing = (f"epsilon_max={base.epsilon_max:g} (disordered, seed {base.seed})"
                if base.disordered else f"epsilon={base.epsilon:g}")
+    if base.geometry == "plane":
+        spacing = f"plane ({base.plane_kind}), {spacing}"
     print(f"phase boundaries: {spacing}, e_n={base.e_n:g}, mu={base.mu:g}, "
           f"{base.line_balls} line balls, launches vx0 = "
           f"{', '.join(f'{v:g}' for v in results[0].launch_velocities)} m/s, tol {args.tol:g}")
@@ -182,6 +185,13 @@ def register(subparsers) -> None:
     ph.add_argument("--e-n", dest="e_n", type=float, help="normal restitution (default 0.7)")
     ph.add_argument("--mu", type=float, help="Coulomb friction (default 0.13)")
     ph.add_argument("--line-balls", type=int, help="line balls per run (default 200)")
+    pl = ph.add_argument_group("the plane (3D; docs/plane.md)")
+    pl.add_argument("--geometry", choices=("line", "plane"), help="line (default) or plane")
+    pl.add_argument("--lattice", help="the plane's lattice: square or triangular")
+    pl.add_argument("--alpha-deg", dest="alpha_deg", type=float,
+                    help="rotation of the lattice to the slope, degrees")
+    pl.add_argument("--coverage", type=float, help="the disordered plane's coverage")
+    pl.add_argument("--y0", type=float, help="lateral offset of the launch, m")
     ph.add_argument("--launch-velocities", type=float, nargs="+", metavar="VX0",
                     default=[0.1, 0.2, 0.3, 0.5], help="launch velocities, m/s "
                     "(default 0.1 0.2 0.3 0.5)")

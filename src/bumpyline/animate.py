@@ -28,7 +28,7 @@ import numpy as np
 from .scenario import ParameterError, Scenario
 
 __all__ = ["animation_scenario", "animate", "animate_run", "write_xyz", "have_ffmpeg",
-           "ffmpeg_exe", "DEFAULT_LINE_BALLS"]
+           "ffmpeg_exe", "DEFAULT_LINE_BALLS", "orientations"]
 
 #: Line balls of an animation when the caller does not say (a few seconds of motion).
 DEFAULT_LINE_BALLS = 30
@@ -275,6 +275,8 @@ def write_xyz(run, path, every: int = 1, max_frames: int | None = None) -> int:
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
         raise ParameterError(f"The 'every' parameter of write_xyz must be an int in the range "
                              f"[1, inf). Got {every!r} instead.")
+    if run.scenario.geometry == "plane":
+        return _write_plane_xyz(run, path, every, max_frames)
     s = run.scenario
     w = run.windows[::every]
     if max_frames is not None:
@@ -301,4 +303,77 @@ def write_xyz(run, path, every: int = 1, max_frames: int | None = None) -> int:
             fh.write(f"B {row['x']:.9e} {row['y']:.9e} 0 {s.R:.6e} 0 0 {math.sin(half):.9f} "
                      f"{math.cos(half):.9f} {row['vx']:.9e} {row['vy']:.9e} 0 0 0 "
                      f"{row['omega']:.9e}\n")
+    return len(w)
+
+
+def orientations(windows: np.ndarray) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) of the ball at each window's end on the plane, from the
+    identity at the launch: each window turns it by its rotation Delta phi = mean omega times
+    duration, applied in order (exact for a constant omega within a window, so first order in
+    the window's length; docs/plane.md, "What a run records")."""
+    dphi = np.column_stack([windows[f"omega_{c}"] * windows["duration"] for c in "xyz"])
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    out = np.empty((len(windows), 4))
+    for i, d in enumerate(dphi):
+        angle = float(np.linalg.norm(d))
+        if angle > 0.0:
+            ax = d / angle
+            h = 0.5 * angle
+            r = np.array([*(ax * math.sin(h)), math.cos(h)])
+            # r * q (Hamilton product, scalar last): the window's rotation after the others
+            x1, y1, z1, w1 = r
+            x2, y2, z2, w2 = q
+            q = np.array([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                          w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                          w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+                          w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
+            q /= np.linalg.norm(q)
+        out[i] = q
+    return out
+
+
+def _write_plane_xyz(run, path, every: int, max_frames) -> int:
+    """`write_xyz` on the plane: the ball (type ``B``) and the plane's spheres within reach
+    R + r of its path (type ``P``, the same set in every frame), pos (x, y, z; m, the spheres
+    at z = 0), radius, orientation (from `orientations`), velo and omega (3 components)."""
+    from .plane import build_tile
+
+    s = run.scenario
+    all_w = run.windows
+    q_all = orientations(all_w)
+    sel = np.arange(len(all_w))[::every]
+    if max_frames is not None:
+        sel = sel[:max_frames]
+    if len(sel) == 0:
+        raise ParameterError("The run has no windows: nothing to write.")
+    w, q = all_w[sel], q_all[sel]
+    # the path between window ends, sampled finely enough not to miss a sphere it passes
+    xs = np.concatenate(([0.0], all_w["x"]))       # from the launch
+    ys = np.concatenate(([s.launch_y0], all_w["y"]))
+    seg = np.hypot(np.diff(xs), np.diff(ys))
+    n_sub = np.maximum(1, np.ceil(seg / (0.25 * s.r)).astype(int))
+    px = np.concatenate([np.linspace(a, b, k, endpoint=False)
+                         for a, b, k in zip(xs[:-1], xs[1:], n_sub)] + [xs[-1:]])
+    py = np.concatenate([np.linspace(a, b, k, endpoint=False)
+                         for a, b, k in zip(ys[:-1], ys[1:], n_sub)] + [ys[-1:]])
+    spheres = build_tile(s).spheres_along(px, py, s.R + s.r)
+    n_atoms = len(spheres) + 1
+    props = "type:S:1:pos:R:3:radius:R:1:orientation:R:4:velo:R:3:omega:R:3"
+    kind = s.plane_kind
+    desc = (f"coverage={s.coverage:g} seed={s.seed}" if kind == "disordered"
+            else f"alpha_deg={s.alpha_deg or 0.0:g}")
+    fixed = "".join(f"P {x:.9e} {y:.9e} 0 {s.r:.6e} 0 0 0 1 0 0 0 0 0 0\n" for x, y in spheres)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", encoding="ascii") as fh:
+        for row, qq in zip(w, q):
+            fh.write(f"{n_atoms}\n")
+            fh.write(f'Properties={props} Time={float(row["t"]):.9g} pbc="F F F" '
+                     f"geometry=plane plane={kind} phi={s.phi:g} sin_theta={s.sin_theta:g} "
+                     f'e_n={s.e_n:g} epsilon={s.epsilon:g} {desc} units="SI"\n')
+            fh.write(fixed)
+            fh.write(f"B {row['x']:.9e} {row['y']:.9e} {row['z']:.9e} {s.R:.6e} "
+                     f"{qq[0]:.9f} {qq[1]:.9f} {qq[2]:.9f} {qq[3]:.9f} "
+                     f"{row['vx']:.9e} {row['vy']:.9e} {row['vz']:.9e} "
+                     f"{row['omega_x']:.9e} {row['omega_y']:.9e} {row['omega_z']:.9e}\n")
     return len(w)

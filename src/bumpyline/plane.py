@@ -133,6 +133,31 @@ class Tile:
                 out.append(c[d2 < radius * radius])
         return np.concatenate(out) if out else np.empty((0, 2))
 
+    def spheres_along(self, xs, ys, radius: float) -> np.ndarray:
+        """Centres (m, shape (k, 2), each once) of the plane spheres within `radius` of any of
+        the points (xs, ys), m: the spheres a path passes over."""
+        from scipy.spatial import cKDTree
+
+        pts = np.column_stack((np.asarray(xs, float), np.asarray(ys, float)))
+        if len(pts) == 0:
+            return np.empty((0, 2))
+        lo, hi = pts.min(axis=0) - radius, pts.max(axis=0) + radius
+        corners = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]])
+        f = (corners - self.origin) @ self.inverse.T
+        tree = cKDTree(pts)
+        out = []
+        for m1 in range(int(math.floor(f[:, 0].min())) - 1, int(math.floor(f[:, 0].max())) + 2):
+            for m2 in range(int(math.floor(f[:, 1].min())) - 1,
+                            int(math.floor(f[:, 1].max())) + 2):
+                c = self.centres + m1 * self.t1 + m2 * self.t2
+                box = np.all((c >= lo) & (c <= hi), axis=1)
+                if not box.any():
+                    continue
+                c = c[box]
+                d, _ = tree.query(c, distance_upper_bound=radius)
+                out.append(c[np.isfinite(d)])
+        return np.concatenate(out) if out else np.empty((0, 2))
+
 
 def _lattice_basis(lattice: str, spacing: float, alpha_deg: float) -> tuple[np.ndarray, np.ndarray]:
     ca, sa = math.cos(math.radians(alpha_deg)), math.sin(math.radians(alpha_deg))

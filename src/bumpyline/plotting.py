@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 
-__all__ = ["pyplot", "plot_velocities", "plot_path", "plot_run"]
+__all__ = ["pyplot", "plot_velocities", "plot_path", "plot_path_from_above", "plot_run"]
 
 
 def pyplot():
@@ -39,7 +39,11 @@ def plot_velocities(run, ax=None):
     w = run.windows
     R = run.scenario.R
     ax.plot(w["t"], w["vx"], lw=0.8, label=r"$v_x$ (window average)")
-    ax.plot(w["t"], -w["omega"] * R, lw=0.8, alpha=0.8, label=r"$-\omega R$")
+    if run.scenario.geometry == "plane":  # rolling downhill is omega_y R = v_x
+        ax.plot(w["t"], w["omega_y"] * R, lw=0.8, alpha=0.8, label=r"$\omega_y R$")
+        ax.plot(w["t"], w["vy"], lw=0.6, alpha=0.7, label=r"$v_y$ (lateral)")
+    else:
+        ax.plot(w["t"], -w["omega"] * R, lw=0.8, alpha=0.8, label=r"$-\omega R$")
     t0 = run.steady_start_time
     if 0 < t0 < float("inf"):
         ax.axvline(t0, color="grey", ls=":", lw=1, label="end of transient")
@@ -79,6 +83,44 @@ def plot_path(run, ax=None, last_line_balls: float = 4.0):
     return ax
 
 
+def plot_path_from_above(run, ax=None, max_spheres: int = 20000):
+    """The plane seen from above: the ball's centre (x, y) over the whole run, and the plane's
+    spheres under it (drawn to scale when at most `max_spheres` of them are in view)."""
+    plt = pyplot()
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+
+    from .plane import build_tile
+
+    if ax is None:
+        _, ax = plt.subplots()
+    s = run.scenario
+    w = run.windows
+    if len(w) == 0:
+        return ax
+    x, y = w["x"], w["y"]
+    pad = 2.0 * s.R
+    x_lo, x_hi = min(0.0, x.min()) - pad, x.max() + pad
+    y_lo, y_hi = min(0.0, y.min()) - pad, max(0.0, y.max()) + pad
+    area = (x_hi - x_lo) * (y_hi - y_lo)
+    if area / (4 * s.r * s.r) < max_spheres:
+        tile = build_tile(s)
+        cx, cy = 0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi)
+        c = tile.spheres_near(cx, cy, 0.5 * np.hypot(x_hi - x_lo, y_hi - y_lo))
+        c = c[(c[:, 0] > x_lo) & (c[:, 0] < x_hi) & (c[:, 1] > y_lo) & (c[:, 1] < y_hi)]
+        ax.add_collection(PatchCollection([Circle(p, s.r) for p in c], fc="0.88", ec="0.55",
+                                          lw=0.3))
+    ax.plot(x, y, lw=0.8, color="C3", label="ball centre")
+    ax.add_patch(Circle((x[-1], y[-1]), s.R, fc="none", ec="C3", lw=0.8))
+    ax.set_aspect("equal")
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(y_lo, y_hi)
+    ax.set_xlabel("x down the slope (m)")
+    ax.set_ylabel("y across the slope (m)")
+    ax.legend(fontsize="small", loc="upper left")
+    return ax
+
+
 def plot_run(run, path: str | None = None):
     """The three-panel summary figure of a run; saved to `path` if given.  Returns the Figure."""
     plt = pyplot()
@@ -87,7 +129,10 @@ def plot_run(run, path: str | None = None):
     s = run.scenario
     axes[0].set_title(rf"$\Phi$={s.phi:g}, sin$\theta$={s.sin_theta:g}, $e_n$={s.e_n:g}, "
                       rf"$\mu$={s.mu:g}: regime {run.regime}")
-    plot_path(run, axes[1])
+    if s.geometry == "plane":
+        plot_path_from_above(run, axes[1])
+    else:
+        plot_path(run, axes[1])
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=120)

@@ -63,6 +63,12 @@ UNITS = {
     "impacts_per_line_ball": "1", "contact_fraction": "1", "drift": "1",
     "steady_start_time": "s", "energy_error": "1",
     "dissipated_normal_share": "1", "dissipated_tangential_share": "1",
+    # the plane's (geometry="plane")
+    "mean_velocity_x": "m/s", "mean_velocity_x_se": "m/s", "mean_velocity_y": "m/s",
+    "mean_velocity_y_se": "m/s", "diffusion_x": "m^2/s", "diffusion_x_se": "m^2/s",
+    "diffusion_x_half_lag": "m^2/s", "diffusion_y": "m^2/s", "diffusion_y_se": "m^2/s",
+    "diffusion_y_half_lag": "m^2/s", "diffusion_lag": "s", "diffusion_start": "s",
+    "diffusion_end": "s", "max_hop": "m",
 }
 
 
@@ -528,6 +534,8 @@ def config_from_dict(config: Mapping[str, Any], source: str = "config") -> tuple
                 raise ParameterError(f"{source}: unknown Scenario parameter {k!r} in [{table}]; "
                                      f"known parameters: {', '.join(sorted(fields))}.")
     for k, v in base_d.items():
+        if k == "omega0" and isinstance(v, list) and len(v) == 3 and all(map(_is_scalar, v)):
+            continue  # the plane's angular velocity is a vector (omega_x, omega_y, omega_z)
         if not _is_scalar(v):
             raise ParameterError(f"{source}: [base] {k} must be a single value, not {v!r} "
                                  "(lists of values go in [axes]).")
@@ -708,7 +716,9 @@ def export_rows(store: Store, all_versions: bool = False) -> tuple[list[str], li
     rows = []
     for r in store.rows(all_versions=all_versions):
         row = {"key": r["key"], "model_version": r["model_version"]}
-        row.update(r["scenario"])
+        # a vector field (the plane's omega0) is one cell of JSON text
+        row.update({k: json.dumps(v) if isinstance(v, list) else v
+                    for k, v in r["scenario"].items()})
         row.update(flatten_summary(r["summary"]))
         for k in row:
             if k not in columns:
