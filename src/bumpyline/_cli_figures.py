@@ -115,9 +115,16 @@ def _cmd_reproduce(args) -> int:
     from .figures._common import preset
 
     out = _out_dir(args.out)
-    keys = list(figures.keys())
+    three_d = bool(getattr(args, "three_d", False))
+    keys = list(figures.keys_3d() if three_d else figures.keys())
     if args.only:
         keys = list(dict.fromkeys(figures.resolve(k) for k in args.only.split(",") if k.strip()))
+        wrong = [k for k in keys if (k in figures.FIGURES_3D) != three_d]
+        if wrong:
+            raise ParameterError(f"--only {','.join(wrong)}: "
+                                 + ("not a figure of the 3D study (--3d builds "
+                                    + ", ".join(figures.keys_3d()) + ")" if three_d else
+                                    "a figure of the 3D study: add --3d"))
     t0 = time.perf_counter()
     started = report.now_iso()
     runner, store, path = _runner(args, out)
@@ -134,10 +141,13 @@ def _cmd_reproduce(args) -> int:
             log(f"interrupted; {len(store) - held0} new runs are in {path}: run the same "
                 "command again to resume.")
             return EXIT_INTERRUPTED
-        verdicts = report.evaluate({k: r["data"] for k, r in results.items()})
+        datas = {k: r["data"] for k, r in results.items()}
+        verdicts = report.evaluate_3d(datas) if three_d else report.evaluate(datas)
         held = len(store)
         wall = time.perf_counter() - t0
         cmd = "bumpyline reproduce --out " + str(args.out) + (" --quick" if args.quick else "")
+        if three_d:
+            cmd += " --3d"
         if args.integrator != "hybrid":
             cmd += f" --integrator {args.integrator}"
         meta = {"mode": "quick" if args.quick else "full", "integrator": args.integrator,
@@ -148,10 +158,14 @@ def _cmd_reproduce(args) -> int:
                 "store": path, "started": started, "version": __version__,
                 "model_version": MODEL_VERSION, "command": cmd,
                 "launches": ", ".join(f"{v:g}" for v in preset(args.quick).launches),
-                "resolution": _resolution_text(preset(args.quick)),
+                "resolution": _resolution_text_3d(args.quick) if three_d
+                else _resolution_text(preset(args.quick)),
                 "stages": stages, "run_seconds": runner.run_seconds}
+        if three_d:
+            meta["mode"] += " (3D study)"
         meta["history"] = _history(out, meta)
-        paths = report.write_report(out, results, verdicts, meta)
+        paths = (report.write_report_3d if three_d else report.write_report)(
+            out, results, verdicts, meta)
     finally:
         runner.close()
         store.close()
@@ -193,6 +207,24 @@ def _resolution_text(p) -> str:
             f"{len(p.kn_values)} values; dt = t_c/{', t_c/'.join(str(n) for n in p.dt_divisors)}.")
 
 
+def _resolution_text_3d(quick: bool) -> str:
+    from .figures._plane import COVERAGE, preset3d
+
+    p = preset3d(quick)
+    head = ("**Quick mode** (coarse grids and short runs; the full form is `bumpyline "
+            "reproduce --3d` without --quick): " if quick else "**Full resolution**: ")
+    return (head + f"sin theta every {p.sin_step:g} from {p.sin_lo:g} to {p.sin_hi:g}, "
+            f"{p.line_balls} spacings per run of the velocity curves ({p.long_line_balls} for "
+            f"the material, diffusion and size studies), {p.launches} launches (lateral "
+            f"offsets y0) per point; Phi = {', '.join(f'{x:g}' for x in p.phis_triangular)} on "
+            f"the triangular lattice (alpha = 0) and "
+            f"{', '.join(f'{x:g}' for x in p.phis_disordered)} on the disordered plane "
+            f"(random sequential addition, coverage {COVERAGE:g}, seed 0); phase searches "
+            f"with {p.phase_line_balls} spacings, launches vx0 = "
+            f"{', '.join(f'{v:g}' for v in p.phase_launches)} m/s, to "
+            f"{p.phase_resolution:g} in sin theta.")
+
+
 def _cmd_figure(args) -> int:
     from . import figures
     from . import report
@@ -213,9 +245,12 @@ def _cmd_figure(args) -> int:
     r = res[key]
     m = r["module"]
     print(m.TITLE)
-    for line in m.measured(r["data"]) + report.figure_checks(key, r["data"], {key: r["data"]}):
+    checks = [] if key in figures.FIGURES_3D else report.figure_checks(key, r["data"],
+                                                                         {key: r["data"]})
+    for line in m.measured(r["data"]) + checks:
         print(f"  {line}")
-    verdicts = {v.number: v for v in report.evaluate({key: r["data"]})}
+    evaluate = report.evaluate_3d if key in figures.FIGURES_3D else report.evaluate
+    verdicts = {v.number: v for v in evaluate({key: r["data"]})}
     for c in m.CLAIMS:
         v = verdicts[c]
         if v.verdict != report.NOT_MEASURED:
@@ -273,6 +308,9 @@ def register(subparsers) -> None:
                    help="coarse grids and short runs (a few minutes; what CI runs)")
     p.add_argument("--only", metavar="KEYS",
                    help="comma-separated figures to build (e.g. 2,3,kn); default all")
+    p.add_argument("--3d", dest="three_d", action="store_true",
+                   help="the 3D study instead (a sphere on a rough inclined plane; "
+                        "report3d.html; docs/plane.md)")
     _exec_options(p)
     p.set_defaults(func=_cmd_reproduce)
 

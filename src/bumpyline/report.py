@@ -771,3 +771,335 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
 
 def now_iso() -> str:
     return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+
+
+# ====================================================================== the 3D part
+# The claims of the 3D study (`bumpyline reproduce --3d`, docs/plane.md, "The 3D study"): those
+# of Dippel, Batrouni & Wolf, PRE 56, 3645 (1997) and of the experiments on rough inclined
+# planes, each measured on a `bumpyline.figures.FIGURES_3D` figure and judged by a pure
+# function of numbers (``verdict_3d_01`` ...), with its criterion written in it.
+
+#: The 3D claims and the figure each is measured on.
+CLAIMS_3D = {
+    1: ("1997: a steady state with v̄_x != 0 exists over a range of inclinations.",
+        "3d-velocity"),
+    2: ("1997: the steady velocity is independent of the material properties (e_n, mu), set "
+        "by the geometry alone.", "3d-material"),
+    3: ("1997 and experiments (Riguidel et al. 1994; Samson et al.): an effective viscous "
+        "friction, v̄ proportional to sin theta, not the 2D square-root law.", "3d-velocity"),
+    4: ("1997: D_x depends on e_n but hardly on the roughness.", "3d-diffusion"),
+    5: ("1997: D_y depends on the roughness but hardly on e_n.", "3d-diffusion"),
+    6: ("1997: the range of steady motion depends on e_n.", "3d-phase"),
+    7: ("Experiments: v̄ grows as (R/r)^alpha with alpha ~ 1.3.", "3d-size"),
+    8: ("Experiments (Samson et al.): a viscosity ~ (R/r)^(-3/2), i.e. v̄ ~ (R/r)^(3/2) at a "
+        "fixed inclination.", "3d-size"),
+}
+
+
+def _v3(number, verdict, measured, criterion, value=math.nan, note="", **numbers) -> Verdict:
+    return Verdict(number=number, claim=CLAIMS_3D[number][0], figure=CLAIMS_3D[number][1],
+                   verdict=verdict, measured=measured, criterion=criterion, value=float(value),
+                   note=note, numbers=jsonable(numbers))
+
+
+def _tally(flags) -> str:
+    flags = list(flags)
+    if flags and all(flags):
+        return AGREES
+    return PARTLY if any(flags) else DISAGREES
+
+
+def verdict_3d_01(longest_b_runs: Mapping[str, int]) -> Verdict:
+    """Steady state over a range: on each plane, the longest run of consecutive grid
+    inclinations in region B with v̄_x above 3 standard errors, over its Phi.  Agrees when
+    every plane has one of at least 3; partly when some plane has; else disagrees."""
+    crit = ("on each plane, at least 3 consecutive grid inclinations in region B (half the "
+            "launches or more) with v̄_x > 3 standard errors, at some Phi")
+    v = _tally(n >= 3 for n in longest_b_runs.values())
+    meas = "; ".join(f"{k}: {n} consecutive" for k, n in longest_b_runs.items())
+    note = "" if v == AGREES else "Some plane has no range of steady motion on the grid."
+    return _v3(1, v, meas, crit, min(longest_b_runs.values(), default=0), note,
+               longest=dict(longest_b_runs))
+
+
+def verdict_3d_02(points: Mapping[str, Mapping[str, float]]) -> Verdict:
+    """Material independence, at each material point: every e_n and mu value in region B, and
+    v̄_x changing by at most 5 % ((max - min) / mean) over each.  Agrees when every point
+    passes, partly when some does, else disagrees.  A value that loses the steady state is a
+    dependence on the material."""
+    crit = ("at every material point, all e_n (0.4-0.8) and mu (0.1-1.0) values in region B "
+            "and (max - min) / mean of v̄_x <= 5 % over each")
+    flags, parts = [], []
+    for name, p in points.items():
+        ok = bool(p["all_B"] and p["change_e_n"] <= 0.05 and p["change_mu"] <= 0.05)
+        flags.append(ok)
+        parts.append(f"{name}: {100 * p['change_e_n']:.1f} % over e_n, {100 * p['change_mu']:.1f}"
+                     f" % over mu" + ("" if p["all_B"] else " (not every value steady)"))
+    v = _tally(flags)
+    note = ("" if v == AGREES else "The steady velocity depends on the material at "
+            + ", ".join(n for n, f in zip(points, flags) if not f) + ".")
+    return _v3(2, v, "; ".join(parts), crit, sum(flags), note,
+               points={k: dict(p) for k, p in points.items()})
+
+
+def verdict_3d_03(linear_better: Mapping[str, bool], line_sqrt_better: Sequence[bool]) -> Verdict:
+    """Linear in sin theta against the square root: the share of the 3D curves (at least 4 B
+    points) whose linear fit has the smaller residual standard error (dof-adjusted).  Agrees
+    at >= 75 %, partly at >= 50 %, else disagrees; the same test on the 2D line, where the
+    square root should win, shows whether the test can tell the laws apart (if it prefers
+    the square root on fewer than half the 2D curves, an agreement is only partial)."""
+    crit = ("linear fit's residual standard error <= the square-root law's on >= 75 % of the "
+            "3D curves (>= 50 %: partly); the square root must win on >= half the 2D curves")
+    n = len(linear_better)
+    share = sum(linear_better.values()) / n if n else math.nan
+    share2 = sum(line_sqrt_better) / len(line_sqrt_better) if line_sqrt_better else math.nan
+    if not n:
+        return _v3(3, NOT_MEASURED, "no 3D curve with enough steady points", crit)
+    v = AGREES if share >= 0.75 else PARTLY if share >= 0.5 else DISAGREES
+    note = ""
+    if v == AGREES and not share2 >= 0.5:
+        v = PARTLY
+        note = (f"The same test prefers the square root on only {100 * share2:.0f} % of the 2D "
+                "curves: it tells the two laws apart poorly at this resolution.")
+    elif v != AGREES:
+        note = "The square-root law fits the 3D curves as well or better on most of them."
+    meas = (f"linear better on {sum(linear_better.values())} of {n} 3D curves "
+            f"({', '.join(k for k, b in linear_better.items() if b) or 'none'}); the square "
+            f"root better on {sum(line_sqrt_better)} of {len(line_sqrt_better)} 2D curves")
+    return _v3(3, v, meas, crit, share, note, share_2d=share2)
+
+
+def _follows(factor_own, sig_own, factor_other) -> bool:
+    if not (math.isfinite(factor_own) and sig_own):
+        return False
+    other = factor_other if math.isfinite(factor_other) else 1.0
+    return math.log(factor_own) >= 2.0 * math.log(max(other, 1.0))
+
+
+def verdict_3d_04(planes: Mapping[str, Mapping[str, float]]) -> Verdict:
+    """D_x follows e_n: on each plane, D_x's change over e_n (0.4-0.8) is significant (3
+    combined errors) and its factor max/min at least the square of its factor over Phi (log
+    change twice as large).  Agrees on every plane, partly on some, else disagrees."""
+    crit = ("D_x's change over e_n significant and ln(max/min over e_n) >= 2 ln(max/min over "
+            "Phi), on every plane")
+    flags = {k: _follows(p["Dx_factor_e_n"], p["Dx_sig_e_n"], p["Dx_factor_phi"])
+             for k, p in planes.items()}
+    meas = "; ".join(f"{k}: factor {p['Dx_factor_e_n']:.3g} over e_n"
+                     + (" (significant)" if p["Dx_sig_e_n"] else "")
+                     + f", {p['Dx_factor_phi']:.3g} over Phi" for k, p in planes.items())
+    v = _tally(flags.values())
+    note = "" if v == AGREES else ("D_x does not follow e_n more than the roughness on "
+                                   + ", ".join(k for k, f in flags.items() if not f) + ".")
+    return _v3(4, v, meas, crit, sum(flags.values()), note)
+
+
+def verdict_3d_05(planes: Mapping[str, Mapping[str, float]]) -> Verdict:
+    """D_y follows the roughness: the mirror of `verdict_3d_04` (D_y's change over Phi
+    significant and ln(max/min over Phi) >= 2 ln(max/min over e_n))."""
+    crit = ("D_y's change over Phi significant and ln(max/min over Phi) >= 2 ln(max/min over "
+            "e_n), on every plane")
+    flags = {k: _follows(p["Dy_factor_phi"], p["Dy_sig_phi"], p["Dy_factor_e_n"])
+             for k, p in planes.items()}
+    meas = "; ".join(f"{k}: factor {p['Dy_factor_phi']:.3g} over Phi"
+                     + (" (significant)" if p["Dy_sig_phi"] else "")
+                     + f", {p['Dy_factor_e_n']:.3g} over e_n" for k, p in planes.items())
+    v = _tally(flags.values())
+    note = "" if v == AGREES else ("D_y does not follow the roughness more than e_n on "
+                                   + ", ".join(k for k, f in flags.items() if not f) + ".")
+    return _v3(5, v, meas, crit, sum(flags.values()), note)
+
+
+def verdict_3d_06(differs: Mapping[str, Sequence[bool]]) -> Verdict:
+    """The range of steady motion depends on e_n: at each (plane, Phi), the width
+    sin theta_BC - sin theta_AB at the smallest and largest e_n differ by more than twice
+    their combined bracket half-widths.  Agrees when at least half the (plane, Phi) do,
+    partly when some do, else disagrees."""
+    crit = ("widths sin theta_BC - sin theta_AB at the extreme e_n differ by > 2 combined "
+            "bracket half-widths at >= half of the (plane, Phi)")
+    flags = [f for fs in differs.values() for f in fs]
+    if not flags:
+        return _v3(6, NOT_MEASURED, "no phase boundaries", crit)
+    share = sum(flags) / len(flags)
+    v = AGREES if share >= 0.5 else PARTLY if share > 0 else DISAGREES
+    meas = "; ".join(f"{k}: {sum(fs)} of {len(fs)} Phi" for k, fs in differs.items())
+    note = "" if v == AGREES else "Within the search resolution the range hardly moves with e_n."
+    return _v3(6, v, meas, crit, share, note)
+
+
+def _exponent(number, target, fits: Mapping[str, Mapping[str, float]], crit) -> Verdict:
+    flags, parts = {}, []
+    for k, f in fits.items():
+        a, e = f["alpha"], f["alpha_err"]
+        ok = bool(math.isfinite(a) and abs(a - target) <= max(2.0 * e, 0.15))
+        flags[k] = ok
+        parts.append(f"{k}: alpha = {a:.3g} +- {e:.2g}")
+    if not any(math.isfinite(f["alpha"]) for f in fits.values()):
+        return _v3(number, NOT_MEASURED, "no exponent (too few steady points)", crit)
+    v = _tally(flags.values())
+    note = "" if v == AGREES else (f"The exponent differs from {target:g} on "
+                                   + ", ".join(k for k, f in flags.items() if not f) + ".")
+    return _v3(number, v, "; ".join(parts), crit, np.nanmean([f["alpha"] for f in fits.values()]),
+               note)
+
+
+def verdict_3d_07(fits: Mapping[str, Mapping[str, float]]) -> Verdict:
+    """alpha ~ 1.3: on each plane |alpha - 1.3| <= max(2 SE, 0.15)."""
+    return _exponent(7, 1.3, fits, "|alpha - 1.3| <= max(2 standard errors, 0.15) on every "
+                                   "plane")
+
+
+def verdict_3d_08(fits: Mapping[str, Mapping[str, float]]) -> Verdict:
+    """v̄ ~ (R/r)^(3/2): on each plane |alpha - 1.5| <= max(2 SE, 0.15)."""
+    return _exponent(8, 1.5, fits, "|alpha - 1.5| <= max(2 standard errors, 0.15) on every "
+                                   "plane")
+
+
+def _longest_run(flags) -> int:
+    best = cur = 0
+    for f in flags:
+        cur = cur + 1 if f else 0
+        best = max(best, cur)
+    return best
+
+
+def evaluate_3d(datas: Mapping[str, dict]) -> list[Verdict]:
+    """One `Verdict` per 3D claim from the 3D figures' data (``bumpyline.figures.get(key)
+    .data()``); "not measured" where the figure was not built."""
+    out = []
+    vel = datas.get("3d-velocity")
+    if vel:
+        runs = {}
+        for plane, cs in vel["curves"].items():
+            runs[plane] = max((_longest_run((c["region"] == "B") & (c["v"] > 3 * c["v_err"]))
+                               for c in cs.values()), default=0)
+        out.append(verdict_3d_01(runs))
+    else:
+        out.append(_v3(1, NOT_MEASURED, "the figure was not built", ""))
+    mat = datas.get("3d-material")
+    if mat:
+        pts = {f"{plane} Phi {phi:g} sin {sin:g}": {
+            "all_B": bool(e["e_n"]["all_B"] and e["mu"]["all_B"]),
+            "change_e_n": float(np.nan_to_num(e["e_n"]["change"], nan=math.inf)),
+            "change_mu": float(np.nan_to_num(e["mu"]["change"], nan=math.inf))}
+            for (plane, phi, sin), e in mat["points"].items()}
+        out.append(verdict_3d_02(pts))
+    else:
+        out.append(_v3(2, NOT_MEASURED, "the figure was not built", ""))
+    if vel:
+        lin = {f"{plane} Phi {phi:g}": f["better"] == "linear"
+               for plane, fs in vel["fits"].items() if plane != "line"
+               for phi, f in fs.items() if f["better"] is not None}
+        line = [f["better"] == "square root" for f in vel["fits"]["line"].values()
+                if f["better"] is not None]
+        out.append(verdict_3d_03(lin, line))
+    else:
+        out.append(_v3(3, NOT_MEASURED, "the figure was not built", ""))
+    dif = datas.get("3d-diffusion")
+    if dif:
+        planes = {}
+        for plane, d in dif["planes"].items():
+            planes[plane] = {
+                "Dx_factor_e_n": d["e_n"]["D_x_factor"], "Dx_sig_e_n": d["e_n"]["D_x_significant"],
+                "Dx_factor_phi": d["phi"]["D_x_factor"], "Dx_sig_phi": d["phi"]["D_x_significant"],
+                "Dy_factor_e_n": d["e_n"]["D_y_factor"], "Dy_sig_e_n": d["e_n"]["D_y_significant"],
+                "Dy_factor_phi": d["phi"]["D_y_factor"], "Dy_sig_phi": d["phi"]["D_y_significant"]}
+        out += [verdict_3d_04(planes), verdict_3d_05(planes)]
+    else:
+        out += [_v3(4, NOT_MEASURED, "the figure was not built", ""),
+                _v3(5, NOT_MEASURED, "the figure was not built", "")]
+    ph = datas.get("3d-phase")
+    out.append(verdict_3d_06({k: w["differs"] for k, w in ph["widths"].items()}) if ph
+               else _v3(6, NOT_MEASURED, "the figure was not built", ""))
+    size = datas.get("3d-size")
+    if size:
+        fits = {k: d["fit"] for k, d in size["planes"].items()}
+        out += [verdict_3d_07(fits), verdict_3d_08(fits)]
+    else:
+        out += [_v3(7, NOT_MEASURED, "the figure was not built", ""),
+                _v3(8, NOT_MEASURED, "the figure was not built", "")]
+    return out
+
+
+def write_report_3d(outdir, figures: Mapping[str, Mapping[str, Any]],
+                    verdicts: Sequence[Verdict], meta: Mapping[str, Any]) -> dict[str, Path]:
+    """Write the 3D part of the report: OUTDIR/report3d.md, report3d.html and claims3d.json
+    (the arguments as for `write_report`, with the 3D figures and `evaluate_3d`'s verdicts)."""
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    by_num = {v.number: v for v in verdicts}
+    doc = _Doc()
+    title = ("bumpyline, the 3D part: a sphere on a rough inclined plane (Dippel, Batrouni & "
+             "Wolf, PRE 56, 3645 (1997), and the experiments)")
+    doc.h(1, title)
+    counts = {k: sum(v.verdict == k for v in verdicts) for k in (AGREES, PARTLY, DISAGREES,
+                                                                  NOT_MEASURED)}
+    doc.p(f"Mode **{meta.get('mode', '?')}**; wall time "
+          f"**{_fmt_seconds(meta.get('wall_time', math.nan))}** on {meta.get('cores', '?')} "
+          f"cores ({meta.get('executor', 'processes')}); {meta.get('runs_computed', '?')} runs "
+          f"computed, {meta.get('runs_cached', '?')} taken from the store "
+          f"`{meta.get('store', '?')}`; started {meta.get('started', '?')}; bumpyline "
+          f"{meta.get('version', '?')}, model version {meta.get('model_version', '?')}.")
+    if meta.get("run_seconds"):
+        doc.p(f"The runs took {_fmt_seconds(meta['run_seconds'])} of processor time when they "
+              "were computed (the sum of their wall times).")
+    st = meta.get("stages") or {}
+    if st:
+        doc.p("Wall time by stage: " + ", ".join(f"{k} {_fmt_seconds(v)}" for k, v in st.items())
+              + ".")
+    doc.p(f"Of the {len(verdicts)} claims: {counts[AGREES]} agree, {counts[PARTLY]} agree in "
+          f"part, {counts[DISAGREES]} disagree, {counts[NOT_MEASURED]} not measured. Each "
+          "criterion was written down before the runs (`bumpyline.report.verdict_3d_01` ...; "
+          "docs/plane.md, \"The 3D study\") and could have refuted the claim.")
+    if meta.get("resolution"):
+        doc.p(meta["resolution"])
+    doc.h(2, "The claims", "claims")
+    doc.table(["#", "claim", "figure", "measured", "verdict"],
+              [[v.number, v.claim, v.figure, v.measured, v.verdict] for v in verdicts])
+    doc.h(2, "Where the 3D model disagrees, or agrees in part", "disagree")
+    doc.ul([f"Claim {v.number} ({v.verdict}): {v.note}" for v in verdicts
+            if v.verdict in (PARTLY, DISAGREES) and v.note] or ["No disagreement found."])
+    doc.h(2, "The figures", "figures")
+    for key, fig in figures.items():
+        mod, data = fig["module"], fig.get("data")
+        doc.h(3, mod.TITLE, f"fig-{key}")
+        doc.p(f"**Parameters:** {mod.CAPTION}")
+        doc.p(f"**Reported:** {mod.PAPER}")
+        if data is not None:
+            doc.p("**We measured:**")
+            doc.ul(mod.measured(data))
+        for path in fig.get("files", []):
+            if str(path).endswith(".png"):
+                doc.img(path, f"{Path(path).stem} ({mod.TITLE})")
+            elif str(path).endswith(".gif"):
+                doc.p(f"Animation: `{Path(path).name}` (beside this report).")
+        claims = [by_num[c] for c in mod.CLAIMS if c in by_num]
+        if claims:
+            doc.p("**Verdict:**")
+            doc.ul([f"Claim {v.number} — {v.verdict}: {v.measured}. Criterion: {v.criterion}."
+                    + (f" {v.note}" if v.note else "") for v in claims])
+        if "seconds" in fig:
+            doc.p(f"Built in {fig['seconds']:.1f} s.")
+    doc.h(2, "How this was made", "method")
+    doc.ul([
+        f"Command: `{meta.get('command', 'bumpyline reproduce --3d')}`.",
+        "Every run is a `Scenario(geometry=\"plane\", ...)` through "
+        "`bumpyline.sweep.run_scenarios`, kept in the SQLite store; a second call reuses it.",
+        "A parameter point combines several launches (lateral offsets y0): region B when at "
+        "least half are in regime B; v̄_x, D_x, D_y are means over the B launches, with the "
+        "larger of their scatter and their batch-means errors.",
+        "Regimes are the 2D rules (`bumpyline.analysis.measure`); a flight higher than "
+        "runaway_hop R above R + r is a runaway (C).",
+        "Phase boundaries: `bumpyline.phase` with the 2D criteria on the plane's runs.",
+    ])
+    paths = {"md": outdir / "report3d.md", "html": outdir / "report3d.html",
+             "json": outdir / "claims3d.json"}
+    paths["md"].write_text(doc.markdown(), encoding="utf-8")
+    paths["html"].write_text(doc.html(title), encoding="utf-8")
+    paths["json"].write_text(json.dumps(jsonable({"meta": meta, "claims": [v.to_dict()
+                                                                         for v in verdicts]}),
+                                        indent=2, allow_nan=False), encoding="utf-8")
+    return paths
+
+
+__all__ += ["CLAIMS_3D", "evaluate_3d", "write_report_3d"] + [f"verdict_3d_{i:02d}"
+                                                               for i in range(1, 9)]

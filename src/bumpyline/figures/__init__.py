@@ -24,7 +24,8 @@ from types import ModuleType
 
 from ..scenario import ParameterError
 
-__all__ = ["FIGURES", "get", "resolve", "keys", "PAPER_FIGURES", "BEYOND"]
+__all__ = ["FIGURES", "get", "resolve", "keys", "PAPER_FIGURES", "BEYOND", "FIGURES_3D",
+           "keys_3d"]
 
 #: key -> module (in the order of the paper, then the two studies beyond it)
 FIGURES = {
@@ -44,6 +45,16 @@ FIGURES = {
     "kn": "beyond_kn",
     "dt": "beyond_dt",
 }
+#: The 3D study (`bumpyline reproduce --3d`; docs/plane.md, "The 3D study"): key -> module
+FIGURES_3D = {
+    "3d-velocity": "plane_velocity",
+    "3d-material": "plane_material",
+    "3d-diffusion": "plane_diffusion",
+    "3d-phase": "plane_phase",
+    "3d-size": "plane_size",
+    "3d-paths": "plane_paths",
+    "3d-animation": "plane_animation",
+}
 PAPER_FIGURES = tuple(k for k in FIGURES if k.isdigit())
 BEYOND = ("kn", "dt")
 
@@ -55,19 +66,32 @@ def keys() -> tuple[str, ...]:
     return tuple(FIGURES)
 
 
+def keys_3d() -> tuple[str, ...]:
+    """The figures of the 3D study, in order."""
+    return tuple(FIGURES_3D)
+
+
 def resolve(key) -> str:
-    """The canonical key of a figure: "7", "07", "fig07", "3a", "11b", "kn", "beyond_dt" ..."""
+    """The canonical key of a figure: "7", "07", "fig07", "3a", "11b", "kn", "beyond_dt" ...,
+    or of the 3D study: "3d-velocity" (also its module name, "plane_velocity") ..."""
     k = str(key).strip().lower()
+    if k in FIGURES_3D:
+        return k
+    for key3, module in FIGURES_3D.items():
+        if k == module:
+            return key3
     if k.startswith("fig"):
         k = k[3:]
     k = k.lstrip("0") if k.rstrip("ab").isdigit() else k
     k = _ALIASES.get(k, k)
     if k not in FIGURES:
         raise ParameterError(f"Unknown figure {key!r}; the figures are "
-                             f"{', '.join(FIGURES)} (also 3a, 3b, 11a, 11b).")
+                             f"{', '.join(FIGURES)} (also 3a, 3b, 11a, 11b), and of the 3D "
+                             f"study {', '.join(FIGURES_3D)}.")
     return k
 
 
 def get(key) -> ModuleType:
     """The module of a figure (imported on demand)."""
-    return importlib.import_module(f"{__name__}.{FIGURES[resolve(key)]}")
+    k = resolve(key)
+    return importlib.import_module(f"{__name__}.{FIGURES_3D.get(k) or FIGURES[k]}")

@@ -1,0 +1,156 @@
+"""3D study: v̄_x against sin theta on the triangular and the disordered plane, beside the 2D
+line, and which law fits: linear in sin theta, or the 2D square root (eq. (1)).
+
+Parameters: Phi = 1.5-4 on the triangular lattice (alpha = 0, epsilon = 0) and 2.25-6 on the
+disordered plane (random sequential addition, coverage 0.5, seed 0), e_n = 0.7, mu = 0.13,
+the paper's k_n, gamma_s, r, rho; several launches per point (lateral offsets y0) over long
+runs; the 2D line at the same Phi (epsilon = 0) for comparison.
+
+What the literature reports: the 1997 follow-up (Dippel, Batrouni & Wolf, PRE 56, 3645) finds
+a steady state over a range of inclinations, with an effective viscous friction; the
+experiments on rough planes (Riguidel et al. 1994; Samson et al.) find v̄ proportional to
+sin theta, against the 2D line's v̄ = v0 + f sqrt(sin theta - sin theta_AB).  Both laws are
+fitted to each curve's region-B points by least squares and compared by their residual
+standard error sqrt(SSR / (n - p)) (p = 2 and 3 parameters), the same test for the 2D curves
+(where the square root should win, or the test could not tell the laws apart).  Claims
+checked here: 1 and 3 of the 3D part.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _common as common
+from . import _plane as pl
+
+KEY = "3d-velocity"
+OUTPUTS = ("plane_velocity",)
+TITLE = "3D: v̄_x against sin theta, beside the 2D line"
+CAPTION = ("Triangular lattice (alpha = 0) and disordered plane (coverage 0.5); e_n = 0.7, "
+           "mu = 0.13; dashed: the 2D line at the same Phi.")
+PAPER = ("1997: a steady state over a range of inclinations, effective viscous friction; "
+         "experiments: v̄ proportional to sin theta (2D: a square root law).")
+CLAIMS = (1, 3)
+
+
+def _phis(p):
+    return {"triangular": p.phis_triangular, "disordered": p.phis_disordered}
+
+
+def _line_base(runner, p, phi):
+    return runner.scenario(phi=phi, line_balls=p.line_balls, epsilon=0.0)
+
+
+def _line_launches(p):
+    return (0.3,) if p.name == "quick" else (0.1, 0.3)
+
+
+def plan(quick: bool = False, runner=None):
+    p = pl.preset3d(quick)
+    with common.borrowed(runner) as rr:
+        out = []
+        for plane, phis in _phis(p).items():
+            for phi in phis:
+                out += pl.plan_curve(rr, plane, phi, pl.grid(p), p)
+        for phi in sorted(set(p.phis_triangular) | set(p.phis_disordered)):
+            base = _line_base(rr, p, phi)
+            out += [(s, False) for s in common.curve_scenarios(base, pl.grid(p),
+                                                                _line_launches(p))]
+        return out
+
+
+def _fits(s, v, region):
+    b = (region == "B") & np.isfinite(v)
+    lin, sq = pl.fit_linear(s[b], v[b]), pl.fit_sqrt(s[b], v[b])
+    better = ("linear" if lin["rse"] <= sq["rse"] else "square root") \
+        if math.isfinite(lin["rse"]) and math.isfinite(sq["rse"]) else None
+    return {"linear": lin, "sqrt": sq, "better": better, "n_B": int(b.sum())}
+
+
+def data(quick: bool = False, runner=None) -> dict:
+    p = pl.preset3d(quick)
+    with common.borrowed(runner) as rr:
+        curves = {plane: {phi: pl.plane_curve(rr, plane, phi, pl.grid(p), p) for phi in phis}
+                  for plane, phis in _phis(p).items()}
+        line = {}
+        for phi in sorted(set(p.phis_triangular) | set(p.phis_disordered)):
+            c = common.velocity_curve(rr, _line_base(rr, p, phi), pl.grid(p), _line_launches(p))
+            line[phi] = c
+    fits = {plane: {phi: _fits(c["sin_theta"], c["v"], c["region"]) for phi, c in cs.items()}
+            for plane, cs in curves.items()}
+    fits["line"] = {phi: _fits(c["sin_theta"], c["v"], c["region"]) for phi, c in line.items()}
+    ranges = {plane: {phi: {"sin_AB": c["sin_AB_grid"], "sin_BC": c["sin_BC_grid"],
+                            "n_B": int((c["region"] == "B").sum()),
+                            "significant": int(np.sum((c["region"] == "B")
+                                                      & (c["v"] > 3 * c["v_err"])))}
+                      for phi, c in cs.items()} for plane, cs in curves.items()}
+    return {"figure": "plane_velocity", "quick": quick, "preset": p.name, "curves": curves,
+            "line": line, "fits": fits, "ranges": ranges, "launches": p.launches,
+            "line_balls": p.line_balls}
+
+
+def plot(data: dict, ax=None):
+    """Two panels (triangular, disordered): v̄_x with errors against sin theta per Phi, the
+    linear fit (thin line), the 2D line's v̄ (dashed) and runaways (x at v_x of the run)."""
+    plt = common.pyplot()
+    fig = None
+    if ax is None:
+        fig, ax = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    axes = np.atleast_1d(ax)
+    for a, (plane, cs) in zip(axes, data["curves"].items()):
+        for k, (phi, c) in enumerate(cs.items()):
+            color = f"C{k}"
+            s, b = c["sin_theta"], c["region"] == "B"
+            a.errorbar(s[b], c["v"][b], yerr=c["v_err"][b], fmt=common.MARKERS[k % 8],
+                       color=color, ms=4, capsize=2, lw=0.8, label=rf"$\Phi$ = {phi:g}")
+            run = c["region"] == "C"
+            a.plot(s[run], np.clip(c["v_all"][run], None, 0.6), "x", color=color, ms=4,
+                   alpha=0.6)
+            f = data["fits"][plane][phi]["linear"]
+            if math.isfinite(f["a"]) and b.any():
+                xs = np.linspace(s[b].min(), s[b].max(), 20)
+                a.plot(xs, f["a"] + f["b"] * xs, "-", color=color, lw=0.7, alpha=0.7)
+            lc = data["line"].get(phi)
+            if lc is not None:
+                lb = common.in_B(lc)
+                a.plot(lc["sin_theta"][lb], lc["v"][lb], "--", color=color, lw=0.9, alpha=0.8)
+        a.set_title(pl.PLANE_LABELS[plane], fontsize="medium")
+        a.set_xlabel(r"sin $\theta$")
+        a.set_ylim(0, 0.62)
+        a.legend(fontsize="x-small", ncol=2, loc="upper left")
+    axes[0].set_ylabel(r"$\bar v_x$ (m/s)")
+    return common.finish(fig, axes)
+
+
+def make(outdir, quick: bool = False, *, runner=None, data=None):
+    d = data if data is not None else globals()["data"](quick, runner)
+    plt = common.pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    plot(d, axes)
+    fig.tight_layout()
+    return common.save(fig, outdir, "plane_velocity")
+
+
+def measured(data: dict) -> list[str]:
+    out = []
+    for plane, rs in data["ranges"].items():
+        parts = []
+        for phi, r in rs.items():
+            f = data["fits"][plane][phi]
+            if r["n_B"] == 0:
+                parts.append(f"Phi = {phi:g}: no steady state on the grid")
+                continue
+            txt = (f"Phi = {phi:g}: B from sin theta = {r['sin_AB']:.3g} ({r['n_B']} points, "
+                   f"BC at {r['sin_BC']:.3g})")
+            if f["better"]:
+                txt += (f", residuals linear {1e3 * f['linear']['rse']:.2f} / square root "
+                        f"{1e3 * f['sqrt']['rse']:.2f} mm/s: {f['better']} better")
+            parts.append(txt)
+        out.append(f"{pl.PLANE_LABELS[plane]}: " + "; ".join(parts) + ".")
+    lf = data["fits"]["line"]
+    n_sq = sum(f["better"] == "square root" for f in lf.values())
+    n = sum(f["better"] is not None for f in lf.values())
+    out.append(f"2D line (same test): the square root fits better on {n_sq} of {n} curves.")
+    return out
