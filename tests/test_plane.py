@@ -11,6 +11,7 @@ from scipy import optimize
 from bumpyline import ParameterError, Scenario, simulate
 from bumpyline import _kernel3d as K
 from bumpyline.analysis import AnalysisSettings
+from bumpyline.engine import SimulationError
 from bumpyline.plane import build_tile, disordered_tile, lattice_tile, pack
 
 R0, RS = 0.01125, 0.005
@@ -432,11 +433,13 @@ def test_gear_and_hybrid_agree_on_the_groove():
 
 
 def test_gear_and_hybrid_agree_on_the_triangular_lattice():
-    # rolling between the rows at phi = 3 (periodic): within 5e-4; intermittent hopping at
-    # phi = 2.25, sin theta = 0.08: the means over launches within three standard errors
+    # rolling between the rows at phi = 3 (periodic once settled; the approach to the cycle
+    # takes ~100 spacings and differs between the schemes): the second half within 5e-4;
+    # intermittent hopping at phi = 2.25, sin theta = 0.08: the means over launches within
+    # three standard errors
     kw = dict(phi=3.0, sin_theta=0.03, line_balls=200)
-    g = run_plane(integrator="gear", **kw).measure(transient(60)).mean_velocity_x
-    h = run_plane(integrator="hybrid", **kw).measure(transient(60)).mean_velocity_x
+    g = run_plane(integrator="gear", **kw).measure(transient(100)).mean_velocity_x
+    h = run_plane(integrator="hybrid", **kw).measure(transient(100)).mean_velocity_x
     assert h == pytest.approx(g, rel=5e-4)
     out = {}
     for integ in ("gear", "hybrid"):
@@ -531,8 +534,19 @@ def test_a_ball_passing_through_the_plane_is_an_error():
     s = Scenario(geometry="plane", lattice="square", sin_theta=0.0, vx0=0.0, y0=0.0)
     k_n = s.mass * s.g / (0.1 * s.r) * 1.001
     p = P(lattice="square", k_n=k_n, sin_theta=0.0, vx0=0.0, vz0=-3.0, y0=0.0, max_time=1.0)
-    with pytest.raises(ParameterError, match="passed through the plane"):
+    with pytest.raises(SimulationError, match="passed through the plane"):
         simulate(p, progress=False)
+
+
+def test_a_plane_run_without_impact_recording_is_the_same_trajectory():
+    kw = dict(line_balls=40, integrator="hybrid")
+    full = run_plane(**kw)
+    bare = simulate(P(**kw), progress=False, record_impacts=False)
+    assert len(full.record.impacts) > 20 and len(bare.record.impacts) == 0
+    assert not bare.record.impacts_recorded
+    assert bare.final == full.final and bare.record.steps == full.record.steps
+    with pytest.raises(ParameterError, match="record_section"):
+        simulate(P(**kw), progress=False, record_section=True)
 
 
 def test_impact_table_columns():
@@ -622,7 +636,8 @@ def test_a_plane_record_survives_the_store(tmp_path):
     from bumpyline.codec import PLANE_PRECISION_BITS, stored_record
     from bumpyline.store import Store
 
-    run = run_plane(line_balls=60, integrator="hybrid")
+    run = run_plane(line_balls=200, integrator="hybrid")  # long enough to measure (regime B)
+    assert run.regime == "B"
     rec, kept = run.record, stored_record(run.record)
     for table, bits in PLANE_PRECISION_BITS.items():
         a, b = getattr(rec, table), getattr(kept, table)

@@ -38,7 +38,7 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
   SCHEME_HYBRID exact ballistic flights with constant omega; the contact time against every
                 plane sphere the parabola can reach (from the cells) is the first entering
                 root of the quartic |p(t) - c|^2 - (R + r)^2, found by the 2D kernel's
-                `flight_contact_time` in the plane spanned by the velocity and gravity; Gear
+                `first_entering_root` on the quartic's 3D coefficients; Gear
                 inside contacts, restarted at onset with the contact's own derivatives, and
                 the step in which the last contact ends cut at the exact separation, as in 2D.
 """
@@ -48,7 +48,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import GC0, GC1, GC3, GC4, GC5, TINY, flight_contact_time
+from ._kernel import (first_entering_root, gear_correct, gear_predict, taylor, window_due,
+                      window_write)
 
 # ----------------------------------------------------------------------------- float state
 S_X = 0  # 6 scaled derivatives q_k = dt^k/k! d^k x/dt^k of x: st[S_X + k]
@@ -183,44 +184,6 @@ NON_FINITE = 9  # the state became NaN or infinite
 NEIGHBOURS_FULL = 10  # more spheres within the search radius than the list holds
 
 
-# The per-degree-of-freedom Gear pieces on 6-tuples q = (q0..q5), q_k = dt^k/k! d^k q/dt^k,
-# as the 2D kernel publishes them (gear_predict, gear_correct, taylor); until that kernel is
-# merged, local copies with the same signatures and the same arithmetic.
-try:
-    from ._kernel import gear_correct, gear_predict, taylor
-except ImportError:  # the 2D kernel before its shared pieces: the same functions, here
-    @njit(cache=True, inline="always")
-    def gear_predict(q):
-        """Gear predictor (Pascal's triangle) for one degree of freedom."""
-        q0, q1, q2, q3, q4, q5 = q
-        q0 += q1 + q2 + q3 + q4 + q5
-        q1 += 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
-        q2 += 3.0 * q3 + 6.0 * q4 + 10.0 * q5
-        q3 += 4.0 * q4 + 10.0 * q5
-        q4 += 5.0 * q5
-        return (q0, q1, q2, q3, q4, q5)
-
-    @njit(cache=True, inline="always")
-    def _flush(v):
-        """v, or 0 below TINY in magnitude (no subnormal floats), as the 2D kernel's."""
-        return v if abs(v) > TINY else 0.0
-
-    @njit(cache=True, inline="always")
-    def gear_correct(q, q2_force):
-        """Gear corrector; q2_force = dt^2/2 a at the predicted state; q3..q5 flushed."""
-        q0, q1, q2, q3, q4, q5 = q
-        c = q2_force - q2
-        return (q0 + GC0 * c, q1 + GC1 * c, q2 + c, _flush(q3 + GC3 * c),
-                _flush(q4 + GC4 * c), _flush(q5 + GC5 * c))
-
-    @njit(cache=True, inline="always")
-    def taylor(q, u):
-        """Value and derivative (per unit u) of sum_k q[k] u^k."""
-        val = q[0] + u * (q[1] + u * (q[2] + u * (q[3] + u * (q[4] + u * q[5]))))
-        der = q[1] + u * (2.0 * q[2] + u * (3.0 * q[3] + u * (4.0 * q[4] + u * 5.0 * q[5])))
-        return val, der
-
-
 @njit(cache=True)
 def gather(x, y, radius, prm, sx, sy, cell_start, out_i, out_f):
     """Plane spheres whose centre lies within horizontal distance `radius` of (x, y).
@@ -321,46 +284,18 @@ def _rebuild(x, y, wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb, tmp_i, tmp_f
 def contact_time3(dx, dy, dz, vx, vy, vz, gx, gz, reach, tmax):
     """Exact time in [0, tmax] at which a ball in free flight starts to overlap a sphere.
 
-    The centre relative to the sphere is d + v t + g t^2/2, g = (gx, 0, gz).  The motion lies
-    in the plane through d spanned by v and g; the component d_perp of d normal to that plane
-    is constant, so |d(t)|^2 - reach^2 = |d_par(t)|^2 - (reach^2 - d_perp^2): the 2D kernel's
-    `flight_contact_time` with the reduced reach.  Returns inf if there is no contact.
+    The centre relative to the sphere is d + v t + a t^2, a = g/2, g = (gx, 0, gz), so
+    |d(t)|^2 - reach^2 is the quartic a.a t^4 + 2 a.v t^3 + (v.v + 2 a.d) t^2 + 2 d.v t
+    + (|d| - reach)(|d| + reach), whose first entering root the 2D kernel's
+    `first_entering_root` isolates (never missing a grazing root).  Returns inf if there is
+    no contact in [0, tmax].
     """
-    g2 = gx * gx + gz * gz
-    v2 = vx * vx + vy * vy + vz * vz
-    if g2 > 0.0:
-        gm = math.sqrt(g2)
-        e1x, e1y, e1z = gx / gm, 0.0, gz / gm
-        vp = vx * e1x + vz * e1z
-        wx, wy, wz = vx - vp * e1x, vy, vz - vp * e1z
-        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if wn > 1e-14 * math.sqrt(v2) and wn > 0.0:
-            e2x, e2y, e2z = wx / wn, wy / wn, wz / wn
-        else:
-            e2x, e2y, e2z = 0.0, 1.0, 0.0  # normal to g, which has no y component
-    elif v2 > 0.0:
-        vm = math.sqrt(v2)
-        e1x, e1y, e1z = vx / vm, vy / vm, vz / vm
-        if abs(e1z) < 0.9:  # e1 x z
-            ax, ay, az = e1y, -e1x, 0.0
-        else:  # e1 x x
-            ax, ay, az = 0.0, e1z, -e1y
-        an = math.sqrt(ax * ax + ay * ay + az * az)
-        e2x, e2y, e2z = ax / an, ay / an, az / an
-    else:
-        d2 = dx * dx + dy * dy + dz * dz
-        return 0.0 if d2 < reach * reach else np.inf
-    a1 = dx * e1x + dy * e1y + dz * e1z
-    a2 = dx * e2x + dy * e2y + dz * e2z
-    px = dx - a1 * e1x - a2 * e2x
-    py = dy - a1 * e1y - a2 * e2y
-    pz = dz - a1 * e1z - a2 * e2z
-    rr2 = reach * reach - (px * px + py * py + pz * pz)
-    if rr2 <= 0.0:
-        return np.inf
-    return flight_contact_time(a2, a1, vx * e2x + vy * e2y + vz * e2z,
-                               vx * e1x + vy * e1y + vz * e1z,
-                               gx * e2x + gz * e2z, gx * e1x + gz * e1z, math.sqrt(rr2), tmax)
+    ax, az = 0.5 * gx, 0.5 * gz
+    dn = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return first_entering_root(ax * ax + az * az, 2.0 * (ax * vx + az * vz),
+                               vx * vx + vy * vy + vz * vz + 2.0 * (ax * dx + az * dz),
+                               2.0 * (dx * vx + dy * vy + dz * vz),
+                               (dn - reach) * (dn + reach), tmax)
 
 
 @njit(cache=True)
@@ -409,26 +344,6 @@ def _separation3(X, Y, Z, cx, cy, reach):
             un = 0.5 * (lo + hi)
         u = un
     return hi
-
-
-@njit(cache=True, inline="always")
-def _write_window(win, n, t, w_time, x0, y0, z0, px0, py0, pz0, s0, s1, s2, s3, s4, s5,
-                  w_contact):
-    win[n, 0] = t
-    win[n, 1] = w_time
-    win[n, 2] = x0
-    win[n, 3] = y0
-    win[n, 4] = z0
-    win[n, 5] = px0
-    win[n, 6] = py0
-    win[n, 7] = pz0
-    win[n, 8] = s0 / w_time
-    win[n, 9] = s1 / w_time
-    win[n, 10] = s2 / w_time
-    win[n, 11] = s3 / w_time
-    win[n, 12] = s4 / w_time
-    win[n, 13] = s5 / w_time
-    win[n, 14] = w_contact / w_time
 
 
 @njit(cache=True, inline="always")
@@ -644,12 +559,12 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 vz += gz * piece
                 t += piece
                 rest -= piece
-                if w_time >= wtime - 0.5 * dt:
+                if window_due(w_time, wtime, dt):
                     if not (math.isfinite(x0) and math.isfinite(y0) and math.isfinite(z0)):
                         status = NON_FINITE
                         break
-                    _write_window(win, n_win, t, w_time, x0, y0, z0, a0, b0, c0, ws0, ws1, ws2,
-                                  ws3, ws4, ws5, w_contact)
+                    window_write(win, n_win, t, w_time, (x0, y0, z0, a0, b0, c0),
+                                 (ws0, ws1, ws2, ws3, ws4, ws5), w_contact)
                     n_win += 1
                     ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
                     w_time = 0.0
@@ -1106,13 +1021,13 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             contact_time += dt
         elif z0 > apex:
             apex = z0
-        if w_time >= wtime - 0.5 * dt:
+        if window_due(w_time, wtime, dt):
             if not (math.isfinite(x0) and math.isfinite(y0) and math.isfinite(z0)
                     and math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
                 status = NON_FINITE
                 break
-            _write_window(win, n_win, t, w_time, x0, y0, z0, a0, b0, c0, ws0, ws1, ws2, ws3,
-                          ws4, ws5, w_contact)
+            window_write(win, n_win, t, w_time, (x0, y0, z0, a0, b0, c0),
+                         (ws0, ws1, ws2, ws3, ws4, ws5), w_contact)
             n_win += 1
             ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
             w_time = 0.0

@@ -425,7 +425,8 @@ def elastic_energy(s: Scenario, tile: Tile, x: float, y: float, z: float) -> flo
 
 
 def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict | None = None,
-                   tile: Tile | None = None) -> Record:
+                   tile: Tile | None = None, *, record_impacts: bool = True,
+                   error: type[ParameterError] = ParameterError) -> Record:
     """Run one plane scenario to its end and return its record (`bumpyline.simulate` calls
     this for ``geometry="plane"`` and measures the record into a `Run`).
 
@@ -442,9 +443,11 @@ def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict |
             grow a full impact table; merge windows in pairs if there are too many
         the energy books; the record
 
-    A Ctrl-C returns the record so far, with termination "interrupted".  Raises
-    ParameterError for a plane with a hole the ball falls through, and for a run that passes
-    through the plane or becomes non-finite.
+    Without `record_impacts` the record's impact table is empty (impacts are still counted;
+    the trajectory is the same).  Raises ParameterError for a plane with a hole the ball falls
+    through, and `error` (``bumpyline.simulate`` passes `bumpyline.engine.SimulationError`) for
+    a run that passes through the plane, becomes non-finite or finds more plane spheres within
+    reach than its neighbour list holds.  Ctrl-C (KeyboardInterrupt) propagates, as in 2D.
     """
     if s.geometry != "plane":
         raise ParameterError("simulate_plane needs a Scenario with geometry='plane'. Got "
@@ -466,7 +469,7 @@ def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict |
 
         bar = tqdm(total=s.line_balls, unit="spacing", desc="spacings", delay=1.0,
                    file=sys.stderr, leave=False)
-    termination = "interrupted"
+    termination = None
     start = time.perf_counter()
     try:
         while True:
@@ -486,7 +489,7 @@ def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict |
                     bigger[:n] = win[:n]
                     win = bigger
             elif status in _ERRORS:
-                raise ParameterError(f"The 3D run stopped at t = {st[k3.S_T]:.6g} s, x = "
+                raise error(f"The 3D run stopped at t = {st[k3.S_T]:.6g} s, x = "
                                      f"{st[k3.S_X]:.6g} m: {_ERRORS[status]}.")
             elif status != k3.RUNNING:
                 termination = _TERMINATION[status]
@@ -494,18 +497,20 @@ def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict |
             if bar is not None:
                 bar.n = max(0, min(int(st[k3.S_X] / s.pitch), s.line_balls))
                 bar.refresh()
-    except KeyboardInterrupt:
-        termination = "interrupted"
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
-    return _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance)
+    return _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance,
+                   record_impacts)
 
 
-def _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance) -> Record:
+def _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance,
+            record_impacts=True) -> Record:
     """The kernel's arrays at the end of a run as a Record."""
     n_imp, n_win = int(ist[k3.I_NIMP]), int(ist[k3.I_NWIN])
+    if not record_impacts:
+        n_imp = 0
     impacts = np.empty(n_imp, dtype=PLANE_IMPACT_DTYPE)
     for col, name in enumerate(PLANE_IMPACT_DTYPE.names):
         impacts[name] = imp[:n_imp, col]
@@ -544,5 +549,5 @@ def _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenan
         simulated_time=float(st[k3.S_T]), wall_time=float(wall),
         line_balls_passed=max(0, int(math.floor(x / s.pitch))),
         max_flight=float(st[k3.S_MAX_FLIGHT]), window_merges=int(merges),
-        contact_time=float(st[k3.S_CONTACT_TIME]), provenance=dict(provenance or {}),
-        extra=extra)
+        contact_time=float(st[k3.S_CONTACT_TIME]), impacts_recorded=bool(record_impacts),
+        provenance=dict(provenance or {}), extra=extra)

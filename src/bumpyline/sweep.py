@@ -99,8 +99,6 @@ def compute(scenario: Scenario, keep_arrays: bool = False):
     (`bumpyline.store.encode_record`); otherwise the last three are None.
     """
     run = simulate(scenario, progress=False)
-    if getattr(run, "termination", None) == "interrupted":  # pragma: no cover - older engines
-        raise KeyboardInterrupt
     out = run.to_dict()
     if keep_arrays:
         scalars, tables = encode_record(run.record)
