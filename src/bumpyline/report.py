@@ -927,19 +927,30 @@ def verdict_3d_06(differs: Mapping[str, Sequence[bool]]) -> Verdict:
 
 
 def _exponent(number, target, fits: Mapping[str, Mapping[str, float]], crit) -> Verdict:
-    flags, parts = {}, []
+    """A plane without an exponent (fewer than 3 steady Phi) is not measured: the verdict is
+    the tally of the others, at most "partly agrees" while some plane is missing."""
+    flags, parts, missing = {}, [], []
     for k, f in fits.items():
         a, e = f["alpha"], f["alpha_err"]
-        ok = bool(math.isfinite(a) and abs(a - target) <= max(2.0 * e, 0.15))
-        flags[k] = ok
+        if not math.isfinite(a):
+            missing.append(k)
+            parts.append(f"{k}: not measured (fewer than 3 steady Phi)")
+            continue
+        flags[k] = bool(abs(a - target) <= max(2.0 * e, 0.15))
         parts.append(f"{k}: alpha = {a:.3g} +- {e:.2g}")
-    if not any(math.isfinite(f["alpha"]) for f in fits.values()):
+    if not flags:
         return _v3(number, NOT_MEASURED, "no exponent (too few steady points)", crit)
     v = _tally(flags.values())
-    note = "" if v == AGREES else (f"The exponent differs from {target:g} on "
-                                   + ", ".join(k for k, f in flags.items() if not f) + ".")
-    return _v3(number, v, "; ".join(parts), crit, np.nanmean([f["alpha"] for f in fits.values()]),
-               note)
+    if v == AGREES and missing:
+        v = PARTLY
+    notes = []
+    if any(not f for f in flags.values()):
+        notes.append(f"The exponent differs from {target:g} on "
+                     + ", ".join(k for k, f in flags.items() if not f) + ".")
+    if missing:
+        notes.append("No exponent on " + ", ".join(missing) + " (fewer than 3 steady Phi).")
+    return _v3(number, v, "; ".join(parts), crit,
+               float(np.mean([fits[k]["alpha"] for k in flags])), " ".join(notes))
 
 
 def verdict_3d_07(fits: Mapping[str, Mapping[str, float]]) -> Verdict:

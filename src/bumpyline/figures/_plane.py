@@ -69,7 +69,7 @@ QUICK3D = PlanePreset(
     material_points=(("triangular", 2.25, 0.07), ("disordered", 5.0, 0.06)),
     rough_phis={"triangular": (2.25, 3.0, 4.0), "disordered": (4.0, 5.0, 6.0)},
     size_phis={"triangular": (2.25, 3.0, 4.0), "disordered": (4.0, 5.0, 6.0)},
-    size_sin={"triangular": 0.05, "disordered": 0.07},
+    size_sin={"triangular": 0.06, "disordered": 0.07},
     phase_phis={"triangular": (3.0, 4.0), "disordered": (5.0,)}, phase_e_n=(0.5, 0.8),
     phase_line_balls=150, phase_launches=(0.1, 0.3), phase_resolution=0.01, phase_step=0.02,
     paths_line_balls=300,
@@ -85,7 +85,7 @@ FULL3D = PlanePreset(
                 "disordered": (4.0, 4.5, 5.0, 5.5, 6.0)},
     size_phis={"triangular": (2.0, 2.25, 2.5, 3.0, 3.5, 4.0),
                "disordered": (4.0, 4.5, 5.0, 5.5, 6.0)},
-    size_sin={"triangular": 0.05, "disordered": 0.07},
+    size_sin={"triangular": 0.06, "disordered": 0.07},
     phase_phis={"triangular": (2.0, 2.25, 3.0, 4.0), "disordered": (4.0, 5.0, 6.0)},
     phase_e_n=(0.5, 0.7, 0.9), phase_line_balls=400, phase_launches=(0.1, 0.2, 0.3, 0.5),
     phase_resolution=0.004, phase_step=0.01, paths_line_balls=2000,
@@ -156,10 +156,10 @@ def combine_launches(rows: Sequence[dict]) -> dict[str, Any]:
         scatter = float(vals.std(ddof=1) / math.sqrt(len(vals))) if len(vals) > 1 else 0.0
         own = float(math.sqrt(np.nansum(ses**2)) / len(vals))
         out[name], out[name + "_err"] = m, max(scatter, own)
-    half = [_num(r.get("diffusion_x_half_lag")) for r in b]
-    out["D_x_half"] = float(np.nanmean(half)) if region == "B" and len(b) else math.nan
-    half = [_num(r.get("diffusion_y_half_lag")) for r in b]
-    out["D_y_half"] = float(np.nanmean(half)) if region == "B" and len(b) else math.nan
+    for c in ("x", "y"):
+        half = np.array([_num(r.get(f"diffusion_{c}_half_lag")) for r in b], dtype=float)
+        half = half[np.isfinite(half)]
+        out[f"D_{c}_half"] = float(half.mean()) if region == "B" and len(half) else math.nan
     out["max_hop"] = float(np.nanmax([_num(r.get("max_hop")) for r in rows])) if rows else math.nan
     out["v_all"] = float(np.nanmean([_num(r.get("mean_vx")) for r in rows
                                      if r["regime"] in ("B", "C")])) \

@@ -1,7 +1,8 @@
 """3D study: v̄_x against the size ratio Phi = R/r at a fixed inclination, and its exponent.
 
-Parameters: the triangular lattice at sin theta = 0.05 and the disordered plane (coverage
-0.5) at sin theta = 0.07 (`PlanePreset.size_phis`, `size_sin`), r = 5 mm fixed (R = Phi r
+Parameters: the triangular lattice at sin theta = 0.06 and the disordered plane (coverage
+0.5) at sin theta = 0.07 (inclinations where every Phi of the quick grid moves steadily; at
+0.05 the triangular lattice at Phi = 2.25 is trapped) (`PlanePreset.size_phis`, `size_sin`), r = 5 mm fixed (R = Phi r
 grows), e_n = 0.7, mu = 0.13, several launches over long runs.
 
 What the experiments report: v̄ grows as (R/r)^alpha with alpha ~ 1.3 (Riguidel et al. 1994),
@@ -25,7 +26,7 @@ from . import _plane as pl
 KEY = "3d-size"
 OUTPUTS = ("plane_size",)
 TITLE = "3D: v̄_x against Phi at a fixed inclination"
-CAPTION = "Triangular lattice (sin theta = 0.05), disordered plane (sin theta = 0.07); r = 5 mm."
+CAPTION = "Triangular lattice (sin theta = 0.06), disordered plane (sin theta = 0.07); r = 5 mm."
 PAPER = ("Experiments: v̄ ~ (R/r)^alpha, alpha ~ 1.3; viscosity ~ (R/r)^(-3/2), i.e. "
          "v̄ ~ (R/r)^(3/2).")
 CLAIMS = (7, 8)
