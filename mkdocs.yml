@@ -91,6 +91,7 @@ nav:
   - A tour in Python: tour.md
   - The model: model.md
   - The hybrid integrator: hybrid.md
+  - "The 3D model: a sphere on a rough plane": plane.md
   - Sweeps and clusters: sweeps.md
   - Reproducing the paper: figures.md
   - LAMMPS cross-check: lammps.md
