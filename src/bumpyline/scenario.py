@@ -120,7 +120,7 @@ def check_real(owner, name, value, lo=None, hi=None, lo_open=False, hi_open=Fals
         bad = x >= hi if hi_open else x > hi
     if bad:
         raise ParameterError(_message(owner, name, requirement, value))
-    return x
+    return x + 0.0  # -0.0 is 0.0: a signed zero passes "x >= 0" yet numpy's ranges refuse it
 
 
 def check_int(owner, name, value, lo=None, hi=None):
@@ -899,8 +899,13 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """All fields as a plain dict (JSON-ready: the plane's omega0 as a list);
-        `Scenario(**d)` rebuilds it."""
+        `Scenario(**d)` rebuilds it.  On the line, `geometry` and the plane's fields (all at
+        their line values, None) are left out, so a line's dict, as a store keeps it, is the
+        2D one."""
         d = dataclasses.asdict(self)
+        if self.geometry == "line":
+            for name in ("geometry",) + PLANE_FIELDS:
+                d.pop(name)
         if isinstance(d["omega0"], tuple):
             d["omega0"] = list(d["omega0"])
         return d
@@ -918,7 +923,7 @@ class Scenario:
         if self.geometry == "plane":
             return self._plane_trajectory_dict(d)
         for name in ("geometry",) + PLANE_FIELDS:  # the line's key is the 2D key
-            d.pop(name)
+            d.pop(name, None)
         if self.epsilon_max is None or self.epsilon_max == 0.0:
             d["epsilon_max"] = None
             d.pop("seed")
