@@ -203,7 +203,21 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
         kernel's limit, half a line-ball radius: k_n too soft for the load), the state became
         non-finite, or a table cannot grow.  Ctrl-C (KeyboardInterrupt) propagates: nothing
         is returned.
+
+    A scenario with ``geometry="plane"`` runs the 3D kernel (`bumpyline.plane.simulate_plane`,
+    docs/plane.md) in the same order, and its Run has the same parts and measurements, with
+    the plane's own (v̄_y, D_x, D_y, ...) beside them; the section is the line's only.
     """
+    if scenario.geometry == "plane":
+        if record_section:
+            raise ParameterError("The 'record_section' parameter of simulate must be False for "
+                                 "geometry='plane' (the section is the line's). Got True instead.")
+        from .plane import simulate_plane
+
+        record = simulate_plane(scenario, progress=progress, provenance=provenance(),
+                                record_impacts=record_impacts, error=SimulationError)
+        stored = stored_record(record)
+        return Run(record=record, analysis=measure(stored), stored=stored)
     raw = _integrate(scenario, progress, record_impacts=record_impacts,
                      record_section=record_section)
     return _measure(scenario, raw.line_x, raw.i0, raw.prm, raw.st, raw.ist,

@@ -1,0 +1,553 @@
+"""The plane of fixed spheres as a periodic tile, and the driver of a 3D run on it.
+
+A `Tile` is the plane of a `Scenario` with ``geometry="plane"``: a monolayer of fixed spheres
+of radius r with centres at z = 0, in a square or triangular lattice rotated by alpha to the
+slope, or at random positions (random sequential addition at a given coverage with a minimum
+gap), repeated periodically.  `build_tile(scenario)` makes it; `simulate_plane(scenario)` runs
+the compiled 3D kernel (`bumpyline._kernel3d`) on it and returns the run's
+`bumpyline.analysis.Record`, which `bumpyline.simulate` measures into the same `Run` as a
+line's.  docs/plane.md describes the model.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _kernel3d as k3
+from .analysis import PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE, Record
+from .scenario import (COVERAGE_MAX_FRACTION, LATTICES, RSA_JAMMING, TILE_LENGTH_DIAMETERS,
+                       TILE_WIDTH_DIAMETERS, ParameterError, Scenario)
+
+__all__ = [
+    "Tile", "lattice_tile", "disordered_tile", "build_tile", "simulate_plane", "pack",
+    "launch_position", "elastic_energy", "LATTICES", "RSA_JAMMING", "COVERAGE_MAX_FRACTION",
+    "PLANE_IMPACT_DTYPE", "PLANE_WINDOW_DTYPE", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
+    "LATTICE_TILE_REACHES", "CHUNK_STEPS", "MAX_WINDOWS",
+]
+
+#: Candidates drawn per point wanted before the disordered plane gives up.
+RSA_BUDGET = 4000
+#: Candidates per batch (fixed, though the result does not depend on it).
+RSA_BATCH = 1 << 16
+#: A lattice tile spans at least this many times R + r across each of its sides.
+LATTICE_TILE_REACHES = 6.0
+
+_TERMINATION = {
+    k3.DONE_DISTANCE: "line_balls",
+    k3.DONE_TIME: "max_time",
+    k3.AT_REST: "rest",
+    k3.RUNAWAY: "runaway",
+}
+_ERRORS = {
+    k3.THROUGH_PLANE: "the ball passed through the plane (its centre sank below z_guard)",
+    k3.NON_FINITE: "the state became NaN or infinite",
+    k3.NEIGHBOURS_FULL: "more plane spheres within reach than the neighbour list holds",
+}
+
+
+# ============================================================================ the plane
+@dataclass(frozen=True, eq=False)
+class Tile:
+    """A periodic tile of the plane: the parallelogram O + s T1 + u T2, s, u in [0, 1).
+
+    Attributes
+    ----------
+    kind : str
+        "square", "triangular" or "disordered".
+    centres : ndarray, shape (N, 2)
+        Sphere centres (x, y) in the tile at the origin, m, sorted by cell; the plane is
+        centres + M1 T1 + M2 T2 for all integers M1, M2.  One sphere is at (0, 0).
+    t1, t2, origin : ndarray, shape (2,)
+        Tile vectors and corner, m.
+    cells : (int, int)
+        Cells along T1 and T2; `cell_start` (CSR, length c1 c2 + 1) indexes `centres`.
+    margin : float
+        Every centre lies within 1/2 + margin cell widths of its cell's centre (0 for a
+        lattice, whose centres are the cells' centres; 1/2 for a disordered plane).
+    spacing : float
+        Nearest-neighbour distance of a lattice, or the minimum distance of a disordered
+        plane, m.
+    hole_radius : float
+        Radius of the largest empty circle of the plane (the deepest hole), m: a ball whose
+        R + r is larger cannot pass through.
+    alpha_deg : float
+        Rotation of a lattice (degrees; 0 puts a lattice vector along x).
+    coverage : float
+        Fraction of the plane covered by the spheres' equatorial disks, N pi r^2 / area.
+    seed : int or None
+        Seed of a disordered plane.
+    candidates : int
+        Candidates random sequential addition drew (0 for a lattice).
+    """
+
+    kind: str
+    centres: np.ndarray
+    t1: np.ndarray
+    t2: np.ndarray
+    origin: np.ndarray
+    cells: tuple
+    cell_start: np.ndarray
+    margin: float
+    spacing: float
+    hole_radius: float
+    alpha_deg: float
+    coverage: float
+    seed: int | None = None
+    candidates: int = 0
+
+    @property
+    def n_spheres(self) -> int:
+        return int(self.centres.shape[0])
+
+    @property
+    def area(self) -> float:
+        """Area of the tile, m^2."""
+        return abs(float(self.t1[0] * self.t2[1] - self.t1[1] * self.t2[0]))
+
+    @property
+    def heights(self) -> tuple[float, float]:
+        """Widths of the tile across T2's sides and across T1's sides, m."""
+        a = self.area
+        return a / float(np.hypot(*self.t2)), a / float(np.hypot(*self.t1))
+
+    @property
+    def inverse(self) -> np.ndarray:
+        """B^-1 for B = [T1 T2] (columns), 1/m."""
+        return np.linalg.inv(np.column_stack((self.t1, self.t2)))
+
+    def spheres_near(self, x: float, y: float, radius: float) -> np.ndarray:
+        """Centres (m, shape (k, 2)) of the plane spheres within `radius` of (x, y), any image."""
+        binv = self.inverse
+        f = binv @ (np.array([x, y]) - self.origin)
+        ext = radius * np.linalg.norm(binv, axis=1) + 1.0
+        out = []
+        for m1 in range(int(math.floor(f[0] - ext[0])), int(math.floor(f[0] + ext[0])) + 1):
+            for m2 in range(int(math.floor(f[1] - ext[1])), int(math.floor(f[1] + ext[1])) + 1):
+                c = self.centres + m1 * self.t1 + m2 * self.t2
+                d2 = (c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2
+                out.append(c[d2 < radius * radius])
+        return np.concatenate(out) if out else np.empty((0, 2))
+
+    def spheres_along(self, xs, ys, radius: float) -> np.ndarray:
+        """Centres (m, shape (k, 2), each once) of the plane spheres within `radius` of any of
+        the points (xs, ys), m: the spheres a path passes over."""
+        from scipy.spatial import cKDTree
+
+        pts = np.column_stack((np.asarray(xs, float), np.asarray(ys, float)))
+        if len(pts) == 0:
+            return np.empty((0, 2))
+        lo, hi = pts.min(axis=0) - radius, pts.max(axis=0) + radius
+        corners = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]])
+        f = (corners - self.origin) @ self.inverse.T
+        tree = cKDTree(pts)
+        out = []
+        for m1 in range(int(math.floor(f[:, 0].min())) - 1, int(math.floor(f[:, 0].max())) + 2):
+            for m2 in range(int(math.floor(f[:, 1].min())) - 1,
+                            int(math.floor(f[:, 1].max())) + 2):
+                c = self.centres + m1 * self.t1 + m2 * self.t2
+                box = np.all((c >= lo) & (c <= hi), axis=1)
+                if not box.any():
+                    continue
+                c = c[box]
+                d, _ = tree.query(c, distance_upper_bound=radius)
+                out.append(c[np.isfinite(d)])
+        return np.concatenate(out) if out else np.empty((0, 2))
+
+
+def _lattice_basis(lattice: str, spacing: float, alpha_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    ca, sa = math.cos(math.radians(alpha_deg)), math.sin(math.radians(alpha_deg))
+    rot = np.array([[ca, -sa], [sa, ca]])
+    a1 = rot @ np.array([spacing, 0.0])
+    if lattice == "square":
+        a2 = rot @ np.array([0.0, spacing])
+    else:
+        a2 = rot @ np.array([0.5 * spacing, 0.5 * math.sqrt(3.0) * spacing])
+    return a1, a2
+
+
+def lattice_tile(lattice: str, r: float, spacing: float, alpha_deg: float,
+                 min_width: float) -> Tile:
+    """A square or triangular lattice of spheres of radius `r` (m), centres `spacing` apart.
+
+    The tile is n1 x n2 primitive cells of the lattice (spanned by a1 = spacing (cos alpha,
+    sin alpha) and a2, a1 turned by 90 or 60 degrees), so it repeats the lattice exactly for
+    every alpha; n1, n2 make both of its widths at least `min_width` (m).  A sphere sits at
+    the origin and each cell's centre holds one sphere.
+    """
+    a1, a2 = _lattice_basis(lattice, spacing, alpha_deg)
+    cell_area = abs(a1[0] * a2[1] - a1[1] * a2[0])
+    n1 = max(2, int(math.ceil(min_width / (cell_area / spacing))))
+    n2 = max(2, int(math.ceil(min_width / (cell_area / spacing))))
+    i, j = np.meshgrid(np.arange(n1), np.arange(n2), indexing="ij")
+    i, j = i.ravel(), j.ravel()  # cell index i * n2 + j, as the kernel numbers cells
+    centres = np.outer(i, a1) + np.outer(j, a2)
+    origin = -0.5 * (a1 + a2)
+    cell_start = np.arange(n1 * n2 + 1, dtype=np.int64)
+    # the deepest hole is the centre of a square or of a triangle of the lattice
+    hole = spacing / math.sqrt(2.0) if lattice == "square" else spacing / math.sqrt(3.0)
+    return Tile(kind=lattice, centres=centres, t1=n1 * a1, t2=n2 * a2, origin=origin,
+                cells=(n1, n2), cell_start=cell_start, margin=1e-9, spacing=spacing,
+                hole_radius=hole, alpha_deg=float(alpha_deg),
+                coverage=math.pi * r * r / cell_area)
+
+
+def _largest_hole(points: np.ndarray, lx: float, ly: float, pad: float) -> float:
+    """Radius of the largest empty circle of a periodic point set in [0, lx) x [0, ly), m.
+
+    The centre of the largest empty circle is a Voronoi vertex, the circumcentre of a Delaunay
+    triangle (scipy.spatial.Delaunay on the points and their images within `pad` of the
+    tile); the result must be below pad / 2 to be trusted, which the caller checks.
+    """
+    from scipy.spatial import Delaunay
+
+    imgs = [points]
+    for ox in (-lx, 0.0, lx):
+        for oy in (-ly, 0.0, ly):
+            if ox == 0.0 and oy == 0.0:
+                continue
+            q = points + (ox, oy)
+            keep = (q[:, 0] > -pad) & (q[:, 0] < lx + pad) & (q[:, 1] > -pad) & (q[:, 1] < ly + pad)
+            imgs.append(q[keep])
+    allp = np.concatenate(imgs)
+    tri = Delaunay(allp)
+    p = allp[tri.simplices]  # (m, 3, 2)
+    a = p[:, 1] - p[:, 0]
+    b = p[:, 2] - p[:, 0]
+    d = 2.0 * (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    ok = np.abs(d) > 0
+    a2 = (a ** 2).sum(1)
+    b2 = (b ** 2).sum(1)
+    ux = (b[:, 1] * a2 - a[:, 1] * b2)[ok] / d[ok]
+    uy = (a[:, 0] * b2 - b[:, 0] * a2)[ok] / d[ok]
+    cx = p[ok, 0, 0] + ux
+    cy = p[ok, 0, 1] + uy
+    inside = (cx >= 0) & (cx < lx) & (cy >= 0) & (cy < ly)
+    return float(np.sqrt(ux[inside] ** 2 + uy[inside] ** 2).max())
+
+
+def disordered_tile(coverage: float, r: float, min_distance: float, length: float,
+                    width: float, seed: int) -> Tile:
+    """Random positions at `coverage` with centres at least `min_distance` apart (m).
+
+    Random sequential addition in the periodic length x width rectangle (m): candidates
+    uniform in the rectangle, drawn with ``numpy.random.default_rng(seed)`` (PCG64) in batches
+    of RSA_BATCH, are kept in order when at least `min_distance` from every point kept so far
+    (minimum image), until N = round(coverage length width / (pi r^2)) points are kept.  The
+    tile is shifted so that the first point is at the origin.  Raises ParameterError if N
+    points are not kept within RSA_BUDGET N candidates (the coverage is too close to jamming).
+    """
+    n_target = int(round(coverage * length * width / (math.pi * r * r)))
+    if n_target < 1:
+        raise ParameterError(f"The 'coverage' parameter of Scenario must be large enough for "
+                             f"one sphere in the tile. Got {coverage!r} instead.")
+    rng = np.random.default_rng(seed)
+    cs = min_distance / math.sqrt(2.0)
+    grid = np.full((int(length / cs) + 1, int(width / cs) + 1), -1, dtype=np.int64)
+    pts = np.empty((n_target, 2))
+    n = 0
+    drawn = 0
+    budget = RSA_BUDGET * n_target
+    while n < n_target and drawn < budget:
+        cand = rng.random((RSA_BATCH, 2)) * (length, width)
+        n, used = k3.rsa_accept(cand, pts, n, n_target, grid, length, width, min_distance)
+        drawn += used
+    if n < n_target:
+        reach = n * math.pi * r * r / (length * width)
+        raise ParameterError(
+            f"The 'coverage' parameter of Scenario must be reachable by random sequential "
+            f"addition. Got {coverage!r} instead: {reach:.4g} after {drawn} candidates.")
+    raw = pts  # in [0, length) x [0, width)
+    origin = -raw[0]  # the tile [origin, origin + L) holds the points shifted by the first
+    c1 = max(1, int(length / min_distance))
+    c2 = max(1, int(width / min_distance))
+    binv = np.linalg.inv(np.array([[length, 0.0], [0.0, width]]))
+    f = raw @ binv.T  # = (centre - origin) B^-1
+    f = np.clip(f, 0.0, np.nextafter(1.0, 0.0))
+    cell = np.floor(f[:, 0] * c1).astype(np.int64) * c2 + np.floor(f[:, 1] * c2).astype(np.int64)
+    order = np.argsort(cell, kind="stable")
+    counts = np.bincount(cell, minlength=c1 * c2)
+    cell_start = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    hole = _largest_hole(raw, length, width, pad=8.0 * min_distance)
+    if hole > 4.0 * min_distance:
+        hole = _largest_hole(raw, length, width, pad=2.5 * hole)
+    return Tile(kind="disordered", centres=np.ascontiguousarray(raw[order] - raw[0]),
+                t1=np.array([length, 0.0]), t2=np.array([0.0, width]), origin=origin,
+                cells=(c1, c2), cell_start=cell_start, margin=0.5 + 1e-9, spacing=min_distance,
+                hole_radius=hole, alpha_deg=0.0,
+                coverage=n_target * math.pi * r * r / (length * width), seed=seed,
+                candidates=int(drawn))
+
+
+# ============================================================================ one 3D run
+def build_tile(s: Scenario) -> Tile:
+    """The plane's tile for a plane scenario (deterministic; the disordered ones cached).
+
+    A lattice: `lattice_tile` with both widths at least LATTICE_TILE_REACHES (R + r).  The
+    disordered plane: `disordered_tile` of `Scenario.tile_size` with the scenario's seed."""
+    kind = s.plane_kind
+    if kind is None:
+        raise ParameterError("build_tile needs a Scenario with geometry='plane'. Got "
+                             f"geometry={s.geometry!r} instead.")
+    if kind == "disordered":
+        length, width = s.tile_size
+        return _disordered_cached(s.coverage, s.r, s.pitch, length, width, s.seed)
+    alpha = 0.0 if s.alpha_deg is None else s.alpha_deg
+    return lattice_tile(kind, s.r, s.pitch, alpha, LATTICE_TILE_REACHES * (s.R + s.r))
+
+
+_TILE_CACHE: dict = {}
+
+
+def _disordered_cached(*key) -> Tile:
+    if key not in _TILE_CACHE:
+        if len(_TILE_CACHE) > 8:
+            _TILE_CACHE.clear()
+        _TILE_CACHE[key] = disordered_tile(*key)
+    return _TILE_CACHE[key]
+
+
+def launch_position(s: Scenario) -> tuple[float, float, float]:
+    """Just in contact (zero overlap) with plane sphere 0 at the origin, offset by y0, m."""
+    reach = s.R + s.r
+    y0 = s.launch_y0
+    return 0.0, y0, math.sqrt(reach * reach - y0 * y0)
+
+
+def pack(s: Scenario, tile: Tile):
+    """The kernel's arrays at t = 0: (prm, st, ist, nb_i, nb_f).  Raises ParameterError for a
+    plane with a hole the ball falls through, and for a launch that overlaps a sphere."""
+    R, r = s.R, s.r
+    reach = R + r
+    if tile.hole_radius >= reach:
+        raise ParameterError(
+            f"The 'coverage' parameter of Scenario must leave no hole the ball falls "
+            f"through (largest empty circle {tile.hole_radius:.4g} m of the tile with seed "
+            f"{s.seed}, against R + r = {reach:.4g} m). Got {s.coverage!r} instead.")
+    cos_t = math.sqrt(1.0 - s.sin_theta**2)
+    dt = s.timestep
+    prm = np.zeros(k3.NP)
+    prm[k3.P_R] = R
+    prm[k3.P_RS] = r
+    prm[k3.P_INV_M] = 1.0 / s.mass
+    prm[k3.P_INV_J] = 1.0 / s.moment_of_inertia
+    prm[k3.P_KN] = s.k_n
+    prm[k3.P_GN] = s.gamma_n
+    prm[k3.P_GS] = s.gamma_s
+    prm[k3.P_MU] = s.mu
+    prm[k3.P_GX] = s.g * s.sin_theta
+    prm[k3.P_GZ] = -s.g * cos_t
+    prm[k3.P_DT] = dt
+    prm[k3.P_REST_V2] = s.rest_speed**2
+    prm[k3.P_REST_T] = s.rest_time
+    prm[k3.P_RUNAWAY] = s.runaway_flight * s.pitch
+    prm[k3.P_ZMAX] = reach + s.hop_limit * R
+    prm[k3.P_TMAX] = s.max_time
+    prm[k3.P_XSTOP] = s.line_balls * s.pitch
+    prm[k3.P_WTIME] = s.window * dt
+    prm[k3.P_SCHEME] = k3.SCHEME_HYBRID if s.integrator == "hybrid" else k3.SCHEME_GEAR
+    prm[k3.P_SEG] = tile.spacing
+    z_floor = math.sqrt(reach * reach - tile.hole_radius**2)
+    z_lo = max(z_floor - 0.05 * reach, 0.0)
+    prm[k3.P_Z_FLOOR] = z_floor
+    prm[k3.P_Z_LO] = z_lo
+    prm[k3.P_HW] = math.sqrt(reach * reach - z_lo * z_lo)
+    prm[k3.P_SKIN] = 0.25 * tile.spacing
+    prm[k3.P_Z_GUARD] = z_floor - 0.2 * reach
+    prm[k3.P_OX], prm[k3.P_OY] = tile.origin
+    prm[k3.P_T1X], prm[k3.P_T1Y] = tile.t1
+    prm[k3.P_T2X], prm[k3.P_T2Y] = tile.t2
+    binv = tile.inverse
+    prm[k3.P_B11], prm[k3.P_B12], prm[k3.P_B21], prm[k3.P_B22] = binv.ravel()
+    prm[k3.P_C1], prm[k3.P_C2] = tile.cells
+    prm[k3.P_MARGIN] = tile.margin
+    prm[k3.P_N1] = float(np.linalg.norm(binv[0])) * tile.cells[0]
+    prm[k3.P_N2] = float(np.linalg.norm(binv[1])) * tile.cells[1]
+
+    # room in the neighbour list: centres at least `spacing` apart within a radius rho number
+    # at most (2 rho / spacing + 1)^2 (disjoint disks of radius spacing/2 inside rho + s/2)
+    rho_max = max(reach + prm[k3.P_SKIN], prm[k3.P_HW] + prm[k3.P_SEG])
+    cap = int((2.0 * rho_max / tile.spacing + 1.0) ** 2) + 8
+    nb_i = np.full((cap, 4), -1, dtype=np.int64)
+    nb_f = np.zeros((cap, 2))
+
+    st = np.zeros(k3.NS)
+    ist = np.zeros(k3.NIS, dtype=np.int64)
+    x, y, z = launch_position(s)
+    near = tile.spheres_near(x, y, reach)
+    d = np.sqrt((near[:, 0] - x) ** 2 + (near[:, 1] - y) ** 2 + z * z)
+    if np.any(d < reach * (1.0 - 1e-12)):  # pragma: no cover - |y0| < r (1 + eps) prevents it
+        raise ParameterError(f"The 'y0' parameter of Scenario must give a launch that overlaps "
+                             f"no plane sphere. Got {s.y0!r} instead.")
+    st[k3.S_X], st[k3.S_X + 1] = x, s.vx0 * dt
+    st[k3.S_Y], st[k3.S_Y + 1] = y, s.vy0 * dt
+    st[k3.S_Z], st[k3.S_Z + 1] = z, s.launch_vz0 * dt
+    for c, w in zip((k3.S_PX, k3.S_PY, k3.S_PZ), s.launch_omega0):
+        st[c + 1] = w * dt
+    st[k3.S_X + 2] = 0.5 * dt * dt * prm[k3.P_GX]
+    st[k3.S_Z + 2] = 0.5 * dt * dt * prm[k3.P_GZ]
+    st[k3.S_LIFT_X], st[k3.S_LIFT_Y] = x, y
+    st[k3.S_APEX] = z
+    st[k3.S_MAX_APEX] = z
+    ist[k3.I_NB_WIDE] = -1  # build the neighbour list at the first step
+    return prm, st, ist, nb_i, nb_f
+
+
+#: Kernel steps per call (sets how often the progress bar updates).
+CHUNK_STEPS = 1 << 18
+#: Past this many windows, neighbours merge in pairs and the window length doubles.
+MAX_WINDOWS = 1 << 20
+
+
+def _merge_pairs(w: np.ndarray) -> np.ndarray:
+    n = (w.shape[0] // 2) * 2
+    a, b = w[0:n:2], w[1:n:2]
+    out = b.copy()
+    da, db = a[:, k3.W_DUR], b[:, k3.W_DUR]
+    dur = da + db
+    out[:, k3.W_DUR] = dur
+    for c in range(k3.W_VX, k3.NW):
+        out[:, c] = (a[:, c] * da + b[:, c] * db) / dur
+    return out
+
+
+def elastic_energy(s: Scenario, tile: Tile, x: float, y: float, z: float) -> float:
+    """Energy in the contact springs at (x, y, z), sum of k_n xi^2 / 2, J."""
+    reach = s.R + s.r
+    near = tile.spheres_near(x, y, reach)
+    d = np.sqrt((near[:, 0] - x) ** 2 + (near[:, 1] - y) ** 2 + z * z)
+    xi = np.clip(reach - d, 0.0, None)
+    return float(0.5 * s.k_n * (xi * xi).sum())
+
+
+def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict | None = None,
+                   tile: Tile | None = None, *, record_impacts: bool = True,
+                   error: type[ParameterError] = ParameterError) -> Record:
+    """Run one plane scenario to its end and return its record (`bumpyline.simulate` calls
+    this for ``geometry="plane"`` and measures the record into a `Run`).
+
+    In pseudocode::
+
+        build the tile (lattice, or disordered from `seed`); the ball just touches sphere 0
+        repeat, in chunks of CHUNK_STEPS, until a stop condition:
+            for each step (Gear) / each flight or contact step (hybrid):
+                predict; rebuild the neighbour list after a sideways move of a skin
+                for each sphere of the list: overlap -> forces, impacts, contact ends
+                correct; accumulate the window; close it every `window` steps
+                stop at rest, at a runaway (a flight longer than runaway_flight spacings
+                or higher than runaway_hop R), at x = line_balls 2r(1 + eps), at max_time
+            grow a full impact table; merge windows in pairs if there are too many
+        the energy books; the record
+
+    Without `record_impacts` the record's impact table is empty (impacts are still counted;
+    the trajectory is the same).  Raises ParameterError for a plane with a hole the ball falls
+    through, and `error` (``bumpyline.simulate`` passes `bumpyline.engine.SimulationError`) for
+    a run that passes through the plane, becomes non-finite or finds more plane spheres within
+    reach than its neighbour list holds.  Ctrl-C (KeyboardInterrupt) propagates, as in 2D.
+    """
+    if s.geometry != "plane":
+        raise ParameterError("simulate_plane needs a Scenario with geometry='plane'. Got "
+                             f"geometry={s.geometry!r} instead.")
+    if tile is None:
+        tile = build_tile(s)
+    prm, st, ist, nb_i, nb_f = pack(s, tile)
+    sx = np.ascontiguousarray(tile.centres[:, 0])
+    sy = np.ascontiguousarray(tile.centres[:, 1])
+    cell_start = tile.cell_start
+    imp = np.empty((max(256, 16 * min(s.line_balls, 1 << 16)), k3.NI))
+    win = np.empty((1024, k3.NW))
+    merges = 0
+    bar = None
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=s.line_balls, unit="spacing", desc="spacings", delay=1.0,
+                   file=sys.stderr, leave=False)
+    termination = None
+    start = time.perf_counter()
+    try:
+        while True:
+            status = k3.advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win,
+                                CHUNK_STEPS)
+            if status == k3.GROW_IMPACTS:
+                imp = np.concatenate((imp, np.empty_like(imp)))
+            elif status == k3.GROW_WINDOWS:
+                n = int(ist[k3.I_NWIN])
+                if n >= MAX_WINDOWS:
+                    win[: n // 2] = _merge_pairs(win[:n])
+                    ist[k3.I_NWIN] = n // 2
+                    prm[k3.P_WTIME] *= 2.0
+                    merges += 1
+                else:
+                    bigger = np.empty((min(2 * win.shape[0], MAX_WINDOWS), k3.NW))
+                    bigger[:n] = win[:n]
+                    win = bigger
+            elif status in _ERRORS:
+                raise error(f"The 3D run stopped at t = {st[k3.S_T]:.6g} s, x = "
+                                     f"{st[k3.S_X]:.6g} m: {_ERRORS[status]}.")
+            elif status != k3.RUNNING:
+                termination = _TERMINATION[status]
+                break
+            if bar is not None:
+                bar.n = max(0, min(int(st[k3.S_X] / s.pitch), s.line_balls))
+                bar.refresh()
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    return _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance,
+                   record_impacts)
+
+
+def _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance,
+            record_impacts=True) -> Record:
+    """The kernel's arrays at the end of a run as a Record."""
+    n_imp, n_win = int(ist[k3.I_NIMP]), int(ist[k3.I_NWIN])
+    if not record_impacts:
+        n_imp = 0
+    impacts = np.empty(n_imp, dtype=PLANE_IMPACT_DTYPE)
+    for col, name in enumerate(PLANE_IMPACT_DTYPE.names):
+        impacts[name] = imp[:n_imp, col]
+    windows = np.empty(n_win, dtype=PLANE_WINDOW_DTYPE)
+    for col, name in enumerate(PLANE_WINDOW_DTYPE.names[:k3.NW]):
+        windows[name] = win[:n_win, col]
+    windows["vx2"] = windows["vx"] ** 2
+    dt = prm[k3.P_DT]
+    x, y, z = st[k3.S_X], st[k3.S_Y], st[k3.S_Z]
+    v = np.array([st[k3.S_X + 1], st[k3.S_Y + 1], st[k3.S_Z + 1]]) / dt
+    w = np.array([st[k3.S_PX + 1], st[k3.S_PY + 1], st[k3.S_PZ + 1]]) / dt
+    m, j = s.mass, s.moment_of_inertia
+    x0, y0, z0 = launch_position(s)
+    energy = {
+        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2 + s.launch_vz0**2)
+        + 0.5 * j * s.omega0_squared,
+        "kinetic_translational": 0.5 * m * float(v @ v),
+        "kinetic_rotational": 0.5 * j * float(w @ w),
+        "potential": -m * (prm[k3.P_GX] * (x - x0) + prm[k3.P_GZ] * (z - z0)),
+        "elastic": elastic_energy(s, tile, x, y, z),
+        "dissipated_normal": st[k3.S_DISS_N],
+        "dissipated_tangential": st[k3.S_DISS_T],
+    }
+    max_hop = float(st[k3.S_MAX_APEX] - (s.R + s.r))
+    extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS])}
+    if termination == "runaway":
+        extra["runaway"] = "hop" if max_hop > s.hop_limit * s.R else "flight"
+    final = {"x": x, "y": y, "z": z, "phi_x": st[k3.S_PX], "phi_y": st[k3.S_PY],
+             "phi_z": st[k3.S_PZ], "vx": v[0], "vy": v[1], "vz": v[2], "omega_x": w[0],
+             "omega_y": w[1], "omega_z": w[2]}
+    return Record(
+        scenario=s, termination=termination, windows=windows, impacts=impacts,
+        final={k: float(c) for k, c in final.items()},
+        energy={k: float(c) for k, c in energy.items()},
+        steps=int(ist[k3.I_STEP]), flights=int(ist[k3.I_NFLIGHT]),
+        simulated_time=float(st[k3.S_T]), wall_time=float(wall),
+        line_balls_passed=max(0, int(math.floor(x / s.pitch))),
+        max_flight=float(st[k3.S_MAX_FLIGHT]), window_merges=int(merges),
+        contact_time=float(st[k3.S_CONTACT_TIME]), impacts_recorded=bool(record_impacts),
+        provenance=dict(provenance or {}), extra=extra)
