@@ -12,8 +12,9 @@ import pytest
 
 from bumpyline import Scenario, simulate
 from bumpyline import _kernel as K
-from bumpyline.analysis import (DEFAULT_SETTINGS, AnalysisSettings, flights, measure,
-                                steady_impacts, steady_start_time, transient_windows)
+from bumpyline.analysis import (DEFAULT_SETTINGS, IMPACT_DTYPE, WINDOW_DTYPE, AnalysisSettings,
+                                Record, flights, measure, steady_impacts, steady_start_time,
+                                transient_windows)
 from bumpyline.phase import PhasePoint
 from bumpyline.scenario import ParameterError
 
@@ -81,29 +82,33 @@ def test_other_settings_reanalyse_the_record_without_simulating(runs, monkeypatc
         raise AssertionError("the analysis ran the MD")
 
     monkeypatch.setattr(K, "advance", no_md)
-    short = run.measure(AnalysisSettings(transient_line_balls=2))
-    none = run.measure(AnalysisSettings(transient_line_balls=0))
-    assert none.transient_windows == 0 < short.transient_windows < run.transient_windows
+    fixed = dict(transient_test="fixed")
+    short = run.measure(AnalysisSettings(transient_line_balls=2, **fixed))
+    none = run.measure(AnalysisSettings(transient_line_balls=0, **fixed))
+    long = run.measure(AnalysisSettings(transient_line_balls=20, **fixed))
+    assert none.transient_windows == 0 < short.transient_windows < long.transient_windows
     assert run.measure() is run.analysis and run.measure(DEFAULT_SETTINGS) is run.analysis
     strict = run.measure({"drift_tol": 1e-9, "drift_sigmas": 1e-9})
     assert strict.settings.drift_tol == 1e-9
     # the same function on the stored record gives the same numbers
-    assert measure(run.stored_record, AnalysisSettings(transient_line_balls=2)) == short
+    assert measure(run.stored_record, AnalysisSettings(transient_line_balls=2, **fixed)) == short
 
 
 def test_transient_and_steady_part_of_a_record(runs):
     rec = runs["B"].stored_record
-    first = transient_windows(rec)
+    twenty = AnalysisSettings(transient_test="fixed", transient_line_balls=20)
+    first = transient_windows(rec, twenty)
     w = rec.windows
     s = rec.scenario
     # the first window past line ball 20 ends the transient
     x20 = rec.line_x[rec.line_origin + 20]
     assert w["x"][first - 1] >= x20 and np.all(w["x"][:first - 1] < x20)
-    t0 = steady_start_time(rec)
+    t0 = steady_start_time(rec, twenty)
     assert t0 == pytest.approx(w["t"][first - 1])
-    imp = steady_impacts(rec)
+    imp = steady_impacts(rec, twenty)
     assert len(imp) and imp["t"].min() >= t0
-    half = AnalysisSettings(transient_line_balls=10 ** 6)  # at most half the run is transient
+    # at most half the run is transient
+    half = AnalysisSettings(transient_test="fixed", transient_line_balls=10 ** 6)
     x_half = rec.line_x[rec.line_origin + s.line_balls // 2]
     assert w["x"][transient_windows(rec, half) - 1] >= x_half
 
@@ -122,6 +127,8 @@ def test_flights_are_the_landings_of_the_record(runs):
     ({"transient_line_balls": -1}, "transient_line_balls"),
     ({"drift_tol": 0.0}, "drift_tol"), ({"energy_tol": math.nan}, "energy_tol"),
     ({"min_steady_windows": 2}, "min_steady_windows"), ({"trapped_speed": "x"}, "trapped_speed"),
+    ({"transient_test": "mser"}, "transient_test"), ({"transient_batch": 0}, "transient_batch"),
+    ({"settle_tol": -1.0}, "settle_tol"), ({"hop_flight": 0.0}, "hop_flight"),
 ])
 def test_settings_are_validated_in_one_line(kw, name):
     with pytest.raises(ParameterError, match=f"'{name}' parameter of AnalysisSettings") as e:
@@ -182,3 +189,113 @@ def test_run_warns_on_stderr_when_the_books_do_not_balance():
     assert d["energy_ok"] is False and d["analysis"]["energy_tol"] == 1e-12
     p = bumpyline("run", "--line-balls", "10")
     assert p.returncode == 0 and p.stderr == ""
+
+
+# ---------------------------------------------------------------------- regimes as measurements
+def _synthetic(speeds, flights_at=(), flight_pitches=5.0, sin_theta=0.1, vx0=0.1):
+    """A record of made-up windows: the ball crosses line ball k at the speed speeds[k] (10
+    windows a ball), with a flight of `flight_pitches` pitches landing on each ball of
+    `flights_at`.  The analysis reads only the windows and impacts."""
+    s = Scenario(sin_theta=sin_theta, line_balls=len(speeds), integrator="hybrid", vx0=vx0)
+    x0, _ = simulate_free_line(s)
+    rows, t, x = [], 0.0, 0.0
+    for k, v in enumerate(speeds):
+        for _ in range(10):
+            dt = s.pitch / 10 / v
+            t += dt
+            x += v * dt
+            rows.append((t, dt, x, 0.0, 0.0, v, 0.0, 0.0, 1.0, v * v))
+    w = np.array(rows, dtype=WINDOW_DTYPE)
+    imp = np.zeros(len(flights_at), dtype=IMPACT_DTYPE)
+    for i, k in enumerate(flights_at):
+        v = speeds[k]
+        tau = flight_pitches * s.pitch / v
+        # a landing at gamma = 0 with v_x = v + g sin(theta) tau / 2: tau v along the line
+        imp[i] = (w["t"][10 * k + 5], k, 0.0, 0.0, v + 0.5 * s.g * sin_theta * tau, 0.0,
+                  tau, 1e-3)
+    final = {"x": x, "y": 0.0, "angle": 0.0, "vx": speeds[-1], "vy": 0.0, "omega": 0.0}
+    energy = {k: 0.0 for k in ("kinetic_translational", "kinetic_rotational", "potential",
+                               "elastic", "dissipated_normal", "dissipated_tangential")}
+    energy["initial"] = 0.0
+    return Record(scenario=s, termination="line_balls", windows=w, impacts=imp, final=final,
+                  energy=energy, steps=1, flights=len(flights_at), simulated_time=t,
+                  wall_time=0.0, line_balls_passed=len(speeds), max_flight=0.0,
+                  window_merges=0, contact_time=t, _line_x=x0)
+
+
+def simulate_free_line(s):
+    from bumpyline.line import build_line
+
+    x, i0 = build_line(s)
+    return x - x[i0], i0
+
+
+def test_a_braking_launch_is_b_with_its_braking_distance():
+    # v_x falls from 1 m/s to 0.2 m/s over the first 300 line balls, then stays within 2 %
+    k = np.arange(1000)
+    rng = np.random.default_rng(1)
+    v = np.where(k < 300, 1.0 - 0.8 * k / 300, 0.2) * (1 + 0.02 * rng.uniform(-1, 1, len(k)))
+    m = measure(_synthetic(v))
+    assert m.regime == "B" and m.steady and m.settled
+    # the band is max(5 %, 3 sigma) = 0.01 m/s about 0.2 m/s: entered 1 - 0.8 k/300 <= 0.21
+    assert 280 <= m.transient_balls <= 300
+    assert m.transient_length == pytest.approx(m.transient_balls * Scenario().pitch, rel=1e-6)
+    assert m.mean_velocity == pytest.approx(0.2, rel=0.01)
+    # the rule of model version 5 (20 line balls of transient) averaged the braking into v̄
+    old = measure(_synthetic(v), AnalysisSettings(transient_test="fixed",
+                                                  transient_line_balls=20))
+    assert old.mean_vx > 1.15 * 0.2
+
+
+def test_braking_through_half_the_run_has_not_settled():
+    k = np.arange(400)
+    v = np.where(k < 300, 1.0 - 0.8 * k / 300, 0.2)
+    m = measure(_synthetic(v))
+    assert m.regime == "B" and not m.settled and not m.steady
+    assert "drifting down" in m.regime_reason or "not ended" in m.regime_reason
+
+
+def test_a_late_take_off_is_c_even_if_most_of_the_time_is_slow():
+    # 600 line balls at 0.2 m/s, then an acceleration to 1.5 m/s: most of the *time* is spent
+    # slow, so thirds by time (model version 5) saw no drift; thirds by distance do
+    k = np.arange(1000)
+    v = np.where(k < 600, 0.2, 0.2 + 1.3 * (k - 600) / 400)
+    m = measure(_synthetic(v))
+    assert m.regime == "C" and "accelerating" in m.regime_reason
+    assert np.isnan(m.mean_velocity)
+    old = measure(_synthetic(v), AnalysisSettings(transient_test="fixed",
+                                                  transient_line_balls=20, drift_tol=1e9))
+    assert old.regime == "B"
+
+
+@pytest.mark.parametrize("where, regime", [("late", "C"), ("early", "B")])
+def test_hops_make_c_only_when_they_persist_to_the_end(where, regime):
+    v = np.full(600, 0.2)
+    balls = range(450, 600, 10) if where == "late" else range(20, 150, 10)
+    m = measure(_synthetic(v, flights_at=list(balls), flight_pitches=5.0))
+    assert m.regime == regime
+    assert m.max_flight_steady == pytest.approx(5.0 * Scenario().pitch, rel=1e-6) or where == "early"
+    # flights shorter than hop_flight pitches are part of region B wherever they land
+    short = measure(_synthetic(v, flights_at=list(range(450, 600, 10)), flight_pitches=2.0))
+    assert short.regime == "B" and short.max_flight_steady == pytest.approx(
+        2.0 * Scenario().pitch, rel=1e-6) and short.settled
+    # the same hops at the end of a ball launched at 1 m/s, still slower than its launch:
+    # the tail of its braking, B and not settled
+    fast = measure(_synthetic(v, flights_at=list(balls), flight_pitches=5.0, vx0=1.0))
+    assert fast.regime == "B" and (not fast.settled or where == "early")
+    assert "still braking" in fast.regime_reason or where == "early"
+
+
+def test_flight_distances_are_those_of_a_projectile(runs):
+    rec = runs["B"].stored_record
+    f = flights(rec)
+    s = rec.scenario
+    assert np.all(f["distance"] > 0) and np.all(f["distance"] < s.pitch)
+    # the distance between lift-off and landing positions, from the windows' x(t): the
+    # windows are 500 steps long, so this is good to about a window's travel
+    t_off = f["t_land"] - f["duration"]
+    x_of_t = np.interp(t_off, rec.windows["t"], rec.windows["x"])
+    x_land = np.interp(f["t_land"], rec.windows["t"], rec.windows["x"])
+    travel = float(np.max(np.diff(rec.windows["x"])))
+    ok = (t_off > rec.windows["t"][0]) & (f["t_land"] < rec.windows["t"][-1])
+    assert np.all(np.abs((x_land - x_of_t)[ok] - f["distance"][ok]) <= 2 * travel)

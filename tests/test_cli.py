@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from bumpyline import Scenario
+from bumpyline import MODEL_VERSION, Scenario
 
 
 def bumpyline(*args, timeout=300):
@@ -38,8 +38,8 @@ def test_run_json_has_the_documented_keys():
         assert key in d, key
     assert d["regime"] in ("A", "B", "C", "?")
     assert "steady_velocity" not in d and "transient_line_balls" not in d["scenario"]
-    assert d["analysis"]["transient_line_balls"] == 20 and d["energy_ok"] is True
-    assert d["provenance"]["model_version"] == "5" and d["provenance"]["numba_version"]
+    assert d["analysis"]["transient_test"] == "settle" and d["energy_ok"] is True
+    assert d["provenance"]["model_version"] == MODEL_VERSION and d["provenance"]["numba_version"]
     assert d["scenario"]["phi"] == 2.0 and d["scenario"]["sin_theta"] == 0.06
     assert d["line_balls_passed"] == 30
     assert 0.05 < d["mean_velocity"] < 0.3

@@ -357,3 +357,49 @@ def test_conservative_ball_trapped_in_its_first_valley_is_regime_a():
     assert run.transient_windows == len(run.windows)  # no steady part
     assert run.regime == "A" and "before the end of the transient" in run.regime_reason
     assert math.isnan(run.mean_velocity)
+
+
+# ---------------------------------------------------------------------- the runaway stop
+def test_flight_bound_is_the_longest_flight_of_a_projectile():
+    from bumpyline.engine import flight_bound
+
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        v, s, drop = rng.uniform(0.05, 3.0), rng.uniform(0.0, 0.3), rng.uniform(0.0, 2e-3)
+        g = 9.81
+        c = math.sqrt(1 - s * s)
+        longest = 0.0
+        for a in np.linspace(-math.pi / 2, math.pi / 2, 2001):  # every lift-off direction
+            vx, vy = v * math.cos(a), v * math.sin(a)
+            t = (vy + math.sqrt(vy * vy + 2 * g * c * drop)) / (g * c)
+            longest = max(longest, abs(vx * t + 0.5 * g * s * t * t))
+        bound = flight_bound(v, g=g, sin_theta=s, drop=drop)
+        # rigorous, and within a factor 2 (it takes v_x = v_y = v at once)
+        assert longest <= bound * (1 + 1e-12) and bound <= 2.0 * longest * (1 + 1e-9)
+    assert flight_bound(1.0, g=0.0, sin_theta=0.1, drop=1e-3) == math.inf
+
+
+def test_runaway_length_grows_with_the_launch_and_keeps_its_floor():
+    from bumpyline.engine import runaway_length
+
+    slow = Scenario(vx0=0.1)
+    assert runaway_length(slow) == pytest.approx(slow.runaway_flight * slow.pitch)
+    fast = Scenario(vx0=1.5)
+    # a ball twice as fast as the launch can fly (2 v)^2 / g cos(theta) and more
+    assert runaway_length(fast) > 4 * 1.5 ** 2 / 9.81
+    spin = Scenario(vx0=0.0, omega0=-200.0)  # spin can turn into speed
+    assert runaway_length(spin) > runaway_length(Scenario(vx0=0.0))
+
+
+def test_a_fast_launch_is_not_stopped_while_it_brakes():
+    # Phi = 2.5, sin theta = 0.085: launched at 1.5 m/s the ball makes flights of 10-17
+    # pitches while it brakes (the old stop at 3 pitches called it a runaway) and settles at
+    # the v̄ of a slow launch
+    fast = simulate(Scenario(phi=2.5, sin_theta=0.085, vx0=1.5, line_balls=2000,
+                             integrator="hybrid"))
+    slow = simulate(Scenario(phi=2.5, sin_theta=0.085, vx0=0.3, line_balls=2000,
+                             integrator="hybrid"))
+    assert fast.termination == "line_balls" and fast.regime == "B" and fast.steady
+    assert fast.max_flight > 8 * fast.scenario.pitch
+    assert fast.transient_balls > 500 > 50 > slow.transient_balls
+    assert fast.mean_velocity == pytest.approx(slow.mean_velocity, rel=0.03)

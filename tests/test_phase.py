@@ -10,27 +10,35 @@ import pytest
 
 import bumpyline.phase as phase
 from bumpyline import Scenario
-from bumpyline.phase import (DEFAULT_LAUNCH_VELOCITIES, MIN_RESOLUTION, PhasePoint, PhaseSearch,
-                             PhaseSettings, phase_boundaries, phase_diagram, phase_search)
+from bumpyline.phase import (DEFAULT_LAUNCH_VELOCITIES, MIN_RESOLUTION, Coexistence,
+                             PhasePoint, PhaseSearch, PhaseSettings, PlateauOnset,
+                             phase_boundaries, phase_diagram, phase_search)
 from bumpyline.scenario import ParameterError
 from bumpyline.store import Store
 
 AB, BC, DEP = 0.03333, 0.11111, 0.0777
+PITCH = 0.01  # the default line's
 
 
 def toy_model(scenarios, **kw):
     """Known boundaries: rest below AB, steady B above (a fast launch trapped in its transient
-    at 0.05-0.06, as the engine does at small Phi), fast launches run away above BC."""
+    at 0.05-0.06, as the engine does at small Phi) with late flights of half a pitch; from BC
+    on the plateau (late flights of 1.05 pitches) and the fast launches (1 m/s and more) run
+    away; beyond 0.2 every launch runs away."""
     out = []
     for s in scenarios:
         st, v0 = s.sin_theta, s.vx0
+        row = {"scenario": {"r": 5e-3, "epsilon": 0.0, "epsilon_max": None},
+               "velocity_std": 0.1 * math.sqrt(st)}
         if st < AB or (0.05 < st < 0.06 and v0 >= 0.5):
-            out.append({"regime": "A", "mean_velocity": 0.0, "steady": False})
-        elif st >= BC and v0 >= 0.3:
-            out.append({"regime": "C", "mean_velocity": 1.0, "steady": False})
+            row.update(regime="A", mean_velocity=0.0, steady=False, max_flight_late=0.0)
+        elif st >= 0.2 or (st >= BC and v0 >= 1.0):
+            row.update(regime="C", mean_velocity=None, steady=False, max_flight_late=0.3)
         else:
             v = math.sqrt(st) * (1 + 1e-3 * v0)
-            out.append({"regime": "B", "mean_velocity": v, "steady": True})
+            row.update(regime="B", mean_velocity=v, steady=True,
+                       max_flight_late=(1.05 if st >= BC else 0.5) * PITCH)
+        out.append(row)
     return out
 
 
@@ -49,34 +57,71 @@ def test_criteria_of_one_inclination():
     assert not p.launch_dependent  # a launch still slowing down takes no part in the spread
 
 
+def point(regimes, v, steady, flights, launches=(0.1, 0.2, 1.0)):
+    return PhasePoint(0.1, launches, regimes, v, steady, 0.05, late_flights=flights,
+                      velocity_stds=(0.02,) * len(launches))
+
+
+def test_the_plateau_criterion_needs_most_settled_launches_to_fly_over_a_line_ball():
+    on = PlateauOnset()
+    assert on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (1.0, 1.1, 0.6)))
+    assert not on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (1.0, 0.6, 0.6)))
+    # a fast launch still braking (not settled) or in C is no evidence either way
+    assert on(point(("B", "B", "C"), (0.2, 0.2, math.nan), (True, True, False),
+                    (0.9, 0.9, 30.0)))
+    assert not on(point(("B", "B", "B"), (0.2, 0.2, 0.4), (True, True, False),
+                        (0.5, 0.5, 3.0)))
+    # no launch left in B, some in C: above region B altogether
+    assert on(point(("C", "C", "A"), (math.nan,) * 3, (False,) * 3, (5.0, 5.0, 0.0)))
+    assert not on(point(("A", "A", "?"), (math.nan,) * 3, (False,) * 3, (0.0,) * 3))
+    assert PlateauOnset(1.2)(point(("B",) * 3, (0.2,) * 3, (True,) * 3, (1.0,) * 3)) is False
+    with pytest.raises(ParameterError, match="'flight' parameter of PlateauOnset"):
+        PlateauOnset(0.0)
+
+
+def test_coexistence_is_another_end_state_than_the_slowest_settled_launch():
+    co = Coexistence(0.05)
+    assert co(point(("B", "B", "C"), (0.17, 0.17, math.nan), (True, True, False), (0.5,) * 3))
+    assert co(point(("B", "B", "B"), (0.17, 0.171, 0.24), (True,) * 3, (0.5,) * 3))
+    assert not co(point(("B", "B", "B"), (0.17, 0.171, 0.175), (True,) * 3, (0.5,) * 3))
+    # a launch still braking at the end of the line is no evidence
+    assert not co(point(("B", "B", "B"), (0.17, 0.17, 0.4), (True, True, False), (0.5,) * 3))
+    assert not co(point(("A", "A", "C"), (math.nan,) * 3, (False,) * 3, (0.0,) * 3))
+    assert not Coexistence(0.5)(point(("B",) * 3, (0.17, 0.17, 0.24), (True,) * 3, (0.5,) * 3))
+
+
 def test_search_finds_known_boundaries_without_a_dense_grid(monkeypatch):
     monkeypatch.setattr(phase, "run_scenarios", toy_model)
     r = phase_boundaries(2.0, resolution=0.001)
     assert r.sin_theta_AB_err <= 0.0005 and r.sin_theta_BC_err <= 0.0005
     assert abs(r.sin_theta_AB - AB) <= r.sin_theta_AB_err
     assert abs(r.sin_theta_BC - BC) <= r.sin_theta_BC_err
-    assert r.notes == ()
+    # the fast launches run away only from BC on: no coexistence below it
+    assert not r.coexistence and r.sin_theta_2 == r.sin_theta_BC
+    assert len(r.notes) == 1 and "theta_2 = theta_BC" in r.notes[0]
+    assert "1, 2 m/s, 200 line balls" in r.notes[0]
     # a dense grid at this resolution up to BC would take 112 inclinations
     assert len(r.points) < 30
-    assert len(r.runs) == 4 * len(r.points)
+    assert len(r.runs) == len(DEFAULT_LAUNCH_VELOCITIES) * len(r.points)
     d = r.to_dict()
     assert list(d) == ["phi", "sin_theta_AB", "sin_theta_AB_err", "sin_theta_BC",
-                       "sin_theta_BC_err"]
+                       "sin_theta_BC_err", "sin_theta_2", "sin_theta_2_err", "coexistence"]
 
 
-def test_spread_of_v_across_launches_marks_bc(monkeypatch):
+def test_a_fast_state_below_theta_bc_marks_theta_2(monkeypatch):
     def model(scenarios, **kw):
         out = toy_model(scenarios)
         for s, o in zip(scenarios, out):
-            if o["regime"] == "B" and s.sin_theta >= DEP:
-                o["mean_velocity"] *= 1 + 0.2 * s.vx0  # 10 % between the launches
+            if o["regime"] == "B" and s.sin_theta >= DEP and s.vx0 >= 1.0:
+                o["mean_velocity"] *= 1.4  # the fast launches settle in a faster state
         return out
 
     monkeypatch.setattr(phase, "run_scenarios", model)
     r = phase_boundaries(2.0, tol=0.05, resolution=0.001)
-    assert abs(r.sin_theta_BC - DEP) <= r.sin_theta_BC_err
-    r = phase_boundaries(2.0, tol=0.5, resolution=0.001)  # a looser tolerance: the runaway
-    assert abs(r.sin_theta_BC - BC) <= r.sin_theta_BC_err
+    assert r.coexistence and abs(r.sin_theta_2 - DEP) <= r.sin_theta_2_err <= 0.0005
+    assert abs(r.sin_theta_BC - BC) <= r.sin_theta_BC_err  # theta_BC does not move
+    r = phase_boundaries(2.0, tol=0.5, resolution=0.001)  # 40 % is one state at tol 0.5
+    assert not r.coexistence and r.sin_theta_2 == r.sin_theta_BC
 
 
 def test_boundaries_beyond_the_scan_are_nan_with_a_note(monkeypatch):
@@ -104,19 +149,20 @@ def store_225(tmp_path_factory):
 
 
 def test_engine_boundaries_at_phi_2_25(store_225, monkeypatch):
-    # 80 line balls: with 40, the fastest launch (0.5 m/s) is still recovering from its
-    # launch transient at the end of the run (a real, significant drift), which puts theta_BC
-    # at 0.079 instead of 0.092
+    # 80 line balls, a short line for a test (docs/sweeps.md gives 200 to 3000)
     base = Scenario(line_balls=80)
     r = phase_boundaries(2.25, base=base, store=store_225, workers=2)
-    # measured with 200 line balls: sin theta_AB = 0.0256 +- 0.0006, theta_BC = 0.0919 +- 0.0006
+    # measured with 80 line balls: sin theta_AB = 0.0256 +- 0.0006, theta_BC = 0.1094 +- 0.0006
+    # (the slow launches fly over whole line balls from 0.105-0.11 on)
     assert 0.024 < r.sin_theta_AB < 0.028 and r.sin_theta_AB_err <= 0.001
-    assert 0.085 < r.sin_theta_BC < 0.10 and r.sin_theta_BC_err <= 0.001
+    assert 0.10 < r.sin_theta_BC < 0.115 and r.sin_theta_BC_err <= 0.001
+    assert r.sin_theta_AB < r.sin_theta_2 <= r.sin_theta_BC
     below = [p for p in r.points if p.sin_theta < r.sin_theta_AB]
-    assert below and all(set(p.regimes) == {"A"} for p in below)
+    # below theta_AB every launch stops, but for the fastest, still braking at the line's end
+    assert below and all(not p.moving and set(p.regimes[:5]) == {"A"} for p in below)
     with Store(store_225, readonly=True) as store:
         n = len(store)
-    assert n == len(r.runs) < 100
+    assert n == len(r.runs) < 150
     import bumpyline.sweep as S
 
     def no_md(*a, **k):
@@ -193,7 +239,7 @@ def test_the_search_protocol_step_by_step():
     assert sorted({s.sin_theta for s in first}) == [0.01, 0.02, 0.03, 0.04]
     with pytest.raises(RuntimeError, match="not over"):
         search.result()
-    with pytest.raises(ValueError, match="16 summaries"):
+    with pytest.raises(ValueError, match="24 summaries"):
         search.record(toy_model(first)[:3])
     while todo := search.pending():
         search.record(toy_model(todo))
@@ -207,8 +253,9 @@ def test_the_bc_criterion_is_replaceable():
     def fast(point):
         return any(v > 0.3 for v in point.mean_velocities)
 
-    settings = PhaseSettings(resolution=0.001, bc=fast)
+    settings = PhaseSettings(resolution=0.001, bc=fast, coexist=None)
     (r,) = phase_search([Scenario(phi=2.0)], settings, run=toy_model)
+    assert math.isnan(r.sin_theta_2)
     # toy B velocity sqrt(s) (1 + 1e-3 vx0) passes 0.3 m/s at sin theta = 0.09 (C at BC = 0.111)
     assert abs(r.sin_theta_BC - 0.3**2 / (1 + 5e-4)) <= r.sin_theta_BC_err + 1e-4
     assert abs(r.sin_theta_AB - AB) <= r.sin_theta_AB_err
@@ -253,7 +300,7 @@ def test_bisection_stops_where_floats_do(monkeypatch):
     monkeypatch.setattr(phase, "MIN_RESOLUTION", 0.0)
     monkeypatch.setattr(phase, "run_scenarios", toy_model)
     r = phase_boundaries(2.0, resolution=1e-300)
-    coarse = 12  # up to the first launch-dependent coarse point, 0.12
+    coarse = 12  # up to the first plateau coarse point, 0.12
     assert len(r.points) < coarse + 2 * 60  # about 55 halvings from 0.01 to a float step
     assert r.sin_theta_AB_err < 1e-16 and abs(r.sin_theta_AB - AB) < 1e-16
     assert any("wider than the resolution" in n for n in r.notes)
@@ -286,7 +333,9 @@ def test_cli_refuses_a_resolution_below_the_minimum_and_a_cached_rerun_ends(tmp_
     assert p.returncode == 0, p.stderr
     with Store(db, readonly=True) as store:
         n = len(store)
-    assert n <= 2 * (3 + 18)  # coarse points + theta_AB's bracket, at most 18 halvings
+    # coarse points + the brackets of theta_AB and theta_2 (on 20 line balls the 0.5 m/s
+    # launch ends in another state), at most 18 halvings each
+    assert n <= 2 * (3 + 18 + 18)
     (row,) = json.loads(p.stdout)
     assert row["sin_theta_AB_err"] <= 0.5e-7 and row["sin_theta_BC"] is None
     again = bumpyline(*args, timeout=60)  # every run from the store

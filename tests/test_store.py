@@ -127,14 +127,14 @@ def test_a_long_record_is_merged_to_the_store_limit(monkeypatch):
 
 def test_other_analysis_settings_reanalyse_the_record(tmp_path, small_run):
     s = small_run.scenario
-    other = AnalysisSettings(transient_line_balls=2, drift_tol=0.2)
+    other = AnalysisSettings(transient_test="fixed", transient_line_balls=2, drift_tol=0.2)
     with Store(tmp_path / "s.db") as store:
         store.put(s, small_run.record)
         d = store.get(s)
         o = store.get(s, other)
         assert o["analysis"]["transient_line_balls"] == 2 and d["analysis"][
-            "transient_line_balls"] == 20
-        assert o["transient_windows"] < d["transient_windows"]
+            "transient_test"] == "settle"
+        assert o["transient_windows"] != d["transient_windows"]
         assert o == small_run.measure(other).to_dict() | {k: o[k] for k in o if k not in
                                                             A.Measurement.KEYS}
         (n,) = store._db.execute("SELECT COUNT(*) FROM summaries").fetchone()

@@ -120,7 +120,7 @@ def _cmd_phase(args) -> int:
             args.phi, base=base, launch_velocities=args.launch_velocities, store=store,
             workers=workers, dask=args.dask, tol=args.tol, resolution=args.resolution,
             step=args.step, sin_theta_max=args.sin_theta_max,
-            progress=False if args.no_progress else None)
+            progress=False if args.no_progress else None, plateau_flight=args.plateau_flight)
     if args.json:
         print(json.dumps([r.to_dict() for r in results], indent=2))
         return 0
@@ -129,11 +129,13 @@ def _cmd_phase(args) -> int:
     print(f"phase boundaries: {spacing}, e_n={base.e_n:g}, mu={base.mu:g}, "
           f"{base.line_balls} line balls, launches vx0 = "
           f"{', '.join(f'{v:g}' for v in results[0].launch_velocities)} m/s, tol {args.tol:g}")
-    print(f"{'phi':>6}  {'sin theta_AB':>17}  {'deg':>6}  {'sin theta_BC':>17}  {'deg':>6}  runs")
+    print(f"{'phi':>6}  {'sin theta_AB':>17}  {'deg':>6}  {'sin theta_BC':>17}  {'deg':>6}  "
+          f"{'sin theta_2':>17}  runs")
     for r in results:
         print(f"{r.phi:6.3g}  {_fmt(r.sin_theta_AB, r.sin_theta_AB_err)}  "
               f"{_deg(r.sin_theta_AB)}  {_fmt(r.sin_theta_BC, r.sin_theta_BC_err)}  "
-              f"{_deg(r.sin_theta_BC)}  {len(r.runs):4d}")
+              f"{_deg(r.sin_theta_BC)}  {_fmt(r.sin_theta_2, r.sin_theta_2_err)}  "
+              f"{len(r.runs):4d}")
         for note in r.notes:
             print(f"{'':8}note: {note}")
     return 0
@@ -169,9 +171,12 @@ def register(subparsers) -> None:
         "phase", help="find the phase boundaries theta_AB and theta_BC per size ratio",
         description="theta_AB: the smallest inclination at which some launch does not stop "
                     "(reaches a steady state B); theta_BC: the smallest inclination above it "
-                    "at which some launch runs away (C) or the steady v of the launches "
-                    "differ by more than --tol.  A coarse scan in sin(theta) refined by "
-                    "bisection; see docs/sweeps.md.")
+                    "where the settled launches fly over whole line balls (a late flight of "
+                    "--plateau-flight pitches: the plateau above the jump of v), or none is "
+                    "left in B; theta_2: the smallest inclination below theta_BC where some "
+                    "launch ends in another state than the slow ones (C, or a v off by more "
+                    "than --tol).  A coarse scan in sin(theta) refined by bisection; see "
+                    "docs/sweeps.md.")
     ph.add_argument("--phi", type=float, nargs="+", required=True, metavar="PHI",
                     help="size ratios R/r")
     space = ph.add_mutually_exclusive_group()
@@ -183,11 +188,14 @@ def register(subparsers) -> None:
     ph.add_argument("--mu", type=float, help="Coulomb friction (default 0.13)")
     ph.add_argument("--line-balls", type=int, help="line balls per run (default 200)")
     ph.add_argument("--launch-velocities", type=float, nargs="+", metavar="VX0",
-                    default=[0.1, 0.2, 0.3, 0.5], help="launch velocities, m/s "
-                    "(default 0.1 0.2 0.3 0.5)")
+                    default=[0.1, 0.2, 0.3, 0.5, 1.0, 2.0], help="launch velocities, m/s "
+                    "(default 0.1 0.2 0.3 0.5 1 2)")
     ph.add_argument("--tol", type=float, default=0.05,
-                    help="largest relative spread of the steady v across launches in B "
-                         "(default 0.05)")
+                    help="largest relative difference of a settled v from the slowest "
+                         "launch's still counted as the same state (default 0.05)")
+    ph.add_argument("--plateau-flight", type=float, default=0.85,
+                    help="late flight, in pitches, that marks the plateau above theta_BC "
+                         "(default 0.85)")
     ph.add_argument("--resolution", type=float, default=0.002,
                     help="final bracket width in sin(theta), at least 1e-7 (default 0.002)")
     ph.add_argument("--step", type=float, default=0.01,
@@ -195,7 +203,8 @@ def register(subparsers) -> None:
     ph.add_argument("--sin-theta-max", type=float, default=0.5,
                     help="upper end of the scan (default 0.5)")
     ph.add_argument("--json", action="store_true",
-                    help="print a JSON list: phi, sin_theta_AB(_err), sin_theta_BC(_err)")
+                    help="print a JSON list: phi, sin_theta_AB(_err), sin_theta_BC(_err), "
+                         "sin_theta_2(_err), coexistence")
     _store_options(ph)
     _exec_options(ph)
     ph.set_defaults(func=_cmd_phase)

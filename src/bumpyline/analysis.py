@@ -28,13 +28,17 @@ from ._json import jsonable
 from .scenario import ParameterError, Scenario, check_int, check_real
 
 __all__ = ["AnalysisSettings", "DEFAULT_SETTINGS", "Measurement", "Record", "Run", "measure",
-           "transient_windows", "steady_start_time", "steady_impacts", "flights",
+           "transient_end", "transient_windows", "batch_velocities", "TRANSIENT_TESTS",
+           "FLIGHT_DTYPE", "steady_start_time", "steady_impacts", "flights",
            "energy_balance", "resolve_settings", "IMPACT_DTYPE", "WINDOW_DTYPE", "REGIMES",
            "ANALYSIS_VERSION"]
 
 #: Bumped whenever a rule of `measure` changes its results for the same settings; cached
 #: summaries in a store are keyed on it (with the settings), so none goes stale.
-ANALYSIS_VERSION = "1"
+ANALYSIS_VERSION = "2"
+
+#: The ways `AnalysisSettings.transient_test` can find the end of the transient.
+TRANSIENT_TESTS = ("settle", "fixed")
 
 #: Regimes a measurement can report: A (at rest or trapped), B (steady motion), C (runaway or
 #: accelerating), "?" (the record is too short to tell, or the ball left the line).
@@ -71,10 +75,26 @@ class AnalysisSettings:
 
     Parameters
     ----------
-    transient_line_balls : int, default 20
-        Windows before the ball has passed this many line balls are the transient and take no
-        part in the steady-state means; at most half of the run's `line_balls` is discarded
-        (the paper: a steady state after "a few" line balls).  In [0, 10**7].
+    transient_test : {"settle", "fixed"}, default "settle"
+        How the end of the transient is found (docs/model.md, "The transient").  "settle": a
+        convergence test on the windowed v_x (`transient_end`): the transient ends where the
+        mean v_x over a batch of `transient_batch` line balls first enters a band of
+        max(settle_tol, settle_sigmas sigma) about its mean over the last third of the run.  "fixed": exactly `transient_line_balls` (the rule of model version 5, whose
+        default was 20).
+    transient_line_balls : int, default 1
+        The transient lasts at least this many line balls ("fixed": exactly this many; the
+        launch ball is never steady); at most half of the run's `line_balls` is discarded.
+        In [0, 10**7].
+    transient_batch : int, default 10
+        Line balls per batch of the settle test, in [1, 10**6]: enough to average the
+        ball-to-ball variation near theta_BC, so that one slow line ball in a braking run is
+        not taken for its end (fewer in a run shorter than 12 batches).
+    settle_tol : float, default 0.05
+        Relative half-width of the settle band, in (0, inf) ...
+    settle_sigmas : float, default 3.0
+        ... or this many standard deviations of the batch velocities of the last third,
+        whichever is wider (on the plateau above theta_BC the velocity varies from ball to
+        ball even in the steady state), in (0, inf).
     min_steady_windows : int, default 6
         A regime is measured only from at least this many windows after the transient (the
         drift test compares thirds); a shorter record gets regime "?".  In [3, 10**9].
@@ -87,10 +107,18 @@ class AnalysisSettings:
         that of its first third by more than this fraction of v̄ ...
     drift_sigmas : float, default 3.0
         ... and by more than this many standard errors of the difference (batch means, so the
-        noise of a short run is not taken for a trend).  Drifting up is regime C (accelerating);
-        drifting down is B with `steady` False.  In (0, inf).
+        noise of a short run is not taken for a trend).  The thirds are taken by distance along
+        the line (by time when the ball hardly moves), so a late take-off counts as much as the
+        slow stretch before it.  Drifting up is regime C (accelerating); drifting down is B
+        with `steady` False.  In (0, inf).
     drift_batches : int, default 5
         Batches per third for those standard errors.  In [2, 1000].
+    hop_flight : float, default 3.0
+        Pitches: a flight longer than this that lands in the last third (by distance) of the
+        steady part makes the run regime C (hopping that persists after the transient; in
+        region B and on its plateau no flight exceeds 1.3 pitches, docs/model.md), unless the
+        ball is still slower there than its launch (the hops of a fast launch that brakes).
+        In (0, inf).
     energy_tol : float, default 0.01
         The energy balance is trusted (`energy_ok`) when |balance_error| is at most this
         fraction of the energy the run turned over (initial + |work of gravity| + dissipated;
@@ -99,19 +127,36 @@ class AnalysisSettings:
         In (0, inf).
     """
 
-    transient_line_balls: int = 20
+    transient_test: str = "settle"
+    transient_line_balls: int = 1
+    transient_batch: int = 10
+    settle_tol: float = 0.05
+    settle_sigmas: float = 3.0
     min_steady_windows: int = 6
     trapped_speed: float = 1e-3
     drift_tol: float = 0.05
     drift_sigmas: float = 3.0
     drift_batches: int = 5
+    hop_flight: float = 3.0
     energy_tol: float = 0.01
 
     def __post_init__(self) -> None:
         own = "AnalysisSettings"
         s = object.__setattr__
+        if self.transient_test not in TRANSIENT_TESTS:
+            raise ParameterError(f"The 'transient_test' parameter of {own} must be one of "
+                                 f"{', '.join(map(repr, TRANSIENT_TESTS))}. Got "
+                                 f"{self.transient_test!r} instead.")
         s(self, "transient_line_balls",
           check_int(own, "transient_line_balls", self.transient_line_balls, 0, 10**7))
+        s(self, "transient_batch",
+          check_int(own, "transient_batch", self.transient_batch, 1, 10**6))
+        s(self, "settle_tol",
+          check_real(own, "settle_tol", self.settle_tol, 0, None, lo_open=True))
+        s(self, "settle_sigmas",
+          check_real(own, "settle_sigmas", self.settle_sigmas, 0, None, lo_open=True))
+        s(self, "hop_flight",
+          check_real(own, "hop_flight", self.hop_flight, 0, None, lo_open=True))
         s(self, "min_steady_windows",
           check_int(own, "min_steady_windows", self.min_steady_windows, 3, 10**9))
         s(self, "trapped_speed",
@@ -250,16 +295,72 @@ class Record:
 
 
 # ---------------------------------------------------------------------- pieces of analysis
+def batch_velocities(record: Record, batch: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(first line ball of each batch, mean windowed v_x over it) for consecutive batches of
+    `batch` line balls, m/s.
+
+    Each window is put on the line ball under its end position; a batch's velocity is the
+    duration-weighted mean of its windows' v_x (the distance over the time the ball spent on
+    it).  Batches with no window (a ball flown over) are left out; only the batches the ball
+    has fully passed are kept.
+    """
+    w = record.windows
+    if len(w) == 0:
+        return np.empty(0, dtype=np.int64), np.empty(0)
+    ball = np.searchsorted(record.line_x, w["x"], side="right") - 1 - record.line_origin
+    nb = max(int(ball.max()), 0) // batch
+    keep = (ball >= 0) & (ball < nb * batch)
+    j = ball[keep] // batch
+    dur = w["duration"][keep]
+    tot = np.bincount(j, weights=dur, minlength=nb)
+    vsum = np.bincount(j, weights=w["vx"][keep] * dur, minlength=nb)
+    has = tot > 0
+    return np.nonzero(has)[0] * batch, vsum[has] / tot[has]
+
+
+def transient_end(record: Record, settings: AnalysisSettings | None = None
+                  ) -> tuple[int, bool]:
+    """(line balls of transient, settled) of a record (docs/model.md, "The transient").
+
+    "fixed": min(transient_line_balls, line_balls // 2), always settled.  "settle", a
+    convergence test on the windowed v_x: the mean v_x over each batch of `transient_batch`
+    line balls (`batch_velocities`); the last third of the batches is the reference, with
+    mean v_ref and standard deviation sigma; the band is max(settle_tol |v_ref|,
+    settle_sigmas sigma); the transient ends at the first batch inside the band (at least
+    `transient_line_balls`).  Settled: that batch lies in the first half of the run.  A run
+    shorter than 12 batches has batches of line_balls_passed // 12 line balls; fewer than 6
+    batches: the fixed number, not settled.  (Whether what follows drifts is the
+    drift test's question, in `measure`.)
+    """
+    st = resolve_settings(settings)
+    s = record.scenario
+    n_min = min(st.transient_line_balls, s.line_balls // 2)
+    if st.transient_test == "fixed":
+        return n_min, True
+    # at least 12 batches (4 in the reference), however short the run
+    passed = max(record.line_balls_passed, 0)
+    start, y = batch_velocities(record, max(1, min(st.transient_batch, passed // 12)))
+    n = len(y)
+    if n < 6:
+        return n_min, False
+    half = n // 2
+    ref = y[n - n // 3:]
+    v_ref = float(np.mean(ref))
+    band = max(st.settle_tol * abs(v_ref), st.settle_sigmas * float(np.std(ref)))
+    inside = np.nonzero(np.abs(y[:half] - v_ref) <= band)[0]
+    k = int(inside[0]) if len(inside) else half
+    settled = k < half
+    return max(n_min, int(start[k])), bool(settled)
+
+
 def transient_windows(record: Record, settings: AnalysisSettings | None = None) -> int:
     """Number of leading windows that are the transient: those before the first window whose
-    end lies past line ball min(transient_line_balls, line_balls // 2).
+    end lies past the line ball where the transient ends (`transient_end`).
 
     windows["x"] is not monotonic (the ball can roll back); the transient ends after the first
     window that reached that line ball.
     """
-    st = resolve_settings(settings)
-    s = record.scenario
-    n_tr = min(st.transient_line_balls, s.line_balls // 2)
+    n_tr, _ = transient_end(record, settings)
     w = record.windows
     if n_tr == 0:
         return 0
@@ -284,13 +385,20 @@ def steady_impacts(record: Record, settings: AnalysisSettings | None = None) -> 
 
 
 FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("line_ball", "i8"),
-                         ("x_land", "f8"), ("gamma", "f8")])
+                         ("x_land", "f8"), ("gamma", "f8"), ("distance", "f8")])
 
 
 def flights(record: Record) -> np.ndarray:
     """The free flights of a run, one row per landing (an impact after a flight):
-    t_land (s), duration (s), line_ball landed on, x_land (m, the contact point's projection
-    on the line: line-ball centre + (R + r) sin gamma), gamma (rad)."""
+    t_land (s), duration (s), line_ball landed on, x_land (m, the ball centre's position on
+    the line at landing: line-ball centre + (R + r) sin gamma), gamma (rad), and distance (m,
+    along the line from lift-off to landing).
+
+    The distance is that of a projectile: v_x at landing is v_n sin gamma + v_t cos gamma
+    (the impact's velocities, n = (sin gamma, cos gamma), s = (cos gamma, -sin gamma)), and
+    over a flight of duration tau under the acceleration g sin theta along the line the ball
+    covers tau (v_x - g sin theta tau / 2).
+    """
     imp = record.impacts
     sel = imp[imp["flight_time"] > 0]
     out = np.empty(len(sel), dtype=FLIGHT_DTYPE)
@@ -301,6 +409,9 @@ def flights(record: Record) -> np.ndarray:
     centre = record.line_x[record.line_origin + sel["line_ball"]] if len(sel) else 0.0
     out["x_land"] = centre + (s.R + s.r) * np.sin(sel["gamma"])
     out["gamma"] = sel["gamma"]
+    vx = sel["v_n"] * np.sin(sel["gamma"]) + sel["v_t"] * np.cos(sel["gamma"])
+    tau = sel["flight_time"]
+    out["distance"] = tau * (vx - 0.5 * s.g * s.sin_theta * tau)
     return out
 
 
@@ -358,13 +469,14 @@ class Measurement:
     Attributes
     ----------
     regime : str
-        "A" (came to rest, or trapped), "B" (steady motion), "C" (a runaway flight, or v_x
-        drifting up) or "?" (not measured: too few windows after the transient, or the ball
+        "A" (came to rest, or trapped), "B" (steady motion), "C" (a runaway flight, v_x
+        drifting up after the transient, or hops longer than `hop_flight` pitches at the end
+        of the run) or "?" (not measured: too few windows after the transient, or the ball
         left the line); docs/model.md, "Regimes".
     regime_reason : str
         The rule that decided it, in words.
     steady : bool
-        True in regime B when the windowed v_x after the transient shows no drift.
+        True in regime B when the run has `settled`.
     mean_velocity : float
         v̄, m/s: the duration-weighted mean of the windowed v_x after the transient, in regime
         B only (a steady state exists); NaN otherwise.
@@ -386,6 +498,28 @@ class Measurement:
     drift_significant : bool
         The drift exceeds `drift_sigmas` standard errors.
     transient_windows : int
+    transient_balls : int
+        Line balls of transient (`transient_end`): for a fast launch its braking distance, for
+        a slow one the distance it takes to speed up, in line balls.
+    transient_length : float
+        m: the same distance along the line, from line ball 0 to the line ball where the
+        steady part starts.
+    settled : bool
+        The windowed v_x settled: the transient ended in the first half of the run
+        (`transient_end`), v_x does not drift after it, and no flight of more than
+        `hop_flight` pitches lands in its last third (the hops of a ball still braking).
+    max_flight_steady : float
+        m: the longest flight (`flights`, distance) that landed after the transient (0 if
+        none; NaN without a steady part).
+    slip_velocity : float
+        m/s: the rms slip velocity of the surfaces in contact, sqrt(D_t / (gamma_s T_c)) from
+        the energy dissipated by the tangential force D_t and the time in contact T_c (whole
+        run).  Exact while the tangential force is viscous (gamma_s |v_s| below the Coulomb
+        cap), a lower bound where the cap acts.  NaN without contact.
+    max_flight_late : float
+        m: the longest flight that landed in the last third (by distance) of the steady part
+        (0 if none; NaN with fewer than `min_steady_windows` steady windows): the flights
+        of the state the run ends in, without the tail of a braking transient.
     steady_start_time : float
         s (inf without a steady part).
     balance_error, energy_turnover, energy_error : float
@@ -409,6 +543,12 @@ class Measurement:
     drift: float
     drift_significant: bool
     transient_windows: int
+    transient_balls: int
+    transient_length: float
+    settled: bool
+    max_flight_steady: float
+    max_flight_late: float
+    slip_velocity: float
     steady_start_time: float
     balance_error: float
     energy_turnover: float
@@ -420,7 +560,8 @@ class Measurement:
     KEYS = ("regime", "regime_reason", "steady", "mean_velocity", "final_velocity", "mean_vx",
             "mean_vy", "velocity_std", "mean_omega_R", "impacts_per_line_ball",
             "contact_fraction", "drift", "drift_significant", "transient_windows",
-            "steady_start_time", "energy_ok", "energy_error")
+            "transient_balls", "transient_length", "settled", "max_flight_steady",
+            "max_flight_late", "slip_velocity", "steady_start_time", "energy_ok", "energy_error")
 
     def to_dict(self) -> dict[str, Any]:
         return {k: jsonable(getattr(self, k)) for k in self.KEYS}
@@ -433,9 +574,11 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
 
     1. termination "rest": A (came to rest); termination "runaway": C (runaway flight);
     2. the ball left the generated line before `line_balls`: "?";
-    3. at least `min_steady_windows` windows after the transient:
+    3. at least `min_steady_windows` windows after the transient (`transient_end`):
        |v̄| < trapped_speed: A (trapped); v_x drifting up beyond drift_tol and drift_sigmas
-       standard errors: C (accelerating); else B;
+       standard errors (thirds by distance): C (accelerating); a flight longer than
+       `hop_flight` pitches landing in the last third, v_x not drifting down: C (hopping);
+       else B (steady unless drifting down or not settled);
     4. fewer: A if the run ended at max_time with the windowed v_x of its last quarter below
        trapped_speed (trapped before the end of its transient: a conservative ball caught in
        its first valley); else "?" (too short to measure).
@@ -450,10 +593,13 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     w = record.windows
     n_win = len(w)
     nan = math.nan
+    n_tr, ended = transient_end(record, st)
     first = transient_windows(record, st)
     steady_w = w[first:]
     n_st = len(steady_w)
     t = record.simulated_time
+    fl = flights(record)
+    transient_length = float(record.line_x[record.line_origin + n_tr])
     if n_st:
         dur = steady_w["duration"]
         total = dur.sum()
@@ -465,7 +611,6 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         omega_r = -float((steady_w["omega"] * dur).sum() / total) * s.R
         contact = float((steady_w["contact"] * dur).sum() / total)
         t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
-        n_tr = min(st.transient_line_balls, s.line_balls // 2)
         balls_steady = record.line_balls_passed - n_tr
         n_imp_steady = int(np.count_nonzero(record.impacts["t"] >= t_steady))
         per_ball = n_imp_steady / balls_steady if balls_steady > 0 else nan
@@ -476,20 +621,38 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         passed = record.line_balls_passed
         per_ball = len(record.impacts) / passed if passed > 0 else nan
 
-    # drift of the steady part: last third against first third, by time.  It counts when it
-    # exceeds drift_tol of v̄ and drift_sigmas standard errors of the difference (batch means
-    # within each third), so that the noise of a short run is not taken for a trend.
+    # drift of the steady part: last third against first third, by distance along the line
+    # (by time if the ball hardly moves), so that a take-off late in the run weighs as much
+    # as the slow stretch before it.  It counts when it exceeds drift_tol of v̄ and
+    # drift_sigmas standard errors of the difference (batch means within each third), so that
+    # the noise of a short run is not taken for a trend.
     drift, significant = nan, False
+    hopping, braking_hops, max_fl, max_late = False, False, nan, nan
+    if n_st:
+        late = fl[fl["t_land"] >= t_steady]
+        max_fl = float(late["distance"].max()) if len(late) else 0.0
     if n_st >= st.min_steady_windows:
-        tt = steady_w["t"]
-        t0, t1 = tt[0], tt[-1]
-        a = steady_w[tt <= t0 + (t1 - t0) / 3.0]
-        b = steady_w[tt >= t1 - (t1 - t0) / 3.0]
+        xs = steady_w["x"]
+        x0, x1 = float(xs.min()), float(xs.max())
+        if x1 - x0 >= 3.0 * s.pitch:
+            a = steady_w[xs <= x0 + (x1 - x0) / 3.0]
+            b = steady_w[xs >= x1 - (x1 - x0) / 3.0]
+        else:
+            tt = steady_w["t"]
+            t0, t1 = tt[0], tt[-1]
+            a = steady_w[tt <= t0 + (t1 - t0) / 3.0]
+            b = steady_w[tt >= t1 - (t1 - t0) / 3.0]
         ma, sa = _batch_mean_se(a, st.drift_batches)
         mb, sb = _batch_mean_se(b, st.drift_batches)
         scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
         drift = (mb - ma) / scale
         significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))
+        last = late[late["x_land"] >= x1 - (x1 - x0) / 3.0]
+        max_late = float(last["distance"].max()) if len(last) else 0.0
+        # hops of a ball slower than its launch are the tail of its braking, not region C
+        hops = max_late > st.hop_flight * s.pitch
+        hopping = hops and mb > s.launch_speed
+        braking_hops = hops and not hopping
     drifting = abs(drift) > st.drift_tol and significant if math.isfinite(drift) else False
 
     term = record.termination
@@ -503,22 +666,32 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         if abs(v_mean) < st.trapped_speed:
             regime, why = "A", "trapped: |mean v_x| after the transient below trapped_speed"
         elif drift > st.drift_tol and significant:
-            regime, why = "C", "accelerating: v_x drifting up"
+            regime, why = "C", "accelerating: v_x drifting up after the transient"
+        elif hopping and not (drifting and drift < 0):  # hops of a braking ball are B
+            regime, why = "C", (f"hopping: a flight longer than {st.hop_flight:g} pitches in "
+                                "the last third of the run")
         else:
-            regime, why = "B", "steady motion" + ("" if not drifting else
-                                                  " (v_x still drifting down)")
+            regime, why = "B", "steady motion" + (
+                " (v_x still drifting down)" if drifting else
+                " (the transient had not ended by half the run)" if not ended else
+                f" (still braking: flights longer than {st.hop_flight:g} pitches at the end, "
+                "slower than the launch)" if braking_hops else "")
     elif term == "max_time" and n_win and abs(_recent_mean_vx(w)) < st.trapped_speed:
         regime, why = "A", ("trapped before the end of the transient: windowed v_x of the "
                             "last quarter below trapped_speed")
     else:
         regime, why = "?", (f"too short to measure: {n_st} windows after the transient "
                             f"({st.min_steady_windows} needed)")
-    steady = regime == "B" and not drifting
+    settled = ended and not drifting and not braking_hops
+    steady = regime == "B" and settled
     if n_win:
         final_v = float(w["vx"][-1])
     else:
         final_v = float(record.final["vx"])
     err, turnover, rel, ok = energy_balance(record, st)
+    dtan = record.energy.get("dissipated_tangential", nan)
+    slip = (math.sqrt(max(dtan, 0.0) / (s.gamma_s * record.contact_time))
+            if record.contact_time > 0 else nan)
     return Measurement(
         regime=regime, regime_reason=why, steady=bool(steady),
         mean_velocity=float(v_mean) if regime == "B" else nan,
@@ -526,6 +699,9 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         velocity_std=float(v_std), mean_omega_R=float(omega_r),
         impacts_per_line_ball=float(per_ball), contact_fraction=float(contact),
         drift=float(drift), drift_significant=significant, transient_windows=int(first),
+        transient_balls=int(n_tr), transient_length=transient_length,
+        settled=bool(settled), max_flight_steady=float(max_fl), max_flight_late=max_late,
+        slip_velocity=float(slip),
         steady_start_time=float(t_steady), balance_error=float(err),
         energy_turnover=float(turnover), energy_error=float(rel), energy_ok=ok, settings=st)
 

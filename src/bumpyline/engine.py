@@ -23,10 +23,10 @@ from .line import build_line, launch_position
 from .scenario import Scenario
 
 __all__ = ["Run", "Record", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE",
-           "MODEL_VERSION", "provenance"]
+           "MODEL_VERSION", "provenance", "flight_bound", "runaway_length"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
-MODEL_VERSION = "5"
+MODEL_VERSION = "6"
 
 #: The window table is kept below this many rows: when full, neighbouring windows merge in
 #: pairs and the window length doubles, so memory stays bounded however long the run.
@@ -41,6 +41,47 @@ _TERMINATION = {
     K.RUNAWAY: "runaway",
     K.LINE_END: "line_end",
 }
+
+
+def flight_bound(speed: float, *, g: float, sin_theta: float, drop: float) -> float:
+    """The longest flight (m, along the line) of a ball that leaves contact at a speed of at
+    most `speed` (m/s) and lands at most `drop` (m) below its lift-off height.
+
+    In the frame of the line the ball in flight is a projectile with the acceleration
+    (g sin theta, -g cos theta).  It lands at the latest when its centre has dropped by
+    `drop`, after T = (v + sqrt(v^2 + 2 g cos theta drop)) / (g cos theta) (the upward lift-off
+    at the full speed v is the longest case), and covers at most v T + g sin theta T^2 / 2
+    along the line in that time.  inf without gravity normal to the line.
+    """
+    gc = g * math.sqrt(max(1.0 - sin_theta * sin_theta, 0.0))
+    if gc <= 0.0:
+        return math.inf
+    v = abs(speed)
+    t = (v + math.sqrt(v * v + 2.0 * gc * max(drop, 0.0))) / gc
+    return v * t + 0.5 * g * sin_theta * t * t
+
+
+def runaway_length(scenario: Scenario, line_x: np.ndarray | None = None) -> float:
+    """The flight length (m) at which a run stops as a runaway (docs/model.md, "The runaway
+    stop"): the larger of `runaway_flight` pitches and the longest flight (`flight_bound`) of a
+    ball whose speed never exceeded `runaway_speedup` times its launch speed
+    (`Scenario.launch_speed`).
+
+    A ball's centre is at most R + r above the line's axis when a contact ends (on top of a
+    line ball) and at least y_floor, the height in the widest valley, when one begins, so a
+    flight drops by at most R + r - y_floor.  Hence a flight longer than this length needs a
+    lift-off speed above runaway_speedup x the launch speed: a ball braking from its launch
+    speed never makes one.
+    """
+    s = scenario
+    if line_x is None:
+        line_x, _ = build_line(s)
+    reach = s.R + s.r
+    half_max = 0.5 * float(np.max(np.diff(line_x)))
+    drop = reach - math.sqrt(max(reach ** 2 - half_max ** 2, 0.0))
+    fast = flight_bound(s.runaway_speedup * s.launch_speed, g=s.g, sin_theta=s.sin_theta,
+                        drop=drop)
+    return max(s.runaway_flight * s.pitch, fast)
 
 
 def _pack(scenario: Scenario, line_x: np.ndarray, i0: int):
@@ -61,7 +102,7 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int):
     prm[K.P_DT] = dt
     prm[K.P_REST_V2] = s.rest_speed**2
     prm[K.P_REST_T] = s.rest_time
-    prm[K.P_RUNAWAY] = s.runaway_flight * s.pitch
+    prm[K.P_RUNAWAY] = runaway_length(s, line_x)
     prm[K.P_TMAX] = s.max_time
     prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
     prm[K.P_WTIME] = s.window * dt

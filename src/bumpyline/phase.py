@@ -22,10 +22,10 @@ Criteria (paper, sec. III.A), evaluated at one inclination over a set of launch 
 misjudges the regime near both boundaries, and at small Phi a fast launch can be trapped
 during its transient well inside region B):
 
-* **moving** (the AB criterion, `some_launch_moves`): at least one launch moves (regime B or
-  C; A is at rest or trapped, and a run too short to measure, regime "?", is ignored).  In
-  practice this is a launch reaching a steady state B with v̄ != 0 -- "the minimum angle for
-  which a steady state with v̄ != 0 still exists".  theta_AB is the smallest moving
+* **moving** (the AB criterion, `some_launch_moves`): some launch ends settled in a steady
+  state B with v̄ != 0 -- "the minimum angle for which a steady state with v̄ != 0 still
+  exists" -- or every launch is in C.  A fast launch still braking at the end of the line and
+  a run too short to measure (regime "?") are no evidence.  theta_AB is the smallest moving
   inclination.  If the first moving inclination found has no run in B (region A passes
   straight to C), a note says so.
 * **launch-dependent** (the BC criterion, `LaunchDependence`): at least one launch is in
@@ -66,11 +66,12 @@ from .scenario import ParameterError, Scenario, check_real
 from .sweep import run_scenarios
 
 __all__ = ["PhaseBoundary", "PhasePoint", "PhaseSettings", "PhaseSearch", "LaunchDependence",
-           "some_launch_moves", "phase_search", "phase_boundaries", "phase_diagram",
+           "PlateauOnset", "Coexistence", "DEFAULT_PLATEAU_FLIGHT", "some_launch_moves", "phase_search", "phase_boundaries", "phase_diagram",
            "DEFAULT_LAUNCH_VELOCITIES", "DEFAULT_TOL", "MIN_RESOLUTION", "MAX_COARSE_POINTS"]
 
-#: Launch velocities vx0, m/s: below, near and above the steady v̄ of region B (0.04-0.25 m/s).
-DEFAULT_LAUNCH_VELOCITIES = (0.1, 0.2, 0.3, 0.5)
+#: Launch velocities vx0, m/s: below and near the steady v̄ of region B (0.04-0.25 m/s), and
+#: fast launches up to about 10 times it (for the coexistence of theta_2).
+DEFAULT_LAUNCH_VELOCITIES = (0.1, 0.2, 0.3, 0.5, 1.0, 2.0)
 
 #: Default largest relative spread of the steady v̄ over the launches in region B.
 DEFAULT_TOL = 0.05
@@ -103,17 +104,42 @@ class PhasePoint:
     mean_velocities: tuple[float, ...]
     steady: tuple[bool, ...]
     tol: float = DEFAULT_TOL
+    #: Per launch: the longest flight in the last third of the steady part, in line-ball
+    #: pitches (NaN if unknown), and the std of the windowed v_x after the transient, m/s.
+    late_flights: tuple[float, ...] = ()
+    velocity_stds: tuple[float, ...] = ()
 
     @classmethod
     def from_summaries(cls, sin_theta: float, launch_velocities: Sequence[float],
                        summaries: Sequence[dict], tol: float = DEFAULT_TOL) -> PhasePoint:
         """The point of one inclination from its runs' summaries (`Run.to_dict()`), one per
         launch velocity, in order."""
+        def num(x):
+            return math.nan if x is None else float(x)
+
         return cls(sin_theta=sin_theta, launch_velocities=tuple(launch_velocities),
                    regimes=tuple(r["regime"] for r in summaries),
-                   mean_velocities=tuple(math.nan if r["mean_velocity"] is None
-                                         else r["mean_velocity"] for r in summaries),
-                   steady=tuple(bool(r["steady"]) for r in summaries), tol=tol)
+                   mean_velocities=tuple(num(r["mean_velocity"]) for r in summaries),
+                   steady=tuple(bool(r["steady"]) for r in summaries), tol=tol,
+                   late_flights=tuple(num(r.get("max_flight_late")) / _pitch(r)
+                                      for r in summaries),
+                   velocity_stds=tuple(num(r.get("velocity_std")) for r in summaries))
+
+    @property
+    def settled_B(self) -> tuple[int, ...]:
+        """Indices of the launches that end settled in region B (`steady`)."""
+        return tuple(i for i, (r, s) in enumerate(zip(self.regimes, self.steady))
+                     if r == "B" and s)
+
+    @property
+    def plateau(self) -> bool:
+        """The B/C criterion, `PlateauOnset()` with its default threshold."""
+        return PlateauOnset()(self)
+
+    @property
+    def coexisting(self) -> bool:
+        """The coexistence criterion, `Coexistence(self.tol)`."""
+        return Coexistence(self.tol)(self)
 
     @property
     def moving(self) -> bool:
@@ -142,11 +168,26 @@ class PhasePoint:
         return LaunchDependence(self.tol)(self)
 
     def to_dict(self) -> dict[str, Any]:
+        def j(x):
+            return x if math.isfinite(x) else None
         return {"sin_theta": self.sin_theta, "launch_velocities": list(self.launch_velocities),
-                "regimes": list(self.regimes), "mean_velocities": list(self.mean_velocities),
+                "regimes": list(self.regimes),
+                "mean_velocities": [j(v) for v in self.mean_velocities],
                 "steady": list(self.steady), "moving": self.moving,
+                "plateau": self.plateau if self.late_flights else None,
+                "coexisting": self.coexisting,
+                "late_flights": [j(v) for v in self.late_flights],
                 "launch_dependent": self.launch_dependent,
                 "spread": None if not math.isfinite(self.spread) else self.spread}
+
+
+def _pitch(summary: dict) -> float:
+    """The mean line-ball pitch 2 r (1 + mean epsilon) of a summary's scenario, m."""
+    sc = summary.get("scenario") or {}
+    r = sc.get("r", 5e-3)
+    eps = sc.get("epsilon_max")
+    eps = 0.5 * eps if eps is not None else sc.get("epsilon", 0.0)
+    return 2.0 * r * (1.0 + eps)
 
 
 # ---------------------------------------------------------------------- criteria
@@ -156,9 +197,14 @@ Criterion = Callable[[PhasePoint], bool]
 
 
 def some_launch_moves(point: PhasePoint) -> bool:
-    """The A/B criterion: at least one launch moves (regime B or C); a run too short to
-    measure (regime "?") is no evidence."""
-    return any(r in ("B", "C") for r in point.regimes)
+    """The A/B criterion: a steady state with v̄ != 0 exists -- some launch ends settled in
+    region B (`steady`) -- or every launch measured is in regime C (region A passing straight
+    to C).  A fast launch still braking at the end of the line, and a run too short to measure
+    (regime "?"), are no evidence."""
+    if any(r == "B" and s for r, s in zip(point.regimes, point.steady)):
+        return True
+    measured = [r for r in point.regimes if r != "?"]
+    return bool(measured) and all(r == "C" for r in measured)
 
 
 @dataclass(frozen=True)
@@ -184,6 +230,81 @@ class LaunchDependence:
                                                         and spread > self.tol)
 
 
+#: Default plateau threshold of `PlateauOnset`: the longest late flight, in pitches.
+DEFAULT_PLATEAU_FLIGHT = 0.85
+
+
+@dataclass(frozen=True)
+class PlateauOnset:
+    """The B/C criterion (docs/sweeps.md, "Criteria"): the ball's steady motion has changed
+    from several bounces on every line ball to flights over whole line balls.
+
+    True when more than half of the launches that end settled in region B (`steady`) make,
+    in the last third of their steady part, a flight of at least ``flight`` pitches; or when
+    no launch ends settled in B and some launch is in regime C (above region B altogether).
+    Launches still braking at the end of the line, or in C while others are in B, are no
+    evidence here (the second are `Coexistence`'s).
+
+    Parameters
+    ----------
+    flight : float, default 0.85
+        Pitches, in (0, inf).  In region B every late flight is shorter than 0.7 pitch; on
+        the plateau above the jump of v̄ every settled run has one of 1.0-1.2 pitches.
+    """
+
+    flight: float = DEFAULT_PLATEAU_FLIGHT
+
+    def __post_init__(self):
+        object.__setattr__(self, "flight", check_real("PlateauOnset", "flight", self.flight,
+                                                      0, None, lo_open=True))
+
+    def __call__(self, point: PhasePoint) -> bool:
+        b = point.settled_B
+        if not b:
+            return any(r == "C" for r in point.regimes)
+        if not point.late_flights:
+            return False
+        f = [point.late_flights[i] for i in b]
+        return 2 * sum(1 for x in f if math.isfinite(x) and x >= self.flight) > len(f)
+
+
+@dataclass(frozen=True)
+class Coexistence:
+    """The coexistence criterion (theta_2; docs/sweeps.md, "Criteria"): some launch ends,
+    after its transient, in another state than the slowest launch that ends settled in B.
+
+    Another state: regime C (a runaway, v_x rising after the transient, or persistent hops),
+    or settled in B with a v̄ that differs from the reference's by more than ``tol``
+    (relative).  Launches still braking at the end of the line, at rest or not measured are
+    no evidence.  False when no launch ends settled in B.
+
+    Parameters
+    ----------
+    tol : float, default 0.05
+        Relative difference of v̄, in (0, inf): below theta_BC the launches that share a state
+        agree within 2 %.
+    """
+
+    tol: float = DEFAULT_TOL
+
+    def __post_init__(self):
+        object.__setattr__(self, "tol", check_real("Coexistence", "tol", self.tol, 0, None,
+                                                   lo_open=True))
+
+    def __call__(self, point: PhasePoint) -> bool:
+        b = point.settled_B
+        if not b:
+            return False
+        ref_i = min(b, key=lambda i: point.launch_velocities[i])
+        ref = point.mean_velocities[ref_i]
+        for i, r in enumerate(point.regimes):
+            if r == "C":
+                return True
+            if i in b and i != ref_i and abs(point.mean_velocities[i] - ref) > self.tol * abs(ref):
+                return True
+        return False
+
+
 # ---------------------------------------------------------------------- settings
 @dataclass(frozen=True)
 class PhaseSettings:
@@ -202,8 +323,12 @@ class PhaseSettings:
         The scan stops here, in [step, 1); a boundary not found below is NaN (with a note).
     ab : callable, default `some_launch_moves`
         The A/B criterion, a function of a `PhasePoint` (True above theta_AB).
-    bc : callable, default ``LaunchDependence(0.05)``
+    bc : callable, default ``PlateauOnset(0.85)``
         The B/C criterion (True above theta_BC), looked for above theta_AB.
+        ``LaunchDependence(0.05)`` is the criterion of model version 5.
+    coexist : callable or None, default ``Coexistence(0.05)``
+        The coexistence criterion of theta_2, looked for from theta_AB up to theta_BC; None:
+        theta_2 is not searched.
     """
 
     launch_velocities: tuple[float, ...] = DEFAULT_LAUNCH_VELOCITIES
@@ -211,7 +336,8 @@ class PhaseSettings:
     step: float = 0.01
     sin_theta_max: float = 0.5
     ab: Criterion = some_launch_moves
-    bc: Criterion = LaunchDependence()
+    bc: Criterion = PlateauOnset()
+    coexist: Criterion | None = Coexistence()
 
     def __post_init__(self):
         own = "PhaseSettings"
@@ -227,7 +353,9 @@ class PhaseSettings:
         smax = check_real(own, "sin_theta_max", self.sin_theta_max, step, 1, hi_open=True)
         step = check_real(own, "step", step, smax / MAX_COARSE_POINTS, 0.5)
         resolution = check_real(own, "resolution", self.resolution, MIN_RESOLUTION, step)
-        for name in ("ab", "bc"):
+        for name in ("ab", "bc", "coexist"):
+            if name == "coexist" and self.coexist is None:
+                continue
             if not callable(getattr(self, name)):
                 raise ParameterError(f"The {name!r} parameter of {own} must be a function of "
                                      f"a PhasePoint. Got {getattr(self, name)!r} instead.")
@@ -237,8 +365,9 @@ class PhaseSettings:
 
     @property
     def tol(self) -> float:
-        """The tolerance of the B/C criterion if it has one (NaN otherwise)."""
-        return float(getattr(self.bc, "tol", math.nan))
+        """The tolerance of the B/C criterion, else of the coexistence criterion, if either
+        has one (NaN otherwise)."""
+        return float(getattr(self.bc, "tol", getattr(self.coexist, "tol", math.nan)))
 
     @property
     def coarse_points(self) -> int:
@@ -270,6 +399,12 @@ class PhaseBoundary:
         Midpoint and half-width of the final bracket of the A/B boundary (NaN if not found).
     sin_theta_BC, sin_theta_BC_err : float
         The same for the B/C boundary.
+    sin_theta_2, sin_theta_2_err : float
+        The same for theta_2, the lowest inclination where some launch ends in another state
+        than the slow ones (`Coexistence`); theta_BC (with its error) where no launch does
+        below theta_BC (`coexistence` False), NaN where theta_2 was not searched.
+    coexistence : bool
+        Some launch ends in another state below theta_BC.
     base : Scenario
         The scenario varied (its sin_theta and vx0 are replaced).
     settings : PhaseSettings
@@ -293,6 +428,9 @@ class PhaseBoundary:
     points: tuple[PhasePoint, ...] = field(repr=False)
     runs: tuple[dict, ...] = field(repr=False)
     notes: tuple[str, ...] = ()
+    sin_theta_2: float = math.nan
+    sin_theta_2_err: float = math.nan
+    coexistence: bool = False
 
     @property
     def launch_velocities(self) -> tuple[float, ...]:
@@ -324,7 +462,13 @@ class PhaseBoundary:
             return x if math.isfinite(x) else None
         return {"phi": self.phi, "sin_theta_AB": j(self.sin_theta_AB),
                 "sin_theta_AB_err": j(self.sin_theta_AB_err),
-                "sin_theta_BC": j(self.sin_theta_BC), "sin_theta_BC_err": j(self.sin_theta_BC_err)}
+                "sin_theta_BC": j(self.sin_theta_BC), "sin_theta_BC_err": j(self.sin_theta_BC_err),
+                "sin_theta_2": j(self.sin_theta_2), "sin_theta_2_err": j(self.sin_theta_2_err),
+                "coexistence": self.coexistence}
+
+    @property
+    def theta_2_deg(self) -> float:
+        return _degrees(self.sin_theta_2)
 
 
 def _degrees(sin_theta: float) -> float:
@@ -370,6 +514,7 @@ class PhaseSearch:
         self._bisections = 0
         self._ab: tuple[float, float] | None = None  # bracket (lo, hi) once found
         self._bc: tuple[float, float] | None = None
+        self._c2: tuple[float, float] | None = None  # theta_2's bracket
         self._points: dict[float, PhasePoint] = {}
         self._runs: dict[tuple[float, float], dict] = {}
         self._notes: list[str] = []
@@ -417,7 +562,7 @@ class PhaseSearch:
         if self._bisections >= self.settings.max_bisections:
             return []
         out = []
-        for br in (self._ab, self._bc):
+        for br in (self._ab, self._bc, self._c2):
             if br is None or br[1] - br[0] <= self.settings.resolution * (1 + 1e-9):
                 continue
             mid = 0.5 * (br[0] + br[1])
@@ -449,27 +594,34 @@ class PhaseSearch:
             self._update_bisection(values)
 
     def _update_coarse(self, values):
-        ab, bc = self.settings.ab, self.settings.bc
+        ab, bc, c2 = self.settings.ab, self.settings.bc, self.settings.coexist
         for s in values:  # increasing, after every coarse point already seen
             p = self._points[s]
             prev = self._prev_coarse
             if self._ab is None and ab(p):
                 self._ab = (prev, s)
+            if self._ab is not None and c2 is not None and self._c2 is None and c2(p):
+                lo = prev if prev >= self._ab[1] else self._ab[0]
+                self._c2 = (lo, s)
             if self._ab is not None and bc(p):
                 lo = prev if prev >= self._ab[1] else self._ab[0]
                 self._bc = (lo, s)
+                if self._c2 is not None and self._c2[1] >= s:  # not below theta_BC
+                    self._c2 = None
                 self._coarse_done = True
                 return
             self._prev_coarse = s
 
     def _update_bisection(self, values):
-        ab, bc = self.settings.ab, self.settings.bc
+        ab, bc, c2 = self.settings.ab, self.settings.bc, self.settings.coexist
         for s in values:
             p = self._points[s]
             if self._ab is not None and self._ab[0] < s < self._ab[1]:
                 self._ab = (self._ab[0], s) if ab(p) else (s, self._ab[1])
             if self._bc is not None and self._bc[0] < s < self._bc[1]:
                 self._bc = (self._bc[0], s) if bc(p) else (s, self._bc[1])
+            if self._c2 is not None and self._c2[0] < s < self._c2[1]:
+                self._c2 = (self._c2[0], s) if c2(p) else (s, self._c2[1])
 
     def result(self) -> PhaseBoundary:
         """The boundaries found (call once `pending` is empty)."""
@@ -485,13 +637,25 @@ class PhaseSearch:
         ab, ab_err = est(self._ab)
         bc, bc_err = est(self._bc)
         notes = list(self._notes)
+        coexist = False
+        if self.settings.coexist is None:
+            t2, t2_err = math.nan, math.nan
+        elif self._c2 is not None and (self._bc is None or self._c2[1] < self._bc[1]):
+            t2, t2_err = est(self._c2)
+            coexist = True
+        else:
+            t2, t2_err = bc, bc_err
+            if self._bc is not None:
+                notes.append("no launch ends in another state than the slow ones below "
+                             f"theta_BC (launches {', '.join(f'{v:g}' for v in self.settings.launch_velocities)}"
+                             f" m/s, {self.base.line_balls} line balls): theta_2 = theta_BC")
         res = self.settings.resolution
         if self._ab is not None and not self._points[self._ab[1]].has_steady_B:
             notes.append(f"at sin(theta) = {self._ab[1]:.6g}, the first inclination where a "
                          "launch does not stop, no launch reaches a steady state B")
         if self._ab is not None and self._ab[0] == 0.0 and self._ab[1] <= res:
             notes.append("theta_AB is at the bottom of the range (sin(theta) <= resolution)")
-        for name, br in (("theta_AB", self._ab), ("theta_BC", self._bc)):
+        for name, br in (("theta_AB", self._ab), ("theta_BC", self._bc), ("theta_2", self._c2)):
             if br is not None and br[1] - br[0] > res * (1 + 1e-9):
                 notes.append(f"the bracket of {name} stopped at a width of {br[1] - br[0]:.3g}"
                              f" in sin(theta), wider than the resolution {res:g}")
@@ -499,7 +663,8 @@ class PhaseSearch:
             phi=self.base.phi, sin_theta_AB=ab, sin_theta_AB_err=ab_err, sin_theta_BC=bc,
             sin_theta_BC_err=bc_err, base=self.base, settings=self.settings,
             points=tuple(self._points[s] for s in sorted(self._points)),
-            runs=tuple(self._runs[k] for k in sorted(self._runs)), notes=tuple(notes))
+            runs=tuple(self._runs[k] for k in sorted(self._runs)), notes=tuple(notes),
+            sin_theta_2=t2, sin_theta_2_err=t2_err, coexistence=coexist)
 
 
 # ---------------------------------------------------------------------- many searches
@@ -579,7 +744,8 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
                   launch_velocities: Sequence[float] = DEFAULT_LAUNCH_VELOCITIES,
                   store=None, workers: int | None = None, dask=None,
                   tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
-                  sin_theta_max: float = 0.5, progress: bool | None = None
+                  sin_theta_max: float = 0.5, progress: bool | None = None,
+                  plateau_flight: float = DEFAULT_PLATEAU_FLIGHT
                   ) -> list[PhaseBoundary]:
     """`phase_boundaries` for several size ratios of one base, searched side by side
     (`phase_search`).  Arguments as in `phase_boundaries`."""
@@ -591,7 +757,8 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
     if not phis:
         raise ParameterError("phase_diagram needs at least one phi.")
     settings = PhaseSettings(launch_velocities=launch_velocities, resolution=resolution,
-                             step=step, sin_theta_max=sin_theta_max, bc=LaunchDependence(tol))
+                             step=step, sin_theta_max=sin_theta_max,
+                             bc=PlateauOnset(plateau_flight), coexist=Coexistence(tol))
     bases = []
     for phi in phis:
         try:
@@ -606,8 +773,8 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
                      launch_velocities: Sequence[float] = DEFAULT_LAUNCH_VELOCITIES,
                      store=None, workers: int | None = None, dask=None,
                      tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
-                     sin_theta_max: float = 0.5, progress: bool | None = None
-                     ) -> PhaseBoundary:
+                     sin_theta_max: float = 0.5, progress: bool | None = None,
+                     plateau_flight: float = DEFAULT_PLATEAU_FLIGHT) -> PhaseBoundary:
     """theta_AB and theta_BC (as sines) of one size ratio; criteria in the module docstring.
 
     Parameters
@@ -618,14 +785,16 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
         Every other setting (default `Scenario()`: the paper's parameters, 200 line balls);
         its phi, sin_theta and vx0 are replaced.  For a disordered line the launches all see
         the line of ``base.seed``.
-    launch_velocities : sequence of float, default (0.1, 0.2, 0.3, 0.5)
+    launch_velocities : sequence of float, default (0.1, 0.2, 0.3, 0.5, 1.0, 2.0)
         Launch velocities vx0, m/s, run at each inclination.
     store, workers, dask, progress
         As in `bumpyline.sweep.run_scenarios`: a re-run with the same settings takes every
         run from the store.
     tol : float, default 0.05
-        Largest relative spread (max - min) / mean of the steady v̄ over the launches still
-        counted as launch-independent (region B): `LaunchDependence`.
+        Largest relative difference of the settled v̄ of a launch from that of the slowest
+        launch still counted as the same state (`Coexistence`, theta_2).
+    plateau_flight : float, default 0.85
+        The longest late flight, in pitches, of the plateau above theta_BC (`PlateauOnset`).
     resolution : float, default 0.002
         Final bracket width in sin(theta), at least `MIN_RESOLUTION` (1e-7); the reported
         uncertainty is half of it at most.

@@ -266,9 +266,16 @@ class Scenario:
         The run stops at rest (regime A) once |v| and |omega| R stay below this, m/s, ...
     rest_time : float, default 0.05
         ... for this long, s.
-    runaway_flight : float, default 3.0
-        The run stops at a single flight longer than this many line-ball pitches
-        2 r (1 + epsilon) (regime C: the "jumps of a few ball diameters" of sec. III.A).
+    runaway_flight : float, default 10.0
+        The run stops as a runaway (regime C) at a single flight longer than this many
+        line-ball pitches 2 r (1 + epsilon) (the "jumps of a few ball diameters" of sec. III.A)
+        *and* longer than any flight a ball could make whose speed never exceeded
+        `runaway_speedup` times its launch speed, in (0, inf).  docs/model.md, "The runaway
+        stop".
+    runaway_speedup : float, default 2.0
+        ... so that a fast launch is never stopped while it brakes: a flight that fires the
+        stop needs a lift-off speed above this multiple of the launch speed
+        (`bumpyline.engine.runaway_length`), in [1, inf).
     """
 
     phi: float = 2.25
@@ -295,7 +302,8 @@ class Scenario:
     window: int = 500
     rest_speed: float = 1e-3
     rest_time: float = 0.05
-    runaway_flight: float = 3.0
+    runaway_flight: float = 10.0
+    runaway_speedup: float = 2.0
 
     def __post_init__(self) -> None:
         own = "Scenario"
@@ -333,6 +341,8 @@ class Scenario:
         s(self, "rest_time", check_real(own, "rest_time", self.rest_time, 0, None, lo_open=True))
         s(self, "runaway_flight",
           check_real(own, "runaway_flight", self.runaway_flight, 0, None, lo_open=True))
+        s(self, "runaway_speedup", check_real(own, "runaway_speedup", self.runaway_speedup, 1,
+                                              None))
         if self.dt is not None:
             s(self, "dt", check_real(own, "dt", self.dt, 0, None, lo_open=True))
         self._check_derived()
@@ -557,6 +567,13 @@ class Scenario:
     def pitch(self) -> float:
         """Mean distance between neighbouring line-ball centres, 2 r (1 + mean epsilon), m."""
         return 2.0 * self.r * (1.0 + self.mean_epsilon)
+
+    @property
+    def launch_speed(self) -> float:
+        """The launch's kinetic energy as a speed, m/s: sqrt(vx0^2 + vy0^2 + (J/M) omega0^2)
+        (the spin can turn into speed).  A ball slower than this is braking from its launch."""
+        return math.sqrt(self.vx0 ** 2 + self.vy0 ** 2
+                         + self.moment_of_inertia / self.mass * self.omega0 ** 2)
 
     @property
     def gamma_max(self) -> float:
