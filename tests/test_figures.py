@@ -28,7 +28,7 @@ from bumpyline.scenario import ParameterError
 
 TEST_PRESET = dataclasses.replace(
     C.QUICK, name="test", line_balls=60, long_line_balls=100, sin_step=0.02, launches=(0.2, 0.4),
-    seeds=(0,), phase_phis=(2.0, 3.0), phase_line_balls=60, phase_launches=(0.2, 0.4),
+    seeds=(0,), phase_phis=(2.0, 3.0), phase_line_balls=60, phase_launches=(0.2, 0.4, 1.0),
     phase_resolution=0.008, small_r_line_balls=30, kn_values=(2e6, 2e8), dt_divisors=(40, 100),
     peak_sin_step=0.02)
 
@@ -227,15 +227,20 @@ def test_jump_metrics_on_a_made_up_curve():
     from bumpyline.figures.fig02_velocity_vs_inclination import jump_metrics
 
     s = np.round(np.arange(0.01, 0.16, 0.01), 3)
-    region = np.array(["A"] * 2 + ["B"] * 8 + ["C"] * 5)
-    v = np.where(region == "B", 0.05 + 0.01 * np.arange(15), np.nan)
-    v_all = np.where(region == "C", 0.4, np.nan)
-    curve = {"sin_theta": s, "region": region, "v": v, "v_all": v_all,
-             "launch_dependent": region == "C", "sin_BC_grid": 0.11}
-    m = jump_metrics(curve)
-    assert m["typical_step"] == pytest.approx(0.01)
-    assert m["jump_ratio"] == pytest.approx((0.4 - 0.14) / 0.01)
-    assert m["dependent_fraction"] == 1.0
+    # one launch: a line of slope 1 with a rise of 0.05 m/s between 0.10 and 0.11, then flat
+    v = 0.05 + (s - 0.01) + np.where(s >= 0.11, 0.05, 0.0)
+    v = np.where(s >= 0.12, v[s >= 0.11][0], v)
+    v = np.where(s < 0.03, np.nan, v)
+    mv = v[:, None]
+    curve = {"sin_theta": s, "regime": np.where(np.isnan(mv), "A", "B"),
+             "steady": ~np.isnan(mv), "mean_velocity": mv,
+             "velocity_std": np.where(s[:, None] > 0.105, 0.2, 0.1) * mv, "sin_AB_grid": 0.03}
+    m = jump_metrics(curve, 0.105)
+    # steps above the middle of B (0.0675) and below theta_BC: 0.01 a step (typical), and
+    # 0.06 across 0.105
+    assert m["where"][0] == pytest.approx(0.105)
+    assert m["at_bc"][0] and m["ratios"][0] == pytest.approx(6.0)
+    assert m["spread_rise"][0] == pytest.approx(2.0)
 
 
 def test_combine_curves_takes_the_majority_region():
@@ -244,9 +249,10 @@ def test_combine_curves_takes_the_majority_region():
         z = np.zeros((n, 1))
         return {"sin_theta": np.arange(n) * 0.01, "region": np.array(region),
                 "v": np.array(v, float), "v_err": np.full(n, 0.01), "omega_R": np.array(v, float),
-                "v_all": np.array(v, float), "moving": np.array(region) != "A",
+                "moving": np.array(region) != "A", "coexisting": np.zeros(n, bool),
                 "launch_dependent": np.array(region) == "C", "regime": z.astype(str),
-                "mean_velocity": z, "mean_vx": z, "velocity_std": z,
+                "mean_velocity": z, "mean_vx": z, "velocity_std": z, "late_flight": z,
+                "transient_balls": z, "slip": z,
                 "mean_omega_R": z, "steady": z.astype(bool), "tangential_share": z}
 
     c = C.combine_curves([curve(["A", "B", "B", "C"], [0, 0.1, 0.2, 0.5]),

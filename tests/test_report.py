@@ -20,7 +20,7 @@ def test_01_steady_state(settle, want):
 
 
 @pytest.mark.parametrize("v0, want", [([0.038, 0.034, 0.039, 0.028], AGREES),
-                                      ([0.012, 0.05], PARTLY), ([0.004, 0.04], DISAGREES),
+                                      ([0.015, 0.05], PARTLY), ([0.004, 0.04], DISAGREES),
                                       ([0.3], DISAGREES), ([nan], NOT_MEASURED)])
 def test_02_v0(v0, want):
     v = R.verdict_02(v0)
@@ -31,15 +31,32 @@ def test_02_v0(v0, want):
 
 def test_02_v0_counts_the_fit_error():
     assert R.verdict_02([0.04, 0.009], [0.002, 0.013]).verdict == AGREES
-    assert R.verdict_02([0.04, 0.009], [0.002, 0.002]).verdict == PARTLY
+    assert R.verdict_02([0.04, 0.014], [0.002, 0.002]).verdict == PARTLY
     assert R.verdict_02([0.04, 0.005], [0.002, 0.002]).verdict == DISAGREES
 
 
-@pytest.mark.parametrize("jumps, dep, want", [([13, 10, 5], [1, 1, 0.75], AGREES),
-                                              ([1.2, 1.5], [1, 1], PARTLY),
-                                              ([1.2, 1.5], [0, 0.2], DISAGREES)])
-def test_03_jump(jumps, dep, want):
-    assert R.verdict_03(jumps, dep).verdict == want
+@pytest.mark.parametrize("jumps, at_bc, want", [([13, 10, 5], [1, 1, 0.75], AGREES),
+                                                ([1.2, 1.5], [1, 1], PARTLY),
+                                                ([6.0, 5.0], [0.0, 0.3], PARTLY),
+                                                ([1.2, 1.5], [0, 0.2], DISAGREES)])
+def test_03_jump(jumps, at_bc, want):
+    assert R.verdict_03(jumps, at_bc).verdict == want
+
+
+def test_03_jump_metrics_find_a_jump_and_refuse_a_smooth_curve():
+    from bumpyline.figures.fig02_velocity_vs_inclination import jump_metrics
+
+    s = np.round(np.arange(0.05, 0.15, 0.005), 4)
+    smooth = 0.1 + 1.0 * (s - 0.05)
+    jumped = smooth + np.where(s >= 0.1, 0.04, 0.0)
+    for v, want in ((jumped, True), (smooth, False)):
+        mv = np.stack([v, v * 1.001], axis=1)
+        curve = {"sin_theta": s, "regime": np.full(mv.shape, "B"), "steady": np.ones(mv.shape, bool),
+                 "mean_velocity": mv, "velocity_std": 0.1 * mv, "sin_AB_grid": 0.05}
+        m = jump_metrics(curve, 0.1)
+        assert (m["median_ratios"] >= 3) == want
+        assert R.verdict_03([m["median_ratios"]], [float(np.mean(m["at_bc"]))]).verdict == (
+            AGREES if want else DISAGREES if not m["at_bc"].any() else PARTLY)
 
 
 @pytest.mark.parametrize("a, b, c, want", [(0.013, 0.16, 0.26, AGREES), (0.08, 0.16, 0.26, PARTLY),
@@ -50,20 +67,37 @@ def test_04_disorder_velocity(a, b, c, want):
 
 def test_05_disorder_boundaries():
     t = [True] * 4
-    assert R.verdict_05([0.8, 0.9, 1.0, 0.75], t, t).verdict == AGREES
-    assert R.verdict_05([0.2, 0.3, 0.1, 0.0], t, t).verdict == PARTLY
-    assert R.verdict_05([0.8, 0.9, 1.0], [False, False, True], [True] * 3).verdict == PARTLY
-    assert R.verdict_05([0.1, 0.2], [False, False], [True, True]).verdict == DISAGREES
+    assert R.verdict_05(t, t, t).verdict == AGREES
+    # "70 % of the way" to epsilon_max is not "the same": only equality within the brackets
+    v = R.verdict_05([False, True, False, False], t, t, [0.75, 1.0, 0.7, 0.8])
+    assert v.verdict == PARTLY and "1 of 4" in v.note
+    assert R.verdict_05(t[:3], [False, False, True], [True] * 3).verdict == PARTLY
+    assert R.verdict_05([False, False], [False, False], [True, True]).verdict == DISAGREES
     # Phi where a boundary is unknown do not count
-    assert R.verdict_05([0.9], [True, False], [True, False]).verdict == AGREES
+    assert R.verdict_05([True], [True, False], [True, False]).verdict == AGREES
+
+
+def test_05_same_within_the_brackets():
+    from bumpyline.figures.fig04_phase_diagram import claim5_numbers
+
+    def table(ab, err):
+        n = len(ab)
+        return {"sin_theta_AB": np.array(ab), "sin_theta_AB_err": np.full(n, err),
+                "sin_theta_BC": np.full(n, 0.1), "sin_theta_BC_err": np.full(n, err)}
+
+    n = claim5_numbers(table([0.02, 0.03], 0.001), table([0.03, 0.04], 0.001),
+                       table([0.0305, 0.037], 0.001))
+    assert list(n["ab_same"]) == [True, False]  # 0.5e-3 within 2e-3; 3e-3 beyond
 
 
 def test_06_flights():
-    assert R.verdict_06(2e-3, 2.8e-3, 4.4, 1.0).verdict == AGREES
-    v = R.verdict_06(2e-3, 4.3e-3, 4.4, 1.0)
-    assert v.verdict == AGREES and "4.3 mm" in v.note
-    assert R.verdict_06(5e-3, 9e-3, 4.4, 1.0).verdict == PARTLY
-    assert R.verdict_06(5e-3, 9e-3, 1.1, 0.2).verdict == DISAGREES
+    # the share of flights over 3 mm, not the median: 2 % agrees, 12 % partly, 40 % disagrees
+    assert R.verdict_06(0.02, 4.4, 1.0, 2e-3).verdict == AGREES
+    v = R.verdict_06(0.12, 4.4, 1.0, 2e-3)
+    assert v.verdict == PARTLY and "12 %" in v.note
+    assert R.verdict_06(0.40, 4.4, 1.0, 2e-3).verdict == DISAGREES
+    assert R.verdict_06(0.02, 1.1, 0.2, 2e-3).verdict == PARTLY
+    assert R.verdict_06(nan, 4.4, 1.0).verdict == NOT_MEASURED
 
 
 def test_07_normal_velocity():
@@ -83,8 +117,22 @@ def test_08_positive_angles():
 def test_09_peaks():
     assert R.verdict_09([4.1, 4.4, 2.0, math.inf], 1.0).verdict == AGREES
     v = R.verdict_09([0.9, 4.1, 1.0], 1.0)
-    assert v.verdict == PARTLY and "periodic" in v.note
+    assert v.verdict == PARTLY and "outweighs" in v.note
     assert R.verdict_09([0.9, 1.0], -0.5).verdict == DISAGREES
+
+
+def test_09_a_spike_is_not_a_heavy_peak():
+    from bumpyline.figures._common import find_angle_peaks
+
+    rng = np.random.default_rng(3)
+    gm = math.radians(17.9)
+    # a narrow spike at -gamma_max with 10 % of the impacts beside a broad peak with 40 %
+    g = np.concatenate([rng.normal(-gm + math.radians(0.1), math.radians(0.05), 1000),
+                        rng.normal(math.radians(-10), math.radians(1.5), 4000),
+                        rng.uniform(0, gm, 5000)])
+    pk = find_angle_peaks(g, gm)
+    assert pk["edge_ratio"] > 1.5 > pk["edge_weight_ratio"]  # taller, but lighter
+    assert R.verdict_09([pk["edge_weight_ratio"]], 1.0).verdict == PARTLY
 
 
 def test_10_successive_angles():
@@ -95,19 +143,21 @@ def test_10_successive_angles():
     assert "eta^2 = 0.50" in R.verdict_10([0.6, 0.53], [0.04, 0.03], [0.5, 0.4]).measured
 
 
-def test_11_material_counts_its_five_parts():
-    assert R.verdict_11(0.03, 0.01, -1.0, -1.0, 0.05).verdict == AGREES
-    v = R.verdict_11(0.108, 0.011, -1.0, -1.0, 0.10)
-    assert v.verdict == PARTLY and v.numbers["parts"]["a"] is False and "11 %" in v.note
-    assert R.verdict_11(0.2, 0.2, 1.0, -1.0, 0.05).verdict == DISAGREES
+def test_11_material_e_n_and_mu():
+    assert R.verdict_11(0.03, 0.01).verdict == AGREES
+    v = R.verdict_11(0.108, 0.011)
+    assert v.verdict == PARTLY and "11 %" in v.note
+    assert R.verdict_11(0.2, 0.2).verdict == DISAGREES
 
 
-def test_12_rolling_notes_a_systematic_excess():
-    v = R.verdict_12([1.044, 1.059, 1.053], 1.016)
-    assert v.verdict == AGREES and "+5.2 %" in v.note and "path" in v.note
-    assert R.verdict_12([1.005, 0.995], 1.016).note == ""
-    assert R.verdict_12([1.2], 1.016).verdict == PARTLY
-    assert R.verdict_12([1.5], 1.016).verdict == DISAGREES
+def test_12_rolling_judges_the_slip_not_omega_r():
+    # omega-bar R / v̄ = 1.05 says nothing about slip (the path is longer than the line)
+    v = R.verdict_12([0.03, 0.05, 0.04], [1.05, 1.06])
+    assert v.verdict == AGREES and "1.055" in v.measured
+    assert R.verdict_12([0.10, 0.12]).verdict == PARTLY
+    v = R.verdict_12([0.3, 0.4])
+    assert v.verdict == DISAGREES and "slip" in v.note
+    assert R.verdict_12([nan]).verdict == NOT_MEASURED
 
 
 def test_13_model():
@@ -131,22 +181,95 @@ def test_15_sqrt_r(spreads, want):
     assert R.verdict_15(spreads).verdict == want
 
 
-def test_16_tangential():
-    v = R.verdict_16([0.02, 0.06, 0.13])
-    assert v.verdict == AGREES and "13 %" in v.note
-    assert R.verdict_16([0.2, 0.15]).verdict == PARTLY
-    assert R.verdict_16([0.5]).verdict == DISAGREES
+def test_16_tangential_against_negligible():
+    assert R.verdict_16([0.02, 0.03, 0.04]).verdict == AGREES
+    v = R.verdict_16([0.02, 0.066, 0.13])  # the old "small" agreed; "negligible" does not
+    assert v.verdict == PARTLY and "13 %" in v.note
+    assert R.verdict_16([0.2, 0.15]).verdict == DISAGREES
+
+
+def test_17_launch_independence():
+    assert R.verdict_17([0.002, 0.004, 0.01], 2).verdict == AGREES
+    assert R.verdict_17([0.002, 0.004, 0.01], 0).verdict == PARTLY  # no fast launch settled
+    assert R.verdict_17([0.03, 0.06, 0.08], 2).verdict == DISAGREES
+    assert R.verdict_17([], 0).verdict == NOT_MEASURED
+
+
+def test_18_fluctuations_rise():
+    assert R.verdict_18([1.3, 1.25, 1.4, 1.2]).verdict == AGREES
+    assert R.verdict_18([1.05, 1.1, 0.9]).verdict == PARTLY
+    assert R.verdict_18([0.9, 1.0, 0.95]).verdict == DISAGREES
+
+
+def test_19_largest_v_in_b():
+    assert R.verdict_19({"a": 0.21, "b": 0.215, "c": 0.212}).verdict == AGREES
+    assert R.verdict_19({"a": 0.21, "b": 0.23}).verdict == PARTLY
+    assert R.verdict_19({"a": 0.15, "b": 0.23}).verdict == DISAGREES
+
+
+def test_20_mu_and_the_boundaries():
+    assert R.verdict_20([0.025, 0.025, 0.03], [0.1, 0.105, 0.1], 0.005).verdict == AGREES
+    assert R.verdict_20([0.025, 0.035], [0.1, 0.1], 0.005).verdict == PARTLY
+    assert R.verdict_20([0.025, 0.025], [0.08, 0.12], 0.005).verdict == DISAGREES
+
+
+def test_21_eq1_on_other_lines():
+    assert R.verdict_21({"a": 0.01, "b": 0.015}).verdict == AGREES
+    assert R.verdict_21({"a": 0.01, "b": 0.04}).verdict == PARTLY
+    assert R.verdict_21({"a": 0.08}).verdict == DISAGREES
+    assert R.verdict_21({"a": nan}).verdict == NOT_MEASURED
+
+
+def test_22_theta_bc_and_e_n():
+    sg = 0.3077
+    assert R.verdict_22(-1.0, [0.14, 0.12, 0.11, 0.10], sg).verdict == AGREES
+    assert R.verdict_22(0.2, [0.14, 0.10, 0.11, 0.10], sg).verdict == PARTLY
+    assert R.verdict_22(1.0, [0.10, 0.11, 0.12, 0.14], sg).verdict == DISAGREES
+
+
+def test_23_spacing_moves_b():
+    t, f = [True] * 4, [False] * 4
+    assert R.verdict_23(t, t, t, t).verdict == AGREES
+    assert R.verdict_23(t, t, f, t).verdict == PARTLY
+    assert R.verdict_23(f, t, f, t).verdict == DISAGREES
+
+
+def test_24_intermittent_braking():
+    assert R.verdict_24([2.0, 3.0, 0.0], [0.0, 0.0, 0.0]).verdict == AGREES
+    assert R.verdict_24([2.0, 3.0], [1.0, 0.0]).verdict == PARTLY
+    assert R.verdict_24([0.0, 0.0, 0.5], [0.0, 0.0, 0.0]).verdict == DISAGREES
+    assert R.verdict_24([nan], [nan]).verdict == NOT_MEASURED
+
+
+def test_24_excursions_count_a_burst_that_brakes_again():
+    from bumpyline.figures.fig02_velocity_vs_inclination import excursions
+
+    from test_analysis import _synthetic
+
+    k = np.arange(400)
+    steady = np.full(len(k), 0.2)
+    burst = np.where((k % 100 >= 50) & (k % 100 < 60), 0.3, 0.19)
+    assert excursions(_synthetic(steady))["per_100"] == 0.0
+    assert excursions(_synthetic(burst, vx0=0.19))["per_100"] > 0.5
+
+
+def test_25_26_e_n():
+    assert R.verdict_25(-1.0).verdict == AGREES and R.verdict_25(-0.2).verdict == PARTLY
+    assert R.verdict_25(0.8).verdict == DISAGREES
+    assert R.verdict_26(0.05).verdict == AGREES and R.verdict_26(0.2).verdict == PARTLY
+    assert R.verdict_26(0.5).verdict == DISAGREES
 
 
 def test_evaluate_without_data_measures_nothing():
     vs = R.evaluate({})
-    assert [v.number for v in vs] == list(range(1, 17))
+    assert [v.number for v in vs] == list(range(1, 27))
     assert all(v.verdict == NOT_MEASURED for v in vs)
 
 
-def test_claims_are_the_issues_sixteen():
-    assert sorted(R.CLAIMS) == list(range(1, 17))
+def test_claims_are_the_papers_and_the_added_ones():
+    assert sorted(R.CLAIMS) == list(range(1, 27))
     assert "4 cm/s" in R.CLAIMS[2][0] and "sqrt(r)" in R.CLAIMS[15][0]
+    assert "negligible" in R.CLAIMS[16][0] and "intermittently" in R.CLAIMS[24][0]
 
 
 def _fake_module(tmp_path):
@@ -179,7 +302,7 @@ def test_write_report_embeds_figures_and_lists_disagreements(tmp_path):
 
 
 def test_verdict_to_dict_is_json_ready():
-    v = R.verdict_12([1.05, np.float64(1.04)], 1.016)
+    v = R.verdict_12([0.05, np.float64(0.04)], [1.016])
     json.dumps(v.to_dict(), allow_nan=False)
     v = R.verdict_15([nan])
     json.dumps(v.to_dict(), allow_nan=False)

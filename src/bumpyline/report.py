@@ -26,7 +26,7 @@ import numpy as np
 from ._json import jsonable
 
 __all__ = ["Verdict", "CLAIMS", "evaluate", "write_report", "AGREES", "PARTLY", "DISAGREES",
-           "NOT_MEASURED"] + [f"verdict_{i:02d}" for i in range(1, 17)]
+           "NOT_MEASURED"] + [f"verdict_{i:02d}" for i in range(1, 27)]
 
 #: The four verdicts a claim can get.
 AGREES = "agrees"
@@ -34,15 +34,16 @@ PARTLY = "partly agrees"
 DISAGREES = "disagrees"
 NOT_MEASURED = "not measured"
 
-#: The claims, as the paper makes them (issue 4), and the figure each is measured on.
+#: The claims, as the paper makes them, and the figure each is measured on.
 CLAIMS = {
     1: ("A steady state is reached after only a few line balls (region B).", "2"),
     2: ("v0(Phi) in eq. (1) is of the order of 4 cm/s.", "3"),
-    3: ("v̄ jumps at theta_BC; above it v̄ depends on the launch velocity.", "2"),
+    3: ("v̄ jumps at theta_BC (\"suddenly shoots up\").", "2"),
     4: ("A disordered line with epsilon_max = 0.2 gives about the v̄ of a regular line with "
         "epsilon = 0.1.", "3"),
-    5: ("theta_AB of the disordered line (epsilon_max) is close to that of the regular line with "
-        "epsilon = epsilon_max; theta_BC lies between those of epsilon = 0 and epsilon_max.", "4"),
+    5: ("theta_AB of the disordered line (epsilon_max) is the same as that of the regular line "
+        "with epsilon = epsilon_max; theta_BC lies between those of epsilon = 0 and "
+        "epsilon_max.", "4"),
     6: ("Flights between impacts cover less than 3 mm; the ball hits every line ball several "
         "times.", "6"),
     7: ("Normal impact velocities are largest for gamma < 0 and go to nearly zero as gamma "
@@ -51,17 +52,27 @@ CLAIMS = {
     9: ("A pronounced peak at -gamma_max; the other peaks for gamma < 0 move toward zero as "
         "theta grows.", "7, 8"),
     10: ("Successive impact angles are strongly correlated, also on the disordered line.", "9"),
-    11: ("v̄ hardly depends on e_n or mu; lower e_n gives a slightly higher v̄; theta_BC moves to "
-         "larger theta as e_n decreases; theta_AB is hardly affected by e_n.", "11"),
-    12: ("On average the ball rolls without slipping: omega-bar R is close to v̄.", "11"),
+    11: ("v̄ hardly depends on e_n or mu.", "11"),
+    12: ("On average the ball rolls without slipping.", "11"),
     13: ("The e_n = 0 model is closest to the e_n = 0.1 simulations and still a good "
          "approximation at 0.5 and 0.7.", "12"),
     14: ("Eq. (phase) is a lower limit for theta_AB and good for large Phi.", "13"),
     15: ("v̄ scales as sqrt(r) at fixed Phi and epsilon.", "14"),
-    16: ("The energy dissipated by the tangential force is small beside that of the normal "
-         "force.", "11"),
+    16: ("The energy dissipated by the tangential force is negligible beside that of the "
+         "normal force.", "11"),
+    17: ("Below theta_BC, v̄ does not depend on the initial velocity of the ball.", "2"),
+    18: ("At theta_BC the fluctuations of v_x increase significantly.", "2"),
+    19: ("The largest v̄ in region B depends only on Phi, not on the arrangement of the line.",
+         "3"),
+    20: ("mu does not change the phase boundaries.", "11"),
+    21: ("Eq. (1) describes v̄ in region B also for epsilon > 0 and the disordered line.", "3"),
+    22: ("theta_BC moves to larger theta as e_n decreases, towards the static angle "
+         "gamma_max.", "11"),
+    23: ("Region B moves to larger theta with the spacing of the line.", "4"),
+    24: ("Near theta_BC the ball is intermittently accelerated and braked.", "2"),
+    25: ("A lower e_n gives a slightly higher v̄.", "11"),
+    26: ("theta_AB is hardly affected by e_n.", "11"),
 }
-
 
 @dataclass
 class Verdict:
@@ -118,10 +129,12 @@ def verdict_01(settle_line_balls) -> Verdict:
 
 
 def verdict_02(v0_values, v0_errors=None) -> Verdict:
-    """v0 of order 4 cm/s: every fitted v0, within one standard error of the fit, inside a
-    factor 2 of 4 cm/s, [2, 8] cm/s (agrees); inside a factor 4, [1, 16] cm/s (partly)."""
-    crit = ("every v0 (within its standard error) in [2, 8] cm/s: agrees; in [1, 16] cm/s: "
-            "partly")
+    """v0 "of the order of 4 cm/s": every fitted v0, within one standard error of the fit,
+    inside a factor 2 of 4 cm/s, [2, 8] cm/s (agrees: the strict reading of "of the order
+    of"); inside half a decade, [1.26, 12.6] cm/s (partly: the loose reading); else
+    disagrees."""
+    crit = ("every v0 (within its standard error) in [2, 8] cm/s (a factor 2): agrees; in "
+            "[1.26, 12.6] cm/s (half a decade): partly")
     v0 = _arr(v0_values) * 100.0
     err = np.zeros_like(v0) if v0_errors is None else np.nan_to_num(_arr(v0_errors) * 100.0)
     ok = np.isfinite(v0)
@@ -132,19 +145,22 @@ def verdict_02(v0_values, v0_errors=None) -> Verdict:
     def inside(lo, hi):
         return bool(np.all((v0 + err >= lo) & (v0 - err <= hi)))
 
-    v = AGREES if inside(2, 8) else PARTLY if inside(1, 16) else DISAGREES
+    v = AGREES if inside(2, 8) else PARTLY if inside(4 / 10 ** 0.5, 4 * 10 ** 0.5) else DISAGREES
     note = "" if v == AGREES else (f"Fitted v0 ranges over {v0.min():.1f}-{v0.max():.1f} cm/s.")
     return _v(2, v, "v0 = " + ", ".join(f"{x:.1f} ± {e:.1f}" for x, e in zip(v0, err)) + " cm/s",
               crit, float(np.mean(v0)) / 100, note, v0_cm_s=v0, v0_err_cm_s=err)
 
 
-def verdict_03(jump_ratios, dependent_fractions) -> Verdict:
-    """Jump at theta_BC: the median (over Phi) largest step of v̄ near theta_BC is >= 3 times
-    the typical step in region B, and the median share of launch-dependent inclinations just
-    above theta_BC is >= 0.5.  Both: agrees; one: partly."""
-    crit = ("median jump >= 3 x the typical step in B, and launch-dependent at >= 50 % of the "
-            "points up to 0.03 above theta_BC: agrees; one of the two: partly")
-    j, f = _finite(jump_ratios), _finite(dependent_fractions)
+def verdict_03(jump_ratios, jump_at_bc) -> Verdict:
+    """v̄ jumps at theta_BC, on each launch's own curve: the largest rise of its settled v̄
+    between neighbouring grid points, above the middle of region B, over the median step
+    there.  Agrees: the median (over Phi) of the launches' median ratio is >= 3 *and* the
+    largest rise lies within 0.03 of theta_BC for at least half of the launches at the median
+    Phi; partly: one of the two; disagrees: neither.  The ratio is independent of how theta_BC
+    was found (the flights): a curve without a jump gives a ratio near 1-2."""
+    crit = ("median jump >= 3 x the typical step of each launch's v̄, and the jump within 0.03 "
+            "of theta_BC for >= half the launches: agrees; one of the two: partly")
+    j, f = _finite(jump_ratios), _finite(jump_at_bc)
     if len(j) == 0 or len(f) == 0:
         return _missing(3, "no theta_BC on the grid")
     mj, mf = float(np.median(j)), float(np.median(f))
@@ -152,12 +168,15 @@ def verdict_03(jump_ratios, dependent_fractions) -> Verdict:
     v = AGREES if all(ok) else PARTLY if any(ok) else DISAGREES
     note = ""
     if not ok[0]:
-        note += f"The step of v̄ at theta_BC is only {mj:.1f} x the typical one. "
+        note += (f"The largest rise of v̄ on a launch's curve is only {mj:.1f} x its typical "
+                 "step: a steeper rise, not a jump. ")
     if not ok[1]:
-        note += f"Above theta_BC the launches agree at {100 * (1 - mf):.0f} % of the points."
-    return _v(3, v, f"jump {', '.join(f'{x:.1f}' for x in j)} x the typical step; "
-              f"launch-dependent above theta_BC at {', '.join(f'{100 * x:.0f}' for x in f)} % of "
-              "the points", crit, mj, note.strip(), jump_ratios=j, dependent_fractions=f)
+        note += (f"The largest rise lies at theta_BC for only {100 * mf:.0f} % of the launches "
+                 "(median over Phi).")
+    return _v(3, v, f"largest rise {', '.join(f'{x:.1f}' for x in j)} x the typical step "
+              f"(median over the launches, per Phi); at theta_BC for "
+              f"{', '.join(f'{100 * x:.0f}' for x in f)} % of the launches", crit, mj,
+              note.strip(), jump_ratios=j, at_bc=f)
 
 
 def verdict_04(dis_vs_eps01, dis_vs_eps0, dis_vs_eps02) -> Verdict:
@@ -177,51 +196,57 @@ def verdict_04(dis_vs_eps01, dis_vs_eps0, dis_vs_eps02) -> Verdict:
               f"epsilon = 0.2: {100 * c:.1f} %)", crit, a, note, to_eps01=a, to_eps0=b, to_eps02=c)
 
 
-def verdict_05(ab_fraction, bc_between, bc_finite) -> Verdict:
-    """Disordered boundaries: AB -- the median over Phi of (AB_dis - AB_0)/(AB_0.2 - AB_0) is
-    >= 0.7 (close to epsilon_max); BC -- BC_dis lies between BC_0 and BC_0.2 (within the
-    brackets) at >= 75 % of the Phi where all three are known.  Both: agrees; one: partly."""
-    crit = ("median AB fraction (0 = epsilon 0, 1 = epsilon_max) >= 0.7, and BC between at >= 75 % "
-            "of Phi: agrees; one of the two: partly")
-    fr = _finite(ab_fraction)
+def verdict_05(ab_same, bc_between, bc_finite, ab_fraction=None) -> Verdict:
+    """Disordered boundaries: AB -- the disordered line's theta_AB equals that of
+    epsilon = epsilon_max within the two searches' brackets at >= 75 % of the Phi ("the same
+    effect"); BC -- BC_dis lies between BC_0 and BC_0.2 (within the brackets) at >= 75 % of
+    the Phi where all three are known.  Both: agrees; one: partly; none: disagrees."""
+    crit = ("AB_dis = AB(epsilon_max) within the brackets at >= 75 % of Phi, and BC_dis "
+            "between BC_0 and BC_0.2 at >= 75 % of Phi: agrees; one of the two: partly")
+    same = np.asarray(ab_same, dtype=bool).ravel()
     between = np.asarray(bc_between, dtype=bool).ravel()
     known = np.asarray(bc_finite, dtype=bool).ravel()
-    if len(fr) == 0:
+    if len(same) == 0:
         return _missing(5, "no phase boundaries")
-    mfr = float(np.median(fr))
+    s_share = float(same.mean())
     share = float(between[known].mean()) if known.any() else math.nan
-    ok = [mfr >= 0.7, math.isfinite(share) and share >= 0.75]
+    ok = [s_share >= 0.75, math.isfinite(share) and share >= 0.75]
     v = AGREES if all(ok) else PARTLY if any(ok) else DISAGREES
     note = ""
+    fr = _finite(ab_fraction) if ab_fraction is not None else np.empty(0)
     if not ok[0]:
-        note += f"theta_AB of the disordered line is only {mfr:.2f} of the way to epsilon_max. "
+        note += (f"theta_AB of the disordered line equals that of epsilon_max within the "
+                 f"search resolution at {int(same.sum())} of {len(same)} Phi only"
+                 + (f" (median fraction of the way from epsilon 0 to epsilon_max "
+                    f"{float(np.median(fr)):.2f})" if len(fr) else "") + ". ")
     if not ok[1]:
         note += (f"theta_BC of the disordered line lies between the regular ones at "
                  f"{int(between[known].sum())} of {int(known.sum())} Phi only.")
-    return _v(5, v, f"AB fraction {', '.join(f'{x:.2f}' for x in fr)} (median {mfr:.2f}); BC "
-              f"between at {int(between[known].sum())} of {int(known.sum())} Phi", crit, mfr,
-              note.strip(), ab_fraction=fr, bc_share_between=share)
+    return _v(5, v, f"AB the same as epsilon_max at {int(same.sum())} of {len(same)} Phi; BC "
+              f"between at {int(between[known].sum())} of {int(known.sum())} Phi", crit,
+              s_share, note.strip(), ab_same_share=s_share, bc_share_between=share)
 
 
-def verdict_06(distance_median, distance_p95, impacts_per_ball, share_hit_twice) -> Verdict:
-    """Short flights, several hits per ball: the median flight distance is < 3 mm, there are
-    >= 2 impacts per line ball and >= 90 % of the line balls are hit at least twice (agrees);
-    some of these (partly).  The 95th percentile is reported beside."""
-    crit = ("median flight < 3 mm, >= 2 impacts per line ball, >= 90 % of the line balls hit "
-            "twice: agrees; some: partly")
-    dm, dp, ipb, sh = (float(x) for x in (distance_median, distance_p95, impacts_per_ball,
-                                          share_hit_twice))
-    if not math.isfinite(dm):
+def verdict_06(share_over_3mm, impacts_per_ball, share_hit_twice, distance_median=math.nan
+               ) -> Verdict:
+    """Flights under 3 mm, several hits per ball: the share of flights longer than 3 mm (as
+    projectiles, `bumpyline.analysis.flights`) is <= 5 %, with >= 2 impacts per line ball and
+    >= 90 % of the line balls hit at least twice (agrees); the share <= 20 % (partly); else
+    disagrees.  The median alone would pass a distribution half of whose flights were longer."""
+    crit = ("<= 5 % of the flights longer than 3 mm, >= 2 impacts per line ball, >= 90 % of "
+            "the line balls hit twice: agrees; <= 20 % longer: partly")
+    sh3, ipb, sh = (float(x) for x in (share_over_3mm, impacts_per_ball, share_hit_twice))
+    if not math.isfinite(sh3):
         return _missing(6, "no flights")
-    ok = [dm < 3e-3, ipb >= 2.0, sh >= 0.9]
-    v = AGREES if all(ok) else PARTLY if any(ok) else DISAGREES
-    note = ""
-    if dp >= 3e-3:
-        note = (f"Typical flights are short (median {1e3 * dm:.1f} mm), but 5 % of them are longer "
-                f"than {1e3 * dp:.1f} mm, i.e. beyond the paper's 3 mm.")
-    return _v(6, v, f"flight distance median {1e3 * dm:.2f} mm, 95th percentile {1e3 * dp:.2f} mm; "
-              f"{ipb:.1f} impacts per line ball; {100 * sh:.0f} % of the line balls hit twice or "
-              "more", crit, dm, note, distance_p95=dp, impacts_per_ball=ipb)
+    hits = ipb >= 2.0 and sh >= 0.9
+    v = AGREES if sh3 <= 0.05 and hits else PARTLY if sh3 <= 0.20 else DISAGREES
+    note = "" if v == AGREES else (
+        f"{100 * sh3:.0f} % of the flights are longer than 3 mm"
+        + ("" if hits else "; not every line ball is hit twice") + ".")
+    return _v(6, v, f"{100 * sh3:.1f} % of the flights longer than 3 mm (median "
+              f"{1e3 * float(distance_median):.2f} mm); {ipb:.1f} impacts per line ball; "
+              f"{100 * sh:.0f} % of the line balls hit twice or more", crit, sh3, note,
+              impacts_per_ball=ipb)
 
 
 def verdict_07(mean_vn_negative, mean_vn_positive, near_max_ratio) -> Verdict:
@@ -263,14 +288,15 @@ def verdict_08(fractions_positive_in_B) -> Verdict:
               float(np.min(f)), note, fractions=f)
 
 
-def verdict_09(edge_ratios_in_B, peak1_rho) -> Verdict:
-    """Peaks: (i) the -gamma_max peak is pronounced -- at least 1.5 times higher than any other
-    peak at gamma < 0 -- in >= 75 % of the region-B distributions; (ii) the first
-    distinguishable peak moves towards zero with theta, Spearman rho >= 0.5.  Both: agrees;
-    one: partly."""
-    crit = ("-gamma_max peak >= 1.5 x the next at gamma < 0 in >= 75 % of the B runs, and Spearman "
-            "rho(sin theta, peak 1) >= 0.5: agrees; one of the two: partly")
-    e = _arr(edge_ratios_in_B)
+def verdict_09(edge_weight_ratios_in_B, peak1_rho) -> Verdict:
+    """Peaks: (i) the -gamma_max peak is pronounced -- its integrated weight (the impacts within
+    its full width at half prominence) at least 1.5 times that of any other peak at
+    gamma < 0 -- in >= 75 % of the region-B distributions (bin heights would favour a spike);
+    (ii) the first distinguishable peak moves towards zero with theta, Spearman rho >= 0.5.
+    Both: agrees; one: partly."""
+    crit = ("-gamma_max peak's weight >= 1.5 x the next at gamma < 0 in >= 75 % of the B runs, "
+            "and Spearman rho(sin theta, peak 1) >= 0.5: agrees; one of the two: partly")
+    e = _arr(edge_weight_ratios_in_B)
     e = e[~np.isnan(e)]
     rho = float(peak1_rho)
     if len(e) == 0 and not math.isfinite(rho):
@@ -280,14 +306,13 @@ def verdict_09(edge_ratios_in_B, peak1_rho) -> Verdict:
     v = AGREES if all(ok) else PARTLY if any(ok) else DISAGREES
     note = ""
     if not ok[0]:
-        note += (f"The -gamma_max peak is pronounced (>= 1.5 x the next) in only "
-                 f"{100 * share:.0f} % of the B runs: in the middle of region B the motion is "
-                 "periodic, every impact angle is hit once per line ball, and all peaks have the "
-                 "same weight; -gamma_max stands out only towards theta_BC. ")
+        note += (f"The -gamma_max peak outweighs the others (>= 1.5 x) in only "
+                 f"{100 * share:.0f} % of the B runs.")
     if not ok[1]:
-        note += f"The first peak does not move towards zero (rho = {rho:.2f})."
-    return _v(9, v, f"-gamma_max peak pronounced in {100 * share:.0f} % of {len(e)} B runs; peak 1 "
-              f"rho = {rho:.2f}", crit, share, note.strip(), edge_share=share, peak1_rho=rho)
+        note += f" The first peak does not move towards zero (rho = {rho:.2f})."
+    return _v(9, v, f"-gamma_max peak pronounced (by weight) in {100 * share:.0f} % of {len(e)} "
+              f"B runs; peak 1 rho = {rho:.2f}", crit, share, note.strip(), edge_share=share,
+              peak1_rho=rho)
 
 
 def verdict_10(U, U_shuffled, eta2=None) -> Verdict:
@@ -309,55 +334,43 @@ def verdict_10(U, U_shuffled, eta2=None) -> Verdict:
               f"{', '.join(f'{x:.2f}' for x in s)}){e}", crit, float(np.min(u)), note, U=u)
 
 
-def verdict_11(e_n_mean_spread, mu_mean_spread, rho_v_e_n, rho_bc_e_n, ab_rel_spread) -> Verdict:
-    """Material insensitivity, five parts: (a) mean relative spread of v̄ over e_n <= 5 %,
-    (b) over mu <= 5 %, (c) v̄ falls with e_n (median Spearman rho < 0), (d) theta_BC falls
-    with e_n (rho < 0), (e) relative spread of sin theta_AB over e_n <= 15 %.  All: agrees;
-    at least three: partly."""
-    crit = ("(a) v̄ spread over e_n <= 5 %, (b) over mu <= 5 %, (c) rho(e_n, v̄) < 0, "
-            "(d) rho(e_n, theta_BC) < 0, (e) spread of theta_AB over e_n <= 15 %: all: agrees; "
-            ">= 3: partly")
-    a, b, c, d, e = (float(x) for x in (e_n_mean_spread, mu_mean_spread, rho_v_e_n, rho_bc_e_n,
-                                        ab_rel_spread))
-    parts = {"a": a <= 0.05, "b": b <= 0.05, "c": c < 0, "d": d < 0, "e": e <= 0.15}
-    n = sum(parts.values())
-    v = AGREES if n == 5 else PARTLY if n >= 3 else DISAGREES
+def verdict_11(e_n_mean_spread, mu_mean_spread) -> Verdict:
+    """v̄ hardly depends on e_n or mu: the mean relative spread of v̄ over e_n = 0.4-0.8, and
+    over mu = 0.1-1, at the inclinations in region B for all, each <= 5 % (agrees); one of
+    the two (partly); neither (disagrees)."""
+    crit = "spread of v̄ over e_n <= 5 % and over mu <= 5 %: agrees; one of the two: partly"
+    a, b = float(e_n_mean_spread), float(mu_mean_spread)
+    if not (math.isfinite(a) or math.isfinite(b)):
+        return _missing(11, "no common region B")
+    ok = [a <= 0.05, b <= 0.05]
+    v = AGREES if all(ok) else PARTLY if any(ok) else DISAGREES
     notes = []
-    if not parts["a"]:
-        notes.append(f"v̄ changes by {100 * a:.0f} % on average over e_n = 0.4-0.8 (in the "
-                     "direction the paper says): more than 'very small'.")
-    if not parts["b"]:
+    if not ok[0]:
+        notes.append(f"v̄ changes by {100 * a:.0f} % on average over e_n = 0.4-0.8: more than "
+                     "'very small'.")
+    if not ok[1]:
         notes.append(f"v̄ changes by {100 * b:.0f} % over mu.")
-    if not parts["c"]:
-        notes.append("Lower e_n does not give a higher v̄.")
-    if not parts["d"]:
-        notes.append("theta_BC does not move to larger theta as e_n decreases.")
-    if not parts["e"]:
-        notes.append(f"theta_AB changes by {100 * e:.0f} % over e_n.")
-    return _v(11, v, f"(a) {100 * a:.1f} %, (b) {100 * b:.1f} %, (c) rho = {c:.2f}, (d) rho = "
-              f"{d:.2f}, (e) {100 * e:.0f} %", crit, float(n), " ".join(notes),
-              parts={k: bool(x) for k, x in parts.items()})
+    return _v(11, v, f"spread of v̄ over e_n {100 * a:.1f} %, over mu {100 * b:.1f} %", crit,
+              max(a, b), " ".join(notes))
 
 
-def verdict_12(omega_ratio, geometric_ratio) -> Verdict:
-    """Rolling without slip on average: mean omega-bar R / v̄ within 10 % of 1 (agrees; the
-    note says by how much and in which direction it misses 1 when that exceeds 2 %)."""
-    crit = "|mean omega-bar R / v̄ - 1| <= 0.10: agrees; <= 0.25: partly"
-    r = _finite(omega_ratio)
+def verdict_12(slip_ratios, omega_ratio=None) -> Verdict:
+    """Rolling without slip on average: the median, over the settled B runs of Fig. 11b, of
+    the rms slip velocity of the surfaces in contact (`Measurement.slip_velocity`) over v̄ is
+    <= 5 % (agrees), <= 15 % (partly).  omega-bar R / v̄ is reported beside: it exceeds 1 by
+    the path length over the line balls, whatever the slip."""
+    crit = "median rms slip in contact <= 5 % of v̄: agrees; <= 15 %: partly"
+    r = _finite(slip_ratios)
     if len(r) == 0:
         return _missing(12)
-    m = float(np.mean(r))
-    dev = abs(m - 1)
-    v = AGREES if dev <= 0.10 else PARTLY if dev <= 0.25 else DISAGREES
-    note = ""
-    if dev > 0.02:
-        note = (f"omega-bar R is systematically {100 * (m - 1):+.1f} % off v̄ (range "
-                f"{100 * (r.min() - 1):+.1f} to {100 * (r.max() - 1):+.1f} %): close, not equal. "
-                "Rolling without slip makes omega R the speed along the path over the line balls, "
-                "which is longer than the line (rolling over arcs alone gives "
-                f"gamma_max/sin gamma_max = {float(geometric_ratio):.3f}; the bounces add to it).")
-    return _v(12, v, f"omega-bar R / v̄ = {m:.3f} (min {r.min():.3f}, max {r.max():.3f})", crit, m,
-              note, geometric=float(geometric_ratio))
+    m, mx = float(np.median(r)), float(np.max(r))
+    v = AGREES if m <= 0.05 else PARTLY if m <= 0.15 else DISAGREES
+    om = _finite(omega_ratio) if omega_ratio is not None else np.empty(0)
+    note = "" if v == AGREES else (f"The surfaces slip at a median {100 * m:.0f} % of v̄ in "
+                                   "contact.")
+    extra = f"; omega-bar R / v̄ = {float(np.mean(om)):.3f}" if len(om) else ""
+    return _v(12, v, f"rms slip in contact {100 * m:.1f} % of v̄ (median; largest "
+              f"{100 * mx:.1f} %){extra}", crit, m, note, max=mx)
 
 
 def verdict_13(deviation_by_e_n: Mapping[float, float]) -> Verdict:
@@ -426,20 +439,193 @@ def verdict_15(spreads) -> Verdict:
 
 
 def verdict_16(tangential_shares) -> Verdict:
-    """Tangential dissipation small: the median share of the dissipated energy due to the
-    tangential force over the steady region-B runs is <= 10 % (agrees), <= 25 % (partly)."""
-    crit = "median tangential share <= 10 %: agrees; <= 25 %: partly"
+    """Tangential dissipation "negligible": the median share of the dissipated energy due to
+    the tangential force over the steady region-B runs is <= 5 % and the largest <= 10 %
+    (agrees: negligible); the median <= 10 % (partly: small, not negligible); else disagrees."""
+    crit = ("median tangential share <= 5 % and largest <= 10 %: agrees (negligible); median "
+            "<= 10 %: partly")
     s = _finite(tangential_shares)
     if len(s) == 0:
         return _missing(16)
     med, mx = float(np.median(s)), float(np.max(s))
-    v = AGREES if med <= 0.10 else PARTLY if med <= 0.25 else DISAGREES
-    note = ""
-    if mx > 0.10:
-        note = (f"Small, not negligible: the tangential force takes a median {100 * med:.1f} % of "
-                f"the dissipated energy, up to {100 * mx:.0f} % near theta_AB.")
+    v = AGREES if med <= 0.05 and mx <= 0.10 else PARTLY if med <= 0.10 else DISAGREES
+    note = "" if v == AGREES else (
+        f"Small, not negligible: the tangential force takes a median {100 * med:.1f} % of the "
+        f"dissipated energy, up to {100 * mx:.0f} %.")
     return _v(16, v, f"median {100 * med:.1f} % (range {100 * s.min():.1f}-{100 * mx:.1f} %) over "
               f"{len(s)} runs", crit, med, note, median=med, max=mx)
+
+
+def verdict_17(spreads, with_fast) -> Verdict:
+    """v̄ independent of the launch below theta_BC: over the region-B inclinations with two or
+    more settled launches, the median relative spread of their v̄ is <= 1 % and the 95th
+    percentile <= 3 %, and a fast launch (above 3 x v̄) settled at some of them (agrees); the
+    same without any fast launch settled (partly: not tested with fast launches); else
+    disagrees."""
+    crit = ("median spread of the settled v̄ over the launches <= 1 %, 95th percentile <= 3 %, "
+            "fast launches among them: agrees; without fast launches: partly")
+    s = _finite(spreads)
+    if len(s) == 0:
+        return _missing(17, "no inclination with two settled launches")
+    med, p95 = float(np.median(s)), float(np.percentile(s, 95))
+    same = med <= 0.01 and p95 <= 0.03
+    v = AGREES if same and with_fast else PARTLY if same else DISAGREES
+    note = "" if v == AGREES else (
+        "No fast launch settled in region B on these lines: tested with slow launches only."
+        if same else f"The settled launches' v̄ differ by a median {100 * med:.1f} % "
+        f"(95th percentile {100 * p95:.1f} %) below theta_BC.")
+    return _v(17, v, f"median spread {100 * med:.2f} %, 95th percentile {100 * p95:.2f} % over "
+              f"{len(s)} inclinations, {int(with_fast)} with a settled fast launch", crit, med,
+              note)
+
+
+def verdict_18(spread_rises) -> Verdict:
+    """The v_x fluctuations rise at theta_BC: sigma/v̄ of each launch's settled points within
+    0.03 above theta_BC over that within 0.03 below it; the median over the launches is
+    >= 1.15 at >= 75 % of the Phi (agrees), above 1 at >= half (partly), else disagrees."""
+    crit = "sigma/v̄ x >= 1.15 across theta_BC at >= 75 % of Phi: agrees; > 1 at half: partly"
+    r = _finite(spread_rises)
+    if len(r) == 0:
+        return _missing(18, "no settled launches on both sides of theta_BC")
+    big, up = float(np.mean(r >= 1.15)), float(np.mean(r > 1.0))
+    v = AGREES if big >= 0.75 else PARTLY if up >= 0.5 else DISAGREES
+    note = "" if v == AGREES else (f"The relative fluctuation of v_x rises across theta_BC by "
+                                   f"{', '.join(f'{x:.2f}' for x in r)} x only.")
+    return _v(18, v, "sigma/v̄ across theta_BC x " + ", ".join(f"{x:.2f}" for x in r), crit,
+              float(np.median(r)), note)
+
+
+def verdict_19(max_v_by_line) -> Verdict:
+    """The largest v̄ in region B depends only on Phi: the relative spread (max - min) / mean of
+    the largest v̄ in region B over the four lines of Fig. 3b (epsilon = 0, 0.1, 0.2,
+    disordered) at Phi = 2.25 is <= 5 % (agrees), <= 10 % (partly)."""
+    crit = "spread of the largest v̄ in B over the lines <= 5 %: agrees; <= 10 %: partly"
+    vals = {k: float(x) for k, x in max_v_by_line.items() if math.isfinite(float(x))}
+    if len(vals) < 2:
+        return _missing(19)
+    a = np.array(list(vals.values()))
+    sp = float((a.max() - a.min()) / a.mean())
+    v = AGREES if sp <= 0.05 else PARTLY if sp <= 0.10 else DISAGREES
+    note = "" if v == AGREES else f"The largest v̄ in B differs by {100 * sp:.0f} % between the lines."
+    return _v(19, v, ", ".join(f"{k}: {x:.3f} m/s" for k, x in vals.items())
+              + f" (spread {100 * sp:.1f} %)", crit, sp, note)
+
+
+def verdict_20(ab_by_mu, bc_by_mu, grid_step) -> Verdict:
+    """mu does not change the phase boundaries: theta_AB and theta_BC on the grid of each mu's
+    curve (Fig. 11b, mu = 0.1-1) span at most one grid step each (agrees), at most two
+    (partly).  On the grid, not by a search: the resolution is the grid step."""
+    crit = ("theta_AB and theta_BC over mu within one grid step: agrees; two steps: partly")
+    ab, bc = _finite(ab_by_mu), _finite(bc_by_mu)
+    if len(ab) < 2:
+        return _missing(20)
+    h = float(grid_step)
+    span = max(float(np.ptp(ab)), float(np.ptp(bc)) if len(bc) >= 2 else 0.0)
+    v = AGREES if span <= h * 1.001 else PARTLY if span <= 2.001 * h else DISAGREES
+    note = "" if v == AGREES else (f"The boundaries move by {span:.3g} in sin theta over mu "
+                                   f"({span / h:.0f} grid steps).")
+    return _v(20, v, f"theta_AB spans {float(np.ptp(ab)):.3g}, theta_BC "
+              f"{float(np.ptp(bc)) if len(bc) >= 2 else math.nan:.3g} in sin theta over mu "
+              f"(grid step {h:g}; theta_BC found for {len(bc)} of {len(ab)} mu)", crit, span,
+              note)
+
+
+def verdict_21(rel_rms_by_line) -> Verdict:
+    """Eq. (1) for epsilon > 0 and the disordered line: the rms residual of the fit, over the
+    mean v̄ of the curve, is <= 2 % for every line of Fig. 3b (agrees), <= 5 % (partly)."""
+    crit = "rms residual of eq. (1) <= 2 % of v̄ on every line: agrees; <= 5 %: partly"
+    vals = {k: float(x) for k, x in rel_rms_by_line.items() if math.isfinite(float(x))}
+    if not vals:
+        return _missing(21, "no fit")
+    worst = max(vals.values())
+    v = AGREES if worst <= 0.02 else PARTLY if worst <= 0.05 else DISAGREES
+    note = "" if v == AGREES else f"Eq. (1) misses by up to {100 * worst:.1f} % (rms) on a line."
+    return _v(21, v, ", ".join(f"{k}: {100 * x:.1f} %" for k, x in vals.items()), crit, worst,
+              note)
+
+
+def verdict_22(rho_bc_e_n, bc_by_e_n, sin_gamma_max) -> Verdict:
+    """theta_BC moves to larger theta as e_n falls, towards gamma_max: Spearman rho(e_n,
+    theta_BC) <= -0.5 over e_n = 0.4-0.8, and theta_BC at the lowest e_n closer to
+    gamma_max than at the highest (agrees); one of the two (partly)."""
+    crit = ("rho(e_n, theta_BC) <= -0.5 and theta_BC at the lowest e_n nearer gamma_max: agrees; "
+            "one: partly")
+    bc = _arr(bc_by_e_n)
+    rho = float(rho_bc_e_n)
+    if not np.isfinite(bc).any():
+        return _missing(22, "no theta_BC")
+    ok1 = math.isfinite(rho) and rho <= -0.5
+    ok2 = (math.isfinite(bc[0]) and math.isfinite(bc[-1])
+           and abs(float(sin_gamma_max) - bc[0]) < abs(float(sin_gamma_max) - bc[-1]))
+    v = AGREES if ok1 and ok2 else PARTLY if ok1 or ok2 else DISAGREES
+    note = "" if v == AGREES else ("theta_BC does not move up as e_n falls." if not ok1 else
+                                   "theta_BC does not approach gamma_max as e_n falls.")
+    return _v(22, v, f"rho(e_n, theta_BC) = {rho:.2f}; sin theta_BC "
+              + ", ".join(f"{x:.4f}" for x in bc) + f" (e_n up); sin gamma_max = "
+              f"{float(sin_gamma_max):.3f}", crit, rho, note)
+
+
+def verdict_23(ab_up, ab_known, bc_up, bc_known) -> Verdict:
+    """Region B moves to larger theta with the spacing: theta_AB of epsilon = 0.2 above that of
+    epsilon = 0 beyond both brackets at >= 75 % of the Phi, and theta_BC the same (agrees);
+    one of the two (partly)."""
+    crit = "AB and BC of epsilon = 0.2 above those of epsilon = 0 at >= 75 % of Phi: agrees; one: partly"
+    au, ak = np.asarray(ab_up, bool), np.asarray(ab_known, bool)
+    bu, bk = np.asarray(bc_up, bool), np.asarray(bc_known, bool)
+    if not ak.any():
+        return _missing(23)
+    sa = float(au[ak].mean())
+    sb = float(bu[bk].mean()) if bk.any() else math.nan
+    ok = [sa >= 0.75, math.isfinite(sb) and sb >= 0.75]
+    v = AGREES if all(ok) else PARTLY if any(ok) else DISAGREES
+    note = "" if v == AGREES else (f"theta_AB moves up at {100 * sa:.0f} %, theta_BC at "
+                                   f"{100 * sb:.0f} % of the Phi.")
+    return _v(23, v, f"AB up at {int(au[ak].sum())} of {int(ak.sum())} Phi, BC up at "
+              f"{int(bu[bk].sum())} of {int(bk.sum())}", crit, sa, note)
+
+
+def verdict_24(plateau_per_100, mid_B_per_100) -> Verdict:
+    """Intermittent braking near theta_BC: on the plateau just above theta_BC, excursions of the
+    per-ball velocity (5-ball batches at least 20 % above v̄ that fall back below it) happen at
+    >= 1 per 100 line balls at >= half of the Phi, and in the middle of region B never
+    (agrees); on the plateau only (partly)."""
+    crit = (">= 1 excursion of +20 % per 100 line balls on the plateau at >= half of Phi and "
+            "none mid-B: agrees; on the plateau only: partly")
+    p, m = _arr(plateau_per_100), _arr(mid_B_per_100)
+    if not np.isfinite(p).any():
+        return _missing(24, "no settled run on the plateau")
+    share = float(np.mean(p[np.isfinite(p)] >= 1.0))
+    calm = bool(np.all(m[np.isfinite(m)] == 0))
+    v = AGREES if share >= 0.5 and calm else PARTLY if share >= 0.5 else DISAGREES
+    note = "" if v == AGREES else ("No intermittent excursions on the plateau." if share < 0.5
+                                   else "Excursions happen in the middle of region B too.")
+    return _v(24, v, "excursions per 100 line balls on the plateau " + ", ".join(
+        f"{x:.1f}" for x in p) + "; mid-B " + ", ".join(f"{x:.1f}" for x in m), crit, share,
+        note)
+
+
+def verdict_25(rho_v_e_n) -> Verdict:
+    """Lower e_n, slightly higher v̄: the median over the common region-B inclinations of
+    Spearman rho(e_n, v̄) is <= -0.5 (agrees), < 0 (partly)."""
+    crit = "median rho(e_n, v̄) <= -0.5: agrees; < 0: partly"
+    r = float(rho_v_e_n)
+    if not math.isfinite(r):
+        return _missing(25)
+    v = AGREES if r <= -0.5 else PARTLY if r < 0 else DISAGREES
+    note = "" if v == AGREES else "Lower e_n does not give a higher v̄ throughout."
+    return _v(25, v, f"median rho(e_n, v̄) = {r:.2f}", crit, r, note)
+
+
+def verdict_26(ab_rel_spread) -> Verdict:
+    """theta_AB hardly affected by e_n: the relative spread of sin theta_AB over e_n = 0.4-0.8
+    (phase searches) is <= 15 % (agrees), <= 30 % (partly)."""
+    crit = "spread of sin theta_AB over e_n <= 15 %: agrees; <= 30 %: partly"
+    e = float(ab_rel_spread)
+    if not math.isfinite(e):
+        return _missing(26)
+    v = AGREES if e <= 0.15 else PARTLY if e <= 0.30 else DISAGREES
+    note = "" if v == AGREES else f"theta_AB changes by {100 * e:.0f} % over e_n."
+    return _v(26, v, f"spread of sin theta_AB over e_n {100 * e:.0f} %", crit, e, note)
 
 
 # ---------------------------------------------------------------------- from the figures' data
@@ -455,13 +641,13 @@ def evaluate(datas: Mapping[str, dict]) -> list[Verdict]:
     d9, d11, d12, d13, d14 = (_get(datas, k) for k in ("9", "11", "12", "13", "14"))
     out.append(verdict_01(d2["settle_line_balls"]) if d2 else _missing(1))
     out.append(verdict_02(d3["v0_values"], d3.get("v0_errors")) if d3 else _missing(2))
-    out.append(verdict_03(d2["jump_ratios"], d2["dependent_fractions"]) if d2 else _missing(3))
+    out.append(verdict_03(d2["jump_ratios"], d2["jump_at_bc"]) if d2 else _missing(3))
     out.append(verdict_04(d3["dis_vs_eps01"], d3["dis_vs_eps0"], d3["dis_vs_eps02"]) if d3
                else _missing(4))
-    out.append(verdict_05(d4["ab_fraction"], d4["bc_between"], d4["bc_finite"]) if d4
-               else _missing(5))
-    out.append(verdict_06(d6["distance_median"], d6["distance_p95"], d6["impacts_per_ball"],
-                          d6["share_hit_twice"]) if d6 else _missing(6))
+    out.append(verdict_05(d4["ab_same"], d4["bc_between"], d4["bc_finite"], d4["ab_fraction"])
+               if d4 else _missing(5))
+    out.append(verdict_06(d6["share_over_3mm"], d6["impacts_per_ball"], d6["share_hit_twice"],
+                          d6.get("distance_exact_median", math.nan)) if d6 else _missing(6))
     out.append(verdict_07(d5["mean_vn_negative"], d5["mean_vn_positive"], d5["near_max_ratio"])
                if d5 else _missing(7))
     if d7:
@@ -472,19 +658,17 @@ def evaluate(datas: Mapping[str, dict]) -> list[Verdict]:
     if d7 or d8:
         edges = []
         if d7:
-            edges += list(np.asarray(d7["edge_ratios"], float)[np.asarray(d7["in_B"], bool)])
+            edges += list(np.asarray(d7["edge_weight_ratios"], float)[np.asarray(d7["in_B"], bool)])
         if d8:
-            edges += list(np.asarray(d8["edge_ratios"], float)[np.asarray(d8["in_B"], bool)])
+            edges += list(np.asarray(d8["edge_weight_ratios"], float)[np.asarray(d8["in_B"], bool)])
         rho = float(d8["spearman"][0]) if d8 else math.nan
         out.append(verdict_09(edges, rho))
     else:
         out.append(_missing(9))
     out.append(verdict_10(d9["U"], d9["U_shuffled"], d9["eta2"]) if d9 else _missing(10))
     if d11:
-        out.append(verdict_11(d11["e_n_effect"]["mean_spread"], d11["mu_effect"]["mean_spread"],
-                              d11["e_n_effect"]["median_rho"], d11["rho_BC_e_n"],
-                              d11["AB_rel_spread"]))
-        out.append(verdict_12(d11["omega_ratio"], d11["geometric_ratio"]))
+        out.append(verdict_11(d11["e_n_effect"]["mean_spread"], d11["mu_effect"]["mean_spread"]))
+        out.append(verdict_12(d11["slip_ratios"], d11["omega_ratio"]))
     else:
         out += [_missing(11), _missing(12)]
     out.append(verdict_13(d12["deviation"]) if d12 else _missing(13))
@@ -493,6 +677,22 @@ def evaluate(datas: Mapping[str, dict]) -> list[Verdict]:
                if d13 else _missing(14))
     out.append(verdict_15(d14["spreads"]) if d14 else _missing(15))
     out.append(verdict_16(d11["tangential_shares"]) if d11 else _missing(16))
+    out.append(verdict_17(d2["independence_spreads"], d2["independence_with_fast"]) if d2
+               else _missing(17))
+    out.append(verdict_18(d2["spread_rises"]) if d2 else _missing(18))
+    out.append(verdict_19(d3["max_v_b"]) if d3 else _missing(19))
+    out.append(verdict_20(d11["mu_AB_grid"], d11["mu_BC_grid"], d11["grid_step"]) if d11
+               else _missing(20))
+    out.append(verdict_21(d3["fit_rel_rms_b"]) if d3 else _missing(21))
+    out.append(verdict_22(d11["rho_BC_e_n"], d11["sin_BC"], d11["sin_gamma_max"]) if d11
+               else _missing(22))
+    sp = d4.get("spacing") if d4 else None
+    out.append(verdict_23(sp["sin_theta_AB_up"], sp["sin_theta_AB_known"], sp["sin_theta_BC_up"],
+                          sp["sin_theta_BC_known"]) if sp else _missing(23))
+    out.append(verdict_24(d2["excursions_plateau"], d2["excursions_mid_B"]) if d2
+               else _missing(24))
+    out.append(verdict_25(d11["e_n_effect"]["median_rho"]) if d11 else _missing(25))
+    out.append(verdict_26(d11["AB_rel_spread"]) if d11 else _missing(26))
     return out
 
 
@@ -506,12 +706,13 @@ def figure_checks(key: str, data: dict, datas: Mapping[str, dict] | None = None)
         expect = (("the middle of region B", "B"), ("a little below theta_BC", "B"),
                   ("as close as possible to theta_BC", None), ("a little above theta_BC", "C"))
         for pn, (where, want), lab in zip(data["panels"], expect, "abcd"):
-            ours = "C" if pn["launch_dependent"] else "B" if pn["moving"] else "A"
-            text = {"C": "launch-dependent (at or above our theta_BC)", "B": "in region B",
+            ours = "C" if (pn["plateau"] or pn["regime"] == "C") else "B" if pn["moving"] else "A"
+            text = {"C": "above our theta_BC (plateau or C)", "B": "in region B",
                     "A": "in region A"}[ours]
             tag = "Agrees" if want is None or ours == want else "Differs"
             out.append(f"{tag}: ({lab}) sin theta = {pn['sin_theta']:g}, which the paper places "
-                       f"{where}, is {text} in our runs.")
+                       f"{where}, is {text} in our runs (the run plotted: regime "
+                       f"{pn['regime']}).")
         d4 = datas.get("4")
         if d4:
             t = d4["tables"].get("ε = 0")
@@ -679,7 +880,7 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
         doc.p("Wall time by stage: " + ", ".join(f"{k} {_fmt_seconds(v)}" for k, v in st.items())
               + " (runs: the planned runs in one parallel batch; phase boundaries: the adaptive "
                 "searches; figures: analysis and plotting).")
-    doc.p(f"Of the paper's 16 claims: {counts[AGREES]} agree, {counts[PARTLY]} agree in part, "
+    doc.p(f"Of the paper's {len(verdicts)} claims: {counts[AGREES]} agree, {counts[PARTLY]} agree in part, "
           f"{counts[DISAGREES]} disagree, {counts[NOT_MEASURED]} not measured. Every verdict is "
           "computed from the runs by `bumpyline.report` with the criterion shown beside it.")
     integ = meta.get("integrator", "hybrid")
@@ -700,6 +901,25 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
           f"({meta.get('launches', '?')} m/s).")
     if meta.get("resolution"):
         doc.p(meta["resolution"])
+
+    d4 = (figures.get("4") or {}).get("data")
+    if d4:
+        t0 = d4["tables"].get("ε = 0")
+        doc.h(2, "Phase boundaries (every figure and claim uses these)", "boundaries")
+        doc.p(f"`bumpyline.phase` on the regular line (epsilon = 0), launches "
+              f"{', '.join(f'{v:g}' for v in d4['launches'])} m/s, {d4['line_balls']} line "
+              f"balls, resolution {d4['resolution']:g} in sin theta (docs/sweeps.md, "
+              "\"Criteria\"): theta_AB where a steady state first exists, theta_BC where the "
+              "settled launches first fly over whole line balls, theta_2 where some launch "
+              "first ends in another state than the slow ones.")
+        rows = []
+        for i, phi in enumerate(t0["phi"]):
+            co = bool(t0["coexistence"][i])
+            rows.append([f"{phi:g}", f"{t0['sin_theta_AB'][i]:.4f} ± {t0['sin_theta_AB_err'][i]:.4f}",
+                         f"{t0['sin_theta_BC'][i]:.4f} ± {t0['sin_theta_BC_err'][i]:.4f}",
+                         (f"{t0['sin_theta_2'][i]:.4f} ± {t0['sin_theta_2_err'][i]:.4f}" if co
+                          else "= theta_BC (no launch ends in another state below it)")])
+        doc.table(["Phi", "sin theta_AB", "sin theta_BC", "sin theta_2"], rows)
 
     doc.h(2, "The claims", "claims")
     doc.table(["#", "claim (paper)", "figure", "measured", "verdict"],
@@ -750,13 +970,16 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
         f"Command: `{meta.get('command', 'bumpyline reproduce')}`.",
         "Every run goes through `bumpyline.sweep.run_scenarios` and is kept in the SQLite store; "
         "a second `reproduce` with the same store takes every run from it.",
-        "Regions on the sin theta grids are classified as `bumpyline.phase` does: an inclination "
-        "is moving if some launch does not end at rest, launch-dependent (theta_BC and above) if "
-        "some launch is in regime C or the steady v̄ of the launches differ by more than 5 %.",
-        "A run that never passes its transient line balls before max_time (a ball chattering in "
-        "a valley, seen at e_n = 0.1 and small theta) is counted as region A; the engine "
-        "classifies it B with no velocity.",
-        "Impact statistics use the steady part of each run (after the transient line balls).",
+        "Regions on the sin theta grids are classified with the criteria of `bumpyline.phase`: "
+        "an inclination is moving if some launch settles in a steady state B, on the plateau "
+        "(theta_BC and above) if most settled launches fly over whole line balls, coexisting if "
+        "some launch ends in another state than the slowest settled one.",
+        "A run is stopped as a runaway only at a flight no ball could make without having "
+        "doubled its launch speed; a fast launch that brakes is B once settled, with its "
+        "braking distance (`transient_balls`); one still braking at the end of its line is not "
+        "settled and takes no part in v̄ (docs/model.md, \"Regimes\").",
+        "Impact statistics use the steady part of each run (after its transient, found by the "
+        "settle test on the windowed v_x).",
         "Peak finding (Figs. 7, 8): see docs/figures.md and `bumpyline.figures._common.find_angle_peaks`.",
     ])
     md = doc.markdown()

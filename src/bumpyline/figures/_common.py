@@ -25,7 +25,7 @@ from ..plotting import pyplot  # re-exported: the figures' `pyplot()`
 from ..scenario import ParameterError, Scenario
 
 __all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "frange",
-           "velocity_curve", "steady_start_time", "steady_impacts", "flights_after",
+           "velocity_curve", "phase_settings", "plot_curve", "curve_top", "steady_start_time", "steady_impacts", "flights_after",
            "angle_density", "find_angle_peaks", "spearman", "correlation_ratio",
            "rel_spread"]
 
@@ -56,17 +56,17 @@ class Preset:
 
 QUICK = Preset(
     name="quick", line_balls=120, long_line_balls=300, sin_step=0.005,
-    launches=(0.1, 0.3, 0.5), seeds=(0, 1, 2), phase_phis=(1.5, 2.0, 2.5, 3.0, 4.0),
-    phase_line_balls=200, phase_launches=(0.1, 0.2, 0.3, 0.5), phase_resolution=0.004,
+    launches=(0.1, 0.3, 1.0), seeds=(0, 1, 2), phase_phis=(1.5, 2.0, 2.25, 2.5, 3.0, 4.0),
+    phase_line_balls=200, phase_launches=(0.1, 0.3, 1.0), phase_resolution=0.004,
     phase_step=0.01, small_r_line_balls=60, kn_values=(2e6, 2e7, 2e8, 2e9),
     dt_divisors=(40, 50, 100, 200), peak_sin_step=0.01,
 )
 FULL = Preset(
-    name="full", line_balls=1000, long_line_balls=3000, sin_step=0.0025,
-    launches=(0.05, 0.1, 0.2, 0.3, 0.5), seeds=(0, 1, 2, 3, 4),
+    name="full", line_balls=600, long_line_balls=3000, sin_step=0.0025,
+    launches=(0.1, 0.3, 1.0), seeds=(0, 1, 2, 3, 4),
     phase_phis=(1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.5, 4.0),
-    phase_line_balls=400, phase_launches=(0.05, 0.1, 0.2, 0.3, 0.5), phase_resolution=0.001,
-    phase_step=0.005, small_r_line_balls=150,
+    phase_line_balls=400, phase_launches=(0.1, 0.2, 0.3, 0.5, 1.0, 2.0),
+    phase_resolution=0.002, phase_step=0.01, small_r_line_balls=150,
     kn_values=tuple(float(f"{v:.3g}") for v in 2e6 * np.logspace(0, 3, 10)),
     dt_divisors=(40, 45, 50, 60, 70, 100, 140, 200), peak_sin_step=0.0025,
 )
@@ -211,11 +211,9 @@ class Runner:
         `Runner.run` call per round), so the cores stay busy.  Results are kept for the
         runner's lifetime, so figures that share a request search it once.
         """
-        from ..phase import LaunchDependence, PhaseSettings, phase_search
+        from ..phase import phase_search
 
-        settings = PhaseSettings(launch_velocities=p.phase_launches,
-                                 resolution=p.phase_resolution, step=p.phase_step,
-                                 sin_theta_max=0.5, bc=LaunchDependence(0.05))
+        settings = phase_settings(p)
         out: list = [None] * len(requests)
         todo = []
         for i, (base, phis) in enumerate(requests):
@@ -230,6 +228,15 @@ class Runner:
         for i, key, bases in todo:
             self._phase_memo[key] = out[i] = [next(found) for _ in bases]
         return out
+
+
+def phase_settings(p: Preset):
+    """The `bumpyline.phase.PhaseSettings` of a preset: its launches, step and resolution,
+    and the default criteria (`PlateauOnset`, `Coexistence`; docs/sweeps.md)."""
+    from ..phase import PhaseSettings
+
+    return PhaseSettings(launch_velocities=p.phase_launches, resolution=p.phase_resolution,
+                         step=p.phase_step, sin_theta_max=0.5)
 
 
 # ---------------------------------------------------------------------- plotting
@@ -267,26 +274,27 @@ MARKERS = ("o", "s", "^", "*", "D", "v", "P", "X")
 # ---------------------------------------------------------------------- velocity curves
 def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
                    launches: Sequence[float], tol: float = 0.05) -> dict[str, Any]:
-    """v̄(sin theta) of one base scenario over several launch velocities.
+    """v̄(sin theta) of one base scenario, per launch velocity.
 
-    Each inclination is classified as `bumpyline.phase` does it (`PhasePoint`): *moving* if
-    some launch does not end at rest, *launch-dependent* if some launch is in regime C or the
-    steady v̄ of the launches differ by more than `tol` (relative).  theta_AB on the grid is
-    the first moving inclination, theta_BC the first launch-dependent one above it.
+    Each inclination is classified with the criteria of `bumpyline.phase` (`PhasePoint`):
+    *moving* (`some_launch_moves`), *plateau* (`PlateauOnset`: the settled launches fly over
+    whole line balls) and *coexisting* (`Coexistence(tol)`).  theta_AB on the grid is the first
+    moving inclination, theta_BC the first plateau one above it.
 
     Returns
     -------
     dict with numpy arrays over sin_theta (axis 0) and launch (axis 1):
-        sin_theta, launches, regime (str), mean_velocity, mean_vx, velocity_std,
-        mean_omega_R (m/s), steady (bool), tangential_share (of the dissipated energy);
-    and per inclination: v (mean v̄ over the launches in a drift-free B, NaN if none), v_err
-    (sqrt of the mean window variance plus the variance over launches, m/s), omega_R (m/s),
-    n_B (launches used), moving, launch_dependent, spread (relative), region ("A", "B", "C"
-    on the grid: before AB, from AB to below BC, from BC on), v_all (mean over the launches
-    in B or C of mean_vx: what is plotted above theta_BC); and sin_AB_grid,
-    sin_BC_grid (NaN if not found).
+        sin_theta, launches, regime (str), mean_velocity (v̄, NaN outside B), mean_vx,
+        velocity_std, mean_omega_R (m/s), steady (settled in B, bool), late_flight
+        (pitches), transient_balls, tangential_share (of the dissipated energy), slip
+        (rms slip velocity in contact, `Measurement.slip_velocity`, m/s);
+    and per inclination: v (mean v̄ over the launches settled in B, NaN if none), v_err
+    (sqrt of the mean window variance plus the variance over those launches, m/s), omega_R
+    (m/s), n_B (launches used), moving, plateau, coexisting, spread (relative, over the
+    settled launches), region ("A", "B", "C" on the grid: before AB, from AB to below BC,
+    from BC on); and sin_AB_grid, sin_BC_grid (NaN if not found).
     """
-    from ..phase import PhasePoint
+    from ..phase import Coexistence, PhasePoint, PlateauOnset
 
     sin_thetas = [float(s) for s in sin_thetas]
     launches = [float(v) for v in launches]
@@ -302,6 +310,9 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
     steady = np.array([bool(r["steady"]) for r in rows]).reshape(ns, nl)
     mv, sv, vstd, omr = (col("mean_velocity"), col("mean_vx"), col("velocity_std"),
                          col("mean_omega_R"))
+    late = col("max_flight_late") / base.pitch
+    trb = col("transient_balls")
+    slip = col("slip_velocity")
     dn = np.array([r["energy"].get("dissipated_normal") or 0.0 for r in rows]).reshape(ns, nl)
     dtg = np.array([r["energy"].get("dissipated_tangential") or 0.0 for r in rows]).reshape(ns, nl)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -310,16 +321,15 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
     v = np.full(ns, np.nan)
     v_err = np.full(ns, np.nan)
     om = np.full(ns, np.nan)
-    v_all = np.full(ns, np.nan)
     n_b = np.zeros(ns, dtype=int)
     moving = np.zeros(ns, dtype=bool)
-    dep = np.zeros(ns, dtype=bool)
+    plateau = np.zeros(ns, dtype=bool)
+    coexist = np.zeros(ns, dtype=bool)
     spread = np.full(ns, np.nan)
+    on, co = PlateauOnset(), Coexistence(tol)
     for i, s in enumerate(sin_thetas):
-        pp = PhasePoint(sin_theta=s, launch_velocities=tuple(launches),
-                        regimes=tuple(regime[i]), mean_velocities=tuple(mv[i]),
-                        steady=tuple(steady[i]), tol=tol)
-        moving[i], dep[i], spread[i] = pp.moving, pp.launch_dependent, pp.spread
+        pp = PhasePoint.from_summaries(s, launches, rows[i * nl:(i + 1) * nl], tol)
+        moving[i], plateau[i], coexist[i], spread[i] = pp.moving, on(pp), co(pp), pp.spread
         ok = (regime[i] == "B") & steady[i] & np.isfinite(mv[i])
         n_b[i] = int(ok.sum())
         if ok.any():
@@ -328,20 +338,18 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
             var_l = float(np.var(mv[i][ok])) if ok.sum() > 1 else 0.0
             v_err[i] = math.sqrt(var_w + var_l)
             om[i] = float(np.mean(omr[i][ok]))
-        notA = np.isin(regime[i], ("B", "C")) & np.isfinite(sv[i])
-        if notA.any():
-            v_all[i] = float(np.mean(sv[i][notA]))
     ab = np.nonzero(moving)[0]
     i_ab = int(ab[0]) if len(ab) else ns
-    bc = [i for i in range(i_ab, ns) if dep[i]]
+    bc = [i for i in range(i_ab, ns) if plateau[i]]
     i_bc = bc[0] if bc else ns
     region = np.array(["A"] * i_ab + ["B"] * (i_bc - i_ab) + ["C"] * (ns - i_bc))
     return {
         "sin_theta": np.array(sin_thetas), "launches": np.array(launches), "regime": regime,
         "mean_velocity": mv, "mean_vx": sv, "velocity_std": vstd, "mean_omega_R": omr,
-        "steady": steady, "tangential_share": tshare, "v": v, "v_err": v_err, "omega_R": om,
-        "v_all": v_all, "n_B": n_b, "moving": moving, "launch_dependent": dep, "spread": spread,
-        "region": region,
+        "steady": steady, "late_flight": late, "transient_balls": trb, "slip": slip,
+        "tangential_share": tshare, "v": v, "v_err": v_err, "omega_R": om, "n_B": n_b,
+        "moving": moving, "plateau": plateau, "coexisting": coexist,
+        "launch_dependent": coexist | (region == "C"), "spread": spread, "region": region,
         "sin_AB_grid": float(sin_thetas[i_ab]) if i_ab < ns else math.nan,
         "sin_BC_grid": float(sin_thetas[i_bc]) if i_bc < ns else math.nan,
     }
@@ -360,26 +368,49 @@ def in_B(curve: dict) -> np.ndarray:
 
 def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
                y: str = "v", errors: bool = True, scale: float = 1.0, ls: str = "-",
-               above: bool = True):
-    """v̄ against sin theta: filled markers in region B (error bars: spread over windows and
-    launches), open markers (each launch not at rest; the dotted line their mean) from theta_BC on
-    unless `above` is False."""
+               above: bool = True, top: float | None = None):
+    """v̄ against sin theta, one marker per launch.
+
+    Every launch that ends settled in B is a small marker at its own v̄ (filled in region B,
+    open on the plateau from theta_BC on, unless `above` is False); the line joins the mean
+    over those launches in region B (error bars: spread over windows and launches when
+    `errors`).  A launch in regime C has no v̄ and is never averaged: it is a caret at `top`
+    (the top edge of the axes, in data units; None: not drawn).  `y` = "omega_R" draws the
+    rolling speed instead (region B only)."""
     s = curve["sin_theta"]
     b = in_B(curve)
     vals = curve[y] * scale
     err = curve["v_err"] * scale if errors else None
-    line = ax.errorbar(s[b], vals[b], yerr=None if err is None else err[b], marker=marker,
-                       ls=ls, lw=1, ms=4, capsize=2, color=color, label=label)
+    line = ax.errorbar(s[b], vals[b], yerr=None if err is None else err[b], marker="none",
+                       ls=ls, lw=1, capsize=2, color=color, label=label)
     c = line[0].get_color()
-    above = (curve["region"] == "C") & above
-    if above.any() and y == "v":
-        ax.plot(s[above], curve["v_all"][above] * scale, ls=":", lw=0.8, color=c)
-        sv = np.where(np.isin(curve["regime"], ("B", "C")), curve["mean_vx"],
-                      np.nan)[above] * scale
-        ss = np.repeat(s[above][:, None], sv.shape[1], axis=1)
-        ax.plot(ss.ravel(), sv.ravel(), marker=marker, ls="none", mfc="none", ms=3.5,
-                mew=0.7, color=c, alpha=0.8)
+    ax.plot([], [], marker=marker, ls="none", color=c)  # keeps the marker cycle in step
+    per = curve["mean_velocity" if y == "v" else "mean_omega_R"] * scale
+    settled = (curve["regime"] == "B") & curve["steady"] & np.isfinite(per)
+    region = np.repeat(curve["region"][:, None], per.shape[1], axis=1)
+    ss = np.repeat(s[:, None], per.shape[1], axis=1)
+    inb = settled & (region == "B")
+    ax.plot(ss[inb], per[inb], marker=marker, ls="none", ms=3.5, color=c, alpha=0.85)
+    if above and y == "v":
+        pl = settled & (region == "C")
+        ax.plot(ss[pl], per[pl], marker=marker, ls="none", mfc="none", ms=3.5, mew=0.8,
+                color=c, alpha=0.9)
+        if top is not None:
+            run = (curve["regime"] == "C") & (region != "A")
+            ax.plot(ss[run], np.full(int(run.sum()), top), marker="^", ls="none", ms=4,
+                    color=c, clip_on=False, alpha=0.8)
     return c
+
+
+def curve_top(curves, scale: float = 1.0, margin: float = 1.12) -> float:
+    """An upper y limit sized to region B and the plateau: the largest settled v̄ of the
+    curves times `margin` (runaways are drawn at this edge)."""
+    vmax = 0.0
+    for c in curves:
+        per = np.where((c["regime"] == "B") & c["steady"], c["mean_velocity"], np.nan)
+        if np.isfinite(per).any():
+            vmax = max(vmax, float(np.nanmax(per)))
+    return (vmax or 0.3) * margin * scale
 
 
 # ---------------------------------------------------------------------- impact tables
@@ -428,7 +459,9 @@ def find_angle_peaks(gamma_rad: np.ndarray, gamma_max: float, n_peaks: int = 5) 
     dict: positions, widths (full width at half prominence), heights (deg, deg, 1/deg) of the
     numbered peaks; edge_position, edge_height, edge_is_highest_negative (the -gamma_max peak
     is the highest of gamma < 0), edge_ratio (its height over the next highest peak at
-    gamma < 0, inf if none).
+    gamma < 0, inf if none), edge_weight and edge_weight_ratio (its integrated weight, the
+    share of the impacts within its full width at half prominence, over that of the
+    heaviest other peak at gamma < 0).
     """
     from scipy.ndimage import gaussian_filter1d
     from scipy.signal import find_peaks, peak_widths
@@ -437,18 +470,27 @@ def find_angle_peaks(gamma_rad: np.ndarray, gamma_max: float, n_peaks: int = 5) 
     centres, h = angle_density(gamma_rad, PEAK_BIN_DEG, lo=-gm - 3.0, hi=gm + 3.0)
     empty = {"positions": np.empty(0), "widths": np.empty(0), "heights": np.empty(0),
              "edge_position": math.nan, "edge_height": math.nan,
-             "edge_is_highest_negative": False, "edge_ratio": math.nan}
+             "edge_is_highest_negative": False, "edge_ratio": math.nan,
+             "edge_weight": math.nan, "edge_weight_ratio": math.nan}
     if len(gamma_rad) < 20 or not np.any(h > 0):
         return empty
     hs = gaussian_filter1d(h.astype(float), PEAK_SMOOTH_BINS, mode="constant")
     idx, props = find_peaks(hs, prominence=PEAK_MIN_PROMINENCE * hs.max())
     if len(idx) == 0:
         return empty
-    widths = peak_widths(hs, idx, rel_height=0.5)[0] * PEAK_BIN_DEG
+    wres = peak_widths(hs, idx, rel_height=0.5)
+    widths = wres[0] * PEAK_BIN_DEG
     pos = centres[idx]
     heights = hs[idx]
+    # integrated weight of each peak: the raw density over the bins within its full width at
+    # half prominence (a spike and a broad peak of the same height differ in weight)
+    lo_b = np.floor(wres[2]).astype(int)
+    hi_b = np.ceil(wres[3]).astype(int)
+    weights = np.array([float(h[a:b + 1].sum()) * PEAK_BIN_DEG for a, b in zip(lo_b, hi_b)])
     near = np.abs(pos + gm) <= PEAK_EXCLUDE_DEG
     out = dict(empty)
+    out["edge_weight"] = math.nan
+    out["edge_weight_ratio"] = math.nan
     if near.any():
         j = int(np.argmax(np.where(near, heights, -np.inf)))
         out["edge_position"] = float(pos[j])
@@ -457,6 +499,9 @@ def find_angle_peaks(gamma_rad: np.ndarray, gamma_max: float, n_peaks: int = 5) 
         nxt = float(heights[others].max()) if others.any() else 0.0
         out["edge_ratio"] = out["edge_height"] / nxt if nxt > 0 else math.inf
         out["edge_is_highest_negative"] = bool(out["edge_height"] >= nxt)
+        w_next = float(weights[others].max()) if others.any() else 0.0
+        out["edge_weight"] = float(weights[j])
+        out["edge_weight_ratio"] = out["edge_weight"] / w_next if w_next > 0 else math.inf
     keep = (~near) & (pos < 0)
     order = np.argsort(pos[keep])[:n_peaks]
     out["positions"] = pos[keep][order]
@@ -564,12 +609,13 @@ def combine_curves(curves: Sequence[dict]) -> dict:
         out["v"] = np.where(region == "B", np.nanmean(v, axis=0), np.nan)
         out["v_err"] = np.sqrt(np.nanmean(err**2, axis=0) + np.nanvar(v, axis=0))
         out["omega_R"] = np.nanmean(om, axis=0)
-        out["v_all"] = np.nanmean(np.array([c["v_all"] for c in curves]), axis=0)
     out["region"] = region
     out["moving"] = np.array([c["moving"] for c in curves]).any(axis=0)
-    out["launch_dependent"] = region == "C"
+    out["plateau"] = region == "C"
+    out["coexisting"] = np.array([c["coexisting"] for c in curves]).any(axis=0)
+    out["launch_dependent"] = out["coexisting"] | (region == "C")
     for k in ("regime", "mean_velocity", "mean_vx", "velocity_std", "mean_omega_R",
-              "steady", "tangential_share"):
+              "steady", "tangential_share", "late_flight", "transient_balls", "slip"):
         out[k] = np.concatenate([c[k] for c in curves], axis=1)
     s = first["sin_theta"]
     ib = np.nonzero(region == "B")[0]

@@ -17,8 +17,9 @@ windowed v_x and the spread over launch velocities (and, for the disordered line
 seeds); in (v̄ - v0)^2 they are propagated as 2 |v̄ - v0| sigma.  The straight lines are
 f^2 (sin theta - sin theta_AB).
 
-Claims checked here: 2 (v0 about 4 cm/s) and 4 (disordered epsilon_max = 0.2 ~ regular
-epsilon = 0.1).
+Claims checked here: 2 (v0 about 4 cm/s), 4 (disordered epsilon_max = 0.2 ~ regular
+epsilon = 0.1), 19 (the largest v̄ in region B depends only on Phi, not on the spacing) and
+21 (eq. (1) describes region B for epsilon > 0 and the disordered line too).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ CAPTION = ("(a) as Fig. 2: Phi = 1.5, 2.0, 2.5, 3.0, epsilon = 0; (b) Phi = 2.25
            "0.1, 0.2 and disordered epsilon_max = 0.2; e_n = 0.7.")
 PAPER = ("(v̄ - v0)^2 is linear in sin theta in region B (eq. (1)); v0 ~ 4 cm/s; the disordered "
          "line (epsilon_max = 0.2) moves like the regular line with epsilon = 0.1.")
-CLAIMS = (2, 4)
+CLAIMS = (2, 4, 19, 21)
 
 PHI_B = 2.25
 SPACINGS = (("ε = 0", {"epsilon": 0.0}), ("ε = 0.1", {"epsilon": 0.1}),
@@ -103,6 +104,13 @@ def data(quick: bool = False, runner=None) -> dict:
         "max_v_b": {k: float(np.nanmax(c["v"][common.in_B(c)])) if common.in_B(c).any()
                     else math.nan
                     for k, c in curves_b.items()},
+        # claim 21: how well eq. (1) describes each curve of (b), rms residual / mean v̄
+        "fit_rel_rms_b": {k: (fits_b[k]["rms"] / float(np.nanmean(c["v"][common.in_B(c)]))
+                              if fits_b[k]["n"] >= 4 and math.isfinite(fits_b[k]["rms"])
+                              else math.nan) for k, c in curves_b.items()},
+        "fit_rel_rms_a": {phi: (fits_a[phi]["rms"] / float(np.nanmean(c["v"][common.in_B(c)]))
+                                if fits_a[phi]["n"] >= 4 and math.isfinite(fits_a[phi]["rms"])
+                                else math.nan) for phi, c in curves_a.items()},
     }
 
 
@@ -143,8 +151,10 @@ def plot(data: dict, ax=None, panel: str = "a"):
 def plot_velocity_b(data: dict, ax=None):
     """v̄ itself against sin theta for the spacings of panel (b) (an extra view)."""
     fig, ax = common.new_axes(ax)
+    top = common.curve_top([data["curves_b"][k] for k, _ in SPACINGS])
     for (k, _), m in zip(SPACINGS, MARKERS_B):
-        common.plot_curve(ax, data["curves_b"][k], label=k, marker=m)
+        common.plot_curve(ax, data["curves_b"][k], label=k, marker=m, top=top)
+    ax.set_ylim(0.0, top)
     ax.set_xlabel(r"sin $\theta$")
     ax.set_ylabel(r"$\bar v$ (m/s)")
     ax.legend(fontsize="x-small")
@@ -181,6 +191,10 @@ def measured(data: dict) -> list[str]:
         lines.append(f"(b) {k}: v0 = {100 * f['v0']:.2f} cm/s, sin theta_AB (fit) = "
                      f"{f['sin_AB']:.4f}, grid theta_BC at sin = {c['sin_BC_grid']:.3g}, largest "
                      f"v̄ in B {data['max_v_b'][k]:.3f} m/s")
+    lines.append("eq. (1) rms residual / mean v̄: (a) " + ", ".join(
+        f"Phi {phi:g}: {100 * x:.1f} %" for phi, x in data["fit_rel_rms_a"].items())
+        + "; (b) " + ", ".join(f"{k}: {100 * x:.1f} %" for k, x in data["fit_rel_rms_b"].items())
+        + ".")
     lines.append(f"(b) mean |v̄_disordered - v̄_ε|/v̄_ε over common B points: ε = 0.1: "
                  f"{100 * data['dis_vs_eps01']:.1f} %, ε = 0: {100 * data['dis_vs_eps0']:.1f} %, "
                  f"ε = 0.2: {100 * data['dis_vs_eps02']:.1f} % (seeds {data['seeds']}).")

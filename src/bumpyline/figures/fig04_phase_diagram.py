@@ -10,12 +10,17 @@ set by the mean spacing); both boundaries move to larger theta with the spacing.
 
 The boundaries are found by `bumpyline.phase` (coarse scan of sin theta, then bisection; at
 each inclination several launch velocities): theta_AB is the smallest inclination at which
-some launch keeps moving, theta_BC the smallest above it at which the launches disagree
-(a regime C, or a spread of the steady v̄ above 5 %).  Error bars: half the final bracket.
+some launch settles in a steady state B, theta_BC the smallest above it at which the settled
+launches fly over whole line balls (the plateau above the jump of v̄; docs/sweeps.md).
+Error bars: half the final bracket.
 The disordered line is that of seed 0; all three lines have the same length
 (`Preset.phase_line_balls`).
 
-Claim checked here: 5.
+The band from theta_2 to theta_BC (shaded) is where some launch (up to 2 m/s, about ten
+times the steady v̄) ends, after its transient, in another state than the slow launches
+(`bumpyline.phase.Coexistence`); where none does, theta_2 = theta_BC and nothing is shaded.
+
+Claims checked here: 5 and 23 (region B moves to larger theta with the spacing).
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ CAPTION = ("e_n = 0.7; epsilon = 0 (solid), epsilon = 0.2 (dashed), disordered e
            "(dot-dashed).")
 PAPER = ("Disorder shifts the AB boundary as a regular spacing epsilon = epsilon_max does; the "
          "BC boundary of the disordered line lies between those of epsilon = 0 and 0.2.")
-CLAIMS = (5,)
+CLAIMS = (5, 23)
 
 CASES = (("ε = 0", {"epsilon": 0.0}, "-"), ("ε = 0.2", {"epsilon": 0.2}, "--"),
          ("disordered ε_max = 0.2", {"epsilon_max": 0.2}, "-."))
@@ -58,28 +63,50 @@ def plan(quick: bool = False, runner=None):
 
 
 def boundaries_table(results) -> dict:
-    """Arrays of a list of `PhaseBoundary` (sines and half-widths)."""
+    """Arrays of a list of `PhaseBoundary` (sines and half-widths, theta_2 and whether it
+    lies below theta_BC)."""
     return {k: np.array([getattr(b, k) for b in results], dtype=float)
             for k in ("phi", "sin_theta_AB", "sin_theta_AB_err", "sin_theta_BC",
-                      "sin_theta_BC_err")} | {"notes": [list(b.notes) for b in results]}
+                      "sin_theta_BC_err", "sin_theta_2", "sin_theta_2_err")} | {
+        "coexistence": np.array([b.coexistence for b in results], bool),
+        "notes": [list(b.notes) for b in results]}
 
 
 def claim5_numbers(t0: dict, t2: dict, td: dict) -> dict:
     """Where the disordered line's boundaries fall between those of epsilon = 0 and 0.2.
 
-    ab_fraction = (AB_dis - AB_0) / (AB_0.2 - AB_0): 1 is the AB of epsilon = epsilon_max,
-    0 that of epsilon = 0.  bc_between: BC_dis lies between BC_0 and BC_0.2, widened by the
+    ab_same: |AB_dis - AB_0.2| is within the two brackets' half-widths plus one search step of
+    resolution (the two boundaries are "the same" within what the searches resolve);
+    ab_fraction = (AB_dis - AB_0) / (AB_0.2 - AB_0) is reported beside (1: the AB of
+    epsilon = epsilon_max).  bc_between: BC_dis lies between BC_0 and BC_0.2, widened by the
     three brackets' half-widths.
     """
     ab0, ab2, abd = t0["sin_theta_AB"], t2["sin_theta_AB"], td["sin_theta_AB"]
+    tol_ab = td["sin_theta_AB_err"] + t2["sin_theta_AB_err"]
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = (abd - ab0) / (ab2 - ab0)
+    same = np.isfinite(abd) & np.isfinite(ab2) & (np.abs(abd - ab2) <= tol_ab + 1e-12)
     bc0, bc2, bcd = t0["sin_theta_BC"], t2["sin_theta_BC"], td["sin_theta_BC"]
     tol = t0["sin_theta_BC_err"] + t2["sin_theta_BC_err"] + td["sin_theta_BC_err"]
     lo, hi = np.minimum(bc0, bc2) - tol, np.maximum(bc0, bc2) + tol
     ok = np.isfinite(bc0) & np.isfinite(bc2) & np.isfinite(bcd)
     between = np.where(ok, (bcd >= lo) & (bcd <= hi), False)
-    return {"ab_fraction": frac, "bc_between": between, "bc_finite": ok}
+    return {"ab_fraction": frac, "ab_same": same, "ab_diff": abd - ab2, "ab_tol": tol_ab,
+            "bc_between": between, "bc_finite": ok}
+
+
+def spacing_numbers(t0: dict, t2: dict) -> dict:
+    """Claim 23: region B moves to larger theta with the spacing: at each Phi whether
+    theta_AB and theta_BC of epsilon = 0.2 lie above those of epsilon = 0 beyond the two
+    brackets."""
+    out = {}
+    for k in ("sin_theta_AB", "sin_theta_BC"):
+        d = t2[k] - t0[k]
+        tol = t2[k + "_err"] + t0[k + "_err"]
+        ok = np.isfinite(d)
+        out[k + "_up"] = np.where(ok, d > tol, False)
+        out[k + "_known"] = ok
+    return out
 
 
 def data(quick: bool = False, runner=None) -> dict:
@@ -89,29 +116,43 @@ def data(quick: bool = False, runner=None) -> dict:
         results = r.phase([(b, p.phase_phis) for _, b in bases], p)
     tables = {label: boundaries_table(res) for (label, _), res in zip(bases, results)}
     n5 = claim5_numbers(tables["ε = 0"], tables["ε = 0.2"], tables["disordered ε_max = 0.2"])
+    n23 = spacing_numbers(tables["ε = 0"], tables["ε = 0.2"])
     return {"figure": "fig04", "quick": quick, "phis": list(p.phase_phis), "tables": tables,
-            "launches": list(p.phase_launches), "resolution": p.phase_resolution, **n5}
+            "launches": list(p.phase_launches), "resolution": p.phase_resolution,
+            "line_balls": p.phase_line_balls, **n5, "spacing": n23}
 
 
 def plot(data: dict, ax=None):
     """theta (degrees) against Phi: theta_AB (filled) and theta_BC (open), one line style per
-    spacing."""
-    fig, ax = common.new_axes(ax)
+    spacing; the band from theta_2 to theta_BC, where some launch ends in another state than
+    the slow ones, shaded in the spacing's colour."""
+    fig, ax = common.new_axes(ax, figsize=(6.0, 4.6))
     for k, (label, _, ls) in enumerate(CASES):
         t = data["tables"][label]
         c = f"C{k}"
+        phi = t["phi"]
+
+        def deg(s):
+            return np.degrees(np.arcsin(np.clip(s, 0, 1)))
+
         for key, mfc, name in (("sin_theta_AB", c, "AB"), ("sin_theta_BC", "none", "BC")):
             s, e = t[key], t[key + "_err"]
-            deg = np.degrees(np.arcsin(s))
-            de = np.degrees(np.arcsin(np.clip(s + e, 0, 1))) - deg
-            ax.errorbar(t["phi"], deg, yerr=de, ls=ls, marker="o", mfc=mfc, color=c, ms=4,
-                        capsize=2, label=f"θ_{name}, {label}")
+            ax.errorbar(phi, deg(s), yerr=deg(s + e) - deg(s), ls=ls, marker="o", mfc=mfc,
+                        color=c, ms=4, capsize=2, label=f"θ_{name}, {label}")
+        band = t["coexistence"] & np.isfinite(t["sin_theta_2"])
+        if band.any():
+            ax.fill_between(phi, deg(np.where(band, t["sin_theta_2"], t["sin_theta_BC"])),
+                            deg(t["sin_theta_BC"]), color=c, alpha=0.15, lw=0,
+                            label=f"θ_2 to θ_BC, {label}")
     ax.set_xlabel(r"$\Phi = R/r$")
     ax.set_ylabel(r"$\theta$ (degrees)")
     ax.set_title(r"Fig. 4: phase diagram, $e_n$ = 0.7", fontsize="medium")
-    ax.text(0.97, 0.04, "A below θ_AB, B between, C above θ_BC", transform=ax.transAxes,
-            ha="right", fontsize="x-small")
-    ax.legend(fontsize="x-small", ncol=2)
+    ax.legend(fontsize="x-small", ncol=2, loc="upper right",
+              title="A below θ_AB, B between, C above θ_BC; shaded: coexistence",
+              title_fontsize="x-small")
+    ymax = max(float(np.nanmax(np.degrees(np.arcsin(data["tables"][lab]["sin_theta_BC"]))))
+               for lab, _, _ in CASES if np.isfinite(data["tables"][lab]["sin_theta_BC"]).any())
+    ax.set_ylim(0, 1.6 * ymax)  # room for the legend above the data
     return common.finish(fig, ax)
 
 
@@ -128,12 +169,21 @@ def measured(data: dict) -> list[str]:
     lines = []
     for label, _, _ in CASES:
         t = data["tables"][label]
-        parts = [f"Phi {phi:g}: AB {_deg(a):.2f}°, BC {_deg(b):.2f}°"
-                 for phi, a, b in zip(t["phi"], t["sin_theta_AB"], t["sin_theta_BC"])]
-        lines.append(f"{label}: " + "; ".join(parts))
+        parts = [f"Phi {phi:g}: AB {a:.4f} ± {ae:.4f}, BC {b:.4f} ± {be:.4f}, theta_2 "
+                 + (f"{c:.4f} ± {ce:.4f}" if co else "= theta_BC")
+                 for phi, a, ae, b, be, c, ce, co in zip(
+                     t["phi"], t["sin_theta_AB"], t["sin_theta_AB_err"], t["sin_theta_BC"],
+                     t["sin_theta_BC_err"], t["sin_theta_2"], t["sin_theta_2_err"],
+                     t["coexistence"])]
+        lines.append(f"{label} (sin theta): " + "; ".join(parts))
     fr = data["ab_fraction"]
-    lines.append("Disordered AB as a fraction of the way from ε = 0 (0) to ε = 0.2 (1): "
+    lines.append(f"Disordered AB the same as ε = 0.2 within the brackets at "
+                 f"{int(np.sum(data['ab_same']))} of {len(fr)} Phi (differences "
+                 + ", ".join(f"{x:+.4f}" for x in data["ab_diff"])
+                 + "); as a fraction of the way from ε = 0 (0) to ε = 0.2 (1): "
                  + ", ".join(f"{x:.2f}" for x in fr)
                  + f"; disordered BC between the regular ones at "
                    f"{int(np.sum(data['bc_between']))} of {int(np.sum(data['bc_finite']))} Phi.")
+    lines.append(f"Launches {', '.join(f'{v:g}' for v in data['launches'])} m/s, "
+                 f"{data['line_balls']} line balls, resolution {data['resolution']:g}.")
     return lines

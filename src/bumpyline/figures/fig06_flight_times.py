@@ -59,12 +59,19 @@ def data(quick: bool = False, runner=None) -> dict:
     gamma, tf = common.flights_after(imp)
     v = summ["mean_velocity"]
     dist = tf * v
+    # the distance of each flight as a projectile (bumpyline.analysis.flights): v_x at landing
+    # from the impact's velocities, less the along-line gravity over the flight
+    fl = imp[imp["flight_time"] > 0]
+    vx = fl["v_n"] * np.sin(fl["gamma"]) + fl["v_t"] * np.cos(fl["gamma"])
+    exact = fl["flight_time"] * (vx - 0.5 * sc.g * sc.sin_theta * fl["flight_time"])
     return {"figure": "fig06", "quick": quick, "phi": fig05.PHI, "sin_theta": fig05.SIN_THETA,
             "gamma_max": sc.gamma_max, "gamma": gamma, "flight_time": tf,
             "mean_velocity": v, "regime": summ["regime"],
             "distance_median": float(np.median(dist)) if len(dist) else math.nan,
             "distance_p95": float(np.percentile(dist, 95)) if len(dist) else math.nan,
             "max_flight": summ["max_flight"], "n_flights": int(len(tf)),
+            "share_over_3mm": float(np.mean(exact > 3e-3)) if len(exact) else math.nan,
+            "distance_exact_median": float(np.median(exact)) if len(exact) else math.nan,
             **hits_per_ball(imp["line_ball"])}
 
 

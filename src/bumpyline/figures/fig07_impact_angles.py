@@ -8,8 +8,9 @@ Trend the paper reports (sec. III.B): clear peaks at gamma < 0 that broaden and 
 grows; a very pronounced peak at -gamma_max; more impacts at positive than at negative gamma;
 near theta_BC the -gamma_max peak broadens and develops a side peak.
 
-Each panel is the steady part of one long run launched at vx0 = 0.3 m/s; the regime of each
-inclination (B, or launch-dependent: C) is judged over the preset's launch velocities as in
+Each panel is the steady part of one long run launched at vx0 = 0.3 m/s and says the regime
+of that run (B or C); whether the inclination is on the plateau above theta_BC, or has a
+launch ending in another state, is judged over the preset's launch velocities as in
 `bumpyline.phase`.  Our theta_BC at Phi = 2.5 is not the paper's, so the four panels need
 not sit where the paper's do relative to theta_BC; the report says where they fall.
 
@@ -60,17 +61,13 @@ def angle_panel(runner, sc, launches, tol: float = 0.05) -> dict:
     summ = runner.run([sc], keep_arrays=True)[0]
     st = common.steady_impacts(runner.record(sc))
     rows = runner.run(launches)
-    pp = PhasePoint(sin_theta=sc.sin_theta,
-                    launch_velocities=tuple(s.vx0 for s in launches),
-                    regimes=tuple(r["regime"] for r in rows),
-                    mean_velocities=tuple(math.nan if r["mean_velocity"] is None
-                                          else r["mean_velocity"] for r in rows),
-                    steady=tuple(bool(r["steady"]) for r in rows), tol=tol)
+    pp = PhasePoint.from_summaries(sc.sin_theta, tuple(s.vx0 for s in launches), rows, tol)
     centres, dens = common.angle_density(st["gamma"])
     g = st["gamma"]
     return {"sin_theta": sc.sin_theta, "centres": centres, "density": dens, "gamma": g,
-            "n": int(len(g)), "regime": summ["regime"], "launch_dependent": pp.launch_dependent,
-            "moving": pp.moving, "fraction_positive": float(np.mean(g > 0)) if len(g) else math.nan,
+            "n": int(len(g)), "regime": summ["regime"], "settled": bool(summ["steady"]),
+            "plateau": pp.plateau, "coexisting": pp.coexisting,
+            "launch_dependent": pp.coexisting or pp.plateau, "moving": pp.moving, "fraction_positive": float(np.mean(g > 0)) if len(g) else math.nan,
             "peaks": common.find_angle_peaks(g, sc.gamma_max), "gamma_max": sc.gamma_max,
             "mean_velocity": summ["mean_velocity"]}
 
@@ -79,11 +76,12 @@ def data(quick: bool = False, runner=None) -> dict:
     with common.borrowed(runner) as r:
         main, launches = _scenarios(quick, r)
         panels = [angle_panel(r, sc, ls) for sc, ls in zip(main, launches)]
-    inB = [pn["moving"] and not pn["launch_dependent"] for pn in panels]
+    inB = [pn["regime"] == "B" for pn in panels]
     return {"figure": "fig07", "quick": quick, "phi": PHI, "panels": panels, "in_B": inB,
             "fractions_positive": np.array([pn["fraction_positive"] for pn in panels]),
             "edge_highest": np.array([pn["peaks"]["edge_is_highest_negative"] for pn in panels]),
-            "edge_ratios": np.array([pn["peaks"]["edge_ratio"] for pn in panels])}
+            "edge_ratios": np.array([pn["peaks"]["edge_ratio"] for pn in panels]),
+            "edge_weight_ratios": np.array([pn["peaks"]["edge_weight_ratio"] for pn in panels])}
 
 
 def plot_panel(pn: dict, ax, label: str = ""):
@@ -94,11 +92,13 @@ def plot_panel(pn: dict, ax, label: str = ""):
         ax.axvline(x, color="0.5", ls="--", lw=0.6)
     for x in pn["peaks"]["positions"]:
         ax.axvline(x, color="C3", ls=":", lw=0.6)
-    reg = "C (launch-dependent)" if pn["launch_dependent"] else ("B" if pn["moving"] else "A")
-    ax.text(0.02, 0.95, f"{label} sin θ = {pn['sin_theta']:g}: {reg}\n"
+    reg = pn["regime"] + (" (plateau)" if pn["plateau"] and pn["regime"] == "B" else "")
+    ax.text(0.02, 0.95, f"{label} sin θ = {pn['sin_theta']:g}: regime {reg}\n"
             f"{100 * pn['fraction_positive']:.0f} % at γ > 0", transform=ax.transAxes,
             va="top", fontsize="x-small")
     ax.set_xlim(-gm - 3, gm + 3)
+    ax.set_ylim(0, 1.45 * float(np.max(pn["density"])) if len(pn["density"]) and
+                np.max(pn["density"]) > 0 else 1.0)  # the text sits above the histogram
 
 
 def plot(data: dict, ax=None):
@@ -128,7 +128,10 @@ def make(outdir, quick: bool = False, *, runner=None, data=None):
 def measured(data: dict) -> list[str]:
     out = []
     for pn, lab in zip(data["panels"], "abcd"):
-        reg = "launch-dependent (C)" if pn["launch_dependent"] else ("B" if pn["moving"] else "A")
+        reg = (f"regime {pn['regime']} (the run plotted)"
+               + ("; the settled launches are on the plateau above theta_BC" if pn["plateau"]
+                  else "") + ("; some launch ends in another state" if pn["coexisting"]
+                              else ""))
         pk = pn["peaks"]
         out.append(f"({lab}) sin theta = {pn['sin_theta']:g}: {reg}; {pn['n']} impacts, "
                    f"{100 * pn['fraction_positive']:.1f} % at gamma > 0; peak at -gamma_max "

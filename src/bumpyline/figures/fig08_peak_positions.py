@@ -74,7 +74,8 @@ def data(quick: bool = False, runner=None) -> dict:
             "widths": wid, "regimes": regimes, "in_B": inb, "spearman": rho, "n_points": npts,
             "gamma_max_deg": math.degrees(scs[0].gamma_max),
             "edge_highest": np.array([pk["edge_is_highest_negative"] for pk in peaks]),
-            "edge_ratios": np.array([pk["edge_ratio"] for pk in peaks])}
+            "edge_ratios": np.array([pk["edge_ratio"] for pk in peaks]),
+            "edge_weight_ratios": np.array([pk["edge_weight_ratio"] for pk in peaks])}
 
 
 def plot(data: dict, ax=None):

@@ -15,8 +15,12 @@ theta_AB and theta_BC for each e_n by `bumpyline.phase` at Phi = 2.25; omega-bar
 the region-B points of (b), beside the ratio gamma_max / sin(gamma_max) of the path length
 over the line balls to the line's length (rolling over arcs: docs/model.md).
 
-Claims checked here: 11, 12 and 16 (the share of the dissipated energy due to the tangential
-force, over the region-B runs of both panels).
+Claims checked here: 11 (v̄ hardly depends on e_n or mu), 12 (rolling without slip: the rms
+slip velocity in contact against v̄), 16 (the share of the dissipated energy due to the
+tangential force, over the region-B runs of both panels), 20 (mu leaves the phase
+boundaries where they are, on the grid of panel (b)), 22 (theta_BC moves to larger theta as
+e_n falls, towards the static angle gamma_max), 25 (lower e_n, slightly higher v̄) and 26
+(theta_AB hardly affected by e_n).
 """
 
 from __future__ import annotations
@@ -35,12 +39,13 @@ CAPTION = ("Phi = 2.25, epsilon = 0; (a) e_n = 0.4, 0.5, 0.6, 0.8 (mu = 0.13); (
            "0.5, 0.7, 1.0 (e_n = 0.7), v̄ and omega-bar R.")
 PAPER = ("v̄ is nearly independent of e_n and mu; lower e_n gives a slightly higher v̄; theta_BC "
          "grows as e_n decreases, theta_AB hardly changes; omega-bar R is close to v̄.")
-CLAIMS = (11, 12, 16)
+CLAIMS = (11, 12, 16, 20, 22, 25, 26)
 
 PHI = 2.25
 E_NS = (0.4, 0.5, 0.6, 0.8)
 MUS = (0.1, 0.3, 0.5, 0.7, 1.0)
 MARKERS_A = ("o", "s", "D", "^")
+MARKERS_B = ("o", "s", "D", "^", "*")  # the caption's: circle, square, diamond, triangle, star
 
 
 def _bases(quick, runner):
@@ -99,14 +104,20 @@ def data(quick: bool = False, runner=None) -> dict:
     bc = np.array([x[0].sin_theta_BC for x in res])
     ab_err = np.array([x[0].sin_theta_AB_err for x in res])
     bc_err = np.array([x[0].sin_theta_BC_err for x in res])
-    ratios, shares = [], []
+    ratios, shares, slips = [], [], []
     for c in cb.values():
         bmask = common.in_B(c)
         ratios += list(c["omega_R"][bmask] / c["v"][bmask])
+        ok = (c["regime"] == "B") & c["steady"] & bmask[:, None]
+        slips += list((c["slip"] / c["mean_velocity"])[ok])
     for c in list(ca.values()) + list(cb.values()):
         ok = (c["regime"] == "B") & c["steady"] & common.in_B(c)[:, None]
         shares += list(c["tangential_share"][ok])
     gm = math.asin(1.0 / (1.0 + PHI))
+    # mu and the phase boundaries: theta_AB and theta_BC on the grid of each mu's curve
+    mu_ab = np.array([c["sin_AB_grid"] for c in cb.values()])
+    mu_bc = np.array([c["sin_BC_grid"] for c in cb.values()])
+    step = float(np.min(np.diff(grid)))
     return {"figure": "fig11", "quick": quick, "phi": PHI, "e_ns": list(E_NS), "mus": list(MUS),
             "curves_a": ca, "curves_b": cb,
             "e_n_effect": spread_numbers(ca, E_NS), "mu_effect": spread_numbers(cb, MUS),
@@ -114,48 +125,85 @@ def data(quick: bool = False, runner=None) -> dict:
             "rho_BC_e_n": common.spearman(E_NS, bc),
             "AB_rel_spread": common.rel_spread(ab),
             "omega_ratio": np.array(ratios), "geometric_ratio": gm / math.sin(gm),
-            "tangential_shares": np.array(shares)}
+            "tangential_shares": np.array(shares), "slip_ratios": np.array(slips),
+            "gamma_max": gm, "sin_gamma_max": math.sin(gm),
+            "mu_AB_grid": mu_ab, "mu_BC_grid": mu_bc, "grid_step": step}
 
 
 def plot(data: dict, ax=None, panel: str = "a"):
-    """(a) v̄ against sin theta per e_n, with the phase boundaries found at each e_n marked on
-    the axis; (b) v̄ (filled, solid) and omega-bar R (open, dashed) per mu."""
-    fig, ax = common.new_axes(ax)
+    """(a) v̄ against sin theta per e_n, one marker per launch, runaways as carets at the top
+    edge, theta_AB and theta_BC of each e_n (phase searches) as ticks at the bottom edge;
+    (b) v̄ (filled, solid) and omega-bar R (open, dashed) per mu in region B, with the
+    caption's markers; ``ax`` may be two axes for (b): the second gets the relative deviation
+    of each mu's v̄ from the mean over mu."""
     if panel == "a":
+        fig, ax = common.new_axes(ax)
+        top = common.curve_top([data["curves_a"][e] for e in data["e_ns"]])
         for k, e in enumerate(data["e_ns"]):
             col = common.plot_curve(ax, data["curves_a"][e], label=f"$e_n$ = {e:g}",
-                               marker=MARKERS_A[k])
-            for s in (data["sin_AB"][k], data["sin_BC"][k]):
+                                    marker=MARKERS_A[k], top=top)
+            for s, m in ((data["sin_AB"][k], "|"), (data["sin_BC"][k], "|")):
                 if math.isfinite(s):
-                    ax.axvline(s, color=col, lw=0.6, ls="--", alpha=0.6)
-        ax.set_title(r"Fig. 11a: $\Phi$ = 2.25, $\epsilon$ = 0, varying $e_n$ (dashed: θ_AB, "
-                     r"θ_BC)", fontsize="small")
+                    ax.plot([s], [0.0], marker=m, ms=10, mew=1.5, color=col, clip_on=False)
+        ax.set_ylim(0.0, top)
+        ax.set_title(r"Fig. 11a: $\Phi$ = 2.25, $\epsilon$ = 0, varying $e_n$", fontsize="small")
         ax.set_ylabel(r"$\bar v$ (m/s)")
+        ax.set_xlabel(r"sin $\theta$")
+        ax.legend(fontsize="x-small", loc="lower right",
+                  title="one marker per launch; ticks: θ_AB, θ_BC; ^: regime C",
+                  title_fontsize="xx-small")
+        return common.finish(fig, ax)
+    fig = None
+    if ax is None:
+        plt = common.pyplot()
+        fig, ax = plt.subplots(2, 1, figsize=(5.6, 5.6), sharex=True,
+                               gridspec_kw={"height_ratios": (2, 1)})
+    axes = list(np.atleast_1d(ax))
+    main = axes[0]
+    curves = [data["curves_b"][m] for m in data["mus"]]
+    common_b = common_B(data["curves_b"])
+    mean_v = np.nanmean(np.array([c["v"] for c in curves]), axis=0)
+    for k, m in enumerate(data["mus"]):
+        c = data["curves_b"][m]
+        b = common.in_B(c)
+        mk = MARKERS_B[k % len(MARKERS_B)]
+        line, = main.plot(c["sin_theta"][b], c["v"][b], marker=mk, ls="-", lw=0.9, ms=4.5,
+                          label=rf"$\mu$ = {m:g}")
+        col = line.get_color()
+        main.plot(c["sin_theta"][b], c["omega_R"][b], marker=mk, mfc="none", ls="--",
+                  lw=0.8, color=col, ms=4.5)
+        if len(axes) > 1:
+            sel = common_b & np.isfinite(c["v"])
+            axes[1].plot(c["sin_theta"][sel], 100 * (c["v"][sel] / mean_v[sel] - 1),
+                         marker=mk, ls="-", lw=0.8, ms=4, color=col)
+    main.set_title(r"Fig. 11b: $\bar v$ (filled) and $\bar\omega R$ (open, dashed) in "
+                   r"region B, $e_n$ = 0.7", fontsize="small")
+    main.set_ylabel(r"$\bar v$, $\bar\omega R$ (m/s)")
+    main.legend(fontsize="x-small", loc="lower right")
+    if len(axes) > 1:
+        axes[1].axhline(0.0, color="0.5", lw=0.6)
+        axes[1].set_ylabel(r"$\bar v$ / mean over $\mu$ - 1 (%)", fontsize="small")
+        axes[1].set_xlabel(r"sin $\theta$")
     else:
-        for k, m in enumerate(data["mus"]):
-            c = data["curves_b"][m]
-            col = common.plot_curve(ax, c, label=rf"$\mu$ = {m:g}", marker=common.MARKERS[k],
-                               errors=False, above=False)
-            b = common.in_B(c)
-            ax.plot(c["sin_theta"][b], c["omega_R"][b], marker=common.MARKERS[k], mfc="none",
-                    ls="--", lw=0.8, color=col, ms=4)
-        ax.set_title(r"Fig. 11b: $\bar v$ (filled) and $\bar\omega R$ (open, dashed) in "
-                     r"region B, $e_n$ = 0.7", fontsize="small")
-        ax.set_ylabel(r"$\bar v$, $\bar\omega R$ (m/s)")
-    ax.set_xlabel(r"sin $\theta$")
-    ax.legend(fontsize="x-small")
-    return common.finish(fig, ax)
+        main.set_xlabel(r"sin $\theta$")
+    if fig is not None:
+        fig.tight_layout()
+    return axes
 
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
     plt = common.pyplot()
     paths = []
-    for panel in ("a", "b"):
-        fig, ax = plt.subplots(figsize=(5.6, 4.0))
-        plot(d, ax, panel=panel)
-        fig.tight_layout()
-        paths += common.save(fig, outdir, f"fig11{panel}")
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    plot(d, ax, panel="a")
+    fig.tight_layout()
+    paths += common.save(fig, outdir, "fig11a")
+    fig, axes = plt.subplots(2, 1, figsize=(5.6, 5.6), sharex=True,
+                             gridspec_kw={"height_ratios": (2, 1)})
+    plot(d, axes, panel="b")
+    fig.tight_layout()
+    paths += common.save(fig, outdir, "fig11b")
     return paths
 
 
@@ -184,4 +232,15 @@ def measured(data: dict) -> list[str]:
         f"tangential share of the dissipated energy over {len(sh)} steady B runs: median "
         f"{100 * np.median(sh):.1f} %, range {100 * np.min(sh):.1f}-{100 * np.max(sh):.1f} %."
         if len(sh) else "no steady B runs",
+        f"(b) rms slip velocity in contact / v̄ over {len(data['slip_ratios'])} settled B runs: "
+        f"median {100 * np.median(data['slip_ratios']):.1f} %, largest "
+        f"{100 * np.max(data['slip_ratios']):.1f} %." if len(data["slip_ratios"]) else
+        "(b) no settled B runs",
+        "(b) grid theta_AB / theta_BC (sin theta, step "
+        f"{data['grid_step']:g}) for mu = " + ", ".join(
+            f"{m:g}: {a:.3g} / {b:.3g}" for m, a, b in zip(data["mus"], data["mu_AB_grid"],
+                                                        data["mu_BC_grid"])) + ".",
+        f"(a) theta_BC against gamma_max = {math.degrees(data['gamma_max']):.2f}° (sin "
+        f"{data['sin_gamma_max']:.3f}): " + ", ".join(
+            f"e_n {e:g}: {_deg(b):.2f}°" for e, b in zip(data["e_ns"], data["sin_BC"])) + ".",
     ]
