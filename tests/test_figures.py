@@ -94,10 +94,14 @@ def test_every_figure_writes_its_png_and_pdf(built):
 def test_data_carry_the_numbers_of_every_verdict(built):
     _, datas, _ = built
     verdicts = R.evaluate(datas)
-    assert [v.number for v in verdicts] == list(range(1, 17))
+    assert [v.number for v in verdicts] == sorted(R.CLAIMS)
     for v in verdicts:
-        assert v.verdict in (R.AGREES, R.PARTLY, R.DISAGREES), (v.number, v.measured)
-        assert v.measured and v.criterion
+        assert v.verdict in (R.AGREES, R.PARTLY, R.DISAGREES, R.NOT_MEASURED), v.number
+        assert v.measured and (v.criterion or v.verdict == R.NOT_MEASURED), v.number
+    # the test preset's 60-ball lines may find no theta_BC: the claims judged at theta_BC say
+    # so; every other one is measured
+    missing = {v.number for v in verdicts if v.verdict == R.NOT_MEASURED}
+    assert missing <= {3, 18, 24}, missing
     # the numbers are in the data, not typed into the report
     assert np.isfinite(datas["3"]["v0_values"]).any()
     assert np.isfinite(datas["14"]["spreads"]).any()
@@ -284,7 +288,7 @@ def test_reproduce_writes_the_report(tiny, tmp_path, monkeypatch, capsys):
     assert "data:image/png;base64," in html and "src=\"fig" not in html
     assert "| 7 |" in md and "fig05.png" in md
     claims = json.loads((tmp_path / "claims.json").read_text())["claims"]
-    assert len(claims) == 16
+    assert len(claims) == len(R.CLAIMS)
     by = {c["number"]: c["verdict"] for c in claims}
     assert by[6] != R.NOT_MEASURED and by[7] != R.NOT_MEASURED and by[1] == R.NOT_MEASURED
     assert "Collision time" in md

@@ -30,7 +30,8 @@ from .scenario import ParameterError, Scenario, check_int, check_real
 __all__ = ["AnalysisSettings", "DEFAULT_SETTINGS", "Measurement", "Record", "Run", "measure",
            "transient_end", "transient_windows", "batch_velocities", "TRANSIENT_TESTS",
            "FLIGHT_DTYPE", "steady_start_time", "steady_impacts", "flights",
-           "energy_balance", "resolve_settings", "IMPACT_DTYPE", "WINDOW_DTYPE", "REGIMES",
+           "energy_balance", "resolve_settings", "IMPACT_DTYPE", "WINDOW_DTYPE", "SECTION_DTYPE",
+           "REGIMES",
            "ANALYSIS_VERSION"]
 
 #: Bumped whenever a rule of `measure` changes its results for the same settings; cached
@@ -63,9 +64,24 @@ WINDOW_DTYPE = np.dtype([
 """One row per averaging window: end time t (s), duration (s), position x, y (m; x from the
 centre of line ball 0) and rotation angle (rad) at its end, time averages of vx, vy (m/s) and
 omega (rad/s), the fraction of the window with a contact, and vx2 (m^2/s^2), the
-duration-weighted mean of the squared v_x of the `window`-step windows it is made of: vx**2
-for a window that was never merged, and what keeps the spread of the windowed v_x exact when
-windows are merged (docs/model.md, "What a run records")."""
+duration-weighted mean of the squared v_x of the windows the kernel closed that it is made of:
+vx**2 for a window that was never merged, and what keeps the spread of the windowed v_x exact
+when windows are merged (docs/model.md, "What a run records").  The kernel's windows are
+`window` steps long, doubled each time the engine merges its table (`window_merges`), which
+only a run of more than 2**16 windows does."""
+
+SECTION_DTYPE = np.dtype([
+    ("t", "f8"), ("line_ball", "i8"), ("v_x", "f8"), ("v_y", "f8"), ("omega", "f8"),
+    ("height", "f8"), ("contacts", "i8"), ("direction", "i8"),
+])
+"""One row each time the ball's centre passes above the top of a line ball (x = the line ball's
+x), in either direction (`simulate(..., record_section=True)`): t (s), line_ball (index; 0 is
+the ball the run starts on), v_x, v_y (m/s) and omega (rad/s) at that instant, height =
+y - (R + r) (m: the centre's height above its height touching the top; negative when it presses
+into it), contacts (line balls in contact during the step of the crossing; 0 in flight) and
+direction (+1 downhill, -1 uphill).  Exact in the hybrid's flights; interpolated on the Gear
+polynomial of the step (fifth order) for Gear and the hybrid's contacts, second order for
+Verlet (docs: the kernel module's docstring)."""
 
 
 # ---------------------------------------------------------------------- settings
@@ -236,6 +252,9 @@ class Record:
         Times the window table was halved by merging neighbours (docs/model.md).
     contact_time : float
         s with at least one contact.
+    impacts_recorded : bool
+        False for a run made with ``simulate(..., record_impacts=False)``: `impacts` is then
+        empty and the impacts per line ball are not measured (NaN).
     provenance : dict
         Where and by what it was computed: bumpyline, model, numba, numpy and Python
         versions, the CPU and the platform (never part of a store key).
@@ -257,13 +276,15 @@ class Record:
     max_flight: float
     window_merges: int
     contact_time: float
+    impacts_recorded: bool = True
     provenance: dict = field(default_factory=dict)
     tables: dict = field(default_factory=dict)
     _line_x: Any = field(default=None, repr=False)
 
     #: The scalar fields (everything but the scenario and the tables), as stored.
     SCALARS = ("termination", "final", "energy", "steps", "flights", "simulated_time",
-               "wall_time", "line_balls_passed", "max_flight", "window_merges", "contact_time")
+               "wall_time", "line_balls_passed", "max_flight", "window_merges", "contact_time",
+               "impacts_recorded")
 
     @property
     def line_x(self) -> np.ndarray:
@@ -613,13 +634,15 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
         balls_steady = record.line_balls_passed - n_tr
         n_imp_steady = int(np.count_nonzero(record.impacts["t"] >= t_steady))
-        per_ball = n_imp_steady / balls_steady if balls_steady > 0 else nan
+        per_ball = (n_imp_steady / balls_steady if balls_steady > 0 and record.impacts_recorded
+                    else nan)
     else:
         v_mean = v_std = vy_mean = omega_r = nan
         t_steady = math.inf
         contact = record.contact_time / t if t > 0 else nan
         passed = record.line_balls_passed
-        per_ball = len(record.impacts) / passed if passed > 0 else nan
+        per_ball = (len(record.impacts) / passed if passed > 0 and record.impacts_recorded
+                    else nan)
 
     # drift of the steady part: last third against first third, by distance along the line
     # (by time if the ball hardly moves), so that a take-off late in the run weighs as much
@@ -759,6 +782,12 @@ class Run:
         """The windows after the transient (of the record as stored, which the analysis
         reads: `transient_windows` counts those)."""
         return self.stored_record.windows[self.analysis.transient_windows:]
+
+    @property
+    def section(self) -> np.ndarray | None:
+        """The crossings above the line-ball tops (SECTION_DTYPE), recorded with
+        ``simulate(..., record_section=True)``; None otherwise."""
+        return self.record.tables.get("section")
 
     @property
     def steps_per_second(self) -> float:

@@ -167,7 +167,9 @@ class _Writer:
 
     def raw(self, name, a):
         b = np.ascontiguousarray(a).tobytes()
-        self.header.append({"name": name, "kind": "raw", "dtype": a.dtype.str,
+        # a structured dtype by its fields (its .str, "|V64", would lose their names)
+        dtype = a.dtype.descr if a.dtype.names else a.dtype.str
+        self.header.append({"name": name, "kind": "raw", "dtype": dtype,
                             "shape": list(a.shape), "n": len(b)})
         self.chunks.append(b)
 
@@ -265,7 +267,7 @@ def _decode_tables(blob: bytes) -> tuple[np.ndarray, np.ndarray, dict]:
     tables = {}
     for name, (col, raw) in cols.items():
         if col["kind"] == "raw" and name.startswith("tables."):
-            tables[name[len("tables."):]] = np.frombuffer(raw, dtype=np.dtype(col["dtype"])
+            tables[name[len("tables."):]] = np.frombuffer(raw, dtype=_dtype(col["dtype"])
                                                           ).reshape(col["shape"]).copy()
     return windows, impacts, tables
 
@@ -287,6 +289,13 @@ def encode_record(record: Record) -> tuple[str, bytes]:
             _encode_tables(windows, record.impacts, record.tables))
 
 
+def _dtype(spec) -> np.dtype:
+    """A dtype from its stored form: a string, or a structured dtype's field list."""
+    if isinstance(spec, str):
+        return np.dtype(spec)
+    return np.dtype([tuple(f) for f in spec])
+
+
 def decode_record(scenario: Scenario, scalars_json: str, blob: bytes,
                   provenance: dict | None = None) -> Record:
     """The inverse of `encode_record`, for the run of `scenario`."""
@@ -302,7 +311,9 @@ def decode_record(scenario: Scenario, scalars_json: str, blob: bytes,
                   flights=sc["flights"], simulated_time=num(sc["simulated_time"]),
                   wall_time=num(sc["wall_time"]), line_balls_passed=sc["line_balls_passed"],
                   max_flight=num(sc["max_flight"]), window_merges=sc["window_merges"],
-                  contact_time=num(sc["contact_time"]), provenance=dict(provenance or {}),
+                  contact_time=num(sc["contact_time"]),
+                  impacts_recorded=sc.get("impacts_recorded", True),
+                  provenance=dict(provenance or {}),
                   tables=tables)
 
 

@@ -92,7 +92,7 @@ def plot_panel(pn: dict, ax, label: str = ""):
         ax.axvline(x, color="0.5", ls="--", lw=0.6)
     for x in pn["peaks"]["positions"]:
         ax.axvline(x, color="C3", ls=":", lw=0.6)
-    reg = pn["regime"] + (" (plateau)" if pn["plateau"] and pn["regime"] == "B" else "")
+    reg = pn["regime"] + (" (plateau)" if pn.get("plateau") and pn["regime"] == "B" else "")
     ax.text(0.02, 0.95, f"{label} sin θ = {pn['sin_theta']:g}: regime {reg}\n"
             f"{100 * pn['fraction_positive']:.0f} % at γ > 0", transform=ax.transAxes,
             va="top", fontsize="x-small")
