@@ -73,17 +73,19 @@ def plot(data: dict, ax=None):
     plt = common.pyplot()
     fig = None
     if ax is None:
-        fig, ax = plt.subplots(1, 2, figsize=(10, 4.6))
+        fig, ax = plt.subplots(1, 2, figsize=(10, 4.6), sharex=True, sharey=True)
     axes = np.atleast_1d(ax)
+    # both panels on the same axes: the wider of the two lines' gamma_max ranges
+    gm = max(math.degrees(pn["gamma_max"]) for pn in data["panels"])
     for a, pn in zip(axes, data["panels"]):
         a.plot(np.degrees(pn["gamma_n"]), np.degrees(pn["gamma_next"]), ".", ms=1.2,
                color="C0", rasterized=True)
-        gm = math.degrees(pn["gamma_max"])
         a.set_xlim(-gm - 3, gm + 3)
         a.set_ylim(-gm - 3, gm + 3)
         a.set_aspect("equal")
         a.set_xlabel(r"$\gamma_n$ (degrees)")
-        a.set_ylabel(r"$\gamma_{n+1}$ (degrees)")
+        if a is axes[0]:
+            a.set_ylabel(r"$\gamma_{n+1}$ (degrees)")
         a.set_title(f"{pn['label']}: η² = {pn['eta2']:.2f} (shuffled {pn['eta2_shuffled']:.2f}), "
                     f"regime {pn['regime']}", fontsize="small")
     if fig is not None:
@@ -95,7 +97,7 @@ def plot(data: dict, ax=None):
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
     plt = common.pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6), sharex=True, sharey=True)
     plot(d, axes)
     fig.suptitle(rf"Fig. 9: $\Phi$ = {d['phi']:g}, sin$\theta$ = {d['sin_theta']:g}",
                  fontsize="medium")

@@ -162,7 +162,9 @@ def plot(data: dict, ax=None, panel: str = "a"):
     main = axes[0]
     curves = [data["curves_b"][m] for m in data["mus"]]
     common_b = common_B(data["curves_b"])
-    mean_v = np.nanmean(np.array([c["v"] for c in curves]), axis=0)
+    vs = np.array([c["v"] for c in curves])
+    n_v = np.isfinite(vs).sum(axis=0)
+    mean_v = np.where(n_v > 0, np.nansum(vs, axis=0) / np.maximum(n_v, 1), np.nan)
     for k, m in enumerate(data["mus"]):
         c = data["curves_b"][m]
         b = common.in_B(c)

@@ -86,25 +86,33 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     fig, ax = common.new_axes(ax, figsize=(5.8, 4.2))
+    from matplotlib.lines import Line2D
+
     for k, phi in enumerate(data["phis"]):
         col = f"C{k}"
         vm = data["model"][phi]
         pos = vm > 0
-        ax.plot(data["s_model"][pos], vm[pos], "-", color=col, lw=1.2,
-                label=rf"theory $e_n$ = 0, $\Phi$ = {phi:g}")
+        ax.plot(data["s_model"][pos], vm[pos], "-", color=col, lw=1.2)
         for e in data["e_ns"]:
             c = data["curves"][(phi, e)]
             b = common.in_B(c)
             if e == 0.1:
-                ax.plot(c["sin_theta"][b], c["v"][b], common.MARKERS[k], color=col, ms=4,
-                        label=rf"sim. $e_n$ = 0.1, $\Phi$ = {phi:g}")
+                ax.plot(c["sin_theta"][b], c["v"][b], common.MARKERS[k], color=col, ms=4)
             else:
-                ax.plot(c["sin_theta"][b], c["v"][b], STYLES[e], color=col, lw=0.8,
-                        label=rf"sim. $e_n$ = {e:g}" if k == 0 else None)
+                ax.plot(c["sin_theta"][b], c["v"][b], STYLES[e], color=col, lw=0.8)
+    # the legend in two parts: the colour is Phi, the line style says model or simulation
+    handles = [Line2D([], [], color=f"C{k}", marker=common.MARKERS[k], ls="-", lw=1.2, ms=4,
+                      label=rf"$\Phi$ = {phi:g}") for k, phi in enumerate(data["phis"])]
+    handles.append(Line2D([], [], color="0.3", ls="-", lw=1.2, label=r"theory, $e_n$ = 0"))
+    for e in data["e_ns"]:
+        handles.append(Line2D([], [], color="0.3", ls="none" if e == 0.1 else STYLES[e],
+                              marker="o" if e == 0.1 else "none", ms=4,
+                              lw=0.8, label=rf"simulation, $e_n$ = {e:g}"
+                              + (" (markers)" if e == 0.1 else "")))
     ax.set_xlabel(r"sin $\theta$")
     ax.set_ylabel(r"$\bar v$ (m/s)")
     ax.set_title("Fig. 12: rolling model (e_n = 0) and simulations", fontsize="medium")
-    ax.legend(fontsize="xx-small", ncol=2)
+    ax.legend(handles=handles, fontsize="xx-small", ncol=2)
     return common.finish(fig, ax)
 
 
