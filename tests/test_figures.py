@@ -335,3 +335,16 @@ def test_quick_reproduction_of_the_paper(tmp_path):
     assert len(claims) >= 16
     assert all(c["verdict"] in ("agrees", "partly agrees", "disagrees") for c in claims), claims
     assert (out / "runs.sqlite").stat().st_size < 400e6
+
+
+def test_a_launch_in_another_state_is_not_averaged():
+    # launches 0.1, 0.3, 1 m/s; the fast one settles at 0.38 m/s where the slow ones give 0.15
+    other = C.other_state([0.150, 0.152, 0.38], [True, True, True], [0.1, 0.3, 1.0])
+    assert other.tolist() == [False, False, True]
+    # the same state within 5 %, or the fast launch not settled: nothing excluded
+    assert not C.other_state([0.150, 0.152, 0.155], [True] * 3, [0.1, 0.3, 1.0]).any()
+    assert not C.other_state([0.150, 0.152, 0.38], [True, True, False], [0.1, 0.3, 1.0]).any()
+    # the reference is the slowest *settled* launch, whatever the order of the launches
+    other = C.other_state([0.38, np.nan, 0.15], [True, False, True], [1.0, 0.1, 0.3])
+    assert other.tolist() == [True, False, False]
+

@@ -288,7 +288,10 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
         velocity_std, mean_omega_R (m/s), steady (settled in B, bool), late_flight
         (pitches), transient_balls, tangential_share (of the dissipated energy), slip
         (rms slip velocity in contact, `Measurement.slip_velocity`, m/s);
-    and per inclination: v (mean v̄ over the launches settled in B, NaN if none), v_err
+    other_state (settled in B in another state than the slowest settled launch: v̄ more
+    than tol away from its v̄; not averaged);
+    and per inclination: v (mean v̄ over the launches settled in B in the slowest settled
+    launch's state, NaN if none), v_err
     (sqrt of the mean window variance plus the variance over those launches, m/s), omega_R
     (m/s), n_B (launches used), moving, plateau, coexisting, spread (relative, over the
     settled launches), region ("A", "B", "C" on the grid: before AB, from AB to below BC,
@@ -326,11 +329,14 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
     plateau = np.zeros(ns, dtype=bool)
     coexist = np.zeros(ns, dtype=bool)
     spread = np.full(ns, np.nan)
+    other = np.zeros((ns, nl), dtype=bool)
     on, co = PlateauOnset(), Coexistence(tol)
     for i, s in enumerate(sin_thetas):
         pp = PhasePoint.from_summaries(s, launches, rows[i * nl:(i + 1) * nl], tol)
         moving[i], plateau[i], coexist[i], spread[i] = pp.moving, on(pp), co(pp), pp.spread
         ok = (regime[i] == "B") & steady[i] & np.isfinite(mv[i])
+        other[i] = other_state(mv[i], ok, launches, tol)
+        ok = ok & ~other[i]
         n_b[i] = int(ok.sum())
         if ok.any():
             v[i] = float(np.mean(mv[i][ok]))
@@ -350,9 +356,25 @@ def velocity_curve(runner: Runner, base: Scenario, sin_thetas: Sequence[float],
         "tangential_share": tshare, "v": v, "v_err": v_err, "omega_R": om, "n_B": n_b,
         "moving": moving, "plateau": plateau, "coexisting": coexist,
         "launch_dependent": coexist | (region == "C"), "spread": spread, "region": region,
+        "other_state": other,
         "sin_AB_grid": float(sin_thetas[i_ab]) if i_ab < ns else math.nan,
         "sin_BC_grid": float(sin_thetas[i_bc]) if i_bc < ns else math.nan,
     }
+
+
+def other_state(mean_velocities, settled, launches, tol: float = 0.05) -> np.ndarray:
+    """Which launches of one inclination are settled in another state than the slowest
+    settled launch: their v̄ differs from its v̄ by more than `tol` (relative), the reference
+    and threshold of `bumpyline.phase.Coexistence`.  Such a launch is not averaged into the
+    curve's v̄ (a coexisting state is not the region-B v̄)."""
+    mv = np.asarray(mean_velocities, dtype=float)
+    ok = np.asarray(settled, dtype=bool) & np.isfinite(mv)
+    if not ok.any():
+        return np.zeros(mv.shape, dtype=bool)
+    lv = np.asarray(launches, dtype=float)
+    ref = float(mv[ok][int(np.argmin(lv[ok]))])
+    with np.errstate(invalid="ignore"):
+        return ok & (np.abs(mv - ref) > tol * abs(ref))
 
 
 def curve_scenarios(base: Scenario, sin_thetas, launches) -> list[Scenario]:
@@ -372,9 +394,10 @@ def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
     """v̄ against sin theta, one marker per launch.
 
     Every launch that ends settled in B is a small marker at its own v̄ (filled in region B,
-    open on the plateau from theta_BC on, unless `above` is False); the line joins the mean
-    over those launches in region B (error bars: spread over windows and launches when
-    `errors`).  A launch in regime C has no v̄ and is never averaged: it is a caret at `top`
+    open on the plateau from theta_BC on, unless `above` is False); a launch settled in
+    another state than the slowest one (coexistence) is an open diamond; the line joins the
+    mean over the launches in the slow state in region B (error bars: spread over windows and
+    launches when `errors`).  A launch in regime C has no v̄ and is never averaged: it is a caret at `top`
     (the top edge of the axes, in data units; None: not drawn).  `y` = "omega_R" draws the
     rolling speed instead (region B only)."""
     s = curve["sin_theta"]
@@ -389,10 +412,13 @@ def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
     settled = (curve["regime"] == "B") & curve["steady"] & np.isfinite(per)
     region = np.repeat(curve["region"][:, None], per.shape[1], axis=1)
     ss = np.repeat(s[:, None], per.shape[1], axis=1)
-    inb = settled & (region == "B")
+    other = curve.get("other_state", np.zeros_like(settled)) & settled
+    inb = settled & (region == "B") & ~other
     ax.plot(ss[inb], per[inb], marker=marker, ls="none", ms=3.5, color=c, alpha=0.85)
+    # a launch settled in another state (coexistence): a diamond, never averaged
+    ax.plot(ss[other], per[other], marker="D", ls="none", ms=4, mfc="none", mew=0.9, color=c)
     if above and y == "v":
-        pl = settled & (region == "C")
+        pl = settled & (region == "C") & ~other
         ax.plot(ss[pl], per[pl], marker=marker, ls="none", mfc="none", ms=3.5, mew=0.8,
                 color=c, alpha=0.9)
         if top is not None:
@@ -617,6 +643,9 @@ def combine_curves(curves: Sequence[dict]) -> dict:
     for k in ("regime", "mean_velocity", "mean_vx", "velocity_std", "mean_omega_R",
               "steady", "tangential_share", "late_flight", "transient_balls", "slip"):
         out[k] = np.concatenate([c[k] for c in curves], axis=1)
+    out["other_state"] = np.concatenate(
+        [c.get("other_state", np.zeros(np.shape(c["steady"]), dtype=bool)) for c in curves],
+        axis=1)
     s = first["sin_theta"]
     ib = np.nonzero(region == "B")[0]
     ic = [i for i in np.nonzero(region == "C")[0] if len(ib) and i > ib[0]]

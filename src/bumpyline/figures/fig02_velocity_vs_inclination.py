@@ -315,9 +315,9 @@ def plot(data: dict, ax=None):
     ax.set_xlabel(r"sin $\theta$")
     ax.set_ylabel(r"$\bar v$ (m/s)")
     ax.set_title(r"Fig. 2: $\bar v$ against inclination, $\epsilon$ = 0", fontsize="medium")
-    ax.legend(fontsize="small", loc="lower right", title="one marker per launch; open: above "
-              "θ_BC (ticks)\n^ at the top: a launch in regime C (no v̄)",
-              title_fontsize="x-small")
+    ax.legend(fontsize="small", loc="upper left", title="one marker per launch; open: above "
+              "θ_BC (ticks)\n◇: settled in another state (not averaged)\n^ at the top: a "
+              "launch in regime C (no v̄)", title_fontsize="x-small")
     return common.finish(fig, ax)
 
 

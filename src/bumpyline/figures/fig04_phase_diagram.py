@@ -125,7 +125,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None):
     """theta (degrees) against Phi: theta_AB (filled) and theta_BC (open), one line style per
     spacing; the band from theta_2 to theta_BC, where some launch ends in another state than
-    the slow ones, shaded in the spacing's colour."""
+    the slow ones, a shaded bar in the spacing's colour at each Phi where it was found."""
     fig, ax = common.new_axes(ax, figsize=(6.0, 4.6))
     for k, (label, _, ls) in enumerate(CASES):
         t = data["tables"][label]
@@ -140,15 +140,18 @@ def plot(data: dict, ax=None):
             ax.errorbar(phi, deg(s), yerr=deg(s + e) - deg(s), ls=ls, marker="o", mfc=mfc,
                         color=c, ms=4, capsize=2, label=f"θ_{name}, {label}")
         band = t["coexistence"] & np.isfinite(t["sin_theta_2"])
-        if band.any():
-            ax.fill_between(phi, deg(np.where(band, t["sin_theta_2"], t["sin_theta_BC"])),
-                            deg(t["sin_theta_BC"]), color=c, alpha=0.15, lw=0,
-                            label=f"θ_2 to θ_BC, {label}")
+        # the band from theta_2 to theta_BC at each Phi where it was found, as a bar beside
+        # the point (not interpolated between Phi: it is measured only there)
+        dx = 0.03 * (k - 1)
+        for j in np.nonzero(band)[0]:
+            ax.plot([phi[j] + dx] * 2, [deg(t["sin_theta_2"][j]), deg(t["sin_theta_BC"][j])],
+                    lw=6, alpha=0.3, color=c, solid_capstyle="butt",
+                    label=f"θ_2 to θ_BC, {label}" if j == np.nonzero(band)[0][0] else None)
     ax.set_xlabel(r"$\Phi = R/r$")
     ax.set_ylabel(r"$\theta$ (degrees)")
     ax.set_title(r"Fig. 4: phase diagram, $e_n$ = 0.7", fontsize="medium")
     ax.legend(fontsize="x-small", ncol=2, loc="upper right",
-              title="A below θ_AB, B between, C above θ_BC; shaded: coexistence",
+              title="A below θ_AB, B between, C above θ_BC; bars: coexistence",
               title_fontsize="x-small")
     ymax = max(float(np.nanmax(np.degrees(np.arcsin(data["tables"][lab]["sin_theta_BC"]))))
                for lab, _, _ in CASES if np.isfinite(data["tables"][lab]["sin_theta_BC"]).any())

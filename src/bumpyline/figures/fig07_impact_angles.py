@@ -95,7 +95,8 @@ def plot_panel(pn: dict, ax, label: str = ""):
     reg = pn["regime"] + (" (plateau)" if pn.get("plateau") and pn["regime"] == "B" else "")
     ax.text(0.02, 0.95, f"{label} sin θ = {pn['sin_theta']:g}: regime {reg}\n"
             f"{100 * pn['fraction_positive']:.0f} % at γ > 0", transform=ax.transAxes,
-            va="top", fontsize="x-small")
+            va="top", fontsize="x-small", zorder=5,
+            bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=1.5))
     ax.set_xlim(-gm - 3, gm + 3)
     ax.set_ylim(0, 1.45 * float(np.max(pn["density"])) if len(pn["density"]) and
                 np.max(pn["density"]) > 0 else 1.0)  # the text sits above the histogram
