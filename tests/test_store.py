@@ -148,8 +148,9 @@ def test_cached_summaries_follow_the_analysis_version(tmp_path, small_run, monke
     with Store(tmp_path / "s.db") as store:
         store.put(s, small_run.record)
         first = store.get(s)
-        store._db.execute("UPDATE summaries SET summary = ?", (json.dumps({"stale": True}),))
-        assert store.get(s) == {"stale": True, "scenario": s.to_dict()}
+        stale = dict(first, stale=True)  # a well-formed summary, marked
+        store._db.execute("UPDATE summaries SET summary = ?", (json.dumps(stale),))
+        assert store.get(s) == stale
         monkeypatch.setattr(A, "ANALYSIS_VERSION", "changed")
         assert store.get(s) == first  # a new rule: the record is analysed again
 
@@ -165,9 +166,10 @@ def test_a_key_is_written_once(tmp_path, small_run):
 
 def test_other_model_version_is_refused_for_writing(tmp_path, small_run):
     path = tmp_path / "old.db"
-    s = Scenario(epsilon_max=0.1, seed=1)
+    s = Scenario(epsilon_max=0.1, seed=1, line_balls=20)
+    record = simulate(s).record  # a store refuses a record whose scenario is not its key's
     with Store(path, model_version="0-old") as old:
-        old.put(s, small_run.record)
+        old.put(s, record)
     with pytest.raises(StoreVersionError, match="another model version") as exc:
         Store(path)
     assert "\n" not in str(exc.value)
@@ -176,7 +178,7 @@ def test_other_model_version_is_refused_for_writing(tmp_path, small_run):
         assert ro.get(s) is None
         assert [r["model_version"] for r in ro.rows(all_versions=True)] == ["0-old"]
     with Store(path, allow_other_versions=True) as both:
-        both.put(s, small_run.record)
+        both.put(s, record)
         assert len(both) == 1
         assert both.model_versions() == {"0-old": 1, MODEL_VERSION: 1}
 
