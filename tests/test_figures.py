@@ -28,7 +28,7 @@ from bumpyline.scenario import ParameterError
 
 TEST_PRESET = dataclasses.replace(
     C.QUICK, name="test", line_balls=60, long_line_balls=100, sin_step=0.02, launches=(0.2, 0.4),
-    seeds=(0,), phase_phis=(2.0, 3.0), phase_line_balls=60, phase_launches=(0.2, 0.4),
+    seeds=(0,), phase_phis=(2.0, 3.0), phase_line_balls=60, phase_launches=(0.2, 0.4, 1.0),
     phase_resolution=0.008, small_r_line_balls=30, kn_values=(2e6, 2e8), dt_divisors=(40, 100),
     peak_sin_step=0.02)
 
@@ -94,10 +94,14 @@ def test_every_figure_writes_its_png_and_pdf(built):
 def test_data_carry_the_numbers_of_every_verdict(built):
     _, datas, _ = built
     verdicts = R.evaluate(datas)
-    assert [v.number for v in verdicts] == list(range(1, 17))
+    assert [v.number for v in verdicts] == sorted(R.CLAIMS)
     for v in verdicts:
-        assert v.verdict in (R.AGREES, R.PARTLY, R.DISAGREES), (v.number, v.measured)
-        assert v.measured and v.criterion
+        assert v.verdict in (R.AGREES, R.PARTLY, R.DISAGREES, R.NOT_MEASURED), v.number
+        assert v.measured and (v.criterion or v.verdict == R.NOT_MEASURED), v.number
+    # the test preset's 60-ball lines may find no theta_BC: the claims judged at theta_BC say
+    # so; every other one is measured
+    missing = {v.number for v in verdicts if v.verdict == R.NOT_MEASURED}
+    assert missing <= {3, 18, 24}, missing
     # the numbers are in the data, not typed into the report
     assert np.isfinite(datas["3"]["v0_values"]).any()
     assert np.isfinite(datas["14"]["spreads"]).any()
@@ -227,15 +231,20 @@ def test_jump_metrics_on_a_made_up_curve():
     from bumpyline.figures.fig02_velocity_vs_inclination import jump_metrics
 
     s = np.round(np.arange(0.01, 0.16, 0.01), 3)
-    region = np.array(["A"] * 2 + ["B"] * 8 + ["C"] * 5)
-    v = np.where(region == "B", 0.05 + 0.01 * np.arange(15), np.nan)
-    v_all = np.where(region == "C", 0.4, np.nan)
-    curve = {"sin_theta": s, "region": region, "v": v, "v_all": v_all,
-             "launch_dependent": region == "C", "sin_BC_grid": 0.11}
-    m = jump_metrics(curve)
-    assert m["typical_step"] == pytest.approx(0.01)
-    assert m["jump_ratio"] == pytest.approx((0.4 - 0.14) / 0.01)
-    assert m["dependent_fraction"] == 1.0
+    # one launch: a line of slope 1 with a rise of 0.05 m/s between 0.10 and 0.11, then flat
+    v = 0.05 + (s - 0.01) + np.where(s >= 0.11, 0.05, 0.0)
+    v = np.where(s >= 0.12, v[s >= 0.11][0], v)
+    v = np.where(s < 0.03, np.nan, v)
+    mv = v[:, None]
+    curve = {"sin_theta": s, "regime": np.where(np.isnan(mv), "A", "B"),
+             "steady": ~np.isnan(mv), "mean_velocity": mv,
+             "velocity_std": np.where(s[:, None] > 0.105, 0.2, 0.1) * mv, "sin_AB_grid": 0.03}
+    m = jump_metrics(curve, 0.105)
+    # steps above the middle of B (0.0675) and below theta_BC: 0.01 a step (typical), and
+    # 0.06 across 0.105
+    assert m["where"][0] == pytest.approx(0.105)
+    assert m["at_bc"][0] and m["ratios"][0] == pytest.approx(6.0)
+    assert m["spread_rise"][0] == pytest.approx(2.0)
 
 
 def test_combine_curves_takes_the_majority_region():
@@ -244,9 +253,10 @@ def test_combine_curves_takes_the_majority_region():
         z = np.zeros((n, 1))
         return {"sin_theta": np.arange(n) * 0.01, "region": np.array(region),
                 "v": np.array(v, float), "v_err": np.full(n, 0.01), "omega_R": np.array(v, float),
-                "v_all": np.array(v, float), "moving": np.array(region) != "A",
+                "moving": np.array(region) != "A", "coexisting": np.zeros(n, bool),
                 "launch_dependent": np.array(region) == "C", "regime": z.astype(str),
-                "mean_velocity": z, "mean_vx": z, "velocity_std": z,
+                "mean_velocity": z, "mean_vx": z, "velocity_std": z, "late_flight": z,
+                "transient_balls": z, "slip": z,
                 "mean_omega_R": z, "steady": z.astype(bool), "tangential_share": z}
 
     c = C.combine_curves([curve(["A", "B", "B", "C"], [0, 0.1, 0.2, 0.5]),
@@ -278,7 +288,7 @@ def test_reproduce_writes_the_report(tiny, tmp_path, monkeypatch, capsys):
     assert "data:image/png;base64," in html and "src=\"fig" not in html
     assert "| 7 |" in md and "fig05.png" in md
     claims = json.loads((tmp_path / "claims.json").read_text())["claims"]
-    assert len(claims) == 16
+    assert len(claims) == len(R.CLAIMS)
     by = {c["number"]: c["verdict"] for c in claims}
     assert by[6] != R.NOT_MEASURED and by[7] != R.NOT_MEASURED and by[1] == R.NOT_MEASURED
     assert "Collision time" in md
@@ -325,3 +335,16 @@ def test_quick_reproduction_of_the_paper(tmp_path):
     assert len(claims) >= 16
     assert all(c["verdict"] in ("agrees", "partly agrees", "disagrees") for c in claims), claims
     assert (out / "runs.sqlite").stat().st_size < 400e6
+
+
+def test_a_launch_in_another_state_is_not_averaged():
+    # launches 0.1, 0.3, 1 m/s; the fast one settles at 0.38 m/s where the slow ones give 0.15
+    other = C.other_state([0.150, 0.152, 0.38], [True, True, True], [0.1, 0.3, 1.0])
+    assert other.tolist() == [False, False, True]
+    # the same state within 5 %, or the fast launch not settled: nothing excluded
+    assert not C.other_state([0.150, 0.152, 0.155], [True] * 3, [0.1, 0.3, 1.0]).any()
+    assert not C.other_state([0.150, 0.152, 0.38], [True, True, False], [0.1, 0.3, 1.0]).any()
+    # the reference is the slowest *settled* launch, whatever the order of the launches
+    other = C.other_state([0.38, np.nan, 0.15], [True, False, True], [1.0, 0.1, 0.3])
+    assert other.tolist() == [True, False, False]
+

@@ -245,8 +245,11 @@ def test_hard_physical_contacts_are_accepted(integrator):
     s = Scenario(vy0=-10.0, line_balls=50, integrator=integrator)
     assert 0.2 < 10.0 * math.sqrt(s.mass / s.k_n) / s.r < K.OVERLAP_STOP
     down = _integrate(s)
-    assert down.termination == "runaway" and down.st[K.S_Y] > 10 * (s.R + s.r)
-    assert down.st[K.S_STOP_OVERLAP] == 0.0
+    # it bounces off and flies down the line; never faster than its launch, it is not stopped
+    # as a runaway (docs/model.md, "The runaway stop") and leaves the line in that flight
+    assert down.termination == "line_balls" and down.st[K.S_STOP_OVERLAP] == 0.0
+    bounce = simulate(s, progress=False).record.impacts
+    assert len(bounce) >= 1 and bounce["v_n"][0] == pytest.approx(-10.0, rel=1e-3)
     # launched along the line at 3 m/s, 20 times the steady speed; a soft spring (k_n / 100)
     for kw in (dict(vx0=3.0, line_balls=100), dict(k_n=2e4, line_balls=100)):
         assert _integrate(Scenario(integrator=integrator, **kw)).termination in ("runaway",

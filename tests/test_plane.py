@@ -573,11 +573,12 @@ def test_impact_table_columns():
 LINE_FIELDS_V5 = ("phi", "sin_theta", "r", "e_n", "mu", "k_n", "gamma_s", "rho", "epsilon",
                   "epsilon_max", "seed", "g", "inertia", "start", "vx0", "vy0", "omega0",
                   "integrator", "dt", "line_balls", "max_time", "window", "rest_speed",
-                  "rest_time", "runaway_flight")
+                  "rest_time", "runaway_flight", "runaway_speedup")
 
 
 def _line_key_v5(s):
-    """The 2D store key as model version 5 computed it, written out naively."""
+    """The 2D store key as the line's own fields compute it (model version 5's fields and
+    version 6's runaway_speedup), written out naively: no plane field enters it."""
     import hashlib
     import json
 
