@@ -48,6 +48,8 @@ MODEL_OPTIONS = [
     ("--vx0", "vx0", float, "launch velocity along the line, m/s"),
     ("--vy0", "vy0", float, "launch velocity normal to the line, m/s"),
     ("--omega0", "omega0", float, "launch angular velocity, rad/s"),
+    ("--lift0", "lift0", float, "launch height above just-contact on top of line ball 0, m "
+     "(negative: an overlap)"),
     ("--dt", "dt", float, "timestep, s (default: min(t_c/50, tau_eff/10))"),
     ("--integrator", "integrator", str, "gear (the paper's), verlet, or hybrid (exact flights)"),
     ("--inertia", "inertia", str, "sphere or disc"),

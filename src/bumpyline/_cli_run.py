@@ -15,7 +15,8 @@ import sys
 from ._cli_common import (add_analysis_options, add_scenario_options, analysis_from_args,
                           scenario_from_args)
 
-__all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv"]
+__all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv",
+           "write_section_csv"]
 
 
 _REGIME_TEXT = {"A": "stopped", "B": "steady motion", "C": "accelerating / runaway",
@@ -115,15 +116,32 @@ def write_impacts_csv(run, path: str) -> None:
                         repr(float(row["flight_time"])), repr(float(row["contact_duration"]))])
 
 
+def write_section_csv(run, path: str) -> None:
+    """One row per passage above a line-ball top (SECTION_DTYPE): t, line_ball, v_x, v_y,
+    omega, height, contacts, direction."""
+    import csv
+
+    sec = run.section
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(sec.dtype.names))
+        for row in sec:
+            w.writerow([repr(float(row[n])) if sec.dtype[n].kind == "f" else int(row[n])
+                        for n in sec.dtype.names])
+
+
 def _cmd_run(args) -> int:
     from .engine import simulate
 
     scenario = scenario_from_args(args)
     settings = analysis_from_args(args)
-    run = simulate(scenario, progress=None if not args.no_progress else False)
+    run = simulate(scenario, progress=None if not args.no_progress else False,
+                   record_section=bool(args.section))
     m = run.measure(settings)
     if args.impacts:
         write_impacts_csv(run, args.impacts)
+    if args.section:
+        write_section_csv(run, args.section)
     if args.plot:
         from .plotting import plot_run
 
@@ -175,6 +193,9 @@ def register(subparsers) -> None:
     out = r.add_argument_group("output")
     out.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     out.add_argument("--impacts", metavar="FILE.csv", help="write one row per impact")
+    out.add_argument("--section", metavar="FILE.csv",
+                     help="write one row each time the centre passes above a line-ball top "
+                          "(t, line_ball, v_x, v_y, omega, height, contacts, direction)")
     out.add_argument("--plot", metavar="FILE.png", help="plot v_x(t), omega R(t) and the path")
     out.add_argument("--trajectory", metavar="FILE.xyz",
                      help="write the windowed positions, orientations and the line balls as "

@@ -109,13 +109,33 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     st[K.S_X + 0], st[K.S_X + 1] = x, s.vx0 * dt
     st[K.S_Y + 0], st[K.S_Y + 1] = y, s.vy0 * dt
     st[K.S_P + 1] = s.omega0 * dt
-    # second derivatives: the free-flight accelerations (gravity only, no torque)
-    st[K.S_X + 2] = 0.5 * dt * dt * prm[K.P_GX]
-    st[K.S_Y + 2] = 0.5 * dt * dt * prm[K.P_GY]
+    # second derivatives: the accelerations at launch, gravity only just in contact; a launch
+    # pressing into line ball 0 (lift0 < 0: a section state) adds the contact's force, so that
+    # Gear starts on the flow (a wrong first acceleration costs a velocity error ~ dt * force / M)
+    fx, fy, tq = _launch_force(s, line_x, i0, x, y) if s.lift0 < 0 else (0.0, 0.0, 0.0)
+    st[K.S_X + 2] = 0.5 * dt * dt * (prm[K.P_GX] + fx / s.mass)
+    st[K.S_Y + 2] = 0.5 * dt * dt * (prm[K.P_GY] + fy / s.mass)
+    st[K.S_P + 2] = 0.5 * dt * dt * tq / s.moment_of_inertia
     st[K.S_LIFTOFF_X] = x
     ist[K.I_KLO] = i0
     ist[K.I_KSEC] = int(np.searchsorted(line_x, x, side="right")) - 1
     return prm, st, ist
+
+
+def _launch_force(s: Scenario, line_x: np.ndarray, i0: int, x: float, y: float
+                  ) -> tuple[float, float, float]:
+    """The contact force (N) and torque (N m) on the ball at launch, from the line balls it
+    overlaps: the kernel's eqs. 4-5 (`_kernel._pair_force`) at the launch velocities."""
+    reach = s.R + s.r
+    fx = fy = tq = 0.0
+    for k in range(max(i0 - 4, 0), min(i0 + 5, len(line_x))):
+        dx = x - line_x[k]
+        d2 = dx * dx + y * y
+        if d2 < reach * reach:
+            f = K._pair_force(dx, y, d2, s.vx0, s.vy0, s.omega0, s.R, reach, s.k_n,
+                              s.gamma_n, s.gamma_s, s.mu)
+            fx, fy, tq = fx + f[0], fy + f[1], tq + f[2]
+    return fx, fy, tq
 
 
 class KernelState(NamedTuple):
@@ -191,6 +211,7 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
     record_section : bool, default False
         Record the section, the state each time the ball passes above a line ball's top, into
         `Run.section` (SECTION_DTYPE; None when off).  The trajectory is the same.
+        `Scenario.section` asks for it too (and keeps it in a sweep's store).
 
     Returns
     -------
@@ -204,6 +225,7 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
         non-finite, or a table cannot grow.  Ctrl-C (KeyboardInterrupt) propagates: nothing
         is returned.
     """
+    record_section = record_section or scenario.section
     raw = _integrate(scenario, progress, record_impacts=record_impacts,
                      record_section=record_section)
     return _measure(scenario, raw.line_x, raw.i0, raw.prm, raw.st, raw.ist,
@@ -453,7 +475,10 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges,
     m, j = s.mass, s.moment_of_inertia
     gx, gy = prm[K.P_GX], prm[K.P_GY]
     energy = {
-        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2) + 0.5 * j * s.omega0**2,
+        # a launch pressing into line ball 0 (Scenario.lift0 < 0) starts with elastic energy
+        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2) + 0.5 * j * s.omega0**2
+        + (K.elastic_energy(x_launch, y_launch, s.R, s.r, s.k_n, line_x, i0)
+           if s.lift0 < 0 else 0.0),
         "kinetic_translational": 0.5 * m * (vx * vx + vy * vy),
         "kinetic_rotational": 0.5 * j * w * w,
         "potential": -m * (gx * (x - x_launch) + gy * (y - y_launch)),

@@ -44,8 +44,9 @@ def build_line(scenario: Scenario) -> tuple[np.ndarray, int]:
 
 
 def launch_position(s: Scenario, line_x: np.ndarray, i0: int) -> tuple[float, float]:
-    """Just in contact (zero overlap) on top of line ball 0, or in the valley after it, m."""
+    """Just in contact (zero overlap) on top of line ball 0, or in the valley after it, m;
+    on top, `Scenario.lift0` higher (lower: an overlap)."""
     if s.start == "top":
-        return float(line_x[i0]), s.R + s.r
+        return float(line_x[i0]), s.R + s.r + s.lift0
     half = 0.5 * (line_x[i0 + 1] - line_x[i0])
     return float(line_x[i0] + half), math.sqrt((s.R + s.r) ** 2 - half**2)

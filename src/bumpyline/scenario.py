@@ -236,6 +236,12 @@ class Scenario:
         r / dt (the ball moves at most r in a step: 736 m/s at the paper's point).
     omega0 : float, default 0.0
         Initial angular velocity about z, rad/s (right-handed: rolling downhill is omega < 0).
+    lift0 : float, default 0.0
+        Initial height of the centre above just-contact on top of line ball 0, m (negative: an
+        overlap, the ball pressing into line ball 0).  Only with ``start="top"``; in
+        [-0.1 r, R + r].  With `vx0`, `vy0` and `omega0` it starts a run from any point of the
+        section (the state above a line-ball top, `bumpyline.dynamics`).  Left out of the
+        store key when 0.
 
     Integration
     -----------
@@ -269,6 +275,10 @@ class Scenario:
     runaway_flight : float, default 3.0
         The run stops at a single flight longer than this many line-ball pitches
         2 r (1 + epsilon) (regime C: the "jumps of a few ball diameters" of sec. III.A).
+    section : bool, default False
+        Record the section (the state each time the centre passes above a line-ball top,
+        `Run.section`) in the run's record, also when the run is computed by a sweep.  Left
+        out of the store key when False.
     """
 
     phi: float = 2.25
@@ -288,6 +298,7 @@ class Scenario:
     vx0: float = 0.3
     vy0: float = 0.0
     omega0: float = 0.0
+    lift0: float = 0.0
     integrator: str = "gear"
     dt: float | None = None
     line_balls: int = 200
@@ -296,6 +307,7 @@ class Scenario:
     rest_speed: float = 1e-3
     rest_time: float = 0.05
     runaway_flight: float = 3.0
+    section: bool = False
 
     def __post_init__(self) -> None:
         own = "Scenario"
@@ -325,6 +337,17 @@ class Scenario:
         check_choice(own, "start", self.start, STARTS)
         for name in ("vx0", "vy0", "omega0"):
             s(self, name, check_real(own, name, getattr(self, name)))
+        s(self, "lift0", check_real(own, "lift0", self.lift0, -MAX_STATIC_OVERLAP * self.r,
+                                    self.R + self.r))
+        if self.lift0 != 0.0 and self.start != "top":
+            raise ParameterError(_message(own, "lift0", "0 unless start is 'top' (it is the "
+                                          "height above line ball 0's top)", self.lift0))
+        if not isinstance(self.section, (bool,)):
+            import numpy as np
+
+            if not isinstance(self.section, np.bool_):
+                raise ParameterError(_message(own, "section", "a bool", self.section))
+            s(self, "section", bool(self.section))
         check_choice(own, "integrator", self.integrator, INTEGRATORS)
         s(self, "line_balls", check_int(own, "line_balls", self.line_balls, 1, MAX_LINE_BALLS))
         s(self, "max_time", check_real(own, "max_time", self.max_time, 0, None, lo_open=True))
@@ -610,6 +633,11 @@ class Scenario:
         if self.epsilon_max is None or self.epsilon_max == 0.0:
             d["epsilon_max"] = None
             d.pop("seed")
+        # run controls added later: their default leaves the keys of older runs unchanged
+        if d["lift0"] == 0.0:
+            d.pop("lift0")
+        if not d["section"]:
+            d.pop("section")
         for k, v in d.items():
             if isinstance(v, float):
                 d[k] = v + 0.0  # -0.0 -> 0.0

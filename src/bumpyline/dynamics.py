@@ -1,0 +1,713 @@
+"""The ball-to-ball return map: periodic orbits, their Floquet multipliers, the largest
+Lyapunov exponent and the bifurcation diagram (the paper's open questions, sec. V).
+
+The *section* is the state of the ball each time its centre passes above the top of a line
+ball, downhill: s = (v_x, v_y, omega, height), with height = y - (R + r) (negative: the ball
+presses into the line ball).  On a regular line every line ball is alike and the tangential
+force (paper, eq. (5)) keeps no memory, so s fixes the motion to the next line ball: the
+*section map* P(s) is one run of one pitch started from s (`Scenario` with ``start="top"``,
+``vx0, vy0, omega0, lift0`` = s).  A periodic motion of period p line balls is a fixed point
+of P^p; its Floquet multipliers are the eigenvalues of the Jacobian of P^p there.
+
+The map is evaluated by the engine's kernel itself (no second integrator); a run started
+from s starts its Gear predictor with the free-flight accelerations, so the map differs from
+a long continuous run by the integrator's error, far below the scales of the map
+(docs/dynamics.md, "What the map is").  All long work (the bifurcation diagram) goes through
+`bumpyline.sweep.run_scenarios`, so it is parallel, resumable and cached in a store.
+
+Units are SI.  Bad input, a point where no periodic orbit exists (regime A or C) or a Newton
+iteration that does not converge raise `OrbitError` (a `ParameterError`): one line, never a
+silent wrong number.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from . import _kernel as K
+from .scenario import ParameterError, Scenario, check_int, check_real
+
+__all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "state_scale",
+           "PeriodicOrbit", "find_orbit", "detect_period", "convergence_rate",
+           "lyapunov_exponent", "LyapunovResult", "ball_lyapunov", "Bifurcation",
+           "bifurcation", "predict_theta_bc", "ThetaBC"]
+
+#: The components of a section state, in order (units m/s, m/s, rad/s, m).
+STATE_NAMES = ("v_x", "v_y", "omega", "height")
+#: Simulated time allowed for one application of the map, s: a ball that needs longer to roll
+#: over one line ball is stopping (it then comes to rest and the run ends before).
+MAP_MAX_TIME = 20.0
+#: Height scale of the section coordinates, in units of r (`state_scale`).
+HEIGHT_SCALE = 0.01
+
+
+class OrbitError(ParameterError):
+    """No periodic orbit at these inputs, or the map cannot be evaluated: one line."""
+
+
+def _require_regular(scenario: Scenario) -> None:
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"bumpyline.dynamics takes a Scenario; got {type(scenario).__name__}.")
+    if scenario.disordered:
+        raise OrbitError("The section map needs a regular line (every line ball alike); the "
+                         f"scenario has a disordered one (epsilon_max = {scenario.epsilon_max:g}).")
+
+
+def section_scenario(scenario: Scenario, state: Sequence[float], line_balls: int = 1) -> Scenario:
+    """The run that applies the map `line_balls` times to `state` (v_x, v_y, omega, height):
+    `scenario` launched from the top of line ball 0 in that state, recording the section."""
+    vx, vy, w, h = (float(v) for v in state)
+    try:
+        return dataclasses.replace(scenario, start="top", vx0=vx, vy0=vy, omega0=w, lift0=h,
+                                   line_balls=line_balls, max_time=MAP_MAX_TIME, section=True)
+    except ParameterError as exc:
+        raise OrbitError(f"The section state (v_x, v_y, omega, height) = ({vx:.6g}, {vy:.6g}, "
+                         f"{w:.6g}, {h:.4g}) cannot start a run: {exc}") from None
+
+
+def section_map(scenario: Scenario, state: Sequence[float], pitches: int = 1
+                ) -> tuple[np.ndarray, float]:
+    """P^pitches(state): the section state at the top of line ball `pitches`, and the time
+    it took, s.  `state` is (v_x m/s, v_y m/s, omega rad/s, height m) above line ball 0."""
+    from .engine import _integrate
+
+    sc = section_scenario(scenario, state, pitches)
+    raw = _integrate(sc, False, record_impacts=False, record_section=True)
+    sec = raw.sec
+    hit = np.nonzero((sec[:, K.SC_K] == raw.i0 + pitches) & (sec[:, K.SC_DIR] > 0))[0]
+    if len(hit) == 0:
+        raise OrbitError(
+            f"From the section state (v_x, v_y, omega, height) = {tuple(float(v) for v in state)} "
+            f"the ball did not pass line ball {pitches} (the run ended: {raw.termination}); "
+            "no periodic orbit through this state.")
+    row = sec[hit[0]]
+    return (np.array([row[K.SC_VX], row[K.SC_VY], row[K.SC_OMEGA], row[K.SC_H]]),
+            float(row[K.SC_T]))
+
+
+def state_scale(scenario: Scenario, vx: float) -> np.ndarray:
+    """The units of the dimensionless section coordinates: (V, V, V / R, 0.01 r), V = |v_x|
+    (at least 1 mm/s).  Distances, tolerances and finite-difference steps are taken in them;
+    the multipliers do not depend on them."""
+    v = max(abs(float(vx)), 1e-3)
+    return np.array([v, v, v / scenario.R, HEIGHT_SCALE * scenario.r])
+
+
+def _forward_rows(section: np.ndarray) -> np.ndarray:
+    """The forward passages of a section table (SECTION_DTYPE) as an (n, 4) state array and
+    the line balls and times."""
+    f = section[section["direction"] > 0]
+    states = np.column_stack([f[n] for n in STATE_NAMES]) if len(f) else np.empty((0, 4))
+    return states, f["line_ball"], f["t"]
+
+
+def detect_period(states: np.ndarray, scale: np.ndarray, max_period: int = 8,
+                  tail: int = 16) -> tuple[int, float]:
+    """The period (in line balls) that best repeats the last `tail` section states, and its
+    scaled misfit: the smallest p <= max_period whose misfit is within twice the best."""
+    u = states / scale
+    n = len(u)
+    if n < tail + max_period + 1:
+        raise OrbitError(f"Too few section passages ({n}) to detect a period up to "
+                         f"{max_period}: run more line balls.")
+    misfit = np.array([np.max(np.linalg.norm(u[n - tail:] - u[n - tail - p: n - p], axis=1))
+                       for p in range(1, max_period + 1)])
+    best = float(misfit.min())
+    p = int(np.nonzero(misfit <= 2.0 * best + 1e-12)[0][0]) + 1
+    return p, float(misfit[p - 1])
+
+
+@dataclass(frozen=True)
+class PeriodicOrbit:
+    """A periodic orbit of the section map, P^period(state) = state.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The model (its launch fields are those of the orbit's state).
+    period : int
+        Period in line balls.
+    state : ndarray (4,)
+        The section state (v_x m/s, v_y m/s, omega rad/s, height m) above a line-ball top.
+    time : float
+        Duration of one period, s.
+    mean_velocity : float
+        period * pitch / time, m/s: the orbit's v̄.
+    jacobian : ndarray (4, 4)
+        D(P^period) at `state` (central finite differences, in the scaled coordinates of
+        `state_scale`).
+    multipliers : ndarray (4,) complex
+        Its eigenvalues, largest modulus first (the Floquet multipliers).
+    residual : float
+        |P^period(state) - state| in scaled coordinates.
+    iterations : int
+        Newton steps taken.
+    evaluations : int
+        One-pitch runs used (map evaluations, counted in pitches).
+    noise : float
+        How far one continuous run of two periods from `state` passes from it after the
+        second period (scaled): the difference between the map (restarted every period) and
+        the flow, the resolution of `state` and of the multipliers.
+    """
+
+    scenario: Scenario
+    period: int
+    state: np.ndarray
+    time: float
+    mean_velocity: float
+    jacobian: np.ndarray = field(repr=False)
+    multipliers: np.ndarray
+    residual: float
+    iterations: int
+    evaluations: int
+    noise: float
+
+    @property
+    def max_multiplier(self) -> float:
+        """The largest modulus of the multipliers: below 1 the orbit is stable."""
+        return float(np.max(np.abs(self.multipliers)))
+
+    @property
+    def stable(self) -> bool:
+        return self.max_multiplier < 1.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "phi": self.scenario.phi, "sin_theta": self.scenario.sin_theta,
+            "e_n": self.scenario.e_n, "mu": self.scenario.mu, "period": self.period,
+            "state": dict(zip(STATE_NAMES, map(float, self.state))),
+            "time": self.time, "mean_velocity": self.mean_velocity,
+            "multipliers": [{"re": float(m.real), "im": float(m.imag), "abs": float(abs(m))}
+                            for m in self.multipliers],
+            "max_multiplier": self.max_multiplier, "stable": self.stable,
+            "residual": self.residual, "iterations": self.iterations,
+            "evaluations": self.evaluations, "noise": self.noise,
+        }
+
+
+def _jacobian(fun, u, step):
+    """Central finite differences of fun at u (scaled coordinates)."""
+    n = len(u)
+    jac = np.empty((n, n))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = step
+        jac[:, j] = (fun(u + e) - fun(u - e)) / (2.0 * step)
+    return jac
+
+
+def _initial_states(scenario: Scenario, transient: int):
+    """The forward section states of a run of `transient` line balls from the scenario's own
+    launch; OrbitError where the ball stops (regime A) or runs away (regime C)."""
+    from .engine import simulate
+
+    run = simulate(dataclasses.replace(scenario, line_balls=transient, section=True),
+                   progress=False, record_impacts=False)
+    if run.termination == "rest":
+        raise OrbitError(f"At sin_theta = {scenario.sin_theta:g} the ball comes to rest (regime "
+                         "A): there is no periodic motion to follow.")
+    if run.termination == "runaway":
+        raise OrbitError(f"At sin_theta = {scenario.sin_theta:g} the ball runs away (a flight "
+                         f"longer than {scenario.runaway_flight:g} pitches, regime C): no "
+                         "periodic orbit was found.")
+    states, balls, times = _forward_rows(run.section)
+    return states, times
+
+
+def find_orbit(scenario: Scenario, *, period: int | None = None,
+               guess: Sequence[float] | None = None, transient: int = 200,
+               max_period: int = 8, tol: float = 1e-3, max_iter: int = 20,
+               fd_step: float = 1e-2) -> PeriodicOrbit:
+    """The periodic orbit of the section map nearest the motion of `scenario`, by Newton's
+    method on F(s) = P^p(s) - s.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The model (regular line).  Without `guess`, a run of `transient` line balls from the
+        scenario's own launch gives the starting state and, without `period`, the period.
+    period : int or None
+        Period in line balls, in [1, 64]; None: detected from the transient (`detect_period`).
+    guess : sequence of 4 floats or None
+        A section state (v_x, v_y, omega, height) to start from instead of the transient.
+    transient : int, default 200
+        Line balls of the run that gives the starting state, in [32, 10**6].
+    max_period : int, default 8
+        Largest period detected, in [1, 64].
+    tol : float, default 1e-3
+        Convergence: |P^p(s) - s| below tol in the scaled coordinates of `state_scale`.  The
+        map evaluated by MD carries a discretisation noise of about 1e-4 in these coordinates
+        (the timestep's phase at each contact's onset; `PeriodicOrbit.noise`), so a smaller
+        tol may be unreachable.
+    max_iter : int, default 20
+        Newton steps at most.
+    fd_step : float, default 1e-2
+        Finite-difference step of the Jacobian, scaled coordinates (v_x of 0.1 m/s: 1 mm/s).
+        It must be well above the noise: at 1e-6 the differences resolve the noise's own
+        steps, not the dynamics (docs/dynamics.md, "Noise of the map").
+
+    Returns
+    -------
+    PeriodicOrbit
+
+    Raises
+    ------
+    OrbitError
+        Regime A or C at this point, a state that cannot start a run, or no convergence.
+    """
+    _require_regular(scenario)
+    own = "find_orbit"
+    transient = check_int(own, "transient", transient, 32, 10**6)
+    max_period = check_int(own, "max_period", max_period, 1, 64)
+    tol = check_real(own, "tol", tol, 0, 1, lo_open=True)
+    max_iter = check_int(own, "max_iter", max_iter, 1, 1000)
+    fd_step = check_real(own, "fd_step", fd_step, 0, 0.1, lo_open=True)
+    if period is not None:
+        period = check_int(own, "period", period, 1, 64)
+    if guess is None:
+        states, times = _initial_states(scenario, transient)
+        if len(states) == 0:
+            raise OrbitError("The ball passed no line-ball top: no section to start from.")
+        scale = state_scale(scenario, states[-1, 0])
+        if period is None:
+            period, _ = detect_period(states, scale, max_period)
+        s0 = states[-1]
+    else:
+        s0 = np.asarray(guess, dtype=float)
+        if s0.shape != (4,) or not np.all(np.isfinite(s0)):
+            raise ParameterError("The 'guess' parameter of find_orbit must be 4 finite floats "
+                                 f"(v_x, v_y, omega, height). Got {guess!r} instead.")
+        scale = state_scale(scenario, s0[0])
+        period = 1 if period is None else period
+    count = [0]
+
+    def P(u):
+        count[0] += period
+        return section_map(scenario, u * scale, period)[0] / scale
+
+    u = s0 / scale
+    fu = P(u) - u
+    res = float(np.linalg.norm(fu))
+    it = 0
+    while res > tol and it < max_iter:
+        it += 1
+        jac = _jacobian(P, u, fd_step)
+        try:
+            delta = np.linalg.solve(jac - np.eye(4), -fu)
+        except np.linalg.LinAlgError:
+            raise OrbitError(f"Newton's method met a singular Jacobian at sin_theta = "
+                             f"{scenario.sin_theta:g} (a multiplier 1: a fold of the orbit)."
+                             ) from None
+        lam = 1.0
+        while True:  # backtracking: accept the first step that lowers the residual
+            un = u + lam * delta
+            try:
+                fn = P(un) - un
+            except OrbitError:
+                fn = None
+            if fn is not None and np.linalg.norm(fn) < res:
+                break
+            lam *= 0.5
+            if lam < 1e-3:
+                raise OrbitError(
+                    f"Newton's method found no periodic orbit of period {period} at "
+                    f"sin_theta = {scenario.sin_theta:g} (residual {res:.3g} after {it} steps, "
+                    "no step lowers it): the motion is not periodic here.")
+        u, fu = un, fn
+        res = float(np.linalg.norm(fu))
+    if res > tol:
+        raise OrbitError(f"Newton's method did not converge to a periodic orbit of period "
+                         f"{period} at sin_theta = {scenario.sin_theta:g} in {max_iter} steps "
+                         f"(residual {res:.3g} > tol = {tol:g}).")
+    jac = _jacobian(P, u, fd_step)
+    mult = np.linalg.eigvals(jac)
+    mult = mult[np.argsort(-np.abs(mult))]
+    state = u * scale
+    _, t = section_map(scenario, state, period)
+    # the flow against the map: a continuous run of two periods from the orbit's state
+    from .engine import _integrate
+
+    raw = _integrate(section_scenario(scenario, state, 2 * period), False,
+                     record_impacts=False, record_section=True)
+    hit = np.nonzero((raw.sec[:, K.SC_K] == raw.i0 + 2 * period) & (raw.sec[:, K.SC_DIR] > 0))[0]
+    noise = (float(np.linalg.norm(raw.sec[hit[0], [K.SC_VX, K.SC_VY, K.SC_OMEGA, K.SC_H]]
+                                  / scale - u)) if len(hit) else math.inf)
+    count[0] += 3 * period
+    orbit_sc = section_scenario(scenario, state, period)
+    return PeriodicOrbit(scenario=dataclasses.replace(orbit_sc, line_balls=scenario.line_balls,
+                                                      max_time=scenario.max_time,
+                                                      section=scenario.section),
+                         period=period, state=state, time=t,
+                         mean_velocity=period * scenario.pitch / t, jacobian=jac,
+                         multipliers=mult, residual=res, iterations=it, evaluations=count[0],
+                         noise=noise)
+
+
+def convergence_rate(scenario: Scenario, orbit: PeriodicOrbit, line_balls: int = 300,
+                     floor: float | None = None, top: float = 0.3) -> dict[str, Any]:
+    """The rate per period at which a long run of `scenario` (from its own launch) approaches
+    the orbit, to set beside the largest multiplier.
+
+    The scaled distances d_n = |s_n - s*| of the run's passages every period are fitted with
+    log d_n = a + n log(rate) on their first stretch between `floor` (default: ten times the
+    orbit's noise, at least 1e-3) and `top` (where the approach is linear).  Returns a dict
+    with `rate`, `max_multiplier`, the number of points fitted and the distances.
+    """
+    from .engine import simulate
+
+    check_int("convergence_rate", "line_balls", line_balls, 16, 10**7)
+    if floor is None:
+        floor = max(10.0 * orbit.noise, 1e-3)
+    run = simulate(dataclasses.replace(scenario, line_balls=line_balls, section=True),
+                   progress=False, record_impacts=False)
+    states, balls, _ = _forward_rows(run.section)
+    scale = state_scale(scenario, orbit.state[0])
+    p = orbit.period
+    # the run's passages in phase with the orbit: the one nearest s* among the last p
+    tail = states[-p:]
+    phase = int(np.argmin(np.linalg.norm((tail - orbit.state) / scale, axis=1)))
+    start = (len(states) - p + phase) % p
+    d = np.linalg.norm((states[start::p] - orbit.state) / scale, axis=1)
+    inside = (d < top) & (d > floor)
+    sel = np.nonzero(inside)[0]
+    if len(sel):  # the first contiguous stretch: the noise floor stays out of the fit
+        gaps = np.nonzero(np.diff(sel) > 1)[0]
+        sel = sel[: gaps[0] + 1] if len(gaps) else sel
+    if len(sel) < 4:
+        raise OrbitError(f"The run approaches the orbit in too few steps between {floor:.3g} "
+                         f"and {top:g} (scaled) to measure a rate ({len(sel)} points).")
+    slope = np.polyfit(sel, np.log(d[sel]), 1)[0]
+    return {"rate": float(math.exp(slope)), "max_multiplier": orbit.max_multiplier,
+            "points": int(len(sel)), "distances": d}
+
+
+# ---------------------------------------------------------------------------- Lyapunov
+@dataclass(frozen=True)
+class LyapunovResult:
+    """The largest Lyapunov exponent per map step (for the ball: per line ball).
+
+    exponent : float
+        Mean of the log stretch factors, 1 / step.
+    error : float
+        Its statistical error: the standard deviation of the means of `blocks` consecutive
+        blocks, divided by sqrt(blocks).
+    steps : int
+        Map steps averaged (after the transient).
+    d0 : float
+        Separation the companion trajectory is renormalised to.
+    """
+
+    exponent: float
+    error: float
+    steps: int
+    d0: float
+    blocks: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def lyapunov_exponent(step: Callable[[np.ndarray], np.ndarray], x0: Sequence[float], *,
+                      steps: int = 1000, transient: int = 0, d0: float = 1e-7,
+                      blocks: int = 10, direction: Sequence[float] | None = None
+                      ) -> LyapunovResult:
+    """The largest Lyapunov exponent of the map `step` by two-trajectory renormalisation
+    (Benettin et al. 1980): a companion trajectory starts d0 away; after each step the
+    log of its separation over d0 is recorded and it is pulled back to distance d0 along the
+    separation.  The exponent is the mean of the logs; its error is that of block means.
+
+    Parameters
+    ----------
+    step : callable
+        x -> the next state (a 1D float array), in coordinates where the Euclidean distance is
+        meaningful (scaled).
+    x0 : sequence of float
+        Starting state.
+    steps : int, default 1000
+        Steps averaged, in [blocks, 10**8].
+    transient : int, default 0
+        Steps taken first, unrecorded (onto the attractor).
+    d0 : float, default 1e-7
+        Separation, in (0, 1).
+    blocks : int, default 10
+        Blocks for the statistical error, in [2, steps].
+    direction : sequence of float or None
+        Initial separation direction (default: all components equal).
+    """
+    own = "lyapunov_exponent"
+    steps = check_int(own, "steps", steps, 2, 10**8)
+    transient = check_int(own, "transient", transient, 0, 10**8)
+    d0 = check_real(own, "d0", d0, 0, 1, lo_open=True, hi_open=True)
+    blocks = check_int(own, "blocks", blocks, 2, steps)
+    x = np.asarray(x0, dtype=float)
+    for _ in range(transient):
+        x = step(x)
+    e = np.ones_like(x) if direction is None else np.asarray(direction, dtype=float)
+    y = x + d0 * e / np.linalg.norm(e)
+    logs = np.empty(steps)
+    for i in range(steps):
+        x1, y1 = step(x), step(y)
+        sep = y1 - x1
+        d = float(np.linalg.norm(sep))
+        if not (d > 0 and math.isfinite(d)):
+            raise OrbitError(f"The companion trajectory's separation became {d!r} at step {i}: "
+                             "choose a larger d0.")
+        logs[i] = math.log(d / d0)
+        x, y = x1, x1 + sep * (d0 / d)
+    m = steps // blocks
+    means = logs[: m * blocks].reshape(blocks, m).mean(axis=1)
+    return LyapunovResult(exponent=float(logs.mean()),
+                          error=float(means.std(ddof=1) / math.sqrt(blocks)),
+                          steps=steps, d0=d0, blocks=blocks)
+
+
+def ball_lyapunov(scenario: Scenario, *, line_balls: int = 400, transient: int = 100,
+                  d0: float = 1e-2, blocks: int = 10) -> LyapunovResult:
+    """The largest Lyapunov exponent of the ball's section map, per line ball.
+
+    The section states of a run of `transient` line balls from the scenario's own launch give
+    the start; `lyapunov_exponent` then follows the map for `line_balls` line balls in the
+    scaled coordinates of `state_scale` (two one-pitch runs a line ball), with the companion
+    `d0` away (default 1e-2: well above the map's noise of ~1e-4).  About 0 or negative
+    on a periodic orbit (the log of the largest multiplier's modulus), positive where the
+    motion is chaotic.
+    """
+    _require_regular(scenario)
+    check_int("ball_lyapunov", "line_balls", line_balls, 2, 10**6)
+    check_int("ball_lyapunov", "transient", transient, 32, 10**6)
+    states, _ = _initial_states(scenario, transient)
+    if len(states) == 0:
+        raise OrbitError("The ball passed no line-ball top: no section to start from.")
+    scale = state_scale(scenario, states[-1, 0])
+
+    def step(u):
+        return section_map(scenario, u * scale, 1)[0] / scale
+
+    return lyapunov_exponent(step, states[-1] / scale, steps=line_balls, d0=d0, blocks=blocks)
+
+
+# ---------------------------------------------------------------------------- bifurcation
+@dataclass(frozen=True)
+class Bifurcation:
+    """Section v_x of the last line balls of long runs against sin theta.
+
+    sin_theta : ndarray (n,)
+    v_x : list of ndarray
+        The forward-passage v_x (m/s) of the last `last` line balls of each run (fewer where
+        the run ended early).
+    regime : list of str
+        The run's regime (A, B, C, ?) by the package's analysis.
+    mean_velocity : ndarray (n,)
+        v̄ (m/s; NaN outside regime B).
+    period : ndarray (n,) int
+        The detected period of the last passages (0: none up to `max_period`, i.e. aperiodic
+        at the tolerance 1e-4 relative, or too few passages).
+    """
+
+    base: Scenario
+    sin_theta: np.ndarray
+    v_x: list
+    regime: list
+    mean_velocity: np.ndarray
+    period: np.ndarray
+    line_balls: int
+    last: int
+
+    @property
+    def measured_sin_theta_bc(self) -> float:
+        """The smallest sin theta of the grid in regime C (NaN if none): theta_BC measured."""
+        c = [s for s, r in zip(self.sin_theta, self.regime) if r == "C"]
+        return float(min(c)) if c else math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"sin_theta": self.sin_theta.tolist(), "regime": list(self.regime),
+                "mean_velocity": [None if not math.isfinite(v) else float(v)
+                                  for v in self.mean_velocity],
+                "period": self.period.tolist(), "v_x": [v.tolist() for v in self.v_x],
+                "line_balls": self.line_balls, "last": self.last,
+                "measured_sin_theta_bc": (None if math.isnan(self.measured_sin_theta_bc)
+                                          else self.measured_sin_theta_bc)}
+
+    def plot(self, ax=None):
+        """Section v_x against sin theta (points), v̄ (line); returns the axes."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 4))
+        for s, v in zip(self.sin_theta, self.v_x):
+            ax.plot(np.full(len(v), s), v, ",", color="k", alpha=0.6)
+        ax.plot(self.sin_theta, self.mean_velocity, "-", color="C1", lw=0.8, label="v̄")
+        if math.isfinite(self.measured_sin_theta_bc):
+            ax.axvline(self.measured_sin_theta_bc, color="C3", lw=0.8, ls="--",
+                       label="first regime C")
+        ax.set_xlabel("sin θ")
+        ax.set_ylabel("section v_x (m/s)")
+        ax.set_title(f"Φ = {self.base.phi:g}, e_n = {self.base.e_n:g}: last {self.last} "
+                     "line balls")
+        ax.legend(loc="upper left", fontsize=8)
+        return ax
+
+
+#: The most runs one bifurcation diagram may ask for (a larger grid is refused).
+MAX_BIFURCATION_RUNS = 5000
+
+
+def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 2000,
+                last: int = 200, store=None, workers: int | None = None,
+                progress: bool | None = False, max_period: int = 8) -> Bifurcation:
+    """The bifurcation diagram: long runs of `base` at each sin theta, through
+    `bumpyline.sweep.run_scenarios` (parallel, resumable, cached in `store`), and the section
+    v_x of their last `last` line balls.
+
+    `store` is a Store or a path; None uses a temporary store (nothing kept).  At most
+    `MAX_BIFURCATION_RUNS` inclinations; `line_balls` in [2 last, 10**6].
+    """
+    import tempfile
+
+    from .store import Store
+    from .sweep import run_scenarios
+
+    _require_regular(base)
+    own = "bifurcation"
+    last = check_int(own, "last", last, 8, 10**6)
+    line_balls = check_int(own, "line_balls", line_balls, 2 * last, 10**6)
+    grid = np.asarray([check_real(own, "sin_theta", s, 0, 1, hi_open=True) for s in sin_thetas])
+    if len(grid) == 0 or len(grid) > MAX_BIFURCATION_RUNS:
+        raise ParameterError(f"The 'sin_thetas' parameter of bifurcation must hold 1 to "
+                             f"{MAX_BIFURCATION_RUNS} inclinations. Got {len(grid)} instead.")
+    scenarios = [dataclasses.replace(base, sin_theta=float(s), line_balls=line_balls,
+                                     section=True) for s in grid]
+    tmp = None
+    if store is None:
+        tmp = tempfile.TemporaryDirectory(prefix="bumpyline-bif-")
+        store = Store(f"{tmp.name}/store.sqlite")
+    elif not isinstance(store, Store):
+        store = Store(store)
+    try:
+        rows = run_scenarios(scenarios, store=store, workers=workers, progress=progress)
+        vxs, periods = [], []
+        for sc in scenarios:
+            rec = store.get_record(sc)
+            states, _, _ = _forward_rows(rec.tables["section"])
+            tail = states[-last:]
+            vxs.append(tail[:, 0].copy())
+            per = 0
+            if len(tail) >= last and len(tail) > 2 * max_period:
+                scale = state_scale(sc, tail[-1, 0])
+                p, mis = detect_period(tail, scale, max_period, tail=min(16, last // 2))
+                per = p if mis < 1e-4 else 0
+            periods.append(per)
+    finally:
+        if tmp is not None:
+            store.close()
+            tmp.cleanup()
+    mv = np.array([r["mean_velocity"] if r["regime"] == "B" and r["mean_velocity"] is not None
+                   else math.nan for r in rows], dtype=float)
+    return Bifurcation(base=base, sin_theta=grid, v_x=vxs, regime=[r["regime"] for r in rows],
+                       mean_velocity=mv, period=np.array(periods, dtype=int),
+                       line_balls=line_balls, last=last)
+
+
+# ---------------------------------------------------------------------------- theta_BC
+@dataclass(frozen=True)
+class ThetaBC:
+    """theta_BC predicted from the periodic orbit: the smallest sin theta where the orbit
+    loses stability (largest multiplier |mu| >= 1) or ceases to exist (Newton fails), by
+    continuation along a grid and bisection of the last interval.
+
+    sin_theta_bc : float
+        The prediction (midpoint of the bracket); NaN if the orbit stays stable on the grid.
+    bracket : (float, float)
+        Last stable and first unstable or missing sin theta.
+    how : str
+        "multiplier" (|mu| reached 1), "existence" (no orbit), or "stable on the grid".
+    sin_theta, max_multiplier : ndarray
+        The continuation: sin theta and the orbit's largest |mu| (NaN where none was found).
+    """
+
+    base: Scenario
+    sin_theta_bc: float
+    bracket: tuple
+    how: str
+    sin_theta: np.ndarray
+    max_multiplier: np.ndarray
+    mean_velocity: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        def f(v):
+            return None if not math.isfinite(v) else float(v)
+        return {"phi": self.base.phi, "e_n": self.base.e_n,
+                "sin_theta_bc": f(self.sin_theta_bc), "bracket": [f(b) for b in self.bracket],
+                "how": self.how, "sin_theta": self.sin_theta.tolist(),
+                "max_multiplier": [f(v) for v in self.max_multiplier],
+                "mean_velocity": [f(v) for v in self.mean_velocity]}
+
+
+def predict_theta_bc(base: Scenario, sin_thetas: Sequence[float], *, bisections: int = 4,
+                     transient: int = 200) -> ThetaBC:
+    """Follow the period-1 orbit of `base` up the grid `sin_thetas` (ascending; each orbit
+    starts Newton from the previous one) and bisect where it first loses stability or
+    existence.  The first grid point must have a stable orbit (regime B)."""
+    _require_regular(base)
+    grid = np.sort(np.asarray([check_real("predict_theta_bc", "sin_theta", s, 0, 1,
+                                          hi_open=True) for s in sin_thetas]))
+    if len(grid) < 2:
+        raise ParameterError("The 'sin_thetas' parameter of predict_theta_bc must hold at "
+                             f"least 2 inclinations. Got {len(grid)} instead.")
+    mults, mvs = [], []
+    prev = None
+    first_bad = None
+    why = "stable on the grid"
+
+    def orbit_at(st, guess):
+        sc = dataclasses.replace(base, sin_theta=float(st))
+        if guess is None:
+            return find_orbit(sc, period=1, transient=transient)
+        try:
+            return find_orbit(sc, period=1, guess=guess)
+        except OrbitError:  # continuation lost: start again from a run
+            return find_orbit(sc, period=1, transient=transient)
+
+    for i, st in enumerate(grid):
+        try:
+            o = orbit_at(st, prev)
+        except OrbitError as exc:
+            if i == 0:
+                raise OrbitError(f"No periodic orbit at the first inclination sin_theta = "
+                                 f"{st:g}: {exc}") from None
+            mults.append(math.nan)
+            mvs.append(math.nan)
+            first_bad, why = i, "existence"
+            break
+        mults.append(o.max_multiplier)
+        mvs.append(o.mean_velocity)
+        if not o.stable:
+            if i == 0:
+                raise OrbitError(f"The orbit at the first inclination sin_theta = {st:g} is "
+                                 f"already unstable (|mu| = {o.max_multiplier:.4g}).")
+            first_bad, why = i, "multiplier"
+            break
+        prev = o.state
+    if first_bad is None:
+        return ThetaBC(base, math.nan, (float(grid[-1]), math.nan), why, grid[: len(mults)],
+                       np.array(mults), np.array(mvs))
+    lo, hi = float(grid[first_bad - 1]), float(grid[first_bad])
+    guess = prev
+    for _ in range(bisections):
+        mid = 0.5 * (lo + hi)
+        try:
+            o = orbit_at(mid, guess)
+            ok = o.stable
+        except OrbitError:
+            ok = False
+        if ok:
+            lo, guess = mid, o.state
+        else:
+            hi = mid
+    return ThetaBC(base, 0.5 * (lo + hi), (lo, hi), why, grid[: len(mults)],
+                   np.array(mults), np.array(mvs))

@@ -1,0 +1,166 @@
+"""The section map, its periodic orbits, Floquet multipliers and Lyapunov exponents."""
+
+import csv
+import dataclasses
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bumpyline import Scenario, simulate
+from bumpyline import dynamics as D
+from bumpyline.scenario import ParameterError
+from bumpyline.store import scenario_key
+
+#: A rolling point of mid-region B (e_n small, friction enough to roll): the paper's e_n = 0
+#: theory applies.
+ROLLING = Scenario(sin_theta=0.06, e_n=0.05, mu=0.5)
+#: The same inclination at e_n = 0.3: several impacts on every line ball, still period 1.
+BOUNCY = Scenario(sin_theta=0.06, e_n=0.3)
+
+
+@pytest.fixture(scope="module")
+def rolling_orbit():
+    return D.find_orbit(ROLLING)
+
+
+@pytest.fixture(scope="module")
+def bouncy_orbit():
+    return D.find_orbit(BOUNCY)
+
+
+# ------------------------------------------------------------------ launch from a section state
+def test_lift0_places_the_ball_and_is_validated():
+    s = Scenario(lift0=1e-4, vx0=0.0, line_balls=1, max_time=1e-3, g=0.0)
+    run = simulate(s)
+    assert run.record.final["y"] == pytest.approx(s.R + s.r + 1e-4, abs=1e-12)
+    with pytest.raises(ParameterError, match="'lift0'"):
+        Scenario(lift0=-0.2 * 5e-3)
+    with pytest.raises(ParameterError, match="'lift0'"):
+        Scenario(lift0=1e-4, start="valley")
+    with pytest.raises(ParameterError, match="'section'"):
+        Scenario(section="yes")
+
+
+def test_new_run_controls_keep_the_store_keys_of_older_runs():
+    s = Scenario()
+    assert "lift0" not in s.trajectory_dict() and "section" not in s.trajectory_dict()
+    assert scenario_key(Scenario(lift0=0.0, section=False)) == scenario_key(s)
+    assert scenario_key(Scenario(lift0=-1e-7)) != scenario_key(s)
+    assert scenario_key(Scenario(section=True)) != scenario_key(s)
+
+
+def test_a_launch_pressing_into_the_line_books_its_elastic_energy():
+    s = Scenario(lift0=-1e-6, vx0=0.0, line_balls=5, max_time=0.2, sin_theta=0.0)
+    run = simulate(s)
+    e = run.energy
+    assert e["initial"] == pytest.approx(0.5 * s.k_n * 1e-12, rel=1e-9)
+    assert run.analysis.energy_ok
+
+
+def test_a_restart_from_a_passage_continues_the_run():
+    """The map is the flow restarted: from a passage, the next passage within the noise."""
+    run = simulate(dataclasses.replace(BOUNCY, line_balls=60, section=True))
+    f = run.section[run.section["direction"] > 0]
+    s40 = np.array([f[40][n] for n in D.STATE_NAMES])
+    s41 = np.array([f[41][n] for n in D.STATE_NAMES])
+    nxt, t = D.section_map(BOUNCY, s40)
+    scale = D.state_scale(BOUNCY, s40[0])
+    assert np.linalg.norm((nxt - s41) / scale) < 2e-3
+    assert t == pytest.approx(f[41]["t"] - f[40]["t"], rel=1e-2)
+
+
+def test_run_section_csv(tmp_path):
+    out = tmp_path / "sec.csv"
+    p = subprocess.run([sys.executable, "-m", "bumpyline.cli", "run", "--line-balls", "12",
+                        "--section", str(out)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    rows = list(csv.DictReader(out.open()))
+    run = simulate(Scenario(line_balls=12), record_section=True)
+    assert len(rows) == len(run.section)
+    assert [int(r["line_ball"]) for r in rows] == run.section["line_ball"].tolist()
+    assert float(rows[-1]["v_x"]) == run.section["v_x"][-1]
+
+
+# ------------------------------------------------------------------ periodic orbits
+def test_rolling_orbit_has_the_theory_multiplier(rolling_orbit):
+    """The e_n = 0 rolling model's map over one ball is u -> e_t^2 (u + C) (bumpyline.theory):
+    its one multiplier is e_t^2 = (5 cos^2 2 gamma_max + 2) / 7.  The simulated ball's leading
+    multiplier must be it; the others (contact modes) are damped within one pitch."""
+    o = rolling_orbit
+    et2 = (5.0 * math.cos(2.0 * ROLLING.gamma_max) ** 2 + 2.0) / 7.0
+    assert o.period == 1
+    assert o.max_multiplier == pytest.approx(et2, rel=0.03)
+    assert abs(o.multipliers[1]) < 0.05
+    assert o.residual < 1e-3
+
+
+def test_rolling_orbit_velocity_is_the_theory_velocity(rolling_orbit):
+    from bumpyline import theory
+
+    v = theory.summary(ROLLING.phi, sin_theta=ROLLING.sin_theta)["mean_velocity"]
+    assert rolling_orbit.mean_velocity == pytest.approx(v, rel=0.06)
+
+
+def test_jacobian_matches_a_long_runs_convergence_rate(bouncy_orbit):
+    o = bouncy_orbit
+    c = D.convergence_rate(BOUNCY, o)
+    assert c["points"] >= 8
+    assert c["rate"] == pytest.approx(o.max_multiplier, abs=0.03)
+
+
+def test_multipliers_inside_the_unit_circle_where_runs_converge(bouncy_orbit):
+    o = bouncy_orbit
+    assert o.stable and o.max_multiplier < 0.9
+    c = D.convergence_rate(BOUNCY, o)
+    assert c["distances"][-1] < 1e-2 * c["distances"][0]
+
+
+def test_orbit_is_deterministic(rolling_orbit):
+    again = D.find_orbit(ROLLING)
+    assert again.state.tobytes() == rolling_orbit.state.tobytes()
+    assert again.multipliers.tobytes() == rolling_orbit.multipliers.tobytes()
+
+
+def test_newton_converges_from_a_distant_guess(bouncy_orbit):
+    o = bouncy_orbit
+    guess = o.state * np.array([1.05, 1.0, 1.05, 1.0])
+    again = D.find_orbit(BOUNCY, guess=guess, period=1)
+    scale = D.state_scale(BOUNCY, o.state[0])
+    assert again.iterations >= 1
+    assert np.linalg.norm((again.state - o.state) / scale) < 5e-3
+
+
+def test_no_orbit_in_regime_a_is_one_line():
+    with pytest.raises(D.OrbitError, match="regime A") as exc:
+        D.find_orbit(Scenario(sin_theta=0.01, vx0=0.05))
+    assert "\n" not in str(exc.value)
+
+
+def test_disordered_line_is_refused():
+    with pytest.raises(D.OrbitError, match="regular line"):
+        D.find_orbit(Scenario(epsilon_max=0.2))
+
+
+# ------------------------------------------------------------------ Lyapunov exponents
+def test_lyapunov_of_the_logistic_map_is_ln2():
+    """x -> 4 x (1 - x) has the exponent ln 2 (Ulam's map, conjugate to the tent map)."""
+    res = D.lyapunov_exponent(lambda x: 4.0 * x * (1.0 - x), [0.3], steps=40000,
+                              transient=100, d0=1e-9, blocks=20)
+    assert res.error < 0.02
+    assert abs(res.exponent - math.log(2.0)) < 4 * res.error + 1e-3
+
+
+def test_lyapunov_of_a_linear_map_is_its_largest_eigenvalue():
+    a = np.array([[0.5, 0.3], [0.0, -0.2]])
+    res = D.lyapunov_exponent(lambda x: a @ x, [1.0, 1.0], steps=200, d0=1e-6)
+    assert res.exponent == pytest.approx(math.log(0.5), abs=0.02)
+
+
+def test_ball_lyapunov_is_the_log_of_the_multiplier_on_a_periodic_orbit(bouncy_orbit):
+    res = D.ball_lyapunov(BOUNCY, line_balls=150)
+    assert res.exponent < 0
+    assert res.exponent == pytest.approx(math.log(bouncy_orbit.max_multiplier),
+                                         abs=4 * res.error + 0.03)
