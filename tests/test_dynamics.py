@@ -164,3 +164,53 @@ def test_ball_lyapunov_is_the_log_of_the_multiplier_on_a_periodic_orbit(bouncy_o
     assert res.exponent < 0
     assert res.exponent == pytest.approx(math.log(bouncy_orbit.max_multiplier),
                                          abs=4 * res.error + 0.03)
+
+
+# ------------------------------------------------------------------ the command
+def bumpyline(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "bumpyline.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_dynamics_orbit_command_json_and_plot(tmp_path):
+    import json
+
+    png = tmp_path / "orbit.png"
+    p = bumpyline("dynamics", "orbit", "--sin-theta", "0.06", "--e-n", "0.3", "--json",
+                  "--plot", str(png))
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["period"] == 1 and d["stable"]
+    assert d["convergence_rate"] == pytest.approx(d["max_multiplier"], abs=0.03)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("args, word", [
+    (("dynamics", "orbit", "--sin-theta", "0.01", "--vx0", "0.05"), "regime A"),
+    (("dynamics", "orbit", "--epsilon-max", "0.2"), "regular line"),
+    (("dynamics", "orbit", "--tol", "-1"), "'tol'"),
+    (("dynamics", "bifurcation", "--points", "4000", "--line-balls", "5000"), "budget"),
+    (("dynamics", "lyapunov", "--d0", "2"), "'d0'"),
+])
+def test_dynamics_bad_input_is_one_line_and_exit_2(args, word):
+    p = bumpyline(*args)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
+
+
+def test_bifurcation_through_the_store_is_cached(tmp_path):
+    store = tmp_path / "runs.sqlite"
+    base = Scenario(e_n=0.3, integrator="hybrid")
+    grid = [0.05, 0.3]
+    b = D.bifurcation(base, grid, line_balls=100, last=20, store=str(store), workers=1)
+    assert b.regime[0] == "B" and b.period[0] == 1
+    assert len(b.v_x[0]) == 20 and np.ptp(b.v_x[0]) < 5e-3 * b.v_x[0].mean()
+    assert b.regime[1] == "C" and b.measured_sin_theta_bc == 0.3
+    from bumpyline.sweep import SweepStats, run_scenarios
+
+    st = SweepStats()
+    run_scenarios([dataclasses.replace(base, sin_theta=s, line_balls=100, section=True)
+                   for s in grid], store=str(store), stats=st, workers=1)
+    assert st.cached == 2 and st.computed == 0
+    again = D.bifurcation(base, grid, line_balls=100, last=20, store=str(store), workers=1)
+    assert again.v_x[0].tobytes() == b.v_x[0].tobytes()

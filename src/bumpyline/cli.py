@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import sys
 
-from . import _cli_figures, _cli_run, _cli_sweep
+from . import _cli_dynamics, _cli_figures, _cli_run, _cli_sweep
 from ._cli_common import EXIT_INTERRUPTED, EXIT_USAGE, Parser
 from .scenario import ParameterError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
 #: The modules of the subcommands, in the order of `bumpyline --help`.
-COMMANDS = (_cli_run, _cli_sweep, _cli_figures)
+COMMANDS = (_cli_run, _cli_sweep, _cli_figures, _cli_dynamics)
 
 
 def build_parser() -> Parser:

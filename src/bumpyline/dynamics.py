@@ -400,6 +400,10 @@ class LyapunovResult:
         Map steps averaged (after the transient).
     d0 : float
         Separation the companion trajectory is renormalised to.
+    blocks : int
+        Blocks of the statistical error.
+    logs : ndarray
+        The log stretch factor of every step.
     """
 
     exponent: float
@@ -407,9 +411,11 @@ class LyapunovResult:
     steps: int
     d0: float
     blocks: int
+    logs: np.ndarray = field(repr=False)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return {"exponent": self.exponent, "error": self.error, "steps": self.steps,
+                "d0": self.d0, "blocks": self.blocks}
 
 
 def lyapunov_exponent(step: Callable[[np.ndarray], np.ndarray], x0: Sequence[float], *,
@@ -463,7 +469,7 @@ def lyapunov_exponent(step: Callable[[np.ndarray], np.ndarray], x0: Sequence[flo
     means = logs[: m * blocks].reshape(blocks, m).mean(axis=1)
     return LyapunovResult(exponent=float(logs.mean()),
                           error=float(means.std(ddof=1) / math.sqrt(blocks)),
-                          steps=steps, d0=d0, blocks=blocks)
+                          steps=steps, d0=d0, blocks=blocks, logs=logs)
 
 
 def ball_lyapunov(scenario: Scenario, *, line_balls: int = 400, transient: int = 100,
@@ -506,7 +512,7 @@ class Bifurcation:
         v̄ (m/s; NaN outside regime B).
     period : ndarray (n,) int
         The detected period of the last passages (0: none up to `max_period`, i.e. aperiodic
-        at the tolerance 1e-4 relative, or too few passages).
+        at the scaled tolerance `PERIODIC_TOL`, or too few passages).
     """
 
     base: Scenario
@@ -553,8 +559,14 @@ class Bifurcation:
         return ax
 
 
+#: A run's last passages are periodic when they repeat to this scaled distance (many times
+#: the map's noise of ~1e-4; `detect_period`).
+PERIODIC_TOL = 5e-3
 #: The most runs one bifurcation diagram may ask for (a larger grid is refused).
 MAX_BIFURCATION_RUNS = 5000
+#: The most line-ball passages one diagram may keep in its store: inclinations x line balls
+#: (64 bytes a section row: 10**7 passages are 0.64 GB of records).
+MAX_BIFURCATION_PASSAGES = 10**7
 
 
 def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 2000,
@@ -565,7 +577,8 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
     v_x of their last `last` line balls.
 
     `store` is a Store or a path; None uses a temporary store (nothing kept).  At most
-    `MAX_BIFURCATION_RUNS` inclinations; `line_balls` in [2 last, 10**6].
+    `MAX_BIFURCATION_RUNS` inclinations and `MAX_BIFURCATION_PASSAGES` inclinations x line
+    balls; `line_balls` in [2 last, 10**6].
     """
     import tempfile
 
@@ -580,6 +593,11 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
     if len(grid) == 0 or len(grid) > MAX_BIFURCATION_RUNS:
         raise ParameterError(f"The 'sin_thetas' parameter of bifurcation must hold 1 to "
                              f"{MAX_BIFURCATION_RUNS} inclinations. Got {len(grid)} instead.")
+    if len(grid) * line_balls > MAX_BIFURCATION_PASSAGES:
+        raise ParameterError(
+            f"The bifurcation grid of {len(grid)} inclinations x {line_balls} line balls would "
+            f"keep {len(grid) * line_balls:.3g} section rows in the store, more than its budget "
+            f"of {MAX_BIFURCATION_PASSAGES:.3g}: fewer inclinations or line balls.")
     scenarios = [dataclasses.replace(base, sin_theta=float(s), line_balls=line_balls,
                                      section=True) for s in grid]
     tmp = None
@@ -600,7 +618,7 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
             if len(tail) >= last and len(tail) > 2 * max_period:
                 scale = state_scale(sc, tail[-1, 0])
                 p, mis = detect_period(tail, scale, max_period, tail=min(16, last // 2))
-                per = p if mis < 1e-4 else 0
+                per = p if mis < PERIODIC_TOL else 0
             periods.append(per)
     finally:
         if tmp is not None:
@@ -649,10 +667,12 @@ class ThetaBC:
 
 
 def predict_theta_bc(base: Scenario, sin_thetas: Sequence[float], *, bisections: int = 4,
-                     transient: int = 200) -> ThetaBC:
+                     transient: int = 200, tol: float = 1e-3, fd_step: float = 1e-2
+                     ) -> ThetaBC:
     """Follow the period-1 orbit of `base` up the grid `sin_thetas` (ascending; each orbit
     starts Newton from the previous one) and bisect where it first loses stability or
-    existence.  The first grid point must have a stable orbit (regime B)."""
+    existence.  Leading points without an orbit (regime A) are skipped; the first orbit
+    found must be stable.  `tol` and `fd_step` are those of `find_orbit`."""
     _require_regular(base)
     grid = np.sort(np.asarray([check_real("predict_theta_bc", "sin_theta", s, 0, 1,
                                           hi_open=True) for s in sin_thetas]))
@@ -666,35 +686,43 @@ def predict_theta_bc(base: Scenario, sin_thetas: Sequence[float], *, bisections:
 
     def orbit_at(st, guess):
         sc = dataclasses.replace(base, sin_theta=float(st))
+        kw = dict(period=1, tol=tol, fd_step=fd_step)
         if guess is None:
-            return find_orbit(sc, period=1, transient=transient)
+            return find_orbit(sc, transient=transient, **kw)
         try:
-            return find_orbit(sc, period=1, guess=guess)
+            return find_orbit(sc, guess=guess, **kw)
         except OrbitError:  # continuation lost: start again from a run
-            return find_orbit(sc, period=1, transient=transient)
+            return find_orbit(sc, transient=transient, **kw)
 
+    found = 0  # leading points without an orbit (regime A: the ball stops) are skipped
+    start = 0
     for i, st in enumerate(grid):
         try:
             o = orbit_at(st, prev)
         except OrbitError as exc:
-            if i == 0:
-                raise OrbitError(f"No periodic orbit at the first inclination sin_theta = "
-                                 f"{st:g}: {exc}") from None
+            if not found:
+                if i == len(grid) - 1:
+                    raise OrbitError(f"No periodic orbit at any inclination of the grid "
+                                     f"(the last, sin_theta = {st:g}: {exc})") from None
+                start = i + 1
+                continue
             mults.append(math.nan)
             mvs.append(math.nan)
             first_bad, why = i, "existence"
             break
+        if not found and not o.stable:
+            raise OrbitError(f"The first orbit of the grid, at sin_theta = {st:g}, is already "
+                             f"unstable (|mu| = {o.max_multiplier:.4g}).")
+        found += 1
         mults.append(o.max_multiplier)
         mvs.append(o.mean_velocity)
         if not o.stable:
-            if i == 0:
-                raise OrbitError(f"The orbit at the first inclination sin_theta = {st:g} is "
-                                 f"already unstable (|mu| = {o.max_multiplier:.4g}).")
             first_bad, why = i, "multiplier"
             break
         prev = o.state
+    followed = grid[start: start + len(mults)]
     if first_bad is None:
-        return ThetaBC(base, math.nan, (float(grid[-1]), math.nan), why, grid[: len(mults)],
+        return ThetaBC(base, math.nan, (float(grid[-1]), math.nan), why, followed,
                        np.array(mults), np.array(mvs))
     lo, hi = float(grid[first_bad - 1]), float(grid[first_bad])
     guess = prev
@@ -709,5 +737,5 @@ def predict_theta_bc(base: Scenario, sin_thetas: Sequence[float], *, bisections:
             lo, guess = mid, o.state
         else:
             hi = mid
-    return ThetaBC(base, 0.5 * (lo + hi), (lo, hi), why, grid[: len(mults)],
-                   np.array(mults), np.array(mvs))
+    return ThetaBC(base, 0.5 * (lo + hi), (lo, hi), why, followed, np.array(mults),
+                   np.array(mvs))

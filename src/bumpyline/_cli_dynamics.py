@@ -1,0 +1,207 @@
+"""The `bumpyline dynamics` subcommand: the section map's periodic orbit, the largest Lyapunov
+exponent and the bifurcation diagram (`bumpyline.dynamics`).
+
+`register(subparsers)` adds it to the `bumpyline` parser.  Bad input, and a point where no
+periodic orbit exists, raise `ParameterError` (`bumpyline.dynamics.OrbitError`), which
+`bumpyline`'s ``main`` prints as one line with exit status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from ._cli_common import add_scenario_options, check_workers, scenario_from_args
+from .scenario import ParameterError
+
+__all__ = ["register"]
+
+
+def _orbit(args) -> int:
+    from . import dynamics as D
+
+    s = scenario_from_args(args)
+    t0 = __import__("time").perf_counter()
+    o = D.find_orbit(s, period=args.period, transient=args.transient, tol=args.tol,
+                     fd_step=args.fd_step)
+    wall = __import__("time").perf_counter() - t0
+    out = o.to_dict()
+    out["wall_time"] = wall
+    check = None
+    if args.check or args.plot:
+        check = D.convergence_rate(s, o, line_balls=args.check or 300)
+        out["convergence_rate"] = check["rate"]
+        out["convergence_points"] = check["points"]
+    if args.plot:
+        from .plotting import pyplot
+
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        d = check["distances"]
+        n = np.arange(len(d)) * o.period
+        ax.semilogy(n, d, ".", ms=3, label="run from the launch")
+        k = np.arange(len(d))
+        ax.semilogy(n, d[1] * o.max_multiplier ** (k - 1.0), "-", lw=0.8,
+                    label=f"|μ|^n, |μ| = {o.max_multiplier:.3f}")
+        ax.axhline(o.noise, color="0.5", ls=":", lw=0.8, label="noise of the map")
+        ax.set_ylim(max(o.noise / 30, 1e-9), d.max() * 3)
+        ax.set_xlabel("line balls")
+        ax.set_ylabel("distance to the orbit (scaled)")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=150)
+        plt.close(fig)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    st = dict(zip(D.STATE_NAMES, o.state))
+    print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
+          f"{s.integrator}")
+    print(f"periodic orbit  period {o.period} line ball{'s' if o.period > 1 else ''}, "
+          f"{o.time:.6g} s; v̄ = {o.mean_velocity:.6g} m/s")
+    print(f"section state   v_x = {st['v_x']:.6g} m/s, v_y = {st['v_y']:.3g} m/s, "
+          f"omega = {st['omega']:.6g} rad/s, height = {st['height']:.3g} m")
+    print("multipliers     " + ", ".join(
+        f"{m.real:.4g}{m.imag:+.3g}i" if abs(m.imag) > 1e-12 else f"{m.real:.4g}"
+        for m in o.multipliers) + f"  (|mu|max = {o.max_multiplier:.4g}: "
+        + ("stable" if o.stable else "UNSTABLE") + ")")
+    print(f"Newton          {o.iterations} steps, residual {o.residual:.2g}, noise of the map "
+          f"{o.noise:.2g} (scaled), {o.evaluations} one-pitch runs, {wall:.2f} s")
+    if check is not None:
+        print(f"long run        approaches the orbit at {check['rate']:.4g} per period "
+              f"({check['points']} points fitted)")
+    return 0
+
+
+def _lyapunov(args) -> int:
+    from . import dynamics as D
+
+    s = scenario_from_args(args)
+    res = D.ball_lyapunov(s, line_balls=args.steps, transient=args.transient, d0=args.d0,
+                          blocks=args.blocks)
+    if args.plot:
+        from .plotting import pyplot
+
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        run_mean = np.cumsum(res.logs) / np.arange(1, len(res.logs) + 1)
+        ax.plot(res.logs, ",", color="0.6", label="log stretch per line ball")
+        ax.plot(run_mean, "-", color="C0", label="running mean")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_xlabel("line balls")
+        ax.set_ylabel("λ (1 / line ball)")
+        ax.set_title(f"λ = {res.exponent:.4g} ± {res.error:.2g}")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=150)
+        plt.close(fig)
+    if args.json:
+        out = res.to_dict()
+        out.pop("logs", None)
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
+          f"{s.integrator}")
+    print(f"largest Lyapunov exponent  {res.exponent:.4g} +- {res.error:.2g} per line ball "
+          f"({res.steps} line balls, {res.blocks} blocks, d0 = {res.d0:g} scaled)")
+    return 0
+
+
+def _bifurcation(args) -> int:
+    from . import dynamics as D
+
+    check_workers(args.workers)
+    if not (args.points >= 1):
+        raise ParameterError(f"--points must be at least 1. Got {args.points} instead.")
+    if not (0 <= args.sin_min < args.sin_max < 1):
+        raise ParameterError(f"--sin-min and --sin-max must satisfy 0 <= min < max < 1. Got "
+                             f"{args.sin_min} and {args.sin_max} instead.")
+    if args.line_balls is None:
+        args.line_balls = 2000
+    s = scenario_from_args(args)
+    grid = np.linspace(args.sin_min, args.sin_max, args.points)
+    b = D.bifurcation(s, grid, line_balls=s.line_balls, last=args.last, store=args.store,
+                      workers=args.workers, progress=None)
+    out = b.to_dict()
+    pred = None
+    if args.predict:
+        measured = b.measured_sin_theta_bc
+        up = [x for x in grid if not (math.isfinite(measured) and x > measured)]
+        pred = D.predict_theta_bc(s, up)
+        out["predicted"] = pred.to_dict()
+    if args.plot:
+        from .plotting import pyplot
+
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        b.plot(ax)
+        if pred is not None and math.isfinite(pred.sin_theta_bc):
+            ax.axvline(pred.sin_theta_bc, color="C2", lw=0.8, label="period-1 orbit lost")
+            ax.legend(loc="upper left", fontsize=8)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=150)
+        plt.close(fig)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: {len(grid)} "
+          f"inclinations, {s.line_balls} line balls each, the last {args.last}")
+    print(" sin_theta  regime  period  v̄ (m/s)    section v_x (min .. max, m/s)")
+    for x, reg, per, mv, vx in zip(b.sin_theta, b.regime, b.period, b.mean_velocity, b.v_x):
+        span = f"{vx.min():.5g} .. {vx.max():.5g}" if len(vx) else "-"
+        print(f" {x:9.5g}  {reg:^6}  {per if per else '-':>6}  {mv:9.5g}  {span}")
+    print(f"theta_BC measured (first regime C): sin = {b.measured_sin_theta_bc:.5g}")
+    if pred is not None:
+        print(f"period-1 orbit lost ({pred.how}): sin = {pred.sin_theta_bc:.5g} "
+              f"(bracket {pred.bracket[0]:.5g} .. {pred.bracket[1]:.5g})")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add `dynamics` (orbit, lyapunov, bifurcation) to the `bumpyline` subcommands."""
+    d = subparsers.add_parser(
+        "dynamics", help="the section map: periodic orbits, Lyapunov exponents, bifurcations",
+        description="The ball-to-ball return map (docs/dynamics.md): the state each time the "
+                    "centre passes above a line-ball top.")
+    sub = d.add_subparsers(dest="what", required=True, parser_class=type(d))
+
+    o = sub.add_parser("orbit", help="the periodic orbit and its Floquet multipliers")
+    add_scenario_options(o)
+    o.add_argument("--period", type=int, default=None, help="period in line balls (default: "
+                   "detected from a run)")
+    o.add_argument("--transient", type=int, default=200,
+                   help="line balls of the run that gives the start (default 200)")
+    o.add_argument("--tol", type=float, default=1e-3, help="Newton tolerance, scaled (1e-3)")
+    o.add_argument("--fd-step", type=float, default=1e-2,
+                   help="finite-difference step, scaled (1e-2)")
+    o.add_argument("--check", type=int, default=None, metavar="N",
+                   help="also fit a run of N line balls' approach to the orbit")
+    o.add_argument("--json", action="store_true", help="print one JSON object")
+    o.add_argument("--plot", metavar="FILE.png", help="the run's distance to the orbit")
+    o.set_defaults(func=_orbit)
+
+    ly = sub.add_parser("lyapunov", help="the largest Lyapunov exponent per line ball")
+    add_scenario_options(ly)
+    ly.add_argument("--steps", type=int, default=400, help="line balls followed (400)")
+    ly.add_argument("--transient", type=int, default=100, help="line balls first (100)")
+    ly.add_argument("--d0", type=float, default=1e-2, help="separation, scaled (1e-2)")
+    ly.add_argument("--blocks", type=int, default=10, help="blocks for the error (10)")
+    ly.add_argument("--json", action="store_true", help="print one JSON object")
+    ly.add_argument("--plot", metavar="FILE.png", help="the log stretches and their mean")
+    ly.set_defaults(func=_lyapunov)
+
+    b = sub.add_parser("bifurcation", help="section v_x against sin theta (long runs, stored)")
+    add_scenario_options(b)
+    b.add_argument("--sin-min", type=float, default=0.02, help="first sin theta (0.02)")
+    b.add_argument("--sin-max", type=float, default=0.3, help="last sin theta (0.3)")
+    b.add_argument("--points", type=int, default=57, help="inclinations (57)")
+    b.add_argument("--last", type=int, default=200, help="line balls kept of each run (200)")
+    b.add_argument("--store", default=None, help="store of the runs (default: temporary)")
+    b.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    b.add_argument("--predict", action="store_true",
+                   help="also follow the period-1 orbit to where it is lost")
+    b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.add_argument("--plot", metavar="FILE.png", help="the bifurcation diagram")
+    b.set_defaults(func=_bifurcation)
