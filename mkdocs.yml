@@ -88,9 +88,11 @@ nav:
       - bumpyline reproduce: guide/reproduce.md
       - bumpyline figure: guide/figure.md
       - bumpyline animate: guide/animate.md
+      - bumpyline dynamics: guide/dynamics.md
   - A tour in Python: tour.md
   - The model: model.md
   - The hybrid integrator: hybrid.md
+  - The return map: dynamics.md
   - Sweeps and clusters: sweeps.md
   - Reproducing the paper: figures.md
   - LAMMPS cross-check: lammps.md
