@@ -214,3 +214,23 @@ def test_bifurcation_through_the_store_is_cached(tmp_path):
     assert st.cached == 2 and st.computed == 0
     again = D.bifurcation(base, grid, line_balls=100, last=20, store=str(store), workers=1)
     assert again.v_x[0].tobytes() == b.v_x[0].tobytes()
+
+
+def test_beyond_bifurcation_figure_module(tmp_path, monkeypatch):
+    """The figure module's data/plot/make on a small grid (its full form is a long study)."""
+    from bumpyline.figures import _common as C
+    from bumpyline.figures import beyond_bifurcation as B
+
+    monkeypatch.setattr(B, "_settings", lambda quick: {
+        "step": 0.1, "line_balls": 80, "last": 20, "diagrams": ((2.25, 0.3),),
+        "table": ((2.25, 0.3),), "hi": 0.32})
+    runner = C.Runner(str(tmp_path / "runs.sqlite"), workers=1)
+    d = B.data(True, runner)
+    assert d["grid"] == [0.02, 0.12, 0.22, 0.32]
+    row = d["table"][0]
+    assert row["measured"] in d["grid"]
+    assert math.isnan(row["predicted"]) or 0.02 < row["predicted"] <= row["measured"]
+    lines = B.measured(d)
+    assert len(lines) == 1 and "Phi = 2.25, e_n = 0.3" in lines[0]
+    paths = B.make(tmp_path / "out", data=d)
+    assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size for p in paths)
