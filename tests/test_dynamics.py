@@ -234,3 +234,11 @@ def test_beyond_bifurcation_figure_module(tmp_path, monkeypatch):
     assert len(lines) == 1 and "Phi = 2.25, e_n = 0.3" in lines[0]
     paths = B.make(tmp_path / "out", data=d)
     assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size for p in paths)
+
+
+def test_beyond_bifurcation_plan_is_the_runs_of_its_data():
+    from bumpyline.figures import beyond_bifurcation as B
+
+    runs = B.plan(True)
+    assert len(runs) == 2 * 29 and all(s.section and keep for s, keep in runs)
+    assert {s.line_balls for s, _ in runs} == {400}

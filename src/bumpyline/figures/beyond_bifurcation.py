@@ -52,6 +52,19 @@ def _settings(quick: bool) -> dict:
             "hi": 0.40}
 
 
+def plan(quick: bool = False, runner=None):
+    """The long runs of the diagrams and the table, (scenario, keep_arrays) for prefetching."""
+    import dataclasses
+
+    st = _settings(quick)
+    grid = common.frange(0.02, st["hi"], st["step"])
+    with common.borrowed(runner) as r:
+        cases = list(dict.fromkeys(st["diagrams"] + st["table"]))
+        return [(dataclasses.replace(r.scenario(phi=phi, e_n=e_n), sin_theta=x,
+                                     line_balls=st["line_balls"], section=True), True)
+                for phi, e_n in cases for x in grid]
+
+
 def data(quick: bool = False, runner=None) -> dict:
     from .. import dynamics as D
 
