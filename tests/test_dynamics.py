@@ -234,11 +234,20 @@ def test_beyond_bifurcation_figure_module(tmp_path, monkeypatch):
     assert len(lines) == 1 and "Phi = 2.25, e_n = 0.3" in lines[0]
     paths = B.make(tmp_path / "out", data=d)
     assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size for p in paths)
+    # the report's section beyond the paper states the measured theta_BC of the data
+    from bumpyline import report as R
+
+    out = R.write_report(tmp_path / "rep", {"bifurcation": {"module": B, "data": d,
+                                                            "files": paths}},
+                         R.evaluate({}), {"mode": "quick"})
+    md = out["md"].read_text()
+    assert "Beyond the paper: the return map and theta_BC" in md
+    assert f"{row['measured']:.4g}" in md
 
 
 def test_beyond_bifurcation_plan_is_the_runs_of_its_data():
     from bumpyline.figures import beyond_bifurcation as B
 
     runs = B.plan(True)
-    assert len(runs) == 2 * 29 and all(s.section and keep for s, keep in runs)
-    assert {s.line_balls for s, _ in runs} == {400}
+    assert len(runs) == 2 * 15 and all(s.section and keep for s, keep in runs)
+    assert {s.line_balls for s, _ in runs} == {300}

@@ -118,6 +118,8 @@ def _cmd_reproduce(args) -> int:
     keys = list(figures.keys())
     if args.only:
         keys = list(dict.fromkeys(figures.resolve(k) for k in args.only.split(",") if k.strip()))
+    elif not args.beyond:
+        keys = [k for k in keys if k not in figures.LONG_STUDIES]
     t0 = time.perf_counter()
     started = report.now_iso()
     runner, store, path = _runner(args, out)
@@ -273,13 +275,17 @@ def register(subparsers) -> None:
                    help="coarse grids and short runs (a few minutes; what CI runs)")
     p.add_argument("--only", metavar="KEYS",
                    help="comma-separated figures to build (e.g. 2,3,kn); default all")
+    p.add_argument("--beyond", action="store_true",
+                   help="also the long studies beyond the paper (the return map: bifurcation "
+                        "diagrams and theta_BC predicted from the periodic orbit)")
     _exec_options(p)
     p.set_defaults(func=_cmd_reproduce)
 
     f = subparsers.add_parser("figure", help="regenerate one figure of the paper",
                               description="Regenerate one figure: 2 ... 14 (3 and 11 make both "
-                                          "panels), kn or dt (the studies beyond the paper).")
-    f.add_argument("number", help="the figure: 2 ... 14, 3a, 11b, kn, dt")
+                                          "panels), kn, dt or bifurcation (the studies beyond the "
+                                          "paper).")
+    f.add_argument("number", help="the figure: 2 ... 14, 3a, 11b, kn, dt, bifurcation")
     f.add_argument("--out", required=True, metavar="DIR", help="output directory")
     f.add_argument("--quick", action="store_true", help="coarse grids and short runs")
     _exec_options(f)

@@ -214,7 +214,7 @@ def _initial_states(scenario: Scenario, transient: int):
     if run.termination == "runaway":
         raise OrbitError(f"At sin_theta = {scenario.sin_theta:g} the ball runs away (a flight "
                          f"longer than {scenario.runaway_flight:g} pitches, regime C): no "
-                         "periodic orbit was found.")
+                         "steady motion to follow.")
     states, balls, times = _forward_rows(run.section)
     return states, times
 

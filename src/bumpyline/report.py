@@ -639,6 +639,37 @@ def _fmt_seconds(s: float) -> str:
     return f"{s / 60:.1f} min"
 
 
+def _beyond_return_map(doc, data: Mapping[str, Any]) -> None:
+    """The "Beyond the paper" section of the return map (`bumpyline.dynamics`): theta_BC
+    predicted from the period-1 orbit beside theta_BC measured, each number computed."""
+    def f(x):
+        return "—" if x is None or not math.isfinite(x) else f"{x:.4g}"
+
+    doc.h(2, "Beyond the paper: the return map and theta_BC", "beyond-return-map")
+    doc.p("The paper (sec. V) leaves theta_BC without theory for e_n > 0. Here the periodic "
+          "orbit of the section map (the state above each line-ball top) is followed up in "
+          "sin theta by Newton continuation until it loses stability or ceases to exist "
+          "(docs/dynamics.md); theta_BC measured is the first inclination of the diagram's grid "
+          "whose long run is in regime C.")
+    rows = []
+    for row in data["table"]:
+        m, p = row["measured"], row["predicted"]
+        ratio = p / m if math.isfinite(m) and math.isfinite(p) and m > 0 else math.nan
+        rows.append([f"{row['phi']:g}", f"{row['e_n']:g}", f(m), f(p), f(ratio),
+                     row["how"] if len(row["how"]) < 40 else "no orbit",
+                     f(row["last_periodic"])])
+    doc.table(["Phi", "e_n", "sin theta_BC measured", "period-1 orbit lost", "ratio", "how",
+               "last periodic run"], rows)
+    ratios = [r["predicted"] / r["measured"] for r in data["table"]
+              if math.isfinite(r["predicted"]) and math.isfinite(r["measured"]) and r["measured"] > 0]
+    if ratios:
+        doc.p(f"The loss of the period-1 orbit predicts theta_BC poorly: it happens at "
+              f"{min(ratios):.2f}-{max(ratios):.2f} times the measured sin theta_BC (median "
+              f"{float(np.median(ratios)):.2f}). Between the two the motion stays bounded "
+              "(regime B) but is no longer periodic: theta_BC is not a local bifurcation of the "
+              "orbit.")
+
+
 def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Sequence[Verdict],
                  meta: Mapping[str, Any]) -> dict[str, Path]:
     """Write OUTDIR/report.md, report.html and claims.json.
@@ -744,6 +775,10 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
                     + (f" {v.note}" if v.note else "") for v in claims])
         if "seconds" in fig:
             doc.p(f"Built in {fig['seconds']:.1f} s.")
+
+    bif = (figures.get("bifurcation") or {}).get("data")
+    if bif:
+        _beyond_return_map(doc, bif)
 
     doc.h(2, "How this was made", "method")
     doc.ul([

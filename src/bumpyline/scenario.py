@@ -239,7 +239,7 @@ class Scenario:
     lift0 : float, default 0.0
         Initial height of the centre above just-contact on top of line ball 0, m (negative: an
         overlap, the ball pressing into line ball 0).  Only with ``start="top"``; in
-        [-0.1 r, R + r].  With `vx0`, `vy0` and `omega0` it starts a run from any point of the
+        [-0.1 r, 10 (R + r)].  With `vx0`, `vy0` and `omega0` it starts a run from any point of the
         section (the state above a line-ball top, `bumpyline.dynamics`).  Left out of the
         store key when 0.
 
@@ -338,7 +338,7 @@ class Scenario:
         for name in ("vx0", "vy0", "omega0"):
             s(self, name, check_real(own, name, getattr(self, name)))
         s(self, "lift0", check_real(own, "lift0", self.lift0, -MAX_STATIC_OVERLAP * self.r,
-                                    self.R + self.r))
+                                    10.0 * (self.R + self.r)))
         if self.lift0 != 0.0 and self.start != "top":
             raise ParameterError(_message(own, "lift0", "0 unless start is 'top' (it is the "
                                           "height above line ball 0's top)", self.lift0))

@@ -24,7 +24,7 @@ from types import ModuleType
 
 from ..scenario import ParameterError
 
-__all__ = ["FIGURES", "get", "resolve", "keys", "PAPER_FIGURES", "BEYOND"]
+__all__ = ["FIGURES", "get", "resolve", "keys", "PAPER_FIGURES", "BEYOND", "LONG_STUDIES"]
 
 #: key -> module (in the order of the paper, then the two studies beyond it)
 FIGURES = {
@@ -43,12 +43,15 @@ FIGURES = {
     "14": "fig14_size_scaling",
     "kn": "beyond_kn",
     "dt": "beyond_dt",
+    "bifurcation": "beyond_bifurcation",
 }
 PAPER_FIGURES = tuple(k for k in FIGURES if k.isdigit())
-BEYOND = ("kn", "dt")
+BEYOND = ("kn", "dt", "bifurcation")
+#: Studies beyond the paper that `bumpyline reproduce` builds only with --beyond (long).
+LONG_STUDIES = ("bifurcation",)
 
 _ALIASES = {"3a": "3", "3b": "3", "11a": "11", "11b": "11", "beyond_kn": "kn",
-            "beyond_dt": "dt", "k_n": "kn"}
+            "beyond_dt": "dt", "k_n": "kn", "beyond_bifurcation": "bifurcation"}
 
 
 def keys() -> tuple[str, ...]:

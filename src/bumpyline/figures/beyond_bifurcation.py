@@ -45,7 +45,7 @@ TABLE_E_N = (0.4, 0.6, 0.8)
 
 def _settings(quick: bool) -> dict:
     if quick:
-        return {"step": 0.01, "line_balls": 400, "last": 100, "diagrams": DIAGRAMS[:2],
+        return {"step": 0.02, "line_balls": 300, "last": 60, "diagrams": DIAGRAMS[1:2],
                 "table": ((2.25, 0.5), (2.25, 0.7)), "hi": 0.30}
     return {"step": 0.005, "line_balls": 2000, "last": 200, "diagrams": DIAGRAMS,
             "table": tuple((p, e) for p in TABLE_PHIS for e in TABLE_E_N) + DIAGRAMS,
