@@ -175,6 +175,7 @@ CTRL_C = {
     "reproduce": ("bumpyline.figures._common.Runner.prefetch",
                   ["reproduce", "--quick", "--out", "OUT", "--workers", "1"]),
     "animate": ("bumpyline.animate.animate", ["animate", "--out", "OUT.gif"]),
+    "dynamics": ("bumpyline.dynamics.find_orbit", ["dynamics", "orbit"]),
 }
 
 

@@ -12,7 +12,8 @@ though in principle possible".  Here (`bumpyline.dynamics`):
   Newton continuation, until it loses stability (a Floquet multiplier leaves the unit circle)
   or ceases to exist, bisected to 1/16 of the grid step; beside it theta_BC measured as the
   first sin theta of the grid whose run is in regime C (the package's analysis of the runs
-  of the diagram), for Phi = 1.5-4 and e_n = 0.4-0.8.
+  of the diagram, or of a grid of step 0.01 for the points of the table only), for
+  Phi = 1.5-4 and e_n = 0.4-0.8.
 
 All runs go through `bumpyline.sweep.run_scenarios` (the Runner's store); the orbits are
 short runs of one pitch each, not stored.
@@ -49,7 +50,7 @@ def _settings(quick: bool) -> dict:
                 "table": ((2.25, 0.5), (2.25, 0.7)), "hi": 0.30}
     return {"step": 0.005, "line_balls": 2000, "last": 200, "diagrams": DIAGRAMS,
             "table": tuple((p, e) for p in TABLE_PHIS for e in TABLE_E_N) + DIAGRAMS,
-            "hi": 0.40}
+            "hi": 0.40, "table_step": 0.01}
 
 
 def plan(quick: bool = False, runner=None):
@@ -57,23 +58,28 @@ def plan(quick: bool = False, runner=None):
     import dataclasses
 
     st = _settings(quick)
-    grid = common.frange(0.02, st["hi"], st["step"])
     with common.borrowed(runner) as r:
         cases = list(dict.fromkeys(st["diagrams"] + st["table"]))
         return [(dataclasses.replace(r.scenario(phi=phi, e_n=e_n), sin_theta=x,
                                      line_balls=st["line_balls"], section=True), True)
-                for phi, e_n in cases for x in grid]
+                for phi, e_n in cases for x in _grid(st, (phi, e_n))]
+
+
+def _grid(st: dict, case) -> list[float]:
+    """The sin theta grid of a case: fine for the diagrams, `table_step` for the table only."""
+    step = st["step"] if case in st["diagrams"] else st.get("table_step", st["step"])
+    return common.frange(0.02, st["hi"], step)
 
 
 def data(quick: bool = False, runner=None) -> dict:
     from .. import dynamics as D
 
     st = _settings(quick)
-    grid = common.frange(0.02, st["hi"], st["step"])
     diagrams, table = {}, []
     with common.borrowed(runner) as r:
         cases = list(dict.fromkeys(st["diagrams"] + st["table"]))
         for phi, e_n in cases:
+            grid = _grid(st, (phi, e_n))
             base = r.scenario(phi=phi, e_n=e_n)
             b = D.bifurcation(base, grid, line_balls=st["line_balls"], last=st["last"],
                               store=r.store, workers=r.workers, progress=r.progress)
@@ -93,7 +99,8 @@ def data(quick: bool = False, runner=None) -> dict:
                               "how": how, "last_periodic": max(periodic) if periodic
                               else math.nan,
                               "max_multiplier": [float(x) for x in mm]})
-    return {"figure": "beyond_bifurcation", "quick": quick, "grid": grid,
+    return {"figure": "beyond_bifurcation", "quick": quick,
+            "grid": common.frange(0.02, st["hi"], st["step"]),
             "line_balls": st["line_balls"], "last": st["last"], "diagrams": diagrams,
             "table": table}
 
