@@ -251,3 +251,31 @@ def test_beyond_bifurcation_plan_is_the_runs_of_its_data():
     runs = B.plan(True)
     assert len(runs) == 2 * 15 and all(s.section and keep for s, keep in runs)
     assert {s.line_balls for s, _ in runs} == {300}
+
+
+def test_predict_theta_bc_passes_over_an_isolated_unstable_point(monkeypatch):
+    """The continuation's rules, on a stand-in for find_orbit whose multiplier is a known
+    function of sin theta: 0.5 below 0.0625, 1.5 above, with one isolated blip at 0.03 and
+    regime A at 0.01."""
+    class Fake:
+        def __init__(self, mu):
+            self.max_multiplier, self.mean_velocity = mu, 0.1
+            self.stable = mu < 1
+            self.state = np.zeros(4)
+
+    def fake(sc, **kw):
+        x = sc.sin_theta
+        if x < 0.015:
+            raise D.OrbitError("regime A")
+        return Fake(1.5 if (abs(x - 0.03) < 1e-9 or x > 0.0625) else 0.5)
+
+    monkeypatch.setattr(D, "find_orbit", fake)
+    r = D.predict_theta_bc(Scenario(), [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08],
+                           bisections=6)
+    assert r.how == "multiplier"
+    assert r.bracket[0] <= 0.0625 <= r.bracket[1] and r.bracket[1] - r.bracket[0] < 2e-4
+    assert list(r.sin_theta) == [0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08][: len(r.sin_theta)]
+    r1 = D.predict_theta_bc(Scenario(), [0.02, 0.03, 0.04], confirm=1, bisections=0)
+    assert r1.bracket == (0.02, 0.03)
+    with pytest.raises(D.OrbitError, match="No periodic orbit"):
+        D.predict_theta_bc(Scenario(), [0.005, 0.01])

@@ -667,22 +667,24 @@ class ThetaBC:
 
 
 def predict_theta_bc(base: Scenario, sin_thetas: Sequence[float], *, bisections: int = 4,
-                     transient: int = 200, tol: float = 1e-3, fd_step: float = 1e-2
-                     ) -> ThetaBC:
+                     transient: int = 200, tol: float = 1e-3, fd_step: float = 1e-2,
+                     confirm: int = 2) -> ThetaBC:
     """Follow the period-1 orbit of `base` up the grid `sin_thetas` (ascending; each orbit
-    starts Newton from the previous one) and bisect where it first loses stability or
-    existence.  Leading points without an orbit (regime A) are skipped; the first orbit
-    found must be stable.  `tol` and `fd_step` are those of `find_orbit`."""
+    starts Newton from the last stable one) and bisect where it loses stability or existence
+    for good: the first of `confirm` consecutive grid points where it is unstable
+    (|mu| >= 1) or missing.  An isolated unstable or missing point is passed over: the
+    finite-difference multipliers carry the map's noise (docs/dynamics.md), and one such
+    point in a stable band is more likely that than a bifurcation and its reversal.
+    Leading points without an orbit (regime A) are skipped.  `tol` and `fd_step` are those
+    of `find_orbit`; `confirm` in [1, 10]."""
     _require_regular(base)
+    confirm = check_int("predict_theta_bc", "confirm", confirm, 1, 10)
+    bisections = check_int("predict_theta_bc", "bisections", bisections, 0, 30)
     grid = np.sort(np.asarray([check_real("predict_theta_bc", "sin_theta", s, 0, 1,
                                           hi_open=True) for s in sin_thetas]))
     if len(grid) < 2:
         raise ParameterError("The 'sin_thetas' parameter of predict_theta_bc must hold at "
                              f"least 2 inclinations. Got {len(grid)} instead.")
-    mults, mvs = [], []
-    prev = None
-    first_bad = None
-    why = "stable on the grid"
 
     def orbit_at(st, guess):
         sc = dataclasses.replace(base, sin_theta=float(st))
@@ -694,38 +696,45 @@ def predict_theta_bc(base: Scenario, sin_thetas: Sequence[float], *, bisections:
         except OrbitError:  # continuation lost: start again from a run
             return find_orbit(sc, transient=transient, **kw)
 
-    found = 0  # leading points without an orbit (regime A: the ball stops) are skipped
-    start = 0
+    mults, mvs, kinds = [], [], []
+    prev = None
+    start = None  # the first grid point with an orbit (regime A before it is skipped)
+    bad_run = 0
+    first_bad = None
+    last_good = None
     for i, st in enumerate(grid):
         try:
             o = orbit_at(st, prev)
         except OrbitError as exc:
-            if not found:
+            if start is None:
                 if i == len(grid) - 1:
                     raise OrbitError(f"No periodic orbit at any inclination of the grid "
                                      f"(the last, sin_theta = {st:g}: {exc})") from None
-                start = i + 1
                 continue
-            mults.append(math.nan)
-            mvs.append(math.nan)
-            first_bad, why = i, "existence"
+            o = None
+        if start is None:
+            start = i
+        mults.append(o.max_multiplier if o is not None else math.nan)
+        mvs.append(o.mean_velocity if o is not None else math.nan)
+        kinds.append("stable" if o is not None and o.stable
+                     else "multiplier" if o is not None else "existence")
+        if kinds[-1] == "stable":
+            bad_run, prev, last_good = 0, o.state, i
+            continue
+        bad_run += 1
+        if bad_run >= confirm:
+            first_bad = i - confirm + 1
             break
-        if not found and not o.stable:
-            raise OrbitError(f"The first orbit of the grid, at sin_theta = {st:g}, is already "
-                             f"unstable (|mu| = {o.max_multiplier:.4g}).")
-        found += 1
-        mults.append(o.max_multiplier)
-        mvs.append(o.mean_velocity)
-        if not o.stable:
-            first_bad, why = i, "multiplier"
-            break
-        prev = o.state
     followed = grid[start: start + len(mults)]
+    if last_good is None:
+        raise OrbitError(f"No stable period-1 orbit on the grid from sin_theta = "
+                         f"{grid[start]:g} (the first orbit found has |mu| = {mults[0]:.4g}).")
     if first_bad is None:
-        return ThetaBC(base, math.nan, (float(grid[-1]), math.nan), why, followed,
-                       np.array(mults), np.array(mvs))
+        return ThetaBC(base, math.nan, (float(grid[last_good]), math.nan),
+                       "stable on the grid", followed, np.array(mults), np.array(mvs))
+    why = kinds[first_bad - start]
     lo, hi = float(grid[first_bad - 1]), float(grid[first_bad])
-    guess = prev
+    guess = prev if last_good == first_bad - 1 else None
     for _ in range(bisections):
         mid = 0.5 * (lo + hi)
         try:

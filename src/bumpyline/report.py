@@ -656,10 +656,10 @@ def _beyond_return_map(doc, data: Mapping[str, Any]) -> None:
         m, p = row["measured"], row["predicted"]
         ratio = p / m if math.isfinite(m) and math.isfinite(p) and m > 0 else math.nan
         rows.append([f"{row['phi']:g}", f"{row['e_n']:g}", f(m), f(p), f(ratio),
-                     row["how"] if len(row["how"]) < 40 else "no orbit",
-                     f(row["last_periodic"])])
+                     row["how"] if len(row["how"]) < 40 else "no stable orbit",
+                     f(row["period1_end"])])
     doc.table(["Phi", "e_n", "sin theta_BC measured", "period-1 orbit lost", "ratio", "how",
-               "last periodic run"], rows)
+               "long runs period 1 up to"], rows)
     ratios = [r["predicted"] / r["measured"] for r in data["table"]
               if math.isfinite(r["predicted"]) and math.isfinite(r["measured"]) and r["measured"] > 0]
     if ratios:

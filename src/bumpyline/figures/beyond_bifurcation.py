@@ -94,15 +94,31 @@ def data(quick: bool = False, runner=None) -> dict:
                     p, how, mm = pred.sin_theta_bc, pred.how, pred.max_multiplier
                 except D.OrbitError as exc:
                     p, how, mm = math.nan, f"no orbit: {exc}", np.array([])
-                periodic = [s for s, k in zip(b.sin_theta, b.period) if k > 0]
                 table.append({"phi": phi, "e_n": e_n, "measured": measured, "predicted": p,
-                              "how": how, "last_periodic": max(periodic) if periodic
-                              else math.nan,
+                              "how": how, "period1_end": _period1_end(b),
+                              "windows": [(float(x), int(k)) for x, k, reg in
+                                          zip(b.sin_theta, b.period, b.regime)
+                                          if k > 1 and reg == "B"],
                               "max_multiplier": [float(x) for x in mm]})
     return {"figure": "beyond_bifurcation", "quick": quick,
             "grid": common.frange(0.02, st["hi"], st["step"]),
             "line_balls": st["line_balls"], "last": st["last"], "diagrams": diagrams,
             "table": table}
+
+
+def _period1_end(b) -> float:
+    """The last sin theta of the band of period-1 runs that starts at the first run in
+    regime B (NaN if that run is not period 1)."""
+    end = math.nan
+    started = False
+    for x, k, reg in zip(b.sin_theta, b.period, b.regime):
+        if not started and reg != "B":
+            continue
+        started = True
+        if k != 1:
+            break
+        end = float(x)
+    return end
 
 
 def plot(data: dict, ax=None):
@@ -166,7 +182,9 @@ def measured(data: dict) -> list[str]:
     for row in data["table"]:
         m, p = row["measured"], row["predicted"]
         ratio = p / m if math.isfinite(m) and math.isfinite(p) and m > 0 else math.nan
+        win = ", ".join(f"{x:g} (period {k})" for x, k in row["windows"])
         lines.append(f"Phi = {row['phi']:g}, e_n = {row['e_n']:g}: sin theta_BC measured "
                      f"{m:.4g}, period-1 orbit lost at {p:.4g} ({row['how']}), ratio "
-                     f"{ratio:.3g}; last periodic run of the grid at {row['last_periodic']:.4g}.")
+                     f"{ratio:.3g}; long runs period 1 up to {row['period1_end']:.4g}"
+                     + (f"; periodic windows above it at {win}" if win else "") + ".")
     return lines
