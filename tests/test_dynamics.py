@@ -279,3 +279,24 @@ def test_predict_theta_bc_passes_over_an_isolated_unstable_point(monkeypatch):
     assert r1.bracket == (0.02, 0.03)
     with pytest.raises(D.OrbitError, match="No periodic orbit"):
         D.predict_theta_bc(Scenario(), [0.005, 0.01])
+
+
+# ------------------------------------------------------------------ braking
+def test_braking_a_faster_launch_brakes_over_a_longer_distance(tmp_path):
+    base = Scenario(sin_theta=0.06, e_n=0.3, integrator="hybrid")
+    b = D.braking(base, [0.06], factors=(1.5, 3.0), line_balls=200,
+                  store=str(tmp_path / "runs.sqlite"), workers=1)
+    v = b.steady_velocity[0]
+    assert v == pytest.approx(D.find_orbit(base).mean_velocity, rel=0.05)
+    assert b.regime[0] == ["B", "B"]
+    d, t = b.distance[0], b.time[0]
+    assert 0 < d[0] < d[1] and 0 < t[0] < t[1]
+    # a launch at v̄ is steady from the start: the first window already within 10 %
+    b1 = D.braking(base, [0.06], factors=(1.0001,), line_balls=200,
+                   store=str(tmp_path / "runs.sqlite"), workers=1)
+    assert b1.distance[0, 0] < 2 * base.pitch
+
+
+def test_braking_refuses_a_point_without_steady_motion():
+    with pytest.raises(D.OrbitError, match="regime A"):
+        D.braking(Scenario(sin_theta=0.01, vx0=0.05), [0.01], factors=(2,), line_balls=20)

@@ -1,5 +1,5 @@
 """The `bumpyline dynamics` subcommand: the section map's periodic orbit, the largest Lyapunov
-exponent and the bifurcation diagram (`bumpyline.dynamics`).
+exponent, the bifurcation diagram and the braking of a fast ball (`bumpyline.dynamics`).
 
 `register(subparsers)` adds it to the `bumpyline` parser.  Bad input, and a point where no
 periodic orbit exists, raise `ParameterError` (`bumpyline.dynamics.OrbitError`), which
@@ -159,8 +159,58 @@ def _bifurcation(args) -> int:
     return 0
 
 
+def _floats(text: str, what: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ParameterError(f"{what} must be comma-separated numbers. Got {text!r} instead."
+                             ) from None
+
+
+def _braking(args) -> int:
+    from . import dynamics as D
+
+    check_workers(args.workers)
+    if args.line_balls is None:
+        args.line_balls = 3000
+    s = scenario_from_args(args)
+    b = D.braking(s, _floats(args.sin_thetas, "--sin-thetas"),
+                  factors=_floats(args.factors, "--factors"), line_balls=s.line_balls,
+                  tolerance=args.tolerance, store=args.store, workers=args.workers,
+                  progress=None)
+    if args.plot:
+        from .plotting import pyplot
+
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        for i, x in enumerate(b.sin_theta):
+            ax.loglog(b.factors - 1.0, b.distance[i] / s.pitch, "o-", ms=4,
+                      label=f"sin θ = {x:g} (v̄ = {b.steady_velocity[i]:.3f} m/s)")
+        ax.set_xlabel("launch speed / v̄ − 1")
+        ax.set_ylabel("line balls to the steady state")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=150)
+        plt.close(fig)
+    if args.json:
+        print(json.dumps(b.to_dict(), indent=2))
+        return 0
+    print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: launches at "
+          + ", ".join(f"{f:g}" for f in b.factors) + " x v̄; steady within "
+          f"{100 * b.tolerance:g} % of v̄")
+    for i, x in enumerate(b.sin_theta):
+        dist = ", ".join("-" if not math.isfinite(d) else f"{d / s.pitch:.1f}"
+                         for d in b.distance[i])
+        law = b.law[i]
+        print(f" sin theta = {x:g}, v̄ = {b.steady_velocity[i]:.4g} m/s: line balls to steady "
+              f"[{dist}] (regimes {''.join(b.regime[i])}); fit "
+              + (f"{law['a']:.3g} (factor - 1)^{law['b']:.3g}" if math.isfinite(law["a"])
+                 else "none"))
+    return 0
+
+
 def register(subparsers) -> None:
-    """Add `dynamics` (orbit, lyapunov, bifurcation) to the `bumpyline` subcommands."""
+    """Add `dynamics` (orbit, lyapunov, bifurcation, braking) to the `bumpyline` subcommands."""
     d = subparsers.add_parser(
         "dynamics", help="the section map: periodic orbits, Lyapunov exponents, bifurcations",
         description="The ball-to-ball return map (docs/dynamics.md): the state each time the "
@@ -205,3 +255,17 @@ def register(subparsers) -> None:
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--plot", metavar="FILE.png", help="the bifurcation diagram")
     b.set_defaults(func=_bifurcation)
+
+    br = sub.add_parser("braking", help="how a fast ball brakes to the steady state")
+    add_scenario_options(br)
+    br.add_argument("--sin-thetas", default="0.04,0.06,0.08,0.1",
+                    help="inclinations, comma-separated (below theta_BC)")
+    br.add_argument("--factors", default="2,3,5,8,12,20",
+                    help="launch speeds in units of v̄, comma-separated")
+    br.add_argument("--tolerance", type=float, default=0.1,
+                    help="steady: windowed v_x within this fraction of v̄ (0.1)")
+    br.add_argument("--store", default=None, help="store of the runs (default: temporary)")
+    br.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    br.add_argument("--json", action="store_true", help="print one JSON object")
+    br.add_argument("--plot", metavar="FILE.png", help="distance to the steady state")
+    br.set_defaults(func=_braking)

@@ -35,7 +35,7 @@ from .scenario import ParameterError, Scenario, check_int, check_real
 __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "state_scale",
            "PeriodicOrbit", "find_orbit", "detect_period", "convergence_rate",
            "lyapunov_exponent", "LyapunovResult", "ball_lyapunov", "Bifurcation",
-           "bifurcation", "predict_theta_bc", "ThetaBC"]
+           "bifurcation", "predict_theta_bc", "ThetaBC", "Braking", "braking"]
 
 #: The components of a section state, in order (units m/s, m/s, rad/s, m).
 STATE_NAMES = ("v_x", "v_y", "omega", "height")
@@ -748,3 +748,110 @@ def predict_theta_bc(base: Scenario, sin_thetas: Sequence[float], *, bisections:
             hi = mid
     return ThetaBC(base, 0.5 * (lo + hi), (lo, hi), why, followed, np.array(mults),
                    np.array(mvs))
+
+
+# ---------------------------------------------------------------------------- braking
+@dataclass(frozen=True)
+class Braking:
+    """How a fast ball brakes to the steady state below theta_BC.
+
+    For each inclination, v̄ of `base` (its own launch), then launches at v_x0 = factor x v̄
+    (v_y0 = 0, omega0 = 0, on top of line ball 0): the time (s) and distance (m, from line
+    ball 0) at which the windowed v_x first comes within `tolerance` of v̄; NaN where the run
+    does not get there (regime C: the fast ball runs away instead, or it stops).
+
+    sin_theta : ndarray (n,)
+    steady_velocity : ndarray (n,)   v̄, m/s
+    factors : ndarray (m,)           launch speed / v̄
+    time, distance : ndarray (n, m)  s, m
+    regime : list of list of str
+    law : list of dict               per inclination, the fit distance = a (factor - 1)^b,
+                                     in line-ball pitches ("a", "b", "points")
+    """
+
+    base: Scenario
+    sin_theta: np.ndarray
+    steady_velocity: np.ndarray
+    factors: np.ndarray
+    time: np.ndarray
+    distance: np.ndarray
+    regime: list
+    law: list
+    tolerance: float
+
+    def to_dict(self) -> dict[str, Any]:
+        def clean(a):
+            return [[None if not math.isfinite(v) else float(v) for v in row] for row in a]
+        return {"sin_theta": self.sin_theta.tolist(),
+                "steady_velocity": self.steady_velocity.tolist(),
+                "factors": self.factors.tolist(), "time": clean(self.time),
+                "distance": clean(self.distance), "regime": self.regime, "law": self.law,
+                "tolerance": self.tolerance}
+
+
+def braking(base: Scenario, sin_thetas: Sequence[float], *,
+            factors: Sequence[float] = (2, 3, 5, 8, 12, 20), line_balls: int = 3000,
+            tolerance: float = 0.1, store=None, workers: int | None = None,
+            progress: bool | None = False) -> Braking:
+    """Launch `base` at factors x v̄ below theta_BC and measure the braking (see `Braking`).
+
+    All runs go through `bumpyline.sweep.run_scenarios` (`store`: a Store or a path; None: a
+    temporary one).  The steady v̄ at each inclination comes from `base`'s own launch; an
+    inclination where that run is not in regime B is refused (OrbitError)."""
+    import tempfile
+
+    from .store import Store
+    from .sweep import run_scenarios
+
+    own = "braking"
+    grid = np.asarray([check_real(own, "sin_theta", s, 0, 1, hi_open=True) for s in sin_thetas])
+    fac = np.asarray([check_real(own, "factors", f, 1, 1000, lo_open=True) for f in factors])
+    line_balls = check_int(own, "line_balls", line_balls, 10, 10**6)
+    tolerance = check_real(own, "tolerance", tolerance, 0, 1, lo_open=True, hi_open=True)
+    if len(grid) == 0 or len(fac) == 0:
+        raise ParameterError("braking needs at least one inclination and one launch factor.")
+    tmp = None
+    if store is None:
+        tmp = tempfile.TemporaryDirectory(prefix="bumpyline-braking-")
+        store = Store(f"{tmp.name}/store.sqlite")
+    elif not isinstance(store, Store):
+        store = Store(store)
+    try:
+        refs = [dataclasses.replace(base, sin_theta=float(s), line_balls=line_balls)
+                for s in grid]
+        ref_rows = run_scenarios(refs, store=store, workers=workers, progress=progress)
+        vbar = []
+        for s, row in zip(grid, ref_rows):
+            if row["regime"] != "B" or row["mean_velocity"] is None:
+                raise OrbitError(f"At sin_theta = {s:g} the ball's own launch ends in regime "
+                                 f"{row['regime']}, not in steady motion: no v̄ to brake to.")
+            vbar.append(float(row["mean_velocity"]))
+        launches = [dataclasses.replace(r, vx0=f * v) for r, v in zip(refs, vbar) for f in fac]
+        rows = run_scenarios(launches, store=store, workers=workers, progress=progress)
+        tt = np.full((len(grid), len(fac)), math.nan)
+        dd = np.full_like(tt, math.nan)
+        regimes = []
+        for i, v in enumerate(vbar):
+            regimes.append([])
+            for j in range(len(fac)):
+                sc, row = launches[i * len(fac) + j], rows[i * len(fac) + j]
+                regimes[-1].append(row["regime"])
+                w = store.get_record(sc).windows
+                hit = np.nonzero(w["vx"] <= (1.0 + tolerance) * v)[0]
+                if row["regime"] == "B" and len(hit):
+                    tt[i, j] = float(w["t"][hit[0]])
+                    dd[i, j] = float(w["x"][hit[0]])
+    finally:
+        if tmp is not None:
+            store.close()
+            tmp.cleanup()
+    laws = []
+    for i in range(len(grid)):
+        ok = np.isfinite(dd[i]) & (dd[i] > 0)
+        if ok.sum() >= 3:
+            b, loga = np.polyfit(np.log(fac[ok] - 1.0), np.log(dd[i, ok] / base.pitch), 1)
+            laws.append({"a": float(math.exp(loga)), "b": float(b), "points": int(ok.sum())})
+        else:
+            laws.append({"a": math.nan, "b": math.nan, "points": int(ok.sum())})
+    return Braking(base=base, sin_theta=grid, steady_velocity=np.array(vbar), factors=fac,
+                   time=tt, distance=dd, regime=regimes, law=laws, tolerance=tolerance)

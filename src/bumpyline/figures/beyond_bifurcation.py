@@ -107,15 +107,13 @@ def data(quick: bool = False, runner=None) -> dict:
 
 
 def _period1_end(b) -> float:
-    """The last sin theta of the band of period-1 runs that starts at the first run in
-    regime B (NaN if that run is not period 1)."""
+    """The last sin theta of the band of period-1 runs that starts at the first period-1 run
+    (runs not in regime B inside the band end it too); NaN if no run is period 1."""
     end = math.nan
-    started = False
     for x, k, reg in zip(b.sin_theta, b.period, b.regime):
-        if not started and reg != "B":
+        if math.isnan(end) and k != 1:
             continue
-        started = True
-        if k != 1:
+        if k != 1 or reg != "B":
             break
         end = float(x)
     return end

@@ -1,0 +1,80 @@
+"""The return-map study of docs/dynamics.md: bifurcation diagrams and theta_BC predicted from
+the period-1 orbit beside the measured one (figures/beyond_bifurcation.py), and the braking
+of fast launches (`bumpyline.dynamics.braking`).
+
+    python benchmarks/dynamics_study.py full|quick [--store FILE] [--workers 2] [--out DIR]
+
+Writes DIR/beyond_bifurcation.png/.pdf and prints (and writes to
+benchmarks/results/dynamics_study_MODE.txt) one line per finding, headed by the command and
+the model version.  Every run is kept in the store, so a second call computes only the
+orbits (seconds each).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from bumpyline import Scenario
+from bumpyline import dynamics as D
+from bumpyline.engine import MODEL_VERSION
+from bumpyline.figures import _common as C
+from bumpyline.figures import beyond_bifurcation as B
+
+BRAKING_SIN = (0.04, 0.06, 0.08, 0.10)
+BRAKING_FACTORS = (2, 3, 5, 8, 12, 20)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("mode", choices=("full", "quick"))
+    p.add_argument("--store", default="dynamics_study.sqlite")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", default="dynamics_study")
+    a = p.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    lines = [f"# python benchmarks/dynamics_study.py {' '.join(argv)}",
+             f"# model version {MODEL_VERSION}; load average {os.getloadavg()[0]:.2f} "
+             "(2 cores, shared)"]
+    t0 = time.perf_counter()
+    with C.Runner(a.store, workers=a.workers) as r:
+        d = B.data(a.mode == "quick", r)
+        B.make(a.out, data=d)
+        lines += ["", "theta_BC (hybrid integrator, epsilon = 0, mu = 0.13, launch 0.3 m/s):"]
+        lines += ["  " + x for x in B.measured(d)]
+        ratios = [row["predicted"] / row["measured"] for row in d["table"]
+                  if math.isfinite(row["predicted"]) and math.isfinite(row["measured"])]
+        lines.append(f"  ratio predicted / measured: min {min(ratios):.3f}, median "
+                     f"{float(np.median(ratios)):.3f}, max {max(ratios):.3f} "
+                     f"({len(ratios)} of {len(d['table'])} points)")
+        base = r.scenario(phi=2.25, e_n=0.7)
+        br = D.braking(base, BRAKING_SIN, factors=BRAKING_FACTORS, store=r.store,
+                       workers=a.workers)
+        lines += ["", f"braking, Phi = 2.25, e_n = 0.7, launches at {BRAKING_FACTORS} x v̄, "
+                  f"steady within {100 * br.tolerance:g} %:"]
+        for i, x in enumerate(br.sin_theta):
+            dist = ", ".join("-" if not math.isfinite(v) else f"{v / base.pitch:.1f}"
+                             for v in br.distance[i])
+            times = ", ".join("-" if not math.isfinite(v) else f"{v:.2f}" for v in br.time[i])
+            law = br.law[i]
+            lines.append(f"  sin theta = {x:g}, v̄ = {br.steady_velocity[i]:.4f} m/s: regimes "
+                         f"{''.join(br.regime[i])}; line balls to steady [{dist}]; s [{times}]"
+                         + (f"; fit {law['a']:.3g} (factor - 1)^{law['b']:.3g} line balls "
+                            f"({law['points']} points)" if math.isfinite(law["a"]) else ""))
+    lines.append(f"\nelapsed {time.perf_counter() - t0:.0f} s")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    res = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
+                       f"dynamics_study_{a.mode}.txt")
+    with open(res, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
