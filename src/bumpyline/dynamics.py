@@ -232,7 +232,8 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
         The model (regular line).  Without `guess`, a run of `transient` line balls from the
         scenario's own launch gives the starting state and, without `period`, the period.
     period : int or None
-        Period in line balls, in [1, 64]; None: detected from the transient (`detect_period`).
+        Period in line balls, in [1, 64]; None: detected from the transient (`detect_period`),
+        or 1 when a `guess` is given.
     guess : sequence of 4 floats or None
         A section state (v_x, v_y, omega, height) to start from instead of the transient.
     transient : int, default 200
