@@ -20,18 +20,18 @@ __all__ = ["register"]
 
 
 def _orbit(args) -> int:
-    from . import dynamics as D
+    from . import dynamics
 
     s = scenario_from_args(args)
     t0 = __import__("time").perf_counter()
-    o = D.find_orbit(s, period=args.period, transient=args.transient, tol=args.tol,
+    o = dynamics.find_orbit(s, period=args.period, transient=args.transient, tol=args.tol,
                      fd_step=args.fd_step)
     wall = __import__("time").perf_counter() - t0
     out = o.to_dict()
     out["wall_time"] = wall
     check = None
     if args.check or args.plot:
-        check = D.convergence_rate(s, o, line_balls=args.check or 300)
+        check = dynamics.convergence_rate(s, o, line_balls=args.check or 300)
         out["convergence_rate"] = check["rate"]
         out["convergence_points"] = check["points"]
     if args.plot:
@@ -56,7 +56,7 @@ def _orbit(args) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    st = dict(zip(D.STATE_NAMES, o.state))
+    st = dict(zip(dynamics.STATE_NAMES, o.state))
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
           f"{s.integrator}")
     print(f"periodic orbit  period {o.period} line ball{'s' if o.period > 1 else ''}, "
@@ -76,10 +76,10 @@ def _orbit(args) -> int:
 
 
 def _lyapunov(args) -> int:
-    from . import dynamics as D
+    from . import dynamics
 
     s = scenario_from_args(args)
-    res = D.ball_lyapunov(s, line_balls=args.steps, transient=args.transient, d0=args.d0,
+    res = dynamics.ball_lyapunov(s, line_balls=args.steps, transient=args.transient, d0=args.d0,
                           blocks=args.blocks)
     if args.plot:
         from .plotting import pyplot
@@ -110,7 +110,7 @@ def _lyapunov(args) -> int:
 
 
 def _bifurcation(args) -> int:
-    from . import dynamics as D
+    from . import dynamics
 
     check_workers(args.workers)
     if not (args.points >= 1):
@@ -122,14 +122,14 @@ def _bifurcation(args) -> int:
         args.line_balls = 2000
     s = scenario_from_args(args)
     grid = np.linspace(args.sin_min, args.sin_max, args.points)
-    b = D.bifurcation(s, grid, line_balls=s.line_balls, last=args.last, store=args.store,
+    b = dynamics.bifurcation(s, grid, line_balls=s.line_balls, last=args.last, store=args.store,
                       workers=args.workers, progress=None)
     out = b.to_dict()
     pred = None
     if args.predict:
         measured = b.measured_sin_theta_bc
         up = [x for x in grid if not (math.isfinite(measured) and x > measured)]
-        pred = D.predict_theta_bc(s, up)
+        pred = dynamics.predict_theta_bc(s, up)
         out["predicted"] = pred.to_dict()
     if args.plot:
         from .plotting import pyplot
@@ -168,13 +168,13 @@ def _floats(text: str, what: str) -> list[float]:
 
 
 def _braking(args) -> int:
-    from . import dynamics as D
+    from . import dynamics
 
     check_workers(args.workers)
     if args.line_balls is None:
         args.line_balls = 3000
     s = scenario_from_args(args)
-    b = D.braking(s, _floats(args.sin_thetas, "--sin-thetas"),
+    b = dynamics.braking(s, _floats(args.sin_thetas, "--sin-thetas"),
                   factors=_floats(args.factors, "--factors"), line_balls=s.line_balls,
                   tolerance=args.tolerance, store=args.store, workers=args.workers,
                   progress=None)

@@ -29,7 +29,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import _kernel as K
+from . import _kernel as kernel
 from .scenario import ParameterError, Scenario, check_int, check_real
 
 __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "state_scale",
@@ -74,20 +74,19 @@ def section_map(scenario: Scenario, state: Sequence[float], pitches: int = 1
                 ) -> tuple[np.ndarray, float]:
     """P^pitches(state): the section state at the top of line ball `pitches`, and the time
     it took, s.  `state` is (v_x m/s, v_y m/s, omega rad/s, height m) above line ball 0."""
-    from .engine import _integrate
+    from .engine import section_rows
 
     sc = section_scenario(scenario, state, pitches)
-    raw = _integrate(sc, False, record_impacts=False, record_section=True)
-    sec = raw.sec
-    hit = np.nonzero((sec[:, K.SC_K] == raw.i0 + pitches) & (sec[:, K.SC_DIR] > 0))[0]
+    sec, i0, termination = section_rows(sc)
+    hit = np.nonzero((sec[:, kernel.SC_K] == i0 + pitches) & (sec[:, kernel.SC_DIR] > 0))[0]
     if len(hit) == 0:
         raise OrbitError(
             f"From the section state (v_x, v_y, omega, height) = {tuple(float(v) for v in state)} "
-            f"the ball did not pass line ball {pitches} (the run ended: {raw.termination}); "
+            f"the ball did not pass line ball {pitches} (the run ended: {termination}); "
             "no periodic orbit through this state.")
     row = sec[hit[0]]
-    return (np.array([row[K.SC_VX], row[K.SC_VY], row[K.SC_OMEGA], row[K.SC_H]]),
-            float(row[K.SC_T]))
+    return (np.array([row[kernel.SC_VX], row[kernel.SC_VY], row[kernel.SC_OMEGA], row[kernel.SC_H]]),
+            float(row[kernel.SC_T]))
 
 
 def state_scale(scenario: Scenario, vx: float) -> np.ndarray:
@@ -331,12 +330,11 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
     state = u * scale
     _, t = section_map(scenario, state, period)
     # the flow against the map: a continuous run of two periods from the orbit's state
-    from .engine import _integrate
+    from .engine import section_rows
 
-    raw = _integrate(section_scenario(scenario, state, 2 * period), False,
-                     record_impacts=False, record_section=True)
-    hit = np.nonzero((raw.sec[:, K.SC_K] == raw.i0 + 2 * period) & (raw.sec[:, K.SC_DIR] > 0))[0]
-    noise = (float(np.linalg.norm(raw.sec[hit[0], [K.SC_VX, K.SC_VY, K.SC_OMEGA, K.SC_H]]
+    sec, i0, _ = section_rows(section_scenario(scenario, state, 2 * period))
+    hit = np.nonzero((sec[:, kernel.SC_K] == i0 + 2 * period) & (sec[:, kernel.SC_DIR] > 0))[0]
+    noise = (float(np.linalg.norm(sec[hit[0], [kernel.SC_VX, kernel.SC_VY, kernel.SC_OMEGA, kernel.SC_H]]
                                   / scale - u)) if len(hit) else math.inf)
     count[0] += 3 * period
     orbit_sc = section_scenario(scenario, state, period)

@@ -24,7 +24,7 @@ from .line import build_line, launch_position
 from .scenario import ParameterError, Scenario
 
 __all__ = ["Run", "Record", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE",
-           "SECTION_DTYPE", "MODEL_VERSION", "SimulationError", "provenance"]
+           "SECTION_DTYPE", "MODEL_VERSION", "SimulationError", "provenance", "section_rows"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
 MODEL_VERSION = "5"
@@ -125,17 +125,33 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
 def _launch_force(s: Scenario, line_x: np.ndarray, i0: int, x: float, y: float
                   ) -> tuple[float, float, float]:
     """The contact force (N) and torque (N m) on the ball at launch, from the line balls it
-    overlaps: the kernel's eqs. 4-5 (`_kernel._pair_force`) at the launch velocities."""
+    overlaps, at the launch velocities: paper eqs. (4) and (5) as the kernel writes them
+    (normal spring-dashpot, not clipped; tangential force -min(gamma_s |v_s|, mu |F_n|)
+    against the slip velocity v_s = v.s + omega R, s = (n_y, -n_x))."""
     reach = s.R + s.r
     fx = fy = tq = 0.0
     for k in range(max(i0 - 4, 0), min(i0 + 5, len(line_x))):
         dx = x - line_x[k]
-        d2 = dx * dx + y * y
-        if d2 < reach * reach:
-            f = K._pair_force(dx, y, d2, s.vx0, s.vy0, s.omega0, s.R, reach, s.k_n,
-                              s.gamma_n, s.gamma_s, s.mu)
-            fx, fy, tq = fx + f[0], fy + f[1], tq + f[2]
+        d = math.hypot(dx, y)
+        if d >= reach:
+            continue
+        nx, ny = dx / d, y / d
+        vn = s.vx0 * nx + s.vy0 * ny
+        vs = s.vx0 * ny - s.vy0 * nx + s.omega0 * s.R
+        fn = s.k_n * (reach - d) - s.gamma_n * vn
+        ft = min(s.gamma_s * abs(vs), s.mu * abs(fn))
+        ft = -ft if vs > 0.0 else (0.0 if vs == 0.0 else ft)
+        fx, fy, tq = fx + fn * nx + ft * ny, fy + fn * ny - ft * nx, tq + s.R * ft
     return fx, fy, tq
+
+
+def section_rows(scenario: Scenario) -> tuple[np.ndarray, int, str]:
+    """The section of a run without its analysis: the kernel's rows (columns `_kernel.SC_*`,
+    line balls indexed on the generated line), the index of line ball 0 on that line, and how
+    the run ended.  The fast path of the section map (`bumpyline.dynamics`): no windows,
+    impacts or measurement are built."""
+    raw = _integrate(scenario, False, record_impacts=False, record_section=True)
+    return raw.sec, raw.i0, raw.termination
 
 
 class KernelState(NamedTuple):

@@ -72,7 +72,7 @@ def _grid(st: dict, case) -> list[float]:
 
 
 def data(quick: bool = False, runner=None) -> dict:
-    from .. import dynamics as D
+    from .. import dynamics
 
     st = _settings(quick)
     diagrams, table = {}, []
@@ -81,7 +81,7 @@ def data(quick: bool = False, runner=None) -> dict:
         for phi, e_n in cases:
             grid = _grid(st, (phi, e_n))
             base = r.scenario(phi=phi, e_n=e_n)
-            b = D.bifurcation(base, grid, line_balls=st["line_balls"], last=st["last"],
+            b = dynamics.bifurcation(base, grid, line_balls=st["line_balls"], last=st["last"],
                               store=r.store, workers=r.workers, progress=r.progress)
             if (phi, e_n) in st["diagrams"]:
                 diagrams[(phi, e_n)] = b
@@ -90,9 +90,9 @@ def data(quick: bool = False, runner=None) -> dict:
                 # the orbit is followed on the grid's B points only up to the first C
                 up = [s for s in grid if not (math.isfinite(measured) and s > measured)]
                 try:
-                    pred = D.predict_theta_bc(base, up, bisections=4)
+                    pred = dynamics.predict_theta_bc(base, up, bisections=4)
                     p, how, mm = pred.sin_theta_bc, pred.how, pred.max_multiplier
-                except D.OrbitError as exc:
+                except dynamics.OrbitError as exc:
                     p, how, mm = math.nan, f"no orbit: {exc}", np.array([])
                 table.append({"phi": phi, "e_n": e_n, "measured": measured, "predicted": p,
                               "how": how, "period1_end": _period1_end(b),
