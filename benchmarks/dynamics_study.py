@@ -20,7 +20,6 @@ import time
 
 import numpy as np
 
-from bumpyline import Scenario
 from bumpyline import dynamics as D
 from bumpyline.engine import MODEL_VERSION
 from bumpyline.figures import _common as C
