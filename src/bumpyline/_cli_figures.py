@@ -129,6 +129,8 @@ def _cmd_reproduce(args) -> int:
                                  + ("not a figure of the 3D study (--3d builds "
                                     + ", ".join(figures.keys_3d()) + ")" if three_d else
                                     "a figure of the 3D study: add --3d"))
+    elif not args.beyond:
+        keys = [k for k in keys if k not in figures.LONG_STUDIES]
     t0 = time.perf_counter()
     started = report.now_iso()
     runner, store, path = _runner(args, out)
@@ -318,13 +320,17 @@ def register(subparsers) -> None:
     p.add_argument("--3d", dest="three_d", action="store_true",
                    help="the 3D study instead (a sphere on a rough inclined plane; "
                         "report3d.html; docs/plane.md)")
+    p.add_argument("--beyond", action="store_true",
+                   help="also the long studies beyond the paper (the return map: bifurcation "
+                        "diagrams and theta_BC predicted from the periodic orbit)")
     _exec_options(p)
     p.set_defaults(func=_cmd_reproduce)
 
     f = subparsers.add_parser("figure", help="regenerate one figure of the paper",
                               description="Regenerate one figure: 2 ... 14 (3 and 11 make both "
-                                          "panels), kn or dt (the studies beyond the paper).")
-    f.add_argument("number", help="the figure: 2 ... 14, 3a, 11b, kn, dt")
+                                          "panels), kn, dt or bifurcation (the studies beyond the "
+                                          "paper).")
+    f.add_argument("number", help="the figure: 2 ... 14, 3a, 11b, kn, dt, bifurcation")
     f.add_argument("--out", required=True, metavar="DIR", help="output directory")
     f.add_argument("--quick", action="store_true", help="coarse grids and short runs")
     _exec_options(f)

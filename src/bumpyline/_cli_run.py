@@ -17,7 +17,8 @@ from ._cli_common import (CSV_SUFFIXES, XYZ_SUFFIXES, Output, add_analysis_optio
                           plot_suffixes, scenario_from_args)
 from .scenario import ParameterError
 
-__all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv"]
+__all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv",
+           "write_section_csv"]
 
 
 _REGIME_TEXT = {"A": "stopped", "B": "steady motion", "C": "accelerating / runaway",
@@ -151,6 +152,20 @@ def write_impacts_csv(run, path: str) -> None:
                         repr(float(row["flight_time"])), repr(float(row["contact_duration"]))])
 
 
+def write_section_csv(run, path: str) -> None:
+    """One row per passage above a line-ball top (SECTION_DTYPE): t, line_ball, v_x, v_y,
+    omega, height, contacts, direction."""
+    import csv
+
+    sec = run.section
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(list(sec.dtype.names))
+        for row in sec:
+            w.writerow([repr(float(row[n])) if sec.dtype[n].kind == "f" else int(row[n])
+                        for n in sec.dtype.names])
+
+
 def _cmd_run(args) -> int:
     from .engine import simulate
 
@@ -158,16 +173,19 @@ def _cmd_run(args) -> int:
     settings = analysis_from_args(args)
     # every output is checked before the run, so that none of it is lost to a bad name
     check_outputs(Output("--impacts", args.impacts, CSV_SUFFIXES, stream_ok=True),
+                  Output("--section", args.section, CSV_SUFFIXES, stream_ok=True),
                   Output("--plot", args.plot,
                          plot_suffixes() if args.plot is not None else None),
                   Output("--trajectory", args.trajectory, XYZ_SUFFIXES, stream_ok=True))
     if args.no_impacts and args.impacts is not None:
         raise ParameterError("--impacts FILE.csv needs the impact table; drop --no-impacts.")
     run = simulate(scenario, progress=None if not args.no_progress else False,
-                   record_impacts=not args.no_impacts)
+                   record_impacts=not args.no_impacts, record_section=bool(args.section))
     m = run.measure(settings)
     if args.impacts is not None:
         write_impacts_csv(run, args.impacts)
+    if args.section:
+        write_section_csv(run, args.section)
     if args.plot is not None:
         from .plotting import plot_run
 
@@ -225,6 +243,9 @@ def register(subparsers) -> None:
     out.add_argument("--no-impacts", action="store_true",
                      help="keep no impact table (long runs: memory then grows only with the "
                           "line; the impacts per line ball are not measured)")
+    out.add_argument("--section", metavar="FILE.csv",
+                     help="write one row each time the centre passes above a line-ball top "
+                          "(t, line_ball, v_x, v_y, omega, height, contacts, direction)")
     out.add_argument("--plot", metavar="FILE.png", help="plot v_x(t), omega R(t) and the path")
     out.add_argument("--trajectory", metavar="FILE.xyz",
                      help="write the windowed positions, orientations and the line balls as "

@@ -25,7 +25,7 @@ from .scenario import ParameterError, Scenario
 
 __all__ = ["Run", "Record", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE",
            "SECTION_DTYPE", "MODEL_VERSION", "SimulationError", "provenance", "flight_bound",
-           "runaway_length"]
+           "runaway_length", "section_rows"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
 MODEL_VERSION = "6"
@@ -151,13 +151,49 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     st[K.S_X + 0], st[K.S_X + 1] = x, s.vx0 * dt
     st[K.S_Y + 0], st[K.S_Y + 1] = y, s.vy0 * dt
     st[K.S_P + 1] = s.omega0 * dt
-    # second derivatives: the free-flight accelerations (gravity only, no torque)
-    st[K.S_X + 2] = 0.5 * dt * dt * prm[K.P_GX]
-    st[K.S_Y + 2] = 0.5 * dt * dt * prm[K.P_GY]
+    # second derivatives: the accelerations at launch, gravity only just in contact; a launch
+    # pressing into line ball 0 (lift0 < 0: a section state) adds the contact's force, so that
+    # Gear starts on the flow (a wrong first acceleration costs a velocity error ~ dt * force / M)
+    fx, fy, tq = _launch_force(s, line_x, i0, x, y) if s.lift0 < 0 else (0.0, 0.0, 0.0)
+    st[K.S_X + 2] = 0.5 * dt * dt * (prm[K.P_GX] + fx / s.mass)
+    st[K.S_Y + 2] = 0.5 * dt * dt * (prm[K.P_GY] + fy / s.mass)
+    st[K.S_P + 2] = 0.5 * dt * dt * tq / s.moment_of_inertia
     st[K.S_LIFTOFF_X] = x
     ist[K.I_KLO] = i0
     ist[K.I_KSEC] = int(np.searchsorted(line_x, x, side="right")) - 1
     return prm, st, ist
+
+
+def _launch_force(s: Scenario, line_x: np.ndarray, i0: int, x: float, y: float
+                  ) -> tuple[float, float, float]:
+    """The contact force (N) and torque (N m) on the ball at launch, from the line balls it
+    overlaps, at the launch velocities: paper eqs. (4) and (5) as the kernel writes them
+    (normal spring-dashpot, not clipped; tangential force -min(gamma_s |v_s|, mu |F_n|)
+    against the slip velocity v_s = v.s + omega R, s = (n_y, -n_x))."""
+    reach = s.R + s.r
+    fx = fy = tq = 0.0
+    for k in range(max(i0 - 4, 0), min(i0 + 5, len(line_x))):
+        dx = x - line_x[k]
+        d = math.hypot(dx, y)
+        if d >= reach:
+            continue
+        nx, ny = dx / d, y / d
+        vn = s.vx0 * nx + s.vy0 * ny
+        vs = s.vx0 * ny - s.vy0 * nx + s.omega0 * s.R
+        fn = s.k_n * (reach - d) - s.gamma_n * vn
+        ft = min(s.gamma_s * abs(vs), s.mu * abs(fn))
+        ft = -ft if vs > 0.0 else (0.0 if vs == 0.0 else ft)
+        fx, fy, tq = fx + fn * nx + ft * ny, fy + fn * ny - ft * nx, tq + s.R * ft
+    return fx, fy, tq
+
+
+def section_rows(scenario: Scenario) -> tuple[np.ndarray, int, str]:
+    """The section of a run without its analysis: the kernel's rows (columns `_kernel.SC_*`,
+    line balls indexed on the generated line), the index of line ball 0 on that line, and how
+    the run ended.  The fast path of the section map (`bumpyline.dynamics`): no windows,
+    impacts or measurement are built."""
+    raw = _integrate(scenario, False, record_impacts=False, record_section=True)
+    return raw.sec, raw.i0, raw.termination
 
 
 class KernelState(NamedTuple):
@@ -233,6 +269,7 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
     record_section : bool, default False
         Record the section, the state each time the ball passes above a line ball's top, into
         `Run.section` (SECTION_DTYPE; None when off).  The trajectory is the same.
+        `Scenario.section` asks for it too (and keeps it in a sweep's store).
 
     Returns
     -------
@@ -250,6 +287,7 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
     docs/plane.md) in the same order, and its Run has the same parts and measurements, with
     the plane's own (v̄_y, D_x, D_y, ...) beside them; the section is the line's only.
     """
+    record_section = record_section or scenario.section
     if scenario.geometry == "plane":
         if record_section:
             raise ParameterError("The 'record_section' parameter of simulate must be False for "
@@ -524,7 +562,10 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges,
     m, j = s.mass, s.moment_of_inertia
     gx, gy = prm[K.P_GX], prm[K.P_GY]
     energy = {
-        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2) + 0.5 * j * s.omega0**2,
+        # a launch pressing into line ball 0 (Scenario.lift0 < 0) starts with elastic energy
+        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2) + 0.5 * j * s.omega0**2
+        + (K.elastic_energy(x_launch, y_launch, s.R, s.r, s.k_n, line_x, i0)
+           if s.lift0 < 0 else 0.0),
         "kinetic_translational": 0.5 * m * (vx * vx + vy * vy),
         "kinetic_rotational": 0.5 * j * w * w,
         "potential": -m * (gx * (x - x_launch) + gy * (y - y_launch)),

@@ -301,6 +301,12 @@ class Scenario:
         r / dt (the ball moves at most r in a step: 736 m/s at the paper's point).
     omega0 : float, default 0.0
         Initial angular velocity about z, rad/s (right-handed: rolling downhill is omega < 0).
+    lift0 : float, default 0.0
+        Initial height of the centre above just-contact on top of line ball 0, m (negative: an
+        overlap, the ball pressing into line ball 0).  Only with ``start="top"``; in
+        [-0.1 r, 10 (R + r)].  With `vx0`, `vy0` and `omega0` it starts a run from any point of the
+        section (the state above a line-ball top, `bumpyline.dynamics`).  Left out of the
+        store key when 0.
 
     Integration
     -----------
@@ -384,6 +390,10 @@ class Scenario:
     tile_length, tile_width : float or None, default None (1024 and 64 sphere diameters)
         The disordered plane's periodic tile along x and y, m, at least 8 (R + r) each.  A
         lattice's tile is a whole number of its cells, which repeats it exactly (no field).
+    section : bool, default False
+        Record the section (the state each time the centre passes above a line-ball top,
+        `Run.section`) in the run's record, also when the run is computed by a sweep.  Left
+        out of the store key when False.
     """
 
     phi: float = 2.25
@@ -403,6 +413,7 @@ class Scenario:
     vx0: float = 0.3
     vy0: float = 0.0
     omega0: float = 0.0
+    lift0: float = 0.0
     integrator: str = "gear"
     dt: float | None = None
     line_balls: int = 200
@@ -421,6 +432,7 @@ class Scenario:
     runaway_hop: float | None = None
     tile_length: float | None = None
     tile_width: float | None = None
+    section: bool = False
 
     def __post_init__(self) -> None:
         own = "Scenario"
@@ -458,6 +470,17 @@ class Scenario:
         check_choice(own, "start", self.start, STARTS)
         for name in ("vx0", "vy0") + (("omega0",) if self.geometry == "line" else ()):
             s(self, name, check_real(own, name, getattr(self, name)))
+        s(self, "lift0", check_real(own, "lift0", self.lift0, -MAX_STATIC_OVERLAP * self.r,
+                                    10.0 * (self.R + self.r)))
+        if self.lift0 != 0.0 and self.start != "top":
+            raise ParameterError(_message(own, "lift0", "0 unless start is 'top' (it is the "
+                                          "height above line ball 0's top)", self.lift0))
+        if not isinstance(self.section, (bool,)):
+            import numpy as np
+
+            if not isinstance(self.section, np.bool_):
+                raise ParameterError(_message(own, "section", "a bool", self.section))
+            s(self, "section", bool(self.section))
         check_choice(own, "integrator", self.integrator, INTEGRATORS)
         if self.geometry == "plane":
             self._check_plane()
@@ -508,6 +531,12 @@ class Scenario:
             raise ParameterError(_message(own, "inertia", "'sphere' on the plane (a disc's "
                                           "inertia is not isotropic)", self.inertia))
         check_choice(own, "integrator", self.integrator, ("gear", "hybrid"))
+        if self.lift0 != 0.0:
+            raise ParameterError(_message(own, "lift0", "0 on the plane (a launch from a "
+                                          "section state is the line's)", self.lift0))
+        if self.section:
+            raise ParameterError(_message(own, "section", "False on the plane (the section "
+                                          "is the line's)", self.section))
         if self.lattice is not None:
             check_choice(own, "lattice", self.lattice, LATTICES)
             if self.coverage is not None:
@@ -944,6 +973,11 @@ class Scenario:
         if self.epsilon_max is None or self.epsilon_max == 0.0:
             d["epsilon_max"] = None
             d.pop("seed")
+        # run controls added later: their default leaves the keys of older runs unchanged
+        if d["lift0"] == 0.0:
+            d.pop("lift0")
+        if not d["section"]:
+            d.pop("section")
         for k, v in d.items():
             if isinstance(v, float):
                 d[k] = v + 0.0  # -0.0 -> 0.0
@@ -959,7 +993,7 @@ class Scenario:
         d["vz0"] = self.launch_vz0
         d["runaway_hop"] = self.hop_limit
         d["omega0"] = [w + 0.0 for w in self.launch_omega0]
-        for name in ("epsilon_max", "start", "inertia"):  # fixed on the plane
+        for name in ("epsilon_max", "start", "inertia", "lift0", "section"):  # fixed on the plane
             d.pop(name)
         if kind == "disordered":
             d["tile_length"], d["tile_width"] = self.tile_size

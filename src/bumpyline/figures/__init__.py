@@ -24,8 +24,8 @@ from types import ModuleType
 
 from ..scenario import ParameterError
 
-__all__ = ["FIGURES", "get", "resolve", "keys", "PAPER_FIGURES", "BEYOND", "FIGURES_3D",
-           "keys_3d"]
+__all__ = ["FIGURES", "get", "resolve", "keys", "PAPER_FIGURES", "BEYOND", "LONG_STUDIES",
+           "FIGURES_3D", "keys_3d"]
 
 #: key -> module (in the order of the paper, then the two studies beyond it)
 FIGURES = {
@@ -44,6 +44,7 @@ FIGURES = {
     "14": "fig14_size_scaling",
     "kn": "beyond_kn",
     "dt": "beyond_dt",
+    "bifurcation": "beyond_bifurcation",
 }
 #: The 3D study (`bumpyline reproduce --3d`; docs/plane.md, "The 3D study"): key -> module
 FIGURES_3D = {
@@ -56,10 +57,12 @@ FIGURES_3D = {
     "3d-animation": "plane_animation",
 }
 PAPER_FIGURES = tuple(k for k in FIGURES if k.isdigit())
-BEYOND = ("kn", "dt")
+BEYOND = ("kn", "dt", "bifurcation")
+#: Studies beyond the paper that `bumpyline reproduce` builds only with --beyond (long).
+LONG_STUDIES = ("bifurcation",)
 
 _ALIASES = {"3a": "3", "3b": "3", "11a": "11", "11b": "11", "beyond_kn": "kn",
-            "beyond_dt": "dt", "k_n": "kn"}
+            "beyond_dt": "dt", "k_n": "kn", "beyond_bifurcation": "bifurcation"}
 
 
 def keys() -> tuple[str, ...]:

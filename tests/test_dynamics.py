@@ -1,0 +1,302 @@
+"""The section map, its periodic orbits, Floquet multipliers and Lyapunov exponents."""
+
+import csv
+import dataclasses
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bumpyline import Scenario, simulate
+from bumpyline import dynamics as D
+from bumpyline.scenario import ParameterError
+from bumpyline.store import scenario_key
+
+#: A rolling point of mid-region B (e_n small, friction enough to roll): the paper's e_n = 0
+#: theory applies.
+ROLLING = Scenario(sin_theta=0.06, e_n=0.05, mu=0.5)
+#: The same inclination at e_n = 0.3: several impacts on every line ball, still period 1.
+BOUNCY = Scenario(sin_theta=0.06, e_n=0.3)
+
+
+@pytest.fixture(scope="module")
+def rolling_orbit():
+    return D.find_orbit(ROLLING)
+
+
+@pytest.fixture(scope="module")
+def bouncy_orbit():
+    return D.find_orbit(BOUNCY)
+
+
+# ------------------------------------------------------------------ launch from a section state
+def test_lift0_places_the_ball_and_is_validated():
+    s = Scenario(lift0=1e-4, vx0=0.0, line_balls=1, max_time=1e-3, g=0.0)
+    run = simulate(s)
+    assert run.record.final["y"] == pytest.approx(s.R + s.r + 1e-4, abs=1e-12)
+    with pytest.raises(ParameterError, match="'lift0'"):
+        Scenario(lift0=-0.2 * 5e-3)
+    with pytest.raises(ParameterError, match="'lift0'"):
+        Scenario(lift0=1e-4, start="valley")
+    with pytest.raises(ParameterError, match="'section'"):
+        Scenario(section="yes")
+
+
+def test_new_run_controls_keep_the_store_keys_of_older_runs():
+    s = Scenario()
+    assert "lift0" not in s.trajectory_dict() and "section" not in s.trajectory_dict()
+    assert scenario_key(Scenario(lift0=0.0, section=False)) == scenario_key(s)
+    assert scenario_key(Scenario(lift0=-1e-7)) != scenario_key(s)
+    assert scenario_key(Scenario(section=True)) != scenario_key(s)
+
+
+def test_a_launch_pressing_into_the_line_books_its_elastic_energy():
+    s = Scenario(lift0=-1e-6, vx0=0.0, line_balls=5, max_time=0.2, sin_theta=0.0)
+    run = simulate(s)
+    e = run.energy
+    assert e["initial"] == pytest.approx(0.5 * s.k_n * 1e-12, rel=1e-9)
+    assert run.analysis.energy_ok
+
+
+def test_a_restart_from_a_passage_continues_the_run():
+    """The map is the flow restarted: from a passage, the next passage within the noise."""
+    run = simulate(dataclasses.replace(BOUNCY, line_balls=60, section=True))
+    f = run.section[run.section["direction"] > 0]
+    s40 = np.array([f[40][n] for n in D.STATE_NAMES])
+    s41 = np.array([f[41][n] for n in D.STATE_NAMES])
+    nxt, t = D.section_map(BOUNCY, s40)
+    scale = D.state_scale(BOUNCY, s40[0])
+    assert np.linalg.norm((nxt - s41) / scale) < 2e-3
+    assert t == pytest.approx(f[41]["t"] - f[40]["t"], rel=1e-2)
+
+
+def test_run_section_csv(tmp_path):
+    out = tmp_path / "sec.csv"
+    p = subprocess.run([sys.executable, "-m", "bumpyline.cli", "run", "--line-balls", "12",
+                        "--section", str(out)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    rows = list(csv.DictReader(out.open()))
+    run = simulate(Scenario(line_balls=12), record_section=True)
+    assert len(rows) == len(run.section)
+    assert [int(r["line_ball"]) for r in rows] == run.section["line_ball"].tolist()
+    assert float(rows[-1]["v_x"]) == run.section["v_x"][-1]
+
+
+# ------------------------------------------------------------------ periodic orbits
+def test_rolling_orbit_has_the_theory_multiplier(rolling_orbit):
+    """The e_n = 0 rolling model's map over one ball is u -> e_t^2 (u + C) (bumpyline.theory):
+    its one multiplier is e_t^2 = (5 cos^2 2 gamma_max + 2) / 7.  The simulated ball's leading
+    multiplier must be it; the others (contact modes) are damped within one pitch."""
+    o = rolling_orbit
+    et2 = (5.0 * math.cos(2.0 * ROLLING.gamma_max) ** 2 + 2.0) / 7.0
+    assert o.period == 1
+    assert o.max_multiplier == pytest.approx(et2, rel=0.03)
+    assert abs(o.multipliers[1]) < 0.05
+    assert o.residual < 1e-3
+
+
+def test_rolling_orbit_velocity_is_the_theory_velocity(rolling_orbit):
+    from bumpyline import theory
+
+    v = theory.summary(ROLLING.phi, sin_theta=ROLLING.sin_theta)["mean_velocity"]
+    assert rolling_orbit.mean_velocity == pytest.approx(v, rel=0.06)
+
+
+def test_jacobian_matches_a_long_runs_convergence_rate(bouncy_orbit):
+    o = bouncy_orbit
+    c = D.convergence_rate(BOUNCY, o)
+    assert c["points"] >= 8
+    assert c["rate"] == pytest.approx(o.max_multiplier, abs=0.03)
+
+
+def test_multipliers_inside_the_unit_circle_where_runs_converge(bouncy_orbit):
+    o = bouncy_orbit
+    assert o.stable and o.max_multiplier < 0.9
+    c = D.convergence_rate(BOUNCY, o)
+    assert c["distances"][-1] < 1e-2 * c["distances"][0]
+
+
+def test_orbit_is_deterministic(rolling_orbit):
+    again = D.find_orbit(ROLLING)
+    assert again.state.tobytes() == rolling_orbit.state.tobytes()
+    assert again.multipliers.tobytes() == rolling_orbit.multipliers.tobytes()
+
+
+def test_newton_converges_from_a_distant_guess(bouncy_orbit):
+    o = bouncy_orbit
+    guess = o.state * np.array([1.05, 1.0, 1.05, 1.0])
+    again = D.find_orbit(BOUNCY, guess=guess, period=1)
+    scale = D.state_scale(BOUNCY, o.state[0])
+    assert again.iterations >= 1
+    assert np.linalg.norm((again.state - o.state) / scale) < 5e-3
+
+
+def test_no_orbit_in_regime_a_is_one_line():
+    with pytest.raises(D.OrbitError, match="regime A") as exc:
+        D.find_orbit(Scenario(sin_theta=0.01, vx0=0.05))
+    assert "\n" not in str(exc.value)
+
+
+def test_disordered_line_is_refused():
+    with pytest.raises(D.OrbitError, match="regular line"):
+        D.find_orbit(Scenario(epsilon_max=0.2))
+
+
+# ------------------------------------------------------------------ Lyapunov exponents
+def test_lyapunov_of_the_logistic_map_is_ln2():
+    """x -> 4 x (1 - x) has the exponent ln 2 (Ulam's map, conjugate to the tent map)."""
+    res = D.lyapunov_exponent(lambda x: 4.0 * x * (1.0 - x), [0.3], steps=40000,
+                              transient=100, d0=1e-9, blocks=20)
+    assert res.error < 0.02
+    assert abs(res.exponent - math.log(2.0)) < 4 * res.error + 1e-3
+
+
+def test_lyapunov_of_a_linear_map_is_its_largest_eigenvalue():
+    a = np.array([[0.5, 0.3], [0.0, -0.2]])
+    res = D.lyapunov_exponent(lambda x: a @ x, [1.0, 1.0], steps=200, d0=1e-6)
+    assert res.exponent == pytest.approx(math.log(0.5), abs=0.02)
+
+
+def test_ball_lyapunov_is_the_log_of_the_multiplier_on_a_periodic_orbit(bouncy_orbit):
+    res = D.ball_lyapunov(BOUNCY, line_balls=150)
+    assert res.exponent < 0
+    assert res.exponent == pytest.approx(math.log(bouncy_orbit.max_multiplier),
+                                         abs=4 * res.error + 0.03)
+
+
+# ------------------------------------------------------------------ the command
+def bumpyline(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "bumpyline.cli", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_dynamics_orbit_command_json_and_plot(tmp_path):
+    import json
+
+    png = tmp_path / "orbit.png"
+    p = bumpyline("dynamics", "orbit", "--sin-theta", "0.06", "--e-n", "0.3", "--json",
+                  "--plot", str(png))
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["period"] == 1 and d["stable"]
+    assert d["convergence_rate"] == pytest.approx(d["max_multiplier"], abs=0.03)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("args, word", [
+    (("dynamics", "orbit", "--sin-theta", "0.01", "--vx0", "0.05"), "regime A"),
+    (("dynamics", "orbit", "--epsilon-max", "0.2"), "regular line"),
+    (("dynamics", "orbit", "--tol", "-1"), "'tol'"),
+    (("dynamics", "bifurcation", "--points", "4000", "--line-balls", "5000"), "budget"),
+    (("dynamics", "lyapunov", "--d0", "2"), "'d0'"),
+])
+def test_dynamics_bad_input_is_one_line_and_exit_2(args, word):
+    p = bumpyline(*args)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
+
+
+def test_bifurcation_through_the_store_is_cached(tmp_path):
+    store = tmp_path / "runs.sqlite"
+    base = Scenario(e_n=0.3, integrator="hybrid")
+    grid = [0.05, 0.3]
+    b = D.bifurcation(base, grid, line_balls=100, last=20, store=str(store), workers=1)
+    assert b.regime[0] == "B" and b.period[0] == 1
+    assert len(b.v_x[0]) == 20 and np.ptp(b.v_x[0]) < 5e-3 * b.v_x[0].mean()
+    assert b.regime[1] == "C" and b.measured_sin_theta_bc == 0.3
+    from bumpyline.sweep import SweepStats, run_scenarios
+
+    st = SweepStats()
+    run_scenarios([dataclasses.replace(base, sin_theta=s, line_balls=100, section=True)
+                   for s in grid], store=str(store), stats=st, workers=1)
+    assert st.cached == 2 and st.computed == 0
+    again = D.bifurcation(base, grid, line_balls=100, last=20, store=str(store), workers=1)
+    assert again.v_x[0].tobytes() == b.v_x[0].tobytes()
+
+
+def test_beyond_bifurcation_figure_module(tmp_path, monkeypatch):
+    """The figure module's data/plot/make on a small grid (its full form is a long study)."""
+    from bumpyline.figures import _common as C
+    from bumpyline.figures import beyond_bifurcation as B
+
+    monkeypatch.setattr(B, "_settings", lambda quick: {
+        "step": 0.1, "line_balls": 80, "last": 20, "diagrams": ((2.25, 0.3),),
+        "table": ((2.25, 0.3),), "hi": 0.32})
+    runner = C.Runner(str(tmp_path / "runs.sqlite"), workers=1)
+    d = B.data(True, runner)
+    assert d["grid"] == [0.02, 0.12, 0.22, 0.32]
+    row = d["table"][0]
+    assert row["measured"] in d["grid"]
+    assert math.isnan(row["predicted"]) or 0.02 < row["predicted"] <= row["measured"]
+    lines = B.measured(d)
+    assert len(lines) == 1 and "Phi = 2.25, e_n = 0.3" in lines[0]
+    paths = B.make(tmp_path / "out", data=d)
+    assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size for p in paths)
+    # the report's section beyond the paper states the measured theta_BC of the data
+    from bumpyline import report as R
+
+    out = R.write_report(tmp_path / "rep", {"bifurcation": {"module": B, "data": d,
+                                                            "files": paths}},
+                         R.evaluate({}), {"mode": "quick"})
+    md = out["md"].read_text()
+    assert "Beyond the paper: the return map and theta_BC" in md
+    assert f"{row['measured']:.4g}" in md
+
+
+def test_beyond_bifurcation_plan_is_the_runs_of_its_data():
+    from bumpyline.figures import beyond_bifurcation as B
+
+    runs = B.plan(True)
+    assert len(runs) == 2 * 15 and all(s.section and keep for s, keep in runs)
+    assert {s.line_balls for s, _ in runs} == {300}
+
+
+def test_predict_theta_bc_passes_over_an_isolated_unstable_point(monkeypatch):
+    """The continuation's rules, on a stand-in for find_orbit whose multiplier is a known
+    function of sin theta: 0.5 below 0.0625, 1.5 above, with one isolated blip at 0.03 and
+    regime A at 0.01."""
+    class Fake:
+        def __init__(self, mu):
+            self.max_multiplier, self.mean_velocity = mu, 0.1
+            self.stable = mu < 1
+            self.state = np.zeros(4)
+
+    def fake(sc, **kw):
+        x = sc.sin_theta
+        if x < 0.015:
+            raise D.OrbitError("regime A")
+        return Fake(1.5 if (abs(x - 0.03) < 1e-9 or x > 0.0625) else 0.5)
+
+    monkeypatch.setattr(D, "find_orbit", fake)
+    r = D.predict_theta_bc(Scenario(), [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08],
+                           bisections=6)
+    assert r.how == "multiplier"
+    assert r.bracket[0] <= 0.0625 <= r.bracket[1] and r.bracket[1] - r.bracket[0] < 2e-4
+    assert list(r.sin_theta) == [0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08][: len(r.sin_theta)]
+    r1 = D.predict_theta_bc(Scenario(), [0.02, 0.03, 0.04], confirm=1, bisections=0)
+    assert r1.bracket == (0.02, 0.03)
+    with pytest.raises(D.OrbitError, match="No periodic orbit"):
+        D.predict_theta_bc(Scenario(), [0.005, 0.01])
+
+
+# ------------------------------------------------------------------ braking
+def test_braking_a_faster_launch_brakes_over_a_longer_distance(tmp_path):
+    base = Scenario(sin_theta=0.06, e_n=0.3, integrator="hybrid")
+    b = D.braking(base, [0.06], factors=(1.5, 3.0), line_balls=200,
+                  store=str(tmp_path / "runs.sqlite"), workers=1)
+    v = b.steady_velocity[0]
+    assert v == pytest.approx(D.find_orbit(base).mean_velocity, rel=0.05)
+    assert b.regime[0] == ["B", "B"]
+    d, t = b.distance[0], b.time[0]
+    assert 0 < d[0] < d[1] and 0 < t[0] < t[1]
+    # a launch at v̄ is steady from the start: the first window already within 10 %
+    b1 = D.braking(base, [0.06], factors=(1.0001,), line_balls=200,
+                   store=str(tmp_path / "runs.sqlite"), workers=1)
+    assert b1.distance[0, 0] < 2 * base.pitch
+
+
+def test_braking_refuses_a_point_without_steady_motion():
+    with pytest.raises(D.OrbitError, match="regime A"):
+        D.braking(Scenario(sin_theta=0.01, vx0=0.05), [0.01], factors=(2,), line_balls=20)
