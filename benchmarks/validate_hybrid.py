@@ -1,6 +1,6 @@
 """Validation of the hybrid integrator against converged constant-timestep Gear.
 
-    python benchmarks/validate_hybrid.py [--line-balls 2000] [--out FILE]
+    python benchmarks/validate_hybrid.py [--line-balls 2000] [--workers N] [--store STORE] [--out FILE]
 
 For the regime-B points of the Fig. 2 grid (phi = 1.5, 2.0, 2.5, 3.0), v̄ from the hybrid
 integrator at the default dt is compared with Gear at dt/4 (converged: see the dt/2 column), each
