@@ -51,9 +51,11 @@ def test_the_wheel_installs_and_runs_in_a_fresh_environment(wheel, tmp_path):
     venv.EnvBuilder(system_site_packages=True, with_pip=False).create(env_dir)
     py = env_dir / "bin" / "python"
     # this interpreter's pip installs into the venv (pip --python: no pip bootstrap there)
+    # --ignore-installed: the same version installed outside the venv (visible through the
+    # system site-packages) must not count as already installed
     subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
-                    "--no-deps", "--no-index", str(wheel)], check=True, capture_output=True,
-                   text=True)
+                    "--no-deps", "--no-index", "--ignore-installed", str(wheel)], check=True,
+                   capture_output=True, text=True)
     where = subprocess.run([str(py), "-c", "import bumpyline; print(bumpyline.__file__)"],
                            check=True, capture_output=True, text=True, cwd=tmp_path)
     assert str(env_dir) in where.stdout, where.stdout
