@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenario import ParameterError, Scenario
+from .scenario import ParameterError, Scenario, check_real
 
 __all__ = ["animation_scenario", "animate", "animate_run", "write_xyz", "have_ffmpeg",
            "ffmpeg_exe", "DEFAULT_LINE_BALLS", "MAX_FRAMES", "MAX_FPS", "orientations"]
@@ -57,14 +57,9 @@ def have_ffmpeg() -> bool:
     return ffmpeg_exe() is not None
 
 
-def _check_positive(name, value, owner="animate", hi=math.inf):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value <= 0 or value > hi:
-        raise ParameterError(f"The {name!r} parameter of {owner} must be a float in the range "
-                             f"(0, {hi:g}]. Got {value!r} instead." if hi < math.inf else
-                             f"The {name!r} parameter of {owner} must be a float in the range "
-                             f"(0, inf). Got {value!r} instead.")
-    return float(value)
+def _check_positive(name, value, owner="animate", hi=None):
+    """value in (0, hi] (hi None: unbounded), by Scenario's own validator."""
+    return check_real(owner, name, value, 0, hi, lo_open=True)
 
 
 def animation_scenario(scenario: Scenario, fps: float = 25.0, slow: float = 1.0) -> Scenario:
