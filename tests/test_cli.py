@@ -82,6 +82,19 @@ def test_a_run_too_short_to_measure_is_labelled_so():
     assert "regime          ? (not measured" in p.stdout
 
 
+def test_a_run_without_gravity_has_no_regime():
+    # g = 0 is for collision tests: the ball glides over the line untouched, which is no steady
+    # motion of region B, and a ball sent uphill leaves the line: neither is given a regime
+    p = bumpyline("run", "--g", "0", "--line-balls", "20", "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)
+    assert d["regime"] == "?" and d["mean_velocity"] is None and "g = 0" in d["regime_reason"]
+    text = bumpyline("run", "--g", "0", "--line-balls", "20").stdout
+    assert "nan" not in text and "= -0 " not in text
+    d = json.loads(bumpyline("run", "--vx0=-50", "--json").stdout)
+    assert d["regime"] == "?" and "left the generated line" in d["regime_reason"]
+
+
 def test_analysis_options_of_run():
     p = bumpyline("run", "--line-balls", "30", "--transient-line-balls", "2", "--json")
     assert p.returncode == 0, p.stderr

@@ -89,7 +89,7 @@ def format_summary(run, m=None) -> str:
             "line balls", "spacings" if plane else "line balls")
         + ("" if m.steady or m.regime != "B" else "; WARNING: v_x still drifting"),
         velocity,
-        f"rolling speed   omega R = {m.mean_omega_R:.5g} m/s",
+        f"rolling speed   omega R = {m.mean_omega_R + 0.0:.5g} m/s",
         (f"impacts         {m.impacts_per_line_ball:.3g} per "
          f"{'spacing' if plane else 'line ball'} ({len(run.impacts)} in all); "
          if run.record.impacts_recorded else "impacts         not recorded (--no-impacts); ")
@@ -98,8 +98,9 @@ def format_summary(run, m=None) -> str:
         + (f"; highest hop {_si(m.max_hop, 'm')} above R + r ({m.max_hop / s.R:.2g} R)"
            if plane else ""),
         f"energy          dissipated {_si(e['dissipated_normal'], 'J')} normal, "
-        f"{_si(e['dissipated_tangential'], 'J')} tangential ({100 * tshare:.3g} %); "
-        f"balance error {_si(m.balance_error, 'J')} ({m.energy_error:.2g} of "
+        f"{_si(e['dissipated_tangential'], 'J')} tangential"
+        + (f" ({100 * tshare:.3g} %); " if math.isfinite(tshare) else "; ")
+        + f"balance error {_si(m.balance_error, 'J')} ({m.energy_error:.2g} of "
         f"{_si(m.energy_turnover, 'J')} turned over"
         + ("" if m.energy_ok else f"; WARNING: above {m.settings.energy_tol:g}") + ")",
         f"derived         t_c = {_si(d['collision_time'], 's')}, gamma_n = {d['gamma_n']:.4g} kg/s, "

@@ -37,7 +37,7 @@ __all__ = ["AnalysisSettings", "DEFAULT_SETTINGS", "Measurement", "Record", "Run
 
 #: Bumped whenever a rule of `measure` changes its results for the same settings; cached
 #: summaries in a store are keyed on it (with the settings), so none goes stale.
-ANALYSIS_VERSION = "2"
+ANALYSIS_VERSION = "3"
 
 #: The ways `AnalysisSettings.transient_test` can find the end of the transient.
 TRANSIENT_TESTS = ("settle", "fixed")
@@ -806,7 +806,8 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     Rules, in order (docs/model.md, "Regimes"):
 
     1. termination "rest": A (came to rest); termination "runaway": C (runaway flight);
-    2. the ball left the generated line before `line_balls`: "?";
+    2. the ball left the generated line before `line_balls`, or g = 0 (a collision test,
+       where nothing presses the ball on the line): "?";
     3. at least `min_steady_windows` windows after the transient (`transient_end`):
        |v̄| < trapped_speed: A (trapped); v_x drifting up beyond drift_tol and drift_sigmas
        standard errors (thirds by distance): C (accelerating); a flight longer than
@@ -902,6 +903,8 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
                             else "runaway flight")
     elif term == "line_end" and record.line_balls_passed < s.line_balls:
         regime, why = "?", "left the generated line before passing line_balls"
+    elif s.g == 0:  # no weight: nothing presses the ball on the line, so no regime applies
+        regime, why = "?", "g = 0: without gravity the regimes A, B, C are not defined"
     elif n_st >= st.min_steady_windows:
         if abs(v_mean) < st.trapped_speed:
             regime, why = "A", "trapped: |mean v_x| after the transient below trapped_speed"
