@@ -119,3 +119,30 @@ def test_the_notebook_runs(tmp_path, monkeypatch):
     pngs = [o for o in outputs if o.output_type in ("display_data", "execute_result")
             and "image/png" in o.get("data", {})]
     assert len(pngs) >= 3                         # the three figures show inline
+
+
+def _headings(path: Path) -> set[str]:
+    """A page's section titles: its headings, and the bold lead-ins of its paragraphs."""
+    lines = path.read_text().splitlines()
+    out = {re.sub(r"^#+\s*", "", line).strip() for line in lines if line.startswith("#")}
+    out |= {m.group(1).rstrip(".") for line in lines if (m := re.match(r"\*\*([^*]+)\*\*", line))}
+    return out
+
+
+def test_every_docs_section_the_code_points_to_exists():
+    # the code points users to `docs/<page>.md, "<section>"`; a renamed or missing section
+    # leaves them at a dead end (the section's title may be longer than the reference)
+    refs = set()
+    for f in sorted(SRC.rglob("*.py")):
+        text = f.read_text()
+        for m in re.finditer(r'(docs/[\w/]+\.md),\s+\\?"([^"\\]+)\\?"', text):
+            refs.add((m.group(1), re.sub(r"\s+#?\s*", " ", m.group(2)).strip(), f.name))
+    assert len(refs) > 20  # the pattern finds the references
+    dead = []
+    for page, section, where in sorted(refs):
+        doc = ROOT / page
+        if not doc.exists():
+            dead.append(f"{where}: {page} does not exist")
+        elif not any(h.startswith(section) for h in _headings(doc)):
+            dead.append(f"{where}: {page} has no section {section!r}")
+    assert not dead, "\n".join(dead)

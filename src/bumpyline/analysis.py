@@ -724,8 +724,8 @@ class Measurement:
     geometry : str
         "line" or "plane".
 
-    On the plane only (NaN on the line; docs/plane.md, "What a run measures")
-    -------------------------------------------------------------------------
+    On the plane only (NaN on the line; docs/plane.md, "What a run records")
+    ------------------------------------------------------------------------
     mean_velocity_x, mean_velocity_y : float
         v̄_x, v̄_y, m/s, in regime B (`plane_statistics`), with their batch-means standard
         errors mean_velocity_x_se, mean_velocity_y_se.
