@@ -287,15 +287,30 @@ def test_summary_without_inclination():
 def test_summary_with_inclination_matches_the_functions():
     out = th.summary(2.25, epsilon=0.1, sin_theta=0.08)
     json.dumps(out, allow_nan=False)
-    res = th.rolling_model(2.25, 0.08, 0.1)
-    assert out["mean_velocity"] == res.mean_velocity
-    assert out["mean_tangential_velocity"] == res.mean_tangential_velocity
+    res = th.rolling_model(2.25, 0.08, 0.1)  # the paper's start, far above the steady rate
+    assert out["mean_velocity"] == pytest.approx(res.mean_velocity, rel=1e-8)
+    assert out["mean_tangential_velocity"] == pytest.approx(res.mean_tangential_velocity,
+                                                            rel=1e-8)
     assert out["trapped"] is False and out["steady"] is True
     assert out["gamma_dot_entry_steady"] ** 2 == pytest.approx(
         th.steady_gamma_dot_sq(2.25, 0.08, 0.1), rel=1e-14
     )
     assert out["mu_no_slip"] == pytest.approx(th.slip_threshold_mu(0.08, th.gamma_max(2.25, 0.1)))
     assert set(out) == set(th.summary(2.25))  # same keys with and without sin_theta
+
+
+def test_summary_starts_at_the_steady_rate_so_large_phi_is_quick():
+    # from the paper's very high start the approach is geometric at e_t^2 per ball (0.978 at
+    # Phi = 10: ~1000 balls); from eq. (steady)'s rate the integration confirms it at once,
+    # and both give the same velocity
+    out = th.summary(10.0, sin_theta=0.3)
+    assert out["steady"] and out["n_balls"] <= 3
+    assert out["gamma_dot_start"] == pytest.approx(out["gamma_dot_entry_steady"], rel=1e-15)
+    slow = th.rolling_model(10.0, 0.3)
+    assert slow.n_balls > 300
+    assert out["mean_velocity"] == pytest.approx(slow.mean_velocity, rel=1e-7)
+    big = th.summary(1000.0, sin_theta=0.5)  # e_t^2 = 1 - 2e-6: hopeless from the high start
+    assert big["steady"] and big["n_balls"] <= 3 and big["mean_velocity"] > 0
 
 
 def test_summary_when_trapped_is_json_ready():

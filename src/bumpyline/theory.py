@@ -871,7 +871,10 @@ def summary(
           ``mean_velocity`` (m/s, mean v_x, compare with the simulation) and
           ``mean_tangential_velocity`` (m/s, mean (R+r) gamma_dot = mean omega R) of
           `rolling_model`; ``trapped``, ``steady``, ``runaway``, ``n_balls``;
-          ``time_per_ball`` (s, None when trapped); ``gamma_dot_entry`` (1/s, iterated) and
+          ``time_per_ball`` (s, None when trapped); ``gamma_dot_start`` (1/s, where the
+          iteration started: the steady rate of eq. (steady) where a steady state exists, so
+          that a few integrated balls confirm it whatever Phi; the paper's "very high"
+          `default_gamma_dot0` below theta_AB); ``gamma_dot_entry`` (1/s, iterated) and
           ``gamma_dot_entry_steady`` (1/s, sqrt of eq. (steady)); ``gamma_dot_stop`` (1/s,
           sqrt of eq. (stop)); ``min_normal_load`` (N/(M g)) and ``contact_lost``;
           ``mu_no_slip`` = 2/7 tan(theta + gamma_max), the Coulomb coefficient needed to roll
@@ -901,6 +904,7 @@ def summary(
         "runaway": None,
         "n_balls": None,
         "time_per_ball": None,
+        "gamma_dot_start": None,
         "gamma_dot_entry": None,
         "gamma_dot_entry_steady": None,
         "gamma_dot_stop": None,
@@ -911,9 +915,18 @@ def summary(
     if sin_theta is None:
         return out
     sin_theta = _sin_theta(sin_theta)
-    res = rolling_model(phi, sin_theta, epsilon=epsilon, r=r, g=g)
     theta = math.asin(sin_theta)
     length = (1.0 + phi) * r
+    # Where a steady state exists, the iteration starts at its rate (eq. (steady)),
+    # not at the paper's "very high" rate: the approach is geometric at e_t^2 per ball, which
+    # takes ~10^5 balls at Phi = 100 (e_t^2 = 0.9998) and ~100 at Phi = 2.25, while from the
+    # steady rate a few integrated balls confirm it (the integration, not eq. (steady), gives
+    # the velocities).  Below theta_AB the paper's start is kept: the ball must be seen to stop.
+    u_star = _u_steady(gm, sin_theta, length, g)
+    start = None
+    if math.isfinite(u_star) and u_star > _u_stop(gm, theta, length, g) and u_star > 0.0:
+        start = math.sqrt(u_star)
+    res = rolling_model(phi, sin_theta, epsilon=epsilon, r=r, g=g, gamma_dot0=start)
     fields = asdict(res)
     out.update(
         sin_theta=sin_theta,
@@ -925,6 +938,8 @@ def summary(
         runaway=bool(res.runaway),
         n_balls=int(res.n_balls),
         time_per_ball=jsonable(fields["time_per_ball"]),
+        gamma_dot_start=start if start is not None else default_gamma_dot0(
+            phi, sin_theta, epsilon, r, g),
         gamma_dot_entry=jsonable(fields["gamma_dot_entry"]),
         gamma_dot_entry_steady=math.sqrt(_u_steady(gm, sin_theta, length, g)),
         gamma_dot_stop=math.sqrt(_u_stop(gm, theta, length, g)),
