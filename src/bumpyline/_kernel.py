@@ -66,7 +66,7 @@ degree of freedom, a 6-tuple of scaled derivatives), `verlet_drift` / `verlet_ki
 `_pair_force` (one contact's force, eqs. 4-5), `_onset_time` / `_end_time`, `_dissipate`,
 `window_due`, `_window_add`, `_room`, `_stop_check`.  Once per impact or window (plain `@njit`,
 or inlined in a branch taken that rarely): `record_impact`, `window_write`, `_flight` and its
-parts (`_flight_span`, `_first_contact`, `_first_reach`, `_fly`, `_flight_onset`), `_separate`,
+parts (`flight_span`, `_first_contact`, `_first_reach`, `_fly`, `_flight_onset`), `_separate`,
 `_deepest_overlap`.  The root isolation of a flight's distance quartic, `first_entering_root`,
 takes the quartic's coefficients, so that a kernel of another geometry (3D) reuses it with its
 own `flight_quartic`; the public names (no underscore) are the pieces meant for such reuse.
@@ -670,28 +670,31 @@ def flight_contact_time(dx, y, vx, vy, gx, gy, reach, tmax):
     return first_entering_root(c4, c3, c2, c1, c0, tmax)
 
 
-@njit(cache=True)
-def _flight_span(x0, y0, vx, vy, gx, gy, tseg, pitch_min, y_floor):
+@njit(cache=True, inline="always")
+def flight_span(x0, h0, speed, vx, vh, gx, gh, tseg, seg, h_floor):
     """Length (s) and x-range of the next flight segment, which ends at the latest after tseg.
 
-    The segment ends after an x-travel of one (smallest) pitch, so that few line balls are
-    candidates, and before the ball could sink below the bottom of the deepest valley.
+    Shared by the 2D and the 3D kernel.  The ball flies from x0 with velocity vx and
+    acceleration gx along x, from height h0 with vh and gh along the normal (2D: y; 3D: z),
+    and with horizontal speed `speed` (2D: |v_x|; 3D: |(v_x, v_y)|; m/s).  The segment ends
+    after a horizontal travel of `seg` (m; 2D: the smallest pitch; 3D: the plane's spacing),
+    so that few fixed balls are candidates, and before the height falls to h_floor (m), the
+    lowest height of a ball touching nothing (the bottom of the deepest valley or hole).
+    Returns (tseg, xmin, xmax): the segment's length (s) and the range of x it covers (m).
     """
     agx = abs(gx)
-    avx = abs(vx)
     if agx > 0.0:
-        tx = (math.sqrt(avx * avx + 2.0 * agx * pitch_min) - avx) / agx
-    elif avx > 0.0:
-        tx = pitch_min / avx
+        tx = (math.sqrt(speed * speed + 2.0 * agx * seg) - speed) / agx
+    elif speed > 0.0:
+        tx = seg / speed
     else:
         tx = np.inf
     if tx < tseg:
         tseg = tx
-    # a ball touching nothing cannot sink below the bottom of the deepest valley: the
-    # flight ends before y(t) = y_floor
-    if gy < 0.0 and y0 > y_floor:
-        c = y0 - y_floor
-        tf = (vy + math.sqrt(vy * vy + 2.0 * (-gy) * c)) / (-gy)
+    # a ball touching nothing cannot sink below h_floor: the flight ends before h(t) = h_floor
+    if gh < 0.0 and h0 > h_floor:
+        c = h0 - h_floor
+        tf = (vh + math.sqrt(vh * vh + 2.0 * (-gh) * c)) / (-gh)
         if tf < tseg:
             tseg = tf * (1.0 + 1e-9) + 1e-12
     xe = x0 + (vx + 0.5 * gx * tseg) * tseg
@@ -914,7 +917,7 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
 def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
     """One exact free flight (parabola, constant omega) from the state in st to the next event.
 
-    The event is the first contact, the end of the segment (`_flight_span`), or x_stop.
+    The event is the first contact, the end of the segment (`flight_span`), or x_stop.
     Windows that close on the way are closed exactly along the parabola, and the crossings
     above line-ball tops are recorded exactly (if asked).  Returns a status; GROW_WINDOWS and
     GROW_SECTION leave the state unchanged.
@@ -929,8 +932,8 @@ def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
     vy = st[S_Y + 1] * inv_dt
     w = st[S_P + 1] * inv_dt
     v2_start = vx * vx + vy * vy
-    tseg, xmin, xmax = _flight_span(x0, y0, vx, vy, gx, gy, tmax - t, prm[P_PITCH_MIN],
-                                    prm[P_Y_FLOOR])
+    tseg, xmin, xmax = flight_span(x0, y0, abs(vx), vx, vy, gx, gy, tmax - t, prm[P_PITCH_MIN],
+                                   prm[P_Y_FLOOR])
     if xmin - reach < line_x[0] or xmax + reach > line_x[line_x.shape[0] - 1]:
         return LINE_END
     # the flight ends before the ball sinks below y_floor, so |dx| < half_width

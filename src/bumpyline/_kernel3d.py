@@ -48,8 +48,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import (first_entering_root, gear_correct, gear_predict, taylor, window_due,
-                      window_write)
+from ._kernel import (first_entering_root, flight_span, gear_correct, gear_predict, taylor,
+                      window_due, window_write)
 
 # ----------------------------------------------------------------------------- float state
 S_X = 0  # 6 scaled derivatives q_k = dt^k/k! d^k x/dt^k of x: st[S_X + k]
@@ -450,32 +450,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             # a segment ends at max_time, after a sideways travel of `seg` (few candidate
             # spheres), or just past the height z_floor, below which a ball touching nothing
             # cannot be; windows that close on the way are closed along the parabola
-            tseg = tmax - t
-            agx = abs(gx)
-            vh = math.sqrt(vx * vx + vy * vy)
-            if agx > 0.0:
-                tx = (math.sqrt(vh * vh + 2.0 * agx * seg) - vh) / agx
-            elif vh > 0.0:
-                tx = seg / vh
-            else:
-                tx = np.inf
-            if tx < tseg:
-                tseg = tx
-            if gz < 0.0 and z0 > z_floor:
-                cc = z0 - z_floor
-                tf = (vz + math.sqrt(vz * vz + 2.0 * (-gz) * cc)) / (-gz)
-                if tf < tseg:
-                    tseg = tf * (1.0 + 1e-9) + 1e-12
-            xe = x0 + (vx + 0.5 * gx * tseg) * tseg
+            tseg, xmin, xmax = flight_span(x0, z0, math.sqrt(vx * vx + vy * vy), vx, vz, gx,
+                                           gz, tmax - t, seg, z_floor)
             ye = y0 + vy * tseg
-            xmin = min(x0, xe)
-            xmax = max(x0, xe)
-            if gx != 0.0:
-                tv = -vx / gx
-                if 0.0 < tv < tseg:
-                    xv = x0 + (vx + 0.5 * gx * tv) * tv
-                    xmin = min(xmin, xv)
-                    xmax = max(xmax, xv)
             ymin = min(y0, ye)
             ymax = max(y0, ye)
             # every contact of the segment is within hw of its path, which stays within seg
