@@ -549,6 +549,31 @@ def test_a_plane_run_without_impact_recording_is_the_same_trajectory():
         simulate(P(**kw), progress=False, record_section=True)
 
 
+@pytest.mark.parametrize("integrator", ["gear", "hybrid"])
+def test_a_plane_run_without_impact_recording_keeps_no_impact_table(monkeypatch, integrator):
+    # the kernel must never write (nor ask to grow) the impact table: the run keeps one row,
+    # however many impacts it counts, and its windows and energy books are the same bits
+    kw = dict(line_balls=30, integrator=integrator, dt=4.5e-6)
+    seen = []
+    advance = K.advance
+
+    def spy(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
+        imp[:] = -7.0  # a sentinel the kernel must leave alone
+        status = advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps)
+        seen.append((imp.shape[0], bool(np.all(imp == -7.0)), status, int(ist[K.I_NIMP])))
+        return status
+
+    full = run_plane(**kw)
+    monkeypatch.setattr(K, "advance", spy)
+    bare = simulate(P(**kw), progress=False, record_impacts=False)
+    assert seen and all(rows == 1 and untouched for rows, untouched, _, _ in seen)
+    assert all(status != K.GROW_IMPACTS for _, _, status, _ in seen)
+    assert seen[-1][3] == len(full.record.impacts) > 20  # impacts still counted
+    assert bare.record.windows.tobytes() == full.record.windows.tobytes()
+    assert bare.final == full.final and bare.record.energy == full.record.energy
+    assert len(bare.record.impacts) == 0 and not bare.record.impacts_recorded
+
+
 def test_impact_table_columns():
     run = run_plane(line_balls=40, integrator="hybrid")
     imp = run.record.impacts

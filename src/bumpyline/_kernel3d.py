@@ -2,10 +2,11 @@
 
 Contract: `advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps)` advances
 the state held in the arrays `st` (floats) and `ist` (ints) in place by at most `max_steps`
-timesteps of the 3D model (docs/plane.md), recording impacts into `imp` and windowed averages
-into `win`, and returns a status code.  Like the 2D kernel (`bumpyline._kernel`) it takes
-arrays and scalars only, draws no random numbers, and imports only the 2D kernel's shared
-pieces; the index constants below are its whole interface.  `bumpyline.plane` builds the
+timesteps of the 3D model (docs/plane.md), recording impacts into `imp` (only if
+prm[P_RECORD] is 1: otherwise `imp` is never touched, and one row will do) and windowed
+averages into `win`, and returns a status code.  Like the 2D kernel (`bumpyline._kernel`)
+it takes arrays and scalars only, draws no random numbers, and imports only the 2D kernel's
+shared pieces; the index constants below are its whole interface.  `bumpyline.plane` builds the
 plane's tile and packs a run into these arrays.
 
 Frame: x down the slope, y across it, z normal to the plane; gravity g (sin theta, 0,
@@ -81,7 +82,7 @@ NS = 60
 # ----------------------------------------------------------------------------- int state
 I_STEP = 0  # MD timesteps done
 I_NACTIVE = 1  # plane spheres in contact now
-I_NIMP = 2  # impacts recorded
+I_NIMP = 2  # impacts so far (rows written only when P_RECORD is 1)
 I_NWIN = 3  # windows recorded
 I_STATUS = 4  # last status
 I_NFLIGHT = 5  # flights done in closed form (hybrid)
@@ -131,7 +132,8 @@ P_C2 = 36
 P_MARGIN = 37  # spheres lie within this many cell widths of their cell's centre, minus 1/2
 P_N1 = 38  # |row 1 of B^-1| c1: cells along T1 per metre of radius
 P_N2 = 39
-NP = 40
+P_RECORD = 40  # 1: write the impact table; 0: count impacts only (the table is not touched)
+NP = 41
 
 SCHEME_GEAR = 0
 SCHEME_HYBRID = 2
@@ -381,7 +383,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     z_guard = prm[P_Z_GUARD]
     half_dt2 = 0.5 * dt * dt
     inv_dt = 1.0 / dt
-    cap_imp = imp.shape[0]
+    rec_imp = prm[P_RECORD] != 0.0
+    # without recording the table is never written (a run's memory stays bounded)
+    cap_imp = imp.shape[0] if rec_imp else np.iinfo(np.int64).max // 2
     cap_win = win.shape[0]
     cap_nb = nb_i.shape[0]
 
@@ -618,20 +622,21 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                     vs = math.sqrt(slx * slx + sly * sly + slz * slz)
                     row = n_imp
                     n_imp += 1
-                    imp[row, C_T] = t
-                    imp[row, C_K] = fl_i[i, 0]
-                    imp[row, C_CX] = cx
-                    imp[row, C_CY] = cy
-                    imp[row, C_GAMMA] = math.atan2(math.sqrt(nx * nx + ny * ny), nz)
-                    imp[row, C_PSI] = math.atan2(ny, nx)
-                    imp[row, C_VN] = vn
-                    imp[row, C_VT] = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
-                    imp[row, C_WX] = wx
-                    imp[row, C_WY] = wy
-                    imp[row, C_WZ] = wz
-                    imp[row, C_FLIGHT] = t - last_end
-                    imp[row, C_HOP] = apex - reach
-                    imp[row, C_DURATION] = np.nan
+                    if rec_imp:
+                        imp[row, C_T] = t
+                        imp[row, C_K] = fl_i[i, 0]
+                        imp[row, C_CX] = cx
+                        imp[row, C_CY] = cy
+                        imp[row, C_GAMMA] = math.atan2(math.sqrt(nx * nx + ny * ny), nz)
+                        imp[row, C_PSI] = math.atan2(ny, nx)
+                        imp[row, C_VN] = vn
+                        imp[row, C_VT] = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
+                        imp[row, C_WX] = wx
+                        imp[row, C_WY] = wy
+                        imp[row, C_WZ] = wz
+                        imp[row, C_FLIGHT] = t - last_end
+                        imp[row, C_HOP] = apex - reach
+                        imp[row, C_DURATION] = np.nan
                     # mark it open in the neighbour list
                     marked = False
                     for j in range(n_nb):
@@ -847,20 +852,21 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                         t_on = t - dt
                     row = n_imp
                     n_imp += 1
-                    imp[row, C_T] = t_on
-                    imp[row, C_K] = nb_i[i, 0]
-                    imp[row, C_CX] = nb_f[i, 0]
-                    imp[row, C_CY] = nb_f[i, 1]
-                    imp[row, C_GAMMA] = math.atan2(math.sqrt(nx * nx + ny * ny), nz)
-                    imp[row, C_PSI] = math.atan2(ny, nx)
-                    imp[row, C_VN] = vn
-                    imp[row, C_VT] = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
-                    imp[row, C_WX] = wx
-                    imp[row, C_WY] = wy
-                    imp[row, C_WZ] = wz
-                    imp[row, C_FLIGHT] = t_on - last_end if was_airborne else 0.0
-                    imp[row, C_HOP] = apex - reach if was_airborne else 0.0
-                    imp[row, C_DURATION] = np.nan
+                    if rec_imp:
+                        imp[row, C_T] = t_on
+                        imp[row, C_K] = nb_i[i, 0]
+                        imp[row, C_CX] = nb_f[i, 0]
+                        imp[row, C_CY] = nb_f[i, 1]
+                        imp[row, C_GAMMA] = math.atan2(math.sqrt(nx * nx + ny * ny), nz)
+                        imp[row, C_PSI] = math.atan2(ny, nx)
+                        imp[row, C_VN] = vn
+                        imp[row, C_VT] = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
+                        imp[row, C_WX] = wx
+                        imp[row, C_WY] = wy
+                        imp[row, C_WZ] = wz
+                        imp[row, C_FLIGHT] = t_on - last_end if was_airborne else 0.0
+                        imp[row, C_HOP] = apex - reach if was_airborne else 0.0
+                        imp[row, C_DURATION] = np.nan
                     if was_airborne:
                         fl_x = x0 - lift_x
                         fl_y = y0 - lift_y
@@ -879,7 +885,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 if t_off < t - dt:
                     t_off = t - dt
                 row = nb_i[i, 3]
-                imp[row, C_DURATION] = t_off - imp[row, C_T]
+                if rec_imp:
+                    imp[row, C_DURATION] = t_off - imp[row, C_T]
                 nb_i[i, 3] = -1
                 n_active -= 1
                 ended[n_ended] = i
@@ -902,7 +909,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                                  (z0, z1, z2, z3, z4, z5), nb_f[i, 0], nb_f[i, 1], reach)
                 # durations of the contacts that ended in this step, at their exact instants
                 row_e = ended_row[e]
-                imp[row_e, C_DURATION] = t - dt + u * dt - imp[row_e, C_T]
+                if rec_imp:
+                    imp[row_e, C_DURATION] = t - dt + u * dt - imp[row_e, C_T]
                 if u >= u_sep:
                     u_sep = u
                     last_i = i

@@ -318,8 +318,9 @@ def launch_position(s: Scenario) -> tuple[float, float, float]:
     return 0.0, y0, math.sqrt(reach * reach - y0 * y0)
 
 
-def pack(s: Scenario, tile: Tile):
-    """The kernel's arrays at t = 0: (prm, st, ist, nb_i, nb_f).  Raises ParameterError for a
+def pack(s: Scenario, tile: Tile, record_impacts: bool = True):
+    """The kernel's arrays at t = 0: (prm, st, ist, nb_i, nb_f); without `record_impacts` the
+    kernel counts impacts and never writes its impact table.  Raises ParameterError for a
     plane with a hole the ball falls through, and for a launch that overlaps a sphere."""
     R, r = s.R, s.r
     reach = R + r
@@ -367,6 +368,7 @@ def pack(s: Scenario, tile: Tile):
     prm[k3.P_MARGIN] = tile.margin
     prm[k3.P_N1] = float(np.linalg.norm(binv[0])) * tile.cells[0]
     prm[k3.P_N2] = float(np.linalg.norm(binv[1])) * tile.cells[1]
+    prm[k3.P_RECORD] = 1.0 if record_impacts else 0.0
 
     # room in the neighbour list: centres at least `spacing` apart within a radius rho number
     # at most (2 rho / spacing + 1)^2 (disjoint disks of radius spacing/2 inside rho + s/2)
@@ -443,8 +445,9 @@ def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict |
             grow a full impact table; merge windows in pairs if there are too many
         the energy books; the record
 
-    Without `record_impacts` the record's impact table is empty (impacts are still counted;
-    the trajectory is the same).  Raises ParameterError for a plane with a hole the ball falls
+    Without `record_impacts` the kernel keeps no impact table (impacts are still counted; the
+    trajectory is the same, bit for bit), so a run's memory does not grow with its length
+    (the windows merge in pairs past MAX_WINDOWS), and the record's impact table is empty.  Raises ParameterError for a plane with a hole the ball falls
     through, and `error` (``bumpyline.simulate`` passes `bumpyline.engine.SimulationError`) for
     a run that passes through the plane, becomes non-finite or finds more plane spheres within
     reach than its neighbour list holds.  Ctrl-C (KeyboardInterrupt) propagates, as in 2D.
@@ -454,11 +457,12 @@ def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict |
                              f"geometry={s.geometry!r} instead.")
     if tile is None:
         tile = build_tile(s)
-    prm, st, ist, nb_i, nb_f = pack(s, tile)
+    prm, st, ist, nb_i, nb_f = pack(s, tile, record_impacts)
     sx = np.ascontiguousarray(tile.centres[:, 0])
     sy = np.ascontiguousarray(tile.centres[:, 1])
     cell_start = tile.cell_start
-    imp = np.empty((max(256, 16 * min(s.line_balls, 1 << 16)), k3.NI))
+    # without recording the kernel never writes the impact table: one row, however long the run
+    imp = np.empty((max(256, 16 * min(s.line_balls, 1 << 16)) if record_impacts else 1, k3.NI))
     win = np.empty((1024, k3.NW))
     merges = 0
     bar = None
