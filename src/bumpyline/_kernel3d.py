@@ -49,8 +49,19 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import (first_entering_root, flight_span, gear_correct, gear_predict, taylor,
-                      window_due, window_write)
+from ._kernel import (
+    GC0,
+    GC1,
+    GC3,
+    GC4,
+    GC5,
+    TINY,
+    first_entering_root,
+    flight_span,
+    taylor,
+    window_due,
+    window_write,
+)
 
 # ----------------------------------------------------------------------------- float state
 S_X = 0  # 6 scaled derivatives q_k = dt^k/k! d^k x/dt^k of x: st[S_X + k]
@@ -133,10 +144,15 @@ P_MARGIN = 37  # spheres lie within this many cell widths of their cell's centre
 P_N1 = 38  # |row 1 of B^-1| c1: cells along T1 per metre of radius
 P_N2 = 39
 P_RECORD = 40  # 1: write the impact table; 0: count impacts only (the table is not touched)
-NP = 41
+P_LANES = 41  # 8: lanes of the loop's Gear state (a run-time value, so the lane loops vectorise)
+NP = 42
 
 SCHEME_GEAR = 0
 SCHEME_HYBRID = 2
+
+# the loop's Gear state (see `_loop`): 6 orders x 8 lanes, then 8 lanes of forces
+Q_FORCE = 48
+Q_SIZE = 56
 
 # ----------------------------------------------------------------------------- impact table
 C_T = 0  # time the overlap became positive, s
@@ -389,12 +405,18 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     cap_win = win.shape[0]
     cap_nb = nb_i.shape[0]
 
-    x0, x1, x2, x3, x4, x5 = st[0], st[1], st[2], st[3], st[4], st[5]
-    y0, y1, y2, y3, y4, y5 = st[6], st[7], st[8], st[9], st[10], st[11]
-    z0, z1, z2, z3, z4, z5 = st[12], st[13], st[14], st[15], st[16], st[17]
-    a0, a1, a2, a3, a4, a5 = st[18], st[19], st[20], st[21], st[22], st[23]  # phi_x
-    b0, b1, b2, b3, b4, b5 = st[24], st[25], st[26], st[27], st[28], st[29]  # phi_y
-    c0, c1, c2, c3, c4, c5 = st[30], st[31], st[32], st[33], st[34], st[35]  # phi_z
+    # the Gear state of the six degrees of freedom x, y, z, phi_x, phi_y, phi_z: Q[8 k + lane]
+    # holds q_k of lane 0..5 (lanes 6, 7 stay zero), Q[Q_FORCE + lane] the step's dt^2/2 times
+    # the acceleration; `lanes` is 8, read from prm so that the compiler, not knowing it,
+    # vectorises the lane loops rather than unrolling them into scalar code
+    Q = np.zeros(Q_SIZE)
+    lanes = min(int(prm[P_LANES]), 8)
+    Q[0], Q[8], Q[16], Q[24], Q[32], Q[40] = st[0], st[1], st[2], st[3], st[4], st[5]
+    Q[1], Q[9], Q[17], Q[25], Q[33], Q[41] = st[6], st[7], st[8], st[9], st[10], st[11]
+    Q[2], Q[10], Q[18], Q[26], Q[34], Q[42] = st[12], st[13], st[14], st[15], st[16], st[17]
+    Q[3], Q[11], Q[19], Q[27], Q[35], Q[43] = st[18], st[19], st[20], st[21], st[22], st[23]  # phi_x
+    Q[4], Q[12], Q[20], Q[28], Q[36], Q[44] = st[24], st[25], st[26], st[27], st[28], st[29]  # phi_y
+    Q[5], Q[13], Q[21], Q[29], Q[37], Q[45] = st[30], st[31], st[32], st[33], st[34], st[35]  # phi_z
     t = st[S_T]
     ws0, ws1, ws2 = st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2]
     ws3, ws4, ws5 = st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5]
@@ -444,23 +466,23 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
 
         if hybrid and n_active == 0:
             # ---- exact free flight (parabola, constant omega) to the next event
-            vx = x1 * inv_dt
-            vy = y1 * inv_dt
-            vz = z1 * inv_dt
-            wx = a1 * inv_dt
-            wy = b1 * inv_dt
-            wz = c1 * inv_dt
+            vx = Q[8] * inv_dt
+            vy = Q[9] * inv_dt
+            vz = Q[10] * inv_dt
+            wx = Q[11] * inv_dt
+            wy = Q[12] * inv_dt
+            wz = Q[13] * inv_dt
             v2_start = vx * vx + vy * vy + vz * vz
             # a segment ends at max_time, after a sideways travel of `seg` (few candidate
             # spheres), or just past the height z_floor, below which a ball touching nothing
             # cannot be; windows that close on the way are closed along the parabola
-            tseg, xmin, xmax = flight_span(x0, z0, math.sqrt(vx * vx + vy * vy), vx, vz, gx,
+            tseg, xmin, xmax = flight_span(Q[0], Q[2], math.sqrt(vx * vx + vy * vy), vx, vz, gx,
                                            gz, tmax - t, seg, z_floor)
-            ye = y0 + vy * tseg
-            ymin = min(y0, ye)
-            ymax = max(y0, ye)
+            ye = Q[1] + vy * tseg
+            ymin = min(Q[1], ye)
+            ymax = max(Q[1], ye)
             # every contact of the segment is within hw of its path, which stays within seg
-            ncand = gather(x0, y0, hw + seg, prm, sx, sy, cell_start, fl_i, fl_f)
+            ncand = gather(Q[0], Q[1], hw + seg, prm, sx, sy, cell_start, fl_i, fl_f)
             if ncand < 0:
                 status = NEIGHBOURS_FULL
                 break
@@ -473,7 +495,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 if cx < xmin - hw or cx > xmax + hw or cy < ymin - hw or cy > ymax + hw:
                     continue
                 horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
-                th = contact_time3(x0 - cx, y0 - cy, z0, vx, vy, vz, gx, gz, reach, horizon)
+                th = contact_time3(Q[0] - cx, Q[1] - cy, Q[2], vx, vy, vz, gx, gz, reach, horizon)
                 if th < np.inf:
                     hit_i[n_hits] = i
                     hit_t[n_hits] = th
@@ -483,9 +505,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                     khit = i
             tau = thit if khit >= 0 else tseg
             stop_line = False
-            if x0 < xstop <= xmax:
-                # the first time x reaches xstop: (gx/2) t^2 + vx t + (x0 - xstop) = 0
-                cc = x0 - xstop
+            if Q[0] < xstop <= xmax:
+                # the first time x reaches xstop: (gx/2) t^2 + vx t + (Q[0] - xstop) = 0
+                cc = Q[0] - xstop
                 if gx != 0.0:
                     disc = vx * vx - 2.0 * gx * cc
                     sq = math.sqrt(max(disc, 0.0))
@@ -508,7 +530,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 tap = -vz / gz
                 if tap > tau:
                     tap = tau
-                zap = z0 + (vz + 0.5 * gz * tap) * tap
+                zap = Q[2] + (vz + 0.5 * gz * tap) * tap
                 if zap > apex:
                     apex = zap
             if n_win + int((w_time + tau) / wtime) + 1 > cap_win:
@@ -520,31 +542,31 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 last = piece >= rest
                 if last:
                     piece = rest
-                nx0 = x0 + (vx + 0.5 * gx * piece) * piece
-                ny0 = y0 + vy * piece
-                nz0 = z0 + (vz + 0.5 * gz * piece) * piece
-                ws0 += nx0 - x0
-                ws1 += ny0 - y0
-                ws2 += nz0 - z0
+                nx0 = Q[0] + (vx + 0.5 * gx * piece) * piece
+                ny0 = Q[1] + vy * piece
+                nz0 = Q[2] + (vz + 0.5 * gz * piece) * piece
+                ws0 += nx0 - Q[0]
+                ws1 += ny0 - Q[1]
+                ws2 += nz0 - Q[2]
                 ws3 += wx * piece
                 ws4 += wy * piece
                 ws5 += wz * piece
                 w_time += piece
-                x0 = nx0
-                y0 = ny0
-                z0 = nz0
-                a0 += wx * piece
-                b0 += wy * piece
-                c0 += wz * piece
+                Q[0] = nx0
+                Q[1] = ny0
+                Q[2] = nz0
+                Q[3] += wx * piece
+                Q[4] += wy * piece
+                Q[5] += wz * piece
                 vx += gx * piece
                 vz += gz * piece
                 t += piece
                 rest -= piece
                 if window_due(w_time, wtime, dt):
-                    if not (math.isfinite(x0) and math.isfinite(y0) and math.isfinite(z0)):
+                    if not (math.isfinite(Q[0]) and math.isfinite(Q[1]) and math.isfinite(Q[2])):
                         status = NON_FINITE
                         break
-                    window_write(win, n_win, t, w_time, (x0, y0, z0, a0, b0, c0),
+                    window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
                                  (ws0, ws1, ws2, ws3, ws4, ws5), w_contact)
                     n_win += 1
                     ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
@@ -557,26 +579,26 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             n_flight += 1
             pn_prev = 0.0
             pt_prev = 0.0
-            x1 = vx * dt
-            y1 = vy * dt
-            z1 = vz * dt
-            x2 = half_dt2 * gx
-            y2 = 0.0
-            z2 = half_dt2 * gz
-            a2 = b2 = c2 = 0.0
-            x3 = x4 = x5 = 0.0
-            y3 = y4 = y5 = 0.0
-            z3 = z4 = z5 = 0.0
-            a3 = a4 = a5 = 0.0
-            b3 = b4 = b5 = 0.0
-            c3 = c4 = c5 = 0.0
+            Q[8] = vx * dt
+            Q[9] = vy * dt
+            Q[10] = vz * dt
+            Q[16] = half_dt2 * gx
+            Q[17] = 0.0
+            Q[18] = half_dt2 * gz
+            Q[19] = Q[20] = Q[21] = 0.0
+            Q[24] = Q[32] = Q[40] = 0.0
+            Q[25] = Q[33] = Q[41] = 0.0
+            Q[26] = Q[34] = Q[42] = 0.0
+            Q[27] = Q[35] = Q[43] = 0.0
+            Q[28] = Q[36] = Q[44] = 0.0
+            Q[29] = Q[37] = Q[45] = 0.0
             w2r = (wx * wx + wy * wy + wz * wz) * R * R
             if max(v2_start, vx * vx + vy * vy + vz * vz) > rest_v2 or w2r > rest_v2:
                 last_fast = t
             if apex > max_apex:
                 max_apex = apex
-            fl_x = x0 - lift_x
-            fl_y = y0 - lift_y
+            fl_x = Q[0] - lift_x
+            fl_y = Q[1] - lift_y
             flight = math.sqrt(fl_x * fl_x + fl_y * fl_y)
             if khit >= 0:
                 # The impact, at its exact time; contacts starting at the same instant are
@@ -590,28 +612,28 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 fx1 = fy1 = fz1 = tx1 = ty1 = tz1 = 0.0
                 fx2 = fy2 = fz2 = tx2 = ty2 = tz2 = 0.0
                 fx3 = fy3 = fz3 = tx3 = ty3 = tz3 = 0.0
-                wide = z0 < z_lo
-                n_nb = _rebuild(x0, y0, wide, prm, sx, sy, cell_start, nb_i, nb_f, 0,
+                wide = Q[2] < z_lo
+                n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, 0,
                                 tmp_i, tmp_f)
                 nb_builds += 1
                 if n_nb < 0:
                     status = NEIGHBOURS_FULL
                     break
                 nb_wide = 1 if wide else 0
-                nbx = x0
-                nby = y0
+                nbx = Q[0]
+                nby = Q[1]
                 for h in range(n_hits):
                     if hit_t[h] > thit + same:
                         continue
                     i = hit_i[h]
                     cx = fl_f[i, 0]
                     cy = fl_f[i, 1]
-                    ddx = x0 - cx
-                    ddy = y0 - cy
-                    d = math.sqrt(ddx * ddx + ddy * ddy + z0 * z0)
+                    ddx = Q[0] - cx
+                    ddy = Q[1] - cy
+                    d = math.sqrt(ddx * ddx + ddy * ddy + Q[2] * Q[2])
                     nx = ddx / d
                     ny = ddy / d
-                    nz = z0 / d
+                    nz = Q[2] / d
                     vn = vx * nx + vy * ny + vz * nz
                     vtx = vx - vn * nx
                     vty = vy - vn * ny
@@ -721,30 +743,30 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 dt3 = dt * dt * dt / 6.0
                 dt4 = dt3 * dt / 4.0
                 dt5 = dt4 * dt / 5.0
-                x2 = half_dt2 * (gx + fx0 * inv_m)
-                y2 = half_dt2 * (fy0 * inv_m)
-                z2 = half_dt2 * (gz + fz0 * inv_m)
-                a2 = half_dt2 * tx0 * inv_j
-                b2 = half_dt2 * ty0 * inv_j
-                c2 = half_dt2 * tz0 * inv_j
-                x3 = dt3 * fx1 * inv_m
-                y3 = dt3 * fy1 * inv_m
-                z3 = dt3 * fz1 * inv_m
-                a3 = dt3 * tx1 * inv_j
-                b3 = dt3 * ty1 * inv_j
-                c3 = dt3 * tz1 * inv_j
-                x4 = dt4 * fx2 * inv_m
-                y4 = dt4 * fy2 * inv_m
-                z4 = dt4 * fz2 * inv_m
-                a4 = dt4 * tx2 * inv_j
-                b4 = dt4 * ty2 * inv_j
-                c4 = dt4 * tz2 * inv_j
-                x5 = dt5 * fx3 * inv_m
-                y5 = dt5 * fy3 * inv_m
-                z5 = dt5 * fz3 * inv_m
-                a5 = dt5 * tx3 * inv_j
-                b5 = dt5 * ty3 * inv_j
-                c5 = dt5 * tz3 * inv_j
+                Q[16] = half_dt2 * (gx + fx0 * inv_m)
+                Q[17] = half_dt2 * (fy0 * inv_m)
+                Q[18] = half_dt2 * (gz + fz0 * inv_m)
+                Q[19] = half_dt2 * tx0 * inv_j
+                Q[20] = half_dt2 * ty0 * inv_j
+                Q[21] = half_dt2 * tz0 * inv_j
+                Q[24] = dt3 * fx1 * inv_m
+                Q[25] = dt3 * fy1 * inv_m
+                Q[26] = dt3 * fz1 * inv_m
+                Q[27] = dt3 * tx1 * inv_j
+                Q[28] = dt3 * ty1 * inv_j
+                Q[29] = dt3 * tz1 * inv_j
+                Q[32] = dt4 * fx2 * inv_m
+                Q[33] = dt4 * fy2 * inv_m
+                Q[34] = dt4 * fz2 * inv_m
+                Q[35] = dt4 * tx2 * inv_j
+                Q[36] = dt4 * ty2 * inv_j
+                Q[37] = dt4 * tz2 * inv_j
+                Q[40] = dt5 * fx3 * inv_m
+                Q[41] = dt5 * fy3 * inv_m
+                Q[42] = dt5 * fz3 * inv_m
+                Q[43] = dt5 * tx3 * inv_j
+                Q[44] = dt5 * ty3 * inv_j
+                Q[45] = dt5 * tz3 * inv_j
             elif flight > runaway:
                 max_flight = flight
                 status = RUNAWAY
@@ -752,7 +774,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             if apex > zmax:
                 status = RUNAWAY
                 break
-            if stop_line or x0 >= xstop:
+            if stop_line or Q[0] >= xstop:
                 status = DONE_DISTANCE
                 break
             if t >= tmax:
@@ -761,38 +783,51 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             continue
 
         # ---- predict
-        x0, x1, x2, x3, x4, x5 = gear_predict((x0, x1, x2, x3, x4, x5))
-        y0, y1, y2, y3, y4, y5 = gear_predict((y0, y1, y2, y3, y4, y5))
-        z0, z1, z2, z3, z4, z5 = gear_predict((z0, z1, z2, z3, z4, z5))
-        a0, a1, a2, a3, a4, a5 = gear_predict((a0, a1, a2, a3, a4, a5))
-        b0, b1, b2, b3, b4, b5 = gear_predict((b0, b1, b2, b3, b4, b5))
-        c0, c1, c2, c3, c4, c5 = gear_predict((c0, c1, c2, c3, c4, c5))
+        # all six degrees of freedom at once (a loop the compiler vectorises; the arithmetic
+        # of `gear_predict`, lane by lane)
+        for j in range(lanes):
+            q0 = Q[j]
+            q1 = Q[8 + j]
+            q2 = Q[16 + j]
+            q3 = Q[24 + j]
+            q4 = Q[32 + j]
+            q5 = Q[40 + j]
+            q0 += q1 + q2 + q3 + q4 + q5
+            q1 += 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
+            q2 += 3.0 * q3 + 6.0 * q4 + 10.0 * q5
+            q3 += 4.0 * q4 + 10.0 * q5
+            q4 += 5.0 * q5
+            Q[j] = q0
+            Q[8 + j] = q1
+            Q[16 + j] = q2
+            Q[24 + j] = q3
+            Q[32 + j] = q4
         t += dt
         step += 1
-        vx = x1 * inv_dt
-        vy = y1 * inv_dt
-        vz = z1 * inv_dt
-        wx = a1 * inv_dt
-        wy = b1 * inv_dt
-        wz = c1 * inv_dt
+        vx = Q[8] * inv_dt
+        vy = Q[9] * inv_dt
+        vz = Q[10] * inv_dt
+        wx = Q[11] * inv_dt
+        wy = Q[12] * inv_dt
+        wz = Q[13] * inv_dt
 
-        if z0 < z_guard:
+        if Q[2] < z_guard:
             status = THROUGH_PLANE
             break
         # ---- the neighbour list: rebuilt after a sideways move of more than the skin
-        wide = z0 < z_lo
-        dxb = x0 - nbx
-        dyb = y0 - nby
+        wide = Q[2] < z_lo
+        dxb = Q[0] - nbx
+        dyb = Q[1] - nby
         if dxb * dxb + dyb * dyb > skin2 or nb_wide < 0 or (wide and nb_wide == 0):
-            n_nb = _rebuild(x0, y0, wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb,
+            n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb,
                             tmp_i, tmp_f)
             nb_builds += 1
             if n_nb < 0:
                 status = NEIGHBOURS_FULL
                 break
             nb_wide = 1 if wide else 0
-            nbx = x0
-            nby = y0
+            nbx = Q[0]
+            nby = Q[1]
 
         fx = 0.0
         fy = 0.0
@@ -805,15 +840,15 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         n_ended = 0
         was_airborne = n_active == 0
         for i in range(n_nb):
-            ddx = x0 - nb_f[i, 0]
-            ddy = y0 - nb_f[i, 1]
-            d2 = ddx * ddx + ddy * ddy + z0 * z0
+            ddx = Q[0] - nb_f[i, 0]
+            ddy = Q[1] - nb_f[i, 1]
+            d2 = ddx * ddx + ddy * ddy + Q[2] * Q[2]
             if d2 < reach2:
                 d = math.sqrt(d2)
                 inv_d = 1.0 / d
                 nx = ddx * inv_d
                 ny = ddy * inv_d
-                nz = z0 * inv_d
+                nz = Q[2] * inv_d
                 xi = reach - d
                 vn = vx * nx + vy * ny + vz * nz  # = -d(xi)/dt
                 vtx = vx - vn * nx
@@ -868,8 +903,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                         imp[row, C_HOP] = apex - reach if was_airborne else 0.0
                         imp[row, C_DURATION] = np.nan
                     if was_airborne:
-                        fl_x = x0 - lift_x
-                        fl_y = y0 - lift_y
+                        fl_x = Q[0] - lift_x
+                        fl_y = Q[1] - lift_y
                         flight = math.sqrt(fl_x * fl_x + fl_y * fl_y)
                         if flight > max_flight:
                             max_flight = flight
@@ -880,7 +915,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             elif nb_i[i, 3] >= 0:
                 # the contact ended since the last step: interpolate the zero crossing
                 d = math.sqrt(d2)
-                vn = (vx * ddx + vy * ddy + vz * z0) / d
+                vn = (vx * ddx + vy * ddy + vz * Q[2]) / d
                 t_off = t - (d - reach) / vn if vn > 0.0 else t
                 if t_off < t - dt:
                     t_off = t - dt
@@ -894,9 +929,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 n_ended += 1
                 if n_active == 0:
                     last_end = t_off
-                    lift_x = x0
-                    lift_y = y0
-                    apex = z0
+                    lift_x = Q[0]
+                    lift_y = Q[1]
+                    apex = Q[2]
 
         if hybrid and n_active == 0:
             # the last contact ended inside this step: stop the step at the exact separation
@@ -905,8 +940,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             last_i = -1
             for e in range(n_ended):
                 i = ended[e]
-                u = _separation3((x0, x1, x2, x3, x4, x5), (y0, y1, y2, y3, y4, y5),
-                                 (z0, z1, z2, z3, z4, z5), nb_f[i, 0], nb_f[i, 1], reach)
+                u = _separation3((Q[0], Q[8], Q[16], Q[24], Q[32], Q[40]), (Q[1], Q[9], Q[17], Q[25], Q[33], Q[41]),
+                                 (Q[2], Q[10], Q[18], Q[26], Q[34], Q[42]), nb_f[i, 0], nb_f[i, 1], reach)
                 # durations of the contacts that ended in this step, at their exact instants
                 row_e = ended_row[e]
                 if rec_imp:
@@ -916,15 +951,15 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                     last_i = i
             # the step's start and the separation, on the predicted polynomials (at u - 1)
             um = u_sep - 1.0
-            xs, _ = taylor((x0, x1, x2, x3, x4, x5), -1.0)
-            ys, _ = taylor((y0, y1, y2, y3, y4, y5), -1.0)
-            zs, _ = taylor((z0, z1, z2, z3, z4, z5), -1.0)
-            xa, xd = taylor((x0, x1, x2, x3, x4, x5), um)
-            ya, yd = taylor((y0, y1, y2, y3, y4, y5), um)
-            za, zd = taylor((z0, z1, z2, z3, z4, z5), um)
-            pa, pad = taylor((a0, a1, a2, a3, a4, a5), um)
-            pb, pbd = taylor((b0, b1, b2, b3, b4, b5), um)
-            pc, pcd = taylor((c0, c1, c2, c3, c4, c5), um)
+            xs, _ = taylor((Q[0], Q[8], Q[16], Q[24], Q[32], Q[40]), -1.0)
+            ys, _ = taylor((Q[1], Q[9], Q[17], Q[25], Q[33], Q[41]), -1.0)
+            zs, _ = taylor((Q[2], Q[10], Q[18], Q[26], Q[34], Q[42]), -1.0)
+            xa, xd = taylor((Q[0], Q[8], Q[16], Q[24], Q[32], Q[40]), um)
+            ya, yd = taylor((Q[1], Q[9], Q[17], Q[25], Q[33], Q[41]), um)
+            za, zd = taylor((Q[2], Q[10], Q[18], Q[26], Q[34], Q[42]), um)
+            pa, pad = taylor((Q[3], Q[11], Q[19], Q[27], Q[35], Q[43]), um)
+            pb, pbd = taylor((Q[4], Q[12], Q[20], Q[28], Q[36], Q[44]), um)
+            pc, pcd = taylor((Q[5], Q[13], Q[21], Q[29], Q[37], Q[45]), um)
             vx = xd * inv_dt
             vy = yd * inv_dt
             vz = zd * inv_dt
@@ -961,15 +996,15 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             w_time += h
             w_contact += h
             contact_time += h
-            x0, y0, z0 = xa, ya, za
-            a0, b0, c0 = pa, pb, pc
-            x1, y1, z1 = vx * dt, vy * dt, vz * dt
-            a1, b1, c1 = wx * dt, wy * dt, wz * dt
+            Q[0], Q[1], Q[2] = xa, ya, za
+            Q[3], Q[4], Q[5] = pa, pb, pc
+            Q[8], Q[9], Q[10] = vx * dt, vy * dt, vz * dt
+            Q[11], Q[12], Q[13] = wx * dt, wy * dt, wz * dt
             t = t - dt + h
             last_end = t
-            lift_x = x0
-            lift_y = y0
-            apex = z0
+            lift_x = Q[0]
+            lift_y = Q[1]
+            apex = Q[2]
             continue
 
         diss_n += 0.5 * (pn_prev + pn) * dt
@@ -978,20 +1013,31 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         pt_prev = pt
 
         # ---- correct
-        x0, x1, x2, x3, x4, x5 = gear_correct((x0, x1, x2, x3, x4, x5),
-                                              half_dt2 * (fx * inv_m + gx))
-        y0, y1, y2, y3, y4, y5 = gear_correct((y0, y1, y2, y3, y4, y5), half_dt2 * (fy * inv_m))
-        z0, z1, z2, z3, z4, z5 = gear_correct((z0, z1, z2, z3, z4, z5),
-                                              half_dt2 * (fz * inv_m + gz))
-        a0, a1, a2, a3, a4, a5 = gear_correct((a0, a1, a2, a3, a4, a5), half_dt2 * (tqx * inv_j))
-        b0, b1, b2, b3, b4, b5 = gear_correct((b0, b1, b2, b3, b4, b5), half_dt2 * (tqy * inv_j))
-        c0, c1, c2, c3, c4, c5 = gear_correct((c0, c1, c2, c3, c4, c5), half_dt2 * (tqz * inv_j))
-        vx = x1 * inv_dt
-        vy = y1 * inv_dt
-        vz = z1 * inv_dt
-        wx = a1 * inv_dt
-        wy = b1 * inv_dt
-        wz = c1 * inv_dt
+        # dt^2/2 times the accelerations, then the corrector on all six at once (the
+        # arithmetic of `gear_correct`, lane by lane)
+        Q[Q_FORCE] = half_dt2 * (fx * inv_m + gx)
+        Q[Q_FORCE + 1] = half_dt2 * (fy * inv_m)
+        Q[Q_FORCE + 2] = half_dt2 * (fz * inv_m + gz)
+        Q[Q_FORCE + 3] = half_dt2 * (tqx * inv_j)
+        Q[Q_FORCE + 4] = half_dt2 * (tqy * inv_j)
+        Q[Q_FORCE + 5] = half_dt2 * (tqz * inv_j)
+        for j in range(lanes):
+            cq = Q[Q_FORCE + j] - Q[16 + j]
+            Q[j] = Q[j] + GC0 * cq
+            Q[8 + j] = Q[8 + j] + GC1 * cq
+            Q[16 + j] = Q[16 + j] + cq
+            v3 = Q[24 + j] + GC3 * cq
+            v4 = Q[32 + j] + GC4 * cq
+            v5 = Q[40 + j] + GC5 * cq
+            Q[24 + j] = v3 if abs(v3) > TINY else 0.0
+            Q[32 + j] = v4 if abs(v4) > TINY else 0.0
+            Q[40 + j] = v5 if abs(v5) > TINY else 0.0
+        vx = Q[8] * inv_dt
+        vy = Q[9] * inv_dt
+        vz = Q[10] * inv_dt
+        wx = Q[11] * inv_dt
+        wy = Q[12] * inv_dt
+        wz = Q[13] * inv_dt
 
         # ---- observe
         ws0 += vx * dt
@@ -1004,14 +1050,14 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         if n_active > 0:
             w_contact += dt
             contact_time += dt
-        elif z0 > apex:
-            apex = z0
+        elif Q[2] > apex:
+            apex = Q[2]
         if window_due(w_time, wtime, dt):
-            if not (math.isfinite(x0) and math.isfinite(y0) and math.isfinite(z0)
+            if not (math.isfinite(Q[0]) and math.isfinite(Q[1]) and math.isfinite(Q[2])
                     and math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
                 status = NON_FINITE
                 break
-            window_write(win, n_win, t, w_time, (x0, y0, z0, a0, b0, c0),
+            window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
                          (ws0, ws1, ws2, ws3, ws4, ws5), w_contact)
             n_win += 1
             ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
@@ -1024,30 +1070,30 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             status = AT_REST
             break
         if n_active == 0:
-            fl_x = x0 - lift_x
-            fl_y = y0 - lift_y
+            fl_x = Q[0] - lift_x
+            fl_y = Q[1] - lift_y
             if fl_x * fl_x + fl_y * fl_y > runaway * runaway:
                 max_flight = math.sqrt(fl_x * fl_x + fl_y * fl_y)
                 status = RUNAWAY
                 break
-            if z0 > zmax:
+            if Q[2] > zmax:
                 if apex > max_apex:
                     max_apex = apex
                 status = RUNAWAY
                 break
-        if x0 >= xstop:
+        if Q[0] >= xstop:
             status = DONE_DISTANCE
             break
         if t >= tmax:
             status = DONE_TIME
             break
 
-    st[0], st[1], st[2], st[3], st[4], st[5] = x0, x1, x2, x3, x4, x5
-    st[6], st[7], st[8], st[9], st[10], st[11] = y0, y1, y2, y3, y4, y5
-    st[12], st[13], st[14], st[15], st[16], st[17] = z0, z1, z2, z3, z4, z5
-    st[18], st[19], st[20], st[21], st[22], st[23] = a0, a1, a2, a3, a4, a5
-    st[24], st[25], st[26], st[27], st[28], st[29] = b0, b1, b2, b3, b4, b5
-    st[30], st[31], st[32], st[33], st[34], st[35] = c0, c1, c2, c3, c4, c5
+    st[0], st[1], st[2], st[3], st[4], st[5] = Q[0], Q[8], Q[16], Q[24], Q[32], Q[40]
+    st[6], st[7], st[8], st[9], st[10], st[11] = Q[1], Q[9], Q[17], Q[25], Q[33], Q[41]
+    st[12], st[13], st[14], st[15], st[16], st[17] = Q[2], Q[10], Q[18], Q[26], Q[34], Q[42]
+    st[18], st[19], st[20], st[21], st[22], st[23] = Q[3], Q[11], Q[19], Q[27], Q[35], Q[43]
+    st[24], st[25], st[26], st[27], st[28], st[29] = Q[4], Q[12], Q[20], Q[28], Q[36], Q[44]
+    st[30], st[31], st[32], st[33], st[34], st[35] = Q[5], Q[13], Q[21], Q[29], Q[37], Q[45]
     st[S_T] = t
     st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2] = ws0, ws1, ws2
     st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5] = ws3, ws4, ws5

@@ -369,6 +369,7 @@ def pack(s: Scenario, tile: Tile, record_impacts: bool = True):
     prm[k3.P_N1] = float(np.linalg.norm(binv[0])) * tile.cells[0]
     prm[k3.P_N2] = float(np.linalg.norm(binv[1])) * tile.cells[1]
     prm[k3.P_RECORD] = 1.0 if record_impacts else 0.0
+    prm[k3.P_LANES] = 8.0
 
     # room in the neighbour list: centres at least `spacing` apart within a radius rho number
     # at most (2 rho / spacing + 1)^2 (disjoint disks of radius spacing/2 inside rho + s/2)
