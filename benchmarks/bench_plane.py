@@ -1,6 +1,7 @@
 """Speed of the 3D engine: Gear per step against the tile's size, hybrid against Gear, LAMMPS.
 
     python benchmarks/bench_plane.py [--repeat 5] [--quick] [--no-lammps] [--json]
+                                     [--against REV] [--only-steps]
 
 Measured, as medians of --repeat interleaved runs, in CPU time of this process
 (`time.process_time`, so that other work on a shared machine counts less than in wall time):
@@ -15,6 +16,13 @@ Measured, as medians of --repeat interleaved runs, in CPU time of this process
   3. the hybrid's speed-up against the fraction of time in contact, over points from airborne
      hopping to rolling in contact;
   4. LAMMPS (benchmarks/lammps/lammps_plane.py) on the point of 2., per simulated second.
+
+`--against REV` also times, in 1., the 3D kernel of git revision REV (its `_kernel.py` and
+`_kernel3d.py`, loaded into a private package as benchmarks/revision.py does for 2D), driven
+with the current packing, interleaved with the current kernel case by case (the order
+alternating between repeats), so that the ratio new / old is measured side by side on a
+shared machine.  Besides the cases above it times a free step (the ball far above the plane,
+gravity off: no contact at all).  `--only-steps` skips 2.-4.
 """
 
 from __future__ import annotations
@@ -28,12 +36,12 @@ import time
 
 import numpy as np
 
-from bumpyline import MODEL_VERSION, Scenario, simulate
+from bumpyline import MODEL_VERSION, Scenario, engine, simulate
 from bumpyline import _kernel as K2
 from bumpyline import _kernel3d as K3
-from bumpyline import engine
 from bumpyline.plane import build_tile, lattice_tile, pack
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "lammps"))
 try:
     import lammps_plane
@@ -53,26 +61,67 @@ def have_lammps() -> bool:
     try:
         lammps_ref.find_lammps()
         return True
-    except Exception:  # noqa: BLE001
+    except Exception:
         return False
 
 
-def ns_per_step_3d(p: Scenario, steps: int, tile=None) -> tuple[float, float]:
+def load_kernel3d(rev: str):
+    """The 3D kernel module of git revision `rev` (with its own 2D kernel), importable beside
+    the current one: `git show` of both files into a private package under
+    ~/.cache/bumpyline/revisions (written once, so numba's cache stays valid)."""
+    import importlib
+    import subprocess
+    from pathlib import Path
+
+    from revision import REPO, resolve
+
+    sha = resolve(rev)
+    name = f"bumpyline_rev3d_{sha[:12]}"
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    root = cache / "bumpyline" / "revisions"
+    pkg = root / name
+    pkg.mkdir(parents=True, exist_ok=True)
+    for fname in ("_kernel.py", "_kernel3d.py"):
+        text = subprocess.run(["git", "-C", str(REPO), "show", f"{sha}:src/bumpyline/{fname}"],
+                              check=True, capture_output=True, text=True).stdout
+        path = pkg / fname
+        if not path.exists() or path.read_text() != text:
+            path.write_text(text)
+    init = pkg / "__init__.py"
+    if not init.exists():
+        init.write_text(f'"""bumpyline\'s 3D kernel at {sha}, for comparisons."""\n')
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    mod = importlib.import_module(name + "._kernel3d")
+    mod.REVISION = sha
+    return mod
+
+
+def ns_per_step_3d(p: Scenario, steps: int, tile=None, kernel=K3,
+                   free: bool = False) -> tuple[float, float]:
     """CPU ns per Gear step after a warm-up of 20 000 steps (the launch transient), and the
-    fraction of the timed steps in contact (a step's cost grows with its contacts)."""
+    fraction of the timed steps in contact (a step's cost grows with its contacts).
+    `kernel`: the 3D kernel module to drive (the current one, or another revision's, with
+    the current packing).  `free`: the ball three reaches above the plane with gravity off,
+    so that no step has a contact (the neighbour list is still scanned)."""
     tile = build_tile(p) if tile is None else tile
     prm, st, ist, nb_i, nb_f = pack(p, tile)
+    if free:
+        prm[K3.P_GX] = prm[K3.P_GZ] = 0.0
+        prm[K3.P_ZMAX] = 1e9
+        st[K3.S_Z] = 3.0 * (p.R + p.r)
+        st[K3.S_X + 2] = st[K3.S_Z + 2] = 0.0
     sx, sy = tile.centres[:, 0].copy(), tile.centres[:, 1].copy()
     imp = np.empty((1 << 16, K3.NI))
     win = np.empty((1 << 12, K3.NW))
     args = (sx, sy, tile.cell_start, nb_i, nb_f, imp, win)
-    K3.advance(st, ist, prm, *args, 20000)
+    kernel.advance(st, ist, prm, *args, 20000)
     ist[K3.I_NIMP] = ist[K3.I_NWIN] = 0
     s0 = int(ist[K3.I_STEP])
     c0, tt0 = st[K3.S_CONTACT_TIME], st[K3.S_T]
     t0 = time.process_time()
     while int(ist[K3.I_STEP]) - s0 < steps:
-        status = K3.advance(st, ist, prm, *args, steps - (int(ist[K3.I_STEP]) - s0))
+        status = kernel.advance(st, ist, prm, *args, steps - (int(ist[K3.I_STEP]) - s0))
         if status in (K3.GROW_IMPACTS, K3.GROW_WINDOWS):
             ist[K3.I_NIMP] = ist[K3.I_NWIN] = 0
         elif status != K3.RUNNING:
@@ -120,13 +169,19 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer steps and spacings")
     ap.add_argument("--no-lammps", action="store_true")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--against", help="git revision whose 3D kernel to time beside this one")
+    ap.add_argument("--only-steps", action="store_true", help="only 1., the ns per Gear step")
     a = ap.parse_args(argv)
+    old = load_kernel3d(a.against) if a.against else None
     steps = 200_000 if a.quick else 1_000_000
     # per simulated second: long enough that the fixed cost of a run (the tile, the analysis,
     # the store's encoding) does not count (at 300 spacings it still adds ~2x to the hybrid)
     spacings = 1000
     out = {"command": "python benchmarks/bench_plane.py " + " ".join(argv or sys.argv[1:]),
-           "model_version": MODEL_VERSION, "repeat": a.repeat, "clock": "process CPU time"}
+           "model_version": MODEL_VERSION, "repeat": a.repeat, "clock": "process CPU time",
+           "load_average_start": os.getloadavg()[0]}
+    if old is not None:
+        out["against"] = old.REVISION[:12]
 
     # 1. ns per Gear step against the tile's size
     long = dict(spacings=10**6, max_time=1e5, rest_time=1e9, runaway_flight=1e9,
@@ -144,16 +199,27 @@ def main(argv=None) -> int:
     cases["square lattice, groove"] = (groove, build_tile(groove))
     pocket = PlaneParams(lattice="triangular", sin_theta=0.0, vx0=0.02, **long)
     cases["at rest in a triangular pocket (3 contacts)"] = (pocket, build_tile(pocket))
+    free = {"free step (far above the triangular lattice, gravity off)"}
+    cases.update({k: (tri, build_tile(tri)) for k in free})
     ns3 = {k: [] for k in cases}
+    ns3_old = {k: [] for k in cases}
     ns2 = []
-    for _ in range(a.repeat):
+    for rep in range(a.repeat):
         ns2.append(ns_per_step_2d(steps))
         for k, (p, t) in cases.items():
-            ns3[k].append(ns_per_step_3d(p, steps, t))
+            kernels = [(K3, ns3)] + ([(old, ns3_old)] if old is not None else [])
+            for kern, acc in (kernels if rep % 2 == 0 else kernels[::-1]):
+                acc[k].append(ns_per_step_3d(p, steps, t, kernel=kern, free=k in free))
     out["ns_per_gear_step_2d_kernel"] = med(ns2)
     out["ns_per_gear_step_3d"] = {k: med([x[0] for x in v]) for k, v in ns3.items()}
+    if old is not None:
+        out["ns_per_gear_step_3d_against"] = {k: med([x[0] for x in v])
+                                              for k, v in ns3_old.items()}
     out["contact_fraction_timed"] = {k: med([x[1] for x in v]) for k, v in ns3.items()}
     out["tile_spheres"] = {k: t.n_spheres for k, (p, t) in cases.items()}
+    out["load_average_end_of_1"] = os.getloadavg()[0]
+    if a.only_steps:
+        return _print(out, {}, a)
 
     # 2. and 3. hybrid against Gear per simulated second, and against the contact fraction
     points = {
@@ -193,15 +259,27 @@ def main(argv=None) -> int:
             "note": "LAMMPS's Loop time is wall time of its own process",
         }
 
+    return _print(out, table, a)
+
+
+def _print(out, table, a) -> int:
     if a.json:
         print(json.dumps(out, indent=2))
         return 0
     print(f"# {out['command']}  (model version {MODEL_VERSION}; medians of {a.repeat}; "
-          f"CPU time of this process; machine shared)")
+          f"CPU time of this process; machine shared, load average "
+          f"{out['load_average_start']:.1f} at the start, "
+          f"{out['load_average_end_of_1']:.1f} after the ns/step part)")
     print(f"2D kernel, its default point: {out['ns_per_gear_step_2d_kernel']:.1f} ns/step")
+    old = out.get("ns_per_gear_step_3d_against")
     for k, v in out["ns_per_gear_step_3d"].items():
+        side = (f"; at {out['against']}: {old[k]:.1f} ns/step, new/old {v / old[k]:.3f}"
+                if old else "")
         print(f"3D Gear, {k} ({out['tile_spheres'][k]} spheres in the tile; in contact "
-              f"{100 * out['contact_fraction_timed'][k]:.0f} % of the time): {v:.1f} ns/step")
+              f"{100 * out['contact_fraction_timed'][k]:.0f} % of the time): {v:.1f} ns/step"
+              + side)
+    if not table:
+        return 0
     print("point | contact fraction | Gear s/sim s | hybrid s/sim s | speed-up | "
           "v_x Gear | v_x hybrid")
     for k, v in table.items():
