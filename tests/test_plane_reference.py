@@ -20,7 +20,7 @@ import pytest
 from bumpyline import MODEL_VERSION
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-from make_plane_reference import CASES, INTEGRATORS, run_case  # noqa: E402
+from make_plane_reference import CASES, INTEGRATORS, run_case
 
 DATA = Path(__file__).parent / "data" / "plane_reference.npz"
 REF = np.load(DATA)
