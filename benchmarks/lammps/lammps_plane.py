@@ -9,10 +9,17 @@ The same mapping as the 2D deck (docs/lammps.md; `lammps_ref.py`), in 3D:
     fix nve/sphere (3D: J = 2/5 M R^2), fix gravity along (sin theta, 0, -cos theta)
 
 The plane is a periodic box in x and y holding a whole number of the lattice's rectangular
-cells (square: a x a, one sphere; triangular: a x a sqrt(3), two spheres), at alpha = 0 (a
-lattice vector along x).  A perfect lattice is the same whatever the number of cells, so the
-box is only as large as LAMMPS's ghost communication wants (docs/plane.md, "LAMMPS").  The
-ball starts just in contact above plane sphere 0 at (0, y0), with velocity (vx0, 0, 0).
+cells (square: a x a, one sphere; triangular: a x a sqrt(3), two spheres), with a lattice
+vector along the box's x.  A perfect lattice is the same whatever the number of cells, so the
+box is only as large as LAMMPS's ghost communication wants (docs/plane.md, "LAMMPS").
+
+A lattice turned by alpha to the slope (bumpyline's `alpha_deg`) is run in the lattice's own
+frame: the box stays the lattice's periodic cell, and the slope turns by -alpha instead
+(gravity g (sin theta cos alpha, -sin theta sin alpha, -cos theta); the slope's axes are
+e_x = (cos alpha, -sin alpha, 0) and e_y = (sin alpha, cos alpha, 0)), which is the same
+physics: a rotated lattice in a rectangular box would not be periodic.  The ball starts just
+in contact above plane sphere 0, offset by y0 along e_y, with velocity vx0 along e_x;
+positions, velocities and the stop at `spacings` spacings are measured along e_x and e_y.
 
 Usable as a module (``run_lammps_plane``) and as a CLI::
 
@@ -78,14 +85,15 @@ def run_lammps_plane(lattice="triangular", phi=2.25, sin_theta=0.08, e_n=0.7, mu
                      k_n=2e6, gamma_s=100.0, r=5e-3, rho=7800.0, epsilon=0.0, y0=5e-4,
                      vx0=0.3, dt=None, spacings=300, transient_spacings=20, window=500,
                      t_end=None, skin=None, workdir=None, binary=None, timeout=None,
-                     keep=False):
+                     keep=False, alpha_deg=0.0):
     """Run the ball down the plane in LAMMPS until x passes `spacings` spacings.
 
     Returns a dict: mean_velocity_x = the displacement over the time between the first
     snapshot (every `window` steps) past `transient_spacings` spacings and the last one, its
     batch-means standard error (the velocities of 10 consecutive blocks), mean_velocity_y,
     the final unwrapped position, steps, simulated_time, wall_time, loop_time, ns_per_step,
-    natoms, and the run's parameters.
+    natoms, and the run's parameters; x, y and the velocities are along the slope's axes
+    (the module docstring: `alpha_deg` turns the slope against the lattice).
     """
     p = L.derived_parameters(phi, e_n, k_n, gamma_s, r, rho)
     R, M = p["R"], p["M"]
@@ -105,6 +113,7 @@ def run_lammps_plane(lattice="triangular", phi=2.25, sin_theta=0.08, e_n=0.7, mu
     lx, ly = nx * cx, ny * cy
     x0b, y0b = -0.25 * a, -0.25 * a  # the box corner; sphere 0 at the origin
     cos_t = math.sqrt(1.0 - sin_theta**2)
+    ca, sa = math.cos(math.radians(alpha_deg)), math.sin(math.radians(alpha_deg))
     z0 = math.sqrt(reach * reach - y0 * y0)
     x_stop = spacings * a
     x_tr = transient_spacings * a
@@ -113,7 +122,7 @@ def run_lammps_plane(lattice="triangular", phi=2.25, sin_theta=0.08, e_n=0.7, mu
     wd = Path(tempfile.mkdtemp(prefix="bumpyline_lmp3d_")) if own_tmp else Path(workdir)
     wd.mkdir(parents=True, exist_ok=True)
     try:
-        atoms = [(2, 2.0 * R, rho, 0.0, y0, z0)]
+        atoms = [(2, 2.0 * R, rho, y0 * sa, y0 * ca, z0)]  # y0 along e_y
         for i in range(nx):
             for j in range(ny):
                 for bx, by in basis:
@@ -150,17 +159,18 @@ neigh_modify    delay 0 every 1 check yes exclude type 1 1
 
 fix             frz plane freeze
 fix             int ball nve/sphere
-fix             grav ball gravity {L.G!r} vector {sin_theta!r} 0.0 {-cos_t!r}
+fix             grav ball gravity {L.G!r} vector {sin_theta * ca!r} {-sin_theta * sa!r} {-cos_t!r}
 
-velocity        ball set {vx0!r} 0.0 0.0 units box
+velocity        ball set {vx0 * ca!r} {-vx0 * sa!r} 0.0 units box
 set             atom 1 omega 0.0 0.0 0.0
 
+# along the slope's axes e_x = (cos alpha, -sin alpha), e_y = (sin alpha, cos alpha)
 compute         pu ball property/atom xu yu
-variable        bx  equal c_pu[1][1]
-variable        by  equal c_pu[1][2]
+variable        bx  equal {ca!r}*c_pu[1][1]-({sa!r})*c_pu[1][2]
+variable        by  equal {sa!r}*c_pu[1][1]+{ca!r}*c_pu[1][2]
 variable        bz  equal z[1]
-variable        bvx equal vx[1]
-variable        bvy equal vy[1]
+variable        bvx equal {ca!r}*vx[1]-({sa!r})*vy[1]
+variable        bvy equal {sa!r}*vx[1]+{ca!r}*vy[1]
 
 # snapshots of the unwrapped position every {window} steps: v = displacement / time
 fix             snap ball ave/time {window} 1 {window} v_bx v_by v_bvx v_bvy file snap.txt format " %.12g"
@@ -193,6 +203,7 @@ print           "FINAL_STATE ${{bx}} ${{by}} ${{bz}} ${{bvx}} ${{bvy}}"
             "lammps_version": L.lammps_version(binary),
             "lattice": lattice, "phi": phi, "sin_theta": sin_theta, "e_n": e_n, "mu": mu,
             "k_n": k_n, "gamma_s": gamma_s, "r": r, "rho": rho, "epsilon": epsilon, "y0": y0,
+            "alpha_deg": alpha_deg,
             "vx0": vx0, "dt": dt, "spacings": spacings,
             "transient_spacings": transient_spacings, "window_steps": window,
             "mean_velocity_x": vx_mean, "mean_velocity_x_se": vx_se,
@@ -218,6 +229,8 @@ def _main(argv=None):
     ap.add_argument("--epsilon", type=float, default=0.0)
     ap.add_argument("--y0", type=float, default=5e-4)
     ap.add_argument("--vx0", type=float, default=0.3)
+    ap.add_argument("--alpha-deg", type=float, default=0.0,
+                    help="the lattice turned by this angle to the slope, degrees")
     ap.add_argument("--dt", type=float, default=None)
     ap.add_argument("--spacings", type=int, default=300)
     ap.add_argument("--transient-spacings", type=int, default=20)
@@ -228,7 +241,7 @@ def _main(argv=None):
     out = run_lammps_plane(lattice=a.lattice, phi=a.phi, sin_theta=a.sin_theta, e_n=a.e_n,
                            mu=a.mu, epsilon=a.epsilon, y0=a.y0, vx0=a.vx0, dt=a.dt,
                            spacings=a.spacings, transient_spacings=a.transient_spacings,
-                           workdir=a.workdir, binary=a.lammps)
+                           workdir=a.workdir, binary=a.lammps, alpha_deg=a.alpha_deg)
     if a.json:
         print(json.dumps(out, indent=2))
     else:
