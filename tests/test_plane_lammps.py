@@ -35,15 +35,18 @@ def lammps():
     return lammps_plane
 
 
-# two points of steady, periodic motion: the square lattice's groove, and the triangular
-# lattice at phi = 3 rolling between its rows (docs/plane.md, "LAMMPS")
+# points of steady, periodic motion: the square lattice's groove, the triangular lattice at
+# phi = 3 rolling between its rows, and the same lattice turned by 12 degrees, where the ball
+# drifts sideways along a row (LAMMPS turns the slope instead; docs/plane.md, "LAMMPS")
 POINTS = [
     (dict(lattice="square", phi=2.0, sin_theta=0.06, line_balls=150), 40),
     (dict(lattice="triangular", phi=3.0, sin_theta=0.03, line_balls=200), 60),
+    (dict(lattice="triangular", alpha_deg=12.0, phi=3.0, sin_theta=0.03, line_balls=100), 30),
 ]
 
 
-@pytest.mark.parametrize("point, transient", POINTS, ids=["square-groove", "triangular-phi3"])
+@pytest.mark.parametrize("point, transient", POINTS,
+                         ids=["square-groove", "triangular-phi3", "triangular-phi3-alpha12"])
 def test_mean_velocity_agrees_with_lammps(lammps, point, transient):
     s = Scenario(geometry="plane", **point)
     kw = {k: v for k, v in point.items() if k != "line_balls"}
@@ -61,5 +64,6 @@ def test_mean_velocity_agrees_with_lammps(lammps, point, transient):
         tol = max(0.02 * abs(ref["mean_velocity_x"]),
                   2.0 * math.hypot(m.mean_velocity_x_se, ref["mean_velocity_x_se"]))
         assert abs(m.mean_velocity_x - ref["mean_velocity_x"]) < tol, (integ, m, ref)
-        # the same lateral state: in the groove (y = a/2), or rolling on its row
+        # the same lateral state: in the groove (y = a/2), rolling on its row, or drifted
+        # sideways by the same amount
         assert run.final["y"] == pytest.approx(ref["final_state"]["y"], abs=2e-4)
