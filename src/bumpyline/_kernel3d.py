@@ -35,7 +35,11 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
                 J d(omega)/dt = torque exactly and phi is a second-order variable like the 2D
                 angle; it is not an orientation (rotations do not commute), which no force
                 needs.  Using the same scheme makes a run confined to one row (y = 0,
-                omega along y) the 2D kernel's run, step for step, up to round-off.
+                omega along y) the 2D kernel's run, step for step, up to round-off.  The
+                Gear state lives in one lane-major array (Q[8 k + lane]: q_k of x, y, z,
+                phi_x, phi_y, phi_z in lanes 0-5), so that the predictor and the corrector,
+                the 2D kernel's `gear_predict` and `gear_correct` operation for operation,
+                are loops over the lanes that the compiler vectorises.
   SCHEME_HYBRID exact ballistic flights with constant omega; the contact time against every
                 plane sphere the parabola can reach (from the cells) is the first entering
                 root of the quartic |p(t) - c|^2 - (R + r)^2, found by the 2D kernel's
@@ -370,7 +374,10 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
 
     Each of those inlines this loop with its own constant, so the compiler removes the other
     scheme's branches (as the 2D kernel's `_md_loop`).  Arrays are indexed in this body only;
-    the pieces called on every step take scalars and tuples.
+    the pieces called on every step take scalars and tuples.  The Gear state is the local
+    array Q (Q[8 k + lane] = q_k of lane x, y, z, phi_x, phi_y, phi_z = 0..5): Q[0], Q[1],
+    Q[2] are the position, Q[8..13] dt times the velocities, Q[16..21] dt^2/2 times the
+    accelerations.
     """
     R = prm[P_R]
     reach = R + prm[P_RS]
