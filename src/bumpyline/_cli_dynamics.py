@@ -269,3 +269,64 @@ def register(subparsers) -> None:
     br.add_argument("--json", action="store_true", help="print one JSON object")
     br.add_argument("--plot", metavar="FILE.png", help="distance to the steady state")
     br.set_defaults(func=_braking)
+    _register_coexisting(sub)
+
+
+# ---- coexisting states
+def _basins(args) -> int:
+    from . import dynamics
+
+    check_workers(args.workers)
+    if args.line_balls is None:
+        args.line_balls = 1000
+    s = scenario_from_args(args)
+    b = dynamics.basins(s, _floats(args.sin_thetas, "--sin-thetas"),
+                        factors=_floats(args.factors, "--factors"),
+                        spins=_floats(args.spins, "--spins"), reference_vx0=args.reference_vx0,
+                        line_balls=s.line_balls, tol=args.tol, store=args.store,
+                        workers=args.workers, progress=None)
+    if args.plot:
+        from .plotting import pyplot
+
+        plt = pyplot()
+        axes = b.plot()
+        fig = axes[0].figure
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=150)
+        plt.close(fig)
+    if args.json:
+        print(json.dumps(b.to_dict(), indent=2))
+        return 0
+    print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}, {b.line_balls} line "
+          f"balls: launches v_x0 = factor x v̄ (v̄ of the {b.reference_vx0:g} m/s launch), "
+          f"omega0 = -spin v_x0 / R; the steady state within {100 * b.tol:g} % of v̄")
+    short = {"steady": "s", "other": "o", "braking": "b", "C": "C", "A": "A", "?": "?"}
+    print("  s: the steady state, o: another steady state, b: still braking, C: runaway or "
+          "hops, A: stopped")
+    for i, x in enumerate(b.sin_theta):
+        print(f" sin theta = {x:g}, v̄ = {b.steady_velocity[i]:.4g} m/s   factors "
+              + " ".join(f"{f:>4g}" for f in b.factors))
+        for j, w in enumerate(b.spins):
+            print(f"   spin {w:>5g}" + " " * 27 + " ".join(f"{short[c]:>4}" for c in b.state[i, j]))
+    return 0
+
+
+def _register_coexisting(sub) -> None:
+    """`dynamics basins` and `dynamics hysteresis`."""
+    ba = sub.add_parser("basins", help="the final state over launch speed and spin")
+    add_scenario_options(ba)
+    ba.add_argument("--sin-thetas", default="0.05,0.08,0.1",
+                    help="inclinations, comma-separated (below and near theta_BC)")
+    ba.add_argument("--factors", default="0.5,1,2,3,5,8,12,20",
+                    help="launch speeds v_x0 in units of v̄, comma-separated")
+    ba.add_argument("--spins", default="0,0.5,1",
+                    help="launch spins -omega0 R / v_x0 (1: rolling), comma-separated")
+    ba.add_argument("--reference-vx0", type=float, default=0.1,
+                    help="the slow launch that defines the steady state, m/s (0.1)")
+    ba.add_argument("--tol", type=float, default=None,
+                    help="relative v̄ tolerance of the steady state (Coexistence's, 0.05)")
+    ba.add_argument("--store", default=None, help="store of the runs (default: temporary)")
+    ba.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    ba.add_argument("--json", action="store_true", help="print one JSON object")
+    ba.add_argument("--plot", metavar="FILE.png", help="the basin maps")
+    ba.set_defaults(func=_basins)
