@@ -300,3 +300,60 @@ def test_braking_a_faster_launch_brakes_over_a_longer_distance(tmp_path):
 def test_braking_refuses_a_point_without_steady_motion():
     with pytest.raises(D.OrbitError, match="regime A"):
         D.braking(Scenario(sin_theta=0.01, vx0=0.05), [0.01], factors=(2,), line_balls=20)
+
+
+# ------------------------------------------------------------------ coexisting states
+def test_basins_a_launch_at_the_steady_velocity_reaches_the_steady_state(tmp_path):
+    """A launch at v̄ of the slow launch is classified "the steady state"; the reference itself
+    is a different launch (0.1 m/s), so the agreement is measured, not assumed."""
+    base = Scenario(phi=2.25, e_n=0.3, integrator="hybrid")
+    b = D.basins(base, [0.06], factors=(1.0,), spins=(0.0, 1.0), line_balls=200,
+                 store=str(tmp_path / "runs.sqlite"), workers=1)
+    assert b.state.shape == (1, 2, 1)
+    assert b.state[0, 0, 0] == "steady" and b.state[0, 1, 0] == "steady"
+    assert b.mean_velocity[0, 0, 0] == pytest.approx(b.steady_velocity[0], rel=b.tol)
+    orbit = D.find_orbit(dataclasses.replace(base, sin_theta=0.06))
+    assert b.steady_velocity[0] == pytest.approx(orbit.mean_velocity, rel=0.02)
+    d = b.to_dict()
+    assert d["counts"] == [{"steady": 2, "other": 0, "braking": 0, "C": 0, "A": 0, "?": 0}]
+    assert d["fastest_steady"] == [1.0] and d["slowest_away"] == [None]
+
+
+@pytest.mark.parametrize("summary, state", [
+    ({"regime": "B", "steady": True, "mean_velocity": 0.104}, "steady"),
+    ({"regime": "B", "steady": True, "mean_velocity": 0.106}, "other"),
+    ({"regime": "B", "steady": False, "mean_velocity": 0.3}, "braking"),
+    ({"regime": "C", "steady": False, "mean_velocity": None}, "C"),
+    ({"regime": "A", "steady": False, "mean_velocity": None}, "A"),
+    ({"regime": "?", "steady": False, "mean_velocity": None}, "?"),
+])
+def test_classify_launch_follows_the_coexistence_rules(summary, state):
+    assert D.classify_launch(summary, 0.1, 0.05) == state
+
+
+@pytest.mark.parametrize("kw, word", [
+    (dict(factors=range(1, 101), spins=[x / 10 for x in range(-10, 11)]), "budget"),
+    (dict(factors=(1, 2), line_balls=10**6), "budget"),
+    (dict(factors=(0,)), "'factors'"),
+    (dict(spins=(3,)), "'spins'"),
+    (dict(factors=(1, 1)), "repeats"),
+])
+def test_basins_refuses_absurd_grids_in_one_line(kw, word):
+    with pytest.raises(ParameterError, match=word) as exc:
+        D.basins(Scenario(), [0.05, 0.06, 0.07], **kw)
+    assert "\n" not in str(exc.value)
+
+
+def test_dynamics_basins_command(tmp_path):
+    import json
+
+    p = bumpyline("dynamics", "basins", "--sin-thetas", "0.06", "--e-n", "0.3",
+                  "--integrator", "hybrid", "--factors", "1", "--spins", "0",
+                  "--line-balls", "200", "--workers", "1", "--json", "--plot",
+                  str(tmp_path / "b.png"), "--store", str(tmp_path / "runs.sqlite"))
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["state"] == [[["steady"]]]
+    assert (tmp_path / "b.png").read_bytes()[:4] == b"\x89PNG"
+    bad = bumpyline("dynamics", "basins", "--factors", ",".join(map(str, range(1, 101))),
+                    "--spins=" + ",".join(str(x / 10) for x in range(-10, 11)))
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "budget" in bad.stderr
