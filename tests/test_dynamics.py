@@ -357,3 +357,60 @@ def test_dynamics_basins_command(tmp_path):
     bad = bumpyline("dynamics", "basins", "--factors", ",".join(map(str, range(1, 101))),
                     "--spins=" + ",".join(str(x / 10) for x in range(-10, 11)))
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "budget" in bad.stderr
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.2])
+def test_start_angle_from_statics_agrees_with_a_ball_placed_at_rest(epsilon):
+    """sin theta_start = (1 + epsilon) / (Phi + 1): the ball placed at rest in its valley stays
+    2 % below it and starts 2 % above it (docs/dynamics.md, "Stop and start")."""
+    base = Scenario(phi=2.25, epsilon=epsilon, integrator="hybrid")
+    s = D.start_angle(base)
+    assert s == pytest.approx((1 + epsilon) / 3.25)
+    below = simulate(D.rest_scenario(base, 0.98 * s), progress=False)
+    above = simulate(D.rest_scenario(base, 1.02 * s), progress=False)
+    assert below.termination == "rest" and below.line_balls_passed == 0
+    assert above.termination != "rest" and above.line_balls_passed > 0
+
+
+def test_start_angle_needs_a_regular_line():
+    with pytest.raises(ParameterError, match="regular line"):
+        D.start_angle(Scenario(epsilon_max=0.2))
+
+
+def test_hysteresis_ramps(tmp_path):
+    """The ramps on a small case: the ball at rest starts near the statics angle, the moving
+    ball stops far below it; each down-ramp run starts from the last passage of the one
+    before, and v̄ falls with the inclination."""
+    base = Scenario(phi=2.25, integrator="hybrid")
+    store = str(tmp_path / "runs.sqlite")
+    h, = D.hysteresis(base, phases=[None], down_from=0.04, refine=2, line_balls=150,
+                      store=store, workers=1)
+    lo, hi = h.start_bracket
+    assert hi - lo == pytest.approx(0.01 / 4) and lo < h.sin_start + 1e-3
+    assert abs(h.sin_start_simulated - h.sin_start) < 0.01
+    assert list(h.up_moved[:-1]) == [False] * (len(h.up_moved) - 1) and h.up_moved[-1]
+    assert np.all(np.diff(h.down_sin) < 0) and h.down_regime[-1] == "A"
+    assert h.stop_bracket[0] < h.stop_bracket[1] <= h.down_sin[-2] + 1e-12
+    assert h.sin_stop < 0.3 * h.sin_start  # the band: a moving ball stops far below the start
+    v = h.down_velocity[:-1]
+    assert np.all(np.isfinite(v)) and np.all(np.diff(v) < 0)
+    from bumpyline.store import Store
+
+    with Store(store) as st:
+        sc = dataclasses.replace(base, sin_theta=float(h.down_sin[0]), line_balls=150,
+                                 section=True)
+        rec = st.get_record(sc)
+    last = rec.tables["section"][rec.tables["section"]["direction"] > 0][-1]
+    assert h.down_launch[1] == pytest.approx(float(last["v_x"]), rel=1e-12)
+
+
+@pytest.mark.parametrize("args, word", [
+    (("dynamics", "hysteresis", "--no-phase"), "--down-from"),
+    (("dynamics", "hysteresis", "--up-step", "0", "--no-phase", "--down-from", "0.05"),
+     "'up_step'"),
+    (("dynamics", "hysteresis", "--epsilon-max", "0.2"), "regular line"),
+])
+def test_dynamics_hysteresis_bad_input_is_one_line_and_exit_2(args, word):
+    p = bumpyline(*args)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr

@@ -311,6 +311,60 @@ def _basins(args) -> int:
     return 0
 
 
+def _hysteresis(args) -> int:
+    import dataclasses
+
+    from . import dynamics
+
+    check_workers(args.workers)
+    s = scenario_from_args(args)
+    phis = args.phis if args.phis else [s.phi]
+    bases = []
+    for phi in phis:
+        try:
+            bases.append(dataclasses.replace(s, phi=phi))
+        except ParameterError as exc:
+            raise ParameterError(f"--phis {phi!r}: {exc}") from None
+    if args.no_phase and args.down_from is None:
+        raise ParameterError("--no-phase needs --down-from, the top of the down ramp.")
+    hs = dynamics.hysteresis(bases, phases=[None] * len(bases) if args.no_phase else None,
+                             up_step=args.up_step, down_step=args.down_step,
+                             down_from=args.down_from, refine=args.refine,
+                             line_balls=args.line_balls or 300, store=args.store,
+                             workers=args.workers, progress=None)
+    if args.plot:
+        from .plotting import pyplot
+
+        plt = pyplot()
+        fig, axes = plt.subplots(1, len(hs) + 1, figsize=(4.6 * (len(hs) + 1), 3.6),
+                                 squeeze=False)
+        for h, ax in zip(hs, axes[0]):
+            h.plot(ax)
+        dynamics.plot_hysteresis_band(hs, axes[0][-1])
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=150)
+        plt.close(fig)
+    if args.json:
+        print(json.dumps([h.to_dict() for h in hs], indent=2))
+        return 0
+    print(f"e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: a ball at rest in a valley starts at "
+          "sin theta_start = (1 + epsilon) / (Phi + 1) (statics); the down ramp holds each "
+          f"inclination for {args.line_balls or 300} line balls")
+    print("   Phi  start (statics)  start (simulated)        stop (ramp down)         "
+          "theta_AB (phase)   theta_BC   theta_2")
+
+    def g(x):
+        return f"{x:.4f}" if math.isfinite(x) else "  -   "
+
+    for h in hs:
+        print(f" {h.base.phi:5g}  {h.sin_start:15.4f}  {h.start_bracket[0]:.4f} .. "
+              f"{h.start_bracket[1]:.4f}   {h.stop_bracket[0]:.4f} .. {h.stop_bracket[1]:.4f}"
+              f"        {g(h.sin_theta_AB)}         {g(h.sin_theta_BC)}     {g(h.sin_theta_2)}")
+        for note in h.notes:
+            print(f"        note: {note}")
+    return 0
+
+
 def _register_coexisting(sub) -> None:
     """`dynamics basins` and `dynamics hysteresis`."""
     ba = sub.add_parser("basins", help="the final state over launch speed and spin")
@@ -330,3 +384,22 @@ def _register_coexisting(sub) -> None:
     ba.add_argument("--json", action="store_true", help="print one JSON object")
     ba.add_argument("--plot", metavar="FILE.png", help="the basin maps")
     ba.set_defaults(func=_basins)
+
+    hy = sub.add_parser("hysteresis", help="stop and start: the start angle, ramps of theta")
+    add_scenario_options(hy)
+    hy.add_argument("--phis", type=float, nargs="+", default=None, metavar="PHI",
+                    help="size ratios (default: --phi)")
+    hy.add_argument("--up-step", type=float, default=0.01, help="up-ramp step in sin theta "
+                    "(0.01)")
+    hy.add_argument("--down-step", type=float, default=0.005,
+                    help="down-ramp step in sin theta (0.005)")
+    hy.add_argument("--down-from", type=float, default=None,
+                    help="top of the down ramp (default: below theta_2 of the phase search)")
+    hy.add_argument("--refine", type=int, default=6, help="bisections of each bracket (6)")
+    hy.add_argument("--no-phase", action="store_true",
+                    help="skip the phase search (theta_AB, theta_BC, theta_2); needs --down-from")
+    hy.add_argument("--store", default=None, help="store of the runs (default: temporary)")
+    hy.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    hy.add_argument("--json", action="store_true", help="print one JSON list")
+    hy.add_argument("--plot", metavar="FILE.png", help="the ramps and the band against Phi")
+    hy.set_defaults(func=_hysteresis)
