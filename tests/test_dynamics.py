@@ -414,3 +414,15 @@ def test_dynamics_hysteresis_bad_input_is_one_line_and_exit_2(args, word):
     p = bumpyline(*args)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
+
+
+def test_a_ball_placed_at_rest_starts_just_below_the_start_angle_only_on_soft_contacts():
+    """Placed just in contact, the ball sinks into its static overlap h (M g / k_n); that
+    energy clears the barrier M g (R + r) (gamma - theta)^2 / 2 within sqrt(2 h / (R + r))
+    of the start angle.  At 0.995 of it the paper's k_n lets the ball start, a contact 100
+    times stiffer (10 times narrower band) does not (docs/dynamics.md, "Stop and start")."""
+    soft = Scenario(phi=2.25, integrator="hybrid")
+    stiff = dataclasses.replace(soft, k_n=2e8)
+    s = D.start_angle(soft)
+    assert simulate(D.rest_scenario(soft, 0.995 * s), progress=False).termination != "rest"
+    assert simulate(D.rest_scenario(stiff, 0.995 * s), progress=False).termination == "rest"

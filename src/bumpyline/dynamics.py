@@ -1345,7 +1345,8 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
         Ramp steps in sin theta, in [1e-4, 0.1].
     down_from : float or None
         Top of the down ramp, in (0, 1); None: the largest multiple of `down_step` below
-        theta_2 (below it the slow launches share one steady state), or theta_BC.
+        0.9 theta_2 (below theta_2 the slow launches share one steady state; theta_2 =
+        theta_BC where the phase search finds no coexistence).
     refine : int, default 6
         Bisections of each bracket, in [0, 20].
     line_balls : int, default 300
@@ -1416,7 +1417,7 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
             if not math.isfinite(ref):
                 raise OrbitError(f"At Phi = {b.phi:g} the phase search found no theta_BC: give "
                                  "down_from, the top of the down ramp.")
-            tops.append(max(down_step, math.floor(ref / down_step - 1e-9) * down_step))
+            tops.append(max(down_step, math.floor(0.9 * ref / down_step - 1e-9) * down_step))
         down = [[] for _ in range(n)]  # per base: (sin, summary, launch speed)
         state = [None] * n
         current = list(tops)
@@ -1438,7 +1439,9 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
                 state[i] = _last_state(store.get_record(sc))
                 current[i] = float(sc.sin_theta)
                 x = round(current[i] - down_step, 10)
-                if x <= 0 or state[i] is None:
+                if x < 0.5 * down_step:  # the last steps halve the inclination, down to 1e-4
+                    x = round(0.5 * current[i], 10)
+                if x < 1e-4 or state[i] is None:
                     continue
                 try:
                     pending[i] = _chained(bases[i], x, state[i], line_balls)

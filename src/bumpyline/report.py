@@ -871,6 +871,44 @@ def _beyond_return_map(doc, data: Mapping[str, Any]) -> None:
               "orbit.")
 
 
+def _beyond_coexisting(doc, basins: Mapping[str, Any] | None,
+                       hysteresis: Mapping[str, Any] | None) -> None:
+    """The "Beyond the paper" section of coexisting states (`bumpyline.dynamics.basins`,
+    `hysteresis`): each number computed from the data."""
+    if not basins and not hysteresis:
+        return
+    doc.h(2, "Beyond the paper: coexisting states, stop and start", "beyond-coexisting")
+    if basins:
+        from .figures import beyond_basins
+
+        doc.p("Basins (docs/dynamics.md, \"Basins\"): launches over v_x0 / v̄ and spin at "
+              "fractions of theta_BC, each classified by its own run's summary with the "
+              "coexistence criterion of theta_2.")
+        doc.ul(beyond_basins.measured(basins))
+    if hysteresis:
+        from .figures import beyond_hysteresis
+
+        def f(x):
+            return "—" if not math.isfinite(x) else f"{x:.4f}"
+
+        doc.p("Stop and start (docs/dynamics.md, \"Stop and start\"): a ball at rest in a valley "
+              "starts above sin theta_start = (1 + epsilon) / (Phi + 1) (statics); a moving "
+              "ball stops below theta_AB.")
+        rows = [[f"{h.base.phi:g}", f(h.sin_start), f"{f(h.start_bracket[0])}-{f(h.start_bracket[1])}",
+                 f"{f(h.stop_bracket[0])}-{f(h.stop_bracket[1])}", f(h.sin_theta_AB),
+                 f"{h.sin_start_simulated / h.sin_stop:.3g}"] for h in hysteresis["results"]]
+        doc.table(["Phi", "start, statics", "start from rest (simulated)", "stop, ramp down",
+                   "theta_AB (phase)", "start / stop"], rows)
+        hs = hysteresis["results"]
+        ratios = [h.sin_start_simulated / h.sin_stop for h in hs]
+        above = sum(h.sin_start > h.sin_theta_BC for h in hs if math.isfinite(h.sin_theta_BC))
+        known = sum(math.isfinite(h.sin_theta_BC) for h in hs)
+        doc.p(f"A ball at rest needs {min(ratios):.3g}-{max(ratios):.3g} times the inclination "
+              f"at which a moving ball stops. The start angle lies above theta_BC at {above} of "
+              f"the {known} Phi with a theta_BC: there a ball that starts from rest does not "
+              "reach a steady state.")
+
+
 def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Sequence[Verdict],
                  meta: Mapping[str, Any]) -> dict[str, Path]:
     """Write OUTDIR/report.md, report.html and claims.json.
@@ -999,6 +1037,8 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
     bif = (figures.get("bifurcation") or {}).get("data")
     if bif:
         _beyond_return_map(doc, bif)
+    _beyond_coexisting(doc, (figures.get("basins") or {}).get("data"),
+                       (figures.get("hysteresis") or {}).get("data"))
 
     doc.h(2, "How this was made", "method")
     doc.ul([
