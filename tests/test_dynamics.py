@@ -426,3 +426,41 @@ def test_a_ball_placed_at_rest_starts_just_below_the_start_angle_only_on_soft_co
     s = D.start_angle(soft)
     assert simulate(D.rest_scenario(soft, 0.995 * s), progress=False).termination != "rest"
     assert simulate(D.rest_scenario(stiff, 0.995 * s), progress=False).termination == "rest"
+
+
+def test_beyond_basins_and_hysteresis_figure_modules_and_report(tmp_path, monkeypatch):
+    """The figure modules' data/plot/make and the report's section, on small grids (their
+    full forms are long studies)."""
+    from bumpyline import report as R
+    from bumpyline.figures import _common as C
+    from bumpyline.figures import beyond_basins as BA
+    from bumpyline.figures import beyond_hysteresis as HY
+
+    monkeypatch.setattr(C, "QUICK", dataclasses.replace(
+        C.QUICK, phase_phis=(2.25,), phase_line_balls=100, phase_launches=(0.1, 0.3),
+        phase_resolution=0.01, phase_step=0.02))
+    monkeypatch.setattr(BA, "_settings", lambda quick: {
+        "phis": (2.25,), "fractions": (0.5,), "factors": (1, 20), "spins": (0.0,),
+        "line_balls": 100})
+    monkeypatch.setattr(HY, "_settings", lambda quick: {
+        "up_step": 0.05, "down_step": 0.02, "refine": 1, "line_balls": 60})
+    with C.Runner(str(tmp_path / "runs.sqlite"), workers=1) as runner:
+        ba = BA.data(True, runner)
+        hy = HY.data(True, runner)
+    row = ba["table"][0]
+    assert row["sin_theta"] == [round(round(0.5 * row["sin_theta_BC"] / 0.0025) * 0.0025, 6)]
+    assert ba["maps"][2.25].state[0, 0, 0] == "steady"
+    h = hy["results"][0]
+    assert h.sin_theta_AB == row["sin_theta_AB"]  # one phase search, shared
+    assert h.start_bracket[0] < h.sin_start < h.start_bracket[1] + 0.02
+    paths = BA.make(tmp_path / "out", data=ba) + HY.make(tmp_path / "out", data=hy)
+    assert [p.suffix for p in paths] == [".png", ".pdf"] * 2 and all(p.stat().st_size
+                                                                    for p in paths)
+    lines = BA.measured(ba) + HY.measured(hy)
+    assert len(lines) == 2 and "Phi = 2.25" in lines[0] and "statics 0.3077" in lines[1]
+    out = R.write_report(tmp_path / "rep", {"basins": {"module": BA, "data": ba},
+                                            "hysteresis": {"module": HY, "data": hy}},
+                         R.evaluate({}), {"mode": "quick"})
+    md = out["md"].read_text()
+    assert "Beyond the paper: coexisting states, stop and start" in md
+    assert f"{h.sin_start:.4f}" in md and lines[0] in md

@@ -108,6 +108,14 @@ def data(quick: bool = False, runner=None, *, phase_quick: bool | None = None) -
 def plot(data: dict, ax=None):
     plt = common.pyplot()
     phis = list(data["maps"])
+    if not phis:  # no inclination with a settled slow launch: an empty panel that says so
+        if ax is None:
+            fig, ax = plt.subplots(figsize=(5, 3))
+        ax = np.atleast_1d(ax).flat[0]
+        ax.text(0.5, 0.5, "no inclination where the slow launch settles in B",
+                ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+        return [ax]
     ncol = max(len(m.sin_theta) for m in data["maps"].values())
     if ax is None:
         fig, axes = plt.subplots(len(phis), ncol, figsize=(3.4 * ncol + 1.6, 3.0 * len(phis)),
@@ -153,4 +161,6 @@ def measured(data: dict) -> list[str]:
                          f"; the fastest reaching the steady state {_f(fs, 'g')} v̄, the "
                          f"slowest elsewhere {_f(sa, 'g')} v̄")
         lines.append(head + "; " + "; ".join(parts) + ".")
+    if not lines:
+        lines.append("No inclination where the slow launch settles in B: no basin map.")
     return lines
