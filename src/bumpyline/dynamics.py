@@ -912,6 +912,9 @@ class Basins:
         Its v̄, m/s (NaN where not settled in B).
     regime : ndarray (n, k, m) of str
         Its regime by the package's analysis.
+    final_velocity : ndarray (n, k, m)
+        The windowed v_x at the end of its run, m/s: of a launch "still braking", near v̄
+        (almost braked) or far above it (a fast state that lasts the whole line).
     tol : float
         The relative v̄ tolerance of "the steady state" (`phase.Coexistence`'s).
     line_balls : int
@@ -928,9 +931,17 @@ class Basins:
     state: np.ndarray
     mean_velocity: np.ndarray
     regime: np.ndarray
+    final_velocity: np.ndarray
     tol: float
     line_balls: int
     reference_vx0: float
+
+    def fast_at_end(self, factor: float = 2.0) -> list[int]:
+        """Per inclination, how many launches "still braking" end the line faster than
+        `factor` x v̄ (a fast state that outlasts the line, not a ball nearly braked)."""
+        return [int(np.sum((self.state[i] == "braking")
+                           & (self.final_velocity[i] > factor * self.steady_velocity[i])))
+                for i in range(len(self.sin_theta))]
 
     def counts(self) -> list[dict[str, int]]:
         """Per inclination, how many launches end in each of `BASIN_STATES`."""
@@ -967,7 +978,9 @@ class Basins:
                 "state": self.state.tolist(), "regime": self.regime.tolist(),
                 "mean_velocity": [[[f(v) for v in row] for row in plane]
                                   for plane in self.mean_velocity],
-                "counts": self.counts(),
+                "final_velocity": [[[f(v) for v in row] for row in plane]
+                                   for plane in self.final_velocity],
+                "counts": self.counts(), "fast_at_end": self.fast_at_end(),
                 "fastest_steady": [f(v) for v in self.fastest_steady()],
                 "slowest_away": [f(v) for v in self.slowest_away()],
                 "tol": self.tol, "line_balls": self.line_balls,
@@ -1124,6 +1137,7 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
     state = np.empty(shape, dtype=object)
     regime = np.empty(shape, dtype=object)
     mv = np.full(shape, math.nan)
+    fv = np.full(shape, math.nan)
     it = iter(rows)
     for i, v in enumerate(vbar):
         for j in range(len(spn)):
@@ -1131,11 +1145,13 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
                 row = next(it)
                 state[i, j, k] = classify_launch(row, v, tol)
                 regime[i, j, k] = row["regime"]
+                if row.get("final_velocity") is not None:
+                    fv[i, j, k] = float(row["final_velocity"])
                 if state[i, j, k] in ("steady", "other"):
                     mv[i, j, k] = float(row["mean_velocity"])
     return Basins(base=base, sin_theta=grid, steady_velocity=np.array(vbar), factors=fac,
                   spins=spn, state=state.astype(str), mean_velocity=mv,
-                  regime=regime.astype(str), tol=tol, line_balls=line_balls,
+                  regime=regime.astype(str), final_velocity=fv, tol=tol, line_balls=line_balls,
                   reference_vx0=reference_vx0)
 
 

@@ -99,6 +99,7 @@ def data(quick: bool = False, runner=None, *, phase_quick: bool | None = None) -
                          "coexistence": b.coexistence, "bc_found": math.isfinite(b.sin_theta_BC),
                          "sin_theta": m.sin_theta.tolist(), "counts": m.counts(),
                          "fastest_steady": m.fastest_steady().tolist(),
+                         "fast_at_end": m.fast_at_end(),
                          "slowest_away": m.slowest_away().tolist(),
                          "steady_velocity": m.steady_velocity.tolist()})
     return {"figure": "beyond_basins", "quick": quick, "settings": st, "maps": maps,
@@ -153,13 +154,20 @@ def measured(data: dict) -> list[str]:
         head = (f"Phi = {row['phi']:g}: sin theta_BC = {_f(row['sin_theta_BC'])}, {co}"
                 + ("" if row["bc_found"] else " (theta_BC not found: the maps use 0.1)"))
         parts = []
-        for x, c, fs, sa, v in zip(row["sin_theta"], row["counts"], row["fastest_steady"],
-                                   row["slowest_away"], row["steady_velocity"]):
-            tally = ", ".join(f"{k} {c[k]}" for k in ("steady", "other", "braking", "C", "A")
-                              if c[k])
+        for x, c, fs, sa, v, fast in zip(row["sin_theta"], row["counts"],
+                                         row["fastest_steady"], row["slowest_away"],
+                                         row["steady_velocity"], row["fast_at_end"]):
+            names = {"steady": "the steady state", "other": "another steady state",
+                     "braking": "still braking", "C": "C", "A": "A (at rest)"}
+            tally = ", ".join(f"{names[k]} {c[k]}" + (f" ({fast} of them faster than 2 v̄ at "
+                                                      "the end)" if k == "braking" and fast
+                                                      else "")
+                              for k in ("steady", "other", "braking", "C", "A") if c[k])
+            def fac(y):
+                return "none" if y is None or not math.isfinite(y) else f"{y:g} v̄"
             parts.append(f"at sin theta = {x:g} (v̄ = {v:.3g} m/s) of {n} launches: {tally}"
-                         f"; the fastest reaching the steady state {_f(fs, 'g')} v̄, the "
-                         f"slowest elsewhere {_f(sa, 'g')} v̄")
+                         f"; the fastest launch reaching the steady state {fac(fs)}, the "
+                         f"slowest settling elsewhere or stopping {fac(sa)}")
         lines.append(head + "; " + "; ".join(parts) + ".")
     if not lines:
         lines.append("No inclination where the slow launch settles in B: no basin map.")
