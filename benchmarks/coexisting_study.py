@@ -54,6 +54,21 @@ def main(argv=None) -> int:
             for phi, m in d["maps"].items():
                 lines.append(f"  map Phi = {phi:g}: " + json.dumps(
                     {"sin_theta": m.sin_theta.tolist(), "state": m.state.tolist()}))
+            # the fast launches on a line 4 times longer: do they brake, or stay fast?
+            from bumpyline import dynamics as D
+
+            phi = min(d["maps"])
+            m = d["maps"][phi]
+            long = D.basins(r.scenario(phi=phi), m.sin_theta[1:].tolist(), factors=(8, 12, 20),
+                            spins=(0.0, 1.0), line_balls=4 * st["line_balls"], store=r.store,
+                            workers=a.workers)
+            lines.append(f"  fast launches at Phi = {phi:g} on {long.line_balls} line balls "
+                         "(state, final v_x / v̄; factors 8, 12, 20; spins 0, 1):")
+            for i, x in enumerate(long.sin_theta):
+                for j, w in enumerate(long.spins):
+                    lines.append(f"    sin theta = {x:g}, spin {w:g}: " + ", ".join(
+                        f"{c} {fv / long.steady_velocity[i]:.2g}" for c, fv in
+                        zip(long.state[i, j], long.final_velocity[i, j])))
         if a.only in (None, "hysteresis"):
             t0 = time.perf_counter()
             d = HY.data(quick, r, phase_quick=pq)
