@@ -35,6 +35,8 @@ def main(argv=None) -> int:
     p.add_argument("--grids", choices=("full", "quick"), default="full")
     p.add_argument("--phase", choices=("full", "quick"), default="quick")
     p.add_argument("--only", choices=("basins", "hysteresis"), default=None)
+    p.add_argument("--e-n", type=float, default=None,
+                   help="the basins at another e_n than 0.7 (with --only basins)")
     a = p.parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
     lines = [f"# python benchmarks/coexisting_study.py {' '.join(argv)}",
@@ -44,8 +46,8 @@ def main(argv=None) -> int:
     with C.Runner(a.store, workers=a.workers) as r:
         if a.only in (None, "basins"):
             t0 = time.perf_counter()
-            d = BA.data(quick, r, phase_quick=pq)
-            BA.make(a.out, data=d)
+            d = BA.data(quick, r, phase_quick=pq, e_n=a.e_n)
+            BA.make(a.out if a.e_n is None else f"{a.out}/e_n{a.e_n:g}", data=d)
             st = d["settings"]
             lines += ["", f"basins ({st['line_balls']} line balls; launches v_x0 = "
                       f"{st['factors']} x v̄, spins {st['spins']}; {time.perf_counter() - t0:.0f}"
@@ -59,9 +61,9 @@ def main(argv=None) -> int:
 
             phi = min(d["maps"])
             m = d["maps"][phi]
-            long = D.basins(r.scenario(phi=phi), m.sin_theta[1:].tolist(), factors=(8, 12, 20),
-                            spins=(0.0, 1.0), line_balls=4 * st["line_balls"], store=r.store,
-                            workers=a.workers)
+            long = D.basins(r.scenario(phi=phi, e_n=d["e_n"]), m.sin_theta[1:].tolist(),
+                            factors=(8, 12, 20), spins=(0.0, 1.0),
+                            line_balls=4 * st["line_balls"], store=r.store, workers=a.workers)
             lines.append(f"  fast launches at Phi = {phi:g} on {long.line_balls} line balls "
                          "(state, final v_x / v̄; factors 8, 12, 20; spins 0, 1):")
             for i, x in enumerate(long.sin_theta):
@@ -79,6 +81,8 @@ def main(argv=None) -> int:
     text = "\n".join(lines) + "\n"
     print(text)
     name = "coexisting_study.txt" if a.only is None else f"coexisting_study_{a.only}.txt"
+    if a.e_n is not None:
+        name = name.replace(".txt", f"_e_n{a.e_n:g}.txt")
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", name)
     with open(path, "w") as f:
         f.write(text)

@@ -1051,7 +1051,8 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
     v̄, "the steady state"; then every launch v_x0 = factor x v̄, omega0 = -spin v_x0 / R
     (v_y0 = 0, just in contact on top of line ball 0) runs `line_balls` line balls.  All runs
     go through `bumpyline.sweep.run_scenarios` (parallel, resumable, cached in `store`: a
-    Store or a path; None: a temporary store).
+    Store or a path; None: a temporary store).  At most `MAX_BASIN_RUNS` runs and
+    `MAX_BASIN_LINE_BALLS` runs x line balls: a larger grid is refused in one line.
 
     Parameters
     ----------
@@ -1072,9 +1073,6 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
         (0.05).
     store, workers, progress
         As in `bumpyline.sweep.run_scenarios`.
-
-    At most `MAX_BASIN_RUNS` runs and `MAX_BASIN_LINE_BALLS` runs x line balls; a larger grid
-    is refused in one line.
     """
     from .phase import Coexistence
     from .sweep import run_scenarios

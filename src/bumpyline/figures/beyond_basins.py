@@ -54,30 +54,36 @@ def _inclinations(sin_bc: float, fractions) -> list[float]:
     return sorted({round(round(f * sin_bc / 0.0025) * 0.0025, 6) for f in fractions})
 
 
-def boundaries(quick: bool, runner, phis):
+def boundaries(quick: bool, runner, phis, e_n: float | None = None):
     """The phase boundaries of the regular line at `phis`, with Fig. 4's settings (its runs
-    are shared through the store)."""
+    are shared through the store); at another `e_n` than Fig. 4's, the same settings."""
+    import dataclasses
+
     from . import fig04_phase_diagram as fig4
 
     p = common.preset(quick)
     base, _ = fig4.phase_requests(quick, runner)[0]
+    if e_n is not None and e_n != base.e_n:
+        base = dataclasses.replace(base, e_n=e_n)
     return runner.phase([(base, tuple(phis))], p)[0]
 
 
-def data(quick: bool = False, runner=None, *, phase_quick: bool | None = None) -> dict:
+def data(quick: bool = False, runner=None, *, phase_quick: bool | None = None,
+         e_n: float | None = None) -> dict:
     """The basin maps.  `phase_quick` chooses the phase search's preset apart from the
-    grids' (default: `quick`)."""
+    grids' (default: `quick`); `e_n` another restitution than the paper's 0.7 (the study
+    script's option)."""
     from .. import dynamics
 
     st = _settings(quick)
     pq = quick if phase_quick is None else phase_quick
     maps, rows = {}, []
     with common.borrowed(runner) as r:
-        bounds = boundaries(pq, r, st["phis"])
+        bounds = boundaries(pq, r, st["phis"], e_n)
         for phi, b in zip(st["phis"], bounds):
             bc = b.sin_theta_BC if math.isfinite(b.sin_theta_BC) else 0.1
             grid = _inclinations(bc, st["fractions"])
-            base = r.scenario(phi=phi)
+            base = r.scenario(phi=phi) if e_n is None else r.scenario(phi=phi, e_n=e_n)
             kw = dict(factors=st["factors"], spins=st["spins"], line_balls=st["line_balls"],
                       store=r.store, workers=r.workers, progress=r.progress)
             try:
@@ -103,7 +109,7 @@ def data(quick: bool = False, runner=None, *, phase_quick: bool | None = None) -
                          "slowest_away": m.slowest_away().tolist(),
                          "steady_velocity": m.steady_velocity.tolist()})
     return {"figure": "beyond_basins", "quick": quick, "settings": st, "maps": maps,
-            "table": rows}
+            "table": rows, "e_n": 0.7 if e_n is None else e_n}
 
 
 def plot(data: dict, ax=None):
@@ -151,7 +157,8 @@ def measured(data: dict) -> list[str]:
     for row in data["table"]:
         co = (f"theta_2 = {_f(row['sin_theta_2'])}" if row["coexistence"]
               else "no coexistence below theta_BC by the phase search (theta_2 = theta_BC)")
-        head = (f"Phi = {row['phi']:g}: sin theta_BC = {_f(row['sin_theta_BC'])}, {co}"
+        en = f", e_n = {data['e_n']:g}" if data.get("e_n") not in (None, 0.7) else ""
+        head = (f"Phi = {row['phi']:g}{en}: sin theta_BC = {_f(row['sin_theta_BC'])}, {co}"
                 + ("" if row["bc_found"] else " (theta_BC not found: the maps use 0.1)"))
         parts = []
         for x, c, fs, sa, v, fast in zip(row["sin_theta"], row["counts"],
