@@ -1293,7 +1293,8 @@ class Hysteresis:
         top = max(v.max(), 1e-3)
         ax.annotate("starts: runs away (C)", xy=(self.start_bracket[1], 0.9 * top),
                     xytext=(self.start_bracket[1], 0.05 * top), ha="right", fontsize=7,
-                    color="C3", arrowprops=dict(arrowstyle="->", color="C3", lw=0.8))
+                    color="C3", arrowprops=dict(arrowstyle="->", color="C3", lw=0.8,
+                                                relpos=(1.0, 1.0)))
         ax.axvspan(self.sin_stop, self.sin_start_simulated, color="0.9", zorder=0,
                    label="hysteresis band")
         ax.axvline(self.sin_start, color="C3", ls="--", lw=0.8, label="start, statics")
@@ -1304,7 +1305,7 @@ class Hysteresis:
         ax.set_xlabel("sin θ")
         ax.set_ylabel("v̄ (m/s)")
         ax.set_title(f"Φ = {self.base.phi:g}, e_n = {self.base.e_n:g}")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="center")
         return ax
 
 
