@@ -1358,7 +1358,7 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
         boundaries for that base (NaN in the result; `down_from` is then needed).
     up_step, down_step : float, defaults 0.01, 0.005
         Ramp steps in sin theta, in [1e-4, 0.1].
-    down_from : float or None
+    down_from : float, None, or a sequence of them (one per base)
         Top of the down ramp, in (0, 1); None: the largest multiple of `down_step` below
         0.9 theta_2 (below theta_2 the slow launches share one steady state; theta_2 =
         theta_BC where the phase search finds no coexistence).
@@ -1381,8 +1381,14 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
     down_step = check_real(own, "down_step", down_step, 1e-4, 0.1)
     refine = check_int(own, "refine", refine, 0, 20)
     line_balls = check_int(own, "line_balls", line_balls, 20, 10**5)
-    if down_from is not None:
-        down_from = check_real(own, "down_from", down_from, 0, 1, lo_open=True, hi_open=True)
+    if down_from is None or isinstance(down_from, (int, float, np.floating)):
+        down_from = [down_from] * len(bases)
+    down_from = list(down_from)
+    if len(down_from) != len(bases):
+        raise ParameterError(f"The 'down_from' parameter of hysteresis must be one value or one "
+                             f"per base ({len(bases)}). Got {len(down_from)} instead.")
+    down_from = [None if x is None else check_real(own, "down_from", x, 0, 1, lo_open=True,
+                                                   hi_open=True) for x in down_from]
     if phases is not None:
         phases = list(phases)
         if len(phases) != len(bases):
@@ -1421,9 +1427,9 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
                 br[1 if r["termination"] != "rest" else 0] = m
         # ---- down: from the steady state to the stop
         tops = []
-        for b, ph in zip(bases, phases):
-            if down_from is not None:
-                tops.append(down_from)
+        for b, ph, top in zip(bases, phases, down_from):
+            if top is not None:
+                tops.append(top)
                 continue
             if ph is None:
                 raise ParameterError("hysteresis without a phase boundary needs 'down_from', "

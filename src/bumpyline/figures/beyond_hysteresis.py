@@ -31,6 +31,10 @@ PAPER = ("The paper measures where a launched ball stops (theta_AB) and does not
 CLAIMS = ()
 
 
+#: The top of the down ramp where the phase search found no theta_BC (short lines).
+FALLBACK_TOP = 0.05
+
+
 def _settings(quick: bool) -> dict:
     if quick:
         return {"up_step": 0.02, "down_step": 0.01, "refine": 3, "line_balls": 150}
@@ -54,8 +58,13 @@ def data(quick: bool = False, runner=None, *, phase_quick: bool | None = None) -
     with common.borrowed(runner) as r:
         base, phis = fig4.phase_requests(pq, r)[0]
         bounds = r.phase([(base, phis)], p)[0]
+        # the down ramp starts below theta_2 (hysteresis' default); where the search found
+        # neither theta_2 nor theta_BC, at FALLBACK_TOP
+        tops = [None if (math.isfinite(b.sin_theta_2) or math.isfinite(b.sin_theta_BC))
+                else FALLBACK_TOP for b in bounds]
         hs = dynamics.hysteresis([r.scenario(phi=phi) for phi in phis], phases=bounds,
-                                 store=r.store, workers=r.workers, progress=r.progress, **st)
+                                 down_from=tops, store=r.store, workers=r.workers,
+                                 progress=r.progress, **st)
     return {"figure": "beyond_hysteresis", "quick": quick, "settings": st, "results": hs,
             "table": [h.to_dict() for h in hs]}
 
