@@ -1057,7 +1057,8 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
     Parameters
     ----------
     base : Scenario
-        The model (a line; its sin_theta, vx0, vy0, omega0 are replaced).
+        The model (a line; its sin_theta, start, vx0, vy0, omega0 and lift0 are replaced:
+        every launch is just in contact on top of line ball 0).
     sin_thetas : sequence of float
         Inclinations, each in [0, 1); at each the reference launch must settle in B.
     factors : sequence of float, default (0.5, 1, 2, 3, 5, 8, 12, 20)
@@ -1108,8 +1109,9 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
                              f"of {MAX_BASIN_LINE_BALLS:.3g}: fewer runs or line balls.")
     store, tmp = _open_store(store, "bumpyline-basins-")
     try:
-        refs = [dataclasses.replace(base, sin_theta=float(s), vx0=reference_vx0, vy0=0.0,
-                                    omega0=0.0, line_balls=line_balls) for s in grid]
+        refs = [dataclasses.replace(base, sin_theta=float(s), start="top", lift0=0.0,
+                                    vx0=reference_vx0, vy0=0.0, omega0=0.0,
+                                    line_balls=line_balls) for s in grid]
         ref_rows = run_scenarios(refs, store=store, workers=workers, progress=progress)
         vbar = []
         for s, row in zip(grid, ref_rows):
