@@ -300,3 +300,167 @@ def test_braking_a_faster_launch_brakes_over_a_longer_distance(tmp_path):
 def test_braking_refuses_a_point_without_steady_motion():
     with pytest.raises(D.OrbitError, match="regime A"):
         D.braking(Scenario(sin_theta=0.01, vx0=0.05), [0.01], factors=(2,), line_balls=20)
+
+
+# ------------------------------------------------------------------ coexisting states
+def test_basins_a_launch_at_the_steady_velocity_reaches_the_steady_state(tmp_path):
+    """A launch at v̄ of the slow launch is classified "the steady state"; the reference itself
+    is a different launch (0.1 m/s), so the agreement is measured, not assumed."""
+    base = Scenario(phi=2.25, e_n=0.3, integrator="hybrid")
+    b = D.basins(base, [0.06], factors=(1.0,), spins=(0.0, 1.0), line_balls=200,
+                 store=str(tmp_path / "runs.sqlite"), workers=1)
+    assert b.state.shape == (1, 2, 1)
+    assert b.state[0, 0, 0] == "steady" and b.state[0, 1, 0] == "steady"
+    assert b.mean_velocity[0, 0, 0] == pytest.approx(b.steady_velocity[0], rel=b.tol)
+    orbit = D.find_orbit(dataclasses.replace(base, sin_theta=0.06))
+    assert b.steady_velocity[0] == pytest.approx(orbit.mean_velocity, rel=0.02)
+    d = b.to_dict()
+    assert d["counts"] == [{"steady": 2, "other": 0, "braking": 0, "C": 0, "A": 0, "?": 0}]
+    assert d["fastest_steady"] == [1.0] and d["slowest_away"] == [None]
+
+
+@pytest.mark.parametrize("summary, state", [
+    ({"regime": "B", "steady": True, "mean_velocity": 0.104}, "steady"),
+    ({"regime": "B", "steady": True, "mean_velocity": 0.106}, "other"),
+    ({"regime": "B", "steady": False, "mean_velocity": 0.3}, "braking"),
+    ({"regime": "C", "steady": False, "mean_velocity": None}, "C"),
+    ({"regime": "A", "steady": False, "mean_velocity": None}, "A"),
+    ({"regime": "?", "steady": False, "mean_velocity": None}, "?"),
+])
+def test_classify_launch_follows_the_coexistence_rules(summary, state):
+    assert D.classify_launch(summary, 0.1, 0.05) == state
+
+
+@pytest.mark.parametrize("kw, word", [
+    (dict(factors=range(1, 101), spins=[x / 10 for x in range(-10, 11)]), "budget"),
+    (dict(factors=(1, 2), line_balls=10**6), "budget"),
+    (dict(factors=(0,)), "'factors'"),
+    (dict(spins=(3,)), "'spins'"),
+    (dict(factors=(1, 1)), "repeats"),
+])
+def test_basins_refuses_absurd_grids_in_one_line(kw, word):
+    with pytest.raises(ParameterError, match=word) as exc:
+        D.basins(Scenario(), [0.05, 0.06, 0.07], **kw)
+    assert "\n" not in str(exc.value)
+
+
+def test_dynamics_basins_command(tmp_path):
+    import json
+
+    p = bumpyline("dynamics", "basins", "--sin-thetas", "0.06", "--e-n", "0.3",
+                  "--integrator", "hybrid", "--factors", "1", "--spins", "0",
+                  "--line-balls", "200", "--workers", "1", "--json", "--plot",
+                  str(tmp_path / "b.png"), "--store", str(tmp_path / "runs.sqlite"))
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["state"] == [[["steady"]]]
+    assert (tmp_path / "b.png").read_bytes()[:4] == b"\x89PNG"
+    bad = bumpyline("dynamics", "basins", "--factors", ",".join(map(str, range(1, 101))),
+                    "--spins=" + ",".join(str(x / 10) for x in range(-10, 11)))
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "budget" in bad.stderr
+
+
+@pytest.mark.parametrize("epsilon", [0.0, 0.2])
+def test_start_angle_from_statics_agrees_with_a_ball_placed_at_rest(epsilon):
+    """sin theta_start = (1 + epsilon) / (Phi + 1): the ball placed at rest in its valley stays
+    2 % below it and starts 2 % above it (docs/dynamics.md, "Stop and start")."""
+    base = Scenario(phi=2.25, epsilon=epsilon, integrator="hybrid")
+    s = D.start_angle(base)
+    assert s == pytest.approx((1 + epsilon) / 3.25)
+    below = simulate(D.rest_scenario(base, 0.98 * s), progress=False)
+    above = simulate(D.rest_scenario(base, 1.02 * s), progress=False)
+    assert below.termination == "rest" and below.line_balls_passed == 0
+    assert above.termination != "rest" and above.line_balls_passed > 0
+
+
+def test_start_angle_needs_a_regular_line():
+    with pytest.raises(ParameterError, match="regular line"):
+        D.start_angle(Scenario(epsilon_max=0.2))
+
+
+def test_hysteresis_ramps(tmp_path):
+    """The ramps on a small case: the ball at rest starts near the statics angle, the moving
+    ball stops far below it; each down-ramp run starts from the last passage of the one
+    before, and v̄ falls with the inclination."""
+    base = Scenario(phi=2.25, integrator="hybrid")
+    store = str(tmp_path / "runs.sqlite")
+    h, = D.hysteresis(base, phases=[None], down_from=0.04, refine=2, line_balls=150,
+                      store=store, workers=1)
+    lo, hi = h.start_bracket
+    assert hi - lo == pytest.approx(0.01 / 4) and lo < h.sin_start + 1e-3
+    assert abs(h.sin_start_simulated - h.sin_start) < 0.01
+    assert list(h.up_moved[:-1]) == [False] * (len(h.up_moved) - 1) and h.up_moved[-1]
+    assert np.all(np.diff(h.down_sin) < 0) and h.down_regime[-1] == "A"
+    assert h.stop_bracket[0] < h.stop_bracket[1] <= h.down_sin[-2] + 1e-12
+    assert h.sin_stop < 0.3 * h.sin_start  # the band: a moving ball stops far below the start
+    v = h.down_velocity[:-1]
+    assert np.all(np.isfinite(v)) and np.all(np.diff(v) < 0)
+    from bumpyline.store import Store
+
+    with Store(store) as st:
+        sc = dataclasses.replace(base, sin_theta=float(h.down_sin[0]), line_balls=150,
+                                 section=True)
+        rec = st.get_record(sc)
+    last = rec.tables["section"][rec.tables["section"]["direction"] > 0][-1]
+    assert h.down_launch[1] == pytest.approx(float(last["v_x"]), rel=1e-12)
+
+
+@pytest.mark.parametrize("args, word", [
+    (("dynamics", "hysteresis", "--no-phase"), "--down-from"),
+    (("dynamics", "hysteresis", "--up-step", "0", "--no-phase", "--down-from", "0.05"),
+     "'up_step'"),
+    (("dynamics", "hysteresis", "--epsilon-max", "0.2"), "regular line"),
+])
+def test_dynamics_hysteresis_bad_input_is_one_line_and_exit_2(args, word):
+    p = bumpyline(*args)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
+
+
+def test_a_ball_placed_at_rest_starts_just_below_the_start_angle_only_on_soft_contacts():
+    """Placed just in contact, the ball sinks into its static overlap h (M g / k_n); that
+    energy clears the barrier M g (R + r) (gamma - theta)^2 / 2 within sqrt(2 h / (R + r))
+    of the start angle.  At 0.995 of it the paper's k_n lets the ball start, a contact 100
+    times stiffer (10 times narrower band) does not (docs/dynamics.md, "Stop and start")."""
+    soft = Scenario(phi=2.25, integrator="hybrid")
+    stiff = dataclasses.replace(soft, k_n=2e8)
+    s = D.start_angle(soft)
+    assert simulate(D.rest_scenario(soft, 0.995 * s), progress=False).termination != "rest"
+    assert simulate(D.rest_scenario(stiff, 0.995 * s), progress=False).termination == "rest"
+
+
+def test_beyond_basins_and_hysteresis_figure_modules_and_report(tmp_path, monkeypatch):
+    """The figure modules' data/plot/make and the report's section, on small grids (their
+    full forms are long studies)."""
+    from bumpyline import report as R
+    from bumpyline.figures import _common as C
+    from bumpyline.figures import beyond_basins as BA
+    from bumpyline.figures import beyond_hysteresis as HY
+
+    monkeypatch.setattr(C, "QUICK", dataclasses.replace(
+        C.QUICK, phase_phis=(2.25,), phase_line_balls=100, phase_launches=(0.1, 0.3),
+        phase_resolution=0.01, phase_step=0.02))
+    monkeypatch.setattr(BA, "_settings", lambda quick: {
+        "phis": (2.25,), "fractions": (0.5,), "factors": (1, 20), "spins": (0.0,),
+        "line_balls": 100})
+    monkeypatch.setattr(HY, "_settings", lambda quick: {
+        "up_step": 0.05, "down_step": 0.02, "refine": 1, "line_balls": 60})
+    with C.Runner(str(tmp_path / "runs.sqlite"), workers=1) as runner:
+        ba = BA.data(True, runner)
+        hy = HY.data(True, runner)
+    row = ba["table"][0]
+    assert row["sin_theta"] == [round(round(0.5 * row["sin_theta_BC"] / 0.0025) * 0.0025, 6)]
+    assert ba["maps"][2.25].state[0, 0, 0] == "steady"
+    h = hy["results"][0]
+    assert h.sin_theta_AB == row["sin_theta_AB"]  # one phase search, shared
+    assert h.start_bracket[0] < h.sin_start < h.start_bracket[1] + 0.02
+    paths = BA.make(tmp_path / "out", data=ba) + HY.make(tmp_path / "out", data=hy)
+    assert [p.suffix for p in paths] == [".png", ".pdf"] * 2 and all(p.stat().st_size
+                                                                    for p in paths)
+    lines = BA.measured(ba) + HY.measured(hy)
+    assert len(lines) == 2 and "Phi = 2.25" in lines[0] and "statics 0.3077" in lines[1]
+    out = R.write_report(tmp_path / "rep", {"basins": {"module": BA, "data": ba},
+                                            "hysteresis": {"module": HY, "data": hy}},
+                         R.evaluate({}), {"mode": "quick"})
+    md = out["md"].read_text()
+    assert "Beyond the paper: coexisting states, stop and start" in md
+    assert f"{h.sin_start:.4f}" in md and lines[0] in md
