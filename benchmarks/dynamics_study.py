@@ -3,8 +3,11 @@ the period-1 orbit beside the measured one (figures/beyond_bifurcation.py), and 
 of fast launches (`bumpyline.dynamics.braking`).
 
     python benchmarks/dynamics_study.py full|quick [--store FILE] [--workers 2] [--out DIR]
+    python benchmarks/dynamics_study.py bouncing [--store FILE] [--workers 2] [--out DIR]
 
-Writes DIR/beyond_bifurcation.png/.pdf and prints (and writes to
+The first form writes DIR/beyond_bifurcation.png/.pdf, the second (the bouncing regime,
+figures/beyond_bouncing.py: runs of 1e5 line balls with the runaway stop lifted, each with
+dt / 2 and k_n x 10) DIR/beyond_bouncing.png/.pdf; both print (and writes to
 benchmarks/results/dynamics_study_MODE.txt) one line per finding, headed by the command and
 the model version.  Every run is kept in the store, so a second call computes only the
 orbits (seconds each).
@@ -31,7 +34,7 @@ BRAKING_FACTORS = (2, 3, 5, 8, 12, 20)
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("mode", choices=("full", "quick"))
+    p.add_argument("mode", choices=("full", "quick", "bouncing"))
     p.add_argument("--store", default="dynamics_study.sqlite")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default="dynamics_study")
@@ -41,6 +44,16 @@ def main(argv=None) -> int:
              f"# model version {MODEL_VERSION}; load average {os.getloadavg()[0]:.2f} "
              "(2 cores, shared)"]
     t0 = time.perf_counter()
+    if a.mode == "bouncing":
+        from bumpyline.figures import beyond_bouncing as BO
+
+        with C.Runner(a.store, workers=a.workers) as r:
+            d = BO.data(False, r)
+            BO.make(a.out, data=d)
+        lines += ["", f"the bouncing regime ({BO.INTEGRATOR}, epsilon = 0, mu = 0.13, launch "
+                  f"0.3 m/s, {d['line_balls']} line balls, runaway stop lifted):"]
+        lines += ["  " + x for x in BO.measured(d)]
+        return _finish(lines, t0, a.mode)
     with C.Runner(a.store, workers=a.workers) as r:
         d = B.data(a.mode == "quick", r)
         B.make(a.out, data=d)
@@ -65,11 +78,16 @@ def main(argv=None) -> int:
                          f"{''.join(br.regime[i])}; line balls to steady [{dist}]; s [{times}]"
                          + (f"; fit {law['a']:.3g} (factor - 1)^{law['b']:.3g} line balls "
                             f"({law['points']} points)" if math.isfinite(law["a"]) else ""))
-    lines.append(f"\nelapsed {time.perf_counter() - t0:.0f} s")
+    return _finish(lines, t0, a.mode)
+
+
+def _finish(lines, t0, mode) -> int:
+    lines.append(f"\nelapsed {time.perf_counter() - t0:.0f} s; load average "
+                 f"{os.getloadavg()[0]:.2f} at the end")
     text = "\n".join(lines) + "\n"
     print(text)
     res = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
-                       f"dynamics_study_{a.mode}.txt")
+                       f"dynamics_study_{mode}.txt")
     with open(res, "w", encoding="utf-8") as fh:
         fh.write(text)
     return 0

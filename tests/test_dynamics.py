@@ -300,3 +300,77 @@ def test_braking_a_faster_launch_brakes_over_a_longer_distance(tmp_path):
 def test_braking_refuses_a_point_without_steady_motion():
     with pytest.raises(D.OrbitError, match="regime A"):
         D.braking(Scenario(sin_theta=0.01, vx0=0.05), [0.01], factors=(2,), line_balls=20)
+
+
+# ---- the bouncing regime
+def test_saturation_criterion_on_profiles_with_a_known_answer():
+    rng = np.random.default_rng(1)
+    x = np.linspace(0.0, 1000.0, 20000)
+    # a speed that has levelled off at 7 m/s, with window-to-window scatter
+    flat = 7.0 + 0.3 * rng.standard_normal(len(x))
+    s = D.saturation(x, flat)
+    assert s["saturated"] and s["speed"] == pytest.approx(7.0, abs=0.02)
+    # a ball sliding freely with a fifth of gravity's pull: v^2 = 2 a x, never levels off
+    a = 0.2 * 9.81 * 0.25
+    slide = np.sqrt(2 * a * x) + 0.3 * rng.standard_normal(len(x))
+    s = D.saturation(x, slide)
+    assert not s["saturated"]
+    assert s["end_speed"] == pytest.approx(math.sqrt(2 * a * 1000.0), rel=0.02)
+    assert s["gain"] == pytest.approx(a, rel=0.05)  # d(v^2/2)/dx
+    with pytest.raises(D.OrbitError, match="Too short"):
+        D.saturation(x[:5], flat[:5])
+
+
+def test_a_long_bouncing_run_creates_no_energy(tmp_path):
+    base = Scenario(phi=2.25, e_n=0.5, integrator="gear")
+    b = D.bouncing(base, [0.3], line_balls=3000, checks=(), workers=1,
+                   store=str(tmp_path / "runs.sqlite"))
+    s = b.saturation[0][0]
+    # the runaway stop is lifted: the ball reaches its last line ball (it would stop as a
+    # runaway long before with the default run controls)
+    assert s["termination"] == "line_balls" and s["line_balls"] == 3000
+    assert simulate(dataclasses.replace(base, sin_theta=0.3, line_balls=3000)).termination \
+        == "runaway"
+    # energy: the books balance, and the speed stays below that of a free slide (no energy
+    # created: the collisions only take)
+    assert s["energy_error"] < 1e-2
+    x, v = b.profiles[0][0]
+    assert np.all(v[1:] ** 2 <= 0.3 ** 2 + 2 * 9.81 * 0.3 * x[1:] * 1.001)
+    assert 0 < s["gain_fraction"] < 1
+    assert not s["saturated"]
+
+
+def test_below_theta_bc_the_bouncing_study_finds_the_steady_state(tmp_path):
+    base = Scenario(sin_theta=0.06, e_n=0.3, integrator="hybrid")
+    b = D.bouncing(base, [0.06], line_balls=400, checks=("dt/2",), workers=1,
+                   store=str(tmp_path / "runs.sqlite"))
+    vbar = D.find_orbit(base).mean_velocity
+    for s in b.saturation[0]:
+        assert s["saturated"]
+        assert s["speed"] == pytest.approx(vbar, rel=0.05)
+    assert b.robust.tolist() == [True]
+    d = b.to_dict()
+    assert d["checks"] == ["base", "dt/2"] and d["saturation"][0][0]["saturated"] is True
+
+
+def test_bouncing_checks_change_what_they_say():
+    base = Scenario(phi=2.25)
+    half = D._bounce_variant(base, "dt/2")
+    stiff = D._bounce_variant(base, "k_n x10")
+    assert half.timestep == pytest.approx(0.5 * base.timestep)
+    assert stiff.k_n == 10 * base.k_n and stiff.e_n == base.e_n
+    # same e_n, ten times the stiffness: the collision ten-to-the-half times shorter, and dt
+    # (derived from it and the damping time) shorter with it
+    assert stiff.collision_time == pytest.approx(base.collision_time / math.sqrt(10), rel=1e-9)
+    assert stiff.timestep < 0.5 * base.timestep
+
+
+@pytest.mark.parametrize("args, word", [
+    (("dynamics", "bouncing", "--sin-thetas", "1.5"), "'sin_theta'"),
+    (("dynamics", "bouncing", "--checks", "dt/3"), "'checks'"),
+    (("dynamics", "bouncing", "--line-balls", "10"), "'line_balls'"),
+])
+def test_bouncing_bad_input_is_one_line_and_exit_2(args, word):
+    p = bumpyline(*args)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr

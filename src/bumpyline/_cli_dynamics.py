@@ -209,6 +209,54 @@ def _braking(args) -> int:
     return 0
 
 
+# ---- the bouncing regime
+def _bouncing(args) -> int:
+    from . import dynamics
+
+    check_workers(args.workers)
+    if args.line_balls is None:
+        args.line_balls = 100_000
+    s = scenario_from_args(args)
+    checks = [c.strip() for c in args.checks.split(",") if c.strip()] if args.checks else []
+    b = dynamics.bouncing(s, _floats(args.sin_thetas, "--sin-thetas"), line_balls=s.line_balls,
+                          checks=checks,
+                          max_time=s.max_time if args.max_time is not None else 3000.0,
+                          store=args.store,
+                          workers=args.workers, progress=None)
+    if args.plot:
+        from .plotting import pyplot
+
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        b.plot(ax)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=150)
+        plt.close(fig)
+    if args.json:
+        out = b.to_dict()
+        if not args.profiles:
+            out.pop("profiles")
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: {b.line_balls} line "
+          "balls, runaway stop lifted; saturated: the rise of v_x over the last half within "
+          "2 errors or 2 % of its mean (docs/dynamics.md)")
+    print(" sin_theta  check     end      v_x last half  rise +- error (m/s)  gain/(g sin)  "
+          "verdict")
+    for i, x in enumerate(b.sin_theta):
+        for j, c in enumerate(b.checks):
+            r = b.saturation[i][j]
+            print(f" {x:9.4g}  {c:8}  {r['termination']:10} {r['speed']:8.4g}  "
+                  f"{r['rise']:+9.3g} +- {r['rise_error']:<8.2g}  {r['gain_fraction']:8.3f}  "
+                  + (f"saturates at {r['speed']:.4g} m/s" if r["saturated"]
+                     else f"does not saturate up to {r['end_speed']:.4g} m/s"))
+    law = b.law
+    if math.isfinite(law["A"]):
+        print(f"scaling ({law['kind']}, {law['points']} points): v = {law['A']:.4g} "
+              f"(sin theta)^{law['b']:.3g} m/s, rms log residual {law['rms']:.2g}")
+    return 0
+
+
 def register(subparsers) -> None:
     """Add `dynamics` (orbit, lyapunov, bifurcation, braking) to the `bumpyline` subcommands."""
     d = subparsers.add_parser(
@@ -269,3 +317,16 @@ def register(subparsers) -> None:
     br.add_argument("--json", action="store_true", help="print one JSON object")
     br.add_argument("--plot", metavar="FILE.png", help="distance to the steady state")
     br.set_defaults(func=_braking)
+
+    bo = sub.add_parser("bouncing", help="does a bouncing ball (above theta_BC) saturate?")
+    add_scenario_options(bo)
+    bo.add_argument("--sin-thetas", default="0.25,0.3",
+                    help="inclinations above theta_BC, comma-separated (0.25,0.3)")
+    bo.add_argument("--checks", default="dt/2,k_n x10",
+                    help="checks beside the base run: dt/2, k_n x10 (comma-separated; '' none)")
+    bo.add_argument("--store", default=None, help="store of the runs (default: temporary)")
+    bo.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    bo.add_argument("--json", action="store_true", help="print one JSON object")
+    bo.add_argument("--profiles", action="store_true", help="with --json: the v_x(x) profiles")
+    bo.add_argument("--plot", metavar="FILE.png", help="v_x against distance")
+    bo.set_defaults(func=_bouncing)
