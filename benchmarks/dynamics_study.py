@@ -23,13 +23,10 @@ import time
 
 import numpy as np
 
-from bumpyline import dynamics as D
 from bumpyline.engine import MODEL_VERSION
 from bumpyline.figures import _common as C
 from bumpyline.figures import beyond_bifurcation as B
 
-BRAKING_SIN = (0.04, 0.06, 0.08, 0.10)
-BRAKING_FACTORS = (2, 3, 5, 8, 12, 20)
 
 
 def main(argv=None) -> int:
@@ -57,27 +54,22 @@ def main(argv=None) -> int:
     with C.Runner(a.store, workers=a.workers) as r:
         d = B.data(a.mode == "quick", r)
         B.make(a.out, data=d)
-        lines += ["", "theta_BC (hybrid integrator, epsilon = 0, mu = 0.13, launch 0.3 m/s):"]
+        lines += ["", "theta_BC (hybrid integrator, epsilon = 0, mu = 0.13, launch 0.3 m/s; "
+                  "measured: bumpyline.phase.PlateauOnset on each run of the grid):"]
         lines += ["  " + x for x in B.measured(d)]
         ratios = [row["predicted"] / row["measured"] for row in d["table"]
                   if math.isfinite(row["predicted"]) and math.isfinite(row["measured"])]
         lines.append(f"  ratio predicted / measured: min {min(ratios):.3f}, median "
                      f"{float(np.median(ratios)):.3f}, max {max(ratios):.3f} "
                      f"({len(ratios)} of {len(d['table'])} points)")
-        base = r.scenario(phi=2.25, e_n=0.7)
-        br = D.braking(base, BRAKING_SIN, factors=BRAKING_FACTORS, store=r.store,
-                       workers=a.workers)
-        lines += ["", f"braking, Phi = 2.25, e_n = 0.7, launches at {BRAKING_FACTORS} x v̄, "
-                  f"steady within {100 * br.tolerance:g} %:"]
-        for i, x in enumerate(br.sin_theta):
-            dist = ", ".join("-" if not math.isfinite(v) else f"{v / base.pitch:.1f}"
-                             for v in br.distance[i])
-            times = ", ".join("-" if not math.isfinite(v) else f"{v:.2f}" for v in br.time[i])
-            law = br.law[i]
-            lines.append(f"  sin theta = {x:g}, v̄ = {br.steady_velocity[i]:.4f} m/s: regimes "
-                         f"{''.join(br.regime[i])}; line balls to steady [{dist}]; s [{times}]"
-                         + (f"; fit {law['a']:.3g} (factor - 1)^{law['b']:.3g} line balls "
-                            f"({law['points']} points)" if math.isfinite(law["a"]) else ""))
+        from bumpyline.figures import beyond_braking as BR
+
+        db = BR.data(a.mode == "quick", r)
+        BR.make(a.out, data=db)
+        lines += ["", f"braking, Phi = {BR.PHI:g}, e_n = {BR.E_N:g}, launches at "
+                  f"{tuple(float(f) for f in db['braking'].factors)} x v̄, steady within "
+                  f"{100 * db['braking'].tolerance:g} % (figures/beyond_braking.py):"]
+        lines += ["  " + x for x in BR.measured(db)]
     return _finish(lines, t0, a.mode)
 
 

@@ -374,3 +374,58 @@ def test_bouncing_bad_input_is_one_line_and_exit_2(args, word):
     p = bumpyline(*args)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
+
+
+# ---- the braking mechanism
+def test_fit_braking_law_recovers_a_known_law():
+    s = np.array([0.02, 0.04, 0.08])
+    f = np.array([1.5, 2.0, 4.0, 8.0])
+    d = 3.0 * (f[None, :] - 1.0) ** 1.3 * s[:, None] ** -0.5
+    d[0, 3] = np.nan  # a launch that runs away takes no part
+    law = D.fit_braking_law(s, f, d)
+    assert law["points"] == 11
+    assert law["a"] == pytest.approx(3.0, rel=1e-9) and law["b"] == pytest.approx(1.3)
+    assert law["c"] == pytest.approx(-0.5) and law["rms"] < 1e-9 and law["r2"] > 0.999999
+    assert math.isnan(D.fit_braking_law(s[:1], f[:2], d[:1, :2])["a"])
+
+
+def test_a_braking_launch_ends_settled_at_the_steady_velocity_and_brakes_by_hard_impacts(
+        tmp_path):
+    base = Scenario(sin_theta=0.06, e_n=0.3, integrator="hybrid")
+    store = str(tmp_path / "runs.sqlite")
+    b = D.braking(base, [0.06], factors=(4.0,), line_balls=300, store=store, workers=1)
+    assert b.regime[0] == ["B"]
+    launch = dataclasses.replace(base, line_balls=300, vx0=4.0 * b.steady_velocity[0])
+    run = simulate(launch)
+    # it ends settled, at the v̄ of the ball's own launch
+    assert run.steady and run.mean_velocity == pytest.approx(b.steady_velocity[0], rel=0.03)
+    m = b.mechanism[0][0]
+    tr, st = m["transient"], m["steady"]
+    assert tr["impacts"] > 0 and st["impacts"] > 0
+    assert tr["impacts"] + st["impacts"] == len(run.impacts)
+    width = np.diff(D.GAMMA_BINS)
+    for part in (tr, st):
+        assert float(np.sum(np.asarray(part["density"]) * width)) == pytest.approx(1.0)
+    # the braking impacts are harder than the steady state's: their mean normal speed is
+    # larger (1.8 times here, at a launch of 4 v̄)
+    assert tr["mean_abs_v_n"] > 1.5 * st["mean_abs_v_n"]
+    assert len(m["flights"]["line_ball"]) == tr["impacts"]
+    json_safe = b.to_dict()["mechanism"][0][0]
+    assert json_safe["transient"]["impacts"] == tr["impacts"]
+
+
+def test_bifurcation_measures_theta_bc_with_the_phase_search_criterion(tmp_path):
+    from bumpyline.phase import PhasePoint, PlateauOnset
+    from bumpyline.sweep import run_scenarios
+
+    base = Scenario(phi=2.25, e_n=0.7, integrator="hybrid")
+    grid = [0.06, 0.3]
+    b = D.bifurcation(base, grid, line_balls=300, last=60, store=str(tmp_path / "s.sqlite"),
+                      workers=1)
+    rows = run_scenarios([dataclasses.replace(base, sin_theta=s, line_balls=300, section=True)
+                          for s in grid], store=str(tmp_path / "s.sqlite"), workers=1)
+    want = [PlateauOnset()(PhasePoint.from_summaries(s, [base.vx0], [r]))
+            for s, r in zip(grid, rows)]
+    assert b.plateau.tolist() == want == [False, True]
+    assert b.measured_sin_theta_bc == 0.3
+    assert b.to_dict()["plateau"] == [False, True]

@@ -152,7 +152,8 @@ def _bifurcation(args) -> int:
     for x, reg, per, mv, vx in zip(b.sin_theta, b.regime, b.period, b.mean_velocity, b.v_x):
         span = f"{vx.min():.5g} .. {vx.max():.5g}" if len(vx) else "-"
         print(f" {x:9.5g}  {reg:^6}  {per if per else '-':>6}  {mv:9.5g}  {span}")
-    print(f"theta_BC measured (first regime C): sin = {b.measured_sin_theta_bc:.5g}")
+    print(f"theta_BC measured (the phase search's plateau criterion): sin = "
+          f"{b.measured_sin_theta_bc:.5g}; first regime C: sin = {b.first_c:.5g}")
     if pred is not None:
         print(f"period-1 orbit lost ({pred.how}): sin = {pred.sin_theta_bc:.5g} "
               f"(bracket {pred.bracket[0]:.5g} .. {pred.bracket[1]:.5g})")

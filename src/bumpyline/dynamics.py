@@ -35,7 +35,9 @@ from .scenario import ParameterError, Scenario, check_int, check_real
 __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "state_scale",
            "PeriodicOrbit", "find_orbit", "detect_period", "convergence_rate",
            "lyapunov_exponent", "LyapunovResult", "ball_lyapunov", "Bifurcation",
-           "bifurcation", "predict_theta_bc", "ThetaBC", "Braking", "braking"]
+           "bifurcation", "predict_theta_bc", "ThetaBC", "Braking", "braking",
+           "braking_mechanism", "fit_braking_law", "GAMMA_BINS",
+           "Bouncing", "bouncing", "saturation", "BOUNCE_CHECKS", "BOUNCE_RUNAWAY_FLIGHT"]
 
 #: The components of a section state, in order (units m/s, m/s, rad/s, m).
 STATE_NAMES = ("v_x", "v_y", "omega", "height")
@@ -512,6 +514,10 @@ class Bifurcation:
     period : ndarray (n,) int
         The detected period of the last passages (0: none up to `max_period`, i.e. aperiodic
         at the scaled tolerance `PERIODIC_TOL`, or too few passages).
+    plateau : ndarray (n,) bool
+        The phase search's B/C criterion (`bumpyline.phase.PlateauOnset`, default threshold)
+        applied to each run as a one-launch point: the settled run flies over whole line
+        balls late in its steady part, or it is in regime C.
     """
 
     base: Scenario
@@ -522,10 +528,22 @@ class Bifurcation:
     period: np.ndarray
     line_balls: int
     last: int
+    plateau: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def measured_sin_theta_bc(self) -> float:
-        """The smallest sin theta of the grid in regime C (NaN if none): theta_BC measured."""
+        """theta_BC measured: the smallest sin theta of the grid where the phase search's
+        criterion (`plateau`, `bumpyline.phase.PlateauOnset`) holds; NaN if none.  Without
+        `plateau` (an older result), the first run in regime C."""
+        if len(self.plateau) == len(self.sin_theta):
+            c = [s for s, p in zip(self.sin_theta, self.plateau) if p]
+        else:
+            c = [s for s, r in zip(self.sin_theta, self.regime) if r == "C"]
+        return float(min(c)) if c else math.nan
+
+    @property
+    def first_c(self) -> float:
+        """The smallest sin theta of the grid whose run is in regime C (NaN if none)."""
         c = [s for s, r in zip(self.sin_theta, self.regime) if r == "C"]
         return float(min(c)) if c else math.nan
 
@@ -535,8 +553,10 @@ class Bifurcation:
                                   for v in self.mean_velocity],
                 "period": self.period.tolist(), "v_x": [v.tolist() for v in self.v_x],
                 "line_balls": self.line_balls, "last": self.last,
+                "plateau": [bool(p) for p in self.plateau],
                 "measured_sin_theta_bc": (None if math.isnan(self.measured_sin_theta_bc)
-                                          else self.measured_sin_theta_bc)}
+                                          else self.measured_sin_theta_bc),
+                "first_c": None if math.isnan(self.first_c) else self.first_c}
 
     def plot(self, ax=None):
         """Section v_x against sin theta (points), v̄ (line); returns the axes."""
@@ -549,7 +569,7 @@ class Bifurcation:
         ax.plot(self.sin_theta, self.mean_velocity, "-", color="C1", lw=0.8, label="v̄")
         if math.isfinite(self.measured_sin_theta_bc):
             ax.axvline(self.measured_sin_theta_bc, color="C3", lw=0.8, ls="--",
-                       label="first regime C")
+                       label="θ_BC (plateau criterion)")
         ax.set_xlabel("sin θ")
         ax.set_ylabel("section v_x (m/s)")
         ax.set_title(f"Φ = {self.base.phi:g}, e_n = {self.base.e_n:g}: last {self.last} "
@@ -625,9 +645,14 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
             tmp.cleanup()
     mv = np.array([r["mean_velocity"] if r["regime"] == "B" and r["mean_velocity"] is not None
                    else math.nan for r in rows], dtype=float)
+    from .phase import PhasePoint, PlateauOnset
+
+    onset = PlateauOnset()
+    plateau = np.array([onset(PhasePoint.from_summaries(float(s), [sc.vx0], [r]))
+                        for s, sc, r in zip(grid, scenarios, rows)], dtype=bool)
     return Bifurcation(base=base, sin_theta=grid, v_x=vxs, regime=[r["regime"] for r in rows],
                        mean_velocity=mv, period=np.array(periods, dtype=int),
-                       line_balls=line_balls, last=last)
+                       line_balls=line_balls, last=last, plateau=plateau)
 
 
 # ---------------------------------------------------------------------------- theta_BC
@@ -766,6 +791,9 @@ class Braking:
     regime : list of list of str
     law : list of dict               per inclination, the fit distance = a (factor - 1)^b,
                                      in line-ball pitches ("a", "b", "points")
+    mechanism : list of list         [i][j]: where the impacts fall (`braking_mechanism`) for
+                                     a launch that brakes, None otherwise
+    global_law : dict                one law for every braked launch (`fit_braking_law`)
     """
 
     base: Scenario
@@ -777,6 +805,8 @@ class Braking:
     regime: list
     law: list
     tolerance: float
+    mechanism: list = field(default_factory=list, repr=False)
+    global_law: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         def clean(a):
@@ -785,7 +815,8 @@ class Braking:
                 "steady_velocity": self.steady_velocity.tolist(),
                 "factors": self.factors.tolist(), "time": clean(self.time),
                 "distance": clean(self.distance), "regime": self.regime, "law": self.law,
-                "tolerance": self.tolerance}
+                "tolerance": self.tolerance, "mechanism": self.mechanism,
+                "global_law": self.global_law}
 
 
 def braking(base: Scenario, sin_thetas: Sequence[float], *,
@@ -829,9 +860,10 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
         rows = run_scenarios(launches, store=store, workers=workers, progress=progress)
         tt = np.full((len(grid), len(fac)), math.nan)
         dd = np.full_like(tt, math.nan)
-        regimes = []
+        regimes, mech = [], []
         for i, v in enumerate(vbar):
             regimes.append([])
+            mech.append([])
             for j in range(len(fac)):
                 sc, row = launches[i * len(fac) + j], rows[i * len(fac) + j]
                 regimes[-1].append(row["regime"])
@@ -840,6 +872,10 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
                 if row["regime"] == "B" and len(hit):
                     tt[i, j] = float(w["t"][hit[0]])
                     dd[i, j] = float(w["x"][hit[0]])
+                    mech[-1].append(braking_mechanism(store.get_record(sc).impacts,
+                                                      tt[i, j], sc.pitch))
+                else:
+                    mech[-1].append(None)
     finally:
         if tmp is not None:
             store.close()
@@ -853,7 +889,86 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
         else:
             laws.append({"a": math.nan, "b": math.nan, "points": int(ok.sum())})
     return Braking(base=base, sin_theta=grid, steady_velocity=np.array(vbar), factors=fac,
-                   time=tt, distance=dd, regime=regimes, law=laws, tolerance=tolerance)
+                   time=tt, distance=dd, regime=regimes, law=laws, tolerance=tolerance,
+                   mechanism=mech, global_law=fit_braking_law(grid, fac, dd / base.pitch))
+
+
+#: Bins of the impact angle gamma (rad) of `braking_mechanism`: -pi/2 (uphill side of a line
+#: ball) to pi/2 (downhill side), 36 bins of 5 degrees.
+GAMMA_BINS = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 37)
+
+
+def braking_mechanism(impacts: np.ndarray, t_steady: float, pitch: float) -> dict[str, Any]:
+    """Where the impacts of one braking launch fall, in its transient against its steady
+    state, and how its flights shorten.
+
+    Parameters
+    ----------
+    impacts : IMPACT_DTYPE array
+        The run's impact table (gamma in rad, negative on the uphill side of a line ball).
+    t_steady : float
+        The time the windowed v_x first came within the tolerance of v̄, s: impacts before it
+        are the transient's, those after it the steady state's.
+    pitch : float
+        Line-ball pitch, m.
+
+    Returns
+    -------
+    dict
+        ``transient`` and ``steady``: the number of impacts, the density of gamma on
+        `GAMMA_BINS` (1/rad), its median and the fraction of impacts on the uphill side
+        (gamma < 0), and the mean energy-relevant normal speed |v_n| (m/s); ``flights``: for
+        the transient, the line ball and the flight time (s) before every impact, with the
+        steady state's median flight time beside (``steady_flight``, s).
+    """
+    t = impacts["t"]
+    out: dict[str, Any] = {"gamma_bins": GAMMA_BINS.tolist()}
+    for name, sel in (("transient", t < t_steady), ("steady", t >= t_steady)):
+        g = impacts["gamma"][sel]
+        dens = (np.histogram(g, bins=GAMMA_BINS, density=True)[0] if len(g)
+                else np.zeros(len(GAMMA_BINS) - 1))
+        out[name] = {"impacts": int(len(g)), "density": dens.tolist(),
+                     "median_gamma": float(np.median(g)) if len(g) else None,
+                     "uphill": float(np.mean(g < 0)) if len(g) else None,
+                     "mean_abs_v_n": float(np.mean(np.abs(impacts["v_n"][sel])))
+                     if len(g) else None}
+    tr = impacts[t < t_steady]
+    st = impacts[t >= t_steady]
+    ft = st["flight_time"][st["flight_time"] > 0]
+    out["flights"] = {"line_ball": tr["line_ball"].tolist(),
+                      "flight_time": tr["flight_time"].tolist()}
+    out["steady_flight"] = float(np.median(ft)) if len(ft) else None
+    return out
+
+
+def fit_braking_law(sin_thetas: Sequence[float], factors: Sequence[float],
+                    distance: np.ndarray) -> dict[str, Any]:
+    """One law for the braking distance of every launch that brakes:
+    distance = a (factor - 1)^b (sin theta)^c line balls, by least squares in logs.
+
+    `distance` is (n inclinations, m factors), in line balls, NaN where a launch does not
+    brake.  Returns ``a``, ``b``, ``c``, ``points``, ``rms`` (the rms residual of log
+    distance: 0.7 means a factor of 2 either way) and ``r2`` (the fraction of the variance of
+    log distance the law explains); NaN with fewer than 4 points.
+    """
+    s = np.asarray(sin_thetas, dtype=float)
+    f = np.asarray(factors, dtype=float)
+    d = np.asarray(distance, dtype=float)
+    ss, ff = np.meshgrid(s, f, indexing="ij")
+    ok = np.isfinite(d) & (d > 0) & (ff > 1) & (ss > 0)
+    res = {"a": math.nan, "b": math.nan, "c": math.nan, "points": int(ok.sum()),
+           "rms": math.nan, "r2": math.nan}
+    if ok.sum() < 4:
+        return res
+    y = np.log(d[ok])
+    A = np.column_stack([np.ones(ok.sum()), np.log(ff[ok] - 1.0), np.log(ss[ok])])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    resid = y - A @ coef
+    var = float(np.var(y))
+    res.update({"a": float(math.exp(coef[0])), "b": float(coef[1]), "c": float(coef[2]),
+                "rms": float(np.sqrt(np.mean(resid ** 2))),
+                "r2": float(1.0 - np.mean(resid ** 2) / var) if var > 0 else math.nan})
+    return res
 
 
 # ---------------------------------------------------------------------------- the bouncing regime

@@ -11,9 +11,10 @@ though in principle possible".  Here (`bumpyline.dynamics`):
 * the predicted theta_BC: the period-1 orbit of the section map, followed up in sin theta by
   Newton continuation, until it loses stability (a Floquet multiplier leaves the unit circle)
   or ceases to exist, bisected to 1/16 of the grid step; beside it theta_BC measured as the
-  first sin theta of the grid whose run is in regime C (the package's analysis of the runs
-  of the diagram, or of a grid of step 0.01 for the points of the table only), for
-  Phi = 1.5-4 and e_n = 0.4-0.8.
+  first sin theta of the grid where the phase search's B/C criterion holds
+  (`bumpyline.phase.PlateauOnset`, applied to each run of the diagram, or of a grid of step
+  0.01 for the points of the table only, as a one-launch point), for Phi = 1.5-4 and
+  e_n = 0.4-0.8.
 
 All runs go through `bumpyline.sweep.run_scenarios` (the Runner's store); the orbits are
 short runs of one pitch each, not stored.
@@ -32,7 +33,7 @@ OUTPUTS = ("beyond_bifurcation",)
 TITLE = "Beyond the paper: bifurcation diagram and predicted theta_BC"
 CAPTION = ("Section v_x of the last line balls of long runs against sin theta (epsilon = 0, "
            "mu = 0.13, hybrid integrator); the predicted theta_BC (loss of the period-1 orbit) "
-           "and the measured one (first regime C of the grid).")
+           "and the measured one (the phase search's plateau criterion on the grid).")
 PAPER = ("The paper sees periodic motion in mid-region B (same impact angles on every line "
          "ball, its Fig. 7) and gives no theory of theta_BC for e_n > 0 (sec. V).")
 CLAIMS = ()
@@ -95,6 +96,7 @@ def data(quick: bool = False, runner=None) -> dict:
                 except dynamics.OrbitError as exc:
                     p, how, mm = math.nan, f"no orbit: {exc}", np.array([])
                 table.append({"phi": phi, "e_n": e_n, "measured": measured, "predicted": p,
+                              "first_c": b.first_c,
                               "how": how, "period1_end": _period1_end(b),
                               "windows": [(float(x), int(k)) for x, k, reg in
                                           zip(b.sin_theta, b.period, b.regime)
@@ -151,7 +153,7 @@ def plot(data: dict, ax=None):
             a.plot(meas[sel], pred[sel], "o", label=f"Φ = {phi:g}")
         lim = [0, np.nanmax(np.concatenate([meas, pred, [0.1]])) * 1.05]
         a.plot(lim, lim, "k-", lw=0.6)
-        a.set_xlabel("sin θ_BC measured (first regime C)")
+        a.set_xlabel("sin θ_BC measured (plateau criterion)")
         a.set_ylabel("sin θ where the period-1 orbit is lost")
         a.legend(fontsize=7)
     fig.tight_layout()
@@ -181,8 +183,9 @@ def measured(data: dict) -> list[str]:
         m, p = row["measured"], row["predicted"]
         ratio = p / m if math.isfinite(m) and math.isfinite(p) and m > 0 else math.nan
         win = ", ".join(f"{x:g} (period {k})" for x, k in row["windows"])
+        fc = row.get("first_c", math.nan)
         lines.append(f"Phi = {row['phi']:g}, e_n = {row['e_n']:g}: sin theta_BC measured "
-                     f"{m:.4g}, period-1 orbit lost at {p:.4g} ({row['how']}), ratio "
+                     f"{m:.4g} (plateau criterion; first regime C at {fc:.4g}), period-1 orbit lost at {p:.4g} ({row['how']}), ratio "
                      f"{ratio:.3g}; long runs period 1 up to {row['period1_end']:.4g}"
                      + (f"; periodic windows above it at {win}" if win else "") + ".")
     return lines
