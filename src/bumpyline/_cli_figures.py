@@ -322,15 +322,17 @@ def register(subparsers) -> None:
                         "report3d.html; docs/plane.md)")
     p.add_argument("--beyond", action="store_true",
                    help="also the long studies beyond the paper (the return map: bifurcation "
-                        "diagrams and theta_BC predicted from the periodic orbit)")
+                        "diagrams and theta_BC predicted from the periodic orbit; the "
+                        "bouncing regime; the braking of a fast ball)")
     _exec_options(p)
     p.set_defaults(func=_cmd_reproduce)
 
     f = subparsers.add_parser("figure", help="regenerate one figure of the paper",
                               description="Regenerate one figure: 2 ... 14 (3 and 11 make both "
-                                          "panels), kn, dt or bifurcation (the studies beyond the "
-                                          "paper).")
-    f.add_argument("number", help="the figure: 2 ... 14, 3a, 11b, kn, dt, bifurcation")
+                                          "panels), kn, dt, bifurcation, bouncing or braking (the "
+                                          "studies beyond the paper).")
+    f.add_argument("number", help="the figure: 2 ... 14, 3a, 11b, kn, dt, bifurcation, "
+                   "bouncing, braking")
     f.add_argument("--out", required=True, metavar="DIR", help="output directory")
     f.add_argument("--quick", action="store_true", help="coarse grids and short runs")
     _exec_options(f)

@@ -1076,8 +1076,9 @@ class Bouncing:
     saturation : list of list of dict
         [i][j]: `saturation` of inclination i, check j, with ``termination``, ``distance``
         (m travelled), ``line_balls`` passed, ``energy_error`` (relative error of the energy
-        books), ``impacts_per_line_ball`` of the last half and ``gamma`` (the median impact
-        angle of the last half, rad).
+        books), ``gain_fraction`` (``gain`` over g sin theta), ``gain_by_quarter`` (the same
+        over each quarter of the run), ``impacts_per_line_ball`` of the last half and
+        ``gamma`` (the median impact angle of the last half, rad).
     profiles : list of list of (ndarray, ndarray)
         [i][j]: v_x (m/s) against distance x (m), bin means over `BOUNCE_PROFILE_POINTS` equal
         stretches of line.
@@ -1147,6 +1148,19 @@ class Bouncing:
                      f"{self.line_balls} line balls", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")
         return ax
+
+
+def _gain_by_quarter(x: np.ndarray, vx: np.ndarray, pull: float) -> list[float]:
+    """d(v_x^2 / 2) / dx over each quarter of the run, in units of the pull g sin theta: a
+    fraction that falls towards 0 along the run announces a saturation, a constant one a
+    speed growing as sqrt(distance)."""
+    out = []
+    for q in range(4):
+        sel = (x >= 0.25 * q * x[-1]) & (x <= 0.25 * (q + 1) * x[-1])
+        ok = pull > 0 and sel.sum() >= 3 and np.ptp(x[sel]) > 0
+        out.append(float(np.polyfit(x[sel], 0.5 * vx[sel] ** 2, 1)[0] / pull) if ok
+                   else math.nan)
+    return out
 
 
 def _profile(x: np.ndarray, vx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -1246,6 +1260,7 @@ def bouncing(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 1
                           "energy_error": row.get("energy_error"),
                           "gain_fraction": s["gain"] / (sc.g * sc.sin_theta)
                           if sc.sin_theta > 0 else math.nan,
+                          "gain_by_quarter": _gain_by_quarter(x, w["vx"], sc.g * sc.sin_theta),
                           "impacts_per_line_ball": len(late) / max(half_ball, 1.0),
                           "gamma": float(np.median(late["gamma"])) if len(late)
                           else math.nan})

@@ -45,6 +45,8 @@ FIGURES = {
     "kn": "beyond_kn",
     "dt": "beyond_dt",
     "bifurcation": "beyond_bifurcation",
+    "bouncing": "beyond_bouncing",
+    "braking": "beyond_braking",
 }
 #: The 3D study (`bumpyline reproduce --3d`; docs/plane.md, "The 3D study"): key -> module
 FIGURES_3D = {
@@ -57,12 +59,13 @@ FIGURES_3D = {
     "3d-animation": "plane_animation",
 }
 PAPER_FIGURES = tuple(k for k in FIGURES if k.isdigit())
-BEYOND = ("kn", "dt", "bifurcation")
+BEYOND = ("kn", "dt", "bifurcation", "bouncing", "braking")
 #: Studies beyond the paper that `bumpyline reproduce` builds only with --beyond (long).
-LONG_STUDIES = ("bifurcation",)
+LONG_STUDIES = ("bifurcation", "bouncing", "braking")
 
 _ALIASES = {"3a": "3", "3b": "3", "11a": "11", "11b": "11", "beyond_kn": "kn",
-            "beyond_dt": "dt", "k_n": "kn", "beyond_bifurcation": "bifurcation"}
+            "beyond_dt": "dt", "k_n": "kn", "beyond_bifurcation": "bifurcation",
+            "beyond_bouncing": "bouncing", "beyond_braking": "braking"}
 
 
 def keys() -> tuple[str, ...]:

@@ -121,8 +121,9 @@ def measured(data: dict) -> list[str]:
                 parts.append(f"{c}: " + (f"saturates at {s['speed']:.3g} m/s" if s["saturated"]
                                          else f"does not saturate up to {s['end_speed']:.3g} m/s")
                              + f" (rise over the last half {s['rise']:+.3g} +- "
-                             f"{s['rise_error']:.2g} m/s, {s['gain_fraction']:.2f} of g sin "
-                             f"theta left, {s['distance']:.0f} m)")
+                             f"{s['rise_error']:.2g} m/s; d(v_x^2/2)/dx over the four "
+                             "quarters " + "/".join(f"{g:.2f}" for g in s["gain_by_quarter"])
+                             + f" of g sin theta; {s['distance']:.0f} m)")
             lines.append(f"Phi = {phi:g}, e_n = {b.base.e_n:g}, sin theta = {x:g}: "
                          + "; ".join(parts) + ".")
         law = b.law
