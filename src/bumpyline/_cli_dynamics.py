@@ -1,5 +1,6 @@
 """The `bumpyline dynamics` subcommand: the section map's periodic orbit, the largest Lyapunov
-exponent, the bifurcation diagram and the braking of a fast ball (`bumpyline.dynamics`).
+exponent, the bifurcation diagram, the braking of a fast ball and the bouncing regime
+(`bumpyline.dynamics`).
 
 `register(subparsers)` adds it to the `bumpyline` parser.  Bad input, and a point where no
 periodic orbit exists, raise `ParameterError` (`bumpyline.dynamics.OrbitError`), which
@@ -259,7 +260,8 @@ def _bouncing(args) -> int:
 
 
 def register(subparsers) -> None:
-    """Add `dynamics` (orbit, lyapunov, bifurcation, braking) to the `bumpyline` subcommands."""
+    """Add `dynamics` (orbit, lyapunov, bifurcation, braking, bouncing) to the `bumpyline`
+    subcommands."""
     d = subparsers.add_parser(
         "dynamics", help="the section map: periodic orbits, Lyapunov exponents, bifurcations",
         description="The ball-to-ball return map (docs/dynamics.md): the state each time the "

@@ -1,5 +1,6 @@
 """The ball-to-ball return map: periodic orbits, their Floquet multipliers, the largest
-Lyapunov exponent and the bifurcation diagram (the paper's open questions, sec. V).
+Lyapunov exponent and the bifurcation diagram; the braking of a fast ball and the bouncing
+regime (the paper's open questions, sec. V).
 
 The *section* is the state of the ball each time its centre passes above the top of a line
 ball, downhill: s = (v_x, v_y, omega, height), with height = y - (R + r) (negative: the ball
