@@ -34,7 +34,7 @@ CLAIMS = ()
 
 PHI = 2.25
 E_N = 0.7
-SIN_THETAS = (0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10)
+SIN_THETAS = (0.03, 0.04, 0.05, 0.06, 0.08, 0.10)
 FACTORS = (1.5, 2, 2.5, 3, 4, 5, 6, 8, 10, 12, 15, 20)
 #: The inclination whose impacts are drawn
 SHOWN = 0.04
