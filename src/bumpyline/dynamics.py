@@ -792,7 +792,7 @@ class Braking:
     regime : list of list of str
     law : list of dict               per inclination, the fit distance = a (factor - 1)^b,
                                      in line-ball pitches ("a", "b", "points")
-    mechanism : list of list         [i][j]: where the impacts fall (`braking_mechanism`) for
+    mechanism : list of list         `[i][j]`: where the impacts fall (`braking_mechanism`) for
                                      a launch that brakes, None otherwise
     global_law : dict                one law for every braked launch (`fit_braking_law`)
     """
@@ -1075,13 +1075,13 @@ class Bouncing:
     checks : tuple of str
         "base" first, then the checks (`BOUNCE_CHECKS`).
     saturation : list of list of dict
-        [i][j]: `saturation` of inclination i, check j, with ``termination``, ``distance``
+        `[i][j]`: `saturation` of inclination i, check j, with ``termination``, ``distance``
         (m travelled), ``line_balls`` passed, ``energy_error`` (relative error of the energy
         books), ``gain_fraction`` (``gain`` over g sin theta), ``gain_by_quarter`` (the same
         over each quarter of the run), ``impacts_per_line_ball`` of the last half and
         ``gamma`` (the median impact angle of the last half, rad).
     profiles : list of list of (ndarray, ndarray)
-        [i][j]: v_x (m/s) against distance x (m), bin means over `BOUNCE_PROFILE_POINTS` equal
+        `[i][j]`: v_x (m/s) against distance x (m), bin means over `BOUNCE_PROFILE_POINTS` equal
         stretches of line.
     law : dict
         The scaling with sin theta of the speed at the end of the base runs,
