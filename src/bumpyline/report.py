@@ -851,7 +851,8 @@ def _beyond_return_map(doc, data: Mapping[str, Any]) -> None:
           "orbit of the section map (the state above each line-ball top) is followed up in "
           "sin theta by Newton continuation until it loses stability or ceases to exist "
           "(docs/dynamics.md); theta_BC measured is the first inclination of the diagram's grid "
-          "whose long run is in regime C.")
+          "where the phase search's B/C criterion (bumpyline.phase.PlateauOnset) holds for its "
+          "long run.")
     rows = []
     for row in data["table"]:
         m, p = row["measured"], row["predicted"]
