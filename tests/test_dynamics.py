@@ -302,6 +302,135 @@ def test_braking_refuses_a_point_without_steady_motion():
         D.braking(Scenario(sin_theta=0.01, vx0=0.05), [0.01], factors=(2,), line_balls=20)
 
 
+# ---- the bouncing regime
+def test_saturation_criterion_on_profiles_with_a_known_answer():
+    rng = np.random.default_rng(1)
+    x = np.linspace(0.0, 1000.0, 20000)
+    # a speed that has levelled off at 7 m/s, with window-to-window scatter
+    flat = 7.0 + 0.3 * rng.standard_normal(len(x))
+    s = D.saturation(x, flat)
+    assert s["saturated"] and s["speed"] == pytest.approx(7.0, abs=0.02)
+    # a ball sliding freely with a fifth of gravity's pull: v^2 = 2 a x, never levels off
+    a = 0.2 * 9.81 * 0.25
+    slide = np.sqrt(2 * a * x) + 0.3 * rng.standard_normal(len(x))
+    s = D.saturation(x, slide)
+    assert not s["saturated"]
+    assert s["end_speed"] == pytest.approx(math.sqrt(2 * a * 1000.0), rel=0.02)
+    assert s["gain"] == pytest.approx(a, rel=0.05)  # d(v^2/2)/dx
+    with pytest.raises(D.OrbitError, match="Too short"):
+        D.saturation(x[:5], flat[:5])
+
+
+def test_a_long_bouncing_run_creates_no_energy(tmp_path):
+    base = Scenario(phi=2.25, e_n=0.5, integrator="gear")
+    b = D.bouncing(base, [0.3], line_balls=3000, checks=(), workers=1,
+                   store=str(tmp_path / "runs.sqlite"))
+    s = b.saturation[0][0]
+    # the runaway stop is lifted: the ball reaches its last line ball (it would stop as a
+    # runaway long before with the default run controls)
+    assert s["termination"] == "line_balls" and s["line_balls"] == 3000
+    assert simulate(dataclasses.replace(base, sin_theta=0.3, line_balls=3000)).termination \
+        == "runaway"
+    # energy: the books balance, and the speed stays below that of a free slide (no energy
+    # created: the collisions only take)
+    assert s["energy_error"] < 1e-2
+    x, v = b.profiles[0][0]
+    assert np.all(v[1:] ** 2 <= 0.3 ** 2 + 2 * 9.81 * 0.3 * x[1:] * 1.001)
+    assert 0 < s["gain_fraction"] < 1
+    assert not s["saturated"]
+
+
+def test_below_theta_bc_the_bouncing_study_finds_the_steady_state(tmp_path):
+    base = Scenario(sin_theta=0.06, e_n=0.3, integrator="hybrid")
+    b = D.bouncing(base, [0.06], line_balls=400, checks=("dt/2",), workers=1,
+                   store=str(tmp_path / "runs.sqlite"))
+    vbar = D.find_orbit(base).mean_velocity
+    for s in b.saturation[0]:
+        assert s["saturated"]
+        assert s["speed"] == pytest.approx(vbar, rel=0.05)
+    assert b.robust.tolist() == [True]
+    d = b.to_dict()
+    assert d["checks"] == ["base", "dt/2"] and d["saturation"][0][0]["saturated"] is True
+
+
+def test_bouncing_checks_change_what_they_say():
+    base = Scenario(phi=2.25)
+    half = D._bounce_variant(base, "dt/2")
+    stiff = D._bounce_variant(base, "k_n x10")
+    assert half.timestep == pytest.approx(0.5 * base.timestep)
+    assert stiff.k_n == 10 * base.k_n and stiff.e_n == base.e_n
+    # same e_n, ten times the stiffness: the collision ten-to-the-half times shorter, and dt
+    # (derived from it and the damping time) shorter with it
+    assert stiff.collision_time == pytest.approx(base.collision_time / math.sqrt(10), rel=1e-9)
+    assert stiff.timestep < 0.5 * base.timestep
+
+
+@pytest.mark.parametrize("args, word", [
+    (("dynamics", "bouncing", "--sin-thetas", "1.5"), "'sin_theta'"),
+    (("dynamics", "bouncing", "--checks", "dt/3"), "'checks'"),
+    (("dynamics", "bouncing", "--line-balls", "10"), "'line_balls'"),
+])
+def test_bouncing_bad_input_is_one_line_and_exit_2(args, word):
+    p = bumpyline(*args)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
+
+
+# ---- the braking mechanism
+def test_fit_braking_law_recovers_a_known_law():
+    s = np.array([0.02, 0.04, 0.08])
+    f = np.array([1.5, 2.0, 4.0, 8.0])
+    d = 3.0 * (f[None, :] - 1.0) ** 1.3 * s[:, None] ** -0.5
+    d[0, 3] = np.nan  # a launch that runs away takes no part
+    law = D.fit_braking_law(s, f, d)
+    assert law["points"] == 11
+    assert law["a"] == pytest.approx(3.0, rel=1e-9) and law["b"] == pytest.approx(1.3)
+    assert law["c"] == pytest.approx(-0.5) and law["rms"] < 1e-9 and law["r2"] > 0.999999
+    assert math.isnan(D.fit_braking_law(s[:1], f[:2], d[:1, :2])["a"])
+
+
+def test_a_braking_launch_ends_settled_at_the_steady_velocity_and_brakes_by_hard_impacts(
+        tmp_path):
+    base = Scenario(sin_theta=0.06, e_n=0.3, integrator="hybrid")
+    store = str(tmp_path / "runs.sqlite")
+    b = D.braking(base, [0.06], factors=(4.0,), line_balls=300, store=store, workers=1)
+    assert b.regime[0] == ["B"]
+    launch = dataclasses.replace(base, line_balls=300, vx0=4.0 * b.steady_velocity[0])
+    run = simulate(launch)
+    # it ends settled, at the v̄ of the ball's own launch
+    assert run.steady and run.mean_velocity == pytest.approx(b.steady_velocity[0], rel=0.03)
+    m = b.mechanism[0][0]
+    tr, st = m["transient"], m["steady"]
+    assert tr["impacts"] > 0 and st["impacts"] > 0
+    assert tr["impacts"] + st["impacts"] == len(run.impacts)
+    width = np.diff(D.GAMMA_BINS)
+    for part in (tr, st):
+        assert float(np.sum(np.asarray(part["density"]) * width)) == pytest.approx(1.0)
+    # the braking impacts are harder than the steady state's: their mean normal speed is
+    # larger (1.8 times here, at a launch of 4 v̄)
+    assert tr["mean_abs_v_n"] > 1.5 * st["mean_abs_v_n"]
+    assert len(m["flights"]["line_ball"]) == tr["impacts"]
+    json_safe = b.to_dict()["mechanism"][0][0]
+    assert json_safe["transient"]["impacts"] == tr["impacts"]
+
+
+def test_bifurcation_measures_theta_bc_with_the_phase_search_criterion(tmp_path):
+    from bumpyline.phase import PhasePoint, PlateauOnset
+    from bumpyline.sweep import run_scenarios
+
+    base = Scenario(phi=2.25, e_n=0.7, integrator="hybrid")
+    grid = [0.06, 0.3]
+    b = D.bifurcation(base, grid, line_balls=300, last=60, store=str(tmp_path / "s.sqlite"),
+                      workers=1)
+    rows = run_scenarios([dataclasses.replace(base, sin_theta=s, line_balls=300, section=True)
+                          for s in grid], store=str(tmp_path / "s.sqlite"), workers=1)
+    want = [PlateauOnset()(PhasePoint.from_summaries(s, [base.vx0], [r]))
+            for s, r in zip(grid, rows)]
+    assert b.plateau.tolist() == want == [False, True]
+    assert b.measured_sin_theta_bc == 0.3
+    assert b.to_dict()["plateau"] == [False, True]
+
+
 # ------------------------------------------------------------------ coexisting states
 def test_basins_a_launch_at_the_steady_velocity_reaches_the_steady_state(tmp_path):
     """A launch at v̄ of the slow launch is classified "the steady state"; the reference itself

@@ -1,5 +1,6 @@
 """The `bumpyline dynamics` subcommand: the section map's periodic orbit, the largest Lyapunov
-exponent, the bifurcation diagram and the braking of a fast ball (`bumpyline.dynamics`).
+exponent, the bifurcation diagram, the braking of a fast ball and the bouncing regime
+(`bumpyline.dynamics`).
 
 `register(subparsers)` adds it to the `bumpyline` parser.  Bad input, and a point where no
 periodic orbit exists, raise `ParameterError` (`bumpyline.dynamics.OrbitError`), which
@@ -152,7 +153,8 @@ def _bifurcation(args) -> int:
     for x, reg, per, mv, vx in zip(b.sin_theta, b.regime, b.period, b.mean_velocity, b.v_x):
         span = f"{vx.min():.5g} .. {vx.max():.5g}" if len(vx) else "-"
         print(f" {x:9.5g}  {reg:^6}  {per if per else '-':>6}  {mv:9.5g}  {span}")
-    print(f"theta_BC measured (first regime C): sin = {b.measured_sin_theta_bc:.5g}")
+    print(f"theta_BC measured (the phase search's plateau criterion): sin = "
+          f"{b.measured_sin_theta_bc:.5g}; first regime C: sin = {b.first_c:.5g}")
     if pred is not None:
         print(f"period-1 orbit lost ({pred.how}): sin = {pred.sin_theta_bc:.5g} "
               f"(bracket {pred.bracket[0]:.5g} .. {pred.bracket[1]:.5g})")
@@ -209,8 +211,57 @@ def _braking(args) -> int:
     return 0
 
 
+# ---- the bouncing regime
+def _bouncing(args) -> int:
+    from . import dynamics
+
+    check_workers(args.workers)
+    if args.line_balls is None:
+        args.line_balls = 100_000
+    s = scenario_from_args(args)
+    checks = [c.strip() for c in args.checks.split(",") if c.strip()] if args.checks else []
+    b = dynamics.bouncing(s, _floats(args.sin_thetas, "--sin-thetas"), line_balls=s.line_balls,
+                          checks=checks,
+                          max_time=s.max_time if args.max_time is not None else 3000.0,
+                          store=args.store,
+                          workers=args.workers, progress=None)
+    if args.plot:
+        from .plotting import pyplot
+
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        b.plot(ax)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=150)
+        plt.close(fig)
+    if args.json:
+        out = b.to_dict()
+        if not args.profiles:
+            out.pop("profiles")
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: {b.line_balls} line "
+          "balls, runaway stop lifted; saturated: the rise of v_x over the last half within "
+          "2 errors or 2 % of its mean (docs/dynamics.md)")
+    print(" sin_theta  check     end      v_x last half  rise +- error (m/s)  gain/(g sin)  "
+          "verdict")
+    for i, x in enumerate(b.sin_theta):
+        for j, c in enumerate(b.checks):
+            r = b.saturation[i][j]
+            print(f" {x:9.4g}  {c:8}  {r['termination']:10} {r['speed']:8.4g}  "
+                  f"{r['rise']:+9.3g} +- {r['rise_error']:<8.2g}  {r['gain_fraction']:8.3f}  "
+                  + (f"saturates at {r['speed']:.4g} m/s" if r["saturated"]
+                     else f"does not saturate up to {r['end_speed']:.4g} m/s"))
+    law = b.law
+    if math.isfinite(law["A"]):
+        print(f"scaling ({law['kind']}, {law['points']} points): v = {law['A']:.4g} "
+              f"(sin theta)^{law['b']:.3g} m/s, rms log residual {law['rms']:.2g}")
+    return 0
+
+
 def register(subparsers) -> None:
-    """Add `dynamics` (orbit, lyapunov, bifurcation, braking) to the `bumpyline` subcommands."""
+    """Add `dynamics` (orbit, lyapunov, bifurcation, braking, bouncing) to the `bumpyline`
+    subcommands."""
     d = subparsers.add_parser(
         "dynamics", help="the section map: periodic orbits, Lyapunov exponents, bifurcations",
         description="The ball-to-ball return map (docs/dynamics.md): the state each time the "
@@ -269,6 +320,18 @@ def register(subparsers) -> None:
     br.add_argument("--json", action="store_true", help="print one JSON object")
     br.add_argument("--plot", metavar="FILE.png", help="distance to the steady state")
     br.set_defaults(func=_braking)
+    bo = sub.add_parser("bouncing", help="does a bouncing ball (above theta_BC) saturate?")
+    add_scenario_options(bo)
+    bo.add_argument("--sin-thetas", default="0.25,0.3",
+                    help="inclinations above theta_BC, comma-separated (0.25,0.3)")
+    bo.add_argument("--checks", default="dt/2,k_n x10",
+                    help="checks beside the base run: dt/2, k_n x10 (comma-separated; '' none)")
+    bo.add_argument("--store", default=None, help="store of the runs (default: temporary)")
+    bo.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    bo.add_argument("--json", action="store_true", help="print one JSON object")
+    bo.add_argument("--profiles", action="store_true", help="with --json: the v_x(x) profiles")
+    bo.add_argument("--plot", metavar="FILE.png", help="v_x against distance")
+    bo.set_defaults(func=_bouncing)
     _register_coexisting(sub)
 
 

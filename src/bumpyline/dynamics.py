@@ -1,5 +1,7 @@
 """The ball-to-ball return map: periodic orbits, their Floquet multipliers, the largest
-Lyapunov exponent and the bifurcation diagram (the paper's open questions, sec. V).
+Lyapunov exponent and the bifurcation diagram; the braking of a fast ball and the bouncing
+regime; the basins of coexisting states and the stop and start of a ball (the paper's open
+questions, sec. V).
 
 The *section* is the state of the ball each time its centre passes above the top of a line
 ball, downhill: s = (v_x, v_y, omega, height), with height = y - (R + r) (negative: the ball
@@ -35,7 +37,9 @@ from .scenario import ParameterError, Scenario, check_int, check_real
 __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "state_scale",
            "PeriodicOrbit", "find_orbit", "detect_period", "convergence_rate",
            "lyapunov_exponent", "LyapunovResult", "ball_lyapunov", "Bifurcation",
-           "bifurcation", "predict_theta_bc", "ThetaBC", "Braking", "braking"]
+           "bifurcation", "predict_theta_bc", "ThetaBC", "Braking", "braking",
+           "braking_mechanism", "fit_braking_law", "GAMMA_BINS",
+           "Bouncing", "bouncing", "saturation", "BOUNCE_CHECKS", "BOUNCE_RUNAWAY_FLIGHT"]
 
 #: The components of a section state, in order (units m/s, m/s, rad/s, m).
 STATE_NAMES = ("v_x", "v_y", "omega", "height")
@@ -512,6 +516,10 @@ class Bifurcation:
     period : ndarray (n,) int
         The detected period of the last passages (0: none up to `max_period`, i.e. aperiodic
         at the scaled tolerance `PERIODIC_TOL`, or too few passages).
+    plateau : ndarray (n,) bool
+        The phase search's B/C criterion (`bumpyline.phase.PlateauOnset`, default threshold)
+        applied to each run as a one-launch point: the settled run flies over whole line
+        balls late in its steady part, or it is in regime C.
     """
 
     base: Scenario
@@ -522,10 +530,22 @@ class Bifurcation:
     period: np.ndarray
     line_balls: int
     last: int
+    plateau: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def measured_sin_theta_bc(self) -> float:
-        """The smallest sin theta of the grid in regime C (NaN if none): theta_BC measured."""
+        """theta_BC measured: the smallest sin theta of the grid where the phase search's
+        criterion (`plateau`, `bumpyline.phase.PlateauOnset`) holds; NaN if none.  Without
+        `plateau` (an older result), the first run in regime C."""
+        if len(self.plateau) == len(self.sin_theta):
+            c = [s for s, p in zip(self.sin_theta, self.plateau) if p]
+        else:
+            c = [s for s, r in zip(self.sin_theta, self.regime) if r == "C"]
+        return float(min(c)) if c else math.nan
+
+    @property
+    def first_c(self) -> float:
+        """The smallest sin theta of the grid whose run is in regime C (NaN if none)."""
         c = [s for s, r in zip(self.sin_theta, self.regime) if r == "C"]
         return float(min(c)) if c else math.nan
 
@@ -535,8 +555,10 @@ class Bifurcation:
                                   for v in self.mean_velocity],
                 "period": self.period.tolist(), "v_x": [v.tolist() for v in self.v_x],
                 "line_balls": self.line_balls, "last": self.last,
+                "plateau": [bool(p) for p in self.plateau],
                 "measured_sin_theta_bc": (None if math.isnan(self.measured_sin_theta_bc)
-                                          else self.measured_sin_theta_bc)}
+                                          else self.measured_sin_theta_bc),
+                "first_c": None if math.isnan(self.first_c) else self.first_c}
 
     def plot(self, ax=None):
         """Section v_x against sin theta (points), v̄ (line); returns the axes."""
@@ -549,7 +571,7 @@ class Bifurcation:
         ax.plot(self.sin_theta, self.mean_velocity, "-", color="C1", lw=0.8, label="v̄")
         if math.isfinite(self.measured_sin_theta_bc):
             ax.axvline(self.measured_sin_theta_bc, color="C3", lw=0.8, ls="--",
-                       label="first regime C")
+                       label="θ_BC (plateau criterion)")
         ax.set_xlabel("sin θ")
         ax.set_ylabel("section v_x (m/s)")
         ax.set_title(f"Φ = {self.base.phi:g}, e_n = {self.base.e_n:g}: last {self.last} "
@@ -625,9 +647,14 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
             tmp.cleanup()
     mv = np.array([r["mean_velocity"] if r["regime"] == "B" and r["mean_velocity"] is not None
                    else math.nan for r in rows], dtype=float)
+    from .phase import PhasePoint, PlateauOnset
+
+    onset = PlateauOnset()
+    plateau = np.array([onset(PhasePoint.from_summaries(float(s), [sc.vx0], [r]))
+                        for s, sc, r in zip(grid, scenarios, rows)], dtype=bool)
     return Bifurcation(base=base, sin_theta=grid, v_x=vxs, regime=[r["regime"] for r in rows],
                        mean_velocity=mv, period=np.array(periods, dtype=int),
-                       line_balls=line_balls, last=last)
+                       line_balls=line_balls, last=last, plateau=plateau)
 
 
 # ---------------------------------------------------------------------------- theta_BC
@@ -766,6 +793,9 @@ class Braking:
     regime : list of list of str
     law : list of dict               per inclination, the fit distance = a (factor - 1)^b,
                                      in line-ball pitches ("a", "b", "points")
+    mechanism : list of list         `[i][j]`: where the impacts fall (`braking_mechanism`) for
+                                     a launch that brakes, None otherwise
+    global_law : dict                one law for every braked launch (`fit_braking_law`)
     """
 
     base: Scenario
@@ -777,6 +807,8 @@ class Braking:
     regime: list
     law: list
     tolerance: float
+    mechanism: list = field(default_factory=list, repr=False)
+    global_law: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         def clean(a):
@@ -785,7 +817,8 @@ class Braking:
                 "steady_velocity": self.steady_velocity.tolist(),
                 "factors": self.factors.tolist(), "time": clean(self.time),
                 "distance": clean(self.distance), "regime": self.regime, "law": self.law,
-                "tolerance": self.tolerance}
+                "tolerance": self.tolerance, "mechanism": self.mechanism,
+                "global_law": self.global_law}
 
 
 def braking(base: Scenario, sin_thetas: Sequence[float], *,
@@ -829,9 +862,10 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
         rows = run_scenarios(launches, store=store, workers=workers, progress=progress)
         tt = np.full((len(grid), len(fac)), math.nan)
         dd = np.full_like(tt, math.nan)
-        regimes = []
+        regimes, mech = [], []
         for i, v in enumerate(vbar):
             regimes.append([])
+            mech.append([])
             for j in range(len(fac)):
                 sc, row = launches[i * len(fac) + j], rows[i * len(fac) + j]
                 regimes[-1].append(row["regime"])
@@ -840,6 +874,10 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
                 if row["regime"] == "B" and len(hit):
                     tt[i, j] = float(w["t"][hit[0]])
                     dd[i, j] = float(w["x"][hit[0]])
+                    mech[-1].append(braking_mechanism(store.get_record(sc).impacts,
+                                                      tt[i, j], sc.pitch))
+                else:
+                    mech[-1].append(None)
     finally:
         if tmp is not None:
             store.close()
@@ -853,7 +891,400 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
         else:
             laws.append({"a": math.nan, "b": math.nan, "points": int(ok.sum())})
     return Braking(base=base, sin_theta=grid, steady_velocity=np.array(vbar), factors=fac,
-                   time=tt, distance=dd, regime=regimes, law=laws, tolerance=tolerance)
+                   time=tt, distance=dd, regime=regimes, law=laws, tolerance=tolerance,
+                   mechanism=mech, global_law=fit_braking_law(grid, fac, dd / base.pitch))
+
+
+#: Bins of the impact angle gamma (rad) of `braking_mechanism`: -pi/2 (uphill side of a line
+#: ball) to pi/2 (downhill side), 36 bins of 5 degrees.
+GAMMA_BINS = np.linspace(-0.5 * math.pi, 0.5 * math.pi, 37)
+
+
+def braking_mechanism(impacts: np.ndarray, t_steady: float, pitch: float) -> dict[str, Any]:
+    """Where the impacts of one braking launch fall, in its transient against its steady
+    state, and how its flights shorten.
+
+    Parameters
+    ----------
+    impacts : IMPACT_DTYPE array
+        The run's impact table (gamma in rad, negative on the uphill side of a line ball).
+    t_steady : float
+        The time the windowed v_x first came within the tolerance of v̄, s: impacts before it
+        are the transient's, those after it the steady state's.
+    pitch : float
+        Line-ball pitch, m.
+
+    Returns
+    -------
+    dict
+        ``transient`` and ``steady``: the number of impacts, the density of gamma on
+        `GAMMA_BINS` (1/rad), its median and the fraction of impacts on the uphill side
+        (gamma < 0), and the mean energy-relevant normal speed |v_n| (m/s); ``flights``: for
+        the transient, the line ball and the flight time (s) before every impact, with the
+        steady state's median flight time beside (``steady_flight``, s).
+    """
+    t = impacts["t"]
+    out: dict[str, Any] = {"gamma_bins": GAMMA_BINS.tolist()}
+    for name, sel in (("transient", t < t_steady), ("steady", t >= t_steady)):
+        g = impacts["gamma"][sel]
+        dens = (np.histogram(g, bins=GAMMA_BINS, density=True)[0] if len(g)
+                else np.zeros(len(GAMMA_BINS) - 1))
+        out[name] = {"impacts": int(len(g)), "density": dens.tolist(),
+                     "median_gamma": float(np.median(g)) if len(g) else None,
+                     "uphill": float(np.mean(g < 0)) if len(g) else None,
+                     "mean_abs_v_n": float(np.mean(np.abs(impacts["v_n"][sel])))
+                     if len(g) else None}
+    tr = impacts[t < t_steady]
+    st = impacts[t >= t_steady]
+    ft = st["flight_time"][st["flight_time"] > 0]
+    out["flights"] = {"line_ball": tr["line_ball"].tolist(),
+                      "flight_time": tr["flight_time"].tolist()}
+    out["steady_flight"] = float(np.median(ft)) if len(ft) else None
+    return out
+
+
+def fit_braking_law(sin_thetas: Sequence[float], factors: Sequence[float],
+                    distance: np.ndarray) -> dict[str, Any]:
+    """One law for the braking distance of every launch that brakes:
+    distance = a (factor - 1)^b (sin theta)^c line balls, by least squares in logs.
+
+    `distance` is (n inclinations, m factors), in line balls, NaN where a launch does not
+    brake.  Returns ``a``, ``b``, ``c``, ``points``, ``rms`` (the rms residual of log
+    distance: 0.7 means a factor of 2 either way) and ``r2`` (the fraction of the variance of
+    log distance the law explains); NaN with fewer than 4 points.
+    """
+    s = np.asarray(sin_thetas, dtype=float)
+    f = np.asarray(factors, dtype=float)
+    d = np.asarray(distance, dtype=float)
+    ss, ff = np.meshgrid(s, f, indexing="ij")
+    ok = np.isfinite(d) & (d > 0) & (ff > 1) & (ss > 0)
+    res = {"a": math.nan, "b": math.nan, "c": math.nan, "points": int(ok.sum()),
+           "rms": math.nan, "r2": math.nan}
+    if ok.sum() < 4:
+        return res
+    y = np.log(d[ok])
+    A = np.column_stack([np.ones(ok.sum()), np.log(ff[ok] - 1.0), np.log(ss[ok])])
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    resid = y - A @ coef
+    var = float(np.var(y))
+    res.update({"a": float(math.exp(coef[0])), "b": float(coef[1]), "c": float(coef[2]),
+                "rms": float(np.sqrt(np.mean(resid ** 2))),
+                "r2": float(1.0 - np.mean(resid ** 2) / var) if var > 0 else math.nan})
+    return res
+
+
+# ---------------------------------------------------------------------------- the bouncing regime
+#: Pitches of the runaway stop in a bouncing study: so long that no flight fires it, so the
+#: run goes on to its last line ball (the `runaway_flight` run control; docs/dynamics.md,
+#: "The bouncing regime").
+BOUNCE_RUNAWAY_FLIGHT = 1e9
+#: The checks of a bouncing study: label -> how the scenario is changed.
+BOUNCE_CHECKS = ("dt/2", "k_n x10")
+#: Points of the v_x(x) profile kept per run (bin means over equal stretches of line).
+BOUNCE_PROFILE_POINTS = 200
+
+
+def _bounce_variant(base: Scenario, label: str) -> Scenario:
+    """The scenario of one check: "base", "dt/2" (the timestep halved) or "k_n x10" (ten
+    times stiffer contacts, gamma_n and the derived dt following; an explicit dt is kept
+    only if the stiffer contact still allows it)."""
+    if label == "base":
+        return base
+    if label == "dt/2":
+        return dataclasses.replace(base, dt=0.5 * base.timestep)
+    if label == "k_n x10":
+        stiff = dataclasses.replace(base, k_n=10.0 * base.k_n, dt=None)
+        return stiff if base.dt is None else dataclasses.replace(
+            stiff, dt=min(base.dt, stiff.timestep))
+    raise ParameterError(f"The 'checks' parameter of bouncing must name checks among "
+                         f"{BOUNCE_CHECKS}. Got {label!r} instead.")
+
+
+def saturation(x: np.ndarray, vx: np.ndarray, *, blocks: int = 10, rtol: float = 0.02,
+               nsigma: float = 2.0) -> dict[str, Any]:
+    """Whether v_x(x) has stopped rising: the criterion of the bouncing study, fixed before
+    any run was looked at (docs/dynamics.md, "The bouncing regime").
+
+    The last half of the run (x from x_end / 2 to x_end) is cut into `blocks` equal stretches
+    of line; a straight line is fitted to the block means of v_x against x, and its rise over
+    the last half, slope x (x_end / 2), is set against its standard error (from the scatter of
+    the block means about the line).  **Saturated** when the rise is below `nsigma` errors or
+    below `rtol` of the mean speed of the last half.  The saturation speed is then the mean
+    v_x of the last half.
+
+    Parameters
+    ----------
+    x, vx : arrays
+        Windowed position (m) and v_x (m/s) of a run, in time order.
+    blocks : int, default 10
+        In [3, 1000].
+    rtol : float, default 0.02
+        Relative rise still counted as flat, in [0, 1).
+    nsigma : float, default 2.0
+        Errors still counted as flat, in [0, 100].
+
+    Returns
+    -------
+    dict
+        ``saturated``, ``speed`` (mean v_x of the last half, m/s), ``end_speed`` (the last
+        block's mean, m/s), ``rise`` and ``rise_error`` (m/s), ``slope`` (1/s: d v_x / dx),
+        ``gain`` (the rise of v_x^2 / 2 over the last half per metre, over g sin theta: the
+        fraction of gravity's pull the collisions leave, to be multiplied by g sin theta by
+        the caller; here the raw d(v_x^2/2)/dx in m/s^2).
+    """
+    own = "saturation"
+    blocks = check_int(own, "blocks", blocks, 3, 1000)
+    rtol = check_real(own, "rtol", rtol, 0, 1, hi_open=True)
+    nsigma = check_real(own, "nsigma", nsigma, 0, 100)
+    x = np.asarray(x, dtype=float)
+    vx = np.asarray(vx, dtype=float)
+    if len(x) < 2 * blocks or not (x[-1] > x[0]):
+        raise OrbitError(f"Too short a run to judge saturation ({len(x)} windows, up to "
+                         f"x = {x[-1] if len(x) else 0:.3g} m): run more line balls.")
+    half = 0.5 * (x[0] + x[-1])
+    edges = np.linspace(half, x[-1], blocks + 1)
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, -1, blocks - 1)
+    keep = x >= half
+    bx = np.array([x[keep & (idx == b)].mean() if np.any(keep & (idx == b)) else np.nan
+                   for b in range(blocks)])
+    bv = np.array([vx[keep & (idx == b)].mean() if np.any(keep & (idx == b)) else np.nan
+                   for b in range(blocks)])
+    ok = np.isfinite(bx) & np.isfinite(bv)
+    if ok.sum() < 3:
+        raise OrbitError("Too few windows in the last half of the run to judge saturation.")
+    bx, bv = bx[ok], bv[ok]
+    (slope, icpt), cov = np.polyfit(bx, bv, 1, cov="unscaled")
+    resid = bv - (slope * bx + icpt)
+    dof = max(len(bx) - 2, 1)
+    s2 = float(resid @ resid) / dof
+    slope_err = math.sqrt(max(cov[0, 0] * s2, 0.0))
+    length = x[-1] - half
+    rise, rise_err = float(slope * length), float(slope_err * length)
+    speed = float(vx[keep].mean())
+    v2 = np.polyfit(bx, 0.5 * bv ** 2, 1)[0]
+    return {"saturated": bool(abs(rise) <= nsigma * rise_err or abs(rise) <= rtol * abs(speed)),
+            "speed": speed, "end_speed": float(bv[-1]), "rise": rise, "rise_error": rise_err,
+            "slope": float(slope), "gain": float(v2)}
+
+
+@dataclass(frozen=True)
+class Bouncing:
+    """Does a bouncing ball (above theta_BC) reach a steady state?  Long runs with the
+    runaway stop lifted, each with its checks (the timestep halved, k_n x 10).
+
+    sin_theta : ndarray (n,)
+    checks : tuple of str
+        "base" first, then the checks (`BOUNCE_CHECKS`).
+    saturation : list of list of dict
+        `[i][j]`: `saturation` of inclination i, check j, with ``termination``, ``distance``
+        (m travelled), ``line_balls`` passed, ``energy_error`` (relative error of the energy
+        books), ``gain_fraction`` (``gain`` over g sin theta), ``gain_by_quarter`` (the same
+        over each quarter of the run), ``impacts_per_line_ball`` of the last half and
+        ``gamma`` (the median impact angle of the last half, rad).
+    profiles : list of list of (ndarray, ndarray)
+        `[i][j]`: v_x (m/s) against distance x (m), bin means over `BOUNCE_PROFILE_POINTS` equal
+        stretches of line.
+    law : dict
+        The scaling with sin theta of the speed at the end of the base runs,
+        v = A (sin theta)^b (``A`` m/s, ``b``, ``points``, ``rms`` of the log residuals),
+        fitted on the saturated runs if at least two saturate ("saturated"), else on the end
+        speeds ("end speed").
+    line_balls : int
+    """
+
+    base: Scenario
+    sin_theta: np.ndarray
+    checks: tuple
+    saturation: list
+    profiles: list = field(repr=False)
+    law: dict
+    line_balls: int
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """(n, m) bool: the criterion's verdict per inclination and check."""
+        return np.array([[s["saturated"] for s in row] for row in self.saturation])
+
+    @property
+    def robust(self) -> np.ndarray:
+        """(n,) bool: the verdict is the same under every check."""
+        sat = self.saturated
+        return np.all(sat == sat[:, :1], axis=1)
+
+    def to_dict(self) -> dict[str, Any]:
+        def j(v):
+            if isinstance(v, (bool, np.bool_)):
+                return bool(v)
+            if isinstance(v, (int, np.integer)):
+                return int(v)
+            if isinstance(v, (float, np.floating)):
+                return float(v) if math.isfinite(v) else None
+            return v
+        return {"phi": self.base.phi, "e_n": self.base.e_n, "mu": self.base.mu,
+                "integrator": self.base.integrator, "line_balls": self.line_balls,
+                "sin_theta": self.sin_theta.tolist(), "checks": list(self.checks),
+                "saturation": [[{k: j(v) for k, v in s.items()} for s in row]
+                               for row in self.saturation],
+                "robust": self.robust.tolist(), "law": {k: j(v) for k, v in self.law.items()},
+                "profiles": [[{"x": p[0].tolist(), "v_x": p[1].tolist()} for p in row]
+                             for row in self.profiles]}
+
+    def plot(self, ax=None):
+        """v_x against distance for every inclination (solid: base; dashed, dotted: the
+        checks); returns the axes."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 4))
+        styles = ("-", "--", ":", "-.")
+        for i, st in enumerate(self.sin_theta):
+            for jj, label in enumerate(self.checks):
+                x, v = self.profiles[i][jj]
+                ax.plot(x, v, styles[jj % 4], color=f"C{i}", lw=1.0 if jj == 0 else 0.8,
+                        label=(f"sin θ = {st:g}" if jj == 0 else None))
+        for jj, label in enumerate(self.checks[1:], 1):
+            ax.plot([], [], styles[jj % 4], color="0.4", lw=0.8, label=label)
+        ax.set_xlabel("distance down the line (m)")
+        ax.set_ylabel("v_x (m/s)")
+        ax.set_title(f"Φ = {self.base.phi:g}, e_n = {self.base.e_n:g}: runaway stop lifted, "
+                     f"{self.line_balls} line balls", fontsize=9)
+        ax.legend(fontsize=7, loc="upper left")
+        return ax
+
+
+def _gain_by_quarter(x: np.ndarray, vx: np.ndarray, pull: float) -> list[float]:
+    """d(v_x^2 / 2) / dx over each quarter of the run, in units of the pull g sin theta: a
+    fraction that falls towards 0 along the run announces a saturation, a constant one a
+    speed growing as sqrt(distance)."""
+    out = []
+    for q in range(4):
+        sel = (x >= 0.25 * q * x[-1]) & (x <= 0.25 * (q + 1) * x[-1])
+        ok = pull > 0 and sel.sum() >= 3 and np.ptp(x[sel]) > 0
+        out.append(float(np.polyfit(x[sel], 0.5 * vx[sel] ** 2, 1)[0] / pull) if ok
+                   else math.nan)
+    return out
+
+
+def _profile(x: np.ndarray, vx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    edges = np.linspace(x[0], x[-1], n + 1)
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, n - 1)
+    cnt = np.bincount(idx, minlength=n)
+    sx = np.bincount(idx, weights=x, minlength=n)
+    sv = np.bincount(idx, weights=vx, minlength=n)
+    ok = cnt > 0
+    return sx[ok] / cnt[ok], sv[ok] / cnt[ok]
+
+
+def bouncing(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 100_000,
+             checks: Sequence[str] = BOUNCE_CHECKS, max_time: float = 3000.0,
+             blocks: int = 10, rtol: float = 0.02, store=None, workers: int | None = None,
+             progress: bool | None = False) -> Bouncing:
+    """Follow a ball above theta_BC for `line_balls` line balls with the runaway stop lifted
+    (`runaway_flight` = `BOUNCE_RUNAWAY_FLIGHT` pitches), and judge whether its v_x saturates
+    (`saturation`), at the base scenario and under each check.
+
+    Parameters
+    ----------
+    base : Scenario
+        The model (its launch, integrator and material); regular or disordered line.
+    sin_thetas : sequence of float
+        Inclinations, each in [0, 1) (above theta_BC: below it the ball settles and the
+        answer is trivially "saturated at v̄").
+    line_balls : int, default 100000
+        Line balls of each run (1 km of line at r = 5 mm), in [100, 10**7].
+    checks : sequence of str, default ("dt/2", "k_n x10")
+        Checks run beside the base: "dt/2" halves the timestep, "k_n x10" makes the contacts
+        ten times stiffer (gamma_n from the same e_n, the derived dt shorter by sqrt(10)).
+    max_time : float, default 3000.0
+        Simulated time allowed per run, s, in (0, 1e6]: ample for 1e5 line balls at any speed
+        above 0.4 m/s.
+    blocks, rtol : the criterion's (`saturation`).
+    store, workers, progress : as for `braking`: runs go through
+        `bumpyline.sweep.run_scenarios` (store: a Store or a path; None: a temporary one).
+
+    Raises
+    ------
+    ParameterError
+        Bad input (one line).
+    """
+    import tempfile
+
+    from .store import Store
+    from .sweep import run_scenarios
+
+    own = "bouncing"
+    if not isinstance(base, Scenario):
+        raise ParameterError(f"bumpyline.dynamics takes a Scenario; got {type(base).__name__}.")
+    if base.geometry != "line":
+        raise ParameterError("The 'base' parameter of bouncing must be a scenario on the line "
+                             f"(geometry 'line'). Got geometry {base.geometry!r} instead.")
+    grid = np.asarray([check_real(own, "sin_theta", s, 0, 1, hi_open=True) for s in sin_thetas])
+    if len(grid) == 0 or len(grid) > 100:
+        raise ParameterError(f"The 'sin_thetas' parameter of bouncing must hold 1 to 100 "
+                             f"inclinations. Got {len(grid)} instead.")
+    line_balls = check_int(own, "line_balls", line_balls, 100, 10**7)
+    max_time = check_real(own, "max_time", max_time, 0, 1e6, lo_open=True)
+    check_int(own, "blocks", blocks, 3, 1000)
+    check_real(own, "rtol", rtol, 0, 1, hi_open=True)
+    labels = ("base",) + tuple(dict.fromkeys(str(c) for c in checks))
+    for c in labels[1:]:
+        if c not in BOUNCE_CHECKS:
+            raise ParameterError(f"The 'checks' parameter of bouncing must name checks among "
+                                 f"{BOUNCE_CHECKS}. Got {c!r} instead.")
+    long = dataclasses.replace(base, line_balls=line_balls, max_time=max_time,
+                               runaway_flight=BOUNCE_RUNAWAY_FLIGHT)
+    scenarios = [_bounce_variant(dataclasses.replace(long, sin_theta=float(s)), c)
+                 for s in grid for c in labels]
+    tmp = None
+    if store is None:
+        tmp = tempfile.TemporaryDirectory(prefix="bumpyline-bouncing-")
+        store = Store(f"{tmp.name}/store.sqlite")
+    elif not isinstance(store, Store):
+        store = Store(store)
+    try:
+        rows = run_scenarios(scenarios, store=store, workers=workers, progress=progress)
+        sats, profs = [], []
+        for i in range(len(grid)):
+            sats.append([])
+            profs.append([])
+            for jj in range(len(labels)):
+                sc, row = scenarios[i * len(labels) + jj], rows[i * len(labels) + jj]
+                rec = store.get_record(sc)
+                w = rec.windows
+                x = w["x"] - w["x"][0]  # distance from the first window, m
+                s = saturation(x, w["vx"], blocks=blocks, rtol=rtol)
+                imp = rec.impacts
+                half_ball = 0.5 * rec.line_balls_passed
+                late = imp[imp["line_ball"] - imp["line_ball"][0] >= half_ball] if len(imp) \
+                    else imp
+                s.update({"termination": rec.termination, "distance": float(x[-1]),
+                          "line_balls": int(rec.line_balls_passed),
+                          "energy_error": row.get("energy_error"),
+                          "gain_fraction": s["gain"] / (sc.g * sc.sin_theta)
+                          if sc.sin_theta > 0 else math.nan,
+                          "gain_by_quarter": _gain_by_quarter(x, w["vx"], sc.g * sc.sin_theta),
+                          "impacts_per_line_ball": len(late) / max(half_ball, 1.0),
+                          "gamma": float(np.median(late["gamma"])) if len(late)
+                          else math.nan})
+                sats[-1].append(s)
+                profs[-1].append(_profile(x, w["vx"], BOUNCE_PROFILE_POINTS))
+    finally:
+        if tmp is not None:
+            store.close()
+            tmp.cleanup()
+    base_sat = [row[0] for row in sats]
+    sat_pts = [(st, s["speed"]) for st, s in zip(grid, base_sat) if s["saturated"]]
+    kind = "saturated" if len(sat_pts) >= 2 else "end speed"
+    pts = sat_pts if kind == "saturated" else [(st, s["end_speed"]) for st, s in
+                                                zip(grid, base_sat) if st > 0]
+    law = {"kind": kind, "A": math.nan, "b": math.nan, "points": len(pts), "rms": math.nan}
+    if len(pts) >= 2:
+        lx, ly = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+        b, la = np.polyfit(lx, ly, 1)
+        law.update({"A": float(math.exp(la)), "b": float(b),
+                    "rms": float(np.sqrt(np.mean((ly - (b * lx + la)) ** 2)))})
+    return Bouncing(base=base, sin_theta=grid, checks=labels, saturation=sats, profiles=profs,
+                    law=law, line_balls=line_balls)
 
 
 # ---------------------------------------------------------------------------- coexisting states

@@ -47,6 +47,8 @@ FIGURES = {
     "bifurcation": "beyond_bifurcation",
     "basins": "beyond_basins",
     "hysteresis": "beyond_hysteresis",
+    "bouncing": "beyond_bouncing",
+    "braking": "beyond_braking",
 }
 #: The 3D study (`bumpyline reproduce --3d`; docs/plane.md, "The 3D study"): key -> module
 FIGURES_3D = {
@@ -59,13 +61,14 @@ FIGURES_3D = {
     "3d-animation": "plane_animation",
 }
 PAPER_FIGURES = tuple(k for k in FIGURES if k.isdigit())
-BEYOND = ("kn", "dt", "bifurcation", "basins", "hysteresis")
+BEYOND = ("kn", "dt", "bifurcation", "basins", "hysteresis", "bouncing", "braking")
 #: Studies beyond the paper that `bumpyline reproduce` builds only with --beyond (long).
-LONG_STUDIES = ("bifurcation", "basins", "hysteresis")
+LONG_STUDIES = ("bifurcation", "basins", "hysteresis", "bouncing", "braking")
 
 _ALIASES = {"3a": "3", "3b": "3", "11a": "11", "11b": "11", "beyond_kn": "kn",
             "beyond_dt": "dt", "k_n": "kn", "beyond_bifurcation": "bifurcation",
-            "beyond_basins": "basins", "beyond_hysteresis": "hysteresis"}
+            "beyond_basins": "basins", "beyond_hysteresis": "hysteresis",
+            "beyond_bouncing": "bouncing", "beyond_braking": "braking"}
 
 
 def keys() -> tuple[str, ...]:
