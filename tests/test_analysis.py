@@ -286,6 +286,62 @@ def test_hops_make_c_only_when_they_persist_to_the_end(where, regime):
     assert "still braking" in fast.regime_reason or where == "early"
 
 
+def test_whole_flight_rate_counts_the_flights_over_a_line_ball_per_pitch():
+    # flights of 1.0 pitch landing on every 5th line ball, and flights of 0.8 pitch (shorter
+    # than whole_flight = 0.85) on the balls in between
+    n = 600
+    whole = list(range(5, n, 5))
+    short = list(range(7, n, 5))
+    v = np.full(n, 0.2)
+    rec = _synthetic(v, flights_at=sorted(whole + short), flight_pitches=1.0)
+    # _synthetic gives every flight the same length: rebuild the short ones at 0.8 pitch
+    s = rec.scenario
+    imp = rec.impacts.copy()
+    is_short = np.isin(imp["line_ball"], short)
+    tau = 0.8 * s.pitch / 0.2
+    imp["flight_time"][is_short] = tau
+    imp["v_t"][is_short] = 0.2 + 0.5 * s.g * s.sin_theta * tau
+    rec = dataclasses.replace(rec, impacts=imp)
+    m = measure(rec)
+    assert m.regime == "B" and m.steady
+    steady_pitches = (n - m.transient_balls)  # the ball moves at constant speed
+    assert m.whole_flights == len(whole)
+    assert m.whole_flight_rate == pytest.approx(len(whole) / steady_pitches, rel=0.02)
+    # evenly spread flights: the batch means agree, and the error is the Poisson one
+    assert m.whole_flight_rate_err == pytest.approx(math.sqrt(len(whole)) / steady_pitches,
+                                                    rel=0.05)
+    # a lower threshold counts the short flights too
+    low = measure(rec, AnalysisSettings(whole_flight=0.75))
+    assert low.whole_flights == len(whole) + len(short)
+    assert m.to_dict()["whole_flight_rate"] == m.whole_flight_rate
+
+
+def test_whole_flight_rate_is_intensive_and_its_error_sees_clusters():
+    # the same pattern of flights (one every 4th line ball) on a short and a long line: the
+    # same rate, while the count grows with the line
+    rates = []
+    for n in (300, 1200):
+        m = measure(_synthetic(np.full(n, 0.2), flights_at=list(range(0, n, 4)),
+                               flight_pitches=1.0))
+        rates.append(m.whole_flight_rate)
+        assert m.whole_flights >= n // 4 - 2
+    assert rates[0] == pytest.approx(0.25, rel=0.03) and rates[1] == pytest.approx(0.25, rel=0.01)
+    # as many flights, all in one stretch of the line: the same rate, a larger error
+    n = 600
+    even = measure(_synthetic(np.full(n, 0.2), flights_at=list(range(10, n, 10)),
+                              flight_pitches=1.0))
+    burst = measure(_synthetic(np.full(n, 0.2), flights_at=list(range(300, 359)),
+                               flight_pitches=1.0))
+    assert burst.whole_flights == even.whole_flights == 59
+    assert burst.whole_flight_rate == pytest.approx(even.whole_flight_rate, rel=0.01)
+    assert burst.whole_flight_rate_err > 2.5 * even.whole_flight_rate_err
+    # no flight: a rate of 0 with the error of one flight
+    none = measure(_synthetic(np.full(n, 0.2)))
+    assert none.whole_flights == 0 and none.whole_flight_rate == 0.0
+    assert none.whole_flight_rate_err == pytest.approx(1.0 / (n - none.transient_balls),
+                                                       rel=0.02)
+
+
 def test_flight_distances_are_those_of_a_projectile(runs):
     rec = runs["B"].stored_record
     f = flights(rec)

@@ -22,22 +22,25 @@ PITCH = 0.01  # the default line's
 
 def toy_model(scenarios, **kw):
     """Known boundaries: rest below AB, steady B above (a fast launch trapped in its transient
-    at 0.05-0.06, as the engine does at small Phi) with late flights of half a pitch; from BC
-    on the plateau (late flights of 1.05 pitches) and the fast launches (1 m/s and more) run
-    away; beyond 0.2 every launch runs away."""
+    at 0.05-0.06, as the engine does at small Phi) with no flight over a whole line ball; from
+    BC on the plateau (0.3 whole-ball flights per pitch) and the fast launches (1 m/s and more)
+    run away; beyond 0.2 every launch runs away."""
     out = []
     for s in scenarios:
         st, v0 = s.sin_theta, s.vx0
         row = {"scenario": {"r": 5e-3, "epsilon": 0.0, "epsilon_max": None},
                "velocity_std": 0.1 * math.sqrt(st)}
         if st < AB or (0.05 < st < 0.06 and v0 >= 0.5):
-            row.update(regime="A", mean_velocity=0.0, steady=False, max_flight_late=0.0)
+            row.update(regime="A", mean_velocity=0.0, steady=False, max_flight_late=0.0,
+                       whole_flight_rate=0.0)
         elif st >= 0.2 or (st >= BC and v0 >= 1.0):
-            row.update(regime="C", mean_velocity=None, steady=False, max_flight_late=0.3)
+            row.update(regime="C", mean_velocity=None, steady=False, max_flight_late=0.3,
+                       whole_flight_rate=0.5)
         else:
             v = math.sqrt(st) * (1 + 1e-3 * v0)
             row.update(regime="B", mean_velocity=v, steady=True,
-                       max_flight_late=(1.05 if st >= BC else 0.5) * PITCH)
+                       max_flight_late=(1.05 if st >= BC else 0.5) * PITCH,
+                       whole_flight_rate=0.3 if st >= BC else 0.0)
         out.append(row)
     return out
 
@@ -57,26 +60,45 @@ def test_criteria_of_one_inclination():
     assert not p.launch_dependent  # a launch still slowing down takes no part in the spread
 
 
-def point(regimes, v, steady, flights, launches=(0.1, 0.2, 1.0)):
-    return PhasePoint(0.1, launches, regimes, v, steady, 0.05, late_flights=flights,
-                      velocity_stds=(0.02,) * len(launches))
+def point(regimes, v, steady, rates, launches=(0.1, 0.2, 1.0)):
+    """A made-up inclination whose launches fly over whole line balls `rates` times per
+    pitch (and whose longest late flights are 1.05 pitches wherever the rate is not 0)."""
+    return PhasePoint(0.1, launches, regimes, v, steady, 0.05,
+                      late_flights=tuple(1.05 if r > 0 else 0.5 for r in rates),
+                      velocity_stds=(0.02,) * len(launches), flight_rates=rates)
 
 
-def test_the_plateau_criterion_needs_most_settled_launches_to_fly_over_a_line_ball():
+def test_the_plateau_criterion_needs_most_settled_launches_to_fly_over_line_balls_regularly():
     on = PlateauOnset()
-    assert on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (1.0, 1.1, 0.6)))
-    assert not on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (1.0, 0.6, 0.6)))
+    assert on.rate == 0.1
+    assert on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (0.3, 0.12, 0.0)))
+    assert not on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (0.3, 0.0, 0.0)))
+    # rare whole-ball flights (a long run just below the plateau) are not the plateau, however
+    # long the longest of them is: the longest-flight criterion of model version 6 said yes
+    rare = point(("B", "B", "B"), (0.17, 0.17, 0.17), (True,) * 3, (0.004, 0.01, 0.002))
+    assert not on(rare) and all(f >= 0.85 for f in rare.late_flights)
     # a fast launch still braking (not settled) or in C is no evidence either way
     assert on(point(("B", "B", "C"), (0.2, 0.2, math.nan), (True, True, False),
-                    (0.9, 0.9, 30.0)))
+                    (0.2, 0.2, 0.6)))
     assert not on(point(("B", "B", "B"), (0.2, 0.2, 0.4), (True, True, False),
-                        (0.5, 0.5, 3.0)))
+                        (0.0, 0.0, 0.6)))
+    # an unknown rate (a record too short) is not a flight
+    assert not on(point(("B", "B", "B"), (0.2,) * 3, (True,) * 3, (math.nan, math.nan, 0.3)))
     # no launch left in B, some in C: above region B altogether
-    assert on(point(("C", "C", "A"), (math.nan,) * 3, (False,) * 3, (5.0, 5.0, 0.0)))
+    assert on(point(("C", "C", "A"), (math.nan,) * 3, (False,) * 3, (0.5, 0.5, 0.0)))
     assert not on(point(("A", "A", "?"), (math.nan,) * 3, (False,) * 3, (0.0,) * 3))
-    assert PlateauOnset(1.2)(point(("B",) * 3, (0.2,) * 3, (True,) * 3, (1.0,) * 3)) is False
-    with pytest.raises(ParameterError, match="'flight' parameter of PlateauOnset"):
+    assert PlateauOnset(0.5)(point(("B",) * 3, (0.2,) * 3, (True,) * 3, (0.3,) * 3)) is False
+    with pytest.raises(ParameterError, match="'rate' parameter of PlateauOnset"):
         PlateauOnset(0.0)
+
+
+def test_the_plateau_point_reads_the_rate_from_the_summaries():
+    rows = [{"regime": "B", "mean_velocity": 0.2, "steady": True, "max_flight_late": 0.0105,
+             "velocity_std": 0.03, "whole_flight_rate": r, "scenario": {"r": 5e-3}}
+            for r in (0.25, 0.15, None)]
+    p = PhasePoint.from_summaries(0.11, (0.1, 0.2, 0.3), rows)
+    assert p.flight_rates[:2] == (0.25, 0.15) and math.isnan(p.flight_rates[2])
+    assert p.plateau and p.to_dict()["flight_rates"] == [0.25, 0.15, None]
 
 
 def test_coexistence_is_another_end_state_than_the_slowest_settled_launch():

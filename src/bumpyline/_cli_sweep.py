@@ -157,7 +157,7 @@ def _cmd_phase(args) -> int:
             args.phi, base=base, launch_velocities=args.launch_velocities, store=store,
             workers=workers, dask=args.dask, tol=args.tol, resolution=args.resolution,
             step=args.step, sin_theta_max=args.sin_theta_max,
-            progress=False if args.no_progress else None, plateau_flight=args.plateau_flight)
+            progress=False if args.no_progress else None, plateau_rate=args.plateau_rate)
     if args.json:
         print(json.dumps([r.to_dict() for r in results], indent=2))
         return 0
@@ -213,8 +213,8 @@ def register(subparsers) -> None:
         "phase", help="find the phase boundaries theta_AB and theta_BC per size ratio",
         description="theta_AB: the smallest inclination at which some launch does not stop "
                     "(reaches a steady state B); theta_BC: the smallest inclination above it "
-                    "where the settled launches fly over whole line balls (a late flight of "
-                    "--plateau-flight pitches: the plateau above the jump of v), or none is "
+                    "where most settled launches fly over whole line balls at least "
+                    "--plateau-rate times per pitch (the plateau above the jump of v), or none is "
                     "left in B; theta_2: the smallest inclination below theta_BC where some "
                     "launch ends in another state than the slow ones (C, or a v off by more "
                     "than --tol).  A coarse scan in sin(theta) refined by bisection; see "
@@ -242,9 +242,9 @@ def register(subparsers) -> None:
     ph.add_argument("--tol", type=float, default=0.05,
                     help="largest relative difference of a settled v from the slowest "
                          "launch's still counted as the same state (default 0.05)")
-    ph.add_argument("--plateau-flight", type=float, default=0.85,
-                    help="late flight, in pitches, that marks the plateau above theta_BC "
-                         "(default 0.85)")
+    ph.add_argument("--plateau-rate", type=float, default=0.1,
+                    help="flights over a whole line ball per pitch travelled that mark the "
+                         "plateau above theta_BC (default 0.1)")
     ph.add_argument("--resolution", type=float, default=0.002,
                     help="final bracket width in sin(theta), at least 1e-7 (default 0.002)")
     ph.add_argument("--step", type=float, default=0.01,

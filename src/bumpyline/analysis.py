@@ -30,14 +30,14 @@ from .scenario import ParameterError, Scenario, check_int, check_real
 __all__ = ["AnalysisSettings", "DEFAULT_SETTINGS", "Measurement", "Record", "Run", "measure",
            "transient_end", "transient_windows", "batch_velocities", "TRANSIENT_TESTS",
            "FLIGHT_DTYPE", "steady_start_time", "steady_impacts", "flights",
-           "energy_balance", "resolve_settings", "IMPACT_DTYPE", "WINDOW_DTYPE", "SECTION_DTYPE",
+           "energy_balance", "whole_flight_rate", "FLIGHT_RATE_BATCHES", "resolve_settings", "IMPACT_DTYPE", "WINDOW_DTYPE", "SECTION_DTYPE",
            "REGIMES", "ANALYSIS_VERSION", "PLANE_IMPACT_DTYPE", "PLANE_WINDOW_DTYPE",
            "PLANE_KEYS", "PLANE_BATCHES", "DIFFUSION_LAG_FRACTION", "batch_means",
            "plane_statistics", "is_plane"]
 
 #: Bumped whenever a rule of `measure` changes its results for the same settings; cached
 #: summaries in a store are keyed on it (with the settings), so none goes stale.
-ANALYSIS_VERSION = "2"
+ANALYSIS_VERSION = "3"
 
 #: The ways `AnalysisSettings.transient_test` can find the end of the transient.
 TRANSIENT_TESTS = ("settle", "fixed")
@@ -174,6 +174,11 @@ class AnalysisSettings:
         region B and on its plateau no flight exceeds 1.3 pitches, docs/model.md), unless the
         ball is still slower there than its launch (the hops of a fast launch that brakes).
         In (0, inf).
+    whole_flight : float, default 0.85
+        Pitches: a flight at least this long is a flight over a whole line ball, counted by
+        `whole_flight_rate` (the statistic of theta_BC, docs/sweeps.md, "Criteria").  In region
+        B every flight after the transient is shorter than 0.7 pitch; on the plateau above
+        theta_BC they are 1.0-1.2 pitches.  In (0, inf).
     energy_tol : float, default 0.01
         The energy balance is trusted (`energy_ok`) when |balance_error| is at most this
         fraction of the energy the run turned over (initial + |work of gravity| + dissipated;
@@ -193,6 +198,7 @@ class AnalysisSettings:
     drift_sigmas: float = 3.0
     drift_batches: int = 5
     hop_flight: float = 3.0
+    whole_flight: float = 0.85
     energy_tol: float = 0.01
 
     def __post_init__(self) -> None:
@@ -212,6 +218,8 @@ class AnalysisSettings:
           check_real(own, "settle_sigmas", self.settle_sigmas, 0, None, lo_open=True))
         s(self, "hop_flight",
           check_real(own, "hop_flight", self.hop_flight, 0, None, lo_open=True))
+        s(self, "whole_flight",
+          check_real(own, "whole_flight", self.whole_flight, 0, None, lo_open=True))
         s(self, "min_steady_windows",
           check_int(own, "min_steady_windows", self.min_steady_windows, 3, 10**9))
         s(self, "trapped_speed",
@@ -527,6 +535,54 @@ def _plane_flights(record: Record, sel: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Batches (of equal distance) of the batch-means error of `whole_flight_rate`.
+FLIGHT_RATE_BATCHES = 10
+
+
+def whole_flight_rate(record: Record, settings: AnalysisSettings | None = None
+                      ) -> tuple[int, float, float]:
+    """(count, rate, error) of the flights over whole line balls after the transient.
+
+    A whole-ball flight is a flight (`flights`) at least `whole_flight` pitches long that
+    lands after the transient (`steady_start_time`).  The rate is their number per pitch
+    travelled in the steady part, N / L with L = (x at the end - x at the start of the steady
+    part) / pitch: an intensive statistic (docs/sweeps.md, "Criteria"), whose expectation
+    does not depend on the line length, unlike the longest flight, which grows with the number
+    of flights a run makes.  In mid-B the rate is 0; on the plateau above theta_BC a settled
+    ball flies over a line ball every few line balls.
+
+    The error is the larger of the batch-means standard error (the steady distance cut into
+    `FLIGHT_RATE_BATCHES` batches of equal length, each flight counted in the batch it lands
+    in; this absorbs the clustering of intermittent flights) and the Poisson error
+    sqrt(max(N, 1)) / L, so that a rate of 0 carries the error 1 / L: the rate one flight
+    would have given.  (0, NaN, NaN) without at least `min_steady_windows` steady windows or
+    one pitch of steady distance, and on the plane (whose flights carry no distance).
+    """
+    st = resolve_settings(settings)
+    nan = math.nan
+    if is_plane(record):
+        return 0, nan, nan
+    s = record.scenario
+    w = record.windows[transient_windows(record, st):]
+    if len(w) < st.min_steady_windows:
+        return 0, nan, nan
+    x0 = float(w["x"][0] - w["vx"][0] * w["duration"][0])
+    x1 = float(w["x"][-1])
+    length = (x1 - x0) / s.pitch
+    if not length >= 1.0:
+        return 0, nan, nan
+    t0 = float(w["t"][0] - w["duration"][0])
+    fl = flights(record)
+    whole = fl[(fl["t_land"] >= t0) & (fl["distance"] >= st.whole_flight * s.pitch)]
+    n = len(whole)
+    rate = n / length
+    nb = FLIGHT_RATE_BATCHES
+    which = np.clip(((whole["x_land"] - x0) / (x1 - x0) * nb).astype(np.int64), 0, nb - 1)
+    per_batch = np.bincount(which, minlength=nb) / (length / nb)
+    se = float(per_batch.std(ddof=1) / math.sqrt(nb))
+    return n, float(rate), max(se, math.sqrt(max(n, 1)) / length)
+
+
 def energy_balance(record: Record, settings: AnalysisSettings | None = None
                    ) -> tuple[float, float, float, bool]:
     """(balance_error J, turnover J, relative error, ok) of a record's energy books.
@@ -714,6 +770,10 @@ class Measurement:
         m: the longest flight that landed in the last third (by distance) of the steady part
         (0 if none; NaN with fewer than `min_steady_windows` steady windows): the flights
         of the state the run ends in, without the tail of a braking transient.
+    whole_flights, whole_flight_rate, whole_flight_rate_err : int, float, float
+        The flights of at least `whole_flight` pitches that landed after the transient, their
+        number per pitch travelled in the steady part (1/pitch) and its error
+        (`whole_flight_rate`): the statistic of theta_BC.  NaN rate without a steady part.
     steady_start_time : float
         s (inf without a steady part).
     balance_error, energy_turnover, energy_error : float
@@ -763,6 +823,9 @@ class Measurement:
     energy_turnover: float
     energy_error: float
     energy_ok: bool
+    whole_flights: int = 0
+    whole_flight_rate: float = math.nan
+    whole_flight_rate_err: float = math.nan
     settings: AnalysisSettings = DEFAULT_SETTINGS
     geometry: str = "line"
     mean_velocity_x: float = math.nan
@@ -785,7 +848,8 @@ class Measurement:
             "mean_vy", "velocity_std", "mean_omega_R", "impacts_per_line_ball",
             "contact_fraction", "drift", "drift_significant", "transient_windows",
             "transient_balls", "transient_length", "settled", "max_flight_steady",
-            "max_flight_late", "slip_velocity", "steady_start_time", "energy_ok", "energy_error")
+            "max_flight_late", "whole_flights", "whole_flight_rate", "whole_flight_rate_err",
+            "slip_velocity", "steady_start_time", "energy_ok", "energy_error")
 
     def to_dict(self) -> dict[str, Any]:
         """The measurement as a JSON-ready dict: `KEYS`, and on the plane `PLANE_KEYS`."""
@@ -937,6 +1001,7 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     dtan = record.energy.get("dissipated_tangential", nan)
     slip = (math.sqrt(max(dtan, 0.0) / (s.gamma_s * record.contact_time))
             if record.contact_time > 0 else nan)
+    n_whole, rate, rate_err = whole_flight_rate(record, st)
     return Measurement(**plane,
         regime=regime, regime_reason=why, steady=bool(steady),
         mean_velocity=float(v_mean) if regime == "B" else nan,
@@ -946,7 +1011,8 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         drift=float(drift), drift_significant=significant, transient_windows=int(first),
         transient_balls=int(n_tr), transient_length=transient_length,
         settled=bool(settled), max_flight_steady=float(max_fl), max_flight_late=max_late,
-        slip_velocity=float(slip),
+        slip_velocity=float(slip), whole_flights=int(n_whole), whole_flight_rate=rate,
+        whole_flight_rate_err=rate_err,
         steady_start_time=float(t_steady), balance_error=float(err),
         energy_turnover=float(turnover), energy_error=float(rel), energy_ok=ok, settings=st)
 

@@ -10,35 +10,32 @@ The pieces, each replaceable on its own:
 
 * `PhasePoint`: the evidence at one inclination, each launch's regime, v̄ and steadiness.
 * The criteria, functions of a `PhasePoint` that answer yes or no: `some_launch_moves` marks
-  the A/B boundary, `LaunchDependence` (a callable with its tolerance) the B/C boundary.
-  `PhaseSettings(ab=..., bc=...)` takes any other function of a `PhasePoint`.
+  the A/B boundary, `PlateauOnset` (a callable with its rate) the B/C boundary and
+  `Coexistence` (with its tolerance) theta_2.  `PhaseSettings(ab=..., bc=..., coexist=...)`
+  takes any other function of a `PhasePoint`; `LaunchDependence` is the B/C criterion of model
+  version 5, kept for comparison.
 * `PhaseSettings`: the validated settings of a search (launches, step, resolution, range,
   criteria).
 * `PhaseSearch`: the search of one base scenario as a step-by-step protocol (`pending`,
   `record`, `result`), so that any executor can drive it; `phase_search` drives many.
 
-Criteria (paper, sec. III.A), evaluated at one inclination over a set of launch velocities
-``vx0`` (the paper launches "with a rather high v_x and quite low v_y"; a single launch
+Criteria (paper, sec. III.A; docs/sweeps.md, "Criteria", gives each threshold and why),
+evaluated at one inclination over a set of launch velocities ``vx0`` (a single launch
 misjudges the regime near both boundaries, and at small Phi a fast launch can be trapped
 during its transient well inside region B):
 
-* **moving** (the AB criterion, `some_launch_moves`): some launch ends settled in a steady
-  state B with v̄ != 0 -- "the minimum angle for which a steady state with v̄ != 0 still
-  exists" -- or every launch is in C.  A fast launch still braking at the end of the line and
-  a run too short to measure (regime "?") are no evidence.  theta_AB is the smallest moving
-  inclination.  If the first moving inclination found has no run in B (region A passes
-  straight to C), a note says so.
-* **launch-dependent** (the BC criterion, `LaunchDependence`): at least one launch is in
-  regime C (a runaway flight or an accelerating v_x), or the v̄ of the launches that reach a
-  drift-free steady state B differ by more than ``tol`` relative to their mean:
-  (max - min) / mean > tol.  "At the inclination angle where the velocity suddenly shoots up
-  [...] the behaviour of the ball now depends on the initial velocity": theta_BC is the
-  smallest launch-dependent inclination above theta_AB.  Launches that end in A, or in B but
-  still drifting (a fast launch still slowing down at the end of the line), take no part in
-  the spread.
+* **moving** (theta_AB, `some_launch_moves`): some launch ends settled in a steady state B
+  with v̄ != 0 -- "the minimum angle for which a steady state with v̄ != 0 still exists" --
+  or every launch is in C.  A fast launch still braking at the end of the line and a run too
+  short to measure (regime "?") are no evidence.
+* **plateau** (theta_BC, `PlateauOnset`): most launches settled in B fly over a whole line
+  ball at least 0.1 times per pitch travelled after their transient (an intensive rate, so
+  the boundary does not move with the line length), or none is left in B and some is in C.
+* **coexisting** (theta_2, `Coexistence`): some launch ends, after its transient, in another
+  state than the slowest launch settled in B.
 
 Search: sin(theta) = step, 2 step, ... (default step 0.01) is scanned upwards, a few points at
-a time, until the first launch-dependent inclination; sin(theta) = 0 counts as at rest.  Each
+a time, until the first plateau inclination; sin(theta) = 0 counts as at rest.  Each
 boundary's bracket (the last coarse point without, the first with the property) is then
 halved until it is at most ``resolution`` wide.  The estimate is the bracket's midpoint and
 its uncertainty half its width (<= resolution / 2): the resolution of the search, not a
@@ -66,7 +63,7 @@ from .scenario import ParameterError, Scenario, check_real
 from .sweep import run_scenarios
 
 __all__ = ["PhaseBoundary", "PhasePoint", "PhaseSettings", "PhaseSearch", "LaunchDependence",
-           "PlateauOnset", "Coexistence", "DEFAULT_PLATEAU_FLIGHT", "some_launch_moves", "phase_search", "phase_boundaries", "phase_diagram",
+           "PlateauOnset", "Coexistence", "DEFAULT_PLATEAU_RATE", "some_launch_moves", "phase_search", "phase_boundaries", "phase_diagram",
            "DEFAULT_LAUNCH_VELOCITIES", "DEFAULT_TOL", "MIN_RESOLUTION", "MAX_COARSE_POINTS"]
 
 #: Launch velocities vx0, m/s: below and near the steady v̄ of region B (0.04-0.25 m/s), and
@@ -108,6 +105,9 @@ class PhasePoint:
     #: pitches (NaN if unknown), and the std of the windowed v_x after the transient, m/s.
     late_flights: tuple[float, ...] = ()
     velocity_stds: tuple[float, ...] = ()
+    #: Per launch: the flights over whole line balls per pitch travelled after the transient
+    #: (`bumpyline.analysis.whole_flight_rate`; NaN if unknown), 1/pitch.
+    flight_rates: tuple[float, ...] = ()
 
     @classmethod
     def from_summaries(cls, sin_theta: float, launch_velocities: Sequence[float],
@@ -123,7 +123,8 @@ class PhasePoint:
                    steady=tuple(bool(r["steady"]) for r in summaries), tol=tol,
                    late_flights=tuple(num(r.get("max_flight_late")) / _pitch(r)
                                       for r in summaries),
-                   velocity_stds=tuple(num(r.get("velocity_std")) for r in summaries))
+                   velocity_stds=tuple(num(r.get("velocity_std")) for r in summaries),
+                   flight_rates=tuple(num(r.get("whole_flight_rate")) for r in summaries))
 
     @property
     def settled_B(self) -> tuple[int, ...]:
@@ -174,9 +175,10 @@ class PhasePoint:
                 "regimes": list(self.regimes),
                 "mean_velocities": [j(v) for v in self.mean_velocities],
                 "steady": list(self.steady), "moving": self.moving,
-                "plateau": self.plateau if self.late_flights else None,
+                "plateau": self.plateau if self.flight_rates else None,
                 "coexisting": self.coexisting,
                 "late_flights": [j(v) for v in self.late_flights],
+                "flight_rates": [j(v) for v in self.flight_rates],
                 "launch_dependent": self.launch_dependent,
                 "spread": None if not math.isfinite(self.spread) else self.spread}
 
@@ -230,42 +232,48 @@ class LaunchDependence:
                                                         and spread > self.tol)
 
 
-#: Default plateau threshold of `PlateauOnset`: the longest late flight, in pitches.
-DEFAULT_PLATEAU_FLIGHT = 0.85
+#: Default plateau threshold of `PlateauOnset`: whole-ball flights per pitch travelled.
+DEFAULT_PLATEAU_RATE = 0.1
 
 
 @dataclass(frozen=True)
 class PlateauOnset:
     """The B/C criterion (docs/sweeps.md, "Criteria"): the ball's steady motion has changed
-    from several bounces on every line ball to flights over whole line balls.
+    from several bounces on every line ball to regular flights over whole line balls.
 
-    True when more than half of the launches that end settled in region B (`steady`) make,
-    in the last third of their steady part, a flight of at least ``flight`` pitches; or when
-    no launch ends settled in B and some launch is in regime C (above region B altogether).
+    True when more than half of the launches that end settled in region B (`steady`) fly over
+    a whole line ball (a flight of at least `AnalysisSettings.whole_flight` = 0.85 pitches)
+    at least ``rate`` times per pitch travelled after their transient
+    (`bumpyline.analysis.whole_flight_rate`, the summary's ``whole_flight_rate``); or when no
+    launch ends settled in B and some launch is in regime C (above region B altogether).
     Launches still braking at the end of the line, or in C while others are in B, are no
     evidence here (the second are `Coexistence`'s).
 
+    The rate is intensive: its expectation does not depend on the length of the line, so
+    neither does the boundary (the longest flight, which the criterion of model version 6
+    used, grows with the number of flights a run makes).
+
     Parameters
     ----------
-    flight : float, default 0.85
-        Pitches, in (0, inf).  In region B every late flight is shorter than 0.7 pitch; on
-        the plateau above the jump of v̄ every settled run has one of 1.0-1.2 pitches.
+    rate : float, default 0.1
+        Whole-ball flights per pitch, in (0, inf): one every ten line balls.  In region B the
+        rate is 0; on the plateau above the jump of v̄ it is 0.15-0.6.
     """
 
-    flight: float = DEFAULT_PLATEAU_FLIGHT
+    rate: float = DEFAULT_PLATEAU_RATE
 
     def __post_init__(self):
-        object.__setattr__(self, "flight", check_real("PlateauOnset", "flight", self.flight,
-                                                      0, None, lo_open=True))
+        object.__setattr__(self, "rate", check_real("PlateauOnset", "rate", self.rate,
+                                                    0, None, lo_open=True))
 
     def __call__(self, point: PhasePoint) -> bool:
         b = point.settled_B
         if not b:
             return any(r == "C" for r in point.regimes)
-        if not point.late_flights:
+        if not point.flight_rates:
             return False
-        f = [point.late_flights[i] for i in b]
-        return 2 * sum(1 for x in f if math.isfinite(x) and x >= self.flight) > len(f)
+        f = [point.flight_rates[i] for i in b]
+        return 2 * sum(1 for x in f if math.isfinite(x) and x >= self.rate) > len(f)
 
 
 @dataclass(frozen=True)
@@ -323,7 +331,7 @@ class PhaseSettings:
         The scan stops here, in [step, 1); a boundary not found below is NaN (with a note).
     ab : callable, default `some_launch_moves`
         The A/B criterion, a function of a `PhasePoint` (True above theta_AB).
-    bc : callable, default ``PlateauOnset(0.85)``
+    bc : callable, default ``PlateauOnset(0.1)``
         The B/C criterion (True above theta_BC), looked for above theta_AB.
         ``LaunchDependence(0.05)`` is the criterion of model version 5.
     coexist : callable or None, default ``Coexistence(0.05)``
@@ -745,7 +753,7 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
                   store=None, workers: int | None = None, dask=None,
                   tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
                   sin_theta_max: float = 0.5, progress: bool | None = None,
-                  plateau_flight: float = DEFAULT_PLATEAU_FLIGHT
+                  plateau_rate: float = DEFAULT_PLATEAU_RATE
                   ) -> list[PhaseBoundary]:
     """`phase_boundaries` for several size ratios of one base, searched side by side
     (`phase_search`).  Arguments as in `phase_boundaries`."""
@@ -758,7 +766,7 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
         raise ParameterError("phase_diagram needs at least one phi.")
     settings = PhaseSettings(launch_velocities=launch_velocities, resolution=resolution,
                              step=step, sin_theta_max=sin_theta_max,
-                             bc=PlateauOnset(plateau_flight), coexist=Coexistence(tol))
+                             bc=PlateauOnset(plateau_rate), coexist=Coexistence(tol))
     bases = []
     for phi in phis:
         try:
@@ -774,7 +782,7 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
                      store=None, workers: int | None = None, dask=None,
                      tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
                      sin_theta_max: float = 0.5, progress: bool | None = None,
-                     plateau_flight: float = DEFAULT_PLATEAU_FLIGHT) -> PhaseBoundary:
+                     plateau_rate: float = DEFAULT_PLATEAU_RATE) -> PhaseBoundary:
     """theta_AB and theta_BC (as sines) of one size ratio; criteria in the module docstring.
 
     Parameters
@@ -793,8 +801,9 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
     tol : float, default 0.05
         Largest relative difference of the settled v̄ of a launch from that of the slowest
         launch still counted as the same state (`Coexistence`, theta_2).
-    plateau_flight : float, default 0.85
-        The longest late flight, in pitches, of the plateau above theta_BC (`PlateauOnset`).
+    plateau_rate : float, default 0.1
+        Whole-ball flights per pitch of the settled launches on the plateau above theta_BC
+        (`PlateauOnset`).
     resolution : float, default 0.002
         Final bracket width in sin(theta), at least `MIN_RESOLUTION` (1e-7); the reported
         uncertainty is half of it at most.
@@ -809,4 +818,5 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
     """
     return phase_diagram([phi], base=base, launch_velocities=launch_velocities, store=store,
                          workers=workers, dask=dask, tol=tol, resolution=resolution, step=step,
-                         sin_theta_max=sin_theta_max, progress=progress)[0]
+                         sin_theta_max=sin_theta_max, progress=progress,
+                         plateau_rate=plateau_rate)[0]
