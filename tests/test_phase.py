@@ -205,12 +205,14 @@ def bumpyline(*args, timeout=120):
 def test_cli_phase_json_and_table(store_225):
     api = phase_boundaries(2.25, base=Scenario(line_balls=80), store=store_225)  # cached
     p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225),
-                  "--json")
+                  "--integrator", "gear", "--json")
     assert p.returncode == 0, p.stderr
     (row,) = json.loads(p.stdout)
     assert row == api.to_dict()
-    p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225))
+    p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225),
+                  "--integrator", "gear")
     assert p.returncode == 0, p.stderr
+    assert ", gear, 80 line balls" in p.stdout
     assert "sin theta_AB" in p.stdout and f"{api.sin_theta_AB:9.5f} ±" in p.stdout
 
 
@@ -224,6 +226,8 @@ def test_cli_phase_disordered_line_and_errors(tmp_path):
     assert row["phi"] == 3.0 and row["sin_theta_AB_err"] == pytest.approx(0.01)
     with Store(db, readonly=True) as store:
         assert {sc.epsilon_max for sc, _ in store.items()} == {0.2}
+        # the command's integrator is the report's, not Scenario's default (Gear)
+        assert {sc.integrator for sc, _ in store.items()} == {"hybrid"}
     p = bumpyline("phase", "--phi", "2.0", "--epsilon", "0.1", "--epsilon-max", "0.2",
                   "--store", db)
     assert p.returncode == 2 and "not allowed with" in p.stderr

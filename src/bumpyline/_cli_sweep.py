@@ -149,6 +149,9 @@ def _cmd_phase(args) -> int:
             kw[name] = v
     if kw.get("epsilon_max") is not None:
         kw.pop("epsilon", None)
+    # the report's integrator (figures' DEFAULT_INTEGRATOR), so that `bumpyline phase` and
+    # `bumpyline reproduce` give the same boundaries (docs/sweeps.md, "Phase boundaries")
+    kw["integrator"] = args.integrator
     base = Scenario(**kw)
     workers = check_workers(args.workers)
     check_store_path("--store", args.store)
@@ -166,7 +169,7 @@ def _cmd_phase(args) -> int:
     if base.geometry == "plane":
         spacing = f"plane ({base.plane_kind}), {spacing}"
     print(f"phase boundaries: {spacing}, e_n={base.e_n:g}, mu={base.mu:g}, "
-          f"{base.line_balls} line balls, launches vx0 = "
+          f"{base.integrator}, {base.line_balls} line balls, launches vx0 = "
           f"{', '.join(f'{v:g}' for v in results[0].launch_velocities)} m/s, tol {args.tol:g}")
     print(f"{'phi':>6}  {'sin theta_AB':>17}  {'deg':>6}  {'sin theta_BC':>17}  {'deg':>6}  "
           f"{'sin theta_2':>17}  runs")
@@ -229,6 +232,9 @@ def register(subparsers) -> None:
     ph.add_argument("--e-n", dest="e_n", type=float, help="normal restitution (default 0.7)")
     ph.add_argument("--mu", type=float, help="Coulomb friction (default 0.13)")
     ph.add_argument("--line-balls", type=int, help="line balls per run (default 200)")
+    ph.add_argument("--integrator", choices=("hybrid", "gear", "verlet"), default="hybrid",
+                    help="integrator of every run (default hybrid, as `bumpyline reproduce`: "
+                         "exact free flights; gear is the paper's)")
     pl = ph.add_argument_group("the plane (3D; docs/plane.md)")
     pl.add_argument("--geometry", choices=("line", "plane"), help="line (default) or plane")
     pl.add_argument("--lattice", help="the plane's lattice: square or triangular")
