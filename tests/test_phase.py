@@ -257,6 +257,25 @@ def test_many_bases_searched_together_match_one_at_a_time(monkeypatch):
     assert sum(calls) == sum(len(r.runs) for r in together)
 
 
+def test_a_search_for_theta_ab_only_stops_at_theta_ab(monkeypatch):
+    monkeypatch.setattr(phase, "run_scenarios", toy_model)
+    full = PhaseSettings(resolution=0.001)
+    ab_only = PhaseSettings(resolution=0.001, bc=None, coexist=None)
+    base = Scenario(phi=2.0)
+    both = phase_search([base, base], [full, ab_only])
+    r_full, r_ab = both
+    assert r_ab.sin_theta_AB == r_full.sin_theta_AB and abs(r_ab.sin_theta_AB - AB) <= 0.0005
+    assert math.isnan(r_ab.sin_theta_BC) and math.isnan(r_ab.sin_theta_2)
+    # the coarse scan ended at the first moving inclination: no run above AB's bracket
+    assert max(p.sin_theta for p in r_ab.points) <= 0.04 < r_full.sin_theta_BC
+    assert len(r_ab.runs) < len(r_full.runs) / 2
+    assert not any("theta_BC" in n for n in r_ab.notes)
+    with pytest.raises(ParameterError, match="'coexist' parameter of PhaseSettings must be None"):
+        PhaseSettings(bc=None)
+    with pytest.raises(ParameterError, match="one per base"):
+        phase_search([base], [full, ab_only])
+
+
 def test_the_search_protocol_step_by_step():
     search = PhaseSearch(Scenario(phi=2.0), PhaseSettings(resolution=0.001))
     first = search.pending()

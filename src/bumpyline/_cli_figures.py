@@ -79,7 +79,7 @@ def _build(keys, quick, runner, out, progress, log=None, stages=None):
                 for rq in m.phase_requests(quick, runner)]
     if requests:
         if log:
-            log(f"searching {sum(len(p) for _, p in requests)} phase boundaries")
+            log(f"searching {sum(len(rq[1]) for rq in requests)} phase boundaries")
         runner.phase(requests, preset(quick))
     stages["phase boundaries"] = time.perf_counter() - t
     t = time.perf_counter()

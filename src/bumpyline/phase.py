@@ -331,9 +331,11 @@ class PhaseSettings:
         The scan stops here, in [step, 1); a boundary not found below is NaN (with a note).
     ab : callable, default `some_launch_moves`
         The A/B criterion, a function of a `PhasePoint` (True above theta_AB).
-    bc : callable, default ``PlateauOnset(0.1)``
+    bc : callable or None, default ``PlateauOnset(0.1)``
         The B/C criterion (True above theta_BC), looked for above theta_AB.
-        ``LaunchDependence(0.05)`` is the criterion of model version 5.
+        ``LaunchDependence(0.05)`` is the criterion of model version 5.  None: theta_AB only;
+        the coarse scan stops at the first moving inclination, and theta_BC is NaN (then
+        ``coexist`` must be None too).
     coexist : callable or None, default ``Coexistence(0.05)``
         The coexistence criterion of theta_2, looked for from theta_AB up to theta_BC; None:
         theta_2 is not searched.
@@ -362,11 +364,14 @@ class PhaseSettings:
         step = check_real(own, "step", step, smax / MAX_COARSE_POINTS, 0.5)
         resolution = check_real(own, "resolution", self.resolution, MIN_RESOLUTION, step)
         for name in ("ab", "bc", "coexist"):
-            if name == "coexist" and self.coexist is None:
+            if name in ("bc", "coexist") and getattr(self, name) is None:
                 continue
             if not callable(getattr(self, name)):
                 raise ParameterError(f"The {name!r} parameter of {own} must be a function of "
                                      f"a PhasePoint. Got {getattr(self, name)!r} instead.")
+        if self.bc is None and self.coexist is not None:
+            raise ParameterError(f"The 'coexist' parameter of {own} must be None when 'bc' is "
+                                 "None: theta_2 is searched below theta_BC.")
         for name, value in (("launch_velocities", launches), ("step", step),
                             ("sin_theta_max", smax), ("resolution", resolution)):
             object.__setattr__(self, name, value)
@@ -561,8 +566,8 @@ class PhaseSearch:
         if self._ab is None:
             self._notes.append(f"every launch stops up to sin(theta) = {smax:g}: "
                                "theta_AB is above the scanned range")
-        elif self._bc is None:
-            self._notes.append(f"no launch dependence up to sin(theta) = {smax:g}: "
+        elif self._bc is None and self.settings.bc is not None:
+            self._notes.append(f"no plateau up to sin(theta) = {smax:g}: "
                                "theta_BC is above the scanned range")
         return []
 
@@ -608,6 +613,9 @@ class PhaseSearch:
             prev = self._prev_coarse
             if self._ab is None and ab(p):
                 self._ab = (prev, s)
+                if bc is None:  # theta_AB only
+                    self._coarse_done = True
+                    return
             if self._ab is not None and c2 is not None and self._c2 is None and c2(p):
                 lo = prev if prev >= self._ab[1] else self._ab[0]
                 self._c2 = (lo, s)
@@ -626,7 +634,7 @@ class PhaseSearch:
             p = self._points[s]
             if self._ab is not None and self._ab[0] < s < self._ab[1]:
                 self._ab = (self._ab[0], s) if ab(p) else (s, self._ab[1])
-            if self._bc is not None and self._bc[0] < s < self._bc[1]:
+            if bc is not None and self._bc is not None and self._bc[0] < s < self._bc[1]:
                 self._bc = (self._bc[0], s) if bc(p) else (s, self._bc[1])
             if self._c2 is not None and self._c2[0] < s < self._c2[1]:
                 self._c2 = (self._c2[0], s) if c2(p) else (s, self._c2[1])
@@ -690,8 +698,8 @@ def phase_search(bases: Sequence[Scenario], settings: PhaseSettings | None = Non
     ----------
     bases : sequence of Scenario
         One search per base (its sin_theta and vx0 are replaced).
-    settings : PhaseSettings or None
-        The same for every search (default `PhaseSettings()`).
+    settings : PhaseSettings, sequence of PhaseSettings, or None
+        The same for every search (default `PhaseSettings()`), or one per base.
     run : callable or None
         ``run(scenarios) -> summaries`` (`Run.to_dict()`, in order); default
         `bumpyline.sweep.run_scenarios` with ``store``, ``workers``, ``dask`` and
@@ -712,7 +720,13 @@ def phase_search(bases: Sequence[Scenario], settings: PhaseSettings | None = Non
     bases = list(bases)
     if not bases:
         raise ParameterError("A phase search needs at least one base scenario.")
-    searches = [PhaseSearch(b, settings) for b in bases]
+    if isinstance(settings, (list, tuple)):
+        if len(settings) != len(bases):
+            raise ParameterError(f"phase_search takes one PhaseSettings, or one per base: "
+                                 f"{len(bases)} bases, {len(settings)} settings.")
+        searches = [PhaseSearch(b, s) for b, s in zip(bases, settings)]
+    else:
+        searches = [PhaseSearch(b, settings) for b in bases]
     if run is None:
         def run(scenarios):
             return run_scenarios(scenarios, store=store, workers=workers, dask=dask,

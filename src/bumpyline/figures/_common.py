@@ -203,38 +203,51 @@ class Runner:
         self.run(plain)
 
     # -- phase boundaries of several bases searched side by side
-    def phase(self, requests: Sequence[tuple[Scenario, Sequence[float]]], p: Preset):
+    def phase(self, requests: Sequence[tuple], p: Preset):
         """`bumpyline.phase` boundaries for each (base, phis) request: a list (per request) of
         lists (per phi) of `PhaseBoundary`.
 
-        Every search of every request advances together (`bumpyline.phase.phase_search`, one
-        `Runner.run` call per round), so the cores stay busy.  Results are kept for the
-        runner's lifetime, so figures that share a request search it once.
+        A request (base, phis, "AB") searches theta_AB only (`phase_settings`): its theta_BC
+        and theta_2 are NaN.  Every search of every request advances together
+        (`bumpyline.phase.phase_search`, one `Runner.run` call per round), so the cores stay
+        busy.  Results are kept for the runner's lifetime, so figures that share a request
+        search it once.
         """
         from ..phase import phase_search
 
-        settings = phase_settings(p)
         out: list = [None] * len(requests)
         todo = []
-        for i, (base, phis) in enumerate(requests):
+        for i, (base, phis, *what) in enumerate(requests):
+            settings = phase_settings(p, theta_bc=not what or what[0] != "AB")
             key = (base, tuple(phis), settings)
             if key in self._phase_memo:
                 out[i] = self._phase_memo[key]
+            elif any(k == key for _, k, _ in todo):  # the same request twice in one call
+                continue
             else:
                 todo.append((i, key, [dataclasses.replace(base, phi=phi) for phi in phis]))
         flat = [b for _, _, bases in todo for b in bases]
-        found = iter(phase_search(flat, settings, run=self.run, progress=self.progress)
+        each = [key[2] for _, key, bases in todo for _ in bases]
+        found = iter(phase_search(flat, each, run=self.run, progress=self.progress)
                      if flat else [])
         for i, key, bases in todo:
             self._phase_memo[key] = out[i] = [next(found) for _ in bases]
+        for i, (base, phis, *what) in enumerate(requests):
+            if out[i] is None:
+                settings = phase_settings(p, theta_bc=not what or what[0] != "AB")
+                out[i] = self._phase_memo[(base, tuple(phis), settings)]
         return out
 
 
-def phase_settings(p: Preset):
+def phase_settings(p: Preset, theta_bc: bool = True):
     """The `bumpyline.phase.PhaseSettings` of a preset: its launches, step and resolution,
-    and the default criteria (`PlateauOnset`, `Coexistence`; docs/sweeps.md)."""
+    and the default criteria (`PlateauOnset`, `Coexistence`; docs/sweeps.md); with
+    ``theta_bc=False`` theta_AB only (``bc=None, coexist=None``)."""
     from ..phase import PhaseSettings
 
+    if not theta_bc:
+        return PhaseSettings(launch_velocities=p.phase_launches, resolution=p.phase_resolution,
+                             step=p.phase_step, sin_theta_max=0.5, bc=None, coexist=None)
     return PhaseSettings(launch_velocities=p.phase_launches, resolution=p.phase_resolution,
                          step=p.phase_step, sin_theta_max=0.5)
 

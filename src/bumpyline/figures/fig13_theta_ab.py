@@ -35,10 +35,12 @@ E_NS = (0.7, 0.1)
 
 
 def phase_requests(quick: bool = False, runner=None):
+    """e_n = 0.7: the regular line's full searches (shared with Figs. 2 and 4); e_n = 0.1:
+    theta_AB only, which is all this figure shows (its coarse scan stops at theta_AB)."""
     p = common.preset(quick)
     with common.borrowed(runner) as r:
         return [(r.scenario(line_balls=p.phase_line_balls, epsilon=0.0, e_n=e), p.phase_phis)
-                for e in E_NS]
+                + (() if e == 0.7 else ("AB",)) for e in E_NS]
 
 
 def plan(quick: bool = False, runner=None):
