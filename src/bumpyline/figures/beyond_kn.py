@@ -13,7 +13,9 @@ region B (Phi = 2.25, epsilon = 0, e_n = 0.7, mu = 0.13):
   Coulomb friction as at k_n = 2e6 (the paper's requirement on gamma_s, sec. II).
 
 The hybrid integrator makes stiff contacts affordable (its MD steps only cover contacts).
-v̄ is the mean over the preset's launch velocities that reach a steady state B.
+v̄ is the mean over the launch velocities that reach a steady state B: the preset's, or in
+quick mode the 0.3 m/s launch alone (`launches`; both inclinations lie in mid-B, where v̄ does
+not depend on the launch, and the stiff contacts make every run costly).
 """
 
 from __future__ import annotations
@@ -43,6 +45,13 @@ def gamma_s_for(k_n: float, mode: str) -> float:
     return 100.0 if mode == MODES[0] else 100.0 * math.sqrt(k_n / 2e6)
 
 
+def launches(quick: bool) -> tuple:
+    """Launch velocities, m/s: the preset's; in quick mode its middle one (0.3 m/s), near the
+    steady v̄, which settles soonest."""
+    p = common.preset(quick)
+    return p.launches[1:2] if quick else p.launches
+
+
 def _bases(quick, runner):
     p = common.preset(quick)
     return {(mode, kn): runner.scenario(phi=PHI, k_n=kn, gamma_s=gamma_s_for(kn, mode),
@@ -51,10 +60,9 @@ def _bases(quick, runner):
 
 
 def plan(quick: bool = False, runner=None):
-    p = common.preset(quick)
     with common.borrowed(runner) as r:
         return [(s, False) for b in _bases(quick, r).values()
-                for s in common.curve_scenarios(b, SIN_THETAS, p.launches)]
+                for s in common.curve_scenarios(b, SIN_THETAS, launches(quick))]
 
 
 def data(quick: bool = False, runner=None) -> dict:
@@ -66,7 +74,7 @@ def data(quick: bool = False, runner=None) -> dict:
         for mode in MODES:
             for k, s in enumerate(SIN_THETAS):
                 v[(mode, s)] = np.array([
-                    common.velocity_curve(r, bases[(mode, x)], [s], p.launches)["v"][0]
+                    common.velocity_curve(r, bases[(mode, x)], [s], launches(quick))["v"][0]
                     for x in kn])
     change = {key: float((vals[-1] - vals[0]) / vals[0]) for key, vals in v.items()}
     span = {key: common.rel_spread(vals) for key, vals in v.items()}

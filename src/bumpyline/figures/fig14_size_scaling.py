@@ -10,7 +10,8 @@ geometry, so v̄ should scale with sqrt(r); the simulations show it.
 Left: v̄ against sin theta; right: v̄ / sqrt(r / 5 mm), which collapses onto one curve if the
 scaling holds.  The launch velocities are scaled by sqrt(r / 5 mm) too.  Note the cost: at
 r = 0.5 mm the tangential damping sets dt = tau_eff / 10 ~ 7 ns, so these runs are shorter
-(`Preset.small_r_line_balls`), use every other launch velocity of the preset, and start at
+(`Preset.small_r_line_balls`), use every other launch velocity of the preset (in quick mode
+its middle one alone), and start at
 sin theta = 0.05 in quick mode, 0.04 in full (near theta_AB the long rolling contacts take
 10^8 steps and more), with max_time from a slowest v̄ of V_MIN sqrt(r / 5 mm).  Measured: the relative spread of v̄ / sqrt(r) over the
 three radii at each inclination in region B for all.  Claim checked here: 15.
@@ -49,7 +50,9 @@ def _grid(quick):
 
 def _launches(quick):
     p = common.preset(quick)
-    return p.launches[::2]
+    # quick: the middle launch alone (0.3 m/s x sqrt(r / 5 mm), near the steady v̄): the
+    # slowest launch takes longest to speed up, at r = 0.5 mm most of the figure's cost
+    return p.launches[1:2] if quick else p.launches[::2]
 
 
 def _bases(quick, runner):
