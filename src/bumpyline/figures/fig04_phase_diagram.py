@@ -14,7 +14,8 @@ some launch settles in a steady state B, theta_BC the smallest above it at which
 launches fly over whole line balls (the plateau above the jump of v̄; docs/sweeps.md).
 Error bars: half the final bracket.
 The disordered line is that of seed 0; all three lines have the same length
-(`Preset.phase_line_balls`).
+(`Preset.phase_line_balls`).  In quick mode epsilon = 0.2 and the disordered line are searched at
+every other Phi of the preset (1.5, 2.25, 3; `case_phis`), the regular line at all six.
 
 The band from theta_2 to theta_BC (shaded) is where some launch (up to 2 m/s, about ten
 times the steady v̄) ends, after its transient, in another state than the slow launches
@@ -52,10 +53,26 @@ def _bases(quick, runner):
     return out
 
 
-def phase_requests(quick: bool = False, runner=None):
+def case_phis(quick: bool, label: str) -> tuple:
+    """The Phi searched for one spacing: the preset's for the regular line (epsilon = 0, whose
+    boundaries every figure and claim quotes); in quick mode every other one (1.5, 2.25, 3)
+    for epsilon = 0.2 and the disordered line, enough for claims 5 and 23, which compare them
+    with the regular line Phi by Phi."""
     p = common.preset(quick)
+    if quick and label != CASES[0][0]:
+        return tuple(p.phase_phis[::2])
+    return tuple(p.phase_phis)
+
+
+def phase_requests(quick: bool = False, runner=None):
     with common.borrowed(runner) as r:
-        return [(base, p.phase_phis) for _, base in _bases(quick, r)]
+        return [(base, case_phis(quick, label)) for label, base in _bases(quick, r)]
+
+
+def _at(table: dict, phis) -> dict:
+    """The rows of a boundaries table at the given Phi (all of which it holds)."""
+    idx = [int(np.nonzero(np.isclose(table["phi"], phi))[0][0]) for phi in phis]
+    return {k: v[idx] for k, v in table.items()}
 
 
 def plan(quick: bool = False, runner=None):
@@ -112,12 +129,17 @@ def spacing_numbers(t0: dict, t2: dict) -> dict:
 def data(quick: bool = False, runner=None) -> dict:
     p = common.preset(quick)
     with common.borrowed(runner) as r:
-        bases = _bases(quick, r)
-        results = r.phase([(b, p.phase_phis) for _, b in bases], p)
-    tables = {label: boundaries_table(res) for (label, _), res in zip(bases, results)}
-    n5 = claim5_numbers(tables["ε = 0"], tables["ε = 0.2"], tables["disordered ε_max = 0.2"])
-    n23 = spacing_numbers(tables["ε = 0"], tables["ε = 0.2"])
+        results = r.phase(phase_requests(quick, r), p)
+        labels = [label for label, _ in _bases(quick, r)]
+    tables = {label: boundaries_table(res) for label, res in zip(labels, results)}
+    # the claims compare the spacings at the Phi searched for all three
+    both = case_phis(quick, CASES[1][0])
+    t0 = _at(tables["ε = 0"], both)
+    n5 = claim5_numbers(t0, _at(tables["ε = 0.2"], both),
+                        _at(tables["disordered ε_max = 0.2"], both))
+    n23 = spacing_numbers(t0, _at(tables["ε = 0.2"], both))
     return {"figure": "fig04", "quick": quick, "phis": list(p.phase_phis), "tables": tables,
+            "claim_phis": list(both),
             "launches": list(p.phase_launches), "resolution": p.phase_resolution,
             "line_balls": p.phase_line_balls, **n5, "spacing": n23}
 
