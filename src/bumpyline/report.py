@@ -24,6 +24,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ._json import jsonable
+from .phase import DEFAULT_PLATEAU_RATE
 
 __all__ = ["Verdict", "CLAIMS", "evaluate", "write_report", "AGREES", "PARTLY", "DISAGREES",
            "NOT_MEASURED"] + [f"verdict_{i:02d}" for i in range(1, 27)]
@@ -941,7 +942,8 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
               f"{', '.join(f'{v:g}' for v in d4['launches'])} m/s, {d4['line_balls']} line "
               f"balls, resolution {d4['resolution']:g} in sin theta (docs/sweeps.md, "
               "\"Criteria\"): theta_AB where a steady state first exists, theta_BC where the "
-              "settled launches first fly over whole line balls, theta_2 where some launch "
+              "settled launches first fly over whole line balls regularly (at least "
+              f"{DEFAULT_PLATEAU_RATE:g} such flights per line ball), theta_2 where some launch "
               "first ends in another state than the slow ones.")
         rows = []
         for i, phi in enumerate(t0["phi"]):
@@ -1007,7 +1009,8 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
         "a second `reproduce` with the same store takes every run from it.",
         "Regions on the sin theta grids are classified with the criteria of `bumpyline.phase`: "
         "an inclination is moving if some launch settles in a steady state B, on the plateau "
-        "(theta_BC and above) if most settled launches fly over whole line balls, coexisting if "
+        "(theta_BC and above) if most settled launches fly over whole line balls at least "
+        f"{DEFAULT_PLATEAU_RATE:g} times per line ball, coexisting if "
         "some launch ends in another state than the slowest settled one.",
         "A run is stopped as a runaway only at a flight no ball could make without having "
         "doubled its launch speed; a fast launch that brakes is B once settled, with its "
