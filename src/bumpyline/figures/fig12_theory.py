@@ -37,6 +37,16 @@ E_NS = (0.1, 0.5, 0.7)
 STYLES = {0.1: "none", 0.5: "--", 0.7: "-."}
 
 
+def grid(quick: bool) -> list[float]:
+    """sin theta of the simulations: Fig. 2's grid; in quick mode every 0.01 (the points of
+    Fig. 2's grid that are multiples of 0.01, so the e_n = 0.7 curves share its runs): the
+    comparison with the theory needs region B, not its fine structure, and the low-e_n runs
+    below theta_AB, which chatter for long before they stop, were most of the figure's cost."""
+    if quick:
+        return common.frange(0.01, fig02.SIN_MAX, 0.01)
+    return fig02.grid(quick)
+
+
 def _bases(quick, runner):
     p = common.preset(quick)
     return {(phi, e): runner.scenario(phi=phi, e_n=e, line_balls=p.line_balls)
@@ -47,7 +57,7 @@ def plan(quick: bool = False, runner=None):
     p = common.preset(quick)
     with common.borrowed(runner) as r:
         return [(s, False) for base in _bases(quick, r).values()
-                for s in common.curve_scenarios(base, fig02.grid(quick), p.launches)]
+                for s in common.curve_scenarios(base, grid(quick), p.launches)]
 
 
 def model_velocity(phi: float, sin_theta: float, epsilon: float = 0.0, r: float = 5e-3) -> float:
@@ -65,7 +75,7 @@ def model_velocity(phi: float, sin_theta: float, epsilon: float = 0.0, r: float 
 def data(quick: bool = False, runner=None) -> dict:
     p = common.preset(quick)
     with common.borrowed(runner) as r:
-        curves = {k: common.velocity_curve(r, b, fig02.grid(quick), p.launches)
+        curves = {k: common.velocity_curve(r, b, grid(quick), p.launches)
                   for k, b in _bases(quick, r).items()}
     s_fine = np.array(common.frange(0.005, fig02.SIN_MAX, 0.005 if quick else 0.0025))
     model = {phi: np.array([model_velocity(phi, s) for s in s_fine]) for phi in PHIS}
