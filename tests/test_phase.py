@@ -174,8 +174,9 @@ def test_engine_boundaries_at_phi_2_25(store_225, monkeypatch):
     # 80 line balls, a short line for a test (docs/sweeps.md gives 200 to 3000)
     base = Scenario(line_balls=80)
     r = phase_boundaries(2.25, base=base, store=store_225, workers=2)
-    # measured with 80 line balls: sin theta_AB = 0.0256 +- 0.0006, theta_BC = 0.1094 +- 0.0006
-    # (the slow launches fly over whole line balls from 0.105-0.11 on)
+    # measured with 80 line balls (Gear, analysis version 3): sin theta_AB = 0.0256 +- 0.0006,
+    # theta_BC = 0.1094 +- 0.0006 (most settled launches fly over a whole line ball at least
+    # 0.1 times per pitch from there on), theta_2 = 0.0494 +- 0.0006
     assert 0.024 < r.sin_theta_AB < 0.028 and r.sin_theta_AB_err <= 0.001
     assert 0.10 < r.sin_theta_BC < 0.115 and r.sin_theta_BC_err <= 0.001
     assert r.sin_theta_AB < r.sin_theta_2 <= r.sin_theta_BC
