@@ -35,6 +35,10 @@ from bumpyline.figures import _common as C
 from bumpyline.store import Store, scenario_key
 
 
+#: ns of one core per hybrid MD step (benchmarks/results/bench_kernel.txt: 160-180 ns).
+NS_PER_STEP = 170.0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--store", required=True)
@@ -65,7 +69,7 @@ def main(argv=None) -> int:
             seen.update(own)
             mine = [k for k in dict.fromkeys(plan) if k in keys]
             planned_balls = sum(length[k] for k in mine)
-            per_ball[m.OUTPUTS[0]] = (sum(wall[k] for k in mine) / planned_balls
+            per_ball[m.OUTPUTS[0]] = (sum(steps[k] for k in mine) / planned_balls
                                       if planned_balls else 0.0)
             rows.append((m.OUTPUTS[0], len(plan), len(own), sum(wall[k] for k in own),
                          sum(steps[k] for k in own), sum(balls[k] for k in own)))
@@ -108,7 +112,7 @@ def main(argv=None) -> int:
     n_rest = len(rest)
     quick_searches = max(1, _searches(q))
     per_search_runs = n_rest / quick_searches
-    phase_ball_cost = (sum(wall[k] for k in rest) / sum(length[k] for k in rest)
+    phase_ball_cost = (sum(steps[k] for k in rest) / sum(length[k] for k in rest)
                        if rest else 0.0)
     launches_f, launches_q = len(f.phase_launches), len(q.phase_launches)
     bis_q = math.ceil(math.log2(q.phase_step / q.phase_resolution))
@@ -116,12 +120,13 @@ def main(argv=None) -> int:
     # runs per search: coarse points (about 2/3 of a quick search) plus bisections
     coarse_q = per_search_runs / launches_q - 3 * bis_q
     full_runs = _searches(f) * launches_f * (coarse_q + 3 * bis_f)
-    full_phase_cpu = full_runs * f.phase_line_balls * phase_ball_cost
-    out.append(f"the full form's plan (figures._common.FULL): runs, line balls, cpu s "
-               f"estimated at this store's cost per planned line ball of the same figure")
+    full_phase_cpu = full_runs * f.phase_line_balls * phase_ball_cost * NS_PER_STEP * 1e-9
+    out.append(f"the full form's plan (figures._common.FULL): runs, line balls, and cpu s "
+               f"estimated from this store's MD steps per planned line ball of the same figure "
+               f"at {NS_PER_STEP:g} ns per step")
     tot_runs, tot_cpu = 0, 0.0
     for name, n, lb in full_rows:
-        cpu = lb * per_ball.get(name, 0.0)
+        cpu = lb * per_ball.get(name, 0.0) * NS_PER_STEP * 1e-9
         tot_runs += n
         tot_cpu += cpu
         out.append(f"  {name:<14} {n:>6d} runs {lb:>10d} line balls {cpu:>9.0f} s")
