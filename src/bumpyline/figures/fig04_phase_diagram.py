@@ -72,7 +72,8 @@ def phase_requests(quick: bool = False, runner=None):
 def _at(table: dict, phis) -> dict:
     """The rows of a boundaries table at the given Phi (all of which it holds)."""
     idx = [int(np.nonzero(np.isclose(table["phi"], phi))[0][0]) for phi in phis]
-    return {k: v[idx] for k, v in table.items()}
+    return {k: v[idx] if isinstance(v, np.ndarray) else [v[i] for i in idx]
+            for k, v in table.items()}
 
 
 def plan(quick: bool = False, runner=None):
