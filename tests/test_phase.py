@@ -22,22 +22,25 @@ PITCH = 0.01  # the default line's
 
 def toy_model(scenarios, **kw):
     """Known boundaries: rest below AB, steady B above (a fast launch trapped in its transient
-    at 0.05-0.06, as the engine does at small Phi) with late flights of half a pitch; from BC
-    on the plateau (late flights of 1.05 pitches) and the fast launches (1 m/s and more) run
-    away; beyond 0.2 every launch runs away."""
+    at 0.05-0.06, as the engine does at small Phi) with no flight over a whole line ball; from
+    BC on the plateau (0.3 whole-ball flights per pitch) and the fast launches (1 m/s and more)
+    run away; beyond 0.2 every launch runs away."""
     out = []
     for s in scenarios:
         st, v0 = s.sin_theta, s.vx0
         row = {"scenario": {"r": 5e-3, "epsilon": 0.0, "epsilon_max": None},
                "velocity_std": 0.1 * math.sqrt(st)}
         if st < AB or (0.05 < st < 0.06 and v0 >= 0.5):
-            row.update(regime="A", mean_velocity=0.0, steady=False, max_flight_late=0.0)
+            row.update(regime="A", mean_velocity=0.0, steady=False, max_flight_late=0.0,
+                       whole_flight_rate=0.0)
         elif st >= 0.2 or (st >= BC and v0 >= 1.0):
-            row.update(regime="C", mean_velocity=None, steady=False, max_flight_late=0.3)
+            row.update(regime="C", mean_velocity=None, steady=False, max_flight_late=0.3,
+                       whole_flight_rate=0.5)
         else:
             v = math.sqrt(st) * (1 + 1e-3 * v0)
             row.update(regime="B", mean_velocity=v, steady=True,
-                       max_flight_late=(1.05 if st >= BC else 0.5) * PITCH)
+                       max_flight_late=(1.05 if st >= BC else 0.5) * PITCH,
+                       whole_flight_rate=0.3 if st >= BC else 0.0)
         out.append(row)
     return out
 
@@ -57,26 +60,45 @@ def test_criteria_of_one_inclination():
     assert not p.launch_dependent  # a launch still slowing down takes no part in the spread
 
 
-def point(regimes, v, steady, flights, launches=(0.1, 0.2, 1.0)):
-    return PhasePoint(0.1, launches, regimes, v, steady, 0.05, late_flights=flights,
-                      velocity_stds=(0.02,) * len(launches))
+def point(regimes, v, steady, rates, launches=(0.1, 0.2, 1.0)):
+    """A made-up inclination whose launches fly over whole line balls `rates` times per
+    pitch (and whose longest late flights are 1.05 pitches wherever the rate is not 0)."""
+    return PhasePoint(0.1, launches, regimes, v, steady, 0.05,
+                      late_flights=tuple(1.05 if r > 0 else 0.5 for r in rates),
+                      velocity_stds=(0.02,) * len(launches), flight_rates=rates)
 
 
-def test_the_plateau_criterion_needs_most_settled_launches_to_fly_over_a_line_ball():
+def test_the_plateau_criterion_needs_most_settled_launches_to_fly_over_line_balls_regularly():
     on = PlateauOnset()
-    assert on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (1.0, 1.1, 0.6)))
-    assert not on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (1.0, 0.6, 0.6)))
+    assert on.rate == 0.1
+    assert on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (0.3, 0.12, 0.0)))
+    assert not on(point(("B", "B", "B"), (0.2, 0.2, 0.2), (True,) * 3, (0.3, 0.0, 0.0)))
+    # rare whole-ball flights (a long run just below the plateau) are not the plateau, however
+    # long the longest of them is: the longest-flight criterion of model version 6 said yes
+    rare = point(("B", "B", "B"), (0.17, 0.17, 0.17), (True,) * 3, (0.004, 0.01, 0.002))
+    assert not on(rare) and all(f >= 0.85 for f in rare.late_flights)
     # a fast launch still braking (not settled) or in C is no evidence either way
     assert on(point(("B", "B", "C"), (0.2, 0.2, math.nan), (True, True, False),
-                    (0.9, 0.9, 30.0)))
+                    (0.2, 0.2, 0.6)))
     assert not on(point(("B", "B", "B"), (0.2, 0.2, 0.4), (True, True, False),
-                        (0.5, 0.5, 3.0)))
+                        (0.0, 0.0, 0.6)))
+    # an unknown rate (a record too short) is not a flight
+    assert not on(point(("B", "B", "B"), (0.2,) * 3, (True,) * 3, (math.nan, math.nan, 0.3)))
     # no launch left in B, some in C: above region B altogether
-    assert on(point(("C", "C", "A"), (math.nan,) * 3, (False,) * 3, (5.0, 5.0, 0.0)))
+    assert on(point(("C", "C", "A"), (math.nan,) * 3, (False,) * 3, (0.5, 0.5, 0.0)))
     assert not on(point(("A", "A", "?"), (math.nan,) * 3, (False,) * 3, (0.0,) * 3))
-    assert PlateauOnset(1.2)(point(("B",) * 3, (0.2,) * 3, (True,) * 3, (1.0,) * 3)) is False
-    with pytest.raises(ParameterError, match="'flight' parameter of PlateauOnset"):
+    assert PlateauOnset(0.5)(point(("B",) * 3, (0.2,) * 3, (True,) * 3, (0.3,) * 3)) is False
+    with pytest.raises(ParameterError, match="'rate' parameter of PlateauOnset"):
         PlateauOnset(0.0)
+
+
+def test_the_plateau_point_reads_the_rate_from_the_summaries():
+    rows = [{"regime": "B", "mean_velocity": 0.2, "steady": True, "max_flight_late": 0.0105,
+             "velocity_std": 0.03, "whole_flight_rate": r, "scenario": {"r": 5e-3}}
+            for r in (0.25, 0.15, None)]
+    p = PhasePoint.from_summaries(0.11, (0.1, 0.2, 0.3), rows)
+    assert p.flight_rates[:2] == (0.25, 0.15) and math.isnan(p.flight_rates[2])
+    assert p.plateau and p.to_dict()["flight_rates"] == [0.25, 0.15, None]
 
 
 def test_coexistence_is_another_end_state_than_the_slowest_settled_launch():
@@ -152,8 +174,9 @@ def test_engine_boundaries_at_phi_2_25(store_225, monkeypatch):
     # 80 line balls, a short line for a test (docs/sweeps.md gives 200 to 3000)
     base = Scenario(line_balls=80)
     r = phase_boundaries(2.25, base=base, store=store_225, workers=2)
-    # measured with 80 line balls: sin theta_AB = 0.0256 +- 0.0006, theta_BC = 0.1094 +- 0.0006
-    # (the slow launches fly over whole line balls from 0.105-0.11 on)
+    # measured with 80 line balls (Gear, analysis version 3): sin theta_AB = 0.0256 +- 0.0006,
+    # theta_BC = 0.1094 +- 0.0006 (most settled launches fly over a whole line ball at least
+    # 0.1 times per pitch from there on), theta_2 = 0.0494 +- 0.0006
     assert 0.024 < r.sin_theta_AB < 0.028 and r.sin_theta_AB_err <= 0.001
     assert 0.10 < r.sin_theta_BC < 0.115 and r.sin_theta_BC_err <= 0.001
     assert r.sin_theta_AB < r.sin_theta_2 <= r.sin_theta_BC
@@ -183,12 +206,14 @@ def bumpyline(*args, timeout=120):
 def test_cli_phase_json_and_table(store_225):
     api = phase_boundaries(2.25, base=Scenario(line_balls=80), store=store_225)  # cached
     p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225),
-                  "--json")
+                  "--integrator", "gear", "--json")
     assert p.returncode == 0, p.stderr
     (row,) = json.loads(p.stdout)
     assert row == api.to_dict()
-    p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225))
+    p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225),
+                  "--integrator", "gear")
     assert p.returncode == 0, p.stderr
+    assert ", gear, 80 line balls" in p.stdout
     assert "sin theta_AB" in p.stdout and f"{api.sin_theta_AB:9.5f} ±" in p.stdout
 
 
@@ -202,6 +227,8 @@ def test_cli_phase_disordered_line_and_errors(tmp_path):
     assert row["phi"] == 3.0 and row["sin_theta_AB_err"] == pytest.approx(0.01)
     with Store(db, readonly=True) as store:
         assert {sc.epsilon_max for sc, _ in store.items()} == {0.2}
+        # the command's integrator is the report's, not Scenario's default (Gear)
+        assert {sc.integrator for sc, _ in store.items()} == {"hybrid"}
     p = bumpyline("phase", "--phi", "2.0", "--epsilon", "0.1", "--epsilon-max", "0.2",
                   "--store", db)
     assert p.returncode == 2 and "not allowed with" in p.stderr
@@ -229,6 +256,25 @@ def test_many_bases_searched_together_match_one_at_a_time(monkeypatch):
     # one call per round for all three, never more rounds than the bound
     assert len(calls) <= max(PhaseSearch(b, settings).max_rounds for b in bases)
     assert sum(calls) == sum(len(r.runs) for r in together)
+
+
+def test_a_search_for_theta_ab_only_stops_at_theta_ab(monkeypatch):
+    monkeypatch.setattr(phase, "run_scenarios", toy_model)
+    full = PhaseSettings(resolution=0.001)
+    ab_only = PhaseSettings(resolution=0.001, bc=None, coexist=None)
+    base = Scenario(phi=2.0)
+    both = phase_search([base, base], [full, ab_only])
+    r_full, r_ab = both
+    assert r_ab.sin_theta_AB == r_full.sin_theta_AB and abs(r_ab.sin_theta_AB - AB) <= 0.0005
+    assert math.isnan(r_ab.sin_theta_BC) and math.isnan(r_ab.sin_theta_2)
+    # the coarse scan ended at the first moving inclination: no run above AB's bracket
+    assert max(p.sin_theta for p in r_ab.points) <= 0.04 < r_full.sin_theta_BC
+    assert len(r_ab.runs) < len(r_full.runs) / 2
+    assert not any("theta_BC" in n for n in r_ab.notes)
+    with pytest.raises(ParameterError, match="'coexist' parameter of PhaseSettings must be None"):
+        PhaseSettings(bc=None)
+    with pytest.raises(ParameterError, match="one per base"):
+        phase_search([base], [full, ab_only])
 
 
 def test_the_search_protocol_step_by_step():

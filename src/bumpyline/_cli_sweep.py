@@ -149,6 +149,9 @@ def _cmd_phase(args) -> int:
             kw[name] = v
     if kw.get("epsilon_max") is not None:
         kw.pop("epsilon", None)
+    # the report's integrator (figures' DEFAULT_INTEGRATOR), so that `bumpyline phase` and
+    # `bumpyline reproduce` give the same boundaries (docs/sweeps.md, "Phase boundaries")
+    kw["integrator"] = args.integrator
     base = Scenario(**kw)
     workers = check_workers(args.workers)
     check_store_path("--store", args.store)
@@ -157,7 +160,7 @@ def _cmd_phase(args) -> int:
             args.phi, base=base, launch_velocities=args.launch_velocities, store=store,
             workers=workers, dask=args.dask, tol=args.tol, resolution=args.resolution,
             step=args.step, sin_theta_max=args.sin_theta_max,
-            progress=False if args.no_progress else None, plateau_flight=args.plateau_flight)
+            progress=False if args.no_progress else None, plateau_rate=args.plateau_rate)
     if args.json:
         print(json.dumps([r.to_dict() for r in results], indent=2))
         return 0
@@ -166,7 +169,7 @@ def _cmd_phase(args) -> int:
     if base.geometry == "plane":
         spacing = f"plane ({base.plane_kind}), {spacing}"
     print(f"phase boundaries: {spacing}, e_n={base.e_n:g}, mu={base.mu:g}, "
-          f"{base.line_balls} line balls, launches vx0 = "
+          f"{base.integrator}, {base.line_balls} line balls, launches vx0 = "
           f"{', '.join(f'{v:g}' for v in results[0].launch_velocities)} m/s, tol {args.tol:g}")
     print(f"{'phi':>6}  {'sin theta_AB':>17}  {'deg':>6}  {'sin theta_BC':>17}  {'deg':>6}  "
           f"{'sin theta_2':>17}  runs")
@@ -213,8 +216,8 @@ def register(subparsers) -> None:
         "phase", help="find the phase boundaries theta_AB and theta_BC per size ratio",
         description="theta_AB: the smallest inclination at which some launch does not stop "
                     "(reaches a steady state B); theta_BC: the smallest inclination above it "
-                    "where the settled launches fly over whole line balls (a late flight of "
-                    "--plateau-flight pitches: the plateau above the jump of v), or none is "
+                    "where most settled launches fly over whole line balls at least "
+                    "--plateau-rate times per pitch (the plateau above the jump of v), or none is "
                     "left in B; theta_2: the smallest inclination below theta_BC where some "
                     "launch ends in another state than the slow ones (C, or a v off by more "
                     "than --tol).  A coarse scan in sin(theta) refined by bisection; see "
@@ -229,6 +232,9 @@ def register(subparsers) -> None:
     ph.add_argument("--e-n", dest="e_n", type=float, help="normal restitution (default 0.7)")
     ph.add_argument("--mu", type=float, help="Coulomb friction (default 0.13)")
     ph.add_argument("--line-balls", type=int, help="line balls per run (default 200)")
+    ph.add_argument("--integrator", choices=("hybrid", "gear", "verlet"), default="hybrid",
+                    help="integrator of every run (default hybrid, as `bumpyline reproduce`: "
+                         "exact free flights; gear is the paper's)")
     pl = ph.add_argument_group("the plane (3D; docs/plane.md)")
     pl.add_argument("--geometry", choices=("line", "plane"), help="line (default) or plane")
     pl.add_argument("--lattice", help="the plane's lattice: square or triangular")
@@ -242,9 +248,9 @@ def register(subparsers) -> None:
     ph.add_argument("--tol", type=float, default=0.05,
                     help="largest relative difference of a settled v from the slowest "
                          "launch's still counted as the same state (default 0.05)")
-    ph.add_argument("--plateau-flight", type=float, default=0.85,
-                    help="late flight, in pitches, that marks the plateau above theta_BC "
-                         "(default 0.85)")
+    ph.add_argument("--plateau-rate", type=float, default=0.1,
+                    help="flights over a whole line ball per pitch travelled that mark the "
+                         "plateau above theta_BC (default 0.1)")
     ph.add_argument("--resolution", type=float, default=0.002,
                     help="final bracket width in sin(theta), at least 1e-7 (default 0.002)")
     ph.add_argument("--step", type=float, default=0.01,
