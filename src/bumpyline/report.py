@@ -884,8 +884,8 @@ def _beyond_coexisting(doc, basins: Mapping[str, Any] | None,
         from .figures import beyond_basins
 
         doc.p("Basins (docs/dynamics.md, \"Coexisting states: basins\"): launches over "
-              "v_x0 / v̄ and spin at fractions of theta_BC, each classified by its own run's summary with the "
-              "coexistence criterion of theta_2.")
+              "v_x0 / v̄ and spin at fractions of theta_BC, each classified by its own "
+              "run's summary with the coexistence criterion of theta_2.")
         doc.ul(beyond_basins.measured(basins))
     if hysteresis:
         from .figures import beyond_hysteresis
