@@ -1,5 +1,6 @@
 """The hybrid integrator: exact flights, exact contact times, and agreement with Gear."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -191,3 +192,36 @@ def test_impact_angle_distributions_agree(default_point):
     hg, _ = np.histogram(g, bins, density=True)
     hh, _ = np.histogram(h, bins, density=True)
     assert np.argmax(hg) == np.argmax(hh)
+
+
+def test_a_ball_skimming_the_tops_that_grazes_a_line_ball_does_not_stall():
+    # A ball at 33 m/s skimming the tops (from a bouncing run above theta_BC, with the runaway
+    # stop lifted) touches a line ball exactly tangentially: the flight finds the contact at
+    # its own start, the contact's first step has no overlap, and cutting that step at its
+    # separation (u = 0) set the state back to the flight's start, forever.  The step now
+    # stands whole (it had no contact force), and the run finishes, as Gear's does.
+    s = Scenario(phi=2.25, e_n=0.5, sin_theta=0.25, integrator="hybrid", runaway_flight=1e7,
+                 vx0=33.22905935408613, vy0=0.009712595042223566, omega0=-2953.2065398866184,
+                 lift0=-3.514679778878621e-06, line_balls=100)
+    hy = simulate(s, progress=False)
+    gear = simulate(dataclasses.replace(s, integrator="gear"), progress=False)
+    assert hy.termination == gear.termination == "line_balls"
+    assert hy.line_balls_passed == 100
+    assert hy.energy_ok
+    assert hy.final_velocity == pytest.approx(gear.final_velocity, rel=0.01)
+
+
+def test_a_kernel_that_makes_no_progress_is_stopped_with_an_error(monkeypatch):
+    # the driver's guard against any stall: a whole chunk of steps without the clock moving
+    # cannot happen in a working kernel, so it raises instead of looping for ever
+    from bumpyline import _kernel as K
+    from bumpyline import engine
+    from bumpyline.engine import SimulationError
+
+    def stuck(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
+        ist[K.I_STEP] += max_steps
+        return K.RUNNING
+
+    monkeypatch.setattr(K, "advance", stuck)
+    with pytest.raises(SimulationError, match="made no progress"):
+        engine.simulate(Scenario(integrator="hybrid", line_balls=5), progress=False)

@@ -196,6 +196,9 @@ GROW_SECTION = 11  # section buffer full: grow it and call again
 THROUGH_LINE = 8  # an overlap beyond P_XI_STOP: the ball is passing through the line
 NONFINITE = 9  # NaN or inf in the time, the positions or the velocities
 BUFFER_FULL = 10  # more simultaneous contact events than P_SLOTS (cannot happen; an error)
+#: Internal to the hybrid's step (never returned by `advance`): the contacts that ended in a
+#: step never overlapped in it, so there is no separation to cut the step at (`_separate`).
+NO_CUT = -1
 
 #: An overlap beyond this fraction of the line-ball radius r stops the run (THROUGH_LINE; see
 #: the module docstring, "Passing through the line").
@@ -1063,11 +1066,21 @@ def _separate(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_
     u_sep = 0.0
     for i in range(n_ended):
         u = _separation(sx, sy, line_x[ended[i]], reach)
-        row = ended_row[i]
-        if record:
-            imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
         if u > u_sep:
             u_sep = u
+    if u_sep <= 0.0:
+        # No ended contact overlapped at the step's start: a grazing touch, which a flight
+        # can find at its own start (a ball skimming the tops, touching a line ball
+        # tangentially).  Cutting here would set the state back to the step's start, and the
+        # flight would find the same touch again, forever; the caller takes the step whole
+        # instead (it had no contact force).  The contacts' durations stand as the step set
+        # them.
+        return NO_CUT
+    for i in range(n_ended):
+        if record:
+            row = ended_row[i]
+            imp[row, C_DURATION] = t_start + _separation(sx, sy, line_x[ended[i]], reach) \
+                * dt - imp[row, C_T]
     xa, xd = taylor(sx, u_sep)
     ya, yd = taylor(sy, u_sep)
     pa, pd = taylor(sp, u_sep)
@@ -1364,9 +1377,12 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
                                n_ended)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
-            if status != RUNNING:
+            if status == NO_CUT:  # a grazing touch: the step, free of contact forces, stands
+                status = RUNNING
+            elif status != RUNNING:
                 break
-            continue
+            else:
+                continue
         E = _dissipate(E, pn, pt, dt)
         # ---- correct (Gear) or second half kick (Verlet)
         qx = half_dt2 * (fx * inv_m + gx)  # dt^2/2 times the accelerations

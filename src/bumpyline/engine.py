@@ -359,6 +359,7 @@ def _integrate(scenario: Scenario, progress: bool | None = None, *,
     advance(st, ist, prm, line_x, active_row, imp, win, sec, 0)
     start = time.perf_counter()
     last_request = None
+    t_chunk = math.nan
     try:
         while True:
             status = advance(st, ist, prm, line_x, active_row, imp, win, sec, CHUNK_STEPS)
@@ -393,6 +394,16 @@ def _integrate(scenario: Scenario, progress: bool | None = None, *,
                     raise _failure(status, s, line_x, i0, prm, st, ist)
                 termination = _TERMINATION[status]
                 break
+            if st[K.S_T] == t_chunk:
+                # CHUNK_STEPS steps or flights without the clock moving: no step can do that
+                # (a Gear step takes dt, a flight its own time), so the kernel is stuck, and
+                # a run that would never end is stopped with the state it reached
+                raise SimulationError(
+                    f"The run made no progress: {CHUNK_STEPS} steps or flights left the time "
+                    f"at t = {st[K.S_T]:.9g} s (x = {st[K.S_X]:.6g} m, v_x = "
+                    f"{st[K.S_X + 1] / prm[K.P_DT]:.6g} m/s); a kernel defect, please report "
+                    "this scenario.")
+            t_chunk = float(st[K.S_T])
             if bar is not None:
                 passed = int(np.searchsorted(line_x, st[K.S_X], side="right")) - 1 - i0
                 bar.n = max(0, min(passed, s.line_balls))

@@ -475,6 +475,7 @@ def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict |
         bar = tqdm(total=s.line_balls, unit="spacing", desc="spacings", delay=1.0,
                    file=sys.stderr, leave=False)
     termination = None
+    t_chunk = math.nan
     start = time.perf_counter()
     try:
         while True:
@@ -499,6 +500,12 @@ def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict |
             elif status != k3.RUNNING:
                 termination = _TERMINATION[status]
                 break
+            elif st[k3.S_T] == t_chunk:  # steps without the clock moving: a stuck kernel
+                raise error(f"The 3D run made no progress: {CHUNK_STEPS} steps or flights "
+                            f"left the time at t = {st[k3.S_T]:.9g} s (x = {st[k3.S_X]:.6g} "
+                            "m); a kernel defect, please report this scenario.")
+            else:
+                t_chunk = float(st[k3.S_T])
             if bar is not None:
                 bar.n = max(0, min(int(st[k3.S_X] / s.pitch), s.line_balls))
                 bar.refresh()
