@@ -8,8 +8,8 @@ derived timestep), each run repeated with the timestep halved and with k_n x 10:
 distance, the verdict of the saturation criterion (`dynamics.saturation`: the rise of v_x over
 the last half against its error), and the scaling of the speed reached with sin theta.
 
-The runs are Gear's: the hybrid integrator stalls on the skimming motion above ~33 m/s
-(docs/dynamics.md, "The bouncing regime").
+The runs are Gear's: on the skimming motion above ~30 m/s the hybrid's energy books drift past
+the energy guard (docs/dynamics.md, "The bouncing regime").
 """
 
 from __future__ import annotations
