@@ -339,6 +339,18 @@ def test_kill_minus_9_loses_nothing_but_runs_in_flight(tmp_path):
             assert model_part(store.get(s)) == model_part(ref)
 
 
+def test_a_sweep_starting_while_another_creates_the_store(tmp_path):
+    # the state a second sweep can find when two start on a new store at once: the file exists
+    # (SQLite has created it) but holds no tables yet; the estimate counts it as empty, and the
+    # writer's open waits for the other process and creates the tables itself
+    db = tmp_path / "shared.db"
+    db.write_bytes(b"")
+    p = bumpyline("sweep", str(write_config(tmp_path / "a.toml", [0.03, 0.04], line_balls=6)),
+                  "--store", str(db), "--workers", "1")
+    assert p.returncode == 0, p.stderr
+    assert "holds 4 runs" in p.stdout
+
+
 def test_two_sweeps_writing_one_store_at_once(tmp_path):
     db = tmp_path / "shared.db"
     a = write_config(tmp_path / "a.toml", [0.03, 0.04, 0.05, 0.06])

@@ -49,7 +49,7 @@ def _open(args):
 def _cmd_sweep(args) -> int:
     import os
 
-    from .store import Store
+    from .store import Store, holds_runs
     from .sweep import (CONFIRM_RUNS, MAX_GRID_POINTS, SweepStats, build_grid, grid_size,
                         load_config, plan_sweep, run_scenarios)
 
@@ -67,7 +67,7 @@ def _cmd_sweep(args) -> int:
             "\"Large grids\"): give --yes to build it, estimate its cost and run it.")
     grid = build_grid(base, axes)  # every grid point is validated before anything runs
     # the estimate reads the store without creating it: a refused sweep leaves no file
-    if os.path.exists(args.store):
+    if holds_runs(args.store):  # a store another sweep is creating right now counts as empty
         with Store(args.store, readonly=True) as existing:
             plan = plan_sweep(grid.scenarios, store=existing, workers=workers)
     else:

@@ -72,6 +72,26 @@ BUSY_TIMEOUT = 60.0
 #: Keys per SELECT ... IN (...) (SQLite's default limit on bound variables is 32766).
 _BATCH = 900
 
+def holds_runs(path) -> bool:
+    """True when `path` is an SQLite file that already has bumpyline's tables; False when it
+    does not exist, is empty, or is being created by another process (its tables not yet
+    committed).  For an estimate made before opening a store for writing: the writer's open
+    then waits for the other process and checks the file properly."""
+    path = os.fspath(path)
+    if not os.path.isfile(path) or os.path.getsize(path) == 0:
+        return False
+    try:
+        conn = sqlite3.connect(Path(os.path.abspath(path)).as_uri() + "?mode=ro", uri=True,
+                               timeout=BUSY_TIMEOUT)
+        try:
+            return conn.execute("SELECT count(*) FROM sqlite_master WHERE type = 'table' AND "
+                                "name = 'runs'").fetchone()[0] > 0
+        finally:
+            conn.close()
+    except sqlite3.Error:
+        return True  # not readable as a fresh store: let the real open say what is wrong
+
+
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
     key           TEXT PRIMARY KEY,
@@ -264,9 +284,12 @@ class Store:
                 # last ones), without an fsync per run.
                 conn.execute("PRAGMA journal_mode = WAL")
                 conn.execute("PRAGMA synchronous = NORMAL")
-                conn.executescript(_SCHEMA)
-                conn.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)",
-                             (SCHEMA_VERSION,))
+                # one transaction, so that another process opening the store meanwhile sees
+                # all of bumpyline's tables or none (two sweeps may start on a new store at
+                # once)
+                conn.executescript("BEGIN IMMEDIATE;" + _SCHEMA
+                                   + "INSERT OR IGNORE INTO meta VALUES ('schema_version', "
+                                   + f"'{SCHEMA_VERSION}'); COMMIT;")
         except sqlite3.DatabaseError as exc:
             self.close()
             raise StoreError(f"Cannot open store {self.path!r}: {_one_line(exc)}.") from None
