@@ -162,19 +162,8 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    from pathlib import Path
-
-    plt = common.pyplot()
-    axes = plot(d)
-    out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        p = out / f"beyond_bifurcation.{ext}"
-        axes[0].figure.savefig(p, dpi=150)
-        paths.append(p)
-    plt.close(axes[0].figure)
-    return paths
+    common.pyplot()
+    return common.save(plot(d)[0].figure, outdir, "beyond_bifurcation")
 
 
 def measured(data: dict) -> list[str]:
