@@ -1,6 +1,7 @@
 """theta_AB, theta_BC and theta_2 against the length of the line: the criteria of
 docs/sweeps.md ("Criteria") at 200, 1000 and 3000 line balls, Phi = 2.0, 2.25 and 2.5
-(paper's parameters otherwise, hybrid integrator).
+(paper's parameters otherwise, hybrid integrator), and as the report searches: a scan on
+200-ball lines with theta_BC placed on 1000-ball lines (`PhaseSettings.bc_line_balls`).
 
     python benchmarks/phase_line_length.py --store runs.sqlite [--out results/phase_line_length.txt]
         [--launches 0.1 0.3 1.0] [--workers N]
@@ -27,12 +28,13 @@ from bumpyline.engine import MODEL_VERSION
 from bumpyline.phase import Coexistence, PhaseSettings, PlateauOnset, phase_search
 
 PHIS = (2.0, 2.25, 2.5)
-LINES = (200, 1000, 3000)
+#: (line balls of the scan, line balls that place theta_BC)
+LINES = ((200, 200), (1000, 1000), (3000, 3000), (200, 1000))
 LAUNCHES = (0.1, 0.3, 1.0)
 
 
 def _rates(r, s):
-    p = next(p for p in r.points if p.sin_theta == s)
+    p = next(p for p in (r.bc_points or r.points) if p.sin_theta == s)
     out = []
     for v, reg, st, rate in zip(p.launch_velocities, p.regimes, p.steady, p.flight_rates):
         out.append(f"{v:g}:{reg}{'' if st else '~'}{rate:.3f}")
@@ -48,9 +50,12 @@ def main(argv=None) -> int:
     ap.add_argument("--launches", type=float, nargs="+", default=list(LAUNCHES))
     args = ap.parse_args(argv)
     launches = tuple(args.launches)
-    settings = PhaseSettings(launch_velocities=launches, resolution=args.resolution,
-                             step=0.01, bc=PlateauOnset(), coexist=Coexistence())
-    bases = [Scenario(phi=phi, line_balls=n, integrator="hybrid") for n in LINES for phi in PHIS]
+    settings = [PhaseSettings(launch_velocities=launches, resolution=args.resolution,
+                              step=0.01, bc=PlateauOnset(), coexist=Coexistence(),
+                              bc_line_balls=nb)
+                for _, nb in LINES for _ in PHIS]
+    bases = [Scenario(phi=phi, line_balls=n, integrator="hybrid") for n, _ in LINES
+             for phi in PHIS]
     load = os.getloadavg()[0]
     t0, c0 = time.perf_counter(), os.times()
     res = phase_search(bases, settings, store=args.store, workers=args.workers, progress=False)
@@ -65,12 +70,13 @@ def main(argv=None) -> int:
              f"# {wall:.0f} s wall, {cpu[0]:.0f} s user + {cpu[1]:.0f} s sys in this process "
              f"and its finished children (pool workers are not counted); load average "
              f"{load:.2f} at the start (shared 2-core machine)",
-             "phi  line_balls  sin_theta_AB        sin_theta_BC        sin_theta_2         "
-             "runs  notes"]
+             "phi  line_balls  (theta_BC on)  sin_theta_AB        sin_theta_BC        "
+             "sin_theta_2         runs  notes"]
     for b, r in zip(bases, res):
         t2 = (f"{r.sin_theta_2:.4f} ± {r.sin_theta_2_err:.4f}" if r.coexistence
               else "= theta_BC      ")
-        lines.append(f"{b.phi:<4g} {b.line_balls:>10d}  {r.sin_theta_AB:.4f} ± {r.sin_theta_AB_err:.4f}"
+        lines.append(f"{b.phi:<4g} {b.line_balls:>10d}  {r.bc_line_balls:>12d}  "
+                     f"{r.sin_theta_AB:.4f} ± {r.sin_theta_AB_err:.4f}"
                      f"   {r.sin_theta_BC:.4f} ± {r.sin_theta_BC_err:.4f}   {t2}   {len(r.runs):4d}  "
                      + "; ".join(n for n in r.notes if not n.startswith("no launch ends")))
     lines.append("# the inclinations bracketing theta_BC: launch:regime (~ not settled) and "
@@ -78,9 +84,10 @@ def main(argv=None) -> int:
     for b, r in zip(bases, res):
         lo = r.sin_theta_BC - r.sin_theta_BC_err
         hi = r.sin_theta_BC + r.sin_theta_BC_err
-        near = [p.sin_theta for p in r.points if abs(p.sin_theta - lo) < 1e-9
+        near = [p.sin_theta for p in (r.bc_points or r.points) if abs(p.sin_theta - lo) < 1e-9
                 or abs(p.sin_theta - hi) < 1e-9]
-        lines.append(f"# {b.phi:<4g} {b.line_balls:>5d}  " + "  ".join(_rates(r, s) for s in near))
+        lines.append(f"# {b.phi:<4g} {b.line_balls:>5d}/{r.bc_line_balls:<5d} "
+                     + "  ".join(_rates(r, s) for s in near))
     text = "\n".join(lines) + "\n"
     print(text, end="")
     if args.out:

@@ -10,7 +10,7 @@ import pytest
 
 import bumpyline.phase as phase
 from bumpyline import Scenario
-from bumpyline.phase import (DEFAULT_LAUNCH_VELOCITIES, MIN_RESOLUTION, Coexistence,
+from bumpyline.phase import (DEFAULT_LAUNCH_VELOCITIES, MAX_BC_SHIFTS, MIN_RESOLUTION, Coexistence,
                              PhasePoint, PhaseSearch, PhaseSettings, PlateauOnset,
                              phase_boundaries, phase_diagram, phase_search)
 from bumpyline.scenario import ParameterError
@@ -124,10 +124,12 @@ def test_search_finds_known_boundaries_without_a_dense_grid(monkeypatch):
     assert "1, 2 m/s, 200 line balls" in r.notes[0]
     # a dense grid at this resolution up to BC would take 112 inclinations
     assert len(r.points) < 30
-    assert len(r.runs) == len(DEFAULT_LAUNCH_VELOCITIES) * len(r.points)
+    assert len(r.runs) == len(DEFAULT_LAUNCH_VELOCITIES) * (len(r.points) + len(r.bc_points))
     d = r.to_dict()
     assert list(d) == ["phi", "sin_theta_AB", "sin_theta_AB_err", "sin_theta_BC",
-                       "sin_theta_BC_err", "sin_theta_2", "sin_theta_2_err", "coexistence"]
+                       "sin_theta_BC_err", "sin_theta_2", "sin_theta_2_err", "coexistence",
+                       "line_balls", "bc_line_balls"]
+    assert d["line_balls"] == 200 and d["bc_line_balls"] == 1000  # the default
 
 
 def test_a_fast_state_below_theta_bc_marks_theta_2(monkeypatch):
@@ -173,7 +175,7 @@ def store_225(tmp_path_factory):
 def test_engine_boundaries_at_phi_2_25(store_225, monkeypatch):
     # 80 line balls, a short line for a test (docs/sweeps.md gives 200 to 3000)
     base = Scenario(line_balls=80)
-    r = phase_boundaries(2.25, base=base, store=store_225, workers=2)
+    r = phase_boundaries(2.25, base=base, store=store_225, workers=2, bc_line_balls=None)
     # measured with 80 line balls (Gear, analysis version 3): sin theta_AB = 0.0256 +- 0.0006,
     # theta_BC = 0.1094 +- 0.0006 (most settled launches fly over a whole line ball at least
     # 0.1 times per pitch from there on), theta_2 = 0.0494 +- 0.0006
@@ -192,7 +194,8 @@ def test_engine_boundaries_at_phi_2_25(store_225, monkeypatch):
         raise AssertionError("a stored run was simulated again")
 
     monkeypatch.setattr(S, "simulate", no_md)
-    again = phase_diagram([2.25], base=base, store=store_225, workers=1)[0]  # from the store
+    again = phase_diagram([2.25], base=base, store=store_225, workers=1,
+                          bc_line_balls=None)[0]  # from the store
     assert again.to_dict() == r.to_dict()
     with Store(store_225, readonly=True) as store:
         assert len(store) == n
@@ -204,16 +207,17 @@ def bumpyline(*args, timeout=120):
 
 
 def test_cli_phase_json_and_table(store_225):
-    api = phase_boundaries(2.25, base=Scenario(line_balls=80), store=store_225)  # cached
+    api = phase_boundaries(2.25, base=Scenario(line_balls=80), store=store_225,
+                           bc_line_balls=None)  # cached
     p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225),
-                  "--integrator", "gear", "--json")
+                  "--integrator", "gear", "--json", "--bc-line-balls", "0")
     assert p.returncode == 0, p.stderr
     (row,) = json.loads(p.stdout)
     assert row == api.to_dict()
     p = bumpyline("phase", "--phi", "2.25", "--line-balls", "80", "--store", str(store_225),
-                  "--integrator", "gear")
+                  "--integrator", "gear", "--bc-line-balls", "0")
     assert p.returncode == 0, p.stderr
-    assert ", gear, 80 line balls" in p.stdout
+    assert ", gear, 80 line balls (theta_BC on 80)" in p.stdout
     assert "sin theta_AB" in p.stdout and f"{api.sin_theta_AB:9.5f} ±" in p.stdout
 
 
@@ -225,8 +229,11 @@ def test_cli_phase_disordered_line_and_errors(tmp_path):
     assert p.returncode == 0, p.stderr
     (row,) = json.loads(p.stdout)
     assert row["phi"] == 3.0 and row["sin_theta_AB_err"] == pytest.approx(0.01)
+    assert row["line_balls"] == 20 and row["bc_line_balls"] == 1000  # the default
     with Store(db, readonly=True) as store:
         assert {sc.epsilon_max for sc, _ in store.items()} == {0.2}
+        if row["sin_theta_BC"] is not None:  # its bracket was checked on 1000-ball lines
+            assert {sc.line_balls for sc, _ in store.items()} == {20, 1000}
         # the command's integrator is the report's, not Scenario's default (Gear)
         assert {sc.integrator for sc, _ in store.items()} == {"hybrid"}
     p = bumpyline("phase", "--phi", "2.0", "--epsilon", "0.1", "--epsilon-max", "0.2",
@@ -234,6 +241,9 @@ def test_cli_phase_disordered_line_and_errors(tmp_path):
     assert p.returncode == 2 and "not allowed with" in p.stderr
     p = bumpyline("phase", "--phi", "2.0", "--tol", "-1", "--store", db)
     assert p.returncode == 2 and "'tol'" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+    p = bumpyline("phase", "--phi", "2.0", "--bc-line-balls", "-3", "--store", db)
+    assert p.returncode == 2 and "--bc-line-balls must be 0" in p.stderr and "-3" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
 
 
@@ -292,6 +302,77 @@ def test_the_search_protocol_step_by_step():
     assert search.rounds <= search.max_rounds
     r = search.result()
     assert abs(r.sin_theta_AB - AB) <= r.sin_theta_AB_err <= 0.0005
+
+
+def line_length_model(bc_short, bc_long, long_from=1000):
+    """The toy model whose plateau starts at bc_short on lines shorter than `long_from` line
+    balls and at bc_long on longer ones (as the flying state that sets in late does)."""
+    def run(scenarios, **kw):
+        out = []
+        for s in scenarios:
+            bc = bc_long if s.line_balls >= long_from else bc_short
+            st = s.sin_theta
+            row = toy_model([s])[0]
+            if AB <= st < 0.2 and row["regime"] != "A":
+                v = math.sqrt(st) * (1 + 1e-3 * s.vx0)
+                row.update(regime="B", mean_velocity=v, steady=True, max_flight_late=0.5 * PITCH,
+                           whole_flight_rate=0.3 if st >= bc else 0.0)
+            out.append(row)
+        return out
+    return run
+
+
+@pytest.mark.parametrize("bc_long", [0.1144, 0.0969, 0.1321])
+def test_theta_bc_is_placed_on_the_longer_lines_it_is_given(bc_long):
+    """The coarse scan runs the base's short line; theta_BC's bracket is checked, moved where
+    the long lines put the plateau (down two steps, or up one), and bisected on them."""
+    run = line_length_model(0.1169, bc_long)
+    base = Scenario(phi=2.0, line_balls=200)
+    short = PhaseSettings(resolution=0.001, coexist=None)
+    long_ = PhaseSettings(resolution=0.001, coexist=None, bc_line_balls=1000)
+    calls = []
+
+    def counted(scenarios):
+        calls.append(scenarios)
+        return run(scenarios)
+
+    (r_short,) = phase_search([base], short, run=run)
+    (r_long,) = phase_search([base], long_, run=counted)
+    assert abs(r_short.sin_theta_BC - 0.1169) <= r_short.sin_theta_BC_err
+    assert abs(r_long.sin_theta_BC - bc_long) <= r_long.sin_theta_BC_err <= 0.0005
+    assert r_long.sin_theta_AB == r_short.sin_theta_AB  # theta_AB stays on the base's line
+    assert r_long.bc_line_balls == 1000 and r_short.bc_line_balls == 200
+    assert r_short.bc_points == () and len(r_long.bc_points) >= 4
+    long_runs = [s for c in calls for s in c if s.line_balls == 1000]
+    assert all(p.sin_theta > r_long.sin_theta_AB for p in r_long.bc_points)
+    # only theta_BC's neighbourhood runs on the long line: its two ends, the moves, the halvings
+    assert len(long_runs) <= (2 + MAX_BC_SHIFTS + 4) * len(DEFAULT_LAUNCH_VELOCITIES)
+    assert len(calls) <= PhaseSearch(base, long_).max_rounds
+    assert not any("checks stopped" in n for n in r_long.notes)
+
+
+def test_a_plateau_the_long_lines_never_confirm_ends_the_check_with_a_note():
+    run = line_length_model(0.1169, 0.1169 + (MAX_BC_SHIFTS + 2) * 0.01)
+    settings = PhaseSettings(resolution=0.002, coexist=None, bc_line_balls=1000)
+    search = PhaseSearch(Scenario(phi=2.0, line_balls=200), settings)
+    while todo := search.pending():
+        search.record(run(todo))
+        assert search.rounds <= search.max_rounds
+    r = search.result()
+    assert any("fails at its upper end" in n and "checks stopped" in n for n in r.notes)
+    assert math.isfinite(r.sin_theta_BC)
+
+
+def test_bc_line_balls_is_checked():
+    for bad in (0, -5, 2.5, "1000", True, 10**8):
+        with pytest.raises(ParameterError, match="'bc_line_balls' parameter of PhaseSettings"):
+            PhaseSettings(bc_line_balls=bad)
+    with pytest.raises(ParameterError, match="'bc_line_balls'.*'bc' is None"):
+        PhaseSettings(bc=None, coexist=None, bc_line_balls=1000)
+    assert PhaseSettings(bc_line_balls=1000.0).bc_line_balls == 1000
+    # the base's own length: no check stage, the same search as without
+    same = PhaseSearch(Scenario(line_balls=200), PhaseSettings(bc_line_balls=200))
+    assert same.max_rounds == PhaseSearch(Scenario(line_balls=200), PhaseSettings()).max_rounds
 
 
 def test_the_bc_criterion_is_replaceable():

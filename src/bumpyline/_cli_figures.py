@@ -209,7 +209,9 @@ def _resolution_text(p) -> str:
             f"balls per run ({p.long_line_balls} for impact statistics), launch velocities "
             f"{', '.join(f'{v:g}' for v in p.launches)} m/s, {len(p.seeds)} disordered lines; phase "
             f"boundaries at Phi = {', '.join(f'{x:g}' for x in p.phase_phis)} to "
-            f"{p.phase_resolution:g} in sin theta ({p.phase_line_balls} line balls); k_n at "
+            f"{p.phase_resolution:g} in sin theta ({p.phase_line_balls} line balls, theta_BC placed "
+            f"on {p.phase_bc_line_balls}), launches "
+            f"{', '.join(f'{v:g}' for v in p.phase_launches)} m/s; k_n at "
             f"{len(p.kn_values)} values; dt = t_c/{', t_c/'.join(str(n) for n in p.dt_divisors)}.")
 
 

@@ -138,6 +138,16 @@ def _deg(x):
     return f"{math.degrees(math.asin(x)):6.3f}"
 
 
+def check_bc_line_balls(n: int) -> int | None:
+    """--bc-line-balls: 0 means the base's line, else a line length in [1, 10**7]."""
+    if n == 0:
+        return None
+    if not 1 <= n <= 10**7:
+        raise ParameterError("--bc-line-balls must be 0 (the runs' own line) or an integer in "
+                             f"the range [1, 10000000]. Got {n} instead.")
+    return n
+
+
 def _cmd_phase(args) -> int:
     from .phase import phase_diagram
 
@@ -160,7 +170,8 @@ def _cmd_phase(args) -> int:
             args.phi, base=base, launch_velocities=args.launch_velocities, store=store,
             workers=workers, dask=args.dask, tol=args.tol, resolution=args.resolution,
             step=args.step, sin_theta_max=args.sin_theta_max,
-            progress=False if args.no_progress else None, plateau_rate=args.plateau_rate)
+            progress=False if args.no_progress else None, plateau_rate=args.plateau_rate,
+            bc_line_balls=check_bc_line_balls(args.bc_line_balls))
     if args.json:
         print(json.dumps([r.to_dict() for r in results], indent=2))
         return 0
@@ -169,7 +180,8 @@ def _cmd_phase(args) -> int:
     if base.geometry == "plane":
         spacing = f"plane ({base.plane_kind}), {spacing}"
     print(f"phase boundaries: {spacing}, e_n={base.e_n:g}, mu={base.mu:g}, "
-          f"{base.integrator}, {base.line_balls} line balls, launches vx0 = "
+          f"{base.integrator}, {base.line_balls} line balls (theta_BC on "
+          f"{results[0].bc_line_balls}), launches vx0 = "
           f"{', '.join(f'{v:g}' for v in results[0].launch_velocities)} m/s, tol {args.tol:g}")
     print(f"{'phi':>6}  {'sin theta_AB':>17}  {'deg':>6}  {'sin theta_BC':>17}  {'deg':>6}  "
           f"{'sin theta_2':>17}  runs")
@@ -232,6 +244,10 @@ def register(subparsers) -> None:
     ph.add_argument("--e-n", dest="e_n", type=float, help="normal restitution (default 0.7)")
     ph.add_argument("--mu", type=float, help="Coulomb friction (default 0.13)")
     ph.add_argument("--line-balls", type=int, help="line balls per run (default 200)")
+    ph.add_argument("--bc-line-balls", type=int, default=1000,
+                    help="line balls of the runs that place theta_BC: its bracket is checked and "
+                         "bisected on lines this long, or --line-balls if longer (default 1000; "
+                         "0: --line-balls; docs/sweeps.md, \"Line length\")")
     ph.add_argument("--integrator", choices=("hybrid", "gear", "verlet"), default="hybrid",
                     help="integrator of every run (default hybrid, as `bumpyline reproduce`: "
                          "exact free flights; gear is the paper's)")

@@ -64,7 +64,8 @@ from .sweep import run_scenarios
 
 __all__ = ["PhaseBoundary", "PhasePoint", "PhaseSettings", "PhaseSearch", "LaunchDependence",
            "PlateauOnset", "Coexistence", "DEFAULT_PLATEAU_RATE", "some_launch_moves", "phase_search", "phase_boundaries", "phase_diagram",
-           "DEFAULT_LAUNCH_VELOCITIES", "DEFAULT_TOL", "MIN_RESOLUTION", "MAX_COARSE_POINTS"]
+           "DEFAULT_LAUNCH_VELOCITIES", "DEFAULT_TOL", "MIN_RESOLUTION", "MAX_COARSE_POINTS",
+           "MAX_BC_SHIFTS", "DEFAULT_BC_LINE_BALLS"]
 
 #: Launch velocities vx0, m/s: below and near the steady v̄ of region B (0.04-0.25 m/s), and
 #: fast launches up to about 10 times it (for the coexistence of theta_2).
@@ -84,6 +85,17 @@ MAX_COARSE_POINTS = 10_000
 
 #: Coarse points evaluated per round (times the launch velocities: runs per round and base).
 COARSE_CHUNK = 4
+
+#: Line length, in line balls, on which `phase_diagram` and `phase_boundaries` place theta_BC
+#: by default (the base's own length if that is longer): from 1000 line balls on theta_BC no
+#: longer depends on the line length within a bracket of 0.00125 at Phi = 2-2.5, while 200
+#: put it up to 0.004 higher (docs/sweeps.md, "Line length").
+DEFAULT_BC_LINE_BALLS = 1000
+
+#: Most coarse steps theta_BC's bracket may move when it is checked on longer lines
+#: (`PhaseSettings.bc_line_balls`); beyond, the bracket stays where the last check left it, with
+#: a note.
+MAX_BC_SHIFTS = 4
 
 
 # ---------------------------------------------------------------------- evidence
@@ -339,6 +351,13 @@ class PhaseSettings:
     coexist : callable or None, default ``Coexistence(0.05)``
         The coexistence criterion of theta_2, looked for from theta_AB up to theta_BC; None:
         theta_2 is not searched.
+    bc_line_balls : int or None, default None
+        Line length of the runs that place theta_BC, in [1, 10**7] line balls.  The coarse
+        scan still runs the base's line; theta_BC's bracket is then checked at both ends on
+        lines this long (and moved by up to `MAX_BC_SHIFTS` steps if the longer lines put the
+        plateau elsewhere) and bisected on them.  Near theta_BC the flying state sets in after
+        70-170 line balls at Phi = 2.5 (docs/sweeps.md, "Line length"), so a short base line
+        sees too few of its flights.  None: the base's line length throughout.
     """
 
     launch_velocities: tuple[float, ...] = DEFAULT_LAUNCH_VELOCITIES
@@ -348,9 +367,21 @@ class PhaseSettings:
     ab: Criterion = some_launch_moves
     bc: Criterion = PlateauOnset()
     coexist: Criterion | None = Coexistence()
+    bc_line_balls: int | None = None
 
     def __post_init__(self):
         own = "PhaseSettings"
+        n = self.bc_line_balls
+        if n is not None:
+            if (isinstance(n, bool) or not isinstance(n, (int, float))
+                    or not float(n).is_integer() or not 1 <= n <= 10**7):
+                raise ParameterError(f"The 'bc_line_balls' parameter of {own} must be None or "
+                                     f"an integer in the range [1, 10000000]. Got {n!r} "
+                                     "instead.")
+            object.__setattr__(self, "bc_line_balls", int(n))
+            if self.bc is None:
+                raise ParameterError(f"The 'bc_line_balls' parameter of {own} must be None "
+                                     "when 'bc' is None: theta_BC is not searched.")
         lv = self.launch_velocities
         if isinstance(lv, (str, bytes)) or not isinstance(lv, Sequence) or len(lv) == 0:
             raise ParameterError(f"The 'launch_velocities' parameter of {own} must be a "
@@ -424,9 +455,14 @@ class PhaseBoundary:
         The search settings (also as ``launch_velocities``, ``tol``, ``resolution``,
         ``step``).
     points : tuple of PhasePoint
-        Every inclination examined, in increasing sin(theta).
+        Every inclination examined on the base's line, in increasing sin(theta).
     runs : tuple of dict
-        The summaries (`Run.to_dict()`) of every run used.
+        The summaries (`Run.to_dict()`) of every run used (on both line lengths).
+    bc_points : tuple of PhasePoint
+        The inclinations examined on the longer lines of `PhaseSettings.bc_line_balls`
+        (empty when theta_BC was placed on the base's line).
+    bc_line_balls : int
+        The line length theta_BC was placed on (0 if not known).
     notes : tuple of str
         Anything the numbers alone do not say (a boundary outside the scanned range, ...).
     """
@@ -444,6 +480,8 @@ class PhaseBoundary:
     sin_theta_2: float = math.nan
     sin_theta_2_err: float = math.nan
     coexistence: bool = False
+    bc_points: tuple[PhasePoint, ...] = field(default=(), repr=False)
+    bc_line_balls: int = 0
 
     @property
     def launch_velocities(self) -> tuple[float, ...]:
@@ -477,7 +515,8 @@ class PhaseBoundary:
                 "sin_theta_AB_err": j(self.sin_theta_AB_err),
                 "sin_theta_BC": j(self.sin_theta_BC), "sin_theta_BC_err": j(self.sin_theta_BC_err),
                 "sin_theta_2": j(self.sin_theta_2), "sin_theta_2_err": j(self.sin_theta_2_err),
-                "coexistence": self.coexistence}
+                "coexistence": self.coexistence, "line_balls": self.base.line_balls,
+                "bc_line_balls": self.bc_line_balls}
 
     @property
     def theta_2_deg(self) -> float:
@@ -520,25 +559,37 @@ class PhaseSearch:
         for v in settings.launch_velocities:  # every launch must make a valid scenario
             dataclasses.replace(base, vx0=v)
         self.base, self.settings = base, settings
+        n = base.line_balls
+        self._n_base = n
+        self._n_bc = n if settings.bc_line_balls is None else settings.bc_line_balls
+        if self._n_bc != n:  # the longer line must make a valid scenario too
+            dataclasses.replace(base, line_balls=self._n_bc)
         self._coarse = settings.coarse_values()
         self._next_coarse = 0
         self._prev_coarse = 0.0  # sin(theta) = 0: nothing drives the ball, it stops
         self._coarse_done = False
+        self._check_done = self._n_bc == n  # theta_BC's bracket checked on its own lines
+        self._shifts = 0
         self._bisections = 0
         self._ab: tuple[float, float] | None = None  # bracket (lo, hi) once found
         self._bc: tuple[float, float] | None = None
         self._c2: tuple[float, float] | None = None  # theta_2's bracket
         self._points: dict[float, PhasePoint] = {}
-        self._runs: dict[tuple[float, float], dict] = {}
+        self._bc_points: dict[float, PhasePoint] = {}  # on bc_line_balls lines, if other
+        self._runs: dict[tuple[float, float, int], dict] = {}
         self._notes: list[str] = []
-        self._values: list[float] | None = None  # the inclinations of `pending`
+        self._values: list[tuple[float, int]] | None = None  # (sin theta, line balls) pending
         self.rounds = 0
 
     @property
     def max_rounds(self) -> int:
         """A bound on the rounds this search can take: the coarse scan in chunks of
-        COARSE_CHUNK, then at most `PhaseSettings.max_bisections` bisection rounds."""
-        return math.ceil(len(self._coarse) / COARSE_CHUNK) + self.settings.max_bisections
+        COARSE_CHUNK, the check of theta_BC's bracket on longer lines (at most
+        1 + MAX_BC_SHIFTS rounds, with `PhaseSettings.bc_line_balls`), then at most
+        `PhaseSettings.max_bisections` bisection rounds."""
+        check = 0 if self._n_bc == self._n_base else 1 + MAX_BC_SHIFTS
+        return (math.ceil(len(self._coarse) / COARSE_CHUNK) + check
+                + self.settings.max_bisections)
 
     @property
     def done(self) -> bool:
@@ -546,21 +597,29 @@ class PhaseSearch:
 
     # -- what to run next
     def pending(self) -> list[Scenario]:
-        """The scenarios to run next: each inclination of the round times each launch."""
-        return [dataclasses.replace(self.base, sin_theta=s, vx0=v)
-                for s in self._plan() for v in self.settings.launch_velocities]
+        """The scenarios to run next: each inclination of the round times each launch (on
+        the base's line, or on `PhaseSettings.bc_line_balls` lines for theta_BC's checks and
+        bisection)."""
+        out = []
+        for s, n in self._plan():
+            kw = {} if n == self._n_base else {"line_balls": n}
+            out += [dataclasses.replace(self.base, sin_theta=s, vx0=v, **kw)
+                    for v in self.settings.launch_velocities]
+        return out
 
-    def _plan(self) -> list[float]:
+    def _plan(self) -> list[tuple[float, int]]:
         if self._values is None:
             self._values = self._coarse_round() if not self._coarse_done else []
-            if self._coarse_done:
+            if self._coarse_done and not self._check_done:
+                self._values = self._check_round()
+            if self._coarse_done and self._check_done:
                 self._values = self._bisection_round()
         return self._values
 
-    def _coarse_round(self) -> list[float]:
+    def _coarse_round(self) -> list[tuple[float, int]]:
         out = self._coarse[self._next_coarse:self._next_coarse + COARSE_CHUNK]
         if out:
-            return out
+            return [(s, self._n_base) for s in out]
         self._coarse_done = True
         smax = self.settings.sin_theta_max
         if self._ab is None:
@@ -571,16 +630,47 @@ class PhaseSearch:
                                "theta_BC is above the scanned range")
         return []
 
-    def _bisection_round(self) -> list[float]:
+    def _check_round(self) -> list[tuple[float, int]]:
+        """theta_BC's coarse bracket on the longer lines: run its ends, and move it by a step
+        while the criterion holds at its lower end or fails at its upper end."""
+        bc, n = self.settings.bc, self._n_bc
+        step, smax = self.settings.step, self.settings.sin_theta_max
+        while self._bc is not None:
+            lo, hi = self._bc
+            todo = [x for x in (lo, hi) if x > 0.0 and x not in self._bc_points]
+            if todo:
+                return [(x, n) for x in todo]
+            up = not bc(self._bc_points[hi])
+            down = lo > 0.0 and bc(self._bc_points[lo])
+            if not (up or down):
+                break
+            floor = self._ab[1] if self._ab is not None else 0.0
+            new = (hi, round(hi + step, 12)) if up else (max(round(lo - step, 12), floor), lo)
+            if self._shifts >= MAX_BC_SHIFTS or new[1] > smax or new[0] >= new[1] or (
+                    down and lo <= floor):
+                where = ("fails at its upper end" if up else "holds at its lower end")
+                self._notes.append(
+                    f"on lines of {n} line balls the plateau criterion {where}, "
+                    f"sin(theta) = {hi if up else lo:.6g}, after {self._shifts} moves of "
+                    f"theta_BC's bracket (at most {MAX_BC_SHIFTS}, not below theta_AB): "
+                    "theta_BC is where the checks stopped")
+                break
+            self._shifts += 1
+            self._bc = new
+        self._check_done = True
+        return []
+
+    def _bisection_round(self) -> list[tuple[float, int]]:
         if self._bisections >= self.settings.max_bisections:
             return []
         out = []
-        for br in (self._ab, self._bc, self._c2):
+        for br, n in ((self._ab, self._n_base), (self._bc, self._n_bc),
+                      (self._c2, self._n_base)):
             if br is None or br[1] - br[0] <= self.settings.resolution * (1 + 1e-9):
                 continue
             mid = 0.5 * (br[0] + br[1])
             if br[0] < mid < br[1]:  # else the bracket is as narrow as floats go
-                out.append(mid)
+                out.append((mid, n))
         return sorted(set(out))
 
     # -- what the runs say
@@ -592,16 +682,22 @@ class PhaseSearch:
             raise ValueError(f"record() needs {len(values) * len(launches)} summaries, one "
                              f"per pending scenario; got {len(summaries)}.")
         tol = self.settings.tol if math.isfinite(self.settings.tol) else DEFAULT_TOL
-        for i, s in enumerate(values):
+        for i, (s, n) in enumerate(values):
             rows = summaries[i * len(launches):(i + 1) * len(launches)]
             for v, row in zip(launches, rows):
-                self._runs[(s, v)] = row
-            self._points[s] = PhasePoint.from_summaries(s, launches, rows, tol)
+                self._runs[(s, v, n)] = row
+            point = PhasePoint.from_summaries(s, launches, rows, tol)
+            if n == self._n_base:
+                self._points[s] = point
+            if n == self._n_bc:
+                self._bc_points[s] = point
         self.rounds += 1
         self._values = None
         if not self._coarse_done:
             self._next_coarse += len(values)
-            self._update_coarse(values)
+            self._update_coarse([s for s, _ in values])
+        elif not self._check_done:
+            pass  # the next _check_round decides on what these runs say
         else:
             self._bisections += 1
             self._update_bisection(values)
@@ -630,14 +726,16 @@ class PhaseSearch:
 
     def _update_bisection(self, values):
         ab, bc, c2 = self.settings.ab, self.settings.bc, self.settings.coexist
-        for s in values:
-            p = self._points[s]
-            if self._ab is not None and self._ab[0] < s < self._ab[1]:
-                self._ab = (self._ab[0], s) if ab(p) else (s, self._ab[1])
-            if bc is not None and self._bc is not None and self._bc[0] < s < self._bc[1]:
-                self._bc = (self._bc[0], s) if bc(p) else (s, self._bc[1])
-            if self._c2 is not None and self._c2[0] < s < self._c2[1]:
-                self._c2 = (self._c2[0], s) if c2(p) else (s, self._c2[1])
+        for s, n in values:
+            if n == self._n_base:
+                p = self._points[s]
+                if self._ab is not None and self._ab[0] < s < self._ab[1]:
+                    self._ab = (self._ab[0], s) if ab(p) else (s, self._ab[1])
+                if self._c2 is not None and self._c2[0] < s < self._c2[1]:
+                    self._c2 = (self._c2[0], s) if c2(p) else (s, self._c2[1])
+            if n == self._n_bc and bc is not None and self._bc is not None \
+                    and self._bc[0] < s < self._bc[1]:
+                self._bc = (self._bc[0], s) if bc(self._bc_points[s]) else (s, self._bc[1])
 
     def result(self) -> PhaseBoundary:
         """The boundaries found (call once `pending` is empty)."""
@@ -675,12 +773,15 @@ class PhaseSearch:
             if br is not None and br[1] - br[0] > res * (1 + 1e-9):
                 notes.append(f"the bracket of {name} stopped at a width of {br[1] - br[0]:.3g}"
                              f" in sin(theta), wider than the resolution {res:g}")
+        bc_points = () if self._n_bc == self._n_base else tuple(
+            self._bc_points[s] for s in sorted(self._bc_points))
         return PhaseBoundary(
             phi=self.base.phi, sin_theta_AB=ab, sin_theta_AB_err=ab_err, sin_theta_BC=bc,
             sin_theta_BC_err=bc_err, base=self.base, settings=self.settings,
             points=tuple(self._points[s] for s in sorted(self._points)),
             runs=tuple(self._runs[k] for k in sorted(self._runs)), notes=tuple(notes),
-            sin_theta_2=t2, sin_theta_2_err=t2_err, coexistence=coexist)
+            sin_theta_2=t2, sin_theta_2_err=t2_err, coexistence=coexist,
+            bc_points=bc_points, bc_line_balls=self._n_bc)
 
 
 # ---------------------------------------------------------------------- many searches
@@ -767,7 +868,8 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
                   store=None, workers: int | None = None, dask=None,
                   tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
                   sin_theta_max: float = 0.5, progress: bool | None = None,
-                  plateau_rate: float = DEFAULT_PLATEAU_RATE
+                  plateau_rate: float = DEFAULT_PLATEAU_RATE,
+                  bc_line_balls: int | None = DEFAULT_BC_LINE_BALLS
                   ) -> list[PhaseBoundary]:
     """`phase_boundaries` for several size ratios of one base, searched side by side
     (`phase_search`).  Arguments as in `phase_boundaries`."""
@@ -778,9 +880,13 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
     phis = [phis] if isinstance(phis, (int, float)) else list(phis)
     if not phis:
         raise ParameterError("phase_diagram needs at least one phi.")
+    if bc_line_balls is not None:
+        PhaseSettings(bc_line_balls=bc_line_balls)  # the check and its message
+        bc_line_balls = max(int(bc_line_balls), base.line_balls)
     settings = PhaseSettings(launch_velocities=launch_velocities, resolution=resolution,
                              step=step, sin_theta_max=sin_theta_max,
-                             bc=PlateauOnset(plateau_rate), coexist=Coexistence(tol))
+                             bc=PlateauOnset(plateau_rate), coexist=Coexistence(tol),
+                             bc_line_balls=bc_line_balls)
     bases = []
     for phi in phis:
         try:
@@ -796,7 +902,8 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
                      store=None, workers: int | None = None, dask=None,
                      tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
                      sin_theta_max: float = 0.5, progress: bool | None = None,
-                     plateau_rate: float = DEFAULT_PLATEAU_RATE) -> PhaseBoundary:
+                     plateau_rate: float = DEFAULT_PLATEAU_RATE,
+                     bc_line_balls: int | None = DEFAULT_BC_LINE_BALLS) -> PhaseBoundary:
     """theta_AB and theta_BC (as sines) of one size ratio; criteria in the module docstring.
 
     Parameters
@@ -825,6 +932,10 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
         Spacing of the coarse scan in sin(theta).
     sin_theta_max : float, default 0.5
         The scan stops here; a boundary not found below is NaN (with a note).
+    bc_line_balls : int or None, default 1000 (`DEFAULT_BC_LINE_BALLS`)
+        Line length, in line balls, of the runs that place theta_BC
+        (`PhaseSettings.bc_line_balls`), or the base's own if that is longer; None: the
+        base's line throughout.
 
     Returns
     -------
@@ -833,4 +944,4 @@ def phase_boundaries(phi: float, *, base: Scenario | None = None,
     return phase_diagram([phi], base=base, launch_velocities=launch_velocities, store=store,
                          workers=workers, dask=dask, tol=tol, resolution=resolution, step=step,
                          sin_theta_max=sin_theta_max, progress=progress,
-                         plateau_rate=plateau_rate)[0]
+                         plateau_rate=plateau_rate, bc_line_balls=bc_line_balls)[0]

@@ -979,7 +979,10 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
         doc.h(2, "Phase boundaries (every figure and claim uses these)", "boundaries")
         doc.p(f"`bumpyline.phase` on the regular line (epsilon = 0), launches "
               f"{', '.join(f'{v:g}' for v in d4['launches'])} m/s, {d4['line_balls']} line "
-              f"balls, resolution {d4['resolution']:g} in sin theta (docs/sweeps.md, "
+              f"balls (theta_BC's bracket checked and bisected on "
+              f"{d4.get('bc_line_balls', d4['line_balls'])}: the flying state can set in after "
+              "a hundred line balls; docs/sweeps.md, \"Line length\"), "
+              f"resolution {d4['resolution']:g} in sin theta (docs/sweeps.md, "
               "\"Criteria\"): theta_AB where a steady state first exists, theta_BC where the "
               "settled launches first fly over whole line balls regularly (at least "
               f"{DEFAULT_PLATEAU_RATE:g} such flights per line ball), theta_2 where some launch "

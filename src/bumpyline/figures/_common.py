@@ -48,6 +48,7 @@ class Preset:
     phase_launches: tuple
     phase_resolution: float
     phase_step: float
+    phase_bc_line_balls: int   # lines that place theta_BC (PhaseSettings.bc_line_balls)
     small_r_line_balls: int    # Fig. 14 at r = 0.5 mm (dt ~ 13 ns)
     kn_values: tuple           # beyond_kn, N/m
     dt_divisors: tuple         # beyond_dt: dt = t_c / n
@@ -58,15 +59,15 @@ QUICK = Preset(
     name="quick", line_balls=120, long_line_balls=300, sin_step=0.005,
     launches=(0.1, 0.3, 1.0), seeds=(0, 1, 2), phase_phis=(1.5, 2.0, 2.25, 2.5, 3.0, 4.0),
     phase_line_balls=200, phase_launches=(0.1, 0.3, 1.0), phase_resolution=0.004,
-    phase_step=0.01, small_r_line_balls=60, kn_values=(2e6, 2e7, 2e8, 2e9),
+    phase_step=0.01, phase_bc_line_balls=1000, small_r_line_balls=60, kn_values=(2e6, 2e7, 2e8, 2e9),
     dt_divisors=(40, 50, 100, 200), peak_sin_step=0.01,
 )
 FULL = Preset(
-    name="full", line_balls=600, long_line_balls=3000, sin_step=0.0025,
+    name="full", line_balls=400, long_line_balls=3000, sin_step=0.0025,
     launches=(0.1, 0.3, 1.0), seeds=(0, 1, 2, 3, 4),
     phase_phis=(1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.5, 4.0),
-    phase_line_balls=400, phase_launches=(0.1, 0.2, 0.3, 0.5, 1.0, 2.0),
-    phase_resolution=0.002, phase_step=0.01, small_r_line_balls=150,
+    phase_line_balls=400, phase_launches=(0.1, 0.3, 1.0, 2.0),
+    phase_resolution=0.002, phase_step=0.01, phase_bc_line_balls=1000, small_r_line_balls=100,
     kn_values=tuple(float(f"{v:.3g}") for v in 2e6 * np.logspace(0, 3, 10)),
     dt_divisors=(40, 45, 50, 60, 70, 100, 140, 200), peak_sin_step=0.0025,
 )
@@ -241,7 +242,9 @@ class Runner:
 
 def phase_settings(p: Preset, theta_bc: bool = True):
     """The `bumpyline.phase.PhaseSettings` of a preset: its launches, step and resolution,
-    and the default criteria (`PlateauOnset`, `Coexistence`; docs/sweeps.md); with
+    and the default criteria (`PlateauOnset`, `Coexistence`; docs/sweeps.md), theta_BC placed
+    on lines of `Preset.phase_bc_line_balls` (docs/sweeps.md, "Line length"; the 3D preset has
+    none and places it on its own lines); with
     ``theta_bc=False`` theta_AB only (``bc=None, coexist=None``)."""
     from ..phase import PhaseSettings
 
@@ -249,7 +252,8 @@ def phase_settings(p: Preset, theta_bc: bool = True):
         return PhaseSettings(launch_velocities=p.phase_launches, resolution=p.phase_resolution,
                              step=p.phase_step, sin_theta_max=0.5, bc=None, coexist=None)
     return PhaseSettings(launch_velocities=p.phase_launches, resolution=p.phase_resolution,
-                         step=p.phase_step, sin_theta_max=0.5)
+                         step=p.phase_step, sin_theta_max=0.5,
+                         bc_line_balls=getattr(p, "phase_bc_line_balls", None))
 
 
 # ---------------------------------------------------------------------- plotting

@@ -14,7 +14,8 @@ some launch settles in a steady state B, theta_BC the smallest above it at which
 launches fly over whole line balls (the plateau above the jump of v̄; docs/sweeps.md).
 Error bars: half the final bracket.
 The disordered line is that of seed 0; all three lines have the same length
-(`Preset.phase_line_balls`).  In quick mode epsilon = 0.2 and the disordered line are searched at
+(`Preset.phase_line_balls`), and theta_BC is placed on longer lines
+(`Preset.phase_bc_line_balls`, 1000 line balls; docs/sweeps.md, "Line length").  In quick mode epsilon = 0.2 and the disordered line are searched at
 every other Phi of the preset (1.5, 2.25, 3; `case_phis`), the regular line at all six.
 
 The band from theta_2 to theta_BC (shaded) is where some launch (up to 2 m/s, about ten
@@ -142,7 +143,8 @@ def data(quick: bool = False, runner=None) -> dict:
     return {"figure": "fig04", "quick": quick, "phis": list(p.phase_phis), "tables": tables,
             "claim_phis": list(both),
             "launches": list(p.phase_launches), "resolution": p.phase_resolution,
-            "line_balls": p.phase_line_balls, **n5, "spacing": n23}
+            "line_balls": p.phase_line_balls, "bc_line_balls": p.phase_bc_line_balls, **n5,
+            "spacing": n23}
 
 
 def plot(data: dict, ax=None):
@@ -211,5 +213,7 @@ def measured(data: dict) -> list[str]:
                  + f"; disordered BC between the regular ones at "
                    f"{int(np.sum(data['bc_between']))} of {int(np.sum(data['bc_finite']))} Phi.")
     lines.append(f"Launches {', '.join(f'{v:g}' for v in data['launches'])} m/s, "
-                 f"{data['line_balls']} line balls, resolution {data['resolution']:g}.")
+                 f"{data['line_balls']} line balls (theta_BC placed on "
+                 f"{data.get('bc_line_balls', data['line_balls'])}), resolution "
+                 f"{data['resolution']:g}.")
     return lines
