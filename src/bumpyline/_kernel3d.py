@@ -39,7 +39,8 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
                 Gear state lives in one lane-major array (Q[8 k + lane]: q_k of x, y, z,
                 phi_x, phi_y, phi_z in lanes 0-5), so that the predictor and the corrector,
                 the 2D kernel's `gear_predict` and `gear_correct` operation for operation,
-                are loops over the lanes that the compiler vectorises.
+                run on all six lanes at once in vector instructions (`gear_predict6`,
+                `gear_correct6`).
   SCHEME_HYBRID exact ballistic flights with constant omega; the contact time against every
                 plane sphere the parabola can reach (from the cells) is the first entering
                 root of the quartic |p(t) - c|^2 - (R + r)^2, found by the 2D kernel's
@@ -51,7 +52,10 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ._kernel import (
     GC0,
@@ -148,15 +152,14 @@ P_MARGIN = 37  # spheres lie within this many cell widths of their cell's centre
 P_N1 = 38  # |row 1 of B^-1| c1: cells along T1 per metre of radius
 P_N2 = 39
 P_RECORD = 40  # 1: write the impact table; 0: count impacts only (the table is not touched)
-P_LANES = 41  # 8: lanes of the loop's Gear state (a run-time value, so the lane loops vectorise)
+P_LANES = 41  # reserved (set to 8 by the packer; the vector Gear step no longer reads it)
 NP = 42
 
 SCHEME_GEAR = 0
 SCHEME_HYBRID = 2
 
-# the loop's Gear state (see `_loop`): 6 orders x 8 lanes, then 8 lanes of forces
-Q_FORCE = 48
-Q_SIZE = 56
+# the loop's Gear state (see `_loop`): 6 orders x 8 lanes (lanes 6, 7 are padding)
+Q_SIZE = 48
 
 # ----------------------------------------------------------------------------- impact table
 C_T = 0  # time the overlap became positive, s
@@ -204,6 +207,88 @@ GROW_WINDOWS = 7  # window buffer full: grow it and call again
 THROUGH_PLANE = 8  # the centre sank below z_guard: the ball passed through the plane
 NON_FINITE = 9  # the state became NaN or infinite
 NEIGHBOURS_FULL = 10  # more spheres within the search radius than the list holds
+
+
+# ----------------------------------------------------------------------------- Gear in vectors
+# The predictor and the corrector of the six degrees of freedom, written as vector
+# instructions (numba leaves straight-line code scalar, and a loop over the lanes compiles
+# into masked vector code whose masked loads wait for the scalar stores before them).  Each
+# Gear order k of lanes 0-5 is loaded from Q[8 k], Q[8 k + 4] as a 4-lane and a 2-lane vector
+# (256-bit instructions: no AVX-512 clock penalty), and every lane gets the 2D kernel's
+# `gear_predict` / `gear_correct` arithmetic, operation for operation (IEEE, no contraction
+# into FMA), so the trajectory is the same to the bit.
+_F64 = ir.DoubleType()
+_I32 = ir.IntType(32)
+_CHUNKS = ((0, 4), (4, 2))  # (first lane, lanes) of the vectors a Gear order is cut into
+
+
+def _q_ptrs(context, builder, aryty, aryval, first, width, orders):
+    """Pointers to the `width`-lane vectors Q[8 k + first], k = 0 .. orders - 1."""
+    data = context.make_array(aryty)(context, builder, aryval).data
+    vptr = ir.VectorType(_F64, width).as_pointer()
+    return [builder.bitcast(builder.gep(data, [ir.Constant(ir.IntType(64), 8 * k + first)],
+                                        inbounds=True), vptr) for k in range(orders)]
+
+
+def _splat(width, x):
+    return ir.Constant(ir.VectorType(_F64, width), [x] * width)
+
+
+@intrinsic
+def gear_predict6(typingctx, q):
+    """Gear predictor on Q[8 k + lane], lanes 0-5, in place (as `_kernel.gear_predict`)."""
+    sig = types.void(q)
+
+    def codegen(context, builder, signature, args):
+        fa, fm = builder.fadd, builder.fmul
+        for first, w in _CHUNKS:
+            ptrs = _q_ptrs(context, builder, signature.args[0], args[0], first, w, 6)
+            q0, q1, q2, q3, q4, q5 = [builder.load(p, align=8) for p in ptrs]
+            c = lambda x: _splat(w, x)  # noqa: E731
+            n0 = fa(q0, fa(fa(fa(fa(q1, q2), q3), q4), q5))
+            n1 = fa(q1, fa(fa(fa(fm(c(2.0), q2), fm(c(3.0), q3)), fm(c(4.0), q4)),
+                           fm(c(5.0), q5)))
+            n2 = fa(q2, fa(fa(fm(c(3.0), q3), fm(c(6.0), q4)), fm(c(10.0), q5)))
+            n3 = fa(q3, fa(fm(c(4.0), q4), fm(c(10.0), q5)))
+            n4 = fa(q4, fm(c(5.0), q5))
+            for v, p in zip((n0, n1, n2, n3, n4), ptrs):
+                builder.store(v, p, align=8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def gear_correct6(typingctx, q, a0, a1, a2, a3, a4, a5):
+    """Gear corrector on Q[8 k + lane], lanes 0-5, in place (as `_kernel.gear_correct`), with
+    a0 .. a5 the step's dt^2/2 times the accelerations of the six lanes (scalars, put into
+    the vectors in registers)."""
+    sig = types.void(q, a0, a1, a2, a3, a4, a5)
+
+    def codegen(context, builder, signature, args):
+        fa, fm, fs = builder.fadd, builder.fmul, builder.fsub
+        acc = args[1:]
+        for first, w in _CHUNKS:
+            ptrs = _q_ptrs(context, builder, signature.args[0], args[0], first, w, 6)
+            q0, q1, q2, q3, q4, q5 = [builder.load(p, align=8) for p in ptrs]
+            c = lambda x: _splat(w, x)  # noqa: E731
+            a = ir.Constant(ir.VectorType(_F64, w), ir.Undefined)
+            for lane in range(w):
+                a = builder.insert_element(a, acc[first + lane], ir.Constant(_I32, lane))
+            cq = fs(a, q2)
+            news = [fa(q0, fm(c(GC0), cq)), fa(q1, fm(c(GC1), cq)), fa(q2, cq)]
+            vty = ir.VectorType(_F64, w)
+            fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty]),
+                                                  f"llvm.fabs.v{w}f64")
+            for qk, gk in ((q3, GC3), (q4, GC4), (q5, GC5)):
+                v = fa(qk, fm(c(gk), cq))
+                keep = builder.fcmp_ordered(">", builder.call(fabs, [v]), c(TINY))
+                news.append(builder.select(keep, v, c(0.0)))
+            for v, p in zip(news, ptrs):
+                builder.store(v, p, align=8)
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @njit(cache=True)
@@ -413,11 +498,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     cap_nb = nb_i.shape[0]
 
     # the Gear state of the six degrees of freedom x, y, z, phi_x, phi_y, phi_z: Q[8 k + lane]
-    # holds q_k of lane 0..5 (lanes 6, 7 stay zero), Q[Q_FORCE + lane] the step's dt^2/2 times
-    # the acceleration; `lanes` is 8, read from prm so that the compiler, not knowing it,
-    # vectorises the lane loops rather than unrolling them into scalar code
+    # holds q_k of lane 0..5 (lanes 6, 7 are padding), stepped by `gear_predict6` and
+    # `gear_correct6` in vector instructions
     Q = np.zeros(Q_SIZE)
-    lanes = min(int(prm[P_LANES]), 8)
     Q[0], Q[8], Q[16], Q[24], Q[32], Q[40] = st[0], st[1], st[2], st[3], st[4], st[5]
     Q[1], Q[9], Q[17], Q[25], Q[33], Q[41] = st[6], st[7], st[8], st[9], st[10], st[11]
     Q[2], Q[10], Q[18], Q[26], Q[34], Q[42] = st[12], st[13], st[14], st[15], st[16], st[17]
@@ -790,25 +873,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             continue
 
         # ---- predict
-        # all six degrees of freedom at once (a loop the compiler vectorises; the arithmetic
-        # of `gear_predict`, lane by lane)
-        for j in range(lanes):
-            q0 = Q[j]
-            q1 = Q[8 + j]
-            q2 = Q[16 + j]
-            q3 = Q[24 + j]
-            q4 = Q[32 + j]
-            q5 = Q[40 + j]
-            q0 += q1 + q2 + q3 + q4 + q5
-            q1 += 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
-            q2 += 3.0 * q3 + 6.0 * q4 + 10.0 * q5
-            q3 += 4.0 * q4 + 10.0 * q5
-            q4 += 5.0 * q5
-            Q[j] = q0
-            Q[8 + j] = q1
-            Q[16 + j] = q2
-            Q[24 + j] = q3
-            Q[32 + j] = q4
+        # all six degrees of freedom at once, in vector instructions (`gear_predict6`)
+        gear_predict6(Q)
         t += dt
         step += 1
         vx = Q[8] * inv_dt
@@ -1025,25 +1091,11 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         pt_prev = pt
 
         # ---- correct
-        # dt^2/2 times the accelerations, then the corrector on all six at once (the
-        # arithmetic of `gear_correct`, lane by lane)
-        Q[Q_FORCE] = half_dt2 * (fx * inv_m + gx)
-        Q[Q_FORCE + 1] = half_dt2 * (fy * inv_m)
-        Q[Q_FORCE + 2] = half_dt2 * (fz * inv_m + gz)
-        Q[Q_FORCE + 3] = half_dt2 * (tqx * inv_j)
-        Q[Q_FORCE + 4] = half_dt2 * (tqy * inv_j)
-        Q[Q_FORCE + 5] = half_dt2 * (tqz * inv_j)
-        for j in range(lanes):
-            cq = Q[Q_FORCE + j] - Q[16 + j]
-            Q[j] = Q[j] + GC0 * cq
-            Q[8 + j] = Q[8 + j] + GC1 * cq
-            Q[16 + j] = Q[16 + j] + cq
-            v3 = Q[24 + j] + GC3 * cq
-            v4 = Q[32 + j] + GC4 * cq
-            v5 = Q[40 + j] + GC5 * cq
-            Q[24 + j] = v3 if abs(v3) > TINY else 0.0
-            Q[32 + j] = v4 if abs(v4) > TINY else 0.0
-            Q[40 + j] = v5 if abs(v5) > TINY else 0.0
+        # dt^2/2 times the accelerations, then the corrector on all six at once
+        # (`gear_correct6`)
+        gear_correct6(Q, half_dt2 * (fx * inv_m + gx), half_dt2 * (fy * inv_m),
+                      half_dt2 * (fz * inv_m + gz), half_dt2 * (tqx * inv_j),
+                      half_dt2 * (tqy * inv_j), half_dt2 * (tqz * inv_j))
         vx = Q[8] * inv_dt
         vy = Q[9] * inv_dt
         vz = Q[10] * inv_dt
