@@ -535,6 +535,10 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     nb_wide = ist[I_NB_WIDE]
     nb_builds = ist[I_NB_BUILDS]
 
+    # the ball touches nothing while within sqrt(free_r2) of (free_x, free_y, free_z) (see the
+    # contact scan; -1: unknown, scan)
+    free_r2 = -1.0
+    free_x = free_y = free_z = 0.0
     tmp_i = np.empty_like(nb_i)
     tmp_f = np.empty_like(nb_f)
     fl_i = np.empty_like(nb_i)  # flight candidates
@@ -706,6 +710,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, 0,
                                 tmp_i, tmp_f)
                 nb_builds += 1
+                free_r2 = -1.0
                 if n_nb < 0:
                     status = NEIGHBOURS_FULL
                     break
@@ -895,6 +900,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb,
                             tmp_i, tmp_f)
             nb_builds += 1
+            free_r2 = -1.0
             if n_nb < 0:
                 status = NEIGHBOURS_FULL
                 break
@@ -912,10 +918,27 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         pt = 0.0
         n_ended = 0
         was_airborne = n_active == 0
-        for i in range(n_nb):
-            ddx = Q[0] - nb_f[i, 0]
-            ddy = Q[1] - nb_f[i, 1]
-            d2 = ddx * ddx + ddy * ddy + Q[2] * Q[2]
+        # A ball touching nothing that has moved less than 9/10 of the gap it had at the last
+        # scan to the nearest sphere of the list cannot touch any (what is left of the gap
+        # is at least 1e-10 (R + r), far above the round-off of the distances): the scan is
+        # skipped and finds nothing, as it would have.  A rebuilt list invalidates the gap.
+        n_scan = n_nb
+        if was_airborne:
+            dmx = Q[0] - free_x
+            dmy = Q[1] - free_y
+            dmz = Q[2] - free_z
+            if dmx * dmx + dmy * dmy + dmz * dmz < free_r2:
+                n_scan = 0
+        x0 = Q[0]
+        y0 = Q[1]
+        z2 = Q[2] * Q[2]
+        d2min = np.inf
+        for i in range(n_scan):
+            ddx = x0 - nb_f[i, 0]
+            ddy = y0 - nb_f[i, 1]
+            d2 = ddx * ddx + ddy * ddy + z2
+            if d2 < d2min:
+                d2min = d2
             if d2 < reach2:
                 d = math.sqrt(d2)
                 inv_d = 1.0 / d
@@ -1005,6 +1028,16 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                     lift_x = Q[0]
                     lift_y = Q[1]
                     apex = Q[2]
+        if n_scan == n_nb and n_active == 0:
+            # the scan found nothing: the gap to the nearest sphere of the list
+            gap = math.sqrt(d2min) - reach
+            if gap > 1e-9 * reach:
+                free_r2 = 0.81 * gap * gap
+                free_x = Q[0]
+                free_y = Q[1]
+                free_z = Q[2]
+            else:
+                free_r2 = -1.0
 
         if hybrid and n_active == 0:
             # the last contact ended inside this step: stop the step at the exact separation
