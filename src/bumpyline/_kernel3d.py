@@ -158,8 +158,10 @@ NP = 42
 SCHEME_GEAR = 0
 SCHEME_HYBRID = 2
 
-# the loop's Gear state (see `_loop`): 6 orders x 8 lanes (lanes 6, 7 are padding)
-Q_SIZE = 48
+# the loop's Gear state (see `_loop`): 6 orders x 8 lanes (lanes 6, 7 are padding), then the
+# window sums of the six lanes
+Q_WSUM = 48
+Q_SIZE = 56
 
 # ----------------------------------------------------------------------------- impact table
 C_T = 0  # time the overlap became positive, s
@@ -259,18 +261,19 @@ def gear_predict6(typingctx, q):
 
 
 @intrinsic
-def gear_correct6(typingctx, q, a0, a1, a2, a3, a4, a5):
+def gear_correct6(typingctx, q, a0, a1, a2, a3, a4, a5, inv_dt, dt):
     """Gear corrector on Q[8 k + lane], lanes 0-5, in place (as `_kernel.gear_correct`), with
     a0 .. a5 the step's dt^2/2 times the accelerations of the six lanes (scalars, put into
-    the vectors in registers)."""
-    sig = types.void(q, a0, a1, a2, a3, a4, a5)
+    the vectors in registers); then adds (q_1 inv_dt) dt, the step's v dt and omega dt, to
+    the window sums in Q[48 + lane] (the loop's arithmetic before it was vectorised)."""
+    sig = types.void(q, a0, a1, a2, a3, a4, a5, inv_dt, dt)
 
     def codegen(context, builder, signature, args):
         fa, fm, fs = builder.fadd, builder.fmul, builder.fsub
-        acc = args[1:]
+        acc = args[1:7]
         for first, w in _CHUNKS:
-            ptrs = _q_ptrs(context, builder, signature.args[0], args[0], first, w, 6)
-            q0, q1, q2, q3, q4, q5 = [builder.load(p, align=8) for p in ptrs]
+            ptrs = _q_ptrs(context, builder, signature.args[0], args[0], first, w, 7)
+            q0, q1, q2, q3, q4, q5, ws = [builder.load(p, align=8) for p in ptrs]
             c = lambda x: _splat(w, x)  # noqa: E731
             a = ir.Constant(ir.VectorType(_F64, w), ir.Undefined)
             for lane in range(w):
@@ -284,6 +287,11 @@ def gear_correct6(typingctx, q, a0, a1, a2, a3, a4, a5):
                 v = fa(qk, fm(c(gk), cq))
                 keep = builder.fcmp_ordered(">", builder.call(fabs, [v]), c(TINY))
                 news.append(builder.select(keep, v, c(0.0)))
+            vec = lambda x: builder.insert_element(  # noqa: E731
+                ir.Constant(vty, ir.Undefined), x, ir.Constant(_I32, 0))
+            zeros = ir.Constant(ir.VectorType(_I32, w), [0] * w)
+            splat = lambda x: builder.shuffle_vector(vec(x), vec(x), zeros)  # noqa: E731
+            news.append(fa(ws, fm(fm(news[1], splat(args[7])), splat(args[8]))))
             for v, p in zip(news, ptrs):
                 builder.store(v, p, align=8)
         return context.get_dummy_value()
@@ -499,7 +507,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
 
     # the Gear state of the six degrees of freedom x, y, z, phi_x, phi_y, phi_z: Q[8 k + lane]
     # holds q_k of lane 0..5 (lanes 6, 7 are padding), stepped by `gear_predict6` and
-    # `gear_correct6` in vector instructions
+    # `gear_correct6` in vector instructions; Q[Q_WSUM + lane] = Q[48 + lane] holds the window
+    # integrals of v_x, v_y, v_z, omega_x, omega_y, omega_z dt
     Q = np.zeros(Q_SIZE)
     Q[0], Q[8], Q[16], Q[24], Q[32], Q[40] = st[0], st[1], st[2], st[3], st[4], st[5]
     Q[1], Q[9], Q[17], Q[25], Q[33], Q[41] = st[6], st[7], st[8], st[9], st[10], st[11]
@@ -508,8 +517,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     Q[4], Q[12], Q[20], Q[28], Q[36], Q[44] = st[24], st[25], st[26], st[27], st[28], st[29]  # phi_y
     Q[5], Q[13], Q[21], Q[29], Q[37], Q[45] = st[30], st[31], st[32], st[33], st[34], st[35]  # phi_z
     t = st[S_T]
-    ws0, ws1, ws2 = st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2]
-    ws3, ws4, ws5 = st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5]
+    Q[48], Q[49], Q[50] = st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2]
+    Q[51], Q[52], Q[53] = st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5]
     w_time = st[S_WTIME]
     w_contact = st[S_WCONTACT]
     diss_n = st[S_DISS_N]
@@ -639,12 +648,12 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 nx0 = Q[0] + (vx + 0.5 * gx * piece) * piece
                 ny0 = Q[1] + vy * piece
                 nz0 = Q[2] + (vz + 0.5 * gz * piece) * piece
-                ws0 += nx0 - Q[0]
-                ws1 += ny0 - Q[1]
-                ws2 += nz0 - Q[2]
-                ws3 += wx * piece
-                ws4 += wy * piece
-                ws5 += wz * piece
+                Q[48] += nx0 - Q[0]
+                Q[49] += ny0 - Q[1]
+                Q[50] += nz0 - Q[2]
+                Q[51] += wx * piece
+                Q[52] += wy * piece
+                Q[53] += wz * piece
                 w_time += piece
                 Q[0] = nx0
                 Q[1] = ny0
@@ -661,9 +670,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                         status = NON_FINITE
                         break
                     window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
-                                 (ws0, ws1, ws2, ws3, ws4, ws5), w_contact)
+                                 (Q[48], Q[49], Q[50], Q[51], Q[52], Q[53]), w_contact)
                     n_win += 1
-                    ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
+                    Q[48] = Q[49] = Q[50] = Q[51] = Q[52] = Q[53] = 0.0
                     w_time = 0.0
                     w_contact = 0.0
                 if last:
@@ -1098,12 +1107,12 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 diss_t += 0.5 * (pt_prev + pst) * h
                 pn_prev = 0.0
                 pt_prev = 0.0
-                ws0 += xa - xs
-                ws1 += ya - ys
-                ws2 += za - zs
-                ws3 += wx * h
-                ws4 += wy * h
-                ws5 += wz * h
+                Q[48] += xa - xs
+                Q[49] += ya - ys
+                Q[50] += za - zs
+                Q[51] += wx * h
+                Q[52] += wy * h
+                Q[53] += wz * h
                 w_time += h
                 w_contact += h
                 contact_time += h
@@ -1124,11 +1133,11 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         pt_prev = pt
 
         # ---- correct
-        # dt^2/2 times the accelerations, then the corrector on all six at once
-        # (`gear_correct6`)
+        # dt^2/2 times the accelerations, then the corrector on all six at once, which also
+        # adds the step's v dt and omega dt to the window sums (`gear_correct6`)
         gear_correct6(Q, half_dt2 * (fx * inv_m + gx), half_dt2 * (fy * inv_m),
                       half_dt2 * (fz * inv_m + gz), half_dt2 * (tqx * inv_j),
-                      half_dt2 * (tqy * inv_j), half_dt2 * (tqz * inv_j))
+                      half_dt2 * (tqy * inv_j), half_dt2 * (tqz * inv_j), inv_dt, dt)
         vx = Q[8] * inv_dt
         vy = Q[9] * inv_dt
         vz = Q[10] * inv_dt
@@ -1137,12 +1146,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         wz = Q[13] * inv_dt
 
         # ---- observe
-        ws0 += vx * dt
-        ws1 += vy * dt
-        ws2 += vz * dt
-        ws3 += wx * dt
-        ws4 += wy * dt
-        ws5 += wz * dt
+        # (the window sums were advanced by `gear_correct6`)
         w_time += dt
         if n_active > 0:
             w_contact += dt
@@ -1155,9 +1159,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 status = NON_FINITE
                 break
             window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
-                         (ws0, ws1, ws2, ws3, ws4, ws5), w_contact)
+                         (Q[48], Q[49], Q[50], Q[51], Q[52], Q[53]), w_contact)
             n_win += 1
-            ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
+            Q[48] = Q[49] = Q[50] = Q[51] = Q[52] = Q[53] = 0.0
             w_time = 0.0
             w_contact = 0.0
         if vx * vx + vy * vy + vz * vz > rest_v2 or (wx * wx + wy * wy + wz * wz) * R * R \
@@ -1192,8 +1196,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     st[24], st[25], st[26], st[27], st[28], st[29] = Q[4], Q[12], Q[20], Q[28], Q[36], Q[44]
     st[30], st[31], st[32], st[33], st[34], st[35] = Q[5], Q[13], Q[21], Q[29], Q[37], Q[45]
     st[S_T] = t
-    st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2] = ws0, ws1, ws2
-    st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5] = ws3, ws4, ws5
+    st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2] = Q[48], Q[49], Q[50]
+    st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5] = Q[51], Q[52], Q[53]
     st[S_WTIME] = w_time
     st[S_WCONTACT] = w_contact
     st[S_DISS_N] = diss_n
