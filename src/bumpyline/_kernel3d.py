@@ -233,7 +233,15 @@ def _q_ptrs(context, builder, aryty, aryval, first, width, orders):
 
 
 def _splat(width, x):
+    """A constant `width`-lane vector of x."""
     return ir.Constant(ir.VectorType(_F64, width), [x] * width)
+
+
+def _broadcast(builder, width, x):
+    """A `width`-lane vector of the run-time scalar x."""
+    vty = ir.VectorType(_F64, width)
+    one = builder.insert_element(ir.Constant(vty, ir.Undefined), x, ir.Constant(_I32, 0))
+    return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(_I32, width), [0] * width))
 
 
 @intrinsic
@@ -246,13 +254,12 @@ def gear_predict6(typingctx, q):
         for first, w in _CHUNKS:
             ptrs = _q_ptrs(context, builder, signature.args[0], args[0], first, w, 6)
             q0, q1, q2, q3, q4, q5 = [builder.load(p, align=8) for p in ptrs]
-            c = lambda x: _splat(w, x)  # noqa: E731
+            c2, c3, c4, c5, c6, c10 = (_splat(w, x) for x in (2.0, 3.0, 4.0, 5.0, 6.0, 10.0))
             n0 = fa(q0, fa(fa(fa(fa(q1, q2), q3), q4), q5))
-            n1 = fa(q1, fa(fa(fa(fm(c(2.0), q2), fm(c(3.0), q3)), fm(c(4.0), q4)),
-                           fm(c(5.0), q5)))
-            n2 = fa(q2, fa(fa(fm(c(3.0), q3), fm(c(6.0), q4)), fm(c(10.0), q5)))
-            n3 = fa(q3, fa(fm(c(4.0), q4), fm(c(10.0), q5)))
-            n4 = fa(q4, fm(c(5.0), q5))
+            n1 = fa(q1, fa(fa(fa(fm(c2, q2), fm(c3, q3)), fm(c4, q4)), fm(c5, q5)))
+            n2 = fa(q2, fa(fa(fm(c3, q3), fm(c6, q4)), fm(c10, q5)))
+            n3 = fa(q3, fa(fm(c4, q4), fm(c10, q5)))
+            n4 = fa(q4, fm(c5, q5))
             for v, p in zip((n0, n1, n2, n3, n4), ptrs):
                 builder.store(v, p, align=8)
         return context.get_dummy_value()
@@ -274,24 +281,20 @@ def gear_correct6(typingctx, q, a0, a1, a2, a3, a4, a5, inv_dt, dt):
         for first, w in _CHUNKS:
             ptrs = _q_ptrs(context, builder, signature.args[0], args[0], first, w, 7)
             q0, q1, q2, q3, q4, q5, ws = [builder.load(p, align=8) for p in ptrs]
-            c = lambda x: _splat(w, x)  # noqa: E731
             a = ir.Constant(ir.VectorType(_F64, w), ir.Undefined)
             for lane in range(w):
                 a = builder.insert_element(a, acc[first + lane], ir.Constant(_I32, lane))
             cq = fs(a, q2)
-            news = [fa(q0, fm(c(GC0), cq)), fa(q1, fm(c(GC1), cq)), fa(q2, cq)]
+            news = [fa(q0, fm(_splat(w, GC0), cq)), fa(q1, fm(_splat(w, GC1), cq)), fa(q2, cq)]
             vty = ir.VectorType(_F64, w)
             fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty]),
                                                   f"llvm.fabs.v{w}f64")
             for qk, gk in ((q3, GC3), (q4, GC4), (q5, GC5)):
-                v = fa(qk, fm(c(gk), cq))
-                keep = builder.fcmp_ordered(">", builder.call(fabs, [v]), c(TINY))
-                news.append(builder.select(keep, v, c(0.0)))
-            vec = lambda x: builder.insert_element(  # noqa: E731
-                ir.Constant(vty, ir.Undefined), x, ir.Constant(_I32, 0))
-            zeros = ir.Constant(ir.VectorType(_I32, w), [0] * w)
-            splat = lambda x: builder.shuffle_vector(vec(x), vec(x), zeros)  # noqa: E731
-            news.append(fa(ws, fm(fm(news[1], splat(args[7])), splat(args[8]))))
+                v = fa(qk, fm(_splat(w, gk), cq))
+                keep = builder.fcmp_ordered(">", builder.call(fabs, [v]), _splat(w, TINY))
+                news.append(builder.select(keep, v, _splat(w, 0.0)))
+            news.append(fa(ws, fm(fm(news[1], _broadcast(builder, w, args[7])),
+                                  _broadcast(builder, w, args[8]))))
             for v, p in zip(news, ptrs):
                 builder.store(v, p, align=8)
         return context.get_dummy_value()
@@ -946,8 +949,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             ddx = x0 - nb_f[i, 0]
             ddy = y0 - nb_f[i, 1]
             d2 = ddx * ddx + ddy * ddy + z2
-            if d2 < d2min:
-                d2min = d2
+            d2min = min(d2min, d2)
             if d2 < reach2:
                 d = math.sqrt(d2)
                 inv_d = 1.0 / d
