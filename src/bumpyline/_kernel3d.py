@@ -39,7 +39,8 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
                 Gear state lives in one lane-major array (Q[8 k + lane]: q_k of x, y, z,
                 phi_x, phi_y, phi_z in lanes 0-5), so that the predictor and the corrector,
                 the 2D kernel's `gear_predict` and `gear_correct` operation for operation,
-                are loops over the lanes that the compiler vectorises.
+                run on all six lanes at once in vector instructions (`gear_predict6`,
+                `gear_correct6`).
   SCHEME_HYBRID exact ballistic flights with constant omega; the contact time against every
                 plane sphere the parabola can reach (from the cells) is the first entering
                 root of the quartic |p(t) - c|^2 - (R + r)^2, found by the 2D kernel's
@@ -51,7 +52,10 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ._kernel import (
     GC0,
@@ -148,14 +152,15 @@ P_MARGIN = 37  # spheres lie within this many cell widths of their cell's centre
 P_N1 = 38  # |row 1 of B^-1| c1: cells along T1 per metre of radius
 P_N2 = 39
 P_RECORD = 40  # 1: write the impact table; 0: count impacts only (the table is not touched)
-P_LANES = 41  # 8: lanes of the loop's Gear state (a run-time value, so the lane loops vectorise)
+P_LANES = 41  # reserved (set to 8 by the packer; the vector Gear step no longer reads it)
 NP = 42
 
 SCHEME_GEAR = 0
 SCHEME_HYBRID = 2
 
-# the loop's Gear state (see `_loop`): 6 orders x 8 lanes, then 8 lanes of forces
-Q_FORCE = 48
+# the loop's Gear state (see `_loop`): 6 orders x 8 lanes (lanes 6, 7 are padding), then the
+# window sums of the six lanes
+Q_WSUM = 48
 Q_SIZE = 56
 
 # ----------------------------------------------------------------------------- impact table
@@ -204,6 +209,97 @@ GROW_WINDOWS = 7  # window buffer full: grow it and call again
 THROUGH_PLANE = 8  # the centre sank below z_guard: the ball passed through the plane
 NON_FINITE = 9  # the state became NaN or infinite
 NEIGHBOURS_FULL = 10  # more spheres within the search radius than the list holds
+
+
+# ----------------------------------------------------------------------------- Gear in vectors
+# The predictor and the corrector of the six degrees of freedom, written as vector
+# instructions (numba leaves straight-line code scalar, and a loop over the lanes compiles
+# into masked vector code whose masked loads wait for the scalar stores before them).  Each
+# Gear order k of lanes 0-5 is loaded from Q[8 k], Q[8 k + 4] as a 4-lane and a 2-lane vector
+# (256-bit instructions: no AVX-512 clock penalty), and every lane gets the 2D kernel's
+# `gear_predict` / `gear_correct` arithmetic, operation for operation (IEEE, no contraction
+# into FMA), so the trajectory is the same to the bit.
+_F64 = ir.DoubleType()
+_I32 = ir.IntType(32)
+_CHUNKS = ((0, 4), (4, 2))  # (first lane, lanes) of the vectors a Gear order is cut into
+
+
+def _q_ptrs(context, builder, aryty, aryval, first, width, orders):
+    """Pointers to the `width`-lane vectors Q[8 k + first], k = 0 .. orders - 1."""
+    data = context.make_array(aryty)(context, builder, aryval).data
+    vptr = ir.VectorType(_F64, width).as_pointer()
+    return [builder.bitcast(builder.gep(data, [ir.Constant(ir.IntType(64), 8 * k + first)],
+                                        inbounds=True), vptr) for k in range(orders)]
+
+
+def _splat(width, x):
+    """A constant `width`-lane vector of x."""
+    return ir.Constant(ir.VectorType(_F64, width), [x] * width)
+
+
+def _broadcast(builder, width, x):
+    """A `width`-lane vector of the run-time scalar x."""
+    vty = ir.VectorType(_F64, width)
+    one = builder.insert_element(ir.Constant(vty, ir.Undefined), x, ir.Constant(_I32, 0))
+    return builder.shuffle_vector(one, one, ir.Constant(ir.VectorType(_I32, width), [0] * width))
+
+
+@intrinsic
+def gear_predict6(typingctx, q):
+    """Gear predictor on Q[8 k + lane], lanes 0-5, in place (as `_kernel.gear_predict`)."""
+    sig = types.void(q)
+
+    def codegen(context, builder, signature, args):
+        fa, fm = builder.fadd, builder.fmul
+        for first, w in _CHUNKS:
+            ptrs = _q_ptrs(context, builder, signature.args[0], args[0], first, w, 6)
+            q0, q1, q2, q3, q4, q5 = [builder.load(p, align=8) for p in ptrs]
+            c2, c3, c4, c5, c6, c10 = (_splat(w, x) for x in (2.0, 3.0, 4.0, 5.0, 6.0, 10.0))
+            n0 = fa(q0, fa(fa(fa(fa(q1, q2), q3), q4), q5))
+            n1 = fa(q1, fa(fa(fa(fm(c2, q2), fm(c3, q3)), fm(c4, q4)), fm(c5, q5)))
+            n2 = fa(q2, fa(fa(fm(c3, q3), fm(c6, q4)), fm(c10, q5)))
+            n3 = fa(q3, fa(fm(c4, q4), fm(c10, q5)))
+            n4 = fa(q4, fm(c5, q5))
+            for v, p in zip((n0, n1, n2, n3, n4), ptrs):
+                builder.store(v, p, align=8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def gear_correct6(typingctx, q, a0, a1, a2, a3, a4, a5, inv_dt, dt):
+    """Gear corrector on Q[8 k + lane], lanes 0-5, in place (as `_kernel.gear_correct`), with
+    a0 .. a5 the step's dt^2/2 times the accelerations of the six lanes (scalars, put into
+    the vectors in registers); then adds (q_1 inv_dt) dt, the step's v dt and omega dt, to
+    the window sums in Q[48 + lane] (the loop's arithmetic before it was vectorised)."""
+    sig = types.void(q, a0, a1, a2, a3, a4, a5, inv_dt, dt)
+
+    def codegen(context, builder, signature, args):
+        fa, fm, fs = builder.fadd, builder.fmul, builder.fsub
+        acc = args[1:7]
+        for first, w in _CHUNKS:
+            ptrs = _q_ptrs(context, builder, signature.args[0], args[0], first, w, 7)
+            q0, q1, q2, q3, q4, q5, ws = [builder.load(p, align=8) for p in ptrs]
+            a = ir.Constant(ir.VectorType(_F64, w), ir.Undefined)
+            for lane in range(w):
+                a = builder.insert_element(a, acc[first + lane], ir.Constant(_I32, lane))
+            cq = fs(a, q2)
+            news = [fa(q0, fm(_splat(w, GC0), cq)), fa(q1, fm(_splat(w, GC1), cq)), fa(q2, cq)]
+            vty = ir.VectorType(_F64, w)
+            fabs = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vty, [vty]),
+                                                  f"llvm.fabs.v{w}f64")
+            for qk, gk in ((q3, GC3), (q4, GC4), (q5, GC5)):
+                v = fa(qk, fm(_splat(w, gk), cq))
+                keep = builder.fcmp_ordered(">", builder.call(fabs, [v]), _splat(w, TINY))
+                news.append(builder.select(keep, v, _splat(w, 0.0)))
+            news.append(fa(ws, fm(fm(news[1], _broadcast(builder, w, args[7])),
+                                  _broadcast(builder, w, args[8]))))
+            for v, p in zip(news, ptrs):
+                builder.store(v, p, align=8)
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @njit(cache=True)
@@ -413,11 +509,10 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     cap_nb = nb_i.shape[0]
 
     # the Gear state of the six degrees of freedom x, y, z, phi_x, phi_y, phi_z: Q[8 k + lane]
-    # holds q_k of lane 0..5 (lanes 6, 7 stay zero), Q[Q_FORCE + lane] the step's dt^2/2 times
-    # the acceleration; `lanes` is 8, read from prm so that the compiler, not knowing it,
-    # vectorises the lane loops rather than unrolling them into scalar code
+    # holds q_k of lane 0..5 (lanes 6, 7 are padding), stepped by `gear_predict6` and
+    # `gear_correct6` in vector instructions; Q[Q_WSUM + lane] = Q[48 + lane] holds the window
+    # integrals of v_x, v_y, v_z, omega_x, omega_y, omega_z dt
     Q = np.zeros(Q_SIZE)
-    lanes = min(int(prm[P_LANES]), 8)
     Q[0], Q[8], Q[16], Q[24], Q[32], Q[40] = st[0], st[1], st[2], st[3], st[4], st[5]
     Q[1], Q[9], Q[17], Q[25], Q[33], Q[41] = st[6], st[7], st[8], st[9], st[10], st[11]
     Q[2], Q[10], Q[18], Q[26], Q[34], Q[42] = st[12], st[13], st[14], st[15], st[16], st[17]
@@ -425,8 +520,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     Q[4], Q[12], Q[20], Q[28], Q[36], Q[44] = st[24], st[25], st[26], st[27], st[28], st[29]  # phi_y
     Q[5], Q[13], Q[21], Q[29], Q[37], Q[45] = st[30], st[31], st[32], st[33], st[34], st[35]  # phi_z
     t = st[S_T]
-    ws0, ws1, ws2 = st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2]
-    ws3, ws4, ws5 = st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5]
+    Q[48], Q[49], Q[50] = st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2]
+    Q[51], Q[52], Q[53] = st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5]
     w_time = st[S_WTIME]
     w_contact = st[S_WCONTACT]
     diss_n = st[S_DISS_N]
@@ -452,6 +547,10 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     nb_wide = ist[I_NB_WIDE]
     nb_builds = ist[I_NB_BUILDS]
 
+    # the ball touches nothing while within sqrt(free_r2) of (free_x, free_y, free_z) (see the
+    # contact scan; -1: unknown, scan)
+    free_r2 = -1.0
+    free_x = free_y = free_z = 0.0
     tmp_i = np.empty_like(nb_i)
     tmp_f = np.empty_like(nb_f)
     fl_i = np.empty_like(nb_i)  # flight candidates
@@ -552,12 +651,12 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 nx0 = Q[0] + (vx + 0.5 * gx * piece) * piece
                 ny0 = Q[1] + vy * piece
                 nz0 = Q[2] + (vz + 0.5 * gz * piece) * piece
-                ws0 += nx0 - Q[0]
-                ws1 += ny0 - Q[1]
-                ws2 += nz0 - Q[2]
-                ws3 += wx * piece
-                ws4 += wy * piece
-                ws5 += wz * piece
+                Q[48] += nx0 - Q[0]
+                Q[49] += ny0 - Q[1]
+                Q[50] += nz0 - Q[2]
+                Q[51] += wx * piece
+                Q[52] += wy * piece
+                Q[53] += wz * piece
                 w_time += piece
                 Q[0] = nx0
                 Q[1] = ny0
@@ -574,9 +673,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                         status = NON_FINITE
                         break
                     window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
-                                 (ws0, ws1, ws2, ws3, ws4, ws5), w_contact)
+                                 (Q[48], Q[49], Q[50], Q[51], Q[52], Q[53]), w_contact)
                     n_win += 1
-                    ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
+                    Q[48] = Q[49] = Q[50] = Q[51] = Q[52] = Q[53] = 0.0
                     w_time = 0.0
                     w_contact = 0.0
                 if last:
@@ -623,6 +722,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, 0,
                                 tmp_i, tmp_f)
                 nb_builds += 1
+                free_r2 = -1.0
                 if n_nb < 0:
                     status = NEIGHBOURS_FULL
                     break
@@ -790,25 +890,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             continue
 
         # ---- predict
-        # all six degrees of freedom at once (a loop the compiler vectorises; the arithmetic
-        # of `gear_predict`, lane by lane)
-        for j in range(lanes):
-            q0 = Q[j]
-            q1 = Q[8 + j]
-            q2 = Q[16 + j]
-            q3 = Q[24 + j]
-            q4 = Q[32 + j]
-            q5 = Q[40 + j]
-            q0 += q1 + q2 + q3 + q4 + q5
-            q1 += 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
-            q2 += 3.0 * q3 + 6.0 * q4 + 10.0 * q5
-            q3 += 4.0 * q4 + 10.0 * q5
-            q4 += 5.0 * q5
-            Q[j] = q0
-            Q[8 + j] = q1
-            Q[16 + j] = q2
-            Q[24 + j] = q3
-            Q[32 + j] = q4
+        # all six degrees of freedom at once, in vector instructions (`gear_predict6`)
+        gear_predict6(Q)
         t += dt
         step += 1
         vx = Q[8] * inv_dt
@@ -829,6 +912,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
             n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb,
                             tmp_i, tmp_f)
             nb_builds += 1
+            free_r2 = -1.0
             if n_nb < 0:
                 status = NEIGHBOURS_FULL
                 break
@@ -846,10 +930,26 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         pt = 0.0
         n_ended = 0
         was_airborne = n_active == 0
-        for i in range(n_nb):
-            ddx = Q[0] - nb_f[i, 0]
-            ddy = Q[1] - nb_f[i, 1]
-            d2 = ddx * ddx + ddy * ddy + Q[2] * Q[2]
+        # A ball touching nothing that has moved less than 9/10 of the gap it had at the last
+        # scan to the nearest sphere of the list cannot touch any (what is left of the gap
+        # is at least 1e-10 (R + r), far above the round-off of the distances): the scan is
+        # skipped and finds nothing, as it would have.  A rebuilt list invalidates the gap.
+        n_scan = n_nb
+        if was_airborne:
+            dmx = Q[0] - free_x
+            dmy = Q[1] - free_y
+            dmz = Q[2] - free_z
+            if dmx * dmx + dmy * dmy + dmz * dmz < free_r2:
+                n_scan = 0
+        x0 = Q[0]
+        y0 = Q[1]
+        z2 = Q[2] * Q[2]
+        d2min = np.inf
+        for i in range(n_scan):
+            ddx = x0 - nb_f[i, 0]
+            ddy = y0 - nb_f[i, 1]
+            d2 = ddx * ddx + ddy * ddy + z2
+            d2min = min(d2min, d2)
             if d2 < reach2:
                 d = math.sqrt(d2)
                 inv_d = 1.0 / d
@@ -939,6 +1039,16 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                     lift_x = Q[0]
                     lift_y = Q[1]
                     apex = Q[2]
+        if n_scan == n_nb and n_active == 0:
+            # the scan found nothing: the gap to the nearest sphere of the list
+            gap = math.sqrt(d2min) - reach
+            if gap > 1e-9 * reach:
+                free_r2 = 0.81 * gap * gap
+                free_x = Q[0]
+                free_y = Q[1]
+                free_z = Q[2]
+            else:
+                free_r2 = -1.0
 
         if hybrid and n_active == 0:
             # the last contact ended inside this step: stop the step at the exact separation
@@ -999,12 +1109,12 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 diss_t += 0.5 * (pt_prev + pst) * h
                 pn_prev = 0.0
                 pt_prev = 0.0
-                ws0 += xa - xs
-                ws1 += ya - ys
-                ws2 += za - zs
-                ws3 += wx * h
-                ws4 += wy * h
-                ws5 += wz * h
+                Q[48] += xa - xs
+                Q[49] += ya - ys
+                Q[50] += za - zs
+                Q[51] += wx * h
+                Q[52] += wy * h
+                Q[53] += wz * h
                 w_time += h
                 w_contact += h
                 contact_time += h
@@ -1025,25 +1135,11 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         pt_prev = pt
 
         # ---- correct
-        # dt^2/2 times the accelerations, then the corrector on all six at once (the
-        # arithmetic of `gear_correct`, lane by lane)
-        Q[Q_FORCE] = half_dt2 * (fx * inv_m + gx)
-        Q[Q_FORCE + 1] = half_dt2 * (fy * inv_m)
-        Q[Q_FORCE + 2] = half_dt2 * (fz * inv_m + gz)
-        Q[Q_FORCE + 3] = half_dt2 * (tqx * inv_j)
-        Q[Q_FORCE + 4] = half_dt2 * (tqy * inv_j)
-        Q[Q_FORCE + 5] = half_dt2 * (tqz * inv_j)
-        for j in range(lanes):
-            cq = Q[Q_FORCE + j] - Q[16 + j]
-            Q[j] = Q[j] + GC0 * cq
-            Q[8 + j] = Q[8 + j] + GC1 * cq
-            Q[16 + j] = Q[16 + j] + cq
-            v3 = Q[24 + j] + GC3 * cq
-            v4 = Q[32 + j] + GC4 * cq
-            v5 = Q[40 + j] + GC5 * cq
-            Q[24 + j] = v3 if abs(v3) > TINY else 0.0
-            Q[32 + j] = v4 if abs(v4) > TINY else 0.0
-            Q[40 + j] = v5 if abs(v5) > TINY else 0.0
+        # dt^2/2 times the accelerations, then the corrector on all six at once, which also
+        # adds the step's v dt and omega dt to the window sums (`gear_correct6`)
+        gear_correct6(Q, half_dt2 * (fx * inv_m + gx), half_dt2 * (fy * inv_m),
+                      half_dt2 * (fz * inv_m + gz), half_dt2 * (tqx * inv_j),
+                      half_dt2 * (tqy * inv_j), half_dt2 * (tqz * inv_j), inv_dt, dt)
         vx = Q[8] * inv_dt
         vy = Q[9] * inv_dt
         vz = Q[10] * inv_dt
@@ -1052,12 +1148,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         wz = Q[13] * inv_dt
 
         # ---- observe
-        ws0 += vx * dt
-        ws1 += vy * dt
-        ws2 += vz * dt
-        ws3 += wx * dt
-        ws4 += wy * dt
-        ws5 += wz * dt
+        # (the window sums were advanced by `gear_correct6`)
         w_time += dt
         if n_active > 0:
             w_contact += dt
@@ -1070,9 +1161,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
                 status = NON_FINITE
                 break
             window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
-                         (ws0, ws1, ws2, ws3, ws4, ws5), w_contact)
+                         (Q[48], Q[49], Q[50], Q[51], Q[52], Q[53]), w_contact)
             n_win += 1
-            ws0 = ws1 = ws2 = ws3 = ws4 = ws5 = 0.0
+            Q[48] = Q[49] = Q[50] = Q[51] = Q[52] = Q[53] = 0.0
             w_time = 0.0
             w_contact = 0.0
         if vx * vx + vy * vy + vz * vz > rest_v2 or (wx * wx + wy * wy + wz * wz) * R * R \
@@ -1107,8 +1198,8 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     st[24], st[25], st[26], st[27], st[28], st[29] = Q[4], Q[12], Q[20], Q[28], Q[36], Q[44]
     st[30], st[31], st[32], st[33], st[34], st[35] = Q[5], Q[13], Q[21], Q[29], Q[37], Q[45]
     st[S_T] = t
-    st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2] = ws0, ws1, ws2
-    st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5] = ws3, ws4, ws5
+    st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2] = Q[48], Q[49], Q[50]
+    st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5] = Q[51], Q[52], Q[53]
     st[S_WTIME] = w_time
     st[S_WCONTACT] = w_contact
     st[S_DISS_N] = diss_n
