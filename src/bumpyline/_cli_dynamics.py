@@ -20,6 +20,22 @@ from .scenario import ParameterError
 __all__ = ["register"]
 
 
+def _subplots(*args, **kw):
+    """A new figure for ``--plot``: ``pyplot().subplots(*args, **kw)``."""
+    from .plotting import pyplot
+
+    return pyplot().subplots(*args, **kw)
+
+
+def _save_plot(fig, path) -> None:
+    """Lay out, write (150 dpi) and close the figure of ``--plot FILE.png``."""
+    from .plotting import pyplot
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    pyplot().close(fig)
+
+
 def _orbit(args) -> int:
     from . import dynamics
 
@@ -36,10 +52,7 @@ def _orbit(args) -> int:
         out["convergence_rate"] = check["rate"]
         out["convergence_points"] = check["points"]
     if args.plot:
-        from .plotting import pyplot
-
-        plt = pyplot()
-        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        fig, ax = _subplots(figsize=(5.5, 3.8))
         d = check["distances"]
         n = np.arange(len(d)) * o.period
         ax.semilogy(n, d, ".", ms=3, label="run from the launch")
@@ -51,9 +64,7 @@ def _orbit(args) -> int:
         ax.set_xlabel("line balls")
         ax.set_ylabel("distance to the orbit (scaled)")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=150)
-        plt.close(fig)
+        _save_plot(fig, args.plot)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -83,10 +94,7 @@ def _lyapunov(args) -> int:
     res = dynamics.ball_lyapunov(s, line_balls=args.steps, transient=args.transient, d0=args.d0,
                           blocks=args.blocks)
     if args.plot:
-        from .plotting import pyplot
-
-        plt = pyplot()
-        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        fig, ax = _subplots(figsize=(5.5, 3.8))
         run_mean = np.cumsum(res.logs) / np.arange(1, len(res.logs) + 1)
         ax.plot(res.logs, ",", color="0.6", label="log stretch per line ball")
         ax.plot(run_mean, "-", color="C0", label="running mean")
@@ -95,9 +103,7 @@ def _lyapunov(args) -> int:
         ax.set_ylabel("λ (1 / line ball)")
         ax.set_title(f"λ = {res.exponent:.4g} ± {res.error:.2g}")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=150)
-        plt.close(fig)
+        _save_plot(fig, args.plot)
     if args.json:
         out = res.to_dict()
         out.pop("logs", None)
@@ -133,17 +139,12 @@ def _bifurcation(args) -> int:
         pred = dynamics.predict_theta_bc(s, up)
         out["predicted"] = pred.to_dict()
     if args.plot:
-        from .plotting import pyplot
-
-        plt = pyplot()
-        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        fig, ax = _subplots(figsize=(6.5, 4.2))
         b.plot(ax)
         if pred is not None and math.isfinite(pred.sin_theta_bc):
             ax.axvline(pred.sin_theta_bc, color="C2", lw=0.8, label="period-1 orbit lost")
             ax.legend(loc="upper left", fontsize=8)
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=150)
-        plt.close(fig)
+        _save_plot(fig, args.plot)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -181,19 +182,14 @@ def _braking(args) -> int:
                   tolerance=args.tolerance, store=args.store, workers=args.workers,
                   progress=None)
     if args.plot:
-        from .plotting import pyplot
-
-        plt = pyplot()
-        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        fig, ax = _subplots(figsize=(5.5, 3.8))
         for i, x in enumerate(b.sin_theta):
             ax.loglog(b.factors - 1.0, b.distance[i] / s.pitch, "o-", ms=4,
                       label=f"sin θ = {x:g} (v̄ = {b.steady_velocity[i]:.3f} m/s)")
         ax.set_xlabel("launch speed / v̄ − 1")
         ax.set_ylabel("line balls to the steady state")
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=150)
-        plt.close(fig)
+        _save_plot(fig, args.plot)
     if args.json:
         print(json.dumps(b.to_dict(), indent=2))
         return 0
@@ -226,14 +222,9 @@ def _bouncing(args) -> int:
                           store=args.store,
                           workers=args.workers, progress=None)
     if args.plot:
-        from .plotting import pyplot
-
-        plt = pyplot()
-        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        fig, ax = _subplots(figsize=(6.5, 4.2))
         b.plot(ax)
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=150)
-        plt.close(fig)
+        _save_plot(fig, args.plot)
     if args.json:
         out = b.to_dict()
         if not args.profiles:
@@ -349,14 +340,9 @@ def _basins(args) -> int:
                         line_balls=s.line_balls, tol=args.tol, store=args.store,
                         workers=args.workers, progress=None)
     if args.plot:
-        from .plotting import pyplot
-
-        plt = pyplot()
         axes = b.plot()
         fig = axes[0].figure
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=150)
-        plt.close(fig)
+        _save_plot(fig, args.plot)
     if args.json:
         print(json.dumps(b.to_dict(), indent=2))
         return 0
@@ -396,17 +382,12 @@ def _hysteresis(args) -> int:
                              line_balls=args.line_balls or 300, store=args.store,
                              workers=args.workers, progress=None)
     if args.plot:
-        from .plotting import pyplot
-
-        plt = pyplot()
-        fig, axes = plt.subplots(1, len(hs) + 1, figsize=(4.6 * (len(hs) + 1), 3.6),
+        fig, axes = _subplots(1, len(hs) + 1, figsize=(4.6 * (len(hs) + 1), 3.6),
                                  squeeze=False)
         for h, ax in zip(hs, axes[0]):
             h.plot(ax)
         dynamics.plot_hysteresis_band(hs, axes[0][-1])
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=150)
-        plt.close(fig)
+        _save_plot(fig, args.plot)
     if args.json:
         print(json.dumps([h.to_dict() for h in hs], indent=2))
         return 0

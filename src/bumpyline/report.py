@@ -1181,37 +1181,38 @@ def _follows(factor_own, sig_own, factor_other) -> bool:
     return math.log(factor_own) >= 2.0 * math.log(max(other, 1.0))
 
 
+def _diffusion_follows(n: int, planes: Mapping[str, Mapping[str, float]], D: str, own: str,
+                       other: str, names: tuple[str, str]) -> Verdict:
+    """Claim `n`: the diffusion coefficient `D` ("Dx" or "Dy") follows the parameter `own`
+    ("e_n" or "phi") more than `other`: its change over `own` is significant (3 combined
+    errors) and ln(max/min over `own`) >= 2 ln(max/min over `other`), on every plane.
+    `names` are the two parameters' names in the text (own's, other's)."""
+    d, o = D[0] + "_" + D[1], names
+    crit = (f"{d}'s change over {o[0]} significant and ln(max/min over {o[0]}) >= 2 ln(max/min "
+            f"over {o[1]}), on every plane")
+    flags = {k: _follows(p[f"{D}_factor_{own}"], p[f"{D}_sig_{own}"], p[f"{D}_factor_{other}"])
+             for k, p in planes.items()}
+    meas = "; ".join(f"{k}: factor {p[f'{D}_factor_{own}']:.3g} over {o[0]}"
+                     + (" (significant)" if p[f"{D}_sig_{own}"] else "")
+                     + f", {p[f'{D}_factor_{other}']:.3g} over {o[1]}" for k, p in planes.items())
+    v = _tally(flags.values())
+    what = {"e_n": "e_n", "phi": "the roughness"}
+    note = "" if v == AGREES else (f"{d} does not follow {what[own]} more than {what[other]} on "
+                                   + ", ".join(k for k, f in flags.items() if not f) + ".")
+    return _v3(n, v, meas, crit, sum(flags.values()), note)
+
+
 def verdict_3d_04(planes: Mapping[str, Mapping[str, float]]) -> Verdict:
     """D_x follows e_n: on each plane, D_x's change over e_n (0.4-0.8) is significant (3
     combined errors) and its factor max/min at least the square of its factor over Phi (log
     change twice as large).  Agrees on every plane, partly on some, else disagrees."""
-    crit = ("D_x's change over e_n significant and ln(max/min over e_n) >= 2 ln(max/min over "
-            "Phi), on every plane")
-    flags = {k: _follows(p["Dx_factor_e_n"], p["Dx_sig_e_n"], p["Dx_factor_phi"])
-             for k, p in planes.items()}
-    meas = "; ".join(f"{k}: factor {p['Dx_factor_e_n']:.3g} over e_n"
-                     + (" (significant)" if p["Dx_sig_e_n"] else "")
-                     + f", {p['Dx_factor_phi']:.3g} over Phi" for k, p in planes.items())
-    v = _tally(flags.values())
-    note = "" if v == AGREES else ("D_x does not follow e_n more than the roughness on "
-                                   + ", ".join(k for k, f in flags.items() if not f) + ".")
-    return _v3(4, v, meas, crit, sum(flags.values()), note)
+    return _diffusion_follows(4, planes, "Dx", "e_n", "phi", ("e_n", "Phi"))
 
 
 def verdict_3d_05(planes: Mapping[str, Mapping[str, float]]) -> Verdict:
     """D_y follows the roughness: the mirror of `verdict_3d_04` (D_y's change over Phi
     significant and ln(max/min over Phi) >= 2 ln(max/min over e_n))."""
-    crit = ("D_y's change over Phi significant and ln(max/min over Phi) >= 2 ln(max/min over "
-            "e_n), on every plane")
-    flags = {k: _follows(p["Dy_factor_phi"], p["Dy_sig_phi"], p["Dy_factor_e_n"])
-             for k, p in planes.items()}
-    meas = "; ".join(f"{k}: factor {p['Dy_factor_phi']:.3g} over Phi"
-                     + (" (significant)" if p["Dy_sig_phi"] else "")
-                     + f", {p['Dy_factor_e_n']:.3g} over e_n" for k, p in planes.items())
-    v = _tally(flags.values())
-    note = "" if v == AGREES else ("D_y does not follow the roughness more than e_n on "
-                                   + ", ".join(k for k, f in flags.items() if not f) + ".")
-    return _v3(5, v, meas, crit, sum(flags.values()), note)
+    return _diffusion_follows(5, planes, "Dy", "phi", "e_n", ("Phi", "e_n"))
 
 
 def verdict_3d_06(differs: Mapping[str, Sequence[bool]]) -> Verdict:
