@@ -12,7 +12,10 @@ Measured, as medians of --repeat interleaved runs, in CPU time of this process
      point in contact most of the time (the square lattice's groove); beside the 2D kernel's
      ns per step at its default point, a yardstick of the machine's speed at the time;
   2. CPU time per simulated second of Gear and of the hybrid at phi = 2.25, sin theta = 0.08
-     on the triangular lattice (the target: the hybrid at least 5x faster), and
+     on the triangular lattice (the target: the hybrid at least 5x faster), both for the whole
+     `simulate` call (the process's CPU time: the kernel, the stored record's encoding and
+     decoding and the analysis, the same work for both integrators) and for the kernels alone
+     (`Run.wall_time`, the measure of bench_hybrid.py in 2D), and
   3. the hybrid's speed-up against the fraction of time in contact, over points from airborne
      hopping to rolling in contact;
   4. LAMMPS (benchmarks/lammps/lammps_plane.py) on the point of 2., per simulated second.
@@ -153,7 +156,8 @@ def per_sim_second(p: Scenario) -> dict:
     t0 = time.process_time()
     run = simulate(p, progress=False)
     cpu = time.process_time() - t0
-    return {"cpu_per_sim_s": cpu / run.simulated_time, "steps": run.steps,
+    return {"cpu_per_sim_s": cpu / run.simulated_time,
+            "kernel_per_sim_s": run.wall_time / run.simulated_time, "steps": run.steps,
             "flights": run.flights, "simulated_time": run.simulated_time,
             "contact_fraction": run.contact_time / run.simulated_time,
             "mean_velocity_x": run.mean_vx, "termination": run.termination}
@@ -239,7 +243,11 @@ def main(argv=None) -> int:
     for k, r in res.items():
         g = med([x["cpu_per_sim_s"] for x in r["gear"]])
         h = med([x["cpu_per_sim_s"] for x in r["hybrid"]])
+        gk = med([x["kernel_per_sim_s"] for x in r["gear"]])
+        hk = med([x["kernel_per_sim_s"] for x in r["hybrid"]])
         table[k] = {"gear_cpu_per_sim_s": g, "hybrid_cpu_per_sim_s": h, "speedup": g / h,
+                    "gear_kernel_per_sim_s": gk, "hybrid_kernel_per_sim_s": hk,
+                    "speedup_kernel": gk / hk,
                     "contact_fraction_hybrid": med([x["contact_fraction"] for x in r["hybrid"]]),
                     "mean_velocity_x_gear": r["gear"][0]["mean_velocity_x"],
                     "mean_velocity_x_hybrid": r["hybrid"][0]["mean_velocity_x"],
@@ -280,11 +288,14 @@ def _print(out, table, a) -> int:
               + side)
     if not table:
         return 0
-    print("point | contact fraction | Gear s/sim s | hybrid s/sim s | speed-up | "
-          "v_x Gear | v_x hybrid")
+    print("point | contact fraction | whole run (process CPU): Gear s/sim s | hybrid s/sim s | "
+          "speed-up | kernels (Run.wall_time, as bench_hybrid.py in 2D): Gear | hybrid | "
+          "speed-up | v_x Gear | v_x hybrid")
     for k, v in table.items():
         print(f"{k} | {v['contact_fraction_hybrid']:.3f} | {v['gear_cpu_per_sim_s']:.4f} | "
               f"{v['hybrid_cpu_per_sim_s']:.4f} | {v['speedup']:.1f} | "
+              f"{v['gear_kernel_per_sim_s']:.4f} | {v['hybrid_kernel_per_sim_s']:.4f} | "
+              f"{v['speedup_kernel']:.1f} | "
               f"{v['mean_velocity_x_gear']:.4f} | {v['mean_velocity_x_hybrid']:.4f}")
     if "lammps" in out:
         lm = out["lammps"]
