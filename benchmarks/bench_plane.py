@@ -163,6 +163,37 @@ def per_sim_second(p: Scenario) -> dict:
             "mean_velocity_x": run.mean_vx, "termination": run.termination}
 
 
+#: The parts of a `simulate` call that `--profile` reports (cumulative cProfile time), by
+#: the name of the function that does them.
+RUN_PARTS = (("kernel", "advance"), ("record encoding", "encode_record"),
+             ("of which zlib", "zlib.compress"), ("record decoding", "decode_record"),
+             ("analysis", "measure"))
+
+
+def profile_runs() -> int:
+    """One hybrid and one Gear run at the point of 2. (1000 spacings) under cProfile, after a
+    warm-up: the whole call and its parts, in seconds of CPU."""
+    import cProfile
+    import pstats
+
+    print("# python benchmarks/bench_plane.py --profile  (model version "
+          f"{MODEL_VERSION}; load average {os.getloadavg()[0]:.1f})")
+    for integ in ("hybrid", "gear"):
+        p = PlaneParams(**POINT, spacings=1000, integrator=integ)
+        simulate(p, progress=False)  # compile and warm the caches
+        prof = cProfile.Profile()
+        prof.runcall(simulate, p, progress=False)
+        stats = pstats.Stats(prof).stats  # (file, line, name) -> (cc, nc, tt, ct, callers)
+        total = sum(v[2] for v in stats.values())
+        parts = []
+        for label, name in RUN_PARTS:
+            ct = sum(v[3] for k, v in stats.items()
+                     if k[2] in (name, f"<built-in method {name}>"))
+            parts.append(f"{label} {ct:.3f} s")
+        print(f"{integ}: whole run {total:.3f} s; " + "; ".join(parts))
+    return 0
+
+
 def med(xs):
     return statistics.median(xs)
 
@@ -175,7 +206,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--against", help="git revision whose 3D kernel to time beside this one")
     ap.add_argument("--only-steps", action="store_true", help="only 1., the ns per Gear step")
+    ap.add_argument("--profile", action="store_true",
+                    help="only where one whole run's CPU goes, per integrator, at the point of 2.")
     a = ap.parse_args(argv)
+    if a.profile:
+        return profile_runs()
     old = load_kernel3d(a.against) if a.against else None
     steps = 200_000 if a.quick else 1_000_000
     # per simulated second: long enough that the fixed cost of a run (the tile, the analysis,

@@ -250,6 +250,18 @@ def _bouncing(args) -> int:
     return 0
 
 
+def _output_options(p, plot_help: str, *, runs: bool = False,
+                    json_help: str = "print one JSON object") -> None:
+    """--json and --plot FILE.png (what it draws: `plot_help`); with ``runs``, also --store and
+    --workers, for the subcommands whose runs go through the store."""
+    if runs:
+        p.add_argument("--store", default=None, help="store of the runs (default: temporary)")
+        p.add_argument("--workers", type=int, default=None,
+                       help="processes (default: all cores)")
+    p.add_argument("--json", action="store_true", help=json_help)
+    p.add_argument("--plot", metavar="FILE.png", help=plot_help)
+
+
 def register(subparsers) -> None:
     """Add `dynamics` (orbit, lyapunov, bifurcation, braking, bouncing) to the `bumpyline`
     subcommands."""
@@ -270,8 +282,7 @@ def register(subparsers) -> None:
                    help="finite-difference step, scaled (1e-2)")
     o.add_argument("--check", type=int, default=None, metavar="N",
                    help="also fit a run of N line balls' approach to the orbit")
-    o.add_argument("--json", action="store_true", help="print one JSON object")
-    o.add_argument("--plot", metavar="FILE.png", help="the run's distance to the orbit")
+    _output_options(o, "the run's distance to the orbit")
     o.set_defaults(func=_orbit)
 
     ly = sub.add_parser("lyapunov", help="the largest Lyapunov exponent per line ball")
@@ -280,8 +291,7 @@ def register(subparsers) -> None:
     ly.add_argument("--transient", type=int, default=100, help="line balls first (100)")
     ly.add_argument("--d0", type=float, default=1e-2, help="separation, scaled (1e-2)")
     ly.add_argument("--blocks", type=int, default=10, help="blocks for the error (10)")
-    ly.add_argument("--json", action="store_true", help="print one JSON object")
-    ly.add_argument("--plot", metavar="FILE.png", help="the log stretches and their mean")
+    _output_options(ly, "the log stretches and their mean")
     ly.set_defaults(func=_lyapunov)
 
     b = sub.add_parser("bifurcation", help="section v_x against sin theta (long runs, stored)")
@@ -290,12 +300,9 @@ def register(subparsers) -> None:
     b.add_argument("--sin-max", type=float, default=0.3, help="last sin theta (0.3)")
     b.add_argument("--points", type=int, default=57, help="inclinations (57)")
     b.add_argument("--last", type=int, default=200, help="line balls kept of each run (200)")
-    b.add_argument("--store", default=None, help="store of the runs (default: temporary)")
-    b.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     b.add_argument("--predict", action="store_true",
                    help="also follow the period-1 orbit to where it is lost")
-    b.add_argument("--json", action="store_true", help="print one JSON object")
-    b.add_argument("--plot", metavar="FILE.png", help="the bifurcation diagram")
+    _output_options(b, "the bifurcation diagram", runs=True)
     b.set_defaults(func=_bifurcation)
 
     br = sub.add_parser("braking", help="how a fast ball brakes to the steady state")
@@ -306,10 +313,7 @@ def register(subparsers) -> None:
                     help="launch speeds in units of v̄, comma-separated")
     br.add_argument("--tolerance", type=float, default=0.1,
                     help="steady: windowed v_x within this fraction of v̄ (0.1)")
-    br.add_argument("--store", default=None, help="store of the runs (default: temporary)")
-    br.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    br.add_argument("--json", action="store_true", help="print one JSON object")
-    br.add_argument("--plot", metavar="FILE.png", help="distance to the steady state")
+    _output_options(br, "distance to the steady state", runs=True)
     br.set_defaults(func=_braking)
     bo = sub.add_parser("bouncing", help="does a bouncing ball (above theta_BC) saturate?")
     add_scenario_options(bo)
@@ -317,11 +321,8 @@ def register(subparsers) -> None:
                     help="inclinations above theta_BC, comma-separated (0.25,0.3)")
     bo.add_argument("--checks", default="dt/2,k_n x10",
                     help="checks beside the base run: dt/2, k_n x10 (comma-separated; '' none)")
-    bo.add_argument("--store", default=None, help="store of the runs (default: temporary)")
-    bo.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    bo.add_argument("--json", action="store_true", help="print one JSON object")
     bo.add_argument("--profiles", action="store_true", help="with --json: the v_x(x) profiles")
-    bo.add_argument("--plot", metavar="FILE.png", help="v_x against distance")
+    _output_options(bo, "v_x against distance", runs=True)
     bo.set_defaults(func=_bouncing)
     _register_coexisting(sub)
 
@@ -423,10 +424,7 @@ def _register_coexisting(sub) -> None:
                     help="the slow launch that defines the steady state, m/s (0.1)")
     ba.add_argument("--tol", type=float, default=None,
                     help="relative v̄ tolerance of the steady state (Coexistence's, 0.05)")
-    ba.add_argument("--store", default=None, help="store of the runs (default: temporary)")
-    ba.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    ba.add_argument("--json", action="store_true", help="print one JSON object")
-    ba.add_argument("--plot", metavar="FILE.png", help="the basin maps")
+    _output_options(ba, "the basin maps", runs=True)
     ba.set_defaults(func=_basins)
 
     hy = sub.add_parser("hysteresis", help="stop and start: the start angle, ramps of theta")
@@ -442,8 +440,6 @@ def _register_coexisting(sub) -> None:
     hy.add_argument("--refine", type=int, default=6, help="bisections of each bracket (6)")
     hy.add_argument("--no-phase", action="store_true",
                     help="skip the phase search (theta_AB, theta_BC, theta_2); needs --down-from")
-    hy.add_argument("--store", default=None, help="store of the runs (default: temporary)")
-    hy.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    hy.add_argument("--json", action="store_true", help="print one JSON list")
-    hy.add_argument("--plot", metavar="FILE.png", help="the ramps and the band against Phi")
+    _output_options(hy, "the ramps and the band against Phi", runs=True,
+                    json_help="print one JSON list")
     hy.set_defaults(func=_hysteresis)

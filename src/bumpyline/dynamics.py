@@ -24,6 +24,7 @@ silent wrong number.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -601,9 +602,6 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
     `MAX_BIFURCATION_RUNS` inclinations and `MAX_BIFURCATION_PASSAGES` inclinations x line
     balls; `line_balls` in [2 last, 10**6].
     """
-    import tempfile
-
-    from .store import Store
     from .sweep import run_scenarios
 
     _require_regular(base)
@@ -621,13 +619,7 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
             f"of {MAX_BIFURCATION_PASSAGES:.3g}: fewer inclinations or line balls.")
     scenarios = [dataclasses.replace(base, sin_theta=float(s), line_balls=line_balls,
                                      section=True) for s in grid]
-    tmp = None
-    if store is None:
-        tmp = tempfile.TemporaryDirectory(prefix="bumpyline-bif-")
-        store = Store(f"{tmp.name}/store.sqlite")
-    elif not isinstance(store, Store):
-        store = Store(store)
-    try:
+    with _run_store(store, "bumpyline-bif-") as store:
         rows = run_scenarios(scenarios, store=store, workers=workers, progress=progress)
         vxs, periods = [], []
         for sc in scenarios:
@@ -641,10 +633,6 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
                 p, mis = detect_period(tail, scale, max_period, tail=min(16, last // 2))
                 per = p if mis < PERIODIC_TOL else 0
             periods.append(per)
-    finally:
-        if tmp is not None:
-            store.close()
-            tmp.cleanup()
     mv = np.array([r["mean_velocity"] if r["regime"] == "B" and r["mean_velocity"] is not None
                    else math.nan for r in rows], dtype=float)
     from .phase import PhasePoint, PlateauOnset
@@ -830,9 +818,6 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
     All runs go through `bumpyline.sweep.run_scenarios` (`store`: a Store or a path; None: a
     temporary one).  The steady v̄ at each inclination comes from `base`'s own launch; an
     inclination where that run is not in regime B is refused (OrbitError)."""
-    import tempfile
-
-    from .store import Store
     from .sweep import run_scenarios
 
     own = "braking"
@@ -842,13 +827,7 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
     tolerance = check_real(own, "tolerance", tolerance, 0, 1, lo_open=True, hi_open=True)
     if len(grid) == 0 or len(fac) == 0:
         raise ParameterError("braking needs at least one inclination and one launch factor.")
-    tmp = None
-    if store is None:
-        tmp = tempfile.TemporaryDirectory(prefix="bumpyline-braking-")
-        store = Store(f"{tmp.name}/store.sqlite")
-    elif not isinstance(store, Store):
-        store = Store(store)
-    try:
+    with _run_store(store, "bumpyline-braking-") as store:
         refs = [dataclasses.replace(base, sin_theta=float(s), line_balls=line_balls)
                 for s in grid]
         ref_rows = run_scenarios(refs, store=store, workers=workers, progress=progress)
@@ -878,10 +857,6 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
                                                       tt[i, j], sc.pitch))
                 else:
                     mech[-1].append(None)
-    finally:
-        if tmp is not None:
-            store.close()
-            tmp.cleanup()
     laws = []
     for i in range(len(grid)):
         ok = np.isfinite(dd[i]) & (dd[i] > 0)
@@ -1207,9 +1182,6 @@ def bouncing(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 1
     ParameterError
         Bad input (one line).
     """
-    import tempfile
-
-    from .store import Store
     from .sweep import run_scenarios
 
     own = "bouncing"
@@ -1235,13 +1207,7 @@ def bouncing(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 1
                                runaway_flight=BOUNCE_RUNAWAY_FLIGHT)
     scenarios = [_bounce_variant(dataclasses.replace(long, sin_theta=float(s)), c)
                  for s in grid for c in labels]
-    tmp = None
-    if store is None:
-        tmp = tempfile.TemporaryDirectory(prefix="bumpyline-bouncing-")
-        store = Store(f"{tmp.name}/store.sqlite")
-    elif not isinstance(store, Store):
-        store = Store(store)
-    try:
+    with _run_store(store, "bumpyline-bouncing-") as store:
         rows = run_scenarios(scenarios, store=store, workers=workers, progress=progress)
         sats, profs = [], []
         for i in range(len(grid)):
@@ -1268,10 +1234,6 @@ def bouncing(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 1
                           else math.nan})
                 sats[-1].append(s)
                 profs[-1].append(_profile(x, w["vx"], BOUNCE_PROFILE_POINTS))
-    finally:
-        if tmp is not None:
-            store.close()
-            tmp.cleanup()
     base_sat = [row[0] for row in sats]
     sat_pts = [(st, s["speed"]) for st, s in zip(grid, base_sat) if s["saturated"]]
     kind = "saturated" if len(sat_pts) >= 2 else "end speed"
@@ -1455,19 +1417,26 @@ class Basins:
         return axes
 
 
-def _open_store(store, prefix):
-    """(store, temporary directory or None): a Store, a path opened as one, or a temporary
-    store when None."""
+@contextlib.contextmanager
+def _run_store(store, prefix: str):
+    """The store of a study's runs, as a context: `store` itself if it is a Store, a path
+    opened as one, or, when None, a temporary store (its directory named with `prefix`) that
+    is closed and deleted on exit."""
     import tempfile
 
     from .store import Store
 
     if store is None:
-        tmp = tempfile.TemporaryDirectory(prefix=prefix)
-        return Store(f"{tmp.name}/store.sqlite"), tmp
-    if not isinstance(store, Store):
-        return Store(store), None
-    return store, None
+        with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+            st = Store(f"{tmp}/store.sqlite")
+            try:
+                yield st
+            finally:
+                st.close()
+    elif isinstance(store, Store):
+        yield store
+    else:
+        yield Store(store)
 
 
 def basins(base: Scenario, sin_thetas: Sequence[float], *,
@@ -1538,8 +1507,7 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
         raise ParameterError(f"The basin grid of {runs} runs x {line_balls} line balls would "
                              f"simulate {runs * line_balls:.3g} line balls, more than the budget "
                              f"of {MAX_BASIN_LINE_BALLS:.3g}: fewer runs or line balls.")
-    store, tmp = _open_store(store, "bumpyline-basins-")
-    try:
+    with _run_store(store, "bumpyline-basins-") as store:
         refs = [dataclasses.replace(base, sin_theta=float(s), start="top", lift0=0.0,
                                     vx0=reference_vx0, vy0=0.0, omega0=0.0,
                                     line_balls=line_balls) for s in grid]
@@ -1560,10 +1528,6 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
                     launches.append(dataclasses.replace(r, vx0=vx,
                                                         omega0=float(-w * vx / base.R)))
         rows = run_scenarios(launches, store=store, workers=workers, progress=progress)
-    finally:
-        if tmp is not None:
-            store.close()
-            tmp.cleanup()
     shape = (len(grid), len(spn), len(fac))
     state = np.empty(shape, dtype=object)
     regime = np.empty(shape, dtype=object)
@@ -1827,12 +1791,11 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
         if len(phases) != len(bases):
             raise ParameterError(f"The 'phases' parameter of hysteresis must hold one phase "
                                  f"boundary per base ({len(bases)}). Got {len(phases)} instead.")
-    store, tmp = _open_store(store, "bumpyline-hysteresis-")
 
     def run(scs):
         return run_scenarios(scs, store=store, workers=workers, progress=progress)
 
-    try:
+    with _run_store(store, "bumpyline-hysteresis-") as store:
         if phases is None:
             phases = phase_search(bases, run=run)
         n = len(bases)
@@ -1921,10 +1884,6 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
                     state[i] = s_new if s_new is not None else state[i]
                 else:
                     stop_br[i][0] = float(sc.sin_theta)
-    finally:
-        if tmp is not None:
-            store.close()
-            tmp.cleanup()
     out = []
     for i, b in enumerate(bases):
         notes = []

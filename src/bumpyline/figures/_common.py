@@ -24,7 +24,7 @@ from ..analysis import steady_impacts, steady_start_time
 from ..plotting import pyplot  # re-exported: the figures' `pyplot()`
 from ..scenario import ParameterError, Scenario
 
-__all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "frange",
+__all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "make_own", "frange",
            "velocity_curve", "phase_settings", "plot_curve", "curve_top", "steady_start_time", "steady_impacts", "flights_after",
            "angle_density", "find_angle_peaks", "spearman", "correlation_ratio",
            "rel_spread"]
@@ -262,6 +262,13 @@ def case_scenarios(runner, quick: bool, phi: float, sin_theta: float, cases) -> 
     p = preset(quick)
     return [runner.scenario(phi=phi, sin_theta=sin_theta, line_balls=p.long_line_balls, **kw)
             for _, kw in cases]
+
+
+def make_own(plot, data, outdir, stem: str) -> list[Path]:
+    """`make` of a figure whose ``plot(data)`` makes its own figure and returns its axes:
+    write stem.png and stem.pdf."""
+    pyplot()
+    return save(plot(data)[0].figure, outdir, stem)
 
 
 def make_single(plot, data, outdir, stem: str, figsize=(5.6, 4.0)) -> list[Path]:

@@ -142,8 +142,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    axes = plot(d)
-    return common.save(axes[0].figure, outdir, "beyond_basins")
+    return common.make_own(plot, d, outdir, "beyond_basins")
 
 
 def _f(x, fmt=".4g"):

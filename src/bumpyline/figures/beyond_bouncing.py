@@ -96,8 +96,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    common.pyplot()
-    return common.save(plot(d)[0].figure, outdir, "beyond_bouncing")
+    return common.make_own(plot, d, outdir, "beyond_bouncing")
 
 
 def measured(data: dict) -> list[str]:

@@ -131,8 +131,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    common.pyplot()
-    return common.save(plot(d)[0].figure, outdir, "beyond_braking")
+    return common.make_own(plot, d, outdir, "beyond_braking")
 
 
 def measured(data: dict) -> list[str]:
