@@ -11,6 +11,7 @@ import pytest
 
 from bumpyline import Scenario, simulate
 from bumpyline import dynamics as D
+from bumpyline.dynamics import _bouncing
 from bumpyline.scenario import ParameterError
 from bumpyline.store import scenario_key
 
@@ -269,7 +270,8 @@ def test_predict_theta_bc_passes_over_an_isolated_unstable_point(monkeypatch):
             raise D.OrbitError("regime A")
         return Fake(1.5 if (abs(x - 0.03) < 1e-9 or x > 0.0625) else 0.5)
 
-    monkeypatch.setattr(D, "find_orbit", fake)
+    # predict_theta_bc calls find_orbit in the module that defines it
+    monkeypatch.setattr("bumpyline.dynamics._theta_bc.find_orbit", fake)
     r = D.predict_theta_bc(Scenario(), [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08],
                            bisections=6)
     assert r.how == "multiplier"
@@ -355,8 +357,8 @@ def test_below_theta_bc_the_bouncing_study_finds_the_steady_state(tmp_path):
 
 def test_bouncing_checks_change_what_they_say():
     base = Scenario(phi=2.25)
-    half = D._bounce_variant(base, "dt/2")
-    stiff = D._bounce_variant(base, "k_n x10")
+    half = _bouncing._bounce_variant(base, "dt/2")
+    stiff = _bouncing._bounce_variant(base, "k_n x10")
     assert half.timestep == pytest.approx(0.5 * base.timestep)
     assert stiff.k_n == 10 * base.k_n and stiff.e_n == base.e_n
     # same e_n, ten times the stiffness: the collision ten-to-the-half times shorter, and dt

@@ -187,13 +187,12 @@ def _launch_force(s: Scenario, line_x: np.ndarray, i0: int, x: float, y: float
     return fx, fy, tq
 
 
-def section_rows(scenario: Scenario) -> tuple[np.ndarray, int, str]:
-    """The section of a run without its analysis: the kernel's rows (columns `_kernel.SC_*`,
-    line balls indexed on the generated line), the index of line ball 0 on that line, and how
-    the run ended.  The fast path of the section map (`bumpyline.dynamics`): no windows,
-    impacts or measurement are built."""
+def section_rows(scenario: Scenario) -> tuple[np.ndarray, str]:
+    """The section of a run without its analysis: a SECTION_DTYPE table (line balls counted
+    from ball 0, as in `Run.section`) and how the run ended.  The fast path of the section map
+    (`bumpyline.dynamics`): no windows, impacts or measurement are built."""
     raw = _integrate(scenario, False, record_impacts=False, record_section=True)
-    return raw.sec, raw.i0, raw.termination
+    return _section_table(raw.sec, raw.i0), raw.termination
 
 
 class KernelState(NamedTuple):

@@ -1,0 +1,102 @@
+"""The section of the return map: the section state, one application of the map P^p and the
+period of a sequence of section states (the package docstring says what the map is)."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import numpy as np
+
+from ..scenario import ParameterError, Scenario
+
+#: The components of a section state, in order (units m/s, m/s, rad/s, m).
+STATE_NAMES = ("v_x", "v_y", "omega", "height")
+#: Simulated time allowed for one application of the map, s: a ball that needs longer to roll
+#: over one line ball is stopping (it then comes to rest and the run ends before).
+MAP_MAX_TIME = 20.0
+#: Height scale of the section coordinates, in units of r (`state_scale`).
+HEIGHT_SCALE = 0.01
+
+
+class OrbitError(ParameterError):
+    """No periodic orbit at these inputs, or the map cannot be evaluated: one line."""
+
+
+def require_regular(scenario: Scenario) -> None:
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"bumpyline.dynamics takes a Scenario; got {type(scenario).__name__}.")
+    if scenario.disordered:
+        raise OrbitError("The section map needs a regular line (every line ball alike); the "
+                         f"scenario has a disordered one (epsilon_max = {scenario.epsilon_max:g}).")
+
+
+def section_scenario(scenario: Scenario, state: Sequence[float], line_balls: int = 1) -> Scenario:
+    """The run that applies the map `line_balls` times to `state` (v_x, v_y, omega, height):
+    `scenario` launched from the top of line ball 0 in that state, recording the section."""
+    vx, vy, w, h = (float(v) for v in state)
+    try:
+        return dataclasses.replace(scenario, start="top", vx0=vx, vy0=vy, omega0=w, lift0=h,
+                                   line_balls=line_balls, max_time=MAP_MAX_TIME, section=True)
+    except ParameterError as exc:
+        raise OrbitError(f"The section state (v_x, v_y, omega, height) = ({vx:.6g}, {vy:.6g}, "
+                         f"{w:.6g}, {h:.4g}) cannot start a run: {exc}") from None
+
+
+def section_map(scenario: Scenario, state: Sequence[float], pitches: int = 1
+                ) -> tuple[np.ndarray, float]:
+    """P^pitches(state): the section state at the top of line ball `pitches`, and the time
+    it took, s.  `state` is (v_x m/s, v_y m/s, omega rad/s, height m) above line ball 0."""
+    from ..engine import section_rows
+
+    sc = section_scenario(scenario, state, pitches)
+    sec, termination = section_rows(sc)
+    got = downhill_passage(sec, pitches)
+    if got is None:
+        raise OrbitError(
+            f"From the section state (v_x, v_y, omega, height) = {tuple(float(v) for v in state)} "
+            f"the ball did not pass line ball {pitches} (the run ended: {termination}); "
+            "no periodic orbit through this state.")
+    return got
+
+
+def downhill_passage(section: np.ndarray, line_ball: int) -> tuple[np.ndarray, float] | None:
+    """The first downhill passage above `line_ball` in a section table (SECTION_DTYPE): the
+    section state (v_x, v_y, omega, height) and the time, s; None if the ball never passed."""
+    hit = np.nonzero((section["line_ball"] == line_ball) & (section["direction"] > 0))[0]
+    if len(hit) == 0:
+        return None
+    row = section[hit[0]]
+    return np.array([row[n] for n in STATE_NAMES]), float(row["t"])
+
+
+def state_scale(scenario: Scenario, vx: float) -> np.ndarray:
+    """The units of the dimensionless section coordinates: (V, V, V / R, 0.01 r), V = |v_x|
+    (at least 1 mm/s).  Distances, tolerances and finite-difference steps are taken in them;
+    the multipliers do not depend on them."""
+    v = max(abs(float(vx)), 1e-3)
+    return np.array([v, v, v / scenario.R, HEIGHT_SCALE * scenario.r])
+
+
+def forward_rows(section: np.ndarray) -> np.ndarray:
+    """The forward passages of a section table (SECTION_DTYPE) as an (n, 4) state array and
+    the line balls and times."""
+    f = section[section["direction"] > 0]
+    states = np.column_stack([f[n] for n in STATE_NAMES]) if len(f) else np.empty((0, 4))
+    return states, f["line_ball"], f["t"]
+
+
+def detect_period(states: np.ndarray, scale: np.ndarray, max_period: int = 8,
+                  tail: int = 16) -> tuple[int, float]:
+    """The period (in line balls) that best repeats the last `tail` section states, and its
+    scaled misfit: the smallest p <= max_period whose misfit is within twice the best."""
+    u = states / scale
+    n = len(u)
+    if n < tail + max_period + 1:
+        raise OrbitError(f"Too few section passages ({n}) to detect a period up to "
+                         f"{max_period}: run more line balls.")
+    misfit = np.array([np.max(np.linalg.norm(u[n - tail:] - u[n - tail - p: n - p], axis=1))
+                       for p in range(1, max_period + 1)])
+    best = float(misfit.min())
+    p = int(np.nonzero(misfit <= 2.0 * best + 1e-12)[0][0]) + 1
+    return p, float(misfit[p - 1])
