@@ -1,6 +1,5 @@
 """Animation (GIF through Pillow) and the extended-XYZ trajectory."""
 
-import argparse
 
 import matplotlib
 
@@ -15,21 +14,6 @@ from bumpyline.animate import (animate, animate_run, animation_scenario, have_ff
 from bumpyline.scenario import ParameterError
 
 BASE = Scenario(phi=2.25, sin_theta=0.08, line_balls=6, integrator="hybrid")
-
-
-def with_figure_commands(monkeypatch):
-    from bumpyline import _cli_figures
-
-    orig = cli.build_parser
-
-    def build():
-        p = orig()
-        sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
-        if "animate" not in sub.choices:
-            _cli_figures.register(sub)
-        return p
-
-    monkeypatch.setattr(cli, "build_parser", build)
 
 
 def test_one_window_per_frame_regular_in_time():
@@ -138,8 +122,7 @@ def test_xyz_every_and_max_frames(tmp_path):
         write_xyz(run, tmp_path / "c.xyz", every=0)
 
 
-def test_animate_command(tmp_path, monkeypatch, capsys):
-    with_figure_commands(monkeypatch)
+def test_animate_command(tmp_path, capsys):
     out = tmp_path / "ball.gif"
     rc = cli.main(["animate", "--phi", "2.25", "--sin-theta", "0.08", "--line-balls", "3",
                    "--out", str(out), "--slow", "2", "--no-progress"])
@@ -162,8 +145,7 @@ def test_animate_command(tmp_path, monkeypatch, capsys):
     # more frames than MAX_FRAMES without --max-frames: refused before drawing any
     (["--out", "ball.gif", "--slow", "3000", "--line-balls", "3"], "more than 5000"),
 ])
-def test_animate_bad_input_is_one_line_and_exit_2(extra, message, tmp_path, monkeypatch, capsys):
-    with_figure_commands(monkeypatch)
+def test_animate_bad_input_is_one_line_and_exit_2(extra, message, tmp_path, capsys):
     argv = ["animate"] + [str(tmp_path / a) if a.startswith("ball.") else a for a in extra]
     assert cli.main(argv) == 2
     err = capsys.readouterr().err

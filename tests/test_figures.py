@@ -6,7 +6,6 @@ The builds use a test-sized preset (shorter lines and coarser grids than --quick
 module takes ~25 s); `bumpyline reproduce --quick` itself runs in CI separately.
 """
 
-import argparse
 import dataclasses
 import json
 import math
@@ -53,22 +52,6 @@ def built(tiny, tmp_path_factory):
             datas[key] = m.data(True, runner)
             files[key] = m.make(out, True, runner=runner, data=datas[key])
     return out, datas, files
-
-
-def with_figure_commands(monkeypatch):
-    """`bumpyline` with reproduce/figure/animate registered (until cli.py registers them)."""
-    from bumpyline import _cli_figures
-
-    orig = cli.build_parser
-
-    def build():
-        p = orig()
-        sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
-        if "reproduce" not in sub.choices:
-            _cli_figures.register(sub)
-        return p
-
-    monkeypatch.setattr(cli, "build_parser", build)
 
 
 # ---------------------------------------------------------------------- every figure builds
@@ -268,8 +251,7 @@ def test_combine_curves_takes_the_majority_region():
 
 
 # ---------------------------------------------------------------------- the commands
-def test_figure_command_builds_one_figure(tiny, tmp_path, monkeypatch, capsys):
-    with_figure_commands(monkeypatch)
+def test_figure_command_builds_one_figure(tiny, tmp_path, capsys):
     rc = cli.main(["figure", "6", "--quick", "--out", str(tmp_path), "--store", str(tiny),
                    "--workers", "1"])
     out = capsys.readouterr().out
@@ -278,8 +260,7 @@ def test_figure_command_builds_one_figure(tiny, tmp_path, monkeypatch, capsys):
     assert "claim 6:" in out
 
 
-def test_reproduce_writes_the_report(tiny, tmp_path, monkeypatch, capsys):
-    with_figure_commands(monkeypatch)
+def test_reproduce_writes_the_report(tiny, tmp_path, capsys):
     rc = cli.main(["reproduce", "--quick", "--only", "5,6,kn", "--out", str(tmp_path),
                    "--store", str(tiny), "--workers", "2"])
     assert rc == 0
@@ -299,8 +280,7 @@ def test_reproduce_writes_the_report(tiny, tmp_path, monkeypatch, capsys):
     (["figure", "7", "--out", "X", "--workers", "0"], "--workers"),
     (["reproduce", "--out", "X", "--only", "2,99"], "Unknown figure"),
 ])
-def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, capsys):
-    with_figure_commands(monkeypatch)
+def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
     argv = [str(tmp_path / a) if a == "X" else a for a in argv]
     rc = cli.main(argv)
     err = capsys.readouterr().err
@@ -308,16 +288,14 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, 
     assert message in err and len(err.strip().splitlines()) == 1
 
 
-def test_out_must_be_a_directory(tmp_path, monkeypatch, capsys):
-    with_figure_commands(monkeypatch)
+def test_out_must_be_a_directory(tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("x")
     assert cli.main(["figure", "5", "--out", str(f)]) == 2
     assert "directory" in capsys.readouterr().err
 
 
-def test_workers_and_dask_exclude_each_other(tmp_path, monkeypatch, capsys):
-    with_figure_commands(monkeypatch)
+def test_workers_and_dask_exclude_each_other(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["reproduce", "--out", str(tmp_path), "--workers", "2", "--dask", "local"])
     assert e.value.code == 2

@@ -23,6 +23,13 @@ Rules, as the developers' guide states them:
     the parser in one place, imports them, and they import nothing from ``cli.py`` (shared
     option helpers live in ``_cli_common.py``), so the command has no import cycle.
 * The package's import graph (module-level and function-level imports alike) has no cycle.
+* A subpackage that keeps its code in private modules (``dynamics/_orbits.py``,
+  ``report/_claims.py``) is reached through the package: every public name those modules
+  define is in the package's ``__all__`` or is a helper another module of the subpackage
+  imports.  The studies of ``dynamics`` read the section through the engine
+  (``engine.section_rows``), never through a kernel's column constants.
+* A module fits on a reader's screen in a few pages: none is over 1200 lines (the compiled
+  kernels excepted while they are being split into shared pieces).
 """
 
 from __future__ import annotations
@@ -260,3 +267,47 @@ def test_no_module_alias_reads_as_a_physics_symbol():
             if re.fullmatch(r"[A-Z][A-Z0-9]*", name) and (m, name) not in allowed:
                 bad.append(f"{MODULES[m].name}: {target} as {name}")
     assert not bad, bad
+
+
+def _defined_public(module: str) -> list[tuple[str, int]]:
+    """The public top-level functions, classes and constants `module` defines."""
+    tree = ast.parse(MODULES[module].read_text())
+    out = []
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            out.append((node.name, node.lineno))
+        elif isinstance(node, ast.Assign):
+            out += [(t.id, node.lineno) for t in node.targets if isinstance(t, ast.Name)]
+    return [(n, line) for n, line in out if not _is_private(n) and n != "__all__"]
+
+
+def test_split_packages_export_what_their_private_modules_define():
+    import importlib
+
+    bad = []
+    for package in (f"{PACKAGE}.dynamics", f"{PACKAGE}.report"):
+        exported = set(importlib.import_module(package).__all__)
+        parts = [m for m in MODULES if m.startswith(package + ".")]
+        assert parts, f"{package} has no private modules"
+        for part in parts:
+            used = {i.name for other in parts if other != part
+                    for i in imports_of(other) if i.module == part}
+            bad += [f"{MODULES[part].relative_to(ROOT.parent)}:{line}: {name} is neither "
+                    f"in {package}.__all__ nor used by another module of {package}"
+                    for name, line in _defined_public(part)
+                    if name not in exported and name not in used]
+    assert not bad, "\n".join(bad)
+
+
+def test_dynamics_reads_the_section_through_the_engine():
+    bad = [f"{MODULES[i.importer].relative_to(ROOT.parent)}:{i.line} imports {i.module}"
+           for m in MODULES if m == f"{PACKAGE}.dynamics" or m.startswith(f"{PACKAGE}.dynamics.")
+           for i in imports_of(m) if _short(i.module).startswith("_kernel")]
+    assert not bad, bad
+
+
+def test_no_module_is_over_1200_lines():
+    excepted = {f"{PACKAGE}._kernel", f"{PACKAGE}._kernel3d"}
+    long = {m: n for m, p in MODULES.items() if m not in excepted
+            and (n := len(p.read_text().splitlines())) > 1200}
+    assert not long, long

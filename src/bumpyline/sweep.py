@@ -980,20 +980,13 @@ def _dataset(columns, rows, store_path):
                                    "model_version": MODEL_VERSION, "store": store_path})
 
 
-def export_dataset(store: Store, all_versions: bool = False):
-    """The store as an `xarray.Dataset` with one dimension ``run`` (see `export_rows`).
+def export_netcdf(store: Store, path, all_versions: bool = False) -> int:
+    """Write the store as a netCDF file (dimension ``run``; scipy's netCDF3 writer, so no
+    extra dependency).  Returns the number of runs written.
 
     Integer columns are int32 where they fit, float64 where every value is exact as a float
     (below 2**53), else decimal text (seeds up to 2**63 - 1): netCDF 3 has no 64-bit ints.
     """
-    with store.snapshot():
-        columns, rows = export_rows(store, all_versions)
-    return _dataset(columns, rows, store.path)
-
-
-def export_netcdf(store: Store, path, all_versions: bool = False) -> int:
-    """Write the store as a netCDF file (dimension ``run``; scipy's netCDF3 writer, so no
-    extra dependency; integers as in `export_dataset`).  Returns the number of runs written."""
     return export(store, netcdf=path, all_versions=all_versions)
 
 

@@ -1,12 +1,13 @@
 """Every figure of the paper, regenerated from bumpyline's simulations and theory.
 
-One module per figure (../shared/STYLE.md), each with ``data(quick=False, runner=None)``
-(the numbers, from runs in a store), ``plot(data, ax=None)`` (returns the axes) and
-``make(outdir, quick=False, runner=None, data=None)`` (writes OUTDIR/figNN.png and .pdf and
-returns the paths); its docstring names the paper's figure, its parameters and the trend the
-paper reports.  Modules also carry TITLE, CAPTION, PAPER (what the paper reports), CLAIMS
-(the numbers of the claims in `bumpyline.report` they back), ``plan(quick, runner)`` (the
-runs they need, for prefetching) and ``measured(data)`` (one line per finding, for the report).
+One module per figure (docs/figures.md, "One module per figure"), each with
+``data(quick=False, runner=None)`` (the numbers, from runs in a store), ``plot(data, ax=None)``
+(returns the axes) and ``make(outdir, quick=False, runner=None, data=None)`` (writes
+OUTDIR/figNN.png and .pdf and returns the paths); its docstring names the paper's figure, its
+parameters and the trend the paper reports.  Modules also carry TITLE, CAPTION, PAPER (what
+the paper reports), CLAIMS (the numbers of the claims in `bumpyline.report` they back),
+``plan(quick, runner)`` (the runs they need, for prefetching) and ``measured(data)`` (one line
+per finding, for the report).
 
 `FIGURES` maps a figure's key ("2" ... "14", "kn", "dt") to its module name; `get(key)`
 imports it.  Nothing here imports matplotlib until a figure is plotted.
