@@ -19,7 +19,7 @@ import statistics
 import sys
 import time
 
-from bumpyline import Scenario, simulate
+from bumpyline import Scenario
 
 GRID = {
     1.5: (0.07, 0.08, 0.09, 0.10, 0.11, 0.12),
