@@ -293,10 +293,10 @@ def test_braking_a_faster_launch_brakes_over_a_longer_distance(tmp_path):
     assert b.regime[0] == ["B", "B"]
     d, t = b.distance[0], b.time[0]
     assert 0 < d[0] < d[1] and 0 < t[0] < t[1]
-    # a launch at v̄ is steady from the start: the first window already within 10 %
+    # a launch at v̄ (without spin) is in the band after a short adjustment, for good
     b1 = D.braking(base, [0.06], factors=(1.0001,), line_balls=200,
                    store=str(tmp_path / "runs.sqlite"), workers=1)
-    assert b1.distance[0, 0] < 2 * base.pitch
+    assert b1.distance[0, 0] < 10 * base.pitch and not b1.censored[0, 0]
 
 
 def test_braking_refuses_a_point_without_steady_motion():
@@ -595,3 +595,110 @@ def test_beyond_basins_and_hysteresis_figure_modules_and_report(tmp_path, monkey
     md = out["md"].read_text()
     assert "Beyond the paper: coexisting states, stop and start" in md
     assert f"{h.sin_start:.4f}" in md and lines[0] in md
+
+
+# ---- braking as a survival problem
+def test_braking_distance_is_the_last_entry_into_the_band_not_the_first_passage():
+    v = 1.0
+    # launched fast; inside the band at line ball 3, out again at 5-6 (a chaotic excursion),
+    # back from line ball 7 and in it to the end (line ball 29)
+    u = np.full(30, 1.02)
+    u[:3] = [3.0, 2.0, 1.5]
+    u[5:7] = [1.4, 1.3]
+    balls = np.arange(30)
+    first = int(np.nonzero(np.abs(u - v) <= 0.1 * v)[0][0])
+    assert first == 3
+    assert D.last_entry(balls, u, v, 0.1, stay=10) == (7, False)
+    # the same entry followed by fewer than `stay` line balls in the band: censored there
+    assert D.last_entry(balls, u, v, 0.1, stay=30) == (7, True)
+    # out of the band at the end of the line: censored past the last line ball
+    u2 = u.copy()
+    u2[-1] = 2.0
+    assert D.last_entry(balls, u2, v, 0.1, stay=10) == (30, True)
+    # line balls flown over (missing from the series) are no entry
+    keep = balls != 6
+    assert D.last_entry(balls[keep], u[keep], v, 0.1, stay=10) == (7, False)
+
+
+def test_kaplan_meier_of_braking_distances_against_a_hand_computation():
+    # distances 1, 3, 4 braked, 2 and 5 censored (still braking at the line's end)
+    km = D.survival(np.array([1.0, 2.0, 3.0, 4.0, 5.0]),
+                    np.array([False, True, False, False, True]))
+    # at 1: 4/5; at 3: 3 at risk, one brakes: (4/5)(2/3); at 4: 2 at risk: (8/15)(1/2)
+    s = dict(zip(km["distance"], km["survival"]))
+    assert s[1.0] == pytest.approx(0.8) and s[3.0] == pytest.approx(8 / 15)
+    assert s[4.0] == pytest.approx(4 / 15)
+    assert km["censored"] == 2 and km["observations"] == 5 and km["median"] == 4.0
+    # dropping the censored launches instead would put S(3) at 1/3, not 8/15
+    assert D.survival(np.array([1.0, 3.0, 4.0]), np.zeros(3, bool))["survival"][1] == \
+        pytest.approx(1 / 3)
+
+
+def test_the_censored_braking_law_recovers_a_law_that_dropping_would_bias():
+    rng = np.random.default_rng(3)
+    s = np.geomspace(0.02, 0.2, 10)
+    f = 1.0 + np.geomspace(0.3, 30.0, 40)
+    ss, ff = np.meshgrid(s, f, indexing="ij")
+    true = 50.0 * (ff - 1.0) ** 1.2 * ss ** 0.8 * np.exp(0.5 * rng.standard_normal(ss.shape))
+    line = 40.0  # the end of the line: longer distances are censored there (about 40 %)
+    cens = true > line
+    d = np.where(cens, line, true)
+    law = D.fit_braking_law(s, f, d, cens)
+    assert law["censored"] == cens.sum() and law["points"] == d.size
+    # 400 launches: the estimates' errors are about 0.03 (b, c) and 0.02 (sigma)
+    assert law["b"] == pytest.approx(1.2, abs=0.1) and law["c"] == pytest.approx(0.8, abs=0.1)
+    assert law["rms"] == pytest.approx(0.5, abs=0.07)
+    dropped = D.fit_braking_law(s, f, np.where(cens, np.nan, d))
+    assert dropped["b"] < law["b"] - 0.08  # the slow launches' law, flattened by the dropping
+    # without censored points the fit is least squares in logs
+    ls = D.fit_braking_law(s, f, true)
+    A = np.column_stack([np.ones(ss.size), np.log(ff.ravel() - 1.0), np.log(ss.ravel())])
+    coef = np.linalg.lstsq(A, np.log(true.ravel()), rcond=None)[0]
+    assert ls["b"] == pytest.approx(coef[1]) and ls["c"] == pytest.approx(coef[2])
+
+
+def test_braking_reports_censored_launches(tmp_path):
+    base = Scenario(sin_theta=0.06, e_n=0.3, integrator="hybrid")
+    store = str(tmp_path / "runs.sqlite")
+    b = D.braking(base, [0.06], factors=(1.5, 8.0), line_balls=60, stay=50, store=store,
+                  workers=1)
+    # the fast launch has not stayed 50 line balls in the band by the end of 60: censored
+    d = b.to_dict()
+    assert d["censored"] == [[False, True]] and d["censored_count"] == 1
+    assert d["survival"][0]["censored"] == 1 and d["stay"] == 50
+    long = D.braking(base, [0.06], factors=(1.5, 8.0), line_balls=200, stay=50, store=store,
+                     workers=1)
+    assert not long.censored.any()
+    # the censored bound is a lower bound (v̄ comes from runs of other lengths: 1 line ball)
+    assert long.distance[0, 1] >= b.distance[0, 1] - 1.5 * base.pitch
+    with pytest.raises(ParameterError, match="'stay'"):
+        D.braking(base, [0.06], factors=(2,), line_balls=60, stay=60)
+
+
+def test_basins_extend_an_undetermined_launch_until_it_settles(tmp_path):
+    base = Scenario(phi=2.25, e_n=0.3, integrator="hybrid")
+    store = str(tmp_path / "runs.sqlite")
+    kw = {"factors": (1.0, 8.0), "spins": (0.0,), "line_balls": 50, "store": store,
+          "workers": 1}
+    b = D.basins(base, [0.06], max_line_balls=400, **kw)
+    # the launch at v̄ settles on the first line; the fast one is still braking after 50
+    # line balls and is run again on 100, where it settles
+    assert b.line_balls_used[0, 0].tolist() == [50, 100]
+    assert b.state[0, 0].tolist() == ["steady", "steady"]
+    capped = D.basins(base, [0.06], max_line_balls=50, **kw)
+    assert capped.state[0, 0].tolist() == ["steady", "?"]
+    d = capped.to_dict()
+    assert d["undetermined_at_cap"] == [1] and d["extended"] == 0 and d["max_line_balls"] == 50
+    assert b.to_dict()["extended"] == 1
+    with pytest.raises(ParameterError, match="'max_line_balls'"):
+        D.basins(base, [0.06], factors=(1.0,), line_balls=100, max_line_balls=50)
+
+
+@pytest.mark.parametrize("args, word", [
+    (["braking", "--stay", "0"], "'stay'"),
+    (["basins", "--line-balls", "100", "--max-line-balls", "50"], "'max_line_balls'"),
+])
+def test_new_braking_and_basin_options_bad_input_is_one_line_and_exit_2(args, word):
+    r = bumpyline("dynamics", *args)
+    assert r.returncode == 2 and word in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -179,8 +179,8 @@ def _braking(args) -> int:
     s = scenario_from_args(args)
     b = dynamics.braking(s, _floats(args.sin_thetas, "--sin-thetas"),
                   factors=_floats(args.factors, "--factors"), line_balls=s.line_balls,
-                  tolerance=args.tolerance, store=args.store, workers=args.workers,
-                  progress=None)
+                  tolerance=args.tolerance, stay=args.stay, store=args.store,
+                  workers=args.workers, progress=None)
     if args.plot:
         fig, ax = _subplots(figsize=(5.5, 3.8))
         for i, x in enumerate(b.sin_theta):
@@ -199,6 +199,7 @@ def _braking(args) -> int:
     for i, x in enumerate(b.sin_theta):
         dist = ", ".join("-" if not math.isfinite(d) else f"{d / s.pitch:.1f}"
                          for d in b.distance[i])
+        dist = ", ".join(x + (">" if c else "") for x, c in zip(dist.split(", "), b.censored[i]))
         law = b.law[i]
         print(f" sin theta = {x:g}, v̄ = {b.steady_velocity[i]:.4g} m/s: line balls to steady "
               f"[{dist}] (regimes {''.join(b.regime[i])}); fit "
@@ -313,6 +314,9 @@ def register(subparsers) -> None:
                     help="launch speeds in units of v̄, comma-separated")
     br.add_argument("--tolerance", type=float, default=0.1,
                     help="steady: windowed v_x within this fraction of v̄ (0.1)")
+    br.add_argument("--stay", type=int, default=None,
+                    help="line balls the ball must stay in the band after its last entry "
+                         "(100, or half the line)")
     _output_options(br, "distance to the steady state", runs=True)
     br.set_defaults(func=_braking)
     bo = sub.add_parser("bouncing", help="does a bouncing ball (above theta_BC) saturate?")
@@ -338,7 +342,8 @@ def _basins(args) -> int:
     b = dynamics.basins(s, _floats(args.sin_thetas, "--sin-thetas"),
                         factors=_floats(args.factors, "--factors"),
                         spins=_floats(args.spins, "--spins"), reference_vx0=args.reference_vx0,
-                        line_balls=s.line_balls, tol=args.tol, store=args.store,
+                        line_balls=s.line_balls, max_line_balls=args.max_line_balls,
+                        tol=args.tol, store=args.store,
                         workers=args.workers, progress=None)
     if args.plot:
         axes = b.plot()
@@ -351,8 +356,8 @@ def _basins(args) -> int:
           f"balls: launches v_x0 = factor x v̄ (v̄ of the {b.reference_vx0:g} m/s launch), "
           f"omega0 = -spin v_x0 / R; the steady state within {100 * b.tol:g} % of v̄")
     short = {"steady": "s", "other": "o", "braking": "b", "C": "C", "A": "A", "?": "?"}
-    print("  s: the steady state, o: another steady state, b: still braking, C: runaway or "
-          "hops, A: stopped")
+    print("  s: the steady state, o: another steady state, C: runaway or hops, A: stopped, "
+          f"?: still undetermined at the cap of {b.max_line_balls} line balls")
     for i, x in enumerate(b.sin_theta):
         print(f" sin theta = {x:g}, v̄ = {b.steady_velocity[i]:.4g} m/s   factors "
               + " ".join(f"{f:>4g}" for f in b.factors))
@@ -422,6 +427,8 @@ def _register_coexisting(sub) -> None:
                     help="launch spins -omega0 R / v_x0 (1: rolling), comma-separated")
     ba.add_argument("--reference-vx0", type=float, default=0.1,
                     help="the slow launch that defines the steady state, m/s (0.1)")
+    ba.add_argument("--max-line-balls", type=int, default=None,
+                    help="cap of the extension of undetermined launches (4 x --line-balls)")
     ba.add_argument("--tol", type=float, default=None,
                     help="relative v̄ tolerance of the steady state (Coexistence's, 0.05)")
     _output_options(ba, "the basin maps", runs=True)

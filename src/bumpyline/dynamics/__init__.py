@@ -31,7 +31,8 @@ One private module per study; every public name is imported here, so that
 - ``_lyapunov``: `lyapunov_exponent`, `ball_lyapunov`;
 - ``_bifurcation``: the bifurcation diagram (`bifurcation`);
 - ``_theta_bc``: theta_BC from the orbit's stability (`predict_theta_bc`);
-- ``_braking``: the braking of a fast ball (`braking`, `braking_mechanism`, `fit_braking_law`);
+- ``_braking``: the braking of a fast ball (`braking`, `last_entry`,
+  `survival`, `braking_mechanism`, `fit_braking_law`);
 - ``_bouncing``: the bouncing regime (`bouncing`, `saturation`);
 - ``_basins``: the basins of coexisting states (`basins`, `classify_launch`);
 - ``_hysteresis``: stop and start (`start_angle`, `rest_scenario`, `hysteresis`,
@@ -47,7 +48,8 @@ from ._bifurcation import (Bifurcation, PERIODIC_TOL, MAX_BIFURCATION_RUNS,
                           MAX_BIFURCATION_PASSAGES, bifurcation)
 from ._bouncing import (BOUNCE_RUNAWAY_FLIGHT, BOUNCE_CHECKS, BOUNCE_PROFILE_POINTS, saturation,
                        Bouncing, bouncing)
-from ._braking import Braking, braking, GAMMA_BINS, braking_mechanism, fit_braking_law
+from ._braking import (BRAKING_STAY, Braking, braking, GAMMA_BINS, braking_mechanism,
+                       fit_braking_law, last_entry, survival)
 from ._hysteresis import (REST_SPEED, REST_TIME, start_angle, rest_scenario, Hysteresis, hysteresis,
                          plot_hysteresis_band)
 from ._lyapunov import LyapunovResult, lyapunov_exponent, ball_lyapunov
@@ -60,6 +62,7 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "PeriodicOrbit", "find_orbit", "detect_period", "convergence_rate", "lyapunov_exponent",
            "LyapunovResult", "ball_lyapunov", "Bifurcation", "bifurcation", "predict_theta_bc",
            "ThetaBC", "Braking", "braking", "braking_mechanism", "fit_braking_law", "GAMMA_BINS",
+           "BRAKING_STAY", "last_entry", "survival",
            "Bouncing", "bouncing", "saturation", "BOUNCE_CHECKS", "BOUNCE_RUNAWAY_FLIGHT",
            "BASIN_STATES", "classify_launch", "Basins", "basins", "start_angle", "rest_scenario",
            "Hysteresis", "hysteresis", "plot_hysteresis_band", "MAP_MAX_TIME", "HEIGHT_SCALE",

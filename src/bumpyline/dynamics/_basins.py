@@ -18,7 +18,9 @@ from ._store import run_store
 #: The final states of a launch (`Basins`, `classify_launch`), in the order of the figures'
 #: legend: settled in B in the steady state of the slow launch, settled in B in another state
 #: (a v̄ off by more than the tolerance), still braking at the end of the line (B, not
-#: settled), regime C (runaway or persistent hops), regime A (stopped), not measured.
+#: settled: `classify_launch` of one run), regime C (runaway or persistent hops), regime A
+#: (stopped), undetermined.  `basins` extends every "braking" or "?" launch up to its cap, so
+#: in a `Basins` map "?" is a launch still undetermined at the cap and "braking" never occurs.
 BASIN_STATES = ("steady", "other", "braking", "C", "A", "?")
 #: The most runs one basin map may ask for (inclinations x launch speeds x spins).
 MAX_BASIN_RUNS = 5000
@@ -74,9 +76,15 @@ class Basins:
     tol : float
         The relative v̄ tolerance of "the steady state" (`phase.Coexistence`'s).
     line_balls : int
-        Line balls of every run.
+        Line balls of the first run of every launch.
     reference_vx0 : float
         The reference launch, m/s.
+    line_balls_used : ndarray (n, k, m) of int
+        Line balls of the run that classified each launch: `line_balls`, or more for a
+        launch extended because it was undetermined (still braking), doubled each time up to
+        `max_line_balls`.
+    max_line_balls : int
+        The cap of the extension: a launch still undetermined there is "?" (censored).
     """
 
     base: Scenario
@@ -91,11 +99,14 @@ class Basins:
     tol: float
     line_balls: int
     reference_vx0: float
+    line_balls_used: np.ndarray | None = None
+    max_line_balls: int | None = None
 
     def fast_at_end(self, factor: float = 2.0) -> list[int]:
-        """Per inclination, how many launches "still braking" end the line faster than
-        `factor` x v̄ (a fast state that outlasts the line, not a ball nearly braked)."""
-        return [int(np.sum((self.state[i] == "braking")
+        """Per inclination, how many launches still braking at the cap (undetermined, "?",
+        in regime B) end their line faster than `factor` x v̄ (a fast state that outlasts the
+        line, not a ball nearly braked)."""
+        return [int(np.sum(np.isin(self.state[i], ("braking", "?")) & (self.regime[i] == "B")
                            & (self.final_velocity[i] > factor * self.steady_velocity[i])))
                 for i in range(len(self.sin_theta))]
 
@@ -140,6 +151,13 @@ class Basins:
                 "fastest_steady": [f(v) for v in self.fastest_steady()],
                 "slowest_away": [f(v) for v in self.slowest_away()],
                 "tol": self.tol, "line_balls": self.line_balls,
+                "max_line_balls": self.max_line_balls,
+                "line_balls_used": (None if self.line_balls_used is None
+                                    else self.line_balls_used.tolist()),
+                "extended": (0 if self.line_balls_used is None
+                             else int(np.sum(self.line_balls_used > self.line_balls))),
+                "undetermined_at_cap": [int(np.sum(self.state[i] == "?"))
+                                        for i in range(len(self.sin_theta))],
                 "reference_vx0": self.reference_vx0, "states": list(BASIN_STATES)}
 
     def plot(self, axes=None):
@@ -173,7 +191,7 @@ class Basins:
         present = [s for s in BASIN_STATES if np.any(self.state == s)]
         labels = {"steady": "the steady state", "other": "another steady state",
                   "braking": "still braking", "C": "C (runaway, hops)", "A": "A (stopped)",
-                  "?": "not measured"}
+                  "?": "undetermined at the cap"}
         axes[n - 1].legend(handles=[Patch(facecolor=colours[code[s]], edgecolor="k", lw=0.3,
                                           label=labels[s]) for s in present],
                            fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
@@ -183,7 +201,8 @@ class Basins:
 def basins(base: Scenario, sin_thetas: Sequence[float], *,
            factors: Sequence[float] = (0.5, 1, 2, 3, 5, 8, 12, 20),
            spins: Sequence[float] = (0.0, 0.5, 1.0), reference_vx0: float = 0.1,
-           line_balls: int = 1000, tol: float | None = None, store=None,
+           line_balls: int = 1000, max_line_balls: int | None = None,
+           tol: float | None = None, store=None,
            workers: int | None = None, progress: bool | None = False) -> Basins:
     """The basins of the final states: launches over a grid of v_x0 and omega0 at each
     inclination, each classified by its run's own summary (`classify_launch`).
@@ -209,7 +228,13 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
     reference_vx0 : float, default 0.1
         The reference launch, m/s, in (0, 10] (0.1: the slowest launch of the phase search).
     line_balls : int, default 1000
-        Line balls of every run, in [50, 10**6]: long enough that a braking launch settles.
+        Line balls of every launch's first run, in [50, 10**6].
+    max_line_balls : int or None
+        The cap of the adaptive extension, in [line_balls, 10**6]; None: 4 x `line_balls`.
+        A launch still undetermined after its run (in B but not settled: still braking, or
+        no regime) is run again on a line twice as long (from its launch: the store keeps
+        each run), and again, until it settles, stops or runs away, or its line reaches the
+        cap; one still undetermined there is "?" (a censored observation).
     tol : float or None
         Relative v̄ tolerance of "the steady state", in (0, 1); None: `phase.Coexistence`'s
         (0.05).
@@ -230,6 +255,8 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
     spn = np.asarray([check_real(own, "spins", s, -2, 2) for s in spins])
     reference_vx0 = check_real(own, "reference_vx0", reference_vx0, 0, 10, lo_open=True)
     line_balls = check_int(own, "line_balls", line_balls, 50, 10**6)
+    max_line_balls = (4 * line_balls if max_line_balls is None
+                      else check_int(own, "max_line_balls", max_line_balls, line_balls, 10**6))
     tol = Coexistence().tol if tol is None else check_real(own, "tol", tol, 0, 1, lo_open=True,
                                                               hi_open=True)
     for name, arr in (("sin_thetas", grid), ("factors", fac), ("spins", spn)):
@@ -269,6 +296,19 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
                     launches.append(dataclasses.replace(r, vx0=vx,
                                                         omega0=float(-w * vx / base.R)))
         rows = run_scenarios(launches, store=store, workers=workers, progress=progress)
+        vref = [v for v in vbar for _ in range(len(spn) * len(fac))]
+        used = [line_balls] * len(rows)
+        lb = line_balls
+        while lb < max_line_balls:
+            todo = [n for n, row in enumerate(rows)
+                    if classify_launch(row, vref[n], tol) in ("braking", "?")]
+            if not todo:
+                break
+            lb = min(2 * lb, max_line_balls)
+            more = run_scenarios([dataclasses.replace(launches[n], line_balls=lb) for n in todo],
+                                 store=store, workers=workers, progress=progress)
+            for n, row in zip(todo, more):
+                rows[n], used[n] = row, lb
     shape = (len(grid), len(spn), len(fac))
     state = np.empty(shape, dtype=object)
     regime = np.empty(shape, dtype=object)
@@ -280,6 +320,8 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
             for k in range(len(fac)):
                 row = next(it)
                 state[i, j, k] = classify_launch(row, v, tol)
+                if state[i, j, k] == "braking":  # still braking at the cap: undetermined
+                    state[i, j, k] = "?"
                 regime[i, j, k] = row["regime"]
                 if row.get("final_velocity") is not None:
                     fv[i, j, k] = float(row["final_velocity"])
@@ -288,4 +330,6 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
     return Basins(base=base, sin_theta=grid, steady_velocity=np.array(vbar), factors=fac,
                   spins=spn, state=state.astype(str), mean_velocity=mv,
                   regime=regime.astype(str), final_velocity=fv, tol=tol, line_balls=line_balls,
-                  reference_vx0=reference_vx0)
+                  reference_vx0=reference_vx0,
+                  line_balls_used=np.asarray(used, dtype=np.int64).reshape(shape),
+                  max_line_balls=max_line_balls)

@@ -15,25 +15,115 @@ from ._section import OrbitError
 from ._store import run_store
 
 
+#: Line balls the ball must stay in the steady band after its last entry for that entry to
+#: count as its braking distance (`braking`'s default `stay`).
+BRAKING_STAY = 100
+
+
+def last_entry(line_ball: np.ndarray, velocity: np.ndarray, steady_velocity: float,
+               tolerance: float, stay: int) -> tuple[int, bool]:
+    """The braking distance of one launch from its per-line-ball velocities: the last entry
+    into the steady band, and whether it is censored.
+
+    Parameters
+    ----------
+    line_ball : ndarray of int
+        The line balls of the series (increasing; line balls flown over may be missing:
+        `analysis.batch_velocities`).
+    velocity : ndarray
+        The ball's mean v_x over each of them, m/s.
+    steady_velocity : float
+        v̄, m/s.
+    tolerance : float
+        Half-width of the steady band, relative: |v - v̄| <= tolerance v̄.
+    stay : int
+        Line balls the ball must stay in the band after the entry.
+
+    Returns
+    -------
+    (distance, censored)
+        distance in line balls (from line ball 0).  Not censored: the ball is in the band
+        from line ball `distance` to the end of the line, at least `stay` line balls, and was
+        out of it on the line ball before (the entry *after which it stays*, not the first
+        passage into the band).  Censored (the launch is still braking at the end: the true
+        distance is larger than `distance`, a right-censored observation): the ball is out of
+        the band on the last line ball (`distance` = that line ball + 1), or in it since
+        fewer than `stay` line balls (`distance` = that entry).
+    """
+    b = np.asarray(line_ball, dtype=np.int64)
+    v = np.asarray(velocity, dtype=float)
+    if len(b) == 0:
+        return 0, True
+    inside = np.abs(v - steady_velocity) <= tolerance * abs(steady_velocity)
+    if not inside[-1]:
+        return int(b[-1]) + 1, True
+    out = np.nonzero(~inside)[0]
+    k = int(out[-1]) + 1 if len(out) else 0
+    entry = int(b[k]) if k > 0 else 0
+    return entry, bool(int(b[-1]) + 1 - entry < stay)
+
+
+def survival(distance: np.ndarray, censored: np.ndarray) -> dict[str, Any]:
+    """The Kaplan-Meier estimate of the distribution of braking distances (line balls) from
+    observations some of which are right-censored (`scipy.stats.ecdf` on
+    `scipy.stats.CensoredData`): at each distinct distance the probability S that a launch
+    has not braked yet, with its 95 % confidence interval (Greenwood); and the median
+    distance (None where S never falls to 1/2: more than half are censored beyond it)."""
+    from scipy import stats
+
+    d = np.asarray(distance, dtype=float)
+    c = np.asarray(censored, dtype=bool)
+    ok = np.isfinite(d)
+    d, c = d[ok], c[ok]
+    out: dict[str, Any] = {"observations": int(len(d)), "censored": int(c.sum()),
+                           "distance": [], "survival": [], "low": [], "high": [],
+                           "median": None}
+    if len(d) == 0 or (~c).sum() == 0:
+        return out
+    res = stats.ecdf(stats.CensoredData(uncensored=d[~c], right=d[c]))
+    q, p = res.sf.quantiles, res.sf.probabilities
+    import warnings
+
+    with warnings.catch_warnings():  # undefined where S = 0: reported as None
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ci = res.sf.confidence_interval(0.95)
+        lo, hi = ci.low.probabilities, ci.high.probabilities
+    half = np.nonzero(p <= 0.5)[0]
+    out.update({"distance": q.tolist(), "survival": p.tolist(),
+                "low": [None if not math.isfinite(x) else float(x) for x in lo],
+                "high": [None if not math.isfinite(x) else float(x) for x in hi],
+                "median": float(q[half[0]]) if len(half) else None})
+    return out
+
+
 @dataclass(frozen=True)
 class Braking:
     """How a fast ball brakes to the steady state below theta_BC.
 
     For each inclination, v̄ of `base` (its own launch), then launches at v_x0 = factor x v̄
-    (v_y0 = 0, omega0 = 0, on top of line ball 0): the time (s) and distance (m, from line
-    ball 0) at which the windowed v_x first comes within `tolerance` of v̄; NaN where the run
-    does not get there (regime C: the fast ball runs away instead, or it stops).
+    (v_y0 = 0, omega0 = 0, on top of line ball 0).  The braking distance of a launch is the
+    *last* entry of its per-line-ball v_x into the steady band |v_x - v̄| <= tolerance v̄
+    after which it stays there for at least `stay` line balls (`last_entry`); a launch still
+    braking at the end of the line is a right-censored observation (its distance is only
+    known to be larger), kept in the Kaplan-Meier estimate (`survival`) and in the law
+    (`fit_braking_law`, a censored maximum-likelihood fit).  Launches that run away (C) or
+    stop (A) never brake: NaN, and outside both.
 
     sin_theta : ndarray (n,)
     steady_velocity : ndarray (n,)   v̄, m/s
     factors : ndarray (m,)           launch speed / v̄
-    time, distance : ndarray (n, m)  s, m
+    time, distance : ndarray (n, m)  s, m (from line ball 0): the entry, or, censored, the
+                                     bound the true value exceeds
+    censored : ndarray (n, m) bool   still braking at the end of the line
     regime : list of list of str
-    law : list of dict               per inclination, the fit distance = a (factor - 1)^b,
-                                     in line-ball pitches ("a", "b", "points")
+    law : list of dict               per inclination, the censored fit distance =
+                                     a (factor - 1)^b line balls (`fit_braking_law`)
+    survival : list of dict          per inclination, the Kaplan-Meier estimate over its
+                                     launches (`survival`)
     mechanism : list of list         `[i][j]`: where the impacts fall (`braking_mechanism`) for
                                      a launch that brakes, None otherwise
-    global_law : dict                one law for every braked launch (`fit_braking_law`)
+    global_law : dict                one censored law for every launch (`fit_braking_law`)
+    stay : int                       line balls in the band after the entry
     """
 
     base: Scenario
@@ -47,27 +137,57 @@ class Braking:
     tolerance: float
     mechanism: list = field(default_factory=list, repr=False)
     global_law: dict = field(default_factory=dict)
+    censored: np.ndarray | None = None
+    survival: list = field(default_factory=list)
+    stay: int = BRAKING_STAY
 
     def to_dict(self) -> dict[str, Any]:
         def clean(a):
             return [[None if not math.isfinite(v) else float(v) for v in row] for row in a]
+        cens = (np.zeros(self.distance.shape, bool) if self.censored is None
+                else self.censored)
         return {"sin_theta": self.sin_theta.tolist(),
                 "steady_velocity": self.steady_velocity.tolist(),
                 "factors": self.factors.tolist(), "time": clean(self.time),
-                "distance": clean(self.distance), "regime": self.regime, "law": self.law,
-                "tolerance": self.tolerance, "mechanism": self.mechanism,
+                "distance": clean(self.distance), "censored": cens.tolist(),
+                "censored_count": int(cens.sum()), "regime": self.regime, "law": self.law,
+                "tolerance": self.tolerance, "stay": self.stay,
+                "definition": "distance: the last entry of the per-line-ball v_x into "
+                              "|v_x - v̄| <= tolerance v̄ after which it stays there at least "
+                              "`stay` line balls; censored: still braking at the end of the "
+                              "line (the true distance is larger); C and A launches: null",
+                "survival": self.survival, "mechanism": self.mechanism,
                 "global_law": self.global_law}
 
 
 def braking(base: Scenario, sin_thetas: Sequence[float], *,
             factors: Sequence[float] = (2, 3, 5, 8, 12, 20), line_balls: int = 3000,
-            tolerance: float = 0.1, store=None, workers: int | None = None,
-            progress: bool | None = False) -> Braking:
+            tolerance: float = 0.1, stay: int | None = None, store=None,
+            workers: int | None = None, progress: bool | None = False) -> Braking:
     """Launch `base` at factors x v̄ below theta_BC and measure the braking (see `Braking`).
 
-    All runs go through `bumpyline.sweep.run_scenarios` (`store`: a Store or a path; None: a
-    temporary one).  The steady v̄ at each inclination comes from `base`'s own launch; an
-    inclination where that run is not in regime B is refused (OrbitError)."""
+    Parameters
+    ----------
+    base : Scenario
+        The model; its own launch at each inclination gives v̄.
+    sin_thetas : sequence of float
+        Inclinations, each in [0, 1), below theta_BC.
+    factors : sequence of float, default (2, 3, 5, 8, 12, 20)
+        Launch speeds in units of v̄, each in (1, 1000].
+    line_balls : int, default 3000
+        Line balls of every run, in [10, 10**6].
+    tolerance : float, default 0.1
+        Half-width of the steady band, relative to v̄, in (0, 1).
+    stay : int or None
+        Line balls the ball must stay in the band after its last entry, in [1, line_balls);
+        None: `BRAKING_STAY` (100), or half the line when that is shorter.
+    store, workers, progress
+        As in `bumpyline.sweep.run_scenarios` (`store`: a Store or a path; None: a temporary
+        one).
+
+    The steady v̄ at each inclination comes from `base`'s own launch; an inclination where
+    that run is not in regime B is refused (OrbitError)."""
+    from ..analysis import batch_velocities
     from ..sweep import run_scenarios
 
     own = "braking"
@@ -75,6 +195,8 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
     fac = np.asarray([check_real(own, "factors", f, 1, 1000, lo_open=True) for f in factors])
     line_balls = check_int(own, "line_balls", line_balls, 10, 10**6)
     tolerance = check_real(own, "tolerance", tolerance, 0, 1, lo_open=True, hi_open=True)
+    stay = (min(BRAKING_STAY, line_balls // 2) if stay is None
+            else check_int(own, "stay", stay, 1, line_balls - 1))
     if len(grid) == 0 or len(fac) == 0:
         raise ParameterError("braking needs at least one inclination and one launch factor.")
     with run_store(store, "bumpyline-braking-") as store:
@@ -91,6 +213,7 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
         rows = run_scenarios(launches, store=store, workers=workers, progress=progress)
         tt = np.full((len(grid), len(fac)), math.nan)
         dd = np.full_like(tt, math.nan)
+        cens = np.zeros(tt.shape, dtype=bool)
         regimes, mech = [], []
         for i, v in enumerate(vbar):
             regimes.append([])
@@ -98,26 +221,28 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
             for j in range(len(fac)):
                 sc, row = launches[i * len(fac) + j], rows[i * len(fac) + j]
                 regimes[-1].append(row["regime"])
-                w = store.get_record(sc).windows
-                hit = np.nonzero(w["vx"] <= (1.0 + tolerance) * v)[0]
-                if row["regime"] == "B" and len(hit):
-                    tt[i, j] = float(w["t"][hit[0]])
-                    dd[i, j] = float(w["x"][hit[0]])
-                    mech[-1].append(braking_mechanism(store.get_record(sc).impacts,
-                                                      tt[i, j], sc.pitch))
-                else:
+                if row["regime"] != "B":
                     mech[-1].append(None)
-    laws = []
+                    continue
+                rec = store.get_record(sc)
+                balls, vel = batch_velocities(rec, 1)
+                k, cens[i, j] = last_entry(balls, vel, v, tolerance, stay)
+                dd[i, j] = k * sc.pitch
+                w = rec.windows
+                wb = np.searchsorted(rec.line_x, w["x"], side="right") - 1 - rec.line_origin
+                first = np.nonzero(wb >= k)[0]
+                tt[i, j] = float(w["t"][first[0]]) if len(first) else float(w["t"][-1])
+                mech[-1].append(None if cens[i, j] else
+                                braking_mechanism(rec.impacts, tt[i, j], sc.pitch))
+    laws, surv = [], []
     for i in range(len(grid)):
-        ok = np.isfinite(dd[i]) & (dd[i] > 0)
-        if ok.sum() >= 3:
-            b, loga = np.polyfit(np.log(fac[ok] - 1.0), np.log(dd[i, ok] / base.pitch), 1)
-            laws.append({"a": float(math.exp(loga)), "b": float(b), "points": int(ok.sum())})
-        else:
-            laws.append({"a": math.nan, "b": math.nan, "points": int(ok.sum())})
+        laws.append(fit_braking_law(grid[i:i + 1], fac, dd[i:i + 1] / base.pitch,
+                                    cens[i:i + 1], with_sin_theta=False))
+        surv.append(survival(dd[i] / base.pitch, cens[i]))
     return Braking(base=base, sin_theta=grid, steady_velocity=np.array(vbar), factors=fac,
                    time=tt, distance=dd, regime=regimes, law=laws, tolerance=tolerance,
-                   mechanism=mech, global_law=fit_braking_law(grid, fac, dd / base.pitch))
+                   mechanism=mech, global_law=fit_braking_law(grid, fac, dd / base.pitch, cens),
+                   censored=cens, survival=surv, stay=stay)
 
 
 #: Bins of the impact angle gamma (rad) of `braking_mechanism`: -pi/2 (uphill side of a line
@@ -169,30 +294,65 @@ def braking_mechanism(impacts: np.ndarray, t_steady: float, pitch: float) -> dic
 
 
 def fit_braking_law(sin_thetas: Sequence[float], factors: Sequence[float],
-                    distance: np.ndarray) -> dict[str, Any]:
-    """One law for the braking distance of every launch that brakes:
-    distance = a (factor - 1)^b (sin theta)^c line balls, by least squares in logs.
+                    distance: np.ndarray, censored: np.ndarray | None = None, *,
+                    with_sin_theta: bool = True) -> dict[str, Any]:
+    """One law for the braking distance of every launch, with the censored ones:
+    distance = a (factor - 1)^b (sin theta)^c line balls, times a log-normal scatter.
 
-    `distance` is (n inclinations, m factors), in line balls, NaN where a launch does not
-    brake.  Returns ``a``, ``b``, ``c``, ``points``, ``rms`` (the rms residual of log
-    distance: 0.7 means a factor of 2 either way) and ``r2`` (the fraction of the variance of
-    log distance the law explains); NaN with fewer than 4 points.
+    A censored regression (a log-normal accelerated-failure-time model, fitted by maximum
+    likelihood with `scipy.optimize.minimize`): log d = log a + b log(factor - 1) +
+    c log(sin theta) + sigma z, z standard normal; a braked launch contributes the density
+    of its log d, a censored one (still braking at the end of the line, `censored` True) the
+    probability that its log d is larger than the bound it reached.  Without censored
+    points it is the least-squares fit in logs (sigma = the rms residual).
+
+    `distance` is (n inclinations, m factors), in line balls, NaN where a launch never
+    brakes (C or A).  With ``with_sin_theta=False`` c is not fitted (one inclination; c is
+    NaN).  Returns ``a``, ``b``, ``c``, ``points`` (launches used), ``censored`` (of them),
+    ``rms`` (sigma, the scatter of log distance: 0.7 means a factor of 2 either way), ``r2``
+    (1 - sigma^2 / the variance of log distance of the braked launches), ``method``; NaN
+    when the braked launches are too few (fewer than the parameters + 1) to fit.
     """
+    from scipy import optimize, special
+
     s = np.asarray(sin_thetas, dtype=float)
     f = np.asarray(factors, dtype=float)
     d = np.asarray(distance, dtype=float)
+    cens = (np.zeros(d.shape, bool) if censored is None
+            else np.asarray(censored, dtype=bool).reshape(d.shape))
     ss, ff = np.meshgrid(s, f, indexing="ij")
     ok = np.isfinite(d) & (d > 0) & (ff > 1) & (ss > 0)
+    npar = 3 if with_sin_theta else 2
     res = {"a": math.nan, "b": math.nan, "c": math.nan, "points": int(ok.sum()),
-           "rms": math.nan, "r2": math.nan}
-    if ok.sum() < 4:
+           "censored": int((ok & cens).sum()), "rms": math.nan, "r2": math.nan,
+           "method": "censored log-normal regression, maximum likelihood"}
+    unc = ok & ~cens
+    if unc.sum() < npar + 1:
         return res
     y = np.log(d[ok])
-    A = np.column_stack([np.ones(ok.sum()), np.log(ff[ok] - 1.0), np.log(ss[ok])])
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    resid = y - A @ coef
-    var = float(np.var(y))
-    res.update({"a": float(math.exp(coef[0])), "b": float(coef[1]), "c": float(coef[2]),
-                "rms": float(np.sqrt(np.mean(resid ** 2))),
-                "r2": float(1.0 - np.mean(resid ** 2) / var) if var > 0 else math.nan})
+    c = cens[ok]
+    cols = [np.ones(ok.sum()), np.log(ff[ok] - 1.0)]
+    if with_sin_theta:
+        cols.append(np.log(ss[ok]))
+    A = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(A[~c], y[~c], rcond=None)
+    r0 = y[~c] - A[~c] @ coef
+    sig0 = max(float(np.sqrt(np.mean(r0 ** 2))), 1e-6)
+    if c.any():
+        def nll(p):
+            beta, sig = p[:-1], math.exp(p[-1])
+            z = (y - A @ beta) / sig
+            return (float(np.sum(0.5 * z[~c] ** 2 + math.log(sig)))
+                    - float(np.sum(special.log_ndtr(-z[c]))))
+        opt = optimize.minimize(nll, np.append(coef, math.log(sig0)), method="Nelder-Mead",
+                                options={"xatol": 1e-8, "fatol": 1e-10, "maxiter": 20000,
+                                         "maxfev": 20000})
+        opt = optimize.minimize(nll, opt.x, method="BFGS")
+        coef, sig = opt.x[:-1], float(math.exp(opt.x[-1]))
+    else:
+        sig = float(np.sqrt(np.mean(r0 ** 2)))
+    var = float(np.var(y[~c]))
+    res.update({"a": float(math.exp(coef[0])), "b": float(coef[1]),
+                "c": float(coef[2]) if with_sin_theta else math.nan, "rms": sig,
+                "r2": float(1.0 - sig ** 2 / var) if var > 0 else math.nan})
     return res

@@ -164,11 +164,12 @@ def measured(data: dict) -> list[str]:
                                          row["fastest_steady"], row["slowest_away"],
                                          row["steady_velocity"], row["fast_at_end"]):
             names = {"steady": "the steady state", "other": "another steady state",
-                     "braking": "still braking", "C": "C", "A": "A (at rest)"}
+                     "braking": "still braking", "C": "C", "A": "A (at rest)",
+                     "?": "still braking at the cap"}
             tally = ", ".join(f"{names[k]} {c[k]}" + (f" ({fast} of them faster than 2 v̄ at "
-                                                      "the end)" if k == "braking" and fast
+                                                      "the end)" if k in ("braking", "?") and fast
                                                       else "")
-                              for k in ("steady", "other", "braking", "C", "A") if c[k])
+                              for k in ("steady", "other", "braking", "C", "A", "?") if c[k])
             def fac(y):
                 return "none" if y is None or not math.isfinite(y) else f"{y:g} v̄"
             parts.append(f"at sin theta = {x:g} (v̄ = {v:.3g} m/s) of {n} launches: {tally}"

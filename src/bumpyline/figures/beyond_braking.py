@@ -113,7 +113,11 @@ def plot(data: dict, ax=None):
     a = axes[2]
     for k, x in enumerate(b.sin_theta):
         d = b.distance[k] / b.base.pitch
-        a.loglog(b.factors - 1.0, d, "o", ms=4, color=f"C{k}", label=f"sin θ = {x:g}")
+        cens = b.censored[k] if b.censored is not None else np.zeros(len(d), bool)
+        a.loglog(b.factors[~cens] - 1.0, d[~cens], "o", ms=4, color=f"C{k}",
+                 label=f"sin θ = {x:g}")
+        if cens.any():  # still braking at the end of the line: the distance exceeds this
+            a.loglog(b.factors[cens] - 1.0, d[cens], "^", ms=5, mfc="none", color=f"C{k}")
         law = b.global_law
         if math.isfinite(law.get("a", math.nan)):
             f = np.geomspace(0.4, 20, 50)
@@ -138,10 +142,13 @@ def measured(data: dict) -> list[str]:
     b = data["braking"]
     lines = []
     for i, x in enumerate(b.sin_theta):
-        braked = [f for f, r, d in zip(b.factors, b.regime[i], b.distance[i])
-                  if r == "B" and math.isfinite(d)]
-        dist = ", ".join("-" if not math.isfinite(v) else f"{v / b.base.pitch:.0f}"
-                         for v in b.distance[i])
+        cens = (b.censored[i] if b.censored is not None
+                else np.zeros(len(b.factors), bool))
+        braked = [f for f, r, d, c in zip(b.factors, b.regime[i], b.distance[i], cens)
+                  if r == "B" and math.isfinite(d) and not c]
+        dist = ", ".join("-" if not math.isfinite(v) else
+                         (">" if c else "") + f"{v / b.base.pitch:.0f}"
+                         for v, c in zip(b.distance[i], cens))
         tr = [m["transient"] for m in b.mechanism[i] if m is not None
               and m["transient"]["impacts"] >= 5]
         st = [m["steady"] for m in b.mechanism[i] if m is not None and m["steady"]["impacts"]]
@@ -159,8 +166,9 @@ def measured(data: dict) -> list[str]:
                      f"{''.join(b.regime[i])})" + mech + ".")
     law = b.global_law
     if math.isfinite(law.get("a", math.nan)):
-        lines.append(f"One law for every launch that brakes: distance = {law['a']:.3g} "
+        lines.append(f"One law for every launch that brakes (censored fit, {law.get('method')}): "
+                     f"distance = {law['a']:.3g} "
                      f"(factor - 1)^{law['b']:.2f} (sin theta)^{law['c']:.2f} line balls, "
-                     f"{law['points']} points, rms residual of log distance {law['rms']:.2f} "
+                     f"{law['points']} points ({law.get('censored', 0)} censored), rms residual of log distance {law['rms']:.2f} "
                      f"(a factor {math.exp(law['rms']):.1f}), R^2 = {law['r2']:.2f}.")
     return lines
