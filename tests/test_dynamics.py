@@ -292,7 +292,8 @@ def test_braking_a_faster_launch_brakes_over_a_longer_distance(tmp_path):
     assert v == pytest.approx(D.find_orbit(base).mean_velocity, rel=0.05)
     assert b.regime[0] == ["B", "B"]
     d, t = b.distance[0], b.time[0]
-    assert 0 < d[0] < d[1] and 0 < t[0] < t[1]
+    # (the distance is resolved to the average of 10 line balls: 0 is braked within them)
+    assert 0 <= d[0] < d[1] and 0 <= t[0] < t[1]
     # a launch at v̄ (without spin) is in the band after a short adjustment, for good
     b1 = D.braking(base, [0.06], factors=(1.0001,), line_balls=200,
                    store=str(tmp_path / "runs.sqlite"), workers=1)

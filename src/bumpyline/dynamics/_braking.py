@@ -20,8 +20,28 @@ from ._store import run_store
 BRAKING_STAY = 100
 
 
+#: Line balls over which the velocity is averaged before it is set against the band.
+BRAKING_AVERAGE = 10
+#: The band's half-width is at least this many standard deviations of the reference run's
+#: averaged velocity (its own fluctuation in the steady state).
+BRAKING_SIGMAS = 4.0
+
+
+def forward_mean(line_ball: np.ndarray, velocity: np.ndarray, average: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The mean of `velocity` over each run of `average` consecutive entries, put on the first
+    line ball of the run (entry k: the mean over k .. k + average - 1); the last
+    average - 1 entries have no full run and are dropped."""
+    b = np.asarray(line_ball, dtype=np.int64)
+    v = np.asarray(velocity, dtype=float)
+    if len(v) < average:
+        return b[:0], v[:0]
+    m = np.convolve(v, np.ones(average) / average, mode="valid")
+    return b[: len(m)], m
+
+
 def last_entry(line_ball: np.ndarray, velocity: np.ndarray, steady_velocity: float,
-               tolerance: float, stay: int) -> tuple[int, bool]:
+               tolerance: float, stay: int, band: float | None = None) -> tuple[int, bool]:
     """The braking distance of one launch from its per-line-ball velocities: the last entry
     into the steady band, and whether it is censored.
 
@@ -38,6 +58,8 @@ def last_entry(line_ball: np.ndarray, velocity: np.ndarray, steady_velocity: flo
         Half-width of the steady band, relative: |v - v̄| <= tolerance v̄.
     stay : int
         Line balls the ball must stay in the band after the entry.
+    band : float or None
+        The band's half-width, m/s, instead of tolerance v̄.
 
     Returns
     -------
@@ -54,7 +76,8 @@ def last_entry(line_ball: np.ndarray, velocity: np.ndarray, steady_velocity: flo
     v = np.asarray(velocity, dtype=float)
     if len(b) == 0:
         return 0, True
-    inside = np.abs(v - steady_velocity) <= tolerance * abs(steady_velocity)
+    half = tolerance * abs(steady_velocity) if band is None else band
+    inside = np.abs(v - steady_velocity) <= half
     if not inside[-1]:
         return int(b[-1]) + 1, True
     out = np.nonzero(~inside)[0]
@@ -102,8 +125,9 @@ class Braking:
 
     For each inclination, v̄ of `base` (its own launch), then launches at v_x0 = factor x v̄
     (v_y0 = 0, omega0 = 0, on top of line ball 0).  The braking distance of a launch is the
-    *last* entry of its per-line-ball v_x into the steady band |v_x - v̄| <= tolerance v̄
-    after which it stays there for at least `stay` line balls (`last_entry`); a launch still
+    *last* entry of its v_x, averaged over `average` line balls (`forward_mean`), into the
+    steady band |v_x - v̄| <= `band` after which it stays there for at least `stay` line
+    balls (`last_entry`); a launch still
     braking at the end of the line is a right-censored observation (its distance is only
     known to be larger), kept in the Kaplan-Meier estimate (`survival`) and in the law
     (`fit_braking_law`, a censored maximum-likelihood fit).  Launches that run away (C) or
@@ -124,6 +148,10 @@ class Braking:
                                      a launch that brakes, None otherwise
     global_law : dict                one censored law for every launch (`fit_braking_law`)
     stay : int                       line balls in the band after the entry
+    average : int                    line balls of each velocity average
+    band : ndarray (n,)              the band's half-width, m/s: max(tolerance v̄, sigmas x
+                                     the standard deviation of the reference run's averaged
+                                     velocity over its second half)
     """
 
     base: Scenario
@@ -140,6 +168,9 @@ class Braking:
     censored: np.ndarray | None = None
     survival: list = field(default_factory=list)
     stay: int = BRAKING_STAY
+    average: int = BRAKING_AVERAGE
+    band: np.ndarray | None = None
+    sigmas: float = BRAKING_SIGMAS
 
     def to_dict(self) -> dict[str, Any]:
         def clean(a):
@@ -151,18 +182,23 @@ class Braking:
                 "factors": self.factors.tolist(), "time": clean(self.time),
                 "distance": clean(self.distance), "censored": cens.tolist(),
                 "censored_count": int(cens.sum()), "regime": self.regime, "law": self.law,
-                "tolerance": self.tolerance, "stay": self.stay,
-                "definition": "distance: the last entry of the per-line-ball v_x into "
-                              "|v_x - v̄| <= tolerance v̄ after which it stays there at least "
-                              "`stay` line balls; censored: still braking at the end of the "
-                              "line (the true distance is larger); C and A launches: null",
+                "tolerance": self.tolerance, "stay": self.stay, "average": self.average,
+                "sigmas": self.sigmas,
+                "band": None if self.band is None else self.band.tolist(),
+                "definition": "distance: the last entry of v_x averaged over `average` line "
+                              "balls into |v_x - v̄| <= band after which it stays there at "
+                              "least `stay` line balls; band = max(tolerance v̄, sigmas x the "
+                              "reference run's own standard deviation); censored: still "
+                              "braking at the end of the line (the true distance is larger); "
+                              "C and A launches: null",
                 "survival": self.survival, "mechanism": self.mechanism,
                 "global_law": self.global_law}
 
 
 def braking(base: Scenario, sin_thetas: Sequence[float], *,
             factors: Sequence[float] = (2, 3, 5, 8, 12, 20), line_balls: int = 3000,
-            tolerance: float = 0.1, stay: int | None = None, store=None,
+            tolerance: float = 0.1, stay: int | None = None,
+            average: int | None = None, sigmas: float = BRAKING_SIGMAS, store=None,
             workers: int | None = None, progress: bool | None = False) -> Braking:
     """Launch `base` at factors x v̄ below theta_BC and measure the braking (see `Braking`).
 
@@ -181,6 +217,14 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
     stay : int or None
         Line balls the ball must stay in the band after its last entry, in [1, line_balls);
         None: `BRAKING_STAY` (100), or half the line when that is shorter.
+    average : int or None
+        Line balls of each velocity average, in [1, line_balls // 4]; None:
+        `BRAKING_AVERAGE` (10), or a quarter of the line when that is shorter.
+    sigmas : float, default `BRAKING_SIGMAS` (4)
+        The band is at least this many standard deviations of the reference run's own
+        averaged velocity (over its second half), in [0, 100]: near theta_BC the steady
+        motion's 10-line-ball means scatter by 7 % of v̄ (sin theta = 0.1, Phi = 2.25,
+        e_n = 0.7), so a fixed 10 % band would censor every launch.
     store, workers, progress
         As in `bumpyline.sweep.run_scenarios` (`store`: a Store or a path; None: a temporary
         one).
@@ -197,6 +241,9 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
     tolerance = check_real(own, "tolerance", tolerance, 0, 1, lo_open=True, hi_open=True)
     stay = (min(BRAKING_STAY, line_balls // 2) if stay is None
             else check_int(own, "stay", stay, 1, line_balls - 1))
+    average = (min(BRAKING_AVERAGE, max(line_balls // 4, 1)) if average is None
+               else check_int(own, "average", average, 1, max(line_balls // 4, 1)))
+    sigmas = check_real(own, "sigmas", sigmas, 0, 100)
     if len(grid) == 0 or len(fac) == 0:
         raise ParameterError("braking needs at least one inclination and one launch factor.")
     with run_store(store, "bumpyline-braking-") as store:
@@ -209,6 +256,11 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
                 raise OrbitError(f"At sin_theta = {s:g} the ball's own launch ends in regime "
                                  f"{row['regime']}, not in steady motion: no v̄ to brake to.")
             vbar.append(float(row["mean_velocity"]))
+        bands = []
+        for r, v in zip(refs, vbar):
+            _, m = forward_mean(*batch_velocities(store.get_record(r), 1), average)
+            sd = float(np.std(m[len(m) // 2:])) if len(m) >= 4 else 0.0
+            bands.append(max(tolerance * v, sigmas * sd))
         launches = [dataclasses.replace(r, vx0=f * v) for r, v in zip(refs, vbar) for f in fac]
         rows = run_scenarios(launches, store=store, workers=workers, progress=progress)
         tt = np.full((len(grid), len(fac)), math.nan)
@@ -225,8 +277,8 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
                     mech[-1].append(None)
                     continue
                 rec = store.get_record(sc)
-                balls, vel = batch_velocities(rec, 1)
-                k, cens[i, j] = last_entry(balls, vel, v, tolerance, stay)
+                balls, vel = forward_mean(*batch_velocities(rec, 1), average)
+                k, cens[i, j] = last_entry(balls, vel, v, tolerance, stay, band=bands[i])
                 dd[i, j] = k * sc.pitch
                 w = rec.windows
                 wb = np.searchsorted(rec.line_x, w["x"], side="right") - 1 - rec.line_origin
@@ -242,7 +294,8 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
     return Braking(base=base, sin_theta=grid, steady_velocity=np.array(vbar), factors=fac,
                    time=tt, distance=dd, regime=regimes, law=laws, tolerance=tolerance,
                    mechanism=mech, global_law=fit_braking_law(grid, fac, dd / base.pitch, cens),
-                   censored=cens, survival=surv, stay=stay)
+                   censored=cens, survival=surv, stay=stay, average=average,
+                   band=np.array(bands), sigmas=sigmas)
 
 
 #: Bins of the impact angle gamma (rad) of `braking_mechanism`: -pi/2 (uphill side of a line
