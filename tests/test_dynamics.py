@@ -192,6 +192,9 @@ def test_dynamics_orbit_command_json_and_plot(tmp_path):
     (("dynamics", "orbit", "--tol", "-1"), "'tol'"),
     (("dynamics", "bifurcation", "--points", "4000", "--line-balls", "5000"), "budget"),
     (("dynamics", "lyapunov", "--d0", "2"), "'d0'"),
+    (("dynamics", "orbit", "--fd-steps", "1e-2"), "'fd_steps'"),
+    (("dynamics", "orbit", "--fd-steps", "1e-2,0.5"), "'fd_steps'"),
+    (("dynamics", "orbit", "--fd-steps", "x"), "--fd-steps"),
 ])
 def test_dynamics_bad_input_is_one_line_and_exit_2(args, word):
     p = bumpyline(*args)
@@ -703,3 +706,72 @@ def test_new_braking_and_basin_options_bad_input_is_one_line_and_exit_2(args, wo
     r = bumpyline("dynamics", *args)
     assert r.returncode == 2 and word in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+# ---- orbits and noise
+def test_the_multipliers_scan_agrees_on_a_smooth_map_and_not_across_a_jump():
+    A = np.array([[0.7, 0.2], [0.0, -0.3]])
+    smooth = D.fd_multiplier_scan(lambda u: A @ u, np.array([0.1, 0.2]), D.FD_STEPS)
+    assert smooth["range"] == (0, len(D.FD_STEPS) - 1)
+    for row in smooth["scan"]:
+        assert [m["abs"] for m in row["multipliers"]] == pytest.approx([0.7, 0.3])
+
+    def jumpy(u):  # the same map with a jump of 1e-3 across u_0 = 0.1: a grazing switch
+        return A @ u + np.array([1e-3 * (u[0] > 0.1), 0.0])
+
+    scan = D.fd_multiplier_scan(jumpy, np.array([0.1, 0.2]), D.FD_STEPS)
+    lead = [row["multipliers"][0]["abs"] for row in scan["scan"]]
+    assert lead[-1] > 3.0 > lead[0]  # d / (2 step) grows as the step shrinks
+    assert scan["range"] is None  # 0.75, 0.87, 1.2, 2.4, 5.7: no three steps agree
+
+
+def test_the_period_test_tolerates_the_hop_at_a_line_balls_top():
+    sc = Scenario(phi=2.25, e_n=0.7, sin_theta=0.06)
+    vx = 0.127
+    scale = D.state_scale(sc, vx)
+    tol = D.period_tolerance(sc, vx)
+    # the height tolerance is not below the 2-20 um hop, nor v_y's below that hop's speed
+    assert tol[3] * scale[3] >= 2e-5 - 1e-12
+    assert tol[1] * scale[1] >= math.sqrt(2 * 9.81 * 0.99 * 2e-5) * 0.99
+    rng = np.random.default_rng(0)
+    n = 80
+    base = np.array([vx, 0.017, -11.27, 16e-6])
+    hop = np.column_stack([2e-5 * rng.standard_normal(n) * 0.5, 1e-3 * rng.standard_normal(n),
+                           1e-3 * rng.standard_normal(n), 2.5e-6 * rng.standard_normal(n)])
+    states = base + hop  # v_x repeats to 2e-5 m/s, the height within 5 um: periodic
+    assert np.all(D.repeat_spread(states, scale, 1) <= tol)
+    drift = states.copy()
+    drift[:, 0] += 1e-3 * np.sin(np.arange(n))  # v_x wanders by 1 mm/s: not periodic
+    assert not np.all(D.repeat_spread(drift, scale, 1) <= tol)
+
+
+def test_newton_tolerance_comes_from_the_measured_noise_and_is_reported(bouncy_orbit):
+    o = bouncy_orbit
+    assert o.kind == "fixed point"
+    assert np.all(np.isfinite(o.map_noise))
+    # the tolerance is the floor or three times the noise measured at the start
+    assert np.all(o.tolerance >= 1e-3) and np.all(o.tolerance >= 0.99 * D.NOISE_FACTOR * np.min(o.map_noise))
+    d = o.to_dict()
+    assert set(d["map_noise"]) == set(D.STATE_NAMES) and set(d["tolerance"]) == set(D.STATE_NAMES)
+    assert [row["step"] for row in d["fd_scan"]] == list(D.FD_STEPS)
+    assert d["multipliers_label"].startswith("converged" if o.multipliers_converged else "not")
+    if o.multipliers_converged:  # the reported multipliers are those of the agreeing range
+        lo, hi = d["converged_steps"]
+        agreeing = [row["multipliers"][0]["abs"] for row in d["fd_scan"] if hi <= row["step"] <= lo]
+        assert len(agreeing) >= D.FD_MIN_AGREEING
+        assert max(agreeing) - min(agreeing) <= D.FD_AGREE * max(agreeing)
+
+
+def test_a_motion_that_repeats_within_the_hop_is_reported_periodic_with_its_spread():
+    """Phi = 2.25, e_n = 0.7, sin theta = 0.06 (mid region B): the run's v_x repeats to
+    2e-5 m/s from ball to ball while the ball hops 14-19 um over each top; Newton finds no
+    exact fixed point, and the answer is the motion, periodic within its spread."""
+    sc = Scenario(phi=2.25, e_n=0.7, sin_theta=0.06, integrator="hybrid")
+    o = D.find_orbit(sc)
+    assert o.kind == "periodic within spread" and o.period == 1
+    tol = D.period_tolerance(sc, o.state[0])
+    assert np.all(o.spread <= tol) and o.spread[0] < 1e-3
+    assert o.mean_velocity == pytest.approx(simulate(dataclasses.replace(
+        sc, line_balls=300)).mean_velocity, rel=0.02)
+    d = o.to_dict()
+    assert d["kind"] == "periodic within spread" and d["spread"]["v_x"] == pytest.approx(o.spread[0])

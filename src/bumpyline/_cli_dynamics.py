@@ -42,7 +42,8 @@ def _orbit(args) -> int:
     s = scenario_from_args(args)
     t0 = __import__("time").perf_counter()
     o = dynamics.find_orbit(s, period=args.period, transient=args.transient, tol=args.tol,
-                     fd_step=args.fd_step)
+                     fd_step=args.fd_step,
+                     fd_steps=_floats(args.fd_steps, "--fd-steps") if args.fd_steps else None)
     wall = __import__("time").perf_counter() - t0
     out = o.to_dict()
     out["wall_time"] = wall
@@ -71,14 +72,23 @@ def _orbit(args) -> int:
     st = dict(zip(dynamics.STATE_NAMES, o.state))
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
           f"{s.integrator}")
-    print(f"periodic orbit  period {o.period} line ball{'s' if o.period > 1 else ''}, "
+    print(f"periodic orbit  ({o.kind}) period {o.period} line ball{'s' if o.period > 1 else ''}, "
           f"{o.time:.6g} s; v̄ = {o.mean_velocity:.6g} m/s")
     print(f"section state   v_x = {st['v_x']:.6g} m/s, v_y = {st['v_y']:.3g} m/s, "
           f"omega = {st['omega']:.6g} rad/s, height = {st['height']:.3g} m")
     print("multipliers     " + ", ".join(
         f"{m.real:.4g}{m.imag:+.3g}i" if abs(m.imag) > 1e-12 else f"{m.real:.4g}"
         for m in o.multipliers) + f"  (|mu|max = {o.max_multiplier:.4g}: "
-        + ("stable" if o.stable else "UNSTABLE") + ")")
+        + ("stable" if o.stable else "UNSTABLE") + "; "
+        + (f"converged in the step from {o.converged_steps[0]:g} to {o.converged_steps[1]:g})"
+           if o.multipliers_converged else "NOT converged in the finite-difference step)"))
+    for row in o.fd_scan:
+        print(f"  fd step {row['step']:<7g} |mu| = "
+              + ", ".join(f"{m['abs']:.4g}" for m in row["multipliers"][:2]))
+    print("map noise       " + ", ".join(f"{n} {x:.2g}" for n, x in zip(dynamics.STATE_NAMES,
+                                                                         o.map_noise))
+          + "; Newton's tolerance " + ", ".join(f"{x:.2g}" for x in o.tolerance)
+          + "; the run's spread " + ", ".join(f"{x:.2g}" for x in o.spread) + " (scaled)")
     print(f"Newton          {o.iterations} steps, residual {o.residual:.2g}, noise of the map "
           f"{o.noise:.2g} (scaled), {o.evaluations} one-pitch runs, {wall:.2f} s")
     if check is not None:
@@ -281,6 +291,8 @@ def register(subparsers) -> None:
     o.add_argument("--tol", type=float, default=1e-3, help="Newton tolerance, scaled (1e-3)")
     o.add_argument("--fd-step", type=float, default=1e-2,
                    help="finite-difference step, scaled (1e-2)")
+    o.add_argument("--fd-steps", default="1e-2,3e-3,1e-3,3e-4,1e-4",
+                   help="steps of the multipliers' scan, comma-separated ('' none)")
     o.add_argument("--check", type=int, default=None, metavar="N",
                    help="also fit a run of N line balls' approach to the orbit")
     _output_options(o, "the run's distance to the orbit")

@@ -25,9 +25,10 @@ One private module per study; every public name is imported here, so that
 ``from bumpyline.dynamics import find_orbit`` is the way to reach it:
 
 - ``_section``: the section state and the map (`section_scenario`, `section_map`,
-  `state_scale`, `detect_period`, `OrbitError`);
+  `state_scale`, `detect_period`, the period test `period_tolerance` and `repeat_spread`,
+  `OrbitError`);
 - ``_orbits``: periodic orbits and their multipliers (`find_orbit`, `PeriodicOrbit`,
-  `convergence_rate`);
+  `map_noise`, `fd_multiplier_scan`, `convergence_rate`);
 - ``_lyapunov``: `lyapunov_exponent`, `ball_lyapunov`;
 - ``_bifurcation``: the bifurcation diagram (`bifurcation`);
 - ``_theta_bc``: theta_BC from the orbit's stability (`predict_theta_bc`);
@@ -48,24 +49,30 @@ from ._bifurcation import (Bifurcation, PERIODIC_TOL, MAX_BIFURCATION_RUNS,
                           MAX_BIFURCATION_PASSAGES, bifurcation)
 from ._bouncing import (BOUNCE_RUNAWAY_FLIGHT, BOUNCE_CHECKS, BOUNCE_PROFILE_POINTS, saturation,
                        Bouncing, bouncing)
-from ._braking import (BRAKING_STAY, Braking, braking, GAMMA_BINS, braking_mechanism,
-                       fit_braking_law, last_entry, survival)
+from ._braking import (BRAKING_AVERAGE, BRAKING_SIGMAS, BRAKING_STAY, Braking, forward_mean,
+                       braking, GAMMA_BINS, braking_mechanism, fit_braking_law, last_entry,
+                       survival)
 from ._hysteresis import (REST_SPEED, REST_TIME, start_angle, rest_scenario, Hysteresis, hysteresis,
                          plot_hysteresis_band)
 from ._lyapunov import LyapunovResult, lyapunov_exponent, ball_lyapunov
-from ._orbits import PeriodicOrbit, find_orbit, convergence_rate
-from ._section import (STATE_NAMES, MAP_MAX_TIME, HEIGHT_SCALE, OrbitError, section_scenario,
-                      section_map, state_scale, detect_period)
+from ._orbits import (FD_AGREE, FD_MIN_AGREEING, FD_STEPS, NOISE_EPS, NOISE_FACTOR, NOISE_SAMPLES,
+                      PeriodicOrbit, convergence_rate, fd_multiplier_scan, find_orbit, map_noise)
+from ._section import (STATE_NAMES, MAP_MAX_TIME, HEIGHT_SCALE, PERIODIC_HEIGHT, PERIODIC_REL,
+                      OrbitError, section_scenario, section_map, state_scale, detect_period,
+                      period_tolerance, repeat_spread)
 from ._theta_bc import ThetaBC, predict_theta_bc
 
 __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "state_scale",
            "PeriodicOrbit", "find_orbit", "detect_period", "convergence_rate", "lyapunov_exponent",
            "LyapunovResult", "ball_lyapunov", "Bifurcation", "bifurcation", "predict_theta_bc",
            "ThetaBC", "Braking", "braking", "braking_mechanism", "fit_braking_law", "GAMMA_BINS",
-           "BRAKING_STAY", "last_entry", "survival",
+           "BRAKING_STAY", "BRAKING_AVERAGE", "BRAKING_SIGMAS", "forward_mean", "last_entry",
+           "survival",
            "Bouncing", "bouncing", "saturation", "BOUNCE_CHECKS", "BOUNCE_RUNAWAY_FLIGHT",
            "BASIN_STATES", "classify_launch", "Basins", "basins", "start_angle", "rest_scenario",
            "Hysteresis", "hysteresis", "plot_hysteresis_band", "MAP_MAX_TIME", "HEIGHT_SCALE",
            "PERIODIC_TOL", "MAX_BIFURCATION_RUNS", "MAX_BIFURCATION_PASSAGES",
            "BOUNCE_PROFILE_POINTS", "MAX_BASIN_RUNS", "MAX_BASIN_LINE_BALLS", "REST_SPEED",
-           "REST_TIME"]
+           "REST_TIME", "FD_AGREE", "FD_MIN_AGREEING", "FD_STEPS", "NOISE_EPS", "NOISE_FACTOR", "NOISE_SAMPLES",
+           "fd_multiplier_scan", "map_noise", "PERIODIC_HEIGHT", "PERIODIC_REL",
+           "period_tolerance", "repeat_spread"]

@@ -10,7 +10,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
-from ._section import detect_period, forward_rows, require_regular, state_scale
+from ._section import (PERIODIC_REL, detect_period, forward_rows, period_tolerance,
+                       repeat_spread, require_regular, state_scale)
 from ._store import run_store
 
 
@@ -28,7 +29,7 @@ class Bifurcation:
         v̄ (m/s; NaN outside regime B).
     period : ndarray (n,) int
         The detected period of the last passages (0: none up to `max_period`, i.e. aperiodic
-        at the scaled tolerance `PERIODIC_TOL`, or too few passages).
+        within `period_tolerance`, or too few passages).
     plateau : ndarray (n,) bool
         The phase search's B/C criterion (`bumpyline.phase.PlateauOnset`, default threshold)
         applied to each run as a one-launch point: the settled run flies over whole line
@@ -93,9 +94,10 @@ class Bifurcation:
         return ax
 
 
-#: A run's last passages are periodic when they repeat to this scaled distance (many times
-#: the map's noise of ~1e-4; `detect_period`).
-PERIODIC_TOL = 5e-3
+#: A run's last passages are periodic when v_x and omega repeat to this fraction of |v_x|;
+#: the height and v_y to the hop's scale (`period_tolerance`: 20 um, not 5e-3 of the height
+#: unit, 0.25 um, which the 2-20 um hop at a line ball's top exceeds).
+PERIODIC_TOL = PERIODIC_REL
 #: The most runs one bifurcation diagram may ask for (a larger grid is refused).
 MAX_BIFURCATION_RUNS = 5000
 #: The most line-ball passages one diagram may keep in its store: inclinations x line balls
@@ -142,8 +144,9 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
             per = 0
             if len(tail) >= last and len(tail) > 2 * max_period:
                 scale = state_scale(sc, tail[-1, 0])
-                p, mis = detect_period(tail, scale, max_period, tail=min(16, last // 2))
-                per = p if mis < PERIODIC_TOL else 0
+                p, _ = detect_period(tail, scale, max_period, tail=min(16, last // 2))
+                spread = repeat_spread(tail, scale, p, tail=min(16, last // 2))
+                per = p if np.all(spread <= period_tolerance(sc, tail[-1, 0])) else 0
             periods.append(per)
     mv = np.array([r["mean_velocity"] if r["regime"] == "B" and r["mean_velocity"] is not None
                    else math.nan for r in rows], dtype=float)

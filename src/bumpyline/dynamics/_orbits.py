@@ -12,7 +12,8 @@ import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._section import (STATE_NAMES, OrbitError, detect_period, downhill_passage, forward_rows,
-                       require_regular, section_map, section_scenario, state_scale)
+                       period_tolerance, repeat_spread, require_regular, section_map,
+                       section_scenario, state_scale)
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,30 @@ class PeriodicOrbit:
         How far one continuous run of two periods from `state` passes from it after the
         second period (scaled): the difference between the map (restarted every period) and
         the flow, the resolution of `state` and of the multipliers.
+    map_noise : ndarray (4,)
+        The map's own noise at `state`, per component (scaled): the standard deviation of
+        P^period evaluated from `NOISE_SAMPLES` states within `NOISE_EPS` (scaled) of it,
+        far too close for the dynamics to part them (`map_noise`).
+    tolerance : ndarray (4,)
+        Newton's tolerance per component (scaled): max(tol, `NOISE_FACTOR` x the map noise
+        measured at the start).
+    kind : str
+        "fixed point" (Newton converged) or "periodic within spread" (Newton did not, but a
+        continuous run's section repeats with this period to within `spread`, inside the
+        period test's tolerance: `state` is then the run's last passage and `residual` its
+        |P^period(state) - state|).
+    spread : ndarray (4,)
+        The continuous run's ball-to-ball spread (scaled): the largest |s_{n+period} - s_n|
+        of each component over its last passages (`repeat_spread`); NaN when the orbit was
+        started from a guess.
+    fd_scan : list of dict
+        The multipliers for each finite-difference step of the scan (`FD_STEPS`):
+        ``step`` and ``multipliers`` (re, im, abs).
+    multipliers_converged : bool
+        Whether the leading two |multipliers| of at least `FD_MIN_AGREEING` (3) consecutive
+        steps of the scan agree within `FD_AGREE` (5 %) of the leading one; the multipliers are then those of
+        the middle step of the longest such range (``converged_steps``, the range), else
+        those of `fd_step`, labelled not converged.
     """
 
     scenario: Scenario
@@ -59,6 +84,13 @@ class PeriodicOrbit:
     iterations: int
     evaluations: int
     noise: float
+    map_noise: np.ndarray = field(default_factory=lambda: np.full(4, math.nan))
+    tolerance: np.ndarray = field(default_factory=lambda: np.full(4, math.nan))
+    kind: str = "fixed point"
+    spread: np.ndarray = field(default_factory=lambda: np.full(4, math.nan))
+    fd_scan: list = field(default_factory=list)
+    multipliers_converged: bool = False
+    converged_steps: tuple | None = None
 
     @property
     def max_multiplier(self) -> float:
@@ -80,7 +112,77 @@ class PeriodicOrbit:
             "max_multiplier": self.max_multiplier, "stable": self.stable,
             "residual": self.residual, "iterations": self.iterations,
             "evaluations": self.evaluations, "noise": self.noise,
+            "kind": self.kind,
+            "map_noise": dict(zip(STATE_NAMES, map(float, self.map_noise))),
+            "tolerance": dict(zip(STATE_NAMES, map(float, self.tolerance))),
+            "spread": dict(zip(STATE_NAMES, [None if not math.isfinite(x) else float(x)
+                                             for x in self.spread])),
+            "fd_scan": self.fd_scan, "multipliers_converged": self.multipliers_converged,
+            "converged_steps": (None if self.converged_steps is None
+                                else list(self.converged_steps)),
+            "multipliers_label": ("converged in the finite-difference step"
+                                  if self.multipliers_converged else
+                                  "not converged in the finite-difference step"),
         }
+
+
+#: Newton's tolerance per component is at least this many times the map's measured noise.
+NOISE_FACTOR = 3.0
+#: Perturbations (scaled) of the states whose images measure the map's noise, and how many.
+NOISE_EPS = 1e-7
+NOISE_SAMPLES = 4
+#: The finite-difference steps (scaled) of the multipliers' scan.
+FD_STEPS = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4)
+#: Multipliers of two steps agree when the leading two moduli differ by at most this fraction
+#: of the leading modulus.
+FD_AGREE = 0.05
+#: The fewest consecutive steps of the scan that must agree (3: a factor 10 in the step of
+#: `FD_STEPS`).  Two neighbours can agree by chance where the map jumps: the difference
+#: quotient of a jump d is d / step, which at the grazing hop gave |mu| = 187 and 186 at the
+#: steps 3e-4 and 1e-4 after 0.74, 6.9 and 36 at the larger ones.
+FD_MIN_AGREEING = 3
+def map_noise(P, u: np.ndarray, seed: int = 0) -> np.ndarray:
+    """The map's own noise at u (scaled), per component: the standard deviation of P at u
+    and at `NOISE_SAMPLES` states `NOISE_EPS` away in random directions.  The dynamics
+    cannot part states so close (|J| NOISE_EPS is far below it), so the spread is the
+    numerics': the timestep grid's phase at each contact's onset and separation."""
+    rng = np.random.default_rng(seed)
+    out = [P(u)]
+    for _ in range(NOISE_SAMPLES):
+        e = rng.standard_normal(len(u))
+        out.append(P(u + NOISE_EPS * e / np.linalg.norm(e)))
+    return np.std(np.array(out), axis=0, ddof=1)
+
+
+def fd_multiplier_scan(P, u: np.ndarray, steps: Sequence[float]) -> dict[str, Any]:
+    """The multipliers of the central-difference Jacobian of P at u for each step, and the
+    longest range of at least `FD_MIN_AGREEING` consecutive steps whose leading two moduli
+    agree within `FD_AGREE` of the leading one (``range``: the indices of its first and last
+    step, or None: not converged)."""
+    rows, mods, jacs = [], [], []
+    for h in steps:
+        jac = _jacobian(P, u, h)
+        m = np.linalg.eigvals(jac)
+        m = m[np.argsort(-np.abs(m))]
+        jacs.append(jac)
+        mods.append(np.abs(m[:2]))
+        rows.append({"step": float(h), "multipliers": [
+            {"re": float(x.real), "im": float(x.imag), "abs": float(abs(x))} for x in m]})
+    best = None
+    i = 0
+    while i < len(steps):
+        j = i
+        while j + 1 < len(steps):
+            window = np.array(mods[i:j + 2])
+            lead = window[:, 0].max()
+            if np.all(window.max(axis=0) - window.min(axis=0) <= FD_AGREE * max(lead, 1e-12)):
+                j += 1
+            else:
+                break
+        if j - i + 1 >= FD_MIN_AGREEING and (best is None or j - i > best[1] - best[0]):
+            best = (i, j)
+        i = j + 1 if j > i else i + 1
+    return {"scan": rows, "range": best, "jacobians": jacs}
 
 
 def _jacobian(fun, u, step):
@@ -115,7 +217,8 @@ def initial_states(scenario: Scenario, transient: int):
 def find_orbit(scenario: Scenario, *, period: int | None = None,
                guess: Sequence[float] | None = None, transient: int = 200,
                max_period: int = 8, tol: float = 1e-3, max_iter: int = 20,
-               fd_step: float = 1e-2) -> PeriodicOrbit:
+               fd_step: float = 1e-2, fd_steps: Sequence[float] | None = FD_STEPS
+               ) -> PeriodicOrbit:
     """The periodic orbit of the section map nearest the motion of `scenario`, by Newton's
     method on F(s) = P^p(s) - s.
 
@@ -134,16 +237,22 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
     max_period : int, default 8
         Largest period detected, in [1, 64].
     tol : float, default 1e-3
-        Convergence: |P^p(s) - s| below tol in the scaled coordinates of `state_scale`.  The
-        map evaluated by MD carries a discretisation noise of about 1e-4 in these coordinates
-        (the timestep's phase at each contact's onset; `PeriodicOrbit.noise`), so a smaller
-        tol may be unreachable.
+        The floor of Newton's tolerance, scaled coordinates of `state_scale`, in (0, 1]:
+        converged when every component of |P^p(s) - s| is below max(tol, `NOISE_FACTOR` x
+        the map's noise in that component, measured at the start: `map_noise`).  Both the
+        noise and the tolerance used are in the answer.  If Newton does not converge but the
+        run's section repeats with the period to within the period test's tolerance
+        (`period_tolerance`, `repeat_spread`), the answer is that motion, "periodic within
+        spread", from its last passage, with its spread.
     max_iter : int, default 20
         Newton steps at most.
     fd_step : float, default 1e-2
         Finite-difference step of the Jacobian, scaled coordinates (v_x of 0.1 m/s: 1 mm/s).
         It must be well above the noise: at 1e-6 the differences resolve the noise's own
-        steps, not the dynamics (docs/dynamics.md, "Noise of the map").
+        steps, not the dynamics (docs/dynamics.md, "Noise of the map").  Newton's Jacobian.
+    fd_steps : sequence of float or None, default `FD_STEPS`
+        The steps of the multipliers' scan at the orbit, each in (0, 0.1], at least 2;
+        None or empty: no scan (the multipliers of `fd_step`, not converged by definition).
 
     Returns
     -------
@@ -161,8 +270,13 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
     tol = check_real(own, "tol", tol, 0, 1, lo_open=True)
     max_iter = check_int(own, "max_iter", max_iter, 1, 1000)
     fd_step = check_real(own, "fd_step", fd_step, 0, 0.1, lo_open=True)
+    steps = [check_real(own, "fd_steps", h, 0, 0.1, lo_open=True) for h in (fd_steps or ())]
+    if len(steps) == 1:
+        raise ParameterError("The 'fd_steps' parameter of find_orbit must hold at least 2 "
+                             f"steps (or none). Got {list(fd_steps)!r} instead.")
     if period is not None:
         period = check_int(own, "period", period, 1, 64)
+    states = None
     if guess is None:
         states, times = initial_states(scenario, transient)
         if len(states) == 0:
@@ -185,42 +299,105 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
         return section_map(scenario, u * scale, period)[0] / scale
 
     u = s0 / scale
+    noise0 = map_noise(P, u)
+    tolv = np.maximum(tol, NOISE_FACTOR * noise0)
+
+    def size(f):  # the residual in units of the tolerance: converged below 1
+        return float(np.max(np.abs(f) / tolv))
+
     fu = P(u) - u
-    res = float(np.linalg.norm(fu))
+    res = size(fu)
     it = 0
-    while res > tol and it < max_iter:
-        it += 1
-        jac = _jacobian(P, u, fd_step)
-        try:
-            delta = np.linalg.solve(jac - np.eye(4), -fu)
-        except np.linalg.LinAlgError:
-            raise OrbitError(f"Newton's method met a singular Jacobian at sin_theta = "
-                             f"{scenario.sin_theta:g} (a multiplier 1: a fold of the orbit)."
-                             ) from None
-        lam = 1.0
-        while True:  # backtracking: accept the first step that lowers the residual
-            un = u + lam * delta
-            try:
-                fn = P(un) - un
-            except OrbitError:
-                fn = None
-            if fn is not None and np.linalg.norm(fn) < res:
-                break
-            lam *= 0.5
-            if lam < 1e-3:
+    try:
+        while res > 1.0 and it < max_iter:
+            it += 1
+            u, fu, res = _newton_step(P, u, fu, res, size, fd_step, scenario, period, it)
+    except OrbitError as exc:
+        fallback = _periodic_within_spread(scenario, states, scale, period)
+        if fallback is None:
+            raise
+        u, spread = fallback
+        fu = P(u) - u
+        kind = "periodic within spread"
+        failure = str(exc)
+    else:
+        if res > 1.0:
+            fallback = _periodic_within_spread(scenario, states, scale, period)
+            if fallback is None:
                 raise OrbitError(
-                    f"Newton's method found no periodic orbit of period {period} at "
-                    f"sin_theta = {scenario.sin_theta:g} (residual {res:.3g} after {it} steps, "
-                    "no step lowers it): the motion is not periodic here.")
-        u, fu = un, fn
-        res = float(np.linalg.norm(fu))
-    if res > tol:
-        raise OrbitError(f"Newton's method did not converge to a periodic orbit of period "
-                         f"{period} at sin_theta = {scenario.sin_theta:g} in {max_iter} steps "
-                         f"(residual {res:.3g} > tol = {tol:g}).")
+                    f"Newton's method did not converge to a periodic orbit of period {period} "
+                    f"at sin_theta = {scenario.sin_theta:g} in {max_iter} steps (residual "
+                    f"{res:.3g} tolerances; the map's noise {np.max(noise0):.2g} scaled), and "
+                    "the run's section does not repeat within the period test's tolerance.")
+            u, spread = fallback
+            fu = P(u) - u
+            kind = "periodic within spread"
+        else:
+            kind = "fixed point"
+            spread = (repeat_spread(states, scale, period) if states is not None
+                      else np.full(4, math.nan))
+    return _finish_orbit(scenario, P, u, fu, scale, period, it, count, noise0, tolv, kind,
+                         spread, fd_step, steps)
+
+
+def _periodic_within_spread(scenario, states, scale, period):
+    """(the run's last passage, its spread) when the run's
+    section repeats with `period` within `period_tolerance`; None otherwise."""
+    if states is None or len(states) < 2 * period + 8:
+        return None
+    spread = repeat_spread(states, scale, period)
+    if not np.all(spread <= period_tolerance(scenario, states[-1, 0])):
+        return None
+    return np.asarray(states[-1], dtype=float) / scale, spread  # a state of the motion
+
+
+def _newton_step(P, u, fu, res, size, fd_step, scenario, period, it):
+    """One damped Newton step on P(u) - u: (u, P(u) - u, its size)."""
     jac = _jacobian(P, u, fd_step)
+    try:
+        delta = np.linalg.solve(jac - np.eye(4), -fu)
+    except np.linalg.LinAlgError:
+        raise OrbitError(f"Newton's method met a singular Jacobian at sin_theta = "
+                         f"{scenario.sin_theta:g} (a multiplier 1: a fold of the orbit)."
+                         ) from None
+    lam = 1.0
+    while True:  # backtracking: accept the first step that lowers the residual
+        un = u + lam * delta
+        try:
+            fn = P(un) - un
+        except OrbitError:
+            fn = None
+        if fn is not None and size(fn) < res:
+            break
+        lam *= 0.5
+        if lam < 1e-3:
+            raise OrbitError(
+                f"Newton's method found no periodic orbit of period {period} at "
+                f"sin_theta = {scenario.sin_theta:g} (residual {res:.3g} tolerances after "
+                f"{it} steps, no step lowers it), and the run's section does not repeat "
+                "within the period test's tolerance: the motion is not periodic here.")
+    return un, fn, size(fn)
+
+
+def _finish_orbit(scenario, P, u, fu, scale, period, it, count, noise0, tolv, kind, spread,
+                  fd_step, steps):
+    """The orbit's multipliers (with the step scan), noise and check against the flow."""
+    if steps:
+        scan = fd_multiplier_scan(P, u, steps)
+        rng = scan["range"]
+        if rng is not None:
+            jac = scan["jacobians"][(rng[0] + rng[1]) // 2]
+            converged, csteps = True, (float(steps[rng[0]]), float(steps[rng[1]]))
+        else:
+            jac = _jacobian(P, u, fd_step)
+            converged, csteps = False, None
+        rows = scan["scan"]
+    else:
+        jac, converged, csteps, rows = _jacobian(P, u, fd_step), False, None, []
     mult = np.linalg.eigvals(jac)
     mult = mult[np.argsort(-np.abs(mult))]
+    res = float(np.linalg.norm(fu))
+    noise_here = map_noise(P, u)
     state = u * scale
     _, t = section_map(scenario, state, period)
     # the flow against the map: a continuous run of two periods from the orbit's state
@@ -237,7 +414,9 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
                          period=period, state=state, time=t,
                          mean_velocity=period * scenario.pitch / t, jacobian=jac,
                          multipliers=mult, residual=res, iterations=it, evaluations=count[0],
-                         noise=noise)
+                         noise=noise, map_noise=noise_here, tolerance=tolv, kind=kind,
+                         spread=spread, fd_scan=rows, multipliers_converged=converged,
+                         converged_steps=csteps)
 
 
 def convergence_rate(scenario: Scenario, orbit: PeriodicOrbit, line_balls: int = 300,

@@ -4,6 +4,7 @@ period of a sequence of section states (the package docstring says what the map 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Sequence
 
 import numpy as np
@@ -100,3 +101,33 @@ def detect_period(states: np.ndarray, scale: np.ndarray, max_period: int = 8,
     best = float(misfit.min())
     p = int(np.nonzero(misfit <= 2.0 * best + 1e-12)[0][0]) + 1
     return p, float(misfit[p - 1])
+
+
+#: Period test: the largest ball-to-ball difference of v_x and omega R relative to |v_x|,
+#: of the height (m) and of v_y (m/s, the vertical speed of a hop of that height) for a
+#: motion to count as repeating (`period_tolerance`).  The height floor is the top of the
+#: 2-20 um hop a ball makes on a line ball's top when it switches from rolling to a tiny
+#: flight (docs/dynamics.md, "Noise of the map").
+PERIODIC_REL = 5e-3
+PERIODIC_HEIGHT = 2e-5
+
+
+def period_tolerance(scenario: Scenario, vx: float) -> np.ndarray:
+    """The period test's tolerance per section component, in the scaled coordinates of
+    `state_scale`: `PERIODIC_REL` for v_x and omega, the hop's vertical speed
+    sqrt(2 g cos(theta) `PERIODIC_HEIGHT`) for v_y and `PERIODIC_HEIGHT` for the height."""
+    scale = state_scale(scenario, vx)
+    cos_theta = math.sqrt(1.0 - scenario.sin_theta ** 2)
+    vy = math.sqrt(2.0 * scenario.g * cos_theta * PERIODIC_HEIGHT)
+    return np.array([PERIODIC_REL, vy / scale[1], PERIODIC_REL, PERIODIC_HEIGHT / scale[3]])
+
+
+def repeat_spread(states: np.ndarray, scale: np.ndarray, period: int, tail: int = 64
+                  ) -> np.ndarray:
+    """The largest |s_{n+period} - s_n| of each component over the last `tail` passages of a
+    run (scaled): how closely the section repeats from one period to the next."""
+    u = np.asarray(states, dtype=float) / scale
+    u = u[-(tail + period):]
+    if len(u) <= period:
+        return np.full(4, math.inf)
+    return np.max(np.abs(u[period:] - u[:-period]), axis=0)
