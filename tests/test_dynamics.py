@@ -775,3 +775,38 @@ def test_a_motion_that_repeats_within_the_hop_is_reported_periodic_with_its_spre
         sc, line_balls=300)).mean_velocity, rel=0.02)
     d = o.to_dict()
     assert d["kind"] == "periodic within spread" and d["spread"]["v_x"] == pytest.approx(o.spread[0])
+
+
+# ---- the Lyapunov exponent's convergence
+def test_lyapunov_scan_reports_the_exponent_only_where_it_has_converged():
+    r = D.lyapunov_scan(lambda x: 4.0 * x * (1.0 - x), [0.3], [1e-7, 1e-8, 1e-9], steps=4000)
+    assert r.value == pytest.approx(math.log(2.0), abs=0.03)
+    assert r.agreeing == (0, 2) and r.converged_length.all()
+    assert r.to_dict()["label"].startswith("Lyapunov exponent")
+    # a contracting map (multiplier 0.7) with a noise of 1e-3 at small scales, like the
+    # map's: above the noise the scan converges to log 0.7; below it the finite-size
+    # exponent grows as d0 shrinks (log(noise / d0)), and no exponent is reported
+    A = np.array([[0.7, 0.0], [0.0, 0.2]])
+    xs = np.array([0.3, 0.1])
+
+    def noisy(x):
+        y = A @ (x - xs) + xs
+        return y + np.array([1e-3 * ((np.sin(x[0] * 1e7) * 43758.5453) % 1.0 - 0.5), 0.0])
+
+    big = D.lyapunov_scan(noisy, [0.31, 0.1], [3e-2, 1e-2, 3e-3, 1e-3, 3e-4], steps=200)
+    assert big.agreeing == (0, 2) and big.value == pytest.approx(math.log(0.7), abs=0.02)
+    j = D.lyapunov_scan(noisy, [0.31, 0.1], [1e-3, 3e-4, 1e-4, 3e-5], steps=200)
+    assert j.value is None and "finite-size" in j.label
+    assert np.all(np.diff(j.exponent) > 0) and j.exponent[-1] > 1.0
+    d = j.to_dict()
+    assert d["exponent"] is None and len(d["finite_size_exponent"]) == 4 and d["running"]
+
+
+@pytest.mark.parametrize("args, word", [
+    (("--d0s", "0"), "'d0s'"),
+    (("--d0s", "1e-2,x"), "--d0s"),
+    (("--steps", "2"), "'line_balls'"),
+])
+def test_lyapunov_scan_bad_input_is_one_line_and_exit_2(args, word):
+    p = bumpyline("dynamics", "lyapunov", *args)
+    assert p.returncode == 2 and word in p.stderr and p.stderr.count("\n") == 1

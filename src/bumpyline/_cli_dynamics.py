@@ -101,6 +101,8 @@ def _lyapunov(args) -> int:
     from . import dynamics
 
     s = scenario_from_args(args)
+    if args.d0 is None:
+        return _lyapunov_scan(args, s)
     res = dynamics.ball_lyapunov(s, line_balls=args.steps, transient=args.transient, d0=args.d0,
                           blocks=args.blocks)
     if args.plot:
@@ -117,12 +119,33 @@ def _lyapunov(args) -> int:
     if args.json:
         out = res.to_dict()
         out.pop("logs", None)
+        out["label"] = "finite-size exponent at one separation (not converged: see --d0s)"
         print(json.dumps(out, indent=2))
         return 0
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
           f"{s.integrator}")
-    print(f"largest Lyapunov exponent  {res.exponent:.4g} +- {res.error:.2g} per line ball "
-          f"({res.steps} line balls, {res.blocks} blocks, d0 = {res.d0:g} scaled)")
+    print(f"finite-size exponent  {res.exponent:.4g} +- {res.error:.2g} per line ball "
+          f"({res.steps} line balls, {res.blocks} blocks, d0 = {res.d0:g} scaled; one "
+          "separation: not the Lyapunov exponent unless a scan over --d0s agrees)")
+    return 0
+
+
+def _lyapunov_scan(args, s) -> int:
+    from . import dynamics
+
+    r = dynamics.ball_lyapunov_scan(s, d0s=_floats(args.d0s, "--d0s"), line_balls=args.steps,
+                                    transient=args.transient, blocks=args.blocks)
+    if args.json:
+        print(json.dumps(r.to_dict(), indent=2))
+        return 0
+    print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
+          f"{s.integrator}: {r.steps} line balls")
+    for k, d in enumerate(r.d0):
+        print(f"  d0 {d:<7g} finite-size {r.exponent[k]:+.4g} +- {r.error[k]:.2g}; halves "
+              f"{r.halves[k, 0]:+.3g}, {r.halves[k, 1]:+.3g}"
+              + ("" if r.converged_length[k] else "  (not converged in length)"))
+    print(r.label + (f": {r.value:.4g} +- {r.value_error:.2g} per line ball"
+                     if r.value is not None else ""))
     return 0
 
 
@@ -302,7 +325,10 @@ def register(subparsers) -> None:
     add_scenario_options(ly)
     ly.add_argument("--steps", type=int, default=400, help="line balls followed (400)")
     ly.add_argument("--transient", type=int, default=100, help="line balls first (100)")
-    ly.add_argument("--d0", type=float, default=1e-2, help="separation, scaled (1e-2)")
+    ly.add_argument("--d0", type=float, default=None,
+                    help="one separation, scaled: a finite-size exponent only")
+    ly.add_argument("--d0s", default="3e-2,1e-2,3e-3,1e-3",
+                    help="separations of the scan, scaled, comma-separated")
     ly.add_argument("--blocks", type=int, default=10, help="blocks for the error (10)")
     _output_options(ly, "the log stretches and their mean")
     ly.set_defaults(func=_lyapunov)

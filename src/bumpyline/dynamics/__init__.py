@@ -29,7 +29,8 @@ One private module per study; every public name is imported here, so that
   `OrbitError`);
 - ``_orbits``: periodic orbits and their multipliers (`find_orbit`, `PeriodicOrbit`,
   `map_noise`, `fd_multiplier_scan`, `convergence_rate`);
-- ``_lyapunov``: `lyapunov_exponent`, `ball_lyapunov`;
+- ``_lyapunov``: `lyapunov_exponent`, `ball_lyapunov`, the scan over separations and run
+  length `lyapunov_scan`, `ball_lyapunov_scan`;
 - ``_bifurcation``: the bifurcation diagram (`bifurcation`);
 - ``_theta_bc``: theta_BC from the orbit's stability (`predict_theta_bc`);
 - ``_braking``: the braking of a fast ball (`braking`, `last_entry`,
@@ -54,7 +55,9 @@ from ._braking import (BRAKING_AVERAGE, BRAKING_SIGMAS, BRAKING_STAY, Braking, f
                        survival)
 from ._hysteresis import (REST_SPEED, REST_TIME, start_angle, rest_scenario, Hysteresis, hysteresis,
                          plot_hysteresis_band)
-from ._lyapunov import LyapunovResult, lyapunov_exponent, ball_lyapunov
+from ._lyapunov import (LYAPUNOV_ABS, LYAPUNOV_D0S, LYAPUNOV_MIN_AGREEING, LyapunovResult,
+                        LyapunovScan, ball_lyapunov, ball_lyapunov_scan, lyapunov_exponent,
+                        lyapunov_scan)
 from ._orbits import (FD_AGREE, FD_MIN_AGREEING, FD_STEPS, NOISE_EPS, NOISE_FACTOR, NOISE_SAMPLES,
                       PeriodicOrbit, convergence_rate, fd_multiplier_scan, find_orbit, map_noise)
 from ._section import (STATE_NAMES, MAP_MAX_TIME, HEIGHT_SCALE, PERIODIC_HEIGHT, PERIODIC_REL,
@@ -75,4 +78,5 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "BOUNCE_PROFILE_POINTS", "MAX_BASIN_RUNS", "MAX_BASIN_LINE_BALLS", "REST_SPEED",
            "REST_TIME", "FD_AGREE", "FD_MIN_AGREEING", "FD_STEPS", "NOISE_EPS", "NOISE_FACTOR", "NOISE_SAMPLES",
            "fd_multiplier_scan", "map_noise", "PERIODIC_HEIGHT", "PERIODIC_REL",
-           "period_tolerance", "repeat_spread"]
+           "period_tolerance", "repeat_spread", "LYAPUNOV_ABS", "LYAPUNOV_D0S",
+           "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan"]

@@ -8,7 +8,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..scenario import Scenario, check_int, check_real
+from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._orbits import initial_states
 from ._section import OrbitError, require_regular, section_map, state_scale
 
@@ -121,3 +121,164 @@ def ball_lyapunov(scenario: Scenario, *, line_balls: int = 400, transient: int =
         return section_map(scenario, u * scale, 1)[0] / scale
 
     return lyapunov_exponent(step, states[-1] / scale, steps=line_balls, d0=d0, blocks=blocks)
+
+
+#: The initial separations (scaled) of `ball_lyapunov_scan`.
+LYAPUNOV_D0S = (3e-2, 1e-2, 3e-3, 1e-3)
+#: Two estimates of the exponent agree when they differ by at most twice their combined
+#: error plus this much, per line ball.
+LYAPUNOV_ABS = 0.02
+#: The fewest consecutive separations whose exponents must agree.
+LYAPUNOV_MIN_AGREEING = 3
+
+
+def _agree(a: float, ea: float, b: float, eb: float) -> bool:
+    return abs(a - b) <= 2.0 * math.hypot(ea, eb) + LYAPUNOV_ABS
+
+
+def _block_error(logs: np.ndarray, blocks: int) -> float:
+    m = len(logs) // blocks
+    if m < 1:
+        return math.inf
+    means = logs[: m * blocks].reshape(blocks, m).mean(axis=1)
+    return float(means.std(ddof=1) / math.sqrt(blocks))
+
+
+@dataclass(frozen=True)
+class LyapunovScan:
+    """The finite-size Lyapunov exponent of the return map over several initial separations
+    and its convergence over the run's length (`ball_lyapunov_scan`).
+
+    Two-trajectory renormalisation on the map (no tangent dynamics: the map's Jacobian along
+    the run would need the contact phase's onsets and separations located exactly): for each
+    separation d0 the companion is pulled back to d0 every line ball.  Each value is a
+    *finite-size* exponent, the growth rate of a separation of size d0; it is the Lyapunov
+    exponent only where it no longer depends on d0 and on the run's length.
+
+    d0 : ndarray (k,)              the separations, scaled
+    exponent, error : ndarray (k,) the finite-size exponent per line ball at each d0 and its
+                                   block error
+    halves : ndarray (k, 2)        the exponent over the first and the second half of the run
+    running : dict                 line balls -> the exponent over the first that many, per d0
+    converged_length : ndarray (k,) bool  the two halves agree (`LYAPUNOV_ABS`)
+    agreeing : tuple or None       the indices of the longest range of at least
+                                   `LYAPUNOV_MIN_AGREEING` consecutive d0 converged in length
+                                   whose exponents agree pairwise
+    value : float or None          the exponent: the error-weighted mean over `agreeing`;
+                                   None when not converged in both (then only finite-size
+                                   exponents are reported)
+    """
+
+    d0: np.ndarray
+    exponent: np.ndarray
+    error: np.ndarray
+    halves: np.ndarray
+    running: dict
+    converged_length: np.ndarray
+    agreeing: tuple | None
+    value: float | None
+    value_error: float | None
+    steps: int
+
+    @property
+    def label(self) -> str:
+        if self.value is not None:
+            return "Lyapunov exponent (converged in the separation and the run's length)"
+        if not self.converged_length.any():
+            return "finite-size exponents only: not converged in the run's length"
+        return "finite-size exponents only: they depend on the initial separation"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"d0": self.d0.tolist(), "finite_size_exponent": self.exponent.tolist(),
+                "error": self.error.tolist(), "halves": self.halves.tolist(),
+                "running": {str(k): v for k, v in self.running.items()},
+                "converged_length": self.converged_length.tolist(),
+                "agreeing_d0": (None if self.agreeing is None
+                                else [float(self.d0[self.agreeing[0]]),
+                                      float(self.d0[self.agreeing[1]])]),
+                "exponent": self.value, "exponent_error": self.value_error,
+                "label": self.label, "steps": self.steps,
+                "method": "two-trajectory renormalisation on the return map (finite-size); "
+                          "not the tangent dynamics"}
+
+
+def lyapunov_scan(step: Callable[[np.ndarray], np.ndarray], x0: Sequence[float],
+                  d0s: Sequence[float], *, steps: int = 400, blocks: int = 10
+                  ) -> LyapunovScan:
+    """`lyapunov_exponent` at every separation of `d0s` along one reference trajectory (one
+    companion per d0, each renormalised to its own d0), with the convergence evidence of
+    `LyapunovScan`."""
+    own = "lyapunov_scan"
+    steps = check_int(own, "steps", steps, 4, 10**8)
+    blocks = check_int(own, "blocks", blocks, 2, max(steps // 2, 2))
+    d0 = np.asarray([check_real(own, "d0s", d, 0, 1, lo_open=True, hi_open=True)
+                     for d in d0s])
+    if len(d0) < 1:
+        raise ParameterError(f"The 'd0s' parameter of {own} must hold at least one "
+                             "separation. Got none instead.")
+    x = np.asarray(x0, dtype=float)
+    e = np.ones_like(x) / math.sqrt(len(x))
+    ys = [x + d * e for d in d0]
+    logs = np.empty((len(d0), steps))
+    for i in range(steps):
+        x1 = step(x)
+        for k, d in enumerate(d0):
+            sep = step(ys[k]) - x1
+            dist = float(np.linalg.norm(sep))
+            if not (dist > 0 and math.isfinite(dist)):
+                raise OrbitError(f"The companion at d0 = {d:g} reached separation {dist!r} at "
+                                 f"step {i}: choose a larger d0.")
+            logs[k, i] = math.log(dist / d)
+            ys[k] = x1 + sep * (d / dist)
+        x = x1
+    lam = logs.mean(axis=1)
+    err = np.array([_block_error(row, blocks) for row in logs])
+    h = steps // 2
+    halves = np.column_stack([logs[:, :h].mean(axis=1), logs[:, h:].mean(axis=1)])
+    herr = np.array([[_block_error(row[:h], max(blocks // 2, 2)),
+                      _block_error(row[h:], max(blocks // 2, 2))] for row in logs])
+    conv = np.array([_agree(halves[k, 0], herr[k, 0], halves[k, 1], herr[k, 1])
+                     for k in range(len(d0))])
+    marks = sorted({n for n in (steps // 8, steps // 4, steps // 2, steps) if n >= 1})
+    running = {n: logs[:, :n].mean(axis=1).tolist() for n in marks}
+    best = None
+    for i in range(len(d0)):
+        j = i
+        while (j + 1 < len(d0) and conv[j + 1]
+               and all(_agree(lam[a], err[a], lam[j + 1], err[j + 1]) for a in range(i, j + 1))):
+            j += 1
+        if conv[i] and j - i + 1 >= LYAPUNOV_MIN_AGREEING and (
+                best is None or j - i > best[1] - best[0]):
+            best = (i, j)
+    value = verr = None
+    if best is not None:
+        w = 1.0 / np.maximum(err[best[0]:best[1] + 1], 1e-12) ** 2
+        value = float(np.sum(w * lam[best[0]:best[1] + 1]) / np.sum(w))
+        verr = float(1.0 / math.sqrt(np.sum(w)))
+    return LyapunovScan(d0=d0, exponent=lam, error=err, halves=halves, running=running,
+                        converged_length=conv, agreeing=best, value=value, value_error=verr,
+                        steps=steps)
+
+
+def ball_lyapunov_scan(scenario: Scenario, *, d0s: Sequence[float] = LYAPUNOV_D0S,
+                       line_balls: int = 400, transient: int = 100, blocks: int = 10
+                       ) -> LyapunovScan:
+    """The ball's finite-size Lyapunov exponents at the separations `d0s` (scaled, each in
+    (0, 1); default `LYAPUNOV_D0S`) along one run of `line_balls` line balls (in [8, 10**6])
+    of the section map from the end of a run of `transient` line balls, with their
+    convergence over the run's length and over d0 (`LyapunovScan`): the exponent is reported
+    only where both have converged.  Costs (1 + len(d0s)) one-pitch runs a line ball."""
+    require_regular(scenario)
+    check_int("ball_lyapunov_scan", "line_balls", line_balls, 8, 10**6)
+    check_int("ball_lyapunov_scan", "transient", transient, 32, 10**6)
+    for d in d0s:
+        check_real("ball_lyapunov_scan", "d0s", d, 0, 1, lo_open=True, hi_open=True)
+    states, _ = initial_states(scenario, transient)
+    if len(states) == 0:
+        raise OrbitError("The ball passed no line-ball top: no section to start from.")
+    scale = state_scale(scenario, states[-1, 0])
+
+    def step(u):
+        return section_map(scenario, u * scale, 1)[0] / scale
+
+    return lyapunov_scan(step, states[-1] / scale, d0s, steps=line_balls, blocks=blocks)
