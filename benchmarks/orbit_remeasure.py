@@ -58,8 +58,8 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     argv = sys.argv[1:] if argv is None else argv
     lines = [f"# python benchmarks/orbit_remeasure.py {' '.join(argv)}",
-             f"# model version {MODEL_VERSION}; load average {os.getloadavg()[0]:.2f} "
-             "(2 cores, shared)"]
+             (f"# model version {MODEL_VERSION}; load average {os.getloadavg()[0]:.2f} "
+              "(2 cores, shared)")]
     t0 = time.perf_counter()
     base = Scenario(phi=a.phi, e_n=a.e_n, integrator=a.integrator)
     for s in (float(x) for x in a.sin_thetas.split(",")):

@@ -775,6 +775,8 @@ def test_a_motion_that_repeats_within_the_hop_is_reported_periodic_with_its_spre
         sc, line_balls=300)).mean_velocity, rel=0.02)
     d = o.to_dict()
     assert d["kind"] == "periodic within spread" and d["spread"]["v_x"] == pytest.approx(o.spread[0])
+    assert d["newton"].startswith("Newton's method")  # where Newton stopped, for the record
+    assert not o.multipliers_converged  # the hop's grazing: the step scan disagrees
 
 
 # ---- the Lyapunov exponent's convergence

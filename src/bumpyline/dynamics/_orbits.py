@@ -66,6 +66,8 @@ class PeriodicOrbit:
     fd_scan : list of dict
         The multipliers for each finite-difference step of the scan (`FD_STEPS`):
         ``step`` and ``multipliers`` (re, im, abs).
+    newton : str
+        Where Newton stopped when `kind` is "periodic within spread" (its message); "".
     multipliers_converged : bool
         Whether the leading two |multipliers| of at least `FD_MIN_AGREEING` (3) consecutive
         steps of the scan agree within `FD_AGREE` (5 %) of the leading one; the multipliers are then those of
@@ -91,6 +93,7 @@ class PeriodicOrbit:
     fd_scan: list = field(default_factory=list)
     multipliers_converged: bool = False
     converged_steps: tuple | None = None
+    newton: str = ""
 
     @property
     def max_multiplier(self) -> float:
@@ -118,6 +121,7 @@ class PeriodicOrbit:
             "spread": dict(zip(STATE_NAMES, [None if not math.isfinite(x) else float(x)
                                              for x in self.spread])),
             "fd_scan": self.fd_scan, "multipliers_converged": self.multipliers_converged,
+            "newton": self.newton,
             "converged_steps": (None if self.converged_steps is None
                                 else list(self.converged_steps)),
             "multipliers_label": ("converged in the finite-difference step"
@@ -315,12 +319,14 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
     except OrbitError as exc:
         fallback = _periodic_within_spread(scenario, states, scale, period)
         if fallback is None:
-            raise
+            raise OrbitError(f"{exc}, and the run's section does not repeat within the period "
+                             "test's tolerance: the motion is not periodic here.") from None
         u, spread = fallback
         fu = P(u) - u
         kind = "periodic within spread"
         failure = str(exc)
     else:
+        failure = ""
         if res > 1.0:
             fallback = _periodic_within_spread(scenario, states, scale, period)
             if fallback is None:
@@ -332,12 +338,15 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
             u, spread = fallback
             fu = P(u) - u
             kind = "periodic within spread"
+            failure = (f"Newton's method did not converge in {max_iter} steps (residual "
+                       f"{res:.3g} tolerances).")
         else:
             kind = "fixed point"
             spread = (repeat_spread(states, scale, period) if states is not None
                       else np.full(4, math.nan))
-    return _finish_orbit(scenario, P, u, fu, scale, period, it, count, noise0, tolv, kind,
-                         spread, fd_step, steps)
+    orbit = _finish_orbit(scenario, P, u, fu, scale, period, it, count, noise0, tolv, kind,
+                          spread, fd_step, steps)
+    return dataclasses.replace(orbit, newton=failure)
 
 
 def _periodic_within_spread(scenario, states, scale, period):
@@ -374,8 +383,7 @@ def _newton_step(P, u, fu, res, size, fd_step, scenario, period, it):
             raise OrbitError(
                 f"Newton's method found no periodic orbit of period {period} at "
                 f"sin_theta = {scenario.sin_theta:g} (residual {res:.3g} tolerances after "
-                f"{it} steps, no step lowers it), and the run's section does not repeat "
-                "within the period test's tolerance: the motion is not periodic here.")
+                f"{it} steps, no step lowers it)")
     return un, fn, size(fn)
 
 
