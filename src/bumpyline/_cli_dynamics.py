@@ -100,9 +100,9 @@ def _orbit(args) -> int:
 def _lyapunov(args) -> int:
     from . import dynamics
 
-    s = scenario_from_args(args)
     if args.d0 is None:
-        return _lyapunov_scan(args, s)
+        return _lyapunov_scan(args)
+    s = scenario_from_args(args)
     res = dynamics.ball_lyapunov(s, line_balls=args.steps, transient=args.transient, d0=args.d0,
                           blocks=args.blocks)
     if args.plot:
@@ -119,7 +119,6 @@ def _lyapunov(args) -> int:
     if args.json:
         out = res.to_dict()
         out.pop("logs", None)
-        out["label"] = "finite-size exponent at one separation (not converged: see --d0s)"
         print(json.dumps(out, indent=2))
         return 0
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
@@ -130,11 +129,23 @@ def _lyapunov(args) -> int:
     return 0
 
 
-def _lyapunov_scan(args, s) -> int:
+def _lyapunov_scan(args) -> int:
     from . import dynamics
 
+    s = scenario_from_args(args)
     r = dynamics.ball_lyapunov_scan(s, d0s=_floats(args.d0s, "--d0s"), line_balls=args.steps,
                                     transient=args.transient, blocks=args.blocks)
+    if args.plot:
+        fig, ax = _subplots(figsize=(5.5, 3.8))
+        n = np.arange(1, r.steps + 1)
+        for k, d in enumerate(r.d0):
+            ax.plot(n, np.cumsum(r.logs[k]) / n, "-", lw=0.8, label=f"d0 = {d:g}")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_xlabel("line balls")
+        ax.set_ylabel("running finite-size exponent (1 / line ball)")
+        ax.set_title(r.label, fontsize=8)
+        ax.legend(fontsize=8)
+        _save_plot(fig, args.plot)
     if args.json:
         print(json.dumps(r.to_dict(), indent=2))
         return 0

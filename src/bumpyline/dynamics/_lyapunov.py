@@ -41,7 +41,9 @@ class LyapunovResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"exponent": self.exponent, "error": self.error, "steps": self.steps,
-                "d0": self.d0, "blocks": self.blocks}
+                "d0": self.d0, "blocks": self.blocks,
+                "label": "finite-size exponent at one separation d0 (its dependence on d0 "
+                         "not tested: lyapunov_scan)"}
 
 
 def lyapunov_exponent(step: Callable[[np.ndarray], np.ndarray], x0: Sequence[float], *,
@@ -167,6 +169,7 @@ class LyapunovScan:
     value : float or None          the exponent: the error-weighted mean over `agreeing`;
                                    None when not converged in both (then only finite-size
                                    exponents are reported)
+    logs : ndarray (k, steps)      the log stretch of every step at each d0
     """
 
     d0: np.ndarray
@@ -179,6 +182,7 @@ class LyapunovScan:
     value: float | None
     value_error: float | None
     steps: int
+    logs: np.ndarray = field(default=None, repr=False)
 
     @property
     def label(self) -> str:
@@ -257,7 +261,7 @@ def lyapunov_scan(step: Callable[[np.ndarray], np.ndarray], x0: Sequence[float],
         verr = float(1.0 / math.sqrt(np.sum(w)))
     return LyapunovScan(d0=d0, exponent=lam, error=err, halves=halves, running=running,
                         converged_length=conv, agreeing=best, value=value, value_error=verr,
-                        steps=steps)
+                        steps=steps, logs=logs)
 
 
 def ball_lyapunov_scan(scenario: Scenario, *, d0s: Sequence[float] = LYAPUNOV_D0S,
