@@ -55,8 +55,25 @@ def test_03_jump_metrics_find_a_jump_and_refuse_a_smooth_curve():
                  "mean_velocity": mv, "velocity_std": 0.1 * mv, "sin_AB_grid": 0.05}
         m = jump_metrics(curve, 0.1)
         assert (m["median_ratios"] >= 3) == want
-        assert R.verdict_03([m["median_ratios"]], [float(np.mean(m["at_bc"]))]).verdict == (
-            AGREES if want else DISAGREES if not m["at_bc"].any() else PARTLY)
+        assert R.verdict_03([m["median_ratios"]], [float(np.nanmean(m["at_bc"]))]).verdict == (
+            AGREES if want else DISAGREES if not np.nansum(m["at_bc"]) else PARTLY)
+
+
+def test_03_launches_without_a_jump_do_not_count_and_the_window_is_the_resolution():
+    from bumpyline.figures.fig02_velocity_vs_inclination import jump_metrics
+
+    s = np.round(np.arange(0.05, 0.15, 0.005), 4)
+    v = 0.1 + 1.0 * (s - 0.05) + np.where(s >= 0.12, 0.04, 0.0)   # the jump at 0.1175
+    short = np.where(s <= 0.06, v, np.nan)                         # a launch with 3 points
+    mv = np.stack([v, v * 1.001, short], axis=1)
+    curve = {"sin_theta": s, "regime": np.full(mv.shape, "B"), "steady": np.isfinite(mv),
+             "mean_velocity": mv, "velocity_std": 0.1 * np.nan_to_num(mv), "sin_AB_grid": 0.05}
+    near = jump_metrics(curve, 0.115, at_window=0.005)
+    assert np.isnan(near["at_bc"][2]) and float(np.nanmean(near["at_bc"])) == 1.0
+    far = jump_metrics(curve, 0.1, at_window=0.005)    # 0.0175 away: beyond grid step
+    assert float(np.nanmean(far["at_bc"])) == 0.0
+    assert R.verdict_03([far["median_ratios"]], [0.0], 0.005).verdict == PARTLY
+    assert R.verdict_03([near["median_ratios"]], [1.0], 0.005).verdict == AGREES
 
 
 @pytest.mark.parametrize("a, b, c, want", [(0.013, 0.16, 0.26, AGREES), (0.08, 0.16, 0.26, PARTLY),
@@ -91,12 +108,13 @@ def test_05_same_within_the_brackets():
 
 
 def test_06_flights():
-    # the share of flights over 3 mm, not the median: 2 % agrees, 12 % partly, 40 % disagrees
-    assert R.verdict_06(0.02, 4.4, 1.0, 2e-3).verdict == AGREES
-    v = R.verdict_06(0.12, 4.4, 1.0, 2e-3)
-    assert v.verdict == PARTLY and "12 %" in v.note
-    assert R.verdict_06(0.40, 4.4, 1.0, 2e-3).verdict == DISAGREES
-    assert R.verdict_06(0.02, 1.1, 0.2, 2e-3).verdict == PARTLY
+    # the typical (median) flight, as the paper says: the long one-per-ball flights after
+    # the -gamma_max impact (here 30 %) do not make a 2 mm typical flight fail
+    assert R.verdict_06(2.1e-3, 4.4, 1.0, 0.30).verdict == AGREES
+    assert "typical" in R.verdict_06(2.1e-3, 4.4, 1.0, 0.30).criterion
+    v = R.verdict_06(3.4e-3, 4.4, 1.0, 0.6)
+    assert v.verdict == DISAGREES and "3.40 mm" in v.note
+    assert R.verdict_06(2e-3, 1.1, 0.2, 0.0).verdict == PARTLY  # not every ball hit twice
     assert R.verdict_06(nan, 4.4, 1.0).verdict == NOT_MEASURED
 
 
@@ -117,8 +135,9 @@ def test_08_positive_angles():
 def test_09_peaks():
     assert R.verdict_09([4.1, 4.4, 2.0, math.inf], 1.0).verdict == AGREES
     v = R.verdict_09([0.9, 4.1, 1.0], 1.0)
-    assert v.verdict == PARTLY and "outweighs" in v.note
+    assert v.verdict == PARTLY and "higher" in v.note
     assert R.verdict_09([0.9, 1.0], -0.5).verdict == DISAGREES
+    assert "pronounced" in v.criterion
 
 
 def test_09_a_spike_is_not_a_heavy_peak():
@@ -132,7 +151,14 @@ def test_09_a_spike_is_not_a_heavy_peak():
                         rng.uniform(0, gm, 5000)])
     pk = find_angle_peaks(g, gm)
     assert pk["edge_ratio"] > 1.5 > pk["edge_weight_ratio"]  # taller, but lighter
-    assert R.verdict_09([pk["edge_weight_ratio"]], 1.0).verdict == PARTLY
+    # pronounced = sharp and high: the spike is judged by its height, so it passes
+    assert R.verdict_09([pk["edge_ratio"]], 1.0).verdict == AGREES
+    # a broad low peak at -gamma_max beside a tall one does not
+    g2 = np.concatenate([rng.normal(-gm + math.radians(0.3), math.radians(0.6), 800),
+                         rng.normal(math.radians(-10), math.radians(0.2), 3000),
+                         rng.uniform(0, gm, 5000)])
+    pk2 = find_angle_peaks(g2, gm)
+    assert R.verdict_09([pk2["edge_ratio"]], 1.0).verdict == PARTLY
 
 
 def test_10_successive_angles():
@@ -167,6 +193,20 @@ def test_13_model():
     assert R.verdict_13({}).verdict == NOT_MEASURED
 
 
+def test_14_conditioned_excess_skips_phi_where_the_bracket_is_most_of_theta_ab():
+    from bumpyline.report._claims import conditioned_excess
+
+    d13 = {"phis": [1.5, 3.0, 4.0], "theory": np.array([0.05, 0.02, 0.008]), "e_ns": [0.7],
+           "tables": {0.7: {"sin_theta_AB": np.array([0.06, 0.022, 0.012]),
+                            "sin_theta_AB_err": np.array([0.002, 0.002, 0.004])}},
+           "excess_low": {0.7: np.array([0.16, 0.0, 1.0])}}
+    ex, used = conditioned_excess(d13)
+    assert used[0.7] == 3.0 and ex[0.7] == 0.0   # Phi = 4: bracket half of theta_AB, skipped
+    assert R.verdict_14(True, ex, {0.7: -0.5}, used).verdict == AGREES
+    d13["excess_low"][0.7][1] = 0.4
+    assert R.verdict_14(True, *conditioned_excess(d13)[:1], {0.7: -0.5}).verdict == PARTLY
+
+
 def test_14_phase_equation():
     assert R.verdict_14(True, {0.7: 0.07, 0.1: 0.07}, {0.7: -0.9, 0.1: -0.4}).verdict == AGREES
     assert R.verdict_14(True, {0.7: 0.3, 0.1: 0.07}, {0.7: -0.9, 0.1: -0.4}).verdict == PARTLY
@@ -190,9 +230,22 @@ def test_16_tangential_against_negligible():
 
 def test_17_launch_independence():
     assert R.verdict_17([0.002, 0.004, 0.01], 2).verdict == AGREES
+    assert "2 fast launches still braking" in R.verdict_17([0.002, 0.004], 2, 2).measured
     assert R.verdict_17([0.002, 0.004, 0.01], 0).verdict == PARTLY  # no fast launch settled
     assert R.verdict_17([0.03, 0.06, 0.08], 2).verdict == DISAGREES
     assert R.verdict_17([], 0).verdict == NOT_MEASURED
+
+
+def test_17_a_launch_still_braking_is_not_settled():
+    from bumpyline.figures.fig02_velocity_vs_inclination import braked_within_half
+
+    x = np.linspace(0, 1.0, 200)
+    w = np.zeros(200, dtype=[("x", float), ("vx", float)])
+    w["x"] = x
+    w["vx"] = 0.2 + 0.8 * np.exp(-x / 0.05)      # braked within 5 % of the line
+    assert braked_within_half(w, 0.2, 1.0)
+    w["vx"] = 0.2 + 0.8 * np.exp(-x / 0.5)       # still braking past the middle
+    assert not braked_within_half(w, 0.2, 1.0)
 
 
 def test_18_fluctuations_rise():
@@ -203,14 +256,18 @@ def test_18_fluctuations_rise():
 
 def test_19_largest_v_in_b():
     assert R.verdict_19({"a": 0.21, "b": 0.215, "c": 0.212}).verdict == AGREES
+    assert "plateau" in R.verdict_19({"a": 0.21, "b": 0.215}).criterion
+    assert R.verdict_19({"a": 0.21, "b": nan}).verdict == NOT_MEASURED
     assert R.verdict_19({"a": 0.21, "b": 0.23}).verdict == PARTLY
     assert R.verdict_19({"a": 0.15, "b": 0.23}).verdict == DISAGREES
 
 
 def test_20_mu_and_the_boundaries():
-    assert R.verdict_20([0.025, 0.025, 0.03], [0.1, 0.105, 0.1], 0.005).verdict == AGREES
-    assert R.verdict_20([0.025, 0.035], [0.1, 0.1], 0.005).verdict == PARTLY
-    assert R.verdict_20([0.025, 0.025], [0.08, 0.12], 0.005).verdict == DISAGREES
+    e = [0.002, 0.002, 0.002]
+    assert R.verdict_20([0.025, 0.027, 0.028], e, [0.1, 0.103, 0.1], e, 0.004).verdict == AGREES
+    assert R.verdict_20([0.025, 0.035], e[:2], [0.1, 0.1], e[:2], 0.004).verdict == PARTLY
+    assert R.verdict_20([0.025, 0.025], e[:2], [0.08, 0.12], e[:2], 0.004).verdict == DISAGREES
+    assert R.verdict_20([0.025, nan], e[:2], [0.1, 0.1], e[:2], 0.004).verdict == NOT_MEASURED
 
 
 def test_21_eq1_on_other_lines():
@@ -262,12 +319,12 @@ def test_25_26_e_n():
 
 def test_evaluate_without_data_measures_nothing():
     vs = R.evaluate({})
-    assert [v.number for v in vs] == list(range(1, 27))
+    assert [v.number for v in vs] == list(range(1, 40))
     assert all(v.verdict == NOT_MEASURED for v in vs)
 
 
 def test_claims_are_the_papers_and_the_added_ones():
-    assert sorted(R.CLAIMS) == list(range(1, 27))
+    assert sorted(R.CLAIMS) == list(range(1, 40))
     assert "4 cm/s" in R.CLAIMS[2][0] and "sqrt(r)" in R.CLAIMS[15][0]
     assert "negligible" in R.CLAIMS[16][0] and "intermittently" in R.CLAIMS[24][0]
 
@@ -306,3 +363,105 @@ def test_verdict_to_dict_is_json_ready():
     json.dumps(v.to_dict(), allow_nan=False)
     v = R.verdict_15([nan])
     json.dumps(v.to_dict(), allow_nan=False)
+
+
+# ---------------------------------------------------------------------- claims 27-39
+def test_27_band_never_hit():
+    gm = math.radians(18.0)
+    rng = np.random.default_rng(0)
+    cont = rng.uniform(-gm, gm, 4000)
+    gap = cont[(cont < math.radians(-8)) | (cont > math.radians(-5))]
+    assert R.verdict_27(gap, gm).verdict == AGREES
+    assert R.verdict_27(cont, gm).verdict == DISAGREES
+
+
+def test_28_break_off_below_gamma_max():
+    gm = math.radians(18.0)
+    rng = np.random.default_rng(1)
+    assert R.verdict_28(rng.uniform(-gm, gm - math.radians(2), 3000), gm, 0.057, 0.05,
+                        0.09).verdict == AGREES
+    v = R.verdict_28(rng.uniform(-gm, gm, 3000), gm, 0.057, 0.05, 0.09)
+    assert v.verdict == DISAGREES and "closer to theta_AB" in v.measured
+
+
+def test_29_broadening_and_side_peak():
+    assert R.verdict_29([0.4, 0.9, 1.2], [False, True, False]).verdict == AGREES
+    assert R.verdict_29([0.4, 0.5, 0.45], [False, True, False]).verdict == PARTLY
+    assert R.verdict_29([0.4, 0.5, 0.45], [True, True, True]).verdict == DISAGREES
+    assert R.verdict_29([nan, 0.5, 0.45], [False] * 3).verdict == NOT_MEASURED
+
+
+def test_30_vt_at_gamma_max():
+    assert R.verdict_30(0.19, 0.2, 4).verdict == AGREES
+    assert R.verdict_30(0.15, 0.2, 4).verdict == PARTLY
+    assert R.verdict_30(0.05, 0.2, 4).verdict == DISAGREES
+
+
+def test_31_flight_time_and_angle():
+    from bumpyline.figures._common import correlation_ratio
+
+    rng = np.random.default_rng(2)
+    g = rng.uniform(-0.3, 0.3, 3000)
+    tied = 1e-3 * (0.4 - g) + rng.normal(0, 2e-5, 3000)
+    free = rng.uniform(0, 1e-3, 3000)
+    assert R.verdict_31(correlation_ratio(g, tied), 0.9).verdict == AGREES
+    assert R.verdict_31(correlation_ratio(g, free), 0.9).verdict == DISAGREES
+
+
+def test_32_between_and_centred():
+    assert R.verdict_32(1.0, 1.2, 2.0, [0.2, 0.5]).verdict == AGREES
+    assert R.verdict_32(2.5, 1.2, 2.0, [0.2, 0.5]).verdict == PARTLY
+    assert R.verdict_32(2.5, 1.2, 2.0, [2.0, 3.0]).verdict == DISAGREES
+
+
+def test_33_omega_and_mu():
+    assert R.verdict_33(0.02).verdict == AGREES
+    assert R.verdict_33(0.08).verdict == PARTLY
+    assert R.verdict_33(0.3).verdict == DISAGREES
+
+
+def test_34_region_b_to_larger_phi():
+    assert R.verdict_34([1.5, 2.25, 3], [0.0, 0.5, 0.9], [0.3, 0.6, 1.0]).verdict == AGREES
+    assert R.verdict_34([1.5, 2.25, 3], [0.0, 0.5, 0.9], [1.2, 1.0, 0.8]).verdict == PARTLY
+    assert R.verdict_34([1.5, 2.25, 3], [1.3, 1.0, 0.7], [1.2, 1.0, 0.8]).verdict == DISAGREES
+
+
+def test_35_fast_launches_run_away():
+    from bumpyline.report._claims_added import _fast_run_away
+
+    reg = np.array([["B", "B", "B"], ["B", "B", "C"], ["B", "C", "C"]])
+    cur = {"launches": np.array([0.1, 0.3, 1.0]), "sin_theta": np.array([0.08, 0.1, 0.11]),
+           "regime": reg, "steady": np.ones((3, 3), bool)}
+    d2 = {"curves": {2.0: cur}, "boundaries": {2.0: {"sin_theta_BC": 0.09}}}
+    assert _fast_run_away(d2) == (1.0, 2)
+    assert R.verdict_35(*_fast_run_away(d2)).verdict == AGREES
+    cur["regime"] = np.array([["B", "B", "B"], ["C", "B", "B"], ["C", "C", "B"]])
+    assert R.verdict_35(*_fast_run_away(d2)).verdict == DISAGREES
+
+
+def test_36_theta_ab_and_e_n():
+    phis = [1.5, 2.0, 3.0, 4.0]
+    assert R.verdict_36(phis, [0.5, 0.2, 0.05, 0.02], [0.02] * 4).verdict == AGREES
+    assert R.verdict_36(phis, [0.05, 0.02, 0.05, 0.5], [0.02] * 4).verdict == DISAGREES
+    assert R.verdict_36(phis, [0.5, 0.2, 0.05, 0.3], [0.02] * 4).verdict == PARTLY
+
+
+def test_37_persistent_rolling():
+    assert R.verdict_37(1.0, 0.4, 0.7).verdict == AGREES
+    assert R.verdict_37(0.95, 0.4, 0.7).verdict == PARTLY
+    assert R.verdict_37(0.3, 5.0, 0.7).verdict == DISAGREES
+
+
+def test_38_collision_time_from_the_scenario():
+    from bumpyline.scenario import Scenario
+
+    tc = {phi: Scenario(phi=phi).collision_time for phi in (1.5, 4.0)}
+    assert R.verdict_38(tc).verdict == DISAGREES   # the paper's parameters: ~1e-4-1e-3 s
+    assert R.verdict_38({1.5: 2e-5, 4.0: 8e-6}).verdict == AGREES
+    assert R.verdict_38({1.5: 6e-5}).verdict == PARTLY
+
+
+def test_39_line_length():
+    assert R.verdict_39(0.05, 0.8).verdict == AGREES
+    assert R.verdict_39(0.3, 0.8).verdict == PARTLY
+    assert R.verdict_39(0.6, 0.8).verdict == DISAGREES

@@ -511,7 +511,8 @@ def find_angle_peaks(gamma_rad: np.ndarray, gamma_max: float, n_peaks: int = 5) 
     is the highest of gamma < 0), edge_ratio (its height over the next highest peak at
     gamma < 0, inf if none), edge_weight and edge_weight_ratio (its integrated weight, the
     share of the impacts within its full width at half prominence, over that of the
-    heaviest other peak at gamma < 0).
+    heaviest other peak at gamma < 0), edge_width (its full width at half prominence, deg) and
+    side_peak (another peak at gamma < 0 within 4 deg above it).
     """
     from scipy.ndimage import gaussian_filter1d
     from scipy.signal import find_peaks, peak_widths
@@ -521,7 +522,8 @@ def find_angle_peaks(gamma_rad: np.ndarray, gamma_max: float, n_peaks: int = 5) 
     empty = {"positions": np.empty(0), "widths": np.empty(0), "heights": np.empty(0),
              "edge_position": math.nan, "edge_height": math.nan,
              "edge_is_highest_negative": False, "edge_ratio": math.nan,
-             "edge_weight": math.nan, "edge_weight_ratio": math.nan}
+             "edge_weight": math.nan, "edge_weight_ratio": math.nan, "edge_width": math.nan,
+             "side_peak": False}
     if len(gamma_rad) < 20 or not np.any(h > 0):
         return empty
     hs = gaussian_filter1d(h.astype(float), PEAK_SMOOTH_BINS, mode="constant")
@@ -551,6 +553,9 @@ def find_angle_peaks(gamma_rad: np.ndarray, gamma_max: float, n_peaks: int = 5) 
         out["edge_is_highest_negative"] = bool(out["edge_height"] >= nxt)
         w_next = float(weights[others].max()) if others.any() else 0.0
         out["edge_weight"] = float(weights[j])
+        out["edge_width"] = float(widths[j])
+        # a side peak of the -gamma_max peak (Fig. 7c-d): another peak within 4 deg above it
+        out["side_peak"] = bool(np.any(others & (pos > pos[j]) & (pos <= pos[j] + 4.0)))
         out["edge_weight_ratio"] = out["edge_weight"] / w_next if w_next > 0 else math.inf
     keep = (~near) & (pos < 0)
     order = np.argsort(pos[keep])[:n_peaks]

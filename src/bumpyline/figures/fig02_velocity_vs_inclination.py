@@ -116,14 +116,15 @@ def boundaries(quick: bool, runner) -> dict:
 
 
 def jump_metrics(curve: dict, sin_bc: float, bc_err: float = 0.0,
-                 window: float = JUMP_WINDOW) -> dict:
+                 window: float = JUMP_WINDOW, at_window: float | None = None) -> dict:
     """The jump of v̄ and the rise of the v_x spread, on each launch's own curve.
 
     For each launch, the steps of its settled v̄ between neighbouring grid points (both
     settled in B) are taken over the curve above the middle of region B; the *typical* step
     is the median of their magnitudes below theta_BC (the upper half of region B), the *jump*
     the largest rise anywhere above the middle of region B.  The jump is *at
-    theta_BC* when it lies within `window` of sin_bc (plus its error); `ratios` are jump /
+    theta_BC* when it lies within `at_window` (default `window`; the report passes the grid
+    step, the resolution of where the jump is) of sin_bc plus its error; `ratios` are jump /
     typical.  The spread rise is the mean sigma/v̄ of the launch's settled points in
     (sin_bc, sin_bc + window] over that in [sin_bc - window, sin_bc).  Launches with fewer
     than 3 steps give NaN.  Returned: per launch (`ratios`, `at_bc`, `where`,
@@ -134,11 +135,12 @@ def jump_metrics(curve: dict, sin_bc: float, bc_err: float = 0.0,
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = curve["velocity_std"] / curve["mean_velocity"]
     out = {"ratios": [], "at_bc": [], "where": [], "spread_rise": [], "sin_BC": sin_bc}
+    at_w = window if at_window is None else at_window
     ab = curve["sin_AB_grid"]
 
     def none():
         out["ratios"].append(math.nan)
-        out["at_bc"].append(False)
+        out["at_bc"].append(math.nan)
         out["where"].append(math.nan)
         out["spread_rise"].append(math.nan)
 
@@ -164,7 +166,7 @@ def jump_metrics(curve: dict, sin_bc: float, bc_err: float = 0.0,
         where = 0.5 * (s[pairs[k][0]] + s[pairs[k][1]])
         out["ratios"].append(float(steps[k] / typical) if typical > 0 else math.inf)
         out["where"].append(float(where))
-        out["at_bc"].append(bool(abs(where - sin_bc) <= window + bc_err))
+        out["at_bc"].append(float(abs(where - sin_bc) <= at_w + bc_err))
         lo = ok & (s >= sin_bc - window) & (s < sin_bc)
         hi = ok & (s > sin_bc) & (s <= sin_bc + window)
         out["spread_rise"].append(float(np.mean(rel[hi, j]) / np.mean(rel[lo, j]))
@@ -173,25 +175,63 @@ def jump_metrics(curve: dict, sin_bc: float, bc_err: float = 0.0,
         a = np.array(out[k], float)
         out[k] = a
         out["median_" + k] = float(np.nanmedian(a)) if np.isfinite(a).any() else math.nan
-    out["at_bc"] = np.array(out["at_bc"], bool)
+    out["at_bc"] = np.array(out["at_bc"], float)
     out["where"] = np.array(out["where"], float)
     return out
 
 
-def launch_independence(curve: dict) -> dict:
+#: A fast launch has braked when its windowed v_x first comes within this fraction of the
+#: slow launch's v̄ (the braking study's tolerance, `bumpyline.dynamics.braking`).
+BRAKED_TOL = 0.1
+
+
+def braked_within_half(windows, v_ref: float, line_length: float,
+                       tol: float = BRAKED_TOL) -> bool:
+    """Whether a launch faster than the steady state has braked in the first half of its line:
+    the first window whose v_x lies within `tol` of `v_ref` (m/s) ends before
+    `line_length` / 2 (m).  The braking study's definition of a braked launch
+    (docs/dynamics.md, "The braking of a fast ball"); a launch that gets there only later
+    is still braking over most of the steady part the summary averages."""
+    w = windows
+    if len(w) == 0 or not math.isfinite(v_ref) or v_ref <= 0:
+        return False
+    near = np.nonzero(np.abs(w["vx"] - v_ref) <= tol * v_ref)[0]
+    return bool(len(near)) and float(w["x"][near[0]] - w["x"][0]) < 0.5 * line_length
+
+
+def launch_independence(curve: dict, runner=None, base=None) -> dict:
     """Below theta_BC (region B on the grid): the relative spread (max - min) / mean of the
     settled v̄ over the launches, at each inclination with at least two settled launches, and
-    how many of those inclinations include a fast launch (faster than 3 x v̄) that settled."""
+    how many of those inclinations include a fast launch (faster than 3 x v̄) that settled.
+
+    With `runner` and `base`, a launch faster than the slowest settled launch's v̄ (by more
+    than `BRAKED_TOL`) counts as settled only if it braked in the first half of its line
+    (`braked_within_half`); the others are counted in ``still_braking`` and left out."""
     b = common.in_B(curve)
-    spreads, fast = [], 0
+    spreads, fast, braking = [], 0, 0
+    launches = curve["launches"]
     for i in np.nonzero(b)[0]:
         ok = (curve["regime"][i] == "B") & curve["steady"][i] & np.isfinite(
             curve["mean_velocity"][i])
+        if not ok.any():
+            continue
+        if runner is not None and base is not None:
+            j0 = int(np.nonzero(ok)[0][np.argmin(launches[ok])])
+            v_ref = float(curve["mean_velocity"][i][j0])
+            for j in np.nonzero(ok)[0]:
+                if launches[j] <= (1 + BRAKED_TOL) * v_ref:
+                    continue
+                sc = dataclasses.replace(base, sin_theta=float(curve["sin_theta"][i]),
+                                         vx0=float(launches[j]))
+                _, win = runner.arrays(sc)
+                if not braked_within_half(win, v_ref, base.line_balls * base.pitch):
+                    ok[j] = False
+                    braking += 1
         if ok.sum() >= 2:
             v = curve["mean_velocity"][i][ok]
             spreads.append(float((v.max() - v.min()) / v.mean()))
-            fast += int(np.any(curve["launches"][ok] > 3 * v.mean()))
-    return {"spreads": np.array(spreads), "with_fast": fast}
+            fast += int(np.any(launches[ok] > 3 * v.mean()))
+    return {"spreads": np.array(spreads), "with_fast": fast, "still_braking": braking}
 
 
 #: An excursion of intermittent braking: a batch of INTERMITTENT_BATCH line balls whose mean
@@ -258,8 +298,9 @@ def data(quick: bool = False, runner=None) -> dict:
             b = bnd.get(phi)
             sbc = b.sin_theta_BC if b is not None else cur["sin_BC_grid"]
             err = b.sin_theta_BC_err if b is not None else 0.0
-            jumps[phi] = jump_metrics(cur, sbc, err if math.isfinite(err) else 0.0)
-            indep[phi] = launch_independence(cur)
+            jumps[phi] = jump_metrics(cur, sbc, err if math.isfinite(err) else 0.0,
+                                      at_window=p.sin_step)
+            indep[phi] = launch_independence(cur, r, base)
             inter[phi] = intermittency(r, base, cur, sbc)
             ok = np.nonzero(common.in_B(cur) & (cur["n_B"] >= 1))[0]
             if len(ok) == 0:
@@ -290,10 +331,15 @@ def data(quick: bool = False, runner=None) -> dict:
         "excursions_mid_B": np.array([inter[phi]["mid_B"]["per_100"] for phi in PHIS]),
         "settle_line_balls": np.array(all_settle),
         "jump_ratios": np.array([jumps[phi]["median_ratios"] for phi in PHIS]),
-        "jump_at_bc": np.array([float(np.mean(jumps[phi]["at_bc"])) for phi in PHIS]),
+        "jump_at_bc": np.array([float(np.nanmean(jumps[phi]["at_bc"]))
+                                if np.isfinite(jumps[phi]["at_bc"]).any() else math.nan
+                                for phi in PHIS]),
+        "jump_window": p.sin_step + float(np.nanmedian(
+            [b["sin_theta_BC_err"] for b in table.values()] or [0.0])),
         "spread_rises": np.array([jumps[phi]["median_spread_rise"] for phi in PHIS]),
         "independence_spreads": np.concatenate([indep[phi]["spreads"] for phi in PHIS]),
         "independence_with_fast": int(sum(indep[phi]["with_fast"] for phi in PHIS)),
+        "independence_braking": int(sum(indep[phi]["still_braking"] for phi in PHIS)),
     }
 
 

@@ -79,6 +79,16 @@ def compare_curves(a: dict, b: dict) -> float:
     return float(np.mean(np.abs(a["v"][both] - b["v"][both]) / b["v"][both]))
 
 
+def plateau_velocity(curve: dict) -> float:
+    """The v̄ of the flying plateau of one velocity curve (`_common.velocity_curve`): the
+    median v̄ of the launches settled in regime B at the grid's plateau inclinations above
+    theta_BC (region C of the grid); NaN if none settled there."""
+    sel = (curve["region"] == "C") & curve["plateau"]
+    ok = (curve["regime"] == "B") & curve["steady"] & np.isfinite(curve["mean_velocity"])
+    v = curve["mean_velocity"][sel][ok[sel]]
+    return float(np.median(v)) if len(v) else math.nan
+
+
 def data(quick: bool = False, runner=None) -> dict:
     p = common.preset(quick)
     with common.borrowed(runner) as r:
@@ -104,6 +114,8 @@ def data(quick: bool = False, runner=None) -> dict:
         "max_v_b": {k: float(np.nanmax(c["v"][common.in_B(c)])) if common.in_B(c).any()
                     else math.nan
                     for k, c in curves_b.items()},
+        # claim 19: the plateau value above theta_BC (where v̄ "remains roughly constant")
+        "plateau_v_b": {k: plateau_velocity(c) for k, c in curves_b.items()},
         # claim 21: how well eq. (1) describes each curve of (b), rms residual / mean v̄
         "fit_rel_rms_b": {k: (fits_b[k]["rms"] / float(np.nanmean(c["v"][common.in_B(c)]))
                               if fits_b[k]["n"] >= 4 and math.isfinite(fits_b[k]["rms"])
@@ -190,7 +202,8 @@ def measured(data: dict) -> list[str]:
         c = data["curves_b"][k]
         lines.append(f"(b) {k}: v0 = {100 * f['v0']:.2f} cm/s, sin theta_AB (fit) = "
                      f"{f['sin_AB']:.4f}, grid theta_BC at sin = {c['sin_BC_grid']:.3g}, largest "
-                     f"v̄ in B {data['max_v_b'][k]:.3f} m/s")
+                     f"v̄ in B {data['max_v_b'][k]:.3f} m/s, plateau v̄ "
+                     f"{data['plateau_v_b'][k]:.3f} m/s")
     lines.append("eq. (1) rms residual / mean v̄: (a) " + ", ".join(
         f"Phi {phi:g}: {100 * x:.1f} %" for phi, x in data["fit_rel_rms_a"].items())
         + "; (b) " + ", ".join(f"{k}: {100 * x:.1f} %" for k, x in data["fit_rel_rms_b"].items())

@@ -52,6 +52,23 @@ def hits_per_ball(line_ball: np.ndarray) -> dict:
             "median_hits": float(np.median(counts))}
 
 
+def rolling_numbers(imp: np.ndarray, sc, v_bar: float) -> dict:
+    """Whether the ball ever rolls persistently (sec. III.B: "Persistent rolling thus is only
+    possible in the case of vanishing normal restitution"): the share of the line balls
+    (between the first and the last one hit) on which the ball lands at least once after a
+    free flight, and the longest contact as a distance (contact duration x v̄) in pitches."""
+    if len(imp) == 0 or not math.isfinite(v_bar):
+        return {"share_balls_with_flight": math.nan, "longest_contact_pitches": math.nan}
+    lo, hi = int(imp["line_ball"].min()), int(imp["line_ball"].max())
+    landed = np.unique(imp["line_ball"][imp["flight_time"] > 0])
+    landed = landed[landed < hi]
+    n = max(hi - lo, 1)
+    cd = imp["contact_duration"]
+    cd = cd[np.isfinite(cd)]
+    return {"share_balls_with_flight": float(len(landed)) / n,
+            "longest_contact_pitches": float(cd.max() * v_bar / sc.pitch) if len(cd) else math.nan}
+
+
 def data(quick: bool = False, runner=None) -> dict:
     with common.borrowed(runner) as r:
         d = fig05.impact_run(quick, r)
@@ -72,6 +89,8 @@ def data(quick: bool = False, runner=None) -> dict:
             "max_flight": summ["max_flight"], "n_flights": int(len(tf)),
             "share_over_3mm": float(np.mean(exact > 3e-3)) if len(exact) else math.nan,
             "distance_exact_median": float(np.median(exact)) if len(exact) else math.nan,
+            "eta2_flight": common.correlation_ratio(gamma, tf),
+            **rolling_numbers(imp, sc, v),
             **hits_per_ball(imp["line_ball"])}
 
 

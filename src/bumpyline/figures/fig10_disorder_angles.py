@@ -44,6 +44,22 @@ def plan(quick: bool = False, runner=None):
         return [(s, True) for s in _scenarios(quick, r)]
 
 
+def half_vs_whole(steady) -> float:
+    """The Wasserstein distance (deg) between the impact angles on the first half of the line
+    balls the steady part crosses and those on the whole of it: a line half as long against
+    the full one (sec. III.B: "The angle distributions do not change when the size of the
+    system is increased")."""
+    from scipy.stats import wasserstein_distance
+
+    if len(steady) < 40:
+        return math.nan
+    lb = steady["line_ball"]
+    mid = 0.5 * (int(lb.min()) + int(lb.max()))
+    g = np.degrees(steady["gamma"])
+    first = g[lb <= mid]
+    return float(wasserstein_distance(first, g)) if len(first) >= 20 else math.nan
+
+
 def data(quick: bool = False, runner=None) -> dict:
     from scipy.stats import wasserstein_distance
 
@@ -51,7 +67,8 @@ def data(quick: bool = False, runner=None) -> dict:
     with common.borrowed(runner) as r:
         for (label, _), sc in zip(CASES, _scenarios(quick, r)):
             row = r.run([sc], keep_arrays=True)[0]
-            g = common.steady_impacts(r.record(sc))["gamma"]
+            st = common.steady_impacts(r.record(sc))
+            g = st["gamma"]
             c, dens = common.angle_density(g)
             panels.append({"label": label, "sin_theta": SIN_THETA, "centres": c, "density": dens,
                            "gamma": g, "n": int(len(g)), "regime": row["regime"],
@@ -59,7 +76,8 @@ def data(quick: bool = False, runner=None) -> dict:
                            "launch_dependent": row["regime"] == "C",
                            "fraction_positive": float(np.mean(g > 0)) if len(g) else math.nan,
                            "peaks": common.find_angle_peaks(g, sc.gamma_max), "gamma_max": sc.gamma_max,
-                           "mean_velocity": row["mean_velocity"]})
+                           "mean_velocity": row["mean_velocity"],
+                           "half_vs_whole": half_vs_whole(st)})
     gd = {p["label"]: np.degrees(p["gamma"]) for p in panels}
     dis = gd["(b) disordered ε_max = 0.2"]
     w = {k: float(wasserstein_distance(dis, v)) if len(v) and len(dis) else math.nan

@@ -44,6 +44,8 @@ CLAIMS = (11, 12, 16, 20, 22, 25, 26)
 PHI = 2.25
 E_NS = (0.4, 0.5, 0.6, 0.8)
 MUS = (0.1, 0.3, 0.5, 0.7, 1.0)
+#: The mu of the phase searches of claim 20 (the smallest, a middle and the largest of MUS).
+MUS_PHASE = (0.1, 0.5, 1.0)
 MARKERS_A = ("o", "s", "D", "^")
 MARKERS_B = ("o", "s", "D", "^", "*")  # the caption's: circle, square, diamond, triangle, star
 
@@ -68,7 +70,8 @@ def plan(quick: bool = False, runner=None):
 def phase_requests(quick: bool = False, runner=None):
     p = common.preset(quick)
     with common.borrowed(runner) as r:
-        return [(r.scenario(e_n=e, line_balls=p.phase_line_balls), (PHI,)) for e in E_NS]
+        return ([(r.scenario(e_n=e, line_balls=p.phase_line_balls), (PHI,)) for e in E_NS]
+                + [(r.scenario(mu=m, line_balls=p.phase_line_balls), (PHI,)) for m in MUS_PHASE])
 
 
 def common_B(curves: dict) -> np.ndarray:
@@ -99,7 +102,10 @@ def data(quick: bool = False, runner=None) -> dict:
         grid = fig02.grid(quick)
         ca = {e: common.velocity_curve(r, base, grid, p.launches) for e, base in a.items()}
         cb = {m: common.velocity_curve(r, base, grid, p.launches) for m, base in b.items()}
-        res = r.phase(phase_requests(quick, r), p)
+        res_all = r.phase(phase_requests(quick, r), p)
+    res, res_mu = res_all[:len(E_NS)], res_all[len(E_NS):]
+    mu_search = {k: np.array([getattr(x[0], k) for x in res_mu])
+                 for k in ("sin_theta_AB", "sin_theta_AB_err", "sin_theta_BC", "sin_theta_BC_err")}
     ab = np.array([x[0].sin_theta_AB for x in res])
     bc = np.array([x[0].sin_theta_BC for x in res])
     ab_err = np.array([x[0].sin_theta_AB_err for x in res])
@@ -127,7 +133,11 @@ def data(quick: bool = False, runner=None) -> dict:
             "omega_ratio": np.array(ratios), "geometric_ratio": gm / math.sin(gm),
             "tangential_shares": np.array(shares), "slip_ratios": np.array(slips),
             "gamma_max": gm, "sin_gamma_max": math.sin(gm),
-            "mu_AB_grid": mu_ab, "mu_BC_grid": mu_bc, "grid_step": step}
+            "mu_AB_grid": mu_ab, "mu_BC_grid": mu_bc, "grid_step": step,
+            "mus_phase": list(MUS_PHASE), "mu_search": mu_search,
+            "resolution": p.phase_resolution,
+            "omega_effect": spread_numbers({m: dict(c, v=c["omega_R"]) for m, c in cb.items()},
+                                           MUS)}
 
 
 def plot(data: dict, ax=None, panel: str = "a"):
