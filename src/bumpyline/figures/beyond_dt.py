@@ -65,29 +65,37 @@ def data(quick: bool = False, runner=None) -> dict:
     v = {k: (math.nan if row["mean_vx"] is None else row["mean_vx"])
          for k, row in zip(keys, rows)}
     regime = {k: row["regime"] for k, row in zip(keys, rows)}
+    steady = {k: bool(row["steady"]) and row["regime"] == "B" for k, row in zip(keys, rows)}
     n = np.array(p.dt_divisors)
     curves = {(i, s, l): np.array([v[(i, s, l, x)] for x in n])
               for i in INTEGRATORS for s in (SIN_B, SIN_C) for l in p.launches}
     regimes = {(i, s, l): [regime[(i, s, l, x)] for x in n]
                for i in INTEGRATORS for s in (SIN_B, SIN_C) for l in p.launches}
     finest = n.argmax()
-    # inside B: largest relative deviation from the finest dt, per integrator, over launches
+    # inside B, the launches settled in B at every dt: a fast launch still braking at the end
+    # of its line (summary not steady) has a v̄ that measures its braking, not the dt
+    settled_B = {i: [l for l in p.launches if all(steady[(i, SIN_B, l, x)] for x in n)]
+                 for i in INTEGRATORS}
+    # inside B: largest relative deviation from the finest dt, per integrator, over the
+    # settled launches
     dev_B = {i: float(np.nanmax([np.nanmax(np.abs(curves[(i, SIN_B, l)] /
                                                    curves[(i, SIN_B, l)][finest] - 1))
-                                 for l in p.launches])) for i in INTEGRATORS}
+                                 for l in settled_B[i]])) if settled_B[i] else math.nan
+             for i in INTEGRATORS}
     # spread over dt (per launch), and over launches at the finest dt, above BC
     span_C = {i: float(np.nanmedian([common.rel_spread(curves[(i, SIN_C, l)]) for l in p.launches]))
               for i in INTEGRATORS}
     launch_C = {i: common.rel_spread([curves[(i, SIN_C, l)][finest] for l in p.launches])
                 for i in INTEGRATORS}
-    launch_B = {i: common.rel_spread([curves[(i, SIN_B, l)][finest] for l in p.launches])
+    launch_B = {i: common.rel_spread([curves[(i, SIN_B, l)][finest] for l in settled_B[i]])
                 for i in INTEGRATORS}
-    vg = np.nanmean([curves[("gear", SIN_B, l)][finest] for l in p.launches])
-    vh = np.nanmean([curves[("hybrid", SIN_B, l)][finest] for l in p.launches])
+    both = [l for l in settled_B["gear"] if l in settled_B["hybrid"]]
+    vg = np.nanmean([curves[("gear", SIN_B, l)][finest] for l in both]) if both else math.nan
+    vh = np.nanmean([curves[("hybrid", SIN_B, l)][finest] for l in both]) if both else math.nan
     return {"figure": "beyond_dt", "quick": quick, "phi": PHI, "sin_B": SIN_B, "sin_C": SIN_C,
             "divisors": n, "collision_time": tc, "launches": list(p.launches),
             "curves": curves, "regimes": regimes, "dev_B": dev_B, "span_C": span_C,
-            "launch_spread_C": launch_C, "launch_spread_B": launch_B,
+            "launch_spread_C": launch_C, "launch_spread_B": launch_B, "settled_B": settled_B,
             "hybrid_vs_gear": float(vh / vg - 1.0)}
 
 
@@ -131,11 +139,17 @@ def make(outdir, quick: bool = False, *, runner=None, data=None):
 
 
 def measured(data: dict) -> list[str]:
+    sb = data.get("settled_B", {})
+    left = sorted({lv for lv in data["launches"] for i in INTEGRATORS
+                   if sb and lv not in sb.get(i, [])})
     return [
         f"Inside B (sin theta = {data['sin_B']:g}): v̄ within {100 * data['dev_B']['gear']:.2f} % "
         f"(Gear) and {100 * data['dev_B']['hybrid']:.2f} % (hybrid) of its value at dt = t_c/"
         f"{int(max(data['divisors']))} over dt = t_c/{int(min(data['divisors']))} ... t_c/"
-        f"{int(max(data['divisors']))}; launches agree to {100 * data['launch_spread_B']['gear']:.2f} %.",
+        f"{int(max(data['divisors']))}; launches agree to {100 * data['launch_spread_B']['gear']:.2f} %"
+        + (f" (the launches settled in B at every dt; left out: vx0 = "
+           + ", ".join(f"{lv:g}" for lv in left) + " m/s, still braking at the end of its "
+           "line, so its v̄ measures the braking, not dt)." if left else "."),
         f"Hybrid against Gear at the finest dt, inside B: {100 * data['hybrid_vs_gear']:+.2f} %.",
         f"Above theta_BC (sin theta = {data['sin_C']:g}): v̄ varies over dt by a median "
         f"{100 * data['span_C']['gear']:.1f} % per launch (Gear; hybrid "

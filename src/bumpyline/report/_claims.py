@@ -75,6 +75,29 @@ CLAIMS = {
 }
 
 
+#: Which of the project's two angles (docs/sweeps.md, "Criteria") each claim that speaks of
+#: theta_BC uses: theta_BC, the flying plateau (`bumpyline.phase.PlateauOnset`), or theta_2,
+#: the onset of launch dependence (`bumpyline.phase.Coexistence`).  The paper has one angle.
+THETA_BC_USE = {
+    1: "theta_BC: region B on the grid ends at the plateau.",
+    3: "theta_BC: the jump of v̄ is looked for at the plateau's onset.",
+    5: "theta_BC of the three lines' phase searches.",
+    8: "neither: the regime of each run of Fig. 7.",
+    17: "theta_BC: every grid point below the plateau, so launches between theta_2 and "
+        "theta_BC are tested too (the paper's 'below theta_BC' would stop at theta_2).",
+    18: "theta_BC: sigma/v̄ within 0.03 below and above the plateau's onset.",
+    19: "theta_BC: the plateau v̄ above it.",
+    22: "theta_BC of the phase searches over e_n.",
+    23: "theta_BC of the phase searches of epsilon = 0 and 0.2.",
+    24: "theta_BC: the first plateau inclination of the grid above it.",
+    20: "theta_BC (and theta_AB) of the phase searches over mu.",
+    28: "theta_AB and theta_BC of the phase search at Phi = 2.5 (reported beside).",
+    29: "neither: the paper's own inclinations of Fig. 7b-d.",
+    34: "theta_BC - theta_AB of the phase searches (the width of region B).",
+    35: "theta_BC: the grid points above the plateau's onset.",
+}
+
+
 def _arr(x) -> np.ndarray:
     return np.asarray(x, dtype=float).ravel()
 
@@ -783,17 +806,38 @@ def figure_checks(key: str, data: dict, datas: Mapping[str, dict] | None = None)
     out = []
     datas = datas or {}
     if key == "7" and data:
+        # the region of the phase diagram (the phase search's theta_AB and theta_BC at the
+        # figure's Phi), not the regime of the run plotted: a run above theta_BC can settle
+        # (regime B) and still lie in region C
         expect = (("the middle of region B", "B"), ("a little below theta_BC", "B"),
                   ("as close as possible to theta_BC", None), ("a little above theta_BC", "C"))
-        for pn, (where, want), lab in zip(data["panels"], expect, "abcd"):
-            ours = "C" if (pn["plateau"] or pn["regime"] == "C") else "B" if pn["moving"] else "A"
-            text = {"C": "above our theta_BC (plateau or C)", "B": "in region B",
-                    "A": "in region A"}[ours]
-            tag = "Agrees" if want is None or ours == want else "Differs"
-            out.append(f"{tag}: ({lab}) sin theta = {pn['sin_theta']:g}, which the paper places "
-                       f"{where}, is {text} in our runs (the run plotted: regime "
-                       f"{pn['regime']}).")
+        ab = bc = math.nan
         d4 = datas.get("4")
+        if d4:
+            t = d4["tables"].get("ε = 0")
+            phis = list(np.asarray(t["phi"], float))
+            if float(data["phi"]) in phis:
+                i = phis.index(float(data["phi"]))
+                ab, bc = float(t["sin_theta_AB"][i]), float(t["sin_theta_BC"][i])
+        for pn, (where, want), lab in zip(data["panels"], expect, "abcd"):
+            s = float(pn["sin_theta"])
+            if math.isfinite(ab) and math.isfinite(bc):
+                ours = "A" if s < ab else "B" if s < bc else "C"
+                text = {"C": f"above our theta_BC (sin theta_BC = {bc:.4f}: region C of our "
+                             "phase diagram)",
+                        "B": f"between our theta_AB and theta_BC ({ab:.4f}-{bc:.4f}: region B)",
+                        "A": f"below our theta_AB ({ab:.4f}: region A)"}[ours]
+            else:
+                ours = "C" if (pn["plateau"] or pn["regime"] == "C") else "B" if pn["moving"] \
+                    else "A"
+                text = {"C": "on the plateau of the grid (region C)", "B": "in region B of the "
+                        "grid", "A": "in region A of the grid"}[ours]
+            tag = "Agrees" if want is None or ours == want else "Differs"
+            run = {"B": "settles (regime B: it does not accelerate)",
+                   "C": "runs away (regime C)", "A": "stops (regime A)"}.get(
+                pn["regime"], f"regime {pn['regime']}")
+            out.append(f"{tag}: ({lab}) sin theta = {s:g}, which the paper places {where}, is "
+                       f"{text}; the run plotted {run}.")
         if d4:
             t = d4["tables"].get("ε = 0")
             phis = list(np.asarray(t["phi"], float))

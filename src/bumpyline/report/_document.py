@@ -189,6 +189,66 @@ def _beyond_coexisting(doc, basins: Mapping[str, Any] | None,
               "reach a steady state.")
 
 
+def _theta_bc_definitions(doc, figures: Mapping[str, Mapping[str, Any]]) -> None:
+    """The section on the two definitions of theta_BC: the paper's one angle against the
+    project's theta_2 and theta_BC, each number from the phase searches and Fig. 2's curves."""
+    d4 = (figures.get("4") or {}).get("data")
+    if not d4:
+        return
+    from ._claims import THETA_BC_USE
+
+    t0 = d4["tables"].get("ε = 0")
+    d2 = (figures.get("2") or {}).get("data") or {}
+    doc.h(2, "Two angles where the paper has one: theta_2 and theta_BC", "theta-bc")
+    doc.p("The paper defines a single theta_BC: \"At the inclination angle where the velocity "
+          "suddenly shoots up, the behaviour changes qualitatively. The fluctuations of v_x "
+          "increase significantly, and the behaviour of the ball now depends on the initial "
+          "velocity\" (sec. III.A). It is at once the jump of v̄ and the onset of launch "
+          "dependence. Our phase searches find these to be two angles: theta_2, where some "
+          "launch first ends in another state than the slow ones (launch dependence), and "
+          "theta_BC, where the settled launches first fly over whole line balls regularly (the "
+          "flying plateau, where v̄ jumps and stays roughly constant). This is a finding: "
+          "where they differ, the paper's one angle is two.")
+    rows, gaps = [], []
+    jumps = d2.get("jumps", {})
+    for i, phi in enumerate(t0["phi"]):
+        bc, e_bc = float(t0["sin_theta_BC"][i]), float(t0["sin_theta_BC_err"][i])
+        co = bool(t0["coexistence"][i])
+        t2 = float(t0["sin_theta_2"][i]) if co else bc
+        e2 = float(t0["sin_theta_2_err"][i]) if co else e_bc
+        apart = co and math.isfinite(t2) and math.isfinite(bc) and bc - t2 > e2 + e_bc
+        if apart:
+            gaps.append((float(phi), t2, bc))
+        jw = jumps.get(float(phi), {}).get("where") if jumps else None
+        jw = np.asarray(jw, float) if jw is not None else np.empty(0)
+        jw = jw[np.isfinite(jw)]
+        jtxt = "—"
+        if len(jw) and math.isfinite(bc) and math.isfinite(t2):
+            m = float(np.median(jw))
+            jtxt = f"{m:.4f} (nearer {'theta_BC' if abs(m - bc) <= abs(m - t2) else 'theta_2'})"
+        rows.append([f"{phi:g}", f"{t2:.4f} ± {e2:.4f}" if co else "= theta_BC",
+                     f"{bc:.4f} ± {e_bc:.4f}",
+                     "yes" if apart else "no (within the brackets)", jtxt])
+    doc.table(["Phi", "sin theta_2 (launch dependence)", "sin theta_BC (flying plateau)",
+               "apart beyond the brackets", "largest rise of v̄ (median over the launches)"],
+              rows)
+    if gaps:
+        doc.p("theta_2 lies below theta_BC beyond both brackets at " + ", ".join(
+            f"Phi = {p:g} ({a:.3f} against {b:.3f}, {b / a:.2f} x)" for p, a, b in gaps)
+            + ". Between the two, region B's v̄ still rises without a jump, but a fast "
+              "launch can end in another state than a slow one.")
+    else:
+        doc.p("theta_2 and theta_BC coincide within the brackets at every Phi searched.")
+    doc.p("Fig. 4 shows both: theta_BC as open markers, the band from theta_2 up to theta_BC "
+          "as a shaded bar at each Phi where some launch ends in another state.")
+    f4 = figures.get("4") or {}
+    for path in f4.get("files", []):
+        if str(path).endswith(".png"):
+            doc.img(path, "fig04 (theta_AB, theta_BC and the band from theta_2 to theta_BC)")
+    doc.p("Which angle each claim uses:")
+    doc.ul([f"Claim {n}: {use}" for n, use in THETA_BC_USE.items()])
+
+
 def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Sequence[Verdict],
                  meta: Mapping[str, Any]) -> dict[str, Path]:
     """Write OUTDIR/report.md, report.html and claims.json.
@@ -274,9 +334,15 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
                           else "= theta_BC (no launch ends in another state below it)")])
         doc.table(["Phi", "sin theta_AB", "sin theta_BC", "sin theta_2"], rows)
 
+    _theta_bc_definitions(doc, figures)
+
     doc.h(2, "The claims", "claims")
-    doc.table(["#", "claim (paper)", "figure", "measured", "verdict"],
-              [[v.number, v.claim, v.figure, v.measured, v.verdict] for v in verdicts])
+    doc.p("Each criterion below was written into `bumpyline.report` (the claim's function) "
+          "before the runs it judges were computed, quotes the paper's words it tests, and can "
+          "fail: tests/test_report.py gives each one made-up data that contradict the claim.")
+    doc.table(["#", "claim (paper)", "figure", "measured", "criterion", "verdict"],
+              [[v.number, v.claim, v.figure, v.measured, v.criterion, v.verdict]
+               for v in verdicts])
     dis = [v for v in verdicts if v.verdict in (PARTLY, DISAGREES) and v.note]
     doc.h(2, "Where we disagree", "disagree")
     items = [f"Claim {v.number} ({v.verdict}): {v.note}" for v in dis]
