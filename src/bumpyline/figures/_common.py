@@ -414,7 +414,7 @@ def in_B(curve: dict) -> np.ndarray:
 
 def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
                y: str = "v", errors: bool = True, scale: float = 1.0, ls: str = "-",
-               above: bool = True, top: float | None = None):
+               above: bool = True, top: float | None = None, row: int = 0):
     """v̄ against sin theta, one marker per launch.
 
     Every launch that ends settled in B is a small marker at its own v̄ (filled in region B,
@@ -422,16 +422,19 @@ def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
     another state than the slowest one (coexistence) is an open diamond; the line joins the
     mean over the launches in the slow state in region B (error bars: spread over windows and
     launches when `errors`).  A launch in regime C has no v̄ and is never averaged: it is a caret at `top`
-    (the top edge of the axes, in data units; None: not drawn).  `y` = "omega_R" draws the
-    rolling speed instead (region B only)."""
+    (the top edge of the axes, in data units; None: not drawn), the curve number `row` a
+    little lower, so that the carets of several curves do not hide each other.  `y` =
+    "omega_R" draws the rolling speed instead (region B only).  The legend entry shows the
+    curve's marker and line."""
     s = curve["sin_theta"]
     b = in_B(curve)
     vals = curve[y] * scale
     err = curve["v_err"] * scale if errors else None
     line = ax.errorbar(s[b], vals[b], yerr=None if err is None else err[b], marker="none",
-                       ls=ls, lw=1, capsize=2, color=color, label=label)
+                       ls=ls, lw=1, capsize=2, color=color)
     c = line[0].get_color()
-    ax.plot([], [], marker=marker, ls="none", color=c)  # keeps the marker cycle in step
+    # the legend's entry: the marker on the line (the errorbar's own handle has no marker)
+    ax.plot([], [], marker=marker, ls=ls, lw=1, ms=4, color=c, label=label)
     per = curve["mean_velocity" if y == "v" else "mean_omega_R"] * scale
     settled = (curve["regime"] == "B") & curve["steady"] & np.isfinite(per)
     region = np.repeat(curve["region"][:, None], per.shape[1], axis=1)
@@ -447,8 +450,8 @@ def plot_curve(ax, curve: dict, *, label: str, marker: str = "o", color=None,
                 color=c, alpha=0.9)
         if top is not None:
             run = (curve["regime"] == "C") & (region != "A")
-            ax.plot(ss[run], np.full(int(run.sum()), top), marker="^", ls="none", ms=4,
-                    color=c, clip_on=False, alpha=0.8)
+            ax.plot(ss[run], np.full(int(run.sum()), top * (1.0 - 0.035 * row)), marker="^",
+                    ls="none", ms=4, color=c, clip_on=False, alpha=0.8)
     return c
 
 

@@ -352,7 +352,7 @@ def plot(data: dict, ax=None):
     top = common.curve_top([data["curves"][phi] for phi in data["phis"]])
     for k, phi in enumerate(data["phis"]):
         c = common.plot_curve(ax, data["curves"][phi], label=rf"$\Phi$ = {phi:g}",
-                              marker=common.MARKERS[k], top=top)
+                              marker=common.MARKERS[k], top=top, row=k)
         b = data["boundaries"].get(phi)
         if b and math.isfinite(b["sin_theta_BC"]):
             ax.plot([b["sin_theta_BC"]], [0.0], marker="|", ms=10, mew=1.5, color=c,

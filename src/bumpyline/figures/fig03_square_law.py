@@ -164,8 +164,8 @@ def plot_velocity_b(data: dict, ax=None):
     """v̄ itself against sin theta for the spacings of panel (b) (an extra view)."""
     fig, ax = common.new_axes(ax)
     top = common.curve_top([data["curves_b"][k] for k, _ in SPACINGS])
-    for (k, _), m in zip(SPACINGS, MARKERS_B):
-        common.plot_curve(ax, data["curves_b"][k], label=k, marker=m, top=top)
+    for row, ((k, _), m) in enumerate(zip(SPACINGS, MARKERS_B)):
+        common.plot_curve(ax, data["curves_b"][k], label=k, marker=m, top=top, row=row)
     ax.set_ylim(0.0, top)
     ax.set_xlabel(r"sin $\theta$")
     ax.set_ylabel(r"$\bar v$ (m/s)")

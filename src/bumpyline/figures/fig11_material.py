@@ -151,7 +151,7 @@ def plot(data: dict, ax=None, panel: str = "a"):
         top = common.curve_top([data["curves_a"][e] for e in data["e_ns"]])
         for k, e in enumerate(data["e_ns"]):
             col = common.plot_curve(ax, data["curves_a"][e], label=f"$e_n$ = {e:g}",
-                                    marker=MARKERS_A[k], top=top)
+                                    marker=MARKERS_A[k], top=top, row=k)
             for s, m in ((data["sin_AB"][k], "|"), (data["sin_BC"][k], "|")):
                 if math.isfinite(s):
                     ax.plot([s], [0.0], marker=m, ms=10, mew=1.5, color=col, clip_on=False)

@@ -98,6 +98,60 @@ THETA_BC_USE = {
 }
 
 
+#: Where a claim does not agree, what the disagreement is: a finding about the paper (our
+#: converged measurement says otherwise) or a limit of our measurement (a resolution, a line
+#: length or a sample that the quick form does not push far enough), and why.
+PAPER_FINDING, MEASUREMENT_LIMIT = "a finding about the paper", "a limit of our measurement"
+DISAGREEMENT_KIND = {
+    1: (PAPER_FINDING, "the settling is counted ball by ball on runs long enough to settle"),
+    2: (PAPER_FINDING, "the fits' errors are counted"),
+    3: (PAPER_FINDING, "the rise is measured on every launch's own curve, at the grid step "
+        "the claim's resolution allows"),
+    4: (PAPER_FINDING, "v̄ converges in dt and line length (docs/model.md)"),
+    5: (MEASUREMENT_LIMIT, "the spaced lines are searched at three Phi in the quick form, to "
+        "the search's resolution"),
+    6: (PAPER_FINDING, "the flights are the engine's exact free flights"),
+    7: (PAPER_FINDING, "every impact of a long steady run"),
+    8: (PAPER_FINDING, "every impact of a long steady run"),
+    9: (PAPER_FINDING, "the peaks are found on long steady runs"),
+    10: (PAPER_FINDING, "the shuffled pairs give the chance level"),
+    11: (PAPER_FINDING, "v̄ converges in dt and line length"),
+    12: (PAPER_FINDING, "the slip is measured in every contact"),
+    13: (PAPER_FINDING, "the model is the paper's, evaluated exactly"),
+    14: (PAPER_FINDING, "the excess is counted beyond the search's bracket, where the bracket "
+         "is a small share of theta_AB"),
+    15: (PAPER_FINDING, "three radii a factor 10 apart"),
+    16: (PAPER_FINDING, "the dissipation is summed force by force"),
+    17: (MEASUREMENT_LIMIT, "the quick form's lines (120 balls) are short for the braking of "
+         "the fastest launches"),
+    18: (PAPER_FINDING, "sigma/v̄ of each launch's own curve"),
+    19: (MEASUREMENT_LIMIT, "the plateau is sampled at the few grid points above theta_BC "
+         "where a launch settles"),
+    20: (MEASUREMENT_LIMIT, "the spans are compared with the searches' brackets"),
+    21: (PAPER_FINDING, "the fit's residual on converged v̄"),
+    22: (PAPER_FINDING, "theta_BC from the phase searches over e_n"),
+    23: (MEASUREMENT_LIMIT, "the spaced lines are searched at three Phi in the quick form"),
+    24: (PAPER_FINDING, "every line ball of a settled run on the plateau"),
+    25: (PAPER_FINDING, "v̄ converges in dt and line length"),
+    26: (PAPER_FINDING, "theta_AB from the phase searches over e_n"),
+    27: (PAPER_FINDING, "every impact of a long steady run"),
+    28: (PAPER_FINDING, "the paper's own inclination; where it falls in our phase diagram is "
+         "said beside"),
+    29: (PAPER_FINDING, "the paper's own inclinations, on long runs"),
+    30: (PAPER_FINDING, "every impact near gamma_max of a long steady run"),
+    31: (PAPER_FINDING, "every flight of a long steady run"),
+    32: (PAPER_FINDING, "long steady runs on each line"),
+    33: (PAPER_FINDING, "omega-bar R on converged runs"),
+    34: (MEASUREMENT_LIMIT, "region B's width of the spaced lines at three Phi in the quick "
+         "form"),
+    35: (MEASUREMENT_LIMIT, "three launch velocities per inclination in the quick form"),
+    36: (PAPER_FINDING, "the searches' brackets are taken off"),
+    37: (PAPER_FINDING, "every contact of a long steady run"),
+    38: (PAPER_FINDING, "arithmetic on the paper's own parameters"),
+    39: (MEASUREMENT_LIMIT, "the two halves of one line stand for two lengths"),
+}
+
+
 def _arr(x) -> np.ndarray:
     return np.asarray(x, dtype=float).ravel()
 

@@ -345,23 +345,24 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
                for v in verdicts])
     dis = [v for v in verdicts if v.verdict in (PARTLY, DISAGREES) and v.note]
     doc.h(2, "Where we disagree", "disagree")
-    items = [f"Claim {v.number} ({v.verdict}): {v.note}" for v in dis]
-    kn = (figures.get("kn") or {}).get("data")
-    if kn:
-        tc = kn["collision_time"]
-        items.append(
-            "Collision time (paper, sec. II): the paper says k_n = 2e6 N/m gives t_c of the order "
-            "of 1e-5 s; with its own masses t_c = " + ", ".join(
-                f"{1e6 * t:.0f} µs (Phi = {phi:g})" for phi, t in tc.items())
-            + f", {min(tc.values()) / 1e-5:.0f}-{max(tc.values()) / 1e-5:.0f} times longer. See "
-              "the k_n study below for what that does to v̄.")
+    from ._claims import DISAGREEMENT_KIND, PAPER_FINDING
+
+    doc.p("Each disagreement says what it is: a finding about the paper (our measurement, "
+          "converged where it matters, says otherwise) or a limit of our measurement (what "
+          "the quick form does not resolve), and why.")
+    items = []
+    for v in dis:
+        kind, why = DISAGREEMENT_KIND.get(v.number, ("unclassified", ""))
+        items.append(f"Claim {v.number} ({v.verdict}; **{kind}**" + (f": {why}" if why else "")
+                     + f"): {v.note}")
     datas = {k: f.get("data") for k, f in figures.items()}
     for key in ("7", "9", "10"):
         d = datas.get(key)
         if d:
             for line in figure_checks(key, d, datas):
                 if line.startswith("Differs"):
-                    items.append(f"Fig. {key}: {line[len('Differs: '):]}")
+                    items.append(f"Fig. {key} (**{PAPER_FINDING}**: the paper's inclinations "
+                                 f"against our phase diagram): {line[len('Differs: '):]}")
     doc.ul(items or ["No disagreement found."])
 
     doc.h(2, "The figures", "figures")
