@@ -4,7 +4,13 @@ docs/sweeps.md ("Criteria") at 200, 1000 and 3000 line balls, Phi = 2.0, 2.25 an
 200-ball lines with theta_BC placed on 1000-ball lines (`PhaseSettings.bc_line_balls`).
 
     python benchmarks/phase_line_length.py --store runs.sqlite [--out results/phase_line_length.txt]
-        [--launches 0.1 0.3 1.0] [--workers N]
+        [--launches 0.1 0.3 1.0] [--workers N] [--epsilon-max 0.2] [--phis 2.25]
+        [--lines 200:200 1000:1000]
+
+``--epsilon-max`` runs the same study on the disordered line (spacings uniform in
+[0, epsilon_max], the paper's Figs. 3b, 4 and 10; the line is drawn from the scenario's seed,
+so every length shares its first line balls); ``--phis`` and ``--lines`` (scan:placement line
+balls) choose a subset.
 
 The default launches are the report's (0.1, 0.3, 1 m/s: figures._common.QUICK), so the study
 tests the boundaries the report quotes; theta_2 is searched with them (it depends on the line
@@ -48,14 +54,22 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--resolution", type=float, default=0.002)
     ap.add_argument("--launches", type=float, nargs="+", default=list(LAUNCHES))
+    ap.add_argument("--epsilon-max", type=float, default=0.0,
+                    help="the disordered line's epsilon_max (0: the regular line, epsilon = 0)")
+    ap.add_argument("--phis", type=float, nargs="+", default=list(PHIS))
+    ap.add_argument("--lines", nargs="+", default=[f"{a}:{b}" for a, b in LINES],
+                    help="scan:placement line balls, e.g. 200:1000")
     args = ap.parse_args(argv)
     launches = tuple(args.launches)
+    lines_nb = [tuple(int(x) for x in t.split(":")) for t in args.lines]
+    phis = tuple(args.phis)
+    geometry = {"epsilon_max": args.epsilon_max} if args.epsilon_max > 0 else {}
     settings = [PhaseSettings(launch_velocities=launches, resolution=args.resolution,
                               step=0.01, bc=PlateauOnset(), coexist=Coexistence(),
                               bc_line_balls=nb)
-                for _, nb in LINES for _ in PHIS]
-    bases = [Scenario(phi=phi, line_balls=n, integrator="hybrid") for n, _ in LINES
-             for phi in PHIS]
+                for _, nb in lines_nb for _ in phis]
+    bases = [Scenario(phi=phi, line_balls=n, integrator="hybrid", **geometry)
+             for n, _ in lines_nb for phi in phis]
     load = os.getloadavg()[0]
     t0, c0 = time.perf_counter(), os.times()
     res = phase_search(bases, settings, store=args.store, workers=args.workers, progress=False)
@@ -66,7 +80,9 @@ def main(argv=None) -> int:
     lines = [f"# {cmd}",
              f"# model version {MODEL_VERSION}, analysis version {ANALYSIS_VERSION}; launches "
              f"{launches} m/s; step 0.01, resolution {args.resolution:g}; hybrid integrator; "
-             f"PlateauOnset(rate={PlateauOnset().rate:g}), Coexistence(tol=0.05)",
+             f"PlateauOnset(rate={PlateauOnset().rate:g}), Coexistence(tol=0.05); "
+             + (f"disordered line, epsilon_max = {args.epsilon_max:g}" if geometry
+                else "regular line, epsilon = 0"),
              f"# {wall:.0f} s wall, {cpu[0]:.0f} s user + {cpu[1]:.0f} s sys in this process "
              f"and its finished children (pool workers are not counted); load average "
              f"{load:.2f} at the start (shared 2-core machine)",

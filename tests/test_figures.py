@@ -326,3 +326,23 @@ def test_a_launch_in_another_state_is_not_averaged():
     other = C.other_state([0.38, np.nan, 0.15], [True, False, True], [1.0, 0.1, 0.3])
     assert other.tolist() == [True, False, False]
 
+
+
+def test_plot_curve_legend_shows_the_marker_and_carets_do_not_overlap():
+    plt = C.pyplot()
+    n = 4
+    curve = {"sin_theta": np.arange(n) * 0.01 + 0.02, "region": np.array(["A", "B", "B", "C"]),
+             "v": np.array([np.nan, 0.1, 0.12, np.nan]), "v_err": np.full(n, 0.01),
+             "regime": np.array([["A"], ["B"], ["B"], ["C"]]), "steady": np.ones((n, 1), bool),
+             "mean_velocity": np.array([[np.nan], [0.1], [0.12], [np.nan]]),
+             "mean_omega_R": np.zeros((n, 1))}
+    fig, ax = plt.subplots()
+    C.plot_curve(ax, curve, label="one", marker="s", top=0.2, row=0)
+    C.plot_curve(ax, curve, label="two", marker="^", top=0.2, row=1)
+    handles, labels = ax.get_legend_handles_labels()
+    assert labels == ["one", "two"]
+    assert [h.get_marker() for h in handles] == ["s", "^"]
+    carets = [ln.get_ydata()[0] for ln in ax.lines
+              if ln.get_marker() == "^" and len(ln.get_ydata()) == 1]
+    assert len(set(np.round(carets, 6))) == 2     # each curve's runaway at its own height
+    plt.close(fig)
