@@ -361,9 +361,11 @@ def plot(data: dict, ax=None):
     ax.set_xlabel(r"sin $\theta$")
     ax.set_ylabel(r"$\bar v$ (m/s)")
     ax.set_title(r"Fig. 2: $\bar v$ against inclination, $\epsilon$ = 0", fontsize="medium")
-    ax.legend(fontsize="small", loc="upper left", title="one marker per launch; open: above "
-              "θ_BC (ticks)\n◇: settled in another state (not averaged)\n^ at the top: a "
-              "launch in regime C (no v̄)", title_fontsize="x-small")
+    # upper right, below the runaway carets: the data of every Phi rise from the left
+    ax.legend(fontsize="x-small", loc="upper right", bbox_to_anchor=(1.0, 0.9),
+              title="one marker per launch; open: above\nθ_BC (ticks); ◇: settled in another"
+              "\nstate (not averaged); ^ at the top:\na launch in regime C (no v̄)",
+              title_fontsize="xx-small")
     return common.finish(fig, ax)
 
 

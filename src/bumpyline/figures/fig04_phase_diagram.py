@@ -163,24 +163,32 @@ def plot(data: dict, ax=None):
         for key, mfc, name in (("sin_theta_AB", c, "AB"), ("sin_theta_BC", "none", "BC")):
             s, e = t[key], t[key + "_err"]
             ax.errorbar(phi, deg(s), yerr=deg(s + e) - deg(s), ls=ls, marker="o", mfc=mfc,
-                        color=c, ms=4, capsize=2, label=f"θ_{name}, {label}")
+                        color=c, ms=4, capsize=2)
         band = t["coexistence"] & np.isfinite(t["sin_theta_2"])
         # the band from theta_2 to theta_BC at each Phi where it was found, as a bar beside
         # the point (not interpolated between Phi: it is measured only there)
         dx = 0.03 * (k - 1)
         for j in np.nonzero(band)[0]:
             ax.plot([phi[j] + dx] * 2, [deg(t["sin_theta_2"][j]), deg(t["sin_theta_BC"][j])],
-                    lw=6, alpha=0.3, color=c, solid_capstyle="butt",
-                    label=f"θ_2 to θ_BC, {label}" if j == np.nonzero(band)[0][0] else None)
+                    lw=6, alpha=0.3, color=c, solid_capstyle="butt")
     ax.set_xlabel(r"$\Phi = R/r$")
     ax.set_ylabel(r"$\theta$ (degrees)")
     ax.set_title(r"Fig. 4: phase diagram, $e_n$ = 0.7", fontsize="medium")
-    ax.legend(fontsize="x-small", ncol=2, loc="upper right",
-              title="A below θ_AB, B between, C above θ_BC; bars: coexistence",
-              title_fontsize="x-small")
+    # a compact legend: one entry per spacing (its colour and line style), then what the
+    # markers and bars mean, in grey; the nine artists' own entries filled 40 % of the axes
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=f"C{k}", ls=ls, label=label)
+               for k, (label, _, ls) in enumerate(CASES)]
+    handles += [Line2D([], [], color="0.3", marker="o", ls="none", ms=4, label="θ_AB"),
+                Line2D([], [], color="0.3", marker="o", mfc="none", ls="none", ms=4,
+                       label="θ_BC"),
+                Line2D([], [], color="0.3", lw=6, alpha=0.3, label="θ_2 to θ_BC")]
+    ax.legend(handles=handles, fontsize="x-small", ncol=2, loc="upper right",
+              title="A below θ_AB, B between, C above θ_BC", title_fontsize="x-small")
     ymax = max(float(np.nanmax(np.degrees(np.arcsin(data["tables"][lab]["sin_theta_BC"]))))
                for lab, _, _ in CASES if np.isfinite(data["tables"][lab]["sin_theta_BC"]).any())
-    ax.set_ylim(0, 1.6 * ymax)  # room for the legend above the data
+    ax.set_ylim(0, 1.25 * ymax)  # room for the legend above the data at large Phi
     return common.finish(fig, ax)
 
 

@@ -159,8 +159,9 @@ def plot(data: dict, ax=None, panel: str = "a"):
         ax.set_title(r"Fig. 11a: $\Phi$ = 2.25, $\epsilon$ = 0, varying $e_n$", fontsize="small")
         ax.set_ylabel(r"$\bar v$ (m/s)")
         ax.set_xlabel(r"sin $\theta$")
-        ax.legend(fontsize="x-small", loc="lower right",
-                  title="one marker per launch; ticks: θ_AB, θ_BC; ^: regime C",
+        # upper left: the curves rise from the lower left, the error bars grow to the right
+        ax.legend(fontsize="x-small", loc="upper left",
+                  title="one marker per launch\nticks: θ_AB, θ_BC; ^: regime C",
                   title_fontsize="xx-small")
         return common.finish(fig, ax)
     fig = None
