@@ -349,13 +349,48 @@ def test_write_report_embeds_figures_and_lists_disagreements(tmp_path):
     md = paths["md"].read_text()
     html = paths["html"].read_text()
     assert "Fig. 99: a test" in md and "![fig99" in md and "| 15 |" in md
-    assert "Claim 15 (disagrees)" in md          # plainly listed under "Where we disagree"
+    # plainly listed under "Where we disagree", with what the disagreement is
+    assert "Claim 15 (disagrees; **a finding about the paper**" in md
+    assert "| criterion |" in md                 # the criterion beside each verdict
     assert "data:image/png;base64," in html and "<table>" in html
     assert 'class="disagrees"' in html
     assert "<script" not in html and "http" not in html.split("<body>")[1]
     data = json.loads(paths["json"].read_text())
     assert data["claims"][14]["verdict"] == DISAGREES
     assert data["meta"]["wall_time"] == 75.0
+
+
+def test_every_claim_says_what_a_disagreement_would_be_and_quotes_the_paper():
+    from bumpyline.report._claims import DISAGREEMENT_KIND, MEASUREMENT_LIMIT, PAPER_FINDING
+
+    assert sorted(DISAGREEMENT_KIND) == sorted(R.CLAIMS)
+    assert {k for k, _ in DISAGREEMENT_KIND.values()} <= {PAPER_FINDING, MEASUREMENT_LIMIT}
+    changed = (3, 6, 9, 14, 17, 19, 20) + tuple(range(27, 40))
+    for n in changed:
+        doc = getattr(R, f"verdict_{n:02d}").__doc__
+        assert "paper" in doc.lower() and '"' in doc, n    # the paper's words, quoted
+
+
+def test_theta_bc_section_reports_both_angles(tmp_path):
+    t = {"phi": np.array([1.5, 2.5]), "sin_theta_AB": np.array([0.06, 0.02]),
+         "sin_theta_AB_err": np.array([0.001, 0.001]), "sin_theta_BC": np.array([0.16, 0.096]),
+         "sin_theta_BC_err": np.array([0.001, 0.001]), "sin_theta_2": np.array([0.104, nan]),
+         "sin_theta_2_err": np.array([0.001, nan]), "coexistence": np.array([True, False])}
+    mod = types.SimpleNamespace(TITLE="Fig. 4", CAPTION="", PAPER="", CLAIMS=(), measured=lambda d: [])
+    d4 = {"tables": {"ε = 0": t}, "launches": [0.1], "line_balls": 200, "resolution": 0.004}
+    figs = {"4": {"module": mod, "data": None, "files": []}}
+    figs["4"]["data"] = d4
+    md = R.write_report(tmp_path, {"4": {"module": mod, "data": None, "files": []}} | {},
+                        R.evaluate({}), {})["md"].read_text()
+    assert "Two angles" not in md                 # no phase searches, no section
+    from bumpyline.report._document import _theta_bc_definitions, _Doc
+
+    doc = _Doc()
+    _theta_bc_definitions(doc, figs)
+    text = doc.markdown()
+    assert "Two angles where the paper has one" in text
+    assert "Phi = 1.5 (0.104 against 0.160, 1.54 x)" in text
+    assert "Claim 17:" in text
 
 
 def test_verdict_to_dict_is_json_ready():
@@ -382,6 +417,10 @@ def test_28_break_off_below_gamma_max():
                         0.09).verdict == AGREES
     v = R.verdict_28(rng.uniform(-gm, gm, 3000), gm, 0.057, 0.05, 0.09)
     assert v.verdict == DISAGREES and "closer to theta_AB" in v.measured
+    # a break-off that (b), nearer theta_BC, shows as well is not the paper's near-AB one
+    early = rng.uniform(-gm, gm - math.radians(4), 3000)
+    assert R.verdict_28(rng.uniform(-gm, gm - math.radians(2), 3000), gm, 0.057, 0.05, 0.09,
+                        early).verdict == PARTLY
 
 
 def test_29_broadening_and_side_peak():

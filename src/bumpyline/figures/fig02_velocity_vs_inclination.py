@@ -199,16 +199,18 @@ def braked_within_half(windows, v_ref: float, line_length: float,
     return bool(len(near)) and float(w["x"][near[0]] - w["x"][0]) < 0.5 * line_length
 
 
-def launch_independence(curve: dict, runner=None, base=None) -> dict:
+def launch_independence(curve: dict, runner=None, base=None, sin_2: float = math.inf) -> dict:
     """Below theta_BC (region B on the grid): the relative spread (max - min) / mean of the
     settled v̄ over the launches, at each inclination with at least two settled launches, and
     how many of those inclinations include a fast launch (faster than 3 x v̄) that settled.
 
     With `runner` and `base`, a launch faster than the slowest settled launch's v̄ (by more
     than `BRAKED_TOL`) counts as settled only if it braked in the first half of its line
-    (`braked_within_half`); the others are counted in ``still_braking`` and left out."""
+    (`braked_within_half`); the others are counted in ``still_braking`` and left out.
+    ``above_2`` says, per spread, whether its inclination lies at or above `sin_2` (theta_2:
+    where the phase search finds some launch ending in another state)."""
     b = common.in_B(curve)
-    spreads, fast, braking = [], 0, 0
+    spreads, fast, braking, above = [], 0, 0, []
     launches = curve["launches"]
     for i in np.nonzero(b)[0]:
         ok = (curve["regime"][i] == "B") & curve["steady"][i] & np.isfinite(
@@ -230,8 +232,10 @@ def launch_independence(curve: dict, runner=None, base=None) -> dict:
         if ok.sum() >= 2:
             v = curve["mean_velocity"][i][ok]
             spreads.append(float((v.max() - v.min()) / v.mean()))
+            above.append(bool(curve["sin_theta"][i] >= sin_2))
             fast += int(np.any(launches[ok] > 3 * v.mean()))
-    return {"spreads": np.array(spreads), "with_fast": fast, "still_braking": braking}
+    return {"spreads": np.array(spreads), "with_fast": fast, "still_braking": braking,
+            "above_2": np.array(above, bool)}
 
 
 #: An excursion of intermittent braking: a batch of INTERMITTENT_BATCH line balls whose mean
@@ -300,7 +304,8 @@ def data(quick: bool = False, runner=None) -> dict:
             err = b.sin_theta_BC_err if b is not None else 0.0
             jumps[phi] = jump_metrics(cur, sbc, err if math.isfinite(err) else 0.0,
                                       at_window=p.sin_step)
-            indep[phi] = launch_independence(cur, r, base)
+            s2 = b.sin_theta_2 if b is not None and b.coexistence else math.inf
+            indep[phi] = launch_independence(cur, r, base, s2 if math.isfinite(s2) else math.inf)
             inter[phi] = intermittency(r, base, cur, sbc)
             ok = np.nonzero(common.in_B(cur) & (cur["n_B"] >= 1))[0]
             if len(ok) == 0:
@@ -340,6 +345,7 @@ def data(quick: bool = False, runner=None) -> dict:
         "independence_spreads": np.concatenate([indep[phi]["spreads"] for phi in PHIS]),
         "independence_with_fast": int(sum(indep[phi]["with_fast"] for phi in PHIS)),
         "independence_braking": int(sum(indep[phi]["still_braking"] for phi in PHIS)),
+        "independence_above_2": np.concatenate([indep[phi]["above_2"] for phi in PHIS]),
     }
 
 

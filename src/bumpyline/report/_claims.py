@@ -122,8 +122,8 @@ DISAGREEMENT_KIND = {
          "is a small share of theta_AB"),
     15: (PAPER_FINDING, "three radii a factor 10 apart"),
     16: (PAPER_FINDING, "the dissipation is summed force by force"),
-    17: (MEASUREMENT_LIMIT, "the quick form's lines (120 balls) are short for the braking of "
-         "the fastest launches"),
+    17: (PAPER_FINDING, "fast launches still braking are left out; where the spread lies is "
+         "said in the note (below theta_2, or between theta_2 and theta_BC)"),
     18: (PAPER_FINDING, "sigma/v̄ of each launch's own curve"),
     19: (MEASUREMENT_LIMIT, "the plateau is sampled at the few grid points above theta_BC "
          "where a launch settles"),
@@ -210,7 +210,7 @@ def verdict_02(v0_values, v0_errors=None) -> Verdict:
 
 
 def verdict_03(jump_ratios, jump_at_bc, window=0.03) -> Verdict:
-    """v̄ jumps at theta_BC ("All velocity curves in Fig. 2 exhibit a sudden increase of v̄ to
+    """v̄ jumps at theta_BC.  The paper: ("All velocity curves in Fig. 2 exhibit a sudden increase of v̄ to
     a value where it remains roughly constant"; theta_BC is "the angle at which the sudden
     increase takes place"), on each launch's own curve: the largest rise of its settled v̄
     between neighbouring grid points, above the middle of region B, over the median step
@@ -572,7 +572,7 @@ def verdict_16(tangential_shares) -> Verdict:
               f"{len(s)} runs", crit, med, note, median=med, max=mx)
 
 
-def verdict_17(spreads, with_fast, still_braking=0) -> Verdict:
+def verdict_17(spreads, with_fast, still_braking=0, above_2=None) -> Verdict:
     """v̄ independent of the launch below theta_BC.  The paper: "For angles smaller than the
     one where this happens ... the steady state velocity v̄ does not depend on the initial
     velocity of the ball."  Over the region-B inclinations with two or more settled launches,
@@ -584,7 +584,10 @@ def verdict_17(spreads, with_fast, still_braking=0) -> Verdict:
     within 10 % of the slowest settled launch's v̄ in the first half of its line, so that
     its v̄ is measured after the braking; a launch still braking on the line
     (`still_braking`, counted beside) is a launch the line is too short for, not a v̄ that
-    depends on the launch."""
+    depends on the launch.  `above_2` (per spread: at or above theta_2, where the phase
+    search finds a launch ending in another state) splits the spreads in the measurement, to
+    say where a disagreement comes from; the criterion takes them all, as the paper says
+    "below theta_BC"."""
     crit = ("paper: below theta_BC \"v̄ does not depend on the initial velocity of the "
             "ball\".  Median spread of the settled v̄ over the launches <= 1 %, 95th "
             "percentile <= 3 %, fast launches among them: agrees; without fast launches: "
@@ -600,8 +603,22 @@ def verdict_17(spreads, with_fast, still_braking=0) -> Verdict:
         "No fast launch settled in region B on these lines: tested with slow launches only."
         if same else f"The settled launches' v̄ differ by a median {100 * med:.1f} % "
         f"(95th percentile {100 * p95:.1f} %) below theta_BC.")
+    split = ""
+    if above_2 is not None:
+        a2 = np.asarray(above_2, bool).ravel()
+        raw = _arr(spreads)
+        if len(a2) == len(raw):
+            lo, hi = raw[~a2 & np.isfinite(raw)], raw[a2 & np.isfinite(raw)]
+            split = (f"; below theta_2: 95th percentile "
+                     f"{100 * float(np.percentile(lo, 95)) if len(lo) else math.nan:.2f} % over "
+                     f"{len(lo)}, from theta_2 to theta_BC: largest "
+                     f"{100 * float(np.max(hi)) if len(hi) else math.nan:.2f} % over {len(hi)}")
+            if v != AGREES and not same and len(lo) and float(np.percentile(lo, 95)) <= 0.03:
+                note += (" Below theta_2 the launches agree; the spread comes from the band "
+                         "between theta_2 and theta_BC, where the paper's one theta_BC is two "
+                         "angles (see the section on them).")
     return _v(17, v, f"median spread {100 * med:.2f} %, 95th percentile {100 * p95:.2f} % over "
-              f"{len(s)} inclinations, {int(with_fast)} with a settled fast launch; "
+              f"{len(s)} inclinations{split}, {int(with_fast)} with a settled fast launch; "
               f"{int(still_braking)} fast launches still braking at the end of the line (left "
               "out)", crit, med, note)
 
@@ -829,7 +846,8 @@ def evaluate(datas: Mapping[str, dict]) -> list[Verdict]:
     out.append(verdict_15(d14["spreads"]) if d14 else _missing(15))
     out.append(verdict_16(d11["tangential_shares"]) if d11 else _missing(16))
     out.append(verdict_17(d2["independence_spreads"], d2["independence_with_fast"],
-                          d2.get("independence_braking", 0)) if d2 else _missing(17))
+                          d2.get("independence_braking", 0), d2.get("independence_above_2"))
+               if d2 else _missing(17))
     out.append(verdict_18(d2["spread_rises"]) if d2 else _missing(18))
     out.append(verdict_19(d3["plateau_v_b"]) if d3 else _missing(19))
     if d11 and "mu_search" in d11:

@@ -37,34 +37,42 @@ def verdict_27(gamma_rad, gamma_max) -> Verdict:
               f"{len(g)} impacts)", crit, w, note, lo_deg=lo, hi_deg=hi)
 
 
-def verdict_28(gamma_rad_a, gamma_max, sin_theta_a, sin_ab, sin_bc) -> Verdict:
+def verdict_28(gamma_rad_a, gamma_max, sin_theta_a, sin_ab, sin_bc, gamma_rad_b=None
+               ) -> Verdict:
     """The distribution breaks off below gamma_max near theta_AB (Fig. 7a).  The paper: "For
     plane inclinations closer to theta_AB than theta_BC, the distribution, like in Fig. 7a,
     even breaks off at a value gamma < gamma_max, indicating the start of a long-lasting
     contact."  Panel (a): the largest impact angle (its 99.5th percentile, so that a few strays
-    do not hide the edge) lies at least 1 deg below gamma_max (agrees); 0.3-1 deg below
-    (partly); the impacts reach gamma_max (disagrees).  Whether (a) is closer to theta_AB than
+    do not hide the edge) lies at least 1 deg below gamma_max, and further below it than in
+    panel (b), nearer theta_BC (the break-off belongs to the inclinations near theta_AB):
+    agrees; (a) 0.3 deg or more below gamma_max: partly; the impacts reach gamma_max:
+    disagrees.  Whether (a) is closer to theta_AB than
     to theta_BC in our phase diagram is reported beside.  That rolling can start on the uphill
     side "only very close to theta_AB" is not judged (it needs the contacts' start angles on
     runs near theta_AB)."""
     crit = ("paper: near theta_AB \"the distribution ... breaks off at a value gamma < "
             "gamma_max\".  The 99.5th percentile of gamma in Fig. 7a at least 1 deg below "
-            "gamma_max: agrees; 0.3-1 deg below: partly")
+            "gamma_max and further below it than in Fig. 7b (nearer theta_BC): agrees; "
+            ">= 0.3 deg below: partly")
     g = np.degrees(_finite(gamma_rad_a))
     if len(g) < 20:
         return _missing(28, "too few impacts")
     gm = math.degrees(float(gamma_max))
     top = float(np.percentile(g, 99.5))
     gap = gm - top
-    v = AGREES if gap >= 1.0 else PARTLY if gap >= 0.3 else DISAGREES
+    gb = np.degrees(_finite(gamma_rad_b)) if gamma_rad_b is not None else np.empty(0)
+    gap_b = gm - float(np.percentile(gb, 99.5)) if len(gb) >= 20 else math.nan
+    nearer = not math.isfinite(gap_b) or gap > gap_b
+    v = AGREES if gap >= 1.0 and nearer else PARTLY if gap >= 0.3 else DISAGREES
     ab, bc, s = float(sin_ab), float(sin_bc), float(sin_theta_a)
     where = ("closer to theta_AB" if abs(s - ab) < abs(s - bc) else "closer to theta_BC") if (
         math.isfinite(ab) and math.isfinite(bc)) else "theta_AB or theta_BC unknown"
-    note = "" if v == AGREES else (f"The impacts of Fig. 7a reach {top:.2f}°, only "
-                                   f"{gap:.2f}° below gamma_max.")
+    note = "" if v == AGREES else (
+        f"The impacts of Fig. 7a reach {top:.2f}°, {gap:.2f}° below gamma_max"
+        + ("" if nearer else f", no further from it than in Fig. 7b ({gap_b:.2f}°)") + ".")
     return _v(28, v, f"99.5th percentile of gamma {top:.2f}°, gamma_max {gm:.2f}° ({gap:.2f}° "
-              f"below); sin theta = {s:g} is {where} (sin theta_AB {ab:.4f}, theta_BC "
-              f"{bc:.4f})", crit, gap, note)
+              f"below; Fig. 7b {gap_b:.2f}° below); sin theta = {s:g} is {where} (sin "
+              f"theta_AB {ab:.4f}, theta_BC {bc:.4f})", crit, gap, note)
 
 
 def verdict_29(edge_widths, side_peaks) -> Verdict:
@@ -424,7 +432,7 @@ def evaluate_added(datas: Mapping[str, dict]) -> list[Verdict]:
         b = (d2 or {}).get("boundaries", {}).get(d7["phi"]) if d2 else None
         out.append(verdict_28(pa["gamma"], pa["gamma_max"], pa["sin_theta"],
                               b["sin_theta_AB"] if b else math.nan,
-                              b["sin_theta_BC"] if b else math.nan))
+                              b["sin_theta_BC"] if b else math.nan, d7["panels"][1]["gamma"]))
         pk = [pn["peaks"] for pn in d7["panels"][1:4]]
         out.append(verdict_29([p.get("edge_width", math.nan) for p in pk],
                               [p.get("side_peak", False) for p in pk]))
