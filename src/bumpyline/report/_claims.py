@@ -881,7 +881,7 @@ def figure_checks(key: str, data: dict, datas: Mapping[str, dict] | None = None)
         # the region of the phase diagram (the phase search's theta_AB and theta_BC at the
         # figure's Phi), not the regime of the run plotted: a run above theta_BC can settle
         # (regime B) and still lie in region C
-        expect = (("the middle of region B", "B"), ("a little below theta_BC", "B"),
+        expect = (("in the middle of region B", "B"), ("a little below theta_BC", "B"),
                   ("as close as possible to theta_BC", None), ("a little above theta_BC", "C"))
         ab = bc = math.nan
         d4 = datas.get("4")
@@ -920,10 +920,33 @@ def figure_checks(key: str, data: dict, datas: Mapping[str, dict] | None = None)
                 out.append(f"{tag}: our theta_BC at Phi = 2.5 is sin theta = {bc:.3f} ± {err:.3f} "
                            "(Fig. 4); the paper's Fig. 7c puts it near 0.091.")
     if key == "9" and data:
+        # region B of the phase diagram (the line's own phase search at Fig. 9's Phi), the
+        # run's regime said apart
+        d4 = datas.get("4")
+        tabs = {"ε = 0": "ε = 0", "disordered": "disordered ε_max = 0.2"}
+        s = float(data["sin_theta"])
         for p in data["panels"]:
-            tag = "Agrees" if p["regime"] == "B" else "Differs"
-            out.append(f"{tag}: {p['label']} at sin theta = {data['sin_theta']:g} is in regime "
-                       f"{p['regime']} in our run (the paper shows it as region B).")
+            region = None
+            if d4:
+                lab = tabs["disordered" if "disordered" in p["label"] else "ε = 0"]
+                t = d4["tables"].get(lab)
+                phis = list(np.asarray(t["phi"], float)) if t else []
+                phi = float(data.get("phi", 2.25))
+                if phi in phis:
+                    i = phis.index(phi)
+                    ab, bc = float(t["sin_theta_AB"][i]), float(t["sin_theta_BC"][i])
+                    if math.isfinite(ab) and math.isfinite(bc):
+                        region = ("A" if s < ab else "B" if s < bc else "C", ab, bc)
+            if region is None:
+                tag = "Agrees" if p["regime"] == "B" else "Differs"
+                out.append(f"{tag}: {p['label']} at sin theta = {s:g}: the run is in regime "
+                           f"{p['regime']} (the paper shows it as region B; no phase search "
+                           "of this line at this Phi).")
+                continue
+            tag = "Agrees" if region[0] == "B" else "Differs"
+            out.append(f"{tag}: {p['label']} at sin theta = {s:g} is in region {region[0]} of "
+                       f"our phase diagram (theta_AB {region[1]:.4f}, theta_BC {region[2]:.4f}; "
+                       f"the paper shows it as region B); the run is in regime {p['regime']}.")
     if key == "10" and data:
         w = data["wasserstein"]
         closest = data["closest_regular"]

@@ -209,7 +209,7 @@ def _theta_bc_definitions(doc, figures: Mapping[str, Mapping[str, Any]]) -> None
           "theta_BC, where the settled launches first fly over whole line balls regularly (the "
           "flying plateau, where v̄ jumps and stays roughly constant). This is a finding: "
           "where they differ, the paper's one angle is two.")
-    rows, gaps = [], []
+    rows, gaps, nearer = [], [], []
     jumps = d2.get("jumps", {})
     for i, phi in enumerate(t0["phi"]):
         bc, e_bc = float(t0["sin_theta_BC"][i]), float(t0["sin_theta_BC_err"][i])
@@ -225,7 +225,10 @@ def _theta_bc_definitions(doc, figures: Mapping[str, Mapping[str, Any]]) -> None
         jtxt = "—"
         if len(jw) and math.isfinite(bc) and math.isfinite(t2):
             m = float(np.median(jw))
-            jtxt = f"{m:.4f} (nearer {'theta_BC' if abs(m - bc) <= abs(m - t2) else 'theta_2'})"
+            near_bc = abs(m - bc) <= abs(m - t2)
+            if apart:
+                nearer.append(near_bc)
+            jtxt = f"{m:.4f} (nearer {'theta_BC' if near_bc else 'theta_2'})"
         rows.append([f"{phi:g}", f"{t2:.4f} ± {e2:.4f}" if co else "= theta_BC",
                      f"{bc:.4f} ± {e_bc:.4f}",
                      "yes" if apart else "no (within the brackets)", jtxt])
@@ -235,10 +238,15 @@ def _theta_bc_definitions(doc, figures: Mapping[str, Mapping[str, Any]]) -> None
     if gaps:
         doc.p("theta_2 lies below theta_BC beyond both brackets at " + ", ".join(
             f"Phi = {p:g} ({a:.3f} against {b:.3f}, {b / a:.2f} x)" for p, a, b in gaps)
-            + ". Between the two, region B's v̄ still rises without a jump, but a fast "
-              "launch can end in another state than a slow one.")
+            + ": between the two some launch ends in another state than the slow ones.")
     else:
         doc.p("theta_2 and theta_BC coincide within the brackets at every Phi searched.")
+    if nearer:
+        doc.p(f"Where the two lie apart and Fig. 2 has a curve, the launches' largest rise of v̄ "
+              f"lies nearer theta_BC than theta_2 at {sum(nearer)} of {len(nearer)} Phi: "
+              + ("the paper's jump is our theta_BC, while its launch dependence starts at our "
+                 "theta_2, below it." if sum(nearer) * 2 > len(nearer) else
+                 "the paper's jump sits rather at our theta_2, with its launch dependence."))
     doc.p("Fig. 4 shows both: theta_BC as open markers, the band from theta_2 up to theta_BC "
           "as a shaded bar at each Phi where some launch ends in another state.")
     f4 = figures.get("4") or {}
