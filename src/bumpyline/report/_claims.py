@@ -105,8 +105,9 @@ PAPER_FINDING, MEASUREMENT_LIMIT = "a finding about the paper", "a limit of our 
 DISAGREEMENT_KIND = {
     1: (PAPER_FINDING, "the settling is counted ball by ball on runs long enough to settle"),
     2: (PAPER_FINDING, "the fits' errors are counted"),
-    3: (PAPER_FINDING, "the rise is measured on every launch's own curve, at the grid step "
-        "the claim's resolution allows"),
+    3: (MEASUREMENT_LIMIT, "a discontinuity's rise per grid step grows as the step shrinks, "
+        "so the quick form's grid (0.005 in sin theta) can make a jump look like a steeper "
+        "rise"),
     4: (PAPER_FINDING, "v̄ converges in dt and line length (docs/model.md)"),
     5: (MEASUREMENT_LIMIT, "the spaced lines are searched at three Phi in the quick form, to "
         "the search's resolution"),
@@ -118,8 +119,9 @@ DISAGREEMENT_KIND = {
     11: (PAPER_FINDING, "v̄ converges in dt and line length"),
     12: (PAPER_FINDING, "the slip is measured in every contact"),
     13: (PAPER_FINDING, "the model is the paper's, evaluated exactly"),
-    14: (PAPER_FINDING, "the excess is counted beyond the search's bracket, where the bracket "
-         "is a small share of theta_AB"),
+    14: (MEASUREMENT_LIMIT, "at e_n = 0.1 a run that chatters in a valley counts as stopped, "
+         "which can only raise theta_AB, most at large Phi where theta_AB is small; at e_n = "
+         "0.7 the excess is beyond the bracket"),
     15: (PAPER_FINDING, "three radii a factor 10 apart"),
     16: (PAPER_FINDING, "the dissipation is summed force by force"),
     17: (PAPER_FINDING, "fast launches still braking are left out; where the spread lies is "
