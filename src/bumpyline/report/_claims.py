@@ -11,7 +11,9 @@ from typing import Mapping
 
 import numpy as np
 
-from ._verdict import AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict
+from ._claims_added import CLAIMS_ADDED, evaluate_added
+from ._verdict import (AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict, as_floats,
+                       claim_verdict, finite_values)
 
 
 
@@ -53,26 +55,7 @@ CLAIMS = {
     24: ("Near theta_BC the ball is intermittently accelerated and braked.", "2"),
     25: ("A lower e_n gives a slightly higher v̄.", "11"),
     26: ("theta_AB is hardly affected by e_n.", "11"),
-    27: ("A certain range of impact angles is never hit.", "5"),
-    28: ("Close to theta_AB the angle distribution breaks off at gamma < gamma_max (the start "
-         "of a long-lasting contact).", "7"),
-    29: ("At theta_BC the -gamma_max peak broadens considerably and develops a small side "
-         "peak.", "7"),
-    30: ("At gamma_max, v_t is close to v̄ for larger Phi.", "5"),
-    31: ("The time of flight after an impact is as strongly correlated with the impact angle "
-         "as the impact velocities are.", "6"),
-    32: ("The disordered line's angle distribution lies between epsilon = 0 and 0.2, with the "
-         "peaks of epsilon = 0.1 at the centres of its peaks.", "10"),
-    33: ("mu does not change the mean rotational velocity omega-bar.", "11"),
-    34: ("Spacing and disorder shift the region of stable motion to larger Phi.", "4"),
-    35: ("Above theta_BC a fast launch accelerates, a slow one reaches a constant velocity.",
-         "2"),
-    36: ("theta_AB is hardly affected by e_n except for very small Phi.", "13"),
-    37: ("Persistent rolling is only possible for vanishing normal restitution.", "6"),
-    38: ("k_n = 2e6 N/m gives a collision time of the order of 1e-5 s.", "kn"),
-    39: ("The disordered line's angle distributions do not change with the length of the "
-         "line.", "10"),
-}
+} | CLAIMS_ADDED
 
 
 #: Which of the project's two angles (docs/sweeps.md, "Criteria") each claim that speaks of
@@ -154,20 +137,12 @@ DISAGREEMENT_KIND = {
 }
 
 
-def _arr(x) -> np.ndarray:
-    return np.asarray(x, dtype=float).ravel()
-
-
-def _finite(x) -> np.ndarray:
-    a = _arr(x)
-    return a[np.isfinite(a)]
+_arr, _finite = as_floats, finite_values
 
 
 def _v(number: int, verdict: str, measured: str, criterion: str, value=math.nan, note: str = "",
        **numbers) -> Verdict:
-    claim, fig = CLAIMS[number]
-    return Verdict(number=number, claim=claim, figure=fig, verdict=verdict, measured=measured,
-                   criterion=criterion, value=value, note=note, numbers=numbers)
+    return claim_verdict(CLAIMS, number, verdict, measured, criterion, value, note, **numbers)
 
 
 def _missing(number: int, why: str = "the figure was not built") -> Verdict:
@@ -868,8 +843,6 @@ def evaluate(datas: Mapping[str, dict]) -> list[Verdict]:
                else _missing(24))
     out.append(verdict_25(d11["e_n_effect"]["median_rho"]) if d11 else _missing(25))
     out.append(verdict_26(d11["AB_rel_spread"]) if d11 else _missing(26))
-    from ._claims_added import evaluate_added
-
     return out + evaluate_added(datas)
 
 

@@ -9,8 +9,43 @@ from typing import Mapping
 
 import numpy as np
 
-from ._claims import _arr, _finite, _missing, _v
-from ._verdict import AGREES, DISAGREES, PARTLY, Verdict
+from ._verdict import (AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict, as_floats,
+                       claim_verdict, finite_values)
+
+#: The claims 27-39, as the paper makes them, and the figure each is measured on.
+CLAIMS_ADDED = {
+    27: ("A certain range of impact angles is never hit.", "5"),
+    28: ("Close to theta_AB the angle distribution breaks off at gamma < gamma_max (the start "
+         "of a long-lasting contact).", "7"),
+    29: ("At theta_BC the -gamma_max peak broadens considerably and develops a small side "
+         "peak.", "7"),
+    30: ("At gamma_max, v_t is close to v̄ for larger Phi.", "5"),
+    31: ("The time of flight after an impact is as strongly correlated with the impact angle "
+         "as the impact velocities are.", "6"),
+    32: ("The disordered line's angle distribution lies between epsilon = 0 and 0.2, with the "
+         "peaks of epsilon = 0.1 at the centres of its peaks.", "10"),
+    33: ("mu does not change the mean rotational velocity omega-bar.", "11"),
+    34: ("Spacing and disorder shift the region of stable motion to larger Phi.", "4"),
+    35: ("Above theta_BC a fast launch accelerates, a slow one reaches a constant velocity.",
+         "2"),
+    36: ("theta_AB is hardly affected by e_n except for very small Phi.", "13"),
+    37: ("Persistent rolling is only possible for vanishing normal restitution.", "6"),
+    38: ("k_n = 2e6 N/m gives a collision time of the order of 1e-5 s.", "kn"),
+    39: ("The disordered line's angle distributions do not change with the length of the "
+         "line.", "10"),
+}
+
+_arr, _finite = as_floats, finite_values
+
+
+def _v(number: int, verdict: str, measured: str, criterion: str, value=math.nan,
+       note: str = "", **numbers) -> Verdict:
+    return claim_verdict(CLAIMS_ADDED, number, verdict, measured, criterion, value, note,
+                         **numbers)
+
+
+def _missing(number: int, why: str = "the figure was not built") -> Verdict:
+    return _v(number, NOT_MEASURED, f"not measured ({why})", "")
 
 
 def verdict_27(gamma_rad, gamma_max) -> Verdict:

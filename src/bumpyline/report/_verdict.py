@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import Mapping
+
+import numpy as np
 
 
 from .._json import jsonable
@@ -32,3 +35,22 @@ class Verdict:
 
     def to_dict(self) -> dict:
         return jsonable(asdict(self))
+
+
+def as_floats(x) -> np.ndarray:
+    """`x` as a flat float array."""
+    return np.asarray(x, dtype=float).ravel()
+
+
+def finite_values(x) -> np.ndarray:
+    """The finite entries of `x`, flat."""
+    a = as_floats(x)
+    return a[np.isfinite(a)]
+
+
+def claim_verdict(claims: Mapping[int, tuple], number: int, verdict: str, measured: str,
+                  criterion: str, value=math.nan, note: str = "", **numbers) -> Verdict:
+    """A `Verdict` of claim `number`, its text and figure taken from `claims`."""
+    claim, fig = claims[number]
+    return Verdict(number=number, claim=claim, figure=fig, verdict=verdict, measured=measured,
+                   criterion=criterion, value=value, note=note, numbers=numbers)
