@@ -190,7 +190,7 @@ def braked_within_half(windows, v_ref: float, line_length: float,
     """Whether a launch faster than the steady state has braked in the first half of its line:
     the first window whose v_x lies within `tol` of `v_ref` (m/s) ends before
     `line_length` / 2 (m).  The braking study's definition of a braked launch
-    (docs/dynamics.md, "The braking of a fast ball"); a launch that gets there only later
+    (docs/dynamics.md, "Braking of a fast ball"); a launch that gets there only later
     is still braking over most of the steady part the summary averages."""
     w = windows
     if len(w) == 0 or not math.isfinite(v_ref) or v_ref <= 0:

@@ -461,8 +461,8 @@ def verdict_14(all_at_or_above, excess_low_by_e_n: Mapping, excess_rho: Mapping,
     is small, and a bracket of the search's resolution would be most of it), the relative
     excess of sin theta_AB less the bracket's half-width is <= 15 % for each e_n, and the
     excess in degrees falls with Phi (Spearman rho < 0).  A run that chatters in a valley and
-    never passes its transient counts as stopped (region A; docs/figures.md, "Regions on a
-    grid"): at e_n = 0.1 such runs can only push theta_AB up, which (i) does not punish and
+    never passes its transient counts as stopped (region A; docs/figures.md, "How the
+    measurements are made"): at e_n = 0.1 such runs can only push theta_AB up, which (i) does not punish and
     (ii) meets as excess.  Both: agrees; one: partly."""
     crit = ("paper: eq. (phase) is \"a lower limit for theta_AB\" that works \"best for large "
             "Phi\".  All simulated theta_AB >= eq. (phase), and at the largest Phi where the "
@@ -557,7 +557,7 @@ def verdict_17(spreads, with_fast, still_braking=0, above_2=None) -> Verdict:
     fast launch (above 3 x v̄) settled at some of them (agrees); the same without any fast
     launch settled (partly: not tested with fast launches); else disagrees.  A launch faster
     than the steady state counts as settled only when it has braked by the braking study's
-    definition (docs/dynamics.md, "The braking of a fast ball"): its per-ball velocity came
+    definition (docs/dynamics.md, "Braking of a fast ball"): its per-ball velocity came
     within 10 % of the slowest settled launch's v̄ in the first half of its line, so that
     its v̄ is measured after the braking; a launch still braking on the line
     (`still_braking`, counted beside) is a launch the line is too short for, not a v̄ that
