@@ -92,8 +92,9 @@ DISAGREEMENT_KIND = {
         "so the quick form's grid (0.005 in sin theta) can make a jump look like a steeper "
         "rise"),
     4: (PAPER_FINDING, "v̄ converges in dt and line length (docs/model.md)"),
-    5: (MEASUREMENT_LIMIT, "the spaced lines are searched at three Phi in the quick form, to "
-        "the search's resolution"),
+    5: (MEASUREMENT_LIMIT, "the disordered line's theta_AB is scanned on 200-ball lines, where "
+        "it lies one or two brackets below its value on 1000 and 3000 balls (docs/sweeps.md, "
+        "\"Line length\"), and the spaced lines are searched at three Phi in the quick form"),
     6: (PAPER_FINDING, "the flights are the engine's exact free flights"),
     7: (PAPER_FINDING, "every impact of a long steady run"),
     8: (PAPER_FINDING, "every impact of a long steady run"),
