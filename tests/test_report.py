@@ -231,6 +231,9 @@ def test_16_tangential_against_negligible():
 def test_17_launch_independence():
     assert R.verdict_17([0.002, 0.004, 0.01], 2).verdict == AGREES
     assert "2 fast launches still braking" in R.verdict_17([0.002, 0.004], 2, 2).measured
+    # where the spread lies: below theta_2 the launches agree, above it they do not
+    v = R.verdict_17([0.002, 0.004, 0.003, 0.09], 2, 0, [False, False, False, True])
+    assert v.verdict == DISAGREES and "agree below theta_2" in v.note
     assert R.verdict_17([0.002, 0.004, 0.01], 0).verdict == PARTLY  # no fast launch settled
     assert R.verdict_17([0.03, 0.06, 0.08], 2).verdict == DISAGREES
     assert R.verdict_17([], 0).verdict == NOT_MEASURED

@@ -591,10 +591,19 @@ def verdict_17(spreads, with_fast, still_braking=0, above_2=None) -> Verdict:
                      f"{100 * float(np.percentile(lo, 95)) if len(lo) else math.nan:.2f} % over "
                      f"{len(lo)}, from theta_2 to theta_BC: largest "
                      f"{100 * float(np.max(hi)) if len(hi) else math.nan:.2f} % over {len(hi)}")
-            if v != AGREES and not same and len(lo) and float(np.percentile(lo, 95)) <= 0.03:
-                note += (" Below theta_2 the launches agree; the spread comes from the band "
-                         "between theta_2 and theta_BC, where the paper's one theta_BC is two "
-                         "angles (see the section on them).")
+            if v != AGREES and not same and len(lo):
+                p_lo = float(np.percentile(lo, 95))
+                note += (f" Below theta_2 the 95th percentile is {100 * p_lo:.1f} % over "
+                         f"{len(lo)} inclinations"
+                         + (f", between theta_2 and theta_BC the spread reaches "
+                            f"{100 * float(np.max(hi)):.1f} % over {len(hi)}" if len(hi) else "")
+                         + (": the launches agree below theta_2, and the spread comes from the "
+                            "band where the paper's one theta_BC is two angles (see the section "
+                            "on them)." if p_lo <= 0.03 else
+                            ": most of the spread lies between theta_2 and theta_BC, where the "
+                            "paper's one theta_BC is two angles, and below theta_2 the 95th "
+                            "percentile is just over the 3 % threshold."
+                            if len(hi) and float(np.max(hi)) > p_lo else "."))
     return _v(17, v, f"median spread {100 * med:.2f} %, 95th percentile {100 * p95:.2f} % over "
               f"{len(s)} inclinations{split}, {int(with_fast)} with a settled fast launch; "
               f"{int(still_braking)} fast launches still braking at the end of the line (left "
