@@ -147,7 +147,7 @@ def measured(data: dict) -> list[str]:
         f"(Gear) and {100 * data['dev_B']['hybrid']:.2f} % (hybrid) of its value at dt = t_c/"
         f"{int(max(data['divisors']))} over dt = t_c/{int(min(data['divisors']))} ... t_c/"
         f"{int(max(data['divisors']))}; launches agree to {100 * data['launch_spread_B']['gear']:.2f} %"
-        + (f" (the launches settled in B at every dt; left out: vx0 = "
+        + (" (the launches settled in B at every dt; left out: vx0 = "
            + ", ".join(f"{lv:g}" for lv in left) + " m/s, still braking at the end of its "
            "line, so its v̄ measures the braking, not dt)." if left else "."),
         f"Hybrid against Gear at the finest dt, inside B: {100 * data['hybrid_vs_gear']:+.2f} %.",

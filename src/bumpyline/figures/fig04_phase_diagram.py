@@ -160,7 +160,7 @@ def plot(data: dict, ax=None):
         def deg(s):
             return np.degrees(np.arcsin(np.clip(s, 0, 1)))
 
-        for key, mfc, name in (("sin_theta_AB", c, "AB"), ("sin_theta_BC", "none", "BC")):
+        for key, mfc in (("sin_theta_AB", c), ("sin_theta_BC", "none")):
             s, e = t[key], t[key + "_err"]
             ax.errorbar(phi, deg(s), yerr=deg(s + e) - deg(s), ls=ls, marker="o", mfc=mfc,
                         color=c, ms=4, capsize=2)
