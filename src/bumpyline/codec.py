@@ -85,6 +85,17 @@ def unpack_array(b: bytes | None) -> np.ndarray | None:
 _MAGIC = b"BLR1"
 
 
+def _compress(body: bytes) -> bytes:
+    return zlib.compress(body, 6)
+
+
+def _format(blob: bytes):
+    """(offset of the header's end less its length, decompress) for a record's bytes."""
+    if blob[:4] != _MAGIC:
+        raise RecordFormatError("A stored record is not in a format this bumpyline can read.")
+    return 8, zlib.decompress
+
+
 def merge_windows(w: np.ndarray) -> np.ndarray:
     """Neighbouring windows merged in pairs (an odd last window is merged into the previous
     pair's), duration-weighted, keeping the end values and the second moment vx2."""
@@ -150,14 +161,26 @@ def _unpack_ints(code: str, raw: bytes, n: int) -> np.ndarray:
 
 
 class _Writer:
-    def __init__(self):
+    """Collects a record's columns: their header entries and, when `pack`, their bytes.
+
+    Every method returns the column as the decoder gives it back, so that one pass over the
+    tables makes both the stored bytes (`blob`) and the stored record (`_quantised`), without
+    packing when `pack` is False: the decoded values depend only on the rounding, never on the
+    bytes or their compression."""
+
+    def __init__(self, pack: bool = True):
+        self.pack = pack
         self.header: list = []
         self.chunks: list[bytes] = []
 
-    def ints(self, name, r):
-        code, raw = _pack_ints(np.asarray(r, dtype=np.int64))
-        self.header.append({"name": name, "kind": "int", "code": code, "n": len(raw)})
-        self.chunks.append(raw)
+    def ints(self, name, values):
+        """An integer column, encoded as its differences from the previous row."""
+        values = np.asarray(values, dtype=np.int64)
+        if self.pack:
+            code, raw = _pack_ints(np.diff(values, prepend=0))
+            self.header.append({"name": name, "kind": "int", "code": code, "n": len(raw)})
+            self.chunks.append(raw)
+        return values
 
     def floats(self, name, values, bits, increments=None, order=1):
         """Round `values` to a step of 2**-bits of their largest magnitude; encode the
@@ -166,42 +189,48 @@ class _Writer:
         values as decoded."""
         orig = np.asarray(values, dtype=float)
         bad = ~np.isfinite(orig)
-        special = [[int(i), repr(float(orig[i]))] for i in np.nonzero(bad)[0]]
-        v = np.where(bad, 0.0, orig)
+        any_bad = bool(bad.any())
+        v = np.where(bad, 0.0, orig) if any_bad else orig
         q = _step(v, bits)
         k = np.rint(v / q).astype(np.int64)
-        if increments is not None:
-            r = np.diff(k, prepend=0) - _rint(increments, q)
-        else:
-            r = k
-            for _ in range(order):
-                r = np.diff(r, prepend=0)
-        code, raw = _pack_ints(r)
-        self.header.append({"name": name, "kind": "float", "q": q, "order": order,
-                            "pred": increments is not None, "code": code, "n": len(raw),
-                            "special": special})
-        self.chunks.append(raw)
+        if self.pack:
+            if increments is not None:
+                r = np.diff(k, prepend=0) - _rint(increments, q)
+            else:
+                r = k
+                for _ in range(order):
+                    r = np.diff(r, prepend=0)
+            code, raw = _pack_ints(r)
+            special = [[int(i), repr(float(orig[i]))] for i in np.nonzero(bad)[0]]
+            self.header.append({"name": name, "kind": "float", "q": q, "order": order,
+                                "pred": increments is not None, "code": code, "n": len(raw),
+                                "special": special})
+            self.chunks.append(raw)
         decoded = k * q
-        decoded[bad] = orig[bad]
+        if any_bad:
+            decoded[bad] = orig[bad]
         return decoded
 
     def flag(self, name, value):
-        self.header.append({"name": name, "kind": "flag", "value": value, "n": 0})
-        self.chunks.append(b"")
+        if self.pack:
+            self.header.append({"name": name, "kind": "flag", "value": value, "n": 0})
+            self.chunks.append(b"")
 
     def raw(self, name, a):
-        b = np.ascontiguousarray(a).tobytes()
+        a = np.ascontiguousarray(a)
         # a structured dtype by its fields (its .str, "|V64", would lose their names)
-        dtype = a.dtype.descr if a.dtype.names else a.dtype.str
-        self.header.append({"name": name, "kind": "raw", "dtype": dtype,
-                            "shape": list(a.shape), "n": len(b)})
-        self.chunks.append(b)
+        spec = a.dtype.descr if a.dtype.names else a.dtype.str
+        b = a.tobytes()
+        if self.pack:
+            self.header.append({"name": name, "kind": "raw", "dtype": spec,
+                                "shape": list(a.shape), "n": len(b)})
+            self.chunks.append(b)
+        return np.frombuffer(b, dtype=_dtype(spec)).reshape(a.shape).copy()
 
     def blob(self, rows: dict) -> bytes:
         head = json.dumps({"rows": rows, "columns": self.header},
                           separators=(",", ":")).encode()
-        body = zlib.compress(b"".join(self.chunks), 6)
-        return _MAGIC + struct.pack("<I", len(head)) + head + body
+        return _MAGIC + struct.pack("<I", len(head)) + head + _compress(b"".join(self.chunks))
 
 
 def _rint(increments, q) -> np.ndarray:
@@ -229,103 +258,70 @@ def _float_column(col, raw, n, increments=None) -> np.ndarray:
     return out
 
 
-_ORDER = 0
+#: The columns of each geometry's tables, in their stored order: window means (rounded
+#: as they are), window end values predicted from a mean times the duration, and the impact
+#: columns (the integer index, the columns of first differences, the rest as they are).
+_LAYOUT = {
+    "line": {"windows": WINDOW_DTYPE, "impacts": IMPACT_DTYPE, "bits": PRECISION_BITS,
+             "means": ("vx", "vy", "omega", "contact"),
+             "ends": (("x", "vx"), ("y", "vy"), ("angle", "omega")),
+             "index": "line_ball", "impact_diff": (),
+             "impact_values": ("gamma", "v_n", "v_t", "omega", "flight_time",
+                               "contact_duration")},
+    "plane": {"windows": PLANE_WINDOW_DTYPE, "impacts": PLANE_IMPACT_DTYPE,
+              "bits": PLANE_PRECISION_BITS, "means": _PLANE_MEANS, "ends": _PLANE_ENDS,
+              "index": "sphere", "impact_diff": ("cx", "cy"),
+              "impact_values": ("gamma", "psi", "v_n", "v_t", "omega_x", "omega_y", "omega_z",
+                                "flight_time", "hop", "contact_duration")},
+}
 
 
-def _encode_tables(windows: np.ndarray, impacts: np.ndarray, tables: dict) -> bytes:
-    wb, ib = PRECISION_BITS["windows"], PRECISION_BITS["impacts"]
-    w = _Writer()
-    t = w.floats("windows.t", windows["t"], wb["t"], order=2)
-    dur = np.diff(t, prepend=0.0)
-    dec = {}
-    for c in ("vx", "vy", "omega", "contact"):
-        dec[c] = w.floats(f"windows.{c}", windows[c], wb[c], order=_ORDER)
+def _tables(geometry: str, windows: np.ndarray, impacts: np.ndarray, tables: dict,
+            w: _Writer) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Write a record's tables into `w` column by column (see "Records" in docs/sweeps.md);
+    returns them as the decoder gives them back (windows, impacts, tables)."""
+    lay = _LAYOUT[geometry]
+    wb, ib = lay["bits"]["windows"], lay["bits"]["impacts"]
+    ow = np.empty(len(windows), dtype=lay["windows"])
+    oi = np.empty(len(impacts), dtype=lay["impacts"])
+    ow["t"] = w.floats("windows.t", windows["t"], wb["t"], order=2)
+    ow["duration"] = np.diff(ow["t"], prepend=0.0)
+    for c in lay["means"]:
+        ow[c] = w.floats(f"windows.{c}", windows[c], wb[c], order=0)
     if np.array_equal(windows["vx2"], windows["vx"] ** 2):
         w.flag("windows.vx2", "square")  # no window was merged: vx2 is vx**2
+        ow["vx2"] = ow["vx"] ** 2
     else:
-        w.floats("windows.vx2", np.maximum(windows["vx2"] - dec["vx"] ** 2, 0.0), wb["vx2"],
-                 order=0)
-    for c, v in (("x", "vx"), ("y", "vy"), ("angle", "omega")):
-        w.floats(f"windows.{c}", windows[c], wb[c], increments=dec[v] * dur)
-    w.floats("impacts.t", impacts["t"], ib["t"], order=1)
-    w.ints("impacts.line_ball", np.diff(impacts["line_ball"].astype(np.int64), prepend=0))
-    for c in ("gamma", "v_n", "v_t", "omega", "flight_time", "contact_duration"):
-        w.floats(f"impacts.{c}", impacts[c], ib[c], order=0)
-    for name, a in sorted(tables.items()):
-        w.raw(f"tables.{name}", np.asarray(a))
-    return w.blob({"windows": int(len(windows)), "impacts": int(len(impacts))})
-
-
-def _encode_plane_tables(windows: np.ndarray, impacts: np.ndarray, tables: dict) -> bytes:
-    """The plane's tables, by the rules of the line's (`_encode_tables`)."""
-    wb, ib = PLANE_PRECISION_BITS["windows"], PLANE_PRECISION_BITS["impacts"]
-    w = _Writer()
-    t = w.floats("windows.t", windows["t"], wb["t"], order=2)
-    dur = np.diff(t, prepend=0.0)
-    dec = {c: w.floats(f"windows.{c}", windows[c], wb[c], order=_ORDER) for c in _PLANE_MEANS}
-    if np.array_equal(windows["vx2"], windows["vx"] ** 2):
-        w.flag("windows.vx2", "square")
-    else:
-        w.floats("windows.vx2", np.maximum(windows["vx2"] - dec["vx"] ** 2, 0.0), wb["vx2"],
-                 order=0)
-    for c, v in _PLANE_ENDS:
-        w.floats(f"windows.{c}", windows[c], wb[c], increments=dec[v] * dur)
-    w.floats("impacts.t", impacts["t"], ib["t"], order=1)
-    w.ints("impacts.sphere", np.diff(impacts["sphere"].astype(np.int64), prepend=0))
-    for c in ("cx", "cy"):
-        w.floats(f"impacts.{c}", impacts[c], ib[c], order=1)
-    for c in ("gamma", "psi", "v_n", "v_t", "omega_x", "omega_y", "omega_z", "flight_time",
-              "hop", "contact_duration"):
-        w.floats(f"impacts.{c}", impacts[c], ib[c], order=0)
-    for name, a in sorted(tables.items()):
-        w.raw(f"tables.{name}", np.asarray(a))
-    return w.blob({"windows": int(len(windows)), "impacts": int(len(impacts)),
-                   "geometry": "plane"})
-
-
-def _decode_plane_tables(head, cols) -> tuple[np.ndarray, np.ndarray]:
-    nw, ni = head["rows"]["windows"], head["rows"]["impacts"]
-    windows = np.empty(nw, dtype=PLANE_WINDOW_DTYPE)
-    impacts = np.empty(ni, dtype=PLANE_IMPACT_DTYPE)
-
-    def f(name, n, inc=None):
-        col, raw = cols[name]
-        return _float_column(col, raw, n, inc)
-
-    windows["t"] = f("windows.t", nw)
-    windows["duration"] = np.diff(windows["t"], prepend=0.0)
-    for c in _PLANE_MEANS:
-        windows[c] = f(f"windows.{c}", nw)
-    windows["vx2"] = windows["vx"] ** 2
-    if cols["windows.vx2"][0]["kind"] == "float":
-        windows["vx2"] += f("windows.vx2", nw)
-    for c, v in _PLANE_ENDS:
-        windows[c] = f(f"windows.{c}", nw, windows[v] * windows["duration"])
-    impacts["t"] = f("impacts.t", ni)
-    col, raw = cols["impacts.sphere"]
-    impacts["sphere"] = np.cumsum(_unpack_ints(col["code"], raw, ni))
-    for c in ("cx", "cy", "gamma", "psi", "v_n", "v_t", "omega_x", "omega_y", "omega_z",
-              "flight_time", "hop", "contact_duration"):
-        impacts[c] = f(f"impacts.{c}", ni)
-    return windows, impacts
+        ow["vx2"] = ow["vx"] ** 2 + w.floats(
+            "windows.vx2", np.maximum(windows["vx2"] - ow["vx"] ** 2, 0.0), wb["vx2"], order=0)
+    for c, v in lay["ends"]:
+        ow[c] = w.floats(f"windows.{c}", windows[c], wb[c], increments=ow[v] * ow["duration"])
+    oi["t"] = w.floats("impacts.t", impacts["t"], ib["t"], order=1)
+    idx = lay["index"]
+    oi[idx] = w.ints(f"impacts.{idx}", impacts[idx])
+    for c in lay["impact_diff"]:
+        oi[c] = w.floats(f"impacts.{c}", impacts[c], ib[c], order=1)
+    for c in lay["impact_values"]:
+        oi[c] = w.floats(f"impacts.{c}", impacts[c], ib[c], order=0)
+    out_tables = {name: w.raw(f"tables.{name}", np.asarray(a))
+                  for name, a in sorted(tables.items())}
+    return ow, oi, out_tables
 
 
 def _decode_tables(blob: bytes) -> tuple[np.ndarray, np.ndarray, dict]:
-    if blob[:4] != _MAGIC:
-        raise RecordFormatError("A stored record is not in a format this bumpyline can read.")
+    body_at, decompress = _format(blob)
     (hl,) = struct.unpack("<I", blob[4:8])
     head = json.loads(blob[8:8 + hl])
-    body = zlib.decompress(blob[8 + hl:])
-    nw, ni = head["rows"]["windows"], head["rows"]["impacts"]
+    body = decompress(blob[body_at + hl:])
+    rows = head["rows"]
+    nw, ni = rows["windows"], rows["impacts"]
     cols, pos = {}, 0
     for col in head["columns"]:
         cols[col["name"]] = (col, body[pos:pos + col["n"]])
         pos += col["n"]
-    if head["rows"].get("geometry") == "plane":
-        windows, impacts = _decode_plane_tables(head, cols)
-        return windows, impacts, _raw_tables(cols)
-    windows = np.empty(nw, dtype=WINDOW_DTYPE)
-    impacts = np.empty(ni, dtype=IMPACT_DTYPE)
+    lay = _LAYOUT["plane" if rows.get("geometry") == "plane" else "line"]
+    windows = np.empty(nw, dtype=lay["windows"])
+    impacts = np.empty(ni, dtype=lay["impacts"])
 
     def f(name, n, inc=None):
         col, raw = cols[name]
@@ -333,17 +329,18 @@ def _decode_tables(blob: bytes) -> tuple[np.ndarray, np.ndarray, dict]:
 
     windows["t"] = f("windows.t", nw)
     windows["duration"] = np.diff(windows["t"], prepend=0.0)
-    for c in ("vx", "vy", "omega", "contact"):
+    for c in lay["means"]:
         windows[c] = f(f"windows.{c}", nw)
     windows["vx2"] = windows["vx"] ** 2
     if cols["windows.vx2"][0]["kind"] == "float":
         windows["vx2"] += f("windows.vx2", nw)
-    for c, v in (("x", "vx"), ("y", "vy"), ("angle", "omega")):
+    for c, v in lay["ends"]:
         windows[c] = f(f"windows.{c}", nw, windows[v] * windows["duration"])
     impacts["t"] = f("impacts.t", ni)
-    col, raw = cols["impacts.line_ball"]
-    impacts["line_ball"] = np.cumsum(_unpack_ints(col["code"], raw, ni))
-    for c in ("gamma", "v_n", "v_t", "omega", "flight_time", "contact_duration"):
+    idx = lay["index"]
+    col, raw = cols[f"impacts.{idx}"]
+    impacts[idx] = np.cumsum(_unpack_ints(col["code"], raw, ni))
+    for c in lay["impact_diff"] + lay["impact_values"]:
         impacts[c] = f(f"impacts.{c}", ni)
     return windows, impacts, _raw_tables(cols)
 
@@ -365,13 +362,22 @@ def _store_windows(windows: np.ndarray) -> tuple[np.ndarray, int]:
     return windows, merges
 
 
+def _geometry(record: Record) -> str:
+    return "plane" if is_plane(record) else "line"
+
+
 def encode_record(record: Record) -> tuple[str, bytes]:
     """(scalars as JSON, tables as bytes): a record as the store keeps it (see "Records")."""
     windows, merges = _store_windows(record.windows)
     scalars = record.scalars()
     scalars["window_merges"] = record.window_merges + merges
-    encode = _encode_plane_tables if is_plane(record) else _encode_tables
-    return (json.dumps(scalars, allow_nan=False), encode(windows, record.impacts, record.tables))
+    geometry = _geometry(record)
+    w = _Writer()
+    _tables(geometry, windows, record.impacts, record.tables, w)
+    rows = {"windows": int(len(windows)), "impacts": int(len(record.impacts))}
+    if geometry == "plane":
+        rows["geometry"] = "plane"
+    return json.dumps(scalars, allow_nan=False), w.blob(rows)
 
 
 def _dtype(spec) -> np.dtype:
@@ -381,11 +387,8 @@ def _dtype(spec) -> np.dtype:
     return np.dtype([tuple(f) for f in spec])
 
 
-def decode_record(scenario: Scenario, scalars_json: str, blob: bytes,
-                  provenance: dict | None = None) -> Record:
-    """The inverse of `encode_record`, for the run of `scenario`."""
-    sc = json.loads(scalars_json)
-    windows, impacts, tables = _decode_tables(blob)
+def _record(scenario: Scenario, sc: dict, windows, impacts, tables, provenance) -> Record:
+    """A record from its scalars as JSON gives them back (non-finite as None) and its tables."""
 
     def num(v):
         return math.nan if v is None else v
@@ -402,10 +405,24 @@ def decode_record(scenario: Scenario, scalars_json: str, blob: bytes,
                   tables=tables, extra={k: num(v) for k, v in sc.get("extra", {}).items()})
 
 
+def decode_record(scenario: Scenario, scalars_json: str, blob: bytes,
+                  provenance: dict | None = None) -> Record:
+    """The inverse of `encode_record`, for the run of `scenario`."""
+    windows, impacts, tables = _decode_tables(blob)
+    return _record(scenario, json.loads(scalars_json), windows, impacts, tables, provenance)
+
+
 def stored_record(record: Record) -> Record:
-    """The record exactly as a store gives it back (merged, rounded; see "Records")."""
-    scalars, blob = encode_record(record)
-    out = decode_record(record.scenario, scalars, blob, record.provenance)
+    """The record exactly as a store gives it back (merged, rounded; see "Records"), to the
+    bit, without encoding it: its columns are rounded in place of being packed, and its
+    scalars are what their JSON gives back (`Record.scalars` is JSON-ready: a float's repr
+    reads back to the same float; NaN and infinities come back as NaN)."""
+    windows, merges = _store_windows(record.windows)
+    scalars = record.scalars()
+    scalars["window_merges"] = record.window_merges + merges
+    ow, oi, tables = _tables(_geometry(record), windows, record.impacts, record.tables,
+                             _Writer(pack=False))
+    out = _record(record.scenario, scalars, ow, oi, tables, record.provenance)
     if record._line_x is not None:
         object.__setattr__(out, "_line_x", record._line_x)
     return out
