@@ -5,10 +5,13 @@ bytes), `decode_record` turns them back, and `stored_record(record)` is the reco
 store gives it back.  Each float column is rounded to a step of 2**-b of its largest magnitude
 in the run (b bits: `PRECISION_BITS`), predicted from the previous row (positions from the
 velocities, times from the previous time), and the integer residuals are byte-shuffled and
-zlib-compressed.  A record with more than `STORE_MAX_WINDOWS` windows has neighbouring windows
+compressed with zstandard (the first format, tagged BLR1, compressed with zlib: still
+read).  A record with more than `STORE_MAX_WINDOWS` windows has neighbouring windows
 merged in pairs until it fits; their second moment of v_x (`vx2`) keeps the spread of the
 windowed v_x exact (docs/sweeps.md, "Records").  Measurements are always computed from the
-stored form, so a run and its stored copy report the same bits.
+stored form, so a run and its stored copy report the same bits; `stored_record` makes that
+form by rounding the columns, without packing or compressing them (the bytes are made only
+when a store writes the record).
 """
 
 from __future__ import annotations
@@ -82,18 +85,38 @@ def unpack_array(b: bytes | None) -> np.ndarray | None:
 
 
 # ---------------------------------------------------------------------- the record codec
-_MAGIC = b"BLR1"
+#: The tag of a record's bytes, and how their body is compressed: "BLR2", zstandard at
+#: `ZSTD_LEVEL` (what `encode_record` writes); "BLR1", zlib at level 6 (the first format,
+#: written by bumpyline 0.1.0 up to model version 6's first stores; still read).  benchmarks/results/codec.txt compares the two.
+_MAGIC = b"BLR2"
+_FORMATS = {b"BLR2": "zstd", b"BLR1": "zlib"}
+#: zstandard's level for a record's body: 6x faster than zlib's 6 at encoding and 4x at
+#: decoding, for about 6 % more bytes (benchmarks/results/codec.txt).
+ZSTD_LEVEL = 3
+
+_ZSTD: dict = {}
+
+
+def _zstd():
+    """zstandard's (compressor, decompressor), made once per process."""
+    if not _ZSTD:
+        import zstandard
+
+        _ZSTD["c"] = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+        _ZSTD["d"] = zstandard.ZstdDecompressor()
+    return _ZSTD["c"], _ZSTD["d"]
 
 
 def _compress(body: bytes) -> bytes:
-    return zlib.compress(body, 6)
+    return _zstd()[0].compress(body)
 
 
 def _format(blob: bytes):
-    """(offset of the header's end less its length, decompress) for a record's bytes."""
-    if blob[:4] != _MAGIC:
+    """(offset of the header, decompress) for a record's bytes, by their tag."""
+    kind = _FORMATS.get(bytes(blob[:4]))
+    if kind is None:
         raise RecordFormatError("A stored record is not in a format this bumpyline can read.")
-    return 8, zlib.decompress
+    return 8, (zlib.decompress if kind == "zlib" else _zstd()[1].decompress)
 
 
 def merge_windows(w: np.ndarray) -> np.ndarray:
