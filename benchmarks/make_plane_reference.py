@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from bumpyline import MODEL_VERSION, Scenario
-from bumpyline.plane import simulate_plane
+from bumpyline.engine import plane_record
 
 REPO = Path(__file__).resolve().parent.parent
 OUT = REPO / "tests" / "data" / "plane_reference.npz"
@@ -49,7 +49,7 @@ CASES = {
 def run_case(fields: dict, integrator: str) -> dict:
     """The raw output of one case: impact and window tables, final state, energy counters."""
     s = Scenario(geometry="plane", integrator=integrator, **fields)
-    rec = simulate_plane(s, progress=False)
+    rec = plane_record(s, progress=False)
     imp = np.column_stack([rec.impacts[n] for n in rec.impacts.dtype.names]) \
         if len(rec.impacts) else np.empty((0, len(rec.impacts.dtype.names)))
     win = np.column_stack([rec.windows[n] for n in rec.windows.dtype.names])

@@ -24,6 +24,7 @@ import zlib
 
 import numpy as np
 
+from ._driver import merge_pairs
 from .analysis import (IMPACT_DTYPE, PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE, WINDOW_DTYPE,
                        Record, is_plane)
 from .scenario import ParameterError, Scenario
@@ -64,6 +65,7 @@ PLANE_PRECISION_BITS = {
 #: The plane's window columns: means over the window, and end values predicted from a mean
 #: times the duration (the rest are t and duration).
 _PLANE_MEANS = ("vx", "vy", "vz", "omega_x", "omega_y", "omega_z", "contact")
+_LINE_MEANS = ("vx", "vy", "omega", "contact")
 _PLANE_ENDS = (("x", "vx"), ("y", "vy"), ("z", "vz"), ("phi_x", "omega_x"),
                ("phi_y", "omega_y"), ("phi_z", "omega_z"))
 
@@ -120,34 +122,20 @@ def _format(blob: bytes):
 
 
 def merge_windows(w: np.ndarray) -> np.ndarray:
-    """Neighbouring windows merged in pairs (an odd last window is merged into the previous
-    pair's), duration-weighted, keeping the end values and the second moment vx2."""
+    """Neighbouring windows merged in pairs (an odd last window joins the last pair),
+    duration-weighted, keeping the end values and the second moment vx2: the engine's merge
+    (`bumpyline._driver.merge_pairs`) on a copy of the table."""
     n = len(w)
     if n < 2:
         return w.copy()
-    if w.dtype == PLANE_WINDOW_DTYPE:
-        means = _PLANE_MEANS + ("vx2",)
-        ends = ("t",) + tuple(c for c, _ in _PLANE_ENDS)
-    else:
-        means = ("vx", "vy", "omega", "contact", "vx2")
-        ends = ("t", "x", "y", "angle")
-    m = (n // 2) * 2
-    out = w[1:m:2].copy()
-    a, b = w[0:m:2], w[1:m:2]
-    dur = a["duration"] + b["duration"]
-    out["duration"] = dur
-    for c in means:
-        out[c] = (a[c] * a["duration"] + b[c] * b["duration"]) / dur
-    if n > m:  # the odd last window joins the last pair
-        last = w[-1]
-        d0 = out["duration"][-1]
-        d = d0 + last["duration"]
-        for c in means:
-            out[c][-1] = (out[c][-1] * d0 + last[c] * last["duration"]) / d
-        out["duration"][-1] = d
-        for c in ends:
-            out[c][-1] = last[c]
-    return out
+    names = w.dtype.names
+    if any(w.dtype[c] != np.float64 for c in names):  # pragma: no cover - the dtypes' contract
+        raise ValueError("merge_windows needs a window table of float64 columns")
+    means = (_PLANE_MEANS if w.dtype == PLANE_WINDOW_DTYPE else _LINE_MEANS) + ("vx2",)
+    out = np.ascontiguousarray(w).copy()
+    flat = out.view(np.float64).reshape(n, len(names))
+    m = merge_pairs(flat, n, names.index("duration"), [names.index(c) for c in means])
+    return out[:m].copy()
 
 
 def _step(values: np.ndarray, bits: int) -> float:
@@ -286,7 +274,7 @@ def _float_column(col, raw, n, increments=None) -> np.ndarray:
 #: columns (the integer index, the columns of first differences, the rest as they are).
 _LAYOUT = {
     "line": {"windows": WINDOW_DTYPE, "impacts": IMPACT_DTYPE, "bits": PRECISION_BITS,
-             "means": ("vx", "vy", "omega", "contact"),
+             "means": _LINE_MEANS,
              "ends": (("x", "vx"), ("y", "vy"), ("angle", "omega")),
              "index": "line_ball", "impact_diff": (),
              "impact_values": ("gamma", "v_n", "v_t", "omega", "flight_time",

@@ -11,13 +11,14 @@ it returns holds both.
 from __future__ import annotations
 
 import math
-import sys
-import time
+from fractions import Fraction
 from typing import NamedTuple
 
 import numpy as np
 
 from . import _kernel as K
+from ._driver import (CHUNK_STEPS, KernelSpec, SimulationError, drive, merge_pairs,
+                      will_compile)
 from .analysis import IMPACT_DTYPE, SECTION_DTYPE, WINDOW_DTYPE, Record, Run, measure
 from .codec import stored_record
 from .line import build_line, launch_position
@@ -25,7 +26,7 @@ from .scenario import ParameterError, Scenario
 
 __all__ = ["Run", "Record", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE",
            "SECTION_DTYPE", "MODEL_VERSION", "SimulationError", "provenance", "flight_bound",
-           "runaway_length", "section_rows"]
+           "runaway_length", "section_rows", "plane_record", "CHUNK_STEPS"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
 MODEL_VERSION = "6"
@@ -37,29 +38,21 @@ MODEL_VERSION = "6"
 MAX_WINDOWS = 1 << 16
 #: Rows of the impact and section tables at the start; each doubles whenever it is full.
 INITIAL_IMPACT_ROWS = 256
-#: Kernel steps per call (sets how often the progress bar updates: ~10 ms of work).
-CHUNK_STEPS = 1 << 18
 
-
-class SimulationError(ParameterError):
-    """A run that cannot go on, caused by its inputs (the ball passed through the line, the
-    state became non-finite, a table cannot grow); the message is one line naming the cause."""
-
+#: What the run driver (`bumpyline._driver`) reads of the line's kernel.
+LINE_KERNEL = KernelSpec(
+    running=K.RUNNING,
+    grow={K.GROW_IMPACTS: "impact", K.GROW_WINDOWS: "window", K.GROW_SECTION: "section"},
+    terminations={K.DONE_LINE: "line_balls", K.DONE_TIME: "max_time", K.AT_REST: "rest",
+                  K.RUNAWAY: "runaway", K.LINE_END: "line_end"},
+    counts={"impact": K.I_NIMP, "window": K.I_NWIN, "section": K.I_NSEC},
+    i_step=K.I_STEP, i_need=K.I_NEED, s_t=K.S_T, s_x=K.S_X, p_dt=K.P_DT, p_wtime=K.P_WTIME,
+    w_dur=K.W_DUR, w_vx=K.W_VX, w_means=(K.W_VX, K.W_VY, K.W_OMEGA, K.W_CONTACT), nw=K.NW)
 
 #: The engine's column of the window table after the kernel's K.NW: the duration-weighted
 #: mean of the squared v_x of the `window`-step windows a row is made of (WINDOW_DTYPE's vx2),
-#: filled by the engine before windows merge, so that the spread of v_x stays exact.
-W_VX2 = K.NW
-
-_TABLES = {K.GROW_IMPACTS: "impact", K.GROW_WINDOWS: "window", K.GROW_SECTION: "section"}
-
-_TERMINATION = {
-    K.DONE_LINE: "line_balls",
-    K.DONE_TIME: "max_time",
-    K.AT_REST: "rest",
-    K.RUNAWAY: "runaway",
-    K.LINE_END: "line_end",
-}
+#: filled by the driver before windows merge, so that the spread of v_x stays exact.
+W_VX2 = LINE_KERNEL.w_vx2
 
 
 def flight_bound(speed: float, *, g: float, sin_theta: float, drop: float) -> float:
@@ -283,8 +276,8 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
         non-finite, or a table cannot grow.  Ctrl-C (KeyboardInterrupt) propagates: nothing
         is returned.
 
-    A scenario with ``geometry="plane"`` runs the 3D kernel (`bumpyline.plane.simulate_plane`,
-    docs/plane.md) in the same order, and its Run has the same parts and measurements, with
+    A scenario with ``geometry="plane"`` runs the 3D kernel (`plane_record`, docs/plane.md)
+    through the same driver (`bumpyline._driver.drive`) in the same order, and its Run has the same parts and measurements, with
     the plane's own (v̄_y, D_x, D_y, ...) beside them; the section is the line's only.
     """
     record_section = record_section or scenario.section
@@ -292,10 +285,7 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
         if record_section:
             raise ParameterError("The 'record_section' parameter of simulate must be False for "
                                  "geometry='plane' (the section is the line's). Got True instead.")
-        from .plane import simulate_plane
-
-        record = simulate_plane(scenario, progress=progress, provenance=provenance(),
-                                record_impacts=record_impacts, error=SimulationError)
+        record = plane_record(scenario, progress=progress, record_impacts=record_impacts)
         stored = stored_record(record)
         return Run(record=record, analysis=measure(stored), stored=stored)
     raw = _integrate(scenario, progress, record_impacts=record_impacts,
@@ -334,100 +324,30 @@ class _Raw(NamedTuple):
 
 def _integrate(scenario: Scenario, progress: bool | None = None, *,
                record_impacts: bool = True, record_section: bool = False) -> _Raw:
-    """Drive the kernel from t = 0 to a stop condition, growing or merging its tables."""
-    if MAX_WINDOWS < 2:
-        raise ValueError(f"MAX_WINDOWS must be at least 2, not {MAX_WINDOWS}")
+    """Drive the kernel from t = 0 to a stop condition (`bumpyline._driver.drive`)."""
     s = scenario
     line_x, i0, prm, st, ist, active_row, imp, win, sec = initial_state(s, record_impacts,
                                                                        record_section)
     advance = K.advance_section if record_section else K.advance
-    merges = 0
-    squared = 0  # leading rows of the window table whose W_VX2 is filled
-    bar = None
-    if progress is None:
-        progress = sys.stderr.isatty()
-    if progress:
-        from tqdm import tqdm
 
-        bar = tqdm(total=s.line_balls, unit="ball", desc="line balls", delay=1.0,
-                   file=sys.stderr, leave=False)
-    # load the compiled kernel (from numba's cache: ~0.3 s) before the clock starts
-    if sys.stderr.isatty() and _will_compile(advance):
-        print("bumpyline: compiling the kernel (once: it is cached for later runs)",
-              file=sys.stderr, flush=True)
-    loading = time.perf_counter()
-    advance(st, ist, prm, line_x, active_row, imp, win, sec, 0)
-    start = time.perf_counter()
-    last_request = None
-    t_chunk = math.nan
-    try:
-        while True:
-            status = advance(st, ist, prm, line_x, active_row, imp, win, sec, CHUNK_STEPS)
-            if status in (K.GROW_IMPACTS, K.GROW_WINDOWS, K.GROW_SECTION):
-                # a request that comes back unchanged would loop forever: refuse it
-                request = (status, int(ist[K.I_STEP]), float(st[K.S_T]), int(ist[K.I_NIMP]),
-                           int(ist[K.I_NWIN]), int(ist[K.I_NSEC]), imp.shape[0], win.shape[0],
-                           sec.shape[0], float(prm[K.P_WTIME]))
-                if request == last_request:
-                    raise SimulationError(
-                        f"The kernel's {_TABLES[status]} table could not make room for "
-                        f"{int(ist[K.I_NEED])} more rows.")
-                last_request = request
-                if status == K.GROW_IMPACTS:
-                    imp = _grown(imp, int(ist[K.I_NIMP]), int(ist[K.I_NIMP] + ist[K.I_NEED]),
-                                 "impact", "run with record_impacts=False")
-                elif status == K.GROW_SECTION:
-                    sec = _grown(sec, int(ist[K.I_NSEC]), int(ist[K.I_NSEC] + ist[K.I_NEED]),
-                                 "section", "run with record_section=False")
-                elif int(ist[K.I_NWIN] + ist[K.I_NEED]) <= MAX_WINDOWS:
-                    win = _grown(win, int(ist[K.I_NWIN]), int(ist[K.I_NWIN] + ist[K.I_NEED]),
-                                 "window", "", MAX_WINDOWS)
-                else:  # full: neighbouring windows merge in pairs, the window length doubles
-                    n = int(ist[K.I_NWIN])
-                    _square_new(win, squared, n)
-                    ist[K.I_NWIN] = squared = _merge_pairs_in_place(win, n)
-                    prm[K.P_WTIME] *= 2.0
-                    merges += 1
-                continue
-            if status != K.RUNNING:
-                if status not in _TERMINATION:
-                    raise _failure(status, s, line_x, i0, prm, st, ist)
-                termination = _TERMINATION[status]
-                break
-            if st[K.S_T] == t_chunk:
-                # CHUNK_STEPS steps or flights without the clock moving: no step can do that
-                # (a Gear step takes dt, a flight its own time), so the kernel is stuck, and
-                # a run that would never end is stopped with the state it reached
-                raise SimulationError(
-                    f"The run made no progress: {CHUNK_STEPS} steps or flights left the time "
-                    f"at t = {st[K.S_T]:.9g} s (x = {st[K.S_X]:.6g} m, v_x = "
-                    f"{st[K.S_X + 1] / prm[K.P_DT]:.6g} m/s); a kernel defect, please report "
-                    "this scenario.")
-            t_chunk = float(st[K.S_T])
-            if bar is not None:
-                passed = int(np.searchsorted(line_x, st[K.S_X], side="right")) - 1 - i0
-                bar.n = max(0, min(passed, s.line_balls))
-                bar.refresh()
-    finally:
-        if bar is not None:
-            bar.close()
-    wall = time.perf_counter() - start
-    n_imp = int(ist[K.I_NIMP]) if record_impacts else 0
-    _square_new(win, squared, int(ist[K.I_NWIN]))
-    return _Raw(line_x, i0, prm, st, ist, imp[:n_imp], win[: ist[K.I_NWIN]],
-                sec[: ist[K.I_NSEC]], termination, wall, merges, start - loading)
+    def call(t, steps):
+        return advance(st, ist, prm, line_x, active_row, t["impact"], t["window"],
+                       t["section"], steps)
 
+    def passed():
+        return int(np.searchsorted(line_x, st[K.S_X], side="right")) - 1 - i0
 
-def _will_compile(dispatcher) -> bool:
-    """True when calling a numba dispatcher will compile it: nothing is loaded in this process
-    and numba's cache holds no compiled version of the current source (best effort: False
-    when numba's cache cannot be inspected)."""
-    if dispatcher.signatures:
-        return False
-    try:
-        return not dispatcher._cache._cache_file._load_index()
-    except Exception:  # noqa: BLE001 - numba's private cache layout: never fail a run on it
-        return False
+    out = drive(LINE_KERNEL, call, st, ist, prm, {"impact": imp, "window": win, "section": sec},
+                max_windows=MAX_WINDOWS,
+                failure=lambda status: _failure(status, s, line_x, i0, prm, st, ist),
+                hints={"impact": "run with record_impacts=False",
+                       "section": "run with record_section=False"},
+                progress=progress, total=s.line_balls, unit="ball", desc="line balls",
+                position=passed, dispatcher=advance)
+    t = out.tables
+    return _Raw(line_x, i0, prm, st, ist, t["impact"] if record_impacts else imp[:0],
+                t["window"], t["section"], out.termination, out.wall_time, out.merges,
+                out.load_time)
 
 
 def _failure(status, s: Scenario, line_x, i0, prm, st, ist) -> SimulationError:
@@ -455,62 +375,173 @@ def _failure(status, s: Scenario, line_x, i0, prm, st, ist) -> SimulationError:
     return SimulationError(f"The kernel stopped with status {status} at t = {st[K.S_T]:.6g} s.")
 
 
-def _grown(table: np.ndarray, n: int, rows: int, what: str, hint: str,
-           most: int | None = None) -> np.ndarray:
-    """A copy of table's first n rows in a table of at least `rows` rows (twice as many, up to
-    `most`); SimulationError if memory does not allow it."""
-    size = max(2 * table.shape[0], rows)
-    if most is not None:
-        size = min(size, most)
-    try:
-        bigger = np.empty((size, table.shape[1]))
-    except MemoryError:
-        gb = size * table.shape[1] * 8 / 1e9
-        raise SimulationError(f"The {what} table cannot grow to {size} rows ({gb:.3g} GB): "
-                              f"out of memory{'; ' + hint if hint else ''}.") from None
-    bigger[:n] = table[:n]
-    return bigger
-
-
-def _square_new(win: np.ndarray, squared: int, n: int) -> None:
-    """Fill W_VX2 of the rows squared..n-1, windows the kernel wrote and no merge has touched."""
-    if win.shape[1] > W_VX2:
-        win[squared:n, W_VX2] = win[squared:n, K.W_VX] ** 2
-
-
 def _merge_pairs(w: np.ndarray) -> np.ndarray:
-    """Merge neighbouring windows in pairs, duration-weighted; an odd last window joins the
-    pair before it, so that no window's time is lost."""
+    """The kernel's window rows `w` merged in pairs (`bumpyline._driver.merge_pairs`: an odd
+    last window joins the pair before it, so that no window's time is lost), as a copy."""
     out = w.copy()
-    return out[: _merge_pairs_in_place(out, len(out))]
+    means = LINE_KERNEL.merged_means if w.shape[1] > W_VX2 else LINE_KERNEL.w_means
+    return out[: merge_pairs(out, len(out), K.W_DUR, means)]
 
 
-def _merge_pairs_in_place(win: np.ndarray, n: int, block: int = 4096) -> int:
-    """`_merge_pairs` of win[:n] written into win[:m]; returns m.  Block by block, so that the
-    temporaries stay small (large ones, freed and allocated again at every merge, fragment
-    the heap)."""
-    if n < 2:
-        return n
-    m = n // 2
-    for j in range(0, m, block):
-        k = min(j + block, m)
-        win[j:k] = _merge(win[2 * j: 2 * k: 2], win[2 * j + 1: 2 * k: 2])
-    if n % 2:
-        win[m - 1: m] = _merge(win[m - 1: m], win[n - 1: n])
-    return m
+# ---------------------------------------------------------------------- the plane's run
+#: The plane's window table grows up to this many rows, then merges in pairs.
+PLANE_MAX_WINDOWS = 1 << 20
+
+_PLANE_ERRORS = {
+    "THROUGH_PLANE": "the ball passed through the plane (its centre sank below z_guard)",
+    "NON_FINITE": "the state became NaN or infinite",
+    "NEIGHBOURS_FULL": "more plane spheres within reach than the neighbour list holds",
+}
+_PLANE_KERNEL: list = []
 
 
-def _merge(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Rows a[i] and b[i] (b the later) as one window each: b's end, the summed duration and
-    the duration-weighted averages."""
-    out = b.copy()
-    da, db = a[:, K.W_DUR], b[:, K.W_DUR]
-    dur = da + db
-    out[:, K.W_DUR] = dur
-    for c in (K.W_VX, K.W_VY, K.W_OMEGA, K.W_CONTACT, W_VX2)[: a.shape[1] - K.NW + 4]:
-        out[:, c] = (a[:, c] * da + b[:, c] * db) / dur
-    return out
+def _plane_kernel():
+    """(the 3D kernel module, what the driver reads of it), imported on the first plane run
+    (a line run never loads the 3D kernel)."""
+    if not _PLANE_KERNEL:
+        from . import _kernel3d as k3
 
+        spec = KernelSpec(
+            running=k3.RUNNING,
+            grow={k3.GROW_IMPACTS: "impact", k3.GROW_WINDOWS: "window"},
+            terminations={k3.DONE_DISTANCE: "line_balls", k3.DONE_TIME: "max_time",
+                          k3.AT_REST: "rest", k3.RUNAWAY: "runaway"},
+            counts={"impact": k3.I_NIMP, "window": k3.I_NWIN}, i_step=k3.I_STEP, i_need=None,
+            s_t=k3.S_T, s_x=k3.S_X, p_dt=k3.P_DT, p_wtime=k3.P_WTIME, w_dur=k3.W_DUR,
+            w_vx=k3.W_VX, w_means=tuple(range(k3.W_VX, k3.NW)), nw=k3.NW)
+        _PLANE_KERNEL.extend((k3, spec))
+    return _PLANE_KERNEL
+
+
+def plane_record(s: Scenario, progress: bool | None = None, tile=None, *,
+                 record_impacts: bool = True) -> Record:
+    """Run one plane scenario to its end and return its record (`simulate` measures it into
+    a `Run`).
+
+    In pseudocode::
+
+        build the tile (lattice, or disordered from `seed`); the ball just touches sphere 0
+        repeat, in chunks of CHUNK_STEPS, until a stop condition (`bumpyline._driver.drive`):
+            for each step (Gear) / each flight or contact step (hybrid):
+                predict; rebuild the neighbour list after a sideways move of a skin
+                for each sphere of the list: overlap -> forces, impacts, contact ends
+                correct; accumulate the window; close it every `window` steps
+                stop at rest, at a runaway (a flight longer than runaway_flight spacings
+                or higher than runaway_hop R), at x = line_balls 2r(1 + eps), at max_time
+            grow a full table; merge windows in pairs past PLANE_MAX_WINDOWS
+        the energy books; the record
+
+    Without `record_impacts` the kernel keeps no impact table (impacts are still counted; the
+    trajectory is the same, bit for bit), so a run's memory does not grow with its length,
+    and the record's impact table is empty.  `tile` (default `bumpyline.plane.build_tile(s)`)
+    is the plane.  Raises ParameterError for a plane with a hole the ball falls through, and
+    SimulationError for a run that passes through the plane, becomes non-finite or finds more
+    plane spheres within reach than its neighbour list holds.  Ctrl-C propagates.
+    """
+    from .plane import build_tile, pack
+
+    if s.geometry != "plane":
+        raise ParameterError("plane_record needs a Scenario with geometry='plane'. Got "
+                             f"geometry={s.geometry!r} instead.")
+    k3, spec = _plane_kernel()
+    if tile is None:
+        tile = build_tile(s)
+    prm, st, ist, nb_i, nb_f = pack(s, tile, record_impacts)
+    sx = np.ascontiguousarray(tile.centres[:, 0])
+    sy = np.ascontiguousarray(tile.centres[:, 1])
+    cell_start = tile.cell_start
+    # without recording the kernel never writes the impact table: one row, however long the run
+    imp = np.empty((max(256, 16 * min(s.line_balls, 1 << 16)) if record_impacts else 1, k3.NI))
+    win = np.empty((min(1024, PLANE_MAX_WINDOWS), spec.nw + 1))
+
+    def call(t, steps):
+        return k3.advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, t["impact"],
+                          t["window"], steps)
+
+    def failure(status):
+        names = {getattr(k3, n): text for n, text in _PLANE_ERRORS.items()}
+        what = names.get(status, f"the kernel stopped with status {status}")
+        return SimulationError(f"The 3D run stopped at t = {st[k3.S_T]:.6g} s, x = "
+                               f"{st[k3.S_X]:.6g} m: {what}.")
+
+    out = drive(spec, call, st, ist, prm, {"impact": imp, "window": win},
+                max_windows=PLANE_MAX_WINDOWS, failure=failure,
+                hints={"impact": "run with record_impacts=False"}, progress=progress,
+                total=s.line_balls, unit="spacing", desc="spacings",
+                position=lambda: st[k3.S_X] / s.pitch, dispatcher=k3.advance)
+    return _plane_record(s, tile, prm, st, ist, out, record_impacts)
+
+
+def _squares(a) -> float:
+    """a[0]^2 + a[1]^2 + a[2]^2 as a chain of fused multiply-adds, each exactly rounded:
+    fma(a2, a2, fma(a1, a1, a0 a0)).  The same bits on every machine, where numpy's ``a @ a``
+    takes whichever dot-product kernel the BLAS picks for the CPU (the 3D reference,
+    tests/data/plane_reference.npz, was made with an FMA kernel; others differ in the last
+    bit)."""
+    x, y, z = (float(c) for c in a)
+    acc = x * x
+    for c in (y, z):
+        if not (math.isfinite(c) and math.isfinite(acc)):
+            acc = c * c + acc
+            continue
+        try:
+            acc = float(Fraction(c) * Fraction(c) + Fraction(acc))  # correctly rounded
+        except OverflowError:
+            acc = math.inf
+    return acc
+
+
+def _plane_record(s, tile, prm, st, ist, out, record_impacts=True) -> Record:
+    """The 3D kernel's arrays at the end of a run as a Record."""
+    from .analysis import PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE
+    from .plane import elastic_energy, launch_position
+
+    k3, spec = _plane_kernel()
+    imp = out.tables["impact"] if record_impacts else out.tables["impact"][:0]
+    win = out.tables["window"]
+    impacts = np.empty(len(imp), dtype=PLANE_IMPACT_DTYPE)
+    for col, name in enumerate(PLANE_IMPACT_DTYPE.names):
+        impacts[name] = imp[:, col]
+    windows = np.empty(len(win), dtype=PLANE_WINDOW_DTYPE)
+    for col, name in enumerate(PLANE_WINDOW_DTYPE.names[:k3.NW]):
+        windows[name] = win[:, col]
+    windows["vx2"] = win[:, spec.w_vx2]
+    dt = prm[k3.P_DT]
+    x, y, z = st[k3.S_X], st[k3.S_Y], st[k3.S_Z]
+    v = np.array([st[k3.S_X + 1], st[k3.S_Y + 1], st[k3.S_Z + 1]]) / dt
+    w = np.array([st[k3.S_PX + 1], st[k3.S_PY + 1], st[k3.S_PZ + 1]]) / dt
+    m, j = s.mass, s.moment_of_inertia
+    x0, y0, z0 = launch_position(s)
+    energy = {
+        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2 + s.launch_vz0**2)
+        + 0.5 * j * s.omega0_squared,
+        "kinetic_translational": 0.5 * m * _squares(v),
+        "kinetic_rotational": 0.5 * j * _squares(w),
+        "potential": -m * (prm[k3.P_GX] * (x - x0) + prm[k3.P_GZ] * (z - z0)),
+        "elastic": elastic_energy(s, tile, x, y, z),
+        "dissipated_normal": st[k3.S_DISS_N],
+        "dissipated_tangential": st[k3.S_DISS_T],
+    }
+    max_hop = float(st[k3.S_MAX_APEX] - (s.R + s.r))
+    extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS])}
+    if out.termination == "runaway":
+        extra["runaway"] = "hop" if max_hop > s.hop_limit * s.R else "flight"
+    final = {"x": x, "y": y, "z": z, "phi_x": st[k3.S_PX], "phi_y": st[k3.S_PY],
+             "phi_z": st[k3.S_PZ], "vx": v[0], "vy": v[1], "vz": v[2], "omega_x": w[0],
+             "omega_y": w[1], "omega_z": w[2]}
+    return Record(
+        scenario=s, termination=out.termination, windows=windows, impacts=impacts,
+        final={k: float(c) for k, c in final.items()},
+        energy={k: float(c) for k, c in energy.items()},
+        steps=int(ist[k3.I_STEP]), flights=int(ist[k3.I_NFLIGHT]),
+        simulated_time=float(st[k3.S_T]), wall_time=float(out.wall_time),
+        line_balls_passed=max(0, int(math.floor(x / s.pitch))),
+        max_flight=float(st[k3.S_MAX_FLIGHT]), window_merges=int(out.merges),
+        contact_time=float(st[k3.S_CONTACT_TIME]), impacts_recorded=bool(record_impacts),
+        provenance=provenance(), extra=extra)
+
+
+_will_compile = will_compile  # the engine's name of it (tests/test_kernel.py)
 
 _PROVENANCE: dict | None = None
 

@@ -1,33 +1,32 @@
-"""The plane of fixed spheres as a periodic tile, and the driver of a 3D run on it.
+"""The plane of fixed spheres as a periodic tile, and a 3D run's arrays on it.
 
 A `Tile` is the plane of a `Scenario` with ``geometry="plane"``: a monolayer of fixed spheres
 of radius r with centres at z = 0, in a square or triangular lattice rotated by alpha to the
 slope, or at random positions (random sequential addition at a given coverage with a minimum
-gap), repeated periodically.  `build_tile(scenario)` makes it; `simulate_plane(scenario)` runs
-the compiled 3D kernel (`bumpyline._kernel3d`) on it and returns the run's
-`bumpyline.analysis.Record`, which `bumpyline.simulate` measures into the same `Run` as a
-line's.  docs/plane.md describes the model.
+gap), repeated periodically.  `build_tile(scenario)` makes it; `pack(scenario, tile)` gives the
+compiled 3D kernel's (`bumpyline._kernel3d`) parameters, state and neighbour list at t = 0.
+The run itself is the engine's (`bumpyline.engine.plane_record`, through the run driver both
+geometries share), which `bumpyline.simulate` measures into the same `Run` as a line's.
+docs/plane.md describes the model.
 """
 
 from __future__ import annotations
 
 import math
-import sys
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _kernel3d as k3
-from .analysis import PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE, Record
+from .analysis import PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE
 from .scenario import (COVERAGE_MAX_FRACTION, LATTICES, RSA_JAMMING, TILE_LENGTH_DIAMETERS,
                        TILE_WIDTH_DIAMETERS, ParameterError, Scenario)
 
 __all__ = [
-    "Tile", "lattice_tile", "disordered_tile", "build_tile", "simulate_plane", "pack",
+    "Tile", "lattice_tile", "disordered_tile", "build_tile", "pack",
     "launch_position", "elastic_energy", "LATTICES", "RSA_JAMMING", "COVERAGE_MAX_FRACTION",
     "PLANE_IMPACT_DTYPE", "PLANE_WINDOW_DTYPE", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
-    "LATTICE_TILE_REACHES", "CHUNK_STEPS", "MAX_WINDOWS",
+    "LATTICE_TILE_REACHES",
 ]
 
 #: Candidates drawn per point wanted before the disordered plane gives up.
@@ -36,19 +35,6 @@ RSA_BUDGET = 4000
 RSA_BATCH = 1 << 16
 #: A lattice tile spans at least this many times R + r across each of its sides.
 LATTICE_TILE_REACHES = 6.0
-
-_TERMINATION = {
-    k3.DONE_DISTANCE: "line_balls",
-    k3.DONE_TIME: "max_time",
-    k3.AT_REST: "rest",
-    k3.RUNAWAY: "runaway",
-}
-_ERRORS = {
-    k3.THROUGH_PLANE: "the ball passed through the plane (its centre sank below z_guard)",
-    k3.NON_FINITE: "the state became NaN or infinite",
-    k3.NEIGHBOURS_FULL: "more plane spheres within reach than the neighbour list holds",
-}
-
 
 # ============================================================================ the plane
 @dataclass(frozen=True, eq=False)
@@ -400,24 +386,6 @@ def pack(s: Scenario, tile: Tile, record_impacts: bool = True):
     return prm, st, ist, nb_i, nb_f
 
 
-#: Kernel steps per call (sets how often the progress bar updates).
-CHUNK_STEPS = 1 << 18
-#: Past this many windows, neighbours merge in pairs and the window length doubles.
-MAX_WINDOWS = 1 << 20
-
-
-def _merge_pairs(w: np.ndarray) -> np.ndarray:
-    n = (w.shape[0] // 2) * 2
-    a, b = w[0:n:2], w[1:n:2]
-    out = b.copy()
-    da, db = a[:, k3.W_DUR], b[:, k3.W_DUR]
-    dur = da + db
-    out[:, k3.W_DUR] = dur
-    for c in range(k3.W_VX, k3.NW):
-        out[:, c] = (a[:, c] * da + b[:, c] * db) / dur
-    return out
-
-
 def elastic_energy(s: Scenario, tile: Tile, x: float, y: float, z: float) -> float:
     """Energy in the contact springs at (x, y, z), sum of k_n xi^2 / 2, J."""
     reach = s.R + s.r
@@ -425,141 +393,3 @@ def elastic_energy(s: Scenario, tile: Tile, x: float, y: float, z: float) -> flo
     d = np.sqrt((near[:, 0] - x) ** 2 + (near[:, 1] - y) ** 2 + z * z)
     xi = np.clip(reach - d, 0.0, None)
     return float(0.5 * s.k_n * (xi * xi).sum())
-
-
-def simulate_plane(s: Scenario, progress: bool | None = None, provenance: dict | None = None,
-                   tile: Tile | None = None, *, record_impacts: bool = True,
-                   error: type[ParameterError] = ParameterError) -> Record:
-    """Run one plane scenario to its end and return its record (`bumpyline.simulate` calls
-    this for ``geometry="plane"`` and measures the record into a `Run`).
-
-    In pseudocode::
-
-        build the tile (lattice, or disordered from `seed`); the ball just touches sphere 0
-        repeat, in chunks of CHUNK_STEPS, until a stop condition:
-            for each step (Gear) / each flight or contact step (hybrid):
-                predict; rebuild the neighbour list after a sideways move of a skin
-                for each sphere of the list: overlap -> forces, impacts, contact ends
-                correct; accumulate the window; close it every `window` steps
-                stop at rest, at a runaway (a flight longer than runaway_flight spacings
-                or higher than runaway_hop R), at x = line_balls 2r(1 + eps), at max_time
-            grow a full impact table; merge windows in pairs if there are too many
-        the energy books; the record
-
-    Without `record_impacts` the kernel keeps no impact table (impacts are still counted; the
-    trajectory is the same, bit for bit), so a run's memory does not grow with its length
-    (the windows merge in pairs past MAX_WINDOWS), and the record's impact table is empty.  Raises ParameterError for a plane with a hole the ball falls
-    through, and `error` (``bumpyline.simulate`` passes `bumpyline.engine.SimulationError`) for
-    a run that passes through the plane, becomes non-finite or finds more plane spheres within
-    reach than its neighbour list holds.  Ctrl-C (KeyboardInterrupt) propagates, as in 2D.
-    """
-    if s.geometry != "plane":
-        raise ParameterError("simulate_plane needs a Scenario with geometry='plane'. Got "
-                             f"geometry={s.geometry!r} instead.")
-    if tile is None:
-        tile = build_tile(s)
-    prm, st, ist, nb_i, nb_f = pack(s, tile, record_impacts)
-    sx = np.ascontiguousarray(tile.centres[:, 0])
-    sy = np.ascontiguousarray(tile.centres[:, 1])
-    cell_start = tile.cell_start
-    # without recording the kernel never writes the impact table: one row, however long the run
-    imp = np.empty((max(256, 16 * min(s.line_balls, 1 << 16)) if record_impacts else 1, k3.NI))
-    win = np.empty((1024, k3.NW))
-    merges = 0
-    bar = None
-    if progress is None:
-        progress = sys.stderr.isatty()
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=s.line_balls, unit="spacing", desc="spacings", delay=1.0,
-                   file=sys.stderr, leave=False)
-    termination = None
-    t_chunk = math.nan
-    start = time.perf_counter()
-    try:
-        while True:
-            status = k3.advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win,
-                                CHUNK_STEPS)
-            if status == k3.GROW_IMPACTS:
-                imp = np.concatenate((imp, np.empty_like(imp)))
-            elif status == k3.GROW_WINDOWS:
-                n = int(ist[k3.I_NWIN])
-                if n >= MAX_WINDOWS:
-                    win[: n // 2] = _merge_pairs(win[:n])
-                    ist[k3.I_NWIN] = n // 2
-                    prm[k3.P_WTIME] *= 2.0
-                    merges += 1
-                else:
-                    bigger = np.empty((min(2 * win.shape[0], MAX_WINDOWS), k3.NW))
-                    bigger[:n] = win[:n]
-                    win = bigger
-            elif status in _ERRORS:
-                raise error(f"The 3D run stopped at t = {st[k3.S_T]:.6g} s, x = "
-                                     f"{st[k3.S_X]:.6g} m: {_ERRORS[status]}.")
-            elif status != k3.RUNNING:
-                termination = _TERMINATION[status]
-                break
-            elif st[k3.S_T] == t_chunk:  # steps without the clock moving: a stuck kernel
-                raise error(f"The 3D run made no progress: {CHUNK_STEPS} steps or flights "
-                            f"left the time at t = {st[k3.S_T]:.9g} s (x = {st[k3.S_X]:.6g} "
-                            "m); a kernel defect, please report this scenario.")
-            else:
-                t_chunk = float(st[k3.S_T])
-            if bar is not None:
-                bar.n = max(0, min(int(st[k3.S_X] / s.pitch), s.line_balls))
-                bar.refresh()
-    finally:
-        if bar is not None:
-            bar.close()
-    wall = time.perf_counter() - start
-    return _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance,
-                   record_impacts)
-
-
-def _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenance,
-            record_impacts=True) -> Record:
-    """The kernel's arrays at the end of a run as a Record."""
-    n_imp, n_win = int(ist[k3.I_NIMP]), int(ist[k3.I_NWIN])
-    if not record_impacts:
-        n_imp = 0
-    impacts = np.empty(n_imp, dtype=PLANE_IMPACT_DTYPE)
-    for col, name in enumerate(PLANE_IMPACT_DTYPE.names):
-        impacts[name] = imp[:n_imp, col]
-    windows = np.empty(n_win, dtype=PLANE_WINDOW_DTYPE)
-    for col, name in enumerate(PLANE_WINDOW_DTYPE.names[:k3.NW]):
-        windows[name] = win[:n_win, col]
-    windows["vx2"] = windows["vx"] ** 2
-    dt = prm[k3.P_DT]
-    x, y, z = st[k3.S_X], st[k3.S_Y], st[k3.S_Z]
-    v = np.array([st[k3.S_X + 1], st[k3.S_Y + 1], st[k3.S_Z + 1]]) / dt
-    w = np.array([st[k3.S_PX + 1], st[k3.S_PY + 1], st[k3.S_PZ + 1]]) / dt
-    m, j = s.mass, s.moment_of_inertia
-    x0, y0, z0 = launch_position(s)
-    energy = {
-        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2 + s.launch_vz0**2)
-        + 0.5 * j * s.omega0_squared,
-        "kinetic_translational": 0.5 * m * float(v @ v),
-        "kinetic_rotational": 0.5 * j * float(w @ w),
-        "potential": -m * (prm[k3.P_GX] * (x - x0) + prm[k3.P_GZ] * (z - z0)),
-        "elastic": elastic_energy(s, tile, x, y, z),
-        "dissipated_normal": st[k3.S_DISS_N],
-        "dissipated_tangential": st[k3.S_DISS_T],
-    }
-    max_hop = float(st[k3.S_MAX_APEX] - (s.R + s.r))
-    extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS])}
-    if termination == "runaway":
-        extra["runaway"] = "hop" if max_hop > s.hop_limit * s.R else "flight"
-    final = {"x": x, "y": y, "z": z, "phi_x": st[k3.S_PX], "phi_y": st[k3.S_PY],
-             "phi_z": st[k3.S_PZ], "vx": v[0], "vy": v[1], "vz": v[2], "omega_x": w[0],
-             "omega_y": w[1], "omega_z": w[2]}
-    return Record(
-        scenario=s, termination=termination, windows=windows, impacts=impacts,
-        final={k: float(c) for k, c in final.items()},
-        energy={k: float(c) for k, c in energy.items()},
-        steps=int(ist[k3.I_STEP]), flights=int(ist[k3.I_NFLIGHT]),
-        simulated_time=float(st[k3.S_T]), wall_time=float(wall),
-        line_balls_passed=max(0, int(math.floor(x / s.pitch))),
-        max_flight=float(st[k3.S_MAX_FLIGHT]), window_merges=int(merges),
-        contact_time=float(st[k3.S_CONTACT_TIME]), impacts_recorded=bool(record_impacts),
-        provenance=dict(provenance or {}), extra=extra)
