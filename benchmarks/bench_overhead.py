@@ -42,12 +42,38 @@ PARTS = (("kernel", ("advance",)), ("record encoding", ("encode_record",)),
          ("stored record (quantised)", ("stored_record",)), ("analysis", ("measure",)))
 
 
+_KERNEL_CPU: list = []
+
+
+def _clock_the_driver() -> bool:
+    """Time the run driver's CPU (the kernel's chunks, as Run.wall_time times them in wall
+    time) by wrapping `bumpyline._driver.drive`; False for a revision without it."""
+    try:
+        from bumpyline import _driver, engine
+    except ImportError:
+        return False
+    inner = _driver.drive
+
+    def timed(*a, **k):
+        c0 = time.process_time()
+        out = inner(*a, **k)
+        _KERNEL_CPU.append(time.process_time() - c0)
+        return out
+
+    engine.drive = timed
+    return True
+
+
 def one(sc: Scenario) -> dict:
+    _KERNEL_CPU.clear()
     c0, w0 = time.process_time(), time.perf_counter()
     run = simulate(sc, progress=False)
     c1, w1 = time.process_time(), time.perf_counter()
-    return {"cpu": c1 - c0, "wall": w1 - w0, "kernel": run.wall_time,
-            "simulated_time": run.simulated_time}
+    out = {"cpu": c1 - c0, "wall": w1 - w0, "kernel": run.wall_time,
+           "simulated_time": run.simulated_time}
+    if _KERNEL_CPU:
+        out["kernel_cpu"] = sum(_KERNEL_CPU)
+    return out
 
 
 def profile() -> int:
@@ -80,6 +106,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.profile:
         return profile()
+    driver_clocked = _clock_the_driver()
     scen = {k: Scenario(**POINT, **v) for k, v in CASES.items()}
     for sc in scen.values():
         simulate(sc, progress=False)
@@ -92,6 +119,9 @@ def main(argv=None) -> int:
     for k, ss in samples.items():
         med = {q: statistics.median(s[q] for s in ss) for q in ss[0]}
         med["overhead"] = statistics.median(s["wall"] / s["kernel"] - 1.0 for s in ss)
+        if driver_clocked:  # in CPU time: what a loaded machine's other work does not blur
+            med["overhead_cpu"] = statistics.median(s["cpu"] / s["kernel_cpu"] - 1.0
+                                                    for s in ss)
         med["cpu_per_sim_s"] = statistics.median(s["cpu"] / s["simulated_time"] for s in ss)
         med["kernel_per_sim_s"] = statistics.median(s["kernel"] / s["simulated_time"]
                                                     for s in ss)
@@ -108,11 +138,15 @@ def main(argv=None) -> int:
     print(f"# python benchmarks/bench_overhead.py --repeat {a.repeat}  (model version "
           f"{MODEL_VERSION}; load average {load0:.2f} -> {out['load_average_end']:.2f})")
     print("300 line balls (3D: spacings), phi 2.25, sin theta 0.08, e_n 0.7; medians")
+    print("overhead: whole / kernel - 1, in wall time (kernel: Run.wall_time) and, where the "
+          "driver can be clocked, in CPU time (kernel: the driver's CPU)")
     print(f"{'case':10s} {'whole cpu ms':>12s} {'whole wall ms':>13s} {'kernel ms':>9s} "
-          f"{'overhead':>8s} {'cpu ms / sim s':>14s}")
+          f"{'kernel cpu ms':>13s} {'overhead':>8s} {'ovh. cpu':>8s} {'cpu ms / sim s':>14s}")
     for k, r in res.items():
+        kc = f"{1e3 * r['kernel_cpu']:13.2f}" if "kernel_cpu" in r else f"{'-':>13s}"
+        oc = f"{100 * r['overhead_cpu']:7.1f}%" if "overhead_cpu" in r else f"{'-':>8s}"
         print(f"{k:10s} {1e3 * r['cpu']:12.2f} {1e3 * r['wall']:13.2f} "
-              f"{1e3 * r['kernel']:9.2f} {100 * r['overhead']:7.0f}% "
+              f"{1e3 * r['kernel']:9.2f} {kc} {100 * r['overhead']:7.1f}% {oc} "
               f"{1e3 * r['cpu_per_sim_s']:14.3f}")
     for g, r in ratios.items():
         print(f"{g}: gear / hybrid per simulated second: whole run {r['whole_run']:.2f}x, "

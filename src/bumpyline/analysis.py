@@ -123,6 +123,86 @@ def is_plane(record) -> bool:
     return getattr(s, "geometry", "line") == "plane"
 
 
+class _Line:
+    """What the analysis needs to know of the line: where its balls are, what a flight is,
+    which rotation is rolling downhill, and what it measures beside the common part."""
+
+    name = "line"
+
+    @staticmethod
+    def balls(record, x: np.ndarray) -> np.ndarray:
+        """The line ball under each position x (m; 0 the ball the run starts on)."""
+        return np.searchsorted(record.line_x, x, side="right") - 1 - record.line_origin
+
+    @staticmethod
+    def ball_x(record, n: int) -> float:
+        """x of line ball n, m."""
+        return float(record.line_x[record.line_origin + n])
+
+    @staticmethod
+    def flights(record, sel: np.ndarray) -> np.ndarray:
+        s = record.scenario
+        out = np.empty(len(sel), dtype=FLIGHT_DTYPE)
+        out["t_land"] = sel["t"]
+        out["duration"] = sel["flight_time"]
+        out["line_ball"] = sel["line_ball"]
+        centre = record.line_x[record.line_origin + sel["line_ball"]] if len(sel) else 0.0
+        out["x_land"] = centre + (s.R + s.r) * np.sin(sel["gamma"])
+        out["gamma"] = sel["gamma"]
+        vx = sel["v_n"] * np.sin(sel["gamma"]) + sel["v_t"] * np.cos(sel["gamma"])
+        tau = sel["flight_time"]
+        out["distance"] = tau * (vx - 0.5 * s.g * s.sin_theta * tau)
+        return out
+
+    @staticmethod
+    def rolling_omega(steady_w: np.ndarray) -> np.ndarray:
+        """The angular velocity (rad/s) whose times R is v_x when rolling downhill."""
+        return -steady_w["omega"]
+
+    has_flight_distance = True
+
+    @staticmethod
+    def extra(record, regime: str, steady_w: np.ndarray, t_steady: float) -> dict:
+        return {}
+
+
+class _Plane:
+    """The same for the plane (docs/plane.md): spacings along x, flights without a distance,
+    rolling downhill is omega_y R = v_x, and its drift, diffusion and hops beside."""
+
+    name = "plane"
+
+    @staticmethod
+    def balls(record, x: np.ndarray) -> np.ndarray:
+        return np.floor(x / record.scenario.pitch).astype(np.int64)
+
+    @staticmethod
+    def ball_x(record, n: int) -> float:
+        return n * record.scenario.pitch
+
+    @staticmethod
+    def flights(record, sel: np.ndarray) -> np.ndarray:
+        return _plane_flights(record, sel)
+
+    @staticmethod
+    def rolling_omega(steady_w: np.ndarray) -> np.ndarray:
+        return steady_w["omega_y"]
+
+    has_flight_distance = False
+
+    @staticmethod
+    def extra(record, regime: str, steady_w: np.ndarray, t_steady: float) -> dict:
+        out = {"geometry": "plane", "max_hop": float(record.extra.get("max_hop", math.nan))}
+        if regime == "B":
+            out.update(plane_statistics(steady_w, t_steady))
+        return out
+
+
+def _geometry(record):
+    """The geometry part of the analysis of a record (`_Line` or `_Plane`)."""
+    return _Plane if is_plane(record) else _Line
+
+
 # ---------------------------------------------------------------------- settings
 @dataclass(frozen=True)
 class AnalysisSettings:
@@ -395,10 +475,7 @@ def batch_velocities(record: Record, batch: int = 1) -> tuple[np.ndarray, np.nda
     w = record.windows
     if len(w) == 0:
         return np.empty(0, dtype=np.int64), np.empty(0)
-    if is_plane(record):  # the plane's spacings along x
-        ball = np.floor(w["x"] / record.scenario.pitch).astype(np.int64)
-    else:
-        ball = np.searchsorted(record.line_x, w["x"], side="right") - 1 - record.line_origin
+    ball = _geometry(record).balls(record, w["x"])
     nb = max(int(ball.max()), 0) // batch
     keep = (ball >= 0) & (ball < nb * batch)
     j = ball[keep] // batch
@@ -452,13 +529,15 @@ def transient_windows(record: Record, settings: AnalysisSettings | None = None) 
     window that reached that line ball.
     """
     n_tr, _ = transient_end(record, settings)
+    return _transient_windows(record, n_tr)
+
+
+def _transient_windows(record: Record, n_tr: int) -> int:
+    """`transient_windows` for a transient of n_tr line balls."""
     w = record.windows
     if n_tr == 0:
         return 0
-    if is_plane(record):  # the plane's spacings along x
-        x_tr = n_tr * record.scenario.pitch
-    else:
-        x_tr = record.line_x[record.line_origin + n_tr]
+    x_tr = _geometry(record).ball_x(record, n_tr)
     reached = np.nonzero(w["x"] >= x_tr)[0]
     return int(reached[0]) + 1 if len(reached) else len(w)
 
@@ -494,21 +573,7 @@ def flights(record: Record) -> np.ndarray:
     covers tau (v_x - g sin theta tau / 2).
     """
     imp = record.impacts
-    sel = imp[imp["flight_time"] > 0]
-    if is_plane(record):
-        return _plane_flights(record, sel)
-    out = np.empty(len(sel), dtype=FLIGHT_DTYPE)
-    out["t_land"] = sel["t"]
-    out["duration"] = sel["flight_time"]
-    out["line_ball"] = sel["line_ball"]
-    s = record.scenario
-    centre = record.line_x[record.line_origin + sel["line_ball"]] if len(sel) else 0.0
-    out["x_land"] = centre + (s.R + s.r) * np.sin(sel["gamma"])
-    out["gamma"] = sel["gamma"]
-    vx = sel["v_n"] * np.sin(sel["gamma"]) + sel["v_t"] * np.cos(sel["gamma"])
-    tau = sel["flight_time"]
-    out["distance"] = tau * (vx - 0.5 * s.g * s.sin_theta * tau)
-    return out
+    return _geometry(record).flights(record, imp[imp["flight_time"] > 0])
 
 
 PLANE_FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("sphere", "i8"),
@@ -559,11 +624,17 @@ def whole_flight_rate(record: Record, settings: AnalysisSettings | None = None
     one pitch of steady distance, and on the plane (whose flights carry no distance).
     """
     st = resolve_settings(settings)
+    if not _geometry(record).has_flight_distance:
+        return 0, math.nan, math.nan
+    return _whole_flight_rate(record, st, record.windows[transient_windows(record, st):],
+                              flights(record))
+
+
+def _whole_flight_rate(record: Record, st: AnalysisSettings, w: np.ndarray, fl: np.ndarray
+                       ) -> tuple[int, float, float]:
+    """`whole_flight_rate` from the steady windows `w` and the flights `fl` of the record."""
     nan = math.nan
-    if is_plane(record):
-        return 0, nan, nan
     s = record.scenario
-    w = record.windows[transient_windows(record, st):]
     if len(w) < st.min_steady_windows:
         return 0, nan, nan
     x0 = float(w["x"][0] - w["vx"][0] * w["duration"][0])
@@ -572,7 +643,6 @@ def whole_flight_rate(record: Record, settings: AnalysisSettings | None = None
     if not length >= 1.0:
         return 0, nan, nan
     t0 = float(w["t"][0] - w["duration"][0])
-    fl = flights(record)
     whole = fl[(fl["t_land"] >= t0) & (fl["distance"] >= st.whole_flight * s.pitch)]
     n = len(whole)
     rate = n / length
@@ -891,14 +961,14 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     w = record.windows
     n_win = len(w)
     nan = math.nan
+    geo = _geometry(record)
     n_tr, ended = transient_end(record, st)
-    first = transient_windows(record, st)
+    first = _transient_windows(record, n_tr)
     steady_w = w[first:]
     n_st = len(steady_w)
     t = record.simulated_time
     fl = flights(record)
-    transient_length = (n_tr * s.pitch if is_plane(record)
-                        else float(record.line_x[record.line_origin + n_tr]))
+    transient_length = geo.ball_x(record, n_tr)
     if n_st:
         dur = steady_w["duration"]
         total = dur.sum()
@@ -907,10 +977,7 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         # where windows were merged)
         v_std = math.sqrt(max(float((steady_w["vx2"] * dur).sum() / total) - v_mean**2, 0.0))
         vy_mean = float((steady_w["vy"] * dur).sum() / total)
-        if is_plane(record):  # rolling downhill is omega_y R = v_x on the plane
-            omega_r = float((steady_w["omega_y"] * dur).sum() / total) * s.R
-        else:
-            omega_r = -float((steady_w["omega"] * dur).sum() / total) * s.R
+        omega_r = float((geo.rolling_omega(steady_w) * dur).sum() / total) * s.R
         contact = float((steady_w["contact"] * dur).sum() / total)
         t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
         balls_steady = record.line_balls_passed - n_tr
@@ -996,16 +1063,13 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     else:
         final_v = float(record.final["vx"])
     err, turnover, rel, ok = energy_balance(record, st)
-    plane = {}
-    if is_plane(record):
-        plane = {"geometry": "plane", "max_hop": float(record.extra.get("max_hop", nan))}
-        if regime == "B":
-            plane.update(plane_statistics(steady_w, t_steady))
+    extra = geo.extra(record, regime, steady_w, t_steady)
     dtan = record.energy.get("dissipated_tangential", nan)
     slip = (math.sqrt(max(dtan, 0.0) / (s.gamma_s * record.contact_time))
             if record.contact_time > 0 else nan)
-    n_whole, rate, rate_err = whole_flight_rate(record, st)
-    return Measurement(**plane,
+    n_whole, rate, rate_err = (_whole_flight_rate(record, st, steady_w, fl)
+                               if geo.has_flight_distance else (0, nan, nan))
+    return Measurement(**extra,
         regime=regime, regime_reason=why, steady=bool(steady),
         mean_velocity=float(v_mean) if regime == "B" else nan,
         final_velocity=final_v, mean_vx=float(v_mean), mean_vy=float(vy_mean),

@@ -423,6 +423,84 @@ def decode_record(scenario: Scenario, scalars_json: str, blob: bytes,
     return _record(scenario, json.loads(scalars_json), windows, impacts, tables, provenance)
 
 
+def _as_words(table: np.ndarray) -> np.ndarray | None:
+    """A structured table of 8-byte fields as an (n, fields) float64 view of its bytes (an
+    integer field reads as meaningless floats: only float fields are taken from it), or None
+    when its layout does not allow one."""
+    names = table.dtype.names
+    fields = table.dtype.fields
+    if (not table.flags.c_contiguous or table.dtype.itemsize != 8 * len(names)
+            or any(fields[c][0].itemsize != 8 or fields[c][1] != 8 * i
+                   for i, c in enumerate(names))):
+        return None
+    return table.view(np.float64).reshape(len(table), len(names))
+
+
+def _rounded(table: np.ndarray, out: np.ndarray, cols, bits: dict) -> None:
+    """out[c] = table[c] as the decoder gives it back, for the float columns `cols` of a
+    structured table: `_Writer.floats`'s rounding k q, k = rint(v / q), done for all the
+    columns at once (the same operations on every element, so the same bits), and column by
+    column for a column with a non-finite value or a table of another layout."""
+    n = len(table)
+    cols = list(cols)
+    names = table.dtype.names
+    src = None
+    if n and all(table.dtype.fields[c][0] == np.float64 for c in cols):
+        flat = _as_words(table)
+        if flat is not None:
+            idx = [names.index(c) for c in cols]
+            src = flat[:, idx]
+    if src is None:
+        w = _Writer(pack=False)
+        for c in cols:
+            out[c] = w.floats(c, table[c], bits[c], order=0)
+        return
+    top = np.abs(src).max(axis=0)
+    q = np.empty(len(cols))
+    slow = []
+    for i, (c, m) in enumerate(zip(cols, top.tolist())):
+        if not math.isfinite(m):  # a NaN or an infinity: kept apart, exactly
+            slow.append(i)
+            q[i] = 1.0
+            continue
+        step = math.ldexp(1.0, math.frexp(m)[1] - bits[c]) if m != 0.0 else 1.0
+        q[i] = step if step > 0.0 else 1.0
+    dec = np.rint(src / q)
+    dec *= q
+    dec += 0.0  # the decoder's k q is +0.0 where rint gave -0.0
+    for i, c in enumerate(cols):
+        out[c] = dec[:, i]
+    if slow:
+        w = _Writer(pack=False)
+        for i in slow:
+            out[cols[i]] = w.floats(cols[i], table[cols[i]], bits[cols[i]], order=0)
+
+
+def _stored_tables(geometry: str, windows: np.ndarray, impacts: np.ndarray, tables: dict
+                   ) -> tuple[np.ndarray, np.ndarray, dict]:
+    """`_tables` without packing, faster: the columns rounded all at once (`_rounded`).  The
+    decoded value of a float column is k q whatever its prediction (the prediction changes
+    only the residuals that are packed), so every float column is rounded the same way."""
+    lay = _LAYOUT[geometry]
+    wb, ib = lay["bits"]["windows"], lay["bits"]["impacts"]
+    ow = np.empty(len(windows), dtype=lay["windows"])
+    oi = np.empty(len(impacts), dtype=lay["impacts"])
+    ends = [c for c, _ in lay["ends"]]
+    _rounded(windows, ow, ["t", *lay["means"], *ends], wb)
+    ow["duration"] = np.diff(ow["t"], prepend=0.0)
+    if np.array_equal(windows["vx2"], windows["vx"] ** 2):
+        ow["vx2"] = ow["vx"] ** 2
+    else:
+        ow["vx2"] = ow["vx"] ** 2 + _Writer(pack=False).floats(
+            "windows.vx2", np.maximum(windows["vx2"] - ow["vx"] ** 2, 0.0), wb["vx2"], order=0)
+    idx = lay["index"]
+    oi[idx] = impacts[idx]
+    _rounded(impacts, oi, ["t", *lay["impact_diff"], *lay["impact_values"]], ib)
+    w = _Writer(pack=False)
+    out_tables = {name: w.raw(name, np.asarray(a)) for name, a in sorted(tables.items())}
+    return ow, oi, out_tables
+
+
 def stored_record(record: Record) -> Record:
     """The record exactly as a store gives it back (merged, rounded; see "Records"), to the
     bit, without encoding it: its columns are rounded in place of being packed, and its
@@ -431,8 +509,8 @@ def stored_record(record: Record) -> Record:
     windows, merges = _store_windows(record.windows)
     scalars = record.scalars()
     scalars["window_merges"] = record.window_merges + merges
-    ow, oi, tables = _tables(_geometry(record), windows, record.impacts, record.tables,
-                             _Writer(pack=False))
+    ow, oi, tables = _stored_tables(_geometry(record), windows, record.impacts,
+                                    record.tables)
     out = _record(record.scenario, scalars, ow, oi, tables, record.provenance)
     if record._line_x is not None:
         object.__setattr__(out, "_line_x", record._line_x)

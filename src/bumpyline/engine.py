@@ -298,10 +298,33 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
 
 def _section_table(sec: np.ndarray, i0: int) -> np.ndarray:
     """The kernel's section rows as a SECTION_DTYPE array, line balls counted from ball 0."""
-    out = np.empty(len(sec), dtype=SECTION_DTYPE)
-    for name, col in zip(SECTION_DTYPE.names, range(K.NSC)):
-        out[name] = sec[:, col]
+    out = _structured(sec, SECTION_DTYPE)
     out["line_ball"] -= i0
+    return out
+
+
+def _structured(table: np.ndarray, dtype: np.dtype) -> np.ndarray:
+    """A kernel's float table (rows, at least one column per field) as an array of `dtype`,
+    whose fields are its first columns in order (integer fields cast from the floats).  The
+    float fields are copied in one operation where `dtype` is a row of 8-byte fields."""
+    n, names = len(table), dtype.names
+    out = np.empty(n, dtype=dtype)
+    floats = [i for i, c in enumerate(names) if dtype.fields[c][0] == np.float64]
+    packed = dtype.itemsize == 8 * len(names) and all(
+        dtype.fields[c][0].itemsize == 8 and dtype.fields[c][1] == 8 * i
+        for i, c in enumerate(names))
+    if packed and n:
+        words = out.view(np.float64).reshape(n, len(names))
+        if len(floats) == len(names):
+            words[:] = table[:, : len(names)]
+        else:
+            words[:, floats] = table[:, floats]
+        for i, c in enumerate(names):
+            if i not in floats:
+                out[c] = table[:, i]
+        return out
+    for i, c in enumerate(names):
+        out[c] = table[:, i]
     return out
 
 
@@ -499,13 +522,8 @@ def _plane_record(s, tile, prm, st, ist, out, record_impacts=True) -> Record:
     k3, spec = _plane_kernel()
     imp = out.tables["impact"] if record_impacts else out.tables["impact"][:0]
     win = out.tables["window"]
-    impacts = np.empty(len(imp), dtype=PLANE_IMPACT_DTYPE)
-    for col, name in enumerate(PLANE_IMPACT_DTYPE.names):
-        impacts[name] = imp[:, col]
-    windows = np.empty(len(win), dtype=PLANE_WINDOW_DTYPE)
-    for col, name in enumerate(PLANE_WINDOW_DTYPE.names[:k3.NW]):
-        windows[name] = win[:, col]
-    windows["vx2"] = win[:, spec.w_vx2]
+    impacts = _structured(imp, PLANE_IMPACT_DTYPE)
+    windows = _structured(win, PLANE_WINDOW_DTYPE)  # vx2: the driver's column spec.w_vx2
     dt = prm[k3.P_DT]
     x, y, z = st[k3.S_X], st[k3.S_Y], st[k3.S_Z]
     v = np.array([st[k3.S_X + 1], st[k3.S_Y + 1], st[k3.S_Z + 1]]) / dt
@@ -578,18 +596,11 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges,
              section=None) -> Run:
     """The kernel's arrays at the end of a run as a Record, and its Run (`imp` None: impacts
     were not recorded)."""
-    n_imp = 0 if imp is None else len(imp)
-    n_win = len(win)
-    impacts = np.empty(n_imp, dtype=IMPACT_DTYPE)
-    for name, col in zip(IMPACT_DTYPE.names, range(K.NI)):
-        if n_imp:
-            impacts[name] = imp[:n_imp, col]
+    impacts = _structured(imp if imp is not None else np.empty((0, K.NI)), IMPACT_DTYPE)
     impacts["line_ball"] -= i0
-    windows = np.empty(n_win, dtype=WINDOW_DTYPE)
-    for name, col in zip(WINDOW_DTYPE.names, range(K.NW)):
-        windows[name] = win[:n_win, col]
-    # the second moment of the windowed v_x, kept exact when windows merge (here or in a store)
-    windows["vx2"] = win[:n_win, W_VX2] if win.shape[1] > W_VX2 else windows["vx"] ** 2
+    # the second moment of the windowed v_x (column W_VX2), kept exact when windows merge
+    # (here or in a store)
+    windows = _structured(win, WINDOW_DTYPE)
 
     dt = prm[K.P_DT]
     x, y, angle = st[K.S_X], st[K.S_Y], st[K.S_P]
