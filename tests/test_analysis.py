@@ -355,3 +355,18 @@ def test_flight_distances_are_those_of_a_projectile(runs):
     travel = float(np.max(np.diff(rec.windows["x"])))
     ok = (t_off > rec.windows["t"][0]) & (f["t_land"] < rec.windows["t"][-1])
     assert np.all(np.abs((x_land - x_of_t)[ok] - f["distance"][ok]) <= 2 * travel)
+
+
+def test_the_fast_mean_and_std_are_numpys_to_the_bit():
+    # the analysis's _mean and _std replay numpy's operations without its overhead; a
+    # difference in any last bit would change a stored summary
+    from bumpyline.analysis import _mean, _std
+
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 4, 7, 8, 9, 10, 17, 100, 1000, 10_001):
+        for scale in (1e-3, 1.0, 1e6):
+            a = (rng.standard_normal(n) + rng.random()) * scale
+            assert _mean(a) == float(np.mean(a))
+            assert _std(a) == float(np.std(a))
+            if n > 1:
+                assert _std(a, 1) == float(np.std(a, ddof=1))

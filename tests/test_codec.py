@@ -70,6 +70,19 @@ def test_the_stored_record_is_the_decoded_one_to_the_bit(runs, name):
     assert run.stored_record.windows.tobytes() != run.record.windows.tobytes()  # rounded
 
 
+@pytest.mark.parametrize("rows", [0, 1, 2, 3])
+def test_a_short_record_is_rounded_into_a_copy(runs, rows):
+    # a table of one row is its own transpose: the rounding must still leave the run's exact
+    # record alone
+    rec = runs["plane hybrid"].record
+    short = Record(**{**{f: getattr(rec, f) for f in Record.__dataclass_fields__},
+                      "windows": rec.windows[:rows].copy(), "impacts": rec.impacts[:rows].copy()})
+    before = (short.windows.tobytes(), short.impacts.tobytes())
+    kept = stored_record(short)
+    assert (short.windows.tobytes(), short.impacts.tobytes()) == before
+    _assert_same_records(kept, _decoded(short))
+
+
 @pytest.mark.parametrize("name", ["line hybrid", "plane hybrid"])
 def test_merged_to_the_store_limit_the_same(runs, name, monkeypatch):
     run = runs[name]

@@ -140,18 +140,31 @@ class _Line:
         return float(record.line_x[record.line_origin + n])
 
     @staticmethod
-    def flights(record, sel: np.ndarray) -> np.ndarray:
+    def flight_columns(record, imp: np.ndarray, sel: np.ndarray):
+        """(t_land, x_land, distance) of the flights of the impacts imp[sel] (sel: a boolean
+        mask): what `measure` reads of `flights`, without building its table."""
         s = record.scenario
-        out = np.empty(len(sel), dtype=FLIGHT_DTYPE)
-        out["t_land"] = sel["t"]
-        out["duration"] = sel["flight_time"]
-        out["line_ball"] = sel["line_ball"]
-        centre = record.line_x[record.line_origin + sel["line_ball"]] if len(sel) else 0.0
-        out["x_land"] = centre + (s.R + s.r) * np.sin(sel["gamma"])
-        out["gamma"] = sel["gamma"]
-        vx = sel["v_n"] * np.sin(sel["gamma"]) + sel["v_t"] * np.cos(sel["gamma"])
-        tau = sel["flight_time"]
-        out["distance"] = tau * (vx - 0.5 * s.g * s.sin_theta * tau)
+        tau = imp["flight_time"][sel]
+        gamma = imp["gamma"][sel]
+        sin_g = np.sin(gamma)
+        ball = imp["line_ball"][sel]
+        centre = record.line_x[record.line_origin + ball] if len(ball) else 0.0
+        x_land = centre + (s.R + s.r) * sin_g
+        vx = imp["v_n"][sel] * sin_g + imp["v_t"][sel] * np.cos(gamma)
+        distance = tau * (vx - 0.5 * s.g * s.sin_theta * tau)
+        return imp["t"][sel], x_land, distance
+
+    @staticmethod
+    def flights(record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
+        """The flights of the impacts imp[sel] (sel: a boolean mask)."""
+        t_land, x_land, distance = _Line.flight_columns(record, imp, sel)
+        out = np.empty(len(t_land), dtype=FLIGHT_DTYPE)
+        out["t_land"] = t_land
+        out["duration"] = imp["flight_time"][sel]
+        out["line_ball"] = imp["line_ball"][sel]
+        out["x_land"] = x_land
+        out["gamma"] = imp["gamma"][sel]
+        out["distance"] = distance
         return out
 
     @staticmethod
@@ -181,8 +194,13 @@ class _Plane:
         return n * record.scenario.pitch
 
     @staticmethod
-    def flights(record, sel: np.ndarray) -> np.ndarray:
-        return _plane_flights(record, sel)
+    def flights(record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
+        return _plane_flights(record, imp[sel])
+
+    @staticmethod
+    def flight_columns(record, imp: np.ndarray, sel: np.ndarray):
+        fl = _plane_flights(record, imp[sel])
+        return fl["t_land"], fl["x_land"], fl["distance"]
 
     @staticmethod
     def rolling_omega(steady_w: np.ndarray) -> np.ndarray:
@@ -513,8 +531,8 @@ def transient_end(record: Record, settings: AnalysisSettings | None = None
         return n_min, False
     half = n // 2
     ref = y[n - n // 3:]
-    v_ref = float(np.mean(ref))
-    band = max(st.settle_tol * abs(v_ref), st.settle_sigmas * float(np.std(ref)))
+    v_ref = _mean(ref)
+    band = max(st.settle_tol * abs(v_ref), st.settle_sigmas * _std(ref))
     inside = np.nonzero(np.abs(y[:half] - v_ref) <= band)[0]
     k = int(inside[0]) if len(inside) else half
     settled = k < half
@@ -573,7 +591,7 @@ def flights(record: Record) -> np.ndarray:
     covers tau (v_x - g sin theta tau / 2).
     """
     imp = record.impacts
-    return _geometry(record).flights(record, imp[imp["flight_time"] > 0])
+    return _geometry(record).flights(record, imp, imp["flight_time"] > 0)
 
 
 PLANE_FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("sphere", "i8"),
@@ -626,13 +644,16 @@ def whole_flight_rate(record: Record, settings: AnalysisSettings | None = None
     st = resolve_settings(settings)
     if not _geometry(record).has_flight_distance:
         return 0, math.nan, math.nan
+    imp = record.impacts
     return _whole_flight_rate(record, st, record.windows[transient_windows(record, st):],
-                              flights(record))
+                              *_geometry(record).flight_columns(record, imp,
+                                                                imp["flight_time"] > 0))
 
 
-def _whole_flight_rate(record: Record, st: AnalysisSettings, w: np.ndarray, fl: np.ndarray
-                       ) -> tuple[int, float, float]:
-    """`whole_flight_rate` from the steady windows `w` and the flights `fl` of the record."""
+def _whole_flight_rate(record: Record, st: AnalysisSettings, w: np.ndarray, t_land, x_land,
+                       distance) -> tuple[int, float, float]:
+    """`whole_flight_rate` from the steady windows `w` and the flights' columns (`flights`:
+    t_land, x_land, distance)."""
     nan = math.nan
     s = record.scenario
     if len(w) < st.min_steady_windows:
@@ -643,13 +664,14 @@ def _whole_flight_rate(record: Record, st: AnalysisSettings, w: np.ndarray, fl: 
     if not length >= 1.0:
         return 0, nan, nan
     t0 = float(w["t"][0] - w["duration"][0])
-    whole = fl[(fl["t_land"] >= t0) & (fl["distance"] >= st.whole_flight * s.pitch)]
-    n = len(whole)
+    whole = (t_land >= t0) & (distance >= st.whole_flight * s.pitch)
+    x_land = x_land[whole]
+    n = len(x_land)
     rate = n / length
     nb = FLIGHT_RATE_BATCHES
-    which = np.clip(((whole["x_land"] - x0) / (x1 - x0) * nb).astype(np.int64), 0, nb - 1)
+    which = np.clip(((x_land - x0) / (x1 - x0) * nb).astype(np.int64), 0, nb - 1)
     per_batch = np.bincount(which, minlength=nb) / (length / nb)
-    se = float(per_batch.std(ddof=1) / math.sqrt(nb))
+    se = _std(per_batch, 1) / math.sqrt(nb)
     return n, float(rate), max(se, math.sqrt(max(n, 1)) / length)
 
 
@@ -673,23 +695,43 @@ def energy_balance(record: Record, settings: AnalysisSettings | None = None
     return err, turnover, rel, bool(rel <= st.energy_tol)
 
 
-def _batch_mean_se(w: np.ndarray, batches: int) -> tuple[float, float]:
-    """Duration-weighted mean of the windowed v_x and its standard error by batch means.
+def _mean(a: np.ndarray) -> float:
+    """np.mean of a 1-D float64 array, without its overhead (its operations: the same
+    bits)."""
+    return float(np.add.reduce(a)) / a.shape[0]
+
+
+def _std(a: np.ndarray, ddof: int = 0) -> float:
+    """np.std(a, ddof=ddof) of a 1-D float64 array with more than ddof values, without its
+    overhead: numpy's own operations in its order (sum / n, the squared deviations, their
+    sum / (n - ddof), the square root), so the same bits (tests/test_analysis.py)."""
+    n = a.shape[0]
+    if n - ddof <= 0:
+        return float(np.std(a, ddof=ddof))
+    x = a - float(np.add.reduce(a)) / n
+    np.multiply(x, x, out=x)
+    return math.sqrt(float(np.add.reduce(x)) / (n - ddof))
+
+
+def _batch_mean_se_of(vx: np.ndarray, dur: np.ndarray, batches: int) -> tuple[float, float]:
+    """Duration-weighted mean of the windowed v_x (columns vx and duration) and its standard
+    error by batch means.
 
     The windows are split into `batches` consecutive batches of about equal duration; the
     standard error is the spread of the batch means over sqrt(batches - 1).  Neighbouring
     windows are correlated (the motion repeats on each line ball), which batches absorb.
     """
-    dur = w["duration"]
-    mean = float((w["vx"] * dur).sum() / dur.sum())
-    if len(w) < 2 * batches:
+    vdur = vx * dur
+    total = dur.sum()
+    mean = float(vdur.sum() / total)
+    if len(vx) < 2 * batches:
         return mean, float("inf")
-    edges = np.linspace(0.0, dur.sum(), batches + 1)
+    edges = np.linspace(0.0, total, batches + 1)
     which = np.minimum(np.searchsorted(edges, np.cumsum(dur) - 0.5 * dur, side="right") - 1,
                        batches - 1)
-    bm = (np.bincount(which, weights=w["vx"] * dur, minlength=batches)
+    bm = (np.bincount(which, weights=vdur, minlength=batches)
           / np.bincount(which, weights=dur, minlength=batches))
-    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+    return mean, _std(bm, 1) / math.sqrt(batches)
 
 
 def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, float]:
@@ -967,12 +1009,14 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     steady_w = w[first:]
     n_st = len(steady_w)
     t = record.simulated_time
-    fl = flights(record)
+    imp = record.impacts
+    fl_t, fl_x, fl_dist = geo.flight_columns(record, imp, imp["flight_time"] > 0)
     transient_length = geo.ball_x(record, n_tr)
+    dur = steady_w["duration"]
+    vx = steady_w["vx"]
     if n_st:
-        dur = steady_w["duration"]
         total = dur.sum()
-        v_mean = float((steady_w["vx"] * dur).sum() / total)
+        v_mean = float((vx * dur).sum() / total)
         # the spread of the `window`-step windowed v_x, from their second moment (exact also
         # where windows were merged)
         v_std = math.sqrt(max(float((steady_w["vx2"] * dur).sum() / total) - v_mean**2, 0.0))
@@ -999,27 +1043,28 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     # the noise of a short run is not taken for a trend.
     drift, significant = nan, False
     hopping, braking_hops, max_fl, max_late = False, False, nan, nan
+    # the flights' columns (`flights`), masked as columns (a table's rows copy slowly)
+    late = fl_t >= t_steady
     if n_st:
-        late = fl[fl["t_land"] >= t_steady]
-        max_fl = float(late["distance"].max()) if len(late) else 0.0
+        max_fl = float(fl_dist[late].max()) if late.any() else 0.0
     if n_st >= st.min_steady_windows:
         xs = steady_w["x"]
         x0, x1 = float(xs.min()), float(xs.max())
         if x1 - x0 >= 3.0 * s.pitch:
-            a = steady_w[xs <= x0 + (x1 - x0) / 3.0]
-            b = steady_w[xs >= x1 - (x1 - x0) / 3.0]
+            a = xs <= x0 + (x1 - x0) / 3.0
+            b = xs >= x1 - (x1 - x0) / 3.0
         else:
             tt = steady_w["t"]
             t0, t1 = tt[0], tt[-1]
-            a = steady_w[tt <= t0 + (t1 - t0) / 3.0]
-            b = steady_w[tt >= t1 - (t1 - t0) / 3.0]
-        ma, sa = _batch_mean_se(a, st.drift_batches)
-        mb, sb = _batch_mean_se(b, st.drift_batches)
+            a = tt <= t0 + (t1 - t0) / 3.0
+            b = tt >= t1 - (t1 - t0) / 3.0
+        ma, sa = _batch_mean_se_of(vx[a], dur[a], st.drift_batches)
+        mb, sb = _batch_mean_se_of(vx[b], dur[b], st.drift_batches)
         scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
         drift = (mb - ma) / scale
         significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))
-        last = late[late["x_land"] >= x1 - (x1 - x0) / 3.0]
-        max_late = float(last["distance"].max()) if len(last) else 0.0
+        last = late & (fl_x >= x1 - (x1 - x0) / 3.0)
+        max_late = float(fl_dist[last].max()) if last.any() else 0.0
         # hops of a ball slower than its launch are the tail of its braking, not region C
         hops = max_late > st.hop_flight * s.pitch
         hopping = hops and mb > s.launch_speed
@@ -1067,7 +1112,7 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     dtan = record.energy.get("dissipated_tangential", nan)
     slip = (math.sqrt(max(dtan, 0.0) / (s.gamma_s * record.contact_time))
             if record.contact_time > 0 else nan)
-    n_whole, rate, rate_err = (_whole_flight_rate(record, st, steady_w, fl)
+    n_whole, rate, rate_err = (_whole_flight_rate(record, st, steady_w, fl_t, fl_x, fl_dist)
                                if geo.has_flight_distance else (0, nan, nan))
     return Measurement(**extra,
         regime=regime, regime_reason=why, steady=bool(steady),

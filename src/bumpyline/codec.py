@@ -132,7 +132,7 @@ def merge_windows(w: np.ndarray) -> np.ndarray:
     if any(w.dtype[c] != np.float64 for c in names):  # pragma: no cover - the dtypes' contract
         raise ValueError("merge_windows needs a window table of float64 columns")
     means = (_PLANE_MEANS if w.dtype == PLANE_WINDOW_DTYPE else _LINE_MEANS) + ("vx2",)
-    out = np.ascontiguousarray(w).copy()
+    out = _copy(w)
     flat = out.view(np.float64).reshape(n, len(names))
     m = merge_pairs(flat, n, names.index("duration"), [names.index(c) for c in means])
     return out[:m].copy()
@@ -436,44 +436,61 @@ def _as_words(table: np.ndarray) -> np.ndarray | None:
     return table.view(np.float64).reshape(len(table), len(names))
 
 
-def _rounded(table: np.ndarray, out: np.ndarray, cols, bits: dict) -> None:
-    """out[c] = table[c] as the decoder gives it back, for the float columns `cols` of a
-    structured table: `_Writer.floats`'s rounding k q, k = rint(v / q), done for all the
-    columns at once (the same operations on every element, so the same bits), and column by
-    column for a column with a non-finite value or a table of another layout."""
-    n = len(table)
-    cols = list(cols)
-    names = table.dtype.names
-    src = None
-    if n and all(table.dtype.fields[c][0] == np.float64 for c in cols):
-        flat = _as_words(table)
-        if flat is not None:
-            idx = [names.index(c) for c in cols]
-            src = flat[:, idx]
+def _copy(table: np.ndarray) -> np.ndarray:
+    """A copy of a structured table (through its 8-byte words where it has them: numpy
+    copies a structured array record by record, ten times slower)."""
+    src = _as_words(table) if len(table) else None
     if src is None:
+        return np.array(table, copy=True, order="C")
+    out = np.empty(len(table), dtype=table.dtype)
+    _as_words(out)[:] = src
+    return out
+
+
+def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
+    """A table of the dtype of a structured `table` whose float columns `cols` are as the
+    decoder gives them back (`_Writer.floats`'s rounding k q, k = rint(v / q)); its other
+    columns are left to the caller to fill.  Where the table's fields are 8-byte words all
+    the columns are rounded at once, on a transposed copy (the same operations on every
+    element, so the same bits); a column with a non-finite value, or a table of another
+    layout, column by column."""
+    n = len(table)
+    names = table.dtype.names
+    flat = _as_words(table) if n and all(table.dtype.fields[c][0] == np.float64
+                                         for c in cols) else None
+    if flat is None:
+        out = np.array(table, copy=True, order="C")
         w = _Writer(pack=False)
         for c in cols:
             out[c] = w.floats(c, table[c], bits[c], order=0)
-        return
-    top = np.abs(src).max(axis=0)
-    q = np.empty(len(cols))
+        return out
+    # (columns, rows), always a copy (a one-row table's transpose is already contiguous):
+    # a row's reductions are fast
+    by_col = np.array(flat.T, order="C", copy=True)
+    q = np.ones((len(names), 1))
+    rounded = [names.index(c) for c in cols]
+    for i in set(range(len(names))) - set(rounded):
+        by_col[i] = 0.0  # a column the caller fills
+    top = np.abs(by_col).max(axis=1).tolist()
     slow = []
-    for i, (c, m) in enumerate(zip(cols, top.tolist())):
+    for c, i in zip(cols, rounded):
+        m = top[i]
         if not math.isfinite(m):  # a NaN or an infinity: kept apart, exactly
-            slow.append(i)
-            q[i] = 1.0
+            slow.append(c)
             continue
         step = math.ldexp(1.0, math.frexp(m)[1] - bits[c]) if m != 0.0 else 1.0
-        q[i] = step if step > 0.0 else 1.0
-    dec = np.rint(src / q)
-    dec *= q
-    dec += 0.0  # the decoder's k q is +0.0 where rint gave -0.0
-    for i, c in enumerate(cols):
-        out[c] = dec[:, i]
+        q[i, 0] = step if step > 0.0 else 1.0
+    np.divide(by_col, q, out=by_col)
+    np.rint(by_col, out=by_col)
+    by_col *= q
+    by_col += 0.0  # the decoder's k q is +0.0 where rint gave -0.0
+    out = np.empty(n, dtype=table.dtype)
+    _as_words(out)[:] = by_col.T
     if slow:
         w = _Writer(pack=False)
-        for i in slow:
-            out[cols[i]] = w.floats(cols[i], table[cols[i]], bits[cols[i]], order=0)
+        for c in slow:
+            out[c] = w.floats(c, table[c], bits[c], order=0)
+    return out
 
 
 def _stored_tables(geometry: str, windows: np.ndarray, impacts: np.ndarray, tables: dict
@@ -483,19 +500,19 @@ def _stored_tables(geometry: str, windows: np.ndarray, impacts: np.ndarray, tabl
     only the residuals that are packed), so every float column is rounded the same way."""
     lay = _LAYOUT[geometry]
     wb, ib = lay["bits"]["windows"], lay["bits"]["impacts"]
-    ow = np.empty(len(windows), dtype=lay["windows"])
-    oi = np.empty(len(impacts), dtype=lay["impacts"])
     ends = [c for c, _ in lay["ends"]]
-    _rounded(windows, ow, ["t", *lay["means"], *ends], wb)
+    ow = _rounded(windows.astype(lay["windows"], copy=False),
+                  ["t", *lay["means"], *ends], wb)
     ow["duration"] = np.diff(ow["t"], prepend=0.0)
     if np.array_equal(windows["vx2"], windows["vx"] ** 2):
         ow["vx2"] = ow["vx"] ** 2
     else:
         ow["vx2"] = ow["vx"] ** 2 + _Writer(pack=False).floats(
             "windows.vx2", np.maximum(windows["vx2"] - ow["vx"] ** 2, 0.0), wb["vx2"], order=0)
+    oi = _rounded(impacts.astype(lay["impacts"], copy=False),
+                  ["t", *lay["impact_diff"], *lay["impact_values"]], ib)
     idx = lay["index"]
     oi[idx] = impacts[idx]
-    _rounded(impacts, oi, ["t", *lay["impact_diff"], *lay["impact_values"]], ib)
     w = _Writer(pack=False)
     out_tables = {name: w.raw(name, np.asarray(a)) for name, a in sorted(tables.items())}
     return ow, oi, out_tables
