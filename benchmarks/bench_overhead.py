@@ -9,8 +9,9 @@ hybrid and with Gear, interleaved in one loop after a warm-up:
   - the whole `simulate` call, in CPU time of this process (`time.process_time`, so that other
     work on the shared machine counts less than in wall time) and in wall time;
   - the kernel's share, `Run.wall_time` (the kernel's chunks and the table growth; wall time);
-  - the overhead, whole wall time / kernel wall time - 1 (the target: at most 15 % for the
-    2D hybrid);
+  - the overhead, whole / kernel - 1, in wall time (kernel: `Run.wall_time`) and in CPU time
+    (kernel: the CPU of the call that drives the kernel, `_clock_the_kernel`); the target is
+    at most 15 % for the 2D hybrid;
   - the whole-run hybrid / Gear ratio per simulated second, 2D and 3D.
 
 Medians of --repeat runs.  `--profile` instead runs five warm 2D hybrid runs under cProfile
@@ -39,29 +40,36 @@ CASES = {
 PARTS = (("kernel", ("advance",)), ("record encoding", ("encode_record",)),
          ("zlib compress", ("<built-in method zlib.compress>",)),
          ("record decoding", ("decode_record",)),
-         ("stored record (quantised)", ("stored_record",)), ("analysis", ("measure",)))
+         ("stored_record (all of it)", ("stored_record",)), ("analysis", ("measure",)))
 
 
 _KERNEL_CPU: list = []
 
 
-def _clock_the_driver() -> bool:
-    """Time the run driver's CPU (the kernel's chunks, as Run.wall_time times them in wall
-    time) by wrapping `bumpyline._driver.drive`; False for a revision without it."""
-    try:
-        from bumpyline import _driver, engine
-    except ImportError:
-        return False
-    inner = _driver.drive
+def _clock_the_kernel() -> str:
+    """Time the CPU of the call that runs a run's kernel, by wrapping it: the run driver
+    (`bumpyline._driver.drive`, through the engine) where there is one, else (an older
+    revision) the engine's `_integrate` for the line and `bumpyline.plane.simulate_plane` for
+    the plane, which also pack the run and, on the plane, build its record (so they count a
+    little of the overhead as the kernel's).  Returns what is clocked."""
+    from bumpyline import engine
 
-    def timed(*a, **k):
-        c0 = time.process_time()
-        out = inner(*a, **k)
-        _KERNEL_CPU.append(time.process_time() - c0)
-        return out
+    def wrapped(inner):
+        def timed(*a, **k):
+            c0 = time.process_time()
+            out = inner(*a, **k)
+            _KERNEL_CPU.append(time.process_time() - c0)
+            return out
+        return timed
 
-    engine.drive = timed
-    return True
+    if hasattr(engine, "drive"):
+        engine.drive = wrapped(engine.drive)
+        return "the run driver (_driver.drive)"
+    from bumpyline import plane
+
+    engine._integrate = wrapped(engine._integrate)
+    plane.simulate_plane = wrapped(plane.simulate_plane)
+    return "engine._integrate (2D) and plane.simulate_plane (3D)"
 
 
 def one(sc: Scenario) -> dict:
@@ -106,7 +114,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.profile:
         return profile()
-    driver_clocked = _clock_the_driver()
+    clocked = _clock_the_kernel()
     scen = {k: Scenario(**POINT, **v) for k, v in CASES.items()}
     for sc in scen.values():
         simulate(sc, progress=False)
@@ -119,7 +127,7 @@ def main(argv=None) -> int:
     for k, ss in samples.items():
         med = {q: statistics.median(s[q] for s in ss) for q in ss[0]}
         med["overhead"] = statistics.median(s["wall"] / s["kernel"] - 1.0 for s in ss)
-        if driver_clocked:  # in CPU time: what a loaded machine's other work does not blur
+        if "kernel_cpu" in ss[0]:  # in CPU time: less blurred by a loaded machine's other work
             med["overhead_cpu"] = statistics.median(s["cpu"] / s["kernel_cpu"] - 1.0
                                                     for s in ss)
         med["cpu_per_sim_s"] = statistics.median(s["cpu"] / s["simulated_time"] for s in ss)
@@ -130,7 +138,8 @@ def main(argv=None) -> int:
                   / res[f"{g} hybrid"]["cpu_per_sim_s"],
                   "kernel": res[f"{g} gear"]["kernel_per_sim_s"]
                   / res[f"{g} hybrid"]["kernel_per_sim_s"]} for g in ("2D", "3D")}
-    out = {"model_version": MODEL_VERSION, "repeat": a.repeat, "load_average_start": load0,
+    out = {"model_version": MODEL_VERSION, "repeat": a.repeat, "kernel_cpu_clock": clocked,
+           "load_average_start": load0,
            "load_average_end": os.getloadavg()[0], "cases": res, "gear_over_hybrid": ratios}
     if a.json:
         print(json.dumps(out, indent=2))
@@ -138,8 +147,8 @@ def main(argv=None) -> int:
     print(f"# python benchmarks/bench_overhead.py --repeat {a.repeat}  (model version "
           f"{MODEL_VERSION}; load average {load0:.2f} -> {out['load_average_end']:.2f})")
     print("300 line balls (3D: spacings), phi 2.25, sin theta 0.08, e_n 0.7; medians")
-    print("overhead: whole / kernel - 1, in wall time (kernel: Run.wall_time) and, where the "
-          "driver can be clocked, in CPU time (kernel: the driver's CPU)")
+    print("overhead: whole / kernel - 1, in wall time (kernel: Run.wall_time) and in CPU time "
+          f"(kernel: the CPU of {clocked})")
     print(f"{'case':10s} {'whole cpu ms':>12s} {'whole wall ms':>13s} {'kernel ms':>9s} "
           f"{'kernel cpu ms':>13s} {'overhead':>8s} {'ovh. cpu':>8s} {'cpu ms / sim s':>14s}")
     for k, r in res.items():
