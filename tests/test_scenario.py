@@ -193,3 +193,22 @@ def test_dict_round_trip_and_unknown_keys():
 def test_ints_are_accepted_for_floats():
     s = Scenario(phi=2, k_n=2000000)
     assert isinstance(s.phi, float) and isinstance(s.k_n, float)
+
+
+def test_the_plane_fields_are_grouped_and_a_line_has_none():
+    from bumpyline.scenario import PLANE_FIELDS, PlaneGeometry
+
+    line = Scenario()
+    assert line.plane is None
+    for name in PLANE_FIELDS:  # a line scenario cannot carry a plane field
+        with pytest.raises(ParameterError, match=name):
+            Scenario(**{name: 1.0})
+    lat = Scenario(geometry="plane", lattice="square", alpha_deg=10.0, vz0=0.1)
+    assert lat.plane == PlaneGeometry(kind="square", lattice="square", alpha_deg=10.0,
+                                      coverage=None, y0=lat.launch_y0, vz0=0.1,
+                                      runaway_hop=lat.hop_limit, tile_size=None)
+    dis = Scenario(geometry="plane", coverage=0.4, seed=1)
+    assert dis.plane.kind == "disordered" and dis.plane.lattice is None
+    assert dis.plane.tile_size == dis.tile_size and dis.plane.coverage == 0.4
+    # a view: the fields, the dict and the store's key stay flat
+    assert "plane" not in dis.to_dict() and Scenario.from_dict(dis.to_dict()) == dis

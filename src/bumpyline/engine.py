@@ -529,9 +529,10 @@ def _plane_record(s, tile, prm, st, ist, out, record_impacts=True) -> Record:
     v = np.array([st[k3.S_X + 1], st[k3.S_Y + 1], st[k3.S_Z + 1]]) / dt
     w = np.array([st[k3.S_PX + 1], st[k3.S_PY + 1], st[k3.S_PZ + 1]]) / dt
     m, j = s.mass, s.moment_of_inertia
+    plane = s.plane
     x0, y0, z0 = launch_position(s)
     energy = {
-        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2 + s.launch_vz0**2)
+        "initial": 0.5 * m * (s.vx0**2 + s.vy0**2 + plane.vz0**2)
         + 0.5 * j * s.omega0_squared,
         "kinetic_translational": 0.5 * m * _squares(v),
         "kinetic_rotational": 0.5 * j * _squares(w),
@@ -543,7 +544,7 @@ def _plane_record(s, tile, prm, st, ist, out, record_impacts=True) -> Record:
     max_hop = float(st[k3.S_MAX_APEX] - (s.R + s.r))
     extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS])}
     if out.termination == "runaway":
-        extra["runaway"] = "hop" if max_hop > s.hop_limit * s.R else "flight"
+        extra["runaway"] = "hop" if max_hop > plane.runaway_hop * s.R else "flight"
     final = {"x": x, "y": y, "z": z, "phi_x": st[k3.S_PX], "phi_y": st[k3.S_PY],
              "phi_z": st[k3.S_PZ], "vx": v[0], "vy": v[1], "vz": v[2], "omega_x": w[0],
              "omega_y": w[1], "omega_z": w[2]}

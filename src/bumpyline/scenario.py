@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Scenario", "ParameterError", "G_EARTH", "INTEGRATORS", "INERTIAS", "MAX_STEPS",
+__all__ = ["Scenario", "PlaneGeometry", "ParameterError", "G_EARTH", "INTEGRATORS", "INERTIAS", "MAX_STEPS",
            "MAX_LINE_BALLS", "check_real", "check_int", "check_choice", "check_spacing",
            "valley_damping_rates", "GEOMETRIES", "LATTICES", "PLANE_FIELDS", "RSA_JAMMING",
            "COVERAGE_MAX_FRACTION", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
@@ -242,6 +242,42 @@ def _safe(fn) -> float:
         return math.inf
     except (ValueError, ZeroDivisionError):
         return math.nan
+
+
+@dataclass(frozen=True)
+class PlaneGeometry:
+    """The plane of a plane scenario, its own fields grouped and resolved (`Scenario.plane`;
+    docs/plane.md).  A line scenario has none: its plane fields must be None.
+
+    Attributes
+    ----------
+    kind : str
+        "square", "triangular" or "disordered".
+    lattice : str or None
+        The lattice (None on the disordered plane).
+    alpha_deg : float
+        The lattice's rotation, degrees (0 on the disordered plane).
+    coverage : float or None
+        The disordered plane's coverage (None on a lattice).
+    y0 : float
+        The launch's lateral offset, m.
+    vz0 : float
+        The launch velocity along the plane's normal, m/s.
+    runaway_hop : float
+        A flight higher than this many R above R + r is a runaway.
+    tile_size : (float, float) or None
+        The disordered plane's tile, (length, width), m; None on a lattice (a whole number of
+        its cells).
+    """
+
+    kind: str
+    lattice: str | None
+    alpha_deg: float
+    coverage: float | None
+    y0: float
+    vz0: float
+    runaway_hop: float
+    tile_size: tuple | None
 
 
 @dataclass(frozen=True, repr=False)
@@ -784,6 +820,20 @@ class Scenario:
         return 1.0 / rate
 
     # ---------------------------------------------------------------- the plane
+    @property
+    def plane(self) -> PlaneGeometry | None:
+        """The plane's fields grouped, at their resolved values (`PlaneGeometry`); None on the
+        line.  The constructor, `to_dict` and the store's keys keep them flat (``Scenario(...,
+        geometry="plane", lattice=...)``), so this is a view, not a field."""
+        kind = self.plane_kind
+        if kind is None:
+            return None
+        return PlaneGeometry(
+            kind=kind, lattice=None if kind == "disordered" else kind,
+            alpha_deg=0.0 if self.alpha_deg is None else float(self.alpha_deg),
+            coverage=self.coverage, y0=self.launch_y0, vz0=self.launch_vz0,
+            runaway_hop=self.hop_limit, tile_size=self.tile_size)
+
     @property
     def plane_kind(self) -> str | None:
         """On the plane: "square", "triangular" or "disordered"; None on the line."""
