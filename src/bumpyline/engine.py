@@ -26,7 +26,7 @@ from .scenario import ParameterError, Scenario
 
 __all__ = ["Run", "Record", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DTYPE",
            "SECTION_DTYPE", "MODEL_VERSION", "SimulationError", "provenance", "flight_bound",
-           "runaway_length", "section_rows", "plane_record", "CHUNK_STEPS"]
+           "runaway_length", "section_rows", "plane_record"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
 MODEL_VERSION = "6"
