@@ -195,12 +195,14 @@ class _Plane:
 
     @staticmethod
     def flights(record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
-        return _plane_flights(record, imp[sel])
+        return _plane_flights(record, imp, sel)
 
     @staticmethod
     def flight_columns(record, imp: np.ndarray, sel: np.ndarray):
-        fl = _plane_flights(record, imp[sel])
-        return fl["t_land"], fl["x_land"], fl["distance"]
+        t_land = imp["t"][sel]
+        x_land = imp["cx"][sel] + (record.scenario.R + record.scenario.r) * np.sin(
+            imp["gamma"][sel]) * np.cos(imp["psi"][sel])
+        return t_land, x_land, np.full(len(t_land), np.nan)
 
     @staticmethod
     def rolling_omega(steady_w: np.ndarray) -> np.ndarray:
@@ -599,22 +601,24 @@ PLANE_FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("sphere", 
                                ("psi", "f8"), ("hop", "f8"), ("distance", "f8")])
 
 
-def _plane_flights(record: Record, sel: np.ndarray) -> np.ndarray:
-    """The plane's flights: the ball's centre at landing, (cx, cy) + (R + r) sin gamma
-    (cos psi, sin psi), and the flight's hop (m above R + r).  The distance along x is not
-    recorded on the plane (NaN): the plane's regime C is seen by its hops (`runaway_hop`)."""
+def _plane_flights(record: Record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
+    """The plane's flights, of the impacts imp[sel] (sel: a boolean mask): the ball's centre
+    at landing, (cx, cy) + (R + r) sin gamma (cos psi, sin psi), and the flight's hop (m above
+    R + r).  The distance along x is not recorded on the plane (NaN): the plane's regime C is
+    seen by its hops (`runaway_hop`)."""
     s = record.scenario
-    out = np.empty(len(sel), dtype=PLANE_FLIGHT_DTYPE)
-    out["t_land"] = sel["t"]
-    out["duration"] = sel["flight_time"]
-    out["sphere"] = sel["sphere"]
-    reach = s.R + s.r
-    out["x_land"] = sel["cx"] + reach * np.sin(sel["gamma"]) * np.cos(sel["psi"])
-    out["y_land"] = sel["cy"] + reach * np.sin(sel["gamma"]) * np.sin(sel["psi"])
-    out["gamma"] = sel["gamma"]
-    out["psi"] = sel["psi"]
-    out["hop"] = sel["hop"]
-    out["distance"] = np.nan
+    t_land, x_land, distance = _Plane.flight_columns(record, imp, sel)
+    gamma, psi = imp["gamma"][sel], imp["psi"][sel]
+    out = np.empty(len(t_land), dtype=PLANE_FLIGHT_DTYPE)
+    out["t_land"] = t_land
+    out["duration"] = imp["flight_time"][sel]
+    out["sphere"] = imp["sphere"][sel]
+    out["x_land"] = x_land
+    out["y_land"] = imp["cy"][sel] + (s.R + s.r) * np.sin(gamma) * np.sin(psi)
+    out["gamma"] = gamma
+    out["psi"] = psi
+    out["hop"] = imp["hop"][sel]
+    out["distance"] = distance
     return out
 
 
@@ -753,35 +757,60 @@ def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, f
                                        side="right") - 1, batches - 1)
     bm = (np.bincount(which, weights=values * weights, minlength=batches)
           / np.bincount(which, weights=weights, minlength=batches))
-    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+    return mean, _std(bm, 1) / math.sqrt(batches)
 
 
-def _batch_diffusion(t, pos, start, batches, lag_fraction):
-    """(D, SE, D at half the lag, lag) of one coordinate: see `plane_statistics`."""
-    nan = math.nan
+def _diffusion_batches(t, start, batches, lag_fraction):
+    """The batches of `_batch_diffusion`, which depend on the times only: (tau, [(cut, lags)
+    per batch]), the batch's windows t[cut] and, for its lag in windows k and for k // 2 (at
+    least 1), (the lag in windows, the lags in s, twice their mean), or None where the record
+    is too short.  t is the windows' end times, increasing, so a batch (t > its start,
+    t <= its end) is a slice."""
     span = float(t[-1] - start)
     if not span > 0 or len(t) < 8 * batches:
-        return nan, nan, nan, nan
-    drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
+        return None
     edges = start + span * np.arange(batches + 1) / batches
     tau = lag_fraction * span / batches
-    d_full, d_half = [], []
-    for b in range(batches):
-        sel = (t > edges[b]) & (t <= edges[b + 1])
-        tb, xb = t[sel], pos[sel]
+    if np.all(t[1:] >= t[:-1]):
+        bounds = np.searchsorted(t, edges, side="right").tolist()
+        cuts = [(bounds[b], bounds[b + 1]) for b in range(batches)]
+    else:  # pragma: no cover - window end times always increase
+        cuts = [np.nonzero((t > edges[b]) & (t <= edges[b + 1]))[0] for b in range(batches)]
+    out = []
+    for cut in cuts:
+        tb = t[cut[0]:cut[1]] if isinstance(cut, tuple) else t[cut]
         if len(tb) < 8:
-            return nan, nan, nan, nan
+            return None
         step = float(np.median(np.diff(tb)))
         k = max(1, int(round(tau / step)))
         if k >= len(tb):
-            return nan, nan, nan, nan
-        for out, kk in ((d_full, k), (d_half, max(1, k // 2))):
+            return None
+        lags = []
+        for kk in (k, max(1, k // 2)):
             lag = tb[kk:] - tb[:-kk]
+            lags.append((kk, lag, 2.0 * _mean(lag)))
+        out.append((cut, lags))
+    return tau, out
+
+
+def _batch_diffusion(t, pos, start, batches, lag_fraction, cuts=None):
+    """(D, SE, D at half the lag, lag) of one coordinate: see `plane_statistics`.  `cuts`:
+    `_diffusion_batches` of the same arguments, when already made."""
+    nan = math.nan
+    if cuts is None:
+        cuts = _diffusion_batches(t, start, batches, lag_fraction)
+    if cuts is None:
+        return nan, nan, nan, nan
+    tau, per_batch = cuts
+    drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
+    d_full, d_half = [], []
+    for cut, lags in per_batch:
+        xb = pos[cut[0]:cut[1]] if isinstance(cut, tuple) else pos[cut]
+        for out, (kk, lag, twice_mean_lag) in zip((d_full, d_half), lags):
             dx = xb[kk:] - xb[:-kk] - drift * lag
-            out.append(float(np.mean(dx * dx) / (2.0 * np.mean(lag))))
+            out.append(_mean(dx * dx) / twice_mean_lag)
     d_full, d_half = np.array(d_full), np.array(d_half)
-    return (float(d_full.mean()), float(d_full.std(ddof=1) / math.sqrt(batches)),
-            float(d_half.mean()), float(tau))
+    return (_mean(d_full), _std(d_full, 1) / math.sqrt(batches), _mean(d_half), float(tau))
 
 
 def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATCHES,
@@ -803,11 +832,14 @@ def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATC
     out = {k: nan for k in PLANE_KEYS if k != "max_hop"}
     if len(steady) == 0:
         return out
-    dur = steady["duration"]
+    dur = np.ascontiguousarray(steady["duration"])
+    t = np.ascontiguousarray(steady["t"])
+    cuts = _diffusion_batches(t, start, batches, lag_fraction)
     for c in ("x", "y"):
         m, se = batch_means(steady[f"v{c}"], dur, batches)
         out[f"mean_velocity_{c}"], out[f"mean_velocity_{c}_se"] = m, se
-        d, dse, dh, lag = _batch_diffusion(steady["t"], steady[c], start, batches, lag_fraction)
+        d, dse, dh, lag = _batch_diffusion(t, np.ascontiguousarray(steady[c]), start, batches,
+                                           lag_fraction, cuts or None)
         out[f"diffusion_{c}"], out[f"diffusion_{c}_se"] = d, dse
         out[f"diffusion_{c}_half_lag"] = dh
         out["diffusion_lag"] = lag
