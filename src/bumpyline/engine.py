@@ -1,9 +1,12 @@
-"""`simulate(scenario) -> Run`: one run of a ball on a bumpy inclined line.
+"""`simulate(scenario) -> Run`: one run of a ball on a bumpy inclined line, or on a plane.
 
 The engine packs a validated `Scenario` into arrays, drives the compiled kernel
-(`bumpyline._kernel.advance`) in chunks, and turns what the kernel recorded into a
+(`bumpyline._kernel.advance`, or on the plane `bumpyline._kernel3d.advance`, with the arrays
+`bumpyline.plane.pack` makes) through the run driver both geometries share
+(`bumpyline._driver.drive`), and turns what the kernel recorded into a
 `bumpyline.analysis.Record` (windowed time series, impact table, final state, energy counters,
-termination), which `bumpyline.analysis.measure` analyses into the regime (A, B, C), the steady
+termination).  `bumpyline.analysis.measure` analyses the record as a store keeps it
+(`bumpyline.codec.stored_record`: rounded, not encoded) into the regime (A, B, C), the steady
 mean velocity and its fluctuation (Dippel, Batrouni & Wolf, PRE 1996, sec. III).  The `Run`
 it returns holds both.
 """
