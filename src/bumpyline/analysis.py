@@ -123,6 +123,106 @@ def is_plane(record) -> bool:
     return getattr(s, "geometry", "line") == "plane"
 
 
+class _Line:
+    """What the analysis needs to know of the line: where its balls are, what a flight is,
+    which rotation is rolling downhill, and what it measures beside the common part."""
+
+    name = "line"
+
+    @staticmethod
+    def balls(record, x: np.ndarray) -> np.ndarray:
+        """The line ball under each position x (m; 0 the ball the run starts on)."""
+        return np.searchsorted(record.line_x, x, side="right") - 1 - record.line_origin
+
+    @staticmethod
+    def ball_x(record, n: int) -> float:
+        """x of line ball n, m."""
+        return float(record.line_x[record.line_origin + n])
+
+    @staticmethod
+    def flight_columns(record, imp: np.ndarray, sel: np.ndarray):
+        """(t_land, x_land, distance) of the flights of the impacts imp[sel] (sel: a boolean
+        mask): what `measure` reads of `flights`, without building its table."""
+        s = record.scenario
+        tau = imp["flight_time"][sel]
+        gamma = imp["gamma"][sel]
+        sin_g = np.sin(gamma)
+        ball = imp["line_ball"][sel]
+        centre = record.line_x[record.line_origin + ball] if len(ball) else 0.0
+        x_land = centre + (s.R + s.r) * sin_g
+        vx = imp["v_n"][sel] * sin_g + imp["v_t"][sel] * np.cos(gamma)
+        distance = tau * (vx - 0.5 * s.g * s.sin_theta * tau)
+        return imp["t"][sel], x_land, distance
+
+    @staticmethod
+    def flights(record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
+        """The flights of the impacts imp[sel] (sel: a boolean mask)."""
+        t_land, x_land, distance = _Line.flight_columns(record, imp, sel)
+        out = np.empty(len(t_land), dtype=FLIGHT_DTYPE)
+        out["t_land"] = t_land
+        out["duration"] = imp["flight_time"][sel]
+        out["line_ball"] = imp["line_ball"][sel]
+        out["x_land"] = x_land
+        out["gamma"] = imp["gamma"][sel]
+        out["distance"] = distance
+        return out
+
+    @staticmethod
+    def rolling_omega(steady_w: np.ndarray) -> np.ndarray:
+        """The angular velocity (rad/s) whose times R is v_x when rolling downhill."""
+        return -steady_w["omega"]
+
+    has_flight_distance = True
+
+    @staticmethod
+    def extra(record, regime: str, steady_w: np.ndarray, t_steady: float) -> dict:
+        return {}
+
+
+class _Plane:
+    """The same for the plane (docs/plane.md): spacings along x, flights without a distance,
+    rolling downhill is omega_y R = v_x, and its drift, diffusion and hops beside."""
+
+    name = "plane"
+
+    @staticmethod
+    def balls(record, x: np.ndarray) -> np.ndarray:
+        return np.floor(x / record.scenario.pitch).astype(np.int64)
+
+    @staticmethod
+    def ball_x(record, n: int) -> float:
+        return n * record.scenario.pitch
+
+    @staticmethod
+    def flights(record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
+        return _plane_flights(record, imp, sel)
+
+    @staticmethod
+    def flight_columns(record, imp: np.ndarray, sel: np.ndarray):
+        t_land = imp["t"][sel]
+        x_land = imp["cx"][sel] + (record.scenario.R + record.scenario.r) * np.sin(
+            imp["gamma"][sel]) * np.cos(imp["psi"][sel])
+        return t_land, x_land, np.full(len(t_land), np.nan)
+
+    @staticmethod
+    def rolling_omega(steady_w: np.ndarray) -> np.ndarray:
+        return steady_w["omega_y"]
+
+    has_flight_distance = False
+
+    @staticmethod
+    def extra(record, regime: str, steady_w: np.ndarray, t_steady: float) -> dict:
+        out = {"geometry": "plane", "max_hop": float(record.extra.get("max_hop", math.nan))}
+        if regime == "B":
+            out.update(plane_statistics(steady_w, t_steady))
+        return out
+
+
+def _geometry(record):
+    """The geometry part of the analysis of a record (`_Line` or `_Plane`)."""
+    return _Plane if is_plane(record) else _Line
+
+
 # ---------------------------------------------------------------------- settings
 @dataclass(frozen=True)
 class AnalysisSettings:
@@ -395,10 +495,7 @@ def batch_velocities(record: Record, batch: int = 1) -> tuple[np.ndarray, np.nda
     w = record.windows
     if len(w) == 0:
         return np.empty(0, dtype=np.int64), np.empty(0)
-    if is_plane(record):  # the plane's spacings along x
-        ball = np.floor(w["x"] / record.scenario.pitch).astype(np.int64)
-    else:
-        ball = np.searchsorted(record.line_x, w["x"], side="right") - 1 - record.line_origin
+    ball = _geometry(record).balls(record, w["x"])
     nb = max(int(ball.max()), 0) // batch
     keep = (ball >= 0) & (ball < nb * batch)
     j = ball[keep] // batch
@@ -436,8 +533,8 @@ def transient_end(record: Record, settings: AnalysisSettings | None = None
         return n_min, False
     half = n // 2
     ref = y[n - n // 3:]
-    v_ref = float(np.mean(ref))
-    band = max(st.settle_tol * abs(v_ref), st.settle_sigmas * float(np.std(ref)))
+    v_ref = _mean(ref)
+    band = max(st.settle_tol * abs(v_ref), st.settle_sigmas * _std(ref))
     inside = np.nonzero(np.abs(y[:half] - v_ref) <= band)[0]
     k = int(inside[0]) if len(inside) else half
     settled = k < half
@@ -452,13 +549,15 @@ def transient_windows(record: Record, settings: AnalysisSettings | None = None) 
     window that reached that line ball.
     """
     n_tr, _ = transient_end(record, settings)
+    return _transient_windows(record, n_tr)
+
+
+def _transient_windows(record: Record, n_tr: int) -> int:
+    """`transient_windows` for a transient of n_tr line balls."""
     w = record.windows
     if n_tr == 0:
         return 0
-    if is_plane(record):  # the plane's spacings along x
-        x_tr = n_tr * record.scenario.pitch
-    else:
-        x_tr = record.line_x[record.line_origin + n_tr]
+    x_tr = _geometry(record).ball_x(record, n_tr)
     reached = np.nonzero(w["x"] >= x_tr)[0]
     return int(reached[0]) + 1 if len(reached) else len(w)
 
@@ -494,21 +593,7 @@ def flights(record: Record) -> np.ndarray:
     covers tau (v_x - g sin theta tau / 2).
     """
     imp = record.impacts
-    sel = imp[imp["flight_time"] > 0]
-    if is_plane(record):
-        return _plane_flights(record, sel)
-    out = np.empty(len(sel), dtype=FLIGHT_DTYPE)
-    out["t_land"] = sel["t"]
-    out["duration"] = sel["flight_time"]
-    out["line_ball"] = sel["line_ball"]
-    s = record.scenario
-    centre = record.line_x[record.line_origin + sel["line_ball"]] if len(sel) else 0.0
-    out["x_land"] = centre + (s.R + s.r) * np.sin(sel["gamma"])
-    out["gamma"] = sel["gamma"]
-    vx = sel["v_n"] * np.sin(sel["gamma"]) + sel["v_t"] * np.cos(sel["gamma"])
-    tau = sel["flight_time"]
-    out["distance"] = tau * (vx - 0.5 * s.g * s.sin_theta * tau)
-    return out
+    return _geometry(record).flights(record, imp, imp["flight_time"] > 0)
 
 
 PLANE_FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("sphere", "i8"),
@@ -516,22 +601,24 @@ PLANE_FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("sphere", 
                                ("psi", "f8"), ("hop", "f8"), ("distance", "f8")])
 
 
-def _plane_flights(record: Record, sel: np.ndarray) -> np.ndarray:
-    """The plane's flights: the ball's centre at landing, (cx, cy) + (R + r) sin gamma
-    (cos psi, sin psi), and the flight's hop (m above R + r).  The distance along x is not
-    recorded on the plane (NaN): the plane's regime C is seen by its hops (`runaway_hop`)."""
+def _plane_flights(record: Record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
+    """The plane's flights, of the impacts imp[sel] (sel: a boolean mask): the ball's centre
+    at landing, (cx, cy) + (R + r) sin gamma (cos psi, sin psi), and the flight's hop (m above
+    R + r).  The distance along x is not recorded on the plane (NaN): the plane's regime C is
+    seen by its hops (`runaway_hop`)."""
     s = record.scenario
-    out = np.empty(len(sel), dtype=PLANE_FLIGHT_DTYPE)
-    out["t_land"] = sel["t"]
-    out["duration"] = sel["flight_time"]
-    out["sphere"] = sel["sphere"]
-    reach = s.R + s.r
-    out["x_land"] = sel["cx"] + reach * np.sin(sel["gamma"]) * np.cos(sel["psi"])
-    out["y_land"] = sel["cy"] + reach * np.sin(sel["gamma"]) * np.sin(sel["psi"])
-    out["gamma"] = sel["gamma"]
-    out["psi"] = sel["psi"]
-    out["hop"] = sel["hop"]
-    out["distance"] = np.nan
+    t_land, x_land, distance = _Plane.flight_columns(record, imp, sel)
+    gamma, psi = imp["gamma"][sel], imp["psi"][sel]
+    out = np.empty(len(t_land), dtype=PLANE_FLIGHT_DTYPE)
+    out["t_land"] = t_land
+    out["duration"] = imp["flight_time"][sel]
+    out["sphere"] = imp["sphere"][sel]
+    out["x_land"] = x_land
+    out["y_land"] = imp["cy"][sel] + (s.R + s.r) * np.sin(gamma) * np.sin(psi)
+    out["gamma"] = gamma
+    out["psi"] = psi
+    out["hop"] = imp["hop"][sel]
+    out["distance"] = distance
     return out
 
 
@@ -559,11 +646,20 @@ def whole_flight_rate(record: Record, settings: AnalysisSettings | None = None
     one pitch of steady distance, and on the plane (whose flights carry no distance).
     """
     st = resolve_settings(settings)
+    if not _geometry(record).has_flight_distance:
+        return 0, math.nan, math.nan
+    imp = record.impacts
+    return _whole_flight_rate(record, st, record.windows[transient_windows(record, st):],
+                              *_geometry(record).flight_columns(record, imp,
+                                                                imp["flight_time"] > 0))
+
+
+def _whole_flight_rate(record: Record, st: AnalysisSettings, w: np.ndarray, t_land, x_land,
+                       distance) -> tuple[int, float, float]:
+    """`whole_flight_rate` from the steady windows `w` and the flights' columns (`flights`:
+    t_land, x_land, distance)."""
     nan = math.nan
-    if is_plane(record):
-        return 0, nan, nan
     s = record.scenario
-    w = record.windows[transient_windows(record, st):]
     if len(w) < st.min_steady_windows:
         return 0, nan, nan
     x0 = float(w["x"][0] - w["vx"][0] * w["duration"][0])
@@ -572,14 +668,14 @@ def whole_flight_rate(record: Record, settings: AnalysisSettings | None = None
     if not length >= 1.0:
         return 0, nan, nan
     t0 = float(w["t"][0] - w["duration"][0])
-    fl = flights(record)
-    whole = fl[(fl["t_land"] >= t0) & (fl["distance"] >= st.whole_flight * s.pitch)]
-    n = len(whole)
+    whole = (t_land >= t0) & (distance >= st.whole_flight * s.pitch)
+    x_land = x_land[whole]
+    n = len(x_land)
     rate = n / length
     nb = FLIGHT_RATE_BATCHES
-    which = np.clip(((whole["x_land"] - x0) / (x1 - x0) * nb).astype(np.int64), 0, nb - 1)
+    which = np.clip(((x_land - x0) / (x1 - x0) * nb).astype(np.int64), 0, nb - 1)
     per_batch = np.bincount(which, minlength=nb) / (length / nb)
-    se = float(per_batch.std(ddof=1) / math.sqrt(nb))
+    se = _std(per_batch, 1) / math.sqrt(nb)
     return n, float(rate), max(se, math.sqrt(max(n, 1)) / length)
 
 
@@ -603,23 +699,43 @@ def energy_balance(record: Record, settings: AnalysisSettings | None = None
     return err, turnover, rel, bool(rel <= st.energy_tol)
 
 
-def _batch_mean_se(w: np.ndarray, batches: int) -> tuple[float, float]:
-    """Duration-weighted mean of the windowed v_x and its standard error by batch means.
+def _mean(a: np.ndarray) -> float:
+    """np.mean of a 1-D float64 array, without its overhead (its operations: the same
+    bits)."""
+    return float(np.add.reduce(a)) / a.shape[0]
+
+
+def _std(a: np.ndarray, ddof: int = 0) -> float:
+    """np.std(a, ddof=ddof) of a 1-D float64 array with more than ddof values, without its
+    overhead: numpy's own operations in its order (sum / n, the squared deviations, their
+    sum / (n - ddof), the square root), so the same bits (tests/test_analysis.py)."""
+    n = a.shape[0]
+    if n - ddof <= 0:
+        return float(np.std(a, ddof=ddof))
+    x = a - float(np.add.reduce(a)) / n
+    np.multiply(x, x, out=x)
+    return math.sqrt(float(np.add.reduce(x)) / (n - ddof))
+
+
+def _batch_mean_se_of(vx: np.ndarray, dur: np.ndarray, batches: int) -> tuple[float, float]:
+    """Duration-weighted mean of the windowed v_x (columns vx and duration) and its standard
+    error by batch means.
 
     The windows are split into `batches` consecutive batches of about equal duration; the
     standard error is the spread of the batch means over sqrt(batches - 1).  Neighbouring
     windows are correlated (the motion repeats on each line ball), which batches absorb.
     """
-    dur = w["duration"]
-    mean = float((w["vx"] * dur).sum() / dur.sum())
-    if len(w) < 2 * batches:
+    vdur = vx * dur
+    total = dur.sum()
+    mean = float(vdur.sum() / total)
+    if len(vx) < 2 * batches:
         return mean, float("inf")
-    edges = np.linspace(0.0, dur.sum(), batches + 1)
+    edges = np.linspace(0.0, total, batches + 1)
     which = np.minimum(np.searchsorted(edges, np.cumsum(dur) - 0.5 * dur, side="right") - 1,
                        batches - 1)
-    bm = (np.bincount(which, weights=w["vx"] * dur, minlength=batches)
+    bm = (np.bincount(which, weights=vdur, minlength=batches)
           / np.bincount(which, weights=dur, minlength=batches))
-    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+    return mean, _std(bm, 1) / math.sqrt(batches)
 
 
 def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, float]:
@@ -641,35 +757,60 @@ def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, f
                                        side="right") - 1, batches - 1)
     bm = (np.bincount(which, weights=values * weights, minlength=batches)
           / np.bincount(which, weights=weights, minlength=batches))
-    return mean, float(bm.std(ddof=1) / math.sqrt(batches))
+    return mean, _std(bm, 1) / math.sqrt(batches)
 
 
-def _batch_diffusion(t, pos, start, batches, lag_fraction):
-    """(D, SE, D at half the lag, lag) of one coordinate: see `plane_statistics`."""
-    nan = math.nan
+def _diffusion_batches(t, start, batches, lag_fraction):
+    """The batches of `_batch_diffusion`, which depend on the times only: (tau, [(cut, lags)
+    per batch]), the batch's windows t[cut] and, for its lag in windows k and for k // 2 (at
+    least 1), (the lag in windows, the lags in s, twice their mean), or None where the record
+    is too short.  t is the windows' end times, increasing, so a batch (t > its start,
+    t <= its end) is a slice."""
     span = float(t[-1] - start)
     if not span > 0 or len(t) < 8 * batches:
-        return nan, nan, nan, nan
-    drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
+        return None
     edges = start + span * np.arange(batches + 1) / batches
     tau = lag_fraction * span / batches
-    d_full, d_half = [], []
-    for b in range(batches):
-        sel = (t > edges[b]) & (t <= edges[b + 1])
-        tb, xb = t[sel], pos[sel]
+    if np.all(t[1:] >= t[:-1]):
+        bounds = np.searchsorted(t, edges, side="right").tolist()
+        cuts = [(bounds[b], bounds[b + 1]) for b in range(batches)]
+    else:  # pragma: no cover - window end times always increase
+        cuts = [np.nonzero((t > edges[b]) & (t <= edges[b + 1]))[0] for b in range(batches)]
+    out = []
+    for cut in cuts:
+        tb = t[cut[0]:cut[1]] if isinstance(cut, tuple) else t[cut]
         if len(tb) < 8:
-            return nan, nan, nan, nan
+            return None
         step = float(np.median(np.diff(tb)))
         k = max(1, int(round(tau / step)))
         if k >= len(tb):
-            return nan, nan, nan, nan
-        for out, kk in ((d_full, k), (d_half, max(1, k // 2))):
+            return None
+        lags = []
+        for kk in (k, max(1, k // 2)):
             lag = tb[kk:] - tb[:-kk]
+            lags.append((kk, lag, 2.0 * _mean(lag)))
+        out.append((cut, lags))
+    return tau, out
+
+
+def _batch_diffusion(t, pos, start, batches, lag_fraction, cuts=None):
+    """(D, SE, D at half the lag, lag) of one coordinate: see `plane_statistics`.  `cuts`:
+    `_diffusion_batches` of the same arguments, when already made."""
+    nan = math.nan
+    if cuts is None:
+        cuts = _diffusion_batches(t, start, batches, lag_fraction)
+    if cuts is None:
+        return nan, nan, nan, nan
+    tau, per_batch = cuts
+    drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
+    d_full, d_half = [], []
+    for cut, lags in per_batch:
+        xb = pos[cut[0]:cut[1]] if isinstance(cut, tuple) else pos[cut]
+        for out, (kk, lag, twice_mean_lag) in zip((d_full, d_half), lags):
             dx = xb[kk:] - xb[:-kk] - drift * lag
-            out.append(float(np.mean(dx * dx) / (2.0 * np.mean(lag))))
+            out.append(_mean(dx * dx) / twice_mean_lag)
     d_full, d_half = np.array(d_full), np.array(d_half)
-    return (float(d_full.mean()), float(d_full.std(ddof=1) / math.sqrt(batches)),
-            float(d_half.mean()), float(tau))
+    return (_mean(d_full), _std(d_full, 1) / math.sqrt(batches), _mean(d_half), float(tau))
 
 
 def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATCHES,
@@ -691,11 +832,14 @@ def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATC
     out = {k: nan for k in PLANE_KEYS if k != "max_hop"}
     if len(steady) == 0:
         return out
-    dur = steady["duration"]
+    dur = np.ascontiguousarray(steady["duration"])
+    t = np.ascontiguousarray(steady["t"])
+    cuts = _diffusion_batches(t, start, batches, lag_fraction)
     for c in ("x", "y"):
         m, se = batch_means(steady[f"v{c}"], dur, batches)
         out[f"mean_velocity_{c}"], out[f"mean_velocity_{c}_se"] = m, se
-        d, dse, dh, lag = _batch_diffusion(steady["t"], steady[c], start, batches, lag_fraction)
+        d, dse, dh, lag = _batch_diffusion(t, np.ascontiguousarray(steady[c]), start, batches,
+                                           lag_fraction, cuts or None)
         out[f"diffusion_{c}"], out[f"diffusion_{c}_se"] = d, dse
         out[f"diffusion_{c}_half_lag"] = dh
         out["diffusion_lag"] = lag
@@ -891,26 +1035,25 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     w = record.windows
     n_win = len(w)
     nan = math.nan
+    geo = _geometry(record)
     n_tr, ended = transient_end(record, st)
-    first = transient_windows(record, st)
+    first = _transient_windows(record, n_tr)
     steady_w = w[first:]
     n_st = len(steady_w)
     t = record.simulated_time
-    fl = flights(record)
-    transient_length = (n_tr * s.pitch if is_plane(record)
-                        else float(record.line_x[record.line_origin + n_tr]))
+    imp = record.impacts
+    fl_t, fl_x, fl_dist = geo.flight_columns(record, imp, imp["flight_time"] > 0)
+    transient_length = geo.ball_x(record, n_tr)
+    dur = steady_w["duration"]
+    vx = steady_w["vx"]
     if n_st:
-        dur = steady_w["duration"]
         total = dur.sum()
-        v_mean = float((steady_w["vx"] * dur).sum() / total)
+        v_mean = float((vx * dur).sum() / total)
         # the spread of the `window`-step windowed v_x, from their second moment (exact also
         # where windows were merged)
         v_std = math.sqrt(max(float((steady_w["vx2"] * dur).sum() / total) - v_mean**2, 0.0))
         vy_mean = float((steady_w["vy"] * dur).sum() / total)
-        if is_plane(record):  # rolling downhill is omega_y R = v_x on the plane
-            omega_r = float((steady_w["omega_y"] * dur).sum() / total) * s.R
-        else:
-            omega_r = -float((steady_w["omega"] * dur).sum() / total) * s.R
+        omega_r = float((geo.rolling_omega(steady_w) * dur).sum() / total) * s.R
         contact = float((steady_w["contact"] * dur).sum() / total)
         t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
         balls_steady = record.line_balls_passed - n_tr
@@ -932,27 +1075,28 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     # the noise of a short run is not taken for a trend.
     drift, significant = nan, False
     hopping, braking_hops, max_fl, max_late = False, False, nan, nan
+    # the flights' columns (`flights`), masked as columns (a table's rows copy slowly)
+    late = fl_t >= t_steady
     if n_st:
-        late = fl[fl["t_land"] >= t_steady]
-        max_fl = float(late["distance"].max()) if len(late) else 0.0
+        max_fl = float(fl_dist[late].max()) if late.any() else 0.0
     if n_st >= st.min_steady_windows:
         xs = steady_w["x"]
         x0, x1 = float(xs.min()), float(xs.max())
         if x1 - x0 >= 3.0 * s.pitch:
-            a = steady_w[xs <= x0 + (x1 - x0) / 3.0]
-            b = steady_w[xs >= x1 - (x1 - x0) / 3.0]
+            a = xs <= x0 + (x1 - x0) / 3.0
+            b = xs >= x1 - (x1 - x0) / 3.0
         else:
             tt = steady_w["t"]
             t0, t1 = tt[0], tt[-1]
-            a = steady_w[tt <= t0 + (t1 - t0) / 3.0]
-            b = steady_w[tt >= t1 - (t1 - t0) / 3.0]
-        ma, sa = _batch_mean_se(a, st.drift_batches)
-        mb, sb = _batch_mean_se(b, st.drift_batches)
+            a = tt <= t0 + (t1 - t0) / 3.0
+            b = tt >= t1 - (t1 - t0) / 3.0
+        ma, sa = _batch_mean_se_of(vx[a], dur[a], st.drift_batches)
+        mb, sb = _batch_mean_se_of(vx[b], dur[b], st.drift_batches)
         scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
         drift = (mb - ma) / scale
         significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))
-        last = late[late["x_land"] >= x1 - (x1 - x0) / 3.0]
-        max_late = float(last["distance"].max()) if len(last) else 0.0
+        last = late & (fl_x >= x1 - (x1 - x0) / 3.0)
+        max_late = float(fl_dist[last].max()) if last.any() else 0.0
         # hops of a ball slower than its launch are the tail of its braking, not region C
         hops = max_late > st.hop_flight * s.pitch
         hopping = hops and mb > s.launch_speed
@@ -996,16 +1140,13 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     else:
         final_v = float(record.final["vx"])
     err, turnover, rel, ok = energy_balance(record, st)
-    plane = {}
-    if is_plane(record):
-        plane = {"geometry": "plane", "max_hop": float(record.extra.get("max_hop", nan))}
-        if regime == "B":
-            plane.update(plane_statistics(steady_w, t_steady))
+    extra = geo.extra(record, regime, steady_w, t_steady)
     dtan = record.energy.get("dissipated_tangential", nan)
     slip = (math.sqrt(max(dtan, 0.0) / (s.gamma_s * record.contact_time))
             if record.contact_time > 0 else nan)
-    n_whole, rate, rate_err = whole_flight_rate(record, st)
-    return Measurement(**plane,
+    n_whole, rate, rate_err = (_whole_flight_rate(record, st, steady_w, fl_t, fl_x, fl_dist)
+                               if geo.has_flight_distance else (0, nan, nan))
+    return Measurement(**extra,
         regime=regime, regime_reason=why, steady=bool(steady),
         mean_velocity=float(v_mean) if regime == "B" else nan,
         final_velocity=final_v, mean_vx=float(v_mean), mean_vy=float(vy_mean),
