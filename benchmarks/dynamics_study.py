@@ -28,7 +28,6 @@ from bumpyline.figures import _common as C
 from bumpyline.figures import beyond_bifurcation as B
 
 
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("mode", choices=("full", "quick", "bouncing"))

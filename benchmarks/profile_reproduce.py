@@ -34,7 +34,6 @@ from bumpyline.engine import MODEL_VERSION
 from bumpyline.figures import _common as C
 from bumpyline.store import Store, scenario_key
 
-
 #: ns of one core per hybrid MD step (benchmarks/results/bench_kernel.txt: 160-180 ns).
 NS_PER_STEP = 170.0
 

@@ -12,9 +12,18 @@ import pytest
 
 from bumpyline import Scenario, simulate
 from bumpyline import _kernel as K
-from bumpyline.analysis import (DEFAULT_SETTINGS, IMPACT_DTYPE, WINDOW_DTYPE, AnalysisSettings,
-                                Record, flights, measure, steady_impacts, steady_start_time,
-                                transient_windows)
+from bumpyline.analysis import (
+    DEFAULT_SETTINGS,
+    IMPACT_DTYPE,
+    WINDOW_DTYPE,
+    AnalysisSettings,
+    Record,
+    flights,
+    measure,
+    steady_impacts,
+    steady_start_time,
+    transient_windows,
+)
 from bumpyline.phase import PhasePoint
 from bumpyline.scenario import ParameterError
 
@@ -199,7 +208,7 @@ def _synthetic(speeds, flights_at=(), flight_pitches=5.0, sin_theta=0.1, vx0=0.1
     s = Scenario(sin_theta=sin_theta, line_balls=len(speeds), integrator="hybrid", vx0=vx0)
     x0, _ = simulate_free_line(s)
     rows, t, x = [], 0.0, 0.0
-    for k, v in enumerate(speeds):
+    for v in speeds:
         for _ in range(10):
             dt = s.pitch / 10 / v
             t += dt

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from bumpyline import Scenario, cli, simulate
-from bumpyline.animate import (animate, animate_run, animation_scenario, have_ffmpeg,
-                               write_xyz)
+from bumpyline.animate import animate, animate_run, animation_scenario, have_ffmpeg, write_xyz
 from bumpyline.scenario import ParameterError
 
 BASE = Scenario(phi=2.25, sin_theta=0.08, line_balls=6, integrator="hybrid")

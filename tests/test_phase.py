@@ -10,9 +10,19 @@ import pytest
 
 import bumpyline.phase as phase
 from bumpyline import Scenario
-from bumpyline.phase import (DEFAULT_LAUNCH_VELOCITIES, MAX_BC_SHIFTS, MIN_RESOLUTION, Coexistence,
-                             PhasePoint, PhaseSearch, PhaseSettings, PlateauOnset,
-                             phase_boundaries, phase_diagram, phase_search)
+from bumpyline.phase import (
+    DEFAULT_LAUNCH_VELOCITIES,
+    MAX_BC_SHIFTS,
+    MIN_RESOLUTION,
+    Coexistence,
+    PhasePoint,
+    PhaseSearch,
+    PhaseSettings,
+    PlateauOnset,
+    phase_boundaries,
+    phase_diagram,
+    phase_search,
+)
 from bumpyline.scenario import ParameterError
 from bumpyline.store import Store
 

@@ -463,7 +463,7 @@ def test_hybrid_flight_contact_time_agrees_with_a_naive_reference():
         tmax = rng.uniform(0.001, 0.1)
         t = K.contact_time3(*d, *v, gx, gz, REACH, tmax)
 
-        def dist(s):
+        def dist(s, d=d, v=v):
             s = np.asarray(s, dtype=float)[..., None]
             return np.linalg.norm(d + v * s + 0.5 * np.array([gx, 0, gz]) * s * s, axis=-1) \
                 - REACH

@@ -242,9 +242,9 @@ def test_24_intermittent_braking():
 
 
 def test_24_excursions_count_a_burst_that_brakes_again():
-    from bumpyline.figures.fig02_velocity_vs_inclination import excursions
-
     from test_analysis import _synthetic
+
+    from bumpyline.figures.fig02_velocity_vs_inclination import excursions
 
     k = np.arange(400)
     steady = np.full(len(k), 0.2)

@@ -14,8 +14,14 @@ import pytest
 from bumpyline import IMPACT_DTYPE, MODEL_VERSION, WINDOW_DTYPE, Scenario, simulate
 from bumpyline import analysis as A
 from bumpyline.analysis import AnalysisSettings, measure
-from bumpyline.codec import (PRECISION_BITS, STORE_MAX_WINDOWS, RecordFormatError,
-                             decode_record, encode_record, merge_windows, stored_record)
+from bumpyline.codec import (
+    PRECISION_BITS,
+    RecordFormatError,
+    decode_record,
+    encode_record,
+    merge_windows,
+    stored_record,
+)
 from bumpyline.store import Store, StoreError, StoreVersionError, scenario_key
 
 V4_STORE = Path(__file__).parent / "data" / "store_model_v4.db"

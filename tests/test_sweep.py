@@ -16,8 +16,7 @@ import pytest
 from bumpyline import Scenario, simulate
 from bumpyline.scenario import ParameterError
 from bumpyline.store import Store, StoreError, scenario_key
-from bumpyline.sweep import (MACHINE_KEYS, SweepStats, build_grid, config_from_dict,
-                             run_scenarios, sweep)
+from bumpyline.sweep import MACHINE_KEYS, SweepStats, build_grid, config_from_dict, run_scenarios, sweep
 
 BASE = Scenario(phi=2.25, line_balls=24)
 AXES = {"sin_theta": [0.04, 0.06, 0.08], "vx0": [0.15, 0.3]}

@@ -119,7 +119,7 @@ def lammps_version(binary=None):
     return _lammps_version(find_lammps(binary))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _lammps_version(exe):
     out = subprocess.run([exe, "-h"], capture_output=True, text=True, env=_env(),
                          stdin=subprocess.DEVNULL, timeout=60).stdout

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 __all__ = ["pyplot", "plot_velocities", "plot_path", "plot_path_from_above", "plot_run"]
 
 

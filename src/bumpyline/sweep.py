@@ -30,9 +30,9 @@ from typing import Any
 import numpy as np
 
 from .analysis import DEFAULT_SETTINGS, AnalysisSettings, measure, resolve_settings, summary
+from .codec import decode_record, encode_record
 from .engine import MODEL_VERSION, simulate
 from .scenario import ParameterError, Scenario
-from .codec import decode_record, encode_record
 from .store import Store, scenario_key
 
 __all__ = [

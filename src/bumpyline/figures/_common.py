@@ -13,9 +13,10 @@ import dataclasses
 import math
 import os
 import tempfile
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -165,9 +166,8 @@ class Runner:
 
     def run(self, scenarios: Sequence[Scenario], keep_arrays: bool = False) -> list[dict]:
         """Summaries (`Run.to_dict()`) of `scenarios`, in order, from the store or computed."""
-        from ..sweep import run_scenarios
-
         from ..store import scenario_key
+        from ..sweep import run_scenarios
 
         scenarios = list(scenarios)
         self.runs_requested += len(scenarios)

@@ -72,7 +72,7 @@ def data(quick: bool = False, runner=None) -> dict:
     with common.borrowed(runner) as r:
         bases = _bases(quick, r)
         for mode in MODES:
-            for k, s in enumerate(SIN_THETAS):
+            for s in SIN_THETAS:
                 v[(mode, s)] = np.array([
                     common.velocity_curve(r, bases[(mode, x)], [s], launches(quick))["v"][0]
                     for x in kn])

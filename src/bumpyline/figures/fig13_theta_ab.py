@@ -18,7 +18,6 @@ Claim checked here: 14.
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from . import _common as common

@@ -14,7 +14,6 @@ more than twice their combined bracket half-widths.  Claim checked here: 6 of th
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from . import _common as common
@@ -52,7 +51,7 @@ def data(quick: bool = False, runner=None) -> dict:
         reqs = searches(quick, rr)
         found = rr.phase(reqs, p)
     res = {}
-    for (base, phis), bounds in zip(reqs, found):
+    for (base, _phis), bounds in zip(reqs, found):
         plane = base.plane_kind
         res.setdefault(plane, {})[base.e_n] = {
             "phi": [b.phi for b in bounds],
