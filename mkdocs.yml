@@ -97,4 +97,5 @@ nav:
   - Sweeps and clusters: sweeps.md
   - Reproducing the paper: figures.md
   - LAMMPS cross-check: lammps.md
+  - "Architecture: the floors of the package": architecture.md
   # "API reference" is appended by docs/hooks/site.py: one page per public module.

@@ -1,11 +1,18 @@
-"""Where the package's modules meet: no private name crosses a module boundary, the private
-modules keep to their roles, and the import graph has no cycle.
+"""Where the package's modules meet: every module stands on its floor and imports only from the
+floors below it (docs/architecture.md, "The floors"), no private name crosses a module boundary,
+the private modules keep to their roles, and the import graph has no cycle.
 
 The sources are parsed (``ast``), not imported, so a test here cannot be fooled by what a module
 does at import time, and every finding names the file and line.
 
 Rules, as the developers' guide states them:
 
+* The floors of docs/architecture.md ("The floors", "What each floor may import"): ``FLOORS``
+  below lists them from the bottom up, each with its modules in order.  A module imports only
+  from a lower floor, or from a module listed before it on its own floor; the modules of one
+  subpackage (``dynamics``, ``figures``, ``report``) import one another freely, the cycle rule
+  keeping them in order.  A module of the package that no floor names fails the test, so a new
+  module is placed on its floor when it is written.
 * A name with a leading underscore (``_search``, ``_Search``; dunders such as ``__version__``
   are public) belongs to the module that defines it.  No other bumpyline module imports it
   (``from .phase import _Search``) or reaches it as an attribute of the module
@@ -198,7 +205,79 @@ def _short(m: str) -> str:
     return m.rsplit(".", 1)[-1]
 
 
+#: The floors of docs/architecture.md, from the bottom up: (floor, its modules in order).  A
+#: name ending in ``.*`` stands for a subpackage and every module in it.  ``_kernel_physics``
+#: (the numba pieces both kernels share) and ``_driver`` (the chunk loop of both geometries)
+#: have their floors before they exist.
+FLOORS = (
+    ("foundations", ("_version", "_json", "scenario")),
+    ("kernel", ("_kernel_physics", "_kernel", "_kernel3d")),
+    ("record", ("line", "analysis", "codec", "theory")),
+    ("engine", ("_driver", "plane", "engine")),
+    ("views", ("plotting", "animate")),
+    ("store", ("store",)),
+    ("sweep", ("sweep", "phase")),
+    ("dynamics", ("dynamics.*",)),
+    ("figures", ("figures.*",)),
+    ("report", ("report.*",)),
+    ("cli", ("_cli_common", "_cli_run", "_cli_sweep", "_cli_dynamics", "_cli_figures", "cli")),
+    ("package", ("",)),  # bumpyline/__init__.py: the names it re-exports, loaded on first use
+)
+
+
+def floor_of(module: str, floors=FLOORS) -> tuple[int, int, str] | None:
+    """(floor, position on the floor, subpackage or "") of a bumpyline module, or None."""
+    rel = module[len(PACKAGE) + 1:] if module.startswith(PACKAGE + ".") else ""
+    if module != PACKAGE and not rel:
+        return None
+    for f, (_, names) in enumerate(floors):
+        for k, name in enumerate(names):
+            if name.endswith(".*"):
+                pkg = name[:-2]
+                if rel == pkg or rel.startswith(pkg + "."):
+                    return f, k, pkg
+            elif rel == name:
+                return f, k, ""
+    return None
+
+
+def floor_violations(edges: dict[str, set[str]], floors=FLOORS) -> list[str]:
+    """Every import of `edges` (module -> the modules it imports) that does not go down, and
+    every module on no floor."""
+    bad = [f"{m} is on no floor of docs/architecture.md" for m in sorted(edges)
+           if floor_of(m, floors) is None]
+    for m in sorted(edges):
+        here = floor_of(m, floors)
+        for n in sorted(edges[m]):
+            there = floor_of(n, floors)
+            if here is None or there is None:
+                continue
+            if there[2] and there[2] == here[2]:
+                continue  # one subpackage's modules among themselves
+            if there[:2] >= here[:2]:
+                bad.append(f"{m} ({floors[here[0]][0]} floor) imports {n} "
+                           f"({floors[there[0]][0]} floor)")
+    return bad
+
+
 # ---------------------------------------------------------------------- the checker itself
+def test_the_floor_rule_fires_on_an_import_that_goes_up():
+    floors = (("low", ("a", "b")), ("high", ("c", "sub.*")))
+    edges = {"bumpyline.a": set(), "bumpyline.b": {"bumpyline.a"},
+             "bumpyline.c": {"bumpyline.a", "bumpyline.b"},
+             "bumpyline.sub": {"bumpyline.sub.x"}, "bumpyline.sub.x": {"bumpyline.sub"}}
+    assert floor_violations(edges, floors) == []
+    edges["bumpyline.a"] = {"bumpyline.b"}          # up its own floor's order
+    edges["bumpyline.b"] = {"bumpyline.c"}          # up a floor
+    edges["bumpyline.c"] = {"bumpyline.sub.x"}      # sideways, out of the subpackage
+    edges["bumpyline.d"] = set()                    # on no floor
+    assert floor_violations(edges, floors) == [
+        "bumpyline.d is on no floor of docs/architecture.md",
+        "bumpyline.a (low floor) imports bumpyline.b (low floor)",
+        "bumpyline.b (low floor) imports bumpyline.c (high floor)",
+        "bumpyline.c (high floor) imports bumpyline.sub.x (high floor)"]
+
+
 def test_the_checker_sees_every_kind_of_crossing(tmp_path, monkeypatch):
     """The rules fire on a made-up package with one crossing of each kind (so a test that
     finds nothing in the real sources is not a test that cannot fail)."""
@@ -224,6 +303,21 @@ def test_the_checker_sees_every_kind_of_crossing(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------------- the rules
+def test_every_module_imports_only_from_the_floors_below_it():
+    """docs/architecture.md, "The floors": the kernel at the bottom, the command at the top."""
+    bad = floor_violations(graph())
+    assert not bad, "imports that do not go down a floor (docs/architecture.md):\n" + "\n".join(bad)
+
+
+def test_the_floors_list_the_modules_of_the_architecture_page():
+    """Every floor and module ``FLOORS`` names is on the page, so the two say the same."""
+    page = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text()
+    missing = [f"floor {name!r}" for name, _ in FLOORS if f"**{name}**" not in page.lower()]
+    missing += [f"module {m!r}" for _, names in FLOORS for m in names
+                if m and f"`{m.removesuffix('.*')}" not in page]
+    assert not missing, missing
+
+
 def test_no_private_name_crosses_a_module_boundary():
     found = private_crossings()
     assert not found, "private names used across modules:\n" + "\n".join(map(str, found))
