@@ -4,8 +4,6 @@ arguments, the energy balance as a guard, and no MD when a record is analysed ag
 import dataclasses
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -27,10 +25,7 @@ from bumpyline.analysis import (
 from bumpyline.phase import PhasePoint
 from bumpyline.scenario import ParameterError
 
-
-def bumpyline(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "bumpyline.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
+from inprocess import bumpyline
 
 
 @pytest.fixture(scope="module")

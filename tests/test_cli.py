@@ -1,23 +1,19 @@
-"""The `bumpyline` command, run as a user runs it: a subprocess."""
+"""The `bumpyline` command: its output in this process (`inprocess.bumpyline`), its exit status
+on bad input and its plain run as a user runs it, in a subprocess (`inprocess.shell`)."""
 
 import csv
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 
 from bumpyline import MODEL_VERSION, Scenario
 
-
-def bumpyline(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "bumpyline.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
+from inprocess import bumpyline, shell
 
 
 def test_run_prints_a_readable_summary():
-    p = bumpyline("run", "--phi", "2.25", "--sin-theta", "0.08", "--line-balls", "40")
+    p = shell("run", "--phi", "2.25", "--sin-theta", "0.08", "--line-balls", "40")
     assert p.returncode == 0, p.stderr
     out = p.stdout
     for word in ("regime", "B (steady motion)", "mean velocity", "omega R", "per line ball",
@@ -34,7 +30,7 @@ def test_run_without_an_impact_table_says_so():
     assert d["n_impacts"] is None and d["impacts_per_line_ball"] is None  # not measured
     assert with_table["n_impacts"] > 0 and with_table["impacts_per_line_ball"] > 0
     assert d["mean_velocity"] == with_table["mean_velocity"]  # the same trajectory
-    p = bumpyline("run", "--line-balls", "30", "--no-impacts", "--impacts", "x.csv")
+    p = shell("run", "--line-balls", "30", "--no-impacts", "--impacts", "x.csv")
     assert p.returncode == 2 and "drop --no-impacts" in p.stderr
 
 
@@ -142,7 +138,7 @@ def test_theta_deg_and_disordered_options():
     (["--transient-line-balls", "-1"], "transient_line_balls"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, name):
-    p = bumpyline("run", *args)
+    p = shell("run", *args)
     assert p.returncode == 2
     assert p.stdout == ""
     lines = p.stderr.strip().splitlines()
@@ -167,7 +163,7 @@ def test_theory_command_json():
 def test_theory_command_text_and_errors():
     p = bumpyline("theory", "--phi", "3.0", "--epsilon", "0.2", "--sin-theta", "0.05")
     assert p.returncode == 0 and "sin(theta_AB)" in p.stdout and "mean velocity" in p.stdout
-    p = bumpyline("theory", "--phi", "2.25", "--epsilon", "3")
+    p = shell("theory", "--phi", "2.25", "--epsilon", "3")
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
     assert "'epsilon'" in p.stderr and "Traceback" not in p.stderr
 

@@ -3,7 +3,8 @@ so a broken example fails it), every public name has its entry in the API refere
 example notebook runs from top to bottom and is the tour page's code.
 
 Outside CI a missing tool (MkDocs and its plugins, nbclient) skips with its reason; in CI
-(``CI=true``) it fails instead.
+(``CI=true``) it fails instead.  `.ci/run` builds the site once, in its own step, and these
+tests check that build (``BUMPYLINE_CI_SITE``); run any other way, they build it themselves.
 """
 
 import importlib
@@ -40,10 +41,20 @@ def _env():
     return env
 
 
+#: Set by .ci/run to the site its documentation step built (``mkdocs build --strict``, with
+#: this module's `_env`) from this checkout just before the tests: the tests check that build
+#: instead of making a second one.  Unset (any other run), the site is built here.
+CI_SITE = "BUMPYLINE_CI_SITE"
+
+
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
     for m in ("mkdocs", "material", "mkdocstrings_handlers.python", "markdown_exec"):
         need(m, "the documentation site")
+    if os.environ.get(CI_SITE):
+        built = Path(os.environ[CI_SITE])
+        assert (built / "index.html").is_file(), f"{CI_SITE}={built} holds no built site"
+        return built
     out = tmp_path_factory.mktemp("site")
     proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir",
                            str(out)], cwd=ROOT, env=_env(), capture_output=True, text=True)

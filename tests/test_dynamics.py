@@ -3,8 +3,6 @@
 import csv
 import dataclasses
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -14,6 +12,8 @@ from bumpyline import dynamics as D
 from bumpyline.dynamics import _bouncing
 from bumpyline.scenario import ParameterError
 from bumpyline.store import scenario_key
+
+from inprocess import bumpyline, shell
 
 #: A rolling point of mid-region B (e_n small, friction enough to roll): the paper's e_n = 0
 #: theory applies.
@@ -75,8 +75,7 @@ def test_a_restart_from_a_passage_continues_the_run():
 
 def test_run_section_csv(tmp_path):
     out = tmp_path / "sec.csv"
-    p = subprocess.run([sys.executable, "-m", "bumpyline.cli", "run", "--line-balls", "12",
-                        "--section", str(out)], capture_output=True, text=True, timeout=300)
+    p = bumpyline("run", "--line-balls", "12", "--section", str(out))
     assert p.returncode == 0, p.stderr
     rows = list(csv.DictReader(out.open()))
     run = simulate(Scenario(line_balls=12), record_section=True)
@@ -168,9 +167,6 @@ def test_ball_lyapunov_is_the_log_of_the_multiplier_on_a_periodic_orbit(bouncy_o
 
 
 # ------------------------------------------------------------------ the command
-def bumpyline(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "bumpyline.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
 
 
 def test_dynamics_orbit_command_json_and_plot(tmp_path):
@@ -194,7 +190,7 @@ def test_dynamics_orbit_command_json_and_plot(tmp_path):
     (("dynamics", "lyapunov", "--d0", "2"), "'d0'"),
 ])
 def test_dynamics_bad_input_is_one_line_and_exit_2(args, word):
-    p = bumpyline(*args)
+    p = shell(*args)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
 
@@ -373,7 +369,7 @@ def test_bouncing_checks_change_what_they_say():
     (("dynamics", "bouncing", "--line-balls", "10"), "'line_balls'"),
 ])
 def test_bouncing_bad_input_is_one_line_and_exit_2(args, word):
-    p = bumpyline(*args)
+    p = shell(*args)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
 
@@ -485,7 +481,7 @@ def test_dynamics_basins_command(tmp_path):
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["state"] == [[["steady"]]]
     assert (tmp_path / "b.png").read_bytes()[:4] == b"\x89PNG"
-    bad = bumpyline("dynamics", "basins", "--factors", ",".join(map(str, range(1, 101))),
+    bad = shell("dynamics", "basins", "--factors", ",".join(map(str, range(1, 101))),
                     "--spins=" + ",".join(str(x / 10) for x in range(-10, 11)))
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "budget" in bad.stderr
 
@@ -542,7 +538,7 @@ def test_hysteresis_ramps(tmp_path):
     (("dynamics", "hysteresis", "--epsilon-max", "0.2"), "regular line"),
 ])
 def test_dynamics_hysteresis_bad_input_is_one_line_and_exit_2(args, word):
-    p = bumpyline(*args)
+    p = shell(*args)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
 

@@ -3,8 +3,6 @@ engine's numbers at Phi = 2.25, and `bumpyline phase`."""
 
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 
@@ -25,6 +23,8 @@ from bumpyline.phase import (
 )
 from bumpyline.scenario import ParameterError
 from bumpyline.store import Store
+
+from inprocess import bumpyline, shell
 
 AB, BC, DEP = 0.03333, 0.11111, 0.0777
 PITCH = 0.01  # the default line's
@@ -211,11 +211,6 @@ def test_engine_boundaries_at_phi_2_25(store_225, monkeypatch):
         assert len(store) == n
 
 
-def bumpyline(*args, timeout=120):
-    return subprocess.run([sys.executable, "-m", "bumpyline.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
-
-
 def test_cli_phase_json_and_table(store_225):
     api = phase_boundaries(2.25, base=Scenario(line_balls=80), store=store_225,
                            bc_line_balls=None)  # cached
@@ -246,13 +241,13 @@ def test_cli_phase_disordered_line_and_errors(tmp_path):
             assert {sc.line_balls for sc, _ in store.items()} == {20, 1000}
         # the command's integrator is the report's, not Scenario's default (Gear)
         assert {sc.integrator for sc, _ in store.items()} == {"hybrid"}
-    p = bumpyline("phase", "--phi", "2.0", "--epsilon", "0.1", "--epsilon-max", "0.2",
+    p = shell("phase", "--phi", "2.0", "--epsilon", "0.1", "--epsilon-max", "0.2",
                   "--store", db)
     assert p.returncode == 2 and "not allowed with" in p.stderr
-    p = bumpyline("phase", "--phi", "2.0", "--tol", "-1", "--store", db)
+    p = shell("phase", "--phi", "2.0", "--tol", "-1", "--store", db)
     assert p.returncode == 2 and "'tol'" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
-    p = bumpyline("phase", "--phi", "2.0", "--bc-line-balls", "-3", "--store", db)
+    p = shell("phase", "--phi", "2.0", "--bc-line-balls", "-3", "--store", db)
     assert p.returncode == 2 and "--bc-line-balls must be 0" in p.stderr and "-3" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
 
@@ -460,7 +455,7 @@ def test_every_search_ends_within_its_bound_whatever_the_criterion():
 
 def test_cli_refuses_a_resolution_below_the_minimum_and_a_cached_rerun_ends(tmp_path):
     db = str(tmp_path / "fine.db")
-    p = bumpyline("phase", "--phi", "2.25", "--resolution", "1e-300", "--store", db)
+    p = shell("phase", "--phi", "2.25", "--resolution", "1e-300", "--store", db)
     assert p.returncode == 2 and "'resolution'" in p.stderr and "1e-07" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
     args = ("phase", "--phi", "2.25", "--line-balls", "20", "--step", "0.02",

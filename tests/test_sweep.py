@@ -18,6 +18,8 @@ from bumpyline.scenario import ParameterError
 from bumpyline.store import Store, StoreError, scenario_key
 from bumpyline.sweep import MACHINE_KEYS, SweepStats, build_grid, config_from_dict, run_scenarios, sweep
 
+from inprocess import bumpyline, shell
+
 BASE = Scenario(phi=2.25, line_balls=24)
 AXES = {"sin_theta": [0.04, 0.06, 0.08], "vx0": [0.15, 0.3]}
 
@@ -25,11 +27,6 @@ AXES = {"sin_theta": [0.04, 0.06, 0.08], "vx0": [0.15, 0.3]}
 def model_part(summary):
     """A summary without the keys that measure the machine (wall time)."""
     return {k: v for k, v in summary.items() if k not in MACHINE_KEYS}
-
-
-def bumpyline(*args, timeout=120, **kw):
-    return subprocess.run([sys.executable, "-m", "bumpyline.cli", *args], capture_output=True,
-                          text=True, timeout=timeout, **kw)
 
 
 # ---------------------------------------------------------------------- grids and configs
@@ -271,22 +268,22 @@ def test_cli_sweep_refuses_bad_configs_before_running(tmp_path, text, message):
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text)
     db = tmp_path / "never.db"
-    p = bumpyline("sweep", str(cfg), "--store", str(db))
+    p = shell("sweep", str(cfg), "--store", str(db))
     assert p.returncode == 2
     assert message in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
     assert not db.exists()  # nothing ran, nothing was created
 
 
 def test_cli_errors_are_one_line(tmp_path):
-    p = bumpyline("export", "--store", str(tmp_path / "none.db"), "--csv", "x.csv")
+    p = shell("export", "--store", str(tmp_path / "none.db"), "--csv", "x.csv")
     assert p.returncode == 2 and "No store" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
     cfg = write_config(tmp_path / "g.toml", [0.05])
-    p = bumpyline("sweep", str(cfg), "--store", str(tmp_path / "s.db"), "--workers", "0")
+    p = shell("sweep", str(cfg), "--store", str(tmp_path / "s.db"), "--workers", "0")
     assert p.returncode == 2 and "--workers" in p.stderr
     with Store(tmp_path / "old.db", model_version="0-old") as old:
         old.put(Scenario(), simulate(Scenario(line_balls=2)).record)
-    p = bumpyline("sweep", str(cfg), "--store", str(tmp_path / "old.db"))
+    p = shell("sweep", str(cfg), "--store", str(tmp_path / "old.db"))
     assert p.returncode == 2 and "another model version" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
 
