@@ -2,8 +2,9 @@
 numbers of the report's verdicts; the analysis helpers on data with a known answer; the
 `figure` and `reproduce` commands.
 
-The builds use a test-sized preset (shorter lines and coarser grids than --quick: the whole
-module takes ~25 s); `bumpyline reproduce --quick` itself runs in CI separately.
+The builds use a test-sized preset (shorter lines and coarser grids than --quick: 1144 runs,
+the fixture the longest setup of the suite, 6 min at a load average of 10 on 2 cores);
+`bumpyline reproduce --quick` itself is the slow test at the end.
 """
 
 import dataclasses
