@@ -42,6 +42,7 @@ Rules, as the developers' guide states them:
 from __future__ import annotations
 
 import ast
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,6 +61,13 @@ def _module_name(path: Path) -> str:
 
 
 MODULES = {_module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+
+
+@functools.cache
+def _tree(path: Path) -> ast.Module:
+    """The parsed source of a module (each file is parsed once per session: the rules below
+    walk every module several times)."""
+    return ast.parse(path.read_text(), filename=str(path))
 
 
 def _is_private(name: str) -> bool:
@@ -103,7 +111,7 @@ class Import:
 
 def imports_of(module: str) -> list[Import]:
     """Every import of a bumpyline module or name by `module`, wherever it is written."""
-    tree = ast.parse(MODULES[module].read_text(), filename=str(MODULES[module]))
+    tree = _tree(MODULES[module])
     out = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -126,7 +134,7 @@ def imports_of(module: str) -> list[Import]:
 def _module_aliases(module: str) -> dict[str, str]:
     """Local names bound to bumpyline modules in `module` (``from . import phase as ph``:
     {"ph": "bumpyline.phase"}), from every import in the file."""
-    tree = ast.parse(MODULES[module].read_text())
+    tree = _tree(MODULES[module])
     names = {}
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -150,7 +158,7 @@ def private_crossings() -> list[Finding]:
                 found.append(Finding(module, imp.line,
                                      f"imports {imp.name} from {imp.module}"))
         aliases = _module_aliases(module)
-        tree = ast.parse(MODULES[module].read_text())
+        tree = _tree(MODULES[module])
         for node in ast.walk(tree):
             target = attr = None
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
@@ -365,7 +373,7 @@ def test_no_module_alias_reads_as_a_physics_symbol():
 
 def _defined_public(module: str) -> list[tuple[str, int]]:
     """The public top-level functions, classes and constants `module` defines."""
-    tree = ast.parse(MODULES[module].read_text())
+    tree = _tree(MODULES[module])
     out = []
     for node in tree.body:
         if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
