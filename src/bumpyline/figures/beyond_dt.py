@@ -66,24 +66,24 @@ def data(quick: bool = False, runner=None) -> dict:
          for k, row in zip(keys, rows)}
     regime = {k: row["regime"] for k, row in zip(keys, rows)}
     n = np.array(p.dt_divisors)
-    curves = {(i, s, vl): np.array([v[(i, s, vl, x)] for x in n])
-              for i in INTEGRATORS for s in (SIN_B, SIN_C) for vl in p.launches}
-    regimes = {(i, s, vl): [regime[(i, s, vl, x)] for x in n]
-               for i in INTEGRATORS for s in (SIN_B, SIN_C) for vl in p.launches}
+    curves = {(i, s, l): np.array([v[(i, s, l, x)] for x in n])
+              for i in INTEGRATORS for s in (SIN_B, SIN_C) for l in p.launches}
+    regimes = {(i, s, l): [regime[(i, s, l, x)] for x in n]
+               for i in INTEGRATORS for s in (SIN_B, SIN_C) for l in p.launches}
     finest = n.argmax()
     # inside B: largest relative deviation from the finest dt, per integrator, over launches
-    dev_B = {i: float(np.nanmax([np.nanmax(np.abs(curves[(i, SIN_B, vl)] /
-                                                   curves[(i, SIN_B, vl)][finest] - 1))
-                                 for vl in p.launches])) for i in INTEGRATORS}
+    dev_B = {i: float(np.nanmax([np.nanmax(np.abs(curves[(i, SIN_B, l)] /
+                                                   curves[(i, SIN_B, l)][finest] - 1))
+                                 for l in p.launches])) for i in INTEGRATORS}
     # spread over dt (per launch), and over launches at the finest dt, above BC
-    span_C = {i: float(np.nanmedian([common.rel_spread(curves[(i, SIN_C, vl)]) for vl in p.launches]))
+    span_C = {i: float(np.nanmedian([common.rel_spread(curves[(i, SIN_C, l)]) for l in p.launches]))
               for i in INTEGRATORS}
-    launch_C = {i: common.rel_spread([curves[(i, SIN_C, vl)][finest] for vl in p.launches])
+    launch_C = {i: common.rel_spread([curves[(i, SIN_C, l)][finest] for l in p.launches])
                 for i in INTEGRATORS}
-    launch_B = {i: common.rel_spread([curves[(i, SIN_B, vl)][finest] for vl in p.launches])
+    launch_B = {i: common.rel_spread([curves[(i, SIN_B, l)][finest] for l in p.launches])
                 for i in INTEGRATORS}
-    vg = np.nanmean([curves[("gear", SIN_B, vl)][finest] for vl in p.launches])
-    vh = np.nanmean([curves[("hybrid", SIN_B, vl)][finest] for vl in p.launches])
+    vg = np.nanmean([curves[("gear", SIN_B, l)][finest] for l in p.launches])
+    vh = np.nanmean([curves[("hybrid", SIN_B, l)][finest] for l in p.launches])
     return {"figure": "beyond_dt", "quick": quick, "phi": PHI, "sin_B": SIN_B, "sin_C": SIN_C,
             "divisors": n, "collision_time": tc, "launches": list(p.launches),
             "curves": curves, "regimes": regimes, "dev_B": dev_B, "span_C": span_C,
@@ -102,11 +102,11 @@ def plot(data: dict, ax=None):
     n = data["divisors"]
     for a, s, title in zip(axes, (data["sin_B"], data["sin_C"]),
                            ("inside region B", "above θ_BC")):
-        for k, vl in enumerate(data["launches"]):
+        for k, l in enumerate(data["launches"]):
             for integ, ls, mk in (("gear", "-", "o"), ("hybrid", "--", "s")):
-                y = data["curves"][(integ, s, vl)]
+                y = data["curves"][(integ, s, l)]
                 a.plot(n, y, ls=ls, marker=mk, ms=4, color=f"C{k}",
-                       label=f"{integ}, vx0 = {vl:g} m/s")
+                       label=f"{integ}, vx0 = {l:g} m/s")
         from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
 
         a.set_xscale("log")
