@@ -220,8 +220,8 @@ def _short(m: str) -> str:
 FLOORS = (
     ("foundations", ("_version", "_json", "scenario")),
     ("kernel", ("_kernel_physics", "_kernel", "_kernel3d")),
-    ("record", ("line", "analysis", "codec", "theory")),
-    ("engine", ("_driver", "plane", "engine")),
+    ("record", ("line", "analysis", "theory")),
+    ("engine", ("_driver", "codec", "plane", "engine")),
     ("views", ("plotting", "animate")),
     ("store", ("store",)),
     ("sweep", ("sweep", "phase")),
