@@ -152,9 +152,8 @@ def _pack_ints(r: np.ndarray) -> tuple[str, bytes]:
     """Zigzag the int64 residuals, keep the narrowest unsigned width, shuffle the bytes."""
     zz = ((r << 1) ^ (r >> 63)).astype(np.uint64)
     top = int(zz.max()) if len(zz) else 0
-    for code, dt in (("u1", np.uint8), ("u2", np.uint16), ("u4", np.uint32), ("u8", np.uint64)):
-        if top <= np.iinfo(dt).max:
-            break
+    code, dt = next((c, d) for c, d in (("u1", np.uint8), ("u2", np.uint16), ("u4", np.uint32),
+                                        ("u8", np.uint64)) if top <= np.iinfo(d).max)
     a = zz.astype(dt)
     width = a.dtype.itemsize
     return code, np.frombuffer(a.tobytes(), np.uint8).reshape(-1, width).T.tobytes()

@@ -179,7 +179,7 @@ class Bouncing:
             _, ax = plt.subplots(figsize=(6, 4))
         styles = ("-", "--", ":", "-.")
         for i, st in enumerate(self.sin_theta):
-            for jj, label in enumerate(self.checks):
+            for jj in range(len(self.checks)):
                 x, v = self.profiles[i][jj]
                 ax.plot(x, v, styles[jj % 4], color=f"C{i}", lw=1.0 if jj == 0 else 0.8,
                         label=(f"sin θ = {st:g}" if jj == 0 else None))

@@ -457,7 +457,8 @@ def _ab_e_n(d13):
 
 def evaluate_added(datas: Mapping[str, dict]) -> list[Verdict]:
     """Verdicts 27-39 from the figures' data ("not measured" where a figure is missing)."""
-    g = (lambda k: datas.get(k) if datas else None)
+    def g(k):
+        return datas.get(k) if datas else None
     d2, d4, d5, d6, d7 = g("2"), g("4"), g("5"), g("6"), g("7")
     d10, d11, d13, dkn = g("10"), g("11"), g("13"), g("kn")
     out = []
