@@ -51,7 +51,7 @@ MODEL_OPTIONS = [
     ("--gamma-s", "gamma_s", float, "tangential damping, kg/s"),
     ("--rho", "rho", float, "density of the ball, kg/m^3"),
     ("--g", "g", float, "gravitational acceleration, m/s^2"),
-    ("--seed", "seed", int, "seed of the disordered line"),
+    ("--seed", "seed", int, "seed of the disordered line or plane"),
     ("--vx0", "vx0", float, "launch velocity along the line, m/s"),
     ("--vy0", "vy0", float, "launch velocity normal to the line, m/s"),
     ("--omega0", "omega0", float, "launch angular velocity, rad/s"),
@@ -72,7 +72,9 @@ PLANE_OPTIONS = [
     ("--alpha-deg", "alpha_deg", float, "rotation of the lattice to the slope, degrees, in "
      "[0, 90) (default 0)"),
     ("--coverage", "coverage", float, "the disordered plane: the fraction of it covered by "
-     "the spheres (random sequential addition from --seed)"),
+     "the spheres, drawn from --seed (up to 0.53 with --packing rsa, 0.85 with dense)"),
+    ("--packing", "packing", str, "how the disordered plane is made: rsa (random sequential "
+     "addition, sparse; the default) or dense (a relaxed random monolayer)"),
     ("--y0", "y0", float, "lateral offset of the launch on the plane, m (default 5e-4)"),
     ("--vz0", "vz0", float, "launch velocity along the plane's normal, m/s (default 0)"),
     ("--runaway-hop", "runaway_hop", float, "a flight higher than this many R above R + r "

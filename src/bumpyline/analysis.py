@@ -309,8 +309,10 @@ class Record:
         Further tables by name (numpy arrays), if the engine records any.
     extra : dict
         Counters of one geometry only, JSON-ready; on the plane: max_hop (m, the highest
-        flight's centre above R + r), neighbour_builds (contact-search rebuilds) and runaway
-        ("hop" or "flight" for a run stopped as a runaway, else None).  Empty on the line.
+        flight's centre above R + r), neighbour_builds (contact-search rebuilds), runaway
+        ("hop" or "flight" for a run stopped as a runaway, else None), coverage (of the
+        plane made) and, on the disordered plane, packing ("rsa" or "dense") and psi6 (its
+        local hexatic order).  Empty on the line.
 
     On the plane (geometry="plane") windows and impacts are of `PLANE_WINDOW_DTYPE` and
     `PLANE_IMPACT_DTYPE`; `final` holds x, y, z, phi_x, phi_y, phi_z, vx, vy, vz, omega_x,
@@ -1137,6 +1139,8 @@ def summary(record: Record, m: Measurement, scenario: Scenario | None = None) ->
         "provenance": dict(record.provenance),
         "scenario": (scenario or s).to_dict(),
     })
+    # the plane made (bumpyline.plane.Tile): coverage achieved, packing, hexatic order
+    d.update({k: record.extra[k] for k in ("coverage", "packing", "psi6") if k in record.extra})
     order = ("regime", "regime_reason", "termination", "steady", "mean_velocity",
              "final_velocity")
     out = {k: d[k] for k in order}

@@ -19,12 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernel3d as k3
+from . import _kernel_dense as _kd
 from .analysis import PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE, Record
 from .scenario import (COVERAGE_MAX_FRACTION, LATTICES, RSA_JAMMING, TILE_LENGTH_DIAMETERS,
                        TILE_WIDTH_DIAMETERS, ParameterError, Scenario)
 
 __all__ = [
-    "Tile", "lattice_tile", "disordered_tile", "build_tile", "simulate_plane", "pack",
+    "Tile", "lattice_tile", "disordered_tile", "dense_tile", "build_tile", "hexatic_order",
+    "pair_correlation", "min_gap", "DENSE_INFLATION", "DENSE_MAX_ITER", "simulate_plane", "pack",
     "launch_position", "elastic_energy", "LATTICES", "RSA_JAMMING", "COVERAGE_MAX_FRACTION",
     "PLANE_IMPACT_DTYPE", "PLANE_WINDOW_DTYPE", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
     "LATTICE_TILE_REACHES", "CHUNK_STEPS", "MAX_WINDOWS",
@@ -34,6 +36,11 @@ __all__ = [
 RSA_BUDGET = 4000
 #: Candidates per batch (fixed, though the result does not depend on it).
 RSA_BATCH = 1 << 16
+#: The dense plane relaxes discs this much (relative) wider than the minimum distance, so
+#: that the overlaps it leaves, below this fraction, cannot bring two centres closer.
+DENSE_INFLATION = 2e-3
+#: FIRE iterations before the dense plane gives up (the coverage is too close to jamming).
+DENSE_MAX_ITER = 20000
 #: A lattice tile spans at least this many times R + r across each of its sides.
 LATTICE_TILE_REACHES = 6.0
 
@@ -82,7 +89,15 @@ class Tile:
     seed : int or None
         Seed of a disordered plane.
     candidates : int
-        Candidates random sequential addition drew (0 for a lattice).
+        Candidates random sequential addition drew (0 otherwise).
+    packing : str or None
+        How a disordered plane was made: "rsa" (random sequential addition) or "dense" (the
+        relaxed quench of `dense_tile`); None for a lattice.
+    psi6 : float
+        A disordered plane's local hexatic order, the mean of |psi_6| over its spheres
+        (`hexatic_order`); NaN for a lattice.
+    iterations : int
+        FIRE iterations of a dense plane's relaxation (0 otherwise).
     """
 
     kind: str
@@ -99,6 +114,9 @@ class Tile:
     coverage: float
     seed: int | None = None
     candidates: int = 0
+    packing: str | None = None
+    psi6: float = math.nan
+    iterations: int = 0
 
     @property
     def n_spheres(self) -> int:
@@ -241,10 +259,7 @@ def disordered_tile(coverage: float, r: float, min_distance: float, length: floa
     tile is shifted so that the first point is at the origin.  Raises ParameterError if N
     points are not kept within RSA_BUDGET N candidates (the coverage is too close to jamming).
     """
-    n_target = int(round(coverage * length * width / (math.pi * r * r)))
-    if n_target < 1:
-        raise ParameterError(f"The 'coverage' parameter of Scenario must be large enough for "
-                             f"one sphere in the tile. Got {coverage!r} instead.")
+    n_target = _sphere_count(coverage, r, length, width)
     rng = np.random.default_rng(seed)
     cs = min_distance / math.sqrt(2.0)
     grid = np.full((int(length / cs) + 1, int(width / cs) + 1), -1, dtype=np.int64)
@@ -261,7 +276,120 @@ def disordered_tile(coverage: float, r: float, min_distance: float, length: floa
         raise ParameterError(
             f"The 'coverage' parameter of Scenario must be reachable by random sequential "
             f"addition. Got {coverage!r} instead: {reach:.4g} after {drawn} candidates.")
-    raw = pts  # in [0, length) x [0, width)
+    return _periodic_tile(pts, r, min_distance, length, width, seed, packing="rsa",
+                          candidates=int(drawn))
+
+
+def dense_tile(coverage: float, r: float, min_distance: float, length: float,
+               width: float, seed: int) -> Tile:
+    """A dense random monolayer: N discs at `coverage`, centres at least `min_distance` apart (m).
+
+    A quench of soft discs (O'Hern, Silbert, Liu & Nagel, Phys. Rev. E 68, 011306 (2003)):
+    N = round(coverage length width / (pi r^2)) centres uniform in the periodic length x width
+    rectangle (m), drawn with ``numpy.random.default_rng(seed)`` (PCG64), are pushed apart by
+    minimising the harmonic overlap energy of discs of diameter min_distance (1 +
+    DENSE_INFLATION) with FIRE (Bitzek et al., Phys. Rev. Lett. 97, 170201 (2006);
+    `bumpyline._kernel_dense.relax`) until no two overlap by more than DENSE_INFLATION /
+    (1 + DENSE_INFLATION) of that diameter, so that every pair is at least `min_distance`
+    apart (checked).  Below jamming the energy falls to zero; monodisperse discs order
+    locally as the coverage grows (`Tile.psi6`; docs/plane.md, "The dense plane").  The
+    tile is shifted so that the first point is at the origin.  Raises ParameterError if the
+    overlaps do not vanish within DENSE_MAX_ITER iterations (the coverage is too close to
+    jamming) or if the tile is narrower than 3 inflated diameters.
+    """
+    n_target = _sphere_count(coverage, r, length, width)
+    d = min_distance * (1.0 + DENSE_INFLATION)
+    lx, ly = length / d, width / d
+    for name, side in (("tile_length", lx), ("tile_width", ly)):
+        if side < 3.0:
+            raise ParameterError(
+                f"The '{name}' parameter of Scenario must be at least {3.0 * d:.4g} m (3 "
+                f"minimum distances) for the dense plane. Got {side * d!r} instead.")
+    rng = np.random.default_rng(seed)
+    p = rng.random((n_target, 2)) * (lx, ly)
+    # cell order keeps the relaxation's memory access local; the result depends on it only
+    # through the (fixed) order
+    order = np.argsort(np.floor(p[:, 0]).astype(np.int64) * (int(ly) + 1)
+                       + np.floor(p[:, 1]).astype(np.int64), kind="stable")
+    x, y = np.ascontiguousarray(p[order, 0]), np.ascontiguousarray(p[order, 1])
+    tol = DENSE_INFLATION / (1.0 + DENSE_INFLATION)
+    iterations, worst = _kd.relax(x, y, lx, ly, tol, DENSE_MAX_ITER)
+    if worst > tol:
+        raise ParameterError(
+            f"The 'coverage' parameter of Scenario must be reachable by the dense packing. "
+            f"Got {coverage!r} instead: overlaps of {worst:.3g} diameters left after "
+            f"{iterations} iterations.")
+    raw = np.column_stack((x, y)) * d
+    raw[:, 0] = np.where(raw[:, 0] >= length, raw[:, 0] - length, raw[:, 0])
+    raw[:, 1] = np.where(raw[:, 1] >= width, raw[:, 1] - width, raw[:, 1])
+    if min_gap(raw, length, width) < min_distance:  # pragma: no cover - tol guarantees it
+        raise RuntimeError("the dense packing left an overlap: please report this scenario")
+    return _periodic_tile(raw, r, min_distance, length, width, seed, packing="dense",
+                          iterations=int(iterations))
+
+
+def _sphere_count(coverage: float, r: float, length: float, width: float) -> int:
+    n_target = int(round(coverage * length * width / (math.pi * r * r)))
+    if n_target < 1:
+        raise ParameterError(f"The 'coverage' parameter of Scenario must be large enough for "
+                             f"one sphere in the tile. Got {coverage!r} instead.")
+    return n_target
+
+
+def min_gap(points: np.ndarray, length: float, width: float) -> float:
+    """The smallest centre distance of a periodic point set in [0, length) x [0, width), m
+    (minimum image; scipy.spatial.cKDTree with boxsize)."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points, boxsize=(length, width))
+    d, _ = tree.query(points, k=2)
+    return float(d[:, 1].min())
+
+
+def hexatic_order(points: np.ndarray, length: float, width: float) -> tuple[float, float]:
+    """The bond-orientational (hexatic) order of a periodic point set in [0, length) x
+    [0, width) (m): (mean of |psi_6,j|, |mean of psi_6,j|).
+
+    psi_6,j = (1/6) sum over the 6 nearest neighbours k of exp(6 i theta_jk), theta_jk the
+    angle of the bond j -> k (minimum image; Nelson & Halperin's order parameter, here with
+    the 6 nearest neighbours).  The first number is the local order (1 on a perfect
+    triangular lattice, 0.35 for uniform random points, high also in a polycrystal); the
+    second the global one (near 0 unless one orientation spans the tile).
+    """
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points, boxsize=(length, width))
+    _, idx = tree.query(points, k=7)
+    b = points[idx[:, 1:]] - points[:, None, :]
+    b[..., 0] -= length * np.round(b[..., 0] / length)
+    b[..., 1] -= width * np.round(b[..., 1] / width)
+    psi = np.exp(6j * np.arctan2(b[..., 1], b[..., 0])).mean(axis=1)
+    return float(np.abs(psi).mean()), float(abs(psi.mean()))
+
+
+def pair_correlation(points: np.ndarray, length: float, width: float, r_max: float,
+                     bins: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """g(r) of a periodic point set in [0, length) x [0, width) (m): (bin centres, m; g),
+    from all pairs closer than `r_max` (minimum image), normalised by the ideal gas's
+    pair count N (N - 1) / (2 A) 2 pi r dr."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points, boxsize=(length, width))
+    pairs = tree.query_pairs(r_max, output_type="ndarray")
+    b = points[pairs[:, 0]] - points[pairs[:, 1]]
+    b[:, 0] -= length * np.round(b[:, 0] / length)
+    b[:, 1] -= width * np.round(b[:, 1] / width)
+    count, edges = np.histogram(np.hypot(b[:, 0], b[:, 1]), bins=bins, range=(0.0, r_max))
+    n = len(points)
+    ideal = 0.5 * n * (n - 1) / (length * width) * math.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    return 0.5 * (edges[1:] + edges[:-1]), count / ideal
+
+
+def _periodic_tile(raw: np.ndarray, r: float, min_distance: float, length: float,
+                   width: float, seed: int, **extra) -> Tile:
+    """The disordered Tile of the points `raw` in [0, length) x [0, width) (m): shifted so that
+    the first is at the origin, sorted into cells of side >= min_distance, with its deepest
+    hole and its hexatic order."""
     origin = -raw[0]  # the tile [origin, origin + L) holds the points shifted by the first
     c1 = max(1, int(length / min_distance))
     c2 = max(1, int(width / min_distance))
@@ -275,12 +403,13 @@ def disordered_tile(coverage: float, r: float, min_distance: float, length: floa
     hole = _largest_hole(raw, length, width, pad=8.0 * min_distance)
     if hole > 4.0 * min_distance:
         hole = _largest_hole(raw, length, width, pad=2.5 * hole)
+    psi6 = hexatic_order(raw, length, width)[0] if len(raw) > 7 else math.nan
     return Tile(kind="disordered", centres=np.ascontiguousarray(raw[order] - raw[0]),
                 t1=np.array([length, 0.0]), t2=np.array([0.0, width]), origin=origin,
                 cells=(c1, c2), cell_start=cell_start, margin=0.5 + 1e-9, spacing=min_distance,
                 hole_radius=hole, alpha_deg=0.0,
-                coverage=n_target * math.pi * r * r / (length * width), seed=seed,
-                candidates=int(drawn))
+                coverage=len(raw) * math.pi * r * r / (length * width), seed=seed,
+                psi6=psi6, **extra)
 
 
 # ============================================================================ one 3D run
@@ -288,14 +417,16 @@ def build_tile(s: Scenario) -> Tile:
     """The plane's tile for a plane scenario (deterministic; the disordered ones cached).
 
     A lattice: `lattice_tile` with both widths at least LATTICE_TILE_REACHES (R + r).  The
-    disordered plane: `disordered_tile` of `Scenario.tile_size` with the scenario's seed."""
+    disordered plane: `disordered_tile` (packing "rsa") or `dense_tile` (packing "dense") of
+    `Scenario.tile_size` with the scenario's seed."""
     kind = s.plane_kind
     if kind is None:
         raise ParameterError("build_tile needs a Scenario with geometry='plane'. Got "
                              f"geometry={s.geometry!r} instead.")
     if kind == "disordered":
         length, width = s.tile_size
-        return _disordered_cached(s.coverage, s.r, s.pitch, length, width, s.seed)
+        return _disordered_cached(s.plane_packing, s.coverage, s.r, s.pitch, length, width,
+                                  s.seed)
     alpha = 0.0 if s.alpha_deg is None else s.alpha_deg
     return lattice_tile(kind, s.r, s.pitch, alpha, LATTICE_TILE_REACHES * (s.R + s.r))
 
@@ -303,11 +434,12 @@ def build_tile(s: Scenario) -> Tile:
 _TILE_CACHE: dict = {}
 
 
-def _disordered_cached(*key) -> Tile:
+def _disordered_cached(packing, *args) -> Tile:
+    key = (packing,) + args
     if key not in _TILE_CACHE:
         if len(_TILE_CACHE) > 8:
             _TILE_CACHE.clear()
-        _TILE_CACHE[key] = disordered_tile(*key)
+        _TILE_CACHE[key] = (dense_tile if packing == "dense" else disordered_tile)(*args)
     return _TILE_CACHE[key]
 
 
@@ -547,7 +679,10 @@ def _record(s, tile, prm, st, ist, imp, win, termination, wall, merges, provenan
         "dissipated_tangential": st[k3.S_DISS_T],
     }
     max_hop = float(st[k3.S_MAX_APEX] - (s.R + s.r))
-    extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS])}
+    extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS]),
+             "coverage": tile.coverage}
+    if tile.packing is not None:  # the disordered plane made
+        extra.update(packing=tile.packing, psi6=tile.psi6)
     if termination == "runaway":
         extra["runaway"] = "hop" if max_hop > s.hop_limit * s.R else "flight"
     final = {"x": x, "y": y, "z": z, "phi_x": st[k3.S_PX], "phi_y": st[k3.S_PY],

@@ -21,7 +21,7 @@ from typing import Any
 __all__ = ["Scenario", "ParameterError", "G_EARTH", "INTEGRATORS", "INERTIAS", "MAX_STEPS",
            "MAX_LINE_BALLS", "check_real", "check_int", "check_choice", "check_spacing",
            "valley_damping_rates", "GEOMETRIES", "LATTICES", "PLANE_FIELDS", "RSA_JAMMING",
-           "COVERAGE_MAX_FRACTION", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
+           "COVERAGE_MAX_FRACTION", "PACKINGS", "DENSE_MAX", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
            "DEFAULT_Y0", "pocket_damping_rate", "pocket_normals"]
 
 G_EARTH = 9.81
@@ -35,7 +35,14 @@ GEOMETRIES = ("line", "plane")
 LATTICES = ("square", "triangular")
 #: The fields that describe the plane only; on the line they must be None.
 PLANE_FIELDS = ("lattice", "alpha_deg", "coverage", "y0", "vz0", "runaway_hop", "tile_length",
-                "tile_width")
+                "tile_width", "packing")
+#: How the disordered plane is made (docs/plane.md): random sequential addition (the
+#: default, sparse) or the dense relaxed packing.
+PACKINGS = ("rsa", "dense")
+#: The dense plane is refused above this fraction of the plane covered by disks of the
+#: minimum distance's diameter: the relaxation reaches 0.86 on the default tile (seed 0) and
+#: slows down sharply beyond (docs/plane.md, "The dense plane").
+DENSE_MAX = 0.85
 #: Jamming coverage of random sequential addition of disks (Hinrichsen, Feder & Jossang,
 #: J. Stat. Phys. 44, 793 (1986)), as a fraction of the plane covered by disks of diameter
 #: equal to the exclusion distance.
@@ -370,12 +377,18 @@ class Scenario:
         Rotation of the lattice, degrees, in [0, 90): 0 puts a lattice vector along the
         slope x (the triangular lattice's rows then run down the slope).  Lattice only.
     coverage : float or None, default None
-        The disordered plane: spheres placed by random sequential addition in a periodic
-        tile, drawn with ``numpy.random.default_rng(seed)``, centres at least 2 r (1 +
-        epsilon) apart, until this fraction of the plane is covered by their equatorial
-        disks (N pi r^2 / area).  In (0, 0.97 x 0.547 / (1 + epsilon)^2] (RSA jams at
-        0.547 / (1 + epsilon)^2).  Not with a lattice.  A realisation with a hole the ball
+        The disordered plane: N = round(coverage A / (pi r^2)) spheres in a periodic tile of
+        area A, drawn with ``numpy.random.default_rng(seed)``, centres at least 2 r (1 +
+        epsilon) apart, so that this fraction of the plane is covered by their equatorial
+        disks; `packing` says how they are placed.  In (0, 0.97 x 0.547 / (1 + epsilon)^2]
+        for packing "rsa" (RSA jams at 0.547 / (1 + epsilon)^2), (0, 0.85 / (1 +
+        epsilon)^2] for "dense".  Not with a lattice.  A realisation with a hole the ball
         falls through is refused when the run starts (the hole needs the realisation).
+    packing : {"rsa", "dense"} or None, default None ("rsa")
+        How the disordered plane is made (docs/plane.md): "rsa", random sequential addition
+        (sparse: it jams at a coverage of 0.547); "dense", uniform random centres relaxed
+        apart as soft discs with FIRE (a dense random monolayer, up to 0.85).  Only with a
+        coverage.
     y0 : float or None, default None (5e-4)
         Lateral offset of the launch from the top of plane sphere 0, m, in (-r (1 + epsilon),
         r (1 + epsilon)).  The ball starts just in contact, at z = sqrt((R + r)^2 - y0^2).
@@ -433,6 +446,7 @@ class Scenario:
     tile_length: float | None = None
     tile_width: float | None = None
     section: bool = False
+    packing: str | None = None
 
     def __post_init__(self) -> None:
         own = "Scenario"
@@ -537,6 +551,12 @@ class Scenario:
         if self.section:
             raise ParameterError(_message(own, "section", "False on the plane (the section "
                                           "is the line's)", self.section))
+        if self.packing is not None:
+            check_choice(own, "packing", self.packing, PACKINGS)
+            if self.coverage is None:
+                raise ParameterError(_message(
+                    own, "packing", "None without a coverage (it says how the disordered "
+                    "plane, lattice=None with a coverage, is made)", self.packing))
         if self.lattice is not None:
             check_choice(own, "lattice", self.lattice, LATTICES)
             if self.coverage is not None:
@@ -563,8 +583,20 @@ class Scenario:
                         "lattice's cells, which repeats it exactly)", getattr(self, name)))
         else:
             cmax = COVERAGE_MAX_FRACTION * RSA_JAMMING / (1.0 + self.epsilon) ** 2
-            s(self, "coverage", check_real(own, "coverage", self.coverage, 0, cmax,
-                                           lo_open=True))
+            dmax = DENSE_MAX / (1.0 + self.epsilon) ** 2
+            c = check_real(own, "coverage", self.coverage, 0, None, lo_open=True)
+            if self.plane_packing == "rsa" and c > cmax:
+                raise ParameterError(_message(
+                    own, "coverage", f"a float in the range (0, {cmax:.4g}] for packing "
+                    f"'rsa' (random sequential addition jams at "
+                    f"{cmax / COVERAGE_MAX_FRACTION:.4g}; packing 'dense' reaches "
+                    f"{dmax:.4g})", c))
+            if self.plane_packing == "dense" and c > dmax:
+                raise ParameterError(_message(
+                    own, "coverage", f"a float in the range (0, {dmax:.4g}] for packing "
+                    f"'dense' (its relaxation slows down sharply towards jamming beyond "
+                    f"{DENSE_MAX:g} / (1 + epsilon)^2)", c))
+            s(self, "coverage", c)
             if self.alpha_deg is not None:
                 a = check_real(own, "alpha_deg", self.alpha_deg, 0, 90, hi_open=True)
                 if a != 0.0:
@@ -794,6 +826,13 @@ class Scenario:
         return self.lattice or "triangular"
 
     @property
+    def plane_packing(self) -> str | None:
+        """On the disordered plane: "rsa" (`packing` None or "rsa") or "dense"; else None."""
+        if self.plane_kind != "disordered":
+            return None
+        return self.packing or "rsa"
+
+    @property
     def hole_radius(self) -> float:
         """Radius of a lattice's deepest hole, m: a / sqrt(2) (square), a / sqrt(3)
         (triangular), a = 2 r (1 + epsilon); NaN on the disordered plane (it needs the
@@ -998,9 +1037,13 @@ class Scenario:
         if kind == "disordered":
             d["tile_length"], d["tile_width"] = self.tile_size
             d.pop("alpha_deg")
+            if self.plane_packing == "rsa":  # the key of a plane made before the dense one
+                d.pop("packing")
+            else:
+                d["packing"] = self.plane_packing
         else:
             d["alpha_deg"] = 0.0 if self.alpha_deg is None else self.alpha_deg
-            for name in ("seed", "coverage", "tile_length", "tile_width"):
+            for name in ("seed", "coverage", "tile_length", "tile_width", "packing"):
                 d.pop(name)
         for k, v in d.items():
             if isinstance(v, float):
