@@ -181,3 +181,19 @@ def test_cli_runs_on_a_dense_plane_and_reports_its_coverage(capsys):
                      "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["coverage"] == pytest.approx(math.pi / 4) and "packing" not in d
+
+
+def test_a_sweep_takes_several_seeds_of_a_disordered_plane():
+    """The seed draws the spheres of a disordered plane, so a seed axis is several planes
+    (it is refused only where it changes nothing: a regular line, a lattice)."""
+    from bumpyline.sweep import build_grid
+
+    base = Scenario(geometry="plane", coverage=0.8, packing="dense", tile_length=LX,
+                    tile_width=LY, phi=3.0)
+    grid = build_grid(base, {"seed": [0, 1, 2], "sin_theta": [0.05, 0.06]})
+    keys = {repr(s.trajectory_dict()) for s in grid.scenarios}
+    assert len(grid.scenarios) == 6 and len(keys) == 6
+    with pytest.raises(ParameterError, match="The axis 'seed' changes nothing"):
+        build_grid(Scenario(geometry="plane", lattice="square", phi=2.0), {"seed": [0, 1]})
+    with pytest.raises(ParameterError, match="The axis 'seed' changes nothing"):
+        build_grid(Scenario(), {"seed": [0, 1]})

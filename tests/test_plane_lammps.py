@@ -7,6 +7,7 @@ CI=true a missing LAMMPS fails instead (`.ci/run` installs Debian's `lammps`).
 
 import math
 import os
+import statistics
 import sys
 
 import pytest
@@ -67,3 +68,42 @@ def test_mean_velocity_agrees_with_lammps(lammps, point, transient):
         # the same lateral state: in the groove (y = a/2), rolling on its row, or drifted
         # sideways by the same amount
         assert run.final["y"] == pytest.approx(ref["final_state"]["y"], abs=2e-4)
+
+
+# a dense disordered plane (docs/plane.md, "The dense plane"): coverage 0.8 on a small tile,
+# which LAMMPS takes as its periodic box, sphere for sphere
+DENSE = dict(coverage=0.8, packing="dense", tile_length=0.4, tile_width=0.25, phi=3.0,
+             sin_theta=0.06, line_balls=100)
+
+
+def test_mean_velocity_on_a_dense_plane_agrees_with_lammps(lammps):
+    from bumpyline.plane import build_tile
+
+    s = Scenario(geometry="plane", **DENSE)
+    tile = build_tile(s)
+    plane = {"centres": tile.centres.tolist(), "origin": tile.origin.tolist(),
+             "size": [float(tile.t1[0]), float(tile.t2[1])]}
+    transient = 20
+    ref = lammps.run_lammps_plane(lattice="disordered", plane=plane, phi=s.phi,
+                                  sin_theta=s.sin_theta, spacings=s.line_balls,
+                                  transient_spacings=transient, y0=s.launch_y0)
+    assert ref["natoms"] == tile.n_spheres + 1 and not math.isnan(ref["mean_velocity_x"])
+    # on a disordered plane the two engines' trajectories part after a few impacts (their
+    # timesteps differ), and a launch's mean velocity depends on the spheres its path meets:
+    # the LAMMPS launch is one draw from the distribution of launches, which bumpyline samples
+    # with 12 lateral offsets y0 (hybrid; 0.05 s each).  It must lie within 2.5 standard
+    # deviations of their mean (docs/plane.md, "LAMMPS").
+    v = []
+    for y0 in [s.launch_y0] + [-4e-3 + 8e-3 * k / 10 for k in range(11)]:
+        run = simulate(Scenario(geometry="plane", integrator="hybrid", y0=y0, **DENSE),
+                       progress=False)
+        m = run.measure(AnalysisSettings(transient_line_balls=transient))
+        if m.regime == "B":
+            v.append(m.mean_velocity_x)
+    assert len(v) >= 9
+    mean, sd = statistics.mean(v), statistics.stdev(v)
+    assert abs(ref["mean_velocity_x"] - mean) < 2.5 * sd, (ref["mean_velocity_x"], v)
+    # and the Gear integrator's launch is a draw from the same distribution
+    run = simulate(Scenario(geometry="plane", integrator="gear", **DENSE), progress=False)
+    m = run.measure(AnalysisSettings(transient_line_balls=transient))
+    assert m.regime == "B" and abs(m.mean_velocity_x - mean) < 2.5 * sd

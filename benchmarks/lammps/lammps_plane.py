@@ -13,6 +13,11 @@ cells (square: a x a, one sphere; triangular: a x a sqrt(3), two spheres), with 
 vector along the box's x.  A perfect lattice is the same whatever the number of cells, so the
 box is only as large as LAMMPS's ghost communication wants (docs/plane.md, "LAMMPS").
 
+A disordered plane (bumpyline's random planes, e.g. the dense one, docs/plane.md) is passed
+as its tile: `plane` = {"centres": [(x, y), ...], "origin": (x0, y0), "size": (lx, ly)} (m,
+`bumpyline.plane.Tile`'s centres, origin and rectangle), which becomes the periodic box
+[x0, x0 + lx) x [y0, y0 + ly) itself, sphere 0 at the origin (the ball starts above it).
+
 A lattice turned by alpha to the slope (bumpyline's `alpha_deg`) is run in the lattice's own
 frame: the box stays the lattice's periodic cell, and the slope turns by -alpha instead
 (gravity g (sin theta cos alpha, -sin theta sin alpha, -cos theta); the slope's axes are
@@ -49,13 +54,13 @@ __all__ = ["run_lammps_plane", "plane_dt_default", "batch_mean_se"]
 def plane_dt_default(lattice, phi=2.25, e_n=0.7, k_n=2e6, gamma_s=100.0, r=5e-3, rho=7800.0):
     """LAMMPS's dt on the plane: min(t_c/50, tau_s/(10 n_c), tau_n/(10 n_c)), s.
 
-    n_c = 4 on the square lattice, 3 on the triangular.  This was bumpyline's first 3D rule;
+    n_c = 3 on the triangular lattice, 4 on the square one and on a disordered plane.  This was bumpyline's first 3D rule;
     bumpyline's default is now the fastest damped mode of the deepest pocket (docs/plane.md,
     "The timestep"), within 7 % of this at Phi = 2.25, so the two engines run independent
     discretisations of the same model.
     """
     p = L.derived_parameters(phi, e_n, k_n, gamma_s, r, rho)
-    nc = 4 if lattice == "square" else 3
+    nc = 3 if lattice == "triangular" else 4
     tau_n = 1.0 / p["lmp_gamma_n"] if p["lmp_gamma_n"] > 0 else math.inf  # M / gamma_n
     return min(p["t_c"] / 50.0, p["tau_s"] / (10.0 * nc), tau_n / (10.0 * nc))
 
@@ -85,7 +90,7 @@ def run_lammps_plane(lattice="triangular", phi=2.25, sin_theta=0.08, e_n=0.7, mu
                      k_n=2e6, gamma_s=100.0, r=5e-3, rho=7800.0, epsilon=0.0, y0=5e-4,
                      vx0=0.3, dt=None, spacings=300, transient_spacings=20, window=500,
                      t_end=None, skin=None, workdir=None, binary=None, timeout=None,
-                     keep=False, alpha_deg=0.0):
+                     keep=False, alpha_deg=0.0, plane=None):
     """Run the ball down the plane in LAMMPS until x passes `spacings` spacings.
 
     Returns a dict: mean_velocity_x = the displacement over the time between the first
@@ -93,7 +98,8 @@ def run_lammps_plane(lattice="triangular", phi=2.25, sin_theta=0.08, e_n=0.7, mu
     batch-means standard error (the velocities of 10 consecutive blocks), mean_velocity_y,
     the final unwrapped position, steps, simulated_time, wall_time, loop_time, ns_per_step,
     natoms, and the run's parameters; x, y and the velocities are along the slope's axes
-    (the module docstring: `alpha_deg` turns the slope against the lattice).
+    (the module docstring: `alpha_deg` turns the slope against the lattice).  With `plane`
+    (a disordered tile, the module docstring) `lattice` is only the label "disordered".
     """
     p = L.derived_parameters(phi, e_n, k_n, gamma_s, r, rho)
     R, M = p["R"], p["M"]
@@ -106,12 +112,20 @@ def run_lammps_plane(lattice="triangular", phi=2.25, sin_theta=0.08, e_n=0.7, mu
     nsteps = max(1, int(math.ceil(t_end / dt)))
     if skin is None:
         skin = r
-    cx, cy, basis = _plane_cells(lattice, a)
-    # the box spans at least 3 (R + r) + skin each way (few ghost images, no self-contact)
-    nx = max(3, math.ceil((3.0 * reach + skin) / cx))
-    ny = max(2, math.ceil((3.0 * reach + skin) / cy))
-    lx, ly = nx * cx, ny * cy
-    x0b, y0b = -0.25 * a, -0.25 * a  # the box corner; sphere 0 at the origin
+    if plane is not None:
+        if alpha_deg != 0.0:
+            raise ValueError("a disordered plane is isotropic: alpha_deg must be 0")
+        x0b, y0b = (float(v) for v in plane["origin"])
+        lx, ly = (float(v) for v in plane["size"])
+        nx = ny = 1
+        cx, cy, basis = lx, ly, [(float(x), float(y)) for x, y in plane["centres"]]
+    else:
+        cx, cy, basis = _plane_cells(lattice, a)
+        # the box spans at least 3 (R + r) + skin each way (few ghost images, no self-contact)
+        nx = max(3, math.ceil((3.0 * reach + skin) / cx))
+        ny = max(2, math.ceil((3.0 * reach + skin) / cy))
+        lx, ly = nx * cx, ny * cy
+        x0b, y0b = -0.25 * a, -0.25 * a  # the box corner; sphere 0 at the origin
     cos_t = math.sqrt(1.0 - sin_theta**2)
     ca, sa = math.cos(math.radians(alpha_deg)), math.sin(math.radians(alpha_deg))
     z0 = math.sqrt(reach * reach - y0 * y0)
@@ -222,6 +236,9 @@ print           "FINAL_STATE ${{bx}} ${{by}} ${{bz}} ${{bvx}} ${{bvy}}"
 def _main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--lattice", choices=("square", "triangular"), default="triangular")
+    ap.add_argument("--plane", metavar="FILE.json", default=None,
+                    help="a disordered tile instead of a lattice: JSON with centres, origin "
+                         "and size (m; the module docstring)")
     ap.add_argument("--phi", type=float, default=2.25)
     ap.add_argument("--sin-theta", type=float, default=0.08)
     ap.add_argument("--e-n", type=float, default=0.7)
@@ -238,7 +255,11 @@ def _main(argv=None):
     ap.add_argument("--lammps", default=None)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    out = run_lammps_plane(lattice=a.lattice, phi=a.phi, sin_theta=a.sin_theta, e_n=a.e_n,
+    plane = None
+    if a.plane is not None:
+        with open(a.plane) as fh:
+            plane = json.load(fh)
+    out = run_lammps_plane(lattice="disordered" if plane else a.lattice, plane=plane, phi=a.phi, sin_theta=a.sin_theta, e_n=a.e_n,
                            mu=a.mu, epsilon=a.epsilon, y0=a.y0, vx0=a.vx0, dt=a.dt,
                            spacings=a.spacings, transient_spacings=a.transient_spacings,
                            workdir=a.workdir, binary=a.lammps, alpha_deg=a.alpha_deg)

@@ -153,7 +153,7 @@ def _cmd_phase(args) -> int:
 
     kw = {}
     for name in ("epsilon", "epsilon_max", "e_n", "mu", "seed", "line_balls", "geometry",
-                 "lattice", "alpha_deg", "coverage", "y0"):
+                 "lattice", "alpha_deg", "coverage", "packing", "y0"):
         v = getattr(args, name)
         if v is not None:
             kw[name] = v
@@ -257,6 +257,8 @@ def register(subparsers) -> None:
     pl.add_argument("--alpha-deg", dest="alpha_deg", type=float,
                     help="rotation of the lattice to the slope, degrees")
     pl.add_argument("--coverage", type=float, help="the disordered plane's coverage")
+    pl.add_argument("--packing", help="how the disordered plane is made: rsa (default) or "
+                    "dense")
     pl.add_argument("--y0", type=float, help="lateral offset of the launch, m")
     ph.add_argument("--launch-velocities", type=float, nargs="+", metavar="VX0",
                     default=[0.1, 0.2, 0.3, 0.5, 1.0, 2.0], help="launch velocities, m/s "

@@ -526,7 +526,9 @@ def build_grid(base: Scenario, axes: Mapping[str, Sequence]) -> Grid:
     if "seed" in names and len(values[names.index("seed")]) > 1:
         eps = (values[names.index("epsilon_max")] if "epsilon_max" in names
                else (base.epsilon_max,))
-        if all(e is None or e == 0.0 for e in eps):
+        # a disordered plane (a coverage) draws its spheres from the seed
+        random_plane = base.plane_kind == "disordered" or "coverage" in names
+        if not random_plane and all(e is None or e == 0.0 for e in eps):
             raise ParameterError(
                 "The axis 'seed' changes nothing: the line is regular (epsilon_max is "
                 f"{base.epsilon_max!r}), and a regular line has no use for its seed, so every "
