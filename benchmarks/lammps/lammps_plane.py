@@ -54,10 +54,10 @@ __all__ = ["run_lammps_plane", "plane_dt_default", "batch_mean_se"]
 def plane_dt_default(lattice, phi=2.25, e_n=0.7, k_n=2e6, gamma_s=100.0, r=5e-3, rho=7800.0):
     """LAMMPS's dt on the plane: min(t_c/50, tau_s/(10 n_c), tau_n/(10 n_c)), s.
 
-    n_c = 3 on the triangular lattice, 4 on the square one and on a disordered plane.  This was bumpyline's first 3D rule;
-    bumpyline's default is now the fastest damped mode of the deepest pocket (docs/plane.md,
-    "The timestep"), within 7 % of this at Phi = 2.25, so the two engines run independent
-    discretisations of the same model.
+    n_c = 3 on the triangular lattice, 4 on the square one and on a disordered plane.  This
+    was bumpyline's first 3D rule; bumpyline's default is now the fastest damped mode of the
+    deepest pocket (docs/plane.md, "The timestep"), within 7 % of this at Phi = 2.25, so the
+    two engines run independent discretisations of the same model.
     """
     p = L.derived_parameters(phi, e_n, k_n, gamma_s, r, rho)
     nc = 3 if lattice == "triangular" else 4

@@ -21,7 +21,8 @@ from typing import Any
 __all__ = ["Scenario", "ParameterError", "G_EARTH", "INTEGRATORS", "INERTIAS", "MAX_STEPS",
            "MAX_LINE_BALLS", "check_real", "check_int", "check_choice", "check_spacing",
            "valley_damping_rates", "GEOMETRIES", "LATTICES", "PLANE_FIELDS", "RSA_JAMMING",
-           "COVERAGE_MAX_FRACTION", "PACKINGS", "DENSE_MAX", "TILE_LENGTH_DIAMETERS", "TILE_WIDTH_DIAMETERS",
+           "COVERAGE_MAX_FRACTION", "PACKINGS", "DENSE_MAX", "TILE_LENGTH_DIAMETERS",
+           "TILE_WIDTH_DIAMETERS",
            "DEFAULT_Y0", "pocket_damping_rate", "pocket_normals"]
 
 G_EARTH = 9.81
