@@ -197,3 +197,31 @@ def test_a_sweep_takes_several_seeds_of_a_disordered_plane():
         build_grid(Scenario(geometry="plane", lattice="square", phi=2.0), {"seed": [0, 1]})
     with pytest.raises(ParameterError, match="The axis 'seed' changes nothing"):
         build_grid(Scenario(), {"seed": [0, 1]})
+
+
+def test_cli_run_over_several_seeds_shows_their_spread(capsys):
+    argv = ["run", "--geometry", "plane", "--coverage", "0.8", "--packing", "dense",
+            "--tile-length", str(LX), "--tile-width", "0.25", "--phi", "3", "--sin-theta",
+            "0.06", "--line-balls", "40", "--integrator", "hybrid", "--no-progress"]
+    assert cli.main(argv + ["--seeds", "0", "1", "2", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert [r["scenario"]["seed"] for r in d["runs"]] == [0, 1, 2]
+    # each seed is its own plane, and the spread is that of the steady runs' numbers
+    assert len({r["psi6"] for r in d["runs"]}) == 3
+    sp = d["spread"]
+    v = [r["mean_velocity_x"] for r in d["runs"] if r["regime"] == "B"]
+    assert sp["steady"] == [r["scenario"]["seed"] for r in d["runs"] if r["regime"] == "B"]
+    assert sp["mean_velocity_x"]["n"] == len(v) >= 2
+    assert sp["mean_velocity_x"]["mean"] == pytest.approx(np.mean(v), rel=1e-12)
+    assert sp["mean_velocity_x"]["std"] == pytest.approx(np.std(v, ddof=1), rel=1e-9)
+    # one seed's run is the run of that seed alone
+    assert cli.main(argv + ["--seed", "1", "--json"]) == 0
+    one = json.loads(capsys.readouterr().out)
+    assert one["mean_velocity_x"] == d["runs"][1]["mean_velocity_x"]
+    assert cli.main(argv + ["--seeds", "0", "1"]) == 0
+    assert "between the seeds" in capsys.readouterr().out
+    # where a seed changes nothing, or a single run's output is asked for: one line, exit 2
+    for bad in (["run", "--seeds", "0", "1"], argv + ["--seeds", "0", "0"],
+                argv + ["--seeds", "0", "1", "--plot", "x.png"]):
+        assert cli.main(bad) == 2
+        assert capsys.readouterr().err.count("\n") == 1

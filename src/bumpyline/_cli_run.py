@@ -167,11 +167,69 @@ def write_section_csv(run, path: str) -> None:
                         for n in sec.dtype.names])
 
 
+#: What `bumpyline run --seeds` compares between the seeds (the plane's; v on the line).
+_SEED_KEYS = {"plane": ("mean_velocity_x", "mean_velocity_y", "diffusion_x", "diffusion_y"),
+              "line": ("mean_velocity",)}
+
+
+def _cmd_run_seeds(args, scenario, settings) -> int:
+    """`bumpyline run --seeds S1 S2 ...`: the scenario on each seed's disordered plane (or
+    line), one summary each, and the spread between the seeds of the steady (B) ones."""
+    import dataclasses
+    import statistics
+
+    from .analysis import summary
+    from .engine import simulate
+
+    random = scenario.plane_kind == "disordered" or scenario.disordered
+    if not random:
+        raise ParameterError("--seeds needs a disordered plane (--coverage) or line "
+                             "(--epsilon-max > 0): a regular one has no use for its seed.")
+    if len(set(args.seeds)) != len(args.seeds) or len(args.seeds) < 2:
+        raise ParameterError(f"--seeds takes at least two distinct seeds. Got {args.seeds} "
+                             "instead.")
+    for opt in ("impacts", "section", "plot", "trajectory"):
+        if getattr(args, opt) is not None:
+            raise ParameterError(f"--{opt} writes one run's output; drop it with --seeds.")
+    runs = []
+    for seed in args.seeds:
+        s = dataclasses.replace(scenario, seed=seed)  # validated again, seed included
+        run = simulate(s, progress=False, record_impacts=not args.no_impacts)
+        runs.append(summary(run.stored_record, run.measure(settings)))
+    keys = _SEED_KEYS["plane" if scenario.geometry == "plane" else "line"]
+    steady = [d for d in runs if d["regime"] == "B"]
+    spread = {"seeds": list(args.seeds), "steady": [d["scenario"]["seed"] for d in steady]}
+    for k in keys:
+        v = [d[k] for d in steady if d.get(k) is not None]
+        spread[k] = {"mean": statistics.mean(v) if v else None,
+                     "std": statistics.stdev(v) if len(v) > 1 else None,
+                     "se": statistics.stdev(v) / math.sqrt(len(v)) if len(v) > 1 else None,
+                     "min": min(v) if v else None, "max": max(v) if v else None, "n": len(v)}
+    if args.json:
+        print(json.dumps({"runs": runs, "spread": spread}, indent=2))
+        return 0
+    for d in runs:
+        vals = ", ".join(f"{k} = {d[k]:.4g}" for k in keys if d.get(k) is not None)
+        cov = f", coverage {d['coverage']:.4g}" if d.get("coverage") is not None else ""
+        psi = f", psi6 {d['psi6']:.3f}" if d.get("psi6") is not None else ""
+        print(f"seed {d['scenario']['seed']}: regime {d['regime']}{cov}{psi}"
+              + (f"; {vals}" if vals else ""))
+    print(f"steady (B) on {len(steady)} of {len(runs)} seeds")
+    for k in keys:
+        q = spread[k]
+        if q["n"] > 1:
+            print(f"{k}: mean {q['mean']:.4g}, std {q['std']:.3g} between the seeds (se "
+                  f"{q['se']:.2g}), range {q['min']:.4g} to {q['max']:.4g}, {q['n']} seeds")
+    return 0
+
+
 def _cmd_run(args) -> int:
     from .engine import simulate
 
     scenario = scenario_from_args(args)
     settings = analysis_from_args(args)
+    if args.seeds is not None:
+        return _cmd_run_seeds(args, scenario, settings)
     # every output is checked before the run, so that none of it is lost to a bad name
     check_outputs(Output("--impacts", args.impacts, CSV_SUFFIXES, stream_ok=True),
                   Output("--section", args.section, CSV_SUFFIXES, stream_ok=True),
@@ -252,6 +310,10 @@ def register(subparsers) -> None:
                      help="write the windowed positions, orientations and the line balls as "
                           "extended XYZ (OVITO, ParaView)")
     out.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    out.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
+                     help="run the disordered plane (or line) of each seed and show the spread "
+                          "of v and D between the steady ones (docs/plane.md, \"Several "
+                          "seeds\")")
     r.set_defaults(func=_cmd_run)
 
     t = subparsers.add_parser("theory", help="the paper's e_n = 0 rolling model and phase boundary",
