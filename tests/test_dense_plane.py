@@ -162,15 +162,15 @@ def test_cli_runs_on_a_dense_plane_and_reports_its_coverage(capsys):
     assert cli.main(argv) == 0
     d = json.loads(capsys.readouterr().out)
     n = round(0.8 * LX * LY / (math.pi * R_S**2))
-    assert d["coverage"] == pytest.approx(n * math.pi * R_S**2 / (LX * LY), rel=1e-12)
-    assert d["packing"] == "dense" and 0.35 < d["psi6"] < 1.0
+    assert d["plane"]["coverage"] == pytest.approx(n * math.pi * R_S**2 / (LX * LY), rel=1e-12)
+    assert d["plane"]["packing"] == "dense" and 0.35 < d["plane"]["psi6"] < 1.0
     assert d["scenario"]["packing"] == "dense"
     # the Python API's run reports the same plane
     s = Scenario(geometry="plane", coverage=0.8, packing="dense", tile_length=LX,
                  tile_width=LY, phi=3.0, sin_theta=0.1, line_balls=20, integrator="hybrid")
     run = simulate(s, progress=False)
-    assert run.record.extra["coverage"] == d["coverage"]
-    assert run.record.extra["psi6"] == pytest.approx(d["psi6"], rel=1e-12)
+    assert run.record.extra["coverage"] == d["plane"]["coverage"]
+    assert run.record.extra["psi6"] == pytest.approx(d["plane"]["psi6"], rel=1e-12)
     # bad input: one line, exit 2
     assert cli.main(argv[:4] + ["0.9"] + argv[5:]) == 2
     err = capsys.readouterr().err
@@ -180,7 +180,7 @@ def test_cli_runs_on_a_dense_plane_and_reports_its_coverage(capsys):
                      "--sin-theta", "0.06", "--line-balls", "20", "--no-progress",
                      "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["coverage"] == pytest.approx(math.pi / 4) and "packing" not in d
+    assert d["plane"] == {"coverage": pytest.approx(math.pi / 4)}
 
 
 def test_a_sweep_takes_several_seeds_of_a_disordered_plane():
@@ -207,7 +207,7 @@ def test_cli_run_over_several_seeds_shows_their_spread(capsys):
     d = json.loads(capsys.readouterr().out)
     assert [r["scenario"]["seed"] for r in d["runs"]] == [0, 1, 2]
     # each seed is its own plane, and the spread is that of the steady runs' numbers
-    assert len({r["psi6"] for r in d["runs"]}) == 3
+    assert len({r["plane"]["psi6"] for r in d["runs"]}) == 3
     sp = d["spread"]
     v = [r["mean_velocity_x"] for r in d["runs"] if r["regime"] == "B"]
     assert sp["steady"] == [r["scenario"]["seed"] for r in d["runs"] if r["regime"] == "B"]
@@ -225,3 +225,22 @@ def test_cli_run_over_several_seeds_shows_their_spread(capsys):
                 argv + ["--seeds", "0", "1", "--plot", "x.png"]):
         assert cli.main(bad) == 2
         assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_a_sweep_over_seeds_of_a_dense_plane_gives_the_plane_made_per_seed(tmp_path):
+    from bumpyline.sweep import export, sweep
+    from bumpyline.store import Store
+
+    base = Scenario(geometry="plane", coverage=0.8, packing="dense", tile_length=LX,
+                    tile_width=0.25, phi=3.0, sin_theta=0.06, line_balls=20,
+                    integrator="hybrid")
+    with Store(str(tmp_path / "s.sqlite")) as store:
+        ds = sweep(base, {"seed": [0, 1, 2]}, store=store, workers=1, progress=False)
+        assert export(store, csv=str(tmp_path / "runs.csv")) == 3
+    assert list(ds["seed"].values) == [0, 1, 2]
+    psi = ds["plane_psi6"].values
+    assert len(set(psi.tolist())) == 3 and np.all((psi > 0.35) & (psi < 1))
+    assert np.allclose(ds["plane_coverage"].values, 0.8, atol=1e-3)
+    assert ds.attrs["coverage"] == 0.8 and ds.attrs["packing"] == "dense"
+    # the spread between the planes, as a sweep gives it
+    assert np.isfinite(float(ds["mean_velocity_x"].std("seed")))

@@ -210,8 +210,9 @@ def _cmd_run_seeds(args, scenario, settings) -> int:
         return 0
     for d in runs:
         vals = ", ".join(f"{k} = {d[k]:.4g}" for k in keys if d.get(k) is not None)
-        cov = f", coverage {d['coverage']:.4g}" if d.get("coverage") is not None else ""
-        psi = f", psi6 {d['psi6']:.3f}" if d.get("psi6") is not None else ""
+        made = d.get("plane", {})
+        cov = f", coverage {made['coverage']:.4g}" if made.get("coverage") is not None else ""
+        psi = f", psi6 {made['psi6']:.3f}" if made.get("psi6") is not None else ""
         print(f"seed {d['scenario']['seed']}: regime {d['regime']}{cov}{psi}"
               + (f"; {vals}" if vals else ""))
     print(f"steady (B) on {len(steady)} of {len(runs)} seeds")

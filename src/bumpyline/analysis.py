@@ -1139,8 +1139,11 @@ def summary(record: Record, m: Measurement, scenario: Scenario | None = None) ->
         "provenance": dict(record.provenance),
         "scenario": (scenario or s).to_dict(),
     })
-    # the plane made (bumpyline.plane.Tile): coverage achieved, packing, hexatic order
-    d.update({k: record.extra[k] for k in ("coverage", "packing", "psi6") if k in record.extra})
+    # the plane made (bumpyline.plane.Tile): coverage achieved, packing, hexatic order; nested,
+    # since the scenario's own fields (coverage, packing) are a sweep's coordinates
+    made = {k: record.extra[k] for k in ("coverage", "packing", "psi6") if k in record.extra}
+    if made:
+        d["plane"] = made
     order = ("regime", "regime_reason", "termination", "steady", "mean_velocity",
              "final_velocity")
     out = {k: d[k] for k in order}
