@@ -544,7 +544,10 @@ def _plane_record(s, tile, prm, st, ist, out, record_impacts=True) -> Record:
         "dissipated_tangential": st[k3.S_DISS_T],
     }
     max_hop = float(st[k3.S_MAX_APEX] - (s.R + s.r))
-    extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS])}
+    extra = {"max_hop": max_hop, "neighbour_builds": int(ist[k3.I_NB_BUILDS]),
+             "coverage": tile.coverage}
+    if tile.packing is not None:  # the disordered plane made
+        extra.update(packing=tile.packing, psi6=tile.psi6)
     if out.termination == "runaway":
         extra["runaway"] = "hop" if max_hop > plane.runaway_hop * s.R else "flight"
     final = {"x": x, "y": y, "z": z, "phi_x": st[k3.S_PX], "phi_y": st[k3.S_PY],
