@@ -131,7 +131,16 @@ def test_records_of_the_first_format_stay_readable():
         was = decode_record(s, case["record"], blob)
         now = simulate(s, progress=False)
         assert len(was.windows) == len(now.stored_record.windows) > 0
-        _assert_same_records(was, _with_wall(_decoded(now.record), was.wall_time))
+        now_record = _with_wall(_decoded(now.record), was.wall_time)
+        # a plane's record has said since which plane it ran on (its coverage, and on a
+        # disordered plane its packing and psi6): scalars the first format did not hold
+        added = set(now_record.extra) - set(was.extra)
+        assert added == ({"coverage"} if s.geometry == "plane" else set()) or \
+            added == {"coverage", "packing", "psi6"}
+        now_record = Record(**{**{f: getattr(now_record, f) for f in Record.__dataclass_fields__},
+                               "extra": {k: v for k, v in now_record.extra.items()
+                                         if k not in added}})
+        _assert_same_records(was, now_record)
 
 
 def _with_wall(record: Record, wall: float) -> Record:

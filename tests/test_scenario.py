@@ -205,10 +205,13 @@ def test_the_plane_fields_are_grouped_and_a_line_has_none():
             Scenario(**{name: 1.0})
     lat = Scenario(geometry="plane", lattice="square", alpha_deg=10.0, vz0=0.1)
     assert lat.plane == PlaneGeometry(kind="square", lattice="square", alpha_deg=10.0,
-                                      coverage=None, y0=lat.launch_y0, vz0=0.1,
+                                      coverage=None, packing=None, y0=lat.launch_y0, vz0=0.1,
                                       runaway_hop=lat.hop_limit, tile_size=None)
     dis = Scenario(geometry="plane", coverage=0.4, seed=1)
     assert dis.plane.kind == "disordered" and dis.plane.lattice is None
     assert dis.plane.tile_size == dis.tile_size and dis.plane.coverage == 0.4
+    assert dis.plane.packing == "rsa"
+    dense = Scenario(geometry="plane", coverage=0.8, packing="dense", seed=1)
+    assert dense.plane.packing == "dense"
     # a view: the fields, the dict and the store's key stay flat
     assert "plane" not in dis.to_dict() and Scenario.from_dict(dis.to_dict()) == dis
