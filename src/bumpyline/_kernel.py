@@ -77,6 +77,28 @@ import math
 import numpy as np
 from numba import njit
 
+from ._kernel_physics import (
+    dissipate,
+    end_time,
+    first_entering_root,
+    flight_quartic,
+    flight_span,
+    gear_correct,
+    gear_predict,
+    onset_series,
+    onset_time,
+    pair_force_2d,
+    restart_force,
+    restart_torque,
+    separation,
+    taylor,
+    verlet_drift,
+    verlet_kick,
+    window_due,
+    window_write,
+    write_row,
+)
+
 # ----------------------------------------------------------------------------- float state
 S_X = 0  # 6 scaled derivatives of x: st[S_X + k]
 S_Y = 6
@@ -204,80 +226,6 @@ NO_CUT = -1
 #: the module docstring, "Passing through the line").
 OVERLAP_STOP = 0.5
 
-# Gear corrector coefficients for second-order equations with velocity-dependent forces.
-GC0 = 3.0 / 16.0
-GC1 = 251.0 / 360.0
-GC3 = 11.0 / 18.0
-GC4 = 1.0 / 6.0
-GC5 = 1.0 / 60.0
-# Higher Gear derivatives decay geometrically in free flight; below this they are flushed to 0
-# so that they never become subnormal floats (which cost ~100x per operation on x86).
-TINY = 1e-200
-
-
-# ============================================================================ integrators
-@njit(cache=True, inline="always")
-def _flush(v):
-    return v if abs(v) > TINY else 0.0
-
-
-@njit(cache=True, inline="always")
-def gear_predict(q):
-    """Gear predictor for one degree of freedom: the scaled Taylor series moved on by one step.
-
-    q = (q_0, ..., q_5), q_k = dt^k / k! d^k q / dt^k; returns the predicted 6-tuple
-    (Pascal's triangle).
-    """
-    q0, q1, q2, q3, q4, q5 = q
-    q0 += q1 + q2 + q3 + q4 + q5
-    q1 += 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
-    q2 += 3.0 * q3 + 6.0 * q4 + 10.0 * q5
-    q3 += 4.0 * q4 + 10.0 * q5
-    q4 += 5.0 * q5
-    return (q0, q1, q2, q3, q4, q5)
-
-
-@njit(cache=True, inline="always")
-def gear_correct(q, q2_force):
-    """Gear corrector for one degree of freedom of a second-order equation.
-
-    `q2_force` = dt^2/2 times the acceleration evaluated at the predicted state q; the
-    difference from the predicted q_2 corrects every derivative (coefficients GC*).  The
-    highest three are flushed to zero below TINY (no subnormal floats in free flight).
-    """
-    q0, q1, q2, q3, q4, q5 = q
-    c = q2_force - q2
-    return (q0 + GC0 * c, q1 + GC1 * c, q2 + c, _flush(q3 + GC3 * c),
-            _flush(q4 + GC4 * c), _flush(q5 + GC5 * c))
-
-
-@njit(cache=True, inline="always")
-def verlet_drift(q):
-    """Velocity Verlet's half kick with the old acceleration, then a full drift.
-
-    Same slots as Gear: q_1 = dt v, q_2 = dt^2/2 a, so dt * (dt/2) a = q_2.  Returns q with
-    q_0 moved and q_1 = dt times the half-step velocity.
-    """
-    q0, q1, q2, q3, q4, q5 = q
-    q1 += q2
-    q0 += q1
-    return (q0, q1, q2, q3, q4, q5)
-
-
-@njit(cache=True, inline="always")
-def verlet_kick(q, q2_force):
-    """Velocity Verlet's second half kick with the new acceleration (q2_force = dt^2/2 a)."""
-    return (q[0], q[1] + q2_force, q2_force, q[3], q[4], q[5])
-
-
-@njit(cache=True, inline="always")
-def taylor(q, u):
-    """Value and derivative (per unit u) of the Gear polynomial sum_k q[k] u^k, q a 6-tuple."""
-    val = q[0] + u * (q[1] + u * (q[2] + u * (q[3] + u * (q[4] + u * q[5]))))
-    der = q[1] + u * (2.0 * q[2] + u * (3.0 * q[3] + u * (4.0 * q[4] + u * 5.0 * q[5])))
-    return val, der
-
-
 # ============================================================================ state in and out
 @njit(cache=True)
 def _load(st, ist):
@@ -351,58 +299,6 @@ def _track_klo(line_x, klo, x_low):
     return klo
 
 
-@njit(cache=True, inline="always")
-def _pair_force(dx, y, d2, vx, vy, w, R, reach, kn, gn, gs, mu):
-    """Force and torque of one overlapping line ball on the ball (paper, eqs. 4 and 5).
-
-    (dx, y): ball centre relative to the line ball, d2 = dx^2 + y^2 < reach^2.  Returns the
-    force (fx, fy), the torque tq, the dissipation powers of the normal dashpot and the
-    tangential force (W), and the contact's n = (nx, ny), v.n, v.s and overlap xi.
-    """
-    d = math.sqrt(d2)
-    inv_d = 1.0 / d
-    nx = dx * inv_d
-    ny = y * inv_d
-    xi = reach - d
-    vn = vx * nx + vy * ny  # = -d(xi)/dt
-    vt = vx * ny - vy * nx  # v . s, s = (ny, -nx)
-    vs = vt + w * R  # slip velocity of the surfaces at the contact point
-    fn = kn * xi - gn * vn  # along n, on the ball; not clipped (paper eq. 4)
-    ft_max = mu * abs(fn)
-    ft = gs * abs(vs)
-    if ft > ft_max:
-        ft = ft_max
-    if vs > 0.0:
-        ft = -ft
-    elif vs == 0.0:
-        ft = 0.0
-    # friction along s opposes the slip in both equations: m dv_s/dt and J dw/dt = R ft
-    # move v_s = v.s + w R towards zero (paper eq. 5, one sign)
-    return (fn * nx + ft * ny, fn * ny - ft * nx, R * ft, gn * vn * vn, -ft * vs,
-            nx, ny, vn, vt, xi)
-
-
-@njit(cache=True, inline="always")
-def _onset_time(t, dt, xi, vn):
-    """When a contact found overlapping at t began: the zero crossing of xi - v_n (t' - t),
-    not before the step's start."""
-    t_on = t - xi / (-vn) if vn < 0.0 else t
-    if t_on < t - dt:
-        t_on = t - dt
-    return t_on
-
-
-@njit(cache=True, inline="always")
-def _end_time(t, dt, d2, dx, y, vx, vy, reach):
-    """When a contact found ended at t ended: the zero crossing of the overlap along v.n."""
-    d = math.sqrt(d2)
-    vn = (vx * dx + vy * y) / d
-    t_off = t - (d - reach) / vn if vn > 0.0 else t
-    if t_off < t - dt:
-        t_off = t - dt
-    return t_off
-
-
 @njit(cache=True)
 def _deepest_overlap(line_x, k_end, x0, y0, reach):
     """The largest overlap of the ball with the line balls up to k_end within reach, m."""
@@ -416,41 +312,7 @@ def _deepest_overlap(line_x, k_end, x0, y0, reach):
     return xi
 
 
-@njit(cache=True)
-def record_impact(imp, row, t, k, nx, ny, vn, vt, w, flight):
-    """Write one impact row: time, line ball, angle gamma = atan2(n_x, n_y), v.n, v.s, omega."""
-    imp[row, C_T] = t
-    imp[row, C_K] = k
-    imp[row, C_GAMMA] = math.atan2(nx, ny)
-    imp[row, C_VN] = vn
-    imp[row, C_VT] = vt
-    imp[row, C_OMEGA] = w
-    imp[row, C_FLIGHT] = flight
-    imp[row, C_DURATION] = np.nan
-
-
 # ============================================================================ windows, stops
-@njit(cache=True, inline="always")
-def window_due(w_time, wtime, dt):
-    """True when the window being accumulated (w_time long) has reached its length wtime."""
-    return w_time >= wtime - 0.5 * dt
-
-
-@njit(cache=True, inline="always")
-def window_write(win, n, t, w_time, ends, sums, w_contact):
-    """Write window row n: end time, duration, `ends` (positions at the end), the time averages
-    sums / w_time, and the contact fraction.  `ends` and `sums` are tuples of any length
-    (2D: (x, y, phi) and the integrals of (v_x, v_y, omega))."""
-    win[n, 0] = t
-    win[n, 1] = w_time
-    for i in range(len(ends)):
-        win[n, 2 + i] = ends[i]
-    m = 2 + len(ends)
-    for i in range(len(sums)):
-        win[n, m + i] = sums[i] / w_time
-    win[n, m + len(sums)] = w_contact / w_time
-
-
 @njit(cache=True, inline="always")
 def _window_add(W, contact_time, vx, vy, w, dt, in_contact):
     """One MD step of length dt added to the window accumulators W = (integrals of v_x, v_y,
@@ -464,14 +326,6 @@ def _window_add(W, contact_time, vx, vy, w, dt, in_contact):
         w_contact += dt
         contact_time += dt
     return (w_vx, w_vy, w_w, w_time, w_contact), contact_time
-
-
-@njit(cache=True, inline="always")
-def _dissipate(E, pn, pt, dt):
-    """The energy dissipated over a step by the trapezoidal rule: E = (dissipated normal,
-    tangential (J), the powers at the last step (W)); pn, pt: the powers now."""
-    diss_n, diss_t, pn_prev, pt_prev = E
-    return diss_n + 0.5 * (pn_prev + pn) * dt, diss_t + 0.5 * (pt_prev + pt) * dt, pn, pt
 
 
 @njit(cache=True, inline="always")
@@ -499,217 +353,28 @@ def _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast, stops):
 
 
 # ============================================================================ exact flights
-@njit(cache=True, inline="always")
-def _poly4(c4, c3, c2, c1, c0, t):
-    return (((c4 * t + c3) * t + c2) * t + c1) * t + c0
-
-
-@njit(cache=True, inline="always")
-def _poly3(c3, c2, c1, c0, t):
-    return ((c3 * t + c2) * t + c1) * t + c0
-
-
-@njit(cache=True)
-def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
-    """Root of the polynomial f (degree <= 4, coefficients f4..f0) monotone on [lo, hi].
-
-    f(lo) = flo and f(hi) have opposite signs (or f(hi) == 0).  Safeguarded Newton (rtsafe):
-    a Newton step is taken when it stays inside the shrinking bracket, bisection otherwise.
-    Returns the end of the final bracket on the side of f(hi)'s sign, so that
-    sign(f(result)) = sign(f(hi)): for a contact, a point at which the overlap has begun.
-    """
-    a, b = lo, hi
-    pos_lo = flo > 0.0
-    t = lo
-    ft = flo
-    for _ in range(80):
-        df = _poly3(4.0 * f4, 3.0 * f3, 2.0 * f2, f1, t)
-        if df != 0.0:
-            dn = ft / df
-            if abs(dn) <= 1e-15 * abs(t) + 1e-300 and a <= t - dn <= b:
-                # converged (Newton approaches from one side, so the far end of the bracket
-                # need not move): return a point on the side of f(hi)
-                if (ft > 0.0) == pos_lo:
-                    t2 = t + 4.0 * abs(dn) + 4e-16 * abs(t) + 1e-300
-                    return t2 if t2 < b else b
-                return t
-            tn = t - dn
-        else:
-            tn = 0.5 * (a + b)
-        if not (a < tn < b):
-            tn = 0.5 * (a + b)
-        t = tn
-        ft = _poly4(f4, f3, f2, f1, f0, t)
-        if ft == 0.0:
-            return t
-        if (ft > 0.0) == pos_lo:
-            a = t
-        else:
-            b = t
-        if b - a <= 2e-16 * b + 1e-300:
-            break
-    return b
-
-
-@njit(cache=True)
-def first_entering_root(c4, c3, c2, c1, c0, tmax):
-    """First t in [0, tmax] at which the quartic D(t) = c4 t^4 + ... + c0 goes down through 0.
-
-    D is a flight's squared distance to a line ball less the squared contact distance (any
-    dimension: `flight_contact_time` builds it in 2D; in 3D the coefficients take 3D dot
-    products).  D is split into monotone pieces at the roots of D' (themselves isolated
-    between the roots of the quadratic D''), so no root is missed, however grazing the
-    trajectory; each piece with an entering sign change is solved by safeguarded Newton.
-    Returns inf when D does not enter before tmax, and 0 when it is already <= 0 and
-    decreasing at t = 0 (D(0) <= 0 with D'(0) = c1 >= 0 is a contact that is ending).
-    """
-    # roots of D'' = 12 c4 t^2 + 6 c3 t + 2 c2 in (0, tmax): D' is monotone between them
-    r1 = np.inf
-    r2 = np.inf
-    qa, qb, qc = 12.0 * c4, 6.0 * c3, 2.0 * c2
-    if qa != 0.0:
-        disc = qb * qb - 4.0 * qa * qc
-        if disc > 0.0:
-            sq = math.sqrt(disc)
-            q = -0.5 * (qb + sq) if qb >= 0.0 else -0.5 * (qb - sq)
-            r1 = q / qa
-            r2 = qc / q if q != 0.0 else r1
-            if r1 > r2:
-                r1, r2 = r2, r1
-    elif qb != 0.0:
-        r1 = -qc / qb
-    if not 0.0 < r1 < tmax:
-        r1 = np.inf
-    if not 0.0 < r2 < tmax or r2 == r1:
-        r2 = np.inf
-    if r1 == np.inf and r2 < np.inf:
-        r1, r2 = r2, np.inf
-    # critical points of D: roots of D' = 4 c4 t^3 + 3 c3 t^2 + 2 c2 t + c1, at most one in
-    # each of the pieces [0, r1], [r1, r2], [r2, tmax]
-    e3, e2, e1, e0 = 4.0 * c4, 3.0 * c3, 2.0 * c2, c1
-    k1 = np.inf
-    k2 = np.inf
-    k3 = np.inf
-    lo = 0.0
-    flo = e0
-    nk = 0
-    for piece in range(3):
-        if piece == 0:
-            hi = r1 if r1 < tmax else tmax
-        elif piece == 1:
-            if r1 >= tmax:
-                break
-            hi = r2 if r2 < tmax else tmax
-        else:
-            if r2 >= tmax:
-                break
-            hi = tmax
-        fhi = _poly3(e3, e2, e1, e0, hi)
-        if (flo < 0.0 < fhi) or (flo > 0.0 > fhi):
-            root = _monotone_root(0.0, e3, e2, e1, e0, lo, hi, flo)
-            if nk == 0:
-                k1 = root
-            elif nk == 1:
-                k2 = root
-            else:
-                k3 = root
-            nk += 1
-        lo = hi
-        flo = fhi
-    # D is monotone on each piece between its critical points: the first piece where it goes
-    # down through zero holds the contact
-    lo = 0.0
-    dlo = c0
-    for piece in range(nk + 1):
-        if piece == 0:
-            hi = k1 if nk > 0 else tmax
-        elif piece == 1:
-            hi = k2 if nk > 1 else tmax
-        elif piece == 2:
-            hi = k3 if nk > 2 else tmax
-        else:
-            hi = tmax
-        dhi = _poly4(c4, c3, c2, c1, c0, hi)
-        if dlo <= 0.0:
-            if piece == 0 and c1 >= 0.0 and dhi >= dlo:
-                pass  # overlapping from a contact that is ending: moving out, not in
-            elif dhi <= dlo:
-                return lo
-        elif dhi <= 0.0:
-            return _monotone_root(c4, c3, c2, c1, c0, lo, hi, dlo)
-        lo = hi
-        dlo = dhi
-    return np.inf
-
-
-@njit(cache=True, inline="always")
-def flight_quartic(dx, y, vx, vy, gx, gy, reach):
-    """Coefficients (c4, ..., c0) of D(t) = |d + v t + g t^2/2|^2 - reach^2 in 2D, d = (dx, y).
-
-    c4 = |g/2|^2, c3 = 2 (g/2).v, c2 = |v|^2 + 2 (g/2).d, c1 = 2 d.v, c0 = |d|^2 - reach^2
-    (written (|d| - reach)(|d| + reach), which keeps its digits near contact).
-    """
-    a = 0.5 * gx
-    b = 0.5 * gy
-    c4 = a * a + b * b
-    c3 = 2.0 * (a * vx + b * vy)
-    c2 = vx * vx + vy * vy + 2.0 * (a * dx + b * y)
-    c1 = 2.0 * (dx * vx + y * vy)
-    d = math.sqrt(dx * dx + y * y)
-    c0 = (d - reach) * (d + reach)
-    return c4, c3, c2, c1, c0
-
-
 @njit(cache=True)
 def flight_contact_time(dx, y, vx, vy, gx, gy, reach, tmax):
     """Exact time in [0, tmax] at which a ball in free flight starts to overlap a line ball.
 
     The ball's centre relative to the line ball is (dx, y) + (vx, vy) t + (gx, gy) t^2 / 2.
-    Its squared distance minus reach^2 is a quartic D(t) (`flight_quartic`); the contact
-    starts at its first entering root (`first_entering_root`).  Returns inf when there is no
-    contact before tmax, and 0 when the ball is already overlapping and moving in.
+    Its squared distance minus reach^2 is a quartic D(t) (`flight_quartic`, from the 2D dot
+    products); the contact starts at its first entering root (`first_entering_root`).
+    Returns inf when there is no contact before tmax, and 0 when the ball is already
+    overlapping and moving in.
     """
-    c4, c3, c2, c1, c0 = flight_quartic(dx, y, vx, vy, gx, gy, reach)
+    a = 0.5 * gx
+    b = 0.5 * gy
+    c4, c3, c2, c1, c0 = flight_quartic(a * a + b * b, a * vx + b * vy, vx * vx + vy * vy,
+                                        a * dx + b * y, dx * vx + y * vy, dx * dx + y * y, reach)
     return first_entering_root(c4, c3, c2, c1, c0, tmax)
 
 
-@njit(cache=True, inline="always")
-def flight_span(x0, h0, speed, vx, vh, gx, gh, tseg, seg, h_floor):
-    """Length (s) and x-range of the next flight segment, which ends at the latest after tseg.
-
-    Shared by the 2D and the 3D kernel.  The ball flies from x0 with velocity vx and
-    acceleration gx along x, from height h0 with vh and gh along the normal (2D: y; 3D: z),
-    and with horizontal speed `speed` (2D: |v_x|; 3D: |(v_x, v_y)|; m/s).  The segment ends
-    after a horizontal travel of `seg` (m; 2D: the smallest pitch; 3D: the plane's spacing),
-    so that few fixed balls are candidates, and before the height falls to h_floor (m), the
-    lowest height of a ball touching nothing (the bottom of the deepest valley or hole).
-    Returns (tseg, xmin, xmax): the segment's length (s) and the range of x it covers (m).
-    """
-    agx = abs(gx)
-    if agx > 0.0:
-        tx = (math.sqrt(speed * speed + 2.0 * agx * seg) - speed) / agx
-    elif speed > 0.0:
-        tx = seg / speed
-    else:
-        tx = np.inf
-    if tx < tseg:
-        tseg = tx
-    # a ball touching nothing cannot sink below h_floor: the flight ends before h(t) = h_floor
-    if gh < 0.0 and h0 > h_floor:
-        c = h0 - h_floor
-        tf = (vh + math.sqrt(vh * vh + 2.0 * (-gh) * c)) / (-gh)
-        if tf < tseg:
-            tseg = tf * (1.0 + 1e-9) + 1e-12
-    xe = x0 + (vx + 0.5 * gx * tseg) * tseg
-    xmin = min(x0, xe)
-    xmax = max(x0, xe)
-    if gx != 0.0:
-        tv = -vx / gx
-        if 0.0 < tv < tseg:
-            xv = x0 + (vx + 0.5 * gx * tv) * tv
-            xmin = min(xmin, xv)
-            xmax = max(xmax, xv)
-    return tseg, xmin, xmax
+@njit(cache=True)
+def record_impact(imp, row, t, k, nx, ny, vn, vt, w, flight):
+    """Write one impact row: time, line ball, angle gamma = atan2(n_x, n_y), v.n, v.s, omega,
+    the flight before it, and NaN for the duration (set when the contact ends)."""
+    write_row(imp, row, (t, float(k), math.atan2(nx, ny), vn, vt, w, flight, np.nan))
 
 
 @njit(cache=True)
@@ -859,14 +524,7 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
         active_row[kk] = n_imp
         n_imp += 1
         ist[I_NACTIVE] += 1
-        xi1 = -vn
-        xi2 = -(gx * nx + gy * ny) - gn * xi1 * inv_m
-        xi3 = -(kn * xi1 + gn * xi2) * inv_m
-        xi4 = -(kn * xi2 + gn * xi3) * inv_m
-        f0 = gn * xi1
-        f1 = kn * xi1 + gn * xi2
-        f2 = kn * xi2 + gn * xi3
-        f3 = kn * xi3 + gn * xi4
+        f0, f1, f2, f3 = onset_series(vn, gx * nx + gy * ny, kn, gn, inv_m)
         cap = mu * abs(f0)
         if gs * abs(vs) < cap:
             # viscous at onset: only its value enters (its rate couples to v_s)
@@ -899,21 +557,12 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
     flight = abs(x0 - st[S_LIFTOFF_X])
     if flight > st[S_MAX_FLIGHT]:
         st[S_MAX_FLIGHT] = flight
-    dt3 = dt * dt * dt / 6.0
-    dt4 = dt3 * dt / 4.0
-    dt5 = dt4 * dt / 5.0
-    st[S_X + 2] = half_dt2 * (gx + fx0 * inv_m)
-    st[S_Y + 2] = half_dt2 * (gy + fy0 * inv_m)
-    st[S_P + 2] = half_dt2 * tq0 * inv_j
-    st[S_X + 3] = dt3 * fx1 * inv_m
-    st[S_Y + 3] = dt3 * fy1 * inv_m
-    st[S_P + 3] = dt3 * tq1 * inv_j
-    st[S_X + 4] = dt4 * fx2 * inv_m
-    st[S_Y + 4] = dt4 * fy2 * inv_m
-    st[S_P + 4] = dt4 * tq2 * inv_j
-    st[S_X + 5] = dt5 * fx3 * inv_m
-    st[S_Y + 5] = dt5 * fy3 * inv_m
-    st[S_P + 5] = dt5 * tq3 * inv_j
+    st[S_X + 2], st[S_X + 3], st[S_X + 4], st[S_X + 5] = restart_force(gx, fx0, fx1, fx2, fx3,
+                                                                       inv_m, dt)
+    st[S_Y + 2], st[S_Y + 3], st[S_Y + 4], st[S_Y + 5] = restart_force(gy, fy0, fy1, fy2, fy3,
+                                                                       inv_m, dt)
+    st[S_P + 2], st[S_P + 3], st[S_P + 4], st[S_P + 5] = restart_torque(tq0, tq1, tq2, tq3,
+                                                                        inv_j, dt)
 
 
 @njit(cache=True)
@@ -1000,55 +649,6 @@ def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
 
 
 @njit(cache=True)
-def _separation(xq, yq, xc, reach):
-    """Fraction u of the step at which the Gear polynomial of the step leaves the line ball at xc.
-
-    xq, yq: the step's starting polynomials (6-tuples).  The step started in contact (overlap
-    at u = 0) and ended out of it (u = 1).  Safeguarded Newton on the squared distance along
-    the polynomial the predictor extrapolates, started from the linear interpolation; returns
-    a point at which the overlap has ended.
-    """
-    r2 = reach * reach
-    xv, _ = taylor(xq, 0.0)
-    yv, _ = taylor(yq, 0.0)
-    d_lo = (xv - xc) ** 2 + yv * yv - r2
-    if d_lo >= 0.0:
-        return 0.0
-    xv, _ = taylor(xq, 1.0)
-    yv, _ = taylor(yq, 1.0)
-    d_hi = (xv - xc) ** 2 + yv * yv - r2
-    if d_hi <= 0.0:
-        return 1.0
-    lo, hi = 0.0, 1.0
-    u = d_lo / (d_lo - d_hi)
-    for _ in range(60):
-        xv, xd = taylor(xq, u)
-        yv, yd = taylor(yq, u)
-        dv = (xv - xc) ** 2 + yv * yv - r2
-        if dv < 0.0:
-            lo = u
-        else:
-            hi = u
-        if hi - lo <= 1e-15:
-            break
-        dd = 2.0 * ((xv - xc) * xd + yv * yd)
-        if dd != 0.0:
-            du = dv / dd
-            if abs(du) <= 1e-15:
-                # converged; Newton approaches from one side, so lo or hi may not have moved
-                if dv < 0.0:
-                    return min(u + 4.0 * abs(du) + 1e-16, hi)
-                return u
-            un = u - du
-        else:
-            un = 0.5 * (lo + hi)
-        if not (lo < un < hi):
-            un = 0.5 * (lo + hi)
-        u = un
-    return hi
-
-
-@njit(cache=True)
 def _separate(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_row, n_ended):
     """The last contact ended inside this step: stop the step at the exact separation.
 
@@ -1065,7 +665,7 @@ def _separate(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_
     record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
     u_sep = 0.0
     for i in range(n_ended):
-        u = _separation(sx, sy, line_x[ended[i]], reach)
+        u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
         if u > u_sep:
             u_sep = u
     if u_sep <= 0.0:
@@ -1079,8 +679,8 @@ def _separate(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_
     for i in range(n_ended):
         if record:
             row = ended_row[i]
-            imp[row, C_DURATION] = t_start + _separation(sx, sy, line_x[ended[i]], reach) \
-                * dt - imp[row, C_T]
+            u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
+            imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
     xa, xd = taylor(sx, u_sep)
     ya, yd = taylor(sy, u_sep)
     pa, pd = taylor(sp, u_sep)
@@ -1327,7 +927,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
             dx = x0 - line_x[k]
             d2 = dx * dx + y0 * y0
             if d2 < reach2:
-                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = _pair_force(dx, y0, d2, vx, vy, w,
+                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
                                                                           R, reach, kn, gn, gs, mu)
                 fx += fxk
                 fy += fyk
@@ -1335,7 +935,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
                 pn += pnk
                 pt += ptk
                 if active_row[k] < 0:  # the contact began since the last step: an impact
-                    t_on = _onset_time(t, dt, xi, vn)
+                    t_on = onset_time(t, dt, xi, vn)
                     if rec_imp:
                         record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
                                       t_on - last_end if was_airborne else 0.0)
@@ -1346,7 +946,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
                     n_active += 1
             elif active_row[k] >= 0:  # the contact ended since the last step
                 row = active_row[k]
-                t_off = _end_time(t, dt, d2, dx, y0, vx, vy, reach)
+                t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
                 if rec_imp:
                     imp[row, C_DURATION] = t_off - imp[row, C_T]
                 active_row[k] = -1
@@ -1383,7 +983,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
                 break
             else:
                 continue
-        E = _dissipate(E, pn, pt, dt)
+        E = dissipate(E, pn, pt, dt)
         # ---- correct (Gear) or second half kick (Verlet)
         qx = half_dt2 * (fx * inv_m + gx)  # dt^2/2 times the accelerations
         qy = half_dt2 * (fy * inv_m + gy)

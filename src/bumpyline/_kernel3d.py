@@ -57,7 +57,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from ._kernel import (
+from ._kernel_physics import (
     GC0,
     GC1,
     GC3,
