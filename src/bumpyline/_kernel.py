@@ -81,6 +81,8 @@ from ._kernel_physics import (
     dissipate,
     end_time,
     first_entering_root,
+    first_reach,
+    fly,
     flight_quartic,
     flight_span,
     gear_correct,
@@ -417,73 +419,6 @@ def _first_contact(line_x, k, x_end, x0, y0, vx, vy, gx, gy, reach, tseg, hit_k,
 
 
 @njit(cache=True)
-def _first_reach(c, vx, gx):
-    """First t > 0 at which x0 + vx t + gx t^2/2 reaches x_stop, c = x0 - x_stop < 0."""
-    if gx != 0.0:
-        disc = vx * vx - 2.0 * gx * c
-        sq = math.sqrt(max(disc, 0.0))
-        q = -0.5 * (vx + sq) if vx >= 0.0 else -0.5 * (vx - sq)
-        ra = q / (0.5 * gx) if q != 0.0 else np.inf
-        rb = c / q if q != 0.0 else np.inf
-        ts = np.inf
-        if ra > 0.0:
-            ts = ra
-        if 0.0 < rb < ts:
-            ts = rb
-        return ts
-    return -c / vx
-
-
-@njit(cache=True)
-def _fly(st, ist, win, x0, y0, p0, vx, vy, w, gx, gy, t, tau, wtime, dt):
-    """Move along the parabola for tau, closing every window on the way with its exact
-    integrals; returns the end state (x, y, phi, v_x, v_y, t).  The window table must have
-    room (`_flight` checks)."""
-    w_vx = st[S_WSUM_VX]
-    w_vy = st[S_WSUM_VY]
-    w_w = st[S_WSUM_W]
-    w_time = st[S_WTIME]
-    w_contact = st[S_WCONTACT]
-    n_win = ist[I_NWIN]
-    rest = tau
-    while True:
-        piece = wtime - w_time
-        last = piece >= rest
-        if last:
-            piece = rest
-        nx0 = x0 + (vx + 0.5 * gx * piece) * piece
-        ny0 = y0 + (vy + 0.5 * gy * piece) * piece
-        w_vx += nx0 - x0
-        w_vy += ny0 - y0
-        w_w += w * piece
-        w_time += piece
-        x0 = nx0
-        y0 = ny0
-        p0 += w * piece
-        vx += gx * piece
-        vy += gy * piece
-        t += piece
-        rest -= piece
-        if window_due(w_time, wtime, dt):
-            window_write(win, n_win, t, w_time, (x0, y0, p0), (w_vx, w_vy, w_w), w_contact)
-            n_win += 1
-            w_vx = 0.0
-            w_vy = 0.0
-            w_w = 0.0
-            w_time = 0.0
-            w_contact = 0.0
-        if last:
-            break
-    st[S_WSUM_VX] = w_vx
-    st[S_WSUM_VY] = w_vy
-    st[S_WSUM_W] = w_w
-    st[S_WTIME] = w_time
-    st[S_WCONTACT] = w_contact
-    ist[I_NWIN] = n_win
-    return x0, y0, p0, vx, vy, t
-
-
-@njit(cache=True)
 def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy, w):
     """Start the contacts a flight ends on: record the impacts, and restart Gear.
 
@@ -598,7 +533,7 @@ def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
     tau = thit if khit >= 0 else tseg
     stop_line = False
     if x0 < xstop <= xmax:
-        ts = _first_reach(x0 - xstop, vx, gx)
+        ts = first_reach(x0 - xstop, vx, gx)
         if ts <= tau:
             tau = ts
             khit = -1
@@ -618,7 +553,18 @@ def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
             return GROW_SECTION
         if section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t, tau, reach) != RUNNING:
             return BUFFER_FULL
-    x0, y0, p0, vx, vy, t = _fly(st, ist, win, x0, y0, p0, vx, vy, w, gx, gy, t, tau, wtime, dt)
+    # along the parabola, closing every window on the way with its exact integrals
+    q = np.array((x0, y0, p0))
+    rate = np.array((vx, vy, w))
+    n_win, w_time, w_contact, t = fly(q, rate, np.array((gx, gy, 0.0)), 2,
+                                      st[S_WSUM_VX:S_WSUM_W + 1], win, ist[I_NWIN],
+                                      st[S_WTIME], st[S_WCONTACT], t, tau, wtime, dt)
+    if n_win < 0:
+        return NONFINITE
+    ist[I_NWIN] = n_win
+    st[S_WTIME] = w_time
+    st[S_WCONTACT] = w_contact
+    x0, y0, p0, vx, vy = q[0], q[1], q[2], rate[0], rate[1]
     ist[I_NFLIGHT] += 1
     st[S_X], st[S_Y], st[S_P], st[S_T] = x0, y0, p0, t
     st[S_PN_PREV] = 0.0

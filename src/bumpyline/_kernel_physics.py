@@ -567,3 +567,67 @@ def flight_span(x0, h0, speed, vx, vh, gx, gh, tseg, seg, h_floor):
             xmin = min(xmin, xv)
             xmax = max(xmax, xv)
     return tseg, xmin, xmax
+
+
+@njit(cache=True)
+def first_reach(c, vx, gx):
+    """First t > 0 at which x0 + vx t + gx t^2/2 reaches x_stop, c = x0 - x_stop < 0."""
+    if gx != 0.0:
+        disc = vx * vx - 2.0 * gx * c
+        sq = math.sqrt(max(disc, 0.0))
+        q = -0.5 * (vx + sq) if vx >= 0.0 else -0.5 * (vx - sq)
+        ra = q / (0.5 * gx) if q != 0.0 else np.inf
+        rb = c / q if q != 0.0 else np.inf
+        ts = np.inf
+        if ra > 0.0:
+            ts = ra
+        if 0.0 < rb < ts:
+            ts = rb
+        return ts
+    return -c / vx
+
+
+@njit(cache=True)
+def fly(q, rate, acc, npos, sums, win, n_win, w_time, w_contact, t, tau, wtime, dt):
+    """Move along a flight's parabola for tau (s), closing every window on the way with its
+    exact integrals (any dimension).
+
+    q: the coordinates, the `npos` positions (m) first, then the rotation angles (rad), moved
+    in place; rate: their rates (m/s, rad/s), those of the positions advanced by the
+    accelerations `acc` (m/s^2) in place; sums: the current window's integrals of the rates
+    (a window's mean rate is its integral over its duration: the exact displacement for a
+    position), in place.  The window table must have room (the caller checks).  Returns
+    (n_win, w_time, w_contact, t) after the flight, n_win = -1 if a window closes on a
+    position that is not finite.
+    """
+    n = len(q)
+    rest = tau
+    while True:
+        piece = wtime - w_time
+        last = piece >= rest
+        if last:
+            piece = rest
+        for i in range(npos):
+            new = q[i] + (rate[i] + 0.5 * acc[i] * piece) * piece
+            sums[i] += new - q[i]
+            q[i] = new
+            rate[i] += acc[i] * piece
+        for i in range(npos, n):
+            sums[i] += rate[i] * piece
+            q[i] += rate[i] * piece
+        w_time += piece
+        t += piece
+        rest -= piece
+        if window_due(w_time, wtime, dt):
+            for i in range(npos):
+                if not math.isfinite(q[i]):
+                    return -1, w_time, w_contact, t
+            window_write(win, n_win, t, w_time, q, sums, w_contact)
+            n_win += 1
+            for i in range(n):
+                sums[i] = 0.0
+            w_time = 0.0
+            w_contact = 0.0
+        if last:
+            break
+    return n_win, w_time, w_contact, t
