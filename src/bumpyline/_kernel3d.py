@@ -26,7 +26,11 @@ hw + skin of the point where it was built; it is rebuilt from the cells when the
 moved more than `skin` sideways.  hw = sqrt((R + r)^2 - z_lo^2) is the horizontal reach of any
 contact of a ball above z_lo, a little below the lowest height z_floor of a ball touching
 nothing (the deepest hole); a ball below z_lo (never seen in a physical run) switches to the
-full reach R + r.  So a step costs the same whatever the tile's size.
+full reach R + r.  So a step costs the same whatever the tile's size.  A ball touching nothing
+that has moved less than 9/10 of the gap it had at the last scan to the nearest sphere of the
+list cannot touch any (what is left of the gap is at least 1e-10 (R + r), far above the
+round-off of the distances): the scan is skipped and finds nothing, as it would have.  A
+rebuilt list (or a flight) invalidates the gap.
 
 Integrators (the loop is shared; the scheme is a loop-invariant branch):
   SCHEME_GEAR   the paper's fifth-order Gear predictor-corrector (as the 2D kernel) on six
@@ -64,11 +68,23 @@ from ._kernel_physics import (
     GC4,
     GC5,
     TINY,
+    dissipate,
+    end_time,
     first_entering_root,
+    first_reach,
+    flight_quartic,
     flight_span,
+    fly,
+    onset_series,
+    onset_time,
+    pair_force_3d,
+    restart_force,
+    restart_torque,
+    separation,
     taylor,
     window_due,
     window_write,
+    write_row,
 )
 
 # ----------------------------------------------------------------------------- float state
@@ -209,6 +225,9 @@ GROW_WINDOWS = 7  # window buffer full: grow it and call again
 THROUGH_PLANE = 8  # the centre sank below z_guard: the ball passed through the plane
 NON_FINITE = 9  # the state became NaN or infinite
 NEIGHBOURS_FULL = 10  # more spheres within the search radius than the list holds
+#: Internal to the hybrid's step (never returned by `advance`): a grazing touch, no separation
+#: to cut the step at (`_separate3`).
+NO_CUT = -1
 
 
 # ----------------------------------------------------------------------------- Gear in vectors
@@ -403,752 +422,643 @@ def contact_time3(dx, dy, dz, vx, vy, vz, gx, gz, reach, tmax):
     """Exact time in [0, tmax] at which a ball in free flight starts to overlap a sphere.
 
     The centre relative to the sphere is d + v t + a t^2, a = g/2, g = (gx, 0, gz), so
-    |d(t)|^2 - reach^2 is the quartic a.a t^4 + 2 a.v t^3 + (v.v + 2 a.d) t^2 + 2 d.v t
-    + (|d| - reach)(|d| + reach), whose first entering root the 2D kernel's
-    `first_entering_root` isolates (never missing a grazing root).  Returns inf if there is
-    no contact in [0, tmax].
+    |d(t)|^2 - reach^2 is the quartic `flight_quartic` builds from the 3D dot products, whose
+    first entering root `first_entering_root` isolates (never missing a grazing root).
+    Returns inf if there is no contact in [0, tmax].
     """
     ax, az = 0.5 * gx, 0.5 * gz
-    dn = math.sqrt(dx * dx + dy * dy + dz * dz)
-    return first_entering_root(ax * ax + az * az, 2.0 * (ax * vx + az * vz),
-                               vx * vx + vy * vy + vz * vz + 2.0 * (ax * dx + az * dz),
-                               2.0 * (dx * vx + dy * vy + dz * vz),
-                               (dn - reach) * (dn + reach), tmax)
+    c4, c3, c2, c1, c0 = flight_quartic(ax * ax + az * az, ax * vx + az * vz,
+                                        vx * vx + vy * vy + vz * vz, ax * dx + az * dz,
+                                        dx * vx + dy * vy + dz * vz, dx * dx + dy * dy + dz * dz,
+                                        reach)
+    return first_entering_root(c4, c3, c2, c1, c0, tmax)
 
 
-@njit(cache=True)
-def _separation3(X, Y, Z, cx, cy, reach):
-    """Fraction u of the step at which the step's Gear polynomial leaves the sphere at (cx, cy).
-
-    As the 2D kernel's separation: the step started in contact (u = 0) and ended out of it
-    (u = 1); safeguarded Newton on the squared distance; returns a point past the end.  X, Y, Z
-    are the *predicted* tuples: the predictor moves the polynomial on by one step, so the
-    step's own polynomial at u is the predicted one at u - 1 (no copy of the start is kept).
-    """
-    r2 = reach * reach
-    xv, _ = taylor(X, -1.0)
-    yv, _ = taylor(Y, -1.0)
-    zv, _ = taylor(Z, -1.0)
-    d_lo = (xv - cx) ** 2 + (yv - cy) ** 2 + zv * zv - r2
-    if d_lo >= 0.0:
-        return 0.0
-    d_hi = (X[0] - cx) ** 2 + (Y[0] - cy) ** 2 + Z[0] * Z[0] - r2
-    if d_hi <= 0.0:
-        return 1.0
-    lo, hi = 0.0, 1.0
-    u = d_lo / (d_lo - d_hi)
-    for _ in range(60):
-        xv, xd = taylor(X, u - 1.0)
-        yv, yd = taylor(Y, u - 1.0)
-        zv, zd = taylor(Z, u - 1.0)
-        dv = (xv - cx) ** 2 + (yv - cy) ** 2 + zv * zv - r2
-        if dv < 0.0:
-            lo = u
-        else:
-            hi = u
-        if hi - lo <= 1e-15:
-            break
-        dd = 2.0 * ((xv - cx) * xd + (yv - cy) * yd + zv * zd)
-        if dd != 0.0:
-            du = dv / dd
-            if abs(du) <= 1e-15:
-                if dv < 0.0:
-                    return min(u + 4.0 * abs(du) + 1e-16, hi)
-                return u
-            un = u - du
-        else:
-            un = 0.5 * (lo + hi)
-        if not (lo < un < hi):
-            un = 0.5 * (lo + hi)
-        u = un
-    return hi
+# ============================================================================ state in and out
+@njit(cache=True, inline="always")
+def _params3(prm):
+    """(R, R + r, (R + r)^2, 1/M, 1/J, k_n, gamma_n, gamma_s, mu, g_x, g_z, dt, dt^2/2, 1/dt,
+    z_lo, skin^2, z_guard) from `prm`."""
+    R = prm[P_R]
+    reach = R + prm[P_RS]
+    dt = prm[P_DT]
+    return (R, reach, reach * reach, prm[P_INV_M], prm[P_INV_J], prm[P_KN], prm[P_GN],
+            prm[P_GS], prm[P_MU], prm[P_GX], prm[P_GZ], dt, 0.5 * dt * dt, 1.0 / dt,
+            prm[P_Z_LO], prm[P_SKIN] ** 2, prm[P_Z_GUARD])
 
 
 @njit(cache=True, inline="always")
-def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hybrid):
-    """The stepping loop; `hybrid` is a compile-time constant in `_run_gear`, `_run_hybrid`.
+def _stops3(prm):
+    """(rest_speed^2, rest_time, runaway length, runaway height, max_time, x_stop, window
+    length) from `prm`."""
+    return (prm[P_REST_V2], prm[P_REST_T], prm[P_RUNAWAY], prm[P_ZMAX], prm[P_TMAX],
+            prm[P_XSTOP], prm[P_WTIME])
 
-    Each of those inlines this loop with its own constant, so the compiler removes the other
-    scheme's branches (as the 2D kernel's `_md_loop`).  Arrays are indexed in this body only;
-    the pieces called on every step take scalars and tuples.  The Gear state is the local
-    array Q (Q[8 k + lane] = q_k of lane x, y, z, phi_x, phi_y, phi_z = 0..5): Q[0], Q[1],
-    Q[2] are the position, Q[8..13] dt times the velocities, Q[16..21] dt^2/2 times the
-    accelerations.
-    """
-    R = prm[P_R]
-    reach = R + prm[P_RS]
-    reach2 = reach * reach
-    inv_m = prm[P_INV_M]
-    inv_j = prm[P_INV_J]
-    kn = prm[P_KN]
-    gn = prm[P_GN]
-    gs = prm[P_GS]
-    mu = prm[P_MU]
-    gx = prm[P_GX]
-    gz = prm[P_GZ]
-    dt = prm[P_DT]
-    rest_v2 = prm[P_REST_V2]
-    rest_t = prm[P_REST_T]
-    runaway = prm[P_RUNAWAY]
-    zmax = prm[P_ZMAX]
-    tmax = prm[P_TMAX]
-    xstop = prm[P_XSTOP]
-    wtime = prm[P_WTIME]
-    seg = prm[P_SEG]
-    z_floor = prm[P_Z_FLOOR]
-    z_lo = prm[P_Z_LO]
-    hw = prm[P_HW]
-    skin2 = prm[P_SKIN] ** 2
-    z_guard = prm[P_Z_GUARD]
-    half_dt2 = 0.5 * dt * dt
-    inv_dt = 1.0 / dt
-    rec_imp = prm[P_RECORD] != 0.0
-    # without recording the table is never written (a run's memory stays bounded)
-    cap_imp = imp.shape[0] if rec_imp else np.iinfo(np.int64).max // 2
-    cap_win = win.shape[0]
-    cap_nb = nb_i.shape[0]
 
-    # the Gear state of the six degrees of freedom x, y, z, phi_x, phi_y, phi_z: Q[8 k + lane]
-    # holds q_k of lane 0..5 (lanes 6, 7 are padding), stepped by `gear_predict6` and
-    # `gear_correct6` in vector instructions; Q[Q_WSUM + lane] = Q[48 + lane] holds the window
-    # integrals of v_x, v_y, v_z, omega_x, omega_y, omega_z dt
+@njit(cache=True, inline="always")
+def _gear_load(st):
+    """The loop's Gear state Q from st: Q[8 k + lane] = q_k of lane x, y, z, phi_x, phi_y,
+    phi_z = 0..5 (lanes 6, 7 are padding), Q[Q_WSUM + lane] their window integrals.  So
+    Q[0..2] is the position, Q[8..13] dt times the velocities."""
     Q = np.zeros(Q_SIZE)
-    Q[0], Q[8], Q[16], Q[24], Q[32], Q[40] = st[0], st[1], st[2], st[3], st[4], st[5]
-    Q[1], Q[9], Q[17], Q[25], Q[33], Q[41] = st[6], st[7], st[8], st[9], st[10], st[11]
-    Q[2], Q[10], Q[18], Q[26], Q[34], Q[42] = st[12], st[13], st[14], st[15], st[16], st[17]
-    Q[3], Q[11], Q[19], Q[27], Q[35], Q[43] = st[18], st[19], st[20], st[21], st[22], st[23]  # phi_x
-    Q[4], Q[12], Q[20], Q[28], Q[36], Q[44] = st[24], st[25], st[26], st[27], st[28], st[29]  # phi_y
-    Q[5], Q[13], Q[21], Q[29], Q[37], Q[45] = st[30], st[31], st[32], st[33], st[34], st[35]  # phi_z
-    t = st[S_T]
-    Q[48], Q[49], Q[50] = st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2]
-    Q[51], Q[52], Q[53] = st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5]
-    w_time = st[S_WTIME]
-    w_contact = st[S_WCONTACT]
-    diss_n = st[S_DISS_N]
-    diss_t = st[S_DISS_T]
-    last_end = st[S_LAST_END]
-    lift_x = st[S_LIFT_X]
-    lift_y = st[S_LIFT_Y]
-    last_fast = st[S_LAST_FAST]
-    contact_time = st[S_CONTACT_TIME]
-    max_flight = st[S_MAX_FLIGHT]
-    apex = st[S_APEX]
-    max_apex = st[S_MAX_APEX]
-    pn_prev = st[S_PN_PREV]
-    pt_prev = st[S_PT_PREV]
-    nbx = st[S_NB_X]
-    nby = st[S_NB_Y]
-    step = ist[I_STEP]
-    n_active = ist[I_NACTIVE]
-    n_imp = ist[I_NIMP]
-    n_win = ist[I_NWIN]
-    n_flight = ist[I_NFLIGHT]
-    n_nb = ist[I_NNB]
-    nb_wide = ist[I_NB_WIDE]
-    nb_builds = ist[I_NB_BUILDS]
+    for lane in range(6):
+        for k in range(6):
+            Q[8 * k + lane] = st[6 * lane + k]
+        Q[Q_WSUM + lane] = st[S_WSUM + lane]
+    return Q
 
-    # the ball touches nothing while within sqrt(free_r2) of (free_x, free_y, free_z) (see the
-    # contact scan; -1: unknown, scan)
-    free_r2 = -1.0
-    free_x = free_y = free_z = 0.0
-    tmp_i = np.empty_like(nb_i)
-    tmp_f = np.empty_like(nb_f)
-    fl_i = np.empty_like(nb_i)  # flight candidates
-    fl_f = np.empty_like(nb_f)
-    hit_i = np.empty(cap_nb, dtype=np.int64)
-    hit_t = np.empty(cap_nb)
-    ended = np.empty(cap_nb, dtype=np.int64)  # list entries whose contact ended in this step
-    ended_row = np.empty(cap_nb, dtype=np.int64)  # and their rows in the impact table
 
-    status = RUNNING
-    for _ in range(max_steps):
-        # a step records at most one impact per list entry, and at most one window
-        if n_imp + cap_nb > cap_imp:
-            status = GROW_IMPACTS
-            break
-        if n_win + 1 > cap_win:
-            status = GROW_WINDOWS
-            break
+@njit(cache=True, inline="always")
+def _gear_store(st, Q):
+    """Write the Gear state Q back into st (the inverse of `_gear_load`)."""
+    for lane in range(6):
+        for k in range(6):
+            st[6 * lane + k] = Q[8 * k + lane]
+        st[S_WSUM + lane] = Q[Q_WSUM + lane]
 
-        if hybrid and n_active == 0:
-            # ---- exact free flight (parabola, constant omega) to the next event
-            vx = Q[8] * inv_dt
-            vy = Q[9] * inv_dt
-            vz = Q[10] * inv_dt
-            wx = Q[11] * inv_dt
-            wy = Q[12] * inv_dt
-            wz = Q[13] * inv_dt
-            v2_start = vx * vx + vy * vy + vz * vz
-            # a segment ends at max_time, after a sideways travel of `seg` (few candidate
-            # spheres), or just past the height z_floor, below which a ball touching nothing
-            # cannot be; windows that close on the way are closed along the parabola
-            tseg, xmin, xmax = flight_span(Q[0], Q[2], math.sqrt(vx * vx + vy * vy), vx, vz, gx,
-                                           gz, tmax - t, seg, z_floor)
-            ye = Q[1] + vy * tseg
-            ymin = min(Q[1], ye)
-            ymax = max(Q[1], ye)
-            # every contact of the segment is within hw of its path, which stays within seg
-            ncand = gather(Q[0], Q[1], hw + seg, prm, sx, sy, cell_start, fl_i, fl_f)
-            if ncand < 0:
-                status = NEIGHBOURS_FULL
-                break
-            thit = np.inf
-            khit = -1
-            n_hits = 0
-            for i in range(ncand):
-                cx = fl_f[i, 0]
-                cy = fl_f[i, 1]
-                if cx < xmin - hw or cx > xmax + hw or cy < ymin - hw or cy > ymax + hw:
-                    continue
-                horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
-                th = contact_time3(Q[0] - cx, Q[1] - cy, Q[2], vx, vy, vz, gx, gz, reach, horizon)
-                if th < np.inf:
-                    hit_i[n_hits] = i
-                    hit_t[n_hits] = th
-                    n_hits += 1
-                if th < thit:
-                    thit = th
-                    khit = i
-            tau = thit if khit >= 0 else tseg
-            stop_line = False
-            if Q[0] < xstop <= xmax:
-                # the first time x reaches xstop: (gx/2) t^2 + vx t + (Q[0] - xstop) = 0
-                cc = Q[0] - xstop
-                if gx != 0.0:
-                    disc = vx * vx - 2.0 * gx * cc
-                    sq = math.sqrt(max(disc, 0.0))
-                    q = -0.5 * (vx + sq) if vx >= 0.0 else -0.5 * (vx - sq)
-                    ra = q / (0.5 * gx) if q != 0.0 else np.inf
-                    rb = cc / q if q != 0.0 else np.inf
-                    ts = np.inf
-                    if ra > 0.0:
-                        ts = ra
-                    if 0.0 < rb < ts:
-                        ts = rb
-                else:
-                    ts = -cc / vx
-                if ts <= tau:
-                    tau = ts
-                    khit = -1
-                    stop_line = True
-            # the highest point of the segment (for the hop and the runaway criterion)
-            if vz > 0.0 and gz < 0.0:
-                tap = -vz / gz
-                if tap > tau:
-                    tap = tau
-                zap = Q[2] + (vz + 0.5 * gz * tap) * tap
-                if zap > apex:
-                    apex = zap
-            if n_win + int((w_time + tau) / wtime) + 1 > cap_win:
-                status = GROW_WINDOWS
-                break
-            rest = tau
-            while True:
-                piece = wtime - w_time
-                last = piece >= rest
-                if last:
-                    piece = rest
-                nx0 = Q[0] + (vx + 0.5 * gx * piece) * piece
-                ny0 = Q[1] + vy * piece
-                nz0 = Q[2] + (vz + 0.5 * gz * piece) * piece
-                Q[48] += nx0 - Q[0]
-                Q[49] += ny0 - Q[1]
-                Q[50] += nz0 - Q[2]
-                Q[51] += wx * piece
-                Q[52] += wy * piece
-                Q[53] += wz * piece
-                w_time += piece
-                Q[0] = nx0
-                Q[1] = ny0
-                Q[2] = nz0
-                Q[3] += wx * piece
-                Q[4] += wy * piece
-                Q[5] += wz * piece
-                vx += gx * piece
-                vz += gz * piece
-                t += piece
-                rest -= piece
-                if window_due(w_time, wtime, dt):
-                    if not (math.isfinite(Q[0]) and math.isfinite(Q[1]) and math.isfinite(Q[2])):
-                        status = NON_FINITE
-                        break
-                    window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
-                                 (Q[48], Q[49], Q[50], Q[51], Q[52], Q[53]), w_contact)
-                    n_win += 1
-                    Q[48] = Q[49] = Q[50] = Q[51] = Q[52] = Q[53] = 0.0
-                    w_time = 0.0
-                    w_contact = 0.0
-                if last:
-                    break
-            if status != RUNNING:
-                break
-            n_flight += 1
-            pn_prev = 0.0
-            pt_prev = 0.0
-            Q[8] = vx * dt
-            Q[9] = vy * dt
-            Q[10] = vz * dt
-            Q[16] = half_dt2 * gx
-            Q[17] = 0.0
-            Q[18] = half_dt2 * gz
-            Q[19] = Q[20] = Q[21] = 0.0
-            Q[24] = Q[32] = Q[40] = 0.0
-            Q[25] = Q[33] = Q[41] = 0.0
-            Q[26] = Q[34] = Q[42] = 0.0
-            Q[27] = Q[35] = Q[43] = 0.0
-            Q[28] = Q[36] = Q[44] = 0.0
-            Q[29] = Q[37] = Q[45] = 0.0
-            w2r = (wx * wx + wy * wy + wz * wz) * R * R
-            if max(v2_start, vx * vx + vy * vy + vz * vz) > rest_v2 or w2r > rest_v2:
-                last_fast = t
+
+@njit(cache=True)
+def _load3(st, ist):
+    """The loop's scalars: (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y,
+    last_fast, contact_time, max_flight, apex, max_apex, pn_prev, pt_prev, nb_x, nb_y) and
+    (step, n_active, n_imp, n_win, n_flight, n_nb, nb_wide, nb_builds), the slots of the
+    same names."""
+    return ((st[S_T], st[S_WTIME], st[S_WCONTACT], st[S_DISS_N], st[S_DISS_T], st[S_LAST_END],
+             st[S_LIFT_X], st[S_LIFT_Y], st[S_LAST_FAST], st[S_CONTACT_TIME], st[S_MAX_FLIGHT],
+             st[S_APEX], st[S_MAX_APEX], st[S_PN_PREV], st[S_PT_PREV], st[S_NB_X], st[S_NB_Y]),
+            (ist[I_STEP], ist[I_NACTIVE], ist[I_NIMP], ist[I_NWIN], ist[I_NFLIGHT], ist[I_NNB],
+             ist[I_NB_WIDE], ist[I_NB_BUILDS]))
+
+
+@njit(cache=True)
+def _store3(st, ist, F, N):
+    """Write back what `_load3` read (F: the floats, N: the counters)."""
+    (st[S_T], st[S_WTIME], st[S_WCONTACT], st[S_DISS_N], st[S_DISS_T], st[S_LAST_END],
+     st[S_LIFT_X], st[S_LIFT_Y], st[S_LAST_FAST], st[S_CONTACT_TIME], st[S_MAX_FLIGHT],
+     st[S_APEX], st[S_MAX_APEX], st[S_PN_PREV], st[S_PT_PREV], st[S_NB_X], st[S_NB_Y]) = F
+    (ist[I_STEP], ist[I_NACTIVE], ist[I_NIMP], ist[I_NWIN], ist[I_NFLIGHT], ist[I_NNB],
+     ist[I_NB_WIDE], ist[I_NB_BUILDS]) = N
+
+
+# ============================================================================ contacts
+@njit(cache=True)
+def record_impact3(imp, row, t, k, cx, cy, nx, ny, nz, vn, vtx, vty, vtz, wx, wy, wz, flight,
+                   hop):
+    """Write one impact row (C_* columns): time, sphere, its centre, the angle between n and
+    the plane's normal, n's azimuth, v.n, |v_t|, omega, the flight before it and its hop."""
+    write_row(imp, row, (t, float(k), cx, cy, math.atan2(math.sqrt(nx * nx + ny * ny), nz),
+                         math.atan2(ny, nx), vn, math.sqrt(vtx * vtx + vty * vty + vtz * vtz),
+                         wx, wy, wz, flight, hop, np.nan))
+
+
+@njit(cache=True)
+def _scratch3(nb_i, nb_f):
+    """The loop's work arrays: a neighbour list being rebuilt (tmp_i, tmp_f), a flight's
+    candidates (fl_i, fl_f) and the ones it hits (hit_i, hit_t), and the list entries whose
+    contact ended in a step with their rows in the impact table (ended, ended_row)."""
+    n = nb_i.shape[0]
+    return (np.empty_like(nb_i), np.empty_like(nb_f), np.empty_like(nb_i), np.empty_like(nb_f),
+            np.empty(n, dtype=np.int64), np.empty(n), np.empty(n, dtype=np.int64),
+            np.empty(n, dtype=np.int64))
+
+
+@njit(cache=True, inline="always")
+def _flight_ends3(fl_x, fl_y, max_flight, apex, max_apex):
+    """(max_flight, max_apex) when a flight that covered (fl_x, fl_y) with its highest point at
+    apex ends on an impact."""
+    flight = math.sqrt(fl_x * fl_x + fl_y * fl_y)
+    if flight > max_flight:
+        max_flight = flight
+    if apex > max_apex:
+        max_apex = apex
+    return max_flight, max_apex
+
+
+@njit(cache=True)
+def _contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t_off, rec_imp):
+    """List entry i's contact ended at t_off: its duration, closed in the list, and noted as
+    the n_ended-th contact that ended in this step."""
+    row = nb_i[i, 3]
+    if rec_imp:
+        imp[row, C_DURATION] = t_off - imp[row, C_T]
+    nb_i[i, 3] = -1
+    ended[n_ended] = i
+    ended_row[n_ended] = row
+
+
+@njit(cache=True, inline="always")
+def _room3(n_imp, n_win, cap_nb, cap_imp, cap_win):
+    """GROW_IMPACTS, GROW_WINDOWS or RUNNING before a step: a step records at most one impact
+    per list entry, and at most one window."""
+    if n_imp + cap_nb > cap_imp:
+        return GROW_IMPACTS
+    if n_win + 1 > cap_win:
+        return GROW_WINDOWS
+    return RUNNING
+
+
+@njit(cache=True, inline="always")
+def _finite6(x, y, z, vx, vy, vz):
+    """True when the position and the velocity are finite."""
+    return (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(vx)
+            and math.isfinite(vy) and math.isfinite(vz))
+
+
+@njit(cache=True)
+def _close_window3(win, n_win, t, w_time, w_contact, Q, vx, vy, vz):
+    """Write window row n_win from the Gear state Q and zero its sums; NON_FINITE (nothing
+    written) if the position or the velocity is not finite."""
+    if not _finite6(Q[0], Q[1], Q[2], vx, vy, vz):
+        return NON_FINITE
+    window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
+                 (Q[48], Q[49], Q[50], Q[51], Q[52], Q[53]), w_contact)
+    Q[48] = Q[49] = Q[50] = Q[51] = Q[52] = Q[53] = 0.0
+    return RUNNING
+
+
+@njit(cache=True, inline="always")
+def _stop3(t, x, y, z, vx, vy, vz, wx, wy, wz, R, n_active, lift_x, lift_y, last_fast,
+           max_flight, apex, max_apex, stops):
+    """The stop rules after an MD step: (status, last_fast, max_flight, max_apex)."""
+    rest_v2, rest_t, runaway, zmax, tmax, xstop, _ = stops
+    if vx * vx + vy * vy + vz * vz > rest_v2 or (wx * wx + wy * wy + wz * wz) * R * R > rest_v2:
+        last_fast = t
+    if t - last_fast > rest_t:
+        return AT_REST, last_fast, max_flight, max_apex
+    if n_active == 0:
+        fl_x = x - lift_x
+        fl_y = y - lift_y
+        if fl_x * fl_x + fl_y * fl_y > runaway * runaway:
+            return RUNAWAY, last_fast, math.sqrt(fl_x * fl_x + fl_y * fl_y), max_apex
+        if z > zmax:
             if apex > max_apex:
                 max_apex = apex
-            fl_x = Q[0] - lift_x
-            fl_y = Q[1] - lift_y
-            flight = math.sqrt(fl_x * fl_x + fl_y * fl_y)
-            if khit >= 0:
-                # The impact, at its exact time; contacts starting at the same instant are
-                # registered with it.  Gear restarts with the derivatives of the contacts'
-                # own solution at xi = 0+ (along each n, M xi'' = -k xi - gamma_n xi' - M g.n,
-                # friction capped, -mu f along the slip), superposed (as in 2D).
-                if flight > max_flight:
-                    max_flight = flight
-                same = 1e-12 * thit + 1e-15
-                fx0 = fy0 = fz0 = tx0 = ty0 = tz0 = 0.0
-                fx1 = fy1 = fz1 = tx1 = ty1 = tz1 = 0.0
-                fx2 = fy2 = fz2 = tx2 = ty2 = tz2 = 0.0
-                fx3 = fy3 = fz3 = tx3 = ty3 = tz3 = 0.0
-                wide = Q[2] < z_lo
-                n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, 0,
-                                tmp_i, tmp_f)
-                nb_builds += 1
-                free_r2 = -1.0
-                if n_nb < 0:
-                    status = NEIGHBOURS_FULL
-                    break
-                nb_wide = 1 if wide else 0
-                nbx = Q[0]
-                nby = Q[1]
-                for h in range(n_hits):
-                    if hit_t[h] > thit + same:
-                        continue
-                    i = hit_i[h]
-                    cx = fl_f[i, 0]
-                    cy = fl_f[i, 1]
-                    ddx = Q[0] - cx
-                    ddy = Q[1] - cy
-                    d = math.sqrt(ddx * ddx + ddy * ddy + Q[2] * Q[2])
-                    nx = ddx / d
-                    ny = ddy / d
-                    nz = Q[2] / d
-                    vn = vx * nx + vy * ny + vz * nz
-                    vtx = vx - vn * nx
-                    vty = vy - vn * ny
-                    vtz = vz - vn * nz
-                    slx = vtx - R * (wy * nz - wz * ny)
-                    sly = vty - R * (wz * nx - wx * nz)
-                    slz = vtz - R * (wx * ny - wy * nx)
-                    vs = math.sqrt(slx * slx + sly * sly + slz * slz)
-                    row = n_imp
-                    n_imp += 1
-                    if rec_imp:
-                        imp[row, C_T] = t
-                        imp[row, C_K] = fl_i[i, 0]
-                        imp[row, C_CX] = cx
-                        imp[row, C_CY] = cy
-                        imp[row, C_GAMMA] = math.atan2(math.sqrt(nx * nx + ny * ny), nz)
-                        imp[row, C_PSI] = math.atan2(ny, nx)
-                        imp[row, C_VN] = vn
-                        imp[row, C_VT] = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
-                        imp[row, C_WX] = wx
-                        imp[row, C_WY] = wy
-                        imp[row, C_WZ] = wz
-                        imp[row, C_FLIGHT] = t - last_end
-                        imp[row, C_HOP] = apex - reach
-                        imp[row, C_DURATION] = np.nan
-                    # mark it open in the neighbour list
-                    marked = False
-                    for j in range(n_nb):
-                        if nb_i[j, 0] == fl_i[i, 0] and nb_i[j, 1] == fl_i[i, 1] \
-                                and nb_i[j, 2] == fl_i[i, 2]:
-                            nb_i[j, 3] = row
-                            marked = True
-                            break
-                    if not marked:
-                        if n_nb >= cap_nb:
-                            status = NEIGHBOURS_FULL
-                            break
-                        for c in range(3):
-                            nb_i[n_nb, c] = fl_i[i, c]
-                        nb_i[n_nb, 3] = row
-                        nb_f[n_nb, 0] = cx
-                        nb_f[n_nb, 1] = cy
-                        n_nb += 1
-                    n_active += 1
-                    xi1 = -vn
-                    xi2 = -(gx * nx + gz * nz) - gn * xi1 * inv_m
-                    xi3 = -(kn * xi1 + gn * xi2) * inv_m
-                    xi4 = -(kn * xi2 + gn * xi3) * inv_m
-                    f0 = gn * xi1
-                    f1 = kn * xi1 + gn * xi2
-                    f2 = kn * xi2 + gn * xi3
-                    f3 = kn * xi3 + gn * xi4
-                    cap = mu * abs(f0)
-                    if gs * vs < cap:
-                        # viscous at onset: only its value enters
-                        ftx = -gs * slx
-                        fty = -gs * sly
-                        ftz = -gs * slz
-                        ux = uy = uz = 0.0
-                        mus = 0.0
-                    else:
-                        if vs > 0.0:
-                            ux, uy, uz = slx / vs, sly / vs, slz / vs
-                        else:
-                            ux = uy = uz = 0.0
-                        ftx = -cap * ux
-                        fty = -cap * uy
-                        ftz = -cap * uz
-                        mus = mu
-                    pn_prev += gn * vn * vn
-                    pt_prev += -(ftx * slx + fty * sly + ftz * slz)
-                    fx0 += f0 * nx + ftx
-                    fy0 += f0 * ny + fty
-                    fz0 += f0 * nz + ftz
-                    # torque (-R n) x F_t
-                    tx0 += -R * (ny * ftz - nz * fty)
-                    ty0 += -R * (nz * ftx - nx * ftz)
-                    tz0 += -R * (nx * fty - ny * ftx)
-                    # higher derivatives: force per unit f along n - mus u, torque
-                    # mus R (n x u) f
-                    ex = nx - mus * ux
-                    ey = ny - mus * uy
-                    ez = nz - mus * uz
-                    qx = mus * R * (ny * uz - nz * uy)
-                    qy = mus * R * (nz * ux - nx * uz)
-                    qz = mus * R * (nx * uy - ny * ux)
-                    fx1 += f1 * ex
-                    fy1 += f1 * ey
-                    fz1 += f1 * ez
-                    tx1 += f1 * qx
-                    ty1 += f1 * qy
-                    tz1 += f1 * qz
-                    fx2 += f2 * ex
-                    fy2 += f2 * ey
-                    fz2 += f2 * ez
-                    tx2 += f2 * qx
-                    ty2 += f2 * qy
-                    tz2 += f2 * qz
-                    fx3 += f3 * ex
-                    fy3 += f3 * ey
-                    fz3 += f3 * ez
-                    tx3 += f3 * qx
-                    ty3 += f3 * qy
-                    tz3 += f3 * qz
-                if status != RUNNING:
-                    break
-                dt3 = dt * dt * dt / 6.0
-                dt4 = dt3 * dt / 4.0
-                dt5 = dt4 * dt / 5.0
-                Q[16] = half_dt2 * (gx + fx0 * inv_m)
-                Q[17] = half_dt2 * (fy0 * inv_m)
-                Q[18] = half_dt2 * (gz + fz0 * inv_m)
-                Q[19] = half_dt2 * tx0 * inv_j
-                Q[20] = half_dt2 * ty0 * inv_j
-                Q[21] = half_dt2 * tz0 * inv_j
-                Q[24] = dt3 * fx1 * inv_m
-                Q[25] = dt3 * fy1 * inv_m
-                Q[26] = dt3 * fz1 * inv_m
-                Q[27] = dt3 * tx1 * inv_j
-                Q[28] = dt3 * ty1 * inv_j
-                Q[29] = dt3 * tz1 * inv_j
-                Q[32] = dt4 * fx2 * inv_m
-                Q[33] = dt4 * fy2 * inv_m
-                Q[34] = dt4 * fz2 * inv_m
-                Q[35] = dt4 * tx2 * inv_j
-                Q[36] = dt4 * ty2 * inv_j
-                Q[37] = dt4 * tz2 * inv_j
-                Q[40] = dt5 * fx3 * inv_m
-                Q[41] = dt5 * fy3 * inv_m
-                Q[42] = dt5 * fz3 * inv_m
-                Q[43] = dt5 * tx3 * inv_j
-                Q[44] = dt5 * ty3 * inv_j
-                Q[45] = dt5 * tz3 * inv_j
-            elif flight > runaway:
-                max_flight = flight
-                status = RUNAWAY
-                break
-            if apex > zmax:
-                status = RUNAWAY
-                break
-            if stop_line or Q[0] >= xstop:
-                status = DONE_DISTANCE
-                break
-            if t >= tmax:
-                status = DONE_TIME
+            return RUNAWAY, last_fast, max_flight, max_apex
+    if x >= xstop:
+        return DONE_DISTANCE, last_fast, max_flight, max_apex
+    if t >= tmax:
+        return DONE_TIME, last_fast, max_flight, max_apex
+    return RUNNING, last_fast, max_flight, max_apex
+
+
+# ============================================================================ exact flights
+@njit(cache=True)
+def _first_contact3(x, y, z, vx, vy, vz, gx, gz, reach, tseg, hw, box, fl_f, ncand, hit_i,
+                    hit_t):
+    """The earliest contact of a flight segment among the `ncand` candidates (centres fl_f)
+    within hw of the segment's box (xmin, xmax, ymin, ymax): (its time, inf if none within
+    tseg; its candidate, -1 if none; the number of candidates hit, in hit_i, hit_t)."""
+    xmin, xmax, ymin, ymax = box
+    thit = np.inf
+    khit = -1
+    n_hits = 0
+    for i in range(ncand):
+        cx = fl_f[i, 0]
+        cy = fl_f[i, 1]
+        if cx < xmin - hw or cx > xmax + hw or cy < ymin - hw or cy > ymax + hw:
+            continue
+        horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
+        th = contact_time3(x - cx, y - cy, z, vx, vy, vz, gx, gz, reach, horizon)
+        if th < np.inf:
+            hit_i[n_hits] = i
+            hit_t[n_hits] = th
+            n_hits += 1
+        if th < thit:
+            thit = th
+            khit = i
+    return thit, khit, n_hits
+
+
+@njit(cache=True, inline="always")
+def _onset_terms3(nx, ny, nz, vn, vx, vy, vz, wx, wy, wz, R, kn, gn, gs, mu, g_n, inv_m):
+    """One contact's part in Gear's restart at a flight's end (as the 2D `_flight_onset`):
+    (the dissipation powers at impact, the force and torque now, the normal force's
+    derivatives f1..f3, and the force and torque per unit of them), with the capped friction
+    -mu f along the slip (or, viscous at onset, only its value)."""
+    vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+    slx = vtx - R * (wy * nz - wz * ny)
+    sly = vty - R * (wz * nx - wx * nz)
+    slz = vtz - R * (wx * ny - wy * nx)
+    vs = math.sqrt(slx * slx + sly * sly + slz * slz)
+    f0, f1, f2, f3 = onset_series(vn, g_n, kn, gn, inv_m)
+    cap = mu * abs(f0)
+    ux = uy = uz = 0.0
+    if gs * vs < cap:  # viscous at onset: only its value enters
+        ftx, fty, ftz = -gs * slx, -gs * sly, -gs * slz
+        mus = 0.0
+    else:
+        if vs > 0.0:
+            ux, uy, uz = slx / vs, sly / vs, slz / vs
+        ftx, fty, ftz = -cap * ux, -cap * uy, -cap * uz
+        mus = mu
+    # now: the force and the torque (-R n) x F_t; the derivatives: per unit f, the force
+    # along n - mus u and the torque mus R (n x u) f
+    now = (f0 * nx + ftx, f0 * ny + fty, f0 * nz + ftz, -R * (ny * ftz - nz * fty),
+           -R * (nz * ftx - nx * ftz), -R * (nx * fty - ny * ftx))
+    per = (nx - mus * ux, ny - mus * uy, nz - mus * uz, mus * R * (ny * uz - nz * uy),
+           mus * R * (nz * ux - nx * uz), mus * R * (nx * uy - ny * ux))
+    return (gn * vn * vn, -(ftx * slx + fty * sly + ftz * slz), now, f1, f2, f3, per,
+            math.sqrt(vtx * vtx + vty * vty + vtz * vtz))
+
+
+@njit(cache=True, inline="always")
+def _axpy6(a, f, e):
+    """a + f e for 6-tuples a, e (the same operations as a[i] += f * e[i])."""
+    return (a[0] + f * e[0], a[1] + f * e[1], a[2] + f * e[2], a[3] + f * e[3],
+            a[4] + f * e[4], a[5] + f * e[5])
+
+
+@njit(cache=True)
+def _open_in_list(nb_i, nb_f, n_nb, fl_i, i, cx, cy, row):
+    """Mark flight candidate i open (impact row `row`) in the neighbour list, appending it if
+    the list does not hold it; returns the list's length, -1 if it is full."""
+    for j in range(n_nb):
+        if nb_i[j, 0] == fl_i[i, 0] and nb_i[j, 1] == fl_i[i, 1] and nb_i[j, 2] == fl_i[i, 2]:
+            nb_i[j, 3] = row
+            return n_nb
+    if n_nb >= nb_i.shape[0]:
+        return -1
+    for c in range(3):
+        nb_i[n_nb, c] = fl_i[i, c]
+    nb_i[n_nb, 3] = row
+    nb_f[n_nb, 0] = cx
+    nb_f[n_nb, 1] = cy
+    return n_nb + 1
+
+
+@njit(cache=True)
+def _flight_onset3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, fl_i, fl_f, hit_i,
+                   hit_t, n_hits, thit, v, tmp_i, tmp_f):
+    """Start the contacts a flight ends on (as the 2D `_flight_onset`): rebuild the neighbour
+    list, record the impacts at their exact time (contacts starting at the same instant are
+    registered with it), and restart Gear with the derivatives of the contacts' own solution
+    at xi = 0+, superposed.  v = (v_x, v_y, v_z, omega_x, omega_y, omega_z) at the impact.
+    Returns a status (NEIGHBOURS_FULL if the list overflows)."""
+    R, reach, _, inv_m, inv_j, kn, gn, gs, mu, gx, gz, dt, _, _, z_lo, _, _ = _params3(prm)
+    vx, vy, vz, wx, wy, wz = v
+    t = st[S_T]
+    wide = Q[2] < z_lo
+    n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, 0, tmp_i, tmp_f)
+    ist[I_NNB] = n_nb
+    ist[I_NB_BUILDS] += 1
+    if n_nb < 0:
+        return NEIGHBOURS_FULL
+    ist[I_NB_WIDE] = 1 if wide else 0
+    st[S_NB_X] = Q[0]
+    st[S_NB_Y] = Q[1]
+    same = 1e-12 * thit + 1e-15
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    A0 = A1 = A2 = A3 = zero
+    pn_prev = pt_prev = 0.0
+    for h in range(n_hits):
+        if hit_t[h] > thit + same:
+            continue
+        i = hit_i[h]
+        cx = fl_f[i, 0]
+        cy = fl_f[i, 1]
+        ddx = Q[0] - cx
+        ddy = Q[1] - cy
+        d = math.sqrt(ddx * ddx + ddy * ddy + Q[2] * Q[2])
+        nx, ny, nz = ddx / d, ddy / d, Q[2] / d
+        vn = vx * nx + vy * ny + vz * nz
+        pn, pt, now, f1, f2, f3, per, vt = _onset_terms3(nx, ny, nz, vn, vx, vy, vz, wx, wy,
+                                                         wz, R, kn, gn, gs, mu,
+                                                         gx * nx + gz * nz, inv_m)
+        row = ist[I_NIMP]
+        ist[I_NIMP] = row + 1
+        if prm[P_RECORD] != 0.0:
+            write_row(imp, row, (t, float(fl_i[i, 0]), cx, cy,
+                                 math.atan2(math.sqrt(nx * nx + ny * ny), nz),
+                                 math.atan2(ny, nx), vn, vt, wx, wy, wz, t - st[S_LAST_END],
+                                 st[S_APEX] - reach, np.nan))
+        n_nb = _open_in_list(nb_i, nb_f, n_nb, fl_i, i, cx, cy, row)
+        ist[I_NNB] = n_nb
+        if n_nb < 0:
+            return NEIGHBOURS_FULL
+        ist[I_NACTIVE] += 1
+        pn_prev += pn
+        pt_prev += pt
+        A0 = (A0[0] + now[0], A0[1] + now[1], A0[2] + now[2], A0[3] + now[3], A0[4] + now[4],
+              A0[5] + now[5])
+        A1 = _axpy6(A1, f1, per)
+        A2 = _axpy6(A2, f2, per)
+        A3 = _axpy6(A3, f3, per)
+    st[S_PN_PREV] = pn_prev
+    st[S_PT_PREV] = pt_prev
+    for lane in range(6):
+        if lane < 3:
+            q = restart_force(gx if lane == 0 else (gz if lane == 2 else 0.0), A0[lane],
+                              A1[lane], A2[lane], A3[lane], inv_m, dt)
+        else:
+            q = restart_torque(A0[lane], A1[lane], A2[lane], A3[lane], inv_j, dt)
+        for k in range(4):
+            Q[8 * (k + 2) + lane] = q[k]
+    return RUNNING
+
+
+@njit(cache=True)
+def _flight3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, win, fl_i, fl_f, hit_i,
+             hit_t, tmp_i, tmp_f):
+    """One exact free flight (parabola, constant omega) from the state in st and Q to the
+    next event: the first contact (`_flight_onset3`), the end of the segment (`flight_span`:
+    max_time, a sideways travel of P_SEG, or just past the height z_floor, below which a
+    ball touching nothing cannot be), or x_stop.  Windows that close on the way are closed
+    exactly along the parabola (`fly`).  Returns a status; GROW_WINDOWS and NEIGHBOURS_FULL
+    leave the motion unchanged."""
+    R, reach, _, _, _, _, _, _, _, gx, gz, dt, half_dt2, inv_dt, _, _, _ = _params3(prm)
+    rest_v2, _, runaway, zmax, tmax, xstop, wtime = _stops3(prm)
+    hw = prm[P_HW]
+    seg = prm[P_SEG]
+    t = st[S_T]
+    vx, vy, vz = Q[8] * inv_dt, Q[9] * inv_dt, Q[10] * inv_dt
+    wx, wy, wz = Q[11] * inv_dt, Q[12] * inv_dt, Q[13] * inv_dt
+    v2_start = vx * vx + vy * vy + vz * vz
+    tseg, xmin, xmax = flight_span(Q[0], Q[2], math.sqrt(vx * vx + vy * vy), vx, vz, gx, gz,
+                                   tmax - t, seg, prm[P_Z_FLOOR])
+    ye = Q[1] + vy * tseg
+    # every contact of the segment is within hw of its path, which stays within seg
+    ncand = gather(Q[0], Q[1], hw + seg, prm, sx, sy, cell_start, fl_i, fl_f)
+    if ncand < 0:
+        return NEIGHBOURS_FULL
+    thit, khit, n_hits = _first_contact3(Q[0], Q[1], Q[2], vx, vy, vz, gx, gz, reach, tseg, hw,
+                                         (xmin, xmax, min(Q[1], ye), max(Q[1], ye)), fl_f,
+                                         ncand, hit_i, hit_t)
+    tau = thit if khit >= 0 else tseg
+    stop_line = False
+    if Q[0] < xstop <= xmax:
+        ts = first_reach(Q[0] - xstop, vx, gx)
+        if ts <= tau:
+            tau = ts
+            khit = -1
+            stop_line = True
+    # the highest point of the segment (for the hop and the runaway criterion)
+    apex = st[S_APEX]
+    if vz > 0.0 and gz < 0.0:
+        tap = -vz / gz
+        if tap > tau:
+            tap = tau
+        zap = Q[2] + (vz + 0.5 * gz * tap) * tap
+        if zap > apex:
+            apex = zap
+    st[S_APEX] = apex
+    if ist[I_NWIN] + int((st[S_WTIME] + tau) / wtime) + 1 > win.shape[0]:
+        return GROW_WINDOWS
+    rate = np.array((vx, vy, vz, wx, wy, wz))
+    n_win, w_time, w_contact, t = fly(Q[0:6], rate, np.array((gx, 0.0, gz, 0.0, 0.0, 0.0)), 3,
+                                      Q[Q_WSUM:Q_WSUM + 6], win, ist[I_NWIN], st[S_WTIME],
+                                      st[S_WCONTACT], t, tau, wtime, dt)
+    if n_win < 0:
+        return NON_FINITE
+    vx, vz = rate[0], rate[2]
+    ist[I_NWIN] = n_win
+    st[S_WTIME] = w_time
+    st[S_WCONTACT] = w_contact
+    st[S_T] = t
+    ist[I_NFLIGHT] += 1
+    st[S_PN_PREV] = 0.0
+    st[S_PT_PREV] = 0.0
+    Q[8], Q[9], Q[10] = vx * dt, vy * dt, vz * dt
+    Q[16], Q[17], Q[18] = half_dt2 * gx, 0.0, half_dt2 * gz
+    Q[19] = Q[20] = Q[21] = 0.0
+    for k in range(3, 6):
+        for lane in range(6):
+            Q[8 * k + lane] = 0.0
+    w2r = (wx * wx + wy * wy + wz * wz) * R * R
+    if max(v2_start, vx * vx + vy * vy + vz * vz) > rest_v2 or w2r > rest_v2:
+        st[S_LAST_FAST] = t
+    if apex > st[S_MAX_APEX]:
+        st[S_MAX_APEX] = apex
+    fl_x = Q[0] - st[S_LIFT_X]
+    fl_y = Q[1] - st[S_LIFT_Y]
+    flight = math.sqrt(fl_x * fl_x + fl_y * fl_y)
+    if khit >= 0:
+        if flight > st[S_MAX_FLIGHT]:
+            st[S_MAX_FLIGHT] = flight
+        status = _flight_onset3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, fl_i, fl_f,
+                                hit_i, hit_t, n_hits, thit, (vx, vy, vz, wx, wy, wz), tmp_i,
+                                tmp_f)
+        if status != RUNNING:
+            return status
+    elif flight > runaway:
+        st[S_MAX_FLIGHT] = flight
+        return RUNAWAY
+    if apex > zmax:
+        return RUNAWAY
+    if stop_line or Q[0] >= xstop:
+        return DONE_DISTANCE
+    if t >= tmax:
+        return DONE_TIME
+    return RUNNING
+
+
+@njit(cache=True)
+def _separate3(st, Q, prm, nb_f, imp, ended, ended_row, n_ended):
+    """The last contact ended inside this step: stop the step at the exact separation on its
+    Gear polynomial and set the state there, ready to fly (as the 2D `_separate`).
+
+    Q holds the step's predicted polynomials (the step's own at u - 1).  The contacts that
+    ended get their durations at their exact instants.  Returns NO_CUT, leaving the step to
+    stand, for a grazing touch (the contacts that ended never overlapped in the step: a
+    flight can find one at its own start, and cutting would find it again forever)."""
+    R, reach, _, _, _, _, gn, gs, mu, _, _, dt, _, inv_dt, _, _, _ = _params3(prm)
+    t = st[S_T]
+    X = (Q[0], Q[8], Q[16], Q[24], Q[32], Q[40])
+    Y = (Q[1], Q[9], Q[17], Q[25], Q[33], Q[41])
+    Z = (Q[2], Q[10], Q[18], Q[26], Q[34], Q[42])
+    u_sep = 0.0
+    last_i = -1
+    for e in range(n_ended):
+        i = ended[e]
+        u = separation((X, Y, Z), (nb_f[i, 0], nb_f[i, 1], 0.0), reach, -1.0)
+        if prm[P_RECORD] != 0.0:
+            row = ended_row[e]
+            imp[row, C_DURATION] = t - dt + u * dt - imp[row, C_T]
+        if u >= u_sep:
+            u_sep = u
+            last_i = i
+    if u_sep <= 0.0:
+        return NO_CUT
+    # the step's start and the separation, on the predicted polynomials (at u - 1)
+    um = u_sep - 1.0
+    xa, xd = taylor(X, um)
+    ya, yd = taylor(Y, um)
+    za, zd = taylor(Z, um)
+    pa, pad = taylor((Q[3], Q[11], Q[19], Q[27], Q[35], Q[43]), um)
+    pb, pbd = taylor((Q[4], Q[12], Q[20], Q[28], Q[36], Q[44]), um)
+    pc, pcd = taylor((Q[5], Q[13], Q[21], Q[29], Q[37], Q[45]), um)
+    vx, vy, vz = xd * inv_dt, yd * inv_dt, zd * inv_dt
+    wx, wy, wz = pad * inv_dt, pbd * inv_dt, pcd * inv_dt
+    # the dissipation powers at separation (xi = 0: F_n = -gamma_n v_n, capped friction)
+    psn = 0.0
+    pst = 0.0
+    if last_i >= 0:
+        ddx = xa - nb_f[last_i, 0]
+        ddy = ya - nb_f[last_i, 1]
+        d = math.sqrt(ddx * ddx + ddy * ddy + za * za)
+        nx, ny, nz = ddx / d, ddy / d, za / d
+        vn = vx * nx + vy * ny + vz * nz
+        slx = vx - vn * nx - R * (wy * nz - wz * ny)
+        sly = vy - vn * ny - R * (wz * nx - wx * nz)
+        slz = vz - vn * nz - R * (wx * ny - wy * nx)
+        vs = math.sqrt(slx * slx + sly * sly + slz * slz)
+        psn = gn * vn * vn
+        pst = min(gs * vs, mu * gn * abs(vn)) * vs
+    h = u_sep * dt
+    st[S_DISS_N] += 0.5 * (st[S_PN_PREV] + psn) * h
+    st[S_DISS_T] += 0.5 * (st[S_PT_PREV] + pst) * h
+    st[S_PN_PREV] = 0.0
+    st[S_PT_PREV] = 0.0
+    Q[Q_WSUM] += xa - taylor(X, -1.0)[0]
+    Q[Q_WSUM + 1] += ya - taylor(Y, -1.0)[0]
+    Q[Q_WSUM + 2] += za - taylor(Z, -1.0)[0]
+    Q[Q_WSUM + 3] += wx * h
+    Q[Q_WSUM + 4] += wy * h
+    Q[Q_WSUM + 5] += wz * h
+    st[S_WTIME] += h
+    st[S_WCONTACT] += h
+    st[S_CONTACT_TIME] += h
+    Q[0], Q[1], Q[2] = xa, ya, za
+    Q[3], Q[4], Q[5] = pa, pb, pc
+    Q[8], Q[9], Q[10] = vx * dt, vy * dt, vz * dt
+    Q[11], Q[12], Q[13] = wx * dt, wy * dt, wz * dt
+    t = t - dt + h
+    st[S_T] = t
+    st[S_LAST_END] = t
+    st[S_LIFT_X] = xa
+    st[S_LIFT_Y] = ya
+    st[S_APEX] = za
+    return RUNNING
+
+
+# ============================================================================ the stepping loop
+@njit(cache=True, inline="always")
+def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hybrid):
+    """The stepping loop; `hybrid` is a compile-time constant in `_run_gear`, `_run_hybrid`,
+    which inline it, so that each compiles without the other's branches (as 2D's `_md_loop`).
+    The pieces called on every step take scalars and tuples; the rare ones (a flight, a
+    separation, an impact's row) take arrays, and work on the state written back to st.  The
+    Gear state is the local array Q (see `_gear_load`), stepped in vector instructions.
+    """
+    (R, reach, reach2, inv_m, inv_j, kn, gn, gs, mu, gx, gz, dt, half_dt2, inv_dt, z_lo, skin2,
+     z_guard) = _params3(prm)
+    stops = _stops3(prm)
+    wtime = stops[6]
+    rec_imp = prm[P_RECORD] != 0.0  # if not, the table is never written (bounded memory)
+    cap_imp = imp.shape[0] if rec_imp else np.iinfo(np.int64).max // 2
+    cap_win, cap_nb = win.shape[0], nb_i.shape[0]
+    Q = _gear_load(st)
+    (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y, last_fast, contact_time,
+     max_flight, apex, max_apex, pn_prev, pt_prev, nbx, nby), \
+        (step, n_active, n_imp, n_win, n_flight, n_nb, nb_wide, nb_builds) = _load3(st, ist)
+    # the ball touches nothing while within sqrt(free_r2) of (free_x, free_y, free_z) (-1: scan)
+    free_r2 = -1.0
+    free_x = free_y = free_z = 0.0
+    tmp_i, tmp_f, fl_i, fl_f, hit_i, hit_t, ended, ended_row = _scratch3(nb_i, nb_f)
+    status = RUNNING
+    for _ in range(max_steps):
+        status = _room3(n_imp, n_win, cap_nb, cap_imp, cap_win)
+        if status != RUNNING:
+            break
+        if hybrid and n_active == 0:  # an exact free flight to the next event, on the arrays
+            _store3(st, ist, (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y,
+                              last_fast, contact_time, max_flight, apex, max_apex, pn_prev,
+                              pt_prev, nbx, nby),
+                    (step, n_active, n_imp, n_win, n_flight, n_nb, nb_wide, nb_builds))
+            status = _flight3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, win, fl_i,
+                              fl_f, hit_i, hit_t, tmp_i, tmp_f)
+            (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y, last_fast,
+             contact_time, max_flight, apex, max_apex, pn_prev, pt_prev, nbx, nby), \
+                (step, n_active, n_imp, n_win, n_flight, n_nb, nb_wide, nb_builds) = \
+                _load3(st, ist)
+            free_r2 = -1.0
+            if status != RUNNING:
                 break
             continue
-
-        # ---- predict
-        # all six degrees of freedom at once, in vector instructions (`gear_predict6`)
+        # ---- predict: all six degrees of freedom at once, in vector instructions
         gear_predict6(Q)
         t += dt
         step += 1
-        vx = Q[8] * inv_dt
-        vy = Q[9] * inv_dt
-        vz = Q[10] * inv_dt
-        wx = Q[11] * inv_dt
-        wy = Q[12] * inv_dt
-        wz = Q[13] * inv_dt
-
+        vx, vy, vz = Q[8] * inv_dt, Q[9] * inv_dt, Q[10] * inv_dt
+        wx, wy, wz = Q[11] * inv_dt, Q[12] * inv_dt, Q[13] * inv_dt
         if Q[2] < z_guard:
             status = THROUGH_PLANE
             break
         # ---- the neighbour list: rebuilt after a sideways move of more than the skin
         wide = Q[2] < z_lo
-        dxb = Q[0] - nbx
-        dyb = Q[1] - nby
+        dxb, dyb = Q[0] - nbx, Q[1] - nby
         if dxb * dxb + dyb * dyb > skin2 or nb_wide < 0 or (wide and nb_wide == 0):
             n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb,
                             tmp_i, tmp_f)
-            nb_builds += 1
-            free_r2 = -1.0
+            nb_builds, free_r2, nb_wide, nbx, nby = nb_builds + 1, -1.0, int(wide), Q[0], Q[1]
             if n_nb < 0:
                 status = NEIGHBOURS_FULL
                 break
-            nb_wide = 1 if wide else 0
-            nbx = Q[0]
-            nby = Q[1]
-
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tqx = 0.0
-        tqy = 0.0
-        tqz = 0.0
-        pn = 0.0
-        pt = 0.0
+        # ---- forces of the spheres of the list (none while the ball stays in its free ball:
+        # module docstring, "Contact search")
+        fx = fy = fz = tqx = tqy = tqz = pn = pt = 0.0
         n_ended = 0
         was_airborne = n_active == 0
-        # A ball touching nothing that has moved less than 9/10 of the gap it had at the last
-        # scan to the nearest sphere of the list cannot touch any (what is left of the gap
-        # is at least 1e-10 (R + r), far above the round-off of the distances): the scan is
-        # skipped and finds nothing, as it would have.  A rebuilt list invalidates the gap.
         n_scan = n_nb
         if was_airborne:
-            dmx = Q[0] - free_x
-            dmy = Q[1] - free_y
-            dmz = Q[2] - free_z
+            dmx, dmy, dmz = Q[0] - free_x, Q[1] - free_y, Q[2] - free_z
             if dmx * dmx + dmy * dmy + dmz * dmz < free_r2:
                 n_scan = 0
-        x0 = Q[0]
-        y0 = Q[1]
-        z2 = Q[2] * Q[2]
-        d2min = np.inf
+        x0, y0, z2, d2min = Q[0], Q[1], Q[2] * Q[2], np.inf
         for i in range(n_scan):
             ddx = x0 - nb_f[i, 0]
             ddy = y0 - nb_f[i, 1]
             d2 = ddx * ddx + ddy * ddy + z2
             d2min = min(d2min, d2)
             if d2 < reach2:
-                d = math.sqrt(d2)
-                inv_d = 1.0 / d
-                nx = ddx * inv_d
-                ny = ddy * inv_d
-                nz = Q[2] * inv_d
-                xi = reach - d
-                vn = vx * nx + vy * ny + vz * nz  # = -d(xi)/dt
-                vtx = vx - vn * nx
-                vty = vy - vn * ny
-                vtz = vz - vn * nz
-                # slip of the surfaces at the contact point: v_t + omega x (-R n)
-                slx = vtx - R * (wy * nz - wz * ny)
-                sly = vty - R * (wz * nx - wx * nz)
-                slz = vtz - R * (wx * ny - wy * nx)
-                vs2 = slx * slx + sly * sly + slz * slz
-                fn = kn * xi - gn * vn  # along n; not clipped (paper eq. 4)
-                ft_max = mu * abs(fn)
-                # F_t = -min(gamma_s |v_s|, mu |F_n|) v_s / |v_s| (paper eq. 5, along the slip);
-                # the viscous branch needs no |v_s|
-                if gs * gs * vs2 <= ft_max * ft_max:
-                    cf = -gs
-                    pt += gs * vs2
-                else:
-                    vs = math.sqrt(vs2)
-                    cf = -ft_max / vs
-                    pt += ft_max * vs
-                ftx = cf * slx
-                fty = cf * sly
-                ftz = cf * slz
-                fx += fn * nx + ftx
-                fy += fn * ny + fty
-                fz += fn * nz + ftz
-                tqx += -R * (ny * ftz - nz * fty)
-                tqy += -R * (nz * ftx - nx * ftz)
-                tqz += -R * (nx * fty - ny * ftx)
-                pn += gn * vn * vn
-                if nb_i[i, 3] < 0:
-                    # the contact began since the last step: interpolate the zero crossing
-                    t_on = t - xi / (-vn) if vn < 0.0 else t
-                    if t_on < t - dt:
-                        t_on = t - dt
-                    row = n_imp
-                    n_imp += 1
+                (fxk, fyk, fzk, txk, tyk, tzk, pnk, ptk, nx, ny, nz, vn, vtx, vty, vtz,
+                 xi) = pair_force_3d(ddx, ddy, Q[2], d2, vx, vy, vz, wx, wy, wz, R, reach, kn,
+                                     gn, gs, mu)
+                fx, fy, fz = fx + fxk, fy + fyk, fz + fzk
+                tqx, tqy, tqz = tqx + txk, tqy + tyk, tqz + tzk
+                pn, pt = pn + pnk, pt + ptk
+                if nb_i[i, 3] < 0:  # the contact began since the last step: an impact
+                    t_on = onset_time(t, dt, xi, vn)
                     if rec_imp:
-                        imp[row, C_T] = t_on
-                        imp[row, C_K] = nb_i[i, 0]
-                        imp[row, C_CX] = nb_f[i, 0]
-                        imp[row, C_CY] = nb_f[i, 1]
-                        imp[row, C_GAMMA] = math.atan2(math.sqrt(nx * nx + ny * ny), nz)
-                        imp[row, C_PSI] = math.atan2(ny, nx)
-                        imp[row, C_VN] = vn
-                        imp[row, C_VT] = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
-                        imp[row, C_WX] = wx
-                        imp[row, C_WY] = wy
-                        imp[row, C_WZ] = wz
-                        imp[row, C_FLIGHT] = t_on - last_end if was_airborne else 0.0
-                        imp[row, C_HOP] = apex - reach if was_airborne else 0.0
-                        imp[row, C_DURATION] = np.nan
+                        record_impact3(imp, n_imp, t_on, nb_i[i, 0], nb_f[i, 0], nb_f[i, 1], nx,
+                                       ny, nz, vn, vtx, vty, vtz, wx, wy, wz,
+                                       t_on - last_end if was_airborne else 0.0,
+                                       apex - reach if was_airborne else 0.0)
                     if was_airborne:
-                        fl_x = Q[0] - lift_x
-                        fl_y = Q[1] - lift_y
-                        flight = math.sqrt(fl_x * fl_x + fl_y * fl_y)
-                        if flight > max_flight:
-                            max_flight = flight
-                        if apex > max_apex:
-                            max_apex = apex
-                    nb_i[i, 3] = row
-                    n_active += 1
-            elif nb_i[i, 3] >= 0:
-                # the contact ended since the last step: interpolate the zero crossing
-                d = math.sqrt(d2)
-                vn = (vx * ddx + vy * ddy + vz * Q[2]) / d
-                t_off = t - (d - reach) / vn if vn > 0.0 else t
-                if t_off < t - dt:
-                    t_off = t - dt
-                row = nb_i[i, 3]
-                if rec_imp:
-                    imp[row, C_DURATION] = t_off - imp[row, C_T]
-                nb_i[i, 3] = -1
-                n_active -= 1
-                ended[n_ended] = i
-                ended_row[n_ended] = row
-                n_ended += 1
+                        max_flight, max_apex = _flight_ends3(Q[0] - lift_x, Q[1] - lift_y,
+                                                             max_flight, apex, max_apex)
+                    nb_i[i, 3] = n_imp
+                    n_imp, n_active = n_imp + 1, n_active + 1
+            elif nb_i[i, 3] >= 0:  # the contact ended since the last step
+                t_off = end_time(t, dt, d2, vx * ddx + vy * ddy + vz * Q[2], reach)
+                _contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t_off, rec_imp)
+                n_active, n_ended = n_active - 1, n_ended + 1
                 if n_active == 0:
-                    last_end = t_off
-                    lift_x = Q[0]
-                    lift_y = Q[1]
-                    apex = Q[2]
+                    last_end, lift_x, lift_y, apex = t_off, Q[0], Q[1], Q[2]
         if n_scan == n_nb and n_active == 0:
             # the scan found nothing: the gap to the nearest sphere of the list
             gap = math.sqrt(d2min) - reach
-            if gap > 1e-9 * reach:
-                free_r2 = 0.81 * gap * gap
-                free_x = Q[0]
-                free_y = Q[1]
-                free_z = Q[2]
-            else:
-                free_r2 = -1.0
-
-        if hybrid and n_active == 0:
-            # the last contact ended inside this step: stop the step at the exact separation
-            # on its Gear polynomial and fly from there (as in 2D)
-            u_sep = 0.0
-            last_i = -1
-            for e in range(n_ended):
-                i = ended[e]
-                u = _separation3((Q[0], Q[8], Q[16], Q[24], Q[32], Q[40]), (Q[1], Q[9], Q[17], Q[25], Q[33], Q[41]),
-                                 (Q[2], Q[10], Q[18], Q[26], Q[34], Q[42]), nb_f[i, 0], nb_f[i, 1], reach)
-                # durations of the contacts that ended in this step, at their exact instants
-                row_e = ended_row[e]
-                if rec_imp:
-                    imp[row_e, C_DURATION] = t - dt + u * dt - imp[row_e, C_T]
-                if u >= u_sep:
-                    u_sep = u
-                    last_i = i
-            # a grazing touch (the contacts that ended never overlapped in the step: a
-            # flight can find one at its own start) has no separation to cut at: the
-            # step, free of contact forces, stands, or the flight would find the same
-            # touch again forever (as in 2D, `_kernel._separate`)
-            if u_sep > 0.0:
-                # the step's start and the separation, on the predicted polynomials (at u - 1)
-                um = u_sep - 1.0
-                xs, _ = taylor((Q[0], Q[8], Q[16], Q[24], Q[32], Q[40]), -1.0)
-                ys, _ = taylor((Q[1], Q[9], Q[17], Q[25], Q[33], Q[41]), -1.0)
-                zs, _ = taylor((Q[2], Q[10], Q[18], Q[26], Q[34], Q[42]), -1.0)
-                xa, xd = taylor((Q[0], Q[8], Q[16], Q[24], Q[32], Q[40]), um)
-                ya, yd = taylor((Q[1], Q[9], Q[17], Q[25], Q[33], Q[41]), um)
-                za, zd = taylor((Q[2], Q[10], Q[18], Q[26], Q[34], Q[42]), um)
-                pa, pad = taylor((Q[3], Q[11], Q[19], Q[27], Q[35], Q[43]), um)
-                pb, pbd = taylor((Q[4], Q[12], Q[20], Q[28], Q[36], Q[44]), um)
-                pc, pcd = taylor((Q[5], Q[13], Q[21], Q[29], Q[37], Q[45]), um)
-                vx = xd * inv_dt
-                vy = yd * inv_dt
-                vz = zd * inv_dt
-                wx = pad * inv_dt
-                wy = pbd * inv_dt
-                wz = pcd * inv_dt
-                psn = 0.0
-                pst = 0.0
-                if last_i >= 0:
-                    ddx = xa - nb_f[last_i, 0]
-                    ddy = ya - nb_f[last_i, 1]
-                    d = math.sqrt(ddx * ddx + ddy * ddy + za * za)
-                    nx = ddx / d
-                    ny = ddy / d
-                    nz = za / d
-                    vn = vx * nx + vy * ny + vz * nz
-                    slx = vx - vn * nx - R * (wy * nz - wz * ny)
-                    sly = vy - vn * ny - R * (wz * nx - wx * nz)
-                    slz = vz - vn * nz - R * (wx * ny - wy * nx)
-                    vs = math.sqrt(slx * slx + sly * sly + slz * slz)
-                    psn = gn * vn * vn
-                    pst = min(gs * vs, mu * gn * abs(vn)) * vs
-                h = u_sep * dt
-                diss_n += 0.5 * (pn_prev + psn) * h
-                diss_t += 0.5 * (pt_prev + pst) * h
-                pn_prev = 0.0
-                pt_prev = 0.0
-                Q[48] += xa - xs
-                Q[49] += ya - ys
-                Q[50] += za - zs
-                Q[51] += wx * h
-                Q[52] += wy * h
-                Q[53] += wz * h
-                w_time += h
-                w_contact += h
-                contact_time += h
-                Q[0], Q[1], Q[2] = xa, ya, za
-                Q[3], Q[4], Q[5] = pa, pb, pc
-                Q[8], Q[9], Q[10] = vx * dt, vy * dt, vz * dt
-                Q[11], Q[12], Q[13] = wx * dt, wy * dt, wz * dt
-                t = t - dt + h
-                last_end = t
-                lift_x = Q[0]
-                lift_y = Q[1]
-                apex = Q[2]
+            free_r2 = 0.81 * gap * gap if gap > 1e-9 * reach else -1.0
+            free_x, free_y, free_z = Q[0], Q[1], Q[2]
+        if hybrid and n_active == 0:  # the last contact ended in this step: cut it there
+            _store3(st, ist, (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y,
+                              last_fast, contact_time, max_flight, apex, max_apex, pn_prev,
+                              pt_prev, nbx, nby),
+                    (step, n_active, n_imp, n_win, n_flight, n_nb, nb_wide, nb_builds))
+            if _separate3(st, Q, prm, nb_f, imp, ended, ended_row, n_ended) == RUNNING:
+                (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y, last_fast,
+                 contact_time, max_flight, apex, max_apex, pn_prev, pt_prev, nbx, nby), _ = \
+                    _load3(st, ist)
                 continue
-
-        diss_n += 0.5 * (pn_prev + pn) * dt
-        diss_t += 0.5 * (pt_prev + pt) * dt
-        pn_prev = pn
-        pt_prev = pt
-
-        # ---- correct
-        # dt^2/2 times the accelerations, then the corrector on all six at once, which also
-        # adds the step's v dt and omega dt to the window sums (`gear_correct6`)
+        diss_n, diss_t, pn_prev, pt_prev = dissipate((diss_n, diss_t, pn_prev, pt_prev), pn, pt,
+                                                     dt)
+        # ---- correct: dt^2/2 times the accelerations, then the corrector on all six at once,
+        # which also adds the step's v dt and omega dt to the window sums
         gear_correct6(Q, half_dt2 * (fx * inv_m + gx), half_dt2 * (fy * inv_m),
                       half_dt2 * (fz * inv_m + gz), half_dt2 * (tqx * inv_j),
                       half_dt2 * (tqy * inv_j), half_dt2 * (tqz * inv_j), inv_dt, dt)
-        vx = Q[8] * inv_dt
-        vy = Q[9] * inv_dt
-        vz = Q[10] * inv_dt
-        wx = Q[11] * inv_dt
-        wy = Q[12] * inv_dt
-        wz = Q[13] * inv_dt
-
-        # ---- observe
-        # (the window sums were advanced by `gear_correct6`)
+        vx, vy, vz = Q[8] * inv_dt, Q[9] * inv_dt, Q[10] * inv_dt
+        wx, wy, wz = Q[11] * inv_dt, Q[12] * inv_dt, Q[13] * inv_dt
+        # ---- observe (the window sums were advanced by `gear_correct6`)
         w_time += dt
         if n_active > 0:
             w_contact += dt
@@ -1156,74 +1066,20 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         elif Q[2] > apex:
             apex = Q[2]
         if window_due(w_time, wtime, dt):
-            if not (math.isfinite(Q[0]) and math.isfinite(Q[1]) and math.isfinite(Q[2])
-                    and math.isfinite(vx) and math.isfinite(vy) and math.isfinite(vz)):
-                status = NON_FINITE
+            status = _close_window3(win, n_win, t, w_time, w_contact, Q, vx, vy, vz)
+            if status != RUNNING:
                 break
-            window_write(win, n_win, t, w_time, (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]),
-                         (Q[48], Q[49], Q[50], Q[51], Q[52], Q[53]), w_contact)
-            n_win += 1
-            Q[48] = Q[49] = Q[50] = Q[51] = Q[52] = Q[53] = 0.0
-            w_time = 0.0
-            w_contact = 0.0
-        if vx * vx + vy * vy + vz * vz > rest_v2 or (wx * wx + wy * wy + wz * wz) * R * R \
-                > rest_v2:
-            last_fast = t
-        if t - last_fast > rest_t:
-            status = AT_REST
+            n_win, w_time, w_contact = n_win + 1, 0.0, 0.0
+        status, last_fast, max_flight, max_apex = _stop3(t, Q[0], Q[1], Q[2], vx, vy, vz, wx, wy,
+                                                         wz, R, n_active, lift_x, lift_y,
+                                                         last_fast, max_flight, apex, max_apex,
+                                                         stops)
+        if status != RUNNING:
             break
-        if n_active == 0:
-            fl_x = Q[0] - lift_x
-            fl_y = Q[1] - lift_y
-            if fl_x * fl_x + fl_y * fl_y > runaway * runaway:
-                max_flight = math.sqrt(fl_x * fl_x + fl_y * fl_y)
-                status = RUNAWAY
-                break
-            if Q[2] > zmax:
-                if apex > max_apex:
-                    max_apex = apex
-                status = RUNAWAY
-                break
-        if Q[0] >= xstop:
-            status = DONE_DISTANCE
-            break
-        if t >= tmax:
-            status = DONE_TIME
-            break
-
-    st[0], st[1], st[2], st[3], st[4], st[5] = Q[0], Q[8], Q[16], Q[24], Q[32], Q[40]
-    st[6], st[7], st[8], st[9], st[10], st[11] = Q[1], Q[9], Q[17], Q[25], Q[33], Q[41]
-    st[12], st[13], st[14], st[15], st[16], st[17] = Q[2], Q[10], Q[18], Q[26], Q[34], Q[42]
-    st[18], st[19], st[20], st[21], st[22], st[23] = Q[3], Q[11], Q[19], Q[27], Q[35], Q[43]
-    st[24], st[25], st[26], st[27], st[28], st[29] = Q[4], Q[12], Q[20], Q[28], Q[36], Q[44]
-    st[30], st[31], st[32], st[33], st[34], st[35] = Q[5], Q[13], Q[21], Q[29], Q[37], Q[45]
-    st[S_T] = t
-    st[S_WSUM], st[S_WSUM + 1], st[S_WSUM + 2] = Q[48], Q[49], Q[50]
-    st[S_WSUM + 3], st[S_WSUM + 4], st[S_WSUM + 5] = Q[51], Q[52], Q[53]
-    st[S_WTIME] = w_time
-    st[S_WCONTACT] = w_contact
-    st[S_DISS_N] = diss_n
-    st[S_DISS_T] = diss_t
-    st[S_LAST_END] = last_end
-    st[S_LIFT_X] = lift_x
-    st[S_LIFT_Y] = lift_y
-    st[S_LAST_FAST] = last_fast
-    st[S_CONTACT_TIME] = contact_time
-    st[S_MAX_FLIGHT] = max_flight
-    st[S_APEX] = apex
-    st[S_MAX_APEX] = max_apex
-    st[S_PN_PREV] = pn_prev
-    st[S_PT_PREV] = pt_prev
-    st[S_NB_X] = nbx
-    st[S_NB_Y] = nby
-    ist[I_STEP] = step
-    ist[I_NACTIVE] = n_active
-    ist[I_NIMP] = n_imp
-    ist[I_NWIN] = n_win
-    ist[I_NFLIGHT] = n_flight
-    ist[I_NNB] = n_nb
-    ist[I_NB_WIDE] = nb_wide
-    ist[I_NB_BUILDS] = nb_builds
+    _gear_store(st, Q)
+    _store3(st, ist, (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y, last_fast,
+                      contact_time, max_flight, apex, max_apex, pn_prev, pt_prev, nbx, nby),
+            (step, n_active, n_imp, n_win, n_flight, n_nb, nb_wide, nb_builds))
     ist[I_STATUS] = status
     return status
 
