@@ -70,13 +70,13 @@ def have_lammps() -> bool:
 
 def load_kernel3d(rev: str):
     """The 3D kernel module of git revision `rev` (with its own 2D kernel), importable beside
-    the current one: `git show` of both files into a private package under
+    the current one: `git show` of its _kernel*.py files into a private package under
     ~/.cache/bumpyline/revisions (written once, so numba's cache stays valid)."""
     import importlib
     import subprocess
     from pathlib import Path
 
-    from revision import REPO, resolve
+    from revision import REPO, kernel_files, resolve
 
     sha = resolve(rev)
     name = f"bumpyline_rev3d_{sha[:12]}"
@@ -84,7 +84,7 @@ def load_kernel3d(rev: str):
     root = cache / "bumpyline" / "revisions"
     pkg = root / name
     pkg.mkdir(parents=True, exist_ok=True)
-    for fname in ("_kernel.py", "_kernel3d.py"):
+    for fname in kernel_files(sha):
         text = subprocess.run(["git", "-C", str(REPO), "show", f"{sha}:src/bumpyline/{fname}"],
                               check=True, capture_output=True, text=True).stdout
         path = pkg / fname

@@ -33,6 +33,14 @@ def resolve(rev: str) -> str:
     return out.stdout.strip()
 
 
+def kernel_files(sha: str) -> tuple[str, ...]:
+    """The compiled kernel's modules (src/bumpyline/_kernel*.py) at commit `sha`."""
+    out = subprocess.run(["git", "-C", str(REPO), "ls-tree", "--name-only", sha,
+                          "src/bumpyline/"], check=True, capture_output=True, text=True).stdout
+    return tuple(sorted(Path(f).name for f in out.split()
+                        if Path(f).name.startswith("_kernel") and f.endswith(".py")))
+
+
 def load_engine(rev: str):
     """Import the engine module of git revision `rev` (a private copy of its package)."""
     sha = resolve(rev)
@@ -43,7 +51,7 @@ def load_engine(rev: str):
     root = cache / "bumpyline" / "revisions"
     pkg = root / name
     pkg.mkdir(parents=True, exist_ok=True)
-    for fname in FILES:
+    for fname in sorted(set(FILES) | set(kernel_files(sha))):
         text = subprocess.run(["git", "-C", str(REPO), "show", f"{sha}:src/bumpyline/{fname}"],
                               check=True, capture_output=True, text=True).stdout
         path = pkg / fname

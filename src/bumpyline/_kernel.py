@@ -1,12 +1,14 @@
-"""The compiled stepping kernel: every numba function of bumpyline lives here.
+"""The line's compiled stepping kernel (2D): the loops that compose the shared physics.
 
 Contract: `advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)` advances the
 state held in the arrays `st` (floats) and `ist` (ints) in place by at most `max_steps`
 timesteps of the model of Dippel, Batrouni & Wolf (PRE 1996, sec. II), recording impacts into
 `imp` and windowed averages into `win`, and returns a status code; `advance_section` also
 records the section (the crossings above the line-ball tops) into `sec`.  It takes arrays
-and scalars only, draws no random numbers and imports nothing from the rest of the package;
-the index constants below are its whole interface.  Python code (`bumpyline.engine`) packs a
+and scalars only, draws no random numbers and imports only the other kernel modules
+(`bumpyline._kernel_physics`: the contact law, the contact events, the records and the
+flights, written once for the line and the plane; `bumpyline._kernel_entry`: the entry point
+that compiles only the loop a run needs); the index constants below are its whole interface.  Python code (`bumpyline.engine`) packs a
 Scenario into these arrays, calls `advance` in chunks (for the progress bar and to grow full
 buffers), and unpacks.
 
@@ -60,16 +62,20 @@ second-order one (position, velocity, acceleration); the hybrid's step cut at a 
 uses its starting polynomial.  `advance_section` runs loops compiled with the recording,
 `advance` loops without it, so that it costs nothing when off.
 
-The pieces.  On every step (`inline="always"`, scalars only: an array handed to an inlined
-function costs atomic reference counts on each call): `gear_predict` / `gear_correct` (one
-degree of freedom, a 6-tuple of scaled derivatives), `verlet_drift` / `verlet_kick`,
-`_pair_force` (one contact's force, eqs. 4-5), `_onset_time` / `_end_time`, `_dissipate`,
-`window_due`, `_window_add`, `_room`, `_stop_check`.  Once per impact or window (plain `@njit`,
-or inlined in a branch taken that rarely): `record_impact`, `window_write`, `_flight` and its
-parts (`flight_span`, `_first_contact`, `_first_reach`, `_fly`, `_flight_onset`), `_separate`,
-`_deepest_overlap`.  The root isolation of a flight's distance quartic, `first_entering_root`,
-takes the quartic's coefficients, so that a kernel of another geometry (3D) reuses it with its
-own `flight_quartic`; the public names (no underscore) are the pieces meant for such reuse.
+The pieces.  The physics comes from `bumpyline._kernel_physics` (its docstring lists them):
+on every step, inlined and on scalars only (an array handed to an inlined function costs
+atomic reference counts on each call), `gear_predict` / `gear_correct`, `verlet_drift` /
+`verlet_kick`, `pair_force_2d` (one contact's force, eqs. 4-5: `normal_force` and
+`friction_along`), `onset_time` / `end_time`, `dissipate`, `window_due`; once per impact or
+window, `write_row` (through `record_impact`), `window_write`, `fly` (a flight's windows),
+`first_reach`, `flight_span`, `flight_quartic` and `first_entering_root` (through
+`flight_contact_time`), `separation`, `onset_series` / `restart_force` / `restart_torque`.
+What is the line's own is here: where the line balls are (`line_x`, `klo`: the window of
+line balls within reach, whatever the line's length), the state's layout (`_load` /
+`_store`), `_window_add`, `_room`, `_stop_check`, `_deepest_overlap` (passing through the
+line), the flight's parts (`_flight`, `_first_contact`, `_flight_onset`), `_separate`, the
+section, and the loop `_md_loop`, compiled once per integrator and section switch
+(`_run_*`); `advance` and `advance_section` compile only the loop a run uses.
 """
 
 import math
@@ -77,14 +83,16 @@ import math
 import numpy as np
 from numba import njit
 
+from ._kernel_entry import Entry
 from ._kernel_physics import (
+    SHARED_SLOTS,
     dissipate,
     end_time,
     first_entering_root,
     first_reach,
-    fly,
     flight_quartic,
     flight_span,
+    fly,
     gear_correct,
     gear_predict,
     onset_series,
@@ -137,19 +145,18 @@ I_KSEC = 9  # the line balls around the ball: line_x[I_KSEC] <= x < line_x[I_KSE
 NIS = 10
 
 # ----------------------------------------------------------------------------- parameters
+# slots 0-12 are the layout both kernels share (`_kernel_physics.SHARED_SLOTS`), named in the
+# line's frame
 P_R = 0  # radius of the moving ball, m
 P_RL = 1  # radius of the line balls, m
-P_INV_M = 2  # 1/M, 1/kg
-P_INV_J = 3  # 1/J, 1/(kg m^2)
-P_KN = 4  # k_n, N/m
-P_GN = 5  # gamma_n, kg/s
-P_GS = 6  # gamma_s, kg/s
-P_MU = 7  # mu
+P_INV_M, P_INV_J, P_KN, P_GN, P_GS, P_MU = 2, 3, 4, 5, 6, 7  # 1/M, 1/J, k_n, gamma_n, gamma_s, mu
 P_GX = 8  # g sin(theta), m/s^2
 P_GY = 9  # -g cos(theta), m/s^2
 P_DT = 10  # timestep, s
 P_REST_V2 = 11  # rest_speed^2, m^2/s^2
 P_REST_T = 12  # rest_time, s
+assert (P_R, P_RL, P_INV_M, P_INV_J, P_KN, P_GN, P_GS, P_MU, P_GX, P_GY, P_DT, P_REST_V2,
+        P_REST_T) == SHARED_SLOTS
 P_RUNAWAY = 13  # longest flight allowed, m
 P_TMAX = 14  # max_time, s
 P_XSTOP = 15  # the run ends when x reaches this, m
@@ -801,12 +808,9 @@ def section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t0, tau, top):
 # ============================================================================ the stepping loop
 @njit(cache=True, inline="always")
 def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme, section):
-    """At most max_steps steps of `scheme`, recording the section if `section`; both are
-    compile-time constants in each `_run_*`, which inlines this loop, so that the compiler
-    removes the other branches: one source, and each variant runs its own loop.
-    Only scalars go into the pieces called on every step (an array handed to an inlined
-    function costs atomic reference counts).  A hybrid flight counts as one step.
-    """
+    """At most max_steps steps of `scheme`, recording the section if `section`: both are
+    compile-time constants of each `_run_*` (`_compiled_loop`), which inlines this loop, so
+    that each variant runs its own loop.  A hybrid flight counts as one step."""
     hybrid = scheme == SCHEME_HYBRID
     R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
     inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
@@ -891,19 +895,12 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
                     n_imp += 1
                     n_active += 1
             elif active_row[k] >= 0:  # the contact ended since the last step
-                row = active_row[k]
                 t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
-                if rec_imp:
-                    imp[row, C_DURATION] = t_off - imp[row, C_T]
-                active_row[k] = -1
+                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
+                                              t_off, rec_imp, hybrid)
+                if full:
+                    status = BUFFER_FULL
                 n_active -= 1
-                if hybrid:
-                    if n_ended < slots:
-                        ended[n_ended] = k
-                        ended_row[n_ended] = row
-                        n_ended += 1
-                    else:
-                        status = BUFFER_FULL
                 if n_active == 0:
                     last_end = t_off
                     liftoff_x = x0
@@ -962,6 +959,24 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
     return status
 
 
+@njit(cache=True)
+def _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off, rec_imp, hybrid):
+    """Line ball k's contact ended at t_off: its duration, closed in active_row, and (hybrid)
+    noted as the n_ended-th contact that ended in the step.  Returns (n_ended, full): full
+    when the event buffers have no room (BUFFER_FULL)."""
+    row = active_row[k]
+    if rec_imp:
+        imp[row, C_DURATION] = t_off - imp[row, C_T]
+    active_row[k] = -1
+    if not hybrid:
+        return n_ended, False
+    if n_ended >= ended.shape[0]:
+        return n_ended, True
+    ended[n_ended] = k
+    ended_row[n_ended] = row
+    return n_ended + 1, False
+
+
 @njit(cache=True, inline="always")
 def _room(n_imp, n_win, imp_room, cap_win, slots):
     """(GROW_IMPACTS or GROW_WINDOWS or RUNNING, rows needed) before a step or a flight:
@@ -992,93 +1007,64 @@ def _event_buffers(prm):
 
 
 @njit(cache=True)
-def _run_gear(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """SCHEME_GEAR: predict, forces at the predicted state, correct, observe; every step."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_GEAR,
-                    False)
-
-
-@njit(cache=True)
-def _run_verlet(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """SCHEME_VERLET: half kick and drift, forces, half kick, observe; every step."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_VERLET,
-                    False)
-
-
-@njit(cache=True)
-def _run_hybrid(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """SCHEME_HYBRID: exact flights between contacts (`_flight`), Gear steps inside them,
-    each contact's end found exactly on the step's polynomial (`_separate`)."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_HYBRID,
-                    False)
-
-
-@njit(cache=True)
-def _run_gear_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """`_run_gear`, recording the section."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_GEAR,
-                    True)
-
-
-@njit(cache=True)
-def _run_verlet_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """`_run_verlet`, recording the section."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_VERLET,
-                    True)
-
-
-@njit(cache=True)
-def _run_hybrid_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """`_run_hybrid`, recording the section."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_HYBRID,
-                    True)
-
-
-# ============================================================================ entry points
-@njit(cache=True)
 def _checked(st, ist, status):
-    """The status, NONFINITE if the state is not finite; stored in ist[I_STATUS]."""
+    """The status, NONFINITE if the state is not finite; stored in ist[I_STATUS].
+
+    The loops test no finiteness on every step (that cost ~8 % of a Gear step): a flight
+    refuses a non-finite state before it starts, a NaN time cannot loop for more than
+    `max_steps` steps, and each call ends here, whatever stop rule the state triggered or
+    failed to trigger."""
     if not _finite(st[S_T], st[S_X], st[S_Y], st[S_P], st[S_X + 1], st[S_Y + 1], st[S_P + 1]):
         status = NONFINITE
     ist[I_STATUS] = status
     return status
 
 
-@njit(cache=True)
-def advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """Advance the state by at most `max_steps` steps; return a status code (see module).
-
-    For the hybrid integrator a free flight counts as one step.  A state that is not finite
-    (NaN or inf in t, the positions or the velocities) ends the call with NONFINITE, whatever
-    stop rule it triggered or failed to trigger: the loops test no finiteness on every step
-    (that cost ~8 % of a Gear step), a flight refuses a non-finite one before it starts, and
-    a NaN time cannot loop for more than `max_steps` steps.  `sec` (the section table) is not
-    written: `advance_section` records the section.
-    """
-    scheme = int(prm[P_SCHEME])
-    if scheme == SCHEME_GEAR:
-        status = _run_gear(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    elif scheme == SCHEME_VERLET:
-        status = _run_verlet(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    else:
-        status = _run_hybrid(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    return _checked(st, ist, status)
+def _compiled_loop(scheme, section, name):
+    """`_md_loop` of `scheme` (recording the section if `section`), compiled as a function of
+    its own, `name`, with both as compile-time constants (the closure's), so that each
+    variant runs its own loop and is compiled (and cached) only when a run needs it; the
+    state's finiteness is checked at the end of each call (`_checked`)."""
+    def run(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
+        return _checked(st, ist, _md_loop(st, ist, prm, line_x, active_row, imp, win, sec,
+                                          max_steps, scheme, section))
+    run.__name__ = run.__qualname__ = name
+    return njit(cache=True)(run)
 
 
-@njit(cache=True)
-def advance_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """`advance`, recording the section into `sec` (prm[P_RECORD] must hold RECORD_SECTION).
+#: SCHEME_GEAR: predict, forces at the predicted state, correct, observe; every step.
+#: SCHEME_VERLET: half kick and drift, forces, half kick, observe; every step.
+#: SCHEME_HYBRID: exact flights between contacts (`_flight`), Gear steps inside them, each
+#: contact's end found exactly on the step's polynomial (`_separate`).
+_run_gear = _compiled_loop(SCHEME_GEAR, False, "_run_gear")
+_run_verlet = _compiled_loop(SCHEME_VERLET, False, "_run_verlet")
+_run_hybrid = _compiled_loop(SCHEME_HYBRID, False, "_run_hybrid")
+_run_gear_section = _compiled_loop(SCHEME_GEAR, True, "_run_gear_section")
+_run_verlet_section = _compiled_loop(SCHEME_VERLET, True, "_run_verlet_section")
+_run_hybrid_section = _compiled_loop(SCHEME_HYBRID, True, "_run_hybrid_section")
 
-    Its own compiled loops, so that `advance` carries no cost of the section recording.
-    """
-    scheme = int(prm[P_SCHEME])
-    if scheme == SCHEME_GEAR:
-        status = _run_gear_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    elif scheme == SCHEME_VERLET:
-        status = _run_verlet_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    else:
-        status = _run_hybrid_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    return _checked(st, ist, status)
+
+# ============================================================================ entry points
+def _scheme(prm):
+    return int(prm[P_SCHEME])
+
+
+#: advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps): advance the state by
+#: at most `max_steps` steps of the integrator prm[P_SCHEME] (a hybrid flight counts as one)
+#: and return a status code (see the module; NONFINITE for a state that is not finite,
+#: `_checked`).  `sec` (the section table) is not written: `advance_section` records the
+#: section.  Only the integrator's own loop is compiled (`_kernel_entry.Entry`).
+advance = Entry("the 2D kernel", {SCHEME_GEAR: (_run_gear, "gear"),
+                                  SCHEME_VERLET: (_run_verlet, "verlet"),
+                                  SCHEME_HYBRID: (_run_hybrid, "hybrid")}, _scheme)
+
+#: `advance`, recording the section into `sec` (prm[P_RECORD] must hold RECORD_SECTION): loops
+#: of their own, so that `advance` carries no cost of the section recording, compiled only
+#: when a run records the section.
+advance_section = Entry("the 2D kernel", {
+    SCHEME_GEAR: (_run_gear_section, "gear (section recording)"),
+    SCHEME_VERLET: (_run_verlet_section, "verlet (section recording)"),
+    SCHEME_HYBRID: (_run_hybrid_section, "hybrid (section recording)")}, _scheme)
 
 
 @njit(cache=True)

@@ -5,8 +5,14 @@ the state held in the arrays `st` (floats) and `ist` (ints) in place by at most 
 timesteps of the 3D model (docs/plane.md), recording impacts into `imp` (only if
 prm[P_RECORD] is 1: otherwise `imp` is never touched, and one row will do) and windowed
 averages into `win`, and returns a status code.  Like the 2D kernel (`bumpyline._kernel`)
-it takes arrays and scalars only, draws no random numbers, and imports only the 2D kernel's
-shared pieces; the index constants below are its whole interface.  `bumpyline.plane` builds the
+it takes arrays and scalars only, draws no random numbers, and imports only the kernel
+modules; the index constants below are its whole interface.  The physics (the contact law
+with vectors `pair_force_3d`, the contact events, the separation, the Gear restart at an
+impact, the records, a flight's windows and its quartic's root) is
+`bumpyline._kernel_physics`, the same pieces as the line's; what is the plane's own is
+here: the tile and its cells (`gather`), the neighbour list (`_rebuild`), the Gear step in
+vector instructions, and the loop `_loop`, composed of `_load3` / `_store3`, `_flight3`
+(with `_first_contact3`, `_flight_onset3`), `_separate3`, `_close_window3` and `_stop3`.  `bumpyline.plane` builds the
 plane's tile and packs a run into these arrays.
 
 Frame: x down the slope, y across it, z normal to the plane; gravity g (sin theta, 0,
@@ -42,12 +48,12 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
                 omega along y) the 2D kernel's run, step for step, up to round-off.  The
                 Gear state lives in one lane-major array (Q[8 k + lane]: q_k of x, y, z,
                 phi_x, phi_y, phi_z in lanes 0-5), so that the predictor and the corrector,
-                the 2D kernel's `gear_predict` and `gear_correct` operation for operation,
+                the physics' `gear_predict` and `gear_correct` operation for operation,
                 run on all six lanes at once in vector instructions (`gear_predict6`,
                 `gear_correct6`).
   SCHEME_HYBRID exact ballistic flights with constant omega; the contact time against every
                 plane sphere the parabola can reach (from the cells) is the first entering
-                root of the quartic |p(t) - c|^2 - (R + r)^2, found by the 2D kernel's
+                root of the quartic |p(t) - c|^2 - (R + r)^2, found by the shared
                 `first_entering_root` on the quartic's 3D coefficients; Gear
                 inside contacts, restarted at onset with the contact's own derivatives, and
                 the step in which the last contact ends cut at the exact separation, as in 2D.
@@ -61,31 +67,17 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from ._kernel_physics import (
-    GC0,
-    GC1,
-    GC3,
-    GC4,
-    GC5,
-    TINY,
-    dissipate,
-    end_time,
-    first_entering_root,
-    first_reach,
-    flight_quartic,
-    flight_span,
-    fly,
-    onset_series,
-    onset_time,
-    pair_force_3d,
-    restart_force,
-    restart_torque,
-    separation,
-    taylor,
-    window_due,
-    window_write,
-    write_row,
-)
+from ._kernel_entry import Entry
+
+# the shared pieces, by concern
+# isort: off
+from ._kernel_physics import GC0, GC1, GC3, GC4, GC5, TINY, taylor  # Gear (the vector step)
+from ._kernel_physics import pair_force_3d, onset_time, end_time, separation, dissipate
+from ._kernel_physics import onset_series, restart_force, restart_torque  # Gear at an impact
+from ._kernel_physics import write_row, window_due, window_write  # the records
+from ._kernel_physics import flight_span, flight_quartic, first_entering_root, first_reach, fly
+from ._kernel_physics import SHARED_SLOTS
+# isort: on
 
 # ----------------------------------------------------------------------------- float state
 S_X = 0  # 6 scaled derivatives q_k = dt^k/k! d^k x/dt^k of x: st[S_X + k]
@@ -127,19 +119,11 @@ I_NB_BUILDS = 8  # neighbour-list builds
 NIS = 10
 
 # ----------------------------------------------------------------------------- parameters
-P_R = 0  # radius R of the ball, m
-P_RS = 1  # radius r of the plane spheres, m
-P_INV_M = 2  # 1/M, 1/kg
-P_INV_J = 3  # 1/J, 1/(kg m^2)
-P_KN = 4  # k_n, N/m
-P_GN = 5  # gamma_n, kg/s
-P_GS = 6  # gamma_s, kg/s
-P_MU = 7  # mu
-P_GX = 8  # g sin(theta), m/s^2
-P_GZ = 9  # -g cos(theta), m/s^2
-P_DT = 10  # timestep, s
-P_REST_V2 = 11  # rest_speed^2, m^2/s^2
-P_REST_T = 12  # rest_time, s
+# slots 0-12: the layout both kernels share (`_kernel_physics.SHARED_SLOTS`), named in the
+# plane's frame: the radii R and r (of the plane spheres), 1/M, 1/J, k_n, gamma_n, gamma_s, mu,
+# gravity along x and z (m/s^2), dt, rest_speed^2, rest_time
+(P_R, P_RS, P_INV_M, P_INV_J, P_KN, P_GN, P_GS, P_MU, P_GX, P_GZ, P_DT, P_REST_V2,
+ P_REST_T) = SHARED_SLOTS
 P_RUNAWAY = 13  # longest flight allowed (horizontal distance), m
 P_ZMAX = 14  # a ball in flight higher than this is a runaway, m
 P_TMAX = 15  # max_time, s
@@ -235,7 +219,7 @@ NO_CUT = -1
 # instructions (numba leaves straight-line code scalar, and a loop over the lanes compiles
 # into masked vector code whose masked loads wait for the scalar stores before them).  Each
 # Gear order k of lanes 0-5 is loaded from Q[8 k], Q[8 k + 4] as a 4-lane and a 2-lane vector
-# (256-bit instructions: no AVX-512 clock penalty), and every lane gets the 2D kernel's
+# (256-bit instructions: no AVX-512 clock penalty), and every lane gets the shared
 # `gear_predict` / `gear_correct` arithmetic, operation for operation (IEEE, no contraction
 # into FMA), so the trajectory is the same to the bit.
 _F64 = ir.DoubleType()
@@ -265,7 +249,7 @@ def _broadcast(builder, width, x):
 
 @intrinsic
 def gear_predict6(typingctx, q):
-    """Gear predictor on Q[8 k + lane], lanes 0-5, in place (as `_kernel.gear_predict`)."""
+    """Gear predictor on Q[8 k + lane], lanes 0-5, in place (as `_kernel_physics.gear_predict`)."""
     sig = types.void(q)
 
     def codegen(context, builder, signature, args):
@@ -288,7 +272,7 @@ def gear_predict6(typingctx, q):
 
 @intrinsic
 def gear_correct6(typingctx, q, a0, a1, a2, a3, a4, a5, inv_dt, dt):
-    """Gear corrector on Q[8 k + lane], lanes 0-5, in place (as `_kernel.gear_correct`), with
+    """Gear corrector on Q[8 k + lane], lanes 0-5, in place (as `_kernel_physics.gear_correct`), with
     a0 .. a5 the step's dt^2/2 times the accelerations of the six lanes (scalars, put into
     the vectors in registers); then adds (q_1 inv_dt) dt, the step's v dt and omega dt, to
     the window sums in Q[48 + lane] (the loop's arithmetic before it was vectorised)."""
@@ -1086,23 +1070,26 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
 
 @njit(cache=True)
 def _run_gear(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
+    """SCHEME_GEAR: predict, forces of the list's spheres, correct, observe; every step."""
     return _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, False)
 
 
 @njit(cache=True)
 def _run_hybrid(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
+    """SCHEME_HYBRID: exact flights between contacts (`_flight3`), Gear steps inside them,
+    each contact's end found exactly on the step's polynomial (`_separate3`)."""
     return _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, True)
 
 
-@njit(cache=True)
-def advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
-    """Advance the state by at most `max_steps` steps; return a status code (see module).
+def _scheme(prm):
+    return SCHEME_HYBRID if int(prm[P_SCHEME]) == SCHEME_HYBRID else SCHEME_GEAR
 
-    For the hybrid integrator a free flight counts as one step.
-    """
-    if int(prm[P_SCHEME]) == SCHEME_HYBRID:
-        return _run_hybrid(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps)
-    return _run_gear(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps)
+
+#: advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps): advance the
+#: state by at most `max_steps` steps (a hybrid flight counts as one) and return a status code
+#: (see the module).  Only the integrator's own loop is compiled (`_kernel_entry.Entry`).
+advance = Entry("the 3D kernel", {SCHEME_GEAR: (_run_gear, "gear"),
+                                  SCHEME_HYBRID: (_run_hybrid, "hybrid")}, _scheme)
 
 
 @njit(cache=True)

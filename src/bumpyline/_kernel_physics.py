@@ -43,6 +43,26 @@ import math
 import numpy as np
 from numba import njit
 
+# ----------------------------------------------------------------------------- shared layout
+# The slots both kernels' parameter arrays (prm) begin with: the ball and the fixed balls, the
+# contact law, gravity, the step and the rest rule.  Each kernel names slot 1 and slot 9 in its
+# own frame (the line: P_RL, P_GY; the plane: P_RS, P_GZ) and numbers its own slots from 13.
+P_R = 0  # radius R of the moving ball, m
+P_RFIXED = 1  # radius r of the fixed balls (the line balls, the plane spheres), m
+P_INV_M = 2  # 1/M, 1/kg
+P_INV_J = 3  # 1/J, 1/(kg m^2)
+P_KN = 4  # k_n, N/m
+P_GN = 5  # gamma_n, kg/s
+P_GS = 6  # gamma_s, kg/s
+P_MU = 7  # mu
+P_GX = 8  # g sin(theta), m/s^2 (x: down the slope)
+P_GNORMAL = 9  # -g cos(theta), m/s^2 (along the normal to the line or the plane)
+P_DT = 10  # timestep, s
+P_REST_V2 = 11  # rest_speed^2, m^2/s^2
+P_REST_T = 12  # rest_time, s
+SHARED_SLOTS = (P_R, P_RFIXED, P_INV_M, P_INV_J, P_KN, P_GN, P_GS, P_MU, P_GX, P_GNORMAL, P_DT,
+                P_REST_V2, P_REST_T)
+
 # Gear corrector coefficients for second-order equations with velocity-dependent forces.
 GC0 = 3.0 / 16.0
 GC1 = 251.0 / 360.0
@@ -238,6 +258,13 @@ def end_time(t, dt, d2, v_dot_d, reach):
 
 
 @njit(cache=True, inline="always")
+def bracketed(u, lo, hi):
+    """A safeguarded Newton step's next point: u if strictly inside (lo, hi), else the
+    bracket's midpoint (bisection)."""
+    return u if lo < u < hi else 0.5 * (lo + hi)
+
+
+@njit(cache=True, inline="always")
 def _gap(polys, centre, u, r2):
     """Squared distance less r2, and its derivative in u, of the point whose coordinates are
     the Gear polynomials `polys` (6-tuples) at u from `centre` (a tuple as long)."""
@@ -288,12 +315,9 @@ def separation(polys, centre, reach, shift):
                 if dv < 0.0:
                     return min(u + 4.0 * abs(du) + 1e-16, hi)
                 return u
-            un = u - du
+            u = bracketed(u - du, lo, hi)
         else:
-            un = 0.5 * (lo + hi)
-        if not (lo < un < hi):
-            un = 0.5 * (lo + hi)
-        u = un
+            u = 0.5 * (lo + hi)
     return hi
 
 
@@ -407,12 +431,9 @@ def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
                     t2 = t + 4.0 * abs(dn) + 4e-16 * abs(t) + 1e-300
                     return t2 if t2 < b else b
                 return t
-            tn = t - dn
+            t = bracketed(t - dn, a, b)
         else:
-            tn = 0.5 * (a + b)
-        if not (a < tn < b):
-            tn = 0.5 * (a + b)
-        t = tn
+            t = 0.5 * (a + b)
         ft = _poly4(f4, f3, f2, f1, f0, t)
         if ft == 0.0:
             return t
