@@ -507,172 +507,183 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
                                                                         inv_j, dt)
 
 
-@njit(cache=True)
-def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
-    """One exact free flight (parabola, constant omega) from the state in st to the next event.
+def _flight_variant(section, name):
+    """`_flight` with the section recording compiled in (`section`, a closure constant) or out,
+    so that a run that does not record it compiles none of it."""
 
-    The event is the first contact, the end of the segment (`flight_span`), or x_stop.
-    Windows that close on the way are closed exactly along the parabola, and the crossings
-    above line-ball tops are recorded exactly (if asked).  Returns a status; GROW_WINDOWS and
-    GROW_SECTION leave the state unchanged.
-    """
-    R = prm[P_R]
-    reach = R + prm[P_RL]
-    half_width = prm[P_HALF_WIDTH]
-    inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
-    rest_v2, rest_t, runaway, tmax, xstop, wtime = _stop_params(prm)
-    x0, y0, p0, t = st[S_X], st[S_Y], st[S_P], st[S_T]
-    vx = st[S_X + 1] * inv_dt
-    vy = st[S_Y + 1] * inv_dt
-    w = st[S_P + 1] * inv_dt
-    v2_start = vx * vx + vy * vy
-    tseg, xmin, xmax = flight_span(x0, y0, abs(vx), vx, vy, gx, gy, tmax - t, prm[P_PITCH_MIN],
-                                   prm[P_Y_FLOOR])
-    if xmin - reach < line_x[0] or xmax + reach > line_x[line_x.shape[0] - 1]:
-        return LINE_END
-    # the flight ends before the ball sinks below y_floor, so |dx| < half_width
-    klo = _track_klo(line_x, ist[I_KLO], xmin - half_width)
-    ist[I_KLO] = klo
-    thit, khit, n_hits, full = _first_contact(line_x, klo, xmax + half_width, x0, y0, vx, vy,
-                                              gx, gy, reach, tseg, hit_k, hit_t)
-    if full:
-        return BUFFER_FULL
-    tau = thit if khit >= 0 else tseg
-    stop_line = False
-    if x0 < xstop <= xmax:
-        ts = first_reach(x0 - xstop, vx, gx)
-        if ts <= tau:
-            tau = ts
-            khit = -1
-            stop_line = True
-    if not (0.0 <= tau < np.inf and _finite(t, x0, y0, p0, vx, vy, w)):
-        return NONFINITE
-    # windows that this flight closes must fit in the table
-    need = int((st[S_WTIME] + tau) / wtime) + 1
-    if ist[I_NWIN] + need > win.shape[0]:
-        ist[I_NEED] = need
-        return GROW_WINDOWS
-    section = (int(prm[P_RECORD]) & RECORD_SECTION) != 0
-    if section:  # at most two crossings above each line ball in [xmin, xmax]
-        need = 2 * (_track_klo(line_x, klo, xmax) - klo) + 4
-        if ist[I_NSEC] + need > sec.shape[0]:
-            ist[I_NEED] = need
-            return GROW_SECTION
-        if section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t, tau, reach) != RUNNING:
+    def kernel(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
+        """One exact free flight (parabola, constant omega) from the state in st to the next event.
+
+        The event is the first contact, the end of the segment (`flight_span`), or x_stop.
+        Windows that close on the way are closed exactly along the parabola, and the crossings
+        above line-ball tops are recorded exactly (if asked).  Returns a status; GROW_WINDOWS and
+        GROW_SECTION leave the state unchanged.
+        """
+        R = prm[P_R]
+        reach = R + prm[P_RL]
+        half_width = prm[P_HALF_WIDTH]
+        inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
+        rest_v2, rest_t, runaway, tmax, xstop, wtime = _stop_params(prm)
+        x0, y0, p0, t = st[S_X], st[S_Y], st[S_P], st[S_T]
+        vx = st[S_X + 1] * inv_dt
+        vy = st[S_Y + 1] * inv_dt
+        w = st[S_P + 1] * inv_dt
+        v2_start = vx * vx + vy * vy
+        tseg, xmin, xmax = flight_span(x0, y0, abs(vx), vx, vy, gx, gy, tmax - t, prm[P_PITCH_MIN],
+                                       prm[P_Y_FLOOR])
+        if xmin - reach < line_x[0] or xmax + reach > line_x[line_x.shape[0] - 1]:
+            return LINE_END
+        # the flight ends before the ball sinks below y_floor, so |dx| < half_width
+        klo = _track_klo(line_x, ist[I_KLO], xmin - half_width)
+        ist[I_KLO] = klo
+        thit, khit, n_hits, full = _first_contact(line_x, klo, xmax + half_width, x0, y0, vx, vy,
+                                                  gx, gy, reach, tseg, hit_k, hit_t)
+        if full:
             return BUFFER_FULL
-    # along the parabola, closing every window on the way with its exact integrals
-    q = np.array((x0, y0, p0))
-    rate = np.array((vx, vy, w))
-    n_win, w_time, w_contact, t = fly(q, rate, np.array((gx, gy, 0.0)), 2,
-                                      st[S_WSUM_VX:S_WSUM_W + 1], win, ist[I_NWIN],
-                                      st[S_WTIME], st[S_WCONTACT], t, tau, wtime, dt)
-    if n_win < 0:
-        return NONFINITE
-    ist[I_NWIN] = n_win
-    st[S_WTIME] = w_time
-    st[S_WCONTACT] = w_contact
-    x0, y0, p0, vx, vy = q[0], q[1], q[2], rate[0], rate[1]
-    ist[I_NFLIGHT] += 1
-    st[S_X], st[S_Y], st[S_P], st[S_T] = x0, y0, p0, t
-    st[S_PN_PREV] = 0.0
-    st[S_PT_PREV] = 0.0
-    st[S_X + 1] = vx * dt
-    st[S_Y + 1] = vy * dt
-    st[S_X + 2] = half_dt2 * gx
-    st[S_Y + 2] = half_dt2 * gy
-    st[S_P + 2] = 0.0
-    for j in range(3, 6):
-        st[S_X + j] = 0.0
-        st[S_Y + j] = 0.0
-        st[S_P + j] = 0.0
-    # |v|^2 is convex in t: its largest value in the flight is at an end
-    if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
-        st[S_LAST_FAST] = t
-    if khit >= 0:
-        _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy,
-                      w)
-    elif abs(x0 - st[S_LIFTOFF_X]) > runaway:
-        st[S_MAX_FLIGHT] = abs(x0 - st[S_LIFTOFF_X])
-        return RUNAWAY
-    if stop_line or x0 >= xstop:
-        return DONE_LINE
-    if t >= tmax:
-        return DONE_TIME
-    return RUNNING
+        tau = thit if khit >= 0 else tseg
+        stop_line = False
+        if x0 < xstop <= xmax:
+            ts = first_reach(x0 - xstop, vx, gx)
+            if ts <= tau:
+                tau = ts
+                khit = -1
+                stop_line = True
+        if not (0.0 <= tau < np.inf and _finite(t, x0, y0, p0, vx, vy, w)):
+            return NONFINITE
+        # windows that this flight closes must fit in the table
+        need = int((st[S_WTIME] + tau) / wtime) + 1
+        if ist[I_NWIN] + need > win.shape[0]:
+            ist[I_NEED] = need
+            return GROW_WINDOWS
+        if section:  # at most two crossings above each line ball in [xmin, xmax]
+            need = 2 * (_track_klo(line_x, klo, xmax) - klo) + 4
+            if ist[I_NSEC] + need > sec.shape[0]:
+                ist[I_NEED] = need
+                return GROW_SECTION
+            if section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t, tau, reach) != RUNNING:
+                return BUFFER_FULL
+        # along the parabola, closing every window on the way with its exact integrals
+        q = np.array((x0, y0, p0))
+        rate = np.array((vx, vy, w))
+        n_win, w_time, w_contact, t = fly(q, rate, np.array((gx, gy, 0.0)), 2,
+                                          st[S_WSUM_VX:S_WSUM_W + 1], win, ist[I_NWIN],
+                                          st[S_WTIME], st[S_WCONTACT], t, tau, wtime, dt)
+        if n_win < 0:
+            return NONFINITE
+        ist[I_NWIN] = n_win
+        st[S_WTIME] = w_time
+        st[S_WCONTACT] = w_contact
+        x0, y0, p0, vx, vy = q[0], q[1], q[2], rate[0], rate[1]
+        ist[I_NFLIGHT] += 1
+        st[S_X], st[S_Y], st[S_P], st[S_T] = x0, y0, p0, t
+        st[S_PN_PREV] = 0.0
+        st[S_PT_PREV] = 0.0
+        st[S_X + 1] = vx * dt
+        st[S_Y + 1] = vy * dt
+        st[S_X + 2] = half_dt2 * gx
+        st[S_Y + 2] = half_dt2 * gy
+        st[S_P + 2] = 0.0
+        for j in range(3, 6):
+            st[S_X + j] = 0.0
+            st[S_Y + j] = 0.0
+            st[S_P + j] = 0.0
+        # |v|^2 is convex in t: its largest value in the flight is at an end
+        if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
+            st[S_LAST_FAST] = t
+        if khit >= 0:
+            _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy,
+                          w)
+        elif abs(x0 - st[S_LIFTOFF_X]) > runaway:
+            st[S_MAX_FLIGHT] = abs(x0 - st[S_LIFTOFF_X])
+            return RUNAWAY
+        if stop_line or x0 >= xstop:
+            return DONE_LINE
+        if t >= tmax:
+            return DONE_TIME
+        return RUNNING
+
+    kernel.__name__ = kernel.__qualname__ = name
+    return njit(cache=True)(kernel)
 
 
-@njit(cache=True)
-def _separate(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_row, n_ended):
-    """The last contact ended inside this step: stop the step at the exact separation.
+def _separate_variant(section, name):
+    """`_separate` with the section recording compiled in (`section`) or out (as
+    `_flight_variant`)."""
 
-    Rather than correct the step with a force that switched off half-way (the corrector passes
-    on only part of such a jump, an error of ~1 % in e_n at dt = t_c/50), the step is cut at
-    the separation on its Gear polynomial (sx, sy, sp: the step's starting polynomials) and
-    the state set there, ready to fly.  The contacts' durations end at their exact instants.
-    """
-    R = prm[P_R]
-    reach = R + prm[P_RL]
-    gn, gs, mu = prm[P_GN], prm[P_GS], prm[P_MU]
-    dt = prm[P_DT]
-    inv_dt = 1.0 / dt
-    record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
-    u_sep = 0.0
-    for i in range(n_ended):
-        u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
-        if u > u_sep:
-            u_sep = u
-    if u_sep <= 0.0:
-        # No ended contact overlapped at the step's start: a grazing touch, which a flight
-        # can find at its own start (a ball skimming the tops, touching a line ball
-        # tangentially).  Cutting here would set the state back to the step's start, and the
-        # flight would find the same touch again, forever; the caller takes the step whole
-        # instead (it had no contact force).  The contacts' durations stand as the step set
-        # them.
-        return NO_CUT
-    for i in range(n_ended):
-        if record:
-            row = ended_row[i]
+    def kernel(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_row, n_ended):
+        """The last contact ended inside this step: stop the step at the exact separation.
+
+        Rather than correct the step with a force that switched off half-way (the corrector passes
+        on only part of such a jump, an error of ~1 % in e_n at dt = t_c/50), the step is cut at
+        the separation on its Gear polynomial (sx, sy, sp: the step's starting polynomials) and
+        the state set there, ready to fly.  The contacts' durations end at their exact instants.
+        """
+        R = prm[P_R]
+        reach = R + prm[P_RL]
+        gn, gs, mu = prm[P_GN], prm[P_GS], prm[P_MU]
+        dt = prm[P_DT]
+        inv_dt = 1.0 / dt
+        record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
+        u_sep = 0.0
+        for i in range(n_ended):
             u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
-            imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
-    xa, xd = taylor(sx, u_sep)
-    ya, yd = taylor(sy, u_sep)
-    pa, pd = taylor(sp, u_sep)
-    vx = xd * inv_dt
-    vy = yd * inv_dt
-    w = pd * inv_dt
-    # dissipation power at separation (xi = 0: F_n = -gamma_n v_n, capped friction)
-    psn = 0.0
-    pst = 0.0
-    if n_ended > 0:
-        kk = ended[n_ended - 1]
-        dx = xa - line_x[kk]
-        d = math.sqrt(dx * dx + ya * ya)
-        nx = dx / d
-        ny = ya / d
-        vn = vx * nx + vy * ny
-        vs = vx * ny - vy * nx + w * R
-        psn = gn * vn * vn
-        pst = min(gs * abs(vs), mu * gn * abs(vn)) * abs(vs)
-    h = u_sep * dt
-    st[S_DISS_N] += 0.5 * (st[S_PN_PREV] + psn) * h
-    st[S_DISS_T] += 0.5 * (st[S_PT_PREV] + pst) * h
-    st[S_PN_PREV] = 0.0
-    st[S_PT_PREV] = 0.0
-    st[S_WSUM_VX] += xa - sx[0]
-    st[S_WSUM_VY] += ya - sy[0]
-    st[S_WSUM_W] += w * h
-    st[S_WTIME] += h
-    st[S_WCONTACT] += h
-    st[S_CONTACT_TIME] += h
-    st[S_X], st[S_Y], st[S_P] = xa, ya, pa
-    st[S_X + 1], st[S_Y + 1], st[S_P + 1] = vx * dt, vy * dt, w * dt
-    t = t_start + h
-    st[S_T] = t
-    st[S_LAST_END] = t
-    st[S_LIFTOFF_X] = xa
-    if int(prm[P_RECORD]) & RECORD_SECTION:  # crossings in the cut step, on its polynomial
-        return section_steps(sec, ist, line_x, sx, sy, sp, 0.0, u_sep, t, dt, reach, n_ended)
-    return RUNNING
+            if u > u_sep:
+                u_sep = u
+        if u_sep <= 0.0:
+            # No ended contact overlapped at the step's start: a grazing touch, which a flight
+            # can find at its own start (a ball skimming the tops, touching a line ball
+            # tangentially).  Cutting here would set the state back to the step's start, and the
+            # flight would find the same touch again, forever; the caller takes the step whole
+            # instead (it had no contact force).  The contacts' durations stand as the step set
+            # them.
+            return NO_CUT
+        for i in range(n_ended):
+            if record:
+                row = ended_row[i]
+                u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
+                imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
+        xa, xd = taylor(sx, u_sep)
+        ya, yd = taylor(sy, u_sep)
+        pa, pd = taylor(sp, u_sep)
+        vx = xd * inv_dt
+        vy = yd * inv_dt
+        w = pd * inv_dt
+        # dissipation power at separation (xi = 0: F_n = -gamma_n v_n, capped friction)
+        psn = 0.0
+        pst = 0.0
+        if n_ended > 0:
+            kk = ended[n_ended - 1]
+            dx = xa - line_x[kk]
+            d = math.sqrt(dx * dx + ya * ya)
+            nx = dx / d
+            ny = ya / d
+            vn = vx * nx + vy * ny
+            vs = vx * ny - vy * nx + w * R
+            psn = gn * vn * vn
+            pst = min(gs * abs(vs), mu * gn * abs(vn)) * abs(vs)
+        h = u_sep * dt
+        st[S_DISS_N] += 0.5 * (st[S_PN_PREV] + psn) * h
+        st[S_DISS_T] += 0.5 * (st[S_PT_PREV] + pst) * h
+        st[S_PN_PREV] = 0.0
+        st[S_PT_PREV] = 0.0
+        st[S_WSUM_VX] += xa - sx[0]
+        st[S_WSUM_VY] += ya - sy[0]
+        st[S_WSUM_W] += w * h
+        st[S_WTIME] += h
+        st[S_WCONTACT] += h
+        st[S_CONTACT_TIME] += h
+        st[S_X], st[S_Y], st[S_P] = xa, ya, pa
+        st[S_X + 1], st[S_Y + 1], st[S_P + 1] = vx * dt, vy * dt, w * dt
+        t = t_start + h
+        st[S_T] = t
+        st[S_LAST_END] = t
+        st[S_LIFTOFF_X] = xa
+        if section:  # crossings in the cut step, on its polynomial
+            return section_steps(sec, ist, line_x, sx, sy, sp, 0.0, u_sep, t, dt, reach, n_ended)
+        return RUNNING
+
+    kernel.__name__ = kernel.__qualname__ = name
+    return njit(cache=True)(kernel)
 
 
 # ============================================================================ the section
@@ -805,6 +816,12 @@ def section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t0, tau, top):
     return RUNNING
 
 
+_flight = _flight_variant(False, "_flight")
+_flight_section = _flight_variant(True, "_flight_section")
+_separate = _separate_variant(False, "_separate")
+_separate_section = _separate_variant(True, "_separate_section")
+
+
 # ============================================================================ the stepping loop
 @njit(cache=True, inline="always")
 def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme, section):
@@ -816,10 +833,8 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
     inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
     stops = _stop_params(prm)
     wtime = stops[5]
-    n_line = line_x.shape[0]
-    x_first, x_last = line_x[0], line_x[n_line - 1]
-    imp_room, slots = _imp_room(prm, imp)
-    cap_win = win.shape[0]
+    n_line, x_first, x_last = line_x.shape[0], line_x[0], line_x[line_x.shape[0] - 1]
+    (imp_room, slots), cap_win = _imp_room(prm, imp), win.shape[0]
     rec_imp = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
     xi_stop, y_deep = prm[P_XI_STOP], prm[P_Y_DEEP]
     ended, ended_row, hit_k, hit_t = _event_buffers(prm)
@@ -836,7 +851,8 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
         if hybrid and n_active == 0:  # an exact flight to the next event, on the arrays
             _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
                    max_flight, step, n_active, klo, n_imp, n_win)
-            status = _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t)
+            args = (st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t)
+            status = _flight_section(*args) if section else _flight(*args)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
             if status != RUNNING:
@@ -871,7 +887,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
         while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
             k_end += 1
         fx = fy = tq = pn = pt = 0.0
-        n_ended = 0
+        n_ended = np.int64(0)  # not a literal: one signature of _contact_ends
         was_airborne = n_active == 0
         while k <= k_end:
             dx = x0 - line_x[k]
@@ -916,8 +932,8 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
         if hybrid and n_active == 0:  # the last contact ended in this step: cut it there
             _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
                    max_flight, step, n_active, klo, n_imp, n_win)
-            status = _separate(st, ist, prm, line_x, imp, sec, X0, Y0, P0, t0, ended, ended_row,
-                               n_ended)
+            args = (st, ist, prm, line_x, imp, sec, X0, Y0, P0, t0, ended, ended_row, n_ended)
+            status = _separate_section(*args) if section else _separate(*args)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
             if status == NO_CUT:  # a grazing touch: the step, free of contact forces, stands

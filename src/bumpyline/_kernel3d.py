@@ -682,7 +682,8 @@ def _flight_onset3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, fl_i, f
     vx, vy, vz, wx, wy, wz = v
     t = st[S_T]
     wide = Q[2] < z_lo
-    n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, 0, tmp_i, tmp_f)
+    n_nb = _rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, np.int64(0), tmp_i,
+                    tmp_f)  # an empty list to carry over (not a literal: one signature)
     ist[I_NNB] = n_nb
     ist[I_NB_BUILDS] += 1
     if n_nb < 0:
@@ -980,7 +981,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
         # ---- forces of the spheres of the list (none while the ball stays in its free ball:
         # module docstring, "Contact search")
         fx = fy = fz = tqx = tqy = tqz = pn = pt = 0.0
-        n_ended = 0
+        n_ended = np.int64(0)  # not a literal: one signature of _contact_ends3
         was_airborne = n_active == 0
         n_scan = n_nb
         if was_airborne:
