@@ -75,7 +75,10 @@ line balls within reach, whatever the line's length), the state's layout (`_load
 `_store`), `_window_add`, `_room`, `_stop_check`, `_deepest_overlap` (passing through the
 line), the flight's parts (`_flight`, `_first_contact`, `_flight_onset`), `_separate`, the
 section, and the loop `_md_loop`, compiled once per integrator and section switch
-(`_run_*`); `advance` and `advance_section` compile only the loop a run uses.
+(`_compiled_loop` makes the `_run_*`; the hybrid's `_flight` and `_separate` likewise come in
+a variant with the section recording and one without, `_flight_variant`,
+`_separate_variant`); `advance` and `advance_section` compile only the loop a run uses, so
+that a run without section recording compiles none of the section's pieces.
 """
 
 import math
