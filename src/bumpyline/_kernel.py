@@ -1,12 +1,14 @@
-"""The compiled stepping kernel: every numba function of bumpyline lives here.
+"""The line's compiled stepping kernel (2D): the loops that compose the shared physics.
 
 Contract: `advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)` advances the
 state held in the arrays `st` (floats) and `ist` (ints) in place by at most `max_steps`
 timesteps of the model of Dippel, Batrouni & Wolf (PRE 1996, sec. II), recording impacts into
 `imp` and windowed averages into `win`, and returns a status code; `advance_section` also
 records the section (the crossings above the line-ball tops) into `sec`.  It takes arrays
-and scalars only, draws no random numbers and imports nothing from the rest of the package;
-the index constants below are its whole interface.  Python code (`bumpyline.engine`) packs a
+and scalars only, draws no random numbers and imports only the other kernel modules
+(`bumpyline._kernel_physics`: the contact law, the contact events, the records and the
+flights, written once for the line and the plane; `bumpyline._kernel_entry`: the entry point
+that compiles only the loop a run needs); the index constants below are its whole interface.  Python code (`bumpyline.engine`) packs a
 Scenario into these arrays, calls `advance` in chunks (for the progress bar and to grow full
 buffers), and unpacks.
 
@@ -60,22 +62,55 @@ second-order one (position, velocity, acceleration); the hybrid's step cut at a 
 uses its starting polynomial.  `advance_section` runs loops compiled with the recording,
 `advance` loops without it, so that it costs nothing when off.
 
-The pieces.  On every step (`inline="always"`, scalars only: an array handed to an inlined
-function costs atomic reference counts on each call): `gear_predict` / `gear_correct` (one
-degree of freedom, a 6-tuple of scaled derivatives), `verlet_drift` / `verlet_kick`,
-`_pair_force` (one contact's force, eqs. 4-5), `_onset_time` / `_end_time`, `_dissipate`,
-`window_due`, `_window_add`, `_room`, `_stop_check`.  Once per impact or window (plain `@njit`,
-or inlined in a branch taken that rarely): `record_impact`, `window_write`, `_flight` and its
-parts (`flight_span`, `_first_contact`, `_first_reach`, `_fly`, `_flight_onset`), `_separate`,
-`_deepest_overlap`.  The root isolation of a flight's distance quartic, `first_entering_root`,
-takes the quartic's coefficients, so that a kernel of another geometry (3D) reuses it with its
-own `flight_quartic`; the public names (no underscore) are the pieces meant for such reuse.
+The pieces.  The physics comes from `bumpyline._kernel_physics` (its docstring lists them):
+on every step, inlined and on scalars only (an array handed to an inlined function costs
+atomic reference counts on each call), `gear_predict` / `gear_correct`, `verlet_drift` /
+`verlet_kick`, `pair_force_2d` (one contact's force, eqs. 4-5: `normal_force` and
+`friction_along`), `onset_time` / `end_time`, `dissipate`, `window_due`; once per impact or
+window, `write_row` (through `record_impact`), `window_write`, `fly` (a flight's windows),
+`first_reach`, `flight_span`, `flight_quartic` and `first_entering_root` (through
+`flight_contact_time`), `separation`, `onset_series` / `restart_force` / `restart_torque`.
+What is the line's own is here: where the line balls are (`line_x`, `klo`: the window of
+line balls within reach, whatever the line's length), the state's layout (`_load` /
+`_store`), `_window_add`, `_room`, `_stop_check`, `_deepest_overlap` (passing through the
+line), the flight's parts (`_flight`, `_first_contact`, `_flight_onset`), `_separate`, the
+section, and the loop `_md_loop`, compiled once per integrator and section switch
+(`_compiled_loop` makes the `_run_*`; the hybrid's `_flight` and `_separate` likewise come in
+a variant with the section recording and one without, `_flight_variant`,
+`_separate_variant`); `advance` and `advance_section` compile only the loop a run uses, so
+that a run without section recording compiles none of the section's pieces.
 """
 
 import math
 
 import numpy as np
 from numba import njit
+
+from ._kernel_entry import Entry
+from ._kernel_physics import (
+    SHARED_SLOTS,
+    dissipate,
+    end_time,
+    first_entering_root,
+    first_reach,
+    flight_quartic,
+    flight_span,
+    fly,
+    gear_correct,
+    gear_predict,
+    onset_series,
+    onset_time,
+    pair_force_2d,
+    restart_force,
+    restart_torque,
+    separation,
+    taylor,
+    verlet_drift,
+    verlet_kick,
+    window_due,
+    window_write,
+    write_row,
+)
 
 # ----------------------------------------------------------------------------- float state
 S_X = 0  # 6 scaled derivatives of x: st[S_X + k]
@@ -113,19 +148,18 @@ I_KSEC = 9  # the line balls around the ball: line_x[I_KSEC] <= x < line_x[I_KSE
 NIS = 10
 
 # ----------------------------------------------------------------------------- parameters
+# slots 0-12 are the layout both kernels share (`_kernel_physics.SHARED_SLOTS`), named in the
+# line's frame
 P_R = 0  # radius of the moving ball, m
 P_RL = 1  # radius of the line balls, m
-P_INV_M = 2  # 1/M, 1/kg
-P_INV_J = 3  # 1/J, 1/(kg m^2)
-P_KN = 4  # k_n, N/m
-P_GN = 5  # gamma_n, kg/s
-P_GS = 6  # gamma_s, kg/s
-P_MU = 7  # mu
+P_INV_M, P_INV_J, P_KN, P_GN, P_GS, P_MU = 2, 3, 4, 5, 6, 7  # 1/M, 1/J, k_n, gamma_n, gamma_s, mu
 P_GX = 8  # g sin(theta), m/s^2
 P_GY = 9  # -g cos(theta), m/s^2
 P_DT = 10  # timestep, s
 P_REST_V2 = 11  # rest_speed^2, m^2/s^2
 P_REST_T = 12  # rest_time, s
+assert (P_R, P_RL, P_INV_M, P_INV_J, P_KN, P_GN, P_GS, P_MU, P_GX, P_GY, P_DT, P_REST_V2,
+        P_REST_T) == SHARED_SLOTS
 P_RUNAWAY = 13  # longest flight allowed, m
 P_TMAX = 14  # max_time, s
 P_XSTOP = 15  # the run ends when x reaches this, m
@@ -204,80 +238,6 @@ NO_CUT = -1
 #: the module docstring, "Passing through the line").
 OVERLAP_STOP = 0.5
 
-# Gear corrector coefficients for second-order equations with velocity-dependent forces.
-GC0 = 3.0 / 16.0
-GC1 = 251.0 / 360.0
-GC3 = 11.0 / 18.0
-GC4 = 1.0 / 6.0
-GC5 = 1.0 / 60.0
-# Higher Gear derivatives decay geometrically in free flight; below this they are flushed to 0
-# so that they never become subnormal floats (which cost ~100x per operation on x86).
-TINY = 1e-200
-
-
-# ============================================================================ integrators
-@njit(cache=True, inline="always")
-def _flush(v):
-    return v if abs(v) > TINY else 0.0
-
-
-@njit(cache=True, inline="always")
-def gear_predict(q):
-    """Gear predictor for one degree of freedom: the scaled Taylor series moved on by one step.
-
-    q = (q_0, ..., q_5), q_k = dt^k / k! d^k q / dt^k; returns the predicted 6-tuple
-    (Pascal's triangle).
-    """
-    q0, q1, q2, q3, q4, q5 = q
-    q0 += q1 + q2 + q3 + q4 + q5
-    q1 += 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
-    q2 += 3.0 * q3 + 6.0 * q4 + 10.0 * q5
-    q3 += 4.0 * q4 + 10.0 * q5
-    q4 += 5.0 * q5
-    return (q0, q1, q2, q3, q4, q5)
-
-
-@njit(cache=True, inline="always")
-def gear_correct(q, q2_force):
-    """Gear corrector for one degree of freedom of a second-order equation.
-
-    `q2_force` = dt^2/2 times the acceleration evaluated at the predicted state q; the
-    difference from the predicted q_2 corrects every derivative (coefficients GC*).  The
-    highest three are flushed to zero below TINY (no subnormal floats in free flight).
-    """
-    q0, q1, q2, q3, q4, q5 = q
-    c = q2_force - q2
-    return (q0 + GC0 * c, q1 + GC1 * c, q2 + c, _flush(q3 + GC3 * c),
-            _flush(q4 + GC4 * c), _flush(q5 + GC5 * c))
-
-
-@njit(cache=True, inline="always")
-def verlet_drift(q):
-    """Velocity Verlet's half kick with the old acceleration, then a full drift.
-
-    Same slots as Gear: q_1 = dt v, q_2 = dt^2/2 a, so dt * (dt/2) a = q_2.  Returns q with
-    q_0 moved and q_1 = dt times the half-step velocity.
-    """
-    q0, q1, q2, q3, q4, q5 = q
-    q1 += q2
-    q0 += q1
-    return (q0, q1, q2, q3, q4, q5)
-
-
-@njit(cache=True, inline="always")
-def verlet_kick(q, q2_force):
-    """Velocity Verlet's second half kick with the new acceleration (q2_force = dt^2/2 a)."""
-    return (q[0], q[1] + q2_force, q2_force, q[3], q[4], q[5])
-
-
-@njit(cache=True, inline="always")
-def taylor(q, u):
-    """Value and derivative (per unit u) of the Gear polynomial sum_k q[k] u^k, q a 6-tuple."""
-    val = q[0] + u * (q[1] + u * (q[2] + u * (q[3] + u * (q[4] + u * q[5]))))
-    der = q[1] + u * (2.0 * q[2] + u * (3.0 * q[3] + u * (4.0 * q[4] + u * 5.0 * q[5])))
-    return val, der
-
-
 # ============================================================================ state in and out
 @njit(cache=True)
 def _load(st, ist):
@@ -351,58 +311,6 @@ def _track_klo(line_x, klo, x_low):
     return klo
 
 
-@njit(cache=True, inline="always")
-def _pair_force(dx, y, d2, vx, vy, w, R, reach, kn, gn, gs, mu):
-    """Force and torque of one overlapping line ball on the ball (paper, eqs. 4 and 5).
-
-    (dx, y): ball centre relative to the line ball, d2 = dx^2 + y^2 < reach^2.  Returns the
-    force (fx, fy), the torque tq, the dissipation powers of the normal dashpot and the
-    tangential force (W), and the contact's n = (nx, ny), v.n, v.s and overlap xi.
-    """
-    d = math.sqrt(d2)
-    inv_d = 1.0 / d
-    nx = dx * inv_d
-    ny = y * inv_d
-    xi = reach - d
-    vn = vx * nx + vy * ny  # = -d(xi)/dt
-    vt = vx * ny - vy * nx  # v . s, s = (ny, -nx)
-    vs = vt + w * R  # slip velocity of the surfaces at the contact point
-    fn = kn * xi - gn * vn  # along n, on the ball; not clipped (paper eq. 4)
-    ft_max = mu * abs(fn)
-    ft = gs * abs(vs)
-    if ft > ft_max:
-        ft = ft_max
-    if vs > 0.0:
-        ft = -ft
-    elif vs == 0.0:
-        ft = 0.0
-    # friction along s opposes the slip in both equations: m dv_s/dt and J dw/dt = R ft
-    # move v_s = v.s + w R towards zero (paper eq. 5, one sign)
-    return (fn * nx + ft * ny, fn * ny - ft * nx, R * ft, gn * vn * vn, -ft * vs,
-            nx, ny, vn, vt, xi)
-
-
-@njit(cache=True, inline="always")
-def _onset_time(t, dt, xi, vn):
-    """When a contact found overlapping at t began: the zero crossing of xi - v_n (t' - t),
-    not before the step's start."""
-    t_on = t - xi / (-vn) if vn < 0.0 else t
-    if t_on < t - dt:
-        t_on = t - dt
-    return t_on
-
-
-@njit(cache=True, inline="always")
-def _end_time(t, dt, d2, dx, y, vx, vy, reach):
-    """When a contact found ended at t ended: the zero crossing of the overlap along v.n."""
-    d = math.sqrt(d2)
-    vn = (vx * dx + vy * y) / d
-    t_off = t - (d - reach) / vn if vn > 0.0 else t
-    if t_off < t - dt:
-        t_off = t - dt
-    return t_off
-
-
 @njit(cache=True)
 def _deepest_overlap(line_x, k_end, x0, y0, reach):
     """The largest overlap of the ball with the line balls up to k_end within reach, m."""
@@ -416,41 +324,7 @@ def _deepest_overlap(line_x, k_end, x0, y0, reach):
     return xi
 
 
-@njit(cache=True)
-def record_impact(imp, row, t, k, nx, ny, vn, vt, w, flight):
-    """Write one impact row: time, line ball, angle gamma = atan2(n_x, n_y), v.n, v.s, omega."""
-    imp[row, C_T] = t
-    imp[row, C_K] = k
-    imp[row, C_GAMMA] = math.atan2(nx, ny)
-    imp[row, C_VN] = vn
-    imp[row, C_VT] = vt
-    imp[row, C_OMEGA] = w
-    imp[row, C_FLIGHT] = flight
-    imp[row, C_DURATION] = np.nan
-
-
 # ============================================================================ windows, stops
-@njit(cache=True, inline="always")
-def window_due(w_time, wtime, dt):
-    """True when the window being accumulated (w_time long) has reached its length wtime."""
-    return w_time >= wtime - 0.5 * dt
-
-
-@njit(cache=True, inline="always")
-def window_write(win, n, t, w_time, ends, sums, w_contact):
-    """Write window row n: end time, duration, `ends` (positions at the end), the time averages
-    sums / w_time, and the contact fraction.  `ends` and `sums` are tuples of any length
-    (2D: (x, y, phi) and the integrals of (v_x, v_y, omega))."""
-    win[n, 0] = t
-    win[n, 1] = w_time
-    for i in range(len(ends)):
-        win[n, 2 + i] = ends[i]
-    m = 2 + len(ends)
-    for i in range(len(sums)):
-        win[n, m + i] = sums[i] / w_time
-    win[n, m + len(sums)] = w_contact / w_time
-
-
 @njit(cache=True, inline="always")
 def _window_add(W, contact_time, vx, vy, w, dt, in_contact):
     """One MD step of length dt added to the window accumulators W = (integrals of v_x, v_y,
@@ -464,14 +338,6 @@ def _window_add(W, contact_time, vx, vy, w, dt, in_contact):
         w_contact += dt
         contact_time += dt
     return (w_vx, w_vy, w_w, w_time, w_contact), contact_time
-
-
-@njit(cache=True, inline="always")
-def _dissipate(E, pn, pt, dt):
-    """The energy dissipated over a step by the trapezoidal rule: E = (dissipated normal,
-    tangential (J), the powers at the last step (W)); pn, pt: the powers now."""
-    diss_n, diss_t, pn_prev, pt_prev = E
-    return diss_n + 0.5 * (pn_prev + pn) * dt, diss_t + 0.5 * (pt_prev + pt) * dt, pn, pt
 
 
 @njit(cache=True, inline="always")
@@ -499,217 +365,28 @@ def _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast, stops):
 
 
 # ============================================================================ exact flights
-@njit(cache=True, inline="always")
-def _poly4(c4, c3, c2, c1, c0, t):
-    return (((c4 * t + c3) * t + c2) * t + c1) * t + c0
-
-
-@njit(cache=True, inline="always")
-def _poly3(c3, c2, c1, c0, t):
-    return ((c3 * t + c2) * t + c1) * t + c0
-
-
-@njit(cache=True)
-def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
-    """Root of the polynomial f (degree <= 4, coefficients f4..f0) monotone on [lo, hi].
-
-    f(lo) = flo and f(hi) have opposite signs (or f(hi) == 0).  Safeguarded Newton (rtsafe):
-    a Newton step is taken when it stays inside the shrinking bracket, bisection otherwise.
-    Returns the end of the final bracket on the side of f(hi)'s sign, so that
-    sign(f(result)) = sign(f(hi)): for a contact, a point at which the overlap has begun.
-    """
-    a, b = lo, hi
-    pos_lo = flo > 0.0
-    t = lo
-    ft = flo
-    for _ in range(80):
-        df = _poly3(4.0 * f4, 3.0 * f3, 2.0 * f2, f1, t)
-        if df != 0.0:
-            dn = ft / df
-            if abs(dn) <= 1e-15 * abs(t) + 1e-300 and a <= t - dn <= b:
-                # converged (Newton approaches from one side, so the far end of the bracket
-                # need not move): return a point on the side of f(hi)
-                if (ft > 0.0) == pos_lo:
-                    t2 = t + 4.0 * abs(dn) + 4e-16 * abs(t) + 1e-300
-                    return t2 if t2 < b else b
-                return t
-            tn = t - dn
-        else:
-            tn = 0.5 * (a + b)
-        if not (a < tn < b):
-            tn = 0.5 * (a + b)
-        t = tn
-        ft = _poly4(f4, f3, f2, f1, f0, t)
-        if ft == 0.0:
-            return t
-        if (ft > 0.0) == pos_lo:
-            a = t
-        else:
-            b = t
-        if b - a <= 2e-16 * b + 1e-300:
-            break
-    return b
-
-
-@njit(cache=True)
-def first_entering_root(c4, c3, c2, c1, c0, tmax):
-    """First t in [0, tmax] at which the quartic D(t) = c4 t^4 + ... + c0 goes down through 0.
-
-    D is a flight's squared distance to a line ball less the squared contact distance (any
-    dimension: `flight_contact_time` builds it in 2D; in 3D the coefficients take 3D dot
-    products).  D is split into monotone pieces at the roots of D' (themselves isolated
-    between the roots of the quadratic D''), so no root is missed, however grazing the
-    trajectory; each piece with an entering sign change is solved by safeguarded Newton.
-    Returns inf when D does not enter before tmax, and 0 when it is already <= 0 and
-    decreasing at t = 0 (D(0) <= 0 with D'(0) = c1 >= 0 is a contact that is ending).
-    """
-    # roots of D'' = 12 c4 t^2 + 6 c3 t + 2 c2 in (0, tmax): D' is monotone between them
-    r1 = np.inf
-    r2 = np.inf
-    qa, qb, qc = 12.0 * c4, 6.0 * c3, 2.0 * c2
-    if qa != 0.0:
-        disc = qb * qb - 4.0 * qa * qc
-        if disc > 0.0:
-            sq = math.sqrt(disc)
-            q = -0.5 * (qb + sq) if qb >= 0.0 else -0.5 * (qb - sq)
-            r1 = q / qa
-            r2 = qc / q if q != 0.0 else r1
-            if r1 > r2:
-                r1, r2 = r2, r1
-    elif qb != 0.0:
-        r1 = -qc / qb
-    if not 0.0 < r1 < tmax:
-        r1 = np.inf
-    if not 0.0 < r2 < tmax or r2 == r1:
-        r2 = np.inf
-    if r1 == np.inf and r2 < np.inf:
-        r1, r2 = r2, np.inf
-    # critical points of D: roots of D' = 4 c4 t^3 + 3 c3 t^2 + 2 c2 t + c1, at most one in
-    # each of the pieces [0, r1], [r1, r2], [r2, tmax]
-    e3, e2, e1, e0 = 4.0 * c4, 3.0 * c3, 2.0 * c2, c1
-    k1 = np.inf
-    k2 = np.inf
-    k3 = np.inf
-    lo = 0.0
-    flo = e0
-    nk = 0
-    for piece in range(3):
-        if piece == 0:
-            hi = r1 if r1 < tmax else tmax
-        elif piece == 1:
-            if r1 >= tmax:
-                break
-            hi = r2 if r2 < tmax else tmax
-        else:
-            if r2 >= tmax:
-                break
-            hi = tmax
-        fhi = _poly3(e3, e2, e1, e0, hi)
-        if (flo < 0.0 < fhi) or (flo > 0.0 > fhi):
-            root = _monotone_root(0.0, e3, e2, e1, e0, lo, hi, flo)
-            if nk == 0:
-                k1 = root
-            elif nk == 1:
-                k2 = root
-            else:
-                k3 = root
-            nk += 1
-        lo = hi
-        flo = fhi
-    # D is monotone on each piece between its critical points: the first piece where it goes
-    # down through zero holds the contact
-    lo = 0.0
-    dlo = c0
-    for piece in range(nk + 1):
-        if piece == 0:
-            hi = k1 if nk > 0 else tmax
-        elif piece == 1:
-            hi = k2 if nk > 1 else tmax
-        elif piece == 2:
-            hi = k3 if nk > 2 else tmax
-        else:
-            hi = tmax
-        dhi = _poly4(c4, c3, c2, c1, c0, hi)
-        if dlo <= 0.0:
-            if piece == 0 and c1 >= 0.0 and dhi >= dlo:
-                pass  # overlapping from a contact that is ending: moving out, not in
-            elif dhi <= dlo:
-                return lo
-        elif dhi <= 0.0:
-            return _monotone_root(c4, c3, c2, c1, c0, lo, hi, dlo)
-        lo = hi
-        dlo = dhi
-    return np.inf
-
-
-@njit(cache=True, inline="always")
-def flight_quartic(dx, y, vx, vy, gx, gy, reach):
-    """Coefficients (c4, ..., c0) of D(t) = |d + v t + g t^2/2|^2 - reach^2 in 2D, d = (dx, y).
-
-    c4 = |g/2|^2, c3 = 2 (g/2).v, c2 = |v|^2 + 2 (g/2).d, c1 = 2 d.v, c0 = |d|^2 - reach^2
-    (written (|d| - reach)(|d| + reach), which keeps its digits near contact).
-    """
-    a = 0.5 * gx
-    b = 0.5 * gy
-    c4 = a * a + b * b
-    c3 = 2.0 * (a * vx + b * vy)
-    c2 = vx * vx + vy * vy + 2.0 * (a * dx + b * y)
-    c1 = 2.0 * (dx * vx + y * vy)
-    d = math.sqrt(dx * dx + y * y)
-    c0 = (d - reach) * (d + reach)
-    return c4, c3, c2, c1, c0
-
-
 @njit(cache=True)
 def flight_contact_time(dx, y, vx, vy, gx, gy, reach, tmax):
     """Exact time in [0, tmax] at which a ball in free flight starts to overlap a line ball.
 
     The ball's centre relative to the line ball is (dx, y) + (vx, vy) t + (gx, gy) t^2 / 2.
-    Its squared distance minus reach^2 is a quartic D(t) (`flight_quartic`); the contact
-    starts at its first entering root (`first_entering_root`).  Returns inf when there is no
-    contact before tmax, and 0 when the ball is already overlapping and moving in.
+    Its squared distance minus reach^2 is a quartic D(t) (`flight_quartic`, from the 2D dot
+    products); the contact starts at its first entering root (`first_entering_root`).
+    Returns inf when there is no contact before tmax, and 0 when the ball is already
+    overlapping and moving in.
     """
-    c4, c3, c2, c1, c0 = flight_quartic(dx, y, vx, vy, gx, gy, reach)
+    a = 0.5 * gx
+    b = 0.5 * gy
+    c4, c3, c2, c1, c0 = flight_quartic(a * a + b * b, a * vx + b * vy, vx * vx + vy * vy,
+                                        a * dx + b * y, dx * vx + y * vy, dx * dx + y * y, reach)
     return first_entering_root(c4, c3, c2, c1, c0, tmax)
 
 
-@njit(cache=True, inline="always")
-def flight_span(x0, h0, speed, vx, vh, gx, gh, tseg, seg, h_floor):
-    """Length (s) and x-range of the next flight segment, which ends at the latest after tseg.
-
-    Shared by the 2D and the 3D kernel.  The ball flies from x0 with velocity vx and
-    acceleration gx along x, from height h0 with vh and gh along the normal (2D: y; 3D: z),
-    and with horizontal speed `speed` (2D: |v_x|; 3D: |(v_x, v_y)|; m/s).  The segment ends
-    after a horizontal travel of `seg` (m; 2D: the smallest pitch; 3D: the plane's spacing),
-    so that few fixed balls are candidates, and before the height falls to h_floor (m), the
-    lowest height of a ball touching nothing (the bottom of the deepest valley or hole).
-    Returns (tseg, xmin, xmax): the segment's length (s) and the range of x it covers (m).
-    """
-    agx = abs(gx)
-    if agx > 0.0:
-        tx = (math.sqrt(speed * speed + 2.0 * agx * seg) - speed) / agx
-    elif speed > 0.0:
-        tx = seg / speed
-    else:
-        tx = np.inf
-    if tx < tseg:
-        tseg = tx
-    # a ball touching nothing cannot sink below h_floor: the flight ends before h(t) = h_floor
-    if gh < 0.0 and h0 > h_floor:
-        c = h0 - h_floor
-        tf = (vh + math.sqrt(vh * vh + 2.0 * (-gh) * c)) / (-gh)
-        if tf < tseg:
-            tseg = tf * (1.0 + 1e-9) + 1e-12
-    xe = x0 + (vx + 0.5 * gx * tseg) * tseg
-    xmin = min(x0, xe)
-    xmax = max(x0, xe)
-    if gx != 0.0:
-        tv = -vx / gx
-        if 0.0 < tv < tseg:
-            xv = x0 + (vx + 0.5 * gx * tv) * tv
-            xmin = min(xmin, xv)
-            xmax = max(xmax, xv)
-    return tseg, xmin, xmax
+@njit(cache=True)
+def record_impact(imp, row, t, k, nx, ny, vn, vt, w, flight):
+    """Write one impact row: time, line ball, angle gamma = atan2(n_x, n_y), v.n, v.s, omega,
+    the flight before it, and NaN for the duration (set when the contact ends)."""
+    write_row(imp, row, (t, float(k), math.atan2(nx, ny), vn, vt, w, flight, np.nan))
 
 
 @njit(cache=True)
@@ -749,73 +426,6 @@ def _first_contact(line_x, k, x_end, x0, y0, vx, vy, gx, gy, reach, tseg, hit_k,
                 full = True
         k += 1
     return thit, khit, n_hits, full
-
-
-@njit(cache=True)
-def _first_reach(c, vx, gx):
-    """First t > 0 at which x0 + vx t + gx t^2/2 reaches x_stop, c = x0 - x_stop < 0."""
-    if gx != 0.0:
-        disc = vx * vx - 2.0 * gx * c
-        sq = math.sqrt(max(disc, 0.0))
-        q = -0.5 * (vx + sq) if vx >= 0.0 else -0.5 * (vx - sq)
-        ra = q / (0.5 * gx) if q != 0.0 else np.inf
-        rb = c / q if q != 0.0 else np.inf
-        ts = np.inf
-        if ra > 0.0:
-            ts = ra
-        if 0.0 < rb < ts:
-            ts = rb
-        return ts
-    return -c / vx
-
-
-@njit(cache=True)
-def _fly(st, ist, win, x0, y0, p0, vx, vy, w, gx, gy, t, tau, wtime, dt):
-    """Move along the parabola for tau, closing every window on the way with its exact
-    integrals; returns the end state (x, y, phi, v_x, v_y, t).  The window table must have
-    room (`_flight` checks)."""
-    w_vx = st[S_WSUM_VX]
-    w_vy = st[S_WSUM_VY]
-    w_w = st[S_WSUM_W]
-    w_time = st[S_WTIME]
-    w_contact = st[S_WCONTACT]
-    n_win = ist[I_NWIN]
-    rest = tau
-    while True:
-        piece = wtime - w_time
-        last = piece >= rest
-        if last:
-            piece = rest
-        nx0 = x0 + (vx + 0.5 * gx * piece) * piece
-        ny0 = y0 + (vy + 0.5 * gy * piece) * piece
-        w_vx += nx0 - x0
-        w_vy += ny0 - y0
-        w_w += w * piece
-        w_time += piece
-        x0 = nx0
-        y0 = ny0
-        p0 += w * piece
-        vx += gx * piece
-        vy += gy * piece
-        t += piece
-        rest -= piece
-        if window_due(w_time, wtime, dt):
-            window_write(win, n_win, t, w_time, (x0, y0, p0), (w_vx, w_vy, w_w), w_contact)
-            n_win += 1
-            w_vx = 0.0
-            w_vy = 0.0
-            w_w = 0.0
-            w_time = 0.0
-            w_contact = 0.0
-        if last:
-            break
-    st[S_WSUM_VX] = w_vx
-    st[S_WSUM_VY] = w_vy
-    st[S_WSUM_W] = w_w
-    st[S_WTIME] = w_time
-    st[S_WCONTACT] = w_contact
-    ist[I_NWIN] = n_win
-    return x0, y0, p0, vx, vy, t
 
 
 @njit(cache=True)
@@ -859,14 +469,7 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
         active_row[kk] = n_imp
         n_imp += 1
         ist[I_NACTIVE] += 1
-        xi1 = -vn
-        xi2 = -(gx * nx + gy * ny) - gn * xi1 * inv_m
-        xi3 = -(kn * xi1 + gn * xi2) * inv_m
-        xi4 = -(kn * xi2 + gn * xi3) * inv_m
-        f0 = gn * xi1
-        f1 = kn * xi1 + gn * xi2
-        f2 = kn * xi2 + gn * xi3
-        f3 = kn * xi3 + gn * xi4
+        f0, f1, f2, f3 = onset_series(vn, gx * nx + gy * ny, kn, gn, inv_m)
         cap = mu * abs(f0)
         if gs * abs(vs) < cap:
             # viscous at onset: only its value enters (its rate couples to v_s)
@@ -899,227 +502,191 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
     flight = abs(x0 - st[S_LIFTOFF_X])
     if flight > st[S_MAX_FLIGHT]:
         st[S_MAX_FLIGHT] = flight
-    dt3 = dt * dt * dt / 6.0
-    dt4 = dt3 * dt / 4.0
-    dt5 = dt4 * dt / 5.0
-    st[S_X + 2] = half_dt2 * (gx + fx0 * inv_m)
-    st[S_Y + 2] = half_dt2 * (gy + fy0 * inv_m)
-    st[S_P + 2] = half_dt2 * tq0 * inv_j
-    st[S_X + 3] = dt3 * fx1 * inv_m
-    st[S_Y + 3] = dt3 * fy1 * inv_m
-    st[S_P + 3] = dt3 * tq1 * inv_j
-    st[S_X + 4] = dt4 * fx2 * inv_m
-    st[S_Y + 4] = dt4 * fy2 * inv_m
-    st[S_P + 4] = dt4 * tq2 * inv_j
-    st[S_X + 5] = dt5 * fx3 * inv_m
-    st[S_Y + 5] = dt5 * fy3 * inv_m
-    st[S_P + 5] = dt5 * tq3 * inv_j
+    st[S_X + 2], st[S_X + 3], st[S_X + 4], st[S_X + 5] = restart_force(gx, fx0, fx1, fx2, fx3,
+                                                                       inv_m, dt)
+    st[S_Y + 2], st[S_Y + 3], st[S_Y + 4], st[S_Y + 5] = restart_force(gy, fy0, fy1, fy2, fy3,
+                                                                       inv_m, dt)
+    st[S_P + 2], st[S_P + 3], st[S_P + 4], st[S_P + 5] = restart_torque(tq0, tq1, tq2, tq3,
+                                                                        inv_j, dt)
 
 
-@njit(cache=True)
-def _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
-    """One exact free flight (parabola, constant omega) from the state in st to the next event.
+def _flight_variant(section, name):
+    """`_flight` with the section recording compiled in (`section`, a closure constant) or out,
+    so that a run that does not record it compiles none of it."""
 
-    The event is the first contact, the end of the segment (`flight_span`), or x_stop.
-    Windows that close on the way are closed exactly along the parabola, and the crossings
-    above line-ball tops are recorded exactly (if asked).  Returns a status; GROW_WINDOWS and
-    GROW_SECTION leave the state unchanged.
-    """
-    R = prm[P_R]
-    reach = R + prm[P_RL]
-    half_width = prm[P_HALF_WIDTH]
-    inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
-    rest_v2, rest_t, runaway, tmax, xstop, wtime = _stop_params(prm)
-    x0, y0, p0, t = st[S_X], st[S_Y], st[S_P], st[S_T]
-    vx = st[S_X + 1] * inv_dt
-    vy = st[S_Y + 1] * inv_dt
-    w = st[S_P + 1] * inv_dt
-    v2_start = vx * vx + vy * vy
-    tseg, xmin, xmax = flight_span(x0, y0, abs(vx), vx, vy, gx, gy, tmax - t, prm[P_PITCH_MIN],
-                                   prm[P_Y_FLOOR])
-    if xmin - reach < line_x[0] or xmax + reach > line_x[line_x.shape[0] - 1]:
-        return LINE_END
-    # the flight ends before the ball sinks below y_floor, so |dx| < half_width
-    klo = _track_klo(line_x, ist[I_KLO], xmin - half_width)
-    ist[I_KLO] = klo
-    thit, khit, n_hits, full = _first_contact(line_x, klo, xmax + half_width, x0, y0, vx, vy,
-                                              gx, gy, reach, tseg, hit_k, hit_t)
-    if full:
-        return BUFFER_FULL
-    tau = thit if khit >= 0 else tseg
-    stop_line = False
-    if x0 < xstop <= xmax:
-        ts = _first_reach(x0 - xstop, vx, gx)
-        if ts <= tau:
-            tau = ts
-            khit = -1
-            stop_line = True
-    if not (0.0 <= tau < np.inf and _finite(t, x0, y0, p0, vx, vy, w)):
-        return NONFINITE
-    # windows that this flight closes must fit in the table
-    need = int((st[S_WTIME] + tau) / wtime) + 1
-    if ist[I_NWIN] + need > win.shape[0]:
-        ist[I_NEED] = need
-        return GROW_WINDOWS
-    section = (int(prm[P_RECORD]) & RECORD_SECTION) != 0
-    if section:  # at most two crossings above each line ball in [xmin, xmax]
-        need = 2 * (_track_klo(line_x, klo, xmax) - klo) + 4
-        if ist[I_NSEC] + need > sec.shape[0]:
-            ist[I_NEED] = need
-            return GROW_SECTION
-        if section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t, tau, reach) != RUNNING:
+    def kernel(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
+        """One exact free flight (parabola, constant omega) from the state in st to the next event.
+
+        The event is the first contact, the end of the segment (`flight_span`), or x_stop.
+        Windows that close on the way are closed exactly along the parabola, and the crossings
+        above line-ball tops are recorded exactly (if asked).  Returns a status; GROW_WINDOWS and
+        GROW_SECTION leave the state unchanged.
+        """
+        R = prm[P_R]
+        reach = R + prm[P_RL]
+        half_width = prm[P_HALF_WIDTH]
+        inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
+        rest_v2, rest_t, runaway, tmax, xstop, wtime = _stop_params(prm)
+        x0, y0, p0, t = st[S_X], st[S_Y], st[S_P], st[S_T]
+        vx = st[S_X + 1] * inv_dt
+        vy = st[S_Y + 1] * inv_dt
+        w = st[S_P + 1] * inv_dt
+        v2_start = vx * vx + vy * vy
+        tseg, xmin, xmax = flight_span(x0, y0, abs(vx), vx, vy, gx, gy, tmax - t, prm[P_PITCH_MIN],
+                                       prm[P_Y_FLOOR])
+        if xmin - reach < line_x[0] or xmax + reach > line_x[line_x.shape[0] - 1]:
+            return LINE_END
+        # the flight ends before the ball sinks below y_floor, so |dx| < half_width
+        klo = _track_klo(line_x, ist[I_KLO], xmin - half_width)
+        ist[I_KLO] = klo
+        thit, khit, n_hits, full = _first_contact(line_x, klo, xmax + half_width, x0, y0, vx, vy,
+                                                  gx, gy, reach, tseg, hit_k, hit_t)
+        if full:
             return BUFFER_FULL
-    x0, y0, p0, vx, vy, t = _fly(st, ist, win, x0, y0, p0, vx, vy, w, gx, gy, t, tau, wtime, dt)
-    ist[I_NFLIGHT] += 1
-    st[S_X], st[S_Y], st[S_P], st[S_T] = x0, y0, p0, t
-    st[S_PN_PREV] = 0.0
-    st[S_PT_PREV] = 0.0
-    st[S_X + 1] = vx * dt
-    st[S_Y + 1] = vy * dt
-    st[S_X + 2] = half_dt2 * gx
-    st[S_Y + 2] = half_dt2 * gy
-    st[S_P + 2] = 0.0
-    for j in range(3, 6):
-        st[S_X + j] = 0.0
-        st[S_Y + j] = 0.0
-        st[S_P + j] = 0.0
-    # |v|^2 is convex in t: its largest value in the flight is at an end
-    if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
-        st[S_LAST_FAST] = t
-    if khit >= 0:
-        _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy,
-                      w)
-    elif abs(x0 - st[S_LIFTOFF_X]) > runaway:
-        st[S_MAX_FLIGHT] = abs(x0 - st[S_LIFTOFF_X])
-        return RUNAWAY
-    if stop_line or x0 >= xstop:
-        return DONE_LINE
-    if t >= tmax:
-        return DONE_TIME
-    return RUNNING
+        tau = thit if khit >= 0 else tseg
+        stop_line = False
+        if x0 < xstop <= xmax:
+            ts = first_reach(x0 - xstop, vx, gx)
+            if ts <= tau:
+                tau = ts
+                khit = -1
+                stop_line = True
+        if not (0.0 <= tau < np.inf and _finite(t, x0, y0, p0, vx, vy, w)):
+            return NONFINITE
+        # windows that this flight closes must fit in the table
+        need = int((st[S_WTIME] + tau) / wtime) + 1
+        if ist[I_NWIN] + need > win.shape[0]:
+            ist[I_NEED] = need
+            return GROW_WINDOWS
+        if section:  # at most two crossings above each line ball in [xmin, xmax]
+            need = 2 * (_track_klo(line_x, klo, xmax) - klo) + 4
+            if ist[I_NSEC] + need > sec.shape[0]:
+                ist[I_NEED] = need
+                return GROW_SECTION
+            if section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t, tau, reach) != RUNNING:
+                return BUFFER_FULL
+        # along the parabola, closing every window on the way with its exact integrals
+        q = np.array((x0, y0, p0))
+        rate = np.array((vx, vy, w))
+        n_win, w_time, w_contact, t = fly(q, rate, np.array((gx, gy, 0.0)), 2,
+                                          st[S_WSUM_VX:S_WSUM_W + 1], win, ist[I_NWIN],
+                                          st[S_WTIME], st[S_WCONTACT], t, tau, wtime, dt)
+        if n_win < 0:
+            return NONFINITE
+        ist[I_NWIN] = n_win
+        st[S_WTIME] = w_time
+        st[S_WCONTACT] = w_contact
+        x0, y0, p0, vx, vy = q[0], q[1], q[2], rate[0], rate[1]
+        ist[I_NFLIGHT] += 1
+        st[S_X], st[S_Y], st[S_P], st[S_T] = x0, y0, p0, t
+        st[S_PN_PREV] = 0.0
+        st[S_PT_PREV] = 0.0
+        st[S_X + 1] = vx * dt
+        st[S_Y + 1] = vy * dt
+        st[S_X + 2] = half_dt2 * gx
+        st[S_Y + 2] = half_dt2 * gy
+        st[S_P + 2] = 0.0
+        for j in range(3, 6):
+            st[S_X + j] = 0.0
+            st[S_Y + j] = 0.0
+            st[S_P + j] = 0.0
+        # |v|^2 is convex in t: its largest value in the flight is at an end
+        if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
+            st[S_LAST_FAST] = t
+        if khit >= 0:
+            _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy,
+                          w)
+        elif abs(x0 - st[S_LIFTOFF_X]) > runaway:
+            st[S_MAX_FLIGHT] = abs(x0 - st[S_LIFTOFF_X])
+            return RUNAWAY
+        if stop_line or x0 >= xstop:
+            return DONE_LINE
+        if t >= tmax:
+            return DONE_TIME
+        return RUNNING
+
+    kernel.__name__ = kernel.__qualname__ = name
+    return njit(cache=True)(kernel)
 
 
-@njit(cache=True)
-def _separation(xq, yq, xc, reach):
-    """Fraction u of the step at which the Gear polynomial of the step leaves the line ball at xc.
+def _separate_variant(section, name):
+    """`_separate` with the section recording compiled in (`section`) or out (as
+    `_flight_variant`)."""
 
-    xq, yq: the step's starting polynomials (6-tuples).  The step started in contact (overlap
-    at u = 0) and ended out of it (u = 1).  Safeguarded Newton on the squared distance along
-    the polynomial the predictor extrapolates, started from the linear interpolation; returns
-    a point at which the overlap has ended.
-    """
-    r2 = reach * reach
-    xv, _ = taylor(xq, 0.0)
-    yv, _ = taylor(yq, 0.0)
-    d_lo = (xv - xc) ** 2 + yv * yv - r2
-    if d_lo >= 0.0:
-        return 0.0
-    xv, _ = taylor(xq, 1.0)
-    yv, _ = taylor(yq, 1.0)
-    d_hi = (xv - xc) ** 2 + yv * yv - r2
-    if d_hi <= 0.0:
-        return 1.0
-    lo, hi = 0.0, 1.0
-    u = d_lo / (d_lo - d_hi)
-    for _ in range(60):
-        xv, xd = taylor(xq, u)
-        yv, yd = taylor(yq, u)
-        dv = (xv - xc) ** 2 + yv * yv - r2
-        if dv < 0.0:
-            lo = u
-        else:
-            hi = u
-        if hi - lo <= 1e-15:
-            break
-        dd = 2.0 * ((xv - xc) * xd + yv * yd)
-        if dd != 0.0:
-            du = dv / dd
-            if abs(du) <= 1e-15:
-                # converged; Newton approaches from one side, so lo or hi may not have moved
-                if dv < 0.0:
-                    return min(u + 4.0 * abs(du) + 1e-16, hi)
-                return u
-            un = u - du
-        else:
-            un = 0.5 * (lo + hi)
-        if not (lo < un < hi):
-            un = 0.5 * (lo + hi)
-        u = un
-    return hi
+    def kernel(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_row, n_ended):
+        """The last contact ended inside this step: stop the step at the exact separation.
 
+        Rather than correct the step with a force that switched off half-way (the corrector passes
+        on only part of such a jump, an error of ~1 % in e_n at dt = t_c/50), the step is cut at
+        the separation on its Gear polynomial (sx, sy, sp: the step's starting polynomials) and
+        the state set there, ready to fly.  The contacts' durations end at their exact instants.
+        """
+        R = prm[P_R]
+        reach = R + prm[P_RL]
+        gn, gs, mu = prm[P_GN], prm[P_GS], prm[P_MU]
+        dt = prm[P_DT]
+        inv_dt = 1.0 / dt
+        record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
+        u_sep = 0.0
+        for i in range(n_ended):
+            u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
+            if u > u_sep:
+                u_sep = u
+        if u_sep <= 0.0:
+            # No ended contact overlapped at the step's start: a grazing touch, which a flight
+            # can find at its own start (a ball skimming the tops, touching a line ball
+            # tangentially).  Cutting here would set the state back to the step's start, and the
+            # flight would find the same touch again, forever; the caller takes the step whole
+            # instead (it had no contact force).  The contacts' durations stand as the step set
+            # them.
+            return NO_CUT
+        for i in range(n_ended):
+            if record:
+                row = ended_row[i]
+                u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
+                imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
+        xa, xd = taylor(sx, u_sep)
+        ya, yd = taylor(sy, u_sep)
+        pa, pd = taylor(sp, u_sep)
+        vx = xd * inv_dt
+        vy = yd * inv_dt
+        w = pd * inv_dt
+        # dissipation power at separation (xi = 0: F_n = -gamma_n v_n, capped friction)
+        psn = 0.0
+        pst = 0.0
+        if n_ended > 0:
+            kk = ended[n_ended - 1]
+            dx = xa - line_x[kk]
+            d = math.sqrt(dx * dx + ya * ya)
+            nx = dx / d
+            ny = ya / d
+            vn = vx * nx + vy * ny
+            vs = vx * ny - vy * nx + w * R
+            psn = gn * vn * vn
+            pst = min(gs * abs(vs), mu * gn * abs(vn)) * abs(vs)
+        h = u_sep * dt
+        st[S_DISS_N] += 0.5 * (st[S_PN_PREV] + psn) * h
+        st[S_DISS_T] += 0.5 * (st[S_PT_PREV] + pst) * h
+        st[S_PN_PREV] = 0.0
+        st[S_PT_PREV] = 0.0
+        st[S_WSUM_VX] += xa - sx[0]
+        st[S_WSUM_VY] += ya - sy[0]
+        st[S_WSUM_W] += w * h
+        st[S_WTIME] += h
+        st[S_WCONTACT] += h
+        st[S_CONTACT_TIME] += h
+        st[S_X], st[S_Y], st[S_P] = xa, ya, pa
+        st[S_X + 1], st[S_Y + 1], st[S_P + 1] = vx * dt, vy * dt, w * dt
+        t = t_start + h
+        st[S_T] = t
+        st[S_LAST_END] = t
+        st[S_LIFTOFF_X] = xa
+        if section:  # crossings in the cut step, on its polynomial
+            return section_steps(sec, ist, line_x, sx, sy, sp, 0.0, u_sep, t, dt, reach, n_ended)
+        return RUNNING
 
-@njit(cache=True)
-def _separate(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_row, n_ended):
-    """The last contact ended inside this step: stop the step at the exact separation.
-
-    Rather than correct the step with a force that switched off half-way (the corrector passes
-    on only part of such a jump, an error of ~1 % in e_n at dt = t_c/50), the step is cut at
-    the separation on its Gear polynomial (sx, sy, sp: the step's starting polynomials) and
-    the state set there, ready to fly.  The contacts' durations end at their exact instants.
-    """
-    R = prm[P_R]
-    reach = R + prm[P_RL]
-    gn, gs, mu = prm[P_GN], prm[P_GS], prm[P_MU]
-    dt = prm[P_DT]
-    inv_dt = 1.0 / dt
-    record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
-    u_sep = 0.0
-    for i in range(n_ended):
-        u = _separation(sx, sy, line_x[ended[i]], reach)
-        if u > u_sep:
-            u_sep = u
-    if u_sep <= 0.0:
-        # No ended contact overlapped at the step's start: a grazing touch, which a flight
-        # can find at its own start (a ball skimming the tops, touching a line ball
-        # tangentially).  Cutting here would set the state back to the step's start, and the
-        # flight would find the same touch again, forever; the caller takes the step whole
-        # instead (it had no contact force).  The contacts' durations stand as the step set
-        # them.
-        return NO_CUT
-    for i in range(n_ended):
-        if record:
-            row = ended_row[i]
-            imp[row, C_DURATION] = t_start + _separation(sx, sy, line_x[ended[i]], reach) \
-                * dt - imp[row, C_T]
-    xa, xd = taylor(sx, u_sep)
-    ya, yd = taylor(sy, u_sep)
-    pa, pd = taylor(sp, u_sep)
-    vx = xd * inv_dt
-    vy = yd * inv_dt
-    w = pd * inv_dt
-    # dissipation power at separation (xi = 0: F_n = -gamma_n v_n, capped friction)
-    psn = 0.0
-    pst = 0.0
-    if n_ended > 0:
-        kk = ended[n_ended - 1]
-        dx = xa - line_x[kk]
-        d = math.sqrt(dx * dx + ya * ya)
-        nx = dx / d
-        ny = ya / d
-        vn = vx * nx + vy * ny
-        vs = vx * ny - vy * nx + w * R
-        psn = gn * vn * vn
-        pst = min(gs * abs(vs), mu * gn * abs(vn)) * abs(vs)
-    h = u_sep * dt
-    st[S_DISS_N] += 0.5 * (st[S_PN_PREV] + psn) * h
-    st[S_DISS_T] += 0.5 * (st[S_PT_PREV] + pst) * h
-    st[S_PN_PREV] = 0.0
-    st[S_PT_PREV] = 0.0
-    st[S_WSUM_VX] += xa - sx[0]
-    st[S_WSUM_VY] += ya - sy[0]
-    st[S_WSUM_W] += w * h
-    st[S_WTIME] += h
-    st[S_WCONTACT] += h
-    st[S_CONTACT_TIME] += h
-    st[S_X], st[S_Y], st[S_P] = xa, ya, pa
-    st[S_X + 1], st[S_Y + 1], st[S_P + 1] = vx * dt, vy * dt, w * dt
-    t = t_start + h
-    st[S_T] = t
-    st[S_LAST_END] = t
-    st[S_LIFTOFF_X] = xa
-    if int(prm[P_RECORD]) & RECORD_SECTION:  # crossings in the cut step, on its polynomial
-        return section_steps(sec, ist, line_x, sx, sy, sp, 0.0, u_sep, t, dt, reach, n_ended)
-    return RUNNING
+    kernel.__name__ = kernel.__qualname__ = name
+    return njit(cache=True)(kernel)
 
 
 # ============================================================================ the section
@@ -1252,24 +819,25 @@ def section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t0, tau, top):
     return RUNNING
 
 
+_flight = _flight_variant(False, "_flight")
+_flight_section = _flight_variant(True, "_flight_section")
+_separate = _separate_variant(False, "_separate")
+_separate_section = _separate_variant(True, "_separate_section")
+
+
 # ============================================================================ the stepping loop
 @njit(cache=True, inline="always")
 def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme, section):
-    """At most max_steps steps of `scheme`, recording the section if `section`; both are
-    compile-time constants in each `_run_*`, which inlines this loop, so that the compiler
-    removes the other branches: one source, and each variant runs its own loop.
-    Only scalars go into the pieces called on every step (an array handed to an inlined
-    function costs atomic reference counts).  A hybrid flight counts as one step.
-    """
+    """At most max_steps steps of `scheme`, recording the section if `section`: both are
+    compile-time constants of each `_run_*` (`_compiled_loop`), which inlines this loop, so
+    that each variant runs its own loop.  A hybrid flight counts as one step."""
     hybrid = scheme == SCHEME_HYBRID
     R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
     inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
     stops = _stop_params(prm)
     wtime = stops[5]
-    n_line = line_x.shape[0]
-    x_first, x_last = line_x[0], line_x[n_line - 1]
-    imp_room, slots = _imp_room(prm, imp)
-    cap_win = win.shape[0]
+    n_line, x_first, x_last = line_x.shape[0], line_x[0], line_x[line_x.shape[0] - 1]
+    (imp_room, slots), cap_win = _imp_room(prm, imp), win.shape[0]
     rec_imp = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
     xi_stop, y_deep = prm[P_XI_STOP], prm[P_Y_DEEP]
     ended, ended_row, hit_k, hit_t = _event_buffers(prm)
@@ -1286,7 +854,8 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
         if hybrid and n_active == 0:  # an exact flight to the next event, on the arrays
             _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
                    max_flight, step, n_active, klo, n_imp, n_win)
-            status = _flight(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t)
+            args = (st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t)
+            status = _flight_section(*args) if section else _flight(*args)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
             if status != RUNNING:
@@ -1321,13 +890,13 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
         while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
             k_end += 1
         fx = fy = tq = pn = pt = 0.0
-        n_ended = 0
+        n_ended = np.int64(0)  # not a literal: one signature of _contact_ends
         was_airborne = n_active == 0
         while k <= k_end:
             dx = x0 - line_x[k]
             d2 = dx * dx + y0 * y0
             if d2 < reach2:
-                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = _pair_force(dx, y0, d2, vx, vy, w,
+                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
                                                                           R, reach, kn, gn, gs, mu)
                 fx += fxk
                 fy += fyk
@@ -1335,7 +904,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
                 pn += pnk
                 pt += ptk
                 if active_row[k] < 0:  # the contact began since the last step: an impact
-                    t_on = _onset_time(t, dt, xi, vn)
+                    t_on = onset_time(t, dt, xi, vn)
                     if rec_imp:
                         record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
                                       t_on - last_end if was_airborne else 0.0)
@@ -1345,19 +914,12 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
                     n_imp += 1
                     n_active += 1
             elif active_row[k] >= 0:  # the contact ended since the last step
-                row = active_row[k]
-                t_off = _end_time(t, dt, d2, dx, y0, vx, vy, reach)
-                if rec_imp:
-                    imp[row, C_DURATION] = t_off - imp[row, C_T]
-                active_row[k] = -1
+                t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
+                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
+                                              t_off, rec_imp, hybrid)
+                if full:
+                    status = BUFFER_FULL
                 n_active -= 1
-                if hybrid:
-                    if n_ended < slots:
-                        ended[n_ended] = k
-                        ended_row[n_ended] = row
-                        n_ended += 1
-                    else:
-                        status = BUFFER_FULL
                 if n_active == 0:
                     last_end = t_off
                     liftoff_x = x0
@@ -1373,8 +935,8 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
         if hybrid and n_active == 0:  # the last contact ended in this step: cut it there
             _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
                    max_flight, step, n_active, klo, n_imp, n_win)
-            status = _separate(st, ist, prm, line_x, imp, sec, X0, Y0, P0, t0, ended, ended_row,
-                               n_ended)
+            args = (st, ist, prm, line_x, imp, sec, X0, Y0, P0, t0, ended, ended_row, n_ended)
+            status = _separate_section(*args) if section else _separate(*args)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
             if status == NO_CUT:  # a grazing touch: the step, free of contact forces, stands
@@ -1383,7 +945,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
                 break
             else:
                 continue
-        E = _dissipate(E, pn, pt, dt)
+        E = dissipate(E, pn, pt, dt)
         # ---- correct (Gear) or second half kick (Verlet)
         qx = half_dt2 * (fx * inv_m + gx)  # dt^2/2 times the accelerations
         qy = half_dt2 * (fy * inv_m + gy)
@@ -1416,6 +978,24 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
     return status
 
 
+@njit(cache=True)
+def _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off, rec_imp, hybrid):
+    """Line ball k's contact ended at t_off: its duration, closed in active_row, and (hybrid)
+    noted as the n_ended-th contact that ended in the step.  Returns (n_ended, full): full
+    when the event buffers have no room (BUFFER_FULL)."""
+    row = active_row[k]
+    if rec_imp:
+        imp[row, C_DURATION] = t_off - imp[row, C_T]
+    active_row[k] = -1
+    if not hybrid:
+        return n_ended, False
+    if n_ended >= ended.shape[0]:
+        return n_ended, True
+    ended[n_ended] = k
+    ended_row[n_ended] = row
+    return n_ended + 1, False
+
+
 @njit(cache=True, inline="always")
 def _room(n_imp, n_win, imp_room, cap_win, slots):
     """(GROW_IMPACTS or GROW_WINDOWS or RUNNING, rows needed) before a step or a flight:
@@ -1446,93 +1026,64 @@ def _event_buffers(prm):
 
 
 @njit(cache=True)
-def _run_gear(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """SCHEME_GEAR: predict, forces at the predicted state, correct, observe; every step."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_GEAR,
-                    False)
-
-
-@njit(cache=True)
-def _run_verlet(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """SCHEME_VERLET: half kick and drift, forces, half kick, observe; every step."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_VERLET,
-                    False)
-
-
-@njit(cache=True)
-def _run_hybrid(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """SCHEME_HYBRID: exact flights between contacts (`_flight`), Gear steps inside them,
-    each contact's end found exactly on the step's polynomial (`_separate`)."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_HYBRID,
-                    False)
-
-
-@njit(cache=True)
-def _run_gear_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """`_run_gear`, recording the section."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_GEAR,
-                    True)
-
-
-@njit(cache=True)
-def _run_verlet_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """`_run_verlet`, recording the section."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_VERLET,
-                    True)
-
-
-@njit(cache=True)
-def _run_hybrid_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """`_run_hybrid`, recording the section."""
-    return _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, SCHEME_HYBRID,
-                    True)
-
-
-# ============================================================================ entry points
-@njit(cache=True)
 def _checked(st, ist, status):
-    """The status, NONFINITE if the state is not finite; stored in ist[I_STATUS]."""
+    """The status, NONFINITE if the state is not finite; stored in ist[I_STATUS].
+
+    The loops test no finiteness on every step (that cost ~8 % of a Gear step): a flight
+    refuses a non-finite state before it starts, a NaN time cannot loop for more than
+    `max_steps` steps, and each call ends here, whatever stop rule the state triggered or
+    failed to trigger."""
     if not _finite(st[S_T], st[S_X], st[S_Y], st[S_P], st[S_X + 1], st[S_Y + 1], st[S_P + 1]):
         status = NONFINITE
     ist[I_STATUS] = status
     return status
 
 
-@njit(cache=True)
-def advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """Advance the state by at most `max_steps` steps; return a status code (see module).
-
-    For the hybrid integrator a free flight counts as one step.  A state that is not finite
-    (NaN or inf in t, the positions or the velocities) ends the call with NONFINITE, whatever
-    stop rule it triggered or failed to trigger: the loops test no finiteness on every step
-    (that cost ~8 % of a Gear step), a flight refuses a non-finite one before it starts, and
-    a NaN time cannot loop for more than `max_steps` steps.  `sec` (the section table) is not
-    written: `advance_section` records the section.
-    """
-    scheme = int(prm[P_SCHEME])
-    if scheme == SCHEME_GEAR:
-        status = _run_gear(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    elif scheme == SCHEME_VERLET:
-        status = _run_verlet(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    else:
-        status = _run_hybrid(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    return _checked(st, ist, status)
+def _compiled_loop(scheme, section, name):
+    """`_md_loop` of `scheme` (recording the section if `section`), compiled as a function of
+    its own, `name`, with both as compile-time constants (the closure's), so that each
+    variant runs its own loop and is compiled (and cached) only when a run needs it; the
+    state's finiteness is checked at the end of each call (`_checked`)."""
+    def run(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
+        return _checked(st, ist, _md_loop(st, ist, prm, line_x, active_row, imp, win, sec,
+                                          max_steps, scheme, section))
+    run.__name__ = run.__qualname__ = name
+    return njit(cache=True)(run)
 
 
-@njit(cache=True)
-def advance_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-    """`advance`, recording the section into `sec` (prm[P_RECORD] must hold RECORD_SECTION).
+#: SCHEME_GEAR: predict, forces at the predicted state, correct, observe; every step.
+#: SCHEME_VERLET: half kick and drift, forces, half kick, observe; every step.
+#: SCHEME_HYBRID: exact flights between contacts (`_flight`), Gear steps inside them, each
+#: contact's end found exactly on the step's polynomial (`_separate`).
+_run_gear = _compiled_loop(SCHEME_GEAR, False, "_run_gear")
+_run_verlet = _compiled_loop(SCHEME_VERLET, False, "_run_verlet")
+_run_hybrid = _compiled_loop(SCHEME_HYBRID, False, "_run_hybrid")
+_run_gear_section = _compiled_loop(SCHEME_GEAR, True, "_run_gear_section")
+_run_verlet_section = _compiled_loop(SCHEME_VERLET, True, "_run_verlet_section")
+_run_hybrid_section = _compiled_loop(SCHEME_HYBRID, True, "_run_hybrid_section")
 
-    Its own compiled loops, so that `advance` carries no cost of the section recording.
-    """
-    scheme = int(prm[P_SCHEME])
-    if scheme == SCHEME_GEAR:
-        status = _run_gear_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    elif scheme == SCHEME_VERLET:
-        status = _run_verlet_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    else:
-        status = _run_hybrid_section(st, ist, prm, line_x, active_row, imp, win, sec, max_steps)
-    return _checked(st, ist, status)
+
+# ============================================================================ entry points
+def _scheme(prm):
+    return int(prm[P_SCHEME])
+
+
+#: advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps): advance the state by
+#: at most `max_steps` steps of the integrator prm[P_SCHEME] (a hybrid flight counts as one)
+#: and return a status code (see the module; NONFINITE for a state that is not finite,
+#: `_checked`).  `sec` (the section table) is not written: `advance_section` records the
+#: section.  Only the integrator's own loop is compiled (`_kernel_entry.Entry`).
+advance = Entry("the 2D kernel", {SCHEME_GEAR: (_run_gear, "gear"),
+                                  SCHEME_VERLET: (_run_verlet, "verlet"),
+                                  SCHEME_HYBRID: (_run_hybrid, "hybrid")}, _scheme)
+
+#: `advance`, recording the section into `sec` (prm[P_RECORD] must hold RECORD_SECTION): loops
+#: of their own, so that `advance` carries no cost of the section recording, compiled only
+#: when a run records the section.
+advance_section = Entry("the 2D kernel", {
+    SCHEME_GEAR: (_run_gear_section, "gear (section recording)"),
+    SCHEME_VERLET: (_run_verlet_section, "verlet (section recording)"),
+    SCHEME_HYBRID: (_run_hybrid_section, "hybrid (section recording)")}, _scheme)
 
 
 @njit(cache=True)
