@@ -85,7 +85,9 @@ def test_data_carry_the_numbers_of_every_verdict(built):
     # the test preset's 60-ball lines may find no theta_BC: the claims judged at theta_BC say
     # so; every other one is measured
     missing = {v.number for v in verdicts if v.verdict == R.NOT_MEASURED}
-    assert missing <= {3, 18, 24}, missing
+    # and claim 34 needs region B on the spaced lines at two Phi, which the preset's short
+    # lines may not find
+    assert missing <= {3, 18, 24, 34}, missing
     # the numbers are in the data, not typed into the report
     assert np.isfinite(datas["3"]["v0_values"]).any()
     assert np.isfinite(datas["14"]["spreads"]).any()

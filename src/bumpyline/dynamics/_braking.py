@@ -202,6 +202,9 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
             workers: int | None = None, progress: bool | None = False) -> Braking:
     """Launch `base` at factors x v̄ below theta_BC and measure the braking (see `Braking`).
 
+    The steady v̄ at each inclination comes from `base`'s own launch; an inclination where
+    that run is not in regime B is refused (OrbitError).
+
     Parameters
     ----------
     base : Scenario
@@ -227,10 +230,7 @@ def braking(base: Scenario, sin_thetas: Sequence[float], *,
         e_n = 0.7), so a fixed 10 % band would censor every launch.
     store, workers, progress
         As in `bumpyline.sweep.run_scenarios` (`store`: a Store or a path; None: a temporary
-        one).
-
-    The steady v̄ at each inclination comes from `base`'s own launch; an inclination where
-    that run is not in regime B is refused (OrbitError)."""
+        one)."""
     from ..analysis import batch_velocities
     from ..sweep import run_scenarios
 
