@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
+import re
 import stat
 import tempfile
 from pathlib import Path
@@ -17,8 +19,8 @@ __all__ = ["Parser", "EXIT_USAGE", "EXIT_INTERRUPTED", "MODEL_OPTIONS", "ANALYSI
            "PLANE_OPTIONS",
            "add_scenario_options", "add_analysis_options", "analysis_from_args",
            "scenario_from_args", "check_workers", "field_help", "MAX_WORKERS_PER_CORE",
-           "Output", "check_outputs", "check_out_dir", "check_store_path", "plot_suffixes", "CSV_SUFFIXES",
-           "NETCDF_SUFFIXES", "XYZ_SUFFIXES"]
+           "Output", "check_outputs", "check_out_dir", "check_store_path", "check_store_name_option", "plot_suffixes", "CSV_SUFFIXES",
+           "NETCDF_SUFFIXES", "XYZ_SUFFIXES", "print_json", "UsageError"]
 
 #: Bad input of any kind: one line on stderr.
 EXIT_USAGE = 2
@@ -26,11 +28,34 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
 
+class UsageError(Exception):
+    """A command line argparse refuses: `bumpyline`'s ``main`` prints it and returns 2."""
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line and exit status 2."""
+    """argparse, but a usage error raises `UsageError` (one line, exit status 2 from ``main``)
+    instead of calling ``sys.exit``, and a negative number in any float notation (-3e-4,
+    -.5, -1_000, -inf) is a value, not an option (argparse's own pattern knows only -3 and
+    -3.5; the parser has no option that looks like a number)."""
+
+    NEGATIVE_NUMBER = re.compile(
+        r"^-(?:(?:[0-9][0-9_]*\.?[0-9_]*|\.[0-9][0-9_]*)(?:[eE][-+]?[0-9_]+)?"
+        r"|inf|infinity|nan)$", re.IGNORECASE)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = self.NEGATIVE_NUMBER  # argparse's own, replaced
 
     def error(self, message):  # noqa: D102
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+        raise UsageError(f"{self.prog}: error: {message}")
+
+
+def print_json(obj) -> None:
+    """Print `obj` as JSON through the package's one sanitiser (NaN and inf as null), so that
+    every ``--json`` of every command is JSON."""
+    from ._json import jsonable
+
+    print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
 
 
 def field_help(name: str) -> str:
@@ -304,11 +329,22 @@ def check_out_dir(option: str, value: str) -> Path:
     return p
 
 
+def check_store_name_option(option: str, value) -> None:
+    """A store's name, to be read or written: refused in one line naming `option` unless
+    it is a plain file name (`bumpyline.store.check_store_name`)."""
+    from .store import STORE_NAME_RULE, check_store_name
+
+    try:
+        check_store_name(value)
+    except ParameterError:
+        raise ParameterError(f"{option} must be {STORE_NAME_RULE}. Got {value!r} instead."
+                             ) from None
+
+
 def check_store_path(option: str, value: str) -> None:
     """A store to be written: a file name (not a directory) in an existing directory this
     process can write in (SQLite keeps its -wal and -shm files beside the store)."""
-    if value is None or not str(value).strip():
-        raise ParameterError(f"{option} needs a file name. Got {value!r} instead.")
+    check_store_name_option(option, value)
     p = Path(value)
     if p.is_dir():
         raise ParameterError(f"{option} must name a store file; {value!r} is a directory.")

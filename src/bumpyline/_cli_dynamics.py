@@ -9,12 +9,12 @@ periodic orbit exists, raise `ParameterError` (`bumpyline.dynamics.OrbitError`),
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 
-from ._cli_common import add_scenario_options, check_workers, scenario_from_args
+from ._cli_common import (Output, add_scenario_options, check_outputs, check_store_path,
+                          check_workers, plot_suffixes, print_json, scenario_from_args)
 from .scenario import ParameterError
 
 __all__ = ["register"]
@@ -66,7 +66,7 @@ def _orbit(args) -> int:
         ax.legend(fontsize=8)
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     st = dict(zip(dynamics.STATE_NAMES, o.state))
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
@@ -107,7 +107,7 @@ def _lyapunov(args) -> int:
     if args.json:
         out = res.to_dict()
         out.pop("logs", None)
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
           f"{s.integrator}")
@@ -146,7 +146,7 @@ def _bifurcation(args) -> int:
             ax.legend(loc="upper left", fontsize=8)
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: {len(grid)} "
           f"inclinations, {s.line_balls} line balls each, the last {args.last}")
@@ -191,7 +191,7 @@ def _braking(args) -> int:
         ax.legend(fontsize=7)
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(b.to_dict(), indent=2))
+        print_json(b.to_dict())
         return 0
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: launches at "
           + ", ".join(f"{f:g}" for f in b.factors) + " x v̄; steady within "
@@ -229,7 +229,7 @@ def _bouncing(args) -> int:
         out = b.to_dict()
         if not args.profiles:
             out.pop("profiles")
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: {b.line_balls} line "
           "balls, runaway stop lifted; saturated: the rise of v_x over the last half within "
@@ -248,6 +248,23 @@ def _bouncing(args) -> int:
         print(f"scaling ({law['kind']}, {law['points']} points): v = {law['A']:.4g} "
               f"(sin theta)^{law['b']:.3g} m/s, rms log residual {law['rms']:.2g}")
     return 0
+
+
+def _checked(handler):
+    """`handler` behind the checks of its outputs: --plot (a file name with a suffix
+    matplotlib writes, in a writable directory) and --store (a file name), before any work."""
+
+    def run(args):
+        plot = getattr(args, "plot", None)
+        check_outputs(Output("--plot", plot, plot_suffixes() if plot is not None else None),
+                      inputs={"--store": getattr(args, "store", None)})
+        if getattr(args, "store", None) is not None:
+            check_store_path("--store", args.store)
+        return handler(args)
+
+    run.__name__ = run.__qualname__ = handler.__name__
+    run.__doc__ = handler.__doc__
+    return run
 
 
 def _output_options(p, plot_help: str, *, runs: bool = False,
@@ -283,7 +300,7 @@ def register(subparsers) -> None:
     o.add_argument("--check", type=int, default=None, metavar="N",
                    help="also fit a run of N line balls' approach to the orbit")
     _output_options(o, "the run's distance to the orbit")
-    o.set_defaults(func=_orbit)
+    o.set_defaults(func=_checked(_orbit))
 
     ly = sub.add_parser("lyapunov", help="the largest Lyapunov exponent per line ball")
     add_scenario_options(ly)
@@ -292,7 +309,7 @@ def register(subparsers) -> None:
     ly.add_argument("--d0", type=float, default=1e-2, help="separation, scaled (1e-2)")
     ly.add_argument("--blocks", type=int, default=10, help="blocks for the error (10)")
     _output_options(ly, "the log stretches and their mean")
-    ly.set_defaults(func=_lyapunov)
+    ly.set_defaults(func=_checked(_lyapunov))
 
     b = sub.add_parser("bifurcation", help="section v_x against sin theta (long runs, stored)")
     add_scenario_options(b)
@@ -303,7 +320,7 @@ def register(subparsers) -> None:
     b.add_argument("--predict", action="store_true",
                    help="also follow the period-1 orbit to where it is lost")
     _output_options(b, "the bifurcation diagram", runs=True)
-    b.set_defaults(func=_bifurcation)
+    b.set_defaults(func=_checked(_bifurcation))
 
     br = sub.add_parser("braking", help="how a fast ball brakes to the steady state")
     add_scenario_options(br)
@@ -314,7 +331,7 @@ def register(subparsers) -> None:
     br.add_argument("--tolerance", type=float, default=0.1,
                     help="steady: windowed v_x within this fraction of v̄ (0.1)")
     _output_options(br, "distance to the steady state", runs=True)
-    br.set_defaults(func=_braking)
+    br.set_defaults(func=_checked(_braking))
     bo = sub.add_parser("bouncing", help="does a bouncing ball (above theta_BC) saturate?")
     add_scenario_options(bo)
     bo.add_argument("--sin-thetas", default="0.25,0.3",
@@ -323,7 +340,7 @@ def register(subparsers) -> None:
                     help="checks beside the base run: dt/2, k_n x10 (comma-separated; '' none)")
     bo.add_argument("--profiles", action="store_true", help="with --json: the v_x(x) profiles")
     _output_options(bo, "v_x against distance", runs=True)
-    bo.set_defaults(func=_bouncing)
+    bo.set_defaults(func=_checked(_bouncing))
     _register_coexisting(sub)
 
 
@@ -345,7 +362,7 @@ def _basins(args) -> int:
         fig = axes[0].figure
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(b.to_dict(), indent=2))
+        print_json(b.to_dict())
         return 0
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}, {b.line_balls} line "
           f"balls: launches v_x0 = factor x v̄ (v̄ of the {b.reference_vx0:g} m/s launch), "
@@ -390,7 +407,7 @@ def _hysteresis(args) -> int:
         dynamics.plot_hysteresis_band(hs, axes[0][-1])
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps([h.to_dict() for h in hs], indent=2))
+        print_json([h.to_dict() for h in hs])
         return 0
     print(f"e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: a ball at rest in a valley starts at "
           "sin theta_start = (1 + epsilon) / (Phi + 1) (statics); the down ramp holds each "
@@ -425,7 +442,7 @@ def _register_coexisting(sub) -> None:
     ba.add_argument("--tol", type=float, default=None,
                     help="relative v̄ tolerance of the steady state (Coexistence's, 0.05)")
     _output_options(ba, "the basin maps", runs=True)
-    ba.set_defaults(func=_basins)
+    ba.set_defaults(func=_checked(_basins))
 
     hy = sub.add_parser("hysteresis", help="stop and start: the start angle, ramps of theta")
     add_scenario_options(hy)
@@ -442,4 +459,4 @@ def _register_coexisting(sub) -> None:
                     help="skip the phase search (theta_AB, theta_BC, theta_2); needs --down-from")
     _output_options(hy, "the ramps and the band against Phi", runs=True,
                     json_help="print one JSON list")
-    hy.set_defaults(func=_hysteresis)
+    hy.set_defaults(func=_checked(_hysteresis))

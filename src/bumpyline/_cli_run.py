@@ -8,13 +8,12 @@ e_n = 0 theory.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
 from ._cli_common import (CSV_SUFFIXES, XYZ_SUFFIXES, Output, add_analysis_options,
                           add_scenario_options, analysis_from_args, check_outputs,
-                          plot_suffixes, scenario_from_args)
+                          plot_suffixes, print_json, scenario_from_args)
 from .scenario import ParameterError
 
 __all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv",
@@ -198,7 +197,7 @@ def _cmd_run(args) -> int:
     if args.json:
         from .analysis import summary
 
-        print(json.dumps(summary(run.stored_record, m), indent=2))
+        print_json(summary(run.stored_record, m))
     else:
         print(format_summary(run, m))
     warning = energy_warning(m)
@@ -212,7 +211,7 @@ def _cmd_theory(args) -> int:
 
     d = theory.summary(args.phi, epsilon=args.epsilon, sin_theta=args.sin_theta, r=args.r)
     if args.json:
-        print(json.dumps(d, indent=2))
+        print_json(d)
         return 0
     print(f"rolling model (e_n = 0, paper sec. IV): phi={d['phi']:g}, epsilon={d['epsilon']:g}, "
           f"r={_si(d['r'], 'm')}")

@@ -8,12 +8,12 @@
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
 from ._cli_common import (CSV_SUFFIXES, EXIT_INTERRUPTED, NETCDF_SUFFIXES, Output,
-                          check_outputs, check_store_path, check_workers)
+                          check_outputs, check_store_name_option, check_store_path,
+                          check_workers, print_json)
 from .scenario import ParameterError, Scenario
 
 __all__ = ["register"]
@@ -50,8 +50,16 @@ def _cmd_sweep(args) -> int:
     import os
 
     from .store import Store, holds_runs
-    from .sweep import (CONFIRM_RUNS, MAX_GRID_POINTS, SweepStats, build_grid, grid_size,
-                        load_config, plan_sweep, run_scenarios)
+    from .sweep import (
+        CONFIRM_RUNS,
+        MAX_GRID_POINTS,
+        SweepStats,
+        build_grid,
+        grid_size,
+        load_config,
+        plan_sweep,
+        run_scenarios,
+    )
 
     workers = check_workers(args.workers)
     check_store_path("--store", args.store)
@@ -114,6 +122,7 @@ def _cmd_export(args) -> int:
 
     if args.csv is None and args.netcdf is None:
         raise ParameterError("export needs an output: --csv OUT.csv and/or --netcdf OUT.nc.")
+    check_store_name_option("--store", args.store)
     check_outputs(Output("--csv", args.csv, CSV_SUFFIXES, stream_ok=True),
                   Output("--netcdf", args.netcdf, NETCDF_SUFFIXES),
                   inputs={"--store": args.store})
@@ -173,7 +182,7 @@ def _cmd_phase(args) -> int:
             progress=False if args.no_progress else None, plateau_rate=args.plateau_rate,
             bc_line_balls=check_bc_line_balls(args.bc_line_balls))
     if args.json:
-        print(json.dumps([r.to_dict() for r in results], indent=2))
+        print_json([r.to_dict() for r in results])
         return 0
     spacing = (f"epsilon_max={base.epsilon_max:g} (disordered, seed {base.seed})"
                if base.disordered else f"epsilon={base.epsilon:g}")

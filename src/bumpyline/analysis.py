@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ._json import jsonable
-from .scenario import ParameterError, Scenario, check_int, check_real
+from .scenario import ParameterError, Scenario, check_int, check_real, refuse_unknown_keywords
 
 __all__ = ["AnalysisSettings", "DEFAULT_SETTINGS", "Measurement", "Record", "Run", "measure",
            "transient_end", "transient_windows", "batch_velocities", "TRANSIENT_TESTS",
@@ -124,6 +124,7 @@ def is_plane(record) -> bool:
 
 
 # ---------------------------------------------------------------------- settings
+@refuse_unknown_keywords
 @dataclass(frozen=True)
 class AnalysisSettings:
     """The rules by which a record is analysed; the defaults are the paper's choices.
@@ -886,6 +887,9 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     record : Record
     settings : AnalysisSettings, dict of its fields, or None (the defaults)
     """
+    if not isinstance(record, Record):
+        raise ParameterError(f"The 'record' parameter of measure must be a Record (Run.record, "
+                             f"Store.get_record). Got {record!r} instead.")
     st = resolve_settings(settings)
     s = record.scenario
     w = record.windows

@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 
 from . import _cli_dynamics, _cli_figures, _cli_run, _cli_sweep
-from ._cli_common import EXIT_INTERRUPTED, EXIT_USAGE, Parser
+from ._cli_common import EXIT_INTERRUPTED, EXIT_USAGE, Parser, UsageError
 from .scenario import ParameterError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
@@ -32,9 +32,17 @@ def build_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run `bumpyline argv` (default: ``sys.argv[1:]``); return its exit status (never calls
+    ``sys.exit``: 0 done, 2 bad input, 130 interrupted)."""
     command = ""
     try:
-        args = build_parser().parse_args(argv)
+        try:
+            args = build_parser().parse_args(argv)
+        except UsageError as exc:
+            print(" ".join(str(exc).split()), file=sys.stderr)
+            return EXIT_USAGE
+        except SystemExit as exc:  # --help and --version print, then argparse exits
+            return exc.code if isinstance(exc.code, int) else EXIT_USAGE
         command = args.command
         return args.func(args)
     except (ParameterError, OSError) as exc:

@@ -287,6 +287,9 @@ def simulate(scenario: Scenario, progress: bool | None = None, *,
     docs/plane.md) in the same order, and its Run has the same parts and measurements, with
     the plane's own (v̄_y, D_x, D_y, ...) beside them; the section is the line's only.
     """
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"The 'scenario' parameter of simulate must be a Scenario. Got "
+                             f"{scenario!r} instead.")
     record_section = record_section or scenario.section
     if scenario.geometry == "plane":
         if record_section:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -81,7 +82,36 @@ _VALLEY_SAMPLES = 9
 
 
 class ParameterError(ValueError):
-    """An input outside its allowed range; the message is one line, ready for a user."""
+    """An input outside its allowed range, or of the wrong type; the message is one line,
+    ready for a user.
+
+    The package's one exception family for bad input (docs/api.md, "Errors"): every public
+    function and constructor raises it (or a subclass: `bumpyline.store.StoreError`,
+    `bumpyline.dynamics.OrbitError`), never a TypeError, AttributeError or SystemExit, with
+    the message "The '<parameter>' parameter of <owner> must be <requirement>. Got <value>
+    instead." (unknown keys: "Unknown <owner> parameter '<key>'; known parameters: ...").
+    """
+
+
+def refuse_unknown_keywords(cls):
+    """Class decorator for a dataclass: an unknown or extra argument to its constructor is a
+    ParameterError ("Unknown <class> parameter ..."), not Python's TypeError."""
+    init = cls.__init__
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+
+    @functools.wraps(init)
+    def __init__(self, *args, **kwargs):
+        unknown = [k for k in kwargs if k not in names]
+        if unknown:
+            raise ParameterError(f"Unknown {cls.__name__} parameter {unknown[0]!r}; known "
+                                 f"parameters: {', '.join(sorted(names))}.")
+        if len(args) > len(names):
+            raise ParameterError(f"{cls.__name__} takes at most {len(names)} arguments "
+                                 f"({', '.join(names)}). Got {len(args)} instead.")
+        init(self, *args, **kwargs)
+
+    cls.__init__ = __init__
+    return cls
 
 
 def _message(owner: str, name: str, requirement: str, value: Any) -> str:
@@ -112,7 +142,10 @@ def check_real(owner, name, value, lo=None, hi=None, lo_open=False, hi_open=Fals
                 raise ParameterError(_message(owner, name, requirement, value))
         except ImportError:  # pragma: no cover
             raise ParameterError(_message(owner, name, requirement, value)) from None
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an int beyond the floats (10**400)
+        raise ParameterError(_message(owner, name, requirement, value)) from None
     bad = not math.isfinite(x)
     if not bad and lo is not None:
         bad = x <= lo if lo_open else x < lo
@@ -244,6 +277,7 @@ def _safe(fn) -> float:
         return math.nan
 
 
+@refuse_unknown_keywords
 @dataclass(frozen=True, repr=False)
 class Scenario:
     """One ball on a bumpy inclined line: model parameters and run controls (SI units).
@@ -587,7 +621,10 @@ class Scenario:
         om = self.omega0
         if isinstance(om, (int, float)) and not isinstance(om, bool) and om == 0:
             om = (0.0, 0.0, 0.0)
-        if isinstance(om, str) or not hasattr(om, "__len__") or len(om) != 3:
+        import numpy as np
+
+        # a sequence of three: a dict or a set is not one (a dict's keys would be taken)
+        if not isinstance(om, (tuple, list, np.ndarray)) or len(om) != 3:
             raise ParameterError(_message(own, "omega0", "a tuple of 3 floats (omega_x, "
                                           "omega_y, omega_z) in rad/s on the plane", om))
         s(self, "omega0", tuple(check_real(own, "omega0", w) for w in om))
@@ -1014,6 +1051,9 @@ class Scenario:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "Scenario":
         """Build from a dict, refusing unknown keys with a one-line message."""
+        if not isinstance(d, Mapping):
+            raise ParameterError(_message("Scenario.from_dict", "d", "a dict of Scenario "
+                                          "fields", d))
         names = set(cls.field_names())
         for key in d:
             if key not in names:

@@ -53,16 +53,23 @@ from typing import Any
 
 import numpy as np
 
-from .analysis import (AnalysisSettings, Record, measure,
-                       resolve_settings, summary as _summary)
-from .codec import (PRECISION_BITS, STORE_MAX_WINDOWS, decode_record, encode_record,
-                    pack_array, stored_record, unpack_array)
+from .analysis import AnalysisSettings, Record, measure, resolve_settings
+from .analysis import summary as _summary
+from .codec import (
+    PRECISION_BITS,
+    STORE_MAX_WINDOWS,
+    decode_record,
+    encode_record,
+    pack_array,
+    stored_record,
+    unpack_array,
+)
 from .engine import MODEL_VERSION
 from .scenario import ParameterError, Scenario
 
 __all__ = ["Store", "StoreError", "StoreVersionError", "scenario_key", "canonical_json",
            "pack_array", "unpack_array", "encode_record", "decode_record", "stored_record",
-           "STORE_MAX_WINDOWS", "PRECISION_BITS"]
+           "STORE_MAX_WINDOWS", "PRECISION_BITS", "check_store_name"]
 
 #: Layout of the SQLite file; bumped if the tables change.  Schema 1 (model version 4 and
 #: older) kept a summary per run; schema 2 keeps the record.
@@ -142,6 +149,30 @@ _REGIMES = ("A", "B", "C", "?")
 
 class StoreError(ParameterError):
     """The store cannot be opened or used as asked; the message is one line."""
+
+
+#: What a store's name must be, in `check_store_name`'s message.
+STORE_NAME_RULE = ("a file name (a str or os.PathLike, not empty, not ':memory:' nor a "
+                   "'file:' URI: a store keeps its runs in a file; write ./file:... for a "
+                   "file so named)")
+
+
+def check_store_name(path, owner: str = "Store", name: str = "path") -> str:
+    """`path` as a str if it names a file SQLite would write as named, else ParameterError.
+
+    Refused: anything but a str or os.PathLike of str; an empty or blank name; a name with a
+    NUL character; ``:memory:`` (SQLite keeps nothing) and names starting with ``file:``
+    (SQLite reads them as URIs and writes under another name).
+    """
+    from .scenario import _message
+
+    if isinstance(path, str) or (isinstance(path, os.PathLike)
+                                 and isinstance(os.fspath(path), str)):
+        text = os.fspath(path)
+        if text.strip() and "\x00" not in text and text != ":memory:" \
+                and not text.lower().startswith("file:"):
+            return text
+    raise ParameterError(_message(owner, name, STORE_NAME_RULE, path))
 
 
 def _one_line(text, limit: int = 240) -> str:
@@ -235,7 +266,7 @@ class Store:
 
     def __init__(self, path, *, readonly: bool = False, allow_other_versions: bool = False,
                  model_version: str = MODEL_VERSION):
-        self.path = os.fspath(path)
+        self.path = check_store_name(path)
         self.readonly = bool(readonly)
         self.model_version = str(model_version)
         self._conn = None
@@ -388,7 +419,14 @@ class Store:
         return self._conn
 
     def _key(self, item: Scenario | str) -> str:
-        return item if isinstance(item, str) else scenario_key(item, self.model_version)
+        if isinstance(item, str):
+            return item
+        if not isinstance(item, Scenario):
+            from .scenario import _message
+
+            raise ParameterError(_message("Store", "item", "a Scenario or a run key (str)",
+                                          item))
+        return scenario_key(item, self.model_version)
 
     def _old(self, what: str):
         if self.schema == "1":

@@ -316,7 +316,9 @@ class SweepStats:
 def _open_store(store):
     if store is None or isinstance(store, Store):
         return store, False
-    return Store(store), True
+    from .store import check_store_name
+
+    return Store(check_store_name(store, "run_scenarios", "store")), True
 
 
 def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = None,
@@ -360,11 +362,16 @@ def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = 
         `Run.to_dict()` of each scenario (with `analysis`), in order.
     """
     t0 = time.perf_counter()
+    what = "an iterable of Scenario objects (an empty one gives [])"
+    if isinstance(scenarios, (str, bytes, Scenario, Mapping)) or not hasattr(scenarios,
+                                                                            "__iter__"):
+        raise ParameterError(f"The 'scenarios' parameter of run_scenarios must be {what}. Got "
+                             f"{scenarios!r} instead.")
     scenarios = list(scenarios)
     for i, s in enumerate(scenarios):
         if not isinstance(s, Scenario):
-            raise ParameterError(f"run_scenarios takes Scenario objects; item {i} is "
-                                 f"{type(s).__name__}.")
+            raise ParameterError(f"The 'scenarios' parameter of run_scenarios must be {what}. "
+                                 f"Got item {i} = {s!r} instead.")
     nworkers = _check_workers(workers)
     settings = resolve_settings(analysis)
     if keep_arrays and store is None:

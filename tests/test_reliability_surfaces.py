@@ -1,0 +1,288 @@
+"""Hostile input on the newer surfaces (the `dynamics` subcommands, the plane, the Python API):
+every bad input is refused in one line before any work, every ``--json`` is JSON, every store
+is a file, and the API raises one exception family (`bumpyline.ParameterError`) with one
+message format.  As in tests/test_reliability.py, the commands run in this process."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+from bumpyline import ParameterError, Scenario, cli, simulate
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "bumpyline"
+
+
+def run_cli(capsys, *argv):
+    """(exit status, stdout, stderr) of `bumpyline argv`, run here."""
+    try:
+        rc = cli.main([str(a) for a in argv])
+    except SystemExit as exc:
+        rc = ("SystemExit", exc.code)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def refused(capsys, *argv, match=None):
+    rc, out, err = run_cli(capsys, *argv)
+    lines = err.strip().splitlines()
+    assert rc == 2, (rc, out, err)
+    assert len(lines) == 1 and "error" in lines[0], err
+    if match is not None:
+        assert match in lines[0], lines[0]
+    return lines[0]
+
+
+def _no_work(*args, **kwargs):
+    raise AssertionError("work started before every input and output was checked")
+
+
+DYNAMICS = ("find_orbit", "ball_lyapunov", "bifurcation", "braking", "bouncing", "basins",
+            "hysteresis", "convergence_rate", "predict_theta_bc")
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    import bumpyline.dynamics as dyn
+    import bumpyline.phase  # noqa: F401
+
+    for name in DYNAMICS:
+        monkeypatch.setattr(dyn, name, _no_work)
+    for target in ("bumpyline.engine.simulate", "bumpyline.sweep.run_scenarios",
+                   "bumpyline.phase.phase_diagram"):
+        monkeypatch.setattr(target, _no_work)
+
+
+#: each `dynamics` subcommand with options that would make it cheap if it ran
+SUBCOMMANDS = {
+    "orbit": [],
+    "lyapunov": [],
+    "bifurcation": ["--points", "2", "--line-balls", "20", "--workers", "1"],
+    "braking": ["--sin-thetas", "0.08", "--factors", "2", "--line-balls", "30",
+                "--workers", "1"],
+    "bouncing": ["--sin-thetas", "0.3", "--checks", "", "--line-balls", "100",
+                 "--workers", "1"],
+    "basins": ["--sin-thetas", "0.08", "--factors", "2", "--spins", "0", "--workers", "1"],
+    "hysteresis": ["--no-phase", "--down-from", "0.2", "--workers", "1"],
+}
+
+
+# ---------------------------------------------------------------- outputs before the work
+@pytest.mark.parametrize("what", sorted(SUBCOMMANDS))
+def test_dynamics_plot_is_checked_before_any_work(tmp_path, capsys, no_work, what):
+    (tmp_path / "adir").mkdir()
+    for bad in ("x.xyz", "x.txt", "x.csv", "x.docx", "x.mp4", "x.html", "name",
+                str(tmp_path / "adir"), str(tmp_path / "missing" / "x.png"), ""):
+        path = bad if bad.startswith("/") or bad == "" else str(tmp_path / bad)
+        refused(capsys, "dynamics", what, *SUBCOMMANDS[what], "--plot", path, match="--plot")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir"]
+
+
+# ---------------------------------------------------------------- JSON
+class _NanResult:
+    """A study's result whose numbers are not all finite."""
+
+    def __init__(self, *args, **kwargs):
+        pass
+
+    def to_dict(self):
+        return {"law": {"a": math.nan, "b": math.inf}, "gain_by_quarter": [math.nan, -math.inf],
+                "profiles": [], "logs": [math.nan]}
+
+
+def _strict(text):
+    def nope(c):
+        raise AssertionError(f"{c} is not JSON")
+    return json.loads(text, parse_constant=nope)
+
+
+@pytest.mark.parametrize("what", sorted(SUBCOMMANDS))
+def test_every_dynamics_json_is_json(capsys, monkeypatch, what):
+    import bumpyline.dynamics as dyn
+
+    for name in DYNAMICS:
+        monkeypatch.setattr(dyn, name, lambda *a, **k: _NanResult() if a[0] is not None
+                            and not isinstance(a[0], list) else [_NanResult()])
+    rc, out, err = run_cli(capsys, "dynamics", what, *SUBCOMMANDS[what], "--json")
+    assert rc == 0, err
+    _strict(out)
+
+
+def test_braking_json_of_a_real_run_is_json(capsys):
+    """Too few launches for the global law: its NaN fit is null, not NaN."""
+    rc, out, err = run_cli(capsys, "dynamics", "braking", *SUBCOMMANDS["braking"], "--json")
+    assert rc == 0, err
+    d = _strict(out)
+    assert d["global_law"]["a"] is None
+
+
+def test_no_cli_module_writes_json_without_the_sanitiser():
+    for path in set(SRC.glob("_cli*.py")) - {SRC / "_cli_common.py"}:
+        text = path.read_text()
+        assert "print(json.dumps(" not in text, f"{path.name}: print JSON with print_json"
+
+
+# ---------------------------------------------------------------- stores are files
+NOT_FILES = (":memory:", "file:x.db", "file:x.db?mode=rwc", "file::memory:?cache=shared",
+             "", "   ")
+
+
+@pytest.mark.parametrize("name", NOT_FILES)
+def test_a_store_that_is_not_a_file_is_refused_by_every_command(tmp_path, capsys, no_work,
+                                                                 monkeypatch, name):
+    monkeypatch.chdir(tmp_path)
+    cfg = tmp_path / "g.toml"
+    cfg.write_text("[base]\nline_balls = 3\n[axes]\nphi = [2.0]\n")
+    for argv in (["sweep", cfg, "--workers", "1"], ["export", "--csv", "o.csv"],
+                 ["phase", "--phi", "2"],
+                 *(["dynamics", w, *SUBCOMMANDS[w]] for w in ("bifurcation", "braking",
+                                                              "bouncing", "basins",
+                                                              "hysteresis"))):
+        refused(capsys, *argv, "--store", name, match="--store")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.toml"]
+
+
+@pytest.mark.parametrize("name", NOT_FILES + (None, 123, b"x.db", 1.5))
+def test_the_store_api_refuses_what_is_not_a_file_name(tmp_path, monkeypatch, name):
+    from bumpyline.store import Store
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ParameterError, match=r"The 'path' parameter of Store must be"):
+        Store(name)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_file_named_like_a_uri_is_written_through_a_path(tmp_path, monkeypatch):
+    from bumpyline.store import Store
+
+    monkeypatch.chdir(tmp_path)
+    with Store("./file:x.db") as s:
+        assert len(s) == 0
+    assert (tmp_path / "file:x.db").is_file()
+    sqlite3.connect(tmp_path / "file:x.db").execute("SELECT * FROM runs").fetchall()
+
+
+# ---------------------------------------------------------------- negative numbers
+def _subparsers(parser, prefix=()):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _subparsers(sub, prefix + (name,))
+    if prefix:
+        yield prefix, parser
+
+
+def _numeric_options():
+    out = []
+    for prefix, p in _subparsers(cli.build_parser()):
+        for a in p._actions:
+            if a.option_strings and a.type in (float, int):
+                out.append((prefix, p, a))
+    return out
+
+
+@pytest.mark.parametrize("text", ["-3e-4", "-3E-4", "-3e+2", "-.5", "-5.", "-7", "-1_000",
+                                  "-0", "-inf", "-Infinity", "-nan"])
+def test_every_numeric_option_takes_a_negative_value_in_any_notation(text):
+    options = _numeric_options()
+    assert len(options) > 60
+    for prefix, p, a in options:
+        if a.type is int and not re.fullmatch(r"-[0-9_]+", text):
+            continue
+        argv = []
+        for b in p._actions:  # what the subcommand requires besides
+            if b is a or not b.required:
+                continue
+            argv += ([b.option_strings[0]] if b.option_strings else []) + ["1"]
+        argv += [a.option_strings[-1], text]
+        args = cli.build_parser().parse_args(list(prefix) + argv)
+        got = getattr(args, a.dest)
+        got = got[0] if isinstance(got, list) else got
+        want = a.type(text)
+        assert got == want or (got != got and want != want), (prefix, a.option_strings, got)
+
+
+def test_a_negative_launch_offset_is_refused_or_run_as_given(capsys, no_work):
+    # before: "--y0 -3e-4" read -3e-4 as an unknown option
+    rc, out, err = run_cli(capsys, "run", "--geometry", "plane", "--y0", "-3e-4",
+                           "--line-balls", "0")
+    assert rc == 2 and "line_balls" in err, err
+
+
+# ---------------------------------------------------------------- the API's errors
+def _fresh_store(tmp_path):
+    from bumpyline.store import Store
+
+    return Store(tmp_path / "s.db")
+
+
+FORMAT = re.compile(r"^The '\w+' parameter of [\w.]+ must be .+\. Got .+ instead\.$")
+
+
+def _api_cases(tmp_path):
+    from bumpyline.analysis import AnalysisSettings, measure
+    from bumpyline.sweep import run_scenarios, sweep
+
+    store = _fresh_store(tmp_path)
+    return {
+        "simulate('x')": lambda: simulate("x"),
+        "simulate(None)": lambda: simulate(None),
+        "store.get(123)": lambda: store.get(123),
+        "store.get(None)": lambda: store.get(None),
+        "store.get_record(1.5)": lambda: store.get_record(1.5),
+        "run_scenarios(store=123)": lambda: run_scenarios([Scenario(line_balls=3)],
+                                                          store=123, workers=1),
+        "sweep(store=123)": lambda: sweep(Scenario(line_balls=3), {"phi": [2.0]}, store=123,
+                                          workers=1),
+        "run_scenarios(None)": lambda: run_scenarios(None, workers=1),
+        "run_scenarios('x')": lambda: run_scenarios("x", workers=1),
+        "run_scenarios([None])": lambda: run_scenarios([None], workers=1),
+        "Scenario(foo=1)": lambda: Scenario(foo=1),
+        "measure('x')": lambda: measure("x"),
+        "Scenario.from_dict(None)": lambda: Scenario.from_dict(None),
+        "Scenario.from_dict([1])": lambda: Scenario.from_dict([1]),
+        "AnalysisSettings(foo=1)": lambda: AnalysisSettings(foo=1),
+        "omega0 as a dict": lambda: Scenario(geometry="plane", omega0={1: 0, 2: 0, 3: 0}),
+        "omega0 as a set": lambda: Scenario(geometry="plane", omega0={1.0, 2.0, 3.0}),
+        "phi = 10**400": lambda: Scenario(phi=10**400),
+        "vx0 = -10**400": lambda: Scenario(vx0=-10**400),
+        "from_theta_deg(10**400)": lambda: Scenario.from_theta_deg(10**400),
+    }
+
+
+def test_the_api_raises_parameter_errors_in_one_format(tmp_path):
+    for label, call in _api_cases(tmp_path).items():
+        with pytest.raises(ParameterError) as info:
+            call()
+        text = str(info.value)
+        assert "\n" not in text, label
+        assert FORMAT.match(text) or text.startswith("Unknown "), f"{label}: {text}"
+
+
+def test_an_empty_iterable_of_scenarios_gives_no_summaries(tmp_path):
+    from bumpyline.sweep import run_scenarios
+
+    assert run_scenarios((s for s in ()), workers=1) == []
+    assert run_scenarios([], store=tmp_path / "s.db", workers=1) == []
+
+
+def test_no_library_function_calls_sys_exit():
+    for path in SRC.rglob("*.py"):
+        lines = path.read_text().splitlines()
+        for i, line in enumerate(lines):
+            code = line.split("#")[0]
+            if re.search(r"\bsys\.exit\(|\braise SystemExit\b", code):
+                assert path.name == "__main__.py" or "__main__" in lines[i - 1], \
+                    f"{path.relative_to(SRC)}:{i + 1}: {line.strip()}"
+
+
+def test_main_returns_the_status_of_a_usage_error():
+    assert cli.main(["run", "--phi", "x"]) == 2
+    assert cli.main(["no-such-command"]) == 2
+    assert cli.main(["--help"]) == 0
