@@ -286,3 +286,34 @@ def test_main_returns_the_status_of_a_usage_error():
     assert cli.main(["run", "--phi", "x"]) == 2
     assert cli.main(["no-such-command"]) == 2
     assert cli.main(["--help"]) == 0
+
+
+# ---------------------------------------------------------------- tracebacks
+def test_animate_of_the_plane_is_refused_before_any_work(tmp_path, capsys, no_work,
+                                                          monkeypatch):
+    monkeypatch.setattr("bumpyline.animate.animate_run", _no_work)
+    refused(capsys, "animate", "--geometry", "plane", "--line-balls", "3", "--out",
+            tmp_path / "a.gif", match="--trajectory")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_animation_api_refuses_a_plane_run(tmp_path):
+    from bumpyline.animate import animate_run, animation_scenario
+
+    plane = Scenario(geometry="plane", line_balls=2)
+    with pytest.raises(ParameterError, match="geometry"):
+        animation_scenario(plane)
+    run = simulate(plane)
+    with pytest.raises(ParameterError, match="geometry"):
+        animate_run(run, tmp_path / "a.gif")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("text", ["1" + "0" * 400, "-1" + "0" * 400])
+def test_a_toml_number_beyond_the_floats_is_one_line(tmp_path, capsys, no_work, text):
+    for where in ("[base]\nline_balls = 3\nphi = {v}\n[axes]\nsin_theta = [0.08]\n",
+                  "[base]\nline_balls = 3\n[axes]\nvx0 = [{v}, 0.3]\n"):
+        cfg = tmp_path / "g.toml"
+        cfg.write_text(where.format(v=text))
+        refused(capsys, "sweep", cfg, "--store", tmp_path / "s.db", "--workers", "1")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.toml"]

@@ -270,7 +270,7 @@ def _cmd_figure(args) -> int:
 def _cmd_animate(args) -> int:
     import dataclasses
 
-    from .animate import DEFAULT_LINE_BALLS, animate, have_ffmpeg
+    from .animate import DEFAULT_LINE_BALLS, PLANE_REFUSAL, animate, have_ffmpeg
 
     out = Path(args.out)
     if out.suffix.lower() not in (".gif", ".mp4"):
@@ -278,6 +278,9 @@ def _cmd_animate(args) -> int:
     check_outputs(Output("--out", args.out, (".gif", ".mp4")),
                   Output("--mp4", str(out.with_suffix(".mp4"))
                          if args.mp4 and out.suffix.lower() == ".gif" else None, (".mp4",)))
+    if args.geometry == "plane":
+        raise ParameterError(PLANE_REFUSAL.replace("The 'geometry' parameter of animate",
+                                                   "animate's --geometry"))
     if (args.mp4 or out.suffix.lower() == ".mp4") and not have_ffmpeg():
         raise ParameterError("MP4 needs ffmpeg, which is not on PATH; write a .gif (Pillow) "
                              "instead.")

@@ -62,6 +62,17 @@ def _check_positive(name, value, owner="animate", hi=None):
     return check_real(owner, name, value, 0, hi, lo_open=True)
 
 
+#: Why a plane run is not animated, and where its trajectory goes instead.
+PLANE_REFUSAL = ("The 'geometry' parameter of animate must be 'line' (the animation draws the "
+                 "line's side view; a run on the plane is written for OVITO by `bumpyline run "
+                 "--geometry plane --trajectory FILE.xyz`). Got 'plane' instead.")
+
+
+def _check_line(scenario) -> None:
+    if getattr(scenario, "geometry", "line") == "plane":
+        raise ParameterError(PLANE_REFUSAL)
+
+
 def animation_scenario(scenario: Scenario, fps: float = 25.0, slow: float = 1.0) -> Scenario:
     """The scenario with ``window`` set so that one window lasts one frame interval.
 
@@ -69,6 +80,7 @@ def animation_scenario(scenario: Scenario, fps: float = 25.0, slow: float = 1.0)
     four times slower.  The window is a whole number of timesteps, so the actual interval is
     rounded to a multiple of dt (`animate` reports the resulting slow-down).
     """
+    _check_line(scenario)
     fps = _check_positive("fps", fps, hi=MAX_FPS)
     slow = _check_positive("slow", slow)
     frame_dt = 1.0 / (fps * slow)
@@ -183,6 +195,7 @@ def animate_run(run, path, *, fps: float = 25.0, slow: float | None = None, mp4:
     -------
     dict: files written, frames, fps, slow (the actual slow-down), simulated time shown (s).
     """
+    _check_line(run.scenario)
     path = Path(path)
     ext = path.suffix.lower()
     if ext not in (".gif", ".mp4"):
