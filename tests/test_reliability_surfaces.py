@@ -317,3 +317,56 @@ def test_a_toml_number_beyond_the_floats_is_one_line(tmp_path, capsys, no_work, 
         cfg.write_text(where.format(v=text))
         refused(capsys, "sweep", cfg, "--store", tmp_path / "s.db", "--workers", "1")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.toml"]
+
+
+# ---------------------------------------------------------------- tampered records
+def _tampered_blob(blob: bytes, q: float) -> bytes:
+    """The record's tables with every float column's quantisation step set to `q`."""
+    import struct
+
+    (hl,) = struct.unpack("<I", blob[4:8])
+    head = json.loads(blob[8:8 + hl])
+    for col in head["columns"]:
+        if col["kind"] == "float":
+            col["q"] = q
+    text = json.dumps(head).encode()
+    return blob[:4] + struct.pack("<I", len(text)) + text + blob[8 + hl:]
+
+
+@pytest.fixture(scope="module")
+def packed_run():
+    from bumpyline.codec import encode_record
+
+    run = simulate(Scenario(line_balls=5))
+    scalars, blob = encode_record(run.record)
+    return scalars, blob, run.record.provenance
+
+
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("how", ["step 1e308", "step inf", "step nan", "time 1e999",
+                                 "energy -1e999"])
+def test_a_record_with_non_finite_values_is_refused(tmp_path, capsys, packed_run, how):
+    from bumpyline.store import Store, StoreError
+
+    scalars, blob, prov = packed_run
+    if how.startswith("step"):
+        blob = _tampered_blob(blob, float(how.split()[1]))
+    else:
+        d = json.loads(scalars)
+        if how.startswith("time"):
+            d["simulated_time"] = "@INF@"
+        else:
+            d["energy"][sorted(d["energy"])[0]] = "@NINF@"
+        scalars = json.dumps(d).replace('"@INF@"', "1e999").replace('"@NINF@"', "-1e999")
+    sc = Scenario(line_balls=5)
+    path = tmp_path / "s.db"
+    with Store(path) as store:
+        store.put_packed(sc, scalars, blob, prov)
+    with Store(path, readonly=True) as store:
+        with pytest.raises(StoreError, match="not finite"):
+            store.get(sc)
+        with pytest.raises(StoreError, match="not finite"):
+            store.get_record(sc)
+    line = refused(capsys, "export", "--store", path, "--csv", tmp_path / "o.csv")
+    assert "not finite" in line, line
+    assert not (tmp_path / "o.csv").exists()

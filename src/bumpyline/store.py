@@ -157,6 +157,33 @@ STORE_NAME_RULE = ("a file name (a str or os.PathLike, not empty, not ':memory:'
                    "file so named)")
 
 
+def _non_finite(record) -> str | None:
+    """Where a decoded record holds a value no run writes: an infinite scalar (a missing one
+    is NaN), a non-finite window (the kernel stops before its state is not finite) or an
+    infinite impact; None if nowhere.  A tampered row (a quantisation step of 1e308) decodes
+    to such values, and its analysis would report a regime with no v̄."""
+    import math
+
+    import numpy as np
+
+    for part in ("final", "energy", "extra"):
+        for k, v in getattr(record, part).items():
+            if isinstance(v, float) and math.isinf(v):
+                return f"{part}[{k!r}]"
+    for name in ("simulated_time", "wall_time", "max_flight", "contact_time"):
+        v = getattr(record, name)
+        if isinstance(v, float) and math.isinf(v):
+            return name
+    for table, kind in ((record.windows, "windows"), (record.impacts, "impacts")):
+        for c in table.dtype.names:
+            if table.dtype[c].kind != "f":
+                continue
+            ok = np.isfinite(table[c]) if kind == "windows" else ~np.isinf(table[c])
+            if not ok.all():
+                return f"the {kind} column {c!r}"
+    return None
+
+
 def check_store_name(path, owner: str = "Store", name: str = "path") -> str:
     """`path` as a str if it names a file SQLite would write as named, else ParameterError.
 
@@ -481,9 +508,14 @@ class Store:
         scenario = self._scenario(key, sc, version)
         prov_d = self._json(key, "provenance", prov)
         try:
-            return decode_record(scenario, rec, blob, prov_d)
+            with np.errstate(all="ignore"):  # a tampered row's overflow: refused below
+                record = decode_record(scenario, rec, blob, prov_d)
         except Exception as exc:  # noqa: BLE001 - untrusted bytes: any fault is the row's
             raise self._malformed(key, "record", exc) from None
+        where = _non_finite(record)
+        if where:
+            raise self._malformed(key, "record", f"{where} is not finite")
+        return record
 
     def _analyse(self, key: str, record: Record, settings) -> dict:
         try:
