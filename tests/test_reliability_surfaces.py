@@ -370,3 +370,35 @@ def test_a_record_with_non_finite_values_is_refused(tmp_path, capsys, packed_run
     line = refused(capsys, "export", "--store", path, "--csv", tmp_path / "o.csv")
     assert "not finite" in line, line
     assert not (tmp_path / "o.csv").exists()
+
+
+# ---------------------------------------------------------------- options that did nothing
+@pytest.mark.parametrize("n", ["0", "-5", "15"])
+def test_orbit_check_out_of_range_is_refused_before_any_work(capsys, no_work, n):
+    refused(capsys, "dynamics", "orbit", "--check", n, match="--check")
+
+
+def test_reproduce_3d_with_beyond_is_refused(tmp_path, capsys, no_work):
+    refused(capsys, "reproduce", "--3d", "--beyond", "--quick", "--out", tmp_path / "o",
+            match="--beyond")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_ball_at_rest_is_not_said_not_to_saturate(capsys):
+    rc, out, err = run_cli(capsys, "dynamics", "bouncing", "--sin-thetas", "0", "--checks", "",
+                           "--line-balls", "100", "--workers", "1", "--max-time", "5")
+    assert rc == 0, err
+    row = [line for line in out.splitlines() if line.strip().startswith("0 ")]
+    assert len(row) == 1, out
+    assert "saturate" not in row[0] and "came to rest" in row[0], row[0]
+
+
+@pytest.mark.parametrize("lattice, phi_min", [("square", math.sqrt(2) - 1),
+                                               ("triangular", 2 / math.sqrt(3) - 1)])
+def test_a_sphere_too_small_for_the_lattice_blames_phi(capsys, no_work, lattice, phi_min):
+    line = refused(capsys, "run", "--geometry", "plane", "--lattice", lattice, "--phi", "0.1",
+                   match="'phi'")
+    assert f"{phi_min:.6g}" in line and "-0." not in line, line
+    with pytest.raises(ParameterError, match="'phi'"):
+        Scenario(geometry="plane", lattice=lattice, phi=0.99 * phi_min)
+    Scenario(geometry="plane", lattice=lattice, phi=1.01 * phi_min, max_time=1.0)  # valid

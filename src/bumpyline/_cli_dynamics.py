@@ -39,6 +39,9 @@ def _save_plot(fig, path) -> None:
 def _orbit(args) -> int:
     from . import dynamics
 
+    if args.check is not None and not 16 <= args.check <= 10**7:
+        raise ParameterError("--check must be an int in the range [16, 10000000] (line balls "
+                             f"of the run whose approach is fitted). Got {args.check} instead.")
     s = scenario_from_args(args)
     t0 = __import__("time").perf_counter()
     o = dynamics.find_orbit(s, period=args.period, transient=args.transient, tol=args.tol,
@@ -47,7 +50,7 @@ def _orbit(args) -> int:
     out = o.to_dict()
     out["wall_time"] = wall
     check = None
-    if args.check or args.plot:
+    if args.check is not None or args.plot:
         check = dynamics.convergence_rate(s, o, line_balls=args.check or 300)
         out["convergence_rate"] = check["rate"]
         out["convergence_points"] = check["points"]
@@ -241,8 +244,7 @@ def _bouncing(args) -> int:
             r = b.saturation[i][j]
             print(f" {x:9.4g}  {c:8}  {r['termination']:10} {r['speed']:8.4g}  "
                   f"{r['rise']:+9.3g} +- {r['rise_error']:<8.2g}  {r['gain_fraction']:8.3f}  "
-                  + (f"saturates at {r['speed']:.4g} m/s" if r["saturated"]
-                     else f"does not saturate up to {r['end_speed']:.4g} m/s"))
+                  + _bouncing_verdict(r))
     law = b.law
     if math.isfinite(law["A"]):
         print(f"scaling ({law['kind']}, {law['points']} points): v = {law['A']:.4g} "
@@ -265,6 +267,16 @@ def _checked(handler):
     run.__name__ = run.__qualname__ = handler.__name__
     run.__doc__ = handler.__doc__
     return run
+
+
+def _bouncing_verdict(r: dict) -> str:
+    """What a bouncing run's row says: saturated or not, unless the ball stopped (a ball at
+    rest neither saturates nor fails to)."""
+    if r["termination"] == "rest":
+        return f"came to rest after {r['line_balls']} line balls: not bouncing"
+    if r["saturated"]:
+        return f"saturates at {r['speed']:.4g} m/s"
+    return f"does not saturate up to {r['end_speed']:.4g} m/s"
 
 
 def _output_options(p, plot_help: str, *, runs: bool = False,

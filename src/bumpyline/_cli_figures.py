@@ -114,8 +114,12 @@ def _cmd_reproduce(args) -> int:
     from . import report
     from .figures._common import preset
 
-    out = _out_dir(args.out)
     three_d = bool(getattr(args, "three_d", False))
+    if three_d and args.beyond:
+        raise ParameterError("--beyond adds the long studies of the line (dynamics, "
+                             "coexisting states); the 3D study (--3d) has none: give one of "
+                             "--3d and --beyond, or run them one after the other.")
+    out = _out_dir(args.out)
     keys = list(figures.keys_3d() if three_d else figures.keys())
     if args.only is not None:
         keys = list(dict.fromkeys(figures.resolve(k) for k in args.only.split(",") if k.strip()))

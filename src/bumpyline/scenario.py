@@ -586,6 +586,11 @@ class Scenario:
             root = math.sqrt(2.0) if self.plane_kind == "square" else math.sqrt(3.0)
             if a / root >= reach:
                 eps_max = reach * root / (2.0 * self.r) - 1.0
+                if eps_max <= 0.0:  # no gap will do: the sphere is too small for the lattice
+                    raise ParameterError(_message(
+                        own, "phi", f"a float above {2.0 / root - 1.0:.6g} on the "
+                        f"{self.plane_kind} lattice (a smaller sphere falls through the "
+                        "lattice's hole even at epsilon = 0)", self.phi))
                 raise ParameterError(_message(
                     own, "epsilon", f"a float in the range [0, {eps_max:.6g}) for phi = "
                     f"{self.phi:g} on the {self.plane_kind} lattice (a wider gap opens a hole "
