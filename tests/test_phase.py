@@ -223,17 +223,17 @@ def test_cli_phase_json_and_table(store_225):
 
 def test_cli_phase_disordered_line_and_errors(tmp_path):
     db = str(tmp_path / "p.db")
-    p = bumpyline("phase", "--phi", "3.0", "--epsilon-max", "0.2", "--line-balls", "20",
+    p = bumpyline("phase", "--phi", "3.0", "--epsilon-max", "0.2", "--line-balls", "40",
                   "--step", "0.02", "--resolution", "0.02", "--sin-theta-max", "0.2",
                   "--store", db, "--json")
     assert p.returncode == 0, p.stderr
     (row,) = json.loads(p.stdout)
     assert row["phi"] == 3.0 and row["sin_theta_AB_err"] == pytest.approx(0.01)
-    assert row["line_balls"] == 20 and row["bc_line_balls"] == 1000  # the default
+    assert row["line_balls"] == 40 and row["bc_line_balls"] == 1000  # the default
     with Store(db, readonly=True) as store:
         assert {sc.epsilon_max for sc, _ in store.items()} == {0.2}
         if row["sin_theta_BC"] is not None:  # its bracket was checked on 1000-ball lines
-            assert {sc.line_balls for sc, _ in store.items()} == {20, 1000}
+            assert {sc.line_balls for sc, _ in store.items()} == {40, 1000}
         # the command's integrator is the report's, not Scenario's default (Gear)
         assert {sc.integrator for sc, _ in store.items()} == {"hybrid"}
     p = bumpyline("phase", "--phi", "2.0", "--epsilon", "0.1", "--epsilon-max", "0.2",
@@ -453,15 +453,15 @@ def test_cli_refuses_a_resolution_below_the_minimum_and_a_cached_rerun_ends(tmp_
     p = bumpyline("phase", "--phi", "2.25", "--resolution", "1e-300", "--store", db)
     assert p.returncode == 2 and "'resolution'" in p.stderr and "1e-07" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
-    args = ("phase", "--phi", "2.25", "--line-balls", "20", "--step", "0.02",
+    args = ("phase", "--phi", "2.25", "--line-balls", "40", "--step", "0.02",
             "--sin-theta-max", "0.06", "--launch-velocities", "0.2", "0.5",
             "--resolution", "1e-7", "--store", db, "--json", "--workers", "1")
     p = bumpyline(*args)
     assert p.returncode == 0, p.stderr
     with Store(db, readonly=True) as store:
         n = len(store)
-    # coarse points + the brackets of theta_AB and theta_2 (on 20 line balls the 0.5 m/s
-    # launch ends in another state), at most 18 halvings each
+    # coarse points + the brackets of theta_AB and theta_2 (on 40 line balls the 0.5 m/s
+    # launch may end in another state), at most 18 halvings each
     assert n <= 2 * (3 + 18 + 18)
     (row,) = json.loads(p.stdout)
     assert row["sin_theta_AB_err"] <= 0.5e-7 and row["sin_theta_BC"] is None

@@ -402,3 +402,99 @@ def test_a_sphere_too_small_for_the_lattice_blames_phi(capsys, no_work, lattice,
     with pytest.raises(ParameterError, match="'phi'"):
         Scenario(geometry="plane", lattice=lattice, phi=0.99 * phi_min)
     Scenario(geometry="plane", lattice=lattice, phi=1.01 * phi_min, max_time=1.0)  # valid
+
+
+# ---------------------------------------------------------------- bounded work
+def test_an_api_sweep_beyond_the_budget_needs_yes(monkeypatch):
+    import bumpyline.sweep as sw
+
+    monkeypatch.setattr(sw, "run_scenarios", _no_work)
+    big = {"sin_theta": [0.01 + 1e-6 * i for i in range(600)],
+           "vx0": [0.1 + 1e-3 * i for i in range(500)]}  # 300 000 points
+    monkeypatch.setattr(sw, "build_grid", _no_work)  # refused before a point is built
+    with pytest.raises(ParameterError, match="yes=True"):
+        sw.sweep(Scenario(line_balls=5), big)
+    monkeypatch.undo()
+    monkeypatch.setattr(sw, "run_scenarios", _no_work)
+    long = Scenario(line_balls=10**7, max_time=3e5)  # two runs of about 12 days each
+    with pytest.raises(ParameterError, match="yes=True"):
+        sw.sweep(long, {"sin_theta": [0.05, 0.06]}, workers=1)
+    monkeypatch.setattr(sw, "run_scenarios", lambda scenarios, **kw: (_ for _ in ()).throw(
+        KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):  # with yes=True it starts
+        sw.sweep(long, {"sin_theta": [0.05, 0.06]}, workers=1, yes=True)
+
+
+def test_a_long_phase_search_says_so_before_it_starts(tmp_path, capsys, monkeypatch):
+    import bumpyline.phase as ph
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ph, "phase_search", interrupted)
+    launches = [f"{0.05 + 0.005 * i:g}" for i in range(400)]
+    rc, out, err = run_cli(capsys, "phase", "--phi", "2.25", "--store", tmp_path / "s.db",
+                           "--workers", "1", "--no-progress", "--launch-velocities", *launches)
+    assert rc == 130, err
+    assert err.splitlines()[0].startswith("bumpyline phase: plan: "), err
+    # a search far beyond the budget is refused unless --yes
+    phis = [f"{1.5 + 0.05 * i:g}" for i in range(40)]
+    refused(capsys, "phase", "--phi", *phis, "--store", tmp_path / "s.db", "--workers", "1",
+            "--no-progress", "--resolution", "1e-7", "--launch-velocities", *launches,
+            match="--yes")
+
+
+@pytest.mark.parametrize("argv", [
+    ["orbit", "--transient", "1000000"],
+    ["bifurcation", "--line-balls", "100000", "--points", "3"],
+    ["braking", "--line-balls", "1000000", "--sin-thetas", "0.08", "--factors", "2"],
+])
+def test_a_line_the_runs_cannot_pass_within_max_time_is_refused(capsys, no_work, argv):
+    refused(capsys, "dynamics", *argv, match="--max-time")
+
+
+@pytest.mark.parametrize("argv", [
+    ["bouncing", "--sin-thetas", ",".join(f"{0.2 + 0.001 * i:g}" for i in range(200)),
+     "--line-balls", "10000000", "--max-time", "3e5"],
+    ["bifurcation", "--points", "57", "--line-balls", "400000", "--max-time", "3e5"],
+    ["basins", "--sin-thetas", "0.05,0.08", "--factors", ",".join(str(i) for i in range(1, 60)),
+     "--spins", "0,0.5,1", "--line-balls", "1000000", "--max-time", "1e5"],
+])
+def test_a_dynamics_study_beyond_the_budget_needs_yes(capsys, no_work, argv):
+    refused(capsys, "dynamics", *argv, "--workers", "1", match="--yes")
+
+
+# ---------------------------------------------------------------- regimes judged from enough
+def test_a_line_too_short_to_judge_is_not_given_a_regime():
+    # 20 line balls (hybrid) at the paper's point: "C, accelerating" before, B at 200 balls
+    m = simulate(Scenario(sin_theta=0.08, line_balls=20, integrator="hybrid")).analysis
+    assert m.regime == "?" and "too short" in m.regime_reason, m.regime_reason
+    assert simulate(Scenario(sin_theta=0.08, line_balls=200,
+                             integrator="hybrid")).analysis.regime == "B"
+
+
+@pytest.mark.parametrize("kw", [dict(sin_theta=0.999, line_balls=40),
+                                dict(phi=50.0, k_n=2e8, line_balls=200)])
+def test_a_ball_accelerating_throughout_is_not_steady(kw):
+    # near free fall, and a large ball rolling down (the rolling-acceleration law): v_x rises
+    # from batch to batch over the whole run, though the thirds' noise hid the trend
+    m = simulate(Scenario(**kw)).analysis
+    assert m.regime == "C" and "accelerating" in m.regime_reason, (m.regime, m.regime_reason)
+
+
+def test_nothing_dissipates_so_no_steady_state_is_reported():
+    m = simulate(Scenario(e_n=1.0, mu=0.0, line_balls=100, sin_theta=0.02)).analysis
+    assert m.regime == "?" and "dissipat" in m.regime_reason, (m.regime, m.regime_reason)
+
+
+def test_a_phase_search_on_lines_too_short_to_measure_is_refused(tmp_path, capsys, no_work):
+    refused(capsys, "phase", "--phi", "2.25", "--line-balls", "20", "--store",
+            tmp_path / "s.db", match="--line-balls")
+
+
+def test_the_phase_api_refuses_lines_too_short_to_measure(monkeypatch):
+    import bumpyline.phase as ph
+
+    monkeypatch.setattr(ph, "phase_search", _no_work)
+    with pytest.raises(ParameterError, match="line_balls"):
+        ph.phase_diagram([2.25], base=Scenario(line_balls=20))

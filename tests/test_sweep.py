@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+import math
 import os
 import signal
 import sqlite3
@@ -251,11 +252,16 @@ def test_cli_sweep_then_rerun_then_export(tmp_path):
     by_point = {(float(r["sin_theta"]), float(r["vx0"])): r for r in rows}
     for e in expected:
         r = by_point[(e["scenario"]["sin_theta"], e["scenario"]["vx0"])]
-        assert float(r["mean_velocity"]) == e["mean_velocity"] and r["regime"] == e["regime"]
+        # a 24-ball run may be too short to measure ("?", no v̄: an empty cell)
+        assert r["regime"] == e["regime"] and (
+            float(r["mean_velocity"]) == e["mean_velocity"] if e["mean_velocity"] is not None
+            else r["mean_velocity"] == "")
         assert r["epsilon_max"] == "" and r["dt"] == "" and float(r["timestep"]) == e["dt"]
     ds = xr.open_dataset(out_nc, engine="scipy")
     assert ds.sizes["run"] == 6
-    assert sorted(ds.mean_velocity.values) == sorted(e["mean_velocity"] for e in expected)
+    nan_last = [math.inf if v != v else v for v in ds.mean_velocity.values]  # NaN: no v̄
+    assert sorted(nan_last) == sorted(math.inf if e["mean_velocity"] is None
+                                      else e["mean_velocity"] for e in expected)
     assert set(ds.regime.values.astype(str)) <= {"A", "B", "C", "?"}
     ds.close()
 

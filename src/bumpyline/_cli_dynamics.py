@@ -43,6 +43,9 @@ def _orbit(args) -> int:
         raise ParameterError("--check must be an int in the range [16, 10000000] (line balls "
                              f"of the run whose approach is fitted). Got {args.check} instead.")
     s = scenario_from_args(args)
+    _reach("--transient", args.transient, s)
+    if args.check is not None:
+        _reach("--check", args.check, s)
     t0 = __import__("time").perf_counter()
     o = dynamics.find_orbit(s, period=args.period, transient=args.transient, tol=args.tol,
                      fd_step=args.fd_step)
@@ -94,6 +97,7 @@ def _lyapunov(args) -> int:
     from . import dynamics
 
     s = scenario_from_args(args)
+    _reach("--transient", args.transient, s)
     res = dynamics.ball_lyapunov(s, line_balls=args.steps, transient=args.transient, d0=args.d0,
                           blocks=args.blocks)
     if args.plot:
@@ -131,7 +135,9 @@ def _bifurcation(args) -> int:
     if args.line_balls is None:
         args.line_balls = 2000
     s = scenario_from_args(args)
+    _reach("--line-balls", s.line_balls, s)
     grid = np.linspace(args.sin_min, args.sin_max, args.points)
+    _budget(args, "bifurcation", [_replaced(s, sin_theta=float(x)) for x in grid])
     b = dynamics.bifurcation(s, grid, line_balls=s.line_balls, last=args.last, store=args.store,
                       workers=args.workers, progress=None)
     out = b.to_dict()
@@ -180,8 +186,11 @@ def _braking(args) -> int:
     if args.line_balls is None:
         args.line_balls = 3000
     s = scenario_from_args(args)
-    b = dynamics.braking(s, _floats(args.sin_thetas, "--sin-thetas"),
-                  factors=_floats(args.factors, "--factors"), line_balls=s.line_balls,
+    _reach("--line-balls", s.line_balls, s)
+    sins, factors = _floats(args.sin_thetas, "--sin-thetas"), _floats(args.factors, "--factors")
+    _budget(args, "braking", [_replaced(s, sin_theta=x) for x in sins], 1 + len(factors))
+    b = dynamics.braking(s, sins,
+                  factors=factors, line_balls=s.line_balls,
                   tolerance=args.tolerance, store=args.store, workers=args.workers,
                   progress=None)
     if args.plot:
@@ -219,9 +228,15 @@ def _bouncing(args) -> int:
         args.line_balls = 100_000
     s = scenario_from_args(args)
     checks = [c.strip() for c in args.checks.split(",") if c.strip()] if args.checks else []
-    b = dynamics.bouncing(s, _floats(args.sin_thetas, "--sin-thetas"), line_balls=s.line_balls,
+    sins = _floats(args.sin_thetas, "--sin-thetas")
+    max_time = s.max_time if args.max_time is not None else 3000.0
+    runs = [_replaced(s, sin_theta=x, max_time=max_time) for x in sins]
+    extra = [_replaced(r, dt=r.timestep / 2) if c == "dt/2" else _replaced(r, k_n=10 * r.k_n)
+             for c in checks for r in runs]
+    _budget(args, "bouncing", runs + extra)
+    b = dynamics.bouncing(s, sins, line_balls=s.line_balls,
                           checks=checks,
-                          max_time=s.max_time if args.max_time is not None else 3000.0,
+                          max_time=max_time,
                           store=args.store,
                           workers=args.workers, progress=None)
     if args.plot:
@@ -269,6 +284,58 @@ def _checked(handler):
     return run
 
 
+#: A study estimated to take longer than this (s) says so on stderr before it starts.
+ANNOUNCE_SECONDS = 600.0
+
+
+def _reach(option: str, line_balls: int, s) -> None:
+    """Refuse a line the runs cannot be expected to pass within their max_time: at
+    `bumpyline.sweep.PLAN_SPEED` (0.2 m/s, the paper's steady speeds are 0.1-0.3 m/s) it would
+    take longer, and the runs would end at max_time after fewer line balls than the study then
+    reports (docs/dynamics.md)."""
+    from .sweep import PLAN_SPEED
+
+    need = line_balls * s.pitch / PLAN_SPEED
+    if need > s.max_time:
+        raise ParameterError(
+            f"{option} {line_balls}: passing {line_balls} line balls takes about {need:.4g} s "
+            f"of simulated time at {PLAN_SPEED:g} m/s, more than max_time = {s.max_time:g} s, "
+            f"so the runs would end early; give --max-time {math.ceil(need):d} (or more) or "
+            "fewer line balls.")
+
+
+def _budget(args, command: str, scenarios, factor: float = 1.0) -> None:
+    """Estimate the study's runs (`bumpyline.sweep.plan_sweep`, times `factor` for the runs
+    not listed); refuse beyond the sweep's budget (docs/sweeps.md, "Large grids") unless
+    --yes, and say on stderr what it will cost when that is more than ANNOUNCE_SECONDS."""
+    import sys
+
+    from .sweep import CONFIRM_BYTES, CONFIRM_RUNS, CONFIRM_SECONDS, _duration, plan_sweep
+
+    plan = plan_sweep(scenarios, workers=getattr(args, "workers", None) or None)
+    runs = plan.runs * factor
+    seconds, nbytes = plan.seconds * factor, plan.bytes * factor
+    text = (f"about {runs:.0f} runs, estimated {_duration(seconds)} on {plan.workers} "
+            f"worker{'s' if plan.workers > 1 else ''}")
+    over = [what for what, bad in ((f"more than {CONFIRM_RUNS} runs", runs > CONFIRM_RUNS),
+                                   ("more than a day", seconds > CONFIRM_SECONDS),
+                                   ("more than 10 GB of store", nbytes > CONFIRM_BYTES)) if bad]
+    if over and not getattr(args, "yes", False):
+        raise ParameterError(f"This study is large ({text}: {', '.join(over)}; docs/sweeps.md, "
+                             "\"Large grids\"): give --yes to run it.")
+    if seconds > ANNOUNCE_SECONDS:
+        print(f"bumpyline dynamics {command}: plan: {text}", file=sys.stderr, flush=True)
+
+
+def _replaced(s, **kw):
+    import dataclasses
+
+    try:
+        return dataclasses.replace(s, **kw)
+    except ParameterError:  # the study refuses it with its own message
+        return s
+
+
 def _bouncing_verdict(r: dict) -> str:
     """What a bouncing run's row says: saturated or not, unless the ball stopped (a ball at
     rest neither saturates nor fails to)."""
@@ -287,6 +354,9 @@ def _output_options(p, plot_help: str, *, runs: bool = False,
         p.add_argument("--store", default=None, help="store of the runs (default: temporary)")
         p.add_argument("--workers", type=int, default=None,
                        help="processes (default: all cores)")
+        p.add_argument("--yes", action="store_true",
+                       help="run a study estimated beyond 100,000 runs, a day or 10 GB of "
+                            "store (docs/sweeps.md, \"Large grids\") without asking")
     p.add_argument("--json", action="store_true", help=json_help)
     p.add_argument("--plot", metavar="FILE.png", help=plot_help)
 
@@ -364,9 +434,14 @@ def _basins(args) -> int:
     if args.line_balls is None:
         args.line_balls = 1000
     s = scenario_from_args(args)
-    b = dynamics.basins(s, _floats(args.sin_thetas, "--sin-thetas"),
-                        factors=_floats(args.factors, "--factors"),
-                        spins=_floats(args.spins, "--spins"), reference_vx0=args.reference_vx0,
+    _reach("--line-balls", s.line_balls, s)
+    sins, factors = _floats(args.sin_thetas, "--sin-thetas"), _floats(args.factors, "--factors")
+    spins = _floats(args.spins, "--spins")
+    _budget(args, "basins", [_replaced(s, sin_theta=x) for x in sins],
+            1 + len(factors) * len(spins))
+    b = dynamics.basins(s, sins,
+                        factors=factors,
+                        spins=spins, reference_vx0=args.reference_vx0,
                         line_balls=s.line_balls, tol=args.tol, store=args.store,
                         workers=args.workers, progress=None)
     if args.plot:

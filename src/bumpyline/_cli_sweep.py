@@ -157,9 +157,27 @@ def check_bc_line_balls(n: int) -> int | None:
     return n
 
 
-def _cmd_phase(args) -> int:
-    from .phase import phase_diagram
+#: A study estimated to take longer than this (s) says so on stderr before it starts.
+ANNOUNCE_SECONDS = 600.0
 
+
+def _announce(command: str):
+    """A function that prints a plan's line on stderr (before any run), for a search
+    estimated longer than `ANNOUNCE_SECONDS` (10 min) or of more than 5000 runs."""
+    def announce(text: str, runs: int, seconds: float) -> None:
+        if seconds > ANNOUNCE_SECONDS or runs > 5000:
+            print(f"bumpyline {command}: plan: {text}", file=sys.stderr, flush=True)
+    return announce
+
+
+def _cmd_phase(args) -> int:
+    from .phase import check_search_line, phase_diagram
+
+    if args.line_balls is not None:
+        try:
+            check_search_line(args.line_balls)
+        except ParameterError as exc:
+            raise ParameterError("--line-balls: " + str(exc)) from None
     kw = {}
     for name in ("epsilon", "epsilon_max", "e_n", "mu", "seed", "line_balls", "geometry",
                  "lattice", "alpha_deg", "coverage", "y0"):
@@ -180,7 +198,8 @@ def _cmd_phase(args) -> int:
             workers=workers, dask=args.dask, tol=args.tol, resolution=args.resolution,
             step=args.step, sin_theta_max=args.sin_theta_max,
             progress=False if args.no_progress else None, plateau_rate=args.plateau_rate,
-            bc_line_balls=check_bc_line_balls(args.bc_line_balls))
+            bc_line_balls=check_bc_line_balls(args.bc_line_balls), yes=args.yes,
+            announce=_announce("phase"))
     if args.json:
         print_json([r.to_dict() for r in results])
         return 0
@@ -282,6 +301,9 @@ def register(subparsers) -> None:
                     help="coarse scan step in sin(theta) (default 0.01)")
     ph.add_argument("--sin-theta-max", type=float, default=0.5,
                     help="upper end of the scan (default 0.5)")
+    ph.add_argument("--yes", action="store_true",
+                    help="run a search bounded above 100,000 runs or an estimated day "
+                         "(docs/sweeps.md, \"Large grids\") without asking")
     ph.add_argument("--json", action="store_true",
                     help="print a JSON list: phi, sin_theta_AB(_err), sin_theta_BC(_err), "
                          "sin_theta_2(_err), coexistence")

@@ -37,7 +37,13 @@ __all__ = ["AnalysisSettings", "DEFAULT_SETTINGS", "Measurement", "Record", "Run
 
 #: Bumped whenever a rule of `measure` changes its results for the same settings; cached
 #: summaries in a store are keyed on it (with the settings), so none goes stale.
-ANALYSIS_VERSION = "3"
+ANALYSIS_VERSION = "4"
+
+#: A regime of motion (B, or C from the steady part) is judged from at least this many line
+#: balls after the transient: the drift test compares thirds, and thirds of fewer than about
+#: 7 line balls take the ball-to-ball variation for a trend (a 20-ball hybrid run at the
+#: paper's point looked "accelerating"); a shorter record is "?" (docs/model.md, "Regimes").
+MIN_STEADY_LINE_BALLS = 20
 
 #: The ways `AnalysisSettings.transient_test` can find the end of the transient.
 TRANSIENT_TESTS = ("settle", "fixed")
@@ -705,6 +711,22 @@ def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATC
     return out
 
 
+def _rises_throughout(w: np.ndarray, batches: int, pitch: float) -> bool:
+    """Whether the duration-weighted mean v_x of each of `batches` equal stretches of the
+    steady windows `w` (by distance, or by time where the ball moves less than 3 pitches)
+    is above the one before, over at least half the stretches (a window longer than a
+    stretch leaves it empty)."""
+    xs = w["x"]
+    pos = xs if float(xs.max() - xs.min()) >= 3.0 * pitch else w["t"]
+    edges = np.linspace(float(pos.min()), float(pos.max()), batches + 1)
+    which = np.clip(np.searchsorted(edges, pos, side="right") - 1, 0, batches - 1)
+    dur = w["duration"]
+    sums = np.bincount(which, weights=w["vx"] * dur, minlength=batches)
+    weight = np.bincount(which, weights=dur, minlength=batches)
+    means = sums[weight > 0] / weight[weight > 0]
+    return len(means) >= max(3, batches // 2) and bool(np.all(np.diff(means) > 0))
+
+
 def _recent_mean_vx(windows: np.ndarray) -> float:
     """Duration-weighted mean windowed v_x over the last quarter of the run's time, m/s."""
     t_end = windows["t"][-1]
@@ -962,6 +984,11 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         hopping = hops and mb > s.launch_speed
         braking_hops = hops and not hopping
     drifting = abs(drift) > st.drift_tol and significant if math.isfinite(drift) else False
+    # a rise through the whole steady part (every batch mean of v_x above the one before),
+    # which the thirds' standard errors miss: a steady acceleration widens them
+    rising = (n_st >= st.min_steady_windows and math.isfinite(drift) and drift > st.drift_tol
+              and _rises_throughout(steady_w, 3 * st.drift_batches, s.pitch))
+    balls_after = record.line_balls_passed - n_tr
 
     term = record.termination
     if term == "rest":
@@ -976,8 +1003,16 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     elif n_st >= st.min_steady_windows:
         if abs(v_mean) < st.trapped_speed:
             regime, why = "A", "trapped: |mean v_x| after the transient below trapped_speed"
-        elif drift > st.drift_tol and significant:
-            regime, why = "C", "accelerating: v_x drifting up after the transient"
+        elif s.e_n == 1.0 and s.mu == 0.0:
+            regime, why = "?", ("nothing dissipates (e_n = 1, mu = 0): the ball gains the work "
+                                "of gravity, so there is no steady state to measure")
+        elif balls_after < MIN_STEADY_LINE_BALLS:
+            regime, why = "?", (f"too short to measure: {balls_after} line balls after the "
+                                f"transient ({MIN_STEADY_LINE_BALLS} needed)")
+        elif drift > st.drift_tol and (significant or rising):
+            regime, why = "C", ("accelerating: v_x drifting up after the transient" if significant
+                                else "accelerating: v_x rising from batch to batch throughout "
+                                "the steady part")
         elif hopping and not (drifting and drift < 0):  # hops of a braking ball are B
             regime, why = "C", (f"hopping: a flight longer than {st.hop_flight:g} pitches in "
                                 "the last third of the run")

@@ -62,7 +62,7 @@ from typing import Any
 from .scenario import ParameterError, Scenario, check_real
 from .sweep import run_scenarios
 
-__all__ = ["PhaseBoundary", "PhasePoint", "PhaseSettings", "PhaseSearch", "LaunchDependence",
+__all__ = ["plan_phase", "PhaseBoundary", "PhasePoint", "PhaseSettings", "PhaseSearch", "LaunchDependence",
            "PlateauOnset", "Coexistence", "DEFAULT_PLATEAU_RATE", "some_launch_moves", "phase_search", "phase_boundaries", "phase_diagram",
            "DEFAULT_LAUNCH_VELOCITIES", "DEFAULT_TOL", "MIN_RESOLUTION", "MAX_COARSE_POINTS",
            "MAX_BC_SHIFTS", "DEFAULT_BC_LINE_BALLS"]
@@ -863,16 +863,77 @@ def phase_search(bases: Sequence[Scenario], settings: PhaseSettings | None = Non
     return [s.result() for s in searches]
 
 
+def check_search_line(line_balls: int, owner: str = "phase_diagram",
+                      name: str = "line_balls") -> None:
+    """Refuse a search on lines too short to measure: a regime is judged from at least
+    `bumpyline.analysis.MIN_STEADY_LINE_BALLS` line balls after a transient that may take
+    half the line, so the runs need twice as many."""
+    from .analysis import MIN_STEADY_LINE_BALLS
+
+    least = 2 * MIN_STEADY_LINE_BALLS
+    if line_balls < least:
+        raise ParameterError(f"The {name!r} parameter of {owner} must be at least {least} "
+                             f"(a regime is judged from {MIN_STEADY_LINE_BALLS} line balls "
+                             "after a transient of up to half the line; docs/model.md, "
+                             f"\"Regimes\"). Got {line_balls} instead.")
+
+
+def plan_phase(bases: Sequence[Scenario], settings: PhaseSettings, *,
+               workers: int | None = None) -> tuple[int, float, str]:
+    """(runs, seconds, text): a bound on the runs of `phase_search` over `bases` with
+    `settings`, an estimate of its wall time on `workers` (s; `bumpyline.sweep.plan_sweep` of
+    the coarse scan's runs, scaled to the bound) and one line saying both.
+
+    The bound per base and launch velocity: every point of the coarse scan, the check of
+    theta_BC's bracket on its longer lines (2 (1 + MAX_BC_SHIFTS) runs) and three boundaries'
+    bisections (`PhaseSettings.max_bisections` each).  A search usually stops its scan
+    earlier (the bound is what it may take, not what it will).
+    """
+    from .sweep import plan_sweep
+
+    coarse = [float(x) for x in settings.coarse_values()]
+    launches = list(settings.launch_velocities)
+    per_launch = len(coarse) + 2 * (1 + MAX_BC_SHIFTS) + 3 * settings.max_bisections
+    runs = len(bases) * len(launches) * per_launch
+    # an even sample of the coarse scan's runs (at most about 2000 built), scaled up
+    total = len(bases) * len(coarse) * len(launches)
+    stride = max(1, math.ceil(total / 2000))
+    scan = [dataclasses.replace(bases[i // (len(coarse) * len(launches))],
+                                sin_theta=coarse[(i // len(launches)) % len(coarse)],
+                                vx0=launches[i % len(launches)])
+            for i in range(0, total, stride)]
+    plan = plan_sweep(scan, workers=workers)
+    seconds = (plan.seconds * total / max(1, len(scan)) * min(plan.workers, len(scan))
+               / min(plan.workers, max(1, total)) * per_launch / max(1, len(coarse)))
+    from .sweep import _duration
+
+    text = (f"{len(bases)} size ratio{'s' if len(bases) > 1 else ''} x {len(launches)} launches:"
+            f" at most {runs} runs ({len(coarse)} inclinations of the coarse scan, then the "
+            f"bisections), estimated at most {_duration(seconds)} on {plan.workers} "
+            f"worker{'s' if plan.workers > 1 else ''}")
+    return runs, seconds, text
+
+
 def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
                   launch_velocities: Sequence[float] = DEFAULT_LAUNCH_VELOCITIES,
                   store=None, workers: int | None = None, dask=None,
                   tol: float = DEFAULT_TOL, resolution: float = 0.002, step: float = 0.01,
                   sin_theta_max: float = 0.5, progress: bool | None = None,
                   plateau_rate: float = DEFAULT_PLATEAU_RATE,
-                  bc_line_balls: int | None = DEFAULT_BC_LINE_BALLS
+                  bc_line_balls: int | None = DEFAULT_BC_LINE_BALLS, yes: bool = False,
+                  announce: Callable[[str, int, float], None] | None = None
                   ) -> list[PhaseBoundary]:
     """`phase_boundaries` for several size ratios of one base, searched side by side
-    (`phase_search`).  Arguments as in `phase_boundaries`."""
+    (`phase_search`).  Arguments as in `phase_boundaries`, and:
+
+    yes : bool, default False
+        Run a search whose bound (`plan_phase`) is beyond the budget of a sweep
+        (`bumpyline.sweep.CONFIRM_RUNS` runs or `CONFIRM_SECONDS`); without it such a search
+        is refused before it starts.
+    announce : callable or None
+        Called as ``announce(text, runs, seconds)`` with `plan_phase`'s result before any
+        run.
+    """
     base = Scenario() if base is None else base
     if not isinstance(base, Scenario):
         raise ParameterError(f"The base of phase_diagram must be a Scenario; got "
@@ -880,6 +941,7 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
     phis = [phis] if isinstance(phis, (int, float)) else list(phis)
     if not phis:
         raise ParameterError("phase_diagram needs at least one phi.")
+    check_search_line(base.line_balls)
     if bc_line_balls is not None:
         PhaseSettings(bc_line_balls=bc_line_balls)  # the check and its message
         bc_line_balls = max(int(bc_line_balls), base.line_balls)
@@ -893,6 +955,15 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
             bases.append(dataclasses.replace(base, phi=phi))
         except ParameterError as exc:
             raise ParameterError(f"phi = {phi!r}: {exc}") from None
+    from .sweep import CONFIRM_RUNS, CONFIRM_SECONDS
+
+    runs, seconds, text = plan_phase(bases, settings, workers=workers if dask is None else None)
+    if not yes and (runs > CONFIRM_RUNS or seconds > CONFIRM_SECONDS):
+        raise ParameterError(f"This phase search is large: {text}, beyond the budget of "
+                             f"{CONFIRM_RUNS} runs or 1 day (docs/sweeps.md, \"Large grids\"): "
+                             "give yes=True (bumpyline phase --yes) to run it.")
+    if announce is not None:
+        announce(text, runs, seconds)
     return phase_search(bases, settings, store=store, workers=workers, dask=dask,
                         progress=progress)
 

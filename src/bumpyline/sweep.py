@@ -865,7 +865,7 @@ def to_dataset(grid: Grid, summaries: Sequence[Mapping]):
 def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | None = None,
           workers: int | None = None, dask=None, progress: bool | None = None,
           keep_arrays: bool = False, stats: SweepStats | None = None,
-          analysis: AnalysisSettings | dict | None = None):
+          analysis: AnalysisSettings | dict | None = None, yes: bool = False):
     """Run the product grid of `axes` around `base`; the results as an `xarray.Dataset`.
 
     Parameters
@@ -877,6 +877,11 @@ def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | 
         E.g. ``{"sin_theta": [0.05, 0.06, 0.07], "vx0": [0.15, 0.3]}``.
     store, workers, dask, progress, keep_arrays, stats, analysis
         As in `run_scenarios`.
+    yes : bool, default False
+        Run a sweep beyond the budget of `bumpyline sweep` (more than `CONFIRM_RUNS` points,
+        or an estimate (`plan_sweep`) beyond `CONFIRM_RUNS` runs, `CONFIRM_SECONDS` or
+        `CONFIRM_BYTES`; docs/sweeps.md, "Large grids"); without it such a sweep is refused
+        before it starts, as the command refuses it without ``--yes``.
 
     Returns
     -------
@@ -895,7 +900,20 @@ def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | 
     ...            {"sin_theta": [0.04, 0.06, 0.08], "vx0": [0.15, 0.3]}, store="runs.db")
     >>> ds.mean_velocity.sel(vx0=0.3)                                         # doctest: +SKIP
     """
+    if not yes and isinstance(axes, Mapping):
+        points = grid_size(axes)
+        if CONFIRM_RUNS < points <= MAX_GRID_POINTS:  # refused before its points are built
+            raise ParameterError(
+                f"The grid of sweep has {points} points, more than {CONFIRM_RUNS} (docs/"
+                "sweeps.md, \"Large grids\"): give yes=True to build and run it.")
     grid = build_grid(base, axes)
+    if not yes:
+        plan = plan_sweep(grid.scenarios, store=store if isinstance(store, Store) else None,
+                          workers=workers if dask is None else None)
+        over = plan.exceeds()
+        if over:
+            raise ParameterError(f"This sweep is large: {'; '.join(over)}; {plan.describe()} "
+                                 "Give yes=True to run it (docs/sweeps.md, \"Large grids\").")
     summaries = run_scenarios(grid.scenarios, store=store, workers=workers, dask=dask,
                               progress=progress, keep_arrays=keep_arrays, stats=stats,
                               analysis=analysis)
