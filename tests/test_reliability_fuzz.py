@@ -270,3 +270,78 @@ def test_fuzz_sweep_grid(worker, data):
     check_outcome(argv, got)
     if got["rc"] == 0:
         assert got["out"].startswith("sweep plan: ")
+
+
+#: The dynamics and plane fuzz: fewer examples (each may run a short study), the same rules.
+FUZZ_SMALL = settings(max_examples=_HUNT or 10, deadline=None, derandomize=not _HUNT,
+                      database=None, suppress_health_check=list(HealthCheck), print_blob=True)
+
+#: Each `dynamics` subcommand, the options that keep one example short, and its own numeric
+#: options with their defaults (drawn around them, sometimes extreme or any float).
+DYNAMICS = {
+    "orbit": (["--line-balls", "40"], {"transient": 200, "tol": 1e-3, "fd-step": 1e-2,
+                                       "period": 1, "check": 40}),
+    "lyapunov": (["--blocks", "4"], {"steps": 40, "transient": 40, "d0": 1e-2}),
+    "bifurcation": (["--points", "2", "--last", "10"], {"sin-min": 0.05, "sin-max": 0.07,
+                                                       "line-balls": 40}),
+    "braking": (["--sin-thetas", "0.08", "--factors", "2"], {"tolerance": 0.1,
+                                                             "line-balls": 60}),
+    "bouncing": (["--sin-thetas", "0.3", "--checks", ""], {"line-balls": 100,
+                                                           "max-time": 2.0}),
+    "basins": (["--sin-thetas", "0.08", "--factors", "2", "--spins", "0"],
+               {"reference-vx0": 0.1, "tol": 0.05, "line-balls": 40}),
+    "hysteresis": (["--no-phase", "--refine", "1"], {"up-step": 0.05, "down-step": 0.05,
+                                                     "down-from": 0.1, "line-balls": 40}),
+}
+_INT_OPTIONS = {"period", "check", "steps", "transient", "blocks", "line-balls", "points",
+                "last", "refine"}
+
+
+def _option_value(name, default):
+    if name in _INT_OPTIONS:
+        return st.one_of(st.integers(max(1, default // 2), default * 2),
+                         st.sampled_from([0, -1, 10**30]))
+    return _number(default, -2.0, 2.0)
+
+
+@FUZZ_SMALL
+@given(data=st.data())
+def test_fuzz_dynamics(worker, data):
+    what = data.draw(st.sampled_from(sorted(DYNAMICS)), label="subcommand")
+    fixed, numbers = DYNAMICS[what]
+    names = data.draw(st.lists(st.sampled_from(sorted(numbers)), min_size=1, max_size=3,
+                               unique=True), label="options")
+    argv = ["dynamics", what, *fixed, "--json"]
+    if what not in ("orbit", "lyapunov"):
+        argv += ["--workers", "1"]
+    for n in names:
+        argv.append(f"--{n}={_fmt(data.draw(_option_value(n, numbers[n]), label=n))}")
+    got = worker.ask(argv)
+    check_outcome(argv, got)
+    if got["rc"] == 0:  # strict JSON: no NaN, no Infinity
+        json.loads(got["out"], parse_constant=lambda c: pytest.fail(f"{c} in {argv}"))
+
+
+PLANE_NUMBERS = {"alpha-deg": 10.0, "y0": 5e-4, "vz0": 0.01, "runaway-hop": 1.0,
+                 "coverage": 0.5, "epsilon": 0.05, "phi": 2.25, "sin-theta": 0.08,
+                 "vx0": 0.3, "vy0": 0.05}
+
+
+@FUZZ_SMALL
+@given(numbers=_some({k: _number(v, -2.0, 2.0) for k, v in PLANE_NUMBERS.items()}),
+       lattice=_maybe(st.sampled_from(["square", "triangular", "hexagonal", ""])),
+       omega=_maybe(st.lists(_number(10.0), min_size=1, max_size=4)))
+def test_fuzz_plane(worker, numbers, lattice, omega):
+    argv = ["run", "--no-progress", "--json", "--geometry", "plane", "--line-balls=3",
+            "--max-time=0.05"]
+    for name, v in numbers.items():
+        argv.append(f"--{name}={_fmt(v)}")
+    if lattice is not None and "coverage" not in numbers:
+        argv.append(f"--lattice={lattice}")
+    if omega:  # several values: written as separate arguments, negatives included
+        argv += ["--omega0", *(_fmt(w) for w in omega)]
+    got = worker.ask(argv)
+    check_outcome(argv, got)
+    if got["rc"] == 0:
+        d = json.loads(got["out"], parse_constant=lambda c: pytest.fail(f"{c} in {argv}"))
+        assert d["regime"] in ("A", "B", "C", "?")

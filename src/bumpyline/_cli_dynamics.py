@@ -307,7 +307,8 @@ def _reach(option: str, line_balls: int, s) -> None:
 def _budget(args, command: str, scenarios, factor: float = 1.0) -> None:
     """Estimate the study's runs (`bumpyline.sweep.plan_sweep`, times `factor` for the runs
     not listed); refuse beyond the sweep's budget (docs/sweeps.md, "Large grids") unless
-    --yes, and say on stderr what it will cost when that is more than ANNOUNCE_SECONDS."""
+    --yes, and say on stdout what it will cost when that is more than ANNOUNCE_SECONDS (not
+    with --json, whose stdout is one JSON value)."""
     import sys
 
     from .sweep import CONFIRM_BYTES, CONFIRM_RUNS, CONFIRM_SECONDS, _duration, plan_sweep
@@ -321,10 +322,10 @@ def _budget(args, command: str, scenarios, factor: float = 1.0) -> None:
                                    ("more than a day", seconds > CONFIRM_SECONDS),
                                    ("more than 10 GB of store", nbytes > CONFIRM_BYTES)) if bad]
     if over and not getattr(args, "yes", False):
-        raise ParameterError(f"This study is large ({text}: {', '.join(over)}; docs/sweeps.md, "
-                             "\"Large grids\"): give --yes to run it.")
-    if seconds > ANNOUNCE_SECONDS:
-        print(f"bumpyline dynamics {command}: plan: {text}", file=sys.stderr, flush=True)
+        raise ParameterError(f"This study is beyond the budget ({text}: {', '.join(over)}; "
+                             "docs/sweeps.md, \"Large grids\"): give --yes to run it.")
+    if seconds > ANNOUNCE_SECONDS and not getattr(args, "json", False):  # as sweep's plan
+        print(f"bumpyline dynamics {command}: plan: {text}", flush=True)
 
 
 def _replaced(s, **kw):
