@@ -85,10 +85,10 @@ class ParameterError(ValueError):
     """An input outside its allowed range, or of the wrong type; the message is one line,
     ready for a user.
 
-    The package's one exception family for bad input (docs/api.md, "Errors"): every public
-    function and constructor raises it (or a subclass: `bumpyline.store.StoreError`,
-    `bumpyline.dynamics.OrbitError`), never a TypeError, AttributeError or SystemExit, with
-    the message "The '<parameter>' parameter of <owner> must be <requirement>. Got <value>
+    The package's one exception family for bad input: every public function and constructor
+    raises it (or a subclass: `bumpyline.store.StoreError`,
+    `bumpyline.dynamics.OrbitError`), a wrong type included (not a TypeError, AttributeError
+    or SystemExit), with the message "The '<parameter>' parameter of <owner> must be <requirement>. Got <value>
     instead." (unknown keys: "Unknown <owner> parameter '<key>'; known parameters: ...").
     """
 
