@@ -389,7 +389,7 @@ def test_every_command_that_opens_a_store_reads_the_name_given(tmp_path, capsys,
                                              "sin_theta = [0.05, 0.1]\n")
     rc, out, _ = run_cli(capsys, "sweep", cfg, "--store", name, "--workers", "1")
     assert rc == 0 and "holds 2 runs" in out
-    rc, out, _ = run_cli(capsys, "phase", "--phi", "2.25", "--line-balls", "3",
+    rc, out, _ = run_cli(capsys, "phase", "--phi", "2.25", "--line-balls", "40",
                          "--launch-velocities", "0.3", "--step", "0.2", "--sin-theta-max",
                          "0.4", "--resolution", "0.1", "--store", name, "--workers", "1",
                          "--json")
