@@ -474,7 +474,7 @@ def main(argv=None) -> int:
         for name, args, expect in todo:
             t0 = time.perf_counter()
             cmd = ([sys.executable, "-c", _API.replace("{call}", args[1])]
-                   if args[0] == "--api" else [sys.executable, "-m", "bumpyline.cli", *args])
+                   if args[:1] == ["--api"] else [sys.executable, "-m", "bumpyline.cli", *args])
             try:
                 cp = subprocess.run(cmd, cwd=tmp,
                                     capture_output=True, text=True, timeout=a.timeout, env=env,
