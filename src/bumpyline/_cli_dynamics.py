@@ -309,7 +309,8 @@ def _budget(args, command: str, scenarios, factor: float = 1.0) -> None:
     not listed); refuse beyond the sweep's budget (docs/sweeps.md, "Large grids") unless
     --yes, and say on stdout what it will cost when that is more than ANNOUNCE_SECONDS (not
     with --json, whose stdout is one JSON value)."""
-    from .sweep import CONFIRM_BYTES, CONFIRM_RUNS, CONFIRM_SECONDS, _duration, plan_sweep
+    from .sweep import CONFIRM_BYTES, CONFIRM_RUNS, CONFIRM_SECONDS, plan_sweep
+    from .sweep import format_duration as _duration
 
     plan = plan_sweep(scenarios, workers=getattr(args, "workers", None) or None)
     runs = plan.runs * factor

@@ -874,8 +874,9 @@ def check_search_line(line_balls: int, owner: str = "phase_diagram",
     if line_balls < least:
         raise ParameterError(f"The {name!r} parameter of {owner} must be at least {least} "
                              f"(a regime is judged from {MIN_STEADY_LINE_BALLS} line balls "
-                             "after a transient of up to half the line; docs/model.md, "
-                             f"\"Regimes\"). Got {line_balls} instead.")
+                             "after a transient of up to half the line; "
+                             "docs/model.md, \"Regimes\"). "
+                             f"Got {line_balls} instead.")
 
 
 def plan_phase(bases: Sequence[Scenario], settings: PhaseSettings, *,
@@ -905,7 +906,7 @@ def plan_phase(bases: Sequence[Scenario], settings: PhaseSettings, *,
     plan = plan_sweep(scan, workers=workers)
     seconds = (plan.seconds * total / max(1, len(scan)) * min(plan.workers, len(scan))
                / min(plan.workers, max(1, total)) * per_launch / max(1, len(coarse)))
-    from .sweep import _duration
+    from .sweep import format_duration as _duration
 
     text = (f"{len(bases)} size ratio{'s' if len(bases) > 1 else ''} x {len(launches)} launches:"
             f" at most {runs} runs ({len(coarse)} inclinations of the coarse scan, then the "

@@ -118,6 +118,10 @@ def _message(owner: str, name: str, requirement: str, value: Any) -> str:
     return f"The {name!r} parameter of {owner} must be {requirement}. Got {value!r} instead."
 
 
+#: The one message format of a ParameterError, for the package's other modules.
+parameter_message = _message
+
+
 def check_real(owner, name, value, lo=None, hi=None, lo_open=False, hi_open=False):
     """Return `value` as a float, or raise ParameterError if it is not a finite real in range.
 

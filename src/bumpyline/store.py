@@ -191,7 +191,7 @@ def check_store_name(path, owner: str = "Store", name: str = "path") -> str:
     NUL character; ``:memory:`` (SQLite keeps nothing) and names starting with ``file:``
     (SQLite reads them as URIs and writes under another name).
     """
-    from .scenario import _message
+    from .scenario import parameter_message as _message
 
     if isinstance(path, str) or (isinstance(path, os.PathLike)
                                  and isinstance(os.fspath(path), str)):
@@ -449,7 +449,7 @@ class Store:
         if isinstance(item, str):
             return item
         if not isinstance(item, Scenario):
-            from .scenario import _message
+            from .scenario import parameter_message as _message
 
             raise ParameterError(_message("Store", "item", "a Scenario or a run key (str)",
                                           item))

@@ -646,6 +646,10 @@ def _duration(seconds: float) -> str:
     return f"{seconds:.2g} s"
 
 
+#: A duration in words ("5.2 min", "1.4 days"), for the plans of phase and dynamics.
+format_duration = _duration
+
+
 def _size(nbytes: float) -> str:
     for unit, n in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if nbytes >= n:
