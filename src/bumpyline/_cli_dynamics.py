@@ -9,12 +9,12 @@ periodic orbit exists, raise `ParameterError` (`bumpyline.dynamics.OrbitError`),
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 
-from ._cli_common import add_scenario_options, check_workers, scenario_from_args
+from ._cli_common import (Output, add_scenario_options, check_outputs, check_store_path,
+                          check_workers, plot_suffixes, print_json, scenario_from_args)
 from .scenario import ParameterError
 
 __all__ = ["register"]
@@ -39,7 +39,13 @@ def _save_plot(fig, path) -> None:
 def _orbit(args) -> int:
     from . import dynamics
 
+    if args.check is not None and not 16 <= args.check <= 10**7:
+        raise ParameterError("--check must be an int in the range [16, 10000000] (line balls "
+                             f"of the run whose approach is fitted). Got {args.check} instead.")
     s = scenario_from_args(args)
+    _reach("--transient", args.transient, s)
+    if args.check is not None:
+        _reach("--check", args.check, s)
     t0 = __import__("time").perf_counter()
     o = dynamics.find_orbit(s, period=args.period, transient=args.transient, tol=args.tol,
                      fd_step=args.fd_step,
@@ -48,7 +54,7 @@ def _orbit(args) -> int:
     out = o.to_dict()
     out["wall_time"] = wall
     check = None
-    if args.check or args.plot:
+    if args.check is not None or args.plot:
         check = dynamics.convergence_rate(s, o, line_balls=args.check or 300)
         out["convergence_rate"] = check["rate"]
         out["convergence_points"] = check["points"]
@@ -67,7 +73,7 @@ def _orbit(args) -> int:
         ax.legend(fontsize=8)
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     st = dict(zip(dynamics.STATE_NAMES, o.state))
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
@@ -103,6 +109,7 @@ def _lyapunov(args) -> int:
     if args.d0 is None:
         return _lyapunov_scan(args)
     s = scenario_from_args(args)
+    _reach("--transient", args.transient, s)
     res = dynamics.ball_lyapunov(s, line_balls=args.steps, transient=args.transient, d0=args.d0,
                           blocks=args.blocks)
     if args.plot:
@@ -119,7 +126,7 @@ def _lyapunov(args) -> int:
     if args.json:
         out = res.to_dict()
         out.pop("logs", None)
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
           f"{s.integrator}")
@@ -133,6 +140,7 @@ def _lyapunov_scan(args) -> int:
     from . import dynamics
 
     s = scenario_from_args(args)
+    _reach("--transient", args.transient, s)
     r = dynamics.ball_lyapunov_scan(s, d0s=_floats(args.d0s, "--d0s"), line_balls=args.steps,
                                     transient=args.transient, blocks=args.blocks)
     if args.plot:
@@ -172,7 +180,9 @@ def _bifurcation(args) -> int:
     if args.line_balls is None:
         args.line_balls = 2000
     s = scenario_from_args(args)
+    _reach("--line-balls", s.line_balls, s)
     grid = np.linspace(args.sin_min, args.sin_max, args.points)
+    _budget(args, "bifurcation", [_replaced(s, sin_theta=float(x)) for x in grid])
     b = dynamics.bifurcation(s, grid, line_balls=s.line_balls, last=args.last, store=args.store,
                       workers=args.workers, progress=None)
     out = b.to_dict()
@@ -190,7 +200,7 @@ def _bifurcation(args) -> int:
             ax.legend(loc="upper left", fontsize=8)
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: {len(grid)} "
           f"inclinations, {s.line_balls} line balls each, the last {args.last}")
@@ -221,10 +231,13 @@ def _braking(args) -> int:
     if args.line_balls is None:
         args.line_balls = 3000
     s = scenario_from_args(args)
-    b = dynamics.braking(s, _floats(args.sin_thetas, "--sin-thetas"),
-                  factors=_floats(args.factors, "--factors"), line_balls=s.line_balls,
-                  tolerance=args.tolerance, stay=args.stay, store=args.store,
-                  workers=args.workers, progress=None)
+    _reach("--line-balls", s.line_balls, s)
+    sins, factors = _floats(args.sin_thetas, "--sin-thetas"), _floats(args.factors, "--factors")
+    _budget(args, "braking", [_replaced(s, sin_theta=x) for x in sins], 1 + len(factors))
+    b = dynamics.braking(s, sins,
+                  factors=factors, line_balls=s.line_balls,
+                  tolerance=args.tolerance, stay=args.stay, store=args.store, workers=args.workers,
+                  progress=None)
     if args.plot:
         fig, ax = _subplots(figsize=(5.5, 3.8))
         for i, x in enumerate(b.sin_theta):
@@ -235,7 +248,7 @@ def _braking(args) -> int:
         ax.legend(fontsize=7)
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(b.to_dict(), indent=2))
+        print_json(b.to_dict())
         return 0
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: launches at "
           + ", ".join(f"{f:g}" for f in b.factors) + " x v̄; steady within "
@@ -261,9 +274,15 @@ def _bouncing(args) -> int:
         args.line_balls = 100_000
     s = scenario_from_args(args)
     checks = [c.strip() for c in args.checks.split(",") if c.strip()] if args.checks else []
-    b = dynamics.bouncing(s, _floats(args.sin_thetas, "--sin-thetas"), line_balls=s.line_balls,
+    sins = _floats(args.sin_thetas, "--sin-thetas")
+    max_time = s.max_time if args.max_time is not None else 3000.0
+    runs = [_replaced(s, sin_theta=x, max_time=max_time) for x in sins]
+    extra = [_replaced(r, dt=r.timestep / 2) if c == "dt/2" else _replaced(r, k_n=10 * r.k_n)
+             for c in checks for r in runs]
+    _budget(args, "bouncing", runs + extra)
+    b = dynamics.bouncing(s, sins, line_balls=s.line_balls,
                           checks=checks,
-                          max_time=s.max_time if args.max_time is not None else 3000.0,
+                          max_time=max_time,
                           store=args.store,
                           workers=args.workers, progress=None)
     if args.plot:
@@ -274,7 +293,7 @@ def _bouncing(args) -> int:
         out = b.to_dict()
         if not args.profiles:
             out.pop("profiles")
-        print(json.dumps(out, indent=2))
+        print_json(out)
         return 0
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: {b.line_balls} line "
           "balls, runaway stop lifted; saturated: the rise of v_x over the last half within "
@@ -286,13 +305,91 @@ def _bouncing(args) -> int:
             r = b.saturation[i][j]
             print(f" {x:9.4g}  {c:8}  {r['termination']:10} {r['speed']:8.4g}  "
                   f"{r['rise']:+9.3g} +- {r['rise_error']:<8.2g}  {r['gain_fraction']:8.3f}  "
-                  + (f"saturates at {r['speed']:.4g} m/s" if r["saturated"]
-                     else f"does not saturate up to {r['end_speed']:.4g} m/s"))
+                  + _bouncing_verdict(r))
     law = b.law
     if math.isfinite(law["A"]):
         print(f"scaling ({law['kind']}, {law['points']} points): v = {law['A']:.4g} "
               f"(sin theta)^{law['b']:.3g} m/s, rms log residual {law['rms']:.2g}")
     return 0
+
+
+def _checked(handler):
+    """`handler` behind the checks of its outputs: --plot (a file name with a suffix
+    matplotlib writes, in a writable directory) and --store (a file name), before any work."""
+
+    def run(args):
+        plot = getattr(args, "plot", None)
+        check_outputs(Output("--plot", plot, plot_suffixes() if plot is not None else None),
+                      inputs={"--store": getattr(args, "store", None)})
+        if getattr(args, "store", None) is not None:
+            check_store_path("--store", args.store)
+        return handler(args)
+
+    run.__name__ = run.__qualname__ = handler.__name__
+    run.__doc__ = handler.__doc__
+    return run
+
+
+#: A study estimated to take longer than this (s) says so on stderr before it starts.
+ANNOUNCE_SECONDS = 600.0
+
+
+def _reach(option: str, line_balls: int, s) -> None:
+    """Refuse a line the runs cannot be expected to pass within their max_time: at
+    `bumpyline.sweep.PLAN_SPEED` (0.2 m/s, the paper's steady speeds are 0.1-0.3 m/s) it would
+    take longer, and the runs would end at max_time after fewer line balls than the study then
+    reports (docs/dynamics.md)."""
+    from .sweep import PLAN_SPEED
+
+    need = line_balls * s.pitch / PLAN_SPEED
+    if need > s.max_time:
+        raise ParameterError(
+            f"{option} {line_balls}: passing {line_balls} line balls takes about {need:.4g} s "
+            f"of simulated time at {PLAN_SPEED:g} m/s, more than max_time = {s.max_time:g} s, "
+            f"so the runs would end early; give --max-time {math.ceil(need):d} (or more) or "
+            "fewer line balls.")
+
+
+def _budget(args, command: str, scenarios, factor: float = 1.0) -> None:
+    """Estimate the study's runs (`bumpyline.sweep.plan_sweep`, times `factor` for the runs
+    not listed); refuse beyond the sweep's budget (docs/sweeps.md, "Large grids") unless
+    --yes, and say on stdout what it will cost when that is more than ANNOUNCE_SECONDS (not
+    with --json, whose stdout is one JSON value)."""
+    from .sweep import CONFIRM_BYTES, CONFIRM_RUNS, CONFIRM_SECONDS, plan_sweep
+    from .sweep import format_duration as _duration
+
+    plan = plan_sweep(scenarios, workers=getattr(args, "workers", None) or None)
+    runs = plan.runs * factor
+    seconds, nbytes = plan.seconds * factor, plan.bytes * factor
+    text = (f"about {runs:.0f} runs, estimated {_duration(seconds)} on {plan.workers} "
+            f"worker{'s' if plan.workers > 1 else ''}")
+    over = [what for what, bad in ((f"more than {CONFIRM_RUNS} runs", runs > CONFIRM_RUNS),
+                                   ("more than a day", seconds > CONFIRM_SECONDS),
+                                   ("more than 10 GB of store", nbytes > CONFIRM_BYTES)) if bad]
+    if over and not getattr(args, "yes", False):
+        raise ParameterError(f"This study is beyond the budget ({text}: {', '.join(over)}; "
+                             "docs/sweeps.md, \"Large grids\"): give --yes to run it.")
+    if seconds > ANNOUNCE_SECONDS and not getattr(args, "json", False):  # as sweep's plan
+        print(f"bumpyline dynamics {command}: plan: {text}", flush=True)
+
+
+def _replaced(s, **kw):
+    import dataclasses
+
+    try:
+        return dataclasses.replace(s, **kw)
+    except ParameterError:  # the study refuses it with its own message
+        return s
+
+
+def _bouncing_verdict(r: dict) -> str:
+    """What a bouncing run's row says: saturated or not, unless the ball stopped (a ball at
+    rest neither saturates nor fails to)."""
+    if r["termination"] == "rest":
+        return f"came to rest after {r['line_balls']} line balls: not bouncing"
+    if r["saturated"]:
+        return f"saturates at {r['speed']:.4g} m/s"
+    return f"does not saturate up to {r['end_speed']:.4g} m/s"
 
 
 def _output_options(p, plot_help: str, *, runs: bool = False,
@@ -303,6 +400,9 @@ def _output_options(p, plot_help: str, *, runs: bool = False,
         p.add_argument("--store", default=None, help="store of the runs (default: temporary)")
         p.add_argument("--workers", type=int, default=None,
                        help="processes (default: all cores)")
+        p.add_argument("--yes", action="store_true",
+                       help="run a study estimated beyond 100,000 runs, a day or 10 GB of "
+                            "store (docs/sweeps.md, \"Large grids\") without asking")
     p.add_argument("--json", action="store_true", help=json_help)
     p.add_argument("--plot", metavar="FILE.png", help=plot_help)
 
@@ -330,7 +430,7 @@ def register(subparsers) -> None:
     o.add_argument("--check", type=int, default=None, metavar="N",
                    help="also fit a run of N line balls' approach to the orbit")
     _output_options(o, "the run's distance to the orbit")
-    o.set_defaults(func=_orbit)
+    o.set_defaults(func=_checked(_orbit))
 
     ly = sub.add_parser("lyapunov", help="the largest Lyapunov exponent per line ball")
     add_scenario_options(ly)
@@ -342,7 +442,7 @@ def register(subparsers) -> None:
                     help="separations of the scan, scaled, comma-separated")
     ly.add_argument("--blocks", type=int, default=10, help="blocks for the error (10)")
     _output_options(ly, "the log stretches and their mean")
-    ly.set_defaults(func=_lyapunov)
+    ly.set_defaults(func=_checked(_lyapunov))
 
     b = sub.add_parser("bifurcation", help="section v_x against sin theta (long runs, stored)")
     add_scenario_options(b)
@@ -353,7 +453,7 @@ def register(subparsers) -> None:
     b.add_argument("--predict", action="store_true",
                    help="also follow the period-1 orbit to where it is lost")
     _output_options(b, "the bifurcation diagram", runs=True)
-    b.set_defaults(func=_bifurcation)
+    b.set_defaults(func=_checked(_bifurcation))
 
     br = sub.add_parser("braking", help="how a fast ball brakes to the steady state")
     add_scenario_options(br)
@@ -367,7 +467,7 @@ def register(subparsers) -> None:
                     help="line balls the ball must stay in the band after its last entry "
                          "(100, or half the line)")
     _output_options(br, "distance to the steady state", runs=True)
-    br.set_defaults(func=_braking)
+    br.set_defaults(func=_checked(_braking))
     bo = sub.add_parser("bouncing", help="does a bouncing ball (above theta_BC) saturate?")
     add_scenario_options(bo)
     bo.add_argument("--sin-thetas", default="0.25,0.3",
@@ -376,7 +476,7 @@ def register(subparsers) -> None:
                     help="checks beside the base run: dt/2, k_n x10 (comma-separated; '' none)")
     bo.add_argument("--profiles", action="store_true", help="with --json: the v_x(x) profiles")
     _output_options(bo, "v_x against distance", runs=True)
-    bo.set_defaults(func=_bouncing)
+    bo.set_defaults(func=_checked(_bouncing))
     _register_coexisting(sub)
 
 
@@ -388,9 +488,14 @@ def _basins(args) -> int:
     if args.line_balls is None:
         args.line_balls = 1000
     s = scenario_from_args(args)
-    b = dynamics.basins(s, _floats(args.sin_thetas, "--sin-thetas"),
-                        factors=_floats(args.factors, "--factors"),
-                        spins=_floats(args.spins, "--spins"), reference_vx0=args.reference_vx0,
+    _reach("--line-balls", s.line_balls, s)
+    sins, factors = _floats(args.sin_thetas, "--sin-thetas"), _floats(args.factors, "--factors")
+    spins = _floats(args.spins, "--spins")
+    _budget(args, "basins", [_replaced(s, sin_theta=x) for x in sins],
+            1 + len(factors) * len(spins))
+    b = dynamics.basins(s, sins,
+                        factors=factors,
+                        spins=spins, reference_vx0=args.reference_vx0,
                         line_balls=s.line_balls, max_line_balls=args.max_line_balls,
                         tol=args.tol, store=args.store,
                         workers=args.workers, progress=None)
@@ -399,7 +504,7 @@ def _basins(args) -> int:
         fig = axes[0].figure
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(b.to_dict(), indent=2))
+        print_json(b.to_dict())
         return 0
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}, {b.line_balls} line "
           f"balls: launches v_x0 = factor x v̄ (v̄ of the {b.reference_vx0:g} m/s launch), "
@@ -444,7 +549,7 @@ def _hysteresis(args) -> int:
         dynamics.plot_hysteresis_band(hs, axes[0][-1])
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps([h.to_dict() for h in hs], indent=2))
+        print_json([h.to_dict() for h in hs])
         return 0
     print(f"e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: a ball at rest in a valley starts at "
           "sin theta_start = (1 + epsilon) / (Phi + 1) (statics); the down ramp holds each "
@@ -481,7 +586,7 @@ def _register_coexisting(sub) -> None:
     ba.add_argument("--tol", type=float, default=None,
                     help="relative v̄ tolerance of the steady state (Coexistence's, 0.05)")
     _output_options(ba, "the basin maps", runs=True)
-    ba.set_defaults(func=_basins)
+    ba.set_defaults(func=_checked(_basins))
 
     hy = sub.add_parser("hysteresis", help="stop and start: the start angle, ramps of theta")
     add_scenario_options(hy)
@@ -498,4 +603,4 @@ def _register_coexisting(sub) -> None:
                     help="skip the phase search (theta_AB, theta_BC, theta_2); needs --down-from")
     _output_options(hy, "the ramps and the band against Phi", runs=True,
                     json_help="print one JSON list")
-    hy.set_defaults(func=_hysteresis)
+    hy.set_defaults(func=_checked(_hysteresis))

@@ -114,8 +114,12 @@ def _cmd_reproduce(args) -> int:
     from . import report
     from .figures._common import preset
 
-    out = _out_dir(args.out)
     three_d = bool(getattr(args, "three_d", False))
+    if three_d and args.beyond:
+        raise ParameterError("--beyond adds the long studies of the line (dynamics, "
+                             "coexisting states); the 3D study (--3d) has none: give one of "
+                             "--3d and --beyond, or run them one after the other.")
+    out = _out_dir(args.out)
     keys = list(figures.keys_3d() if three_d else figures.keys())
     if args.only is not None:
         keys = list(dict.fromkeys(figures.resolve(k) for k in args.only.split(",") if k.strip()))
@@ -270,7 +274,7 @@ def _cmd_figure(args) -> int:
 def _cmd_animate(args) -> int:
     import dataclasses
 
-    from .animate import DEFAULT_LINE_BALLS, animate, have_ffmpeg
+    from .animate import DEFAULT_LINE_BALLS, PLANE_REFUSAL, animate, have_ffmpeg
 
     out = Path(args.out)
     if out.suffix.lower() not in (".gif", ".mp4"):
@@ -278,6 +282,9 @@ def _cmd_animate(args) -> int:
     check_outputs(Output("--out", args.out, (".gif", ".mp4")),
                   Output("--mp4", str(out.with_suffix(".mp4"))
                          if args.mp4 and out.suffix.lower() == ".gif" else None, (".mp4",)))
+    if args.geometry == "plane":
+        raise ParameterError(PLANE_REFUSAL.replace("The 'geometry' parameter of animate",
+                                                   "animate's --geometry"))
     if (args.mp4 or out.suffix.lower() == ".mp4") and not have_ffmpeg():
         raise ParameterError("MP4 needs ffmpeg, which is not on PATH; write a .gif (Pillow) "
                              "instead.")

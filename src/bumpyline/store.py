@@ -53,16 +53,23 @@ from typing import Any
 
 import numpy as np
 
-from .analysis import (AnalysisSettings, Record, measure,
-                       resolve_settings, summary as _summary)
-from .codec import (PRECISION_BITS, STORE_MAX_WINDOWS, decode_record, encode_record,
-                    pack_array, stored_record, unpack_array)
+from .analysis import AnalysisSettings, Record, measure, resolve_settings
+from .analysis import summary as _summary
+from .codec import (
+    PRECISION_BITS,
+    STORE_MAX_WINDOWS,
+    decode_record,
+    encode_record,
+    pack_array,
+    stored_record,
+    unpack_array,
+)
 from .engine import MODEL_VERSION
 from .scenario import ParameterError, Scenario
 
 __all__ = ["Store", "StoreError", "StoreVersionError", "scenario_key", "canonical_json",
            "pack_array", "unpack_array", "encode_record", "decode_record", "stored_record",
-           "STORE_MAX_WINDOWS", "PRECISION_BITS"]
+           "STORE_MAX_WINDOWS", "PRECISION_BITS", "check_store_name"]
 
 #: Layout of the SQLite file; bumped if the tables change.  Schema 1 (model version 4 and
 #: older) kept a summary per run; schema 2 keeps the record.
@@ -142,6 +149,57 @@ _REGIMES = ("A", "B", "C", "?")
 
 class StoreError(ParameterError):
     """The store cannot be opened or used as asked; the message is one line."""
+
+
+#: What a store's name must be, in `check_store_name`'s message.
+STORE_NAME_RULE = ("a file name (a str or os.PathLike, not empty, not ':memory:' nor a "
+                   "'file:' URI: a store keeps its runs in a file; write ./file:... for a "
+                   "file so named)")
+
+
+def _non_finite(record) -> str | None:
+    """Where a decoded record holds a value no run writes: an infinite scalar (a missing one
+    is NaN), a non-finite window (the kernel stops before its state is not finite) or an
+    infinite impact; None if nowhere.  A tampered row (a quantisation step of 1e308) decodes
+    to such values, and its analysis would report a regime with no v̄."""
+    import math
+
+    import numpy as np
+
+    for part in ("final", "energy", "extra"):
+        for k, v in getattr(record, part).items():
+            if isinstance(v, float) and math.isinf(v):
+                return f"{part}[{k!r}]"
+    for name in ("simulated_time", "wall_time", "max_flight", "contact_time"):
+        v = getattr(record, name)
+        if isinstance(v, float) and math.isinf(v):
+            return name
+    for table, kind in ((record.windows, "windows"), (record.impacts, "impacts")):
+        for c in table.dtype.names:
+            if table.dtype[c].kind != "f":
+                continue
+            ok = np.isfinite(table[c]) if kind == "windows" else ~np.isinf(table[c])
+            if not ok.all():
+                return f"the {kind} column {c!r}"
+    return None
+
+
+def check_store_name(path, owner: str = "Store", name: str = "path") -> str:
+    """`path` as a str if it names a file SQLite would write as named, else ParameterError.
+
+    Refused: anything but a str or os.PathLike of str; an empty or blank name; a name with a
+    NUL character; ``:memory:`` (SQLite keeps nothing) and names starting with ``file:``
+    (SQLite reads them as URIs and writes under another name).
+    """
+    from .scenario import parameter_message as _message
+
+    if isinstance(path, str) or (isinstance(path, os.PathLike)
+                                 and isinstance(os.fspath(path), str)):
+        text = os.fspath(path)
+        if text.strip() and "\x00" not in text and text != ":memory:" \
+                and not text.lower().startswith("file:"):
+            return text
+    raise ParameterError(_message(owner, name, STORE_NAME_RULE, path))
 
 
 def _one_line(text, limit: int = 240) -> str:
@@ -235,7 +293,7 @@ class Store:
 
     def __init__(self, path, *, readonly: bool = False, allow_other_versions: bool = False,
                  model_version: str = MODEL_VERSION):
-        self.path = os.fspath(path)
+        self.path = check_store_name(path)
         self.readonly = bool(readonly)
         self.model_version = str(model_version)
         self._conn = None
@@ -388,7 +446,14 @@ class Store:
         return self._conn
 
     def _key(self, item: Scenario | str) -> str:
-        return item if isinstance(item, str) else scenario_key(item, self.model_version)
+        if isinstance(item, str):
+            return item
+        if not isinstance(item, Scenario):
+            from .scenario import parameter_message as _message
+
+            raise ParameterError(_message("Store", "item", "a Scenario or a run key (str)",
+                                          item))
+        return scenario_key(item, self.model_version)
 
     def _old(self, what: str):
         if self.schema == "1":
@@ -443,9 +508,14 @@ class Store:
         scenario = self._scenario(key, sc, version)
         prov_d = self._json(key, "provenance", prov)
         try:
-            return decode_record(scenario, rec, blob, prov_d)
+            with np.errstate(all="ignore"):  # a tampered row's overflow: refused below
+                record = decode_record(scenario, rec, blob, prov_d)
         except Exception as exc:  # noqa: BLE001 - untrusted bytes: any fault is the row's
             raise self._malformed(key, "record", exc) from None
+        where = _non_finite(record)
+        if where:
+            raise self._malformed(key, "record", f"{where} is not finite")
+        return record
 
     def _analyse(self, key: str, record: Record, settings) -> dict:
         try:

@@ -316,7 +316,9 @@ class SweepStats:
 def _open_store(store):
     if store is None or isinstance(store, Store):
         return store, False
-    return Store(store), True
+    from .store import check_store_name
+
+    return Store(check_store_name(store, "run_scenarios", "store")), True
 
 
 def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = None,
@@ -360,11 +362,16 @@ def run_scenarios(scenarios: Iterable[Scenario], *, store: Store | str | None = 
         `Run.to_dict()` of each scenario (with `analysis`), in order.
     """
     t0 = time.perf_counter()
+    what = "an iterable of Scenario objects (an empty one gives [])"
+    if isinstance(scenarios, (str, bytes, Scenario, Mapping)) or not hasattr(scenarios,
+                                                                            "__iter__"):
+        raise ParameterError(f"The 'scenarios' parameter of run_scenarios must be {what}. Got "
+                             f"{scenarios!r} instead.")
     scenarios = list(scenarios)
     for i, s in enumerate(scenarios):
         if not isinstance(s, Scenario):
-            raise ParameterError(f"run_scenarios takes Scenario objects; item {i} is "
-                                 f"{type(s).__name__}.")
+            raise ParameterError(f"The 'scenarios' parameter of run_scenarios must be {what}. "
+                                 f"Got item {i} = {s!r} instead.")
     nworkers = _check_workers(workers)
     settings = resolve_settings(analysis)
     if keep_arrays and store is None:
@@ -641,6 +648,10 @@ def _duration(seconds: float) -> str:
     return f"{seconds:.2g} s"
 
 
+#: A duration in words ("5.2 min", "1.4 days"), for the plans of phase and dynamics.
+format_duration = _duration
+
+
 def _size(nbytes: float) -> str:
     for unit, n in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if nbytes >= n:
@@ -860,7 +871,7 @@ def to_dataset(grid: Grid, summaries: Sequence[Mapping]):
 def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | None = None,
           workers: int | None = None, dask=None, progress: bool | None = None,
           keep_arrays: bool = False, stats: SweepStats | None = None,
-          analysis: AnalysisSettings | dict | None = None):
+          analysis: AnalysisSettings | dict | None = None, yes: bool = False):
     """Run the product grid of `axes` around `base`; the results as an `xarray.Dataset`.
 
     Parameters
@@ -872,6 +883,11 @@ def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | 
         E.g. ``{"sin_theta": [0.05, 0.06, 0.07], "vx0": [0.15, 0.3]}``.
     store, workers, dask, progress, keep_arrays, stats, analysis
         As in `run_scenarios`.
+    yes : bool, default False
+        Run a sweep beyond the budget of `bumpyline sweep` (more than `CONFIRM_RUNS` points,
+        or an estimate (`plan_sweep`) beyond `CONFIRM_RUNS` runs, `CONFIRM_SECONDS` or
+        `CONFIRM_BYTES`; docs/sweeps.md, "Large grids"); without it such a sweep is refused
+        before it starts, as the command refuses it without ``--yes``.
 
     Returns
     -------
@@ -890,7 +906,20 @@ def sweep(base: Scenario, axes: Mapping[str, Sequence], *, store: Store | str | 
     ...            {"sin_theta": [0.04, 0.06, 0.08], "vx0": [0.15, 0.3]}, store="runs.db")
     >>> ds.mean_velocity.sel(vx0=0.3)                                         # doctest: +SKIP
     """
+    if not yes and isinstance(axes, Mapping):
+        points = grid_size(axes)
+        if CONFIRM_RUNS < points <= MAX_GRID_POINTS:  # refused before its points are built
+            raise ParameterError(
+                f"The grid of sweep has {points} points, more than {CONFIRM_RUNS} (docs/"
+                "sweeps.md, \"Large grids\"): give yes=True to build and run it.")
     grid = build_grid(base, axes)
+    if not yes:
+        plan = plan_sweep(grid.scenarios, store=store if isinstance(store, Store) else None,
+                          workers=workers if dask is None else None)
+        over = plan.exceeds()
+        if over:
+            raise ParameterError(f"This sweep is large: {'; '.join(over)}; {plan.describe()} "
+                                 "Give yes=True to run it (docs/sweeps.md, \"Large grids\").")
     summaries = run_scenarios(grid.scenarios, store=store, workers=workers, dask=dask,
                               progress=progress, keep_arrays=keep_arrays, stats=stats,
                               analysis=analysis)
