@@ -1,10 +1,13 @@
 """Test options: ``--runslow`` runs the tests marked ``slow`` (the long reproductions of the
 paper, as HOOMD's ``--validate``); without it they are skipped, with the reason.
 
-``--no-skipped-modules`` (what ``.ci/run`` gives) fails the session when a test module is
+``--no-skipped-modules`` (on by default where the environment says ``CI=true``, as ``.ci/run``
+does, so that CI runs exactly the README's test command) fails the session when a test module is
 skipped whole: collected as skipped (a module-level ``importorskip`` of a missing package) or
 every one of its tests skipped for a reason other than ``--runslow``.  A module skipped for a
 missing package is a test that never runs on a new machine."""
+
+import os
 
 import pytest
 
@@ -14,8 +17,10 @@ SLOW_REASON = "a long reproduction: run with --runslow"
 def pytest_addoption(parser):
     parser.addoption("--runslow", action="store_true", default=False,
                      help="also run the tests marked slow (long reproductions of the paper)")
-    parser.addoption("--no-skipped-modules", action="store_true", default=False,
-                     help="fail if a test module is skipped whole (e.g. for a missing package)")
+    parser.addoption("--no-skipped-modules", action="store_true",
+                     default=os.environ.get("CI", "").lower() == "true",
+                     help="fail if a test module is skipped whole (e.g. for a missing package); "
+                          "on by default with CI=true")
 
 
 def pytest_collection_modifyitems(config, items):

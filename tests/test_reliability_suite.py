@@ -67,8 +67,10 @@ def _mini_suite(tmp_path: Path) -> Path:
 
 def test_ci_fails_when_a_test_module_is_skipped_whole(tmp_path):
     d = _mini_suite(tmp_path)
-    plain = _pytest(["-q", "."], cwd=d)
+    plain = _pytest(["-q", "."], cwd=d, env_extra={"CI": ""})
     assert plain.returncode == 0, plain.stdout + plain.stderr
+    in_ci = _pytest(["-q", "."], cwd=d, env_extra={"CI": "true"})  # on by default in CI
+    assert in_ci.returncode != 0, in_ci.stdout + in_ci.stderr
     strict = _pytest(["-q", "--no-skipped-modules", "."], cwd=d)
     assert strict.returncode != 0, strict.stdout + strict.stderr
     text = strict.stdout + strict.stderr
@@ -79,5 +81,9 @@ def test_ci_fails_when_a_test_module_is_skipped_whole(tmp_path):
 
 
 def test_ci_runs_the_suite_with_the_module_skip_check():
+    """.ci/run sets CI=true, which turns the check on, and runs exactly the README's command."""
     text = (ROOT / ".ci" / "run").read_text()
-    assert "--no-skipped-modules" in text
+    assert 'export CI="${CI:-true}"' in text
+    command = 'pip install ".[test]" && python -m pytest -q'
+    assert text.rstrip().splitlines()[-1] == command
+    assert command in (ROOT / "README.md").read_text()
