@@ -20,8 +20,7 @@ import sys
 import time
 import zlib
 
-from bumpyline import MODEL_VERSION, Scenario, simulate
-from bumpyline import codec
+from bumpyline import MODEL_VERSION, Scenario, codec, simulate
 
 RUNS = [dict(phi=p, sin_theta=s, integrator=i, line_balls=n)
         for p, s in ((1.5, 0.12), (2.25, 0.08), (2.5, 0.07), (3.0, 0.06), (2.0, 0.02))

@@ -24,8 +24,7 @@ import time
 import numpy as np
 
 from bumpyline import MODEL_VERSION
-from bumpyline.plane import (dense_tile, disordered_tile, hexatic_order, min_gap,
-                             pair_correlation)
+from bumpyline.plane import dense_tile, disordered_tile, hexatic_order, min_gap, pair_correlation
 from bumpyline.scenario import TILE_LENGTH_DIAMETERS, TILE_WIDTH_DIAMETERS
 
 R_S = 5e-3

@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 
 from bumpyline import Scenario, cli, simulate
-from bumpyline.plane import (build_tile, dense_tile, disordered_tile, hexatic_order, min_gap,
-                             pair_correlation)
+from bumpyline.plane import build_tile, dense_tile, disordered_tile, hexatic_order, min_gap, pair_correlation
 from bumpyline.scenario import DENSE_MAX, ParameterError
 
 R_S, LX, LY = 0.005, 0.4, 0.2
@@ -228,8 +227,8 @@ def test_cli_run_over_several_seeds_shows_their_spread(capsys):
 
 
 def test_a_sweep_over_seeds_of_a_dense_plane_gives_the_plane_made_per_seed(tmp_path):
-    from bumpyline.sweep import export, sweep
     from bumpyline.store import Store
+    from bumpyline.sweep import export, sweep
 
     base = Scenario(geometry="plane", coverage=0.8, packing="dense", tile_length=LX,
                     tile_width=0.25, phi=3.0, sin_theta=0.06, line_balls=20,

@@ -386,7 +386,7 @@ def test_theta_bc_section_reports_both_angles(tmp_path):
     md = R.write_report(tmp_path, {"4": {"module": mod, "data": None, "files": []}} | {},
                         R.evaluate({}), {})["md"].read_text()
     assert "Two angles" not in md                 # no phase searches, no section
-    from bumpyline.report._document import _theta_bc_definitions, _Doc
+    from bumpyline.report._document import _Doc, _theta_bc_definitions
 
     doc = _Doc()
     _theta_bc_definitions(doc, figs)

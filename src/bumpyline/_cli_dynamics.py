@@ -13,8 +13,16 @@ import math
 
 import numpy as np
 
-from ._cli_common import (Output, add_scenario_options, check_outputs, check_store_path,
-                          check_workers, plot_suffixes, print_json, scenario_from_args)
+from ._cli_common import (
+    Output,
+    add_scenario_options,
+    check_outputs,
+    check_store_path,
+    check_workers,
+    plot_suffixes,
+    print_json,
+    scenario_from_args,
+)
 from .scenario import ParameterError
 
 __all__ = ["register"]

@@ -14,8 +14,16 @@ import sys
 import time
 from pathlib import Path
 
-from ._cli_common import (EXIT_INTERRUPTED, Output, add_scenario_options, check_out_dir,
-                          check_outputs, check_store_path, check_workers, scenario_from_args)
+from ._cli_common import (
+    EXIT_INTERRUPTED,
+    Output,
+    add_scenario_options,
+    check_out_dir,
+    check_outputs,
+    check_store_path,
+    check_workers,
+    scenario_from_args,
+)
 from .scenario import ParameterError
 
 __all__ = ["register"]
@@ -108,10 +116,9 @@ def _build(keys, quick, runner, out, progress, log=None, stages=None):
 
 
 def _cmd_reproduce(args) -> int:
+    from . import figures, report
     from ._version import __version__
     from .engine import MODEL_VERSION
-    from . import figures
-    from . import report
     from .figures._common import preset
 
     three_d = bool(getattr(args, "three_d", False))
@@ -238,8 +245,7 @@ def _resolution_text_3d(quick: bool) -> str:
 
 
 def _cmd_figure(args) -> int:
-    from . import figures
-    from . import report
+    from . import figures, report
 
     key = figures.resolve(args.number)
     out = _out_dir(args.out)

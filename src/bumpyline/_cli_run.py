@@ -11,9 +11,18 @@ from __future__ import annotations
 import math
 import sys
 
-from ._cli_common import (CSV_SUFFIXES, XYZ_SUFFIXES, Output, add_analysis_options,
-                          add_scenario_options, analysis_from_args, check_outputs,
-                          plot_suffixes, print_json, scenario_from_args)
+from ._cli_common import (
+    CSV_SUFFIXES,
+    XYZ_SUFFIXES,
+    Output,
+    add_analysis_options,
+    add_scenario_options,
+    analysis_from_args,
+    check_outputs,
+    plot_suffixes,
+    print_json,
+    scenario_from_args,
+)
 from .scenario import ParameterError
 
 __all__ = ["register", "format_summary", "energy_warning", "write_impacts_csv",

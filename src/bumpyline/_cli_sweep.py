@@ -11,9 +11,17 @@ from __future__ import annotations
 import math
 import sys
 
-from ._cli_common import (CSV_SUFFIXES, EXIT_INTERRUPTED, NETCDF_SUFFIXES, Output,
-                          check_outputs, check_store_name_option, check_store_path,
-                          check_workers, print_json)
+from ._cli_common import (
+    CSV_SUFFIXES,
+    EXIT_INTERRUPTED,
+    NETCDF_SUFFIXES,
+    Output,
+    check_outputs,
+    check_store_name_option,
+    check_store_path,
+    check_workers,
+    print_json,
+)
 from .scenario import ParameterError, Scenario
 
 __all__ = ["register"]

@@ -25,8 +25,7 @@ import zlib
 import numpy as np
 
 from ._driver import merge_pairs
-from .analysis import (IMPACT_DTYPE, PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE, WINDOW_DTYPE,
-                       Record, is_plane)
+from .analysis import IMPACT_DTYPE, PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE, WINDOW_DTYPE, Record, is_plane
 from .scenario import ParameterError, Scenario
 
 __all__ = ["RecordFormatError", "encode_record", "decode_record", "stored_record", "merge_windows", "pack_array",

@@ -20,8 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _kernel as K
-from ._driver import (CHUNK_STEPS, KernelSpec, SimulationError, drive,  # noqa: F401
-                      merge_pairs, will_compile)
+from ._driver import CHUNK_STEPS, KernelSpec, SimulationError, drive, merge_pairs, will_compile  # noqa: F401
 from .analysis import IMPACT_DTYPE, SECTION_DTYPE, WINDOW_DTYPE, Record, Run, measure
 from .codec import stored_record
 from .line import build_line, launch_position

@@ -20,8 +20,15 @@ import numpy as np
 from . import _kernel3d as k3
 from . import _kernel_dense as _kd
 from .analysis import PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE
-from .scenario import (COVERAGE_MAX_FRACTION, LATTICES, RSA_JAMMING, TILE_LENGTH_DIAMETERS,
-                       TILE_WIDTH_DIAMETERS, ParameterError, Scenario)
+from .scenario import (
+    COVERAGE_MAX_FRACTION,
+    LATTICES,
+    RSA_JAMMING,
+    TILE_LENGTH_DIAMETERS,
+    TILE_WIDTH_DIAMETERS,
+    ParameterError,
+    Scenario,
+)
 
 __all__ = [
     "Tile", "lattice_tile", "disordered_tile", "dense_tile", "build_tile", "hexatic_order",

@@ -1059,7 +1059,7 @@ class Scenario:
         return math.degrees(math.asin(self.sin_theta))
 
     @classmethod
-    def from_theta_deg(cls, theta_deg: float, **kwargs) -> "Scenario":
+    def from_theta_deg(cls, theta_deg: float, **kwargs) -> Scenario:
         """Build a Scenario from the inclination in degrees, in [0, 90) with sin(theta) < 1."""
         theta = check_real("Scenario", "theta_deg", theta_deg, 0, 90, hi_open=True)
         sin_theta = math.sin(math.radians(theta))
@@ -1156,7 +1156,7 @@ class Scenario:
         return tuple(f.name for f in dataclasses.fields(cls))
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Scenario":
+    def from_dict(cls, d: dict[str, Any]) -> Scenario:
         """Build from a dict, refusing unknown keys with a one-line message."""
         if not isinstance(d, Mapping):
             raise ParameterError(_message("Scenario.from_dict", "d", "a dict of Scenario "

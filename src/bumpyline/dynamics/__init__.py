@@ -44,25 +44,82 @@ One private module per study; every public name is imported here, so that
 
 from __future__ import annotations
 
-from ._basins import (BASIN_STATES, MAX_BASIN_RUNS, MAX_BASIN_LINE_BALLS, classify_launch, Basins,
-                     basins)
-from ._bifurcation import (Bifurcation, PERIODIC_TOL, MAX_BIFURCATION_RUNS,
-                          MAX_BIFURCATION_PASSAGES, bifurcation)
-from ._bouncing import (BOUNCE_RUNAWAY_FLIGHT, BOUNCE_CHECKS, BOUNCE_PROFILE_POINTS, saturation,
-                       Bouncing, bouncing)
-from ._braking import (BRAKING_AVERAGE, BRAKING_SIGMAS, BRAKING_STAY, Braking, forward_mean,
-                       braking, GAMMA_BINS, braking_mechanism, fit_braking_law, last_entry,
-                       survival)
-from ._hysteresis import (REST_SPEED, REST_TIME, start_angle, rest_scenario, Hysteresis, hysteresis,
-                         plot_hysteresis_band)
-from ._lyapunov import (LYAPUNOV_ABS, LYAPUNOV_D0S, LYAPUNOV_MIN_AGREEING, LyapunovResult,
-                        LyapunovScan, ball_lyapunov, ball_lyapunov_scan, lyapunov_exponent,
-                        lyapunov_scan)
-from ._orbits import (FD_AGREE, FD_MIN_AGREEING, FD_STEPS, NOISE_EPS, NOISE_FACTOR, NOISE_SAMPLES,
-                      PeriodicOrbit, convergence_rate, fd_multiplier_scan, find_orbit, map_noise)
-from ._section import (STATE_NAMES, MAP_MAX_TIME, HEIGHT_SCALE, PERIODIC_HEIGHT, PERIODIC_REL,
-                      OrbitError, section_scenario, section_map, state_scale, detect_period,
-                      period_tolerance, repeat_spread)
+from ._basins import BASIN_STATES, MAX_BASIN_LINE_BALLS, MAX_BASIN_RUNS, Basins, basins, classify_launch
+from ._bifurcation import (
+                     MAX_BIFURCATION_PASSAGES,
+                     MAX_BIFURCATION_RUNS,
+                     PERIODIC_TOL,
+                     Bifurcation,
+                     bifurcation,
+)
+from ._bouncing import (
+                     BOUNCE_CHECKS,
+                     BOUNCE_PROFILE_POINTS,
+                     BOUNCE_RUNAWAY_FLIGHT,
+                     Bouncing,
+                     bouncing,
+                     saturation,
+)
+from ._braking import (
+                     BRAKING_AVERAGE,
+                     BRAKING_SIGMAS,
+                     BRAKING_STAY,
+                     GAMMA_BINS,
+                     Braking,
+                     braking,
+                     braking_mechanism,
+                     fit_braking_law,
+                     forward_mean,
+                     last_entry,
+                     survival,
+)
+from ._hysteresis import (
+                     REST_SPEED,
+                     REST_TIME,
+                     Hysteresis,
+                     hysteresis,
+                     plot_hysteresis_band,
+                     rest_scenario,
+                     start_angle,
+)
+from ._lyapunov import (
+                     LYAPUNOV_ABS,
+                     LYAPUNOV_D0S,
+                     LYAPUNOV_MIN_AGREEING,
+                     LyapunovResult,
+                     LyapunovScan,
+                     ball_lyapunov,
+                     ball_lyapunov_scan,
+                     lyapunov_exponent,
+                     lyapunov_scan,
+)
+from ._orbits import (
+                     FD_AGREE,
+                     FD_MIN_AGREEING,
+                     FD_STEPS,
+                     NOISE_EPS,
+                     NOISE_FACTOR,
+                     NOISE_SAMPLES,
+                     PeriodicOrbit,
+                     convergence_rate,
+                     fd_multiplier_scan,
+                     find_orbit,
+                     map_noise,
+)
+from ._section import (
+                     HEIGHT_SCALE,
+                     MAP_MAX_TIME,
+                     PERIODIC_HEIGHT,
+                     PERIODIC_REL,
+                     STATE_NAMES,
+                     OrbitError,
+                     detect_period,
+                     period_tolerance,
+                     repeat_spread,
+                     section_map,
+                     section_scenario,
+                     state_scale,
+)
 from ._theta_bc import ThetaBC, predict_theta_bc
 
 __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "state_scale",

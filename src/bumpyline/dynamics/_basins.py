@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._section import OrbitError
 from ._store import run_store
-
 
 #: The final states of a launch (`Basins`, `classify_launch`), in the order of the figures'
 #: legend: settled in B in the steady state of the slow launch, settled in B in another state

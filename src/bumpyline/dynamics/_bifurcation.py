@@ -4,14 +4,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
-from ._section import (PERIODIC_REL, detect_period, forward_rows, period_tolerance,
-                       repeat_spread, require_regular, state_scale)
+from ._section import (
+    PERIODIC_REL,
+    detect_period,
+    forward_rows,
+    period_tolerance,
+    repeat_spread,
+    require_regular,
+    state_scale,
+)
 from ._store import run_store
 
 

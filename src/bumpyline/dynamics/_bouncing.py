@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._section import OrbitError
 from ._store import run_store
-
 
 #: Pitches of the runaway stop in a bouncing study: so long that no flight fires it, so the
 #: run goes on to its last line ball (the `runaway_flight` run control; docs/dynamics.md,

@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._section import OrbitError
 from ._store import run_store
-
 
 #: Line balls the ball must stay in the steady band after its last entry for that entry to
 #: count as its braking distance (`braking`'s default `stay`).

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -14,7 +15,6 @@ from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._basins import classify_launch
 from ._section import OrbitError, forward_rows
 from ._store import run_store
-
 
 #: The rest test of the runs that start at rest (`rest_scenario`): |v| and |omega| R below
 #: REST_SPEED (m/s) for REST_TIME (s).  A ball just above the start angle accelerates at

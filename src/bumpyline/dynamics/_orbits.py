@@ -5,15 +5,26 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
-from ._section import (STATE_NAMES, OrbitError, detect_period, downhill_passage, forward_rows,
-                       period_tolerance, repeat_spread, require_regular, section_map,
-                       section_scenario, state_scale)
+from ._section import (
+    STATE_NAMES,
+    OrbitError,
+    detect_period,
+    downhill_passage,
+    forward_rows,
+    period_tolerance,
+    repeat_spread,
+    require_regular,
+    section_map,
+    section_scenario,
+    state_scale,
+)
 
 
 @dataclass(frozen=True)

@@ -21,18 +21,66 @@ claim is one ``verdict_NN`` function, its entry in `CLAIMS` (or `CLAIMS_3D`) and
 
 from __future__ import annotations
 
-from ._claims import CLAIMS, CONDITION_LIMIT, conditioned_excess, evaluate, figure_checks
-from ._claims import (verdict_01, verdict_02, verdict_03, verdict_04, verdict_05, verdict_06,
-                      verdict_07, verdict_08, verdict_09, verdict_10, verdict_11, verdict_12,
-                      verdict_13, verdict_14, verdict_15, verdict_16, verdict_17, verdict_18,
-                      verdict_19, verdict_20, verdict_21, verdict_22, verdict_23, verdict_24,
-                      verdict_25, verdict_26)
-from ._claims_added import (verdict_27, verdict_28, verdict_29, verdict_30, verdict_31,
-                            verdict_32, verdict_33, verdict_34, verdict_35, verdict_36,
-                            verdict_37, verdict_38, verdict_39)
-from ._claims_3d import CLAIMS_3D, evaluate_3d
-from ._claims_3d import (verdict_3d_01, verdict_3d_02, verdict_3d_03, verdict_3d_04,
-                         verdict_3d_05, verdict_3d_06, verdict_3d_07, verdict_3d_08)
+from ._claims import (
+                      CLAIMS,
+                      CONDITION_LIMIT,
+                      conditioned_excess,
+                      evaluate,
+                      figure_checks,
+                      verdict_01,
+                      verdict_02,
+                      verdict_03,
+                      verdict_04,
+                      verdict_05,
+                      verdict_06,
+                      verdict_07,
+                      verdict_08,
+                      verdict_09,
+                      verdict_10,
+                      verdict_11,
+                      verdict_12,
+                      verdict_13,
+                      verdict_14,
+                      verdict_15,
+                      verdict_16,
+                      verdict_17,
+                      verdict_18,
+                      verdict_19,
+                      verdict_20,
+                      verdict_21,
+                      verdict_22,
+                      verdict_23,
+                      verdict_24,
+                      verdict_25,
+                      verdict_26,
+)
+from ._claims_3d import (
+                      CLAIMS_3D,
+                      evaluate_3d,
+                      verdict_3d_01,
+                      verdict_3d_02,
+                      verdict_3d_03,
+                      verdict_3d_04,
+                      verdict_3d_05,
+                      verdict_3d_06,
+                      verdict_3d_07,
+                      verdict_3d_08,
+)
+from ._claims_added import (
+                      verdict_27,
+                      verdict_28,
+                      verdict_29,
+                      verdict_30,
+                      verdict_31,
+                      verdict_32,
+                      verdict_33,
+                      verdict_34,
+                      verdict_35,
+                      verdict_36,
+                      verdict_37,
+                      verdict_38,
+                      verdict_39,
+)
 from ._document import now_iso, write_report, write_report_3d
 from ._verdict import AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict
 

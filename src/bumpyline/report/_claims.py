@@ -7,15 +7,21 @@ paper's words it tests and is written before anything is computed."""
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
 from ._claims_added import CLAIMS_ADDED, evaluate_added
-from ._verdict import (AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict, as_floats,
-                       claim_verdict, finite_values)
-
-
+from ._verdict import (
+    AGREES,
+    DISAGREES,
+    NOT_MEASURED,
+    PARTLY,
+    Verdict,
+    as_floats,
+    claim_verdict,
+    finite_values,
+)
 
 #: The claims, as the paper makes them, and the figure each is measured on.
 CLAIMS = {

@@ -7,13 +7,12 @@ function of numbers (``verdict_3d_01`` ... ``verdict_3d_08``), with its criterio
 from __future__ import annotations
 
 import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from .._json import jsonable
 from ._verdict import AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict
-
 
 #: The 3D claims and the figure each is measured on.
 CLAIMS_3D = {

@@ -5,12 +5,20 @@ is computed, and `evaluate_added` (the verdicts from the figures' data)."""
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
-from ._verdict import (AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict, as_floats,
-                       claim_verdict, finite_values)
+from ._verdict import (
+    AGREES,
+    DISAGREES,
+    NOT_MEASURED,
+    PARTLY,
+    Verdict,
+    as_floats,
+    claim_verdict,
+    finite_values,
+)
 
 #: The claims 27-39, as the paper makes them, and the figure each is measured on.
 CLAIMS_ADDED = {

@@ -4,14 +4,12 @@ and the 3D claims and the document writer."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
-from typing import Mapping
 
 import numpy as np
 
-
 from .._json import jsonable
-
 
 #: The four verdicts a claim can get.
 AGREES = "agrees"
