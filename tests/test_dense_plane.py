@@ -231,8 +231,8 @@ def test_a_sweep_over_seeds_of_a_dense_plane_gives_the_plane_made_per_seed(tmp_p
     from bumpyline.sweep import export, sweep
 
     base = Scenario(geometry="plane", coverage=0.8, packing="dense", tile_length=LX,
-                    tile_width=0.25, phi=3.0, sin_theta=0.06, line_balls=20,
-                    integrator="hybrid")
+                    tile_width=0.25, phi=3.0, sin_theta=0.06, line_balls=60,
+                    integrator="hybrid")  # a v̄ needs 20 line balls after the transient
     with Store(str(tmp_path / "s.sqlite")) as store:
         ds = sweep(base, {"seed": [0, 1, 2]}, store=store, workers=1, progress=False)
         assert export(store, csv=str(tmp_path / "runs.csv")) == 3

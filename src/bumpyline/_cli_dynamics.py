@@ -163,7 +163,7 @@ def _lyapunov_scan(args) -> int:
         ax.legend(fontsize=8)
         _save_plot(fig, args.plot)
     if args.json:
-        print(json.dumps(r.to_dict(), indent=2))
+        print_json(r.to_dict())
         return 0
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
           f"{s.integrator}: {r.steps} line balls")

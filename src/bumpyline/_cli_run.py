@@ -214,7 +214,7 @@ def _cmd_run_seeds(args, scenario, settings) -> int:
                      "se": statistics.stdev(v) / math.sqrt(len(v)) if len(v) > 1 else None,
                      "min": min(v) if v else None, "max": max(v) if v else None, "n": len(v)}
     if args.json:
-        print(json.dumps({"runs": runs, "spread": spread}, indent=2))
+        print_json({"runs": runs, "spread": spread})
         return 0
     for d in runs:
         vals = ", ".join(f"{k} = {d[k]:.4g}" for k in keys if d.get(k) is not None)
