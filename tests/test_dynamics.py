@@ -808,3 +808,35 @@ def test_lyapunov_scan_reports_the_exponent_only_where_it_has_converged():
 def test_lyapunov_scan_bad_input_is_one_line_and_exit_2(args, word):
     p = bumpyline("dynamics", "lyapunov", *args)
     assert p.returncode == 2 and word in p.stderr and p.stderr.count("\n") == 1
+
+
+def test_an_orbit_search_whose_transient_was_not_run_says_so():
+    """A transient the run cannot reach before max_time is an OrbitError naming how far the run
+    got, not a search started from wherever the run ended."""
+    from bumpyline.dynamics import OrbitError, find_orbit
+
+    s = Scenario(phi=2.25, sin_theta=0.06, integrator="hybrid", max_time=0.5)
+    with pytest.raises(OrbitError, match="max_time = 0.5 s after"):
+        find_orbit(s, transient=200)
+
+
+def test_a_bifurcation_reports_the_line_balls_each_run_passed(tmp_path):
+    """Runs cut short by max_time report the length they ran, not the length asked for."""
+    from bumpyline.dynamics import bifurcation
+
+    base = Scenario(phi=2.25, e_n=0.7, integrator="hybrid", max_time=1.0)
+    b = bifurcation(base, [0.06], line_balls=400, last=8, store=str(tmp_path / "b.db"),
+                    workers=1)
+    assert b.termination == ["max_time"] and 0 < b.passed[0] < 400
+    d = b.to_dict()
+    assert d["line_balls_passed"] == [int(b.passed[0])] and d["line_balls"] == 400
+
+
+def test_a_ball_at_rest_is_no_point_of_the_bouncing_law(tmp_path):
+    """A launch that comes to rest (sin theta = 0.005, below theta_AB) is not bouncing: the
+    scaling law of the speed is fitted without it, and says how many were left out."""
+    base = Scenario(phi=2.25, e_n=0.5, integrator="hybrid")
+    b = D.bouncing(base, [0.005, 0.25, 0.3], line_balls=400, checks=(), workers=1,
+                   store=str(tmp_path / "runs.sqlite"))
+    assert b.saturation[0][0]["termination"] == "rest"
+    assert b.law["at_rest"] == 1 and b.law["points"] == 2

@@ -210,12 +210,18 @@ def _bifurcation(args) -> int:
     if args.json:
         print_json(out)
         return 0
+    short = int(np.sum(b.passed < s.line_balls))
     print(f"phi={s.phi:g}, e_n={s.e_n:g}, mu={s.mu:g}, {s.integrator}: {len(grid)} "
-          f"inclinations, {s.line_balls} line balls each, the last {args.last}")
-    print(" sin_theta  regime  period  v̄ (m/s)    section v_x (min .. max, m/s)")
-    for x, reg, per, mv, vx in zip(b.sin_theta, b.regime, b.period, b.mean_velocity, b.v_x):
+          f"inclinations, {s.line_balls} line balls asked each, the last {args.last}"
+          + (f"; {short} run(s) ended before the line's end (passed, termination)" if short
+             else ""))
+    print(" sin_theta  regime  period  v̄ (m/s)    passed  section v_x (min .. max, m/s)")
+    for x, reg, per, mv, vx, n, why in zip(b.sin_theta, b.regime, b.period, b.mean_velocity,
+                                          b.v_x, b.passed, b.termination):
         span = f"{vx.min():.5g} .. {vx.max():.5g}" if len(vx) else "-"
-        print(f" {x:9.5g}  {reg:^6}  {per if per else '-':>6}  {mv:9.5g}  {span}")
+        ended = "" if n >= s.line_balls else f" ({why})"
+        print(f" {x:9.5g}  {reg:^6}  {per if per else '-':>6}  {mv:9.5g}  {n:>6}{ended}  "
+              f"{span}")
     print(f"theta_BC measured (the phase search's plateau criterion): sin = "
           f"{b.measured_sin_theta_bc:.5g}; first regime C: sin = {b.first_c:.5g}")
     if pred is not None:

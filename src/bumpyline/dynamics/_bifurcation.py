@@ -42,6 +42,11 @@ class Bifurcation:
         The phase search's B/C criterion (`bumpyline.phase.PlateauOnset`, default threshold)
         applied to each run as a one-launch point: the settled run flies over whole line
         balls late in its steady part, or it is in regime C.
+    passed : ndarray (n,) int
+        The line balls each run really passed (fewer than `line_balls` where it stopped, ran
+        away or reached max_time first: `termination`).
+    termination : list of str
+        Why each run ended ("line_end", "rest", "runaway", "max_time", ...).
     """
 
     base: Scenario
@@ -53,6 +58,8 @@ class Bifurcation:
     line_balls: int
     last: int
     plateau: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    passed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    termination: list = field(default_factory=list)
 
     @property
     def measured_sin_theta_bc(self) -> float:
@@ -78,6 +85,7 @@ class Bifurcation:
                 "period": self.period.tolist(), "v_x": [v.tolist() for v in self.v_x],
                 "line_balls": self.line_balls, "last": self.last,
                 "plateau": [bool(p) for p in self.plateau],
+                "line_balls_passed": self.passed.tolist(), "termination": list(self.termination),
                 "measured_sin_theta_bc": (None if math.isnan(self.measured_sin_theta_bc)
                                           else self.measured_sin_theta_bc),
                 "first_c": None if math.isnan(self.first_c) else self.first_c}
@@ -165,4 +173,6 @@ def bifurcation(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int 
                         for s, sc, r in zip(grid, scenarios, rows)], dtype=bool)
     return Bifurcation(base=base, sin_theta=grid, v_x=vxs, regime=[r["regime"] for r in rows],
                        mean_velocity=mv, period=np.array(periods, dtype=int),
-                       line_balls=line_balls, last=last, plateau=plateau)
+                       line_balls=line_balls, last=last, plateau=plateau,
+                       passed=np.array([int(r["line_balls_passed"]) for r in rows], dtype=int),
+                       termination=[r["termination"] for r in rows])

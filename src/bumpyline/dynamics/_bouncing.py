@@ -301,11 +301,14 @@ def bouncing(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 1
                 sats[-1].append(s)
                 profs[-1].append(_profile(x, w["vx"], BOUNCE_PROFILE_POINTS))
     base_sat = [row[0] for row in sats]
-    sat_pts = [(st, s["speed"]) for st, s in zip(grid, base_sat) if s["saturated"]]
+    # a ball that came to rest is not bouncing: its speed is no point of the scaling law
+    moving = [(st, s) for st, s in zip(grid, base_sat) if s["termination"] != "rest"]
+    sat_pts = [(st, s["speed"]) for st, s in moving if s["saturated"]]
     kind = "saturated" if len(sat_pts) >= 2 else "end speed"
-    pts = sat_pts if kind == "saturated" else [(st, s["end_speed"]) for st, s in
-                                                zip(grid, base_sat) if st > 0]
-    law = {"kind": kind, "A": math.nan, "b": math.nan, "points": len(pts), "rms": math.nan}
+    pts = sat_pts if kind == "saturated" else [(st, s["end_speed"]) for st, s in moving
+                                                if st > 0 and s["end_speed"] > 0]
+    law = {"kind": kind, "A": math.nan, "b": math.nan, "points": len(pts), "rms": math.nan,
+           "at_rest": len(grid) - len(moving)}
     if len(pts) >= 2:
         lx, ly = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
         b, la = np.polyfit(lx, ly, 1)

@@ -225,6 +225,11 @@ def initial_states(scenario: Scenario, transient: int):
         raise OrbitError(f"At sin_theta = {scenario.sin_theta:g} the ball runs away (a flight "
                          f"longer than {scenario.runaway_flight:g} pitches, regime C): no "
                          "steady motion to follow.")
+    if run.termination == "max_time" and run.line_balls_passed < transient:
+        raise OrbitError(f"The transient of {transient} line balls was not run: the run ended "
+                         f"at max_time = {scenario.max_time:g} s after "
+                         f"{run.line_balls_passed} line balls. Ask for a shorter transient or "
+                         "a longer max_time.")
     states, balls, times = forward_rows(run.section)
     return states, times
 
