@@ -374,25 +374,8 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
                                  f"against our phase diagram): {line[len('Differs: '):]}")
     doc.ul(items or ["No disagreement found."])
 
-    doc.h(2, "The figures", "figures")
-    for key, fig in figures.items():
-        mod, data = fig["module"], fig.get("data")
-        doc.h(3, mod.TITLE, f"fig-{key}")
-        doc.p(f"**Paper's parameters:** {mod.CAPTION}")
-        doc.p(f"**The paper reports:** {mod.PAPER}")
-        if data is not None:
-            doc.p("**We measured:**")
-            doc.ul(mod.measured(data) + figure_checks(key, data, datas))
-        for path in fig.get("files", []):
-            if str(path).endswith(".png"):
-                doc.img(path, f"{Path(path).stem} ({mod.TITLE})")
-        claims = [by_num[c] for c in mod.CLAIMS if c in by_num]
-        if claims:
-            doc.p("**Verdict:**")
-            doc.ul([f"Claim {v.number} — {v.verdict}: {v.measured}. Criterion: {v.criterion}."
-                    + (f" {v.note}" if v.note else "") for v in claims])
-        if "seconds" in fig:
-            doc.p(f"Built in {fig['seconds']:.1f} s.")
+    _figure_sections(doc, figures, by_num, "Paper's parameters", "The paper reports",
+                     lambda key, data: figure_checks(key, data, datas))
 
     bif = (figures.get("bifurcation") or {}).get("data")
     if bif:
@@ -469,27 +452,7 @@ def write_report_3d(outdir, figures: Mapping[str, Mapping[str, Any]],
     doc.h(2, "Where the 3D model disagrees, or agrees in part", "disagree")
     doc.ul([f"Claim {v.number} ({v.verdict}): {v.note}" for v in verdicts
             if v.verdict in (PARTLY, DISAGREES) and v.note] or ["No disagreement found."])
-    doc.h(2, "The figures", "figures")
-    for key, fig in figures.items():
-        mod, data = fig["module"], fig.get("data")
-        doc.h(3, mod.TITLE, f"fig-{key}")
-        doc.p(f"**Parameters:** {mod.CAPTION}")
-        doc.p(f"**Reported:** {mod.PAPER}")
-        if data is not None:
-            doc.p("**We measured:**")
-            doc.ul(mod.measured(data))
-        for path in fig.get("files", []):
-            if str(path).endswith(".png"):
-                doc.img(path, f"{Path(path).stem} ({mod.TITLE})")
-            elif str(path).endswith(".gif"):
-                doc.p(f"Animation: `{Path(path).name}` (beside this report).")
-        claims = [by_num[c] for c in mod.CLAIMS if c in by_num]
-        if claims:
-            doc.p("**Verdict:**")
-            doc.ul([f"Claim {v.number} — {v.verdict}: {v.measured}. Criterion: {v.criterion}."
-                    + (f" {v.note}" if v.note else "") for v in claims])
-        if "seconds" in fig:
-            doc.p(f"Built in {fig['seconds']:.1f} s.")
+    _figure_sections(doc, figures, by_num, "Parameters", "Reported")
     doc.h(2, "How this was made", "method")
     doc.ul([
         f"Command: `{meta.get('command', 'bumpyline reproduce --3d')}`.",
@@ -510,3 +473,31 @@ def write_report_3d(outdir, figures: Mapping[str, Mapping[str, Any]],
                                                                          for v in verdicts]}),
                                         indent=2, allow_nan=False), encoding="utf-8")
     return paths
+
+
+def _figure_sections(doc, figures: dict, by_num: dict, parameters: str, reports: str,
+                     checks=None) -> None:
+    """The report's "The figures" part: for each figure its parameters, what the paper reports,
+    what we measured (with `checks(key, data)`'s lines, if given), its files and the verdicts
+    of its claims."""
+    doc.h(2, "The figures", "figures")
+    for key, fig in figures.items():
+        mod, data = fig["module"], fig.get("data")
+        doc.h(3, mod.TITLE, f"fig-{key}")
+        doc.p(f"**{parameters}:** {mod.CAPTION}")
+        doc.p(f"**{reports}:** {mod.PAPER}")
+        if data is not None:
+            doc.p("**We measured:**")
+            doc.ul(mod.measured(data) + (checks(key, data) if checks else []))
+        for path in fig.get("files", []):
+            if str(path).endswith(".png"):
+                doc.img(path, f"{Path(path).stem} ({mod.TITLE})")
+            elif str(path).endswith(".gif"):
+                doc.p(f"Animation: `{Path(path).name}` (beside this report).")
+        claims = [by_num[c] for c in mod.CLAIMS if c in by_num]
+        if claims:
+            doc.p("**Verdict:**")
+            doc.ul([f"Claim {v.number} — {v.verdict}: {v.measured}. Criterion: {v.criterion}."
+                    + (f" {v.note}" if v.note else "") for v in claims])
+        if "seconds" in fig:
+            doc.p(f"Built in {fig['seconds']:.1f} s.")
