@@ -115,15 +115,8 @@ def ball_lyapunov(scenario: Scenario, *, line_balls: int = 400, transient: int =
     require_regular(scenario)
     check_int("ball_lyapunov", "line_balls", line_balls, 2, 10**6)
     check_int("ball_lyapunov", "transient", transient, 32, 10**6)
-    states, _ = initial_states(scenario, transient)
-    if len(states) == 0:
-        raise OrbitError("The ball passed no line-ball top: no section to start from.")
-    scale = state_scale(scenario, states[-1, 0])
-
-    def step(u):
-        return section_map(scenario, u * scale, 1)[0] / scale
-
-    return lyapunov_exponent(step, states[-1] / scale, steps=line_balls, d0=d0, blocks=blocks)
+    step, start = _scaled_map(scenario, transient)
+    return lyapunov_exponent(step, start, steps=line_balls, d0=d0, blocks=blocks)
 
 
 #: The initial separations (scaled) of `ball_lyapunov_scan`.
@@ -278,6 +271,13 @@ def ball_lyapunov_scan(scenario: Scenario, *, d0s: Sequence[float] = LYAPUNOV_D0
     check_int("ball_lyapunov_scan", "transient", transient, 32, 10**6)
     for d in d0s:
         check_real("ball_lyapunov_scan", "d0s", d, 0, 1, lo_open=True, hi_open=True)
+    step, start = _scaled_map(scenario, transient)
+    return lyapunov_scan(step, start, d0s, steps=line_balls, blocks=blocks)
+
+
+def _scaled_map(scenario: Scenario, transient: int):
+    """The one-line-ball section map in the scaled coordinates of `state_scale`, and the
+    scaled state the ball reaches after `transient` line balls from its own launch."""
     states, _ = initial_states(scenario, transient)
     if len(states) == 0:
         raise OrbitError("The ball passed no line-ball top: no section to start from.")
@@ -286,4 +286,4 @@ def ball_lyapunov_scan(scenario: Scenario, *, d0s: Sequence[float] = LYAPUNOV_D0
     def step(u):
         return section_map(scenario, u * scale, 1)[0] / scale
 
-    return lyapunov_scan(step, states[-1] / scale, d0s, steps=line_balls, blocks=blocks)
+    return step, states[-1] / scale
