@@ -299,9 +299,11 @@ def test_out_must_be_a_directory(tmp_path, capsys):
 
 
 def test_workers_and_dask_exclude_each_other(tmp_path, capsys):
-    with pytest.raises(SystemExit) as e:
-        cli.main(["reproduce", "--out", str(tmp_path), "--workers", "2", "--dask", "local"])
-    assert e.value.code == 2
+    # a usage error: cli.main returns 2 (no library function exits), with one line on stderr
+    assert cli.main(["reproduce", "--out", str(tmp_path), "--workers", "2", "--dask",
+                     "local"]) == 2
+    err = capsys.readouterr().err
+    assert "--workers" in err and "--dask" in err and "Traceback" not in err
 
 
 @pytest.mark.slow

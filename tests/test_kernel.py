@@ -368,12 +368,14 @@ def test_section_recording_leaves_the_trajectory_unchanged_and_walks_the_line(in
 def test_section_and_unrecorded_impacts_survive_the_store_encoding():
     from bumpyline.codec import decode_record, encode_record
 
-    run = simulate(Scenario(line_balls=20), progress=False, record_section=True)
+    # 40 line balls: a v̄ needs 20 after the transient (docs/model.md, "Regimes")
+    run = simulate(Scenario(line_balls=40), progress=False, record_section=True)
     back = decode_record(run.scenario, *encode_record(run.record))
     assert back.tables["section"].dtype == run.section.dtype
     assert back.tables["section"].tobytes() == run.section.tobytes()
-    quiet = simulate(Scenario(line_balls=20), progress=False, record_impacts=False)
+    quiet = simulate(Scenario(line_balls=40), progress=False, record_impacts=False)
     assert len(quiet.impacts) == 0 and math.isnan(quiet.impacts_per_line_ball)
+    assert math.isfinite(run.mean_velocity)
     assert quiet.mean_velocity == pytest.approx(run.mean_velocity, rel=1e-12)
     back = decode_record(quiet.scenario, *encode_record(quiet.record))
     assert back.impacts_recorded is False

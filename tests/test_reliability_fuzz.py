@@ -44,7 +44,7 @@ for line in sys.stdin:
             rc = exc.code
         except BaseException:
             rc, tb = None, traceback.format_exc()
-    out.write(json.dumps({"rc": rc, "out": o.getvalue()[-4000:], "err": e.getvalue(),
+    out.write(json.dumps({"rc": rc, "out": o.getvalue(), "err": e.getvalue(),
                           "tb": tb}) + "\n")
     out.flush()
 """
