@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
-from ._section import OrbitError
+from ._section import OrbitError, require_line
 from ._store import run_store
 
 #: The final states of a launch (`Basins`, `classify_launch`), in the order of the figures'
@@ -245,11 +245,7 @@ def basins(base: Scenario, sin_thetas: Sequence[float], *,
     from ..sweep import run_scenarios
 
     own = "basins"
-    if not isinstance(base, Scenario):
-        raise ParameterError(f"bumpyline.dynamics takes a Scenario; got {type(base).__name__}.")
-    if base.geometry != "line":
-        raise ParameterError("The 'base' parameter of basins must be a scenario on the line "
-                             f"(geometry 'line'). Got {base.geometry!r} instead.")
+    require_line(base, own)
     grid = np.asarray([check_real(own, "sin_thetas", s, 0, 1, hi_open=True) for s in sin_thetas])
     fac = np.asarray([check_real(own, "factors", f, 0, 100, lo_open=True) for f in factors])
     spn = np.asarray([check_real(own, "spins", s, -2, 2) for s in spins])

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
-from ._section import OrbitError
+from ._section import OrbitError, require_line
 from ._store import run_store
 
 #: Pitches of the runaway stop in a bouncing study: so long that no flight fires it, so the
@@ -251,11 +251,7 @@ def bouncing(base: Scenario, sin_thetas: Sequence[float], *, line_balls: int = 1
     from ..sweep import run_scenarios
 
     own = "bouncing"
-    if not isinstance(base, Scenario):
-        raise ParameterError(f"bumpyline.dynamics takes a Scenario; got {type(base).__name__}.")
-    if base.geometry != "line":
-        raise ParameterError("The 'base' parameter of bouncing must be a scenario on the line "
-                             f"(geometry 'line'). Got geometry {base.geometry!r} instead.")
+    require_line(base, own)
     grid = np.asarray([check_real(own, "sin_theta", s, 0, 1, hi_open=True) for s in sin_thetas])
     if len(grid) == 0 or len(grid) > 100:
         raise ParameterError(f"The 'sin_thetas' parameter of bouncing must hold 1 to 100 "

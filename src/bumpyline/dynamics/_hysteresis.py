@@ -13,7 +13,7 @@ import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._basins import classify_launch
-from ._section import OrbitError, forward_rows
+from ._section import OrbitError, forward_rows, require_scenario
 from ._store import run_store
 
 #: The rest test of the runs that start at rest (`rest_scenario`): |v| and |omega| R below
@@ -40,9 +40,7 @@ def start_angle(scenario: Scenario) -> float:
     Hence sin theta_start = (1 + epsilon) / (Phi + 1), for every mu.  The static overlap
     (M g / k_n, 1e-5 of R + r at the paper's point) is neglected.
     """
-    if not isinstance(scenario, Scenario):
-        raise ParameterError(f"bumpyline.dynamics takes a Scenario; got "
-                             f"{type(scenario).__name__}.")
+    require_scenario(scenario)
     if scenario.geometry != "line" or scenario.disordered:
         raise ParameterError("The start angle from statics needs a regular line (every valley "
                              "alike); got " + ("the plane." if scenario.geometry != "line" else

@@ -24,9 +24,23 @@ class OrbitError(ParameterError):
     """No periodic orbit at these inputs, or the map cannot be evaluated: one line."""
 
 
-def require_regular(scenario: Scenario) -> None:
+def require_scenario(scenario) -> None:
+    """Raise `ParameterError` (one line) unless `scenario` is a `Scenario`."""
     if not isinstance(scenario, Scenario):
         raise ParameterError(f"bumpyline.dynamics takes a Scenario; got {type(scenario).__name__}.")
+
+
+def require_line(base, own: str) -> None:
+    """Raise `ParameterError` (one line) unless `base`, the 'base' parameter of the study
+    `own`, is a `Scenario` on the line (geometry 'line')."""
+    require_scenario(base)
+    if base.geometry != "line":
+        raise ParameterError(f"The 'base' parameter of {own} must be a scenario on the line "
+                             f"(geometry 'line'). Got geometry {base.geometry!r} instead.")
+
+
+def require_regular(scenario: Scenario) -> None:
+    require_scenario(scenario)
     if scenario.disordered:
         raise OrbitError("The section map needs a regular line (every line ball alike); the "
                          f"scenario has a disordered one (epsilon_max = {scenario.epsilon_max:g}).")
