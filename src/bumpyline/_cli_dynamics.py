@@ -179,16 +179,12 @@ def _lyapunov_scan(args) -> int:
 def _bifurcation(args) -> int:
     from . import dynamics
 
-    check_workers(args.workers)
     if not (args.points >= 1):
         raise ParameterError(f"--points must be at least 1. Got {args.points} instead.")
     if not (0 <= args.sin_min < args.sin_max < 1):
         raise ParameterError(f"--sin-min and --sin-max must satisfy 0 <= min < max < 1. Got "
                              f"{args.sin_min} and {args.sin_max} instead.")
-    if args.line_balls is None:
-        args.line_balls = 2000
-    s = scenario_from_args(args)
-    _reach("--line-balls", s.line_balls, s)
+    s = _study_scenario(args, 2000)
     grid = np.linspace(args.sin_min, args.sin_max, args.points)
     _budget(args, "bifurcation", [_replaced(s, sin_theta=float(x)) for x in grid])
     b = dynamics.bifurcation(s, grid, line_balls=s.line_balls, last=args.last, store=args.store,
@@ -230,6 +226,18 @@ def _bifurcation(args) -> int:
     return 0
 
 
+def _study_scenario(args, line_balls: int):
+    """The base scenario of a study whose runs go through the store: --workers checked,
+    --line-balls `line_balls` when not given, and a line the runs can pass within max_time
+    (`_reach`)."""
+    check_workers(args.workers)
+    if args.line_balls is None:
+        args.line_balls = line_balls
+    s = scenario_from_args(args)
+    _reach("--line-balls", s.line_balls, s)
+    return s
+
+
 def _floats(text: str, what: str) -> list[float]:
     try:
         return [float(x) for x in text.split(",") if x.strip()]
@@ -241,11 +249,7 @@ def _floats(text: str, what: str) -> list[float]:
 def _braking(args) -> int:
     from . import dynamics
 
-    check_workers(args.workers)
-    if args.line_balls is None:
-        args.line_balls = 3000
-    s = scenario_from_args(args)
-    _reach("--line-balls", s.line_balls, s)
+    s = _study_scenario(args, 3000)
     sins, factors = _floats(args.sin_thetas, "--sin-thetas"), _floats(args.factors, "--factors")
     _budget(args, "braking", [_replaced(s, sin_theta=x) for x in sins], 1 + len(factors))
     b = dynamics.braking(s, sins,
@@ -498,11 +502,7 @@ def register(subparsers) -> None:
 def _basins(args) -> int:
     from . import dynamics
 
-    check_workers(args.workers)
-    if args.line_balls is None:
-        args.line_balls = 1000
-    s = scenario_from_args(args)
-    _reach("--line-balls", s.line_balls, s)
+    s = _study_scenario(args, 1000)
     sins, factors = _floats(args.sin_thetas, "--sin-thetas"), _floats(args.factors, "--factors")
     spins = _floats(args.spins, "--spins")
     _budget(args, "basins", [_replaced(s, sin_theta=x) for x in sins],
