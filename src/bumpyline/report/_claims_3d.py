@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .._json import jsonable
-from ._verdict import AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict
+from ._verdict import AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict, claim_verdict
 
 #: The 3D claims and the figure each is measured on.
 CLAIMS_3D = {
@@ -32,9 +32,8 @@ CLAIMS_3D = {
 
 
 def _v3(number, verdict, measured, criterion, value=math.nan, note="", **numbers) -> Verdict:
-    return Verdict(number=number, claim=CLAIMS_3D[number][0], figure=CLAIMS_3D[number][1],
-                   verdict=verdict, measured=measured, criterion=criterion, value=float(value),
-                   note=note, numbers=jsonable(numbers))
+    return claim_verdict(CLAIMS_3D, number, verdict, measured, criterion, float(value), note,
+                         **jsonable(numbers))
 
 
 def _tally(flags) -> str:
