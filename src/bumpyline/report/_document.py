@@ -258,6 +258,24 @@ def _theta_bc_definitions(doc, figures: Mapping[str, Mapping[str, Any]]) -> None
     doc.ul([f"Claim {n}: {use}" for n, use in THETA_BC_USE.items()])
 
 
+def _report_head(title: str, verdicts: Sequence[Verdict], meta: Mapping[str, Any]):
+    """A report's document opened with its `title` and the paragraph on how it was made
+    (mode, wall time, runs computed and cached, store, versions), the verdicts by claim number
+    and the count of each verdict."""
+    doc = _Doc()
+    doc.h(1, title)
+    doc.p(f"Mode **{meta.get('mode', '?')}**; wall time "
+          f"**{_fmt_seconds(meta.get('wall_time', math.nan))}** on {meta.get('cores', '?')} "
+          f"cores ({meta.get('executor', 'processes')}); {meta.get('runs_computed', '?')} runs "
+          f"computed, {meta.get('runs_cached', '?')} taken from the store "
+          f"`{meta.get('store', '?')}`; started {meta.get('started', '?')}; bumpyline "
+          f"{meta.get('version', '?')}, model version {meta.get('model_version', '?')}.")
+    by_num = {v.number: v for v in verdicts}
+    counts = {k: sum(v.verdict == k for v in verdicts) for k in (AGREES, PARTLY, DISAGREES,
+                                                                  NOT_MEASURED)}
+    return doc, by_num, counts
+
+
 def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Sequence[Verdict],
                  meta: Mapping[str, Any]) -> dict[str, Path]:
     """Write OUTDIR/report.md, report.html and claims.json.
@@ -272,17 +290,8 @@ def write_report(outdir, figures: Mapping[str, Mapping[str, Any]], verdicts: Seq
     """
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    by_num = {v.number: v for v in verdicts}
-    doc = _Doc()
     title = "bumpyline: reproduction of Dippel, Batrouni & Wolf, PRE 54, 6845 (1996)"
-    doc.h(1, title)
-    counts = {k: sum(v.verdict == k for v in verdicts) for k in (AGREES, PARTLY, DISAGREES,
-                                                                  NOT_MEASURED)}
-    doc.p(f"Mode **{meta.get('mode', '?')}**; wall time **{_fmt_seconds(meta.get('wall_time', math.nan))}** "
-          f"on {meta.get('cores', '?')} cores ({meta.get('executor', 'processes')}); "
-          f"{meta.get('runs_computed', '?')} runs computed, {meta.get('runs_cached', '?')} taken "
-          f"from the store `{meta.get('store', '?')}`; started {meta.get('started', '?')}; "
-          f"bumpyline {meta.get('version', '?')}, model version {meta.get('model_version', '?')}.")
+    doc, by_num, counts = _report_head(title, verdicts, meta)
     hist = [h for h in meta.get("history") or [] if h.get("runs_computed")]
     if hist:
         doc.p("Earlier reproduces into this directory that computed runs: " + "; ".join(
@@ -420,19 +429,9 @@ def write_report_3d(outdir, figures: Mapping[str, Mapping[str, Any]],
     (the arguments as for `write_report`, with the 3D figures and `evaluate_3d`'s verdicts)."""
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    by_num = {v.number: v for v in verdicts}
-    doc = _Doc()
     title = ("bumpyline, the 3D part: a sphere on a rough inclined plane (Dippel, Batrouni & "
              "Wolf, PRE 56, 3645 (1997), and the experiments)")
-    doc.h(1, title)
-    counts = {k: sum(v.verdict == k for v in verdicts) for k in (AGREES, PARTLY, DISAGREES,
-                                                                  NOT_MEASURED)}
-    doc.p(f"Mode **{meta.get('mode', '?')}**; wall time "
-          f"**{_fmt_seconds(meta.get('wall_time', math.nan))}** on {meta.get('cores', '?')} "
-          f"cores ({meta.get('executor', 'processes')}); {meta.get('runs_computed', '?')} runs "
-          f"computed, {meta.get('runs_cached', '?')} taken from the store "
-          f"`{meta.get('store', '?')}`; started {meta.get('started', '?')}; bumpyline "
-          f"{meta.get('version', '?')}, model version {meta.get('model_version', '?')}.")
+    doc, by_num, counts = _report_head(title, verdicts, meta)
     if meta.get("run_seconds"):
         doc.p(f"The runs took {_fmt_seconds(meta['run_seconds'])} of processor time when they "
               "were computed (the sum of their wall times).")
