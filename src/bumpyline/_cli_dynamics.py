@@ -535,19 +535,12 @@ def _basins(args) -> int:
 
 
 def _hysteresis(args) -> int:
-    import dataclasses
-
     from . import dynamics
+    from .phase import bases_over_phi
 
     check_workers(args.workers)
     s = scenario_from_args(args)
-    phis = args.phis if args.phis else [s.phi]
-    bases = []
-    for phi in phis:
-        try:
-            bases.append(dataclasses.replace(s, phi=phi))
-        except ParameterError as exc:
-            raise ParameterError(f"--phis {phi!r}: {exc}") from None
+    bases = bases_over_phi(s, args.phis if args.phis else [s.phi], "--phis ")
     if args.no_phase and args.down_from is None:
         raise ParameterError("--no-phase needs --down-from, the top of the down ramp.")
     hs = dynamics.hysteresis(bases, phases=[None] * len(bases) if args.no_phase else None,

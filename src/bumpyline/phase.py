@@ -879,6 +879,18 @@ def check_search_line(line_balls: int, owner: str = "phase_diagram",
                              f"Got {line_balls} instead.")
 
 
+def bases_over_phi(base: Scenario, phis: Sequence[float], label: str) -> list[Scenario]:
+    """`base` at each Phi of `phis` (one scenario each); a Phi `Scenario` refuses is named
+    in the one-line `ParameterError` after `label` ("phi = ", "--phis ")."""
+    bases = []
+    for phi in phis:
+        try:
+            bases.append(dataclasses.replace(base, phi=phi))
+        except ParameterError as exc:
+            raise ParameterError(f"{label}{phi!r}: {exc}") from None
+    return bases
+
+
 def plan_phase(bases: Sequence[Scenario], settings: PhaseSettings, *,
                workers: int | None = None) -> tuple[int, float, str]:
     """(runs, seconds, text): a bound on the runs of `phase_search` over `bases` with
@@ -950,12 +962,7 @@ def phase_diagram(phis: Sequence[float], *, base: Scenario | None = None,
                              step=step, sin_theta_max=sin_theta_max,
                              bc=PlateauOnset(plateau_rate), coexist=Coexistence(tol),
                              bc_line_balls=bc_line_balls)
-    bases = []
-    for phi in phis:
-        try:
-            bases.append(dataclasses.replace(base, phi=phi))
-        except ParameterError as exc:
-            raise ParameterError(f"phi = {phi!r}: {exc}") from None
+    bases = bases_over_phi(base, phis, "phi = ")
     from .sweep import CONFIRM_RUNS, CONFIRM_SECONDS
 
     runs, seconds, text = plan_phase(bases, settings, workers=workers if dask is None else None)
