@@ -44,6 +44,15 @@ def _save_plot(fig, path) -> None:
     pyplot().close(fig)
 
 
+def _save_labelled(fig, ax, path, xlabel: str, ylabel: str, legend_size: float = 8) -> None:
+    """Label the axes `ax`, add its legend (font size `legend_size`) and write the figure of
+    ``--plot FILE.png`` (`_save_plot`)."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=legend_size)
+    _save_plot(fig, path)
+
+
 def _orbit(args) -> int:
     from . import dynamics
 
@@ -76,10 +85,7 @@ def _orbit(args) -> int:
                     label=f"|μ|^n, |μ| = {o.max_multiplier:.3f}")
         ax.axhline(o.noise, color="0.5", ls=":", lw=0.8, label="noise of the map")
         ax.set_ylim(max(o.noise / 30, 1e-9), d.max() * 3)
-        ax.set_xlabel("line balls")
-        ax.set_ylabel("distance to the orbit (scaled)")
-        ax.legend(fontsize=8)
-        _save_plot(fig, args.plot)
+        _save_labelled(fig, ax, args.plot, "line balls", "distance to the orbit (scaled)")
     if args.json:
         print_json(out)
         return 0
@@ -126,11 +132,8 @@ def _lyapunov(args) -> int:
         ax.plot(res.logs, ",", color="0.6", label="log stretch per line ball")
         ax.plot(run_mean, "-", color="C0", label="running mean")
         ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_xlabel("line balls")
-        ax.set_ylabel("λ (1 / line ball)")
         ax.set_title(f"λ = {res.exponent:.4g} ± {res.error:.2g}")
-        ax.legend(fontsize=8)
-        _save_plot(fig, args.plot)
+        _save_labelled(fig, ax, args.plot, "line balls", "λ (1 / line ball)")
     if args.json:
         out = res.to_dict()
         out.pop("logs", None)
@@ -157,11 +160,9 @@ def _lyapunov_scan(args) -> int:
         for k, d in enumerate(r.d0):
             ax.plot(n, np.cumsum(r.logs[k]) / n, "-", lw=0.8, label=f"d0 = {d:g}")
         ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_xlabel("line balls")
-        ax.set_ylabel("running finite-size exponent (1 / line ball)")
         ax.set_title(r.label, fontsize=8)
-        ax.legend(fontsize=8)
-        _save_plot(fig, args.plot)
+        _save_labelled(fig, ax, args.plot, "line balls",
+                       "running finite-size exponent (1 / line ball)")
     if args.json:
         print_json(r.to_dict())
         return 0
@@ -261,10 +262,8 @@ def _braking(args) -> int:
         for i, x in enumerate(b.sin_theta):
             ax.loglog(b.factors - 1.0, b.distance[i] / s.pitch, "o-", ms=4,
                       label=f"sin θ = {x:g} (v̄ = {b.steady_velocity[i]:.3f} m/s)")
-        ax.set_xlabel("launch speed / v̄ − 1")
-        ax.set_ylabel("line balls to the steady state")
-        ax.legend(fontsize=7)
-        _save_plot(fig, args.plot)
+        _save_labelled(fig, ax, args.plot, "launch speed / v̄ − 1",
+                       "line balls to the steady state", legend_size=7)
     if args.json:
         print_json(b.to_dict())
         return 0
