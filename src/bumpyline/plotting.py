@@ -30,11 +30,16 @@ def pyplot():
     return plt
 
 
+def _axes(ax):
+    """`ax`, or new axes (``pyplot().subplots()``) when it is None."""
+    if ax is None:
+        _, ax = pyplot().subplots()
+    return ax
+
+
 def plot_velocities(run, ax=None):
     """Windowed v_x(t) and omega R(t) (rolling sense: -omega R), with v̄ and the transient."""
-    plt = pyplot()
-    if ax is None:
-        _, ax = plt.subplots()
+    ax = _axes(ax)
     w = run.windows
     R = run.scenario.R
     ax.plot(w["t"], w["vx"], lw=0.8, label=r"$v_x$ (window average)")
@@ -57,11 +62,9 @@ def plot_velocities(run, ax=None):
 
 def plot_path(run, ax=None, last_line_balls: float = 4.0):
     """The ball's centre over the last few line balls, with the line balls drawn to scale."""
-    plt = pyplot()
     from matplotlib.patches import Circle
 
-    if ax is None:
-        _, ax = plt.subplots()
+    ax = _axes(ax)
     s = run.scenario
     w = run.windows
     if len(w) == 0:
@@ -85,14 +88,12 @@ def plot_path(run, ax=None, last_line_balls: float = 4.0):
 def plot_path_from_above(run, ax=None, max_spheres: int = 20000):
     """The plane seen from above: the ball's centre (x, y) over the whole run, and the plane's
     spheres under it (drawn to scale when at most `max_spheres` of them are in view)."""
-    plt = pyplot()
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
     from .plane import build_tile
 
-    if ax is None:
-        _, ax = plt.subplots()
+    ax = _axes(ax)
     s = run.scenario
     w = run.windows
     if len(w) == 0:
