@@ -273,9 +273,14 @@ def make_own(plot, data, outdir, stem: str) -> list[Path]:
 
 def make_single(plot, data, outdir, stem: str, figsize=(5.6, 4.0)) -> list[Path]:
     """`make` of a one-panel figure: plot `data` on a new axes, write stem.png and stem.pdf."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=figsize)
-    plot(data, ax)
+    return make_panels(plot, data, outdir, stem, figsize=figsize)
+
+
+def make_panels(plot, data, outdir, stem: str, *args, **kw) -> list[Path]:
+    """`make` of a figure drawn by ``plot(data, axes)`` on new axes,
+    ``pyplot().subplots(*args, **kw)``: lay it out, write stem.png and stem.pdf."""
+    fig, axes = pyplot().subplots(*args, **kw)
+    plot(data, axes)
     fig.tight_layout()
     return save(fig, outdir, stem)
 

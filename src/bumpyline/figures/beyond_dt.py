@@ -131,11 +131,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
-    plot(d, axes)
-    fig.tight_layout()
-    return common.save(fig, outdir, "beyond_dt")
+    return common.make_panels(plot, d, outdir, "beyond_dt", 1, 2, figsize=(10, 4.0))
 
 
 def measured(data: dict) -> list[str]:

@@ -112,11 +112,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
-    fig, axes = plt.subplots(4, 1, figsize=(5.6, 8.5), sharex=True)
-    plot(d, axes)
-    fig.tight_layout()
-    return common.save(fig, outdir, "fig10")
+    return common.make_panels(plot, d, outdir, "fig10", 4, 1, figsize=(5.6, 8.5), sharex=True)
 
 
 def measured(data: dict) -> list[str]:

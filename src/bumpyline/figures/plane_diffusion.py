@@ -116,11 +116,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.0))
-    plot(d, axes)
-    fig.tight_layout()
-    return common.save(fig, outdir, "plane_diffusion")
+    return common.make_panels(plot, d, outdir, "plane_diffusion", 2, 2, figsize=(10, 7.0))
 
 
 def measured(data: dict) -> list[str]:

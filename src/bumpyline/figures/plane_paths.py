@@ -144,11 +144,7 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
-    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
-    plot(d, axes)
-    fig.tight_layout()
-    return common.save(fig, outdir, "plane_paths")
+    return common.make_panels(plot, d, outdir, "plane_paths", 2, 3, figsize=(14, 7.5))
 
 
 def measured(data: dict) -> list[str]:

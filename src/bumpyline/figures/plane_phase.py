@@ -102,12 +102,9 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
     n = len(d["boundaries"])
-    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.0), squeeze=False)
-    plot(d, axes)
-    fig.tight_layout()
-    return common.save(fig, outdir, "plane_phase")
+    return common.make_panels(plot, d, outdir, "plane_phase", 1, n,
+                              figsize=(5.2 * n, 4.0), squeeze=False)
 
 
 def measured(data: dict) -> list[str]:

@@ -126,11 +126,8 @@ def plot(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    plot(d, axes)
-    fig.tight_layout()
-    return common.save(fig, outdir, "plane_velocity")
+    return common.make_panels(plot, d, outdir, "plane_velocity", 1, 2,
+                              figsize=(11, 4.2), sharey=True)
 
 
 def measured(data: dict) -> list[str]:
