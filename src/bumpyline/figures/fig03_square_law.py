@@ -24,6 +24,7 @@ epsilon = 0.1), 19 (the largest v̄ in region B depends only on Phi, not on the 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -175,19 +176,15 @@ def plot_velocity_b(data: dict, ax=None):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
-    paths = []
-    fig, ax = plt.subplots(figsize=(5.6, 4.0))
-    plot(d, ax, panel="a")
-    fig.tight_layout()
-    paths += common.save(fig, outdir, "fig03a")
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0))
-    plot(d, axes[0], panel="b")
-    plot_velocity_b(d, axes[1])
+    paths = common.make_single(functools.partial(plot, panel="a"), d, outdir, "fig03a")
+    return paths + common.make_panels(_plot_b, d, outdir, "fig03b", 1, 2, figsize=(10, 4.0))
+
+
+def _plot_b(data: dict, axes) -> None:
+    """Fig. 3b on ``axes[0]`` and, beside it, v̄ of the same runs."""
+    plot(data, axes[0], panel="b")
+    plot_velocity_b(data, axes[1])
     axes[1].set_title(r"$\bar v$ of the same runs", fontsize="medium")
-    fig.tight_layout()
-    paths += common.save(fig, outdir, "fig03b")
-    return paths
 
 
 def measured(data: dict) -> list[str]:

@@ -25,6 +25,7 @@ e_n falls, towards the static angle gamma_max), 25 (lower e_n, slightly higher v
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -206,18 +207,10 @@ def plot(data: dict, ax=None, panel: str = "a"):
 
 def make(outdir, quick: bool = False, *, runner=None, data=None):
     d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
-    paths = []
-    fig, ax = plt.subplots(figsize=(5.6, 4.0))
-    plot(d, ax, panel="a")
-    fig.tight_layout()
-    paths += common.save(fig, outdir, "fig11a")
-    fig, axes = plt.subplots(2, 1, figsize=(5.6, 5.6), sharex=True,
-                             gridspec_kw={"height_ratios": (2, 1)})
-    plot(d, axes, panel="b")
-    fig.tight_layout()
-    paths += common.save(fig, outdir, "fig11b")
-    return paths
+    paths = common.make_single(functools.partial(plot, panel="a"), d, outdir, "fig11a")
+    return paths + common.make_panels(functools.partial(plot, panel="b"), d, outdir, "fig11b",
+                                      2, 1, figsize=(5.6, 5.6), sharex=True,
+                                      gridspec_kw={"height_ratios": (2, 1)})
 
 
 def _deg(s):
