@@ -102,10 +102,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None):
     """Two panels (inside B, above theta_BC): v̄ against t_c / dt, one line per launch, solid
     for Gear and dashed for the hybrid integrator."""
-    plt = common.pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(1, 2, figsize=(10, 4.0))
+    fig, ax = common.new_axes(ax, 1, 2, figsize=(10, 4.0))
     axes = np.atleast_1d(ax)
     n = data["divisors"]
     for a, s, title in zip(axes, (data["sin_B"], data["sin_C"]),

@@ -70,10 +70,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """Two panels; ``ax`` may be a sequence of two axes."""
-    plt = common.pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(1, 2, figsize=(10, 4.6), sharex=True, sharey=True)
+    fig, ax = common.new_axes(ax, 1, 2, figsize=(10, 4.6), sharex=True, sharey=True)
     axes = np.atleast_1d(ax)
     # both panels on the same axes: the wider of the two lines' gamma_max ranges
     gm = max(math.degrees(pn["gamma_max"]) for pn in data["panels"])

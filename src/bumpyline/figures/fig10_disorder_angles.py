@@ -93,10 +93,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """Four panels (a)-(d); ``ax`` may be a sequence of four axes."""
-    plt = common.pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(4, 1, figsize=(5.6, 8.5), sharex=True)
+    fig, ax = common.new_axes(ax, 4, 1, figsize=(5.6, 8.5), sharex=True)
     axes = np.atleast_1d(ax)
     for a, pn in zip(axes, data["panels"]):
         plot_panel(pn, a, pn["label"].split(" ")[0])

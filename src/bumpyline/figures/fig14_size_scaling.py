@@ -96,10 +96,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """Two panels: v̄ and v̄ / sqrt(r / 5 mm) against sin theta; ``ax`` may be two axes."""
-    plt = common.pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(1, 2, figsize=(10, 4.0))
+    fig, ax = common.new_axes(ax, 1, 2, figsize=(10, 4.0))
     axes = np.atleast_1d(ax)
     for k, r in enumerate(data["radii"]):
         c = data["curves"][r]

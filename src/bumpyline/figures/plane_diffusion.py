@@ -88,10 +88,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """Four panels: D_x and D_y against e_n (top) and against Phi (bottom), log scale."""
-    plt = common.pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(2, 2, figsize=(10, 7.0))
+    fig, ax = common.new_axes(ax, 2, 2, figsize=(10, 7.0))
     axes = np.asarray(ax).reshape(2, 2)
     for k, (plane, d) in enumerate(data["planes"].items()):
         for row, (prop, label) in enumerate((("e_n", r"$e_n$"), ("phi", r"$\Phi$"))):

@@ -86,10 +86,7 @@ def _label(key):
 
 def plot(data: dict, ax=None):
     """Two panels: v̄_x against e_n and against mu, one series per material point."""
-    plt = common.pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(1, 2, figsize=(11, 4.0), sharey=True)
+    fig, ax = common.new_axes(ax, 1, 2, figsize=(11, 4.0), sharey=True)
     axes = np.atleast_1d(ax)
     for k, (key, entry) in enumerate(data["points"].items()):
         for a, prop in zip(axes, ("e_n", "mu")):

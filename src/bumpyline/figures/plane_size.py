@@ -65,10 +65,7 @@ def data(quick: bool = False, runner=None) -> dict:
 
 def plot(data: dict, ax=None):
     """v̄_x against Phi (log-log) per plane, its power-law fit, and slopes 1.3 and 1.5."""
-    plt = common.pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(5.6, 4.2))
+    fig, ax = common.new_axes(ax, figsize=(5.6, 4.2))
     for k, (plane, d) in enumerate(data["planes"].items()):
         b = np.array([r == "B" for r in d["regions"]])
         f = d["fit"]

@@ -94,10 +94,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot(data: dict, ax=None):
     """Two panels (triangular, disordered): v̄_x with errors against sin theta per Phi, the
     linear fit (thin line), the 2D line's v̄ (dashed) and runaways (x at v_x of the run)."""
-    plt = common.pyplot()
-    fig = None
-    if ax is None:
-        fig, ax = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    fig, ax = common.new_axes(ax, 1, 2, figsize=(11, 4.2), sharey=True)
     axes = np.atleast_1d(ax)
     for a, (plane, cs) in zip(axes, data["curves"].items()):
         for k, (phi, c) in enumerate(cs.items()):
