@@ -82,6 +82,7 @@ that a run without section recording compiles none of the section's pieces.
 """
 
 import math
+from types import FunctionType
 
 import numpy as np
 from numba import njit
@@ -826,11 +827,16 @@ _separate_section = _separate_variant(True, "_separate_section")
 
 
 # ============================================================================ the stepping loop
-@njit(cache=True, inline="always")
-def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme, section):
-    """At most max_steps steps of `scheme`, recording the section if `section`: both are
-    compile-time constants of each `_run_*` (`_compiled_loop`), which inlines this loop, so
-    that each variant runs its own loop.  A hybrid flight counts as one step."""
+#: Each compiled copy of `_md_loop` has its own `scheme` and `section` (`_compiled_loop`);
+#: these are unused.
+scheme = section = None
+
+
+def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
+    """At most max_steps steps of `scheme`, recording the section if `section`, then the
+    status checked (`_checked`): not compiled itself, each `_run_*` is a copy of it with both
+    compile-time constants (`_compiled_loop`), so that each variant runs its own loop.  A
+    hybrid flight counts as one step."""
     hybrid = scheme == SCHEME_HYBRID
     R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
     inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
@@ -975,7 +981,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps, scheme,
             break
     _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight,
            step, n_active, klo, n_imp, n_win)
-    return status
+    return _checked(st, ist, status)
 
 
 @njit(cache=True)
@@ -1041,13 +1047,15 @@ def _checked(st, ist, status):
 
 def _compiled_loop(scheme, section, name):
     """`_md_loop` of `scheme` (recording the section if `section`), compiled as a function of
-    its own, `name`, with both as compile-time constants (the closure's), so that each
-    variant runs its own loop and is compiled (and cached) only when a run needs it; the
-    state's finiteness is checked at the end of each call (`_checked`)."""
-    def run(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
-        return _checked(st, ist, _md_loop(st, ist, prm, line_x, active_row, imp, win, sec,
-                                          max_steps, scheme, section))
-    run.__name__ = run.__qualname__ = name
+    its own, `name`, with both among its globals (numba takes a global for a compile-time
+    constant and drops the branches it rules out), so that each variant runs its own loop and
+    is compiled (and cached) only when a run needs it.  A copy of the loop rather than the
+    loop inlined into a wrapper: numba's inlining copies the loop's IR twice, which took about
+    a third of the hybrid loop's compile."""
+    run = FunctionType(_md_loop.__code__, {**globals(), "scheme": scheme,
+                                                  "section": section}, name)
+    run.__qualname__ = name
+    run.__doc__ = _md_loop.__doc__
     return njit(cache=True)(run)
 
 

@@ -60,6 +60,7 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
 """
 
 import math
+from types import FunctionType
 
 import numpy as np
 from llvmlite import ir
@@ -916,10 +917,14 @@ def _separate3(st, Q, prm, nb_f, imp, ended, ended_row, n_ended):
 
 
 # ============================================================================ the stepping loop
-@njit(cache=True, inline="always")
-def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hybrid):
-    """The stepping loop; `hybrid` is a compile-time constant in `_run_gear`, `_run_hybrid`,
-    which inline it, so that each compiles without the other's branches (as 2D's `_md_loop`).
+#: Each compiled copy of `_loop` has its own `hybrid` (`_compiled_loop`); this one is unused.
+hybrid = None
+
+
+def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
+    """The stepping loop, not compiled itself: `_compiled_loop` compiles a copy of it as
+    `_run_gear` or `_run_hybrid` with the global `hybrid` a compile-time constant, so that each
+    compiles without the other's branches (as 2D's `_md_loop`).
     The pieces called on every step take scalars and tuples; the rare ones (a flight, a
     separation, an impact's row) take arrays, and work on the state written back to st.  The
     Gear state is the local array Q (see `_gear_load`), stepped in vector instructions.
@@ -1069,17 +1074,22 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, hyb
     return status
 
 
-@njit(cache=True)
-def _run_gear(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
-    """SCHEME_GEAR: predict, forces of the list's spheres, correct, observe; every step."""
-    return _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, False)
+def _compiled_loop(hybrid, name, doc):
+    """`_loop` compiled as a function of its own, `name`, with `hybrid` one of its globals
+    (numba takes a global for a compile-time constant and drops the branches it rules out).
+    Its own function rather than `_loop` inlined into a wrapper: numba's inlining copies the
+    loop's IR twice, which took about a third of the hybrid loop's compile."""
+    run = FunctionType(_loop.__code__, {**globals(), "hybrid": hybrid}, name)
+    run.__qualname__ = name
+    run.__doc__ = doc
+    return njit(cache=True)(run)
 
 
-@njit(cache=True)
-def _run_hybrid(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
-    """SCHEME_HYBRID: exact flights between contacts (`_flight3`), Gear steps inside them,
-    each contact's end found exactly on the step's polynomial (`_separate3`)."""
-    return _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps, True)
+_run_gear = _compiled_loop(False, "_run_gear", """SCHEME_GEAR: predict, forces of the list's
+    spheres, correct, observe; every step.""")
+_run_hybrid = _compiled_loop(True, "_run_hybrid", """SCHEME_HYBRID: exact flights between
+    contacts (`_flight3`), Gear steps inside them, each contact's end found exactly on the
+    step's polynomial (`_separate3`).""")
 
 
 def _scheme(prm):
