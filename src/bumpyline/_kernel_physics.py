@@ -264,7 +264,7 @@ def bracketed(u, lo, hi):
     return u if lo < u < hi else 0.5 * (lo + hi)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _gap(polys, centre, u, r2):
     """Squared distance less r2, and its derivative in u, of the point whose coordinates are
     the Gear polynomials `polys` (6-tuples) at u from `centre` (a tuple as long)."""
