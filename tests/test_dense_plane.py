@@ -247,24 +247,10 @@ def test_a_sweep_over_seeds_of_a_dense_plane_gives_the_plane_made_per_seed(tmp_p
 
 def test_kernel_contact_search_finds_every_sphere_of_a_dense_plane():
     """The 3D kernel's gather on a dense tile (up to two centres a cell) against brute force."""
-    from bumpyline import _kernel3d as K
-    from bumpyline.plane import pack
+    from test_plane import assert_gather_matches_brute_force
 
     s = Scenario(geometry="plane", coverage=0.8, packing="dense", tile_length=LX,
                  tile_width=0.25, phi=3.0)
     tile = build_tile(s)
     assert np.bincount(np.diff(tile.cell_start)).size > 2  # cells holding two spheres
-    prm, *_ = pack(s, tile)
-    out_i = np.empty((400, 4), dtype=np.int64)
-    out_f = np.empty((400, 2))
-    rng = np.random.default_rng(12)
-    for _ in range(200):
-        x, y = rng.uniform(-1.0, 1.0, 2)
-        radius = rng.uniform(0.001, 0.03)
-        n = K.gather(x, y, radius, prm, tile.centres[:, 0].copy(), tile.centres[:, 1].copy(),
-                     tile.cell_start, out_i, out_f)
-        ref = tile.spheres_near(x, y, radius)
-        assert n == len(ref)
-        if n:
-            d = np.hypot(out_f[:n, None, 0] - ref[None, :, 0], out_f[:n, None, 1] - ref[None, :, 1])
-            assert np.all(d.min(axis=0) < 1e-12)
+    assert_gather_matches_brute_force(s, tile, reach=1.0, seed=12)

@@ -80,12 +80,19 @@ def test_kernel_gather_agrees_with_brute_force(kind):
         lat, alpha = kind.split("-")
         tile = lattice_tile(lat, 0.005, 0.01, float(alpha), 0.06)
     p = P(coverage=0.3) if kind == "disordered" else P()
-    prm, *_ = pack(p, tile)
+    assert_gather_matches_brute_force(p, tile, reach=3.0, seed=11)
+
+
+def assert_gather_matches_brute_force(scenario, tile, *, reach: float, seed: int):
+    """The 3D kernel's contact search (`gather`) at 200 random places within `reach` m of the
+    origin finds exactly the spheres `Tile.spheres_near` finds, and its images and tile
+    indices rebuild their centres."""
+    prm, *_ = pack(scenario, tile)
     out_i = np.empty((400, 4), dtype=np.int64)
     out_f = np.empty((400, 2))
-    rng = np.random.default_rng(11)
+    rng = np.random.default_rng(seed)
     for _ in range(200):
-        x, y = rng.uniform(-3.0, 3.0, 2)
+        x, y = rng.uniform(-reach, reach, 2)
         radius = rng.uniform(0.001, 0.03)
         n = K.gather(x, y, radius, prm, tile.centres[:, 0].copy(), tile.centres[:, 1].copy(),
                      tile.cell_start, out_i, out_f)

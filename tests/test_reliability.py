@@ -33,8 +33,8 @@ def run_cli(capsys, *argv):
     """(exit status, stdout, stderr) of `bumpyline argv`, run here."""
     try:
         rc = cli.main([str(a) for a in argv])
-    except SystemExit as exc:  # argparse's own usage errors
-        rc = exc.code
+    except SystemExit as exc:  # no library function exits: cli.main returns its status
+        rc = ("SystemExit", exc.code)
     out, err = capsys.readouterr()
     return rc, out, err
 

@@ -13,35 +13,11 @@ import sqlite3
 from pathlib import Path
 
 import pytest
+from test_reliability import _no_work, refused, run_cli  # one set of helpers
 
 from bumpyline import ParameterError, Scenario, cli, simulate
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "bumpyline"
-
-
-def run_cli(capsys, *argv):
-    """(exit status, stdout, stderr) of `bumpyline argv`, run here."""
-    try:
-        rc = cli.main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = ("SystemExit", exc.code)
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def refused(capsys, *argv, match=None):
-    rc, out, err = run_cli(capsys, *argv)
-    lines = err.strip().splitlines()
-    assert rc == 2, (rc, out, err)
-    assert len(lines) == 1 and "error" in lines[0], err
-    if match is not None:
-        assert match in lines[0], lines[0]
-    return lines[0]
-
-
-def _no_work(*args, **kwargs):
-    raise AssertionError("work started before every input and output was checked")
-
 
 DYNAMICS = ("find_orbit", "ball_lyapunov", "bifurcation", "braking", "bouncing", "basins",
             "hysteresis", "convergence_rate", "predict_theta_bc")
