@@ -146,7 +146,8 @@ I_STATUS = 6  # last status
 I_NFLIGHT = 7  # free flights done in closed form (hybrid)
 I_NSEC = 8  # section points recorded
 I_KSEC = 9  # the line balls around the ball: line_x[I_KSEC] <= x < line_x[I_KSEC + 1]
-NIS = 10
+I_NSUB = 10  # timesteps taken in sub-steps (short contacts, `_substeps`)
+NIS = 11
 
 # ----------------------------------------------------------------------------- parameters
 # slots 0-12 are the layout both kernels share (`_kernel_physics.SHARED_SLOTS`), named in the
@@ -174,7 +175,11 @@ P_SLOTS = 22  # most line balls within reach at once: the size of the per-step e
 P_RECORD = 23  # what to record: RECORD_IMPACTS | RECORD_SECTION (stored as float)
 P_XI_STOP = 24  # an overlap beyond this stops the run (THROUGH_LINE), m
 P_Y_DEEP = 25  # R + r - P_XI_STOP: only a ball lower than this can overlap beyond it, m
-NP = 26
+P_SHORT_Q2 = 26  # (SHORT_SPEED dt)^2: a step with q_1(x)^2 + q_1(y)^2 above it checks for short contacts, m^2
+P_SHORT_T = 27  # SHORT_STEPS dt: a contact shorter than this is sub-stepped, s
+P_SHORT_RES = 28  # SHORT_RESOLVE dt: the sub-steps resolve a contact of duration T in this / T, s
+P_SHORT_MAX = 29  # SHORT_MAX: the most sub-steps a timestep is cut into
+NP = 30
 
 RECORD_IMPACTS = 1  # write the impact table (else impacts are counted only)
 RECORD_SECTION = 2  # write the section table (crossings above the line balls)
@@ -238,6 +243,17 @@ NO_CUT = -1
 #: An overlap beyond this fraction of the line-ball radius r stops the run (THROUGH_LINE; see
 #: the module docstring, "Passing through the line").
 OVERLAP_STOP = 0.5
+
+#: Short contacts (docs/model.md, "Short contacts"): a Gear or hybrid step of a ball faster
+#: than SHORT_SPEED (m/s) in which a line ball is touched for less than SHORT_STEPS timesteps
+#: (the chord of the straight motion at the step's start through the contact circle, at the
+#: ball's speed) is taken in m = ceil(SHORT_RESOLVE / (T / dt)) sub-steps (at most SHORT_MAX),
+#: T that chord's duration.  The check sees a contact that begins and ends between two steps.
+#: The engine writes them into P_SHORT_* (0 there turns the rule off).
+SHORT_SPEED = 5.0
+SHORT_STEPS = 3.0
+SHORT_RESOLVE = 12.0
+SHORT_MAX = 64
 
 # ============================================================================ state in and out
 @njit(cache=True)
@@ -614,18 +630,20 @@ def _separate_variant(section, name):
     """`_separate` with the section recording compiled in (`section`) or out (as
     `_flight_variant`)."""
 
-    def kernel(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_row, n_ended):
+    def kernel(st, ist, prm, line_x, imp, sec, sx, sy, sp, t_start, ended, ended_row, n_ended,
+               step):
         """The last contact ended inside this step: stop the step at the exact separation.
 
         Rather than correct the step with a force that switched off half-way (the corrector passes
         on only part of such a jump, an error of ~1 % in e_n at dt = t_c/50), the step is cut at
-        the separation on its Gear polynomial (sx, sy, sp: the step's starting polynomials) and
-        the state set there, ready to fly.  The contacts' durations end at their exact instants.
+        the separation on its Gear polynomial (sx, sy, sp: the step's starting polynomials, scaled
+        for a step of `step` s: dt, or a short contact's sub-step) and the state set there, ready
+        to fly.  The contacts' durations end at their exact instants.
         """
         R = prm[P_R]
         reach = R + prm[P_RL]
         gn, gs, mu = prm[P_GN], prm[P_GS], prm[P_MU]
-        dt = prm[P_DT]
+        dt = step
         inv_dt = 1.0 / dt
         record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
         u_sep = 0.0
@@ -677,7 +695,8 @@ def _separate_variant(section, name):
         st[S_WCONTACT] += h
         st[S_CONTACT_TIME] += h
         st[S_X], st[S_Y], st[S_P] = xa, ya, pa
-        st[S_X + 1], st[S_Y + 1], st[S_P + 1] = vx * dt, vy * dt, w * dt
+        state_dt = prm[P_DT]
+        st[S_X + 1], st[S_Y + 1], st[S_P + 1] = vx * state_dt, vy * state_dt, w * state_dt
         t = t_start + h
         st[S_T] = t
         st[S_LAST_END] = t
@@ -826,6 +845,138 @@ _separate = _separate_variant(False, "_separate")
 _separate_section = _separate_variant(True, "_separate_section")
 
 
+# ============================================================================ short contacts
+@njit(cache=True, inline="always")
+def _rescaled(q, s):
+    """A Gear 6-tuple for a step s times as long: q_k scales as s^k (the same polynomial in
+    time)."""
+    s2 = s * s
+    s3 = s2 * s
+    return (q[0], q[1] * s, q[2] * s2, q[3] * s3, q[4] * s3 * s, q[5] * s3 * s2)
+
+
+@njit(cache=True)
+def _short_count(prm, line_x, klo, x, y, vx, vy, reach):
+    """How many sub-steps the step from (x, y) with velocity (vx, vy) needs: 1 unless the
+    straight motion x + v s, 0 <= s <= dt, passes through a line ball's contact circle along a
+    chord shorter than P_SHORT_T (the contact's duration, exact for a grazing pass at high
+    speed, where gravity and the contact force hardly bend the path within it; the force
+    only shortens it), then ceil(P_SHORT_RES / T) capped at P_SHORT_MAX (and at least 2).
+    A contact in progress is judged by the chord through the ball's position now."""
+    dt = prm[P_DT]
+    v2 = vx * vx + vy * vy
+    ell = math.sqrt(v2) * dt  # the step's length, m
+    reach2 = reach * reach
+    n_line = line_x.shape[0]
+    k = klo - 1 if klo > 0 else 0
+    t_min = prm[P_SHORT_T]
+    while k < n_line and line_x[k] < x + reach + ell:
+        dx = x - line_x[k]
+        if dx < reach + ell:
+            dv = dx * vx + y * vy
+            disc = dv * dv - v2 * (dx * dx + y * y - reach2)
+            if disc > 0.0:
+                sq = math.sqrt(disc)
+                if -dv + sq > 0.0 and -dv - sq < v2 * dt:  # the chord meets [0, dt]
+                    chord = 2.0 * sq / v2
+                    if chord < t_min:
+                        t_min = chord
+        k += 1
+    if t_min >= prm[P_SHORT_T]:
+        return 1
+    m_max = int(prm[P_SHORT_MAX])
+    if t_min * m_max <= prm[P_SHORT_RES]:
+        return m_max
+    return max(2, int(math.ceil(prm[P_SHORT_RES] / t_min)))
+
+
+@njit(cache=True)
+def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x,
+              max_flight, klo, line_x, active_row, imp, ended, ended_row, prm, rec_imp, hybrid):
+    """One timestep taken as m Gear sub-steps of h = dt/m (a short contact, `_short_count`):
+    Gear's state rescaled to h and back (q_k by (1/m)^k, then m^k), each sub-step predicted,
+    its contact forces, impacts, contact ends, dissipation and window time as the loop's
+    step, with h for dt.  The hybrid stops at the sub-step in which its last contact ends
+    (with an overlap at the sub-step's start), for the loop to cut it at the separation.
+
+    Returns (X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x,
+    max_flight, status, n_ended, cut, (Xs, Ys, Ps, ts)): the state after the step (or, when
+    `cut`, after the sub-step in which the last contact ended, whose start is Xs, Ys, Ps at
+    ts, in sub-steps), and the n_ended contacts that ended in it (`ended`, `ended_row`)."""
+    R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
+    inv_m, inv_j, gx, gy, dt, _, _ = _motion_params(prm)
+    n_line = line_x.shape[0]
+    h = dt / m
+    inv_h = 1.0 / h
+    half_h2 = 0.5 * h * h
+    s = 1.0 / m
+    X, Y, P = _rescaled(X, s), _rescaled(Y, s), _rescaled(P, s)
+    status = RUNNING
+    n_ended = np.int64(0)
+    cut = False
+    Xs, Ys, Ps, ts = X, Y, P, t
+    for _ in range(m):
+        Xs, Ys, Ps, ts = X, Y, P, t
+        X, Y, P = gear_predict(X), gear_predict(Y), gear_predict(P)
+        vx, vy, w = X[1] * inv_h, Y[1] * inv_h, P[1] * inv_h
+        x0, y0 = X[0], Y[0]
+        t += h
+        fx = fy = tq = pn = pt = 0.0
+        n_ended = np.int64(0)
+        was_airborne = n_active == 0
+        k = klo - 1 if klo > 0 else 0
+        while k < n_line and line_x[k] < x0 + reach:
+            dx = x0 - line_x[k]
+            d2 = dx * dx + y0 * y0
+            if d2 < reach2:
+                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
+                                                                          R, reach, kn, gn, gs, mu)
+                fx += fxk
+                fy += fyk
+                tq += tqk
+                pn += pnk
+                pt += ptk
+                if active_row[k] < 0:  # an impact in this sub-step
+                    t_on = onset_time(t, h, xi, vn)
+                    if rec_imp:
+                        record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
+                                      t_on - last_end if was_airborne else 0.0)
+                    if was_airborne and abs(x0 - liftoff_x) > max_flight:
+                        max_flight = abs(x0 - liftoff_x)
+                    active_row[k] = n_imp
+                    n_imp += 1
+                    n_active += 1
+            elif active_row[k] >= 0:
+                t_off = end_time(t, h, d2, vx * dx + vy * y0, reach)
+                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
+                                              t_off, rec_imp, hybrid)
+                if full:
+                    status = BUFFER_FULL
+                n_active -= 1
+                if n_active == 0:
+                    last_end = t_off
+                    liftoff_x = x0
+            k += 1
+        if status != RUNNING:
+            break
+        if hybrid and n_active == 0 and n_ended > 0:
+            for i in range(n_ended):
+                if separation((Xs, Ys), (line_x[ended[i]], 0.0), reach, 0.0) > 0.0:
+                    cut = True
+            if cut:
+                break
+        E = dissipate(E, pn, pt, h)
+        X = gear_correct(X, half_h2 * (fx * inv_m + gx))
+        Y = gear_correct(Y, half_h2 * (fy * inv_m + gy))
+        P = gear_correct(P, half_h2 * (tq * inv_j))
+        W, contact_time = _window_add(W, contact_time, X[1] * inv_h, Y[1] * inv_h,
+                                      P[1] * inv_h, h, n_active > 0)
+    if not cut:
+        X, Y, P = _rescaled(X, float(m)), _rescaled(Y, float(m)), _rescaled(P, float(m))
+    return (X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x, max_flight,
+            status, n_ended, cut, (Xs, Ys, Ps, ts))
+
+
 # ============================================================================ the stepping loop
 #: Each compiled copy of `_md_loop` has its own `scheme` and `section` (`_compiled_loop`);
 #: these are unused.
@@ -846,6 +997,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     (imp_room, slots), cap_win = _imp_room(prm, imp), win.shape[0]
     rec_imp = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
     xi_stop, y_deep = prm[P_XI_STOP], prm[P_Y_DEEP]
+    short_q2 = prm[P_SHORT_Q2]
     ended, ended_row, hit_k, hit_t = _event_buffers(prm)
     status = RUNNING
     (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step, n_active,
@@ -868,6 +1020,50 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
                 break
             continue
         X0, Y0, P0, t0 = X, Y, P, t  # the step's start (the hybrid's exact separation)
+        if scheme != SCHEME_VERLET and X[1] * X[1] + Y[1] * Y[1] > short_q2:  # a fast ball
+            m = _short_count(prm, line_x, klo, X[0], Y[0], X[1] * inv_dt, Y[1] * inv_dt, reach)
+            if m > 1:  # a short contact in this step: sub-steps (docs/model.md, "Short contacts")
+                if X[0] - 2.0 * reach < x_first or X[0] + 2.0 * reach > x_last:
+                    status = LINE_END
+                    break
+                (X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x, max_flight,
+                 status, n_ended, cut, start) = _substeps(
+                    m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x,
+                    max_flight, klo, line_x, active_row, imp, ended, ended_row, prm, rec_imp,
+                    hybrid)
+                step += 1
+                ist[I_NSUB] += 1
+                if status != RUNNING:
+                    break
+                if cut:  # the hybrid's last contact ended in a sub-step: cut it there, and fly
+                    _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
+                           max_flight, step, n_active, klo, n_imp, n_win)
+                    args = (st, ist, prm, line_x, imp, sec, start[0], start[1], start[2],
+                            start[3], ended, ended_row, n_ended, dt / m)
+                    status = _separate_section(*args) if section else _separate(*args)
+                    (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight,
+                     step, n_active, klo, n_imp, n_win) = _load(st, ist)
+                    if status != RUNNING:
+                        break
+                    continue
+                x0, y0, p0 = X[0], Y[0], P[0]
+                vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+                if section and not line_x[ist[I_KSEC]] <= x0 < line_x[ist[I_KSEC] + 1]:
+                    if section_steps(sec, ist, line_x, X, Y, P, -1.0, 0.0, t, dt, reach,
+                                     n_active) != RUNNING:
+                        status = BUFFER_FULL
+                        break
+                if window_due(W[3], wtime, dt):  # the sub-steps added their window time
+                    window_write(win, n_win, t, W[3], (x0, y0, p0), (W[0], W[1], W[2]), W[4])
+                    n_win += 1
+                    W = (0.0, 0.0, 0.0, 0.0, 0.0)
+                status, last_fast = _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x,
+                                                last_fast, stops)
+                if status != RUNNING:
+                    if status == RUNAWAY:
+                        max_flight = abs(x0 - liftoff_x)
+                    break
+                continue
         # ---- predict (Gear) or drift (Verlet)
         if scheme == SCHEME_VERLET:
             X, Y, P = verlet_drift(X), verlet_drift(Y), verlet_drift(P)
@@ -941,7 +1137,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
         if hybrid and n_active == 0:  # the last contact ended in this step: cut it there
             _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
                    max_flight, step, n_active, klo, n_imp, n_win)
-            args = (st, ist, prm, line_x, imp, sec, X0, Y0, P0, t0, ended, ended_row, n_ended)
+            args = (st, ist, prm, line_x, imp, sec, X0, Y0, P0, t0, ended, ended_row, n_ended, dt)
             status = _separate_section(*args) if section else _separate(*args)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)

@@ -139,6 +139,10 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     # beyond this overlap the ball is passing through the line (kernel docstring)
     prm[K.P_XI_STOP] = K.OVERLAP_STOP * min(s.r, reach - half_max)
     prm[K.P_Y_DEEP] = reach - prm[K.P_XI_STOP]
+    prm[K.P_SHORT_Q2] = (K.SHORT_SPEED * prm[K.P_DT]) ** 2
+    prm[K.P_SHORT_T] = K.SHORT_STEPS * prm[K.P_DT]
+    prm[K.P_SHORT_RES] = K.SHORT_RESOLVE * prm[K.P_DT]
+    prm[K.P_SHORT_MAX] = K.SHORT_MAX
 
     st = np.zeros(K.NS)
     ist = np.zeros(K.NIS, dtype=np.int64)
