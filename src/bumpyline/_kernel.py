@@ -147,7 +147,8 @@ I_NFLIGHT = 7  # free flights done in closed form (hybrid)
 I_NSEC = 8  # section points recorded
 I_KSEC = 9  # the line balls around the ball: line_x[I_KSEC] <= x < line_x[I_KSEC + 1]
 I_NSUB = 10  # timesteps taken in sub-steps (short contacts, `_substeps`)
-NIS = 11
+I_SUBM = 11  # sub-steps of the last timestep if it was cut and ended in contact, else 0
+NIS = 12
 
 # ----------------------------------------------------------------------------- parameters
 # slots 0-12 are the layout both kernels share (`_kernel_physics.SHARED_SLOTS`), named in the
@@ -246,13 +247,17 @@ OVERLAP_STOP = 0.5
 
 #: Short contacts (docs/model.md, "Short contacts"): a Gear or hybrid step of a ball faster
 #: than SHORT_SPEED (m/s) in which a line ball is touched for less than SHORT_STEPS timesteps
-#: (the chord of the straight motion at the step's start through the contact circle, at the
-#: ball's speed) is taken in m = ceil(SHORT_RESOLVE / (T / dt)) sub-steps (at most SHORT_MAX),
-#: T that chord's duration.  The check sees a contact that begins and ends between two steps.
-#: The engine writes them into P_SHORT_* (0 there turns the rule off).
+#: (T, the chord of the straight motion at the step's start through the contact circle, at
+#: the ball's speed) is taken in m = ceil(SHORT_RESOLVE dt / T) sub-steps (2 to SHORT_MAX),
+#: and so is every following step of that contact (a contact gets at least ~30 steps).  The
+#: check sees a contact that begins and ends between two steps.  A fast ball's contacts are
+#: short (centripetal v^2/(R + r) >> g: it cannot roll), and every one of them needed ~30
+#: steps for 1 % in v at 20-40 m/s (measured); no ball of the reference trajectories
+#: (tests/test_kernel.py) is ever that fast.  The engine writes them into P_SHORT_* (an
+#: infinite P_SHORT_Q2 turns the rule off).
 SHORT_SPEED = 5.0
-SHORT_STEPS = 3.0
-SHORT_RESOLVE = 12.0
+SHORT_STEPS = 30.0
+SHORT_RESOLVE = 30.0
 SHORT_MAX = 64
 
 # ============================================================================ state in and out
@@ -973,6 +978,13 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
                                       P[1] * inv_h, h, n_active > 0)
     if not cut:
         X, Y, P = _rescaled(X, float(m)), _rescaled(Y, float(m)), _rescaled(P, float(m))
+        if n_active == 0:
+            # airborne: the exact flight's derivatives (Gear's q_3..q_5 of the sub-steps' contact,
+            # scaled by m^k, would ring through the flight)
+            half_dt2 = 0.5 * dt * dt
+            X = (X[0], X[1], half_dt2 * gx, 0.0, 0.0, 0.0)
+            Y = (Y[0], Y[1], half_dt2 * gy, 0.0, 0.0, 0.0)
+            P = (P[0], P[1], 0.0, 0.0, 0.0, 0.0)
     return (X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x, max_flight,
             status, n_ended, cut, (Xs, Ys, Ps, ts))
 
@@ -1022,6 +1034,8 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
         X0, Y0, P0, t0 = X, Y, P, t  # the step's start (the hybrid's exact separation)
         if scheme != SCHEME_VERLET and X[1] * X[1] + Y[1] * Y[1] > short_q2:  # a fast ball
             m = _short_count(prm, line_x, klo, X[0], Y[0], X[1] * inv_dt, Y[1] * inv_dt, reach)
+            if n_active > 0 and ist[I_SUBM] > m:  # a sub-stepped contact goes on in sub-steps
+                m = ist[I_SUBM]
             if m > 1:  # a short contact in this step: sub-steps (docs/model.md, "Short contacts")
                 if X[0] - 2.0 * reach < x_first or X[0] + 2.0 * reach > x_last:
                     status = LINE_END
@@ -1033,6 +1047,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
                     hybrid)
                 step += 1
                 ist[I_NSUB] += 1
+                ist[I_SUBM] = m if n_active > 0 else 0
                 if status != RUNNING:
                     break
                 if cut:  # the hybrid's last contact ended in a sub-step: cut it there, and fly
