@@ -8,6 +8,7 @@ e_n = 0 theory.
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 
@@ -232,6 +233,22 @@ def _cmd_run_seeds(args, scenario, settings) -> int:
     return 0
 
 
+#: Line balls of the automatic dt/2 shadow check (`_accuracy_checks`).
+SHADOW_DEFAULT = 200
+
+
+def _line_balls_count(text: str) -> int:
+    """--shadow's N: an int in [0, 10**7] (argparse turns the error into one line, exit 2)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= 10**7:
+        raise argparse.ArgumentTypeError(f"must be an int in the range [0, 10**7]. Got {text!r} "
+                                         "instead.")
+    return n
+
+
 def _cmd_run(args) -> int:
     from .engine import simulate
 
@@ -262,16 +279,42 @@ def _cmd_run(args) -> int:
         from .animate import write_xyz
 
         write_xyz(run, args.trajectory)
+    checks = _accuracy_checks(args, scenario, run)
     if args.json:
         from .analysis import summary
 
-        print_json(summary(run.stored_record, m))
+        print_json({**summary(run.stored_record, m), **checks})
     else:
         print(format_summary(run, m))
+        shadow = checks.get("shadow_check")
+        if shadow is not None:
+            print(f"dt/2 shadow of {shadow['line_balls']} line balls: v {shadow['dv']:+.2%}, "
+                  f"impacts per line ball {shadow['dimpacts']:+.2%} "
+                  f"({'ok' if shadow['ok'] else 'NOT ok'} within {shadow['tolerance']:.1%})")
     warning = energy_warning(m)
     if warning:
         print(warning, file=sys.stderr)
+    for check in checks.values():
+        if check is not None and "warning" in check:
+            print(f"bumpyline run: warning: {check['warning']}", file=sys.stderr)
     return 0
+
+
+def _accuracy_checks(args, scenario, run) -> dict:
+    """The validated speed range of the run and, for a fast line run (or --shadow N), its dt/2
+    shadow check (docs/model.md, "Short contacts"): {"validated_range": ..., "shadow_check":
+    ... or None}."""
+    from . import _kernel
+    from .engine import shadow_check, validated_range
+
+    if scenario.integrator not in ("gear", "hybrid", "verlet"):
+        return {}
+    rng = validated_range(run.record)
+    n = args.shadow
+    if n is None:
+        n = SHADOW_DEFAULT if rng["top_speed"] > _kernel.SHORT_SPEED else 0
+    shadow = shadow_check(scenario, n) if n > 0 and scenario.geometry == "line" else None
+    return {"validated_range": rng, "shadow_check": shadow}
 
 
 def _cmd_theory(args) -> int:
@@ -319,6 +362,10 @@ def register(subparsers) -> None:
                      help="write the windowed positions, orientations and the line balls as "
                           "extended XYZ (OVITO, ParaView)")
     out.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    out.add_argument("--shadow", type=_line_balls_count, metavar="N", default=None,
+                     help="compare the first N line balls at dt and dt/2 (v, impacts per line "
+                          "ball; 0: never; default: 200 when the ball is faster than 5 m/s, "
+                          "docs/model.md \"Short contacts\")")
     out.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
                      help="run the disordered plane (or line) of each seed and show the spread "
                           "of v and D between the steady ones (docs/plane.md, \"Several "

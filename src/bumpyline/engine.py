@@ -652,3 +652,92 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges,
         _line_x=line_x - x_start)
     stored = stored_record(record)
     return Run(record=record, analysis=measure(stored), stored=stored)
+
+
+# ============================================================================ validated range
+#: The top speed (m/s) up to which a soft-sphere run (Gear, the hybrid) on the line is validated:
+#: at the default dt both were measured within 1 % of their dt -> 0 limit in v and in the
+#: impacts per line ball, with their energy books closed to 1e-3, from 20 to 100 m/s (the short
+#: contacts sub-stepped: docs/model.md, "Short contacts"; benchmarks/results/short_contacts.txt);
+#: but beyond ~40 m/s the bouncing ball's v is not converged in the contact stiffness (k_n x 10
+#: changes it: benchmarks/results/dynamics_study_bouncing.txt), the event-driven integrator's
+#: regime.
+VALIDATED_SPEED_LINE = 40.0
+#: The plane's kernel does not sub-step its short contacts: its validated range is the speed
+#: below which the line needed no sub-steps (`bumpyline._kernel.SHORT_SPEED`); measured on the
+#: line, not on the plane.
+VALIDATED_SPEED_PLANE = K.SHORT_SPEED
+#: A dt/2 shadow run (`shadow_check`) flags a run whose v or impacts per line ball over the
+#: sample differ from the shadow's by more than this fraction: for an error first order in dt
+#: that is ~1 % from the dt -> 0 limit (the criterion of docs/model.md, "Short contacts").
+SHADOW_TOL = 0.005
+#: Line balls of the shadow check's sample (from the launch).
+SHADOW_LINE_BALLS = 200
+
+
+def top_speed(record: Record) -> float:
+    """The largest speed of a record, m/s: of the launch, the windows' mean velocities and the
+    final state (a window's mean hides a faster instant within it: a lower bound)."""
+    s = record.scenario
+    w = record.windows
+    speeds = [math.hypot(s.vx0, s.vy0, s.vz0 or 0.0),
+              math.hypot(record.final["vx"], record.final["vy"], record.final.get("vz", 0.0))]
+    if len(w):
+        v2 = w["vx"] ** 2 + w["vy"] ** 2 + (w["vz"] ** 2 if "vz" in w.dtype.names else 0.0)
+        speeds.append(float(np.sqrt(v2.max())))
+    return float(max(speeds))
+
+
+def validated_range(record: Record) -> dict:
+    """Whether a run stayed in the speed range its integrator was validated for (JSON-ready):
+    ``top_speed`` (m/s, `top_speed`), ``limit`` (m/s: VALIDATED_SPEED_LINE, or on the plane
+    VALIDATED_SPEED_PLANE), ``inside`` and, outside, a ``warning`` that points to the
+    event-driven integrator (``--integrator event``, docs/event.md)."""
+    plane = record.scenario.geometry == "plane"
+    limit = VALIDATED_SPEED_PLANE if plane else VALIDATED_SPEED_LINE
+    top = top_speed(record)
+    out = {"top_speed": top, "limit": limit, "inside": bool(top <= limit)}
+    if not out["inside"]:
+        what = ("the plane's kernel does not sub-step short contacts" if plane else
+                "converged in dt further, but the bouncing ball's v depends on k_n there")
+        out["warning"] = (f"the ball reached {top:.3g} m/s, beyond the {limit:g} m/s up to which "
+                          f"the soft-sphere {record.scenario.integrator} run is validated ({what}; "
+                          "docs/model.md, \"Short contacts\"): use the event-driven integrator "
+                          "(--integrator event, docs/event.md)")
+    return out
+
+
+def shadow_check(scenario: Scenario, line_balls: int = SHADOW_LINE_BALLS) -> dict:
+    """A dt/2 shadow of a sample of a line run: the first `line_balls` line balls (at most the
+    run's) at the scenario's dt and at dt/2, compared in the mean speed x/t and the impacts
+    per line ball (JSON-ready).  Unlike the energy books, it sees the contacts a step misses
+    (grazing contacts between two steps) and short contacts resolved too coarsely.
+
+    Returns ``line_balls``, ``dt`` (s), ``v`` and ``v_half`` (m/s), ``impacts_per_line_ball``
+    and ``impacts_per_line_ball_half``, ``dv`` and ``dimpacts`` (relative differences),
+    ``tolerance`` (SHADOW_TOL) and ``ok``; and a ``warning`` when not ok.
+    """
+    import dataclasses
+
+    if scenario.geometry != "line":
+        raise ParameterError("The 'scenario' parameter of shadow_check must have "
+                             f"geometry='line'. Got {scenario.geometry!r} instead.")
+    n = min(int(line_balls), scenario.line_balls)
+    base = dataclasses.replace(scenario, line_balls=n, section=False)
+    dt = base.timestep
+    out = {"line_balls": n, "dt": dt, "tolerance": SHADOW_TOL}
+    for key, s in (("", base), ("_half", dataclasses.replace(base, dt=0.5 * dt))):
+        rec = simulate(s, progress=False).record
+        out["v" + key] = rec.final["x"] / rec.simulated_time
+        out["impacts_per_line_ball" + key] = len(rec.impacts) / max(rec.line_balls_passed, 1)
+    out["dv"] = out["v"] / out["v_half"] - 1.0
+    ipl_half = out["impacts_per_line_ball_half"]
+    out["dimpacts"] = (out["impacts_per_line_ball"] / ipl_half - 1.0) if ipl_half > 0 else 0.0
+    out["ok"] = bool(abs(out["dv"]) <= SHADOW_TOL and abs(out["dimpacts"]) <= SHADOW_TOL)
+    if not out["ok"]:
+        out["warning"] = (f"a dt/2 shadow of the first {n} line balls differs by "
+                          f"{out['dv']:+.2%} in v and {out['dimpacts']:+.2%} in the impacts "
+                          f"per line ball (tolerance {SHADOW_TOL:.1%}): dt is too coarse for "
+                          "these contacts; set a smaller --dt or use the event-driven "
+                          "integrator (--integrator event, docs/event.md)")
+    return out
