@@ -41,6 +41,16 @@ def kernel_files(sha: str) -> tuple[str, ...]:
                         if Path(f).name.startswith("_kernel") and f.endswith(".py")))
 
 
+def package_files(sha: str) -> tuple[str, ...]:
+    """Every module of the package at commit `sha` (paths under src/bumpyline/): the engine
+    imports its siblings (the driver, the analysis, the codec, ...) relative to the package, so
+    a private copy needs them all."""
+    out = subprocess.run(["git", "-C", str(REPO), "ls-tree", "-r", "--name-only", sha,
+                          "src/bumpyline/"], check=True, capture_output=True, text=True).stdout
+    return tuple(sorted(str(Path(f).relative_to("src/bumpyline")) for f in out.split()
+                        if f.endswith(".py")))
+
+
 def load_engine(rev: str):
     """Import the engine module of git revision `rev` (a private copy of its package)."""
     sha = resolve(rev)
@@ -51,10 +61,11 @@ def load_engine(rev: str):
     root = cache / "bumpyline" / "revisions"
     pkg = root / name
     pkg.mkdir(parents=True, exist_ok=True)
-    for fname in sorted(set(FILES) | set(kernel_files(sha))):
+    for fname in sorted(set(FILES) | set(kernel_files(sha)) | set(package_files(sha))):
         text = subprocess.run(["git", "-C", str(REPO), "show", f"{sha}:src/bumpyline/{fname}"],
                               check=True, capture_output=True, text=True).stdout
         path = pkg / fname
+        path.parent.mkdir(parents=True, exist_ok=True)
         if not path.exists() or path.read_text() != text:  # keep the mtime numba's cache keys on
             path.write_text(text)
     init = pkg / "__init__.py"
