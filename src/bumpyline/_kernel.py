@@ -1040,6 +1040,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
                 if X[0] - 2.0 * reach < x_first or X[0] + 2.0 * reach > x_last:
                     status = LINE_END
                     break
+                klo = _track_klo(line_x, klo, X[0] - (half_width if Y[0] >= y_lo else reach))
                 (X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x, max_flight,
                  status, n_ended, cut, start) = _substeps(
                     m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x,
@@ -1063,6 +1064,13 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
                     continue
                 x0, y0, p0 = X[0], Y[0], P[0]
                 vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+                if y0 < y_deep:  # passing through the line, as after a step
+                    xi = _deepest_overlap(line_x, _track_klo(line_x, klo, x0 + reach), x0, y0,
+                                          reach)
+                    if xi > xi_stop:
+                        st[S_STOP_OVERLAP] = xi
+                        status = THROUGH_LINE
+                        break
                 if section and not line_x[ist[I_KSEC]] <= x0 < line_x[ist[I_KSEC] + 1]:
                     if section_steps(sec, ist, line_x, X, Y, P, -1.0, 0.0, t, dt, reach,
                                      n_active) != RUNNING:
