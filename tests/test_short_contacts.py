@@ -11,7 +11,6 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
-from inprocess import bumpyline
 
 import bumpyline._kernel as K
 from bumpyline import Scenario, simulate
@@ -22,6 +21,8 @@ from bumpyline.engine import (
     shadow_check,
     validated_range,
 )
+
+from inprocess import bumpyline
 
 #: The bouncing regime of docs/model.md, "Short contacts", with the runaway stop lifted.
 FAST = dict(phi=2.25, e_n=0.5, sin_theta=0.25, runaway_flight=1e6, runaway_speedup=1e3)
