@@ -137,3 +137,20 @@ def test_cli_warns_beyond_the_validated_range_and_not_in_region_b():
     assert d["validated_range"]["inside"] and d["shadow_check"] is None
     assert "warning" not in quiet.stderr
     assert bumpyline(*args, "--shadow", -1).returncode == 2
+
+
+def test_validated_range_of_the_plane_is_the_line_speed_without_sub_steps():
+    # the plane's kernel does not sub-step: its run warns from VALIDATED_SPEED_PLANE on (a
+    # stand-in record: no 3D kernel compiled for this)
+    from types import SimpleNamespace
+
+    from bumpyline.record import PLANE_WINDOW_DTYPE
+
+    s = Scenario(geometry="plane", lattice="square", vx0=VALIDATED_SPEED_PLANE + 1.0)
+    rec = SimpleNamespace(scenario=s, windows=np.zeros(0, PLANE_WINDOW_DTYPE),
+                          final={"vx": 0.1, "vy": 0.0, "vz": 0.0})
+    d = validated_range(rec)
+    assert not d["inside"] and d["limit"] == VALIDATED_SPEED_PLANE == K.SHORT_SPEED
+    assert "does not sub-step" in d["warning"] and "--integrator event" in d["warning"]
+    rec.scenario = dataclasses.replace(s, vx0=0.3)
+    assert validated_range(rec)["inside"]
