@@ -51,6 +51,14 @@ one source, `_md_loop`, with the scheme a compile-time constant (so no loop test
                 the last contact ends is cut at the exact separation (`_separate`).  Windows
                 are time-weighted, so a flight adds its exact integrals (the displacement).
 
+Short contacts (Gear and the hybrid; docs/model.md, "Short contacts"): a step of a ball
+faster than SHORT_SPEED whose straight motion crosses a line ball's contact circle along a
+chord shorter than SHORT_STEPS steps is taken in sub-steps (`_short_count`, `_substeps`, with
+Gear's scaled derivatives rescaled by `_rescaled`), and so are the following steps of that
+contact; the hybrid cuts the sub-step in which its last contact ends at the separation
+(`_separate` takes the polynomial's step).  This also finds a contact that begins and ends
+between two steps.  No reference trajectory has a ball that fast, so they are unchanged.
+
 The section (optional, for return maps): a row each time the ball's centre passes above the
 top of a line ball, x = line_x[k], in either direction: the time, k, v_x, v_y, omega, the
 height y - (R + r) of the centre above its height when touching the top (negative when it
