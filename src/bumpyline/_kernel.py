@@ -858,6 +858,78 @@ _separate = _separate_variant(False, "_separate")
 _separate_section = _separate_variant(True, "_separate_section")
 
 
+def _short_step_variant(section, name):
+    """`_short_step` with the section recording compiled in (`section`) or out (as
+    `_flight_variant`)."""
+    separate = _separate_section if section else _separate
+
+    def kernel(st, ist, prm, line_x, active_row, imp, win, sec, ended, ended_row, m, hybrid):
+        """One timestep of the state in st taken in m sub-steps (a short contact:
+        `_short_count`, `_substeps`), then what the loop does after a step: the hybrid's cut
+        at the separation if its last contact ended, the check for passing through the line,
+        the section, the window, the stop rules.  Not inlined into the loop, which it would
+        double in size (and in compile time), for steps that only a fast ball takes.  Returns
+        a status; GROW_IMPACTS (room for m sub-steps of impacts) leaves the state unchanged."""
+        R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
+        dt = prm[P_DT]
+        inv_dt = 1.0 / dt
+        stops = _stop_params(prm)
+        wtime = stops[5]
+        rec_imp = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
+        (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
+         n_active, klo, n_imp, n_win) = _load(st, ist)
+        need = m * int(prm[P_SLOTS])
+        if rec_imp and n_imp + need > imp.shape[0]:
+            ist[I_NEED] = need
+            return GROW_IMPACTS
+        n_line = line_x.shape[0]
+        if X[0] - 2.0 * reach < line_x[0] or X[0] + 2.0 * reach > line_x[n_line - 1]:
+            return LINE_END
+        klo = _track_klo(line_x, klo, X[0] - (half_width if Y[0] >= y_lo else reach))
+        (X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x, max_flight,
+         status, n_ended, cut, start) = _substeps(
+            m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x, max_flight,
+            klo, line_x, active_row, imp, ended, ended_row, prm, rec_imp, hybrid)
+        step += 1
+        ist[I_NSUB] += 1
+        ist[I_SUBM] = m if n_active > 0 else 0
+        _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
+               max_flight, step, n_active, klo, n_imp, n_win)
+        if status != RUNNING:
+            return status
+        if cut:  # the hybrid's last contact ended in a sub-step: cut it there, and fly
+            return separate(st, ist, prm, line_x, imp, sec, start[0], start[1], start[2],
+                            start[3], ended, ended_row, n_ended, dt / m)
+        x0, y0, p0 = X[0], Y[0], P[0]
+        vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+        if y0 < prm[P_Y_DEEP]:  # passing through the line, as after a step
+            xi = _deepest_overlap(line_x, _track_klo(line_x, klo, x0 + reach), x0, y0, reach)
+            if xi > prm[P_XI_STOP]:
+                st[S_STOP_OVERLAP] = xi
+                return THROUGH_LINE
+        if section and not line_x[ist[I_KSEC]] <= x0 < line_x[ist[I_KSEC] + 1]:
+            if section_steps(sec, ist, line_x, X, Y, P, -1.0, 0.0, t, dt, reach,
+                             n_active) != RUNNING:
+                return BUFFER_FULL
+        if window_due(W[3], wtime, dt):  # the sub-steps added their window time
+            window_write(win, n_win, t, W[3], (x0, y0, p0), (W[0], W[1], W[2]), W[4])
+            st[S_WSUM_VX] = st[S_WSUM_VY] = st[S_WSUM_W] = st[S_WTIME] = st[S_WCONTACT] = 0.0
+            ist[I_NWIN] = n_win + 1
+        status, last_fast = _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x, last_fast,
+                                        stops)
+        st[S_LAST_FAST] = last_fast
+        if status == RUNAWAY:
+            st[S_MAX_FLIGHT] = abs(x0 - liftoff_x)
+        return status
+
+    kernel.__name__ = kernel.__qualname__ = name
+    return njit(cache=True)(kernel)
+
+
+_short_step = _short_step_variant(False, "_short_step")
+_short_step_section = _short_step_variant(True, "_short_step_section")
+
+
 # ============================================================================ short contacts
 @njit(cache=True, inline="always")
 def _rescaled(q, s):
@@ -1045,54 +1117,14 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
             if n_active > 0 and ist[I_SUBM] > m:  # a sub-stepped contact goes on in sub-steps
                 m = ist[I_SUBM]
             if m > 1:  # a short contact in this step: sub-steps (docs/model.md, "Short contacts")
-                if X[0] - 2.0 * reach < x_first or X[0] + 2.0 * reach > x_last:
-                    status = LINE_END
-                    break
-                klo = _track_klo(line_x, klo, X[0] - (half_width if Y[0] >= y_lo else reach))
-                (X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x, max_flight,
-                 status, n_ended, cut, start) = _substeps(
-                    m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x,
-                    max_flight, klo, line_x, active_row, imp, ended, ended_row, prm, rec_imp,
-                    hybrid)
-                step += 1
-                ist[I_NSUB] += 1
-                ist[I_SUBM] = m if n_active > 0 else 0
+                _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
+                       max_flight, step, n_active, klo, n_imp, n_win)
+                args = (st, ist, prm, line_x, active_row, imp, win, sec, ended, ended_row, m,
+                        hybrid)
+                status = _short_step_section(*args) if section else _short_step(*args)
+                (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight,
+                 step, n_active, klo, n_imp, n_win) = _load(st, ist)
                 if status != RUNNING:
-                    break
-                if cut:  # the hybrid's last contact ended in a sub-step: cut it there, and fly
-                    _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
-                           max_flight, step, n_active, klo, n_imp, n_win)
-                    args = (st, ist, prm, line_x, imp, sec, start[0], start[1], start[2],
-                            start[3], ended, ended_row, n_ended, dt / m)
-                    status = _separate_section(*args) if section else _separate(*args)
-                    (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight,
-                     step, n_active, klo, n_imp, n_win) = _load(st, ist)
-                    if status != RUNNING:
-                        break
-                    continue
-                x0, y0, p0 = X[0], Y[0], P[0]
-                vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
-                if y0 < y_deep:  # passing through the line, as after a step
-                    xi = _deepest_overlap(line_x, _track_klo(line_x, klo, x0 + reach), x0, y0,
-                                          reach)
-                    if xi > xi_stop:
-                        st[S_STOP_OVERLAP] = xi
-                        status = THROUGH_LINE
-                        break
-                if section and not line_x[ist[I_KSEC]] <= x0 < line_x[ist[I_KSEC] + 1]:
-                    if section_steps(sec, ist, line_x, X, Y, P, -1.0, 0.0, t, dt, reach,
-                                     n_active) != RUNNING:
-                        status = BUFFER_FULL
-                        break
-                if window_due(W[3], wtime, dt):  # the sub-steps added their window time
-                    window_write(win, n_win, t, W[3], (x0, y0, p0), (W[0], W[1], W[2]), W[4])
-                    n_win += 1
-                    W = (0.0, 0.0, 0.0, 0.0, 0.0)
-                status, last_fast = _stop_check(t, x0, vx, vy, w, R, n_active, liftoff_x,
-                                                last_fast, stops)
-                if status != RUNNING:
-                    if status == RUNAWAY:
-                        max_flight = abs(x0 - liftoff_x)
                     break
                 continue
         # ---- predict (Gear) or drift (Verlet)
