@@ -156,7 +156,8 @@ I_NSEC = 8  # section points recorded
 I_KSEC = 9  # the line balls around the ball: line_x[I_KSEC] <= x < line_x[I_KSEC + 1]
 I_NSUB = 10  # timesteps taken in sub-steps (short contacts, `_substeps`)
 I_SUBM = 11  # sub-steps of the last timestep if it was cut and ended in contact, else 0
-NIS = 12
+I_SHORT = 12  # 1 once the run needs the loops with the short-contact sub-steps (`Advance`)
+NIS = 13
 
 # ----------------------------------------------------------------------------- parameters
 # slots 0-12 are the layout both kernels share (`_kernel_physics.SHARED_SLOTS`), named in the
@@ -245,6 +246,9 @@ GROW_SECTION = 11  # section buffer full: grow it and call again
 THROUGH_LINE = 8  # an overlap beyond P_XI_STOP: the ball is passing through the line
 NONFINITE = 9  # NaN or inf in the time, the positions or the velocities
 BUFFER_FULL = 10  # more simultaneous contact events than P_SLOTS (cannot happen; an error)
+#: Internal (never returned by `advance`): the ball is fast enough for the short-contact check,
+#: which the loop that returns it does not have (`Advance` goes on with the loop that has it).
+NEED_SHORT = 12
 #: Internal to the hybrid's step (never returned by `advance`): the contacts that ended in a
 #: step never overlapped in it, so there is no separation to cut the step at (`_separate`).
 NO_CUT = -1
@@ -1070,9 +1074,9 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
 
 
 # ============================================================================ the stepping loop
-#: Each compiled copy of `_md_loop` has its own `scheme` and `section` (`_compiled_loop`);
-#: these are unused.
-scheme = section = None
+#: Each compiled copy of `_md_loop` has its own `scheme`, `section` and `short`
+#: (`_compiled_loop`); these are unused.
+scheme = section = short = None
 
 
 def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
@@ -1113,6 +1117,9 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
             continue
         X0, Y0, P0, t0 = X, Y, P, t  # the step's start (the hybrid's exact separation)
         if scheme != SCHEME_VERLET and X[1] * X[1] + Y[1] * Y[1] > short_q2:  # a fast ball
+            if not short:  # this loop has no sub-steps: the one that has them takes over
+                status = NEED_SHORT
+                break
             m = _short_count(prm, line_x, klo, X[0], Y[0], X[1] * inv_dt, Y[1] * inv_dt, reach)
             if n_active > 0 and ist[I_SUBM] > m:  # a sub-stepped contact goes on in sub-steps
                 m = ist[I_SUBM]
@@ -1304,15 +1311,15 @@ def _checked(st, ist, status):
     return status
 
 
-def _compiled_loop(scheme, section, name):
+def _compiled_loop(scheme, section, name, short=False):
     """`_md_loop` of `scheme` (recording the section if `section`), compiled as a function of
     its own, `name`, with both among its globals (numba takes a global for a compile-time
     constant and drops the branches it rules out), so that each variant runs its own loop and
     is compiled (and cached) only when a run needs it.  A copy of the loop rather than the
     loop inlined into a wrapper: numba's inlining copies the loop's IR twice, which took about
     a third of the hybrid loop's compile."""
-    run = FunctionType(_md_loop.__code__, {**globals(), "scheme": scheme,
-                                                  "section": section}, name)
+    run = FunctionType(_md_loop.__code__, {**globals(), "scheme": scheme, "section": section,
+                                           "short": short}, name)
     run.__qualname__ = name
     run.__doc__ = _md_loop.__doc__
     return njit(cache=True)(run)
@@ -1335,22 +1342,67 @@ def _scheme(prm):
     return int(prm[P_SCHEME])
 
 
+class Advance:
+    """Call the loops of `plain` (`_kernel_entry.Entry`: without the short-contact sub-steps)
+    until one returns NEED_SHORT (a ball fast enough for the check), then, for the rest of the
+    run (ist[I_SHORT]), those of `short`, which have them: a run that never goes that fast
+    never compiles them (they add about half to a loop's cold compile).  `signatures` and
+    `_cache` answer for `plain` (`bumpyline._driver.will_compile`)."""
+
+    def __init__(self, plain, short):
+        self.plain = plain
+        self.short = short
+        self.__doc__ = plain.__doc__
+
+    def __call__(self, st, ist, prm, *args):
+        if ist[I_SHORT] == 0:
+            status = self.plain(st, ist, prm, *args)
+            if status != NEED_SHORT:
+                return status
+            ist[I_SHORT] = 1
+        return self.short(st, ist, prm, *args)
+
+    @property
+    def signatures(self):
+        return self.plain.signatures
+
+    @property
+    def _cache(self):
+        return self.plain._cache
+
+
+def _entry(section):
+    """The entry points (`Advance`) of the loops with or without the section recording."""
+    what = " (section recording)" if section else ""
+    loops = {}
+    for short in (False, True):
+        loops[short] = {}
+        for scheme, name in ((SCHEME_GEAR, "gear"), (SCHEME_VERLET, "verlet"),
+                             (SCHEME_HYBRID, "hybrid")):
+            full = name + what + (", short contacts" if short else "")
+            ident = f"_run_{name}{'_section' if section else ''}{'_short' if short else ''}"
+            loop = (_LOOPS[ident] if ident in _LOOPS
+                    else _compiled_loop(scheme, section, ident, short))
+            loops[short][scheme] = (loop, full)
+    return Advance(Entry("the 2D kernel", loops[False], _scheme),
+                   Entry("the 2D kernel", loops[True], _scheme))
+
+
+_LOOPS = {f.__name__: f for f in (_run_gear, _run_verlet, _run_hybrid, _run_gear_section,
+                                  _run_verlet_section, _run_hybrid_section)}
+
 #: advance(st, ist, prm, line_x, active_row, imp, win, sec, max_steps): advance the state by
 #: at most `max_steps` steps of the integrator prm[P_SCHEME] (a hybrid flight counts as one)
 #: and return a status code (see the module; NONFINITE for a state that is not finite,
 #: `_checked`).  `sec` (the section table) is not written: `advance_section` records the
-#: section.  Only the integrator's own loop is compiled (`_kernel_entry.Entry`).
-advance = Entry("the 2D kernel", {SCHEME_GEAR: (_run_gear, "gear"),
-                                  SCHEME_VERLET: (_run_verlet, "verlet"),
-                                  SCHEME_HYBRID: (_run_hybrid, "hybrid")}, _scheme)
+#: section.  Only the integrator's own loop is compiled (`_kernel_entry.Entry`), and its
+#: variant with the short-contact sub-steps only when the ball is fast enough (`Advance`).
+advance = _entry(False)
 
 #: `advance`, recording the section into `sec` (prm[P_RECORD] must hold RECORD_SECTION): loops
 #: of their own, so that `advance` carries no cost of the section recording, compiled only
 #: when a run records the section.
-advance_section = Entry("the 2D kernel", {
-    SCHEME_GEAR: (_run_gear_section, "gear (section recording)"),
-    SCHEME_VERLET: (_run_verlet_section, "verlet (section recording)"),
-    SCHEME_HYBRID: (_run_hybrid_section, "hybrid (section recording)")}, _scheme)
+advance_section = _entry(True)
 
 
 @njit(cache=True)
