@@ -1,6 +1,6 @@
 """Short contacts at high speed: Gear and the hybrid converged in dt, with and without sub-steps.
 
-    python benchmarks/short_contacts.py [--line-balls 2000] [--speeds 20,30,40] [--out FILE]
+    python benchmarks/short_contacts.py [--line-balls 2000] [--speeds 20,30,40] [--long N] [--out FILE]
 
 At Phi = 2.25, e_n = 0.5, sin theta = 0.25 (the bouncing regime; the paper's other parameters),
 a ball launched at each speed runs `--line-balls` line balls with the runaway stop lifted
@@ -55,7 +55,8 @@ def measure(integrator: str, v0: float, div: int, on: bool, line_balls: int) -> 
     rec = run.record
     return {"v": rec.final["x"] / rec.simulated_time,
             "ipl": len(rec.impacts) / max(rec.line_balls_passed, 1),
-            "err": run.analysis.energy_error, "wall": rec.wall_time,
+            "err": run.analysis.energy_error, "ok": run.analysis.energy_ok,
+            "wall": rec.wall_time,
             "termination": rec.termination}
 
 
@@ -64,6 +65,9 @@ def main(argv=None) -> int:
     ap.add_argument("--line-balls", type=int, default=2000)
     ap.add_argument("--speeds", default="20,30,40")
     ap.add_argument("--integrators", default="gear,hybrid")
+    ap.add_argument("--long", type=int, default=0,
+                    help="also a launch at 35 m/s over this many line balls (0: none), at dt and "
+                         "dt/4, the rule off and on, with the energy guard's verdict")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     lines = [f"$ python benchmarks/short_contacts.py {' '.join(sys.argv[1:] if argv is None else argv)}",
@@ -95,6 +99,21 @@ def main(argv=None) -> int:
                            f"{'dt' if div == 1 else f'dt/{div}':>5} {r['v']:8.4f} {dv:+8.2%} "
                            f"{r['ipl']:6.3f} {dipl:+8.2%} {r['err']:8.1e} {r['wall']:7.3f}  "
                            f"{'yes' if ok else 'NO'}")
+                    print(row, flush=True)
+                    lines.append(row)
+    if args.long:
+        row = (f"long runs: vx0 = 35 m/s, {args.long} line balls (the runaway stop lifted); "
+               "energy_ok: the run's energy guard (analysis.energy_ok)")
+        print(row, flush=True)
+        lines.append(row)
+        for integrator in args.integrators.split(","):
+            for on in (False, True):
+                for div in (1, 4):
+                    r = measure(integrator, 35.0, div, on, args.long)
+                    row = (f"{integrator:10} {35:5.0f} {'on' if on else 'off':4} "
+                           f"{'dt' if div == 1 else f'dt/{div}':>5} {r['v']:8.4f} "
+                           f"ipl {r['ipl']:6.3f} err {r['err']:8.1e} energy_ok {r['ok']} "
+                           f"wall {r['wall']:6.2f} s")
                     print(row, flush=True)
                     lines.append(row)
     if args.out:
