@@ -121,6 +121,10 @@ def test_validated_range_warning():
     assert not d["inside"] and d["top_speed"] > VALIDATED_SPEED_LINE
     assert "--integrator event" in d["warning"] and "docs/event.md" in d["warning"]
     assert VALIDATED_SPEED_PLANE < VALIDATED_SPEED_LINE
+    verlet = simulate(Scenario(vx0=VALIDATED_SPEED_PLANE + 5, line_balls=50, integrator="verlet",
+                               **FAST), progress=False).record
+    d = validated_range(verlet)
+    assert not d["inside"] and d["limit"] == VALIDATED_SPEED_PLANE  # Verlet has no sub-steps
 
 
 def test_cli_warns_beyond_the_validated_range_and_not_in_region_b():

@@ -691,14 +691,17 @@ def top_speed(record: Record) -> float:
 def validated_range(record: Record) -> dict:
     """Whether a run stayed in the speed range its integrator was validated for (JSON-ready):
     ``top_speed`` (m/s, `top_speed`), ``limit`` (m/s: VALIDATED_SPEED_LINE, or on the plane
-    VALIDATED_SPEED_PLANE), ``inside`` and, outside, a ``warning`` that points to the
+    VALIDATED_SPEED_PLANE, and for Verlet, which does not sub-step either), ``inside`` and,
+    outside, a ``warning`` that points to the
     event-driven integrator (``--integrator event``, docs/event.md)."""
     plane = record.scenario.geometry == "plane"
-    limit = VALIDATED_SPEED_PLANE if plane else VALIDATED_SPEED_LINE
+    verlet = record.scenario.integrator == "verlet"  # no sub-steps either
+    limit = VALIDATED_SPEED_PLANE if plane or verlet else VALIDATED_SPEED_LINE
     top = top_speed(record)
     out = {"top_speed": top, "limit": limit, "inside": bool(top <= limit)}
     if not out["inside"]:
         what = ("the plane's kernel does not sub-step short contacts" if plane else
+                "Verlet does not sub-step short contacts" if verlet else
                 "converged in dt further, but the bouncing ball's v depends on k_n there")
         out["warning"] = (f"the ball reached {top:.3g} m/s, beyond the {limit:g} m/s up to which "
                           f"the soft-sphere {record.scenario.integrator} run is validated ({what}; "
