@@ -50,6 +50,11 @@ one source, `_md_loop`, with the scheme a compile-time constant (so no loop test
                 derivatives of the contact's own solution (`_flight_onset`).  The step in which
                 the last contact ends is cut at the exact separation (`_separate`).  Windows
                 are time-weighted, so a flight adds its exact integrals (the displacement).
+  SCHEME_EVENT  event-driven: the hybrid's loop, whose flight (`_flight_event`) ends at a
+                contact onset with one line ball approached faster than P_EVENT_V in an
+                instantaneous collision (`_collide`: `collision_impulse`, e_n and Walton's
+                tangential rule) and flies on; a slower onset starts the hybrid's soft
+                contact (docs/event.md).
 
 The section (optional, for return maps): a row each time the ball's centre passes above the
 top of a line ball, x = line_x[k], in either direction: the time, k, v_x, v_y, omega, the
@@ -90,6 +95,7 @@ from numba import njit
 from ._kernel_entry import Entry
 from ._kernel_physics import (
     SHARED_SLOTS,
+    collision_impulse,
     dissipate,
     end_time,
     first_entering_root,
@@ -174,7 +180,10 @@ P_SLOTS = 22  # most line balls within reach at once: the size of the per-step e
 P_RECORD = 23  # what to record: RECORD_IMPACTS | RECORD_SECTION (stored as float)
 P_XI_STOP = 24  # an overlap beyond this stops the run (THROUGH_LINE), m
 P_Y_DEEP = 25  # R + r - P_XI_STOP: only a ball lower than this can overlap beyond it, m
-NP = 26
+P_EVENT_V = 26  # event: an approach faster than this is an instantaneous collision, m/s
+P_BETA0 = 27  # event: tangential restitution of a sticking collision
+P_EN = 28  # event: normal restitution e_n
+NP = 29
 
 RECORD_IMPACTS = 1  # write the impact table (else impacts are counted only)
 RECORD_SECTION = 2  # write the section table (crossings above the line balls)
@@ -182,6 +191,7 @@ RECORD_SECTION = 2  # write the section table (crossings above the line balls)
 SCHEME_GEAR = 0
 SCHEME_VERLET = 1
 SCHEME_HYBRID = 2
+SCHEME_EVENT = 3
 
 # ----------------------------------------------------------------------------- impact table
 C_T = 0  # time the overlap became positive (interpolated between steps), s
@@ -511,9 +521,56 @@ def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, t
                                                                         inv_j, dt)
 
 
-def _flight_variant(section, name):
+@njit(cache=True)
+def _collide(st, ist, prm, line_x, imp, k, vx, vy, w):
+    """The event-driven integrator's collision at a flight's contact onset with line ball k:
+    if the approach speed -v.n exceeds P_EVENT_V, the velocities (vx, vy, w) at the onset
+    leave by `collision_impulse` (e_n, beta0, mu), the impact is recorded with a duration of
+    0, the energy lost goes to the books (normal: M (1 - e_n^2) v_n^2 / 2; tangential:
+    m_t (v_s^2 - v_s'^2) / 2), and the state in st is set to fly on from there; returns True.
+    A slower approach returns False, untouched (the soft contact starts)."""
+    R = prm[P_R]
+    inv_m, inv_j, dt = prm[P_INV_M], prm[P_INV_J], prm[P_DT]
+    x0, y0, t = st[S_X], st[S_Y], st[S_T]
+    dx = x0 - line_x[k]
+    d = math.sqrt(dx * dx + y0 * y0)
+    nx = dx / d
+    ny = y0 / d
+    vn = vx * nx + vy * ny
+    if -vn <= prm[P_EVENT_V]:
+        return False
+    vt = vx * ny - vy * nx
+    vs = vt + w * R
+    e_n = prm[P_EN]
+    jn, c, _ = collision_impulse(vn, vs * vs, e_n, prm[P_BETA0], prm[P_MU], inv_m, inv_j, R)
+    jt = c * vs  # along s = (ny, -nx), at the contact point: angular impulse R jt
+    vx2 = vx + (jn * nx + jt * ny) * inv_m
+    vy2 = vy + (jn * ny - jt * nx) * inv_m
+    w2 = w + R * jt * inv_j
+    f = 1.0 + c * (inv_m + R * R * inv_j)  # v_s' = f v_s, |f| <= 1
+    st[S_DISS_N] += 0.5 * (1.0 - e_n * e_n) * vn * vn / inv_m
+    st[S_DISS_T] += 0.5 * (1.0 - f * f) * vs * vs / (inv_m + R * R * inv_j)
+    row = ist[I_NIMP]
+    if (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0:
+        record_impact(imp, row, t, k, nx, ny, vn, vt, w, t - st[S_LAST_END])
+        imp[row, C_DURATION] = 0.0
+    ist[I_NIMP] = row + 1
+    flight = abs(x0 - st[S_LIFTOFF_X])
+    if flight > st[S_MAX_FLIGHT]:
+        st[S_MAX_FLIGHT] = flight
+    st[S_LAST_END] = t
+    st[S_LIFTOFF_X] = x0
+    st[S_X + 1], st[S_Y + 1], st[S_P + 1] = vx2 * dt, vy2 * dt, w2 * dt
+    if vx2 * vx2 + vy2 * vy2 > prm[P_REST_V2] or w2 * w2 * R * R > prm[P_REST_V2]:
+        st[S_LAST_FAST] = t
+    return True
+
+
+def _flight_variant(section, name, event=False):
     """`_flight` with the section recording compiled in (`section`, a closure constant) or out,
-    so that a run that does not record it compiles none of it."""
+    so that a run that does not record it compiles none of it; with `event`, the event-driven
+    integrator's flight, which resolves a fast contact onset as an instantaneous collision
+    (`_collide`) and flies on."""
 
     def kernel(st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t):
         """One exact free flight (parabola, constant omega) from the state in st to the next event.
@@ -595,8 +652,13 @@ def _flight_variant(section, name):
         if max(v2_start, vx * vx + vy * vy) > rest_v2 or w * w * R * R > rest_v2:
             st[S_LAST_FAST] = t
         if khit >= 0:
-            _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy,
-                          w)
+            resolved = False
+            if event:  # an instantaneous collision if fast, with one line ball
+                if n_hits == 1:
+                    resolved = _collide(st, ist, prm, line_x, imp, khit, vx, vy, w)
+            if not resolved:
+                _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit,
+                              vx, vy, w)
         elif abs(x0 - st[S_LIFTOFF_X]) > runaway:
             st[S_MAX_FLIGHT] = abs(x0 - st[S_LIFTOFF_X])
             return RUNAWAY
@@ -822,14 +884,17 @@ def section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t0, tau, top):
 
 _flight = _flight_variant(False, "_flight")
 _flight_section = _flight_variant(True, "_flight_section")
+_flight_event = _flight_variant(False, "_flight_event", True)
+_flight_event_section = _flight_variant(True, "_flight_event_section", True)
 _separate = _separate_variant(False, "_separate")
 _separate_section = _separate_variant(True, "_separate_section")
 
 
 # ============================================================================ the stepping loop
-#: Each compiled copy of `_md_loop` has its own `scheme` and `section` (`_compiled_loop`);
-#: these are unused.
+#: Each compiled copy of `_md_loop` has its own `scheme`, `section` and `event`
+#: (`_compiled_loop`); these are unused.
 scheme = section = None
+event = False
 
 
 def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
@@ -861,7 +926,10 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
             _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time,
                    max_flight, step, n_active, klo, n_imp, n_win)
             args = (st, ist, prm, line_x, active_row, imp, win, sec, hit_k, hit_t)
-            status = _flight_section(*args) if section else _flight(*args)
+            if event:  # the event-driven integrator's flight (instantaneous collisions)
+                status = _flight_event_section(*args) if section else _flight_event(*args)
+            else:
+                status = _flight_section(*args) if section else _flight(*args)
             (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step,
              n_active, klo, n_imp, n_win) = _load(st, ist)
             if status != RUNNING:
@@ -1045,15 +1113,16 @@ def _checked(st, ist, status):
     return status
 
 
-def _compiled_loop(scheme, section, name):
+def _compiled_loop(scheme, section, name, event=False):
     """`_md_loop` of `scheme` (recording the section if `section`), compiled as a function of
     its own, `name`, with both among its globals (numba takes a global for a compile-time
     constant and drops the branches it rules out), so that each variant runs its own loop and
     is compiled (and cached) only when a run needs it.  A copy of the loop rather than the
     loop inlined into a wrapper: numba's inlining copies the loop's IR twice, which took about
-    a third of the hybrid loop's compile."""
+    a third of the hybrid loop's compile.  `event`: the event-driven integrator, the hybrid
+    loop (scheme SCHEME_HYBRID) with the event flight (`_flight_event`)."""
     run = FunctionType(_md_loop.__code__, {**globals(), "scheme": scheme,
-                                                  "section": section}, name)
+                                                  "section": section, "event": event}, name)
     run.__qualname__ = name
     run.__doc__ = _md_loop.__doc__
     return njit(cache=True)(run)
@@ -1069,6 +1138,10 @@ _run_hybrid = _compiled_loop(SCHEME_HYBRID, False, "_run_hybrid")
 _run_gear_section = _compiled_loop(SCHEME_GEAR, True, "_run_gear_section")
 _run_verlet_section = _compiled_loop(SCHEME_VERLET, True, "_run_verlet_section")
 _run_hybrid_section = _compiled_loop(SCHEME_HYBRID, True, "_run_hybrid_section")
+#: SCHEME_EVENT: the hybrid's loop whose flights end at a fast contact onset in an
+#: instantaneous collision and fly on (`_collide`); slow onsets start a soft contact.
+_run_event = _compiled_loop(SCHEME_HYBRID, False, "_run_event", True)
+_run_event_section = _compiled_loop(SCHEME_HYBRID, True, "_run_event_section", True)
 
 
 # ============================================================================ entry points
@@ -1083,7 +1156,8 @@ def _scheme(prm):
 #: section.  Only the integrator's own loop is compiled (`_kernel_entry.Entry`).
 advance = Entry("the 2D kernel", {SCHEME_GEAR: (_run_gear, "gear"),
                                   SCHEME_VERLET: (_run_verlet, "verlet"),
-                                  SCHEME_HYBRID: (_run_hybrid, "hybrid")}, _scheme)
+                                  SCHEME_HYBRID: (_run_hybrid, "hybrid"),
+                                  SCHEME_EVENT: (_run_event, "event")}, _scheme)
 
 #: `advance`, recording the section into `sec` (prm[P_RECORD] must hold RECORD_SECTION): loops
 #: of their own, so that `advance` carries no cost of the section recording, compiled only
@@ -1091,7 +1165,8 @@ advance = Entry("the 2D kernel", {SCHEME_GEAR: (_run_gear, "gear"),
 advance_section = Entry("the 2D kernel", {
     SCHEME_GEAR: (_run_gear_section, "gear (section recording)"),
     SCHEME_VERLET: (_run_verlet_section, "verlet (section recording)"),
-    SCHEME_HYBRID: (_run_hybrid_section, "hybrid (section recording)")}, _scheme)
+    SCHEME_HYBRID: (_run_hybrid_section, "hybrid (section recording)"),
+    SCHEME_EVENT: (_run_event_section, "event (section recording)")}, _scheme)
 
 
 @njit(cache=True)

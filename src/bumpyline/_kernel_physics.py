@@ -32,6 +32,8 @@ The pieces, in the order a step meets them:
 - Records: `write_row` (one row of a table from a tuple: the impact rows, the section rows),
   `window_due` and `window_write` (the windowed averages), `dissipate` (the trapezoidal
   energy books).
+- Instantaneous collisions (the event-driven integrator): `collision_impulse` (normal
+  restitution and Walton's sticking or sliding tangential rule, any dimension).
 - Exact flights: `flight_span` (the next segment's length and x-range), `flight_quartic`
   (the squared distance to a fixed ball less (R + r)^2 along a parabola, from its dot
   products) and `first_entering_root` (its first entering root, never missing a grazing
@@ -356,6 +358,31 @@ def restart_torque(t0, t1, t2, t3, inv_j, dt):
     dt4 = dt3 * dt / 4.0
     return (0.5 * dt * dt * t0 * inv_j, dt3 * t1 * inv_j, dt4 * t2 * inv_j,
             dt4 * dt / 5.0 * t3 * inv_j)
+
+
+# ============================================================================ collisions
+@njit(cache=True)
+def collision_impulse(vn, vs2, e_n, beta0, mu, inv_m, inv_j, R):
+    """The impulses of an instantaneous collision with a fixed ball (the event-driven
+    integrator; docs/event.md): (J_n (N s), c (kg), sticking).
+
+    vn = v . n < 0 (m/s) is the approach speed along n (from the fixed ball's centre to the
+    ball's), vs2 = |v_s|^2 (m^2/s^2) the squared slip of the surfaces at the contact point
+    (2D: v_s = v . s + omega R; 3D: v_t + omega x (-R n)).  Normal: J_n = M (1 + e_n) |v_n|
+    along n, so v_n' = -e_n v_n.  Tangential (Walton's model), J_t = c v_s along the slip
+    with the torque of a force at the contact point (2D: R J_t; 3D: (-R n) x J_t), so that
+    v_s' = v_s (1 + c / m_t), m_t = 1/(1/M + R^2/J): sticking, c = -m_t (1 + beta0) and
+    v_s' = -beta0 v_s, when that impulse is at most mu J_n; sliding otherwise,
+    c = -mu J_n / |v_s| (Coulomb's limit).  Every impulse acts at the contact point, so the
+    angular momentum about it is conserved; with |beta0| <= 1 no energy is created.
+    """
+    jn = (1.0 + e_n) * (-vn) / inv_m
+    m_t = 1.0 / (inv_m + R * R * inv_j)
+    stick = m_t * (1.0 + beta0)
+    vs = math.sqrt(vs2)
+    if stick * vs <= mu * jn:
+        return jn, -stick, True
+    return jn, -mu * jn / vs, False
 
 
 # ============================================================================ records

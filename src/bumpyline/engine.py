@@ -123,7 +123,11 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
     prm[K.P_WTIME] = s.window * dt
     prm[K.P_SCHEME] = {"gear": K.SCHEME_GEAR, "verlet": K.SCHEME_VERLET,
-                       "hybrid": K.SCHEME_HYBRID}[s.integrator]
+                       "hybrid": K.SCHEME_HYBRID, "event": K.SCHEME_EVENT}[s.integrator]
+    if s.integrator == "event":
+        prm[K.P_EVENT_V] = s.collision_speed
+        prm[K.P_BETA0] = s.tangential_restitution
+        prm[K.P_EN] = s.e_n
     pitch_min, pitch_max = _pitch_range(line_x)
     prm[K.P_PITCH_MIN] = pitch_min
     half_max = 0.5 * pitch_max
