@@ -83,7 +83,12 @@ MODEL_OPTIONS = [
     ("--lift0", "lift0", float, "launch height above just-contact on top of line ball 0, m "
      "(negative: an overlap)"),
     ("--dt", "dt", float, "timestep, s (default: min(t_c/50, tau_eff/10))"),
-    ("--integrator", "integrator", str, "gear (the paper's), verlet, or hybrid (exact flights)"),
+    ("--integrator", "integrator", str, "gear (the paper's), verlet, hybrid (exact flights), "
+     "or event (event-driven: instantaneous collisions; docs/event.md)"),
+    ("--event-speed", "event_speed", float, "event only: an approach faster than this is an "
+     "instantaneous collision, slower ones soft contacts, m/s (None: 0.1)"),
+    ("--beta0", "beta0", float, "event only: tangential restitution of a sticking collision, in "
+     "[-1, 1] (None: -exp(-t_c/tau_s), the soft model's)"),
     ("--inertia", "inertia", str, "sphere or disc"),
     ("--line-balls", "line_balls", int, "stop after passing this many line balls"),
     ("--max-time", "max_time", float, "stop after this much simulated time, s"),

@@ -1,0 +1,202 @@
+"""The event-driven integrator (integrator="event"; docs/event.md): one collision's rules, the
+energy books, determinism, and agreement with the hybrid where contacts are soft (slow
+approaches) and with the stiff soft model where they are fast (the rigid limit)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bumpyline import Scenario, simulate
+from bumpyline._kernel_physics import collision_impulse
+from bumpyline.scenario import ParameterError
+from inprocess import bumpyline
+
+
+def drop(integrator="event", **kw):
+    """One collision without gravity: the ball 1 mm above line ball 0's top, moving down at
+    1 m/s (and sideways at vx0), flies into it once and away."""
+    base = dict(g=0.0, lift0=1e-3, vx0=0.5, vy0=-1.0, line_balls=1, max_time=0.01, mu=0.5)
+    base.update(kw)
+    s = Scenario(integrator=integrator, **base)
+    run = simulate(s)
+    assert len(run.record.impacts) == 1
+    return s, run.record.impacts[0], run.record.final, run
+
+
+def normal_tangent(imp):
+    """n and s = (n_y, -n_x) of an impact row (gamma = atan2(n_x, n_y))."""
+    nx, ny = math.sin(imp["gamma"]), math.cos(imp["gamma"])
+    return (nx, ny), (ny, -nx)
+
+
+def test_one_collision_returns_e_n_exactly():
+    s, imp, fin, run = drop(vx0=0.0, e_n=0.6)
+    assert imp["v_n"] == pytest.approx(-1.0, abs=1e-12)
+    assert imp["contact_duration"] == 0.0
+    (nx, ny), _ = normal_tangent(imp)
+    assert fin["vx"] * nx + fin["vy"] * ny == pytest.approx(0.6, rel=1e-13)
+    assert run.record.steps == 0  # no soft contact
+    e = run.record.energy
+    assert e["dissipated_normal"] == pytest.approx(0.5 * s.mass * (1 - 0.36), rel=1e-12)
+
+
+@pytest.mark.parametrize("mu, sticking", [(0.5, True), (0.05, False)])
+def test_walton_tangential_rule(mu, sticking):
+    beta0 = 0.3
+    s, imp, fin, run = drop(mu=mu, beta0=beta0, omega0=20.0)
+    (nx, ny), (sx, sy) = normal_tangent(imp)
+    R, M, J = s.R, s.mass, s.moment_of_inertia
+    vs = imp["v_t"] + imp["omega"] * R
+    vn2 = fin["vx"] * nx + fin["vy"] * ny
+    vs2 = fin["vx"] * sx + fin["vy"] * sy + fin["omega"] * R
+    assert vn2 == pytest.approx(-s.e_n * imp["v_n"], rel=1e-12)
+    m_t = 1.0 / (1.0 / M + R * R / J)
+    jn = M * (1 + s.e_n) * -imp["v_n"]
+    # the case is what the impulses say it is
+    assert (m_t * (1 + beta0) * abs(vs) <= mu * jn) == sticking
+    if sticking:
+        assert vs2 == pytest.approx(-beta0 * vs, rel=1e-12)
+    else:  # the tangential impulse is Coulomb's limit, against the slip
+        jt = M * (fin["vx"] * sx + fin["vy"] * sy - imp["v_t"])
+        assert jt == pytest.approx(-math.copysign(mu * jn, vs), rel=1e-12)
+        assert abs(vs2) < abs(vs)
+    # every impulse acts at the contact point: the angular momentum about it is conserved,
+    # L = M (R n) x v + J omega = -M R v.s + J omega
+    L0 = -M * R * imp["v_t"] + J * imp["omega"]
+    L1 = -M * R * (fin["vx"] * sx + fin["vy"] * sy) + J * fin["omega"]
+    assert L1 == pytest.approx(L0, rel=1e-12)
+
+
+def test_a_collision_never_creates_energy():
+    rng = np.random.default_rng(1)
+    inv_m, inv_j, R = 1.0 / 0.05, 1.0 / (0.4 * 0.05 * 0.01 ** 2), 0.01
+    for _ in range(2000):
+        vn = -rng.uniform(1e-3, 10.0)
+        vs = rng.normal(0.0, 3.0)
+        e_n, beta0, mu = rng.uniform(0.01, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(0.0, 2.0)
+        jn, c, _ = collision_impulse(vn, vs * vs, e_n, beta0, mu, inv_m, inv_j, R)
+        f = 1.0 + c * (inv_m + R * R * inv_j)  # v_s' = f v_s
+        assert abs(f) <= 1.0 + 1e-15
+        assert jn * inv_m == pytest.approx((1 + e_n) * -vn, rel=1e-14)
+        assert c <= 0.0
+
+
+def bouncing(**kw):
+    """The bouncing regime (docs/event.md): a fast launch, the runaway stop lifted."""
+    base = dict(phi=2.25, e_n=0.5, sin_theta=0.25, vx0=20.0, line_balls=2000,
+                runaway_flight=1e9, integrator="event")
+    base.update(kw)
+    return Scenario(**base)
+
+
+def test_dissipation_books_are_never_negative_and_close():
+    for s in (bouncing(), Scenario(integrator="event", line_balls=100)):
+        d = simulate(s).to_dict()
+        assert d["energy"]["dissipated_normal"] > 0.0
+        assert d["energy"]["dissipated_tangential"] >= 0.0
+        assert d["energy_error"] < 1e-4
+
+
+def test_conservative_limit_books_close_to_rounding():
+    # e_n = 1, mu = 0, every contact instantaneous: a ball hopping along a level line
+    s = bouncing(e_n=1.0, mu=0.0, event_speed=0.0, sin_theta=0.0, vx0=0.5, max_time=20.0)
+    run = simulate(s)
+    d = run.to_dict()
+    assert run.record.steps == 0  # every contact an instantaneous collision
+    assert d["n_impacts"] > 200
+    assert d["energy"]["dissipated_normal"] == 0.0
+    assert d["energy"]["dissipated_tangential"] == 0.0
+    assert d["energy_error"] <= 1e-8
+
+
+def test_deterministic():
+    a = simulate(bouncing(line_balls=500))
+    b = simulate(bouncing(line_balls=500))
+    assert np.array_equal(a.record.impacts, b.record.impacts)
+    assert np.array_equal(a.record.windows, b.record.windows)
+    assert a.record.final == b.record.final
+
+
+def test_slow_approaches_are_the_hybrids_soft_contacts():
+    # no approach at the paper's point is faster than 1 m/s: the event run is the hybrid run
+    hyb = simulate(Scenario(integrator="hybrid", line_balls=60))
+    ev = simulate(Scenario(integrator="event", event_speed=1.0, line_balls=60))
+    assert np.array_equal(hyb.record.impacts, ev.record.impacts)
+    assert np.array_equal(hyb.record.windows, ev.record.windows)
+
+
+def test_agrees_with_the_hybrid_where_contacts_are_long():
+    # rolling at the paper's point (regime B): the faster impacts instantaneous, the rolling
+    # soft; v-bar within 3 % of the hybrid's (measured 0.9 %, docs/event.md)
+    hyb = simulate(Scenario(integrator="hybrid", line_balls=200)).to_dict()
+    ev = simulate(Scenario(integrator="event", line_balls=200)).to_dict()
+    assert ev["regime"] == hyb["regime"] == "B"
+    assert ev["n_impacts"] > ev["flights"] // 4  # some collisions were instantaneous
+    assert ev["mean_velocity"] == pytest.approx(hyb["mean_velocity"], rel=0.03)
+
+
+def soft_pull_factor(e_n):
+    """The soft model's integral of |F_n| over a contact against that of F_n (the normal
+    impulse): its unclipped force pulls at the end of a contact, and Coulomb's mu |F_n| counts
+    the pull as a push (docs/event.md, "The rigid limit")."""
+    b = -math.log(e_n) / math.pi  # beta / omega; t in units of 1 / omega
+    t = np.linspace(0.0, math.pi, 200001)
+    f = np.exp(-b * t) * ((1.0 - b * b) * np.sin(t) + 2.0 * b * np.cos(t))
+    return np.trapezoid(np.abs(f), t) / np.trapezoid(f, t)
+
+
+def tangential_impulse(imp, fin):
+    """The tangential impulse of one collision per unit mass: the change of v.s, m/s."""
+    _, (sx, sy) = normal_tangent(imp)
+    return fin["vx"] * sx + fin["vy"] * sy - imp["v_t"]
+
+
+@pytest.mark.parametrize("mu", [0.5, 0.05])
+def test_rigid_limit_of_one_collision(mu):
+    # the soft model at k_n x 1e4, gamma_s x 100 (tau_s / t_c fixed) against the instantaneous
+    # collision with the derived beta0.  Sticking (mu = 0.5): every velocity within 0.3 %.
+    # Sliding (mu = 0.05): the normal velocity within 0.1 %, and the tangential impulse the
+    # event's times the soft model's excess friction (its pull at the contact's end counted
+    # by mu |F_n|: 1.021 at e_n = 0.7) within 0.5 %
+    _, imp_ev, ev, _ = drop(mu=mu)
+    _, imp_soft, soft, _ = drop("hybrid", mu=mu, k_n=2e10, gamma_s=1e4)
+    assert soft["vy"] == pytest.approx(ev["vy"], rel=1e-3)
+    if mu == 0.5:
+        for key in ("vx", "omega"):
+            assert soft[key] == pytest.approx(ev[key], rel=3e-3)
+    else:
+        ratio = tangential_impulse(imp_soft, soft) / tangential_impulse(imp_ev, ev)
+        assert ratio == pytest.approx(soft_pull_factor(0.7), rel=5e-3)
+        assert ratio > 1.015  # the excess is seen: Coulomb's limit is the event's mu J_n
+
+
+def test_event_only_fields_are_refused_elsewhere():
+    with pytest.raises(ParameterError, match="'event_speed' parameter.*integrator='hybrid'"):
+        Scenario(integrator="hybrid", event_speed=0.1)
+    with pytest.raises(ParameterError, match="'beta0' parameter.*range \\[-1, 1\\]"):
+        Scenario(integrator="event", beta0=1.5)
+    with pytest.raises(ParameterError, match="inelastic collapse"):
+        Scenario(integrator="event", event_speed=0.0)
+    s = Scenario(integrator="event")
+    assert s.trajectory_dict()["beta0"] == pytest.approx(-math.exp(-s.collision_time
+                                                                   / s.slip_time))
+    assert s.trajectory_dict() == Scenario(integrator="event", event_speed=0.1,
+                                           beta0=s.tangential_restitution).trajectory_dict()
+    assert "event_speed" not in Scenario().trajectory_dict()
+
+
+@pytest.mark.parametrize("args", [["--integrator", "gear", "--event-speed", "0.1"],
+                                  ["--integrator", "event", "--beta0", "2"],
+                                  ["--integrator", "event", "--event-speed", "-1"]])
+def test_cli_bad_input_exit_2(args):
+    res = bumpyline("run", "--line-balls", "2", *args)
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in res.stderr
+
+
+def test_cli_runs_event():
+    res = bumpyline("run", "--integrator", "event", "--line-balls", "20", "--json")
+    assert res.returncode == 0, res.stderr
+    assert '"regime"' in res.stdout
