@@ -200,3 +200,29 @@ def test_cli_runs_event():
     res = bumpyline("run", "--integrator", "event", "--line-balls", "20", "--json")
     assert res.returncode == 0, res.stderr
     assert '"regime"' in res.stdout
+
+
+def test_plane_smoke_agrees_with_the_hybrid():
+    # the paper's point on the triangular plane: v within 5 % of the hybrid's (measured 2.4 %)
+    hyb = simulate(Scenario(geometry="plane", integrator="hybrid", line_balls=100)).to_dict()
+    ev = simulate(Scenario(geometry="plane", integrator="event", line_balls=100)).to_dict()
+    assert ev["regime"] == hyb["regime"] == "B"
+    assert ev["energy_error"] < 1e-4
+    assert ev["mean_vx"] == pytest.approx(hyb["mean_vx"], rel=0.05)
+
+
+def test_plane_conservative_limit_and_one_collision():
+    s = Scenario(geometry="plane", integrator="event", e_n=1.0, mu=0.0, event_speed=0.0,
+                 sin_theta=0.0, vx0=0.5, max_time=5.0, runaway_hop=100.0, line_balls=100)
+    run = simulate(s)
+    d = run.to_dict()
+    assert run.record.steps == 0
+    assert d["n_impacts"] > 50
+    assert d["energy"]["dissipated_normal"] == d["energy"]["dissipated_tangential"] == 0.0
+    assert d["energy_error"] <= 1e-8
+    # one collision, straight down onto sphere 0's top: v_z' = e_n |v_z|
+    one = Scenario(geometry="plane", integrator="event", g=0.0, vx0=0.0, vz0=-1.0, y0=0.0,
+                   e_n=0.6, line_balls=1, max_time=0.01)
+    run = simulate(one)
+    assert len(run.record.impacts) == 1 and run.record.steps == 0
+    assert run.record.final["vz"] == pytest.approx(0.6, rel=1e-12)

@@ -57,6 +57,10 @@ Integrators (the loop is shared; the scheme is a loop-invariant branch):
                 `first_entering_root` on the quartic's 3D coefficients; Gear
                 inside contacts, restarted at onset with the contact's own derivatives, and
                 the step in which the last contact ends cut at the exact separation, as in 2D.
+  SCHEME_EVENT  event-driven: the hybrid's loop, where a flight that ends on one sphere's
+                contact onset approached faster than P_EVENT_V becomes an instantaneous
+                collision (`_collide3`, the shared `collision_impulse`) and the ball flies on;
+                slower onsets stay the hybrid's soft contacts (docs/event.md).
 """
 
 import math
@@ -78,6 +82,7 @@ from ._kernel_physics import onset_series, restart_force, restart_torque  # Gear
 from ._kernel_physics import write_row, window_due, window_write  # the records
 from ._kernel_physics import flight_span, flight_quartic, first_entering_root, first_reach, fly
 from ._kernel_physics import SHARED_SLOTS
+from ._kernel_physics import collision_impulse  # the event-driven integrator
 # isort: on
 
 # ----------------------------------------------------------------------------- float state
@@ -154,10 +159,14 @@ P_N1 = 38  # |row 1 of B^-1| c1: cells along T1 per metre of radius
 P_N2 = 39
 P_RECORD = 40  # 1: write the impact table; 0: count impacts only (the table is not touched)
 P_LANES = 41  # reserved (set to 8 by the packer; the vector Gear step no longer reads it)
-NP = 42
+P_EVENT_V = 42  # event: an approach faster than this is an instantaneous collision, m/s
+P_BETA0 = 43  # event: tangential restitution of a sticking collision
+P_EN = 44  # event: normal restitution e_n
+NP = 45
 
 SCHEME_GEAR = 0
 SCHEME_HYBRID = 2
+SCHEME_EVENT = 3
 
 # the loop's Gear state (see `_loop`): 6 orders x 8 lanes (lanes 6, 7 are padding), then the
 # window sums of the six lanes
@@ -916,9 +925,71 @@ def _separate3(st, Q, prm, nb_f, imp, ended, ended_row, n_ended):
     return RUNNING
 
 
+@njit(cache=True)
+def _collide3(st, ist, prm, Q, nb_i, nb_f, imp):
+    """The event-driven integrator (as the 2D `_collide`): the flight just ended on one
+    sphere's contact onset (`_flight_onset3` opened it); if the approach speed -v.n exceeds
+    P_EVENT_V, the contact is closed again as an instantaneous collision
+    (`collision_impulse`: e_n, beta0, mu): the velocities and spins leave by its impulses,
+    the impact keeps a duration of 0, the energy lost goes to the books, and Q is set to fly
+    on (the flight's q_2 = g dt^2/2, no higher orders).  A slower approach is left as the
+    soft contact it is."""
+    R, _, _, inv_m, inv_j, _, _, _, mu, gx, gz, dt, half_dt2, inv_dt, _, _, _ = _params3(prm)
+    j = -1
+    for i in range(ist[I_NNB]):
+        if nb_i[i, 3] >= 0:
+            j = i
+    ddx, ddy = Q[0] - nb_f[j, 0], Q[1] - nb_f[j, 1]
+    d = math.sqrt(ddx * ddx + ddy * ddy + Q[2] * Q[2])
+    nx, ny, nz = ddx / d, ddy / d, Q[2] / d
+    vx, vy, vz = Q[8] * inv_dt, Q[9] * inv_dt, Q[10] * inv_dt
+    wx, wy, wz = Q[11] * inv_dt, Q[12] * inv_dt, Q[13] * inv_dt
+    vn = vx * nx + vy * ny + vz * nz
+    if -vn <= prm[P_EVENT_V]:
+        return
+    # the slip of the surfaces at the contact point, v_t + omega x (-R n)
+    slx = vx - vn * nx - R * (wy * nz - wz * ny)
+    sly = vy - vn * ny - R * (wz * nx - wx * nz)
+    slz = vz - vn * nz - R * (wx * ny - wy * nx)
+    vs2 = slx * slx + sly * sly + slz * slz
+    e_n = prm[P_EN]
+    jn, c, _ = collision_impulse(vn, vs2, e_n, prm[P_BETA0], mu, inv_m, inv_j, R)
+    jx, jy, jz = c * slx, c * sly, c * slz  # at the contact point: angular impulse (-R n) x J_t
+    Q[8] = (vx + (jn * nx + jx) * inv_m) * dt
+    Q[9] = (vy + (jn * ny + jy) * inv_m) * dt
+    Q[10] = (vz + (jn * nz + jz) * inv_m) * dt
+    Q[11] = (wx - R * (ny * jz - nz * jy) * inv_j) * dt
+    Q[12] = (wy - R * (nz * jx - nx * jz) * inv_j) * dt
+    Q[13] = (wz - R * (nx * jy - ny * jx) * inv_j) * dt
+    f = 1.0 + c * (inv_m + R * R * inv_j)  # v_s' = f v_s, |f| <= 1
+    st[S_DISS_N] += 0.5 * (1.0 - e_n * e_n) * vn * vn / inv_m
+    st[S_DISS_T] += 0.5 * (1.0 - f * f) * vs2 / (inv_m + R * R * inv_j)
+    st[S_PN_PREV] = 0.0
+    st[S_PT_PREV] = 0.0
+    if prm[P_RECORD] != 0.0:
+        imp[nb_i[j, 3], C_DURATION] = 0.0
+    nb_i[j, 3] = -1
+    ist[I_NACTIVE] = 0
+    for k in range(2, 6):
+        for lane in range(6):
+            Q[8 * k + lane] = 0.0
+    Q[16], Q[18] = half_dt2 * gx, half_dt2 * gz
+    t = st[S_T]
+    st[S_LAST_END] = t
+    st[S_LIFT_X] = Q[0]
+    st[S_LIFT_Y] = Q[1]
+    st[S_APEX] = Q[2]
+    v2 = (Q[8] * Q[8] + Q[9] * Q[9] + Q[10] * Q[10]) * inv_dt * inv_dt
+    w2r = (Q[11] * Q[11] + Q[12] * Q[12] + Q[13] * Q[13]) * inv_dt * inv_dt * R * R
+    if v2 > prm[P_REST_V2] or w2r > prm[P_REST_V2]:
+        st[S_LAST_FAST] = t
+
+
 # ============================================================================ the stepping loop
-#: Each compiled copy of `_loop` has its own `hybrid` (`_compiled_loop`); this one is unused.
+#: Each compiled copy of `_loop` has its own `hybrid` and `event` (`_compiled_loop`); these
+#: are unused.
 hybrid = None
+event = False
 
 
 def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
@@ -956,6 +1027,9 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                     (step, n_active, n_imp, n_win, n_flight, n_nb, nb_wide, nb_builds))
             status = _flight3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, win, fl_i,
                               fl_f, hit_i, hit_t, tmp_i, tmp_f)
+            if event:  # a fast onset on one sphere: an instantaneous collision (`_collide3`)
+                if status == RUNNING and ist[I_NACTIVE] == 1:
+                    _collide3(st, ist, prm, Q, nb_i, nb_f, imp)
             (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y, last_fast,
              contact_time, max_flight, apex, max_apex, pn_prev, pt_prev, nbx, nby), \
                 (step, n_active, n_imp, n_win, n_flight, n_nb, nb_wide, nb_builds) = \
@@ -1074,12 +1148,14 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
     return status
 
 
-def _compiled_loop(hybrid, name, doc):
-    """`_loop` compiled as a function of its own, `name`, with `hybrid` one of its globals
-    (numba takes a global for a compile-time constant and drops the branches it rules out).
+def _compiled_loop(hybrid, name, doc, event=False):
+    """`_loop` compiled as a function of its own, `name`, with `hybrid` (and `event`: the
+    event-driven integrator, the hybrid loop with `_collide3` after its flights) among its
+    globals (numba takes a global for a compile-time constant and drops the branches it
+    rules out).
     Its own function rather than `_loop` inlined into a wrapper: numba's inlining copies the
     loop's IR twice, which took about a third of the hybrid loop's compile."""
-    run = FunctionType(_loop.__code__, {**globals(), "hybrid": hybrid}, name)
+    run = FunctionType(_loop.__code__, {**globals(), "hybrid": hybrid, "event": event}, name)
     run.__qualname__ = name
     run.__doc__ = doc
     return njit(cache=True)(run)
@@ -1090,17 +1166,22 @@ _run_gear = _compiled_loop(False, "_run_gear", """SCHEME_GEAR: predict, forces o
 _run_hybrid = _compiled_loop(True, "_run_hybrid", """SCHEME_HYBRID: exact flights between
     contacts (`_flight3`), Gear steps inside them, each contact's end found exactly on the
     step's polynomial (`_separate3`).""")
+_run_event = _compiled_loop(True, "_run_event", """SCHEME_EVENT: the hybrid's loop, a fast
+    contact onset ending its flight resolved as an instantaneous collision (`_collide3`).""",
+                            True)
 
 
 def _scheme(prm):
-    return SCHEME_HYBRID if int(prm[P_SCHEME]) == SCHEME_HYBRID else SCHEME_GEAR
+    scheme = int(prm[P_SCHEME])
+    return scheme if scheme in (SCHEME_HYBRID, SCHEME_EVENT) else SCHEME_GEAR
 
 
 #: advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps): advance the
 #: state by at most `max_steps` steps (a hybrid flight counts as one) and return a status code
 #: (see the module).  Only the integrator's own loop is compiled (`_kernel_entry.Entry`).
 advance = Entry("the 3D kernel", {SCHEME_GEAR: (_run_gear, "gear"),
-                                  SCHEME_HYBRID: (_run_hybrid, "hybrid")}, _scheme)
+                                  SCHEME_HYBRID: (_run_hybrid, "hybrid"),
+                                  SCHEME_EVENT: (_run_event, "event")}, _scheme)
 
 
 @njit(cache=True)

@@ -475,7 +475,12 @@ def pack(s: Scenario, tile: Tile, record_impacts: bool = True):
     prm[k3.P_TMAX] = s.max_time
     prm[k3.P_XSTOP] = s.line_balls * s.pitch
     prm[k3.P_WTIME] = s.window * dt
-    prm[k3.P_SCHEME] = k3.SCHEME_HYBRID if s.integrator == "hybrid" else k3.SCHEME_GEAR
+    prm[k3.P_SCHEME] = {"gear": k3.SCHEME_GEAR, "hybrid": k3.SCHEME_HYBRID,
+                        "event": k3.SCHEME_EVENT}[s.integrator]
+    if s.integrator == "event":
+        prm[k3.P_EVENT_V] = s.collision_speed
+        prm[k3.P_BETA0] = s.tangential_restitution
+        prm[k3.P_EN] = s.e_n
     prm[k3.P_SEG] = tile.spacing
     z_floor = math.sqrt(reach * reach - tile.hole_radius**2)
     z_lo = max(z_floor - 0.05 * reach, 0.0)
