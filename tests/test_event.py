@@ -10,6 +10,7 @@ import pytest
 from bumpyline import Scenario, simulate
 from bumpyline._kernel_physics import collision_impulse
 from bumpyline.scenario import ParameterError
+
 from inprocess import bumpyline
 
 
@@ -176,13 +177,13 @@ def test_event_only_fields_are_refused_elsewhere():
         Scenario(integrator="hybrid", event_speed=0.1)
     with pytest.raises(ParameterError, match="'beta0' parameter.*range \\[-1, 1\\]"):
         Scenario(integrator="event", beta0=1.5)
-    with pytest.raises(ParameterError, match="inelastic collapse"):
+    with pytest.raises(ParameterError, match="event_speed.*range \\(0, inf\\)"):  # e_n < 1
         Scenario(integrator="event", event_speed=0.0)
     s = Scenario(integrator="event")
     assert s.trajectory_dict()["beta0"] == pytest.approx(-math.exp(-s.collision_time
                                                                    / s.slip_time))
     assert s.trajectory_dict() == Scenario(integrator="event", event_speed=0.1,
-                                           beta0=s.tangential_restitution).trajectory_dict()
+                                           beta0=s.event_rule[1]).trajectory_dict()
     assert "event_speed" not in Scenario().trajectory_dict()
 
 

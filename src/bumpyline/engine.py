@@ -125,8 +125,7 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     prm[K.P_SCHEME] = {"gear": K.SCHEME_GEAR, "verlet": K.SCHEME_VERLET,
                        "hybrid": K.SCHEME_HYBRID, "event": K.SCHEME_EVENT}[s.integrator]
     if s.integrator == "event":
-        prm[K.P_EVENT_V] = s.collision_speed
-        prm[K.P_BETA0] = s.tangential_restitution
+        prm[K.P_EVENT_V], prm[K.P_BETA0] = s.event_rule
         prm[K.P_EN] = s.e_n
     pitch_min, pitch_max = _pitch_range(line_x)
     prm[K.P_PITCH_MIN] = pitch_min

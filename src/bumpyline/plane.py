@@ -478,8 +478,7 @@ def pack(s: Scenario, tile: Tile, record_impacts: bool = True):
     prm[k3.P_SCHEME] = {"gear": k3.SCHEME_GEAR, "hybrid": k3.SCHEME_HYBRID,
                         "event": k3.SCHEME_EVENT}[s.integrator]
     if s.integrator == "event":
-        prm[k3.P_EVENT_V] = s.collision_speed
-        prm[k3.P_BETA0] = s.tangential_restitution
+        prm[k3.P_EVENT_V], prm[k3.P_BETA0] = s.event_rule
         prm[k3.P_EN] = s.e_n
     prm[k3.P_SEG] = tile.spacing
     z_floor = math.sqrt(reach * reach - tile.hole_radius**2)

@@ -30,11 +30,8 @@ G_EARTH = 9.81
 """Gravitational acceleration used by the paper, m/s^2."""
 
 INTEGRATORS = ("gear", "verlet", "hybrid", "event")
-#: The fields only the event-driven integrator has (None with any other: refused otherwise).
-EVENT_FIELDS = ("event_speed", "beta0")
-#: The default of `event_speed`, m/s: an approach slower than this is integrated as a soft
-#: contact (docs/event.md, "The threshold", where it is measured).
-EVENT_SPEED_DEFAULT = 0.1
+#: The event-driven integrator's own fields, and event_speed's default, m/s (docs/event.md).
+EVENT_FIELDS, EVENT_SPEED_DEFAULT = ("event_speed", "beta0"), 0.1
 #: What the ball moves on: the paper's line of balls (2D), or a plane of spheres (3D,
 #: docs/plane.md).
 GEOMETRIES = ("line", "plane")
@@ -406,10 +403,7 @@ class Scenario:
         (Allen & Tildesley), forces from predicted positions and velocities.
         "verlet": velocity Verlet with half-step velocities in the force, for cross-checks.
         "hybrid": Gear in contact, free flights in closed form (docs/hybrid.md).
-        "event": event-driven: the hybrid's exact flights, and a contact approached faster
-        than `event_speed` resolved as an instantaneous collision (normal restitution e_n,
-        Walton's tangential rule with mu and `beta0`); slower ones (rolling, resting) the
-        soft contact as the hybrid integrates it (docs/event.md).
+        "event": event-driven, the hybrid with instantaneous collisions (docs/event.md).
     dt : float or None, default None
         Timestep, s.  None derives it: min(t_c / 50, tau_eff / 10), with t_c the collision
         time and tau_eff the effective damping time, that of the fastest damped mode of two
@@ -443,25 +437,13 @@ class Scenario:
         stop needs a lift-off speed above this multiple of the launch speed
         (`bumpyline.engine.runaway_length`), in [1, inf).
 
-    The event-driven integrator (integrator="event" only; None with any other; docs/event.md)
-    -----------------------------------------------------------------------------------------
+    The event-driven integrator (integrator="event" only, None otherwise; docs/event.md)
     event_speed : float or None, default None (0.1)
-        Approach speed above which a contact is an instantaneous collision, m/s, in [0, inf):
-        at a flight's exact contact onset with one fixed ball, |v . n| > event_speed resolves
-        it by the collision rule (v_n' = -e_n v_n; tangential: `beta0`, mu), slower
-        approaches (rolling over a top, settling in a valley: where a pure event-driven
-        scheme meets inelastic collapse) start a soft contact (eqs. (fnorm), (ftang)).  The
-        default was chosen by the measurement in docs/event.md, "The threshold".
-    beta0 : float or None, default None (-exp(-t_c / tau_s))
-        Tangential restitution of a sticking collision, in [-1, 1] (Walton's model): the slip
-        of the surfaces at the contact point v_s = v . s + omega R leaves as -beta0 v_s when
-        the tangential impulse this needs, m_t (1 + beta0) |v_s| with m_t = 1/(1/M + R^2/J),
-        is at most mu times the normal impulse M (1 + e_n) |v_n|; otherwise the collision
-        slides and the tangential impulse is mu M (1 + e_n) |v_n| against the slip.  None
-        derives it from the soft model: its viscous tangential force relaxes the slip as
-        exp(-t / tau_s) over a contact of duration t_c and never reverses it, so
-        beta0 = -exp(-t_c / tau_s) (`slip_time`, `collision_time`): the event-driven run is
-        then the rigid limit of the soft one at fixed tau_s / t_c.
+        An approach |v . n| faster than this, m/s, in [0, inf) ((0, inf) if e_n < 1), is an
+        instantaneous collision (v_n' = -e_n v_n); a slower one a soft contact (eq. (fnorm)).
+    beta0 : float or None, default None (-exp(-t_c / tau_s), the soft model's)
+        Walton's tangential restitution, in [-1, 1]: the contact point's slip leaves as -beta0
+        times itself, or slides with the impulse mu M (1 + e_n) |v_n| if that is smaller.
 
     The plane (3D: Dippel, Batrouni & Wolf, PRE 56, 3645 (1997); docs/plane.md)
     ----------------------------------------------------------------------------
@@ -606,7 +588,12 @@ class Scenario:
                 raise ParameterError(_message(own, "section", "a bool", self.section))
             s(self, "section", bool(self.section))
         check_choice(own, "integrator", self.integrator, INTEGRATORS)
-        self._check_event()
+        for name, lo, hi, lo_open in (("event_speed", 0, None, self.e_n < 1), ("beta0", -1, 1, 0)):
+            if (v := getattr(self, name)) is not None and self.integrator != "event":
+                raise ParameterError(_message(own, name, f"None with integrator="
+                                              f"{self.integrator!r} (an event-driven one)", v))
+            if v is not None:  # event_speed 0 with e_n < 1: inelastic collapse in a valley
+                s(self, name, check_real(own, name, v, lo, hi, lo_open))
         if self.geometry == "plane":
             self._check_plane()
         s(self, "line_balls", check_int(own, "line_balls", self.line_balls, 1, MAX_LINE_BALLS))
@@ -640,29 +627,6 @@ class Scenario:
                 f"more than r = {self.r:g} m in one timestep ({self.dt_reason}): no contact "
                 f"could be resolved; it must be at most r / dt = {self.r / self.timestep:.4g} m/s.")
         self._check_budget()
-
-    def _check_event(self) -> None:
-        """The event-driven integrator's fields: only with integrator="event", in range."""
-        own = "Scenario"
-        s = object.__setattr__
-        if self.integrator != "event":
-            for name in EVENT_FIELDS:
-                if getattr(self, name) is not None:
-                    raise ParameterError(_message(
-                        own, name, f"None with integrator={self.integrator!r} (it is the "
-                        "event-driven integrator's: give integrator='event')",
-                        getattr(self, name)))
-            return
-        if self.event_speed is not None:
-            v = check_real(own, "event_speed", self.event_speed, 0, None)
-            if v == 0.0 and self.e_n < 1.0:
-                raise ParameterError(_message(
-                    own, "event_speed", f"a float in the range (0, inf) with e_n = "
-                    f"{self.e_n:g} < 1 (with every contact instantaneous a ball settling in a "
-                    "valley collides infinitely often in a finite time: inelastic collapse)", v))
-            s(self, "event_speed", v)
-        if self.beta0 is not None:
-            s(self, "beta0", check_real(own, "beta0", self.beta0, -1, 1))
 
     def _check_plane(self) -> None:
         """The plane's own fields (geometry="plane"), after the material's."""
@@ -902,22 +866,11 @@ class Scenario:
         return 1.0 / rate
 
     @property
-    def collision_speed(self) -> float:
-        """The event-driven integrator's threshold: `event_speed`, or its default
-        EVENT_SPEED_DEFAULT, m/s (nan with another integrator)."""
-        if self.integrator != "event":
-            return math.nan
-        return EVENT_SPEED_DEFAULT if self.event_speed is None else self.event_speed
-
-    @property
-    def tangential_restitution(self) -> float:
-        """The event-driven integrator's beta0: `beta0`, or the soft model's
-        -exp(-t_c / tau_s) (nan with another integrator)."""
-        if self.integrator != "event":
-            return math.nan
-        if self.beta0 is not None:
-            return self.beta0
-        return -math.exp(-self.collision_time / self.slip_time)
+    def event_rule(self) -> tuple[float, float]:
+        """(event_speed (m/s), beta0) with their defaults: beta0 = -exp(-t_c / tau_s), the
+        slip the soft model's viscous tangential force leaves after t_c (docs/event.md)."""
+        b = -math.exp(-self.collision_time / self.slip_time) if self.beta0 is None else self.beta0
+        return (EVENT_SPEED_DEFAULT if self.event_speed is None else self.event_speed), b
 
     @property
     def normal_damping_time(self) -> float:
@@ -1165,9 +1118,8 @@ class Scenario:
         if self.geometry == "line":
             for name in ("geometry",) + PLANE_FIELDS:
                 d.pop(name)
-        if self.integrator != "event":  # None, as they must be: the keys of older runs
-            for name in EVENT_FIELDS:
-                d.pop(name)
+        for name in EVENT_FIELDS if self.integrator != "event" else ():  # older runs' keys
+            d.pop(name)
         if isinstance(d["omega0"], tuple):
             d["omega0"] = list(d["omega0"])
         return d
@@ -1183,8 +1135,7 @@ class Scenario:
         d = self.to_dict()
         d["dt"] = self.timestep
         if self.integrator == "event":  # defaults resolved: None and the default are one run
-            d["event_speed"] = self.collision_speed
-            d["beta0"] = self.tangential_restitution
+            d["event_speed"], d["beta0"] = self.event_rule
         if self.geometry == "plane":
             return self._plane_trajectory_dict(d)
         for name in ("geometry",) + PLANE_FIELDS:  # the line's key is the 2D key
