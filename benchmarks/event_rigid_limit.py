@@ -1,12 +1,12 @@
 """The rigid limit: the soft-sphere model at k_n x 1, 10, 100, 1000 against the event-driven
 integrator in the bouncing regime, and the event integrator's threshold (docs/event.md).
 
-    python benchmarks/event_rigid_limit.py [--line-balls 5000] [--quick]
+    python benchmarks/event_rigid_limit.py [--line-balls 20000] [--quick]
         [--out benchmarks/results/event_rigid_limit.txt] [--figure docs/img/event_rigid_limit.png]
 
 The point: Phi = 2.25, e_n = 0.5, sin theta = 0.25 (the paper's other parameters), launches
-at vx0 = 20 and 35 m/s with vy0 = 0, 0.1, 0.2 m/s (three trajectories per speed, which part
-after a few bounces: the statistics are over them), the runaway stop lifted
+at vx0 = 20 and 35 m/s with vy0 = 0, 0.05, ..., 0.2 m/s (five trajectories per speed, which
+part after a few bounces: the statistics are over them), the runaway stop lifted
 (runaway_flight = 1e9).  The soft runs use the hybrid integrator (exact flights, Gear inside
 contacts at dt = t_c / 50: the same number of steps per contact whatever k_n); k_n x f comes
 with gamma_n from e_n as the model defines it (`Scenario.gamma_n`) and gamma_s x sqrt(f), so
@@ -45,7 +45,7 @@ from bumpyline.engine import MODEL_VERSION
 
 POINT = dict(phi=2.25, e_n=0.5, sin_theta=0.25, runaway_flight=1e9)
 SPEEDS = (20.0, 35.0)
-VY0 = (0.0, 0.1, 0.2)
+VY0 = (0.0, 0.05, 0.1, 0.15, 0.2)
 FACTORS = (1, 10, 100, 1000)
 THRESHOLDS = (0.01, 0.03, 0.1, 0.3, 1.0)
 BINS = 10
@@ -116,7 +116,7 @@ def fmt(a):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--line-balls", type=int, default=5000)
+    p.add_argument("--line-balls", type=int, default=20000)
     p.add_argument("--quick", action="store_true", help="500 line balls, one launch per speed")
     p.add_argument("--out", default="benchmarks/results/event_rigid_limit.txt")
     p.add_argument("--figure", default="docs/img/event_rigid_limit.png")
