@@ -92,6 +92,7 @@ nav:
   - A tour in Python: tour.md
   - The model: model.md
   - The hybrid integrator: hybrid.md
+  - The event-driven integrator: event.md
   - "The 3D model: a sphere on a rough plane": plane.md
   - The return map: dynamics.md
   - Sweeps and clusters: sweeps.md
