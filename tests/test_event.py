@@ -172,6 +172,33 @@ def test_rigid_limit_of_one_collision(mu):
         assert ratio > 1.015  # the excess is seen: Coulomb's limit is the event's mu J_n
 
 
+def bouncing_statistics(**kw):
+    """Impacts per line ball and the energy dissipated per line ball (over M g sin(theta) p),
+    averaged over five launches at 20 m/s (vy0 0 to 0.2 m/s) over 20 000 line balls."""
+    imp, loss = [], []
+    for vy0 in (0.0, 0.05, 0.1, 0.15, 0.2):
+        s = bouncing(vy0=vy0, line_balls=20000, **kw)
+        d = simulate(s).to_dict()
+        e = d["energy"]
+        imp.append(d["impacts_per_line_ball"])
+        loss.append((e["dissipated_normal"] + e["dissipated_tangential"])
+                    / d["line_balls_passed"] / (s.mass * s.g * s.sin_theta * s.pitch))
+    return np.mean(imp), np.mean(loss)
+
+
+def test_rigid_limit_in_the_bouncing_regime():
+    # the soft model at k_n x 1000 (gamma_s x sqrt(1000): tau_s / t_c fixed) hops as the event
+    # run does: impacts and loss per line ball within 20 % (measured 4 % and 2 %,
+    # docs/event.md, "The rigid limit"); at the paper's k_n it skims the tops instead
+    ev = bouncing_statistics()
+    soft = bouncing_statistics(integrator="hybrid", k_n=2e9, gamma_s=100.0 * math.sqrt(1000))
+    assert ev[0] < 1e-3
+    assert soft[0] == pytest.approx(ev[0], rel=0.2)
+    assert soft[1] == pytest.approx(ev[1], rel=0.2)
+    skim = simulate(bouncing(integrator="hybrid", line_balls=300)).to_dict()
+    assert skim["impacts_per_line_ball"] > 0.9
+
+
 def test_event_only_fields_are_refused_elsewhere():
     with pytest.raises(ParameterError, match="'event_speed' parameter.*integrator='hybrid'"):
         Scenario(integrator="hybrid", event_speed=0.1)
