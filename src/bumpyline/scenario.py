@@ -591,7 +591,7 @@ class Scenario:
         for name, lo, hi, lo_open in (("event_speed", 0, None, self.e_n < 1), ("beta0", -1, 1, 0)):
             if (v := getattr(self, name)) is not None and self.integrator != "event":
                 raise ParameterError(_message(own, name, f"None with integrator="
-                                              f"{self.integrator!r} (an event-driven one)", v))
+                                              f"{self.integrator!r} (only 'event' has it)", v))
             if v is not None:  # event_speed 0 with e_n < 1: inelastic collapse in a valley
                 s(self, name, check_real(own, name, v, lo, hi, lo_open))
         if self.geometry == "plane":
