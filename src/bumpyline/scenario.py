@@ -23,7 +23,7 @@ __all__ = ["Scenario", "PlaneGeometry", "ParameterError", "G_EARTH", "INTEGRATOR
            "MAX_LINE_BALLS", "check_real", "check_int", "check_choice", "check_spacing",
            "valley_damping_rates", "GEOMETRIES", "LATTICES", "PLANE_FIELDS", "RSA_JAMMING",
            "COVERAGE_MAX_FRACTION", "PACKINGS", "DENSE_MAX", "TILE_LENGTH_DIAMETERS",
-           "TILE_WIDTH_DIAMETERS", "EVENT_FIELDS", "EVENT_SPEED_DEFAULT",
+           "TILE_WIDTH_DIAMETERS",
            "DEFAULT_Y0", "pocket_damping_rate", "pocket_normals"]
 
 G_EARTH = 9.81
