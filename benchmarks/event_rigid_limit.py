@@ -1,11 +1,11 @@
 """The rigid limit: the soft-sphere model at k_n x 1, 10, 100, 1000 against the event-driven
 integrator in the bouncing regime, and the event integrator's threshold (docs/event.md).
 
-    python benchmarks/event_rigid_limit.py [--line-balls 20000] [--quick]
+    python benchmarks/event_rigid_limit.py [--line-balls 100000] [--quick]
         [--out benchmarks/results/event_rigid_limit.txt] [--figure docs/img/event_rigid_limit.png]
 
 The point: Phi = 2.25, e_n = 0.5, sin theta = 0.25 (the paper's other parameters), launches
-at vx0 = 20 and 35 m/s with vy0 = 0, 0.05, ..., 0.2 m/s (five trajectories per speed, which
+at vx0 = 20 and 35 m/s with vy0 = 0, 0.02, ..., 0.18 m/s (ten trajectories per speed, which
 part after a few bounces: the statistics are over them), the runaway stop lifted
 (runaway_flight = 1e9).  The soft runs use the hybrid integrator (exact flights, Gear inside
 contacts at dt = t_c / 50: the same number of steps per contact whatever k_n); k_n x f comes
@@ -45,7 +45,7 @@ from bumpyline.engine import MODEL_VERSION
 
 POINT = dict(phi=2.25, e_n=0.5, sin_theta=0.25, runaway_flight=1e9)
 SPEEDS = (20.0, 35.0)
-VY0 = (0.0, 0.05, 0.1, 0.15, 0.2)
+VY0 = tuple(0.02 * i for i in range(10))
 FACTORS = (1, 10, 100, 1000)
 THRESHOLDS = (0.01, 0.03, 0.1, 0.3, 1.0)
 BINS = 10
@@ -107,7 +107,8 @@ def statistics(runs):
     h = np.concatenate(heights)
     return {"loss": per[:, 0], "impacts": per[:, 1], "v_end": per[:, 2],
             "energy_error": per[:, 3], "h50": float(np.median(h)) if len(h) else math.nan,
-            "h90": float(np.percentile(h, 90)) if len(h) else math.nan, "flights": len(h)}
+            "h90": float(np.percentile(h, 90)) if len(h) else math.nan, "flights": len(h),
+            "heights": h}
 
 
 def fmt(a):
@@ -116,7 +117,7 @@ def fmt(a):
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--line-balls", type=int, default=20000)
+    p.add_argument("--line-balls", type=int, default=100000)
     p.add_argument("--quick", action="store_true", help="500 line balls, one launch per speed")
     p.add_argument("--out", default="benchmarks/results/event_rigid_limit.txt")
     p.add_argument("--figure", default="docs/img/event_rigid_limit.png")
@@ -130,6 +131,7 @@ def main(argv=None) -> int:
              "gamma_s x sqrt(f); event: defaults (event_speed 0.1, beta0 derived)", ""]
     models = ["event"] + list(FACTORS)
     curves = {}
+    heights = {}
     start = time.perf_counter()
     for vx0 in SPEEDS:
         lines.append(f"## vx0 = {vx0:g} m/s")
@@ -140,6 +142,7 @@ def main(argv=None) -> int:
             st = statistics(runs)
             edges = np.linspace(0.0, n * runs[0].scenario.pitch, BINS + 1)
             curves[(vx0, model)] = (0.5 * (edges[1:] + edges[:-1]), v_of_x(runs, edges))
+            heights[(vx0, model)] = np.sort(st["heights"])
             name = "event" if model == "event" else f"k_n x{model}"
             lines.append(f"{name:10s} {runs[0].scenario.collision_time:.3g}  "
                          f"{fmt(st['v_end']):16s} {fmt(st['impacts']):16s} "
@@ -180,16 +183,25 @@ def main(argv=None) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, axes = plt.subplots(1, len(SPEEDS), figsize=(10, 4), sharey=False)
-        for ax, vx0 in zip(axes, SPEEDS):
+        fig, axes = plt.subplots(2, len(SPEEDS), figsize=(10, 7.5), sharey="row")
+        for j, vx0 in enumerate(SPEEDS):
             for model in models:
+                style = dict(color="k", lw=2) if model == "event" else dict(lw=1)
+                label = "event-driven" if model == "event" else f"soft, k_n x {model}"
                 x, v = curves[(vx0, model)]
-                ax.plot(x, v, "k-" if model == "event" else "-", lw=2 if model == "event" else 1,
-                        label="event-driven" if model == "event" else f"soft, k_n x {model}")
-            ax.set_xlabel("x (m)")
-            ax.set_ylabel("mean v_x (m/s)")
-            ax.set_title(f"launch {vx0:g} m/s")
-        axes[0].legend(fontsize=8)
+                axes[0, j].plot(x, v, label=label, **style)
+                h = heights[(vx0, model)]
+                h = h[h > 0]  # a ball skimming the tops (k_n x 1) has none
+                if len(h):
+                    axes[1, j].step(h, np.arange(1, len(h) + 1) / len(h), where="post",
+                                    label=label, **style)
+            axes[0, j].set_xlabel("x (m)")
+            axes[0, j].set_title(f"launch {vx0:g} m/s")
+            axes[1, j].set_xscale("log")
+            axes[1, j].set_xlabel("bounce height above R + r (m)")
+        axes[0, 0].set_ylabel("mean v_x (m/s)")
+        axes[1, 0].set_ylabel("fraction of flights below")
+        axes[0, 0].legend(fontsize=8)
         fig.tight_layout()
         os.makedirs(os.path.dirname(a.figure) or ".", exist_ok=True)
         fig.savefig(a.figure, dpi=100)
