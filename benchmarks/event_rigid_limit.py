@@ -18,7 +18,8 @@ Measured for each model, pooled over the launches of one speed:
     the last bin's);
   - the bounce height: for each flight, the apex of the centre above R + r (the height on a
     line ball's top), from the landing's v_n, v_t, gamma and the flight's duration: median
-    and 90th percentile;
+    (with its error by a bootstrap over the launches) and 90th percentile, and the
+    distribution (the figure);
   - impacts per line ball, and the energy dissipated per line ball passed, in units of
     M g sin(theta) p (the work of gravity over one pitch p).
 The verdict, written before the runs: the soft model converges to the event-driven one if
@@ -105,10 +106,15 @@ def statistics(runs):
         heights.append(bounce_heights(run))
     per = np.array(per)
     h = np.concatenate(heights)
+    # the pooled median's error: a bootstrap over the launches (their flights resampled whole)
+    rng = np.random.default_rng(0)
+    boot = [np.median(np.concatenate([heights[i] for i in rng.integers(len(runs),
+                                                                    size=len(runs))]))
+            if len(h) else math.nan for _ in range(200)]
     return {"loss": per[:, 0], "impacts": per[:, 1], "v_end": per[:, 2],
             "energy_error": per[:, 3], "h50": float(np.median(h)) if len(h) else math.nan,
             "h90": float(np.percentile(h, 90)) if len(h) else math.nan, "flights": len(h),
-            "heights": h}
+            "h50_err": float(np.nanstd(boot)) if len(h) else math.nan, "heights": h}
 
 
 def fmt(a):
@@ -136,7 +142,7 @@ def main(argv=None) -> int:
     for vx0 in SPEEDS:
         lines.append(f"## vx0 = {vx0:g} m/s")
         lines.append("model      t_c (s)    v_end (m/s)      impacts/ball     loss/(M g sin p)"
-                     "   h50 (mm)  h90 (mm)  flights  energy_error(max)")
+                     "   h50 (mm)  ± (bootstrap)  h90 (mm)  flights  energy_error(max)")
         for model in models:
             runs = [simulate(scenario(model, vx0, vy0, n), progress=False) for vy0 in vy0s]
             st = statistics(runs)
@@ -147,6 +153,7 @@ def main(argv=None) -> int:
             lines.append(f"{name:10s} {runs[0].scenario.collision_time:.3g}  "
                          f"{fmt(st['v_end']):16s} {fmt(st['impacts']):16s} "
                          f"{fmt(st['loss']):18s} {1e3 * st['h50']:8.3g}  "
+                         f"{1e3 * st['h50_err']:8.3g}  "
                          f"{1e3 * st['h90']:8.3g}  {st['flights']:7d}  "
                          f"{np.max(st['energy_error']):.2g}")
             print(lines[-1], flush=True)

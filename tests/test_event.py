@@ -188,8 +188,8 @@ def bouncing_statistics(**kw):
 
 def test_rigid_limit_in_the_bouncing_regime():
     # the soft model at k_n x 1000 (gamma_s x sqrt(1000): tau_s / t_c fixed) hops as the event
-    # run does: impacts and loss per line ball within 20 % (measured 4 % and 2 %,
-    # docs/event.md, "The rigid limit"); at the paper's k_n it skims the tops instead
+    # run does: impacts and loss per line ball within 20 % (measured 4 % and 2 % on these
+    # runs; docs/event.md, "The rigid limit"); at the paper's k_n it skims the tops instead
     ev = bouncing_statistics()
     soft = bouncing_statistics(integrator="hybrid", k_n=2e9, gamma_s=100.0 * math.sqrt(1000))
     assert ev[0] < 1e-3
