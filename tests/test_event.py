@@ -254,3 +254,18 @@ def test_plane_conservative_limit_and_one_collision():
     run = simulate(one)
     assert len(run.record.impacts) == 1 and run.record.steps == 0
     assert run.record.final["vz"] == pytest.approx(0.6, rel=1e-12)
+
+
+def test_store_round_trip_and_key(tmp_path):
+    from bumpyline.store import Store, scenario_key
+
+    s = bouncing(line_balls=300)
+    run = simulate(s)
+    with Store(tmp_path / "s.db") as store:
+        store.put(s, run.record)
+        assert store.get(s) == run.to_dict()
+        (sc, _), = list(store.items())
+        assert sc == s
+        # the defaults resolved in the key: None and the default value are one run
+        assert Scenario(**{**s.to_dict(), "event_speed": 0.1, "beta0": s.event_rule[1]}) in store
+    assert scenario_key(s) != scenario_key(bouncing(line_balls=300, integrator="hybrid"))
