@@ -269,3 +269,18 @@ def test_store_round_trip_and_key(tmp_path):
         # the defaults resolved in the key: None and the default value are one run
         assert Scenario(**{**s.to_dict(), "event_speed": 0.1, "beta0": s.event_rule[1]}) in store
     assert scenario_key(s) != scenario_key(bouncing(line_balls=300, integrator="hybrid"))
+
+
+@pytest.mark.parametrize("mu", [0.5, 0.05])
+def test_plane_collision_on_a_row_is_the_lines(mu):
+    # one oblique collision on top of plane sphere 0 (y0 = 0, omega along y) against the same
+    # on line ball 0: the plane's x, z, -omega_y are the line's x, y, omega (the line's z is
+    # the plane's -y), sticking and sliding alike, to rounding
+    kw = dict(integrator="event", g=0.0, vx0=0.5, line_balls=1, max_time=0.01, mu=mu, beta0=0.3)
+    line = simulate(Scenario(vy0=-1.0, omega0=20.0, **kw)).record.final
+    plane = simulate(Scenario(geometry="plane", vz0=-1.0, omega0=(0.0, -20.0, 0.0), y0=0.0,
+                              **kw)).record.final
+    assert plane["vx"] == pytest.approx(line["vx"], rel=1e-12, abs=1e-15)
+    assert plane["vz"] == pytest.approx(line["vy"], rel=1e-12)
+    assert -plane["omega_y"] == pytest.approx(line["omega"], rel=1e-12)
+    assert plane["vy"] == plane["omega_x"] == plane["omega_z"] == 0.0
