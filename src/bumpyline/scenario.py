@@ -29,7 +29,9 @@ __all__ = ["Scenario", "PlaneGeometry", "ParameterError", "G_EARTH", "INTEGRATOR
 G_EARTH = 9.81
 """Gravitational acceleration used by the paper, m/s^2."""
 
-INTEGRATORS = ("gear", "verlet", "hybrid")
+INTEGRATORS = ("gear", "verlet", "hybrid", "event")
+#: The event-driven integrator's own fields, and event_speed's default, m/s (docs/event.md).
+EVENT_FIELDS, EVENT_SPEED_DEFAULT = ("event_speed", "beta0"), 0.1
 #: What the ball moves on: the paper's line of balls (2D), or a plane of spheres (3D,
 #: docs/plane.md).
 GEOMETRIES = ("line", "plane")
@@ -401,6 +403,7 @@ class Scenario:
         (Allen & Tildesley), forces from predicted positions and velocities.
         "verlet": velocity Verlet with half-step velocities in the force, for cross-checks.
         "hybrid": Gear in contact, free flights in closed form (docs/hybrid.md).
+        "event": event-driven, the hybrid with instantaneous collisions (docs/event.md).
         On the line, Gear and the hybrid take a fast ball's short contacts in sub-steps
         (docs/model.md, "Short contacts"); they are validated up to 40 m/s there.
     dt : float or None, default None
@@ -435,6 +438,14 @@ class Scenario:
         ... so that a fast launch is never stopped while it brakes: a flight that fires the
         stop needs a lift-off speed above this multiple of the launch speed
         (`bumpyline.engine.runaway_length`), in [1, inf).
+
+    The event-driven integrator (integrator="event" only, None otherwise; docs/event.md)
+    event_speed : float or None, default None (0.1)
+        An approach |v . n| faster than this, m/s, in [0, inf) ((0, inf) if e_n < 1), is an
+        instantaneous collision (v_n' = -e_n v_n); a slower one a soft contact (eq. (fnorm)).
+    beta0 : float or None, default None (-exp(-t_c / tau_s), the soft model's)
+        Walton's tangential restitution, in [-1, 1]: the contact point's slip leaves as -beta0
+        times itself, or slides with the impulse mu M (1 + e_n) |v_n| if that is smaller.
 
     The plane (3D: Dippel, Batrouni & Wolf, PRE 56, 3645 (1997); docs/plane.md)
     ----------------------------------------------------------------------------
@@ -528,6 +539,8 @@ class Scenario:
     tile_width: float | None = None
     section: bool = False
     packing: str | None = None
+    event_speed: float | None = None
+    beta0: float | None = None
 
     def __post_init__(self) -> None:
         own = "Scenario"
@@ -577,6 +590,12 @@ class Scenario:
                 raise ParameterError(_message(own, "section", "a bool", self.section))
             s(self, "section", bool(self.section))
         check_choice(own, "integrator", self.integrator, INTEGRATORS)
+        for name, lo, hi, lo_open in (("event_speed", 0, None, self.e_n < 1), ("beta0", -1, 1, 0)):
+            if (v := getattr(self, name)) is not None and self.integrator != "event":
+                raise ParameterError(_message(own, name, f"None with integrator="
+                                              f"{self.integrator!r} (only 'event' has it)", v))
+            if v is not None:  # event_speed 0 with e_n < 1: inelastic collapse in a valley
+                s(self, name, check_real(own, name, v, lo, hi, lo_open))
         if self.geometry == "plane":
             self._check_plane()
         s(self, "line_balls", check_int(own, "line_balls", self.line_balls, 1, MAX_LINE_BALLS))
@@ -625,7 +644,7 @@ class Scenario:
         if self.inertia != "sphere":
             raise ParameterError(_message(own, "inertia", "'sphere' on the plane (a disc's "
                                           "inertia is not isotropic)", self.inertia))
-        check_choice(own, "integrator", self.integrator, ("gear", "hybrid"))
+        check_choice(own, "integrator", self.integrator, ("gear", "hybrid", "event"))
         if self.lift0 != 0.0:
             raise ParameterError(_message(own, "lift0", "0 on the plane (a launch from a "
                                           "section state is the line's)", self.lift0))
@@ -847,6 +866,13 @@ class Scenario:
         """
         rate = self.gamma_s * (1.0 / self.mass + self.R**2 / self.moment_of_inertia)
         return 1.0 / rate
+
+    @property
+    def event_rule(self) -> tuple[float, float]:
+        """(event_speed (m/s), beta0) with their defaults: beta0 = -exp(-t_c / tau_s), the
+        slip the soft model's viscous tangential force leaves after t_c (docs/event.md)."""
+        b = -math.exp(-self.collision_time / self.slip_time) if self.beta0 is None else self.beta0
+        return (EVENT_SPEED_DEFAULT if self.event_speed is None else self.event_speed), b
 
     @property
     def normal_damping_time(self) -> float:
@@ -1094,6 +1120,8 @@ class Scenario:
         if self.geometry == "line":
             for name in ("geometry",) + PLANE_FIELDS:
                 d.pop(name)
+        for name in EVENT_FIELDS if self.integrator != "event" else ():  # older runs' keys
+            d.pop(name)
         if isinstance(d["omega0"], tuple):
             d["omega0"] = list(d["omega0"])
         return d
@@ -1108,6 +1136,8 @@ class Scenario:
         """
         d = self.to_dict()
         d["dt"] = self.timestep
+        if self.integrator == "event":  # defaults resolved: None and the default are one run
+            d["event_speed"], d["beta0"] = self.event_rule
         if self.geometry == "plane":
             return self._plane_trajectory_dict(d)
         for name in ("geometry",) + PLANE_FIELDS:  # the line's key is the 2D key
