@@ -404,8 +404,6 @@ class Scenario:
         "verlet": velocity Verlet with half-step velocities in the force, for cross-checks.
         "hybrid": Gear in contact, free flights in closed form (docs/hybrid.md).
         "event": event-driven, the hybrid with instantaneous collisions (docs/event.md).
-        On the line, Gear and the hybrid take a fast ball's short contacts in sub-steps
-        (docs/model.md, "Short contacts"); they are validated up to 40 m/s there.
     dt : float or None, default None
         Timestep, s.  None derives it: min(t_c / 50, tau_eff / 10), with t_c the collision
         time and tau_eff the effective damping time, that of the fastest damped mode of two
