@@ -43,6 +43,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ._kernel_entry import inner
+
 # ----------------------------------------------------------------------------- shared layout
 # The slots both kernels' parameter arrays (prm) begin with: the ball and the fixed balls, the
 # contact law, gravity, the step and the rest rule.  Each kernel names slot 1 and slot 9 in its
@@ -264,7 +266,7 @@ def bracketed(u, lo, hi):
     return u if lo < u < hi else 0.5 * (lo + hi)
 
 
-@njit(cache=True)
+@inner
 def _gap(polys, centre, u, r2):
     """Squared distance less r2, and its derivative in u, of the point whose coordinates are
     the Gear polynomials `polys` (6-tuples) at u from `centre` (a tuple as long)."""
@@ -280,7 +282,7 @@ def _gap(polys, centre, u, r2):
     return s - r2, 2.0 * ds
 
 
-@njit(cache=True)
+@inner
 def separation(polys, centre, reach, shift):
     """Fraction u of the step at which the step's Gear polynomial leaves the fixed ball.
 
@@ -359,7 +361,7 @@ def restart_torque(t0, t1, t2, t3, inv_j, dt):
 
 
 # ============================================================================ records
-@njit(cache=True)
+@inner
 def write_row(table, row, values):
     """Write the tuple of floats `values` into table[row, :len(values)] (an impact row, a
     section row: each kernel's columns in its own order)."""
@@ -407,7 +409,7 @@ def _poly3(c3, c2, c1, c0, t):
     return ((c3 * t + c2) * t + c1) * t + c0
 
 
-@njit(cache=True)
+@inner
 def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
     """Root of the polynomial f (degree <= 4, coefficients f4..f0) monotone on [lo, hi].
 
@@ -446,7 +448,7 @@ def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
     return b
 
 
-@njit(cache=True)
+@inner
 def first_entering_root(c4, c3, c2, c1, c0, tmax):
     """First t in [0, tmax] at which the quartic D(t) = c4 t^4 + ... + c0 goes down through 0.
 
@@ -590,7 +592,7 @@ def flight_span(x0, h0, speed, vx, vh, gx, gh, tseg, seg, h_floor):
     return tseg, xmin, xmax
 
 
-@njit(cache=True)
+@inner
 def first_reach(c, vx, gx):
     """First t > 0 at which x0 + vx t + gx t^2/2 reaches x_stop, c = x0 - x_stop < 0."""
     if gx != 0.0:
@@ -608,7 +610,7 @@ def first_reach(c, vx, gx):
     return -c / vx
 
 
-@njit(cache=True)
+@inner
 def fly(q, rate, acc, npos, sums, win, n_win, w_time, w_contact, t, tau, wtime, dt):
     """Move along a flight's parabola for tau (s), closing every window on the way with its
     exact integrals (any dimension).
