@@ -588,6 +588,18 @@ def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, f
     return mean, _std(bm, 1) / math.sqrt(batches)
 
 
+def _median(a: np.ndarray) -> float:
+    """np.median of a 1-D float64 array of at least one value, without its overhead: the
+    same partition and, for an even length, the same mean of the two middle values (their
+    sum over 2), so the same bits; NaN if it holds one."""
+    n = a.shape[0]
+    h = n // 2
+    p = np.partition(a, (h - 1, h, n - 1) if n % 2 == 0 else (h, n - 1))
+    if math.isnan(p[n - 1]):
+        return math.nan
+    return float(p[h]) if n % 2 else float((p[h - 1] + p[h]) / 2.0)
+
+
 def _diffusion_batches(t, start, batches, lag_fraction):
     """The batches of `_batch_diffusion`, which depend on the times only: (tau, [(cut, lags)
     per batch]), the batch's windows t[cut] and, for its lag in windows k and for k // 2 (at
@@ -609,7 +621,7 @@ def _diffusion_batches(t, start, batches, lag_fraction):
         tb = t[cut[0]:cut[1]] if isinstance(cut, tuple) else t[cut]
         if len(tb) < 8:
             return None
-        step = float(np.median(np.diff(tb)))
+        step = _median(np.diff(tb))
         k = max(1, int(round(tau / step)))
         if k >= len(tb):
             return None

@@ -445,13 +445,27 @@ def _copy(table: np.ndarray) -> np.ndarray:
     return out
 
 
+def _column_max_abs(a: np.ndarray) -> np.ndarray:
+    """np.abs(a).max(axis=0) of a 2-D float array with at least one row (NaN where a column
+    has one), by halving the rows: numpy reduces a C-ordered table along its rows one short
+    row at a time, ten times slower."""
+    a = np.abs(a)
+    while a.shape[0] > 1:
+        h = a.shape[0] // 2
+        top = np.maximum(a[:h], a[h:2 * h])
+        if a.shape[0] % 2:
+            np.maximum(top[0], a[-1], out=top[0])
+        a = top
+    return a[0]
+
+
 def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
     """A table of the dtype of a structured `table` whose float columns `cols` are as the
     decoder gives them back (`_Writer.floats`'s rounding k q, k = rint(v / q)); its other
     columns are left to the caller to fill.  Where the table's fields are 8-byte words all
-    the columns are rounded at once, on a transposed copy (the same operations on every
-    element, so the same bits); a column with a non-finite value, or a table of another
-    layout, column by column."""
+    the columns are rounded at once, on its words (the same operations on every element, so
+    the same bits); a column with a non-finite value, or a table of another layout, column
+    by column."""
     n = len(table)
     names = table.dtype.names
     flat = _as_words(table) if n and all(table.dtype.fields[c][0] == np.float64
@@ -462,14 +476,18 @@ def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
         for c in cols:
             out[c] = w.floats(c, table[c], bits[c], order=0)
         return out
-    # (columns, rows), always a copy (a one-row table's transpose is already contiguous):
-    # a row's reductions are fast
-    by_col = np.array(flat.T, order="C", copy=True)
-    q = np.ones((len(names), 1))
+    # on a copy of the table's (rows, columns) words, each column with its own step q (a
+    # row vector): the same operations on every element as column by column, so the same
+    # bits
+    out = np.empty(n, dtype=table.dtype)
+    words = _as_words(out)
+    words[:] = flat
     rounded = [names.index(c) for c in cols]
-    for i in set(range(len(names))) - set(rounded):
-        by_col[i] = 0.0  # a column the caller fills
-    top = np.abs(by_col).max(axis=1).tolist()
+    others = sorted(set(range(len(names))) - set(rounded))
+    if others:
+        words[:, others] = 0.0  # a column the caller fills
+    q = np.ones(len(names))
+    top = _column_max_abs(words).tolist()
     slow = []
     for c, i in zip(cols, rounded):
         m = top[i]
@@ -477,13 +495,11 @@ def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
             slow.append(c)
             continue
         step = math.ldexp(1.0, math.frexp(m)[1] - bits[c]) if m != 0.0 else 1.0
-        q[i, 0] = step if step > 0.0 else 1.0
-    np.divide(by_col, q, out=by_col)
-    np.rint(by_col, out=by_col)
-    by_col *= q
-    by_col += 0.0  # the decoder's k q is +0.0 where rint gave -0.0
-    out = np.empty(n, dtype=table.dtype)
-    _as_words(out)[:] = by_col.T
+        q[i] = step if step > 0.0 else 1.0
+    np.divide(words, q, out=words)
+    np.rint(words, out=words)
+    words *= q
+    words += 0.0  # the decoder's k q is +0.0 where rint gave -0.0
     if slow:
         w = _Writer(pack=False)
         for c in slow:

@@ -205,7 +205,20 @@ class Record:
     def scalars(self) -> dict[str, Any]:
         """The record without its scenario and tables, JSON-ready (non-finite as None);
         with `extra` when it has any (the plane's)."""
-        out = {k: jsonable(getattr(self, k)) for k in self.SCALARS}
+        out = {k: _json_ready(getattr(self, k)) for k in self.SCALARS}
         if self.extra:
             out["extra"] = jsonable(self.extra)
         return out
+
+
+def _json_ready(x):
+    """`jsonable(x)` (the same values), quicker for what a record's scalars mostly are: a
+    float, an int, a bool, a str, or a dict of floats with str keys."""
+    t = type(x)
+    if t is float:
+        return x if math.isfinite(x) else None
+    if t is int or t is bool or t is str:
+        return x
+    if t is dict and all(type(k) is str and type(v) is float for k, v in x.items()):
+        return {k: v if math.isfinite(v) else None for k, v in x.items()}
+    return jsonable(x)
