@@ -1,6 +1,7 @@
 """Cold compile time of the kernels: each integrator on each geometry, from an empty cache.
 
-    python benchmarks/bench_compile.py [--against REV_DIR] [--repeat 1] [--out FILE]
+    python benchmarks/bench_compile.py [--against REV_DIR] [--repeat 1] [--cases hybrid:line ...]
+                                       [--out FILE]
 
 For each integrator (gear, verlet, hybrid) and geometry (line, plane; the plane has no
 Verlet) a fresh Python process gets a new, empty NUMBA_CACHE_DIR and runs one short
@@ -12,7 +13,7 @@ call in a second fresh process on the now filled cache.  `--against DIR` (a chec
 revision in a git worktree) measures that revision the same way, alternating with the
 current one case by case, so that both see the same load.  `--out` also writes the text
 report, headed by the command, the model version and the machine load (uptime before and
-after).
+after).  `--cases` (integrator:geometry, repeatable) measures only those cases.
 """
 
 from __future__ import annotations
@@ -73,15 +74,18 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--against", type=Path, help="another revision's src directory")
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--cases", action="append", default=None,
+                    choices=[f"{i}:{g}" for i, g in CASES], help="only this case (repeatable)")
     ap.add_argument("--out", type=Path)
     a = ap.parse_args(argv)
+    cases = [c for c in CASES if not a.cases or f"{c[0]}:{c[1]}" in a.cases]
     before = uptime()
     revs = [("new", SRC)] + ([("old", a.against.resolve())] if a.against else [])
     res = {}
     said_new = {}
     version = None
     for rep in range(a.repeat):
-        for integ, geo in CASES:
+        for integ, geo in cases:
             order = revs if rep % 2 == 0 else revs[::-1]
             for name, src in order:
                 v, cold, cpu, warm, said = measure(src, integ, geo)
@@ -101,7 +105,7 @@ def main(argv=None) -> None:
              "process, user + system), warm = the same call on the filled cache", "",
              f"{'integrator':10s} {'geometry':8s} " + "  ".join(
                  f"{n + ' cold':>9s} {n + ' CPU':>9s} {n + ' warm':>9s}" for n, _ in revs)]
-    for integ, geo in CASES:
+    for integ, geo in cases:
         cells = []
         for name, _ in revs:
             rows = res[(name, integ, geo)]
@@ -110,7 +114,7 @@ def main(argv=None) -> None:
         lines.append(f"{integ:10s} {geo:8s} " + "  ".join(cells))
     lines += ["", "what the current revision said on stderr from the empty cache:"]
     lines += [f"  {integ} {geo}: {said_new[(integ, geo)] or '(nothing)'}"
-              for integ, geo in CASES]
+              for integ, geo in cases]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.out:

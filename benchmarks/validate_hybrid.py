@@ -1,6 +1,7 @@
 """Validation of the hybrid integrator against converged constant-timestep Gear.
 
-    python benchmarks/validate_hybrid.py [--line-balls 2000] [--workers N] [--store STORE] [--out FILE]
+    python benchmarks/validate_hybrid.py [--line-balls 2000] [--phi PHI ...] [--workers N]
+                                         [--store STORE] [--out FILE]
 
 For the regime-B points of the Fig. 2 grid (phi = 1.5, 2.0, 2.5, 3.0), v̄ from the hybrid
 integrator at the default dt is compared with Gear at dt/4 (converged: see the dt/2 column), each
@@ -8,7 +9,9 @@ averaged over four launch velocities, since single runs of this chaotic motion s
 tenths of a per cent.  A point counts as regime B when every Gear run at dt/4 is steady B.
 Prints a table and the largest deviation (the goal: at most 0.5 % where Gear converges,
 docs/hybrid.md).  The output starts with the command, the model version, the bumpyline and
-numba versions and the CPU, so a results file says what produced it.
+numba versions and the CPU, so a results file says what produced it.  `--phi` (repeatable)
+keeps only those rows of the grid: a reduced run, for a machine where the whole grid at 2000
+line balls takes too long.
 """
 
 from __future__ import annotations
@@ -39,12 +42,17 @@ def mean_sem(values):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--line-balls", type=int, default=2000)
+    p.add_argument("--phi", type=float, action="append", default=None,
+                   help=f"only this row of the grid (one of {sorted(GRID)}; repeatable)")
     p.add_argument("--out", default=None, help="also write the table to this file")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: every core); the runs go through "
                         "bumpyline.sweep.run_scenarios")
     p.add_argument("--store", default=None, help="a store to reuse and fill (optional)")
     args = p.parse_args(argv)
+    if args.phi and not set(args.phi) <= set(GRID):
+        p.error(f"--phi must be among {sorted(GRID)}; got {args.phi}")
+    grid = {phi: sins for phi, sins in GRID.items() if not args.phi or phi in args.phi}
     from bumpyline.engine import provenance
     from bumpyline.sweep import run_scenarios
 
@@ -62,7 +70,7 @@ def main(argv=None):
     variants = (("g4", "gear", 0.25), ("g2", "gear", 0.5), ("g1", "gear", 1.0),
                 ("h", "hybrid", 1.0))
     todo = []
-    for phi, sins in GRID.items():
+    for phi, sins in grid.items():
         for st in sins:
             dt = Scenario(phi=phi, sin_theta=st).dt_default
             for name, integ, f in variants:
@@ -76,7 +84,7 @@ def main(argv=None):
     for (where, _), d in zip(todo, summaries):
         by.setdefault(where, []).append(d)
     worst = 0.0
-    for phi, sins in GRID.items():
+    for phi, sins in grid.items():
         for st in sins:
             runs = {name: by[(phi, st, name)] for name, _, _ in variants}
 
