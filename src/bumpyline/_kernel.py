@@ -87,7 +87,7 @@ from types import FunctionType
 import numpy as np
 from numba import njit
 
-from ._kernel_entry import Entry, inner
+from ._kernel_entry import Entry
 from ._kernel_physics import (
     SHARED_SLOTS,
     dissipate,
@@ -99,6 +99,7 @@ from ._kernel_physics import (
     fly,
     gear_correct,
     gear_predict,
+    inner,  # the decorator of what only compiled code calls
     onset_series,
     onset_time,
     pair_force_2d,

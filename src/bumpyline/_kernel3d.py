@@ -68,7 +68,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from ._kernel_entry import Entry, inner
+from ._kernel_entry import Entry
 
 # the shared pieces, by concern
 # isort: off
@@ -78,6 +78,7 @@ from ._kernel_physics import onset_series, restart_force, restart_torque  # Gear
 from ._kernel_physics import write_row, window_due, window_write  # the records
 from ._kernel_physics import flight_span, flight_quartic, first_entering_root, first_reach, fly
 from ._kernel_physics import SHARED_SLOTS
+from ._kernel_physics import inner  # the decorator of what only compiled code calls
 # isort: on
 
 # ----------------------------------------------------------------------------- float state

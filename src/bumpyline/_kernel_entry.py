@@ -8,20 +8,10 @@ on its first call (its typing compiles every branch): from an empty cache that i
 integrator's compile time at once, on the first run after installing.  When a loop is
 actually compiled (numba's cache did not have it), one line on stderr says which and how long
 it took.  Imports nothing from the package.
-
-`inner` is the decorator of a kernel function that only compiled code calls (a flight, a
-separation, a loop's load and store): numba builds it no Python and no C wrapper, which
-costs about 0.05-0.1 s of a cold compile per function and is never called.  A function that
-Python calls (the loops, and the pieces the tests call directly: `gather`, `contact_time3`,
-`flight_contact_time`, `elastic_energy`, `rsa_accept`) keeps `njit(cache=True)`.
 """
 
 import sys
 import time
-
-from numba import njit
-
-inner = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 
 class Entry:

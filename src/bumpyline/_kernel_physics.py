@@ -43,7 +43,13 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel_entry import inner
+#: The decorator of a kernel function that only compiled code calls (a flight, a separation,
+#: a loop's load and store, the roots and records here): numba builds it no Python and no C
+#: wrapper, which cost about 0.05 s of a cold compile per function and are never called.  A
+#: function that Python calls (the loops, and the pieces the tests call directly: `gather`,
+#: `contact_time3`, `flight_contact_time`, `elastic_energy`, `rsa_accept`) keeps
+#: `njit(cache=True)`.
+inner = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 # ----------------------------------------------------------------------------- shared layout
 # The slots both kernels' parameter arrays (prm) begin with: the ball and the fixed balls, the
