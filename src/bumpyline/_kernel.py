@@ -99,7 +99,6 @@ from ._kernel_physics import (
     fly,
     gear_correct,
     gear_predict,
-    inner,  # the decorator of what only compiled code calls
     onset_series,
     onset_time,
     pair_force_2d,
@@ -241,7 +240,7 @@ NO_CUT = -1
 OVERLAP_STOP = 0.5
 
 # ============================================================================ state in and out
-@inner
+@njit(cache=True)
 def _load(st, ist):
     """The state as scalars and tuples: X, Y, P (the Gear 6-tuples of x, y and phi), t,
     W = (the window integrals of v_x, v_y, omega, w_time, w_contact), E = (diss_n, diss_t,
@@ -256,7 +255,7 @@ def _load(st, ist):
             st[S_MAX_FLIGHT], ist[I_STEP], ist[I_NACTIVE], ist[I_KLO], ist[I_NIMP], ist[I_NWIN])
 
 
-@inner
+@njit(cache=True)
 def _store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight,
            step, n_active, klo, n_imp, n_win):
     """Write back what `_load` read."""
@@ -302,7 +301,7 @@ def _stop_params(prm):
 
 
 # ============================================================================ contacts
-@inner
+@njit(cache=True)
 def _track_klo(line_x, klo, x_low):
     """The first line ball with centre beyond x_low (klo moves from its last value)."""
     n_line = line_x.shape[0]
@@ -313,7 +312,7 @@ def _track_klo(line_x, klo, x_low):
     return klo
 
 
-@inner
+@njit(cache=True)
 def _deepest_overlap(line_x, k_end, x0, y0, reach):
     """The largest overlap of the ball with the line balls up to k_end within reach, m."""
     xi = 0.0
@@ -384,14 +383,14 @@ def flight_contact_time(dx, y, vx, vy, gx, gy, reach, tmax):
     return first_entering_root(c4, c3, c2, c1, c0, tmax)
 
 
-@inner
+@njit(cache=True)
 def record_impact(imp, row, t, k, nx, ny, vn, vt, w, flight):
     """Write one impact row: time, line ball, angle gamma = atan2(n_x, n_y), v.n, v.s, omega,
     the flight before it, and NaN for the duration (set when the contact ends)."""
     write_row(imp, row, (t, float(k), math.atan2(nx, ny), vn, vt, w, flight, np.nan))
 
 
-@inner
+@njit(cache=True)
 def _first_contact(line_x, k, x_end, x0, y0, vx, vy, gx, gy, reach, tseg, hit_k, hit_t):
     """The earliest contact of a flight segment among the line balls from k to below x_end.
 
@@ -430,7 +429,7 @@ def _first_contact(line_x, k, x_end, x0, y0, vx, vy, gx, gy, reach, tseg, hit_k,
     return thit, khit, n_hits, full
 
 
-@inner
+@njit(cache=True)
 def _flight_onset(st, ist, prm, line_x, active_row, imp, hit_k, hit_t, n_hits, thit, vx, vy, w):
     """Start the contacts a flight ends on: record the impacts, and restart Gear.
 
@@ -608,7 +607,7 @@ def _flight_variant(section, name):
         return RUNNING
 
     kernel.__name__ = kernel.__qualname__ = name
-    return inner(kernel)
+    return njit(cache=True)(kernel)
 
 
 def _separate_variant(section, name):
@@ -688,11 +687,11 @@ def _separate_variant(section, name):
         return RUNNING
 
     kernel.__name__ = kernel.__qualname__ = name
-    return inner(kernel)
+    return njit(cache=True)(kernel)
 
 
 # ============================================================================ the section
-@inner
+@njit(cache=True)
 def _record_crossing(sec, ist, t, k, vx, vy, w, h, contacts, direction):
     """Write one section row (SC_* columns); BUFFER_FULL if the table has no room."""
     n = ist[I_NSEC]
@@ -710,7 +709,7 @@ def _record_crossing(sec, ist, t, k, vx, vy, w, h, contacts, direction):
     return RUNNING
 
 
-@inner
+@njit(cache=True)
 def _level_crossing(q, level, lo, hi):
     """u in [lo, hi] where the polynomial sum_k q[k] u^k (q a 6-tuple) equals `level`.
 
@@ -742,7 +741,7 @@ def _level_crossing(q, level, lo, hi):
     return u
 
 
-@inner
+@njit(cache=True)
 def section_steps(sec, ist, line_x, X, Y, P, u_lo, u_hi, t_hi, dt, top, contacts):
     """Record the crossings above line-ball tops during an MD step, interpolated on a Gear
     polynomial: X, Y, P (6-tuples) describe the motion for u in [u_lo, u_hi] (in steps), t_hi
@@ -773,7 +772,7 @@ def section_steps(sec, ist, line_x, X, Y, P, u_lo, u_hi, t_hi, dt, top, contacts
     return RUNNING
 
 
-@inner
+@njit(cache=True)
 def _quadratic_level(x0, vx, gx, level, rising, after, before):
     """The time s in (after, before] at which x0 + vx s + gx s^2 / 2 reaches `level` moving up
     (rising) or down in x; inf if none."""
@@ -797,7 +796,7 @@ def _quadratic_level(x0, vx, gx, level, rising, after, before):
     return best
 
 
-@inner
+@njit(cache=True)
 def section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t0, tau, top):
     """Record the crossings above line-ball tops during a flight, exactly: the centre moves as
     (x0, y0) + (vx, vy) s + (gx, gy) s^2 / 2 with constant omega w for s in (0, tau], from t0.
@@ -985,7 +984,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     return _checked(st, ist, status)
 
 
-@inner
+@njit(cache=True)
 def _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off, rec_imp, hybrid):
     """Line ball k's contact ended at t_off: its duration, closed in active_row, and (hybrid)
     noted as the n_ended-th contact that ended in the step.  Returns (n_ended, full): full
@@ -1014,7 +1013,7 @@ def _room(n_imp, n_win, imp_room, cap_win, slots):
     return RUNNING, 0
 
 
-@inner
+@njit(cache=True)
 def _imp_room(prm, imp):
     """(the last impact count at which `slots` more rows still fit, slots)."""
     slots = int(prm[P_SLOTS])  # the most line balls within reach at once
@@ -1023,7 +1022,7 @@ def _imp_room(prm, imp):
     return np.iinfo(np.int64).max, slots
 
 
-@inner
+@njit(cache=True)
 def _event_buffers(prm):
     """The per-step event buffers: line balls (and their impact rows) whose contact ended in
     a step, and line balls a flight reaches at once (and when); P_SLOTS long."""
@@ -1032,7 +1031,7 @@ def _event_buffers(prm):
             np.empty(slots, dtype=np.int64), np.empty(slots))
 
 
-@inner
+@njit(cache=True)
 def _checked(st, ist, status):
     """The status, NONFINITE if the state is not finite; stored in ist[I_STATUS].
 

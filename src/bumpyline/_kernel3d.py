@@ -78,7 +78,6 @@ from ._kernel_physics import onset_series, restart_force, restart_torque  # Gear
 from ._kernel_physics import write_row, window_due, window_write  # the records
 from ._kernel_physics import flight_span, flight_quartic, first_entering_root, first_reach, fly
 from ._kernel_physics import SHARED_SLOTS
-from ._kernel_physics import inner  # the decorator of what only compiled code calls
 # isort: on
 
 # ----------------------------------------------------------------------------- float state
@@ -365,7 +364,7 @@ def gather(x, y, radius, prm, sx, sy, cell_start, out_i, out_f):
     return cnt
 
 
-@inner
+@njit(cache=True)
 def _rebuild(x, y, wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb, tmp_i, tmp_f):
     """Rebuild the neighbour list around (x, y), carrying the open contacts' impact rows over.
 
@@ -463,7 +462,7 @@ def _gear_store(st, Q):
         st[S_WSUM + lane] = Q[Q_WSUM + lane]
 
 
-@inner
+@njit(cache=True)
 def _load3(st, ist):
     """The loop's scalars: (t, w_time, w_contact, diss_n, diss_t, last_end, lift_x, lift_y,
     last_fast, contact_time, max_flight, apex, max_apex, pn_prev, pt_prev, nb_x, nb_y) and
@@ -476,7 +475,7 @@ def _load3(st, ist):
              ist[I_NB_WIDE], ist[I_NB_BUILDS]))
 
 
-@inner
+@njit(cache=True)
 def _store3(st, ist, F, N):
     """Write back what `_load3` read (F: the floats, N: the counters)."""
     (st[S_T], st[S_WTIME], st[S_WCONTACT], st[S_DISS_N], st[S_DISS_T], st[S_LAST_END],
@@ -487,7 +486,7 @@ def _store3(st, ist, F, N):
 
 
 # ============================================================================ contacts
-@inner
+@njit(cache=True)
 def record_impact3(imp, row, t, k, cx, cy, nx, ny, nz, vn, vtx, vty, vtz, wx, wy, wz, flight,
                    hop):
     """Write one impact row (C_* columns): time, sphere, its centre, the angle between n and
@@ -497,7 +496,7 @@ def record_impact3(imp, row, t, k, cx, cy, nx, ny, nz, vn, vtx, vty, vtz, wx, wy
                          wx, wy, wz, flight, hop, np.nan))
 
 
-@inner
+@njit(cache=True)
 def _scratch3(nb_i, nb_f):
     """The loop's work arrays: a neighbour list being rebuilt (tmp_i, tmp_f), a flight's
     candidates (fl_i, fl_f) and the ones it hits (hit_i, hit_t), and the list entries whose
@@ -520,7 +519,7 @@ def _flight_ends3(fl_x, fl_y, max_flight, apex, max_apex):
     return max_flight, max_apex
 
 
-@inner
+@njit(cache=True)
 def _contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t_off, rec_imp):
     """List entry i's contact ended at t_off: its duration, closed in the list, and noted as
     the n_ended-th contact that ended in this step."""
@@ -550,7 +549,7 @@ def _finite6(x, y, z, vx, vy, vz):
             and math.isfinite(vy) and math.isfinite(vz))
 
 
-@inner
+@njit(cache=True)
 def _close_window3(win, n_win, t, w_time, w_contact, Q, vx, vy, vz):
     """Write window row n_win from the Gear state Q and zero its sums; NON_FINITE (nothing
     written) if the position or the velocity is not finite."""
@@ -588,7 +587,7 @@ def _stop3(t, x, y, z, vx, vy, vz, wx, wy, wz, R, n_active, lift_x, lift_y, last
 
 
 # ============================================================================ exact flights
-@inner
+@njit(cache=True)
 def _first_contact3(x, y, z, vx, vy, vz, gx, gz, reach, tseg, hw, box, fl_f, ncand, hit_i,
                     hit_t):
     """The earliest contact of a flight segment among the `ncand` candidates (centres fl_f)
@@ -654,7 +653,7 @@ def _axpy6(a, f, e):
             a[4] + f * e[4], a[5] + f * e[5])
 
 
-@inner
+@njit(cache=True)
 def _open_in_list(nb_i, nb_f, n_nb, fl_i, i, cx, cy, row):
     """Mark flight candidate i open (impact row `row`) in the neighbour list, appending it if
     the list does not hold it; returns the list's length, -1 if it is full."""
@@ -672,7 +671,7 @@ def _open_in_list(nb_i, nb_f, n_nb, fl_i, i, cx, cy, row):
     return n_nb + 1
 
 
-@inner
+@njit(cache=True)
 def _flight_onset3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, fl_i, fl_f, hit_i,
                    hit_t, n_hits, thit, v, tmp_i, tmp_f):
     """Start the contacts a flight ends on (as the 2D `_flight_onset`): rebuild the neighbour
@@ -743,7 +742,7 @@ def _flight_onset3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, fl_i, f
     return RUNNING
 
 
-@inner
+@njit(cache=True)
 def _flight3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, win, fl_i, fl_f, hit_i,
              hit_t, tmp_i, tmp_f):
     """One exact free flight (parabola, constant omega) from the state in st and Q to the
@@ -838,7 +837,7 @@ def _flight3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, win, fl_i, fl
     return RUNNING
 
 
-@inner
+@njit(cache=True)
 def _separate3(st, Q, prm, nb_f, imp, ended, ended_row, n_ended):
     """The last contact ended inside this step: stop the step at the exact separation on its
     Gear polynomial and set the state there, ready to fly (as the 2D `_separate`).

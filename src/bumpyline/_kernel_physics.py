@@ -43,14 +43,6 @@ import math
 import numpy as np
 from numba import njit
 
-#: The decorator of a kernel function that only compiled code calls (a flight, a separation,
-#: a loop's load and store, the roots and records here): numba builds it no Python and no C
-#: wrapper, which cost about 0.05 s of a cold compile per function and are never called.  A
-#: function that Python calls (the loops, and the pieces the tests call directly: `gather`,
-#: `contact_time3`, `flight_contact_time`, `elastic_energy`, `rsa_accept`) keeps
-#: `njit(cache=True)`.
-inner = njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-
 # ----------------------------------------------------------------------------- shared layout
 # The slots both kernels' parameter arrays (prm) begin with: the ball and the fixed balls, the
 # contact law, gravity, the step and the rest rule.  Each kernel names slot 1 and slot 9 in its
@@ -272,7 +264,7 @@ def bracketed(u, lo, hi):
     return u if lo < u < hi else 0.5 * (lo + hi)
 
 
-@inner
+@njit(cache=True)
 def _gap(polys, centre, u, r2):
     """Squared distance less r2, and its derivative in u, of the point whose coordinates are
     the Gear polynomials `polys` (6-tuples) at u from `centre` (a tuple as long)."""
@@ -288,7 +280,7 @@ def _gap(polys, centre, u, r2):
     return s - r2, 2.0 * ds
 
 
-@inner
+@njit(cache=True)
 def separation(polys, centre, reach, shift):
     """Fraction u of the step at which the step's Gear polynomial leaves the fixed ball.
 
@@ -367,7 +359,7 @@ def restart_torque(t0, t1, t2, t3, inv_j, dt):
 
 
 # ============================================================================ records
-@inner
+@njit(cache=True)
 def write_row(table, row, values):
     """Write the tuple of floats `values` into table[row, :len(values)] (an impact row, a
     section row: each kernel's columns in its own order)."""
@@ -415,7 +407,7 @@ def _poly3(c3, c2, c1, c0, t):
     return ((c3 * t + c2) * t + c1) * t + c0
 
 
-@inner
+@njit(cache=True)
 def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
     """Root of the polynomial f (degree <= 4, coefficients f4..f0) monotone on [lo, hi].
 
@@ -454,7 +446,7 @@ def _monotone_root(f4, f3, f2, f1, f0, lo, hi, flo):
     return b
 
 
-@inner
+@njit(cache=True)
 def first_entering_root(c4, c3, c2, c1, c0, tmax):
     """First t in [0, tmax] at which the quartic D(t) = c4 t^4 + ... + c0 goes down through 0.
 
@@ -598,7 +590,7 @@ def flight_span(x0, h0, speed, vx, vh, gx, gh, tseg, seg, h_floor):
     return tseg, xmin, xmax
 
 
-@inner
+@njit(cache=True)
 def first_reach(c, vx, gx):
     """First t > 0 at which x0 + vx t + gx t^2/2 reaches x_stop, c = x0 - x_stop < 0."""
     if gx != 0.0:
@@ -616,7 +608,7 @@ def first_reach(c, vx, gx):
     return -c / vx
 
 
-@inner
+@njit(cache=True)
 def fly(q, rate, acc, npos, sums, win, n_win, w_time, w_contact, t, tau, wtime, dt):
     """Move along a flight's parabola for tau (s), closing every window on the way with its
     exact integrals (any dimension).
