@@ -7,7 +7,10 @@ other parameters) on a line of 40 balls; the measurements are interleaved in one
 slow spell of the shared machine hits all of them alike.  Reported, as medians of --repeat
 runs (at least 5 by default):
 
-  - wall time per simulated second, and ns per step where steps exist, with the ratios;
+  - wall time per simulated second, and ns per step where steps exist, with the ratios (for
+    bumpyline the kernel's `Run.wall_time`); and the whole run's: the CPU time of the whole
+    `simulate` call (the record, its analysis, the packing) per simulated second, against
+    LAMMPS's loop time;
   - v̄ from each engine on a longer line (bumpyline 2000 balls, LAMMPS 200), showing they agree;
   - how the cost grows with the simulated time, with the length of the line (40 to 2000 balls)
     and with phi.
@@ -24,6 +27,7 @@ import json
 import os
 import statistics
 import sys
+import time
 
 from bumpyline import Scenario, simulate
 
@@ -47,10 +51,13 @@ def have_lammps() -> bool:
 
 
 def bumpy(integrator, line_balls, **kw):
+    c0 = time.process_time()
     run = simulate(Scenario(**{**BASE, **kw}, integrator=integrator, line_balls=line_balls),
                    progress=False)
+    cpu = time.process_time() - c0
     return {
         "wall_per_sim_s": run.wall_time / run.simulated_time,
+        "whole_cpu_per_sim_s": cpu / run.simulated_time,
         "ns_per_step": 1e9 * run.wall_time / run.steps if run.steps else float("nan"),
         "steps": run.steps,
         "simulated_time": run.simulated_time,
@@ -64,6 +71,7 @@ def lammps(n_line, **kw):
     res = lammps_ref.run_lammps(**{**BASE, **kw}, n_line=n_line)
     return {
         "wall_per_sim_s": res["loop_time"] / res["simulated_time"],
+        "whole_cpu_per_sim_s": res["loop_time"] / res["simulated_time"],  # its loop only
         "ns_per_step": res["ns_per_step"],
         "steps": res["steps"],
         "simulated_time": res["simulated_time"],
@@ -102,6 +110,7 @@ def main(argv=None):
     for name, samples in head.items():
         if samples:
             res[name] = {"wall_per_sim_s": med(samples, "wall_per_sim_s"),
+                         "whole_cpu_per_sim_s": med(samples, "whole_cpu_per_sim_s"),
                          "ns_per_step": med(samples, "ns_per_step"),
                          "all_wall_per_sim_s": [s["wall_per_sim_s"] for s in samples]}
     ratios = {"gear_over_hybrid": res["gear"]["wall_per_sim_s"] / res["hybrid"]["wall_per_sim_s"]}
@@ -109,6 +118,10 @@ def main(argv=None):
         ratios["lammps_over_hybrid"] = (res["lammps"]["wall_per_sim_s"]
                                         / res["hybrid"]["wall_per_sim_s"])
         ratios["lammps_over_gear"] = res["lammps"]["wall_per_sim_s"] / res["gear"]["wall_per_sim_s"]
+    whole = res["hybrid"]["whole_cpu_per_sim_s"]
+    ratios["whole_run_gear_over_hybrid"] = res["gear"]["whole_cpu_per_sim_s"] / whole
+    if "lammps" in res:
+        ratios["whole_run_lammps_over_hybrid"] = res["lammps"]["whole_cpu_per_sim_s"] / whole
     out["headline_40_balls"] = res
     out["ratios"] = ratios
 
@@ -158,9 +171,11 @@ def main(argv=None):
         return 0
     print(f"side-by-side, phi=2.25, sin(theta)=0.08, e_n=0.7, 40-ball line, median of "
           f"{args.repeat}" + (f"; LAMMPS {out['lammps']}" if out["lammps"] else "; no LAMMPS"))
-    print(f"{'engine':10s} {'wall s / simulated s':>22s} {'ns/step':>9s}")
+    print(f"{'engine':10s} {'wall s / simulated s':>22s} {'ns/step':>9s} "
+          f"{'whole run cpu s / sim s':>24s}")
     for name, r in res.items():
-        print(f"{name:10s} {r['wall_per_sim_s']:22.4g} {r['ns_per_step']:9.1f}")
+        print(f"{name:10s} {r['wall_per_sim_s']:22.4g} {r['ns_per_step']:9.1f} "
+              f"{r['whole_cpu_per_sim_s']:24.4g}")
     for k, v in ratios.items():
         print(f"ratio {k:22s} {v:8.1f}")
     print("mean velocity (m/s): " + ", ".join(f"{k} {v:.5f}" for k, v in vbar.items()))
