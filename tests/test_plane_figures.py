@@ -33,7 +33,9 @@ TEST3D = dataclasses.replace(
     rough_phis={"triangular": (2.25, 3.0), "disordered": (5.0, 6.0)},
     size_phis={"triangular": (2.25, 3.0), "disordered": (5.0, 6.0)},
     phase_phis={"triangular": (3.0,)}, phase_e_n=(0.5, 0.8), phase_line_balls=30,
-    phase_launches=(0.3,), phase_resolution=0.04, phase_step=0.04, paths_line_balls=30)
+    phase_launches=(0.3,), phase_resolution=0.04, phase_step=0.04, paths_line_balls=30,
+    phase_planes=1, stop_phis=(3.0,), stop_sins=(0.02, 0.03, 0.04), stop_launches=3,
+    stop_line_balls=40)
 
 
 @pytest.fixture(scope="module")
@@ -118,6 +120,7 @@ def test_the_fits_recover_known_laws_and_tell_them_apart():
     g = PL.fit_sqrt(s, sq)
     assert g["f"] == pytest.approx(1.5, rel=1e-4) and g["sin_AB"] == pytest.approx(0.015,
                                                                                   rel=1e-3)
+    assert g["bounded"] == []
     # each law fits its own data better than the other
     assert PL.fit_linear(s, lin)["rse"] < PL.fit_sqrt(s, lin)["rse"] + 1e-12
     assert PL.fit_sqrt(s, sq)["rse"] < PL.fit_linear(s, sq)["rse"]
@@ -126,18 +129,68 @@ def test_the_fits_recover_known_laws_and_tell_them_apart():
     assert p["alpha"] == pytest.approx(1.3) and p["c"] == pytest.approx(0.03)
 
 
+def test_the_law_comparison_decides_each_law_on_its_own_data():
+    rng = np.random.default_rng(3)
+    s = np.linspace(0.03, 0.12, 10)
+    noise = 2e-3 * rng.standard_normal(len(s))
+    prop = PL.compare_laws(s, 2.5 * s + noise)
+    assert prop["decision"] == "proportional"
+    assert "origin" in prop["supported"] and "sqrt" not in prop["supported"]
+    o = prop["origin"]
+    assert o["b_ci"][0] < 2.5 < o["b_ci"][1]  # the interval holds the true slope
+    sq = PL.compare_laws(s, 0.1 + 1.5 * np.sqrt(s - 0.025) + noise)
+    assert sq["decision"] == "square root"
+    lo, hi = sq["sqrt"]["f_ci"]
+    assert lo < 1.5 < hi
+    # a line with an offset is not "proportional"
+    off = PL.compare_laws(s, 0.08 + 1.5 * s + noise)
+    assert off["decision"] != "proportional" and off["best"] == "linear"
+    # too few points: no decision
+    assert PL.compare_laws(s[:5], 2.5 * s[:5])["decision"] is None
+    # a square root forced below its first point reports the bound it hit
+    bounded = PL.fit_sqrt(s, 0.5 - 2.0 * s)
+    assert bounded["bounded"]
+    c = PL.fit_linear(s, 0.05 + 2.0 * s + noise)
+    for name in ("aic", "aicc", "bic"):
+        assert math.isfinite(c[name])
+
+
+def test_the_stopping_fits_recover_a_known_law():
+    from bumpyline.figures import plane_stopping as ST
+
+    x = np.array([0.003, 0.01, 0.02, 0.03, 0.04])
+    e = np.full(len(x), 0.05)
+    rng = np.random.default_rng(1)
+    y = 60.0 * x + 0.05 * rng.standard_normal(len(x))
+    f = ST.weighted_line(x, y, e, True)
+    assert f["A"] == pytest.approx(60.0, abs=4 * f["A_err"]) and f["p"] > 0.01
+    g = ST.weighted_line(x, y + 2.0, e, True)
+    assert g["p"] < 1e-6  # an offset the law through the origin cannot fit
+    h = ST.weighted_line(x, y + 2.0, e, False)
+    assert h["c"] == pytest.approx(2.0, abs=4 * h["c_err"]) and h["p"] > 0.01
+
+
 def test_each_3d_rule_can_refute_its_claim():
     assert R.verdict_3d_01({"a": 5, "b": 4}).verdict == R.AGREES
     assert R.verdict_3d_01({"a": 1, "b": 0}).verdict == R.DISAGREES
-    ok = {"all_B": True, "change_e_n": 0.02, "change_mu": 0.03}
-    bad = {"all_B": True, "change_e_n": 0.2, "change_mu": 0.03}
+    ok = {"all_B": True, "change_e_n": 0.02, "change_mu": 0.03, "significant_e_n": False,
+          "significant_mu": False}
+    bad = dict(ok, change_e_n=0.2, significant_e_n=True, change_mu=0.3, significant_mu=True)
     assert R.verdict_3d_02({"p": ok}).verdict == R.AGREES
     assert R.verdict_3d_02({"p": bad}).verdict == R.DISAGREES
     assert R.verdict_3d_02({"p": dict(ok, all_B=False)}).verdict == R.DISAGREES
-    assert R.verdict_3d_03({"x": True, "y": True}, [True, True]).verdict == R.AGREES
-    assert R.verdict_3d_03({"x": False, "y": False}, [True]).verdict == R.DISAGREES
+    # one property dependent: partly; a large change the spread between planes hides: partly
+    assert R.verdict_3d_02({"p": dict(ok, change_e_n=0.2, significant_e_n=True)}).verdict \
+        == R.PARTLY
+    hidden = R.verdict_3d_02({"p": dict(ok, change_e_n=0.2, change_mu=0.2)})
+    assert hidden.verdict == R.PARTLY and "inconclusive" in hidden.measured
+    P, S, U = "proportional", "square root", "undecided"
+    assert R.verdict_3d_03({"x": P, "y": P}, [S, S]).verdict == R.AGREES
+    assert R.verdict_3d_03({"x": S, "y": U}, [S]).verdict == R.DISAGREES
+    assert R.verdict_3d_03({"x": P, "y": U}, [S]).verdict == R.PARTLY
     # a test that cannot tell the laws apart on the line cannot give full agreement
-    assert R.verdict_3d_03({"x": True}, [False, False]).verdict == R.PARTLY
+    assert R.verdict_3d_03({"x": P}, [U, U]).verdict == R.PARTLY
+    assert R.verdict_3d_03({"x": None}, [S]).verdict == R.NOT_MEASURED
     follows = {"Dx_factor_e_n": 3.0, "Dx_sig_e_n": True, "Dx_factor_phi": 1.1,
                "Dx_sig_phi": False, "Dy_factor_e_n": 1.05, "Dy_sig_e_n": False,
                "Dy_factor_phi": 2.5, "Dy_sig_phi": True}
@@ -157,3 +210,29 @@ def test_each_3d_rule_can_refute_its_claim():
     assert R.verdict_3d_07({"p": nan}).verdict == R.NOT_MEASURED
     # a plane without an exponent cannot give full agreement
     assert R.verdict_3d_07({"p": fit["p"], "q": nan}).verdict == R.PARTLY
+    law = {"A": 60.0, "A_err": 3.0, "c": 0.0, "c_err": 0.0, "p": 0.4}
+    free = {"A": 55.0, "A_err": 5.0, "c": 0.2, "c_err": 0.3, "p": 0.5}
+    assert R.verdict_3d_09({"origin": law, "free": free}, 5).verdict == R.AGREES
+    assert R.verdict_3d_09({"origin": dict(law, p=1e-5), "free": free}, 5).verdict == R.PARTLY
+    assert R.verdict_3d_09({"origin": dict(law, p=1e-5), "free": dict(free, p=1e-4)},
+                           5).verdict == R.DISAGREES
+    # a slope that does not differ from 0 is no exponential law
+    assert R.verdict_3d_09({"origin": dict(law, A_err=40.0), "free": dict(free, A_err=40.0)},
+                           5).verdict == R.DISAGREES
+    assert R.verdict_3d_09({}, 2).verdict == R.NOT_MEASURED
+
+
+def test_the_1997_claims_are_judged_on_the_dense_plane():
+    """evaluate_3d judges claims 2 on the dense plane only: a lattice that fails the rule
+    shows beside it and does not change the verdict."""
+    def point(change):
+        return {"all_B": True, "change": change, "significant": change > 0.05}
+
+    mat = {"points": {("disordered", 3.0, 0.06): {"e_n": point(0.01), "mu": point(0.02)},
+                      ("triangular", 2.25, 0.07): {"e_n": point(0.3), "mu": point(0.2)}}}
+    v = R.evaluate_3d({"3d-material": mat})[1]
+    assert v.number == 2 and v.verdict == R.AGREES
+    assert "triangular" in v.measured and R.DISAGREES in v.measured
+    mat["points"][("disordered", 3.0, 0.06)]["e_n"] = point(0.3)
+    assert R.evaluate_3d({"3d-material": mat})[1].verdict == R.PARTLY
+

@@ -58,6 +58,7 @@ FIGURES_3D = {
     "3d-diffusion": "plane_diffusion",
     "3d-phase": "plane_phase",
     "3d-size": "plane_size",
+    "3d-stopping": "plane_stopping",
     "3d-paths": "plane_paths",
     "3d-animation": "plane_animation",
 }

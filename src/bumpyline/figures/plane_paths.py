@@ -3,8 +3,8 @@ impact angle and azimuth.
 
 Parameters: the triangular lattice at alpha = 0 and 15 degrees (Phi = 2.25, sin theta =
 0.07), the square lattice at alpha = 0 (Phi = 2, sin theta = 0.06: its groove) and the
-disordered plane (coverage 0.5, Phi = 5, sin theta = 0.06); e_n = 0.7, mu = 0.13; the
-study's launches (lateral offsets y0) over long runs.
+dense disordered plane (coverage 0.8, seed 0, Phi = 3, sin theta = 0.06); e_n = 0.7, mu =
+0.13; the study's lateral offsets y0, each on the same plane, over long runs.
 
 What the issue's independent runs report: on the square lattice at alpha = 0 the ball can
 roll in the groove between two rows, perfectly periodically; lateral diffusion then comes from
@@ -29,16 +29,16 @@ KEY = "3d-paths"
 OUTPUTS = ("plane_paths",)
 TITLE = "3D: trajectories seen from above, impact angle and azimuth"
 CAPTION = ("Triangular lattice (alpha = 0, 15 deg; Phi = 2.25, sin theta = 0.07), square lattice "
-           "(groove; Phi = 2, sin theta = 0.06), disordered plane (Phi = 5, sin theta = 0.06).")
+           "(groove; Phi = 2, sin theta = 0.06), dense disordered plane (Phi = 3, sin theta = 0.06).")
 PAPER = ("Issue: rolling in the square lattice's groove, intermittent motion on the "
          "triangular lattice, lateral wandering.")
 CLAIMS = ()
 
 CASES = (
-    ("triangular, alpha = 0", "triangular", dict(phi=2.25, sin_theta=0.07)),
+    ("triangular, alpha = 0", "triangular", dict(phi=2.25, sin_theta=0.07, alpha_deg=0.0)),
     ("triangular, alpha = 15 deg", "triangular", dict(phi=2.25, sin_theta=0.07, alpha_deg=15.0)),
-    ("square, alpha = 0 (groove)", "square", dict(phi=2.0, sin_theta=0.06)),
-    ("disordered", "disordered", dict(phi=5.0, sin_theta=0.06)),
+    ("square, alpha = 0 (groove)", "square", dict(phi=2.0, sin_theta=0.06, alpha_deg=0.0)),
+    ("disordered", "disordered", dict(phi=3.0, sin_theta=0.06)),
 )
 #: Points kept of each path (evenly spaced windows).
 MAX_POINTS = 3000
@@ -46,7 +46,7 @@ MAX_POINTS = 3000
 
 def _scenarios(p, runner):
     return {label: pl.launches_of(pl.plane_scenario(runner, plane, line_balls=p.paths_line_balls,
-                                                    **kw), p.launches)
+                                                    **kw), p.launches, planes=False)
             for label, plane, kw in CASES}
 
 

@@ -1,18 +1,23 @@
 """3D study: the phase diagram theta_AB(Phi), theta_BC(Phi) of the plane, and how it moves
 with e_n.
 
-Parameters: the triangular lattice (alpha = 0) and the disordered plane (coverage 0.5),
-e_n = 0.5, 0.7, 0.9 (quick: 0.5, 0.8), mu = 0.13; the boundaries are searched by
-`bumpyline.phase` with the 2D criteria (the runner's `phase`: launch velocities vx0 of the
-preset, a coarse scan refined by bisection), on the plane's own runs.
+Parameters: the triangular lattice (alpha = `figures._plane.ALPHAS_DEG`[0]) and the dense
+disordered plane (coverage 0.8, searched on `PlanePreset.phase_planes` seeds), e_n = 0.5,
+0.7, 0.9 (quick: 0.5, 0.8), mu = 0.13; the boundaries are searched by `bumpyline.phase` with
+the 2D criteria (the runner's `phase`: launch velocities vx0 of the preset, a coarse scan
+refined by bisection), on the plane's own runs.
 
 What the 1997 follow-up (Dippel, Batrouni & Wolf, PRE 56, 3645) reports: the range of
 inclinations with steady motion depends on e_n.  The width sin theta_BC - sin theta_AB at the
-smallest and the largest e_n is compared at each Phi: it depends on e_n where the two differ by
-more than twice their combined bracket half-widths.  Claim checked here: 6 of the 3D part.
+smallest and the largest e_n is compared at each Phi, as the mean over the planes searched:
+it depends on e_n where the two differ by more than twice their combined uncertainty (each
+the brackets' half-widths and the standard error between planes, in quadrature).  Claim
+checked here: 6 of the 3D part.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -22,22 +27,27 @@ from . import _plane as pl
 KEY = "3d-phase"
 OUTPUTS = ("plane_phase",)
 TITLE = "3D: phase diagram of the plane, and its dependence on e_n"
-CAPTION = "Triangular lattice and disordered plane; mu = 0.13; boundaries by bisection."
+CAPTION = ("Triangular lattice and dense disordered plane (mean over its seeds, errors with "
+           "the spread between them); mu = 0.13; boundaries by bisection.")
 PAPER = "1997: the range of steady motion depends on e_n."
 CLAIMS = (6,)
 
 
 def searches(quick: bool = False, runner=None):
     """The (base, phis) requests of the searches (run by `data`, with the 3D preset's
-    settings; not named phase_requests, which `reproduce` would run with the 2D preset's)."""
+    settings; not named phase_requests, which `reproduce` would run with the 2D preset's):
+    one per plane realisation (the disordered plane's first `phase_planes` seeds, the
+    lattice's first orientation) and e_n."""
     p = pl.preset3d(quick)
     with common.borrowed(runner) as rr:
         out = []
         for plane, phis in p.phase_phis.items():
-            for e in p.phase_e_n:
-                base = pl.plane_scenario(rr, plane, phi=phis[0], sin_theta=0.05, e_n=e,
-                                         line_balls=p.phase_line_balls)
-                out.append((base, phis))
+            n = p.phase_planes if plane == "disordered" else 1
+            for k in range(n):
+                for e in p.phase_e_n:
+                    base = pl.plane_scenario(rr, plane, phi=phis[0], sin_theta=0.05, e_n=e,
+                                             line_balls=p.phase_line_balls)
+                    out.append((pl.realisation(base, k), phis))
         return out
 
 
@@ -45,36 +55,56 @@ def plan(quick: bool = False, runner=None):
     return []  # the searches are adaptive: `searches`
 
 
+def _mean_over_planes(vals: np.ndarray, errs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over the planes (axis 0) and its uncertainty: the brackets' half-widths and the
+    standard error between planes, in quadrature."""
+    n = vals.shape[0]
+    mean = np.mean(vals, axis=0)
+    bracket = np.sqrt(np.mean(errs**2, axis=0) / n)
+    spread = np.std(vals, axis=0, ddof=1) / math.sqrt(n) if n > 1 else np.zeros_like(mean)
+    return mean, np.hypot(bracket, spread)
+
+
 def data(quick: bool = False, runner=None) -> dict:
     p = pl.preset3d(quick)
     with common.borrowed(runner) as rr:
         reqs = searches(quick, rr)
         found = rr.phase(reqs, p)
-    res = {}
+    per = {}
     for (base, _phis), bounds in zip(reqs, found):
-        plane = base.plane_kind
-        res.setdefault(plane, {})[base.e_n] = {
+        per.setdefault(base.plane_kind, {}).setdefault(base.e_n, []).append({
+            "seed": base.seed, "alpha_deg": base.alpha_deg,
             "phi": [b.phi for b in bounds],
             "sin_AB": np.array([b.sin_theta_AB for b in bounds]),
             "sin_AB_err": np.array([b.sin_theta_AB_err for b in bounds]),
             "sin_BC": np.array([b.sin_theta_BC for b in bounds]),
             "sin_BC_err": np.array([b.sin_theta_BC_err for b in bounds]),
-            "notes": [list(b.notes) for b in bounds]}
-    widths = {}
-    for plane, by_e in res.items():
+            "notes": [list(b.notes) for b in bounds]})
+    res, widths = {}, {}
+    for plane, by_e in per.items():
+        res[plane] = {}
+        for e, planes in by_e.items():
+            d = {"phi": planes[0]["phi"], "planes": len(planes),
+                 "notes": [sum((q["notes"][i] for q in planes), [])
+                           for i in range(len(planes[0]["phi"]))]}
+            for c in ("sin_AB", "sin_BC"):
+                d[c], d[c + "_err"] = _mean_over_planes(
+                    np.array([q[c] for q in planes]), np.array([q[c + "_err"] for q in planes]))
+            w = np.array([q["sin_BC"] - q["sin_AB"] for q in planes])
+            we = np.array([np.hypot(q["sin_AB_err"], q["sin_BC_err"]) for q in planes])
+            d["width"], d["width_err"] = _mean_over_planes(w, we)
+            d["widths_each"] = w
+            res[plane][e] = d
         es = sorted(by_e)
-        lo, hi = by_e[es[0]], by_e[es[-1]]
-        w_lo = lo["sin_BC"] - lo["sin_AB"]
-        w_hi = hi["sin_BC"] - hi["sin_AB"]
-        err = np.sqrt(lo["sin_AB_err"]**2 + lo["sin_BC_err"]**2 + hi["sin_AB_err"]**2
-                      + hi["sin_BC_err"]**2)
-        widths[plane] = {"phi": lo["phi"], "e_n": (es[0], es[-1]), "width_lo": w_lo,
-                         "width_hi": w_hi, "err": err,
-                         "differs": [bool(np.isfinite(a) and np.isfinite(b) and abs(a - b) > 2 * e)
-                                     for a, b, e in zip(w_lo, w_hi, err)]}
+        lo, hi = res[plane][es[0]], res[plane][es[-1]]
+        err = np.hypot(lo["width_err"], hi["width_err"])
+        widths[plane] = {"phi": lo["phi"], "e_n": (es[0], es[-1]), "width_lo": lo["width"],
+                         "width_hi": hi["width"], "err": err, "planes": lo["planes"],
+                         "differs": [bool(np.isfinite(a) and np.isfinite(b) and abs(a - b) > 2 * u)
+                                     for a, b, u in zip(lo["width"], hi["width"], err)]}
     return {"figure": "plane_phase", "quick": quick, "boundaries": res, "widths": widths,
             "launches": list(p.phase_launches), "line_balls": p.phase_line_balls,
-            "resolution": p.phase_resolution}
+            "resolution": p.phase_resolution, "phase_planes": p.phase_planes}
 
 
 def plot(data: dict, ax=None):
@@ -115,7 +145,8 @@ def measured(data: dict) -> list[str]:
                                      w["differs"]):
             parts.append(f"Phi = {phi:g}: width {a:.3g} at e_n = {w['e_n'][0]:g}, {b:.3g} at "
                          f"{w['e_n'][1]:g} (+- {e:.2g})" + (" differs" if dif else ""))
-        out.append(f"{pl.PLANE_LABELS[plane]}: " + "; ".join(parts) + ".")
+        out.append(f"{pl.PLANE_LABELS[plane]} ({w['planes']} plane(s)): " + "; ".join(parts)
+                   + ".")
     for plane, by_e in data["boundaries"].items():
         for e, d in sorted(by_e.items()):
             for phi, notes in zip(d["phi"], d["notes"]):

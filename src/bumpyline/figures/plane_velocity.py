@@ -1,19 +1,24 @@
-"""3D study: v̄_x against sin theta on the triangular and the disordered plane, beside the 2D
-line, and which law fits: linear in sin theta, or the 2D square root (eq. (1)).
+"""3D study: v̄_x against sin theta on the triangular lattice and the dense disordered plane,
+beside the 2D line, and which law fits: v̄ proportional to sin theta, linear with an offset, or
+the 2D square root (eq. (1)).
 
-Parameters: Phi = 1.5-4 on the triangular lattice (alpha = 0, epsilon = 0) and 2.25-6 on the
-disordered plane (random sequential addition, coverage 0.5, seed 0), e_n = 0.7, mu = 0.13,
-the paper's k_n, gamma_s, r, rho; several launches per point (lateral offsets y0) over long
-runs; the 2D line at the same Phi (epsilon = 0) for comparison.
+Parameters: Phi = 1.5-4 on the triangular lattice (epsilon = 0) and 2.25-4 on the dense
+disordered plane (coverage 0.8, `figures._plane.COVERAGE`), e_n = 0.7, mu = 0.13, the paper's
+k_n, gamma_s, r, rho; several launches per point, launch k on its own plane (seed k of the
+disordered plane, orientation alpha_k of the lattice, `figures._plane.ALPHAS_DEG`, away from
+the grooves) and its own lateral offset y0, so that the spread between launches is the spread
+between planes; the 2D line at the same Phi (epsilon = 0) for comparison.
 
 What the literature reports: the 1997 follow-up (Dippel, Batrouni & Wolf, PRE 56, 3645) finds
 a steady state over a range of inclinations, with an effective viscous friction; the
 experiments on rough planes (Riguidel et al. 1994; Samson et al.) find v̄ proportional to
-sin theta, against the 2D line's v̄ = v0 + f sqrt(sin theta - sin theta_AB).  Both laws are
-fitted to each curve's region-B points by least squares and compared by their residual
-standard error sqrt(SSR / (n - p)) (p = 2 and 3 parameters), the same test for the 2D curves
-(where the square root should win, or the test could not tell the laws apart).  Claims
-checked here: 1 and 3 of the 3D part.
+sin theta, against the 2D line's v̄ = v0 + f sqrt(sin theta - sin theta_AB).  Three laws are
+fitted to the same region-B points of each curve by least squares (`figures._plane.
+compare_laws`): the line through the origin (1 parameter), the line with an offset (2) and the
+square root (3, bounded fits reported as bounded), each with 95 % intervals on its parameters,
+and compared by AICc (AIC and BIC beside); the same test on the 2D curves (where the square
+root should win, or the test could not tell the laws apart).  Claims checked here: 1 and 3
+of the 3D part.
 """
 
 from __future__ import annotations
@@ -28,8 +33,9 @@ from . import _plane as pl
 KEY = "3d-velocity"
 OUTPUTS = ("plane_velocity",)
 TITLE = "3D: v̄_x against sin theta, beside the 2D line"
-CAPTION = ("Triangular lattice (alpha = 0) and disordered plane (coverage 0.5); e_n = 0.7, "
-           "mu = 0.13; dashed: the 2D line at the same Phi.")
+CAPTION = ("Triangular lattice (several orientations away from the grooves) and dense "
+           "disordered plane (coverage 0.8, several seeds); e_n = 0.7, mu = 0.13; dots: each "
+           "launch (plane); thin line: the line through the origin; dashed: the 2D line.")
 PAPER = ("1997: a steady state over a range of inclinations, effective viscous friction; "
          "experiments: v̄ proportional to sin theta (2D: a square root law).")
 CLAIMS = (1, 3)
@@ -63,10 +69,9 @@ def plan(quick: bool = False, runner=None):
 
 def _fits(s, v, region):
     b = (region == "B") & np.isfinite(v)
-    lin, sq = pl.fit_linear(s[b], v[b]), pl.fit_sqrt(s[b], v[b])
-    better = ("linear" if lin["rse"] <= sq["rse"] else "square root") \
-        if math.isfinite(lin["rse"]) and math.isfinite(sq["rse"]) else None
-    return {"linear": lin, "sqrt": sq, "better": better, "n_B": int(b.sum())}
+    out = pl.compare_laws(s[b], v[b])
+    out["n_B"] = int(b.sum())
+    return out
 
 
 def data(quick: bool = False, runner=None) -> dict:
@@ -102,13 +107,16 @@ def plot(data: dict, ax=None):
             s, b = c["sin_theta"], c["region"] == "B"
             a.errorbar(s[b], c["v"][b], yerr=c["v_err"][b], fmt=common.MARKERS[k % 8],
                        color=color, ms=4, capsize=2, lw=0.8, label=rf"$\Phi$ = {phi:g}")
+            for i in np.nonzero(b)[0]:  # each launch, each on its own plane
+                vl = np.asarray(c["v_launches"][i], float)
+                a.plot(np.full(len(vl), s[i]), vl, ".", color=color, ms=2, alpha=0.5)
             run = c["region"] == "C"
             a.plot(s[run], np.clip(c["v_all"][run], None, 0.6), "x", color=color, ms=4,
                    alpha=0.6)
-            f = data["fits"][plane][phi]["linear"]
-            if math.isfinite(f["a"]) and b.any():
+            f = data["fits"][plane][phi]["origin"]
+            if math.isfinite(f["b"]) and b.any():
                 xs = np.linspace(s[b].min(), s[b].max(), 20)
-                a.plot(xs, f["a"] + f["b"] * xs, "-", color=color, lw=0.7, alpha=0.7)
+                a.plot(xs, f["b"] * xs, "-", color=color, lw=0.7, alpha=0.7)
             lc = data["line"].get(phi)
             if lc is not None:
                 lb = common.in_B(lc)
@@ -127,6 +135,17 @@ def make(outdir, quick: bool = False, *, runner=None, data=None):
                               figsize=(11, 4.2), sharey=True)
 
 
+def _fit_text(f) -> str:
+    o, li, sq = f["origin"], f["linear"], f["sqrt"]
+    d = f["delta"]
+    txt = (f"dAICc origin {d['origin']:.1f} / linear {d['linear']:.1f} / square root "
+           f"{d['sqrt']:.1f}: {f['decision']}; b = {o['b']:.3g} m/s [{o['b_ci'][0]:.3g}, "
+           f"{o['b_ci'][1]:.3g}]; a = {li['a']:.3g} [{li['a_ci'][0]:.3g}, {li['a_ci'][1]:.3g}]")
+    if sq["bounded"]:
+        txt += f"; the square root bounded at {', '.join(sq['bounded'])}"
+    return txt
+
+
 def measured(data: dict) -> list[str]:
     out = []
     for plane, rs in data["ranges"].items():
@@ -138,13 +157,13 @@ def measured(data: dict) -> list[str]:
                 continue
             txt = (f"Phi = {phi:g}: B from sin theta = {r['sin_AB']:.3g} ({r['n_B']} points, "
                    f"BC at {r['sin_BC']:.3g})")
-            if f["better"]:
-                txt += (f", residuals linear {1e3 * f['linear']['rse']:.2f} / square root "
-                        f"{1e3 * f['sqrt']['rse']:.2f} mm/s: {f['better']} better")
+            if f["decision"]:
+                txt += ", " + _fit_text(f)
             parts.append(txt)
         out.append(f"{pl.PLANE_LABELS[plane]}: " + "; ".join(parts) + ".")
     lf = data["fits"]["line"]
-    n_sq = sum(f["better"] == "square root" for f in lf.values())
-    n = sum(f["better"] is not None for f in lf.values())
-    out.append(f"2D line (same test): the square root fits better on {n_sq} of {n} curves.")
+    n_sq = sum(f["decision"] == "square root" for f in lf.values())
+    n = sum(f["decision"] is not None for f in lf.values())
+    out.append(f"2D line (same test): the square root alone supported on {n_sq} of {n} "
+               "curves.")
     return out

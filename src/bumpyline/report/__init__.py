@@ -1,9 +1,9 @@
-"""The reproduction report: the paper's 39 claims (and the 3D study's 8), each beside our
+"""The reproduction report: the paper's 39 claims (and the 3D study's 9), each beside our
 measurement and a verdict computed from the runs, and the writer of report.md / report.html /
 claims.json (report3d.* for the 3D part).
 
 Every verdict is a pure function of numbers (``verdict_01`` ... ``verdict_39``,
-``verdict_3d_01`` ... ``verdict_3d_08``), with its criterion stated in the function and printed
+``verdict_3d_01`` ... ``verdict_3d_09``), with its criterion stated in the function and printed
 in the report, so it can be tested on made-up data and nobody types a verdict in.
 `evaluate(datas)` takes the figures' data (as returned by
 ``bumpyline.figures.get(key).data()``) and returns one `Verdict` per claim ("not measured" when
@@ -65,6 +65,7 @@ from ._claims_3d import (
                       verdict_3d_06,
                       verdict_3d_07,
                       verdict_3d_08,
+                      verdict_3d_09,
 )
 from ._claims_added import (
                       verdict_27,
@@ -94,5 +95,5 @@ __all__ = ["Verdict", "CLAIMS", "evaluate", "write_report", "AGREES", "PARTLY", 
            "verdict_36", "verdict_37", "verdict_38", "verdict_39", "CLAIMS_3D", "evaluate_3d",
            "write_report_3d",
            "verdict_3d_01", "verdict_3d_02", "verdict_3d_03", "verdict_3d_04", "verdict_3d_05",
-           "verdict_3d_06", "verdict_3d_07", "verdict_3d_08", "figure_checks", "now_iso",
+           "verdict_3d_06", "verdict_3d_07", "verdict_3d_08", "verdict_3d_09", "figure_checks", "now_iso",
            "CONDITION_LIMIT", "conditioned_excess"]

@@ -1,8 +1,15 @@
 """The claims of the 3D study (`bumpyline reproduce --3d`, docs/plane.md, "The 3D study"): those
 of Dippel, Batrouni & Wolf, PRE 56, 3645 (1997) and of the experiments on rough inclined
 planes, each measured on a `bumpyline.figures.FIGURES_3D` figure and judged by a pure
-function of numbers (``verdict_3d_01`` ... ``verdict_3d_08``), with its criterion written in it;
-`evaluate_3d` gives them from the figures' data."""
+function of numbers (``verdict_3d_01`` ... ``verdict_3d_09``), with its criterion written in it;
+`evaluate_3d` gives them from the figures' data.
+
+The 1997 abstract's claims (2, 4, 5, 6) and the experiments' laws of motion and stopping (3, 9)
+are judged on the dense disordered plane (`bumpyline.figures._plane.COVERAGE`, several seeds),
+the plane closest to the glued monolayers of the experiments and of the 1997 paper; the
+lattices' numbers are given beside them in the measured text.  Every uncertainty a verdict
+uses holds the spread between planes (each launch of a point is on its own plane).
+"""
 
 from __future__ import annotations
 
@@ -13,6 +20,9 @@ import numpy as np
 
 from .._json import jsonable
 from ._verdict import AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict, claim_verdict
+
+#: The plane the 1997 abstract's claims are judged on (the key of the figures' data).
+DENSE = "disordered"
 
 #: The 3D claims and the figure each is measured on.
 CLAIMS_3D = {
@@ -28,6 +38,8 @@ CLAIMS_3D = {
     7: ("Experiments: v̄ grows as (R/r)^alpha with alpha ~ 1.3.", "3d-size"),
     8: ("Experiments (Samson et al.): a viscosity ~ (R/r)^(-3/2), i.e. v̄ ~ (R/r)^(3/2) at a "
         "fixed inclination.", "3d-size"),
+    9: ("Experiments (Samson et al.): below the steady range a ball stops after a distance "
+        "L* = r exp[A (R/r)^3 sin^2 theta].", "3d-stopping"),
 }
 
 
@@ -56,51 +68,95 @@ def verdict_3d_01(longest_b_runs: Mapping[str, int]) -> Verdict:
                longest=dict(longest_b_runs))
 
 
+#: Claim 2's threshold: a change of v̄_x ((max - min) / mean) up to this counts as none.
+MATERIAL_TOLERANCE = 0.05
+
+
+def _material_state(all_b: bool, change: float, significant: bool) -> str:
+    if not all_b:
+        return "dependent"
+    if math.isfinite(change) and change <= MATERIAL_TOLERANCE:
+        return "independent"
+    return "dependent" if significant else "inconclusive"
+
+
 def verdict_3d_02(points: Mapping[str, Mapping[str, float]]) -> Verdict:
-    """Material independence, at each material point: every e_n and mu value in region B, and
-    v̄_x changing by at most 5 % ((max - min) / mean) over each.  Agrees when every point
-    passes, partly when some does, else disagrees.  A value that loses the steady state is a
-    dependence on the material."""
-    crit = ("at every material point, all e_n (0.4-0.8) and mu (0.1-1.0) values in region B "
-            "and (max - min) / mean of v̄_x <= 5 % over each")
-    flags, parts = [], []
+    """Material independence on the dense plane, at each material point and for each of e_n
+    and mu: "independent" when every value is in region B and v̄_x changes by at most
+    `MATERIAL_TOLERANCE` ((max - min) / mean); "dependent" when some value loses the steady
+    state, or the change is larger and significant (max - min above 3 combined errors of the
+    extremes, errors that hold the spread between planes); "inconclusive" otherwise (a change
+    above 5 % that the spread between planes hides).  Agrees when every (point, property) is
+    independent; disagrees when none is and some is dependent; partly otherwise.
+
+    `points`: {name: {"all_B_e_n", "change_e_n", "significant_e_n", and the same for mu}};
+    "all_B" stands for both properties where the per-property entries are absent."""
+    crit = ("on the dense plane, at every material point, for e_n (0.4-0.8) and for mu "
+            "(0.1-1.0): every value in region B and (max - min) / mean of v̄_x <= 5 % "
+            "(independent); a value out of B, or a change > 5 % and > 3 combined errors "
+            "(errors with the spread between planes): dependent; else inconclusive. All "
+            "independent: agrees; none independent and some dependent: disagrees; else partly")
+    states, parts = {}, []
     for name, p in points.items():
-        ok = bool(p["all_B"] and p["change_e_n"] <= 0.05 and p["change_mu"] <= 0.05)
-        flags.append(ok)
-        parts.append(f"{name}: {100 * p['change_e_n']:.1f} % over e_n, {100 * p['change_mu']:.1f}"
-                     f" % over mu" + ("" if p["all_B"] else " (not every value steady)"))
-    v = _tally(flags)
-    note = ("" if v == AGREES else "The steady velocity depends on the material at "
-            + ", ".join(n for n, f in zip(points, flags) if not f) + ".")
-    return _v3(2, v, "; ".join(parts), crit, sum(flags), note,
-               points={k: dict(p) for k, p in points.items()})
+        for prop in ("e_n", "mu"):
+            all_b = bool(p.get(f"all_B_{prop}", p.get("all_B", False)))
+            st = _material_state(all_b, float(p[f"change_{prop}"]),
+                                 bool(p.get(f"significant_{prop}", True)))
+            states[(name, prop)] = st
+            parts.append(f"{name}: {100 * p[f'change_{prop}']:.1f} % over {prop} ({st}"
+                         + ("" if all_b else ", not every value steady") + ")")
+    if not states:
+        return _v3(2, NOT_MEASURED, "no material point", crit)
+    vals = list(states.values())
+    if all(s == "independent" for s in vals):
+        v = AGREES
+    elif not any(s == "independent" for s in vals) and "dependent" in vals:
+        v = DISAGREES
+    else:
+        v = PARTLY
+    note = "" if v == AGREES else ("Not independent of the material: " + ", ".join(
+        f"{n} over {prop} ({s})" for (n, prop), s in states.items() if s != "independent")
+        + ".")
+    return _v3(2, v, "; ".join(parts), crit, sum(s == "independent" for s in vals), note,
+               states={f"{n} / {prop}": s for (n, prop), s in states.items()})
 
 
-def verdict_3d_03(linear_better: Mapping[str, bool], line_sqrt_better: Sequence[bool]) -> Verdict:
-    """Linear in sin theta against the square root: the share of the 3D curves (at least 4 B
-    points) whose linear fit has the smaller residual standard error (dof-adjusted).  Agrees
-    at >= 75 %, partly at >= 50 %, else disagrees; the same test on the 2D line, where the
-    square root should win, shows whether the test can tell the laws apart (if it prefers
-    the square root on fewer than half the 2D curves, an agreement is only partial)."""
-    crit = ("linear fit's residual standard error <= the square-root law's on >= 75 % of the "
-            "3D curves (>= 50 %: partly); the square root must win on >= half the 2D curves")
-    n = len(linear_better)
-    share = sum(linear_better.values()) / n if n else math.nan
-    share2 = sum(line_sqrt_better) / len(line_sqrt_better) if line_sqrt_better else math.nan
-    if not n:
-        return _v3(3, NOT_MEASURED, "no 3D curve with enough steady points", crit)
+def verdict_3d_03(decisions: Mapping[str, str | None], line_decisions: Sequence[str | None]
+                  ) -> Verdict:
+    """v̄ proportional to sin theta, not the square root: three laws fitted to the same B
+    points of each curve (`bumpyline.figures._plane.compare_laws`: the line through the
+    origin, the line with an offset, the square root; AICc, a law "supported" within 2 of the
+    smallest), each curve decided "proportional" (the origin line supported, the square root
+    not), "square root" (the reverse) or "undecided"; curves with fewer than 6 B points are
+    not decided (None).  Agrees when >= 75 % of the decided dense-plane curves are
+    proportional, partly at >= 50 %, else disagrees.  The same test must decide "square root"
+    on at least half the decided 2D curves, where eq. (1) holds: otherwise it cannot tell the
+    laws apart and an agreement is only partial."""
+    crit = ("AICc of v = b sin theta, v = a + b sin theta and v = v0 + f sqrt(sin theta - "
+            "sin theta_AB) on the same B points (>= 6): 'proportional' when the origin line is "
+            "within 2 of the best and the square root is not; agrees when >= 75 % of the dense "
+            "plane's decided curves are (>= 50 %: partly); the square root must win on >= half "
+            "the 2D curves")
+    dec = {k: d for k, d in decisions.items() if d is not None}
+    line = [d for d in line_decisions if d is not None]
+    if not dec:
+        return _v3(3, NOT_MEASURED, "no dense-plane curve with 6 or more steady points", crit)
+    n_prop = sum(d == "proportional" for d in dec.values())
+    share = n_prop / len(dec)
+    share2 = sum(d == "square root" for d in line) / len(line) if line else math.nan
     v = AGREES if share >= 0.75 else PARTLY if share >= 0.5 else DISAGREES
     note = ""
     if v == AGREES and not share2 >= 0.5:
         v = PARTLY
-        note = (f"The same test prefers the square root on only {100 * share2:.0f} % of the 2D "
-                "curves: it tells the two laws apart poorly at this resolution.")
+        note = (f"The same test decides for the square root on only {100 * share2:.0f} % of "
+                "the 2D curves: it tells the laws apart poorly at this resolution.")
     elif v != AGREES:
-        note = "The square-root law fits the 3D curves as well or better on most of them."
-    meas = (f"linear better on {sum(linear_better.values())} of {n} 3D curves "
-            f"({', '.join(k for k, b in linear_better.items() if b) or 'none'}); the square "
-            f"root better on {sum(line_sqrt_better)} of {len(line_sqrt_better)} 2D curves")
-    return _v3(3, v, meas, crit, share, note, share_2d=share2)
+        note = ("The line through the origin is not preferred on most curves: "
+                + ", ".join(f"{k} {d}" for k, d in dec.items() if d != "proportional") + ".")
+    meas = ("; ".join(f"{k}: {d}" for k, d in dec.items())
+            + f"; 2D line: square root on {sum(d == 'square root' for d in line)} of "
+              f"{len(line)}")
+    return _v3(3, v, meas, crit, share, note, share_2d=share2, decisions=dict(dec))
 
 
 def _follows(factor_own, sig_own, factor_other) -> bool:
@@ -145,20 +201,60 @@ def verdict_3d_05(planes: Mapping[str, Mapping[str, float]]) -> Verdict:
 
 
 def verdict_3d_06(differs: Mapping[str, Sequence[bool]]) -> Verdict:
-    """The range of steady motion depends on e_n: at each (plane, Phi), the width
-    sin theta_BC - sin theta_AB at the smallest and largest e_n differ by more than twice
-    their combined bracket half-widths.  Agrees when at least half the (plane, Phi) do,
-    partly when some do, else disagrees."""
-    crit = ("widths sin theta_BC - sin theta_AB at the extreme e_n differ by > 2 combined "
-            "bracket half-widths at >= half of the (plane, Phi)")
+    """The range of steady motion depends on e_n, on the dense plane: at each Phi, the width
+    sin theta_BC - sin theta_AB, averaged over the planes searched (seeds), at the smallest and
+    largest e_n differ by more than twice their combined uncertainty (each width's: the
+    brackets' half-widths and the standard error between planes, in quadrature).  Agrees
+    when at least half the Phi do, partly when some do, else disagrees."""
+    crit = ("on the dense plane, the widths sin theta_BC - sin theta_AB (mean over the seeds) "
+            "at the extreme e_n differ by > 2 combined uncertainties (brackets and spread "
+            "between planes) at >= half the Phi; some: partly")
     flags = [f for fs in differs.values() for f in fs]
     if not flags:
         return _v3(6, NOT_MEASURED, "no phase boundaries", crit)
     share = sum(flags) / len(flags)
     v = AGREES if share >= 0.5 else PARTLY if share > 0 else DISAGREES
     meas = "; ".join(f"{k}: {sum(fs)} of {len(fs)} Phi" for k, fs in differs.items())
-    note = "" if v == AGREES else "Within the search resolution the range hardly moves with e_n."
+    note = "" if v == AGREES else ("Within the search resolution and the spread between "
+                                   "planes the range hardly moves with e_n.")
     return _v3(6, v, meas, crit, share, note)
+
+
+#: Claim 9's goodness of fit: a law holds when its chi-square p-value is at least this.
+STOP_P_MIN = 0.01
+
+
+def verdict_3d_09(fits: Mapping[str, Mapping[str, float]], n_points: int) -> Verdict:
+    """Samson et al.'s stopping law on the dense plane: y = ln(L̄/r) against x = Phi^3 sin^2
+    theta over the inclinations where at most half the launches pass the whole line (L̄ the
+    mean stopping distance over the launches, its error from their scatter), fitted by
+    weighted least squares as y = A x (the law: L* = r at theta = 0) and as y = c + A x (the
+    exponential with a free prefactor).  Agrees when y = A x fits (chi-square p-value >=
+    `STOP_P_MIN`) with A > 3 standard errors; partly when only y = c + A x does (with A > 3
+    SE); disagrees when neither; not measured with fewer than 3 inclinations.
+
+    `fits`: {"origin": {"A", "A_err", "p"}, "free": {"A", "A_err", "c", "c_err", "p"}}."""
+    crit = ("ln(L̄/r) against Phi^3 sin^2 theta, weighted least squares on the inclinations "
+            "with at most half the launches censored (>= 3): y = A x fits (chi-square p >= "
+            f"{STOP_P_MIN:g}, A > 3 SE): agrees; only y = c + A x does: partly; neither: "
+            "disagrees")
+    if n_points < 3:
+        return _v3(9, NOT_MEASURED, f"{n_points} inclinations with stopping launches (need "
+                   "3)", crit)
+    o, f = fits["origin"], fits["free"]
+
+    def holds(d):
+        return bool(d["p"] >= STOP_P_MIN and d["A"] > 3.0 * d["A_err"])
+
+    v = AGREES if holds(o) else PARTLY if holds(f) else DISAGREES
+    meas = (f"y = A x: A = {o['A']:.3g} +- {o['A_err']:.2g}, p = {o['p']:.2g}; y = c + A x: "
+            f"A = {f['A']:.3g} +- {f['A_err']:.2g}, c = {f['c']:.3g} +- {f['c_err']:.2g}, "
+            f"p = {f['p']:.2g} ({n_points} inclinations)")
+    note = {AGREES: "", PARTLY: "The stopping distance grows exponentially in Phi^3 sin^2 "
+            "theta but not from L* = r: the prefactor differs.",
+            DISAGREES: "ln L̄ is not linear in Phi^3 sin^2 theta within the launches' "
+            "scatter."}[v]
+    return _v3(9, v, meas, crit, o["A"], note)
 
 
 def _exponent(number, target, fits: Mapping[str, Mapping[str, float]], crit) -> Verdict:
@@ -208,9 +304,37 @@ def _longest_run(flags) -> int:
     return best
 
 
+def _beside(v: Verdict, others: Mapping[str, Verdict]) -> Verdict:
+    """`v` (judged on the dense plane) with the same rule's verdict on the other planes in
+    its measured text, for comparison (they do not change the verdict)."""
+    if not others:
+        return v
+    extra = "; ".join(f"beside it, {k}: {o.verdict} ({o.measured})" for k, o in others.items())
+    return Verdict(number=v.number, claim=v.claim, figure=v.figure, verdict=v.verdict,
+                   measured=f"{v.measured}; {extra}", criterion=v.criterion, value=v.value,
+                   note=v.note, numbers=v.numbers)
+
+
+def _split(d: Mapping, plane_of) -> tuple[dict, dict]:
+    """`d`'s items on the dense plane, and the others by plane."""
+    dense, others = {}, {}
+    for k, x in d.items():
+        p = plane_of(k)
+        if p == DENSE:
+            dense[k] = x
+        else:
+            others.setdefault(p, {})[k] = x
+    return dense, others
+
+
+def _missing(n: int) -> Verdict:
+    return _v3(n, NOT_MEASURED, "the figure was not built", "")
+
+
 def evaluate_3d(datas: Mapping[str, dict]) -> list[Verdict]:
     """One `Verdict` per 3D claim from the 3D figures' data (``bumpyline.figures.get(key)
-    .data()``); "not measured" where the figure was not built."""
+    .data()``); "not measured" where the figure was not built.  Claims 2-6 and 9 are judged
+    on the dense plane (`DENSE`), the others' numbers beside."""
     out = []
     vel = datas.get("3d-velocity")
     if vel:
@@ -220,26 +344,33 @@ def evaluate_3d(datas: Mapping[str, dict]) -> list[Verdict]:
                                for c in cs.values()), default=0)
         out.append(verdict_3d_01(runs))
     else:
-        out.append(_v3(1, NOT_MEASURED, "the figure was not built", ""))
+        out.append(_missing(1))
     mat = datas.get("3d-material")
     if mat:
-        pts = {f"{plane} Phi {phi:g} sin {sin:g}": {
-            "all_B": bool(e["e_n"]["all_B"] and e["mu"]["all_B"]),
-            "change_e_n": float(np.nan_to_num(e["e_n"]["change"], nan=math.inf)),
-            "change_mu": float(np.nan_to_num(e["mu"]["change"], nan=math.inf))}
+        pts = {(plane, f"Phi {phi:g} sin {sin:g}"): {
+            f"{k}_{prop}": e[prop][src] for prop in ("e_n", "mu")
+            for k, src in (("all_B", "all_B"), ("change", "change"),
+                           ("significant", "significant"))}
             for (plane, phi, sin), e in mat["points"].items()}
-        out.append(verdict_3d_02(pts))
+        for p in pts.values():
+            for prop in ("e_n", "mu"):
+                p[f"change_{prop}"] = float(np.nan_to_num(p[f"change_{prop}"], nan=math.inf))
+        dense, others = _split(pts, lambda k: k[0])
+        out.append(_beside(verdict_3d_02({k[1]: p for k, p in dense.items()}),
+                           {pl: verdict_3d_02({k[1]: p for k, p in o.items()})
+                            for pl, o in others.items()}))
     else:
-        out.append(_v3(2, NOT_MEASURED, "the figure was not built", ""))
+        out.append(_missing(2))
     if vel:
-        lin = {f"{plane} Phi {phi:g}": f["better"] == "linear"
-               for plane, fs in vel["fits"].items() if plane != "line"
-               for phi, f in fs.items() if f["better"] is not None}
-        line = [f["better"] == "square root" for f in vel["fits"]["line"].values()
-                if f["better"] is not None]
-        out.append(verdict_3d_03(lin, line))
+        dec = {(plane, f"Phi {phi:g}"): f["decision"] for plane, fs in vel["fits"].items()
+               if plane != "line" for phi, f in fs.items()}
+        line = [f["decision"] for f in vel["fits"]["line"].values()]
+        dense, others = _split(dec, lambda k: k[0])
+        out.append(_beside(verdict_3d_03({k[1]: d for k, d in dense.items()}, line),
+                           {pl: verdict_3d_03({k[1]: d for k, d in o.items()}, line)
+                            for pl, o in others.items()}))
     else:
-        out.append(_v3(3, NOT_MEASURED, "the figure was not built", ""))
+        out.append(_missing(3))
     dif = datas.get("3d-diffusion")
     if dif:
         planes = {}
@@ -249,18 +380,29 @@ def evaluate_3d(datas: Mapping[str, dict]) -> list[Verdict]:
                 "Dx_factor_phi": d["phi"]["D_x_factor"], "Dx_sig_phi": d["phi"]["D_x_significant"],
                 "Dy_factor_e_n": d["e_n"]["D_y_factor"], "Dy_sig_e_n": d["e_n"]["D_y_significant"],
                 "Dy_factor_phi": d["phi"]["D_y_factor"], "Dy_sig_phi": d["phi"]["D_y_significant"]}
-        out += [verdict_3d_04(planes), verdict_3d_05(planes)]
+        dense = {k: p for k, p in planes.items() if k == DENSE}
+        others = {k: {k: p} for k, p in planes.items() if k != DENSE}
+        for n, rule in ((4, verdict_3d_04), (5, verdict_3d_05)):
+            if dense:
+                out.append(_beside(rule(dense), {k: rule(o) for k, o in others.items()}))
+            else:
+                out.append(_v3(n, NOT_MEASURED, "no dense-plane series", ""))
     else:
-        out += [_v3(4, NOT_MEASURED, "the figure was not built", ""),
-                _v3(5, NOT_MEASURED, "the figure was not built", "")]
+        out += [_missing(4), _missing(5)]
     ph = datas.get("3d-phase")
-    out.append(verdict_3d_06({k: w["differs"] for k, w in ph["widths"].items()}) if ph
-               else _v3(6, NOT_MEASURED, "the figure was not built", ""))
+    if ph:
+        w = ph["widths"]
+        dense = {k: x["differs"] for k, x in w.items() if k == DENSE}
+        others = {k: verdict_3d_06({k: x["differs"]}) for k, x in w.items() if k != DENSE}
+        out.append(_beside(verdict_3d_06(dense), others))
+    else:
+        out.append(_missing(6))
     size = datas.get("3d-size")
     if size:
         fits = {k: d["fit"] for k, d in size["planes"].items()}
         out += [verdict_3d_07(fits), verdict_3d_08(fits)]
     else:
-        out += [_v3(7, NOT_MEASURED, "the figure was not built", ""),
-                _v3(8, NOT_MEASURED, "the figure was not built", "")]
+        out += [_missing(7), _missing(8)]
+    stop = datas.get("3d-stopping")
+    out.append(verdict_3d_09(stop["fits"], stop["n_fit"]) if stop else _missing(9))
     return out
