@@ -72,14 +72,14 @@ class PlanePreset:
     phase_planes: int         # planes (seeds) of the disordered plane's phase searches
     stop_phis: tuple          # Phi of the stopping study (dense plane)
     stop_sins: tuple          # its inclinations, below and at the steady range's lower end
-    stop_launches: int        # launches per point (each on its own plane: seed k)
+    stop_launches: int        # launches per point (seed k % launches, offset y0 k // launches)
     stop_line_balls: int      # the stopping runs' length (a launch that passes it is censored)
 
 
 QUICK3D = PlanePreset(
-    name="quick", line_balls=300, long_line_balls=800, sin_lo=0.02, sin_hi=0.12,
+    name="quick", line_balls=300, long_line_balls=800, sin_lo=0.02, sin_hi=0.10,
     sin_step=0.005, launches=3, phis_triangular=(2.25, 3.0, 4.0),
-    phis_disordered=(2.25, 3.0, 4.0), e_n_values=(0.4, 0.6, 0.8), mu_values=(0.1, 0.5, 1.0),
+    phis_disordered=(3.0, 4.0), e_n_values=(0.4, 0.6, 0.8), mu_values=(0.1, 0.5, 1.0),
     material_points=(("triangular", 2.25, 0.07), ("disordered", 3.0, 0.06)),
     rough_phis={"triangular": (2.25, 3.0, 4.0), "disordered": (3.0, 3.5, 4.0)},
     size_phis={"triangular": (2.25, 3.0, 4.0), "disordered": (3.0, 3.5, 4.0)},
@@ -87,7 +87,7 @@ QUICK3D = PlanePreset(
     phase_phis={"triangular": (3.0, 4.0), "disordered": (3.0,)}, phase_e_n=(0.5, 0.8),
     phase_line_balls=150, phase_launches=(0.1, 0.3), phase_resolution=0.01, phase_step=0.02,
     paths_line_balls=300, phase_planes=2, stop_phis=(3.0,),
-    stop_sins=(0.01, 0.02, 0.03, 0.04, 0.045), stop_launches=8, stop_line_balls=300,
+    stop_sins=(0.01, 0.02, 0.03, 0.04, 0.045), stop_launches=9, stop_line_balls=300,
 )
 FULL3D = PlanePreset(
     name="full", line_balls=2000, long_line_balls=4000, sin_lo=0.005, sin_hi=0.14,

@@ -4,8 +4,9 @@ metastable (a steady state that ends).
 
 Parameters: the dense disordered plane (coverage 0.8, `figures._plane.COVERAGE`) at
 `PlanePreset.stop_phis`, inclinations `stop_sins` (below and at the lower end of the steady
-range), e_n = 0.7, mu = 0.13, `stop_launches` launches per point, launch k on the plane of
-seed k and at the lateral offset ``LAUNCH_Y0[k % 6]``, each `stop_line_balls` spacings long.
+range), e_n = 0.7, mu = 0.13, `stop_launches` launches per point over the velocity curves'
+planes (launch k on seed k % launches, at the lateral offset ``LAUNCH_Y0[k // launches]``),
+each `stop_line_balls` spacings long.
 
 How it is measured.  A launch's stopping distance L is the number of spacings it passed
 (`line_balls_passed`, the run's resolution: one spacing 2r(1 + epsilon)) times the spacing,
@@ -22,8 +23,9 @@ prefactor), each with its chi-square p-value.
 
 A launch is metastable when it came to rest after more than `META_SPACINGS` spacings: a
 ball that has moved that far looks steady to any window a velocity run measures, and then
-stops.  A point is metastable when some of its launches are.  Claim checked here: 9 of the
-3D part.
+stops.  A point is metastable when some of its launches are; the velocity curves'
+launches (figure 3d-velocity, both planes) are scanned the same way.  Claim checked here: 9
+of the 3D part.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from . import _plane as pl
 KEY = "3d-stopping"
 OUTPUTS = ("plane_stopping",)
 TITLE = "3D: stopping distances below the steady range, against Samson et al.'s law"
-CAPTION = ("Dense disordered plane (coverage 0.8), one plane (seed) per launch; e_n = 0.7, "
+CAPTION = ("Dense disordered plane (coverage 0.8), launches over several seeds; e_n = 0.7, "
            "mu = 0.13; left: the distribution of L/r per inclination (survival, censored at "
            "the line's end); right: ln(L̄/r) against Phi^3 sin^2 theta with the two fits.")
 PAPER = ("Samson et al. (experiments): below the steady range a ball stops after "
@@ -51,8 +53,14 @@ CLAIMS = (9,)
 META_SPACINGS = 100
 
 
-def _launches(base, n: int) -> list:
-    return [dataclasses.replace(base, seed=k, y0=pl.LAUNCH_Y0[k % len(pl.LAUNCH_Y0)])
+def _launches(base, n: int, planes: int) -> list:
+    """`n` launches on the first `planes` seeds in turn (the velocity curves' planes), each
+    seed at the offsets y0 of `LAUNCH_Y0` in order: launch k on seed k % planes at offset
+    ``LAUNCH_Y0[k // planes]``."""
+    if n > planes * len(pl.LAUNCH_Y0):
+        raise ValueError(f"at most {planes * len(pl.LAUNCH_Y0)} distinct launches on "
+                         f"{planes} planes; {n} asked")
+    return [dataclasses.replace(base, seed=k % planes, y0=pl.LAUNCH_Y0[k // planes])
             for k in range(n)]
 
 
@@ -65,7 +73,12 @@ def _bases(p, runner) -> dict:
 def plan(quick: bool = False, runner=None):
     p = pl.preset3d(quick)
     with common.borrowed(runner) as rr:
-        return [(s, False) for b in _bases(p, rr).values() for s in _launches(b, p.stop_launches)]
+        out = [(s, False) for b in _bases(p, rr).values()
+               for s in _launches(b, p.stop_launches, p.launches)]
+        for plane, phis in (("triangular", p.phis_triangular), ("disordered", p.phis_disordered)):
+            for phi in phis:  # the velocity curves' runs (shared with 3d-velocity)
+                out += pl.plan_curve(rr, plane, phi, pl.grid(p), p)
+        return out
 
 
 def weighted_line(x, y, y_err, origin: bool) -> dict[str, float]:
@@ -110,7 +123,7 @@ def data(quick: bool = False, runner=None) -> dict:
     p = pl.preset3d(quick)
     with common.borrowed(runner) as rr:
         bases = _bases(p, rr)
-        groups = {k: _launches(b, p.stop_launches) for k, b in bases.items()}
+        groups = {k: _launches(b, p.stop_launches, p.launches) for k, b in bases.items()}
         rows = rr.run([s for g in groups.values() for s in g])
     pts, i = {}, 0
     for (phi, s), g in groups.items():
@@ -134,9 +147,26 @@ def data(quick: bool = False, runner=None) -> dict:
     if len(x) >= 3:
         fits["free"] = weighted_line(x, y, ye, False)
     meta_points = [k for k, d in pts.items() if d["metastable"].any()]
+    # the velocity curves' launches that stopped after a long steady-looking stretch
+    with common.borrowed(runner) as rr:
+        curves = {(plane, phi): pl.plane_curve(rr, plane, phi, pl.grid(p), p)
+                  for plane, phis in (("triangular", p.phis_triangular),
+                                      ("disordered", p.phis_disordered)) for phi in phis}
+    pitch = next(iter(bases.values())).pitch
+    in_curves = []
+    for (plane, phi), c in curves.items():
+        for s, dists, terms, region in zip(c["sin_theta"], c["distances"], c["terminations"],
+                                           c["region"]):
+            n_meta = sum(term == "rest" and d > META_SPACINGS for d, term in zip(dists, terms))
+            if n_meta:
+                in_curves.append({"plane": plane, "phi": phi, "sin_theta": float(s),
+                                  "metastable": int(n_meta), "launches": len(dists),
+                                  "region": str(region),
+                                  "distances_m": [float(d) * pitch for d in dists]})
     return {"figure": "plane_stopping", "quick": quick, "points": pts, "r": r,
             "x": np.array(x), "y": np.array(y), "y_err": np.array(ye), "used": used,
             "fits": fits, "n_fit": len(x), "metastable": meta_points,
+            "metastable_in_curves": in_curves, "curve_line_balls": p.line_balls,
             "line_balls": p.stop_line_balls, "launches": p.stop_launches,
             "meta_spacings": META_SPACINGS}
 
@@ -197,6 +227,12 @@ def measured(data: dict) -> list[str]:
             out.append(f"{lab}: A = {f['A']:.3g} +- {f['A_err']:.2g}"
                        + (f", c = {f['c']:.3g} +- {f['c_err']:.2g}" if name == "free" else "")
                        + f", chi2 = {f['chi2']:.3g} on {f['dof']} dof, p = {f['p']:.2g}.")
+    for m in data["metastable_in_curves"]:
+        out.append(f"Velocity curve, {pl.PLANE_LABELS[m['plane']]}, Phi = {m['phi']:g}, sin "
+                   f"theta = {m['sin_theta']:g} (region {m['region']}): {m['metastable']} of "
+                   f"{m['launches']} launches came to rest after more than "
+                   f"{data['meta_spacings']} of {data['curve_line_balls']} spacings "
+                   f"(metastable).")
     out.append(f"Run length {data['line_balls']} spacings (the velocity curves'), "
                f"{data['launches']} launches per point, one plane each; metastable points: "
                + (", ".join(f"Phi {a:g} sin {b:g}" for a, b in data["metastable"]) or "none")
