@@ -227,18 +227,21 @@ def _resolution_text(p) -> str:
 
 
 def _resolution_text_3d(quick: bool) -> str:
-    from .figures._plane import COVERAGE, preset3d
+    from .figures._plane import ALPHAS_DEG, COVERAGE, preset3d
 
     p = preset3d(quick)
     head = ("**Quick mode** (coarse grids and short runs; the full form is `bumpyline "
             "reproduce --3d` without --quick): " if quick else "**Full resolution**: ")
     return (head + f"sin theta every {p.sin_step:g} from {p.sin_lo:g} to {p.sin_hi:g}, "
             f"{p.line_balls} spacings per run of the velocity curves ({p.long_line_balls} for "
-            f"the material, diffusion and size studies), {p.launches} launches (lateral "
-            f"offsets y0) per point; Phi = {', '.join(f'{x:g}' for x in p.phis_triangular)} on "
-            f"the triangular lattice (alpha = 0) and "
-            f"{', '.join(f'{x:g}' for x in p.phis_disordered)} on the disordered plane "
-            f"(random sequential addition, coverage {COVERAGE:g}, seed 0); phase searches "
+            f"the material, diffusion and size studies), {p.launches} launches per point, "
+            f"each on its own plane and lateral offset y0; Phi = "
+            f"{', '.join(f'{x:g}' for x in p.phis_triangular)} on the triangular lattice "
+            f"(alpha = {', '.join(f'{a:g}' for a in ALPHAS_DEG[:p.launches])} deg) and "
+            f"{', '.join(f'{x:g}' for x in p.phis_disordered)} on the dense disordered plane "
+            f"(coverage {COVERAGE:g}, seeds 0-{p.launches - 1}); stopping distances at Phi = "
+            f"{', '.join(f'{x:g}' for x in p.stop_phis)}, {p.stop_launches} launches a point; "
+            f"phase searches "
             f"with {p.phase_line_balls} spacings, launches vx0 = "
             f"{', '.join(f'{v:g}' for v in p.phase_launches)} m/s, to "
             f"{p.phase_resolution:g} in sin theta.")

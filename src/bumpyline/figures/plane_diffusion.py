@@ -5,13 +5,16 @@ Parameters: the material points of the 3D study (`plane_material`), e_n = 0.4-0.
 mu = 0.13; the roughness Phi varied at each plane's first material point's sin theta
 (`PlanePreset.rough_phis`), e_n = 0.7.  D is measured from the mean-square displacement about
 the mean drift of each run's steady part (`bumpyline.analysis.plane_statistics`: lag a
-quarter of a tenth of the run, batch-means errors), averaged over the launches.
+quarter of a tenth of the run, batch-means errors), averaged over the launches, each on its
+own plane (seed of the dense plane, orientation of the lattice): an error is the larger of
+the spread between planes and the runs' own.
 
 What the 1997 follow-up (Dippel, Batrouni & Wolf, PRE 56, 3645) reports: D_x depends on e_n
 but hardly on the roughness, and D_y the reverse.  The change of each over each parameter's
 range, (max - min) / mean, is set side by side: D_x "follows e_n" when its change over e_n is
 significant (3 combined errors) and at least twice its change over Phi; D_y "follows the
-roughness" when the mirror holds.  Claims checked here: 4 and 5 of the 3D part.
+roughness" when the mirror holds.  Claims checked here: 4 and 5 of the 3D part, judged on the
+dense plane.
 """
 
 from __future__ import annotations

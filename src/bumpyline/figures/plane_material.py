@@ -2,14 +2,15 @@
 
 Parameters: the study's material points (`bumpyline.figures._plane.PlanePreset`:
 the triangular lattice at Phi = 2.25, sin theta = 0.07 (and Phi = 3, 0.05 in the full form),
-the disordered plane (coverage 0.5) at Phi = 5, sin theta = 0.06), e_n varied at mu = 0.13
-and mu varied at e_n = 0.7, several launches per point over long runs.
+the dense disordered plane (coverage 0.8) at Phi = 3, sin theta = 0.06), e_n varied at mu =
+0.13 and mu varied at e_n = 0.7, several launches per point over long runs, each on its own
+plane (seed, or lattice orientation), so that the errors hold the spread between planes.
 
 What the 1997 follow-up (Dippel, Batrouni & Wolf, PRE 56, 3645) reports: the steady velocity
 is independent of the material properties and set by the geometry alone.  A point whose
 launches no longer reach a steady state (trapped, or runaway) is drawn open at the bottom:
 a material that changes the regime is a dependence on the material too.  Claim checked here:
-2 of the 3D part.
+2 of the 3D part, judged on the dense plane.
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ from . import _plane as pl
 KEY = "3d-material"
 OUTPUTS = ("plane_material",)
 TITLE = "3D: v̄_x against e_n and mu"
-CAPTION = ("Triangular lattice and disordered plane at points of steady motion; e_n at "
-           "mu = 0.13, mu at e_n = 0.7.")
+CAPTION = ("Triangular lattice and dense disordered plane at points of steady motion; e_n at "
+           "mu = 0.13, mu at e_n = 0.7; errors with the spread between planes.")
 PAPER = "1997: the steady velocity is independent of the material properties (e_n, mu)."
 CLAIMS = (2,)
 

@@ -1,9 +1,11 @@
 """3D study: v̄_x against the size ratio Phi = R/r at a fixed inclination, and its exponent.
 
-Parameters: the triangular lattice at sin theta = 0.06 and the disordered plane (coverage
-0.5) at sin theta = 0.07 (inclinations where every Phi of the quick grid moves steadily; at
-0.05 the triangular lattice at Phi = 2.25 is trapped) (`PlanePreset.size_phis`, `size_sin`), r = 5 mm fixed (R = Phi r
-grows), e_n = 0.7, mu = 0.13, several launches over long runs.
+Parameters: the triangular lattice (orientations away from the grooves) at sin theta = 0.05
+and the dense disordered plane (coverage 0.8, several seeds) at sin theta = 0.06
+(inclinations where every Phi of the quick grid moves steadily at 800 spacings; at 0.07 the
+triangular lattice at Phi = 4 runs away) (`PlanePreset.size_phis`, `size_sin`), r = 5 mm
+fixed (R = Phi r grows), e_n = 0.7, mu = 0.13, several launches, each on its own plane, over
+long runs.
 
 What the experiments report: v̄ grows as (R/r)^alpha with alpha ~ 1.3 (Riguidel et al. 1994),
 and a viscous friction coefficient scaling as (R/r)^(-3/2) (Samson et al.), which at a fixed
@@ -26,7 +28,8 @@ from . import _plane as pl
 KEY = "3d-size"
 OUTPUTS = ("plane_size",)
 TITLE = "3D: v̄_x against Phi at a fixed inclination"
-CAPTION = "Triangular lattice (sin theta = 0.06), disordered plane (sin theta = 0.07); r = 5 mm."
+CAPTION = ("Triangular lattice (sin theta = 0.05), dense disordered plane (sin theta = 0.06); "
+           "r = 5 mm; one plane per launch.")
 PAPER = ("Experiments: v̄ ~ (R/r)^alpha, alpha ~ 1.3; viscosity ~ (R/r)^(-3/2), i.e. "
          "v̄ ~ (R/r)^(3/2).")
 CLAIMS = (7, 8)

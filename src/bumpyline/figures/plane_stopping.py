@@ -167,7 +167,7 @@ def data(quick: bool = False, runner=None) -> dict:
             "x": np.array(x), "y": np.array(y), "y_err": np.array(ye), "used": used,
             "fits": fits, "n_fit": len(x), "metastable": meta_points,
             "metastable_in_curves": in_curves, "curve_line_balls": p.line_balls,
-            "line_balls": p.stop_line_balls, "launches": p.stop_launches,
+            "line_balls": p.stop_line_balls, "launches": p.stop_launches, "planes": p.launches,
             "meta_spacings": META_SPACINGS}
 
 
@@ -234,7 +234,8 @@ def measured(data: dict) -> list[str]:
                    f"{data['meta_spacings']} of {data['curve_line_balls']} spacings "
                    f"(metastable).")
     out.append(f"Run length {data['line_balls']} spacings (the velocity curves'), "
-               f"{data['launches']} launches per point, one plane each; metastable points: "
+               f"{data['launches']} launches per point over {data['planes']} planes (seeds); "
+               "metastable points: "
                + (", ".join(f"Phi {a:g} sin {b:g}" for a, b in data["metastable"]) or "none")
                + ".")
     return out

@@ -182,8 +182,15 @@ def _diffusion_follows(n: int, planes: Mapping[str, Mapping[str, float]], D: str
                      + f", {p[f'{D}_factor_{other}']:.3g} over {o[1]}" for k, p in planes.items())
     v = _tally(flags.values())
     what = {"e_n": "e_n", "phi": "the roughness"}
+
+    def why(p):
+        if not p[f"{D}_sig_{own}"]:
+            return f"its change over {o[0]} is within 3 combined errors"
+        return f"its change over {o[0]} is not twice (in log) that over {o[1]}"
+
     note = "" if v == AGREES else (f"{d} does not follow {what[own]} more than {what[other]} on "
-                                   + ", ".join(k for k, f in flags.items() if not f) + ".")
+                                   + ", ".join(f"{k} ({why(planes[k])})"
+                                               for k, f in flags.items() if not f) + ".")
     return _v3(n, v, meas, crit, sum(flags.values()), note)
 
 

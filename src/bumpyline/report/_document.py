@@ -457,9 +457,16 @@ def write_report_3d(outdir, figures: Mapping[str, Mapping[str, Any]],
         f"Command: `{meta.get('command', 'bumpyline reproduce --3d')}`.",
         "Every run is a `Scenario(geometry=\"plane\", ...)` through "
         "`bumpyline.sweep.run_scenarios`, kept in the SQLite store; a second call reuses it.",
-        "A parameter point combines several launches (lateral offsets y0): region B when at "
-        "least half are in regime B; v̄_x, D_x, D_y are means over the B launches, with the "
-        "larger of their scatter and their batch-means errors.",
+        "A parameter point combines several launches, each on its own plane (seed k of the "
+        "dense disordered plane, orientation alpha_k of a lattice, away from the grooves) and "
+        "lateral offset y0: region B when at least half are in regime B; v̄_x, D_x, D_y are "
+        "means over the B launches, with the larger of their scatter (the spread between "
+        "planes) and their batch-means errors.",
+        "The 1997 abstract's claims (2-6) and the experiments' stopping law (9) are judged on "
+        "the dense disordered plane; the same rule on the lattice is shown beside.",
+        "Velocity laws: the line through the origin, the line with an offset and the square "
+        "root fitted to the same points, compared by AICc (AIC, BIC and 95 % intervals in the "
+        "figure's data; a bounded fit is reported as bounded).",
         "Regimes are the 2D rules (`bumpyline.analysis.measure`); a flight higher than "
         "runaway_hop R above R + r is a runaway (C).",
         "Phase boundaries: `bumpyline.phase` with the 2D criteria on the plane's runs.",
