@@ -5,7 +5,8 @@
 Reads the runs of `bumpyline reproduce --3d [--quick] --store S` back from the store (it
 computes nothing new: a run missing from the store is an error) through the figure modules'
 own `data()`, and prints, as markdown: the fitted laws of v̄_x against sin theta (the
-`3d-velocity` figure's fits), the exponents of v̄_x against Phi (`3d-size`), and the verdicts
+`3d-velocity` figure's three laws, 95 % intervals, AICc / AIC / BIC), the exponents of v̄_x
+against Phi (`3d-size`), the stopping distances (`3d-stopping`), and the verdicts
 (from `claims3d.json`, the report's own).  The docs' tables are this script's output, pasted.
 """
 
@@ -18,7 +19,7 @@ import sys
 
 from bumpyline import MODEL_VERSION
 from bumpyline.figures import _common as common
-from bumpyline.figures import plane_size, plane_velocity
+from bumpyline.figures import plane_size, plane_stopping, plane_velocity
 
 
 class _StoreOnly(common.Runner):
@@ -39,30 +40,56 @@ def g3(x):
     return f"{x:.3g}" if math.isfinite(x) else "–"
 
 
+def ci(f, name) -> str:
+    lo, hi = f[name + "_ci"]
+    b = " (bound)" if name in f.get("bounded", []) else ""
+    return f"{g3(f[name])} [{g3(lo)}, {g3(hi)}]{b}"
+
+
+def crit(f) -> str:
+    return f"{f['aicc']:.1f} / {f['aic']:.1f} / {f['bic']:.1f}" if math.isfinite(f["aic"]) else "–"
+
+
 def laws(vel) -> list[str]:
-    rows = [("| plane, Φ | B points | linear v̄ = a + b sin θ (m/s) | rse (mm/s) | square root "
-             "v̄ = v0 + f √(sin θ − sin θ_AB) | rse (mm/s) | better |"),
-            "|---|---|---|---|---|---|---|"]
+    rows = [("| plane, Φ | B points | v̄ = b sin θ: b (m/s) [95 %] | v̄ = a + b sin θ: a, b | "
+             "v̄ = v0 + f √(sin θ − sin θ_AB): v0, f, sin θ_AB | AICc / AIC / BIC (origin; "
+             "linear; √) | ΔAICc (origin / linear / √) | decision |"),
+            "|---|---|---|---|---|---|---|---|"]
     for plane, fs in vel["fits"].items():
-        if plane == "line":
-            continue
         for phi, f in fs.items():
-            lin, sq = f["linear"], f["sqrt"]
+            o, lin, sq = f["origin"], f["linear"], f["sqrt"]
+            d = f["delta"]
+            dd = " / ".join(f"{d[k]:.1f}" for k in ("origin", "linear", "sqrt")) if d else "–"
+            name = "2D line" if plane == "line" else plane
             rows.append(
-                f"| {plane}, {phi:g} | {f['n_B']} | a = {g3(lin['a'])} ± {g3(lin['a_err'])}, "
-                f"b = {g3(lin['b'])} ± {g3(lin['b_err'])} | {mm(lin['rse'])} | v0 = "
-                f"{g3(sq['v0'])}, f = {g3(sq['f'])} ± {g3(sq['f_err'])}, sin θ_AB = "
-                f"{sq['sin_AB']:.3f} | {mm(sq['rse'])} | {f['better'] or '–'} |")
-    lf = vel["fits"]["line"]
-    phis = list(lf)
-    rows.append(
-        f"| 2D line, {' / '.join(f'{p:g}' for p in phis)} | "
-        f"{' / '.join(str(lf[p]['n_B']) for p in phis)} | b = "
-        f"{' / '.join(g3(lf[p]['linear']['b']) for p in phis)} | "
-        f"{' / '.join(mm(lf[p]['linear']['rse']) for p in phis)} | f = "
-        f"{' / '.join(g3(lf[p]['sqrt']['f']) for p in phis)} | "
-        f"{' / '.join(mm(lf[p]['sqrt']['rse']) for p in phis)} | "
-        f"{' / '.join({'square root': '√', 'linear': 'linear'}.get(lf[p]['better'], '–') for p in phis)} |")
+                f"| {name}, {phi:g} | {f['n_B']} | {ci(o, 'b')} | a = {ci(lin, 'a')}, b = "
+                f"{ci(lin, 'b')} | v0 = {ci(sq, 'v0')}, f = {ci(sq, 'f')}, sin θ_AB = "
+                f"{ci(sq, 'sin_AB')} | {crit(o)}; {crit(lin)}; {crit(sq)} | {dd} | "
+                f"{f['decision'] or '– (fewer than 6 points)'} |")
+    return rows
+
+
+def stopping(st) -> list[str]:
+    r = st["r"]
+    rows = ["| Φ, sin θ | stopped / launches | L/r mean ± se | median | std / mean | "
+            "metastable | in the fit |", "|---|---|---|---|---|---|---|"]
+    for (phi, s), d in st["points"].items():
+        rows.append(f"| {phi:g}, {s:g} | {int(d['stopped'].sum())} / {d['n']} | "
+                    f"{g3(d['L_mean'] / r)} ± {g3(d['L_se'] / r)} | {g3(d['L_median'] / r)} | "
+                    f"{g3(d['L_cv'])} | {int(d['metastable'].sum())} | "
+                    f"{'yes' if d['in_fit'] else 'no'} |")
+    rows.append("")
+    for name, lab in (("origin", "ln(L/r) = A Φ³ sin²θ"), ("free", "ln(L/r) = c + A Φ³ sin²θ")):
+        f = st["fits"].get(name)
+        if f:
+            rows.append(f"- {lab}: A = {f['A']:.3g} ± {f['A_err']:.2g}"
+                        + (f", c = {f['c']:.3g} ± {f['c_err']:.2g}" if name == "free" else "")
+                        + f"; χ² = {f['chi2']:.3g} on {f['dof']} dof, p = {f['p']:.2g}")
+    for m in st["metastable_in_curves"]:
+        rows.append(f"- velocity curve, {m['plane']}, Φ = {m['phi']:g}, sin θ = "
+                    f"{m['sin_theta']:g} (region {m['region']}): {m['metastable']} of "
+                    f"{m['launches']} launches came to rest after more than "
+                    f"{st['meta_spacings']} of {st['curve_line_balls']} spacings")
     return rows
 
 
@@ -101,6 +128,7 @@ def main(argv=None) -> int:
     try:
         vel = plane_velocity.data(quick=a.quick, runner=runner)
         size = plane_size.data(quick=a.quick, runner=runner)
+        stop = plane_stopping.data(quick=a.quick, runner=runner)
     finally:
         runner.close()
     print(f"<!-- python benchmarks/plane_study_tables.py {' '.join(argv or sys.argv[1:])} "
@@ -108,6 +136,8 @@ def main(argv=None) -> int:
     print("\n".join(laws(vel)))
     print()
     print("\n".join(sizes(size)))
+    print()
+    print("\n".join(stopping(stop)))
     if a.claims:
         print()
         print("\n".join(verdicts(a.claims)))

@@ -27,7 +27,7 @@ from bumpyline.figures import plane_animation
 
 TEST3D = dataclasses.replace(
     PL.QUICK3D, name="test", line_balls=40, long_line_balls=40, sin_lo=0.05, sin_hi=0.08,
-    sin_step=0.03, launches=1, phis_triangular=(2.25,), phis_disordered=(5.0,),
+    sin_step=0.03, sin_step_dense=0.03, launches=1, phis_triangular=(2.25,), phis_disordered=(5.0,),
     e_n_values=(0.5, 0.8), mu_values=(0.1, 1.0),
     material_points=(("triangular", 2.25, 0.07), ("disordered", 5.0, 0.06)),
     rough_phis={"triangular": (2.25, 3.0), "disordered": (5.0, 6.0)},

@@ -232,7 +232,8 @@ def _resolution_text_3d(quick: bool) -> str:
     p = preset3d(quick)
     head = ("**Quick mode** (coarse grids and short runs; the full form is `bumpyline "
             "reproduce --3d` without --quick): " if quick else "**Full resolution**: ")
-    return (head + f"sin theta every {p.sin_step:g} from {p.sin_lo:g} to {p.sin_hi:g}, "
+    return (head + f"sin theta every {p.sin_step:g} from {p.sin_lo:g} to {p.sin_hi:g} "
+            f"(every {p.sin_step_dense:g} on the dense plane), "
             f"{p.line_balls} spacings per run of the velocity curves ({p.long_line_balls} for "
             f"the material, diffusion and size studies), {p.launches} launches per point, "
             f"each on its own plane and lateral offset y0; Phi = "

@@ -52,7 +52,8 @@ class PlanePreset:
     long_line_balls: int      # runs of the material, diffusion and size studies
     sin_lo: float
     sin_hi: float
-    sin_step: float
+    sin_step: float           # the lattices' and the 2D line's grid step
+    sin_step_dense: float     # the dense plane's grid step
     launches: int             # launches (lateral offsets y0) per point
     phis_triangular: tuple
     phis_disordered: tuple
@@ -78,20 +79,20 @@ class PlanePreset:
 
 QUICK3D = PlanePreset(
     name="quick", line_balls=300, long_line_balls=800, sin_lo=0.02, sin_hi=0.10,
-    sin_step=0.005, launches=3, phis_triangular=(2.25, 3.0, 4.0),
+    sin_step=0.01, sin_step_dense=0.005, launches=3, phis_triangular=(2.25, 3.0, 4.0),
     phis_disordered=(3.0, 4.0), e_n_values=(0.4, 0.6, 0.8), mu_values=(0.1, 0.5, 1.0),
     material_points=(("triangular", 2.25, 0.07), ("disordered", 3.0, 0.06)),
     rough_phis={"triangular": (2.25, 3.0, 4.0), "disordered": (3.0, 3.5, 4.0)},
     size_phis={"triangular": (2.25, 3.0, 4.0), "disordered": (3.0, 3.5, 4.0)},
     size_sin={"triangular": 0.05, "disordered": 0.06},
-    phase_phis={"triangular": (3.0, 4.0), "disordered": (3.0,)}, phase_e_n=(0.5, 0.8),
+    phase_phis={"triangular": (3.0,), "disordered": (3.0,)}, phase_e_n=(0.5, 0.8),
     phase_line_balls=150, phase_launches=(0.1, 0.3), phase_resolution=0.01, phase_step=0.02,
     paths_line_balls=300, phase_planes=2, stop_phis=(3.0,),
-    stop_sins=(0.01, 0.02, 0.03, 0.04, 0.045), stop_launches=9, stop_line_balls=300,
+    stop_sins=(0.01, 0.02, 0.03, 0.04), stop_launches=6, stop_line_balls=300,
 )
 FULL3D = PlanePreset(
     name="full", line_balls=2000, long_line_balls=4000, sin_lo=0.005, sin_hi=0.14,
-    sin_step=0.005, launches=4, phis_triangular=(1.5, 2.0, 2.25, 3.0, 4.0),
+    sin_step=0.005, sin_step_dense=0.005, launches=4, phis_triangular=(1.5, 2.0, 2.25, 3.0, 4.0),
     phis_disordered=(2.25, 2.5, 3.0, 3.5, 4.0), e_n_values=(0.4, 0.5, 0.6, 0.7, 0.8),
     mu_values=(0.1, 0.2, 0.3, 0.5, 1.0),
     material_points=(("triangular", 2.25, 0.07), ("triangular", 3.0, 0.05),
@@ -464,5 +465,9 @@ def rel_change(values, errors=None) -> dict[str, float]:
     return out
 
 
-def grid(p: PlanePreset) -> list[float]:
-    return common.frange(p.sin_lo, p.sin_hi, p.sin_step)
+def grid(p: PlanePreset, plane: str | None = None) -> list[float]:
+    """The inclinations of a velocity curve: every `sin_step_dense` on the dense disordered
+    plane (where the claims are judged, and the laws need 6 or more steady points), every
+    `sin_step` on the lattices and the 2D line (`plane` None)."""
+    step = p.sin_step_dense if plane == "disordered" else p.sin_step
+    return common.frange(p.sin_lo, p.sin_hi, step)

@@ -77,7 +77,7 @@ def plan(quick: bool = False, runner=None):
                for s in _launches(b, p.stop_launches, p.launches)]
         for plane, phis in (("triangular", p.phis_triangular), ("disordered", p.phis_disordered)):
             for phi in phis:  # the velocity curves' runs (shared with 3d-velocity)
-                out += pl.plan_curve(rr, plane, phi, pl.grid(p), p)
+                out += pl.plan_curve(rr, plane, phi, pl.grid(p, plane), p)
         return out
 
 
@@ -149,7 +149,7 @@ def data(quick: bool = False, runner=None) -> dict:
     meta_points = [k for k, d in pts.items() if d["metastable"].any()]
     # the velocity curves' launches that stopped after a long steady-looking stretch
     with common.borrowed(runner) as rr:
-        curves = {(plane, phi): pl.plane_curve(rr, plane, phi, pl.grid(p), p)
+        curves = {(plane, phi): pl.plane_curve(rr, plane, phi, pl.grid(p, plane), p)
                   for plane, phis in (("triangular", p.phis_triangular),
                                       ("disordered", p.phis_disordered)) for phi in phis}
     pitch = next(iter(bases.values())).pitch

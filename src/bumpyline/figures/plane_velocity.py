@@ -59,7 +59,7 @@ def plan(quick: bool = False, runner=None):
         out = []
         for plane, phis in _phis(p).items():
             for phi in phis:
-                out += pl.plan_curve(rr, plane, phi, pl.grid(p), p)
+                out += pl.plan_curve(rr, plane, phi, pl.grid(p, plane), p)
         for phi in sorted(set(p.phis_triangular) | set(p.phis_disordered)):
             base = _line_base(rr, p, phi)
             out += [(s, False) for s in common.curve_scenarios(base, pl.grid(p),
@@ -77,7 +77,8 @@ def _fits(s, v, region):
 def data(quick: bool = False, runner=None) -> dict:
     p = pl.preset3d(quick)
     with common.borrowed(runner) as rr:
-        curves = {plane: {phi: pl.plane_curve(rr, plane, phi, pl.grid(p), p) for phi in phis}
+        curves = {plane: {phi: pl.plane_curve(rr, plane, phi, pl.grid(p, plane), p)
+                          for phi in phis}
                   for plane, phis in _phis(p).items()}
         line = {}
         for phi in sorted(set(p.phis_triangular) | set(p.phis_disordered)):
