@@ -107,6 +107,40 @@ def assert_gather_matches_brute_force(scenario, tile, *, reach: float, seed: int
             assert np.allclose(back, got, rtol=0, atol=1e-12)
 
 
+def _spheres_near_by_images(tile, x, y, radius):
+    """Every image of the tile within the window, every sphere: the reference of
+    `Tile.spheres_near` (its order: images (M1, M2), then spheres)."""
+    binv = tile.inverse
+    f = binv @ (np.array([x, y]) - tile.origin)
+    ext = radius * np.linalg.norm(binv, axis=1) + 1.0
+    out = []
+    for m1 in range(math.floor(f[0] - ext[0]), math.floor(f[0] + ext[0]) + 1):
+        for m2 in range(math.floor(f[1] - ext[1]), math.floor(f[1] + ext[1]) + 1):
+            c = tile.centres + m1 * tile.t1 + m2 * tile.t2
+            out.append(c[(c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 < radius * radius])
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("kw", [dict(coverage=0.8, packing="dense"), dict(coverage=0.5),
+                                dict(lattice="triangular", alpha_deg=12.0),
+                                dict(lattice="square")])
+def test_spheres_near_is_every_image_searched(kw):
+    """The one-pass search (a disordered tile's cells) returns the same centres, in the same
+    order, bit for bit, as searching every image, for small and large radii."""
+    tile_kw = {} if "lattice" in kw else dict(tile_length=0.4, tile_width=0.25)
+    tile = build_tile(Scenario(geometry="plane", phi=3.0, sin_theta=0.05, **kw, **tile_kw))
+    span = float(np.abs(tile.t1).max() + np.abs(tile.t2).max())
+    rng = np.random.default_rng(5)
+    found = 0
+    for k in range(90):
+        x, y = rng.uniform(-3 * span, 3 * span, 2)
+        radius = (0.02, 0.03, 0.6 * span * rng.uniform())[k % 3]
+        a, b = tile.spheres_near(x, y, radius), _spheres_near_by_images(tile, x, y, radius)
+        assert a.shape == b.shape and np.array_equal(a, b), (x, y, radius)
+        found += len(a)
+    assert found > 0
+
+
 def test_disordered_plane_min_distance_coverage_holes_and_seed():
     r, dmin, lx, ly = 0.005, 0.0105, 0.6, 0.3
     t1 = disordered_tile(0.45, r, dmin, lx, ly, seed=7)

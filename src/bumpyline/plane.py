@@ -132,10 +132,27 @@ class Tile:
         return np.linalg.inv(np.column_stack((self.t1, self.t2)))
 
     def spheres_near(self, x: float, y: float, radius: float) -> np.ndarray:
-        """Centres (m, shape (k, 2)) of the plane spheres within `radius` of (x, y), any image."""
+        """Centres (m, shape (k, 2)) of the plane spheres within `radius` of (x, y), any image
+        (in the order of the images (M1, M2), then of the spheres)."""
         binv = self.inverse
         f = binv @ (np.array([x, y]) - self.origin)
-        ext = radius * np.linalg.norm(binv, axis=1) + 1.0
+        reach = radius * np.linalg.norm(binv, axis=1)
+        ext = reach + 1.0
+        if reach.max() < 0.45:  # at most one image of a sphere within reach: one pass
+            idx = self._cell_candidates(f, reach) if self.kind == "disordered" else None
+            pool = self.centres if idx is None else self.centres[idx]
+            q = (np.array([x, y]) - pool) @ binv.T
+            m = np.rint(q)
+            lo, hi = np.floor(f - ext), np.floor(f + ext)
+            sel = np.nonzero(np.all((np.abs(q - m) <= reach * (1.0 + 1e-9) + 1e-12)
+                                    & (m >= lo) & (m <= hi), axis=1))[0]
+            cand = sel if idx is None else idx[sel]
+            m1, m2 = m[sel, 0][:, None], m[sel, 1][:, None]
+            c = self.centres[cand] + m1 * self.t1 + m2 * self.t2  # as the loop below sums
+            d2 = (c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2
+            keep = d2 < radius * radius
+            order = np.lexsort((cand[keep], m2[keep, 0], m1[keep, 0]))
+            return c[keep][order]
         out = []
         for m1 in range(int(math.floor(f[0] - ext[0])), int(math.floor(f[0] + ext[0])) + 1):
             for m2 in range(int(math.floor(f[1] - ext[1])), int(math.floor(f[1] + ext[1])) + 1):
@@ -143,6 +160,24 @@ class Tile:
                 d2 = (c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2
                 out.append(c[d2 < radius * radius])
         return np.concatenate(out) if out else np.empty((0, 2))
+
+    def _cell_candidates(self, f: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """Indices (sorted) of a disordered tile's spheres in the cells (with one cell of
+        slack) that the fractional window f +- reach covers, any image: a superset of the
+        spheres within reach.  A disordered tile's cell is floor(c g) of the sphere's
+        fractional position g in [0, 1) (`_periodic_tile`)."""
+        axes = []
+        for k, c in enumerate(self.cells):
+            a = int(math.floor((f[k] - reach[k]) * c)) - 1
+            b = int(math.floor((f[k] + reach[k]) * c)) + 1
+            axes.append(np.arange(c) if b - a + 1 >= c else np.unique(np.arange(a, b + 1) % c))
+        cells = (axes[0][:, None] * self.cells[1] + axes[1][None, :]).ravel()
+        lo, hi = self.cell_start[cells], self.cell_start[cells + 1]
+        n = hi - lo
+        if n.sum() == 0:
+            return np.empty(0, dtype=np.int64)
+        idx = np.repeat(lo - np.concatenate(([0], np.cumsum(n)[:-1])), n) + np.arange(n.sum())
+        return np.sort(idx)
 
     def spheres_along(self, xs, ys, radius: float) -> np.ndarray:
         """Centres (m, shape (k, 2), each once) of the plane spheres within `radius` of any of
