@@ -85,11 +85,18 @@ def stopping(st) -> list[str]:
             rows.append(f"- {lab}: A = {f['A']:.3g} ± {f['A_err']:.2g}"
                         + (f", c = {f['c']:.3g} ± {f['c_err']:.2g}" if name == "free" else "")
                         + f"; χ² = {f['chi2']:.3g} on {f['dof']} dof, p = {f['p']:.2g}")
-    for m in st["metastable_in_curves"]:
-        rows.append(f"- velocity curve, {m['plane']}, Φ = {m['phi']:g}, sin θ = "
-                    f"{m['sin_theta']:g} (region {m['region']}): {m['metastable']} of "
-                    f"{m['launches']} launches came to rest after more than "
-                    f"{st['meta_spacings']} of {st['curve_line_balls']} spacings")
+    return rows
+
+
+def metastable(vel) -> list[str]:
+    rows = []
+    for plane, by_phi in vel["metastable"].items():
+        for phi, ms in by_phi.items():
+            for m in ms:
+                rows.append(f"- velocity curve, {plane}, Φ = {phi:g}, sin θ = "
+                            f"{m['sin_theta']:g} (region {m['region']}): {m['metastable']} of "
+                            f"{m['launches']} launches came to rest after more than "
+                            f"{vel['meta_spacings']} of {vel['line_balls']} spacings")
     return rows
 
 
@@ -137,7 +144,7 @@ def main(argv=None) -> int:
     print()
     print("\n".join(sizes(size)))
     print()
-    print("\n".join(stopping(stop)))
+    print("\n".join(stopping(stop) + metastable(vel)))
     if a.claims:
         print()
         print("\n".join(verdicts(a.claims)))

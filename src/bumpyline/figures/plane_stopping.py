@@ -24,8 +24,8 @@ prefactor), each with its chi-square p-value.
 A launch is metastable when it came to rest after more than `META_SPACINGS` spacings: a
 ball that has moved that far looks steady to any window a velocity run measures, and then
 stops.  A point is metastable when some of its launches are; the velocity curves'
-launches (figure 3d-velocity, both planes) are scanned the same way.  Claim checked here: 9
-of the 3D part.
+launches are scanned the same way (`metastable_launches`, in figure 3d-velocity).  Claim
+checked here: 9 of the 3D part.
 """
 
 from __future__ import annotations
@@ -73,12 +73,22 @@ def _bases(p, runner) -> dict:
 def plan(quick: bool = False, runner=None):
     p = pl.preset3d(quick)
     with common.borrowed(runner) as rr:
-        out = [(s, False) for b in _bases(p, rr).values()
-               for s in _launches(b, p.stop_launches, p.launches)]
-        for plane, phis in (("triangular", p.phis_triangular), ("disordered", p.phis_disordered)):
-            for phi in phis:  # the velocity curves' runs (shared with 3d-velocity)
-                out += pl.plan_curve(rr, plane, phi, pl.grid(p, plane), p)
-        return out
+        return [(s, False) for b in _bases(p, rr).values()
+                for s in _launches(b, p.stop_launches, p.launches)]
+
+
+def metastable_launches(curve: dict, pitch: float) -> list[dict]:
+    """The points of a velocity curve (`figures._plane.plane_curve`) with launches that came
+    to rest after more than `META_SPACINGS` spacings: sin_theta, region, how many of how
+    many launches, and every launch's distance (m)."""
+    out = []
+    for s, dists, terms, region in zip(curve["sin_theta"], curve["distances"],
+                                       curve["terminations"], curve["region"]):
+        n_meta = sum(term == "rest" and d > META_SPACINGS for d, term in zip(dists, terms))
+        if n_meta:
+            out.append({"sin_theta": float(s), "region": str(region), "metastable": int(n_meta),
+                        "launches": len(dists), "distances_m": [float(d) * pitch for d in dists]})
+    return out
 
 
 def weighted_line(x, y, y_err, origin: bool) -> dict[str, float]:
@@ -147,26 +157,9 @@ def data(quick: bool = False, runner=None) -> dict:
     if len(x) >= 3:
         fits["free"] = weighted_line(x, y, ye, False)
     meta_points = [k for k, d in pts.items() if d["metastable"].any()]
-    # the velocity curves' launches that stopped after a long steady-looking stretch
-    with common.borrowed(runner) as rr:
-        curves = {(plane, phi): pl.plane_curve(rr, plane, phi, pl.grid(p, plane), p)
-                  for plane, phis in (("triangular", p.phis_triangular),
-                                      ("disordered", p.phis_disordered)) for phi in phis}
-    pitch = next(iter(bases.values())).pitch
-    in_curves = []
-    for (plane, phi), c in curves.items():
-        for s, dists, terms, region in zip(c["sin_theta"], c["distances"], c["terminations"],
-                                           c["region"]):
-            n_meta = sum(term == "rest" and d > META_SPACINGS for d, term in zip(dists, terms))
-            if n_meta:
-                in_curves.append({"plane": plane, "phi": phi, "sin_theta": float(s),
-                                  "metastable": int(n_meta), "launches": len(dists),
-                                  "region": str(region),
-                                  "distances_m": [float(d) * pitch for d in dists]})
     return {"figure": "plane_stopping", "quick": quick, "points": pts, "r": r,
             "x": np.array(x), "y": np.array(y), "y_err": np.array(ye), "used": used,
             "fits": fits, "n_fit": len(x), "metastable": meta_points,
-            "metastable_in_curves": in_curves, "curve_line_balls": p.line_balls,
             "line_balls": p.stop_line_balls, "launches": p.stop_launches, "planes": p.launches,
             "meta_spacings": META_SPACINGS}
 
@@ -227,12 +220,6 @@ def measured(data: dict) -> list[str]:
             out.append(f"{lab}: A = {f['A']:.3g} +- {f['A_err']:.2g}"
                        + (f", c = {f['c']:.3g} +- {f['c_err']:.2g}" if name == "free" else "")
                        + f", chi2 = {f['chi2']:.3g} on {f['dof']} dof, p = {f['p']:.2g}.")
-    for m in data["metastable_in_curves"]:
-        out.append(f"Velocity curve, {pl.PLANE_LABELS[m['plane']]}, Phi = {m['phi']:g}, sin "
-                   f"theta = {m['sin_theta']:g} (region {m['region']}): {m['metastable']} of "
-                   f"{m['launches']} launches came to rest after more than "
-                   f"{data['meta_spacings']} of {data['curve_line_balls']} spacings "
-                   f"(metastable).")
     out.append(f"Run length {data['line_balls']} spacings (the velocity curves'), "
                f"{data['launches']} launches per point over {data['planes']} planes (seeds); "
                "metastable points: "

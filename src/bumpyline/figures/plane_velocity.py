@@ -77,6 +77,9 @@ def _fits(s, v, region):
 def data(quick: bool = False, runner=None) -> dict:
     p = pl.preset3d(quick)
     with common.borrowed(runner) as rr:
+        pitch = {plane: pl.plane_scenario(rr, plane, phi=phis[0], sin_theta=0.05,
+                                          line_balls=p.line_balls).pitch
+                 for plane, phis in _phis(p).items()}
         curves = {plane: {phi: pl.plane_curve(rr, plane, phi, pl.grid(p, plane), p)
                           for phi in phis}
                   for plane, phis in _phis(p).items()}
@@ -92,7 +95,12 @@ def data(quick: bool = False, runner=None) -> dict:
                             "significant": int(np.sum((c["region"] == "B")
                                                       & (c["v"] > 3 * c["v_err"])))}
                       for phi, c in cs.items()} for plane, cs in curves.items()}
+    from .plane_stopping import META_SPACINGS, metastable_launches
+
+    meta = {plane: {phi: metastable_launches(c, pitch[plane]) for phi, c in cs.items()}
+            for plane, cs in curves.items()}
     return {"figure": "plane_velocity", "quick": quick, "preset": p.name, "curves": curves,
+            "metastable": meta, "meta_spacings": META_SPACINGS,
             "line": line, "fits": fits, "ranges": ranges, "launches": p.launches,
             "line_balls": p.line_balls}
 
@@ -162,6 +170,13 @@ def measured(data: dict) -> list[str]:
                 txt += ", " + _fit_text(f)
             parts.append(txt)
         out.append(f"{pl.PLANE_LABELS[plane]}: " + "; ".join(parts) + ".")
+    for plane, by_phi in data["metastable"].items():
+        for phi, ms in by_phi.items():
+            for m in ms:
+                out.append(f"Metastable: {pl.PLANE_LABELS[plane]}, Phi = {phi:g}, sin theta = "
+                           f"{m['sin_theta']:g} (region {m['region']}): {m['metastable']} of "
+                           f"{m['launches']} launches came to rest after more than "
+                           f"{data['meta_spacings']} of {data['line_balls']} spacings.")
     lf = data["fits"]["line"]
     n_sq = sum(f["decision"] == "square root" for f in lf.values())
     n = sum(f["decision"] is not None for f in lf.values())
