@@ -79,7 +79,7 @@ class PlanePreset:
 
 QUICK3D = PlanePreset(
     name="quick", line_balls=300, long_line_balls=800, sin_lo=0.02, sin_hi=0.10,
-    sin_step=0.01, sin_step_dense=0.005, launches=3, phis_triangular=(2.25, 3.0),
+    sin_step=0.01, sin_step_dense=0.005, launches=2, phis_triangular=(2.25, 3.0),
     phis_disordered=(3.0, 4.0), e_n_values=(0.4, 0.6, 0.8), mu_values=(0.1, 0.5, 1.0),
     material_points=(("triangular", 2.25, 0.07), ("disordered", 3.0, 0.06)),
     rough_phis={"triangular": (2.25, 3.0, 4.0), "disordered": (3.0, 3.5, 4.0)},
