@@ -13,8 +13,8 @@ What the literature reports: the 1997 follow-up (Dippel, Batrouni & Wolf, PRE 56
 a steady state over a range of inclinations, with an effective viscous friction; the
 experiments on rough planes (Riguidel et al. 1994; Samson et al.) find v̄ proportional to
 sin theta, against the 2D line's v̄ = v0 + f sqrt(sin theta - sin theta_AB).  Three laws are
-fitted to the same region-B points of each curve by least squares (`figures._plane.
-compare_laws`): the line through the origin (1 parameter), the line with an offset (2) and the
+fitted to the same points of each curve, the inclinations where every launch is in regime B,
+by least squares (`figures._plane.compare_laws`): the line through the origin (1 parameter), the line with an offset (2) and the
 square root (3, bounded fits reported as bounded), each with 95 % intervals on its parameters,
 and compared by AICc (AIC and BIC beside); the same test on the 2D curves (where the square
 root should win, or the test could not tell the laws apart).  Claims checked here: 1 and 3
@@ -67,10 +67,18 @@ def plan(quick: bool = False, runner=None):
         return out
 
 
-def _fits(s, v, region):
+def _fits(s, v, region, regimes=None):
+    """The three laws on the inclinations inside the steady range on every plane: region B
+    with every launch in B (`regimes`, where given).  A point where one launch stops or runs
+    away while another stays in B is at an edge of the range, and there the B launch may be
+    on the fast bouncing branch (0.69-0.74 m/s against 0.27 on the dense plane at Phi = 4 in
+    the first quick run), which would decide the fit alone."""
     b = (region == "B") & np.isfinite(v)
+    if regimes is not None:
+        b &= np.array([all(g == "B" for g in gs) for gs in regimes], dtype=bool)
     out = pl.compare_laws(s[b], v[b])
     out["n_B"] = int(b.sum())
+    out["sin_fitted"] = [float(x) for x in s[b]]
     return out
 
 
@@ -87,7 +95,8 @@ def data(quick: bool = False, runner=None) -> dict:
         for phi in sorted(set(p.phis_triangular) | set(p.phis_disordered)):
             c = common.velocity_curve(rr, _line_base(rr, p, phi), pl.grid(p), _line_launches(p))
             line[phi] = c
-    fits = {plane: {phi: _fits(c["sin_theta"], c["v"], c["region"]) for phi, c in cs.items()}
+    fits = {plane: {phi: _fits(c["sin_theta"], c["v"], c["region"], c["regimes"])
+                    for phi, c in cs.items()}
             for plane, cs in curves.items()}
     fits["line"] = {phi: _fits(c["sin_theta"], c["v"], c["region"]) for phi, c in line.items()}
     ranges = {plane: {phi: {"sin_AB": c["sin_AB_grid"], "sin_BC": c["sin_BC_grid"],
@@ -122,9 +131,10 @@ def plot(data: dict, ax=None):
             run = c["region"] == "C"
             a.plot(s[run], np.clip(c["v_all"][run], None, 0.6), "x", color=color, ms=4,
                    alpha=0.6)
-            f = data["fits"][plane][phi]["origin"]
-            if math.isfinite(f["b"]) and b.any():
-                xs = np.linspace(s[b].min(), s[b].max(), 20)
+            ff = data["fits"][plane][phi]
+            f = ff["origin"]
+            if math.isfinite(f["b"]) and ff["sin_fitted"]:
+                xs = np.linspace(min(ff["sin_fitted"]), max(ff["sin_fitted"]), 20)
                 a.plot(xs, f["b"] * xs, "-", color=color, lw=0.7, alpha=0.7)
             lc = data["line"].get(phi)
             if lc is not None:

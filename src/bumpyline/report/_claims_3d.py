@@ -123,17 +123,19 @@ def verdict_3d_02(points: Mapping[str, Mapping[str, float]]) -> Verdict:
 
 def verdict_3d_03(decisions: Mapping[str, str | None], line_decisions: Sequence[str | None]
                   ) -> Verdict:
-    """v̄ proportional to sin theta, not the square root: three laws fitted to the same B
-    points of each curve (`bumpyline.figures._plane.compare_laws`: the line through the
+    """v̄ proportional to sin theta, not the square root: three laws fitted to the same
+    points of each curve, the inclinations where every launch is in regime B
+    (`bumpyline.figures._plane.compare_laws`: the line through the
     origin, the line with an offset, the square root; AICc, a law "supported" within 2 of the
     smallest), each curve decided "proportional" (the origin line supported, the square root
-    not), "square root" (the reverse) or "undecided"; curves with fewer than 6 B points are
-    not decided (None).  Agrees when >= 75 % of the decided dense-plane curves are
+    not), "square root" (the reverse) or "undecided"; curves with fewer than 6 such points
+    are not decided (None).  Agrees when >= 75 % of the decided dense-plane curves are
     proportional, partly at >= 50 %, else disagrees.  The same test must decide "square root"
     on at least half the decided 2D curves, where eq. (1) holds: otherwise it cannot tell the
     laws apart and an agreement is only partial."""
     crit = ("AICc of v = b sin theta, v = a + b sin theta and v = v0 + f sqrt(sin theta - "
-            "sin theta_AB) on the same B points (>= 6): 'proportional' when the origin line is "
+            "sin theta_AB) on the same points, every launch in B (>= 6): 'proportional' when "
+            "the origin line is "
             "within 2 of the best and the square root is not; agrees when >= 75 % of the dense "
             "plane's decided curves are (>= 50 %: partly); the square root must win on >= half "
             "the 2D curves")
