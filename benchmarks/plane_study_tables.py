@@ -51,7 +51,7 @@ def crit(f) -> str:
 
 
 def laws(vel) -> list[str]:
-    rows = [("| plane, Φ | B points | v̄ = b sin θ: b (m/s) [95 %] | v̄ = a + b sin θ: a, b | "
+    rows = [("| plane, Φ | points (every launch B) | v̄ = b sin θ: b (m/s) [95 %] | v̄ = a + b sin θ: a, b | "
              "v̄ = v0 + f √(sin θ − sin θ_AB): v0, f, sin θ_AB | AICc / AIC / BIC (origin; "
              "linear; √) | ΔAICc (origin / linear / √) | decision |"),
             "|---|---|---|---|---|---|---|---|"]
