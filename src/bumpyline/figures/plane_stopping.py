@@ -113,7 +113,8 @@ def weighted_line(x, y, y_err, origin: bool) -> dict[str, float]:
 
 
 def _point(rows, r: float, pitch: float, n_line: int) -> dict:
-    dist = np.array([pl._num(x.get("line_balls_passed")) for x in rows]) * pitch
+    dist = np.array([math.nan if x.get("line_balls_passed") is None
+                     else float(x["line_balls_passed"]) for x in rows]) * pitch
     stopped = np.array([x["regime"] == "A" for x in rows])
     rest = np.array([x.get("termination") == "rest" for x in rows])
     meta = stopped & (dist > META_SPACINGS * pitch)

@@ -22,7 +22,7 @@ from .._json import jsonable
 from ._verdict import AGREES, DISAGREES, NOT_MEASURED, PARTLY, Verdict, claim_verdict
 
 #: The plane the 1997 abstract's claims are judged on (the key of the figures' data).
-DENSE = "disordered"
+_DENSE = "disordered"
 
 #: The 3D claims and the figure each is measured on.
 CLAIMS_3D = {
@@ -69,13 +69,13 @@ def verdict_3d_01(longest_b_runs: Mapping[str, int]) -> Verdict:
 
 
 #: Claim 2's threshold: a change of v̄_x ((max - min) / mean) up to this counts as none.
-MATERIAL_TOLERANCE = 0.05
+_MATERIAL_TOLERANCE = 0.05
 
 
 def _material_state(all_b: bool, change: float, significant: bool) -> str:
     if not all_b:
         return "dependent"
-    if math.isfinite(change) and change <= MATERIAL_TOLERANCE:
+    if math.isfinite(change) and change <= _MATERIAL_TOLERANCE:
         return "independent"
     return "dependent" if significant else "inconclusive"
 
@@ -83,7 +83,7 @@ def _material_state(all_b: bool, change: float, significant: bool) -> str:
 def verdict_3d_02(points: Mapping[str, Mapping[str, float]]) -> Verdict:
     """Material independence on the dense plane, at each material point and for each of e_n
     and mu: "independent" when every value is in region B and v̄_x changes by at most
-    `MATERIAL_TOLERANCE` ((max - min) / mean); "dependent" when some value loses the steady
+    `_MATERIAL_TOLERANCE` ((max - min) / mean); "dependent" when some value loses the steady
     state, or the change is larger and significant (max - min above 3 combined errors of the
     extremes, errors that hold the spread between planes); "inconclusive" otherwise (a change
     above 5 % that the spread between planes hides).  Agrees when every (point, property) is
@@ -230,7 +230,7 @@ def verdict_3d_06(differs: Mapping[str, Sequence[bool]]) -> Verdict:
 
 
 #: Claim 9's goodness of fit: a law holds when its chi-square p-value is at least this.
-STOP_P_MIN = 0.01
+_STOP_P_MIN = 0.01
 
 
 def verdict_3d_09(fits: Mapping[str, Mapping[str, float]], n_points: int) -> Verdict:
@@ -239,13 +239,13 @@ def verdict_3d_09(fits: Mapping[str, Mapping[str, float]], n_points: int) -> Ver
     mean stopping distance over the launches, its error from their scatter), fitted by
     weighted least squares as y = A x (the law: L* = r at theta = 0) and as y = c + A x (the
     exponential with a free prefactor).  Agrees when y = A x fits (chi-square p-value >=
-    `STOP_P_MIN`) with A > 3 standard errors; partly when only y = c + A x does (with A > 3
+    `_STOP_P_MIN`) with A > 3 standard errors; partly when only y = c + A x does (with A > 3
     SE); disagrees when neither; not measured with fewer than 3 inclinations.
 
     `fits`: {"origin": {"A", "A_err", "p"}, "free": {"A", "A_err", "c", "c_err", "p"}}."""
     crit = ("ln(L̄/r) against Phi^3 sin^2 theta, weighted least squares on the inclinations "
             "with at most half the launches censored (>= 3): y = A x fits (chi-square p >= "
-            f"{STOP_P_MIN:g}, A > 3 SE): agrees; only y = c + A x does: partly; neither: "
+            f"{_STOP_P_MIN:g}, A > 3 SE): agrees; only y = c + A x does: partly; neither: "
             "disagrees")
     if n_points < 3:
         return _v3(9, NOT_MEASURED, f"{n_points} inclinations with stopping launches (need "
@@ -253,7 +253,7 @@ def verdict_3d_09(fits: Mapping[str, Mapping[str, float]], n_points: int) -> Ver
     o, f = fits["origin"], fits["free"]
 
     def holds(d):
-        return bool(d["p"] >= STOP_P_MIN and d["A"] > 3.0 * d["A_err"])
+        return bool(d["p"] >= _STOP_P_MIN and d["A"] > 3.0 * d["A_err"])
 
     v = AGREES if holds(o) else PARTLY if holds(f) else DISAGREES
     meas = (f"y = A x: A = {o['A']:.3g} +- {o['A_err']:.2g}, p = {o['p']:.2g}; y = c + A x: "
@@ -329,7 +329,7 @@ def _split(d: Mapping, plane_of) -> tuple[dict, dict]:
     dense, others = {}, {}
     for k, x in d.items():
         p = plane_of(k)
-        if p == DENSE:
+        if p == _DENSE:
             dense[k] = x
         else:
             others.setdefault(p, {})[k] = x
@@ -343,7 +343,7 @@ def _missing(n: int) -> Verdict:
 def evaluate_3d(datas: Mapping[str, dict]) -> list[Verdict]:
     """One `Verdict` per 3D claim from the 3D figures' data (``bumpyline.figures.get(key)
     .data()``); "not measured" where the figure was not built.  Claims 2-6 and 9 are judged
-    on the dense plane (`DENSE`), the others' numbers beside."""
+    on the dense plane (`_DENSE`), the others' numbers beside."""
     out = []
     vel = datas.get("3d-velocity")
     if vel:
@@ -389,8 +389,8 @@ def evaluate_3d(datas: Mapping[str, dict]) -> list[Verdict]:
                 "Dx_factor_phi": d["phi"]["D_x_factor"], "Dx_sig_phi": d["phi"]["D_x_significant"],
                 "Dy_factor_e_n": d["e_n"]["D_y_factor"], "Dy_sig_e_n": d["e_n"]["D_y_significant"],
                 "Dy_factor_phi": d["phi"]["D_y_factor"], "Dy_sig_phi": d["phi"]["D_y_significant"]}
-        dense = {k: p for k, p in planes.items() if k == DENSE}
-        others = {k: {k: p} for k, p in planes.items() if k != DENSE}
+        dense = {k: p for k, p in planes.items() if k == _DENSE}
+        others = {k: {k: p} for k, p in planes.items() if k != _DENSE}
         for n, rule in ((4, verdict_3d_04), (5, verdict_3d_05)):
             if dense:
                 out.append(_beside(rule(dense), {k: rule(o) for k, o in others.items()}))
@@ -401,8 +401,8 @@ def evaluate_3d(datas: Mapping[str, dict]) -> list[Verdict]:
     ph = datas.get("3d-phase")
     if ph:
         w = ph["widths"]
-        dense = {k: x["differs"] for k, x in w.items() if k == DENSE}
-        others = {k: verdict_3d_06({k: x["differs"]}) for k, x in w.items() if k != DENSE}
+        dense = {k: x["differs"] for k, x in w.items() if k == _DENSE}
+        others = {k: verdict_3d_06({k: x["differs"]}) for k, x in w.items() if k != _DENSE}
         out.append(_beside(verdict_3d_06(dense), others))
     else:
         out.append(_missing(6))
