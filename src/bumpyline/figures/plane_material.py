@@ -74,7 +74,8 @@ def data(quick: bool = False, runner=None) -> dict:
             entry[prop] = {"values": list(values), "v": v, "v_err": e, "regions": regions,
                            "all_B": all(r == "B" for r in regions), "change": ch["change"],
                            "significant": ch["significant"],
-                           "trapped_share": [pt["trapped_share"] for pt in d[prop]]}
+                           "trapped_share": [pt["trapped_share"] for pt in d[prop]],
+                           "v_launches": [pt["v_launches"] for pt in d[prop]]}
         res[key] = entry
     return {"figure": "plane_material", "quick": quick, "points": res,
             "launches": p.launches, "line_balls": p.long_line_balls}
@@ -96,6 +97,9 @@ def plot(data: dict, ax=None):
             b = np.array([r == "B" for r in d["regions"]])
             a.errorbar(x[b], v[b], yerr=d["v_err"][b], fmt=common.MARKERS[k % 8] + "-",
                        color=f"C{k}", ms=4, capsize=2, lw=0.8, label=_label(key))
+            for xi, vl in zip(x, d.get("v_launches", [])):  # each launch, on its own plane
+                vl = np.asarray(vl, float)
+                a.plot(np.full(len(vl), xi), vl, ".", color=f"C{k}", ms=3, alpha=0.6)
             if (~b).any():
                 a.plot(x[~b], np.full((~b).sum(), 0.005), common.MARKERS[k % 8], color=f"C{k}",
                        mfc="none", ms=6)
@@ -105,7 +109,8 @@ def plot(data: dict, ax=None):
     axes[0].set_ylabel(r"$\bar v_x$ (m/s)")
     axes[0].set_ylim(bottom=0)
     axes[0].legend(fontsize="x-small", loc="lower left")
-    axes[0].set_title("open markers at the bottom: no steady state", fontsize="small")
+    axes[0].set_title("open markers at the bottom: no steady state; dots: each launch (plane)",
+                      fontsize="small")
     return common.finish(fig, axes)
 
 
