@@ -236,3 +236,59 @@ def test_the_1997_claims_are_judged_on_the_dense_plane():
     mat["points"][("disordered", 3.0, 0.06)]["e_n"] = point(0.3)
     assert R.evaluate_3d({"3d-material": mat})[1].verdict == R.PARTLY
 
+
+
+def test_each_launch_is_on_its_own_plane():
+    """Launch k of a point: seed k of the dense plane, orientation ALPHAS_DEG[k] of a lattice,
+    offset LAUNCH_Y0[k]; a plane given explicitly (alpha = 0, or another seed) is kept."""
+    with C.Runner(None, workers=1) as rr:
+        dense = PL.plane_scenario(rr, "disordered", phi=3.0, sin_theta=0.06, line_balls=50)
+        tri = PL.plane_scenario(rr, "triangular", phi=3.0, sin_theta=0.06, line_balls=50)
+        groove = PL.plane_scenario(rr, "triangular", phi=3.0, sin_theta=0.06, line_balls=50,
+                                   alpha_deg=0.0)
+    assert dense.packing == PL.PACKING and dense.coverage == PL.COVERAGE
+    ds = PL.launches_of(dense, 4)
+    assert [s.seed for s in ds] == [0, 1, 2, 3]
+    assert [s.y0 for s in ds] == list(PL.LAUNCH_Y0[:4])
+    assert [s.alpha_deg for s in PL.launches_of(tri, 3)] == list(PL.ALPHAS_DEG[:3])
+    assert all(0.0 < a < 30.0 for a in PL.ALPHAS_DEG)  # away from the grooves and the mirror
+    assert {s.alpha_deg for s in PL.launches_of(groove, 3)} == {0.0}
+    assert {s.seed for s in PL.launches_of(dense, 3, planes=False)} == {0}
+
+
+def test_the_spread_between_planes_is_in_the_point():
+    rows = [{"regime": "B", "mean_velocity_x": v, "mean_velocity_x_se": 1e-4, "mean_vx": v,
+             "line_balls_passed": 100, "termination": "line_balls", "contact_fraction": 0.5,
+             "max_hop": 0.0} for v in (0.10, 0.14)]
+    rows.append({"regime": "A", "line_balls_passed": 150, "termination": "rest",
+                 "max_hop": 0.0})
+    pt = PL.combine_launches(rows)
+    assert pt["region"] == "B" and pt["v"] == pytest.approx(0.12)
+    assert pt["v_sd"] == pytest.approx(np.std([0.10, 0.14], ddof=1))
+    assert pt["v_err"] == pytest.approx(pt["v_sd"] / math.sqrt(2))  # the scatter, not the se
+    assert math.isnan(pt["v_launches"][2]) and pt["distances"] == [100, 100, 150]
+
+
+def test_stopping_distances_censoring_and_metastable_launches():
+    from bumpyline.figures import plane_phase
+    from bumpyline.figures import plane_stopping as ST
+
+    pitch, r = 0.01, 0.005
+    rows = ([{"regime": "A", "line_balls_passed": n, "termination": "rest"}
+             for n in (10, 20, 150)]
+            + [{"regime": "B", "line_balls_passed": 300, "termination": "line_balls"}])
+    d = ST._point(rows, r, pitch, 300)
+    assert d["censored_share"] == pytest.approx(0.25)
+    assert d["L_mean"] == pytest.approx(pitch * 60.0)  # the stopped launches only
+    assert d["metastable"].tolist() == [False, False, True, False]
+    curve = {"sin_theta": np.array([0.04, 0.05]), "region": np.array(["A", "B"]),
+             "distances": [[20, 150], [300, 300]], "terminations": [["rest", "rest"],
+                                                                    ["line_balls"] * 2]}
+    ms = ST.metastable_launches(curve, pitch)
+    assert len(ms) == 1 and ms[0]["sin_theta"] == 0.04 and ms[0]["metastable"] == 1
+    # the phase widths: the mean over planes, the brackets and the spread in quadrature
+    mean, err = plane_phase._mean_over_planes(np.array([[0.10], [0.12]]),
+                                              np.array([[0.01], [0.01]]))
+    assert mean[0] == pytest.approx(0.11)
+    assert err[0] == pytest.approx(math.hypot(0.01 / math.sqrt(2), np.std([0.10, 0.12],
+                                                                          ddof=1) / math.sqrt(2)))
