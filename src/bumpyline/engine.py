@@ -31,7 +31,7 @@ __all__ = ["Run", "Record", "simulate", "build_line", "IMPACT_DTYPE", "WINDOW_DT
            "runaway_length", "section_rows", "plane_record"]
 
 #: Bumped whenever a change alters the numbers a run produces (the sweep store keys on it).
-MODEL_VERSION = "6"
+MODEL_VERSION = "7"
 
 #: The window table is kept below this many rows (at least 2): when full, neighbouring windows
 #: merge in pairs and the window length doubles, so memory stays bounded however long the run
