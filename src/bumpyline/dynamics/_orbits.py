@@ -79,6 +79,15 @@ class PeriodicOrbit:
         ``step`` and ``multipliers`` (re, im, abs).
     newton : str
         Where Newton stopped when `kind` is "periodic within spread" (its message); "".
+    method : str
+        "engine" (the map is the engine's runs, its Jacobian finite differences) or "exact"
+        (the exact map, `ExactMap`: its Jacobian and the multipliers are the tangent
+        dynamics', and `fd_scan` checks them: each step's ``agrees`` says whether its leading
+        two |multipliers| are the tangent's within `FD_AGREE` of the leading one, and
+        `multipliers_converged` whether every step's are).
+    grazing_depth, static_overlap : float
+        With the exact map: the orbit's nearness to grazing (m; `ExactPassage`) and the
+        static overlap M g cos(theta) / k_n (m) to read it by; NaN with the engine.
     multipliers_converged : bool
         Whether the leading two |multipliers| of at least `FD_MIN_AGREEING` (3) consecutive
         steps of the scan agree within `FD_AGREE` (5 %) of the leading one; the multipliers are then those of
@@ -105,6 +114,9 @@ class PeriodicOrbit:
     multipliers_converged: bool = False
     converged_steps: tuple | None = None
     newton: str = ""
+    method: str = "engine"
+    grazing_depth: float = math.nan
+    static_overlap: float = math.nan
 
     @property
     def max_multiplier(self) -> float:
@@ -135,10 +147,23 @@ class PeriodicOrbit:
             "newton": self.newton,
             "converged_steps": (None if self.converged_steps is None
                                 else list(self.converged_steps)),
-            "multipliers_label": ("converged in the finite-difference step"
-                                  if self.multipliers_converged else
-                                  "not converged in the finite-difference step"),
+            "multipliers_label": self._label(),
+            "method": self.method,
+            "jacobian": ("tangent dynamics with saltation matrices" if self.method == "exact"
+                         else "central finite differences"),
+            "grazing_depth": (None if not math.isfinite(self.grazing_depth)
+                              else float(self.grazing_depth)),
+            "static_overlap": (None if not math.isfinite(self.static_overlap)
+                               else float(self.static_overlap)),
         }
+
+    def _label(self) -> str:
+        if self.method == "exact":
+            return ("the tangent's, confirmed by finite differences at every step of the scan"
+                    if self.multipliers_converged else
+                    "the tangent's, NOT confirmed by finite differences at every step")
+        return ("converged in the finite-difference step" if self.multipliers_converged
+                else "not converged in the finite-difference step")
 
 
 #: Newton's tolerance per component is at least this many times the map's measured noise.
@@ -237,8 +262,8 @@ def initial_states(scenario: Scenario, transient: int):
 def find_orbit(scenario: Scenario, *, period: int | None = None,
                guess: Sequence[float] | None = None, transient: int = 200,
                max_period: int = 8, tol: float = 1e-3, max_iter: int = 20,
-               fd_step: float = 1e-2, fd_steps: Sequence[float] | None = FD_STEPS
-               ) -> PeriodicOrbit:
+               fd_step: float = 1e-2, fd_steps: Sequence[float] | None = FD_STEPS,
+               method: str = "engine", rtol: float | None = None) -> PeriodicOrbit:
     """The periodic orbit of the section map nearest the motion of `scenario`, by Newton's
     method on F(s) = P^p(s) - s.
 
@@ -273,6 +298,16 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
     fd_steps : sequence of float or None, default `FD_STEPS`
         The steps of the multipliers' scan at the orbit, each in (0, 0.1], at least 2;
         None or empty: no scan (the multipliers of `fd_step`, not converged by definition).
+        With ``method="exact"`` the scan checks the tangent's multipliers (the CLI's default
+        there is `EXACT_FD_STEPS`, 1e-2 and 1e-4).
+    method : {"engine", "exact"}, default "engine"
+        The map: the engine's runs (scenario's integrator and dt; the Jacobian by finite
+        differences of step `fd_step`), or `ExactMap` (event-located, the Jacobian by the
+        tangent dynamics with saltation matrices; docs/dynamics.md, "The exact map").  The
+        engine stays the default: it is the model as every other study runs it, and about
+        50 times faster per pitch.
+    rtol : float or None
+        The exact map's tolerance (`EXACT_RTOL` when None); only with ``method="exact"``.
 
     Returns
     -------
@@ -296,6 +331,12 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
                              f"steps (or none). Got {list(fd_steps)!r} instead.")
     if period is not None:
         period = check_int(own, "period", period, 1, 64)
+    if method not in ("engine", "exact"):
+        raise ParameterError("The 'method' parameter of find_orbit must be 'engine' or "
+                             f"'exact'. Got {method!r} instead.")
+    if rtol is not None and method != "exact":
+        raise ParameterError("The 'rtol' parameter of find_orbit is the exact map's: give it "
+                             f"with method='exact'. Got rtol = {rtol!r} with {method!r}.")
     states = None
     if guess is None:
         states, times = initial_states(scenario, transient)
@@ -313,10 +354,17 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
         scale = state_scale(scenario, s0[0])
         period = 1 if period is None else period
     count = [0]
+    if method == "exact":
+        from ._exact import EXACT_RTOL, ExactMap, scaled_map
 
-    def P(u):
-        count[0] += period
-        return section_map(scenario, u * scale, period)[0] / scale
+        emap = ExactMap(scenario, EXACT_RTOL if rtol is None else rtol)
+        P, DP = scaled_map(emap, scale, period, count)
+    else:
+        DP = None
+
+        def P(u):
+            count[0] += period
+            return section_map(scenario, u * scale, period)[0] / scale
 
     u = s0 / scale
     noise0 = map_noise(P, u)
@@ -331,7 +379,7 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
     try:
         while res > 1.0 and it < max_iter:
             it += 1
-            u, fu, res = _newton_step(P, u, fu, res, size, fd_step, scenario, period, it)
+            u, fu, res = _newton_step(P, u, fu, res, size, fd_step, scenario, period, it, DP)
     except OrbitError as exc:
         fallback = _periodic_within_spread(scenario, states, scale, period)
         if fallback is None:
@@ -360,8 +408,12 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
             kind = "fixed point"
             spread = (repeat_spread(states, scale, period) if states is not None
                       else np.full(4, math.nan))
-    orbit = _finish_orbit(scenario, P, u, fu, scale, period, it, count, noise0, tolv, kind,
-                          spread, fd_step, steps)
+    if method == "exact":
+        orbit = _finish_exact(scenario, emap, P, DP, u, fu, scale, period, it, count, noise0,
+                              tolv, kind, spread, steps)
+    else:
+        orbit = _finish_orbit(scenario, P, u, fu, scale, period, it, count, noise0, tolv, kind,
+                              spread, fd_step, steps)
     return dataclasses.replace(orbit, newton=failure)
 
 
@@ -376,9 +428,10 @@ def _periodic_within_spread(scenario, states, scale, period):
     return np.asarray(states[-1], dtype=float) / scale, spread  # a state of the motion
 
 
-def _newton_step(P, u, fu, res, size, fd_step, scenario, period, it):
-    """One damped Newton step on P(u) - u: (u, P(u) - u, its size)."""
-    jac = _jacobian(P, u, fd_step)
+def _newton_step(P, u, fu, res, size, fd_step, scenario, period, it, DP=None):
+    """One damped Newton step on P(u) - u: (u, P(u) - u, its size); the Jacobian by
+    finite differences of step `fd_step`, or `DP`'s (the exact map's tangent)."""
+    jac = _jacobian(P, u, fd_step) if DP is None else DP(u)[1]
     try:
         delta = np.linalg.solve(jac - np.eye(4), -fu)
     except np.linalg.LinAlgError:
@@ -441,6 +494,41 @@ def _finish_orbit(scenario, P, u, fu, scale, period, it, count, noise0, tolv, ki
                          noise=noise, map_noise=noise_here, tolerance=tolv, kind=kind,
                          spread=spread, fd_scan=rows, multipliers_converged=converged,
                          converged_steps=csteps)
+
+
+def _finish_exact(scenario, emap, P, DP, u, fu, scale, period, it, count, noise0, tolv, kind,
+                  spread, steps):
+    """The exact map's orbit: the tangent's multipliers, checked by finite differences."""
+    _, jac, got = DP(u)
+    mult = np.linalg.eigvals(jac)
+    mult = mult[np.argsort(-np.abs(mult))]
+    lead = np.abs(mult[:2])
+    rows, agree = [], True
+    if steps:
+        scan = fd_multiplier_scan(P, u, steps)
+        for row in scan["scan"]:
+            mods = np.array([m["abs"] for m in row["multipliers"][:2]])
+            ok = bool(np.all(np.abs(mods - lead) <= FD_AGREE * max(lead[0], 1e-12)))
+            rows.append({**row, "agrees": ok,
+                         "jacobian_difference": float(np.max(np.abs(
+                             scan["jacobians"][len(rows)] - jac)) / max(np.max(np.abs(jac)),
+                                                                       1e-300))})
+            agree &= ok
+    noise_here = map_noise(P, u)
+    state = u * scale
+    orbit_sc = section_scenario(scenario, state, period)
+    return PeriodicOrbit(scenario=dataclasses.replace(orbit_sc, line_balls=scenario.line_balls,
+                                                      max_time=scenario.max_time,
+                                                      section=scenario.section),
+                         period=period, state=state, time=got.time,
+                         mean_velocity=period * scenario.pitch / got.time, jacobian=jac,
+                         multipliers=mult, residual=float(np.linalg.norm(fu)), iterations=it,
+                         evaluations=count[0], noise=float(np.linalg.norm(noise_here)),
+                         map_noise=noise_here, tolerance=tolv, kind=kind, spread=spread,
+                         fd_scan=rows, multipliers_converged=bool(steps) and agree,
+                         converged_steps=(float(min(steps)), float(max(steps)))
+                         if steps and agree else None, method="exact",
+                         grazing_depth=got.grazing_depth, static_overlap=emap.static_overlap)
 
 
 def convergence_rate(scenario: Scenario, orbit: PeriodicOrbit, line_balls: int = 300,
