@@ -63,10 +63,21 @@ def _orbit(args) -> int:
     _reach("--transient", args.transient, s)
     if args.check is not None:
         _reach("--check", args.check, s)
+    if args.rtol is not None and args.map != "exact":
+        raise ParameterError("--rtol is the exact map's tolerance: give it with --map exact. "
+                             f"Got --rtol {args.rtol:g} with --map {args.map}.")
+    if args.rtol is not None and not 1e-13 <= args.rtol <= 1e-4:
+        raise ParameterError(f"--rtol must be a float in the range [1e-13, 0.0001]. Got "
+                             f"{args.rtol:g} instead.")
+    fd_steps = args.fd_steps
+    if fd_steps is None:
+        fd_steps = ",".join(map(str, dynamics.EXACT_FD_STEPS if args.map == "exact"
+                                else dynamics.FD_STEPS))
     t0 = __import__("time").perf_counter()
     o = dynamics.find_orbit(s, period=args.period, transient=args.transient, tol=args.tol,
                      fd_step=args.fd_step,
-                     fd_steps=_floats(args.fd_steps, "--fd-steps") if args.fd_steps else None)
+                     fd_steps=_floats(fd_steps, "--fd-steps") if fd_steps else None,
+                     method=args.map, rtol=args.rtol)
     wall = __import__("time").perf_counter() - t0
     out = o.to_dict()
     out["wall_time"] = wall
@@ -91,7 +102,7 @@ def _orbit(args) -> int:
         return 0
     st = dict(zip(dynamics.STATE_NAMES, o.state))
     print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}, "
-          f"{s.integrator}")
+          + (f"{s.integrator}" if o.method == "engine" else "the exact map"))
     print(f"periodic orbit  ({o.kind}) period {o.period} line ball{'s' if o.period > 1 else ''}, "
           f"{o.time:.6g} s; v̄ = {o.mean_velocity:.6g} m/s")
     print(f"section state   v_x = {st['v_x']:.6g} m/s, v_y = {st['v_y']:.3g} m/s, "
@@ -100,11 +111,18 @@ def _orbit(args) -> int:
         f"{m.real:.4g}{m.imag:+.3g}i" if abs(m.imag) > 1e-12 else f"{m.real:.4g}"
         for m in o.multipliers) + f"  (|mu|max = {o.max_multiplier:.4g}: "
         + ("stable" if o.stable else "UNSTABLE") + "; "
-        + (f"converged in the step from {o.converged_steps[0]:g} to {o.converged_steps[1]:g})"
+        + (o.to_dict()["multipliers_label"] + ")" if o.method == "exact" else
+           f"converged in the step from {o.converged_steps[0]:g} to {o.converged_steps[1]:g})"
            if o.multipliers_converged else "NOT converged in the finite-difference step)"))
     for row in o.fd_scan:
         print(f"  fd step {row['step']:<7g} |mu| = "
-              + ", ".join(f"{m['abs']:.4g}" for m in row["multipliers"][:2]))
+              + ", ".join(f"{m['abs']:.4g}" for m in row["multipliers"][:2])
+              + ("" if "agrees" not in row else
+                 f"  ({'agrees' if row['agrees'] else 'DISAGREES'} with the tangent; Jacobian "
+                 f"differs by {row['jacobian_difference']:.2g} of its largest entry)"))
+    if o.method == "exact":
+        print(f"grazing         nearest {o.grazing_depth:.3g} m (static overlap "
+              f"{o.static_overlap:.3g} m)")
     print("map noise       " + ", ".join(f"{n} {x:.2g}" for n, x in zip(dynamics.STATE_NAMES,
                                                                          o.map_noise))
           + "; Newton's tolerance " + ", ".join(f"{x:.2g}" for x in o.tolerance)
@@ -120,6 +138,8 @@ def _orbit(args) -> int:
 def _lyapunov(args) -> int:
     from . import dynamics
 
+    if args.tangent:
+        return _lyapunov_tangent(args)
     if args.d0 is None:
         return _lyapunov_scan(args)
     s = scenario_from_args(args)
@@ -144,6 +164,42 @@ def _lyapunov(args) -> int:
     print(f"finite-size exponent  {res.exponent:.4g} +- {res.error:.2g} per line ball "
           f"({res.steps} line balls, {res.blocks} blocks, d0 = {res.d0:g} scaled; one "
           "separation: not the Lyapunov exponent unless a scan over --d0s agrees)")
+    return 0
+
+
+def _lyapunov_tangent(args) -> int:
+    from . import dynamics
+
+    if args.d0 is not None:
+        raise ParameterError("--d0 is a finite-size exponent's separation; --tangent has none "
+                             f"(give one or the other). Got --d0 {args.d0:g} with --tangent.")
+    if not 8 <= args.steps <= 10**5:
+        raise ParameterError(f"--steps must be an int in the range [8, 100000] with --tangent "
+                             f"(about 1 s a line ball). Got {args.steps} instead.")
+    if not 2 <= args.blocks <= max(2, args.steps // 4):
+        raise ParameterError(f"--blocks must be an int in the range [2, {max(2, args.steps // 4)}]"
+                             f" (--steps / 4). Got {args.blocks} instead.")
+    s = scenario_from_args(args)
+    _reach("--transient", args.transient, s)
+    r = dynamics.tangent_lyapunov(s, line_balls=args.steps, transient=args.transient,
+                                  blocks=args.blocks)
+    if args.plot:
+        fig, ax = _subplots(figsize=(5.5, 3.8))
+        n = np.arange(1, r.line_balls + 1)
+        for i in range(4):
+            ax.plot(n, np.cumsum(r.logs[:, i]) / n, "-", lw=0.8, label=f"λ{i + 1}")
+        ax.axhline(0.0, color="k", lw=0.6)
+        _save_labelled(fig, ax, args.plot, "line balls", "running exponent (1 / line ball)")
+    if args.json:
+        print_json(r.to_dict())
+        return 0
+    print(f"phi={s.phi:g}, sin(theta)={s.sin_theta:g}, e_n={s.e_n:g}, mu={s.mu:g}: the exact "
+          f"map's tangent dynamics, {r.line_balls} line balls ({r.wall_time:.0f} s)")
+    print("Lyapunov exponents " + ", ".join(f"{x:+.4g} +- {e:.2g}"
+                                            for x, e in zip(r.exponents, r.error))
+          + f" per line ball: {r.verdict}")
+    for row in r.convergence:
+        print(f"  after {row['line_balls']:<6d} {row['exponents'][0]:+.4g}")
     return 0
 
 
@@ -442,8 +498,16 @@ def register(subparsers) -> None:
     o.add_argument("--tol", type=float, default=1e-3, help="Newton tolerance, scaled (1e-3)")
     o.add_argument("--fd-step", type=float, default=1e-2,
                    help="finite-difference step, scaled (1e-2)")
-    o.add_argument("--fd-steps", default="1e-2,3e-3,1e-3,3e-4,1e-4",
-                   help="steps of the multipliers' scan, comma-separated ('' none)")
+    o.add_argument("--fd-steps", default=None,
+                   help="steps of the multipliers' scan, comma-separated ('' none; default "
+                        "1e-2,3e-3,1e-3,3e-4,1e-4, with --map exact 1e-2,1e-4: the tangent's "
+                        "check)")
+    o.add_argument("--map", choices=("engine", "exact"), default="engine",
+                   help="the map: the engine's runs (default) or the exact event-located "
+                        "integration with the tangent Jacobian (docs/dynamics.md, \"The exact "
+                        "map\")")
+    o.add_argument("--rtol", type=float, default=None,
+                   help="the exact map's relative tolerance (1e-11; with --map exact)")
     o.add_argument("--check", type=int, default=None, metavar="N",
                    help="also fit a run of N line balls' approach to the orbit")
     _output_options(o, "the run's distance to the orbit")
@@ -458,6 +522,9 @@ def register(subparsers) -> None:
     ly.add_argument("--d0s", default="3e-2,1e-2,3e-3,1e-3",
                     help="separations of the scan, scaled, comma-separated")
     ly.add_argument("--blocks", type=int, default=10, help="blocks for the error (10)")
+    ly.add_argument("--tangent", action="store_true",
+                    help="the Lyapunov exponents by the exact map's tangent dynamics "
+                         "(Benettin/QR; about 1 s a line ball): not finite-size")
     _output_options(ly, "the log stretches and their mean")
     ly.set_defaults(func=_checked(_lyapunov))
 

@@ -29,6 +29,9 @@ One private module per study; every public name is imported here, so that
   `OrbitError`);
 - ``_orbits``: periodic orbits and their multipliers (`find_orbit`, `PeriodicOrbit`,
   `map_noise`, `fd_multiplier_scan`, `convergence_rate`);
+- ``_exact``: the exact, event-located map and its tangent Jacobian (`ExactMap`,
+  `ExactPassage`, `scaled_map`), the Lyapunov exponents by the tangent dynamics
+  (`tangent_lyapunov`, `TangentLyapunov`);
 - ``_lyapunov``: `lyapunov_exponent`, `ball_lyapunov`, the scan over separations and run
   length `lyapunov_scan`, `ball_lyapunov_scan`;
 - ``_bifurcation``: the bifurcation diagram (`bifurcation`);
@@ -72,6 +75,17 @@ from ._braking import (
                      forward_mean,
                      last_entry,
                      survival,
+)
+from ._exact import (
+                     EXACT_FD_STEPS,
+                     EXACT_RTOL,
+                     GRAZING_REL,
+                     ExactMap,
+                     ExactPassage,
+                     TangentLyapunov,
+                     saltation_matrix,
+                     scaled_map,
+                     tangent_lyapunov,
 )
 from ._hysteresis import (
                      REST_SPEED,
@@ -136,4 +150,6 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "REST_TIME", "FD_AGREE", "FD_MIN_AGREEING", "FD_STEPS", "NOISE_EPS", "NOISE_FACTOR", "NOISE_SAMPLES",
            "fd_multiplier_scan", "map_noise", "PERIODIC_HEIGHT", "PERIODIC_REL",
            "period_tolerance", "repeat_spread", "LYAPUNOV_ABS", "LYAPUNOV_D0S",
-           "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan"]
+           "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan",
+           "ExactMap", "ExactPassage", "EXACT_RTOL", "EXACT_FD_STEPS", "GRAZING_REL",
+           "scaled_map", "TangentLyapunov", "tangent_lyapunov", "saltation_matrix"]

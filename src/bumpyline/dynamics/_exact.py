@@ -136,6 +136,19 @@ def _rhs(Y, modes, cen, prm, ncol):
     return out
 
 
+def saltation_matrix(f_minus, f_plus, grad) -> np.ndarray:
+    """The saltation matrix S = I + (f+ - f-) grad_h^T / (grad_h . f-) of a crossing of the
+    surface h(z) = 0 (gradient `grad`) where the vector field jumps from `f_minus` to
+    `f_plus`: the tangent just after the crossing is S times the one just before (Mueller
+    1995).  `OrbitError` at a grazing crossing (grad_h . f- = 0), where S is undefined."""
+    f_minus, f_plus, grad = (np.asarray(a, dtype=float) for a in (f_minus, f_plus, grad))
+    denom = float(grad @ f_minus)
+    if denom == 0.0:
+        raise OrbitError("The exact map met a contact exactly grazing (d xi/dt = 0 at xi = 0): "
+                         "its saltation matrix is undefined there.")
+    return np.eye(len(f_minus)) + np.outer(f_plus - f_minus, grad) / denom
+
+
 def _real_field(z, modes, cen, prm):
     return _field(np.asarray(z[:5], dtype=np.complex128), modes, cen, prm).real
 
@@ -349,12 +362,12 @@ class ExactMap:
             Y = np.concatenate([z, phi.ravel()]) if ncol else z.copy()
             evs, kinds = self._events(modes, x_end, guard, t_guard)
             m_ = modes.copy()
-            sol = solve_ivp(lambda _t, y: _rhs(y, m_, self.cen, self.prm, ncol),
+            sol = solve_ivp(lambda _t, y, m_=m_: _rhs(y, m_, self.cen, self.prm, ncol),
                             (t, t_end), Y, method="DOP853", rtol=self.rtol, atol=atol[:len(Y)],
                             events=evs, max_step=np.inf if m_.any() else self.flight_step)
             if sol.status == -1:
                 raise OrbitError(f"The exact map's integration failed: {sol.message}")
-            for (kind, j), te, ye in zip(kinds, sol.t_events, sol.y_events):
+            for (kind, j), ye in zip(kinds, sol.y_events):
                 if kind != "extremum":
                     continue
                 for y in ye:  # an overlap's local extremum: how near it came to grazing
@@ -418,14 +431,9 @@ class ExactMap:
                      + (z[2] ** 2 + z[3] ** 2 - xid ** 2) / d)
             tally[3] = min(tally[3], xid * xid / (2.0 * max(abs(xidd), 1e-300)))
             grad = np.array([-dx / d, -dy / d, 0.0, 0.0, 0.0])
-            denom = grad @ f_minus
-            if denom == 0.0:
-                raise OrbitError("The exact map met a contact exactly grazing (d xi/dt = 0 at "
-                                 "xi = 0): its saltation matrix is undefined there.")
-            jump = np.outer(f_plus - f_minus, grad) / denom
-            tally[4] = max(tally[4], float(np.linalg.norm(jump, 2)))
-            if ncol:
-                phi = phi + jump @ phi
+            salt = saltation_matrix(f_minus, f_plus, grad)
+            tally[4] = max(tally[4], float(np.linalg.norm(salt - np.eye(5), 2)))
+            phi = salt @ phi
             if any(self._contact(z, jj)[0] > self.xi_stop for jj in range(n) if modes[jj]):
                 raise OrbitError("The ball pressed more than 0.1 r into a line ball: the "
                                  "exact map stops there.")
@@ -465,7 +473,7 @@ class TangentLyapunov:
     error : ndarray (4,)
         Their standard errors from `blocks` blocks of the run.
     line_balls : int
-        Line balls followed (after the transient).
+        Line balls counted (after the transient and the frame's alignment, `align`).
     convergence : list of dict
         The running estimate of the exponents after n line balls, n = 4, 8, 16, ... and the
         whole run: ``line_balls``, ``exponents``.
@@ -513,7 +521,8 @@ class TangentLyapunov:
 
 
 def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int = 100,
-                     blocks: int = 5, rtol: float = EXACT_RTOL, state=None) -> TangentLyapunov:
+                     blocks: int = 5, rtol: float = EXACT_RTOL, state=None,
+                     align: int = 8) -> TangentLyapunov:
     """The Lyapunov exponents per line ball of the exact map, by the tangent dynamics.
 
     Parameters
@@ -531,6 +540,12 @@ def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int =
         The exact map's tolerance.
     state : 4 floats or None
         A section state to start from instead of the transient.
+    align : int, default 8
+        Line balls of tangent dynamics run first and not counted, in [0, 1000]: the QR
+        frame's own transient.  The map's Jacobian is far from normal (on the stable orbit
+        at Phi = 2.25, sin theta = 0.06 its norm is about 14 and its leading multiplier 0.73),
+        so the first product stretches any frame by log 14 once; counted over 8 line balls,
+        that one stretch made the largest exponent +0.04 instead of log 0.73 = -0.31.
     """
     import time as _time
 
@@ -542,6 +557,7 @@ def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int =
     line_balls = check_int(own, "line_balls", line_balls, 8, 10**5)
     transient = check_int(own, "transient", transient, 32, 10**6)
     blocks = check_int(own, "blocks", blocks, 2, max(2, line_balls // 4))
+    align = check_int(own, "align", align, 0, 1000)
     emap = ExactMap(scenario, rtol)
     if state is None:
         states, _ = initial_states(scenario, transient)
@@ -553,17 +569,18 @@ def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int =
     scale = state_scale(scenario, s[0])
     t0 = _time.perf_counter()
     q = np.eye(4)
-    logs = np.empty((line_balls, 4))
+    logs = np.empty((align + line_balls, 4))
     grazing = 0
-    for n in range(line_balls):
+    for n in range(align + line_balls):
         got = emap(s)
-        grazing += got.grazing
+        grazing += got.grazing if n >= align else 0
         jac = got.jacobian * scale[None, :] / scale[:, None]
         q, r = np.linalg.qr(jac @ q)
         d = np.diag(r)
         q = q * np.where(d < 0.0, -1.0, 1.0)[None, :]
         logs[n] = np.log(np.maximum(np.abs(d), 1e-300))
         s = got.state
+    logs = logs[align:]
     conv = []
     n = 4
     while n < line_balls:
