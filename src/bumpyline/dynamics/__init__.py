@@ -11,7 +11,10 @@ force (paper, eq. (5)) keeps no memory, so s fixes the motion to the next line b
 ``vx0, vy0, omega0, lift0`` = s).  A periodic motion of period p line balls is a fixed point
 of P^p; its Floquet multipliers are the eigenvalues of the Jacobian of P^p there.
 
-The map is evaluated by the engine's kernel itself (no second integrator); a run started
+By default the map is evaluated by the engine's kernel itself; `ExactMap` (``_exact``) is
+a second, event-located integration of the same equations with the map's Jacobian by the
+tangent dynamics, for orbits, multipliers and Lyapunov exponents that must not depend on a
+finite-difference step or a separation (``method="exact"``).  A run started
 from s starts its Gear predictor with the free-flight accelerations, so the map differs from
 a long continuous run by the integrator's error, far below the scales of the map
 (docs/dynamics.md, "What the map is").  All long work (the bifurcation diagram) goes through
