@@ -78,14 +78,14 @@ def test_tangent_jacobian_agrees_with_finite_differences(passage):
 
 
 def test_exact_map_is_what_the_engine_converges_to(passage):
-    """The hybrid engine's map at dt, dt/2, dt/4 approaches the exact map (first order: its
-    contacts start at the first step inside)."""
+    """The hybrid engine's map at dt, dt/4, dt/8 approaches the exact map (about first order,
+    with scatter: its contacts start at the first step inside them)."""
     scale = D.state_scale(SC, STATE[0])
     err = []
-    for f in (1, 4):
+    for f in (1, 4, 8):
         sc = dataclasses.replace(SC, integrator="hybrid", dt=SC.dt_default / f)
         err.append(np.linalg.norm((D.section_map(sc, STATE)[0] - passage.state) / scale))
-    assert err[1] < 0.5 * err[0] and err[1] < 0.02
+    assert max(err[1:]) < 0.5 * err[0] and max(err[1:]) < 0.02
 
 
 def test_tangent_lyapunov_is_negative_on_the_stable_orbit():
