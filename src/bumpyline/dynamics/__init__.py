@@ -33,9 +33,9 @@ One private module per study; every public name is imported here, so that
 - ``_orbits``: periodic orbits and their multipliers (`find_orbit`, `PeriodicOrbit`,
   `map_noise`, `fd_multiplier_scan`, `convergence_rate`);
 - ``_exact``: the exact, event-located map and its tangent Jacobian (`ExactMap`,
-  `ExactPassage`, `scaled_map`), the Lyapunov exponents by the tangent dynamics
-  (`tangent_lyapunov`, `TangentLyapunov`);
-- ``_lyapunov``: `lyapunov_exponent`, `ball_lyapunov`, the scan over separations and run
+  `ExactPassage`, `scaled_map`, `saltation_matrix`);
+- ``_lyapunov``: the Lyapunov exponents by the exact map's tangent dynamics
+  (`tangent_lyapunov`, `TangentLyapunov`), `lyapunov_exponent`, `ball_lyapunov`, the scan over separations and run
   length `lyapunov_scan`, `ball_lyapunov_scan`;
 - ``_bifurcation``: the bifurcation diagram (`bifurcation`);
 - ``_theta_bc``: theta_BC from the orbit's stability (`predict_theta_bc`);
@@ -80,15 +80,15 @@ from ._braking import (
                      survival,
 )
 from ._exact import (
+                     COMPLEX_STEP,
                      EXACT_FD_STEPS,
                      EXACT_RTOL,
                      GRAZING_REL,
+                     MAX_EVENTS,
                      ExactMap,
                      ExactPassage,
-                     TangentLyapunov,
                      saltation_matrix,
                      scaled_map,
-                     tangent_lyapunov,
 )
 from ._hysteresis import (
                      REST_SPEED,
@@ -105,10 +105,12 @@ from ._lyapunov import (
                      LYAPUNOV_MIN_AGREEING,
                      LyapunovResult,
                      LyapunovScan,
+                     TangentLyapunov,
                      ball_lyapunov,
                      ball_lyapunov_scan,
                      lyapunov_exponent,
                      lyapunov_scan,
+                     tangent_lyapunov,
 )
 from ._orbits import (
                      FD_AGREE,
@@ -155,4 +157,5 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "period_tolerance", "repeat_spread", "LYAPUNOV_ABS", "LYAPUNOV_D0S",
            "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan",
            "ExactMap", "ExactPassage", "EXACT_RTOL", "EXACT_FD_STEPS", "GRAZING_REL",
-           "scaled_map", "TangentLyapunov", "tangent_lyapunov", "saltation_matrix"]
+           "scaled_map", "TangentLyapunov", "tangent_lyapunov", "saltation_matrix",
+           "MAX_EVENTS", "COMPLEX_STEP"]

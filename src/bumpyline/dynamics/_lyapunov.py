@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario import ParameterError, Scenario, check_int, check_real
+from ._exact import EXACT_RTOL, ExactMap
 from ._orbits import initial_states
 from ._section import OrbitError, require_regular, section_map, state_scale
 
@@ -287,3 +288,132 @@ def _scaled_map(scenario: Scenario, transient: int):
         return section_map(scenario, u * scale, 1)[0] / scale
 
     return step, states[-1] / scale
+
+
+@dataclass(frozen=True)
+class TangentLyapunov:
+    """The Lyapunov exponents of the exact map by its tangent dynamics (Benettin et al. 1980:
+    the products of the Jacobians along a run, re-orthonormalised by QR each line ball).
+
+    Attributes
+    ----------
+    exponents : ndarray (4,)
+        The exponents per line ball, largest first (the mean of log |R_ii|).
+    error : ndarray (4,)
+        Their standard errors from `blocks` blocks of the run.
+    line_balls : int
+        Line balls counted (after the transient and the frame's alignment, `align`).
+    convergence : list of dict
+        The running estimate of the exponents after n line balls, n = 4, 8, 16, ... and the
+        whole run: ``line_balls``, ``exponents``.
+    logs : ndarray (line_balls, 4)
+        log |R_ii| of each line ball.
+    grazing : int
+        Line balls whose map was flagged grazing (`GRAZING_REL`).
+    """
+
+    scenario: Scenario
+    exponents: np.ndarray
+    error: np.ndarray
+    line_balls: int
+    blocks: int
+    convergence: list
+    logs: np.ndarray = field(repr=False)
+    grazing: int
+    wall_time: float
+
+    @property
+    def largest(self) -> float:
+        return float(self.exponents[0])
+
+    @property
+    def verdict(self) -> str:
+        """'chaotic' if the largest exponent is above 0 by more than 2 errors, 'regular' if
+        it is at most 0 within 2 errors (<= 2 error), else 'undecided'."""
+        lam, err = self.largest, float(self.error[0])
+        if lam - 2.0 * err > 0.0:
+            return "chaotic"
+        if lam <= 2.0 * err:
+            return "regular"
+        return "undecided"
+
+    def to_dict(self) -> dict:
+        s = self.scenario
+        return {"phi": s.phi, "sin_theta": s.sin_theta, "e_n": s.e_n, "mu": s.mu,
+                "method": "tangent dynamics of the exact map (Benettin/QR)",
+                "label": "Lyapunov exponents (not finite-size: the tangent map's)",
+                "exponents": [float(x) for x in self.exponents],
+                "error": [float(x) for x in self.error], "largest": self.largest,
+                "verdict": self.verdict, "line_balls": self.line_balls, "blocks": self.blocks,
+                "convergence": self.convergence, "grazing_line_balls": self.grazing,
+                "wall_time": self.wall_time}
+
+
+def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int = 100,
+                     blocks: int = 5, rtol: float = EXACT_RTOL, state=None,
+                     align: int = 8) -> TangentLyapunov:
+    """The Lyapunov exponents per line ball of the exact map, by the tangent dynamics.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The model, regular line.
+    line_balls : int, default 100
+        Line balls followed, in [8, 10**5] (about 1 s each).
+    transient : int, default 100
+        Line balls of an engine run from the scenario's own launch, in [32, 10**6], whose last
+        passage starts the exact map (ignored with `state`).
+    blocks : int, default 5
+        Blocks of the run for the error, in [2, line_balls // 4].
+    rtol : float, default `EXACT_RTOL`
+        The exact map's tolerance.
+    state : 4 floats or None
+        A section state to start from instead of the transient.
+    align : int, default 8
+        Line balls of tangent dynamics run first and not counted, in [0, 1000]: the QR
+        frame's own transient.  The map's Jacobian is far from normal (on the stable orbit
+        at Phi = 2.25, sin theta = 0.06 its norm is about 14 and its leading multiplier 0.73),
+        so the first product stretches any frame by log 14 once; counted over 8 line balls,
+        that one stretch made the largest exponent +0.04 instead of log 0.73 = -0.31.
+    """
+    import time as _time
+
+    own = "tangent_lyapunov"
+    line_balls = check_int(own, "line_balls", line_balls, 8, 10**5)
+    transient = check_int(own, "transient", transient, 32, 10**6)
+    blocks = check_int(own, "blocks", blocks, 2, max(2, line_balls // 4))
+    align = check_int(own, "align", align, 0, 1000)
+    emap = ExactMap(scenario, rtol)
+    if state is None:
+        states, _ = initial_states(scenario, transient)
+        if len(states) == 0:
+            raise OrbitError("The ball passed no line-ball top: no section to start from.")
+        s = np.asarray(states[-1], dtype=float)
+    else:
+        s = np.asarray(state, dtype=float)
+    scale = state_scale(scenario, s[0])
+    t0 = _time.perf_counter()
+    q = np.eye(4)
+    logs = np.empty((align + line_balls, 4))
+    grazing = 0
+    for n in range(align + line_balls):
+        got = emap(s)
+        grazing += got.grazing if n >= align else 0
+        jac = got.jacobian * scale[None, :] / scale[:, None]
+        q, r = np.linalg.qr(jac @ q)
+        d = np.diag(r)
+        q = q * np.where(d < 0.0, -1.0, 1.0)[None, :]
+        logs[n] = np.log(np.maximum(np.abs(d), 1e-300))
+        s = got.state
+    logs = logs[align:]
+    conv = []
+    n = 4
+    while n < line_balls:
+        conv.append({"line_balls": n, "exponents": [float(x) for x in logs[:n].mean(axis=0)]})
+        n *= 2
+    conv.append({"line_balls": line_balls, "exponents": [float(x) for x in logs.mean(axis=0)]})
+    means = np.array([b.mean(axis=0) for b in np.array_split(logs, blocks)])
+    err = means.std(axis=0, ddof=1) / math.sqrt(blocks)
+    return TangentLyapunov(scenario=scenario, exponents=logs.mean(axis=0), error=err,
+                           line_balls=line_balls, blocks=blocks, convergence=conv, logs=logs,
+                           grazing=grazing, wall_time=_time.perf_counter() - t0)
