@@ -128,7 +128,8 @@ def _orbit(args) -> int:
           + "; Newton's tolerance " + ", ".join(f"{x:.2g}" for x in o.tolerance)
           + "; the run's spread " + ", ".join(f"{x:.2g}" for x in o.spread) + " (scaled)")
     print(f"Newton          {o.iterations} steps, residual {o.residual:.2g}, noise of the map "
-          f"{o.noise:.2g} (scaled), {o.evaluations} one-pitch runs, {wall:.2f} s")
+          f"{o.noise:.2g} (scaled), {o.evaluations} one-pitch "
+          f"{'maps' if o.method == 'exact' else 'runs'}, {wall:.2f} s")
     if check is not None:
         print(f"long run        approaches the orbit at {check['rate']:.4g} per period "
               f"({check['points']} points fitted)")
