@@ -107,6 +107,14 @@ def test_exact_map_bad_input():
         D.find_orbit(SC, rtol=1e-10)
     with pytest.raises(ParameterError, match="'line_balls'"):
         D.tangent_lyapunov(SC, line_balls=2)
+    with pytest.raises(ParameterError, match="'state'"):
+        D.tangent_lyapunov(SC, line_balls=8, blocks=2, state=[0.1, 0.0])
+    with pytest.raises(ParameterError, match="'align'"):
+        D.tangent_lyapunov(SC, line_balls=8, blocks=2, align=-1, state=STATE)
+    with pytest.raises(ParameterError, match="'pitches'"):
+        D.ExactMap(SC)(STATE, pitches=0)
+    with pytest.raises(D.OrbitError, match="4 finite floats"):
+        D.ExactMap(SC)([0.1, math.nan, 0.0, 0.0])
 
 
 @pytest.mark.parametrize("args, word", [

@@ -322,6 +322,9 @@ class ExactMap:
     # ------------------------------------------------------------------------ the map
     def __call__(self, state: Sequence[float], pitches: int = 1, jacobian: bool = True
                  ) -> ExactPassage:
+        from ..scenario import check_int
+
+        pitches = check_int("ExactMap", "pitches", pitches, 1, 64)
         st = np.asarray(state, dtype=float)
         if st.shape != (4,) or not np.all(np.isfinite(st)):
             raise OrbitError(f"The section state must be 4 finite floats (v_x, v_y, omega, "

@@ -350,7 +350,7 @@ class TangentLyapunov:
 
 
 def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int = 100,
-                     blocks: int = 5, rtol: float = EXACT_RTOL, state=None,
+                     blocks: int | None = None, rtol: float = EXACT_RTOL, state=None,
                      align: int = 8) -> TangentLyapunov:
     """The Lyapunov exponents per line ball of the exact map, by the tangent dynamics.
 
@@ -363,8 +363,9 @@ def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int =
     transient : int, default 100
         Line balls of an engine run from the scenario's own launch, in [32, 10**6], whose last
         passage starts the exact map (ignored with `state`).
-    blocks : int, default 5
-        Blocks of the run for the error, in [2, line_balls // 4].
+    blocks : int or None
+        Blocks of the run for the error, in [2, line_balls // 4]; None: 5, or line_balls // 4
+        if fewer (at least 2).
     rtol : float, default `EXACT_RTOL`
         The exact map's tolerance.
     state : 4 floats or None
@@ -381,6 +382,8 @@ def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int =
     own = "tangent_lyapunov"
     line_balls = check_int(own, "line_balls", line_balls, 8, 10**5)
     transient = check_int(own, "transient", transient, 32, 10**6)
+    if blocks is None:
+        blocks = max(2, min(5, line_balls // 4))
     blocks = check_int(own, "blocks", blocks, 2, max(2, line_balls // 4))
     align = check_int(own, "align", align, 0, 1000)
     emap = ExactMap(scenario, rtol)
@@ -391,6 +394,9 @@ def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int =
         s = np.asarray(states[-1], dtype=float)
     else:
         s = np.asarray(state, dtype=float)
+        if s.shape != (4,) or not np.all(np.isfinite(s)):
+            raise ParameterError("The 'state' parameter of tangent_lyapunov must be 4 finite "
+                                 f"floats (v_x, v_y, omega, height). Got {state!r} instead.")
     scale = state_scale(scenario, s[0])
     t0 = _time.perf_counter()
     q = np.eye(4)
