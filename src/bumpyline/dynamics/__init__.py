@@ -11,7 +11,10 @@ force (paper, eq. (5)) keeps no memory, so s fixes the motion to the next line b
 ``vx0, vy0, omega0, lift0`` = s).  A periodic motion of period p line balls is a fixed point
 of P^p; its Floquet multipliers are the eigenvalues of the Jacobian of P^p there.
 
-The map is evaluated by the engine's kernel itself (no second integrator); a run started
+By default the map is evaluated by the engine's kernel itself; `ExactMap` (``_exact``) is
+a second, event-located integration of the same equations with the map's Jacobian by the
+tangent dynamics, for orbits, multipliers and Lyapunov exponents that must not depend on a
+finite-difference step or a separation (``method="exact"``).  A run started
 from s starts its Gear predictor with the free-flight accelerations, so the map differs from
 a long continuous run by the integrator's error, far below the scales of the map
 (docs/dynamics.md, "What the map is").  All long work (the bifurcation diagram) goes through
@@ -29,7 +32,10 @@ One private module per study; every public name is imported here, so that
   `OrbitError`);
 - ``_orbits``: periodic orbits and their multipliers (`find_orbit`, `PeriodicOrbit`,
   `map_noise`, `fd_multiplier_scan`, `convergence_rate`);
-- ``_lyapunov``: `lyapunov_exponent`, `ball_lyapunov`, the scan over separations and run
+- ``_exact``: the exact, event-located map and its tangent Jacobian (`ExactMap`,
+  `ExactPassage`, `scaled_map`, `saltation_matrix`);
+- ``_lyapunov``: the Lyapunov exponents by the exact map's tangent dynamics
+  (`tangent_lyapunov`, `TangentLyapunov`), `lyapunov_exponent`, `ball_lyapunov`, the scan over separations and run
   length `lyapunov_scan`, `ball_lyapunov_scan`;
 - ``_bifurcation``: the bifurcation diagram (`bifurcation`);
 - ``_theta_bc``: theta_BC from the orbit's stability (`predict_theta_bc`);
@@ -73,6 +79,17 @@ from ._braking import (
                      last_entry,
                      survival,
 )
+from ._exact import (
+                     COMPLEX_STEP,
+                     EXACT_FD_STEPS,
+                     EXACT_RTOL,
+                     GRAZING_REL,
+                     MAX_EVENTS,
+                     ExactMap,
+                     ExactPassage,
+                     saltation_matrix,
+                     scaled_map,
+)
 from ._hysteresis import (
                      REST_SPEED,
                      REST_TIME,
@@ -88,10 +105,12 @@ from ._lyapunov import (
                      LYAPUNOV_MIN_AGREEING,
                      LyapunovResult,
                      LyapunovScan,
+                     TangentLyapunov,
                      ball_lyapunov,
                      ball_lyapunov_scan,
                      lyapunov_exponent,
                      lyapunov_scan,
+                     tangent_lyapunov,
 )
 from ._orbits import (
                      FD_AGREE,
@@ -136,4 +155,7 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "REST_TIME", "FD_AGREE", "FD_MIN_AGREEING", "FD_STEPS", "NOISE_EPS", "NOISE_FACTOR", "NOISE_SAMPLES",
            "fd_multiplier_scan", "map_noise", "PERIODIC_HEIGHT", "PERIODIC_REL",
            "period_tolerance", "repeat_spread", "LYAPUNOV_ABS", "LYAPUNOV_D0S",
-           "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan"]
+           "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan",
+           "ExactMap", "ExactPassage", "EXACT_RTOL", "EXACT_FD_STEPS", "GRAZING_REL",
+           "scaled_map", "TangentLyapunov", "tangent_lyapunov", "saltation_matrix",
+           "MAX_EVENTS", "COMPLEX_STEP"]
