@@ -193,6 +193,10 @@ class ExactPassage:
 class ExactMap:
     """The section map of `scenario` integrated exactly (module docstring).
 
+    Calling it, ``ExactMap(sc)(s, pitches=1, jacobian=True)``, returns an `ExactPassage`;
+    `OrbitError` where the ball does not reach the next top (it stops, or rolls back over
+    line ball 0) or presses a tenth of r into a line ball.
+
     Parameters
     ----------
     scenario : Scenario
@@ -201,9 +205,6 @@ class ExactMap:
     rtol : float, default `EXACT_RTOL`
         solve_ivp's relative tolerance, in [1e-13, 1e-4].
 
-    Calling it, ``ExactMap(sc)(s, pitches=1, jacobian=True)``, returns an `ExactPassage`;
-    `OrbitError` where the ball does not reach the next top (it stops, or rolls back over
-    line ball 0) or presses a tenth of r into a line ball.
     """
 
     def __init__(self, scenario: Scenario, rtol: float = EXACT_RTOL):
