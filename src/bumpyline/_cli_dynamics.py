@@ -399,6 +399,72 @@ def _replaced(s, **kw):
         return s
 
 
+# ---- the bouncing regime, event-driven
+def _pairs(text: str, what: str) -> list[tuple[float, float]]:
+    try:
+        out = [tuple(float(v) for v in x.split(":")) for x in text.split(",") if x.strip()]
+    except ValueError:
+        out = None
+    if not out or any(len(p) != 2 for p in out):
+        raise ParameterError(f"{what} must be comma-separated phi:e_n pairs (e.g. "
+                             f"2.25:0.5,2.0:0.5). Got {text!r} instead.")
+    return out
+
+
+def _impacts(args) -> int:
+    from . import dynamics
+
+    for name, value in (("sin_theta", 0.25), ("vx0", 20.0), ("line_balls", 10**7),
+                        ("integrator", "event")):
+        if getattr(args, name, None) is None:
+            setattr(args, name, value)
+    s = scenario_from_args(args)
+    points = _pairs(args.points, "--points")
+    seeds = [int(v) for v in _floats(args.seeds, "--seeds")]
+    b = dynamics.event_bouncing(
+        s, points, launches=args.launches, line_balls=s.line_balls,
+        max_time=s.max_time if args.max_time is not None else 2e5,
+        lyapunov_launches=args.lyapunov_launches, lyapunov_impacts=args.lyapunov_impacts,
+        fd_steps=_floats(args.fd_steps, "--fd-steps"), seeds=seeds,
+        progress=None if args.json else (lambda m: print(m, flush=True)))
+    if args.plot:
+        fig, axes = _subplots(2, 1, figsize=(6.5, 7))
+        b.plot(axes)
+        _save_plot(fig, args.plot)
+    if args.json:
+        print_json(b.to_dict())
+        return 0
+    print(f"event-driven, sin theta={s.sin_theta:g}, mu={s.mu:g}, launch vx0={s.vx0:g} m/s, "
+          f"{b.launches} launches of {b.line_balls} line balls; steady: the mean rise of v_x "
+          "over the last half within t(0.975, N-1) errors of 0 (docs/dynamics.md)")
+    for p in b.points:
+        st, law, ly = p["steady"], p["laws"], p["lyapunov"]
+        best = law["best"]
+        print(f"phi={p['phi']:g} e_n={p['e_n']:g}: {st['verdict']} (rise {st['rise']:+.3g} "
+              f"+- {st['rise_error']:.2g} m/s, t={st['t_crit']:.3g}; mean v_x of the last half "
+              f"{st['speed']:.4g} m/s over {st['distance'] / 1000:.4g} km); "
+              f"{p['impacts_per_km']:.3g} impacts/km, {p['soft_contacts']} soft contacts, "
+              f"energy error {p['energy_error']:.2g}")
+        print("   laws (delta AIC): " + ", ".join(
+            f"{n} {law[n]['delta_aic']:.3g}" for n in ("constant", "linear", "sqrt", "power",
+                                                       "saturating"))
+              + f"; best {best} {[round(v, 4) for v in law[best]['params']]}")
+        pw = law["power"]
+        print(f"   power law b = {pw['params'][1]:.3g} (68 %: {pw['interval'][1][0]:.3g} to "
+              f"{pw['interval'][1][1]:.3g})")
+        if "lambda" in ly:
+            print(f"   lambda_1 = {ly['lambda']:.4g} +- {ly['lambda_error']:.2g} per impact "
+                  f"(co-moving), lambda_2 {np.mean(ly['second']):.3g}; launches "
+                  + ", ".join(f"{a:.4g}+-{e:.2g} ({n})" for a, e, n in ly["per_launch"])
+                  + f"; ends {ly['ends']}; h scan "
+                  + ", ".join(f"{k}: {v:.5g}" for k, v in ly["fd_scan"].items())
+                  + "; seeds " + ", ".join(f"{v:.6g}" for v in ly["seed_scan"].values())
+                  + f"; d lambda / d ln v = {ly['log_speed_fit']['slope']:.3g}")
+        else:
+            print(f"   lambda_1: no map run long enough (ends {ly['ends']})")
+    return 0
+
+
 def _bouncing_verdict(r: dict) -> str:
     """What a bouncing run's row says: saturated or not, unless the ball stopped (a ball at
     rest neither saturates nor fails to)."""
@@ -494,6 +560,20 @@ def register(subparsers) -> None:
     bo.add_argument("--profiles", action="store_true", help="with --json: the v_x(x) profiles")
     _output_options(bo, "v_x against distance", runs=True)
     bo.set_defaults(func=_checked(_bouncing))
+    im = sub.add_parser("impacts", help="the bouncing regime event-driven: steady state, "
+                                        "v(x) laws, Lyapunov exponent per impact")
+    add_scenario_options(im)
+    im.add_argument("--points", default="2.25:0.5", help="phi:e_n pairs, comma-separated "
+                    "(2.25:0.5); sin theta from --sin-theta (0.25), launch --vx0 (20 m/s)")
+    im.add_argument("--launches", type=int, default=6, help="launches per point (6)")
+    im.add_argument("--lyapunov-launches", type=int, default=3,
+                    help="launches followed by the impact map's tangent dynamics (3)")
+    im.add_argument("--lyapunov-impacts", type=int, default=200, help="impacts each (200)")
+    im.add_argument("--fd-steps", default="1e-7,1e-8,1e-9",
+                    help="relative FD steps of the exponent's scan (1e-7,1e-8,1e-9)")
+    im.add_argument("--seeds", default="0,1,2", help="initial tangent directions (0,1,2)")
+    _output_options(im, "v(x) and the exponent's running mean")
+    im.set_defaults(func=_checked(_impacts))
     _register_coexisting(sub)
 
 

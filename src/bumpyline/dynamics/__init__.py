@@ -36,6 +36,8 @@ One private module per study; every public name is imported here, so that
 - ``_braking``: the braking of a fast ball (`braking`, `last_entry`,
   `survival`, `braking_mechanism`, `fit_braking_law`);
 - ``_bouncing``: the bouncing regime (`bouncing`, `saturation`);
+- ``_impacts``: the bouncing regime with instantaneous collisions (`ImpactMap`,
+  `event_bouncing`, `steady_state`, `fit_speed_laws`, `impact_lyapunov`, `qr_exponents`);
 - ``_basins``: the basins of coexisting states (`basins`, `classify_launch`);
 - ``_hysteresis``: stop and start (`start_angle`, `rest_scenario`, `hysteresis`,
   `plot_hysteresis_band`);
@@ -59,6 +61,16 @@ from ._bouncing import (
                      Bouncing,
                      bouncing,
                      saturation,
+)
+from ._impacts import (
+                     IMPACT_FD_STEP,
+                     EventBouncing,
+                     ImpactMap,
+                     event_bouncing,
+                     fit_speed_laws,
+                     impact_lyapunov,
+                     qr_exponents,
+                     steady_state,
 )
 from ._braking import (
                      BRAKING_AVERAGE,
@@ -136,4 +148,6 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "REST_TIME", "FD_AGREE", "FD_MIN_AGREEING", "FD_STEPS", "NOISE_EPS", "NOISE_FACTOR", "NOISE_SAMPLES",
            "fd_multiplier_scan", "map_noise", "PERIODIC_HEIGHT", "PERIODIC_REL",
            "period_tolerance", "repeat_spread", "LYAPUNOV_ABS", "LYAPUNOV_D0S",
-           "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan"]
+           "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan",
+           "ImpactMap", "EventBouncing", "event_bouncing", "steady_state", "fit_speed_laws",
+           "impact_lyapunov", "qr_exponents", "IMPACT_FD_STEP"]

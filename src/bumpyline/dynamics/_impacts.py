@@ -33,10 +33,9 @@ import numpy as np
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._section import OrbitError
 
-#: The finite-difference steps of the Jacobian scan, relative to the state's scales.
-FD_STEPS = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
-#: The step of the Jacobian in the studies (in the range where the scan agrees).
-FD_STEP = 1e-8
+#: The relative step of the impact map's finite-difference Jacobian (in the range 1e-9 to
+#: 1e-7 where the exponents agree: docs/dynamics.md, "The bouncing regime, event-driven").
+IMPACT_FD_STEP = 1e-8
 
 
 @dataclass(frozen=True)
@@ -152,7 +151,7 @@ class ImpactMap:
         v = math.hypot(s[2], s[3])
         return np.array([self.pitch, self.pitch, v, v, v / self.R])
 
-    def jacobian(self, s, h: float = FD_STEP) -> np.ndarray:
+    def jacobian(self, s, h: float = IMPACT_FD_STEP) -> np.ndarray:
         """The 5 x 5 Jacobian of `step` at s in the co-moving variables s / scales(s) (each
         column a centred difference of relative step h).  Raises OrbitError if the two sides
         hit different line balls (a grazing event within the step)."""
@@ -227,7 +226,7 @@ def launch_state(m: ImpactMap, vx0: float, vy0: float = 0.0, omega0: float = 0.0
     return np.array([0.0, m.reach, float(vx0), float(vy0), float(omega0)])
 
 
-def impact_lyapunov(m: ImpactMap, s0, impacts: int, *, h: float = FD_STEP,
+def impact_lyapunov(m: ImpactMap, s0, impacts: int, *, h: float = IMPACT_FD_STEP,
                     seeds: Sequence[int] = (0,), count: int = 2) -> dict[str, Any]:
     """Follow the map from s0 for `impacts` impacts with its tangent dynamics (the
     finite-difference Jacobian in the co-moving variables, step h, and `qr_exponents`).
@@ -359,6 +358,7 @@ def fit_speed_laws(x, profiles, *, boot: int = 200, seed: int = 0) -> dict[str, 
                              f"{len(x)}) array over positive x. Got {prof.shape} instead.")
     rng = np.random.default_rng(seed)
 
+    @np.errstate(over="ignore", invalid="ignore")
     def fit(mean, err):
         res = {}
         vmax = float(mean.max())
@@ -530,9 +530,9 @@ def _lyapunov_point(m: ImpactMap, sc: Scenario, launches: int, impacts: int,
         if i == 0:
             for sd, lg in zip(seeds, r["logs_by_seed"]):
                 scan_seed[str(sd)] = float(lg[skip:, 0].mean())
-            scan_h[str(FD_STEP)] = float(logs[skip:, 0].mean())
+            scan_h[str(IMPACT_FD_STEP)] = float(logs[skip:, 0].mean())
             for hh in fd_steps:
-                if hh == FD_STEP:
+                if hh == IMPACT_FD_STEP:
                     continue
                 rh = impact_lyapunov(m, s0, n, h=hh, seeds=(seeds[0],))
                 lg = rh["logs"]
