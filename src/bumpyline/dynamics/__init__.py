@@ -62,16 +62,6 @@ from ._bouncing import (
                      bouncing,
                      saturation,
 )
-from ._impacts import (
-                     IMPACT_FD_STEP,
-                     EventBouncing,
-                     ImpactMap,
-                     event_bouncing,
-                     fit_speed_laws,
-                     impact_lyapunov,
-                     qr_exponents,
-                     steady_state,
-)
 from ._braking import (
                      BRAKING_AVERAGE,
                      BRAKING_SIGMAS,
@@ -93,6 +83,17 @@ from ._hysteresis import (
                      plot_hysteresis_band,
                      rest_scenario,
                      start_angle,
+)
+from ._impacts import (
+                     IMPACT_FD_STEP,
+                     EventBouncing,
+                     ImpactMap,
+                     event_bouncing,
+                     fit_speed_laws,
+                     impact_lyapunov,
+                     map_run,
+                     qr_exponents,
+                     steady_state,
 )
 from ._lyapunov import (
                      LYAPUNOV_ABS,
@@ -150,4 +151,4 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "period_tolerance", "repeat_spread", "LYAPUNOV_ABS", "LYAPUNOV_D0S",
            "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan",
            "ImpactMap", "EventBouncing", "event_bouncing", "steady_state", "fit_speed_laws",
-           "impact_lyapunov", "qr_exponents", "IMPACT_FD_STEP"]
+           "impact_lyapunov", "qr_exponents", "IMPACT_FD_STEP", "map_run"]

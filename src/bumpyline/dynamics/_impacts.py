@@ -625,3 +625,34 @@ def event_bouncing(base: Scenario, points: Sequence[tuple[float, float]], *,
                      f"{lyap.get('lambda', math.nan):.3g}")
     return EventBouncing(base=base, points=out, launches=launches, line_balls=line_balls,
                          lyapunov_impacts=lyapunov_impacts)
+
+
+def map_run(m: ImpactMap, s0, distance: float, *, max_impacts: int = 10**6) -> dict[str, Any]:
+    """Follow the impact map alone (no tangent dynamics) from s0 until the ball has travelled
+    `distance` m down the line, an approach slower than event_speed (``end`` = "slow": the
+    event integrator's soft contact would take over there) or `max_impacts`.
+
+    Returns ``x`` (the middle of each flight, m), ``v`` (its mean v_x, m/s: the distance
+    over the time), ``w`` (its duration, s; the weights of `steady_state`), ``end``,
+    ``distance`` reached (m), ``impacts``."""
+    distance = check_real("map_run", "distance", distance, 0, 1e9, lo_open=True)
+    s = np.asarray(s0, dtype=float)
+    x_hit, xs, vs, ws, end = s[0], [], [], [], "distance"
+    k = 0
+    for _ in range(max_impacts):
+        s1, j, t, info = m.step(s)
+        if info["slow"]:
+            end = "slow"
+            break
+        k += j
+        x_next = k * m.pitch + s1[0]
+        xs.append(0.5 * (x_hit + x_next))
+        vs.append((x_next - x_hit) / t)
+        ws.append(t)
+        x_hit, s = x_next, s1
+        if x_hit >= distance:
+            break
+    else:
+        end = "impacts"
+    return {"x": np.array(xs), "v": np.array(vs), "w": np.array(ws), "end": end,
+            "distance": float(x_hit), "impacts": len(xs)}
