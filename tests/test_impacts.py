@@ -66,15 +66,26 @@ def test_impact_map_collision_is_the_kernels(mu):
     assert vx2 * nx + vy2 * ny == pytest.approx(-m.e_n * vn, rel=1e-12)
 
 
+def _post_collision(m, row):
+    """The state just after the collision of a kernel impact row."""
+    nx, ny = math.sin(row["gamma"]), math.cos(row["gamma"])
+    vx = row["v_n"] * nx + row["v_t"] * ny
+    vy = row["v_n"] * ny - row["v_t"] * nx
+    dx, y = m.reach * nx, m.reach * ny
+    return np.array([dx, y, *m.collide(dx, y, vx, vy, row["omega"])[0]])
+
+
 @pytest.mark.slow
 def test_impact_map_is_the_kernels():
     """The map's first impacts are the event kernel's (until the chaos, which multiplies a
-    rounding difference by ~e^8 per impact, parts them)."""
-    s = Scenario(phi=2.25, e_n=0.5, sin_theta=0.25, vx0=20.0, runaway_flight=1e9,
-                 line_balls=2000, integrator="event")
+    rounding difference by ~e^10 per impact, parts them), and from each of the kernel's
+    impacts over 100 km (flights of kilometres at 300 m/s) the map's next impact is the
+    kernel's."""
+    s = Scenario(phi=2.25, e_n=0.5, sin_theta=0.25, vx0=20.0, vy0=0.02, runaway_flight=1e9,
+                 line_balls=10**7, max_time=2e5, integrator="event")
     imp = simulate(s).record.impacts
     m = D.ImpactMap.from_scenario(s)
-    st, k = np.array([0.0, m.reach, 20.0, 0.0, 0.0]), 0
+    st, k = np.array([0.0, m.reach, 20.0, 0.02, 0.0]), 0
     for i in range(2):
         st, j, t, info = m.step(st)
         k += j
@@ -82,6 +93,11 @@ def test_impact_map_is_the_kernels():
         assert t == pytest.approx(imp["flight_time"][i], rel=1e-8)
         assert info["gamma"] == pytest.approx(imp["gamma"][i], rel=1e-6)
         assert info["v_n"] == pytest.approx(imp["v_n"][i], rel=1e-6)
+    assert len(imp) > 50
+    for a, b in zip(imp[:-1], imp[1:]):
+        t, j = m.flight(_post_collision(m, a))
+        assert j == b["line_ball"] - a["line_ball"]
+        assert t == pytest.approx(b["flight_time"], rel=1e-6)
 
 
 def _made_up(slope, n=6, seed=0):

@@ -106,8 +106,14 @@ class ImpactMap:
             if lo < tx < hi:
                 ts.append(tx)
             xs = [xi + vx * t + 0.5 * gx * t * t for t in ts]
+            # the quartic about the span's start, where the ball is within reach of the line
+            # balls it may hit: about t = 0, a line ball kilometres away would make its
+            # coefficients cancel (|p - c|^2 ~ 1e7 m^2 against (R + r)^2 ~ 3e-4 m^2)
+            x_lo, y_lo = xs[0], y + vy * lo + 0.5 * gy * lo * lo
+            vx_lo, vy_lo = vx + gx * lo, vy + gy * lo
             for j in range(math.ceil((min(xs) - a) / p), math.floor((max(xs) + a) / p) + 1):
-                t = _entering_root(xi - j * p, y, vx, vy, gx, gy, a, hi * (1 + 1e-12) + 1e-15)
+                t = lo + _entering_root(x_lo - j * p, y_lo, vx_lo, vy_lo, gx, gy, a,
+                                        (hi - lo) * (1 + 1e-12) + 1e-15)
                 if t < best_t:
                     best_t, best_j = t, j
         if not math.isfinite(best_t):
