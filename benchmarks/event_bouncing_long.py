@@ -26,7 +26,9 @@ import numpy as np
 from bumpyline import Scenario
 from bumpyline.dynamics import ImpactMap, fit_speed_laws, map_run, steady_state
 from bumpyline.dynamics._impacts import launch_state
+from bumpyline.dynamics import OrbitError
 from bumpyline.engine import MODEL_VERSION
+from bumpyline.scenario import ParameterError
 
 POINTS = "2.25:0.3,2.25:0.5,2.25:0.7,2.25:0.9,2.0:0.5,3.0:0.5"
 
@@ -70,8 +72,13 @@ def main(argv=None) -> int:
             lines.append(f"   map: mean v_x over 50-100 km {np.mean(mid):.4g} +- "
                          f"{np.std(mid, ddof=1) / math.sqrt(len(mid)) if len(mid) > 1 else 0:.2g}"
                          " m/s")
-        if len(done) >= 2:
+        try:
             st = steady_state([(r["x"], r["v"], r["w"]) for r in done])
+        except (OrbitError, ParameterError) as exc:
+            lines.append(f"   no verdict: {exc}")
+            print("\n".join(lines[-3:]), flush=True)
+            continue
+        if True:
             lines.append(f"   {st['verdict']}: rise over the last half {st['rise']:+.4g} +- "
                          f"{st['rise_error']:.2g} m/s (t = {st['t_crit']:.3g}), mean v_x of the "
                          f"last half {st['speed']:.4g} m/s; rises "

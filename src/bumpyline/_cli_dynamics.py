@@ -569,8 +569,8 @@ def register(subparsers) -> None:
     im.add_argument("--lyapunov-launches", type=int, default=3,
                     help="launches followed by the impact map's tangent dynamics (3)")
     im.add_argument("--lyapunov-impacts", type=int, default=200, help="impacts each (200)")
-    im.add_argument("--fd-steps", default="1e-7,1e-8,1e-9",
-                    help="relative FD steps of the exponent's scan (1e-7,1e-8,1e-9)")
+    im.add_argument("--fd-steps", default="1e-7,1e-8,1e-9,1e-10",
+                    help="relative FD steps of the exponent's scan (1e-7,1e-8,1e-9,1e-10)")
     im.add_argument("--seeds", default="0,1,2", help="initial tangent directions (0,1,2)")
     _output_options(im, "v(x) and the exponent's running mean")
     im.set_defaults(func=_checked(_impacts))

@@ -34,7 +34,7 @@ from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._section import OrbitError
 
 #: The relative step of the impact map's finite-difference Jacobian (in the range 1e-9 to
-#: 1e-7 where the exponents agree: docs/dynamics.md, "The bouncing regime, event-driven").
+#: 1e-8 where the exponents agree; at 1e-7 the map is no longer linear over the step: docs/dynamics.md, "The bouncing regime, event-driven").
 IMPACT_FD_STEP = 1e-8
 
 
@@ -157,10 +157,12 @@ class ImpactMap:
         v = math.hypot(s[2], s[3])
         return np.array([self.pitch, self.pitch, v, v, v / self.R])
 
-    def jacobian(self, s, h: float = IMPACT_FD_STEP) -> np.ndarray:
+    def jacobian(self, s, h: float = IMPACT_FD_STEP, one_sided: bool = False) -> np.ndarray:
         """The 5 x 5 Jacobian of `step` at s in the co-moving variables s / scales(s) (each
         column a centred difference of relative step h).  Raises OrbitError if the two sides
-        hit different line balls (a grazing event within the step)."""
+        hit different line balls (a grazing event within the step), unless `one_sided`: then
+        such a column is the one-sided difference on the side that hits the base state's
+        line ball (the derivative of the branch the trajectory is on; error O(h))."""
         s = np.asarray(s, dtype=float)
         s1, j, _, _ = self.step(s)
         sc_in, sc_out = self.scales(s), self.scales(s1)
@@ -170,9 +172,12 @@ class ImpactMap:
             e[i] = h * sc_in[i]
             sp, jp, _, _ = self.step(s + e)
             sm, jm, _, _ = self.step(s - e)
-            if jp != j or jm != j:
+            if jp == j and jm == j:
+                jac[:, i] = (sp - sm) / (2.0 * h) / sc_out
+            elif one_sided and (jp == j or jm == j):
+                jac[:, i] = ((sp - s1) if jp == j else (s1 - sm)) / h / sc_out
+            else:
                 raise OrbitError(f"A grazing event within the difference step h = {h:g}.")
-            jac[:, i] = (sp - sm) / (2.0 * h) / sc_out
         return jac
 
 
@@ -237,8 +242,10 @@ def impact_lyapunov(m: ImpactMap, s0, impacts: int, *, h: float = IMPACT_FD_STEP
     """Follow the map from s0 for `impacts` impacts with its tangent dynamics (the
     finite-difference Jacobian in the co-moving variables, step h, and `qr_exponents`).
     Stops early at an approach slower than event_speed (where the event integrator's soft
-    contact would take over: ``end`` = "slow") or a grazing event within the step h, h/10 and
-    h/100 (``end`` = "grazing"; ``retries`` counts the steps retried with a smaller h).
+    contact would take over: ``end`` = "slow") or a grazing event on both sides of the
+    state within h/1000 (``end`` = "grazing").  A grazing event within the centred step h is
+    retried at h/10 and h/100, then one-sided at h/100 and h/1000 (``retries`` counts the
+    retries).
 
     Returns a dict: ``logs`` ((n, count) log stretches per impact, from the first of the
     initial tangent directions `seeds`; ``logs_by_seed`` all of them), ``speed`` (|v| after each
@@ -252,9 +259,11 @@ def impact_lyapunov(m: ImpactMap, s0, impacts: int, *, h: float = IMPACT_FD_STEP
     retries = 0
     for _ in range(impacts):
         jac = None
-        for hh in (h, 0.1 * h, 0.01 * h):  # a grazing event within the step: a smaller one
+        # a grazing event within the step: a smaller one, then one-sided on the base's branch
+        for hh, side in ((h, False), (0.1 * h, False), (0.01 * h, False), (0.01 * h, True),
+                         (0.001 * h, True)):
             try:
-                jac = m.jacobian(s, hh)
+                jac = m.jacobian(s, hh, one_sided=side)
                 break
             except OrbitError:
                 retries += 1
@@ -562,7 +571,7 @@ def _lyapunov_point(m: ImpactMap, sc: Scenario, launches: int, impacts: int,
 def event_bouncing(base: Scenario, points: Sequence[tuple[float, float]], *,
                    launches: int = 6, line_balls: int = 10**7, max_time: float = 2e5,
                    lyapunov_launches: int = 3, lyapunov_impacts: int = 200,
-                   fd_steps: Sequence[float] = (1e-7, 1e-8, 1e-9), seeds: Sequence[int] = (0, 1, 2),
+                   fd_steps: Sequence[float] = (1e-7, 1e-8, 1e-9, 1e-10), seeds: Sequence[int] = (0, 1, 2),
                    bins: int = IMPACT_PROFILE_BINS, progress=None) -> EventBouncing:
     """The paper's sec. V questions for the bouncing regime with instantaneous collisions
     (docs/dynamics.md, "The bouncing regime, event-driven").
