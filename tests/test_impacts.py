@@ -137,3 +137,15 @@ def test_impacts_bad_input_is_one_line_and_exit_2(args, word):
     p = shell(*args)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and word in p.stderr and "Traceback" not in p.stderr
+
+
+def test_map_run_follows_the_flights_to_its_distance():
+    s = Scenario(phi=2.25, e_n=0.5, sin_theta=0.25)
+    m = D.ImpactMap.from_scenario(s)
+    r = D.map_run(m, np.array([0.0, m.reach, 20.0, 0.02, 0.0]), 2000.0)
+    assert r["end"] == "distance" and r["distance"] >= 2000.0 and r["impacts"] == len(r["x"])
+    assert np.all(np.diff(r["x"]) > 0) and np.all(r["w"] > 0)
+    # the flights' mean v_x: distance over time, so their time-weighted sum is the distance
+    assert float(np.sum(r["v"] * r["w"])) == pytest.approx(r["distance"], rel=1e-9)
+    with pytest.raises(ParameterError, match="'distance'"):
+        D.map_run(m, np.array([0.0, m.reach, 20.0, 0.0, 0.0]), -1.0)

@@ -112,8 +112,11 @@ class ImpactMap:
             x_lo, y_lo = xs[0], y + vy * lo + 0.5 * gy * lo * lo
             vx_lo, vy_lo = vx + gx * lo, vy + gy * lo
             for j in range(math.ceil((min(xs) - a) / p), math.floor((max(xs) + a) / p) + 1):
+                # a span that starts at the fall through y = a may start on a line ball's
+                # top (tau = 0); the first span starts on the circle just left (exit root)
                 t = lo + _entering_root(x_lo - j * p, y_lo, vx_lo, vy_lo, gx, gy, a,
-                                        (hi - lo) * (1 + 1e-12) + 1e-15)
+                                        (hi - lo) * (1 + 1e-12) + 1e-15,
+                                        -1e-12 * (hi - lo) if lo > 0 else 0.0)
                 if t < best_t:
                     best_t, best_j = t, j
         if not math.isfinite(best_t):
@@ -190,8 +193,8 @@ def _last_root(a2, a1, a0):
     return max((-a1 + q) / (2 * a2), (-a1 - q) / (2 * a2))
 
 
-def _entering_root(dx, y, vx, vy, gx, gy, a, t_max):
-    """The first t in (0, t_max] where |(dx, y) + v t + g t^2 / 2| falls through a (the
+def _entering_root(dx, y, vx, vy, gx, gy, a, t_max, t_min=0.0):
+    """The first t in (t_min, t_max] (t_min <= 0) where |(dx, y) + v t + g t^2 / 2| falls through a (the
     distance decreasing), polished by Newton's method; inf if none."""
     ax, ay = 0.5 * gx, 0.5 * gy
     f = np.array([ax * ax + ay * ay, 2.0 * (ax * vx + ay * vy),
@@ -208,7 +211,8 @@ def _entering_root(dx, y, vx, vy, gx, gy, a, t_max):
             if d == 0:
                 break
             t -= np.polyval(f, t) / d
-        if 0.0 < t <= t_max and np.polyval(df, t) < 0 and t < best:
+        if (t_min < t <= t_max if t_min < 0 else 0.0 < t <= t_max) \
+                and np.polyval(df, t) < 0 and t < best:
             best = t
     return best
 
