@@ -24,9 +24,7 @@ import time
 import numpy as np
 
 from bumpyline import Scenario
-from bumpyline.dynamics import ImpactMap, fit_speed_laws, map_run, steady_state
-from bumpyline.dynamics._impacts import launch_state
-from bumpyline.dynamics import OrbitError
+from bumpyline.dynamics import ImpactMap, OrbitError, fit_speed_laws, launch_state, map_run, steady_state
 from bumpyline.engine import MODEL_VERSION
 from bumpyline.scenario import ParameterError
 

@@ -23,8 +23,7 @@ import time
 import numpy as np
 
 from bumpyline import Scenario
-from bumpyline.dynamics import IMPACT_FD_STEP, ImpactMap, impact_lyapunov
-from bumpyline.dynamics._impacts import launch_state
+from bumpyline.dynamics import IMPACT_FD_STEP, ImpactMap, impact_lyapunov, launch_state
 from bumpyline.engine import MODEL_VERSION
 
 EDGES = (20.0, 50.0, 100.0, 200.0, 400.0, 800.0, 1600.0)

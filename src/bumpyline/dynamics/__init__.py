@@ -86,11 +86,14 @@ from ._hysteresis import (
 )
 from ._impacts import (
                      IMPACT_FD_STEP,
+                     IMPACT_PROFILE_BINS,
+                     IMPACT_RUNAWAY_FLIGHT,
                      EventBouncing,
                      ImpactMap,
                      event_bouncing,
                      fit_speed_laws,
                      impact_lyapunov,
+                     launch_state,
                      map_run,
                      qr_exponents,
                      steady_state,
@@ -151,4 +154,5 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "period_tolerance", "repeat_spread", "LYAPUNOV_ABS", "LYAPUNOV_D0S",
            "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan",
            "ImpactMap", "EventBouncing", "event_bouncing", "steady_state", "fit_speed_laws",
-           "impact_lyapunov", "qr_exponents", "IMPACT_FD_STEP", "map_run"]
+           "impact_lyapunov", "qr_exponents", "IMPACT_FD_STEP", "map_run",
+           "launch_state", "IMPACT_PROFILE_BINS", "IMPACT_RUNAWAY_FLIGHT"]

@@ -23,6 +23,7 @@ the kernel would start a soft contact, is counted (`slow`), not modelled.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -290,7 +291,7 @@ def impact_lyapunov(m: ImpactMap, s0, impacts: int, *, h: float = IMPACT_FD_STEP
             "flight": np.array(flights), "end": end, "impacts": len(jacs), "retries": retries}
 
 
-def block_mean(values, blocks: int = 10) -> tuple[float, float]:
+def _block_mean(values, blocks: int = 10) -> tuple[float, float]:
     """The mean of a series and its error from `blocks` consecutive block means (their
     standard deviation over sqrt(blocks)): the error of a correlated series."""
     v = np.asarray(values, dtype=float)
@@ -492,7 +493,7 @@ def _kernel_runs(sc: Scenario, launches: int, bins: int):
     runs, out = [], {"impacts": 0, "soft": 0, "terminations": [], "energy_error": 0.0,
                      "distance": 0.0}
     for i in range(launches):
-        s = dataclasses_replace(sc, vy0=sc.vy0 + 0.02 * i)
+        s = dataclasses.replace(sc, vy0=sc.vy0 + 0.02 * i)
         res = simulate(s)
         rec = res.record
         w, imp = rec.windows, rec.impacts
@@ -517,12 +518,6 @@ def _kernel_runs(sc: Scenario, launches: int, bins: int):
     return runs, 0.5 * (edges[1:] + edges[:-1]), np.array(prof), out
 
 
-def dataclasses_replace(s, **kw):
-    import dataclasses
-
-    return dataclasses.replace(s, **kw)
-
-
 def _lyapunov_point(m: ImpactMap, sc: Scenario, launches: int, impacts: int,
                     fd_steps: Sequence[float], seeds: Sequence[int]) -> dict[str, Any]:
     """The exponent per impact at one point: `launches` map runs from the study's launches
@@ -539,7 +534,7 @@ def _lyapunov_point(m: ImpactMap, sc: Scenario, launches: int, impacts: int,
         skip = n // 10
         if n - skip < 20:
             continue
-        lam, lam_err = block_mean(logs[skip:, 0])
+        lam, lam_err = _block_mean(logs[skip:, 0])
         per.append((lam, lam_err, n))
         second.append(float(logs[skip:, 1].mean()))
         running.append(np.cumsum(logs[:, 0]) / np.arange(1, n + 1))
@@ -623,7 +618,7 @@ def event_bouncing(base: Scenario, points: Sequence[tuple[float, float]], *,
     bins = check_int(own, "bins", bins, 5, 200)
     out = []
     for phi, e_n in pts:
-        sc = dataclasses_replace(base, phi=phi, e_n=e_n, integrator="event",
+        sc = dataclasses.replace(base, phi=phi, e_n=e_n, integrator="event",
                                  line_balls=line_balls, max_time=max_time,
                                  runaway_flight=IMPACT_RUNAWAY_FLIGHT)
         runs, xc, prof, books = _kernel_runs(sc, launches, bins)
