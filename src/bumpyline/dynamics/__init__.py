@@ -42,6 +42,8 @@ One private module per study; every public name is imported here, so that
 - ``_braking``: the braking of a fast ball (`braking`, `last_entry`,
   `survival`, `braking_mechanism`, `fit_braking_law`);
 - ``_bouncing``: the bouncing regime (`bouncing`, `saturation`);
+- ``_impacts``: the bouncing regime with instantaneous collisions (`ImpactMap`,
+  `event_bouncing`, `steady_state`, `fit_speed_laws`, `impact_lyapunov`, `qr_exponents`);
 - ``_basins``: the basins of coexisting states (`basins`, `classify_launch`);
 - ``_hysteresis``: stop and start (`start_angle`, `rest_scenario`, `hysteresis`,
   `plot_hysteresis_band`);
@@ -98,6 +100,20 @@ from ._hysteresis import (
                      plot_hysteresis_band,
                      rest_scenario,
                      start_angle,
+)
+from ._impacts import (
+                     IMPACT_FD_STEP,
+                     IMPACT_PROFILE_BINS,
+                     IMPACT_RUNAWAY_FLIGHT,
+                     EventBouncing,
+                     ImpactMap,
+                     event_bouncing,
+                     fit_speed_laws,
+                     impact_lyapunov,
+                     launch_state,
+                     map_run,
+                     qr_exponents,
+                     steady_state,
 )
 from ._lyapunov import (
                      LYAPUNOV_ABS,
@@ -158,4 +174,7 @@ __all__ = ["OrbitError", "STATE_NAMES", "section_scenario", "section_map", "stat
            "LYAPUNOV_MIN_AGREEING", "LyapunovScan", "ball_lyapunov_scan", "lyapunov_scan",
            "ExactMap", "ExactPassage", "EXACT_RTOL", "EXACT_FD_STEPS", "GRAZING_REL",
            "scaled_map", "TangentLyapunov", "tangent_lyapunov", "saltation_matrix",
-           "MAX_EVENTS", "COMPLEX_STEP"]
+           "MAX_EVENTS", "COMPLEX_STEP",
+           "ImpactMap", "EventBouncing", "event_bouncing", "steady_state", "fit_speed_laws",
+           "impact_lyapunov", "qr_exponents", "IMPACT_FD_STEP", "map_run",
+           "launch_state", "IMPACT_PROFILE_BINS", "IMPACT_RUNAWAY_FLIGHT"]
