@@ -445,20 +445,6 @@ def _copy(table: np.ndarray) -> np.ndarray:
     return out
 
 
-def _column_max_abs(a: np.ndarray) -> np.ndarray:
-    """np.abs(a).max(axis=0) of a 2-D float array with at least one row (NaN where a column
-    has one), by halving the rows: numpy reduces a C-ordered table along its rows one short
-    row at a time, ten times slower."""
-    a = np.abs(a)
-    while a.shape[0] > 1:
-        h = a.shape[0] // 2
-        top = np.maximum(a[:h], a[h:2 * h])
-        if a.shape[0] % 2:
-            np.maximum(top[0], a[-1], out=top[0])
-        a = top
-    return a[0]
-
-
 def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
     """A table of the dtype of a structured `table` whose float columns `cols` are as the
     decoder gives them back (`_Writer.floats`'s rounding k q, k = rint(v / q)); its other
@@ -476,30 +462,25 @@ def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
         for c in cols:
             out[c] = w.floats(c, table[c], bits[c], order=0)
         return out
-    # on a copy of the table's (rows, columns) words, each column with its own step q (a
-    # row vector): the same operations on every element as column by column, so the same
-    # bits
+    # in one compiled pass over the table's (rows, columns) words, each column with its own
+    # step q (a row vector; 0 for a column the caller fills): the same operations on every
+    # element as column by column, so the same bits
+    from ._kernel_round import column_max_abs, round_columns
+
     out = np.empty(n, dtype=table.dtype)
-    words = _as_words(out)
-    words[:] = flat
-    rounded = [names.index(c) for c in cols]
-    others = sorted(set(range(len(names))) - set(rounded))
-    if others:
-        words[:, others] = 0.0  # a column the caller fills
-    q = np.ones(len(names))
-    top = _column_max_abs(words).tolist()
+    q = np.zeros(len(names))
+    top = column_max_abs(flat).tolist()
     slow = []
-    for c, i in zip(cols, rounded):
+    for c in cols:
+        i = names.index(c)
         m = top[i]
         if not math.isfinite(m):  # a NaN or an infinity: kept apart, exactly
+            q[i] = 1.0
             slow.append(c)
             continue
         step = math.ldexp(1.0, math.frexp(m)[1] - bits[c]) if m != 0.0 else 1.0
         q[i] = step if step > 0.0 else 1.0
-    np.divide(words, q, out=words)
-    np.rint(words, out=words)
-    words *= q
-    words += 0.0  # the decoder's k q is +0.0 where rint gave -0.0
+    round_columns(flat, q, _as_words(out))
     if slow:
         w = _Writer(pack=False)
         for c in slow:
