@@ -220,7 +220,7 @@ def _short(m: str) -> str:
 FLOORS = (
     ("foundations", ("_version", "_json", "scenario")),
     ("kernel", ("_kernel_physics", "_kernel_entry", "_kernel", "_kernel3d", "_kernel_dense",
-                "_kernel_round")),
+                "_kernel_tables")),
     ("record", ("line", "record", "analysis", "theory")),
     ("engine", ("_driver", "codec", "plane", "engine")),
     ("views", ("plotting", "animate")),

@@ -76,7 +76,10 @@ class _Line:
     @staticmethod
     def balls(record, x: np.ndarray) -> np.ndarray:
         """The line ball under each position x (m; 0 the ball the run starts on)."""
-        return np.searchsorted(record.line_x, x, side="right") - 1 - record.line_origin
+        from ._kernel_tables import bin_index
+
+        lx = record.line_x
+        return bin_index(lx, x, -1, len(lx) - 1) - record.line_origin
 
     @staticmethod
     def ball_x(record, n: int) -> float:
@@ -323,13 +326,12 @@ def batch_velocities(record: Record, batch: int = 1) -> tuple[np.ndarray, np.nda
     w = record.windows
     if len(w) == 0:
         return np.empty(0, dtype=np.int64), np.empty(0)
+    from ._kernel_tables import batch_sums
+
     ball = _geometry(record).balls(record, w["x"])
     nb = max(int(ball.max()), 0) // batch
-    keep = (ball >= 0) & (ball < nb * batch)
-    j = ball[keep] // batch
-    dur = w["duration"][keep]
-    tot = np.bincount(j, weights=dur, minlength=nb)
-    vsum = np.bincount(j, weights=w["vx"][keep] * dur, minlength=nb)
+    # np.bincount's sums of the windows of each batch, in one compiled pass (the same bits)
+    tot, vsum = batch_sums(ball, w["vx"], w["duration"], batch, nb)
     has = tot > 0
     return np.nonzero(has)[0] * batch, vsum[has] / tot[has]
 
@@ -558,11 +560,12 @@ def _batch_mean_se_of(vx: np.ndarray, dur: np.ndarray, batches: int) -> tuple[fl
     mean = float(vdur.sum() / total)
     if len(vx) < 2 * batches:
         return mean, float("inf")
+    from ._kernel_tables import bin_index, binned_sums
+
     edges = np.linspace(0.0, total, batches + 1)
-    which = np.minimum(np.searchsorted(edges, np.cumsum(dur) - 0.5 * dur, side="right") - 1,
-                       batches - 1)
-    bm = (np.bincount(which, weights=vdur, minlength=batches)
-          / np.bincount(which, weights=dur, minlength=batches))
+    which = bin_index(edges, np.cumsum(dur) - 0.5 * dur, -1, batches - 1)
+    sv, sd = binned_sums(which, vdur, dur, batches)
+    bm = sv / sd
     return mean, _std(bm, 1) / math.sqrt(batches)
 
 
@@ -696,10 +699,11 @@ def _rises_throughout(w: np.ndarray, batches: int, pitch: float) -> bool:
     xs = w["x"]
     pos = xs if float(xs.max() - xs.min()) >= 3.0 * pitch else w["t"]
     edges = np.linspace(float(pos.min()), float(pos.max()), batches + 1)
-    which = np.clip(np.searchsorted(edges, pos, side="right") - 1, 0, batches - 1)
+    from ._kernel_tables import bin_index, binned_sums
+
+    which = bin_index(edges, pos, 0, batches - 1)
     dur = w["duration"]
-    sums = np.bincount(which, weights=w["vx"] * dur, minlength=batches)
-    weight = np.bincount(which, weights=dur, minlength=batches)
+    sums, weight = binned_sums(which, w["vx"] * dur, dur, batches)
     means = sums[weight > 0] / weight[weight > 0]
     return len(means) >= max(3, batches // 2) and bool(np.all(np.diff(means) > 0))
 

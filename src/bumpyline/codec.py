@@ -465,7 +465,7 @@ def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
     # in one compiled pass over the table's (rows, columns) words, each column with its own
     # step q (a row vector; 0 for a column the caller fills): the same operations on every
     # element as column by column, so the same bits
-    from ._kernel_round import column_max_abs, round_columns
+    from ._kernel_tables import column_max_abs, round_columns
 
     out = np.empty(n, dtype=table.dtype)
     q = np.zeros(len(names))

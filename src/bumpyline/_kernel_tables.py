@@ -1,0 +1,115 @@
+"""Compiled single passes over a record's tables: the stored form's rounding, the analysis's bins.
+
+Contract: `column_max_abs(words)` is ``np.abs(words).max(axis=0)`` of an (n, m) float64 array
+with n >= 1 (NaN where a column holds a NaN, as numpy gives it), and
+`round_columns(words, q, out)` writes ``rint(words / q) * q + 0.0`` row by row into `out`
+(q a row of m steps; a column whose step is 0.0 is set to 0.0 instead, for the caller to
+fill).  `bin_index(edges, pos, lo, hi)` is ``np.clip(np.searchsorted(edges, pos, side="right") - 1,
+lo, hi)`` (edges sorted, without NaN; a NaN position goes past the last edge, as numpy sorts
+it; lo = -1 clips nothing below), `binned_sums(which, a, b, nbins)` is
+``(np.bincount(which, weights=a, minlength=nbins), np.bincount(which, weights=b,
+minlength=nbins))`` (which in [0, nbins): a negative bin raises ValueError, as numpy does), and
+`batch_sums(ball, v, d, batch, nb)` is the same sums of d and v * d over the batches
+ball // batch of the rows with 0 <= ball < nb * batch.  Sums run in row order, as numpy's.  These are the operations `bumpyline.codec` applies with numpy, element by element in
+IEEE double precision without fast-math, so they give the same bits; numpy needs a pass (and a
+temporary) per operation over the table, this one pass.  Compiled on first use and cached
+(numba ``cache=True``) like the other kernels; it imports nothing from the package.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["column_max_abs", "round_columns", "bin_index", "binned_sums", "batch_sums"]
+
+
+@njit(cache=True)
+def column_max_abs(words):
+    """The largest magnitude of each column of an (n >= 1, m) table, NaN where it has one."""
+    n, m = words.shape
+    top = np.zeros(m)
+    nan = np.zeros(m, dtype=np.bool_)
+    for i in range(n):
+        for j in range(m):
+            a = abs(words[i, j])
+            if a > top[j]:
+                top[j] = a
+            elif a != a:
+                nan[j] = True
+    for j in range(m):
+        if nan[j]:
+            top[j] = np.nan
+    return top
+
+
+@njit(cache=True)
+def round_columns(words, q, out):
+    """out[i, j] = rint(words[i, j] / q[j]) * q[j] + 0.0; 0.0 where q[j] == 0.0."""
+    n, m = words.shape
+    for i in range(n):
+        for j in range(m):
+            if q[j] == 0.0:
+                out[i, j] = 0.0
+            else:
+                out[i, j] = np.rint(words[i, j] / q[j]) * q[j] + 0.0
+
+
+@njit(cache=True)
+def bin_index(edges, pos, lo, hi):
+    """np.clip(np.searchsorted(edges, pos, side="right") - 1, lo, hi) (int64), edges sorted
+    and finite."""
+    n = pos.shape[0]
+    m = edges.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    k, last = 0, -np.inf
+    for i in range(n):
+        v = pos[i]
+        if v != v:  # past the last edge; the next position starts afresh
+            out[i] = min(max(m - 1, lo), hi)
+            k, last = 0, -np.inf
+            continue
+        if v >= last:  # a position past the last: walk on from its bin (windows mostly are)
+            while k < m and edges[k] <= v:
+                k += 1
+            last = v
+        else:  # a bisection from scratch
+            k, top = 0, m
+            while k < top:
+                mid = (k + top) >> 1
+                if edges[mid] <= v:
+                    k = mid + 1
+                else:
+                    top = mid
+            last = v
+        out[i] = min(max(k - 1, lo), hi)
+    return out
+
+
+@njit(cache=True)
+def binned_sums(which, a, b, nbins):
+    """The sums of a and of b over the rows of each bin which[i] in [0, nbins), in row order."""
+    sa = np.zeros(nbins)
+    sb = np.zeros(nbins)
+    for i in range(which.shape[0]):
+        j = which[i]
+        if j < 0:
+            raise ValueError("a bin index is negative")
+        sa[j] += a[i]
+        sb[j] += b[i]
+    return sa, sb
+
+
+@njit(cache=True)
+def batch_sums(ball, v, d, batch, nb):
+    """(sums of d, sums of v * d) over the batches ball // batch, rows 0 <= ball < nb batch."""
+    tot = np.zeros(nb)
+    vsum = np.zeros(nb)
+    end = nb * batch
+    for i in range(ball.shape[0]):
+        b = ball[i]
+        if b >= 0 and b < end:
+            j = b // batch
+            tot[j] += d[i]
+            vsum[j] += v[i] * d[i]
+    return tot, vsum
