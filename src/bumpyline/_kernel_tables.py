@@ -2,8 +2,8 @@
 
 Contract: `column_max_abs(words)` is ``np.abs(words).max(axis=0)`` of an (n, m) float64 array
 with n >= 1 (NaN where a column holds a NaN, as numpy gives it), and
-`round_columns(words, q, out)` writes ``rint(words / q) * q + 0.0`` row by row into `out`
-(q a row of m steps; a column whose step is 0.0 is set to 0.0 instead, for the caller to
+`round_columns(words, q, out)` writes ``rint(words / q) * q + 0.0`` into `out` (q a row of
+m steps, powers of two; a column whose step is 0.0 is set to 0.0 instead, for the caller to
 fill).  `bin_index(edges, pos, lo, hi)` is ``np.clip(np.searchsorted(edges, pos, side="right") - 1,
 lo, hi)`` (edges sorted, without NaN; a NaN position goes past the last edge, as numpy sorts
 it; lo = -1 clips nothing below), `binned_sums(which, a, b, nbins)` is
@@ -45,14 +45,29 @@ def column_max_abs(words):
 
 @njit(cache=True)
 def round_columns(words, q, out):
-    """out[i, j] = rint(words[i, j] / q[j]) * q[j] + 0.0; 0.0 where q[j] == 0.0."""
+    """out[i, j] = rint(words[i, j] / q[j]) * q[j] + 0.0; 0.0 where q[j] == 0.0.  Each q[j]
+    is a power of two: where its inverse is finite the division is the multiplication by it
+    (both are the correctly rounded x 2**-k), which the loop can vectorise."""
     n, m = words.shape
-    for i in range(n):
-        for j in range(m):
-            if q[j] == 0.0:
+    inv = np.empty(m)
+    exact = True
+    for j in range(m):
+        inv[j] = 1.0 / q[j] if q[j] != 0.0 else 0.0
+        if q[j] != 0.0 and not (inv[j] * q[j] == 1.0 and abs(inv[j]) < np.inf):
+            exact = False
+    if exact:
+        for i in range(n):
+            for j in range(m):
+                out[i, j] = np.rint(words[i, j] * inv[j]) * q[j] + 0.0
+    else:
+        for i in range(n):
+            for j in range(m):
+                if q[j] != 0.0:
+                    out[i, j] = np.rint(words[i, j] / q[j]) * q[j] + 0.0
+    for j in range(m):
+        if q[j] == 0.0:
+            for i in range(n):
                 out[i, j] = 0.0
-            else:
-                out[i, j] = np.rint(words[i, j] / q[j]) * q[j] + 0.0
 
 
 @njit(cache=True)
