@@ -9,6 +9,10 @@ lo, hi)`` (edges sorted, without NaN; a NaN position goes past the last edge, as
 it; lo = -1 clips nothing below), `binned_sums(which, a, b, nbins)` is
 ``(np.bincount(which, weights=a, minlength=nbins), np.bincount(which, weights=b,
 minlength=nbins))`` (which in [0, nbins): a negative bin raises ValueError, as numpy does), and
+`window_ends(out, src, it, idur, ivx, ivx2)` sets the windows' durations, the differences of
+their rounded end times (``np.diff(t, prepend=0.0)``), in the rounded table `out` and, when
+the source table's second moments are its squared velocities (``vx2 == vx**2`` in every row,
+no window merged), sets the rounded vx2 to the rounded vx squared and returns True, and
 `batch_sums(ball, v, d, batch, nb)` is the same sums of d and v * d over the batches
 ball // batch of the rows with 0 <= ball < nb * batch.  Sums run in row order, as numpy's.  These are the operations `bumpyline.codec` applies with numpy, element by element in
 IEEE double precision without fast-math, so they give the same bits; numpy needs a pass (and a
@@ -21,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["column_max_abs", "round_columns", "bin_index", "binned_sums", "batch_sums"]
+__all__ = ["column_max_abs", "round_columns", "bin_index", "binned_sums", "batch_sums",
+           "window_ends"]
 
 
 @njit(cache=True)
@@ -128,3 +133,19 @@ def batch_sums(ball, v, d, batch, nb):
             tot[j] += d[i]
             vsum[j] += v[i] * d[i]
     return tot, vsum
+
+
+@njit(cache=True)
+def window_ends(out, src, it, idur, ivx, ivx2):
+    """Durations from the rounded t; vx2 = vx**2 (and True) where the source has it so."""
+    n = out.shape[0]
+    prev = 0.0
+    for i in range(n):
+        out[i, idur] = out[i, it] - prev
+        prev = out[i, it]
+    for i in range(n):
+        if not src[i, ivx2] == src[i, ivx] * src[i, ivx]:
+            return False
+    for i in range(n):
+        out[i, ivx2] = out[i, ivx] * out[i, ivx]
+    return True

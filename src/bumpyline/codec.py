@@ -496,12 +496,22 @@ def _stored_tables(geometry: str, windows: np.ndarray, impacts: np.ndarray, tabl
     lay = _LAYOUT[geometry]
     wb, ib = lay["bits"]["windows"], lay["bits"]["impacts"]
     ends = [c for c, _ in lay["ends"]]
-    ow = _rounded(windows.astype(lay["windows"], copy=False),
-                  ["t", *lay["means"], *ends], wb)
-    ow["duration"] = np.diff(ow["t"], prepend=0.0)
-    if np.array_equal(windows["vx2"], windows["vx"] ** 2):
-        ow["vx2"] = ow["vx"] ** 2
+    windows = windows.astype(lay["windows"], copy=False)
+    ow = _rounded(windows, ["t", *lay["means"], *ends], wb)
+    src, out = _as_words(windows), _as_words(ow)
+    if src is not None and out is not None and len(ow):
+        # the durations and, with no window merged, vx2 = vx**2, in one compiled pass
+        from ._kernel_tables import window_ends
+
+        names = ow.dtype.names
+        square = window_ends(out, src, *(names.index(c) for c in ("t", "duration", "vx",
+                                                                   "vx2")))
     else:
+        ow["duration"] = np.diff(ow["t"], prepend=0.0)
+        square = np.array_equal(windows["vx2"], windows["vx"] ** 2)
+        if square:
+            ow["vx2"] = ow["vx"] ** 2
+    if not square:
         ow["vx2"] = ow["vx"] ** 2 + _Writer(pack=False).floats(
             "windows.vx2", np.maximum(windows["vx2"] - ow["vx"] ** 2, 0.0), wb["vx2"], order=0)
     oi = _rounded(impacts.astype(lay["impacts"], copy=False),

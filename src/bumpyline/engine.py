@@ -317,7 +317,7 @@ def _section_table(sec: np.ndarray, i0: int) -> np.ndarray:
 def _structured(table: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """A kernel's float table (rows, at least one column per field) as an array of `dtype`,
     whose fields are its first columns in order (integer fields cast from the floats).  The
-    float fields are copied in one operation where `dtype` is a row of 8-byte fields."""
+    columns are copied in one operation where `dtype` is a row of 8-byte fields."""
     n, names = len(table), dtype.names
     out = np.empty(n, dtype=dtype)
     floats = [i for i, c in enumerate(names) if dtype.fields[c][0] == np.float64]
@@ -325,11 +325,9 @@ def _structured(table: np.ndarray, dtype: np.dtype) -> np.ndarray:
         dtype.fields[c][0].itemsize == 8 and dtype.fields[c][1] == 8 * i
         for i, c in enumerate(names))
     if packed and n:
-        words = out.view(np.float64).reshape(n, len(names))
-        if len(floats) == len(names):
-            words[:] = table[:, : len(names)]
-        else:
-            words[:, floats] = table[:, floats]
+        # every column in one copy (an integer field's word is then written over by its
+        # cast: a copy of the float columns alone would go through a temporary)
+        out.view(np.float64).reshape(n, len(names))[:] = table[:, : len(names)]
         for i, c in enumerate(names):
             if i not in floats:
                 out[c] = table[:, i]
