@@ -9,7 +9,9 @@ lo, hi)`` (edges sorted, without NaN; a NaN position goes past the last edge, as
 it; lo = -1 clips nothing below), `binned_sums(which, a, b, nbins)` is
 ``(np.bincount(which, weights=a, minlength=nbins), np.bincount(which, weights=b,
 minlength=nbins))`` (which in [0, nbins): a negative bin raises ValueError, as numpy does), and
-`window_ends(out, src, it, idur, ivx, ivx2)` sets the windows' durations, the differences of
+`shifted_copy(table, out, col, shift)` copies the first columns of a kernel's table into
+`out` (the words of a structured table), column `col` less `shift` (``out[:, col] -= shift``
+after the copy: the same subtraction), in one pass; `window_ends(out, src, it, idur, ivx, ivx2)` sets the windows' durations, the differences of
 their rounded end times (``np.diff(t, prepend=0.0)``), in the rounded table `out` and, when
 the source table's second moments are its squared velocities (``vx2 == vx**2`` in every row,
 no window merged), sets the rounded vx2 to the rounded vx squared and returns True, and
@@ -26,7 +28,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["column_max_abs", "round_columns", "bin_index", "binned_sums", "batch_sums",
-           "window_ends"]
+           "window_ends", "shifted_copy"]
 
 
 @njit(cache=True)
@@ -149,3 +151,13 @@ def window_ends(out, src, it, idur, ivx, ivx2):
     for i in range(n):
         out[i, ivx2] = out[i, ivx] * out[i, ivx]
     return True
+
+
+@njit(cache=True)
+def shifted_copy(table, out, col, shift):
+    """out[i, j] = table[i, j] for the m columns of out; column col less shift."""
+    n, m = out.shape
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = table[i, j]
+        out[i, col] = table[i, col] - shift

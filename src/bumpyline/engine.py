@@ -613,14 +613,19 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges,
     impacts["line_ball"] -= i0
     # the second moment of the windowed v_x (column W_VX2), kept exact when windows merge
     # (here or in a store)
-    windows = _structured(win, WINDOW_DTYPE)
+    x_start = line_x[i0]
+    # the windows' x from line ball 0, in the same pass as their copy
+    windows = np.empty(len(win), dtype=WINDOW_DTYPE)
+    if len(win):
+        from ._kernel_tables import shifted_copy
+
+        shifted_copy(win, windows.view(np.float64).reshape(len(win), len(WINDOW_DTYPE.names)),
+                     WINDOW_DTYPE.names.index("x"), x_start)
 
     dt = prm[K.P_DT]
     x, y, angle = st[K.S_X], st[K.S_Y], st[K.S_P]
     vx, vy, w = st[K.S_X + 1] / dt, st[K.S_Y + 1] / dt, st[K.S_P + 1] / dt
     t = st[K.S_T]
-    x_start = line_x[i0]
-    windows["x"] -= x_start
     x_launch, y_launch = launch_position(s, line_x, i0)
     passed = int(np.searchsorted(line_x, x, side="right")) - 1 - i0
     passed = max(passed, 0)
