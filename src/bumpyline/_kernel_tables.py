@@ -9,7 +9,8 @@ lo, hi)`` (edges sorted, without NaN; a NaN position goes past the last edge, as
 it; lo = -1 clips nothing below), `binned_sums(which, a, b, nbins)` is
 ``(np.bincount(which, weights=a, minlength=nbins), np.bincount(which, weights=b,
 minlength=nbins))`` (which in [0, nbins): a negative bin raises ValueError, as numpy does), and
-`shifted_copy(table, out, col, shift)` copies the first columns of a kernel's table into
+`min_max(a)` is ``(a.min(), a.max())`` of a 1-D array with at least one value (NaN, NaN where
+it holds a NaN, as numpy propagates it) in one pass; `shifted_copy(table, out, col, shift)` copies the first columns of a kernel's table into
 `out` (the words of a structured table), column `col` less `shift` (``out[:, col] -= shift``
 after the copy: the same subtraction), in one pass; `window_ends(out, src, it, idur, ivx, ivx2)` sets the windows' durations, the differences of
 their rounded end times (``np.diff(t, prepend=0.0)``), in the rounded table `out` and, when
@@ -28,7 +29,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["column_max_abs", "round_columns", "bin_index", "binned_sums", "batch_sums",
-           "window_ends", "shifted_copy"]
+           "window_ends", "shifted_copy", "min_max"]
 
 
 @njit(cache=True)
@@ -161,3 +162,19 @@ def shifted_copy(table, out, col, shift):
         for j in range(m):
             out[i, j] = table[i, j]
         out[i, col] = table[i, col] - shift
+
+
+@njit(cache=True)
+def min_max(a):
+    """(a.min(), a.max()) of a 1-D array with a value; (NaN, NaN) where it holds a NaN."""
+    lo = a[0]
+    hi = a[0]
+    for i in range(a.shape[0]):
+        v = a[i]
+        if v != v:
+            return np.nan, np.nan
+        if v < lo:
+            lo = v
+        elif v > hi:
+            hi = v
+    return lo, hi

@@ -696,11 +696,13 @@ def _rises_throughout(w: np.ndarray, batches: int, pitch: float) -> bool:
     steady windows `w` (by distance, or by time where the ball moves less than 3 pitches)
     is above the one before, over at least half the stretches (a window longer than a
     stretch leaves it empty)."""
-    xs = w["x"]
-    pos = xs if float(xs.max() - xs.min()) >= 3.0 * pitch else w["t"]
-    edges = np.linspace(float(pos.min()), float(pos.max()), batches + 1)
-    from ._kernel_tables import bin_index, binned_sums
+    from ._kernel_tables import bin_index, binned_sums, min_max
 
+    xs = w["x"]
+    x0, x1 = min_max(xs)
+    pos = xs if x1 - x0 >= 3.0 * pitch else w["t"]
+    lo, hi = (x0, x1) if pos is xs else min_max(pos)
+    edges = np.linspace(lo, hi, batches + 1)
     which = bin_index(edges, pos, 0, batches - 1)
     dur = w["duration"]
     sums, weight = binned_sums(which, w["vx"] * dur, dur, batches)
@@ -943,8 +945,10 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     if n_st:
         max_fl = float(fl_dist[late].max()) if late.any() else 0.0
     if n_st >= st.min_steady_windows:
+        from ._kernel_tables import min_max
+
         xs = steady_w["x"]
-        x0, x1 = float(xs.min()), float(xs.max())
+        x0, x1 = min_max(xs)  # (xs.min(), xs.max()) in one pass
         if x1 - x0 >= 3.0 * s.pitch:
             a = xs <= x0 + (x1 - x0) / 3.0
             b = xs >= x1 - (x1 - x0) / 3.0
