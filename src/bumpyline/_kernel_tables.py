@@ -6,7 +6,8 @@ with n >= 1 (NaN where a column holds a NaN, as numpy gives it), and
 m steps, powers of two; a column whose step is 0.0 is set to 0.0 instead, for the caller to
 fill).  `bin_index(edges, pos, lo, hi)` is ``np.clip(np.searchsorted(edges, pos, side="right") - 1,
 lo, hi)`` (edges sorted, without NaN; a NaN position goes past the last edge, as numpy sorts
-it; lo = -1 clips nothing below), `binned_sums(which, a, b, nbins)` is
+it; lo = -1 clips nothing below), `midpoint_bin_index(edges, d, lo, hi)` the same of
+``np.cumsum(d) - 0.5 * d``, `binned_sums(which, a, b, nbins)` is
 ``(np.bincount(which, weights=a, minlength=nbins), np.bincount(which, weights=b,
 minlength=nbins))`` (which in [0, nbins): a negative bin raises ValueError, as numpy does), and
 `min_max(a)` is ``(a.min(), a.max())`` of a 1-D array with at least one value (NaN, NaN where
@@ -28,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["column_max_abs", "round_columns", "bin_index", "binned_sums", "batch_sums",
+__all__ = ["column_max_abs", "round_columns", "bin_index", "midpoint_bin_index", "binned_sums",
+           "batch_sums",
            "window_ends", "shifted_copy", "min_max"]
 
 
@@ -82,12 +84,30 @@ def round_columns(words, q, out):
 def bin_index(edges, pos, lo, hi):
     """np.clip(np.searchsorted(edges, pos, side="right") - 1, lo, hi) (int64), edges sorted
     and finite."""
+    out = np.empty(pos.shape[0], dtype=np.int64)
+    _bins(edges, pos, lo, hi, False, out)
+    return out
+
+
+@njit(cache=True)
+def midpoint_bin_index(edges, d, lo, hi):
+    """`bin_index` of the midpoints np.cumsum(d) - 0.5 * d (the same sums, in order)."""
+    out = np.empty(d.shape[0], dtype=np.int64)
+    _bins(edges, d, lo, hi, True, out)
+    return out
+
+
+@njit(cache=True)
+def _bins(edges, pos, lo, hi, midpoints, out):
     n = pos.shape[0]
     m = edges.shape[0]
-    out = np.empty(n, dtype=np.int64)
-    k, last = 0, -np.inf
+    k, last, c = 0, -np.inf, 0.0
     for i in range(n):
-        v = pos[i]
+        if midpoints:
+            c = pos[i] if i == 0 else c + pos[i]
+            v = c - 0.5 * pos[i]
+        else:
+            v = pos[i]
         if v != v:  # past the last edge; the next position starts afresh
             out[i] = min(max(m - 1, lo), hi)
             k, last = 0, -np.inf
@@ -106,7 +126,6 @@ def bin_index(edges, pos, lo, hi):
                     top = mid
             last = v
         out[i] = min(max(k - 1, lo), hi)
-    return out
 
 
 @njit(cache=True)

@@ -560,10 +560,10 @@ def _batch_mean_se_of(vx: np.ndarray, dur: np.ndarray, batches: int) -> tuple[fl
     mean = float(vdur.sum() / total)
     if len(vx) < 2 * batches:
         return mean, float("inf")
-    from ._kernel_tables import bin_index, binned_sums
+    from ._kernel_tables import binned_sums, midpoint_bin_index
 
     edges = np.linspace(0.0, total, batches + 1)
-    which = bin_index(edges, np.cumsum(dur) - 0.5 * dur, -1, batches - 1)
+    which = midpoint_bin_index(edges, dur, -1, batches - 1)  # of np.cumsum(dur) - 0.5 * dur
     sv, sd = binned_sums(which, vdur, dur, batches)
     bm = sv / sd
     return mean, _std(bm, 1) / math.sqrt(batches)
