@@ -30,8 +30,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["column_max_abs", "round_columns", "bin_index", "midpoint_bin_index", "binned_sums",
-           "batch_sums",
-           "window_ends", "shifted_copy", "min_max"]
+           "batch_sums", "window_ends", "shifted_copy", "min_max"]
 
 
 @njit(cache=True)
