@@ -10,7 +10,8 @@ it; lo = -1 clips nothing below), `midpoint_bin_index(edges, d, lo, hi)` the sam
 ``np.cumsum(d) - 0.5 * d``, `binned_sums(which, a, b, nbins)` is
 ``(np.bincount(which, weights=a, minlength=nbins), np.bincount(which, weights=b,
 minlength=nbins))`` (which in [0, nbins): a negative bin raises ValueError, as numpy does), and
-`min_max(a)` is ``(a.min(), a.max())`` of a 1-D array with at least one value (NaN, NaN where
+`thirds(pos, v, d, a_end, b_start)` is ``(v[pos <= a_end], d[pos <= a_end], v[pos >=
+b_start], d[pos >= b_start])`` in two passes, `min_max(a)` is ``(a.min(), a.max())`` of a 1-D array with at least one value (NaN, NaN where
 it holds a NaN, as numpy propagates it) in one pass; `shifted_copy(table, out, col, shift)` copies the first columns of a kernel's table into
 `out` (the words of a structured table), column `col` less `shift` (``out[:, col] -= shift``
 after the copy: the same subtraction), in one pass; `window_ends(out, src, it, idur, ivx, ivx2)` sets the windows' durations, the differences of
@@ -30,7 +31,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ["column_max_abs", "round_columns", "bin_index", "midpoint_bin_index", "binned_sums",
-           "batch_sums", "window_ends", "shifted_copy", "min_max"]
+           "batch_sums", "window_ends", "shifted_copy", "min_max",
+           "thirds"]
 
 
 @njit(cache=True)
@@ -196,3 +198,27 @@ def min_max(a):
         elif v > hi:
             hi = v
     return lo, hi
+
+
+@njit(cache=True)
+def thirds(pos, v, d, a_end, b_start):
+    """(v, d) of the rows with pos <= a_end, and of those with pos >= b_start, in order."""
+    n = pos.shape[0]
+    na = nb = 0
+    for i in range(n):
+        if pos[i] <= a_end:
+            na += 1
+        if pos[i] >= b_start:
+            nb += 1
+    va, da, vb, db = np.empty(na), np.empty(na), np.empty(nb), np.empty(nb)
+    ia = ib = 0
+    for i in range(n):
+        if pos[i] <= a_end:
+            va[ia] = v[i]
+            da[ia] = d[i]
+            ia += 1
+        if pos[i] >= b_start:
+            vb[ib] = v[i]
+            db[ib] = d[i]
+            ib += 1
+    return va, da, vb, db

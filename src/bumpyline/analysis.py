@@ -945,20 +945,20 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     if n_st:
         max_fl = float(fl_dist[late].max()) if late.any() else 0.0
     if n_st >= st.min_steady_windows:
-        from ._kernel_tables import min_max
+        from ._kernel_tables import min_max, thirds
 
         xs = steady_w["x"]
         x0, x1 = min_max(xs)  # (xs.min(), xs.max()) in one pass
         if x1 - x0 >= 3.0 * s.pitch:
-            a = xs <= x0 + (x1 - x0) / 3.0
-            b = xs >= x1 - (x1 - x0) / 3.0
+            pos, a_end, b_start = xs, x0 + (x1 - x0) / 3.0, x1 - (x1 - x0) / 3.0
         else:
             tt = steady_w["t"]
             t0, t1 = tt[0], tt[-1]
-            a = tt <= t0 + (t1 - t0) / 3.0
-            b = tt >= t1 - (t1 - t0) / 3.0
-        ma, sa = _batch_mean_se_of(vx[a], dur[a], st.drift_batches)
-        mb, sb = _batch_mean_se_of(vx[b], dur[b], st.drift_batches)
+            pos, a_end, b_start = tt, t0 + (t1 - t0) / 3.0, t1 - (t1 - t0) / 3.0
+        # vx[a], dur[a], vx[b], dur[b] for a = pos <= a_end, b = pos >= b_start
+        vxa, dura, vxb, durb = thirds(pos, vx, dur, float(a_end), float(b_start))
+        ma, sa = _batch_mean_se_of(vxa, dura, st.drift_batches)
+        mb, sb = _batch_mean_se_of(vxb, durb, st.drift_batches)
         scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
         drift = (mb - ma) / scale
         significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))
