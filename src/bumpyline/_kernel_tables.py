@@ -11,7 +11,8 @@ it; lo = -1 clips nothing below), `midpoint_bin_index(edges, d, lo, hi)` the sam
 ``(np.bincount(which, weights=a, minlength=nbins), np.bincount(which, weights=b,
 minlength=nbins))`` (which in [0, nbins): a negative bin raises ValueError, as numpy does), and
 `thirds(pos, v, d, a_end, b_start)` is ``(v[pos <= a_end], d[pos <= a_end], v[pos >=
-b_start], d[pos >= b_start])`` in two passes, `min_max(a)` is ``(a.min(), a.max())`` of a 1-D array with at least one value (NaN, NaN where
+b_start], d[pos >= b_start])`` in two passes, `first_at_least(a, v)` is the first index with a[i] >= v (-1 if none: ``np.nonzero(a >= v)[0]``'s
+first) without a pass over the rest, `min_max(a)` is ``(a.min(), a.max())`` of a 1-D array with at least one value (NaN, NaN where
 it holds a NaN, as numpy propagates it) in one pass; `shifted_copy(table, out, col, shift)` copies the first columns of a kernel's table into
 `out` (the words of a structured table), column `col` less `shift` (``out[:, col] -= shift``
 after the copy: the same subtraction), in one pass; `window_ends(out, src, it, idur, ivx, ivx2)` sets the windows' durations, the differences of
@@ -32,7 +33,7 @@ from numba import njit
 
 __all__ = ["column_max_abs", "round_columns", "bin_index", "midpoint_bin_index", "binned_sums",
            "batch_sums", "window_ends", "shifted_copy", "min_max",
-           "thirds"]
+           "thirds", "first_at_least"]
 
 
 @njit(cache=True)
@@ -222,3 +223,12 @@ def thirds(pos, v, d, a_end, b_start):
             db[ib] = d[i]
             ib += 1
     return va, da, vb, db
+
+
+@njit(cache=True)
+def first_at_least(a, v):
+    """The first i with a[i] >= v, or -1."""
+    for i in range(a.shape[0]):
+        if a[i] >= v:
+            return i
+    return -1

@@ -387,9 +387,11 @@ def _transient_windows(record: Record, n_tr: int) -> int:
     w = record.windows
     if n_tr == 0:
         return 0
+    from ._kernel_tables import first_at_least
+
     x_tr = _geometry(record).ball_x(record, n_tr)
-    reached = np.nonzero(w["x"] >= x_tr)[0]
-    return int(reached[0]) + 1 if len(reached) else len(w)
+    reached = first_at_least(w["x"], x_tr)  # the first window with x >= x_tr, or -1
+    return reached + 1 if reached >= 0 else len(w)
 
 
 def steady_start_time(record: Record, settings: AnalysisSettings | None = None) -> float:
