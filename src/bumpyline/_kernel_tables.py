@@ -11,7 +11,8 @@ it; lo = -1 clips nothing below), `midpoint_bin_index(edges, d, lo, hi)` the sam
 ``(np.bincount(which, weights=a, minlength=nbins), np.bincount(which, weights=b,
 minlength=nbins))`` (which in [0, nbins): a negative bin raises ValueError, as numpy does), and
 `thirds(pos, v, d, a_end, b_start)` is ``(v[pos <= a_end], d[pos <= a_end], v[pos >=
-b_start], d[pos >= b_start])`` in two passes, `first_at_least(a, v)` is the first index with a[i] >= v (-1 if none: ``np.nonzero(a >= v)[0]``'s
+b_start], d[pos >= b_start])`` in two passes, `weighted(d, a, b, c, e)` is the (4, n) array of the products a * d, b * d, c * d, e * d
+(numpy's, row by row: their np.sum is numpy's of ``(a * d).sum()``), `first_at_least(a, v)` is the first index with a[i] >= v (-1 if none: ``np.nonzero(a >= v)[0]``'s
 first) without a pass over the rest, `min_max(a)` is ``(a.min(), a.max())`` of a 1-D array with at least one value (NaN, NaN where
 it holds a NaN, as numpy propagates it) in one pass; `shifted_copy(table, out, col, shift)` copies the first columns of a kernel's table into
 `out` (the words of a structured table), column `col` less `shift` (``out[:, col] -= shift``
@@ -33,7 +34,7 @@ from numba import njit
 
 __all__ = ["column_max_abs", "round_columns", "bin_index", "midpoint_bin_index", "binned_sums",
            "batch_sums", "window_ends", "shifted_copy", "min_max",
-           "thirds", "first_at_least"]
+           "thirds", "first_at_least", "weighted"]
 
 
 @njit(cache=True)
@@ -232,3 +233,17 @@ def first_at_least(a, v):
         if a[i] >= v:
             return i
     return -1
+
+
+@njit(cache=True)
+def weighted(d, a, b, c, e):
+    """The rows a * d, b * d, c * d, e * d of a (4, n) array, in one pass."""
+    n = d.shape[0]
+    out = np.empty((4, n))
+    for i in range(n):
+        di = d[i]
+        out[0, i] = a[i] * di
+        out[1, i] = b[i] * di
+        out[2, i] = c[i] * di
+        out[3, i] = e[i] * di
+    return out

@@ -914,14 +914,20 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     dur = steady_w["duration"]
     vx = steady_w["vx"]
     if n_st:
+        from ._kernel_tables import weighted
+
         total = dur.sum()
-        v_mean = float((vx * dur).sum() / total)
+        # the products vx dur, vx2 dur, vy dur, contact dur in one pass (numpy's products,
+        # contiguous: their sums are those of (vx * dur).sum() and the others)
+        p_vx, p_vx2, p_vy, p_contact = weighted(dur, vx, steady_w["vx2"], steady_w["vy"],
+                                                steady_w["contact"])
+        v_mean = float(p_vx.sum() / total)
         # the spread of the `window`-step windowed v_x, from their second moment (exact also
         # where windows were merged)
-        v_std = math.sqrt(max(float((steady_w["vx2"] * dur).sum() / total) - v_mean**2, 0.0))
-        vy_mean = float((steady_w["vy"] * dur).sum() / total)
+        v_std = math.sqrt(max(float(p_vx2.sum() / total) - v_mean**2, 0.0))
+        vy_mean = float(p_vy.sum() / total)
         omega_r = float((geo.rolling_omega(steady_w) * dur).sum() / total) * s.R
-        contact = float((steady_w["contact"] * dur).sum() / total)
+        contact = float(p_contact.sum() / total)
         t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
         balls_steady = record.line_balls_passed - n_tr
         n_imp_steady = int(np.count_nonzero(record.impacts["t"] >= t_steady))
