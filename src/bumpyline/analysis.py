@@ -76,7 +76,10 @@ class _Line:
     @staticmethod
     def balls(record, x: np.ndarray) -> np.ndarray:
         """The line ball under each position x (m; 0 the ball the run starts on)."""
-        return np.searchsorted(record.line_x, x, side="right") - 1 - record.line_origin
+        from ._kernel_tables import bin_index
+
+        lx = record.line_x
+        return bin_index(lx, x, -1, len(lx) - 1) - record.line_origin
 
     @staticmethod
     def ball_x(record, n: int) -> float:
@@ -323,13 +326,12 @@ def batch_velocities(record: Record, batch: int = 1) -> tuple[np.ndarray, np.nda
     w = record.windows
     if len(w) == 0:
         return np.empty(0, dtype=np.int64), np.empty(0)
+    from ._kernel_tables import batch_sums
+
     ball = _geometry(record).balls(record, w["x"])
     nb = max(int(ball.max()), 0) // batch
-    keep = (ball >= 0) & (ball < nb * batch)
-    j = ball[keep] // batch
-    dur = w["duration"][keep]
-    tot = np.bincount(j, weights=dur, minlength=nb)
-    vsum = np.bincount(j, weights=w["vx"][keep] * dur, minlength=nb)
+    # np.bincount's sums of the windows of each batch, in one compiled pass (the same bits)
+    tot, vsum = batch_sums(ball, w["vx"], w["duration"], batch, nb)
     has = tot > 0
     return np.nonzero(has)[0] * batch, vsum[has] / tot[has]
 
@@ -385,9 +387,11 @@ def _transient_windows(record: Record, n_tr: int) -> int:
     w = record.windows
     if n_tr == 0:
         return 0
+    from ._kernel_tables import first_at_least
+
     x_tr = _geometry(record).ball_x(record, n_tr)
-    reached = np.nonzero(w["x"] >= x_tr)[0]
-    return int(reached[0]) + 1 if len(reached) else len(w)
+    reached = first_at_least(w["x"], x_tr)  # the first window with x >= x_tr, or -1
+    return reached + 1 if reached >= 0 else len(w)
 
 
 def steady_start_time(record: Record, settings: AnalysisSettings | None = None) -> float:
@@ -558,11 +562,12 @@ def _batch_mean_se_of(vx: np.ndarray, dur: np.ndarray, batches: int) -> tuple[fl
     mean = float(vdur.sum() / total)
     if len(vx) < 2 * batches:
         return mean, float("inf")
+    from ._kernel_tables import binned_sums, midpoint_bin_index
+
     edges = np.linspace(0.0, total, batches + 1)
-    which = np.minimum(np.searchsorted(edges, np.cumsum(dur) - 0.5 * dur, side="right") - 1,
-                       batches - 1)
-    bm = (np.bincount(which, weights=vdur, minlength=batches)
-          / np.bincount(which, weights=dur, minlength=batches))
+    which = midpoint_bin_index(edges, dur, -1, batches - 1)  # of np.cumsum(dur) - 0.5 * dur
+    sv, sd = binned_sums(which, vdur, dur, batches)
+    bm = sv / sd
     return mean, _std(bm, 1) / math.sqrt(batches)
 
 
@@ -693,13 +698,16 @@ def _rises_throughout(w: np.ndarray, batches: int, pitch: float) -> bool:
     steady windows `w` (by distance, or by time where the ball moves less than 3 pitches)
     is above the one before, over at least half the stretches (a window longer than a
     stretch leaves it empty)."""
+    from ._kernel_tables import bin_index, binned_sums, min_max
+
     xs = w["x"]
-    pos = xs if float(xs.max() - xs.min()) >= 3.0 * pitch else w["t"]
-    edges = np.linspace(float(pos.min()), float(pos.max()), batches + 1)
-    which = np.clip(np.searchsorted(edges, pos, side="right") - 1, 0, batches - 1)
+    x0, x1 = min_max(xs)
+    pos = xs if x1 - x0 >= 3.0 * pitch else w["t"]
+    lo, hi = (x0, x1) if pos is xs else min_max(pos)
+    edges = np.linspace(lo, hi, batches + 1)
+    which = bin_index(edges, pos, 0, batches - 1)
     dur = w["duration"]
-    sums = np.bincount(which, weights=w["vx"] * dur, minlength=batches)
-    weight = np.bincount(which, weights=dur, minlength=batches)
+    sums, weight = binned_sums(which, w["vx"] * dur, dur, batches)
     means = sums[weight > 0] / weight[weight > 0]
     return len(means) >= max(3, batches // 2) and bool(np.all(np.diff(means) > 0))
 
@@ -906,14 +914,20 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     dur = steady_w["duration"]
     vx = steady_w["vx"]
     if n_st:
+        from ._kernel_tables import weighted
+
         total = dur.sum()
-        v_mean = float((vx * dur).sum() / total)
+        # the products vx dur, vx2 dur, vy dur, contact dur in one pass (numpy's products,
+        # contiguous: their sums are those of (vx * dur).sum() and the others)
+        p_vx, p_vx2, p_vy, p_contact = weighted(dur, vx, steady_w["vx2"], steady_w["vy"],
+                                                steady_w["contact"])
+        v_mean = float(p_vx.sum() / total)
         # the spread of the `window`-step windowed v_x, from their second moment (exact also
         # where windows were merged)
-        v_std = math.sqrt(max(float((steady_w["vx2"] * dur).sum() / total) - v_mean**2, 0.0))
-        vy_mean = float((steady_w["vy"] * dur).sum() / total)
+        v_std = math.sqrt(max(float(p_vx2.sum() / total) - v_mean**2, 0.0))
+        vy_mean = float(p_vy.sum() / total)
         omega_r = float((geo.rolling_omega(steady_w) * dur).sum() / total) * s.R
-        contact = float((steady_w["contact"] * dur).sum() / total)
+        contact = float(p_contact.sum() / total)
         t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
         balls_steady = record.line_balls_passed - n_tr
         n_imp_steady = int(np.count_nonzero(record.impacts["t"] >= t_steady))
@@ -939,18 +953,20 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     if n_st:
         max_fl = float(fl_dist[late].max()) if late.any() else 0.0
     if n_st >= st.min_steady_windows:
+        from ._kernel_tables import min_max, thirds
+
         xs = steady_w["x"]
-        x0, x1 = float(xs.min()), float(xs.max())
+        x0, x1 = min_max(xs)  # (xs.min(), xs.max()) in one pass
         if x1 - x0 >= 3.0 * s.pitch:
-            a = xs <= x0 + (x1 - x0) / 3.0
-            b = xs >= x1 - (x1 - x0) / 3.0
+            pos, a_end, b_start = xs, x0 + (x1 - x0) / 3.0, x1 - (x1 - x0) / 3.0
         else:
             tt = steady_w["t"]
             t0, t1 = tt[0], tt[-1]
-            a = tt <= t0 + (t1 - t0) / 3.0
-            b = tt >= t1 - (t1 - t0) / 3.0
-        ma, sa = _batch_mean_se_of(vx[a], dur[a], st.drift_batches)
-        mb, sb = _batch_mean_se_of(vx[b], dur[b], st.drift_batches)
+            pos, a_end, b_start = tt, t0 + (t1 - t0) / 3.0, t1 - (t1 - t0) / 3.0
+        # vx[a], dur[a], vx[b], dur[b] for a = pos <= a_end, b = pos >= b_start
+        vxa, dura, vxb, durb = thirds(pos, vx, dur, float(a_end), float(b_start))
+        ma, sa = _batch_mean_se_of(vxa, dura, st.drift_batches)
+        mb, sb = _batch_mean_se_of(vxb, durb, st.drift_batches)
         scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
         drift = (mb - ma) / scale
         significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))

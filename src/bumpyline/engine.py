@@ -317,7 +317,7 @@ def _section_table(sec: np.ndarray, i0: int) -> np.ndarray:
 def _structured(table: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """A kernel's float table (rows, at least one column per field) as an array of `dtype`,
     whose fields are its first columns in order (integer fields cast from the floats).  The
-    float fields are copied in one operation where `dtype` is a row of 8-byte fields."""
+    columns are copied in one operation where `dtype` is a row of 8-byte fields."""
     n, names = len(table), dtype.names
     out = np.empty(n, dtype=dtype)
     floats = [i for i, c in enumerate(names) if dtype.fields[c][0] == np.float64]
@@ -325,11 +325,9 @@ def _structured(table: np.ndarray, dtype: np.dtype) -> np.ndarray:
         dtype.fields[c][0].itemsize == 8 and dtype.fields[c][1] == 8 * i
         for i, c in enumerate(names))
     if packed and n:
-        words = out.view(np.float64).reshape(n, len(names))
-        if len(floats) == len(names):
-            words[:] = table[:, : len(names)]
-        else:
-            words[:, floats] = table[:, floats]
+        # every column in one copy (an integer field's word is then written over by its
+        # cast: a copy of the float columns alone would go through a temporary)
+        out.view(np.float64).reshape(n, len(names))[:] = table[:, : len(names)]
         for i, c in enumerate(names):
             if i not in floats:
                 out[c] = table[:, i]
@@ -615,14 +613,19 @@ def _measure(s, line_x, i0, prm, st, ist, imp, win, termination, wall, merges,
     impacts["line_ball"] -= i0
     # the second moment of the windowed v_x (column W_VX2), kept exact when windows merge
     # (here or in a store)
-    windows = _structured(win, WINDOW_DTYPE)
+    x_start = line_x[i0]
+    # the windows' x from line ball 0, in the same pass as their copy
+    windows = np.empty(len(win), dtype=WINDOW_DTYPE)
+    if len(win):
+        from ._kernel_tables import shifted_copy
+
+        shifted_copy(win, windows.view(np.float64).reshape(len(win), len(WINDOW_DTYPE.names)),
+                     WINDOW_DTYPE.names.index("x"), x_start)
 
     dt = prm[K.P_DT]
     x, y, angle = st[K.S_X], st[K.S_Y], st[K.S_P]
     vx, vy, w = st[K.S_X + 1] / dt, st[K.S_Y + 1] / dt, st[K.S_P + 1] / dt
     t = st[K.S_T]
-    x_start = line_x[i0]
-    windows["x"] -= x_start
     x_launch, y_launch = launch_position(s, line_x, i0)
     passed = int(np.searchsorted(line_x, x, side="right")) - 1 - i0
     passed = max(passed, 0)
