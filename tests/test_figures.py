@@ -351,3 +351,71 @@ def test_plot_curve_legend_shows_the_marker_and_carets_do_not_overlap():
               if ln.get_marker() == "^" and len(ln.get_ydata()) == 1]
     assert len(set(np.round(carets, 6))) == 2     # each curve's runaway at its own height
     plt.close(fig)
+
+
+# ---------------------------------------------------------------------- the bouncing regime
+def test_bouncing_quick_data_carry_the_event_driven_study(built):
+    _, datas, _ = built
+    ev = datas["bouncing"]["event"]
+    assert [(p["phi"], p["e_n"]) for p in ev["points"]] == [(2.25, 0.5)]
+    p = ev["points"][0]
+    assert p["steady"]["verdict"] in ("steady", "growing", "slowing")
+    assert p["laws"]["best"] in p["laws"] and len(p["profile"][0]) > 0
+    text = " ".join(F.get("bouncing").measured(datas["bouncing"]))
+    assert f"{p['e_n']:g}: {p['steady']['verdict']} (rise" in text
+
+
+def _made_up_event(verdicts, lams, slope):
+    def law(params, delta):
+        return {"params": params, "delta_aic": delta}
+
+    pts = []
+    for i, (v, lam) in enumerate(zip(verdicts, lams)):
+        pts.append({
+            "phi": 2.0 + i, "e_n": 0.5, "sin_theta": 0.25, "impacts_per_km": 0.7,
+            "soft_contacts": 0, "profile": [[500.0, 1500.0], [100.0, 150.0], [2.0, 3.0]],
+            "steady": {"verdict": v, "rise": 10.0 if v == "growing" else 0.1, "rise_error": 1.0,
+                       "t_crit": 2.57, "speed": 300.0, "distance": 1e5 - i},
+            "laws": {"best": "sqrt", "sqrt": law([-1000.0, 2 * 9.81 * 0.25 * 0.3], 0.0),
+                     "constant": law([300.0], 1e4), "linear": law([100.0, 0.002], 500.0),
+                     "power": law([5.0, 0.54], 30.0), "saturating": law([None, 1.0, 1.0], None)},
+            "lyapunov": {"lambda": lam, "lambda_error": 0.2, "per_launch": [(lam, 0.2, 200)] * 3,
+                         "fd_scan": {"1e-08": lam, "1e-07": lam - 1.0},
+                         "log_speed_fit": {"slope": slope}}})
+    return {"base": {"sin_theta": 0.25, "vx0": 20.0, "mu": 0.13, "g": 9.81}, "launches": 6,
+            "line_balls": 10**7, "lyapunov_impacts": 200, "points": pts}
+
+
+def test_bouncing_event_text_follows_the_data():
+    B = F.get("bouncing")
+    lines = B.event_measured(_made_up_event(["growing", "growing"], [15.0, 12.5], 1.7))
+    text = " ".join(lines)
+    assert "2 of 2 growing, so the ball reaches no steady state at any point" in text
+    assert "over 100 km" in text
+    assert "best v(x) law by AIC sqrt" in text and "= 0.3 x 2 g sin theta" in text
+    assert "15 +- 0.2 per impact (positive: chaotic" in text
+    assert "growing with the speed: d lambda / d ln v = 1.7" in text
+    assert "12.5 to 15, positive at every point" in text
+    text = " ".join(B.event_measured(_made_up_event(["steady", "growing"], [-0.5, 3.0], -0.4)))
+    assert "1 of 2 steady, 1 of 2 growing, so a steady state at some point" in text
+    assert "no steady state at any point" not in text
+    assert "not positive" in text and "falling with the speed" in text
+    assert "positive at every point" not in text
+
+
+def test_bouncing_event_panel_draws_the_profiles():
+    plt = C.pyplot()
+    fig, ax = plt.subplots()
+    F.get("bouncing")._plot_event(_made_up_event(["growing"] * 2, [15.0, 12.0], 1.7), ax)
+    assert len(ax.containers) == 2 and ax.get_visible()
+    F.get("bouncing")._plot_event(None, ax)
+    assert not ax.get_visible()
+    plt.close(fig)
+
+
+def test_bouncing_quick_event_preset_is_small_and_full_is_the_docs():
+    B = F.get("bouncing")
+    q, full = B._settings(True)["event"], B._settings(False)["event"]
+    assert len(q["points"]) == 1 and q["launches"] <= 3 and q["line_balls"] <= 10**6
+    assert full["points"] == B.EVENT_POINTS and len(full["points"]) == 6
+    assert full["line_balls"] == 10**7 and full["launches"] == 6
