@@ -61,7 +61,7 @@ EVENT_POINTS = ((2.25, 0.3), (2.25, 0.5), (2.25, 0.7), (2.25, 0.9), (2.0, 0.5), 
 def _settings(quick: bool) -> dict:
     if quick:
         # the event study: one point, 3 launches of 5 km, the exponent from 2 x 60 impacts at
-        # one FD step (about 8 s at load 3 once its loop is compiled)
+        # one FD step (3-8 s at load 3 once its loop is compiled; not kept in the store)
         return {"phis": PHIS[:1], "sin_thetas": SIN_THETAS[:2], "line_balls": 5000,
                 "checks": ("dt/2",),
                 "event": {"points": EVENT_POINTS[1:2], "launches": 3, "line_balls": 500_000,
