@@ -28,8 +28,8 @@ import tempfile
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parent.parent / "src"
-CASES = (("gear", "line"), ("verlet", "line"), ("hybrid", "line"),
-         ("gear", "plane"), ("hybrid", "plane"))
+CASES = (("gear", "line"), ("verlet", "line"), ("hybrid", "line"), ("event", "line"),
+         ("gear", "plane"), ("hybrid", "plane"), ("event", "plane"))
 
 CHILD = """
 import sys, time
