@@ -12,7 +12,7 @@ import pytest
 
 from bumpyline import Scenario, cli, simulate
 from bumpyline.plane import build_tile, dense_tile, disordered_tile, hexatic_order, min_gap, pair_correlation
-from bumpyline.scenario import DENSE_MAX, ParameterError
+from bumpyline.scenario import COVERAGE_MAX_FRACTION, DENSE_MAX, RSA_JAMMING, ParameterError
 
 R_S, LX, LY = 0.005, 0.4, 0.2
 
@@ -131,8 +131,8 @@ def test_sparse_plane_stays_random_sequential_addition_with_its_store_key():
 @pytest.mark.parametrize("kw, name", [
     (dict(coverage=0.9, packing="dense"), "coverage"),
     (dict(coverage=DENSE_MAX / 1.1**2 + 1e-3, packing="dense", epsilon=0.1), "coverage"),
-    (dict(coverage=0.6), "coverage"),
     (dict(coverage=0.6, packing="rsa"), "coverage"),
+    (dict(coverage=0.9), "coverage"),
     (dict(packing="dense"), "packing"),
     (dict(lattice="square", packing="rsa"), "packing"),
     (dict(coverage=0.5, packing="hex"), "packing"),
@@ -142,7 +142,7 @@ def test_bad_dense_plane_input_is_one_line_naming_the_parameter(kw, name):
         Scenario(geometry="plane", **kw)
     msg = str(e.value)
     assert f"'{name}' parameter of Scenario" in msg and "\n" not in msg
-    if name == "coverage" and kw.get("packing") != "dense":
+    if name == "coverage" and kw.get("packing") == "rsa":
         assert "packing 'dense' reaches 0.85" in msg  # where the user can go instead
     with pytest.raises(ParameterError, match="'packing' parameter"):
         Scenario(packing="dense")  # a plane field on the line
@@ -254,3 +254,19 @@ def test_kernel_contact_search_finds_every_sphere_of_a_dense_plane():
     tile = build_tile(s)
     assert np.bincount(np.diff(tile.cell_start)).size > 2  # cells holding two spheres
     assert_gather_matches_brute_force(s, tile, reach=1.0, seed=12)
+
+
+def test_a_coverage_beyond_random_sequential_addition_makes_the_dense_plane():
+    """packing=None is "rsa" up to the coverage RSA reaches and "dense" beyond it, so that
+    `--coverage 0.8` alone runs on a dense plane; an explicit "rsa" there is refused."""
+    auto = Scenario(geometry="plane", coverage=0.8, phi=3.0, tile_length=LX, tile_width=LY)
+    dense = Scenario(geometry="plane", coverage=0.8, phi=3.0, tile_length=LX, tile_width=LY,
+                     packing="dense")
+    assert auto.plane_packing == "dense" and auto.trajectory_dict() == dense.trajectory_dict()
+    edge = COVERAGE_MAX_FRACTION * RSA_JAMMING
+    assert Scenario(geometry="plane", coverage=edge, phi=3.0).plane_packing == "rsa"
+    assert Scenario(geometry="plane", coverage=edge * 1.001, phi=3.0).plane_packing == "dense"
+    with pytest.raises(ParameterError, match="packing 'rsa'"):
+        Scenario(geometry="plane", coverage=0.8, packing="rsa")
+    with pytest.raises(ParameterError, match="packing 'dense'"):
+        Scenario(geometry="plane", coverage=0.9)

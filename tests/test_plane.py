@@ -176,8 +176,9 @@ def test_disordered_plane_min_distance_coverage_holes_and_seed():
 
 @pytest.mark.parametrize("kwargs, name", [
     (dict(lattice="square", coverage=0.3), "coverage"),
-    (dict(coverage=0.54), "coverage"),
-    (dict(coverage=0.4, epsilon=0.2), "coverage"),  # > 0.97 x 0.547 / 1.2^2
+    (dict(coverage=0.54, packing="rsa"), "coverage"),
+    (dict(coverage=0.4, epsilon=0.2, packing="rsa"), "coverage"),  # > 0.97 x 0.547 / 1.2^2
+    (dict(coverage=0.6, epsilon=0.2), "coverage"),  # > 0.85 / 1.2^2
     (dict(coverage=0.0), "coverage"),
     (dict(alpha_deg=90.0), "alpha_deg"),
     (dict(alpha_deg=-1.0), "alpha_deg"),
@@ -816,7 +817,8 @@ def test_cli_runs_the_plane_and_prints_the_plane_keys_beside_the_line_keys(capsy
 
 @pytest.mark.parametrize("args, name", [
     (["--geometry", "plane", "--lattice", "square", "--coverage", "0.3"], "coverage"),
-    (["--geometry", "plane", "--coverage", "0.6"], "coverage"),
+    (["--geometry", "plane", "--coverage", "0.6", "--packing", "rsa"], "coverage"),
+    (["--geometry", "plane", "--coverage", "0.9"], "coverage"),
     (["--geometry", "plane", "--alpha-deg", "90"], "alpha_deg"),
     (["--geometry", "plane", "--alpha-deg", "-5"], "alpha_deg"),
     (["--lattice", "triangular"], "lattice"),

@@ -104,7 +104,8 @@ PLANE_OPTIONS = [
     ("--coverage", "coverage", float, "the disordered plane: the fraction of it covered by "
      "the spheres, drawn from --seed (up to 0.53 with --packing rsa, 0.85 with dense)"),
     ("--packing", "packing", str, "how the disordered plane is made: rsa (random sequential "
-     "addition, sparse; the default) or dense (a relaxed random monolayer)"),
+     "addition, sparse; the default up to 0.53) or dense (a relaxed random monolayer; the "
+     "default above)"),
     ("--y0", "y0", float, "lateral offset of the launch on the plane, m (default 5e-4)"),
     ("--vz0", "vz0", float, "launch velocity along the plane's normal, m/s (default 0)"),
     ("--runaway-hop", "runaway_hop", float, "a flight higher than this many R above R + r "

@@ -474,7 +474,7 @@ class Scenario:
         for packing "rsa" (RSA jams at 0.547 / (1 + epsilon)^2), (0, 0.85 / (1 +
         epsilon)^2] for "dense".  Not with a lattice.  A realisation with a hole the ball
         falls through is refused when the run starts (the hole needs the realisation).
-    packing : {"rsa", "dense"} or None, default None ("rsa")
+    packing : {"rsa", "dense"} or None, default None ("rsa", or "dense" beyond RSA's reach)
         How the disordered plane is made (docs/plane.md): "rsa", random sequential addition
         (sparse: it jams at a coverage of 0.547); "dense", uniform random centres relaxed
         apart as soft discs with FIRE (a dense random monolayer, up to 0.85).  Only with a
@@ -690,15 +690,13 @@ class Scenario:
             c = check_real(own, "coverage", self.coverage, 0, None, lo_open=True)
             if self.plane_packing == "rsa" and c > cmax:
                 raise ParameterError(_message(
-                    own, "coverage", f"a float in the range (0, {cmax:.4g}] for packing "
-                    f"'rsa' (random sequential addition jams at "
-                    f"{cmax / COVERAGE_MAX_FRACTION:.4g}; packing 'dense' reaches "
-                    f"{dmax:.4g})", c))
+                    own, "coverage", f"a float in the range (0, {cmax:.4g}] for packing 'rsa' "
+                    f"(random sequential addition jams at {cmax / COVERAGE_MAX_FRACTION:.4g}; "
+                    f"packing 'dense' reaches {dmax:.4g})", c))
             if self.plane_packing == "dense" and c > dmax:
-                raise ParameterError(_message(
-                    own, "coverage", f"a float in the range (0, {dmax:.4g}] for packing "
-                    f"'dense' (its relaxation slows down sharply towards jamming beyond "
-                    f"{DENSE_MAX:g} / (1 + epsilon)^2)", c))
+                raise ParameterError(_message(own, "coverage", f"a float in the range (0, "
+                    f"{dmax:.4g}] for packing 'dense' (its relaxation slows down sharply "
+                    f"towards jamming beyond {DENSE_MAX:g} / (1 + epsilon)^2)", c))
             s(self, "coverage", c)
             if self.alpha_deg is not None:
                 a = check_real(own, "alpha_deg", self.alpha_deg, 0, 90, hi_open=True)
@@ -954,10 +952,12 @@ class Scenario:
 
     @property
     def plane_packing(self) -> str | None:
-        """On the disordered plane: "rsa" (`packing` None or "rsa") or "dense"; else None."""
+        """On the disordered plane: `packing`, or for None "rsa" up to the coverage RSA
+        reaches (`COVERAGE_MAX_FRACTION` of its jamming) and "dense" above it; else None."""
         if self.plane_kind != "disordered":
             return None
-        return self.packing or "rsa"
+        rsa_max = COVERAGE_MAX_FRACTION * RSA_JAMMING / (1.0 + self.epsilon) ** 2
+        return self.packing or ("rsa" if self.coverage <= rsa_max else "dense")
 
     @property
     def hole_radius(self) -> float:
