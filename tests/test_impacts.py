@@ -149,3 +149,16 @@ def test_map_run_follows_the_flights_to_its_distance():
     assert float(np.sum(r["v"] * r["w"])) == pytest.approx(r["distance"], rel=1e-9)
     with pytest.raises(ParameterError, match="'distance'"):
         D.map_run(m, np.array([0.0, m.reach, 20.0, 0.0, 0.0]), -1.0)
+
+
+def test_the_reports_fd_scan_names_each_step_and_the_spread_of_the_linear_ones():
+    """A step above IMPACT_FD_STEP leaves the map's linear range: the report gives each step's
+    exponent and the spread of those at most IMPACT_FD_STEP only, not one min-max over all."""
+    from bumpyline.dynamics import IMPACT_FD_STEP
+    from bumpyline.figures.beyond_bouncing import _fd_scan_text
+
+    scan = {10 * IMPACT_FD_STEP: 13.0, IMPACT_FD_STEP: 14.0, IMPACT_FD_STEP / 10: 14.07}
+    text = _fd_scan_text(scan)
+    assert "13 at 1e-07" in text and "14.1 at 1e-09" in text
+    assert "agree to 0.5 %" in text  # 0.07 / 14.035, the 1e-7 step left out
+    assert "agree" not in _fd_scan_text({10 * IMPACT_FD_STEP: 13.0, IMPACT_FD_STEP: 14.0})

@@ -187,7 +187,7 @@ class Bouncing:
             ax.plot([], [], styles[jj % 4], color="0.4", lw=0.8, label=label)
         ax.set_xlabel("distance down the line (m)")
         ax.set_ylabel("v_x (m/s)")
-        ax.set_title(f"Φ = {self.base.phi:g}, e_n = {self.base.e_n:g}: runaway stop lifted, "
+        ax.set_title(f"soft ball, Φ = {self.base.phi:g}, e_n = {self.base.e_n:g}: runaway stop lifted, "
                      f"{self.line_balls} line balls", fontsize=9)
         ax.legend(fontsize=7, loc="upper left")
         return ax

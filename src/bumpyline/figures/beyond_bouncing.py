@@ -120,12 +120,14 @@ def plot(data: dict, ax=None):
     for k, phi in enumerate(phis):
         b = data["studies"][phi]
         v = [row[0]["end_speed"] for row in b.saturation]
-        a.loglog(b.sin_theta, v, "o-", color=f"C{k}", label=f"Φ = {phi:g}: v_x at the end")
+        a.loglog(b.sin_theta, v, "o-", color=f"C{k}",
+                 label=f"Φ = {phi:g}: soft ball, v_x at the end")
         a.loglog(b.sin_theta, np.sqrt(2 * 9.81 * np.asarray(b.sin_theta)
                                       * np.asarray([row[0]["distance"] for row in b.saturation])),
                  ":", color=f"C{k}", lw=0.8, label=f"Φ = {phi:g}: free slide")
     a.set_xlabel("sin θ")
     a.set_ylabel("v_x (m/s)")
+    a.set_title("soft ball (the paper's model)", fontsize=9)
     a.legend(fontsize=7)
     _plot_event(data.get("event"), axes[-1])
     fig.tight_layout()
@@ -176,6 +178,21 @@ def measured(data: dict) -> list[str]:
     if data.get("event"):
         lines += event_measured(data["event"])
     return lines
+
+
+def _fd_scan_text(scan: dict[float, float]) -> str:
+    """The exponent at each finite-difference step, and the spread of the steps at most
+    `IMPACT_FD_STEP` (larger ones leave the map's linear range: docs/dynamics.md, "The
+    bouncing regime, event-driven")."""
+    from ..dynamics import IMPACT_FD_STEP
+
+    each = ", ".join(f"{v:.3g} at {h:.0e}" for h, v in sorted(scan.items(), reverse=True))
+    small = [v for h, v in scan.items() if h <= IMPACT_FD_STEP]
+    if len(small) < 2:
+        return f"FD step scanned: {each}"
+    spread = (max(small) - min(small)) / abs(np.mean(small))
+    return (f"FD step scanned: {each}; the steps <= {IMPACT_FD_STEP:.0e} agree to "
+            f"{100 * spread:.2g} %")
 
 
 def _law_text(name: str, params, g_sin: float) -> str:
@@ -232,14 +249,13 @@ def event_measured(event: dict) -> list[str]:
         if ly.get("lambda") is not None:
             lams.append(ly["lambda"])
             slope = (ly.get("log_speed_fit") or {}).get("slope")
-            scan = [v for v in ly["fd_scan"].values() if v is not None]
+            scan = {float(h): v for h, v in ly["fd_scan"].items() if v is not None}
             text += (f"; largest Lyapunov exponent {ly['lambda']:.3g} +- "
                      f"{ly['lambda_error']:.2g} per impact ("
                      + ("positive: chaotic" if ly["lambda"] > 0 else "not positive")
                      + f"; {len(ly['per_launch'])} map launches of up to "
                      f"{event['lyapunov_impacts']} impacts, co-moving variables; "
-                     + (f"FD step scanned over {len(scan)} values: {min(scan):.3g} to "
-                        f"{max(scan):.3g}" if len(scan) > 1 else "FD step not scanned")
+                     + (_fd_scan_text(scan) if len(scan) > 1 else "FD step not scanned")
                      + ")")
             if slope is not None:
                 text += (", its per-impact log stretch " + ("growing" if slope > 0 else
