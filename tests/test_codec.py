@@ -15,6 +15,11 @@ from bumpyline.codec import decode_record, encode_record, stored_record
 from bumpyline.store import Store
 
 OLD_RECORDS = Path(__file__).parent / "data" / "records_blr1.json"
+#: The timestep the machine that wrote OLD_RECORDS used for its plane case (dt=None there):
+#: the plane's default dt comes from numpy's eigvalsh, sin and cos, whose last bit depends on
+#: the CPU's vector kernels (docs/plane.md, "The timestep"), and one ULP of dt changes the
+#: chaotic trajectory's bits; so the fresh run takes the writer's dt, which this test checks.
+OLD_PLANE_DT = 4.71534247549507e-06
 
 
 def _same(a, b):
@@ -129,6 +134,9 @@ def test_records_of_the_first_format_stay_readable():
         assert blob[:4] == b"BLR1"
         s = Scenario.from_dict(case["scenario"])
         was = decode_record(s, case["record"], blob)
+        if s.geometry == "plane" and s.dt is None:
+            assert s.dt_default == pytest.approx(OLD_PLANE_DT, rel=1e-14)
+            s = Scenario.from_dict({**case["scenario"], "dt": OLD_PLANE_DT})
         now = simulate(s, progress=False)
         assert len(was.windows) == len(now.stored_record.windows) > 0
         now_record = _with_wall(_decoded(now.record), was.wall_time)
