@@ -657,11 +657,11 @@ def _flight_variant(section, name, event=False):
             if section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t, tau, reach) != RUNNING:
                 return BUFFER_FULL
         # along the parabola, closing every window on the way with its exact integrals
-        q = np.array((x0, y0, p0))
-        rate = np.array((vx, vy, w))
-        n_win, w_time, w_contact, t = fly(q, rate, np.array((gx, gy, 0.0)), 2,
-                                          st[S_WSUM_VX:S_WSUM_W + 1], win, ist[I_NWIN],
-                                          st[S_WTIME], st[S_WCONTACT], t, tau, wtime, dt)
+        n_win, w_time, w_contact, t, q, rate, sums = fly(
+            (x0, y0, p0), (vx, vy, w), (gx, gy, 0.0), 2,
+            (st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W]), win, ist[I_NWIN], st[S_WTIME],
+            st[S_WCONTACT], t, tau, wtime, dt)
+        st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W] = sums
         if n_win < 0:
             return NONFINITE
         ist[I_NWIN] = n_win
@@ -726,8 +726,11 @@ def _separate_variant(section, name):
         inv_dt = 1.0 / dt
         record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
         u_sep = 0.0
+        u_first = 0.0  # the first ended contact's separation, not computed twice
         for i in range(n_ended):
             u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
+            if i == 0:
+                u_first = u
             if u > u_sep:
                 u_sep = u
         if u_sep <= 0.0:
@@ -741,7 +744,8 @@ def _separate_variant(section, name):
         for i in range(n_ended):
             if record:
                 row = ended_row[i]
-                u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
+                u = u_first if i == 0 else separation((sx, sy), (line_x[ended[i]], 0.0), reach,
+                                                      0.0)
                 imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
         xa, xd = taylor(sx, u_sep)
         ya, yd = taylor(sy, u_sep)

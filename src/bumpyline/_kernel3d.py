@@ -798,10 +798,14 @@ def _flight3(st, ist, prm, Q, sx, sy, cell_start, nb_i, nb_f, imp, win, fl_i, fl
     st[S_APEX] = apex
     if ist[I_NWIN] + int((st[S_WTIME] + tau) / wtime) + 1 > win.shape[0]:
         return GROW_WINDOWS
-    rate = np.array((vx, vy, vz, wx, wy, wz))
-    n_win, w_time, w_contact, t = fly(Q[0:6], rate, np.array((gx, 0.0, gz, 0.0, 0.0, 0.0)), 3,
-                                      Q[Q_WSUM:Q_WSUM + 6], win, ist[I_NWIN], st[S_WTIME],
-                                      st[S_WCONTACT], t, tau, wtime, dt)
+    n_win, w_time, w_contact, t, q, rate, sums = fly(
+        (Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]), (vx, vy, vz, wx, wy, wz),
+        (gx, 0.0, gz, 0.0, 0.0, 0.0), 3,
+        (Q[Q_WSUM], Q[Q_WSUM + 1], Q[Q_WSUM + 2], Q[Q_WSUM + 3], Q[Q_WSUM + 4], Q[Q_WSUM + 5]),
+        win, ist[I_NWIN], st[S_WTIME], st[S_WCONTACT], t, tau, wtime, dt)
+    for lane in range(6):
+        Q[lane] = q[lane]
+        Q[Q_WSUM + lane] = sums[lane]
     if n_win < 0:
         return NON_FINITE
     vx, vz = rate[0], rate[2]

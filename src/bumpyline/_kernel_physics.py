@@ -44,6 +44,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.tuple import tuple_setitem
 
 # ----------------------------------------------------------------------------- shared layout
 # The slots both kernels' parameter arrays (prm) begin with: the ball and the fixed balls, the
@@ -640,13 +641,13 @@ def fly(q, rate, acc, npos, sums, win, n_win, w_time, w_contact, t, tau, wtime, 
     """Move along a flight's parabola for tau (s), closing every window on the way with its
     exact integrals (any dimension).
 
-    q: the coordinates, the `npos` positions (m) first, then the rotation angles (rad), moved
-    in place; rate: their rates (m/s, rad/s), those of the positions advanced by the
-    accelerations `acc` (m/s^2) in place; sums: the current window's integrals of the rates
-    (a window's mean rate is its integral over its duration: the exact displacement for a
-    position), in place.  The window table must have room (the caller checks).  Returns
-    (n_win, w_time, w_contact, t) after the flight, n_win = -1 if a window closes on a
-    position that is not finite.
+    q: the coordinates, the `npos` positions (m) first, then the rotation angles (rad); rate:
+    their rates (m/s, rad/s), those of the positions advanced by the accelerations `acc`
+    (m/s^2); sums: the current window's integrals of the rates (a window's mean rate is its
+    integral over its duration: the exact displacement for a position).  All four are tuples
+    of floats as long as q (no array is allocated for a flight).  The window table must have
+    room (the caller checks).  Returns (n_win, w_time, w_contact, t, q, rate, sums) after the
+    flight, n_win = -1 if a window closes on a position that is not finite.
     """
     n = len(q)
     rest = tau
@@ -657,25 +658,25 @@ def fly(q, rate, acc, npos, sums, win, n_win, w_time, w_contact, t, tau, wtime, 
             piece = rest
         for i in range(npos):
             new = q[i] + (rate[i] + 0.5 * acc[i] * piece) * piece
-            sums[i] += new - q[i]
-            q[i] = new
-            rate[i] += acc[i] * piece
+            sums = tuple_setitem(sums, i, sums[i] + (new - q[i]))
+            q = tuple_setitem(q, i, new)
+            rate = tuple_setitem(rate, i, rate[i] + acc[i] * piece)
         for i in range(npos, n):
-            sums[i] += rate[i] * piece
-            q[i] += rate[i] * piece
+            sums = tuple_setitem(sums, i, sums[i] + rate[i] * piece)
+            q = tuple_setitem(q, i, q[i] + rate[i] * piece)
         w_time += piece
         t += piece
         rest -= piece
         if window_due(w_time, wtime, dt):
             for i in range(npos):
                 if not math.isfinite(q[i]):
-                    return -1, w_time, w_contact, t
+                    return -1, w_time, w_contact, t, q, rate, sums
             window_write(win, n_win, t, w_time, q, sums, w_contact)
             n_win += 1
             for i in range(n):
-                sums[i] = 0.0
+                sums = tuple_setitem(sums, i, 0.0)
             w_time = 0.0
             w_contact = 0.0
         if last:
             break
-    return n_win, w_time, w_contact, t
+    return n_win, w_time, w_contact, t, q, rate, sums
