@@ -132,20 +132,21 @@ def _message(owner: str, name: str, requirement: str, value: Any) -> str:
 parameter_message = _message
 
 
+def _range_text(lo, hi, lo_open, hi_open) -> str:
+    """The range of `check_real` as in mathematics ("(0, 1]"), for its message."""
+    left = "(" if lo_open or lo is None else "["
+    right = ")" if hi_open or hi is None else "]"
+    lo_s = "-inf" if lo is None else f"{lo:g}"
+    hi_s = "inf" if hi is None else f"{hi:g}"
+    return f"a float in the range {left}{lo_s}, {hi_s}{right}"
+
+
 def check_real(owner, name, value, lo=None, hi=None, lo_open=False, hi_open=False):
     """Return `value` as a float, or raise ParameterError if it is not a finite real in range.
 
-    The range is written as in mathematics: "(0, 1]" for lo=0 open, hi=1 closed.
+    The range is written as in mathematics: "(0, 1]" for lo=0 open, hi=1 closed (the message
+    is made only when the value is refused).
     """
-    left = "(" if lo_open else "["
-    right = ")" if hi_open else "]"
-    lo_s = "-inf" if lo is None else f"{lo:g}"
-    hi_s = "inf" if hi is None else f"{hi:g}"
-    if lo is None:
-        left = "("
-    if hi is None:
-        right = ")"
-    requirement = f"a float in the range {left}{lo_s}, {hi_s}{right}"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         try:  # numpy scalars
             import numpy as np
@@ -153,28 +154,31 @@ def check_real(owner, name, value, lo=None, hi=None, lo_open=False, hi_open=Fals
             if isinstance(value, (np.integer, np.floating)) and not isinstance(value, np.bool_):
                 value = float(value)
             else:
-                raise ParameterError(_message(owner, name, requirement, value))
+                raise ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open),
+                                              value))
         except ImportError:  # pragma: no cover
-            raise ParameterError(_message(owner, name, requirement, value)) from None
+            raise ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open),
+                                          value)) from None
     try:
         x = float(value)
     except OverflowError:  # an int beyond the floats (10**400)
-        raise ParameterError(_message(owner, name, requirement, value)) from None
+        raise ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open),
+                                      value)) from None
     bad = not math.isfinite(x)
     if not bad and lo is not None:
         bad = x <= lo if lo_open else x < lo
     if not bad and hi is not None:
         bad = x >= hi if hi_open else x > hi
     if bad:
-        raise ParameterError(_message(owner, name, requirement, value))
+        raise ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open), value))
     return x + 0.0  # -0.0 is 0.0: a signed zero passes "x >= 0" yet numpy's ranges refuse it
 
 
 def check_int(owner, name, value, lo=None, hi=None):
     """Return `value` as an int, or raise ParameterError if it is not an integer in [lo, hi]."""
-    lo_s = "-inf" if lo is None else str(lo)
-    hi_s = "inf" if hi is None else str(hi)
-    requirement = f"an int in the range [{lo_s}, {hi_s}]"
+    def requirement():
+        return f"an int in the range [{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
+
     ok = isinstance(value, int) and not isinstance(value, bool)
     if not ok:
         try:
@@ -186,10 +190,10 @@ def check_int(owner, name, value, lo=None, hi=None):
     if not ok and isinstance(value, float) and value.is_integer():
         ok = True
     if not ok:
-        raise ParameterError(_message(owner, name, requirement, value))
+        raise ParameterError(_message(owner, name, requirement(), value))
     v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise ParameterError(_message(owner, name, requirement, value))
+        raise ParameterError(_message(owner, name, requirement(), value))
     return v
 
 
