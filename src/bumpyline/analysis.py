@@ -580,16 +580,30 @@ def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, f
     (NaN, NaN) without values; (mean, inf) with fewer than 2 values per batch."""
     values = np.asarray(values, dtype=float)
     weights = np.asarray(weights, dtype=float)
-    if len(values) == 0 or not weights.sum() > 0:
+    if len(values) == 0:
         return math.nan, math.nan
-    mean = float((values * weights).sum() / weights.sum())
+    total = weights.sum()
+    if not total > 0:
+        return math.nan, math.nan
+    products = values * weights
+    mean = float(products.sum() / total)
     if len(values) < 2 * batches:
         return mean, math.inf
-    edges = np.linspace(0.0, weights.sum(), batches + 1)
-    which = np.minimum(np.searchsorted(edges, np.cumsum(weights) - 0.5 * weights,
-                                       side="right") - 1, batches - 1)
-    bm = (np.bincount(which, weights=values * weights, minlength=batches)
-          / np.bincount(which, weights=weights, minlength=batches))
+    edges = np.linspace(0.0, total, batches + 1)
+    if values.ndim == 1 and weights.shape == values.shape:
+        from ._kernel_tables import binned_sums, midpoint_bin_index
+
+        # the bins of the midpoints np.cumsum(weights) - 0.5 weights and their np.bincount
+        # sums, in one compiled pass each (the same sums, in the same order)
+        weights = np.ascontiguousarray(weights)
+        which = midpoint_bin_index(edges, weights, -1, batches - 1)
+        sv, sd = binned_sums(which, products, weights, batches)
+    else:
+        which = np.minimum(np.searchsorted(edges, np.cumsum(weights) - 0.5 * weights,
+                                           side="right") - 1, batches - 1)
+        sv = np.bincount(which, weights=products, minlength=batches)
+        sd = np.bincount(which, weights=weights, minlength=batches)
+    bm = sv / sd
     return mean, _std(bm, 1) / math.sqrt(batches)
 
 
