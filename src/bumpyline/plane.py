@@ -12,6 +12,7 @@ docs/plane.md describes the model.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -126,10 +127,12 @@ class Tile:
         a = self.area
         return a / float(np.hypot(*self.t2)), a / float(np.hypot(*self.t1))
 
-    @property
+    @functools.cached_property
     def inverse(self) -> np.ndarray:
-        """B^-1 for B = [T1 T2] (columns), 1/m."""
-        return np.linalg.inv(np.column_stack((self.t1, self.t2)))
+        """B^-1 for B = [T1 T2] (columns), 1/m (computed once a tile, read-only)."""
+        binv = np.linalg.inv(np.column_stack((self.t1, self.t2)))
+        binv.flags.writeable = False
+        return binv
 
     def spheres_near(self, x: float, y: float, radius: float) -> np.ndarray:
         """Centres (m, shape (k, 2)) of the plane spheres within `radius` of (x, y), any image
