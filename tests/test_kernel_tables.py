@@ -116,3 +116,42 @@ def test_window_ends_and_shifted_copy_are_numpys():
     ref = table[:, :4].copy()
     ref[:, 2] -= 0.37
     assert ref.tobytes() == out.tobytes()
+
+
+def test_batch_means_is_its_numpy_expression():
+    """`analysis.batch_means` (its bins and sums in the compiled passes) against the numpy
+    expression it was written as, on strided columns, ties, zero weights and NaN."""
+    import math
+
+    from bumpyline.analysis import _std, batch_means
+
+    def reference(values, weights, batches):
+        values = np.asarray(values, dtype=float)
+        weights = np.asarray(weights, dtype=float)
+        if len(values) == 0 or not weights.sum() > 0:
+            return math.nan, math.nan
+        mean = float((values * weights).sum() / weights.sum())
+        if len(values) < 2 * batches:
+            return mean, math.inf
+        edges = np.linspace(0.0, weights.sum(), batches + 1)
+        which = np.minimum(np.searchsorted(edges, np.cumsum(weights) - 0.5 * weights,
+                                           side="right") - 1, batches - 1)
+        bm = (np.bincount(which, weights=values * weights, minlength=batches)
+              / np.bincount(which, weights=weights, minlength=batches))
+        return mean, _std(bm, 1) / math.sqrt(batches)
+
+    rng = np.random.default_rng(5)
+    for trial in range(200):
+        n, batches = int(rng.integers(0, 400)), int(rng.integers(1, 12))
+        v = rng.normal(size=n)
+        w = rng.random(n) * 10.0 ** rng.integers(-9, 9)
+        if n and trial % 5 == 0:
+            w[rng.integers(n)] = 0.0
+        if n and trial % 7 == 0:
+            v[rng.integers(n)] = np.nan
+        if trial % 3 == 0:
+            w = np.round(w, 1)
+        for vv, ww in ((v, w), (_strided(v), _strided(w)), (list(v), list(w))):
+            with np.errstate(all="ignore"):
+                got, ref = batch_means(vv, ww, batches), reference(vv, ww, batches)
+            assert np.array(got).tobytes() == np.array(ref).tobytes()
