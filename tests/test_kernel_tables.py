@@ -122,6 +122,7 @@ def test_batch_means_is_its_numpy_expression():
     """`analysis.batch_means` (its bins and sums in the compiled passes) against the numpy
     expression it was written as, on strided columns, ties, zero weights and NaN."""
     import math
+    import warnings
 
     from bumpyline.analysis import _std, batch_means
 
@@ -152,6 +153,7 @@ def test_batch_means_is_its_numpy_expression():
         if trial % 3 == 0:
             w = np.round(w, 1)
         for vv, ww in ((v, w), (_strided(v), _strided(w)), (list(v), list(w))):
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # np.std of one batch mean, ddof 1
                 got, ref = batch_means(vv, ww, batches), reference(vv, ww, batches)
             assert np.array(got).tobytes() == np.array(ref).tobytes()
