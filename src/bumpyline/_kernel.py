@@ -102,6 +102,7 @@ from numba import njit
 
 from ._kernel_entry import Entry
 from ._kernel_physics import (
+    FAR_MARGIN,
     SHARED_SLOTS,
     collision_impulse,
     dissipate,
@@ -113,12 +114,14 @@ from ._kernel_physics import (
     fly,
     gear_correct,
     gear_predict,
+    least_offset,
     onset_series,
     onset_time,
     pair_force_2d,
     restart_force,
     restart_torque,
     separation,
+    sweep_range,
     taylor,
     verlet_drift,
     verlet_kick,
@@ -447,30 +450,20 @@ def _first_contact(line_x, k, x_end, x0, y0, vx, vy, gx, gy, reach, tseg, hit_k,
     khit = -1
     n_hits = 0
     full = False
-    # A line ball the segment cannot come near is skipped without its quartic: the box of
-    # the parabola over [0, T] (every horizon below is shorter than T) keeps it farther than
-    # reach by a margin of 1e-9 of its scale squared, where the quartic's rounding is ~1e-15
-    # of it, so its every value is positive and its root inf (the result is the same).
+    # a line ball the segment's box keeps beyond reach is skipped (`sweep_range`); every
+    # horizon below is shorter than T
     T = tseg * (1.0 + 1e-6) + 1e-12
-    ex0, ex1 = 0.0, (vx + 0.5 * gx * T) * T  # x - x0 at the ends, then its range
-    exl, exh = min(ex0, ex1), max(ex0, ex1)
-    if gx != 0.0:
-        tv = -vx / gx
-        if 0.0 < tv < T:
-            exv = (vx + 0.5 * gx * tv) * tv
-            exl, exh = min(exl, exv), max(exh, exv)
-    ymin = min(y0, y0 + (vy + 0.5 * gy * T) * T) if gy <= 0.0 else -1.0  # y is concave
-    scale = abs(vx) * T + 0.5 * abs(gx) * T * T + abs(y0) + abs(vy) * T + 0.5 * abs(gy) * T * T \
-        + reach
+    exl, exh = sweep_range(vx, gx, T)
+    ylo, _ = sweep_range(vy, gy, T)
+    ymin = y0 + ylo  # the lowest height above the line, if positive
+    scale = (abs(vx) + abs(vy)) * T + 0.5 * (abs(gx) + abs(gy)) * T * T + abs(y0) + reach
     reach2 = reach * reach
     while k < n_line and line_x[k] < x_end:
         dx0 = x0 - line_x[k]
         if ymin > 0.0:
-            xl = dx0 + exl
-            xh = dx0 + exh
-            hx = xl if xl > 0.0 else (-xh if xh < 0.0 else 0.0)
+            hx = least_offset(dx0, exl, exh)
             far = abs(dx0) + scale
-            if hx * hx + ymin * ymin - reach2 > 1e-9 * far * far:
+            if hx * hx + ymin * ymin - reach2 > FAR_MARGIN * far * far:
                 k += 1
                 continue
         # a later contact than the best one so far is of no interest: shrink the horizon

@@ -81,6 +81,7 @@ from ._kernel_physics import pair_force_3d, onset_time, end_time, separation, di
 from ._kernel_physics import onset_series, restart_force, restart_torque  # Gear at an impact
 from ._kernel_physics import write_row, window_due, window_write  # the records
 from ._kernel_physics import flight_span, flight_quartic, first_entering_root, first_reach, fly
+from ._kernel_physics import FAR_MARGIN, least_offset, sweep_range  # flights: skipped spheres
 from ._kernel_physics import SHARED_SLOTS
 from ._kernel_physics import collision_impulse  # the event-driven integrator
 # isort: on
@@ -606,13 +607,31 @@ def _first_contact3(x, y, z, vx, vy, vz, gx, gz, reach, tseg, hw, box, fl_f, nca
     thit = np.inf
     khit = -1
     n_hits = 0
+    # a sphere the segment's box keeps beyond reach is skipped (`sweep_range`); every horizon
+    # below is shorter than T
+    T = tseg * (1.0 + 1e-6) + 1e-12
+    exl, exh = sweep_range(vx, gx, T)
+    eyl, eyh = sweep_range(vy, 0.0, T)
+    zlo, _ = sweep_range(vz, gz, T)
+    zmin = z + zlo  # the lowest height above the plane, if positive
+    scale = (abs(vx) + abs(vy) + abs(vz)) * T + 0.5 * (abs(gx) + abs(gz)) * T * T + abs(z) \
+        + reach
+    reach2 = reach * reach
     for i in range(ncand):
         cx = fl_f[i, 0]
         cy = fl_f[i, 1]
         if cx < xmin - hw or cx > xmax + hw or cy < ymin - hw or cy > ymax + hw:
             continue
+        dx0 = x - cx
+        dy0 = y - cy
+        if zmin > 0.0:
+            hx = least_offset(dx0, exl, exh)
+            hy = least_offset(dy0, eyl, eyh)
+            far = abs(dx0) + abs(dy0) + scale
+            if hx * hx + hy * hy + zmin * zmin - reach2 > FAR_MARGIN * far * far:
+                continue
         horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
-        th = contact_time3(x - cx, y - cy, z, vx, vy, vz, gx, gz, reach, horizon)
+        th = contact_time3(dx0, dy0, z, vx, vy, vz, gx, gz, reach, horizon)
         if th < np.inf:
             hit_i[n_hits] = i
             hit_t[n_hits] = th

@@ -37,7 +37,9 @@ The pieces, in the order a step meets them:
 - Exact flights: `flight_span` (the next segment's length and x-range), `flight_quartic`
   (the squared distance to a fixed ball less (R + r)^2 along a parabola, from its dot
   products) and `first_entering_root` (its first entering root, never missing a grazing
-  one).
+  one); `sweep_range` and `least_offset` (the segment's box, which skips the quartic of a
+  fixed ball it keeps beyond reach), `first_reach` and `fly` (along the parabola, closing
+  the windows on the way).
 """
 
 import math
@@ -616,6 +618,39 @@ def flight_span(x0, h0, speed, vx, vh, gx, gh, tseg, seg, h_floor):
             xmin = min(xmin, xv)
             xmax = max(xmax, xv)
     return tseg, xmin, xmax
+
+
+#: A fixed ball that a flight's box keeps farther than reach by more than this fraction of
+#: the flight's scale squared is skipped without its quartic (`sweep_range`).
+FAR_MARGIN = 1e-9
+
+
+@njit(cache=True, inline="always")
+def sweep_range(v, g, T):
+    """(lo, hi): the range of v t + g t^2 / 2 over t in [0, T], along one axis (m).
+
+    A flight's box (each axis's range about its start) bounds its distance to a fixed ball
+    from below: the ball is skipped without its quartic when that bound exceeds reach by
+    FAR_MARGIN of the flight's scale squared (the offsets, the sweeps and reach summed),
+    where the quartic's rounding is ~1e-15 of it, so that every value of the quartic is
+    positive and its first entering root inf: the result is the same, without the solve.
+    """
+    e = (v + 0.5 * g * T) * T
+    lo, hi = min(0.0, e), max(0.0, e)
+    if g != 0.0:
+        tv = -v / g
+        if 0.0 < tv < T:
+            ev = (v + 0.5 * g * tv) * tv
+            lo, hi = min(lo, ev), max(hi, ev)
+    return lo, hi
+
+
+@njit(cache=True, inline="always")
+def least_offset(d0, lo, hi):
+    """The least |d0 + s| for s in [lo, hi] (m): one axis of the gap to a fixed ball."""
+    a = d0 + lo
+    b = d0 + hi
+    return a if a > 0.0 else (-b if b < 0.0 else 0.0)
 
 
 @njit(cache=True)
