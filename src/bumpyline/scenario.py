@@ -136,17 +136,17 @@ def _range_text(lo, hi, lo_open, hi_open) -> str:
     """The range of `check_real` as in mathematics ("(0, 1]"), for its message."""
     left = "(" if lo_open or lo is None else "["
     right = ")" if hi_open or hi is None else "]"
-    lo_s = "-inf" if lo is None else f"{lo:g}"
-    hi_s = "inf" if hi is None else f"{hi:g}"
-    return f"a float in the range {left}{lo_s}, {hi_s}{right}"
+    return (f"a float in the range {left}{'-inf' if lo is None else f'{lo:g}'}, "
+            f"{'inf' if hi is None else f'{hi:g}'}{right}")
 
 
 def check_real(owner, name, value, lo=None, hi=None, lo_open=False, hi_open=False):
     """Return `value` as a float, or raise ParameterError if it is not a finite real in range.
 
-    The range is written as in mathematics: "(0, 1]" for lo=0 open, hi=1 closed (the message
-    is made only when the value is refused).
+    The range is written as in mathematics: "(0, 1]" for lo=0 open, hi=1 closed.
     """
+    def refused():  # the message is made only for a refused value
+        return ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open), value))
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         try:  # numpy scalars
             import numpy as np
@@ -154,23 +154,20 @@ def check_real(owner, name, value, lo=None, hi=None, lo_open=False, hi_open=Fals
             if isinstance(value, (np.integer, np.floating)) and not isinstance(value, np.bool_):
                 value = float(value)
             else:
-                raise ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open),
-                                              value))
+                raise refused()
         except ImportError:  # pragma: no cover
-            raise ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open),
-                                          value)) from None
+            raise refused() from None
     try:
         x = float(value)
     except OverflowError:  # an int beyond the floats (10**400)
-        raise ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open),
-                                      value)) from None
+        raise refused() from None
     bad = not math.isfinite(x)
     if not bad and lo is not None:
         bad = x <= lo if lo_open else x < lo
     if not bad and hi is not None:
         bad = x >= hi if hi_open else x > hi
     if bad:
-        raise ParameterError(_message(owner, name, _range_text(lo, hi, lo_open, hi_open), value))
+        raise refused()
     return x + 0.0  # -0.0 is 0.0: a signed zero passes "x >= 0" yet numpy's ranges refuse it
 
 
@@ -178,7 +175,6 @@ def check_int(owner, name, value, lo=None, hi=None):
     """Return `value` as an int, or raise ParameterError if it is not an integer in [lo, hi]."""
     def requirement():
         return f"an int in the range [{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
-
     ok = isinstance(value, int) and not isinstance(value, bool)
     if not ok:
         try:
