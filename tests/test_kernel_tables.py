@@ -157,3 +157,19 @@ def test_batch_means_is_its_numpy_expression():
                 warnings.simplefilter("ignore")  # np.std of one batch mean, ddof 1
                 got, ref = batch_means(vv, ww, batches), reference(vv, ww, batches)
             assert np.array(got).tobytes() == np.array(ref).tobytes()
+
+
+def test_drift_free_squares_are_numpys():
+    rng = np.random.default_rng(6)
+    for trial in range(100):
+        n = int(rng.integers(2, 2000))
+        kk = int(rng.integers(1, n))
+        x = np.cumsum(rng.normal(size=n)) * 10.0 ** rng.integers(-6, 6)
+        lag = rng.random(n - kk) * 10.0 ** rng.integers(-3, 3)
+        drift = float(rng.normal()) * 10.0 ** rng.integers(-3, 3)
+        if trial % 9 == 0:
+            x[rng.integers(n)] = [np.nan, np.inf][trial % 2]
+        with np.errstate(all="ignore"):
+            ref = x[kk:] - x[:-kk] - drift * lag
+            ref = ref * ref
+        assert ref.tobytes() == T.drift_free_squares(x, kk, drift, lag).tobytes()

@@ -247,3 +247,15 @@ def weighted(d, a, b, c, e):
         out[2, i] = c[i] * di
         out[3, i] = e[i] * di
     return out
+
+
+@njit(cache=True)
+def drift_free_squares(x, kk, drift, lag):
+    """(x[kk:] - x[:-kk] - drift * lag) ** 2, elementwise in numpy's order (the same bits):
+    the squared displacements over kk windows about the drift (`analysis._batch_diffusion`)."""
+    n = x.shape[0] - kk
+    out = np.empty(n)
+    for i in range(n):
+        d = (x[i + kk] - x[i]) - drift * lag[i]
+        out[i] = d * d
+    return out

@@ -640,7 +640,7 @@ def _diffusion_batches(t, start, batches, lag_fraction):
         tb = t[cut[0]:cut[1]] if isinstance(cut, tuple) else t[cut]
         if len(tb) < 8:
             return None
-        step = _median(np.diff(tb))
+        step = _median(tb[1:] - tb[:-1])  # np.diff's operation, without its overhead
         k = max(1, int(round(tau / step)))
         if k >= len(tb):
             return None
@@ -660,14 +660,15 @@ def _batch_diffusion(t, pos, start, batches, lag_fraction, cuts=None):
         cuts = _diffusion_batches(t, start, batches, lag_fraction)
     if cuts is None:
         return nan, nan, nan, nan
+    from ._kernel_tables import drift_free_squares
+
     tau, per_batch = cuts
     drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
     d_full, d_half = [], []
     for cut, lags in per_batch:
-        xb = pos[cut[0]:cut[1]] if isinstance(cut, tuple) else pos[cut]
-        for out, (kk, lag, twice_mean_lag) in zip((d_full, d_half), lags):
-            dx = xb[kk:] - xb[:-kk] - drift * lag
-            out.append(_mean(dx * dx) / twice_mean_lag)
+        xb = np.ascontiguousarray(pos[cut[0]:cut[1]] if isinstance(cut, tuple) else pos[cut])
+        for out, (kk, lag, twice_mean_lag) in zip((d_full, d_half), lags):  # (dx - v lag)^2
+            out.append(_mean(drift_free_squares(xb, kk, drift, lag)) / twice_mean_lag)
     d_full, d_half = np.array(d_full), np.array(d_half)
     return (_mean(d_full), _std(d_full, 1) / math.sqrt(batches), _mean(d_half), float(tau))
 
