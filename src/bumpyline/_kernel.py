@@ -102,6 +102,7 @@ from numba import njit
 
 from ._kernel_entry import Entry
 from ._kernel_physics import (
+    FAR_MARGIN,
     SHARED_SLOTS,
     collision_impulse,
     dissipate,
@@ -113,12 +114,14 @@ from ._kernel_physics import (
     fly,
     gear_correct,
     gear_predict,
+    least_offset,
     onset_series,
     onset_time,
     pair_force_2d,
     restart_force,
     restart_torque,
     separation,
+    sweep_range,
     taylor,
     verlet_drift,
     verlet_kick,
@@ -447,10 +450,25 @@ def _first_contact(line_x, k, x_end, x0, y0, vx, vy, gx, gy, reach, tseg, hit_k,
     khit = -1
     n_hits = 0
     full = False
+    # a line ball the segment's box keeps beyond reach is skipped (`sweep_range`); every
+    # horizon below is shorter than T
+    T = tseg * (1.0 + 1e-6) + 1e-12
+    exl, exh = sweep_range(vx, gx, T)
+    ylo, _ = sweep_range(vy, gy, T)
+    ymin = y0 + ylo  # the lowest height above the line, if positive
+    scale = (abs(vx) + abs(vy)) * T + 0.5 * (abs(gx) + abs(gy)) * T * T + abs(y0) + reach
+    reach2 = reach * reach
     while k < n_line and line_x[k] < x_end:
+        dx0 = x0 - line_x[k]
+        if ymin > 0.0:
+            hx = least_offset(dx0, exl, exh)
+            far = abs(dx0) + scale
+            if hx * hx + ymin * ymin - reach2 > FAR_MARGIN * far * far:
+                k += 1
+                continue
         # a later contact than the best one so far is of no interest: shrink the horizon
         horizon = thit * (1.0 + 1e-9) + 1e-15 if thit < tseg else tseg
-        th = flight_contact_time(x0 - line_x[k], y0, vx, vy, gx, gy, reach, horizon)
+        th = flight_contact_time(dx0, y0, vx, vy, gx, gy, reach, horizon)
         if th < thit:
             thit = th
             khit = k
@@ -657,11 +675,11 @@ def _flight_variant(section, name, event=False):
             if section_flight(sec, ist, line_x, x0, y0, vx, vy, w, gx, gy, t, tau, reach) != RUNNING:
                 return BUFFER_FULL
         # along the parabola, closing every window on the way with its exact integrals
-        q = np.array((x0, y0, p0))
-        rate = np.array((vx, vy, w))
-        n_win, w_time, w_contact, t = fly(q, rate, np.array((gx, gy, 0.0)), 2,
-                                          st[S_WSUM_VX:S_WSUM_W + 1], win, ist[I_NWIN],
-                                          st[S_WTIME], st[S_WCONTACT], t, tau, wtime, dt)
+        n_win, w_time, w_contact, t, q, rate, sums = fly(
+            (x0, y0, p0), (vx, vy, w), (gx, gy, 0.0), 2,
+            (st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W]), win, ist[I_NWIN], st[S_WTIME],
+            st[S_WCONTACT], t, tau, wtime, dt)
+        st[S_WSUM_VX], st[S_WSUM_VY], st[S_WSUM_W] = sums
         if n_win < 0:
             return NONFINITE
         ist[I_NWIN] = n_win
@@ -726,8 +744,11 @@ def _separate_variant(section, name):
         inv_dt = 1.0 / dt
         record = (int(prm[P_RECORD]) & RECORD_IMPACTS) != 0
         u_sep = 0.0
+        u_first = 0.0  # the first ended contact's separation, not computed twice
         for i in range(n_ended):
             u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
+            if i == 0:
+                u_first = u
             if u > u_sep:
                 u_sep = u
         if u_sep <= 0.0:
@@ -741,7 +762,8 @@ def _separate_variant(section, name):
         for i in range(n_ended):
             if record:
                 row = ended_row[i]
-                u = separation((sx, sy), (line_x[ended[i]], 0.0), reach, 0.0)
+                u = u_first if i == 0 else separation((sx, sy), (line_x[ended[i]], 0.0), reach,
+                                                      0.0)
                 imp[row, C_DURATION] = t_start + u * dt - imp[row, C_T]
         xa, xd = taylor(sx, u_sep)
         ya, yd = taylor(sy, u_sep)

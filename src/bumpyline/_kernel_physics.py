@@ -37,13 +37,16 @@ The pieces, in the order a step meets them:
 - Exact flights: `flight_span` (the next segment's length and x-range), `flight_quartic`
   (the squared distance to a fixed ball less (R + r)^2 along a parabola, from its dot
   products) and `first_entering_root` (its first entering root, never missing a grazing
-  one).
+  one); `sweep_range` and `least_offset` (the segment's box, which skips the quartic of a
+  fixed ball it keeps beyond reach), `first_reach` and `fly` (along the parabola, closing
+  the windows on the way).
 """
 
 import math
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.tuple import tuple_setitem
 
 # ----------------------------------------------------------------------------- shared layout
 # The slots both kernels' parameter arrays (prm) begin with: the ball and the fixed balls, the
@@ -617,6 +620,39 @@ def flight_span(x0, h0, speed, vx, vh, gx, gh, tseg, seg, h_floor):
     return tseg, xmin, xmax
 
 
+#: A fixed ball that a flight's box keeps farther than reach by more than this fraction of
+#: the flight's scale squared is skipped without its quartic (`sweep_range`).
+FAR_MARGIN = 1e-9
+
+
+@njit(cache=True, inline="always")
+def sweep_range(v, g, T):
+    """(lo, hi): the range of v t + g t^2 / 2 over t in [0, T], along one axis (m).
+
+    A flight's box (each axis's range about its start) bounds its distance to a fixed ball
+    from below: the ball is skipped without its quartic when that bound exceeds reach by
+    FAR_MARGIN of the flight's scale squared (the offsets, the sweeps and reach summed),
+    where the quartic's rounding is ~1e-15 of it, so that every value of the quartic is
+    positive and its first entering root inf: the result is the same, without the solve.
+    """
+    e = (v + 0.5 * g * T) * T
+    lo, hi = min(0.0, e), max(0.0, e)
+    if g != 0.0:
+        tv = -v / g
+        if 0.0 < tv < T:
+            ev = (v + 0.5 * g * tv) * tv
+            lo, hi = min(lo, ev), max(hi, ev)
+    return lo, hi
+
+
+@njit(cache=True, inline="always")
+def least_offset(d0, lo, hi):
+    """The least |d0 + s| for s in [lo, hi] (m): one axis of the gap to a fixed ball."""
+    a = d0 + lo
+    b = d0 + hi
+    return a if a > 0.0 else (-b if b < 0.0 else 0.0)
+
+
 @njit(cache=True)
 def first_reach(c, vx, gx):
     """First t > 0 at which x0 + vx t + gx t^2/2 reaches x_stop, c = x0 - x_stop < 0."""
@@ -640,13 +676,13 @@ def fly(q, rate, acc, npos, sums, win, n_win, w_time, w_contact, t, tau, wtime, 
     """Move along a flight's parabola for tau (s), closing every window on the way with its
     exact integrals (any dimension).
 
-    q: the coordinates, the `npos` positions (m) first, then the rotation angles (rad), moved
-    in place; rate: their rates (m/s, rad/s), those of the positions advanced by the
-    accelerations `acc` (m/s^2) in place; sums: the current window's integrals of the rates
-    (a window's mean rate is its integral over its duration: the exact displacement for a
-    position), in place.  The window table must have room (the caller checks).  Returns
-    (n_win, w_time, w_contact, t) after the flight, n_win = -1 if a window closes on a
-    position that is not finite.
+    q: the coordinates, the `npos` positions (m) first, then the rotation angles (rad); rate:
+    their rates (m/s, rad/s), those of the positions advanced by the accelerations `acc`
+    (m/s^2); sums: the current window's integrals of the rates (a window's mean rate is its
+    integral over its duration: the exact displacement for a position).  All four are tuples
+    of floats as long as q (no array is allocated for a flight).  The window table must have
+    room (the caller checks).  Returns (n_win, w_time, w_contact, t, q, rate, sums) after the
+    flight, n_win = -1 if a window closes on a position that is not finite.
     """
     n = len(q)
     rest = tau
@@ -657,25 +693,25 @@ def fly(q, rate, acc, npos, sums, win, n_win, w_time, w_contact, t, tau, wtime, 
             piece = rest
         for i in range(npos):
             new = q[i] + (rate[i] + 0.5 * acc[i] * piece) * piece
-            sums[i] += new - q[i]
-            q[i] = new
-            rate[i] += acc[i] * piece
+            sums = tuple_setitem(sums, i, sums[i] + (new - q[i]))
+            q = tuple_setitem(q, i, new)
+            rate = tuple_setitem(rate, i, rate[i] + acc[i] * piece)
         for i in range(npos, n):
-            sums[i] += rate[i] * piece
-            q[i] += rate[i] * piece
+            sums = tuple_setitem(sums, i, sums[i] + rate[i] * piece)
+            q = tuple_setitem(q, i, q[i] + rate[i] * piece)
         w_time += piece
         t += piece
         rest -= piece
         if window_due(w_time, wtime, dt):
             for i in range(npos):
                 if not math.isfinite(q[i]):
-                    return -1, w_time, w_contact, t
+                    return -1, w_time, w_contact, t, q, rate, sums
             window_write(win, n_win, t, w_time, q, sums, w_contact)
             n_win += 1
             for i in range(n):
-                sums[i] = 0.0
+                sums = tuple_setitem(sums, i, 0.0)
             w_time = 0.0
             w_contact = 0.0
         if last:
             break
-    return n_win, w_time, w_contact, t
+    return n_win, w_time, w_contact, t, q, rate, sums

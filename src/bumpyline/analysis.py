@@ -580,16 +580,30 @@ def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, f
     (NaN, NaN) without values; (mean, inf) with fewer than 2 values per batch."""
     values = np.asarray(values, dtype=float)
     weights = np.asarray(weights, dtype=float)
-    if len(values) == 0 or not weights.sum() > 0:
+    if len(values) == 0:
         return math.nan, math.nan
-    mean = float((values * weights).sum() / weights.sum())
+    total = weights.sum()
+    if not total > 0:
+        return math.nan, math.nan
+    products = values * weights
+    mean = float(products.sum() / total)
     if len(values) < 2 * batches:
         return mean, math.inf
-    edges = np.linspace(0.0, weights.sum(), batches + 1)
-    which = np.minimum(np.searchsorted(edges, np.cumsum(weights) - 0.5 * weights,
-                                       side="right") - 1, batches - 1)
-    bm = (np.bincount(which, weights=values * weights, minlength=batches)
-          / np.bincount(which, weights=weights, minlength=batches))
+    edges = np.linspace(0.0, total, batches + 1)
+    if values.ndim == 1 and weights.shape == values.shape:
+        from ._kernel_tables import binned_sums, midpoint_bin_index
+
+        # the bins of the midpoints np.cumsum(weights) - 0.5 weights and their np.bincount
+        # sums, in one compiled pass each (the same sums, in the same order)
+        weights = np.ascontiguousarray(weights)
+        which = midpoint_bin_index(edges, weights, -1, batches - 1)
+        sv, sd = binned_sums(which, products, weights, batches)
+    else:
+        which = np.minimum(np.searchsorted(edges, np.cumsum(weights) - 0.5 * weights,
+                                           side="right") - 1, batches - 1)
+        sv = np.bincount(which, weights=products, minlength=batches)
+        sd = np.bincount(which, weights=weights, minlength=batches)
+    bm = sv / sd
     return mean, _std(bm, 1) / math.sqrt(batches)
 
 
@@ -626,7 +640,7 @@ def _diffusion_batches(t, start, batches, lag_fraction):
         tb = t[cut[0]:cut[1]] if isinstance(cut, tuple) else t[cut]
         if len(tb) < 8:
             return None
-        step = _median(np.diff(tb))
+        step = _median(tb[1:] - tb[:-1])  # np.diff's operation, without its overhead
         k = max(1, int(round(tau / step)))
         if k >= len(tb):
             return None
@@ -646,14 +660,15 @@ def _batch_diffusion(t, pos, start, batches, lag_fraction, cuts=None):
         cuts = _diffusion_batches(t, start, batches, lag_fraction)
     if cuts is None:
         return nan, nan, nan, nan
+    from ._kernel_tables import drift_free_squares
+
     tau, per_batch = cuts
     drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
     d_full, d_half = [], []
     for cut, lags in per_batch:
-        xb = pos[cut[0]:cut[1]] if isinstance(cut, tuple) else pos[cut]
-        for out, (kk, lag, twice_mean_lag) in zip((d_full, d_half), lags):
-            dx = xb[kk:] - xb[:-kk] - drift * lag
-            out.append(_mean(dx * dx) / twice_mean_lag)
+        xb = np.ascontiguousarray(pos[cut[0]:cut[1]] if isinstance(cut, tuple) else pos[cut])
+        for out, (kk, lag, twice_mean_lag) in zip((d_full, d_half), lags):  # (dx - v lag)^2
+            out.append(_mean(drift_free_squares(xb, kk, drift, lag)) / twice_mean_lag)
     d_full, d_half = np.array(d_full), np.array(d_half)
     return (_mean(d_full), _std(d_full, 1) / math.sqrt(batches), _mean(d_half), float(tau))
 
