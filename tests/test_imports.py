@@ -219,8 +219,8 @@ def _short(m: str) -> str:
 #: have their floors before they exist.
 FLOORS = (
     ("foundations", ("_version", "_json", "scenario")),
-    ("kernel", ("_kernel_physics", "_kernel_entry", "_kernel", "_kernel3d", "_kernel_dense",
-                "_kernel_tables")),
+    ("kernel", ("_kernel_physics", "_kernel_pool", "_kernel_entry", "_kernel", "_kernel3d",
+                "_kernel_dense", "_kernel_tables", "_kernel_warm")),
     ("record", ("line", "record", "analysis", "theory")),
     ("engine", ("_driver", "codec", "plane", "engine")),
     ("views", ("plotting", "animate")),

@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _kernel_pool
 from .scenario import ParameterError
 
 __all__ = ["SimulationError", "KernelSpec", "Driven", "drive", "merge_pairs", "grown",
@@ -141,6 +142,9 @@ def drive(spec: KernelSpec, call: Callable[[dict, int], int], st: np.ndarray, is
     if dispatcher is not None and sys.stderr.isatty() and will_compile(dispatcher):
         print("bumpyline: compiling the kernel (once: it is cached for later runs)",
               file=sys.stderr, flush=True)
+    from . import _kernel_warm
+
+    _kernel_pool.use(_kernel_warm)  # a cold loop compiles its pieces in helper processes too
     loading = time.perf_counter()
     call(tables, 0)  # load the compiled kernel (from numba's cache) before the clock starts
     start = time.perf_counter()
@@ -193,10 +197,14 @@ def drive(spec: KernelSpec, call: Callable[[dict, int], int], st: np.ndarray, is
             if bar is not None and position is not None:
                 bar.n = max(0, min(int(position()), total))
                 bar.refresh()
+    except KeyboardInterrupt:
+        _kernel_pool.abandon()
+        raise
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
+    _kernel_pool.settle()  # the record's passes that helpers compile for a cold first run
     n_win = int(ist[spec.counts["window"]])
     _square_new(spec, tables["window"], squared, n_win)
     out = {k: t[: min(int(ist[spec.counts[k]]), t.shape[0])] for k, t in tables.items()}

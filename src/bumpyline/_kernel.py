@@ -1496,3 +1496,15 @@ def elastic_energy(x, y, R, r_line, kn, line_x, klo):
             e += 0.5 * kn * (reach - d) ** 2
         k += 1
     return e
+
+
+#: The loops' compiled callees by name, for `bumpyline._kernel_warm`, which compiles them
+#: apart (in helper processes, at the same time) before a loop's first compile.
+PIECES = {"imp_room": _imp_room, "event_buffers": _event_buffers, "load": _load,
+          "store": _store, "contact_ends": _contact_ends, "deepest_overlap": _deepest_overlap,
+          "checked": _checked, "short_count": _short_count, "track_klo": _track_klo,
+          "flight_onset": _flight_onset, "first_contact": _first_contact, "collide": _collide,
+          "substeps": _substeps, "flight": _flight, "flight_section": _flight_section,
+          "flight_event": _flight_event, "flight_event_section": _flight_event_section,
+          "separate": _separate, "separate_section": _separate_section,
+          "short_step": _short_step, "short_step_section": _short_step_section}

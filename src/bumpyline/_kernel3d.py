@@ -1253,3 +1253,11 @@ def rsa_accept(cand, pts, n, n_target, grid, lx, ly, dmin):
             pts[n, 1] = py
             n += 1
     return n, used
+
+
+#: The loops' compiled callees by name, for `bumpyline._kernel_warm`, which compiles them
+#: apart (in helper processes, at the same time) before a loop's first compile.
+PIECES = {"load3": _load3, "scratch3": _scratch3, "store3": _store3, "rebuild": _rebuild,
+          "contact_ends3": _contact_ends3, "close_window3": _close_window3,
+          "flight_onset3": _flight_onset3, "first_contact3": _first_contact3,
+          "separate3": _separate3, "collide3": _collide3, "flight3": _flight3}

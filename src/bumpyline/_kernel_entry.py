@@ -7,7 +7,9 @@ process.  A numba function that dispatched between the loops itself would compil
 on its first call (its typing compiles every branch): from an empty cache that is each
 integrator's compile time at once, on the first run after installing.  When a loop is
 actually compiled (numba's cache did not have it), one line on stderr says which and how long
-it took.  Imports nothing from the package.
+it took.  Before a loop compiles from an empty cache, its callees compile at the same time in
+helper processes (`bumpyline._kernel_pool`, imported then), which the line also says.
+Imports nothing else from the package.
 """
 
 import sys
@@ -33,12 +35,16 @@ class Entry:
         loop, name = self.loops[self.select(prm)]
         if loop.signatures:
             return loop(st, ist, prm, *args)
+        from . import _kernel_pool
+
         start = time.perf_counter()
-        status = loop(st, ist, prm, *args)
+        with _kernel_pool.compiling(loop, (st, ist, prm, *args)) as pool:
+            status = loop(st, ist, prm, *args)
         if sum(loop.stats.cache_misses.values()):
+            helped = f", {pool.describe()}" if pool is not None else ""
             print(f"bumpyline: compiled {self.what}'s {name} loop in "
-                  f"{time.perf_counter() - start:.1f} s (once: numba caches it for later runs)",
-                  file=sys.stderr, flush=True)
+                  f"{time.perf_counter() - start:.1f} s{helped} (once: numba caches it for "
+                  "later runs)", file=sys.stderr, flush=True)
         return status
 
     @property
