@@ -2,23 +2,26 @@
 
 Contract: `with compiling(loop, args):` is around the first call of a kernel loop (a numba
 dispatcher) with `args` in a process (`_kernel_entry.Entry`).  Once `use(planner)` named the
-module that knows the loops' groups (`bumpyline._kernel_warm`, which the run driver names),
-when numba's cache lacks the loop for those arguments' types (its first run after installing,
-or after the kernel's source changed) and more than one process may compile (`processes()`),
-it starts helper processes (`python -c`, with this process's `sys.path` and numba's cache
-directory) and hands them, and this process, the jobs of the planner's `plan` in turn: the
-groups of the loop's callees, then the record's passes a run needs after the loop.  A helper's compile lands in numba's on-disk cache
-(the pieces are ``cache=True``), from which this process loads it instead of compiling it.
-`before` returns when the loop's callees are compiled, here or in a helper, so that the loop's
-own compile, which follows, loads them all; the helpers go on with the record's passes while
-the loop compiles and the run goes on.  `settle()` (the end of a kernel run: `_driver.drive`)
-compiles here what no helper has taken yet, waits for the helpers and ends them.  Every
-failure (a helper that cannot start, fails a job, dies or hangs) only leaves the job's pieces
-to be compiled here, as without helpers, with the same result: the compiled code is the same,
-wherever it was compiled.  A KeyboardInterrupt, or the end of the process, ends the helpers.
-`BUMPYLINE_COMPILE_JOBS` sets how many processes compile at once (1: no helpers); by default
-the usable CPUs, at most 3 (more do not pay: the loop's own compile, about a third, cannot be
-shared).  Imports nothing from the package.
+module that knows the loops' groups (`bumpyline._kernel_warm`; the run driver names it), when
+numba's cache lacks the loop for those arguments' types (its first run after installing, or
+after the kernel's source changed) and more than one process may compile (`processes()`), it
+starts helper processes (``python -c``, with this process's `sys.path` and numba's cache
+directory) and hands them, and this process, the planner's jobs in turn: the groups of the
+loop's callees, then the record's passes a run calls after the loop.  A helper's compile lands
+in numba's on-disk cache (the pieces are ``cache=True``), from which this process loads it
+instead of compiling it.  This process takes the callee jobs that are ready (their own
+callees compiled) until none is, then compiles the loop, in which a callee that a helper is
+compiling waits for it and then loads (numba looks each callee up in its cache: `meeting`),
+and a callee nobody took is compiled where it is met; the helpers go on with the record's
+passes while the loop compiles and the run goes on.  `settle()` (the end of a kernel run:
+`_driver.drive`) compiles here the passes no helper has taken, waits for the helpers' and ends
+them.  Every failure (a helper that cannot start, fails a job, dies or hangs for HANG_S) only
+leaves the job's pieces to be compiled here, as without helpers, with the same result: the
+compiled code is the same wherever it was compiled.  A KeyboardInterrupt, or the end of the
+process, ends the helpers.  `BUMPYLINE_COMPILE_JOBS` sets how many processes compile at once
+(1: no helpers); by default the CPUs this process may use, at most 3 (more do not pay: the
+loop's own compile, a third of the whole, waits for its callees and cannot be shared).
+Imports nothing from the package.
 """
 
 from __future__ import annotations
@@ -103,6 +106,7 @@ class Pool:
         self.helped, self.failed = [], []
         self.taken_at = {}
         self.claim = False
+        self.pid = os.getpid()  # a forked child inherits the pool, not its helpers
         env = {**os.environ, ENV: "1"}
         from numba import config
 
@@ -144,9 +148,10 @@ class Pool:
 
     def _end(self, job, ok, helper):
         with self.cond:
-            self.state[job.name] = DONE if ok else FAILED
-            if helper:
-                (self.helped if ok else self.failed).append(job.name)
+            if self.state[job.name] == TAKEN:  # not already failed (`_hung`)
+                self.state[job.name] = DONE if ok else FAILED
+                if helper:
+                    (self.helped if ok else self.failed).append(job.name)
             self.cond.notify_all()
 
     def _run(self, job):
@@ -182,11 +187,16 @@ class Pool:
             self._run(job)
 
     def _hung(self):
-        """End the helpers if one of their jobs has not come back within HANG_S."""
+        """End the helpers if one of their jobs has not come back within HANG_S (their jobs
+        are then failed: compiled here)."""
         now = time.monotonic()
-        if any(self.state[n] == TAKEN and self.owner[n] == "helper" and now - t > HANG_S
-               for n, t in self.taken_at.items()):
+        busy = [n for n, t in self.taken_at.items()
+                if self.state[n] == TAKEN and self.owner[n] == "helper"]
+        if any(now - self.taken_at[n] > HANG_S for n in busy):
             self._kill()
+            for n in busy:
+                self.state[n] = FAILED
+                self.failed.append(n)
             return True
         return False
 
@@ -368,7 +378,7 @@ def settle():
     """Finish the active pool's jobs (the record's passes) and end its helpers."""
     global _ACTIVE
     pool, _ACTIVE = _ACTIVE, None
-    if pool is not None:
+    if pool is not None and pool.pid == os.getpid():
         try:
             pool.finish()
         except BaseException:
@@ -380,7 +390,7 @@ def abandon():
     """End the active pool's helpers at once (a KeyboardInterrupt, the process's end)."""
     global _ACTIVE
     pool, _ACTIVE = _ACTIVE, None
-    if pool is not None:
+    if pool is not None and pool.pid == os.getpid():
         pool.abandon()
 
 
