@@ -47,6 +47,22 @@ LOOPS = [pytest.param(kind, loop.py_func.__name__, id=f"{kind}-{loop.py_func.__n
          for kind in ("2d", "3d") for loop in _loops(kind)]
 
 
+_TYPED = set()
+
+
+def _type_callees(pieces):
+    """Type each of `pieces` the loop's typing gave a signature, for that signature, until no
+    piece gets a new one: a callee numba loaded from its cache (with its own callees' code in
+    it) leaves them untyped, and a compile of it would type them so."""
+    while True:
+        todo = [(d, s) for d in pieces for s in d.signatures if (d, s) not in _TYPED]
+        if not todo:
+            return
+        for d, s in todo:
+            _TYPED.add((d, s))
+            _kernel_warm.typed_only(d.py_func, s)
+
+
 @pytest.mark.parametrize("kind, name", LOOPS)
 def test_the_groups_compile_the_loops_callees_with_the_loops_types(argtypes, kind, name):
     # type the loop (its callees compile, or load from the cache, with the loop's types),
@@ -56,6 +72,7 @@ def test_the_groups_compile_the_loops_callees_with_the_loops_types(argtypes, kin
     types = argtypes[kind]
     _kernel_warm.typed_only(loop.py_func, types)
     jobs = [j for j in _kernel_warm.plan(*_kernel_warm.loop_variant(loop), types) if not j.after]
+    _type_callees({d for j in jobs for d in j.covers})
     assert jobs and all(j.covers for j in jobs)
     names = [j.name for j in jobs]
     assert len(set(names)) == len(names)
