@@ -92,7 +92,9 @@ from bumpyline import _kernel_tables as kt, _kernel as k2
 kind = sys.argv[1]
 for integ in ("gear", "hybrid"):
     kw = dict(geometry="plane", lattice="triangular") if kind == "3d" else {}
-    simulate(Scenario(integrator=integ, line_balls=3, **kw), progress=False)
+    # the plane's diffusion needs some length of run
+    simulate(Scenario(integrator=integ, line_balls=40 if kind == "3d" else 3, **kw),
+             progress=False)
 ran = sorted([n, str(s)] for n in kt.__all__ + ["elastic_energy"]
              for s in getattr(kt, n, k2.elastic_energy).signatures)
 listed = sorted([d.py_func.__name__, str(tuple(s))]

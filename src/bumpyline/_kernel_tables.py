@@ -21,7 +21,8 @@ their rounded end times (``np.diff(t, prepend=0.0)``), in the rounded table `out
 the source table's second moments are its squared velocities (``vx2 == vx**2`` in every row,
 no window merged), sets the rounded vx2 to the rounded vx squared and returns True, and
 `batch_sums(ball, v, d, batch, nb)` is the same sums of d and v * d over the batches
-ball // batch of the rows with 0 <= ball < nb * batch.  Sums run in row order, as numpy's.  These are the operations `bumpyline.codec` applies with numpy, element by element in
+ball // batch of the rows with 0 <= ball < nb * batch.  `drift_free_squares(x, kk, drift, lag)` is
+``(x[kk:] - x[:-kk] - drift * lag) ** 2`` (lag of the length of x[kk:]).  Sums run in row order, as numpy's.  These are the operations `bumpyline.codec` applies with numpy, element by element in
 IEEE double precision without fast-math, so they give the same bits; numpy needs a pass (and a
 temporary) per operation over the table, this one pass.  Compiled on first use and cached
 (numba ``cache=True``) like the other kernels; it imports nothing from the package.
@@ -34,7 +35,7 @@ from numba import njit
 
 __all__ = ["column_max_abs", "round_columns", "bin_index", "midpoint_bin_index", "binned_sums",
            "batch_sums", "window_ends", "shifted_copy", "min_max",
-           "thirds", "first_at_least", "weighted"]
+           "thirds", "first_at_least", "weighted", "drift_free_squares"]
 
 
 @njit(cache=True)

@@ -194,10 +194,9 @@ def _fly_2d(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     kp.first_reach(x0, x0, gx)
     if section:
         k2.section_flight(sec, ist, line_x, x0, y0, x0, y0, p0, gx, gy, t, t, t)
-    q = np.array((x0, y0, p0))
-    rate = np.array((x0, y0, p0))
-    return kp.fly(q, rate, np.array((gx, gy, 0.0)), 2, st[k2.S_WSUM_VX:k2.S_WSUM_W + 1], win,
-                  ist[k2.I_NWIN], st[k2.S_WTIME], st[k2.S_WCONTACT], t, t, t, dt), klo
+    return kp.fly((x0, y0, p0), (x0, y0, p0), (gx, gy, 0.0), 2,
+                  (st[k2.S_WSUM_VX], st[k2.S_WSUM_VY], st[k2.S_WSUM_W]), win, ist[k2.I_NWIN],
+                  st[k2.S_WTIME], st[k2.S_WCONTACT], t, t, t, dt), klo
 
 
 def _collide_2d(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
@@ -338,10 +337,11 @@ def _fly_3d(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
     Q = np.zeros(k3.Q_SIZE)
     t = st[k3.S_T]
     kp.first_reach(Q[0], t, gx)
-    rate = np.array((t, t, t, t, t, t))
-    return kp.fly(Q[0:6], rate, np.array((gx, 0.0, gz, 0.0, 0.0, 0.0)), 3,
-                  Q[k3.Q_WSUM:k3.Q_WSUM + 6], win, ist[k3.I_NWIN], st[k3.S_WTIME],
-                  st[k3.S_WCONTACT], t, t, t, dt)
+    w = k3.Q_WSUM
+    return kp.fly((Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]), (t, t, t, t, t, t),
+                  (gx, 0.0, gz, 0.0, 0.0, 0.0), 3,
+                  (Q[w], Q[w + 1], Q[w + 2], Q[w + 3], Q[w + 4], Q[w + 5]), win,
+                  ist[k3.I_NWIN], st[k3.S_WTIME], st[k3.S_WCONTACT], t, t, t, dt)
 
 
 def _separate_3d(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
@@ -392,21 +392,22 @@ _F1C, _F1A, _F2C, _I1C = types.float64[::1], types.float64[:], types.float64[:, 
 
 #: The record's passes a run calls after the loop, with the signatures a run gives them
 #: (numba's types of the arrays `bumpyline.codec`, `bumpyline.analysis` and the engine pass),
-#: in groups of under a second of compile; the line's record (`line`: the 2D kernel's) also
-#: needs those marked True.
+#: in groups of under a second of compile; those marked "2d" or "3d" only on that kernel's
+#: geometry (the line's record, the plane's diffusion).
 _PASSES = (
-    ("record: rounding", ((kt.column_max_abs, (_F2C,), False),
-                          (kt.round_columns, (_F2C, _F1C, _F2C), False))),
-    ("record: window ends", ((kt.window_ends, (_F2C, _F2C, _I8, _I8, _I8, _I8), False),
-                             (kt.first_at_least, (_F1A, _F8), False))),
-    ("record: bins", ((kt.midpoint_bin_index, (_F1C, _F1C, _I8, _I8), False),
-                      (kt.bin_index, (_F1C, _F1A, _I8, _I8), True))),
-    ("record: sums", ((kt.binned_sums, (_I1C, _F1C, _F1C, _I8), False),
-                      (kt.batch_sums, (_I1C, _F1A, _F1A, _I8, _I8), False))),
-    ("record: thirds", ((kt.thirds, (_F1A, _F1A, _F1A, _F8, _F8), False),)),
-    ("record: weights", ((kt.weighted, (_F1A,) * 5, False), (kt.min_max, (_F1A,), False))),
-    ("record: line", ((kt.shifted_copy, (_F2C, _F2C, _I8, _F8), True),
-                      (k2.elastic_energy, (_F8,) * 5 + (_F1C, _I8), True))),
+    ("record: rounding", ((kt.column_max_abs, (_F2C,), None),
+                          (kt.round_columns, (_F2C, _F1C, _F2C), None))),
+    ("record: window ends", ((kt.window_ends, (_F2C, _F2C, _I8, _I8, _I8, _I8), None),
+                             (kt.first_at_least, (_F1A, _F8), None))),
+    ("record: bins", ((kt.midpoint_bin_index, (_F1C, _F1C, _I8, _I8), None),
+                      (kt.bin_index, (_F1C, _F1A, _I8, _I8), "2d"))),
+    ("record: sums", ((kt.binned_sums, (_I1C, _F1C, _F1C, _I8), None),
+                      (kt.batch_sums, (_I1C, _F1A, _F1A, _I8, _I8), None))),
+    ("record: thirds", ((kt.thirds, (_F1A, _F1A, _F1A, _F8, _F8), None),)),
+    ("record: weights", ((kt.weighted, (_F1A,) * 5, None), (kt.min_max, (_F1A,), None))),
+    ("record: diffusion", ((kt.drift_free_squares, (_F1C, _I8, _F8, _F1C), "3d"),)),
+    ("record: line", ((kt.shifted_copy, (_F2C, _F2C, _I8, _F8), "2d"),
+                      (k2.elastic_energy, (_F8,) * 5 + (_F1C, _I8), "2d"))),
 )
 
 
@@ -415,7 +416,7 @@ def record_passes(kind):
     loop, in groups: [(name, ((dispatcher, signature), ...))]."""
     groups = []
     for name, pairs in _PASSES:
-        pairs = tuple((d, s) for d, s, line in pairs if kind == "2d" or not line)
+        pairs = tuple((d, s) for d, s, only in pairs if only in (None, kind))
         if pairs:
             groups.append((name, pairs))
     return groups
