@@ -116,11 +116,15 @@ def _serial(scenarios, keep_arrays):
 POOL_IDLE_TIMEOUT = 300.0
 
 
-def _worker_init(parent_pid: int) -> None:
+def _worker_init(parent_pid: int, workers: int = 1) -> None:
     """Set up one worker process of the pool (runs in the worker)."""
     # Ctrl-C goes to the whole process group; only the parent decides what to do with it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _exit_with_parent(parent_pid)
+    if workers > 1:  # the workers fill the CPUs: a cold compile takes no helper process
+        from ._kernel_pool import ENV  # (docs/model.md, "The kernel's pieces")
+
+        os.environ.setdefault(ENV, "1")
 
 
 def _exit_with_parent(parent_pid: int) -> None:
@@ -169,7 +173,7 @@ def _get_pool(workers: int):
 
     global _pool
     _pool = get_reusable_executor(max_workers=workers, timeout=POOL_IDLE_TIMEOUT,
-                                  initializer=_worker_init, initargs=(os.getpid(),))
+                                  initializer=_worker_init, initargs=(os.getpid(), workers))
     return _pool
 
 
