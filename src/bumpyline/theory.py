@@ -389,16 +389,8 @@ def steady_gamma_dot_sq(
 
     Parameters
     ----------
-    phi : float
-        Size ratio Phi = R/r, in (0, inf).
-    sin_theta : float
-        Sine of the inclination, in [0, 1).
-    epsilon : float, default 0.0
-        Gap in units of 2 r, in [0, phi).
-    r : float, default 5e-3
-        Line-ball radius, m, in (0, inf).
-    g : float, default 9.81
-        Gravitational acceleration, m/s^2, in (0, inf).
+    phi, sin_theta, epsilon, r, g
+        As in `gamma_ddot`.
 
     Returns
     -------
@@ -503,10 +495,8 @@ def rolls_without_slip(mu: float, sin_theta: float, gamma: float) -> bool:
     ----------
     mu : float
         Coulomb friction coefficient, dimensionless, in [0, inf).
-    sin_theta : float
-        Sine of the inclination, in [0, 1).
-    gamma : float
-        Impact angle, rad, in [-pi/2, pi/2].
+    sin_theta, gamma
+        As in `slip_threshold_mu`.
 
     Returns
     -------
