@@ -637,6 +637,15 @@ def finish(fig, ax):
     return ax
 
 
+def gamma_max_lines(ax, gamma_max: float, lw: float = 0.7) -> float:
+    """Dashed grey lines at -gamma_max and +gamma_max (`gamma_max` in rad) on axes whose x is
+    the impact angle in degrees; gamma_max in degrees."""
+    gm = math.degrees(gamma_max)
+    for x in (-gm, gm):
+        ax.axvline(x, color="0.5", ls="--", lw=lw)
+    return gm
+
+
 def new_axes(ax, nrows: int = 1, ncols: int = 1, figsize=(5.2, 3.8), **kw):
     """(figure or None, axes): new ones when `ax` is None, else the caller's."""
     if ax is not None:

@@ -92,9 +92,7 @@ def plot(data: dict, ax=None):
     ax.plot(g, data["v_t"], ".", ms=1.5, color="C0", label=r"$v_t = \vec v\cdot\vec s$",
             rasterized=True)
     ax.plot(g, data["v_n"], ".", ms=1.5, color="C3", label=r"$v_n$", rasterized=True)
-    gm = math.degrees(data["gamma_max"])
-    for x in (-gm, gm):
-        ax.axvline(x, color="0.5", ls="--", lw=0.7)
+    common.gamma_max_lines(ax, data["gamma_max"])
     ax.axhline(data["mean_velocity"], color="0.3", ls=":", lw=0.8, label=r"$\bar v$")
     ax.axhline(0, color="k", lw=0.4)
     ax.set_xlabel(r"impact angle $\gamma$ (degrees)")

@@ -99,9 +99,7 @@ def plot(data: dict, ax=None):
     fig, ax = common.new_axes(ax)
     ax.plot(np.degrees(data["gamma"]), 1e3 * data["flight_time"], ".", ms=1.5, color="C2",
             rasterized=True)
-    gm = math.degrees(data["gamma_max"])
-    for x in (-gm, gm):
-        ax.axvline(x, color="0.5", ls="--", lw=0.7)
+    common.gamma_max_lines(ax, data["gamma_max"])
     t3 = 1e3 * LIMIT_M / data["mean_velocity"] if data["mean_velocity"] > 0 else math.nan
     if math.isfinite(t3):
         ax.axhline(t3, color="0.3", ls=":", lw=0.8, label=r"3 mm at $\bar v$")

@@ -87,9 +87,7 @@ def data(quick: bool = False, runner=None) -> dict:
 def plot_panel(pn: dict, ax, label: str = ""):
     ax.fill_between(pn["centres"], pn["density"], step="mid", color="C0", alpha=0.35, lw=0)
     ax.step(pn["centres"], pn["density"], where="mid", color="C0", lw=0.7)
-    gm = math.degrees(pn["gamma_max"])
-    for x in (-gm, gm):
-        ax.axvline(x, color="0.5", ls="--", lw=0.6)
+    gm = common.gamma_max_lines(ax, pn["gamma_max"], lw=0.6)
     for x in pn["peaks"]["positions"]:
         ax.axvline(x, color="C3", ls=":", lw=0.6)
     reg = pn["regime"] + (" (plateau)" if pn.get("plateau") and pn["regime"] == "B" else "")
