@@ -12,7 +12,7 @@ import numpy as np
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._exact import EXACT_RTOL, ExactMap
 from ._orbits import initial_states
-from ._section import OrbitError, require_regular, section_map, state_scale
+from ._section import OrbitError, require_regular, require_state, section_map, state_scale
 
 
 @dataclass(frozen=True)
@@ -393,10 +393,7 @@ def tangent_lyapunov(scenario: Scenario, line_balls: int = 100, transient: int =
             raise OrbitError("The ball passed no line-ball top: no section to start from.")
         s = np.asarray(states[-1], dtype=float)
     else:
-        s = np.asarray(state, dtype=float)
-        if s.shape != (4,) or not np.all(np.isfinite(s)):
-            raise ParameterError("The 'state' parameter of tangent_lyapunov must be 4 finite "
-                                 f"floats (v_x, v_y, omega, height). Got {state!r} instead.")
+        s = require_state(state, "state", own)
     scale = state_scale(scenario, s[0])
     t0 = _time.perf_counter()
     q = np.eye(4)

@@ -21,6 +21,7 @@ from ._section import (
     period_tolerance,
     repeat_spread,
     require_regular,
+    require_state,
     section_map,
     section_scenario,
     state_scale,
@@ -347,10 +348,7 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
             period, _ = detect_period(states, scale, max_period)
         s0 = states[-1]
     else:
-        s0 = np.asarray(guess, dtype=float)
-        if s0.shape != (4,) or not np.all(np.isfinite(s0)):
-            raise ParameterError("The 'guess' parameter of find_orbit must be 4 finite floats "
-                                 f"(v_x, v_y, omega, height). Got {guess!r} instead.")
+        s0 = require_state(guess, "guess", own)
         scale = state_scale(scenario, s0[0])
         period = 1 if period is None else period
     count = [0]

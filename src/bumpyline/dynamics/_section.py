@@ -39,6 +39,16 @@ def require_line(base, own: str) -> None:
                              f"(geometry 'line'). Got geometry {base.geometry!r} instead.")
 
 
+def require_state(value, name: str, own: str) -> np.ndarray:
+    """`value`, the `name` parameter of `own`, as a section state (4 finite floats: v_x m/s,
+    v_y m/s, omega rad/s, height m); `ParameterError` (one line) if it is none."""
+    s = np.asarray(value, dtype=float)
+    if s.shape != (4,) or not np.all(np.isfinite(s)):
+        raise ParameterError(f"The {name!r} parameter of {own} must be 4 finite floats "
+                             f"(v_x, v_y, omega, height). Got {value!r} instead.")
+    return s
+
+
 def require_regular(scenario: Scenario) -> None:
     require_scenario(scenario)
     if scenario.disordered:
