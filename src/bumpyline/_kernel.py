@@ -1065,57 +1065,6 @@ def _short_count(prm, line_x, klo, x, y, vx, vy, reach):
     return max(2, int(math.ceil(prm[P_SHORT_RES] / t_min)))
 
 
-@njit(cache=True, inline="always")
-def _contact_scan(k, k_end, x0, y0, vx, vy, w, t, dt, line_x, active_row, imp, ended, ended_row,
-                  n_imp, n_active, last_end, liftoff_x, max_flight, R, reach, reach2, kn, gn, gs,
-                  mu, rec_imp, hybrid):
-    """The contacts of line balls k..k_end at the predicted state (x0, y0, vx, vy, w) at the
-    end t of a step (or sub-step) dt: their forces summed, a contact begun since the last
-    step an impact (`onset_time`, `record_impact`), one no longer overlapping ended
-    (`end_time`, `_contact_ends`).  Shared by `_md_loop` and `_substeps`.
-
-    Returns (fx, fy, tq, pn, pt, n_imp, n_active, last_end, liftoff_x, max_flight, n_ended,
-    full): full when the event buffers had no room (BUFFER_FULL)."""
-    fx = fy = tq = pn = pt = 0.0
-    n_ended = np.int64(0)  # not a literal: one signature of _contact_ends
-    full_any = False
-    was_airborne = n_active == 0
-    while k <= k_end:
-        dx = x0 - line_x[k]
-        d2 = dx * dx + y0 * y0
-        if d2 < reach2:
-            fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
-                                                                      R, reach, kn, gn, gs, mu)
-            fx += fxk
-            fy += fyk
-            tq += tqk
-            pn += pnk
-            pt += ptk
-            if active_row[k] < 0:  # the contact began since the last step: an impact
-                t_on = onset_time(t, dt, xi, vn)
-                if rec_imp:
-                    record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
-                                  t_on - last_end if was_airborne else 0.0)
-                if was_airborne and abs(x0 - liftoff_x) > max_flight:
-                    max_flight = abs(x0 - liftoff_x)
-                active_row[k] = n_imp
-                n_imp += 1
-                n_active += 1
-        elif active_row[k] >= 0:  # the contact ended since the last step
-            t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
-            n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off,
-                                          rec_imp, hybrid)
-            if full:
-                full_any = True
-            n_active -= 1
-            if n_active == 0:
-                last_end = t_off
-                liftoff_x = x0
-        k += 1
-    return (fx, fy, tq, pn, pt, n_imp, n_active, last_end, liftoff_x, max_flight, n_ended,
-            full_any)
-
-
 @njit(cache=True)
 def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x,
               max_flight, klo, line_x, active_row, imp, ended, ended_row, prm, rec_imp, hybrid):
@@ -1147,17 +1096,43 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
         vx, vy, w = X[1] * inv_h, Y[1] * inv_h, P[1] * inv_h
         x0, y0 = X[0], Y[0]
         t += h
+        fx = fy = tq = pn = pt = 0.0
+        n_ended = np.int64(0)
+        was_airborne = n_active == 0
         k = klo - 1 if klo > 0 else 0
-        k_end = k - 1  # the last line ball within reach
-        while k_end < n_line - 1 and line_x[k_end + 1] < x0 + reach:
-            k_end += 1
-        (fx, fy, tq, pn, pt, n_imp, n_active, last_end, liftoff_x, max_flight, n_ended,
-         full) = _contact_scan(k, k_end, x0, y0, vx, vy, w, t, h, line_x, active_row, imp, ended,
-                               ended_row, n_imp, n_active, last_end, liftoff_x, max_flight, R,
-                               reach, reach2, kn, gn, gs, mu, rec_imp, hybrid)
-        if full:
-            status = BUFFER_FULL
-            break
+        while k < n_line and line_x[k] < x0 + reach:
+            dx = x0 - line_x[k]
+            d2 = dx * dx + y0 * y0
+            if d2 < reach2:
+                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
+                                                                          R, reach, kn, gn, gs, mu)
+                fx += fxk
+                fy += fyk
+                tq += tqk
+                pn += pnk
+                pt += ptk
+                if active_row[k] < 0:  # an impact in this sub-step
+                    t_on = onset_time(t, h, xi, vn)
+                    if rec_imp:
+                        record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
+                                      t_on - last_end if was_airborne else 0.0)
+                    if was_airborne and abs(x0 - liftoff_x) > max_flight:
+                        max_flight = abs(x0 - liftoff_x)
+                    active_row[k] = n_imp
+                    n_imp += 1
+                    n_active += 1
+            elif active_row[k] >= 0:
+                t_off = end_time(t, h, d2, vx * dx + vy * y0, reach)
+                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
+                                              t_off, rec_imp, hybrid)
+                if full:
+                    status = BUFFER_FULL
+                n_active -= 1
+                if n_active == 0:
+                    last_end = t_off
+                    liftoff_x = x0
+            k += 1
+        if status != RUNNING:
             break
         if hybrid and n_active == 0 and n_ended > 0:
             for i in range(n_ended):
@@ -1276,12 +1251,41 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
         k_end = klo
         while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
             k_end += 1
-        (fx, fy, tq, pn, pt, n_imp, n_active, last_end, liftoff_x, max_flight, n_ended,
-         full) = _contact_scan(k, k_end, x0, y0, vx, vy, w, t, dt, line_x, active_row, imp, ended,
-                               ended_row, n_imp, n_active, last_end, liftoff_x, max_flight, R,
-                               reach, reach2, kn, gn, gs, mu, rec_imp, hybrid)
-        if full:
-            status = BUFFER_FULL
+        fx = fy = tq = pn = pt = 0.0
+        n_ended = np.int64(0)  # not a literal: one signature of _contact_ends
+        was_airborne = n_active == 0
+        while k <= k_end:
+            dx = x0 - line_x[k]
+            d2 = dx * dx + y0 * y0
+            if d2 < reach2:
+                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
+                                                                          R, reach, kn, gn, gs, mu)
+                fx += fxk
+                fy += fyk
+                tq += tqk
+                pn += pnk
+                pt += ptk
+                if active_row[k] < 0:  # the contact began since the last step: an impact
+                    t_on = onset_time(t, dt, xi, vn)
+                    if rec_imp:
+                        record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
+                                      t_on - last_end if was_airborne else 0.0)
+                    if was_airborne and abs(x0 - liftoff_x) > max_flight:
+                        max_flight = abs(x0 - liftoff_x)
+                    active_row[k] = n_imp
+                    n_imp += 1
+                    n_active += 1
+            elif active_row[k] >= 0:  # the contact ended since the last step
+                t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
+                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
+                                              t_off, rec_imp, hybrid)
+                if full:
+                    status = BUFFER_FULL
+                n_active -= 1
+                if n_active == 0:
+                    last_end = t_off
+                    liftoff_x = x0
+            k += 1
         if y0 < y_deep:  # low enough for an overlap beyond xi_stop, which no physical contact has
             xi = _deepest_overlap(line_x, k_end, x0, y0, reach)
             if xi > xi_stop:  # the ball is passing through the line
