@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .._json import jsonable
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._section import OrbitError, require_line
 from ._store import run_store
@@ -153,20 +154,12 @@ class Bouncing:
         return np.all(sat == sat[:, :1], axis=1)
 
     def to_dict(self) -> dict[str, Any]:
-        def j(v):
-            if isinstance(v, (bool, np.bool_)):
-                return bool(v)
-            if isinstance(v, (int, np.integer)):
-                return int(v)
-            if isinstance(v, (float, np.floating)):
-                return float(v) if math.isfinite(v) else None
-            return v
         return {"phi": self.base.phi, "e_n": self.base.e_n, "mu": self.base.mu,
                 "integrator": self.base.integrator, "line_balls": self.line_balls,
                 "sin_theta": self.sin_theta.tolist(), "checks": list(self.checks),
-                "saturation": [[{k: j(v) for k, v in s.items()} for s in row]
+                "saturation": [[jsonable(s) for s in row]
                                for row in self.saturation],
-                "robust": self.robust.tolist(), "law": {k: j(v) for k, v in self.law.items()},
+                "robust": self.robust.tolist(), "law": jsonable(self.law),
                 "profiles": [[{"x": p[0].tolist(), "v_x": p[1].tolist()} for p in row]
                              for row in self.profiles]}
 

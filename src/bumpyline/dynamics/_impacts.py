@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from .._json import jsonable
 from ..scenario import ParameterError, Scenario, check_int, check_real
 from ._section import OrbitError
 
@@ -445,7 +446,7 @@ class EventBouncing:
     lyapunov_impacts: int
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable({"base": {"sin_theta": self.base.sin_theta, "vx0": self.base.vx0,
+        return jsonable({"base": {"sin_theta": self.base.sin_theta, "vx0": self.base.vx0,
                                    "vy0": self.base.vy0, "mu": self.base.mu},
                           "launches": self.launches, "line_balls": self.line_balls,
                           "lyapunov_impacts": self.lyapunov_impacts, "points": self.points})
@@ -468,22 +469,6 @@ class EventBouncing:
         axes[1].set_xlabel("impacts")
         axes[1].set_ylabel("running mean of λ₁ per impact")
         return axes
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else None
-    return v
 
 
 def _kernel_runs(sc: Scenario, launches: int, bins: int):
