@@ -713,83 +713,21 @@ def rolling_model(
         w = _positive("gamma_dot0", gamma_dot0)
     tol = _real("tol", tol, 1e-11, 0.1)
     max_balls = check_int(_OWNER, "max_balls", max_balls, 2, 10**8)
-
+    et, w_scale = _transfer_and_scale(phi, epsilon, r, g, gm, length, w)
     theta = math.asin(sin_theta)
-    et = math.sqrt(_et2(gm))
-    if et == 1.0:
-        raise ParameterError(
-            f"The 'phi' parameter of {_OWNER} is too large for the rolling model: gamma_max = "
-            f"{gm:.3g} rad, so e_t rounds to 1 (1 - e_t^2 = {_one_minus_et2(gm):.3g}) and a "
-            "transfer loses nothing in double precision; the iteration can never reach the "
-            "steady state (eq. (steady) gives it in closed form). It needs (1 + epsilon) / "
-            f"(1 + phi) above about 1e-8. Got phi = {phi!r}, epsilon = {epsilon!r} instead.")
-    # Integrated in units of the natural rate w_scale = sqrt(g / (R+r)) (time t w_scale,
-    # rates / w_scale): eq. (motion) is then gamma'' = 5/7 sin(gamma + theta) whatever r and
-    # g, so that no r or g, however extreme, over- or underflows inside the solver.
-    w_scale = math.sqrt(g / length)
-    if not (math.isfinite(w_scale) and w_scale > 0.0 and math.isfinite(w / w_scale)
-            and w > 0.0):
-        raise ParameterError(
-            f"The rolling model of {_OWNER} cannot be evaluated in double precision for r = "
-            f"{r!r} m, g = {g!r} m/s^2, phi = {phi!r}: its natural rate sqrt(g / (R + r)) = "
-            f"{w_scale:.4g} 1/s or its starting rate {w:.4g} 1/s is not a finite positive "
-            "number.")
-    k = 5.0 / 7.0  # eq. (motion), in units of w_scale^2
-    atol = [1e-2 * _SOLVER_RTOL * gm, 1e-2 * _SOLVER_RTOL]
-    t_max = _MAX_TIME_UNITS
+    cross = _ball_crossing(theta, gm)
     w = w / w_scale
-
-    def rhs(t, y):
-        return (y[1], k * math.sin(y[0] + theta))
-
-    def at_top(t, y):
-        return y[0] - gm
-
-    at_top.terminal = True
-    at_top.direction = 1.0
-
-    def turns_back(t, y):
-        return y[1]
-
-    turns_back.terminal = True
-    turns_back.direction = -1.0
 
     def result(**kw) -> RollingModelResult:
         return RollingModelResult(phi=phi, sin_theta=sin_theta, epsilon=epsilon, r=r, g=g, **kw)
 
-    def trapped(n_crossed: int, w_entry: float) -> RollingModelResult:
-        return result(
-            mean_velocity=0.0,
-            mean_tangential_velocity=0.0,
-            trapped=True,
-            steady=False,
-            runaway=False,
-            gamma_dot_entry=w_entry,
-            gamma_dot_exit=math.nan,
-            time_per_ball=math.inf,
-            n_balls=n_crossed,
-            time_residual=math.nan,
-            min_normal_load=math.nan,
-            contact_lost=False,
-        )
-
     t_prev = math.nan
     w_prev_growth = 0.0
     for n in range(1, max_balls + 1):
-        sol = solve_ivp(
-            rhs,
-            (0.0, t_max),
-            [-gm, w],
-            method="DOP853",
-            rtol=_SOLVER_RTOL,
-            atol=atol,
-            events=(at_top, turns_back),
-        )
-        if sol.t_events[1].size or not sol.t_events[0].size:
-            # Turned back, or balanced on the hilltop for a million natural time units.
-            return trapped(n - 1, w * w_scale)
-        t_ball = float(sol.t_events[0][0])
-        w_exit = float(sol.y_events[0][0][1])
+        crossed = cross(w)
+        if crossed is None:  # turned back, or balanced on the hilltop
+            return result(**_TRAPPED, n_balls=n - 1, gamma_dot_entry=w * w_scale)
+        t_ball, w_exit = crossed
         w_next = et * w_exit
         dw = abs(w_next - w) / w
         dt_rel = abs(t_ball - t_prev) / t_ball if n > 1 else math.inf
@@ -823,6 +761,70 @@ def rolling_model(
         t_prev = t_ball
         w = w_next
     raise AssertionError("unreachable")  # pragma: no cover
+
+
+#: What a trapped `rolling_model` reports beside its ball count and entry rate.
+_TRAPPED = dict(mean_velocity=0.0, mean_tangential_velocity=0.0, trapped=True, steady=False,
+                runaway=False, gamma_dot_exit=math.nan, time_per_ball=math.inf,
+                time_residual=math.nan, min_normal_load=math.nan, contact_lost=False)
+
+
+def _transfer_and_scale(phi, epsilon, r, g, gm, length, w) -> tuple[float, float]:
+    """e_t of eq. (boundary) and the natural rate sqrt(g / (R+r)), 1/s, of `rolling_model`;
+    `ParameterError` where either makes the iteration meaningless in double precision."""
+    et = math.sqrt(_et2(gm))
+    if et == 1.0:
+        raise ParameterError(
+            f"The 'phi' parameter of {_OWNER} is too large for the rolling model: gamma_max = "
+            f"{gm:.3g} rad, so e_t rounds to 1 (1 - e_t^2 = {_one_minus_et2(gm):.3g}) and a "
+            "transfer loses nothing in double precision; the iteration can never reach the "
+            "steady state (eq. (steady) gives it in closed form). It needs (1 + epsilon) / "
+            f"(1 + phi) above about 1e-8. Got phi = {phi!r}, epsilon = {epsilon!r} instead.")
+    # Integrated in units of the natural rate w_scale = sqrt(g / (R+r)) (time t w_scale,
+    # rates / w_scale): eq. (motion) is then gamma'' = 5/7 sin(gamma + theta) whatever r and
+    # g, so that no r or g, however extreme, over- or underflows inside the solver.
+    w_scale = math.sqrt(g / length)
+    if not (math.isfinite(w_scale) and w_scale > 0.0 and math.isfinite(w / w_scale)
+            and w > 0.0):
+        raise ParameterError(
+            f"The rolling model of {_OWNER} cannot be evaluated in double precision for r = "
+            f"{r!r} m, g = {g!r} m/s^2, phi = {phi!r}: its natural rate sqrt(g / (R + r)) = "
+            f"{w_scale:.4g} 1/s or its starting rate {w:.4g} 1/s is not a finite positive "
+            "number.")
+    return et, w_scale
+
+
+def _ball_crossing(theta: float, gm: float):
+    """The crossing of one line ball by eq. (motion), in the natural units of `rolling_model`:
+    a function of the entry rate at -gamma_max that returns (the time to +gamma_max, the exit
+    rate there), or None when the ball turns back or balances on the hilltop for
+    `_MAX_TIME_UNITS`."""
+    k = 5.0 / 7.0  # eq. (motion), in units of w_scale^2
+    atol = [1e-2 * _SOLVER_RTOL * gm, 1e-2 * _SOLVER_RTOL]
+
+    def rhs(t, y):
+        return (y[1], k * math.sin(y[0] + theta))
+
+    def at_top(t, y):
+        return y[0] - gm
+
+    at_top.terminal = True
+    at_top.direction = 1.0
+
+    def turns_back(t, y):
+        return y[1]
+
+    turns_back.terminal = True
+    turns_back.direction = -1.0
+
+    def cross(w: float) -> tuple[float, float] | None:
+        sol = solve_ivp(rhs, (0.0, _MAX_TIME_UNITS), [-gm, w], method="DOP853",
+                        rtol=_SOLVER_RTOL, atol=atol, events=(at_top, turns_back))
+        if sol.t_events[1].size or not sol.t_events[0].size:
+            return None
+        return float(sol.t_events[0][0]), float(sol.y_events[0][0][1])
+
+    return cross
 
 
 # --------------------------------------------------------------------------------------------
