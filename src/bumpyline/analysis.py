@@ -105,14 +105,9 @@ class _Line:
     def flights(record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
         """The flights of the impacts imp[sel] (sel: a boolean mask)."""
         t_land, x_land, distance = _Line.flight_columns(record, imp, sel)
-        out = np.empty(len(t_land), dtype=FLIGHT_DTYPE)
-        out["t_land"] = t_land
-        out["duration"] = imp["flight_time"][sel]
-        out["line_ball"] = imp["line_ball"][sel]
-        out["x_land"] = x_land
-        out["gamma"] = imp["gamma"][sel]
-        out["distance"] = distance
-        return out
+        return _table(FLIGHT_DTYPE, t_land=t_land, duration=imp["flight_time"][sel],
+                      line_ball=imp["line_ball"][sel], x_land=x_land, gamma=imp["gamma"][sel],
+                      distance=distance)
 
     @staticmethod
     def rolling_omega(steady_w: np.ndarray) -> np.ndarray:
@@ -142,7 +137,17 @@ class _Plane:
 
     @staticmethod
     def flights(record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
-        return _plane_flights(record, imp, sel)
+        """The flights of the impacts imp[sel]: the ball's centre at landing, (cx, cy) + (R +
+        r) sin gamma (cos psi, sin psi), and the flight's hop (m above R + r).  The distance
+        along x is not recorded on the plane (NaN): the plane's regime C is seen by its hops
+        (`runaway_hop`)."""
+        s = record.scenario
+        t_land, x_land, distance = _Plane.flight_columns(record, imp, sel)
+        gamma, psi = imp["gamma"][sel], imp["psi"][sel]
+        y_land = imp["cy"][sel] + (s.R + s.r) * np.sin(gamma) * np.sin(psi)
+        return _table(PLANE_FLIGHT_DTYPE, t_land=t_land, duration=imp["flight_time"][sel],
+                      sphere=imp["sphere"][sel], x_land=x_land, y_land=y_land, gamma=gamma,
+                      psi=psi, hop=imp["hop"][sel], distance=distance)
 
     @staticmethod
     def flight_columns(record, imp: np.ndarray, sel: np.ndarray):
@@ -171,6 +176,14 @@ def _geometry(record):
 
 
 # ---------------------------------------------------------------------- settings
+#: What `AnalysisSettings` checks, in order: (name, lo, hi) of an int field in [lo, hi], or
+#: the name of a float field in (0, inf).
+_SETTINGS_CHECKS = (("transient_line_balls", 0, 10**7), ("transient_batch", 1, 10**6),
+                    "settle_tol", "settle_sigmas", "hop_flight", "whole_flight",
+                    ("min_steady_windows", 3, 10**9), "trapped_speed", "drift_tol",
+                    "drift_sigmas", ("drift_batches", 2, 1000), "energy_tol")
+
+
 @refuse_unknown_keywords
 @dataclass(frozen=True)
 class AnalysisSettings:
@@ -256,28 +269,13 @@ class AnalysisSettings:
             raise ParameterError(f"The 'transient_test' parameter of {own} must be one of "
                                  f"{', '.join(map(repr, TRANSIENT_TESTS))}. Got "
                                  f"{self.transient_test!r} instead.")
-        s(self, "transient_line_balls",
-          check_int(own, "transient_line_balls", self.transient_line_balls, 0, 10**7))
-        s(self, "transient_batch",
-          check_int(own, "transient_batch", self.transient_batch, 1, 10**6))
-        s(self, "settle_tol",
-          check_real(own, "settle_tol", self.settle_tol, 0, None, lo_open=True))
-        s(self, "settle_sigmas",
-          check_real(own, "settle_sigmas", self.settle_sigmas, 0, None, lo_open=True))
-        s(self, "hop_flight",
-          check_real(own, "hop_flight", self.hop_flight, 0, None, lo_open=True))
-        s(self, "whole_flight",
-          check_real(own, "whole_flight", self.whole_flight, 0, None, lo_open=True))
-        s(self, "min_steady_windows",
-          check_int(own, "min_steady_windows", self.min_steady_windows, 3, 10**9))
-        s(self, "trapped_speed",
-          check_real(own, "trapped_speed", self.trapped_speed, 0, None, lo_open=True))
-        s(self, "drift_tol", check_real(own, "drift_tol", self.drift_tol, 0, None, lo_open=True))
-        s(self, "drift_sigmas",
-          check_real(own, "drift_sigmas", self.drift_sigmas, 0, None, lo_open=True))
-        s(self, "drift_batches", check_int(own, "drift_batches", self.drift_batches, 2, 1000))
-        s(self, "energy_tol",
-          check_real(own, "energy_tol", self.energy_tol, 0, None, lo_open=True))
+        for check in _SETTINGS_CHECKS:
+            if isinstance(check, str):  # a float in (0, inf)
+                s(self, check, check_real(own, check, getattr(self, check), 0, None,
+                                          lo_open=True))
+            else:
+                name, lo, hi = check
+                s(self, name, check_int(own, name, getattr(self, name), lo, hi))
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -433,24 +431,11 @@ PLANE_FLIGHT_DTYPE = np.dtype([("t_land", "f8"), ("duration", "f8"), ("sphere", 
                                ("psi", "f8"), ("hop", "f8"), ("distance", "f8")])
 
 
-def _plane_flights(record: Record, imp: np.ndarray, sel: np.ndarray) -> np.ndarray:
-    """The plane's flights, of the impacts imp[sel] (sel: a boolean mask): the ball's centre
-    at landing, (cx, cy) + (R + r) sin gamma (cos psi, sin psi), and the flight's hop (m above
-    R + r).  The distance along x is not recorded on the plane (NaN): the plane's regime C is
-    seen by its hops (`runaway_hop`)."""
-    s = record.scenario
-    t_land, x_land, distance = _Plane.flight_columns(record, imp, sel)
-    gamma, psi = imp["gamma"][sel], imp["psi"][sel]
-    out = np.empty(len(t_land), dtype=PLANE_FLIGHT_DTYPE)
-    out["t_land"] = t_land
-    out["duration"] = imp["flight_time"][sel]
-    out["sphere"] = imp["sphere"][sel]
-    out["x_land"] = x_land
-    out["y_land"] = imp["cy"][sel] + (s.R + s.r) * np.sin(gamma) * np.sin(psi)
-    out["gamma"] = gamma
-    out["psi"] = psi
-    out["hop"] = imp["hop"][sel]
-    out["distance"] = distance
+def _table(dtype: np.dtype, **columns) -> np.ndarray:
+    """A table of `dtype` whose columns (every name of the dtype) are `columns`."""
+    out = np.empty(len(columns[dtype.names[0]]), dtype=dtype)
+    for name in dtype.names:
+        out[name] = columns[name]
     return out
 
 
@@ -922,75 +907,13 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
     first = _transient_windows(record, n_tr)
     steady_w = w[first:]
     n_st = len(steady_w)
-    t = record.simulated_time
     imp = record.impacts
     fl_t, fl_x, fl_dist = geo.flight_columns(record, imp, imp["flight_time"] > 0)
     transient_length = geo.ball_x(record, n_tr)
-    dur = steady_w["duration"]
-    vx = steady_w["vx"]
-    if n_st:
-        from ._kernel_tables import weighted
-
-        total = dur.sum()
-        # the products vx dur, vx2 dur, vy dur, contact dur in one pass (numpy's products,
-        # contiguous: their sums are those of (vx * dur).sum() and the others)
-        p_vx, p_vx2, p_vy, p_contact = weighted(dur, vx, steady_w["vx2"], steady_w["vy"],
-                                                steady_w["contact"])
-        v_mean = float(p_vx.sum() / total)
-        # the spread of the `window`-step windowed v_x, from their second moment (exact also
-        # where windows were merged)
-        v_std = math.sqrt(max(float(p_vx2.sum() / total) - v_mean**2, 0.0))
-        vy_mean = float(p_vy.sum() / total)
-        omega_r = float((geo.rolling_omega(steady_w) * dur).sum() / total) * s.R
-        contact = float(p_contact.sum() / total)
-        t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
-        balls_steady = record.line_balls_passed - n_tr
-        n_imp_steady = int(np.count_nonzero(record.impacts["t"] >= t_steady))
-        per_ball = (n_imp_steady / balls_steady if balls_steady > 0 and record.impacts_recorded
-                    else nan)
-    else:
-        v_mean = v_std = vy_mean = omega_r = nan
-        t_steady = math.inf
-        contact = record.contact_time / t if t > 0 else nan
-        passed = record.line_balls_passed
-        per_ball = (len(record.impacts) / passed if passed > 0 and record.impacts_recorded
-                    else nan)
-
-    # drift of the steady part: last third against first third, by distance along the line
-    # (by time if the ball hardly moves), so that a take-off late in the run weighs as much
-    # as the slow stretch before it.  It counts when it exceeds drift_tol of v̄ and
-    # drift_sigmas standard errors of the difference (batch means within each third), so that
-    # the noise of a short run is not taken for a trend.
-    drift, significant = nan, False
-    hopping, braking_hops, max_fl, max_late = False, False, nan, nan
-    # the flights' columns (`flights`), masked as columns (a table's rows copy slowly)
-    late = fl_t >= t_steady
-    if n_st:
-        max_fl = float(fl_dist[late].max()) if late.any() else 0.0
-    if n_st >= st.min_steady_windows:
-        from ._kernel_tables import min_max, thirds
-
-        xs = steady_w["x"]
-        x0, x1 = min_max(xs)  # (xs.min(), xs.max()) in one pass
-        if x1 - x0 >= 3.0 * s.pitch:
-            pos, a_end, b_start = xs, x0 + (x1 - x0) / 3.0, x1 - (x1 - x0) / 3.0
-        else:
-            tt = steady_w["t"]
-            t0, t1 = tt[0], tt[-1]
-            pos, a_end, b_start = tt, t0 + (t1 - t0) / 3.0, t1 - (t1 - t0) / 3.0
-        # vx[a], dur[a], vx[b], dur[b] for a = pos <= a_end, b = pos >= b_start
-        vxa, dura, vxb, durb = thirds(pos, vx, dur, float(a_end), float(b_start))
-        ma, sa = _batch_mean_se_of(vxa, dura, st.drift_batches)
-        mb, sb = _batch_mean_se_of(vxb, durb, st.drift_batches)
-        scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
-        drift = (mb - ma) / scale
-        significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))
-        last = late & (fl_x >= x1 - (x1 - x0) / 3.0)
-        max_late = float(fl_dist[last].max()) if last.any() else 0.0
-        # hops of a ball slower than its launch are the tail of its braking, not region C
-        hops = max_late > st.hop_flight * s.pitch
-        hopping = hops and mb > s.launch_speed
-        braking_hops = hops and not hopping
+    v_mean, v_std, vy_mean, omega_r, contact, t_steady, per_ball = _steady_means(
+        record, geo, steady_w, n_tr)
+    drift, significant, hopping, braking_hops, max_fl, max_late = _drift_and_hops(
+        record, st, steady_w, v_mean, t_steady, fl_t, fl_x, fl_dist)
     drifting = abs(drift) > st.drift_tol and significant if math.isfinite(drift) else False
     # a rise through the whole steady part (every batch mean of v_x above the one before),
     # which the thirds' standard errors miss: a steady acceleration widens them
@@ -1064,6 +987,87 @@ def measure(record: Record, settings: AnalysisSettings | dict | None = None) -> 
         energy_turnover=float(turnover), energy_error=float(rel), energy_ok=ok, settings=st)
 
 
+def _steady_means(record: Record, geo, steady_w: np.ndarray, n_tr: int) -> tuple:
+    """`measure`'s means over the steady windows `steady_w`: v̄, the spread of the windowed
+    v_x, the mean v_y, omega R (m/s), the contact fraction, the steady part's start (s), the
+    impacts per line ball; without any: NaN, inf and the whole run's fraction and impacts."""
+    nan = math.nan
+    dur = steady_w["duration"]
+    if len(steady_w):
+        from ._kernel_tables import weighted
+
+        total = dur.sum()
+        # the products vx dur, vx2 dur, vy dur, contact dur in one pass (numpy's products,
+        # contiguous: their sums are those of (vx * dur).sum() and the others)
+        p_vx, p_vx2, p_vy, p_contact = weighted(dur, steady_w["vx"], steady_w["vx2"],
+                                                steady_w["vy"], steady_w["contact"])
+        v_mean = float(p_vx.sum() / total)
+        # the spread of the `window`-step windowed v_x, from their second moment (exact also
+        # where windows were merged)
+        v_std = math.sqrt(max(float(p_vx2.sum() / total) - v_mean**2, 0.0))
+        vy_mean = float(p_vy.sum() / total)
+        omega_r = float((geo.rolling_omega(steady_w) * dur).sum() / total) * record.scenario.R
+        contact = float(p_contact.sum() / total)
+        t_steady = float(steady_w["t"][0] - steady_w["duration"][0])
+        balls_steady = record.line_balls_passed - n_tr
+        n_imp_steady = int(np.count_nonzero(record.impacts["t"] >= t_steady))
+        per_ball = (n_imp_steady / balls_steady if balls_steady > 0 and record.impacts_recorded
+                    else nan)
+        return v_mean, v_std, vy_mean, omega_r, contact, t_steady, per_ball
+    t = record.simulated_time
+    contact = record.contact_time / t if t > 0 else nan
+    passed = record.line_balls_passed
+    per_ball = (len(record.impacts) / passed if passed > 0 and record.impacts_recorded
+                else nan)
+    return nan, nan, nan, nan, contact, math.inf, per_ball
+
+
+def _drift_and_hops(record: Record, st: AnalysisSettings, steady_w: np.ndarray,
+                    v_mean: float, t_steady: float, fl_t, fl_x, fl_dist) -> tuple:
+    """`measure`'s drift of the steady windows (relative to v̄) and whether it is significant,
+    whether the ball hops in the last third (region C) or hops while braking, and the longest
+    flights of the steady part and of its last third (m)."""
+    s = record.scenario
+    n_st = len(steady_w)
+    dur, vx = steady_w["duration"], steady_w["vx"]
+    # drift of the steady part: last third against first third, by distance along the line
+    # (by time if the ball hardly moves), so that a take-off late in the run weighs as much
+    # as the slow stretch before it.  It counts when it exceeds drift_tol of v̄ and
+    # drift_sigmas standard errors of the difference (batch means within each third), so that
+    # the noise of a short run is not taken for a trend.
+    drift, significant = math.nan, False
+    hopping, braking_hops, max_fl, max_late = False, False, math.nan, math.nan
+    # the flights' columns (`flights`), masked as columns (a table's rows copy slowly)
+    late = fl_t >= t_steady
+    if n_st:
+        max_fl = float(fl_dist[late].max()) if late.any() else 0.0
+    if n_st >= st.min_steady_windows:
+        from ._kernel_tables import min_max, thirds
+
+        xs = steady_w["x"]
+        x0, x1 = min_max(xs)  # (xs.min(), xs.max()) in one pass
+        if x1 - x0 >= 3.0 * s.pitch:
+            pos, a_end, b_start = xs, x0 + (x1 - x0) / 3.0, x1 - (x1 - x0) / 3.0
+        else:
+            tt = steady_w["t"]
+            t0, t1 = tt[0], tt[-1]
+            pos, a_end, b_start = tt, t0 + (t1 - t0) / 3.0, t1 - (t1 - t0) / 3.0
+        # vx[a], dur[a], vx[b], dur[b] for a = pos <= a_end, b = pos >= b_start
+        vxa, dura, vxb, durb = thirds(pos, vx, dur, float(a_end), float(b_start))
+        ma, sa = _batch_mean_se_of(vxa, dura, st.drift_batches)
+        mb, sb = _batch_mean_se_of(vxb, durb, st.drift_batches)
+        scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
+        drift = (mb - ma) / scale
+        significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))
+        last = late & (fl_x >= x1 - (x1 - x0) / 3.0)
+        max_late = float(fl_dist[last].max()) if last.any() else 0.0
+        # hops of a ball slower than its launch are the tail of its braking, not region C
+        hops = max_late > st.hop_flight * s.pitch
+        hopping = hops and mb > s.launch_speed
+        braking_hops = hops and not hopping
+    return drift, significant, hopping, braking_hops, max_fl, max_late
+
+
 # ---------------------------------------------------------------------- the run
 @dataclass(frozen=True, eq=False)
 class Run:
@@ -1132,10 +1136,7 @@ class Run:
     @property
     def energy(self) -> dict:
         """The record's energy counters (J) with balance_error and turnover added."""
-        e = dict(self.record.energy)
-        e["balance_error"] = self.analysis.balance_error
-        e["turnover"] = self.analysis.energy_turnover
-        return e
+        return _energy_books(self.record, self.analysis)
 
     def to_dict(self) -> dict[str, Any]:
         """The summary as a JSON-ready dict (the keys of `bumpyline run --json`, documented in
@@ -1147,6 +1148,11 @@ class Run:
                 f"steps={self.steps}, scenario={self.scenario!r})")
 
 
+def _energy_books(record: Record, m: Measurement) -> dict:
+    """The record's energy counters (J) with the measurement's balance_error and turnover."""
+    return {**record.energy, "balance_error": m.balance_error, "turnover": m.energy_turnover}
+
+
 def summary(record: Record, m: Measurement, scenario: Scenario | None = None) -> dict:
     """The summary of a record and its measurement (`Run.to_dict`), JSON-ready.
 
@@ -1156,9 +1162,7 @@ def summary(record: Record, m: Measurement, scenario: Scenario | None = None) ->
     """
     s = record.scenario
     steps_per_second = record.steps / record.wall_time if record.wall_time > 0 else None
-    energy = dict(record.energy)
-    energy["balance_error"] = m.balance_error
-    energy["turnover"] = m.energy_turnover
+    energy = _energy_books(record, m)
     d = m.to_dict()
     d.update({
         "termination": record.termination,
