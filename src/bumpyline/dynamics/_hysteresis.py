@@ -259,92 +259,10 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
     with run_store(store, "bumpyline-hysteresis-") as store:
         if phases is None:
             phases = phase_search(bases, run=run)
-        n = len(bases)
-        # ---- up: at rest, then the start
-        grids = []
-        for s in starts:
-            top = min(1.1 * s, 0.99)
-            grids.append(np.round(np.arange(1, int(top / up_step) + 2) * up_step, 10))
-        rows = run([rest_scenario(b, x) for b, g in zip(bases, grids) for x in g])
-        up_moved, brackets = [], []
-        i = 0
-        for g in grids:
-            moved = np.array([r["termination"] != "rest" for r in rows[i:i + len(g)]])
-            i += len(g)
-            if not moved.any():
-                raise OrbitError(f"The ball at rest did not start up to sin_theta = {g[-1]:g} "
-                                 "(1.1 times the start angle from statics): see the rest test.")
-            k = int(np.argmax(moved))
-            up_moved.append(moved[: k + 1])
-            brackets.append([float(g[k - 1]) if k else 0.0, float(g[k])])
-        for _ in range(refine):
-            mids = [0.5 * (lo + hi) for lo, hi in brackets]
-            rows = run([rest_scenario(b, m) for b, m in zip(bases, mids)])
-            for br, m, r in zip(brackets, mids, rows):
-                br[1 if r["termination"] != "rest" else 0] = m
-        # ---- down: from the steady state to the stop
-        tops = []
-        for b, ph, top in zip(bases, phases, down_from):
-            if top is not None:
-                tops.append(top)
-                continue
-            if ph is None:
-                raise ParameterError("hysteresis without a phase boundary needs 'down_from', "
-                                     "the top of the down ramp.")
-            ref = ph.sin_theta_2 if math.isfinite(ph.sin_theta_2) else ph.sin_theta_BC
-            if not math.isfinite(ref):
-                raise OrbitError(f"At Phi = {b.phi:g} the phase search found no theta_BC: give "
-                                 "down_from, the top of the down ramp.")
-            tops.append(max(down_step, math.floor(0.9 * ref / down_step - 1e-9) * down_step))
-        down = [[] for _ in range(n)]  # per base: (sin, summary, launch speed)
-        state = [None] * n
-        current = list(tops)
-        first = [dataclasses.replace(b, sin_theta=float(t), line_balls=line_balls,
-                                     section=True) for b, t in zip(bases, tops)]
-        active = list(range(n))
-        pending = {i: first[i] for i in active}
-        stopped = [None] * n
-        while active:
-            scs = [pending[i] for i in active]
-            rows = run(scs)
-            nxt = []
-            for i, sc, r in zip(active, scs, rows):
-                down[i].append((float(sc.sin_theta), r, float(sc.vx0)))
-                moving = r["regime"] != "A" and r["termination"] != "rest"
-                if not moving:
-                    stopped[i] = float(sc.sin_theta)
-                    continue
-                state[i] = _last_state(store.get_record(sc))
-                current[i] = float(sc.sin_theta)
-                x = round(current[i] - down_step, 10)
-                if x < 0.5 * down_step:  # the last steps halve the inclination, down to 1e-4
-                    x = round(0.5 * current[i], 10)
-                if x < 1e-4 or state[i] is None:
-                    continue
-                try:
-                    pending[i] = _chained(bases[i], x, state[i], line_balls)
-                except ParameterError:
-                    continue
-                nxt.append(i)
-            active = nxt
-        stop_br = [[stopped[i] if stopped[i] is not None else 0.0, current[i]]
-                   for i in range(n)]
-        for _ in range(refine):
-            todo = [i for i in range(n) if stopped[i] is not None and state[i] is not None]
-            if not todo:
-                break
-            scs = []
-            for i in todo:
-                lo, hi = stop_br[i]
-                scs.append(_chained(bases[i], 0.5 * (lo + hi), state[i], line_balls))
-            rows = run(scs)
-            for i, sc, r in zip(todo, scs, rows):
-                if r["regime"] != "A" and r["termination"] != "rest":
-                    stop_br[i][1] = float(sc.sin_theta)
-                    s_new = _last_state(store.get_record(sc))
-                    state[i] = s_new if s_new is not None else state[i]
-                else:
-                    stop_br[i][0] = float(sc.sin_theta)
+        grids, up_moved, brackets = _ramp_up(bases, starts, up_step, refine, run)
+        tops = _down_tops(bases, phases, down_from, down_step)
+        down, stopped, current, stop_br = _ramp_down(bases, tops, down_step, line_balls,
+                                                     refine, run, store)
     out = []
     for i, b in enumerate(bases):
         notes = []
@@ -369,6 +287,111 @@ def hysteresis(bases, *, phases=None, up_step: float = 0.01, down_step: float = 
             sin_theta_AB=ab, sin_theta_AB_err=ab_err, sin_theta_BC=bc, sin_theta_2=t2,
             notes=tuple(notes)))
     return out
+
+
+def _ramp_up(bases, starts, up_step, refine, run):
+    """`hysteresis`'s up ramps from rest: per base, the grid of sin theta, whether the ball
+    moved at each inclination up to the first that it did, and the start bracket refined by
+    `refine` bisections."""
+    grids = []
+    for s in starts:
+        top = min(1.1 * s, 0.99)
+        grids.append(np.round(np.arange(1, int(top / up_step) + 2) * up_step, 10))
+    rows = run([rest_scenario(b, x) for b, g in zip(bases, grids) for x in g])
+    up_moved, brackets = [], []
+    i = 0
+    for g in grids:
+        moved = np.array([r["termination"] != "rest" for r in rows[i:i + len(g)]])
+        i += len(g)
+        if not moved.any():
+            raise OrbitError(f"The ball at rest did not start up to sin_theta = {g[-1]:g} "
+                             "(1.1 times the start angle from statics): see the rest test.")
+        k = int(np.argmax(moved))
+        up_moved.append(moved[: k + 1])
+        brackets.append([float(g[k - 1]) if k else 0.0, float(g[k])])
+    for _ in range(refine):
+        mids = [0.5 * (lo + hi) for lo, hi in brackets]
+        rows = run([rest_scenario(b, m) for b, m in zip(bases, mids)])
+        for br, m, r in zip(brackets, mids, rows):
+            br[1 if r["termination"] != "rest" else 0] = m
+    return grids, up_moved, brackets
+
+
+def _down_tops(bases, phases, down_from, down_step) -> list[float]:
+    """The top of each base's down ramp: its `down_from`, or the largest multiple of
+    `down_step` below 0.9 theta_2 (theta_BC without coexistence) of its phase boundary."""
+    tops = []
+    for b, ph, top in zip(bases, phases, down_from):
+        if top is not None:
+            tops.append(top)
+            continue
+        if ph is None:
+            raise ParameterError("hysteresis without a phase boundary needs 'down_from', "
+                                 "the top of the down ramp.")
+        ref = ph.sin_theta_2 if math.isfinite(ph.sin_theta_2) else ph.sin_theta_BC
+        if not math.isfinite(ref):
+            raise OrbitError(f"At Phi = {b.phi:g} the phase search found no theta_BC: give "
+                             "down_from, the top of the down ramp.")
+        tops.append(max(down_step, math.floor(0.9 * ref / down_step - 1e-9) * down_step))
+    return tops
+
+
+def _ramp_down(bases, tops, down_step, line_balls, refine, run, store):
+    """`hysteresis`'s down ramps from `tops`, each run from the last state of the one before:
+    per base, the runs (sin theta, summary, launch speed), the inclination at which the ball
+    stopped (None: it did not), the last inclination at which it moved, and the stop bracket
+    refined by `refine` bisections."""
+    n = len(bases)
+    down = [[] for _ in range(n)]  # per base: (sin, summary, launch speed)
+    state = [None] * n
+    current = list(tops)
+    first = [dataclasses.replace(b, sin_theta=float(t), line_balls=line_balls,
+                                 section=True) for b, t in zip(bases, tops)]
+    active = list(range(n))
+    pending = {i: first[i] for i in active}
+    stopped = [None] * n
+    while active:
+        scs = [pending[i] for i in active]
+        rows = run(scs)
+        nxt = []
+        for i, sc, r in zip(active, scs, rows):
+            down[i].append((float(sc.sin_theta), r, float(sc.vx0)))
+            moving = r["regime"] != "A" and r["termination"] != "rest"
+            if not moving:
+                stopped[i] = float(sc.sin_theta)
+                continue
+            state[i] = _last_state(store.get_record(sc))
+            current[i] = float(sc.sin_theta)
+            x = round(current[i] - down_step, 10)
+            if x < 0.5 * down_step:  # the last steps halve the inclination, down to 1e-4
+                x = round(0.5 * current[i], 10)
+            if x < 1e-4 or state[i] is None:
+                continue
+            try:
+                pending[i] = _chained(bases[i], x, state[i], line_balls)
+            except ParameterError:
+                continue
+            nxt.append(i)
+        active = nxt
+    stop_br = [[stopped[i] if stopped[i] is not None else 0.0, current[i]]
+               for i in range(n)]
+    for _ in range(refine):
+        todo = [i for i in range(n) if stopped[i] is not None and state[i] is not None]
+        if not todo:
+            break
+        scs = []
+        for i in todo:
+            lo, hi = stop_br[i]
+            scs.append(_chained(bases[i], 0.5 * (lo + hi), state[i], line_balls))
+        rows = run(scs)
+        for i, sc, r in zip(todo, scs, rows):
+            if r["regime"] != "A" and r["termination"] != "rest":
+                stop_br[i][1] = float(sc.sin_theta)
+                s_new = _last_state(store.get_record(sc))
+                state[i] = s_new if s_new is not None else state[i]
+            else:
+                stop_br[i][0] = float(sc.sin_theta)
+    return down, stopped, current, stop_br
 
 
 def _coexistence_tol() -> float:
