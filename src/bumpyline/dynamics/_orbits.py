@@ -338,32 +338,9 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
     if rtol is not None and method != "exact":
         raise ParameterError("The 'rtol' parameter of find_orbit is the exact map's: give it "
                              f"with method='exact'. Got rtol = {rtol!r} with {method!r}.")
-    states = None
-    if guess is None:
-        states, times = initial_states(scenario, transient)
-        if len(states) == 0:
-            raise OrbitError("The ball passed no line-ball top: no section to start from.")
-        scale = state_scale(scenario, states[-1, 0])
-        if period is None:
-            period, _ = detect_period(states, scale, max_period)
-        s0 = states[-1]
-    else:
-        s0 = require_state(guess, "guess", own)
-        scale = state_scale(scenario, s0[0])
-        period = 1 if period is None else period
+    states, s0, scale, period = _orbit_start(scenario, guess, transient, period, max_period)
     count = [0]
-    if method == "exact":
-        from ._exact import EXACT_RTOL, ExactMap, scaled_map
-
-        emap = ExactMap(scenario, EXACT_RTOL if rtol is None else rtol)
-        P, DP = scaled_map(emap, scale, period, count)
-    else:
-        DP = None
-
-        def P(u):
-            count[0] += period
-            return section_map(scenario, u * scale, period)[0] / scale
-
+    emap, P, DP = _scaled_section_map(scenario, method, rtol, scale, period, count)
     u = s0 / scale
     noise0 = map_noise(P, u)
     tolv = np.maximum(tol, NOISE_FACTOR * noise0)
@@ -413,6 +390,38 @@ def find_orbit(scenario: Scenario, *, period: int | None = None,
         orbit = _finish_orbit(scenario, P, u, fu, scale, period, it, count, noise0, tolv, kind,
                               spread, fd_step, steps)
     return dataclasses.replace(orbit, newton=failure)
+
+
+def _orbit_start(scenario, guess, transient, period, max_period):
+    """`find_orbit`'s start: (the transient's forward section states or None, the starting
+    state, the scale of `state_scale`, the period), from a run of `transient` line balls
+    (the period detected where None) or from `guess` (period 1 where None)."""
+    if guess is None:
+        states, _ = initial_states(scenario, transient)
+        if len(states) == 0:
+            raise OrbitError("The ball passed no line-ball top: no section to start from.")
+        scale = state_scale(scenario, states[-1, 0])
+        if period is None:
+            period, _ = detect_period(states, scale, max_period)
+        return states, states[-1], scale, period
+    s0 = require_state(guess, "guess", "find_orbit")
+    return None, s0, state_scale(scenario, s0[0]), 1 if period is None else period
+
+
+def _scaled_section_map(scenario, method, rtol, scale, period, count):
+    """(the `ExactMap` or None, P, its Jacobian or None): the `period`-fold section map of
+    `find_orbit` in scaled coordinates, counting the line balls it runs in count[0]."""
+    if method == "exact":
+        from ._exact import EXACT_RTOL, ExactMap, scaled_map
+
+        emap = ExactMap(scenario, EXACT_RTOL if rtol is None else rtol)
+        return (emap, *scaled_map(emap, scale, period, count))
+
+    def P(u):
+        count[0] += period
+        return section_map(scenario, u * scale, period)[0] / scale
+
+    return None, P, None
 
 
 def _periodic_within_spread(scenario, states, scale, period):
