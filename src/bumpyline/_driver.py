@@ -32,10 +32,11 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _kernel_pool
+from ._kernel_physics import SHARED_SLOTS
 from .scenario import ParameterError
 
 __all__ = ["SimulationError", "KernelSpec", "Driven", "drive", "merge_pairs", "grown",
-           "will_compile", "CHUNK_STEPS", "MERGE_BLOCK"]
+           "will_compile", "pack_shared", "CHUNK_STEPS", "MERGE_BLOCK"]
 
 #: Kernel steps per call (sets how often the progress bar updates: ~10 ms of work).
 CHUNK_STEPS = 1 << 18
@@ -238,6 +239,27 @@ def grown(table: np.ndarray, n: int, rows: int, what: str, hint: str = "",
                               f"out of memory{'; ' + hint if hint else ''}.") from None
     bigger[:n] = table[:n]
     return bigger
+
+
+def pack_shared(prm: np.ndarray, kernel, s) -> float:
+    """Write into a kernel's parameter array `prm` what both kernels take from scenario `s`
+    alike: the slots they share (`_kernel_physics.SHARED_SLOTS`: R, r, 1/M, 1/J, k_n, gamma_n,
+    gamma_s, mu, g sin theta, -g cos theta, dt, rest_speed^2, rest_time) and, at the kernel's
+    own slots (`kernel` is `_kernel` or `_kernel3d`), max_time, the window length, the
+    integrator and the event-driven rule (e_n, the approach speed of a collision, beta0).
+    Returns the timestep dt, s."""
+    cos_t = math.sqrt(1.0 - s.sin_theta**2)
+    dt = s.timestep
+    prm[list(SHARED_SLOTS)] = (s.R, s.r, 1.0 / s.mass, 1.0 / s.moment_of_inertia, s.k_n,
+                               s.gamma_n, s.gamma_s, s.mu, s.g * s.sin_theta, -s.g * cos_t, dt,
+                               s.rest_speed**2, s.rest_time)
+    prm[kernel.P_TMAX] = s.max_time
+    prm[kernel.P_WTIME] = s.window * dt
+    prm[kernel.P_SCHEME] = getattr(kernel, "SCHEME_" + s.integrator.upper())
+    if s.integrator == "event":
+        prm[kernel.P_EVENT_V], prm[kernel.P_BETA0] = s.event_rule
+        prm[kernel.P_EN] = s.e_n
+    return dt
 
 
 def _square_new(spec: KernelSpec, win: np.ndarray, squared: int, n: int) -> None:

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _kernel as K
-from ._driver import CHUNK_STEPS, KernelSpec, SimulationError, drive, merge_pairs, will_compile  # noqa: F401
+from ._driver import CHUNK_STEPS, KernelSpec, SimulationError, drive, merge_pairs, pack_shared, will_compile  # noqa: F401
 from .analysis import IMPACT_DTYPE, SECTION_DTYPE, WINDOW_DTYPE, Record, Run, measure
 from .codec import stored_record
 from .line import build_line, launch_position
@@ -102,31 +102,10 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
           record_section: bool = False):
     """The kernel's parameter array and its state at t = 0 (prm, st, ist)."""
     s = scenario
-    cos_t = math.sqrt(1.0 - s.sin_theta**2)
     prm = np.zeros(K.NP)
-    prm[K.P_R] = s.R
-    prm[K.P_RL] = s.r
-    prm[K.P_INV_M] = 1.0 / s.mass
-    prm[K.P_INV_J] = 1.0 / s.moment_of_inertia
-    prm[K.P_KN] = s.k_n
-    prm[K.P_GN] = s.gamma_n
-    prm[K.P_GS] = s.gamma_s
-    prm[K.P_MU] = s.mu
-    prm[K.P_GX] = s.g * s.sin_theta
-    prm[K.P_GY] = -s.g * cos_t
-    dt = s.timestep
-    prm[K.P_DT] = dt
-    prm[K.P_REST_V2] = s.rest_speed**2
-    prm[K.P_REST_T] = s.rest_time
+    dt = pack_shared(prm, K, s)
     prm[K.P_RUNAWAY] = runaway_length(s, line_x)
-    prm[K.P_TMAX] = s.max_time
     prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
-    prm[K.P_WTIME] = s.window * dt
-    prm[K.P_SCHEME] = {"gear": K.SCHEME_GEAR, "verlet": K.SCHEME_VERLET,
-                       "hybrid": K.SCHEME_HYBRID, "event": K.SCHEME_EVENT}[s.integrator]
-    if s.integrator == "event":
-        prm[K.P_EVENT_V], prm[K.P_BETA0] = s.event_rule
-        prm[K.P_EN] = s.e_n
     pitch_min, pitch_max = _pitch_range(line_x)
     prm[K.P_PITCH_MIN] = pitch_min
     half_max = 0.5 * pitch_max

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import _kernel3d as k3
 from . import _kernel_dense as _kd
+from ._driver import pack_shared
 from .analysis import PLANE_IMPACT_DTYPE, PLANE_WINDOW_DTYPE
 from .scenario import (
     COVERAGE_MAX_FRACTION,
@@ -492,32 +493,11 @@ def pack(s: Scenario, tile: Tile, record_impacts: bool = True):
             f"The 'coverage' parameter of Scenario must leave no hole the ball falls "
             f"through (largest empty circle {tile.hole_radius:.4g} m of the tile with seed "
             f"{s.seed}, against R + r = {reach:.4g} m). Got {s.coverage!r} instead.")
-    cos_t = math.sqrt(1.0 - s.sin_theta**2)
-    dt = s.timestep
     prm = np.zeros(k3.NP)
-    prm[k3.P_R] = R
-    prm[k3.P_RS] = r
-    prm[k3.P_INV_M] = 1.0 / s.mass
-    prm[k3.P_INV_J] = 1.0 / s.moment_of_inertia
-    prm[k3.P_KN] = s.k_n
-    prm[k3.P_GN] = s.gamma_n
-    prm[k3.P_GS] = s.gamma_s
-    prm[k3.P_MU] = s.mu
-    prm[k3.P_GX] = s.g * s.sin_theta
-    prm[k3.P_GZ] = -s.g * cos_t
-    prm[k3.P_DT] = dt
-    prm[k3.P_REST_V2] = s.rest_speed**2
-    prm[k3.P_REST_T] = s.rest_time
+    dt = pack_shared(prm, k3, s)
     prm[k3.P_RUNAWAY] = s.runaway_flight * s.pitch
     prm[k3.P_ZMAX] = reach + s.hop_limit * R
-    prm[k3.P_TMAX] = s.max_time
     prm[k3.P_XSTOP] = s.line_balls * s.pitch
-    prm[k3.P_WTIME] = s.window * dt
-    prm[k3.P_SCHEME] = {"gear": k3.SCHEME_GEAR, "hybrid": k3.SCHEME_HYBRID,
-                        "event": k3.SCHEME_EVENT}[s.integrator]
-    if s.integrator == "event":
-        prm[k3.P_EVENT_V], prm[k3.P_BETA0] = s.event_rule
-        prm[k3.P_EN] = s.e_n
     prm[k3.P_SEG] = tile.spacing
     z_floor = math.sqrt(reach * reach - tile.hole_radius**2)
     z_lo = max(z_floor - 0.05 * reach, 0.0)
