@@ -25,7 +25,8 @@ from ..analysis import steady_impacts, steady_start_time
 from ..plotting import pyplot  # re-exported: the figures' `pyplot()`
 from ..scenario import ParameterError, Scenario
 
-__all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "make_own", "frange",
+__all__ = ["Preset", "QUICK", "FULL", "preset", "Runner", "pyplot", "save", "make_own", "maker",
+           "frange",
            "velocity_curve", "phase_settings", "plot_curve", "curve_top", "steady_start_time", "steady_impacts", "flights_after",
            "angle_density", "find_angle_peaks", "spearman", "correlation_ratio",
            "rel_spread"]
@@ -262,6 +263,20 @@ def case_scenarios(runner, quick: bool, phi: float, sin_theta: float, cases) -> 
     p = preset(quick)
     return [runner.scenario(phi=phi, sin_theta=sin_theta, line_balls=p.long_line_balls, **kw)
             for _, kw in cases]
+
+
+def maker(data, plot, draw, stem: str, *args, **kw):
+    """A figure module's ``make(outdir, quick=False, *, runner=None, data=None)``: write the
+    figure of `data`, or of the module's ``data(quick, runner)`` (the `data` given here) when
+    None, by ``draw(plot, data, outdir, stem, *args, **kw)`` (`make_single`, `make_panels`,
+    `make_own`, or the module's own), and return the paths."""
+    module_data = data
+
+    def make(outdir, quick: bool = False, *, runner=None, data=None) -> list[Path]:
+        d = data if data is not None else module_data(quick, runner)
+        return draw(plot, d, outdir, stem, *args, **kw)
+
+    return make
 
 
 def make_own(plot, data, outdir, stem: str) -> list[Path]:

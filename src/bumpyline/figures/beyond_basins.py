@@ -140,9 +140,7 @@ def plot(data: dict, ax=None):
     return list(axes.flat)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_own(plot, d, outdir, "beyond_basins")
+make = common.maker(data, plot, common.make_own, "beyond_basins")
 
 
 def _f(x, fmt=".4g"):

@@ -160,9 +160,7 @@ def plot(data: dict, ax=None):
     return axes
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_own(plot, d, outdir, "beyond_bifurcation")
+make = common.maker(data, plot, common.make_own, "beyond_bifurcation")
 
 
 def measured(data: dict) -> list[str]:

@@ -150,9 +150,7 @@ def _plot_event(event, a) -> None:
     a.legend(fontsize=7)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_own(plot, d, outdir, "beyond_bouncing")
+make = common.maker(data, plot, common.make_own, "beyond_bouncing")
 
 
 def measured(data: dict) -> list[str]:

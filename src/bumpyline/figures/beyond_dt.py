@@ -126,9 +126,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, axes)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_panels(plot, d, outdir, "beyond_dt", 1, 2, figsize=(10, 4.0))
+make = common.maker(data, plot, common.make_panels, "beyond_dt", 1, 2, figsize=(10, 4.0))
 
 
 def measured(data: dict) -> list[str]:

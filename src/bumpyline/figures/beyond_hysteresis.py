@@ -90,9 +90,7 @@ def plot(data: dict, ax=None):
     return axes
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_own(plot, d, outdir, "beyond_hysteresis")
+make = common.maker(data, plot, common.make_own, "beyond_hysteresis")
 
 
 def _f(x):

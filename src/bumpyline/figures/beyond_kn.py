@@ -106,9 +106,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, ax)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_single(plot, d, outdir, "beyond_kn", figsize=(5.8, 4.2))
+make = common.maker(data, plot, common.make_single, "beyond_kn", figsize=(5.8, 4.2))
 
 
 def measured(data: dict) -> list[str]:

@@ -375,9 +375,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, ax)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_single(plot, d, outdir, "fig02", figsize=(6.0, 4.4))
+make = common.maker(data, plot, common.make_single, "fig02", figsize=(6.0, 4.4))
 
 
 def measured(data: dict) -> list[str]:

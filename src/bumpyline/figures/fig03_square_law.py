@@ -174,10 +174,13 @@ def plot_velocity_b(data: dict, ax=None):
     return common.finish(fig, ax)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    paths = common.make_single(functools.partial(plot, panel="a"), d, outdir, "fig03a")
-    return paths + common.make_panels(_plot_b, d, outdir, "fig03b", 1, 2, figsize=(10, 4.0))
+def _draw(plot, data, outdir, stem: str):
+    """Fig. 3a alone (STEM a) and Fig. 3b beside the runs' v̄ (STEM b)."""
+    paths = common.make_single(functools.partial(plot, panel="a"), data, outdir, stem + "a")
+    return paths + common.make_panels(_plot_b, data, outdir, stem + "b", 1, 2, figsize=(10, 4.0))
+
+
+make = common.maker(data, plot, _draw, "fig03")
 
 
 def _plot_b(data: dict, axes) -> None:

@@ -103,9 +103,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, ax)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_single(plot, d, outdir, "fig05")
+make = common.maker(data, plot, common.make_single, "fig05")
 
 
 def measured(data: dict) -> list[str]:

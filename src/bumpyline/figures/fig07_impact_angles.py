@@ -112,9 +112,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, axes)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_panels(plot, d, outdir, "fig07", 4, 1, figsize=(5.6, 8.5), sharex=True)
+make = common.maker(data, plot, common.make_panels, "fig07", 4, 1, figsize=(5.6, 8.5), sharex=True)
 
 
 def measured(data: dict) -> list[str]:

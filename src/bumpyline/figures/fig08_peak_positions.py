@@ -101,9 +101,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, ax)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_single(plot, d, outdir, "fig08")
+make = common.maker(data, plot, common.make_single, "fig08")
 
 
 def measured(data: dict) -> list[str]:

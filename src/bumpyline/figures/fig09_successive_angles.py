@@ -91,15 +91,17 @@ def plot(data: dict, ax=None):
     return common.finish(fig, axes)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    plt = common.pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6), sharex=True, sharey=True)
-    plot(d, axes)
-    fig.suptitle(rf"Fig. 9: $\Phi$ = {d['phi']:g}, sin$\theta$ = {d['sin_theta']:g}",
+def _draw(plot, data, outdir, stem: str):
+    """Both panels under the figure's title."""
+    fig, axes = common.pyplot().subplots(1, 2, figsize=(10, 4.6), sharex=True, sharey=True)
+    plot(data, axes)
+    fig.suptitle(rf"Fig. 9: $\Phi$ = {data['phi']:g}, sin$\theta$ = {data['sin_theta']:g}",
                  fontsize="medium")
     fig.tight_layout()
-    return common.save(fig, outdir, "fig09")
+    return common.save(fig, outdir, stem)
+
+
+make = common.maker(data, plot, _draw, "fig09")
 
 
 def measured(data: dict) -> list[str]:

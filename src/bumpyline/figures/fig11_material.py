@@ -205,12 +205,15 @@ def plot(data: dict, ax=None, panel: str = "a"):
     return axes
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    paths = common.make_single(functools.partial(plot, panel="a"), d, outdir, "fig11a")
-    return paths + common.make_panels(functools.partial(plot, panel="b"), d, outdir, "fig11b",
-                                      2, 1, figsize=(5.6, 5.6), sharex=True,
+def _draw(plot, data, outdir, stem: str):
+    """Fig. 11a alone (STEM a) and Fig. 11b over its second panel (STEM b)."""
+    paths = common.make_single(functools.partial(plot, panel="a"), data, outdir, stem + "a")
+    return paths + common.make_panels(functools.partial(plot, panel="b"), data, outdir,
+                                      stem + "b", 2, 1, figsize=(5.6, 5.6), sharex=True,
                                       gridspec_kw={"height_ratios": (2, 1)})
+
+
+make = common.maker(data, plot, _draw, "fig11")
 
 
 def _deg(s):

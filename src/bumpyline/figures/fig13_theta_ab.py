@@ -94,9 +94,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, ax)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_single(plot, d, outdir, "fig13")
+make = common.maker(data, plot, common.make_single, "fig13")
 
 
 def measured(data: dict) -> list[str]:

@@ -132,28 +132,31 @@ def plot(data: dict, ax=None):
     return common.finish(fig, ax)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    """Write plane_animation.gif (Pillow) and a still of its last frame, plane_animation.png."""
+def _draw(plot, data, outdir, stem: str):
+    """Write STEM.gif (Pillow) and a still of its last frame, STEM.png."""
     from pathlib import Path
 
     from PIL import Image
 
-    d = data if data is not None else globals()["data"](quick, runner)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    scene = _Scene(d)
+    scene = _Scene(data)
     frames = []
     try:
-        for i in range(d["frames"]):
+        for i in range(data["frames"]):
             frames.append(Image.fromarray(scene.draw(i)))
     finally:
         scene.close()
-    gif = outdir / "plane_animation.gif"
+    gif = outdir / f"{stem}.gif"
     frames[0].save(gif, save_all=True, append_images=frames[1:], duration=int(1000 / FPS),
                    loop=0, optimize=False)
-    png = outdir / "plane_animation.png"
+    png = outdir / f"{stem}.png"
     frames[-1].save(png)
     return [png, gif]
+
+
+make = common.maker(data, plot, _draw, "plane_animation")
+"""Write plane_animation.gif (Pillow) and a still of its last frame, plane_animation.png."""
 
 
 def measured(data: dict) -> list[str]:

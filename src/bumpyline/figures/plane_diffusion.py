@@ -114,9 +114,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, axes)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_panels(plot, d, outdir, "plane_diffusion", 2, 2, figsize=(10, 7.0))
+make = common.maker(data, plot, common.make_panels, "plane_diffusion", 2, 2, figsize=(10, 7.0))
 
 
 def measured(data: dict) -> list[str]:

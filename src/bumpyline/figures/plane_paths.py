@@ -142,9 +142,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, axes)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_panels(plot, d, outdir, "plane_paths", 2, 3, figsize=(14, 7.5))
+make = common.maker(data, plot, common.make_panels, "plane_paths", 2, 3, figsize=(14, 7.5))
 
 
 def measured(data: dict) -> list[str]:

@@ -130,11 +130,14 @@ def plot(data: dict, ax=None):
     return common.finish(fig, axes)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    n = len(d["boundaries"])
-    return common.make_panels(plot, d, outdir, "plane_phase", 1, n,
-                              figsize=(5.2 * n, 4.0), squeeze=False)
+def _draw(plot, data, outdir, stem: str):
+    """One panel per plane."""
+    n = len(data["boundaries"])
+    return common.make_panels(plot, data, outdir, stem, 1, n, figsize=(5.2 * n, 4.0),
+                              squeeze=False)
+
+
+make = common.maker(data, plot, _draw, "plane_phase")
 
 
 def measured(data: dict) -> list[str]:

@@ -197,9 +197,7 @@ def plot(data: dict, ax=None):
     return common.finish(fig, np.array([a, b]))
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_panels(plot, d, outdir, "plane_stopping", 1, 2, figsize=(11, 4.2))
+make = common.maker(data, plot, common.make_panels, "plane_stopping", 1, 2, figsize=(11, 4.2))
 
 
 def measured(data: dict) -> list[str]:

@@ -148,10 +148,8 @@ def plot(data: dict, ax=None):
     return common.finish(fig, axes)
 
 
-def make(outdir, quick: bool = False, *, runner=None, data=None):
-    d = data if data is not None else globals()["data"](quick, runner)
-    return common.make_panels(plot, d, outdir, "plane_velocity", 1, 2,
-                              figsize=(11, 4.2), sharey=True)
+make = common.maker(data, plot, common.make_panels, "plane_velocity",
+                    1, 2, figsize=(11, 4.2), sharey=True)
 
 
 def _fit_text(f) -> str:
