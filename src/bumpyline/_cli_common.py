@@ -20,7 +20,7 @@ __all__ = ["Parser", "EXIT_USAGE", "EXIT_INTERRUPTED", "MODEL_OPTIONS", "ANALYSI
            "add_scenario_options", "add_analysis_options", "analysis_from_args",
            "scenario_from_args", "check_workers", "field_help", "MAX_WORKERS_PER_CORE",
            "Output", "check_outputs", "check_out_dir", "check_store_path", "check_store_name_option", "plot_suffixes", "CSV_SUFFIXES",
-           "NETCDF_SUFFIXES", "XYZ_SUFFIXES", "print_json", "UsageError"]
+           "NETCDF_SUFFIXES", "XYZ_SUFFIXES", "print_json", "print_notes", "UsageError"]
 
 #: Bad input of any kind: one line on stderr.
 EXIT_USAGE = 2
@@ -56,6 +56,12 @@ def print_json(obj) -> None:
     from ._json import jsonable
 
     print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
+
+
+def print_notes(notes) -> None:
+    """Print a result's notes below its row of a table, one a line, indented by 8."""
+    for note in notes:
+        print(f"{'':8}note: {note}")
 
 
 def field_help(name: str) -> str:

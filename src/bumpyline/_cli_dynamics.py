@@ -21,6 +21,7 @@ from ._cli_common import (
     check_workers,
     plot_suffixes,
     print_json,
+    print_notes,
     scenario_from_args,
 )
 from .scenario import ParameterError
@@ -718,8 +719,7 @@ def _hysteresis(args) -> int:
         print(f" {h.base.phi:5g}  {h.sin_start:15.4f}  {h.start_bracket[0]:.4f} .. "
               f"{h.start_bracket[1]:.4f}   {h.stop_bracket[0]:.4f} .. {h.stop_bracket[1]:.4f}"
               f"        {g(h.sin_theta_AB)}         {g(h.sin_theta_BC)}     {g(h.sin_theta_2)}")
-        for note in h.notes:
-            print(f"        note: {note}")
+        print_notes(h.notes)
     return 0
 
 

@@ -21,6 +21,7 @@ from ._cli_common import (
     check_store_path,
     check_workers,
     print_json,
+    print_notes,
 )
 from .scenario import ParameterError, Scenario
 
@@ -226,8 +227,7 @@ def _cmd_phase(args) -> int:
               f"{_deg(r.sin_theta_AB)}  {_fmt(r.sin_theta_BC, r.sin_theta_BC_err)}  "
               f"{_deg(r.sin_theta_BC)}  {_fmt(r.sin_theta_2, r.sin_theta_2_err)}  "
               f"{len(r.runs):4d}")
-        for note in r.notes:
-            print(f"{'':8}note: {note}")
+        print_notes(r.notes)
     return 0
 
 
