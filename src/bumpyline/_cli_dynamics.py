@@ -533,6 +533,15 @@ def _bouncing_verdict(r: dict) -> str:
     return f"does not saturate up to {r['end_speed']:.4g} m/s"
 
 
+def _study(sub, name: str, handler, help: str):
+    """The subcommand `name` of `dynamics`: the scenario's options, then the study's own (added
+    by the caller, with `_output_options` last), run by `handler` behind `_checked`."""
+    p = sub.add_parser(name, help=help)
+    add_scenario_options(p)
+    p.set_defaults(func=_checked(handler))
+    return p
+
+
 def _output_options(p, plot_help: str, *, runs: bool = False,
                     json_help: str = "print one JSON object") -> None:
     """--json and --plot FILE.png (what it draws: `plot_help`); with ``runs``, also --store and
@@ -557,8 +566,7 @@ def register(subparsers) -> None:
                     "centre passes above a line-ball top.")
     sub = d.add_subparsers(dest="what", required=True, parser_class=type(d))
 
-    o = sub.add_parser("orbit", help="the periodic orbit and its Floquet multipliers")
-    add_scenario_options(o)
+    o = _study(sub, "orbit", _orbit, "the periodic orbit and its Floquet multipliers")
     o.add_argument("--period", type=int, default=None, help="period in line balls (default: "
                    "detected from a run)")
     o.add_argument("--transient", type=int, default=200,
@@ -579,10 +587,8 @@ def register(subparsers) -> None:
     o.add_argument("--check", type=int, default=None, metavar="N",
                    help="also fit a run of N line balls' approach to the orbit")
     _output_options(o, "the run's distance to the orbit")
-    o.set_defaults(func=_checked(_orbit))
 
-    ly = sub.add_parser("lyapunov", help="the largest Lyapunov exponent per line ball")
-    add_scenario_options(ly)
+    ly = _study(sub, "lyapunov", _lyapunov, "the largest Lyapunov exponent per line ball")
     ly.add_argument("--steps", type=int, default=400, help="line balls followed (400)")
     ly.add_argument("--transient", type=int, default=100, help="line balls first (100)")
     ly.add_argument("--d0", type=float, default=None,
@@ -594,10 +600,8 @@ def register(subparsers) -> None:
                     help="the Lyapunov exponents by the exact map's tangent dynamics "
                          "(Benettin/QR; about 1 s a line ball): not finite-size")
     _output_options(ly, "the log stretches and their mean")
-    ly.set_defaults(func=_checked(_lyapunov))
 
-    b = sub.add_parser("bifurcation", help="section v_x against sin theta (long runs, stored)")
-    add_scenario_options(b)
+    b = _study(sub, "bifurcation", _bifurcation, "section v_x against sin theta (long runs, stored)")
     b.add_argument("--sin-min", type=float, default=0.02, help="first sin theta (0.02)")
     b.add_argument("--sin-max", type=float, default=0.3, help="last sin theta (0.3)")
     b.add_argument("--points", type=int, default=57, help="inclinations (57)")
@@ -605,10 +609,8 @@ def register(subparsers) -> None:
     b.add_argument("--predict", action="store_true",
                    help="also follow the period-1 orbit to where it is lost")
     _output_options(b, "the bifurcation diagram", runs=True)
-    b.set_defaults(func=_checked(_bifurcation))
 
-    br = sub.add_parser("braking", help="how a fast ball brakes to the steady state")
-    add_scenario_options(br)
+    br = _study(sub, "braking", _braking, "how a fast ball brakes to the steady state")
     br.add_argument("--sin-thetas", default="0.04,0.06,0.08,0.1",
                     help="inclinations, comma-separated (below theta_BC)")
     br.add_argument("--factors", default="2,3,5,8,12,20",
@@ -619,19 +621,15 @@ def register(subparsers) -> None:
                     help="line balls the ball must stay in the band after its last entry "
                          "(100, or half the line)")
     _output_options(br, "distance to the steady state", runs=True)
-    br.set_defaults(func=_checked(_braking))
-    bo = sub.add_parser("bouncing", help="does a bouncing ball (above theta_BC) saturate?")
-    add_scenario_options(bo)
+    bo = _study(sub, "bouncing", _bouncing, "does a bouncing ball (above theta_BC) saturate?")
     bo.add_argument("--sin-thetas", default="0.25,0.3",
                     help="inclinations above theta_BC, comma-separated (0.25,0.3)")
     bo.add_argument("--checks", default="dt/2,k_n x10",
                     help="checks beside the base run: dt/2, k_n x10 (comma-separated; '' none)")
     bo.add_argument("--profiles", action="store_true", help="with --json: the v_x(x) profiles")
     _output_options(bo, "v_x against distance", runs=True)
-    bo.set_defaults(func=_checked(_bouncing))
-    im = sub.add_parser("impacts", help="the bouncing regime event-driven: steady state, "
-                                        "v(x) laws, Lyapunov exponent per impact")
-    add_scenario_options(im)
+    im = _study(sub, "impacts", _impacts, "the bouncing regime event-driven: steady state, "
+                "v(x) laws, Lyapunov exponent per impact")
     im.add_argument("--points", default="2.25:0.5", help="phi:e_n pairs, comma-separated "
                     "(2.25:0.5); sin theta from --sin-theta (0.25), launch --vx0 (20 m/s)")
     im.add_argument("--launches", type=int, default=6, help="launches per point (6)")
@@ -642,7 +640,6 @@ def register(subparsers) -> None:
                     help="relative FD steps of the exponent's scan (1e-7,1e-8,1e-9,1e-10)")
     im.add_argument("--seeds", default="0,1,2", help="initial tangent directions (0,1,2)")
     _output_options(im, "v(x) and the exponent's running mean")
-    im.set_defaults(func=_checked(_impacts))
     _register_coexisting(sub)
 
 
@@ -725,8 +722,7 @@ def _hysteresis(args) -> int:
 
 def _register_coexisting(sub) -> None:
     """`dynamics basins` and `dynamics hysteresis`."""
-    ba = sub.add_parser("basins", help="the final state over launch speed and spin")
-    add_scenario_options(ba)
+    ba = _study(sub, "basins", _basins, "the final state over launch speed and spin")
     ba.add_argument("--sin-thetas", default="0.05,0.08,0.1",
                     help="inclinations, comma-separated (below and near theta_BC)")
     ba.add_argument("--factors", default="0.5,1,2,3,5,8,12,20",
@@ -740,10 +736,8 @@ def _register_coexisting(sub) -> None:
     ba.add_argument("--tol", type=float, default=None,
                     help="relative v̄ tolerance of the steady state (Coexistence's, 0.05)")
     _output_options(ba, "the basin maps", runs=True)
-    ba.set_defaults(func=_checked(_basins))
 
-    hy = sub.add_parser("hysteresis", help="stop and start: the start angle, ramps of theta")
-    add_scenario_options(hy)
+    hy = _study(sub, "hysteresis", _hysteresis, "stop and start: the start angle, ramps of theta")
     hy.add_argument("--phis", type=float, nargs="+", default=None, metavar="PHI",
                     help="size ratios (default: --phi)")
     hy.add_argument("--up-step", type=float, default=0.01, help="up-ramp step in sin theta "
@@ -757,4 +751,3 @@ def _register_coexisting(sub) -> None:
                     help="skip the phase search (theta_AB, theta_BC, theta_2); needs --down-from")
     _output_options(hy, "the ramps and the band against Phi", runs=True,
                     json_help="print one JSON list")
-    hy.set_defaults(func=_checked(_hysteresis))
