@@ -16,7 +16,7 @@ from pathlib import Path
 from .scenario import ParameterError, Scenario
 
 __all__ = ["Parser", "EXIT_USAGE", "EXIT_INTERRUPTED", "MODEL_OPTIONS", "ANALYSIS_OPTIONS",
-           "PLANE_OPTIONS",
+           "PLANE_OPTIONS", "option_of",
            "add_scenario_options", "add_analysis_options", "analysis_from_args",
            "scenario_from_args", "check_workers", "field_help", "MAX_WORKERS_PER_CORE",
            "Output", "check_outputs", "check_out_dir", "check_store_path", "check_store_name_option", "plot_suffixes", "CSV_SUFFIXES",
@@ -72,64 +72,69 @@ def field_help(name: str) -> str:
     return ""
 
 
-# option name -> (Scenario field, type, help)
+# (Scenario field, type, help): the option of field f_g is --f-g
 MODEL_OPTIONS = [
-    ("--phi", "phi", float, "size ratio Phi = R/r"),
-    ("--r", "r", float, "line-ball radius r, m"),
-    ("--e-n", "e_n", float, "normal restitution e_n, in (0, 1]"),
-    ("--mu", "mu", float, "Coulomb friction coefficient"),
-    ("--k-n", "k_n", float, "normal spring constant, N/m"),
-    ("--gamma-s", "gamma_s", float, "tangential damping, kg/s"),
-    ("--rho", "rho", float, "density of the ball, kg/m^3"),
-    ("--g", "g", float, "gravitational acceleration, m/s^2"),
-    ("--seed", "seed", int, "seed of the disordered line or plane"),
-    ("--vx0", "vx0", float, "launch velocity along the line, m/s"),
-    ("--vy0", "vy0", float, "launch velocity normal to the line, m/s"),
-    ("--omega0", "omega0", float, "launch angular velocity, rad/s"),
-    ("--lift0", "lift0", float, "launch height above just-contact on top of line ball 0, m "
+    ("phi", float, "size ratio Phi = R/r"),
+    ("r", float, "line-ball radius r, m"),
+    ("e_n", float, "normal restitution e_n, in (0, 1]"),
+    ("mu", float, "Coulomb friction coefficient"),
+    ("k_n", float, "normal spring constant, N/m"),
+    ("gamma_s", float, "tangential damping, kg/s"),
+    ("rho", float, "density of the ball, kg/m^3"),
+    ("g", float, "gravitational acceleration, m/s^2"),
+    ("seed", int, "seed of the disordered line or plane"),
+    ("vx0", float, "launch velocity along the line, m/s"),
+    ("vy0", float, "launch velocity normal to the line, m/s"),
+    ("omega0", float, "launch angular velocity, rad/s"),
+    ("lift0", float, "launch height above just-contact on top of line ball 0, m "
      "(negative: an overlap)"),
-    ("--dt", "dt", float, "timestep, s (default: min(t_c/50, tau_eff/10))"),
-    ("--integrator", "integrator", str, "gear (the paper's), verlet, hybrid (exact flights), "
+    ("dt", float, "timestep, s (default: min(t_c/50, tau_eff/10))"),
+    ("integrator", str, "gear (the paper's), verlet, hybrid (exact flights), "
      "or event (event-driven: instantaneous collisions; docs/event.md)"),
-    ("--event-speed", "event_speed", float, "event only: an approach faster than this is an "
+    ("event_speed", float, "event only: an approach faster than this is an "
      "instantaneous collision, slower ones soft contacts, m/s (None: 0.1)"),
-    ("--beta0", "beta0", float, "event only: tangential restitution of a sticking collision, in "
+    ("beta0", float, "event only: tangential restitution of a sticking collision, in "
      "[-1, 1] (None: -exp(-t_c/tau_s), the soft model's)"),
-    ("--inertia", "inertia", str, "sphere or disc"),
-    ("--line-balls", "line_balls", int, "stop after passing this many line balls"),
-    ("--max-time", "max_time", float, "stop after this much simulated time, s"),
-    ("--window", "window", int, "timesteps per averaging window"),
+    ("inertia", str, "sphere or disc"),
+    ("line_balls", int, "stop after passing this many line balls"),
+    ("max_time", float, "stop after this much simulated time, s"),
+    ("window", int, "timesteps per averaging window"),
 ]
 
-# option name -> (Scenario field, type, help): the plane (--geometry plane; docs/plane.md)
+# (Scenario field, type, help): the plane (--geometry plane; docs/plane.md)
 PLANE_OPTIONS = [
-    ("--lattice", "lattice", str, "the plane's lattice: square or triangular (default "
+    ("lattice", str, "the plane's lattice: square or triangular (default "
      "triangular; none with --coverage)"),
-    ("--alpha-deg", "alpha_deg", float, "rotation of the lattice to the slope, degrees, in "
+    ("alpha_deg", float, "rotation of the lattice to the slope, degrees, in "
      "[0, 90) (default 0)"),
-    ("--coverage", "coverage", float, "the disordered plane: the fraction of it covered by "
+    ("coverage", float, "the disordered plane: the fraction of it covered by "
      "the spheres, drawn from --seed (up to 0.53 with --packing rsa, 0.85 with dense)"),
-    ("--packing", "packing", str, "how the disordered plane is made: rsa (random sequential "
+    ("packing", str, "how the disordered plane is made: rsa (random sequential "
      "addition, sparse; the default up to 0.53) or dense (a relaxed random monolayer; the "
      "default above)"),
-    ("--y0", "y0", float, "lateral offset of the launch on the plane, m (default 5e-4)"),
-    ("--vz0", "vz0", float, "launch velocity along the plane's normal, m/s (default 0)"),
-    ("--runaway-hop", "runaway_hop", float, "a flight higher than this many R above R + r "
+    ("y0", float, "lateral offset of the launch on the plane, m (default 5e-4)"),
+    ("vz0", float, "launch velocity along the plane's normal, m/s (default 0)"),
+    ("runaway_hop", float, "a flight higher than this many R above R + r "
      "is a runaway (default 1)"),
-    ("--tile-length", "tile_length", float, "the disordered plane's tile along x, m "
+    ("tile_length", float, "the disordered plane's tile along x, m "
      "(default 1024 sphere diameters)"),
-    ("--tile-width", "tile_width", float, "the disordered plane's tile across, m (default 64 "
+    ("tile_width", float, "the disordered plane's tile across, m (default 64 "
      "sphere diameters)"),
 ]
 
-# option name -> (AnalysisSettings field, type, help): how the record is analysed
+# (AnalysisSettings field, type, help): how the record is analysed
 ANALYSIS_OPTIONS = [
-    ("--transient-line-balls", "transient_line_balls", int,
+    ("transient_line_balls", int,
      "line balls of transient (default 20)"),
-    ("--drift-tol", "drift_tol", float, "relative drift of v_x that counts (default 0.05)"),
-    ("--energy-tol", "energy_tol", float,
+    ("drift_tol", float, "relative drift of v_x that counts (default 0.05)"),
+    ("energy_tol", float,
      "largest energy balance error, of the energy turned over (default 0.01)"),
 ]
+
+
+def option_of(name: str) -> str:
+    """The command-line option of a Scenario or AnalysisSettings field: --f-g of f_g."""
+    return "--" + name.replace("_", "-")
 
 
 def add_scenario_options(p: argparse.ArgumentParser) -> None:
@@ -141,7 +146,8 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     space = g.add_mutually_exclusive_group()
     space.add_argument("--epsilon", type=float, help="regular gap / 2r (default 0)")
     space.add_argument("--epsilon-max", type=float, help="disordered line: gaps uniform in [0, max]")
-    for opt, name, typ, text in MODEL_OPTIONS:
+    for name, typ, text in MODEL_OPTIONS:
+        opt = option_of(name)
         if name == "omega0":  # one value on the line, three on the plane
             g.add_argument(opt, dest=name, type=typ, nargs="+", metavar="W",
                            help=f"{text}: about z on the line; omega_x omega_y omega_z on the "
@@ -153,38 +159,31 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
                               "along x, --vy0 is lateral")
     pl.add_argument("--geometry", choices=("line", "plane"),
                     help="line (the paper's, default) or plane")
-    for opt, name, typ, text in PLANE_OPTIONS:
-        pl.add_argument(opt, dest=name, type=typ, help=text)
+    for name, typ, text in PLANE_OPTIONS:
+        pl.add_argument(option_of(name), dest=name, type=typ, help=text)
 
 
 def add_analysis_options(p: argparse.ArgumentParser) -> None:
     """Options of the analysis of the record (bumpyline.analysis.AnalysisSettings)."""
     g = p.add_argument_group("analysis of the record (docs/model.md)")
-    for opt, name, typ, text in ANALYSIS_OPTIONS:
-        g.add_argument(opt, dest=name, type=typ, help=text)
+    for name, typ, text in ANALYSIS_OPTIONS:
+        g.add_argument(option_of(name), dest=name, type=typ, help=text)
 
 
 def analysis_from_args(args: argparse.Namespace):
     """The AnalysisSettings from parsed options (the defaults where none is given)."""
     from .analysis import AnalysisSettings
 
-    kw = {name: getattr(args, name) for _, name, _, _ in ANALYSIS_OPTIONS
+    kw = {name: getattr(args, name) for name, _, _ in ANALYSIS_OPTIONS
           if getattr(args, name, None) is not None}
     return AnalysisSettings(**kw)
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """Build the Scenario from parsed options (raises ParameterError on bad values)."""
-    kw = {}
-    for _, name, _, _ in MODEL_OPTIONS:
-        v = getattr(args, name, None)
-        if v is not None:
-            kw[name] = v
-    for name in ("sin_theta", "epsilon", "epsilon_max", "geometry") + tuple(
-            n for _, n, _, _ in PLANE_OPTIONS):
-        v = getattr(args, name, None)
-        if v is not None:
-            kw[name] = v
+    names = ([n for n, _, _ in MODEL_OPTIONS] + ["sin_theta", "epsilon", "epsilon_max", "geometry"]
+             + [n for n, _, _ in PLANE_OPTIONS])
+    kw = {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
     if "omega0" in kw:
         w = kw["omega0"]
         if len(w) not in (1, 3):
