@@ -241,6 +241,10 @@ def grown(table: np.ndarray, n: int, rows: int, what: str, hint: str = "",
     return bigger
 
 
+#: `_kernel_physics.SHARED_SLOTS` as an index array (numpy indexes with it in one step).
+_SHARED_SLOTS = np.array(SHARED_SLOTS)
+
+
 def pack_shared(prm: np.ndarray, kernel, s) -> float:
     """Write into a kernel's parameter array `prm` what both kernels take from scenario `s`
     alike: the slots they share (`_kernel_physics.SHARED_SLOTS`: R, r, 1/M, 1/J, k_n, gamma_n,
@@ -250,9 +254,9 @@ def pack_shared(prm: np.ndarray, kernel, s) -> float:
     Returns the timestep dt, s."""
     cos_t = math.sqrt(1.0 - s.sin_theta**2)
     dt = s.timestep
-    prm[list(SHARED_SLOTS)] = (s.R, s.r, 1.0 / s.mass, 1.0 / s.moment_of_inertia, s.k_n,
-                               s.gamma_n, s.gamma_s, s.mu, s.g * s.sin_theta, -s.g * cos_t, dt,
-                               s.rest_speed**2, s.rest_time)
+    prm[_SHARED_SLOTS] = (s.R, s.r, 1.0 / s.mass, 1.0 / s.moment_of_inertia, s.k_n, s.gamma_n,
+                          s.gamma_s, s.mu, s.g * s.sin_theta, -s.g * cos_t, dt,
+                          s.rest_speed**2, s.rest_time)
     prm[kernel.P_TMAX] = s.max_time
     prm[kernel.P_WTIME] = s.window * dt
     prm[kernel.P_SCHEME] = getattr(kernel, "SCHEME_" + s.integrator.upper())
