@@ -1065,6 +1065,68 @@ def _short_count(prm, line_x, klo, x, y, vx, vy, reach):
     return max(2, int(math.ceil(prm[P_SHORT_RES] / t_min)))
 
 
+#: What a line ball's contact did in a step (`_pair_2d`): nothing, it began (an impact), or
+#: it ended.
+NO_EVENT, CONTACT_BEGINS, CONTACT_ENDS = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def _pair_2d(dx, y0, vx, vy, w, row, acc, t, dt, R, reach, reach2, kn, gn, gs, mu):
+    """One line ball in a step (or a sub-step) dt that ends at t, at the predicted state:
+    (dx, y0) the ball's centre relative to it, (vx, vy, w) the velocities, row the impact row
+    of its open contact (-1: none).  If it overlaps the ball, its force, torque and
+    dissipation powers (`pair_force_2d`) are added to acc = (fx, fy, tq, pn, pt).
+
+    Returns (acc, event), event = (kind, t_event, nx, ny, vn, vt): CONTACT_BEGINS at
+    `onset_time` with the contact's normal and velocities, CONTACT_ENDS at `end_time`, or
+    NO_EVENT.  Scalars only, for the loop's step and the short-contact sub-steps
+    (`_substeps`) alike; an event's bookkeeping, on the arrays, is `_pair_event`'s, called
+    only then (a piece taking the arrays costs their reference counts on every step)."""
+    d2 = dx * dx + y0 * y0
+    if d2 < reach2:
+        fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w, R,
+                                                                  reach, kn, gn, gs, mu)
+        acc = (acc[0] + fxk, acc[1] + fyk, acc[2] + tqk, acc[3] + pnk, acc[4] + ptk)
+        if row < 0:  # the contact began since the last step: an impact
+            return acc, (CONTACT_BEGINS, onset_time(t, dt, xi, vn), nx, ny, vn, vt)
+    elif row >= 0:  # the contact ended since the last step
+        return acc, (CONTACT_ENDS, end_time(t, dt, d2, vx * dx + vy * y0, reach), 0.0, 0.0, 0.0,
+                     0.0)
+    return acc, (NO_EVENT, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True)
+def _pair_event(ev, k, x0, w, was_airborne, imp, active_row, ended, ended_row, n_imp, n_active,
+                n_ended, last_end, liftoff_x, max_flight, rec_imp, hybrid):
+    """Line ball k's contact event `ev` (`_pair_2d`) in a step whose predicted state has the
+    ball's centre at x = x0 and spin w; was_airborne: no contact was open before the step.
+    An impact is recorded (`record_impact`, with its flight time if it ends a flight) and
+    opened in active_row; an ended contact is closed (`_contact_ends`), and the last one sets
+    the flight's start (last_end, liftoff_x).
+
+    Returns (n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full): full when the
+    event buffers had no room (BUFFER_FULL)."""
+    kind, t_ev, nx, ny, vn, vt = ev
+    full = False
+    if kind == CONTACT_BEGINS:
+        if rec_imp:
+            record_impact(imp, n_imp, t_ev, k, nx, ny, vn, vt, w,
+                          t_ev - last_end if was_airborne else 0.0)
+        if was_airborne and abs(x0 - liftoff_x) > max_flight:
+            max_flight = abs(x0 - liftoff_x)
+        active_row[k] = n_imp
+        n_imp += 1
+        n_active += 1
+    else:
+        n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_ev,
+                                      rec_imp, hybrid)
+        n_active -= 1
+        if n_active == 0:
+            last_end = t_ev
+            liftoff_x = x0
+    return n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full
+
+
 @njit(cache=True)
 def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x,
               max_flight, klo, line_x, active_row, imp, ended, ended_row, prm, rec_imp, hybrid):
@@ -1096,42 +1158,21 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
         vx, vy, w = X[1] * inv_h, Y[1] * inv_h, P[1] * inv_h
         x0, y0 = X[0], Y[0]
         t += h
-        fx = fy = tq = pn = pt = 0.0
+        acc = (0.0, 0.0, 0.0, 0.0, 0.0)
         n_ended = np.int64(0)
         was_airborne = n_active == 0
         k = klo - 1 if klo > 0 else 0
         while k < n_line and line_x[k] < x0 + reach:
-            dx = x0 - line_x[k]
-            d2 = dx * dx + y0 * y0
-            if d2 < reach2:
-                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
-                                                                          R, reach, kn, gn, gs, mu)
-                fx += fxk
-                fy += fyk
-                tq += tqk
-                pn += pnk
-                pt += ptk
-                if active_row[k] < 0:  # an impact in this sub-step
-                    t_on = onset_time(t, h, xi, vn)
-                    if rec_imp:
-                        record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
-                                      t_on - last_end if was_airborne else 0.0)
-                    if was_airborne and abs(x0 - liftoff_x) > max_flight:
-                        max_flight = abs(x0 - liftoff_x)
-                    active_row[k] = n_imp
-                    n_imp += 1
-                    n_active += 1
-            elif active_row[k] >= 0:
-                t_off = end_time(t, h, d2, vx * dx + vy * y0, reach)
-                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
-                                              t_off, rec_imp, hybrid)
+            acc, ev = _pair_2d(x0 - line_x[k], y0, vx, vy, w, active_row[k], acc, t, h, R, reach,
+                               reach2, kn, gn, gs, mu)
+            if ev[0] != NO_EVENT:
+                n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full = _pair_event(
+                    ev, k, x0, w, was_airborne, imp, active_row, ended, ended_row, n_imp,
+                    n_active, n_ended, last_end, liftoff_x, max_flight, rec_imp, hybrid)
                 if full:
                     status = BUFFER_FULL
-                n_active -= 1
-                if n_active == 0:
-                    last_end = t_off
-                    liftoff_x = x0
             k += 1
+        fx, fy, tq, pn, pt = acc
         if status != RUNNING:
             break
         if hybrid and n_active == 0 and n_ended > 0:
@@ -1251,41 +1292,20 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
         k_end = klo
         while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
             k_end += 1
-        fx = fy = tq = pn = pt = 0.0
-        n_ended = np.int64(0)  # not a literal: one signature of _contact_ends
+        acc = (0.0, 0.0, 0.0, 0.0, 0.0)  # fx, fy, tq, pn, pt
+        n_ended = np.int64(0)  # not a literal: one signature of _pair_event
         was_airborne = n_active == 0
-        while k <= k_end:
-            dx = x0 - line_x[k]
-            d2 = dx * dx + y0 * y0
-            if d2 < reach2:
-                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
-                                                                          R, reach, kn, gn, gs, mu)
-                fx += fxk
-                fy += fyk
-                tq += tqk
-                pn += pnk
-                pt += ptk
-                if active_row[k] < 0:  # the contact began since the last step: an impact
-                    t_on = onset_time(t, dt, xi, vn)
-                    if rec_imp:
-                        record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
-                                      t_on - last_end if was_airborne else 0.0)
-                    if was_airborne and abs(x0 - liftoff_x) > max_flight:
-                        max_flight = abs(x0 - liftoff_x)
-                    active_row[k] = n_imp
-                    n_imp += 1
-                    n_active += 1
-            elif active_row[k] >= 0:  # the contact ended since the last step
-                t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
-                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
-                                              t_off, rec_imp, hybrid)
+        while k <= k_end:  # a contact's impact and end: `_pair_2d`, `_pair_event`
+            acc, ev = _pair_2d(x0 - line_x[k], y0, vx, vy, w, active_row[k], acc, t, dt, R,
+                               reach, reach2, kn, gn, gs, mu)
+            if ev[0] != NO_EVENT:
+                n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full = _pair_event(
+                    ev, k, x0, w, was_airborne, imp, active_row, ended, ended_row, n_imp,
+                    n_active, n_ended, last_end, liftoff_x, max_flight, rec_imp, hybrid)
                 if full:
                     status = BUFFER_FULL
-                n_active -= 1
-                if n_active == 0:
-                    last_end = t_off
-                    liftoff_x = x0
             k += 1
+        fx, fy, tq, pn, pt = acc
         if y0 < y_deep:  # low enough for an overlap beyond xi_stop, which no physical contact has
             xi = _deepest_overlap(line_x, k_end, x0, y0, reach)
             if xi > xi_stop:  # the ball is passing through the line
@@ -1340,7 +1360,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     return _checked(st, ist, status)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off, rec_imp, hybrid):
     """Line ball k's contact ended at t_off: its duration, closed in active_row, and (hybrid)
     noted as the n_ended-th contact that ended in the step.  Returns (n_ended, full): full
@@ -1523,7 +1543,7 @@ def elastic_energy(x, y, R, r_line, kn, line_x, klo):
 #: The loops' compiled callees by name, for `bumpyline._kernel_warm`, which compiles them
 #: apart (in helper processes, at the same time) before a loop's first compile.
 PIECES = {"imp_room": _imp_room, "event_buffers": _event_buffers, "load": _load,
-          "store": _store, "contact_ends": _contact_ends, "deepest_overlap": _deepest_overlap,
+          "store": _store, "pair_event": _pair_event, "deepest_overlap": _deepest_overlap,
           "checked": _checked, "short_count": _short_count, "track_klo": _track_klo,
           "flight_onset": _flight_onset, "first_contact": _first_contact, "collide": _collide,
           "substeps": _substeps, "flight": _flight, "flight_section": _flight_section,
