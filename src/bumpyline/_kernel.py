@@ -1065,64 +1065,99 @@ def _short_count(prm, line_x, klo, x, y, vx, vy, reach):
     return max(2, int(math.ceil(prm[P_SHORT_RES] / t_min)))
 
 
+@njit(cache=True, inline="always")
+def _predicted(X, Y, P, inv_dt):
+    """Gear's prediction of a step of the 6-tuples X, Y, P (q_k = dt^k / k! d^k q / dt^k, for
+    a step dt = 1 / inv_dt), and the velocities (vx, vy, w) that the forces take, the
+    predicted q_1 / dt.  Returns (X, Y, P, vx, vy, w)."""
+    X, Y, P = gear_predict(X), gear_predict(Y), gear_predict(P)
+    return X, Y, P, X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+
+
+@njit(cache=True, inline="always")
+def _drifted(X, Y, P, inv_dt):
+    """Verlet's half kick and drift of a step (`verlet_drift`), and the velocities the forces
+    take: the full-step velocity estimated with the old acceleration, which keeps the
+    velocity-dependent forces second-order (the bare half-step velocity is first-order)."""
+    X, Y, P = verlet_drift(X), verlet_drift(Y), verlet_drift(P)
+    return X, Y, P, (X[1] + X[2]) * inv_dt, (Y[1] + Y[2]) * inv_dt, (P[1] + P[2]) * inv_dt
+
+
+@njit(cache=True, inline="always")
+def _accelerations(fx, fy, tq, half_dt2, inv_m, inv_j, gx, gy):
+    """dt^2/2 times the accelerations of the force (fx, fy) and torque tq found at a step's
+    predicted state, with gravity (gx, gy): what Gear's corrector and Verlet's second half
+    kick take (half_dt2 = dt^2 / 2; inv_m = 1/m, inv_j = 1/J)."""
+    return half_dt2 * (fx * inv_m + gx), half_dt2 * (fy * inv_m + gy), half_dt2 * (tq * inv_j)
+
+
+@njit(cache=True, inline="always")
+def _corrected(X, Y, P, q):
+    """Gear's correction of X, Y, P with q = dt^2/2 times the accelerations
+    (`_accelerations`)."""
+    return gear_correct(X, q[0]), gear_correct(Y, q[1]), gear_correct(P, q[2])
+
+
 #: What a line ball's contact did in a step (`_pair_2d`): nothing, it began (an impact), or
 #: it ended.
 NO_EVENT, CONTACT_BEGINS, CONTACT_ENDS = 0, 1, 2
 
 
 @njit(cache=True, inline="always")
-def _pair_2d(dx, y0, vx, vy, w, row, acc, t, dt, R, reach, reach2, kn, gn, gs, mu):
-    """One line ball in a step (or a sub-step) dt that ends at t, at the predicted state:
-    (dx, y0) the ball's centre relative to it, (vx, vy, w) the velocities, row the impact row
-    of its open contact (-1: none).  If it overlaps the ball, its force, torque and
-    dissipation powers (`pair_force_2d`) are added to acc = (fx, fy, tq, pn, pt).
+def _pair_2d(dx, y0, vx, vy, w, row, acc, R, reach, reach2, kn, gn, gs, mu):
+    """One line ball at a step's (or a sub-step's) predicted state: (dx, y0) the ball's centre
+    relative to it, (vx, vy, w) the velocities, row the impact row of its open contact (-1:
+    none).  If it overlaps the ball, its force, torque and dissipation powers
+    (`pair_force_2d`) are added to acc = (fx, fy, tq, pn, pt).
 
-    Returns (acc, event), event = (kind, t_event, nx, ny, vn, vt): CONTACT_BEGINS at
-    `onset_time` with the contact's normal and velocities, CONTACT_ENDS at `end_time`, or
-    NO_EVENT.  Scalars only, for the loop's step and the short-contact sub-steps
-    (`_substeps`) alike; an event's bookkeeping, on the arrays, is `_pair_event`'s, called
-    only then (a piece taking the arrays costs their reference counts on every step)."""
+    Returns (acc, kind): CONTACT_BEGINS (an impact), CONTACT_ENDS or NO_EVENT.  Scalars only,
+    for the loop's step and the short-contact sub-steps (`_substeps`) alike; an event's
+    bookkeeping, on the arrays, is `_pair_event`'s, called only then (a piece taking the
+    arrays costs their reference counts on every step)."""
     d2 = dx * dx + y0 * y0
     if d2 < reach2:
-        fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w, R,
-                                                                  reach, kn, gn, gs, mu)
+        fxk, fyk, tqk, pnk, ptk, _, _, _, _, _ = pair_force_2d(dx, y0, d2, vx, vy, w, R, reach,
+                                                               kn, gn, gs, mu)
         acc = (acc[0] + fxk, acc[1] + fyk, acc[2] + tqk, acc[3] + pnk, acc[4] + ptk)
-        if row < 0:  # the contact began since the last step: an impact
-            return acc, (CONTACT_BEGINS, onset_time(t, dt, xi, vn), nx, ny, vn, vt)
-    elif row >= 0:  # the contact ended since the last step
-        return acc, (CONTACT_ENDS, end_time(t, dt, d2, vx * dx + vy * y0, reach), 0.0, 0.0, 0.0,
-                     0.0)
-    return acc, (NO_EVENT, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return acc, CONTACT_BEGINS if row < 0 else NO_EVENT
+    return acc, CONTACT_ENDS if row >= 0 else NO_EVENT
 
 
 @njit(cache=True)
-def _pair_event(ev, k, x0, w, was_airborne, imp, active_row, ended, ended_row, n_imp, n_active,
-                n_ended, last_end, liftoff_x, max_flight, rec_imp, hybrid):
-    """Line ball k's contact event `ev` (`_pair_2d`) in a step whose predicted state has the
-    ball's centre at x = x0 and spin w; was_airborne: no contact was open before the step.
-    An impact is recorded (`record_impact`, with its flight time if it ends a flight) and
-    opened in active_row; an ended contact is closed (`_contact_ends`), and the last one sets
-    the flight's start (last_end, liftoff_x).
+def _pair_event(kind, k, x0, dx, y0, vx, vy, w, t, dt, was_airborne, imp, active_row, ended,
+                ended_row, n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, rec_imp,
+                hybrid, prm):
+    """Line ball k's contact event `kind` (`_pair_2d`) in the step (or sub-step) dt that ends
+    at t, at the same predicted state (the ball's centre at x = x0); was_airborne: no contact was open before the step.
+    An impact (its normal and velocities `pair_force_2d`'s again, the same bits) is recorded
+    at `onset_time` (`record_impact`, with its flight time if it ends a flight) and opened in
+    active_row; an ended contact is closed at `end_time` (`_contact_ends`), and the last one
+    sets the flight's start (last_end, liftoff_x).
 
     Returns (n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full): full when the
     event buffers had no room (BUFFER_FULL)."""
-    kind, t_ev, nx, ny, vn, vt = ev
+    R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
     full = False
+    d2 = dx * dx + y0 * y0
     if kind == CONTACT_BEGINS:
+        _, _, _, _, _, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w, R, reach, kn,
+                                                          gn, gs, mu)
+        t_on = onset_time(t, dt, xi, vn)
         if rec_imp:
-            record_impact(imp, n_imp, t_ev, k, nx, ny, vn, vt, w,
-                          t_ev - last_end if was_airborne else 0.0)
+            record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
+                          t_on - last_end if was_airborne else 0.0)
         if was_airborne and abs(x0 - liftoff_x) > max_flight:
             max_flight = abs(x0 - liftoff_x)
         active_row[k] = n_imp
         n_imp += 1
         n_active += 1
     else:
-        n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_ev,
+        t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
+        n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off,
                                       rec_imp, hybrid)
         n_active -= 1
         if n_active == 0:
-            last_end = t_ev
+            last_end = t_off
             liftoff_x = x0
     return n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full
 
@@ -1154,8 +1189,7 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
     Xs, Ys, Ps, ts = X, Y, P, t
     for _ in range(m):
         Xs, Ys, Ps, ts = X, Y, P, t
-        X, Y, P = gear_predict(X), gear_predict(Y), gear_predict(P)
-        vx, vy, w = X[1] * inv_h, Y[1] * inv_h, P[1] * inv_h
+        X, Y, P, vx, vy, w = _predicted(X, Y, P, inv_h)
         x0, y0 = X[0], Y[0]
         t += h
         acc = (0.0, 0.0, 0.0, 0.0, 0.0)
@@ -1163,12 +1197,14 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
         was_airborne = n_active == 0
         k = klo - 1 if klo > 0 else 0
         while k < n_line and line_x[k] < x0 + reach:
-            acc, ev = _pair_2d(x0 - line_x[k], y0, vx, vy, w, active_row[k], acc, t, h, R, reach,
-                               reach2, kn, gn, gs, mu)
-            if ev[0] != NO_EVENT:
+            dx = x0 - line_x[k]
+            acc, kind = _pair_2d(dx, y0, vx, vy, w, active_row[k], acc, R, reach, reach2, kn, gn,
+                                 gs, mu)
+            if kind != NO_EVENT:
                 n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full = _pair_event(
-                    ev, k, x0, w, was_airborne, imp, active_row, ended, ended_row, n_imp,
-                    n_active, n_ended, last_end, liftoff_x, max_flight, rec_imp, hybrid)
+                    kind, k, x0, dx, y0, vx, vy, w, t, h, was_airborne, imp, active_row, ended,
+                    ended_row, n_imp, n_active, n_ended, last_end, liftoff_x, max_flight,
+                    rec_imp, hybrid, prm)
                 if full:
                     status = BUFFER_FULL
             k += 1
@@ -1182,9 +1218,7 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
             if cut:
                 break
         E = dissipate(E, pn, pt, h)
-        X = gear_correct(X, half_h2 * (fx * inv_m + gx))
-        Y = gear_correct(Y, half_h2 * (fy * inv_m + gy))
-        P = gear_correct(P, half_h2 * (tq * inv_j))
+        X, Y, P = _corrected(X, Y, P, _accelerations(fx, fy, tq, half_h2, inv_m, inv_j, gx, gy))
         W, contact_time = _window_add(W, contact_time, X[1] * inv_h, Y[1] * inv_h,
                                       P[1] * inv_h, h, n_active > 0)
     if not cut:
@@ -1265,15 +1299,10 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
                 if status != RUNNING:
                     break
                 continue
-        # ---- predict (Gear) or drift (Verlet)
-        if scheme == SCHEME_VERLET:
-            X, Y, P = verlet_drift(X), verlet_drift(Y), verlet_drift(P)
-            # the velocity-dependent forces take the full-step velocity estimated with the old
-            # acceleration: they stay second-order (the bare half-step velocity is first-order)
-            vx, vy, w = (X[1] + X[2]) * inv_dt, (Y[1] + Y[2]) * inv_dt, (P[1] + P[2]) * inv_dt
+        if scheme == SCHEME_VERLET:  # ---- predict (Gear) or drift (Verlet)
+            X, Y, P, vx, vy, w = _drifted(X, Y, P, inv_dt)
         else:
-            X, Y, P = gear_predict(X), gear_predict(Y), gear_predict(P)
-            vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+            X, Y, P, vx, vy, w = _predicted(X, Y, P, inv_dt)
         x0, y0 = X[0], Y[0]
         t += dt
         step += 1
@@ -1296,12 +1325,14 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
         n_ended = np.int64(0)  # not a literal: one signature of _pair_event
         was_airborne = n_active == 0
         while k <= k_end:  # a contact's impact and end: `_pair_2d`, `_pair_event`
-            acc, ev = _pair_2d(x0 - line_x[k], y0, vx, vy, w, active_row[k], acc, t, dt, R,
-                               reach, reach2, kn, gn, gs, mu)
-            if ev[0] != NO_EVENT:
+            dx = x0 - line_x[k]
+            acc, kind = _pair_2d(dx, y0, vx, vy, w, active_row[k], acc, R, reach, reach2, kn, gn,
+                                 gs, mu)
+            if kind != NO_EVENT:
                 n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full = _pair_event(
-                    ev, k, x0, w, was_airborne, imp, active_row, ended, ended_row, n_imp,
-                    n_active, n_ended, last_end, liftoff_x, max_flight, rec_imp, hybrid)
+                    kind, k, x0, dx, y0, vx, vy, w, t, dt, was_airborne, imp, active_row, ended,
+                    ended_row, n_imp, n_active, n_ended, last_end, liftoff_x, max_flight,
+                    rec_imp, hybrid, prm)
                 if full:
                     status = BUFFER_FULL
             k += 1
@@ -1328,14 +1359,11 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
             else:
                 continue
         E = dissipate(E, pn, pt, dt)
-        # ---- correct (Gear) or second half kick (Verlet)
-        qx = half_dt2 * (fx * inv_m + gx)  # dt^2/2 times the accelerations
-        qy = half_dt2 * (fy * inv_m + gy)
-        qp = half_dt2 * (tq * inv_j)
-        if scheme == SCHEME_VERLET:
-            X, Y, P = verlet_kick(X, qx), verlet_kick(Y, qy), verlet_kick(P, qp)
+        q = _accelerations(fx, fy, tq, half_dt2, inv_m, inv_j, gx, gy)
+        if scheme == SCHEME_VERLET:  # ---- correct (Gear) or second half kick (Verlet)
+            X, Y, P = verlet_kick(X, q[0]), verlet_kick(Y, q[1]), verlet_kick(P, q[2])
         else:
-            X, Y, P = gear_correct(X, qx), gear_correct(Y, qy), gear_correct(P, qp)
+            X, Y, P = _corrected(X, Y, P, q)
         x0, y0, p0 = X[0], Y[0], P[0]
         vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
         if section and not line_x[ist[I_KSEC]] <= x0 < line_x[ist[I_KSEC] + 1]:

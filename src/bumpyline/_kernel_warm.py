@@ -134,8 +134,9 @@ def _small_2d(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     k = klo - 1 if klo > 0 else 0
     n_ended = np.int64(0)
     was_airborne = n_active == 0
-    pair_event((np.int64(k2.CONTACT_ENDS), t, t, t, t, t), k, t, t, was_airborne, imp,
-               active_row, ended, ended_row, n_imp, n_active, n_ended, t, t, t, rec_imp, hybrid)
+    pair_event(np.int64(k2.CONTACT_ENDS), k, t, t, t, t, t, t, t, t, was_airborne, imp,
+               active_row, ended, ended_row, n_imp, n_active, n_ended, t, t, t, rec_imp, hybrid,
+               prm)
     deepest_overlap(line_x, k, t, t, reach)
     if section:
         k2.section_steps(sec, ist, line_x, X, Y, P, -1.0, 0.0, t, dt, reach, n_active)
