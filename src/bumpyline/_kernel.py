@@ -1098,68 +1098,82 @@ def _corrected(X, Y, P, q):
     return gear_correct(X, q[0]), gear_correct(Y, q[1]), gear_correct(P, q[2])
 
 
-#: What a line ball's contact did in a step (`_pair_2d`): nothing, it began (an impact), or
-#: it ended.
-NO_EVENT, CONTACT_BEGINS, CONTACT_ENDS = 0, 1, 2
+@njit(cache=True, inline="always")
+def _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x, active_row, R, reach, reach2, kn, gn, gs,
+                 mu):
+    """The line balls k..k_end at a step's (or a sub-step's) predicted state, the ball's
+    centre at (x0, y0), velocities (vx, vy, w): the forces, torque and dissipation powers of
+    those that overlap it (`pair_force_2d`), summed, and how many contacts began (no open
+    impact row in active_row) or ended (an open row, no overlap) since the last step.
+
+    Returns ((fx, fy, tq, pn, pt), n_events).  It reads the arrays and writes nothing: the
+    events' bookkeeping is `_scan_events`'s, called only when there are events."""
+    fx = fy = tq = pn = pt = 0.0
+    n_events = 0
+    while k <= k_end:
+        dx = x0 - line_x[k]
+        d2 = dx * dx + y0 * y0
+        if d2 < reach2:
+            fxk, fyk, tqk, pnk, ptk, _, _, _, _, _ = pair_force_2d(dx, y0, d2, vx, vy, w, R,
+                                                                   reach, kn, gn, gs, mu)
+            fx += fxk
+            fy += fyk
+            tq += tqk
+            pn += pnk
+            pt += ptk
+            if active_row[k] < 0:
+                n_events += 1
+        elif active_row[k] >= 0:
+            n_events += 1
+        k += 1
+    return (fx, fy, tq, pn, pt), n_events
 
 
 @njit(cache=True, inline="always")
-def _pair_2d(dx, y0, vx, vy, w, row, acc, R, reach, reach2, kn, gn, gs, mu):
-    """One line ball at a step's (or a sub-step's) predicted state: (dx, y0) the ball's centre
-    relative to it, (vx, vy, w) the velocities, row the impact row of its open contact (-1:
-    none).  If it overlaps the ball, its force, torque and dissipation powers
-    (`pair_force_2d`) are added to acc = (fx, fy, tq, pn, pt).
+def _scan_events(k, k_end, x0, y0, vx, vy, w, t, dt, line_x, active_row, imp, ended, ended_row,
+                 n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid, pair):
+    """The contact events of the line balls k..k_end in the step (or sub-step) dt that ends
+    at t, at the predicted state `_scan_forces` saw, in the order of the line: a contact
+    that began is an impact (its normal and velocities `pair_force_2d`'s again, the same
+    bits), recorded at `onset_time` (`record_impact`, with its flight time if it ends a
+    flight) and opened in active_row; one that ended is closed at `end_time`
+    (`_contact_ends`), and the last one to end sets the flight's start (last_end,
+    liftoff_x).
 
-    Returns (acc, kind): CONTACT_BEGINS (an impact), CONTACT_ENDS or NO_EVENT.  Scalars only,
-    for the loop's step and the short-contact sub-steps (`_substeps`) alike; an event's
-    bookkeeping, on the arrays, is `_pair_event`'s, called only then (a piece taking the
-    arrays costs their reference counts on every step)."""
-    d2 = dx * dx + y0 * y0
-    if d2 < reach2:
-        fxk, fyk, tqk, pnk, ptk, _, _, _, _, _ = pair_force_2d(dx, y0, d2, vx, vy, w, R, reach,
-                                                               kn, gn, gs, mu)
-        acc = (acc[0] + fxk, acc[1] + fyk, acc[2] + tqk, acc[3] + pnk, acc[4] + ptk)
-        return acc, CONTACT_BEGINS if row < 0 else NO_EVENT
-    return acc, CONTACT_ENDS if row >= 0 else NO_EVENT
-
-
-@njit(cache=True)
-def _pair_event(kind, k, x0, dx, y0, vx, vy, w, t, dt, was_airborne, imp, active_row, ended,
-                ended_row, n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, rec_imp,
-                hybrid, prm):
-    """Line ball k's contact event `kind` (`_pair_2d`) in the step (or sub-step) dt that ends
-    at t, at the same predicted state (the ball's centre at x = x0); was_airborne: no contact was open before the step.
-    An impact (its normal and velocities `pair_force_2d`'s again, the same bits) is recorded
-    at `onset_time` (`record_impact`, with its flight time if it ends a flight) and opened in
-    active_row; an ended contact is closed at `end_time` (`_contact_ends`), and the last one
-    sets the flight's start (last_end, liftoff_x).
-
-    Returns (n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full): full when the
-    event buffers had no room (BUFFER_FULL)."""
-    R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
+    Returns (n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full): n_ended
+    contacts ended (in `ended`, `ended_row` for the hybrid's cut); full when those buffers
+    had no room (BUFFER_FULL).  pair: (R, reach, reach2, kn, gn, gs, mu), the contact
+    parameters (`_contact_params`)."""
+    R, reach, reach2, kn, gn, gs, mu = pair
+    was_airborne = n_active == 0
+    n_ended = np.int64(0)
     full = False
-    d2 = dx * dx + y0 * y0
-    if kind == CONTACT_BEGINS:
-        _, _, _, _, _, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w, R, reach, kn,
-                                                          gn, gs, mu)
-        t_on = onset_time(t, dt, xi, vn)
-        if rec_imp:
-            record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
-                          t_on - last_end if was_airborne else 0.0)
-        if was_airborne and abs(x0 - liftoff_x) > max_flight:
-            max_flight = abs(x0 - liftoff_x)
-        active_row[k] = n_imp
-        n_imp += 1
-        n_active += 1
-    else:
-        t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
-        n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off,
-                                      rec_imp, hybrid)
-        n_active -= 1
-        if n_active == 0:
-            last_end = t_off
-            liftoff_x = x0
-    return n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full
+    while k <= k_end:
+        dx = x0 - line_x[k]
+        d2 = dx * dx + y0 * y0
+        if d2 < reach2 and active_row[k] < 0:  # the contact began since the last step
+            _, _, _, _, _, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w, R, reach,
+                                                              kn, gn, gs, mu)
+            t_on = onset_time(t, dt, xi, vn)
+            if rec_imp:
+                record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
+                              t_on - last_end if was_airborne else 0.0)
+            if was_airborne and abs(x0 - liftoff_x) > max_flight:
+                max_flight = abs(x0 - liftoff_x)
+            active_row[k] = n_imp
+            n_imp += 1
+            n_active += 1
+        elif d2 >= reach2 and active_row[k] >= 0:  # the contact ended since the last step
+            t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
+            n_ended, full_k = _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off,
+                                            rec_imp, hybrid)
+            full = full or full_k
+            n_active -= 1
+            if n_active == 0:
+                last_end = t_off
+                liftoff_x = x0
+        k += 1
+    return n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full
 
 
 @njit(cache=True)
@@ -1192,23 +1206,21 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
         X, Y, P, vx, vy, w = _predicted(X, Y, P, inv_h)
         x0, y0 = X[0], Y[0]
         t += h
-        acc = (0.0, 0.0, 0.0, 0.0, 0.0)
-        n_ended = np.int64(0)
-        was_airborne = n_active == 0
         k = klo - 1 if klo > 0 else 0
-        while k < n_line and line_x[k] < x0 + reach:
-            dx = x0 - line_x[k]
-            acc, kind = _pair_2d(dx, y0, vx, vy, w, active_row[k], acc, R, reach, reach2, kn, gn,
-                                 gs, mu)
-            if kind != NO_EVENT:
-                n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full = _pair_event(
-                    kind, k, x0, dx, y0, vx, vy, w, t, h, was_airborne, imp, active_row, ended,
-                    ended_row, n_imp, n_active, n_ended, last_end, liftoff_x, max_flight,
-                    rec_imp, hybrid, prm)
-                if full:
-                    status = BUFFER_FULL
-            k += 1
-        fx, fy, tq, pn, pt = acc
+        k_end = k - 1  # the last line ball within reach
+        while k_end < n_line - 1 and line_x[k_end + 1] < x0 + reach:
+            k_end += 1
+        (fx, fy, tq, pn, pt), n_events = _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x,
+                                                      active_row, R, reach, reach2, kn, gn, gs,
+                                                      mu)
+        n_ended = np.int64(0)
+        if n_events > 0:
+            n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full = _scan_events(
+                k, k_end, x0, y0, vx, vy, w, t, h, line_x, active_row, imp, ended, ended_row,
+                n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid,
+                (R, reach, reach2, kn, gn, gs, mu))
+            if full:
+                status = BUFFER_FULL
         if status != RUNNING:
             break
         if hybrid and n_active == 0 and n_ended > 0:
@@ -1321,22 +1333,17 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
         k_end = klo
         while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
             k_end += 1
-        acc = (0.0, 0.0, 0.0, 0.0, 0.0)  # fx, fy, tq, pn, pt
-        n_ended = np.int64(0)  # not a literal: one signature of _pair_event
-        was_airborne = n_active == 0
-        while k <= k_end:  # a contact's impact and end: `_pair_2d`, `_pair_event`
-            dx = x0 - line_x[k]
-            acc, kind = _pair_2d(dx, y0, vx, vy, w, active_row[k], acc, R, reach, reach2, kn, gn,
-                                 gs, mu)
-            if kind != NO_EVENT:
-                n_imp, n_active, n_ended, last_end, liftoff_x, max_flight, full = _pair_event(
-                    kind, k, x0, dx, y0, vx, vy, w, t, dt, was_airborne, imp, active_row, ended,
-                    ended_row, n_imp, n_active, n_ended, last_end, liftoff_x, max_flight,
-                    rec_imp, hybrid, prm)
-                if full:
-                    status = BUFFER_FULL
-            k += 1
-        fx, fy, tq, pn, pt = acc
+        (fx, fy, tq, pn, pt), n_events = _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x,
+                                                      active_row, R, reach, reach2, kn, gn, gs,
+                                                      mu)
+        n_ended = np.int64(0)  # not a literal: one signature of _scan_events
+        if n_events > 0:  # impacts and contacts' ends (`_scan_events`)
+            n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full = _scan_events(
+                k, k_end, x0, y0, vx, vy, w, t, dt, line_x, active_row, imp, ended, ended_row,
+                n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid,
+                (R, reach, reach2, kn, gn, gs, mu))
+            if full:
+                status = BUFFER_FULL
         if y0 < y_deep:  # low enough for an overlap beyond xi_stop, which no physical contact has
             xi = _deepest_overlap(line_x, k_end, x0, y0, reach)
             if xi > xi_stop:  # the ball is passing through the line
@@ -1571,8 +1578,8 @@ def elastic_energy(x, y, R, r_line, kn, line_x, klo):
 #: The loops' compiled callees by name, for `bumpyline._kernel_warm`, which compiles them
 #: apart (in helper processes, at the same time) before a loop's first compile.
 PIECES = {"imp_room": _imp_room, "event_buffers": _event_buffers, "load": _load,
-          "store": _store, "pair_event": _pair_event, "deepest_overlap": _deepest_overlap,
-          "checked": _checked, "short_count": _short_count, "track_klo": _track_klo,
+          "store": _store, "deepest_overlap": _deepest_overlap, "checked": _checked,
+          "short_count": _short_count, "track_klo": _track_klo,
           "flight_onset": _flight_onset, "first_contact": _first_contact, "collide": _collide,
           "substeps": _substeps, "flight": _flight, "flight_section": _flight_section,
           "flight_event": _flight_event, "flight_event_section": _flight_event_section,

@@ -112,7 +112,7 @@ def _warm(name, fn, argtypes, covers, deps, pieces, consts):
 scheme = section = short = hybrid = None
 event = False
 flight = separate = short_step = None
-imp_room = event_buffers = load = store = pair_event = deepest_overlap = checked = None
+imp_room = event_buffers = load = store = deepest_overlap = checked = None
 short_count = track_klo = flight_onset = first_contact = collide = substeps = None
 load3 = scratch3 = store3 = rebuild = contact_ends3 = close_window3 = flight_onset3 = None
 first_contact3 = separate3 = collide3 = flight3 = None
@@ -120,23 +120,17 @@ first_contact3 = separate3 = collide3 = flight3 = None
 
 def _small_2d(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     """The 2D loop's own small callees, called as the loop calls them."""
-    hybrid = scheme == k2.SCHEME_HYBRID
     reach = prm[k2.P_R] + prm[k2.P_RL]
     dt = prm[k2.P_DT]
     inv_dt = 1.0 / dt
     imp_room(prm, imp)
-    rec_imp = (int(prm[k2.P_RECORD]) & k2.RECORD_IMPACTS) != 0
     ended, ended_row, hit_k, hit_t = event_buffers(prm)
     (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step, n_active,
      klo, n_imp, n_win) = load(st, ist)
     store(st, ist, X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight,
           step, n_active, klo, n_imp, n_win)
     k = klo - 1 if klo > 0 else 0
-    n_ended = np.int64(0)
-    was_airborne = n_active == 0
-    pair_event(np.int64(k2.CONTACT_ENDS), k, t, t, t, t, t, t, t, t, was_airborne, imp,
-               active_row, ended, ended_row, n_imp, n_active, n_ended, t, t, t, rec_imp, hybrid,
-               prm)
+    k2.record_impact(imp, n_imp, t, k, t, t, t, t, t, t)
     deepest_overlap(line_x, k, t, t, reach)
     if section:
         k2.section_steps(sec, ist, line_x, X, Y, P, -1.0, 0.0, t, dt, reach, n_active)
@@ -243,7 +237,7 @@ def _plan_2d(consts, argtypes):
     sch, sec, ev, sh = consts["scheme"], consts["section"], consts["event"], consts["short"]
     c = dict(scheme=sch, section=sec, event=ev, short=sh)
     pieces = k2.PIECES
-    small = ("small", _small_2d, ["imp_room", "event_buffers", "load", "store", "pair_event",
+    small = ("small", _small_2d, ["imp_room", "event_buffers", "load", "store",
                                   "deepest_overlap", "checked", k2.record_impact]
              + ([k2.section_steps] if sec else []) + (["short_count"] if sh else []), ())
     if sch != k2.SCHEME_HYBRID:
