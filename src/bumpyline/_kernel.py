@@ -1099,15 +1099,16 @@ def _corrected(X, Y, P, q):
 
 
 @njit(cache=True, inline="always")
-def _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x, active_row, R, reach, reach2, kn, gn, gs,
-                 mu):
+def _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x, active_row, pair):
     """The line balls k..k_end at a step's (or a sub-step's) predicted state, the ball's
     centre at (x0, y0), velocities (vx, vy, w): the forces, torque and dissipation powers of
     those that overlap it (`pair_force_2d`), summed, and how many contacts began (no open
     impact row in active_row) or ended (an open row, no overlap) since the last step.
 
     Returns ((fx, fy, tq, pn, pt), n_events).  It reads the arrays and writes nothing: the
-    events' bookkeeping is `_scan_events`'s, called only when there are events."""
+    events' bookkeeping is `_scan_events`'s, called only when there are events.  pair: (R,
+    reach, reach2, kn, gn, gs, mu), the contact parameters (`_contact_params`)."""
+    R, reach, reach2, kn, gn, gs, mu = pair
     fx = fy = tq = pn = pt = 0.0
     n_events = 0
     while k <= k_end:
@@ -1190,6 +1191,7 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
     `cut`, after the sub-step in which the last contact ended, whose start is Xs, Ys, Ps at
     ts, in sub-steps), and the n_ended contacts that ended in it (`ended`, `ended_row`)."""
     R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
+    pair = (R, reach, reach2, kn, gn, gs, mu)
     inv_m, inv_j, gx, gy, dt, _, _ = _motion_params(prm)
     n_line = line_x.shape[0]
     h = dt / m
@@ -1211,14 +1213,12 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
         while k_end < n_line - 1 and line_x[k_end + 1] < x0 + reach:
             k_end += 1
         (fx, fy, tq, pn, pt), n_events = _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x,
-                                                      active_row, R, reach, reach2, kn, gn, gs,
-                                                      mu)
+                                                      active_row, pair)
         n_ended = np.int64(0)
         if n_events > 0:
             n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full = _scan_events(
                 k, k_end, x0, y0, vx, vy, w, t, h, line_x, active_row, imp, ended, ended_row,
-                n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid,
-                (R, reach, reach2, kn, gn, gs, mu))
+                n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid, pair)
             if full:
                 status = BUFFER_FULL
         if status != RUNNING:
@@ -1260,6 +1260,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     hybrid flight counts as one step."""
     hybrid = scheme == SCHEME_HYBRID
     R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
+    pair = (R, reach, reach2, kn, gn, gs, mu)
     inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
     stops = _stop_params(prm)
     wtime = stops[5]
@@ -1334,14 +1335,12 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
         while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
             k_end += 1
         (fx, fy, tq, pn, pt), n_events = _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x,
-                                                      active_row, R, reach, reach2, kn, gn, gs,
-                                                      mu)
+                                                      active_row, pair)
         n_ended = np.int64(0)  # not a literal: one signature of _scan_events
         if n_events > 0:  # impacts and contacts' ends (`_scan_events`)
             n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full = _scan_events(
                 k, k_end, x0, y0, vx, vy, w, t, dt, line_x, active_row, imp, ended, ended_row,
-                n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid,
-                (R, reach, reach2, kn, gn, gs, mu))
+                n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid, pair)
             if full:
                 status = BUFFER_FULL
         if y0 < y_deep:  # low enough for an overlap beyond xi_stop, which no physical contact has

@@ -529,7 +529,7 @@ def _flight_ends3(fl_x, fl_y, max_flight, apex, max_apex):
     return max_flight, max_apex
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t_off, rec_imp):
     """List entry i's contact ended at t_off: its duration, closed in the list, and noted as
     the n_ended-th contact that ended in this step."""
@@ -539,6 +539,53 @@ def _contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t_off, rec_imp):
     nb_i[i, 3] = -1
     ended[n_ended] = i
     ended_row[n_ended] = row
+
+
+@njit(cache=True)
+def _scan_events3(n_scan, ball, t, dt, nb_i, nb_f, imp, ended, ended_row, n_imp, n_active,
+                  last_end, lift_x, lift_y, apex, max_flight, max_apex, rec_imp, pair):
+    """The contact events of the first n_scan spheres of the list in the step dt that ends
+    at t, at the predicted state ball = (x, y, z, vx, vy, vz, wx, wy, wz) whose forces the
+    loop's scan summed, in the list's order (called only when that scan counted events): a
+    contact that began is an impact (its normal and velocities `pair_force_3d`'s again, the
+    same bits), recorded at `onset_time` (`record_impact3`, with the flight and the hop it
+    ends) and opened in nb_i[:, 3]; one that ended is closed at `end_time`
+    (`_contact_ends3`), and the last one to end starts a flight (last_end, lift_x, lift_y,
+    apex).
+
+    Returns (n_imp, n_active, n_ended, last_end, lift_x, lift_y, apex, max_flight,
+    max_apex): n_ended contacts ended (in `ended`, `ended_row` for the hybrid's cut).
+    pair: (R, reach, reach2, kn, gn, gs, mu)."""
+    R, reach, reach2, kn, gn, gs, mu = pair
+    x0, y0, z0, vx, vy, vz, wx, wy, wz = ball
+    was_airborne = n_active == 0
+    n_ended = np.int64(0)
+    z2 = z0 * z0
+    for i in range(n_scan):
+        ddx = x0 - nb_f[i, 0]
+        ddy = y0 - nb_f[i, 1]
+        d2 = ddx * ddx + ddy * ddy + z2
+        if d2 < reach2 and nb_i[i, 3] < 0:  # the contact began since the last step: an impact
+            (_, _, _, _, _, _, _, _, nx, ny, nz, vn, vtx, vty, vtz,
+             xi) = pair_force_3d(ddx, ddy, z0, d2, vx, vy, vz, wx, wy, wz, R, reach, kn, gn, gs, mu)
+            t_on = onset_time(t, dt, xi, vn)
+            if rec_imp:
+                record_impact3(imp, n_imp, t_on, nb_i[i, 0], nb_f[i, 0], nb_f[i, 1], nx, ny, nz,
+                               vn, vtx, vty, vtz, wx, wy, wz,
+                               t_on - last_end if was_airborne else 0.0,
+                               apex - reach if was_airborne else 0.0)
+            if was_airborne:
+                max_flight, max_apex = _flight_ends3(x0 - lift_x, y0 - lift_y, max_flight, apex,
+                                                     max_apex)
+            nb_i[i, 3] = n_imp
+            n_imp, n_active = n_imp + 1, n_active + 1
+        elif d2 >= reach2 and nb_i[i, 3] >= 0:  # the contact ended since the last step
+            t_off = end_time(t, dt, d2, vx * ddx + vy * ddy + vz * z0, reach)
+            _contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t_off, rec_imp)
+            n_active, n_ended = n_active - 1, n_ended + 1
+            if n_active == 0:
+                last_end, lift_x, lift_y, apex = t_off, x0, y0, z0
+    return n_imp, n_active, n_ended, last_end, lift_x, lift_y, apex, max_flight, max_apex
 
 
 @njit(cache=True, inline="always")
@@ -1025,6 +1072,7 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
     """
     (R, reach, reach2, inv_m, inv_j, kn, gn, gs, mu, gx, gz, dt, half_dt2, inv_dt, z_lo, skin2,
      z_guard) = _params3(prm)
+    pair = (R, reach, reach2, kn, gn, gs, mu)
     stops = _stops3(prm)
     wtime = stops[6]
     rec_imp = prm[P_RECORD] != 0.0  # if not, the table is never written (bounded memory)
@@ -1082,45 +1130,36 @@ def _loop(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps):
                 break
         # ---- forces of the spheres of the list (none while the ball stays in its free ball:
         # module docstring, "Contact search")
-        fx = fy = fz = tqx = tqy = tqz = pn = pt = 0.0
-        n_ended = np.int64(0)  # not a literal: one signature of _contact_ends3
-        was_airborne = n_active == 0
         n_scan = n_nb
-        if was_airborne:
+        if n_active == 0:
             dmx, dmy, dmz = Q[0] - free_x, Q[1] - free_y, Q[2] - free_z
             if dmx * dmx + dmy * dmy + dmz * dmz < free_r2:
                 n_scan = 0
-        x0, y0, z2, d2min = Q[0], Q[1], Q[2] * Q[2], np.inf
+        fx = fy = fz = tqx = tqy = tqz = pn = pt = 0.0
+        x0, y0, z2, d2min, n_events = Q[0], Q[1], Q[2] * Q[2], np.inf, 0
         for i in range(n_scan):
             ddx = x0 - nb_f[i, 0]
             ddy = y0 - nb_f[i, 1]
             d2 = ddx * ddx + ddy * ddy + z2
             d2min = min(d2min, d2)
             if d2 < reach2:
-                (fxk, fyk, fzk, txk, tyk, tzk, pnk, ptk, nx, ny, nz, vn, vtx, vty, vtz,
-                 xi) = pair_force_3d(ddx, ddy, Q[2], d2, vx, vy, vz, wx, wy, wz, R, reach, kn,
-                                     gn, gs, mu)
+                (fxk, fyk, fzk, txk, tyk, tzk, pnk, ptk, _, _, _, _, _, _, _,
+                 _) = pair_force_3d(ddx, ddy, Q[2], d2, vx, vy, vz, wx, wy, wz, R, reach, kn, gn,
+                                    gs, mu)
                 fx, fy, fz = fx + fxk, fy + fyk, fz + fzk
                 tqx, tqy, tqz = tqx + txk, tqy + tyk, tqz + tzk
                 pn, pt = pn + pnk, pt + ptk
                 if nb_i[i, 3] < 0:  # the contact began since the last step: an impact
-                    t_on = onset_time(t, dt, xi, vn)
-                    if rec_imp:
-                        record_impact3(imp, n_imp, t_on, nb_i[i, 0], nb_f[i, 0], nb_f[i, 1], nx,
-                                       ny, nz, vn, vtx, vty, vtz, wx, wy, wz,
-                                       t_on - last_end if was_airborne else 0.0,
-                                       apex - reach if was_airborne else 0.0)
-                    if was_airborne:
-                        max_flight, max_apex = _flight_ends3(Q[0] - lift_x, Q[1] - lift_y,
-                                                             max_flight, apex, max_apex)
-                    nb_i[i, 3] = n_imp
-                    n_imp, n_active = n_imp + 1, n_active + 1
+                    n_events += 1
             elif nb_i[i, 3] >= 0:  # the contact ended since the last step
-                t_off = end_time(t, dt, d2, vx * ddx + vy * ddy + vz * Q[2], reach)
-                _contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t_off, rec_imp)
-                n_active, n_ended = n_active - 1, n_ended + 1
-                if n_active == 0:
-                    last_end, lift_x, lift_y, apex = t_off, Q[0], Q[1], Q[2]
+                n_events += 1
+        n_ended = np.int64(0)  # not a literal: one signature of _separate3
+        if n_events > 0:  # impacts and contacts' ends (`_scan_events3`)
+            (n_imp, n_active, n_ended, last_end, lift_x, lift_y, apex, max_flight,
+             max_apex) = _scan_events3(n_scan, (Q[0], Q[1], Q[2], vx, vy, vz, wx, wy, wz), t, dt,
+                                       nb_i, nb_f, imp, ended, ended_row, n_imp, n_active,
+                                       last_end, lift_x, lift_y, apex, max_flight, max_apex,
+                                       rec_imp, pair)
         if n_scan == n_nb and n_active == 0:
             # the scan found nothing: the gap to the nearest sphere of the list
             gap = math.sqrt(d2min) - reach
@@ -1281,6 +1320,6 @@ def rsa_accept(cand, pts, n, n_target, grid, lx, ly, dmin):
 #: The loops' compiled callees by name, for `bumpyline._kernel_warm`, which compiles them
 #: apart (in helper processes, at the same time) before a loop's first compile.
 PIECES = {"load3": _load3, "scratch3": _scratch3, "store3": _store3, "rebuild": _rebuild,
-          "contact_ends3": _contact_ends3, "close_window3": _close_window3,
+          "scan_events3": _scan_events3, "close_window3": _close_window3,
           "flight_onset3": _flight_onset3, "first_contact3": _first_contact3,
           "separate3": _separate3, "collide3": _collide3, "flight3": _flight3}

@@ -114,7 +114,7 @@ event = False
 flight = separate = short_step = None
 imp_room = event_buffers = load = store = deepest_overlap = checked = None
 short_count = track_klo = flight_onset = first_contact = collide = substeps = None
-load3 = scratch3 = store3 = rebuild = contact_ends3 = close_window3 = flight_onset3 = None
+load3 = scratch3 = store3 = rebuild = scan_events3 = close_window3 = flight_onset3 = None
 first_contact3 = separate3 = collide3 = flight3 = None
 
 
@@ -279,11 +279,11 @@ def _small_3d(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps)
     store3(st, ist, F, N)
     wide = Q[2] < prm[k3.P_Z_LO]
     n_nb = rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb, tmp_i, tmp_f)
-    n_ended = np.int64(0)
     for i in range(n_nb):
         k3.record_impact3(imp, n_imp, t, nb_i[i, 0], nb_f[i, 0], nb_f[i, 1], t, t, t, t, t, t, t,
                           t, t, t, t, t)
-        contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t, rec_imp)
+    scan_events3(n_nb, (Q[0], Q[1], Q[2], t, t, t, t, t, t), t, t, nb_i, nb_f, imp, ended,
+                 ended_row, n_imp, n_active, t, t, t, t, t, t, rec_imp, (t, t, t, t, t, t, t))
     return close_window3(win, n_win, t, t, t, Q, t, t, t)
 
 
@@ -364,7 +364,7 @@ def _flight_3d(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps
 
 def _plan_3d(consts, argtypes):
     small = ("small", _small_3d, ["load3", "scratch3", "store3", "rebuild", k3.record_impact3,
-                                  "contact_ends3", "close_window3"], ())
+                                  "scan_events3", "close_window3"], ())
     if not consts["hybrid"]:
         groups = [small]
     else:
