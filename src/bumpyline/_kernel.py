@@ -1065,6 +1065,118 @@ def _short_count(prm, line_x, klo, x, y, vx, vy, reach):
     return max(2, int(math.ceil(prm[P_SHORT_RES] / t_min)))
 
 
+@njit(cache=True, inline="always")
+def _predicted(X, Y, P, inv_dt):
+    """Gear's prediction of a step of the 6-tuples X, Y, P (q_k = dt^k / k! d^k q / dt^k, for
+    a step dt = 1 / inv_dt), and the velocities (vx, vy, w) that the forces take, the
+    predicted q_1 / dt.  Returns (X, Y, P, vx, vy, w)."""
+    X, Y, P = gear_predict(X), gear_predict(Y), gear_predict(P)
+    return X, Y, P, X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+
+
+@njit(cache=True, inline="always")
+def _drifted(X, Y, P, inv_dt):
+    """Verlet's half kick and drift of a step (`verlet_drift`), and the velocities the forces
+    take: the full-step velocity estimated with the old acceleration, which keeps the
+    velocity-dependent forces second-order (the bare half-step velocity is first-order)."""
+    X, Y, P = verlet_drift(X), verlet_drift(Y), verlet_drift(P)
+    return X, Y, P, (X[1] + X[2]) * inv_dt, (Y[1] + Y[2]) * inv_dt, (P[1] + P[2]) * inv_dt
+
+
+@njit(cache=True, inline="always")
+def _accelerations(fx, fy, tq, half_dt2, inv_m, inv_j, gx, gy):
+    """dt^2/2 times the accelerations of the force (fx, fy) and torque tq found at a step's
+    predicted state, with gravity (gx, gy): what Gear's corrector and Verlet's second half
+    kick take (half_dt2 = dt^2 / 2; inv_m = 1/m, inv_j = 1/J)."""
+    return half_dt2 * (fx * inv_m + gx), half_dt2 * (fy * inv_m + gy), half_dt2 * (tq * inv_j)
+
+
+@njit(cache=True, inline="always")
+def _corrected(X, Y, P, q):
+    """Gear's correction of X, Y, P with q = dt^2/2 times the accelerations
+    (`_accelerations`)."""
+    return gear_correct(X, q[0]), gear_correct(Y, q[1]), gear_correct(P, q[2])
+
+
+@njit(cache=True, inline="always")
+def _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x, active_row, pair):
+    """The line balls k..k_end at a step's (or a sub-step's) predicted state, the ball's
+    centre at (x0, y0), velocities (vx, vy, w): the forces, torque and dissipation powers of
+    those that overlap it (`pair_force_2d`), summed, and how many contacts began (no open
+    impact row in active_row) or ended (an open row, no overlap) since the last step.
+
+    Returns ((fx, fy, tq, pn, pt), n_events).  It reads the arrays and writes nothing: the
+    events' bookkeeping is `_scan_events`'s, called only when there are events.  pair: (R,
+    reach, reach2, kn, gn, gs, mu), the contact parameters (`_contact_params`)."""
+    R, reach, reach2, kn, gn, gs, mu = pair
+    fx = fy = tq = pn = pt = 0.0
+    n_events = 0
+    while k <= k_end:
+        dx = x0 - line_x[k]
+        d2 = dx * dx + y0 * y0
+        if d2 < reach2:
+            fxk, fyk, tqk, pnk, ptk, _, _, _, _, _ = pair_force_2d(dx, y0, d2, vx, vy, w, R,
+                                                                   reach, kn, gn, gs, mu)
+            fx += fxk
+            fy += fyk
+            tq += tqk
+            pn += pnk
+            pt += ptk
+            if active_row[k] < 0:
+                n_events += 1
+        elif active_row[k] >= 0:
+            n_events += 1
+        k += 1
+    return (fx, fy, tq, pn, pt), n_events
+
+
+@njit(cache=True, inline="always")
+def _scan_events(k, k_end, x0, y0, vx, vy, w, t, dt, line_x, active_row, imp, ended, ended_row,
+                 n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid, pair):
+    """The contact events of the line balls k..k_end in the step (or sub-step) dt that ends
+    at t, at the predicted state `_scan_forces` saw, in the order of the line: a contact
+    that began is an impact (its normal and velocities `pair_force_2d`'s again, the same
+    bits), recorded at `onset_time` (`record_impact`, with its flight time if it ends a
+    flight) and opened in active_row; one that ended is closed at `end_time`
+    (`_contact_ends`), and the last one to end sets the flight's start (last_end,
+    liftoff_x).
+
+    Returns (n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full): n_ended
+    contacts ended (in `ended`, `ended_row` for the hybrid's cut); full when those buffers
+    had no room (BUFFER_FULL).  pair: (R, reach, reach2, kn, gn, gs, mu), the contact
+    parameters (`_contact_params`)."""
+    R, reach, reach2, kn, gn, gs, mu = pair
+    was_airborne = n_active == 0
+    n_ended = np.int64(0)
+    full = False
+    while k <= k_end:
+        dx = x0 - line_x[k]
+        d2 = dx * dx + y0 * y0
+        if d2 < reach2 and active_row[k] < 0:  # the contact began since the last step
+            _, _, _, _, _, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w, R, reach,
+                                                              kn, gn, gs, mu)
+            t_on = onset_time(t, dt, xi, vn)
+            if rec_imp:
+                record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
+                              t_on - last_end if was_airborne else 0.0)
+            if was_airborne and abs(x0 - liftoff_x) > max_flight:
+                max_flight = abs(x0 - liftoff_x)
+            active_row[k] = n_imp
+            n_imp += 1
+            n_active += 1
+        elif d2 >= reach2 and active_row[k] >= 0:  # the contact ended since the last step
+            t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
+            n_ended, full_k = _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off,
+                                            rec_imp, hybrid)
+            full = full or full_k
+            n_active -= 1
+            if n_active == 0:
+                last_end = t_off
+                liftoff_x = x0
+        k += 1
+    return n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full
+
+
 @njit(cache=True)
 def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, liftoff_x,
               max_flight, klo, line_x, active_row, imp, ended, ended_row, prm, rec_imp, hybrid):
@@ -1079,6 +1191,7 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
     `cut`, after the sub-step in which the last contact ended, whose start is Xs, Ys, Ps at
     ts, in sub-steps), and the n_ended contacts that ended in it (`ended`, `ended_row`)."""
     R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
+    pair = (R, reach, reach2, kn, gn, gs, mu)
     inv_m, inv_j, gx, gy, dt, _, _ = _motion_params(prm)
     n_line = line_x.shape[0]
     h = dt / m
@@ -1092,46 +1205,22 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
     Xs, Ys, Ps, ts = X, Y, P, t
     for _ in range(m):
         Xs, Ys, Ps, ts = X, Y, P, t
-        X, Y, P = gear_predict(X), gear_predict(Y), gear_predict(P)
-        vx, vy, w = X[1] * inv_h, Y[1] * inv_h, P[1] * inv_h
+        X, Y, P, vx, vy, w = _predicted(X, Y, P, inv_h)
         x0, y0 = X[0], Y[0]
         t += h
-        fx = fy = tq = pn = pt = 0.0
-        n_ended = np.int64(0)
-        was_airborne = n_active == 0
         k = klo - 1 if klo > 0 else 0
-        while k < n_line and line_x[k] < x0 + reach:
-            dx = x0 - line_x[k]
-            d2 = dx * dx + y0 * y0
-            if d2 < reach2:
-                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
-                                                                          R, reach, kn, gn, gs, mu)
-                fx += fxk
-                fy += fyk
-                tq += tqk
-                pn += pnk
-                pt += ptk
-                if active_row[k] < 0:  # an impact in this sub-step
-                    t_on = onset_time(t, h, xi, vn)
-                    if rec_imp:
-                        record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
-                                      t_on - last_end if was_airborne else 0.0)
-                    if was_airborne and abs(x0 - liftoff_x) > max_flight:
-                        max_flight = abs(x0 - liftoff_x)
-                    active_row[k] = n_imp
-                    n_imp += 1
-                    n_active += 1
-            elif active_row[k] >= 0:
-                t_off = end_time(t, h, d2, vx * dx + vy * y0, reach)
-                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
-                                              t_off, rec_imp, hybrid)
-                if full:
-                    status = BUFFER_FULL
-                n_active -= 1
-                if n_active == 0:
-                    last_end = t_off
-                    liftoff_x = x0
-            k += 1
+        k_end = k - 1  # the last line ball within reach
+        while k_end < n_line - 1 and line_x[k_end + 1] < x0 + reach:
+            k_end += 1
+        (fx, fy, tq, pn, pt), n_events = _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x,
+                                                      active_row, pair)
+        n_ended = np.int64(0)
+        if n_events > 0:
+            n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full = _scan_events(
+                k, k_end, x0, y0, vx, vy, w, t, h, line_x, active_row, imp, ended, ended_row,
+                n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid, pair)
+            if full:
+                status = BUFFER_FULL
         if status != RUNNING:
             break
         if hybrid and n_active == 0 and n_ended > 0:
@@ -1141,9 +1230,7 @@ def _substeps(m, X, Y, P, t, E, W, contact_time, n_active, n_imp, last_end, lift
             if cut:
                 break
         E = dissipate(E, pn, pt, h)
-        X = gear_correct(X, half_h2 * (fx * inv_m + gx))
-        Y = gear_correct(Y, half_h2 * (fy * inv_m + gy))
-        P = gear_correct(P, half_h2 * (tq * inv_j))
+        X, Y, P = _corrected(X, Y, P, _accelerations(fx, fy, tq, half_h2, inv_m, inv_j, gx, gy))
         W, contact_time = _window_add(W, contact_time, X[1] * inv_h, Y[1] * inv_h,
                                       P[1] * inv_h, h, n_active > 0)
     if not cut:
@@ -1173,6 +1260,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     hybrid flight counts as one step."""
     hybrid = scheme == SCHEME_HYBRID
     R, reach, reach2, kn, gn, gs, mu, half_width, y_lo = _contact_params(prm)
+    pair = (R, reach, reach2, kn, gn, gs, mu)
     inv_m, inv_j, gx, gy, dt, half_dt2, inv_dt = _motion_params(prm)
     stops = _stop_params(prm)
     wtime = stops[5]
@@ -1224,15 +1312,10 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
                 if status != RUNNING:
                     break
                 continue
-        # ---- predict (Gear) or drift (Verlet)
-        if scheme == SCHEME_VERLET:
-            X, Y, P = verlet_drift(X), verlet_drift(Y), verlet_drift(P)
-            # the velocity-dependent forces take the full-step velocity estimated with the old
-            # acceleration: they stay second-order (the bare half-step velocity is first-order)
-            vx, vy, w = (X[1] + X[2]) * inv_dt, (Y[1] + Y[2]) * inv_dt, (P[1] + P[2]) * inv_dt
+        if scheme == SCHEME_VERLET:  # ---- predict (Gear) or drift (Verlet)
+            X, Y, P, vx, vy, w = _drifted(X, Y, P, inv_dt)
         else:
-            X, Y, P = gear_predict(X), gear_predict(Y), gear_predict(P)
-            vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
+            X, Y, P, vx, vy, w = _predicted(X, Y, P, inv_dt)
         x0, y0 = X[0], Y[0]
         t += dt
         step += 1
@@ -1251,41 +1334,15 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
         k_end = klo
         while k_end < n_line - 1 and line_x[k_end] < x0 + hw:
             k_end += 1
-        fx = fy = tq = pn = pt = 0.0
-        n_ended = np.int64(0)  # not a literal: one signature of _contact_ends
-        was_airborne = n_active == 0
-        while k <= k_end:
-            dx = x0 - line_x[k]
-            d2 = dx * dx + y0 * y0
-            if d2 < reach2:
-                fxk, fyk, tqk, pnk, ptk, nx, ny, vn, vt, xi = pair_force_2d(dx, y0, d2, vx, vy, w,
-                                                                          R, reach, kn, gn, gs, mu)
-                fx += fxk
-                fy += fyk
-                tq += tqk
-                pn += pnk
-                pt += ptk
-                if active_row[k] < 0:  # the contact began since the last step: an impact
-                    t_on = onset_time(t, dt, xi, vn)
-                    if rec_imp:
-                        record_impact(imp, n_imp, t_on, k, nx, ny, vn, vt, w,
-                                      t_on - last_end if was_airborne else 0.0)
-                    if was_airborne and abs(x0 - liftoff_x) > max_flight:
-                        max_flight = abs(x0 - liftoff_x)
-                    active_row[k] = n_imp
-                    n_imp += 1
-                    n_active += 1
-            elif active_row[k] >= 0:  # the contact ended since the last step
-                t_off = end_time(t, dt, d2, vx * dx + vy * y0, reach)
-                n_ended, full = _contact_ends(imp, active_row, ended, ended_row, n_ended, k,
-                                              t_off, rec_imp, hybrid)
-                if full:
-                    status = BUFFER_FULL
-                n_active -= 1
-                if n_active == 0:
-                    last_end = t_off
-                    liftoff_x = x0
-            k += 1
+        (fx, fy, tq, pn, pt), n_events = _scan_forces(k, k_end, x0, y0, vx, vy, w, line_x,
+                                                      active_row, pair)
+        n_ended = np.int64(0)  # not a literal: one signature of _scan_events
+        if n_events > 0:  # impacts and contacts' ends (`_scan_events`)
+            n_imp, n_active, last_end, liftoff_x, max_flight, n_ended, full = _scan_events(
+                k, k_end, x0, y0, vx, vy, w, t, dt, line_x, active_row, imp, ended, ended_row,
+                n_imp, n_active, last_end, liftoff_x, max_flight, rec_imp, hybrid, pair)
+            if full:
+                status = BUFFER_FULL
         if y0 < y_deep:  # low enough for an overlap beyond xi_stop, which no physical contact has
             xi = _deepest_overlap(line_x, k_end, x0, y0, reach)
             if xi > xi_stop:  # the ball is passing through the line
@@ -1308,14 +1365,11 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
             else:
                 continue
         E = dissipate(E, pn, pt, dt)
-        # ---- correct (Gear) or second half kick (Verlet)
-        qx = half_dt2 * (fx * inv_m + gx)  # dt^2/2 times the accelerations
-        qy = half_dt2 * (fy * inv_m + gy)
-        qp = half_dt2 * (tq * inv_j)
-        if scheme == SCHEME_VERLET:
-            X, Y, P = verlet_kick(X, qx), verlet_kick(Y, qy), verlet_kick(P, qp)
+        q = _accelerations(fx, fy, tq, half_dt2, inv_m, inv_j, gx, gy)
+        if scheme == SCHEME_VERLET:  # ---- correct (Gear) or second half kick (Verlet)
+            X, Y, P = verlet_kick(X, q[0]), verlet_kick(Y, q[1]), verlet_kick(P, q[2])
         else:
-            X, Y, P = gear_correct(X, qx), gear_correct(Y, qy), gear_correct(P, qp)
+            X, Y, P = _corrected(X, Y, P, q)
         x0, y0, p0 = X[0], Y[0], P[0]
         vx, vy, w = X[1] * inv_dt, Y[1] * inv_dt, P[1] * inv_dt
         if section and not line_x[ist[I_KSEC]] <= x0 < line_x[ist[I_KSEC] + 1]:
@@ -1340,7 +1394,7 @@ def _md_loop(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     return _checked(st, ist, status)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contact_ends(imp, active_row, ended, ended_row, n_ended, k, t_off, rec_imp, hybrid):
     """Line ball k's contact ended at t_off: its duration, closed in active_row, and (hybrid)
     noted as the n_ended-th contact that ended in the step.  Returns (n_ended, full): full
@@ -1523,8 +1577,8 @@ def elastic_energy(x, y, R, r_line, kn, line_x, klo):
 #: The loops' compiled callees by name, for `bumpyline._kernel_warm`, which compiles them
 #: apart (in helper processes, at the same time) before a loop's first compile.
 PIECES = {"imp_room": _imp_room, "event_buffers": _event_buffers, "load": _load,
-          "store": _store, "contact_ends": _contact_ends, "deepest_overlap": _deepest_overlap,
-          "checked": _checked, "short_count": _short_count, "track_klo": _track_klo,
+          "store": _store, "deepest_overlap": _deepest_overlap, "checked": _checked,
+          "short_count": _short_count, "track_klo": _track_klo,
           "flight_onset": _flight_onset, "first_contact": _first_contact, "collide": _collide,
           "substeps": _substeps, "flight": _flight, "flight_section": _flight_section,
           "flight_event": _flight_event, "flight_event_section": _flight_event_section,

@@ -112,20 +112,18 @@ def _warm(name, fn, argtypes, covers, deps, pieces, consts):
 scheme = section = short = hybrid = None
 event = False
 flight = separate = short_step = None
-imp_room = event_buffers = load = store = contact_ends = deepest_overlap = checked = None
+imp_room = event_buffers = load = store = deepest_overlap = checked = None
 short_count = track_klo = flight_onset = first_contact = collide = substeps = None
-load3 = scratch3 = store3 = rebuild = contact_ends3 = close_window3 = flight_onset3 = None
+load3 = scratch3 = store3 = rebuild = scan_events3 = close_window3 = flight_onset3 = None
 first_contact3 = separate3 = collide3 = flight3 = None
 
 
 def _small_2d(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
     """The 2D loop's own small callees, called as the loop calls them."""
-    hybrid = scheme == k2.SCHEME_HYBRID
     reach = prm[k2.P_R] + prm[k2.P_RL]
     dt = prm[k2.P_DT]
     inv_dt = 1.0 / dt
     imp_room(prm, imp)
-    rec_imp = (int(prm[k2.P_RECORD]) & k2.RECORD_IMPACTS) != 0
     ended, ended_row, hit_k, hit_t = event_buffers(prm)
     (X, Y, P, t, W, E, last_end, liftoff_x, last_fast, contact_time, max_flight, step, n_active,
      klo, n_imp, n_win) = load(st, ist)
@@ -133,8 +131,6 @@ def _small_2d(st, ist, prm, line_x, active_row, imp, win, sec, max_steps):
           step, n_active, klo, n_imp, n_win)
     k = klo - 1 if klo > 0 else 0
     k2.record_impact(imp, n_imp, t, k, t, t, t, t, t, t)
-    n_ended = np.int64(0)
-    contact_ends(imp, active_row, ended, ended_row, n_ended, k, t, rec_imp, hybrid)
     deepest_overlap(line_x, k, t, t, reach)
     if section:
         k2.section_steps(sec, ist, line_x, X, Y, P, -1.0, 0.0, t, dt, reach, n_active)
@@ -241,7 +237,7 @@ def _plan_2d(consts, argtypes):
     sch, sec, ev, sh = consts["scheme"], consts["section"], consts["event"], consts["short"]
     c = dict(scheme=sch, section=sec, event=ev, short=sh)
     pieces = k2.PIECES
-    small = ("small", _small_2d, ["imp_room", "event_buffers", "load", "store", "contact_ends",
+    small = ("small", _small_2d, ["imp_room", "event_buffers", "load", "store",
                                   "deepest_overlap", "checked", k2.record_impact]
              + ([k2.section_steps] if sec else []) + (["short_count"] if sh else []), ())
     if sch != k2.SCHEME_HYBRID:
@@ -283,11 +279,11 @@ def _small_3d(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps)
     store3(st, ist, F, N)
     wide = Q[2] < prm[k3.P_Z_LO]
     n_nb = rebuild(Q[0], Q[1], wide, prm, sx, sy, cell_start, nb_i, nb_f, n_nb, tmp_i, tmp_f)
-    n_ended = np.int64(0)
     for i in range(n_nb):
         k3.record_impact3(imp, n_imp, t, nb_i[i, 0], nb_f[i, 0], nb_f[i, 1], t, t, t, t, t, t, t,
                           t, t, t, t, t)
-        contact_ends3(imp, nb_i, ended, ended_row, n_ended, i, t, rec_imp)
+    scan_events3(n_nb, (Q[0], Q[1], Q[2], t, t, t, t, t, t), t, t, nb_i, nb_f, imp, ended,
+                 ended_row, n_imp, n_active, t, t, t, t, t, t, rec_imp, (t, t, t, t, t, t, t))
     return close_window3(win, n_win, t, t, t, Q, t, t, t)
 
 
@@ -368,7 +364,7 @@ def _flight_3d(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, imp, win, max_steps
 
 def _plan_3d(consts, argtypes):
     small = ("small", _small_3d, ["load3", "scratch3", "store3", "rebuild", k3.record_impact3,
-                                  "contact_ends3", "close_window3"], ())
+                                  "scan_events3", "close_window3"], ())
     if not consts["hybrid"]:
         groups = [small]
     else:
