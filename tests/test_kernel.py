@@ -168,14 +168,20 @@ def test_merging_an_odd_number_of_windows_keeps_every_window():
     assert m[-1, K.W_T] == w[-1, K.W_T]  # the last window ends where the run's last did
 
 
-def test_impact_table_starts_small_and_grows():
-    from bumpyline.engine import INITIAL_IMPACT_ROWS, initial_state
+def test_impact_table_starts_small_and_grows(monkeypatch):
+    import bumpyline.engine as E
 
-    big = initial_state(Scenario(line_balls=10**6))
-    assert big.imp.shape[0] == INITIAL_IMPACT_ROWS  # not 16 rows per line ball
-    run = simulate(Scenario(line_balls=200), progress=False)
-    assert len(run.impacts) > 4 * INITIAL_IMPACT_ROWS
-    assert np.all(np.diff(run.impacts["t"]) >= 0)
+    big = E.initial_state(Scenario(line_balls=10**6))
+    assert big.imp.shape[0] == E.MAX_INITIAL_IMPACT_ROWS  # not 8 rows per line ball
+    assert E.initial_state(Scenario(line_balls=300)).imp.shape[0] == 2400
+    s = Scenario(line_balls=200)
+    run = simulate(s, progress=False)
+    monkeypatch.setattr(E, "IMPACTS_PER_LINE_BALL", 0)  # 256 rows: the table grows thrice
+    small = simulate(s, progress=False)
+    assert len(small.impacts) > 4 * E.INITIAL_IMPACT_ROWS
+    assert np.all(np.diff(small.impacts["t"]) >= 0)
+    assert small.impacts.tobytes() == run.impacts.tobytes()  # growing changes nothing
+    assert small.windows.tobytes() == run.windows.tobytes()
 
 
 @pytest.mark.parametrize("integrator", ["gear", "verlet", "hybrid"])

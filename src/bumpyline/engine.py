@@ -38,8 +38,14 @@ MODEL_VERSION = "7"
 #: (2**16 rows: 4.7 MB; at the paper's default point they hold 315 s of simulated time, more
 #: than the default max_time, before a merge).
 MAX_WINDOWS = 1 << 16
-#: Rows of the impact and section tables at the start; each doubles whenever it is full.
+#: Rows of the section table at the start, and the fewest of the impact table; each doubles
+#: whenever it is full.
 INITIAL_IMPACT_ROWS = 256
+#: The impact table starts with room for this many impacts a line ball (a run at the paper's
+#: point makes about 6, so that it seldom grows: each growth is a return from the kernel), up
+#: to MAX_INITIAL_IMPACT_ROWS rows (memory a run never writes is never touched).
+IMPACTS_PER_LINE_BALL = 8
+MAX_INITIAL_IMPACT_ROWS = 1 << 14
 
 #: What the run driver (`bumpyline._driver`) reads of the line's kernel.
 LINE_KERNEL = KernelSpec(
@@ -200,6 +206,13 @@ def _pitch_range(line_x: np.ndarray, block: int = 1 << 16) -> tuple[float, float
     return lo, hi
 
 
+def initial_impact_rows(scenario: Scenario) -> int:
+    """Rows of a line run's impact table at the start: IMPACTS_PER_LINE_BALL a line ball, at
+    least INITIAL_IMPACT_ROWS and at most MAX_INITIAL_IMPACT_ROWS."""
+    rows = IMPACTS_PER_LINE_BALL * scenario.line_balls
+    return max(INITIAL_IMPACT_ROWS, min(rows, MAX_INITIAL_IMPACT_ROWS))
+
+
 def initial_state(scenario: Scenario, record_impacts: bool = True,
                   record_section: bool = False) -> KernelState:
     """The kernel's arrays at t = 0 (see KernelState).  A table that is not recorded has a
@@ -208,7 +221,7 @@ def initial_state(scenario: Scenario, record_impacts: bool = True,
     prm, st, ist = _pack(scenario, line_x, i0, record_impacts, record_section)
     # int32 (4 bytes a line ball): an impact table of 2**31 rows would need 137 GB
     active_row = np.full(line_x.shape[0], -1, dtype=np.int32)
-    imp = np.empty((INITIAL_IMPACT_ROWS if record_impacts else 1, K.NI))
+    imp = np.empty((initial_impact_rows(scenario) if record_impacts else 1, K.NI))
     # all MAX_WINDOWS rows at once: memory the run never writes is never touched (not resident)
     win = np.empty((MAX_WINDOWS, K.NW + 1))
     sec = np.empty((INITIAL_IMPACT_ROWS if record_section else 1, K.NSC))
@@ -463,7 +476,9 @@ def plane_record(s: Scenario, progress: bool | None = None, tile=None, *,
     cell_start = tile.cell_start
     # without recording the kernel never writes the impact table: one row, however long the run
     imp = np.empty((max(256, 16 * min(s.line_balls, 1 << 16)) if record_impacts else 1, k3.NI))
-    win = np.empty((min(1024, PLANE_MAX_WINDOWS), spec.nw + 1))
+    # as on the line, MAX_WINDOWS rows at once (untouched memory is not resident), so that the
+    # table seldom grows: each growth is a return from the kernel
+    win = np.empty((min(MAX_WINDOWS, PLANE_MAX_WINDOWS), spec.nw + 1))
 
     def call(t, steps):
         return k3.advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, t["impact"],
