@@ -30,10 +30,16 @@ class Entry:
         self.loops = loops
         self.select = select
         self.__doc__ = next(iter(loops.values()))[0].__doc__
+        self._loaded = {}  # key -> the loop, once it is loaded in this process
 
     def __call__(self, st, ist, prm, *args):
-        loop, name = self.loops[self.select(prm)]
+        key = self.select(prm)
+        loop = self._loaded.get(key)
+        if loop is not None:  # a loaded loop: no look-up of its signatures (a few us)
+            return loop(st, ist, prm, *args)
+        loop, name = self.loops[key]
         if loop.signatures:
+            self._loaded[key] = loop
             return loop(st, ist, prm, *args)
         from . import _kernel_pool
 
