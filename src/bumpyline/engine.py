@@ -14,7 +14,6 @@ it returns holds both.
 from __future__ import annotations
 
 import math
-from fractions import Fraction
 from typing import NamedTuple
 
 import numpy as np
@@ -510,8 +509,12 @@ def _squares(a) -> float:
         if not (math.isfinite(c) and math.isfinite(acc)):
             acc = c * c + acc
             continue
+        # c c + acc exactly, as integers over a common power of two, then one correctly
+        # rounded division (Fraction's float(), without its normalisation)
+        nc, dc = c.as_integer_ratio()
+        na, da = acc.as_integer_ratio()
         try:
-            acc = float(Fraction(c) * Fraction(c) + Fraction(acc))  # correctly rounded
+            acc = (nc * nc * da + na * dc * dc) / (dc * dc * da)
         except OverflowError:
             acc = math.inf
     return acc

@@ -446,7 +446,7 @@ def _periodic_tile(raw: np.ndarray, r: float, min_distance: float, length: float
 
 # ============================================================================ one 3D run
 def build_tile(s: Scenario) -> Tile:
-    """The plane's tile for a plane scenario (deterministic; the disordered ones cached).
+    """The plane's tile for a plane scenario (deterministic; the last few cached).
 
     A lattice: `lattice_tile` with both widths at least LATTICE_TILE_REACHES (R + r).  The
     disordered plane: `disordered_tile` (packing "rsa") or `dense_tile` (packing "dense") of
@@ -460,18 +460,24 @@ def build_tile(s: Scenario) -> Tile:
         return _disordered_cached(s.plane_packing, s.coverage, s.r, s.pitch, length, width,
                                   s.seed)
     alpha = 0.0 if s.alpha_deg is None else s.alpha_deg
-    return lattice_tile(kind, s.r, s.pitch, alpha, LATTICE_TILE_REACHES * (s.R + s.r))
+    return _cached(lattice_tile, kind, s.r, s.pitch, alpha, LATTICE_TILE_REACHES * (s.R + s.r))
 
 
 _TILE_CACHE: dict = {}
 
 
 def _disordered_cached(packing, *args) -> Tile:
-    key = (packing,) + args
+    return _cached(dense_tile if packing == "dense" else disordered_tile, *args)
+
+
+def _cached(make, *args) -> Tile:
+    """make(*args), made once for the last few different arguments (a tile is never changed
+    after it is made, so runs of one plane share it, and its `Tile.inverse`)."""
+    key = (make.__name__,) + args
     if key not in _TILE_CACHE:
         if len(_TILE_CACHE) > 8:
             _TILE_CACHE.clear()
-        _TILE_CACHE[key] = (dense_tile if packing == "dense" else disordered_tile)(*args)
+        _TILE_CACHE[key] = make(*args)
     return _TILE_CACHE[key]
 
 
