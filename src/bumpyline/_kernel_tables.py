@@ -47,12 +47,11 @@ def column_max_abs(words):
     top = np.zeros(m)
     nan = np.zeros(m, dtype=np.bool_)
     for i in range(n):
-        for j in range(m):
+        for j in range(m):  # without branches, so that the loop vectorises
             a = abs(words[i, j])
-            if a > top[j]:
-                top[j] = a
-            elif a != a:
-                nan[j] = True
+            t = top[j]
+            top[j] = a if a > t else t
+            nan[j] |= a != a
     for j in range(m):
         if nan[j]:
             top[j] = np.nan

@@ -135,12 +135,25 @@ class Tile:
         binv.flags.writeable = False
         return binv
 
+    @functools.cached_property
+    def _inverse_rows(self) -> tuple:
+        """(the norms of the rows of `inverse` as one array, each row's norm alone), 1/m:
+        numpy's norms (np.linalg.norm of B^-1 along its rows, and of each row), once."""
+        binv = self.inverse
+        return (np.linalg.norm(binv, axis=1),
+                (float(np.linalg.norm(binv[0])), float(np.linalg.norm(binv[1]))))
+
+    @functools.cached_property
+    def _clear_launches(self) -> set:
+        """Launch positions (x, y, z, R + r) checked to overlap no sphere (`pack`)."""
+        return set()
+
     def spheres_near(self, x: float, y: float, radius: float) -> np.ndarray:
         """Centres (m, shape (k, 2)) of the plane spheres within `radius` of (x, y), any image
         (in the order of the images (M1, M2), then of the spheres)."""
         binv = self.inverse
         f = binv @ (np.array([x, y]) - self.origin)
-        reach = radius * np.linalg.norm(binv, axis=1)
+        reach = radius * self._inverse_rows[0]
         ext = reach + 1.0
         if reach.max() < 0.45:  # at most one image of a sphere within reach: one pass
             idx = self._cell_candidates(f, reach) if self.kind == "disordered" else None
@@ -519,8 +532,9 @@ def pack(s: Scenario, tile: Tile, record_impacts: bool = True):
     prm[k3.P_B11], prm[k3.P_B12], prm[k3.P_B21], prm[k3.P_B22] = binv.ravel()
     prm[k3.P_C1], prm[k3.P_C2] = tile.cells
     prm[k3.P_MARGIN] = tile.margin
-    prm[k3.P_N1] = float(np.linalg.norm(binv[0])) * tile.cells[0]
-    prm[k3.P_N2] = float(np.linalg.norm(binv[1])) * tile.cells[1]
+    norm1, norm2 = tile._inverse_rows[1]
+    prm[k3.P_N1] = norm1 * tile.cells[0]
+    prm[k3.P_N2] = norm2 * tile.cells[1]
     prm[k3.P_RECORD] = 1.0 if record_impacts else 0.0
     prm[k3.P_LANES] = 8.0
 
@@ -534,11 +548,13 @@ def pack(s: Scenario, tile: Tile, record_impacts: bool = True):
     st = np.zeros(k3.NS)
     ist = np.zeros(k3.NIS, dtype=np.int64)
     x, y, z = launch_position(s)
-    near = tile.spheres_near(x, y, reach)
-    d = np.sqrt((near[:, 0] - x) ** 2 + (near[:, 1] - y) ** 2 + z * z)
-    if np.any(d < reach * (1.0 - 1e-12)):  # pragma: no cover - |y0| < r (1 + eps) prevents it
-        raise ParameterError(f"The 'y0' parameter of Scenario must give a launch that overlaps "
-                             f"no plane sphere. Got {s.y0!r} instead.")
+    if (x, y, z, reach) not in tile._clear_launches:  # once a launch on a (cached) tile
+        near = tile.spheres_near(x, y, reach)
+        d = np.sqrt((near[:, 0] - x) ** 2 + (near[:, 1] - y) ** 2 + z * z)
+        if np.any(d < reach * (1.0 - 1e-12)):  # pragma: no cover - |y0| < r (1 + eps) prevents it
+            raise ParameterError(f"The 'y0' parameter of Scenario must give a launch that "
+                                 f"overlaps no plane sphere. Got {s.y0!r} instead.")
+        tile._clear_launches.add((x, y, z, reach))
     st[k3.S_X], st[k3.S_X + 1] = x, s.vx0 * dt
     st[k3.S_Y], st[k3.S_Y + 1] = y, s.vy0 * dt
     st[k3.S_Z], st[k3.S_Z + 1] = z, s.launch_vz0 * dt
