@@ -260,3 +260,17 @@ def test_median_is_numpys():
             a[rng.integers(n)] = np.nan
         ref = np.median(a)
         assert np.float64(ref).tobytes() == np.float64(T._median(a.copy())).tobytes()
+
+
+def test_batch_edges_are_numpys_linspace():
+    from bumpyline.analysis import _edges
+
+    rng = np.random.default_rng(10)
+    for trial in range(2000):
+        total = float(rng.random() * 10.0 ** rng.integers(-320, 300))
+        if trial % 50 == 0:
+            total = [0.0, -0.0, np.inf, np.nan, 5e-324, 1e-310][trial // 50 % 6]
+        batches = int(rng.integers(1, 40))
+        with np.errstate(all="ignore"):
+            assert (_edges(total, batches).tobytes()
+                    == np.linspace(0.0, total, batches + 1).tobytes())

@@ -490,7 +490,7 @@ def _whole_flight_rate(record: Record, st: AnalysisSettings, w: np.ndarray, t_la
     n = len(x_land)
     rate = n / length
     nb = FLIGHT_RATE_BATCHES
-    which = np.clip(((x_land - x0) / (x1 - x0) * nb).astype(np.int64), 0, nb - 1)
+    which = np.minimum(np.maximum(((x_land - x0) / (x1 - x0) * nb).astype(np.int64), 0), nb - 1)
     per_batch = np.bincount(which, minlength=nb) / (length / nb)
     se = _std(per_batch, 1) / math.sqrt(nb)
     return n, float(rate), max(se, math.sqrt(max(n, 1)) / length)
@@ -534,6 +534,21 @@ def _std(a: np.ndarray, ddof: int = 0) -> float:
     return math.sqrt(float(np.add.reduce(x)) / (n - ddof))
 
 
+def _edges(total: float, batches: int) -> np.ndarray:
+    """np.linspace(0.0, total, batches + 1): its operations (the steps k total / batches, or
+    k / batches times total where that step is 0; the last edge total), without its overhead."""
+    y = np.arange(batches + 1, dtype=np.float64)
+    step = total / batches
+    if step == 0:
+        y /= batches
+        y *= total
+    else:
+        y *= step
+    y += 0.0
+    y[-1] = total
+    return y
+
+
 def _batch_mean_se_of(vx: np.ndarray, dur: np.ndarray, batches: int) -> tuple[float, float]:
     """Duration-weighted mean of the windowed v_x (columns vx and duration) and its standard
     error by batch means.
@@ -549,7 +564,7 @@ def _batch_mean_se_of(vx: np.ndarray, dur: np.ndarray, batches: int) -> tuple[fl
         return mean, float("inf")
     from ._kernel_tables import binned_sums, midpoint_bin_index
 
-    edges = np.linspace(0.0, total, batches + 1)
+    edges = _edges(total, batches)
     which = midpoint_bin_index(edges, dur, -1, batches - 1)  # of np.cumsum(dur) - 0.5 * dur
     sv, sd = binned_sums(which, vdur, dur, batches)
     bm = sv / sd
@@ -574,7 +589,7 @@ def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, f
     mean = float(products.sum() / total)
     if len(values) < 2 * batches:
         return mean, math.inf
-    edges = np.linspace(0.0, total, batches + 1)
+    edges = _edges(total, batches)
     if values.ndim == 1 and weights.shape == values.shape:
         from ._kernel_tables import binned_sums, midpoint_bin_index
 
