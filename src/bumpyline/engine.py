@@ -80,7 +80,8 @@ def flight_bound(speed: float, *, g: float, sin_theta: float, drop: float) -> fl
     return v * t + 0.5 * g * sin_theta * t * t
 
 
-def runaway_length(scenario: Scenario, line_x: np.ndarray | None = None) -> float:
+def runaway_length(scenario: Scenario, line_x: np.ndarray | None = None, *,
+                   max_gap: float | None = None) -> float:
     """The flight length (m) at which a run stops as a runaway (docs/model.md, "The runaway
     stop"): the larger of `runaway_flight` pitches and the longest flight (`flight_bound`) of a
     ball whose speed never exceeded `runaway_speedup` times its launch speed
@@ -90,13 +91,16 @@ def runaway_length(scenario: Scenario, line_x: np.ndarray | None = None) -> floa
     line ball) and at least y_floor, the height in the widest valley, when one begins, so a
     flight drops by at most R + r - y_floor.  Hence a flight longer than this length needs a
     lift-off speed above runaway_speedup x the launch speed: a ball braking from its launch
-    speed never makes one.
+    speed never makes one.  `max_gap`: the largest distance between neighbouring centres of
+    `line_x` (m), when known.
     """
     s = scenario
-    if line_x is None:
-        line_x, _ = build_line(s)
+    if max_gap is None:
+        if line_x is None:
+            line_x, _ = build_line(s)
+        max_gap = float(np.max(np.diff(line_x)))
     reach = s.R + s.r
-    half_max = 0.5 * float(np.max(np.diff(line_x)))
+    half_max = 0.5 * max_gap
     drop = reach - math.sqrt(max(reach ** 2 - half_max ** 2, 0.0))
     fast = flight_bound(s.runaway_speedup * s.launch_speed, g=s.g, sin_theta=s.sin_theta,
                         drop=drop)
@@ -109,9 +113,9 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     s = scenario
     prm = np.zeros(K.NP)
     dt = pack_shared(prm, K, s)
-    prm[K.P_RUNAWAY] = runaway_length(s, line_x)
-    prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
     pitch_min, pitch_max = _pitch_range(line_x)
+    prm[K.P_RUNAWAY] = runaway_length(s, line_x, max_gap=pitch_max)
+    prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
     prm[K.P_PITCH_MIN] = pitch_min
     half_max = 0.5 * pitch_max
     reach = s.R + s.r
