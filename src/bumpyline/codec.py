@@ -16,6 +16,7 @@ when a store writes the record).
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import math
@@ -425,13 +426,17 @@ def _as_words(table: np.ndarray) -> np.ndarray | None:
     """A structured table of 8-byte fields as an (n, fields) float64 view of its bytes (an
     integer field reads as meaningless floats: only float fields are taken from it), or None
     when its layout does not allow one."""
-    names = table.dtype.names
-    fields = table.dtype.fields
-    if (not table.flags.c_contiguous or table.dtype.itemsize != 8 * len(names)
-            or any(fields[c][0].itemsize != 8 or fields[c][1] != 8 * i
-                   for i, c in enumerate(names))):
+    if not table.flags.c_contiguous or not _words_layout(table.dtype):
         return None
-    return table.view(np.float64).reshape(len(table), len(names))
+    return table.view(np.float64).reshape(len(table), len(table.dtype.names))
+
+
+@functools.lru_cache(maxsize=64)
+def _words_layout(dtype: np.dtype) -> bool:
+    """Whether a structured dtype is a row of 8-byte fields, one after the other."""
+    names, fields = dtype.names, dtype.fields
+    return dtype.itemsize == 8 * len(names) and all(
+        fields[c][0].itemsize == 8 and fields[c][1] == 8 * i for i, c in enumerate(names))
 
 
 def _copy(table: np.ndarray) -> np.ndarray:
@@ -445,6 +450,12 @@ def _copy(table: np.ndarray) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _all_floats(dtype: np.dtype, cols: tuple) -> bool:
+    """Whether the fields `cols` of a structured dtype are all float64."""
+    return all(dtype.fields[c][0] == np.float64 for c in cols)
+
+
 def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
     """A table of the dtype of a structured `table` whose float columns `cols` are as the
     decoder gives them back (`_Writer.floats`'s rounding k q, k = rint(v / q)); its other
@@ -454,8 +465,7 @@ def _rounded(table: np.ndarray, cols, bits: dict) -> np.ndarray:
     by column."""
     n = len(table)
     names = table.dtype.names
-    flat = _as_words(table) if n and all(table.dtype.fields[c][0] == np.float64
-                                         for c in cols) else None
+    flat = _as_words(table) if n and _all_floats(table.dtype, tuple(cols)) else None
     if flat is None:
         out = np.array(table, copy=True, order="C")
         w = _Writer(pack=False)
