@@ -13,6 +13,7 @@ it returns holds both.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -309,16 +310,25 @@ def _section_table(sec: np.ndarray, i0: int) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def _layout(dtype: np.dtype) -> tuple:
+    """(the indices of a structured dtype's float64 fields, whether its fields are 8-byte
+    words one after the other), once a dtype."""
+    names = dtype.names
+    floats = tuple(i for i, c in enumerate(names) if dtype.fields[c][0] == np.float64)
+    packed = dtype.itemsize == 8 * len(names) and all(
+        dtype.fields[c][0].itemsize == 8 and dtype.fields[c][1] == 8 * i
+        for i, c in enumerate(names))
+    return floats, packed
+
+
 def _structured(table: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """A kernel's float table (rows, at least one column per field) as an array of `dtype`,
     whose fields are its first columns in order (integer fields cast from the floats).  The
     columns are copied in one operation where `dtype` is a row of 8-byte fields."""
     n, names = len(table), dtype.names
     out = np.empty(n, dtype=dtype)
-    floats = [i for i, c in enumerate(names) if dtype.fields[c][0] == np.float64]
-    packed = dtype.itemsize == 8 * len(names) and all(
-        dtype.fields[c][0].itemsize == 8 and dtype.fields[c][1] == 8 * i
-        for i, c in enumerate(names))
+    floats, packed = _layout(dtype)
     if packed and n:
         # every column in one copy (an integer field's word is then written over by its
         # cast: a copy of the float columns alone would go through a temporary)
