@@ -13,8 +13,8 @@ it returns holds both.
 
 from __future__ import annotations
 
+import functools
 import math
-from fractions import Fraction
 from typing import NamedTuple
 
 import numpy as np
@@ -38,8 +38,14 @@ MODEL_VERSION = "7"
 #: (2**16 rows: 4.7 MB; at the paper's default point they hold 315 s of simulated time, more
 #: than the default max_time, before a merge).
 MAX_WINDOWS = 1 << 16
-#: Rows of the impact and section tables at the start; each doubles whenever it is full.
+#: Rows of the section table at the start, and the fewest of the impact table; each doubles
+#: whenever it is full.
 INITIAL_IMPACT_ROWS = 256
+#: The impact table starts with room for this many impacts a line ball (a run at the paper's
+#: point makes about 6, so that it seldom grows: each growth is a return from the kernel), up
+#: to MAX_INITIAL_IMPACT_ROWS rows (memory a run never writes is never touched).
+IMPACTS_PER_LINE_BALL = 8
+MAX_INITIAL_IMPACT_ROWS = 1 << 14
 
 #: What the run driver (`bumpyline._driver`) reads of the line's kernel.
 LINE_KERNEL = KernelSpec(
@@ -75,7 +81,8 @@ def flight_bound(speed: float, *, g: float, sin_theta: float, drop: float) -> fl
     return v * t + 0.5 * g * sin_theta * t * t
 
 
-def runaway_length(scenario: Scenario, line_x: np.ndarray | None = None) -> float:
+def runaway_length(scenario: Scenario, line_x: np.ndarray | None = None, *,
+                   max_gap: float | None = None) -> float:
     """The flight length (m) at which a run stops as a runaway (docs/model.md, "The runaway
     stop"): the larger of `runaway_flight` pitches and the longest flight (`flight_bound`) of a
     ball whose speed never exceeded `runaway_speedup` times its launch speed
@@ -85,13 +92,16 @@ def runaway_length(scenario: Scenario, line_x: np.ndarray | None = None) -> floa
     line ball) and at least y_floor, the height in the widest valley, when one begins, so a
     flight drops by at most R + r - y_floor.  Hence a flight longer than this length needs a
     lift-off speed above runaway_speedup x the launch speed: a ball braking from its launch
-    speed never makes one.
+    speed never makes one.  `max_gap`: the largest distance between neighbouring centres of
+    `line_x` (m), when known.
     """
     s = scenario
-    if line_x is None:
-        line_x, _ = build_line(s)
+    if max_gap is None:
+        if line_x is None:
+            line_x, _ = build_line(s)
+        max_gap = float(np.max(np.diff(line_x)))
     reach = s.R + s.r
-    half_max = 0.5 * float(np.max(np.diff(line_x)))
+    half_max = 0.5 * max_gap
     drop = reach - math.sqrt(max(reach ** 2 - half_max ** 2, 0.0))
     fast = flight_bound(s.runaway_speedup * s.launch_speed, g=s.g, sin_theta=s.sin_theta,
                         drop=drop)
@@ -104,9 +114,9 @@ def _pack(scenario: Scenario, line_x: np.ndarray, i0: int, record_impacts: bool 
     s = scenario
     prm = np.zeros(K.NP)
     dt = pack_shared(prm, K, s)
-    prm[K.P_RUNAWAY] = runaway_length(s, line_x)
-    prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
     pitch_min, pitch_max = _pitch_range(line_x)
+    prm[K.P_RUNAWAY] = runaway_length(s, line_x, max_gap=pitch_max)
+    prm[K.P_XSTOP] = line_x[i0 + s.line_balls]
     prm[K.P_PITCH_MIN] = pitch_min
     half_max = 0.5 * pitch_max
     reach = s.R + s.r
@@ -200,6 +210,13 @@ def _pitch_range(line_x: np.ndarray, block: int = 1 << 16) -> tuple[float, float
     return lo, hi
 
 
+def initial_impact_rows(scenario: Scenario) -> int:
+    """Rows of a line run's impact table at the start: IMPACTS_PER_LINE_BALL a line ball, at
+    least INITIAL_IMPACT_ROWS and at most MAX_INITIAL_IMPACT_ROWS."""
+    rows = IMPACTS_PER_LINE_BALL * scenario.line_balls
+    return max(INITIAL_IMPACT_ROWS, min(rows, MAX_INITIAL_IMPACT_ROWS))
+
+
 def initial_state(scenario: Scenario, record_impacts: bool = True,
                   record_section: bool = False) -> KernelState:
     """The kernel's arrays at t = 0 (see KernelState).  A table that is not recorded has a
@@ -208,7 +225,7 @@ def initial_state(scenario: Scenario, record_impacts: bool = True,
     prm, st, ist = _pack(scenario, line_x, i0, record_impacts, record_section)
     # int32 (4 bytes a line ball): an impact table of 2**31 rows would need 137 GB
     active_row = np.full(line_x.shape[0], -1, dtype=np.int32)
-    imp = np.empty((INITIAL_IMPACT_ROWS if record_impacts else 1, K.NI))
+    imp = np.empty((initial_impact_rows(scenario) if record_impacts else 1, K.NI))
     # all MAX_WINDOWS rows at once: memory the run never writes is never touched (not resident)
     win = np.empty((MAX_WINDOWS, K.NW + 1))
     sec = np.empty((INITIAL_IMPACT_ROWS if record_section else 1, K.NSC))
@@ -293,16 +310,25 @@ def _section_table(sec: np.ndarray, i0: int) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def _layout(dtype: np.dtype) -> tuple:
+    """(the indices of a structured dtype's float64 fields, whether its fields are 8-byte
+    words one after the other), once a dtype."""
+    names = dtype.names
+    floats = tuple(i for i, c in enumerate(names) if dtype.fields[c][0] == np.float64)
+    packed = dtype.itemsize == 8 * len(names) and all(
+        dtype.fields[c][0].itemsize == 8 and dtype.fields[c][1] == 8 * i
+        for i, c in enumerate(names))
+    return floats, packed
+
+
 def _structured(table: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """A kernel's float table (rows, at least one column per field) as an array of `dtype`,
     whose fields are its first columns in order (integer fields cast from the floats).  The
     columns are copied in one operation where `dtype` is a row of 8-byte fields."""
     n, names = len(table), dtype.names
     out = np.empty(n, dtype=dtype)
-    floats = [i for i, c in enumerate(names) if dtype.fields[c][0] == np.float64]
-    packed = dtype.itemsize == 8 * len(names) and all(
-        dtype.fields[c][0].itemsize == 8 and dtype.fields[c][1] == 8 * i
-        for i, c in enumerate(names))
+    floats, packed = _layout(dtype)
     if packed and n:
         # every column in one copy (an integer field's word is then written over by its
         # cast: a copy of the float columns alone would go through a temporary)
@@ -463,7 +489,9 @@ def plane_record(s: Scenario, progress: bool | None = None, tile=None, *,
     cell_start = tile.cell_start
     # without recording the kernel never writes the impact table: one row, however long the run
     imp = np.empty((max(256, 16 * min(s.line_balls, 1 << 16)) if record_impacts else 1, k3.NI))
-    win = np.empty((min(1024, PLANE_MAX_WINDOWS), spec.nw + 1))
+    # as on the line, MAX_WINDOWS rows at once (untouched memory is not resident), so that the
+    # table seldom grows: each growth is a return from the kernel
+    win = np.empty((min(MAX_WINDOWS, PLANE_MAX_WINDOWS), spec.nw + 1))
 
     def call(t, steps):
         return k3.advance(st, ist, prm, sx, sy, cell_start, nb_i, nb_f, t["impact"],
@@ -495,8 +523,12 @@ def _squares(a) -> float:
         if not (math.isfinite(c) and math.isfinite(acc)):
             acc = c * c + acc
             continue
+        # c c + acc exactly, as integers over a common power of two, then one correctly
+        # rounded division (Fraction's float(), without its normalisation)
+        nc, dc = c.as_integer_ratio()
+        na, da = acc.as_integer_ratio()
         try:
-            acc = float(Fraction(c) * Fraction(c) + Fraction(acc))  # correctly rounded
+            acc = (nc * nc * da + na * dc * dc) / (dc * dc * da)
         except OverflowError:
             acc = math.inf
     return acc
