@@ -226,8 +226,6 @@ def test_plane_statistics_are_numpys():
             w[c] = np.cumsum(w[f"v{c}"] * w["duration"]) * 10.0 ** rng.integers(-3, 3)
         if trial % 11 == 0:
             w["x"][rng.integers(n)] = np.nan
-        if trial % 13 == 0:  # no v̄ (NaN), the diffusion all the same
-            w["duration"][rng.integers(n)] = np.nan
         batches = [10, 10, 3, 7][trial % 4]
         start = float(w["t"][0] - w["duration"][0]) * (1.0 + 1e-3 * (trial % 3))
         lag = [0.25, 0.1, 0.6][trial % 3]

@@ -336,10 +336,13 @@ def _std1(a, n):
 
 
 @njit(cache=True, error_model="numpy")
-def _batch_mean_se(values, weights, total, which, batches, out, at):
-    """`analysis.batch_means(values, weights, batches)` into out[at], out[at + 1], given
-    total = ``weights.sum()`` (> 0) and which, the batch of each value (`_batch_of`)."""
+def _batch_mean_se(values, weights, batches, out, at):
+    """`analysis.batch_means(values, weights, batches)` into out[at], out[at + 1]."""
     n = values.shape[0]
+    total = numpy_sum(weights)
+    if n == 0 or not total > 0:
+        out[at] = out[at + 1] = np.nan
+        return
     products = np.empty(n)
     for i in range(n):
         products[i] = values[i] * weights[i]
@@ -347,33 +350,25 @@ def _batch_mean_se(values, weights, total, which, batches, out, at):
     if n < 2 * batches:
         out[at + 1] = np.inf
         return
-    sv = np.zeros(batches)  # `binned_sums`
+    edges = np.empty(batches + 1)  # np.linspace(0.0, total, batches + 1)
+    step = total / batches
+    for i in range(batches):
+        edges[i] = (i * step if step != 0.0 else i / batches * total) + 0.0
+    edges[batches] = total
+    which = np.empty(n, dtype=np.int64)  # `midpoint_bin_index` and `binned_sums`
+    _bins(edges, weights, -1, batches - 1, True, which)
+    sv = np.zeros(batches)
     sd = np.zeros(batches)
     for i in range(n):
         j = which[i]
+        if j < 0:
+            raise ValueError("a bin index is negative")
         sv[j] += products[i]
         sd[j] += weights[i]
     bm = np.empty(batches)
     for b in range(batches):
         bm[b] = sv[b] / sd[b]
     out[at + 1] = _std1(bm, batches) / np.sqrt(batches)
-
-
-@njit(cache=True, error_model="numpy")
-def _batch_of(weights, total, batches):
-    """The batch of each value of `batch_means`: `midpoint_bin_index` of its edges
-    ``np.linspace(0.0, total, batches + 1)``."""
-    edges = np.empty(batches + 1)
-    step = total / batches
-    for i in range(batches):
-        edges[i] = (i * step if step != 0.0 else i / batches * total) + 0.0
-    edges[batches] = total
-    which = np.empty(weights.shape[0], dtype=np.int64)
-    _bins(edges, weights, -1, batches - 1, True, which)
-    for i in range(weights.shape[0]):
-        if which[i] < 0:
-            raise ValueError("a bin index is negative")
-    return which
 
 
 @njit(cache=True)
@@ -438,16 +433,11 @@ def plane_moments(t, dur, vx, vy, x, y, start, batches, lag_fraction):
     Every sum is numpy's (`numpy_sum`), in numpy's order: the same bits as the numpy
     expressions of `analysis.plane_statistics`.
     """
-    out = np.full(11, np.nan)
+    nan = np.nan
+    out = np.full(11, nan)
+    _batch_mean_se(vx, dur, batches, out, 0)
+    _batch_mean_se(vy, dur, batches, out, 2)
     n = t.shape[0]
-    dc = np.empty(n)  # the durations, contiguous: read four times
-    for i in range(n):
-        dc[i] = dur[i]
-    total = numpy_sum(dc)
-    if total > 0:  # else NaN, NaN
-        which = _batch_of(dc, total, batches) if n >= 2 * batches else np.empty(0, np.int64)
-        _batch_mean_se(vx, dc, total, which, batches, out, 0)
-        _batch_mean_se(vy, dc, total, which, batches, out, 2)
     span = t[n - 1] - start
     if not span > 0 or n < 8 * batches:
         return out
@@ -460,58 +450,55 @@ def plane_moments(t, dur, vx, vy, x, y, start, batches, lag_fraction):
         if not t[i] >= t[i - 1]:
             increasing = False
             break
-    # the windows of each batch, one after the other: tb, xb, yb[first[b]:first[b + 1]]
+    # the windows of each batch (indices into t), and its two lags in windows
+    index = np.empty(n, dtype=np.int64)
     first = np.zeros(batches + 1, dtype=np.int64)
-    tb, xb, yb = np.empty(n), np.empty(n), np.empty(n)
     m = 0
     for b in range(batches):
         first[b] = m
         if increasing:  # a slice: np.searchsorted(t, edges, side="right")
             lo = np.searchsorted(t, edges[b], side="right")
             hi = np.searchsorted(t, edges[b + 1], side="right")
-            tb[m: m + hi - lo] = t[lo:hi]
-            xb[m: m + hi - lo] = x[lo:hi]
-            yb[m: m + hi - lo] = y[lo:hi]
-            m += hi - lo
-            continue
-        for i in range(n):
-            if t[i] > edges[b] and t[i] <= edges[b + 1]:
-                tb[m], xb[m], yb[m] = t[i], x[i], y[i]
+            for i in range(lo, hi):
+                index[m] = i
                 m += 1
+        else:
+            for i in range(n):
+                if t[i] > edges[b] and t[i] <= edges[b + 1]:
+                    index[m] = i
+                    m += 1
     first[batches] = m
     lags = np.empty((batches, 2), dtype=np.int64)
     twice = np.empty((batches, 2))
     for b in range(batches):
-        lo, nb = first[b], first[b + 1] - first[b]
+        nb = first[b + 1] - first[b]
         if nb < 8:
             return out
-        r = np.rint(tau / _median(tb[lo + 1: lo + nb] - tb[lo: lo + nb - 1]))
+        tb = np.empty(nb)
+        for i in range(nb):
+            tb[i] = t[index[first[b] + i]]
+        r = np.rint(tau / _median(tb[1:] - tb[:-1]))
         if not r < nb:  # k >= the batch's windows (or not finite)
             return out
         k = 1 if r < 1.0 else int(r)
         lags[b, 0], lags[b, 1] = k, max(1, k // 2)
         for j in range(2):
             kk = lags[b, j]
-            twice[b, j] = 2.0 * (numpy_sum(tb[lo + kk: lo + nb] - tb[lo: lo + nb - kk])
-                                 / (nb - kk))
-    sq = np.empty(n)
+            twice[b, j] = 2.0 * (numpy_sum(tb[kk:] - tb[:-kk]) / (nb - kk))
     for c in range(2):
-        pos = xb if c == 0 else yb
-        end = x[n - 1] - x[0] if c == 0 else y[n - 1] - y[0]
-        drift = end / (t[n - 1] - t[0])
+        pos = x if c == 0 else y
+        drift = (pos[n - 1] - pos[0]) / (t[n - 1] - t[0])
         d = np.empty((2, batches))
         for b in range(batches):
-            lo, nb = first[b], first[b + 1] - first[b]
+            nb = first[b + 1] - first[b]
             for j in range(2):
                 kk = lags[b, j]
-                m = nb - kk
-                # slices, so that the loop's indices are its own (no negative index to wrap)
-                p1, p0 = pos[lo + kk: lo + nb], pos[lo: lo + m]
-                t1, t0 = tb[lo + kk: lo + nb], tb[lo: lo + m]
-                for i in range(m):
-                    e = (p1[i] - p0[i]) - drift * (t1[i] - t0[i])
+                sq = np.empty(nb - kk)
+                for i in range(nb - kk):
+                    i0, i1 = index[first[b] + i], index[first[b] + i + kk]
+                    e = (pos[i1] - pos[i0]) - drift * (t[i1] - t[i0])
                     sq[i] = e * e
-                d[j, b] = numpy_sum(sq[:m]) / m / twice[b, j]
+                d[j, b] = numpy_sum(sq) / (nb - kk) / twice[b, j]
         out[4 + 3 * c] = numpy_sum(d[0]) / batches
         out[5 + 3 * c] = _std1(d[0], batches) / np.sqrt(batches)
         out[6 + 3 * c] = numpy_sum(d[1]) / batches
