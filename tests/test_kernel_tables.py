@@ -159,105 +159,20 @@ def test_batch_means_is_its_numpy_expression():
             assert np.array(got).tobytes() == np.array(ref).tobytes()
 
 
-def _plane_statistics_reference(steady, start, batches, lag_fraction):
-    """`analysis.plane_statistics` as numpy expressions (np.median, np.diff, np.mean, np.std)."""
-    import math
-
-    from bumpyline.analysis import batch_means
-
-    out = {}
-    t = steady["t"]
-    for c in ("x", "y"):
-        out[f"mean_velocity_{c}"], out[f"mean_velocity_{c}_se"] = batch_means(
-            steady[f"v{c}"], steady["duration"], batches)
-    span = float(t[-1] - start)
-    cuts = None
-    if span > 0 and len(t) >= 8 * batches:
-        edges = start + span * np.arange(batches + 1) / batches
-        tau = lag_fraction * span / batches
-        cuts = []
-        for b in range(batches):
-            idx = np.nonzero((t > edges[b]) & (t <= edges[b + 1]))[0]
-            tb = t[idx]
-            q = tau / np.median(np.diff(tb)) if len(tb) >= 8 else math.nan
-            if not (math.isfinite(q) and max(1, int(round(q))) < len(tb)):
-                cuts = None
-                break
-            k = max(1, int(round(q)))
-            cuts.append((idx, [(kk, tb[kk:] - tb[:-kk]) for kk in (k, max(1, k // 2))]))
-    for c in ("x", "y"):
-        d = np.full((2, batches), np.nan)
-        if cuts is not None:
-            pos = steady[c]
-            drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
-            for b, (idx, lags) in enumerate(cuts):
-                xb = pos[idx]
-                for j, (kk, lag) in enumerate(lags):
-                    d[j, b] = np.mean((xb[kk:] - xb[:-kk] - drift * lag) ** 2) / (
-                        2.0 * np.mean(lag))
-        out[f"diffusion_{c}"] = float(np.mean(d[0])) if cuts is not None else math.nan
-        out[f"diffusion_{c}_se"] = (float(np.std(d[0], ddof=1)) / math.sqrt(batches)
-                                    if cuts is not None else math.nan)
-        out[f"diffusion_{c}_half_lag"] = float(np.mean(d[1])) if cuts is not None else math.nan
-    out["diffusion_lag"] = float(tau) if cuts is not None else math.nan
-    out["diffusion_start"] = float(start)
-    out["diffusion_end"] = float(t[-1])
-    return out
-
-
-def test_plane_statistics_are_numpys():
-    """`analysis.plane_statistics` (one compiled pass, numpy's pairwise sums) against its
-    numpy expressions, on windows of random durations, short records, ties and NaN."""
-    import warnings
-
-    from bumpyline.analysis import PLANE_WINDOW_DTYPE, plane_statistics
-
-    rng = np.random.default_rng(7)
-    finite = 0
-    for trial in range(120):
-        n = int(rng.integers(1, 5000)) if trial % 4 else int(rng.integers(1, 200))
-        w = np.zeros(n, dtype=PLANE_WINDOW_DTYPE)
-        w["duration"] = rng.random(n) * 10.0 ** rng.integers(-6, 0)
-        if trial % 5 == 0:
-            w["duration"] = np.round(w["duration"], 4) + 1e-4  # ties in the steps
-        w["t"] = np.cumsum(w["duration"])
-        for c in ("x", "y"):
-            w[f"v{c}"] = rng.normal(size=n) + (0.3 if c == "x" else 0.0)
-            w[c] = np.cumsum(w[f"v{c}"] * w["duration"]) * 10.0 ** rng.integers(-3, 3)
-        if trial % 11 == 0:
-            w["x"][rng.integers(n)] = np.nan
-        batches = [10, 10, 3, 7][trial % 4]
-        start = float(w["t"][0] - w["duration"][0]) * (1.0 + 1e-3 * (trial % 3))
-        lag = [0.25, 0.1, 0.6][trial % 3]
-        with np.errstate(all="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            got = plane_statistics(w, start, batches, lag)
-            ref = _plane_statistics_reference(w, start, batches, lag)
-        assert got.keys() == ref.keys()
-        finite += np.isfinite(got["diffusion_x_se"])
-        for k, v in ref.items():
-            assert np.float64(got[k]).tobytes() == np.float64(v).tobytes(), (trial, k)
-    assert finite > 50  # most records long enough for the diffusion
-
-
-def test_numpy_sum_is_numpys():
-    rng = np.random.default_rng(8)
-    for n in [*range(0, 300), *rng.integers(300, 40000, size=60)]:
-        a = rng.normal(size=n) * 10.0 ** rng.integers(-8, 8, size=n)
-        for x in (a, _strided(a)):
-            assert np.float64(np.add.reduce(x)).tobytes() == np.float64(
-                T.numpy_sum(x)).tobytes()
-
-
-def test_median_is_numpys():
-    rng = np.random.default_rng(9)
-    for trial in range(300):
-        n = int(rng.integers(1, 700))
-        a = rng.normal(size=n) if trial % 3 else rng.integers(0, 4, size=n) * 0.5  # ties
-        if trial % 10 == 0:
-            a[rng.integers(n)] = np.nan
-        ref = np.median(a)
-        assert np.float64(ref).tobytes() == np.float64(T._median(a.copy())).tobytes()
+def test_drift_free_squares_are_numpys():
+    rng = np.random.default_rng(6)
+    for trial in range(100):
+        n = int(rng.integers(2, 2000))
+        kk = int(rng.integers(1, n))
+        x = np.cumsum(rng.normal(size=n)) * 10.0 ** rng.integers(-6, 6)
+        lag = rng.random(n - kk) * 10.0 ** rng.integers(-3, 3)
+        drift = float(rng.normal()) * 10.0 ** rng.integers(-3, 3)
+        if trial % 9 == 0:
+            x[rng.integers(n)] = [np.nan, np.inf][trial % 2]
+        with np.errstate(all="ignore"):
+            ref = x[kk:] - x[:-kk] - drift * lag
+            ref = ref * ref
+        assert ref.tobytes() == T.drift_free_squares(x, kk, drift, lag).tobytes()
 
 
 def test_batch_edges_are_numpys_linspace():

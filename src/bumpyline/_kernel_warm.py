@@ -401,7 +401,7 @@ _PASSES = (
                       (kt.batch_sums, (_I1C, _F1A, _F1A, _I8, _I8), None))),
     ("record: thirds", ((kt.thirds, (_F1A, _F1A, _F1A, _F8, _F8), None),)),
     ("record: weights", ((kt.weighted, (_F1A,) * 5, None), (kt.min_max, (_F1A,), None))),
-    ("record: diffusion", ((kt.plane_moments, (_F1A,) * 6 + (_F8, _I8, _F8), "3d"),)),
+    ("record: diffusion", ((kt.drift_free_squares, (_F1C, _I8, _F8, _F1C), "3d"),)),
     ("record: line", ((kt.shifted_copy, (_F2C, _F2C, _I8, _F8), "2d"),
                       (k2.elastic_energy, (_F8,) * 5 + (_F1C, _I8), "2d"))),
 )

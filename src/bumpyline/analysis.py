@@ -607,6 +607,72 @@ def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, f
     return mean, _std(bm, 1) / math.sqrt(batches)
 
 
+def _median(a: np.ndarray) -> float:
+    """np.median of a 1-D float64 array of at least one value, without its overhead: the
+    same partition and, for an even length, the same mean of the two middle values (their
+    sum over 2), so the same bits; NaN if it holds one."""
+    n = a.shape[0]
+    h = n // 2
+    p = np.partition(a, (h - 1, h, n - 1) if n % 2 == 0 else (h, n - 1))
+    if math.isnan(p[n - 1]):
+        return math.nan
+    return float(p[h]) if n % 2 else float((p[h - 1] + p[h]) / 2.0)
+
+
+def _diffusion_batches(t, start, batches, lag_fraction):
+    """The batches of `_batch_diffusion`, which depend on the times only: (tau, [(cut, lags)
+    per batch]), the batch's windows t[cut] and, for its lag in windows k and for k // 2 (at
+    least 1), (the lag in windows, the lags in s, twice their mean), or None where the record
+    is too short.  t is the windows' end times, increasing, so a batch (t > its start,
+    t <= its end) is a slice."""
+    span = float(t[-1] - start)
+    if not span > 0 or len(t) < 8 * batches:
+        return None
+    edges = start + span * np.arange(batches + 1) / batches
+    tau = lag_fraction * span / batches
+    if np.all(t[1:] >= t[:-1]):
+        bounds = np.searchsorted(t, edges, side="right").tolist()
+        cuts = [(bounds[b], bounds[b + 1]) for b in range(batches)]
+    else:  # pragma: no cover - window end times always increase
+        cuts = [np.nonzero((t > edges[b]) & (t <= edges[b + 1]))[0] for b in range(batches)]
+    out = []
+    for cut in cuts:
+        tb = t[cut[0]:cut[1]] if isinstance(cut, tuple) else t[cut]
+        if len(tb) < 8:
+            return None
+        step = _median(tb[1:] - tb[:-1])  # np.diff's operation, without its overhead
+        k = max(1, int(round(tau / step)))
+        if k >= len(tb):
+            return None
+        lags = []
+        for kk in (k, max(1, k // 2)):
+            lag = tb[kk:] - tb[:-kk]
+            lags.append((kk, lag, 2.0 * _mean(lag)))
+        out.append((cut, lags))
+    return tau, out
+
+
+def _batch_diffusion(t, pos, start, batches, lag_fraction, cuts=None):
+    """(D, SE, D at half the lag, lag) of one coordinate: see `plane_statistics`.  `cuts`:
+    `_diffusion_batches` of the same arguments, when already made."""
+    nan = math.nan
+    if cuts is None:
+        cuts = _diffusion_batches(t, start, batches, lag_fraction)
+    if cuts is None:
+        return nan, nan, nan, nan
+    from ._kernel_tables import drift_free_squares
+
+    tau, per_batch = cuts
+    drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
+    d_full, d_half = [], []
+    for cut, lags in per_batch:
+        xb = np.ascontiguousarray(pos[cut[0]:cut[1]] if isinstance(cut, tuple) else pos[cut])
+        for out, (kk, lag, twice_mean_lag) in zip((d_full, d_half), lags):  # (dx - v lag)^2
+            out.append(_mean(drift_free_squares(xb, kk, drift, lag)) / twice_mean_lag)
+    d_full, d_half = np.array(d_full), np.array(d_half)
+    return (_mean(d_full), _std(d_full, 1) / math.sqrt(batches), _mean(d_half), float(tau))
+
+
 def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATCHES,
                      lag_fraction: float = DIFFUSION_LAG_FRACTION) -> dict[str, float]:
     """The plane's drift and diffusion from the windows after the transient (SI units).
@@ -622,19 +688,21 @@ def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATC
     converged.  diffusion_lag is tau (s); diffusion_start, diffusion_end (s) the time window
     used.  NaN where the record is too short (fewer than 8 windows per batch).
     """
-    out = {k: math.nan for k in PLANE_KEYS if k != "max_hop"}
+    nan = math.nan
+    out = {k: nan for k in PLANE_KEYS if k != "max_hop"}
     if len(steady) == 0:
         return out
-    from ._kernel_tables import plane_moments
-
-    # one compiled pass, numpy's sums in numpy's order (the same bits as its expressions)
-    m = plane_moments(steady["t"], steady["duration"], steady["vx"], steady["vy"],
-                      steady["x"], steady["y"], float(start), batches, lag_fraction).tolist()
-    for i, c in enumerate("xy"):
-        out[f"mean_velocity_{c}"], out[f"mean_velocity_{c}_se"] = m[2 * i], m[2 * i + 1]
-        out[f"diffusion_{c}"], out[f"diffusion_{c}_se"] = m[4 + 3 * i], m[5 + 3 * i]
-        out[f"diffusion_{c}_half_lag"] = m[6 + 3 * i]
-    out["diffusion_lag"] = m[10]
+    dur = np.ascontiguousarray(steady["duration"])
+    t = np.ascontiguousarray(steady["t"])
+    cuts = _diffusion_batches(t, start, batches, lag_fraction)
+    for c in ("x", "y"):
+        m, se = batch_means(steady[f"v{c}"], dur, batches)
+        out[f"mean_velocity_{c}"], out[f"mean_velocity_{c}_se"] = m, se
+        d, dse, dh, lag = _batch_diffusion(t, np.ascontiguousarray(steady[c]), start, batches,
+                                           lag_fraction, cuts or None)
+        out[f"diffusion_{c}"], out[f"diffusion_{c}_se"] = d, dse
+        out[f"diffusion_{c}_half_lag"] = dh
+        out["diffusion_lag"] = lag
     out["diffusion_start"] = float(start)
     out["diffusion_end"] = float(steady["t"][-1])
     return out
