@@ -221,7 +221,7 @@ FLOORS = (
     ("foundations", ("_version", "_json", "scenario")),
     ("kernel", ("_kernel_physics", "_kernel_pool", "_kernel_entry", "_kernel", "_kernel3d",
                 "_kernel_dense", "_kernel_tables", "_kernel_warm")),
-    ("record", ("line", "record", "analysis", "theory")),
+    ("record", ("line", "record", "_stats", "analysis", "theory")),
     ("engine", ("_driver", "codec", "plane", "engine")),
     ("views", ("plotting", "animate")),
     ("store", ("store",)),

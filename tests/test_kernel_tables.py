@@ -124,7 +124,7 @@ def test_batch_means_is_its_numpy_expression():
     import math
     import warnings
 
-    from bumpyline.analysis import _std, batch_means
+    from bumpyline._stats import batch_means, std_of as _std
 
     def reference(values, weights, batches):
         values = np.asarray(values, dtype=float)
@@ -176,7 +176,7 @@ def test_drift_free_squares_are_numpys():
 
 
 def test_batch_edges_are_numpys_linspace():
-    from bumpyline.analysis import _edges
+    from bumpyline._stats import linspace_edges as _edges
 
     rng = np.random.default_rng(10)
     for trial in range(2000):

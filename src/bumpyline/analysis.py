@@ -25,6 +25,16 @@ from typing import Any
 import numpy as np
 
 from ._json import jsonable
+from ._stats import (
+    DIFFUSION_LAG_FRACTION,
+    PLANE_BATCHES,
+    batch_diffusion,
+    batch_mean_se,
+    batch_means,
+    diffusion_batches,
+    mean_of,
+    std_of,
+)
 from .record import (
     IMPACT_DTYPE,
     PLANE_IMPACT_DTYPE,
@@ -61,10 +71,6 @@ TRANSIENT_TESTS = ("settle", "fixed")
 #: accelerating), "?" (the record is too short to tell, or the ball left the line).
 REGIMES = ("A", "B", "C", "?")
 
-#: Batches of the batch-means standard errors of v̄_x, v̄_y and of D_x, D_y on the plane.
-PLANE_BATCHES = 10
-#: The lag of the diffusion coefficients, as a fraction of one batch's duration.
-DIFFUSION_LAG_FRACTION = 0.25
 
 
 class _Line:
@@ -361,8 +367,8 @@ def transient_end(record: Record, settings: AnalysisSettings | None = None
         return n_min, False
     half = n // 2
     ref = y[n - n // 3:]
-    v_ref = _mean(ref)
-    band = max(st.settle_tol * abs(v_ref), st.settle_sigmas * _std(ref))
+    v_ref = mean_of(ref)
+    band = max(st.settle_tol * abs(v_ref), st.settle_sigmas * std_of(ref))
     inside = np.nonzero(np.abs(y[:half] - v_ref) <= band)[0]
     k = int(inside[0]) if len(inside) else half
     settled = k < half
@@ -492,7 +498,7 @@ def _whole_flight_rate(record: Record, st: AnalysisSettings, w: np.ndarray, t_la
     nb = FLIGHT_RATE_BATCHES
     which = np.minimum(np.maximum(((x_land - x0) / (x1 - x0) * nb).astype(np.int64), 0), nb - 1)
     per_batch = np.bincount(which, minlength=nb) / (length / nb)
-    se = _std(per_batch, 1) / math.sqrt(nb)
+    se = std_of(per_batch, 1) / math.sqrt(nb)
     return n, float(rate), max(se, math.sqrt(max(n, 1)) / length)
 
 
@@ -516,163 +522,6 @@ def energy_balance(record: Record, settings: AnalysisSettings | None = None
     return err, turnover, rel, bool(rel <= st.energy_tol)
 
 
-def _mean(a: np.ndarray) -> float:
-    """np.mean of a 1-D float64 array, without its overhead (its operations: the same
-    bits)."""
-    return float(np.add.reduce(a)) / a.shape[0]
-
-
-def _std(a: np.ndarray, ddof: int = 0) -> float:
-    """np.std(a, ddof=ddof) of a 1-D float64 array with more than ddof values, without its
-    overhead: numpy's own operations in its order (sum / n, the squared deviations, their
-    sum / (n - ddof), the square root), so the same bits (tests/test_analysis.py)."""
-    n = a.shape[0]
-    if n - ddof <= 0:
-        return float(np.std(a, ddof=ddof))
-    x = a - float(np.add.reduce(a)) / n
-    np.multiply(x, x, out=x)
-    return math.sqrt(float(np.add.reduce(x)) / (n - ddof))
-
-
-def _edges(total: float, batches: int) -> np.ndarray:
-    """np.linspace(0.0, total, batches + 1): its operations (the steps k total / batches, or
-    k / batches times total where that step is 0; the last edge total), without its overhead."""
-    y = np.arange(batches + 1, dtype=np.float64)
-    step = total / batches
-    if step == 0:
-        y /= batches
-        y *= total
-    else:
-        y *= step
-    y += 0.0
-    y[-1] = total
-    return y
-
-
-def _batch_mean_se_of(vx: np.ndarray, dur: np.ndarray, batches: int) -> tuple[float, float]:
-    """Duration-weighted mean of the windowed v_x (columns vx and duration) and its standard
-    error by batch means.
-
-    The windows are split into `batches` consecutive batches of about equal duration; the
-    standard error is the spread of the batch means over sqrt(batches - 1).  Neighbouring
-    windows are correlated (the motion repeats on each line ball), which batches absorb.
-    """
-    vdur = vx * dur
-    total = dur.sum()
-    mean = float(vdur.sum() / total)
-    if len(vx) < 2 * batches:
-        return mean, float("inf")
-    from ._kernel_tables import binned_sums, midpoint_bin_index
-
-    edges = _edges(total, batches)
-    which = midpoint_bin_index(edges, dur, -1, batches - 1)  # of np.cumsum(dur) - 0.5 * dur
-    sv, sd = binned_sums(which, vdur, dur, batches)
-    bm = sv / sd
-    return mean, _std(bm, 1) / math.sqrt(batches)
-
-
-def batch_means(values, weights, batches: int = PLANE_BATCHES) -> tuple[float, float]:
-    """Weighted mean of `values` and its standard error by batch means: the values are cut
-    into `batches` consecutive batches of equal total weight (a window's weight is its
-    duration), and the error is the spread of the batch means over sqrt(batches).  Batches
-    absorb the correlation of neighbouring values, so the error is honest for an
-    intermittent motion as long as a batch is much longer than its correlation time.
-    (NaN, NaN) without values; (mean, inf) with fewer than 2 values per batch."""
-    values = np.asarray(values, dtype=float)
-    weights = np.asarray(weights, dtype=float)
-    if len(values) == 0:
-        return math.nan, math.nan
-    total = weights.sum()
-    if not total > 0:
-        return math.nan, math.nan
-    products = values * weights
-    mean = float(products.sum() / total)
-    if len(values) < 2 * batches:
-        return mean, math.inf
-    edges = _edges(total, batches)
-    if values.ndim == 1 and weights.shape == values.shape:
-        from ._kernel_tables import binned_sums, midpoint_bin_index
-
-        # the bins of the midpoints np.cumsum(weights) - 0.5 weights and their np.bincount
-        # sums, in one compiled pass each (the same sums, in the same order)
-        weights = np.ascontiguousarray(weights)
-        which = midpoint_bin_index(edges, weights, -1, batches - 1)
-        sv, sd = binned_sums(which, products, weights, batches)
-    else:
-        which = np.minimum(np.searchsorted(edges, np.cumsum(weights) - 0.5 * weights,
-                                           side="right") - 1, batches - 1)
-        sv = np.bincount(which, weights=products, minlength=batches)
-        sd = np.bincount(which, weights=weights, minlength=batches)
-    bm = sv / sd
-    return mean, _std(bm, 1) / math.sqrt(batches)
-
-
-def _median(a: np.ndarray) -> float:
-    """np.median of a 1-D float64 array of at least one value, without its overhead: the
-    same partition and, for an even length, the same mean of the two middle values (their
-    sum over 2), so the same bits; NaN if it holds one."""
-    n = a.shape[0]
-    h = n // 2
-    p = np.partition(a, (h - 1, h, n - 1) if n % 2 == 0 else (h, n - 1))
-    if math.isnan(p[n - 1]):
-        return math.nan
-    return float(p[h]) if n % 2 else float((p[h - 1] + p[h]) / 2.0)
-
-
-def _diffusion_batches(t, start, batches, lag_fraction):
-    """The batches of `_batch_diffusion`, which depend on the times only: (tau, [(cut, lags)
-    per batch]), the batch's windows t[cut] and, for its lag in windows k and for k // 2 (at
-    least 1), (the lag in windows, the lags in s, twice their mean), or None where the record
-    is too short.  t is the windows' end times, increasing, so a batch (t > its start,
-    t <= its end) is a slice."""
-    span = float(t[-1] - start)
-    if not span > 0 or len(t) < 8 * batches:
-        return None
-    edges = start + span * np.arange(batches + 1) / batches
-    tau = lag_fraction * span / batches
-    if np.all(t[1:] >= t[:-1]):
-        bounds = np.searchsorted(t, edges, side="right").tolist()
-        cuts = [(bounds[b], bounds[b + 1]) for b in range(batches)]
-    else:  # pragma: no cover - window end times always increase
-        cuts = [np.nonzero((t > edges[b]) & (t <= edges[b + 1]))[0] for b in range(batches)]
-    out = []
-    for cut in cuts:
-        tb = t[cut[0]:cut[1]] if isinstance(cut, tuple) else t[cut]
-        if len(tb) < 8:
-            return None
-        step = _median(tb[1:] - tb[:-1])  # np.diff's operation, without its overhead
-        k = max(1, int(round(tau / step)))
-        if k >= len(tb):
-            return None
-        lags = []
-        for kk in (k, max(1, k // 2)):
-            lag = tb[kk:] - tb[:-kk]
-            lags.append((kk, lag, 2.0 * _mean(lag)))
-        out.append((cut, lags))
-    return tau, out
-
-
-def _batch_diffusion(t, pos, start, batches, lag_fraction, cuts=None):
-    """(D, SE, D at half the lag, lag) of one coordinate: see `plane_statistics`.  `cuts`:
-    `_diffusion_batches` of the same arguments, when already made."""
-    nan = math.nan
-    if cuts is None:
-        cuts = _diffusion_batches(t, start, batches, lag_fraction)
-    if cuts is None:
-        return nan, nan, nan, nan
-    from ._kernel_tables import drift_free_squares
-
-    tau, per_batch = cuts
-    drift = float((pos[-1] - pos[0]) / (t[-1] - t[0]))
-    d_full, d_half = [], []
-    for cut, lags in per_batch:
-        xb = np.ascontiguousarray(pos[cut[0]:cut[1]] if isinstance(cut, tuple) else pos[cut])
-        for out, (kk, lag, twice_mean_lag) in zip((d_full, d_half), lags):  # (dx - v lag)^2
-            out.append(_mean(drift_free_squares(xb, kk, drift, lag)) / twice_mean_lag)
-    d_full, d_half = np.array(d_full), np.array(d_half)
-    return (_mean(d_full), _std(d_full, 1) / math.sqrt(batches), _mean(d_half), float(tau))
-
-
 def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATCHES,
                      lag_fraction: float = DIFFUSION_LAG_FRACTION) -> dict[str, float]:
     """The plane's drift and diffusion from the windows after the transient (SI units).
@@ -694,11 +543,11 @@ def plane_statistics(steady: np.ndarray, start: float, batches: int = PLANE_BATC
         return out
     dur = np.ascontiguousarray(steady["duration"])
     t = np.ascontiguousarray(steady["t"])
-    cuts = _diffusion_batches(t, start, batches, lag_fraction)
+    cuts = diffusion_batches(t, start, batches, lag_fraction)
     for c in ("x", "y"):
         m, se = batch_means(steady[f"v{c}"], dur, batches)
         out[f"mean_velocity_{c}"], out[f"mean_velocity_{c}_se"] = m, se
-        d, dse, dh, lag = _batch_diffusion(t, np.ascontiguousarray(steady[c]), start, batches,
+        d, dse, dh, lag = batch_diffusion(t, np.ascontiguousarray(steady[c]), start, batches,
                                            lag_fraction, cuts or None)
         out[f"diffusion_{c}"], out[f"diffusion_{c}_se"] = d, dse
         out[f"diffusion_{c}_half_lag"] = dh
@@ -1069,8 +918,8 @@ def _drift_and_hops(record: Record, st: AnalysisSettings, steady_w: np.ndarray,
             pos, a_end, b_start = tt, t0 + (t1 - t0) / 3.0, t1 - (t1 - t0) / 3.0
         # vx[a], dur[a], vx[b], dur[b] for a = pos <= a_end, b = pos >= b_start
         vxa, dura, vxb, durb = thirds(pos, vx, dur, float(a_end), float(b_start))
-        ma, sa = _batch_mean_se_of(vxa, dura, st.drift_batches)
-        mb, sb = _batch_mean_se_of(vxb, durb, st.drift_batches)
+        ma, sa = batch_mean_se(vxa, dura, st.drift_batches)
+        mb, sb = batch_mean_se(vxb, durb, st.drift_batches)
         scale = abs(v_mean) if abs(v_mean) > 0 else 1.0
         drift = (mb - ma) / scale
         significant = bool(abs(mb - ma) > st.drift_sigmas * math.hypot(sa, sb))
