@@ -364,7 +364,8 @@ def test_flight_distances_are_those_of_a_projectile(runs):
 def test_the_fast_mean_and_std_are_numpys_to_the_bit():
     # the analysis's _mean and _std replay numpy's operations without its overhead; a
     # difference in any last bit would change a stored summary
-    from bumpyline._stats import mean_of as _mean, std_of as _std
+    from bumpyline._stats import mean_of as _mean
+    from bumpyline._stats import std_of as _std
 
     rng = np.random.default_rng(5)
     for n in (1, 2, 3, 4, 7, 8, 9, 10, 17, 100, 1000, 10_001):

@@ -124,7 +124,8 @@ def test_batch_means_is_its_numpy_expression():
     import math
     import warnings
 
-    from bumpyline._stats import batch_means, std_of as _std
+    from bumpyline._stats import batch_means
+    from bumpyline._stats import std_of as _std
 
     def reference(values, weights, batches):
         values = np.asarray(values, dtype=float)
