@@ -409,6 +409,19 @@ def test_dynamics_reads_the_section_through_the_engine():
     assert not bad, bad
 
 
+def test_no_function_is_over_150_lines():
+    """A kernel loop is a short composition of the shared pieces, and no function of the
+    package outgrows what a reader takes in at once (docs/architecture.md)."""
+    long = {}
+    for m, p in MODULES.items():
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = node.end_lineno - node.lineno + 1
+                if n > 150:
+                    long[f"{m}.{node.name}"] = n
+    assert not long, long
+
+
 def test_no_module_is_over_1200_lines():
     excepted = {f"{PACKAGE}._kernel", f"{PACKAGE}._kernel3d"}
     long = {m: n for m, p in MODULES.items() if m not in excepted
