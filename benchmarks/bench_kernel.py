@@ -1,6 +1,7 @@
 """Benchmark of the stepping kernel, side by side with the kernel of another git revision.
 
     python benchmarks/bench_kernel.py [--against 6fc2026] [--repeat 7] [--json] [--out FILE]
+                                      [--integrators gear,verlet,hybrid] [--lengths 200,2000]
 
 Runs Gear, Verlet and the hybrid at Phi = 2.25, sin theta = 0.08, e_n = 0.7 (region B, the
 paper's other parameters), impact recording on, with the current kernel and with the kernel
@@ -55,13 +56,16 @@ def head() -> str:
     return rev + ("+changes" if dirty else "")
 
 
-def cases(dt):
-    for integrator, lengths in LENGTHS.items():
-        for n in lengths:
+def cases(dt, integrators=tuple(LENGTHS), lengths=None):
+    """(name, Scenario fields, section on) of each case: `integrators` on `lengths` line balls
+    (default: LENGTHS), and Gear's section recording on 2000 line balls when those are in."""
+    for integrator in integrators:
+        for n in lengths or LENGTHS[integrator]:
             yield (f"{integrator}, {n} line balls",
                    dict(**BASE, integrator=integrator, line_balls=n, dt=dt), False)
-    yield "gear, 2000 line balls, section on", dict(**BASE, integrator="gear", line_balls=2000,
-                                                    dt=dt), True
+    if "gear" in integrators and 2000 in (lengths or LENGTHS["gear"]):
+        yield "gear, 2000 line balls, section on", dict(**BASE, integrator="gear",
+                                                        line_balls=2000, dt=dt), True
 
 
 def measure_new(fields, section):
@@ -95,11 +99,18 @@ def main(argv=None):
     p.add_argument("--repeat", type=int, default=7)
     p.add_argument("--json", action="store_true")
     p.add_argument("--out", help="also write the text report to this file")
+    p.add_argument("--integrators", default=",".join(LENGTHS),
+                   help="comma-separated, of " + ", ".join(LENGTHS))
+    p.add_argument("--lengths", help="comma-separated line lengths (default: 200,2000)")
     args = p.parse_args(argv)
+    integrators = tuple(args.integrators.split(","))
+    lengths = tuple(int(n) for n in args.lengths.split(",")) if args.lengths else None
+    if not set(integrators) <= set(LENGTHS) or (lengths and min(lengths) < 5):
+        p.error(f"--integrators takes {', '.join(LENGTHS)}; --lengths at least 5 line balls")
 
     old = load_engine(args.against)
     dt = min(old.Scenario(**BASE).dt_default, Scenario(**BASE).dt_default)
-    todo = list(cases(dt))
+    todo = list(cases(dt, integrators, lengths))
     # warm-up: load both kernels from numba's cache, touch the memory
     for _, fields, section in todo:
         short = {**fields, "line_balls": 5}
@@ -181,6 +192,11 @@ def report(r) -> str:
                 f"{new[sim_key]:12.4g}" if new else f"{'-':>12s}",
                 f"{old[sim_key]:10.4g}" if old else f"{'-':>10s}",
                 f"{ratio[sim_key]:8.3f}" if ratio else f"{'-':>8s}"]))
+    lines += ["", "fastest of the repeats (wall ns/step, Run.wall_time), the least disturbed:"]
+    for name, c in r["cases"].items():
+        if "new" in c and "old" in c:
+            a, b = c["new"]["min_ns_per_step"], c["old"]["min_ns_per_step"]
+            lines.append(f"{name:36s} {a:11.1f} {b:11.1f} {a / b:8.3f}")
     return "\n".join(lines) + "\n"
 
 
